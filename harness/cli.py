@@ -1,0 +1,65 @@
+"""``samplerbench`` command line: one sub-command module each under harness/commands.
+
+Each command module defines ``HELP`` (one line), ``add_arguments(parser)`` and
+``run(args) -> int``.  Modules are imported lazily when their command runs, so
+``samplerbench --help`` never imports Mitsuba.  User errors
+(:class:`harness.UserError`, :class:`samplers.SamplerError`) print one line to
+stderr and exit 2; no traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# command name -> (module, one-line help). Help is duplicated here so that building the
+# parser does not import every command's dependencies.
+COMMANDS = {
+    "run": ("harness.commands.run", "run an experiment from a YAML config (renders, metrics, report)"),
+    "render": ("harness.commands.render", "render one image with one renderer and sampler"),
+    "report": ("harness.commands.report", "(re)build results.csv, convergence.csv and index.html of a run folder"),
+    "check": ("harness.commands.check", "compare a run's convergence rates with a baseline (exit 1 on regression)"),
+    "baseline": ("harness.commands.baseline", "write a baseline JSON of convergence rates from a run folder"),
+    "points": ("harness.commands.points", "print or plot a sampler's points and their discrepancy"),
+    "schema": ("harness.commands.schema", "print the experiment config JSON Schema"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="samplerbench", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (modname, help_) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_, description=help_)
+        p.set_defaults(_module=modname)
+        try:
+            mod = importlib.import_module(modname)
+        except ModuleNotFoundError as exc:
+            if exc.name != modname:
+                raise
+            continue  # command not built yet
+        mod.add_arguments(p)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from harness import UserError
+    from samplers import SamplerError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    try:
+        mod = importlib.import_module(args._module)
+        return int(mod.run(args) or 0)
+    except (UserError, SamplerError) as exc:
+        print(f"samplerbench {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"samplerbench {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

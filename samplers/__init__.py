@@ -1,0 +1,12 @@
+"""The shared sampler module: pure, counter-based samplers for rendering.
+
+>>> import samplers, numpy as np
+>>> s = samplers.create("random", seed=0, spp=16)
+>>> u = s.sample(np.arange(4, dtype=np.uint32), np.zeros(4, np.uint32), 0)
+
+Imports numpy only (Dr.Jit is used when Dr.Jit arrays are passed in).
+"""
+from .base import Sampler, SamplerError, create, get_class, names, register
+from . import independent  # noqa: F401  (registers random, fixed)
+
+__all__ = ["Sampler", "SamplerError", "create", "get_class", "names", "register"]

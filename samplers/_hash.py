@@ -1,0 +1,45 @@
+"""Counter-based integer hashing, array-generic (numpy uint32 / Dr.Jit UInt32).
+
+References
+----------
+.. [1] C. Wellons, "Prospecting for Hash Functions" (2018), the ``lowbias32``
+   mixer with bias 0.17.  https://nullprogram.com/blog/2018/07/31/
+.. [2] M. Jarzynski, M. Olano, "Hash Functions for GPU Rendering", JCGT 9(3), 2020:
+   counter-based hashing of (pixel, sample, dimension) for rendering.
+"""
+from __future__ import annotations
+
+
+def mix32(x):
+    """Wellons' ``lowbias32`` bijective mixer on uint32 arrays."""
+    x = x ^ (x >> 16)
+    x = x * 0x7FEB352D
+    x = x ^ (x >> 15)
+    x = x * 0x846CA68B
+    x = x ^ (x >> 16)
+    return x
+
+
+def hash_combine(h, v):
+    """Fold value ``v`` into hash state ``h`` (both uint32); order matters."""
+    return mix32(h ^ (v + 0x9E3779B9 + (h << 6) + (h >> 2)))
+
+
+def hash4(a, b, c, d):
+    """Hash of four uint32 operands (arrays or scalars of the same namespace)."""
+    h = mix32(a + 0x3C6EF372)
+    h = hash_combine(h, b)
+    h = hash_combine(h, c)
+    h = hash_combine(h, d)
+    return h
+
+
+def hash3(a, b, c):
+    h = mix32(a + 0x3C6EF372)
+    h = hash_combine(h, b)
+    h = hash_combine(h, c)
+    return h
+
+
+def hash2(a, b):
+    return hash_combine(mix32(a + 0x3C6EF372), b)

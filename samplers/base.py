@@ -1,0 +1,165 @@
+"""Sampler base class, validation and the registry."""
+from __future__ import annotations
+
+import numbers
+from typing import Callable
+
+import numpy as np
+
+from ._xp import NUMPY, namespace_of
+
+
+class SamplerError(ValueError):
+    """A user error in sampler selection (unknown name, randomization, parameter).
+
+    The CLI treats it like :class:`harness.UserError`: one line, exit code 2.
+    """
+
+
+_REGISTRY: dict[str, type["Sampler"]] = {}
+
+
+def register(name: str) -> Callable[[type], type]:
+    """Class decorator registering a sampler under ``name``."""
+
+    def deco(cls):
+        cls.name = name
+        _REGISTRY[name] = cls
+        return cls
+
+    return deco
+
+
+def names() -> list[str]:
+    """Sorted list of registered sampler names."""
+    return sorted(_REGISTRY)
+
+
+def get_class(name: str) -> type["Sampler"]:
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise SamplerError(
+            f"unknown sampler {name!r} (allowed: {', '.join(names())})") from None
+
+
+def _check_nonneg_int(value, what: str, allow_none: bool = False):
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{what} must be a non-negative integer, got {value!r}")
+    if value < 0:
+        raise ValueError(f"{what} must be a non-negative integer, got {value!r}")
+    return int(value)
+
+
+def create(name: str, seed: int = 0, spp: int | None = None, **params) -> "Sampler":
+    """Create a sampler by name.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`names`.
+    seed : int
+        Non-negative 32-bit seed; different seeds give independent randomizations.
+    spp : int, optional
+        Samples per pixel the caller will draw (index in ``[0, spp)``).  Required by
+        samplers that stratify or shuffle (``needs_spp = True``).
+    **params
+        Sampler-specific parameters (e.g. ``randomization`` for ``halton``).
+    """
+    cls = get_class(name)
+    return cls(seed=seed, spp=spp, **params)
+
+
+class Sampler:
+    """A pure, counter-based sampler.
+
+    The value for ``(seed, pixel, index, dim)`` never depends on call order or
+    history.  Subclasses implement :meth:`_sample` once over uint32 arrays of any
+    supported namespace (numpy or Dr.Jit) via the shim in :mod:`samplers._xp`.
+
+    Attributes
+    ----------
+    name : str
+        Registry name.
+    needs_spp : bool
+        True if ``spp`` is required.
+    max_dims : int or None
+        Number of dimensions covered by the sampler's own table/construction; ``None``
+        if unbounded.  What happens past it is documented per sampler.
+    """
+
+    name = "base"
+    needs_spp = False
+    max_dims: int | None = None
+    param_names: tuple[str, ...] = ()
+
+    def __init__(self, seed: int = 0, spp: int | None = None, **params):
+        seed = _check_nonneg_int(seed, "seed")
+        if seed >= 2**32:
+            raise ValueError(f"seed must be < 2**32, got {seed}")
+        spp = _check_nonneg_int(spp, "spp", allow_none=True)
+        if spp is not None and spp == 0:
+            raise ValueError("spp must be a positive integer, got 0")
+        if self.needs_spp and spp is None:
+            raise ValueError(f"sampler {self.name!r} needs spp (the number of samples per pixel)")
+        unknown = set(params) - set(self.param_names)
+        if unknown:
+            allowed = ", ".join(self.param_names) or "none"
+            raise SamplerError(
+                f"sampler {self.name!r} has no parameter {sorted(unknown)[0]!r} (allowed: {allowed})")
+        self.seed = seed
+        self.spp = spp
+        self.params = dict(params)
+
+    # -- public API ---------------------------------------------------------
+    def sample(self, pixel, index, dim):
+        """Sample value in [0, 1) for each lane.
+
+        Parameters
+        ----------
+        pixel, index : uint32 arrays, shape (N,)
+            Flat pixel id ``y * width + x`` and sample index in ``[0, spp)``.
+        dim : int or uint32 array
+            Dimension; an array (one per lane) is accepted for the Dr.Jit bridge.
+
+        Returns
+        -------
+        float32 array (N,) in [0, 1).
+        """
+        xp = namespace_of(pixel)
+        if xp is NUMPY:
+            pixel = np.asarray(pixel)
+            index = np.asarray(index)
+            if pixel.dtype.kind not in "ui" or index.dtype.kind not in "ui":
+                if not (pixel.size == 0 or np.all(np.asarray(pixel) >= 0)):
+                    raise ValueError("pixel must be non-negative integers")
+            pixel = pixel.astype(np.uint32, copy=False)
+            index = index.astype(np.uint32, copy=False)
+            if isinstance(dim, (numbers.Integral,)) and not isinstance(dim, bool):
+                _check_nonneg_int(dim, "dim")
+            elif isinstance(dim, np.ndarray):
+                dim = dim.astype(np.uint32, copy=False)
+            else:
+                raise ValueError(f"dim must be a non-negative integer, got {dim!r}")
+        return self._sample(xp, xp.asuint(pixel), xp.asuint(index), dim)
+
+    def sample_2d(self, pixel, index, dim):
+        """Values for dimensions ``dim`` and ``dim + 1``: array (N, 2) (numpy) or a pair (Dr.Jit)."""
+        a = self.sample(pixel, index, dim)
+        b = self.sample(pixel, index, dim + 1)
+        if namespace_of(pixel) is NUMPY:
+            return np.stack([a, b], axis=-1)
+        return a, b
+
+    def _sample(self, xp, pixel, index, dim):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def describe(self) -> dict:
+        """Name and parameters, for image metadata and result rows."""
+        return {"name": self.name, "seed": self.seed, "spp": self.spp, **self.params}
+
+    def __repr__(self):
+        args = ", ".join(f"{k}={v!r}" for k, v in self.describe().items() if k != "name")
+        return f"samplers.create({self.name!r}, {args})"

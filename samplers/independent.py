@@ -1,0 +1,39 @@
+"""Independent uniform samples and the fixed random sequence."""
+from __future__ import annotations
+
+from ._hash import hash3, hash4
+from .base import Sampler, register
+
+
+@register("random")
+class RandomSampler(Sampler):
+    """Independent uniform values from a counter-based hash of (seed, pixel, index, dim).
+
+    Every dimension is unbounded (``max_dims = None``).  Values are the top 24 bits
+    of the hash, so they are exact float32 numbers in [0, 1).
+
+    References
+    ----------
+    .. [1] M. Jarzynski, M. Olano, "Hash Functions for GPU Rendering", JCGT 9(3), 2020.
+    """
+
+    def _sample(self, xp, pixel, index, dim):
+        seed = xp.opaque(self.seed)
+        d = xp.asuint(dim)
+        return xp.to_float(hash4(seed, pixel, index, d))
+
+
+@register("fixed")
+class FixedSampler(Sampler):
+    """One random sequence of sample vectors, reused unchanged in every pixel.
+
+    Sample ``index`` in dimension ``dim`` has the same value in every pixel: the
+    lecture's "fixed random sequence".  Each pixel integrates with the same point
+    set, so pixel errors are correlated across the image (structured error) instead
+    of being independent noise.  Unbounded in dimension.
+    """
+
+    def _sample(self, xp, pixel, index, dim):
+        seed = xp.opaque(self.seed)
+        d = xp.asuint(dim)
+        return xp.to_float(hash3(seed ^ 0x5F3759DF, index, d))
