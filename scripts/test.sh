@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# samplerbench's test command (the README's second command; .ci/run calls exactly this).
+# Installs what the tests need into ./.venv (idempotent), runs the test suite, then the small
+# CI experiment and the convergence-rate regression check against the committed baseline.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV=${VENV:-.venv}
+[ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
+# shellcheck disable=SC1091
+. "$VENV/bin/activate"
+python -m pip install -q --upgrade pip
+python -m pip install -q -e '.[test]'
+# Headless Chromium for the report's browser test (Debian package; root on CI).
+if ! command -v chromium >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ]; then
+    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \
+      || echo "warning: could not install chromium; the browser test will be skipped"
+  else
+    echo "warning: chromium missing and not root; the browser test will be skipped"
+  fi
+fi
+python -m pytest -q -p no:cacheprovider "$@"
+samplerbench run configs/ci.yaml --out reports/ci/latest
+samplerbench check reports/ci/latest --baseline configs/baselines/ci.json
