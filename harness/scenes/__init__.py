@@ -1,0 +1,13 @@
+"""Scene spec shared by both renderers: YAML scene files and built-in scenes.
+
+>>> from harness.scenes import load_scene, builtin_names
+>>> scene = load_scene("cornell-box", resolution=64)
+
+See :mod:`harness.scenes.loader` for the YAML format and
+:mod:`harness.scenes.spec` for the records and the conventions both renderers share.
+"""
+from .loader import builtin_names, load_scene, parse_scene
+from .spec import Camera, Checkerboard, Diffuse, Integrator, Scene, Shape
+
+__all__ = ["Camera", "Checkerboard", "Diffuse", "Integrator", "Scene", "Shape",
+           "builtin_names", "load_scene", "parse_scene"]
