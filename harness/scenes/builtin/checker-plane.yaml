@@ -27,7 +27,7 @@ shapes:
     type: rectangle
     to_world:
       - scale: 5
-      - rotate: {axis: [1, 0, 0], angle: -135}
+      - rotate: {axis: [1, 0, 0], angle: 45}
       - translate: [0, 1000, -1000]
     material: {type: diffuse, albedo: 0.0}
     emitter: {type: area, radiance: 60000}
