@@ -1,0 +1,556 @@
+"""Mitsuba 3 renderer adapter, native samplers, and the shared-sampler bridge plugin.
+
+The adapter converts a :class:`harness.scenes.spec.Scene` into Mitsuba objects
+(meshes built from the scene's exact vertex/face/uv arrays, two-sided diffuse or
+checkerboard BSDFs, one-sided area emitters, a ``perspective`` sensor with an
+``hdrfilm`` and a **box** reconstruction filter, and the ``path`` integrator with the
+scene's ``max_depth``/``rr_depth``) and renders it in a JIT variant
+(``llvm_ad_rgb`` by default, ``cuda_ad_rgb`` where a GPU exists).
+
+Two kinds of samplers are supported:
+
+* the shared samplers of :mod:`samplers` (``random``, ``halton``, ...), evaluated on
+  Dr.Jit arrays inside Mitsuba's kernels by :class:`the bridge plugin
+  <bridge_class>` registered as ``samplerbench``;
+* Mitsuba's own samplers as comparison rows, named ``mitsuba:<plugin>``
+  (:data:`NATIVE_SAMPLERS`); they exist only for this renderer.
+
+Mitsuba is imported lazily (inside functions), so importing this module is cheap
+and never touches the LLVM library.
+
+References
+----------
+.. [1] W. Jakob, S. Speierer, N. Roussel, M. Nimier-David, D. Vicini, T. Zeltner,
+   B. Nicolet, M. Crespo, V. Leroy, Z. Zhang, "Mitsuba 3 renderer", 2022,
+   https://mitsuba-renderer.org
+.. [2] W. Jakob, S. Speierer, N. Roussel, D. Vicini, "Dr.Jit: A Just-In-Time
+   Compiler for Differentiable Rendering", ACM TOG 41(4), 2022 (symbolic loops whose
+   state includes the sampler's Dr.Jit arrays).
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+
+from harness import RendererError
+
+#: Mitsuba's sampler plugins usable as comparison rows, with the parameters each
+#: accepts besides ``sample_count``/``seed`` and the rule its ``sample_count`` obeys
+#: (Mitsuba rounds other counts up, which would silently change spp; we refuse).
+NATIVE_SAMPLERS: dict[str, dict] = {
+    "independent": {"params": (), "rule": "any spp"},
+    "stratified": {"params": ("jitter",), "rule": "spp a perfect square"},
+    "multijitter": {"params": ("jitter",), "rule": "any spp"},
+    "orthogonal": {"params": ("jitter", "strength"), "rule": "spp the square of a prime"},
+    "ldsampler": {"params": (), "rule": "spp a power of two that Mitsuba keeps (4, 16, 64, ...)"},
+}
+NATIVE_PREFIX = "mitsuba:"
+
+#: Name under which the bridge plugin is registered with ``mi.register_sampler``.
+BRIDGE_PLUGIN = "samplerbench"
+
+DEFAULT_VARIANT = "llvm_ad_rgb"
+
+#: Lanes (pixels x samples) per kernel launch; more samples are rendered in passes.
+#: Memory of Mitsuba's wavefront path tracer grows linearly with it (about 0.5 kB
+#: per lane in ``llvm_ad_rgb``), so 2**22 lanes stay near 2 GB.
+DEFAULT_MAX_LANES = 1 << 22
+
+
+def native_sampler_names() -> list[str]:
+    """``mitsuba:<plugin>`` names of the native samplers (no Mitsuba import)."""
+    return [NATIVE_PREFIX + n for n in NATIVE_SAMPLERS]
+
+
+def is_native(sampler_name: str) -> bool:
+    return isinstance(sampler_name, str) and sampler_name.startswith(NATIVE_PREFIX)
+
+
+# ---------------------------------------------------------------------------
+# Importing Mitsuba in a chosen variant
+# ---------------------------------------------------------------------------
+
+def load_mitsuba(variant: str = DEFAULT_VARIANT):
+    """Import Mitsuba, set ``variant`` and return the ``mitsuba`` module.
+
+    For LLVM variants the LLVM shared library is located first
+    (:func:`harness.llvm.ensure_llvm`); for CUDA variants a GPU must be present.
+
+    Raises
+    ------
+    RendererError
+        Unknown/unavailable variant, no LLVM library, or no CUDA device.
+    """
+    if not isinstance(variant, str) or not variant.endswith("_rgb"):
+        raise RendererError(f"Mitsuba variant {variant!r} is not an RGB variant; scenes are RGB",
+                            key="variant", allowed="llvm_ad_rgb, cuda_ad_rgb, scalar_rgb")
+    if variant.startswith("llvm"):
+        from harness.llvm import ensure_llvm
+
+        ensure_llvm()
+    try:
+        import drjit as dr
+        import mitsuba as mi
+    except ImportError as e:  # pragma: no cover - mitsuba is a dependency
+        raise RendererError(f"Mitsuba 3 is not importable ({e})", allowed="pip install mitsuba") from None
+    if variant not in mi.variants():
+        raise RendererError(f"Mitsuba variant {variant!r} is not compiled into this Mitsuba",
+                            key="variant",
+                            allowed=", ".join(v for v in mi.variants() if v.endswith("_rgb")))
+    if variant.startswith("cuda") and not dr.has_backend(dr.JitBackend.CUDA):
+        raise RendererError(f"Mitsuba variant {variant!r} needs an NVIDIA GPU with a CUDA driver; "
+                            "none was found", key="variant", allowed="llvm_ad_rgb")
+    if variant.startswith("llvm") and not dr.has_backend(dr.JitBackend.LLVM):
+        from harness.llvm import INSTALL_HINT, ENV
+        import os
+
+        raise RendererError(f"Dr.Jit's LLVM backend did not start with {ENV}="
+                            f"{os.environ.get(ENV)!r}", key="variant", allowed=INSTALL_HINT)
+    if mi.variant() != variant:
+        mi.set_variant(variant)
+    return mi
+
+
+# ---------------------------------------------------------------------------
+# The bridge plugin
+# ---------------------------------------------------------------------------
+
+_BRIDGE_CLASSES: dict[str, type] = {}
+
+
+def bridge_class(mi):
+    """The bridge ``mi.Sampler`` subclass for the current variant (registered once).
+
+    The plugin (``{'type': 'samplerbench', ...}``) takes the properties
+
+    ``shared`` (str)
+        shared sampler name (:func:`samplers.names`);
+    ``params`` (str)
+        JSON object of the shared sampler's parameters (default ``{}``);
+    ``seed`` (int)
+        seed of the shared sampler (Mitsuba's own ``seed`` argument is ignored: the
+        shared sampler's seed is an opaque Dr.Jit value, so a new seed reuses the
+        compiled kernel);
+    ``sample_count`` (int)
+        samples per pixel of this render call;
+    ``total_spp`` (int)
+        samples per pixel of the whole estimate, given to the shared sampler as
+        ``spp`` (stratifying samplers need it); default ``sample_offset +
+        sample_count``;
+    ``sample_offset`` (int)
+        index of this call's first sample (default 0), so that an estimate rendered
+        in several calls uses indices ``[0, total_spp)`` exactly once;
+    ``pixel_count`` (int)
+        film width x height; the lane layout is derived from it (default: one pass,
+        i.e. ``sample_count`` lanes per pixel).
+
+    Lane layout.  Mitsuba's ``SamplingIntegrator::render`` launches
+    ``pixels x spp_per_pass`` lanes and gives lane ``l`` the pixel
+    ``l // spp_per_pass`` (``y * width + x``), so the bridge sets
+    ``pixel = l // spp_per_pass`` and ``index = sample_offset + l % spp_per_pass``,
+    and :meth:`advance` (called between Mitsuba's own passes) adds
+    ``spp_per_pass`` to the index.
+
+    State.  The dimension counter, pixel and sample ids are per-lane Dr.Jit
+    ``UInt32`` arrays stored on the object.  Mitsuba's symbolic loops traverse them
+    as loop state, so each bounce reads the current counter; a Python ``int``
+    counter would be traced once and give every bounce the same numbers.
+    """
+    key = mi.variant()
+    if key in _BRIDGE_CLASSES:
+        return _BRIDGE_CLASSES[key]
+    import drjit as dr
+    import samplers
+
+    UInt32 = mi.UInt32
+
+    class SharedSamplerBridge(mi.Sampler):
+        """A shared :mod:`samplers` sampler evaluated on Dr.Jit arrays (see :func:`bridge_class`)."""
+
+        def __init__(self, props):
+            super().__init__(props)
+            self._config = {
+                "shared": props.get("shared", "random"),
+                "params": props.get("params", "{}"),
+                "seed": int(props.get("seed", 0)),
+                "sample_offset": int(props.get("sample_offset", 0)),
+                "pixel_count": int(props.get("pixel_count", 0)),
+                "total_spp": int(props.get("total_spp", 0)),
+            }
+            try:
+                self._params = json.loads(self._config["params"])
+            except json.JSONDecodeError as e:
+                raise RendererError(f"bridge sampler: params is not JSON ({e})", key="params") from None
+            self._built_for = None
+            self._build()
+            self.dim = UInt32(0)
+            self.pixel = UInt32(0)
+            self.index = UInt32(0)
+            self.spw = 1
+
+        def _total_spp(self) -> int:
+            return self._config["total_spp"] or (self._config["sample_offset"] + self.sample_count())
+
+        def _build(self):
+            spp = self._total_spp()
+            if self._built_for != spp:
+                self.shared = samplers.create(self._config["shared"], seed=self._config["seed"],
+                                              spp=spp, **self._params)
+                self._built_for = spp
+
+        def seed(self, seed, wavefront_size=0xFFFFFFFF):
+            # Mitsuba's seed is ignored on purpose (see the plugin docs).
+            self._build()
+            npix = self._config["pixel_count"]
+            spw = wavefront_size // npix if npix and wavefront_size >= npix else self.sample_count()
+            spw = max(int(spw), 1)
+            self.spw = spw
+            lane = dr.arange(UInt32, wavefront_size)
+            spw_o = dr.opaque(UInt32, spw)
+            self.pixel = lane // spw_o
+            self.index = lane - self.pixel * spw_o + dr.opaque(UInt32, self._config["sample_offset"])
+            self.dim = dr.zeros(UInt32, wavefront_size)
+
+        def next_1d(self, active=True):
+            u = self.shared.sample(self.pixel, self.index, self.dim)
+            self.dim = self.dim + 1
+            return mi.Float(u)
+
+        def next_2d(self, active=True):
+            a = self.next_1d(active)
+            b = self.next_1d(active)
+            return mi.Point2f(a, b)
+
+        def advance(self):
+            self.index = self.index + self.spw
+            self.dim = dr.zeros(UInt32, dr.width(self.index))
+
+        def schedule_state(self):
+            dr.schedule(self.dim, self.pixel, self.index)
+
+        def clone(self):
+            props = mi.Properties(BRIDGE_PLUGIN)
+            for k, v in self._config.items():
+                props[k] = v
+            props["sample_count"] = self.sample_count()
+            other = SharedSamplerBridge(props)
+            other.dim = UInt32(self.dim)
+            other.pixel = UInt32(self.pixel)
+            other.index = UInt32(self.index)
+            other.spw = self.spw
+            return other
+
+        def to_string(self):
+            return f"SharedSamplerBridge[{self.shared!r}]"
+
+    mi.register_sampler(BRIDGE_PLUGIN, lambda props: SharedSamplerBridge(props))
+    _BRIDGE_CLASSES[key] = SharedSamplerBridge
+    return SharedSamplerBridge
+
+
+# ---------------------------------------------------------------------------
+# Scene conversion
+# ---------------------------------------------------------------------------
+
+def _rgb(value) -> dict:
+    return {"type": "rgb", "value": [float(x) for x in value]}
+
+
+def bsdf_dict(material) -> dict:
+    """Mitsuba BSDF dict for a scene material (two-sided, our convention)."""
+    kind = getattr(material, "type", None)
+    if kind == "diffuse":
+        reflectance = _rgb(material.albedo)
+    elif kind == "checkerboard":
+        import mitsuba as mi
+
+        sx, sy = (float(s) for s in material.uv_scale)
+        reflectance = {"type": "checkerboard", "color0": _rgb(material.color0),
+                       "color1": _rgb(material.color1),
+                       "to_uv": mi.ScalarTransform4f().scale([sx, sy, 1.0])}
+    else:
+        raise RendererError(f"Mitsuba adapter: unsupported material {material!r}",
+                            allowed="Diffuse, Checkerboard")
+    return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
+
+
+def mesh_from_shape(mi, shape):
+    """A ``mi.Mesh`` with the shape's exact world-space arrays (face normals only)."""
+    import drjit as dr
+
+    v = np.ascontiguousarray(shape.vertices, dtype=np.float32)
+    f = np.ascontiguousarray(shape.faces, dtype=np.uint32)
+    has_uv = shape.uv is not None
+    props = mi.Properties()
+    props["bsdf"] = mi.load_dict(bsdf_dict(shape.material))
+    if shape.emitter is not None:
+        props["emitter"] = mi.load_dict({"type": "area", "radiance": _rgb(shape.emitter)})
+    mesh = mi.Mesh(shape.name, len(v), len(f), props=props,
+                   has_vertex_normals=False, has_vertex_texcoords=has_uv)
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = dr.ravel(mi.TensorXf(v))
+    params["faces"] = dr.ravel(mi.TensorXu(f))
+    if has_uv:
+        params["vertex_texcoords"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(shape.uv, np.float32)))
+    params.update()
+    return mesh
+
+
+def sensor_dict(mi, camera, sampler: dict | None = None) -> dict:
+    """``perspective`` sensor + ``hdrfilm`` (box filter, float32 RGB)."""
+    d = {
+        "type": "perspective",
+        "fov": float(camera.fov),
+        "fov_axis": camera.fov_axis,
+        "to_world": mi.ScalarTransform4f().look_at(origin=[float(x) for x in camera.origin],
+                                                   target=[float(x) for x in camera.target],
+                                                   up=[float(x) for x in camera.up]),
+        "film": {
+            "type": "hdrfilm",
+            "width": int(camera.width),
+            "height": int(camera.height),
+            "rfilter": {"type": "box"},
+            "pixel_format": "rgb",
+            "component_format": "float32",
+        },
+    }
+    if sampler is not None:
+        d["sampler"] = sampler
+    return d
+
+
+def integrator_dict(integrator, samples_per_pass: int | None = None) -> dict:
+    d = {"type": "path", "max_depth": int(integrator.max_depth),
+         "rr_depth": int(integrator.rr_depth), "hide_emitters": False}
+    if samples_per_pass is not None:
+        d["samples_per_pass"] = int(samples_per_pass)
+    return d
+
+
+def scene_dict(mi, scene, sampler: dict | None = None) -> dict:
+    """Full Mitsuba scene dict for ``scene`` (meshes are ready ``mi.Mesh`` objects)."""
+    d = {"type": "scene", "integrator": integrator_dict(scene.integrator),
+         "sensor": sensor_dict(mi, scene.camera, sampler)}
+    for i, shape in enumerate(scene.shapes):
+        d[f"shape_{i:03d}_{shape.name}"] = mesh_from_shape(mi, shape)
+    return d
+
+
+# ---------------------------------------------------------------------------
+# The renderer
+# ---------------------------------------------------------------------------
+
+class _quiet_log:
+    """Raise Mitsuba's log level to Error inside a ``with`` block."""
+
+    def __init__(self, mi):
+        self.logger = mi.Thread.thread().logger()
+        self.mi = mi
+
+    def __enter__(self):
+        self.level = self.logger.log_level()
+        self.logger.set_log_level(self.mi.LogLevel.Error)
+
+    def __exit__(self, *exc):
+        self.logger.set_log_level(self.level)
+        return False
+
+
+def _largest_divisor_at_most(n: int, limit: int) -> int:
+    limit = max(1, min(n, limit))
+    for d in range(limit, 0, -1):
+        if n % d == 0:
+            return d
+    return 1
+
+
+class MitsubaRenderer:
+    """Mitsuba 3 behind the :class:`harness.renderers.Renderer` protocol.
+
+    Parameters
+    ----------
+    variant : str
+        ``llvm_ad_rgb`` (default, CPU), ``cuda_ad_rgb`` (NVIDIA GPU) or
+        ``scalar_rgb`` (native samplers only: a Python sampler in a scalar variant
+        would be called from C++ once per sample).
+    threads : int, optional
+        Dr.Jit worker threads (``dr.set_thread_count``); default: all cores.
+    max_lanes : int
+        Largest ``pixels x samples`` per kernel launch; higher spp renders in
+        several passes of Mitsuba's integrator (the bridge continues the sample
+        index across passes, native samplers do their own bookkeeping).
+
+    Notes
+    -----
+    ``Image.nan_count`` counts *pixels* whose value is NaN/Inf: Mitsuba accumulates
+    samples inside its kernels and does not report individual invalid samples, so
+    per-sample counts are not available from this renderer.
+    """
+
+    name = "mitsuba"
+
+    def __init__(self, variant: str = DEFAULT_VARIANT, threads: int | None = None,
+                 max_lanes: int = DEFAULT_MAX_LANES):
+        self.variant = variant
+        self.threads = threads
+        self.max_lanes = int(max_lanes)
+        self._scene_cache: dict[str, object] = {}
+        self._mi = None
+
+    # -- setup --------------------------------------------------------------
+    def _mitsuba(self):
+        mi = load_mitsuba(self.variant)
+        if self._mi is None:
+            if self.threads is not None:
+                import drjit as dr
+
+                dr.set_thread_count(int(self.threads))
+            self._mi = mi
+        return mi
+
+    def version(self) -> str:
+        mi = self._mitsuba()
+        import drjit as dr
+
+        return f"mitsuba {mi.__version__} drjit {dr.__version__} {self.variant}"
+
+    def versions(self) -> dict:
+        mi = self._mitsuba()
+        import drjit as dr
+        import os
+
+        v = {"mitsuba": mi.__version__, "drjit": dr.__version__, "variant": self.variant}
+        if self.variant.startswith("llvm"):
+            v["libllvm"] = os.environ.get("DRJIT_LIBLLVM_PATH")
+        return v
+
+    def supports_sampler(self, sampler_name: str) -> bool:
+        if is_native(sampler_name):
+            return sampler_name[len(NATIVE_PREFIX):] in NATIVE_SAMPLERS
+        import samplers
+
+        return sampler_name in samplers.names() and not self.variant.startswith("scalar")
+
+    def allowed_samplers(self) -> list[str]:
+        import samplers
+
+        shared = [] if self.variant.startswith("scalar") else samplers.names()
+        return shared + native_sampler_names()
+
+    # -- sampler dicts ---------------------------------------------------------
+    def sampler_dict(self, sampler_name: str, sampler_params: dict | None, spp: int, seed: int,
+                     pixel_count: int, sample_offset: int = 0, total_spp: int | None = None) -> dict:
+        """The Mitsuba sampler dict for a shared or native sampler name."""
+        params = dict(sampler_params or {})
+        if is_native(sampler_name):
+            plugin = sampler_name[len(NATIVE_PREFIX):]
+            if plugin not in NATIVE_SAMPLERS:
+                raise RendererError(f"unknown native Mitsuba sampler {sampler_name!r}",
+                                    key="sampler", allowed=", ".join(native_sampler_names()))
+            bad = set(params) - set(NATIVE_SAMPLERS[plugin]["params"])
+            if bad:
+                raise RendererError(f"{sampler_name} has no parameter {sorted(bad)[0]!r}",
+                                    key="sampler_params",
+                                    allowed=", ".join(NATIVE_SAMPLERS[plugin]["params"]) or "none")
+            return {"type": plugin, "sample_count": int(spp), "seed": int(seed), **params}
+        import samplers
+
+        if sampler_name not in samplers.names():
+            raise RendererError(f"renderer 'mitsuba' has no sampler {sampler_name!r}", key="sampler",
+                                allowed=", ".join(self.allowed_samplers()))
+        if self.variant.startswith("scalar"):
+            raise RendererError(
+                f"shared sampler {sampler_name!r} needs a JIT variant: in {self.variant!r} Mitsuba "
+                "would call the Python sampler once per sample", key="variant",
+                allowed="llvm_ad_rgb, cuda_ad_rgb (or a mitsuba:<native> sampler)")
+        return {"type": BRIDGE_PLUGIN, "shared": sampler_name, "params": json.dumps(params, sort_keys=True),
+                "seed": int(seed), "sample_count": int(spp), "pixel_count": int(pixel_count),
+                "sample_offset": int(sample_offset), "total_spp": int(total_spp or spp + sample_offset)}
+
+    def _check_native_count(self, mi, sampler_name, sampler_obj, spp):
+        got = sampler_obj.sample_count()
+        if got != spp:
+            plugin = sampler_name[len(NATIVE_PREFIX):]
+            raise RendererError(f"{sampler_name} cannot draw spp={spp} (Mitsuba would use {got})",
+                                key="spp", allowed=NATIVE_SAMPLERS[plugin]["rule"])
+
+    # -- scenes -----------------------------------------------------------------
+    def mitsuba_scene(self, scene):
+        """The loaded ``mi.Scene`` for ``scene`` (cached by content hash and variant)."""
+        mi = self._mitsuba()
+        key = f"{self.variant}:{scene.content_hash()}"
+        if key not in self._scene_cache:
+            d = scene_dict(mi, scene)
+            # The sensor/integrator are created per render call; keep the scene's own small.
+            self._scene_cache[key] = mi.load_dict(d)
+        return self._scene_cache[key]
+
+    # -- rendering ---------------------------------------------------------------
+    def render(self, scene, sampler_name: str, sampler_params: dict | None, spp: int, seed: int):
+        """Render ``scene`` with ``spp`` samples per pixel and return an Image.
+
+        Returns
+        -------
+        harness.images.Image
+            float32 (H, W, 3) linear RGB, box filter, metadata as in
+            ``docs/ARCHITECTURE.md``; ``nan_count`` counts NaN/Inf *pixels* (see the
+            class notes).
+        """
+        from harness.images import Image
+
+        if not isinstance(spp, (int, np.integer)) or isinstance(spp, bool) or spp < 1:
+            raise RendererError(f"spp must be a positive integer, got {spp!r}", key="spp")
+        if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= seed < 2**32:
+            raise RendererError(f"seed must be an integer in [0, 2**32), got {seed!r}", key="seed")
+        spp, seed = int(spp), int(seed)
+        mi = self._mitsuba()
+        if not self.variant.startswith("scalar"):
+            bridge_class(mi)  # registers the plugin for this variant
+        cam = scene.camera
+        npix = int(cam.width) * int(cam.height)
+        sd = self.sampler_dict(sampler_name, sampler_params, spp, seed, npix)
+
+        mscene = self.mitsuba_scene(scene)
+        per_pass = _largest_divisor_at_most(spp, max(1, self.max_lanes // npix))
+        n_passes = spp // per_pass
+        t0 = time.perf_counter()
+        # Mitsuba warns when it rounds a native sample count (we refuse instead) and
+        # on the deprecated 'samples_per_pass', which is what makes it call
+        # Sampler.advance() between passes; neither belongs in every render's log.
+        with _quiet_log(mi):
+            sensor = mi.load_dict(sensor_dict(mi, cam, sd))
+            if is_native(sampler_name):
+                self._check_native_count(mi, sampler_name, sensor.sampler(), spp)
+            integ = mi.load_dict(integrator_dict(scene.integrator, per_pass if n_passes > 1 else None))
+            img = mi.render(mscene, sensor=sensor, integrator=integ, spp=spp, seed=seed)
+            pixels = np.array(img, dtype=np.float32)
+        seconds = time.perf_counter() - t0
+        if pixels.ndim != 3 or pixels.shape[2] < 3:
+            raise RendererError(f"Mitsuba returned an image of shape {pixels.shape}")
+        pixels = np.ascontiguousarray(pixels[..., :3])
+        bad = ~np.isfinite(pixels).all(axis=2)
+        nan_count = int(bad.sum())
+        if nan_count:
+            pixels[bad] = 0.0
+
+        meta = {
+            "scene": scene.name,
+            "scene_hash": scene.content_hash(),
+            "renderer": self.name,
+            "renderer_version": self.version(),
+            "sampler": sampler_name,
+            "sampler_params": dict(sampler_params or {}),
+            "spp": spp,
+            "seed": seed,
+            "max_depth": int(scene.integrator.max_depth),
+            "rr_depth": int(scene.integrator.rr_depth),
+            "width": int(cam.width),
+            "height": int(cam.height),
+            "versions": self.versions(),
+            "passes": n_passes,
+            "nan_count_unit": "pixels",
+        }
+        return Image(pixels=pixels, metadata=meta, nan_count=nan_count, render_seconds=seconds)
