@@ -10,3 +10,5 @@ from .base import Sampler, SamplerError, create, get_class, names, register
 from . import independent  # noqa: F401  (registers random, fixed)
 
 __all__ = ["Sampler", "SamplerError", "create", "get_class", "names", "register"]
+from . import halton  # noqa: F401,E402  (registers halton, halton_fixed)
+from . import stratified  # noqa: F401,E402

@@ -43,3 +43,12 @@ def hash3(a, b, c):
 
 def hash2(a, b):
     return hash_combine(mix32(a + 0x3C6EF372), b)
+
+
+def reverse_bits32(x):
+    """Bit reversal of uint32 values by five swap steps (array-generic)."""
+    x = ((x >> 1) & 0x55555555) | ((x & 0x55555555) << 1)
+    x = ((x >> 2) & 0x33333333) | ((x & 0x33333333) << 2)
+    x = ((x >> 4) & 0x0F0F0F0F) | ((x & 0x0F0F0F0F) << 4)
+    x = ((x >> 8) & 0x00FF00FF) | ((x & 0x00FF00FF) << 8)
+    return (x >> 16) | (x << 16)

@@ -24,6 +24,10 @@ class NumpyXP:
     def asuint(x, like=None):
         """Cast to a uint32 array (broadcast to ``like``'s shape if given)."""
         a = np.asarray(x, dtype=np.uint32) if not isinstance(x, np.ndarray) or x.dtype != np.uint32 else x
+        if a.ndim == 0:
+            # shape (1,), not 0-d: 0-d arithmetic behaves like numpy scalars and warns on
+            # the wrap-around the hashes rely on
+            a = a.reshape(1)
         if like is not None and a.shape != np.shape(like):
             a = np.broadcast_to(a, np.shape(like)).copy()
         return a
@@ -55,6 +59,43 @@ class NumpyXP:
     def is_array(x):
         return isinstance(x, np.ndarray)
 
+    @staticmethod
+    def div(a, b):
+        """Unsigned ``a // b`` (``b`` > 0, an int or an array)."""
+        return a // b
+
+    @staticmethod
+    def mod(a, b):
+        # ``a - (a // b) * b`` is ~3x faster than numpy's ``%`` on uint32 (libdivide).
+        return a - (a // b) * b
+
+    @staticmethod
+    def mulhi(a, b):
+        """High 32 bits of the 64-bit product of two uint32 values."""
+        return ((a.astype(np.uint64) * np.uint64(b) if not isinstance(b, np.ndarray)
+                 else a.astype(np.uint64) * b.astype(np.uint64)) >> np.uint64(32)).astype(np.uint32)
+
+    @staticmethod
+    def to_u64(a):
+        return np.asarray(a).astype(np.uint64)
+
+    @staticmethod
+    def to_u32(a):
+        """Truncating cast (uint64 -> low 32 bits, or uint32 unchanged)."""
+        return np.asarray(a).astype(np.uint32)
+
+    @staticmethod
+    def minimum(a, b):
+        return np.minimum(a, b)
+
+    @staticmethod
+    def maximum(a, b):
+        return np.maximum(a, b)
+
+    @staticmethod
+    def full_like(x, value):
+        return np.full(np.shape(x), value, dtype=np.uint32)
+
 
 class DrJitXP:
     """Dr.Jit implementation of the shim (``drjit.llvm`` or ``drjit.cuda``)."""
@@ -68,6 +109,7 @@ class DrJitXP:
         self.m = module  # drjit.llvm / drjit.cuda (or their .ad)
         self.UInt32 = module.UInt32
         self.Float = module.Float
+        self._tables: dict = {}
 
     def asuint(self, x, like=None):
         if isinstance(x, self.UInt32):
@@ -80,9 +122,20 @@ class DrJitXP:
         return self.dr.select(cond, a, b)
 
     def gather(self, table, index):
-        if not isinstance(table, self.UInt32) and not isinstance(table, self.Float):
-            tab = np.asarray(table)
-            table = self.UInt32(tab.astype(np.uint32)) if tab.dtype.kind in "ui" else self.Float(tab.astype(np.float32))
+        """``table[index]``; numpy tables are uploaded once and cached by identity."""
+        if isinstance(table, np.ndarray):
+            key = id(table)
+            hit = self._tables.get(key)
+            if hit is None or hit[0] is not table:
+                if table.dtype == np.uint64:
+                    arr = self.m.UInt64(table)
+                elif table.dtype.kind in "ui":
+                    arr = self.UInt32(table.astype(np.uint32))
+                else:
+                    arr = self.Float(table.astype(np.float32))
+                hit = (table, arr)
+                self._tables[key] = hit
+            table = hit[1]
         return self.dr.gather(type(table), table, index)
 
     def to_float(self, u):
@@ -93,6 +146,41 @@ class DrJitXP:
 
     def is_array(self, x):
         return isinstance(x, self.UInt32)
+
+    # Dr.Jit's LLVM backend pads the last SIMD packet; padded lanes of a *per-lane*
+    # divisor read 0 and raise SIGFPE (observed with drjit 1.5 when N is not a multiple of
+    # the packet width).  Clamping the divisor to >= 1 keeps those lanes harmless.
+    def _divisor(self, b, like):
+        if isinstance(b, (int, np.integer)):
+            return int(b)
+        return self.dr.maximum(b, type(b)(1))
+
+    def div(self, a, b):
+        return a // self._divisor(b, a)
+
+    def mod(self, a, b):
+        b = self._divisor(b, a)
+        return a - (a // b) * b
+
+    def mulhi(self, a, b):
+        if isinstance(b, (int, np.integer)):
+            b = self.UInt32(int(b))
+        return self.dr.mul_hi(a, b)
+
+    def to_u64(self, a):
+        return self.m.UInt64(a)
+
+    def to_u32(self, a):
+        return self.UInt32(a)
+
+    def minimum(self, a, b):
+        return self.dr.minimum(a, b)
+
+    def maximum(self, a, b):
+        return self.dr.maximum(a, b)
+
+    def full_like(self, x, value):
+        return self.dr.full(self.UInt32, int(value), self.dr.width(x))
 
 
 NUMPY = NumpyXP()

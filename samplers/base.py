@@ -16,6 +16,8 @@ class SamplerError(ValueError):
     """
 
 
+_CHUNK = 1 << 15
+
 _REGISTRY: dict[str, type["Sampler"]] = {}
 
 
@@ -51,6 +53,18 @@ def _check_nonneg_int(value, what: str, allow_none: bool = False):
     if value < 0:
         raise ValueError(f"{what} must be a non-negative integer, got {value!r}")
     return int(value)
+
+
+def _as_uint_array(x, what: str) -> np.ndarray:
+    """Validate a numpy index array (non-negative integers < 2**32) and cast to uint32."""
+    a = np.asarray(x)
+    if a.dtype == np.uint32:
+        return a
+    if a.dtype.kind not in "ui" or a.dtype == bool:
+        raise ValueError(f"{what} must be an array of non-negative integers, got dtype {a.dtype}")
+    if a.size and (a.min() < 0 or a.max() >= 2**32):
+        raise ValueError(f"{what} must be non-negative integers < 2**32")
+    return a.astype(np.uint32)
 
 
 def create(name: str, seed: int = 0, spp: int | None = None, **params) -> "Sampler":
@@ -130,19 +144,33 @@ class Sampler:
         """
         xp = namespace_of(pixel)
         if xp is NUMPY:
-            pixel = np.asarray(pixel)
-            index = np.asarray(index)
-            if pixel.dtype.kind not in "ui" or index.dtype.kind not in "ui":
-                if not (pixel.size == 0 or np.all(np.asarray(pixel) >= 0)):
-                    raise ValueError("pixel must be non-negative integers")
-            pixel = pixel.astype(np.uint32, copy=False)
-            index = index.astype(np.uint32, copy=False)
-            if isinstance(dim, (numbers.Integral,)) and not isinstance(dim, bool):
-                _check_nonneg_int(dim, "dim")
+            pixel = _as_uint_array(pixel, "pixel")
+            index = _as_uint_array(index, "index")
+            if isinstance(dim, np.ndarray) and dim.ndim == 0:
+                dim = dim.item()
+            if isinstance(dim, numbers.Integral) and not isinstance(dim, bool):
+                dim = _check_nonneg_int(dim, "dim")
+                if dim >= 2**32:
+                    raise ValueError(f"dim must be < 2**32, got {dim}")
             elif isinstance(dim, np.ndarray):
-                dim = dim.astype(np.uint32, copy=False)
+                dim = _as_uint_array(dim, "dim")
             else:
                 raise ValueError(f"dim must be a non-negative integer, got {dim!r}")
+            if pixel.shape != index.shape:
+                pixel, index = np.broadcast_arrays(pixel, index)
+            if isinstance(dim, np.ndarray) and dim.ndim and dim.shape != pixel.shape:
+                raise ValueError(f"dim array shape {dim.shape} does not match pixel shape {pixel.shape}")
+            n = pixel.size
+            if n > _CHUNK and pixel.ndim == 1:
+                # cache-sized chunks: every op's temporaries stay in L2 (values are per lane,
+                # so chunking cannot change them)
+                out = np.empty(n, dtype=np.float32)
+                for a in range(0, n, _CHUNK):
+                    sl = slice(a, a + _CHUNK)
+                    d = dim[sl] if isinstance(dim, np.ndarray) and dim.ndim else dim
+                    out[sl] = self._sample(xp, pixel[sl], index[sl], d)
+                return out
+            return self._sample(xp, pixel, index, dim)
         return self._sample(xp, xp.asuint(pixel), xp.asuint(index), dim)
 
     def sample_2d(self, pixel, index, dim):

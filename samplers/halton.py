@@ -1,0 +1,264 @@
+"""Halton sequences: radical inverses in prime bases, with per-pixel randomizations.
+
+Dimension ``d`` uses the radical inverse in base ``b = prime(d)`` (2, 3, 5, ...).  All
+arithmetic is exact unsigned-integer arithmetic on uint32 (and uint64 for one final
+scaling) so numpy and Dr.Jit give bit-identical results.
+
+Digits and precision
+--------------------
+With ``n`` digits the radical inverse is the integer ``R = sum_k e_k b^(n-1-k)`` (``e_k``
+the possibly scrambled ``k``-th digit of the index, least significant first) and the
+returned value is ``floor(R * 2^32 / b^n) / 2^32`` truncated to 24 bits.
+
+* ``none`` and ``rotation`` use ``n = D_b``, the largest ``n`` with ``b^n <= 2^32``
+  (32 digits in base 2, 20 in base 3, ...): the exact radical inverse of
+  ``index mod b^D_b``.  Indices past ``b^D_b`` wrap, which is far beyond any sample count
+  (``3^20 > 3.4e9``).
+* ``permute`` and ``owen`` scramble all ``n`` digits, where ``n`` is the number of base-``b``
+  digits of ``spp - 1`` (``D_b`` when ``spp`` is None).  The infinitely many digits below
+  them (zeros in the unscrambled expansion, random after scrambling) are drawn as one
+  uniform hash value scaled to ``[0, b^-n)``, which has exactly the distribution of the
+  scrambled infinite expansion.  Index digits above ``n`` (``index >= b^n >= spp``) are
+  folded into that hash: such samples stay uniform and independent but are no longer part
+  of the low-discrepancy point set.  So these values depend on ``spp``.
+
+Randomizations (all per pixel, seeded by a hash of (seed, pixel, dim))
+---------------------------------------------------------------------
+``none``
+    The plain radical inverse, identical in every pixel.  ``halton_fixed`` is this mode
+    under the lecture's name; ``halton`` with ``randomization="none"`` is the same point
+    set (no global-over-the-image Halton is offered: the experiment of interest is the
+    regular pattern repeated in every pixel).
+``rotation``
+    Cranley–Patterson rotation: a random shift added modulo 1, on the 2^-32 grid.
+``permute``
+    Random digit permutations: digit position ``k`` of dimension ``d`` in a pixel is
+    mapped by its own random permutation ``pi_k``.
+``owen``
+    Owen's nested scrambling: the permutation of digit ``k`` depends on the preceding
+    digits ``e_0 .. e_(k-1)`` (hash chain), i.e. a random permutation per node of the
+    ``b``-ary digit tree.
+
+Permutations are drawn uniformly from the affine group of Z_b,
+``pi(x) = (a x + c) mod b`` with ``a in [1, b)`` and ``c in [0, b)``.  For prime ``b`` this
+group is sharply 2-transitive: a single point is uniform and a pair of distinct digits is
+mapped to a uniformly random pair of distinct digits.  Owen's variance formula for scrambled
+nets depends only on these one- and two-point laws, so the variance equals that of fully
+random permutations (Matoušek 1998); for b <= 3 the affine group is the whole symmetric
+group.
+
+Dimensions past the prime table
+-------------------------------
+``max_dims = 1000`` primes (up to 7919).  Dimensions ``>= 1000`` return independent uniform
+values (the ``random`` sampler's hash with a different salt): defined, uniform and
+uncorrelated, but not low-discrepancy.
+
+References
+----------
+.. [1] J. H. Halton, "On the efficiency of certain quasi-random sequences of points in
+   evaluating multi-dimensional integrals", Numer. Math. 2 (1960) 84-90.
+.. [2] R. Cranley, T. N. L. Patterson, "Randomization of number theoretic methods for
+   multiple integration", SIAM J. Numer. Anal. 13(6) (1976) 904-914.
+.. [3] A. B. Owen, "Randomly permuted (t,m,s)-nets and (t,s)-sequences", in Monte Carlo and
+   Quasi-Monte Carlo Methods in Scientific Computing, Springer (1995) 299-317.
+.. [4] J. Matoušek, "On the L2-discrepancy for anchored boxes", J. Complexity 14 (1998)
+   527-556 (random linear digit scrambling).
+.. [5] M. Pharr, W. Jakob, G. Humphreys, "Physically Based Rendering", 4th ed., sec. 8.6
+   (Halton sampler, digit permutations, Owen scrambling).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ._hash import hash3, hash4, mix32, reverse_bits32
+from .base import Sampler, SamplerError, register
+
+N_PRIMES = 1000
+
+
+def first_primes(n: int) -> np.ndarray:
+    """The first ``n`` primes (sieve of Eratosthenes), uint32."""
+    limit = max(16, int(n * (np.log(n + 1) + np.log(np.log(n + 2)) + 2)))
+    sieve = np.ones(limit, dtype=bool)
+    sieve[:2] = False
+    for p in range(2, int(limit**0.5) + 1):
+        if sieve[p]:
+            sieve[p * p::p] = False
+    return np.flatnonzero(sieve)[:n].astype(np.uint32)
+
+
+PRIMES = first_primes(N_PRIMES)
+
+
+def max_digits(b: int) -> int:
+    """Largest ``n`` with ``b**n <= 2**32``."""
+    n = 0
+    while b ** (n + 1) <= 2**32:
+        n += 1
+    return n
+
+
+def digits_for(b: int, count: int) -> int:
+    """Number of base-``b`` digits of ``count - 1`` (at least 1), capped at :func:`max_digits`."""
+    n, v = 1, b
+    while v < count and n < max_digits(b):
+        n += 1
+        v *= b
+    return n
+
+
+_PAD_SALT = 0xA511E9B3
+_ROT_SALT = 0x68E31DA4
+_SCR_SALT = 0xB5297A4D
+_DIGIT_SALT = 0x1B56C4E9
+_GOLD = 0x9E3779B9
+
+
+class _Tables:
+    """Per-dimension constants for a digit count rule (numpy arrays, gathered by dim)."""
+
+    def __init__(self, ndigits):
+        self.base = PRIMES.copy()
+        self.ndig = np.array([ndigits(int(b)) for b in PRIMES], dtype=np.uint32)
+        self.w0 = np.array([int(b) ** (int(n) - 1) for b, n in zip(PRIMES, self.ndig)], dtype=np.uint32)
+        self.bpow = np.array([int(b) ** int(n) for b, n in zip(PRIMES, self.ndig)], dtype=np.uint64)
+        self.kmax = int(self.ndig.max())
+
+
+_FULL = _Tables(max_digits)
+
+
+@register("halton")
+class HaltonSampler(Sampler):
+    """Halton sequence with per-pixel randomization (see module docstring).
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the randomization.
+    spp : int, optional
+        Samples per pixel; sets the number of scrambled digits for ``permute``/``owen``.
+    randomization : {"owen", "permute", "rotation", "none"}
+        Default ``"owen"``.
+
+    References
+    ----------
+    .. [1] J. H. Halton, Numer. Math. 2 (1960) 84-90.
+    .. [2] A. B. Owen, "Randomly permuted (t,m,s)-nets and (t,s)-sequences" (1995).
+    .. [3] M. Pharr, W. Jakob, G. Humphreys, PBR 4th ed., sec. 8.6.
+    """
+
+    param_names = ("randomization",)
+    randomizations = ("none", "rotation", "permute", "owen")
+    max_dims = N_PRIMES
+
+    def __init__(self, seed=0, spp=None, randomization="owen", **params):
+        if randomization not in self.randomizations:
+            raise SamplerError(
+                f"sampler {self.name!r}: unknown randomization {randomization!r} "
+                f"(allowed: {', '.join(self.randomizations)})")
+        super().__init__(seed=seed, spp=spp, **params)
+        if "randomization" in self.param_names:
+            self.params["randomization"] = randomization
+        self.randomization = randomization
+        if randomization in ("permute", "owen") and spp is not None:
+            self._tab = _Tables(lambda b: digits_for(b, spp))
+        else:
+            self._tab = _FULL
+
+    # ------------------------------------------------------------------
+    def _sample(self, xp, pixel, index, dim):
+        seed = xp.opaque(self.seed)
+        if isinstance(dim, int):
+            if dim >= self.max_dims:
+                return xp.to_float(hash4(seed ^ _PAD_SALT, pixel, index, xp.asuint(dim)))
+            t = self._tab
+            return xp.to_float(self._halton(xp, seed, pixel, index, dim, int(t.base[dim]), int(t.ndig[dim]),
+                                            int(t.w0[dim]), int(t.bpow[dim]), None, int(t.ndig[dim])))
+        # per-lane dimensions (Dr.Jit bridge, or numpy with a dim array)
+        d = xp.asuint(dim)
+        inside = d < self.max_dims
+        dc = xp.minimum(d, self.max_dims - 1)
+        t = self._tab
+        b = xp.gather(t.base, dc)
+        nd = xp.gather(t.ndig, dc)
+        kmax = t.kmax
+        if xp.name == "numpy" and d.size:
+            kmax = int(t.ndig[np.minimum(d, self.max_dims - 1)].max())  # fewer masked iterations
+        u = self._halton(xp, seed, pixel, index, d, b, nd, xp.gather(t.w0, dc), xp.gather(t.bpow, dc), nd, kmax)
+        pad = hash4(seed ^ _PAD_SALT, pixel, index, d)
+        return xp.to_float(xp.where(inside, u, pad))
+
+    def _halton(self, xp, seed, pixel, index, dim, b, n, w, bpow, nmask, kmax):
+        """uint32 fixed-point randomized radical inverse (``nmask``: per-lane digit counts or None)."""
+        mode = self.randomization
+        scalar = nmask is None
+        if scalar and b == 2 and mode in ("none", "rotation"):
+            # n = 32 in base 2: the radical inverse is the bit reversal of the index.
+            u = reverse_bits32(index)
+        else:
+            q = index
+            R = xp.full_like(index, 0)
+            if mode == "permute" or mode == "owen":
+                s0 = hash3(seed ^ _SCR_SALT, pixel, xp.asuint(dim) if scalar else dim)
+                s = s0
+                bb1 = b * (b - 1)
+            for k in range(kmax):
+                q2 = xp.div(q, b)
+                e = q - q2 * b
+                if mode == "permute":
+                    s = mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))
+                if mode == "permute" or mode == "owen":
+                    r = xp.mulhi(s, bb1)          # uniform in [0, b(b-1))
+                    ra = xp.div(r, b)
+                    x = (ra + 1) * e + (r - ra * b)  # a*e + c, a in [1,b), c in [0,b)
+                    if mode == "owen":
+                        # next node of the digit tree: depends on the whole prefix
+                        s_next = mix32(s + (e + 1) * _GOLD)
+                    e = xp.mod(x, b)
+                if scalar:
+                    R = R + e * w
+                    q = q2
+                    if mode == "owen":
+                        s = s_next
+                    w = w // b
+                    if mode in ("none", "rotation") and xp.name == "numpy" and not q.any():
+                        break  # remaining digits are 0 and add nothing: exact early exit
+                else:
+                    active = n > k
+                    R = xp.where(active, R + e * w, R)
+                    q = xp.where(active, q2, q)
+                    if mode == "owen":
+                        s = xp.where(active, s_next, s)
+                    w = xp.div(w, b)
+            u = xp.to_u32(xp.div(xp.to_u64(R) << 32, xp.to_u64(bpow) if not scalar else bpow))
+            if mode == "permute" or mode == "owen":
+                # digits below b^-n: one uniform value (see module docstring); q > 0 only
+                # for index >= b^n
+                if mode == "owen":
+                    tail = mix32(s ^ (q * _GOLD + 0x7F4A7C15))
+                else:
+                    tail = mix32(s0 ^ (q * _GOLD + 0x7F4A7C15))
+                u = u + xp.to_u32(xp.div(xp.to_u64(tail), xp.to_u64(bpow) if not scalar else bpow))
+        if mode == "rotation":
+            u = u + hash3(seed ^ _ROT_SALT, pixel, xp.asuint(dim) if scalar else dim)
+        return u
+
+
+@register("halton_fixed")
+class HaltonFixedSampler(HaltonSampler):
+    """The unrandomized Halton sequence, identical in every pixel.
+
+    Same values as ``halton`` with ``randomization="none"``; it exists under its own
+    name because it is the lecture's cautionary example: every pixel integrates with
+    the same regular point set, so errors are correlated and patterns appear.
+
+    References
+    ----------
+    .. [1] J. H. Halton, Numer. Math. 2 (1960) 84-90.
+    """
+
+    param_names = ()
+
+    def __init__(self, seed=0, spp=None, **params):
+        super().__init__(seed=seed, spp=spp, randomization="none", **params)
