@@ -1,0 +1,256 @@
+"""``samplerbench run CONFIG``: run an experiment (references, renders, metrics, report).
+
+The run folder defaults to ``<output>/<experiment>/<run-id>/`` (run-id: a hash of the
+config's content, so rerunning the same config resumes it); ``--out DIR`` puts it at
+DIR.  Everything the user can get wrong is checked before anything is written.  The
+last line printed names the run folder and its ``index.html``.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+HELP = "run an experiment from a YAML config (renders, metrics, report)"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("config", metavar="CONFIG", help="experiment YAML (see `samplerbench schema`)")
+    parser.add_argument("--out", metavar="DIR", help="run folder (default: <output>/<experiment>/<run-id>)")
+    parser.add_argument("--scheduler", metavar="ADDR", help="run on a Dask scheduler, e.g. tcp://HOST:8786")
+    parser.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: cores)")
+    parser.add_argument("--dry-run", action="store_true", help="print the job matrix and a cost estimate")
+    parser.add_argument("--only", metavar="K=V,...",
+                        help="run a subset: scene=,renderer=,sampler=,spp=,seed= (repeat a key for several)")
+    parser.add_argument("--no-report", action="store_true", help="skip the HTML report")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _resolve(args):
+    """Config + overrides + run folder; raises UserError, writes nothing."""
+    from harness import UserError
+    from harness.config import load_config
+
+    cfg = load_config(args.config)
+    if args.workers is not None:
+        if args.workers < 1:
+            raise UserError(f"--workers must be >= 1, got {args.workers}")
+        cfg.executor.workers = args.workers
+    if args.scheduler:
+        from harness.config import ExecutorSpec
+
+        try:
+            cfg.executor = ExecutorSpec(kind="dask", scheduler=args.scheduler, threads=cfg.executor.threads)
+        except Exception as exc:  # pydantic ValidationError -> one line
+            msg = exc.errors()[0]["msg"].removeprefix("Value error, ") if hasattr(exc, "errors") else str(exc)
+            raise UserError(f"--scheduler: {msg}") from None
+    run_dir = Path(args.out) if args.out else Path(cfg.output) / cfg.experiment / cfg.default_run_id()
+    return cfg, run_dir.expanduser().resolve()
+
+
+def _check_run_dir(cfg, run_dir: Path) -> None:
+    from harness import UserError
+    from harness.store import read_json
+
+    if run_dir.exists() and not run_dir.is_dir():
+        raise UserError("run folder path exists and is not a folder", file=str(run_dir))
+    info = read_json(run_dir / "run.json")
+    if info and info.get("config_hash") != cfg.content_hash():
+        raise UserError("run folder holds results of a different config; choose another --out "
+                        "(or delete the folder)", file=str(run_dir))
+    if run_dir.is_dir() and not info and any(p.name not in (".lock",) for p in run_dir.iterdir()):
+        raise UserError("folder is not empty and is not a samplerbench run folder; choose another --out",
+                        file=str(run_dir))
+
+
+def _workers_threads(cfg) -> tuple[int, int]:
+    cores = os.cpu_count() or 1
+    workers = cfg.executor.workers or cores
+    threads = cfg.executor.threads or max(1, cores // workers)
+    return workers, threads
+
+
+def _print_dry_run(p, cfg, workers, threads, out) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from harness.runner import estimate_seconds
+
+    con = Console(file=out, width=120)
+    t = Table(title=f"{cfg.experiment}: job matrix", show_lines=False)
+    for c in ("scene", "resolution", "renderer", "sampler", "spp", "seeds", "jobs", "to run", "path samples"):
+        t.add_column(c)
+    groups: dict = {}
+    for j in p.renders:
+        k = (j["scene"]["key"], j["renderer"]["key"], j["sampler"]["key"])
+        g = groups.setdefault(k, {"spp": set(), "seeds": set(), "n": 0, "todo": 0, "cost": 0,
+                                  "res": "x".join(map(str, j["scene"]["resolution"]))})
+        g["spp"].add(j["spp"])
+        g["seeds"].add(j["seed"])
+        g["n"] += 1
+        g["todo"] += 0 if j.get("done") else 1
+        g["cost"] += j["cost"]
+    for (sk, rk, lk), g in groups.items():
+        spp = sorted(g["spp"])
+        t.add_row(sk, g["res"], rk, lk, f"{spp[0]}..{spp[-1]} ({len(spp)})", str(len(g["seeds"])),
+                  str(g["n"]), str(g["todo"]), f"{g['cost']:.3g}")
+    con.print(t)
+    nref = sum(len(rp.todo) for rp in p.refs.values())
+    ref_cost = sum(j["cost"] for rp in p.refs.values() for j in rp.todo)
+    con.print(f"references: {len(p.refs)} ({sum(rp.cached for rp in p.refs.values())} cached), "
+              f"{nref} batch jobs to run, {ref_cost:.3g} path samples at {cfg.reference.spp} spp")
+    todo = p.render_todo()
+    cost = sum(j["cost"] for j in todo)
+    est = estimate_seconds(p)
+    line = (f"renders: {len(p.renders)} jobs, {len(todo)} to run, {cost:.3g} path samples; "
+            f"executor: {cfg.executor.kind}")
+    if cfg.executor.kind == "local":
+        line += f" ({workers} workers x {threads} threads)"
+    con.print(line)
+    if est is not None:
+        par = workers if cfg.executor.kind == "local" else 1
+        con.print(f"estimated render time: {est:.0f} s of CPU, ~{est / par:.0f} s wall "
+                  "(from rates measured by earlier runs with this cache)")
+    else:
+        con.print("estimated render time: unknown (no earlier run measured these renderers with this cache)")
+
+
+def _summary(run_dir: Path, stats, wall: float, out) -> None:
+    import pandas as pd
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console(file=out, width=140)
+    res = run_dir / "results.csv"
+    if res.exists():
+        df = pd.read_csv(res)
+        conv = None
+        if (run_dir / "convergence.csv").exists():
+            conv = pd.read_csv(run_dir / "convergence.csv")
+        t = Table(title="summary (error at the highest spp, mean over seeds)")
+        metric = next((m for m in ("relmse", "rmse", "mse") if m in df.columns), None)
+        for c in ("scene", "renderer", "sampler", "images", "render s", f"{metric or 'metric'} @max spp",
+                  "slope"):
+            t.add_column(c)
+        for (sk, rk, lk), g in df.groupby(["scene", "renderer", "sampler"], sort=True):
+            top = g[g["spp"] == g["spp"].max()]
+            val = f"{top[metric].mean():.4g}" if metric else "-"
+            slope = "-"
+            if conv is not None and {"scene", "renderer", "sampler", "slope"} <= set(conv.columns):
+                c = conv[(conv["scene"] == sk) & (conv["renderer"] == rk) & (conv["sampler"] == lk)]
+                if "metric" in c.columns and metric in set(c["metric"]):
+                    c = c[c["metric"] == metric]
+                if len(c):
+                    slope = f"{c['slope'].iloc[0]:.2f}"
+            t.add_row(str(sk), str(rk), str(lk), str(len(g)), f"{g['render_seconds'].sum():.1f}", val, slope)
+        con.print(t)
+    con.print(f"{stats.rendered} rendered, {stats.cached} cached, {len(stats.failed)} failed; "
+              f"references: {stats.ref_rendered} built, {stats.ref_cached} cached; wall {wall:.1f} s")
+    for jid, why in stats.failed[:10]:
+        con.print(f"  failed: {jid}: {why}")
+
+
+def run(args) -> int:
+    import warnings
+
+    from harness import UserError
+    from harness import runner, store
+
+    t0 = time.perf_counter()
+    cfg, run_dir = _resolve(args)
+    only = runner.parse_only(args.only, cfg)
+    if cfg.executor.kind == "dask":
+        runner.check_scheduler(cfg.executor.scheduler)
+    _check_run_dir(cfg, run_dir)
+    workers, threads = _workers_threads(cfg)
+    p = runner.plan(cfg, run_dir, only=only, threads=threads if cfg.executor.kind == "local"
+                    else (cfg.executor.threads or 1))
+    runner.mark_done(p)
+    if args.dry_run:
+        _print_dry_run(p, cfg, workers, threads, sys.stdout)
+        return 0
+
+    lock = store.RunLock(run_dir)
+    lock.acquire()
+    try:
+        store.remove_tmp_files(run_dir, p.cache_dir / "references")
+        _write_run_files(cfg, run_dir)
+        if cfg.executor.kind == "dask":
+            ex = runner.DaskExecutor(cfg.executor.scheduler, cfg.executor.threads).connect()
+        else:
+            ex = runner.LocalExecutor(workers, threads)
+        try:
+            stats = runner.execute_plan(p, ex, progress=not args.quiet)
+        finally:
+            ex.close()
+        if cfg.reference.agreement:
+            runner.write_agreement(p)
+        if store.load_rows(run_dir):
+            store.assemble(run_dir)
+        runner.update_timings(p)
+        if cfg.report and not args.no_report:
+            _report(run_dir)
+    finally:
+        lock.release()
+    _summary(run_dir, stats, time.perf_counter() - t0, sys.stdout)
+    index = run_dir / "index.html"
+    print(f"run folder: {run_dir}  report: {index if index.exists() else '(no index.html)'}", flush=True)
+    if stats.failed:
+        warnings.warn(f"{len(stats.failed)} jobs failed", stacklevel=1)
+        return 1
+    return 0
+
+
+def _write_run_files(cfg, run_dir: Path) -> None:
+    import yaml
+
+    from harness import store
+    from harness.runner import machine_info
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    resolved = cfg.model_dump(mode="json")
+    resolved["spp"] = cfg.spp_levels()
+    resolved["seeds"] = cfg.seed_list()
+    for sc, d in zip(cfg.scenes, resolved["scenes"]):
+        d["resolution"] = list(cfg.scene_resolution(sc))
+        if sc.file:
+            d["file"] = cfg.scene_path(sc)
+        d["label"] = sc.key
+    for s, d in zip(cfg.samplers, resolved["samplers"]):
+        d["label"] = s.key
+    for r, d in zip(cfg.renderers, resolved["renderers"]):
+        d["label"] = r.key
+    text = "# resolved samplerbench config (schema version %d)\n" % store.VERSION + \
+        yaml.safe_dump(resolved, sort_keys=False)
+    old = (run_dir / "config.yaml").read_text() if (run_dir / "config.yaml").exists() else None
+    if old != text:
+        store.write_text_atomic(run_dir / "config.yaml", text)
+    info = store.read_json(run_dir / "run.json")
+    if not info:
+        store.write_json_atomic(run_dir / "run.json", {
+            "config_hash": cfg.content_hash(), "experiment": cfg.experiment, "run_id": run_dir.name,
+            "source": str(Path(cfg._source).resolve()) if cfg._source else None,
+            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+    store.write_json_atomic(run_dir / "machine.json", machine_info())
+
+
+def _report(run_dir: Path) -> None:
+    """Build index.html unless it is up to date with results.csv (a fully cached rerun)."""
+    import warnings
+
+    from harness import store
+
+    stamp_path = run_dir / "report" / ".built.json"
+    inputs = {n: store.sha256_file(run_dir / n) for n in
+              ("results.csv", "convergence.csv", "reference_agreement.csv")}
+    stamp = store.read_json(stamp_path)
+    if stamp and stamp.get("inputs") == inputs and (run_dir / "index.html").exists():
+        return
+    try:
+        from harness.report import build_report
+    except ImportError as exc:
+        warnings.warn(f"report skipped: harness.report is not available ({exc})", stacklevel=2)
+        return
+    build_report(run_dir)
+    store.write_json_atomic(stamp_path, {"inputs": inputs})

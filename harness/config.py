@@ -1,0 +1,662 @@
+"""Experiment configuration: a strict pydantic schema, YAML loading with line numbers.
+
+An experiment YAML names the scenes, renderers, samplers, spp levels, seeds, the
+reference and the executor.  Loading validates *everything* a user can get wrong
+before anything is written: YAML syntax, types, unknown keys (with a "did you mean"),
+scene/sampler/renderer names, spp <= 0, missing scene files, native Mitsuba samplers
+scheduled on the embree renderer.  Every problem is raised as one
+:class:`harness.ConfigError` naming ``file:line`` and the dotted key path.
+
+>>> cfg = load_config("configs/quick.yaml")           # doctest: +SKIP
+>>> [s.label for s in cfg.samplers]                    # doctest: +SKIP
+['random', 'fixed', 'stratified', 'halton-owen', 'sobol']
+
+Relative scene-file paths are resolved against the config file's folder; ``output``
+and ``cache`` are relative to the current directory (like any CLI output option).
+"""
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import math
+import re
+import typing
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
+                      model_validator)
+
+from harness import ConfigError
+
+SCHEMA_VERSION = 1
+NATIVE_PREFIX = "mitsuba:"
+_LABEL_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=False)
+
+
+# --------------------------------------------------------------------------- models
+class SceneSpec(_Strict):
+    """One scene: a built-in name or a scene YAML file, at a resolution."""
+
+    name: str | None = Field(None, description="built-in scene name (harness.scenes.builtin_names())")
+    file: str | None = Field(None, description="path to a scene YAML (relative to the config file)")
+    label: str | None = Field(None, description="folder name in the run folder (default: name or file stem)")
+    resolution: int | list[int] | None = Field(
+        None, description="image width (square) or [width, height]; default: top-level resolution")
+    max_depth: int | None = Field(None, ge=1, description="override the scene's max path depth")
+    rr_depth: int | None = Field(None, ge=1, description="override the depth where Russian roulette starts")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, v):
+        if isinstance(v, str):
+            if v.endswith((".yaml", ".yml")) or "/" in v:
+                return {"file": v}
+            return {"name": v}
+        return v
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if (self.name is None) == (self.file is None):
+            raise ValueError("give exactly one of 'name' (built-in scene) or 'file' (scene YAML)")
+        if self.label is not None and not _LABEL_RE.match(self.label):
+            raise ValueError(f"label {self.label!r} must match {_LABEL_RE.pattern}")
+        if isinstance(self.resolution, list):
+            if len(self.resolution) != 2:
+                raise ValueError("resolution must be one integer or [width, height]")
+        res = [self.resolution] if isinstance(self.resolution, int) else (self.resolution or [])
+        if any(r <= 0 for r in res):
+            raise ValueError("resolution must be positive")
+        return self
+
+    @property
+    def key(self) -> str:
+        if self.label:
+            return self.label
+        return self.name if self.name else Path(self.file).stem
+
+
+class RendererSpec(_Strict):
+    """A renderer: ``embree`` or ``mitsuba`` (with a JIT variant)."""
+
+    name: Literal["embree", "mitsuba"] = Field(description="renderer name")
+    variant: str | None = Field(None, description="Mitsuba variant, e.g. llvm_ad_rgb (mitsuba only)")
+    label: str | None = Field(None, description="folder name (default: the renderer name)")
+    options: dict[str, Any] = Field(default_factory=dict, description="extra renderer options")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, v):
+        return {"name": v} if isinstance(v, str) else v
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.variant is not None and self.name != "mitsuba":
+            raise ValueError("'variant' only applies to the mitsuba renderer")
+        if self.label is not None and not _LABEL_RE.match(self.label):
+            raise ValueError(f"label {self.label!r} must match {_LABEL_RE.pattern}")
+        if "threads" in self.options:
+            raise ValueError("'threads' is set by the executor (workers x threads <= cores)")
+        return self
+
+    @property
+    def key(self) -> str:
+        return self.label or self.name
+
+    def get_options(self) -> dict:
+        opts = dict(self.options)
+        if self.variant is not None:
+            opts["variant"] = self.variant
+        return opts
+
+
+class SamplerSpec(_Strict):
+    """A sampler: a shared sampler name (or ``mitsuba:<plugin>``), its parameters, a label."""
+
+    name: str = Field(description="samplers.names() or mitsuba:<plugin> (mitsuba renderer only)")
+    params: dict[str, Any] = Field(default_factory=dict, description="sampler parameters")
+    label: str | None = Field(None, description="label in results and folders (default: name + params)")
+    renderers: list[str] | None = Field(
+        None, description="restrict this sampler to these renderer labels (default: all)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, v):
+        return {"name": v} if isinstance(v, str) else v
+
+    @model_validator(mode="after")
+    def _check_label(self):
+        if self.label is not None and not _LABEL_RE.match(self.label):
+            raise ValueError(f"label {self.label!r} must match {_LABEL_RE.pattern}")
+        return self
+
+    @property
+    def native(self) -> bool:
+        return self.name.startswith(NATIVE_PREFIX)
+
+    @property
+    def key(self) -> str:
+        if self.label:
+            return self.label
+        base = self.name.replace(":", "-")
+        parts = [base]
+        for k in sorted(self.params):
+            v = self.params[k]
+            parts.append(str(v) if isinstance(v, str) else f"{k}{v}")
+        return re.sub(r"[^A-Za-z0-9._+-]", "_", "-".join(parts))
+
+
+class SppRange(_Strict):
+    """A geometric range of spp levels: min, min*factor, ..., <= max."""
+
+    min: int = Field(1, ge=1)
+    max: int = Field(ge=1)
+    factor: int = Field(2, ge=2)
+
+    @model_validator(mode="after")
+    def _order(self):
+        if self.max < self.min:
+            raise ValueError(f"max ({self.max}) must be >= min ({self.min})")
+        return self
+
+    def levels(self) -> list[int]:
+        out, n = [], self.min
+        while n <= self.max:
+            out.append(n)
+            n *= self.factor
+        return out
+
+
+class ReferenceSpec(_Strict):
+    """The converged reference: ``spp`` samples split into ``batches`` independent seeds."""
+
+    spp: int = Field(4096, ge=1, description="total reference samples per pixel")
+    batches: int = Field(8, ge=2, description="independent batches for the variance-of-the-mean image")
+    renderer: str | None = Field(
+        None, description="renderer label that renders the reference for all (default: each its own)")
+    seed: int = Field(1_000_000, ge=0, lt=2**32 - 4096,
+                      description="first batch seed (batches use seed, seed+1, ...)")
+    agreement: bool = Field(True, description="write reference_agreement.csv (cross-renderer rows)")
+
+    @model_validator(mode="after")
+    def _divisible(self):
+        if self.spp % self.batches:
+            raise ValueError(f"spp ({self.spp}) must be a multiple of batches ({self.batches})")
+        return self
+
+
+class ExecutorSpec(_Strict):
+    """Where jobs run: a local process pool (default) or a Dask distributed scheduler."""
+
+    kind: Literal["local", "dask"] = "local"
+    workers: int | None = Field(None, ge=1, description="local worker processes (default: cores)")
+    scheduler: str | None = Field(None, description="dask scheduler address tcp://HOST:PORT")
+    threads: int | None = Field(None, ge=1, description="renderer threads per job (default: cores // workers)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, v):
+        return {"kind": v} if isinstance(v, str) else v
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.kind == "dask" and not self.scheduler:
+            raise ValueError("executor kind 'dask' needs 'scheduler: tcp://HOST:PORT'")
+        if self.scheduler is not None:
+            if self.kind != "dask":
+                raise ValueError("'scheduler' needs kind: dask")
+            if not re.match(r"^(tcp|tls|inproc|ws|wss)://[^/:\s]+(:\d+)?$", self.scheduler):
+                raise ValueError(f"scheduler {self.scheduler!r} is not an address like tcp://HOST:PORT")
+        return self
+
+
+class ExperimentConfig(_Strict):
+    """A samplerbench experiment (``samplerbench run CONFIG``)."""
+
+    version: int = Field(SCHEMA_VERSION, description="config schema version")
+    experiment: str = Field(description="experiment name (folder under output)")
+    description: str | None = None
+    output: str = Field("reports", description="output folder; run folder is output/experiment/run-id")
+    run_id: str | None = Field(None, description="run folder name (default: hash of the config)")
+    cache: str = Field("cache", description="cache folder (references)")
+    resolution: int | list[int] = Field(64, description="default scene resolution: width or [w, h]")
+    scenes: list[SceneSpec] = Field(min_length=1)
+    renderers: list[RendererSpec] = Field(min_length=1)
+    samplers: list[SamplerSpec] = Field(min_length=1)
+    spp: list[Annotated[int, Field(gt=0)]] | SppRange = Field(
+        description="spp levels: a list, or {min, max, factor}")
+    seeds: int | list[int] = Field(3, description="number of seeds (0..n-1) or an explicit list")
+    reference: ReferenceSpec = Field(default_factory=ReferenceSpec)
+    metrics: list[str] | None = Field(None, description="metric columns to keep (default: all)")
+    executor: ExecutorSpec = Field(default_factory=ExecutorSpec)
+    report: bool = Field(True, description="build the HTML report at the end")
+
+    # not part of the YAML: where it came from (for resolving relative scene files)
+    _source: str | None = None
+    _lines: tuple | None = None
+
+    def where(self, *loc) -> str | None:
+        """``file:line`` of a key path in the source YAML (for errors found after loading)."""
+        if not self._source:
+            return None
+        line = _line_for(loc, *self._lines) if self._lines else None
+        return f"{self._source}:{line}" if line else self._source
+
+    @field_validator("experiment", "run_id")
+    @classmethod
+    def _safe_name(cls, v):
+        if v is not None and not _LABEL_RE.match(v):
+            raise ValueError(f"{v!r} must be a folder-safe name matching {_LABEL_RE.pattern}")
+        return v
+
+    @field_validator("spp")
+    @classmethod
+    def _spp(cls, v):
+        if isinstance(v, list):
+            if not v:
+                raise ValueError("spp needs at least one level")
+            for x in v:
+                if x <= 0:
+                    raise ValueError(f"spp levels must be positive integers, got {x}")
+            if len(set(v)) != len(v):
+                raise ValueError("spp levels must be distinct")
+        return v
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, v):
+        if isinstance(v, int):
+            if v < 1:
+                raise ValueError(f"seeds must be a positive count, got {v}")
+        else:
+            if not v:
+                raise ValueError("seeds list is empty")
+            if any(s < 0 or s >= 2**32 for s in v):
+                raise ValueError("seeds must be in [0, 2**32)")
+            if len(set(v)) != len(v):
+                raise ValueError("seeds must be distinct")
+        return v
+
+    @field_validator("resolution")
+    @classmethod
+    def _res(cls, v):
+        vals = [v] if isinstance(v, int) else v
+        if isinstance(v, list) and len(v) != 2:
+            raise ValueError("resolution must be one integer or [width, height]")
+        if any(x <= 0 for x in vals):
+            raise ValueError("resolution must be positive")
+        return v
+
+    # -- derived ------------------------------------------------------------
+    def spp_levels(self) -> list[int]:
+        return sorted(self.spp) if isinstance(self.spp, list) else self.spp.levels()
+
+    def seed_list(self) -> list[int]:
+        return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
+
+    def scene_resolution(self, scene: SceneSpec) -> tuple[int, int]:
+        r = scene.resolution if scene.resolution is not None else self.resolution
+        return (r, r) if isinstance(r, int) else (r[0], r[1])
+
+    def scene_path(self, scene: SceneSpec) -> str:
+        """Built-in name, or the scene file path resolved against the config folder."""
+        if scene.name:
+            return scene.name
+        p = Path(scene.file).expanduser()
+        if not p.is_absolute() and self._source:
+            p = Path(self._source).parent / p
+        return str(p)
+
+    def content_hash(self) -> str:
+        """Hash of what determines the results (not where or how they are computed)."""
+        d = self.model_dump(mode="json", exclude={"output", "run_id", "cache", "executor",
+                                                   "report", "description"})
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
+    def default_run_id(self) -> str:
+        return self.run_id or self.content_hash()[:12]
+
+
+# --------------------------------------------------------------------------- YAML
+def _line_map(node, path=(), out=None, key_lines=None):
+    """Map key paths (tuples) to 1-based lines; raises on duplicate mapping keys."""
+    if out is None:
+        out, key_lines = {}, {}
+    out[path] = node.start_mark.line + 1
+    if isinstance(node, yaml.MappingNode):
+        seen = {}
+        for k, v in node.value:
+            key = k.value if isinstance(k, yaml.ScalarNode) else str(k.value)
+            if key in seen:
+                raise _Dup(key, path, k.start_mark.line + 1, seen[key])
+            seen[key] = k.start_mark.line + 1
+            key_lines[path + (key,)] = k.start_mark.line + 1
+            _line_map(v, path + (key,), out, key_lines)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, v in enumerate(node.value):
+            _line_map(v, path + (i,), out, key_lines)
+    return out, key_lines
+
+
+class _Dup(Exception):
+    def __init__(self, key, path, line, first):
+        self.key, self.path, self.line, self.first = key, path, line, first
+
+
+def dotted(path) -> str:
+    """('samplers', 2, 'name') -> 'samplers[2].name'."""
+    s = ""
+    for p in path:
+        if isinstance(p, int):
+            s += f"[{p}]"
+        else:
+            s += ("." if s else "") + str(p)
+    return s
+
+
+def _model_at(loc) -> type[BaseModel] | None:
+    """The pydantic model class whose fields are addressed by ``loc``."""
+    cls: Any = ExperimentConfig
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        if not (isinstance(cls, type) and issubclass(cls, BaseModel)):
+            return None
+        f = cls.model_fields.get(part)
+        if f is None:
+            return None
+        cls = _find_model(f.annotation)
+    return cls if isinstance(cls, type) and issubclass(cls, BaseModel) else None
+
+
+def _find_model(ann):
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return ann
+    for a in typing.get_args(ann):
+        m = _find_model(a)
+        if m is not None:
+            return m
+    return None
+
+
+def _did_you_mean(word: str, options) -> str:
+    m = difflib.get_close_matches(str(word), list(options), n=1, cutoff=0.6)
+    return f" (did you mean {m[0]!r}?)" if m else ""
+
+
+def _clean_loc(loc) -> tuple:
+    # pydantic puts union-member tags ('int', 'list[int]', 'function-after[...]') in loc
+    out = []
+    for p in loc:
+        if isinstance(p, str) and (p in {"int", "str", "list[int]", "SppRange", "bool"}
+                                   or "[" in p or p.startswith("function-")):
+            continue
+        out.append(p)
+    return tuple(out)
+
+
+def _line_for(loc, lines, key_lines) -> int | None:
+    loc = tuple(loc)
+    while True:
+        if loc in key_lines:
+            return key_lines[loc]
+        if loc in lines:
+            return lines[loc]
+        if not loc:
+            return None
+        loc = loc[:-1]
+
+
+def _short(v, n=40) -> str:
+    s = repr(v)
+    return s if len(s) <= n else s[: n - 3] + "..."
+
+
+def _from_validation_error(exc: ValidationError, file: str, lines, key_lines) -> ConfigError:
+    errors = exc.errors(include_url=False)
+    # prefer the most specific error: unknown keys first, then the deepest path
+    errors.sort(key=lambda e: (e["type"] != "extra_forbidden", -len(e["loc"])))
+    e = errors[0]
+    loc = _clean_loc(e["loc"])
+    line = _line_for(loc, lines, key_lines)
+    where = f"{file}:{line}" if line else file
+    allowed = None
+    if e["type"] == "extra_forbidden":
+        model = _model_at(loc[:-1])
+        fields = sorted(model.model_fields) if model else []
+        msg = f"unknown key {loc[-1]!r}{_did_you_mean(loc[-1], fields)}"
+        allowed = ", ".join(fields) or None
+    elif e["type"] == "missing":
+        msg = "required key is missing"
+    elif e["type"] == "literal_error":
+        opts = re.findall(r"'([^']*)'", (e.get("ctx") or {}).get("expected", ""))
+        msg = f"unknown value {_short(e.get('input'))}{_did_you_mean(e.get('input'), opts)}"
+        allowed = ", ".join(opts) or None
+    else:
+        msg = e["msg"]
+        if msg.startswith("Value error, "):
+            msg = msg[len("Value error, "):]
+        if "input" in e and e["type"] not in ("value_error",) and not isinstance(e["input"], dict):
+            msg += f" (got {_short(e['input'])})"
+        ctx = e.get("ctx") or {}
+        if "expected" in ctx:
+            allowed = str(ctx["expected"])
+    return ConfigError(msg, file=where, key=dotted(loc) or None, allowed=allowed)
+
+
+def parse_config_text(text: str, file: str = "<config>", check_names: bool = True,
+                      check_files: bool = True) -> ExperimentConfig:
+    """Parse and validate a config from YAML text.
+
+    Raises
+    ------
+    harness.ConfigError
+        One line with ``file:line``, the key path, what is wrong and what is allowed.
+    """
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line = f":{mark.line + 1}" if mark else ""
+        problem = exc.problem or exc.context or "invalid YAML"
+        raise ConfigError(f"YAML syntax error: {problem}", file=f"{file}{line}") from None
+    except yaml.YAMLError as exc:  # pragma: no cover - non-marked YAML errors are rare
+        raise ConfigError(f"YAML error: {exc}", file=file) from None
+    if node is None:
+        raise ConfigError("config is empty", file=file)
+    if not isinstance(node, yaml.MappingNode):
+        raise ConfigError("config must be a mapping of keys (experiment:, scenes:, ...)",
+                          file=f"{file}:{node.start_mark.line + 1}")
+    try:
+        lines, key_lines = _line_map(node)
+    except _Dup as d:
+        raise ConfigError(f"duplicate key {d.key!r} (first at line {d.first})",
+                          file=f"{file}:{d.line}", key=dotted(d.path + (d.key,))) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:  # constructor errors (e.g. bad timestamps)
+        mark = getattr(exc, "problem_mark", None)
+        line = f":{mark.line + 1}" if mark else ""
+        raise ConfigError(f"YAML error: {getattr(exc, 'problem', exc)}", file=f"{file}{line}") from None
+    _reject_non_json(data, (), file, lines)
+    try:
+        cfg = ExperimentConfig.model_validate(data)
+    except ValidationError as exc:
+        raise _from_validation_error(exc, file, lines, key_lines) from None
+    cfg._source = file if file != "<config>" else None
+    cfg._lines = (lines, key_lines)
+    _semantic_checks(cfg, file, lines, key_lines, check_names, check_files)
+    return cfg
+
+
+def _reject_non_json(data, path, file, lines):
+    # YAML can produce dates, sets, binary; the config is JSON-shaped (for the schema)
+    if isinstance(data, dict):
+        for k, v in data.items():
+            if not isinstance(k, str):
+                raise ConfigError(f"keys must be strings, got {_short(k)}",
+                                  file=f"{file}:{_line_for(path, lines, {}) or 1}", key=dotted(path) or None)
+            _reject_non_json(v, path + (k,), file, lines)
+    elif isinstance(data, list):
+        for i, v in enumerate(data):
+            _reject_non_json(v, path + (i,), file, lines)
+    elif data is None or isinstance(data, (str, int, float, bool)):
+        if isinstance(data, float) and not math.isfinite(data):
+            raise ConfigError("value must be finite", file=f"{file}:{_line_for(path, lines, {}) or 1}",
+                              key=dotted(path) or None)
+    else:
+        raise ConfigError(f"unsupported YAML value of type {type(data).__name__}",
+                          file=f"{file}:{_line_for(path, lines, {}) or 1}", key=dotted(path) or None)
+
+
+def load_config(path, check_names: bool = True, check_files: bool = True) -> ExperimentConfig:
+    """Load and validate an experiment YAML file (see :func:`parse_config_text`)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError("config file not found", file=str(path)) from None
+    except IsADirectoryError:
+        raise ConfigError("config path is a folder, not a YAML file", file=str(path)) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config is not UTF-8 text ({exc.reason})", file=str(path)) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read config: {exc.strerror}", file=str(path)) from None
+    return parse_config_text(text, file=str(path), check_names=check_names, check_files=check_files)
+
+
+# --------------------------------------------------------------------------- semantics
+def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names, check_files):
+    def err(msg, loc, allowed=None):
+        line = _line_for(loc, lines, key_lines)
+        return ConfigError(msg, file=f"{file}:{line}" if line else file, key=dotted(loc), allowed=allowed)
+
+    # scenes
+    builtin: list[str] = []
+    if check_names:
+        from harness.scenes import builtin_names
+
+        builtin = list(builtin_names())
+    seen = {}
+    for i, sc in enumerate(cfg.scenes):
+        if sc.name is not None and check_names and sc.name not in builtin:
+            raise err(f"unknown built-in scene {sc.name!r}{_did_you_mean(sc.name, builtin)}",
+                      ("scenes", i, "name") if ("scenes", i, "name") in lines else ("scenes", i),
+                      ", ".join(builtin) + ", or a scene .yaml file")
+        if sc.file is not None and check_files:
+            p = Path(cfg.scene_path(sc))
+            if not p.is_file():
+                raise err(f"scene file {str(p)!r} not found",
+                          ("scenes", i, "file") if ("scenes", i, "file") in lines else ("scenes", i))
+        if sc.key in seen:
+            raise err(f"scene label {sc.key!r} used twice (also scenes[{seen[sc.key]}]); give a 'label'",
+                      ("scenes", i))
+        seen[sc.key] = i
+
+    # renderers
+    rkeys = {}
+    for i, r in enumerate(cfg.renderers):
+        if r.key in rkeys:
+            raise err(f"renderer label {r.key!r} used twice (also renderers[{rkeys[r.key]}]); give a 'label'",
+                      ("renderers", i))
+        rkeys[r.key] = i
+    if cfg.reference.renderer is not None and cfg.reference.renderer not in rkeys:
+        raise err(f"unknown renderer {cfg.reference.renderer!r}{_did_you_mean(cfg.reference.renderer, rkeys)}",
+                  ("reference", "renderer"), ", ".join(rkeys))
+
+    # samplers
+    shared: list[str] = []
+    if check_names:
+        import samplers as _s
+
+        shared = list(_s.names())
+    skeys = {}
+    for i, s in enumerate(cfg.samplers):
+        nloc = ("samplers", i, "name") if ("samplers", i, "name") in lines else ("samplers", i)
+        if s.native:
+            from harness.renderers.mitsuba import NATIVE_SAMPLERS, native_sampler_names
+
+            plugin = s.name[len(NATIVE_PREFIX):]
+            if plugin not in NATIVE_SAMPLERS:
+                raise err(f"unknown native Mitsuba sampler {s.name!r}"
+                          f"{_did_you_mean(s.name, native_sampler_names())}", nloc,
+                          ", ".join(native_sampler_names()))
+            bad = sorted(set(s.params) - set(NATIVE_SAMPLERS[plugin]["params"]))
+            if bad:
+                ploc = ("samplers", i, "params", bad[0])
+                raise err(f"{s.name} has no parameter {bad[0]!r}", ploc,
+                          ", ".join(NATIVE_SAMPLERS[plugin]["params"]) or "none")
+        elif check_names and s.name not in shared:
+            raise err(f"unknown sampler {s.name!r}{_did_you_mean(s.name, shared)}", nloc,
+                      ", ".join(shared) + ", or mitsuba:<plugin>")
+        if s.key in skeys:
+            raise err(f"sampler label {s.key!r} used twice (also samplers[{skeys[s.key]}]); give a 'label'",
+                      ("samplers", i))
+        skeys[s.key] = i
+        if s.renderers is not None:
+            for j, rk in enumerate(s.renderers):
+                if rk not in rkeys:
+                    raise err(f"unknown renderer {rk!r}{_did_you_mean(rk, rkeys)}",
+                              ("samplers", i, "renderers", j), ", ".join(rkeys))
+        targets = s.renderers if s.renderers is not None else list(rkeys)
+        for rk in targets:
+            r = cfg.renderers[rkeys[rk]]
+            if s.native and r.name != "mitsuba":
+                raise err(f"native Mitsuba sampler {s.name!r} cannot run on renderer {rk!r} "
+                          f"(add 'renderers: [<mitsuba label>]' to this sampler)", nloc,
+                          "shared samplers on every renderer; mitsuba:<plugin> only on mitsuba")
+        if check_names and not s.native:
+            _check_sampler_params(s, i, err, lines)
+
+    # reference seeds must not coincide with render seeds of the `random` sampler
+    ref_seeds = set(range(cfg.reference.seed, cfg.reference.seed + cfg.reference.batches))
+    clash = ref_seeds & set(cfg.seed_list())
+    if clash:
+        raise err(f"seed {min(clash)} is also a reference batch seed: references must be independent of renders",
+                  ("seeds",), f"seeds outside [{cfg.reference.seed}, {cfg.reference.seed + cfg.reference.batches})")
+
+    if cfg.metrics is not None and check_names:
+        allowed = _metric_names()
+        if allowed:
+            for i, m in enumerate(cfg.metrics):
+                if m not in allowed:
+                    raise err(f"unknown metric {m!r}{_did_you_mean(m, allowed)}", ("metrics", i),
+                              ", ".join(allowed))
+
+
+def _check_sampler_params(s: SamplerSpec, i, err, lines):
+    """Instantiate the sampler once so bad parameters fail at load time."""
+    import samplers as _s
+
+    spp = 4
+    try:
+        _s.create(s.name, seed=0, spp=spp, **s.params)
+    except (ValueError, TypeError) as exc:
+        loc = ("samplers", i, "params") if ("samplers", i, "params") in lines else ("samplers", i)
+        text = str(exc)
+        raise err(text if text.startswith("sampler") else f"sampler {s.name!r}: {text}", loc) from None
+
+
+def _metric_names() -> list[str]:
+    try:
+        import harness.metrics as m
+    except ImportError:
+        return []
+    names = getattr(m, "METRIC_NAMES", None) or getattr(m, "metric_names", None)
+    if callable(names):
+        names = names()
+    return list(names or [])
+
+
+def json_schema() -> dict:
+    """The JSON Schema of :class:`ExperimentConfig` (for editor completion)."""
+    schema = ExperimentConfig.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["title"] = "samplerbench experiment"
+    return schema

@@ -1,0 +1,749 @@
+"""The job graph of an experiment and the executors that run it.
+
+An experiment expands into two kinds of jobs:
+
+* **reference batches** — the ``random`` sampler at ``reference.spp / batches`` spp,
+  one independent seed per batch, cached under ``<cache>/references/<key>/`` where
+  ``key`` is a content hash of everything that determines the reference (scene
+  content, renderer name/options/version, spp, batches, seeds, integrator settings).
+  When all batches of a reference exist the main process combines them into the
+  mean and the variance-of-the-mean image (sample variance of the batch means / B,
+  the batch-means estimator [1]_) and installs them in the run folder;
+* **renders** — (scene, renderer, sampler, spp, seed): the EXR (+ sha256 sidecar) and
+  then its metrics row ``rows/<job-id>.json`` against the reference, both atomic.
+
+The same pure job function :func:`execute` runs in a local process pool or on Dask
+workers, so both executors produce bit-identical files.  A rerun skips every job
+whose outputs verify (sha256 sidecars) and recomputes the rest.  Render jobs of a
+reference are submitted as soon as that reference is ready, and jobs are submitted
+longest first (LPT order), which keeps all workers busy until the end.
+
+References
+----------
+.. [1] G. S. Fishman, "Monte Carlo: Concepts, Algorithms, and Applications",
+   Springer 1996, section 6.6 (batch means).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import sys
+import time
+import uuid
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from harness import ConfigError, UserError
+from harness import store
+
+THREAD_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS",
+              "VECLIB_MAXIMUM_THREADS")
+ONLY_KEYS = ("scene", "renderer", "sampler", "spp", "seed")
+
+
+# =========================================================================== worker side
+# Per-process caches: a worker renders many jobs of the same scene and renderer.
+_SCENES: dict = {}
+_RENDERERS: dict = {}
+_REFS: dict = {}
+
+
+def _limit_threads(threads: int) -> None:
+    for k in THREAD_ENV:
+        os.environ[k] = str(threads)
+
+
+def worker_init(threads: int) -> None:
+    """Process-pool initializer: bounded BLAS threads, Ctrl-C handled by the parent only."""
+    _limit_threads(1)
+    os.environ["SAMPLERBENCH_THREADS"] = str(threads)
+    # The terminal sends SIGINT to the whole process group; the parent decides how to
+    # stop (terminate workers, remove temp files), so workers must not die mid-write.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _scene(spec: dict):
+    key = json.dumps(spec, sort_keys=True)
+    if key not in _SCENES:
+        from harness.scenes import load_scene
+
+        _SCENES[key] = load_scene(spec["path"], resolution=tuple(spec["resolution"]),
+                                  max_depth=spec.get("max_depth"), rr_depth=spec.get("rr_depth"))
+    return _SCENES[key]
+
+
+def _renderer(name: str, options: dict, threads: int):
+    key = (name, json.dumps(options, sort_keys=True), threads)
+    if key not in _RENDERERS:
+        from harness.renderers import get_renderer
+
+        _RENDERERS[key] = get_renderer(name, threads=threads, **options)
+    return _RENDERERS[key]
+
+
+def _reference(mean_path: str, var_path: str, spp: int, batches: int, sha: str):
+    key = (mean_path, sha)
+    if key not in _REFS:
+        from harness.images import read_exr
+        from harness.metrics import Reference
+
+        mean, _ = read_exr(mean_path)
+        var, _ = read_exr(var_path)
+        if len(_REFS) > 8:
+            _REFS.clear()
+        _REFS[key] = Reference(mean=mean, var_of_mean=var, spp=spp, batches=batches)
+    return _REFS[key]
+
+
+def _render(job: dict):
+    threads = job.get("threads") or int(os.environ.get("SAMPLERBENCH_THREADS", "1"))
+    scene = _scene(job["scene"])
+    r = _renderer(job["renderer"]["name"], job["renderer"]["options"], threads)
+    return r.render(scene, job["sampler"]["name"], dict(job["sampler"]["params"]), job["spp"], job["seed"])
+
+
+def execute(job: dict) -> dict:
+    """Run one job (a plain, picklable dict built by :func:`plan`); returns a summary.
+
+    The function is pure with respect to its outputs: the files it writes depend only
+    on ``job``, whichever process or machine runs it.
+    """
+    t0 = time.perf_counter()
+    if job["kind"] == "ref_batch":
+        img = _render(job)
+        meta = dict(img.metadata)
+        store.write_exr_with_sidecar(job["out"], img.pixels, meta,
+                                     {"render_seconds": img.render_seconds, "nan_count": img.nan_count})
+        return {"id": job["id"], "render_seconds": img.render_seconds, "seconds": time.perf_counter() - t0}
+    if job["kind"] != "render":
+        raise ValueError(f"unknown job kind {job['kind']!r}")
+
+    side = store.verify(job["out"])
+    rendered = False
+    if side is None or side.get("job_key") != job["job_key"]:
+        img = _render(job)
+        pixels, meta = img.pixels, dict(img.metadata)
+        sha = store.write_exr_with_sidecar(
+            job["out"], pixels, meta, {"render_seconds": img.render_seconds, "nan_count": img.nan_count,
+                                       "job_key": job["job_key"]})
+        render_seconds, nan_count = img.render_seconds, img.nan_count
+        rendered = True
+    else:
+        # the image verified but its row is stale (e.g. a rebuilt reference): metrics only
+        from harness.images import Image, read_exr
+
+        pixels, meta = read_exr(job["out"])
+        sha, render_seconds, nan_count = side["sha256"], side["render_seconds"], side["nan_count"]
+    from harness.images import Image
+    from harness.metrics import compute_row
+
+    ref = job["reference"]
+    reference = _reference(ref["mean"], ref["var"], ref["spp"], ref["batches"], ref["mean_sha256"])
+    image = Image(pixels=pixels, metadata=meta, nan_count=nan_count, render_seconds=render_seconds)
+    metrics = compute_row(image, reference, seed=job["seed"])
+    if job.get("metrics"):
+        keep = set(job["metrics"])
+        metrics = {k: v for k, v in metrics.items() if k in keep}
+    row = {**job["row"], "renderer_version": meta.get("renderer_version"),
+           "width": int(pixels.shape[1]), "height": int(pixels.shape[0]),
+           "render_seconds": float(render_seconds), "nan_count": int(nan_count),
+           "exr_sha256": sha, **metrics}
+    store.write_json_atomic(job["row_out"], {
+        "job_id": job["id"], "job_key": job["job_key"], "exr": job["row"]["exr"], "exr_sha256": sha,
+        "reference_sha256": ref["mean_sha256"], "attempt": uuid.uuid4().hex, "row": row})
+    return {"id": job["id"], "render_seconds": float(render_seconds) if rendered else 0.0,
+            "rendered": rendered, "seconds": time.perf_counter() - t0}
+
+
+# =========================================================================== planning
+@dataclass
+class RefPlan:
+    scene: str
+    renderer: str                # renderer label that renders it
+    key: str
+    spp: int
+    batches: int
+    jobs: list = field(default_factory=list)  # all batch jobs
+    todo: list = field(default_factory=list)  # batch jobs that must run
+    cached: bool = False
+    meta: dict | None = None
+    pixels: int = 0
+
+
+@dataclass
+class Plan:
+    cfg: object
+    run_dir: Path
+    cache_dir: Path
+    refs: dict                  # (scene, ref renderer label) -> RefPlan
+    renders: list               # all render jobs (dicts)
+    ref_for: dict               # (scene, renderer label) -> (scene, ref renderer label)
+    scene_hash: dict
+    renderer_version: dict
+    threads: int = 1
+
+    def render_todo(self) -> list:
+        return [j for j in self.renders if not j.get("done")]
+
+
+def parse_only(text: str | None, cfg) -> dict:
+    """``scene=a,sampler=b,sampler=c`` -> {'scene': {'a'}, 'sampler': {'b', 'c'}} (validated)."""
+    if not text:
+        return {}
+    allowed = {"scene": [s.key for s in cfg.scenes], "renderer": [r.key for r in cfg.renderers],
+               "sampler": [s.key for s in cfg.samplers], "spp": [str(x) for x in cfg.spp_levels()],
+               "seed": [str(x) for x in cfg.seed_list()]}
+    out: dict = {}
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        if "=" not in part:
+            raise UserError(f"--only: expected KEY=VALUE, got {part!r}", allowed=", ".join(ONLY_KEYS))
+        k, v = (x.strip() for x in part.split("=", 1))
+        if k not in allowed:
+            raise UserError(f"--only: unknown key {k!r}", allowed=", ".join(ONLY_KEYS))
+        if v not in allowed[k]:
+            raise UserError(f"--only: {k} {v!r} is not in this experiment", key=k,
+                            allowed=", ".join(allowed[k]))
+        out.setdefault(k, set()).add(v)
+    return out
+
+
+def _hash(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
+    """Expand a config into reference and render jobs and mark what already verifies.
+
+    Loads each scene once (for its content hash) and instantiates each renderer once
+    (for its version); renders nothing and writes nothing.
+    """
+    from harness.renderers import get_renderer
+    from harness.scenes import load_scene
+
+    run_dir = Path(run_dir).resolve()
+    cache_dir = Path(cfg.cache).expanduser().resolve()
+    only = only or {}
+
+    scenes, scene_hash = {}, {}
+    for sc in cfg.scenes:
+        w, h = cfg.scene_resolution(sc)
+        spec = {"path": cfg.scene_path(sc), "resolution": [w, h], "max_depth": sc.max_depth,
+                "rr_depth": sc.rr_depth, "key": sc.key}
+        scene = load_scene(spec["path"], resolution=(w, h), max_depth=sc.max_depth, rr_depth=sc.rr_depth)
+        scenes[sc.key] = (spec, scene)
+        scene_hash[sc.key] = scene.content_hash()
+
+    rends, rversion = {}, {}
+    for i, r in enumerate(cfg.renderers):
+        try:
+            inst = get_renderer(r.name, **r.get_options())
+            rversion[r.key] = inst.version()
+        except UserError as exc:
+            raise ConfigError(exc.message, file=cfg.where("renderers", i) or exc.file,
+                              key=f"renderers[{i}]", allowed=exc.allowed) from None
+        except TypeError as exc:  # an option the renderer does not take
+            raise ConfigError(f"renderer {r.name!r}: {exc}", file=cfg.where("renderers", i, "options"),
+                              key=f"renderers[{i}].options") from None
+        rends[r.key] = (r, inst)
+        for k, s in enumerate(cfg.samplers):
+            if (s.renderers is None or r.key in s.renderers) and not inst.supports_sampler(s.name):
+                raise ConfigError(f"renderer {r.key!r} does not support sampler {s.name!r}",
+                                  file=cfg.where("samplers", k), key=f"samplers[{k}].name")
+
+    def selected(**kv):
+        return all(str(kv[k]) in only[k] for k in only if k in kv)
+
+    # which reference each (scene, renderer) is measured against
+    ref_for = {}
+    for sc in cfg.scenes:
+        for r in cfg.renderers:
+            ref_for[(sc.key, r.key)] = (sc.key, cfg.reference.renderer or r.key)
+
+    rcfg = cfg.reference
+    per_batch = rcfg.spp // rcfg.batches
+    refs: dict = {}
+    needed = set()
+    for sc in cfg.scenes:
+        for r in cfg.renderers:
+            if selected(scene=sc.key, renderer=r.key):
+                needed.add(ref_for[(sc.key, r.key)])
+    # agreement needs each renderer's own reference of the selected scenes
+    if rcfg.agreement and rcfg.renderer is None and len(cfg.renderers) > 1:
+        for sc in cfg.scenes:
+            if selected(scene=sc.key):
+                needed.update((sc.key, r.key) for r in cfg.renderers)
+
+    for sk, rk in sorted(needed):
+        spec, scene = scenes[sk]
+        rspec, inst = rends[rk]
+        key = _hash({"v": store.VERSION, "scene": scene_hash[sk], "renderer": rspec.name,
+                     "options": rspec.get_options(), "renderer_version": rversion[rk], "spp": rcfg.spp,
+                     "batches": rcfg.batches, "seed": rcfg.seed, "sampler": "random",
+                     "integrator": scene.integrator.to_dict()})[:24]
+        rp = RefPlan(scene=sk, renderer=rk, key=key, spp=rcfg.spp, batches=rcfg.batches,
+                     pixels=scene.camera.width * scene.camera.height)
+        paths = store.cache_reference_paths(cache_dir, key)
+        rp.meta = store.verify_cached_reference(cache_dir, key)
+        rp.cached = rp.meta is not None
+        for b in range(rcfg.batches):
+            out = paths["batches"] / f"batch-{b}.exr"
+            job = {"kind": "ref_batch", "id": f"ref:{sk}/{rk}/{b}", "scene": spec,
+                   "renderer": {"name": rspec.name, "options": rspec.get_options(), "key": rk},
+                   "sampler": {"name": "random", "params": {}}, "spp": per_batch, "seed": rcfg.seed + b,
+                   "out": str(out), "cost": rp.pixels * per_batch, "ref": (sk, rk)}
+            rp.jobs.append(job)
+            if not rp.cached and store.verify(out) is None:
+                rp.todo.append(job)
+        refs[(sk, rk)] = rp
+
+    renders = []
+    for sc in cfg.scenes:
+        spec, scene = scenes[sc.key]
+        npx = scene.camera.width * scene.camera.height
+        for r in cfg.renderers:
+            for s in cfg.samplers:
+                if s.renderers is not None and r.key not in s.renderers:
+                    continue
+                for spp in cfg.spp_levels():
+                    for seed in cfg.seed_list():
+                        if not selected(scene=sc.key, renderer=r.key, sampler=s.key, spp=spp, seed=seed):
+                            continue
+                        jid = store.job_id(sc.key, r.key, s.key, spp, seed)
+                        rel = store.render_relpath(sc.key, r.key, s.key, spp, seed)
+                        ref_key = ref_for[(sc.key, r.key)]
+                        job_key = _hash({"scene": scene_hash[sc.key], "renderer": r.name,
+                                         "options": r.get_options(), "version": rversion[r.key],
+                                         "sampler": s.name, "params": s.params, "spp": spp, "seed": seed})
+                        renders.append({
+                            "kind": "render", "id": jid, "job_key": job_key, "scene": spec,
+                            "renderer": {"name": r.name, "options": r.get_options(), "key": r.key},
+                            "sampler": {"name": s.name, "params": dict(s.params), "key": s.key},
+                            "spp": spp, "seed": seed, "out": str(run_dir / rel),
+                            "row_out": str(store.row_path(run_dir, jid)), "ref": ref_key,
+                            "metrics": cfg.metrics, "cost": npx * spp,
+                            "row": {"experiment": cfg.experiment, "job_id": jid, "scene": sc.key,
+                                    "scene_hash": scene_hash[sc.key], "renderer": r.key,
+                                    "renderer_name": r.name, "sampler": s.key, "sampler_name": s.name,
+                                    "sampler_params": json.dumps(s.params, sort_keys=True),
+                                    "spp": spp, "seed": seed, "exr": rel,
+                                    "reference_renderer": ref_key[1], "reference_spp": rcfg.spp,
+                                    "reference_batches": rcfg.batches}})
+    return Plan(cfg=cfg, run_dir=run_dir, cache_dir=cache_dir, refs=refs, renders=renders,
+                ref_for=ref_for, scene_hash=scene_hash, renderer_version=rversion, threads=threads)
+
+
+def mark_done(p: Plan) -> None:
+    """Mark render jobs whose row and image verify against the current references."""
+    for j in p.renders:
+        rp = p.refs[j["ref"]]
+        ref_sha = rp.meta["mean_sha256"] if rp.meta else None
+        row = store.read_json(j["row_out"])
+        j["done"] = bool(
+            row and ref_sha and row.get("job_key") == j["job_key"]
+            and row.get("reference_sha256") == ref_sha
+            and store.sha256_file(j["out"]) == row.get("exr_sha256"))
+
+
+# =========================================================================== references
+def combine_reference(rp: RefPlan, cache_dir: Path) -> dict:
+    """Mean and variance-of-the-mean of the batch images -> cache entry; returns its meta."""
+    import numpy as np
+
+    from harness.images import read_exr, write_exr
+
+    imgs, nan = [], 0
+    meta0 = {}
+    for j in rp.jobs:
+        side = store.verify(j["out"])
+        if side is None:
+            raise RuntimeError(f"reference batch {j['out']} does not verify")
+        px, meta0 = read_exr(j["out"])
+        imgs.append(px.astype(np.float64))
+        nan += int(side.get("nan_count", 0))
+    stack = np.stack(imgs)
+    mean = stack.mean(axis=0).astype(np.float32)
+    # batch-means estimator of Var[mean]: sample variance of the B batch means / B
+    var = (stack.var(axis=0, ddof=1) / len(imgs)).astype(np.float32)
+    paths = store.cache_reference_paths(cache_dir, rp.key)
+    md = {k: meta0.get(k) for k in ("scene", "scene_hash", "renderer", "renderer_version", "max_depth",
+                                     "rr_depth", "width", "height")}
+    md.update(spp=rp.spp, batches=rp.batches, kind="reference")
+    write_exr(paths["mean"], mean, {**md, "image": "mean"})
+    write_exr(paths["var"], var, {**md, "image": "var_of_mean"})
+    meta = {"key": rp.key, "spp": rp.spp, "batches": rp.batches, "nan_count": nan,
+            "mean_sha256": store.sha256_file(paths["mean"]), "var_sha256": store.sha256_file(paths["var"]),
+            "batch_seeds": [j["seed"] for j in rp.jobs], "sampler": "random", **md}
+    store.write_json_atomic(paths["meta"], meta)
+    return meta
+
+
+def reference_agreement(a, b, scene: str, ra: str, rb: str, alpha: float = 0.01) -> dict:
+    """Compare two independent converged references of one scene (one CSV row).
+
+    Per pixel and channel, ``z = (a - b) / sqrt(var_a + var_b)`` is standard normal if
+    both estimate the same expectation.  Reported: the per-channel ratio of image means,
+    the fraction of pixels with a two-sided p-value below ``alpha`` (expected: ``alpha``),
+    and the Šidák-corrected global p-value over all pixels, as in Mitsuba 3's
+    statistical image regression tests [1]_.
+
+    References
+    ----------
+    .. [1] Mitsuba 3, ``src/python/python/testing.py`` (Z-test with Šidák correction);
+       Z. Šidák, "Rectangular confidence regions for the means of multivariate normal
+       distributions", JASA 62(318), 1967.
+    """
+    import numpy as np
+    from scipy import stats
+
+    ma, va = np.asarray(a.mean, np.float64), np.asarray(a.var_of_mean, np.float64)
+    mb, vb = np.asarray(b.mean, np.float64), np.asarray(b.var_of_mean, np.float64)
+    sd = np.sqrt(va + vb)
+    ok = sd > 0
+    z = np.zeros_like(ma)
+    z[ok] = (ma[ok] - mb[ok]) / sd[ok]
+    # pixels where both references are exactly equal with zero variance (e.g. background) agree
+    p = 2.0 * stats.norm.sf(np.abs(z))
+    p[~ok & (ma != mb)] = 0.0
+    pmin = float(p.min()) if p.size else 1.0
+    n = p.size
+    global_p = float(-np.expm1(n * np.log1p(-pmin))) if pmin < 1 else 1.0
+    row = {"version": store.VERSION, "scene": scene, "renderer_a": ra, "renderer_b": rb,
+           "spp_a": a.spp, "spp_b": b.spp, "batches_a": a.batches, "batches_b": b.batches}
+    for c, name in enumerate("rgb"):
+        sa, sb = float(ma[..., c].mean()), float(mb[..., c].mean())
+        row[f"mean_ratio_{name}"] = sa / sb if sb != 0 else float("nan")
+    row["z_alpha"] = alpha
+    row["z_reject_fraction"] = float((p < alpha).mean())
+    row["z_abs_mean"] = float(np.abs(z).mean())
+    row["sidak_global_p"] = global_p
+    diff = ma - mb
+    row["rel_rmse"] = float(np.sqrt((diff ** 2).mean()) / max(np.abs(mb).mean(), 1e-12))
+    return row
+
+
+# =========================================================================== executors
+class LocalExecutor:
+    """A pool of worker processes (``spawn``: no forked Dr.Jit/Embree thread state)."""
+
+    def __init__(self, workers: int, threads: int):
+        self.workers, self.threads = workers, threads
+        self._pool = None
+
+    def _get(self):
+        if self._pool is None:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+                                             initializer=worker_init, initargs=(self.threads,))
+        return self._pool
+
+    def submit(self, job):
+        return self._get().submit(execute, job)
+
+    @staticmethod
+    def wait_any(futures):
+        from concurrent.futures import FIRST_COMPLETED, wait
+
+        done, _ = wait(futures, timeout=0.5, return_when=FIRST_COMPLETED)
+        return done
+
+    @staticmethod
+    def outcome(fut):
+        exc = fut.exception()
+        return (None, exc) if exc else (fut.result(), None)
+
+    def close(self, kill: bool = False):
+        if self._pool is None:
+            return
+        if kill:
+            for proc in list(getattr(self._pool, "_processes", {}).values()):
+                try:
+                    proc.terminate()
+                except Exception:  # noqa: BLE001 - already gone
+                    pass
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        else:
+            self._pool.shutdown(wait=True)
+        self._pool = None
+
+
+class DaskExecutor:
+    """Jobs as Dask ``distributed`` tasks (workers must see the same file system)."""
+
+    def __init__(self, address: str, threads: int | None):
+        self.address, self.threads = address, threads
+        self._client = None
+
+    def connect(self, timeout: float = 10.0):
+        from distributed import Client
+
+        try:
+            self._client = Client(self.address, timeout=timeout, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise UserError(f"cannot reach the Dask scheduler {self.address} ({type(exc).__name__})",
+                            key="executor.scheduler") from None
+        return self
+
+    def submit(self, job):
+        if self._client is None:
+            self.connect()
+        job = dict(job, threads=job.get("threads") or self.threads or 1)
+        return self._client.submit(execute, job, pure=False, key=f"{job['id']}-{uuid.uuid4().hex[:8]}")
+
+    @staticmethod
+    def wait_any(futures):
+        from distributed import wait
+
+        done, _ = wait(list(futures), timeout=0.5, return_when="FIRST_COMPLETED")
+        return done
+
+    @staticmethod
+    def outcome(fut):
+        if fut.status == "error":
+            return None, fut.exception()
+        if fut.status == "cancelled":
+            return None, RuntimeError("cancelled")
+        return fut.result(), None
+
+    def close(self, kill: bool = False):
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+
+
+def check_scheduler(address: str, timeout: float = 3.0) -> None:
+    """Fail fast (UserError) if nothing listens at a tcp:// scheduler address."""
+    import socket
+
+    hostport = address.split("://", 1)[-1]
+    host, _, port = hostport.rpartition(":")
+    if not host:
+        host, port = hostport, "8786"
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise UserError(f"cannot reach the Dask scheduler {address}: {exc.strerror or exc}",
+                        key="executor.scheduler", allowed="a running `dask scheduler` address") from None
+
+
+# =========================================================================== driver
+@dataclass
+class Stats:
+    rendered: int = 0
+    cached: int = 0
+    failed: list = field(default_factory=list)
+    render_seconds: float = 0.0
+    ref_rendered: int = 0
+    ref_cached: int = 0
+
+
+def _bar(total, desc):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="job", file=sys.stderr, disable=None, dynamic_ncols=True,
+                leave=True)
+
+
+def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
+    """Run the plan: reference batches, then renders as their references become ready.
+
+    Raises KeyboardInterrupt after stopping the executor and deleting temp files.
+    """
+    st = Stats()
+    mark_done(p)
+    todo_refs = {k: rp for k, rp in p.refs.items() if not rp.cached}
+    st.ref_cached = len(p.refs) - len(todo_refs)
+    pending_renders: dict = {}
+    for j in p.renders:
+        if j.get("done"):
+            st.cached += 1
+        else:
+            pending_renders.setdefault(j["ref"], []).append(j)
+
+    n_batches = sum(len(rp.todo) for rp in todo_refs.values())
+    n_render = sum(len(v) for v in pending_renders.values())
+    bar_ref = _bar(n_batches, "references") if progress and n_batches else None
+    bar_rend = _bar(n_render, "renders") if progress and n_render else None
+    futures = {}
+
+    def submit_renders(ref_key):
+        rp = p.refs[ref_key]
+        ref_info = {"mean": str(p.run_dir / store.reference_relpath(*ref_key)),
+                    "var": str(p.run_dir / store.reference_relpath(*ref_key))[:-4] + ".var.exr",
+                    "spp": rp.spp, "batches": rp.batches, "mean_sha256": rp.meta["mean_sha256"]}
+        for j in sorted(pending_renders.pop(ref_key, []), key=lambda j: -j["cost"]):
+            job = dict(j, reference=ref_info, threads=p.threads)
+            futures[executor.submit(job)] = job
+
+    def ref_ready(ref_key):
+        rp = p.refs[ref_key]
+        store.install_reference(p.run_dir, rp.scene, rp.renderer, p.cache_dir, rp.key)
+        submit_renders(ref_key)
+
+    try:
+        # cached references: install now and start their renders first
+        for k, rp in p.refs.items():
+            if rp.cached:
+                ref_ready(k)
+        remaining = {}
+        batch_jobs = []
+        for k, rp in todo_refs.items():
+            remaining[k] = len(rp.todo)
+            batch_jobs.extend(rp.todo)
+        for job in sorted(batch_jobs, key=lambda j: -j["cost"]):
+            futures[executor.submit(dict(job, threads=p.threads))] = job
+        for k, n in remaining.items():
+            if n == 0:  # all batches verified from an interrupted earlier run
+                p.refs[k].meta = combine_reference(p.refs[k], p.cache_dir)
+                st.ref_rendered += 1
+                ref_ready(k)
+        while futures:
+            done = executor.wait_any(list(futures))
+            for fut in done:
+                job = futures.pop(fut)
+                res, exc = executor.outcome(fut)
+                if exc is not None:
+                    if isinstance(exc, UserError):
+                        raise exc  # e.g. RendererError: the same for every job, stop now
+                    st.failed.append((job["id"], f"{type(exc).__name__}: {exc}"))
+                    bar = bar_ref if job["kind"] == "ref_batch" else bar_rend
+                    if bar:
+                        bar.update(1)
+                    if job["kind"] == "ref_batch" and job["ref"] in remaining:
+                        # the renders of this reference cannot be measured
+                        remaining.pop(job["ref"])
+                        for j in pending_renders.pop(job["ref"], []):
+                            st.failed.append((j["id"], "its reference failed"))
+                    continue
+                st.render_seconds += res.get("render_seconds", 0.0)
+                if job["kind"] == "ref_batch":
+                    if bar_ref:
+                        bar_ref.update(1)
+                    k = job["ref"]
+                    if k in remaining:
+                        remaining[k] -= 1
+                        if remaining[k] == 0:
+                            p.refs[k].meta = combine_reference(p.refs[k], p.cache_dir)
+                            st.ref_rendered += 1
+                            ref_ready(k)
+                else:
+                    if bar_rend:
+                        bar_rend.update(1)
+                    st.rendered += 1
+    except BaseException:
+        executor.close(kill=True)
+        store.remove_tmp_files(p.run_dir, p.cache_dir / "references")
+        raise
+    finally:
+        for b in (bar_ref, bar_rend):
+            if b:
+                b.close()
+    return st
+
+
+def write_agreement(p: Plan) -> Path | None:
+    """``reference_agreement.csv``: every pair of renderer references of each scene."""
+    import pandas as pd
+
+    from harness.images import read_exr
+    from harness.metrics import Reference
+
+    rows = []
+    by_scene: dict = {}
+    for (sk, rk), rp in p.refs.items():
+        if rp.meta:
+            by_scene.setdefault(sk, []).append(rp)
+    for sk, rps in sorted(by_scene.items()):
+        rps = sorted(rps, key=lambda r: r.renderer)
+        for i in range(len(rps)):
+            for k in range(i + 1, len(rps)):
+                a, b = rps[i], rps[k]
+                refs = []
+                for rp in (a, b):
+                    pth = store.cache_reference_paths(p.cache_dir, rp.key)
+                    refs.append(Reference(mean=read_exr(pth["mean"])[0], var_of_mean=read_exr(pth["var"])[0],
+                                          spp=rp.spp, batches=rp.batches))
+                rows.append(reference_agreement(refs[0], refs[1], sk, a.renderer, b.renderer))
+    if not rows:
+        return None
+    return store.write_csv_atomic(p.run_dir / "reference_agreement.csv", pd.DataFrame(rows))
+
+
+def update_timings(p: Plan) -> None:
+    """Record measured seconds per path sample per (renderer, scene) for --dry-run estimates."""
+    path = p.cache_dir / "timings.json"
+    t = store.read_json(path) or {}
+    t.setdefault("version", store.VERSION)
+    acc: dict = {}
+    for j in p.renders:
+        side = store.read_json(store.sidecar_path(j["out"]))
+        if side and "render_seconds" in side:
+            k = f"{j['renderer']['name']}/{p.scene_hash[j['scene']['key']]}"
+            a = acc.setdefault(k, [0.0, 0])
+            a[0] += side["render_seconds"]
+            a[1] += j["cost"]
+    for k, (sec, samples) in acc.items():
+        if samples:
+            t[k] = sec / samples
+    p.cache_dir.mkdir(parents=True, exist_ok=True)
+    store.write_json_atomic(path, t)
+
+
+def estimate_seconds(p: Plan) -> float | None:
+    """Estimated render seconds of the remaining jobs from past measured rates, if any."""
+    t = store.read_json(p.cache_dir / "timings.json") or {}
+    total, known = 0.0, False
+    jobs = [j for rp in p.refs.values() for j in rp.todo] + p.render_todo()
+    for j in jobs:
+        name = j["renderer"]["name"]
+        rate = t.get(f"{name}/{p.scene_hash[j['scene']['key']]}")
+        if rate is None:
+            rates = [v for k, v in t.items() if k.startswith(name + "/")]
+            rate = sum(rates) / len(rates) if rates else None
+        if rate is not None:
+            total += rate * j["cost"]
+            known = True
+    return total if known else None
+
+
+def machine_info() -> dict:
+    """Versions, CPU and git commit for ``machine.json``."""
+    import platform
+    import subprocess
+    from importlib import metadata
+
+    versions = {"python": platform.python_version()}
+    for pkg in ("samplerbench", "numpy", "scipy", "embreex", "mitsuba", "drjit", "pandas", "pydantic",
+                "OpenEXR", "scikit-image", "flip-evaluator", "dask", "distributed"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    repo = Path(__file__).resolve().parent.parent
+    git = {"commit": None, "dirty": None}
+    try:
+        git["commit"] = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True,
+                                       timeout=5).stdout.strip() or None
+        st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo,
+                            capture_output=True, text=True, timeout=5).stdout
+        git["dirty"] = bool(st.strip())
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"version": store.VERSION, "versions": versions, "cpu": cpu, "cores": os.cpu_count(),
+            "platform": platform.platform(), "git": git}

@@ -1,0 +1,316 @@
+"""The run folder and the reference cache: layout, atomic writes, verification, lock.
+
+Layout (see DESIGN.md, "Run folder")::
+
+    <run>/config.yaml  machine.json  results.csv  convergence.csv  reference_agreement.csv
+    <run>/renders/<scene>/<renderer>/<sampler>/spp<N>-seed<S>.exr  (+ .exr.json sidecar)
+    <run>/rows/<job-id>.json                    one metrics row per render
+    <run>/references/<scene>/<renderer>.exr     (+ .var.exr, .json) copied from the cache
+    <cache>/references/<hash>.exr  .var.exr  .json   (+ <hash>/batch-<k>.exr batches)
+
+Every file is written to a temporary name in its folder and renamed into place, so a
+reader (or a resumed run) sees either the old file or the whole new one.  Sidecars
+carry the sha256 of the file they describe; a file "verifies" when its bytes hash to
+the sidecar's value.  Every JSON and CSV carries a schema ``version``.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from harness import UserError
+
+VERSION = 1
+ROW_SUFFIX = ".json"
+TMP_SUFFIX = ".tmp"
+
+
+class RunLockedError(UserError):
+    """Another ``samplerbench run`` holds the run folder."""
+
+
+# --------------------------------------------------------------------------- atomic I/O
+def _tmp_in(path: Path) -> str:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=path.parent)
+    os.close(fd)
+    return tmp
+
+
+def write_bytes_atomic(path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` via a temp file + fsync + rename."""
+    path = Path(path)
+    tmp = _tmp_in(path)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_text_atomic(path, text: str) -> Path:
+    return write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_json_atomic(path, obj: dict) -> Path:
+    """Atomic JSON write; adds the schema ``version`` if missing."""
+    if "version" not in obj:
+        obj = {"version": VERSION, **obj}
+    return write_text_atomic(path, json.dumps(obj, indent=1, sort_keys=True, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")
+
+
+def read_json(path) -> dict | None:
+    """The parsed JSON object at ``path``, or None if missing/unreadable/truncated."""
+    try:
+        with open(path, "rb") as f:
+            obj = json.loads(f.read())
+    except (OSError, ValueError):
+        return None
+    return obj if isinstance(obj, dict) else None
+
+
+def sha256_file(path) -> str | None:
+    """Hex sha256 of a file's bytes, or None if it cannot be read."""
+    h = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+    except OSError:
+        return None
+    return h.hexdigest()
+
+
+def write_exr_with_sidecar(path, pixels, metadata: dict, extra: dict | None = None) -> str:
+    """Write an EXR atomically, then its ``.json`` sidecar (sha256, metadata); returns the sha."""
+    from harness.images import write_exr
+
+    path = Path(path)
+    write_exr(path, pixels, metadata)
+    sha = sha256_file(path)
+    write_json_atomic(sidecar_path(path), {"file": path.name, "sha256": sha, "metadata": metadata,
+                                           **(extra or {})})
+    return sha
+
+
+def sidecar_path(path) -> Path:
+    path = Path(path)
+    return path.with_name(path.name + ".json")
+
+
+def verify(path) -> dict | None:
+    """The sidecar dict if ``path`` exists and matches its sidecar's sha256, else None."""
+    side = read_json(sidecar_path(path))
+    if not side or "sha256" not in side:
+        return None
+    if sha256_file(path) != side["sha256"]:
+        return None
+    return side
+
+
+def remove_tmp_files(*roots) -> int:
+    """Delete leftover ``.<name>.*.tmp`` files (from a killed writer) under ``roots``."""
+    n = 0
+    for root in roots:
+        root = Path(root)
+        if not root.is_dir():
+            continue
+        for p in root.rglob(f".*{TMP_SUFFIX}"):
+            try:
+                p.unlink()
+                n += 1
+            except OSError:
+                pass
+    return n
+
+
+# --------------------------------------------------------------------------- layout
+def render_relpath(scene: str, renderer: str, sampler: str, spp: int, seed: int) -> str:
+    return f"renders/{scene}/{renderer}/{sampler}/spp{spp}-seed{seed}.exr"
+
+
+def job_id(scene: str, renderer: str, sampler: str, spp: int, seed: int) -> str:
+    return f"{scene}--{renderer}--{sampler}--spp{spp}-seed{seed}"
+
+
+def row_path(run_dir, jid: str) -> Path:
+    return Path(run_dir) / "rows" / f"{jid}{ROW_SUFFIX}"
+
+
+def reference_relpath(scene: str, renderer: str) -> str:
+    return f"references/{scene}/{renderer}.exr"
+
+
+def cache_reference_paths(cache_dir, key: str) -> dict:
+    base = Path(cache_dir) / "references"
+    return {"mean": base / f"{key}.exr", "var": base / f"{key}.var.exr", "meta": base / f"{key}.json",
+            "batches": base / key}
+
+
+def verify_cached_reference(cache_dir, key: str) -> dict | None:
+    """The cache entry's metadata if mean and variance images match their recorded sha256."""
+    p = cache_reference_paths(cache_dir, key)
+    meta = read_json(p["meta"])
+    if not meta or meta.get("key") != key:
+        return None
+    if sha256_file(p["mean"]) != meta.get("mean_sha256") or sha256_file(p["var"]) != meta.get("var_sha256"):
+        return None
+    return meta
+
+
+def link_or_copy(src, dst) -> None:
+    """Hard-link ``src`` to ``dst`` (atomically replacing it), copying across file systems."""
+    import shutil
+
+    src, dst = Path(src), Path(dst)
+    tmp = _tmp_in(dst)
+    os.unlink(tmp)
+    try:
+        try:
+            os.link(src, tmp)
+        except OSError:
+            shutil.copyfile(src, tmp)
+        os.replace(tmp, dst)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def install_reference(run_dir, scene: str, renderer: str, cache_dir, key: str) -> dict:
+    """Make ``references/<scene>/<renderer>.exr`` (+ .var.exr, .json) in the run folder."""
+    meta = verify_cached_reference(cache_dir, key)
+    if meta is None:
+        raise RuntimeError(f"cached reference {key} does not verify")
+    p = cache_reference_paths(cache_dir, key)
+    dst = Path(run_dir) / reference_relpath(scene, renderer)
+    dst_var = dst.with_name(f"{renderer}.var.exr")
+    dst_meta = dst.with_name(f"{renderer}.json")
+    have = read_json(dst_meta)
+    if not (have and have.get("key") == key and sha256_file(dst) == meta["mean_sha256"]
+            and sha256_file(dst_var) == meta["var_sha256"]):
+        link_or_copy(p["mean"], dst)
+        link_or_copy(p["var"], dst_var)
+        write_json_atomic(dst_meta, {**meta, "scene": scene, "renderer": renderer,
+                                     "mean": dst.name, "var": dst_var.name})
+    return meta
+
+
+# --------------------------------------------------------------------------- lock
+class RunLock:
+    """An exclusive, non-blocking lock on a run folder (``<run>/.lock``, ``flock``).
+
+    The kernel drops the lock when the holder dies (even by SIGKILL), so a crashed
+    run never leaves a stale lock behind.
+    """
+
+    def __init__(self, run_dir):
+        self.path = Path(run_dir) / ".lock"
+        self._fd = None
+
+    def acquire(self) -> "RunLock":
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            try:
+                holder = os.read(fd, 200).decode(errors="replace").strip() or "unknown"
+            finally:
+                os.close(fd)
+            raise RunLockedError(
+                f"another samplerbench run is writing into this run folder (pid {holder}); "
+                "wait for it to finish or choose another --out", file=str(self.path.parent)) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        if self._fd is not None:
+            import fcntl
+
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()
+
+
+# --------------------------------------------------------------------------- assembly
+def load_rows(run_dir) -> list[dict]:
+    """Every verified metrics row in ``<run>/rows`` (sorted by job id)."""
+    rows = []
+    for p in sorted((Path(run_dir) / "rows").glob(f"*{ROW_SUFFIX}")):
+        obj = read_json(p)
+        if obj and isinstance(obj.get("row"), dict):
+            rows.append(obj["row"])
+    return rows
+
+
+def write_csv_atomic(path, df) -> Path:
+    """Write a DataFrame as CSV atomically; a ``version`` column is added first if missing."""
+    if "version" not in df.columns:
+        df = df.copy()
+        df.insert(0, "version", VERSION)
+    return write_text_atomic(path, df.to_csv(index=False))
+
+
+def assemble(run_dir) -> dict:
+    """(Re)write ``results.csv`` and ``convergence.csv`` of a run folder from its rows.
+
+    ``results.csv`` has one row per render (the rows in ``rows/``, ordered by scene,
+    renderer, sampler, spp, seed); ``convergence.csv`` is
+    :func:`harness.convergence.fit_curves` of it.
+
+    Returns
+    -------
+    dict with the paths written and the number of rows.
+    """
+    import pandas as pd
+
+    run_dir = Path(run_dir)
+    rows = load_rows(run_dir)
+    if not rows:
+        raise UserError("run folder has no result rows (rows/*.json)", file=str(run_dir))
+    df = pd.DataFrame(rows)
+    order = [c for c in ("scene", "renderer", "sampler", "spp", "seed") if c in df.columns]
+    df = df.sort_values(order, kind="stable").reset_index(drop=True)
+    out = {"results": write_csv_atomic(run_dir / "results.csv", df), "rows": len(df)}
+    try:
+        from harness.convergence import fit_curves
+    except ImportError:
+        import warnings
+
+        warnings.warn("harness.convergence is not available: convergence.csv not written", stacklevel=2)
+        return out
+    conv = fit_curves(df)
+    out["convergence"] = write_csv_atomic(run_dir / "convergence.csv", conv)
+    return out
