@@ -1,0 +1,30 @@
+"""Static HTML report of a run folder: summary, convergence, images, artifacts, samplers.
+
+:func:`build_report` reads ``results.csv`` / ``convergence.csv`` (assembling them from
+``rows/`` if needed), the renders and references of a run folder, writes PNG/SVG
+figures under ``RUN_DIR/report/`` and ``RUN_DIR/index.html``.  Every link is relative
+and no external asset is used, so the folder can be zipped, copied or opened offline.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .data import Run, RunFolderError, load_run  # noqa: F401
+
+__all__ = ["build_report", "load_run", "Run", "RunFolderError"]
+
+
+def build_report(run_dir, rebuild_csv: bool = False) -> Path:
+    """Build ``RUN_DIR/index.html`` and its figures; return the index path.
+
+    Parameters
+    ----------
+    run_dir : path
+        A run folder written by ``samplerbench run``.
+    rebuild_csv : bool
+        Re-assemble results.csv / convergence.csv from ``rows/`` first.
+    """
+    from .builder import ReportBuilder
+
+    run = load_run(run_dir, rebuild=rebuild_csv)
+    return ReportBuilder(run).build()

@@ -1,0 +1,538 @@
+"""Assembling the HTML report of one run (see :func:`harness.report.build_report`)."""
+from __future__ import annotations
+
+import datetime as _dt
+import html
+import json
+import os
+import re
+import shutil
+import string
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import images as imgs
+from . import plots
+from .data import METRIC_PREFERENCE, Run
+
+_HERE = Path(__file__).parent
+MAX_GRID_COLUMNS = 6     # spp columns of the image grid (more would not fit a screen)
+MAX_VIEW_SPP = 1024      # points drawn in one pixel's scatter
+LAG_BLOCK = 32           # pixels per side of the block whose neighbours are paired
+REPORT_SUBDIR = "report"
+
+
+def _e(x) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _slug(*parts) -> str:
+    return "-".join(re.sub(r"[^A-Za-z0-9_.]+", "_", str(p)) for p in parts)
+
+
+def _fmt(v, spec=".3g", none="—") -> str:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return none
+    if not np.isfinite(f):
+        return none
+    return format(f, spec).replace("-", "−")
+
+
+def _interval(lo, hi, spec="+.2f") -> str:
+    if not (np.isfinite(_num(lo)) and np.isfinite(_num(hi))):
+        return "—"
+    return f"[{_fmt(lo, spec)}, {_fmt(hi, spec)}]"
+
+
+def _num(v) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+class ReportBuilder:
+    """Writes the figures and index.html of one :class:`~harness.report.data.Run`."""
+
+    def __init__(self, run: Run):
+        self.run = run
+        self.res = run.results
+        self.conv = run.convergence
+        self.out = run.run_dir / REPORT_SUBDIR
+        self.labels = run.labels
+        self.renderers = run.renderers
+        self.scenes = run.scenes
+        self.spps = run.spps
+        self.seed0 = int(self.res["seed"].min()) if len(self.res) else 0
+        self._exr_cache: dict[Path, np.ndarray] = {}
+        self._var_cache: dict[Path, np.ndarray] = {}
+        self.notes: list[str] = []
+
+    # -- files --------------------------------------------------------------
+    def rel(self, path: Path) -> str:
+        """Relative URL of a file of the run folder, as used in index.html."""
+        return Path(os.path.relpath(path, self.run.run_dir)).as_posix()
+
+    def exr(self, path: Path) -> np.ndarray:
+        from harness.images import read_exr
+
+        if path not in self._exr_cache:
+            self._exr_cache[path] = read_exr(path)[0]
+        return self._exr_cache[path]
+
+    def reference(self, scene, renderer):
+        mean_p, var_p = self.run.reference_paths(scene, renderer)
+        mean = self.exr(mean_p) if mean_p else None
+        var = self.exr(var_p) if var_p else None
+        return mean, var
+
+    # -- build ----------------------------------------------------------------
+    def build(self) -> Path:
+        if self.out.exists():
+            shutil.rmtree(self.out)  # the report folder is ours; stale figures must not linger
+        self.out.mkdir(parents=True)
+        sections = [
+            ("summary", "Summary", self.summary_section()),
+            ("convergence", "Convergence", self.convergence_section()),
+            ("images", "Images", self.images_section()),
+            ("artifacts", "Artifacts", self.artifacts_section()),
+            ("samplers", "Samplers", self.samplers_section()),
+            ("agreement", "Cross-renderer agreement", self.agreement_section()),
+        ]
+        nav = " · ".join(f'<a href="#{sid}">{_e(title)}</a>' for sid, title, _ in sections)
+        body = "\n".join(f'<section id="{sid}"><h2>{_e(title)}</h2>\n{content}</section>'
+                         for sid, title, content in sections)
+        template = string.Template((_HERE / "template.html").read_text())
+        name = self.run.config.get("name") or self.run.run_dir.parent.name
+        page = template.substitute(
+            title=_e(f"samplerbench · {name} · {self.run.run_dir.name}"),
+            css=(_HERE / "style.css").read_text(),
+            header=self.header_html(name),
+            nav=nav,
+            body=body,
+            footer=_e(f"generated {_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M UTC} "
+                      f"by samplerbench {self.run.versions()['samplerbench']}"),
+        )
+        index = self.run.run_dir / "index.html"
+        _atomic_write_text(index, page)
+        return index
+
+    def header_html(self, name) -> str:
+        v = self.run.versions()
+        rv = ", ".join(f"{_e(k)} {_e(x or '?')}" for k, x in v["renderers"].items())
+        links = [f'<a href="{p}">{p}</a>' for p in ("results.csv", "convergence.csv", "config.yaml",
+                                                    "machine.json")
+                 if (self.run.run_dir / p).exists()]
+        m = self.run.machine or {}
+        git = m.get("git")
+        commit = m.get("git_commit") or m.get("commit") or (git.get("commit") if isinstance(git, dict) else git)
+        facts = [f"<b>{_e(name)}</b> run <code>{_e(self.run.run_dir.name)}</code>",
+                 f"{len(self.res)} renders, {len(self.conv)} curves",
+                 f"scenes: {_e(', '.join(self.scenes))}",
+                 f"renderers: {rv}",
+                 f"samplerbench {_e(v['samplerbench'])}"]
+        if commit:
+            facts.append(f"commit <code>{_e(str(commit)[:12])}</code>")
+        return "<p>" + " · ".join(facts) + "</p><p>files: " + " · ".join(links) + "</p>"
+
+    # -- summary ----------------------------------------------------------------
+    def _subset(self, scene, renderer, label):
+        r = self.res
+        sel = r[(r["scene"] == scene) & (r["renderer"] == renderer) & (r["label"] == label)]
+        if not len(sel):  # convergence.csv may name the registry sampler, not the label
+            sel = r[(r["scene"] == scene) & (r["renderer"] == renderer) & (r["sampler"] == label)]
+        return sel
+
+    def summary_section(self) -> str:
+        head = ("<tr><th>scene</th><th>renderer</th><th>sampler</th><th>metric</th>"
+                "<th>slope [95% CI]</th><th>theory</th><th>verdict</th><th>artifacts</th>"
+                "<th>RMSE @ N<sub>max</sub></th><th>SSIM @ N<sub>max</sub></th><th>N<sub>max</sub></th>"
+                "<th>samples / s</th></tr>")
+        rows = []
+        for _, c in self.conv.iterrows():
+            sub = self._subset(c["scene"], c["renderer"], c["sampler"])
+            nmax = int(sub["spp"].max()) if len(sub) else None
+            top = sub[sub["spp"] == nmax] if nmax else sub
+            rmse = top["rmse"].mean() if "rmse" in top else np.nan
+            ssim = top["ssim"].mean() if "ssim" in top else np.nan
+            sps = sub["samples_per_second"].median() if "samples_per_second" in sub else np.nan
+            flags = []
+            if bool(c.get("artifact_flag", False)):
+                flags.append('<span class="flag">⚑ structured error</span>')
+            if "reference_noise_flag" in sub and sub["reference_noise_flag"].any():
+                flags.append('<span class="warn">reference noise</span>')
+            if "nan_count" in sub and sub["nan_count"].fillna(0).sum() > 0:
+                flags.append(f'<span class="warn">{int(sub["nan_count"].sum())} NaN</span>')
+            verdict = str(c.get("verdict", ""))
+            rows.append(
+                f'<tr class="curve" data-scene="{_e(c["scene"])}" data-renderer="{_e(c["renderer"])}" '
+                f'data-sampler="{_e(c["sampler"])}" data-metric="{_e(c["metric"])}">'
+                f'<td>{_e(c["scene"])}</td><td>{_e(c["renderer"])}</td><td>{_e(c["sampler"])}</td>'
+                f'<td>{_e(c["metric"])}</td>'
+                f'<td class="num">{_fmt(c.get("slope"), "+.2f")} {_interval(c.get("slope_lo"), c.get("slope_hi"))}</td>'
+                f'<td class="num">{_interval(c.get("expected_lo"), c.get("expected_hi"))}</td>'
+                f'<td class="verdict v-{_e(_slug(verdict))}">{_e(verdict or "—")}</td>'
+                f'<td>{" ".join(flags) or "—"}</td>'
+                f'<td class="num">{_fmt(rmse, ".3g")}</td><td class="num">{_fmt(ssim, ".4f")}</td>'
+                f'<td class="num">{nmax if nmax else "—"}</td>'
+                f'<td class="num">{_fmt(sps, ".3g")}</td></tr>')
+        legend = ("<p class=\"caption\">Slope: least-squares slope of log error against log spp with its "
+                  "95% confidence interval across seeds; theory: the rate range the sampler is expected to "
+                  "reach for this metric; ⚑: the error image is structured (its statistic lies outside the "
+                  "shuffled-pixel null, see <a href=\"#artifacts\">Artifacts</a>). RMSE and SSIM are means "
+                  "over seeds at the highest spp; samples/s is the median over the curve's renders.</p>")
+        return (f'<table class="summary"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
+                + legend)
+
+    # -- convergence --------------------------------------------------------------
+    def metrics_to_plot(self) -> list[str]:
+        have = [m for m in dict.fromkeys(self.conv["metric"]) if m in self.res.columns] \
+            if "metric" in self.conv else []
+        return sorted(have, key=lambda m: (METRIC_PREFERENCE.index(m) if m in METRIC_PREFERENCE
+                                           else len(METRIC_PREFERENCE), m))
+
+    def noise_floor(self, scene, renderer, metric) -> float | None:
+        """The part of ``metric`` the reference's own noise contributes (a line on the plot)."""
+        mean, var = self.reference(scene, renderer)
+        if var is None:
+            return None
+        v = float(np.mean(np.nan_to_num(var)))
+        if metric in ("mse", "mse_corrected"):
+            return v
+        if metric == "rmse":
+            return float(np.sqrt(v))
+        if metric == "relmse" and mean is not None:
+            # relMSE = mean((x - ref)^2 / (ref^2 + eps)); eps as in harness.metrics
+            eps = _relmse_eps()
+            return float(np.mean(np.nan_to_num(var) / (mean.astype(np.float64) ** 2 + eps)))
+        return None
+
+    def convergence_section(self) -> str:
+        parts = []
+        metrics = self.metrics_to_plot()
+        if not metrics:
+            return "<p>No convergence curves (convergence.csv is empty).</p>"
+        for scene in self.scenes:
+            figs = []
+            for metric in metrics:
+                curves = []
+                for renderer in self.renderers:
+                    for label in self.labels:
+                        sub = self._subset(scene, renderer, label)
+                        if not len(sub) or metric not in sub:
+                            continue
+                        g = sub.groupby("spp")[metric]
+                        mean, sd = g.mean(), g.std(ddof=1).fillna(0.0)
+                        c = self.conv
+                        crow = c[(c["scene"] == scene) & (c["renderer"] == renderer)
+                                 & (c["sampler"].isin([label, str(sub["sampler"].iloc[0])]))
+                                 & (c["metric"] == metric)]
+                        curves.append(dict(renderer=renderer, label=label, spp=mean.index.values,
+                                           mean=mean.values, lo=(mean - sd).values, hi=(mean + sd).values,
+                                           slope=_num(crow["slope"].iloc[0]) if len(crow) else None))
+                if not curves:
+                    continue
+                floors = {r: self.noise_floor(scene, r, metric) for r in self.renderers}
+                path = plots.convergence_plot(self.out / f"convergence-{_slug(scene, metric)}.svg",
+                                              scene, metric, curves, self.labels, self.renderers, floors)
+                figs.append(f'<figure><img src="{self.rel(path)}" alt="{_e(scene)} {_e(metric)} convergence">'
+                            f'<figcaption>{_e(scene)}: {_e(metric)}; solid/dashed lines are the renderers '
+                            f'({_e(", ".join(self.renderers))}), grey dashed lines theory rates, black '
+                            f'lines the reference-noise floor.</figcaption></figure>')
+            parts.append(f'<h3>{_e(scene)}</h3><div class="figrow">{"".join(figs)}</div>')
+        return "\n".join(parts)
+
+    # -- images -------------------------------------------------------------------
+    def grid_spps(self) -> list[int]:
+        s = self.spps
+        if len(s) <= MAX_GRID_COLUMNS:
+            return s
+        idx = np.unique(np.round(np.linspace(0, len(s) - 1, MAX_GRID_COLUMNS)).astype(int))
+        return [s[i] for i in idx]
+
+    def images_section(self) -> str:
+        parts = []
+        spps = self.grid_spps()
+        bar = imgs.colorbar_png(self.out / "colorbar.png")
+        for scene in self.scenes:
+            for renderer in self.renderers:
+                ref, _ = self.reference(scene, renderer)
+                paths = {(lab, n): self.run.image_path(scene, renderer, lab, n, self.seed0)
+                         for lab in self.labels for n in spps}
+                paths = {k: p for k, p in paths.items() if p is not None}
+                if not paths:
+                    continue
+                base = ref if ref is not None else self.exr(paths[max(paths, key=lambda k: k[1])])
+                exposure = imgs.auto_exposure(base)
+                cy, cx, cs = imgs.crop_window(base)
+                up = max(1, 96 // cs)
+                tag = _slug(scene, renderer)
+                errs = {}
+                if ref is not None:
+                    for k, p in paths.items():
+                        errs[k] = imgs.signed_error(self.exr(p), ref)
+                # one colour scale per spp column: samplers are compared at equal cost
+                scales = {}
+                for n in spps:
+                    vals = [np.abs(e) for (lab, m), e in errs.items() if m == n]
+                    scales[n] = float(np.percentile(np.concatenate([v.ravel() for v in vals]), 99)) \
+                        if vals else 1.0
+                head = "".join(f"<th>N = {n}<br><span class=\"small\">error scale ±{_fmt(scales[n], '.2g')}"
+                               f"</span></th>" for n in spps)
+                rows = []
+                for lab in self.labels:
+                    cells = []
+                    for n in spps:
+                        p = paths.get((lab, n))
+                        if p is None:
+                            cells.append('<td class="missing">—</td>')
+                            continue
+                        img = self.exr(p)
+                        stem = f"img-{tag}-{_slug(lab)}-{n}"
+                        full = imgs.preview(self.out / f"{stem}.png", img, exposure)
+                        crop = imgs.preview(self.out / f"{stem}-crop.png", img[cy:cy + cs, cx:cx + cs],
+                                            exposure, upscale=up)
+                        cell = (f'<a href="{self.rel(p)}" title="{_e(lab)}, N={n}, seed {self.seed0} (EXR)">'
+                                f'<img class="thumb" src="{self.rel(full)}" alt="{_e(lab)} N={n}"></a>'
+                                f'<img class="thumb" src="{self.rel(crop)}" alt="{_e(lab)} N={n} crop">')
+                        if (lab, n) in errs:
+                            em = imgs.error_map(self.out / f"{stem}-err.png", errs[(lab, n)], scales[n])
+                            cell += f'<img class="thumb" src="{self.rel(em)}" alt="{_e(lab)} N={n} error">'
+                        cells.append(f'<td>{cell}</td>')
+                    rows.append(f'<tr><th class="rowhead">{_e(lab)}</th>{"".join(cells)}</tr>')
+                refcell = ""
+                if ref is not None:
+                    rp = imgs.preview(self.out / f"ref-{tag}.png", ref, exposure)
+                    rc = imgs.preview(self.out / f"ref-{tag}-crop.png", ref[cy:cy + cs, cx:cx + cs],
+                                      exposure, upscale=up)
+                    refcell = (f'<div class="refbox"><img class="thumb" src="{self.rel(rp)}" alt="reference">'
+                               f'<img class="thumb" src="{self.rel(rc)}" alt="reference crop">'
+                               f'<span class="small">reference ({_e(renderer)}); crop at x={cx}, y={cy}, '
+                               f'{cs}×{cs} px (×{up}); exposure {exposure:+.1f} EV</span></div>')
+                parts.append(
+                    f'<h3>{_e(scene)} · {_e(renderer)}</h3>{refcell}'
+                    f'<p class="caption">Each cell: the render (seed {self.seed0}), the zoomed crop, and the '
+                    f'signed luminance error against the reference '
+                    f'<img src="{self.rel(bar)}" alt="colour scale" class="cbar"> (blue: too dark, red: too '
+                    f'bright, saturating at the column\'s scale = 99th percentile of |error|).</p>'
+                    f'<div class="scroll"><table class="grid"><thead><tr><th></th>{head}</tr></thead>'
+                    f'<tbody>{"".join(rows)}</tbody></table></div>')
+        return "\n".join(parts) or "<p>No renders found on disk.</p>"
+
+    # -- artifacts ------------------------------------------------------------------
+    ARTIFACT_COLUMNS = ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_z", "peak_score")
+
+    def artifacts_section(self) -> str:
+        parts = []
+        nmax = max(self.spps) if self.spps else None
+        cols = [c for c in self.ARTIFACT_COLUMNS if c in self.res.columns]
+        for scene in self.scenes:
+            for renderer in self.renderers:
+                ref, _ = self.reference(scene, renderer)
+                tag = _slug(scene, renderer)
+                spectra, stats, rows = [], [], []
+                for lab in self.labels:
+                    sub = self._subset(scene, renderer, lab)
+                    if not len(sub):
+                        continue
+                    n = int(sub["spp"].max())
+                    top = sub[sub["spp"] == n]
+                    flag = bool(top["artifact_flag"].any()) if "artifact_flag" in top else False
+                    vals = "".join(f'<td class="num">{_fmt(top[c].mean(), ".3g")}</td>' for c in cols)
+                    rows.append(f'<tr><td>{_e(lab)}</td><td class="num">{n}</td>{vals}'
+                                f'<td>{"⚑ " + str(int(top["artifact_flag"].sum())) + "/" + str(len(top)) if flag else "—"}'
+                                f'</td></tr>')
+                    p = self.run.image_path(scene, renderer, lab, n, self.seed0)
+                    if ref is None or p is None:
+                        continue
+                    err = imgs.signed_error(self.exr(p), ref)
+                    av = artifact_view(err, seed=self.seed0)
+                    spectra.append(dict(label=lab, freq=av["freq"], power=av["power"]))
+                    stats.append(dict(label=lab, stats=av["stats"], null=av["null"]))
+                if not rows:
+                    continue
+                figs = []
+                if spectra:
+                    p = plots.spectrum_plot(self.out / f"spectrum-{tag}.svg",
+                                            f"{scene} · {renderer}: error power spectrum at N = {nmax}",
+                                            spectra, self.labels)
+                    figs.append(f'<figure><img src="{self.rel(p)}" alt="error spectra {_e(tag)}">'
+                                f'<figcaption>Radially averaged power spectrum of the luminance error '
+                                f'(seed {self.seed0}); white noise is flat, structured error peaks.'
+                                f'</figcaption></figure>')
+                if stats:
+                    p = plots.null_plot(self.out / f"null-{tag}.svg",
+                                        f"{scene} · {renderer}: artifact statistics vs. {stats[0]['null']} null "
+                                        f"(N = {nmax})", stats, self.labels)
+                    figs.append(f'<figure class="wide"><img src="{self.rel(p)}" alt="artifact null {_e(tag)}">'
+                                f'<figcaption>Each statistic of each sampler\'s error image (dot; red × when '
+                                f'flagged) against its distribution over {ARTIFACT_VIEW_NULL} {_e(stats[0]["null"])} '
+                                f'resamples of the same error, which keep every pixel\'s error magnitude and '
+                                f'destroy spatial correlation (box: quartiles, whiskers 1st–99th percentile, '
+                                f'| the flag threshold).</figcaption></figure>')
+                head = "".join(f"<th>{_e(c)}</th>" for c in cols)
+                parts.append(f'<h3>{_e(scene)} · {_e(renderer)}</h3><div class="figrow">{"".join(figs)}</div>'
+                             f'<table class="stats"><thead><tr><th>sampler</th><th>N</th>{head}'
+                             f'<th>flagged seeds</th></tr></thead><tbody>{"".join(rows)}</tbody></table>')
+        return "\n".join(parts) or "<p>No artifact statistics.</p>"
+
+    # -- samplers -------------------------------------------------------------------
+    def image_width(self) -> int:
+        if "width" in self.res.columns:
+            return int(self.res["width"].iloc[0])
+        for scene in self.scenes:
+            for r in self.renderers:
+                ref, _ = self.reference(scene, r)
+                if ref is not None:
+                    return int(ref.shape[1])
+        row = self.res.iloc[0]
+        p = self.run.image_path(row["scene"], row["renderer"], row["label"], row["spp"], row["seed"])
+        return int(self.exr(p).shape[1]) if p else LAG_BLOCK
+
+    def samplers_section(self) -> str:
+        import samplers
+
+        spp = min(max(self.spps), MAX_VIEW_SPP) if self.spps else 64
+        width = self.image_width()
+        block = min(LAG_BLOCK, width)
+        figs, rows = [], []
+        for lab in self.labels:
+            name, params = self.run.sampler_of(lab)
+            try:
+                s = samplers.create(name, seed=self.seed0, spp=spp, **params)
+            except (ValueError, KeyError) as exc:  # a sampler registered only in the run's process
+                self.notes.append(f"sampler view: {lab}: {exc}")
+                continue
+            idx = np.arange(spp, dtype=np.uint32)
+            pts = np.asarray(s.sample_2d(np.zeros(spp, np.uint32), idx, 0), dtype=np.float64)
+            yy, xx = np.mgrid[0:block, 0:block]
+            pix = (yy * width + xx).astype(np.uint32).ravel()
+            u = np.asarray(s.sample(pix, np.zeros_like(pix), 0), dtype=np.float64).reshape(block, block)
+            lag = np.stack([u[:, :-1].ravel(), u[:, 1:].ravel()], axis=1)
+            d_pix = _discrepancies(pts)
+            d_lag = _discrepancies(lag)
+            p = plots.sampler_scatter(self.out / f"sampler-{_slug(lab)}.svg", lab, pts, lag, spp, d_pix, d_lag,
+                                      f"dim 0, sample 0, {block}×{block} px:\npixel x vs. x+1")
+            figs.append(f'<figure class="small"><img src="{self.rel(p)}" alt="{_e(lab)} points"></figure>')
+            rows.append(f'<tr><td>{_e(lab)}</td><td><code>{_e(name)}</code> {_e(json.dumps(params) if params else "")}'
+                        f'</td><td class="num">{_fmt(d_pix.get("D*"), ".4g")}</td>'
+                        f'<td class="num">{_fmt(d_pix.get("L2*"), ".4g")}</td>'
+                        f'<td class="num">{_fmt(d_lag.get("D*"), ".4g")}</td>'
+                        f'<td class="num">{_fmt(d_lag.get("L2*"), ".4g")}</td></tr>')
+        table = ('<table class="stats"><thead><tr><th>label</th><th>sampler</th>'
+                 f'<th>D* pixel ({spp} pts)</th><th>L2* pixel</th><th>D* neighbours</th><th>L2* neighbours</th>'
+                 f'</tr></thead><tbody>{"".join(rows)}</tbody></table>')
+        notes = "".join(f"<p class=\"warn\">{_e(n)}</p>" for n in self.notes if n.startswith("sampler view"))
+        return ('<p class="caption">Left: the first two dimensions (position inside the pixel) of all N '
+                'samples of pixel 0. Right: dimension 0 of sample 0 in horizontally neighbouring pixels — '
+                'a sequence reused in every pixel collapses onto the diagonal (the correlation the '
+                '"fixed random sequence" shows as structured error). D*: star discrepancy, L2*: L2-star '
+                'discrepancy (Warnock); lower is more uniform.</p>'
+                f'{table}<div class="figrow">{"".join(figs)}</div>{notes}')
+
+    # -- agreement ------------------------------------------------------------------
+    def agreement_section(self) -> str:
+        rows = []
+        for scene in self.scenes:
+            refs = {r: self.reference(scene, r) for r in self.renderers}
+            refs = {r: mv for r, mv in refs.items() if mv[0] is not None}
+            names = list(refs)
+            for i in range(len(names)):
+                for j in range(i + 1, len(names)):
+                    a, b = names[i], names[j]
+                    st = agreement_stats(refs[a][0], refs[a][1], refs[b][0], refs[b][1])
+                    verdict = st["verdict"]
+                    rows.append(f'<tr class="agree"><td>{_e(scene)}</td><td>{_e(a)} vs. {_e(b)}</td>'
+                                f'<td class="num">{_fmt(st["rel_mean_diff"] * 100, "+.3f")} %</td>'
+                                f'<td class="num">{_fmt(st["z_mean"], "+.2f")}</td>'
+                                f'<td class="num">{_fmt(st["rmse"], ".3g")}</td>'
+                                f'<td class="num">{_fmt(st["chi2_per_pixel"], ".3f")}</td>'
+                                f'<td class="num">{_fmt(st["frac_z3"] * 100 if np.isfinite(st["frac_z3"]) else np.nan, ".2f")} %</td>'
+                                f'<td class="verdict v-{_e(verdict)}">{_e(verdict)}</td></tr>')
+        if not rows:
+            return ("<p>Needs references of the same scene from two renderers "
+                    "(<code>references/&lt;scene&gt;/&lt;renderer&gt;.exr</code>).</p>")
+        return ('<table class="stats"><thead><tr><th>scene</th><th>renderers</th><th>Δ mean radiance</th>'
+                '<th>z of Δ mean</th><th>RMSE between</th><th>mean z² per pixel</th><th>|z| &gt; 3</th>'
+                f'<th>verdict</th></tr></thead><tbody>{"".join(rows)}</tbody></table>'
+                '<p class="caption">Converged references compared pixel by pixel, with z = (a − b) / '
+                '√(var<sub>a</sub> + var<sub>b</sub>) from each reference\'s variance of the mean. When the two '
+                'renderers compute the same expectation, mean z² ≈ 1 and |z| &gt; 3 for ≈ 0.27 % of values; '
+                '"agree" needs |z of Δ mean| &lt; 4 and mean z² &lt; 1.5.</p>')
+
+
+def agreement_stats(a, va, b, vb) -> dict:
+    """Compare two converged images of the same scene (see the agreement table's caption)."""
+    a = np.asarray(a, np.float64)
+    b = np.asarray(b, np.float64)
+    d = a - b
+    out = {"rel_mean_diff": float(np.mean(a) / np.mean(b) - 1.0) if np.mean(b) != 0 else float("nan"),
+           "rmse": float(np.sqrt(np.mean(d * d))), "z_mean": float("nan"), "chi2_per_pixel": float("nan"),
+           "frac_z3": float("nan"), "verdict": "no variance"}
+    if va is None or vb is None:
+        return out
+    v = np.asarray(va, np.float64) + np.asarray(vb, np.float64)
+    ok = v > 0
+    if not ok.any():
+        return out
+    z = d[ok] / np.sqrt(v[ok])
+    # the difference of the image means has variance sum(v) / n^2 (pixels independent)
+    out["z_mean"] = float(np.sum(d) / np.sqrt(np.sum(v)))
+    out["chi2_per_pixel"] = float(np.mean(z * z))
+    out["frac_z3"] = float(np.mean(np.abs(z) > 3))
+    out["verdict"] = "agree" if abs(out["z_mean"]) < 4 and out["chi2_per_pixel"] < 1.5 else "differ"
+    return out
+
+
+def _discrepancies(points: np.ndarray) -> dict:
+    """Star and L2-star discrepancy of 2D points (samplers.analysis; SciPy's L2-star if absent)."""
+    out = {}
+    try:
+        from samplers import analysis
+    except ImportError:
+        analysis = None
+    if analysis is not None:
+        out["L2*"] = float(analysis.l2_star_discrepancy(points))
+        out["D*"] = float(analysis.star_discrepancy(points)) if len(points) <= 4096 else None
+    else:
+        from scipy.stats import qmc
+
+        # SciPy returns the squared L2-star discrepancy
+        out["L2*"] = float(np.sqrt(qmc.discrepancy(np.clip(points, 0, 1), method="L2-star")))
+    return out
+
+
+def _relmse_eps() -> float:
+    try:
+        from harness.metrics import RELMSE_EPS  # the metric's own regularizer
+        return float(RELMSE_EPS)
+    except (ImportError, AttributeError):
+        return 1e-2
+
+
+ARTIFACT_VIEW_NULL = 199  # resamples drawn for the plot; the flags themselves come from results.csv
+
+
+def artifact_view(err, seed) -> dict:
+    """Statistics, null samples and spectrum of one error image (harness.metrics.artifacts)."""
+    from harness.metrics import artifacts
+
+    st = artifacts.artifact_stats(err, seed=seed, n_null=ARTIFACT_VIEW_NULL, keep_null=True)
+    stats = {}
+    for k in artifacts.STATISTICS:
+        stats[k] = dict(observed=float(st[k]), null=np.asarray(st["null_samples"][k], float),
+                        threshold=float(st[f"{k}_threshold"]), flag=bool(st[f"{k}_flag"]),
+                        direction=int(artifacts.DIRECTION[k]))
+    f, pw = st["spectrum"]
+    return dict(stats=stats, freq=np.asarray(f), power=np.asarray(pw), null=str(st["null"]))

@@ -1,0 +1,85 @@
+"""PNG previews for the report: tonemapped renders, zoomed crops, false-colour error maps."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from harness.images import luminance, srgb_encode
+
+
+def auto_exposure(reference: np.ndarray) -> float:
+    """Exposure (stops) mapping the 97th luminance percentile of ``reference`` to 0.8.
+
+    One exposure per scene so that every preview of that scene is comparable; clamped to
+    +-8 stops so a black or blown-out reference cannot produce absurd previews.
+    """
+    y = luminance(reference)
+    y = y[np.isfinite(y)]
+    p = float(np.percentile(y, 97)) if y.size else 0.0
+    if p <= 0:
+        return 0.0
+    return float(np.clip(np.log2(0.8 / p), -8.0, 8.0))
+
+
+def crop_window(reference: np.ndarray, frac: float = 0.25) -> tuple[int, int, int]:
+    """``(y, x, size)`` of the square window with the most luminance-gradient energy.
+
+    Edges and shadow boundaries are where samplers differ most visibly, so the zoomed
+    crop is put where the reference has the most structure.
+    """
+    from scipy import ndimage
+
+    h, w = reference.shape[:2]
+    size = max(8, int(round(min(h, w) * frac)))
+    size = min(size, h, w)
+    y = luminance(reference)
+    y = np.nan_to_num(y / (np.percentile(y, 99) + 1e-12), nan=0.0, posinf=1.0)
+    gy, gx = np.gradient(np.clip(y, 0, 1))
+    energy = ndimage.uniform_filter(gy * gy + gx * gx, size=size, mode="constant")
+    half = size // 2
+    valid = energy[half:h - size + half + 1, half:w - size + half + 1]
+    if valid.size == 0:
+        return 0, 0, size
+    iy, ix = np.unravel_index(int(np.argmax(valid)), valid.shape)
+    return int(iy), int(ix), size
+
+
+def _save_rgb8(path: Path, rgb8: np.ndarray) -> Path:
+    from PIL import Image as PILImage
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    PILImage.fromarray(rgb8).save(path, format="PNG", optimize=False)
+    return path
+
+
+def preview(path: Path, rgb: np.ndarray, exposure: float, upscale: int = 1) -> Path:
+    """sRGB PNG of a linear image; ``upscale`` repeats pixels (nearest) for crops."""
+    img = (srgb_encode(np.nan_to_num(rgb, nan=0.0, posinf=0.0), exposure) * 255.0 + 0.5).astype(np.uint8)
+    if upscale > 1:
+        img = np.repeat(np.repeat(img, upscale, axis=0), upscale, axis=1)
+    return _save_rgb8(path, img)
+
+
+def signed_error(rgb: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Luminance of ``rgb - reference`` (signed, so bias and structure show)."""
+    return luminance(np.nan_to_num(rgb - reference, nan=0.0, posinf=0.0, neginf=0.0))
+
+
+def error_map(path: Path, err: np.ndarray, scale: float) -> Path:
+    """False-colour PNG of a signed error: blue negative, white zero, red positive at ``scale``."""
+    import matplotlib
+
+    cmap = matplotlib.colormaps["RdBu_r"]
+    t = 0.5 + 0.5 * np.clip(err / max(scale, 1e-30), -1.0, 1.0)
+    rgba = cmap(t, bytes=True)
+    return _save_rgb8(path, np.ascontiguousarray(rgba[..., :3]))
+
+
+def colorbar_png(path: Path, width: int = 160, height: int = 10) -> Path:
+    """The error maps' colour scale as a small horizontal strip."""
+    import matplotlib
+
+    t = np.linspace(0, 1, width)[None, :].repeat(height, axis=0)
+    rgba = matplotlib.colormaps["RdBu_r"](t, bytes=True)
+    return _save_rgb8(path, np.ascontiguousarray(rgba[..., :3]))

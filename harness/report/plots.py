@@ -1,0 +1,189 @@
+"""Matplotlib figures of the report (SVG, paper-ready: labelled log-log axes, legends).
+
+matplotlib is imported inside the functions (``Figure`` objects, no pyplot state), so
+importing :mod:`harness.report` stays cheap.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+# One colour per sampler label, the same in every figure; one line style per renderer.
+_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2",
+           "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#637939"]
+_STYLES = {0: ("-", "o"), 1: ("--", "s"), 2: (":", "^"), 3: ("-.", "D")}
+
+
+def color_for(labels: list[str], label: str) -> str:
+    return _COLORS[labels.index(label) % len(_COLORS)]
+
+
+def style_for(renderers: list[str], renderer: str) -> tuple[str, str]:
+    return _STYLES[renderers.index(renderer) % len(_STYLES)]
+
+
+def _figure(w=6.4, h=4.2):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(w, h), layout="constrained")
+    return fig
+
+
+def _save(fig, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, format=path.suffix.lstrip("."), metadata={"Date": None} if path.suffix == ".svg" else None)
+    return path
+
+
+def metric_exponent_scale(metric: str) -> float:
+    """Rate of ``metric`` relative to MSE: RMSE-like metrics fall at half the MSE rate."""
+    return 0.5 if metric.startswith("rmse") else 1.0
+
+
+def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], labels, renderers,
+                     floors: dict[str, float]) -> Path:
+    """Log-log error against samples per pixel for one scene, both renderers.
+
+    Parameters
+    ----------
+    curves : list of dict
+        ``renderer, label, spp (array), mean, lo, hi`` (error bars across seeds),
+        optionally ``slope, slope_lo, slope_hi``.
+    floors : dict renderer -> float
+        The reference-noise floor of ``metric`` (what the reference's own variance
+        contributes); drawn as a horizontal line.
+    """
+    fig = _figure()
+    ax = fig.add_subplot()
+    all_spp, all_y = [], []
+    for c in curves:
+        ls, mk = style_for(renderers, c["renderer"])
+        col = color_for(labels, c["label"])
+        x, y = np.asarray(c["spp"], float), np.asarray(c["mean"], float)
+        ok = np.isfinite(y) & (y > 0)
+        if not ok.any():
+            continue
+        lo = np.clip(np.asarray(c["lo"], float), y * 1e-3, None)
+        hi = np.asarray(c["hi"], float)
+        err = np.vstack([y - lo, hi - y])[:, ok]
+        name = f"{c['label']} ({c['renderer']})"
+        if c.get("slope") is not None and np.isfinite(c["slope"]):
+            name += f"  {c['slope']:+.2f}"
+        ax.errorbar(x[ok], y[ok], yerr=np.clip(err, 0, None), color=col, ls=ls, marker=mk, ms=4,
+                    lw=1.4, capsize=2.5, label=name)
+        all_spp.extend(x[ok])
+        all_y.extend(y[ok])
+    if all_spp:
+        x0, x1 = min(all_spp), max(all_spp)
+        xs = np.array([x0, x1])
+        y0 = float(np.exp(np.median(np.log([y for y in all_y]))))  # anchor guides mid-plot
+        k = metric_exponent_scale(metric)
+        guides = ((1.0, "N^{-1}"), (2.0, "N^{-2}")) if k == 1 else ((0.5, "N^{-1/2}"), (1.0, "N^{-1}"))
+        for e, lab in guides:
+            ys = y0 * (xs / np.sqrt(x0 * x1)) ** (-e)
+            ax.plot(xs, ys, color="0.55", lw=0.9, ls=(0, (4, 3)), zorder=0)
+            ax.annotate(f"$\\propto {lab}$", (xs[-1], ys[-1]), fontsize=8, color="0.4",
+                        xytext=(3, 0), textcoords="offset points", va="center")
+    for r, f in floors.items():
+        if f is not None and np.isfinite(f) and f > 0:
+            ls, _ = style_for(renderers, r)
+            ax.axhline(f, color="k", lw=1.0, ls=ls, alpha=0.6)
+            ax.annotate(f"reference noise ({r})", (0.01, f), xycoords=("axes fraction", "data"),
+                        fontsize=7.5, va="bottom", color="0.25")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("samples per pixel $N$")
+    ax.set_ylabel(metric.replace("_", " ").upper() if len(metric) <= 6 else metric.replace("_", " "))
+    ax.set_title(f"{scene}: {metric} vs. spp (mean ± 1 s.d. over seeds)", fontsize=10)
+    ax.grid(True, which="major", alpha=0.3)
+    ax.legend(fontsize=7, ncol=1 if len(curves) <= 8 else 2, loc="lower left", framealpha=0.85,
+              title="sampler (renderer)  slope", title_fontsize=7)
+    return _save(fig, path)
+
+
+def spectrum_plot(path: Path, title: str, spectra: list[dict], labels) -> Path:
+    """Radially averaged power spectra of the error image, one line per sampler.
+
+    ``spectra``: ``label, freq, power``.  White (unstructured) error is flat.
+    """
+    fig = _figure(5.6, 3.8)
+    ax = fig.add_subplot()
+    for s in spectra:
+        f, p = np.asarray(s["freq"], float), np.asarray(s["power"], float)
+        ok = (f > 0) & np.isfinite(p) & (p > 0)
+        ax.plot(f[ok], p[ok], color=color_for(labels, s["label"]), lw=1.3, label=s["label"])
+    ax.set_yscale("log")
+    ax.set_xlabel("radial frequency (cycles / pixel)")
+    ax.set_ylabel("error power")
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, framealpha=0.85)
+    return _save(fig, path)
+
+
+def null_plot(path: Path, title: str, entries: list[dict], labels) -> Path:
+    """Each artifact statistic (one panel) per sampler (one row) against its null.
+
+    ``entries``: ``label`` and ``stats`` {name: {observed, null (array), threshold,
+    flag, direction}}.  The box spans the null's quartiles, whiskers its 1st-99th
+    percentiles, the tick is the flag threshold, the dot the observed value.
+    """
+    names = list(entries[0]["stats"]) if entries else []
+    fig = _figure(2.3 * max(len(names), 1) + 1.2, 0.9 + 0.34 * max(len(entries), 1))
+    axs = np.atleast_1d(fig.subplots(1, max(len(names), 1), sharey=True))
+    ys = np.arange(len(entries))
+    for ax, name in zip(axs, names):
+        for y, e in zip(ys, entries):
+            st = e["stats"][name]
+            null = np.asarray(st["null"], float)
+            null = null[np.isfinite(null)]
+            if null.size:
+                q1, q25, q50, q75, q99 = np.percentile(null, [1, 25, 50, 75, 99])
+                ax.plot([q1, q99], [y, y], color="0.6", lw=1.0, zorder=1)
+                ax.add_patch(_rect(q25, y - 0.25, q75 - q25, 0.5))
+                ax.plot([q50, q50], [y - 0.25, y + 0.25], color="0.4", lw=1.0, zorder=2)
+            ax.plot([st["threshold"]] * 2, [y - 0.38, y + 0.38], color="k", lw=1.2, zorder=2)
+            flag = bool(st["flag"])
+            ax.plot([st["observed"]], [y], ls="none", marker="X" if flag else "o", ms=7 if flag else 5,
+                    color="#d62728" if flag else color_for(labels, e["label"]), zorder=3,
+                    mec="k" if flag else "none")
+        arrow = "low = structured" if st["direction"] < 0 else "high = structured"
+        ax.set_title(f"{name.replace('_', ' ')}\n({arrow})", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, axis="x", alpha=0.3)
+        ax.set_xscale("symlog" if name in ("peak_score", "lowfreq_ratio") else "linear")
+    axs[0].set_yticks(ys, [e["label"] for e in entries], fontsize=8)
+    axs[0].set_ylim(len(entries) - 0.5, -0.5)
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
+def _rect(x, y, w, h):
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((x, y), w, h, facecolor="0.85", edgecolor="0.45", lw=0.8, zorder=1)
+
+
+def sampler_scatter(path: Path, label: str, pts: np.ndarray, lag: np.ndarray, spp: int,
+                    d_pix: dict, d_lag: dict, lag_desc: str) -> Path:
+    """Two unit squares: dims (0, 1) inside one pixel, and one dimension across pixels."""
+    fig = _figure(6.0, 3.3)
+    axs = fig.subplots(1, 2)
+    for ax, p, t, d in ((axs[0], pts, f"pixel 0, dims (0,1), N={spp}", d_pix),
+                        (axs[1], lag, lag_desc, d_lag)):
+        ax.scatter(p[:, 0], p[:, 1], s=max(1.0, 40.0 / np.sqrt(max(len(p), 1))), c="k", lw=0)
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+        ax.set_aspect("equal")
+        ax.set_xticks([0, 0.5, 1])
+        ax.set_yticks([0, 0.5, 1])
+        ax.tick_params(labelsize=7)
+        sub = ", ".join(f"{k} = {v:.4g}" for k, v in d.items() if v is not None)
+        ax.set_title(f"{t}\n{sub}", fontsize=7.5)
+    axs[0].set_xlabel("$u_0$", fontsize=8)
+    axs[0].set_ylabel("$u_1$", fontsize=8)
+    axs[1].set_xlabel("$u_0$ at pixel $x$", fontsize=8)
+    axs[1].set_ylabel("$u_0$ at pixel $x+1$", fontsize=8)
+    fig.suptitle(label, fontsize=10)
+    return _save(fig, path)
