@@ -347,7 +347,7 @@ class _quiet_log:
     """Raise Mitsuba's log level to Error inside a ``with`` block."""
 
     def __init__(self, mi):
-        self.logger = mi.Thread.thread().logger()
+        self.logger = mi.logger() if hasattr(mi, "logger") else mi.Thread.thread().logger()
         self.mi = mi
 
     def __enter__(self):
@@ -441,9 +441,8 @@ class MitsubaRenderer:
         return shared + native_sampler_names()
 
     # -- sampler dicts ---------------------------------------------------------
-    def sampler_dict(self, sampler_name: str, sampler_params: dict | None, spp: int, seed: int,
-                     pixel_count: int, sample_offset: int = 0, total_spp: int | None = None) -> dict:
-        """The Mitsuba sampler dict for a shared or native sampler name."""
+    def check_sampler(self, sampler_name: str, sampler_params: dict | None = None) -> None:
+        """Raise :class:`RendererError` unless this renderer can run the sampler (no Mitsuba import)."""
         params = dict(sampler_params or {})
         if is_native(sampler_name):
             plugin = sampler_name[len(NATIVE_PREFIX):]
@@ -455,7 +454,7 @@ class MitsubaRenderer:
                 raise RendererError(f"{sampler_name} has no parameter {sorted(bad)[0]!r}",
                                     key="sampler_params",
                                     allowed=", ".join(NATIVE_SAMPLERS[plugin]["params"]) or "none")
-            return {"type": plugin, "sample_count": int(spp), "seed": int(seed), **params}
+            return
         import samplers
 
         if sampler_name not in samplers.names():
@@ -466,6 +465,15 @@ class MitsubaRenderer:
                 f"shared sampler {sampler_name!r} needs a JIT variant: in {self.variant!r} Mitsuba "
                 "would call the Python sampler once per sample", key="variant",
                 allowed="llvm_ad_rgb, cuda_ad_rgb (or a mitsuba:<native> sampler)")
+
+    def sampler_dict(self, sampler_name: str, sampler_params: dict | None, spp: int, seed: int,
+                     pixel_count: int, sample_offset: int = 0, total_spp: int | None = None) -> dict:
+        """The Mitsuba sampler dict for a shared or native sampler name."""
+        self.check_sampler(sampler_name, sampler_params)
+        params = dict(sampler_params or {})
+        if is_native(sampler_name):
+            return {"type": sampler_name[len(NATIVE_PREFIX):], "sample_count": int(spp),
+                    "seed": int(seed), **params}
         return {"type": BRIDGE_PLUGIN, "shared": sampler_name, "params": json.dumps(params, sort_keys=True),
                 "seed": int(seed), "sample_count": int(spp), "pixel_count": int(pixel_count),
                 "sample_offset": int(sample_offset), "total_spp": int(total_spp or spp + sample_offset)}
@@ -506,6 +514,13 @@ class MitsubaRenderer:
         if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= seed < 2**32:
             raise RendererError(f"seed must be an integer in [0, 2**32), got {seed!r}", key="seed")
         spp, seed = int(spp), int(seed)
+        self.check_sampler(sampler_name, sampler_params)
+        if not is_native(sampler_name):
+            import samplers
+
+            # Surfaces SamplerError / ValueError for bad parameters here, as one line,
+            # rather than from inside Mitsuba's plugin constructor.
+            samplers.create(sampler_name, seed=seed, spp=spp, **dict(sampler_params or {}))
         mi = self._mitsuba()
         if not self.variant.startswith("scalar"):
             bridge_class(mi)  # registers the plugin for this variant

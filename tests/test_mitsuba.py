@@ -1,0 +1,371 @@
+"""Mitsuba 3 renderer adapter, native samplers and the shared-sampler bridge.
+
+Statistical image comparisons follow Mitsuba's ``src/python/python/testing.py``:
+a per-pixel two-sample test of the means with a Šidák-corrected significance level
+over all pixel channels.  We estimate each pixel's variance from K independent
+batches (different seeds), so the per-pixel statistic is Welch's t (the Z-test with
+an estimated variance; t tails are heavier than normal at small K, and using normal
+tails would inflate false alarms at the Šidák level of ~3e-6).  Seeds are fixed, so
+every run computes the same p-values.
+"""
+import json
+
+import numpy as np
+import pytest
+import scipy.stats
+
+import samplers
+from harness import RendererError
+from harness.renderers import get_renderer
+from harness.renderers import mitsuba as mr
+from harness.scenes import Camera, Diffuse, Checkerboard, Integrator, Scene, Shape, builtin_names, load_scene
+
+pytestmark = pytest.mark.mitsuba
+
+ALPHA = 0.01  # family-wise false-alarm rate of each image comparison
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    try:
+        r = get_renderer("mitsuba")
+        r.version()
+    except RendererError as e:  # no LLVM library on this machine
+        pytest.skip(str(e))
+    return r
+
+
+@pytest.fixture(scope="module")
+def mi(renderer):
+    return mr.load_mitsuba(renderer.variant)
+
+
+def batches(renderer, scene, sampler, spp, k, params=None, seed0=0):
+    """K independent renders (seeds seed0 .. seed0+k-1), stacked (K, H, W, 3)."""
+    return np.stack([renderer.render(scene, sampler, params or {}, spp, seed0 + i).pixels
+                     for i in range(k)])
+
+
+def pixel_test(a, b, alpha=ALPHA):
+    """Smallest per-pixel Welch p-value and the Šidák-corrected level.
+
+    Pixel channels with zero variance in both sets carry no information (p is NaN)
+    and are left out of the count; they are checked for equality by the caller.
+    """
+    _, p = scipy.stats.ttest_ind(a, b, axis=0, equal_var=False)
+    p = p[np.isfinite(p)]
+    return float(p.min()), 1.0 - (1.0 - alpha) ** (1.0 / p.size)
+
+
+def quad(name, corners, material, emitter=None):
+    v = np.asarray(corners, np.float32)
+    return Shape(name, v, np.array([[0, 1, 2], [0, 2, 3]], np.int32),
+                 np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32), material,
+                 None if emitter is None else np.asarray(emitter, np.float32))
+
+
+def furnace(albedo, max_depth, inward=True, res=16):
+    """A closed cube [-1, 1]^3 whose six faces all emit radiance 1 and reflect ``albedo``;
+    the camera sits at the centre.  ``inward``: faces wound so normals point inside."""
+    faces = []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            u, w = [a for a in range(3) if a != axis]
+            c = []
+            for du, dw in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+                p = [0.0, 0.0, 0.0]
+                p[axis], p[u], p[w] = sign, du, dw
+                c.append(p)
+            n = np.cross(np.subtract(c[1], c[0]), np.subtract(c[2], c[0]))
+            points_in = n[axis] * sign < 0
+            if points_in != inward:
+                c = c[::-1]
+            faces.append(quad(f"f{axis}{int(sign)}", c, Diffuse((albedo,) * 3), (1.0, 1.0, 1.0)))
+    cam = Camera((0.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0), 90.0, "x", res, res)
+    return Scene("furnace", "test", cam, faces, Integrator(max_depth, 1000))
+
+
+# ---------------------------------------------------------------------------
+# Variants, sampler names, errors
+# ---------------------------------------------------------------------------
+
+def test_supports_and_allowed(renderer):
+    for name in samplers.names():
+        assert renderer.supports_sampler(name)
+    for name in mr.native_sampler_names():
+        assert renderer.supports_sampler(name)
+    assert not renderer.supports_sampler("mitsuba:nosuch")
+    assert not renderer.supports_sampler("nosuch")
+    assert set(mr.native_sampler_names()) == {
+        "mitsuba:independent", "mitsuba:stratified", "mitsuba:multijitter",
+        "mitsuba:orthogonal", "mitsuba:ldsampler"}
+
+
+def test_version_names_variant(renderer, mi):
+    import drjit
+
+    v = renderer.version()
+    assert mi.__version__ in v and drjit.__version__ in v and "llvm_ad_rgb" in v
+
+
+def test_scalar_variant_refuses_shared_samplers():
+    r = mr.MitsubaRenderer(variant="scalar_rgb")
+    assert not r.supports_sampler("random")
+    assert r.supports_sampler("mitsuba:independent")
+    with pytest.raises(RendererError, match="once per sample") as e:
+        r.render(furnace(0.5, 1), "random", {}, 4, 0)
+    assert "\n" not in str(e.value)
+
+
+def test_non_rgb_and_missing_variants_refused():
+    with pytest.raises(RendererError, match="not an RGB variant"):
+        mr.load_mitsuba("llvm_ad_spectral")
+
+
+def test_cuda_variant_needs_a_gpu():
+    import drjit as dr
+
+    if dr.has_backend(dr.JitBackend.CUDA):
+        pytest.skip("a CUDA device is present")
+    with pytest.raises(RendererError, match="GPU"):
+        mr.load_mitsuba("cuda_ad_rgb")
+
+
+@pytest.mark.parametrize("name, spp, rule", [
+    ("mitsuba:orthogonal", 16, "prime"),      # Mitsuba would round 16 up to 25
+    ("mitsuba:stratified", 20, "square"),     # ... 20 up to 25
+    ("mitsuba:ldsampler", 20, "power of two"),
+])
+def test_native_sample_count_rules(renderer, name, spp, rule):
+    with pytest.raises(RendererError, match=rule):
+        renderer.render(furnace(0.5, 1, res=4), name, {}, spp, 0)
+
+
+def test_unknown_names_and_params(renderer):
+    sc = furnace(0.5, 1, res=4)
+    with pytest.raises(RendererError, match="mitsuba:independent"):
+        renderer.render(sc, "mitsuba:nosuch", {}, 4, 0)
+    with pytest.raises(RendererError, match="jitter"):
+        renderer.render(sc, "mitsuba:stratified", {"bogus": 1}, 4, 0)
+    with pytest.raises(RendererError, match="allowed"):
+        renderer.render(sc, "nosuch", {}, 4, 0)
+    with pytest.raises(samplers.SamplerError):
+        renderer.render(sc, "random", {"bogus": 1}, 4, 0)
+
+
+# ---------------------------------------------------------------------------
+# Scene conversion
+# ---------------------------------------------------------------------------
+
+def test_conversion_geometry_film_integrator(renderer, mi):
+    scene = load_scene("cornell-box", resolution=(24, 16))
+    ms = renderer.mitsuba_scene(scene)
+    shapes = {s.id(): s for s in ms.shapes()}
+    assert len(shapes) == len(scene.shapes)
+    params = mi.traverse(ms)
+    for i, shape in enumerate(scene.shapes):
+        key = f"shape_{i:03d}_{shape.name}"
+        # Exactly the scene's arrays: geometry is identical to the embree tracer's.
+        pos = np.array(params[f"{key}.vertex_positions"]).reshape(-1, 3)
+        np.testing.assert_array_equal(pos, shape.vertices)
+        np.testing.assert_array_equal(np.array(params[f"{key}.faces"]).reshape(-1, 3), shape.faces)
+        assert not shapes[key].has_vertex_normals()
+        assert shapes[key].is_emitter() == (shape.emitter is not None)
+    sensor = mi.load_dict(mr.sensor_dict(mi, scene.camera))
+    film = sensor.film()
+    assert film.rfilter().is_box_filter()
+    assert tuple(film.size()) == (24, 16)
+    integ = mi.load_dict(mr.integrator_dict(scene.integrator))
+    text = str(integ)
+    assert f"max_depth = {scene.integrator.max_depth}" in text
+    assert f"rr_depth = {scene.integrator.rr_depth}" in text
+
+
+def test_checkerboard_texture_matches_spec(renderer, mi):
+    # Mitsuba's texture evaluated through the converted BSDF equals the spec's
+    # numpy definition (color order and to_uv scale) at random texture coordinates.
+    mat = Checkerboard((0.8, 0.7, 0.6), (0.1, 0.2, 0.3), (3.0, 5.0))
+    bsdf = mi.load_dict(mr.bsdf_dict(mat))
+    uv = np.random.default_rng(3).random((2000, 2)).astype(np.float32)
+    si = mi.SurfaceInteraction3f()
+    si.uv = mi.Point2f(uv[:, 0], uv[:, 1])
+    si.wi = mi.Vector3f(0, 0, 1)
+    got = np.array(bsdf.eval_diffuse_reflectance(si)).T
+    np.testing.assert_allclose(got, mat.eval(uv), rtol=1e-6)
+
+
+@pytest.mark.parametrize("max_depth", [1, 2, 4])
+def test_furnace_closed_form(renderer, max_depth):
+    # All faces emit 1 and reflect a = 0.5 toward a camera inside: radiance is
+    # sum_{k < max_depth} a^k (Mitsuba's max_depth counts path segments).  Tolerance:
+    # 1024 samples per pixel over 256 pixels; the image mean's standard error at
+    # these settings is < 0.2 % (measured), so 1 % is > 5 sigma.
+    a = 0.5
+    expected = (1 - a ** max_depth) / (1 - a)
+    img = renderer.render(furnace(a, max_depth), "random", {}, 1024, 1).pixels
+    if max_depth == 1:
+        np.testing.assert_allclose(img, 1.0, rtol=1e-6)  # emitters only: no noise
+    else:
+        assert abs(img.mean() / expected - 1) < 0.01
+
+
+def test_emitters_are_one_sided(renderer):
+    # The same cube wound outward: every emitter faces away from the camera and
+    # nothing inside emits, so the image is exactly black.
+    img = renderer.render(furnace(0.5, 4, inward=False), "random", {}, 16, 1).pixels
+    assert img.max() == 0.0
+
+
+def test_agrees_with_mitsubas_own_cornell_box(renderer, mi):
+    # Peer: Mitsuba's built-in cornell_box() dict (rectangle/cube plugins, its own
+    # transforms), with the box filter.  Our built-in cornell-box is converted from
+    # the same numbers into raw triangle meshes.
+    d = mi.cornell_box()
+    d["sensor"]["film"].update(width=32, height=32, rfilter={"type": "box"})
+    peer = mi.load_dict(d)
+    a = np.stack([np.array(mi.render(peer, spp=64, seed=1000 + k)) for k in range(32)])
+    b = batches(renderer, load_scene("cornell-box", resolution=32), "mitsuba:independent", 64, 32)
+    pmin, level = pixel_test(a, b)
+    assert pmin > level
+    # Image means: 32*64 spp per pixel on 1024 pixels: standard error ~0.1 %.
+    np.testing.assert_allclose(a.mean(axis=(0, 1, 2)), b.mean(axis=(0, 1, 2)), rtol=0.01)
+
+
+# ---------------------------------------------------------------------------
+# The bridge
+# ---------------------------------------------------------------------------
+
+def _bridge_cases():
+    cases = [(n, {}) for n in samplers.names()]
+    if "halton" in samplers.names():
+        cases += [("halton", {"randomization": r}) for r in ("none", "rotation", "permute", "owen")]
+    return cases
+
+
+@pytest.mark.parametrize("name, params", _bridge_cases(), ids=lambda x: json.dumps(x) if isinstance(x, dict) else x)
+def test_bridge_values_equal_numpy(renderer, mi, name, params):
+    # 64 pixels x 64 samples = 4096 lanes, 12 dimensions through next_1d/next_2d:
+    # the Dr.Jit evaluation must be bit-identical to the numpy one.
+    mr.bridge_class(mi)
+    npix, spp, seed = 64, 64, 12345
+    smp = mi.load_dict({"type": mr.BRIDGE_PLUGIN, "shared": name, "params": json.dumps(params),
+                        "seed": seed, "sample_count": spp, "pixel_count": npix})
+    smp.seed(0, npix * spp)
+    ref = samplers.create(name, seed=seed, spp=spp, **params)
+    lane = np.arange(npix * spp, dtype=np.uint32)
+    pixel, index = lane // spp, lane % spp
+    dim = 0
+    for step in range(8):
+        if step % 2:
+            u = np.array(smp.next_2d()).T
+            want = ref.sample_2d(pixel, index, dim)
+            dim += 2
+        else:
+            u = np.array(smp.next_1d())
+            want = ref.sample(pixel, index, dim)
+            dim += 1
+        np.testing.assert_array_equal(u, want)
+
+
+def test_bridge_offset_advance_and_clone(renderer, mi):
+    # A second pass (advance) and an explicit sample_offset both continue the index.
+    mr.bridge_class(mi)
+    npix, spp = 16, 8
+    ref = samplers.create("random", seed=3, spp=2 * spp)
+    lane = np.arange(npix * spp, dtype=np.uint32)
+    want = ref.sample(lane // spp, lane % spp + spp, 0)
+    s = mi.load_dict({"type": mr.BRIDGE_PLUGIN, "shared": "random", "seed": 3,
+                      "sample_count": spp, "pixel_count": npix, "total_spp": 2 * spp})
+    s.seed(0, npix * spp)
+    s.advance()
+    np.testing.assert_array_equal(np.array(s.next_1d()), want)
+    t = mi.load_dict({"type": mr.BRIDGE_PLUGIN, "shared": "random", "seed": 3, "sample_count": spp,
+                      "pixel_count": npix, "sample_offset": spp, "total_spp": 2 * spp})
+    t.seed(0, npix * spp)
+    c = t.clone()
+    assert c.sample_count() == spp
+    np.testing.assert_array_equal(np.array(t.next_1d()), want)
+    np.testing.assert_array_equal(np.array(c.next_1d()), want)  # clone copied the state
+    np.testing.assert_array_equal(np.array(c.next_1d()), ref.sample(lane // spp, lane % spp + spp, 1))
+
+
+def test_render_deterministic_and_seeded(renderer):
+    sc = load_scene("cornell-box", resolution=16)
+    a = renderer.render(sc, "random", {}, 8, 7)
+    b = renderer.render(sc, "random", {}, 8, 7)
+    c = renderer.render(sc, "random", {}, 8, 8)
+    np.testing.assert_array_equal(a.pixels, b.pixels)
+    assert not np.array_equal(a.pixels, c.pixels)
+    assert a.pixels.dtype == np.float32 and a.pixels.shape == (16, 16, 3)
+    m = a.metadata
+    for key in ("scene", "scene_hash", "renderer", "renderer_version", "sampler", "sampler_params",
+                "spp", "seed", "max_depth", "rr_depth", "width", "height", "versions"):
+        assert key in m
+    assert m["renderer"] == "mitsuba" and m["spp"] == 8 and m["seed"] == 7
+    assert m["scene_hash"] == sc.content_hash()
+    assert a.nan_count == 0 and a.render_seconds > 0
+
+
+def test_multipass_equals_single_pass(renderer):
+    # 4 passes of Mitsuba's integrator (advance() between them) draw exactly the
+    # same samples as one pass; only float summation order differs.
+    sc = load_scene("cornell-box", resolution=16)
+    one = renderer.render(sc, "random", {}, 16, 2)
+    multi = mr.MitsubaRenderer(max_lanes=16 * 16 * 4).render(sc, "random", {}, 16, 2)
+    assert multi.metadata["passes"] == 4 and one.metadata["passes"] == 1
+    np.testing.assert_allclose(multi.pixels, one.pixels, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene_name", ["cornell-box", "soft-shadow"])
+def test_bridged_random_matches_native_independent(renderer, scene_name):
+    # Same expectation at equal spp: 32 batches x 64 spp per sampler.  The check has
+    # power: scaling one image by 2 % makes it fail on both scenes (see below).
+    sc = load_scene(scene_name, resolution=32)
+    a = batches(renderer, sc, "random", 64, 32)
+    b = batches(renderer, sc, "mitsuba:independent", 64, 32, seed0=100)
+    pmin, level = pixel_test(a, b)
+    assert pmin > level
+    assert pixel_test(a * 1.02, b)[0] < level  # the same test rejects a 2 % bias
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("better", ["stratified", "halton"])
+def test_bridged_stratified_beats_random(renderer, better):
+    if better not in samplers.names():
+        pytest.skip(f"shared sampler {better!r} not available yet")
+    # soft-shadow (direct lighting, 5-dim integrand with a visibility edge) at 16 spp:
+    # stratification lowers the error (theory: O(N^-0.75) vs O(N^-0.5) at edges).
+    # The reference (native independent, 4096 spp) adds the same noise floor
+    # (~1/256 of the 16-spp variance) to both RMSEs; averaged over 4 seeds.
+    sc = load_scene("soft-shadow", resolution=32)
+    ref = renderer.render(sc, "mitsuba:independent", {}, 4096, 999).pixels
+
+    def rmse(name):
+        return np.mean([np.sqrt(np.mean((renderer.render(sc, name, {}, 16, s).pixels - ref) ** 2))
+                        for s in range(4)])
+
+    assert rmse(better) < rmse("random")
+
+
+def _embree():
+    try:
+        return get_renderer("embree")
+    except (ImportError, AttributeError, RendererError) as e:
+        pytest.skip(f"embree renderer not available ({e})")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene_name", builtin_names())
+def test_converged_images_agree_with_embree(renderer, scene_name):
+    # Peer renderer: the in-repo embree tracer, same scene arrays, same shared
+    # sampler.  16 batches x 64 spp each at 24x24; per-pixel Welch test (Šidák) and
+    # per-channel image means within 1 % (standard error of the mean at these
+    # settings is ~0.2 % on cornell-box, the noisiest scene).
+    emb = _embree()
+    sc = load_scene(scene_name, resolution=24)
+    a = batches(renderer, sc, "random", 64, 16)
+    b = batches(emb, sc, "random", 64, 16, seed0=500)
+    pmin, level = pixel_test(a, b)
+    assert pmin > level, f"{scene_name}: per-pixel test p={pmin:.3g} <= {level:.3g}"
+    np.testing.assert_allclose(a.mean(axis=(0, 1, 2)), b.mean(axis=(0, 1, 2)), rtol=0.01)
