@@ -3,7 +3,8 @@
 # integrand low-dimensional: pixel position (2 dims) + light point (2 dims, plus the
 # unused light-choice dim); the visibility term is discontinuous across the penumbra,
 # where stratification and QMC help and a fixed sequence bands.
-# Penumbra width ~ light size * h_occluder / (h_light - h_occluder) = 1.2 * 0.6 / 1.4.
+# Penumbra width ~ light size * h_occluder / (h_light - h_occluder) = 1.2 * 0.4 / 1.6,
+# against an 0.8-wide occluder: an umbra surrounded by a wide penumbra.
 name: soft-shadow
 camera:
   origin: [0, 3.2, 3.2]
@@ -28,10 +29,10 @@ shapes:
   - name: occluder
     type: rectangle
     to_world:
-      - scale: 0.35
+      - scale: 0.4
       - rotate: {axis: [1, 0, 0], angle: -90}
       - rotate: {axis: [0, 1, 0], angle: 30}
-      - translate: [0, 0.6, 0]
+      - translate: [0, 0.4, 0]
     material: occluder
   - name: light
     type: rectangle

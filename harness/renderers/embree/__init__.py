@@ -1,0 +1,162 @@
+"""The in-repo path tracer: wavefront numpy shading over Embree (embreex) ray queries.
+
+>>> from harness.renderers import get_renderer
+>>> from harness.scenes import load_scene
+>>> img = get_renderer("embree").render(load_scene("cornell-box", resolution=32),
+...                                     "random", {}, spp=4, seed=0)
+
+Samples are processed in chunks of ``chunk_size`` paths (memory stays bounded for
+any resolution and spp).  Sample ``k = pixel * spp + index`` lies in chunk
+``k // chunk_size``; per-pixel sums are accumulated in float64 in order of ``k``, so
+the image is bit-identical for every chunk size and thread count.
+"""
+from __future__ import annotations
+
+import numbers
+import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from harness import RendererError
+
+from . import layout
+from .tracer import SceneData, trace_chunk
+
+__all__ = ["EmbreeRenderer", "layout"]
+
+TRACER_VERSION = "1"
+
+
+def _versions() -> dict:
+    import importlib.metadata as md
+    import platform
+
+    import harness
+
+    out = {"python": platform.python_version(), "numpy": np.__version__,
+           "samplerbench": harness.__version__, "tracer": TRACER_VERSION}
+    try:
+        out["embreex"] = md.version("embreex")
+    except md.PackageNotFoundError:  # pragma: no cover - embreex is a dependency
+        out["embreex"] = "unknown"
+    return out
+
+
+class EmbreeRenderer:
+    """Renderer protocol implementation for the in-repo tracer.
+
+    Parameters
+    ----------
+    threads : int, optional
+        Chunks traced concurrently (Embree and large numpy ops release the GIL).
+        Default: the number of CPUs available to this process.
+    chunk_size : int
+        Paths per chunk; bounds memory (about 1 kB per path in flight per thread).
+    """
+
+    name = "embree"
+
+    def __init__(self, threads: int | None = None, chunk_size: int = 1 << 17):
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, numbers.Integral)
+                                    or threads < 1):
+            raise RendererError(f"threads must be a positive integer, got {threads!r}", key="threads")
+        if isinstance(chunk_size, bool) or not isinstance(chunk_size, numbers.Integral) or chunk_size < 1:
+            raise RendererError(f"chunk_size must be a positive integer, got {chunk_size!r}",
+                                key="chunk_size")
+        if threads is None:
+            import os
+
+            threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+        self.threads = int(threads)
+        self.chunk_size = int(chunk_size)
+        self.last_stats: dict = {}
+
+    def version(self) -> str:
+        v = _versions()
+        return f"samplerbench-embree {v['samplerbench']}.{v['tracer']} (embreex {v['embreex']})"
+
+    def supports_sampler(self, sampler_name: str) -> bool:
+        import samplers
+
+        return not sampler_name.startswith("mitsuba:") and sampler_name in samplers.names()
+
+    def render(self, scene, sampler_name: str, sampler_params: dict | None, spp: int, seed: int):
+        """Render ``scene``; returns a :class:`harness.images.Image`.
+
+        NaN/Inf path samples are excluded from their pixel's mean (which averages the
+        finite samples) and counted in ``Image.nan_count``.
+        """
+        import samplers
+
+        from harness.images import Image
+
+        if isinstance(spp, bool) or not isinstance(spp, numbers.Integral) or spp < 1:
+            raise RendererError(f"spp must be a positive integer, got {spp!r}", key="spp")
+        if sampler_name.startswith("mitsuba:"):
+            raise RendererError(f"sampler {sampler_name!r} is native to Mitsuba",
+                                allowed=", ".join(samplers.names()))
+        params = dict(sampler_params or {})
+        try:
+            sampler = samplers.create(sampler_name, seed=seed, spp=spp, **params)
+        except samplers.SamplerError:
+            raise
+        except ValueError as exc:
+            raise samplers.SamplerError(str(exc)) from None
+        t0 = time.perf_counter()
+        sd = SceneData(scene)
+        cam = scene.camera
+        npix = cam.width * cam.height
+        total = npix * spp
+        acc = np.zeros((npix, 3), np.float64)
+        count = np.zeros(npix, np.int64)
+
+        def work(start):
+            k = np.arange(start, min(start + self.chunk_size, total), dtype=np.int64)
+            pixel = (k // spp).astype(np.uint32)
+            index = (k % spp).astype(np.uint32)
+            return pixel, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index)
+
+        def consume(pixel, rad):
+            finite = np.isfinite(rad).all(axis=1)
+            vals = np.where(finite[:, None], rad, 0).astype(np.float64)
+            # np.add.at adds element by element in lane order: the per-pixel sum is the
+            # same sequence of float64 additions whatever the chunk boundaries
+            for c in range(3):
+                np.add.at(acc[:, c], pixel, vals[:, c])
+            np.add.at(count, pixel, finite)
+
+        starts = range(0, total, self.chunk_size)
+        if self.threads == 1:
+            for s in starts:
+                consume(*work(s))
+        else:
+            # a window of `threads` chunks in flight keeps memory bounded
+            with ThreadPoolExecutor(self.threads) as ex:
+                pending = deque()
+                for s in starts:
+                    pending.append(ex.submit(work, s))
+                    if len(pending) >= self.threads:
+                        consume(*pending.popleft().result())
+                while pending:
+                    consume(*pending.popleft().result())
+        nan_count = int(total - count.sum())
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(count[:, None] > 0, acc / np.maximum(count, 1)[:, None], 0.0)
+        pixels = mean.reshape(cam.height, cam.width, 3).astype(np.float32)
+        seconds = time.perf_counter() - t0
+        self.last_stats = {"rays": sd.ray_count, "embree_seconds": sd.embree_seconds,
+                           "render_seconds": seconds, "samples": total}
+        metadata = {
+            "scene": scene.name, "scene_source": scene.source, "scene_hash": scene.content_hash(),
+            "renderer": self.name, "renderer_version": self.version(),
+            "sampler": sampler_name, "sampler_params": params, "spp": int(spp), "seed": int(seed),
+            "max_depth": scene.integrator.max_depth, "rr_depth": scene.integrator.rr_depth,
+            "width": cam.width, "height": cam.height, "versions": _versions(),
+            "nan_count": nan_count, "rays": sd.ray_count,
+            "dimension_layout": {"pixel": [layout.PIXEL_X, layout.PIXEL_Y],
+                                 "bounce_base": layout.BOUNCE_BASE,
+                                 "bounce_stride": layout.BOUNCE_STRIDE},
+        }
+        return Image(pixels=pixels, metadata=metadata, nan_count=nan_count, render_seconds=seconds)

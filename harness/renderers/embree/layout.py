@@ -1,0 +1,49 @@
+"""Dimension layout of a path: which sampler dimension drives which decision.
+
+A path is one point of the sampler's high-dimensional space (DESIGN.md, "Dimension
+layout").  The layout is fixed, so a path's decision at bounce ``k`` always reads the
+same dimension whatever happened before (counter-based, no per-lane counters)::
+
+    dim 0, 1                 position inside the pixel (film x, film y), box filter
+    then vertex k = 0, 1, ... (k = 0 is the first surface the camera ray hits)
+    takes the block  BOUNCE_BASE + BOUNCE_STRIDE * k + offset:
+      + 0  LIGHT_CHOICE      which emitter (uniform), remainder reused for the
+                             triangle (area-proportional) inside that emitter
+      + 1, 2  LIGHT_POINT    uniform point on that triangle (next-event estimation)
+      + 3, 4  BSDF_DIR       cosine-weighted direction (concentric disk map)
+      + 5  RUSSIAN_ROULETTE  survival test (used once depth >= rr_depth)
+
+The block size and the BSDF/RR offsets coincide with the order in which Mitsuba 3's
+``path`` integrator consumes its sampler per bounce (emitter 2D, BSDF lobe 1D, BSDF
+direction 2D, RR 1D), so both renderers give a sampler's dimensions 3-4 / 5 of each
+block the same role; Mitsuba spends offsets 0-1 on the emitter sample (choice reused
+from the first value) and 2 on the (unused, diffuse) lobe choice.
+"""
+from __future__ import annotations
+
+PIXEL_X = 0
+PIXEL_Y = 1
+BOUNCE_BASE = 2
+BOUNCE_STRIDE = 6
+LIGHT_CHOICE = 0
+LIGHT_POINT = 1       # 2D: LIGHT_POINT, LIGHT_POINT + 1
+BSDF_DIR = 3          # 2D: BSDF_DIR, BSDF_DIR + 1
+RUSSIAN_ROULETTE = 5
+
+
+def bounce_dim(vertex: int, offset: int) -> int:
+    """Sampler dimension of ``offset`` (one of the constants above) at path vertex ``vertex``."""
+    if vertex < 0 or not 0 <= offset < BOUNCE_STRIDE:
+        raise ValueError(f"invalid vertex {vertex} / offset {offset}")
+    return BOUNCE_BASE + BOUNCE_STRIDE * vertex + offset
+
+
+def dims_used(max_depth: int) -> int:
+    """Number of dimensions a path of at most ``max_depth`` segments can read.
+
+    With ``max_depth = d`` there are at most ``d - 1`` scattering vertices that
+    sample lights and directions.  ``-1`` (unbounded) returns ``None``.
+    """
+    if max_depth < 0:
+        return None
+    return BOUNCE_BASE + BOUNCE_STRIDE * max(max_depth - 1, 0)
