@@ -12,3 +12,4 @@ from . import independent  # noqa: F401  (registers random, fixed)
 __all__ = ["Sampler", "SamplerError", "create", "get_class", "names", "register"]
 from . import halton  # noqa: F401,E402  (registers halton, halton_fixed)
 from . import stratified  # noqa: F401,E402
+from . import sobol  # noqa: F401,E402

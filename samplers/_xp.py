@@ -39,7 +39,8 @@ class NumpyXP:
     @staticmethod
     def gather(table, index):
         """``table[index]`` for a small constant table (numpy array)."""
-        return np.asarray(table)[index]
+        # np.take is ~3x faster than fancy indexing with uint32 indices
+        return np.take(np.asarray(table), index)
 
     @staticmethod
     def to_float(u):

@@ -1,0 +1,184 @@
+"""Uniformity measures of point sets: discrepancies, periodogram, elementary intervals.
+
+Points are ``(N, d)`` arrays in ``[0, 1)`` (a 1-D array is read as ``d = 1``).  These back
+the lecture's "discrepancy as a measure of uniformity" view in the report and the
+``samplerbench points`` command.
+
+References
+----------
+.. [1] T. T. Warnock, "Computational investigations of low-discrepancy point sets", in
+   Applications of Number Theory to Numerical Analysis, Academic Press (1972) 319-343.
+.. [2] H. Niederreiter, "Random Number Generation and Quasi-Monte Carlo Methods", SIAM
+   (1992), ch. 2-4 (star discrepancy, (t,m,s)-nets, elementary intervals).
+.. [3] D. P. Dobkin, D. Eppstein, D. P. Mitchell, "Computing the discrepancy with
+   applications to supersampling patterns", ACM TOG 15(4) (1996) 354-376.
+.. [4] R. A. Ulichney, "Digital Halftoning", MIT Press (1987): radially averaged power
+   spectrum of point distributions.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["l2_star_discrepancy", "star_discrepancy", "periodogram", "periodogram_2d",
+           "elementary_intervals"]
+
+
+def _points(points, max_dim=None) -> np.ndarray:
+    x = np.asarray(points, dtype=np.float64)
+    if x.ndim == 1:
+        x = x[:, None]
+    if x.ndim != 2 or x.shape[0] == 0:
+        raise ValueError(f"points must be a non-empty (N, d) array, got shape {np.shape(points)}")
+    if not np.all((x >= 0) & (x < 1)):
+        raise ValueError("points must lie in [0, 1)")
+    if max_dim is not None and x.shape[1] > max_dim:
+        raise ValueError(f"expected at most {max_dim} dimensions, got {x.shape[1]}")
+    return x
+
+
+def l2_star_discrepancy(points) -> float:
+    """L2-star discrepancy by Warnock's formula (any dimension, O(N^2 d)).
+
+    ``T^2 = 3^-d - 2^(1-d)/N sum_i prod_k (1 - x_ik^2)
+    + 1/N^2 sum_ij prod_k (1 - max(x_ik, x_jk))``; returns ``T``.  Computed by
+    :func:`scipy.stats.qmc.discrepancy` (``method="L2-star"``), which implements this
+    formula.
+
+    References
+    ----------
+    .. [1] T. T. Warnock (1972), see module references.
+    """
+    from scipy.stats import qmc
+
+    x = _points(points)
+    return float(qmc.discrepancy(x, method="L2-star"))
+
+
+def star_discrepancy(points, max_n: int = 4096) -> float:
+    """Exact star discrepancy ``D*_N`` in 1 or 2 dimensions.
+
+    ``D* = sup_box |#(points in [0,a) x [0,b)) / N - ab|``.  The supremum is attained on
+    the grid of point coordinates (and 1): the excess ``count/N - ab`` with closed boxes
+    ``[0, a] x [0, b]`` and the deficit ``ab - count/N`` with open boxes, both at grid
+    corners (Niederreiter 1992, eq. 2.3 for d = 1; Dobkin, Eppstein & Mitchell 1996 for
+    d = 2).  Cost O(N^2) in 2-D, done in row blocks to bound memory.
+
+    References
+    ----------
+    .. [1] H. Niederreiter (1992), Theorem 2.6.
+    .. [2] D. P. Dobkin, D. Eppstein, D. P. Mitchell, ACM TOG 15(4) (1996).
+    """
+    x = _points(points, max_dim=2)
+    n, d = x.shape
+    if n > max_n:
+        raise ValueError(f"star_discrepancy is exact and O(N^2): N = {n} > max_n = {max_n}")
+    grids = [np.unique(np.append(x[:, k], 1.0)) for k in range(d)]
+    ranks = [np.searchsorted(g, x[:, k]) for k, g in enumerate(grids)]
+    if d == 1:
+        g = grids[0]
+        closed = np.cumsum(np.bincount(ranks[0], minlength=g.size))
+        open_ = np.concatenate([[0], closed[:-1]])
+        return float(max(np.max(closed / n - g), np.max(g - open_ / n)))
+    gx, gy = grids
+    H = np.zeros((gx.size, gy.size), dtype=np.int32)
+    np.add.at(H, (ranks[0], ranks[1]), 1)
+    # P[i+1, j+1] = closed count of [0, a_i] x [0, b_j]; the open box [0, a_i) x [0, b_j)
+    # holds P[i, j] (points strictly below both coordinates)
+    P = np.zeros((gx.size + 1, gy.size + 1), dtype=np.int32)
+    P[1:, 1:] = np.cumsum(np.cumsum(H, axis=0), axis=1)
+    best = 0.0
+    block = 256
+    for a0 in range(0, gx.size, block):
+        a1 = min(a0 + block, gx.size)
+        area = gx[a0:a1, None] * gy[None, :]
+        best = max(best, float(np.max(P[a0 + 1:a1 + 1, 1:] / n - area)),
+                   float(np.max(area - P[a0:a1, :-1] / n)))
+    return best
+
+
+def periodogram_2d(points, max_freq: int = 32) -> np.ndarray:
+    """Power spectrum ``|sum_j exp(-2 pi i f . x_j)|^2 / N`` for integer ``f`` in ``[-K, K]^2``.
+
+    Returns a ``(2K+1, 2K+1)`` array indexed ``[fx + K, fy + K]``.  Independent uniform
+    points have expected power 1 at every ``f != 0``; blue-noise and stratified sets have
+    less power at low frequencies.  Separable: two ``N x (2K+1)`` exponential tables and
+    one matrix product.
+
+    References
+    ----------
+    .. [1] R. A. Ulichney, "Digital Halftoning" (1987).
+    """
+    x = _points(points, max_dim=2)
+    if x.shape[1] != 2:
+        raise ValueError("periodogram needs a 2-D point set (N, 2)")
+    if not isinstance(max_freq, (int, np.integer)) or max_freq < 1:
+        raise ValueError(f"max_freq must be a positive integer, got {max_freq!r}")
+    f = np.arange(-max_freq, max_freq + 1)
+    ex = np.exp(-2j * np.pi * x[:, 0:1] * f[None, :])
+    ey = np.exp(-2j * np.pi * x[:, 1:2] * f[None, :])
+    s = ex.T @ ey
+    return (np.abs(s) ** 2) / x.shape[0]
+
+
+def periodogram(points, max_freq: int = 32):
+    """Radially averaged power spectrum of a 2-D point set.
+
+    Parameters
+    ----------
+    points : (N, 2) array in [0, 1)
+    max_freq : int
+        Largest integer frequency per axis.
+
+    Returns
+    -------
+    radius : (R,) float array
+        Bin centres ``1, 2, ..., max_freq`` (rings ``r - 0.5 <= |f| < r + 0.5``; DC excluded).
+    power : (R,) float array
+        Mean power in each ring (1 for independent uniform points, in expectation).
+
+    References
+    ----------
+    .. [1] R. A. Ulichney, "Digital Halftoning" (1987).
+    """
+    P = periodogram_2d(points, max_freq)
+    f = np.arange(-max_freq, max_freq + 1)
+    r = np.hypot(f[:, None], f[None, :])
+    ring = np.rint(r).astype(int)
+    radius = np.arange(1, max_freq + 1)
+    sums = np.bincount(ring.ravel(), weights=P.ravel(), minlength=max_freq + 2)
+    counts = np.bincount(ring.ravel(), minlength=max_freq + 2)
+    return radius.astype(float), sums[1:max_freq + 1] / counts[1:max_freq + 1]
+
+
+def elementary_intervals(points, m: int) -> np.ndarray:
+    """Check a base-2 (0, m, 2)-net: counts in every elementary interval of volume 2^-m.
+
+    For every split ``m = kx + ky`` the square is cut into ``2^kx x 2^ky`` boxes
+    ``[i/2^kx, (i+1)/2^kx) x [j/2^ky, (j+1)/2^ky)``; in a (0, m, 2)-net of ``N = 2^m`` points
+    each holds exactly one point (in general ``N / 2^m``).
+
+    Returns
+    -------
+    (m+1,) int array
+        ``dev[kx]``: the largest ``|count - N/2^m|`` over the boxes of split ``kx``.  The
+        points (first two columns) form a (0, m, 2)-net iff all entries are 0.
+
+    References
+    ----------
+    .. [1] H. Niederreiter (1992), Definition 4.1 (elementary intervals, (t,m,s)-nets).
+    """
+    x = _points(points)
+    if x.shape[1] < 2:
+        raise ValueError("elementary_intervals needs points with at least 2 dimensions")
+    if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 0 or m > 24:
+        raise ValueError(f"m must be an integer in [0, 24], got {m!r}")
+    n = x.shape[0]
+    expect = n / 2**m
+    dev = np.zeros(m + 1, dtype=np.int64)
+    for kx in range(m + 1):
+        ky = m - kx
+        ix = np.floor(x[:, 0] * 2**kx).astype(np.int64)
+        iy = np.floor(x[:, 1] * 2**ky).astype(np.int64)
+        counts = np.bincount(ix * 2**ky + iy, minlength=2**m)
+        dev[kx] = int(np.ceil(np.max(np.abs(counts - expect))))
+    return dev
