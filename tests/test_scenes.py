@@ -1,0 +1,253 @@
+"""Scene spec: built-in scenes, primitives, mesh files, overrides, hashing, bad input."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from harness import SceneError
+from harness.scenes import Checkerboard, Diffuse, builtin_names, load_scene, parse_scene
+
+DATA = Path(__file__).parent / "data"
+
+MINIMAL = {
+    "camera": {"origin": [0, 0, 3], "target": [0, 0, 0], "fov": 40},
+    "shapes": [{"type": "rectangle", "material": {"type": "diffuse", "albedo": 0.5},
+                "emitter": {"radiance": 1.0}}],
+}
+
+
+def _write(tmp_path, data, name="scene.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def _copy(d):
+    return yaml.safe_load(yaml.safe_dump(d))
+
+
+def test_builtin_names():
+    assert builtin_names() == ["checker-plane", "cornell-box", "soft-shadow"]
+
+
+@pytest.mark.parametrize("name", ["checker-plane", "cornell-box", "soft-shadow"])
+def test_builtin_scenes_load(name):
+    s = load_scene(name)
+    assert s.name == name and s.source == f"builtin:{name}"
+    assert s.emitters, "every built-in scene has an emitter"
+    for sh in s.shapes:
+        assert sh.vertices.dtype == np.float32 and sh.vertices.shape[1] == 3
+        assert sh.faces.dtype == np.int32 and sh.faces.shape[1] == 3
+        assert sh.uv is None or (sh.uv.dtype == np.float32 and sh.uv.shape == (len(sh.vertices), 2))
+        assert np.isfinite(sh.face_normals).all()
+
+
+def test_rectangle_primitive_matches_mitsuba_convention():
+    # Mitsuba's rectangle: [-1,1]^2 at z=0, normal +z, uv = (p + 1) / 2; area 4
+    s = parse_scene(MINIMAL, "t.yaml", Path("."))
+    sh = s.shapes[0]
+    np.testing.assert_array_equal(sh.face_normals, [[0, 0, 1], [0, 0, 1]])
+    assert sh.area == 4.0
+    np.testing.assert_array_equal(sh.uv, (sh.vertices[:, :2] + 1) / 2)
+
+
+def test_cube_primitive_is_closed_with_outward_normals():
+    d = _copy(MINIMAL)
+    d["shapes"][0]["type"] = "cube"
+    sh = parse_scene(d, "t.yaml", Path(".")).shapes[0]
+    assert len(sh.faces) == 12 and sh.area == pytest.approx(24.0)
+    centers = sh.vertices[sh.faces].mean(axis=1)
+    # outward: the face normal points away from the cube's center (the origin)
+    assert (np.einsum("ij,ij->i", centers, sh.face_normals) > 0).all()
+    # closed: the vector area of a closed surface is zero
+    v = sh.vertices[sh.faces].astype(np.float64)
+    assert np.abs(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]).sum(axis=0)).max() < 1e-12
+
+
+def test_transform_order_and_negative_determinant():
+    d = _copy(MINIMAL)
+    # scale first, then rotate +90 deg about x (normal +z -> -y), then translate
+    d["shapes"][0]["to_world"] = [{"scale": [2, 1, 1]}, {"rotate": {"axis": [1, 0, 0], "angle": 90}},
+                                  {"translate": [0, 5, 0]}]
+    sh = parse_scene(d, "t.yaml", Path(".")).shapes[0]
+    np.testing.assert_allclose(sh.face_normals, [[0, -1, 0]] * 2, atol=1e-7)
+    np.testing.assert_allclose(sh.vertices.min(axis=0), [-2, 5, -1], atol=1e-6)
+    # a mirror keeps the transformed normal (Mitsuba's rectangle uses the inverse
+    # transpose on its normal): z -> -z flips the normal, x -> -x does not
+    d["shapes"][0]["to_world"] = [{"scale": [-1, 1, 1]}]
+    np.testing.assert_allclose(parse_scene(d, "t", Path(".")).shapes[0].face_normals, [[0, 0, 1]] * 2)
+    d["shapes"][0]["to_world"] = [{"scale": [1, 1, -1]}]
+    np.testing.assert_allclose(parse_scene(d, "t", Path(".")).shapes[0].face_normals, [[0, 0, -1]] * 2)
+    d["shapes"][0]["to_world"] = None
+    d["shapes"][0]["flip_normals"] = True
+    np.testing.assert_allclose(parse_scene(d, "t", Path(".")).shapes[0].face_normals, [[0, 0, -1]] * 2)
+
+
+def test_mesh_files_obj_and_ply():
+    s = load_scene(DATA / "mesh_scene.yaml")
+    tet, quad = s.shapes
+    # OBJ: 4 vertices moved by translate(0,0,-1); uv read from vt
+    assert tet.vertices.shape == (4, 3) and tet.faces.shape == (4, 3)
+    np.testing.assert_allclose(tet.vertices[:, 2].min(), -1.0)
+    assert tet.uv is not None and tet.uv.shape == (4, 2)
+    assert isinstance(tet.material, Checkerboard) and tet.material.uv_scale == (2.0, 2.0)
+    # outward normals of the OBJ's counter-clockwise winding: the slanted face is (1,1,1)/sqrt3
+    np.testing.assert_allclose(tet.face_normals[3], np.full(3, 3 ** -0.5), rtol=1e-6)
+    # PLY: flip_normals turns +z into -z; emitter radiance read per channel
+    np.testing.assert_allclose(quad.face_normals, [[0, 0, -1]] * 2, atol=1e-7)
+    np.testing.assert_array_equal(quad.emitter, [1, 2, 3])
+    assert quad.uv is None and isinstance(quad.material, Diffuse)
+
+
+def test_overrides():
+    s = load_scene("cornell-box", resolution=(64, 48), max_depth=3, rr_depth=2)
+    assert (s.camera.width, s.camera.height) == (64, 48)
+    assert (s.integrator.max_depth, s.integrator.rr_depth) == (3, 2)
+    assert load_scene("cornell-box", resolution=32).camera.width == 32
+
+
+def test_content_hash():
+    a = load_scene("cornell-box")
+    assert a.content_hash() == load_scene("cornell-box").content_hash()
+    assert a.content_hash() != load_scene("cornell-box", resolution=128).content_hash()
+    assert a.content_hash() != load_scene("cornell-box", max_depth=3).content_hash()
+    b = load_scene("cornell-box")
+    b.shapes[0].vertices[0, 0] += 1e-3
+    assert a.content_hash() != b.content_hash()
+    d = a.to_dict(arrays=False)
+    assert d["camera"]["fov"] == pytest.approx(39.3077) and len(d["shapes"]) == 8
+
+
+def test_fov_axis():
+    # Mitsuba: fov along y converts to x via tan(x/2) = tan(y/2) * aspect
+    s = load_scene("cornell-box", resolution=(200, 100))
+    assert s.camera.fov_axis == "smaller"   # the smaller side is y here
+    assert s.camera.x_fov() == pytest.approx(np.degrees(2 * np.arctan(np.tan(np.radians(39.3077 / 2)) * 2)))
+    assert load_scene("cornell-box", resolution=(100, 200)).camera.x_fov() == pytest.approx(39.3077)
+
+
+def test_checkerboard_semantics():
+    # Mitsuba 3.9 checkerboard.cpp: color0 where frac(u)>.5 and frac(v)>.5 agree
+    c = Checkerboard((1, 0, 0), (0, 1, 0), (2.0, 2.0))
+    uv = np.array([[0.1, 0.1], [0.3, 0.1], [0.3, 0.3], [0.6, 0.1]], np.float32)
+    np.testing.assert_array_equal(c.eval(uv), [[1, 0, 0], [0, 1, 0], [1, 0, 0], [1, 0, 0]])
+
+
+# -- bad input: one-line SceneError naming file and key --------------------------------
+@pytest.mark.parametrize("mutate, key, text", [
+    (lambda d: d["shapes"][0].update(type="mesh", file="missing.obj"), "shapes[0].file", "not found"),
+    (lambda d: d["shapes"][0].update(material={"type": "glass"}), "shapes[0].material.type",
+     "unknown material type"),
+    (lambda d: d["camera"].update(resolution=[0, 10]), "camera.resolution[0]", ">= 1"),
+    (lambda d: d["camera"].update(resolution=[-4, 10]), "camera.resolution[0]", ">= 1"),
+    (lambda d: d["shapes"][0].pop("emitter"), "shapes", "no emitter"),
+    (lambda d: d["shapes"][0].update(emitter={"radiance": 0}), "shapes", "no emitter"),
+    (lambda d: d["shapes"][0].update(material="nope"), "shapes[0].material", "unknown material"),
+    (lambda d: d["shapes"][0].update(type="sphere"), "shapes[0].type", "unknown shape type"),
+    (lambda d: d["camera"].update(fov_axis="z"), "camera.fov_axis", "unknown fov axis"),
+    (lambda d: d["camera"].update(fov=180), "camera.fov", "(0, 180)"),
+    (lambda d: d["camera"].pop("origin"), "camera.origin", "missing"),
+    (lambda d: d.update(integrator={"max_depth": 0}), "integrator.max_depth", "got 0"),
+    (lambda d: d.update(integrator={"rr_depth": 0}), "integrator.rr_depth", ">= 1"),
+    (lambda d: d.update(integrator={"maxdepth": 3}), "integrator.maxdepth", "unknown key"),
+    (lambda d: d["shapes"][0].update(material={"type": "diffuse", "albedo": 1.5}),
+     "shapes[0].material.albedo[0]", "[0.0, 1.0]"),
+    (lambda d: d["shapes"][0].update(to_world=[{"shear": 1}]), "shapes[0].to_world[0].shear",
+     "unknown transform step"),
+])
+def test_bad_scene_files(tmp_path, mutate, key, text):
+    d = _copy(MINIMAL)
+    mutate(d)
+    p = _write(tmp_path, d)
+    with pytest.raises(SceneError) as ei:
+        load_scene(p)
+    msg = str(ei.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"{p}: {key}: "), msg
+    assert text in msg
+
+
+def test_unknown_scene_name_and_bad_yaml(tmp_path):
+    with pytest.raises(SceneError, match="cornell-box"):
+        load_scene("no-such-scene")
+    p = tmp_path / "broken.yaml"
+    p.write_text("camera: [1, 2\nshapes: x\n")
+    with pytest.raises(SceneError, match=r"broken.yaml:\d+: invalid YAML"):
+        load_scene(p)
+
+
+def test_bad_override():
+    with pytest.raises(SceneError, match="resolution"):
+        load_scene("cornell-box", resolution=(0, 4))
+
+
+def test_cli_bad_scene_exits_2(tmp_path):
+    d = _copy(MINIMAL)
+    d["shapes"][0].pop("emitter")
+    p = _write(tmp_path, d)
+    r = subprocess.run([sys.executable, "-m", "harness.cli", "render", "--scene", str(p),
+                        "-o", str(tmp_path / "x.exr")], capture_output=True, text=True)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "shapes" in lines[0] and str(p) in lines[0]
+    assert not (tmp_path / "x.exr").exists()
+
+
+# -- agreement with Mitsuba's own cornell_box() -------------------------------------
+@pytest.mark.mitsuba
+def test_cornell_box_matches_mitsuba():
+    mi = pytest.importorskip("mitsuba")
+    mi.set_variant("scalar_rgb")
+    ref = mi.cornell_box()
+    s = load_scene("cornell-box")
+    by_name = {sh.name: sh for sh in s.shapes}
+    assert set(by_name) == {k for k, v in ref.items() if isinstance(v, dict) and "to_world" in v} - {"sensor"}
+    # float32 vertices from our float64 transforms vs Mitsuba's float32 matrices: ~1e-7
+    for name, sh in by_name.items():
+        m = np.array(ref[name]["to_world"].matrix, dtype=np.float64)
+        prim = {"rectangle": np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float),
+                "cube": None}[ref[name]["type"]]
+        if prim is None:
+            prim = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+            ours = np.unique(np.round(sh.vertices, 5), axis=0)
+            theirs = np.unique(np.round(prim @ m[:3, :3].T + m[:3, 3], 5), axis=0)
+            np.testing.assert_allclose(ours, theirs, atol=2e-5)
+        else:
+            np.testing.assert_allclose(sh.vertices, prim @ m[:3, :3].T + m[:3, 3], atol=1e-6)
+            # normal from the winding = Mitsuba's inverse-transpose normal
+            n = np.linalg.inv(m[:3, :3]).T @ [0, 0, 1]
+            np.testing.assert_allclose(sh.face_normals[0], n / np.linalg.norm(n), atol=1e-6)
+        bsdf = ref[name]["bsdf"]["id"]
+        np.testing.assert_allclose(sh.material.albedo, ref[bsdf]["reflectance"]["value"], rtol=1e-6)
+    np.testing.assert_allclose(by_name["light"].emitter, ref["light"]["emitter"]["radiance"]["value"],
+                               rtol=1e-6)
+    sensor = ref["sensor"]
+    assert s.camera.fov == pytest.approx(sensor["fov"]) and s.camera.fov_axis == sensor["fov_axis"]
+    assert (s.camera.width, s.camera.height) == (sensor["film"]["width"], sensor["film"]["height"])
+    assert s.integrator.max_depth == ref["integrator"]["max_depth"]
+    # look_at frame (left, up, forward) + origin = Mitsuba's sensor to_world
+    m = np.array(sensor["to_world"].matrix)
+    np.testing.assert_allclose(s.camera.frame(), m[:3, :3], atol=1e-7)
+    np.testing.assert_allclose(s.camera.origin, m[:3, 3])
+
+
+@pytest.mark.mitsuba
+def test_checkerboard_matches_mitsuba(rng):
+    mi = pytest.importorskip("mitsuba")
+    mi.set_variant("scalar_rgb")
+    tex = mi.load_dict({"type": "checkerboard", "color0": {"type": "rgb", "value": [0.9, 0.1, 0.2]},
+                        "color1": {"type": "rgb", "value": [0.05, 0.6, 0.3]},
+                        "to_uv": mi.ScalarTransform4f().scale([3.0, 5.0, 1.0])})
+    ours = Checkerboard((0.9, 0.1, 0.2), (0.05, 0.6, 0.3), (3.0, 5.0))
+    uv = rng.random((200, 2)).astype(np.float32)
+    si = mi.SurfaceInteraction3f()
+    theirs = []
+    for u, v in uv:
+        si.uv = mi.Point2f(float(u), float(v))
+        theirs.append(np.array(tex.eval(si)))
+    np.testing.assert_allclose(ours.eval(uv), np.array(theirs), rtol=1e-6)
