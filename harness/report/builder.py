@@ -414,12 +414,7 @@ class ReportBuilder:
             except (ValueError, KeyError) as exc:  # a sampler registered only in the run's process
                 self.notes.append(f"sampler view: {lab}: {exc}")
                 continue
-            idx = np.arange(spp, dtype=np.uint32)
-            pts = np.asarray(s.sample_2d(np.zeros(spp, np.uint32), idx, 0), dtype=np.float64)
-            yy, xx = np.mgrid[0:block, 0:block]
-            pix = (yy * width + xx).astype(np.uint32).ravel()
-            u = np.asarray(s.sample(pix, np.zeros_like(pix), 0), dtype=np.float64).reshape(block, block)
-            lag = np.stack([u[:, :-1].ravel(), u[:, 1:].ravel()], axis=1)
+            pts, lag = sampler_points(s, spp, width, block)
             d_pix = _discrepancies(pts)
             d_lag = _discrepancies(lag)
             p = plots.sampler_scatter(self.out / f"sampler-{_slug(lab)}.svg", lab, pts, lag, spp, d_pix, d_lag,
@@ -470,6 +465,26 @@ class ReportBuilder:
                 '√(var<sub>a</sub> + var<sub>b</sub>) from each reference\'s variance of the mean. When the two '
                 'renderers compute the same expectation, mean z² ≈ 1 and |z| &gt; 3 for ≈ 0.27 % of values; '
                 '"agree" needs |z of Δ mean| &lt; 4 and mean z² &lt; 1.5.</p>')
+
+
+def sampler_points(s, spp: int, width: int, block: int) -> tuple[np.ndarray, np.ndarray]:
+    """The sampler view's two point sets.
+
+    Returns
+    -------
+    pixel : array (spp, 2)
+        dims (0, 1) of samples ``0 .. spp-1`` of pixel 0.
+    neighbours : array (block * (block - 1), 2)
+        ``(u_0 at pixel (x, y), u_0 at pixel (x + 1, y))`` of sample 0 over the
+        ``block x block`` pixels at the image's top-left corner (flat id ``y * width + x``).
+    """
+    idx = np.arange(spp, dtype=np.uint32)
+    pts = np.asarray(s.sample_2d(np.zeros(spp, np.uint32), idx, 0), dtype=np.float64)
+    yy, xx = np.mgrid[0:block, 0:block]
+    pix = (yy * width + xx).astype(np.uint32).ravel()
+    u = np.asarray(s.sample(pix, np.zeros_like(pix), 0), dtype=np.float64).reshape(block, block)
+    lag = np.stack([u[:, :-1].ravel(), u[:, 1:].ravel()], axis=1)
+    return pts, lag
 
 
 def agreement_stats(a, va, b, vb) -> dict:

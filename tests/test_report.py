@@ -1,0 +1,135 @@
+"""The static HTML report (harness.report) on a small real run folder."""
+from __future__ import annotations
+
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import samplers
+from harness import cli
+from harness.images import read_exr
+from harness.report import build_report, load_run
+from harness.report import images as rimg
+from harness.report.builder import ReportBuilder, agreement_stats, sampler_points
+
+
+class _Links(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.refs = []  # (tag, attribute, value)
+        self.rows = []  # attrs of <tr class="curve">
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        for k in ("src", "href"):
+            if k in a:
+                self.refs.append((tag, k, a[k]))
+        if tag == "tr" and a.get("class") == "curve":
+            self.rows.append(a)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    from test_report_helpers import make_run
+
+    d = make_run(tmp_path_factory.mktemp("run"))
+    build_report(d)
+    return d
+
+
+def _parse(index: Path) -> _Links:
+    p = _Links()
+    p.feed(index.read_text())
+    return p
+
+
+def test_report_is_self_contained(run_dir):
+    index = run_dir / "index.html"
+    links = _parse(index)
+    imgs = [v for t, k, v in links.refs if t == "img"]
+    # 2 convergence plots (mse, rmse), per renderer: reference + crop, 3 samplers x 3 spp x
+    # (render, crop, error map), 2 artifact figures; 3 sampler scatters; 1 colour bar per grid
+    assert len(imgs) == 2 + 2 * (2 + 3 * 3 * 3 + 2) + 3 + 2
+    for tag, attr, v in links.refs:
+        if v.startswith("#"):
+            continue
+        # offline: relative links only, to files inside the run folder
+        assert "://" not in v and not v.startswith("/"), (tag, v)
+        target = (run_dir / v).resolve()
+        assert target.is_file(), v
+        assert run_dir.resolve() in target.parents
+    html = index.read_text()
+    assert "<script" not in html and "@import" not in html
+
+
+def test_summary_has_one_row_per_curve(run_dir):
+    conv = pd.read_csv(run_dir / "convergence.csv")
+    rows = _parse(run_dir / "index.html").rows
+    assert len(rows) == len(conv)
+    got = {(r["data-renderer"], r["data-sampler"], r["data-metric"]) for r in rows}
+    assert got == set(zip(conv["renderer"], conv["sampler"], conv["metric"]))
+
+
+def test_rebuild_removes_stale_figures(run_dir):
+    stale = run_dir / "report" / "convergence-old.svg"
+    stale.write_text("<svg/>")
+    build_report(run_dir)
+    assert not stale.exists()
+
+
+def test_report_command(run_dir, capsys):
+    assert cli.main(["report", str(run_dir), "--no-assemble"]) == 0
+    assert capsys.readouterr().out.strip().endswith("index.html")
+    assert cli.main(["report", str(run_dir / "nope")]) == 2
+
+
+def test_noise_floor_is_reference_variance(run_dir):
+    # E[(x - ref)^2] = E[(x - mu)^2] + Var[ref]: the floor of MSE is the mean variance of the mean
+    b = ReportBuilder(load_run(run_dir))
+    var, _ = read_exr(run_dir / "references" / "toy-edge" / "toy_a.var.exr")
+    assert b.noise_floor("toy-edge", "toy_a", "mse") == pytest.approx(float(var.mean()), rel=1e-6)
+    assert b.noise_floor("toy-edge", "toy_a", "rmse") == pytest.approx(np.sqrt(var.mean()), rel=1e-6)
+
+
+def test_agreement_stats_closed_form(rng):
+    # two independent unbiased estimates of one image with known variances: z is N(0, 1), so
+    # mean z^2 is chi2(n)/n with sd sqrt(2/n) = 0.011 for n = 3*64*64; 0.06 is > 5 sd
+    mu = rng.uniform(0.1, 1.0, (64, 64, 3))
+    va, vb = np.full_like(mu, 1e-4), np.full_like(mu, 4e-4)
+    a = mu + rng.normal(0, np.sqrt(va))
+    b = mu + rng.normal(0, np.sqrt(vb))
+    st = agreement_stats(a, va, b, vb)
+    assert st["chi2_per_pixel"] == pytest.approx(1.0, abs=0.06)
+    assert abs(st["z_mean"]) < 4 and st["verdict"] == "agree"
+    # |z| > 3 has probability 0.0027; binomial sd over n = 12288 is 0.00047
+    assert st["frac_z3"] == pytest.approx(0.0027, abs=0.0025)
+    # a 1 % bias of a 0.55 mean is 0.0055 per pixel = 0.25 sd of one pixel, z of the mean ~ 28
+    st = agreement_stats(a * 1.01, va, b, vb)
+    assert st["verdict"] == "differ" and st["z_mean"] > 10
+
+
+def test_crop_window_finds_the_edge():
+    img = np.full((64, 64, 3), 0.2, np.float32)
+    img[:, 40:] = 0.8  # one vertical edge between columns 39 and 40
+    y, x, size = rimg.crop_window(img)
+    assert size == 16 and x <= 39 and x + size >= 41
+
+
+def test_auto_exposure_maps_percentile_to_0_8():
+    # constant luminance 0.2 -> log2(0.8 / 0.2) = 2 stops exactly (Y of grey = its value)
+    assert rimg.auto_exposure(np.full((8, 8, 3), 0.2)) == pytest.approx(2.0, abs=1e-9)
+
+
+def test_sampler_view_shows_fixed_sequence_correlation():
+    # "fixed" reuses one sequence in every pixel: u_0 of sample 0 is the same in neighbours, so
+    # every neighbour pair lies on the diagonal; independent sampling does not
+    fixed = samplers.create("fixed", seed=0, spp=16)
+    pts, lag = sampler_points(fixed, 16, width=32, block=8)
+    assert pts.shape == (16, 2) and lag.shape == (8 * 7, 2)
+    assert np.array_equal(lag[:, 0], lag[:, 1])
+    rnd = samplers.create("random", seed=0, spp=16)
+    _, lag_r = sampler_points(rnd, 16, width=32, block=8)
+    assert np.count_nonzero(lag_r[:, 0] == lag_r[:, 1]) == 0
