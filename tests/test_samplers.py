@@ -1,0 +1,406 @@
+"""Sampler contract tests: one base class inherited per sampler (SciPy QMCEngineTests style),
+plus published values, bad input and the numpy == Dr.Jit check."""
+from __future__ import annotations
+
+import os
+import warnings
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import samplers
+from samplers import SamplerError
+
+U32 = np.uint32
+
+
+def grid(n_pixels, spp):
+    px = np.repeat(np.arange(n_pixels, dtype=U32), spp)
+    ix = np.tile(np.arange(spp, dtype=U32), n_pixels)
+    return px, ix
+
+
+class SamplerContract:
+    """Properties every sampler must have.  Subclasses set ``name``/``params``."""
+
+    name = "random"
+    params: dict = {}
+    spp = 256
+    n_pixels = 64            # 64 x 256 = 16384 points per dimension
+    randomized_per_pixel = True
+
+    def make(self, seed=3, spp=None, **kw):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return samplers.create(self.name, seed=seed, spp=spp or self.spp, **{**self.params, **kw})
+
+    def points(self, dims=range(6)):
+        s = self.make()
+        px, ix = grid(self.n_pixels, self.spp)
+        return np.stack([s.sample(px, ix, d) for d in dims], axis=1)
+
+    def test_range_and_dtype(self):
+        x = self.points(range(12))
+        assert x.dtype == np.float32
+        assert x.min() >= 0.0 and x.max() < 1.0
+
+    def test_batch_split_and_order(self):
+        # pure and counter-based: any split, order or per-lane dim gives identical bits
+        s = self.make()
+        px, ix = grid(16, 32)
+        for d in (0, 1, 5):
+            full = s.sample(px, ix, d)
+            rev = s.sample(px[::-1].copy(), ix[::-1].copy(), d)[::-1]
+            parts = np.concatenate([s.sample(px[a:a + 37], ix[a:a + 37], d) for a in range(0, px.size, 37)])
+            lanes = s.sample(px, ix, np.full(px.size, d, U32))
+            np.testing.assert_array_equal(full, rev)
+            np.testing.assert_array_equal(full, parts)
+            np.testing.assert_array_equal(full, lanes)
+        again = self.make().sample(px, ix, 3)
+        np.testing.assert_array_equal(again, s.sample(px, ix, 3))
+
+    def test_mixed_dims_per_lane(self):
+        s = self.make()
+        rng = np.random.default_rng(0)
+        px, ix = grid(8, 16)
+        dims = rng.integers(0, 12, px.size).astype(U32)
+        got = s.sample(px, ix, dims)
+        want = np.array([s.sample(px[i:i + 1], ix[i:i + 1], int(dims[i]))[0] for i in range(px.size)])
+        np.testing.assert_array_equal(got, want)
+
+    def test_uniform_histogram(self):
+        # chi-square on 32 bins of 16384 values per dimension.  One-sided: QMC sets are
+        # *more* even than random, so only a large statistic fails; p < 1e-6 on fixed seeds
+        # makes a false failure practically impossible while a bias of ~2% per bin fails.
+        x = self.points()
+        for d in range(x.shape[1]):
+            counts = np.bincount((x[:, d] * 32).astype(int), minlength=32)
+            chi2 = ((counts - x.shape[0] / 32) ** 2 / (x.shape[0] / 32)).sum()
+            assert stats.chi2.sf(chi2, 31) > 1e-6, (d, chi2)
+
+    def test_no_correlation_between_dimensions(self):
+        # Pearson r of independent uniforms has sd 1/sqrt(N); 5 sd bound for 15 pairs.
+        x = self.points().astype(np.float64)
+        r = np.corrcoef(x.T)
+        off = np.abs(r[np.triu_indices(x.shape[1], 1)])
+        assert off.max() < 5 / np.sqrt(x.shape[0]), off.max()
+
+    def test_seed_and_pixel_dependence(self):
+        px, ix = grid(4, 16)
+        a = self.make(seed=1).sample(px, ix, 0).reshape(4, 16)
+        b = self.make(seed=2).sample(px, ix, 0).reshape(4, 16)
+        if self.name != "halton_fixed" and self.params.get("randomization") != "none":
+            assert not np.array_equal(a, b)
+        same_across_pixels = all(np.array_equal(a[0], a[k]) for k in range(1, 4))
+        assert same_across_pixels == (not self.randomized_per_pixel)
+
+    def test_describe(self):
+        s = self.make()
+        meta = s.describe()
+        assert meta["name"] == self.name and meta["seed"] == 3
+        for k, v in self.params.items():
+            assert meta[k] == v
+        assert self.name in samplers.names()
+
+
+class TestRandom(SamplerContract):
+    name = "random"
+
+
+class TestFixed(SamplerContract):
+    name = "fixed"
+    n_pixels, spp = 1, 16384  # all pixels share one sequence: histogram one pixel's points
+    randomized_per_pixel = False
+
+    def test_identical_in_every_pixel(self):
+        s = self.make()
+        px, ix = grid(5, 8)
+        v = s.sample(px, ix, 4).reshape(5, 8)
+        assert (v == v[0]).all()
+
+
+class TestStratified(SamplerContract):
+    name = "stratified"
+
+    @pytest.mark.parametrize("spp", [1, 2, 7, 10, 16, 33])
+    def test_one_sample_per_stratum(self, spp):
+        # the documented equal-area rows: every stratum holds exactly one sample per pair
+        s = self.make(spp=spp)
+        rows = s.grid()
+        assert sum(rows) == spp and len(rows) == spp // int(np.sqrt(spp))
+        heights = np.array(rows) / spp
+        y_edges = np.concatenate([[0], np.cumsum(heights)])
+        px, ix = grid(6, spp)
+        for d in (0, 2, 6):
+            uv = s.sample_2d(px, ix, d).astype(np.float64).reshape(6, spp, 2)
+            for p in range(6):
+                r = np.searchsorted(y_edges, uv[p, :, 1], side="right") - 1
+                c = np.floor(uv[p, :, 0] * np.array(rows)[r]).astype(int)
+                cell = np.cumsum([0] + rows)[r] + c
+                assert sorted(cell.tolist()) == list(range(spp)), (spp, d, p)
+
+    def test_index_past_spp_continues_in_stratified_blocks(self):
+        s = self.make(spp=9)
+        px = np.zeros(27, U32)
+        ix = np.arange(27, dtype=U32)
+        x = s.sample(px, ix, 0).reshape(3, 9)
+        y = s.sample(px, ix, 1).reshape(3, 9)
+        for blk in range(3):
+            cell = (np.floor(x[blk] * 3) + 3 * np.floor(y[blk] * 3)).astype(int)
+            assert sorted(cell.tolist()) == list(range(9))
+        assert not np.array_equal(x[0], x[1])
+
+    def test_pairs_decorrelated(self):
+        # stratum of pair (0,1) vs pair (2,3) in a pixel: independent permutations, so the
+        # two stratum indices are uncorrelated across samples
+        s = self.make(spp=16)
+        px, ix = grid(256, 16)
+        a = (np.floor(s.sample(px, ix, 0) * 4) + 4 * np.floor(s.sample(px, ix, 1) * 4))
+        b = (np.floor(s.sample(px, ix, 2) * 4) + 4 * np.floor(s.sample(px, ix, 3) * 4))
+        r = np.corrcoef(a, b)[0, 1]
+        assert abs(r) < 5 / np.sqrt(a.size)
+
+    def test_needs_spp(self):
+        with pytest.raises(ValueError, match="needs spp"):
+            samplers.create("stratified")
+
+
+class HaltonContract(SamplerContract):
+    name = "halton"
+
+    def test_one_dimensional_strata(self):
+        # the first b^k points of the radical inverse in base b have one point in each
+        # interval [j/b^k, (j+1)/b^k); digit scrambles (permute, owen) keep that, a
+        # rotation shifts the intervals cyclically (checked on the shifted grid)
+        for d, b, k in ((0, 2, 5), (1, 3, 3), (2, 5, 2)):
+            s = self.make(spp=b**k)
+            px, ix = grid(4, b**k)
+            v = s.sample(px, ix, d).astype(np.float64).reshape(4, b**k)
+            for p in range(4):
+                vv = v[p]
+                if self.params.get("randomization", "none") in ("none", "rotation"):
+                    # unscrambled points sit on the grid j/b^k up to the 2^-24 truncation
+                    vv = (vv - vv.min()) % 1.0
+                    cells = np.rint(vv * b**k).astype(int) % b**k
+                else:
+                    cells = np.floor(vv * b**k).astype(int)
+                assert sorted(cells.tolist()) == list(range(b**k)), (d, p)
+
+    def test_dims_past_prime_table_are_independent_padding(self):
+        s = self.make()
+        px, ix = grid(64, 256)
+        v = s.sample(px, ix, 1000).astype(np.float64)
+        counts = np.bincount((v * 32).astype(int), minlength=32)
+        chi2 = ((counts - v.size / 32) ** 2 / (v.size / 32)).sum()
+        assert stats.chi2.sf(chi2, 31) > 1e-6
+        assert abs(np.corrcoef(v, s.sample(px, ix, 0))[0, 1]) < 5 / np.sqrt(v.size)
+        assert abs(np.corrcoef(v, s.sample(px, ix, 1001))[0, 1]) < 5 / np.sqrt(v.size)
+        lanes = s.sample(px[:50], ix[:50], np.array([999, 1000, 5000, 2, 1] * 10, U32))
+        assert lanes[1] == v[1] and lanes[0] == s.sample(px[:1], ix[:1], 999)[0]
+
+
+class TestHaltonNone(HaltonContract):
+    params = {"randomization": "none"}
+    n_pixels, spp = 1, 16384
+    randomized_per_pixel = False
+
+
+class TestHaltonFixed(HaltonContract):
+    name = "halton_fixed"
+    n_pixels, spp = 1, 16384
+    randomized_per_pixel = False
+
+    def test_equals_halton_none(self):
+        px, ix = grid(3, 50)
+        for d in (0, 1, 7, 30):
+            np.testing.assert_array_equal(samplers.create("halton_fixed").sample(px, ix, d),
+                                          samplers.create("halton", randomization="none").sample(px, ix, d))
+
+
+class TestHaltonRotation(HaltonContract):
+    params = {"randomization": "rotation"}
+
+
+class TestHaltonPermute(HaltonContract):
+    params = {"randomization": "permute"}
+
+
+class TestHaltonOwen(HaltonContract):
+    params = {"randomization": "owen"}
+
+    def test_index_past_spp_is_defined_and_uniform(self):
+        # index digits above spp's digit count seed the tail hash: still uniform values
+        s = self.make(spp=4)
+        px, ix = grid(1, 8192)
+        v = s.sample(px, ix, 0).astype(np.float64)
+        counts = np.bincount((v * 16).astype(int), minlength=16)
+        chi2 = ((counts - v.size / 16) ** 2 / (v.size / 16)).sum()
+        assert stats.chi2.sf(chi2, 15) > 1e-6
+        assert np.unique(v).size > 8000
+
+
+class TestSobol(SamplerContract):
+    name = "sobol"
+
+    @pytest.mark.parametrize("m", [0, 1, 4, 7, 10])
+    def test_elementary_intervals_dims01(self, m):
+        # Sobol' dims 0-1 are a (0,2)-sequence; Owen scrambling and the aligned block chosen
+        # by the shuffle keep the (0, m, 2)-net property exactly (pbrt-v4 samplers_test)
+        from samplers.analysis import elementary_intervals
+        s = self.make(spp=2**m)
+        px, ix = grid(5, 2**m)
+        for p in range(5):
+            sl = slice(p * 2**m, (p + 1) * 2**m)
+            uv = s.sample_2d(px[sl], ix[sl], 0)
+            assert not elementary_intervals(uv, m).any(), (m, p)
+
+    def test_warns_on_non_power_of_two(self):
+        with pytest.warns(UserWarning, match="power of two"):
+            samplers.create("sobol", spp=10)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            samplers.create("sobol", spp=64)
+
+    def test_dims_past_table_are_padding(self):
+        s = self.make()
+        px, ix = grid(64, 256)
+        v = s.sample(px, ix, 1024).astype(np.float64)
+        counts = np.bincount((v * 32).astype(int), minlength=32)
+        chi2 = ((counts - v.size / 32) ** 2 / (v.size / 32)).sum()
+        assert stats.chi2.sf(chi2, 31) > 1e-6
+        assert abs(np.corrcoef(v, s.sample(px, ix, 0))[0, 1]) < 5 / np.sqrt(v.size)
+
+
+# --------------------------------------------------------------------------- published values
+def test_halton_published_values():
+    # Halton (1960) points in bases (2, 3) for indices 1..9, as listed e.g. by Niederreiter
+    # (1992) and Wikipedia "Halton sequence"; our values are floor(x * 2^24) / 2^24.
+    want = [(1 / 2, 1 / 3), (1 / 4, 2 / 3), (3 / 4, 1 / 9), (1 / 8, 4 / 9), (5 / 8, 7 / 9),
+            (3 / 8, 2 / 9), (7 / 8, 5 / 9), (1 / 16, 8 / 9), (9 / 16, 1 / 27)]
+    s = samplers.create("halton_fixed")
+    ix = np.arange(1, 10, dtype=U32)
+    got = s.sample_2d(np.zeros(9, U32), ix, 0).astype(np.float64)
+    np.testing.assert_allclose(got, np.array(want), rtol=0, atol=2**-24)
+    assert (got <= np.array(want)).all()  # truncation, never rounding up
+
+
+def test_halton_matches_scipy_unscrambled():
+    # peer implementation: scipy.stats.qmc.Halton(scramble=False) uses the same primes in
+    # the same dimension order; agreement to the 24-bit output grid
+    from scipy.stats import qmc
+    n, d = 2000, 12
+    ref = qmc.Halton(d=d, scramble=False).random(n)
+    s = samplers.create("halton_fixed")
+    ix = np.arange(n, dtype=U32)
+    got = np.stack([s.sample(np.zeros(n, U32), ix, k) for k in range(d)], 1).astype(np.float64)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=2**-24 + 1e-12)
+
+
+def test_sobol_matches_scipy():
+    # direction numbers (Joe-Kuo) equal SciPy's; the unscrambled sequence equals SciPy's
+    # Gray-code-ordered output at index gray(k) = k ^ (k >> 1), exactly
+    from scipy.stats import _sobol, qmc
+    from samplers import sobol
+    from samplers._xp import NUMPY
+    v = np.zeros((1024, 32), dtype=U32)
+    _sobol._initialize_v(v, dim=1024, bits=32)
+    np.testing.assert_array_equal(sobol.direction_numbers(), v)
+    x = qmc.Sobol(d=16, scramble=False, bits=32).random(512)
+    k = np.arange(512, dtype=U32)
+    ours = np.stack([sobol.sobol_u32(NUMPY, k ^ (k >> 1), d) for d in range(16)], 1) / 2**32
+    np.testing.assert_array_equal(ours, x)
+
+
+def test_stratified_variance_beats_independent_at_10spp():
+    # the lecture's comparison at 10 paths per pixel: equal-area strata never increase
+    # variance; on a smooth integrand (e^(x+y), integral (e-1)^2) the MSE over 2000
+    # pixel replicates must be at least 3x lower (Mitchell 1996: jittered error falls
+    # faster than N^-1; measured ratio ~6 at this seed)
+    px, ix = grid(2000, 10)
+    mse = {}
+    for name in ("random", "stratified"):
+        uv = samplers.create(name, seed=11, spp=10).sample_2d(px, ix, 0).astype(np.float64)
+        est = np.exp(uv.sum(1)).reshape(2000, 10).mean(1)
+        mse[name] = np.mean((est - (np.e - 1) ** 2) ** 2)
+    assert mse["stratified"] * 3 < mse["random"]
+
+
+# --------------------------------------------------------------------------- bad input
+def test_unknown_name_lists_valid_names():
+    with pytest.raises(SamplerError, match="unknown sampler 'nope'.*halton.*sobol.*stratified"):
+        samplers.create("nope")
+
+
+def test_unknown_randomization_lists_valid():
+    with pytest.raises(SamplerError, match="randomization 'scramble'.*none, rotation, permute, owen"):
+        samplers.create("halton", randomization="scramble")
+
+
+def test_unknown_parameter():
+    with pytest.raises(SamplerError, match="no parameter 'randomization'"):
+        samplers.create("sobol", randomization="owen")
+    assert issubclass(SamplerError, ValueError)
+
+
+@pytest.mark.parametrize("kw", [{"seed": -1}, {"seed": 1.5}, {"seed": 2**32}, {"spp": -4},
+                                {"spp": 2.0}, {"spp": 0}, {"seed": True}])
+def test_bad_seed_spp(kw):
+    with pytest.raises(ValueError):
+        samplers.create("halton", **kw)
+
+
+@pytest.mark.parametrize("dim", [-1, 1.0, "0", np.array([1, -2])])
+def test_bad_dim(dim):
+    s = samplers.create("random")
+    with pytest.raises(ValueError):
+        s.sample(np.zeros(2, U32), np.zeros(2, U32), dim)
+
+
+def test_bad_pixel_index_arrays():
+    s = samplers.create("random")
+    with pytest.raises(ValueError, match="pixel"):
+        s.sample(np.array([0.5, 1.0]), np.zeros(2, U32), 0)
+    with pytest.raises(ValueError, match="index"):
+        s.sample(np.zeros(2, U32), np.array([-1, 2]), 0)
+
+
+# --------------------------------------------------------------------------- Dr.Jit
+def _drjit_llvm():
+    os.environ.setdefault("DRJIT_LIBLLVM_PATH", os.path.join(os.path.dirname(__file__), "..", ".venv",
+                                                            "lib", "libLLVM.so"))
+    try:
+        import drjit as dr
+        import drjit.llvm as llvm
+        if not dr.has_backend(dr.JitBackend.LLVM):
+            return None
+        llvm.UInt32(1).numpy()
+        return llvm
+    except Exception:  # pragma: no cover - depends on the machine
+        return None
+
+
+ALL_CONFIGS = [("random", {}), ("fixed", {}), ("stratified", {}), ("halton_fixed", {}), ("sobol", {})] + [
+    ("halton", {"randomization": r}) for r in ("none", "rotation", "permute", "owen")]
+
+
+@pytest.mark.parametrize("name,params", ALL_CONFIGS)
+@pytest.mark.parametrize("spp", [64, 10])
+def test_numpy_equals_drjit_llvm(name, params, spp):
+    llvm = _drjit_llvm()
+    if llvm is None:
+        pytest.skip("drjit.llvm cannot load (set DRJIT_LIBLLVM_PATH to a libLLVM.so)")
+    rng = np.random.default_rng(5)
+    n = 3001  # not a multiple of the SIMD width: exercises the padded last packet
+    px = rng.integers(0, 4096, n).astype(U32)
+    ix = rng.integers(0, spp, n).astype(U32)
+    dims = rng.integers(0, 40, n).astype(U32)
+    dims[:20] = [1000, 1023, 1024, 5000] * 5  # past the tables
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = samplers.create(name, seed=9, spp=spp, **params)
+    want = s.sample(px, ix, dims)
+    got = s.sample(llvm.UInt32(px), llvm.UInt32(ix), llvm.UInt32(dims))
+    np.testing.assert_array_equal(got.numpy(), want)
+    got3 = s.sample(llvm.UInt32(px), llvm.UInt32(ix), 3)
+    np.testing.assert_array_equal(got3.numpy(), s.sample(px, ix, 3))
