@@ -1,0 +1,414 @@
+"""Convergence fits: error against samples per pixel, with honest intervals.
+
+For each curve -- one (scene, renderer, sampler, sampler_params, metric) -- we fit
+``log(error) = intercept + slope * log(spp)`` by least squares over the spp levels
+and compare the slope with the range the theory allows for that sampler.
+
+What is fitted.  ``slope`` is always the exponent of the *named metric itself*:
+
+* ``mse``, ``mse_corrected``, ``relmse``: a squared error; at each level the
+  values are averaged over seeds (an estimate of the *expected* squared error,
+  which is what the theory speaks of).  Independent sampling: slope -1.
+* ``rmse``, ``rmse_corrected``: the root of that seed-average (so RMSE is
+  ``sqrt(E[MSE])``, not a mean of roots).  Independent sampling: slope -1/2.
+* ``flip``, ``dssim`` (= 1 - SSIM): averaged over seeds; no theory gives their
+  rate, so their verdict is ``"no expectation"``.
+
+Intervals.  The 95 % interval is a percentile bootstrap of the whole fit.  The
+resampling units are seeds (paired across levels when every level has the same
+seeds, since a seed's renders at different spp can share samples) and, inside
+each seed, the image tiles recorded in the row's ``tiles`` column (also paired
+across levels).  With one seed this is the tile bootstrap; with few seeds the
+tile layer keeps the interval from collapsing onto the 2-3 distinct seed
+resamples, which under-cover badly.  ``tests/test_convergence.py`` measures the
+coverage on synthetic curves with a known slope.  The interval covers sampling
+noise, not lack of fit: a bent curve shows up as a low ``r2`` and, when the top
+levels stop falling, as ``bias_floor``.
+
+Verdicts (``verdict``): ``"as expected"`` when the interval overlaps the
+expected range, ``"faster than expected"`` / ``"slower than expected"`` when it
+lies entirely below / above it (slopes are negative: below is steeper),
+``"bias floor"`` when it is slower *and* the slope over the upper half of the
+levels is not significantly negative (the error stopped falling: bias, a noisy
+reference, or a deterministic sequence), ``"no expectation"`` and
+``"insufficient data"``.
+
+References
+----------
+.. [1] A. B. Owen, *Monte Carlo theory, methods and examples*, 2013, ch. 2 and
+   10 (MC rate; stratification variance ``O(N^(-1-2/d))``).
+.. [2] D. P. Mitchell, "Consequences of stratified sampling in graphics",
+   SIGGRAPH 1996 (jittered pixel integrals: variance ``N^-1.5`` with edges,
+   ``N^-2`` when smooth).
+.. [3] A. B. Owen, "Scrambled net variance for integrals of smooth functions",
+   Annals of Statistics 25(4), 1541-1562, 1997 (``Var = O(N^-3 log^(d-1) N)``).
+.. [4] Z. He and X. Wang, "On the convergence rate of randomized quasi-Monte
+   Carlo for discontinuous functions", SIAM J. Numer. Anal. 53(5), 2015.
+.. [5] P. L'Ecuyer and C. Lemieux, "Recent advances in randomized quasi-Monte
+   Carlo methods", in *Modeling Uncertainty*, Kluwer, 2002 (random shifts,
+   digit permutations, rank-1 lattices).
+.. [6] H. Niederreiter, *Random Number Generation and Quasi-Monte Carlo
+   Methods*, SIAM, 1992 (Koksma-Hlawka inequality, Halton discrepancy).
+.. [7] B. Efron and R. Tibshirani, *An Introduction to the Bootstrap*, Chapman &
+   Hall, 1993 (percentile intervals; resampling the independent units).
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+#: Metrics the fitter knows: the row column it reads, how seeds combine, the
+#: power of RMSE it is (None: no theory), and the tile key for the bootstrap.
+METRICS = {
+    "mse": dict(column="mse", order=2, transform="mean", tile="mse"),
+    "mse_corrected": dict(column="mse_corrected", order=2, transform="mean", tile="mse_corrected"),
+    "relmse": dict(column="relmse", order=2, transform="mean", tile="relmse"),
+    "rmse": dict(column="mse", order=1, transform="sqrt", tile="mse"),
+    "rmse_corrected": dict(column="mse_corrected", order=1, transform="sqrt", tile="mse_corrected"),
+    "flip": dict(column="flip", order=None, transform="mean", tile="flip"),
+    "dssim": dict(column="ssim", order=None, transform="one_minus", tile="ssim"),
+}
+DEFAULT_METRICS = ("mse_corrected", "rmse_corrected", "relmse", "mse")
+N_BOOT = 2000
+CONFIDENCE = 0.95
+CURVE_COLUMNS = ("scene", "renderer", "sampler", "sampler_params", "metric", "slope", "slope_lo",
+                 "slope_hi", "intercept", "r2", "expected_lo", "expected_hi", "verdict", "artifact_flag",
+                 "artifact_levels", "bias_floor", "slope_top", "slope_top_hi", "n_levels", "n_seeds",
+                 "spp_min", "spp_max", "ci_method", "reference_noise_levels", "citation", "note")
+
+_MC = "Monte Carlo: RMSE = sigma N^-1/2 (Owen 2013, ch. 2)"
+_STRAT = ("stratified/jittered: variance N^-1.5 (edges) to N^-2 (smooth) in 2D, "
+          "towards N^-1 in high dimension (Mitchell 1996; Owen 2013, sec. 10.4)")
+_RQMC_SHIFT = ("randomized QMC (shift/digit permutation): RMSE up to O(N^-1 log^d N) for bounded "
+               "variation, MC rate in high dimension (L'Ecuyer & Lemieux 2002; Niederreiter 1992)")
+_OWEN = ("scrambled nets: variance O(N^-3 log^(d-1) N) when smooth (Owen 1997), "
+         "O(N^(-1-1/(2d-1))) with discontinuities (He & Wang 2015)")
+_DET = ("deterministic QMC: |error| <= V_HK(f) D*_N = O(N^-1 log^d N) for bounded Hardy-Krause "
+        "variation (Koksma-Hlawka; Niederreiter 1992); rendering integrands with visibility edges "
+        "have unbounded variation, so no rate is guaranteed, and the error at each N is a bias "
+        "that seeds do not average away")
+
+#: RMSE exponent ranges (steepest, slowest) and their citations.
+_RMSE_RANGES = {
+    "random": (-0.5, -0.5, _MC),
+    "mitsuba:independent": (-0.5, -0.5, _MC),
+    "fixed": (-0.5, -0.5, _MC + "; one sequence in every pixel keeps each pixel an unbiased MC "
+              "estimate, so E over seeds is the MC rate, but pixel errors are correlated "
+              "(structured artifacts) and one seed's tile bootstrap under-covers"),
+    "stratified": (-1.0, -0.5, _STRAT),
+    "mitsuba:stratified": (-1.0, -0.5, _STRAT),
+    "mitsuba:multijitter": (-1.0, -0.5, _STRAT + "; correlated multi-jittered (Kensler 2013)"),
+    "mitsuba:orthogonal": (-1.0, -0.5, _STRAT + "; orthogonal array sampling (Jarosz et al. 2019)"),
+    "mitsuba:ldsampler": (-1.0, -0.5, _STRAT + "; scrambled (0,2)-sequence padded per dimension pair "
+                          "(Kollig & Keller 2002)"),
+    "lattice": (-1.0, -0.5, _RQMC_SHIFT + "; randomly shifted rank-1 lattice (Sloan & Joe 1994; "
+                "Keller 2004)"),
+    "sobol": (-1.5, -0.5, _OWEN + "; hash-based Owen scrambling (Burley 2020)"),
+    "zsobol": (-1.5, -0.5, _OWEN + "; Morton-ordered Sobol (Ahmed & Wonka 2020)"),
+    "pmj02": (-1.5, -0.5, _OWEN + "; progressive multi-jittered (0,2) (Christensen et al. 2018)"),
+    "halton_fixed": (-1.0, 0.0, _DET),
+}
+_HALTON = {
+    "none": (-1.0, 0.0, _DET),
+    "rotation": (-1.0, -0.5, _RQMC_SHIFT + "; Cranley-Patterson rotation (Cranley & Patterson 1976)"),
+    "permute": (-1.0, -0.5, _RQMC_SHIFT + "; random digit permutations (Braaten & Weller 1979)"),
+    "owen": (-1.5, -0.5, _OWEN + "; Owen-scrambled Halton (Owen 2017)"),
+}
+#: Samplers whose renders do not change with the seed (bootstrap over seeds is
+#: degenerate; only tiles carry spread).
+DETERMINISTIC = {"halton_fixed"}
+
+
+def _params_dict(params) -> dict:
+    if params is None:
+        return {}
+    if isinstance(params, dict):
+        return params
+    if isinstance(params, float) and math.isnan(params):
+        return {}
+    text = str(params).strip()
+    if not text:
+        return {}
+    try:
+        out = json.loads(text)
+        return out if isinstance(out, dict) else {}
+    except ValueError:
+        # "key=value,key=value" as a fallback spelling
+        out = {}
+        for part in text.split(","):
+            if "=" in part:
+                k, v = part.split("=", 1)
+                out[k.strip()] = v.strip()
+        return out
+
+
+def expected_range(sampler: str, params=None, metric: str = "mse_corrected"):
+    """Slope range the theory expects for ``metric`` of ``sampler``.
+
+    Parameters
+    ----------
+    sampler : str
+        Sampler name (``samplers.names()`` or ``mitsuba:<plugin>``).
+    params : dict or JSON str, optional
+        Sampler parameters; ``randomization`` selects the Halton variant
+        (default ``"owen"``, the shared module's default is assumed).
+    metric : str
+        One of :data:`METRICS`.
+
+    Returns
+    -------
+    lo, hi : float
+        Steepest and slowest expected slope of ``log(metric)`` vs ``log(spp)``
+        (``nan`` when no theory applies).  Squared-error metrics get twice the
+        RMSE exponents.
+    citation : str
+
+    References
+    ----------
+    .. [1] see the module docstring.
+    """
+    if metric not in METRICS:
+        raise ValueError(f"unknown metric {metric!r}; allowed: {', '.join(METRICS)}")
+    order = METRICS[metric]["order"]
+    if order is None:
+        return float("nan"), float("nan"), f"no convergence-rate theory for {metric}"
+    p = _params_dict(params)
+    if sampler == "halton":
+        lo, hi, cite = _HALTON.get(str(p.get("randomization", "owen")), (math.nan, math.nan, ""))
+        if not cite:
+            return float("nan"), float("nan"), f"no expectation for halton {p}"
+    elif sampler in _RMSE_RANGES:
+        lo, hi, cite = _RMSE_RANGES[sampler]
+    else:
+        return float("nan"), float("nan"), f"no expectation for sampler {sampler!r}"
+    return lo * order, hi * order, cite
+
+
+def _transform(name, q):
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if name == "sqrt":
+            return np.where(q > 0, np.sqrt(np.maximum(q, 0)), np.nan)
+        if name == "one_minus":
+            return 1.0 - q
+        return q
+
+
+def _ols(x, Y):
+    """Slopes, intercepts of rows of Y (..., L) against x (L,), NaN-propagating."""
+    xc = x - x.mean()
+    sxx = (xc ** 2).sum()
+    with np.errstate(invalid="ignore"):
+        ym = Y.mean(axis=-1, keepdims=True)
+        slope = ((Y - ym) * xc).sum(axis=-1) / sxx
+        inter = ym[..., 0] - slope * x.mean()
+    return slope, inter
+
+
+def _log(a):
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(a > 0, np.log(np.where(a > 0, a, 1.0)), np.nan)
+
+
+def _parse_tiles(value, key):
+    if not isinstance(value, str) or not value:
+        return None
+    try:
+        t = json.loads(value)
+        return np.asarray(t[key], dtype=np.float64), np.asarray(t["npix"], dtype=np.float64)
+    except (ValueError, KeyError, TypeError):
+        return None
+
+
+def _fit_one(sub, metric, rng, n_boot):
+    spec = METRICS[metric]
+    col = spec["column"]
+    levels = np.array(sorted(sub["spp"].unique()), dtype=np.float64)
+    L = levels.size
+    x = np.log(levels)
+    notes = []
+    seeds_by_level = [tuple(sorted(sub.loc[sub["spp"] == s, "seed"].unique())) for s in levels]
+    n_seeds = int(min(len(s) for s in seeds_by_level)) if L else 0
+    # point estimate from the rows' own values
+    q = np.array([sub.loc[sub["spp"] == s, col].astype(float).mean() for s in levels])
+    g = _transform(spec["transform"], q)
+    y = _log(g)
+    res = dict(n_levels=int(L), n_seeds=n_seeds, spp_min=float(levels.min()) if L else math.nan,
+               spp_max=float(levels.max()) if L else math.nan)
+    nan = float("nan")
+    res.update(slope=nan, slope_lo=nan, slope_hi=nan, intercept=nan, r2=nan, slope_top=nan,
+               slope_top_hi=nan, ci_method="none")
+    ok = np.isfinite(y)
+    if (~ok).any():
+        notes.append(f"levels {', '.join(str(int(v)) for v in levels[~ok])} dropped: "
+                     f"non-positive {metric} (reference noise exceeds the error?)")
+    if ok.sum() < 2:
+        res["note"] = "; ".join(notes + ["fewer than 2 usable spp levels"])
+        return res
+    xk, yk = x[ok], y[ok]
+    slope, inter = _ols(xk, yk)
+    pred = inter + slope * xk
+    ss_tot = ((yk - yk.mean()) ** 2).sum()
+    r2 = 1.0 - ((yk - pred) ** 2).sum() / ss_tot if ss_tot > 0 else 1.0
+    res.update(slope=float(slope), intercept=float(inter), r2=float(r2))
+    lv_ok = levels[ok]
+    top = np.arange(lv_ok.size) >= lv_ok.size // 2     # upper half (>= 2 levels when >= 3)
+
+    # ---- bootstrap --------------------------------------------------------
+    rows_by_level = [sub[sub["spp"] == s] for s in lv_ok]
+    tiles = []
+    have_tiles = "tiles" in sub.columns
+    for r in rows_by_level:
+        per = [_parse_tiles(v, spec["tile"]) for v in r["tiles"]] if have_tiles else [None]
+        if any(t is None for t in per):
+            have_tiles = False
+            break
+        tiles.append(per)
+    if have_tiles:
+        T = tiles[0][0][0].size
+        have_tiles = all(t[0].size == T for per in tiles for t in per)
+    paired = len(set(seeds_by_level[i] for i in np.flatnonzero(ok))) == 1
+    Yb = np.empty((n_boot, lv_ok.size))
+    if have_tiles:
+        res["ci_method"] = ("bootstrap seeds x tiles" if n_seeds > 1 else "bootstrap tiles")
+        tile_draw = rng.integers(0, T, size=(n_boot, max(len(r) for r in rows_by_level), T))
+        shared = rng.integers(0, len(rows_by_level[0]), size=(n_boot, len(rows_by_level[0]))) if paired else None
+        for li, (r, per) in enumerate(zip(rows_by_level, tiles)):
+            vals = np.stack([t[0] for t in per])          # (S_l, T)
+            w = np.stack([t[1] for t in per])
+            if paired:
+                # same seed order at every level: align rows by seed
+                order = np.argsort(r["seed"].to_numpy())
+                vals, w = vals[order], w[order]
+                sd = shared
+            else:
+                sd = rng.integers(0, len(r), size=(n_boot, len(r)))
+            S = sd.shape[1]
+            td = tile_draw[:, :S, :]
+            v = vals[sd[:, :, None], td]                   # (B, S, T)
+            ww = w[sd[:, :, None], td]
+            per_seed = (v * ww).sum(-1) / ww.sum(-1)
+            Yb[:, li] = per_seed.mean(-1)
+    elif n_seeds > 1 and not (sub["sampler"].iloc[0] in DETERMINISTIC):
+        res["ci_method"] = "bootstrap seeds"
+        shared = rng.integers(0, len(rows_by_level[0]), size=(n_boot, len(rows_by_level[0]))) if paired else None
+        for li, r in enumerate(rows_by_level):
+            vals = r.sort_values("seed")[col].astype(float).to_numpy()
+            sd = shared if paired else rng.integers(0, len(r), size=(n_boot, len(r)))
+            Yb[:, li] = vals[sd].mean(-1)
+        if n_seeds < 5:
+            notes.append(f"only {n_seeds} seeds and no tiles: the interval under-covers")
+    else:
+        Yb[:] = np.nan
+        notes.append("one seed (or a seed-independent sampler) and no tile values: no interval")
+    if res["ci_method"] != "none":
+        yb = _log(_transform(spec["transform"], Yb))
+        sb, _ = _ols(xk, yb)
+        bad = ~np.isfinite(sb)
+        if bad.mean() > 0.05:
+            notes.append(f"{bad.mean():.0%} of bootstrap fits had a non-positive level; interval is unreliable")
+        a = (1 - CONFIDENCE) / 2
+        if (~bad).sum() >= 10:
+            lo, hi = np.nanpercentile(sb, [100 * a, 100 * (1 - a)])
+            res.update(slope_lo=float(lo), slope_hi=float(hi))
+        if top.sum() >= 2 and lv_ok.size >= 3:
+            st, _ = _ols(xk[top], yb[:, top])
+            s_top, _ = _ols(xk[top], yk[top])
+            res["slope_top"] = float(s_top)
+            if np.isfinite(st).sum() >= 10:
+                res["slope_top_hi"] = float(np.nanpercentile(st, 100 * (1 - a)))
+    res["note"] = "; ".join(notes)
+    return res
+
+
+def _verdict(res, lo, hi):
+    if res["n_levels"] < 2 or not np.isfinite(res["slope"]):
+        return "insufficient data"
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "no expectation"
+    s_lo, s_hi = res["slope_lo"], res["slope_hi"]
+    if not (np.isfinite(s_lo) and np.isfinite(s_hi)):
+        s_lo = s_hi = res["slope"]                 # no interval: judge the point estimate
+    if s_hi < lo:
+        return "faster than expected"
+    if s_lo > hi:
+        return "bias floor" if res.get("bias_floor") else "slower than expected"
+    return "as expected"
+
+
+def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int = 0):
+    """Fit every convergence curve of a results table.
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        Results rows (one per render) with at least ``scene, renderer, sampler,
+        spp, seed`` and the metric columns; ``sampler_params``, ``tiles``,
+        ``artifact_flag`` and ``reference_noise_flag`` are used when present.
+    metrics : sequence of str
+        Keys of :data:`METRICS`; those whose column is missing are skipped.
+    n_boot : int
+        Bootstrap resamples (2000: the 2.5/97.5 percentiles move by < 0.01 in
+        slope between reruns with other seeds on the tests' curves).
+    seed : int
+        Bootstrap seed (fixed: the table is reproducible).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (scene, renderer, sampler, sampler_params, metric) with
+        :data:`CURVE_COLUMNS`.
+
+    References
+    ----------
+    .. [1] Efron & Tibshirani (1993); see the module docstring for the theory.
+    """
+    import pandas as pd
+
+    df = results.copy()
+    if "sampler_params" not in df.columns:
+        df["sampler_params"] = ""
+    df["sampler_params"] = df["sampler_params"].map(
+        lambda p: json.dumps(p, sort_keys=True) if isinstance(p, dict) else ("" if p is None or (isinstance(p, float) and math.isnan(p)) else str(p)))
+    for k in ("scene", "renderer", "sampler", "spp", "seed"):
+        if k not in df.columns:
+            raise ValueError(f"results table lacks column {k!r}")
+    unknown = [m for m in metrics if m not in METRICS]
+    if unknown:
+        raise ValueError(f"unknown metric(s) {unknown}; allowed: {', '.join(METRICS)}")
+    keys = ["scene", "renderer", "sampler", "sampler_params"]
+    out = []
+    for key, sub in df.groupby(keys, sort=True, dropna=False):
+        sub = sub.sort_values(["spp", "seed"])
+        art_levels = []
+        if "artifact_flag" in sub.columns:
+            for s, g in sub.groupby("spp"):
+                if g["artifact_flag"].astype(bool).mean() > 0.5:
+                    art_levels.append(int(s))
+        ref_levels = []
+        if "reference_noise_flag" in sub.columns:
+            for s, g in sub.groupby("spp"):
+                if g["reference_noise_flag"].astype(bool).mean() > 0.5:
+                    ref_levels.append(int(s))
+        for i, metric in enumerate(metrics):
+            if METRICS[metric]["column"] not in sub.columns:
+                continue
+            rng = np.random.default_rng([seed, i])
+            res = _fit_one(sub, metric, rng, n_boot)
+            lo, hi, cite = expected_range(key[2], key[3], metric)
+            res["bias_floor"] = bool(np.isfinite(res["slope_top_hi"]) and res["slope_top_hi"] >= 0.0)
+            verdict = _verdict(res, lo, hi)
+            note = res.pop("note", "")
+            if ref_levels:
+                note = "; ".join(filter(None, [note, "reference noise > 25% of the MSE at spp "
+                                                + ",".join(map(str, ref_levels))]))
+            if key[2] in DETERMINISTIC and res["n_seeds"] > 1:
+                note = "; ".join(filter(None, [note, "seed-independent sampler: interval from tiles only"]))
+            out.append(dict(zip(keys, key), metric=metric, **res, expected_lo=lo, expected_hi=hi,
+                            verdict=verdict, artifact_flag=bool(art_levels),
+                            artifact_levels=",".join(map(str, art_levels)),
+                            reference_noise_levels=",".join(map(str, ref_levels)),
+                            citation=cite, note=note))
+    table = pd.DataFrame(out, columns=list(CURVE_COLUMNS)) if out else pd.DataFrame(columns=list(CURVE_COLUMNS))
+    return table

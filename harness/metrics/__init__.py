@@ -1,0 +1,26 @@
+"""Metrics: image error with reference-noise correction, structured-artifact statistics.
+
+>>> from harness.metrics import Reference, compute_row
+>>> ref = Reference.from_batches(batch_images)          # doctest: +SKIP
+>>> row = compute_row(image, ref, seed=0)                # doctest: +SKIP
+
+``compute_row`` returns the metric columns of one results row (see
+:func:`harness.metrics.error.compute_row`); the runner adds scene, renderer,
+sampler, sampler_params, spp and seed.  Convergence fits over rows live in
+:mod:`harness.convergence`.
+"""
+from . import artifacts
+from .error import (REF_NOISE_MAX_SHARE, RELMSE_EPS, SSIM_SETTINGS, TILE_GRID, compute_row, flip,
+                    mse, mse_corrected, relmse, rmse, ssim)
+from .reference import Reference
+
+#: Metric columns of a results row that :func:`compute_row` fills.
+ROW_COLUMNS = (
+    "mse", "rmse", "mse_corrected", "rmse_corrected", "reference_noise_share", "reference_noise_flag",
+    "relmse", "ssim", "flip", "spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i",
+    "moran_z", "peak_score", "artifact_flag", "artifact_metrics", "nan_count", "nonfinite_pixels",
+    "render_seconds", "samples_per_second", "width", "height", "tiles",
+)
+
+__all__ = ["Reference", "compute_row", "artifacts", "mse", "rmse", "relmse", "mse_corrected", "ssim",
+           "flip", "RELMSE_EPS", "REF_NOISE_MAX_SHARE", "SSIM_SETTINGS", "TILE_GRID", "ROW_COLUMNS"]

@@ -1,0 +1,422 @@
+"""Structured-artifact statistics of an error image, calibrated against a null.
+
+Monte Carlo noise from independent sampling is spatially white: the error of one
+pixel says nothing about its neighbour's.  Samplers that share points between
+pixels (``fixed``: one random sequence in every pixel; ``halton_fixed``; a global
+low-discrepancy sequence with a poor pixel mapping) trade that independence for
+lower per-pixel error and leave *structure*: blotches, bands, periodic patterns.
+This module measures that structure on the luminance error image
+``e = Y(render) - Y(reference)`` with five statistics:
+
+``spectral_flatness``
+    geometric / arithmetic mean of the periodogram (Wiener entropy).  White noise
+    gives ``exp(-gamma) ~ 0.56`` (periodogram ordinates are exponential);
+    concentrated power lowers it.  Structured when *low*.
+``lowfreq_ratio``
+    share of power below ``LOWFREQ_CUTOFF`` cycles/pixel divided by the share of
+    frequency ordinates there: 1 for white noise, > 1 for blotchy (red) error,
+    < 1 for blue-noise error (which is desirable, so only *high* is flagged).
+``autocorr_lag1``
+    the larger of the horizontal and vertical lag-1 autocorrelation
+    coefficients; directional, so it catches stripes aligned with one axis.
+``moran_i`` / ``moran_z``
+    Moran's I with rook (4-neighbour) weights, pooled over both axes, and its
+    z-score under the randomization assumption (Cliff & Ord 1981).
+``peak_score``
+    the largest periodogram ordinate divided by the mean of its frequency ring
+    (Fisher's g within rings): a smooth spectrum, red or blue, keeps a ring's
+    ordinates alike, while a periodic pattern of period T puts its power into a
+    few ordinates at multiples of ``1/T``.  White noise gives about
+    ``ln(K) + 0.58`` for K ordinates; a ring of M ordinates bounds it by M.
+
+Calibration.  Each statistic is compared with its distribution under a null that
+destroys spatial structure but keeps the error values: a Monte Carlo test with
+``n_null = 999`` resamples flags a statistic when it is more extreme than *all*
+999 null values, i.e. its Monte Carlo p-value ``(1 + #{null >= obs}) / (n + 1)``
+is ``1/1000``.  That test has size exactly 0.001 whatever the noise in the
+estimated 99.9th percentile (Barnard 1963; Besag & Clifford 1989), which is why
+999 and not "a few thousand" resamples: more would only sharpen the threshold, not
+the size.  With five statistics the family-wise false-positive rate is at most
+``5 x 0.001 = 0.5 %`` (Bonferroni), inside the 1 % budget.
+
+Which null.  Two are implemented:
+
+``"shuffle"``
+    permute the pixels (the permutation null of spatial statistics).  It assumes
+    the pixels are exchangeable, and rendering error is not: its variance follows
+    the scene (zero in flat shadow, large in the penumbra).  Under such
+    heteroscedastic but independent noise the shuffled null is too narrow for
+    every second-order statistic (its variance shrinks by
+    ``E[sigma^4] / E[sigma^2]^2``) and independent sampling gets flagged far
+    more often than 0.1 % -- ``tests/test_artifacts.py`` measures it.
+``"signflip"`` (default)
+    multiply each pixel by an independent random sign.  It keeps the *value at
+    every location* up to sign (so the whole variance map), and destroys the
+    correlation of signs between pixels, which is exactly what an independent,
+    zero-mean per-pixel error lacks.  All five statistics are functions of the
+    periodogram or of products of pixel pairs, whose null moments under sign
+    flips equal their true moments under independence; the test is exact for
+    symmetric per-pixel errors and close otherwise.
+
+References
+----------
+.. [1] P. A. P. Moran, "Notes on continuous stochastic phenomena",
+   Biometrika 37(1/2), 17-23, 1950.
+.. [2] A. D. Cliff and J. K. Ord, *Spatial Processes: Models & Applications*,
+   Pion, 1981 (moments of Moran's I under randomization).
+.. [3] J. Besag and P. Clifford, "Generalized Monte Carlo significance tests",
+   Biometrika 76(4), 633-642, 1989.
+.. [4] G. A. Barnard, discussion of "The spectral analysis of point processes",
+   JRSS B 25, 294, 1963 (Monte Carlo tests).
+.. [5] N. S. Jayant and P. Noll, *Digital Coding of Waveforms*, Prentice-Hall,
+   1984 (spectral flatness measure).
+.. [6] P. J. Brockwell and R. A. Davis, *Time Series: Theory and Methods*, 2nd
+   ed., Springer, 1991, sec. 10.3 (periodogram ordinates are asymptotically
+   independent exponentials).
+.. [7] R. A. Fisher, "Tests of significance in harmonic analysis", Proc. R. Soc.
+   A 125, 54-59, 1929 (peak periodogram ordinate as a test for periodicity).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.fft
+
+#: Low-frequency cut-off of ``lowfreq_ratio`` in cycles/pixel: a quarter of the
+#: axis Nyquist frequency, i.e. structure at scales above ~8 pixels.
+LOWFREQ_CUTOFF = 0.125
+#: Rings with fewer independent ordinates than this are left out of the peak
+#: score (the lowest few rings): a ring of M ordinates bounds max/mean by M.
+PEAK_MIN_RING = 8
+#: Monte Carlo test: 999 resamples give an exact level-0.001 test (see module doc).
+N_NULL = 999
+#: Per-statistic level and the family of flagged statistics.
+ALPHA = 1.0 / (N_NULL + 1)
+STATISTICS = ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i", "peak_score")
+#: +1: large values are structured; -1: small values are.
+DIRECTION = {"spectral_flatness": -1, "lowfreq_ratio": +1, "autocorr_lag1": +1,
+             "moran_i": +1, "peak_score": +1}
+NULLS = ("signflip", "shuffle")
+
+_FFT_WORKERS = max(1, min(4, __import__("os").cpu_count() or 1))
+
+
+def _as_field(err) -> np.ndarray:
+    e = np.asarray(err, dtype=np.float64)
+    if e.ndim == 3 and e.shape[2] == 3:
+        from ..images import luminance
+        e = luminance(e)
+    if e.ndim != 2:
+        raise ValueError(f"expected an (H, W) error image or (H, W, 3) RGB error, got {e.shape}")
+    if min(e.shape) < 4:
+        raise ValueError(f"error image {e.shape} is too small for spatial statistics (need >= 4x4)")
+    e = np.where(np.isfinite(e), e, 0.0)
+    return e
+
+
+def periodogram(err, demean: bool = False) -> np.ndarray:
+    """Full 2D periodogram ``|DFT(e)|^2 / N`` of an (H, W) field.
+
+    With this normalisation Parseval's theorem reads ``mean(P) == mean(e**2)``.
+
+    References
+    ----------
+    .. [1] Brockwell & Davis (1991), sec. 10.1.
+    """
+    e = _as_field(err)
+    if demean:
+        e = e - e.mean()
+    F = scipy.fft.fft2(e, workers=_FFT_WORKERS)
+    return (F.real ** 2 + F.imag ** 2) / e.size
+
+
+class _Layout:
+    """Which ``rfft2`` ordinates are independent, their rings and frequency bands.
+
+    A real field's DFT is Hermitian, ``F(-k) = conj F(k)``: the half plane of
+    ``rfft2`` still holds the pairs ``(0, +-fy)`` and ``(W/2, +-fy)`` twice.  Keeping
+    each pair once (and dropping DC, which the demeaning zeroes) leaves ``K ~ N/2``
+    ordinates that are asymptotically independent exponentials for white noise.
+    The batch statistics never gather them: they zero the duplicates in place
+    (``dup_rows``) and correct the log-mean for the zeros.
+    """
+
+    _cache: dict = {}
+
+    def __new__(cls, H: int, W: int):
+        key = (H, W)
+        if key in cls._cache:
+            return cls._cache[key]
+        self = super().__new__(cls)
+        Wr = W // 2 + 1
+        fy = np.fft.fftfreq(H)[:, None] * np.ones((1, Wr))
+        fx = np.fft.rfftfreq(W)[None, :] * np.ones((H, 1))
+        keep = np.ones((H, Wr), dtype=bool)
+        self.dup_rows = slice(H // 2 + 1, H)      # negative fy of columns 0 and W/2
+        self.dup_cols = [0] + ([Wr - 1] if W % 2 == 0 and Wr > 1 else [])
+        for c in self.dup_cols:
+            keep[self.dup_rows, c] = False
+        keep[0, 0] = False                          # DC
+        self.shape = (H, W)
+        self.keep = keep
+        self.n_keep = int(keep.sum())
+        self.n_zero = keep.size - self.n_keep
+        r_full = np.hypot(fx, fy)
+        # low band: |f| < cut-off, inside a small corner block of rows/columns
+        low = keep & (r_full < LOWFREQ_CUTOFF)
+        ry = int(np.ceil(LOWFREQ_CUTOFF * H)) + 1
+        rx = min(Wr, int(np.ceil(LOWFREQ_CUTOFF * W)) + 1)
+        rows = np.r_[0:min(ry, H), max(H - ry, min(ry, H)):H]
+        self.low_rows = np.unique(rows)
+        self.low_cols = slice(0, rx)
+        self.low_block = low[self.low_rows][:, self.low_cols].astype(np.float32)
+        assert self.low_block.sum() == low.sum()
+        self.n_low = int(low.sum())
+        self.low_share = self.n_low / self.n_keep
+        self.n_high = self.n_keep - self.n_low
+        # rings for the radially averaged spectrum (one field at a time)
+        r = r_full[keep]
+        self.delta = 1.0 / min(H, W)
+        ring = np.rint(r / self.delta).astype(np.int64)
+        order = np.argsort(ring, kind="stable")
+        self.index_sorted = np.flatnonzero(keep.ravel())[order]
+        ring_sorted = ring[order]
+        starts = np.flatnonzero(np.r_[True, ring_sorted[1:] != ring_sorted[:-1]])
+        self.ring_starts = starts
+        self.ring_ids = ring_sorted[starts]
+        self.ring_counts = np.diff(np.r_[starts, ring_sorted.size])
+        # ring means of a whole batch by one sparse product; peak ordinates are
+        # those of rings with enough ordinates for a stable mean
+        import scipy.sparse
+        ring_pos = np.searchsorted(self.ring_ids, ring)
+        flat_keep = np.flatnonzero(keep.ravel())
+        self.ring_matrix = scipy.sparse.csr_matrix(
+            ((1.0 / self.ring_counts[ring_pos]).astype(np.float32), (flat_keep, ring_pos)),
+            shape=(keep.size, self.ring_ids.size))
+        self.ring_map = np.zeros(keep.size, dtype=np.intp)
+        self.ring_map[flat_keep] = ring_pos
+        ok = np.zeros(keep.size, dtype=bool)
+        ok[flat_keep] = self.ring_counts[ring_pos] >= PEAK_MIN_RING
+        self.peak_ok = ok
+        cls._cache[key] = self
+        return self
+
+
+def radial_spectrum(err):
+    """Radially averaged power spectrum of the (demeaned) error field.
+
+    Returns
+    -------
+    freq : array (K,)
+        ring centres in cycles/pixel, ``k / min(H, W)`` for ``k = 1 .. min(H, W)/2``.
+    power : array (K,)
+        mean periodogram over the ring's independent ordinates.  For white noise
+        of variance s^2 every ring has expectation s^2 and relative standard
+        deviation ``1 / sqrt(M)``.
+    counts : int array (K,)
+        ``M``, the number of independent ordinates averaged in each ring.
+    """
+    e = _as_field(err)
+    lay = _Layout(*e.shape)
+    P = _ordinates(e[None], lay)[0].astype(np.float64)
+    sums = np.add.reduceat(P, lay.ring_starts)
+    means = sums / lay.ring_counts
+    kmax = min(e.shape) // 2
+    sel = (lay.ring_ids >= 1) & (lay.ring_ids <= kmax)
+    return lay.ring_ids[sel] * lay.delta, means[sel], lay.ring_counts[sel]
+
+
+def error_spectrum(err):
+    """``(freq, power)``: :func:`radial_spectrum` without the counts (for plots)."""
+    f, p, _ = radial_spectrum(err)
+    return f, p
+
+
+def _power(E: np.ndarray, lay: _Layout) -> np.ndarray:
+    """Half-plane periodogram (n, H, W//2+1) of a batch, duplicates and DC set to 0."""
+    H, W = lay.shape
+    F = scipy.fft.rfft2(E, workers=_FFT_WORKERS)
+    P = np.abs(F)
+    P *= P
+    P = P.astype(np.float32, copy=False)
+    P *= np.float32(1.0 / (H * W))
+    for c in lay.dup_cols:
+        P[:, lay.dup_rows, c] = 0.0
+    P[:, 0, 0] = 0.0
+    return P
+
+
+def _ordinates(E: np.ndarray, lay: _Layout) -> np.ndarray:
+    """Independent periodogram ordinates (ring order) of a batch of fields (n, H, W)."""
+    P = _power(E, lay).reshape(E.shape[0], -1)
+    return P[:, lay.index_sorted]
+
+
+def _batch_stats(E: np.ndarray, lay: _Layout) -> dict:
+    """The five statistics for each field of a batch (n, H, W); fields demeaned here.
+
+    float32 arithmetic with numpy's pairwise sums: the statistics are ratios of
+    sums of O(N) positive terms, accurate to ~1e-6 relative, far below their
+    sampling spread.
+    """
+    E = E - E.mean(axis=(1, 2), keepdims=True, dtype=np.float64).astype(E.dtype)
+    P = _power(E, lay)
+    tiny = np.float32(1e-30)
+    total = np.maximum(P.sum(axis=(1, 2), dtype=np.float64), 1e-300)
+    mean_p = total / lay.n_keep
+    logsum = np.log(P + tiny).sum(axis=(1, 2), dtype=np.float64) - lay.n_zero * np.log(tiny)
+    flat = np.exp(logsum / lay.n_keep) / mean_p
+    blk = P[:, lay.low_rows, lay.low_cols] * lay.low_block
+    low_sum = blk.sum(axis=(1, 2), dtype=np.float64)
+    low = low_sum / total / lay.low_share
+    # Fisher's g within each ring: a smooth (red or blue) spectrum keeps each
+    # ring's ordinates alike, a periodic pattern makes one ordinate dominate
+    Pf = P.reshape(P.shape[0], -1)
+    ring_mean = np.asarray((lay.ring_matrix.T @ Pf.T).T, dtype=np.float32)
+    denom = np.take(ring_mean, lay.ring_map, axis=1)
+    np.maximum(denom, tiny, out=denom)
+    ratio = np.divide(Pf, denom, out=denom)
+    ratio[:, ~lay.peak_ok] = 0.0
+    peak = ratio.max(axis=1).astype(np.float64)
+    ss = np.maximum(np.einsum("nij,nij->n", E, E).astype(np.float64), 1e-300)
+    n = E.shape[1] * E.shape[2]
+    hx = np.einsum("nij,nij->n", E[:, :, 1:], E[:, :, :-1]).astype(np.float64)
+    hy = np.einsum("nij,nij->n", E[:, 1:, :], E[:, :-1, :]).astype(np.float64)
+    npx = E.shape[1] * (E.shape[2] - 1)
+    npy = (E.shape[1] - 1) * E.shape[2]
+    rx = (hx / npx) / (ss / n)
+    ry = (hy / npy) / (ss / n)
+    moran = n * (hx + hy) / ((npx + npy) * ss)
+    return {"spectral_flatness": flat, "lowfreq_ratio": low, "autocorr_lag1": np.maximum(rx, ry),
+            "moran_i": moran, "peak_score": peak}
+
+
+def moran_z(err) -> tuple[float, float]:
+    """Moran's I with rook weights and its z-score under randomization.
+
+    Returns
+    -------
+    I, z : float
+        ``z = (I - E[I]) / sqrt(Var_R[I])`` with the randomization moments of
+        Cliff & Ord (1981), which include the sample kurtosis; for iid noise
+        ``z`` is approximately standard normal.
+
+    References
+    ----------
+    .. [1] Moran (1950); Cliff & Ord (1981), eqs. 1.35-1.38.
+    """
+    e = _as_field(err)
+    H, W = e.shape
+    N = float(H * W)
+    z = e - e.mean()
+    m2 = (z ** 2).sum()
+    if m2 <= 0:
+        return float("nan"), float("nan")
+    pairs = (z[:, 1:] * z[:, :-1]).sum() + (z[1:, :] * z[:-1, :]).sum()
+    n_pairs = H * (W - 1) + (H - 1) * W
+    S0 = 2.0 * n_pairs                       # ordered neighbour pairs, w_ij = 1
+    I = N / S0 * 2.0 * pairs / m2
+    S1 = 2.0 * S0                            # 1/2 sum (w_ij + w_ji)^2 = 1/2 * 4 * S0
+    deg = np.full((H, W), 4.0)
+    deg[0, :] -= 1
+    deg[-1, :] -= 1
+    deg[:, 0] -= 1
+    deg[:, -1] -= 1
+    S2 = (4.0 * deg ** 2).sum()              # sum_i (w_i. + w_.i)^2
+    b2 = N * (z ** 4).sum() / m2 ** 2
+    EI = -1.0 / (N - 1.0)
+    num = (N * ((N * N - 3 * N + 3) * S1 - N * S2 + 3 * S0 ** 2)
+           - b2 * ((N * N - N) * S1 - 2 * N * S2 + 6 * S0 ** 2))
+    var = num / ((N - 1) * (N - 2) * (N - 3) * S0 ** 2) - EI ** 2
+    return float(I), float((I - EI) / np.sqrt(var))
+
+
+def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str):
+    N = e.size
+    chunk = max(1, min(n, (1 << 23) // N))
+    e32 = e.astype(np.float32)
+    done = 0
+    while done < n:
+        m = min(chunk, n - done)
+        if null == "signflip":
+            bits = np.unpackbits(np.frombuffer(rng.bytes((m * N + 7) // 8), dtype=np.uint8))[: m * N]
+            signs = (1.0 - 2.0 * bits.astype(np.float32)).reshape(m, *e.shape)
+            yield signs * e32
+        else:
+            flat = np.broadcast_to(e32.ravel(), (m, N)).copy()
+            yield rng.permuted(flat, axis=1).reshape(m, *e.shape)
+        done += m
+
+
+def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signflip",
+                   keep_null: bool = True) -> dict:
+    """Artifact statistics of an error image, each with its null and flag.
+
+    Parameters
+    ----------
+    err : array (H, W) or (H, W, 3)
+        The error image, ``render - reference``; RGB is reduced to luminance.
+        Non-finite pixels count as zero error.
+    seed : int
+        Seed of the null's resampling; fixed so that a flag is reproducible.
+    n_null : int
+        Number of null resamples.  999 gives an exact level-0.001 Monte Carlo
+        test (flag = more extreme than every resample).
+    null : {"signflip", "shuffle"}
+        How resamples destroy spatial structure (see module docstring).
+    keep_null : bool
+        Include the null samples (float32 arrays) for "statistic vs null" plots.
+
+    Returns
+    -------
+    dict
+        ``spectral_flatness, lowfreq_ratio, autocorr_lag1, moran_i, moran_z,
+        peak_score`` (observed values); ``<stat>_threshold`` (the null's 99.9th
+        percentile, 0.1th for flatness), ``<stat>_p`` (Monte Carlo p-value, in the
+        structured direction) and ``<stat>_flag``; ``artifact_flag`` (any flag),
+        ``artifact_metrics`` (the flagged names joined by ``+``, "" if none),
+        ``family_alpha`` (the Bonferroni bound on the false-positive rate),
+        ``null``, ``n_null``, ``spectrum`` ``(freq, power)`` and, if
+        ``keep_null``, ``null_samples`` {stat: array (n_null,)}.
+
+    References
+    ----------
+    .. [1] Besag & Clifford (1989); Moran (1950); Cliff & Ord (1981).
+    """
+    if null not in NULLS:
+        raise ValueError(f"unknown null {null!r}; allowed: {', '.join(NULLS)}")
+    if n_null < 1:
+        raise ValueError("n_null must be >= 1")
+    e = _as_field(err)
+    e = e - e.mean()
+    lay = _Layout(*e.shape)
+    obs = {k: float(v[0]) for k, v in _batch_stats(e[None].astype(np.float32), lay).items()}
+    rng = np.random.default_rng(seed)
+    parts = {k: [] for k in STATISTICS}
+    for batch in _null_batches(e, n_null, rng, null):
+        for k, v in _batch_stats(batch, lay).items():
+            parts[k].append(v)
+    nulls = {k: np.concatenate(v) for k, v in parts.items()}
+    out: dict = dict(obs)
+    out["moran_z"] = moran_z(e)[1]
+    flagged = []
+    for k in STATISTICS:
+        d = DIRECTION[k]
+        sample = nulls[k]
+        # exceedances in the structured direction; ties count against the flag
+        p = (1.0 + np.count_nonzero(d * sample >= d * obs[k])) / (n_null + 1.0)
+        q = np.quantile(sample, 1.0 - ALPHA if d > 0 else ALPHA)
+        flag = bool(p <= ALPHA + 1e-12) and bool(np.isfinite(obs[k]))
+        out[f"{k}_threshold"] = float(q)
+        out[f"{k}_p"] = float(p)
+        out[f"{k}_flag"] = flag
+        if flag:
+            flagged.append(k)
+    out["artifact_flag"] = bool(flagged)
+    out["artifact_metrics"] = "+".join(flagged)
+    out["family_alpha"] = len(STATISTICS) * ALPHA
+    out["null"] = null
+    out["n_null"] = int(n_null)
+    out["spectrum"] = error_spectrum(e)
+    if keep_null:
+        out["null_samples"] = {k: v.astype(np.float32) for k, v in nulls.items()}
+    return out

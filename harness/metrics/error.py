@@ -1,0 +1,261 @@
+"""Image error against a reference: MSE, relMSE, SSIM, FLIP, reference-noise correction.
+
+All inputs are float (H, W, 3) linear RGB radiance.
+
+Reference-noise correction.  For a render ``x`` and an independent reference
+``r`` of the true image ``mu``,
+
+    E[(x - r)^2] = (E[x] - mu)^2 + Var[x] + Var[r],
+
+so the MSE a study measures against a finite-sample reference has a floor at the
+reference's own variance, and a convergence curve flattens there even when the
+render keeps converging.  :func:`mse_corrected` subtracts the reference's
+per-pixel variance of the mean (estimated from independent batches, see
+:class:`~harness.metrics.reference.Reference`), which makes it an unbiased
+estimate of ``bias^2 + Var[x]``, the render's own error.  When the subtracted
+part is more than :data:`REF_NOISE_MAX_SHARE` of the measured MSE, the corrected
+value is the difference of two similar numbers and is flagged as untrustworthy
+(``reference_noise_flag``): render the reference longer.
+
+References
+----------
+.. [1] F. Rousselle, C. Knaus, M. Zwicker, "Adaptive sampling and reconstruction
+   using greedy error minimization", ACM TOG 30(6) (SIGGRAPH Asia), 2011
+   (relative MSE ``(x - r)^2 / (r^2 + eps)``).
+.. [2] Z. Wang, A. C. Bovik, H. R. Sheikh, E. P. Simoncelli, "Image quality
+   assessment: from error visibility to structural similarity", IEEE TIP 13(4),
+   600-612, 2004 (SSIM; Gaussian window sigma 1.5, K1 0.01, K2 0.03).
+.. [3] P. Andersson, J. Nilsson, T. Akenine-Moller, M. Oskarsson, K. Astrom,
+   M. D. Fairchild, "FLIP: A difference evaluator for alternating images",
+   Proc. ACM CGIT 3(2), 2020; P. Andersson et al., "Visualizing errors in rendered
+   high dynamic range images", Eurographics short papers, 2021 (HDR-FLIP).
+.. [4] A. Celarek, W. Jakob, M. Wimmer, J. Lehtinen, "Quantifying the error of
+   light transport algorithms", CGF 38(4), 2019 (expected error from many
+   independent short renders).
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+#: relMSE's epsilon: keeps dark pixels from dominating; pinned by issue 5 and the
+#: value used with this form in the MC denoising literature's relMSE tables.
+RELMSE_EPS = 1e-2
+#: Above this share of the measured MSE, the reference's own variance makes the
+#: corrected MSE untrustworthy (flag).
+REF_NOISE_MAX_SHARE = 0.25
+#: Tiles per axis for the per-tile metric values that the convergence fit's
+#: bootstrap resamples when a curve has one seed.
+TILE_GRID = (8, 8)
+#: SSIM settings of Wang et al. (2004) as exposed by scikit-image.
+SSIM_SETTINGS = dict(gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
+                     data_range=1.0, channel_axis=-1)
+
+
+def _pair(x, r):
+    from ..images import Image
+    from .reference import Reference
+    x = np.asarray(x.pixels if isinstance(x, Image) else x, dtype=np.float64)
+    r = np.asarray(r.mean if isinstance(r, Reference) else r, dtype=np.float64)
+    if x.shape != r.shape:
+        raise ValueError(f"image shape {x.shape} != reference shape {r.shape}")
+    return x, r
+
+
+def mse(x, r) -> float:
+    """Mean squared error over pixels and channels."""
+    x, r = _pair(x, r)
+    return float(np.mean((x - r) ** 2))
+
+
+def rmse(x, r) -> float:
+    """Root mean squared error, ``sqrt(mse)``."""
+    return float(np.sqrt(mse(x, r)))
+
+
+def relmse(x, r, eps: float = RELMSE_EPS) -> float:
+    """Relative MSE, ``mean((x - r)^2 / (r^2 + eps))`` per pixel and channel.
+
+    References
+    ----------
+    .. [1] Rousselle, Knaus & Zwicker (2011), sec. 6.
+    """
+    x, r = _pair(x, r)
+    return float(np.mean((x - r) ** 2 / (r ** 2 + eps)))
+
+
+def mse_corrected(x, reference) -> tuple[float, float]:
+    """MSE minus the reference's own variance, and that variance's share.
+
+    Returns
+    -------
+    corrected : float
+        ``mse(x, r) - mean(var_of_mean)``; unbiased for ``bias^2 + Var[x]`` and
+        therefore may be slightly negative when the render is much better than
+        the reference.
+    share : float
+        ``mean(var_of_mean) / mse``: the part of the measured error that is the
+        reference's noise (``nan`` when the MSE is 0).
+    """
+    m = mse(x, reference)
+    from .reference import Reference
+    vr = (float(np.mean(reference.var_of_mean, dtype=np.float64))
+          if isinstance(reference, Reference) else 0.0)
+    share = vr / m if m > 0 else (0.0 if vr == 0 else float("inf"))
+    return m - vr, share
+
+
+def display(rgb, exposure: float = 0.0) -> np.ndarray:
+    """The fixed display transform for SSIM: 2**exposure, clamp to [0, 1], sRGB OETF."""
+    from ..images import srgb_encode
+    return srgb_encode(rgb, exposure)
+
+
+def ssim(x, r, exposure: float = 0.0, full: bool = False):
+    """SSIM of the display-referred sRGB images with Wang et al.'s settings.
+
+    The fixed exposure must not depend on ``x`` (it is a property of the scene or
+    study), so that every render of a curve is judged through the same display.
+    """
+    from skimage.metrics import structural_similarity
+    x, r = _pair(x, r)
+    a, b = display(r, exposure), display(x, exposure)
+    return structural_similarity(a, b, full=full, **SSIM_SETTINGS)
+
+
+def flip(x, r, full: bool = False):
+    """HDR-FLIP (mean over the image) from the ``flip-evaluator`` package.
+
+    Negative radiance (which an unbiased estimator with signed weights can give)
+    is clamped to 0 because HDR-FLIP's tone mapping needs non-negative input.
+    Exposure range is FLIP's own automatic choice from the reference.
+    """
+    import flip_evaluator
+    x, r = _pair(x, r)
+    ref = np.ascontiguousarray(np.clip(r, 0, None), dtype=np.float32)
+    test = np.ascontiguousarray(np.clip(x, 0, None), dtype=np.float32)
+    emap, mean, _params = flip_evaluator.evaluate(ref, test, "HDR", applyMagma=False)
+    emap = np.asarray(emap, dtype=np.float64).reshape(x.shape[:2])
+    return (float(mean), emap) if full else float(mean)
+
+
+def tile_slices(shape, grid=TILE_GRID):
+    """Row/column slices of a near-even ``grid`` of tiles (np.array_split rule)."""
+    H, W = shape[:2]
+    gy, gx = (min(grid[0], H), min(grid[1], W))
+    ys = np.array_split(np.arange(H), gy)
+    xs = np.array_split(np.arange(W), gx)
+    return [(slice(y[0], y[-1] + 1), slice(x[0], x[-1] + 1)) for y in ys for x in xs]
+
+
+def _tile_means(a, tiles):
+    # 7 significant digits: far below the bootstrap's spread, keeps the JSON short
+    return [float(f"{np.mean(a[ty, tx]):.7g}") for ty, tx in tiles]
+
+
+def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
+                null: str = "signflip", n_null: int | None = None) -> dict:
+    """All metric columns of one results row.
+
+    Parameters
+    ----------
+    image : harness.images.Image or array (H, W, 3)
+        The render; its ``nan_count`` and ``render_seconds`` are carried over and
+        ``metadata['spp']`` gives the sample throughput.
+    reference : Reference or array (H, W, 3)
+        The reference; a bare array counts as noise-free.
+    seed : int
+        Seed of the artifact statistics' null resampling (fixed: reproducible flags).
+    exposure : float
+        Fixed exposure (stops) of the display transform used by SSIM.
+    null, n_null
+        Passed to :func:`harness.metrics.artifacts.artifact_stats`.
+
+    Returns
+    -------
+    dict
+        ``mse, rmse, mse_corrected, rmse_corrected, reference_noise_share,
+        reference_noise_flag, relmse, ssim, flip`` (image error);
+        ``spectral_flatness, lowfreq_ratio, autocorr_lag1, moran_i, moran_z,
+        peak_score, artifact_flag, artifact_metrics`` and each statistic's
+        ``<stat>_p`` (artifacts); ``nan_count, nonfinite_pixels, render_seconds,
+        samples_per_second, width, height``; ``tiles`` (a JSON string with the
+        per-tile ``npix, mse, mse_corrected, relmse, ssim, flip`` on a
+        :data:`TILE_GRID` grid, for the convergence bootstrap).
+
+    References
+    ----------
+    .. [1] see the module docstring.
+    """
+    from ..images import luminance
+    from . import artifacts
+    from .reference import Reference
+
+    if not isinstance(reference, Reference):
+        ref_mean = np.asarray(reference, dtype=np.float32)
+        reference = Reference(ref_mean, np.zeros_like(ref_mean), spp=0, batches=0)
+    px = np.asarray(getattr(image, "pixels", image), dtype=np.float64)
+    meta = getattr(image, "metadata", {}) or {}
+    r = reference.mean.astype(np.float64)
+    if px.shape != r.shape:
+        raise ValueError(f"image shape {px.shape} != reference shape {r.shape}")
+    bad = ~np.isfinite(px)
+    nonfinite = int(np.count_nonzero(bad.any(axis=-1)))
+    if nonfinite:
+        # non-finite pixels are reported, and count as zero error rather than
+        # turning every metric into NaN
+        px = np.where(bad, r, px)
+
+    d2 = (px - r) ** 2
+    var = reference.var_of_mean.astype(np.float64)
+    m = float(d2.mean())
+    mc, share = mse_corrected(px, reference)
+    rel = (d2 / (r ** 2 + RELMSE_EPS))
+    s_val, s_map = ssim(px, r, exposure=exposure, full=True)
+    f_val, f_map = flip(px, r, full=True)
+
+    err = luminance(px - r)
+    kw = {} if n_null is None else {"n_null": n_null}
+    art = artifacts.artifact_stats(err, seed=seed, null=null, keep_null=False, **kw)
+
+    tiles = tile_slices(px.shape)
+    d2p = d2.mean(axis=-1)
+    vp = var.mean(axis=-1)
+    tile_info = {
+        "grid": list(TILE_GRID),
+        "npix": [int((ty.stop - ty.start) * (tx.stop - tx.start)) for ty, tx in tiles],
+        "mse": _tile_means(d2p, tiles),
+        "mse_corrected": [float(f"{a - b:.7g}") for a, b in zip(_tile_means(d2p, tiles), _tile_means(vp, tiles))],
+        "relmse": _tile_means(rel.mean(axis=-1), tiles),
+        "ssim": _tile_means(np.asarray(s_map).mean(axis=-1), tiles),
+        "flip": _tile_means(f_map, tiles),
+    }
+    secs = float(getattr(image, "render_seconds", 0.0) or 0.0)
+    spp = meta.get("spp")
+    H, W = px.shape[:2]
+    sps = float(spp) * H * W / secs if (spp and secs > 0) else float("nan")
+    row = {
+        "mse": m,
+        "rmse": float(np.sqrt(m)),
+        "mse_corrected": float(mc),
+        "rmse_corrected": float(np.sqrt(mc)) if mc > 0 else float("nan"),
+        "reference_noise_share": float(share),
+        "reference_noise_flag": bool(share > REF_NOISE_MAX_SHARE),
+        "relmse": float(rel.mean()),
+        "ssim": float(s_val),
+        "flip": float(f_val),
+    }
+    for k in ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i", "moran_z", "peak_score"):
+        row[k] = float(art[k])
+    for k in artifacts.STATISTICS:
+        row[f"{k}_p"] = art[f"{k}_p"]
+    row["artifact_flag"] = bool(art["artifact_flag"])
+    row["artifact_metrics"] = art["artifact_metrics"]
+    row["nan_count"] = int(getattr(image, "nan_count", 0) or 0)
+    row["nonfinite_pixels"] = nonfinite
+    row["render_seconds"] = secs
+    row["samples_per_second"] = sps
+    row["width"], row["height"] = int(W), int(H)
+    row["tiles"] = json.dumps(tile_info, separators=(",", ":"))
+    return row
