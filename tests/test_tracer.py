@@ -1,0 +1,277 @@
+"""The in-repo path tracer: closed forms, conventions, determinism, convergence, bookkeeping.
+
+Statistical assertions use the per-pixel spread of the image itself: with the
+``random`` sampler pixels are independent estimates, so the standard error of the
+image mean is ``std(pixels) / sqrt(num_pixels)``; tolerances are 4-5 standard
+errors (false-failure probability < 1e-4 with the fixed seeds anyway).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import samplers
+from harness import RendererError
+from harness.renderers import get_renderer
+from harness.renderers.embree import layout
+from harness.renderers.embree.tracer import SceneData, trace_chunk
+from harness.scenes import load_scene, parse_scene
+
+
+def scene(d: dict, **kw):
+    return parse_scene(d, "test.yaml", Path("."), **kw)
+
+
+def render(sc, sampler="random", spp=16, seed=0, params=None, **opts):
+    return get_renderer("embree", **opts).render(sc, sampler, params or {}, spp, seed)
+
+
+def inward_box(albedo, radiance):
+    """Closed [-1,1]^3 box of six emitting rectangles, normals pointing inward."""
+    walls = [
+        ([{"translate": [0, 0, -1]}], False),
+        ([{"translate": [0, 0, 1]}], True),
+        ([{"rotate": {"axis": [0, 1, 0], "angle": 90}}, {"translate": [-1, 0, 0]}], False),
+        ([{"rotate": {"axis": [0, 1, 0], "angle": -90}}, {"translate": [1, 0, 0]}], False),
+        ([{"rotate": {"axis": [1, 0, 0], "angle": -90}}, {"translate": [0, -1, 0]}], False),
+        ([{"rotate": {"axis": [1, 0, 0], "angle": 90}}, {"translate": [0, 1, 0]}], False),
+    ]
+    return [{"type": "rectangle", "to_world": tw, "flip_normals": flip,
+             "material": {"type": "diffuse", "albedo": albedo},
+             "emitter": {"radiance": radiance}} for tw, flip in walls]
+
+
+CAM_INSIDE = {"origin": [0.1, -0.2, 0.05], "target": [1, 0.3, 0.2], "fov": 70, "resolution": 16}
+
+
+# -- the dimension layout ----------------------------------------------------------
+def test_layout_constants_pinned():
+    # DESIGN.md "Dimension layout": changing these changes every sampler's results
+    assert (layout.PIXEL_X, layout.PIXEL_Y, layout.BOUNCE_BASE, layout.BOUNCE_STRIDE) == (0, 1, 2, 6)
+    assert (layout.LIGHT_CHOICE, layout.LIGHT_POINT, layout.BSDF_DIR, layout.RUSSIAN_ROULETTE) == (0, 1, 3, 5)
+    assert layout.bounce_dim(0, layout.LIGHT_CHOICE) == 2
+    assert layout.bounce_dim(2, layout.RUSSIAN_ROULETTE) == 2 + 12 + 5
+    assert layout.dims_used(1) == 2 and layout.dims_used(3) == 14 and layout.dims_used(-1) is None
+
+
+class RecordingSampler:
+    """Wraps a sampler and records the dimensions the tracer asks for."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.dims = []
+
+    def sample(self, pixel, index, dim):
+        self.dims.append(dim)
+        return self.inner.sample(pixel, index, dim)
+
+    def sample_2d(self, pixel, index, dim):
+        self.dims += [dim, dim + 1]
+        return self.inner.sample_2d(pixel, index, dim)
+
+
+@pytest.mark.parametrize("max_depth, rr_depth, expected", [
+    (1, 5, [0, 1]),
+    (3, 5, [0, 1, *range(2, 7), *range(8, 13)]),            # no RR before depth 5
+    (3, 1, [0, 1, *range(2, 8), *range(8, 14)]),            # RR after every bounce
+    (3, 2, [0, 1, *range(2, 7), *range(8, 14)]),            # RR from the 2nd bounce on
+])
+def test_tracer_reads_layout_dimensions(max_depth, rr_depth, expected):
+    # in a closed box every path hits a surface at every vertex, so it reads every dim
+    sc = scene({"camera": CAM_INSIDE, "shapes": inward_box(0.9, 1.0),
+                "integrator": {"max_depth": max_depth, "rr_depth": rr_depth}})
+    rec = RecordingSampler(samplers.create("random", seed=0, spp=4))
+    pixel = np.arange(64, dtype=np.uint32)
+    trace_chunk(SceneData(sc), sc.camera, sc.integrator, rec, pixel, np.zeros(64, np.uint32))
+    assert sorted(set(rec.dims)) == expected
+
+
+# -- closed forms ------------------------------------------------------------------
+def test_emitter_seen_directly_is_exact():
+    radiance = [0.25, 0.5, 2.0]
+    d = {"camera": {"origin": [0, 0, 1], "target": [0, 0, 0], "fov": 30, "resolution": [12, 8]},
+         "shapes": [{"type": "rectangle", "material": {"type": "diffuse", "albedo": 0.0},
+                     "emitter": {"radiance": radiance}}]}
+    for md in (1, 2, 5):   # black material: deeper paths add exactly zero
+        img = render(scene(d, max_depth=md), spp=8)
+        # every sample returns the radiance exactly (float32)
+        assert np.array_equal(img.pixels, np.broadcast_to(np.float32(radiance), img.pixels.shape))
+        assert img.nan_count == 0
+    # one-sided: seen from behind, the emitter is black
+    d["camera"]["origin"] = [0, 0, -1]
+    assert not render(scene(d), spp=4).pixels.any()
+
+
+def test_camera_pixel_footprint_and_orientation():
+    # fov 90 along x, 4x4 film, emitter in the plane z=-1: film x = (1 - tan_x)/2 * 4.
+    # The emitter spans world x in [-1, -0.25], y in [0.25, 1] (image left is world -x,
+    # image top is +y): film x in [0, 1.5), film y in [0, 1.5).  Box filter: pixel (0,0)
+    # is fully covered, (1,0) and (0,1) half, (1,1) a quarter, the rest not at all.
+    d = {"camera": {"origin": [0, 0, 0], "target": [0, 0, -1], "up": [0, 1, 0], "fov": 90,
+                    "resolution": 4},
+         "shapes": [{"type": "rectangle", "material": {"type": "diffuse", "albedo": 0.0},
+                     "to_world": [{"scale": [0.375, 0.375, 1]}, {"translate": [-0.625, 0.625, -1]}],
+                     "emitter": {"radiance": 1.0}}],
+         "integrator": {"max_depth": 1}}
+    spp = 4096
+    img = render(scene(d), spp=spp).pixels[..., 0]
+    expected = np.zeros((4, 4))
+    expected[0, 0], expected[0, 1], expected[1, 0], expected[1, 1] = 1, 0.5, 0.5, 0.25
+    assert img[0, 0] == 1.0
+    mask = expected == 0
+    assert not img[mask].any()
+    # Bernoulli coverage: std sqrt(p(1-p)/spp) <= 0.0078; 5 sigma
+    np.testing.assert_allclose(img[~mask], expected[~mask], atol=5 * 0.5 / np.sqrt(spp))
+
+
+def _corner_form_factor(a, b, h):
+    """Point-to-parallel-rectangle form factor, point beneath a corner (Howell's catalog C-11)."""
+    x, y = a / h, b / h
+    sx, sy = np.sqrt(1 + x * x), np.sqrt(1 + y * y)
+    return (x / sx * np.arctan(y / sx) + y / sy * np.arctan(x / sy)) / (2 * np.pi)
+
+
+@pytest.mark.parametrize("sampler", ["random", "stratified"])
+def test_diffuse_plane_under_parallel_rectangular_light(sampler):
+    if sampler not in samplers.names():
+        pytest.skip(f"sampler {sampler} not registered")
+    # plane z=0 (albedo 0.5) under a 2x2 light at height h=1 facing down, radiance 3;
+    # the camera looks straight down at a patch of radius 0.5*tan(1 deg) around the point
+    # below the light's center, where E varies by < 1e-4 relative.
+    # L = rho/pi * E = rho/pi * pi * Le * 4 * F_corner(1, 1, 1).
+    rho, le = 0.5, 3.0
+    expected = rho * le * 4 * _corner_form_factor(1.0, 1.0, 1.0)
+    d = {"camera": {"origin": [0, 0, 0.5], "target": [0, 0, 0], "fov": 2, "resolution": 16},
+         "shapes": [
+             {"type": "rectangle", "to_world": [{"scale": 10}], "material": {"type": "diffuse", "albedo": rho}},
+             {"type": "rectangle", "to_world": [{"translate": [0, 0, 1]}], "flip_normals": True,
+              "material": {"type": "diffuse", "albedo": 0.0}, "emitter": {"radiance": le}}],
+         "integrator": {"max_depth": 2}}
+    img = render(scene(d), sampler=sampler, spp=64, seed=3).pixels[..., 0].astype(np.float64)
+    se = img.std() / np.sqrt(img.size)
+    assert abs(img.mean() - expected) < 5 * se + 1e-4 * expected, (img.mean(), expected, se)
+    # and the estimate is not trivially noise-free (both MIS strategies contribute noise)
+    assert se > 0
+
+
+@pytest.mark.parametrize("max_depth, rr_depth, expected", [
+    (4, 5, 1 + 0.5 + 0.25 + 0.125),      # sum_{k<4} rho^k, no roulette
+    (6, 2, sum(0.5 ** k for k in range(6))),  # with roulette: still unbiased
+    (-1, 3, 2.0),                         # unbounded: Le / (1 - rho)
+])
+def test_furnace_closed_box(max_depth, rr_depth, expected):
+    # A closed box whose six walls all emit Le=1 and reflect rho=0.5: radiance is
+    # sum_{k<max_depth} rho^k everywhere.  Six emitters exercise the uniform emitter
+    # choice and MIS weights summing to one; rays leaking through walls or re-hitting
+    # their own surface would change the answer.
+    sc = scene({"camera": CAM_INSIDE, "shapes": inward_box(0.5, 1.0),
+                "integrator": {"max_depth": max_depth, "rr_depth": rr_depth}})
+    img = render(sc, spp=32, seed=5).pixels.astype(np.float64)
+    se = img.std() / np.sqrt(img.size / 3)   # channels identical: 256 independent pixels
+    assert abs(img.mean() - expected) < 5 * se + 1e-6, (img.mean(), expected, se)
+
+
+def test_max_depth_one_shows_only_the_light():
+    sc = load_scene("cornell-box", resolution=32, max_depth=1)
+    img = render(sc, spp=4).pixels
+    le = np.float32([18.387, 13.9873, 6.75357])
+    lit = img.any(axis=2)
+    assert 0 < lit.sum() < 20   # the 0.46 x 0.38 light covers a few pixels at 32^2
+    # every lit value is Le times a coverage fraction in {1/4, ..., 1}
+    cover = img[lit] / le
+    np.testing.assert_allclose(cover, cover[:, :1].repeat(3, 1), rtol=1e-6)
+    assert set(np.round(cover[:, 0] * 4, 5)) <= {1.0, 2.0, 3.0, 4.0}
+
+
+# -- determinism and bookkeeping -----------------------------------------------------
+def test_determinism_across_runs_chunks_and_threads():
+    sc = load_scene("cornell-box", resolution=(20, 12))
+    a = render(sc, spp=6, seed=7, threads=1)
+    b = render(sc, spp=6, seed=7, threads=1)
+    assert np.array_equal(a.pixels, b.pixels)
+    for chunk, threads in ((7, 1), (5000, 2), (1 << 16, 2)):
+        c = render(sc, spp=6, seed=7, threads=threads, chunk_size=chunk)
+        assert np.array_equal(a.pixels, c.pixels), (chunk, threads)
+    assert not np.array_equal(a.pixels, render(sc, spp=6, seed=8).pixels)
+
+
+def test_random_rmse_falls_as_inverse_sqrt_spp():
+    # E|A - B|^2 = 2 sigma^2 / spp for two independent renders A, B: RMSE without a
+    # reference.  1024 pixels per estimate -> ~4% error on each MSE, ~0.015 on the slope.
+    sc = load_scene("soft-shadow", resolution=32)
+    spps = [2, 8, 32]
+    rmse = []
+    for spp in spps:
+        a = render(sc, spp=spp, seed=1).pixels.astype(np.float64)
+        b = render(sc, spp=spp, seed=2).pixels.astype(np.float64)
+        rmse.append(np.sqrt(np.mean((a - b) ** 2) / 2))
+    slope = np.polyfit(np.log(spps), np.log(rmse), 1)[0]
+    assert abs(slope + 0.5) < 0.06, (slope, rmse)
+
+
+def test_nan_samples_are_counted_and_excluded(monkeypatch):
+    import harness.renderers.embree as emb
+
+    sc = load_scene("soft-shadow", resolution=8)
+    clean = render(sc, spp=4, seed=0, threads=1)
+    real = emb.trace_chunk
+
+    def poisoned(sd, cam, integ, sampler, pixel, index):
+        out = real(sd, cam, integ, sampler, pixel, index)
+        bad = (index == 0) & (pixel % 3 == 0)
+        out[bad, 1] = np.nan
+        out[bad & (pixel % 2 == 0), 0] = np.inf
+        return out
+
+    monkeypatch.setattr(emb, "trace_chunk", poisoned)
+    img = render(sc, spp=4, seed=0, threads=1)
+    n_bad = len(range(0, 64, 3))
+    assert img.nan_count == n_bad and img.metadata["nan_count"] == n_bad
+    assert np.isfinite(img.pixels).all()
+    # poisoned pixels average their 3 finite samples, the others are untouched
+    assert np.array_equal(img.pixels.reshape(-1, 3)[1::3], clean.pixels.reshape(-1, 3)[1::3])
+    assert not np.array_equal(img.pixels.reshape(-1, 3)[0::3], clean.pixels.reshape(-1, 3)[0::3])
+
+
+def test_renderer_interface_and_metadata():
+    r = get_renderer("embree")
+    assert r.name == "embree" and "embreex" in r.version()
+    for name in samplers.names():
+        assert r.supports_sampler(name)
+    assert not r.supports_sampler("mitsuba:independent") and not r.supports_sampler("nope")
+    sc = load_scene("checker-plane", resolution=(16, 12))
+    img = r.render(sc, "random", {}, 2, 3)
+    assert img.pixels.shape == (12, 16, 3) and img.pixels.dtype == np.float32
+    m = img.metadata
+    for key in ("scene", "scene_hash", "renderer", "renderer_version", "sampler", "sampler_params",
+                "spp", "seed", "max_depth", "rr_depth", "width", "height", "versions"):
+        assert key in m
+    assert (m["scene"], m["spp"], m["seed"], m["scene_hash"]) == ("checker-plane", 2, 3, sc.content_hash())
+    assert img.render_seconds > 0
+    with pytest.raises(RendererError, match="spp"):
+        r.render(sc, "random", {}, 0, 0)
+    with pytest.raises(RendererError, match="native to Mitsuba"):
+        r.render(sc, "mitsuba:independent", {}, 1, 0)
+    with pytest.raises(samplers.SamplerError):
+        r.render(sc, "no-such-sampler", {}, 1, 0)
+    with pytest.raises(RendererError, match="chunk_size"):
+        get_renderer("embree", chunk_size=0)
+
+
+def test_cli_render_writes_exr_and_png(tmp_path):
+    from harness.cli import main
+    from harness.images import read_exr
+
+    out = tmp_path / "img.exr"
+    rc = main(["render", "--scene", "soft-shadow", "--renderer", "embree", "--sampler", "random",
+               "--spp", "2", "--seed", "4", "--resolution", "16x8", "--max-depth", "2",
+               "-o", str(out), "--png", str(tmp_path / "img.png")])
+    assert rc == 0 and (tmp_path / "img.png").exists()
+    pixels, meta = read_exr(out)
+    ref = render(load_scene("soft-shadow", resolution=(16, 8)), spp=2, seed=4)
+    assert np.array_equal(pixels, ref.pixels)
+    assert meta["seed"] == 4 and meta["width"] == 16 and meta["renderer"] == "embree"
+    assert main(["render", "--scene", "soft-shadow", "--spp", "0", "-o", str(out)]) == 2
+    assert main(["render", "--scene", "soft-shadow", "--resolution", "0x4", "-o", str(out)]) == 2
