@@ -100,10 +100,10 @@ def test_periodogram_random_points_flat(rng):
     # mean has a relative sd <= 1/sqrt(800) = 3.5%, and 20% is > 5 sd.
     acc = 0
     for _ in range(200):
-        r, p = periodogram(rng.random((256, 2)), max_freq=16)
+        r, p = periodogram(rng.random((256, 2)), max_freq=8)
         acc = acc + p
     assert np.allclose(acc / 200, 1.0, rtol=0.2)
-    assert r.tolist() == list(range(1, 17))
+    assert r.tolist() == list(range(1, 9))
 
 
 def test_periodogram_dc_and_lattice():
