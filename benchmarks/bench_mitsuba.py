@@ -4,6 +4,7 @@ Pairs (same scene, resolution, spp, threads and process):
 
 * bridged ``random``         ÷ native ``mitsuba:independent``  (hash vs PCG32)
 * bridged ``halton`` (owen)  ÷ native ``mitsuba:ldsampler``     (QMC vs QMC)
+* bridged ``stratified``     ÷ native ``mitsuba:stratified``    (extra row)
 
 Each configuration is rendered once untimed (kernel compilation and Mitsuba's
 kernel cache), then ``--repeats`` times with fresh seeds, alternating the two
@@ -30,6 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 PAIRS = [
     (("random", {}), ("mitsuba:independent", {})),
     (("halton", {"randomization": "owen"}), ("mitsuba:ldsampler", {})),
+    # not in the target list; shows the cost of a stratifying shared sampler
+    (("stratified", {}), ("mitsuba:stratified", {})),
 ]
 
 

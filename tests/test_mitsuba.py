@@ -134,11 +134,21 @@ def test_cuda_variant_needs_a_gpu():
 @pytest.mark.parametrize("name, spp, rule", [
     ("mitsuba:orthogonal", 16, "prime"),      # Mitsuba would round 16 up to 25
     ("mitsuba:stratified", 20, "square"),     # ... 20 up to 25
-    ("mitsuba:ldsampler", 20, "power of two"),
+    ("mitsuba:ldsampler", 32, "power of 4"),
 ])
 def test_native_sample_count_rules(renderer, name, spp, rule):
     with pytest.raises(RendererError, match=rule):
         renderer.render(furnace(0.5, 1, res=4), name, {}, spp, 0)
+
+
+def test_native_spp_rules_match_mitsuba(mi):
+    # The pure-Python rule (used by config validation without importing Mitsuba)
+    # against the plugins themselves.
+    with mr._quiet_log(mi):
+        for plugin in mr.NATIVE_SAMPLERS:
+            for n in range(1, 301):
+                kept = mi.load_dict({"type": plugin, "sample_count": n}).sample_count() == n
+                assert mr.native_spp_ok(plugin, n) == kept, (plugin, n)
 
 
 def test_unknown_names_and_params(renderer):

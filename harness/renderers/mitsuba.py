@@ -42,10 +42,12 @@ from harness import RendererError
 #: (Mitsuba rounds other counts up, which would silently change spp; we refuse).
 NATIVE_SAMPLERS: dict[str, dict] = {
     "independent": {"params": (), "rule": "any spp"},
-    "stratified": {"params": ("jitter",), "rule": "spp a perfect square"},
-    "multijitter": {"params": ("jitter",), "rule": "any spp"},
-    "orthogonal": {"params": ("jitter", "strength"), "rule": "spp the square of a prime"},
-    "ldsampler": {"params": (), "rule": "spp a power of two that Mitsuba keeps (4, 16, 64, ...)"},
+    "stratified": {"params": ("jitter",), "rule": "spp a perfect square (1, 4, 9, 16, ...)"},
+    "multijitter": {"params": ("jitter",),
+                    "rule": "spp = k*k, k*(k+1) or k*(k+2) (1, 2, 3, 4, 6, 8, 9, 12, 15, 16, ...)"},
+    "orthogonal": {"params": ("jitter", "strength"),
+                   "rule": "spp the square of a prime (4, 9, 25, 49, 121, ...)"},
+    "ldsampler": {"params": (), "rule": "spp a power of 4 (4, 16, 64, 256, ...)"},
 }
 NATIVE_PREFIX = "mitsuba:"
 
@@ -63,6 +65,29 @@ DEFAULT_MAX_LANES = 1 << 22
 def native_sampler_names() -> list[str]:
     """``mitsuba:<plugin>`` names of the native samplers (no Mitsuba import)."""
     return [NATIVE_PREFIX + n for n in NATIVE_SAMPLERS]
+
+
+def native_spp_ok(plugin: str, spp: int) -> bool:
+    """Whether Mitsuba's ``plugin`` keeps ``sample_count = spp`` (else it rounds up).
+
+    Pure Python, no Mitsuba import: the rules of Mitsuba 3's sampler constructors,
+    checked against the plugins for spp 1..300 in ``tests/test_mitsuba.py``.
+    """
+    plugin = plugin[len(NATIVE_PREFIX):] if plugin.startswith(NATIVE_PREFIX) else plugin
+    if spp < 1:
+        return False
+    r = math.isqrt(spp)
+    if plugin == "independent":
+        return True
+    if plugin == "stratified":
+        return r * r == spp
+    if plugin == "multijitter":
+        return r * (-(-spp // r)) == spp
+    if plugin == "orthogonal":
+        return r * r == spp and r >= 2 and all(r % p for p in range(2, math.isqrt(r) + 1))
+    if plugin == "ldsampler":
+        return spp >= 4 and spp & (spp - 1) == 0 and (spp.bit_length() - 1) % 2 == 0
+    raise KeyError(plugin)
 
 
 def is_native(sampler_name: str) -> bool:
@@ -515,6 +540,9 @@ class MitsubaRenderer:
             raise RendererError(f"seed must be an integer in [0, 2**32), got {seed!r}", key="seed")
         spp, seed = int(spp), int(seed)
         self.check_sampler(sampler_name, sampler_params)
+        if is_native(sampler_name) and not native_spp_ok(sampler_name, spp):
+            raise RendererError(f"{sampler_name} cannot draw spp={spp} (Mitsuba would round it up)",
+                                key="spp", allowed=NATIVE_SAMPLERS[sampler_name[len(NATIVE_PREFIX):]]["rule"])
         if not is_native(sampler_name):
             import samplers
 
