@@ -421,7 +421,10 @@ def _short(v, n=40) -> str:
 def _from_validation_error(exc: ValidationError, file: str, lines, key_lines) -> ConfigError:
     errors = exc.errors(include_url=False)
     # prefer the most specific error: unknown keys first, then the deepest path
-    errors.sort(key=lambda e: (e["type"] != "extra_forbidden", -len(e["loc"])))
+    # (a type mismatch against one member of a union is less telling than a value error
+    # inside the member whose type matched)
+    errors.sort(key=lambda e: (e["type"] != "extra_forbidden", e["type"].endswith("_type"),
+                               -len(e["loc"])))
     e = errors[0]
     loc = _clean_loc(e["loc"])
     line = _line_for(loc, lines, key_lines)
@@ -657,6 +660,19 @@ def _metric_names() -> list[str]:
 def json_schema() -> dict:
     """The JSON Schema of :class:`ExperimentConfig` (for editor completion)."""
     schema = ExperimentConfig.model_json_schema()
+    # scenes, renderers, samplers and the executor also accept a plain string
+    shorthand = {f"#/$defs/{m}" for m in ("SceneSpec", "RendererSpec", "SamplerSpec", "ExecutorSpec")}
+
+    def walk(node):
+        if isinstance(node, dict):
+            if node.get("$ref") in shorthand and len(node) == 1:
+                return {"anyOf": [{"type": "string"}, {"$ref": node["$ref"]}]}
+            return {k: walk(v) for k, v in node.items()}
+        if isinstance(node, list):
+            return [walk(v) for v in node]
+        return node
+
+    schema = walk(schema)
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["title"] = "samplerbench experiment"
     return schema

@@ -329,7 +329,8 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                             "metrics": cfg.metrics, "cost": npx * spp,
                             "row": {"experiment": cfg.experiment, "job_id": jid, "scene": sc.key,
                                     "scene_hash": scene_hash[sc.key], "renderer": r.key,
-                                    "renderer_name": r.name, "sampler": s.key, "sampler_name": s.name,
+                                    "renderer_name": r.name, "sampler": s.key, "label": s.key,
+                                    "sampler_name": s.name,
                                     "sampler_params": json.dumps(s.params, sort_keys=True),
                                     "spp": spp, "seed": seed, "exr": rel,
                                     "reference_renderer": ref_key[1], "reference_spp": rcfg.spp,
@@ -338,24 +339,35 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                 ref_for=ref_for, scene_hash=scene_hash, renderer_version=rversion, threads=threads)
 
 
+def job_done(j: dict, ref_sha: str | None) -> bool:
+    """Whether a render job's row and image verify against the reference ``ref_sha``."""
+    row = store.read_json(j["row_out"])
+    return bool(row and ref_sha and row.get("job_key") == j["job_key"]
+                and row.get("reference_sha256") == ref_sha
+                and store.sha256_file(j["out"]) == row.get("exr_sha256"))
+
+
 def mark_done(p: Plan) -> None:
-    """Mark render jobs whose row and image verify against the current references."""
+    """Mark render jobs whose row and image verify against the current references.
+
+    For a reference that must be (re)built the final answer comes when it is ready
+    (:func:`execute_plan` checks again); until then a row counts as done if it
+    verifies against the reference it was measured with (the dry-run estimate).
+    """
     for j in p.renders:
         rp = p.refs[j["ref"]]
-        ref_sha = rp.meta["mean_sha256"] if rp.meta else None
-        row = store.read_json(j["row_out"])
-        j["done"] = bool(
-            row and ref_sha and row.get("job_key") == j["job_key"]
-            and row.get("reference_sha256") == ref_sha
-            and store.sha256_file(j["out"]) == row.get("exr_sha256"))
+        if rp.meta:
+            j["done"] = job_done(j, rp.meta["mean_sha256"])
+        else:
+            row = store.read_json(j["row_out"]) or {}
+            j["done"] = job_done(j, row.get("reference_sha256"))
 
 
 # =========================================================================== references
 def combine_reference(rp: RefPlan, cache_dir: Path) -> dict:
     """Mean and variance-of-the-mean of the batch images -> cache entry; returns its meta."""
-    import numpy as np
-
     from harness.images import read_exr, write_exr
+    from harness.metrics import Reference
 
     imgs, nan = [], 0
     meta0 = {}
@@ -364,12 +376,11 @@ def combine_reference(rp: RefPlan, cache_dir: Path) -> dict:
         if side is None:
             raise RuntimeError(f"reference batch {j['out']} does not verify")
         px, meta0 = read_exr(j["out"])
-        imgs.append(px.astype(np.float64))
+        imgs.append(px)
         nan += int(side.get("nan_count", 0))
-    stack = np.stack(imgs)
-    mean = stack.mean(axis=0).astype(np.float32)
     # batch-means estimator of Var[mean]: sample variance of the B batch means / B
-    var = (stack.var(axis=0, ddof=1) / len(imgs)).astype(np.float32)
+    ref = Reference.from_batches(imgs, spp=rp.spp // rp.batches)
+    mean, var = ref.mean, ref.var_of_mean
     paths = store.cache_reference_paths(cache_dir, rp.key)
     md = {k: meta0.get(k) for k in ("scene", "scene_hash", "renderer", "renderer_version", "max_depth",
                                      "rr_depth", "width", "height")}
@@ -428,6 +439,41 @@ def reference_agreement(a, b, scene: str, ra: str, rb: str, alpha: float = 0.01)
 
 
 # =========================================================================== executors
+class InlineExecutor:
+    """Runs jobs one at a time in this process (``workers: 1``): no worker start-up cost."""
+
+    def __init__(self, threads: int):
+        self.threads = threads
+        self._queue: list = []
+
+    def submit(self, job):
+        from concurrent.futures import Future
+
+        fut = Future()
+        self._queue.append((fut, job))
+        return fut
+
+    def wait_any(self, futures):
+        wanted = set(futures)
+        for i, (fut, job) in enumerate(self._queue):
+            if fut in wanted:
+                del self._queue[i]
+                try:
+                    fut.set_result(execute(job))
+                except Exception as exc:  # noqa: BLE001 - reported per job like the pools do
+                    fut.set_exception(exc)
+                return {fut}
+        return set()
+
+    @staticmethod
+    def outcome(fut):
+        exc = fut.exception()
+        return (None, exc) if exc else (fut.result(), None)
+
+    def close(self, kill: bool = False):
+        self._queue.clear()
+
+
 class LocalExecutor:
     """A pool of worker processes (``spawn``: no forked Dr.Jit/Embree thread state)."""
 
@@ -518,7 +564,8 @@ class DaskExecutor:
             self._client = None
 
 
-def check_scheduler(address: str, timeout: float = 3.0) -> None:
+def check_scheduler(address: str, timeout: float = 3.0, file: str | None = None,
+                    key: str = "executor.scheduler") -> None:
     """Fail fast (UserError) if nothing listens at a tcp:// scheduler address."""
     import socket
 
@@ -531,7 +578,7 @@ def check_scheduler(address: str, timeout: float = 3.0) -> None:
             pass
     except OSError as exc:
         raise UserError(f"cannot reach the Dask scheduler {address}: {exc.strerror or exc}",
-                        key="executor.scheduler", allowed="a running `dask scheduler` address") from None
+                        file=file, key=key, allowed="a running `dask scheduler` address") from None
 
 
 # =========================================================================== driver
@@ -563,7 +610,7 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
     st.ref_cached = len(p.refs) - len(todo_refs)
     pending_renders: dict = {}
     for j in p.renders:
-        if j.get("done"):
+        if j.get("done") and p.refs[j["ref"]].cached:
             st.cached += 1
         else:
             pending_renders.setdefault(j["ref"], []).append(j)
@@ -578,8 +625,15 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
         rp = p.refs[ref_key]
         ref_info = {"mean": str(p.run_dir / store.reference_relpath(*ref_key)),
                     "var": str(p.run_dir / store.reference_relpath(*ref_key))[:-4] + ".var.exr",
-                    "spp": rp.spp, "batches": rp.batches, "mean_sha256": rp.meta["mean_sha256"]}
+                    "spp": rp.spp // rp.batches, "batches": rp.batches,
+                    "mean_sha256": rp.meta["mean_sha256"]}
         for j in sorted(pending_renders.pop(ref_key, []), key=lambda j: -j["cost"]):
+            if job_done(j, rp.meta["mean_sha256"]):  # a rebuilt reference came out identical
+                j["done"] = True
+                st.cached += 1
+                if bar_rend:
+                    bar_rend.update(1)
+                continue
             job = dict(j, reference=ref_info, threads=p.threads)
             futures[executor.submit(job)] = job
 
@@ -670,7 +724,7 @@ def write_agreement(p: Plan) -> Path | None:
                 for rp in (a, b):
                     pth = store.cache_reference_paths(p.cache_dir, rp.key)
                     refs.append(Reference(mean=read_exr(pth["mean"])[0], var_of_mean=read_exr(pth["var"])[0],
-                                          spp=rp.spp, batches=rp.batches))
+                                          spp=rp.spp // rp.batches, batches=rp.batches))
                 rows.append(reference_agreement(refs[0], refs[1], sk, a.renderer, b.renderer))
     if not rows:
         return None

@@ -143,7 +143,7 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
                     c = c[c["metric"] == metric]
                 if len(c):
                     slope = f"{c['slope'].iloc[0]:.2f}"
-            t.add_row(str(sk), str(rk), str(lk), str(len(g)), f"{g['render_seconds'].sum():.1f}", val, slope)
+            t.add_row(str(sk), str(rk), str(lk), str(len(g)), f"{g['render_seconds'].sum():.2f}", val, slope)
         con.print(t)
     con.print(f"{stats.rendered} rendered, {stats.cached} cached, {len(stats.failed)} failed; "
               f"references: {stats.ref_rendered} built, {stats.ref_cached} cached; wall {wall:.1f} s")
@@ -161,7 +161,10 @@ def run(args) -> int:
     cfg, run_dir = _resolve(args)
     only = runner.parse_only(args.only, cfg)
     if cfg.executor.kind == "dask":
-        runner.check_scheduler(cfg.executor.scheduler)
+        if args.scheduler:
+            runner.check_scheduler(cfg.executor.scheduler, key="--scheduler")
+        else:
+            runner.check_scheduler(cfg.executor.scheduler, file=cfg.where("executor", "scheduler"))
     _check_run_dir(cfg, run_dir)
     workers, threads = _workers_threads(cfg)
     p = runner.plan(cfg, run_dir, only=only, threads=threads if cfg.executor.kind == "local"
@@ -178,6 +181,10 @@ def run(args) -> int:
         _write_run_files(cfg, run_dir)
         if cfg.executor.kind == "dask":
             ex = runner.DaskExecutor(cfg.executor.scheduler, cfg.executor.threads).connect()
+        elif workers == 1:
+            runner._limit_threads(threads)
+            os.environ["SAMPLERBENCH_THREADS"] = str(threads)
+            ex = runner.InlineExecutor(threads)
         else:
             ex = runner.LocalExecutor(workers, threads)
         try:
@@ -251,6 +258,9 @@ def _report(run_dir: Path) -> None:
         from harness.report import build_report
     except ImportError as exc:
         warnings.warn(f"report skipped: harness.report is not available ({exc})", stacklevel=2)
+        return
+    if not (run_dir / "convergence.csv").exists():
+        warnings.warn("report skipped: no convergence.csv (harness.convergence unavailable)", stacklevel=2)
         return
     build_report(run_dir)
     store.write_json_atomic(stamp_path, {"inputs": inputs})

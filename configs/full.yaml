@@ -1,0 +1,32 @@
+# The full study: every shared sampler and randomization, Mitsuba's native samplers
+# as comparison rows (mitsuba only), spp 1..1024 at 256x256.  Hours on a laptop;
+# meant for a workstation or a Dask cluster:
+#   samplerbench run configs/full.yaml --scheduler tcp://HOST:8786
+experiment: full
+description: Every sampler, both renderers, spp 1-1024, 256x256.
+resolution: 256
+scenes:
+  - cornell-box
+  - soft-shadow
+  - checker-plane
+renderers:
+  - embree
+  - {name: mitsuba, variant: llvm_ad_rgb}
+samplers:
+  - random
+  - fixed
+  - stratified
+  - {name: halton, params: {randomization: none}}
+  - {name: halton, params: {randomization: rotation}}
+  - {name: halton, params: {randomization: permute}}
+  - {name: halton, params: {randomization: owen}}
+  - halton_fixed
+  - sobol
+  - {name: "mitsuba:independent", renderers: [mitsuba]}
+  - {name: "mitsuba:multijitter", renderers: [mitsuba]}
+  - {name: "mitsuba:ldsampler", renderers: [mitsuba]}
+spp: {min: 1, max: 1024, factor: 2}
+seeds: 4
+reference:
+  spp: 16384
+  batches: 16

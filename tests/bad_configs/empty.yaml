@@ -1,0 +1,2 @@
+# expect: config is empty
+# nothing here

@@ -1,0 +1,11 @@
+# expect: scenes: required key is missing
+experiment: bad
+resolution: 16
+renderers:
+  - embree
+samplers:
+  - random
+  - {name: halton, params: {randomization: owen}}
+spp: [1, 2, 4]
+seeds: 2
+reference: {spp: 64, batches: 4}

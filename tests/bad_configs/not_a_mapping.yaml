@@ -1,0 +1,3 @@
+# expect: must be a mapping
+- experiment: bad
+- scenes: []

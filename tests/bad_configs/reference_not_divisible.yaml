@@ -1,0 +1,13 @@
+# expect: multiple of batches
+experiment: bad
+resolution: 16
+scenes:
+  - cornell-box
+renderers:
+  - embree
+samplers:
+  - random
+  - {name: halton, params: {randomization: owen}}
+spp: [1, 2, 4]
+seeds: 2
+reference: {spp: 66, batches: 4}

@@ -1,0 +1,13 @@
+# expect: reference.spp: Input should be greater than or equal to 1
+experiment: bad
+resolution: 16
+scenes:
+  - cornell-box
+renderers:
+  - embree
+samplers:
+  - random
+  - {name: halton, params: {randomization: owen}}
+spp: [1, 2, 4]
+seeds: 2
+reference: {spp: 0, batches: 4}

@@ -1,0 +1,13 @@
+# expect: resolution must be one integer or [width, height]
+experiment: bad
+resolution: [16, 16, 16]
+scenes:
+  - cornell-box
+renderers:
+  - embree
+samplers:
+  - random
+  - {name: halton, params: {randomization: owen}}
+spp: [1, 2, 4]
+seeds: 2
+reference: {spp: 64, batches: 4}

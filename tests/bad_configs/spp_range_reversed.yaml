@@ -1,0 +1,13 @@
+# expect: must be >= min
+experiment: bad
+resolution: 16
+scenes:
+  - cornell-box
+renderers:
+  - embree
+samplers:
+  - random
+  - {name: halton, params: {randomization: owen}}
+spp: {min: 16, max: 4}
+seeds: 2
+reference: {spp: 64, batches: 4}

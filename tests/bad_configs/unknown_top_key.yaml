@@ -1,0 +1,13 @@
+# expect: did you mean 'samplers'
+experiment: bad
+resolution: 16
+scenes:
+  - cornell-box
+renderers:
+  - embree
+sampler:
+  - random
+  - {name: halton, params: {randomization: owen}}
+spp: [1, 2, 4]
+seeds: 2
+reference: {spp: 64, batches: 4}

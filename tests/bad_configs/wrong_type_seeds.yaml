@@ -1,0 +1,13 @@
+# expect: seeds: Input should be a valid integer
+experiment: bad
+resolution: 16
+scenes:
+  - cornell-box
+renderers:
+  - embree
+samplers:
+  - random
+  - {name: halton, params: {randomization: owen}}
+spp: [1, 2, 4]
+seeds: two
+reference: {spp: 64, batches: 4}

@@ -1,0 +1,14 @@
+# expect: YAML syntax error
+experiment: bad
+resolution: 16
+scenes:
+  - cornell-box
+renderers:
+  - embree
+samplers:
+  - random
+   bad: indent
+  - {name: halton, params: {randomization: owen}}
+spp: [1, 2, 4]
+seeds: 2
+reference: {spp: 64, batches: 4}

@@ -1,0 +1,261 @@
+"""The experiment runner end to end, with the real embree renderer at tiny resolution.
+
+Resolutions are 16x16 (the smallest SSIM's 11-pixel window accepts with margin) so a
+whole experiment renders in seconds on CI's 2 cores.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from harness import store
+from harness.cli import main
+from harness.config import parse_config_text
+from harness.images import read_exr
+
+TINY = """experiment: tiny
+resolution: 16
+cache: {cache}
+scenes: [soft-shadow]
+renderers: [embree]
+samplers: [random, {{name: halton, params: {{randomization: owen}}}}]
+spp: [1, 4]
+seeds: 2
+reference: {{spp: 64, batches: 4}}
+executor: {{kind: local, workers: {workers}}}
+"""
+
+
+def write_cfg(tmp_path, text=TINY, workers=1, name="tiny.yaml", **fmt):
+    p = tmp_path / name
+    p.write_text(text.format(cache=tmp_path / "cache", workers=workers, **fmt))
+    return p
+
+
+def run_cli(*argv):
+    return main(["run", *map(str, argv), "--no-report", "--quiet"])
+
+
+def rows_by_id(run_dir: Path) -> dict:
+    return {p.stem: json.loads(p.read_text()) for p in (run_dir / "rows").glob("*.json")}
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """One finished tiny run (shared by the read-only tests below)."""
+    tmp = tmp_path_factory.mktemp("tiny")
+    cfg = write_cfg(tmp)
+    out = tmp / "run"
+    assert run_cli(cfg, "--out", out) == 0
+    return tmp, cfg, out
+
+
+def test_run_folder_layout(tiny_run, capsys):
+    tmp, cfg, out = tiny_run
+    # 1 scene x 1 renderer x 2 samplers x 2 spp x 2 seeds
+    rows = rows_by_id(out)
+    assert len(rows) == 8
+    for name in ("config.yaml", "machine.json", "run.json", "results.csv"):
+        assert (out / name).is_file(), name
+    machine = json.loads((out / "machine.json").read_text())
+    assert machine["version"] == store.VERSION and machine["versions"]["numpy"] == np.__version__
+    for jid, r in rows.items():
+        exr = out / r["exr"]
+        assert store.sha256_file(exr) == r["exr_sha256"]
+        assert store.verify(exr)["sha256"] == r["exr_sha256"]
+        px, meta = read_exr(exr)
+        assert px.shape == (16, 16, 3)
+        assert (meta["spp"], meta["seed"]) == (r["row"]["spp"], r["row"]["seed"])
+    df = pd.read_csv(out / "results.csv")
+    assert len(df) == 8 and df["job_id"].is_unique and (df["version"] == store.VERSION).all()
+    assert set(df["sampler"]) == {"random", "halton-owen"}
+    ref = out / "references" / "soft-shadow" / "embree.exr"
+    meta = json.loads((out / "references" / "soft-shadow" / "embree.json").read_text())
+    assert store.sha256_file(ref) == meta["mean_sha256"] and (meta["spp"], meta["batches"]) == (64, 4)
+
+
+def test_reference_is_batch_mean_and_variance(tiny_run):
+    """mean = average of the batch images; var_of_mean = s^2 / B (batch means, ddof=1)."""
+    tmp, cfg, out = tiny_run
+    meta = json.loads((out / "references" / "soft-shadow" / "embree.json").read_text())
+    batches = [read_exr(tmp / "cache" / "references" / meta["key"] / f"batch-{b}.exr")[0].astype(np.float64)
+               for b in range(4)]
+    for b, seed in enumerate(meta["batch_seeds"]):
+        assert read_exr(tmp / "cache" / "references" / meta["key"] / f"batch-{b}.exr")[1]["seed"] == seed
+    stack = np.stack(batches)
+    mean, _ = read_exr(out / "references" / "soft-shadow" / "embree.exr")
+    var, _ = read_exr(out / "references" / "soft-shadow" / "embree.var.exr")
+    # float32 storage: agreement to float32 rounding of the float64 result
+    np.testing.assert_allclose(mean, stack.mean(0), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(var, stack.var(0, ddof=1) / 4, rtol=1e-5, atol=1e-12)
+    # batch seeds are distinct from the render seeds (independent reference)
+    assert not set(meta["batch_seeds"]) & {0, 1}
+
+
+def test_rerun_recomputes_nothing(tiny_run, capsys):
+    tmp, cfg, out = tiny_run
+    before = rows_by_id(out)
+    mtimes = {p: p.stat().st_mtime_ns for p in (out / "renders").rglob("*.exr")}
+    capsys.readouterr()
+    assert run_cli(cfg, "--out", out) == 0
+    text = capsys.readouterr().out
+    assert "0 rendered, 8 cached" in text and "references: 0 built, 1 cached" in text
+    # the unique attempt id of every row is unchanged: no job ran again
+    assert {k: v["attempt"] for k, v in rows_by_id(out).items()} == {k: v["attempt"] for k, v in before.items()}
+    assert {p: p.stat().st_mtime_ns for p in (out / "renders").rglob("*.exr")} == mtimes
+    # the last line names the run folder and its index.html
+    assert text.strip().splitlines()[-1].startswith(f"run folder: {out}")
+    assert "index.html" in text.strip().splitlines()[-1]
+
+
+def test_dry_run_writes_nothing(tmp_path, capsys):
+    cfg = write_cfg(tmp_path)
+    out = tmp_path / "run"
+    assert main(["run", str(cfg), "--out", str(out), "--dry-run"]) == 0
+    text = capsys.readouterr().out
+    assert not out.exists() and not (tmp_path / "cache").exists()
+    assert "job matrix" in text and "renders: 8 jobs, 8 to run" in text
+    # path samples of the renders: 16*16 px * (1 + 4) spp * 2 seeds * 2 samplers
+    assert f"{16 * 16 * 5 * 2 * 2:.3g} path samples" in text
+
+
+def test_only_runs_a_subset(tmp_path):
+    cfg = write_cfg(tmp_path)
+    out = tmp_path / "run"
+    assert run_cli(cfg, "--out", out, "--only", "sampler=halton-owen,spp=4") == 0
+    assert sorted(rows_by_id(out)) == ["soft-shadow--embree--halton-owen--spp4-seed0",
+                                       "soft-shadow--embree--halton-owen--spp4-seed1"]
+
+
+def test_only_rejects_unknown_values(tmp_path, capsys):
+    cfg = write_cfg(tmp_path)
+    assert main(["run", str(cfg), "--out", str(tmp_path / "r"), "--only", "sampler=sobol"]) == 2
+    err = capsys.readouterr().err
+    assert "sampler 'sobol' is not in this experiment" in err and "allowed: random, halton-owen" in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_corrupt_render_is_recomputed_identically(tmp_path):
+    cfg = write_cfg(tmp_path)
+    out = tmp_path / "run"
+    assert run_cli(cfg, "--out", out) == 0
+    before = rows_by_id(out)
+    victim = "soft-shadow--embree--random--spp4-seed1"
+    exr = out / before[victim]["exr"]
+    good = exr.read_bytes()
+    exr.write_bytes(good[:100])                       # truncate one finished render
+    assert run_cli(cfg, "--out", out) == 0
+    after = rows_by_id(out)
+    assert exr.read_bytes() == good                   # deterministic: the same bytes again
+    assert after[victim]["attempt"] != before[victim]["attempt"]
+    assert all(after[k]["attempt"] == before[k]["attempt"] for k in before if k != victim)
+
+
+def test_truncated_cached_reference_is_rebuilt(tmp_path, recwarn):
+    cfg = write_cfg(tmp_path)
+    out = tmp_path / "run"
+    assert run_cli(cfg, "--out", out) == 0
+    meta = json.loads((out / "references" / "soft-shadow" / "embree.json").read_text())
+    cached = tmp_path / "cache" / "references" / f"{meta['key']}.exr"
+    good = cached.read_bytes()
+    cached.write_bytes(good[: len(good) // 3])
+    shutil.rmtree(tmp_path / "cache" / "references" / meta["key"])   # batches gone too: re-render
+    before = rows_by_id(out)
+    assert run_cli(cfg, "--out", out) == 0
+    # rebuilt from freshly rendered batches: bit-identical (counter-based sampler, fixed seeds)
+    assert cached.read_bytes() == good
+    assert store.verify_cached_reference(tmp_path / "cache", meta["key"]) is not None
+    # the reference content did not change, so no render row is stale
+    assert {k: v["attempt"] for k, v in rows_by_id(out).items()} == {k: v["attempt"] for k, v in before.items()}
+
+
+def test_changed_reference_recomputes_metrics_not_images(tmp_path):
+    """A row measured against another reference is stale; its verified image is reused."""
+    cfg = write_cfg(tmp_path)
+    out = tmp_path / "run"
+    assert run_cli(cfg, "--out", out) == 0
+    before = rows_by_id(out)
+    meta = json.loads((out / "references" / "soft-shadow" / "embree.json").read_text())
+    victim = next(iter(before))
+    r = before[victim]
+    r["reference_sha256"] = "0" * 64
+    store.write_json_atomic(out / "rows" / f"{victim}.json", r)
+    exr = out / r["exr"]
+    mtime = exr.stat().st_mtime_ns
+    assert run_cli(cfg, "--out", out) == 0
+    after = rows_by_id(out)
+    assert after[victim]["reference_sha256"] == meta["mean_sha256"]
+    assert after[victim]["row"]["rmse"] == before[victim]["row"]["rmse"]
+    assert exr.stat().st_mtime_ns == mtime            # image not re-rendered
+
+
+def test_other_config_into_same_folder_is_refused(tiny_run, tmp_path, capsys):
+    _, _, out = tiny_run
+    other = write_cfg(tmp_path, TINY.replace("seeds: 2", "seeds: 3"))
+    before = sorted(p.name for p in out.iterdir())
+    assert main(["run", str(other), "--out", str(out), "--no-report"]) == 2
+    assert "different config" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == before
+
+
+def test_locked_run_folder_is_refused(tmp_path, capsys):
+    cfg = write_cfg(tmp_path)
+    out = tmp_path / "run"
+    out.mkdir()
+    with store.RunLock(out):
+        rc = main(["run", str(cfg), "--out", str(out), "--no-report"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "another samplerbench run is writing into this run folder" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_default_run_folder_is_deterministic(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    cfg = write_cfg(tmp_path, TINY.replace("spp: [1, 4]", "spp: [1]"))
+    assert run_cli(cfg) == 0
+    c = parse_config_text(cfg.read_text(), str(cfg))
+    run_dir = tmp_path / "reports" / "tiny" / c.default_run_id()
+    assert run_dir.is_dir() and len(list((run_dir / "rows").glob("*.json"))) == 4
+    assert capsys.readouterr().out.strip().splitlines()[-1].startswith(f"run folder: {run_dir}")
+
+
+def test_two_workers_give_identical_images(tiny_run, tmp_path):
+    """Parallelism does not change results: workers=2 reproduces workers=1 bit for bit."""
+    _, _, out1 = tiny_run
+    cfg = write_cfg(tmp_path, workers=2)
+    out2 = tmp_path / "run"
+    assert run_cli(cfg, "--out", out2) == 0
+    r1, r2 = rows_by_id(out1), rows_by_id(out2)
+    assert r1.keys() == r2.keys()
+    for k in r1:
+        assert r1[k]["exr_sha256"] == r2[k]["exr_sha256"]
+        assert r1[k]["row"]["mse"] == r2[k]["row"]["mse"]
+
+
+def test_reference_agreement_z_test_statistics():
+    """Two independent estimates of one image: rejection rate ~ alpha; a 30% bias: ~all."""
+    from harness.metrics import Reference
+    from harness.runner import reference_agreement
+
+    rng = np.random.default_rng(7)
+    mu = rng.uniform(0.2, 1.0, (64, 64, 3))
+    sd = 0.01
+    a = Reference(mu + rng.normal(0, sd, mu.shape), np.full(mu.shape, sd**2), spp=64, batches=8)
+    b = Reference(mu + rng.normal(0, sd, mu.shape), np.full(mu.shape, sd**2), spp=64, batches=8)
+    row = reference_agreement(a, b, "s", "embree", "mitsuba", alpha=0.01)
+    n = mu.size
+    # binomial(n, 0.01): 5 standard deviations of the rejection fraction
+    assert abs(row["z_reject_fraction"] - 0.01) < 5 * np.sqrt(0.01 * 0.99 / n)
+    for c in "rgb":
+        assert abs(row[f"mean_ratio_{c}"] - 1) < 1e-3     # sd / sqrt(n) relative noise ~ 1e-4
+    assert row["sidak_global_p"] > 1e-3
+    # +30%: the smallest shift, 0.3 * 0.2 = 0.06, is 4.2 sigma of the difference (sd*sqrt(2))
+    biased = Reference(b.mean * 1.3, b.var_of_mean, spp=64, batches=8)
+    row2 = reference_agreement(a, biased, "s", "embree", "mitsuba")
+    assert row2["z_reject_fraction"] > 0.9 and row2["sidak_global_p"] < 1e-12
+    assert abs(row2["mean_ratio_r"] - 1 / 1.3) < 2e-3

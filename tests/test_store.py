@@ -1,0 +1,123 @@
+"""Run-folder store: atomic writes, sha256 verification, the run lock, assembly."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from harness import store
+
+
+def test_atomic_write_leaves_old_file_on_failure(tmp_path, monkeypatch):
+    p = tmp_path / "a.json"
+    store.write_json_atomic(p, {"x": 1})
+
+    def boom(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(OSError):
+        store.write_json_atomic(p, {"x": 2})
+    # the old content is intact and no temp file is left behind
+    assert json.loads(p.read_text()) == {"version": store.VERSION, "x": 1}
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["a.json"]
+
+
+def test_json_has_schema_version(tmp_path):
+    store.write_json_atomic(tmp_path / "b.json", {"a": np.float32(0.5), "b": np.arange(2)})
+    assert json.loads((tmp_path / "b.json").read_text()) == {"version": store.VERSION, "a": 0.5, "b": [0, 1]}
+
+
+def test_verify_detects_truncation_and_bitflip(tmp_path):
+    px = np.random.default_rng(1).random((4, 5, 3)).astype(np.float32)
+    p = tmp_path / "img.exr"
+    sha = store.write_exr_with_sidecar(p, px, {"spp": 1})
+    assert store.verify(p)["sha256"] == sha
+    data = p.read_bytes()
+    p.write_bytes(data[: len(data) // 2])                # truncated
+    assert store.verify(p) is None
+    flipped = bytearray(data)
+    flipped[-1] ^= 1                                     # one bit of pixel data
+    p.write_bytes(bytes(flipped))
+    assert store.verify(p) is None
+    p.write_bytes(data)
+    assert store.verify(p) is not None
+    store.sidecar_path(p).write_text("{trunc")           # a torn sidecar never verifies
+    assert store.verify(p) is None
+
+
+def test_read_json_rejects_garbage(tmp_path):
+    (tmp_path / "x.json").write_bytes(b"\x00\x01")
+    assert store.read_json(tmp_path / "x.json") is None
+    assert store.read_json(tmp_path / "missing.json") is None
+    (tmp_path / "l.json").write_text("[1, 2]")
+    assert store.read_json(tmp_path / "l.json") is None
+
+
+def test_remove_tmp_files(tmp_path):
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / ".a.exr.x1y2.tmp").write_text("partial")
+    (tmp_path / "d" / "a.exr").write_text("whole")
+    assert store.remove_tmp_files(tmp_path) == 1
+    assert [p.name for p in (tmp_path / "d").iterdir()] == ["a.exr"]
+
+
+def test_run_lock_excludes_second_holder(tmp_path):
+    with store.RunLock(tmp_path):
+        # flock conflicts between open file descriptions, so a second process is refused
+        code = ("import sys; from harness import store\n"
+                "try:\n store.RunLock(sys.argv[1]).acquire()\nexcept store.RunLockedError as e:\n"
+                " print(e); sys.exit(3)\n")
+        r = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True)
+        assert r.returncode == 3
+        assert f"pid {os.getpid()}" in r.stdout and "another samplerbench run" in r.stdout
+    # released: the same process can take it again
+    store.RunLock(tmp_path).acquire().release()
+
+
+def test_lock_released_when_holder_is_killed(tmp_path):
+    code = ("import sys, time; from harness import store\n"
+            "store.RunLock(sys.argv[1]).acquire(); print('locked', flush=True); time.sleep(60)\n")
+    p = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "locked"
+        with pytest.raises(store.RunLockedError):
+            store.RunLock(tmp_path).acquire()
+        p.kill()
+        p.wait()
+        store.RunLock(tmp_path).acquire().release()      # the kernel dropped the dead holder's lock
+    finally:
+        if p.poll() is None:
+            p.kill()
+
+
+def _row(scene, sampler, spp, seed, rmse):
+    return {"scene": scene, "renderer": "embree", "sampler": sampler, "spp": spp, "seed": seed,
+            "rmse": rmse}
+
+
+def test_assemble_sorts_rows_and_versions_csv(tmp_path):
+    import pandas as pd
+
+    rows = [_row("b", "random", 4, 0, 0.5), _row("a", "random", 16, 1, 0.25), _row("a", "random", 4, 1, 0.5)]
+    for i, r in enumerate(rows):
+        store.write_json_atomic(store.row_path(tmp_path, f"j{i}"), {"row": r})
+    (tmp_path / "rows" / "junk.json").write_text("{")        # an unreadable row is not a result
+    try:
+        store.assemble(tmp_path)
+    except Exception:  # convergence fits may need more rows than this; results.csv comes first
+        pass
+    df = pd.read_csv(tmp_path / "results.csv")
+    assert list(df.columns[:1]) == ["version"] and (df["version"] == store.VERSION).all()
+    assert list(zip(df["scene"], df["spp"])) == [("a", 4), ("a", 16), ("b", 4)]
+
+
+def test_assemble_without_rows_is_a_user_error(tmp_path):
+    from harness import UserError
+
+    with pytest.raises(UserError):
+        store.assemble(tmp_path)
