@@ -316,14 +316,42 @@ def test_render_deterministic_and_seeded(renderer):
     assert a.nan_count == 0 and a.render_seconds > 0
 
 
-def test_multipass_equals_single_pass(renderer):
-    # 4 passes of Mitsuba's integrator (advance() between them) draw exactly the
-    # same samples as one pass; only float summation order differs.
+@pytest.mark.parametrize("spp, lanes_spp, passes", [(16, 4, 4), (15, 4, 4), (7, 16, 1)])
+def test_chunked_bridge_equals_single_pass(renderer, spp, lanes_spp, passes):
+    # Chunks of samples, each given its sample offset, draw exactly the samples of
+    # one pass (15 = 4+4+4+3 too); only float summation order differs.
     sc = load_scene("cornell-box", resolution=16)
-    one = renderer.render(sc, "random", {}, 16, 2)
-    multi = mr.MitsubaRenderer(max_lanes=16 * 16 * 4).render(sc, "random", {}, 16, 2)
-    assert multi.metadata["passes"] == 4 and one.metadata["passes"] == 1
+    one = renderer.render(sc, "random", {}, spp, 2)
+    multi = mr.MitsubaRenderer(max_lanes=16 * 16 * lanes_spp).render(sc, "random", {}, spp, 2)
+    assert multi.metadata["passes"] == passes and one.metadata["passes"] == 1
     np.testing.assert_allclose(multi.pixels, one.pixels, rtol=1e-5, atol=1e-6)
+
+
+def test_mitsuba_passes_call_advance(renderer, mi):
+    # Mitsuba's own multi-pass rendering (integrator samples_per_pass) calls
+    # advance() between passes; the bridge continues the index there, so 4 passes
+    # of 4 equal one pass of 16.
+    sc = load_scene("cornell-box", resolution=16)
+    ms = renderer.mitsuba_scene(sc)
+    out = []
+    with mr._quiet_log(mi):
+        for spp_pass in (None, 4):
+            sd = renderer.sampler_dict("random", {}, 16, 5, 256)
+            sensor = mi.load_dict(mr.sensor_dict(mi, sc.camera, sd))
+            integ = mi.load_dict(mr.integrator_dict(sc.integrator, spp_pass))
+            out.append(np.array(mi.render(ms, sensor=sensor, integrator=integ, spp=16, seed=5)))
+    np.testing.assert_allclose(out[1], out[0], rtol=1e-5, atol=1e-6)
+
+
+def test_native_multipass(renderer):
+    # Natives render in Mitsuba's equal passes; 64 spp in 4 passes of 16 has the
+    # same expectation.  The image mean at 32x32 x 64 spp has a standard deviation
+    # of ~1 % across seeds (measured: 0.0015 / 0.147), so 5 % is ~5 sigma.
+    sc = load_scene("cornell-box", resolution=32)
+    one = renderer.render(sc, "mitsuba:independent", {}, 64, 2)
+    multi = mr.MitsubaRenderer(max_lanes=32 * 32 * 16).render(sc, "mitsuba:independent", {}, 64, 2)
+    assert multi.metadata["passes"] == 4
+    assert abs(multi.pixels.mean() / one.pixels.mean() - 1) < 0.05
 
 
 @pytest.mark.slow

@@ -405,14 +405,17 @@ class MitsubaRenderer:
         Dr.Jit worker threads (``dr.set_thread_count``); default: all cores.
     max_lanes : int
         Largest ``pixels x samples`` per kernel launch; higher spp renders in
-        several passes of Mitsuba's integrator (the bridge continues the sample
-        index across passes, native samplers do their own bookkeeping).
+        passes.  Shared samplers: one ``mi.render`` call per chunk of samples, each
+        given its sample offset (any spp).  Native samplers: Mitsuba's own
+        equal-sized passes (``samples_per_pass``, the largest divisor of spp that
+        fits), in which the sampler keeps its bookkeeping.
 
     Notes
     -----
-    ``Image.nan_count`` counts *pixels* whose value is NaN/Inf: Mitsuba accumulates
-    samples inside its kernels and does not report individual invalid samples, so
-    per-sample counts are not available from this renderer.
+    ``Image.nan_count`` counts *pixels* whose value is NaN/Inf (such pixels are set
+    to 0): Mitsuba accumulates samples inside its kernels and does not report
+    individual invalid samples, so per-sample counts are not available from this
+    renderer (``metadata['nan_count_unit'] = 'pixels'``).
     """
 
     name = "mitsuba"
@@ -554,22 +557,42 @@ class MitsubaRenderer:
             bridge_class(mi)  # registers the plugin for this variant
         cam = scene.camera
         npix = int(cam.width) * int(cam.height)
-        sd = self.sampler_dict(sampler_name, sampler_params, spp, seed, npix)
-
         mscene = self.mitsuba_scene(scene)
-        per_pass = _largest_divisor_at_most(spp, max(1, self.max_lanes // npix))
-        n_passes = spp // per_pass
+        lanes_spp = max(1, self.max_lanes // npix)  # samples per pixel one launch may hold
         t0 = time.perf_counter()
         # Mitsuba warns when it rounds a native sample count (we refuse instead) and
         # on the deprecated 'samples_per_pass', which is what makes it call
         # Sampler.advance() between passes; neither belongs in every render's log.
         with _quiet_log(mi):
-            sensor = mi.load_dict(sensor_dict(mi, cam, sd))
             if is_native(sampler_name):
+                # Native samplers keep their own sample bookkeeping across passes only
+                # inside one mi.render call: use Mitsuba's equal-sized passes.
+                per_pass = _largest_divisor_at_most(spp, lanes_spp)
+                n_passes = spp // per_pass
+                sd = self.sampler_dict(sampler_name, sampler_params, spp, seed, npix)
+                sensor = mi.load_dict(sensor_dict(mi, cam, sd))
                 self._check_native_count(mi, sampler_name, sensor.sampler(), spp)
-            integ = mi.load_dict(integrator_dict(scene.integrator, per_pass if n_passes > 1 else None))
-            img = mi.render(mscene, sensor=sensor, integrator=integ, spp=spp, seed=seed)
-            pixels = np.array(img, dtype=np.float32)
+                integ = mi.load_dict(integrator_dict(scene.integrator,
+                                                     per_pass if n_passes > 1 else None))
+                img = mi.render(mscene, sensor=sensor, integrator=integ, spp=spp, seed=seed)
+                pixels = np.array(img, dtype=np.float32)
+            else:
+                # The bridge: one mi.render call per chunk of at most lanes_spp samples,
+                # each told its sample offset, so indices [0, spp) are used exactly once
+                # whatever spp's divisors (the shared sampler sees spp = the total).
+                integ = mi.load_dict(integrator_dict(scene.integrator))
+                acc = None
+                n_passes = 0
+                for offset in range(0, spp, lanes_spp):
+                    chunk = min(lanes_spp, spp - offset)
+                    sd = self.sampler_dict(sampler_name, sampler_params, chunk, seed, npix,
+                                           sample_offset=offset, total_spp=spp)
+                    sensor = mi.load_dict(sensor_dict(mi, cam, sd))
+                    part = np.array(mi.render(mscene, sensor=sensor, integrator=integ,
+                                              spp=chunk, seed=seed), dtype=np.float64)
+                    acc = part * chunk if acc is None else acc + part * chunk
+                    n_passes += 1
+                pixels = (acc / spp).astype(np.float32)
         seconds = time.perf_counter() - t0
         if pixels.ndim != 3 or pixels.shape[2] < 3:
             raise RendererError(f"Mitsuba returned an image of shape {pixels.shape}")
@@ -577,7 +600,7 @@ class MitsubaRenderer:
         bad = ~np.isfinite(pixels).all(axis=2)
         nan_count = int(bad.sum())
         if nan_count:
-            pixels[bad] = 0.0
+            pixels[bad] = 0.0  # counted, and kept out of downstream means as 0
 
         meta = {
             "scene": scene.name,
