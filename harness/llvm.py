@@ -134,11 +134,42 @@ def find_llvm() -> str:
     return str(found[0])
 
 
+def loaded_llvm() -> str | None:
+    """Path of the libLLVM already mapped into this process (Linux), else None.
+
+    ``import drjit`` loads the library at import time, so once Dr.Jit is imported
+    the variable no longer matters; this tells which library it got.
+    """
+    try:
+        with open("/proc/self/maps") as f:
+            for line in f:
+                parts = line.split()
+                if len(parts) >= 6 and "libLLVM" in os.path.basename(parts[-1]):
+                    return parts[-1]
+    except OSError:
+        pass
+    return None
+
+
 def ensure_llvm() -> str:
     """Set ``$DRJIT_LIBLLVM_PATH`` (if unset) to :func:`find_llvm`'s answer; returns it.
 
-    Call before the first LLVM-variant Dr.Jit array is created.  Idempotent.
+    Must run before ``import drjit`` (which loads LLVM at import time).  Idempotent.
+
+    Raises
+    ------
+    RendererError
+        If Dr.Jit was already imported and got a library known to crash (LLVM 15);
+        raised instead of letting the first kernel compilation abort the process.
     """
     path = find_llvm()
     os.environ.setdefault(ENV, path)
+    if "drjit" in sys.modules:
+        got = loaded_llvm()
+        major = llvm_major(got) if got else None
+        if major in BAD_MAJORS and os.path.realpath(os.environ[ENV]) != os.path.realpath(got):
+            raise RendererError(
+                f"drjit was imported before {ENV} was set and loaded {got} (LLVM {major} "
+                f"{BAD_MAJORS[major]}); set {ENV}={path} in the environment, or call "
+                "harness.llvm.ensure_llvm() before importing drjit", key=ENV, allowed=INSTALL_HINT)
     return os.environ[ENV]

@@ -83,3 +83,44 @@ def test_this_install_finds_a_library(monkeypatch):
     assert os.path.isfile(path)
     assert llvm.llvm_major(path) not in llvm.BAD_MAJORS
     assert "LLVM" in Path(path).name
+
+
+def _run(code, env_unset=True):
+    import subprocess
+    import sys
+
+    env = dict(os.environ)
+    if env_unset:
+        env.pop(llvm.ENV, None)
+    root = Path(__file__).resolve().parents[1]
+    env["PYTHONPATH"] = str(root) + os.pathsep + env.get("PYTHONPATH", "")
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          timeout=120, cwd=root)
+
+
+@pytest.mark.mitsuba
+def test_renderer_starts_without_the_variable():
+    # "Install and start": a fresh process with DRJIT_LIBLLVM_PATH unset finds the
+    # library itself and compiles a kernel (LLVM 15 would abort the process here).
+    code = ("from harness.renderers.mitsuba import load_mitsuba; mi = load_mitsuba();"
+            "import numpy as np, drjit as dr; x = dr.arange(mi.Float, 10) * 2;"
+            "print(float(dr.sum(x)[0]))")
+    out = _run(code)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().endswith("90.0")
+
+
+@pytest.mark.mitsuba
+def test_drjit_imported_too_early_is_an_error_not_a_crash():
+    if not any(llvm.llvm_major(p) in llvm.BAD_MAJORS for p in llvm._system_candidates()):
+        pytest.skip("no known-bad system LLVM for Dr.Jit to pick up by default here")
+    code = ("import drjit\n"
+            "from harness import RendererError\n"
+            "from harness.renderers.mitsuba import MitsubaRenderer\n"
+            "try:\n    MitsubaRenderer().version()\nexcept RendererError as e:\n    print('RendererError', e)\n")
+    out = _run(code)
+    if "RendererError" not in out.stdout:
+        loaded = out.stdout + out.stderr
+        pytest.skip(f"drjit did not pick a known-bad LLVM by default here ({loaded[-200:]})")
+    assert out.returncode == 0
+    assert "ensure_llvm" in out.stdout
