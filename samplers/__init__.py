@@ -13,3 +13,6 @@ __all__ = ["Sampler", "SamplerError", "create", "get_class", "names", "register"
 from . import halton  # noqa: F401,E402  (registers halton, halton_fixed)
 from . import stratified  # noqa: F401,E402
 from . import sobol  # noqa: F401,E402
+from . import lattice  # noqa: F401,E402
+from . import pmj02  # noqa: F401,E402
+from . import zsobol  # noqa: F401,E402

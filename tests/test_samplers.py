@@ -272,6 +272,94 @@ class TestSobol(SamplerContract):
         assert abs(np.corrcoef(v, s.sample(px, ix, 0))[0, 1]) < 5 / np.sqrt(v.size)
 
 
+class TestLattice(SamplerContract):
+    name = "lattice"
+
+    @pytest.mark.parametrize("n", [7, 10, 64, 256])
+    def test_rank1_lattice_structure(self, n):
+        # after removing the pixel's shift, x_d * n is the integer (i z_d mod n): every 1-D
+        # projection has one point per interval [j/n, (j+1)/n) (gcd(z_d, n) = 1)
+        from samplers.lattice import generating_vector
+        z = generating_vector(n)
+        assert all(np.gcd(int(c), n) == 1 for c in z) and z[0] == 1
+        s = self.make(spp=n)
+        px, ix = grid(3, n)
+        for d in (0, 1, 4):
+            v = s.sample(px, ix, d).astype(np.float64).reshape(3, n)
+            for p in range(3):
+                k = np.rint(((v[p] - v[p, 0]) % 1.0) * n).astype(int) % n
+                np.testing.assert_array_equal(k, (np.arange(n) * int(z[d])) % n)
+
+    def test_cbc_beats_random_generating_vectors(self):
+        # the CBC vector's P_2 criterion must beat the median of random vectors (n = 64)
+        from samplers.lattice import generating_vector
+        n, dims = 64, 6
+        k = np.arange(n)
+
+        def p2(z):
+            x = (k[:, None] * np.asarray(z)[None, :dims] % n) / n
+            w = 0.8 ** np.arange(dims)
+            return np.prod(1 + w * 2 * np.pi**2 * (x * x - x + 1 / 6), axis=1).mean() - 1
+        rng = np.random.default_rng(0)
+        odd = np.arange(1, n, 2)
+        rand = [p2(np.concatenate([[1], rng.choice(odd, dims - 1)])) for _ in range(200)]
+        assert p2(generating_vector(n)) < np.median(rand)
+
+    def test_needs_spp_and_limit(self):
+        with pytest.raises(ValueError, match="needs spp"):
+            samplers.create("lattice")
+        with pytest.raises(SamplerError, match="too large"):
+            samplers.create("lattice", spp=2**25)
+
+
+class TestPMJ02(SamplerContract):
+    name = "pmj02"
+
+    @pytest.mark.parametrize("m", [2, 5, 8])
+    def test_every_pair_and_prefix_is_a_net(self, m):
+        # progressive: each power-of-two prefix of a pixel's samples is a (0, k, 2)-net,
+        # in every dimension pair (Christensen et al. 2018, sec. 3)
+        from samplers.analysis import elementary_intervals
+        s = self.make(spp=2**m)
+        px, ix = grid(3, 2**m)
+        for d in (0, 2, 10):
+            uv = s.sample_2d(px, ix, d).reshape(3, 2**m, 2)
+            for p in range(3):
+                for k in range(m + 1):
+                    assert not elementary_intervals(uv[p, :2**k], k).any(), (d, p, k)
+
+    def test_warns_on_non_power_of_two(self):
+        with pytest.warns(UserWarning, match="power of two"):
+            samplers.create("pmj02", spp=12)
+
+
+class TestZSobol(SamplerContract):
+    name = "zsobol"
+    params = {"width": 16, "height": 8}
+
+    def test_morton_blocks_form_one_net(self):
+        # Ahmed & Wonka 2020: the 4 pixels of an aligned 2x2 Morton block hold consecutive
+        # samples of one (0,2)-sequence, so together they are a (0, m+2, 2)-net
+        from samplers.analysis import elementary_intervals
+        s = self.make(spp=16)
+        w = self.params["width"]
+        for bx, by in ((0, 0), (2, 4), (6, 2)):
+            block = np.array([by * w + bx, by * w + bx + 1, (by + 1) * w + bx, (by + 1) * w + bx + 1], U32)
+            px = np.repeat(block, 16)
+            ix = np.tile(np.arange(16, dtype=U32), 4)
+            for d in (0, 2):
+                assert not elementary_intervals(s.sample_2d(px, ix, d), 6).any()
+                assert not elementary_intervals(s.sample_2d(px[:16], ix[:16], d), 4).any()
+
+    def test_needs_width_and_fits_32_bits(self):
+        with pytest.raises(SamplerError, match="needs the image width"):
+            samplers.create("zsobol", spp=4)
+        with pytest.raises(SamplerError, match="32"):
+            samplers.create("zsobol", spp=2**13, width=1024, height=1024)
+        with pytest.raises(ValueError, match="width"):
+            samplers.create("zsobol", spp=4, width=0)
+
+
 # --------------------------------------------------------------------------- published values
 def test_halton_published_values():
     # Halton (1960) points in bases (2, 3) for indices 1..9, as listed e.g. by Niederreiter
@@ -380,7 +468,8 @@ def _drjit_llvm():
         return None
 
 
-ALL_CONFIGS = [("random", {}), ("fixed", {}), ("stratified", {}), ("halton_fixed", {}), ("sobol", {})] + [
+ALL_CONFIGS = [("random", {}), ("fixed", {}), ("stratified", {}), ("halton_fixed", {}), ("sobol", {}),
+               ("lattice", {}), ("pmj02", {}), ("zsobol", {"width": 64, "height": 64})] + [
     ("halton", {"randomization": r}) for r in ("none", "rotation", "permute", "owen")]
 
 

@@ -100,3 +100,16 @@ def test_fixed_sequences_give_identical_error_in_every_pixel(name):
     uv = s.sample_2d(px, ix, 0).astype(np.float64)
     err = f(uv[:, 0], uv[:, 1]).reshape(64, n).mean(1) - exact
     assert np.ptp(err) == 0.0 and err[0] != 0.0
+
+
+@pytest.mark.parametrize("name,params", [("pmj02", {}), ("zsobol", {"width": 32, "height": 32})])
+def test_other_owen_nets_smooth_rate(name, params):
+    # both give each pixel an Owen-scrambled (0, m, 2)-net at N = 2^m: Owen 1997, ~N^-3
+    assert slope(name, params, "smooth") < -2.5
+
+
+def test_shifted_lattice_smooth_rate():
+    # randomly shifted lattice on a smooth but non-periodic integrand: the boundary
+    # discontinuity of the periodic extension limits the rate to about N^-2 (Sloan & Joe
+    # 1994, ch. 4; measured -1.9)
+    assert -2.3 < slope("lattice", {}, "smooth") < -1.6
