@@ -233,7 +233,8 @@ class ExperimentConfig(_Strict):
         description="spp levels: a list, or {min, max, factor}")
     seeds: int | list[int] = Field(3, description="number of seeds (0..n-1) or an explicit list")
     reference: ReferenceSpec = Field(default_factory=ReferenceSpec)
-    metrics: list[str] | None = Field(None, description="metric columns to keep (default: all)")
+    metrics: list[str] | None = Field(
+        None, description="convergence-curve metrics to fit (harness.convergence.METRICS; default: its defaults)")
     executor: ExecutorSpec = Field(default_factory=ExecutorSpec)
     report: bool = Field(True, description="build the HTML report at the end")
 
@@ -647,14 +648,10 @@ def _check_sampler_params(s: SamplerSpec, i, err, lines):
 
 
 def _metric_names() -> list[str]:
-    try:
-        import harness.metrics as m
-    except ImportError:
-        return []
-    names = getattr(m, "METRIC_NAMES", None) or getattr(m, "metric_names", None)
-    if callable(names):
-        names = names()
-    return list(names or [])
+    """Curve metrics the convergence fitter knows (``metrics:`` selects among them)."""
+    from harness.convergence import METRICS
+
+    return list(METRICS)
 
 
 def json_schema() -> dict:

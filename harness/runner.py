@@ -144,9 +144,6 @@ def execute(job: dict) -> dict:
     reference = _reference(ref["mean"], ref["var"], ref["spp"], ref["batches"], ref["mean_sha256"])
     image = Image(pixels=pixels, metadata=meta, nan_count=nan_count, render_seconds=render_seconds)
     metrics = compute_row(image, reference, seed=job["seed"])
-    if job.get("metrics"):
-        keep = set(job["metrics"])
-        metrics = {k: v for k, v in metrics.items() if k in keep}
     row = {**job["row"], "renderer_version": meta.get("renderer_version"),
            "width": int(pixels.shape[1]), "height": int(pixels.shape[0]),
            "render_seconds": float(render_seconds), "nan_count": int(nan_count),
@@ -326,11 +323,10 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                             "sampler": {"name": s.name, "params": dict(s.params), "key": s.key},
                             "spp": spp, "seed": seed, "out": str(run_dir / rel),
                             "row_out": str(store.row_path(run_dir, jid)), "ref": ref_key,
-                            "metrics": cfg.metrics, "cost": npx * spp,
+                            "cost": npx * spp,
                             "row": {"experiment": cfg.experiment, "job_id": jid, "scene": sc.key,
                                     "scene_hash": scene_hash[sc.key], "renderer": r.key,
-                                    "renderer_name": r.name, "sampler": s.key, "label": s.key,
-                                    "sampler_name": s.name,
+                                    "renderer_name": r.name, "sampler": s.name, "label": s.key,
                                     "sampler_params": json.dumps(s.params, sort_keys=True),
                                     "spp": spp, "seed": seed, "exr": rel,
                                     "reference_renderer": ref_key[1], "reference_spp": rcfg.spp,
@@ -397,41 +393,52 @@ def combine_reference(rp: RefPlan, cache_dir: Path) -> dict:
 def reference_agreement(a, b, scene: str, ra: str, rb: str, alpha: float = 0.01) -> dict:
     """Compare two independent converged references of one scene (one CSV row).
 
-    Per pixel and channel, ``z = (a - b) / sqrt(var_a + var_b)`` is standard normal if
-    both estimate the same expectation.  Reported: the per-channel ratio of image means,
-    the fraction of pixels with a two-sided p-value below ``alpha`` (expected: ``alpha``),
-    and the Šidák-corrected global p-value over all pixels, as in Mitsuba 3's
-    statistical image regression tests [1]_.
+    Per pixel and channel, ``t = (a - b) / sqrt(var_a + var_b)`` with the batch-means
+    variances of the two means.  The variances are estimated from few batches, so
+    ``t`` follows Student's t with the Welch–Satterthwaite degrees of freedom [2]_
+    rather than a normal law (with 4 batches a normal Z-test would reject about four
+    times too often).  Reported: the per-channel ratio of image means, the fraction of
+    pixel-channels with a two-sided p-value below ``alpha`` (expected: ``alpha`` when
+    both renderers compute the same image), the mean ``|t|`` and the Šidák-corrected
+    global p-value over all pixel-channels, as in Mitsuba 3's statistical image
+    regression tests [1]_.
 
     References
     ----------
     .. [1] Mitsuba 3, ``src/python/python/testing.py`` (Z-test with Šidák correction);
        Z. Šidák, "Rectangular confidence regions for the means of multivariate normal
        distributions", JASA 62(318), 1967.
+    .. [2] B. L. Welch, "The generalization of 'Student's' problem when several
+       different population variances are involved", Biometrika 34, 1947.
     """
     import numpy as np
     from scipy import stats
 
     ma, va = np.asarray(a.mean, np.float64), np.asarray(a.var_of_mean, np.float64)
     mb, vb = np.asarray(b.mean, np.float64), np.asarray(b.var_of_mean, np.float64)
-    sd = np.sqrt(va + vb)
-    ok = sd > 0
-    z = np.zeros_like(ma)
-    z[ok] = (ma[ok] - mb[ok]) / sd[ok]
-    # pixels where both references are exactly equal with zero variance (e.g. background) agree
-    p = 2.0 * stats.norm.sf(np.abs(z))
-    p[~ok & (ma != mb)] = 0.0
+    v = va + vb
+    ok = v > 0
+    t = np.zeros_like(ma)
+    t[ok] = (ma[ok] - mb[ok]) / np.sqrt(v[ok])
+    dfa, dfb = max(a.batches - 1, 1), max(b.batches - 1, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        df = np.where(ok, v ** 2 / (va ** 2 / dfa + vb ** 2 / dfb), 1.0)
+    p = 2.0 * stats.t.sf(np.abs(t), np.maximum(df, 1.0))
+    # zero variance on both sides: equal values agree, different ones cannot
+    p[~ok] = np.where(ma[~ok] == mb[~ok], 1.0, 0.0)
     pmin = float(p.min()) if p.size else 1.0
     n = p.size
     global_p = float(-np.expm1(n * np.log1p(-pmin))) if pmin < 1 else 1.0
     row = {"version": store.VERSION, "scene": scene, "renderer_a": ra, "renderer_b": rb,
-           "spp_a": a.spp, "spp_b": b.spp, "batches_a": a.batches, "batches_b": b.batches}
+           "reference_spp_a": a.spp * a.batches, "reference_spp_b": b.spp * b.batches,
+           "batches_a": a.batches, "batches_b": b.batches}
     for c, name in enumerate("rgb"):
         sa, sb = float(ma[..., c].mean()), float(mb[..., c].mean())
         row[f"mean_ratio_{name}"] = sa / sb if sb != 0 else float("nan")
-    row["z_alpha"] = alpha
-    row["z_reject_fraction"] = float((p < alpha).mean())
-    row["z_abs_mean"] = float(np.abs(z).mean())
+    row["test"] = "welch-t"
+    row["alpha"] = alpha
+    row["reject_fraction"] = float((p < alpha).mean())
+    row["t_abs_mean"] = float(np.abs(t).mean())
     row["sidak_global_p"] = global_p
     diff = ma - mb
     row["rel_rmse"] = float(np.sqrt((diff ** 2).mean()) / max(np.abs(mb).mean(), 1e-12))

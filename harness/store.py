@@ -301,7 +301,7 @@ def assemble(run_dir) -> dict:
     if not rows:
         raise UserError("run folder has no result rows (rows/*.json)", file=str(run_dir))
     df = pd.DataFrame(rows)
-    order = [c for c in ("scene", "renderer", "sampler", "spp", "seed") if c in df.columns]
+    order = [c for c in ("scene", "renderer", "label", "sampler", "spp", "seed") if c in df.columns]
     df = df.sort_values(order, kind="stable").reset_index(drop=True)
     out = {"results": write_csv_atomic(run_dir / "results.csv", df), "rows": len(df)}
     try:
@@ -311,6 +311,19 @@ def assemble(run_dir) -> dict:
 
         warnings.warn("harness.convergence is not available: convergence.csv not written", stacklevel=2)
         return out
-    conv = fit_curves(df)
+    metrics = _config_metrics(run_dir)
+    conv = fit_curves(df, metrics=metrics) if metrics else fit_curves(df)
     out["convergence"] = write_csv_atomic(run_dir / "convergence.csv", conv)
     return out
+
+
+def _config_metrics(run_dir: Path) -> list | None:
+    """The ``metrics:`` list of the run's resolved config.yaml (None: fitter defaults)."""
+    import yaml
+
+    try:
+        cfg = yaml.safe_load((Path(run_dir) / "config.yaml").read_text())
+    except (OSError, yaml.YAMLError):
+        return None
+    m = cfg.get("metrics") if isinstance(cfg, dict) else None
+    return list(m) if isinstance(m, list) and m else None

@@ -73,7 +73,7 @@ def test_run_folder_layout(tiny_run, capsys):
         assert (meta["spp"], meta["seed"]) == (r["row"]["spp"], r["row"]["seed"])
     df = pd.read_csv(out / "results.csv")
     assert len(df) == 8 and df["job_id"].is_unique and (df["version"] == store.VERSION).all()
-    assert set(df["sampler"]) == {"random", "halton-owen"}
+    assert set(df["label"]) == {"random", "halton-owen"} and set(df["sampler"]) == {"random", "halton"}
     ref = out / "references" / "soft-shadow" / "embree.exr"
     meta = json.loads((out / "references" / "soft-shadow" / "embree.json").read_text())
     assert store.sha256_file(ref) == meta["mean_sha256"] and (meta["spp"], meta["batches"]) == (64, 4)
@@ -237,25 +237,32 @@ def test_two_workers_give_identical_images(tiny_run, tmp_path):
         assert r1[k]["row"]["mse"] == r2[k]["row"]["mse"]
 
 
-def test_reference_agreement_z_test_statistics():
-    """Two independent estimates of one image: rejection rate ~ alpha; a 30% bias: ~all."""
+def test_reference_agreement_statistics():
+    """Two independent batch-means references of one image: rejection rate ~ alpha;
+    a 30% bias: nearly every pixel rejected."""
     from harness.metrics import Reference
     from harness.runner import reference_agreement
 
     rng = np.random.default_rng(7)
-    mu = rng.uniform(0.2, 1.0, (64, 64, 3))
-    sd = 0.01
-    a = Reference(mu + rng.normal(0, sd, mu.shape), np.full(mu.shape, sd**2), spp=64, batches=8)
-    b = Reference(mu + rng.normal(0, sd, mu.shape), np.full(mu.shape, sd**2), spp=64, batches=8)
+    mu = rng.uniform(0.2, 1.0, (48, 48, 3))
+    sd, B = 0.05, 4          # per-batch noise; 4 batches as in the shipped configs' smallest
+    ref = lambda scale=1.0: Reference.from_batches(  # noqa: E731
+        [scale * (mu + rng.normal(0, sd, mu.shape)) for _ in range(B)], spp=16)
+    a, b = ref(), ref()
     row = reference_agreement(a, b, "s", "embree", "mitsuba", alpha=0.01)
     n = mu.size
-    # binomial(n, 0.01): 5 standard deviations of the rejection fraction
-    assert abs(row["z_reject_fraction"] - 0.01) < 5 * np.sqrt(0.01 * 0.99 / n)
+    # Welch's t is exact here up to the Satterthwaite approximation (equal variances:
+    # df = 2(B-1) exactly); binomial(n, 0.01): 5 standard deviations of the fraction
+    assert abs(row["reject_fraction"] - 0.01) < 5 * np.sqrt(0.01 * 0.99 / n)
     for c in "rgb":
-        assert abs(row[f"mean_ratio_{c}"] - 1) < 1e-3     # sd / sqrt(n) relative noise ~ 1e-4
-    assert row["sidak_global_p"] > 1e-3
-    # +30%: the smallest shift, 0.3 * 0.2 = 0.06, is 4.2 sigma of the difference (sd*sqrt(2))
-    biased = Reference(b.mean * 1.3, b.var_of_mean, spp=64, batches=8)
+        # relative noise of an image mean: sd / sqrt(B * n/3) / 0.6 ~ 6e-4; 5 sigma
+        assert abs(row[f"mean_ratio_{c}"] - 1) < 3e-3
+    assert row["sidak_global_p"] > 0.05     # H0 true: the global p-value is uniform
+    assert (row["reference_spp_a"], row["batches_a"]) == (64, 4)
+    biased = ref(scale=1.3)
     row2 = reference_agreement(a, biased, "s", "embree", "mitsuba")
-    assert row2["z_reject_fraction"] > 0.9 and row2["sidak_global_p"] < 1e-12
-    assert abs(row2["mean_ratio_r"] - 1 / 1.3) < 2e-3
+    # smallest shift 0.3 * 0.2 = 0.06 against sd(diff) = 0.05 * sqrt(2/4) = 0.035: t ~ 1.7
+    # at the darkest pixels, > 8 at the brightest; most pixel-channels reject at 1%.
+    # (t with 6 dof has heavy tails, so the Sidak p of one extreme pixel stays ~1e-3)
+    assert row2["reject_fraction"] > 0.5 and row2["sidak_global_p"] < 0.01
+    assert abs(row2["mean_ratio_r"] - 1 / 1.3) < 3e-3

@@ -129,16 +129,21 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
         if (run_dir / "convergence.csv").exists():
             conv = pd.read_csv(run_dir / "convergence.csv")
         t = Table(title="summary (error at the highest spp, mean over seeds)")
-        metric = next((m for m in ("relmse", "rmse", "mse") if m in df.columns), None)
+        metric = next((m for m in ("rmse_corrected", "relmse", "rmse", "mse") if m in df.columns), None)
         for c in ("scene", "renderer", "sampler", "images", "render s", f"{metric or 'metric'} @max spp",
                   "slope"):
             t.add_column(c)
-        for (sk, rk, lk), g in df.groupby(["scene", "renderer", "sampler"], sort=True):
+        lab = "label" if "label" in df.columns else "sampler"
+        for (sk, rk, lk), g in df.groupby(["scene", "renderer", lab], sort=True):
             top = g[g["spp"] == g["spp"].max()]
             val = f"{top[metric].mean():.4g}" if metric else "-"
             slope = "-"
             if conv is not None and {"scene", "renderer", "sampler", "slope"} <= set(conv.columns):
-                c = conv[(conv["scene"] == sk) & (conv["renderer"] == rk) & (conv["sampler"] == lk)]
+                name = g["sampler"].iloc[0]
+                params = str(g["sampler_params"].iloc[0]) if "sampler_params" in g.columns else ""
+                c = conv[(conv["scene"] == sk) & (conv["renderer"] == rk) & (conv["sampler"] == name)]
+                if "sampler_params" in c.columns and len(c["sampler_params"].unique()) > 1:
+                    c = c[c["sampler_params"].fillna("").astype(str) == params]
                 if "metric" in c.columns and metric in set(c["metric"]):
                     c = c[c["metric"] == metric]
                 if len(c):

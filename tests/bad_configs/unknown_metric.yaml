@@ -1,4 +1,4 @@
-# expect: unknown metric
+# expect: unknown metric 'psnrr'
 experiment: bad
 resolution: 16
 scenes:

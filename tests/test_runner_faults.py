@@ -1,0 +1,127 @@
+"""Faults that really happen: SIGKILL mid-run, Ctrl-C, a second concurrent run.
+
+Each test starts ``samplerbench run`` as a separate process group (like a shell job),
+waits until some jobs have finished, then kills or interrupts the whole group.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from harness import store
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# 2 scenes x 3 samplers x 4 spp x 4 seeds = 96 jobs: long enough to be interrupted
+CFG = """experiment: faults
+resolution: 16
+cache: {cache}
+scenes: [soft-shadow, checker-plane]
+renderers: [embree]
+samplers: [random, stratified, {{name: halton, params: {{randomization: owen}}}}]
+spp: [4, 16, 64, 256]
+seeds: 4
+reference: {{spp: 256, batches: 4}}
+executor: {{kind: local, workers: 2}}
+"""
+N_JOBS = 96
+
+
+def _start(cfg, out, *extra):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.Popen([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
+                             "--no-report", *extra], cwd=ROOT, env=env, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _rows(out: Path) -> dict:
+    d = out / "rows"
+    return {p.stem: json.loads(p.read_text()) for p in d.glob("*.json")} if d.is_dir() else {}
+
+
+def _wait_rows(proc, out, n, timeout=120):
+    t0 = time.monotonic()
+    while len(_rows(out)) < n:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < timeout, "run made no progress"
+        time.sleep(0.05)
+
+
+def _tmp_files(*roots):
+    return [p for r in roots if Path(r).exists() for p in Path(r).rglob(f"*{store.TMP_SUFFIX}")]
+
+
+@pytest.fixture
+def cfg(tmp_path):
+    p = tmp_path / "faults.yaml"
+    p.write_text(CFG.format(cache=tmp_path / "cache"))
+    return p
+
+
+@pytest.mark.slow
+def test_sigkill_then_resume(cfg, tmp_path):
+    out = tmp_path / "run"
+    proc = _start(cfg, out)
+    try:
+        _wait_rows(proc, out, 12)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)       # the parent and its pool workers
+        proc.wait()
+        proc.communicate()
+    survived = {k: v for k, v in _rows(out).items()
+                if store.sha256_file(out / v["exr"]) == v["exr_sha256"]}
+    assert 12 <= len(survived) < N_JOBS
+    r = subprocess.run([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
+                        "--no-report", "--quiet"], cwd=ROOT, capture_output=True, text=True,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert r.returncode == 0, r.stderr
+    after = _rows(out)
+    assert len(after) == N_JOBS
+    df = pd.read_csv(out / "results.csv")
+    assert len(df) == N_JOBS and df["job_id"].is_unique       # every job exactly once
+    # nothing that had finished was recomputed: same attempt id, same image
+    for k, v in survived.items():
+        assert after[k]["attempt"] == v["attempt"], k
+    assert f"{N_JOBS - len(survived)} rendered, {len(survived)} cached" in r.stdout
+    assert not _tmp_files(out, tmp_path / "cache")            # killed writers' temp files removed
+    for v in after.values():
+        assert store.verify(out / v["exr"])["sha256"] == v["exr_sha256"]
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(cfg, tmp_path):
+    out = tmp_path / "run"
+    proc = _start(cfg, out)
+    try:
+        _wait_rows(proc, out, 6)
+        # a second run into the same folder while the first is alive: refused by the lock
+        second = subprocess.run([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
+                                 "--no-report"], cwd=ROOT, capture_output=True, text=True,
+                                env=dict(os.environ, PYTHONPATH=str(ROOT)))
+        assert second.returncode == 2
+        assert "another samplerbench run is writing into this run folder" in second.stderr
+        assert f"pid {proc.pid}" in second.stderr and "Traceback" not in second.stderr
+        os.killpg(proc.pid, signal.SIGINT)        # what a terminal's Ctrl-C sends
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert not _tmp_files(out, tmp_path / "cache")            # no partial files anywhere
+    for exr in (out / "renders").rglob("*.exr"):
+        assert store.verify(exr) is not None, exr              # every image present is whole
+    rows = _rows(out)
+    assert 6 <= len(rows) < N_JOBS
+    for v in rows.values():
+        assert store.sha256_file(out / v["exr"]) == v["exr_sha256"]
+    # the workers are gone and the lock is free again
+    store.RunLock(out).acquire().release()
