@@ -493,3 +493,27 @@ def test_numpy_equals_drjit_llvm(name, params, spp):
     np.testing.assert_array_equal(got.numpy(), want)
     got3 = s.sample(llvm.UInt32(px), llvm.UInt32(ix), 3)
     np.testing.assert_array_equal(got3.numpy(), s.sample(px, ix, 3))
+
+
+def test_drjit_symbolic_loop_with_dimension_state():
+    # the Mitsuba bridge keeps the dimension counter in Dr.Jit state inside symbolic loops:
+    # every sampler must trace there (no Python branching on array values) and give the
+    # numpy values; the loop sums u * 2^24 as integers, exact for 24-bit values
+    if _drjit_llvm() is None:
+        pytest.skip("drjit.llvm cannot load (set DRJIT_LIBLLVM_PATH to a libLLVM.so)")
+    import drjit as dr
+    from drjit.llvm.ad import UInt32
+    n = 1000
+    px = np.arange(n, dtype=U32) % 97
+    ix = (np.arange(n, dtype=U32) * 7) % 16
+    for name, params in ALL_CONFIGS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            s = samplers.create(name, seed=5, spp=16, **params)
+        P, I = UInt32(px), UInt32(ix)
+
+        def body(dim, acc):
+            return dim + 1, acc + UInt32(s.sample(P, I, dim) * 16777216.0)
+        _, acc = dr.while_loop(state=(UInt32(0), UInt32(0)), cond=lambda dim, acc: dim < 6, body=body)
+        want = sum((s.sample(px, ix, d) * 16777216.0).astype(np.uint64) for d in range(6))
+        np.testing.assert_array_equal(acc.numpy().astype(np.uint64), want, err_msg=name)
