@@ -245,8 +245,14 @@ def test_agrees_with_mitsubas_own_cornell_box(renderer, mi):
 # The bridge
 # ---------------------------------------------------------------------------
 
+def _size_params(name):
+    # Samplers that take the image size (zsobol) get the 8 x 8 image of the test.
+    names = samplers.get_class(name).param_names
+    return {k: 8 for k in ("width", "height") if k in names}
+
+
 def _bridge_cases():
-    cases = [(n, {}) for n in samplers.names()]
+    cases = [(n, _size_params(n)) for n in samplers.names()]
     if "halton" in samplers.names():
         cases += [("halton", {"randomization": r}) for r in ("none", "rotation", "permute", "owen")]
     return cases
@@ -297,6 +303,34 @@ def test_bridge_offset_advance_and_clone(renderer, mi):
     np.testing.assert_array_equal(np.array(t.next_1d()), want)
     np.testing.assert_array_equal(np.array(c.next_1d()), want)  # clone copied the state
     np.testing.assert_array_equal(np.array(c.next_1d()), ref.sample(lane // spp, lane % spp + spp, 1))
+
+
+def test_new_seed_reuses_compiled_kernels(renderer):
+    # Seeds are opaque Dr.Jit values: a second seed must hit the kernel cache for
+    # every shared sampler (a literal seed would compile a new kernel per seed).
+    import drjit as dr
+
+    sc = load_scene("soft-shadow", resolution=8)
+    for name in samplers.names():
+        renderer.render(sc, name, {}, 4, 1)
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        try:
+            dr.kernel_history()  # clear
+            renderer.render(sc, name, {}, 4, 2)
+            hist = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+        finally:
+            dr.set_flag(dr.JitFlag.KernelHistory, False)
+        assert hist, name
+        assert all(k.get("cache_hit") for k in hist), (name, hist)
+
+
+def test_image_size_params_injected(renderer):
+    if "zsobol" not in samplers.names():
+        pytest.skip("zsobol not available")
+    sc = load_scene("soft-shadow", resolution=(8, 4))
+    img = renderer.render(sc, "zsobol", {}, 4, 0)
+    assert img.metadata["sampler_params"] == {}
+    assert img.metadata["sampler_params_effective"] == {"width": 8, "height": 4}
 
 
 def test_render_deterministic_and_seeded(renderer):

@@ -494,6 +494,26 @@ class MitsubaRenderer:
                 "would call the Python sampler once per sample", key="variant",
                 allowed="llvm_ad_rgb, cuda_ad_rgb (or a mitsuba:<native> sampler)")
 
+    @staticmethod
+    def effective_params(sampler_name: str, params: dict, camera) -> dict:
+        """``params`` plus the image ``width``/``height`` for shared samplers that take
+        them (e.g. ``zsobol``) when not given: the pixel id ``y * width + x`` is only
+        meaningful with the film's own width."""
+        if is_native(sampler_name):
+            return dict(params)
+        import samplers
+
+        try:
+            names = samplers.get_class(sampler_name).param_names
+        except samplers.SamplerError:
+            return dict(params)
+        out = dict(params)
+        if "width" in names and "width" not in out:
+            out["width"] = int(camera.width)
+        if "height" in names and "height" not in out:
+            out["height"] = int(camera.height)
+        return out
+
     def sampler_dict(self, sampler_name: str, sampler_params: dict | None, spp: int, seed: int,
                      pixel_count: int, sample_offset: int = 0, total_spp: int | None = None) -> dict:
         """The Mitsuba sampler dict for a shared or native sampler name."""
@@ -542,6 +562,8 @@ class MitsubaRenderer:
         if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= seed < 2**32:
             raise RendererError(f"seed must be an integer in [0, 2**32), got {seed!r}", key="seed")
         spp, seed = int(spp), int(seed)
+        user_params = dict(sampler_params or {})
+        sampler_params = self.effective_params(sampler_name, user_params, scene.camera)
         self.check_sampler(sampler_name, sampler_params)
         if is_native(sampler_name) and not native_spp_ok(sampler_name, spp):
             raise RendererError(f"{sampler_name} cannot draw spp={spp} (Mitsuba would round it up)",
@@ -608,7 +630,7 @@ class MitsubaRenderer:
             "renderer": self.name,
             "renderer_version": self.version(),
             "sampler": sampler_name,
-            "sampler_params": dict(sampler_params or {}),
+            "sampler_params": user_params,
             "spp": spp,
             "seed": seed,
             "max_depth": int(scene.integrator.max_depth),
@@ -619,4 +641,6 @@ class MitsubaRenderer:
             "passes": n_passes,
             "nan_count_unit": "pixels",
         }
+        if sampler_params != user_params:
+            meta["sampler_params_effective"] = sampler_params
         return Image(pixels=pixels, metadata=meta, nan_count=nan_count, render_seconds=seconds)
