@@ -72,7 +72,8 @@ def curves_of(run) -> list[dict]:
     """The run's curves as plain dicts (one per convergence.csv row)."""
     out = []
     for _, c in run.convergence.iterrows():
-        out.append({"scene": str(c["scene"]), "renderer": str(c["renderer"]), "sampler": str(c["sampler"]),
+        # curves are identified by the sampler's label: the config's name for it
+        out.append({"scene": str(c["scene"]), "renderer": str(c["renderer"]), "sampler": str(c["label"]),
                     "metric": str(c["metric"]), "slope": _f(c.get("slope")),
                     "slope_lo": _f(c.get("slope_lo")), "slope_hi": _f(c.get("slope_hi")),
                     "expected_lo": _f(c.get("expected_lo")), "expected_hi": _f(c.get("expected_hi")),
@@ -169,7 +170,7 @@ def compare(baseline: dict, run_curves: list[dict], run_versions: dict,
             out.append(Comparison(MARK_MISSING, k, b, n, "no slope fitted in the run"))
             continue
         if n.get("artifact_flag") and not b.get("artifact_flag"):
-            out.append(Comparison(MARK_FLAG, k, b, n, "new artifact flag"))
+            out.append(Comparison(MARK_FLAG, k, b, n, f"new artifact flag (slope {ns - bs:+.2f})"))
             continue
         # without an interval, fall back to the tolerance alone
         lo = ns if lo is None else lo

@@ -128,7 +128,7 @@ def test_sampler_view_shows_fixed_sequence_correlation():
     # every neighbour pair lies on the diagonal; independent sampling does not
     fixed = samplers.create("fixed", seed=0, spp=16)
     pts, lag = sampler_points(fixed, 16, width=32, block=8)
-    assert pts.shape == (16, 2) and lag.shape == (8 * 7, 2)
+    assert pts.shape == (16, 2) and lag.shape == (8 * 8 * 7, 2)  # 8 samples x 8 rows x 7 pairs
     assert np.array_equal(lag[:, 0], lag[:, 1])
     rnd = samplers.create("random", seed=0, spp=16)
     _, lag_r = sampler_points(rnd, 16, width=32, block=8)

@@ -20,7 +20,8 @@ from .data import METRIC_PREFERENCE, Run
 _HERE = Path(__file__).parent
 MAX_GRID_COLUMNS = 6     # spp columns of the image grid (more would not fit a screen)
 MAX_VIEW_SPP = 1024      # points drawn in one pixel's scatter
-LAG_BLOCK = 32           # pixels per side of the block whose neighbours are paired
+LAG_BLOCK = 16           # pixels per side of the block whose neighbours are paired
+LAG_SAMPLES = 8          # sample indices paired per pixel
 REPORT_SUBDIR = "report"
 
 
@@ -46,6 +47,36 @@ def _interval(lo, hi, spec="+.2f") -> str:
     if not (np.isfinite(_num(lo)) and np.isfinite(_num(hi))):
         return "—"
     return f"[{_fmt(lo, spec)}, {_fmt(hi, spec)}]"
+
+
+def _text(v) -> str:
+    return "" if v is None or (isinstance(v, float) and not np.isfinite(v)) else str(v)
+
+
+def _verdict_class(verdict: str) -> str:
+    v = verdict.lower()
+    for key, cls in (("slower", "bad"), ("fail", "bad"), ("differ", "bad"), ("worse", "bad"),
+                     ("faster", "fast"), ("better", "fast"), ("no expectation", "none"), ("expected", "good"),
+                     ("agree", "good"), ("pass", "good")):
+        if key in v:
+            return cls
+    return "none"
+
+
+def _theory(lo, hi) -> str:
+    if np.isfinite(_num(lo)) and np.isfinite(_num(hi)) and abs(_num(lo) - _num(hi)) < 1e-12:
+        return _fmt(lo, "+.2f")
+    return _interval(lo, hi)
+
+
+def _rate(v) -> str:
+    f = _num(v)
+    if not np.isfinite(f):
+        return "—"
+    for div, unit in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
+        if f >= div:
+            return f"{f / div:.3g} {unit}"
+    return f"{f:.3g}"
 
 
 def _num(v) -> float:
@@ -114,7 +145,7 @@ class ReportBuilder:
         body = "\n".join(f'<section id="{sid}"><h2>{_e(title)}</h2>\n{content}</section>'
                          for sid, title, content in sections)
         template = string.Template((_HERE / "template.html").read_text())
-        name = self.run.config.get("name") or self.run.run_dir.parent.name
+        name = self.run.config.get("experiment") or self.run.config.get("name") or self.run.run_dir.parent.name
         page = template.substitute(
             title=_e(f"samplerbench · {name} · {self.run.run_dir.name}"),
             css=(_HERE / "style.css").read_text(),
@@ -161,7 +192,7 @@ class ReportBuilder:
                 "<th>samples / s</th></tr>")
         rows = []
         for _, c in self.conv.iterrows():
-            sub = self._subset(c["scene"], c["renderer"], c["sampler"])
+            sub = self._subset(c["scene"], c["renderer"], c["label"])
             nmax = int(sub["spp"].max()) if len(sub) else None
             top = sub[sub["spp"] == nmax] if nmax else sub
             rmse = top["rmse"].mean() if "rmse" in top else np.nan
@@ -177,16 +208,18 @@ class ReportBuilder:
             verdict = str(c.get("verdict", ""))
             rows.append(
                 f'<tr class="curve" data-scene="{_e(c["scene"])}" data-renderer="{_e(c["renderer"])}" '
-                f'data-sampler="{_e(c["sampler"])}" data-metric="{_e(c["metric"])}">'
-                f'<td>{_e(c["scene"])}</td><td>{_e(c["renderer"])}</td><td>{_e(c["sampler"])}</td>'
+                f'data-sampler="{_e(c["label"])}" data-metric="{_e(c["metric"])}">'
+                f'<td>{_e(c["scene"])}</td><td>{_e(c["renderer"])}</td><td>{_e(c["label"])}</td>'
                 f'<td>{_e(c["metric"])}</td>'
                 f'<td class="num">{_fmt(c.get("slope"), "+.2f")} {_interval(c.get("slope_lo"), c.get("slope_hi"))}</td>'
-                f'<td class="num">{_interval(c.get("expected_lo"), c.get("expected_hi"))}</td>'
-                f'<td class="verdict v-{_e(_slug(verdict))}">{_e(verdict or "—")}</td>'
+                f'<td class="num" title="{_e(_text(c.get("citation")))}">'
+                f'{_theory(c.get("expected_lo"), c.get("expected_hi"))}</td>'
+                f'<td class="verdict v-{_verdict_class(verdict)}" title="{_e(_text(c.get("note")))}">'
+                f'{_e(verdict or "—")}</td>'
                 f'<td>{" ".join(flags) or "—"}</td>'
                 f'<td class="num">{_fmt(rmse, ".3g")}</td><td class="num">{_fmt(ssim, ".4f")}</td>'
                 f'<td class="num">{nmax if nmax else "—"}</td>'
-                f'<td class="num">{_fmt(sps, ".3g")}</td></tr>')
+                f'<td class="num">{_rate(sps)}</td></tr>')
         legend = ("<p class=\"caption\">Slope: least-squares slope of log error against log spp with its "
                   "95% confidence interval across seeds; theory: the rate range the sampler is expected to "
                   "reach for this metric; ⚑: the error image is structured (its statistic lies outside the "
@@ -210,7 +243,7 @@ class ReportBuilder:
         v = float(np.mean(np.nan_to_num(var)))
         if metric in ("mse", "mse_corrected"):
             return v
-        if metric == "rmse":
+        if metric in ("rmse", "rmse_corrected"):
             return float(np.sqrt(v))
         if metric == "relmse" and mean is not None:
             # relMSE = mean((x - ref)^2 / (ref^2 + eps)); eps as in harness.metrics
@@ -232,24 +265,32 @@ class ReportBuilder:
                         sub = self._subset(scene, renderer, label)
                         if not len(sub) or metric not in sub:
                             continue
-                        g = sub.groupby("spp")[metric]
-                        mean, sd = g.mean(), g.std(ddof=1).fillna(0.0)
+                        # geometric statistics: the natural centre and spread on a log axis
+                        vals = sub[["spp", metric]].copy()
+                        vals = vals[np.isfinite(vals[metric]) & (vals[metric] > 0)]
+                        if not len(vals):
+                            continue
+                        lg = np.log(vals[metric]).groupby(vals["spp"])
+                        mu, sd = lg.mean(), lg.std(ddof=1).fillna(0.0)
+                        mean = np.exp(mu)
                         c = self.conv
                         crow = c[(c["scene"] == scene) & (c["renderer"] == renderer)
-                                 & (c["sampler"].isin([label, str(sub["sampler"].iloc[0])]))
+                                 & (c["label"] == label)
                                  & (c["metric"] == metric)]
                         curves.append(dict(renderer=renderer, label=label, spp=mean.index.values,
-                                           mean=mean.values, lo=(mean - sd).values, hi=(mean + sd).values,
+                                           mean=mean.values, lo=np.exp(mu - sd).values, hi=np.exp(mu + sd).values,
                                            slope=_num(crow["slope"].iloc[0]) if len(crow) else None))
                 if not curves:
                     continue
                 floors = {r: self.noise_floor(scene, r, metric) for r in self.renderers}
                 path = plots.convergence_plot(self.out / f"convergence-{_slug(scene, metric)}.svg",
                                               scene, metric, curves, self.labels, self.renderers, floors)
-                figs.append(f'<figure><img src="{self.rel(path)}" alt="{_e(scene)} {_e(metric)} convergence">'
-                            f'<figcaption>{_e(scene)}: {_e(metric)}; solid/dashed lines are the renderers '
-                            f'({_e(", ".join(self.renderers))}), grey dashed lines theory rates, black '
-                            f'lines the reference-noise floor.</figcaption></figure>')
+                figs.append(f'<figure class="conv"><img src="{self.rel(path)}" alt="{_e(scene)} {_e(metric)} convergence">'
+                            f'<figcaption>{_e(scene)}: {_e(metric)}, geometric mean over seeds with ×/÷ one '
+                            f'geometric s.d. bars; line styles are the renderers '
+                            f'({_e(", ".join(self.renderers))}), grey dashed lines the theory rates, black '
+                            f'lines the reference-noise floor (the error the reference itself '
+                            f'contributes).</figcaption></figure>')
             parts.append(f'<h3>{_e(scene)}</h3><div class="figrow">{"".join(figs)}</div>')
         return "\n".join(parts)
 
@@ -358,6 +399,12 @@ class ReportBuilder:
                         continue
                     err = imgs.signed_error(self.exr(p), ref)
                     av = artifact_view(err, seed=self.seed0)
+                    row0 = top[top["seed"] == self.seed0]
+                    if len(row0) and "artifact_metrics" in row0:
+                        # the flags are the run's (999 resamples), not this plot's 199
+                        flagged = set(_text(row0["artifact_metrics"].iloc[0]).split("+")) - {""}
+                        for k, v in av["stats"].items():
+                            v["flag"] = k in flagged
                     spectra.append(dict(label=lab, freq=av["freq"], power=av["power"]))
                     stats.append(dict(label=lab, stats=av["stats"], null=av["null"]))
                 if not rows:
@@ -367,7 +414,7 @@ class ReportBuilder:
                     p = plots.spectrum_plot(self.out / f"spectrum-{tag}.svg",
                                             f"{scene} · {renderer}: error power spectrum at N = {nmax}",
                                             spectra, self.labels)
-                    figs.append(f'<figure><img src="{self.rel(p)}" alt="error spectra {_e(tag)}">'
+                    figs.append(f'<figure class="spectrum"><img src="{self.rel(p)}" alt="error spectra {_e(tag)}">'
                                 f'<figcaption>Radially averaged power spectrum of the luminance error '
                                 f'(seed {self.seed0}); white noise is flat, structured error peaks.'
                                 f'</figcaption></figure>')
@@ -418,7 +465,7 @@ class ReportBuilder:
             d_pix = _discrepancies(pts)
             d_lag = _discrepancies(lag)
             p = plots.sampler_scatter(self.out / f"sampler-{_slug(lab)}.svg", lab, pts, lag, spp, d_pix, d_lag,
-                                      f"dim 0, sample 0, {block}×{block} px:\npixel x vs. x+1")
+                                      f"dim 0, samples 0–{min(spp, LAG_SAMPLES) - 1}, {block}×{block} px:\npixel x vs. x+1")
             figs.append(f'<figure class="small"><img src="{self.rel(p)}" alt="{_e(lab)} points"></figure>')
             rows.append(f'<tr><td>{_e(lab)}</td><td><code>{_e(name)}</code> {_e(json.dumps(params) if params else "")}'
                         f'</td><td class="num">{_fmt(d_pix.get("D*"), ".4g")}</td>'
@@ -430,13 +477,27 @@ class ReportBuilder:
                  f'</tr></thead><tbody>{"".join(rows)}</tbody></table>')
         notes = "".join(f"<p class=\"warn\">{_e(n)}</p>" for n in self.notes if n.startswith("sampler view"))
         return ('<p class="caption">Left: the first two dimensions (position inside the pixel) of all N '
-                'samples of pixel 0. Right: dimension 0 of sample 0 in horizontally neighbouring pixels — '
-                'a sequence reused in every pixel collapses onto the diagonal (the correlation the '
+                'samples of pixel 0. Right: dimension 0 of the first samples in horizontally neighbouring '
+                'pixels — a sequence reused in every pixel collapses onto the diagonal (the correlation the '
                 '"fixed random sequence" shows as structured error). D*: star discrepancy, L2*: L2-star '
                 'discrepancy (Warnock); lower is more uniform.</p>'
                 f'{table}<div class="figrow">{"".join(figs)}</div>{notes}')
 
     # -- agreement ------------------------------------------------------------------
+    def _runner_agreement(self, scene, a, b) -> float:
+        """Šidák-corrected global p-value from the runner's reference_agreement.csv, if any."""
+        import pandas as pd
+
+        path = self.run.run_dir / "reference_agreement.csv"
+        if not path.exists():
+            return float("nan")
+        df = pd.read_csv(path)
+        if not {"scene", "renderer_a", "renderer_b", "sidak_global_p"} <= set(df.columns):
+            return float("nan")
+        sel = df[(df["scene"] == scene) & (((df["renderer_a"] == a) & (df["renderer_b"] == b))
+                                           | ((df["renderer_a"] == b) & (df["renderer_b"] == a)))]
+        return float(sel["sidak_global_p"].iloc[0]) if len(sel) else float("nan")
+
     def agreement_section(self) -> str:
         rows = []
         for scene in self.scenes:
@@ -454,17 +515,20 @@ class ReportBuilder:
                                 f'<td class="num">{_fmt(st["rmse"], ".3g")}</td>'
                                 f'<td class="num">{_fmt(st["chi2_per_pixel"], ".3f")}</td>'
                                 f'<td class="num">{_fmt(st["frac_z3"] * 100 if np.isfinite(st["frac_z3"]) else np.nan, ".2f")} %</td>'
-                                f'<td class="verdict v-{_e(verdict)}">{_e(verdict)}</td></tr>')
+                                f'<td class="num">{_fmt(self._runner_agreement(scene, a, b), ".3g")}</td>'
+                                f'<td class="verdict v-{_verdict_class(verdict)}">{_e(verdict)}</td></tr>')
         if not rows:
             return ("<p>Needs references of the same scene from two renderers "
                     "(<code>references/&lt;scene&gt;/&lt;renderer&gt;.exr</code>).</p>")
         return ('<table class="stats"><thead><tr><th>scene</th><th>renderers</th><th>Δ mean radiance</th>'
                 '<th>z of Δ mean</th><th>RMSE between</th><th>mean z² per pixel</th><th>|z| &gt; 3</th>'
-                f'<th>verdict</th></tr></thead><tbody>{"".join(rows)}</tbody></table>'
+                f'<th>Šidák p (run)</th><th>verdict</th></tr></thead><tbody>{"".join(rows)}</tbody></table>'
                 '<p class="caption">Converged references compared pixel by pixel, with z = (a − b) / '
                 '√(var<sub>a</sub> + var<sub>b</sub>) from each reference\'s variance of the mean. When the two '
                 'renderers compute the same expectation, mean z² ≈ 1 and |z| &gt; 3 for ≈ 0.27 % of values; '
-                '"agree" needs |z of Δ mean| &lt; 4 and mean z² &lt; 1.5.</p>')
+                '"agree" needs |z of Δ mean| &lt; 4 and mean z² &lt; 1.5. Šidák p: the runner\'s global '
+                'p-value of the largest per-pixel |z| (reference_agreement.csv; small = the renderers differ '
+                'somewhere).</p>')
 
 
 def sampler_points(s, spp: int, width: int, block: int) -> tuple[np.ndarray, np.ndarray]:
@@ -474,15 +538,18 @@ def sampler_points(s, spp: int, width: int, block: int) -> tuple[np.ndarray, np.
     -------
     pixel : array (spp, 2)
         dims (0, 1) of samples ``0 .. spp-1`` of pixel 0.
-    neighbours : array (block * (block - 1), 2)
-        ``(u_0 at pixel (x, y), u_0 at pixel (x + 1, y))`` of sample 0 over the
-        ``block x block`` pixels at the image's top-left corner (flat id ``y * width + x``).
+    neighbours : array (k * block * (block - 1), 2)
+        ``(u_0 at pixel (x, y), u_0 at pixel (x + 1, y))`` of samples ``0 .. k-1``
+        (``k = min(spp, LAG_SAMPLES)``) over the ``block x block`` pixels at the image's
+        top-left corner (flat id ``y * width + x``).
     """
     idx = np.arange(spp, dtype=np.uint32)
     pts = np.asarray(s.sample_2d(np.zeros(spp, np.uint32), idx, 0), dtype=np.float64)
+    k = min(spp, LAG_SAMPLES)
     yy, xx = np.mgrid[0:block, 0:block]
-    pix = (yy * width + xx).astype(np.uint32).ravel()
-    u = np.asarray(s.sample(pix, np.zeros_like(pix), 0), dtype=np.float64).reshape(block, block)
+    pix = np.repeat((yy * width + xx).astype(np.uint32).ravel(), k)
+    index = np.tile(np.arange(k, dtype=np.uint32), block * block)
+    u = np.asarray(s.sample(pix, index, 0), dtype=np.float64).reshape(block, block, k)
     lag = np.stack([u[:, :-1].ravel(), u[:, 1:].ravel()], axis=1)
     return pts, lag
 

@@ -170,6 +170,32 @@ def _bool_col(series):
     return series.map(lambda v: str(v).strip().lower() in ("true", "1", "yes")).astype(bool)
 
 
+def _params_key(value) -> str:
+    return json.dumps(parse_params(value), sort_keys=True)
+
+
+def _curve_labels(results, convergence) -> list[str]:
+    """Sampler label of each convergence row.
+
+    Curves are fitted per (scene, renderer, sampler, sampler_params); the label the
+    config gave that sampler is looked up in results.csv (falls back to the name).
+    """
+    if not len(convergence):
+        return []
+    keys = {}
+    has_params = "sampler_params" in results.columns and "sampler_params" in convergence.columns
+    for _, r in results.drop_duplicates(["scene", "renderer", "sampler", "label"]).iterrows():
+        k = (r["scene"], r["renderer"], str(r["sampler"]),
+             _params_key(r.get("sampler_params")) if has_params else "")
+        keys.setdefault(k, str(r["label"]))
+    out = []
+    for _, c in convergence.iterrows():
+        k = (c["scene"], c["renderer"], str(c["sampler"]),
+             _params_key(c.get("sampler_params")) if has_params else "")
+        out.append(keys.get(k, str(c["sampler"])))
+    return out
+
+
 def load_run(run_dir, rebuild: bool = False) -> Run:
     """Read a run folder (assembling its CSVs from ``rows/`` if needed)."""
     import pandas as pd
@@ -200,5 +226,8 @@ def load_run(run_dir, rebuild: bool = False) -> Run:
     for col in ("scene", "renderer", "sampler", "metric"):
         if col in convergence.columns:
             convergence[col] = convergence[col].astype(str)
+    if "label" not in convergence.columns:
+        convergence["label"] = _curve_labels(results, convergence)
+    convergence["label"] = convergence["label"].astype(str)
     return Run(run_dir=run_dir, results=results, convergence=convergence,
                config=_read_yaml(run_dir / "config.yaml"), machine=_read_json(run_dir / "machine.json"))

@@ -31,8 +31,8 @@ def crop_window(reference: np.ndarray, frac: float = 0.25) -> tuple[int, int, in
     from scipy import ndimage
 
     h, w = reference.shape[:2]
-    size = max(8, int(round(min(h, w) * frac)))
-    size = min(size, h, w)
+    # a quarter of the image, but at least 16 px (half of a 32 px CI render) to show noise
+    size = min(max(16, int(round(min(h, w) * frac))), h, w)
     y = luminance(reference)
     y = np.nan_to_num(y / (np.percentile(y, 99) + 1e-12), nan=0.0, posinf=1.0)
     gy, gx = np.gradient(np.clip(y, 0, 1))

@@ -54,9 +54,9 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
         The reference-noise floor of ``metric`` (what the reference's own variance
         contributes); drawn as a horizontal line.
     """
-    fig = _figure()
+    fig = _figure(7.4, 4.2)
     ax = fig.add_subplot()
-    all_spp, all_y = [], []
+    all_spp, all_y, first = [], [], []
     for c in curves:
         ls, mk = style_for(renderers, c["renderer"])
         col = color_for(labels, c["label"])
@@ -74,14 +74,16 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
                     lw=1.4, capsize=2.5, label=name)
         all_spp.extend(x[ok])
         all_y.extend(y[ok])
+        first.append(y[ok][0])
     if all_spp:
         x0, x1 = min(all_spp), max(all_spp)
         xs = np.array([x0, x1])
-        y0 = float(np.exp(np.median(np.log([y for y in all_y]))))  # anchor guides mid-plot
+        # guides start just above the highest curve's first point, so they never hide data
+        y0 = 1.6 * max(first)
         k = metric_exponent_scale(metric)
         guides = ((1.0, "N^{-1}"), (2.0, "N^{-2}")) if k == 1 else ((0.5, "N^{-1/2}"), (1.0, "N^{-1}"))
         for e, lab in guides:
-            ys = y0 * (xs / np.sqrt(x0 * x1)) ** (-e)
+            ys = y0 * (xs / x0) ** (-e)
             ax.plot(xs, ys, color="0.55", lw=0.9, ls=(0, (4, 3)), zorder=0)
             ax.annotate(f"$\\propto {lab}$", (xs[-1], ys[-1]), fontsize=8, color="0.4",
                         xytext=(3, 0), textcoords="offset points", va="center")
@@ -89,16 +91,16 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
         if f is not None and np.isfinite(f) and f > 0:
             ls, _ = style_for(renderers, r)
             ax.axhline(f, color="k", lw=1.0, ls=ls, alpha=0.6)
-            ax.annotate(f"reference noise ({r})", (0.01, f), xycoords=("axes fraction", "data"),
-                        fontsize=7.5, va="bottom", color="0.25")
+            ax.annotate(f"reference noise ({r})", (0.99, f), xycoords=("axes fraction", "data"),
+                        fontsize=7.5, va="bottom", ha="right", color="0.25")
     ax.set_xscale("log", base=2)
     ax.set_yscale("log")
     ax.set_xlabel("samples per pixel $N$")
     ax.set_ylabel(metric.replace("_", " ").upper() if len(metric) <= 6 else metric.replace("_", " "))
-    ax.set_title(f"{scene}: {metric} vs. spp (mean ± 1 s.d. over seeds)", fontsize=10)
+    ax.set_title(f"{scene}: {metric} vs. spp", fontsize=10)
     ax.grid(True, which="major", alpha=0.3)
-    ax.legend(fontsize=7, ncol=1 if len(curves) <= 8 else 2, loc="lower left", framealpha=0.85,
-              title="sampler (renderer)  slope", title_fontsize=7)
+    ax.legend(fontsize=7, ncol=1 if len(curves) <= 14 else 2, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+              framealpha=0.9, title="sampler (renderer)  slope", title_fontsize=7, borderaxespad=0)
     return _save(fig, path)
 
 
@@ -107,7 +109,7 @@ def spectrum_plot(path: Path, title: str, spectra: list[dict], labels) -> Path:
 
     ``spectra``: ``label, freq, power``.  White (unstructured) error is flat.
     """
-    fig = _figure(5.6, 3.8)
+    fig = _figure(5.0, 3.2)
     ax = fig.add_subplot()
     for s in spectra:
         f, p = np.asarray(s["freq"], float), np.asarray(s["power"], float)
@@ -168,11 +170,11 @@ def _rect(x, y, w, h):
 def sampler_scatter(path: Path, label: str, pts: np.ndarray, lag: np.ndarray, spp: int,
                     d_pix: dict, d_lag: dict, lag_desc: str) -> Path:
     """Two unit squares: dims (0, 1) inside one pixel, and one dimension across pixels."""
-    fig = _figure(6.0, 3.3)
+    fig = _figure(6.0, 3.7)
     axs = fig.subplots(1, 2)
     for ax, p, t, d in ((axs[0], pts, f"pixel 0, dims (0,1), N={spp}", d_pix),
                         (axs[1], lag, lag_desc, d_lag)):
-        ax.scatter(p[:, 0], p[:, 1], s=max(1.0, 40.0 / np.sqrt(max(len(p), 1))), c="k", lw=0)
+        ax.scatter(p[:, 0], p[:, 1], s=float(np.clip(60.0 / np.sqrt(max(len(p), 1)), 0.6, 8.0)), c="k", lw=0)
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1)
         ax.set_aspect("equal")

@@ -1,0 +1,80 @@
+"""`samplerbench check` end to end on real runs: it passes on unchanged code and fails on a
+deliberately broken sampler (stratified with its jitter removed)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import samplers
+from samplers.base import _REGISTRY
+from samplers.stratified import StratifiedSampler
+from harness import cli
+
+CONFIG = """\
+experiment: check-e2e
+resolution: 32
+scenes: [checker-plane]
+renderers: [embree]
+samplers:
+  - {{name: {name}, label: stratified}}
+spp: {{min: 4, max: 64, factor: 4}}
+seeds: 3
+reference: {{spp: 1024, batches: 8}}
+executor: {{kind: local, workers: 1}}
+cache: {cache}
+report: false
+"""
+
+
+class StratifiedNoJitter(StratifiedSampler):
+    """Stratified with every point moved to its stratum's centre: the jitter removed.
+
+    For square spp (4, 16, 64) each dimension pair is an sqrt(spp) x sqrt(spp) grid, so
+    the centre of a point's 1D stratum is ``(floor(u k) + 1/2) / k`` with ``k = sqrt(spp)``.
+    The estimate of each pixel becomes a fixed midpoint rule (per-pixel permutations
+    still shuffle which pairs meet), biased on edges and with spatially structured error.
+    """
+
+    def _sample(self, xp, pixel, index, dim):
+        u = np.asarray(super()._sample(xp, pixel, index, dim), dtype=np.float64)
+        k = self.nx
+        return ((np.floor(u * k) + 0.5) / k).astype(np.float32)
+
+
+@pytest.fixture
+def broken_sampler():
+    samplers.register("stratified_nojitter")(StratifiedNoJitter)
+    yield "stratified_nojitter"
+    _REGISTRY.pop("stratified_nojitter", None)
+
+
+def _run(tmp_path, name, out):
+    cfg = tmp_path / f"{out}.yaml"
+    cfg.write_text(CONFIG.format(name=name, cache=tmp_path / "cache"))
+    # one inline worker: the jobs run in this process, where the test registered its sampler
+    assert cli.main(["run", str(cfg), "--out", str(tmp_path / out), "--quiet", "--workers", "1"]) == 0
+    return tmp_path / out
+
+
+@pytest.mark.slow
+def test_check_passes_unchanged_and_fails_broken_sampler(tmp_path, capsys, broken_sampler):
+    good = _run(tmp_path, "stratified", "good")
+    base = tmp_path / "baseline.json"
+    assert cli.main(["baseline", str(good), "-o", str(base)]) == 0
+
+    # unchanged code, fresh run folder (cached reference, renders redone): bit-identical
+    # renders, so identical slopes; the check must pass
+    again = _run(tmp_path, "stratified", "again")
+    capsys.readouterr()
+    assert cli.main(["check", str(again), "--baseline", str(base)]) == 0
+    assert "OK: no regression" in capsys.readouterr().out
+
+    bad = _run(tmp_path, broken_sampler, "bad")
+    capsys.readouterr()
+    assert cli.main(["check", str(bad), "--baseline", str(base)]) == 1
+    out = capsys.readouterr().out
+    assert "FAILED" in out
+    lines = [ln for ln in out.splitlines() if "checker-plane/embree/stratified/" in ln]
+    assert len(lines) == 4  # every metric's curve of the broken sampler is compared
+    # centred strata leave structured error: a new artifact flag (or a worse slope) per curve
+    assert all(ln[0] in "+!" for ln in lines), out
