@@ -57,9 +57,10 @@ BRIDGE_PLUGIN = "samplerbench"
 DEFAULT_VARIANT = "llvm_ad_rgb"
 
 #: Lanes (pixels x samples) per kernel launch; more samples are rendered in passes.
-#: Memory of Mitsuba's wavefront path tracer grows linearly with it (about 0.5 kB
-#: per lane in ``llvm_ad_rgb``), so 2**22 lanes stay near 2 GB.
-DEFAULT_MAX_LANES = 1 << 22
+#: Mitsuba's path tracer runs as one megakernel, so memory per lane is small (the
+#: bridge's three UInt32 state arrays, 12 bytes; measured 140 MB peak RSS for a
+#: 4.2M-lane render): 2**24 lanes stay well under 1 GB.
+DEFAULT_MAX_LANES = 1 << 24
 
 
 def native_sampler_names() -> list[str]:
