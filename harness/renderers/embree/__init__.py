@@ -54,11 +54,15 @@ class EmbreeRenderer:
         Default: the number of CPUs available to this process.
     chunk_size : int
         Paths per chunk; bounds memory (about 1 kB per path in flight per thread).
+        2**15 keeps a chunk's float32 arrays (128 kB each) cache-resident.
+    record_rays : int
+        Benchmark hook: keep copies of the first ``record_rays`` rays traced (in
+        ``last_scene_data.recorded``) so they can be replayed through Embree alone.
     """
 
     name = "embree"
 
-    def __init__(self, threads: int | None = None, chunk_size: int = 1 << 17):
+    def __init__(self, threads: int | None = None, chunk_size: int = 1 << 15, record_rays: int = 0):
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, numbers.Integral)
                                     or threads < 1):
             raise RendererError(f"threads must be a positive integer, got {threads!r}", key="threads")
@@ -71,7 +75,9 @@ class EmbreeRenderer:
             threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
         self.threads = int(threads)
         self.chunk_size = int(chunk_size)
+        self.record_rays = int(record_rays)
         self.last_stats: dict = {}
+        self.last_scene_data = None
 
     def version(self) -> str:
         v = _versions()
@@ -106,6 +112,8 @@ class EmbreeRenderer:
             raise samplers.SamplerError(str(exc)) from None
         t0 = time.perf_counter()
         sd = SceneData(scene)
+        sd.record_budget = self.record_rays
+        self.last_scene_data = sd
         cam = scene.camera
         npix = cam.width * cam.height
         total = npix * spp

@@ -23,6 +23,8 @@ References
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from . import layout as L
@@ -33,10 +35,6 @@ from . import layout as L
 RAY_EPS = np.float32(1500 * 2.0 ** -23 / 2)
 SHADOW_EPS = np.float32(10 * RAY_EPS)
 INV_PI = np.float32(1 / np.pi)
-
-
-def _dot(a, b):
-    return np.einsum("ij,ij->i", a, b)
 
 
 def coordinate_frames(n: np.ndarray):
@@ -50,10 +48,10 @@ def coordinate_frames(n: np.ndarray):
     return s.astype(np.float32), t.astype(np.float32)
 
 
-def square_to_cosine_hemisphere(u: np.ndarray):
-    """Concentric disk map [2] lifted to the hemisphere; returns local (x, y, z) and pdf z/pi."""
-    x = 2 * u[:, 0] - 1
-    y = 2 * u[:, 1] - 1
+def square_to_cosine_hemisphere(u0: np.ndarray, u1: np.ndarray):
+    """Concentric disk map [2] lifted to the hemisphere; returns local (x, y, z), pdf z/pi."""
+    x = 2 * u0 - 1
+    y = 2 * u1 - 1
     ax, ay = np.abs(x), np.abs(y)
     big_x = ax > ay
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -141,158 +139,221 @@ class SceneData:
         TriangleMesh(self.embree, tri)
         self.ray_count = 0
         self.embree_seconds = 0.0
+        # benchmarks set this to a ray budget to keep copies of the traced batches
+        self.record_budget = 0
+        self.recorded: list[tuple] = []
+
+        # Packed per-triangle tables (rows = attributes, columns = triangles): one
+        # np.take gathers everything shading needs for a batch of hits.
+        self.shade_table = np.ascontiguousarray(np.concatenate(
+            [self.normal.T, self.tan_s.T, self.tan_t.T, self.albedo.T], axis=0),
+            dtype=np.float32)                                                     # (12, F)
+        self.le_t = np.ascontiguousarray(self.le.T)                               # (3, F)
+        lt = self.light_tri
+        self.light_table = np.ascontiguousarray(np.concatenate(
+            [self.v0[lt].T, self.e1[lt].T, self.e2[lt].T, self.normal[lt].T,
+             self.pdf_area[lt][None], self.le[lt].T], axis=0), dtype=np.float32)  # (16, L)
 
     # -- Embree calls (timed: the benchmark reports the share of wall time inside them)
     def intersect(self, o, d):
-        import time
-
+        """Closest hits of rays given as (3, N) arrays."""
+        o = np.stack((o[0], o[1], o[2]), axis=1)    # (N, 3), faster than a transposed copy
+        d = np.stack((d[0], d[1], d[2]), axis=1)
         t0 = time.perf_counter()
         r = self.embree.run(o, d, output=1)
         self.embree_seconds += time.perf_counter() - t0
         self.ray_count += len(o)
+        if self.record_budget > 0:
+            self._record("INTERSECT", o, d, None)
         return r
 
     def occluded(self, o, d, tfar):
-        import time
-
+        """Occlusion of rays given as (3, N) arrays with lengths ``tfar``."""
+        o = np.stack((o[0], o[1], o[2]), axis=1)    # (N, 3), faster than a transposed copy
+        d = np.stack((d[0], d[1], d[2]), axis=1)
         t0 = time.perf_counter()
         r = self.embree.run(o, d, dists=tfar, query="OCCLUDED")
         self.embree_seconds += time.perf_counter() - t0
         self.ray_count += len(o)
+        if self.record_budget > 0:
+            self._record("OCCLUDED", o, d, tfar)
         return r != -1
 
-    def surface_albedo(self, tri, bu, bv):
-        a = self.albedo[tri]
-        if self.has_checker:
-            cid = self.checker_id[tri]
-            for k, chk in enumerate(self.checkers):
-                m = cid == k
-                if m.any():
-                    uvt = self.uv[tri[m]]
-                    uv = (uvt[:, 0] * (1 - bu[m] - bv[m])[:, None] + uvt[:, 1] * bu[m][:, None]
-                          + uvt[:, 2] * bv[m][:, None])
-                    a[m] = chk.eval(uv)
-        return a
+    def _record(self, query, o, d, tfar):
+        n = min(len(o), self.record_budget)
+        self.record_budget -= n
+        self.recorded.append((query, o[:n].copy(), d[:n].copy(),
+                              None if tfar is None else np.array(tfar[:n], np.float32)))
+
+    def apply_textures(self, albedo, tri, bu, bv):
+        """Overwrite ``albedo`` (3, N) where the hit triangle has a checkerboard."""
+        if not self.has_checker:
+            return albedo
+        cid = self.checker_id[tri]
+        for k, chk in enumerate(self.checkers):
+            m = np.flatnonzero(cid == k)
+            if len(m):
+                uvt = self.uv[tri[m]]
+                a, b = bu[m][:, None], bv[m][:, None]
+                uv = uvt[:, 0] * (1 - a - b) + uvt[:, 1] * a + uvt[:, 2] * b
+                albedo[:, m] = chk.eval(uv).T
+        return albedo
 
 
-def camera_rays(camera, pixel, u):
-    """Primary rays of Mitsuba's ``perspective`` sensor for film samples ``pixel + u``.
+def camera_rays(camera, pixel, u0, u1):
+    """Primary ray directions (3, N) of Mitsuba's ``perspective`` sensor at film ``pixel + u``.
 
     Film position (fx, fy) in [0,1)^2 maps to camera-space direction
     ``((1 - 2 fx) tan(fov_x/2), (1 - 2 fy) tan(fov_x/2) / aspect, 1)`` in the
     (left, up, forward) look-at frame.
     """
     w, h = camera.width, camera.height
-    x = (pixel % w).astype(np.float64)
-    y = (pixel // w).astype(np.float64)
-    fx = (x + u[:, 0]) / w
-    fy = (y + u[:, 1]) / h
+    f32 = np.float32
+    x = (pixel % np.uint32(w)).astype(f32)
+    y = (pixel // np.uint32(w)).astype(f32)
     tx = np.tan(np.radians(camera.x_fov()) / 2)
-    aspect = w / h
-    local = np.stack([(1 - 2 * fx) * tx, (1 - 2 * fy) * tx / aspect, np.ones_like(fx)], axis=1)
-    d = local @ camera.frame().T
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    o = np.broadcast_to(np.asarray(camera.origin, np.float32), d.shape)
-    return np.ascontiguousarray(o, dtype=np.float32), np.ascontiguousarray(d, dtype=np.float32)
+    cx = f32(tx) - (x + u0) * f32(2 * tx / w)
+    cy = f32(tx / (w / h)) - (y + u1) * f32(2 * tx / (w / h) / h)
+    fr = camera.frame().astype(f32)       # columns: left, up, forward
+    d = fr[:, 0:1] * cx + fr[:, 1:2] * cy + fr[:, 2:3]
+    d *= 1 / np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    return d
+
+
+def _dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _max3(a):
+    return np.maximum(np.maximum(a[0], a[1]), a[2])
 
 
 def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
-    """Radiance (N, 3) float32 of the paths (pixel, index); NaN/Inf left in place."""
+    """Radiance (N, 3) float32 of the paths (pixel, index); NaN/Inf left in place.
+
+    Path state is kept as (3, N) arrays (structure of arrays) and compacted after
+    every bounce, so work is proportional to the live paths.  Each live path keeps
+    its radiance in ``acc`` (aligned with the live lanes, so contributions are plain
+    element-wise adds); a path's sum is written to its output row when it ends.
+    """
+    f32 = np.float32
     n = len(pixel)
-    radiance = np.zeros((n, 3), np.float32)
+    out = np.zeros((3, n), f32)
     lane = np.arange(n)
-    o, d = camera_rays(camera, pixel, sampler.sample_2d(pixel, index, L.PIXEL_X))
-    beta = np.ones((n, 3), np.float32)
-    prev_pdf = np.ones(n, np.float32)
+    D = camera_rays(camera, pixel, sampler.sample(pixel, index, L.PIXEL_X),
+                    sampler.sample(pixel, index, L.PIXEL_Y))
+    O = np.empty_like(D)
+    O[:] = np.asarray(camera.origin, f32)[:, None]
+    beta = np.ones((3, n), f32)
+    acc = np.zeros((3, n), f32)
+    prev_pdf = np.ones(n, f32)
     max_depth = integrator.max_depth
     rr_depth = integrator.rr_depth
+    n_em = sd.num_emitters
+    one_light_tri = len(sd.light_tri) == 1
     depth = 0
-    while len(lane):
-        r = sd.intersect(o, d)
-        tri = r["primID"]
-        hit = tri >= 0
-        if not hit.all():
-            lane, pixel, index, d, beta, prev_pdf, tri = (
-                a[hit] for a in (lane, pixel, index, d, beta, prev_pdf, tri))
-            r = {k: r[k][hit] for k in ("u", "v", "tfar")}
-        if not len(lane):
-            break
-        ng = sd.normal[tri]
-        cos_o = -_dot(ng, d)
-        # emitter hit: one-sided; MIS-weighted against NEE except on the camera ray
-        em = sd.is_emitter[tri] & (cos_o > 0)
-        if em.any():
-            le = sd.le[tri[em]]
-            if depth == 0:
-                radiance[lane[em]] += beta[em] * le
+    # inf/NaN on lanes that are discarded (invalid light samples, q = 0) is expected
+    with np.errstate(divide="ignore", invalid="ignore"):
+        while len(lane):
+            r = sd.intersect(O, D)
+            tri = r["primID"]
+            tfar, bu, bv = r["tfar"], r["u"], r["v"]
+            hit = tri >= 0
+            if not hit.all():
+                dead = np.flatnonzero(~hit)
+                out[:, lane[dead]] = acc[:, dead]
+                idx = np.flatnonzero(hit)
+                if not len(idx):
+                    lane = lane[:0]
+                    break
+                tri, tfar, bu, bv = tri[idx], tfar[idx], bu[idx], bv[idx]
+                lane, pixel, index, prev_pdf = lane[idx], pixel[idx], index[idx], prev_pdf[idx]
+                O, D, beta, acc = (np.take(a, idx, axis=1) for a in (O, D, beta, acc))
+            G = np.take(sd.shade_table, tri, axis=1)
+            ng = G[0:3]
+            cos_o = -_dot3(ng, D)
+            # emitter hit: one-sided; MIS-weighted against NEE except on the camera ray
+            ei = np.flatnonzero(sd.is_emitter[tri] & (cos_o > 0))
+            if len(ei):
+                te = tri[ei]
+                le = np.take(sd.le_t, te, axis=1)
+                if depth == 0:
+                    acc[:, ei] += np.take(beta, ei, axis=1) * le
+                else:
+                    t = tfar[ei]
+                    pdf_em = sd.pdf_area[te] * t * t / cos_o[ei]
+                    pb = prev_pdf[ei]
+                    w = pb * pb / (pb * pb + pdf_em * pdf_em)
+                    acc[:, ei] += np.take(beta, ei, axis=1) * (w * le)
+            if max_depth >= 0 and depth + 1 >= max_depth:
+                break
+
+            # the hit point from the ray (the offset below dwarfs its float32 error)
+            p = O + D * tfar
+            ns = ng * np.copysign(f32(1), cos_o)
+            albedo = G[9:12]
+            if sd.has_checker:
+                albedo = sd.apply_textures(albedo, tri, bu, bv)
+            ap = np.abs(p)
+            po = p + ns * ((1 + np.maximum(np.maximum(ap[0], ap[1]), ap[2])) * RAY_EPS)
+
+            # next-event estimation
+            uc = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_CHOICE))
+            u1 = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_POINT))
+            u2 = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_POINT) + 1)
+            if one_light_tri:
+                LG = np.repeat(sd.light_table, len(uc), axis=1)
             else:
-                t = r["tfar"][em]
-                pdf_em = sd.pdf_area[tri[em]] * t * t / cos_o[em]
-                pb = prev_pdf[em]
-                w = pb * pb / (pb * pb + pdf_em * pdf_em)
-                radiance[lane[em]] += beta[em] * (w[:, None] * le)
-        if max_depth >= 0 and depth + 1 >= max_depth:
-            break
-
-        bu, bv = r["u"], r["v"]
-        p = sd.v0[tri] + bu[:, None] * sd.e1[tri] + bv[:, None] * sd.e2[tri]
-        side = np.where(cos_o >= 0, np.float32(1), np.float32(-1))
-        ns = ng * side[:, None]
-        albedo = sd.surface_albedo(tri, bu, bv)
-        eps = (1 + np.abs(p).max(axis=1)) * RAY_EPS
-        po = p + ns * eps[:, None]
-
-        # next-event estimation
-        uc = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_CHOICE))
-        up = sampler.sample_2d(pixel, index, L.bounce_dim(depth, L.LIGHT_POINT))
-        x = uc.astype(np.float64) * sd.num_emitters
-        e = np.minimum(x.astype(np.int64), sd.num_emitters - 1)
-        k = np.searchsorted(sd.light_cdf, x, side="right")
-        k = np.clip(k, sd.light_start[e], sd.light_end[e] - 1)
-        lt = sd.light_tri[k]
-        sq = np.sqrt(np.maximum(1 - up[:, 0], 0))
-        b1 = 1 - sq
-        b2 = up[:, 1] * sq
-        y = sd.v0[lt] + b1[:, None] * sd.e1[lt] + b2[:, None] * sd.e2[lt]
-        wv = y - po
-        dist2 = _dot(wv, wv)
-        dist = np.sqrt(dist2)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            wi = wv / dist[:, None]
-        cos_l = -_dot(sd.normal[lt], wi)
-        cos_x = _dot(ns, wi)
-        ok = (cos_l > 0) & (cos_x > 0) & (dist > 0)
-        if ok.any():
-            sel = np.nonzero(ok)[0]
-            vis = ~sd.occluded(np.ascontiguousarray(po[sel]), np.ascontiguousarray(wi[sel]),
-                               (dist[sel] * (1 - SHADOW_EPS)).astype(np.float32))
-            sel = sel[vis]
+                x = uc.astype(np.float64) * n_em
+                k = np.searchsorted(sd.light_cdf, x, side="right")
+                if n_em > 1:
+                    e = np.minimum(x.astype(np.intp), n_em - 1)
+                    k = np.clip(k, sd.light_start[e], sd.light_end[e] - 1)
+                else:
+                    k = np.minimum(k, len(sd.light_tri) - 1)
+                LG = np.take(sd.light_table, k, axis=1)
+            sq = np.sqrt(np.maximum(1 - u1, 0))
+            wv = LG[0:3] + (1 - sq) * LG[3:6] + (u2 * sq) * LG[6:9] - po
+            dist2 = _dot3(wv, wv)
+            dist = np.sqrt(dist2)
+            wi = wv / dist
+            cos_l = -_dot3(LG[9:12], wi)
+            cos_x = _dot3(ns, wi)
+            ok = (cos_l > 0) & (cos_x > 0) & (dist > 0)
+            sel = np.flatnonzero(ok)
             if len(sel):
-                pdf_em = sd.pdf_area[lt[sel]] * dist2[sel] / cos_l[sel]
-                pb = cos_x[sel] * INV_PI
-                w = pdf_em * pdf_em / (pdf_em * pdf_em + pb * pb)
-                # f * cos / pdf_em * w with f = albedo / pi
-                scale = (pb / pdf_em * w)[:, None]
-                radiance[lane[sel]] += beta[sel] * albedo[sel] * sd.le[lt[sel]] * scale
+                blocked = sd.occluded(np.take(po, sel, axis=1), np.take(wi, sel, axis=1),
+                                      dist[sel] * (1 - SHADOW_EPS))
+                ok[sel[blocked]] = False
+                pdf_em = LG[12] * dist2 / cos_l
+                pb = cos_x * INV_PI
+                # f * cos / pdf_em * w_mis with f = albedo / pi (power heuristic)
+                scale = np.where(ok, pb / pdf_em * (pdf_em * pdf_em / (pdf_em * pdf_em + pb * pb)), f32(0))
+                acc += beta * albedo * LG[13:16] * scale
 
-        # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
-        # mirrored to the incoming side as Mitsuba's twosided BSDF does.
-        ub = sampler.sample_2d(pixel, index, L.bounce_dim(depth, L.BSDF_DIR))
-        lx, ly, lz = square_to_cosine_hemisphere(ub)
-        d = (lx[:, None] * sd.tan_s[tri] + ly[:, None] * sd.tan_t[tri] + lz[:, None] * ns)
-        prev_pdf = lz * INV_PI
-        beta = beta * albedo
-        o = po
-        depth += 1
-        alive = beta.max(axis=1) > 0
-        if depth >= rr_depth:
-            q = np.minimum(beta.max(axis=1), np.float32(0.95))
-            urr = sampler.sample(pixel, index, L.bounce_dim(depth - 1, L.RUSSIAN_ROULETTE))
-            alive &= urr < q
-            beta = beta / np.where(q > 0, q, 1)[:, None]
-        if not alive.all():
-            lane, pixel, index, o, d, beta, prev_pdf = (
-                a[alive] for a in (lane, pixel, index, o, d, beta, prev_pdf))
-        o = np.ascontiguousarray(o, dtype=np.float32)
-        d = np.ascontiguousarray(d, dtype=np.float32)
-    return radiance
+            # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
+            # mirrored to the incoming side as Mitsuba's twosided BSDF does.
+            lx, ly, lz = square_to_cosine_hemisphere(
+                sampler.sample(pixel, index, L.bounce_dim(depth, L.BSDF_DIR)),
+                sampler.sample(pixel, index, L.bounce_dim(depth, L.BSDF_DIR) + 1))
+            D = lx * G[3:6] + ly * G[6:9] + lz * ns
+            prev_pdf = lz * INV_PI
+            beta = beta * albedo
+            O = po
+            depth += 1
+            bmax = np.maximum(np.maximum(beta[0], beta[1]), beta[2])
+            alive = bmax > 0
+            if depth >= rr_depth:
+                q = np.minimum(bmax, f32(0.95))
+                urr = sampler.sample(pixel, index, L.bounce_dim(depth - 1, L.RUSSIAN_ROULETTE))
+                alive &= urr < q
+                beta = beta / q      # q = 0 only on lanes that die here
+            if not alive.all():
+                dead = np.flatnonzero(~alive)
+                out[:, lane[dead]] = acc[:, dead]
+                idx = np.flatnonzero(alive)
+                lane, pixel, index, prev_pdf = lane[idx], pixel[idx], index[idx], prev_pdf[idx]
+                O, D, beta, acc = (np.take(a, idx, axis=1) for a in (O, D, beta, acc))
+        if len(lane):
+            out[:, lane] = acc
+    return np.ascontiguousarray(out.T)

@@ -1,0 +1,142 @@
+"""Benchmark: the in-repo tracer against Mitsuba 3 on the Cornell box.
+
+Cornell box 256x256, max_depth 8, 64 spp, ``random`` sampler (ours) vs Mitsuba 3
+``llvm_ad_rgb`` ``path`` integrator with its ``independent`` sampler and a box filter
+on the same meshes (harness.renderers.mitsuba.scene_dict).  Prints, from one run:
+
+(a) our samples/s divided by Mitsuba's (both using every core; Mitsuba timed warm,
+    after one render that compiles its kernels);
+(b) the share of our wall time spent inside embreex calls (single-threaded render,
+    so the per-call timers add up to wall time), and raw embreex rays/s when the same
+    recorded rays are replayed through Embree alone.
+
+Usage::
+
+    python benchmarks/bench_tracer.py [--resolution 256] [--spp 64] [--repeat 2]
+        [--skip-mitsuba] [--json out.json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def bench_ours(scene, spp, repeat, threads):
+    from harness.renderers import get_renderer
+
+    r = get_renderer("embree", threads=threads)
+    best = None
+    for i in range(repeat):
+        img = r.render(scene, "random", {}, spp, i)
+        if best is None or img.render_seconds < best[0]:
+            best = (img.render_seconds, dict(r.last_stats))
+    return best
+
+
+def replay(sd, rounds=3):
+    """Raw Embree throughput on the recorded ray batches (best of ``rounds``)."""
+    best = None
+    n = sum(len(o) for _, o, _, _ in sd.recorded)
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for query, o, d, tfar in sd.recorded:
+            if query == "INTERSECT":
+                sd.embree.run(o, d, output=1)
+            else:
+                sd.embree.run(o, d, dists=tfar, query="OCCLUDED")
+        dt = time.perf_counter() - t0
+        best = dt if best is None else min(best, dt)
+    return n, best
+
+
+def bench_mitsuba(scene, spp, repeat):
+    from harness.renderers.mitsuba import load_mitsuba, scene_dict
+
+    mi = load_mitsuba("llvm_ad_rgb")
+    import drjit as dr
+    import numpy as np
+
+    d = scene_dict(mi, scene, sampler={"type": "independent", "sample_count": spp})
+    msc = mi.load_dict(d)
+    t0 = time.perf_counter()
+    np.asarray(mi.render(msc, spp=spp, seed=0))
+    cold = time.perf_counter() - t0
+    warm = []
+    for i in range(repeat):
+        t0 = time.perf_counter()
+        img = mi.render(msc, spp=spp, seed=i + 1)
+        np.asarray(img)  # forces evaluation
+        dr.sync_thread()
+        warm.append(time.perf_counter() - t0)
+    return cold, min(warm), mi.__version__
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--resolution", type=int, default=256)
+    ap.add_argument("--spp", type=int, default=64)
+    ap.add_argument("--max-depth", type=int, default=8)
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--skip-mitsuba", action="store_true")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+
+    from harness.renderers import get_renderer
+    from harness.scenes import load_scene
+
+    scene = load_scene("cornell-box", resolution=args.resolution, max_depth=args.max_depth)
+    samples = args.resolution ** 2 * args.spp
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    out = {"scene": "cornell-box", "resolution": args.resolution, "spp": args.spp,
+           "max_depth": args.max_depth, "samples": samples, "cores": cores}
+
+    # (a) all cores, as Mitsuba uses them
+    t_all, stats_all = bench_ours(scene, args.spp, args.repeat, threads=cores)
+    out["ours_seconds"] = t_all
+    out["ours_samples_per_s"] = samples / t_all
+    out["ours_rays"] = stats_all["rays"]
+
+    # (b) single thread: Embree's share of wall time, and the rays replayed raw
+    r1 = get_renderer("embree", threads=1, record_rays=4_000_000)
+    img1 = r1.render(scene, "random", {}, args.spp, 0)
+    st = r1.last_stats
+    out["ours_1thread_seconds"] = img1.render_seconds
+    out["ours_1thread_samples_per_s"] = samples / img1.render_seconds
+    out["embree_share"] = st["embree_seconds"] / st["render_seconds"]
+    out["ours_rays_per_s_1thread"] = st["rays"] / st["render_seconds"]
+    n, dt = replay(r1.last_scene_data)
+    out["embree_raw_rays_per_s_1thread"] = n / dt
+    out["replayed_rays"] = n
+
+    if not args.skip_mitsuba:
+        cold, warm, ver = bench_mitsuba(scene, args.spp, args.repeat)
+        out.update(mitsuba_version=ver, mitsuba_cold_seconds=cold, mitsuba_seconds=warm,
+                   mitsuba_samples_per_s=samples / warm,
+                   ratio_vs_mitsuba=(samples / t_all) / (samples / warm))
+
+    print(f"cornell-box {args.resolution}^2, max_depth {args.max_depth}, {args.spp} spp "
+          f"({samples / 1e6:.2f} M samples), {cores} cores")
+    print(f"  ours (embree, random, {cores} threads): {t_all:7.2f} s  "
+          f"{out['ours_samples_per_s'] / 1e6:6.3f} M samples/s")
+    if "mitsuba_seconds" in out:
+        print(f"  mitsuba {out['mitsuba_version']} llvm_ad_rgb path:  {out['mitsuba_seconds']:7.2f} s  "
+              f"{out['mitsuba_samples_per_s'] / 1e6:6.3f} M samples/s (cold {cold:.2f} s)")
+        print(f"  (a) ours / mitsuba samples per second: {out['ratio_vs_mitsuba']:.3f}")
+    print(f"  ours single-thread: {img1.render_seconds:.2f} s, "
+          f"{out['ours_rays_per_s_1thread'] / 1e6:.2f} M rays/s overall")
+    print(f"  (b) share of wall time inside embreex: {out['embree_share']:.1%}; "
+          f"raw embreex on {n / 1e6:.1f} M recorded rays: "
+          f"{out['embree_raw_rays_per_s_1thread'] / 1e6:.2f} M rays/s (1 thread)")
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
