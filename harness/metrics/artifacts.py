@@ -290,15 +290,16 @@ def _batch_stats(E: np.ndarray, lay: _Layout) -> dict:
             "moran_i": moran, "peak_score": peak}
 
 
-def moran_z(err) -> tuple[float, float]:
-    """Moran's I with rook weights and its z-score under randomization.
+def moran(err) -> dict:
+    """Moran's I with rook weights and its moments under randomization.
 
     Returns
     -------
-    I, z : float
-        ``z = (I - E[I]) / sqrt(Var_R[I])`` with the randomization moments of
-        Cliff & Ord (1981), which include the sample kurtosis; for iid noise
-        ``z`` is approximately standard normal.
+    dict
+        ``I``, ``expected`` (``-1/(N-1)``), ``variance`` (randomization variance,
+        which includes the sample kurtosis ``b2``) and ``z``
+        ``= (I - expected) / sqrt(variance)``; for iid noise ``z`` is
+        approximately standard normal.
 
     References
     ----------
@@ -310,7 +311,8 @@ def moran_z(err) -> tuple[float, float]:
     z = e - e.mean()
     m2 = (z ** 2).sum()
     if m2 <= 0:
-        return float("nan"), float("nan")
+        nan = float("nan")
+        return {"I": nan, "expected": -1.0 / (N - 1.0), "variance": nan, "z": nan}
     pairs = (z[:, 1:] * z[:, :-1]).sum() + (z[1:, :] * z[:-1, :]).sum()
     n_pairs = H * (W - 1) + (H - 1) * W
     S0 = 2.0 * n_pairs                       # ordered neighbour pairs, w_ij = 1
@@ -327,7 +329,13 @@ def moran_z(err) -> tuple[float, float]:
     num = (N * ((N * N - 3 * N + 3) * S1 - N * S2 + 3 * S0 ** 2)
            - b2 * ((N * N - N) * S1 - 2 * N * S2 + 6 * S0 ** 2))
     var = num / ((N - 1) * (N - 2) * (N - 3) * S0 ** 2) - EI ** 2
-    return float(I), float((I - EI) / np.sqrt(var))
+    return {"I": float(I), "expected": EI, "variance": float(var), "z": float((I - EI) / np.sqrt(var))}
+
+
+def moran_z(err) -> tuple[float, float]:
+    """``(I, z)`` of :func:`moran`."""
+    m = moran(err)
+    return m["I"], m["z"]
 
 
 def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str):
@@ -370,7 +378,8 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signfl
     -------
     dict
         ``spectral_flatness, lowfreq_ratio, autocorr_lag1, moran_i, moran_z,
-        peak_score`` (observed values); ``<stat>_threshold`` (the null's 99.9th
+        peak_score`` (observed values; ``moran_z`` under the randomization
+        assumption, ``moran_z_null`` standardised by the resampling null); ``<stat>_threshold`` (the null's 99.9th
         percentile, 0.1th for flatness), ``<stat>_p`` (Monte Carlo p-value, in the
         structured direction) and ``<stat>_flag``; ``artifact_flag`` (any flag),
         ``artifact_metrics`` (the flagged names joined by ``+``, "" if none),
@@ -398,6 +407,10 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signfl
     nulls = {k: np.concatenate(v) for k, v in parts.items()}
     out: dict = dict(obs)
     out["moran_z"] = moran_z(e)[1]
+    # the same I standardised by its resampling null: unlike the randomization
+    # z it is not inflated by heteroscedastic error
+    sd = float(nulls["moran_i"].std())
+    out["moran_z_null"] = float((obs["moran_i"] - nulls["moran_i"].mean()) / sd) if sd > 0 else float("nan")
     flagged = []
     for k in STATISTICS:
         d = DIRECTION[k]

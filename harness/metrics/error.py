@@ -154,6 +154,63 @@ def _tile_means(a, tiles):
     return [float(f"{np.mean(a[ty, tx]):.7g}") for ty, tx in tiles]
 
 
+def _prepare(image, reference):
+    from ..images import Image
+    from .reference import Reference
+
+    if not isinstance(reference, Reference):
+        ref_mean = np.asarray(reference, dtype=np.float32)
+        reference = Reference(ref_mean, np.zeros_like(ref_mean), spp=0, batches=0)
+    px = np.asarray(image.pixels if isinstance(image, Image) else image, dtype=np.float64)
+    r = reference.mean.astype(np.float64)
+    if px.shape != r.shape:
+        raise ValueError(f"image shape {px.shape} != reference shape {r.shape}")
+    bad = ~np.isfinite(px)
+    nonfinite = int(np.count_nonzero(bad.any(axis=-1)))
+    if nonfinite:
+        # non-finite pixels are reported, and count as zero error rather than
+        # turning every metric into NaN
+        px = np.where(bad, r, px)
+    return px, r, reference, nonfinite
+
+
+def error_columns(image, reference) -> dict:
+    """The squared-error columns of a row (cheap: no SSIM, FLIP or artifacts).
+
+    Returns ``mse, rmse, mse_corrected, rmse_corrected, reference_noise_share,
+    reference_noise_flag, relmse, nonfinite_pixels`` and ``tiles`` (JSON string:
+    ``grid, npix`` and per-tile ``mse, mse_corrected, relmse``).
+    """
+    px, r, reference, nonfinite = _prepare(image, reference)
+    d2 = (px - r) ** 2
+    var = reference.var_of_mean.astype(np.float64)
+    m = float(d2.mean())
+    mc, share = mse_corrected(px, reference)
+    rel = d2 / (r ** 2 + RELMSE_EPS)
+    tiles = tile_slices(px.shape)
+    d2p = d2.mean(axis=-1)
+    vp = var.mean(axis=-1)
+    tile_mse = _tile_means(d2p, tiles)
+    tile_info = {
+        "grid": list(TILE_GRID),
+        "npix": [int((ty.stop - ty.start) * (tx.stop - tx.start)) for ty, tx in tiles],
+        "mse": tile_mse,
+        "mse_corrected": [float(f"{a - b:.7g}") for a, b in zip(tile_mse, _tile_means(vp, tiles))],
+        "relmse": _tile_means(rel.mean(axis=-1), tiles),
+    }
+    return {
+        "mse": m,
+        "rmse": float(np.sqrt(m)),
+        "mse_corrected": float(mc),
+        "rmse_corrected": float(np.sqrt(mc)) if mc > 0 else float("nan"),
+        "reference_noise_share": float(share),
+        "reference_noise_flag": bool(share > REF_NOISE_MAX_SHARE),
+        "relmse": float(rel.mean()),
+        "nonfinite_pixels": nonfinite,
+        "tiles": tile_info,
+    }
+
+
 def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
                 null: str = "signflip", n_null: int | None = None) -> dict:
     """All metric columns of one results row.
@@ -178,11 +235,11 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
         ``mse, rmse, mse_corrected, rmse_corrected, reference_noise_share,
         reference_noise_flag, relmse, ssim, flip`` (image error);
         ``spectral_flatness, lowfreq_ratio, autocorr_lag1, moran_i, moran_z,
-        peak_score, artifact_flag, artifact_metrics`` and each statistic's
-        ``<stat>_p`` (artifacts); ``nan_count, nonfinite_pixels, render_seconds,
-        samples_per_second, width, height``; ``tiles`` (a JSON string with the
-        per-tile ``npix, mse, mse_corrected, relmse, ssim, flip`` on a
-        :data:`TILE_GRID` grid, for the convergence bootstrap).
+        moran_z_null, peak_score, artifact_flag, artifact_metrics`` and each
+        statistic's ``<stat>_p`` (artifacts); ``nan_count, nonfinite_pixels,
+        render_seconds, samples_per_second, width, height``; ``tiles`` (a JSON
+        string with the per-tile ``npix, mse, mse_corrected, relmse, ssim, flip``
+        on a :data:`TILE_GRID` grid, for the convergence bootstrap).
 
     References
     ----------
@@ -190,72 +247,36 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
     """
     from ..images import luminance
     from . import artifacts
-    from .reference import Reference
 
-    if not isinstance(reference, Reference):
-        ref_mean = np.asarray(reference, dtype=np.float32)
-        reference = Reference(ref_mean, np.zeros_like(ref_mean), spp=0, batches=0)
-    px = np.asarray(getattr(image, "pixels", image), dtype=np.float64)
-    meta = getattr(image, "metadata", {}) or {}
-    r = reference.mean.astype(np.float64)
-    if px.shape != r.shape:
-        raise ValueError(f"image shape {px.shape} != reference shape {r.shape}")
-    bad = ~np.isfinite(px)
-    nonfinite = int(np.count_nonzero(bad.any(axis=-1)))
-    if nonfinite:
-        # non-finite pixels are reported, and count as zero error rather than
-        # turning every metric into NaN
-        px = np.where(bad, r, px)
-
-    d2 = (px - r) ** 2
-    var = reference.var_of_mean.astype(np.float64)
-    m = float(d2.mean())
-    mc, share = mse_corrected(px, reference)
-    rel = (d2 / (r ** 2 + RELMSE_EPS))
+    px, r, reference, nonfinite = _prepare(image, reference)
+    row = error_columns(px, reference)
+    row["nonfinite_pixels"] = nonfinite
+    tile_info = row.pop("tiles")
     s_val, s_map = ssim(px, r, exposure=exposure, full=True)
     f_val, f_map = flip(px, r, full=True)
+    row["ssim"] = float(s_val)
+    row["flip"] = float(f_val)
+    tiles = tile_slices(px.shape)
+    tile_info["ssim"] = _tile_means(np.asarray(s_map).mean(axis=-1), tiles)
+    tile_info["flip"] = _tile_means(f_map, tiles)
 
     err = luminance(px - r)
     kw = {} if n_null is None else {"n_null": n_null}
     art = artifacts.artifact_stats(err, seed=seed, null=null, keep_null=False, **kw)
-
-    tiles = tile_slices(px.shape)
-    d2p = d2.mean(axis=-1)
-    vp = var.mean(axis=-1)
-    tile_info = {
-        "grid": list(TILE_GRID),
-        "npix": [int((ty.stop - ty.start) * (tx.stop - tx.start)) for ty, tx in tiles],
-        "mse": _tile_means(d2p, tiles),
-        "mse_corrected": [float(f"{a - b:.7g}") for a, b in zip(_tile_means(d2p, tiles), _tile_means(vp, tiles))],
-        "relmse": _tile_means(rel.mean(axis=-1), tiles),
-        "ssim": _tile_means(np.asarray(s_map).mean(axis=-1), tiles),
-        "flip": _tile_means(f_map, tiles),
-    }
-    secs = float(getattr(image, "render_seconds", 0.0) or 0.0)
-    spp = meta.get("spp")
-    H, W = px.shape[:2]
-    sps = float(spp) * H * W / secs if (spp and secs > 0) else float("nan")
-    row = {
-        "mse": m,
-        "rmse": float(np.sqrt(m)),
-        "mse_corrected": float(mc),
-        "rmse_corrected": float(np.sqrt(mc)) if mc > 0 else float("nan"),
-        "reference_noise_share": float(share),
-        "reference_noise_flag": bool(share > REF_NOISE_MAX_SHARE),
-        "relmse": float(rel.mean()),
-        "ssim": float(s_val),
-        "flip": float(f_val),
-    }
-    for k in ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i", "moran_z", "peak_score"):
+    for k in ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i", "moran_z",
+              "moran_z_null", "peak_score"):
         row[k] = float(art[k])
     for k in artifacts.STATISTICS:
         row[f"{k}_p"] = art[f"{k}_p"]
     row["artifact_flag"] = bool(art["artifact_flag"])
     row["artifact_metrics"] = art["artifact_metrics"]
+    meta = getattr(image, "metadata", {}) or {}
+    secs = float(getattr(image, "render_seconds", 0.0) or 0.0)
+    spp = meta.get("spp")
+    H, W = px.shape[:2]
     row["nan_count"] = int(getattr(image, "nan_count", 0) or 0)
-    row["nonfinite_pixels"] = nonfinite
     row["render_seconds"] = secs
-    row["samples_per_second"] = sps
+    row["samples_per_second"] = float(spp) * H * W / secs if (spp and secs > 0) else float("nan")
     row["width"], row["height"] = int(W), int(H)
     row["tiles"] = json.dumps(tile_info, separators=(",", ":"))
     return row
