@@ -39,6 +39,6 @@ shapes:
     to_world:
       - scale: 0.6
       - rotate: {axis: [1, 0, 0], angle: 90}
-      - translate: [0.3, 2.0, -0.3]
+      - translate: [0.8, 2.0, -1.0]
     material: {type: diffuse, albedo: 0.0}
     emitter: {type: area, radiance: 6.0}
