@@ -402,6 +402,42 @@ def test_bridged_random_matches_native_independent(renderer, scene_name):
 
 
 @pytest.mark.slow
+def test_python_int_dimension_counter_is_caught(renderer, mi):
+    # The pitfall the bridge avoids: a plain Python int dimension counter is traced
+    # once inside Mitsuba's symbolic loop, so every bounce reuses the same
+    # dimensions.  The image comes out biased (about 2 % dark on cornell-box) and the
+    # per-pixel test above rejects it, i.e. that test guards the bridge's design.
+    base = mr.bridge_class(mi)
+
+    class IntCounter(base):
+        def seed(self, seed, wavefront_size=0xFFFFFFFF):
+            super().seed(seed, wavefront_size)
+            self.k = 0
+
+        def next_1d(self, active=True):
+            u = self.shared.sample(self.pixel, self.index, self.k)
+            self.k += 1
+            return mi.Float(u)
+
+    sc = load_scene("cornell-box", resolution=32)
+    ms = renderer.mitsuba_scene(sc)
+    integ = mi.load_dict(mr.integrator_dict(sc.integrator))
+
+    def render(seed):
+        props = mi.Properties(mr.BRIDGE_PLUGIN)
+        for k, v in renderer.sampler_dict("random", {}, 64, seed, 32 * 32).items():
+            if k != "type":
+                props[k] = v
+        sensor = mi.load_dict(mr.sensor_dict(mi, sc.camera, IntCounter(props)))
+        return np.array(mi.render(ms, sensor=sensor, integrator=integ, spp=64, seed=seed))
+
+    a = np.stack([render(k) for k in range(16)])
+    b = batches(renderer, sc, "mitsuba:independent", 64, 16, seed0=100)
+    pmin, level = pixel_test(a, b)
+    assert pmin < level
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("better", ["stratified", "halton"])
 def test_bridged_stratified_beats_random(renderer, better):
     if better not in samplers.names():
