@@ -113,10 +113,17 @@ def load_mitsuba(variant: str = DEFAULT_VARIANT):
     if not isinstance(variant, str) or not variant.endswith("_rgb"):
         raise RendererError(f"Mitsuba variant {variant!r} is not an RGB variant; scenes are RGB",
                             key="variant", allowed="llvm_ad_rgb, cuda_ad_rgb, scalar_rgb")
-    if variant.startswith("llvm"):
-        from harness.llvm import ensure_llvm
+    from harness.llvm import ensure_llvm
 
+    if variant.startswith("llvm"):
         ensure_llvm()
+    else:
+        # ``import drjit`` loads LLVM whatever the variant; point it at a good one
+        # when there is one, but CUDA/scalar variants do not need it.
+        try:
+            ensure_llvm()
+        except RendererError:
+            pass
     try:
         import drjit as dr
         import mitsuba as mi
@@ -453,7 +460,9 @@ class MitsubaRenderer:
 
         v = {"mitsuba": mi.__version__, "drjit": dr.__version__, "variant": self.variant}
         if self.variant.startswith("llvm"):
-            v["libllvm"] = os.environ.get("DRJIT_LIBLLVM_PATH")
+            from harness.llvm import loaded_llvm
+
+            v["libllvm"] = loaded_llvm() or os.environ.get("DRJIT_LIBLLVM_PATH")
         return v
 
     def supports_sampler(self, sampler_name: str) -> bool:
