@@ -5,6 +5,8 @@ the ratios printed.  Workloads:
 
 * ``pixels``: 4096 pixels x 256 samples (a 64 x 64 image at 256 spp), the way a renderer
   calls the samplers: one ``sample(pixel, index, dim)`` call per dimension.
+* ``pixels+dims``: the same through ``sample_dims(pixel, index, range(8))``, which lets a
+  sampler share per-lane work across dimensions (sobol's index shuffle).
 * ``one-pixel``: one pixel, 2^20 samples (the same single-sequence task SciPy does).
 
 SciPy draws one sequence of 2^20 points; our samplers also randomize per pixel, so the
@@ -18,6 +20,7 @@ import argparse
 import os
 import sys
 import time
+import warnings
 
 import numpy as np
 
@@ -32,7 +35,8 @@ CONFIGS = [
     ("random", {}), ("fixed", {}), ("stratified", {}),
     ("halton", {"randomization": "none"}), ("halton", {"randomization": "rotation"}),
     ("halton", {"randomization": "permute"}), ("halton", {"randomization": "owen"}),
-    ("halton_fixed", {}), ("sobol", {}),
+    ("halton_fixed", {}), ("sobol", {}), ("lattice", {}), ("pmj02", {}),
+    ("zsobol", {"width": 64, "height": 64}),
 ]
 
 
@@ -45,14 +49,19 @@ def best_time(fn, repeat: int) -> float:
     return best
 
 
-def ours(name, params, n_pixels, spp):
-    s = samplers.create(name, seed=1, spp=spp, **params)
+def ours(name, params, n_pixels, spp, batched):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = samplers.create(name, seed=1, spp=spp, **params)
     pixel = np.repeat(np.arange(n_pixels, dtype=np.uint32), spp)
     index = np.tile(np.arange(spp, dtype=np.uint32), n_pixels)
 
     def run():
-        for d in range(N_DIMS):
-            s.sample(pixel, index, d)
+        if batched:
+            s.sample_dims(pixel, index, range(N_DIMS))
+        else:
+            for d in range(N_DIMS):
+                s.sample(pixel, index, d)
     return run
 
 
@@ -73,19 +82,27 @@ def main(argv=None):
     args = ap.parse_args(argv)
     want = set(filter(None, args.samplers.split(",")))
     nvals = N_POINTS * N_DIMS
-    t_sh = best_time(scipy_engine("halton"), args.repeat)
-    t_ss = best_time(scipy_engine("sobol"), args.repeat)
-    print(f"2^20 points x {N_DIMS} dims = {nvals} values; best of {args.repeat}")
-    print(f"{'sampler':34s} {'workload':10s} {'Mvalues/s':>10s} {'/scipy Halton':>14s} {'/scipy Sobol':>13s}")
-    print(f"{'scipy qmc.Halton(scramble=True)':34s} {'sequence':10s} {nvals / t_sh / 1e6:10.1f} {1.0:14.2f} {t_ss / t_sh:13.2f}")
-    print(f"{'scipy qmc.Sobol(scramble=True)':34s} {'sequence':10s} {nvals / t_ss / 1e6:10.1f} {t_sh / t_ss:14.2f} {1.0:13.2f}")
+    ref_h, ref_s = scipy_engine("halton"), scipy_engine("sobol")
+    ref_s()  # first use loads SciPy's direction-number file; not part of generation
+    print(f"2^20 points x {N_DIMS} dims = {nvals} values; best of {args.repeat}, each row timed "
+          "interleaved with both SciPy engines (ratios are robust to machine load drift)")
+    print(f"{'sampler':34s} {'workload':11s} {'Mvalues/s':>10s} {'/scipy Halton':>14s} {'/scipy Sobol':>13s}"
+          f" {'scipy H,S Mvalues/s':>20s}")
     for name, params in CONFIGS:
         if want and name not in want:
             continue
         label = name + ("(" + ",".join(f"{v}" for v in params.values()) + ")" if params else "")
-        for wl, (npx, spp) in (("pixels", (4096, 256)), ("one-pixel", (1, N_POINTS))):
-            t = best_time(ours(name, params, npx, spp), args.repeat)
-            print(f"{label:34s} {wl:10s} {nvals / t / 1e6:10.1f} {t_sh / t:14.2f} {t_ss / t:13.2f}", flush=True)
+        loads = [("pixels", 4096, 256, False), ("pixels+dims", 4096, 256, True),
+                 ("one-pixel", 1, N_POINTS, False)]
+        for wl, npx, spp, batched in loads:
+            fn = ours(name, params, npx, spp, batched)
+            t, th, ts = float("inf"), float("inf"), float("inf")
+            for _ in range(args.repeat):
+                t = min(t, best_time(fn, 1))
+                th = min(th, best_time(ref_h, 1))
+                ts = min(ts, best_time(ref_s, 1))
+            print(f"{label:34s} {wl:11s} {nvals / t / 1e6:10.1f} {th / t:14.2f} {ts / t:13.2f}"
+                  f" {nvals / th / 1e6:10.1f},{nvals / ts / 1e6:6.1f}", flush=True)
     return 0
 
 

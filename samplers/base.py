@@ -175,11 +175,42 @@ class Sampler:
 
     def sample_2d(self, pixel, index, dim):
         """Values for dimensions ``dim`` and ``dim + 1``: array (N, 2) (numpy) or a pair (Dr.Jit)."""
+        if namespace_of(pixel) is NUMPY and isinstance(dim, numbers.Integral) and not isinstance(dim, bool):
+            return self.sample_dims(pixel, index, (dim, dim + 1))
         a = self.sample(pixel, index, dim)
         b = self.sample(pixel, index, dim + 1)
         if namespace_of(pixel) is NUMPY:
             return np.stack([a, b], axis=-1)
         return a, b
+
+    def sample_dims(self, pixel, index, dims):
+        """Values for several integer dimensions at once.
+
+        Equal, bit for bit, to ``[self.sample(pixel, index, d) for d in dims]``; samplers
+        may share per-lane work between the dimensions (e.g. ``sobol``'s index shuffle).
+
+        Returns
+        -------
+        numpy: float32 array (N, len(dims)); Dr.Jit: a list of arrays.
+        """
+        dims = [_check_nonneg_int(d, "dim") for d in dims]
+        xp = namespace_of(pixel)
+        if xp is not NUMPY:
+            return self._sample_dims(xp, xp.asuint(pixel), xp.asuint(index), dims)
+        pixel = _as_uint_array(pixel, "pixel")
+        index = _as_uint_array(index, "index")
+        if pixel.shape != index.shape:
+            pixel, index = np.broadcast_arrays(pixel, index)
+        pixel, index = pixel.reshape(-1), index.reshape(-1)
+        out = np.empty((pixel.size, len(dims)), dtype=np.float32)
+        for a in range(0, max(pixel.size, 1), _CHUNK):
+            sl = slice(a, a + _CHUNK)
+            for j, v in enumerate(self._sample_dims(xp, pixel[sl], index[sl], dims)):
+                out[sl, j] = v
+        return out
+
+    def _sample_dims(self, xp, pixel, index, dims):
+        return [self._sample(xp, pixel, index, d) for d in dims]
 
     def _sample(self, xp, pixel, index, dim):  # pragma: no cover - abstract
         raise NotImplementedError

@@ -196,6 +196,8 @@ class HaltonSampler(Sampler):
         if scalar and b == 2 and mode in ("none", "rotation"):
             # n = 32 in base 2: the radical inverse is the bit reversal of the index.
             u = reverse_bits32(index)
+        elif scalar and b == 2 and xp.name == "numpy":
+            u = self._base2_scrambled(xp, seed, pixel, index, dim, n)
         else:
             q = index
             R = xp.full_like(index, 0)
@@ -243,6 +245,30 @@ class HaltonSampler(Sampler):
         if mode == "rotation":
             u = u + hash3(seed ^ _ROT_SALT, pixel, xp.asuint(dim) if scalar else dim)
         return u
+
+
+    def _base2_scrambled(self, xp, seed, pixel, index, dim, n):
+        """The general digit loop specialised to b = 2 (numpy speed path, same values).
+
+        In base 2 the affine permutation is ``e -> e xor c`` with ``c = mulhi(s, 2) = s >> 31``
+        (``a = 1``), ``R`` is assembled by shifts and the final scalings by 2^n are shifts.
+        """
+        owen = self.randomization == "owen"
+        s0 = hash3(seed ^ _SCR_SALT, pixel, xp.asuint(dim))
+        s = s0
+        R = xp.full_like(index, 0)
+        for k in range(n):
+            d = (index >> k) & 1
+            if not owen:
+                s = mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))
+            R |= (d ^ (s >> 31)) << (n - 1 - k)
+            if owen:
+                s = mix32(s + (d + 1) * _GOLD)
+        q = index >> n if n < 32 else xp.full_like(index, 0)
+        tail = mix32((s if owen else s0) ^ (q * _GOLD + 0x7F4A7C15))
+        if n == 32:
+            return R
+        return (R << (32 - n)) + (tail >> n)
 
 
 @register("halton_fixed")

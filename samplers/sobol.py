@@ -181,14 +181,25 @@ class SobolSampler(Sampler):
         seed = xp.opaque(self.seed)
         # one per-pixel hash seeds the index shuffle; a cheap remix per dimension seeds the
         # dimension's scramble (both are per-pixel constants, so quality needs are modest)
-        shuf = hash2(seed ^ _SHUF_SALT, pixel)
         if isinstance(dim, int):
-            if dim >= self.max_dims:
-                return xp.to_float(hash4(seed ^ _PAD_SALT, pixel, index, xp.asuint(dim)))
-            scr = mix32(shuf ^ ((dim + 1) * _SCR_SALT & 0xFFFFFFFF))
-            return xp.to_float(scrambled_sobol_u32(xp, index, dim, shuf, scr))
+            return self._sample_dims(xp, pixel, index, [dim])[0]
+        shuf = hash2(seed ^ _SHUF_SALT, pixel)
         d = xp.asuint(dim)
         dc = xp.minimum(d, self.max_dims - 1)
         x = scrambled_sobol_u32(xp, index, dc, shuf, mix32(shuf ^ ((d + 1) * _SCR_SALT)))
         pad = hash4(seed ^ _PAD_SALT, pixel, index, d)
         return xp.to_float(xp.where(d < self.max_dims, x, pad))
+
+    def _sample_dims(self, xp, pixel, index, dims):
+        # the index shuffle is shared by all dimensions of a pixel sample: compute it once
+        seed = xp.opaque(self.seed)
+        shuf = hash2(seed ^ _SHUF_SALT, pixel)
+        y = laine_karras(reverse_bits32(index), shuf)             # = reverse(i')
+        out = []
+        for dim in dims:
+            if dim >= self.max_dims:
+                out.append(xp.to_float(hash4(seed ^ _PAD_SALT, pixel, index, xp.asuint(dim))))
+                continue
+            scr = mix32(shuf ^ ((dim + 1) * _SCR_SALT & 0xFFFFFFFF))
+            out.append(xp.to_float(reverse_bits32(laine_karras(_lookup(xp, y, dim), scr))))
+        return out

@@ -60,6 +60,16 @@ class SamplerContract:
         again = self.make().sample(px, ix, 3)
         np.testing.assert_array_equal(again, s.sample(px, ix, 3))
 
+    def test_sample_dims_equals_sample(self):
+        s = self.make()
+        px, ix = grid(40, 1000)  # > one numpy chunk
+        dims = [0, 1, 2, 7, 3]
+        many = s.sample_dims(px, ix, dims)
+        assert many.shape == (px.size, 5) and many.dtype == np.float32
+        for j, d in enumerate(dims):
+            np.testing.assert_array_equal(many[:, j], s.sample(px, ix, d))
+        np.testing.assert_array_equal(s.sample_2d(px, ix, 2), many[:, [2, 4]])
+
     def test_mixed_dims_per_lane(self):
         s = self.make()
         rng = np.random.default_rng(0)

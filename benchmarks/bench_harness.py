@@ -1,0 +1,97 @@
+"""Harness overhead, parallel speed-up and cached-rerun cost of ``samplerbench run``.
+
+For one config (default ``configs/quick.yaml``) this runs the real command three
+times in fresh folders, each with its own fresh reference cache:
+
+1. ``--workers 1``: wall time / sum of the renderers' own render times
+   (reference batches + renders, from the sidecars): the harness overhead
+   (target <= 1.15);
+2. ``--workers 2``: speed-up over 1 worker (target >= 1.7x on 2 cores);
+3. the same run again, fully cached: rerun wall / first wall (target <= 0.05).
+
+It also prints where non-render time goes (metrics per row, report).  Usage::
+
+    python benchmarks/bench_harness.py [--config configs/quick.yaml] [--no-report]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _run(cfg: Path, out: Path, workers: int, report: bool) -> float:
+    cmd = [sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out), "--workers",
+           str(workers), "--quiet"]
+    if not report:
+        cmd.append("--no-report")
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    wall = time.perf_counter() - t0
+    if r.returncode != 0:
+        sys.exit(f"run failed ({r.returncode}):\n{r.stderr[-3000:]}")
+    return wall
+
+
+def _render_seconds(out: Path, cache: Path) -> tuple[float, float, int]:
+    """(sum of render seconds of renders, of reference batches, number of renders)."""
+    rend, n = 0.0, 0
+    for side in (out / "renders").rglob("*.exr.json"):
+        rend += json.loads(side.read_text())["render_seconds"]
+        n += 1
+    ref = sum(json.loads(s.read_text())["render_seconds"]
+              for s in (cache / "references").rglob("batch-*.exr.json"))
+    return rend, ref, n
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(ROOT / "configs" / "quick.yaml"))
+    ap.add_argument("--no-report", action="store_true", help="leave the HTML report out of every run")
+    args = ap.parse_args(argv)
+    report = not args.no_report
+    src = Path(args.config).resolve()
+    with tempfile.TemporaryDirectory(prefix="bench-harness-") as tmp:
+        tmp = Path(tmp)
+        walls, sums = {}, {}
+        for workers in (1, 2):
+            d = tmp / f"w{workers}"
+            d.mkdir()
+            cfg = d / src.name
+            # same experiment, own fresh cache: the references are part of the measured work
+            data = yaml.safe_load(src.read_text())
+            data["cache"] = str(d / "cache")
+            cfg.write_text(yaml.safe_dump(data, sort_keys=False))
+            walls[workers] = _run(cfg, d / "run", workers, report)
+            sums[workers] = _render_seconds(d / "run", d / "cache")
+            print(f"workers={workers}: wall {walls[workers]:.1f} s, render {sums[workers][0]:.1f} s "
+                  f"+ reference batches {sums[workers][1]:.1f} s ({sums[workers][2]} renders)", flush=True)
+        d = tmp / "w2"
+        cached = _run(d / src.name, d / "run", 2, report)
+        rend, ref, n = sums[1]
+        overhead = walls[1] / (rend + ref)
+        speedup = walls[1] / walls[2]
+        rerun = cached / walls[2]
+        print()
+        print(f"config: {src.relative_to(ROOT) if src.is_relative_to(ROOT) else src}, cores: {os.cpu_count()}, "
+              f"report: {'yes' if report else 'no'}")
+        print(f"{'measure':42s} {'value':>8s} {'target':>8s}")
+        print(f"{'wall / sum of render times (1 worker)':42s} {overhead:8.2f} {'<= 1.15':>8s}")
+        print(f"{'speed-up 2 workers vs 1':42s} {speedup:7.2f}x {'>= 1.7x':>8s}")
+        print(f"{'fully cached rerun / first run (2 workers)':42s} {rerun:8.3f} {'<= 0.05':>8s}")
+        print(f"(cached rerun {cached:.2f} s; first run {walls[2]:.1f} s; 1 worker {walls[1]:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
