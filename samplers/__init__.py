@@ -1,18 +1,39 @@
 """The shared sampler module: pure, counter-based samplers for rendering.
 
 >>> import samplers, numpy as np
->>> s = samplers.create("random", seed=0, spp=16)
+>>> s = samplers.create("halton", seed=0, spp=16, randomization="owen")
 >>> u = s.sample(np.arange(4, dtype=np.uint32), np.zeros(4, np.uint32), 0)
+>>> uv = s.sample_2d(np.arange(4, dtype=np.uint32), np.zeros(4, np.uint32), 2)   # (4, 2)
 
-Imports numpy only (Dr.Jit is used when Dr.Jit arrays are passed in).
+The value for ``(seed, pixel, index, dim)`` never depends on call order, batch split or
+process.  The same arithmetic runs on numpy ``uint32`` arrays and on Dr.Jit ``UInt32``
+arrays (``dim`` may then be a per-lane array), bit for bit.  Imports numpy only.
+
+=================  ===========================================================  ===========
+name               construction                                                 dims table
+=================  ===========================================================  ===========
+``random``         hash of (seed, pixel, index, dim)                            unbounded
+``fixed``          one random sequence reused in every pixel                    unbounded
+``stratified``     ``spp`` equal-area jittered strata per dim pair (any spp)     unbounded
+``halton``         radical inverse, randomization none|rotation|permute|owen    1000, then random
+``halton_fixed``   unrandomized Halton, identical in every pixel                1000, then random
+``sobol``          Owen-scrambled, shuffled Sobol' (Burley 2020)                1024, then random
+``pmj02``          stochastic progressive multi-jittered (0,2) per dim pair      unbounded
+``zsobol``         Morton-ordered global Sobol' (Ahmed & Wonka 2020); width=    unbounded
+``lattice``        CBC rank-1 lattice, random shift per pixel                   32, then random
+=================  ===========================================================  ===========
+
+Needs ``spp``: ``stratified``, ``lattice``, ``zsobol``.  ``sobol``/``pmj02`` warn when spp is
+not a power of two.  "then random" = dimensions past the table return independent
+uniform values (a salted ``random`` hash).
 """
 from .base import Sampler, SamplerError, create, get_class, names, register
 from . import independent  # noqa: F401  (registers random, fixed)
-
-__all__ = ["Sampler", "SamplerError", "create", "get_class", "names", "register"]
-from . import halton  # noqa: F401,E402  (registers halton, halton_fixed)
+from . import halton  # noqa: F401,E402  (halton, halton_fixed)
 from . import stratified  # noqa: F401,E402
 from . import sobol  # noqa: F401,E402
 from . import lattice  # noqa: F401,E402
 from . import pmj02  # noqa: F401,E402
 from . import zsobol  # noqa: F401,E402
+
+__all__ = ["Sampler", "SamplerError", "create", "get_class", "names", "register"]
