@@ -28,10 +28,10 @@ levels stop falling, as ``bias_floor``.
 Verdicts (``verdict``): ``"as expected"`` when the interval overlaps the
 expected range, ``"faster than expected"`` / ``"slower than expected"`` when it
 lies entirely below / above it (slopes are negative: below is steeper),
-``"bias floor"`` when it is slower *and* the slope over the upper half of the
-levels is not significantly negative (the error stopped falling: bias, a noisy
-reference, or a deterministic sequence), ``"no expectation"`` and
-``"insufficient data"``.
+``"bias floor"`` when it is slower *and* over the upper half of the levels
+the error all but stopped falling (RMSE slope above -1/8, see
+:data:`FLOOR_RMSE_SLOPE`: bias, a noisy reference, or a deterministic
+sequence), ``"no expectation"`` and ``"insufficient data"``.
 
 References
 ----------
@@ -70,6 +70,10 @@ METRICS = {
     "flip": dict(column="flip", order=None, transform="mean", tile="flip"),
     "dssim": dict(column="ssim", order=None, transform="one_minus", tile="ssim"),
 }
+#: "Bias floor": over the upper half of the levels the error falls slower than
+#: RMSE ~ spp^-1/8 (point estimate; its interval reaching spp^-1/4), a quarter of the
+#: slowest rate of any unbiased sampler.
+FLOOR_RMSE_SLOPE = -0.125
 DEFAULT_METRICS = ("mse_corrected", "rmse_corrected", "relmse", "mse")
 N_BOOT = 2000
 CONFIDENCE = 0.95
@@ -397,7 +401,10 @@ def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int
             rng = np.random.default_rng([seed, i])
             res = _fit_one(sub, metric, rng, n_boot)
             lo, hi, cite = expected_range(key[2], key[3], metric)
-            res["bias_floor"] = bool(np.isfinite(res["slope_top_hi"]) and res["slope_top_hi"] >= 0.0)
+            order = METRICS[metric]["order"]
+            res["bias_floor"] = bool(order is not None and np.isfinite(res["slope_top"])
+                                     and res["slope_top"] > FLOOR_RMSE_SLOPE * order
+                                     and res["slope_top_hi"] > 2 * FLOOR_RMSE_SLOPE * order)
             verdict = _verdict(res, lo, hi)
             note = res.pop("note", "")
             if ref_levels:
