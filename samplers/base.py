@@ -116,6 +116,8 @@ class Sampler:
         spp = _check_nonneg_int(spp, "spp", allow_none=True)
         if spp is not None and spp == 0:
             raise ValueError("spp must be a positive integer, got 0")
+        if spp is not None and spp >= 2**32:
+            raise ValueError(f"spp must be < 2**32, got {spp}")
         if self.needs_spp and spp is None:
             raise ValueError(f"sampler {self.name!r} needs spp (the number of samples per pixel)")
         unknown = set(params) - set(self.param_names)

@@ -105,6 +105,21 @@ class SamplerContract:
         same_across_pixels = all(np.array_equal(a[0], a[k]) for k in range(1, 4))
         assert same_across_pixels == (not self.randomized_per_pixel)
 
+    def test_dims_past_table_defined(self):
+        # past max_dims every sampler documents independent uniform padding: values are
+        # uniform (chi-square as above) and uncorrelated with the table's dimensions
+        s = self.make()
+        if s.max_dims is None:
+            pytest.skip(f"{self.name} has no dimension table")
+        px, ix = grid(self.n_pixels, self.spp)
+        v = s.sample(px, ix, s.max_dims + 3).astype(np.float64)
+        counts = np.bincount((v * 32).astype(int), minlength=32)
+        chi2 = ((counts - v.size / 32) ** 2 / (v.size / 32)).sum()
+        assert stats.chi2.sf(chi2, 31) > 1e-6
+        assert abs(np.corrcoef(v, s.sample(px, ix, 0))[0, 1]) < 5 / np.sqrt(v.size)
+        lanes = s.sample(px, ix, np.full(px.size, s.max_dims + 3, U32))
+        np.testing.assert_array_equal(lanes, v.astype(np.float32))
+
     def test_describe(self):
         s = self.make()
         meta = s.describe()
@@ -441,7 +456,7 @@ def test_unknown_parameter():
     assert issubclass(SamplerError, ValueError)
 
 
-@pytest.mark.parametrize("kw", [{"seed": -1}, {"seed": 1.5}, {"seed": 2**32}, {"spp": -4},
+@pytest.mark.parametrize("kw", [{"seed": -1}, {"seed": 1.5}, {"seed": 2**32}, {"spp": -4}, {"spp": 2**32},
                                 {"spp": 2.0}, {"spp": 0}, {"seed": True}])
 def test_bad_seed_spp(kw):
     with pytest.raises(ValueError):
