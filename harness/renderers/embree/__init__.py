@@ -110,7 +110,7 @@ class EmbreeRenderer:
             raise
         except ValueError as exc:
             raise samplers.SamplerError(str(exc)) from None
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         sd = SceneData(scene)
         sd.record_budget = self.record_rays
         self.last_scene_data = sd
@@ -154,8 +154,11 @@ class EmbreeRenderer:
             mean = np.where(count[:, None] > 0, acc / np.maximum(count, 1)[:, None], 0.0)
         pixels = mean.reshape(cam.height, cam.width, 3).astype(np.float32)
         seconds = time.perf_counter() - t0
+        # cpu_seconds is this thread's CPU time: meaningful for threads=1 (benchmarks)
         self.last_stats = {"rays": sd.ray_count, "embree_seconds": sd.embree_seconds,
-                           "render_seconds": seconds, "samples": total}
+                           "embree_cpu_seconds": sd.embree_cpu_seconds,
+                           "render_seconds": seconds, "cpu_seconds": time.thread_time() - c0,
+                           "samples": total}
         metadata = {
             "scene": scene.name, "scene_source": scene.source, "scene_hash": scene.content_hash(),
             "renderer": self.name, "renderer_version": self.version(),

@@ -49,19 +49,22 @@ def coordinate_frames(n: np.ndarray):
 
 
 def square_to_cosine_hemisphere(u0: np.ndarray, u1: np.ndarray):
-    """Concentric disk map [2] lifted to the hemisphere; returns local (x, y, z), pdf z/pi."""
+    """Concentric disk map [2] lifted to the hemisphere; returns local (x, y, z), pdf z/pi.
+
+    Branch-free: the two wedges of the map are blended with 0/1 weights (exact in
+    float arithmetic), which is several times faster than ``np.where`` on large arrays.
+    """
+    f32 = np.float32
     x = 2 * u0 - 1
     y = 2 * u1 - 1
-    ax, ay = np.abs(x), np.abs(y)
-    big_x = ax > ay
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.where(big_x, x, y)
-        phi = np.where(big_x, np.float32(np.pi / 4) * (y / x),
-                       np.float32(np.pi / 2) - np.float32(np.pi / 4) * (x / y))
-    phi = np.where((ax == 0) & (ay == 0), np.float32(0), phi)
+    big = (np.abs(x) > np.abs(y)).astype(f32)        # 1: |x| > |y| wedge, phi = pi/4 y/x
+    r = y + (x - y) * big
+    other = x + y - r
+    t = f32(np.pi / 4) * (other / (r + (r == 0)))    # r = 0 only at the center: t = 0
+    phi = t * big + (f32(np.pi / 2) - t) * (1 - big)
     dx = r * np.cos(phi)
     dy = r * np.sin(phi)
-    z = np.sqrt(np.maximum(1 - dx * dx - dy * dy, 0))
+    z = np.sqrt(np.maximum(1 - dx * dx - dy * dy, f32(0)))
     return dx, dy, z
 
 
@@ -139,6 +142,7 @@ class SceneData:
         TriangleMesh(self.embree, tri)
         self.ray_count = 0
         self.embree_seconds = 0.0
+        self.embree_cpu_seconds = 0.0
         # benchmarks set this to a ray budget to keep copies of the traced batches
         self.record_budget = 0
         self.recorded: list[tuple] = []
@@ -153,15 +157,22 @@ class SceneData:
         self.light_table = np.ascontiguousarray(np.concatenate(
             [self.v0[lt].T, self.e1[lt].T, self.e2[lt].T, self.normal[lt].T,
              self.pdf_area[lt][None], self.le[lt].T], axis=0), dtype=np.float32)  # (16, L)
+        # common case (one planar emitter, or several with one normal/radiance/density):
+        # only the triangle corners vary per light sample
+        lt_rows = self.light_table[9:16]
+        self.light_uniform = bool(np.all(lt_rows == lt_rows[:, :1]))
+        self.light_geom = np.ascontiguousarray(self.light_table[0:9])
+        self.light_const = np.ascontiguousarray(self.light_table[9:16, :1])   # (7, 1)
 
     # -- Embree calls (timed: the benchmark reports the share of wall time inside them)
     def intersect(self, o, d):
         """Closest hits of rays given as (3, N) arrays."""
         o = np.stack((o[0], o[1], o[2]), axis=1)    # (N, 3), faster than a transposed copy
         d = np.stack((d[0], d[1], d[2]), axis=1)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         r = self.embree.run(o, d, output=1)
         self.embree_seconds += time.perf_counter() - t0
+        self.embree_cpu_seconds += time.thread_time() - c0
         self.ray_count += len(o)
         if self.record_budget > 0:
             self._record("INTERSECT", o, d, None)
@@ -171,9 +182,10 @@ class SceneData:
         """Occlusion of rays given as (3, N) arrays with lengths ``tfar``."""
         o = np.stack((o[0], o[1], o[2]), axis=1)    # (N, 3), faster than a transposed copy
         d = np.stack((d[0], d[1], d[2]), axis=1)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         r = self.embree.run(o, d, dists=tfar, query="OCCLUDED")
         self.embree_seconds += time.perf_counter() - t0
+        self.embree_cpu_seconds += time.thread_time() - c0
         self.ray_count += len(o)
         if self.record_budget > 0:
             self._record("OCCLUDED", o, d, tfar)
@@ -302,7 +314,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
             u1 = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_POINT))
             u2 = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_POINT) + 1)
             if one_light_tri:
-                LG = np.repeat(sd.light_table, len(uc), axis=1)
+                k = np.zeros(len(uc), np.intp)
             else:
                 x = uc.astype(np.float64) * n_em
                 k = np.searchsorted(sd.light_cdf, x, side="right")
@@ -311,13 +323,18 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
                     k = np.clip(k, sd.light_start[e], sd.light_end[e] - 1)
                 else:
                     k = np.minimum(k, len(sd.light_tri) - 1)
-                LG = np.take(sd.light_table, k, axis=1)
+            if sd.light_uniform:
+                LV = sd.light_geom if one_light_tri else np.take(sd.light_geom, k, axis=1)
+                LC = sd.light_const
+            else:
+                LV = LC = np.take(sd.light_table, k, axis=1)
+                LC = LC[9:16]
             sq = np.sqrt(np.maximum(1 - u1, 0))
-            wv = LG[0:3] + (1 - sq) * LG[3:6] + (u2 * sq) * LG[6:9] - po
+            wv = LV[0:3] + (1 - sq) * LV[3:6] + (u2 * sq) * LV[6:9] - po
             dist2 = _dot3(wv, wv)
             dist = np.sqrt(dist2)
             wi = wv / dist
-            cos_l = -_dot3(LG[9:12], wi)
+            cos_l = -_dot3(LC[0:3], wi)
             cos_x = _dot3(ns, wi)
             ok = (cos_l > 0) & (cos_x > 0) & (dist > 0)
             sel = np.flatnonzero(ok)
@@ -325,11 +342,11 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
                 blocked = sd.occluded(np.take(po, sel, axis=1), np.take(wi, sel, axis=1),
                                       dist[sel] * (1 - SHADOW_EPS))
                 ok[sel[blocked]] = False
-                pdf_em = LG[12] * dist2 / cos_l
+                pdf_em = LC[3] * dist2 / cos_l
                 pb = cos_x * INV_PI
                 # f * cos / pdf_em * w_mis with f = albedo / pi (power heuristic)
                 scale = np.where(ok, pb / pdf_em * (pdf_em * pdf_em / (pdf_em * pdf_em + pb * pb)), f32(0))
-                acc += beta * albedo * LG[13:16] * scale
+                acc += beta * albedo * LC[4:7] * scale
 
             # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
             # mirrored to the incoming side as Mitsuba's twosided BSDF does.
