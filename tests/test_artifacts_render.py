@@ -1,0 +1,71 @@
+"""Artifact flags and convergence verdicts on real renders of the in-repo tracer.
+
+``soft-shadow`` is the seed's scene for this: a penumbra whose visibility integral
+is where a sequence shared by all pixels (``fixed``, ``halton_fixed``) turns noise
+into structure.  Independent sampling must not be flagged; the shared sequences must.
+"""
+import numpy as np
+import pandas as pd
+import pytest
+
+pytest.importorskip("embreex")
+
+from harness.metrics import Reference, compute_row  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def tracer():
+    from harness.renderers import get_renderer
+    from harness.scenes import load_scene
+    return get_renderer("embree", threads=2), load_scene("soft-shadow", resolution=(32, 32))
+
+
+@pytest.fixture(scope="module")
+def reference(tracer):
+    r, scene = tracer
+    # 8 independent batches of 64 spp (512 spp): its variance is known per pixel, and
+    # at the spp tested here it is < 2 % of the renders' MSE
+    return Reference.from_batches([r.render(scene, "random", {}, 64, 10_000 + b) for b in range(8)], spp=64)
+
+
+def test_independent_sampling_is_not_flagged(tracer, reference):
+    # 16 independent renders; the family false-positive rate is <= 0.5 % per render
+    # (Bonferroni over five level-0.001 tests), so even one flag here (P <= 8 %) would
+    # be a finding -- and the seeds are fixed, so this is deterministic.
+    r, scene = tracer
+    rows = [compute_row(r.render(scene, "random", {}, spp, seed), reference, seed=seed)
+            for spp in (1, 4) for seed in range(8)]
+    assert not any(row["artifact_flag"] for row in rows), [row["artifact_metrics"] for row in rows]
+    assert all(row["reference_noise_share"] < 0.05 for row in rows)
+
+
+@pytest.mark.parametrize("sampler", ["fixed", "halton_fixed"])
+def test_shared_sequences_are_flagged_at_low_spp(tracer, reference, sampler):
+    # one sequence in every pixel: neighbouring pixels integrate nearly the same
+    # function with the same points, so their errors agree (lag-1 correlation ~0.9)
+    r, scene = tracer
+    for spp in (1, 4):
+        row = compute_row(r.render(scene, sampler, {}, spp, 3), reference, seed=0)
+        assert row["artifact_flag"], (sampler, spp)
+        assert "autocorr_lag1" in row["artifact_metrics"] and "moran_i" in row["artifact_metrics"]
+        assert row["autocorr_lag1"] > 0.5 and row["moran_z"] > 10
+
+
+def test_convergence_verdicts_on_soft_shadow(tracer, reference):
+    # independent sampling: corrected MSE slope -1 within its interval ("as expected"),
+    # curve not flagged; the shared sequences' curves carry the artifact flag
+    r, scene = tracer
+    rows = []
+    for sampler in ("random", "fixed", "halton_fixed"):
+        for spp in (2, 4, 8, 16):
+            for seed in range(3):
+                row = compute_row(r.render(scene, sampler, {}, spp, seed), reference, seed=seed)
+                rows.append(dict(scene="soft-shadow", renderer="embree", sampler=sampler,
+                                 sampler_params="", spp=spp, seed=seed, **row))
+    from harness.convergence import fit_curves
+    out = fit_curves(pd.DataFrame(rows), metrics=("mse_corrected",)).set_index("sampler")
+    assert out.loc["random", "verdict"] == "as expected"
+    assert out.loc["random", "slope_lo"] <= -1.0 <= out.loc["random", "slope_hi"]
+    assert not out.loc["random", "artifact_flag"]
+    assert out.loc["fixed", "artifact_flag"] and out.loc["halton_fixed", "artifact_flag"]
+    assert np.isfinite(out.loc["halton_fixed", "slope"])
