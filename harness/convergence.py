@@ -77,7 +77,7 @@ FLOOR_RMSE_SLOPE = -0.125
 DEFAULT_METRICS = ("mse_corrected", "rmse_corrected", "relmse", "mse")
 N_BOOT = 2000
 CONFIDENCE = 0.95
-CURVE_COLUMNS = ("scene", "renderer", "sampler", "sampler_params", "metric", "slope", "slope_lo",
+CURVE_COLUMNS = ("scene", "renderer", "label", "sampler", "sampler_params", "metric", "slope", "slope_lo",
                  "slope_hi", "intercept", "r2", "expected_lo", "expected_hi", "verdict", "artifact_flag",
                  "artifact_levels", "bias_floor", "slope_top", "slope_top_hi", "n_levels", "n_seeds",
                  "spp_min", "spp_max", "ci_method", "reference_noise_levels", "citation", "note")
@@ -225,7 +225,14 @@ def _parse_tiles(value, key):
         return None
 
 
-def _fit_one(sub, metric, rng, n_boot):
+def is_deterministic(sampler: str, params=None) -> bool:
+    """Whether a sampler's renders do not change with the seed."""
+    if sampler in DETERMINISTIC:
+        return True
+    return sampler == "halton" and str(_params_dict(params).get("randomization", "owen")) == "none"
+
+
+def _fit_one(sub, metric, rng, n_boot, deterministic=False):
     spec = METRICS[metric]
     col = spec["column"]
     levels = np.array(sorted(sub["spp"].unique()), dtype=np.float64)
@@ -294,7 +301,7 @@ def _fit_one(sub, metric, rng, n_boot):
             ww = w[sd[:, :, None], td]
             per_seed = (v * ww).sum(-1) / ww.sum(-1)
             Yb[:, li] = per_seed.mean(-1)
-    elif n_seeds > 1 and not (sub["sampler"].iloc[0] in DETERMINISTIC):
+    elif n_seeds > 1 and not deterministic:
         res["ci_method"] = "bootstrap seeds"
         shared = rng.integers(0, len(rows_by_level[0]), size=(n_boot, len(rows_by_level[0]))) if paired else None
         for li, r in enumerate(rows_by_level):
@@ -348,8 +355,9 @@ def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int
     ----------
     results : pandas.DataFrame
         Results rows (one per render) with at least ``scene, renderer, sampler,
-        spp, seed`` and the metric columns; ``sampler_params``, ``tiles``,
-        ``artifact_flag`` and ``reference_noise_flag`` are used when present.
+        spp, seed`` and the metric columns; ``label`` (the config's name of a
+        sampler configuration), ``sampler_params``, ``tiles``, ``artifact_flag``
+        and ``reference_noise_flag`` are used when present.
     metrics : sequence of str
         Keys of :data:`METRICS`; those whose column is missing are skipped.
     n_boot : int
@@ -361,8 +369,8 @@ def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int
     Returns
     -------
     pandas.DataFrame
-        One row per (scene, renderer, sampler, sampler_params, metric) with
-        :data:`CURVE_COLUMNS`.
+        One row per (scene, renderer, label, sampler, sampler_params, metric)
+        with :data:`CURVE_COLUMNS`.
 
     References
     ----------
@@ -381,7 +389,11 @@ def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int
     unknown = [m for m in metrics if m not in METRICS]
     if unknown:
         raise ValueError(f"unknown metric(s) {unknown}; allowed: {', '.join(METRICS)}")
-    keys = ["scene", "renderer", "sampler", "sampler_params"]
+    if "label" not in df.columns:
+        # the config's name for a sampler; without one the sampler name stands in
+        df["label"] = df["sampler"]
+    df["label"] = df["label"].fillna(df["sampler"]).astype(str)
+    keys = ["scene", "renderer", "label", "sampler", "sampler_params"]
     out = []
     for key, sub in df.groupby(keys, sort=True, dropna=False):
         sub = sub.sort_values(["spp", "seed"])
@@ -399,8 +411,9 @@ def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int
             if METRICS[metric]["column"] not in sub.columns:
                 continue
             rng = np.random.default_rng([seed, i])
-            res = _fit_one(sub, metric, rng, n_boot)
-            lo, hi, cite = expected_range(key[2], key[3], metric)
+            det = is_deterministic(key[3], key[4])
+            res = _fit_one(sub, metric, rng, n_boot, deterministic=det)
+            lo, hi, cite = expected_range(key[3], key[4], metric)
             order = METRICS[metric]["order"]
             res["bias_floor"] = bool(order is not None and np.isfinite(res["slope_top"])
                                      and res["slope_top"] > FLOOR_RMSE_SLOPE * order
@@ -410,7 +423,7 @@ def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int
             if ref_levels:
                 note = "; ".join(filter(None, [note, "reference noise > 25% of the MSE at spp "
                                                 + ",".join(map(str, ref_levels))]))
-            if key[2] in DETERMINISTIC and res["n_seeds"] > 1:
+            if det and res["n_seeds"] > 1:
                 note = "; ".join(filter(None, [note, "seed-independent sampler: interval from tiles only"]))
             out.append(dict(zip(keys, key), metric=metric, **res, expected_lo=lo, expected_hi=hi,
                             verdict=verdict, artifact_flag=bool(art_levels),

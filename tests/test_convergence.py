@@ -126,6 +126,18 @@ def test_seed_independent_sampler_gets_a_tile_interval(rng):
     assert "tiles only" in r.note
 
 
+def test_curves_are_keyed_by_label(rng):
+    # two configurations of one sampler (the config's labels) are two curves
+    a = _rows(rng, sampler="halton", params='{"randomization": "owen"}')
+    a["label"] = "halton-owen"
+    b = _rows(rng, sampler="halton", params='{"randomization": "none"}', same_image_for_all_seeds=True)
+    b["label"] = "halton-none"
+    out = fit_curves(pd.concat([a, b]), metrics=("mse",)).set_index("label")
+    assert out.loc["halton-owen", "expected_lo"] == -3.0
+    assert out.loc["halton-none", "expected_hi"] == 0.0
+    assert "tiles only" in out.loc["halton-none", "note"]
+
+
 def test_artifact_flag_and_insufficient_data(rng):
     df = _rows(rng)
     df.loc[df.spp == 4, "artifact_flag"] = True
