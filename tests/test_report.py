@@ -27,7 +27,7 @@ class _Links(HTMLParser):
         for k in ("src", "href"):
             if k in a:
                 self.refs.append((tag, k, a[k]))
-        if tag == "tr" and a.get("class") == "curve":
+        if tag == "tr" and "curve" in (a.get("class") or "").split():
             self.rows.append(a)
 
 

@@ -18,7 +18,7 @@ from . import plots
 from .data import METRIC_PREFERENCE, Run
 
 _HERE = Path(__file__).parent
-MAX_GRID_COLUMNS = 6     # spp columns of the image grid (more would not fit a screen)
+MAX_GRID_COLUMNS = 4     # spp columns of the image grid (more would not fit a screen)
 MAX_VIEW_SPP = 1024      # points drawn in one pixel's scatter
 LAG_BLOCK = 16           # pixels per side of the block whose neighbours are paired
 LAG_SAMPLES = 8          # sample indices paired per pixel
@@ -191,7 +191,11 @@ class ReportBuilder:
                 "<th>RMSE @ N<sub>max</sub></th><th>SSIM @ N<sub>max</sub></th><th>N<sub>max</sub></th>"
                 "<th>samples / s</th></tr>")
         rows = []
+        prev = None
         for _, c in self.conv.iterrows():
+            group = (c["scene"], c["renderer"], c["label"])
+            first = group != prev
+            prev = group
             sub = self._subset(c["scene"], c["renderer"], c["label"])
             nmax = int(sub["spp"].max()) if len(sub) else None
             top = sub[sub["spp"] == nmax] if nmax else sub
@@ -207,7 +211,7 @@ class ReportBuilder:
                 flags.append(f'<span class="warn">{int(sub["nan_count"].sum())} NaN</span>')
             verdict = str(c.get("verdict", ""))
             rows.append(
-                f'<tr class="curve" data-scene="{_e(c["scene"])}" data-renderer="{_e(c["renderer"])}" '
+                f'<tr class="curve{" first" if first else ""}" data-scene="{_e(c["scene"])}" data-renderer="{_e(c["renderer"])}" '
                 f'data-sampler="{_e(c["label"])}" data-metric="{_e(c["metric"])}">'
                 f'<td>{_e(c["scene"])}</td><td>{_e(c["renderer"])}</td><td>{_e(c["label"])}</td>'
                 f'<td>{_e(c["metric"])}</td>'
@@ -528,7 +532,9 @@ class ReportBuilder:
                 'renderers compute the same expectation, mean z² ≈ 1 and |z| &gt; 3 for ≈ 0.27 % of values; '
                 '"agree" needs |z of Δ mean| &lt; 4 and mean z² &lt; 1.5. Šidák p: the runner\'s global '
                 'p-value of the largest per-pixel |z| (reference_agreement.csv; small = the renderers differ '
-                'somewhere).</p>')
+                'somewhere). Where both renderers drew their references from the same shared-sampler seeds, '
+                'their noise is correlated (common random numbers) and mean z² falls below 1: the test '
+                'is then conservative about noise and sharper about bias.</p>')
 
 
 def sampler_points(s, spp: int, width: int, block: int) -> tuple[np.ndarray, np.ndarray]:

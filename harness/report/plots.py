@@ -23,9 +23,43 @@ def style_for(renderers: list[str], renderer: str) -> tuple[str, str]:
     return _STYLES[renderers.index(renderer) % len(_STYLES)]
 
 
+_SUP = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+# Plain text everywhere: mathtext parsing dominated the report's build time, and SVG text
+# kept as text (not glyph paths) stays small and selectable.
+_RC = {"svg.fonttype": "none", "axes.formatter.use_mathtext": False, "svg.hashsalt": "samplerbench"}
+
+
+def pow10_label(v: float) -> str:
+    """``1000 -> '10³'``, ``0.005 -> '5×10⁻³'`` (Unicode superscripts, no mathtext)."""
+    if not np.isfinite(v) or v <= 0:
+        return ""
+    e = int(np.floor(np.log10(v) + 1e-9))
+    m = v / 10.0 ** e
+    exp = str(e).translate(_SUP)
+    return f"10{exp}" if abs(m - 1) < 1e-6 else f"{m:.2g}×10{exp}"
+
+
+def _log_axes(ax, xticks) -> None:
+    """log2 x axis labelled with the spp levels; log10 y axis with 10ⁿ labels."""
+    from matplotlib import ticker
+
+    if xticks:
+        ax.xaxis.set_major_locator(ticker.FixedLocator(xticks))
+        ax.xaxis.set_major_formatter(ticker.FixedFormatter([f"{int(x)}" for x in xticks]))
+        ax.xaxis.set_minor_locator(ticker.NullLocator())
+    ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: pow10_label(v)))
+    lo, hi = ax.get_ylim()
+    if hi / max(lo, 1e-300) < 10:  # less than a decade: label the minor ticks too
+        ax.yaxis.set_minor_formatter(ticker.FuncFormatter(lambda v, _: pow10_label(v)))
+    else:
+        ax.yaxis.set_minor_formatter(ticker.NullFormatter())
+
+
 def _figure(w=6.4, h=4.2):
+    import matplotlib
     from matplotlib.figure import Figure
 
+    matplotlib.rcParams.update(_RC)
     fig = Figure(figsize=(w, h), layout="constrained")
     return fig
 
@@ -57,6 +91,8 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
     fig = _figure(7.4, 4.2)
     ax = fig.add_subplot()
     all_spp, all_y, first = [], [], []
+    slopes: dict = {}
+    drawn: dict = {}
     for c in curves:
         ls, mk = style_for(renderers, c["renderer"])
         col = color_for(labels, c["label"])
@@ -67,11 +103,11 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
         lo = np.clip(np.asarray(c["lo"], float), y * 1e-3, None)
         hi = np.asarray(c["hi"], float)
         err = np.vstack([y - lo, hi - y])[:, ok]
-        name = f"{c['label']} ({c['renderer']})"
-        if c.get("slope") is not None and np.isfinite(c["slope"]):
-            name += f"  {c['slope']:+.2f}"
         ax.errorbar(x[ok], y[ok], yerr=np.clip(err, 0, None), color=col, ls=ls, marker=mk, ms=4,
-                    lw=1.4, capsize=2.5, label=name)
+                    lw=1.4, capsize=2.5)
+        if c.get("slope") is not None and np.isfinite(c["slope"]):
+            slopes.setdefault(c["label"], {})[c["renderer"]] = c["slope"]
+        drawn.setdefault(c["label"], set()).add(c["renderer"])
         all_spp.extend(x[ok])
         all_y.extend(y[ok])
         first.append(y[ok][0])
@@ -81,26 +117,52 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
         # guides start just above the highest curve's first point, so they never hide data
         y0 = 1.6 * max(first)
         k = metric_exponent_scale(metric)
-        guides = ((1.0, "N^{-1}"), (2.0, "N^{-2}")) if k == 1 else ((0.5, "N^{-1/2}"), (1.0, "N^{-1}"))
+        guides = ((1.0, "N⁻¹"), (2.0, "N⁻²")) if k == 1 else ((0.5, "N⁻¹ᐟ²"), (1.0, "N⁻¹"))
         for e, lab in guides:
             ys = y0 * (xs / x0) ** (-e)
             ax.plot(xs, ys, color="0.55", lw=0.9, ls=(0, (4, 3)), zorder=0)
-            ax.annotate(f"$\\propto {lab}$", (xs[-1], ys[-1]), fontsize=8, color="0.4",
+            ax.annotate(f"∝ {lab}", (xs[-1], ys[-1]), fontsize=8, color="0.4",
                         xytext=(3, 0), textcoords="offset points", va="center")
+    # one line per distinct floor: renderers whose references are equally noisy share it
+    shown: list[list] = []
     for r, f in floors.items():
-        if f is not None and np.isfinite(f) and f > 0:
-            ls, _ = style_for(renderers, r)
-            ax.axhline(f, color="k", lw=1.0, ls=ls, alpha=0.6)
-            ax.annotate(f"reference noise ({r})", (0.99, f), xycoords=("axes fraction", "data"),
-                        fontsize=7.5, va="bottom", ha="right", color="0.25")
+        if f is None or not np.isfinite(f) or f <= 0:
+            continue
+        for g in shown:
+            if abs(np.log(f / g[0])) < np.log(1.25):
+                g[1].append(r)
+                break
+        else:
+            shown.append([f, [r]])
+    for f, rs in shown:
+        ls, _ = style_for(renderers, rs[0])
+        ax.axhline(f, color="k", lw=1.0, ls=ls, alpha=0.6)
+        ax.annotate(f"reference noise ({', '.join(rs)})", (0.99, f), xycoords=("axes fraction", "data"),
+                    fontsize=7.5, va="bottom", ha="right", color="0.25")
     ax.set_xscale("log", base=2)
     ax.set_yscale("log")
-    ax.set_xlabel("samples per pixel $N$")
+    _log_axes(ax, sorted(set(all_spp)))
+    ax.set_xlabel("samples per pixel N")
     ax.set_ylabel(metric.replace("_", " ").upper() if len(metric) <= 6 else metric.replace("_", " "))
     ax.set_title(f"{scene}: {metric} vs. spp", fontsize=10)
     ax.grid(True, which="major", alpha=0.3)
-    ax.legend(fontsize=7, ncol=1 if len(curves) <= 14 else 2, loc="upper left", bbox_to_anchor=(1.01, 1.0),
-              framealpha=0.9, title="sampler (renderer)  slope", title_fontsize=7, borderaxespad=0)
+    from matplotlib.lines import Line2D
+
+    used = [r for r in renderers if any(r in d for d in drawn.values())]
+    handles, names = [], []
+    for lab in labels:
+        if lab not in drawn:
+            continue
+        handles.append(Line2D([], [], color=color_for(labels, lab), lw=2))
+        sl = slopes.get(lab, {})
+        names.append(f"{lab}  " + " / ".join(f"{sl[r]:+.2f}" if r in sl else "—" for r in used if r in drawn[lab]))
+    if len(used) > 1:  # line styles tell the renderers apart
+        for r in used:
+            ls, mk = style_for(renderers, r)
+            handles.append(Line2D([], [], color="0.3", ls=ls, marker=mk, ms=4))
+            names.append(f"renderer: {r}")
+    ax.legend(handles, names, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.9,
+              title="sampler  slope (" + " / ".join(used) + ")", title_fontsize=7, borderaxespad=0)
     return _save(fig, path)
 
 
@@ -116,6 +178,7 @@ def spectrum_plot(path: Path, title: str, spectra: list[dict], labels) -> Path:
         ok = (f > 0) & np.isfinite(p) & (p > 0)
         ax.plot(f[ok], p[ok], color=color_for(labels, s["label"]), lw=1.3, label=s["label"])
     ax.set_yscale("log")
+    _log_axes(ax, None)
     ax.set_xlabel("radial frequency (cycles / pixel)")
     ax.set_ylabel("error power")
     ax.set_title(title, fontsize=10)
@@ -183,9 +246,9 @@ def sampler_scatter(path: Path, label: str, pts: np.ndarray, lag: np.ndarray, sp
         ax.tick_params(labelsize=7)
         sub = ", ".join(f"{k} = {v:.4g}" for k, v in d.items() if v is not None)
         ax.set_title(f"{t}\n{sub}", fontsize=7.5)
-    axs[0].set_xlabel("$u_0$", fontsize=8)
-    axs[0].set_ylabel("$u_1$", fontsize=8)
-    axs[1].set_xlabel("$u_0$ at pixel $x$", fontsize=8)
-    axs[1].set_ylabel("$u_0$ at pixel $x+1$", fontsize=8)
+    axs[0].set_xlabel("u₀", fontsize=8)
+    axs[0].set_ylabel("u₁", fontsize=8)
+    axs[1].set_xlabel("u₀ at pixel x", fontsize=8)
+    axs[1].set_ylabel("u₀ at pixel x+1", fontsize=8)
     fig.suptitle(label, fontsize=10)
     return _save(fig, path)
