@@ -215,6 +215,18 @@ def _log(a):
         return np.where(a > 0, np.log(np.where(a > 0, a, 1.0)), np.nan)
 
 
+def _as_bool(series):
+    """Flags as booleans, also when a CSV round trip made them strings."""
+    def one(v):
+        if isinstance(v, str):
+            return v.strip().lower() in ("true", "1", "yes")
+        try:
+            return bool(v) and not (isinstance(v, float) and math.isnan(v))
+        except (TypeError, ValueError):
+            return False
+    return series.map(one)
+
+
 def _parse_tiles(value, key):
     if not isinstance(value, str) or not value:
         return None
@@ -400,12 +412,12 @@ def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int
         art_levels = []
         if "artifact_flag" in sub.columns:
             for s, g in sub.groupby("spp"):
-                if g["artifact_flag"].astype(bool).mean() > 0.5:
+                if _as_bool(g["artifact_flag"]).mean() > 0.5:
                     art_levels.append(int(s))
         ref_levels = []
         if "reference_noise_flag" in sub.columns:
             for s, g in sub.groupby("spp"):
-                if g["reference_noise_flag"].astype(bool).mean() > 0.5:
+                if _as_bool(g["reference_noise_flag"]).mean() > 0.5:
                     ref_levels.append(int(s))
         for i, metric in enumerate(metrics):
             if METRICS[metric]["column"] not in sub.columns:

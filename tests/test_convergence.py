@@ -147,6 +147,20 @@ def test_artifact_flag_and_insufficient_data(rng):
     assert one.verdict == "insufficient data"
 
 
+def test_results_csv_round_trip_gives_the_same_curves(rng, tmp_path):
+    # report and check refit from results.csv: strings, NaN params and JSON tiles
+    df = _rows(rng)
+    df.loc[df.spp == 4, "artifact_flag"] = True
+    df.to_csv(tmp_path / "results.csv", index=False)
+    back = pd.read_csv(tmp_path / "results.csv")
+    back["artifact_flag"] = back["artifact_flag"].astype(str)       # worst case: text flags
+    a = fit_curves(df, metrics=("mse",))
+    b = fit_curves(back, metrics=("mse",))
+    for k in ("slope", "slope_lo", "slope_hi", "r2"):
+        assert a[k].iloc[0] == pytest.approx(b[k].iloc[0], rel=1e-6)
+    assert b.artifact_levels.iloc[0] == "4" and b.verdict.iloc[0] == a.verdict.iloc[0]
+
+
 def test_metric_without_theory_and_reproducibility(rng):
     df = _rows(rng)
     df["flip"] = 0.3 / np.sqrt(df["spp"])
