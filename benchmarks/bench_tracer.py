@@ -5,7 +5,8 @@ Cornell box 256x256, max_depth 8, 64 spp, ``random`` sampler (ours) vs Mitsuba 3
 on the same meshes (harness.renderers.mitsuba.scene_dict).  Prints, from one run:
 
 (a) our samples/s divided by Mitsuba's (both using every core; Mitsuba timed warm,
-    after one render that compiles its kernels);
+    after one render that compiles its kernels), by wall time and per CPU-second of
+    the process (the latter is robust when other jobs share the machine);
 (b) the share of our wall time spent inside embreex calls (single-threaded render,
     so the per-call timers add up to wall time), and raw embreex rays/s when the same
     recorded rays are replayed through Embree alone.
@@ -33,9 +34,11 @@ def bench_ours(scene, spp, repeat, threads):
     r = get_renderer("embree", threads=threads)
     best = None
     for i in range(repeat):
+        c0 = time.process_time()
         img = r.render(scene, "random", {}, spp, i)
+        stats = dict(r.last_stats, process_cpu_seconds=time.process_time() - c0)
         if best is None or img.render_seconds < best[0]:
-            best = (img.render_seconds, dict(r.last_stats))
+            best = (img.render_seconds, stats)
     return best
 
 
@@ -69,12 +72,13 @@ def bench_mitsuba(scene, spp, repeat):
     cold = time.perf_counter() - t0
     warm = []
     for i in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         img = mi.render(msc, spp=spp, seed=i + 1)
         np.asarray(img)  # forces evaluation
         dr.sync_thread()
-        warm.append(time.perf_counter() - t0)
-    return cold, min(warm), mi.__version__
+        warm.append((time.perf_counter() - t0, time.process_time() - c0))
+    wall, cpu = min(warm)
+    return cold, wall, cpu, mi.__version__
 
 
 def main(argv=None) -> int:
@@ -101,6 +105,7 @@ def main(argv=None) -> int:
     out["ours_seconds"] = t_all
     out["ours_samples_per_s"] = samples / t_all
     out["ours_rays"] = stats_all["rays"]
+    out["ours_cpu_seconds"] = stats_all["process_cpu_seconds"]
 
     # (b) single thread: Embree's share of wall time, and the rays replayed raw
     r1 = get_renderer("embree", threads=1, record_rays=4_000_000)
@@ -109,16 +114,19 @@ def main(argv=None) -> int:
     out["ours_1thread_seconds"] = img1.render_seconds
     out["ours_1thread_samples_per_s"] = samples / img1.render_seconds
     out["embree_share"] = st["embree_seconds"] / st["render_seconds"]
+    out["embree_cpu_share"] = st["embree_cpu_seconds"] / st["cpu_seconds"]
     out["ours_rays_per_s_1thread"] = st["rays"] / st["render_seconds"]
     n, dt = replay(r1.last_scene_data)
     out["embree_raw_rays_per_s_1thread"] = n / dt
     out["replayed_rays"] = n
 
     if not args.skip_mitsuba:
-        cold, warm, ver = bench_mitsuba(scene, args.spp, args.repeat)
+        cold, warm, cpu, ver = bench_mitsuba(scene, args.spp, args.repeat)
         out.update(mitsuba_version=ver, mitsuba_cold_seconds=cold, mitsuba_seconds=warm,
-                   mitsuba_samples_per_s=samples / warm,
-                   ratio_vs_mitsuba=(samples / t_all) / (samples / warm))
+                   mitsuba_cpu_seconds=cpu, mitsuba_samples_per_s=samples / warm,
+                   ratio_vs_mitsuba=warm / t_all,
+                   # per CPU-second of the whole process: robust when the machine is shared
+                   cpu_ratio_vs_mitsuba=cpu / out["ours_cpu_seconds"])
 
     print(f"cornell-box {args.resolution}^2, max_depth {args.max_depth}, {args.spp} spp "
           f"({samples / 1e6:.2f} M samples), {cores} cores")
@@ -127,10 +135,13 @@ def main(argv=None) -> int:
     if "mitsuba_seconds" in out:
         print(f"  mitsuba {out['mitsuba_version']} llvm_ad_rgb path:  {out['mitsuba_seconds']:7.2f} s  "
               f"{out['mitsuba_samples_per_s'] / 1e6:6.3f} M samples/s (cold {cold:.2f} s)")
-        print(f"  (a) ours / mitsuba samples per second: {out['ratio_vs_mitsuba']:.3f}")
+        print(f"  (a) ours / mitsuba samples per second: {out['ratio_vs_mitsuba']:.3f} (wall); "
+              f"{out['cpu_ratio_vs_mitsuba']:.3f} per CPU-second (ours {out['ours_cpu_seconds']:.2f} s, "
+              f"mitsuba {cpu:.2f} s CPU)")
     print(f"  ours single-thread: {img1.render_seconds:.2f} s, "
           f"{out['ours_rays_per_s_1thread'] / 1e6:.2f} M rays/s overall")
-    print(f"  (b) share of wall time inside embreex: {out['embree_share']:.1%}; "
+    print(f"  (b) share of wall time inside embreex: {out['embree_share']:.1%} "
+          f"(of CPU time: {out['embree_cpu_share']:.1%}); "
           f"raw embreex on {n / 1e6:.1f} M recorded rays: "
           f"{out['embree_raw_rays_per_s_1thread'] / 1e6:.2f} M rays/s (1 thread)")
     if args.json:

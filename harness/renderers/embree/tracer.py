@@ -240,6 +240,13 @@ def _max3(a):
     return np.maximum(np.maximum(a[0], a[1]), a[2])
 
 
+def _retire(out, acc, lane, dead):
+    """Write the radiance of ending paths to their output rows (row-wise: faster than 2-D)."""
+    rows = lane[dead]
+    for c in range(3):
+        out[c, rows] = acc[c, dead]
+
+
 def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
     """Radiance (N, 3) float32 of the paths (pixel, index); NaN/Inf left in place.
 
@@ -272,8 +279,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
             tfar, bu, bv = r["tfar"], r["u"], r["v"]
             hit = tri >= 0
             if not hit.all():
-                dead = np.flatnonzero(~hit)
-                out[:, lane[dead]] = acc[:, dead]
+                _retire(out, acc, lane, np.flatnonzero(~hit))
                 idx = np.flatnonzero(hit)
                 if not len(idx):
                     lane = lane[:0]
@@ -317,7 +323,14 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
                 k = np.zeros(len(uc), np.intp)
             else:
                 x = uc.astype(np.float64) * n_em
-                k = np.searchsorted(sd.light_cdf, x, side="right")
+                if len(sd.light_cdf) <= 16:
+                    # searchsorted(side="right") = number of cdf entries <= x; a few
+                    # comparisons beat the binary search's per-call cost on small tables
+                    k = np.zeros(len(x), np.intp)
+                    for c in sd.light_cdf[:-1]:
+                        k += x >= c
+                else:
+                    k = np.searchsorted(sd.light_cdf, x, side="right")
                 if n_em > 1:
                     e = np.minimum(x.astype(np.intp), n_em - 1)
                     k = np.clip(k, sd.light_start[e], sd.light_end[e] - 1)
@@ -366,8 +379,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
                 alive &= urr < q
                 beta = beta / q      # q = 0 only on lanes that die here
             if not alive.all():
-                dead = np.flatnonzero(~alive)
-                out[:, lane[dead]] = acc[:, dead]
+                _retire(out, acc, lane, np.flatnonzero(~alive))
                 idx = np.flatnonzero(alive)
                 lane, pixel, index, prev_pdf = lane[idx], pixel[idx], index[idx], prev_pdf[idx]
                 O, D, beta, acc = (np.take(a, idx, axis=1) for a in (O, D, beta, acc))
