@@ -127,7 +127,7 @@ def _high_fd(fd: int) -> int:
 
 
 def check_page(html_path, screenshot=None, *, selectors=(), width=1400, height=2400,
-               timeout=60.0, chromium=None) -> PageCheck:
+               full_page=True, timeout=60.0, chromium=None) -> PageCheck:
     """Load ``html_path`` from ``file://`` in headless Chromium and report what happened.
 
     Parameters
@@ -135,7 +135,8 @@ def check_page(html_path, screenshot=None, *, selectors=(), width=1400, height=2
     html_path : path
         The page to open.
     screenshot : path, optional
-        Where to save a full-page PNG screenshot (viewport ``width`` wide).
+        Where to save a PNG screenshot, ``width`` wide: the whole page, or with
+        ``full_page=False`` the top ``height`` pixels (the viewport).
     selectors : iterable of str
         CSS selectors to count (``document.querySelectorAll(sel).length``).
     timeout : float
@@ -201,11 +202,11 @@ def check_page(html_path, screenshot=None, *, selectors=(), width=1400, height=2
         if screenshot is not None:
             metrics = pipe.send("Page.getLayoutMetrics", session=sess)
             size = metrics.get("cssContentSize") or metrics["contentSize"]
-            full_h = int(min(max(size["height"], 1), 16000))
+            full_h = int(min(max(size["height"], 1), 16000)) if full_page else height
             pipe.send("Emulation.setDeviceMetricsOverride",
                       {"width": width, "height": full_h, "deviceScaleFactor": 1, "mobile": False},
                       session=sess)
-            shot = pipe.send("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True},
+            shot = pipe.send("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": full_page},
                              session=sess)
             screenshot = Path(screenshot)
             screenshot.parent.mkdir(parents=True, exist_ok=True)
