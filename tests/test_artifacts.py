@@ -200,6 +200,13 @@ def test_rgb_error_is_reduced_to_luminance(rng):
     assert a["moran_i"] == pytest.approx(b["moran_i"])
 
 
+def test_constant_error_has_no_structure():
+    # a render equal to its reference: every statistic is undefined, nothing is flagged
+    s = A.artifact_stats(np.full((16, 16), 0.25), seed=0, keep_null=False)
+    assert not s["artifact_flag"]
+    assert all(np.isnan(s[k]) and np.isnan(s[f"{k}_p"]) for k in A.STATISTICS)
+
+
 def test_bad_input_is_rejected(rng):
     with pytest.raises(ValueError, match="too small"):
         A.artifact_stats(np.zeros((2, 8)))

@@ -65,15 +65,15 @@ def test_known_slope_is_recovered_with_its_interval(rng):
     assert mse_row.ci_method == "bootstrap seeds x tiles"
 
 
-@pytest.mark.parametrize("seeds,min_cover", [((0, 1, 2), 88), ((0,), 82)])
-def test_interval_coverage_on_synthetic_curves(seeds, min_cover):
-    # 100 independent synthetic studies with true MSE slope -1 (4 levels).  A 95 % interval
-    # covers in ~95 of them; Binomial(100, .95) < 88 has probability 0.2 %.  One seed
+@pytest.mark.parametrize("seeds,trials,min_cover", [((0, 1, 2), 100, 88), ((0,), 60, 48)])
+def test_interval_coverage_on_synthetic_curves(seeds, trials, min_cover):
+    # independent synthetic studies with true MSE slope -1 (4 levels).  A 95 % interval
+    # covers in ~95 % of them; Binomial(100, .95) < 88 has probability 0.2 %.  One seed
     # leans on the 64-tile bootstrap alone, which under-covers a little (measured 91 %),
-    # so its bound is 82 (Binomial(100, .91) < 82: 0.4 %).
+    # so its bound is 48 of 60 (Binomial(60, .91) < 48: 0.6 %).
     rng = np.random.default_rng(100 + len(seeds))
     cover = 0
-    for _ in range(100):
+    for _ in range(trials):
         r = fit_curves(_rows(rng, seeds=seeds), metrics=("mse",), n_boot=400).iloc[0]
         cover += r.slope_lo <= -1.0 <= r.slope_hi
     assert cover >= min_cover

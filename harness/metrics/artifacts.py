@@ -21,7 +21,10 @@ This module measures that structure on the luminance error image
     coefficients; directional, so it catches stripes aligned with one axis.
 ``moran_i`` / ``moran_z``
     Moran's I with rook (4-neighbour) weights, pooled over both axes, and its
-    z-score under the randomization assumption (Cliff & Ord 1981).
+    z-score under the randomization assumption (Cliff & Ord 1981).  That z
+    assumes exchangeable pixels, so heteroscedastic error inflates it; it is
+    reported for comparison with the literature, while the flag uses the null
+    below (``moran_z_null`` is I standardised by that null).
 ``peak_score``
     the largest periodogram ordinate divided by the mean of its frequency ring
     (Fisher's g within rings): a smooth spectrum, red or blue, keeps a ring's
@@ -286,8 +289,13 @@ def _batch_stats(E: np.ndarray, lay: _Layout) -> dict:
     rx = (hx / npx) / (ss / n)
     ry = (hy / npy) / (ss / n)
     moran = n * (hx + hy) / ((npx + npy) * ss)
-    return {"spectral_flatness": flat, "lowfreq_ratio": low, "autocorr_lag1": np.maximum(rx, ry),
-            "moran_i": moran, "peak_score": peak}
+    out = {"spectral_flatness": flat, "lowfreq_ratio": low, "autocorr_lag1": np.maximum(rx, ry),
+           "moran_i": moran, "peak_score": peak}
+    empty = ss <= 1e-290                             # a constant field has no structure to measure
+    if empty.any():
+        for v in out.values():
+            v[empty] = np.nan
+    return out
 
 
 def moran(err) -> dict:
@@ -416,9 +424,10 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signfl
         d = DIRECTION[k]
         sample = nulls[k]
         # exceedances in the structured direction; ties count against the flag
-        p = (1.0 + np.count_nonzero(d * sample >= d * obs[k])) / (n_null + 1.0)
+        p = ((1.0 + np.count_nonzero(d * sample >= d * obs[k])) / (n_null + 1.0)
+             if np.isfinite(obs[k]) else float("nan"))
         q = np.quantile(sample, 1.0 - ALPHA if d > 0 else ALPHA)
-        flag = bool(p <= ALPHA + 1e-12) and bool(np.isfinite(obs[k]))
+        flag = bool(np.isfinite(obs[k])) and bool(p <= ALPHA + 1e-12)
         out[f"{k}_threshold"] = float(q)
         out[f"{k}_p"] = float(p)
         out[f"{k}_flag"] = flag
