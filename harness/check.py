@@ -219,6 +219,9 @@ def format_table(comparisons: list[Comparison], tolerance: float) -> str:
     lines.append(f"{len(comparisons)} curves: {counts['+']} worse (+), {counts['!']} new flags (!), "
                  f"{counts['x']} missing (x), {counts['?']} not comparable (?), {counts['-']} better (-), "
                  f"{counts['n']} new (n); tolerance {tolerance:g} in slope, and the CI must exclude the baseline")
+    if counts["?"]:
+        lines.append(f"WARNING: {counts['?']} curves were not compared (versions differ from the baseline's); "
+                     "regenerate it with `samplerbench baseline RUN_DIR -o BASELINE.json`")
     lines.append("FAILED: convergence-rate regression" if failed else "OK: no regression")
     return "\n".join(lines)
 

@@ -8,7 +8,7 @@ import pytest
 
 from harness import cli
 from harness.check import (DEFAULT_TOLERANCE, MARK_BETTER, MARK_FLAG, MARK_INCOMPARABLE, MARK_MISSING,
-                           MARK_NEW, MARK_SAME, MARK_WORSE, compare, load_baseline, BaselineError)
+                           MARK_NEW, MARK_SAME, MARK_WORSE, BaselineError, compare, format_table, load_baseline)
 
 VERSIONS = {"samplerbench": "0.1.0", "renderers": {"embree": "4.4", "mitsuba": "3.9.1"}}
 
@@ -60,8 +60,9 @@ def test_new_flag_missing_new_and_incomparable():
     assert compare(b2, [curve(-1.0, sampler="fixed", flag=True)], VERSIONS)[0].mark == MARK_SAME
     # another renderer version: not comparable (and not a failure), even if the slope is worse
     other = {"samplerbench": "0.1.0", "renderers": {"embree": "4.5", "mitsuba": "3.9.1"}}
-    c = compare(baseline(curve(-1.5)), [curve(-0.5)], other)[0]
-    assert c.mark == MARK_INCOMPARABLE and not c.failed
+    comps = compare(baseline(curve(-1.5)), [curve(-0.5)], other)
+    assert comps[0].mark == MARK_INCOMPARABLE and not comps[0].failed
+    assert "WARNING: 1 curves were not compared" in format_table(comps, DEFAULT_TOLERANCE)
     # the other renderer's curves stay comparable
     c = compare(baseline(curve(-1.5, renderer="mitsuba")), [curve(-0.5, renderer="mitsuba")], other)[0]
     assert c.mark == MARK_WORSE

@@ -2,6 +2,8 @@
 deliberately broken sampler (stratified with its jitter removed)."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -9,6 +11,7 @@ import samplers
 from samplers.base import _REGISTRY
 from samplers.stratified import StratifiedSampler
 from harness import cli
+from harness.report import build_report
 
 CONFIG = """\
 experiment: check-e2e
@@ -59,6 +62,10 @@ def _run(tmp_path, name, out):
 @pytest.mark.slow
 def test_check_passes_unchanged_and_fails_broken_sampler(tmp_path, capsys, broken_sampler):
     good = _run(tmp_path, "stratified", "good")
+    # the report of a real run: every figure it links exists inside the run folder
+    index = build_report(good)
+    srcs = re.findall(r'src="([^"]+)"', index.read_text())
+    assert srcs and all((good / s).is_file() for s in srcs)
     base = tmp_path / "baseline.json"
     assert cli.main(["baseline", str(good), "-o", str(base)]) == 0
 
