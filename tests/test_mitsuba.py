@@ -208,15 +208,16 @@ def test_checkerboard_texture_matches_spec(renderer, mi):
 def test_furnace_closed_form(renderer, max_depth):
     # All faces emit 1 and reflect a = 0.5 toward a camera inside: radiance is
     # sum_{k < max_depth} a^k (Mitsuba's max_depth counts path segments).  Tolerance:
-    # 1024 samples per pixel over 256 pixels; the image mean's standard error at
-    # these settings is < 0.2 % (measured), so 1 % is > 5 sigma.
+    # at 1024 spp over 256 pixels the image mean's relative standard deviation
+    # across seeds is 0.02 % (measured over 8 seeds), so 0.5 % is > 20 sigma while a
+    # missing or extra bounce (>= 6 %) fails.
     a = 0.5
     expected = (1 - a ** max_depth) / (1 - a)
     img = renderer.render(furnace(a, max_depth), "random", {}, 1024, 1).pixels
     if max_depth == 1:
         np.testing.assert_allclose(img, 1.0, rtol=1e-6)  # emitters only: no noise
     else:
-        assert abs(img.mean() / expected - 1) < 0.01
+        assert abs(img.mean() / expected - 1) < 0.005
 
 
 def test_emitters_are_one_sided(renderer):
@@ -237,7 +238,9 @@ def test_agrees_with_mitsubas_own_cornell_box(renderer, mi):
     b = batches(renderer, load_scene("cornell-box", resolution=32), "mitsuba:independent", 64, 32)
     pmin, level = pixel_test(a, b)
     assert pmin > level
-    # Image means: 32*64 spp per pixel on 1024 pixels: standard error ~0.1 %.
+    # Image means: 32*64 spp per pixel on 1024 pixels; the relative standard error
+    # of each mean is ~0.2 % (measured at a similar sample budget), so 1 % is ~3.5
+    # standard errors of the difference.
     np.testing.assert_allclose(a.mean(axis=(0, 1, 2)), b.mean(axis=(0, 1, 2)), rtol=0.01)
 
 
@@ -463,17 +466,28 @@ def _embree():
         pytest.skip(f"embree renderer not available ({e})")
 
 
+#: Samples per pixel per batch in the embree agreement test.  The image mean's
+#: relative standard error with 16 batches at 24x24 was measured at 0.06 %
+#: (checker-plane), 0.03 % (soft-shadow) and 0.17-0.24 % (cornell-box, light paths
+#: with heavy tails) at 256 spp; cornell-box gets 512 spp so that the 1 % bound on
+#: the difference of two renderers' means is >= 4 standard errors everywhere.
+AGREEMENT_SPP = {"cornell-box": 512}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("scene_name", builtin_names())
 def test_converged_images_agree_with_embree(renderer, scene_name):
     # Peer renderer: the in-repo embree tracer, same scene arrays, same shared
-    # sampler.  16 batches x 64 spp each at 24x24; per-pixel Welch test (Šidák) and
-    # per-channel image means within 1 % (standard error of the mean at these
-    # settings is ~0.2 % on cornell-box, the noisiest scene).
+    # sampler, 16 independent batches each; per-pixel Welch test (Šidák) and
+    # per-channel image means within 1 % (see AGREEMENT_SPP for why 1 % is safe).
     emb = _embree()
     sc = load_scene(scene_name, resolution=24)
-    a = batches(renderer, sc, "random", 64, 16)
-    b = batches(emb, sc, "random", 64, 16, seed0=500)
+    spp = AGREEMENT_SPP.get(scene_name, 256)
+    a = batches(renderer, sc, "random", spp, 16)
+    b = batches(emb, sc, "random", spp, 16, seed0=500)
     pmin, level = pixel_test(a, b)
     assert pmin > level, f"{scene_name}: per-pixel test p={pmin:.3g} <= {level:.3g}"
-    np.testing.assert_allclose(a.mean(axis=(0, 1, 2)), b.mean(axis=(0, 1, 2)), rtol=0.01)
+    ma, mb = a.mean(axis=(1, 2)), b.mean(axis=(1, 2))  # (16, 3) batch image means
+    se = np.sqrt(ma.var(0, ddof=1) / 16 + mb.var(0, ddof=1) / 16) / mb.mean(0)
+    rel = ma.mean(0) / mb.mean(0) - 1
+    assert np.all(np.abs(rel) < 0.01), f"{scene_name}: mean ratio - 1 = {rel} (s.e. {se})"
