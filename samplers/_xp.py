@@ -34,6 +34,11 @@ class NumpyXP:
 
     @staticmethod
     def where(cond, a, b):
+        if (isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.dtype == b.dtype
+                and a.dtype.kind == "u"):
+            # branch-free select: np.where mispredicts on random conditions (~10 ns/lane)
+            m = -(np.asarray(cond).astype(a.dtype))
+            return b ^ ((a ^ b) & m)
         return np.where(cond, a, b)
 
     @staticmethod
@@ -92,6 +97,11 @@ class NumpyXP:
     @staticmethod
     def maximum(a, b):
         return np.maximum(a, b)
+
+    @staticmethod
+    def from_bool(cond):
+        """Boolean array -> uint32 0/1."""
+        return np.asarray(cond).astype(np.uint32)
 
     @staticmethod
     def full_like(x, value):
@@ -179,6 +189,9 @@ class DrJitXP:
 
     def maximum(self, a, b):
         return self.dr.maximum(a, b)
+
+    def from_bool(self, cond):
+        return self.dr.select(cond, self.UInt32(1), self.UInt32(0))
 
     def full_like(self, x, value):
         return self.dr.full(self.UInt32, int(value), self.dr.width(x))

@@ -4,7 +4,8 @@ Dimensions are used in pairs ``(2j, 2j+1)``.  In every pair and pixel the unit s
 cut into exactly ``spp`` strata of equal area ``1/spp``, and sample ``index`` gets the
 stratum ``perm(index)``, where ``perm`` is a random permutation of ``[0, spp)`` drawn per
 (seed, pixel, pair).  A uniform jitter (hash of seed, pixel, index, dim) places the point
-inside its stratum.  Because each pair has its own permutation, the strata chosen in one
+inside its stratum (fixed-point cell bounds on the 2^32 grid, so the value never
+leaves the cell).  Because each pair has its own permutation, the strata chosen in one
 pair are independent of those in another pair (Cook 1986's "decorrelating" of dimension
 pairs), while within each pair every stratum holds exactly one sample.
 
@@ -37,29 +38,41 @@ from __future__ import annotations
 
 import math
 
-from ._hash import hash3, hash4, hash_combine, mix32
+import numpy as np
+
+from ._hash import hash3, hash_combine, mix32
 from .base import Sampler, register
 
 _PERM_SALT = 0x2545F491
 _JIT_SALT = 0x94D049BB
-SWAP_ROUNDS = 12  # statistical decorrelation, not cryptography: 12 rounds mix small n well
+# statistical decorrelation, not cryptography: with 12 rounds the joint law of two lanes'
+# strata is uniform over distinct pairs to chi-square precision at 10^6 pixels (n = 3..100)
+SWAP_ROUNDS = 12
 
 
 def swap_or_not(xp, i, n: int, key, rounds: int = SWAP_ROUNDS):
-    """Keyed permutation of ``[0, n)`` (swap-or-not shuffle), array-generic.
+    """Keyed permutation of ``[0, n)`` (swap-or-not shuffle), array-generic and branch-free.
 
     Each round pairs ``i`` with ``K_r - i (mod n)`` and swaps the pair when a keyed hash of
     the larger element is odd; every round is an involution, so the result is a bijection.
     """
+    k1 = mix32(key)
     for r in range(rounds):
-        kr = mix32(key ^ ((r + 1) * 0x85EBCA6B & 0xFFFFFFFF))
+        kr = (k1 ^ _ROUND_KEYS[r]) * 0x9E3779B1
+        kr = kr ^ (kr >> 16)                       # round key: distinct high bits per round
         K = xp.mulhi(kr, n)                        # round constant in [0, n)
         t = K + n - i                              # in (0, 2n)
-        t = xp.where(t >= n, t - n, t)
+        t = xp.minimum(t, t - n)                   # mod n (t - n wraps when t < n)
         hi = xp.maximum(i, t)
-        flip = (mix32(hi ^ kr) >> 31) == 1
-        i = xp.where(flip, t, i)
+        swap = 0 - (mix32(hi ^ kr) >> 31)          # all ones where the pair is swapped
+        i = i ^ ((i ^ t) & swap)
     return i
+
+
+# odd-multiplier-friendly round constants (fractional bits of sqrt of small primes)
+_ROUND_KEYS = [0x6A09E667, 0xBB67AE85, 0x3C6EF372, 0xA54FF53A, 0x510E527F, 0x9B05688C,
+               0x1F83D9AB, 0x5BE0CD19, 0xCBBB9D5D, 0x629A292A, 0x9159015A, 0x152FECD8,
+               0x67332667, 0x8EB44A87, 0xDB0C2E0D, 0x47B5481D]
 
 
 @register("stratified")
@@ -89,6 +102,22 @@ class StratifiedSampler(Sampler):
         self.ny = n // self.nx
         self.rem = n - self.nx * self.ny
         self.n_short = (self.ny - self.rem) * self.nx  # strata in rows of nx cells
+        # Fixed-point cell bounds on the 2^32 grid: u in [lo, lo + w) <=> lo/2^32 in the
+        # cell.  Columns of short rows (k = nx) then long rows (k = nx + 1); rows bottom-up.
+        cols = [(c, self.nx) for c in range(self.nx)] + [(c, self.nx + 1) for c in range(self.nx + 1)]
+        self._x0, self._xw = self._bounds([(c, c + 1, k) for c, k in cols])
+        rows, before = [], 0
+        for k in self.grid():
+            rows.append((before, before + k, n))
+            before += k
+        self._y0, self._yw = self._bounds(rows)
+
+    @staticmethod
+    def _bounds(cells):
+        lo = [-((-a << 32) // m) for a, _, m in cells]            # ceil(a 2^32 / m)
+        hi = [-((-b << 32) // m) for _, b, m in cells]
+        w = [min(h - l_, 2**32 - 1) for l_, h in zip(lo, hi)]     # width; 2^32 clamps by 1
+        return np.array(lo, dtype=np.uint32), np.array(w, dtype=np.uint32)
 
     def grid(self):
         """Row cell counts, bottom to top (documentation and tests)."""
@@ -99,22 +128,25 @@ class StratifiedSampler(Sampler):
         seed = xp.opaque(self.seed)
         scalar = isinstance(dim, int)
         d = xp.asuint(dim)
-        pair = d >> 1
         block = xp.div(index, n)
         i = index - block * n
-        key = hash_combine(hash3(seed ^ _PERM_SALT, pixel, pair), block)
+        key = hash3(seed ^ _PERM_SALT, pixel, (d >> 1) + block * 0x9E3779B9)
         s = swap_or_not(xp, i, n, key)
         short = s < self.n_short
-        s2 = xp.where(short, s, s - self.n_short)
-        k = xp.where(short, xp.full_like(s, self.nx), xp.full_like(s, self.nx + 1))
-        c = s2 - xp.div(s2, k) * k                   # column inside the row
-        before = s - c                                # strata in the rows below
-        jit = hash4(seed ^ _JIT_SALT, pixel, index, d)
-        k64 = xp.to_u64(k)
+        longrow = xp.from_bool(short) ^ 1
+        s2 = s - longrow * self.n_short
+        # quotient by the per-lane k in {nx, nx+1}: two constant divisions and a select
+        # (constant divisors are fast on both backends; the quotient is the same integer)
+        q = xp.where(short, xp.div(s2, self.nx), xp.div(s2, self.nx + 1))
+        c = s2 - q * (self.nx + longrow)              # column inside the row
+        # jitter: hash of (pixel-pair key, index, coordinate); uniform in the cell
+        jit = mix32(hash_combine(key, index) ^ (((d & 1) + 1) * _JIT_SALT))
         if not scalar or dim % 2 == 0:
-            ux = xp.to_u32(xp.div((xp.to_u64(c) << 32) + xp.to_u64(jit), k64))
+            cx = c + longrow * self.nx
+            ux = xp.gather(self._x0, cx) + xp.mulhi(jit, xp.gather(self._xw, cx))
         if not scalar or dim % 2 == 1:
-            uy = xp.to_u32(xp.div((xp.to_u64(before) << 32) + k64 * xp.to_u64(jit), n))
+            r = q + longrow * (self.ny - self.rem)
+            uy = xp.gather(self._y0, r) + xp.mulhi(jit, xp.gather(self._yw, r))
         if scalar:
             return xp.to_float(ux if dim % 2 == 0 else uy)
         return xp.to_float(xp.where((d & 1) == 0, ux, uy))

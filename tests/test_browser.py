@@ -1,7 +1,6 @@
 """The report as a browser shows it: headless Chromium from file://, via the DevTools pipe."""
 from __future__ import annotations
 
-import os
 import struct
 from pathlib import Path
 
@@ -28,8 +27,7 @@ def test_report_loads_cleanly_in_chromium(tmp_path):
 
     run = make_run(tmp_path / "run")
     index = build_report(run)
-    # SAMPLERBENCH_SCREENSHOT=docs/report-screenshot.png refreshes the committed screenshot
-    shot = Path(os.environ.get("SAMPLERBENCH_SCREENSHOT") or tmp_path / "report.png")
+    shot = tmp_path / "report.png"
     page = check_page(index, shot, selectors=["table.summary tbody tr.curve", "img"])
     assert page.errors == []
     assert page.broken_images == []

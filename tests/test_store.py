@@ -107,10 +107,8 @@ def test_assemble_sorts_rows_and_versions_csv(tmp_path):
     for i, r in enumerate(rows):
         store.write_json_atomic(store.row_path(tmp_path, f"j{i}"), {"row": r})
     (tmp_path / "rows" / "junk.json").write_text("{")        # an unreadable row is not a result
-    try:
-        store.assemble(tmp_path)
-    except Exception:  # convergence fits may need more rows than this; results.csv comes first
-        pass
+    out = store.assemble(tmp_path)
+    assert out["rows"] == 3
     df = pd.read_csv(tmp_path / "results.csv")
     assert list(df.columns[:1]) == ["version"] and (df["version"] == store.VERSION).all()
     assert list(zip(df["scene"], df["spp"])) == [("a", 4), ("a", 16), ("b", 4)]
