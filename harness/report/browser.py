@@ -226,3 +226,32 @@ def check_page(html_path, screenshot=None, *, selectors=(), width=1400, height=2
             proc.wait()
         shutil.rmtree(profile, ignore_errors=True)
     return result
+
+
+def main(argv=None) -> int:
+    """``python -m harness.report.browser INDEX.html [--screenshot PNG] [--viewport]``.
+
+    Prints what the browser saw; exits 1 on console errors or broken images.
+    (docs/report-screenshot.png is the ``--viewport`` screenshot of the report of
+    ``samplerbench run configs/ci.yaml``.)
+    """
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m harness.report.browser", description=main.__doc__.splitlines()[0])
+    ap.add_argument("index")
+    ap.add_argument("--screenshot", metavar="PNG")
+    ap.add_argument("--viewport", action="store_true", help="screenshot the top 1400x2400 only")
+    args = ap.parse_args(argv)
+    page = check_page(args.index, args.screenshot, full_page=not args.viewport)
+    print(f"{page.url}: {len(page.images)} images, {len(page.broken_images)} broken, {len(page.errors)} errors")
+    for e in page.errors:
+        print(f"  error: {e}")
+    for s in page.broken_images:
+        print(f"  broken image: {s}")
+    if page.screenshot:
+        print(f"screenshot: {page.screenshot}")
+    return 1 if page.errors or page.broken_images else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
