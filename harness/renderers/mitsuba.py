@@ -18,6 +18,15 @@ Two kinds of samplers are supported:
 Mitsuba is imported lazily (inside functions), so importing this module is cheap
 and never touches the LLVM library.
 
+Dimensions.  Mitsuba's ``path`` integrator draws, per sample, the pixel position
+(2D, dims 0-1) and then per bounce the emitter sample (2D), the BSDF lobe (1D), the
+BSDF direction (2D) and Russian roulette (1D): 6 dimensions a bounce, unconditionally
+(masked lanes draw too), which is the block the embree tracer's fixed layout
+(:mod:`harness.renderers.embree.layout`) was built to match (the order is pinned by
+``tests/test_mitsuba.py``).  Both renderers compute the same expectation; they do not
+use sampler dimensions for identical decisions everywhere (Mitsuba reuses the emitter
+sample for the light choice), so images agree in distribution, not sample by sample.
+
 References
 ----------
 .. [1] W. Jakob, S. Speierer, N. Roussel, M. Nimier-David, D. Vicini, T. Zeltner,
