@@ -162,17 +162,19 @@ class Sampler:
                 pixel, index = np.broadcast_arrays(pixel, index)
             if isinstance(dim, np.ndarray) and dim.ndim and dim.shape != pixel.shape:
                 raise ValueError(f"dim array shape {dim.shape} does not match pixel shape {pixel.shape}")
+            shape = pixel.shape
+            pixel, index = pixel.reshape(-1), index.reshape(-1)
+            if isinstance(dim, np.ndarray):
+                dim = dim.reshape(-1)
             n = pixel.size
-            if n > _CHUNK and pixel.ndim == 1:
-                # cache-sized chunks: every op's temporaries stay in L2 (values are per lane,
-                # so chunking cannot change them)
-                out = np.empty(n, dtype=np.float32)
-                for a in range(0, n, _CHUNK):
-                    sl = slice(a, a + _CHUNK)
-                    d = dim[sl] if isinstance(dim, np.ndarray) and dim.ndim else dim
-                    out[sl] = self._sample(xp, pixel[sl], index[sl], d)
-                return out
-            return self._sample(xp, pixel, index, dim)
+            # cache-sized chunks: every op's temporaries stay in L2 (values are per lane,
+            # so chunking cannot change them)
+            out = np.empty(n, dtype=np.float32)
+            for a in range(0, n, _CHUNK):
+                sl = slice(a, a + _CHUNK)
+                d = dim[sl] if isinstance(dim, np.ndarray) else dim
+                out[sl] = self._sample(xp, pixel[sl], index[sl], d)
+            return out.reshape(shape)
         return self._sample(xp, xp.asuint(pixel), xp.asuint(index), dim)
 
     def sample_2d(self, pixel, index, dim):
@@ -203,13 +205,14 @@ class Sampler:
         index = _as_uint_array(index, "index")
         if pixel.shape != index.shape:
             pixel, index = np.broadcast_arrays(pixel, index)
+        shape = pixel.shape
         pixel, index = pixel.reshape(-1), index.reshape(-1)
         out = np.empty((pixel.size, len(dims)), dtype=np.float32)
-        for a in range(0, max(pixel.size, 1), _CHUNK):
+        for a in range(0, pixel.size, _CHUNK):
             sl = slice(a, a + _CHUNK)
             for j, v in enumerate(self._sample_dims(xp, pixel[sl], index[sl], dims)):
                 out[sl, j] = v
-        return out
+        return out.reshape(shape + (len(dims),))
 
     def _sample_dims(self, xp, pixel, index, dims):
         return [self._sample(xp, pixel, index, d) for d in dims]

@@ -70,6 +70,16 @@ class SamplerContract:
             np.testing.assert_array_equal(many[:, j], s.sample(px, ix, d))
         np.testing.assert_array_equal(s.sample_2d(px, ix, 2), many[:, [2, 4]])
 
+    def test_shapes_scalars_and_empty(self):
+        # any array shape (e.g. an (H, W) pixel grid) or scalars: values per element
+        s = self.make()
+        px, ix = grid(6, 10)
+        flat = s.sample(px, ix, 4)
+        np.testing.assert_array_equal(s.sample(px.reshape(6, 10), ix.reshape(6, 10), 4), flat.reshape(6, 10))
+        assert s.sample(int(px[13]), int(ix[13]), 4) == flat[13]
+        assert s.sample(np.zeros(0, U32), np.zeros(0, U32), 1).shape == (0,)
+        assert s.sample_dims(px.reshape(6, 10), ix.reshape(6, 10), [4, 5]).shape == (6, 10, 2)
+
     def test_mixed_dims_per_lane(self):
         s = self.make()
         rng = np.random.default_rng(0)
