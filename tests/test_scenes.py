@@ -121,6 +121,11 @@ def test_content_hash():
     assert a.content_hash() != b.content_hash()
     d = a.to_dict(arrays=False)
     assert d["camera"]["fov"] == pytest.approx(39.3077) and len(d["shapes"]) == 8
+    # the full dict (with mesh arrays) is JSON-serializable and carries the exact arrays
+    import json
+
+    full = json.loads(json.dumps(a.to_dict()))
+    np.testing.assert_array_equal(np.asarray(full["shapes"][0]["vertices"], np.float32), a.shapes[0].vertices)
 
 
 def test_fov_axis():

@@ -275,3 +275,33 @@ def test_cli_render_writes_exr_and_png(tmp_path):
     assert meta["seed"] == 4 and meta["width"] == 16 and meta["renderer"] == "embree"
     assert main(["render", "--scene", "soft-shadow", "--spp", "0", "-o", str(out)]) == 2
     assert main(["render", "--scene", "soft-shadow", "--resolution", "0x4", "-o", str(out)]) == 2
+
+
+def test_memory_bound_chunks_in_flight(monkeypatch):
+    # Paths are traced in chunks of at most chunk_size, and at most `threads` chunks are
+    # alive at once (submitted but not yet accumulated): memory is bounded by
+    # threads * chunk_size paths whatever the resolution and spp.
+    import threading
+
+    import harness.renderers.embree as emb
+
+    real = emb.trace_chunk
+    sizes, live, peak = [], [0], [0]
+    lock = threading.Lock()
+
+    def counting(sd, cam, integ, sampler, pixel, index):
+        with lock:
+            live[0] += 1
+            peak[0] = max(peak[0], live[0])
+        sizes.append(len(pixel))
+        try:
+            return real(sd, cam, integ, sampler, pixel, index)
+        finally:
+            with lock:
+                live[0] -= 1
+
+    monkeypatch.setattr(emb, "trace_chunk", counting)
+    sc = load_scene("soft-shadow", resolution=(30, 20))
+    render(sc, spp=7, chunk_size=500, threads=2)
+    assert max(sizes) == 500 and sum(sizes) == 30 * 20 * 7
+    assert peak[0] <= 2
