@@ -57,8 +57,11 @@ def main(argv=None) -> int:
 
     r = MitsubaRenderer(variant=args.variant, threads=args.threads)
     scene = load_scene(args.scene, resolution=args.resolution)
+    import os
+
     print(f"{r.version()}; scene {args.scene} {args.resolution}x{args.resolution}, "
-          f"spp {args.spp}, {args.repeats} repeats, threads {args.threads or 'all'}")
+          f"spp {args.spp}, {args.repeats} repeats, threads {args.threads or 'all'}, "
+          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start")
     rows = []
     for (bname, bparams), (nname, nparams) in PAIRS:
         first = {}
@@ -83,6 +86,7 @@ def main(argv=None) -> int:
               f"  = {tb/tn:5.2f}   (first call incl. compile: {first[bname]:.2f} s / {first[nname]:.2f} s)")
     if args.json:
         args.json.write_text(json.dumps({"version": 1, "renderer": r.version(), "scene": args.scene,
+                                         "loadavg_end": os.getloadavg()[0],
                                          "resolution": args.resolution, "spp": args.spp,
                                          "repeats": args.repeats, "rows": rows}, indent=2))
     return 0
