@@ -191,7 +191,8 @@ def test_determinism_across_runs_chunks_and_threads():
     a = render(sc, spp=6, seed=7, threads=1)
     b = render(sc, spp=6, seed=7, threads=1)
     assert np.array_equal(a.pixels, b.pixels)
-    for chunk, threads in ((7, 1), (5000, 2), (1 << 16, 2)):
+    # chunk 4 < spp: pixels straddle chunks (add.at path); the others hold whole pixels
+    for chunk, threads in ((4, 1), (7, 1), (5000, 2), (1 << 16, 2)):
         c = render(sc, spp=6, seed=7, threads=threads, chunk_size=chunk)
         assert np.array_equal(a.pixels, c.pixels), (chunk, threads)
     assert not np.array_equal(a.pixels, render(sc, spp=6, seed=8).pixels)
@@ -303,5 +304,5 @@ def test_memory_bound_chunks_in_flight(monkeypatch):
     monkeypatch.setattr(emb, "trace_chunk", counting)
     sc = load_scene("soft-shadow", resolution=(30, 20))
     render(sc, spp=7, chunk_size=500, threads=2)
-    assert max(sizes) == 500 and sum(sizes) == 30 * 20 * 7
+    assert max(sizes) <= 500 and sum(sizes) == 30 * 20 * 7
     assert peak[0] <= 2

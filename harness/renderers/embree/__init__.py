@@ -5,10 +5,10 @@
 >>> img = get_renderer("embree").render(load_scene("cornell-box", resolution=32),
 ...                                     "random", {}, spp=4, seed=0)
 
-Samples are processed in chunks of ``chunk_size`` paths (memory stays bounded for
-any resolution and spp).  Sample ``k = pixel * spp + index`` lies in chunk
-``k // chunk_size``; per-pixel sums are accumulated in float64 in order of ``k``, so
-the image is bit-identical for every chunk size and thread count.
+Samples are processed in chunks of at most ``chunk_size`` paths (memory stays
+bounded for any resolution and spp), in order of ``k = pixel * spp + index``;
+per-pixel sums are sequential float64 additions in order of ``k``, so the image is
+bit-identical for every chunk size and thread count.
 """
 from __future__ import annotations
 
@@ -120,22 +120,35 @@ class EmbreeRenderer:
         acc = np.zeros((npix, 3), np.float64)
         count = np.zeros(npix, np.int64)
 
+        # Chunks hold whole pixels when spp <= chunk_size, so a pixel's samples are
+        # summed by one np.bincount (sequential float64 additions from 0, in sample
+        # order); otherwise pixels straddle chunks and np.add.at continues the same
+        # sequential sum.  Either way the sum is the same sequence of additions, so
+        # the image is bit-identical for every chunk size and thread count.
+        step = (self.chunk_size // spp) * spp if spp <= self.chunk_size else self.chunk_size
+
         def work(start):
-            k = np.arange(start, min(start + self.chunk_size, total), dtype=np.int64)
+            k = np.arange(start, min(start + step, total), dtype=np.int64)
             pixel = (k // spp).astype(np.uint32)
             index = (k % spp).astype(np.uint32)
-            return pixel, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index)
+            return start, pixel, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index)
 
-        def consume(pixel, rad):
+        def consume(start, pixel, rad):
             finite = np.isfinite(rad).all(axis=1)
             vals = np.where(finite[:, None], rad, 0).astype(np.float64)
-            # np.add.at adds element by element in lane order: the per-pixel sum is the
-            # same sequence of float64 additions whatever the chunk boundaries
-            for c in range(3):
-                np.add.at(acc[:, c], pixel, vals[:, c])
-            np.add.at(count, pixel, finite)
+            end = start + len(pixel)
+            if start % spp == 0 and end % spp == 0:
+                p0, p1 = start // spp, end // spp
+                local = pixel.astype(np.intp) - p0
+                for c in range(3):
+                    acc[p0:p1, c] = np.bincount(local, weights=vals[:, c], minlength=p1 - p0)
+                count[p0:p1] = np.bincount(local, weights=finite, minlength=p1 - p0)
+            else:
+                for c in range(3):
+                    np.add.at(acc[:, c], pixel, vals[:, c])
+                np.add.at(count, pixel, finite)
 
-        starts = range(0, total, self.chunk_size)
+        starts = range(0, total, step)
         if self.threads == 1:
             for s in starts:
                 consume(*work(s))
