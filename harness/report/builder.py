@@ -18,7 +18,7 @@ from . import plots
 from .data import METRIC_PREFERENCE, Run
 
 _HERE = Path(__file__).parent
-MAX_GRID_COLUMNS = 4     # spp columns of the image grid (more would not fit a screen)
+MAX_GRID_COLUMNS = 5     # spp columns of the image grid (more would not fit a screen)
 MAX_VIEW_SPP = 1024      # points drawn in one pixel's scatter
 LAG_BLOCK = 16           # pixels per side of the block whose neighbours are paired
 LAG_SAMPLES = 8          # sample indices paired per pixel
@@ -47,6 +47,15 @@ def _interval(lo, hi, spec="+.2f") -> str:
     if not (np.isfinite(_num(lo)) and np.isfinite(_num(hi))):
         return "—"
     return f"[{_fmt(lo, spec)}, {_fmt(hi, spec)}]"
+
+
+def _alpha_text() -> str:
+    try:
+        from harness.metrics import artifacts
+
+        return f"{artifacts.ALPHA:g} per statistic (Monte Carlo test, {artifacts.N_NULL} resamples)"
+    except (ImportError, AttributeError):
+        return "0.001 per statistic"
 
 
 def _text(v) -> str:
@@ -422,6 +431,12 @@ class ReportBuilder:
                                 f'<figcaption>Radially averaged power spectrum of the luminance error '
                                 f'(seed {self.seed0}); white noise is flat, structured error peaks.'
                                 f'</figcaption></figure>')
+                head = "".join(f"<th>{_e(c)}</th>" for c in cols)
+                figs.append(f'<div class="side"><table class="stats"><thead><tr><th>sampler</th><th>N</th>{head}'
+                            f'<th>flagged seeds</th></tr></thead><tbody>{"".join(rows)}</tbody></table>'
+                            f'<p class="caption">Means over seeds at the highest spp (from results.csv); '
+                            f'flagged seeds: renders whose error is structured at level '
+                            f'{_alpha_text()}.</p></div>')
                 if stats:
                     p = plots.null_plot(self.out / f"null-{tag}.svg",
                                         f"{scene} · {renderer}: artifact statistics vs. {stats[0]['null']} null "
@@ -432,10 +447,7 @@ class ReportBuilder:
                                 f'resamples of the same error, which keep every pixel\'s error magnitude and '
                                 f'destroy spatial correlation (box: quartiles, whiskers 1st–99th percentile, '
                                 f'| the flag threshold).</figcaption></figure>')
-                head = "".join(f"<th>{_e(c)}</th>" for c in cols)
-                parts.append(f'<h3>{_e(scene)} · {_e(renderer)}</h3><div class="figrow">{"".join(figs)}</div>'
-                             f'<table class="stats"><thead><tr><th>sampler</th><th>N</th>{head}'
-                             f'<th>flagged seeds</th></tr></thead><tbody>{"".join(rows)}</tbody></table>')
+                parts.append(f'<h3>{_e(scene)} · {_e(renderer)}</h3><div class="figrow">{"".join(figs)}</div>')
         return "\n".join(parts) or "<p>No artifact statistics.</p>"
 
     # -- samplers -------------------------------------------------------------------

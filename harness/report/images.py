@@ -26,21 +26,27 @@ def crop_window(reference: np.ndarray, frac: float = 0.25) -> tuple[int, int, in
     """``(y, x, size)`` of the square window with the most luminance-gradient energy.
 
     Edges and shadow boundaries are where samplers differ most visibly, so the zoomed
-    crop is put where the reference has the most structure.
+    crop is put where the displayed reference has the most structure -- avoiding
+    windows with pixels the preview clips to white (emitters), whose outline would
+    otherwise win while showing no noise at all.
     """
     from scipy import ndimage
 
     h, w = reference.shape[:2]
     # a quarter of the image, but at least 16 px (half of a 32 px CI render) to show noise
     size = min(max(16, int(round(min(h, w) * frac))), h, w)
-    y = luminance(reference)
-    y = np.nan_to_num(y / (np.percentile(y, 99) + 1e-12), nan=0.0, posinf=1.0)
+    y = np.nan_to_num(luminance(reference), nan=0.0, posinf=0.0, neginf=0.0) * 2.0 ** auto_exposure(reference)
+    clipped = (y >= 1.0).astype(np.float64)
     gy, gx = np.gradient(np.clip(y, 0, 1))
     energy = ndimage.uniform_filter(gy * gy + gx * gx, size=size, mode="constant")
+    n_clipped = ndimage.uniform_filter(clipped, size=size, mode="constant")
     half = size // 2
-    valid = energy[half:h - size + half + 1, half:w - size + half + 1]
+    sl = (slice(half, h - size + half + 1), slice(half, w - size + half + 1))
+    valid, bad = energy[sl], n_clipped[sl] > 1e-9
     if valid.size == 0:
         return 0, 0, size
+    if not bad.all():
+        valid = np.where(bad, -np.inf, valid)
     iy, ix = np.unravel_index(int(np.argmax(valid)), valid.shape)
     return int(iy), int(ix), size
 
