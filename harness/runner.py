@@ -143,16 +143,20 @@ def execute(job: dict) -> dict:
     ref = job["reference"]
     reference = _reference(ref["mean"], ref["var"], ref["spp"], ref["batches"], ref["mean_sha256"])
     image = Image(pixels=pixels, metadata=meta, nan_count=nan_count, render_seconds=render_seconds)
+    t_m = time.perf_counter()
     metrics = compute_row(image, reference, seed=job["seed"])
+    metrics_seconds = time.perf_counter() - t_m
     row = {**job["row"], "renderer_version": meta.get("renderer_version"),
            "width": int(pixels.shape[1]), "height": int(pixels.shape[0]),
            "render_seconds": float(render_seconds), "nan_count": int(nan_count),
            "exr_sha256": sha, **metrics}
     store.write_json_atomic(job["row_out"], {
         "job_id": job["id"], "job_key": job["job_key"], "exr": job["row"]["exr"], "exr_sha256": sha,
-        "reference_sha256": ref["mean_sha256"], "attempt": uuid.uuid4().hex, "row": row})
+        "reference_sha256": ref["mean_sha256"], "attempt": uuid.uuid4().hex, "row": row,
+        "timing": {"render": float(render_seconds) if rendered else 0.0, "metrics": metrics_seconds,
+                   "job": time.perf_counter() - t0}})
     return {"id": job["id"], "render_seconds": float(render_seconds) if rendered else 0.0,
-            "rendered": rendered, "seconds": time.perf_counter() - t0}
+            "metrics_seconds": metrics_seconds, "rendered": rendered, "seconds": time.perf_counter() - t0}
 
 
 # =========================================================================== planning
@@ -538,7 +542,8 @@ class DaskExecutor:
         from distributed import Client
 
         try:
-            self._client = Client(self.address, timeout=timeout, set_as_default=False)
+            # the default client: distributed.wait() finds it (closed again in close())
+            self._client = Client(self.address, timeout=timeout, set_as_default=True)
         except (OSError, TimeoutError) as exc:
             raise UserError(f"cannot reach the Dask scheduler {self.address} ({type(exc).__name__})",
                             key="executor.scheduler") from None
@@ -550,11 +555,14 @@ class DaskExecutor:
         job = dict(job, threads=job.get("threads") or self.threads or 1)
         return self._client.submit(execute, job, pure=False, key=f"{job['id']}-{uuid.uuid4().hex[:8]}")
 
-    @staticmethod
-    def wait_any(futures):
+    def wait_any(self, futures):
+        from distributed import TimeoutError as DaskTimeout
         from distributed import wait
 
-        done, _ = wait(list(futures), timeout=0.5, return_when="FIRST_COMPLETED")
+        try:
+            done, _ = wait(list(futures), timeout=0.5, return_when="FIRST_COMPLETED")
+        except (TimeoutError, DaskTimeout):
+            return set()
         return done
 
     @staticmethod
@@ -595,6 +603,9 @@ class Stats:
     cached: int = 0
     failed: list = field(default_factory=list)
     render_seconds: float = 0.0
+    metrics_seconds: float = 0.0
+    job_seconds: float = 0.0
+    phase_seconds: dict = field(default_factory=dict)
     ref_rendered: int = 0
     ref_cached: int = 0
 
@@ -685,6 +696,8 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
                             st.failed.append((j["id"], "its reference failed"))
                     continue
                 st.render_seconds += res.get("render_seconds", 0.0)
+                st.metrics_seconds += res.get("metrics_seconds", 0.0)
+                st.job_seconds += res.get("seconds", 0.0)
                 if job["kind"] == "ref_batch":
                     if bar_ref:
                         bar_ref.update(1)
@@ -702,6 +715,7 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
     except BaseException:
         executor.close(kill=True)
         store.remove_tmp_files(p.run_dir, p.cache_dir / "references")
+        store.remove_unverified(p.run_dir / "renders")
         raise
     finally:
         for b in (bar_ref, bar_rend):

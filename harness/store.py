@@ -145,6 +145,30 @@ def remove_tmp_files(*roots) -> int:
     return n
 
 
+def remove_unverified(root) -> int:
+    """Delete ``.exr`` files under ``root`` whose sidecar is missing or does not match,
+    and sidecars whose image is gone.
+
+    A writer killed between renaming an image into place and writing its sidecar
+    leaves a whole image that nothing vouches for; an interrupted run removes it so
+    that every image in the run folder verifies.
+    """
+    n = 0
+    root = Path(root)
+    if not root.is_dir():
+        return 0
+    for p in root.rglob("*.exr"):
+        if verify(p) is None:
+            p.unlink(missing_ok=True)
+            sidecar_path(p).unlink(missing_ok=True)
+            n += 1
+    for side in root.rglob("*.exr.json"):
+        if not side.with_name(side.name[:-5]).exists():
+            side.unlink(missing_ok=True)
+            n += 1
+    return n
+
+
 # --------------------------------------------------------------------------- layout
 def render_relpath(scene: str, renderer: str, sampler: str, spp: int, seed: int) -> str:
     return f"renders/{scene}/{renderer}/{sampler}/spp{spp}-seed{seed}.exr"
@@ -327,3 +351,26 @@ def _config_metrics(run_dir: Path) -> list | None:
         return None
     m = cfg.get("metrics") if isinstance(cfg, dict) else None
     return list(m) if isinstance(m, list) and m else None
+
+
+def assemble_if_changed(run_dir) -> bool:
+    """:func:`assemble` unless the rows and the CSVs are exactly those of the last assembly.
+
+    Keeps a fully cached rerun cheap (the convergence bootstrap is the costly part).
+    Returns whether it assembled.
+    """
+    run_dir = Path(run_dir)
+    h = hashlib.sha256()
+    for p in sorted((run_dir / "rows").glob(f"*{ROW_SUFFIX}")):
+        h.update(p.name.encode())
+        h.update(hashlib.sha256(p.read_bytes()).digest())
+    h.update(json.dumps(_config_metrics(run_dir)).encode())
+    stamp_path = run_dir / ".assembled.json"
+    stamp = read_json(stamp_path)
+    outs = {n: sha256_file(run_dir / n) for n in ("results.csv", "convergence.csv")}
+    if stamp and stamp.get("rows") == h.hexdigest() and stamp.get("outputs") == outs and all(outs.values()):
+        return False
+    assemble(run_dir)
+    outs = {n: sha256_file(run_dir / n) for n in ("results.csv", "convergence.csv")}
+    write_json_atomic(stamp_path, {"rows": h.hexdigest(), "outputs": outs})
+    return True

@@ -29,7 +29,12 @@ reference: {{spp: 1024, batches: 8}}
 @pytest.mark.slow
 @pytest.mark.mitsuba
 def test_both_renderers_and_reference_agreement(tmp_path):
-    pytest.importorskip("mitsuba")
+    import importlib.util
+
+    # find_spec, not importorskip: importing mitsuba here would load drjit before the
+    # renderer points it at a working libLLVM (harness.llvm)
+    if importlib.util.find_spec("mitsuba") is None:
+        pytest.skip("mitsuba is not installed")
     cfg = tmp_path / "both.yaml"
     cfg.write_text(CFG.format(cache=tmp_path / "cache"))
     out = tmp_path / "run"

@@ -152,6 +152,10 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
         con.print(t)
     con.print(f"{stats.rendered} rendered, {stats.cached} cached, {len(stats.failed)} failed; "
               f"references: {stats.ref_rendered} built, {stats.ref_cached} cached; wall {wall:.1f} s")
+    if stats.job_seconds:
+        phases = ", ".join(f"{k} {v:.1f} s" for k, v in stats.phase_seconds.items())
+        con.print(f"time in jobs {stats.job_seconds:.1f} s (rendering {stats.render_seconds:.1f} s, "
+                  f"metrics {stats.metrics_seconds:.1f} s); {phases}")
     for jid, why in stats.failed[:10]:
         con.print(f"  failed: {jid}: {why}")
 
@@ -183,6 +187,7 @@ def run(args) -> int:
     lock.acquire()
     try:
         store.remove_tmp_files(run_dir, p.cache_dir / "references")
+        store.remove_unverified(run_dir / "renders")   # left by a run killed mid-write
         _write_run_files(cfg, run_dir)
         if cfg.executor.kind == "dask":
             ex = runner.DaskExecutor(cfg.executor.scheduler, cfg.executor.threads).connect()
@@ -196,13 +201,17 @@ def run(args) -> int:
             stats = runner.execute_plan(p, ex, progress=not args.quiet)
         finally:
             ex.close()
+        t = time.perf_counter()
         if cfg.reference.agreement:
             runner.write_agreement(p)
-        if store.load_rows(run_dir):
-            store.assemble(run_dir)
+        if any((run_dir / "rows").glob("*.json")):
+            store.assemble_if_changed(run_dir)
         runner.update_timings(p)
+        stats.phase_seconds["assemble"] = time.perf_counter() - t
         if cfg.report and not args.no_report:
+            t = time.perf_counter()
             _report(run_dir)
+            stats.phase_seconds["report"] = time.perf_counter() - t
     finally:
         lock.release()
     _summary(run_dir, stats, time.perf_counter() - t0, sys.stdout)
