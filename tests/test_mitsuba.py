@@ -16,9 +16,19 @@ import scipy.stats
 
 import samplers
 from harness import RendererError
+from harness.llvm import ensure_llvm
 from harness.renderers import get_renderer
 from harness.renderers import mitsuba as mr
 from harness.scenes import Camera, Diffuse, Checkerboard, Integrator, Scene, Shape, builtin_names, load_scene
+
+try:
+    # ``import drjit`` (hence ``import mitsuba``) loads libLLVM at import time, so the
+    # variable must be set before any test of the session imports them; doing it at
+    # collection (none of the imports above loads drjit) also covers tests elsewhere
+    # that call pytest.importorskip("mitsuba").
+    ensure_llvm()
+except RendererError:  # no usable LLVM: the renderer fixture skips with the reason
+    pass
 
 pytestmark = pytest.mark.mitsuba
 
