@@ -133,3 +133,14 @@ def test_sampler_view_shows_fixed_sequence_correlation():
     rnd = samplers.create("random", seed=0, spp=16)
     _, lag_r = sampler_points(rnd, 16, width=32, block=8)
     assert np.count_nonzero(lag_r[:, 0] == lag_r[:, 1]) == 0
+
+
+def test_sampler_view_skips_samplers_it_cannot_create(run_dir):
+    # a Mitsuba-native sampler (no shared implementation) is listed as a note, not a crash
+    run = load_run(run_dir)
+    run.results.loc[run.results["label"] == "fixed", "sampler_name"] = "mitsuba:independent"
+    b = ReportBuilder(run)
+    b.out.mkdir(exist_ok=True)
+    html = b.samplers_section()
+    assert "sampler view: fixed" in html
+    assert html.count("<figure") == 2  # random and stratified still drawn

@@ -573,7 +573,24 @@ def sampler_points(s, spp: int, width: int, block: int) -> tuple[np.ndarray, np.
 
 
 def agreement_stats(a, va, b, vb) -> dict:
-    """Compare two converged images of the same scene (see the agreement table's caption)."""
+    """Compare two converged images of the same scene, pixel by pixel.
+
+    ``z = (a - b) / sqrt(var_a + var_b)`` per pixel and channel is standard normal when
+    both are independent unbiased estimates of one image with the given variances of
+    the mean, so ``mean(z^2)`` should be 1 and ``P(|z| > 3)`` 0.27 %; the z-score of
+    the difference of the image means is ``sum(a - b) / sqrt(sum(var_a + var_b))``.
+
+    Returns
+    -------
+    dict
+        ``rel_mean_diff, rmse, z_mean, chi2_per_pixel, frac_z3, verdict``
+        (``"agree"``, ``"differ"`` or ``"no variance"``).
+
+    References
+    ----------
+    .. [1] Mitsuba 3, ``src/python/python/testing.py``: per-pixel Z-test of a render
+       against a reference with known variance (statistical image regression).
+    """
     a = np.asarray(a, np.float64)
     b = np.asarray(b, np.float64)
     d = a - b
