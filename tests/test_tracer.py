@@ -306,3 +306,28 @@ def test_memory_bound_chunks_in_flight(monkeypatch):
     render(sc, spp=7, chunk_size=500, threads=2)
     assert max(sizes) <= 500 and sum(sizes) == 30 * 20 * 7
     assert peak[0] <= 2
+
+
+def _plane_under_light():
+    rho, le = 0.5, 3.0
+    d = {"camera": {"origin": [0, 0, 0.5], "target": [0, 0, 0], "fov": 2, "resolution": 16},
+         "shapes": [
+             {"type": "rectangle", "to_world": [{"scale": 10}], "material": {"type": "diffuse", "albedo": rho}},
+             {"type": "rectangle", "to_world": [{"translate": [0, 0, 1]}], "flip_normals": True,
+              "material": {"type": "diffuse", "albedo": 0.0}, "emitter": {"radiance": le}}],
+         "integrator": {"max_depth": 2}}
+    return scene(d), rho * le * 4 * _corner_form_factor(1.0, 1.0, 1.0)
+
+
+@pytest.mark.parametrize("name", samplers.names())
+def test_every_shared_sampler_renders(name):
+    # Smoke test over the registry: each sampler drives every dimension of the layout.
+    # Per-pixel relative error at 64 spp is ~5 % with independent samples (measured
+    # std); samplers that reuse one point set in every pixel (fixed, halton_fixed)
+    # make the image mean as uncertain as one pixel, so the bound is 3 x 5 %.
+    sc, expected = _plane_under_light()
+    img = render(sc, sampler=name, spp=64, seed=1)
+    assert img.nan_count == 0 and np.isfinite(img.pixels).all()
+    assert abs(img.pixels[..., 0].mean() / expected - 1) < 0.15
+    if "width" in samplers.get_class(name).param_names:
+        assert img.metadata["sampler_params_effective"]["width"] == 16

@@ -104,8 +104,14 @@ class EmbreeRenderer:
             raise RendererError(f"sampler {sampler_name!r} is native to Mitsuba",
                                 allowed=", ".join(samplers.names()))
         params = dict(sampler_params or {})
+        # samplers indexed by global pixel position (zsobol, ...) get the film size
+        effective = dict(params)
+        names = samplers.get_class(sampler_name).param_names
+        for key, value in (("width", scene.camera.width), ("height", scene.camera.height)):
+            if key in names and key not in effective:
+                effective[key] = int(value)
         try:
-            sampler = samplers.create(sampler_name, seed=seed, spp=spp, **params)
+            sampler = samplers.create(sampler_name, seed=seed, spp=spp, **effective)
         except samplers.SamplerError:
             raise
         except ValueError as exc:
@@ -179,6 +185,7 @@ class EmbreeRenderer:
             "max_depth": scene.integrator.max_depth, "rr_depth": scene.integrator.rr_depth,
             "width": cam.width, "height": cam.height, "versions": _versions(),
             "nan_count": nan_count, "rays": sd.ray_count,
+            **({"sampler_params_effective": effective} if effective != params else {}),
             "dimension_layout": {"pixel": [layout.PIXEL_X, layout.PIXEL_Y],
                                  "bounce_base": layout.BOUNCE_BASE,
                                  "bounce_stride": layout.BOUNCE_STRIDE},
