@@ -184,7 +184,13 @@ class ReportBuilder:
                  f"samplerbench {_e(v['samplerbench'])}"]
         if commit:
             facts.append(f"commit <code>{_e(str(commit)[:12])}</code>")
-        return "<p>" + " · ".join(facts) + "</p><p>files: " + " · ".join(links) + "</p>"
+        ref = self.run.config.get("reference") if isinstance(self.run.config.get("reference"), dict) else {}
+        if ref.get("spp"):
+            facts.append(f"references: {_e(ref['spp'])} spp"
+                         + (f" in {_e(ref['batches'])} batches" if ref.get("batches") else ""))
+        desc = self.run.config.get("description")
+        head = f"<p class=\"desc\">{_e(desc)}</p>" if desc else ""
+        return head + "<p>" + " · ".join(facts) + "</p><p>files: " + " · ".join(links) + "</p>"
 
     # -- summary ----------------------------------------------------------------
     def _subset(self, scene, renderer, label):
