@@ -29,10 +29,10 @@ import numpy as np
 
 from . import layout as L
 
-# Mitsuba 3's float32 ray epsilons (math::RayEpsilon = 1500 ulp(1), ShadowEpsilon = 10x):
+# Mitsuba 3's float32 ray epsilons (RayEpsilon = 1500 * 2^-24, ShadowEpsilon = 10x that):
 # secondary rays start off the surface by (1 + max|p|) * RAY_EPS along the normal, and
 # shadow rays stop SHADOW_EPS short of the light point, so neither re-hits its own surface.
-RAY_EPS = np.float32(1500 * 2.0 ** -23 / 2)
+RAY_EPS = np.float32(1500 * 2.0 ** -24)
 SHADOW_EPS = np.float32(10 * RAY_EPS)
 INV_PI = np.float32(1 / np.pi)
 
@@ -58,10 +58,11 @@ def square_to_cosine_hemisphere(u0: np.ndarray, u1: np.ndarray):
     x = 2 * u0 - 1
     y = 2 * u1 - 1
     big = (np.abs(x) > np.abs(y)).astype(f32)        # 1: |x| > |y| wedge, phi = pi/4 y/x
-    r = y + (x - y) * big
-    other = x + y - r
+    small = 1 - big
+    r = x * big + y * small                        # products with 0/1 and + 0 are exact
+    other = y * big + x * small
     t = f32(np.pi / 4) * (other / (r + (r == 0)))    # r = 0 only at the center: t = 0
-    phi = t * big + (f32(np.pi / 2) - t) * (1 - big)
+    phi = t * big + (f32(np.pi / 2) - t) * small
     dx = r * np.cos(phi)
     dy = r * np.sin(phi)
     z = np.sqrt(np.maximum(1 - dx * dx - dy * dy, f32(0)))
@@ -122,6 +123,7 @@ class SceneData:
         # the emitter (integer part) and the triangle (fraction, reused) in one search.
         self.pdf_area = np.zeros(self.num_triangles, np.float32)
         cdfs, ids, starts, ends = [], [], [], []
+        offset = 0
         for e, i in enumerate(emitter_shapes):
             t_ids = np.nonzero(self.shape_of == i)[0]
             a = area[t_ids]
@@ -129,10 +131,11 @@ class SceneData:
             self.pdf_area[t_ids] = 1.0 / (self.num_emitters * total)
             c = np.cumsum(a) / total
             c[-1] = 1.0
-            starts.append(len(np.concatenate(ids)) if ids else 0)
             cdfs.append(e + c)
             ids.append(t_ids)
-            ends.append(starts[-1] + len(t_ids))
+            starts.append(offset)
+            offset += len(t_ids)
+            ends.append(offset)
         self.light_cdf = np.concatenate(cdfs)
         self.light_tri = np.concatenate(ids).astype(np.int32)
         self.light_start = np.asarray(starts, np.int64)
