@@ -331,3 +331,30 @@ def test_every_shared_sampler_renders(name):
     assert abs(img.pixels[..., 0].mean() / expected - 1) < 0.15
     if "width" in samplers.get_class(name).param_names:
         assert img.metadata["sampler_params_effective"]["width"] == 16
+
+
+def test_cosine_hemisphere_map_and_frames():
+    from harness.renderers.embree.tracer import coordinate_frames, square_to_cosine_hemisphere
+
+    # a 512^2 midpoint grid: the concentric map is area-preserving onto the disk, so
+    # E[z] under the cosine density is 2/3 and E[z^2] = 1/2 (grid error ~1e-5)
+    g = (np.arange(512, dtype=np.float32) + 0.5) / 512
+    u0, u1 = (a.ravel() for a in np.meshgrid(g, g))
+    x, y, z = square_to_cosine_hemisphere(u0, u1)
+    np.testing.assert_allclose(x * x + y * y + z * z, 1, atol=2e-6)
+    assert (z >= 0).all()
+    assert abs(z.mean() - 2 / 3) < 1e-4 and abs((z * z).mean() - 0.5) < 1e-4
+    # Shirley-Chiu wedges: (1, 0.5) on the square's edge maps to angle pi/8 on the rim
+    xs, ys, _ = square_to_cosine_hemisphere(np.float32([1.0, 0.5, 0.75]), np.float32([0.75, 1.0, 0.5]))
+    np.testing.assert_allclose(np.arctan2(ys[0], xs[0]), np.pi / 8, atol=1e-6)
+    np.testing.assert_allclose([xs[1], ys[1]], [0, 1], atol=1e-6)
+    np.testing.assert_allclose([xs[2], ys[2]], [0.5, 0], atol=1e-6)
+    # Duff et al. frames are orthonormal and right-handed for every normal, incl. -z
+    rng = np.random.default_rng(0)
+    n = rng.normal(size=(1000, 3))
+    n[0] = [0, 0, -1]
+    n[1] = [0, 0, 1]
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    s, t = coordinate_frames(n)
+    np.testing.assert_allclose(np.cross(s, t), n, atol=1e-6)
+    np.testing.assert_allclose(np.einsum("ij,ij->i", s, n), 0, atol=1e-6)
