@@ -267,7 +267,8 @@ def bridge_class(mi):
             return mi.Point2f(a, b)
 
         def advance(self):
-            self.index = self.index + self.spw
+            # opaque: the pass size must not become a literal of the kernel
+            self.index = self.index + dr.opaque(UInt32, self.spw)
             self.dim = dr.zeros(UInt32, dr.width(self.index))
 
         def schedule_state(self):
