@@ -166,7 +166,11 @@ def compare(baseline: dict, run_curves: list[dict], run_versions: dict,
             out.append(Comparison(MARK_INCOMPARABLE, k, b, n, f"not comparable: {what}"))
             continue
         bs, ns, lo, hi = _f(b.get("slope")), n.get("slope"), n.get("slope_lo"), n.get("slope_hi")
-        if ns is None or bs is None:
+        if bs is None:  # nothing to compare against (e.g. a single spp level)
+            out.append(Comparison(MARK_SAME if ns is None else MARK_NEW, k, b, n,
+                                  "" if ns is None else "the baseline has no slope"))
+            continue
+        if ns is None:
             out.append(Comparison(MARK_MISSING, k, b, n, "no slope fitted in the run"))
             continue
         if n.get("artifact_flag") and not b.get("artifact_flag"):

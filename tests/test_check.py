@@ -68,6 +68,15 @@ def test_new_flag_missing_new_and_incomparable():
     assert c.mark == MARK_WORSE
 
 
+def test_curves_without_slopes():
+    # a single spp level fits no slope: comparable to nothing, not a failure; but a slope
+    # the baseline had and the run lost is missing
+    none = dict(curve(-1.0), slope=None, slope_lo=None, slope_hi=None)
+    assert compare(baseline(none), [none], VERSIONS)[0].mark == MARK_SAME
+    assert compare(baseline(curve(-1.0)), [none], VERSIONS)[0].mark == MARK_MISSING
+    assert compare(baseline(none), [curve(-1.0)], VERSIONS)[0].mark == MARK_NEW
+
+
 def test_baseline_file_errors(tmp_path):
     with pytest.raises(BaselineError, match="not found"):
         load_baseline(tmp_path / "none.json")
