@@ -12,6 +12,7 @@ bit-identical for every chunk size and thread count.
 """
 from __future__ import annotations
 
+import functools
 import numbers
 import time
 from collections import deque
@@ -29,7 +30,8 @@ __all__ = ["EmbreeRenderer", "layout"]
 TRACER_VERSION = "1"
 
 
-def _versions() -> dict:
+@functools.lru_cache(maxsize=1)
+def _cached_versions() -> tuple:
     import importlib.metadata as md
     import platform
 
@@ -41,7 +43,12 @@ def _versions() -> dict:
         out["embreex"] = md.version("embreex")
     except md.PackageNotFoundError:  # pragma: no cover - embreex is a dependency
         out["embreex"] = "unknown"
-    return out
+    return tuple(out.items())
+
+
+def _versions() -> dict:
+    """Versions that produced an image (looked up once per process: importlib.metadata is slow)."""
+    return dict(_cached_versions())
 
 
 class EmbreeRenderer:
