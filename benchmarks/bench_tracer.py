@@ -14,7 +14,7 @@ on the same meshes (harness.renderers.mitsuba.scene_dict).  Prints, from one run
 Usage::
 
     python benchmarks/bench_tracer.py [--resolution 256] [--spp 64] [--repeat 2]
-        [--skip-mitsuba] [--json out.json]
+        [--skip-mitsuba] [--json out.json] [--profile]
 """
 from __future__ import annotations
 
@@ -89,6 +89,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--skip-mitsuba", action="store_true")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--profile", action="store_true",
+                    help="also profile one single-thread render with pyinstrument and print the tree")
     args = ap.parse_args(argv)
 
     from harness.renderers import get_renderer
@@ -144,6 +146,15 @@ def main(argv=None) -> int:
           f"(of CPU time: {out['embree_cpu_share']:.1%}); "
           f"raw embreex on {n / 1e6:.1f} M recorded rays: "
           f"{out['embree_raw_rays_per_s_1thread'] / 1e6:.2f} M rays/s (1 thread)")
+    if args.profile:
+        from pyinstrument import Profiler
+
+        prof = Profiler(interval=0.002)
+        r = get_renderer("embree", threads=1)
+        prof.start()
+        r.render(scene, "random", {}, args.spp, 0)
+        prof.stop()
+        print(prof.output_text(unicode=False, color=False, show_all=False))
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))
     return 0
