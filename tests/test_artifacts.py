@@ -142,7 +142,7 @@ def test_signflip_null_is_calibrated_under_heteroscedastic_noise():
     rng = np.random.default_rng(11)
     ps = {k: [] for k in A.STATISTICS}
     for t in range(200):
-        s = A.artifact_stats(_hetero(rng), seed=t, n_null=199, keep_null=False)
+        s = A.artifact_stats(_hetero(rng), seed=t, n_null=199, keep_null=False, sequential=False)
         for k in A.STATISTICS:
             ps[k].append(s[f"{k}_p"])
     for k, v in ps.items():
@@ -159,8 +159,9 @@ def test_shuffle_null_is_too_narrow_under_heteroscedastic_noise():
     shuf, flip = [], []
     for t in range(200):
         e = _hetero(rng)
-        shuf.append(A.artifact_stats(e, seed=t, n_null=199, null="shuffle", keep_null=False)["moran_i_p"])
-        flip.append(A.artifact_stats(e, seed=t, n_null=199, keep_null=False)["moran_i_p"])
+        shuf.append(A.artifact_stats(e, seed=t, n_null=199, null="shuffle", keep_null=False,
+                                     sequential=False)["moran_i_p"])
+        flip.append(A.artifact_stats(e, seed=t, n_null=199, keep_null=False, sequential=False)["moran_i_p"])
     assert np.mean(np.array(shuf) <= 0.01) > 0.10
     assert np.mean(np.array(flip) <= 0.01) < 0.03
 
@@ -176,13 +177,31 @@ def test_family_rate_is_bounded_and_reported():
 
 @pytest.mark.slow
 def test_independent_fields_false_positive_rate_below_one_percent():
-    # 600 heteroscedastic independent fields at the default 999 resamples: the family
-    # rate is <= 0.5 % by Bonferroni; > 6 flags (1 %) would have probability ~1.5 % at
-    # 0.5 % and is a miscalibration signal (fixed seeds: deterministic).
+    # 1000 heteroscedastic independent fields at the default 999 resamples: the family
+    # rate is <= 0.5 % by Bonferroni, so ~5 flags are expected at most; more than 10
+    # (1 %) has probability ~1.4 % at 0.5 % and would signal miscalibration (fixed
+    # seeds: the outcome is deterministic).
     rng = np.random.default_rng(99)
     flags = sum(A.artifact_stats(_hetero(rng), seed=t, keep_null=False)["artifact_flag"]
-                for t in range(600))
-    assert flags <= 6
+                for t in range(1000))
+    assert flags <= 10
+
+
+def test_sequential_test_gives_the_full_tests_flags(rng):
+    # stopping once every statistic has met one resample at least as extreme cannot
+    # change a flag (a flag needs all 999 below it): a property, checked on clean and
+    # mildly structured fields near the threshold
+    drawn = []
+    for t in range(30):
+        e = rng.normal(size=(32, 32))
+        if t % 3 == 0:
+            e = ndimage.gaussian_filter(e, 0.6)
+        a = A.artifact_stats(e, seed=t, keep_null=False)
+        b = A.artifact_stats(e, seed=t, keep_null=False, sequential=False)
+        assert [a[f"{k}_flag"] for k in A.STATISTICS] == [b[f"{k}_flag"] for k in A.STATISTICS]
+        assert b["n_null_drawn"] == 999
+        drawn.append(a["n_null_drawn"])
+    assert min(drawn) == A.FIRST_BATCH and max(drawn) == 999
 
 
 def test_flags_are_reproducible_for_a_fixed_seed(rng):

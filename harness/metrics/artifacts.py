@@ -68,7 +68,8 @@ References
 .. [2] A. D. Cliff and J. K. Ord, *Spatial Processes: Models & Applications*,
    Pion, 1981 (moments of Moran's I under randomization).
 .. [3] J. Besag and P. Clifford, "Generalized Monte Carlo significance tests",
-   Biometrika 76(4), 633-642, 1989.
+   Biometrika 76(4), 633-642, 1989; "Sequential Monte Carlo p-values",
+   Biometrika 78(2), 301-304, 1991.
 .. [4] G. A. Barnard, discussion of "The spectral analysis of point processes",
    JRSS B 25, 294, 1963 (Monte Carlo tests).
 .. [5] N. S. Jayant and P. Noll, *Digital Coding of Waveforms*, Prentice-Hall,
@@ -100,7 +101,9 @@ DIRECTION = {"spectral_flatness": -1, "lowfreq_ratio": +1, "autocorr_lag1": +1,
              "moran_i": +1, "peak_score": +1}
 NULLS = ("signflip", "shuffle")
 
-_FFT_WORKERS = max(1, min(4, __import__("os").cpu_count() or 1))
+#: One FFT thread: the runner runs metrics of many renders in parallel processes,
+#: where extra threads only contend for the same cores.
+_FFT_WORKERS = 1
 
 
 def _as_field(err) -> np.ndarray:
@@ -346,13 +349,19 @@ def moran_z(err) -> tuple[float, float]:
     return m["I"], m["z"]
 
 
+#: Size of the first batch of resamples; the sequential test may stop after it.
+FIRST_BATCH = 64
+
+
 def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str):
+    # a fixed batch schedule: the sequential test draws a prefix of the full test's
+    # resamples, so both reach the same flags
     N = e.size
     chunk = max(1, min(n, (1 << 23) // N))
     e32 = e.astype(np.float32)
     done = 0
     while done < n:
-        m = min(chunk, n - done)
+        m = min(FIRST_BATCH if done == 0 else chunk, n - done)
         if null == "signflip":
             bits = np.unpackbits(np.frombuffer(rng.bytes((m * N + 7) // 8), dtype=np.uint8))[: m * N]
             signs = (1.0 - 2.0 * bits.astype(np.float32)).reshape(m, *e.shape)
@@ -364,7 +373,7 @@ def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str):
 
 
 def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signflip",
-                   keep_null: bool = True) -> dict:
+                   keep_null: bool = True, sequential: bool | None = None) -> dict:
     """Artifact statistics of an error image, each with its null and flag.
 
     Parameters
@@ -381,18 +390,26 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signfl
         How resamples destroy spatial structure (see module docstring).
     keep_null : bool
         Include the null samples (float32 arrays) for "statistic vs null" plots.
+    sequential : bool, optional
+        Stop drawing resamples once every statistic has been matched or exceeded
+        by at least one of them: from then on none can be flagged, so the flags
+        are exactly those of the full test (Besag & Clifford 1991's sequential
+        Monte Carlo test with h = 1).  Clean error images usually stop after the
+        first 64 resamples, ~15x less work; their p-values are then estimates
+        from the resamples drawn (``n_null_drawn``).  Default: on unless
+        ``keep_null``.
 
     Returns
     -------
     dict
         ``spectral_flatness, lowfreq_ratio, autocorr_lag1, moran_i, moran_z,
         peak_score`` (observed values; ``moran_z`` under the randomization
-        assumption, ``moran_z_null`` standardised by the resampling null); ``<stat>_threshold`` (the null's 99.9th
-        percentile, 0.1th for flatness), ``<stat>_p`` (Monte Carlo p-value, in the
+        assumption, ``moran_z_null`` standardised by the resampling null);
+        ``<stat>_threshold`` (the null's 99.9th percentile, 0.1th for flatness), ``<stat>_p`` (Monte Carlo p-value, in the
         structured direction) and ``<stat>_flag``; ``artifact_flag`` (any flag),
         ``artifact_metrics`` (the flagged names joined by ``+``, "" if none),
         ``family_alpha`` (the Bonferroni bound on the false-positive rate),
-        ``null``, ``n_null``, ``spectrum`` ``(freq, power)`` and, if
+        ``null``, ``n_null``, ``n_null_drawn``, ``spectrum`` ``(freq, power)`` and, if
         ``keep_null``, ``null_samples`` {stat: array (n_null,)}.
 
     References
@@ -409,10 +426,18 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signfl
     obs = {k: float(v[0]) for k, v in _batch_stats(e[None].astype(np.float32), lay).items()}
     rng = np.random.default_rng(seed)
     parts = {k: [] for k in STATISTICS}
+    if sequential is None:
+        sequential = not keep_null
+    reached = {k: not np.isfinite(obs[k]) for k in STATISTICS}
     for batch in _null_batches(e, n_null, rng, null):
         for k, v in _batch_stats(batch, lay).items():
             parts[k].append(v)
+            if not reached[k]:
+                reached[k] = bool(np.any(DIRECTION[k] * v >= DIRECTION[k] * obs[k]))
+        if sequential and all(reached.values()):
+            break
     nulls = {k: np.concatenate(v) for k, v in parts.items()}
+    n_drawn = int(nulls[STATISTICS[0]].size)
     out: dict = dict(obs)
     out["moran_z"] = moran_z(e)[1]
     # the same I standardised by its resampling null: unlike the randomization
@@ -424,7 +449,7 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signfl
         d = DIRECTION[k]
         sample = nulls[k]
         # exceedances in the structured direction; ties count against the flag
-        p = ((1.0 + np.count_nonzero(d * sample >= d * obs[k])) / (n_null + 1.0)
+        p = ((1.0 + np.count_nonzero(d * sample >= d * obs[k])) / (n_drawn + 1.0)
              if np.isfinite(obs[k]) else float("nan"))
         q = np.quantile(sample, 1.0 - ALPHA if d > 0 else ALPHA)
         flag = bool(np.isfinite(obs[k])) and bool(p <= ALPHA + 1e-12)
@@ -438,6 +463,7 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signfl
     out["family_alpha"] = len(STATISTICS) * ALPHA
     out["null"] = null
     out["n_null"] = int(n_null)
+    out["n_null_drawn"] = n_drawn
     out["spectrum"] = error_spectrum(e)
     if keep_null:
         out["null_samples"] = {k: v.astype(np.float32) for k, v in nulls.items()}

@@ -135,7 +135,17 @@ def flip(x, r, full: bool = False):
     x, r = _pair(x, r)
     ref = np.ascontiguousarray(np.clip(r, 0, None), dtype=np.float32)
     test = np.ascontiguousarray(np.clip(x, 0, None), dtype=np.float32)
-    emap, mean, _params = flip_evaluator.evaluate(ref, test, "HDR", applyMagma=False)
+    try:
+        # FLIP's OpenMP team busy-waits when the cores are already taken by the
+        # runner's other jobs (measured 64x64: 0.25-0.4 s vs 0.02-0.03 s single-threaded
+        # on a loaded 2-core machine); the runner parallelises across jobs instead
+        from threadpoolctl import threadpool_limits
+        limit = threadpool_limits(limits=1, user_api="openmp")
+    except ImportError:
+        import contextlib
+        limit = contextlib.nullcontext()
+    with limit:
+        emap, mean, _params = flip_evaluator.evaluate(ref, test, "HDR", applyMagma=False)
     emap = np.asarray(emap, dtype=np.float64).reshape(x.shape[:2])
     return (float(mean), emap) if full else float(mean)
 
