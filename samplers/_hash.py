@@ -22,11 +22,16 @@ def mix32(x):
 
 def hash_combine(h, v):
     """Fold value ``v`` into hash state ``h`` (both uint32); order matters."""
-    return mix32(h ^ (v + 0x9E3779B9 + (h << 6) + (h >> 2)))
+    # the h-only terms are summed first (same value mod 2^32): when h is a broadcast
+    # scalar and v a lane array, that saves two full-array passes
+    return mix32(h ^ (v + ((h << 6) + (h >> 2) + 0x9E3779B9)))
 
 
 def hash4(a, b, c, d):
-    """Hash of four uint32 operands (arrays or scalars of the same namespace)."""
+    """Hash of four uint32 operands (arrays or scalars of the same namespace).
+
+    Put broadcast (shape-1) operands first: combining them costs nothing per lane.
+    """
     h = mix32(a + 0x3C6EF372)
     h = hash_combine(h, b)
     h = hash_combine(h, c)

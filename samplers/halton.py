@@ -114,6 +114,20 @@ _DIGIT_SALT = 0x1B56C4E9
 _GOLD = 0x9E3779B9
 
 
+_AFFINE_TABLE_MAX_BASE = 31
+_AFFINE_CACHE: dict = {}
+
+
+def _affine_table(b: int) -> np.ndarray:
+    """``T[r*b + e] = (a e + c) mod b`` with ``a = 1 + r // b``, ``c = r mod b`` (numpy speed path)."""
+    t = _AFFINE_CACHE.get(b)
+    if t is None:
+        r = np.arange(b * (b - 1))[:, None]
+        e = np.arange(b)[None, :]
+        t = _AFFINE_CACHE[b] = (((1 + r // b) * e + r % b) % b).astype(np.uint16).reshape(-1)
+    return t
+
+
 class _Tables:
     """Per-dimension constants for a digit count rule (numpy arrays, gathered by dim)."""
 
@@ -171,7 +185,7 @@ class HaltonSampler(Sampler):
         seed = xp.opaque(self.seed)
         if isinstance(dim, int):
             if dim >= self.max_dims:
-                return xp.to_float(hash4(seed ^ _PAD_SALT, pixel, index, xp.asuint(dim)))
+                return xp.to_float(hash4(seed ^ _PAD_SALT, xp.asuint(dim), pixel, index))
             t = self._tab
             return xp.to_float(self._halton(xp, seed, pixel, index, dim, int(t.base[dim]), int(t.ndig[dim]),
                                             int(t.w0[dim]), int(t.bpow[dim]), None, int(t.ndig[dim])))
@@ -186,7 +200,7 @@ class HaltonSampler(Sampler):
         if xp.name == "numpy" and d.size:
             kmax = int(t.ndig[np.minimum(d, self.max_dims - 1)].max())  # fewer masked iterations
         u = self._halton(xp, seed, pixel, index, d, b, nd, xp.gather(t.w0, dc), xp.gather(t.bpow, dc), nd, kmax)
-        pad = hash4(seed ^ _PAD_SALT, pixel, index, d)
+        pad = hash4(seed ^ _PAD_SALT, d, pixel, index)
         return xp.to_float(xp.where(inside, u, pad))
 
     def _halton(self, xp, seed, pixel, index, dim, b, n, w, bpow, nmask, kmax):
@@ -202,7 +216,7 @@ class HaltonSampler(Sampler):
             q = index
             R = xp.full_like(index, 0)
             if mode == "permute" or mode == "owen":
-                s0 = hash3(seed ^ _SCR_SALT, pixel, xp.asuint(dim) if scalar else dim)
+                s0 = hash3(seed ^ _SCR_SALT, xp.asuint(dim) if scalar else dim, pixel)
                 s = s0
                 bb1 = b * (b - 1)
             for k in range(kmax):
@@ -212,14 +226,17 @@ class HaltonSampler(Sampler):
                     s = mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))
                 if mode == "permute" or mode == "owen":
                     r = xp.mulhi(s, bb1)          # uniform in [0, b(b-1))
-                    ra = xp.div(r, b)
-                    x = (ra + 1) * e + (r - ra * b)  # a*e + c, a in [1,b), c in [0,b)
                     if mode == "owen":
                         # next node of the digit tree: depends on the whole prefix
                         s_next = mix32(s + (e + 1) * _GOLD)
-                    e = xp.mod(x, b)
+                    if scalar and xp.name == "numpy" and b <= _AFFINE_TABLE_MAX_BASE:
+                        e = np.take(_affine_table(b), r * b + e)   # same map, one lookup
+                    else:
+                        ra = xp.div(r, b)
+                        x = (ra + 1) * e + (r - ra * b)  # a*e + c, a in [1,b), c in [0,b)
+                        e = xp.mod(x, b)
                 if scalar:
-                    R = R + e * w
+                    R = R + e * np.uint32(w) if xp.name == "numpy" else R + e * w
                     q = q2
                     if mode == "owen":
                         s = s_next
@@ -243,9 +260,8 @@ class HaltonSampler(Sampler):
                     tail = mix32(s0 ^ (q * _GOLD + 0x7F4A7C15))
                 u = u + xp.to_u32(xp.div(xp.to_u64(tail), xp.to_u64(bpow) if not scalar else bpow))
         if mode == "rotation":
-            u = u + hash3(seed ^ _ROT_SALT, pixel, xp.asuint(dim) if scalar else dim)
+            u = u + hash3(seed ^ _ROT_SALT, xp.asuint(dim) if scalar else dim, pixel)
         return u
-
 
     def _base2_scrambled(self, xp, seed, pixel, index, dim, n):
         """The general digit loop specialised to b = 2 (numpy speed path, same values).
@@ -254,7 +270,7 @@ class HaltonSampler(Sampler):
         (``a = 1``), ``R`` is assembled by shifts and the final scalings by 2^n are shifts.
         """
         owen = self.randomization == "owen"
-        s0 = hash3(seed ^ _SCR_SALT, pixel, xp.asuint(dim))
+        s0 = hash3(seed ^ _SCR_SALT, xp.asuint(dim), pixel)
         s = s0
         R = xp.full_like(index, 0)
         for k in range(n):

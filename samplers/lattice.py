@@ -104,10 +104,10 @@ class LatticeSampler(Sampler):
         block = xp.div(index, n)
         i = index - block * n
         d = xp.asuint(dim)
-        shift = hash4(seed ^ _SHIFT_SALT, pixel, d, block)
+        shift = hash4(seed ^ _SHIFT_SALT, d, pixel, block)
         if isinstance(dim, int):
             if dim >= self.max_dims:
-                return xp.to_float(hash4(seed ^ _PAD_SALT, pixel, index, d))
+                return xp.to_float(hash4(seed ^ _PAD_SALT, d, pixel, index))
             z = int(self.z[dim])
             m = xp.mod(xp.to_u64(i) * z, n)
         else:
@@ -116,4 +116,4 @@ class LatticeSampler(Sampler):
         u = xp.to_u32(xp.div(m << 32, n)) + shift
         if isinstance(dim, int):
             return xp.to_float(u)
-        return xp.to_float(xp.where(d < self.max_dims, u, hash4(seed ^ _PAD_SALT, pixel, index, d)))
+        return xp.to_float(xp.where(d < self.max_dims, u, hash4(seed ^ _PAD_SALT, d, pixel, index)))

@@ -63,7 +63,7 @@ class PMJ02Sampler(Sampler):
     def _sample(self, xp, pixel, index, dim):
         seed = xp.opaque(self.seed)
         d = xp.asuint(dim)
-        key = hash3(seed ^ _SHUF_SALT, pixel, d >> 1)
+        key = hash3(seed ^ _SHUF_SALT, d >> 1, pixel)
         y = laine_karras(reverse_bits32(index), key)          # reverse(i')
         scr = mix32(key ^ ((d & 1) + 1) * _SCR_SALT)
         if isinstance(dim, int):

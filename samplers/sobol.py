@@ -187,7 +187,7 @@ class SobolSampler(Sampler):
         d = xp.asuint(dim)
         dc = xp.minimum(d, self.max_dims - 1)
         x = scrambled_sobol_u32(xp, index, dc, shuf, mix32(shuf ^ ((d + 1) * _SCR_SALT)))
-        pad = hash4(seed ^ _PAD_SALT, pixel, index, d)
+        pad = hash4(seed ^ _PAD_SALT, d, pixel, index)
         return xp.to_float(xp.where(d < self.max_dims, x, pad))
 
     def _sample_dims(self, xp, pixel, index, dims):
@@ -198,7 +198,7 @@ class SobolSampler(Sampler):
         out = []
         for dim in dims:
             if dim >= self.max_dims:
-                out.append(xp.to_float(hash4(seed ^ _PAD_SALT, pixel, index, xp.asuint(dim))))
+                out.append(xp.to_float(hash4(seed ^ _PAD_SALT, xp.asuint(dim), pixel, index)))
                 continue
             scr = mix32(shuf ^ ((dim + 1) * _SCR_SALT & 0xFFFFFFFF))
             out.append(xp.to_float(reverse_bits32(laine_karras(_lookup(xp, y, dim), scr))))

@@ -28,7 +28,7 @@ samplers:
   - random
   - {name: halton, params: {randomization: owen}}
   - {name: halton, params: {randomization: owen}, label: h2}
-  - {name: "mitsuba:ldsampler", renderers: [mitsuba]}
+  - {name: "mitsuba:ldsampler", renderers: [mitsuba], spp: [4, 16]}
 spp: {min: 2, max: 32}
 seeds: [3, 5]
 reference: {spp: 64, batches: 4}
@@ -39,6 +39,7 @@ def test_good_config_derived_values():
     cfg = parse_config_text(GOOD, "good.yaml")
     # geometric range 2, 4, ..., 32 with the default factor 2
     assert cfg.spp_levels() == [2, 4, 8, 16, 32]
+    assert cfg.sampler_spp(cfg.samplers[3]) == [4, 16]
     assert cfg.seed_list() == [3, 5]
     assert [s.key for s in cfg.samplers] == ["random", "halton-owen", "h2", "mitsuba-ldsampler"]
     assert [s.key for s in cfg.scenes] == ["cornell-box", "checker"]

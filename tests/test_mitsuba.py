@@ -537,3 +537,14 @@ def test_converged_images_agree_with_embree(renderer, scene_name):
     se = np.sqrt(ma.var(0, ddof=1) / 16 + mb.var(0, ddof=1) / 16) / mb.mean(0)
     rel = ma.mean(0) / mb.mean(0) - 1
     assert np.all(np.abs(rel) < 0.01), f"{scene_name}: mean ratio - 1 = {rel} (s.e. {se})"
+
+
+def test_scalar_variant_renders_native_samplers(renderer):
+    # Last in this file: it switches Mitsuba's global variant (every render of the
+    # LLVM renderer switches back).  Emitters only (max_depth 1): exactly radiance 1.
+    r = mr.MitsubaRenderer(variant="scalar_rgb")
+    img = r.render(furnace(0.5, 1, res=4), "mitsuba:independent", {}, 4, 0)
+    np.testing.assert_allclose(img.pixels, 1.0, rtol=1e-6)
+    assert "scalar_rgb" in img.metadata["renderer_version"]
+    again = renderer.render(furnace(0.5, 1, res=4), "random", {}, 4, 0)
+    np.testing.assert_allclose(again.pixels, 1.0, rtol=1e-6)

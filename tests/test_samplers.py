@@ -552,3 +552,28 @@ def test_drjit_symbolic_loop_with_dimension_state():
         _, acc = dr.while_loop(state=(UInt32(0), UInt32(0)), cond=lambda dim, acc: dim < 6, body=body)
         want = sum((s.sample(px, ix, d) * 16777216.0).astype(np.uint64) for d in range(6))
         np.testing.assert_array_equal(acc.numpy().astype(np.uint64), want, err_msg=name)
+
+
+def test_random_is_the_documented_hash():
+    # the `random` sampler is Wellons' lowbias32 folded over (seed, pixel, index, dim), top
+    # 24 bits; re-implemented here with Python integers (pins the definition, which the
+    # renderers' cached references rely on)
+    M = 0xFFFFFFFF
+
+    def mix(x):
+        x ^= x >> 16
+        x = (x * 0x7FEB352D) & M
+        x ^= x >> 15
+        x = (x * 0x846CA68B) & M
+        return x ^ (x >> 16)
+
+    def combine(h, v):
+        return mix(h ^ ((v + 0x9E3779B9 + (h << 6) + (h >> 2)) & M))
+
+    def h4(a, b, c, d):
+        return combine(combine(combine(mix((a + 0x3C6EF372) & M), b), c), d)
+
+    s = samplers.create("random", seed=77)
+    for p, i, d in [(0, 0, 0), (5, 3, 1), (123456, 65535, 17), (2**32 - 1, 2**31, 999)]:
+        want = (h4(77, p, i, d) >> 8) / 2**24
+        assert s.sample(np.array([p], U32), np.array([i], U32), d)[0] == np.float32(want)
