@@ -78,6 +78,13 @@ def _theory(lo, hi) -> str:
     return _interval(lo, hi)
 
 
+def _slope_ci(c) -> str:
+    if not np.isfinite(_num(c.get("slope"))):
+        return "—"
+    ci = _interval(c.get("slope_lo"), c.get("slope_hi"))
+    return _fmt(c.get("slope"), "+.2f") + ("" if ci == "—" else f" {ci}")
+
+
 def _rate(v) -> str:
     f = _num(v)
     if not np.isfinite(f):
@@ -116,7 +123,6 @@ class ReportBuilder:
         self.spps = run.spps
         self.seed0 = int(self.res["seed"].min()) if len(self.res) else 0
         self._exr_cache: dict[Path, np.ndarray] = {}
-        self._var_cache: dict[Path, np.ndarray] = {}
         self.notes: list[str] = []
 
     # -- files --------------------------------------------------------------
@@ -171,8 +177,8 @@ class ReportBuilder:
     def header_html(self, name) -> str:
         v = self.run.versions()
         rv = ", ".join(f"{_e(k)} {_e(x or '?')}" for k, x in v["renderers"].items())
-        links = [f'<a href="{p}">{p}</a>' for p in ("results.csv", "convergence.csv", "config.yaml",
-                                                    "machine.json")
+        links = [f'<a href="{p}">{p}</a>' for p in ("results.csv", "convergence.csv", "reference_agreement.csv",
+                                                    "config.yaml", "machine.json")
                  if (self.run.run_dir / p).exists()]
         m = self.run.machine or {}
         git = m.get("git")
@@ -230,7 +236,7 @@ class ReportBuilder:
                 f'data-sampler="{_e(c["label"])}" data-metric="{_e(c["metric"])}">'
                 f'<td>{_e(c["scene"])}</td><td>{_e(c["renderer"])}</td><td>{_e(c["label"])}</td>'
                 f'<td>{_e(c["metric"])}</td>'
-                f'<td class="num">{_fmt(c.get("slope"), "+.2f")} {_interval(c.get("slope_lo"), c.get("slope_hi"))}</td>'
+                f'<td class="num">{_slope_ci(c)}</td>'
                 f'<td class="num" title="{_e(_text(c.get("citation")))}">'
                 f'{_theory(c.get("expected_lo"), c.get("expected_hi"))}</td>'
                 f'<td class="verdict v-{_verdict_class(verdict)}" title="{_e(_text(c.get("note")))}">'
@@ -302,14 +308,20 @@ class ReportBuilder:
                 if not curves:
                     continue
                 floors = {r: self.noise_floor(scene, r, metric) for r in self.renderers}
-                path = plots.convergence_plot(self.out / f"convergence-{_slug(scene, metric)}.svg",
-                                              scene, metric, curves, self.labels, self.renderers, floors)
+                if len(self.spps) == 1:
+                    path = plots.level_plot(self.out / f"convergence-{_slug(scene, metric)}.svg", scene, metric,
+                                            self.spps[0], curves, self.labels, self.renderers, floors)
+                else:
+                    path = plots.convergence_plot(self.out / f"convergence-{_slug(scene, metric)}.svg",
+                                                  scene, metric, curves, self.labels, self.renderers, floors)
+                rend = _e(", ".join(self.renderers))
+                what = (f"one spp level, so no slopes: the samplers compared at equal cost (markers: {rend})"
+                        if len(self.spps) == 1 else
+                        f"line styles are the renderers ({rend}), grey dashed lines the theory rates")
                 figs.append(f'<figure class="conv"><img src="{self.rel(path)}" alt="{_e(scene)} {_e(metric)} convergence">'
                             f'<figcaption>{_e(scene)}: {_e(metric)}, geometric mean over seeds with ×/÷ one '
-                            f'geometric s.d. bars; line styles are the renderers '
-                            f'({_e(", ".join(self.renderers))}), grey dashed lines the theory rates, black '
-                            f'lines the reference-noise floor (the error the reference itself '
-                            f'contributes).</figcaption></figure>')
+                            f'geometric s.d. bars; {what}; black lines the reference-noise floor (the error '
+                            f'the reference itself contributes).</figcaption></figure>')
             parts.append(f'<h3>{_e(scene)}</h3><div class="figrow">{"".join(figs)}</div>')
         return "\n".join(parts)
 
@@ -336,7 +348,10 @@ class ReportBuilder:
                 base = ref if ref is not None else self.exr(paths[max(paths, key=lambda k: k[1])])
                 exposure = imgs.auto_exposure(base)
                 cy, cx, cs = imgs.crop_window(base)
-                up = max(1, 96 // cs)
+                # thumbnails as large as the row allows: fewer spp columns, bigger images
+                th = int(np.clip((1230 / len(spps) - 12) / 3, 78, 170))
+                up = max(1, -(-th // cs))
+                ts = f' style="width:{th}px;height:{th}px"'
                 tag = _slug(scene, renderer)
                 errs = {}
                 if ref is not None:
@@ -364,11 +379,11 @@ class ReportBuilder:
                         crop = imgs.preview(self.out / f"{stem}-crop.png", img[cy:cy + cs, cx:cx + cs],
                                             exposure, upscale=up)
                         cell = (f'<a href="{self.rel(p)}" title="{_e(lab)}, N={n}, seed {self.seed0} (EXR)">'
-                                f'<img class="thumb" src="{self.rel(full)}" alt="{_e(lab)} N={n}"></a>'
-                                f'<img class="thumb" src="{self.rel(crop)}" alt="{_e(lab)} N={n} crop">')
+                                f'<img class="thumb"{ts} src="{self.rel(full)}" alt="{_e(lab)} N={n}"></a>'
+                                f'<img class="thumb"{ts} src="{self.rel(crop)}" alt="{_e(lab)} N={n} crop">')
                         if (lab, n) in errs:
                             em = imgs.error_map(self.out / f"{stem}-err.png", errs[(lab, n)], scales[n])
-                            cell += f'<img class="thumb" src="{self.rel(em)}" alt="{_e(lab)} N={n} error">'
+                            cell += f'<img class="thumb"{ts} src="{self.rel(em)}" alt="{_e(lab)} N={n} error">'
                         cells.append(f'<td>{cell}</td>')
                     rows.append(f'<tr><th class="rowhead">{_e(lab)}</th>{"".join(cells)}</tr>')
                 refcell = ""
@@ -376,8 +391,8 @@ class ReportBuilder:
                     rp = imgs.preview(self.out / f"ref-{tag}.png", ref, exposure)
                     rc = imgs.preview(self.out / f"ref-{tag}-crop.png", ref[cy:cy + cs, cx:cx + cs],
                                       exposure, upscale=up)
-                    refcell = (f'<div class="refbox"><img class="thumb" src="{self.rel(rp)}" alt="reference">'
-                               f'<img class="thumb" src="{self.rel(rc)}" alt="reference crop">'
+                    refcell = (f'<div class="refbox"><img class="thumb"{ts} src="{self.rel(rp)}" alt="reference">'
+                               f'<img class="thumb"{ts} src="{self.rel(rc)}" alt="reference crop">'
                                f'<span class="small">reference ({_e(renderer)}); crop at x={cx}, y={cy}, '
                                f'{cs}×{cs} px (×{up}); exposure {exposure:+.1f} EV</span></div>')
                 parts.append(
@@ -420,7 +435,7 @@ class ReportBuilder:
                     av = artifact_view(err, seed=self.seed0)
                     row0 = top[top["seed"] == self.seed0]
                     if len(row0) and "artifact_metrics" in row0:
-                        # the flags are the run's (999 resamples), not this plot's 199
+                        # the run's flags are authoritative (same test, recorded at render time)
                         flagged = set(_text(row0["artifact_metrics"].iloc[0]).split("+")) - {""}
                         for k, v in av["stats"].items():
                             v["flag"] = k in flagged
@@ -449,7 +464,8 @@ class ReportBuilder:
                                         f"(N = {nmax})", stats, self.labels)
                     figs.append(f'<figure class="wide"><img src="{self.rel(p)}" alt="artifact null {_e(tag)}">'
                                 f'<figcaption>Each statistic of each sampler\'s error image (dot; red × when '
-                                f'flagged) against its distribution over {ARTIFACT_VIEW_NULL} {_e(stats[0]["null"])} '
+                                f'flagged) against its distribution over {len(next(iter(stats[0]["stats"].values()))["null"])} '
+                                f'{_e(stats[0]["null"])} '
                                 f'resamples of the same error, which keep every pixel\'s error magnitude and '
                                 f'destroy spatial correlation (box: quartiles, whiskers 1st–99th percentile, '
                                 f'| the flag threshold).</figcaption></figure>')
@@ -644,14 +660,15 @@ def _relmse_eps() -> float:
         return 1e-2
 
 
-ARTIFACT_VIEW_NULL = 199  # resamples drawn for the plot; the flags themselves come from results.csv
-
-
 def artifact_view(err, seed) -> dict:
-    """Statistics, null samples and spectrum of one error image (harness.metrics.artifacts)."""
+    """Statistics, null samples and spectrum of one error image (harness.metrics.artifacts).
+
+    The same resampling as the run's metrics (``N_NULL`` resamples, the row's seed),
+    so the plotted thresholds are the ones its flags were decided by.
+    """
     from harness.metrics import artifacts
 
-    st = artifacts.artifact_stats(err, seed=seed, n_null=ARTIFACT_VIEW_NULL, keep_null=True)
+    st = artifacts.artifact_stats(err, seed=seed, keep_null=True)
     stats = {}
     for k in artifacts.STATISTICS:
         stats[k] = dict(observed=float(st[k]), null=np.asarray(st["null_samples"][k], float),

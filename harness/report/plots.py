@@ -49,8 +49,12 @@ def _log_axes(ax, xticks) -> None:
         ax.xaxis.set_minor_locator(ticker.NullLocator())
     ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: pow10_label(v)))
     lo, hi = ax.get_ylim()
-    if hi / max(lo, 1e-300) < 10:  # less than a decade: label the minor ticks too
-        ax.yaxis.set_minor_formatter(ticker.FuncFormatter(lambda v, _: pow10_label(v)))
+    if hi / max(lo, 1e-300) < 10:  # less than a decade: label the 2x and 5x minor ticks too
+        def minor(v, _):
+            m = v / 10.0 ** np.floor(np.log10(v) + 1e-9) if v > 0 else 0
+            return pow10_label(v) if min(abs(m - 2), abs(m - 5)) < 1e-6 else ""
+
+        ax.yaxis.set_minor_formatter(ticker.FuncFormatter(minor))
     else:
         ax.yaxis.set_minor_formatter(ticker.NullFormatter())
 
@@ -163,6 +167,42 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
             names.append(f"renderer: {r}")
     ax.legend(handles, names, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.9,
               title="sampler  slope (" + " / ".join(used) + ")", title_fontsize=7, borderaxespad=0)
+    return _save(fig, path)
+
+
+def level_plot(path: Path, scene: str, metric: str, spp: int, curves: list[dict], labels, renderers,
+               floors: dict[str, float]) -> Path:
+    """Error of each sampler at one spp level (runs with a single level have no curves).
+
+    ``curves`` as for :func:`convergence_plot` (one point each).
+    """
+    fig = _figure(7.4, 3.6)
+    ax = fig.add_subplot()
+    used = [r for r in renderers if any(c["renderer"] == r for c in curves)]
+    width = 0.6 / max(len(used), 1)
+    for c in curves:
+        i = labels.index(c["label"])
+        j = used.index(c["renderer"])
+        x = i - 0.3 + width * (j + 0.5)
+        y, lo, hi = float(c["mean"][0]), float(c["lo"][0]), float(c["hi"][0])
+        if not (np.isfinite(y) and y > 0):
+            continue
+        _, mk = style_for(renderers, c["renderer"])
+        ax.errorbar([x], [y], yerr=[[max(y - lo, 0)], [max(hi - y, 0)]], color=color_for(labels, c["label"]),
+                    marker=mk, ms=6, capsize=3, ls="none")
+    for r, f in floors.items():
+        if f is not None and np.isfinite(f) and f > 0:
+            ax.axhline(f, color="k", lw=1.0, ls=style_for(renderers, r)[0], alpha=0.6)
+            ax.annotate(f"reference noise ({r})", (0.99, f), xycoords=("axes fraction", "data"), fontsize=7.5,
+                        va="bottom", ha="right", color="0.25")
+    ax.set_yscale("log")
+    _log_axes(ax, None)
+    ax.set_xticks(range(len(labels)), labels, rotation=20, ha="right", fontsize=8)
+    ax.set_xlim(-0.6, len(labels) - 0.4)
+    ax.set_ylabel(metric.replace("_", " "))
+    marks = ", ".join(f"{style_for(renderers, r)[1]} {r}" for r in used)
+    ax.set_title(f"{scene}: {metric} at N = {spp} (markers: {marks})", fontsize=10)
+    ax.grid(True, axis="y", alpha=0.3)
     return _save(fig, path)
 
 
