@@ -114,20 +114,6 @@ _DIGIT_SALT = 0x1B56C4E9
 _GOLD = 0x9E3779B9
 
 
-_AFFINE_TABLE_MAX_BASE = 31
-_AFFINE_CACHE: dict = {}
-
-
-def _affine_table(b: int) -> np.ndarray:
-    """``T[r*b + e] = (a e + c) mod b`` with ``a = 1 + r // b``, ``c = r mod b`` (numpy speed path)."""
-    t = _AFFINE_CACHE.get(b)
-    if t is None:
-        r = np.arange(b * (b - 1))[:, None]
-        e = np.arange(b)[None, :]
-        t = _AFFINE_CACHE[b] = (((1 + r // b) * e + r % b) % b).astype(np.uint16).reshape(-1)
-    return t
-
-
 class _Tables:
     """Per-dimension constants for a digit count rule (numpy arrays, gathered by dim)."""
 
@@ -229,14 +215,11 @@ class HaltonSampler(Sampler):
                     if mode == "owen":
                         # next node of the digit tree: depends on the whole prefix
                         s_next = mix32(s + (e + 1) * _GOLD)
-                    if scalar and xp.name == "numpy" and b <= _AFFINE_TABLE_MAX_BASE:
-                        e = np.take(_affine_table(b), r * b + e)   # same map, one lookup
-                    else:
-                        ra = xp.div(r, b)
-                        x = (ra + 1) * e + (r - ra * b)  # a*e + c, a in [1,b), c in [0,b)
-                        e = xp.mod(x, b)
+                    ra = xp.div(r, b)
+                    x = (ra + 1) * e + (r - ra * b)  # a*e + c, a in [1,b), c in [0,b)
+                    e = xp.mod(x, b)
                 if scalar:
-                    R = R + e * np.uint32(w) if xp.name == "numpy" else R + e * w
+                    R = R + e * w
                     q = q2
                     if mode == "owen":
                         s = s_next
