@@ -28,7 +28,8 @@ def test_report_loads_cleanly_in_chromium(tmp_path):
     run = make_run(tmp_path / "run")
     index = build_report(run)
     shot = tmp_path / "report.png"
-    page = check_page(index, shot, selectors=["table.summary tbody tr.curve", "img"])
+    page = check_page(index, shot, selectors=["table.summary tbody tr.curve", "img", ".section-failed"])
+    assert page.counts[".section-failed"] == 0
     assert page.errors == []
     assert page.broken_images == []
     n_img = page.counts["img"]

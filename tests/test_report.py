@@ -63,6 +63,7 @@ def test_report_is_self_contained(run_dir):
         assert run_dir.resolve() in target.parents
     html = index.read_text()
     assert "<script" not in html and "@import" not in html
+    assert "section-failed" not in html  # every section built
 
 
 def test_summary_has_one_row_per_curve(run_dir):
@@ -71,6 +72,20 @@ def test_summary_has_one_row_per_curve(run_dir):
     assert len(rows) == len(conv)
     got = {(r["data-renderer"], r["data-sampler"], r["data-metric"]) for r in rows}
     assert got == set(zip(conv["renderer"], conv["sampler"], conv["metric"]))
+
+
+def test_failing_section_is_shown_not_fatal(run_dir, monkeypatch):
+    def boom(self):
+        raise RuntimeError("figure bug")
+
+    monkeypatch.setattr(ReportBuilder, "samplers_section", boom)
+    with pytest.warns(UserWarning, match="'samplers' failed: RuntimeError: figure bug"):
+        index = build_report(run_dir)
+    html = index.read_text()
+    assert 'class="warn section-failed"' in html and "figure bug" in html
+    assert len(_parse(index).rows) == len(pd.read_csv(run_dir / "convergence.csv"))  # the rest is there
+    monkeypatch.undo()
+    build_report(run_dir)
 
 
 def test_rebuild_removes_stale_figures(run_dir):

@@ -148,14 +148,14 @@ class ReportBuilder:
         if self.out.exists():
             shutil.rmtree(self.out)  # the report folder is ours; stale figures must not linger
         self.out.mkdir(parents=True)
-        sections = [
-            ("summary", "Summary", self.summary_section()),
-            ("convergence", "Convergence", self.convergence_section()),
-            ("images", "Images", self.images_section()),
-            ("artifacts", "Artifacts", self.artifacts_section()),
-            ("samplers", "Samplers", self.samplers_section()),
-            ("agreement", "Cross-renderer agreement", self.agreement_section()),
-        ]
+        sections = [(sid, title, self._section(sid, fn)) for sid, title, fn in (
+            ("summary", "Summary", self.summary_section),
+            ("convergence", "Convergence", self.convergence_section),
+            ("images", "Images", self.images_section),
+            ("artifacts", "Artifacts", self.artifacts_section),
+            ("samplers", "Samplers", self.samplers_section),
+            ("agreement", "Cross-renderer agreement", self.agreement_section),
+        )]
         nav = " · ".join(f'<a href="#{sid}">{_e(title)}</a>' for sid, title, _ in sections)
         body = "\n".join(f'<section id="{sid}"><h2>{_e(title)}</h2>\n{content}</section>'
                          for sid, title, content in sections)
@@ -173,6 +173,21 @@ class ReportBuilder:
         index = self.run.run_dir / "index.html"
         _atomic_write_text(index, page)
         return index
+
+    def _section(self, sid, fn) -> str:
+        """One section's HTML; a failing section becomes a visible note, not a lost report.
+
+        The report runs at the end of ``samplerbench run``, after the CSVs are written: a
+        bug in one figure must not hide the others.  The failure is also warned about
+        (and the tests assert that no section failed).
+        """
+        import warnings
+
+        try:
+            return fn()
+        except Exception as exc:  # noqa: BLE001 - reported in the page and as a warning
+            warnings.warn(f"report section {sid!r} failed: {type(exc).__name__}: {exc}", stacklevel=2)
+            return f'<p class="warn section-failed">This section failed: {_e(type(exc).__name__)}: {_e(exc)}</p>'
 
     def header_html(self, name) -> str:
         v = self.run.versions()
