@@ -226,6 +226,14 @@ def test_constant_error_has_no_structure():
     assert all(np.isnan(s[k]) and np.isnan(s[f"{k}_p"]) for k in A.STATISTICS)
 
 
+def test_tiny_images_leave_undefined_statistics_unflagged(rng):
+    # 8x8: no ordinate below 1/8 cycles/pixel besides DC, and no ring of >= 8
+    # ordinates -- those statistics are NaN, never flagged; the rest still work
+    s = A.artifact_stats(rng.normal(size=(8, 8)), seed=0, keep_null=False)
+    assert np.isnan(s["lowfreq_ratio"]) and not s["lowfreq_ratio_flag"]
+    assert np.isfinite(s["moran_i"]) and np.isfinite(s["spectral_flatness"])
+
+
 def test_bad_input_is_rejected(rng):
     with pytest.raises(ValueError, match="too small"):
         A.artifact_stats(np.zeros((2, 8)))

@@ -173,6 +173,13 @@ def test_bare_array_reference_is_noise_free(rng):
     assert c == pytest.approx(0.01) and share == 0.0
 
 
+def test_ssim_is_undefined_below_its_window(rng):
+    # Wang et al.'s Gaussian window (sigma 1.5) is 11 px wide in scikit-image
+    x = rng.random((8, 8, 3))
+    assert np.isnan(ssim(x, x))
+    assert ssim(rng.random((11, 11, 3)), rng.random((11, 11, 3))) < 1
+
+
 def test_shape_mismatch_is_an_error(rng):
     with pytest.raises(ValueError, match="shape"):
         mse(np.zeros((4, 4, 3)), np.zeros((4, 5, 3)))

@@ -273,7 +273,7 @@ def _batch_stats(E: np.ndarray, lay: _Layout) -> dict:
     flat = np.exp(logsum / lay.n_keep) / mean_p
     blk = P[:, lay.low_rows, lay.low_cols] * lay.low_block
     low_sum = blk.sum(axis=(1, 2), dtype=np.float64)
-    low = low_sum / total / lay.low_share
+    low = low_sum / total / lay.low_share if lay.n_low else np.full(total.shape, np.nan)
     # Fisher's g within each ring: a smooth (red or blue) spectrum keeps each
     # ring's ordinates alike, a periodic pattern makes one ordinate dominate
     Pf = P.reshape(P.shape[0], -1)
@@ -282,7 +282,8 @@ def _batch_stats(E: np.ndarray, lay: _Layout) -> dict:
     np.maximum(denom, tiny, out=denom)
     ratio = np.divide(Pf, denom, out=denom)
     ratio[:, ~lay.peak_ok] = 0.0
-    peak = ratio.max(axis=1).astype(np.float64)
+    # no ring is large enough in tiny images: no peak score
+    peak = ratio.max(axis=1).astype(np.float64) if lay.peak_ok.any() else np.full(total.shape, np.nan)
     ss = np.maximum(np.einsum("nij,nij->n", E, E).astype(np.float64), 1e-300)
     n = E.shape[1] * E.shape[2]
     hx = np.einsum("nij,nij->n", E[:, :, 1:], E[:, :, :-1]).astype(np.float64)

@@ -51,6 +51,8 @@ TILE_GRID = (8, 8)
 #: SSIM settings of Wang et al. (2004) as exposed by scikit-image.
 SSIM_SETTINGS = dict(gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
                      data_range=1.0, channel_axis=-1)
+#: scikit-image's Gaussian window for sigma 1.5 is 11 pixels wide.
+SSIM_MIN_SIDE = 11
 
 
 def _pair(x, r):
@@ -120,6 +122,10 @@ def ssim(x, r, exposure: float = 0.0, full: bool = False):
     """
     from skimage.metrics import structural_similarity
     x, r = _pair(x, r)
+    if min(x.shape[:2]) < SSIM_MIN_SIDE:
+        # the 11x11 Gaussian window does not fit: SSIM is undefined
+        nan_map = np.full(x.shape, np.nan)
+        return (float("nan"), nan_map) if full else float("nan")
     a, b = display(r, exposure), display(x, exposure)
     return structural_similarity(a, b, full=full, **SSIM_SETTINGS)
 
