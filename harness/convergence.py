@@ -51,6 +51,22 @@ References
    Methods*, SIAM, 1992 (Koksma-Hlawka inequality, Halton discrepancy).
 .. [7] B. Efron and R. Tibshirani, *An Introduction to the Bootstrap*, Chapman &
    Hall, 1993 (percentile intervals; resampling the independent units).
+.. [8] R. Cranley and T. N. L. Patterson, "Randomization of number theoretic
+   methods for multiple integration", SIAM J. Numer. Anal. 13(6), 1976.
+.. [9] E. Braaten and G. Weller, "An improved low-discrepancy sequence for
+   multidimensional quasi-Monte Carlo integration", J. Comput. Phys. 33, 1979.
+.. [10] A. B. Owen, "A randomized Halton algorithm in R", arXiv:1706.02808, 2017.
+.. [11] I. H. Sloan and S. Joe, *Lattice Methods for Multiple Integration*,
+   Oxford, 1994; A. Keller, "Stratification by rank-1 lattices", MCQMC 2002.
+.. [12] T. Kollig and A. Keller, "Efficient multidimensional sampling", CGF
+   21(3), 2002; A. Kensler, "Correlated multi-jittered sampling", Pixar TM
+   13-01, 2013; W. Jarosz, A. Enayet, A. Kensler, C. Kilpatrick, P. Christensen,
+   "Orthogonal array sampling for Monte Carlo rendering", CGF 38(4), 2019.
+.. [13] B. Burley, "Practical hash-based Owen scrambling", JCGT 9(4), 2020;
+   A. G. M. Ahmed and P. Wonka, "Screen-space blue-noise diffusion of Monte Carlo
+   sampling error via hierarchical ordering of pixels", ACM TOG 39(6), 2020;
+   P. Christensen, A. Kensler, C. Kilpatrick, "Progressive multi-jittered sample
+   sequences", CGF 37(4), 2018.
 """
 from __future__ import annotations
 

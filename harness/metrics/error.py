@@ -39,8 +39,8 @@ import json
 
 import numpy as np
 
-#: relMSE's epsilon: keeps dark pixels from dominating; pinned by issue 5 and the
-#: value used with this form in the MC denoising literature's relMSE tables.
+#: relMSE's epsilon, pinned by the project (issue 5): it caps the weight of a black
+#: reference pixel at 1/eps = 100 so that dark regions cannot dominate.
 RELMSE_EPS = 1e-2
 #: Above this share of the measured MSE, the reference's own variance makes the
 #: corrected MSE untrustworthy (flag).
@@ -81,7 +81,8 @@ def relmse(x, r, eps: float = RELMSE_EPS) -> float:
 
     References
     ----------
-    .. [1] Rousselle, Knaus & Zwicker (2011), sec. 6.
+    .. [1] Rousselle, Knaus & Zwicker (2011), the relative MSE of their error
+       estimate and evaluation.
     """
     x, r = _pair(x, r)
     return float(np.mean((x - r) ** 2 / (r ** 2 + eps)))
