@@ -207,7 +207,9 @@ def bridge_class(mi):
     import drjit as dr
     import samplers
 
-    UInt32 = mi.UInt32
+    # This variant's types, captured now: ``mi.Float`` etc. follow the global
+    # variant, which another renderer instance may switch later.
+    UInt32, Float, Point2f = mi.UInt32, mi.Float, mi.Point2f
 
     class SharedSamplerBridge(mi.Sampler):
         """A shared :mod:`samplers` sampler evaluated on Dr.Jit arrays (see :func:`bridge_class`)."""
@@ -259,12 +261,12 @@ def bridge_class(mi):
         def next_1d(self, active=True):
             u = self.shared.sample(self.pixel, self.index, self.dim)
             self.dim = self.dim + 1
-            return mi.Float(u)
+            return Float(u)
 
         def next_2d(self, active=True):
             a = self.next_1d(active)
             b = self.next_1d(active)
-            return mi.Point2f(a, b)
+            return Point2f(a, b)
 
         def advance(self):
             # opaque: the pass size must not become a literal of the kernel
