@@ -2,6 +2,7 @@
 deliberately broken sampler (stratified with its jitter removed)."""
 from __future__ import annotations
 
+import os
 import re
 
 import numpy as np
@@ -42,6 +43,19 @@ class StratifiedNoJitter(StratifiedSampler):
         u = np.asarray(super()._sample(xp, pixel, index, dim), dtype=np.float64)
         k = self.nx
         return ((np.floor(u * k) + 0.5) / k).astype(np.float32)
+
+
+@pytest.fixture(autouse=True)
+def _restore_thread_env(monkeypatch):
+    # an inline run sets thread-count variables in this process; give them back afterwards
+    from harness.runner import THREAD_ENV
+
+    for k in (*THREAD_ENV, "SAMPLERBENCH_THREADS"):
+        if k in os.environ:
+            monkeypatch.setenv(k, os.environ[k])
+        else:  # recorded as absent, so undo removes what the run sets
+            monkeypatch.setenv(k, "1")
+            monkeypatch.delenv(k)
 
 
 @pytest.fixture
