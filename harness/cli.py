@@ -51,6 +51,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        # Before anything imports drjit: choose a working libLLVM (see harness/llvm.py).
+        from harness.llvm import ensure_llvm
+
+        ensure_llvm()
+    except UserError:
+        pass  # only Mitsuba needs it; its renderer repeats the check and reports the hint
+    try:
         mod = importlib.import_module(args._module)
         return int(mod.run(args) or 0)
     except (UserError, SamplerError) as exc:
