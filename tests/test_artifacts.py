@@ -70,6 +70,21 @@ def test_sinusoid_peak_is_at_its_frequency(rng):
     assert f[np.argmax(p)] == pytest.approx(1 / 8)
 
 
+def test_lowfreq_ratio_closed_forms():
+    # all power of a period-16 sinusoid sits at 1/16 < 1/8 cycles/pixel: the power share
+    # below the cut-off is 1, so the ratio is 1 / (ordinate share); a period-4 sinusoid
+    # (1/4 cycles/pixel) has none there: ratio 0.  Exact up to rounding.
+    x = np.arange(64)
+    lay = A._Layout(64, 64)
+    low = np.cos(2 * np.pi * x / 16)[None, :] * np.ones((64, 1))
+    high = np.cos(2 * np.pi * x / 4)[None, :] * np.ones((64, 1))
+    assert A.artifact_stats(low, keep_null=False)["lowfreq_ratio"] == pytest.approx(1 / lay.low_share)
+    assert A.artifact_stats(high, keep_null=False)["lowfreq_ratio"] == pytest.approx(0.0, abs=1e-9)
+    # the ordinate share is the fraction of half-plane ordinates inside radius 1/8:
+    # ~ (pi/8^2)/1 of the unit frequency square (area argument), within lattice error
+    assert lay.low_share == pytest.approx(np.pi / 64, rel=0.15)
+
+
 def test_moran_z_of_iid_noise_within_3_in_99_percent_of_trials():
     # Under the randomization null z is ~N(0, 1): P(|z| > 3) = 0.27 %.  In 300 trials more
     # than 3 exceedances (1 %) has probability ~1 % at that rate; fixed seed, deterministic.
