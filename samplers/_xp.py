@@ -99,6 +99,15 @@ class NumpyXP:
         return np.maximum(a, b)
 
     @staticmethod
+    def to_f64(a):
+        return np.asarray(a).astype(np.float64)
+
+    @staticmethod
+    def f64_to_u64(a):
+        """Truncating float64 -> uint64 cast (non-negative inputs)."""
+        return np.asarray(a).astype(np.uint64)
+
+    @staticmethod
     def from_bool(cond):
         """Boolean array -> uint32 0/1."""
         return np.asarray(cond).astype(np.uint32)
@@ -140,6 +149,8 @@ class DrJitXP:
             if hit is None or hit[0] is not table:
                 if table.dtype == np.uint64:
                     arr = self.m.UInt64(table)
+                elif table.dtype == np.float64:
+                    arr = self.m.Float64(table)
                 elif table.dtype.kind in "ui":
                     arr = self.UInt32(table.astype(np.uint32))
                 else:
@@ -189,6 +200,12 @@ class DrJitXP:
 
     def maximum(self, a, b):
         return self.dr.maximum(a, b)
+
+    def to_f64(self, a):
+        return self.m.Float64(a)
+
+    def f64_to_u64(self, a):
+        return self.m.UInt64(a)
 
     def from_bool(self, cond):
         return self.dr.select(cond, self.UInt32(1), self.UInt32(0))

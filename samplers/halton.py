@@ -114,6 +114,43 @@ _DIGIT_SALT = 0x1B56C4E9
 _GOLD = 0x9E3779B9
 
 
+def magic_divisor(b: int) -> tuple[int, int]:
+    """``(m, l)`` with ``q // b == (t + ((q - t) >> 1)) >> (l - 1)``, ``t = mulhi(q, m)``.
+
+    Exact for every uint32 ``q`` and ``b >= 2`` (Granlund & Montgomery 1994, round-up
+    method).  Used for per-lane divisors: vector integer division by a per-lane value is
+    scalarised by LLVM (slow in Dr.Jit kernels) and slow in numpy.
+    """
+    ell = (b - 1).bit_length()
+    return (2**32 * (2**ell - b)) // b + 1, ell
+
+
+def udiv_lanes(xp, q, m, ell):
+    """``q // b`` for per-lane ``b`` given its :func:`magic_divisor` arrays."""
+    t = xp.mulhi(q, m)
+    return (t + ((q - t) >> 1)) >> (ell - 1)
+
+
+def udiv_scaled(xp, num64, den64, inv):
+    """Exact ``num64 // den64`` (uint64, quotient < 2^32) from a float64 estimate.
+
+    ``inv = 1 / den`` in float64: the estimate is off by at most one (|error| < 2^-20), and
+    one integer correction step each way makes it exact.  Avoids per-lane 64-bit division.
+    """
+    q = xp.f64_to_u64(xp.to_f64(num64) * inv)
+    rem = num64 - q * den64                 # wraps to >= 2^63 if q is one too large
+    neg = (rem >> 63) == 1
+    q = xp.where(neg, q - 1, q)
+    rem = xp.where(neg, rem + den64, rem)
+    q = xp.where(rem >= den64, q + 1, q)
+    return xp.to_u32(q)
+
+
+_MAGIC = [magic_divisor(int(b)) for b in PRIMES]
+MAGIC_M = np.array([m for m, _ in _MAGIC], dtype=np.uint32)
+MAGIC_L = np.array([l_ for _, l_ in _MAGIC], dtype=np.uint32)
+
+
 class _Tables:
     """Per-dimension constants for a digit count rule (numpy arrays, gathered by dim)."""
 
@@ -122,6 +159,7 @@ class _Tables:
         self.ndig = np.array([ndigits(int(b)) for b in PRIMES], dtype=np.uint32)
         self.w0 = np.array([int(b) ** (int(n) - 1) for b, n in zip(PRIMES, self.ndig)], dtype=np.uint32)
         self.bpow = np.array([int(b) ** int(n) for b, n in zip(PRIMES, self.ndig)], dtype=np.uint64)
+        self.inv_bpow = 1.0 / self.bpow.astype(np.float64)
         self.kmax = int(self.ndig.max())
 
 
@@ -185,7 +223,8 @@ class HaltonSampler(Sampler):
         kmax = t.kmax
         if xp.name == "numpy" and d.size:
             kmax = int(t.ndig[np.minimum(d, self.max_dims - 1)].max())  # fewer masked iterations
-        u = self._halton(xp, seed, pixel, index, d, b, nd, xp.gather(t.w0, dc), xp.gather(t.bpow, dc), nd, kmax)
+        lanes = (nd, xp.gather(MAGIC_M, dc), xp.gather(MAGIC_L, dc), xp.gather(t.inv_bpow, dc))
+        u = self._halton(xp, seed, pixel, index, d, b, nd, xp.gather(t.w0, dc), xp.gather(t.bpow, dc), lanes, kmax)
         pad = hash4(seed ^ _PAD_SALT, d, pixel, index)
         return xp.to_float(xp.where(inside, u, pad))
 
@@ -193,6 +232,14 @@ class HaltonSampler(Sampler):
         """uint32 fixed-point randomized radical inverse (``nmask``: per-lane digit counts or None)."""
         mode = self.randomization
         scalar = nmask is None
+        if scalar:
+            def div(a):
+                return xp.div(a, b)
+        else:
+            _, mm, ml, inv = nmask
+
+            def div(a):
+                return udiv_lanes(xp, a, mm, ml)
         if scalar and b == 2 and mode in ("none", "rotation"):
             # n = 32 in base 2: the radical inverse is the bit reversal of the index.
             u = reverse_bits32(index)
@@ -206,7 +253,7 @@ class HaltonSampler(Sampler):
                 s = s0
                 bb1 = b * (b - 1)
             for k in range(kmax):
-                q2 = xp.div(q, b)
+                q2 = div(q)
                 e = q - q2 * b
                 if mode == "permute":
                     s = mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))
@@ -215,9 +262,9 @@ class HaltonSampler(Sampler):
                     if mode == "owen":
                         # next node of the digit tree: depends on the whole prefix
                         s_next = mix32(s + (e + 1) * _GOLD)
-                    ra = xp.div(r, b)
+                    ra = div(r)
                     x = (ra + 1) * e + (r - ra * b)  # a*e + c, a in [1,b), c in [0,b)
-                    e = xp.mod(x, b)
+                    e = x - div(x) * b
                 if scalar:
                     R = R + e * w
                     q = q2
@@ -227,13 +274,16 @@ class HaltonSampler(Sampler):
                     if mode in ("none", "rotation") and xp.name == "numpy" and not q.any():
                         break  # remaining digits are 0 and add nothing: exact early exit
                 else:
-                    active = n > k
+                    active = nmask[0] > k
                     R = xp.where(active, R + e * w, R)
                     q = xp.where(active, q2, q)
                     if mode == "owen":
                         s = xp.where(active, s_next, s)
-                    w = xp.div(w, b)
-            u = xp.to_u32(xp.div(xp.to_u64(R) << 32, xp.to_u64(bpow) if not scalar else bpow))
+                    w = div(w)
+            if scalar:
+                u = xp.to_u32(xp.div(xp.to_u64(R) << 32, bpow))
+            else:
+                u = udiv_scaled(xp, xp.to_u64(R) << 32, bpow, inv)
             if mode == "permute" or mode == "owen":
                 # digits below b^-n: one uniform value (see module docstring); q > 0 only
                 # for index >= b^n
@@ -241,7 +291,10 @@ class HaltonSampler(Sampler):
                     tail = mix32(s ^ (q * _GOLD + 0x7F4A7C15))
                 else:
                     tail = mix32(s0 ^ (q * _GOLD + 0x7F4A7C15))
-                u = u + xp.to_u32(xp.div(xp.to_u64(tail), xp.to_u64(bpow) if not scalar else bpow))
+                if scalar:
+                    u = u + xp.to_u32(xp.div(xp.to_u64(tail), bpow))
+                else:
+                    u = u + udiv_scaled(xp, xp.to_u64(tail), bpow, inv)
         if mode == "rotation":
             u = u + hash3(seed ^ _ROT_SALT, xp.asuint(dim) if scalar else dim, pixel)
         return u

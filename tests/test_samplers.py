@@ -577,3 +577,26 @@ def test_random_is_the_documented_hash():
     for p, i, d in [(0, 0, 0), (5, 3, 1), (123456, 65535, 17), (2**32 - 1, 2**31, 999)]:
         want = (h4(77, p, i, d) >> 8) / 2**24
         assert s.sample(np.array([p], U32), np.array([i], U32), d)[0] == np.float32(want)
+
+
+def test_exact_integer_division_helpers():
+    # per-lane division by invariant integers (Granlund & Montgomery 1994) and the float64-
+    # estimate-plus-correction quotient must equal integer division exactly
+    from samplers.halton import PRIMES, _FULL, magic_divisor, udiv_lanes, udiv_scaled
+    from samplers._xp import NUMPY
+    rng = np.random.default_rng(3)
+    q = np.concatenate([np.array([0, 1, 2, 3, 2**31 - 1, 2**31, 2**32 - 2, 2**32 - 1], U32),
+                        rng.integers(0, 2**32, 4000, dtype=np.uint64).astype(U32)])
+    for b in list(PRIMES[:40]) + list(PRIMES[-5:]) + [2**16 + 1]:
+        m, ell = magic_divisor(int(b))
+        qq = np.concatenate([q, (np.arange(1, 50, dtype=np.uint64) * int(b) + np.array([-1, 0, 1])[:, None].astype(np.int64)).ravel().clip(0, 2**32 - 1).astype(U32)])
+        got = udiv_lanes(NUMPY, qq, np.full(qq.size, m, U32), np.full(qq.size, ell, U32))
+        np.testing.assert_array_equal(got, qq // U32(b))
+    B = _FULL.bpow[rng.integers(0, 1000, 4000)]
+    R = (rng.random(4000) * B).astype(np.uint64)
+    R[:3] = [0, 1, 0]
+    R[3:6] = B[3:6] - 1
+    num = R << np.uint64(32)
+    np.testing.assert_array_equal(udiv_scaled(NUMPY, num, B, 1.0 / B.astype(np.float64)), (num // B).astype(U32))
+    t = rng.integers(0, 2**32, 4000, dtype=np.uint64)
+    np.testing.assert_array_equal(udiv_scaled(NUMPY, t, B, 1.0 / B.astype(np.float64)), (t // B).astype(U32))
