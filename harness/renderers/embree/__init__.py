@@ -147,18 +147,21 @@ class EmbreeRenderer:
             return start, pixel, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index)
 
         def consume(start, pixel, rad):
-            finite = np.isfinite(rad).all(axis=1)
-            vals = np.where(finite[:, None], rad, 0).astype(np.float64)
+            cols = [rad[:, c].astype(np.float64) for c in range(3)]
+            finite = np.isfinite(cols[0]) & np.isfinite(cols[1]) & np.isfinite(cols[2])
+            if not finite.all():
+                for col in cols:
+                    col[~finite] = 0.0
             end = start + len(pixel)
             if start % spp == 0 and end % spp == 0:
                 p0, p1 = start // spp, end // spp
                 local = pixel.astype(np.intp) - p0
                 for c in range(3):
-                    acc[p0:p1, c] = np.bincount(local, weights=vals[:, c], minlength=p1 - p0)
+                    acc[p0:p1, c] = np.bincount(local, weights=cols[c], minlength=p1 - p0)
                 count[p0:p1] = np.bincount(local, weights=finite, minlength=p1 - p0)
             else:
                 for c in range(3):
-                    np.add.at(acc[:, c], pixel, vals[:, c])
+                    np.add.at(acc[:, c], pixel, cols[c])
                 np.add.at(count, pixel, finite)
 
         starts = range(0, total, step)
