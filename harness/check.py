@@ -10,7 +10,7 @@ with it and prints an asv-style table, one mark per curve:
 mark   meaning
 =====  ==================================================================
 ``+``  worse: the slope rose (slower convergence) by more than the tolerance
-       **and** the run's confidence interval excludes the baseline slope
+       **and** the run's confidence interval lies entirely above the baseline's
 ``-``  better: the mirror image of ``+`` (reported, never a failure)
 ``!``  a new artifact flag: the baseline curve was clean, the run's is flagged
 ``x``  missing: a baseline curve has no counterpart in the run
@@ -22,10 +22,14 @@ mark   meaning
 ``+``, ``!`` and ``x`` fail the check (exit code 1).  A slope is an exponent: MSE of
 independent sampling falls as N^-1, stratification reaches N^-1.5 on edges and QMC
 up to N^-2 on smooth integrands, so :data:`DEFAULT_TOLERANCE` = 0.15 is a tenth of
-the gap between those regimes -- a regression that matters -- while the CI
-requirement keeps seed noise of a CI-sized run from failing the build.  Both
-conditions must hold, as in asv's ``compare`` (a change must exceed its factor *and*
-be statistically significant).
+the gap between those regimes -- a regression that matters.  Both conditions must
+hold, as in asv's ``compare`` (a change must exceed its factor *and* be significant,
+which asv judges by non-overlapping confidence intervals).  Disjoint intervals, not
+just "the run's interval excludes the baseline's point", because the baseline's
+slope is itself an estimate: re-randomizing Owen-scrambled Halton (same sampler,
+new hash constants) moved one CI-sized slope by 0.22 with the new interval just
+excluding the old point, while the two intervals overlapped by half their width.
+Without a baseline interval the point rule is used.
 
 References
 ----------
@@ -176,12 +180,15 @@ def compare(baseline: dict, run_curves: list[dict], run_versions: dict,
         if n.get("artifact_flag") and not b.get("artifact_flag"):
             out.append(Comparison(MARK_FLAG, k, b, n, f"new artifact flag (slope {ns - bs:+.2f})"))
             continue
-        # without an interval, fall back to the tolerance alone
+        # intervals: a missing bound falls back to the point estimate
         lo = ns if lo is None else lo
         hi = ns if hi is None else hi
-        if ns - bs > tolerance and lo > bs:
+        b_lo, b_hi = _f(b.get("slope_lo")), _f(b.get("slope_hi"))
+        b_lo = bs if b_lo is None else b_lo
+        b_hi = bs if b_hi is None else b_hi
+        if ns - bs > tolerance and lo > b_hi:
             out.append(Comparison(MARK_WORSE, k, b, n, f"slope worse by {ns - bs:+.2f}"))
-        elif bs - ns > tolerance and hi < bs:
+        elif bs - ns > tolerance and hi < b_lo:
             out.append(Comparison(MARK_BETTER, k, b, n, f"slope better by {bs - ns:+.2f}"))
         else:
             out.append(Comparison(MARK_SAME, k, b, n, ""))
@@ -222,7 +229,7 @@ def format_table(comparisons: list[Comparison], tolerance: float) -> str:
     lines.append("")
     lines.append(f"{len(comparisons)} curves: {counts['+']} worse (+), {counts['!']} new flags (!), "
                  f"{counts['x']} missing (x), {counts['?']} not comparable (?), {counts['-']} better (-), "
-                 f"{counts['n']} new (n); tolerance {tolerance:g} in slope, and the CI must exclude the baseline")
+                 f"{counts['n']} new (n); worse/better = slope change beyond {tolerance:g} with disjoint 95% CIs")
     if counts["?"]:
         lines.append(f"WARNING: {counts['?']} curves were not compared (versions differ from the baseline's); "
                      "regenerate it with `samplerbench baseline RUN_DIR -o BASELINE.json`")

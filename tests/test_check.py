@@ -41,6 +41,11 @@ def test_worse_needs_tolerance_and_ci():
     assert compare(b, [curve(-1.2)], VERSIONS)[0].mark == MARK_WORSE
     # 0.3 worse but the CI reaches back to the baseline: seed noise, not a regression
     assert compare(b, [curve(-1.2, lo=-1.6, hi=-0.8)], VERSIONS)[0].mark == MARK_SAME
+    # the run's CI excludes the baseline point but overlaps the baseline's own CI: the two
+    # estimates are compatible (asv's overlap rule), not a regression
+    wide = baseline(curve(-1.46, lo=-1.63, hi=-1.23))
+    assert compare(wide, [curve(-1.24, lo=-1.43, hi=-1.08)], VERSIONS)[0].mark == MARK_SAME
+    assert compare(wide, [curve(-1.0, lo=-1.15, hi=-0.85)], VERSIONS)[0].mark == MARK_WORSE
     # within the tolerance, however tight the CI: not a regression
     small = DEFAULT_TOLERANCE - 0.05
     assert compare(b, [curve(-1.5 + small, lo=-1.5 + small - 0.01, hi=-1.5 + small + 0.01)],
@@ -106,11 +111,13 @@ def test_cli_baseline_then_check(toy_run, tmp_path, capsys):
     assert cli.main(["check", str(toy_run), "--baseline", str(b)]) == 0
     assert "OK: no regression" in capsys.readouterr().out
 
-    # make stratified's MSE curve 0.5 worse with a tight CI: check must fail and say which curve
+    # a baseline 0.5 steeper (CI moved along): the run's stratified MSE curve is now worse
+    # with disjoint intervals, so check must fail and say which curve
     doc2 = json.loads(b.read_text())
     for c in doc2["curves"]:
         if c["sampler"] == "stratified" and c["metric"] == "mse":
-            c["slope"] -= 0.5
+            for k in ("slope", "slope_lo", "slope_hi"):
+                c[k] -= 0.5
     b.write_text(json.dumps(doc2))
     assert cli.main(["check", str(toy_run), "--baseline", str(b)]) == 1
     out = capsys.readouterr().out
