@@ -32,7 +32,7 @@ import warnings
 
 from ._hash import hash3, mix32, reverse_bits32
 from .base import Sampler, register
-from .sobol import _lookup, laine_karras
+from .sobol import _lookup, float_of_reversed, laine_karras
 
 _SHUF_SALT = 0x61C88647
 _SCR_SALT = 0x5851F42D
@@ -70,4 +70,4 @@ class PMJ02Sampler(Sampler):
             xr = _lookup(xp, y, dim & 1)                       # reverse(sobol_{0|1}(i'))
         else:
             xr = _lookup(xp, y, d & 1)
-        return xp.to_float(reverse_bits32(laine_karras(xr, scr)))
+        return float_of_reversed(xp, laine_karras(xr, scr))

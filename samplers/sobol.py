@@ -143,6 +143,28 @@ def sobol_u32(xp, i, dim):
     return reverse_bits32(_lookup(xp, reverse_bits32(i), dim))
 
 
+def _reversed_float_tables():
+    v = np.arange(65536, dtype=np.uint32)
+    r16 = reverse_bits32(v) >> 16
+    lo = (r16.astype(np.float64) / 2**16).astype(np.float32)          # exact: 16 bits
+    hi = ((r16 >> 8).astype(np.float64) / 2**24).astype(np.float32)   # exact: 8 bits
+    return lo, hi
+
+
+_RF_LO, _RF_HI = _reversed_float_tables()
+
+
+def float_of_reversed(xp, w):
+    """``to_float(reverse_bits32(w))``: numpy by two lookups, bit-identical.
+
+    The low 16 bits of ``w`` give the top 16 output bits, bits 16..23 the next 8; both
+    table entries are multiples of 2^-24 whose sum is < 1, so the float32 sum is exact.
+    """
+    if xp.name == "numpy":
+        return np.take(_RF_LO, w & 0xFFFF) + np.take(_RF_HI, w >> 16)
+    return xp.to_float(reverse_bits32(w))
+
+
 def scrambled_sobol_u32(xp, index, dim, shuffle_seed, scramble_seed):
     """``nested_uniform_scramble(sobol(nested_uniform_scramble(index, s1), dim), s2)``.
 
@@ -201,5 +223,5 @@ class SobolSampler(Sampler):
                 out.append(xp.to_float(hash4(seed ^ _PAD_SALT, xp.asuint(dim), pixel, index)))
                 continue
             scr = mix32(shuf ^ ((dim + 1) * _SCR_SALT & 0xFFFFFFFF))
-            out.append(xp.to_float(reverse_bits32(laine_karras(_lookup(xp, y, dim), scr))))
+            out.append(float_of_reversed(xp, laine_karras(_lookup(xp, y, dim), scr)))
         return out

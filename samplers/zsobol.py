@@ -33,7 +33,7 @@ import numpy as np
 
 from ._hash import hash2, mix32, reverse_bits32
 from .base import Sampler, SamplerError, register
-from .sobol import _lookup, laine_karras
+from .sobol import _lookup, float_of_reversed, laine_karras
 
 # the 24 permutations of {0, 1, 2, 3}, flattened: PERM4[4 * p + digit]
 PERM4 = np.array(list(itertools.permutations(range(4))), dtype=np.uint32).reshape(-1)
@@ -125,4 +125,4 @@ class ZSobolSampler(Sampler):
         scr = hash2(seed ^ _SCR_SALT, d)
         y = reverse_bits32(i)
         xr = _lookup(xp, y, dim & 1 if isinstance(dim, int) else d & 1)
-        return xp.to_float(reverse_bits32(laine_karras(xr, scr)))
+        return float_of_reversed(xp, laine_karras(xr, scr))
