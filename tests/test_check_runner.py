@@ -2,6 +2,7 @@
 deliberately broken sampler (stratified with its jitter removed)."""
 from __future__ import annotations
 
+import math
 import os
 import re
 
@@ -41,7 +42,7 @@ class StratifiedNoJitter(StratifiedSampler):
 
     def _sample(self, xp, pixel, index, dim):
         u = np.asarray(super()._sample(xp, pixel, index, dim), dtype=np.float64)
-        k = self.nx
+        k = math.isqrt(self.spp)
         return ((np.floor(u * k) + 0.5) / k).astype(np.float32)
 
 
