@@ -51,6 +51,18 @@ def test_shared_sequences_are_flagged_at_low_spp(tracer, reference, sampler):
         assert row["autocorr_lag1"] > 0.5 and row["moran_z"] > 10
 
 
+def test_blue_noise_error_of_zsobol_is_not_an_artifact(tracer, reference):
+    # ZSobol orders pixels along a Morton curve so that neighbours get complementary
+    # samples: at 1 spp its error is blue noise (negative neighbour correlation, little
+    # low-frequency power; Ahmed & Wonka 2020).  The one-sided tests must not flag it,
+    # while the null-standardised Moran z shows the anti-correlation (measured -3..-4).
+    r, scene = tracer
+    for seed in range(4):
+        row = compute_row(r.render(scene, "zsobol", {}, 1, seed), reference, seed=0)
+        assert not row["artifact_flag"]
+        assert row["moran_z_null"] < -2.0 and row["autocorr_lag1"] < 0 and row["lowfreq_ratio"] < 1.0
+
+
 def test_convergence_verdicts_on_soft_shadow(tracer, reference):
     # independent sampling: corrected MSE slope -1 within its interval ("as expected"),
     # curve not flagged; the shared sequences' curves carry the artifact flag
