@@ -274,14 +274,22 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
     n_em = sd.num_emitters
     one_light_tri = len(sd.light_tri) == 1
     depth = 0
-    # inf/NaN on lanes that are discarded (invalid light samples, q = 0) is expected
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # inf/NaN on lanes that are discarded (invalid light samples, q = 0, deferred
+    # misses) is expected
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         while len(lane):
             r = sd.intersect(O, D)
             tri = r["primID"]
             tfar, bu, bv = r["tfar"], r["u"], r["v"]
             hit = tri >= 0
-            if not hit.all():
+            deferred = False
+            n_miss = len(hit) - np.count_nonzero(hit)
+            if 0 < n_miss and n_miss * 16 <= len(hit):
+                # Few misses: keep them in the batch (their shading is garbage, masked
+                # out below) and drop them with the end-of-bounce compaction, saving
+                # one full compaction of the path state.
+                deferred = True
+            elif n_miss:
                 _retire(out, acc, lane, np.flatnonzero(~hit))
                 idx = np.flatnonzero(hit)
                 if not len(idx):
@@ -294,7 +302,10 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
             ng = G[0:3]
             cos_o = -_dot3(ng, D)
             # emitter hit: one-sided; MIS-weighted against NEE except on the camera ray
-            ei = np.flatnonzero(sd.is_emitter[tri] & (cos_o > 0))
+            em = sd.is_emitter[tri] & (cos_o > 0)
+            if deferred:
+                em &= hit
+            ei = np.flatnonzero(em)
             if len(ei):
                 te = tri[ei]
                 le = np.take(sd.le_t, te, axis=1)
@@ -353,6 +364,8 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
             cos_l = -_dot3(LC[0:3], wi)
             cos_x = _dot3(ns, wi)
             ok = (cos_l > 0) & (cos_x > 0) & (dist > 0)
+            if deferred:
+                ok &= hit
             sel = np.flatnonzero(ok)
             if len(sel):
                 blocked = sd.occluded(np.take(po, sel, axis=1), np.take(wi, sel, axis=1),
@@ -376,6 +389,8 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
             depth += 1
             bmax = np.maximum(np.maximum(beta[0], beta[1]), beta[2])
             alive = bmax > 0
+            if deferred:
+                alive &= hit
             if depth >= rr_depth:
                 q = np.minimum(bmax, f32(0.95))
                 urr = sampler.sample(pixel, index, L.bounce_dim(depth - 1, L.RUSSIAN_ROULETTE))
