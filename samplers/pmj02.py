@@ -8,9 +8,9 @@ with Owen scrambling, at an index shuffled per (seed, pixel, pair)::
     (x, y) = (owen(sobol_0(i'), h_x), owen(sobol_1(i'), h_y))
 
 Like Christensen et al.'s pmj02 sequences, every prefix of ``2^m`` samples is a
-(0, m, 2)-net (one point in every elementary interval of area ``2^-m``) and every prefix of
-any length is stratified progressively; Helmer, Christensen & Kensler (2021) show that
-Owen-scrambled (0,2) Sobol' points are a stochastic way to generate such sequences.  What
+(0, m, 2)-net (one point in every elementary interval of area ``2^-m``), so the sequence
+stays stratified as samples are added; Helmer, Christensen & Kensler (2021) generate such
+(0,2)-sequences stochastically, and Owen-scrambled (0,2) Sobol' points are one.  What
 is *not* reproduced is the blue-noise optimisation of pmj02bn (a best-candidate search
 over a precomputed table, which is not counter-based).
 
