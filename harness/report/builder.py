@@ -650,21 +650,17 @@ def agreement_stats(a, va, b, vb) -> dict:
 
 
 def _discrepancies(points: np.ndarray) -> dict:
-    """Star and L2-star discrepancy of 2D points (samplers.analysis; SciPy's L2-star if absent)."""
-    out = {}
-    try:
-        from samplers import analysis
-    except ImportError:
-        analysis = None
-    if analysis is not None:
-        out["L2*"] = float(analysis.l2_star_discrepancy(points))
-        out["D*"] = float(analysis.star_discrepancy(points)) if len(points) <= 4096 else None
-    else:
-        from scipy.stats import qmc
+    """Star (exact, up to 4096 points) and L2-star discrepancy of 2D points.
 
-        # SciPy returns the squared L2-star discrepancy
-        out["L2*"] = float(np.sqrt(qmc.discrepancy(np.clip(points, 0, 1), method="L2-star")))
-    return out
+    References
+    ----------
+    .. [1] T. T. Warnock, "Computational investigations of low-discrepancy point sets",
+       1972 (closed form of the L2-star discrepancy), via :mod:`samplers.analysis`.
+    """
+    from samplers import analysis
+
+    return {"L2*": float(analysis.l2_star_discrepancy(points)),
+            "D*": float(analysis.star_discrepancy(points)) if len(points) <= 4096 else None}
 
 
 def _relmse_eps() -> float:
