@@ -228,6 +228,9 @@ def test_flags_are_reproducible_for_a_fixed_seed(rng):
 
 def test_rgb_error_is_reduced_to_luminance(rng):
     from harness.images import luminance
+    r = rng.random((8, 8, 3))
+    # Rec.709 luminance weights sum to 1: a grey offset of 0.5 has Y = 0.5
+    np.testing.assert_allclose(A.error_image(r + 0.5, r), 0.5, atol=1e-4)
     e = rng.normal(size=(32, 32, 3))
     a = A.artifact_stats(e, seed=0, keep_null=False)
     b = A.artifact_stats(luminance(e), seed=0, keep_null=False)

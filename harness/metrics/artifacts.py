@@ -119,6 +119,18 @@ def _as_field(err) -> np.ndarray:
     return e
 
 
+def error_image(render, reference) -> np.ndarray:
+    """The luminance error image ``Y(render - reference)`` (H, W) the statistics use.
+
+    ``render`` may be an :class:`harness.images.Image` or an array; ``reference`` a
+    :class:`harness.metrics.Reference` or an array.
+    """
+    from ..images import luminance
+    x = np.asarray(getattr(render, "pixels", render), dtype=np.float64)
+    ref = reference.mean if hasattr(reference, "var_of_mean") else reference
+    return luminance(x - np.asarray(ref, dtype=np.float64))
+
+
 def periodogram(err, demean: bool = False) -> np.ndarray:
     """Full 2D periodogram ``|DFT(e)|^2 / N`` of an (H, W) field.
 
