@@ -251,7 +251,8 @@ class ReportBuilder:
                 f'data-sampler="{_e(c["label"])}" data-metric="{_e(c["metric"])}">'
                 f'<td>{_e(c["scene"])}</td><td>{_e(c["renderer"])}</td><td>{_e(c["label"])}</td>'
                 f'<td>{_e(c["metric"])}</td>'
-                f'<td class="num">{_slope_ci(c)}</td>'
+                f'<td class="num"><a href="#conv-{_slug(c["scene"], c["metric"])}" '
+                f'title="convergence plot">{_slope_ci(c)}</a></td>'
                 f'<td class="num" title="{_e(_text(c.get("citation")))}">'
                 f'{_theory(c.get("expected_lo"), c.get("expected_hi"))}</td>'
                 f'<td class="verdict v-{_verdict_class(verdict)}" title="{_e(_text(c.get("note")))}">'
@@ -333,7 +334,8 @@ class ReportBuilder:
                 what = (f"one spp level, so no slopes: the samplers compared at equal cost (markers: {rend})"
                         if len(self.spps) == 1 else
                         f"line styles are the renderers ({rend}), grey dashed lines the theory rates")
-                figs.append(f'<figure class="conv"><img src="{self.rel(path)}" alt="{_e(scene)} {_e(metric)} convergence">'
+                figs.append(f'<figure class="conv" id="conv-{_slug(scene, metric)}">'
+                            f'<img src="{self.rel(path)}" alt="{_e(scene)} {_e(metric)} convergence">'
                             f'<figcaption>{_e(scene)}: {_e(metric)}, geometric mean over seeds with ×/÷ one '
                             f'geometric s.d. bars; {what}; black lines the reference-noise floor (the error '
                             f'the reference itself contributes).</figcaption></figure>')
