@@ -159,3 +159,14 @@ def test_sampler_view_skips_samplers_it_cannot_create(run_dir):
     html = b.samplers_section()
     assert "sampler view: fixed" in html
     assert html.count("<figure") == 2  # random and stratified still drawn
+
+
+def test_pow10_tick_labels():
+    from harness.report.plots import pow10_label
+
+    # exact decades and 2x/5x mantissas, as printed on the log axes (no mathtext)
+    assert pow10_label(1000.0) == "10³"
+    assert pow10_label(1e-3) == "10⁻³"
+    assert pow10_label(0.005) == "5×10⁻³"
+    assert pow10_label(2e5) == "2×10⁵"
+    assert pow10_label(0.0) == "" and pow10_label(float("nan")) == ""
