@@ -23,8 +23,9 @@ samplers:
   - halton_fixed
   - sobol
   - {name: "mitsuba:independent", renderers: [mitsuba]}
-  - {name: "mitsuba:multijitter", renderers: [mitsuba]}
-  - {name: "mitsuba:ldsampler", renderers: [mitsuba]}
+  # Mitsuba's native samplers take only some sample counts (it would round others)
+  - {name: "mitsuba:multijitter", renderers: [mitsuba], spp: [1, 2, 4, 8, 16, 64, 256, 1024]}
+  - {name: "mitsuba:ldsampler", renderers: [mitsuba], spp: [4, 16, 64, 256, 1024]}
 spp: {min: 1, max: 1024, factor: 2}
 seeds: 4
 reference:

@@ -116,6 +116,27 @@ class RendererSpec(_Strict):
         return opts
 
 
+class SppRange(_Strict):
+    """A geometric range of spp levels: min, min*factor, ..., <= max."""
+
+    min: int = Field(1, ge=1)
+    max: int = Field(ge=1)
+    factor: int = Field(2, ge=2)
+
+    @model_validator(mode="after")
+    def _order(self):
+        if self.max < self.min:
+            raise ValueError(f"max ({self.max}) must be >= min ({self.min})")
+        return self
+
+    def levels(self) -> list[int]:
+        out, n = [], self.min
+        while n <= self.max:
+            out.append(n)
+            n *= self.factor
+        return out
+
+
 class SamplerSpec(_Strict):
     """A sampler: a shared sampler name (or ``mitsuba:<plugin>``), its parameters, a label."""
 
@@ -124,6 +145,9 @@ class SamplerSpec(_Strict):
     label: str | None = Field(None, description="label in results and folders (default: name + params)")
     renderers: list[str] | None = Field(
         None, description="restrict this sampler to these renderer labels (default: all)")
+    spp: list[Annotated[int, Field(gt=0)]] | SppRange | None = Field(
+        None, description="this sampler's own spp levels (default: the experiment's), e.g. for "
+                          "native Mitsuba samplers that take only some counts")
 
     @model_validator(mode="before")
     @classmethod
@@ -150,27 +174,6 @@ class SamplerSpec(_Strict):
             v = self.params[k]
             parts.append(str(v) if isinstance(v, str) else f"{k}{v}")
         return re.sub(r"[^A-Za-z0-9._+-]", "_", "-".join(parts))
-
-
-class SppRange(_Strict):
-    """A geometric range of spp levels: min, min*factor, ..., <= max."""
-
-    min: int = Field(1, ge=1)
-    max: int = Field(ge=1)
-    factor: int = Field(2, ge=2)
-
-    @model_validator(mode="after")
-    def _order(self):
-        if self.max < self.min:
-            raise ValueError(f"max ({self.max}) must be >= min ({self.min})")
-        return self
-
-    def levels(self) -> list[int]:
-        out, n = [], self.min
-        while n <= self.max:
-            out.append(n)
-            n *= self.factor
-        return out
 
 
 class ReferenceSpec(_Strict):
@@ -249,6 +252,13 @@ class ExperimentConfig(_Strict):
         line = _line_for(loc, *self._lines) if self._lines else None
         return f"{self._source}:{line}" if line else self._source
 
+    @field_validator("version")
+    @classmethod
+    def _version(cls, v):
+        if v != SCHEMA_VERSION:
+            raise ValueError(f"unsupported config version {v} (this samplerbench reads version {SCHEMA_VERSION})")
+        return v
+
     @field_validator("experiment", "run_id")
     @classmethod
     def _safe_name(cls, v):
@@ -296,7 +306,16 @@ class ExperimentConfig(_Strict):
 
     # -- derived ------------------------------------------------------------
     def spp_levels(self) -> list[int]:
-        return sorted(self.spp) if isinstance(self.spp, list) else self.spp.levels()
+        """The experiment's spp levels (union with the samplers' own levels)."""
+        levels = set(_levels(self.spp))
+        for s in self.samplers:
+            if s.spp is not None:
+                levels |= set(_levels(s.spp))
+        return sorted(levels)
+
+    def sampler_spp(self, sampler: "SamplerSpec") -> list[int]:
+        """spp levels rendered with ``sampler``."""
+        return _levels(sampler.spp if sampler.spp is not None else self.spp)
 
     def seed_list(self) -> list[int]:
         return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
@@ -316,12 +335,18 @@ class ExperimentConfig(_Strict):
 
     def content_hash(self) -> str:
         """Hash of what determines the results (not where or how they are computed)."""
-        d = self.model_dump(mode="json", exclude={"output", "run_id", "cache", "executor",
-                                                   "report", "description"})
+        # defaults are left out, so that a schema gaining an optional key (with a default
+        # that changes nothing) keeps every existing run's hash
+        d = self.model_dump(mode="json", exclude_defaults=True,
+                            exclude={"output", "run_id", "cache", "executor", "report", "description"})
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
     def default_run_id(self) -> str:
         return self.run_id or self.content_hash()[:12]
+
+
+def _levels(spp) -> list[int]:
+    return sorted(set(spp)) if isinstance(spp, list) else spp.levels()
 
 
 # --------------------------------------------------------------------------- YAML
@@ -615,8 +640,18 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
                 raise err(f"native Mitsuba sampler {s.name!r} cannot run on renderer {rk!r} "
                           f"(add 'renderers: [<mitsuba label>]' to this sampler)", nloc,
                           "shared samplers on every renderer; mitsuba:<plugin> only on mitsuba")
+        if s.native:
+            from harness.renderers.mitsuba import NATIVE_SAMPLERS, native_spp_ok
+
+            plugin = s.name[len(NATIVE_PREFIX):]
+            for n in cfg.sampler_spp(s):
+                if not native_spp_ok(plugin, n):
+                    where = ("samplers", i, "spp") if s.spp is not None else ("spp",)
+                    raise err(f"{s.name} cannot take spp {n} (Mitsuba would silently change it); "
+                              f"give samplers[{i}] its own 'spp:' list", where,
+                              NATIVE_SAMPLERS[plugin]["rule"])
         if check_names and not s.native:
-            _check_sampler_params(s, i, err, lines)
+            _check_sampler_params(cfg, s, i, err, lines)
 
     # reference seeds must not coincide with render seeds of the `random` sampler
     ref_seeds = set(range(cfg.reference.seed, cfg.reference.seed + cfg.reference.batches))
@@ -634,17 +669,20 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
                               ", ".join(allowed))
 
 
-def _check_sampler_params(s: SamplerSpec, i, err, lines):
+def _check_sampler_params(cfg, s: SamplerSpec, i, err, lines):
     """Instantiate the sampler once so bad parameters fail at load time."""
     import samplers as _s
 
-    spp = 4
-    try:
-        _s.create(s.name, seed=0, spp=spp, **s.params)
-    except (ValueError, TypeError) as exc:
-        loc = ("samplers", i, "params") if ("samplers", i, "params") in lines else ("samplers", i)
-        text = str(exc)
-        raise err(text if text.startswith("sampler") else f"sampler {s.name!r}: {text}", loc) from None
+    for spp in [4] + [n for n in cfg.sampler_spp(s) if n != 4]:
+        try:
+            _s.create(s.name, seed=0, spp=spp, **s.params)
+        except (ValueError, TypeError) as exc:
+            loc = ("samplers", i, "params") if ("samplers", i, "params") in lines else ("samplers", i)
+            text = str(exc)
+            if spp != 4:
+                text = f"at spp {spp}: {text}"
+                loc = ("samplers", i, "spp") if s.spp is not None else ("spp",)
+            raise err(text if text.startswith("sampler") else f"sampler {s.name!r}: {text}", loc) from None
 
 
 def _metric_names() -> list[str]:

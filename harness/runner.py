@@ -311,7 +311,7 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
             for s in cfg.samplers:
                 if s.renderers is not None and r.key not in s.renderers:
                     continue
-                for spp in cfg.spp_levels():
+                for spp in cfg.sampler_spp(s):
                     for seed in cfg.seed_list():
                         if not selected(scene=sc.key, renderer=r.key, sampler=s.key, spp=spp, seed=seed):
                             continue
@@ -537,6 +537,7 @@ class DaskExecutor:
     def __init__(self, address: str, threads: int | None):
         self.address, self.threads = address, threads
         self._client = None
+        self._futures: set = set()
 
     def connect(self, timeout: float = 10.0):
         from distributed import Client
@@ -553,7 +554,9 @@ class DaskExecutor:
         if self._client is None:
             self.connect()
         job = dict(job, threads=job.get("threads") or self.threads or 1)
-        return self._client.submit(execute, job, pure=False, key=f"{job['id']}-{uuid.uuid4().hex[:8]}")
+        fut = self._client.submit(execute, job, pure=False, key=f"{job['id']}-{uuid.uuid4().hex[:8]}")
+        self._futures.add(fut)
+        return fut
 
     def wait_any(self, futures):
         from distributed import TimeoutError as DaskTimeout
@@ -575,8 +578,12 @@ class DaskExecutor:
 
     def close(self, kill: bool = False):
         if self._client is not None:
+            if kill:
+                # queued tasks never start; running ones finish their atomic writes
+                self._client.cancel([f for f in self._futures if not f.done()])
             self._client.close()
             self._client = None
+        self._futures.clear()
 
 
 def check_scheduler(address: str, timeout: float = 3.0, file: str | None = None,
@@ -714,7 +721,8 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
                     st.rendered += 1
     except BaseException:
         executor.close(kill=True)
-        store.remove_tmp_files(p.run_dir, p.cache_dir / "references")
+        store.remove_tmp_files(p.run_dir)
+        cleanup_cache_tmp(p)
         store.remove_unverified(p.run_dir / "renders")
         raise
     finally:
@@ -722,6 +730,23 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
             if b:
                 b.close()
     return st
+
+
+def cleanup_cache_tmp(p: Plan) -> int:
+    """Remove temp files of this plan's references from the (possibly shared) cache.
+
+    Only this plan's reference keys are touched: another run sharing the cache would
+    have to be building the very same reference at the same moment to own one.
+    """
+    n = 0
+    base = p.cache_dir / "references"
+    for rp in p.refs.values():
+        n += store.remove_tmp_files(base / rp.key)
+        if base.is_dir():
+            for f in base.glob(f".{rp.key}.*{store.TMP_SUFFIX}"):
+                f.unlink(missing_ok=True)
+                n += 1
+    return n
 
 
 def write_agreement(p: Plan) -> Path | None:

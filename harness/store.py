@@ -129,15 +129,24 @@ def verify(path) -> dict | None:
     return side
 
 
-def remove_tmp_files(*roots) -> int:
-    """Delete leftover ``.<name>.*.tmp`` files (from a killed writer) under ``roots``."""
+def remove_tmp_files(*roots, min_age: float = 0.0, recursive: bool = True) -> int:
+    """Delete leftover ``.<name>.*.tmp`` files (from a killed writer) under ``roots``.
+
+    ``min_age`` (seconds) spares temp files that may belong to a writer that is still
+    alive (another run sharing the cache).
+    """
+    import time
+
     n = 0
+    now = time.time()
     for root in roots:
         root = Path(root)
         if not root.is_dir():
             continue
-        for p in root.rglob(f".*{TMP_SUFFIX}"):
+        for p in (root.rglob if recursive else root.glob)(f".*{TMP_SUFFIX}"):
             try:
+                if min_age and now - p.stat().st_mtime < min_age:
+                    continue
                 p.unlink()
                 n += 1
             except OSError:

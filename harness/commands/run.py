@@ -108,7 +108,9 @@ def _print_dry_run(p, cfg, workers, threads, out) -> None:
     if cfg.executor.kind == "local":
         line += f" ({workers} workers x {threads} threads)"
     con.print(line)
-    if est is not None:
+    if not todo and nref == 0:
+        con.print("nothing to run: every job's outputs verify (a rerun only re-assembles and reports)")
+    elif est is not None:
         par = workers if cfg.executor.kind == "local" else 1
         con.print(f"estimated render time: {est:.0f} s of CPU, ~{est / par:.0f} s wall "
                   "(from rates measured by earlier runs with this cache)")
@@ -186,7 +188,10 @@ def run(args) -> int:
     lock = store.RunLock(run_dir)
     lock.acquire()
     try:
-        store.remove_tmp_files(run_dir, p.cache_dir / "references")
+        store.remove_tmp_files(run_dir)
+        runner.cleanup_cache_tmp(p)
+        # other runs may share the cache: elsewhere only temp files no live writer owns
+        store.remove_tmp_files(p.cache_dir / "references", min_age=3600)
         store.remove_unverified(run_dir / "renders")   # left by a run killed mid-write
         _write_run_files(cfg, run_dir)
         if cfg.executor.kind == "dask":
