@@ -331,6 +331,8 @@ class ReportBuilder:
                     path = plots.convergence_plot(self.out / f"convergence-{_slug(scene, metric)}.svg",
                                                   scene, metric, curves, self.labels, self.renderers, floors)
                 rend = _e(", ".join(self.renderers))
+                corr = (" Non-positive corrected values (a render closer to the truth than the reference "
+                        "can resolve) are left out of the means." if metric.endswith("_corrected") else "")
                 what = (f"one spp level, so no slopes: the samplers compared at equal cost (markers: {rend})"
                         if len(self.spps) == 1 else
                         f"line styles are the renderers ({rend}), grey dashed lines the theory rates")
@@ -338,7 +340,7 @@ class ReportBuilder:
                             f'<img src="{self.rel(path)}" alt="{_e(scene)} {_e(metric)} convergence">'
                             f'<figcaption>{_e(scene)}: {_e(metric)}, geometric mean over seeds with ×/÷ one '
                             f'geometric s.d. bars; {what}; black lines the reference-noise floor (the error '
-                            f'the reference itself contributes).</figcaption></figure>')
+                            f'the reference itself contributes).{corr}</figcaption></figure>')
             parts.append(f'<h3>{_e(scene)}</h3><div class="figrow">{"".join(figs)}</div>')
         return "\n".join(parts)
 
