@@ -83,8 +83,8 @@ METRICS = {
     "relmse": dict(column="relmse", order=2, transform="mean", tile="relmse"),
     "rmse": dict(column="mse", order=1, transform="sqrt", tile="mse"),
     "rmse_corrected": dict(column="mse_corrected", order=1, transform="sqrt", tile="mse_corrected"),
-    "flip": dict(column="flip", order=None, transform="mean", tile="flip"),
-    "dssim": dict(column="ssim", order=None, transform="one_minus", tile="ssim"),
+    "flip": dict(column="flip", order=None, transform="mean", tile=None),
+    "dssim": dict(column="ssim", order=None, transform="one_minus", tile=None),
 }
 #: "Bias floor": over the upper half of the levels the error falls slower than
 #: RMSE ~ spp^-1/8 (point estimate; its interval reaching spp^-1/4), a quarter of the
@@ -244,7 +244,7 @@ def _as_bool(series):
 
 
 def _parse_tiles(value, key):
-    if not isinstance(value, str) or not value:
+    if key is None or not isinstance(value, str) or not value:
         return None
     try:
         t = json.loads(value)

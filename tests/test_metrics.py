@@ -150,10 +150,10 @@ def test_compute_row_has_every_column_and_consistent_tiles(rng):
     t = json.loads(row["tiles"])
     w = np.asarray(t["npix"], float)
     assert w.sum() == 32 * 48 and len(w) == 64
-    # tiles partition the image: their weighted mean is the image value (7-digit JSON)
+    # tiles partition the image: their weighted mean is the image value (6-digit JSON)
     for k in ("mse", "mse_corrected", "relmse"):
         assert np.dot(w, t[k]) / w.sum() == pytest.approx(row[k], rel=1e-5)
-    assert len(t["ssim"]) == len(t["flip"]) == 64
+    assert len(row["tiles"]) < 2500
 
 
 def test_compute_row_counts_nonfinite_pixels_and_stays_finite(rng):

@@ -167,8 +167,13 @@ def tile_slices(shape, grid=TILE_GRID):
 
 
 def _tile_means(a, tiles):
-    # 7 significant digits: far below the bootstrap's spread, keeps the JSON short
-    return [float(f"{np.mean(a[ty, tx]):.7g}") for ty, tx in tiles]
+    return np.array([np.mean(a[ty, tx]) for ty, tx in tiles])
+
+
+def _short(values):
+    # 6 significant digits: far below any bootstrap spread (>= 1e-3 relative), and it
+    # keeps the per-row JSON at ~2 KB
+    return [float(f"{v:.6g}") for v in values]
 
 
 def _prepare(image, reference):
@@ -211,9 +216,9 @@ def error_columns(image, reference) -> dict:
     tile_info = {
         "grid": list(TILE_GRID),
         "npix": [int((ty.stop - ty.start) * (tx.stop - tx.start)) for ty, tx in tiles],
-        "mse": tile_mse,
-        "mse_corrected": [float(f"{a - b:.7g}") for a, b in zip(tile_mse, _tile_means(vp, tiles))],
-        "relmse": _tile_means(rel.mean(axis=-1), tiles),
+        "mse": _short(tile_mse),
+        "mse_corrected": _short(tile_mse - _tile_means(vp, tiles)),
+        "relmse": _short(_tile_means(rel.mean(axis=-1), tiles)),
     }
     return {
         "mse": m,
@@ -255,8 +260,9 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
         moran_z_null, peak_score, artifact_flag, artifact_metrics`` and each
         statistic's ``<stat>_p`` (artifacts); ``nan_count, nonfinite_pixels,
         render_seconds, samples_per_second, width, height``; ``tiles`` (a JSON
-        string with the per-tile ``npix, mse, mse_corrected, relmse, ssim, flip``
-        on a :data:`TILE_GRID` grid, for the convergence bootstrap).
+        string with the per-tile ``npix, mse, mse_corrected, relmse`` on a
+        :data:`TILE_GRID` grid, for the convergence bootstrap; SSIM and FLIP curves
+        have no rate theory and are bootstrapped over seeds only).
 
     References
     ----------
@@ -269,13 +275,10 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
     row = error_columns(px, reference)
     row["nonfinite_pixels"] = nonfinite
     tile_info = row.pop("tiles")
-    s_val, s_map = ssim(px, r, exposure=exposure, full=True)
-    f_val, f_map = flip(px, r, full=True)
+    s_val = ssim(px, r, exposure=exposure)
+    f_val = flip(px, r)
     row["ssim"] = float(s_val)
     row["flip"] = float(f_val)
-    tiles = tile_slices(px.shape)
-    tile_info["ssim"] = _tile_means(np.asarray(s_map).mean(axis=-1), tiles)
-    tile_info["flip"] = _tile_means(f_map, tiles)
 
     err = luminance(px - r)
     kw = {} if n_null is None else {"n_null": n_null}
