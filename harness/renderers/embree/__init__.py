@@ -126,7 +126,8 @@ class EmbreeRenderer:
         t0, c0 = time.perf_counter(), time.thread_time()
         sd = SceneData(scene)
         sd.record_budget = self.record_rays
-        self.last_scene_data = sd
+        # kept only for the benchmark's replay: it holds the BVH and the recorded rays
+        self.last_scene_data = sd if self.record_rays else None
         cam = scene.camera
         npix = cam.width * cam.height
         total = npix * spp
