@@ -424,7 +424,8 @@ def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int
     keys = ["scene", "renderer", "label", "sampler", "sampler_params"]
     out = []
     for key, sub in df.groupby(keys, sort=True, dropna=False):
-        sub = sub.sort_values(["spp", "seed"])
+        # one render per (spp, seed): a re-run's later row replaces the earlier one
+        sub = sub.drop_duplicates(["spp", "seed"], keep="last").sort_values(["spp", "seed"])
         art_levels = []
         if "artifact_flag" in sub.columns:
             for s, g in sub.groupby("spp"):

@@ -161,6 +161,14 @@ def test_results_csv_round_trip_gives_the_same_curves(rng, tmp_path):
     assert b.artifact_levels.iloc[0] == "4" and b.verdict.iloc[0] == a.verdict.iloc[0]
 
 
+def test_duplicate_renders_count_once(rng):
+    df = _rows(rng)
+    doubled = pd.concat([df, df[df.spp == 8]])
+    a = fit_curves(df, metrics=("mse",)).iloc[0]
+    b = fit_curves(doubled, metrics=("mse",)).iloc[0]
+    assert a.slope == b.slope and a.slope_lo == b.slope_lo and b.n_seeds == 3
+
+
 def test_metric_without_theory_and_reproducibility(rng):
     df = _rows(rng)
     df["flip"] = 0.3 / np.sqrt(df["spp"])
