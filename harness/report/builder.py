@@ -450,8 +450,10 @@ class ReportBuilder:
                     p = self.run.image_path(scene, renderer, lab, n, self.seed0)
                     if ref is None or p is None:
                         continue
-                    err = imgs.signed_error(self.exr(p), ref)
-                    av = artifact_view(err, seed=self.seed0)
+                    from harness.metrics import artifacts
+
+                    # the very field the run's metrics tested (same function, same seed)
+                    av = artifact_view(artifacts.error_image(self.exr(p), ref), seed=self.seed0)
                     row0 = top[top["seed"] == self.seed0]
                     if len(row0) and "artifact_metrics" in row0:
                         # the run's flags are authoritative (same test, recorded at render time)
