@@ -94,6 +94,8 @@ def test_reference_rejects_inconsistent_input():
         Reference(m, np.zeros((4, 4, 1)), spp=1, batches=2)
     with pytest.raises(ValueError, match="non-negative"):
         Reference(m, -np.ones_like(m), spp=1, batches=2)
+    with pytest.raises(ValueError, match="finite"):
+        Reference(m, np.full_like(m, np.nan), spp=1, batches=2)
     with pytest.raises(ValueError, match="at least 2"):
         Reference.from_batches([m])
 

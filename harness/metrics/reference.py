@@ -58,8 +58,8 @@ class Reference:
             raise ValueError(f"reference mean must be (H, W, 3), got {self.mean.shape}")
         if self.var_of_mean.shape != self.mean.shape:
             raise ValueError(f"var_of_mean shape {self.var_of_mean.shape} != mean shape {self.mean.shape}")
-        if np.any(self.var_of_mean < 0):
-            raise ValueError("var_of_mean must be non-negative")
+        if not np.all(np.isfinite(self.var_of_mean)) or np.any(self.var_of_mean < 0):
+            raise ValueError("var_of_mean must be finite and non-negative")
         self.spp = int(self.spp)
         self.batches = int(self.batches)
 
