@@ -170,3 +170,21 @@ def test_pow10_tick_labels():
     assert pow10_label(0.005) == "5×10⁻³"
     assert pow10_label(2e5) == "2×10⁵"
     assert pow10_label(0.0) == "" and pow10_label(float("nan")) == ""
+
+
+def test_artifact_view_reproduces_the_runs_flags(run_dir):
+    # the artifact figure recomputes the run's test (same field, seed and resampling), so its
+    # flags must be exactly the flags recorded in results.csv
+    from harness.metrics import artifacts
+    from harness.report.builder import artifact_view
+
+    res = pd.read_csv(run_dir / "results.csv")
+    top = res[(res["spp"] == res["spp"].max()) & (res["seed"] == 0) & (res["renderer"] == "toy_a")]
+    ref, _ = read_exr(run_dir / "references" / "toy-edge" / "toy_a.exr")
+    flags = []
+    for _, row in top.iterrows():
+        img, _ = read_exr(run_dir / row["exr"])
+        view = artifact_view(artifacts.error_image(img, ref), seed=0)
+        flags.append(any(v["flag"] for v in view["stats"].values()))
+        assert flags[-1] == bool(row["artifact_flag"]), row["sampler"]
+    assert any(flags) and not all(flags)  # fixed is flagged, independent sampling is not
