@@ -10,7 +10,10 @@ the ratios printed.  Workloads:
 * ``one-pixel``: one pixel, 2^20 samples (the same single-sequence task SciPy does).
 
 SciPy draws one sequence of 2^20 points; our samplers also randomize per pixel, so the
-comparison favours SciPy where that costs.  Best of ``--repeat`` runs.
+comparison favours SciPy where that costs.  Every figure is a best-of time; SciPy's engines
+are timed between our runs all through the benchmark and their overall best is used, so on
+a shared, loaded machine the ratios compare best cases (conservative for us).  Progress
+goes to stderr, the table to stdout.
 
 Usage: ``python benchmarks/bench_samplers.py [--repeat 3] [--samplers halton,sobol]``
 """
@@ -84,10 +87,7 @@ def main(argv=None):
     nvals = N_POINTS * N_DIMS
     ref_h, ref_s = scipy_engine("halton"), scipy_engine("sobol")
     ref_s()  # first use loads SciPy's direction-number file; not part of generation
-    print(f"2^20 points x {N_DIMS} dims = {nvals} values; best of {args.repeat}, each row timed "
-          "interleaved with both SciPy engines (ratios are robust to machine load drift)")
-    print(f"{'sampler':34s} {'workload':11s} {'Mvalues/s':>10s} {'/scipy Halton':>14s} {'/scipy Sobol':>13s}"
-          f" {'scipy H,S Mvalues/s':>20s}")
+    rows, th, ts = [], float("inf"), float("inf")
     for name, params in CONFIGS:
         if want and name not in want:
             continue
@@ -96,13 +96,21 @@ def main(argv=None):
                  ("one-pixel", 1, N_POINTS, False)]
         for wl, npx, spp, batched in loads:
             fn = ours(name, params, npx, spp, batched)
-            t, th, ts = float("inf"), float("inf"), float("inf")
-            for _ in range(args.repeat):
+            t = float("inf")
+            for _ in range(args.repeat):  # SciPy timed between our runs, all run long
                 t = min(t, best_time(fn, 1))
                 th = min(th, best_time(ref_h, 1))
                 ts = min(ts, best_time(ref_s, 1))
-            print(f"{label:34s} {wl:11s} {nvals / t / 1e6:10.1f} {th / t:14.2f} {ts / t:13.2f}"
-                  f" {nvals / th / 1e6:10.1f},{nvals / ts / 1e6:6.1f}", flush=True)
+            rows.append((label, wl, t))
+            print(f"  {label} {wl}: {nvals / t / 1e6:.1f} Mvalues/s", file=sys.stderr, flush=True)
+    print(f"2^20 points x {N_DIMS} dims = {nvals} values. Every time is the best of its runs; SciPy "
+          f"was timed between our runs throughout ({args.repeat * len(rows)} times each), so on a "
+          "loaded machine the ratios compare best cases (conservative for us).")
+    print(f"scipy qmc.Halton(scramble=True): {nvals / th / 1e6:.1f} Mvalues/s; "
+          f"scipy qmc.Sobol(scramble=True): {nvals / ts / 1e6:.1f} Mvalues/s")
+    print(f"{'sampler':28s} {'workload':11s} {'Mvalues/s':>10s} {'x scipy Halton':>15s} {'x scipy Sobol':>14s}")
+    for label, wl, t in rows:
+        print(f"{label:28s} {wl:11s} {nvals / t / 1e6:10.1f} {th / t:15.2f} {ts / t:14.2f}")
     return 0
 
 
