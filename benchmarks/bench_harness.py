@@ -43,15 +43,18 @@ def _run(cfg: Path, out: Path, workers: int, report: bool) -> float:
     return wall
 
 
-def _render_seconds(out: Path, cache: Path) -> tuple[float, float, int]:
-    """(sum of render seconds of renders, of reference batches, number of renders)."""
+def _render_seconds(out: Path, cache: Path) -> tuple[float, float, int, float]:
+    """(render seconds of the renders, of the reference batches, number of renders,
+    seconds spent in harness.metrics.compute_row)."""
     rend, n = 0.0, 0
     for side in (out / "renders").rglob("*.exr.json"):
         rend += json.loads(side.read_text())["render_seconds"]
         n += 1
     ref = sum(json.loads(s.read_text())["render_seconds"]
               for s in (cache / "references").rglob("batch-*.exr.json"))
-    return rend, ref, n
+    metrics = sum(json.loads(p.read_text()).get("timing", {}).get("metrics", 0.0)
+                  for p in (out / "rows").glob("*.json"))
+    return rend, ref, n, metrics
 
 
 def main(argv=None) -> int:
@@ -74,12 +77,13 @@ def main(argv=None) -> int:
             cfg.write_text(yaml.safe_dump(data, sort_keys=False))
             walls[workers] = _run(cfg, d / "run", workers, report)
             sums[workers] = _render_seconds(d / "run", d / "cache")
-            print(f"workers={workers}: wall {walls[workers]:.1f} s, render {sums[workers][0]:.1f} s "
+            print(f"load average {os.getloadavg()[0]:.1f}; workers={workers}: wall {walls[workers]:.1f} s, render {sums[workers][0]:.1f} s "
                   f"+ reference batches {sums[workers][1]:.1f} s ({sums[workers][2]} renders)", flush=True)
         d = tmp / "w2"
         cached = _run(d / src.name, d / "run", 2, report)
-        rend, ref, n = sums[1]
+        rend, ref, n, metrics = sums[1]
         overhead = walls[1] / (rend + ref)
+        overhead_m = walls[1] / (rend + ref + metrics)
         speedup = walls[1] / walls[2]
         rerun = cached / walls[2]
         print()
@@ -87,6 +91,8 @@ def main(argv=None) -> int:
               f"report: {'yes' if report else 'no'}")
         print(f"{'measure':42s} {'value':>8s} {'target':>8s}")
         print(f"{'wall / sum of render times (1 worker)':42s} {overhead:8.2f} {'<= 1.15':>8s}")
+        print(f"{'  same, render + metrics time as the base':42s} {overhead_m:8.2f}")
+        print(f"{'  (metrics: compute_row seconds, 1 worker)':42s} {metrics:8.1f}")
         print(f"{'speed-up 2 workers vs 1':42s} {speedup:7.2f}x {'>= 1.7x':>8s}")
         print(f"{'fully cached rerun / first run (2 workers)':42s} {rerun:8.3f} {'<= 0.05':>8s}")
         print(f"(cached rerun {cached:.2f} s; first run {walls[2]:.1f} s; 1 worker {walls[1]:.1f} s)")

@@ -416,7 +416,7 @@ def reference_agreement(a, b, scene: str, ra: str, rb: str, alpha: float = 0.01)
        different population variances are involved", Biometrika 34, 1947.
     """
     import numpy as np
-    from scipy import stats
+    from scipy.special import stdtr  # Student's t CDF (scipy.stats imports much more)
 
     ma, va = np.asarray(a.mean, np.float64), np.asarray(a.var_of_mean, np.float64)
     mb, vb = np.asarray(b.mean, np.float64), np.asarray(b.var_of_mean, np.float64)
@@ -427,7 +427,7 @@ def reference_agreement(a, b, scene: str, ra: str, rb: str, alpha: float = 0.01)
     dfa, dfb = max(a.batches - 1, 1), max(b.batches - 1, 1)
     with np.errstate(divide="ignore", invalid="ignore"):
         df = np.where(ok, v ** 2 / (va ** 2 / dfa + vb ** 2 / dfb), 1.0)
-    p = 2.0 * stats.t.sf(np.abs(t), np.maximum(df, 1.0))
+    p = 2.0 * stdtr(np.maximum(df, 1.0), -np.abs(t))
     # zero variance on both sides: equal values agree, different ones cannot
     p[~ok] = np.where(ma[~ok] == mb[~ok], 1.0, 0.0)
     pmin = float(p.min()) if p.size else 1.0
@@ -751,16 +751,22 @@ def cleanup_cache_tmp(p: Plan) -> int:
 
 def write_agreement(p: Plan) -> Path | None:
     """``reference_agreement.csv``: every pair of renderer references of each scene."""
-    import pandas as pd
-
-    from harness.images import read_exr
-    from harness.metrics import Reference
-
     rows = []
     by_scene: dict = {}
     for (sk, rk), rp in p.refs.items():
         if rp.meta:
             by_scene.setdefault(sk, []).append(rp)
+    # unchanged references (a cached rerun): the table is already there
+    inputs = sorted([sk, rp.renderer, rp.meta["mean_sha256"], rp.meta["var_sha256"]]
+                    for sk, rps in by_scene.items() for rp in rps)
+    out = p.run_dir / "reference_agreement.csv"
+    stamp = store.read_json(p.run_dir / ".agreement.json")
+    if stamp and stamp.get("inputs") == inputs and stamp.get("sha256") == store.sha256_file(out):
+        return out
+    import pandas as pd
+
+    from harness.images import read_exr
+    from harness.metrics import Reference
     for sk, rps in sorted(by_scene.items()):
         rps = sorted(rps, key=lambda r: r.renderer)
         for i in range(len(rps)):
@@ -774,7 +780,9 @@ def write_agreement(p: Plan) -> Path | None:
                 rows.append(reference_agreement(refs[0], refs[1], sk, a.renderer, b.renderer))
     if not rows:
         return None
-    return store.write_csv_atomic(p.run_dir / "reference_agreement.csv", pd.DataFrame(rows))
+    store.write_csv_atomic(out, pd.DataFrame(rows))
+    store.write_json_atomic(p.run_dir / ".agreement.json", {"inputs": inputs, "sha256": store.sha256_file(out)})
+    return out
 
 
 def update_timings(p: Plan) -> None:
