@@ -358,3 +358,78 @@ def test_cosine_hemisphere_map_and_frames():
     s, t = coordinate_frames(n)
     np.testing.assert_allclose(np.cross(s, t), n, atol=1e-6)
     np.testing.assert_allclose(np.einsum("ij,ij->i", s, n), 0, atol=1e-6)
+
+
+def _grid_square_obj(path):
+    """[-1,1]^2 at z=0 (normal +z) cut on a non-uniform 4x3 grid: 24 unequal triangles."""
+    xs, ys = [-1, -0.6, 0.1, 0.3, 1], [-1, -0.2, 0.5, 1]
+    lines = [f"v {x} {y} 0" for y in ys for x in xs]
+    nx = len(xs)
+    for j in range(len(ys) - 1):
+        for i in range(nx - 1):
+            a = j * nx + i + 1
+            lines += [f"f {a} {a + 1} {a + nx + 1}", f"f {a} {a + nx + 1} {a + nx}"]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_furnace_with_many_emitter_triangles(tmp_path):
+    # Same closed form as test_furnace_closed_box with each wall an OBJ of 24 unequal
+    # triangles: 144 light triangles go through the binary-search path (a furnace is
+    # blind to the triangle-choice density; see the light-choice test for that).
+    _grid_square_obj(tmp_path / "wall.obj")
+    walls = inward_box(0.5, 1.0)
+    for w in walls:
+        w.update(type="mesh", file="wall.obj")
+    sc = parse_scene({"camera": CAM_INSIDE, "shapes": walls,
+                      "integrator": {"max_depth": 4, "rr_depth": 5}}, "t.yaml", tmp_path)
+    sd = SceneData(sc)
+    assert len(sd.light_tri) == 144 and sd.num_emitters == 6 and not sd.light_uniform
+    img = render(sc, spp=32, seed=9).pixels.astype(np.float64)
+    se = img.std() / np.sqrt(img.size / 3)
+    assert abs(img.mean() - 1.875) < 5 * se + 1e-6, (img.mean(), se)
+
+
+def test_parallel_light_closed_form_with_a_mesh_light(tmp_path):
+    # The parallel-light closed form with the 2x2 light made of 24 unequal triangles:
+    # the mesh-emitter path end to end.  (A wrong triangle choice would bias this by
+    # only ~0.2 % -- MIS leans on BSDF samples here -- so the choice itself is pinned
+    # by test_light_choice_is_uniform_over_emitters_and_area_proportional.)
+    _grid_square_obj(tmp_path / "light.obj")
+    _, expected = _plane_under_light()
+    d = {"camera": {"origin": [0, 0, 0.5], "target": [0, 0, 0], "fov": 2, "resolution": 16},
+         "shapes": [
+             {"type": "rectangle", "to_world": [{"scale": 10}], "material": {"type": "diffuse", "albedo": 0.5}},
+             {"type": "mesh", "file": "light.obj", "to_world": [{"translate": [0, 0, 1]}],
+              "flip_normals": True, "material": {"type": "diffuse", "albedo": 0.0},
+              "emitter": {"radiance": 3.0}}],
+         "integrator": {"max_depth": 2}}
+    sc = parse_scene(d, "t.yaml", tmp_path)
+    img = render(sc, spp=256, seed=4).pixels[..., 0].astype(np.float64)
+    se = img.std() / np.sqrt(img.size)
+    assert abs(img.mean() - expected) < 5 * se + 1e-4 * expected, (img.mean(), expected, se)
+
+
+@pytest.mark.parametrize("mesh_walls", [False, True])
+def test_light_choice_is_uniform_over_emitters_and_area_proportional(tmp_path, mesh_walls):
+    # On a grid of 2^20 light-choice values, triangle t of emitter e is chosen with
+    # frequency (1 / num_emitters) * area_t / area_e up to the grid step (2^-20 per
+    # cdf boundary): the two code paths (comparisons for <= 16 light triangles, binary
+    # search beyond) must both implement it.
+    from harness.renderers.embree.tracer import choose_light_triangle
+
+    walls = inward_box(0.5, 1.0)
+    if mesh_walls:
+        _grid_square_obj(tmp_path / "wall.obj")
+        for w in walls:
+            w.update(type="mesh", file="wall.obj")
+    sd = SceneData(parse_scene({"camera": CAM_INSIDE, "shapes": walls}, "t.yaml", tmp_path))
+    n = 1 << 20
+    k = choose_light_triangle(sd, (np.arange(n) + 0.5).astype(np.float32) / n)
+    freq = np.bincount(k, minlength=len(sd.light_tri)) / n
+    tri = sd.light_tri
+    area = 0.5 * np.linalg.norm(np.cross(sd.e1[tri].astype(float), sd.e2[tri].astype(float)), axis=1)
+    shape_area = np.bincount(sd.shape_of[tri], weights=area)[sd.shape_of[tri]]
+    expected = area / shape_area / sd.num_emitters
+    np.testing.assert_allclose(freq, expected, atol=3.0 / n)
+    # and the density the MIS weights assume matches: pdf_area = 1 / (num_emitters * A_e)
+    np.testing.assert_allclose(sd.pdf_area[tri], 1 / (sd.num_emitters * shape_area), rtol=1e-6)

@@ -118,7 +118,7 @@ class SceneData:
 
         # Emitter sampling: uniform choice of the emitter (as Mitsuba's Scene::sample_emitter),
         # then a triangle in proportion to its area, then a uniform point on it; the area
-        # density over the chosen shape is 1 / A_shape.  cdf_shift holds emitter e's
+        # density over the chosen shape is 1 / A_shape.  light_cdf holds emitter e's
         # normalized cumulative triangle areas shifted by e, so u * num_emitters finds both
         # the emitter (integer part) and the triangle (fraction, reused) in one search.
         self.pdf_area = np.zeros(self.num_triangles, np.float32)
@@ -243,6 +243,31 @@ def _max3(a):
     return np.maximum(np.maximum(a[0], a[1]), a[2])
 
 
+def choose_light_triangle(sd: SceneData, uc: np.ndarray) -> np.ndarray:
+    """Index into ``sd.light_tri`` for light-choice samples ``uc`` in [0, 1).
+
+    The integer part of ``uc * num_emitters`` picks the emitter uniformly (Mitsuba's
+    ``Scene::sample_emitter``), its fraction picks a triangle of that emitter in
+    proportion to area (sample reuse), so the density over the emitter is 1 / A.
+    """
+    n_em = sd.num_emitters
+    if len(sd.light_tri) == 1:
+        return np.zeros(len(uc), np.intp)
+    x = uc.astype(np.float64) * n_em
+    if len(sd.light_cdf) <= 16:
+        # searchsorted(side="right") = number of cdf entries <= x; a few comparisons
+        # beat the binary search's per-call cost on small tables
+        k = np.zeros(len(x), np.intp)
+        for c in sd.light_cdf[:-1]:
+            k += x >= c
+    else:
+        k = np.searchsorted(sd.light_cdf, x, side="right")
+    if n_em > 1:
+        e = np.minimum(x.astype(np.intp), n_em - 1)
+        return np.clip(k, sd.light_start[e], sd.light_end[e] - 1)
+    return np.minimum(k, len(sd.light_tri) - 1)
+
+
 def _retire(out, acc, lane, dead):
     """Write the radiance of ending paths to their output rows (row-wise: faster than 2-D)."""
     rows = lane[dead]
@@ -271,7 +296,6 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
     prev_pdf = np.ones(n, f32)
     max_depth = integrator.max_depth
     rr_depth = integrator.rr_depth
-    n_em = sd.num_emitters
     one_light_tri = len(sd.light_tri) == 1
     depth = 0
     # inf/NaN on lanes that are discarded (invalid light samples, q = 0, deferred
@@ -333,23 +357,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
             uc = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_CHOICE))
             u1 = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_POINT))
             u2 = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_POINT) + 1)
-            if one_light_tri:
-                k = np.zeros(len(uc), np.intp)
-            else:
-                x = uc.astype(np.float64) * n_em
-                if len(sd.light_cdf) <= 16:
-                    # searchsorted(side="right") = number of cdf entries <= x; a few
-                    # comparisons beat the binary search's per-call cost on small tables
-                    k = np.zeros(len(x), np.intp)
-                    for c in sd.light_cdf[:-1]:
-                        k += x >= c
-                else:
-                    k = np.searchsorted(sd.light_cdf, x, side="right")
-                if n_em > 1:
-                    e = np.minimum(x.astype(np.intp), n_em - 1)
-                    k = np.clip(k, sd.light_start[e], sd.light_end[e] - 1)
-                else:
-                    k = np.minimum(k, len(sd.light_tri) - 1)
+            k = choose_light_triangle(sd, uc)
             if sd.light_uniform:
                 LV = sd.light_geom if one_light_tri else np.take(sd.light_geom, k, axis=1)
                 LC = sd.light_const
