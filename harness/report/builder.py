@@ -22,7 +22,9 @@ MAX_GRID_COLUMNS = 5     # spp columns of the image grid (more would not fit a s
 MAX_VIEW_SPP = 1024      # points drawn in one pixel's scatter
 LAG_BLOCK = 16           # pixels per side of the block whose neighbours are paired
 LAG_SAMPLES = 8          # sample indices paired per pixel
+HIGH_DIMS = (10, 11)     # a pair deep in the path (bounce dims): where Halton's large primes correlate
 REPORT_SUBDIR = "report"
+_SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 
 
 def _e(x) -> str:
@@ -521,22 +523,35 @@ class ReportBuilder:
                 self.notes.append(f"sampler view: {lab}: {exc}")
                 continue
             pts, lag = sampler_points(s, spp, width, block)
-            d_pix = _discrepancies(pts)
-            d_lag = _discrepancies(lag)
-            p = plots.sampler_scatter(self.out / f"sampler-{_slug(lab)}.svg", lab, pts, lag, spp, d_pix, d_lag,
-                                      f"dim 0, samples 0–{min(spp, LAG_SAMPLES) - 1}, {block}×{block} px:\npixel x vs. x+1")
+            high = np.asarray(s.sample_2d(np.zeros(spp, np.uint32), np.arange(spp, dtype=np.uint32),
+                                          HIGH_DIMS[0]), dtype=np.float64)
+            d_pix, d_lag, d_high = _discrepancies(pts), _discrepancies(lag), _discrepancies(high)
+            h0, h1 = HIGH_DIMS
+            panels = [
+                dict(points=pts, title=f"pixel 0, dims (0,1), N={spp}", xlabel="u₀", ylabel="u₁", disc=d_pix),
+                dict(points=high, title=f"pixel 0, dims ({h0},{h1}), N={spp}", xlabel=f"u{h0}".translate(_SUB),
+                     ylabel=f"u{h1}".translate(_SUB), disc=d_high),
+                dict(points=lag, title=f"dim 0, samples 0–{min(spp, LAG_SAMPLES) - 1}, {block}×{block} px:\n"
+                     "pixel x vs. x+1", xlabel="u₀ at pixel x", ylabel="u₀ at pixel x+1", disc=d_lag)]
+            p = plots.sampler_scatter(self.out / f"sampler-{_slug(lab)}.svg", lab, panels)
             figs.append(f'<figure class="small"><img src="{self.rel(p)}" alt="{_e(lab)} points"></figure>')
             rows.append(f'<tr><td>{_e(lab)}</td><td><code>{_e(name)}</code> {_e(json.dumps(params) if params else "")}'
                         f'</td><td class="num">{_fmt(d_pix.get("D*"), ".4g")}</td>'
                         f'<td class="num">{_fmt(d_pix.get("L2*"), ".4g")}</td>'
+                        f'<td class="num">{_fmt(d_high.get("D*"), ".4g")}</td>'
+                        f'<td class="num">{_fmt(d_high.get("L2*"), ".4g")}</td>'
                         f'<td class="num">{_fmt(d_lag.get("D*"), ".4g")}</td>'
                         f'<td class="num">{_fmt(d_lag.get("L2*"), ".4g")}</td></tr>')
         table = ('<table class="stats"><thead><tr><th>label</th><th>sampler</th>'
-                 f'<th>D* pixel ({spp} pts)</th><th>L2* pixel</th><th>D* neighbours</th><th>L2* neighbours</th>'
+                 f'<th>D* dims 0,1 ({spp} pts)</th><th>L2* dims 0,1</th>'
+                 f'<th>D* dims {HIGH_DIMS[0]},{HIGH_DIMS[1]}</th><th>L2* dims {HIGH_DIMS[0]},{HIGH_DIMS[1]}</th>'
+                 f'<th>D* neighbours</th><th>L2* neighbours</th>'
                  f'</tr></thead><tbody>{"".join(rows)}</tbody></table>')
         notes = "".join(f"<p class=\"warn\">{_e(n)}</p>" for n in self.notes if n.startswith("sampler view"))
         return ('<p class="caption">Left: the first two dimensions (position inside the pixel) of all N '
-                'samples of pixel 0. Right: dimension 0 of the first samples in horizontally neighbouring '
+                f'samples of pixel 0. Middle: dimensions {HIGH_DIMS[0]} and {HIGH_DIMS[1]} of the same samples, '
+                'deep in the path, where radical inverses in large prime bases correlate unless randomized. '
+                'Right: dimension 0 of the first samples in horizontally neighbouring '
                 'pixels — a sequence reused in every pixel collapses onto the diagonal (the correlation the '
                 '"fixed random sequence" shows as structured error). D*: star discrepancy, L2*: L2-star '
                 'discrepancy (Warnock); lower is more uniform.</p>'

@@ -270,13 +270,15 @@ def _rect(x, y, w, h):
     return Rectangle((x, y), w, h, facecolor="0.85", edgecolor="0.45", lw=0.8, zorder=1)
 
 
-def sampler_scatter(path: Path, label: str, pts: np.ndarray, lag: np.ndarray, spp: int,
-                    d_pix: dict, d_lag: dict, lag_desc: str) -> Path:
-    """Two unit squares: dims (0, 1) inside one pixel, and one dimension across pixels."""
-    fig = _figure(6.0, 3.7)
-    axs = fig.subplots(1, 2)
-    for ax, p, t, d in ((axs[0], pts, f"pixel 0, dims (0,1), N={spp}", d_pix),
-                        (axs[1], lag, lag_desc, d_lag)):
+def sampler_scatter(path: Path, label: str, panels: list[dict]) -> Path:
+    """Unit squares of 2D point sets side by side (the sampler view).
+
+    ``panels``: ``points`` (n, 2), ``title``, ``xlabel``, ``ylabel``, ``disc`` {name: value}.
+    """
+    fig = _figure(2.9 * len(panels) + 0.3, 3.7)
+    axs = np.atleast_1d(fig.subplots(1, len(panels)))
+    for ax, pn in zip(axs, panels):
+        p = pn["points"]
         ax.scatter(p[:, 0], p[:, 1], s=float(np.clip(60.0 / np.sqrt(max(len(p), 1)), 0.6, 8.0)), c="k", lw=0)
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1)
@@ -284,11 +286,9 @@ def sampler_scatter(path: Path, label: str, pts: np.ndarray, lag: np.ndarray, sp
         ax.set_xticks([0, 0.5, 1])
         ax.set_yticks([0, 0.5, 1])
         ax.tick_params(labelsize=7)
-        sub = ", ".join(f"{k} = {v:.4g}" for k, v in d.items() if v is not None)
-        ax.set_title(f"{t}\n{sub}", fontsize=7.5)
-    axs[0].set_xlabel("u₀", fontsize=8)
-    axs[0].set_ylabel("u₁", fontsize=8)
-    axs[1].set_xlabel("u₀ at pixel x", fontsize=8)
-    axs[1].set_ylabel("u₀ at pixel x+1", fontsize=8)
+        sub = ", ".join(f"{k} = {v:.4g}" for k, v in pn["disc"].items() if v is not None)
+        ax.set_title(f"{pn['title']}\n{sub}", fontsize=7.5)
+        ax.set_xlabel(pn["xlabel"], fontsize=8)
+        ax.set_ylabel(pn["ylabel"], fontsize=8)
     fig.suptitle(label, fontsize=10)
     return _save(fig, path)
