@@ -152,9 +152,9 @@ class SceneData:
 
         # Packed per-triangle tables (rows = attributes, columns = triangles): one
         # np.take gathers everything shading needs for a batch of hits.
+        self.normal_t = np.ascontiguousarray(self.normal.T)                       # (3, F)
         self.shade_table = np.ascontiguousarray(np.concatenate(
-            [self.normal.T, self.tan_s.T, self.tan_t.T, self.albedo.T], axis=0),
-            dtype=np.float32)                                                     # (12, F)
+            [self.tan_s.T, self.tan_t.T, self.albedo.T], axis=0), dtype=np.float32)  # (9, F)
         self.le_t = np.ascontiguousarray(self.le.T)                               # (3, F)
         lt = self.light_tri
         self.light_table = np.ascontiguousarray(np.concatenate(
@@ -322,8 +322,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
                 tri, tfar, bu, bv = tri[idx], tfar[idx], bu[idx], bv[idx]
                 lane, pixel, index, prev_pdf = lane[idx], pixel[idx], index[idx], prev_pdf[idx]
                 O, D, beta, acc = (np.take(a, idx, axis=1) for a in (O, D, beta, acc))
-            G = np.take(sd.shade_table, tri, axis=1)
-            ng = G[0:3]
+            ng = np.take(sd.normal_t, tri, axis=1)
             cos_o = -_dot3(ng, D)
             # emitter hit: one-sided; MIS-weighted against NEE except on the camera ray
             em = sd.is_emitter[tri] & (cos_o > 0)
@@ -344,10 +343,11 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
             if max_depth >= 0 and depth + 1 >= max_depth:
                 break
 
+            G = np.take(sd.shade_table, tri, axis=1)    # tangents and albedo
             # the hit point from the ray (the offset below dwarfs its float32 error)
             p = O + D * tfar
             ns = ng * np.copysign(f32(1), cos_o)
-            albedo = G[9:12]
+            albedo = G[6:9]
             if sd.has_checker:
                 albedo = sd.apply_textures(albedo, tri, bu, bv)
             ap = np.abs(p)
@@ -390,7 +390,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
             lx, ly, lz = square_to_cosine_hemisphere(
                 sampler.sample(pixel, index, L.bounce_dim(depth, L.BSDF_DIR)),
                 sampler.sample(pixel, index, L.bounce_dim(depth, L.BSDF_DIR) + 1))
-            D = lx * G[3:6] + ly * G[6:9] + lz * ns
+            D = lx * G[0:3] + ly * G[3:6] + lz * ns
             prev_pdf = lz * INV_PI
             beta = beta * albedo
             O = po
