@@ -67,7 +67,7 @@ def make_run(run_dir: Path, renderers=RENDERERS, sampler_list=SAMPLERS) -> Path:
     import yaml
     from skimage.metrics import structural_similarity
 
-    from harness.metrics import artifacts
+    from harness.metrics import REF_NOISE_MAX_SHARE, artifacts
 
     run_dir = Path(run_dir)
     rows = []
@@ -94,7 +94,8 @@ def make_run(run_dir: Path, renderers=RENDERERS, sampler_list=SAMPLERS) -> Path:
                         ssim=float(structural_similarity(luminance(img), luminance(ref), data_range=1.6)),
                         spectral_flatness=st["spectral_flatness"], lowfreq_ratio=st["lowfreq_ratio"],
                         autocorr_lag1=st["autocorr_lag1"], moran_z=st["moran_z"], peak_score=st["peak_score"],
-                        artifact_flag=st["artifact_flag"], reference_noise_flag=mse < 3 * floor,
+                        artifact_flag=st["artifact_flag"],
+                        reference_noise_flag=floor / mse > REF_NOISE_MAX_SHARE,
                         nan_count=0, render_seconds=0.01, samples_per_second=W * H * spp / 0.01))
     res = pd.DataFrame(rows)
     conv = []
