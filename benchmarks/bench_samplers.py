@@ -10,10 +10,10 @@ the ratios printed.  Workloads:
 * ``one-pixel``: one pixel, 2^20 samples (the same single-sequence task SciPy does).
 
 SciPy draws one sequence of 2^20 points; our samplers also randomize per pixel, so the
-comparison favours SciPy where that costs.  Every figure is a best-of time; SciPy's engines
-are timed between our runs all through the benchmark and their overall best is used, so on
-a shared, loaded machine the ratios compare best cases (conservative for us).  Progress
-goes to stderr, the table to stdout.
+comparison favours SciPy where that costs.  Each row takes ``--repeat`` paired
+measurements (our run, then SciPy's Halton and Sobol' right after) and reports the median
+of the per-pair ratios, which is robust to the load drifting on a shared machine.
+Progress goes to stderr, the table to stdout.
 
 Usage: ``python benchmarks/bench_samplers.py [--repeat 3] [--samplers halton,sobol]``
 """
@@ -80,14 +80,14 @@ def scipy_engine(kind):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--samplers", default="", help="comma-separated names (default: all)")
     args = ap.parse_args(argv)
     want = set(filter(None, args.samplers.split(",")))
     nvals = N_POINTS * N_DIMS
     ref_h, ref_s = scipy_engine("halton"), scipy_engine("sobol")
     ref_s()  # first use loads SciPy's direction-number file; not part of generation
-    rows, th, ts = [], float("inf"), float("inf")
+    rows = []
     for name, params in CONFIGS:
         if want and name not in want:
             continue
@@ -96,21 +96,24 @@ def main(argv=None):
                  ("one-pixel", 1, N_POINTS, False)]
         for wl, npx, spp, batched in loads:
             fn = ours(name, params, npx, spp, batched)
-            t = float("inf")
-            for _ in range(args.repeat):  # SciPy timed between our runs, all run long
-                t = min(t, best_time(fn, 1))
-                th = min(th, best_time(ref_h, 1))
-                ts = min(ts, best_time(ref_s, 1))
-            rows.append((label, wl, t))
-            print(f"  {label} {wl}: {nvals / t / 1e6:.1f} Mvalues/s", file=sys.stderr, flush=True)
-    print(f"2^20 points x {N_DIMS} dims = {nvals} values. Every time is the best of its runs; SciPy "
-          f"was timed between our runs throughout ({args.repeat * len(rows)} times each), so on a "
-          "loaded machine the ratios compare best cases (conservative for us).")
-    print(f"scipy qmc.Halton(scramble=True): {nvals / th / 1e6:.1f} Mvalues/s; "
-          f"scipy qmc.Sobol(scramble=True): {nvals / ts / 1e6:.1f} Mvalues/s")
+            fn()  # warm-up: lazily built tables
+            pairs = []
+            for _ in range(args.repeat):
+                # one paired measurement: ours, then both SciPy engines right after
+                pairs.append((best_time(fn, 1), best_time(ref_h, 1), best_time(ref_s, 1)))
+            t, th, ts = np.array(pairs).T
+            rows.append((label, wl, np.median(t), np.median(th / t), np.median(ts / t),
+                         np.median(th), np.median(ts)))
+            print(f"  {label} {wl}: {nvals / np.median(t) / 1e6:.1f} Mvalues/s", file=sys.stderr, flush=True)
+    th_all = np.median([r[5] for r in rows])
+    ts_all = np.median([r[6] for r in rows])
+    print(f"2^20 points x {N_DIMS} dims = {nvals} values; each row: median over {args.repeat} paired "
+          "runs (ours, then SciPy's two engines), ratio = SciPy time / our time within a pair")
+    print(f"scipy qmc.Halton(scramble=True) ~{nvals / th_all / 1e6:.1f} Mvalues/s, "
+          f"scipy qmc.Sobol(scramble=True) ~{nvals / ts_all / 1e6:.1f} Mvalues/s (medians)")
     print(f"{'sampler':28s} {'workload':11s} {'Mvalues/s':>10s} {'x scipy Halton':>15s} {'x scipy Sobol':>14s}")
-    for label, wl, t in rows:
-        print(f"{label:28s} {wl:11s} {nvals / t / 1e6:10.1f} {th / t:15.2f} {ts / t:14.2f}")
+    for label, wl, t, rh, rs, _, _ in rows:
+        print(f"{label:28s} {wl:11s} {nvals / t / 1e6:10.1f} {rh:15.2f} {rs:14.2f}")
     return 0
 
 
