@@ -40,7 +40,14 @@ def _run(cfg: Path, out: Path, workers: int, report: bool) -> float:
     wall = time.perf_counter() - t0
     if r.returncode != 0:
         sys.exit(f"run failed ({r.returncode}):\n{r.stderr[-3000:]}")
+    import re
+
+    phases = {k: float(v) for k, v in re.findall(r"(assemble|report) ([0-9.]+) s", r.stdout)}
+    _PHASES[(str(out), workers, len(_PHASES))] = phases
     return wall
+
+
+_PHASES: dict = {}
 
 
 def _render_seconds(out: Path, cache: Path) -> tuple[float, float, int, float]:
@@ -93,6 +100,11 @@ def main(argv=None) -> int:
         print(f"{'wall / sum of render times (1 worker)':42s} {overhead:8.2f} {'<= 1.15':>8s}")
         print(f"{'  same, render + metrics time as the base':42s} {overhead_m:8.2f}")
         print(f"{'  (metrics: compute_row seconds, 1 worker)':42s} {metrics:8.1f}")
+        ph = next(iter(_PHASES.values()))
+        if ph:
+            rest = walls[1] - ph.get("assemble", 0.0) - ph.get("report", 0.0)
+            print(f"{'  same, without assemble + report phases':42s} {rest / (rend + ref + metrics):8.2f}"
+                  f"   (assemble {ph.get('assemble', 0):.1f} s, report {ph.get('report', 0):.1f} s)")
         print(f"{'speed-up 2 workers vs 1':42s} {speedup:7.2f}x {'>= 1.7x':>8s}")
         print(f"{'fully cached rerun / first run (2 workers)':42s} {rerun:8.3f} {'<= 0.05':>8s}")
         print(f"(cached rerun {cached:.2f} s; first run {walls[2]:.1f} s; 1 worker {walls[1]:.1f} s)")

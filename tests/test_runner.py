@@ -266,3 +266,28 @@ def test_reference_agreement_statistics():
     # (t with 6 dof has heavy tails, so the Sidak p of one extreme pixel stays ~1e-3)
     assert row2["reject_fraction"] > 0.5 and row2["sidak_global_p"] < 0.01
     assert abs(row2["mean_ratio_r"] - 1 / 1.3) < 3e-3
+
+
+def test_only_builds_only_the_references_it_needs(tmp_path):
+    text = TINY.replace("scenes: [soft-shadow]", "scenes: [soft-shadow, checker-plane]")
+    cfg = write_cfg(tmp_path, text)
+    out = tmp_path / "run"
+    assert run_cli(cfg, "--out", out, "--only", "scene=checker-plane,spp=1") == 0
+    assert sorted(p.name for p in (out / "references").iterdir()) == ["checker-plane"]
+    assert len(rows_by_id(out)) == 4          # 2 samplers x 1 spp x 2 seeds
+
+
+def test_dry_run_estimates_from_measured_rates(tiny_run, capsys):
+    """After a run, --dry-run of more work estimates its time from the measured rate."""
+    tmp, cfg, out = tiny_run
+    timings = json.loads((tmp / "cache" / "timings.json").read_text())
+    rate = next(v for k, v in timings.items() if k.startswith("embree/"))
+    assert rate > 0
+    bigger = write_cfg(tmp, TINY.replace("spp: [1, 4]", "spp: [1, 4, 16]"), name="bigger.yaml")
+    capsys.readouterr()
+    assert main(["run", str(bigger), "--out", str(tmp / "bigger"), "--dry-run"]) == 0
+    text = capsys.readouterr().out
+    # the reference is cached; 16 spp x 2 samplers x 2 seeds x 256 px path samples are new
+    expect = rate * (16 * 16 * (1 + 4 + 16) * 2 * 2)
+    line = next(l for l in text.splitlines() if l.startswith("estimated render time"))
+    assert f"{expect:.3g} s of CPU" in line

@@ -112,7 +112,7 @@ def _print_dry_run(p, cfg, workers, threads, out) -> None:
         con.print("nothing to run: every job's outputs verify (a rerun only re-assembles and reports)")
     elif est is not None:
         par = workers if cfg.executor.kind == "local" else 1
-        con.print(f"estimated render time: {est:.0f} s of CPU, ~{est / par:.0f} s wall "
+        con.print(f"estimated render time: {est:.3g} s of CPU, ~{est / par:.3g} s wall "
                   "(from rates measured by earlier runs with this cache)")
     else:
         con.print("estimated render time: unknown (no earlier run measured these renderers with this cache)")
