@@ -232,11 +232,16 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
     only = only or {}
 
     scenes, scene_hash = {}, {}
-    for sc in cfg.scenes:
+    for i, sc in enumerate(cfg.scenes):
         w, h = cfg.scene_resolution(sc)
         spec = {"path": cfg.scene_path(sc), "resolution": [w, h], "max_depth": sc.max_depth,
                 "rr_depth": sc.rr_depth, "key": sc.key}
-        scene = load_scene(spec["path"], resolution=(w, h), max_depth=sc.max_depth, rr_depth=sc.rr_depth)
+        try:
+            scene = load_scene(spec["path"], resolution=(w, h), max_depth=sc.max_depth,
+                               rr_depth=sc.rr_depth)
+        except UserError as exc:  # name the config entry as well as the scene file's own key
+            raise ConfigError(f"invalid scene: {exc}", file=cfg.where("scenes", i),
+                              key=f"scenes[{i}]") from None
         scenes[sc.key] = (spec, scene)
         scene_hash[sc.key] = scene.content_hash()
 

@@ -176,10 +176,11 @@ def run(args) -> int:
             runner.check_scheduler(cfg.executor.scheduler, key="--scheduler")
         else:
             runner.check_scheduler(cfg.executor.scheduler, file=cfg.where("executor", "scheduler"))
-    _check_run_dir(cfg, run_dir)
     workers, threads = _workers_threads(cfg)
+    # scenes and renderers are loaded here: their errors name the config entry
     p = runner.plan(cfg, run_dir, only=only, threads=threads if cfg.executor.kind == "local"
                     else (cfg.executor.threads or 1))
+    _check_run_dir(cfg, run_dir)
     runner.mark_done(p)
     if args.dry_run:
         _print_dry_run(p, cfg, workers, threads, sys.stdout)
