@@ -1,0 +1,64 @@
+"""Pinned sampler values: the speed work on samplers/ must not change a single bit.
+
+Provenance: the digests below were produced by the samplers at commit 8d63cd4 (before the
+division/hash speed-ups of issues 2 and 4), by the very function in this file.  The inputs
+cover scalar dims (incl. past-table dims 1000, 1024, 5000), ``sample_dims`` and per-lane
+dims, with edge indices 0, 1 and spp-1.  numpy == Dr.Jit is asserted in test_samplers.py,
+so pinning numpy pins both backends.  Exact equality (sha256 of the float32 bytes): the
+contract is bit-identical values, so there is no tolerance.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+import samplers
+
+DIMS = [0, 1, 2, 3, 4, 5, 6, 7, 8, 13, 31, 32, 33, 999, 1000, 1023, 1024, 5000]
+
+PINS = {
+    ('random', '{}', None): "ffd5cf952ec143447630c591f3669837",
+    ('fixed', '{}', None): "255981555896e1b8ec2d2a3d4a3ebbba",
+    ('stratified', '{}', 10): "fe5e9330301230a533c3e9d506da6378",
+    ('stratified', '{}', 64): "1c4890a5e04e2a855ad5c113e70c9314",
+    ('halton', '{"randomization": "none"}', 64): "11b0504529a6bc7dad55500abb43aa2d",
+    ('halton', '{"randomization": "rotation"}', 64): "89b78cda40266cb4892c5ec9a502d54f",
+    ('halton', '{"randomization": "permute"}', 64): "a2f9ed43a8b8a6d631073d26547c0e13",
+    ('halton', '{"randomization": "owen"}', 64): "a4dcaf2e7cb98bf484d3c582f95332eb",
+    ('halton', '{"randomization": "permute"}', None): "2541a2098b1e3f4d46da94ca32dbf645",
+    ('halton', '{"randomization": "owen"}', 1000): "6c68fd0eccda0b3a683c859ebf3eb228",
+    ('halton_fixed', '{}', None): "d438b72f85c28b199213afa6657e88ac",
+    ('sobol', '{}', 64): "0ac9ca8d5c6b787ed233b966f2853253",
+    ('sobol', '{}', 10): "d1dbe1e9652763cc3c70202466b00a7e",
+    ('lattice', '{}', 64): "abc2824bc1edd82a5679bcdfe4e38b57",
+    ('lattice', '{}', 1000): "05d1c810d52b4930fc7e4f5d4111c2d8",
+    ('pmj02', '{}', 64): "57bdc79c7d6c4404a7a5a718fcab8657",
+    ('zsobol', '{"height": 8, "width": 8}', 16): "c62256a393403d9b53a5a69c072ddc60",
+}
+
+
+def digest(name, params, spp):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # sobol/pmj02 warn on non-power-of-two spp
+        s = samplers.create(name, seed=7, spp=spp, **params)
+    rng = np.random.default_rng(123)
+    n = 4099  # not a multiple of any SIMD width or chunk size
+    pixel = rng.integers(0, 64, n).astype(np.uint32)
+    index = rng.integers(0, spp or 4096, n).astype(np.uint32)
+    index[:3] = [0, 1, (spp or 4096) - 1]
+    h = hashlib.sha256()
+    for d in DIMS:
+        h.update(s.sample(pixel, index, d).tobytes())
+    h.update(s.sample_dims(pixel, index, DIMS).tobytes())
+    dl = rng.choice(np.array(DIMS, dtype=np.uint32), n)
+    h.update(s.sample(pixel, index, dl).tobytes())
+    return h.hexdigest()[:32]
+
+
+@pytest.mark.parametrize("name,params,spp", list(PINS))
+def test_values_unchanged(name, params, spp):
+    assert digest(name, json.loads(params), spp) == PINS[(name, params, spp)]
