@@ -805,7 +805,7 @@ def update_timings(p: Plan) -> None:
             a[1] += j["cost"]
     for k, (sec, samples) in acc.items():
         if samples:
-            t[k] = sec / samples
+            t[k] = {"seconds_per_sample": sec / samples, "samples": samples}
     p.cache_dir.mkdir(parents=True, exist_ok=True)
     store.write_json_atomic(path, t)
 
@@ -815,14 +815,20 @@ def estimate_seconds(p: Plan) -> float | None:
     t = store.read_json(p.cache_dir / "timings.json") or {}
     total, known = 0.0, False
     jobs = [j for rp in p.refs.values() for j in rp.todo] + p.render_todo()
+    def entry(v):
+        return (v["seconds_per_sample"], v["samples"]) if isinstance(v, dict) else None
+
     for j in jobs:
         name = j["renderer"]["name"]
-        rate = t.get(f"{name}/{p.scene_hash[j['scene']['key']]}")
-        if rate is None:
-            rates = [v for k, v in t.items() if k.startswith(name + "/")]
-            rate = sum(rates) / len(rates) if rates else None
-        if rate is not None:
-            total += rate * j["cost"]
+        e = entry(t.get(f"{name}/{p.scene_hash[j['scene']['key']]}"))
+        if e is None:
+            # another scene or resolution: the sample-weighted rate of this renderer, in which
+            # big jobs (little per-call overhead) dominate
+            es = [entry(v) for k, v in t.items() if k.startswith(name + "/") and entry(v)]
+            n = sum(x[1] for x in es)
+            e = (sum(x[0] * x[1] for x in es) / n, n) if n else None
+        if e is not None:
+            total += e[0] * j["cost"]
             known = True
     return total if known else None
 

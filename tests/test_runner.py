@@ -281,7 +281,7 @@ def test_dry_run_estimates_from_measured_rates(tiny_run, capsys):
     """After a run, --dry-run of more work estimates its time from the measured rate."""
     tmp, cfg, out = tiny_run
     timings = json.loads((tmp / "cache" / "timings.json").read_text())
-    rate = next(v for k, v in timings.items() if k.startswith("embree/"))
+    rate = next(v["seconds_per_sample"] for k, v in timings.items() if k.startswith("embree/"))
     assert rate > 0
     bigger = write_cfg(tmp, TINY.replace("spp: [1, 4]", "spp: [1, 4, 16]"), name="bigger.yaml")
     capsys.readouterr()
