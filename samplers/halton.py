@@ -224,7 +224,7 @@ class HaltonSampler(Sampler):
         if xp.name == "numpy" and d.size:
             kmax = int(t.ndig[np.minimum(d, self.max_dims - 1)].max())  # fewer masked iterations
         lanes = (nd, xp.gather(MAGIC_M, dc), xp.gather(MAGIC_L, dc), xp.gather(t.inv_bpow, dc))
-        u = self._halton(xp, seed, pixel, index, d, b, nd, xp.gather(t.w0, dc), xp.gather(t.bpow, dc), lanes, kmax)
+        u = self._halton(xp, seed, pixel, index, d, b, nd, None, xp.gather(t.bpow, dc), lanes, kmax)
         pad = hash4(seed ^ _PAD_SALT, d, pixel, index)
         return xp.to_float(xp.where(inside, u, pad))
 
@@ -251,7 +251,16 @@ class HaltonSampler(Sampler):
             if mode == "permute" or mode == "owen":
                 s0 = hash3(seed ^ _SCR_SALT, xp.asuint(dim) if scalar else dim, pixel)
                 s = s0
-                bb1 = b * (b - 1)
+                b1 = b - 1
+                bb1 = b * b1
+            if not scalar and xp.name == "drjit":
+                # a symbolic loop that runs each lane's own n digits: in a renderer all lanes
+                # of a call share the dimension, so dims past the first few (1-2 digits at
+                # usual spp) skip the masked iterations of the unrolled loop (kmax = 6 at spp 64)
+                q, R, s = self._digits_drjit(xp, mode, b, nmask[0], div, q, R,
+                                             s0 if mode in ("permute", "owen") else R,
+                                             b * (b - 1) if mode in ("permute", "owen") else None)
+                kmax = 0
             for k in range(kmax):
                 q2 = div(q)
                 e = q - q2 * b
@@ -262,7 +271,12 @@ class HaltonSampler(Sampler):
                     if mode == "owen":
                         # next node of the digit tree: depends on the whole prefix
                         s_next = mix32(s + (e + 1) * _GOLD)
-                    ra = div(r)
+                    if scalar:
+                        ra = div(r)                   # constant divisor: cheap on numpy
+                    else:
+                        # floor(floor(s b(b-1) / 2^32) / b) == floor(s (b-1) / 2^32): one
+                        # mulhi replaces a per-lane division (same integer)
+                        ra = xp.mulhi(s, b1)
                     x = (ra + 1) * e + (r - ra * b)  # a*e + c, a in [1,b), c in [0,b)
                     e = x - div(x) * b
                 if scalar:
@@ -274,12 +288,13 @@ class HaltonSampler(Sampler):
                     if mode in ("none", "rotation") and xp.name == "numpy" and not q.any():
                         break  # remaining digits are 0 and add nothing: exact early exit
                 else:
+                    # Horner form: after the n active steps R = sum e_k b^(n-1-k), the same
+                    # integer as R + e*w with w = b^(n-1-k), without a per-lane w // b
                     active = nmask[0] > k
-                    R = xp.where(active, R + e * w, R)
+                    R = xp.where(active, R * b + e, R)
                     q = xp.where(active, q2, q)
                     if mode == "owen":
                         s = xp.where(active, s_next, s)
-                    w = div(w)
             if scalar:
                 u = xp.to_u32(xp.div(xp.to_u64(R) << 32, bpow))
             else:
@@ -298,6 +313,33 @@ class HaltonSampler(Sampler):
         if mode == "rotation":
             u = u + hash3(seed ^ _ROT_SALT, xp.asuint(dim) if scalar else dim, pixel)
         return u
+
+    @staticmethod
+    def _digits_drjit(xp, mode, b, n, div, q, R, s0, bb1):
+        """The per-lane digit loop of :meth:`_halton` as a ``drjit.while_loop`` (same values).
+
+        Returns ``(q, R, s)`` after ``n`` (per lane) digit steps.
+        """
+        dr = xp.dr
+        b1 = b - 1
+
+        def body(k, q, R, s):
+            q2 = div(q)
+            e = q - q2 * b
+            if mode in ("permute", "owen"):
+                sk = mix32(s0 ^ ((k + 1) * _DIGIT_SALT)) if mode == "permute" else s
+                r = xp.mulhi(sk, bb1)
+                ra = xp.mulhi(sk, b1)                # == r // b (see _halton)
+                x = (ra + 1) * e + (r - ra * b)
+                if mode == "owen":
+                    s = mix32(s + (e + 1) * _GOLD)    # the unscrambled digit picks the node
+                e = x - div(x) * b
+            return k + 1, q2, R * b + e, s
+
+        k0 = dr.zeros(xp.UInt32, dr.width(q))
+        _, q, R, s = dr.while_loop(state=(k0, q, R, s0), cond=lambda k, q, R, s: k < n, body=body,
+                                   labels=("k", "q", "R", "s"), label="halton_digits")
+        return q, R, s
 
     def _base2_scrambled(self, xp, seed, pixel, index, dim, n):
         """The general digit loop specialised to b = 2 (numpy speed path, same values).
