@@ -67,12 +67,13 @@ class NumpyXP:
 
     @staticmethod
     def div(a, b):
-        """Unsigned ``a // b`` (``b`` > 0, an int or an array)."""
-        return a // b
+        """Unsigned ``a // b`` by a constant ``b > 0`` (per-lane divisors: :func:`udiv_magic`)."""
+        return a // _const_divisor(b)
 
     @staticmethod
     def mod(a, b):
         # ``a - (a // b) * b`` is ~3x faster than numpy's ``%`` on uint32 (libdivide).
+        b = _const_divisor(b)
         return a - (a // b) * b
 
     @staticmethod
@@ -169,19 +170,15 @@ class DrJitXP:
     def is_array(self, x):
         return isinstance(x, self.UInt32)
 
-    # Dr.Jit's LLVM backend pads the last SIMD packet; padded lanes of a *per-lane*
-    # divisor read 0 and raise SIGFPE (observed with drjit 1.5 when N is not a multiple of
-    # the packet width).  Clamping the divisor to >= 1 keeps those lanes harmless.
-    def _divisor(self, b, like):
-        if isinstance(b, (int, np.integer)):
-            return int(b)
-        return self.dr.maximum(b, type(b)(1))
-
+    # Constant divisors only: LLVM turns those into multiplications.  A per-lane divisor
+    # is scalarised (one hardware divide per lane) and, in drjit 1.5's LLVM backend, padded
+    # lanes of the last SIMD packet divide by 0 (SIGFPE when N is not a multiple of the
+    # packet width); :func:`udiv_magic` with precomputed tables avoids both.
     def div(self, a, b):
-        return a // self._divisor(b, a)
+        return a // _const_divisor(b)
 
     def mod(self, a, b):
-        b = self._divisor(b, a)
+        b = _const_divisor(b)
         return a - (a // b) * b
 
     def mulhi(self, a, b):
@@ -212,6 +209,45 @@ class DrJitXP:
 
     def full_like(self, x, value):
         return self.dr.full(self.UInt32, int(value), self.dr.width(x))
+
+
+def _const_divisor(b) -> int:
+    if isinstance(b, (int, np.integer)) and not isinstance(b, bool) and b > 0:
+        return int(b)
+    raise TypeError(f"xp.div/xp.mod take a positive int divisor, got {type(b).__name__}; "
+                    "divide by per-lane values with udiv_magic() and magic_divisor() tables")
+
+
+def magic_divisor(b: int) -> tuple[int, int]:
+    """``(m, l)`` such that :func:`udiv_magic` gives ``q // b`` for every uint32 ``q``.
+
+    ``l = ceil(log2 b)``, ``m = floor(2^32 (2^l - b) / b) + 1`` (both < 2^32): the round-up
+    method of division by invariant integers, exact for ``2 <= b < 2^32`` (Granlund &
+    Montgomery 1994, sec. 4; Warren, Hacker's Delight, 2nd ed., sec. 10-8).  Build uint32
+    tables of ``m`` and ``l`` per divisor and gather them per lane.
+
+    References
+    ----------
+    .. [1] T. Granlund, P. L. Montgomery, "Division by invariant integers using
+       multiplication", PLDI 1994, 61-72.
+    """
+    b = int(b)
+    if not 2 <= b < 2**32:
+        raise ValueError(f"magic_divisor needs 2 <= b < 2**32, got {b}")
+    ell = (b - 1).bit_length()
+    return (2**32 * (2**ell - b)) // b + 1, ell
+
+
+def udiv_magic(xp, q, m, ell):
+    """``q // b`` for uint32 ``q`` and per-lane ``b`` given its :func:`magic_divisor` values.
+
+    ``t = mulhi(q, m)``, ``q // b = (t + ((q - t) >> 1)) >> (l - 1)``; ``(q - t) >> 1`` keeps
+    the sum below 2^32 (no 33-bit intermediate).  For ``b = 2`` (``l = 1``, ``m = 1``) the
+    shift is 0 and the result is ``q >> 1``.  Three integer ops and one high multiply,
+    fully vectorised on both backends.
+    """
+    t = xp.mulhi(q, m)
+    return (t + ((q - t) >> 1)) >> (ell - 1)
 
 
 NUMPY = NumpyXP()

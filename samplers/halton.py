@@ -71,6 +71,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._hash import hash3, hash4, mix32, reverse_bits32
+from ._xp import magic_divisor as _magic_divisor, udiv_magic
 from .base import Sampler, SamplerError, register
 
 N_PRIMES = 1000
@@ -114,21 +115,10 @@ _DIGIT_SALT = 0x1B56C4E9
 _GOLD = 0x9E3779B9
 
 
-def magic_divisor(b: int) -> tuple[int, int]:
-    """``(m, l)`` with ``q // b == (t + ((q - t) >> 1)) >> (l - 1)``, ``t = mulhi(q, m)``.
-
-    Exact for every uint32 ``q`` and ``b >= 2`` (Granlund & Montgomery 1994, round-up
-    method).  Used for per-lane divisors: vector integer division by a per-lane value is
-    scalarised by LLVM (slow in Dr.Jit kernels) and slow in numpy.
-    """
-    ell = (b - 1).bit_length()
-    return (2**32 * (2**ell - b)) // b + 1, ell
-
-
-def udiv_lanes(xp, q, m, ell):
-    """``q // b`` for per-lane ``b`` given its :func:`magic_divisor` arrays."""
-    t = xp.mulhi(q, m)
-    return (t + ((q - t) >> 1)) >> (ell - 1)
+# per-lane division (Granlund-Montgomery magic numbers) lives in the shim; the old names
+# stay importable from here
+magic_divisor = _magic_divisor
+udiv_lanes = udiv_magic
 
 
 def udiv_scaled(xp, num64, den64, inv):
