@@ -166,12 +166,17 @@ class SceneData:
         self.light_uniform = bool(np.all(lt_rows == lt_rows[:, :1]))
         self.light_geom = np.ascontiguousarray(self.light_table[0:9])
         self.light_const = np.ascontiguousarray(self.light_table[9:16, :1])   # (7, 1)
+        self.light_geom_bits = self.light_geom.view(np.uint32)
 
     # -- Embree calls (timed: the benchmark reports the share of wall time inside them)
     def intersect(self, o, d):
         """Closest hits of rays given as (3, N) arrays."""
         o = np.stack((o[0], o[1], o[2]), axis=1)    # (N, 3), faster than a transposed copy
         d = np.stack((d[0], d[1], d[2]), axis=1)
+        return self.intersect_aos(o, d)
+
+    def intersect_aos(self, o, d):
+        """Closest hits of rays given as (N, 3) C-contiguous float32 arrays (Embree's layout)."""
         t0, c0 = time.perf_counter(), time.thread_time()
         r = self.embree.run(o, d, output=1)
         self.embree_seconds += time.perf_counter() - t0
@@ -185,6 +190,10 @@ class SceneData:
         """Occlusion of rays given as (3, N) arrays with lengths ``tfar``."""
         o = np.stack((o[0], o[1], o[2]), axis=1)    # (N, 3), faster than a transposed copy
         d = np.stack((d[0], d[1], d[2]), axis=1)
+        return self.occluded_aos(o, d, tfar)
+
+    def occluded_aos(self, o, d, tfar):
+        """Occlusion of rays given as (N, 3) C-contiguous float32 arrays with lengths ``tfar``."""
         t0, c0 = time.perf_counter(), time.thread_time()
         r = self.embree.run(o, d, dists=tfar, query="OCCLUDED")
         self.embree_seconds += time.perf_counter() - t0
@@ -275,7 +284,48 @@ def _retire(out, acc, lane, dead):
         out[c, rows] = acc[c, dead]
 
 
-def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
+_SIGN = np.uint32(0x80000000)
+
+
+def _flip_to(ng, cos_o):
+    """``ng * sign(cos_o)`` (sign bit of ``cos_o``, as ``copysign``) by one xor per row: exact."""
+    s = cos_o.view(np.uint32) & _SIGN
+    return (ng.view(np.uint32) ^ s).view(np.float32)
+
+
+def _zero_unless(x, ok):
+    """``where(ok, x, 0)`` for float32 ``x`` (NaN/Inf safe) by a bit mask: no mispredicted branches."""
+    m = -(ok.view(np.uint8).astype(np.uint32))
+    return (x.view(np.uint32) & m).view(np.float32)
+
+
+def _light_vertices(sd: SceneData, k: np.ndarray):
+    """Rows 0-8 (v0, e1, e2) of ``sd.light_geom`` for the chosen light triangles ``k``."""
+    g = sd.light_geom
+    nl = g.shape[1]
+    if nl == 1:
+        return g
+    if nl <= 4:
+        # A 9-row gather costs ~6x a bitwise pass: select by xor-telescoping instead,
+        # out = g_0 ^ sum_{1 <= j <= k} (g_{j-1} ^ g_j) = g_k, exact (bit patterns).
+        gb = sd.light_geom_bits
+        out = None
+        for j in range(1, nl):
+            m = -((k >= j).view(np.uint8).astype(np.uint32))
+            step = (gb[:, j - 1:j] ^ gb[:, j:j + 1]) & m
+            out = step if out is None else out ^ step
+        out ^= gb[:, :1]
+        return out.view(np.float32)
+    return np.take(g, k, axis=1)
+
+
+def _aos(a, idx=None):
+    """(3, N) rows -> (N, 3) C-contiguous float32 (Embree's ray layout), optionally at ``idx``."""
+    o = np.stack((a[0], a[1], a[2]), axis=1)
+    return o if idx is None else np.take(o, idx, axis=0)
+
+
+def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, defer_misses=16):
     """Radiance (N, 3) float32 of the paths (pixel, index); NaN/Inf left in place.
 
     Path state is kept as (3, N) arrays (structure of arrays) and compacted after
@@ -296,19 +346,22 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
     prev_pdf = np.ones(n, f32)
     max_depth = integrator.max_depth
     rr_depth = integrator.rr_depth
-    one_light_tri = len(sd.light_tri) == 1
     depth = 0
     # inf/NaN on lanes that are discarded (invalid light samples, q = 0, deferred
     # misses) is expected
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         while len(lane):
-            r = sd.intersect(O, D)
+            r = sd.intersect_aos(_aos(O), _aos(D))
             tri = r["primID"]
             tfar, bu, bv = r["tfar"], r["u"], r["v"]
             hit = tri >= 0
+            # the hit point from the ray (the offset below dwarfs its float32 error);
+            # computed before any compaction, which then moves p instead of O
+            p = D * tfar
+            p += O
             deferred = False
             n_miss = len(hit) - np.count_nonzero(hit)
-            if 0 < n_miss and n_miss * 16 <= len(hit):
+            if 0 < n_miss and n_miss * defer_misses <= len(hit):
                 # Few misses: keep them in the batch (their shading is garbage, masked
                 # out below) and drop them with the end-of-bounce compaction, saving
                 # one full compaction of the path state.
@@ -319,13 +372,17 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
                 if not len(idx):
                     lane = lane[:0]
                     break
-                tri, tfar, bu, bv = tri[idx], tfar[idx], bu[idx], bv[idx]
-                lane, pixel, index, prev_pdf = lane[idx], pixel[idx], index[idx], prev_pdf[idx]
-                O, D, beta, acc = (np.take(a, idx, axis=1) for a in (O, D, beta, acc))
+                tri, tfar = np.take(tri, idx), np.take(tfar, idx)
+                if sd.has_checker:
+                    bu, bv = np.take(bu, idx), np.take(bv, idx)
+                lane, pixel, index, prev_pdf = (np.take(a, idx) for a in (lane, pixel, index, prev_pdf))
+                p, D, beta, acc = (np.take(a, idx, axis=1) for a in (p, D, beta, acc))
+            # np.take converts int32 indices to intp on every call: once here
+            tri = tri.astype(np.intp)
             ng = np.take(sd.normal_t, tri, axis=1)
             cos_o = -_dot3(ng, D)
             # emitter hit: one-sided; MIS-weighted against NEE except on the camera ray
-            em = sd.is_emitter[tri] & (cos_o > 0)
+            em = np.take(sd.is_emitter, tri) & (cos_o > 0)
             if deferred:
                 em &= hit
             ei = np.flatnonzero(em)
@@ -344,14 +401,19 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
                 break
 
             G = np.take(sd.shade_table, tri, axis=1)    # tangents and albedo
-            # the hit point from the ray (the offset below dwarfs its float32 error)
-            p = O + D * tfar
-            ns = ng * np.copysign(f32(1), cos_o)
+            ns = _flip_to(ng, cos_o)
             albedo = G[6:9]
             if sd.has_checker:
                 albedo = sd.apply_textures(albedo, tri, bu, bv)
             ap = np.abs(p)
-            po = p + ns * ((1 + np.maximum(np.maximum(ap[0], ap[1]), ap[2])) * RAY_EPS)
+            m = np.maximum(ap[0], ap[1])
+            np.maximum(m, ap[2], out=m)
+            m += 1
+            m *= RAY_EPS
+            po = ns * m
+            po += p
+            # beta * albedo serves both the NEE contribution and the next throughput
+            beta = beta * albedo
 
             # next-event estimation
             uc = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_CHOICE))
@@ -359,16 +421,22 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
             u2 = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_POINT) + 1)
             k = choose_light_triangle(sd, uc)
             if sd.light_uniform:
-                LV = sd.light_geom if one_light_tri else np.take(sd.light_geom, k, axis=1)
+                LV = _light_vertices(sd, k)
                 LC = sd.light_const
             else:
                 LV = LC = np.take(sd.light_table, k, axis=1)
                 LC = LC[9:16]
             sq = np.sqrt(np.maximum(1 - u1, 0))
-            wv = LV[0:3] + (1 - sq) * LV[3:6] + (u2 * sq) * LV[6:9] - po
+            b1 = 1 - sq
+            sq *= u2
+            wv = LV[3:6] * b1
+            wv += LV[6:9] * sq
+            wv += LV[0:3]
+            wv -= po
             dist2 = _dot3(wv, wv)
             dist = np.sqrt(dist2)
-            wi = wv / dist
+            wi = wv
+            wi /= dist
             cos_l = -_dot3(LC[0:3], wi)
             cos_x = _dot3(ns, wi)
             ok = (cos_l > 0) & (cos_x > 0) & (dist > 0)
@@ -376,26 +444,35 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
                 ok &= hit
             sel = np.flatnonzero(ok)
             if len(sel):
-                blocked = sd.occluded(np.take(po, sel, axis=1), np.take(wi, sel, axis=1),
-                                      dist[sel] * (1 - SHADOW_EPS))
+                dist *= 1 - SHADOW_EPS
+                blocked = sd.occluded_aos(_aos(po, sel), _aos(wi, sel), np.take(dist, sel))
                 ok[sel[blocked]] = False
                 pdf_em = LC[3] * dist2 / cos_l
                 pb = cos_x * INV_PI
-                # f * cos / pdf_em * w_mis with f = albedo / pi (power heuristic)
-                scale = np.where(ok, pb / pdf_em * (pdf_em * pdf_em / (pdf_em * pdf_em + pb * pb)), f32(0))
-                acc += beta * albedo * LC[4:7] * scale
+                # f * cos / pdf_em * w_mis with f = albedo / pi, power heuristic:
+                # (pb / pdf_em) * pdf_em^2 / (pdf_em^2 + pb^2)
+                pdf2 = pdf_em * pdf_em
+                scale = pb / pdf_em * (pdf2 / (pdf2 + pb * pb))
+                scale = _zero_unless(scale, ok)
+                if LC.shape[1] == 1:
+                    for c in range(3):
+                        acc[c] += beta[c] * (scale * LC[4 + c, 0])
+                else:
+                    acc += beta * LC[4:7] * scale
 
             # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
             # mirrored to the incoming side as Mitsuba's twosided BSDF does.
             lx, ly, lz = square_to_cosine_hemisphere(
                 sampler.sample(pixel, index, L.bounce_dim(depth, L.BSDF_DIR)),
                 sampler.sample(pixel, index, L.bounce_dim(depth, L.BSDF_DIR) + 1))
-            D = lx * G[0:3] + ly * G[3:6] + lz * ns
+            D = G[0:3] * lx
+            D += G[3:6] * ly
+            D += ns * lz
             prev_pdf = lz * INV_PI
-            beta = beta * albedo
             O = po
             depth += 1
-            bmax = np.maximum(np.maximum(beta[0], beta[1]), beta[2])
+            bmax = np.maximum(beta[0], beta[1])
+            np.maximum(bmax, beta[2], out=bmax)
             alive = bmax > 0
             if deferred:
                 alive &= hit
@@ -403,11 +480,11 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index):
                 q = np.minimum(bmax, f32(0.95))
                 urr = sampler.sample(pixel, index, L.bounce_dim(depth - 1, L.RUSSIAN_ROULETTE))
                 alive &= urr < q
-                beta = beta / q      # q = 0 only on lanes that die here
+                beta /= q      # q = 0 only on lanes that die here
             if not alive.all():
                 _retire(out, acc, lane, np.flatnonzero(~alive))
                 idx = np.flatnonzero(alive)
-                lane, pixel, index, prev_pdf = lane[idx], pixel[idx], index[idx], prev_pdf[idx]
+                lane, pixel, index, prev_pdf = (np.take(a, idx) for a in (lane, pixel, index, prev_pdf))
                 O, D, beta, acc = (np.take(a, idx, axis=1) for a in (O, D, beta, acc))
         if len(lane):
             out[:, lane] = acc
