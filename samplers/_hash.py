@@ -50,8 +50,44 @@ def hash2(a, b):
     return hash_combine(mix32(a + 0x3C6EF372), b)
 
 
+_REV16 = None
+
+
+def _rev16_table():
+    global _REV16
+    if _REV16 is None:
+        import numpy as np
+
+        v = np.arange(65536, dtype=np.uint32)
+        _REV16 = _reverse_swaps(v) >> 16
+    return _REV16
+
+
 def reverse_bits32(x):
-    """Bit reversal of uint32 values by five swap steps (array-generic)."""
+    """Bit reversal of uint32 values (array-generic).
+
+    numpy: two lookups in a 16-bit reversal table (about 6 array passes instead of 22);
+    Dr.Jit: five swap steps.  Same values.
+    """
+    if type(x).__module__ == "numpy" and getattr(x, "ndim", 0) == 1:
+        import numpy as np
+
+        t = _rev16_table()
+        if x.size > 64 and x.max() < 65536:
+            # small indices (a pixel's samples): the low half alone gives the result
+            out = np.take(t, x.astype(np.intp), mode="clip")
+            out <<= 16
+            return out
+        lo = np.take(t, (x & 0xFFFF).astype(np.intp), mode="clip")
+        hi = np.take(t, (x >> 16).astype(np.intp), mode="clip")
+        lo <<= 16
+        lo |= hi
+        return lo
+    return _reverse_swaps(x)
+
+
+def _reverse_swaps(x):
+    """Bit reversal by five swap steps."""
     x = ((x >> 1) & 0x55555555) | ((x & 0x55555555) << 1)
     x = ((x >> 2) & 0x33333333) | ((x & 0x33333333) << 2)
     x = ((x >> 4) & 0x0F0F0F0F) | ((x & 0x0F0F0F0F) << 4)

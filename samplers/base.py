@@ -67,6 +67,19 @@ def _as_uint_array(x, what: str) -> np.ndarray:
     return a.astype(np.uint32)
 
 
+def _uniform_or_lanes(pixel: np.ndarray) -> np.ndarray:
+    """``pixel[:1]`` when every lane has the same pixel, else ``pixel``.
+
+    Per-pixel hashes are then computed once and broadcast (numpy broadcasting against the
+    index lanes), e.g. 2^20 samples of one pixel.  Values are per-lane functions of
+    (pixel, index, dim), so this cannot change them; the end-point test keeps the check
+    free for the usual chunk that spans many pixels.
+    """
+    if pixel.size > 1 and pixel[0] == pixel[-1] and (pixel == pixel[0]).all():
+        return pixel[:1]
+    return pixel
+
+
 def create(name: str, seed: int = 0, spp: int | None = None, **params) -> "Sampler":
     """Create a sampler by name.
 
@@ -173,7 +186,7 @@ class Sampler:
             for a in range(0, n, _CHUNK):
                 sl = slice(a, a + _CHUNK)
                 d = dim[sl] if isinstance(dim, np.ndarray) else dim
-                out[sl] = self._sample(xp, pixel[sl], index[sl], d)
+                out[sl] = self._sample(xp, _uniform_or_lanes(pixel[sl]), index[sl], d)
             return out.reshape(shape)
         return self._sample(xp, xp.asuint(pixel), xp.asuint(index), dim)
 
@@ -210,7 +223,7 @@ class Sampler:
         out = np.empty((pixel.size, len(dims)), dtype=np.float32)
         for a in range(0, pixel.size, _CHUNK):
             sl = slice(a, a + _CHUNK)
-            for j, v in enumerate(self._sample_dims(xp, pixel[sl], index[sl], dims)):
+            for j, v in enumerate(self._sample_dims(xp, _uniform_or_lanes(pixel[sl]), index[sl], dims)):
                 out[sl, j] = v
         return out.reshape(shape + (len(dims),))
 

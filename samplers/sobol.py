@@ -132,7 +132,10 @@ def _lookup(xp, y, dim):
     T = byte_tables()
     if isinstance(dim, int) and xp.name == "numpy":
         lo, hi = _tables16(dim)
-        return np.take(lo, y & 0xFFFF) ^ np.take(hi, y >> 16)
+        # intp indices + mode="clip": numpy's take skips its index cast and bounds checks
+        out = np.take(lo, (y & 0xFFFF).astype(np.intp), mode="clip")
+        out ^= np.take(hi, (y >> 16).astype(np.intp), mode="clip")
+        return out
     base = xp.asuint(dim) * 1024
     return (xp.gather(T, base + (y & 0xFF)) ^ xp.gather(T, base + (256 + ((y >> 8) & 0xFF)))
             ^ xp.gather(T, base + (512 + ((y >> 16) & 0xFF))) ^ xp.gather(T, base + (768 + (y >> 24))))
@@ -161,7 +164,9 @@ def float_of_reversed(xp, w):
     table entries are multiples of 2^-24 whose sum is < 1, so the float32 sum is exact.
     """
     if xp.name == "numpy":
-        return np.take(_RF_LO, w & 0xFFFF) + np.take(_RF_HI, w >> 16)
+        out = np.take(_RF_LO, (w & 0xFFFF).astype(np.intp), mode="clip")
+        out += np.take(_RF_HI, (w >> 16).astype(np.intp), mode="clip")
+        return out
     return xp.to_float(reverse_bits32(w))
 
 

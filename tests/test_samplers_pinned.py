@@ -62,3 +62,37 @@ def digest(name, params, spp):
 @pytest.mark.parametrize("name,params,spp", list(PINS))
 def test_values_unchanged(name, params, spp):
     assert digest(name, json.loads(params), spp) == PINS[(name, params, spp)]
+
+
+@pytest.mark.parametrize("name,params,spp", list(PINS))
+def test_single_pixel_fast_path_same_values(name, params, spp):
+    # a chunk whose lanes all share one pixel hashes the pixel once (base._uniform_or_lanes);
+    # it must give the per-lane values bit for bit (compared with a batch whose last lane
+    # has another pixel, which takes the per-lane path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = samplers.create(name, seed=3, spp=spp, **json.loads(params))
+    rng = np.random.default_rng(5)
+    n = 5000
+    index = rng.integers(0, spp or 4096, n + 1).astype(np.uint32)
+    same = np.full(n, 17, np.uint32)
+    mixed = np.append(same, np.uint32(18))
+    for d in (0, 1, 2, 7, 1000, 1024):
+        got = s.sample(same, index[:n], d)
+        assert got.shape == (n,)
+        np.testing.assert_array_equal(got, s.sample(mixed, index, d)[:n], err_msg=f"dim {d}")
+    np.testing.assert_array_equal(s.sample_dims(same, index[:n], range(6)),
+                                  s.sample_dims(mixed, index, range(6))[:n])
+
+
+def test_reverse_bits_numpy_paths():
+    # numpy reverses by a 16-bit table (one lookup when all values < 2^16); both must equal
+    # the five-swap definition used by Dr.Jit
+    from samplers._hash import _reverse_swaps, reverse_bits32
+    rng = np.random.default_rng(9)
+    big = rng.integers(0, 2**32, 10000, dtype=np.uint64).astype(np.uint32)
+    big[:4] = [0, 1, 2**31, 2**32 - 1]
+    small = np.arange(65536, dtype=np.uint32)
+    for x in (big, small, small[:10]):
+        np.testing.assert_array_equal(reverse_bits32(x), _reverse_swaps(x))
+    assert reverse_bits32(np.array([1], np.uint32))[0] == 2**31
