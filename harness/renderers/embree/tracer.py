@@ -279,9 +279,10 @@ def choose_light_triangle(sd: SceneData, uc: np.ndarray) -> np.ndarray:
 
 def _retire(out, acc, lane, dead):
     """Write the radiance of ending paths to their output rows (row-wise: faster than 2-D)."""
-    rows = lane[dead]
+    rows = np.take(lane, dead)
     for c in range(3):
-        out[c, rows] = acc[c, dead]
+        # 1-D take + 1-D fancy store: ~2x faster than 2-D fancy indexing on both sides
+        out[c][rows] = np.take(acc[c], dead)
 
 
 _SIGN = np.uint32(0x80000000)
