@@ -97,9 +97,10 @@ def test_sigkill_then_resume(cfg, tmp_path):
 
 
 @pytest.mark.slow
-def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(cfg, tmp_path):
+@pytest.mark.parametrize("workers", [1, 2], ids=["inline", "pool"])
+def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(cfg, tmp_path, workers):
     out = tmp_path / "run"
-    proc = _start(cfg, out)
+    proc = _start(cfg, out, "--workers", str(workers))
     try:
         _wait_rows(proc, out, 6)
         # a second run into the same folder while the first is alive: refused by the lock
