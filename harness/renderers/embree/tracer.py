@@ -48,24 +48,39 @@ def coordinate_frames(n: np.ndarray):
     return s.astype(np.float32), t.astype(np.float32)
 
 
+def _select(m, a, b):
+    """``where(m, a, b)`` for float32 arrays, ``m`` = -(condition) as uint32: exact, branch-free."""
+    ab, bb = a.view(np.uint32), b.view(np.uint32)
+    return (bb ^ ((ab ^ bb) & m)).view(np.float32)
+
+
 def square_to_cosine_hemisphere(u0: np.ndarray, u1: np.ndarray):
     """Concentric disk map [2] lifted to the hemisphere; returns local (x, y, z), pdf z/pi.
 
-    Branch-free: the two wedges of the map are blended with 0/1 weights (exact in
-    float arithmetic), which is several times faster than ``np.where`` on large arrays.
+    Branch-free: the two wedges of the map are chosen by bit masks (exact), which is
+    several times faster than ``np.where`` on random conditions; in-place arithmetic
+    keeps the temporaries few (this runs on every path vertex).
     """
     f32 = np.float32
-    x = 2 * u0 - 1
-    y = 2 * u1 - 1
-    big = (np.abs(x) > np.abs(y)).astype(f32)        # 1: |x| > |y| wedge, phi = pi/4 y/x
-    small = 1 - big
-    r = x * big + y * small                        # products with 0/1 and + 0 are exact
-    other = y * big + x * small
-    t = f32(np.pi / 4) * (other / (r + (r == 0)))    # r = 0 only at the center: t = 0
-    phi = t * big + (f32(np.pi / 2) - t) * small
-    dx = r * np.cos(phi)
-    dy = r * np.sin(phi)
-    z = np.sqrt(np.maximum(1 - dx * dx - dy * dy, f32(0)))
+    x = u0 * f32(2)
+    x -= 1
+    y = u1 * f32(2)
+    y -= 1
+    m = -((np.abs(x) > np.abs(y)).view(np.uint8).astype(np.uint32))  # |x| > |y| wedge
+    r = _select(m, x, y)
+    other = _select(m, y, x)
+    t = other / (r + (r == 0))                     # r = 0 only at the center: t = 0
+    t *= f32(np.pi / 4)
+    phi = _select(m, t, f32(np.pi / 2) - t)        # phi = pi/4 y/x, or pi/2 - pi/4 x/y
+    dx = np.cos(phi)
+    dx *= r
+    dy = np.sin(phi)
+    dy *= r
+    z = dx * dx
+    np.subtract(1, z, out=z)
+    z -= dy * dy
+    np.maximum(z, 0, out=z)
+    np.sqrt(z, out=z)
     return dx, dy, z
 
 
