@@ -136,6 +136,18 @@ def udiv_scaled(xp, num64, den64, inv):
     return xp.to_u32(q)
 
 
+def _prefix_digits(b: int, n: int, lanes: int) -> int:
+    """Digits to tabulate per residue for ``lanes`` indices of one pixel (0: not worth it).
+
+    The table has ``b^K <= lanes / 8`` entries, so building it costs at most 1/8 of the
+    per-lane digit steps it saves.
+    """
+    K, bK = 0, b
+    while K < n and bK * 8 <= lanes:
+        K, bK = K + 1, bK * b
+    return K if K >= 2 else 0
+
+
 _MAGIC = [magic_divisor(int(b)) for b in PRIMES]
 MAGIC_M = np.array([m for m, _ in _MAGIC], dtype=np.uint32)
 MAGIC_L = np.array([l_ for _, l_ in _MAGIC], dtype=np.uint32)
@@ -251,7 +263,23 @@ class HaltonSampler(Sampler):
                                              s0 if mode in ("permute", "owen") else R,
                                              b * (b - 1) if mode in ("permute", "owen") else None)
                 kmax = 0
-            for k in range(kmax):
+            k0 = 0
+            if scalar and xp.name == "numpy" and mode in ("permute", "owen") and pixel.size == 1:
+                K = _prefix_digits(b, kmax, index.size)
+                if K:
+                    # one pixel, many indices: the first K scrambled digits (and, for owen,
+                    # the tree node reached) depend only on index mod b^K, so run those
+                    # digit steps once per residue and gather them per lane
+                    bK = b**K
+                    R_tab, s_tab = self._halton_prefix(xp, b, w, s0, bb1, np.arange(bK, dtype=np.uint32), K)
+                    v = xp.mod(index, bK).astype(np.intp)
+                    q = xp.div(index, bK)
+                    R = np.take(R_tab, v, mode="clip")
+                    if mode == "owen":
+                        s = np.take(s_tab, v, mode="clip")
+                    w = w // bK
+                    k0 = K
+            for k in range(k0, kmax):
                 q2 = div(q)
                 e = q - q2 * b
                 if mode == "permute":
@@ -304,6 +332,28 @@ class HaltonSampler(Sampler):
             u = u + hash3(seed ^ _ROT_SALT, xp.asuint(dim) if scalar else dim, pixel)
         return u
 
+    def _halton_prefix(self, xp, b, w, s0, bb1, v, K):
+        """The first ``K`` digit steps of the numpy scalar loop of :meth:`_halton` over ``v``.
+
+        Returns ``(R, s)`` per entry of ``v``: the digit sum so far and (owen) the node state.
+        """
+        mode = self.randomization
+        q, R, s = v, xp.full_like(v, 0), s0
+        for k in range(K):
+            q2 = q // b
+            e = q - q2 * b
+            if mode == "permute":
+                s = mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))
+            r = xp.mulhi(s, bb1)
+            s_next = mix32(s + (e + 1) * _GOLD) if mode == "owen" else s
+            ra = r // b
+            x = (ra + 1) * e + (r - ra * b)
+            e = x - (x // b) * b
+            R = R + e * w
+            q, s = q2, s_next
+            w = w // b
+        return R, s
+
     @staticmethod
     def _digits_drjit(xp, mode, b, n, div, q, R, s0, bb1):
         """The per-lane digit loop of :meth:`_halton` as a ``drjit.while_loop`` (same values).
@@ -341,7 +391,26 @@ class HaltonSampler(Sampler):
         s0 = hash3(seed ^ _SCR_SALT, xp.asuint(dim), pixel)
         s = s0
         R = xp.full_like(index, 0)
-        for k in range(n):
+        k0 = 0
+        K = _prefix_digits(2, n, index.size) if pixel.size == 1 else 0
+        if K:
+            # one pixel: the first K bits' scrambling depends on index mod 2^K only
+            # (see _halton); tabulate it and gather
+            v = np.arange(1 << K, dtype=np.uint32)
+            R_tab, s_tab = xp.full_like(v, 0), s0
+            for k in range(K):
+                d = (v >> k) & 1
+                if not owen:
+                    s_tab = mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))
+                R_tab |= (d ^ (s_tab >> 31)) << (n - 1 - k)
+                if owen:
+                    s_tab = mix32(s_tab + (d + 1) * _GOLD)
+            vi = (index & ((1 << K) - 1)).astype(np.intp)
+            R = np.take(R_tab, vi, mode="clip")
+            if owen:
+                s = np.take(s_tab, vi, mode="clip")
+            k0 = K
+        for k in range(k0, n):
             d = (index >> k) & 1
             if not owen:
                 s = mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))

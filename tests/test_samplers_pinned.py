@@ -96,3 +96,21 @@ def test_reverse_bits_numpy_paths():
     for x in (big, small, small[:10]):
         np.testing.assert_array_equal(reverse_bits32(x), _reverse_swaps(x))
     assert reverse_bits32(np.array([1], np.uint32))[0] == 2**31
+
+
+@pytest.mark.parametrize("randomization", ["permute", "owen"])
+@pytest.mark.parametrize("spp", [2**20, 1000, None])
+def test_halton_one_pixel_prefix_tables(randomization, spp):
+    # one pixel with many indices tabulates the first digits per residue (halton
+    # _prefix_digits); a chunk-crossing batch (> 32768 lanes) incl. indices >= spp must
+    # equal the per-lane path bit for bit
+    s = samplers.create("halton", seed=4, spp=spp, randomization=randomization)
+    rng = np.random.default_rng(8)
+    n = 40000
+    index = rng.integers(0, 2 * (spp or 2**20), n + 1).astype(np.uint32)
+    index[:3] = [0, 1, 2**32 - 1]
+    same = np.full(n, 3, np.uint32)
+    mixed = np.append(same, np.uint32(4))
+    for d in (0, 1, 2, 5, 40, 999):
+        np.testing.assert_array_equal(s.sample(same, index[:n], d), s.sample(mixed, index, d)[:n],
+                                      err_msg=f"dim {d}")
