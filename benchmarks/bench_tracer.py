@@ -9,18 +9,22 @@ on the same meshes (harness.renderers.mitsuba.scene_dict).  Prints, from one run
     the process (the latter is robust when other jobs share the machine);
 (b) the share of our wall time spent inside embreex calls (single-threaded render,
     so the per-call timers add up to wall time), and raw embreex rays/s when the same
-    recorded rays are replayed through Embree alone.
+    recorded rays are replayed through Embree alone;
+plus the wall-clock speedup of our all-core render over the single-thread one.
+The comparison is repeated ``--runs`` times and medians of the per-run ratios are
+printed (with each run's value), since other jobs may share the machine.
 
 Usage::
 
-    python benchmarks/bench_tracer.py [--resolution 256] [--spp 64] [--repeat 2]
-        [--skip-mitsuba] [--json out.json] [--profile]
+    python benchmarks/bench_tracer.py [--resolution 256] [--spp 64] [--repeat 1]
+        [--runs 3] [--skip-mitsuba] [--json out.json] [--profile]
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -58,27 +62,75 @@ def replay(sd, rounds=3):
     return n, best
 
 
-def bench_mitsuba(scene, spp, repeat):
-    from harness.renderers.mitsuba import load_mitsuba, scene_dict
+class MitsubaBench:
+    """Mitsuba 3 on the same scene, loaded and compiled once, timed warm."""
 
-    mi = load_mitsuba("llvm_ad_rgb")
-    import drjit as dr
-    import numpy as np
+    def __init__(self, scene, spp):
+        from harness.renderers.mitsuba import load_mitsuba, scene_dict
 
-    d = scene_dict(mi, scene, sampler={"type": "independent", "sample_count": spp})
-    msc = mi.load_dict(d)
-    t0 = time.perf_counter()
-    np.asarray(mi.render(msc, spp=spp, seed=0))
-    cold = time.perf_counter() - t0
-    warm = []
-    for i in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        img = mi.render(msc, spp=spp, seed=i + 1)
-        np.asarray(img)  # forces evaluation
-        dr.sync_thread()
-        warm.append((time.perf_counter() - t0, time.process_time() - c0))
-    wall, cpu = min(warm)
-    return cold, wall, cpu, mi.__version__
+        self.mi = load_mitsuba("llvm_ad_rgb")
+        import numpy as np
+
+        self.spp = spp
+        self.scene = self.mi.load_dict(scene_dict(self.mi, scene,
+                                                  sampler={"type": "independent", "sample_count": spp}))
+        t0 = time.perf_counter()
+        np.asarray(self.mi.render(self.scene, spp=spp, seed=0))
+        self.cold = time.perf_counter() - t0
+        self.version = self.mi.__version__
+        self.seed = 0
+
+    def run(self, repeat):
+        """Best (wall, process CPU) of ``repeat`` warm renders."""
+        import drjit as dr
+        import numpy as np
+
+        warm = []
+        for _ in range(repeat):
+            self.seed += 1
+            t0, c0 = time.perf_counter(), time.process_time()
+            img = self.mi.render(self.scene, spp=self.spp, seed=self.seed)
+            np.asarray(img)  # forces evaluation
+            dr.sync_thread()
+            warm.append((time.perf_counter() - t0, time.process_time() - c0))
+        return min(warm)
+
+
+def one_run(scene, args, cores, samples, mitsuba):
+    """All figures of one comparison, ours and Mitsuba back to back."""
+    from harness.renderers import get_renderer
+
+    out = {"load_before": os.getloadavg()[0]}
+    # (a) all cores, as Mitsuba uses them
+    t_all, stats_all = bench_ours(scene, args.spp, args.repeat, threads=cores)
+    out["ours_seconds"] = t_all
+    out["ours_samples_per_s"] = samples / t_all
+    out["ours_rays"] = stats_all["rays"]
+    out["ours_cpu_seconds"] = stats_all["process_cpu_seconds"]
+
+    # (b) single thread: Embree's share of wall time, and the rays replayed raw
+    r1 = get_renderer("embree", threads=1, record_rays=4_000_000)
+    img1 = r1.render(scene, "random", {}, args.spp, 0)
+    st = r1.last_stats
+    out["ours_1thread_seconds"] = img1.render_seconds
+    out["ours_1thread_samples_per_s"] = samples / img1.render_seconds
+    # wall-clock speedup of `cores` threads over one (embreex and large numpy ops release the GIL)
+    out["thread_speedup"] = img1.render_seconds / t_all
+    out["embree_share"] = st["embree_seconds"] / st["render_seconds"]
+    out["embree_cpu_share"] = st["embree_cpu_seconds"] / st["cpu_seconds"]
+    out["ours_rays_per_s_1thread"] = st["rays"] / st["render_seconds"]
+    n, dt = replay(r1.last_scene_data)
+    out["embree_raw_rays_per_s_1thread"] = n / dt
+    out["replayed_rays"] = n
+
+    if mitsuba is not None:
+        warm, cpu = mitsuba.run(args.repeat)
+        out.update(mitsuba_seconds=warm, mitsuba_cpu_seconds=cpu, mitsuba_samples_per_s=samples / warm,
+                   ratio_vs_mitsuba=warm / t_all,
+                   # per CPU-second of the whole process: robust when the machine is shared
+                   cpu_ratio_vs_mitsuba=cpu / out["ours_cpu_seconds"])
+    out["load_after"] = os.getloadavg()[0]
+    return out
 
 
 def main(argv=None) -> int:
@@ -86,7 +138,9 @@ def main(argv=None) -> int:
     ap.add_argument("--resolution", type=int, default=256)
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--max-depth", type=int, default=8)
-    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=1, help="renders per figure and run (best kept)")
+    ap.add_argument("--runs", type=int, default=3,
+                    help="whole comparisons; medians of their ratios are reported (shared machine)")
     ap.add_argument("--skip-mitsuba", action="store_true")
     ap.add_argument("--json", default=None)
     ap.add_argument("--profile", action="store_true",
@@ -101,50 +155,36 @@ def main(argv=None) -> int:
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     out = {"scene": "cornell-box", "resolution": args.resolution, "spp": args.spp,
            "max_depth": args.max_depth, "samples": samples, "cores": cores}
+    mitsuba = None if args.skip_mitsuba else MitsubaBench(scene, args.spp)
+    if mitsuba is not None:
+        out.update(mitsuba_version=mitsuba.version, mitsuba_cold_seconds=mitsuba.cold)
+    runs = [one_run(scene, args, cores, samples, mitsuba) for _ in range(args.runs)]
+    out["runs"] = runs
+    # medians over runs: the machine is shared, each ratio pairs figures from one run
+    for key in runs[0]:
+        out[key] = statistics.median(r[key] for r in runs)
 
-    # (a) all cores, as Mitsuba uses them
-    t_all, stats_all = bench_ours(scene, args.spp, args.repeat, threads=cores)
-    out["ours_seconds"] = t_all
-    out["ours_samples_per_s"] = samples / t_all
-    out["ours_rays"] = stats_all["rays"]
-    out["ours_cpu_seconds"] = stats_all["process_cpu_seconds"]
-
-    # (b) single thread: Embree's share of wall time, and the rays replayed raw
-    r1 = get_renderer("embree", threads=1, record_rays=4_000_000)
-    img1 = r1.render(scene, "random", {}, args.spp, 0)
-    st = r1.last_stats
-    out["ours_1thread_seconds"] = img1.render_seconds
-    out["ours_1thread_samples_per_s"] = samples / img1.render_seconds
-    out["embree_share"] = st["embree_seconds"] / st["render_seconds"]
-    out["embree_cpu_share"] = st["embree_cpu_seconds"] / st["cpu_seconds"]
-    out["ours_rays_per_s_1thread"] = st["rays"] / st["render_seconds"]
-    n, dt = replay(r1.last_scene_data)
-    out["embree_raw_rays_per_s_1thread"] = n / dt
-    out["replayed_rays"] = n
-
-    if not args.skip_mitsuba:
-        cold, warm, cpu, ver = bench_mitsuba(scene, args.spp, args.repeat)
-        out.update(mitsuba_version=ver, mitsuba_cold_seconds=cold, mitsuba_seconds=warm,
-                   mitsuba_cpu_seconds=cpu, mitsuba_samples_per_s=samples / warm,
-                   ratio_vs_mitsuba=warm / t_all,
-                   # per CPU-second of the whole process: robust when the machine is shared
-                   cpu_ratio_vs_mitsuba=cpu / out["ours_cpu_seconds"])
+    def per_run(key, fmt="{:.3f}"):
+        return "[" + ", ".join(fmt.format(r[key]) for r in runs) + "]"
 
     print(f"cornell-box {args.resolution}^2, max_depth {args.max_depth}, {args.spp} spp "
-          f"({samples / 1e6:.2f} M samples), {cores} cores")
-    print(f"  ours (embree, random, {cores} threads): {t_all:7.2f} s  "
+          f"({samples / 1e6:.2f} M samples), {cores} cores; medians of {len(runs)} runs "
+          f"(1-min load {per_run('load_before', '{:.1f}')})")
+    print(f"  ours (embree, random, {cores} threads): {out['ours_seconds']:7.2f} s  "
           f"{out['ours_samples_per_s'] / 1e6:6.3f} M samples/s")
-    if "mitsuba_seconds" in out:
-        print(f"  mitsuba {out['mitsuba_version']} llvm_ad_rgb path:  {out['mitsuba_seconds']:7.2f} s  "
-              f"{out['mitsuba_samples_per_s'] / 1e6:6.3f} M samples/s (cold {cold:.2f} s)")
-        print(f"  (a) ours / mitsuba samples per second: {out['ratio_vs_mitsuba']:.3f} (wall); "
-              f"{out['cpu_ratio_vs_mitsuba']:.3f} per CPU-second (ours {out['ours_cpu_seconds']:.2f} s, "
-              f"mitsuba {cpu:.2f} s CPU)")
-    print(f"  ours single-thread: {img1.render_seconds:.2f} s, "
-          f"{out['ours_rays_per_s_1thread'] / 1e6:.2f} M rays/s overall")
+    if mitsuba is not None:
+        print(f"  mitsuba {mitsuba.version} llvm_ad_rgb path:  {out['mitsuba_seconds']:7.2f} s  "
+              f"{out['mitsuba_samples_per_s'] / 1e6:6.3f} M samples/s (cold {mitsuba.cold:.2f} s)")
+        print(f"  (a) ours / mitsuba samples per second: {out['ratio_vs_mitsuba']:.3f} (wall, "
+              f"{cores} threads each) {per_run('ratio_vs_mitsuba')}; {out['cpu_ratio_vs_mitsuba']:.3f} "
+              f"per CPU-second {per_run('cpu_ratio_vs_mitsuba')} (ours {out['ours_cpu_seconds']:.2f} s, "
+              f"mitsuba {out['mitsuba_cpu_seconds']:.2f} s CPU)")
+    print(f"  ours single-thread: {out['ours_1thread_seconds']:.2f} s, "
+          f"{out['ours_rays_per_s_1thread'] / 1e6:.2f} M rays/s overall; {cores} threads are "
+          f"{out['thread_speedup']:.2f}x faster {per_run('thread_speedup', '{:.2f}')}")
     print(f"  (b) share of wall time inside embreex: {out['embree_share']:.1%} "
-          f"(of CPU time: {out['embree_cpu_share']:.1%}); "
-          f"raw embreex on {n / 1e6:.1f} M recorded rays: "
+          f"(of CPU time: {out['embree_cpu_share']:.1%}) {per_run('embree_cpu_share', '{:.1%}')}; "
+          f"raw embreex on {out['replayed_rays'] / 1e6:.1f} M recorded rays: "
           f"{out['embree_raw_rays_per_s_1thread'] / 1e6:.2f} M rays/s (1 thread)")
     if args.profile:
         from pyinstrument import Profiler
