@@ -43,6 +43,11 @@ CONFIGS = [
 ]
 
 
+# (label, pixels, spp, through sample_dims?): every workload is 2^20 points x N_DIMS dims
+WORKLOADS = [("pixels", 4096, 256, False), ("pixels+dims", 4096, 256, True),
+             ("one-pixel", 1, N_POINTS, False)]
+
+
 def best_time(fn, repeat: int) -> float:
     best = float("inf")
     for _ in range(repeat):
@@ -92,9 +97,7 @@ def main(argv=None):
         if want and name not in want:
             continue
         label = name + ("(" + ",".join(f"{v}" for v in params.values()) + ")" if params else "")
-        loads = [("pixels", 4096, 256, False), ("pixels+dims", 4096, 256, True),
-                 ("one-pixel", 1, N_POINTS, False)]
-        for wl, npx, spp, batched in loads:
+        for wl, npx, spp, batched in WORKLOADS:
             fn = ours(name, params, npx, spp, batched)
             fn()  # warm-up: lazily built tables
             pairs = []
@@ -109,6 +112,12 @@ def main(argv=None):
     ts_all = np.median([r[6] for r in rows])
     print(f"2^20 points x {N_DIMS} dims = {nvals} values; each row: median over {args.repeat} paired "
           "runs (ours, then SciPy's two engines), ratio = SciPy time / our time within a pair")
+    print("workloads (each 2^20 points x 8 dims; SciPy always draws one 2^20-point sequence):")
+    for wl, npx, spp, batched in WORKLOADS:
+        how = "one sample_dims(pixel, index, range(8)) call" if batched else "8 sample(pixel, index, d) calls"
+        print(f"  {wl:11s} = {npx} pixel{'s' if npx > 1 else ''} x {spp} spp, {how}")
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end "
+          "(shared machine: ratios are paired within a run, absolute rates drift)")
     print(f"scipy qmc.Halton(scramble=True) ~{nvals / th_all / 1e6:.1f} Mvalues/s, "
           f"scipy qmc.Sobol(scramble=True) ~{nvals / ts_all / 1e6:.1f} Mvalues/s (medians)")
     print(f"{'sampler':28s} {'workload':11s} {'Mvalues/s':>10s} {'x scipy Halton':>15s} {'x scipy Sobol':>14s}")
