@@ -452,7 +452,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, defer_
             dist2 = _dot3(wv, wv)
             dist = np.sqrt(dist2)
             wi = wv
-            wi /= dist
+            wi *= 1 / dist
             cos_l = -_dot3(LC[0:3], wi)
             cos_x = _dot3(ns, wi)
             ok = (cos_l > 0) & (cos_x > 0) & (dist > 0)
@@ -463,12 +463,15 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, defer_
                 dist *= 1 - SHADOW_EPS
                 blocked = sd.occluded_aos(_aos(po, sel), _aos(wi, sel), np.take(dist, sel))
                 ok[sel[blocked]] = False
-                pdf_em = LC[3] * dist2 / cos_l
+                pdf_em = dist2 * LC[3]
+                pdf_em /= cos_l
                 pb = cos_x * INV_PI
                 # f * cos / pdf_em * w_mis with f = albedo / pi, power heuristic:
-                # (pb / pdf_em) * pdf_em^2 / (pdf_em^2 + pb^2)
-                pdf2 = pdf_em * pdf_em
-                scale = pb / pdf_em * (pdf2 / (pdf2 + pb * pb))
+                # (pb / pdf_em) * pdf_em^2 / (pdf_em^2 + pb^2) = pb pdf_em / (pdf_em^2 + pb^2)
+                den = pdf_em * pdf_em
+                den += pb * pb
+                scale = pb * pdf_em
+                scale /= den
                 scale = _zero_unless(scale, ok)
                 if LC.shape[1] == 1:
                     for c in range(3):
