@@ -279,11 +279,10 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
         for r in cfg.renderers:
             if selected(scene=sc.key, renderer=r.key):
                 needed.add(ref_for[(sc.key, r.key)])
-    # agreement needs each renderer's own reference of the selected scenes
+    # agreement needs each (selected) renderer's own reference of the selected scenes
     if rcfg.agreement and rcfg.renderer is None and len(cfg.renderers) > 1:
         for sc in cfg.scenes:
-            if selected(scene=sc.key):
-                needed.update((sc.key, r.key) for r in cfg.renderers)
+            needed.update((sc.key, r.key) for r in cfg.renderers if selected(scene=sc.key, renderer=r.key))
 
     for sk, rk in sorted(needed):
         spec, scene = scenes[sk]
