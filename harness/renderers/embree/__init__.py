@@ -27,7 +27,8 @@ from .tracer import SceneData, trace_chunk
 
 __all__ = ["EmbreeRenderer", "layout"]
 
-TRACER_VERSION = "1"
+# bumped whenever images change bit-wise (reference caches key on it): 2 = fewer-op shading
+TRACER_VERSION = "2"
 
 
 @functools.lru_cache(maxsize=1)
