@@ -139,11 +139,11 @@ def udiv_scaled(xp, num64, den64, inv):
 def _prefix_digits(b: int, n: int, lanes: int) -> int:
     """Digits to tabulate per residue for ``lanes`` indices of one pixel (0: not worth it).
 
-    The table has ``b^K <= lanes / 8`` entries, so building it costs at most 1/8 of the
-    per-lane digit steps it saves.
+    The table has ``b^K <= lanes / 2`` entries; built level by level it costs about
+    ``2 b^K`` digit steps, at most one per lane, and saves ``K`` per lane.
     """
     K, bK = 0, b
-    while K < n and bK * 8 <= lanes:
+    while K < n and bK * 2 <= lanes:
         K, bK = K + 1, bK * b
     return K if K >= 2 else 0
 
@@ -333,26 +333,30 @@ class HaltonSampler(Sampler):
         return u
 
     def _halton_prefix(self, xp, b, w, s0, bb1, v, K):
-        """The first ``K`` digit steps of the numpy scalar loop of :meth:`_halton` over ``v``.
+        """The first ``K`` digit steps of the numpy scalar loop of :meth:`_halton`, tabulated.
 
-        Returns ``(R, s)`` per entry of ``v``: the digit sum so far and (owen) the node state.
+        Returns ``(R, s)`` for every residue ``v = index mod b^K`` (``v`` is unused beyond
+        its size): the digit sum so far and (owen) the tree node reached.  Built level by
+        level: the entry ``e b^k + u`` of level ``k + 1`` extends residue ``u`` by digit ``e``,
+        so the table costs about ``b^K b/(b-1)`` digit steps rather than ``K b^K``.
         """
-        mode = self.randomization
-        q, R, s = v, xp.full_like(v, 0), s0
+        owen = self.randomization == "owen"
+        R = np.zeros(1, np.uint32)
+        st = np.asarray(s0, dtype=np.uint32).reshape(1)
+        digits = np.arange(b, dtype=np.uint32)[:, None]        # digit k of the new entries
         for k in range(K):
-            q2 = q // b
-            e = q - q2 * b
-            if mode == "permute":
-                s = mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))
-            r = xp.mulhi(s, bb1)
-            s_next = mix32(s + (e + 1) * _GOLD) if mode == "owen" else s
+            sk = st if owen else mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))
+            r = xp.mulhi(sk, bb1)
             ra = r // b
-            x = (ra + 1) * e + (r - ra * b)
+            x = (ra + 1) * digits + (r - ra * b)               # (b, b^k)
             e = x - (x // b) * b
-            R = R + e * w
-            q, s = q2, s_next
+            R = (R + e * np.uint32(w)).reshape(-1)
+            if owen:
+                st = mix32(st + (digits + 1) * _GOLD).reshape(-1)
             w = w // b
-        return R, s
+        if not owen:
+            st = np.broadcast_to(st, R.shape)
+        return R, st
 
     @staticmethod
     def _digits_drjit(xp, mode, b, n, div, q, R, s0, bb1):
@@ -396,15 +400,15 @@ class HaltonSampler(Sampler):
         if K:
             # one pixel: the first K bits' scrambling depends on index mod 2^K only
             # (see _halton); tabulate it and gather
-            v = np.arange(1 << K, dtype=np.uint32)
-            R_tab, s_tab = xp.full_like(v, 0), s0
+            # level by level: entry d 2^k + u extends residue u by bit d
+            R_tab = np.zeros(1, np.uint32)
+            s_tab = np.asarray(s0, dtype=np.uint32).reshape(1)
+            bits = np.arange(2, dtype=np.uint32)[:, None]
             for k in range(K):
-                d = (v >> k) & 1
-                if not owen:
-                    s_tab = mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))
-                R_tab |= (d ^ (s_tab >> 31)) << (n - 1 - k)
+                sk = s_tab if owen else mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))
+                R_tab = (R_tab | ((bits ^ (sk >> 31)) << (n - 1 - k))).reshape(-1)
                 if owen:
-                    s_tab = mix32(s_tab + (d + 1) * _GOLD)
+                    s_tab = mix32(s_tab + (bits + 1) * _GOLD).reshape(-1)
             vi = (index & ((1 << K) - 1)).astype(np.intp)
             R = np.take(R_tab, vi, mode="clip")
             if owen:
