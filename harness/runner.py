@@ -490,30 +490,85 @@ class InlineExecutor:
 
 
 class LocalExecutor:
-    """A pool of worker processes (``spawn``: no forked Dr.Jit/Embree thread state)."""
+    """Worker processes (``spawn``: no forked Dr.Jit/Embree thread state), one job each.
 
-    def __init__(self, workers: int, threads: int):
+    Each worker is a one-process pool and this class decides which job goes where.
+    Jobs of the renderers in ``exclusive`` (Mitsuba) run *alone*: on the first worker,
+    only while no other job runs.  Measured on the 2-core CI sandbox (32x32 jobs,
+    1 thread each): two processes rendering with Dr.Jit's LLVM backend at once each
+    take ~1.8x as long (1.1x throughput), and a Dr.Jit process slows its neighbours'
+    jobs about as much, while embree jobs scale to ~1.65x on 2 workers; at these
+    image sizes more Dr.Jit threads per render are slower, not faster.  So the other
+    jobs run in parallel and Mitsuba's one at a time.
+    """
+
+    def __init__(self, workers: int, threads: int, exclusive=("mitsuba",)):
         self.workers, self.threads = workers, threads
-        self._pool = None
+        self.exclusive = set(exclusive)
+        self._pools: list = [None] * workers
+        self._busy: list = [None] * workers     # (real future, proxy future, exclusive?) per worker
+        self._queue: list = []                  # (proxy future, job), in submission order
 
-    def _get(self):
-        if self._pool is None:
+    def _pool(self, i):
+        if self._pools[i] is None:
             import multiprocessing as mp
             from concurrent.futures import ProcessPoolExecutor
 
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
-                                             initializer=worker_init, initargs=(self.threads,))
-        return self._pool
+            self._pools[i] = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"),
+                                                 initializer=worker_init, initargs=(self.threads,))
+        return self._pools[i]
+
+    def _is_exclusive(self, job) -> bool:
+        return job["renderer"]["name"] in self.exclusive
+
+    def _dispatch(self):
+        if any(b is not None and b[2] for b in self._busy):
+            return  # an exclusive job runs alone
+        for i in range(self.workers):
+            if self._busy[i] is not None:
+                continue
+            pick = next((k for k, (_, j) in enumerate(self._queue) if not self._is_exclusive(j)), None)
+            if pick is None:
+                break
+            proxy, job = self._queue.pop(pick)
+            self._busy[i] = (self._pool(i).submit(execute, job), proxy, False)
+        if all(b is None for b in self._busy) and self._queue:
+            proxy, job = self._queue.pop(0)  # only exclusive jobs are left queued
+            self._busy[0] = (self._pool(0).submit(execute, job), proxy, True)
 
     def submit(self, job):
-        return self._get().submit(execute, job)
+        from concurrent.futures import Future
 
-    @staticmethod
-    def wait_any(futures):
-        from concurrent.futures import FIRST_COMPLETED, wait
+        proxy = Future()
+        # queued only: wait_any dispatches, so it chooses among all jobs submitted so far
+        self._queue.append((proxy, job))
+        return proxy
 
-        done, _ = wait(futures, timeout=0.5, return_when=FIRST_COMPLETED)
-        return done
+    def wait_any(self, futures):
+        from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, wait
+
+        self._dispatch()
+        real = [b[0] for b in self._busy if b is not None]
+        if not real:
+            return set()
+        done, _ = wait(real, timeout=0.5, return_when=FIRST_COMPLETED)
+        out = set()
+        for i, b in enumerate(self._busy):
+            if b is None or b[0] not in done:
+                continue
+            fut, proxy, _ = b
+            self._busy[i] = None
+            exc = fut.exception()
+            if exc is not None:
+                proxy.set_exception(exc)
+                if isinstance(exc, BrokenExecutor):  # the worker died: a fresh one next time
+                    self._pools[i].shutdown(wait=False, cancel_futures=True)
+                    self._pools[i] = None
+            else:
+                proxy.set_result(fut.result())
+            out.add(proxy)
+        self._dispatch()
+        return out
 
     @staticmethod
     def outcome(fut):
@@ -521,18 +576,21 @@ class LocalExecutor:
         return (None, exc) if exc else (fut.result(), None)
 
     def close(self, kill: bool = False):
-        if self._pool is None:
-            return
-        if kill:
-            for proc in list(getattr(self._pool, "_processes", {}).values()):
-                try:
-                    proc.terminate()
-                except Exception:  # noqa: BLE001 - already gone
-                    pass
-            self._pool.shutdown(wait=True, cancel_futures=True)
-        else:
-            self._pool.shutdown(wait=True)
-        self._pool = None
+        self._queue.clear()
+        for i, pool in enumerate(self._pools):
+            if pool is None:
+                continue
+            if kill:
+                for proc in list(getattr(pool, "_processes", {}).values()):
+                    try:
+                        proc.terminate()
+                    except Exception:  # noqa: BLE001 - already gone
+                        pass
+                pool.shutdown(wait=True, cancel_futures=True)
+            else:
+                pool.shutdown(wait=True)
+            self._pools[i] = None
+        self._busy = [None] * self.workers
 
 
 class DaskExecutor:

@@ -291,3 +291,41 @@ def test_dry_run_estimates_from_measured_rates(tiny_run, capsys):
     expect = rate * (16 * 16 * (1 + 4 + 16) * 2 * 2)
     line = next(l for l in text.splitlines() if l.startswith("estimated render time"))
     assert f"{expect:.3g} s of CPU" in line
+
+
+def test_local_executor_runs_mitsuba_jobs_alone():
+    """Dispatch policy: embree jobs fill the workers; a Mitsuba job starts only when all
+    workers are idle and nothing else starts while it runs (see LocalExecutor)."""
+    from concurrent.futures import Future
+
+    from harness.runner import LocalExecutor
+
+    started = []
+
+    class FakePool:
+        def submit(self, fn, job):
+            f = Future()
+            started.append((job["id"], f))
+            return f
+
+    ex = LocalExecutor(2, 1)
+    ex._pool = lambda i: FakePool()
+    jobs = [{"id": n, "renderer": {"name": r}} for n, r in
+            [("m1", "mitsuba"), ("e1", "embree"), ("e2", "embree"), ("e3", "embree"), ("m2", "mitsuba")]]
+    proxies = {j["id"]: ex.submit(j) for j in jobs}
+    assert started == []                     # submit only queues
+    ex.wait_any([])                          # nothing finished yet; dispatches
+
+    def finish(jid):
+        next(f for i, f in started if i == jid).set_result({"id": jid})
+        return {p for p in ex.wait_any(list(proxies.values()))}
+
+    assert [i for i, _ in started] == ["e1", "e2"]
+    assert finish("e1") == {proxies["e1"]} and [i for i, _ in started] == ["e1", "e2", "e3"]
+    finish("e2")
+    assert [i for i, _ in started] == ["e1", "e2", "e3"]        # m1 waits for e3
+    finish("e3")
+    assert [i for i, _ in started] == ["e1", "e2", "e3", "m1"]  # alone now
+    finish("m1")
+    assert [i for i, _ in started][-1] == "m2"
+    assert ex.outcome(proxies["e1"]) == ({"id": "e1"}, None)

@@ -38,7 +38,8 @@ def test_both_renderers_and_reference_agreement(tmp_path):
     cfg = tmp_path / "both.yaml"
     cfg.write_text(CFG.format(cache=tmp_path / "cache"))
     out = tmp_path / "run"
-    assert main(["run", str(cfg), "--out", str(out), "--no-report", "--quiet", "--workers", "1"]) == 0
+    # 2 workers: the pool with Mitsuba jobs scheduled one at a time beside embree jobs
+    assert main(["run", str(cfg), "--out", str(out), "--no-report", "--quiet", "--workers", "2"]) == 0
     df = pd.read_csv(out / "results.csv")
     # embree: 2 shared samplers; mitsuba: 2 shared + 1 native; x 2 spp x 1 seed
     assert len(df) == (2 + 3) * 2
