@@ -433,3 +433,25 @@ def test_light_choice_is_uniform_over_emitters_and_area_proportional(tmp_path, m
     np.testing.assert_allclose(freq, expected, atol=3.0 / n)
     # and the density the MIS weights assume matches: pdf_area = 1 / (num_emitters * A_e)
     np.testing.assert_allclose(sd.pdf_area[tri], 1 / (sd.num_emitters * shape_area), rtol=1e-6)
+
+
+@pytest.mark.parametrize("n_tri", [1, 2, 3, 4, 5, 9])
+def test_light_vertex_select_equals_gather(n_tri):
+    """The xor-telescoping light-corner select (used for <= 4 light triangles) must be
+    bit-identical to a plain gather; exactness is the property (no tolerance)."""
+    from harness.renderers.embree.tracer import _light_vertices
+
+    rng = np.random.default_rng(n_tri)
+
+    class _SD:  # the two attributes _light_vertices reads
+        pass
+
+    sd = _SD()
+    sd.light_geom = np.ascontiguousarray(rng.normal(size=(9, n_tri)).astype(np.float32))
+    sd.light_geom_bits = sd.light_geom.view(np.uint32)
+    k = rng.integers(0, n_tri, size=1000).astype(np.intp)
+    got = _light_vertices(sd, k)
+    want = np.take(sd.light_geom, k, axis=1)
+    if n_tri == 1:  # a single light triangle is returned as a broadcastable column
+        want = sd.light_geom
+    assert np.array_equal(got.view(np.uint32), want.view(np.uint32))

@@ -184,12 +184,6 @@ class SceneData:
         self.light_geom_bits = self.light_geom.view(np.uint32)
 
     # -- Embree calls (timed: the benchmark reports the share of wall time inside them)
-    def intersect(self, o, d):
-        """Closest hits of rays given as (3, N) arrays."""
-        o = np.stack((o[0], o[1], o[2]), axis=1)    # (N, 3), faster than a transposed copy
-        d = np.stack((d[0], d[1], d[2]), axis=1)
-        return self.intersect_aos(o, d)
-
     def intersect_aos(self, o, d):
         """Closest hits of rays given as (N, 3) C-contiguous float32 arrays (Embree's layout)."""
         t0, c0 = time.perf_counter(), time.thread_time()
@@ -200,12 +194,6 @@ class SceneData:
         if self.record_budget > 0:
             self._record("INTERSECT", o, d, None)
         return r
-
-    def occluded(self, o, d, tfar):
-        """Occlusion of rays given as (3, N) arrays with lengths ``tfar``."""
-        o = np.stack((o[0], o[1], o[2]), axis=1)    # (N, 3), faster than a transposed copy
-        d = np.stack((d[0], d[1], d[2]), axis=1)
-        return self.occluded_aos(o, d, tfar)
 
     def occluded_aos(self, o, d, tfar):
         """Occlusion of rays given as (N, 3) C-contiguous float32 arrays with lengths ``tfar``."""
