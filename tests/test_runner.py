@@ -329,3 +329,20 @@ def test_local_executor_runs_mitsuba_jobs_alone():
     finish("m1")
     assert [i for i, _ in started][-1] == "m2"
     assert ex.outcome(proxies["e1"]) == ({"id": "e1"}, None)
+
+
+def test_overwrite_empties_another_configs_run_folder(tmp_path, capsys):
+    cfg = write_cfg(tmp_path)
+    out = tmp_path / "run"
+    assert run_cli(cfg, "--out", out, "--only", "spp=1") == 0
+    other = write_cfg(tmp_path, TINY.replace("seeds: 2", "seeds: 1"), name="other.yaml")
+    assert run_cli(other, "--out", out) == 2                       # refused without --overwrite
+    assert run_cli(other, "--out", out, "--overwrite") == 0
+    rows = rows_by_id(out)
+    assert len(rows) == 4 and all(k.endswith("seed0") for k in rows)  # only the new config's jobs
+    # a folder that is not a run folder is never emptied
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    (plain / "keep.txt").write_text("x")
+    assert run_cli(other, "--out", plain, "--overwrite") == 2
+    assert (plain / "keep.txt").read_text() == "x"

@@ -24,6 +24,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--only", metavar="K=V,...",
                         help="run a subset: scene=,renderer=,sampler=,spp=,seed= (repeat a key for several)")
     parser.add_argument("--no-report", action="store_true", help="skip the HTML report")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="empty an existing run folder of another config first (only a samplerbench run folder)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
@@ -49,19 +51,23 @@ def _resolve(args):
     return cfg, run_dir.expanduser().resolve()
 
 
-def _check_run_dir(cfg, run_dir: Path) -> None:
+def _check_run_dir(cfg, run_dir: Path, overwrite: bool = False) -> bool:
+    """Refuse folders that are not this config's run folder; True if it must be emptied."""
     from harness import UserError
     from harness.store import read_json
 
     if run_dir.exists() and not run_dir.is_dir():
         raise UserError("run folder path exists and is not a folder", file=str(run_dir))
     info = read_json(run_dir / "run.json")
+    if info and info.get("config_hash") != cfg.content_hash() and overwrite:
+        return True
     if info and info.get("config_hash") != cfg.content_hash():
         raise UserError("run folder holds results of a different config; choose another --out "
-                        "(or delete the folder)", file=str(run_dir))
+                        "(or --overwrite to empty it)", file=str(run_dir))
     if run_dir.is_dir() and not info and any(p.name not in (".lock",) for p in run_dir.iterdir()):
         raise UserError("folder is not empty and is not a samplerbench run folder; choose another --out",
                         file=str(run_dir))
+    return False
 
 
 def _workers_threads(cfg) -> tuple[int, int]:
@@ -180,7 +186,7 @@ def run(args) -> int:
     # scenes and renderers are loaded here: their errors name the config entry
     p = runner.plan(cfg, run_dir, only=only, threads=threads if cfg.executor.kind == "local"
                     else (cfg.executor.threads or 1))
-    _check_run_dir(cfg, run_dir)
+    empty_first = _check_run_dir(cfg, run_dir, overwrite=getattr(args, "overwrite", False))
     runner.mark_done(p)
     if args.dry_run:
         _print_dry_run(p, cfg, workers, threads, sys.stdout)
@@ -189,6 +195,12 @@ def run(args) -> int:
     lock = store.RunLock(run_dir)
     lock.acquire()
     try:
+        if empty_first:  # --overwrite of another config's run folder (checked: has run.json)
+            import shutil
+
+            for child in run_dir.iterdir():
+                if child.name != ".lock":
+                    shutil.rmtree(child) if child.is_dir() else child.unlink()
         store.remove_tmp_files(run_dir)
         runner.cleanup_cache_tmp(p)
         # other runs may share the cache: elsewhere only temp files no live writer owns
