@@ -20,5 +20,5 @@ if ! command -v chromium >/dev/null 2>&1; then
   fi
 fi
 python -m pytest -q -p no:cacheprovider "$@"
-samplerbench run configs/ci.yaml --out reports/ci/latest
+samplerbench run configs/ci.yaml --out reports/ci/latest --overwrite
 samplerbench check reports/ci/latest --baseline configs/baselines/ci.json
