@@ -22,6 +22,7 @@ COMMANDS = {
     "baseline": ("harness.commands.baseline", "write a baseline JSON of convergence rates from a run folder"),
     "points": ("harness.commands.points", "print or plot a sampler's points and their discrepancy"),
     "schema": ("harness.commands.schema", "print the experiment config JSON Schema"),
+    "bench": ("harness.commands.bench", "run a benchmark from benchmarks/ (samplers, tracer, mitsuba, harness)"),
 }
 
 
