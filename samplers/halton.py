@@ -325,7 +325,8 @@ class HaltonSampler(Sampler):
                 else:
                     tail = mix32(s0 ^ (q * _GOLD + 0x7F4A7C15))
                 if scalar:
-                    u = u + xp.to_u32(xp.div(xp.to_u64(tail), bpow))
+                    # tail < 2^32: a uint32 division by the constant (0 when b^n = 2^32)
+                    u = u + (xp.div(tail, bpow) if bpow < 2**32 else 0)
                 else:
                     u = u + udiv_scaled(xp, xp.to_u64(tail), bpow, inv)
         if mode == "rotation":
