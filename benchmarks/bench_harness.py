@@ -1,24 +1,31 @@
 """Harness overhead, parallel speed-up and cached-rerun cost of ``samplerbench run``.
 
-For one config (default ``configs/quick.yaml``) this runs the real command four
-times in fresh folders, each with its own fresh reference cache:
+For one config (default ``configs/quick.yaml``) each round runs the real command in
+fresh folders, each with its own fresh reference cache:
 
-1. 1 worker x 1 renderer thread: wall time / sum of the renderers' own render
-   times (reference batches + renders, from the sidecars): the harness overhead
-   (target <= 1.15);
+1. 1 worker x 1 renderer thread.  Two overhead ratios, from the same run:
+   ``wall / sum of render times`` (renders + reference batches, the renderers' own
+   ``render_seconds`` from the sidecars; target <= 1.15) and
+   ``wall / (render + metrics)`` (metrics: seconds in ``compute_row``, from the
+   rows), with the stage breakdown (setup, jobs, assemble, report) printed as well;
 2. 2 workers x 1 thread: speed-up over 1 x 1 (target >= 1.7x on 2 cores);
 3. the 2-worker run again, fully cached: rerun wall / first wall (target <= 0.05);
 4. 1 worker x all cores (the default for one worker), for comparison.
 
-It also prints where non-render time goes (metrics per row, report).  Usage::
+The machine may be shared: the load average is printed with every run, and with
+``--runs N`` every figure is the median of the N rounds' ratios (each ratio from
+runs of the same round).  ``SAMPLERBENCH_DISPATCH=alone|lane`` chooses the local
+executor's Mitsuba policy.  Usage::
 
-    python benchmarks/bench_harness.py [--config configs/quick.yaml] [--no-report]
+    python benchmarks/bench_harness.py [--config configs/quick.yaml] [--runs 2] [--no-report]
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -28,9 +35,10 @@ from pathlib import Path
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
+PHASES = ("setup", "jobs", "assemble", "report")
 
 
-def _run(cfg: Path, out: Path, workers: int, report: bool) -> float:
+def _run(cfg: Path, out: Path, report: bool) -> tuple[float, dict]:
     cmd = [sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out), "--quiet"]
     if not report:
         cmd.append("--no-report")
@@ -40,19 +48,12 @@ def _run(cfg: Path, out: Path, workers: int, report: bool) -> float:
     wall = time.perf_counter() - t0
     if r.returncode != 0:
         sys.exit(f"run failed ({r.returncode}):\n{r.stderr[-3000:]}")
-    import re
-
-    phases = {k: float(v) for k, v in re.findall(r"(assemble|report) ([0-9.]+) s", r.stdout)}
-    _PHASES[(str(out), workers, len(_PHASES))] = phases
-    return wall
+    phases = {k: float(v) for k, v in re.findall(r"\b(%s) ([0-9.]+) s" % "|".join(PHASES), r.stdout)}
+    return wall, phases
 
 
-_PHASES: dict = {}
-
-
-def _render_seconds(out: Path, cache: Path) -> tuple[float, float, int, float]:
-    """(render seconds of the renders, of the reference batches, number of renders,
-    seconds spent in harness.metrics.compute_row)."""
+def _seconds(out: Path, cache: Path) -> dict:
+    """Render seconds of the renders and reference batches, renders, compute_row seconds."""
     rend, n = 0.0, 0
     for side in (out / "renders").rglob("*.exr.json"):
         rend += json.loads(side.read_text())["render_seconds"]
@@ -61,62 +62,87 @@ def _render_seconds(out: Path, cache: Path) -> tuple[float, float, int, float]:
               for s in (cache / "references").rglob("batch-*.exr.json"))
     metrics = sum(json.loads(p.read_text()).get("timing", {}).get("metrics", 0.0)
                   for p in (out / "rows").glob("*.json"))
-    return rend, ref, n, metrics
+    return {"render": rend, "reference": ref, "n": n, "metrics": metrics}
+
+
+def _round(src: Path, tmp: Path, report: bool, cores: int) -> dict:
+    res = {}
+    for workers, threads in ((1, 1), (2, 1), (1, cores)):
+        d = tmp / f"w{workers}t{threads}"
+        d.mkdir()
+        cfg = d / src.name
+        # same experiment, own fresh cache: the references are part of the measured work
+        data = yaml.safe_load(src.read_text())
+        data["cache"] = str(d / "cache")
+        data["executor"] = {"kind": "local", "workers": workers, "threads": threads}
+        cfg.write_text(yaml.safe_dump(data, sort_keys=False))
+        load = os.getloadavg()[0]
+        wall, phases = _run(cfg, d / "run", report)
+        sec = _seconds(d / "run", d / "cache")
+        res[(workers, threads)] = {"wall": wall, "phases": phases, **sec}
+        ph = ", ".join(f"{k} {phases[k]:.1f}" for k in PHASES if k in phases)
+        print(f"load {load:.1f}; workers={workers} threads={threads}: wall {wall:.1f} s "
+              f"(stages: {ph} s); render {sec['render']:.1f} s + reference batches {sec['reference']:.1f} s "
+              f"({sec['n']} renders), metrics {sec['metrics']:.1f} s", flush=True)
+    d = tmp / "w2t1"
+    res["cached"], _ = _run(d / src.name, d / "run", report)
+    print(f"cached rerun (2 workers): {res['cached']:.2f} s", flush=True)
+    return res
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(ROOT / "configs" / "quick.yaml"))
+    ap.add_argument("--runs", type=int, default=1, help="rounds; figures are medians of per-round ratios")
     ap.add_argument("--no-report", action="store_true", help="leave the HTML report out of every run")
     args = ap.parse_args(argv)
     report = not args.no_report
     src = Path(args.config).resolve()
-    with tempfile.TemporaryDirectory(prefix="bench-harness-") as tmp:
-        tmp = Path(tmp)
-        walls, sums = {}, {}
-        # (workers, renderer threads per job): 1x1 and 2x1 compare process parallelism on
-        # equal terms; 1x<cores> is the default for one worker (the renderers use every core)
-        cores = os.cpu_count() or 1
-        for workers, threads in ((1, 1), (2, 1), (1, cores)):
-            d = tmp / f"w{workers}t{threads}"
-            d.mkdir()
-            cfg = d / src.name
-            # same experiment, own fresh cache: the references are part of the measured work
-            data = yaml.safe_load(src.read_text())
-            data["cache"] = str(d / "cache")
-            data["executor"] = {"kind": "local", "workers": workers, "threads": threads}
-            cfg.write_text(yaml.safe_dump(data, sort_keys=False))
-            key = (workers, threads)
-            walls[key] = _run(cfg, d / "run", workers, report)
-            sums[key] = _render_seconds(d / "run", d / "cache")
-            print(f"load average {os.getloadavg()[0]:.1f}; workers={workers} threads={threads}: "
-                  f"wall {walls[key]:.1f} s, render {sums[key][0]:.1f} s + reference batches "
-                  f"{sums[key][1]:.1f} s ({sums[key][2]} renders), metrics {sums[key][3]:.1f} s", flush=True)
-        d = tmp / "w2t1"
-        cached = _run(d / src.name, d / "run", 2, report)
-        rend, ref, n, metrics = sums[(1, 1)]
-        w1, w2 = walls[(1, 1)], walls[(2, 1)]
-        overhead = w1 / (rend + ref)
-        overhead_m = w1 / (rend + ref + metrics)
-        speedup = w1 / w2
-        rerun = cached / w2
-        print()
-        print(f"config: {src.relative_to(ROOT) if src.is_relative_to(ROOT) else src}, cores: {os.cpu_count()}, "
-              f"report: {'yes' if report else 'no'}")
-        print(f"{'measure':42s} {'value':>8s} {'target':>8s}")
-        print(f"{'wall / sum of render times (1 worker x 1)':42s} {overhead:8.2f} {'<= 1.15':>8s}")
-        print(f"{'  same, render + metrics time as the base':42s} {overhead_m:8.2f}")
-        print(f"{'  (metrics: compute_row seconds, 1 worker)':42s} {metrics:8.1f}")
-        ph = next(iter(_PHASES.values()))
-        if ph:
-            rest = w1 - ph.get("assemble", 0.0) - ph.get("report", 0.0)
-            print(f"{'  same, without assemble + report phases':42s} {rest / (rend + ref + metrics):8.2f}"
-                  f"   (assemble {ph.get('assemble', 0):.1f} s, report {ph.get('report', 0):.1f} s)")
-        print(f"{'speed-up 2 workers vs 1 (1 thread each)':42s} {speedup:7.2f}x {'>= 1.7x':>8s}")
-        print(f"{'  1 worker x %d threads vs 1 x 1' % cores:42s} {w1 / walls[(1, cores)]:7.2f}x")
-        print(f"{'fully cached rerun / first run (2 workers)':42s} {rerun:8.3f} {'<= 0.05':>8s}")
-        print(f"(cached rerun {cached:.2f} s; first run {w2:.1f} s; 1 worker {w1:.1f} s; "
-              f"1 worker x {cores} threads {walls[(1, cores)]:.1f} s)")
+    cores = os.cpu_count() or 1
+    rounds = []
+    for i in range(args.runs):
+        with tempfile.TemporaryDirectory(prefix="bench-harness-") as tmp:
+            print(f"-- round {i + 1}/{args.runs}", flush=True)
+            rounds.append(_round(src, Path(tmp), report, cores))
+
+    def med(f):
+        return statistics.median(f(r) for r in rounds)
+
+    def one(r):
+        return r[(1, 1)]
+
+    def base(r):
+        return one(r)["render"] + one(r)["reference"]
+
+    print()
+    print(f"config: {src.relative_to(ROOT) if src.is_relative_to(ROOT) else src}, cores: {cores}, "
+          f"report: {'yes' if report else 'no'}, rounds: {args.runs} (medians), "
+          f"dispatch: {os.environ.get('SAMPLERBENCH_DISPATCH', 'lane')}")
+    print(f"{'measure':46s} {'value':>8s} {'target':>8s}")
+    print(f"{'wall / sum of render times (1 worker x 1)':46s} {med(lambda r: one(r)['wall'] / base(r)):8.2f} "
+          f"{'<= 1.15':>8s}")
+    print(f"{'wall / (render + metrics) (1 worker x 1)':46s} "
+          f"{med(lambda r: one(r)['wall'] / (base(r) + one(r)['metrics'])):8.2f}")
+    print(f"{'speed-up 2 workers vs 1 (1 thread each)':46s} "
+          f"{med(lambda r: one(r)['wall'] / r[(2, 1)]['wall']):7.2f}x {'>= 1.7x':>8s}")
+    print(f"{'  1 worker x %d threads vs 1 x 1' % cores:46s} "
+          f"{med(lambda r: one(r)['wall'] / r[(1, cores)]['wall']):7.2f}x")
+    print(f"{'fully cached rerun / first run (2 workers)':46s} {med(lambda r: r['cached'] / r[(2, 1)]['wall']):8.3f} "
+          f"{'<= 0.05':>8s}")
+    print("stage breakdown, 1 worker x 1 (median seconds):")
+    parts = {"render (renders)": lambda r: one(r)["render"],
+             "render (reference batches)": lambda r: one(r)["reference"],
+             "metrics (compute_row)": lambda r: one(r)["metrics"],
+             "jobs stage, rest (IO, scheduling, import)": lambda r: one(r)["phases"].get("jobs", 0.0)
+             - base(r) - one(r)["metrics"]}
+    for k in PHASES:
+        if k != "jobs":
+            parts[f"{k} stage"] = (lambda k: lambda r: one(r)["phases"].get(k, 0.0))(k)
+    parts["unaccounted (process start, exit)"] = lambda r: one(r)["wall"] - sum(
+        one(r)["phases"].get(k, 0.0) for k in PHASES)
+    parts["wall"] = lambda r: one(r)["wall"]
+    for name, f in parts.items():
+        print(f"  {name:44s} {med(f):8.2f}")
     return 0
 
 

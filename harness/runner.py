@@ -122,7 +122,9 @@ def execute(job: dict) -> dict:
         raise ValueError(f"unknown job kind {job['kind']!r}")
 
     side = store.verify(job["out"])
-    rendered = False
+    # a split job (LocalExecutor: a Mitsuba render runs alone, its metrics beside other
+    # jobs) reports the render it did in its first phase
+    rendered = bool(job.get("phase") == "metrics" and job.get("rendered_before"))
     if side is None or side.get("job_key") != job["job_key"]:
         img = _render(job)
         pixels, meta = img.pixels, dict(img.metadata)
@@ -131,6 +133,11 @@ def execute(job: dict) -> dict:
                                        "job_key": job["job_key"]})
         render_seconds, nan_count = img.render_seconds, img.nan_count
         rendered = True
+        if job.get("phase") == "render":
+            return {"id": job["id"], "render_seconds": float(render_seconds), "rendered": True,
+                    "seconds": time.perf_counter() - t0}
+    elif job.get("phase") == "render":
+        return {"id": job["id"], "render_seconds": 0.0, "rendered": False, "seconds": time.perf_counter() - t0}
     else:
         # the image verified but its row is stale (e.g. a rebuilt reference): metrics only
         from harness.images import Image, read_exr
@@ -218,6 +225,50 @@ def _hash(obj) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()
 
 
+_ROOT = Path(__file__).resolve().parent.parent
+#: Source files whose code determines a renderer's reference image (relative globs).
+FINGERPRINT_SOURCES = {
+    "embree": ("harness/renderers/embree/*.py",),
+    "mitsuba": ("harness/renderers/mitsuba.py",),
+}
+FINGERPRINT_COMMON = ("samplers/*.py", "harness/scenes/*.py")
+_FINGERPRINTS: dict = {}
+
+
+def code_fingerprint(renderer: str, root: Path | None = None) -> str:
+    """sha256 over the source files that determine ``renderer``'s reference images.
+
+    Part of the reference *cache key* only, so that a cached reference is rebuilt
+    after any change to the tracer, the samplers or the scene loader even when
+    nobody bumped the renderer's version.  It is deliberately not part of
+    ``renderer_version`` (what ``samplerbench check`` compares to call two runs
+    comparable): that stays semantic, or every code edit would disable the CI
+    regression check.  Files are hashed by relative path and content, in sorted
+    order; a renderer without a listed source hashes the common files only.
+    """
+    root = Path(root) if root is not None else _ROOT
+    key = (renderer, str(root))
+    if key in _FINGERPRINTS:
+        return _FINGERPRINTS[key]
+    h = hashlib.sha256()
+    files = set()
+    for pattern in FINGERPRINT_SOURCES.get(renderer, ()) + FINGERPRINT_COMMON:
+        files.update(root.glob(pattern))
+    for f in sorted(files):
+        h.update(f.relative_to(root).as_posix().encode() + b"\0")
+        h.update(hashlib.sha256(f.read_bytes()).digest())
+    _FINGERPRINTS[key] = h.hexdigest()
+    return _FINGERPRINTS[key]
+
+
+def reference_key(*, scene_hash: str, renderer: str, options: dict, renderer_version, spp: int,
+                  batches: int, seed: int, integrator: dict, code: str) -> str:
+    """Cache key of a reference: everything that determines its batch images."""
+    return _hash({"v": store.VERSION, "scene": scene_hash, "renderer": renderer, "options": options,
+                  "renderer_version": renderer_version, "spp": spp, "batches": batches, "seed": seed,
+                  "sampler": "random", "integrator": integrator, "code": code})[:24]
+
+
 def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
     """Expand a config into reference and render jobs and mark what already verifies.
 
@@ -287,10 +338,10 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
     for sk, rk in sorted(needed):
         spec, scene = scenes[sk]
         rspec, inst = rends[rk]
-        key = _hash({"v": store.VERSION, "scene": scene_hash[sk], "renderer": rspec.name,
-                     "options": rspec.get_options(), "renderer_version": rversion[rk], "spp": rcfg.spp,
-                     "batches": rcfg.batches, "seed": rcfg.seed, "sampler": "random",
-                     "integrator": scene.integrator.to_dict()})[:24]
+        key = reference_key(scene_hash=scene_hash[sk], renderer=rspec.name, options=rspec.get_options(),
+                            renderer_version=rversion[rk], spp=rcfg.spp, batches=rcfg.batches,
+                            seed=rcfg.seed, integrator=scene.integrator.to_dict(),
+                            code=code_fingerprint(rspec.name))
         rp = RefPlan(scene=sk, renderer=rk, key=key, spp=rcfg.spp, batches=rcfg.batches,
                      pixels=scene.camera.width * scene.camera.height)
         paths = store.cache_reference_paths(cache_dir, key)
@@ -502,12 +553,18 @@ class LocalExecutor:
     jobs run in parallel and Mitsuba's one at a time.
     """
 
-    def __init__(self, workers: int, threads: int, exclusive=("mitsuba",)):
-        self.workers, self.threads = workers, threads
+    POLICIES = ("lane", "alone")
+
+    def __init__(self, workers: int, threads: int, exclusive=("mitsuba",), policy: str = "lane"):
+        if policy not in self.POLICIES:
+            raise ValueError(f"unknown dispatch policy {policy!r}; allowed: {', '.join(self.POLICIES)}")
+        self.workers, self.threads, self.policy = workers, threads, policy
         self.exclusive = set(exclusive)
         self._pools: list = [None] * workers
         self._busy: list = [None] * workers     # (real future, proxy future, exclusive?) per worker
         self._queue: list = []                  # (proxy future, job), in submission order
+        self._split: dict = {}                  # proxy -> job whose render phase runs now
+        self._render_wall: dict = {}            # proxy -> seconds of its render phase
 
     def _pool(self, i):
         if self._pools[i] is None:
@@ -519,22 +576,47 @@ class LocalExecutor:
         return self._pools[i]
 
     def _is_exclusive(self, job) -> bool:
-        return job["renderer"]["name"] in self.exclusive
+        # the metrics phase of a split render reads the EXR only: no Dr.Jit
+        return job["renderer"]["name"] in self.exclusive and job.get("phase") != "metrics"
+
+    def _start(self, i, proxy, job, exclusive):
+        if exclusive and job.get("kind") == "render" and self.workers > 1:
+            # render on the Dr.Jit worker, then queue its metrics as an ordinary job:
+            # metrics are ~25 ms of a ~30 ms warm Mitsuba job at 32x32
+            self._split[proxy] = job
+            job = dict(job, phase="render")
+        self._busy[i] = (self._pool(i).submit(execute, job), proxy, exclusive)
 
     def _dispatch(self):
-        if any(b is not None and b[2] for b in self._busy):
-            return  # an exclusive job runs alone
+        if self.policy == "alone":
+            if any(b is not None and b[2] for b in self._busy):
+                return  # an exclusive job runs alone
+            for i in range(self.workers):
+                if self._busy[i] is not None:
+                    continue
+                pick = next((k for k, (_, j) in enumerate(self._queue) if not self._is_exclusive(j)), None)
+                if pick is None:
+                    break
+                proxy, job = self._queue.pop(pick)
+                self._start(i, proxy, job, False)
+            if all(b is None for b in self._busy) and self._queue:
+                proxy, job = self._queue.pop(0)  # only exclusive jobs are left queued
+                self._start(0, proxy, job, True)
+            return
+        # "lane": exclusive jobs one at a time, always on worker 0, whose process keeps
+        # Dr.Jit's compiled kernels warm; every other job runs on any free worker
         for i in range(self.workers):
             if self._busy[i] is not None:
                 continue
-            pick = next((k for k, (_, j) in enumerate(self._queue) if not self._is_exclusive(j)), None)
+            pick = None
+            if i == 0:
+                pick = next((k for k, (_, j) in enumerate(self._queue) if self._is_exclusive(j)), None)
             if pick is None:
-                break
+                pick = next((k for k, (_, j) in enumerate(self._queue) if not self._is_exclusive(j)), None)
+            if pick is None:
+                continue
             proxy, job = self._queue.pop(pick)
-            self._busy[i] = (self._pool(i).submit(execute, job), proxy, False)
-        if all(b is None for b in self._busy) and self._queue:
-            proxy, job = self._queue.pop(0)  # only exclusive jobs are left queued
-            self._busy[0] = (self._pool(0).submit(execute, job), proxy, True)
+            self._start(i, proxy, job, self._is_exclusive(job))
 
     def submit(self, job):
         from concurrent.futures import Future
@@ -564,8 +646,18 @@ class LocalExecutor:
                 if isinstance(exc, BrokenExecutor):  # the worker died: a fresh one next time
                     self._pools[i].shutdown(wait=False, cancel_futures=True)
                     self._pools[i] = None
+            elif proxy in self._split:
+                # first phase of a split render done: its metrics go first in the queue
+                job = self._split.pop(proxy)
+                res = fut.result()
+                self._render_wall[proxy] = res["seconds"]
+                self._queue.insert(0, (proxy, dict(job, phase="metrics", rendered_before=res["rendered"])))
+                continue
             else:
-                proxy.set_result(fut.result())
+                res = fut.result()
+                if self._render_wall.get(proxy):
+                    res = dict(res, seconds=res["seconds"] + self._render_wall.pop(proxy))
+                proxy.set_result(res)
             out.add(proxy)
         self._dispatch()
         return out
@@ -577,6 +669,8 @@ class LocalExecutor:
 
     def close(self, kill: bool = False):
         self._queue.clear()
+        self._split.clear()
+        self._render_wall.clear()
         for i, pool in enumerate(self._pools):
             if pool is None:
                 continue

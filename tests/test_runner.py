@@ -308,7 +308,7 @@ def test_local_executor_runs_mitsuba_jobs_alone():
             started.append((job["id"], f))
             return f
 
-    ex = LocalExecutor(2, 1)
+    ex = LocalExecutor(2, 1, policy="alone")
     ex._pool = lambda i: FakePool()
     jobs = [{"id": n, "renderer": {"name": r}} for n, r in
             [("m1", "mitsuba"), ("e1", "embree"), ("e2", "embree"), ("e3", "embree"), ("m2", "mitsuba")]]

@@ -214,11 +214,14 @@ def run(args) -> int:
             os.environ["SAMPLERBENCH_THREADS"] = str(threads)
             ex = runner.InlineExecutor(threads)
         else:
-            ex = runner.LocalExecutor(workers, threads)
+            ex = runner.LocalExecutor(workers, threads, policy=os.environ.get("SAMPLERBENCH_DISPATCH", "lane"))
+        t_jobs = time.perf_counter()
         try:
             stats = runner.execute_plan(p, ex, progress=not args.quiet)
         finally:
             ex.close()
+        stats.phase_seconds["setup"] = t_jobs - t0
+        stats.phase_seconds["jobs"] = time.perf_counter() - t_jobs
         t = time.perf_counter()
         if cfg.reference.agreement:
             runner.write_agreement(p)
