@@ -8,12 +8,12 @@ Display transforms use colour-science's sRGB encoding (IEC 61966-2-1).
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from harness.atomic import atomic_path
 
 META_KEY = "samplerbench"
 
@@ -45,13 +45,6 @@ class Image:
         return self.pixels.shape
 
 
-def _atomic_target(path: Path):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    return tmp
-
-
 def write_exr(path, pixels: np.ndarray, metadata: dict | None = None) -> Path:
     """Write float32 RGB (H, W, 3) to ``path`` atomically (temp file + rename)."""
     import OpenEXR
@@ -64,15 +57,9 @@ def write_exr(path, pixels: np.ndarray, metadata: dict | None = None) -> Path:
     if metadata:
         header[META_KEY] = json.dumps(metadata, sort_keys=True, default=str)
     channels = {"R": rgb[..., 0].copy(), "G": rgb[..., 1].copy(), "B": rgb[..., 2].copy()}
-    tmp = _atomic_target(path)
-    try:
+    with atomic_path(path) as tmp:
         with OpenEXR.File(header, channels) as f:
             f.write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 
@@ -112,14 +99,8 @@ def write_png(path, rgb: np.ndarray, exposure: float = 0.0) -> Path:
 
     path = Path(path)
     img = (srgb_encode(rgb, exposure) * 255.0 + 0.5).astype(np.uint8)
-    tmp = _atomic_target(path)
-    try:
+    with atomic_path(path) as tmp:
         PILImage.fromarray(img).save(tmp, format="PNG")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 

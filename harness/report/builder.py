@@ -8,10 +8,11 @@ import os
 import re
 import shutil
 import string
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from harness.atomic import write_text
 
 from . import images as imgs
 from . import plots
@@ -104,13 +105,6 @@ def _num(v) -> float:
         return float("nan")
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
 class ReportBuilder:
     """Writes the figures and index.html of one :class:`~harness.report.data.Run`."""
 
@@ -173,7 +167,7 @@ class ReportBuilder:
                       f"by samplerbench {self.run.versions()['samplerbench']}"),
         )
         index = self.run.run_dir / "index.html"
-        _atomic_write_text(index, page)
+        write_text(index, page, fsync=False)
         return index
 
     def _section(self, sid, fn) -> str:
