@@ -377,8 +377,13 @@ def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str):
         m = min(FIRST_BATCH if done == 0 else chunk, n - done)
         if null == "signflip":
             bits = np.unpackbits(np.frombuffer(rng.bytes((m * N + 7) // 8), dtype=np.uint8))[: m * N]
-            signs = (1.0 - 2.0 * bits.astype(np.float32)).reshape(m, *e.shape)
-            yield signs * e32
+            # bit 1 -> multiply by -1: done as a flip of the float32 sign bit, which is
+            # bit-identical to the multiplication (also for 0 and -0) and ~3x cheaper
+            out = bits.astype(np.uint32)
+            out <<= 31
+            out = out.reshape(m, *e.shape)
+            out ^= e32.view(np.uint32)
+            yield out.view(np.float32)
         else:
             flat = np.broadcast_to(e32.ravel(), (m, N)).copy()
             yield rng.permuted(flat, axis=1).reshape(m, *e.shape)

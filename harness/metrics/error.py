@@ -142,19 +142,33 @@ def flip(x, r, full: bool = False):
     x, r = _pair(x, r)
     ref = np.ascontiguousarray(np.clip(r, 0, None), dtype=np.float32)
     test = np.ascontiguousarray(np.clip(x, 0, None), dtype=np.float32)
-    try:
-        # FLIP's OpenMP team busy-waits when the cores are already taken by the
-        # runner's other jobs (measured 64x64: 0.25-0.4 s vs 0.02-0.03 s single-threaded
-        # on a loaded 2-core machine); the runner parallelises across jobs instead
-        from threadpoolctl import threadpool_limits
-        limit = threadpool_limits(limits=1, user_api="openmp")
-    except ImportError:
-        import contextlib
-        limit = contextlib.nullcontext()
-    with limit:
+    with _one_openmp_thread():
         emap, mean, _params = flip_evaluator.evaluate(ref, test, "HDR", applyMagma=False)
     emap = np.asarray(emap, dtype=np.float64).reshape(x.shape[:2])
     return (float(mean), emap) if full else float(mean)
+
+
+_OMP_CONTROLLER = []
+
+
+def _one_openmp_thread():
+    """Context: OpenMP limited to one thread for FLIP's call.
+
+    FLIP's OpenMP team busy-waits when the cores are already taken by the runner's
+    other jobs (measured 64x64: 0.25-0.4 s vs 0.02-0.03 s single-threaded on a loaded
+    2-core machine; 32x32: 180 ms vs 10 ms); the runner parallelises across jobs
+    instead.  The threadpoolctl controller is built once per process (after
+    ``flip_evaluator`` loaded its OpenMP runtime): ``threadpool_limits`` rescans every
+    loaded library on each call, ~0.8 ms of a ~20 ms metrics row at 32x32.
+    """
+    import contextlib
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:
+        return contextlib.nullcontext()
+    if not _OMP_CONTROLLER:
+        _OMP_CONTROLLER.append(ThreadpoolController())
+    return _OMP_CONTROLLER[0].limit(limits=1, user_api="openmp")
 
 
 def tile_slices(shape, grid=TILE_GRID):
