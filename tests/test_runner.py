@@ -346,3 +346,46 @@ def test_overwrite_empties_another_configs_run_folder(tmp_path, capsys):
     (plain / "keep.txt").write_text("x")
     assert run_cli(other, "--out", plain, "--overwrite") == 2
     assert (plain / "keep.txt").read_text() == "x"
+
+
+def test_local_executor_lane_policy_splits_mitsuba_metrics():
+    """Default dispatch: Mitsuba renders one at a time on worker 0 (warm Dr.Jit kernels),
+    other jobs beside them; a Mitsuba render's metrics run as a separate ordinary job
+    and its future resolves only after both phases (see LocalExecutor)."""
+    from concurrent.futures import Future
+
+    from harness.runner import LocalExecutor
+
+    started = []                             # (worker, job id, phase, future)
+
+    class FakePool:
+        def __init__(self, i):
+            self.i = i
+
+        def submit(self, fn, job):
+            f = Future()
+            started.append((self.i, job["id"], job.get("phase"), f))
+            return f
+
+    ex = LocalExecutor(2, 1)
+    ex._pool = FakePool
+    jobs = [{"id": n, "kind": "render", "renderer": {"name": r}} for n, r in
+            [("e1", "embree"), ("m1", "mitsuba"), ("m2", "mitsuba"), ("e2", "embree")]]
+    proxies = {j["id"]: ex.submit(j) for j in jobs}
+    ex.wait_any([])
+
+    def finish(jid, phase, res):
+        next(f for _, i, ph, f in started if i == jid and ph == phase).set_result(res)
+        return ex.wait_any(list(proxies.values()))
+
+    assert [(w, i, ph) for w, i, ph, _ in started] == [(0, "m1", "render"), (1, "e1", None)]
+    # render phase done: nothing resolves yet; worker 0 goes on with the next Mitsuba render
+    assert finish("m1", "render", {"id": "m1", "rendered": True, "seconds": 0.5}) == set()
+    assert started[-1][:3] == (0, "m2", "render")
+    # m1's metrics go ahead of e2 on the next free worker
+    finish("e1", None, {"id": "e1", "seconds": 1.0})
+    assert started[-1][:3] == (1, "m1", "metrics")
+    assert started[-1][3] is ex._busy[1][0]
+    done = finish("m1", "metrics", {"id": "m1", "seconds": 0.25, "rendered": True})
+    assert done == {proxies["m1"]}
+    assert ex.outcome(proxies["m1"])[0]["seconds"] == 0.75   # both phases' seconds (exact in binary)
