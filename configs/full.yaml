@@ -22,7 +22,12 @@ samplers:
   - {name: halton, params: {randomization: owen}}
   - halton_fixed
   - sobol
+  - pmj02
+  - zsobol
+  - lattice
   - {name: "mitsuba:independent", renderers: [mitsuba]}
+  - {name: "mitsuba:stratified", renderers: [mitsuba], spp: [1, 4, 16, 64, 256, 1024]}
+  - {name: "mitsuba:orthogonal", renderers: [mitsuba], spp: [4, 9, 25, 49, 121, 289, 961]}
   # Mitsuba's native samplers take only some sample counts (it would round others)
   - {name: "mitsuba:multijitter", renderers: [mitsuba], spp: [1, 2, 4, 8, 16, 64, 256, 1024]}
   - {name: "mitsuba:ldsampler", renderers: [mitsuba], spp: [4, 16, 64, 256, 1024]}

@@ -673,9 +673,12 @@ def _check_sampler_params(cfg, s: SamplerSpec, i, err, lines):
     """Instantiate the sampler once so bad parameters fail at load time."""
     import samplers as _s
 
+    # samplers indexed by global pixel position get the film size, as the renderers do
+    w, h = max((cfg.scene_resolution(sc) for sc in cfg.scenes), key=lambda wh: wh[0] * wh[1])
+    params = _s.with_image_size(s.name, s.params, w, h)
     for spp in [4] + [n for n in cfg.sampler_spp(s) if n != 4]:
         try:
-            _s.create(s.name, seed=0, spp=spp, **s.params)
+            _s.create(s.name, seed=0, spp=spp, **params)
         except (ValueError, TypeError) as exc:
             loc = ("samplers", i, "params") if ("samplers", i, "params") in lines else ("samplers", i)
             text = str(exc)

@@ -27,7 +27,7 @@ Needs ``spp``: ``stratified``, ``lattice``, ``zsobol``.  ``sobol``/``pmj02`` war
 not a power of two.  "then random" = dimensions past the table return independent
 uniform values (a salted ``random`` hash).
 """
-from .base import Sampler, SamplerError, create, get_class, names, register
+from .base import Sampler, SamplerError, create, get_class, names, register, with_image_size
 from . import independent  # noqa: F401  (registers random, fixed)
 from . import halton  # noqa: F401,E402  (halton, halton_fixed)
 from . import stratified  # noqa: F401,E402
@@ -36,4 +36,4 @@ from . import lattice  # noqa: F401,E402
 from . import pmj02  # noqa: F401,E402
 from . import zsobol  # noqa: F401,E402
 
-__all__ = ["Sampler", "SamplerError", "create", "get_class", "names", "register"]
+__all__ = ["Sampler", "SamplerError", "create", "get_class", "names", "register", "with_image_size"]

@@ -80,6 +80,21 @@ def _uniform_or_lanes(pixel: np.ndarray) -> np.ndarray:
     return pixel
 
 
+def with_image_size(name: str, params: dict | None, width: int, height: int) -> dict:
+    """``params`` plus the image ``width``/``height`` for samplers that take them.
+
+    Samplers indexed by global pixel position (``zsobol``) need the film size to make
+    sense of the flat pixel id ``y * width + x``; renderers and config validation call
+    this so the user does not have to repeat the resolution.  Values the user gave win.
+    """
+    out = dict(params or {})
+    names_ = get_class(name).param_names
+    for key, value in (("width", width), ("height", height)):
+        if key in names_ and key not in out:
+            out[key] = int(value)
+    return out
+
+
 def create(name: str, seed: int = 0, spp: int | None = None, **params) -> "Sampler":
     """Create a sampler by name.
 

@@ -526,15 +526,9 @@ class MitsubaRenderer:
         import samplers
 
         try:
-            names = samplers.get_class(sampler_name).param_names
+            return samplers.with_image_size(sampler_name, params, camera.width, camera.height)
         except samplers.SamplerError:
             return dict(params)
-        out = dict(params)
-        if "width" in names and "width" not in out:
-            out["width"] = int(camera.width)
-        if "height" in names and "height" not in out:
-            out["height"] = int(camera.height)
-        return out
 
     def sampler_dict(self, sampler_name: str, sampler_params: dict | None, spp: int, seed: int,
                      pixel_count: int, sample_offset: int = 0, total_spp: int | None = None) -> dict:

@@ -113,11 +113,7 @@ class EmbreeRenderer:
                                 allowed=", ".join(samplers.names()))
         params = dict(sampler_params or {})
         # samplers indexed by global pixel position (zsobol, ...) get the film size
-        effective = dict(params)
-        names = samplers.get_class(sampler_name).param_names
-        for key, value in (("width", scene.camera.width), ("height", scene.camera.height)):
-            if key in names and key not in effective:
-                effective[key] = int(value)
+        effective = samplers.with_image_size(sampler_name, params, scene.camera.width, scene.camera.height)
         try:
             sampler = samplers.create(sampler_name, seed=seed, spp=spp, **effective)
         except samplers.SamplerError:
