@@ -544,13 +544,26 @@ class LocalExecutor:
     """Worker processes (``spawn``: no forked Dr.Jit/Embree thread state), one job each.
 
     Each worker is a one-process pool and this class decides which job goes where.
-    Jobs of the renderers in ``exclusive`` (Mitsuba) run *alone*: on the first worker,
-    only while no other job runs.  Measured on the 2-core CI sandbox (32x32 jobs,
-    1 thread each): two processes rendering with Dr.Jit's LLVM backend at once each
-    take ~1.8x as long (1.1x throughput), and a Dr.Jit process slows its neighbours'
-    jobs about as much, while embree jobs scale to ~1.65x on 2 workers; at these
-    image sizes more Dr.Jit threads per render are slower, not faster.  So the other
-    jobs run in parallel and Mitsuba's one at a time.
+    Jobs of the renderers in ``exclusive`` (Mitsuba, Dr.Jit's LLVM backend) never run
+    two at a time: two Dr.Jit processes rendering at once on the 2-core sandbox gave
+    1.1x throughput.  ``policy``:
+
+    ``"lane"`` (default)
+        exclusive renders run back-to-back on worker 0, whose process keeps Dr.Jit's
+        compiled kernels warm (a warm 32x32 Mitsuba render is ~10-60 ms, the first
+        one ~0.4 s of compilation); all other jobs fill the free workers, worker 0
+        included when no exclusive job is queued.  A Dr.Jit process with one thread
+        uses one core (measured: CPU time == wall time), so embree jobs beside it
+        only share the machine the usual way;
+    ``"alone"``
+        an exclusive job starts only when every worker is idle and nothing else
+        starts while it runs (the earlier policy; ``SAMPLERBENCH_DISPATCH=alone``).
+
+    With more than one worker an exclusive render job is split: its render phase
+    runs under the policy above, its metrics (~20 ms of numpy/FLIP per 32x32 row,
+    as long as the warm render itself) are queued first as an ordinary job, and its
+    future resolves after both.  With "alone" the metrics of every Mitsuba row used
+    to hold all other workers idle, which is why 2 workers gained little.
     """
 
     POLICIES = ("lane", "alone")
