@@ -134,18 +134,27 @@ def find_llvm() -> str:
     return str(found[0])
 
 
+_LOADED: str | None = None
+
+
 def loaded_llvm() -> str | None:
     """Path of the libLLVM already mapped into this process (Linux), else None.
 
     ``import drjit`` loads the library at import time, so once Dr.Jit is imported
-    the variable no longer matters; this tells which library it got.
+    the variable no longer matters; this tells which library it got.  Once found, the
+    answer is cached: a mapped libLLVM stays for the life of the process, and scanning
+    ``/proc/self/maps`` costs ~0.7 ms, which Mitsuba renders paid several times each.
     """
+    global _LOADED
+    if _LOADED is not None:
+        return _LOADED
     try:
         with open("/proc/self/maps") as f:
             for line in f:
                 parts = line.split()
                 if len(parts) >= 6 and "libLLVM" in os.path.basename(parts[-1]):
-                    return parts[-1]
+                    _LOADED = parts[-1]
+                    return _LOADED
     except OSError:
         pass
     return None
