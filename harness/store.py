@@ -18,14 +18,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from pathlib import Path
 
-from harness import UserError
+from harness import UserError, atomic
 
 VERSION = 1
 ROW_SUFFIX = ".json"
-TMP_SUFFIX = ".tmp"
+TMP_SUFFIX = atomic.TMP_SUFFIX
 
 
 class RunLockedError(UserError):
@@ -33,28 +32,9 @@ class RunLockedError(UserError):
 
 
 # --------------------------------------------------------------------------- atomic I/O
-def _tmp_in(path: Path) -> str:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=path.parent)
-    os.close(fd)
-    return tmp
-
-
 def write_bytes_atomic(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` via a temp file + fsync + rename."""
-    path = Path(path)
-    tmp = _tmp_in(path)
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write ``data`` to ``path`` via a temp file + fsync + rename (:mod:`harness.atomic`)."""
+    return atomic.write_bytes(path, data, fsync=True)
 
 
 def write_text_atomic(path, text: str) -> Path:
@@ -217,18 +197,12 @@ def link_or_copy(src, dst) -> None:
     import shutil
 
     src, dst = Path(src), Path(dst)
-    tmp = _tmp_in(dst)
-    os.unlink(tmp)
-    try:
+    with atomic.atomic_path(dst) as tmp:
+        os.unlink(tmp)  # os.link needs a free name
         try:
             os.link(src, tmp)
         except OSError:
             shutil.copyfile(src, tmp)
-        os.replace(tmp, dst)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def install_reference(run_dir, scene: str, renderer: str, cache_dir, key: str) -> dict:
