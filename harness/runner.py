@@ -261,12 +261,23 @@ def code_fingerprint(renderer: str, root: Path | None = None) -> str:
     return _FINGERPRINTS[key]
 
 
+def reference_sampler(renderer) -> str:
+    """The independent sampler a renderer's references are rendered with.
+
+    Each renderer uses its own (``Renderer.reference_sampler``: embree the shared
+    ``random``, Mitsuba its native ``independent``), so the two references of a scene are
+    statistically independent and the cross-renderer agreement test is not made lenient
+    by common random numbers.
+    """
+    return getattr(renderer, "reference_sampler", "random")
+
+
 def reference_key(*, scene_hash: str, renderer: str, options: dict, renderer_version, spp: int,
-                  batches: int, seed: int, integrator: dict, code: str) -> str:
+                  batches: int, seed: int, integrator: dict, code: str, sampler: str = "random") -> str:
     """Cache key of a reference: everything that determines its batch images."""
     return _hash({"v": store.VERSION, "scene": scene_hash, "renderer": renderer, "options": options,
                   "renderer_version": renderer_version, "spp": spp, "batches": batches, "seed": seed,
-                  "sampler": "random", "integrator": integrator, "code": code})[:24]
+                  "sampler": sampler, "integrator": integrator, "code": code})[:24]
 
 
 def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
@@ -341,7 +352,7 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
         key = reference_key(scene_hash=scene_hash[sk], renderer=rspec.name, options=rspec.get_options(),
                             renderer_version=rversion[rk], spp=rcfg.spp, batches=rcfg.batches,
                             seed=rcfg.seed, integrator=scene.integrator.to_dict(),
-                            code=code_fingerprint(rspec.name))
+                            code=code_fingerprint(rspec.name), sampler=reference_sampler(inst))
         rp = RefPlan(scene=sk, renderer=rk, key=key, spp=rcfg.spp, batches=rcfg.batches,
                      pixels=scene.camera.width * scene.camera.height)
         paths = store.cache_reference_paths(cache_dir, key)
@@ -351,7 +362,8 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
             out = paths["batches"] / f"batch-{b}.exr"
             job = {"kind": "ref_batch", "id": f"ref:{sk}/{rk}/{b}", "scene": spec,
                    "renderer": {"name": rspec.name, "options": rspec.get_options(), "key": rk},
-                   "sampler": {"name": "random", "params": {}}, "spp": per_batch, "seed": rcfg.seed + b,
+                   "sampler": {"name": reference_sampler(inst), "params": {}}, "spp": per_batch,
+                   "seed": rcfg.seed + b,
                    "out": str(out), "cost": rp.pixels * per_batch, "ref": (sk, rk)}
             rp.jobs.append(job)
             if not rp.cached and store.verify(out) is None:
@@ -444,7 +456,7 @@ def combine_reference(rp: RefPlan, cache_dir: Path) -> dict:
     write_exr(paths["var"], var, {**md, "image": "var_of_mean"})
     meta = {"key": rp.key, "spp": rp.spp, "batches": rp.batches, "nan_count": nan,
             "mean_sha256": store.sha256_file(paths["mean"]), "var_sha256": store.sha256_file(paths["var"]),
-            "batch_seeds": [j["seed"] for j in rp.jobs], "sampler": "random", **md}
+            "batch_seeds": [j["seed"] for j in rp.jobs], "sampler": rp.jobs[0]["sampler"]["name"], **md}
     store.write_json_atomic(paths["meta"], meta)
     return meta
 

@@ -16,6 +16,8 @@ class Renderer(Protocol):
     """What every renderer implements."""
 
     name: str
+    #: independent sampler this renderer's references are rendered with
+    reference_sampler: str
 
     def version(self) -> str:
         """Renderer version string (goes into cache keys and metadata)."""
