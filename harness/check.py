@@ -117,6 +117,9 @@ def load_baseline(path) -> dict:
                             allowed="a JSON written by `samplerbench baseline RUN_DIR -o FILE`") from None
     except json.JSONDecodeError as exc:
         raise BaselineError(f"not valid JSON ({exc.msg} at line {exc.lineno})", file=str(path)) from None
+    except UnicodeDecodeError:
+        raise BaselineError("not a text file", file=str(path),
+                            allowed="a JSON written by `samplerbench baseline RUN_DIR -o FILE`") from None
     if not isinstance(doc, dict) or doc.get("kind") != KIND:
         raise BaselineError("not a samplerbench baseline", file=str(path), key="kind", allowed=KIND)
     if doc.get("version") != SCHEMA_VERSION:

@@ -64,6 +64,13 @@ def main(argv: list[str] | None = None) -> int:
     except (UserError, SamplerError) as exc:
         print(f"samplerbench {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        # a path the user named is a folder, unreadable, unwritable, on a full disk...:
+        # one line naming the file, like every other user error (writes are atomic, so
+        # nothing already written was damaged)
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"samplerbench {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"samplerbench {args.command}: interrupted", file=sys.stderr)
         return 130

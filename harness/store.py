@@ -32,13 +32,9 @@ class RunLockedError(UserError):
 
 
 # --------------------------------------------------------------------------- atomic I/O
-def write_bytes_atomic(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` via a temp file + fsync + rename (:mod:`harness.atomic`)."""
-    return atomic.write_bytes(path, data, fsync=True)
-
-
-def write_text_atomic(path, text: str) -> Path:
-    return write_bytes_atomic(path, text.encode("utf-8"))
+# fsync'd temp file + rename (harness.atomic); the names are the store's public API
+write_bytes_atomic = atomic.write_bytes
+write_text_atomic = atomic.write_text
 
 
 def write_json_atomic(path, obj: dict) -> Path:

@@ -27,18 +27,10 @@ def add_arguments(parser) -> None:
 
 
 def _parse_params(items):
-    from harness import UserError
+    # one parser for --param everywhere (YAML scalars, as `samplerbench render` does)
+    from harness.commands.render import parse_params
 
-    params = {}
-    for item in items:
-        if "=" not in item:
-            raise UserError(f"--param {item!r} is not KEY=VALUE", key="--param", allowed="KEY=VALUE")
-        k, v = item.split("=", 1)
-        try:
-            params[k] = int(v)
-        except ValueError:
-            params[k] = v
-    return params
+    return parse_params(items)
 
 
 def _parse_dims(text):

@@ -30,6 +30,8 @@ def _read_json(path: Path) -> dict:
         return {}
     except json.JSONDecodeError as exc:
         raise RunFolderError(f"not valid JSON ({exc.msg} at line {exc.lineno})", file=str(path)) from None
+    except UnicodeDecodeError:
+        raise RunFolderError("not a text file", file=str(path)) from None
 
 
 def _read_yaml(path: Path) -> dict:
@@ -40,7 +42,9 @@ def _read_yaml(path: Path) -> dict:
     except FileNotFoundError:
         return {}
     except yaml.YAMLError as exc:
-        raise RunFolderError(f"not valid YAML: {exc}", file=str(path)) from None
+        raise RunFolderError(f"not valid YAML: {' '.join(str(exc).split())}", file=str(path)) from None
+    except UnicodeDecodeError:
+        raise RunFolderError("not a text file", file=str(path)) from None
 
 
 def ensure_csvs(run_dir: Path, rebuild: bool = False) -> None:
