@@ -49,9 +49,9 @@ def _check_nonneg_int(value, what: str, allow_none: bool = False):
     if value is None and allow_none:
         return None
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"{what} must be a non-negative integer, got {value!r}")
+        raise SamplerError(f"{what} must be a non-negative integer, got {value!r}")
     if value < 0:
-        raise ValueError(f"{what} must be a non-negative integer, got {value!r}")
+        raise SamplerError(f"{what} must be a non-negative integer, got {value!r}")
     return int(value)
 
 
@@ -140,14 +140,14 @@ class Sampler:
     def __init__(self, seed: int = 0, spp: int | None = None, **params):
         seed = _check_nonneg_int(seed, "seed")
         if seed >= 2**32:
-            raise ValueError(f"seed must be < 2**32, got {seed}")
+            raise SamplerError(f"seed must be < 2**32, got {seed}")
         spp = _check_nonneg_int(spp, "spp", allow_none=True)
         if spp is not None and spp == 0:
-            raise ValueError("spp must be a positive integer, got 0")
+            raise SamplerError("spp must be a positive integer, got 0")
         if spp is not None and spp >= 2**32:
-            raise ValueError(f"spp must be < 2**32, got {spp}")
+            raise SamplerError(f"spp must be < 2**32, got {spp}")
         if self.needs_spp and spp is None:
-            raise ValueError(f"sampler {self.name!r} needs spp (the number of samples per pixel)")
+            raise SamplerError(f"sampler {self.name!r} needs spp (the number of samples per pixel)")
         unknown = set(params) - set(self.param_names)
         if unknown:
             allowed = ", ".join(self.param_names) or "none"

@@ -445,4 +445,7 @@ class HaltonFixedSampler(HaltonSampler):
     param_names = ()
 
     def __init__(self, seed=0, spp=None, **params):
+        if "randomization" in params:
+            raise SamplerError("sampler 'halton_fixed' is unrandomized and takes no randomization "
+                               "(use 'halton' with randomization: none|rotation|permute|owen)")
         super().__init__(seed=seed, spp=spp, randomization="none", **params)

@@ -78,7 +78,7 @@ class ZSobolSampler(Sampler):
         super().__init__(seed=seed, spp=spp, **params)
         for k, v in (("width", width), ("height", height)):
             if v is not None and (isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1):
-                raise ValueError(f"zsobol: {k} must be a positive integer, got {v!r}")
+                raise SamplerError(f"zsobol: {k} must be a positive integer, got {v!r}")
         if width is None:
             raise SamplerError("sampler 'zsobol' needs the image width (allowed: width=<pixels>, height=<pixels>)")
         height = width if height is None else height
