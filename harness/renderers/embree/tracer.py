@@ -23,6 +23,7 @@ References
 """
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -159,6 +160,7 @@ class SceneData:
         self.embree = rtcs.EmbreeScene()
         TriangleMesh(self.embree, tri)
         self.ray_count = 0
+        self._lock = threading.Lock()
         self.embree_seconds = 0.0
         self.embree_cpu_seconds = 0.0
         # benchmarks set this to a ray budget to keep copies of the traced batches
@@ -184,13 +186,18 @@ class SceneData:
         self.light_geom_bits = self.light_geom.view(np.uint32)
 
     # -- Embree calls (timed: the benchmark reports the share of wall time inside them)
+    def _count(self, rays, seconds, cpu_seconds):
+        # chunks are traced from several threads: += on attributes is not atomic
+        with self._lock:
+            self.ray_count += rays
+            self.embree_seconds += seconds
+            self.embree_cpu_seconds += cpu_seconds
+
     def intersect_aos(self, o, d):
         """Closest hits of rays given as (N, 3) C-contiguous float32 arrays (Embree's layout)."""
         t0, c0 = time.perf_counter(), time.thread_time()
         r = self.embree.run(o, d, output=1)
-        self.embree_seconds += time.perf_counter() - t0
-        self.embree_cpu_seconds += time.thread_time() - c0
-        self.ray_count += len(o)
+        self._count(len(o), time.perf_counter() - t0, time.thread_time() - c0)
         if self.record_budget > 0:
             self._record("INTERSECT", o, d, None)
         return r
@@ -199,9 +206,7 @@ class SceneData:
         """Occlusion of rays given as (N, 3) C-contiguous float32 arrays with lengths ``tfar``."""
         t0, c0 = time.perf_counter(), time.thread_time()
         r = self.embree.run(o, d, dists=tfar, query="OCCLUDED")
-        self.embree_seconds += time.perf_counter() - t0
-        self.embree_cpu_seconds += time.thread_time() - c0
-        self.ray_count += len(o)
+        self._count(len(o), time.perf_counter() - t0, time.thread_time() - c0)
         if self.record_budget > 0:
             self._record("OCCLUDED", o, d, tfar)
         return r != -1
