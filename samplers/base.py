@@ -55,6 +55,14 @@ def _check_nonneg_int(value, what: str, allow_none: bool = False):
     return int(value)
 
 
+def _check_dim(value) -> int:
+    """A scalar dimension: a non-negative integer below 2**32."""
+    dim = _check_nonneg_int(value, "dim")
+    if dim >= 2**32:
+        raise ValueError(f"dim must be < 2**32, got {dim}")
+    return dim
+
+
 def _as_uint_array(x, what: str) -> np.ndarray:
     """Validate a numpy index array (non-negative integers < 2**32) and cast to uint32."""
     a = np.asarray(x)
@@ -179,9 +187,7 @@ class Sampler:
             if isinstance(dim, np.ndarray) and dim.ndim == 0:
                 dim = dim.item()
             if isinstance(dim, numbers.Integral) and not isinstance(dim, bool):
-                dim = _check_nonneg_int(dim, "dim")
-                if dim >= 2**32:
-                    raise ValueError(f"dim must be < 2**32, got {dim}")
+                dim = _check_dim(dim)
             elif isinstance(dim, np.ndarray):
                 dim = _as_uint_array(dim, "dim")
             else:
@@ -225,7 +231,7 @@ class Sampler:
         -------
         numpy: float32 array (N, len(dims)); Dr.Jit: a list of arrays.
         """
-        dims = [_check_nonneg_int(d, "dim") for d in dims]
+        dims = [_check_dim(d) for d in dims]
         xp = namespace_of(pixel)
         if xp is not NUMPY:
             return self._sample_dims(xp, xp.asuint(pixel), xp.asuint(index), dims)

@@ -600,3 +600,12 @@ def test_exact_integer_division_helpers():
     np.testing.assert_array_equal(udiv_scaled(NUMPY, num, B, 1.0 / B.astype(np.float64)), (num // B).astype(U32))
     t = rng.integers(0, 2**32, 4000, dtype=np.uint64)
     np.testing.assert_array_equal(udiv_scaled(NUMPY, t, B, 1.0 / B.astype(np.float64)), (t // B).astype(U32))
+
+
+def test_sample_dims_checks_dims_like_sample():
+    # sample() and sample_dims() share one scalar-dim check (a dim >= 2**32 has no uint32 form)
+    s = samplers.create("random", seed=0, spp=4)
+    p = np.zeros(3, np.uint32)
+    for call in (lambda: s.sample(p, p, 2**32), lambda: s.sample_dims(p, p, [0, 2**32])):
+        with pytest.raises(ValueError, match="dim must be < 2"):
+            call()
