@@ -517,6 +517,12 @@ def reference_agreement(a, b, scene: str, ra: str, rb: str, alpha: float = 0.01)
 
 
 # =========================================================================== executors
+def _future_outcome(fut):
+    """(result, None) or (None, exception) of a finished concurrent.futures.Future."""
+    exc = fut.exception()
+    return (None, exc) if exc else (fut.result(), None)
+
+
 class InlineExecutor:
     """Runs jobs one at a time in this process (``workers: 1``): no worker start-up cost."""
 
@@ -543,10 +549,7 @@ class InlineExecutor:
                 return {fut}
         return set()
 
-    @staticmethod
-    def outcome(fut):
-        exc = fut.exception()
-        return (None, exc) if exc else (fut.result(), None)
+    outcome = staticmethod(_future_outcome)
 
     def close(self, kill: bool = False):
         self._queue.clear()
@@ -687,10 +690,7 @@ class LocalExecutor:
         self._dispatch()
         return out
 
-    @staticmethod
-    def outcome(fut):
-        exc = fut.exception()
-        return (None, exc) if exc else (fut.result(), None)
+    outcome = staticmethod(_future_outcome)
 
     def close(self, kill: bool = False):
         self._queue.clear()
