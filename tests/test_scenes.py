@@ -104,6 +104,19 @@ def test_mesh_files_obj_and_ply():
     assert quad.uv is None and isinstance(quad.material, Diffuse)
 
 
+def test_degenerate_triangles_dropped_at_float32(tmp_path):
+    # the second triangle has area 1e-12 in float64 but 2 + 1e-12 rounds to 2 in float32:
+    # both renderers get float32 vertices, where it is a zero-area sliver (NaN normal)
+    (tmp_path / "m.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 2 2.000000000001 0\n"
+                                    "f 1 2 3\nf 1 4 5\n")
+    data = _copy(MINIMAL)
+    data["shapes"].append({"type": "mesh", "file": "m.obj",
+                           "material": {"type": "diffuse", "albedo": 0.5}})
+    shape = load_scene(_write(tmp_path, data)).shapes[1]
+    assert shape.faces.shape == (1, 3)
+    assert np.isfinite(shape.face_normals).all()
+
+
 def test_overrides():
     s = load_scene("cornell-box", resolution=(64, 48), max_depth=3, rr_depth=2)
     assert (s.camera.width, s.camera.height) == (64, 48)

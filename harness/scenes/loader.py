@@ -258,7 +258,10 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         raise ctx.error(f"{key}.flip_normals", f"expected true or false, got {flip!r}")
     if (np.linalg.det(m[:3, :3]) < 0) != flip:
         f = f[:, ::-1].copy()
-    # degenerate triangles would give NaN normals and zero-area light sampling
+    # degenerate triangles would give NaN normals and zero-area light sampling; test
+    # them in float32, the precision both renderers get, since a sliver with non-zero
+    # area in float64 can collapse when cast
+    v = np.ascontiguousarray(v, dtype=np.float32)
     e = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
     keep = np.linalg.norm(e, axis=1) > 0
     if not keep.any():
@@ -286,7 +289,7 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
     name = s.get("name", f"shape{index}")
     if not isinstance(name, str):
         raise ctx.error(f"{key}.name", f"expected a string, got {name!r}")
-    return Shape(name=name, vertices=np.ascontiguousarray(v, dtype=np.float32),
+    return Shape(name=name, vertices=v,
                  faces=np.ascontiguousarray(f, dtype=np.int32),
                  uv=None if uv is None else np.ascontiguousarray(uv, dtype=np.float32),
                  material=material, emitter=emitter)
