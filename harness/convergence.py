@@ -243,14 +243,79 @@ def _as_bool(series):
     return series.map(one)
 
 
-def _parse_tiles(value, key):
-    if key is None or not isinstance(value, str) or not value:
-        return None
-    try:
-        t = json.loads(value)
-        return np.asarray(t[key], dtype=np.float64), np.asarray(t["npix"], dtype=np.float64)
-    except (ValueError, KeyError, TypeError):
-        return None
+class _Group:
+    """One curve's rows split by spp level, with the tiles JSON parsed once.
+
+    :func:`fit_curves` fits several metrics of the same rows; the level split, the
+    seed order and the per-row tile values do not depend on the metric.
+    """
+
+    def __init__(self, sub):
+        self.sub = sub
+        spp = sub["spp"].to_numpy()
+        self.levels = np.array(sorted(np.unique(spp)), dtype=np.float64)
+        self.rows = [sub[spp == s] for s in self.levels]
+        self.seeds = [tuple(sorted(r["seed"].unique())) for r in self.rows]
+        # rows of each level in seed order (what the paired bootstrap aligns)
+        self.order = [np.argsort(r["seed"].to_numpy(), kind="stable") for r in self.rows]
+        self._tiles = None
+
+    def column(self, li, col):
+        return self.rows[li][col].astype(float).to_numpy()
+
+    def tiles(self, li, key):
+        """Per-row (values, npix) of tile ``key`` at level ``li`` (row order), or None."""
+        if key is None or "tiles" not in self.sub.columns:
+            return None
+        if self._tiles is None:
+            self._tiles = []
+            for r in self.rows:
+                per = []
+                for v in r["tiles"]:
+                    try:
+                        per.append(json.loads(v) if isinstance(v, str) and v else None)
+                    except ValueError:
+                        per.append(None)
+                self._tiles.append(per)
+        out = []
+        for t in self._tiles[li]:
+            try:
+                out.append((np.asarray(t[key], dtype=np.float64), np.asarray(t["npix"], dtype=np.float64)))
+            except (KeyError, TypeError):
+                return None
+        return out
+
+
+def _tile_bootstrap(groups, tile_draw, seed_draws, n_boot):
+    """Seed-and-tile bootstrap means of every level: (n_boot, L).
+
+    ``groups[l]`` is ``(vals, w)`` (S_l, T) in seed order, ``seed_draws[l]`` the
+    resampled seed rows (n_boot, S_l), ``tile_draw`` the tile indices (n_boot, S, T)
+    shared by all levels (paired).  A resample's level value is the mean over its
+    drawn seeds of the npix-weighted tile mean of the drawn tiles.  Instead of
+    gathering (n_boot, S, T) values per level, the tile draws become counts
+    ``C[b, s, t]`` and every level's sums come from one matrix product
+    ``C @ (vals * w).T`` -- the same resamples, summed in another order.
+    """
+    B, S, T = tile_draw.shape
+    flat = (np.arange(B * S)[:, None] * T + tile_draw.reshape(B * S, T)).ravel()
+    C = np.bincount(flat, minlength=B * S * T).reshape(B * S, T).astype(np.float64)
+    num_cols = np.concatenate([(v * w).T for v, w in groups], axis=1)    # (T, sum S_l)
+    den_cols = np.concatenate([w.T for v, w in groups], axis=1)
+    num = (C @ num_cols).reshape(B, S, -1)
+    den = (C @ den_cols).reshape(B, S, -1)
+    Yb = np.empty((B, len(groups)))
+    off = 0
+    for li, ((v, _), sd) in enumerate(zip(groups, seed_draws)):
+        Sl = v.shape[0]
+        n_d = sd.shape[1]
+        # row s of the resample is seed sd[b, s] with the tile draw of slot s
+        cols = off + sd                                               # (B, n_d)
+        nb = np.take_along_axis(num[:, :n_d, :], cols[:, :, None], axis=2)[..., 0]
+        db = np.take_along_axis(den[:, :n_d, :], cols[:, :, None], axis=2)[..., 0]
+        Yb[:, li] = (nb / db).mean(-1)
+        off += Sl
+    return Yb
 
 
 def is_deterministic(sampler: str, params=None) -> bool:
@@ -260,17 +325,18 @@ def is_deterministic(sampler: str, params=None) -> bool:
     return sampler == "halton" and str(_params_dict(params).get("randomization", "owen")) == "none"
 
 
-def _fit_one(sub, metric, rng, n_boot, deterministic=False):
+def _fit_one(sub, metric, rng, n_boot, deterministic=False, group=None):
     spec = METRICS[metric]
     col = spec["column"]
-    levels = np.array(sorted(sub["spp"].unique()), dtype=np.float64)
+    grp = group if group is not None else _Group(sub)
+    levels = grp.levels
     L = levels.size
     x = np.log(levels)
     notes = []
-    seeds_by_level = [tuple(sorted(sub.loc[sub["spp"] == s, "seed"].unique())) for s in levels]
+    seeds_by_level = grp.seeds
     n_seeds = int(min(len(s) for s in seeds_by_level)) if L else 0
     # point estimate from the rows' own values
-    q = np.array([sub.loc[sub["spp"] == s, col].astype(float).mean() for s in levels])
+    q = np.array([grp.column(li, col).mean() for li in range(L)])
     g = _transform(spec["transform"], q)
     y = _log(g)
     res = dict(n_levels=int(L), n_seeds=n_seeds, spp_min=float(levels.min()) if L else math.nan,
@@ -295,47 +361,46 @@ def _fit_one(sub, metric, rng, n_boot, deterministic=False):
     top = np.arange(lv_ok.size) >= lv_ok.size // 2     # upper half (>= 2 levels when >= 3)
 
     # ---- bootstrap --------------------------------------------------------
-    rows_by_level = [sub[sub["spp"] == s] for s in lv_ok]
+    idx_ok = np.flatnonzero(ok)
+    n_rows = [len(grp.rows[li]) for li in idx_ok]
     tiles = []
-    have_tiles = "tiles" in sub.columns
-    for r in rows_by_level:
-        per = [_parse_tiles(v, spec["tile"]) for v in r["tiles"]] if have_tiles else [None]
-        if any(t is None for t in per):
+    have_tiles = True
+    for li in idx_ok:
+        per = grp.tiles(li, spec["tile"])
+        if per is None:
             have_tiles = False
             break
         tiles.append(per)
     if have_tiles:
         T = tiles[0][0][0].size
         have_tiles = all(t[0].size == T for per in tiles for t in per)
-    paired = len(set(seeds_by_level[i] for i in np.flatnonzero(ok))) == 1
+    paired = len(set(seeds_by_level[i] for i in idx_ok)) == 1
     Yb = np.empty((n_boot, lv_ok.size))
     if have_tiles:
         res["ci_method"] = ("bootstrap seeds x tiles" if n_seeds > 1 else "bootstrap tiles")
-        tile_draw = rng.integers(0, T, size=(n_boot, max(len(r) for r in rows_by_level), T))
-        shared = rng.integers(0, len(rows_by_level[0]), size=(n_boot, len(rows_by_level[0]))) if paired else None
-        for li, (r, per) in enumerate(zip(rows_by_level, tiles)):
+        # the draws (and their order) are those of the per-level gather this replaced
+        tile_draw = rng.integers(0, T, size=(n_boot, max(n_rows), T))
+        shared = rng.integers(0, n_rows[0], size=(n_boot, n_rows[0])) if paired else None
+        groups, draws = [], []
+        for k, (li, per) in enumerate(zip(idx_ok, tiles)):
             vals = np.stack([t[0] for t in per])          # (S_l, T)
             w = np.stack([t[1] for t in per])
             if paired:
                 # same seed order at every level: align rows by seed
-                order = np.argsort(r["seed"].to_numpy())
-                vals, w = vals[order], w[order]
+                vals, w = vals[grp.order[li]], w[grp.order[li]]
                 sd = shared
             else:
-                sd = rng.integers(0, len(r), size=(n_boot, len(r)))
-            S = sd.shape[1]
-            td = tile_draw[:, :S, :]
-            v = vals[sd[:, :, None], td]                   # (B, S, T)
-            ww = w[sd[:, :, None], td]
-            per_seed = (v * ww).sum(-1) / ww.sum(-1)
-            Yb[:, li] = per_seed.mean(-1)
+                sd = rng.integers(0, n_rows[k], size=(n_boot, n_rows[k]))
+            groups.append((vals, w))
+            draws.append(sd)
+        Yb[:] = _tile_bootstrap(groups, tile_draw, draws, n_boot)
     elif n_seeds > 1 and not deterministic:
         res["ci_method"] = "bootstrap seeds"
-        shared = rng.integers(0, len(rows_by_level[0]), size=(n_boot, len(rows_by_level[0]))) if paired else None
-        for li, r in enumerate(rows_by_level):
-            vals = r.sort_values("seed")[col].astype(float).to_numpy()
-            sd = shared if paired else rng.integers(0, len(r), size=(n_boot, len(r)))
-            Yb[:, li] = vals[sd].mean(-1)
+        shared = rng.integers(0, n_rows[0], size=(n_boot, n_rows[0])) if paired else None
+        for k, li in enumerate(idx_ok):
+            vals = grp.column(li, col)[grp.order[li]]
+            sd = shared if paired else rng.integers(0, n_rows[k], size=(n_boot, n_rows[k]))
+            Yb[:, k] = vals[sd].mean(-1)
         if n_seeds < 5:
             notes.append(f"only {n_seeds} seeds and no tiles: the interval under-covers")
     else:
@@ -431,6 +496,7 @@ def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int
             for s, g in sub.groupby("spp"):
                 if _as_bool(g["artifact_flag"]).mean() > 0.5:
                     art_levels.append(int(s))
+        group = _Group(sub)
         ref_levels = []
         if "reference_noise_flag" in sub.columns:
             for s, g in sub.groupby("spp"):
@@ -441,7 +507,7 @@ def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int
                 continue
             rng = np.random.default_rng([seed, i])
             det = is_deterministic(key[3], key[4])
-            res = _fit_one(sub, metric, rng, n_boot, deterministic=det)
+            res = _fit_one(sub, metric, rng, n_boot, deterministic=det, group=group)
             lo, hi, cite = expected_range(key[3], key[4], metric)
             order = METRICS[metric]["order"]
             res["bias_floor"] = bool(order is not None and np.isfinite(res["slope_top"])
