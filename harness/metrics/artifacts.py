@@ -391,7 +391,8 @@ def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str):
 
 
 def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signflip",
-                   keep_null: bool = True, sequential: bool | None = None) -> dict:
+                   keep_null: bool = True, sequential: bool | None = None,
+                   spectrum: bool | None = None) -> dict:
     """Artifact statistics of an error image, each with its null and flag.
 
     Parameters
@@ -416,6 +417,9 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signfl
         first 64 resamples, ~15x less work; their p-values are then estimates
         from the resamples drawn (``n_null_drawn``).  Default: on unless
         ``keep_null``.
+    spectrum : bool, optional
+        Include the radially averaged error ``spectrum`` (for the report's plots).
+        Default: with ``keep_null`` (a results row needs neither).
 
     Returns
     -------
@@ -427,7 +431,8 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signfl
         structured direction) and ``<stat>_flag``; ``artifact_flag`` (any flag),
         ``artifact_metrics`` (the flagged names joined by ``+``, "" if none),
         ``family_alpha`` (the Bonferroni bound on the false-positive rate),
-        ``null``, ``n_null``, ``n_null_drawn``, ``spectrum`` ``(freq, power)`` and, if
+        ``null``, ``n_null``, ``n_null_drawn``, ``spectrum`` ``(freq, power)`` if
+        ``spectrum`` and, if
         ``keep_null``, ``null_samples`` {stat: array (n_null,)}.
 
     References
@@ -482,7 +487,8 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signfl
     out["null"] = null
     out["n_null"] = int(n_null)
     out["n_null_drawn"] = n_drawn
-    out["spectrum"] = error_spectrum(e)
+    if (keep_null if spectrum is None else spectrum):
+        out["spectrum"] = error_spectrum(e)
     if keep_null:
         out["null_samples"] = {k: v.astype(np.float32) for k, v in nulls.items()}
     return out

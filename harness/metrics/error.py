@@ -217,7 +217,10 @@ def error_columns(image, reference) -> dict:
     reference_noise_flag, relmse, nonfinite_pixels`` and ``tiles`` (JSON string:
     ``grid, npix`` and per-tile ``mse, mse_corrected, relmse``).
     """
-    px, r, reference, nonfinite = _prepare(image, reference)
+    return _error_columns(*_prepare(image, reference))
+
+
+def _error_columns(px, r, reference, nonfinite) -> dict:
     d2 = (px - r) ** 2
     var = reference.var_of_mean.astype(np.float64)
     m = float(d2.mean())
@@ -286,8 +289,7 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
     from . import artifacts
 
     px, r, reference, nonfinite = _prepare(image, reference)
-    row = error_columns(px, reference)
-    row["nonfinite_pixels"] = nonfinite
+    row = _error_columns(px, r, reference, nonfinite)
     tile_info = row.pop("tiles")
     s_val = ssim(px, r, exposure=exposure)
     f_val = flip(px, r)
