@@ -450,35 +450,47 @@ class MitsubaRenderer:
         self.max_lanes = int(max_lanes)
         self._scene_cache: dict[str, object] = {}
         self._mi = None
+        self._version: str | None = None
+        self._versions: dict | None = None
 
     # -- setup --------------------------------------------------------------
     def _mitsuba(self):
-        mi = load_mitsuba(self.variant)
-        if self._mi is None:
+        # load_mitsuba's checks (LLVM library, compiled variants, backend) run once per
+        # instance; a render called it ~4 times.  Only the variant is re-asserted, as
+        # another instance in this process may have switched it.
+        mi = self._mi
+        if mi is None:
+            mi = load_mitsuba(self.variant)
             if self.threads is not None:
                 import drjit as dr
 
                 dr.set_thread_count(int(self.threads))
             self._mi = mi
+        elif mi.variant() != self.variant:
+            mi.set_variant(self.variant)
         return mi
 
     def version(self) -> str:
-        mi = self._mitsuba()
-        import drjit as dr
+        if self._version is None:
+            mi = self._mitsuba()
+            import drjit as dr
 
-        return f"mitsuba {mi.__version__} drjit {dr.__version__} {self.variant}"
+            self._version = f"mitsuba {mi.__version__} drjit {dr.__version__} {self.variant}"
+        return self._version
 
     def versions(self) -> dict:
-        mi = self._mitsuba()
-        import drjit as dr
-        import os
+        if self._versions is None:
+            mi = self._mitsuba()
+            import drjit as dr
+            import os
 
-        v = {"mitsuba": mi.__version__, "drjit": dr.__version__, "variant": self.variant}
-        if self.variant.startswith("llvm"):
-            from harness.llvm import loaded_llvm
+            v = {"mitsuba": mi.__version__, "drjit": dr.__version__, "variant": self.variant}
+            if self.variant.startswith("llvm"):
+                from harness.llvm import loaded_llvm
 
-            v["libllvm"] = loaded_llvm() or os.environ.get("DRJIT_LIBLLVM_PATH")
-        return v
+                v["libllvm"] = loaded_llvm() or os.environ.get("DRJIT_LIBLLVM_PATH")
+            self._versions = v
+        return dict(self._versions)
 
     def supports_sampler(self, sampler_name: str) -> bool:
         if is_native(sampler_name):
@@ -553,10 +565,10 @@ class MitsubaRenderer:
                                 key="spp", allowed=NATIVE_SAMPLERS[plugin]["rule"])
 
     # -- scenes -----------------------------------------------------------------
-    def mitsuba_scene(self, scene):
+    def mitsuba_scene(self, scene, scene_hash: str | None = None):
         """The loaded ``mi.Scene`` for ``scene`` (cached by content hash and variant)."""
         mi = self._mitsuba()
-        key = f"{self.variant}:{scene.content_hash()}"
+        key = f"{self.variant}:{scene_hash or scene.content_hash()}"
         if key not in self._scene_cache:
             d = scene_dict(mi, scene)
             # The sensor/integrator are created per render call; keep the scene's own small.
@@ -598,7 +610,8 @@ class MitsubaRenderer:
             bridge_class(mi)  # registers the plugin for this variant
         cam = scene.camera
         npix = int(cam.width) * int(cam.height)
-        mscene = self.mitsuba_scene(scene)
+        scene_hash = scene.content_hash()
+        mscene = self.mitsuba_scene(scene, scene_hash)
         lanes_spp = max(1, self.max_lanes // npix)  # samples per pixel one launch may hold
         t0 = time.perf_counter()
         # Mitsuba warns when it rounds a native sample count (we refuse instead) and
@@ -645,7 +658,7 @@ class MitsubaRenderer:
 
         meta = {
             "scene": scene.name,
-            "scene_hash": scene.content_hash(),
+            "scene_hash": scene_hash,
             "renderer": self.name,
             "renderer_version": self.version(),
             "sampler": sampler_name,
