@@ -46,15 +46,15 @@ def bench_ours(scene, spp, repeat, threads):
     return best
 
 
-def replay(sd, rounds=3):
+def replay(sd, recorded, rounds=3):
     """Raw Embree throughput on the recorded ray batches (best of ``rounds``)."""
     best = None
-    n = sum(len(o) for _, o, _, _ in sd.recorded)
+    n = sum(len(o) for _, o, _, _ in recorded)
     for _ in range(rounds):
         t0 = time.perf_counter()
-        for query, o, d, tfar in sd.recorded:
+        for query, o, d, tfar in recorded:
             if query == "INTERSECT":
-                sd.embree.run(o, d, output=1)
+                sd.embree.run(o, d)
             else:
                 sd.embree.run(o, d, dists=tfar, query="OCCLUDED")
         dt = time.perf_counter() - t0
@@ -119,7 +119,7 @@ def one_run(scene, args, cores, samples, mitsuba):
     out["embree_share"] = st["embree_seconds"] / st["render_seconds"]
     out["embree_cpu_share"] = st["embree_cpu_seconds"] / st["cpu_seconds"]
     out["ours_rays_per_s_1thread"] = st["rays"] / st["render_seconds"]
-    n, dt = replay(r1.last_scene_data)
+    n, dt = replay(r1.last_scene_data, r1.last_recorded)
     out["embree_raw_rays_per_s_1thread"] = n / dt
     out["replayed_rays"] = n
 

@@ -71,6 +71,10 @@ class RecordingSampler:
         self.dims += [dim, dim + 1]
         return self.inner.sample_2d(pixel, index, dim)
 
+    def sample_dims(self, pixel, index, dims):
+        self.dims += list(dims)
+        return self.inner.sample_dims(pixel, index, dims)
+
 
 @pytest.mark.parametrize("max_depth, rr_depth, expected", [
     (1, 5, [0, 1]),
@@ -219,8 +223,8 @@ def test_nan_samples_are_counted_and_excluded(monkeypatch):
     clean = render(sc, spp=4, seed=0, threads=1)
     real = emb.trace_chunk
 
-    def poisoned(sd, cam, integ, sampler, pixel, index):
-        out = real(sd, cam, integ, sampler, pixel, index)
+    def poisoned(sd, cam, integ, sampler, pixel, index, *rest):
+        out = real(sd, cam, integ, sampler, pixel, index, *rest)
         bad = (index == 0) & (pixel % 3 == 0)
         out[bad, 1] = np.nan
         out[bad & (pixel % 2 == 0), 0] = np.inf
@@ -290,13 +294,13 @@ def test_memory_bound_chunks_in_flight(monkeypatch):
     sizes, live, peak = [], [0], [0]
     lock = threading.Lock()
 
-    def counting(sd, cam, integ, sampler, pixel, index):
+    def counting(sd, cam, integ, sampler, pixel, index, *rest):
         with lock:
             live[0] += 1
             peak[0] = max(peak[0], live[0])
         sizes.append(len(pixel))
         try:
-            return real(sd, cam, integ, sampler, pixel, index)
+            return real(sd, cam, integ, sampler, pixel, index, *rest)
         finally:
             with lock:
                 live[0] -= 1
@@ -383,7 +387,7 @@ def test_furnace_with_many_emitter_triangles(tmp_path):
     sc = parse_scene({"camera": CAM_INSIDE, "shapes": walls,
                       "integrator": {"max_depth": 4, "rr_depth": 5}}, "t.yaml", tmp_path)
     sd = SceneData(sc)
-    assert len(sd.light_tri) == 144 and sd.num_emitters == 6 and not sd.light_uniform
+    assert len(sd.light_tri) == 144 and sd.num_emitters == 6
     img = render(sc, spp=32, seed=9).pixels.astype(np.float64)
     se = img.std() / np.sqrt(img.size / 3)
     assert abs(img.mean() - 1.875) < 5 * se + 1e-6, (img.mean(), se)
@@ -435,23 +439,158 @@ def test_light_choice_is_uniform_over_emitters_and_area_proportional(tmp_path, m
     np.testing.assert_allclose(sd.pdf_area[tri], 1 / (sd.num_emitters * shape_area), rtol=1e-6)
 
 
-@pytest.mark.parametrize("n_tri", [1, 2, 3, 4, 5, 9])
-def test_light_vertex_select_equals_gather(n_tri):
-    """The xor-telescoping light-corner select (used for <= 4 light triangles) must be
-    bit-identical to a plain gather; exactness is the property (no tolerance)."""
-    from harness.renderers.embree.tracer import _light_vertices
+# -- the numba kernels against plain numpy --------------------------------------------
+def test_kernel_light_choice_equals_numpy_reference(tmp_path):
+    # the kernels' scalar binary search must pick exactly the triangle the numpy
+    # reference (searchsorted, clipped to the emitter) picks, for 1, 2 and 144 triangles
+    from harness.renderers.embree import kernels as K
+    from harness.renderers.embree.tracer import choose_light_triangle
 
-    rng = np.random.default_rng(n_tri)
+    _grid_square_obj(tmp_path / "wall.obj")
+    mesh_walls = inward_box(0.5, 1.0)
+    for w in mesh_walls:
+        w.update(type="mesh", file="wall.obj")
+    scenes = [load_scene("soft-shadow"), load_scene("cornell-box"),
+              parse_scene({"camera": CAM_INSIDE, "shapes": inward_box(0.5, 1.0)}, "t.yaml", tmp_path),
+              parse_scene({"camera": CAM_INSIDE, "shapes": mesh_walls}, "t.yaml", tmp_path)]
+    u = np.random.default_rng(0).random(20000, dtype=np.float32)
+    u[:3] = [0.0, np.nextafter(np.float32(1), np.float32(0)), 0.5]
+    for sc in scenes:
+        sd = SceneData(sc)
+        got = K.choose_light_array(u, sd.num_emitters, sd.light_cdf, sd.light_start, sd.light_end)
+        assert np.array_equal(got, choose_light_triangle(sd, u)), sc.name
 
-    class _SD:  # the two attributes _light_vertices reads
-        pass
 
-    sd = _SD()
-    sd.light_geom = np.ascontiguousarray(rng.normal(size=(9, n_tri)).astype(np.float32))
-    sd.light_geom_bits = sd.light_geom.view(np.uint32)
-    k = rng.integers(0, n_tri, size=1000).astype(np.intp)
-    got = _light_vertices(sd, k)
-    want = np.take(sd.light_geom, k, axis=1)
-    if n_tri == 1:  # a single light triangle is returned as a broadcastable column
-        want = sd.light_geom
-    assert np.array_equal(got.view(np.uint32), want.view(np.uint32))
+def test_kernel_cosine_hemisphere_equals_numpy_reference():
+    # same float32 operations in the same order; only cos/sin come from different
+    # libraries (numpy's SIMD vs libm), so x and y agree to a few ulp
+    from harness.renderers.embree import kernels as K
+    from harness.renderers.embree.tracer import square_to_cosine_hemisphere
+
+    rng = np.random.default_rng(1)
+    u0, u1 = rng.random(100000, dtype=np.float32), rng.random(100000, dtype=np.float32)
+    u0[:4], u1[:4] = [0.5, 0.5, 0.0, 1 - 2**-24], [0.5, 0.0, 0.5, 0.25]   # center, edges
+    got = K.cosine_hemisphere_array(u0, u1)
+    want = np.stack(square_to_cosine_hemisphere(u0, u1))
+    np.testing.assert_allclose(got[:2], want[:2], rtol=0, atol=4e-7)
+    # z = sqrt(1 - x^2 - y^2) amplifies those ulp near the rim: compare z^2
+    np.testing.assert_allclose(got[2] ** 2, want[2] ** 2, rtol=0, atol=2e-6)
+    assert np.array_equal(got[:, 0], want[:, 0])                  # the center maps to (0, 0, 1)
+
+
+def _numpy_reference_paths(sc, sampler, pixel, index):
+    """Plain numpy version of the estimator (one array op per formula, no compaction).
+
+    Independent of the kernels: Embree's own hit distance (output=1), numpy's
+    searchsorted light choice and cosine map; every lane runs all bounces (dead lanes
+    are masked).  Returns radiance (N, 3) float64.
+    """
+    from harness.renderers.embree import tracer as T
+
+    sd = SceneData(sc)
+    cam, integ = sc.camera, sc.integrator
+    n = len(pixel)
+    D = T.camera_rays(cam, pixel, sampler.sample(pixel, index, 0), sampler.sample(pixel, index, 1)).T
+    O = np.broadcast_to(np.asarray(cam.origin, np.float32), (n, 3)).copy()
+    beta, L = np.ones((n, 3)), np.zeros((n, 3))
+    prev_pdf = np.ones(n)
+    alive = np.ones(n, bool)
+    depth = 0
+    while alive.any() and not 0 <= integ.max_depth <= depth:
+        r = sd.embree.run(np.ascontiguousarray(O, np.float32), np.ascontiguousarray(D, np.float32), output=1)
+        tri = r["primID"]
+        alive &= tri >= 0
+        tri = np.maximum(tri, 0)
+        t = r["tfar"].astype(np.float64)
+        p = O + D * t[:, None]
+        ng = sd.normal[tri].astype(np.float64)
+        cos_o = -np.einsum("ij,ij->i", ng, D)
+        em = alive & sd.is_emitter[tri] & (cos_o > 0)
+        pdf_hit = sd.pdf_area[tri] * t * t / np.where(em, cos_o, 1)
+        w = np.ones(n) if depth == 0 else prev_pdf ** 2 / (prev_pdf ** 2 + pdf_hit ** 2)
+        L += np.where(em[:, None], beta * w[:, None] * sd.le[tri], 0)
+        if 0 <= integ.max_depth <= depth + 1:
+            break
+        ns = np.where(cos_o[:, None] < 0, -ng, ng)
+        po = p + ns * ((np.abs(p).max(axis=1) + 1) * T.RAY_EPS)[:, None]
+        beta = beta * sd.albedo[tri]
+        u = [sampler.sample(pixel, index, layout.bounce_dim(depth, k)) for k in range(6)]
+        k = T.choose_light_triangle(sd, u[0])
+        lt = sd.light_tri[k]
+        b1, b2 = 1 - np.sqrt(1 - u[1]), np.sqrt(1 - u[1]) * u[2]
+        q = sd.v0[lt] + sd.e1[lt] * b1[:, None] + sd.e2[lt] * b2[:, None]
+        wv = q - po
+        dist = np.linalg.norm(wv, axis=1)
+        wi = wv / dist[:, None]
+        cos_l = -np.einsum("ij,ij->i", sd.normal[lt], wi)
+        cos_x = np.einsum("ij,ij->i", ns, wi)
+        ok = alive & (cos_l > 0) & (cos_x > 0)
+        blocked = sd.embree.run(np.ascontiguousarray(po, np.float32), np.ascontiguousarray(wi, np.float32),
+                                dists=(dist * (1 - T.SHADOW_EPS)).astype(np.float32), query="OCCLUDED") != -1
+        ok &= ~blocked
+        pdf_l = dist ** 2 * sd.pdf_area[lt] / np.where(ok, cos_l, 1)
+        pb = cos_x / np.pi
+        L += np.where(ok[:, None], beta * sd.le[lt] * (pb * pdf_l / (pdf_l ** 2 + pb ** 2))[:, None], 0)
+        x, y, z = T.square_to_cosine_hemisphere(u[3], u[4])
+        D = (sd.tan_s[tri] * x[:, None] + sd.tan_t[tri] * y[:, None] + ns * z[:, None]).astype(np.float32)
+        O = po.astype(np.float32)
+        prev_pdf = z / np.pi
+        depth += 1
+        bmax = beta.max(axis=1)
+        alive &= bmax > 0
+        if depth >= integ.rr_depth:
+            qrr = np.minimum(bmax, 0.95)
+            alive &= u[5] < qrr
+            beta = beta / np.where(alive, qrr, 1)[:, None]
+    return L
+
+
+@pytest.mark.parametrize("name", ["cornell-box", "soft-shadow"])
+def test_kernels_match_a_plain_numpy_reference_path_by_path(name):
+    # Same sampler values, same formulas: the float32 kernels and the float64 numpy
+    # reference agree on (almost) every path.  The few that may differ are paths where
+    # float rounding flips a discrete decision (RR test u < q, a grazing shadow ray);
+    # allow 0.5 % of them and require the rest within 1e-4 relative.
+    sc = load_scene(name, resolution=24, max_depth=6, rr_depth=2)
+    sampler = samplers.create("random", seed=3, spp=8)
+    k = np.arange(24 * 24 * 8)
+    pixel, index = (k // 8).astype(np.uint32), (k % 8).astype(np.uint32)
+    got = trace_chunk(SceneData(sc), sc.camera, sc.integrator, sampler, pixel, index).astype(np.float64)
+    want = _numpy_reference_paths(sc, sampler, pixel, index)
+    close = np.all(np.abs(got - want) <= 1e-4 * np.abs(want) + 1e-6, axis=1)
+    assert close.mean() > 0.995, close.mean()
+    assert (want > 0).any(axis=1).mean() > 0.3    # a meaningful share of paths carries light
+
+
+def test_scene_data_is_cached_per_content_hash():
+    from harness.renderers.embree import tracer as T
+
+    a = load_scene("soft-shadow", resolution=8)
+    b = load_scene("soft-shadow", resolution=8)
+    sd = T.scene_data(a)
+    assert T.scene_data(b) is sd                       # same content, other object: one BVH
+    assert not sd.normal.flags.writeable               # shared: read-only tables
+    first = render(a, spp=2, seed=1)
+    assert np.array_equal(first.pixels, render(b, spp=2, seed=1).pixels)
+    # bounded LRU: older scenes fall out
+    for res in range(9, 9 + T.SCENE_CACHE_SIZE + 1):
+        T.scene_data(load_scene("soft-shadow", resolution=res))
+    assert len(T._SCENE_CACHE) == T.SCENE_CACHE_SIZE
+    assert T.scene_data(a) is not sd
+    # ray counters are per render, not per (shared) scene
+    r = get_renderer("embree", threads=1)
+    r.render(a, "random", {}, 2, 0)
+    rays = r.last_stats["rays"]
+    r.render(a, "random", {}, 2, 0)
+    assert r.last_stats["rays"] == rays
+
+
+def test_kernels_compile_without_a_writable_cache():
+    # numba refuses cache=True at decoration when no cache directory is usable (here: a
+    # function without a source file); _jit then compiles in memory instead
+    from harness.renderers.embree import kernels as K
+
+    ns: dict = {}
+    exec("def twice(x):\n    return 2 * x\n", ns)
+    f = K._jit(ns["twice"])
+    assert f(21) == 42

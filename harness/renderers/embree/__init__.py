@@ -23,12 +23,13 @@ import numpy as np
 from harness import RendererError
 
 from . import layout
-from .tracer import SceneData, trace_chunk
+from .tracer import RayStats, scene_data, trace_chunk
 
 __all__ = ["EmbreeRenderer", "layout"]
 
-# bumped whenever images change bit-wise (reference caches key on it): 2 = fewer-op shading
-TRACER_VERSION = "2"
+# bumped whenever images change bit-wise (reference caches key on it): 2 = fewer-op shading,
+# 3 = numba kernels (hit distance from a float64 ray-triangle test, libm cos/sin)
+TRACER_VERSION = "3"
 
 
 @functools.lru_cache(maxsize=1)
@@ -58,7 +59,7 @@ class EmbreeRenderer:
     Parameters
     ----------
     threads : int, optional
-        Chunks traced concurrently (Embree and large numpy ops release the GIL).
+        Chunks traced concurrently (Embree and the numba kernels release the GIL).
         Default: the number of CPUs available to this process.
     chunk_size : int
         Paths per chunk; bounds memory (about 1 kB per path in flight per thread).
@@ -87,6 +88,7 @@ class EmbreeRenderer:
         self.record_rays = int(record_rays)
         self.last_stats: dict = {}
         self.last_scene_data = None
+        self.last_recorded = None
 
     def version(self) -> str:
         v = _versions()
@@ -122,10 +124,12 @@ class EmbreeRenderer:
         except ValueError as exc:
             raise samplers.SamplerError(str(exc)) from None
         t0, c0 = time.perf_counter(), time.thread_time()
-        sd = SceneData(scene)
-        sd.record_budget = self.record_rays
-        # kept only for the benchmark's replay: it holds the BVH and the recorded rays
+        scene_hash = scene.content_hash()
+        sd = scene_data(scene, scene_hash)      # BVH and tables, cached per content hash
+        stats = RayStats(self.record_rays)
+        # kept only for the benchmark's replay: the BVH and the recorded rays
         self.last_scene_data = sd if self.record_rays else None
+        self.last_recorded = stats.recorded if self.record_rays else None
         cam = scene.camera
         npix = cam.width * cam.height
         total = npix * spp
@@ -143,7 +147,7 @@ class EmbreeRenderer:
             k = np.arange(start, min(start + step, total), dtype=np.int64)
             pixel = (k // spp).astype(np.uint32)
             index = (k % spp).astype(np.uint32)
-            return start, pixel, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index)
+            return start, pixel, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index, stats)
 
         def consume(start, pixel, rad):
             cols = [rad[:, c].astype(np.float64) for c in range(3)]
@@ -183,17 +187,17 @@ class EmbreeRenderer:
         pixels = mean.reshape(cam.height, cam.width, 3).astype(np.float32)
         seconds = time.perf_counter() - t0
         # cpu_seconds is this thread's CPU time: meaningful for threads=1 (benchmarks)
-        self.last_stats = {"rays": sd.ray_count, "embree_seconds": sd.embree_seconds,
-                           "embree_cpu_seconds": sd.embree_cpu_seconds,
+        self.last_stats = {"rays": stats.ray_count, "embree_seconds": stats.embree_seconds,
+                           "embree_cpu_seconds": stats.embree_cpu_seconds,
                            "render_seconds": seconds, "cpu_seconds": time.thread_time() - c0,
                            "samples": total}
         metadata = {
-            "scene": scene.name, "scene_source": scene.source, "scene_hash": scene.content_hash(),
+            "scene": scene.name, "scene_source": scene.source, "scene_hash": scene_hash,
             "renderer": self.name, "renderer_version": self.version(),
             "sampler": sampler_name, "sampler_params": params, "spp": int(spp), "seed": int(seed),
             "max_depth": scene.integrator.max_depth, "rr_depth": scene.integrator.rr_depth,
             "width": cam.width, "height": cam.height, "versions": _versions(),
-            "nan_count": nan_count, "rays": sd.ray_count,
+            "nan_count": nan_count, "rays": stats.ray_count,
             **({"sampler_params_effective": effective} if effective != params else {}),
             "dimension_layout": {"pixel": [layout.PIXEL_X, layout.PIXEL_Y],
                                  "bounce_base": layout.BOUNCE_BASE,

@@ -24,6 +24,7 @@ References
 from __future__ import annotations
 
 import threading
+from collections import OrderedDict
 import time
 
 import numpy as np
@@ -159,77 +160,109 @@ class SceneData:
 
         self.embree = rtcs.EmbreeScene()
         TriangleMesh(self.embree, tri)
-        self.ray_count = 0
-        self._lock = threading.Lock()
-        self.embree_seconds = 0.0
-        self.embree_cpu_seconds = 0.0
-        # benchmarks set this to a ray budget to keep copies of the traced batches
-        self.record_budget = 0
-        self.recorded: list[tuple] = []
+        # commit the BVH now (embreex commits on the first run call, which is not
+        # thread-safe): a cached SceneData is shared by concurrent renders
+        self.embree.run(np.zeros((1, 3), np.float32), np.float32([[0, 0, 1]]))
 
-        # Packed per-triangle tables (rows = attributes, columns = triangles): one
-        # np.take gathers everything shading needs for a batch of hits.
-        self.normal_t = np.ascontiguousarray(self.normal.T)                       # (3, F)
-        self.shade_table = np.ascontiguousarray(np.concatenate(
-            [self.tan_s.T, self.tan_t.T, self.albedo.T], axis=0), dtype=np.float32)  # (9, F)
-        self.le_t = np.ascontiguousarray(self.le.T)                               # (3, F)
+        # per-triangle (F, k) tables read by the kernels; v0 also in float64 for the
+        # kernels' Moeller-Trumbore distance
+        self.v0_f64 = self.v0.astype(np.float64)
+        self.le_rows = np.ascontiguousarray(self.le)
         lt = self.light_tri
+        # per light triangle: v0, e1, e2, normal, area density, radiance (L, 16)
         self.light_table = np.ascontiguousarray(np.concatenate(
-            [self.v0[lt].T, self.e1[lt].T, self.e2[lt].T, self.normal[lt].T,
-             self.pdf_area[lt][None], self.le[lt].T], axis=0), dtype=np.float32)  # (16, L)
-        # common case (one planar emitter, or several with one normal/radiance/density):
-        # only the triangle corners vary per light sample
-        lt_rows = self.light_table[9:16]
-        self.light_uniform = bool(np.all(lt_rows == lt_rows[:, :1]))
-        self.light_geom = np.ascontiguousarray(self.light_table[0:9])
-        self.light_const = np.ascontiguousarray(self.light_table[9:16, :1])   # (7, 1)
-        self.light_geom_bits = self.light_geom.view(np.uint32)
+            [self.v0[lt], self.e1[lt], self.e2[lt], self.normal[lt],
+             self.pdf_area[lt][:, None], self.le[lt]], axis=1), dtype=np.float32)
+        self.light_cdf = np.ascontiguousarray(self.light_cdf, np.float64)
+        # shared by renders (scene cache): read-only from here on
+        for a in (self.v0, self.e1, self.e2, self.normal, self.tan_s, self.tan_t, self.albedo,
+                  self.le, self.le_rows, self.pdf_area, self.is_emitter, self.light_table,
+                  self.light_cdf, self.light_start, self.light_end, self.v0_f64, self.uv,
+                  self.checker_id, self.light_tri):
+            a.flags.writeable = False
 
     # -- Embree calls (timed: the benchmark reports the share of wall time inside them)
-    def _count(self, rays, seconds, cpu_seconds):
-        # chunks are traced from several threads: += on attributes is not atomic
-        with self._lock:
-            self.ray_count += rays
-            self.embree_seconds += seconds
-            self.embree_cpu_seconds += cpu_seconds
-
-    def intersect_aos(self, o, d):
-        """Closest hits of rays given as (N, 3) C-contiguous float32 arrays (Embree's layout)."""
+    def intersect(self, o, d, stats):
+        """Triangle ids (int32, -1: miss) of the closest hits of (N, 3) float32 rays."""
         t0, c0 = time.perf_counter(), time.thread_time()
-        r = self.embree.run(o, d, output=1)
-        self._count(len(o), time.perf_counter() - t0, time.thread_time() - c0)
-        if self.record_budget > 0:
-            self._record("INTERSECT", o, d, None)
+        r = self.embree.run(o, d)
+        stats.count(len(o), time.perf_counter() - t0, time.thread_time() - c0)
+        if stats.record_budget > 0:
+            stats.record("INTERSECT", o, d, None)
         return r
 
-    def occluded_aos(self, o, d, tfar):
-        """Occlusion of rays given as (N, 3) C-contiguous float32 arrays with lengths ``tfar``."""
+    def occluded(self, o, d, tfar, stats):
+        """Embree's occlusion result (-1: unoccluded) of (N, 3) float32 rays of lengths ``tfar``."""
         t0, c0 = time.perf_counter(), time.thread_time()
         r = self.embree.run(o, d, dists=tfar, query="OCCLUDED")
-        self._count(len(o), time.perf_counter() - t0, time.thread_time() - c0)
-        if self.record_budget > 0:
-            self._record("OCCLUDED", o, d, tfar)
-        return r != -1
+        stats.count(len(o), time.perf_counter() - t0, time.thread_time() - c0)
+        if stats.record_budget > 0:
+            stats.record("OCCLUDED", o, d, tfar)
+        return r
 
-    def _record(self, query, o, d, tfar):
-        n = min(len(o), self.record_budget)
-        self.record_budget -= n
-        self.recorded.append((query, o[:n].copy(), d[:n].copy(),
-                              None if tfar is None else np.array(tfar[:n], np.float32)))
-
-    def apply_textures(self, albedo, tri, bu, bv):
-        """Overwrite ``albedo`` (3, N) where the hit triangle has a checkerboard."""
-        if not self.has_checker:
-            return albedo
-        cid = self.checker_id[tri]
+    def texture_albedo(self, tri, bu, bv):
+        """Albedo (N, 3) float32 at hits (triangle, barycentrics), checkerboards evaluated."""
+        albedo = np.take(self.albedo, tri, axis=0)
+        cid = np.take(self.checker_id, tri)
         for k, chk in enumerate(self.checkers):
             m = np.flatnonzero(cid == k)
             if len(m):
                 uvt = self.uv[tri[m]]
                 a, b = bu[m][:, None], bv[m][:, None]
                 uv = uvt[:, 0] * (1 - a - b) + uvt[:, 1] * a + uvt[:, 2] * b
-                albedo[:, m] = chk.eval(uv).T
+                albedo[m] = chk.eval(uv)
         return albedo
+
+
+class RayStats:
+    """Per-render counters of the Embree calls (chunks run on several threads: locked)."""
+
+    def __init__(self, record_budget: int = 0):
+        self._lock = threading.Lock()
+        self.ray_count = 0
+        self.embree_seconds = 0.0
+        self.embree_cpu_seconds = 0.0
+        # benchmarks set a ray budget to keep copies of the traced batches for replay
+        self.record_budget = record_budget
+        self.recorded: list[tuple] = []
+
+    def count(self, rays, seconds, cpu_seconds):
+        with self._lock:
+            self.ray_count += rays
+            self.embree_seconds += seconds
+            self.embree_cpu_seconds += cpu_seconds
+
+    def record(self, query, o, d, tfar):
+        with self._lock:
+            n = min(len(o), self.record_budget)
+            self.record_budget -= n
+            self.recorded.append((query, o[:n].copy(), d[:n].copy(),
+                                  None if tfar is None else np.array(tfar[:n], np.float32)))
+
+
+_SCENE_CACHE: OrderedDict = OrderedDict()
+_SCENE_CACHE_LOCK = threading.Lock()
+SCENE_CACHE_SIZE = 4
+
+
+def scene_data(scene, key: str | None = None) -> SceneData:
+    """The :class:`SceneData` of ``scene``, built once per content hash in this process.
+
+    The harness renders one scene hundreds of times; the BVH and tables are read-only
+    after construction, so renders (also concurrent ones) share them.  A small LRU
+    (``SCENE_CACHE_SIZE`` scenes) bounds the memory.
+    """
+    key = scene.content_hash() if key is None else key
+    with _SCENE_CACHE_LOCK:
+        sd = _SCENE_CACHE.get(key)
+        if sd is not None:
+            _SCENE_CACHE.move_to_end(key)
+            return sd
+        sd = SceneData(scene)
+        _SCENE_CACHE[key] = sd
+        while len(_SCENE_CACHE) > SCENE_CACHE_SIZE:
+            _SCENE_CACHE.popitem(last=False)
+        return sd
 
 
 def camera_rays(camera, pixel, u0, u1):
@@ -250,14 +283,6 @@ def camera_rays(camera, pixel, u0, u1):
     d = fr[:, 0:1] * cx + fr[:, 1:2] * cy + fr[:, 2:3]
     d *= 1 / np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
     return d
-
-
-def _dot3(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _max3(a):
-    return np.maximum(np.maximum(a[0], a[1]), a[2])
 
 
 def choose_light_triangle(sd: SceneData, uc: np.ndarray) -> np.ndarray:
@@ -285,219 +310,70 @@ def choose_light_triangle(sd: SceneData, uc: np.ndarray) -> np.ndarray:
     return np.minimum(k, len(sd.light_tri) - 1)
 
 
-def _retire(out, acc, lane, dead):
-    """Write the radiance of ending paths to their output rows (row-wise: faster than 2-D)."""
-    rows = np.take(lane, dead)
-    for c in range(3):
-        # 1-D take + 1-D fancy store: ~2x faster than 2-D fancy indexing on both sides
-        out[c][rows] = np.take(acc[c], dead)
+# sampler dimensions of a bounce relative to its block, in the column order the
+# kernels read (kernels.U_*): without / with Russian roulette
+_BOUNCE_OFFSETS = {
+    False: (L.LIGHT_CHOICE, L.LIGHT_POINT, L.LIGHT_POINT + 1, L.BSDF_DIR, L.BSDF_DIR + 1),
+    True: (L.LIGHT_CHOICE, L.LIGHT_POINT, L.LIGHT_POINT + 1, L.BSDF_DIR, L.BSDF_DIR + 1,
+           L.RUSSIAN_ROULETTE),
+}
 
 
-_SIGN = np.uint32(0x80000000)
-
-
-def _flip_to(ng, cos_o):
-    """``ng * sign(cos_o)`` (sign bit of ``cos_o``, as ``copysign``) by one xor per row: exact."""
-    s = cos_o.view(np.uint32) & _SIGN
-    return (ng.view(np.uint32) ^ s).view(np.float32)
-
-
-def _zero_unless(x, ok):
-    """``where(ok, x, 0)`` for float32 ``x`` (NaN/Inf safe) by a bit mask: no mispredicted branches."""
-    m = -(ok.view(np.uint8).astype(np.uint32))
-    return (x.view(np.uint32) & m).view(np.float32)
-
-
-def _light_vertices(sd: SceneData, k: np.ndarray):
-    """Rows 0-8 (v0, e1, e2) of ``sd.light_geom`` for the chosen light triangles ``k``."""
-    g = sd.light_geom
-    nl = g.shape[1]
-    if nl == 1:
-        return g
-    if nl <= 4:
-        # A 9-row gather costs ~6x a bitwise pass: select by xor-telescoping instead,
-        # out = g_0 ^ sum_{1 <= j <= k} (g_{j-1} ^ g_j) = g_k, exact (bit patterns).
-        gb = sd.light_geom_bits
-        out = None
-        for j in range(1, nl):
-            m = -((k >= j).view(np.uint8).astype(np.uint32))
-            step = (gb[:, j - 1:j] ^ gb[:, j:j + 1]) & m
-            out = step if out is None else out ^ step
-        out ^= gb[:, :1]
-        return out.view(np.float32)
-    return np.take(g, k, axis=1)
-
-
-def _aos(a, idx=None):
-    """(3, N) rows -> (N, 3) C-contiguous float32 (Embree's ray layout), optionally at ``idx``."""
-    o = np.stack((a[0], a[1], a[2]), axis=1)
-    return o if idx is None else np.take(o, idx, axis=0)
-
-
-def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, defer_misses=16):
+def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats: RayStats | None = None):
     """Radiance (N, 3) float32 of the paths (pixel, index); NaN/Inf left in place.
 
-    Path state is kept as (3, N) arrays (structure of arrays) and compacted after
-    every bounce, so work is proportional to the live paths.  Each live path keeps
-    its radiance in ``acc`` (aligned with the live lanes, so contributions are plain
-    element-wise adds); a path's sum is written to its output row when it ends.
+    Path state is kept as (N, 3) arrays (Embree's ray layout) and compacted after
+    every Embree call by the kernels of :mod:`.kernels`, so work is proportional to
+    the live paths.  A bounce is: Embree closest hits, :func:`kernels.hits` (retire
+    misses, emitted radiance), the sampler's values for the bounce's dimensions,
+    :func:`kernels.shade` (light sample, next direction), Embree occlusion of the
+    light samples, :func:`kernels.finish` (their contribution, Russian roulette).
     """
+    from . import kernels as K
+
     f32 = np.float32
+    stats = RayStats() if stats is None else stats
     n = len(pixel)
-    out = np.zeros((3, n), f32)
-    lane = np.arange(n)
-    D = camera_rays(camera, pixel, sampler.sample(pixel, index, L.PIXEL_X),
-                    sampler.sample(pixel, index, L.PIXEL_Y))
-    O = np.empty_like(D)
-    O[:] = np.asarray(camera.origin, f32)[:, None]
-    beta = np.ones((3, n), f32)
-    acc = np.zeros((3, n), f32)
-    prev_pdf = np.ones(n, f32)
+    out = np.zeros((n, 3), f32)
+    pixel = np.array(pixel, np.uint32)          # compacted in place: copies
+    index = np.array(index, np.uint32)
+    d3 = camera_rays(camera, pixel, sampler.sample(pixel, index, L.PIXEL_X),
+                     sampler.sample(pixel, index, L.PIXEL_Y))
+    O, D, beta, acc = (np.empty((n, 3), f32) for _ in range(4))
+    prev_pdf = np.empty(n, f32)
+    lane = np.empty(n, np.int64)
+    K.init_paths(n, np.asarray(camera.origin, f32), np.ascontiguousarray(d3, f32), O, D, beta, acc,
+                 prev_pdf, lane)
+    tri = np.empty(n, np.int64)
+    cos_o, bu, bv, s_tfar = (np.empty(n, f32) for _ in range(4))
+    s_org, s_dir, s_contrib = (np.empty((n, 3), f32) for _ in range(3))
+    s_lane = np.empty(n, np.int64)
+    no_tex = np.empty((0, 3), f32)
     max_depth = integrator.max_depth
     rr_depth = integrator.rr_depth
     depth = 0
-    # inf/NaN on lanes that are discarded (invalid light samples, q = 0, deferred
-    # misses) is expected
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        while len(lane):
-            r = sd.intersect_aos(_aos(O), _aos(D))
-            tri = r["primID"]
-            tfar, bu, bv = r["tfar"], r["u"], r["v"]
-            hit = tri >= 0
-            # the hit point from the ray (the offset below dwarfs its float32 error);
-            # computed before any compaction, which then moves p instead of O
-            p = D * tfar
-            p += O
-            deferred = False
-            n_miss = len(hit) - np.count_nonzero(hit)
-            if 0 < n_miss and n_miss * defer_misses <= len(hit):
-                # Few misses: keep them in the batch (their shading is garbage, masked
-                # out below) and drop them with the end-of-bounce compaction, saving
-                # one full compaction of the path state.
-                deferred = True
-            elif n_miss:
-                _retire(out, acc, lane, np.flatnonzero(~hit))
-                idx = np.flatnonzero(hit)
-                if not len(idx):
-                    lane = lane[:0]
-                    break
-                tri, tfar = np.take(tri, idx), np.take(tfar, idx)
-                if sd.has_checker:
-                    bu, bv = np.take(bu, idx), np.take(bv, idx)
-                lane, pixel, index, prev_pdf = (np.take(a, idx) for a in (lane, pixel, index, prev_pdf))
-                p, D, beta, acc = (np.take(a, idx, axis=1) for a in (p, D, beta, acc))
-            # np.take converts int32 indices to intp on every call: once here
-            tri = tri.astype(np.intp)
-            ng = np.take(sd.normal_t, tri, axis=1)
-            cos_o = -_dot3(ng, D)
-            # emitter hit: one-sided; MIS-weighted against NEE except on the camera ray
-            em = np.take(sd.is_emitter, tri) & (cos_o > 0)
-            if deferred:
-                em &= hit
-            ei = np.flatnonzero(em)
-            if len(ei):
-                te = tri[ei]
-                le = np.take(sd.le_t, te, axis=1)
-                if depth == 0:
-                    acc[:, ei] += np.take(beta, ei, axis=1) * le
-                else:
-                    t = tfar[ei]
-                    pdf_em = sd.pdf_area[te] * t * t / cos_o[ei]
-                    pb = prev_pdf[ei]
-                    w = pb * pb / (pb * pb + pdf_em * pdf_em)
-                    acc[:, ei] += np.take(beta, ei, axis=1) * (w * le)
-            if max_depth >= 0 and depth + 1 >= max_depth:
-                break
-
-            G = np.take(sd.shade_table, tri, axis=1)    # tangents and albedo
-            ns = _flip_to(ng, cos_o)
-            albedo = G[6:9]
-            if sd.has_checker:
-                albedo = sd.apply_textures(albedo, tri, bu, bv)
-            ap = np.abs(p)
-            m = np.maximum(ap[0], ap[1])
-            np.maximum(m, ap[2], out=m)
-            m += 1
-            m *= RAY_EPS
-            po = ns * m
-            po += p
-            # beta * albedo serves both the NEE contribution and the next throughput
-            beta = beta * albedo
-
-            # next-event estimation
-            uc = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_CHOICE))
-            u1 = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_POINT))
-            u2 = sampler.sample(pixel, index, L.bounce_dim(depth, L.LIGHT_POINT) + 1)
-            k = choose_light_triangle(sd, uc)
-            if sd.light_uniform:
-                LV = _light_vertices(sd, k)
-                LC = sd.light_const
-            else:
-                LV = LC = np.take(sd.light_table, k, axis=1)
-                LC = LC[9:16]
-            sq = np.sqrt(np.maximum(1 - u1, 0))
-            b1 = 1 - sq
-            sq *= u2
-            wv = LV[3:6] * b1
-            wv += LV[6:9] * sq
-            wv += LV[0:3]
-            wv -= po
-            dist2 = _dot3(wv, wv)
-            dist = np.sqrt(dist2)
-            wi = wv
-            wi *= 1 / dist
-            cos_l = -_dot3(LC[0:3], wi)
-            cos_x = _dot3(ns, wi)
-            ok = (cos_l > 0) & (cos_x > 0) & (dist > 0)
-            if deferred:
-                ok &= hit
-            sel = np.flatnonzero(ok)
-            if len(sel):
-                dist *= 1 - SHADOW_EPS
-                blocked = sd.occluded_aos(_aos(po, sel), _aos(wi, sel), np.take(dist, sel))
-                ok[sel[blocked]] = False
-                pdf_em = dist2 * LC[3]
-                pdf_em /= cos_l
-                pb = cos_x * INV_PI
-                # f * cos / pdf_em * w_mis with f = albedo / pi, power heuristic:
-                # (pb / pdf_em) * pdf_em^2 / (pdf_em^2 + pb^2) = pb pdf_em / (pdf_em^2 + pb^2)
-                den = pdf_em * pdf_em
-                den += pb * pb
-                scale = pb * pdf_em
-                scale /= den
-                scale = _zero_unless(scale, ok)
-                if LC.shape[1] == 1:
-                    for c in range(3):
-                        acc[c] += beta[c] * (scale * LC[4 + c, 0])
-                else:
-                    acc += beta * LC[4:7] * scale
-
-            # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
-            # mirrored to the incoming side as Mitsuba's twosided BSDF does.
-            lx, ly, lz = square_to_cosine_hemisphere(
-                sampler.sample(pixel, index, L.bounce_dim(depth, L.BSDF_DIR)),
-                sampler.sample(pixel, index, L.bounce_dim(depth, L.BSDF_DIR) + 1))
-            D = G[0:3] * lx
-            D += G[3:6] * ly
-            D += ns * lz
-            prev_pdf = lz * INV_PI
-            O = po
-            depth += 1
-            bmax = np.maximum(beta[0], beta[1])
-            np.maximum(bmax, beta[2], out=bmax)
-            alive = bmax > 0
-            if deferred:
-                alive &= hit
-            if depth >= rr_depth:
-                q = np.minimum(bmax, f32(0.95))
-                urr = sampler.sample(pixel, index, L.bounce_dim(depth - 1, L.RUSSIAN_ROULETTE))
-                alive &= urr < q
-                beta /= q      # q = 0 only on lanes that die here
-            if not alive.all():
-                _retire(out, acc, lane, np.flatnonzero(~alive))
-                idx = np.flatnonzero(alive)
-                lane, pixel, index, prev_pdf = (np.take(a, idx) for a in (lane, pixel, index, prev_pdf))
-                O, D, beta, acc = (np.take(a, idx, axis=1) for a in (O, D, beta, acc))
-        if len(lane):
-            out[:, lane] = acc
-    return np.ascontiguousarray(out.T)
+    live = n
+    while live:
+        prim = sd.intersect(O[:live], D[:live], stats)
+        m = K.hits(live, prim, depth, O, D, beta, acc, prev_pdf, lane, pixel, index, out,
+                   sd.v0_f64, sd.e1, sd.e2, sd.normal, sd.is_emitter, sd.le_rows, sd.pdf_area,
+                   tri, cos_o, bu, bv)
+        if max_depth >= 0 and depth + 1 >= max_depth:
+            K.retire(m, acc, lane, out)
+            break
+        if not m:
+            break
+        # one sample_dims call per bounce (samplers share per-lane work between dims);
+        # Russian roulette's dimension is read only where it is used
+        use_rr = depth + 1 >= rr_depth
+        u = sampler.sample_dims(pixel[:m], index[:m], [L.bounce_dim(depth, o) for o in _BOUNCE_OFFSETS[use_rr]])
+        tex = sd.texture_albedo(tri[:m], bu[:m], bv[:m]) if sd.has_checker else no_tex
+        ns = K.shade(m, O, D, beta, prev_pdf, tri, cos_o, u, tex,
+                     sd.normal, sd.tan_s, sd.tan_t, sd.albedo, sd.num_emitters, sd.light_cdf,
+                     sd.light_start, sd.light_end, sd.light_table,
+                     s_org, s_dir, s_tfar, s_lane, s_contrib)
+        occ = sd.occluded(s_org[:ns], s_dir[:ns], s_tfar[:ns], stats) if ns else s_lane[:0]
+        depth += 1
+        live = K.finish(m, ns, occ, s_lane, s_contrib, use_rr, u,
+                        O, D, beta, acc, prev_pdf, lane, pixel, index, out)
+    return out

@@ -1,0 +1,336 @@
+"""Fused per-path kernels of the wavefront tracer, compiled with numba.
+
+Between two Embree calls a bounce used to be ~300 numpy array passes over the live
+paths, most of them holding the GIL.  Here the work between Embree calls is three
+loops over the paths, each compiled once (``nogil=True``: chunks traced on several
+threads run these kernels in parallel, as they do Embree's ``run``).
+
+Every operation is float32 in the order the numpy reference in
+:mod:`harness.renderers.embree.tracer` uses (``square_to_cosine_hemisphere`` etc.),
+except where a comment says otherwise; numba compiles without fast-math, so there is
+no reassociation or FMA contraction and each lane's result depends on that lane
+only: any chunk split or thread count gives the same bits.
+
+The compiled code is cached next to this file (``cache=True``); where no cache
+location is writable (read-only checkout without a writable home), the kernels are
+compiled in memory on first use instead.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .tracer import INV_PI, RAY_EPS, SHADOW_EPS
+
+f32 = np.float32
+ONE_MINUS_SHADOW_EPS = f32(1) - SHADOW_EPS
+PI_4 = f32(np.pi / 4)
+PI_2 = f32(np.pi / 2)
+ONE = f32(1)
+TWO = f32(2)
+ZERO = f32(0)
+RR_MAX = f32(0.95)
+# columns of the per-bounce sample array u (m, 5 or 6): the bounce block's dimensions
+# LIGHT_CHOICE, LIGHT_POINT (2), BSDF_DIR (2), RUSSIAN_ROULETTE (layout.py), in order
+U_LIGHT_CHOICE, U_LIGHT_POINT, U_BSDF_DIR, U_RUSSIAN_ROULETTE = 0, 1, 3, 5
+
+
+def _jit(fn):
+    """``numba.njit(nogil, cache)``, without the on-disk cache where none can be written."""
+    opts = dict(nogil=True, error_model="numpy", boundscheck=False)
+    try:
+        return numba.njit(cache=True, **opts)(fn)
+    except RuntimeError:
+        # numba raises "cannot cache function ...: no locator available" at decoration
+        # when neither __pycache__ nor the user cache directory is writable
+        return numba.njit(**opts)(fn)
+
+
+@_jit
+def fmax(a, b):
+    """``np.maximum`` on scalars: NaN if either is NaN (Python's ``max`` is order-dependent)."""
+    return a if (a >= b or a != a) else b
+
+
+@_jit
+def cosine_hemisphere(u0, u1):
+    """Concentric disk map lifted to the hemisphere (scalar version of the numpy reference)."""
+    x = u0 * TWO - ONE
+    y = u1 * TWO - ONE
+    if abs(x) > abs(y):
+        r = x
+        t = y / (r + (ONE if r == ZERO else ZERO))
+        t = t * PI_4
+        phi = t
+    else:
+        r = y
+        t = x / (r + (ONE if r == ZERO else ZERO))
+        t = t * PI_4
+        phi = PI_2 - t
+    dx = np.float32(math.cos(phi)) * r
+    dy = np.float32(math.sin(phi)) * r
+    z = ONE - dx * dx
+    z = z - dy * dy
+    z = max(z, ZERO)
+    return dx, dy, np.float32(math.sqrt(z))
+
+
+@_jit
+def cosine_hemisphere_array(u0, u1):
+    """Kernel entry for tests: (3, N) directions from (N,) samples."""
+    n = len(u0)
+    out = np.empty((3, n), np.float32)
+    for i in range(n):
+        a, b, c = cosine_hemisphere(u0[i], u1[i])
+        out[0, i] = a
+        out[1, i] = b
+        out[2, i] = c
+    return out
+
+
+@_jit
+def choose_light(uc, n_em, light_cdf, light_start, light_end):
+    """Index into the light-triangle table for one light-choice sample (see tracer.choose_light_triangle)."""
+    nl = len(light_cdf)
+    if nl == 1:
+        return 0
+    x = np.float64(uc) * n_em
+    # searchsorted(side="right"): number of entries <= x
+    lo, hi = 0, nl
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if light_cdf[mid] <= x:
+            lo = mid + 1
+        else:
+            hi = mid
+    k = lo
+    if n_em > 1:
+        e = min(int(x), n_em - 1)
+        k = min(max(k, light_start[e]), light_end[e] - 1)
+    else:
+        k = min(k, nl - 1)
+    return k
+
+
+@_jit
+def choose_light_array(uc, n_em, light_cdf, light_start, light_end):
+    """Kernel entry for tests."""
+    out = np.empty(len(uc), np.int64)
+    for i in range(len(uc)):
+        out[i] = choose_light(uc[i], n_em, light_cdf, light_start, light_end)
+    return out
+
+
+@_jit
+def init_paths(n, origin, d3, O, D, beta, acc, prev_pdf, lane):
+    """Camera paths: rows of ``d3`` (3, N) become the AoS directions; unit throughput."""
+    for i in range(n):
+        for c in range(3):
+            O[i, c] = origin[c]
+            D[i, c] = d3[c, i]
+            beta[i, c] = ONE
+            acc[i, c] = ZERO
+        prev_pdf[i] = ONE
+        lane[i] = i
+
+
+@_jit
+def hits(n, prim, depth, O, D, beta, acc, prev_pdf, lane, pixel, index, out,
+         v0, e1, e2, normal, is_emitter, le, pdf_area, tri, cos_o, bu, bv):
+    """Retire missed paths, compact the hits to the front, add emitted radiance.
+
+    On return, for the first ``m`` (returned) lanes: ``O`` holds the hit point
+    ``o + t d``, ``tri`` the triangle, ``cos_o = -n_g . d`` and ``bu``, ``bv`` the
+    barycentrics.  Embree is asked for the triangle only (its cheapest query); the
+    distance and barycentrics come from a float64 Moeller-Trumbore test on that triangle.
+    """
+    j = 0
+    for i in range(n):
+        t_id = prim[i]
+        if t_id < 0:
+            out[lane[i], 0] = acc[i, 0]
+            out[lane[i], 1] = acc[i, 1]
+            out[lane[i], 2] = acc[i, 2]
+            continue
+        ox, oy, oz = O[i, 0], O[i, 1], O[i, 2]
+        dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
+        # Moeller-Trumbore in float64 (the ray is known to hit this triangle)
+        ax, ay, az = np.float64(e1[t_id, 0]), np.float64(e1[t_id, 1]), np.float64(e1[t_id, 2])
+        bx, by, bz = np.float64(e2[t_id, 0]), np.float64(e2[t_id, 1]), np.float64(e2[t_id, 2])
+        ddx, ddy, ddz = np.float64(dx), np.float64(dy), np.float64(dz)
+        px = ddy * bz - ddz * by
+        py = ddz * bx - ddx * bz
+        pz = ddx * by - ddy * bx
+        inv = 1.0 / (ax * px + ay * py + az * pz)
+        sx = np.float64(ox) - v0[t_id, 0]
+        sy = np.float64(oy) - v0[t_id, 1]
+        sz = np.float64(oz) - v0[t_id, 2]
+        qx = sy * az - sz * ay
+        qy = sz * ax - sx * az
+        qz = sx * ay - sy * ax
+        t = np.float32((bx * qx + by * qy + bz * qz) * inv)
+        bu[j] = np.float32((sx * px + sy * py + sz * pz) * inv)
+        bv[j] = np.float32((ddx * qx + ddy * qy + ddz * qz) * inv)
+        # hit point from the ray (the offset of the next ray dwarfs its float32 error)
+        O[j, 0] = dx * t + ox
+        O[j, 1] = dy * t + oy
+        O[j, 2] = dz * t + oz
+        D[j, 0], D[j, 1], D[j, 2] = dx, dy, dz
+        nx, ny, nz = normal[t_id, 0], normal[t_id, 1], normal[t_id, 2]
+        co = -(nx * dx + ny * dy + nz * dz)
+        b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
+        a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
+        pp = prev_pdf[i]
+        # emitter hit: one-sided; MIS-weighted against NEE except on the camera ray
+        if is_emitter[t_id] and co > ZERO:
+            if depth == 0:
+                a0 += b0 * le[t_id, 0]
+                a1 += b1 * le[t_id, 1]
+                a2 += b2 * le[t_id, 2]
+            else:
+                pdf_em = pdf_area[t_id] * t * t / co
+                w = pp * pp / (pp * pp + pdf_em * pdf_em)
+                a0 += b0 * (w * le[t_id, 0])
+                a1 += b1 * (w * le[t_id, 1])
+                a2 += b2 * (w * le[t_id, 2])
+        beta[j, 0], beta[j, 1], beta[j, 2] = b0, b1, b2
+        acc[j, 0], acc[j, 1], acc[j, 2] = a0, a1, a2
+        prev_pdf[j] = pp
+        lane[j] = lane[i]
+        pixel[j] = pixel[i]
+        index[j] = index[i]
+        tri[j] = t_id
+        cos_o[j] = co
+        j += 1
+    return j
+
+
+@_jit
+def retire(n, acc, lane, out):
+    """Write the radiance of the first ``n`` paths to their output rows."""
+    for i in range(n):
+        out[lane[i], 0] = acc[i, 0]
+        out[lane[i], 1] = acc[i, 1]
+        out[lane[i], 2] = acc[i, 2]
+
+
+@_jit
+def shade(m, O, D, beta, prev_pdf, tri, cos_o, u, tex_albedo,
+          normal, tan_s, tan_t, albedo, n_em, light_cdf, light_start, light_end, light_table,
+          s_org, s_dir, s_tfar, s_lane, s_contrib):
+    """Scatter at the hit points: next-event estimation and cosine-weighted BSDF sampling.
+
+    For the first ``m`` lanes (as left by :func:`hits`): multiplies ``beta`` by the
+    albedo, writes the valid light samples as shadow rays (``s_*``, compacted; their
+    unoccluded contribution in ``s_contrib``) and replaces ``O``, ``D``, ``prev_pdf``
+    with the next ray.  ``tex_albedo`` (m, 3) overrides the per-triangle albedo when
+    it has rows (textured scenes).  Returns the number of shadow rays.
+    """
+    textured = tex_albedo.shape[0] > 0
+    s = 0
+    for i in range(m):
+        k = tri[i]
+        px, py, pz = O[i, 0], O[i, 1], O[i, 2]
+        nx, ny, nz = normal[k, 0], normal[k, 1], normal[k, 2]
+        if math.copysign(1.0, cos_o[i]) < 0:   # the normal facing the incoming ray
+            nx, ny, nz = -nx, -ny, -nz
+        mm = fmax(fmax(abs(px), abs(py)), abs(pz))
+        mm = (mm + ONE) * RAY_EPS
+        ox = nx * mm + px
+        oy = ny * mm + py
+        oz = nz * mm + pz
+        if textured:
+            r0, r1, r2 = tex_albedo[i, 0], tex_albedo[i, 1], tex_albedo[i, 2]
+        else:
+            r0, r1, r2 = albedo[k, 0], albedo[k, 1], albedo[k, 2]
+        # beta * albedo serves both the NEE contribution and the next throughput
+        b0 = beta[i, 0] * r0
+        b1 = beta[i, 1] * r1
+        b2 = beta[i, 2] * r2
+        beta[i, 0], beta[i, 1], beta[i, 2] = b0, b1, b2
+
+        # next-event estimation: uniform point on an area-sampled light triangle
+        L = choose_light(u[i, U_LIGHT_CHOICE], n_em, light_cdf, light_start, light_end)
+        sq = np.float32(math.sqrt(max(ONE - u[i, U_LIGHT_POINT], ZERO)))
+        w1 = ONE - sq
+        w2 = sq * u[i, U_LIGHT_POINT + 1]
+        wx = light_table[L, 3] * w1 + light_table[L, 6] * w2 + light_table[L, 0] - ox
+        wy = light_table[L, 4] * w1 + light_table[L, 7] * w2 + light_table[L, 1] - oy
+        wz = light_table[L, 5] * w1 + light_table[L, 8] * w2 + light_table[L, 2] - oz
+        dist2 = wx * wx + wy * wy + wz * wz
+        dist = np.float32(math.sqrt(dist2))
+        inv = ONE / dist
+        wx *= inv
+        wy *= inv
+        wz *= inv
+        cos_l = -(light_table[L, 9] * wx + light_table[L, 10] * wy + light_table[L, 11] * wz)
+        cos_x = nx * wx + ny * wy + nz * wz
+        if cos_l > ZERO and cos_x > ZERO and dist > ZERO:
+            pdf_em = dist2 * light_table[L, 12]
+            pdf_em = pdf_em / cos_l
+            pb = cos_x * INV_PI
+            # f cos / pdf_em * w_mis, f = albedo / pi, power heuristic:
+            # (pb / pdf_em) pdf_em^2 / (pdf_em^2 + pb^2) = pb pdf_em / (pdf_em^2 + pb^2)
+            scale = pb * pdf_em / (pdf_em * pdf_em + pb * pb)
+            s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
+            s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
+            s_tfar[s] = dist * ONE_MINUS_SHADOW_EPS
+            s_lane[s] = i
+            s_contrib[s, 0] = b0 * (scale * light_table[L, 13])
+            s_contrib[s, 1] = b1 * (scale * light_table[L, 14])
+            s_contrib[s, 2] = b2 * (scale * light_table[L, 15])
+            s += 1
+
+        # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
+        # mirrored to the incoming side as Mitsuba's twosided BSDF does
+        lx, ly, lz = cosine_hemisphere(u[i, U_BSDF_DIR], u[i, U_BSDF_DIR + 1])
+        D[i, 0] = tan_s[k, 0] * lx + tan_t[k, 0] * ly + nx * lz
+        D[i, 1] = tan_s[k, 1] * lx + tan_t[k, 1] * ly + ny * lz
+        D[i, 2] = tan_s[k, 2] * lx + tan_t[k, 2] * ly + nz * lz
+        O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+        prev_pdf[i] = lz * INV_PI
+    return s
+
+
+@_jit
+def finish(m, ns, occluded, s_lane, s_contrib, use_rr, u,
+           O, D, beta, acc, prev_pdf, lane, pixel, index, out):
+    """Add unoccluded light samples, apply Russian roulette, retire ended paths, compact.
+
+    Returns the number of live paths (now the first lanes).
+    """
+    for s in range(ns):
+        if occluded[s] == -1:
+            i = s_lane[s]
+            acc[i, 0] += s_contrib[s, 0]
+            acc[i, 1] += s_contrib[s, 1]
+            acc[i, 2] += s_contrib[s, 2]
+    j = 0
+    for i in range(m):
+        b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
+        bmax = fmax(fmax(b0, b1), b2)
+        alive = bmax > ZERO
+        if use_rr:
+            q = min(bmax, RR_MAX)
+            alive = alive and u[i, U_RUSSIAN_ROULETTE] < q
+            b0 /= q
+            b1 /= q
+            b2 /= q
+        if not alive:
+            out[lane[i], 0] = acc[i, 0]
+            out[lane[i], 1] = acc[i, 1]
+            out[lane[i], 2] = acc[i, 2]
+            continue
+        for c in range(3):
+            O[j, c] = O[i, c]
+            D[j, c] = D[i, c]
+            acc[j, c] = acc[i, c]
+        beta[j, 0], beta[j, 1], beta[j, 2] = b0, b1, b2
+        prev_pdf[j] = prev_pdf[i]
+        lane[j] = lane[i]
+        pixel[j] = pixel[i]
+        index[j] = index[i]
+        j += 1
+    return j
