@@ -183,14 +183,11 @@ class RefPlan:
 
 @dataclass
 class Plan:
-    cfg: object
     run_dir: Path
     cache_dir: Path
     refs: dict                  # (scene, ref renderer label) -> RefPlan
     renders: list               # all render jobs (dicts)
-    ref_for: dict               # (scene, renderer label) -> (scene, ref renderer label)
     scene_hash: dict
-    renderer_version: dict
     threads: int = 1
 
     def render_todo(self) -> list:
@@ -402,8 +399,8 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                                     "spp": spp, "seed": seed, "exr": rel,
                                     "reference_renderer": ref_key[1], "reference_spp": rcfg.spp,
                                     "reference_batches": rcfg.batches}})
-    return Plan(cfg=cfg, run_dir=run_dir, cache_dir=cache_dir, refs=refs, renders=renders,
-                ref_for=ref_for, scene_hash=scene_hash, renderer_version=rversion, threads=threads)
+    return Plan(run_dir=run_dir, cache_dir=cache_dir, refs=refs, renders=renders, scene_hash=scene_hash,
+                threads=threads)
 
 
 def job_done(j: dict, ref_sha: str | None) -> bool:

@@ -307,13 +307,8 @@ def assemble(run_dir) -> dict:
     order = [c for c in ("scene", "renderer", "label", "sampler", "spp", "seed") if c in df.columns]
     df = df.sort_values(order, kind="stable").reset_index(drop=True)
     out = {"results": write_csv_atomic(run_dir / "results.csv", df), "rows": len(df)}
-    try:
-        from harness.convergence import fit_curves
-    except ImportError:
-        import warnings
+    from harness.convergence import fit_curves
 
-        warnings.warn("harness.convergence is not available: convergence.csv not written", stacklevel=2)
-        return out
     metrics = _config_metrics(run_dir)
     conv = fit_curves(df, metrics=metrics) if metrics else fit_curves(df)
     out["convergence"] = write_csv_atomic(run_dir / "convergence.csv", conv)

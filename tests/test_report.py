@@ -13,7 +13,7 @@ from harness import cli
 from harness.images import read_exr
 from harness.report import build_report, load_run
 from harness.report import images as rimg
-from harness.report.builder import ReportBuilder, agreement_stats, sampler_points
+from harness.report.builder import ReportBuilder, sampler_points
 
 
 class _Links(HTMLParser):
@@ -109,21 +109,29 @@ def test_noise_floor_is_reference_variance(run_dir):
     assert b.noise_floor("toy-edge", "toy_a", "rmse") == pytest.approx(np.sqrt(var.mean()), rel=1e-6)
 
 
-def test_agreement_stats_closed_form(rng):
-    # two independent unbiased estimates of one image with known variances: z is N(0, 1), so
-    # mean z^2 is chi2(n)/n with sd sqrt(2/n) = 0.011 for n = 3*64*64; 0.06 is > 5 sd
-    mu = rng.uniform(0.1, 1.0, (64, 64, 3))
-    va, vb = np.full_like(mu, 1e-4), np.full_like(mu, 4e-4)
-    a = mu + rng.normal(0, np.sqrt(va))
-    b = mu + rng.normal(0, np.sqrt(vb))
-    st = agreement_stats(a, va, b, vb)
-    assert st["chi2_per_pixel"] == pytest.approx(1.0, abs=0.06)
-    assert abs(st["z_mean"]) < 4 and st["verdict"] == "agree"
-    # |z| > 3 has probability 0.0027; binomial sd over n = 12288 is 0.00047
-    assert st["frac_z3"] == pytest.approx(0.0027, abs=0.0025)
-    # a 1 % bias of a 0.55 mean is 0.0055 per pixel = 0.25 sd of one pixel, z of the mean ~ 28
-    st = agreement_stats(a * 1.01, va, b, vb)
-    assert st["verdict"] == "differ" and st["z_mean"] > 10
+def test_agreement_section_shows_the_runners_test(tmp_path):
+    # one agreement test: the section renders reference_agreement.csv, verdict from its Šidák p
+    import pandas as pd
+
+    from harness import store
+    from harness.report.data import Run
+
+    rows = [dict(scene="s1", renderer_a="embree", renderer_b="mitsuba", mean_ratio_r=1.001, mean_ratio_g=1.0,
+                 mean_ratio_b=0.999, test="welch-t", alpha=0.01, reject_fraction=0.011, t_abs_mean=0.81,
+                 sidak_global_p=0.4, rel_rmse=0.02),
+            dict(scene="s2", renderer_a="embree", renderer_b="mitsuba", mean_ratio_r=1.05, mean_ratio_g=1.05,
+                 mean_ratio_b=1.05, test="welch-t", alpha=0.01, reject_fraction=0.3, t_abs_mean=3.2,
+                 sidak_global_p=1e-9, rel_rmse=0.1)]
+    store.write_csv_atomic(tmp_path / "reference_agreement.csv", pd.DataFrame(rows))
+    run = Run(run_dir=tmp_path, results=pd.DataFrame({"seed": [0]}), convergence=pd.DataFrame())
+    b = ReportBuilder.__new__(ReportBuilder)
+    b.run = run
+    html = b.agreement_section()
+    assert html.count('<tr class="agree">') == 2
+    s1, s2 = html.split('<tr class="agree">')[1:]
+    assert ">agree<" in s1 and "0.4" in s1 and "+0.100" in s1
+    assert ">differ<" in s2 and "1e−09" in s2  # _fmt writes a typographic minus
+    assert "Welch" in html
 
 
 def test_crop_window_finds_the_edge():

@@ -187,8 +187,8 @@ def run(args) -> int:
     p = runner.plan(cfg, run_dir, only=only, threads=threads if cfg.executor.kind == "local"
                     else (cfg.executor.threads or 1))
     empty_first = _check_run_dir(cfg, run_dir, overwrite=getattr(args, "overwrite", False))
-    runner.mark_done(p)
     if args.dry_run:
+        runner.mark_done(p)  # a real run marks after removing unverified files (execute_plan)
         _print_dry_run(p, cfg, workers, threads, sys.stdout)
         return 0
 
@@ -289,13 +289,10 @@ def _report(run_dir: Path) -> None:
     stamp = store.read_json(stamp_path)
     if stamp and stamp.get("inputs") == inputs and (run_dir / "index.html").exists():
         return
-    try:
-        from harness.report import build_report
-    except ImportError as exc:
-        warnings.warn(f"report skipped: harness.report is not available ({exc})", stacklevel=2)
-        return
+    from harness.report import build_report
+
     if not (run_dir / "convergence.csv").exists():
-        warnings.warn("report skipped: no convergence.csv (harness.convergence unavailable)", stacklevel=2)
+        warnings.warn("report skipped: no convergence.csv (no result rows)", stacklevel=2)
         return
     build_report(run_dir)
     store.write_json_atomic(stamp_path, {"inputs": inputs})

@@ -53,12 +53,9 @@ def _interval(lo, hi, spec="+.2f") -> str:
 
 
 def _alpha_text() -> str:
-    try:
-        from harness.metrics import artifacts
+    from harness.metrics import artifacts
 
-        return f"{artifacts.ALPHA:g} per statistic (Monte Carlo test, {artifacts.N_NULL} resamples)"
-    except (ImportError, AttributeError):
-        return "0.001 per statistic"
+    return f"{artifacts.ALPHA:g} per statistic (Monte Carlo test, {artifacts.N_NULL} resamples)"
 
 
 def _text(v) -> str:
@@ -552,53 +549,50 @@ class ReportBuilder:
                 f'{table}<div class="figrow">{"".join(figs)}</div>{notes}')
 
     # -- agreement ------------------------------------------------------------------
-    def _runner_agreement(self, scene, a, b) -> float:
-        """Šidák-corrected global p-value from the runner's reference_agreement.csv, if any."""
+    def agreement_section(self) -> str:
+        """The runner's reference agreement test (reference_agreement.csv), one row per pair.
+
+        One test only: the runner's per-pixel Welch t with the Šidák-corrected global
+        p-value (:func:`harness.runner.reference_agreement`); the report shows it and
+        does not recompute another.
+        """
         import pandas as pd
 
         path = self.run.run_dir / "reference_agreement.csv"
         if not path.exists():
-            return float("nan")
-        df = pd.read_csv(path)
-        if not {"scene", "renderer_a", "renderer_b", "sidak_global_p"} <= set(df.columns):
-            return float("nan")
-        sel = df[(df["scene"] == scene) & (((df["renderer_a"] == a) & (df["renderer_b"] == b))
-                                           | ((df["renderer_a"] == b) & (df["renderer_b"] == a)))]
-        return float(sel["sidak_global_p"].iloc[0]) if len(sel) else float("nan")
-
-    def agreement_section(self) -> str:
-        rows = []
-        for scene in self.scenes:
-            refs = {r: self.reference(scene, r) for r in self.renderers}
-            refs = {r: mv for r, mv in refs.items() if mv[0] is not None}
-            names = list(refs)
-            for i in range(len(names)):
-                for j in range(i + 1, len(names)):
-                    a, b = names[i], names[j]
-                    st = agreement_stats(refs[a][0], refs[a][1], refs[b][0], refs[b][1])
-                    verdict = st["verdict"]
-                    rows.append(f'<tr class="agree"><td>{_e(scene)}</td><td>{_e(a)} vs. {_e(b)}</td>'
-                                f'<td class="num">{_fmt(st["rel_mean_diff"] * 100, "+.3f")} %</td>'
-                                f'<td class="num">{_fmt(st["z_mean"], "+.2f")}</td>'
-                                f'<td class="num">{_fmt(st["rmse"], ".3g")}</td>'
-                                f'<td class="num">{_fmt(st["chi2_per_pixel"], ".3f")}</td>'
-                                f'<td class="num">{_fmt(st["frac_z3"] * 100 if np.isfinite(st["frac_z3"]) else np.nan, ".2f")} %</td>'
-                                f'<td class="num">{_fmt(self._runner_agreement(scene, a, b), ".3g")}</td>'
-                                f'<td class="verdict v-{_verdict_class(verdict)}">{_e(verdict)}</td></tr>')
-        if not rows:
             return ("<p>Needs references of the same scene from two renderers "
-                    "(<code>references/&lt;scene&gt;/&lt;renderer&gt;.exr</code>).</p>")
-        return ('<table class="stats"><thead><tr><th>scene</th><th>renderers</th><th>Δ mean radiance</th>'
-                '<th>z of Δ mean</th><th>RMSE between</th><th>mean z² per pixel</th><th>|z| &gt; 3</th>'
-                f'<th>Šidák p (run)</th><th>verdict</th></tr></thead><tbody>{"".join(rows)}</tbody></table>'
-                '<p class="caption">Converged references compared pixel by pixel, with z = (a − b) / '
-                '√(var<sub>a</sub> + var<sub>b</sub>) from each reference\'s variance of the mean. When the two '
-                'renderers compute the same expectation, mean z² ≈ 1 and |z| &gt; 3 for ≈ 0.27 % of values; '
-                '"agree" needs |z of Δ mean| &lt; 4 and mean z² &lt; 1.5. Šidák p: the runner\'s global '
-                'p-value of the largest per-pixel |z| (reference_agreement.csv; small = the renderers differ '
-                'somewhere). Where both renderers drew their references from the same shared-sampler seeds, '
-                'their noise is correlated (common random numbers) and mean z² falls below 1: the test '
-                'is then conservative about noise and sharper about bias.</p>')
+                    "(<code>reference_agreement.csv</code>, written by <code>samplerbench run</code>).</p>")
+        df = pd.read_csv(path)
+        rows = []
+        for _, r in df.iterrows():
+            alpha = _num(r.get("alpha"))
+            p = _num(r.get("sidak_global_p"))
+            verdict = ("agree" if p >= alpha else "differ") if np.isfinite(p) and np.isfinite(alpha) else "—"
+            ratios = " / ".join(_fmt((_num(r.get(f"mean_ratio_{c}")) - 1.0) * 100, "+.3f") for c in "rgb")
+            rows.append(f'<tr class="agree"><td>{_e(r["scene"])}</td>'
+                        f'<td>{_e(r["renderer_a"])} vs. {_e(r["renderer_b"])}</td>'
+                        f'<td class="num">{ratios} %</td>'
+                        f'<td class="num">{_fmt(r.get("rel_rmse"), ".3g")}</td>'
+                        f'<td class="num">{_fmt(_num(r.get("reject_fraction")) * 100, ".2f")} %</td>'
+                        f'<td class="num">{_fmt(r.get("t_abs_mean"), ".3f")}</td>'
+                        f'<td class="num">{_fmt(p, ".3g")}</td>'
+                        f'<td class="verdict v-{_verdict_class(verdict)}">{_e(verdict)}</td></tr>')
+        if not rows:
+            return "<p>No pair of references to compare.</p>"
+        alpha = _num(df["alpha"].iloc[0]) if "alpha" in df.columns else float("nan")
+        return ('<table class="stats"><thead><tr><th>scene</th><th>renderers</th>'
+                '<th>Δ mean radiance (r / g / b)</th><th>relative RMSE between</th>'
+                f'<th>pixel-channels with p &lt; {_fmt(alpha, "g")}</th><th>mean |t|</th>'
+                '<th>Šidák global p</th><th>verdict</th></tr></thead><tbody>'
+                f'{"".join(rows)}</tbody></table>'
+                '<p class="caption">The runner\'s test of the two converged references '
+                '(reference_agreement.csv): per pixel and channel t = (a − b) / √(var<sub>a</sub> + '
+                'var<sub>b</sub>) from each reference\'s batch-means variance of the mean, with '
+                'Welch–Satterthwaite degrees of freedom (few batches: Student\'s t, not a normal law). '
+                'When both renderers compute the same image the share of pixel-channels below the level '
+                'is about the level itself; the Šidák-corrected global p-value of the smallest per-pixel '
+                'p decides the verdict ("differ" when below the level). The references use each '
+                'renderer\'s own independent sampler, so their noise is independent.</p>')
 
 
 def sampler_points(s, spp: int, width: int, block: int) -> tuple[np.ndarray, np.ndarray]:
@@ -624,46 +618,6 @@ def sampler_points(s, spp: int, width: int, block: int) -> tuple[np.ndarray, np.
     return pts, lag
 
 
-def agreement_stats(a, va, b, vb) -> dict:
-    """Compare two converged images of the same scene, pixel by pixel.
-
-    ``z = (a - b) / sqrt(var_a + var_b)`` per pixel and channel is standard normal when
-    both are independent unbiased estimates of one image with the given variances of
-    the mean, so ``mean(z^2)`` should be 1 and ``P(|z| > 3)`` 0.27 %; the z-score of
-    the difference of the image means is ``sum(a - b) / sqrt(sum(var_a + var_b))``.
-
-    Returns
-    -------
-    dict
-        ``rel_mean_diff, rmse, z_mean, chi2_per_pixel, frac_z3, verdict``
-        (``"agree"``, ``"differ"`` or ``"no variance"``).
-
-    References
-    ----------
-    .. [1] Mitsuba 3, ``src/python/python/testing.py``: per-pixel Z-test of a render
-       against a reference with known variance (statistical image regression).
-    """
-    a = np.asarray(a, np.float64)
-    b = np.asarray(b, np.float64)
-    d = a - b
-    out = {"rel_mean_diff": float(np.mean(a) / np.mean(b) - 1.0) if np.mean(b) != 0 else float("nan"),
-           "rmse": float(np.sqrt(np.mean(d * d))), "z_mean": float("nan"), "chi2_per_pixel": float("nan"),
-           "frac_z3": float("nan"), "verdict": "no variance"}
-    if va is None or vb is None:
-        return out
-    v = np.asarray(va, np.float64) + np.asarray(vb, np.float64)
-    ok = v > 0
-    if not ok.any():
-        return out
-    z = d[ok] / np.sqrt(v[ok])
-    # the difference of the image means has variance sum(v) / n^2 (pixels independent)
-    out["z_mean"] = float(np.sum(d) / np.sqrt(np.sum(v)))
-    out["chi2_per_pixel"] = float(np.mean(z * z))
-    out["frac_z3"] = float(np.mean(np.abs(z) > 3))
-    out["verdict"] = "agree" if abs(out["z_mean"]) < 4 and out["chi2_per_pixel"] < 1.5 else "differ"
-    return out
-
-
 def _discrepancies(points: np.ndarray) -> dict:
     """Star (exact, up to 4096 points) and L2-star discrepancy of 2D points.
 
@@ -679,11 +633,9 @@ def _discrepancies(points: np.ndarray) -> dict:
 
 
 def _relmse_eps() -> float:
-    try:
-        from harness.metrics import RELMSE_EPS  # the metric's own regularizer
-        return float(RELMSE_EPS)
-    except (ImportError, AttributeError):
-        return 1e-2
+    from harness.metrics import RELMSE_EPS  # the metric's own regularizer
+
+    return float(RELMSE_EPS)
 
 
 def artifact_view(err, seed) -> dict:
