@@ -594,3 +594,34 @@ def test_kernels_compile_without_a_writable_cache():
     exec("def twice(x):\n    return 2 * x\n", ns)
     f = K._jit(ns["twice"])
     assert f(21) == 42
+
+
+def test_kernel_camera_rays_and_accumulate_equal_numpy_reference():
+    # init_paths computes the camera rays with camera_rays' float32 operations in its
+    # order: bit-identical; accumulate is np.bincount's sequential float64 sum
+    from harness.renderers.embree import kernels as K
+    from harness.renderers.embree.tracer import camera_constants, camera_rays
+
+    sc = load_scene("cornell-box", resolution=(24, 16))
+    cam = sc.camera
+    n = 24 * 16 * 3
+    pixel = (np.arange(n) // 3).astype(np.uint32)
+    u = np.random.default_rng(2).random((n, 2), dtype=np.float32)
+    O, D, beta, acc = (np.empty((n, 3), np.float32) for _ in range(4))
+    prev_pdf, lane = np.empty(n, np.float32), np.empty(n, np.int64)
+    K.init_paths(n, pixel, u, cam.width, camera_constants(cam), np.asarray(cam.origin, np.float32),
+                 O, D, beta, acc, prev_pdf, lane)
+    assert np.array_equal(D, camera_rays(cam, pixel, u[:, 0], u[:, 1]).T)
+    assert np.array_equal(O, np.broadcast_to(np.float32(cam.origin), O.shape))
+    assert (beta == 1).all() and (acc == 0).all() and (prev_pdf == 1).all()
+
+    rad = np.random.default_rng(3).normal(size=(n, 3)).astype(np.float32)
+    rad[5, 1] = np.nan
+    rad[7, 0] = np.inf
+    sums, count = np.zeros((24 * 16, 3)), np.zeros(24 * 16, np.int64)
+    K.accumulate(rad, pixel, sums, count)
+    finite = np.isfinite(rad).all(axis=1)
+    for c in range(3):
+        want = np.bincount(pixel, weights=np.where(finite, rad[:, c].astype(np.float64), 0.0))
+        assert np.array_equal(sums[:, c], want)
+    assert np.array_equal(count, np.bincount(pixel, weights=finite).astype(np.int64))

@@ -136,11 +136,10 @@ class EmbreeRenderer:
         acc = np.zeros((npix, 3), np.float64)
         count = np.zeros(npix, np.int64)
 
-        # Chunks hold whole pixels when spp <= chunk_size, so a pixel's samples are
-        # summed by one np.bincount (sequential float64 additions from 0, in sample
-        # order); otherwise pixels straddle chunks and np.add.at continues the same
-        # sequential sum.  Either way the sum is the same sequence of additions, so
-        # the image is bit-identical for every chunk size and thread count.
+        # A pixel's samples are summed by sequential float64 additions in sample order
+        # (kernels.accumulate), chunks consumed in order: the same sequence of
+        # additions for every chunk size and thread count, so the image is bit-identical.
+        # Chunks hold whole pixels when spp <= chunk_size.
         step = (self.chunk_size // spp) * spp if spp <= self.chunk_size else self.chunk_size
 
         def work(start):
@@ -149,23 +148,11 @@ class EmbreeRenderer:
             index = (k % spp).astype(np.uint32)
             return start, pixel, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index, stats)
 
+        from .kernels import accumulate
+
         def consume(start, pixel, rad):
-            cols = [rad[:, c].astype(np.float64) for c in range(3)]
-            finite = np.isfinite(cols[0]) & np.isfinite(cols[1]) & np.isfinite(cols[2])
-            if not finite.all():
-                for col in cols:
-                    col[~finite] = 0.0
-            end = start + len(pixel)
-            if start % spp == 0 and end % spp == 0:
-                p0, p1 = start // spp, end // spp
-                local = pixel.astype(np.intp) - p0
-                for c in range(3):
-                    acc[p0:p1, c] = np.bincount(local, weights=cols[c], minlength=p1 - p0)
-                count[p0:p1] = np.bincount(local, weights=finite, minlength=p1 - p0)
-            else:
-                for c in range(3):
-                    np.add.at(acc[:, c], pixel, cols[c])
-                np.add.at(count, pixel, finite)
+            # sequential float64 sums in sample order (chunks are consumed in order)
+            accumulate(rad, pixel, acc, count)
 
         starts = range(0, total, step)
         if self.threads == 1:

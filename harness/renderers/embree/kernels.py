@@ -97,15 +97,21 @@ def choose_light(uc, n_em, light_cdf, light_start, light_end):
     if nl == 1:
         return 0
     x = np.float64(uc) * n_em
-    # searchsorted(side="right"): number of entries <= x
-    lo, hi = 0, nl
-    while lo < hi:
-        mid = (lo + hi) >> 1
-        if light_cdf[mid] <= x:
-            lo = mid + 1
-        else:
-            hi = mid
-    k = lo
+    # searchsorted(side="right"): number of entries <= x (the last, n_em, exceeds x)
+    if nl <= 16:
+        # a branch-free count beats the binary search's mispredicted branches
+        k = 0
+        for c in range(nl - 1):
+            k += np.int64(light_cdf[c] <= x)
+    else:
+        lo, hi = 0, nl
+        while lo < hi:
+            mid = (lo + hi) >> 1
+            if light_cdf[mid] <= x:
+                lo = mid + 1
+            else:
+                hi = mid
+        k = lo
     if n_em > 1:
         e = min(int(x), n_em - 1)
         k = min(max(k, light_start[e]), light_end[e] - 1)
@@ -124,16 +130,49 @@ def choose_light_array(uc, n_em, light_cdf, light_start, light_end):
 
 
 @_jit
-def init_paths(n, origin, d3, O, D, beta, acc, prev_pdf, lane):
-    """Camera paths: rows of ``d3`` (3, N) become the AoS directions; unit throughput."""
+def init_paths(n, pixel, u, width, cam, origin, O, D, beta, acc, prev_pdf, lane):
+    """Camera paths of Mitsuba's ``perspective`` sensor at film ``pixel + u`` (see tracer.camera_rays).
+
+    ``cam`` = (c_x, s_x, c_y, s_y) float32 with film x -> ``c_x - (x + u0) s_x`` and
+    y likewise, then the (left, up, forward) columns of the camera frame (3 x 3).
+    """
+    cx0, sx, cy0, sy = cam[0, 0], cam[0, 1], cam[0, 2], cam[0, 3]
     for i in range(n):
+        x = np.float32(pixel[i] % width)
+        y = np.float32(pixel[i] // width)
+        cx = cx0 - (x + u[i, 0]) * sx
+        cy = cy0 - (y + u[i, 1]) * sy
+        dx = cam[1, 0] * cx + cam[1, 1] * cy + cam[1, 2]
+        dy = cam[2, 0] * cx + cam[2, 1] * cy + cam[2, 2]
+        dz = cam[3, 0] * cx + cam[3, 1] * cy + cam[3, 2]
+        inv = ONE / np.float32(math.sqrt(dx * dx + dy * dy + dz * dz))
+        D[i, 0], D[i, 1], D[i, 2] = dx * inv, dy * inv, dz * inv
         for c in range(3):
             O[i, c] = origin[c]
-            D[i, c] = d3[c, i]
             beta[i, c] = ONE
             acc[i, c] = ZERO
         prev_pdf[i] = ONE
         lane[i] = i
+
+
+@_jit
+def accumulate(rad, pixel, acc, count):
+    """Add path radiance (N, 3) to per-pixel float64 sums in sample order; non-finite samples add 0.
+
+    Sequential additions from the sums' current values: the same sequence of float64
+    additions as ``np.bincount`` / ``np.add.at`` in sample order, so pixel sums do not
+    depend on how samples are split into chunks.
+    """
+    for i in range(len(pixel)):
+        p = pixel[i]
+        r0, r1, r2 = np.float64(rad[i, 0]), np.float64(rad[i, 1]), np.float64(rad[i, 2])
+        if np.isfinite(r0) and np.isfinite(r1) and np.isfinite(r2):
+            count[p] += 1
+        else:
+            r0 = r1 = r2 = 0.0
+        acc[p, 0] += r0
+        acc[p, 1] += r1
+        acc[p, 2] += r2
 
 
 @_jit

@@ -265,21 +265,31 @@ def scene_data(scene, key: str | None = None) -> SceneData:
         return sd
 
 
+def camera_constants(camera) -> np.ndarray:
+    """(4, 4) float32 for :func:`kernels.init_paths`: row 0 the film-to-camera scale and
+    offset (c_x, s_x, c_y, s_y), rows 1-3 the camera frame (columns left, up, forward)."""
+    w, h = camera.width, camera.height
+    tx = np.tan(np.radians(camera.x_fov()) / 2)
+    out = np.zeros((4, 4), np.float32)
+    out[0] = [tx, 2 * tx / w, tx / (w / h), 2 * tx / (w / h) / h]
+    out[1:, :3] = camera.frame()
+    return out
+
+
 def camera_rays(camera, pixel, u0, u1):
     """Primary ray directions (3, N) of Mitsuba's ``perspective`` sensor at film ``pixel + u``.
 
     Film position (fx, fy) in [0,1)^2 maps to camera-space direction
     ``((1 - 2 fx) tan(fov_x/2), (1 - 2 fy) tan(fov_x/2) / aspect, 1)`` in the
-    (left, up, forward) look-at frame.
+    (left, up, forward) look-at frame.  numpy reference of :func:`kernels.init_paths`.
     """
-    w, h = camera.width, camera.height
     f32 = np.float32
-    x = (pixel % np.uint32(w)).astype(f32)
-    y = (pixel // np.uint32(w)).astype(f32)
-    tx = np.tan(np.radians(camera.x_fov()) / 2)
-    cx = f32(tx) - (x + u0) * f32(2 * tx / w)
-    cy = f32(tx / (w / h)) - (y + u1) * f32(2 * tx / (w / h) / h)
-    fr = camera.frame().astype(f32)       # columns: left, up, forward
+    c = camera_constants(camera)
+    x = (pixel % np.uint32(camera.width)).astype(f32)
+    y = (pixel // np.uint32(camera.width)).astype(f32)
+    cx = c[0, 0] - (x + u0) * c[0, 1]
+    cy = c[0, 2] - (y + u1) * c[0, 3]
+    fr = c[1:, :3]
     d = fr[:, 0:1] * cx + fr[:, 1:2] * cy + fr[:, 2:3]
     d *= 1 / np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
     return d
@@ -337,13 +347,12 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     out = np.zeros((n, 3), f32)
     pixel = np.array(pixel, np.uint32)          # compacted in place: copies
     index = np.array(index, np.uint32)
-    d3 = camera_rays(camera, pixel, sampler.sample(pixel, index, L.PIXEL_X),
-                     sampler.sample(pixel, index, L.PIXEL_Y))
     O, D, beta, acc = (np.empty((n, 3), f32) for _ in range(4))
     prev_pdf = np.empty(n, f32)
     lane = np.empty(n, np.int64)
-    K.init_paths(n, np.asarray(camera.origin, f32), np.ascontiguousarray(d3, f32), O, D, beta, acc,
-                 prev_pdf, lane)
+    u = sampler.sample_dims(pixel, index, [L.PIXEL_X, L.PIXEL_Y])
+    K.init_paths(n, pixel, u, camera.width, camera_constants(camera), np.asarray(camera.origin, f32),
+                 O, D, beta, acc, prev_pdf, lane)
     tri = np.empty(n, np.int64)
     cos_o, bu, bv, s_tfar = (np.empty(n, f32) for _ in range(4))
     s_org, s_dir, s_contrib = (np.empty((n, 3), f32) for _ in range(3))
