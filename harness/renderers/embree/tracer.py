@@ -320,6 +320,29 @@ def choose_light_triangle(sd: SceneData, uc: np.ndarray) -> np.ndarray:
     return np.minimum(k, len(sd.light_tri) - 1)
 
 
+_WORKSPACE = threading.local()
+# (dtype, per-path width) of the path-state arrays of _workspace, in its return order
+_WORKSPACE_LAYOUT = ((np.uint32, 0), (np.uint32, 0),                                   # pixel, index
+                     (np.float32, 3), (np.float32, 3), (np.float32, 3), (np.float32, 3),  # O D beta acc
+                     (np.float32, 0), (np.int64, 0), (np.int64, 0),                   # prev_pdf lane tri
+                     (np.float32, 0), (np.float32, 0), (np.float32, 0),               # cos_o bu bv
+                     (np.float32, 0), (np.float32, 3), (np.float32, 3), (np.float32, 3),  # shadow rays
+                     (np.int64, 0))
+
+
+def _workspace(n: int) -> list:
+    """This thread's path-state arrays for ``n`` paths, reused from chunk to chunk.
+
+    Fresh arrays per chunk cost a page fault per 4 kB on first touch (~4% of the
+    render); a thread keeps one set, grown when a larger chunk comes.
+    """
+    arrays = getattr(_WORKSPACE, "arrays", None)
+    if arrays is None or len(arrays[0]) < n:
+        arrays = [np.empty((n, w) if w else n, dt) for dt, w in _WORKSPACE_LAYOUT]
+        _WORKSPACE.arrays = arrays
+    return [a[:n] for a in arrays]
+
+
 # sampler dimensions of a bounce relative to its block, in the column order the
 # kernels read (kernels.U_*): without / with Russian roulette
 _BOUNCE_OFFSETS = {
@@ -345,18 +368,14 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     stats = RayStats() if stats is None else stats
     n = len(pixel)
     out = np.zeros((n, 3), f32)
-    pixel = np.array(pixel, np.uint32)          # compacted in place: copies
-    index = np.array(index, np.uint32)
-    O, D, beta, acc = (np.empty((n, 3), f32) for _ in range(4))
-    prev_pdf = np.empty(n, f32)
-    lane = np.empty(n, np.int64)
+    (pixel_c, index_c, O, D, beta, acc, prev_pdf, lane, tri, cos_o, bu, bv,
+     s_tfar, s_org, s_dir, s_contrib, s_lane) = _workspace(n)
+    pixel_c[:] = pixel                           # compacted in place
+    index_c[:] = index
+    pixel, index = pixel_c, index_c
     u = sampler.sample_dims(pixel, index, [L.PIXEL_X, L.PIXEL_Y])
     K.init_paths(n, pixel, u, camera.width, camera_constants(camera), np.asarray(camera.origin, f32),
                  O, D, beta, acc, prev_pdf, lane)
-    tri = np.empty(n, np.int64)
-    cos_o, bu, bv, s_tfar = (np.empty(n, f32) for _ in range(4))
-    s_org, s_dir, s_contrib = (np.empty((n, 3), f32) for _ in range(3))
-    s_lane = np.empty(n, np.int64)
     no_tex = np.empty((0, 3), f32)
     max_depth = integrator.max_depth
     rr_depth = integrator.rr_depth
