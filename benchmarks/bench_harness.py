@@ -8,7 +8,9 @@ fresh folders, each with its own fresh reference cache:
    ``render_seconds`` from the sidecars; target <= 1.15) and
    ``wall / (render + metrics)`` (metrics: seconds in ``compute_row``, from the
    rows), with the stage breakdown (setup, jobs, assemble, report) printed as well;
-2. 2 workers x 1 thread: speed-up over 1 x 1 (target >= 1.7x on 2 cores);
+2. 2 workers x 1 thread: speed-up over 1 x 1 (target >= 1.7x on 2 cores), beside the
+   machine's own ceiling: how much faster two CPU-bound processes run at once than
+   one (a shared or hyperthreaded VM gives less than 2x to any program);
 3. the 2-worker run again, fully cached: rerun wall / first wall (target <= 0.05);
 4. 1 worker x all cores (the default for one worker), for comparison.
 
@@ -65,6 +67,35 @@ def _seconds(out: Path, cache: Path) -> dict:
     return {"render": rend, "reference": ref, "n": n, "metrics": metrics}
 
 
+_SPIN = """
+import time
+import numpy as np
+a = np.random.default_rng(0).random((64, 64))
+t = time.perf_counter()
+x = 0
+for i in range(300):
+    x += sum(range(3000))
+    np.fft.fft2(a)
+print(time.perf_counter() - t)
+"""
+
+
+def _capacity(n: int) -> float:
+    """Throughput of ``n`` concurrent CPU-bound processes relative to one alone.
+
+    The ceiling of any n-worker speed-up on this machine right now: a VM's vCPUs may
+    be hyperthreads or shared with other tenants (on the 2-vCPU sandbox two processes
+    at once ran 1.1-1.6x as fast as one, depending on the neighbours).
+    """
+    def spin(k):
+        procs = [subprocess.Popen([sys.executable, "-c", _SPIN], stdout=subprocess.PIPE, text=True)
+                 for _ in range(k)]
+        return [float(p.communicate()[0]) for p in procs]
+
+    # alone and together back to back, thrice: the neighbours' load drifts
+    return statistics.median(n * spin(1)[0] / statistics.mean(spin(n)) for _ in range(3))
+
+
 def _round(src: Path, tmp: Path, report: bool, cores: int) -> dict:
     res = {}
     for workers, threads in ((1, 1), (2, 1), (1, cores)):
@@ -87,6 +118,8 @@ def _round(src: Path, tmp: Path, report: bool, cores: int) -> dict:
     d = tmp / "w2t1"
     res["cached"], _ = _run(d / src.name, d / "run", report)
     print(f"cached rerun (2 workers): {res['cached']:.2f} s", flush=True)
+    res["capacity"] = _capacity(2)
+    print(f"machine: 2 CPU-bound processes at once run {res['capacity']:.2f}x as fast as one", flush=True)
     return res
 
 
@@ -125,6 +158,9 @@ def main(argv=None) -> int:
           f"{med(lambda r: one(r)['wall'] / (base(r) + one(r)['metrics'])):8.2f}")
     print(f"{'speed-up 2 workers vs 1 (1 thread each)':46s} "
           f"{med(lambda r: one(r)['wall'] / r[(2, 1)]['wall']):7.2f}x {'>= 1.7x':>8s}")
+    print(f"{'  ceiling: 2 processes vs 1 on this machine':46s} {med(lambda r: r['capacity']):7.2f}x")
+    print(f"{'  speed-up / ceiling':46s} "
+          f"{med(lambda r: one(r)['wall'] / r[(2, 1)]['wall'] / r['capacity']):8.2f}")
     print(f"{'  1 worker x %d threads vs 1 x 1' % cores:46s} "
           f"{med(lambda r: one(r)['wall'] / r[(1, cores)]['wall']):7.2f}x")
     print(f"{'fully cached rerun / first run (2 workers)':46s} {med(lambda r: r['cached'] / r[(2, 1)]['wall']):8.3f} "

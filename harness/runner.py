@@ -161,7 +161,7 @@ def execute(job: dict) -> dict:
         "job_id": job["id"], "job_key": job["job_key"], "exr": job["row"]["exr"], "exr_sha256": sha,
         "reference_sha256": ref["mean_sha256"], "attempt": uuid.uuid4().hex, "row": row,
         "timing": {"render": float(render_seconds) if rendered else 0.0, "metrics": metrics_seconds,
-                   "job": time.perf_counter() - t0}})
+                   "job": time.perf_counter() - t0}}, fsync=False)  # verified on resume (job_done)
     return {"id": job["id"], "render_seconds": float(render_seconds) if rendered else 0.0,
             "metrics_seconds": metrics_seconds, "rendered": rendered, "seconds": time.perf_counter() - t0}
 
@@ -688,6 +688,24 @@ class LocalExecutor:
         return out
 
     outcome = staticmethod(_future_outcome)
+
+    def submit_call(self, fn, *args):
+        """``fn(*args)`` on the worker with the fewest such calls outstanding (a Future).
+
+        For the work after the jobs (convergence fits, report figures): the job queue
+        must be empty, the worker processes are warm and otherwise idle.
+        """
+        if self._queue or any(b is not None for b in self._busy):
+            raise RuntimeError("submit_call while jobs are running")
+        calls = getattr(self, "_calls", None)
+        if calls is None:
+            calls = self._calls = [[] for _ in range(self.workers)]
+        for c in calls:
+            c[:] = [f for f in c if not f.done()]
+        i = min(range(self.workers), key=lambda k: len(calls[k]))
+        fut = self._pool(i).submit(fn, *args)
+        calls[i].append(fut)
+        return fut
 
     def close(self, kill: bool = False):
         self._queue.clear()

@@ -37,11 +37,16 @@ write_bytes_atomic = atomic.write_bytes
 write_text_atomic = atomic.write_text
 
 
-def write_json_atomic(path, obj: dict) -> Path:
-    """Atomic JSON write; adds the schema ``version`` if missing."""
+def write_json_atomic(path, obj: dict, fsync: bool = True) -> Path:
+    """Atomic JSON write; adds the schema ``version`` if missing.
+
+    ``fsync=False`` for files that are verified before use (sidecars, rows): one lost
+    to a power cut reads as missing or fails its sha256, and is recomputed.
+    """
     if "version" not in obj:
         obj = {"version": VERSION, **obj}
-    return write_text_atomic(path, json.dumps(obj, indent=1, sort_keys=True, default=_json_default) + "\n")
+    return write_text_atomic(path, json.dumps(obj, indent=1, sort_keys=True, default=_json_default) + "\n",
+                             fsync=fsync)
 
 
 def _json_default(o):
@@ -85,8 +90,9 @@ def write_exr_with_sidecar(path, pixels, metadata: dict, extra: dict | None = No
     path = Path(path)
     write_exr(path, pixels, metadata)
     sha = sha256_file(path)
+    # no fsync: the image is not fsync'd either; a torn pair fails verify() and is redone
     write_json_atomic(sidecar_path(path), {"file": path.name, "sha256": sha, "metadata": metadata,
-                                           **(extra or {})})
+                                           **(extra or {})}, fsync=False)
     return sha
 
 
@@ -286,12 +292,22 @@ def write_csv_atomic(path, df) -> Path:
     return write_text_atomic(path, df.to_csv(index=False))
 
 
-def assemble(run_dir) -> dict:
+def _fit_part(df, metrics):
+    from harness.convergence import fit_curves
+
+    return fit_curves(df, metrics=metrics) if metrics else fit_curves(df)
+
+
+def assemble(run_dir, submit=None) -> dict:
     """(Re)write ``results.csv`` and ``convergence.csv`` of a run folder from its rows.
 
     ``results.csv`` has one row per render (the rows in ``rows/``, ordered by scene,
     renderer, sampler, spp, seed); ``convergence.csv`` is
     :func:`harness.convergence.fit_curves` of it.
+
+    ``submit`` (``Executor.submit`` of a process pool, optional) fits the scenes'
+    curves in parallel: curves never span scenes and each curve's bootstrap has its
+    own seed, so the table is the same as one :func:`fit_curves` call.
 
     Returns
     -------
@@ -307,10 +323,13 @@ def assemble(run_dir) -> dict:
     order = [c for c in ("scene", "renderer", "label", "sampler", "spp", "seed") if c in df.columns]
     df = df.sort_values(order, kind="stable").reset_index(drop=True)
     out = {"results": write_csv_atomic(run_dir / "results.csv", df), "rows": len(df)}
-    from harness.convergence import fit_curves
-
     metrics = _config_metrics(run_dir)
-    conv = fit_curves(df, metrics=metrics) if metrics else fit_curves(df)
+    scenes = sorted(df["scene"].unique(), key=str) if "scene" in df.columns else []
+    if submit is not None and len(scenes) > 1:
+        parts = [submit(_fit_part, df[df["scene"] == sc], metrics) for sc in scenes]
+        conv = pd.concat([f.result() for f in parts], ignore_index=True)
+    else:
+        conv = _fit_part(df, metrics)
     out["convergence"] = write_csv_atomic(run_dir / "convergence.csv", conv)
     return out
 
@@ -327,7 +346,7 @@ def _config_metrics(run_dir: Path) -> list | None:
     return list(m) if isinstance(m, list) and m else None
 
 
-def assemble_if_changed(run_dir) -> bool:
+def assemble_if_changed(run_dir, submit=None) -> bool:
     """:func:`assemble` unless the rows and the CSVs are exactly those of the last assembly.
 
     Keeps a fully cached rerun cheap (the convergence bootstrap is the costly part).
@@ -344,7 +363,7 @@ def assemble_if_changed(run_dir) -> bool:
     outs = {n: sha256_file(run_dir / n) for n in ("results.csv", "convergence.csv")}
     if stamp and stamp.get("rows") == h.hexdigest() and stamp.get("outputs") == outs and all(outs.values()):
         return False
-    assemble(run_dir)
+    assemble(run_dir, submit=submit)
     outs = {n: sha256_file(run_dir / n) for n in ("results.csv", "convergence.csv")}
     write_json_atomic(stamp_path, {"rows": h.hexdigest(), "outputs": outs})
     return True

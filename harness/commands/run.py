@@ -218,21 +218,25 @@ def run(args) -> int:
         t_jobs = time.perf_counter()
         try:
             stats = runner.execute_plan(p, ex, progress=not args.quiet)
-        finally:
-            ex.close()
-        stats.phase_seconds["setup"] = t_jobs - t0
-        stats.phase_seconds["jobs"] = time.perf_counter() - t_jobs
-        t = time.perf_counter()
-        if cfg.reference.agreement:
-            runner.write_agreement(p)
-        if any((run_dir / "rows").glob("*.json")):
-            store.assemble_if_changed(run_dir)
-        runner.update_timings(p)
-        stats.phase_seconds["assemble"] = time.perf_counter() - t
-        if cfg.report and not args.no_report:
+            stats.phase_seconds["setup"] = t_jobs - t0
+            stats.phase_seconds["jobs"] = time.perf_counter() - t_jobs
+            # the local workers are warm and idle now: they fit the curves and draw the figures
+            submit = ex.submit_call if isinstance(ex, runner.LocalExecutor) else None
             t = time.perf_counter()
-            _report(run_dir)
-            stats.phase_seconds["report"] = time.perf_counter() - t
+            if cfg.reference.agreement:
+                runner.write_agreement(p)
+            if any((run_dir / "rows").glob("*.json")):
+                store.assemble_if_changed(run_dir, submit=submit)
+            runner.update_timings(p)
+            stats.phase_seconds["assemble"] = time.perf_counter() - t
+            if cfg.report and not args.no_report:
+                t = time.perf_counter()
+                _report(run_dir, submit=submit)
+                stats.phase_seconds["report"] = time.perf_counter() - t
+        except BaseException:
+            ex.close(kill=True)  # Ctrl-C: queued fits and figures never start
+            raise
+        ex.close()
     finally:
         lock.release()
     _summary(run_dir, stats, time.perf_counter() - t0, sys.stdout)
@@ -277,7 +281,7 @@ def _write_run_files(cfg, run_dir: Path) -> None:
     store.write_json_atomic(run_dir / "machine.json", machine_info())
 
 
-def _report(run_dir: Path) -> None:
+def _report(run_dir: Path, submit=None) -> None:
     """Build index.html unless it is up to date with results.csv (a fully cached rerun)."""
     import warnings
 
@@ -294,5 +298,5 @@ def _report(run_dir: Path) -> None:
     if not (run_dir / "convergence.csv").exists():
         warnings.warn("report skipped: no convergence.csv (no result rows)", stacklevel=2)
         return
-    build_report(run_dir)
+    build_report(run_dir, submit=submit)
     store.write_json_atomic(stamp_path, {"inputs": inputs})

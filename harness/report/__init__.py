@@ -14,7 +14,7 @@ from .data import Run, RunFolderError, load_run  # noqa: F401
 __all__ = ["build_report", "load_run", "Run", "RunFolderError"]
 
 
-def build_report(run_dir, rebuild_csv: bool = False) -> Path:
+def build_report(run_dir, rebuild_csv: bool = False, submit=None) -> Path:
     """Build ``RUN_DIR/index.html`` and its figures; return the index path.
 
     Parameters
@@ -23,8 +23,11 @@ def build_report(run_dir, rebuild_csv: bool = False) -> Path:
         A run folder written by ``samplerbench run``.
     rebuild_csv : bool
         Re-assemble results.csv / convergence.csv from ``rows/`` first.
+    submit : callable, optional
+        ``Executor.submit`` of a process pool that draws the figures (see
+        :class:`~harness.report.builder.ReportBuilder`); default: drawn here.
     """
     from .builder import ReportBuilder
 
     run = load_run(run_dir, rebuild=rebuild_csv)
-    return ReportBuilder(run).build()
+    return ReportBuilder(run, submit=submit).build()

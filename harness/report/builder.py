@@ -25,6 +25,8 @@ LAG_BLOCK = 16           # pixels per side of the block whose neighbours are pai
 LAG_SAMPLES = 8          # sample indices paired per pixel
 HIGH_DIMS = (10, 11)     # a pair deep in the path (bounce dims): where Halton's large primes correlate
 REPORT_SUBDIR = "report"
+#: The artifact statistics' null (compute_row's default): the report redraws that test.
+ARTIFACT_NULL = "signflip"
 _SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 
 
@@ -102,11 +104,27 @@ def _num(v) -> float:
         return float("nan")
 
 
-class ReportBuilder:
-    """Writes the figures and index.html of one :class:`~harness.report.data.Run`."""
+def _figure_task(fn, *args) -> str:
+    """Draw one figure (a :mod:`plots` function writing its file); no HTML of its own."""
+    fn(*args)
+    return ""
 
-    def __init__(self, run: Run):
+
+class ReportBuilder:
+    """Writes the figures and index.html of one :class:`~harness.report.data.Run`.
+
+    ``submit`` (optional, ``concurrent.futures.Executor.submit``'s signature): figures
+    (and the sampler view's point sets) are drawn by that pool while this process
+    prepares the rest; the page is written when all of them are done.  Matplotlib is
+    ~85 % of a build, and the figures are independent.  Without it they are drawn
+    here, one after the other.
+    """
+
+    def __init__(self, run: Run, submit=None):
         self.run = run
+        self._submit = submit
+        self._tasks: list = []        # (section id, placeholder, future)
+        self._sid = None
         self.res = run.results
         self.conv = run.convergence
         self.out = run.run_dir / REPORT_SUBDIR
@@ -149,6 +167,7 @@ class ReportBuilder:
             ("samplers", "Samplers", self.samplers_section),
             ("agreement", "Cross-renderer agreement", self.agreement_section),
         )]
+        sections = self._finish_tasks(sections)
         nav = " · ".join(f'<a href="#{sid}">{_e(title)}</a>' for sid, title, _ in sections)
         body = "\n".join(f'<section id="{sid}"><h2>{_e(title)}</h2>\n{content}</section>'
                          for sid, title, content in sections)
@@ -174,13 +193,51 @@ class ReportBuilder:
         bug in one figure must not hide the others.  The failure is also warned about
         (and the tests assert that no section failed).
         """
-        import warnings
-
+        self._sid = sid
         try:
             return fn()
         except Exception as exc:  # noqa: BLE001 - reported in the page and as a warning
-            warnings.warn(f"report section {sid!r} failed: {type(exc).__name__}: {exc}", stacklevel=2)
-            return f'<p class="warn section-failed">This section failed: {_e(type(exc).__name__)}: {_e(exc)}</p>'
+            return self._failed(sid, exc)
+
+    @staticmethod
+    def _failed(sid, exc) -> str:
+        import warnings
+
+        warnings.warn(f"report section {sid!r} failed: {type(exc).__name__}: {exc}", stacklevel=3)
+        return f'<p class="warn section-failed">This section failed: {_e(type(exc).__name__)}: {_e(exc)}</p>'
+
+    def _task(self, fn, *args) -> str:
+        """``fn(*args)`` (module-level, returns an HTML string): now, or in the pool.
+
+        Returns the HTML, or a placeholder that :meth:`_finish_tasks` replaces with it.
+        """
+        if self._submit is None:
+            return fn(*args)
+        token = f"\x00task-{len(self._tasks)}\x00"
+        self._tasks.append((self._sid, token, self._submit(fn, *args)))
+        return token
+
+    def _figure(self, fn, *args) -> None:
+        """Draw a figure with a :mod:`plots` function (its path is the first argument)."""
+        self._task(_figure_task, fn, *args)
+
+    def _finish_tasks(self, sections):
+        """Wait for the pool's tasks; put their HTML in place, fail the sections of failed ones."""
+        results, failed = {}, {}
+        for sid, token, fut in self._tasks:
+            try:
+                results[token] = fut.result()
+            except Exception as exc:  # noqa: BLE001 - the section shows it, as when drawn here
+                failed.setdefault(sid, exc)
+        self._tasks.clear()
+        out = []
+        for sid, title, content in sections:
+            if sid in failed:
+                content = self._failed(sid, failed[sid])
+            elif "\x00task-" in content:
+                content = re.sub("\x00task-[0-9]+\x00", lambda m: results[m.group(0)], content)
+            out.append((sid, title, content))
+        return out
 
     def header_html(self, name) -> str:
         v = self.run.versions()
@@ -317,12 +374,13 @@ class ReportBuilder:
                 if not curves:
                     continue
                 floors = {r: self.noise_floor(scene, r, metric) for r in self.renderers}
+                path = self.out / f"convergence-{_slug(scene, metric)}.svg"
                 if len(self.spps) == 1:
-                    path = plots.level_plot(self.out / f"convergence-{_slug(scene, metric)}.svg", scene, metric,
-                                            self.spps[0], curves, self.labels, self.renderers, floors)
+                    self._figure(plots.level_plot, path, scene, metric, self.spps[0], curves, self.labels,
+                                 self.renderers, floors)
                 else:
-                    path = plots.convergence_plot(self.out / f"convergence-{_slug(scene, metric)}.svg",
-                                                  scene, metric, curves, self.labels, self.renderers, floors)
+                    self._figure(plots.convergence_plot, path, scene, metric, curves, self.labels,
+                                 self.renderers, floors)
                 rend = _e(", ".join(self.renderers))
                 corr = (" Non-positive corrected values (a render closer to the truth than the reference "
                         "can resolve) are left out of the means." if metric.endswith("_corrected") else "")
@@ -428,7 +486,7 @@ class ReportBuilder:
             for renderer in self.renderers:
                 ref, _ = self.reference(scene, renderer)
                 tag = _slug(scene, renderer)
-                spectra, stats, rows = [], [], []
+                items, rows = [], []
                 for lab in self.labels:
                     sub = self._subset(scene, renderer, lab)
                     if not len(sub):
@@ -445,24 +503,20 @@ class ReportBuilder:
                         continue
                     from harness.metrics import artifacts
 
-                    # the very field the run's metrics tested (same function, same seed)
-                    av = artifact_view(artifacts.error_image(self.exr(p), ref), seed=self.seed0)
                     row0 = top[top["seed"] == self.seed0]
-                    if len(row0) and "artifact_metrics" in row0:
-                        # the run's flags are authoritative (same test, recorded at render time)
-                        flagged = set(_text(row0["artifact_metrics"].iloc[0]).split("+")) - {""}
-                        for k, v in av["stats"].items():
-                            v["flag"] = k in flagged
-                    spectra.append(dict(label=lab, freq=av["freq"], power=av["power"]))
-                    stats.append(dict(label=lab, stats=av["stats"], null=av["null"]))
+                    # the run's flags are authoritative (same test, recorded at render time)
+                    flagged = (sorted(set(_text(row0["artifact_metrics"].iloc[0]).split("+")) - {""})
+                               if len(row0) and "artifact_metrics" in row0 else None)
+                    # the very field the run's metrics tested (same function, same seed)
+                    items.append((lab, artifacts.error_image(self.exr(p), ref), flagged))
                 if not rows:
                     continue
                 figs = []
-                if spectra:
-                    p = plots.spectrum_plot(self.out / f"spectrum-{tag}.svg",
-                                            f"{scene} · {renderer}: error power spectrum at N = {nmax}",
-                                            spectra, self.labels)
-                    figs.append(f'<figure class="spectrum"><img src="{self.rel(p)}" alt="error spectra {_e(tag)}">'
+                spec_path, null_path = self.out / f"spectrum-{tag}.svg", self.out / f"null-{tag}.svg"
+                if items:
+                    self._figure(artifact_figures, spec_path, null_path, f"{scene} · {renderer}", nmax, items,
+                                 self.seed0, self.labels)
+                    figs.append(f'<figure class="spectrum"><img src="{self.rel(spec_path)}" alt="error spectra {_e(tag)}">'
                                 f'<figcaption>Radially averaged power spectrum of the luminance error '
                                 f'(seed {self.seed0}); white noise is flat, structured error peaks.'
                                 f'</figcaption></figure>')
@@ -472,14 +526,13 @@ class ReportBuilder:
                             f'<p class="caption">Means over seeds at the highest spp (from results.csv); '
                             f'flagged seeds: renders whose error is structured at level '
                             f'{_alpha_text()}.</p></div>')
-                if stats:
-                    p = plots.null_plot(self.out / f"null-{tag}.svg",
-                                        f"{scene} · {renderer}: artifact statistics vs. {stats[0]['null']} null "
-                                        f"(N = {nmax})", stats, self.labels)
-                    figs.append(f'<figure class="wide"><img src="{self.rel(p)}" alt="artifact null {_e(tag)}">'
+                if items:
+                    from harness.metrics import artifacts
+
+                    figs.append(f'<figure class="wide"><img src="{self.rel(null_path)}" alt="artifact null {_e(tag)}">'
                                 f'<figcaption>Each statistic of each sampler\'s error image (dot; red × when '
-                                f'flagged) against its distribution over {len(next(iter(stats[0]["stats"].values()))["null"])} '
-                                f'{_e(stats[0]["null"])} '
+                                f'flagged) against its distribution over {artifacts.N_NULL} '
+                                f'{_e(ARTIFACT_NULL)} '
                                 f'resamples of the same error, which keep every pixel\'s error magnitude and '
                                 f'destroy spatial correlation (box: quartiles, whiskers 1st–99th percentile, '
                                 f'| the flag threshold).</figcaption></figure>')
@@ -509,30 +562,13 @@ class ReportBuilder:
         for lab in self.labels:
             name, params = self.run.sampler_of(lab)
             try:
-                s = samplers.create(name, seed=self.seed0, spp=spp, **params)
+                samplers.create(name, seed=self.seed0, spp=spp, **params)
             except (ValueError, KeyError) as exc:  # a sampler registered only in the run's process
                 self.notes.append(f"sampler view: {lab}: {exc}")
                 continue
-            pts, lag = sampler_points(s, spp, width, block)
-            high = np.asarray(s.sample_2d(np.zeros(spp, np.uint32), np.arange(spp, dtype=np.uint32),
-                                          HIGH_DIMS[0]), dtype=np.float64)
-            d_pix, d_lag, d_high = _discrepancies(pts), _discrepancies(lag), _discrepancies(high)
-            h0, h1 = HIGH_DIMS
-            panels = [
-                dict(points=pts, title=f"pixel 0, dims (0,1), N={spp}", xlabel="u₀", ylabel="u₁", disc=d_pix),
-                dict(points=high, title=f"pixel 0, dims ({h0},{h1}), N={spp}", xlabel=f"u{h0}".translate(_SUB),
-                     ylabel=f"u{h1}".translate(_SUB), disc=d_high),
-                dict(points=lag, title=f"dim 0, samples 0–{min(spp, LAG_SAMPLES) - 1}, {block}×{block} px:\n"
-                     "pixel x vs. x+1", xlabel="u₀ at pixel x", ylabel="u₀ at pixel x+1", disc=d_lag)]
-            p = plots.sampler_scatter(self.out / f"sampler-{_slug(lab)}.svg", lab, panels)
-            figs.append(f'<figure class="small"><img src="{self.rel(p)}" alt="{_e(lab)} points"></figure>')
-            rows.append(f'<tr><td>{_e(lab)}</td><td><code>{_e(name)}</code> {_e(json.dumps(params) if params else "")}'
-                        f'</td><td class="num">{_fmt(d_pix.get("D*"), ".4g")}</td>'
-                        f'<td class="num">{_fmt(d_pix.get("L2*"), ".4g")}</td>'
-                        f'<td class="num">{_fmt(d_high.get("D*"), ".4g")}</td>'
-                        f'<td class="num">{_fmt(d_high.get("L2*"), ".4g")}</td>'
-                        f'<td class="num">{_fmt(d_lag.get("D*"), ".4g")}</td>'
-                        f'<td class="num">{_fmt(d_lag.get("L2*"), ".4g")}</td></tr>')
+            path = self.out / f"sampler-{_slug(lab)}.svg"
+            rows.append(self._task(sampler_view, path, lab, name, params, self.seed0, spp, width, block))
+            figs.append(f'<figure class="small"><img src="{self.rel(path)}" alt="{_e(lab)} points"></figure>')
         table = ('<table class="stats"><thead><tr><th>label</th><th>sampler</th>'
                  f'<th>D* dims 0,1 ({spp} pts)</th><th>L2* dims 0,1</th>'
                  f'<th>D* dims {HIGH_DIMS[0]},{HIGH_DIMS[1]}</th><th>L2* dims {HIGH_DIMS[0]},{HIGH_DIMS[1]}</th>'
@@ -595,6 +631,33 @@ class ReportBuilder:
                 'renderer\'s own independent sampler, so their noise is independent.</p>')
 
 
+def sampler_view(path: Path, lab: str, name: str, params: dict, seed: int, spp: int, width: int,
+                 block: int) -> str:
+    """One sampler's scatter figure (written to ``path``) and its discrepancy table row."""
+    import samplers
+
+    s = samplers.create(name, seed=seed, spp=spp, **params)
+    pts, lag = sampler_points(s, spp, width, block)
+    high = np.asarray(s.sample_2d(np.zeros(spp, np.uint32), np.arange(spp, dtype=np.uint32),
+                                  HIGH_DIMS[0]), dtype=np.float64)
+    d_pix, d_lag, d_high = _discrepancies(pts), _discrepancies(lag), _discrepancies(high)
+    h0, h1 = HIGH_DIMS
+    panels = [
+        dict(points=pts, title=f"pixel 0, dims (0,1), N={spp}", xlabel="u₀", ylabel="u₁", disc=d_pix),
+        dict(points=high, title=f"pixel 0, dims ({h0},{h1}), N={spp}", xlabel=f"u{h0}".translate(_SUB),
+             ylabel=f"u{h1}".translate(_SUB), disc=d_high),
+        dict(points=lag, title=f"dim 0, samples 0–{min(spp, LAG_SAMPLES) - 1}, {block}×{block} px:\n"
+             "pixel x vs. x+1", xlabel="u₀ at pixel x", ylabel="u₀ at pixel x+1", disc=d_lag)]
+    plots.sampler_scatter(path, lab, panels)
+    return (f'<tr><td>{_e(lab)}</td><td><code>{_e(name)}</code> {_e(json.dumps(params) if params else "")}'
+            f'</td><td class="num">{_fmt(d_pix.get("D*"), ".4g")}</td>'
+            f'<td class="num">{_fmt(d_pix.get("L2*"), ".4g")}</td>'
+            f'<td class="num">{_fmt(d_high.get("D*"), ".4g")}</td>'
+            f'<td class="num">{_fmt(d_high.get("L2*"), ".4g")}</td>'
+            f'<td class="num">{_fmt(d_lag.get("D*"), ".4g")}</td>'
+            f'<td class="num">{_fmt(d_lag.get("L2*"), ".4g")}</td></tr>')
+
+
 def sampler_points(s, spp: int, width: int, block: int) -> tuple[np.ndarray, np.ndarray]:
     """The sampler view's two point sets.
 
@@ -646,7 +709,7 @@ def artifact_view(err, seed) -> dict:
     """
     from harness.metrics import artifacts
 
-    st = artifacts.artifact_stats(err, seed=seed, keep_null=True)
+    st = artifacts.artifact_stats(err, seed=seed, keep_null=True, null=ARTIFACT_NULL)
     stats = {}
     for k in artifacts.STATISTICS:
         stats[k] = dict(observed=float(st[k]), null=np.asarray(st["null_samples"][k], float),
@@ -654,3 +717,23 @@ def artifact_view(err, seed) -> dict:
                         direction=int(artifacts.DIRECTION[k]))
     f, pw = st["spectrum"]
     return dict(stats=stats, freq=np.asarray(f), power=np.asarray(pw), null=str(st["null"]))
+
+
+def artifact_figures(spec_path: Path, null_path: Path, title: str, nmax, items, seed, labels) -> str:
+    """The artifact section's two figures of one (scene, renderer): spectra and the null test.
+
+    ``items``: ``(label, error image, flagged statistics or None)``; ``flagged`` (the
+    run's recorded flags) overrides the view's own, which come from the same test.
+    """
+    spectra, stats = [], []
+    for lab, err, flagged in items:
+        av = artifact_view(err, seed=seed)
+        if flagged is not None:
+            for k, v in av["stats"].items():
+                v["flag"] = k in flagged
+        spectra.append(dict(label=lab, freq=av["freq"], power=av["power"]))
+        stats.append(dict(label=lab, stats=av["stats"], null=av["null"]))
+    plots.spectrum_plot(spec_path, f"{title}: error power spectrum at N = {nmax}", spectra, labels)
+    plots.null_plot(null_path, f"{title}: artifact statistics vs. {stats[0]['null']} null (N = {nmax})",
+                    stats, labels)
+    return ""
