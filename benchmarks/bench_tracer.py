@@ -4,12 +4,13 @@ Cornell box 256x256, max_depth 8, 64 spp, ``random`` sampler (ours) vs Mitsuba 3
 ``llvm_ad_rgb`` ``path`` integrator with its ``independent`` sampler and a box filter
 on the same meshes (harness.renderers.mitsuba.scene_dict).  Prints, from one run:
 
-(a) our samples/s divided by Mitsuba's (both using every core; Mitsuba timed warm,
-    after one render that compiles its kernels), by wall time and per CPU-second of
+(a) our samples/s divided by Mitsuba's (both using every core; both timed warm,
+    after one render that compiles or loads their kernels), by wall time and per CPU-second of
     the process (the latter is robust when other jobs share the machine);
 (b) the share of our wall time spent inside embreex calls (single-threaded render,
     so the per-call timers add up to wall time), and raw embreex rays/s when the same
-    recorded rays are replayed through Embree alone;
+    recorded rays are replayed through Embree alone (the tracer's queries: closest
+    triangle, occlusion);
 plus the wall-clock speedup of our all-core render over the single-thread one.
 The comparison is repeated ``--runs`` times and medians of the per-run ratios are
 printed (with each run's value), since other jobs may share the machine.
@@ -17,7 +18,11 @@ printed (with each run's value), since other jobs may share the machine.
 Usage::
 
     python benchmarks/bench_tracer.py [--resolution 256] [--spp 64] [--repeat 1]
-        [--runs 3] [--skip-mitsuba] [--json out.json] [--profile]
+        [--runs 3] [--skip-mitsuba] [--json out.json] [--profile] [--breakdown]
+
+``--breakdown`` times one single-thread render by stage (thread CPU time of the
+Embree calls, the sampler, each numba kernel): the profile in numbers, since
+statistical profilers see the compiled kernels only as anonymous native frames.
 """
 from __future__ import annotations
 
@@ -96,6 +101,44 @@ class MitsubaBench:
         return min(warm)
 
 
+def breakdown(scene, spp):
+    """Thread CPU seconds per stage of one single-thread render: {stage: seconds}."""
+    import samplers.base as sb
+    from harness.renderers import get_renderer
+    from harness.renderers.embree import kernels
+
+    spent: dict = {}
+
+    def timed(owner, name, key):
+        f = getattr(owner, name)
+
+        def wrapper(*a, **kw):
+            c0 = time.thread_time()
+            try:
+                return f(*a, **kw)
+            finally:
+                spent[key] = spent.get(key, 0.0) + time.thread_time() - c0
+        setattr(owner, name, wrapper)
+        return f
+
+    r = get_renderer("embree", threads=1)
+    r.render(scene, "random", {}, 1, 0)           # kernels compiled / loaded from cache
+    patched = [(kernels, n, timed(kernels, n, f"kernel {n}"))
+               for n in ("init_paths", "hits", "shade", "finish", "retire", "accumulate")]
+    patched += [(sb.Sampler, n, timed(sb.Sampler, n, "sampler")) for n in ("sample", "sample_dims")]
+    try:
+        c0 = time.thread_time()
+        r.render(scene, "random", {}, spp, 0)
+        total = time.thread_time() - c0
+    finally:
+        for owner, name, f in patched:
+            setattr(owner, name, f)
+    spent["embree"] = r.last_stats["embree_cpu_seconds"]
+    spent["other (python, numpy glue)"] = total - sum(spent.values())
+    spent["total"] = total
+    return spent
+
+
 def one_run(scene, args, cores, samples, mitsuba):
     """All figures of one comparison, ours and Mitsuba back to back."""
     from harness.renderers import get_renderer
@@ -145,6 +188,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None)
     ap.add_argument("--profile", action="store_true",
                     help="also profile one single-thread render with pyinstrument and print the tree")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="also time one single-thread render by stage (Embree, sampler, kernels)")
     args = ap.parse_args(argv)
 
     from harness.renderers import get_renderer
@@ -156,6 +201,10 @@ def main(argv=None) -> int:
     out = {"scene": "cornell-box", "resolution": args.resolution, "spp": args.spp,
            "max_depth": args.max_depth, "samples": samples, "cores": cores}
     mitsuba = None if args.skip_mitsuba else MitsubaBench(scene, args.spp)
+    # ours timed warm too: the first render loads (or compiles) the numba kernels
+    t0 = time.perf_counter()
+    get_renderer("embree", threads=1).render(scene, "random", {}, 1, 0)
+    out["ours_cold_seconds"] = time.perf_counter() - t0
     if mitsuba is not None:
         out.update(mitsuba_version=mitsuba.version, mitsuba_cold_seconds=mitsuba.cold)
     runs = [one_run(scene, args, cores, samples, mitsuba) for _ in range(args.runs)]
@@ -171,7 +220,8 @@ def main(argv=None) -> int:
           f"({samples / 1e6:.2f} M samples), {cores} cores; medians of {len(runs)} runs "
           f"(1-min load {per_run('load_before', '{:.1f}')})")
     print(f"  ours (embree, random, {cores} threads): {out['ours_seconds']:7.2f} s  "
-          f"{out['ours_samples_per_s'] / 1e6:6.3f} M samples/s")
+          f"{out['ours_samples_per_s'] / 1e6:6.3f} M samples/s (cold: a 1-spp render "
+          f"loading the kernels {out['ours_cold_seconds']:.2f} s)")
     if mitsuba is not None:
         print(f"  mitsuba {mitsuba.version} llvm_ad_rgb path:  {out['mitsuba_seconds']:7.2f} s  "
               f"{out['mitsuba_samples_per_s'] / 1e6:6.3f} M samples/s (cold {mitsuba.cold:.2f} s)")
@@ -186,6 +236,12 @@ def main(argv=None) -> int:
           f"(of CPU time: {out['embree_cpu_share']:.1%}) {per_run('embree_cpu_share', '{:.1%}')}; "
           f"raw embreex on {out['replayed_rays'] / 1e6:.1f} M recorded rays: "
           f"{out['embree_raw_rays_per_s_1thread'] / 1e6:.2f} M rays/s (1 thread)")
+    if args.breakdown:
+        spent = breakdown(scene, args.spp)
+        out["breakdown_cpu_seconds"] = spent
+        total = spent.pop("total")
+        print(f"  single-thread CPU by stage ({total:.2f} s): " + ", ".join(
+            f"{k} {v / total:.1%}" for k, v in sorted(spent.items(), key=lambda kv: -kv[1])))
     if args.profile:
         from pyinstrument import Profiler
 
