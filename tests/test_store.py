@@ -114,6 +114,40 @@ def test_assemble_sorts_rows_and_versions_csv(tmp_path):
     assert list(zip(df["scene"], df["spp"])) == [("a", 4), ("a", 16), ("b", 4)]
 
 
+def test_assemble_fits_scenes_in_a_pool_to_the_same_table(tmp_path):
+    # assemble(submit=) fits each scene's curves as its own task: curves never span
+    # scenes and each has its own bootstrap seed, so convergence.csv is byte-identical
+    from concurrent.futures import Future
+
+    from harness.metrics import error_columns
+
+    rng = np.random.default_rng(3)
+    mu = rng.uniform(0.2, 0.8, (16, 16, 3))
+    i = 0
+    for scene in ("s2", "s1", "s3"):
+        for sampler in ("random", "stratified"):
+            for spp in (4, 8, 16, 32):
+                for seed in range(3):
+                    r = error_columns(mu + 0.3 * spp ** -0.5 * rng.normal(size=mu.shape), mu)
+                    r["tiles"] = json.dumps(r["tiles"])
+                    row = dict(scene=scene, renderer="embree", sampler=sampler, spp=spp, seed=seed, **r)
+                    store.write_json_atomic(store.row_path(tmp_path, f"j{i}"), {"row": row})
+                    i += 1
+    store.assemble(tmp_path)
+    whole = (tmp_path / "convergence.csv").read_bytes()
+    calls = []
+
+    def submit(fn, *args):
+        calls.append(args[0]["scene"].unique().tolist())
+        fut = Future()
+        fut.set_result(fn(*args))
+        return fut
+
+    store.assemble(tmp_path, submit=submit)
+    assert sorted(calls) == [["s1"], ["s2"], ["s3"]]
+    assert (tmp_path / "convergence.csv").read_bytes() == whole
+
+
 def test_assemble_without_rows_is_a_user_error(tmp_path):
     from harness import UserError
 
