@@ -39,6 +39,13 @@ def pow10_label(v: float) -> str:
     return f"10{exp}" if abs(m - 1) < 1e-6 else f"{m:.2g}×10{exp}"
 
 
+def _symlog_label(v: float) -> str:
+    """Tick label of a symlog axis: ``0``, ``10¹``, ``−10²`` (decades, as matplotlib labels them)."""
+    if v == 0:
+        return "0"
+    return ("−" if v < 0 else "") + pow10_label(abs(v))
+
+
 def _log_axes(ax, xticks) -> None:
     """log2 x axis labelled with the spp levels; log10 y axis with 10ⁿ labels."""
     from matplotlib import ticker
@@ -257,7 +264,13 @@ def null_plot(path: Path, title: str, entries: list[dict], labels) -> Path:
         ax.set_title(f"{name.replace('_', ' ')}\n({arrow})", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(True, axis="x", alpha=0.3)
-        ax.set_xscale("symlog" if name in ("peak_score", "lowfreq_ratio") else "linear")
+        if name in ("peak_score", "lowfreq_ratio"):
+            from matplotlib import ticker
+
+            ax.set_xscale("symlog")
+            # symlog's default LogFormatterSciNotation writes mathtext ($10^{1}$), whose
+            # parsing was most of the text cost of these figures; same labels in Unicode
+            ax.xaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: _symlog_label(v)))
     axs[0].set_yticks(ys, [e["label"] for e in entries], fontsize=8)
     axs[0].set_ylim(len(entries) - 0.5, -0.5)
     fig.suptitle(title, fontsize=10)
