@@ -1,4 +1,4 @@
-"""The in-repo path tracer: wavefront numpy shading over Embree (embreex) ray queries.
+"""The in-repo path tracer: wavefront shading in numba kernels over Embree (embreex) ray queries.
 
 >>> from harness.renderers import get_renderer
 >>> from harness.scenes import load_scene
@@ -62,8 +62,9 @@ class EmbreeRenderer:
         Chunks traced concurrently (Embree and the numba kernels release the GIL).
         Default: the number of CPUs available to this process.
     chunk_size : int
-        Paths per chunk; bounds memory (about 1 kB per path in flight per thread).
-        2**15 keeps a chunk's float32 arrays (128 kB each) cache-resident.
+        Paths per chunk; bounds memory (path state ~150 B per path, kept per thread,
+        plus the sampler's temporaries).  2**15 measured fastest: smaller chunks pay
+        per-call overheads, larger ones fall out of the per-core L2 cache.
     record_rays : int
         Benchmark hook: keep copies of the first ``record_rays`` rays traced (in
         ``last_scene_data.recorded``) so they can be replayed through Embree alone.

@@ -1,7 +1,10 @@
-"""Wavefront unidirectional path tracer over numpy arrays and Embree (embreex).
+"""Wavefront unidirectional path tracer over Embree (embreex) and numba kernels.
 
 All paths of a chunk advance together, bounce by bounce: one Embree call intersects
-every live path, one shades them, one traces all shadow rays.  The estimator matches
+every live path, compiled kernels (:mod:`.kernels`, GIL-free) shade them, one Embree
+call traces all shadow rays.  The numpy functions here (``camera_rays``,
+``square_to_cosine_hemisphere``, ``choose_light_triangle``) are the readable
+references the kernels are tested against.  The estimator matches
 Mitsuba 3's ``path`` integrator in expectation: next-event estimation on area lights
 and BSDF sampling combined by multiple importance sampling with the power heuristic
 [Veach & Guibas 1995], cosine-weighted diffuse sampling, Russian roulette from
@@ -24,8 +27,8 @@ References
 from __future__ import annotations
 
 import threading
-from collections import OrderedDict
 import time
+from collections import OrderedDict
 
 import numpy as np
 
