@@ -124,39 +124,63 @@ def _print_dry_run(p, cfg, workers, threads, out) -> None:
         con.print("estimated render time: unknown (no earlier run measured these renderers with this cache)")
 
 
+def _read_csv_rows(path: Path) -> list[dict] | None:
+    import csv
+
+    try:
+        with open(path, newline="") as f:
+            return list(csv.DictReader(f))
+    except OSError:
+        return None
+
+
+def _float(v) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
 def _summary(run_dir: Path, stats, wall: float, out) -> None:
-    import pandas as pd
+    # the csv module, not pandas: a fully cached rerun prints this and little else, and
+    # importing pandas was a quarter of its time
+    import math
+
     from rich.console import Console
     from rich.table import Table
 
     con = Console(file=out, width=140)
-    res = run_dir / "results.csv"
-    if res.exists():
-        df = pd.read_csv(res)
-        conv = None
-        if (run_dir / "convergence.csv").exists():
-            conv = pd.read_csv(run_dir / "convergence.csv")
+    rows = _read_csv_rows(run_dir / "results.csv")
+    if rows:
+        conv = _read_csv_rows(run_dir / "convergence.csv")
+        cols = set(rows[0])
         t = Table(title="summary (error at the highest spp, mean over seeds)")
-        metric = next((m for m in ("rmse_corrected", "relmse", "rmse", "mse") if m in df.columns), None)
+        metric = next((m for m in ("rmse_corrected", "relmse", "rmse", "mse") if m in cols), None)
         for c in ("scene", "renderer", "sampler", "images", "render s", f"{metric or 'metric'} @max spp",
                   "slope"):
             t.add_column(c)
-        lab = "label" if "label" in df.columns else "sampler"
-        for (sk, rk, lk), g in df.groupby(["scene", "renderer", lab], sort=True):
-            top = g[g["spp"] == g["spp"].max()]
-            val = f"{top[metric].mean():.4g}" if metric else "-"
+        lab = "label" if "label" in cols else "sampler"
+        groups: dict = {}
+        for r in rows:
+            groups.setdefault((r["scene"], r["renderer"], r[lab]), []).append(r)
+        conv_ok = bool(conv) and {"scene", "renderer", "sampler", "slope"} <= set(conv[0])
+        for (sk, rk, lk), g in sorted(groups.items()):
+            nmax = max(_float(r["spp"]) for r in g)
+            vals = [_float(r[metric]) for r in g if _float(r["spp"]) == nmax] if metric else []
+            vals = [v for v in vals if not math.isnan(v)]
+            val = (f"{sum(vals) / len(vals):.4g}" if vals else "nan") if metric else "-"
             slope = "-"
-            if conv is not None and {"scene", "renderer", "sampler", "slope"} <= set(conv.columns):
-                name = g["sampler"].iloc[0]
-                params = str(g["sampler_params"].iloc[0]) if "sampler_params" in g.columns else ""
-                c = conv[(conv["scene"] == sk) & (conv["renderer"] == rk) & (conv["sampler"] == name)]
-                if "sampler_params" in c.columns and len(c["sampler_params"].unique()) > 1:
-                    c = c[c["sampler_params"].fillna("").astype(str) == params]
-                if "metric" in c.columns and metric in set(c["metric"]):
-                    c = c[c["metric"] == metric]
-                if len(c):
-                    slope = f"{c['slope'].iloc[0]:.2f}"
-            t.add_row(str(sk), str(rk), str(lk), str(len(g)), f"{g['render_seconds'].sum():.2f}", val, slope)
+            if conv_ok:
+                name = g[0]["sampler"]
+                c = [x for x in conv if x["scene"] == sk and x["renderer"] == rk and x["sampler"] == name]
+                if c and "sampler_params" in c[0] and len({x["sampler_params"] for x in c}) > 1:
+                    c = [x for x in c if x["sampler_params"] == g[0].get("sampler_params", "")]
+                if c and "metric" in c[0] and metric in {x["metric"] for x in c}:
+                    c = [x for x in c if x["metric"] == metric]
+                if c:
+                    slope = f"{_float(c[0]['slope']):.2f}"
+            secs = sum(_float(r.get("render_seconds")) for r in g)
+            t.add_row(str(sk), str(rk), str(lk), str(len(g)), f"{secs:.2f}", val, slope)
         con.print(t)
     con.print(f"{stats.rendered} rendered, {stats.cached} cached, {len(stats.failed)} failed; "
               f"references: {stats.ref_rendered} built, {stats.ref_cached} cached; wall {wall:.1f} s")
