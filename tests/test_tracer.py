@@ -625,3 +625,18 @@ def test_kernel_camera_rays_and_accumulate_equal_numpy_reference():
         want = np.bincount(pixel, weights=np.where(finite, rad[:, c].astype(np.float64), 0.0))
         assert np.array_equal(sums[:, c], want)
     assert np.array_equal(count, np.bincount(pixel, weights=finite).astype(np.int64))
+
+
+def test_concurrent_renders_share_the_cached_scene():
+    # two renders of one scene on two threads (each with 2 chunk threads) use one
+    # cached SceneData: same images as sequential renders, ray counts kept apart
+    from concurrent.futures import ThreadPoolExecutor
+
+    sc = load_scene("cornell-box", resolution=(20, 12))
+    want = [render(sc, spp=6, seed=s, threads=1) for s in (1, 2)]
+    renderers = [get_renderer("embree", threads=2, chunk_size=96) for _ in range(2)]
+    with ThreadPoolExecutor(2) as ex:
+        got = list(ex.map(lambda rs: rs[0].render(sc, "random", {}, 6, rs[1]), zip(renderers, (1, 2))))
+    for w, g, r in zip(want, got, renderers):
+        assert np.array_equal(w.pixels, g.pixels)
+        assert r.last_stats["rays"] == w.metadata["rays"]
