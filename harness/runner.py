@@ -651,6 +651,10 @@ class LocalExecutor:
         self._queue.append((proxy, job))
         return proxy
 
+    def dispatch(self) -> None:
+        """Start queued jobs on idle workers now (wait_any also does)."""
+        self._dispatch()
+
     def wait_any(self, futures):
         from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, wait
 
@@ -862,6 +866,9 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
         rp = p.refs[ref_key]
         store.install_reference(p.run_dir, rp.scene, rp.renderer, p.cache_dir, rp.key)
         submit_renders(ref_key)
+        # start them now: combining the next finished reference takes ~0.1 s in this
+        # process, during which idle workers would otherwise wait for wait_any
+        getattr(executor, "dispatch", lambda: None)()
 
     try:
         # cached references: install now and start their renders first

@@ -185,3 +185,19 @@ def test_ssim_is_undefined_below_its_window(rng):
 def test_shape_mismatch_is_an_error(rng):
     with pytest.raises(ValueError, match="shape"):
         mse(np.zeros((4, 4, 3)), np.zeros((4, 5, 3)))
+
+
+def test_metrics_colour_transforms_are_colour_sciences_bit_for_bit():
+    # harness.metrics._color replaces colour-science in the metrics (its import pulls in
+    # matplotlib); metric values stay identical only if these are the same bits
+    from harness import images
+    from harness.metrics import _color
+
+    rng = np.random.default_rng(11)
+    arrays = [rng.normal(size=(32, 32, 3)), rng.uniform(-0.1, 2.0, (17, 5, 3)),
+              rng.uniform(0, 1, (8, 64, 64, 3)) * rng.uniform(0, 5, (8, 64, 64, 1)),
+              np.full((3, 3, 3), 0.0031308), rng.normal(size=(9, 9, 3)).astype(np.float32)]
+    for a in arrays:
+        assert np.array_equal(_color.luminance(a), images.luminance(a))
+        for exposure in (0.0, 1.5, -2.0):
+            assert np.array_equal(_color.srgb_encode(a, exposure), images.srgb_encode(a, exposure))

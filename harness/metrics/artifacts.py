@@ -109,7 +109,7 @@ _FFT_WORKERS = 1
 def _as_field(err) -> np.ndarray:
     e = np.asarray(err, dtype=np.float64)
     if e.ndim == 3 and e.shape[2] == 3:
-        from ..images import luminance
+        from ._color import luminance
         e = luminance(e)
     if e.ndim != 2:
         raise ValueError(f"expected an (H, W) error image or (H, W, 3) RGB error, got {e.shape}")
@@ -125,7 +125,7 @@ def error_image(render, reference) -> np.ndarray:
     ``render`` may be an :class:`harness.images.Image` or an array; ``reference`` a
     :class:`harness.metrics.Reference` or an array.
     """
-    from ..images import luminance
+    from ._color import luminance
     x = np.asarray(getattr(render, "pixels", render), dtype=np.float64)
     ref = reference.mean if hasattr(reference, "var_of_mean") else reference
     return luminance(x - np.asarray(ref, dtype=np.float64))

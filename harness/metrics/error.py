@@ -111,7 +111,7 @@ def mse_corrected(x, reference) -> tuple[float, float]:
 
 def display(rgb, exposure: float = 0.0) -> np.ndarray:
     """The fixed display transform for SSIM: 2**exposure, clamp to [0, 1], sRGB OETF."""
-    from ..images import srgb_encode
+    from ._color import srgb_encode  # = harness.images.srgb_encode, without importing colour
     return srgb_encode(rgb, exposure)
 
 
@@ -285,7 +285,7 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
     ----------
     .. [1] see the module docstring.
     """
-    from ..images import luminance
+    from ._color import luminance
     from . import artifacts
 
     px, r, reference, nonfinite = _prepare(image, reference)

@@ -94,7 +94,7 @@ class Reference:
         B = stack.shape[0]
         mean = stack.mean(axis=0)
         var_of_mean = stack.var(axis=0, ddof=1) / B
-        from ..images import luminance
+        from ._color import luminance  # = harness.images.luminance, without importing colour
         lum = luminance(stack)
         lum_var = lum.var(axis=0, ddof=1) / B
         return cls(mean=mean, var_of_mean=var_of_mean, spp=spp, batches=B,
