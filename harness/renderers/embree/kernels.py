@@ -177,13 +177,15 @@ def accumulate(rad, pixel, acc, count):
 
 @_jit
 def hits(n, prim, depth, O, D, beta, acc, prev_pdf, lane, pixel, index, out,
-         v0, e1, e2, normal, is_emitter, le, pdf_area, tri, cos_o, bu, bv):
+         v0, e1, e2, plane, textured, normal, is_emitter, le, pdf_area, tri, cos_o, bu, bv):
     """Retire missed paths, compact the hits to the front, add emitted radiance.
 
     On return, for the first ``m`` (returned) lanes: ``O`` holds the hit point
     ``o + t d``, ``tri`` the triangle, ``cos_o = -n_g . d`` and ``bu``, ``bv`` the
-    barycentrics.  Embree is asked for the triangle only (its cheapest query); the
-    distance and barycentrics come from a float64 Moeller-Trumbore test on that triangle.
+    barycentrics (``textured`` only).  Embree is asked for the triangle only (its
+    cheapest query); the distance comes from that triangle's plane (``plane``: float64
+    unit normal and offset), or with the barycentrics from a float64 Moeller-Trumbore
+    test where textures need them.
     """
     j = 0
     for i in range(n):
@@ -195,23 +197,29 @@ def hits(n, prim, depth, O, D, beta, acc, prev_pdf, lane, pixel, index, out,
             continue
         ox, oy, oz = O[i, 0], O[i, 1], O[i, 2]
         dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
-        # Moeller-Trumbore in float64 (the ray is known to hit this triangle)
-        ax, ay, az = np.float64(e1[t_id, 0]), np.float64(e1[t_id, 1]), np.float64(e1[t_id, 2])
-        bx, by, bz = np.float64(e2[t_id, 0]), np.float64(e2[t_id, 1]), np.float64(e2[t_id, 2])
-        ddx, ddy, ddz = np.float64(dx), np.float64(dy), np.float64(dz)
-        px = ddy * bz - ddz * by
-        py = ddz * bx - ddx * bz
-        pz = ddx * by - ddy * bx
-        inv = 1.0 / (ax * px + ay * py + az * pz)
-        sx = np.float64(ox) - v0[t_id, 0]
-        sy = np.float64(oy) - v0[t_id, 1]
-        sz = np.float64(oz) - v0[t_id, 2]
-        qx = sy * az - sz * ay
-        qy = sz * ax - sx * az
-        qz = sx * ay - sy * ax
-        t = np.float32((bx * qx + by * qy + bz * qz) * inv)
-        bu[j] = np.float32((sx * px + sy * py + sz * pz) * inv)
-        bv[j] = np.float32((ddx * qx + ddy * qy + ddz * qz) * inv)
+        if textured:
+            # Moeller-Trumbore in float64 (the ray is known to hit this triangle): the
+            # distance and the barycentrics the texture lookup needs
+            ax, ay, az = np.float64(e1[t_id, 0]), np.float64(e1[t_id, 1]), np.float64(e1[t_id, 2])
+            bx, by, bz = np.float64(e2[t_id, 0]), np.float64(e2[t_id, 1]), np.float64(e2[t_id, 2])
+            ddx, ddy, ddz = np.float64(dx), np.float64(dy), np.float64(dz)
+            px = ddy * bz - ddz * by
+            py = ddz * bx - ddx * bz
+            pz = ddx * by - ddy * bx
+            inv = 1.0 / (ax * px + ay * py + az * pz)
+            sx = np.float64(ox) - v0[t_id, 0]
+            sy = np.float64(oy) - v0[t_id, 1]
+            sz = np.float64(oz) - v0[t_id, 2]
+            qx = sy * az - sz * ay
+            qy = sz * ax - sx * az
+            qz = sx * ay - sy * ax
+            t = np.float32((bx * qx + by * qy + bz * qz) * inv)
+            bu[j] = np.float32((sx * px + sy * py + sz * pz) * inv)
+            bv[j] = np.float32((ddx * qx + ddy * qy + ddz * qz) * inv)
+        else:
+            # distance to the triangle's plane n . x = n . v0, in float64
+            t = np.float32((plane[t_id, 3] - (plane[t_id, 0] * ox + plane[t_id, 1] * oy + plane[t_id, 2] * oz))
+                           / (plane[t_id, 0] * dx + plane[t_id, 1] * dy + plane[t_id, 2] * dz))
         # hit point from the ray (the offset of the next ray dwarfs its float32 error)
         O[j, 0] = dx * t + ox
         O[j, 1] = dy * t + oy

@@ -170,6 +170,10 @@ class SceneData:
         # per-triangle (F, k) tables read by the kernels; v0 also in float64 for the
         # kernels' Moeller-Trumbore distance
         self.v0_f64 = self.v0.astype(np.float64)
+        # planes n . x = d of the triangles in float64 (hit distances of untextured hits)
+        n64 = cross / (2 * area[:, None])
+        self.plane = np.ascontiguousarray(np.concatenate(
+            [n64, np.einsum("ij,ij->i", n64, self.v0_f64)[:, None]], axis=1))
         self.le_rows = np.ascontiguousarray(self.le)
         lt = self.light_tri
         # per light triangle: v0, e1, e2, normal, area density, radiance (L, 16)
@@ -180,7 +184,7 @@ class SceneData:
         # shared by renders (scene cache): read-only from here on
         for a in (self.v0, self.e1, self.e2, self.normal, self.tan_s, self.tan_t, self.albedo,
                   self.le, self.le_rows, self.pdf_area, self.is_emitter, self.light_table,
-                  self.light_cdf, self.light_start, self.light_end, self.v0_f64, self.uv,
+                  self.light_cdf, self.light_start, self.light_end, self.v0_f64, self.plane, self.uv,
                   self.checker_id, self.light_tri):
             a.flags.writeable = False
 
@@ -387,7 +391,8 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     while live:
         prim = sd.intersect(O[:live], D[:live], stats)
         m = K.hits(live, prim, depth, O, D, beta, acc, prev_pdf, lane, pixel, index, out,
-                   sd.v0_f64, sd.e1, sd.e2, sd.normal, sd.is_emitter, sd.le_rows, sd.pdf_area,
+                   sd.v0_f64, sd.e1, sd.e2, sd.plane, sd.has_checker, sd.normal, sd.is_emitter,
+                   sd.le_rows, sd.pdf_area,
                    tri, cos_o, bu, bv)
         if max_depth >= 0 and depth + 1 >= max_depth:
             K.retire(m, acc, lane, out)
