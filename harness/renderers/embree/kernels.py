@@ -181,7 +181,8 @@ def hits(n, prim, depth, O, D, beta, acc, prev_pdf, lane, pixel, index, out,
     """Retire missed paths, compact the hits to the front, add emitted radiance.
 
     On return, for the first ``m`` (returned) lanes: ``O`` holds the hit point
-    ``o + t d``, ``tri`` the triangle, ``cos_o = -n_g . d`` and ``bu``, ``bv`` the
+    ``o + t d``, ``tri`` the triangle, ``cos_o = -n_g . d`` (``D`` and ``prev_pdf`` are left
+    stale: :func:`shade` overwrites them without reading them) and ``bu``, ``bv`` the
     barycentrics (``textured`` only).  Embree is asked for the triangle only (its
     cheapest query); the distance comes from that triangle's plane (``plane``: float64
     unit normal and offset), or with the barycentrics from a float64 Moeller-Trumbore
@@ -224,7 +225,6 @@ def hits(n, prim, depth, O, D, beta, acc, prev_pdf, lane, pixel, index, out,
         O[j, 0] = dx * t + ox
         O[j, 1] = dy * t + oy
         O[j, 2] = dz * t + oz
-        D[j, 0], D[j, 1], D[j, 2] = dx, dy, dz
         nx, ny, nz = normal[t_id, 0], normal[t_id, 1], normal[t_id, 2]
         co = -(nx * dx + ny * dy + nz * dz)
         b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
@@ -244,7 +244,6 @@ def hits(n, prim, depth, O, D, beta, acc, prev_pdf, lane, pixel, index, out,
                 a2 += b2 * (w * le[t_id, 2])
         beta[j, 0], beta[j, 1], beta[j, 2] = b0, b1, b2
         acc[j, 0], acc[j, 1], acc[j, 2] = a0, a1, a2
-        prev_pdf[j] = pp
         lane[j] = lane[i]
         pixel[j] = pixel[i]
         index[j] = index[i]
