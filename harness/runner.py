@@ -694,26 +694,64 @@ class LocalExecutor:
     outcome = staticmethod(_future_outcome)
 
     def submit_call(self, fn, *args):
-        """``fn(*args)`` on the worker with the fewest such calls outstanding (a Future).
+        """``fn(*args)`` on the next idle worker; returns a Future.
 
         For the work after the jobs (convergence fits, report figures): the job queue
-        must be empty, the worker processes are warm and otherwise idle.
+        must be empty, the worker processes are warm and otherwise idle.  Calls wait in
+        one queue and each worker takes the next when it finishes one, so calls of
+        uneven length keep every worker busy to the end.
         """
+        import threading
+        from concurrent.futures import Future
+
         if self._queue or any(b is not None for b in self._busy):
             raise RuntimeError("submit_call while jobs are running")
-        calls = getattr(self, "_calls", None)
-        if calls is None:
-            calls = self._calls = [[] for _ in range(self.workers)]
-        for c in calls:
-            c[:] = [f for f in c if not f.done()]
-        i = min(range(self.workers), key=lambda k: len(calls[k]))
-        fut = self._pool(i).submit(fn, *args)
-        calls[i].append(fut)
-        return fut
+        if not hasattr(self, "_calls"):
+            self._calls_lock = threading.Lock()
+            self._calls: list = []                      # (proxy, fn, args) waiting
+            self._calls_busy = [False] * self.workers
+        proxy = Future()
+        with self._calls_lock:
+            self._calls.append((proxy, fn, args))
+        self._next_call()
+        return proxy
+
+    def _next_call(self, worker: int | None = None) -> None:
+        # called by submit_call and by each call's done-callback (a pool thread)
+        with self._calls_lock:
+            if worker is not None:
+                self._calls_busy[worker] = False
+            idle = [i for i in range(self.workers) if not self._calls_busy[i]]
+            starts = []
+            while idle and self._calls:
+                i = idle.pop(0)
+                self._calls_busy[i] = True
+                starts.append((i, self._calls.pop(0)))
+        for i, (proxy, fn, args) in starts:
+            try:
+                fut = self._pool(i).submit(fn, *args)
+            except Exception as exc:  # noqa: BLE001 - a broken or shut-down pool
+                proxy.set_exception(exc)
+                self._next_call(i)
+                continue
+            fut.add_done_callback(lambda f, i=i, proxy=proxy: self._call_done(f, i, proxy))
+
+    def _call_done(self, fut, worker: int, proxy) -> None:
+        exc = fut.exception() if not fut.cancelled() else RuntimeError("cancelled")
+        if exc is not None:
+            proxy.set_exception(exc)
+        else:
+            proxy.set_result(fut.result())
+        self._next_call(worker)
 
     def close(self, kill: bool = False):
         self._queue.clear()
         self._split.clear()
+        if hasattr(self, "_calls"):
+            with self._calls_lock:
+                waiting, self._calls[:] = list(self._calls), []
+            for proxy, _, _ in waiting:
+                proxy.cancel()
         self._render_wall.clear()
         for i, pool in enumerate(self._pools):
             if pool is None:

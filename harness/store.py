@@ -305,9 +305,10 @@ def assemble(run_dir, submit=None) -> dict:
     renderer, sampler, spp, seed); ``convergence.csv`` is
     :func:`harness.convergence.fit_curves` of it.
 
-    ``submit`` (``Executor.submit`` of a process pool, optional) fits the scenes'
-    curves in parallel: curves never span scenes and each curve's bootstrap has its
-    own seed, so the table is the same as one :func:`fit_curves` call.
+    ``submit`` (``Executor.submit`` of a process pool, optional) fits the curves of
+    each (scene, renderer) as one task: curves never span them, each curve's bootstrap
+    has its own seed and the tasks are concatenated in the fitter's sort order, so the
+    table is the same as one :func:`fit_curves` call.
 
     Returns
     -------
@@ -324,10 +325,12 @@ def assemble(run_dir, submit=None) -> dict:
     df = df.sort_values(order, kind="stable").reset_index(drop=True)
     out = {"results": write_csv_atomic(run_dir / "results.csv", df), "rows": len(df)}
     metrics = _config_metrics(run_dir)
-    scenes = sorted(df["scene"].unique(), key=str) if "scene" in df.columns else []
-    if submit is not None and len(scenes) > 1:
-        parts = [submit(_fit_part, df[df["scene"] == sc], metrics) for sc in scenes]
-        conv = pd.concat([f.result() for f in parts], ignore_index=True)
+    keys = ["scene", "renderer"]
+    parts = sorted(df.groupby(keys, sort=False).groups.items(), key=lambda kv: tuple(map(str, kv[0]))) \
+        if submit is not None and set(keys) <= set(df.columns) else []
+    if len(parts) > 1:
+        futs = [submit(_fit_part, df.loc[idx], metrics) for _, idx in parts]
+        conv = pd.concat([f.result() for f in futs], ignore_index=True)
     else:
         conv = _fit_part(df, metrics)
     out["convergence"] = write_csv_atomic(run_dir / "convergence.csv", conv)

@@ -389,3 +389,40 @@ def test_local_executor_lane_policy_splits_mitsuba_metrics():
     done = finish("m1", "metrics", {"id": "m1", "seconds": 0.25, "rendered": True})
     assert done == {proxies["m1"]}
     assert ex.outcome(proxies["m1"])[0]["seconds"] == 0.75   # both phases' seconds (exact in binary)
+
+
+def test_local_executor_calls_go_to_the_next_idle_worker():
+    """submit_call (fits, report figures after the jobs): one queue, a worker takes the
+    next call when it finishes one; results and exceptions reach the caller's Future."""
+    from concurrent.futures import Future
+
+    from harness.runner import LocalExecutor
+
+    started = []
+
+    class FakePool:
+        def __init__(self, i):
+            self.i = i
+
+        def submit(self, fn, *args):
+            f = Future()
+            started.append((self.i, args[0], f))
+            return f
+
+    pools = {}
+    ex = LocalExecutor(2, 1)
+    ex._pool = lambda i: pools.setdefault(i, FakePool(i))
+    proxies = [ex.submit_call(len, n) for n in ("a", "b", "c", "d")]
+    assert [(w, a) for w, a, _ in started] == [(0, "a"), (1, "b")]   # one call per worker
+    started[1][2].set_result(1)                                       # worker 1 finishes first
+    assert [(w, a) for w, a, _ in started][2:] == [(1, "c")]
+    started[0][2].set_exception(ValueError("boom"))
+    assert [(w, a) for w, a, _ in started][3:] == [(0, "d")]
+    started[2][2].set_result(3)
+    started[3][2].set_result(4)
+    assert proxies[1].result() == 1 and proxies[2].result() == 3 and proxies[3].result() == 4
+    with pytest.raises(ValueError, match="boom"):
+        proxies[0].result()
+    ex.submit({"id": "j", "renderer": {"name": "embree"}})
+    with pytest.raises(RuntimeError, match="while jobs are running"):
+        ex.submit_call(len, "e")

@@ -144,7 +144,7 @@ def test_assemble_fits_scenes_in_a_pool_to_the_same_table(tmp_path):
         return fut
 
     store.assemble(tmp_path, submit=submit)
-    assert sorted(calls) == [["s1"], ["s2"], ["s3"]]
+    assert calls == [["s1"], ["s2"], ["s3"]]  # one task per (scene, renderer), in sort order
     assert (tmp_path / "convergence.csv").read_bytes() == whole
 
 
