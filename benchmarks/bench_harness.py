@@ -8,9 +8,11 @@ fresh folders, each with its own fresh reference cache:
    ``render_seconds`` from the sidecars; target <= 1.15) and
    ``wall / (render + metrics)`` (metrics: seconds in ``compute_row``, from the
    rows), with the stage breakdown (setup, jobs, assemble, report) printed as well;
-2. 2 workers x 1 thread: speed-up over 1 x 1 (target >= 1.7x on 2 cores), beside the
-   machine's own ceiling: how much faster two CPU-bound processes run at once than
-   one (a shared or hyperthreaded VM gives less than 2x to any program);
+2. 2 workers x 1 thread: speed-up over 1 x 1 (target >= 1.7x on 2 cores), beside two
+   ceilings: the machine's (how much faster two CPU-bound spin loops run at once than
+   one) and the workload's (2 / how much longer the same renders and metrics took, in
+   their own timers, when two ran at once: shared caches, hyperthreads or neighbours
+   on a VM slow each job down, and no scheduling can win that back);
 3. the 2-worker run again, fully cached: rerun wall / first wall (target <= 0.05);
 4. 1 worker x all cores (the default for one worker), for comparison.
 
@@ -158,9 +160,17 @@ def main(argv=None) -> int:
           f"{med(lambda r: one(r)['wall'] / (base(r) + one(r)['metrics'])):8.2f}")
     print(f"{'speed-up 2 workers vs 1 (1 thread each)':46s} "
           f"{med(lambda r: one(r)['wall'] / r[(2, 1)]['wall']):7.2f}x {'>= 1.7x':>8s}")
-    print(f"{'  ceiling: 2 processes vs 1 on this machine':46s} {med(lambda r: r['capacity']):7.2f}x")
-    print(f"{'  speed-up / ceiling':46s} "
-          f"{med(lambda r: one(r)['wall'] / r[(2, 1)]['wall'] / r['capacity']):8.2f}")
+    def work(r, k):
+        return r[k]["render"] + r[k]["reference"] + r[k]["metrics"]
+
+    def inflation(r):
+        return work(r, (2, 1)) / work(r, (1, 1))
+
+    print(f"{'  machine ceiling (2 spin loops vs 1)':46s} {med(lambda r: r['capacity']):7.2f}x")
+    print(f"{'  job seconds 2 workers / 1 worker':46s} {med(inflation):8.2f}")
+    print(f"{'  workload ceiling (2 / that)':46s} {med(lambda r: 2 / inflation(r)):7.2f}x")
+    print(f"{'  speed-up / workload ceiling':46s} "
+          f"{med(lambda r: one(r)['wall'] / r[(2, 1)]['wall'] * inflation(r) / 2):8.2f}")
     print(f"{'  1 worker x %d threads vs 1 x 1' % cores:46s} "
           f"{med(lambda r: one(r)['wall'] / r[(1, cores)]['wall']):7.2f}x")
     print(f"{'fully cached rerun / first run (2 workers)':46s} {med(lambda r: r['cached'] / r[(2, 1)]['wall']):8.3f} "
