@@ -14,6 +14,14 @@ only: any chunk split or thread count gives the same bits.
 The compiled code is cached next to this file (``cache=True``); where no cache
 location is writable (read-only checkout without a writable home), the kernels are
 compiled in memory on first use instead.
+
+Measured and not adopted (cornell-box 256^2, 64 spp, one thread): ``fastmath`` (a
+vectorized loop body and its scalar remainder could then round differently, so an
+image would depend on the chunk size); LLVM does not vectorize these loops anyway
+(it avoids the gathers from the per-triangle tables on this CPU); sorting rays by
+origin cell and direction octant before Embree (Embree 7% faster per ray, the sort
+costs as much); branch-free concentric-map wedges and one division fewer in the MIS
+weight (no change); chunk sizes 4k-128k paths (2^15 best, 4k 20% slower).
 """
 from __future__ import annotations
 
