@@ -27,27 +27,25 @@ def hash_combine(h, v):
     return mix32(h ^ (v + ((h << 6) + (h >> 2) + 0x9E3779B9)))
 
 
+def hash_init(a):
+    """Hash state of the first operand; fold further operands in with ``hash_combine``."""
+    return mix32(a + 0x3C6EF372)
+
+
 def hash4(a, b, c, d):
     """Hash of four uint32 operands (arrays or scalars of the same namespace).
 
     Put broadcast (shape-1) operands first: combining them costs nothing per lane.
     """
-    h = mix32(a + 0x3C6EF372)
-    h = hash_combine(h, b)
-    h = hash_combine(h, c)
-    h = hash_combine(h, d)
-    return h
+    return hash_combine(hash_combine(hash_combine(hash_init(a), b), c), d)
 
 
 def hash3(a, b, c):
-    h = mix32(a + 0x3C6EF372)
-    h = hash_combine(h, b)
-    h = hash_combine(h, c)
-    return h
+    return hash_combine(hash_combine(hash_init(a), b), c)
 
 
 def hash2(a, b):
-    return hash_combine(mix32(a + 0x3C6EF372), b)
+    return hash_combine(hash_init(a), b)
 
 
 _REV16 = None

@@ -1,7 +1,7 @@
 """Independent uniform samples and the fixed random sequence."""
 from __future__ import annotations
 
-from ._hash import hash3, hash4
+from ._hash import hash3, hash4, hash_combine, hash_init
 from .base import Sampler, register
 
 
@@ -22,6 +22,12 @@ class RandomSampler(Sampler):
         d = xp.asuint(dim)
         return xp.to_float(hash4(seed, pixel, index, d))
 
+    def _sample_dims(self, xp, pixel, index, dims):
+        # hash4(seed, pixel, index, d) folds d in last: the (seed, pixel, index) state is
+        # shared by every dimension (same bits as _sample per dim, ~40 % fewer passes)
+        h = hash_combine(hash_combine(hash_init(xp.opaque(self.seed)), pixel), index)
+        return [xp.to_float(hash_combine(h, xp.asuint(d))) for d in dims]
+
 
 @register("fixed")
 class FixedSampler(Sampler):
@@ -37,3 +43,7 @@ class FixedSampler(Sampler):
         seed = xp.opaque(self.seed)
         d = xp.asuint(dim)
         return xp.to_float(hash3(seed ^ 0x5F3759DF, index, d))
+
+    def _sample_dims(self, xp, pixel, index, dims):
+        h = hash_combine(hash_init(xp.opaque(self.seed) ^ 0x5F3759DF), index)
+        return [xp.to_float(hash_combine(h, xp.asuint(d))) for d in dims]
