@@ -514,6 +514,20 @@ def reference_agreement(a, b, scene: str, ra: str, rb: str, alpha: float = 0.01)
 
 
 # =========================================================================== executors
+def warm_imports(modules) -> None:
+    """Import ``modules`` (a worker's call before the fits and figures that need them)."""
+    import importlib
+
+    for m in modules:
+        importlib.import_module(m)
+
+
+#: What the work after the jobs imports in a worker: pandas (fits), and for a report
+#: matplotlib (figures) and scipy.stats (the sampler view's discrepancies).
+FIT_IMPORTS = ("pandas", "harness.convergence")
+REPORT_IMPORTS = ("matplotlib.figure", "harness.report.builder", "scipy.stats")
+
+
 def _future_outcome(fut):
     """(result, None) or (None, exception) of a finished concurrent.futures.Future."""
     exc = fut.exception()
@@ -654,6 +668,10 @@ class LocalExecutor:
     def dispatch(self) -> None:
         """Start queued jobs on idle workers now (wait_any also does)."""
         self._dispatch()
+
+    def started(self) -> bool:
+        """Whether any worker process was started (jobs ran)."""
+        return any(p is not None for p in self._pools)
 
     def wait_any(self, futures):
         from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, wait

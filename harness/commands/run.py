@@ -246,6 +246,11 @@ def run(args) -> int:
             stats.phase_seconds["jobs"] = time.perf_counter() - t_jobs
             # the local workers are warm and idle now: they fit the curves and draw the figures
             submit = ex.submit_call if isinstance(ex, runner.LocalExecutor) else None
+            # (only workers that ran jobs: a fully cached rerun starts no process)
+            warm = submit is not None and ex.started()
+            if warm:
+                for _ in range(workers):  # their imports, while this process reads the rows
+                    submit(runner.warm_imports, runner.FIT_IMPORTS)
             t = time.perf_counter()
             if cfg.reference.agreement:
                 runner.write_agreement(p)
@@ -255,6 +260,9 @@ def run(args) -> int:
             stats.phase_seconds["assemble"] = time.perf_counter() - t
             if cfg.report and not args.no_report:
                 t = time.perf_counter()
+                if warm and _report_stale(run_dir):
+                    for _ in range(workers):  # while this process loads the tables
+                        submit(runner.warm_imports, runner.REPORT_IMPORTS)
                 _report(run_dir, submit=submit)
                 stats.phase_seconds["report"] = time.perf_counter() - t
         except BaseException:
@@ -305,6 +313,20 @@ def _write_run_files(cfg, run_dir: Path) -> None:
     store.write_json_atomic(run_dir / "machine.json", machine_info())
 
 
+def _report_inputs(run_dir: Path) -> dict:
+    from harness import store
+
+    return {n: store.sha256_file(run_dir / n) for n in ("results.csv", "convergence.csv", "reference_agreement.csv")}
+
+
+def _report_stale(run_dir: Path) -> bool:
+    """Whether index.html is missing or older than the CSVs it was built from."""
+    from harness import store
+
+    stamp = store.read_json(run_dir / "report" / ".built.json")
+    return not (stamp and stamp.get("inputs") == _report_inputs(run_dir) and (run_dir / "index.html").exists())
+
+
 def _report(run_dir: Path, submit=None) -> None:
     """Build index.html unless it is up to date with results.csv (a fully cached rerun)."""
     import warnings
@@ -312,10 +334,8 @@ def _report(run_dir: Path, submit=None) -> None:
     from harness import store
 
     stamp_path = run_dir / "report" / ".built.json"
-    inputs = {n: store.sha256_file(run_dir / n) for n in
-              ("results.csv", "convergence.csv", "reference_agreement.csv")}
-    stamp = store.read_json(stamp_path)
-    if stamp and stamp.get("inputs") == inputs and (run_dir / "index.html").exists():
+    inputs = _report_inputs(run_dir)
+    if not _report_stale(run_dir):
         return
     from harness.report import build_report
 

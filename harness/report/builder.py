@@ -159,15 +159,17 @@ class ReportBuilder:
         if self.out.exists():
             shutil.rmtree(self.out)  # the report folder is ours; stale figures must not linger
         self.out.mkdir(parents=True)
-        sections = [(sid, title, self._section(sid, fn)) for sid, title, fn in (
-            ("summary", "Summary", self.summary_section),
-            ("convergence", "Convergence", self.convergence_section),
-            ("images", "Images", self.images_section),
-            ("artifacts", "Artifacts", self.artifacts_section),
-            ("samplers", "Samplers", self.samplers_section),
-            ("agreement", "Cross-renderer agreement", self.agreement_section),
-        )]
-        sections = self._finish_tasks(sections)
+        page = (("summary", "Summary", self.summary_section),
+                ("convergence", "Convergence", self.convergence_section),
+                ("images", "Images", self.images_section),
+                ("artifacts", "Artifacts", self.artifacts_section),
+                ("samplers", "Samplers", self.samplers_section),
+                ("agreement", "Cross-renderer agreement", self.agreement_section))
+        # built longest tasks first (a pool then ends evenly), shown in page order
+        order = ("samplers", "artifacts", "convergence", "images", "summary", "agreement")
+        content = {sid: self._section(sid, fn) for sid, fn in
+                   sorted(((sid, fn) for sid, _, fn in page), key=lambda t: order.index(t[0]))}
+        sections = self._finish_tasks([(sid, title, content[sid]) for sid, title, _ in page])
         nav = " · ".join(f'<a href="#{sid}">{_e(title)}</a>' for sid, title, _ in sections)
         body = "\n".join(f'<section id="{sid}"><h2>{_e(title)}</h2>\n{content}</section>'
                          for sid, title, content in sections)
