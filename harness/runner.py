@@ -771,10 +771,14 @@ class LocalExecutor:
             for proxy, _, _ in waiting:
                 proxy.cancel()
         self._render_wall.clear()
+        idle = not any(b is not None for b in self._busy) and not any(getattr(self, "_calls_busy", ()))
         for i, pool in enumerate(self._pools):
             if pool is None:
                 continue
-            if kill:
+            if kill or idle:
+                # idle workers hold no half-written file (every write is atomic and their
+                # futures are done): ending them skips an interpreter teardown with
+                # Dr.Jit, numba and matplotlib loaded, ~0.5-1 s each at the end of a run
                 for proc in list(getattr(pool, "_processes", {}).values()):
                     try:
                         proc.terminate()
