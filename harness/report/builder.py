@@ -104,8 +104,39 @@ def _num(v) -> float:
         return float("nan")
 
 
+#: Cyclic-GC settings while figures are drawn: matplotlib allocates many short-lived
+#: cycles, and in a process that also holds Dr.Jit, numba and the run's data every
+#: collection walked all of it (quick.yaml in one process: 929 collections, 1.2 s).
+FIGURE_GC_THRESHOLD = (50000, 20, 100)
+
+
+def _figure_gc():
+    """Freeze what the process holds now and collect less often; returns an undo."""
+    import gc
+
+    old = gc.get_threshold()
+    gc.freeze()
+    gc.set_threshold(*FIGURE_GC_THRESHOLD)
+
+    def undo():
+        gc.set_threshold(*old)
+        gc.unfreeze()
+    return undo
+
+
+_GC_SET = []   # this process has the figure settings (a build runs here, or a pool worker)
+
+
+def _in_worker():
+    # a pool worker keeps the settings: it only draws from here on
+    if not _GC_SET:
+        _figure_gc()
+        _GC_SET.append(True)
+
+
 def _figure_task(fn, *args) -> str:
     """Draw one figure (a :mod:`plots` function writing its file); no HTML of its own."""
+    _in_worker()
     fn(*args)
     return ""
 
@@ -156,6 +187,17 @@ class ReportBuilder:
 
     # -- build ----------------------------------------------------------------
     def build(self) -> Path:
+        if _GC_SET:
+            return self._build()
+        undo = _figure_gc()
+        _GC_SET.append(True)
+        try:
+            return self._build()
+        finally:
+            _GC_SET.clear()
+            undo()
+
+    def _build(self) -> Path:
         if self.out.exists():
             shutil.rmtree(self.out)  # the report folder is ours; stale figures must not linger
         self.out.mkdir(parents=True)
@@ -638,6 +680,7 @@ def sampler_view(path: Path, lab: str, name: str, params: dict, seed: int, spp: 
     """One sampler's scatter figure (written to ``path``) and its discrepancy table row."""
     import samplers
 
+    _in_worker()
     s = samplers.create(name, seed=seed, spp=spp, **params)
     pts, lag = sampler_points(s, spp, width, block)
     high = np.asarray(s.sample_2d(np.zeros(spp, np.uint32), np.arange(spp, dtype=np.uint32),
