@@ -560,7 +560,8 @@ class ReportBuilder:
                 if items:
                     self._figure(artifact_figures, spec_path, null_path, f"{scene} · {renderer}", nmax, items,
                                  self.seed0, self.labels)
-                    figs.append(f'<figure class="spectrum"><img src="{self.rel(spec_path)}" alt="error spectra {_e(tag)}">'
+                    figs.append(f'<figure class="spectrum"><img src="{self.rel(spec_path)}" '
+                                f'alt="error spectra {_e(tag)}">'
                                 f'<figcaption>Radially averaged power spectrum of the luminance error '
                                 f'(seed {self.seed0}); white noise is flat, structured error peaks.'
                                 f'</figcaption></figure>')
