@@ -276,10 +276,27 @@ class RunLock:
 # --------------------------------------------------------------------------- assembly
 def load_rows(run_dir) -> list[dict]:
     """Every verified metrics row in ``<run>/rows`` (sorted by job id)."""
-    rows = []
+    return _parse_rows(_row_bytes(run_dir))
+
+
+def _row_bytes(run_dir) -> list[tuple[str, bytes]]:
+    out = []
     for p in sorted((Path(run_dir) / "rows").glob(f"*{ROW_SUFFIX}")):
-        obj = read_json(p)
-        if obj and isinstance(obj.get("row"), dict):
+        try:
+            out.append((p.name, p.read_bytes()))
+        except OSError:
+            pass
+    return out
+
+
+def _parse_rows(files) -> list[dict]:
+    rows = []
+    for _, data in files:
+        try:
+            obj = json.loads(data)
+        except ValueError:
+            continue
+        if isinstance(obj, dict) and isinstance(obj.get("row"), dict):
             rows.append(obj["row"])
     return rows
 
@@ -298,7 +315,7 @@ def _fit_part(df, metrics):
     return fit_curves(df, metrics=metrics) if metrics else fit_curves(df)
 
 
-def assemble(run_dir, submit=None) -> dict:
+def assemble(run_dir, submit=None, rows: list | None = None) -> dict:
     """(Re)write ``results.csv`` and ``convergence.csv`` of a run folder from its rows.
 
     ``results.csv`` has one row per render (the rows in ``rows/``, ordered by scene,
@@ -317,7 +334,7 @@ def assemble(run_dir, submit=None) -> dict:
     import pandas as pd
 
     run_dir = Path(run_dir)
-    rows = load_rows(run_dir)
+    rows = load_rows(run_dir) if rows is None else rows
     if not rows:
         raise UserError("run folder has no result rows (rows/*.json)", file=str(run_dir))
     df = pd.DataFrame(rows)
@@ -357,16 +374,17 @@ def assemble_if_changed(run_dir, submit=None) -> bool:
     """
     run_dir = Path(run_dir)
     h = hashlib.sha256()
-    for p in sorted((run_dir / "rows").glob(f"*{ROW_SUFFIX}")):
-        h.update(p.name.encode())
-        h.update(hashlib.sha256(p.read_bytes()).digest())
+    files = _row_bytes(run_dir)   # read once: hashed here, parsed by assemble
+    for name, data in files:
+        h.update(name.encode())
+        h.update(hashlib.sha256(data).digest())
     h.update(json.dumps(_config_metrics(run_dir)).encode())
     stamp_path = run_dir / ".assembled.json"
     stamp = read_json(stamp_path)
     outs = {n: sha256_file(run_dir / n) for n in ("results.csv", "convergence.csv")}
     if stamp and stamp.get("rows") == h.hexdigest() and stamp.get("outputs") == outs and all(outs.values()):
         return False
-    assemble(run_dir, submit=submit)
+    assemble(run_dir, submit=submit, rows=_parse_rows(files))
     outs = {n: sha256_file(run_dir / n) for n in ("results.csv", "convergence.csv")}
     write_json_atomic(stamp_path, {"rows": h.hexdigest(), "outputs": outs})
     return True
