@@ -31,7 +31,22 @@ lies entirely below / above it (slopes are negative: below is steeper),
 ``"bias floor"`` when it is slower *and* over the upper half of the levels
 the error all but stopped falling (RMSE slope above -1/8, see
 :data:`FLOOR_RMSE_SLOPE`: bias, a noisy reference, or a deterministic
-sequence), ``"no expectation"`` and ``"insufficient data"``.
+sequence), ``"pre-asymptotic"`` when the interval over all levels misses the
+range but the fit over the upper half of the levels bends toward it (its
+point estimate is nearer the range) and its interval
+(``slope_top_lo``..``slope_top_hi``) reaches it, ``"no expectation"`` and
+``"insufficient data"``.
+
+Why "pre-asymptotic".  The theory's rates are asymptotic, and at a few spp the
+*estimate* of the expected error is biased low when the per-pixel error is
+heavy-tailed: ``log`` of a mean that a handful of rare, large errors dominate
+(the directly seen light's edge pixels in the Cornell box at 32^2 carry 70-90 %
+of the squared error from 10 of 3072 values) falls short of the log of its
+expectation most of the time, by more at low spp than at high spp.  The fit
+then comes out flatter than -1 for independent sampling, with an interval that
+(being a resampling of the same few outliers) does not cover that bias.  The
+upper half of the levels, where the error is closer to Gaussian, recovers the
+rate; such a curve is not a sampler that converges slower.
 
 References
 ----------
@@ -95,7 +110,7 @@ N_BOOT = 2000
 CONFIDENCE = 0.95
 CURVE_COLUMNS = ("scene", "renderer", "label", "sampler", "sampler_params", "metric", "slope", "slope_lo",
                  "slope_hi", "intercept", "r2", "expected_lo", "expected_hi", "verdict", "artifact_flag",
-                 "artifact_levels", "bias_floor", "slope_top", "slope_top_hi", "n_levels", "n_seeds",
+                 "artifact_levels", "bias_floor", "slope_top", "slope_top_lo", "slope_top_hi", "n_levels", "n_seeds",
                  "spp_min", "spp_max", "ci_method", "reference_noise_levels", "citation", "note")
 
 _MC = "Monte Carlo: RMSE = sigma N^-1/2 (Owen 2013, ch. 2)"
@@ -343,7 +358,7 @@ def _fit_one(sub, metric, rng, n_boot, deterministic=False, group=None):
                spp_max=float(levels.max()) if L else math.nan)
     nan = float("nan")
     res.update(slope=nan, slope_lo=nan, slope_hi=nan, intercept=nan, r2=nan, slope_top=nan,
-               slope_top_hi=nan, ci_method="none")
+               slope_top_lo=nan, slope_top_hi=nan, ci_method="none")
     ok = np.isfinite(y)
     if (~ok).any():
         notes.append(f"levels {', '.join(str(int(v)) for v in levels[~ok])} dropped: "
@@ -420,8 +435,10 @@ def _fit_one(sub, metric, rng, n_boot, deterministic=False, group=None):
             st, _ = _ols(xk[top], yb[:, top])
             s_top, _ = _ols(xk[top], yk[top])
             res["slope_top"] = float(s_top)
+            res["top_spp_min"] = float(lv_ok[top].min())
             if np.isfinite(st).sum() >= 10:
-                res["slope_top_hi"] = float(np.nanpercentile(st, 100 * (1 - a)))
+                top_lo, top_hi = np.nanpercentile(st, [100 * a, 100 * (1 - a)])
+                res.update(slope_top_lo=float(top_lo), slope_top_hi=float(top_hi))
     res["note"] = "; ".join(notes)
     return res
 
@@ -434,11 +451,18 @@ def _verdict(res, lo, hi):
     s_lo, s_hi = res["slope_lo"], res["slope_hi"]
     if not (np.isfinite(s_lo) and np.isfinite(s_hi)):
         s_lo = s_hi = res["slope"]                 # no interval: judge the point estimate
-    if s_hi < lo:
-        return "faster than expected"
-    if s_lo > hi:
-        return "bias floor" if res.get("bias_floor") else "slower than expected"
-    return "as expected"
+    if s_lo <= hi and s_hi >= lo:
+        return "as expected"
+    if s_lo > hi and res.get("bias_floor"):
+        return "bias floor"
+    # the upper half of the levels bends toward the range and its interval reaches it
+    t_lo, t_hi = res.get("slope_top_lo", math.nan), res.get("slope_top_hi", math.nan)
+    def miss(v):
+        return max(lo - v, v - hi, 0.0)
+    if (np.isfinite(t_lo) and np.isfinite(t_hi) and t_lo <= hi and t_hi >= lo
+            and miss(res["slope_top"]) < miss(res["slope"])):
+        return "pre-asymptotic"
+    return "faster than expected" if s_hi < lo else "slower than expected"
 
 
 def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int = 0):
@@ -515,9 +539,13 @@ def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int
                                      and res["slope_top_hi"] > 2 * FLOOR_RMSE_SLOPE * order)
             verdict = _verdict(res, lo, hi)
             note = res.pop("note", "")
+            top_spp = res.pop("top_spp_min", math.nan)
             if ref_levels:
                 note = "; ".join(filter(None, [note, "reference noise > 25% of the MSE at spp "
                                                 + ",".join(map(str, ref_levels))]))
+            if verdict == "pre-asymptotic":
+                note = "; ".join(filter(None, [note, f"the fit over all levels misses the theory's range; "
+                                                f"over spp >= {top_spp:g} it is within it (rates are asymptotic)"]))
             if det and res["n_seeds"] > 1:
                 note = "; ".join(filter(None, [note, "seed-independent sampler: interval from tiles only"]))
             out.append(dict(zip(keys, key), metric=metric, **res, expected_lo=lo, expected_hi=hi,

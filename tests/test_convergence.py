@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from harness.convergence import CURVE_COLUMNS, METRICS, expected_range, fit_curves
+from harness.convergence import CURVE_COLUMNS, METRICS, _verdict, expected_range, fit_curves
 from harness.metrics import Reference, error_columns
 
 H = 32
@@ -186,3 +186,30 @@ def test_bad_requests():
     with pytest.raises(ValueError, match="lacks column"):
         fit_curves(pd.DataFrame({"scene": ["a"]}))
     assert set(METRICS) >= {"mse", "mse_corrected", "rmse", "relmse"}
+
+
+def test_pre_asymptotic_curve_is_not_called_slower(rng):
+    # Expected MSE ~ f(spp) / spp with a deficit f < 1 at the lowest levels: how a heavy-tailed
+    # error looks at a few spp (the few rare large errors mostly not drawn yet).  Over all
+    # levels the slope is flatter than -1 with an interval that misses it; over the upper
+    # half (spp >= 8, f = 1) it is -1.  That is "pre-asymptotic", with a note saying so.
+    deficit = {1: 0.3, 2: 0.5, 4: 0.8}
+    rows = []
+    ref = Reference(MU, np.zeros_like(MU), spp=0, batches=0)
+    for s in (0, 1, 2):
+        for n in (1, 2, 4, 8, 16, 32, 64):
+            x = MU + SIGMA[..., None] * np.sqrt(deficit.get(n, 1.0) / n) * rng.normal(size=MU.shape)
+            row = error_columns(x, ref)
+            row["tiles"] = json.dumps(row["tiles"])
+            rows.append(dict(scene="s", renderer="r", sampler="random", sampler_params="", spp=n, seed=s,
+                             artifact_flag=False, **row))
+    r = fit_curves(pd.DataFrame(rows), metrics=("mse",)).iloc[0]
+    assert r.slope_hi < -1.0 + 0.5 and r.slope_lo > -1.0        # the full fit misses -1 ...
+    assert r.slope_top_lo <= -1.0 <= r.slope_top_hi              # ... the upper half covers it
+    assert r.verdict == "pre-asymptotic" and "spp >= 8" in r.note
+    # a curve that bends *away* from the range over the upper half stays "slower than expected"
+    res = dict(n_levels=7, slope=-0.8, slope_lo=-0.85, slope_hi=-0.75, slope_top=-0.6,
+               slope_top_lo=-1.2, slope_top_hi=-0.1, bias_floor=False)
+    assert _verdict(res, -1.0, -1.0) == "slower than expected"
+    assert _verdict(dict(res, slope_top=-0.95), -1.0, -1.0) == "pre-asymptotic"
+    assert _verdict(dict(res, slope_top=-0.95, slope_top_lo=-0.9), -1.0, -1.0) == "slower than expected"

@@ -66,7 +66,7 @@ def _text(v) -> str:
 
 def _verdict_class(verdict: str) -> str:
     v = verdict.lower()
-    for key, cls in (("slower", "bad"), ("fail", "bad"), ("differ", "bad"), ("worse", "bad"),
+    for key, cls in (("pre-asymptotic", "pre"), ("slower", "bad"), ("fail", "bad"), ("differ", "bad"), ("worse", "bad"),
                      ("faster", "fast"), ("better", "fast"), ("no expectation", "none"), ("expected", "good"),
                      ("agree", "good"), ("pass", "good")):
         if key in v:
