@@ -259,3 +259,20 @@ def test_bad_input_is_rejected(rng):
         A.artifact_stats(np.zeros((8, 8, 2)))
     with pytest.raises(ValueError, match="allowed"):
         A.artifact_stats(np.zeros((8, 8)), null="bootstrap")
+
+
+def test_error_image_counts_a_nonfinite_channel_as_zero_error(rng):
+    # the metrics' rule (error.py: a non-finite channel takes the reference's value), shared by
+    # the artifact statistics and the report's error maps: the other channels still count
+    from harness.images import luminance
+    from harness.metrics import compute_row
+    r = rng.random((8, 8, 3))
+    x = r + 0.25
+    x[2, 3, 1] = np.inf
+    x[5, 5, 0] = np.nan
+    d = np.full_like(r, 0.25)
+    d[2, 3, 1] = d[5, 5, 0] = 0.0
+    # (r + 0.25) - r is 0.25 up to one rounding: 1e-12 is far below any real difference
+    np.testing.assert_allclose(A.error_image(x, r), luminance(d), rtol=1e-12)
+    row = compute_row(x.astype(np.float32), r.astype(np.float32), n_null=99)
+    assert row["nonfinite_pixels"] == 2

@@ -120,15 +120,19 @@ def _as_field(err) -> np.ndarray:
 
 
 def error_image(render, reference) -> np.ndarray:
-    """The luminance error image ``Y(render - reference)`` (H, W) the statistics use.
+    """The signed luminance error image ``Y(render - reference)`` (H, W).
 
+    The one definition the metric rows, the artifact statistics and the report's error
+    maps share.  A non-finite channel counts as zero error in that channel, as in the
+    squared-error metrics (the pixel is counted in ``nonfinite_pixels`` instead).
     ``render`` may be an :class:`harness.images.Image` or an array; ``reference`` a
     :class:`harness.metrics.Reference` or an array.
     """
     from ._color import luminance
     x = np.asarray(getattr(render, "pixels", render), dtype=np.float64)
     ref = reference.mean if hasattr(reference, "var_of_mean") else reference
-    return luminance(x - np.asarray(ref, dtype=np.float64))
+    d = x - np.asarray(ref, dtype=np.float64)
+    return luminance(np.where(np.isfinite(d), d, 0.0))
 
 
 def periodogram(err, demean: bool = False) -> np.ndarray:

@@ -285,7 +285,6 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
     ----------
     .. [1] see the module docstring.
     """
-    from ._color import luminance
     from . import artifacts
 
     px, r, reference, nonfinite = _prepare(image, reference)
@@ -296,7 +295,7 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
     row["ssim"] = float(s_val)
     row["flip"] = float(f_val)
 
-    err = luminance(px - r)
+    err = artifacts.error_image(px, r)
     kw = {} if n_null is None else {"n_null": n_null}
     art = artifacts.artifact_stats(err, seed=seed, null=null, keep_null=False, **kw)
     for k in ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i", "moran_z",

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.images import luminance, srgb_encode
+from harness.metrics import artifacts
 
 
 def auto_exposure(reference: np.ndarray) -> float:
@@ -68,8 +69,9 @@ def preview(path: Path, rgb: np.ndarray, exposure: float, upscale: int = 1) -> P
 
 
 def signed_error(rgb: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """Luminance of ``rgb - reference`` (signed, so bias and structure show)."""
-    return luminance(np.nan_to_num(rgb - reference, nan=0.0, posinf=0.0, neginf=0.0))
+    """Luminance of ``rgb - reference`` (signed, so bias and structure show): the metrics'
+    own error image."""
+    return artifacts.error_image(rgb, reference)
 
 
 def error_map(path: Path, err: np.ndarray, scale: float) -> Path:
