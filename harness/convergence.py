@@ -246,7 +246,7 @@ def _log(a):
         return np.where(a > 0, np.log(np.where(a > 0, a, 1.0)), np.nan)
 
 
-def _as_bool(series):
+def as_bool(series):
     """Flags as booleans, also when a CSV round trip made them strings."""
     def one(v):
         if isinstance(v, str):
@@ -255,7 +255,7 @@ def _as_bool(series):
             return bool(v) and not (isinstance(v, float) and math.isnan(v))
         except (TypeError, ValueError):
             return False
-    return series.map(one)
+    return series.map(one).astype(bool)
 
 
 class _Group:
@@ -518,13 +518,13 @@ def fit_curves(results, metrics=DEFAULT_METRICS, n_boot: int = N_BOOT, seed: int
         art_levels = []
         if "artifact_flag" in sub.columns:
             for s, g in sub.groupby("spp"):
-                if _as_bool(g["artifact_flag"]).mean() > 0.5:
+                if as_bool(g["artifact_flag"]).mean() > 0.5:
                     art_levels.append(int(s))
         group = _Group(sub)
         ref_levels = []
         if "reference_noise_flag" in sub.columns:
             for s, g in sub.groupby("spp"):
-                if _as_bool(g["reference_noise_flag"]).mean() > 0.5:
+                if as_bool(g["reference_noise_flag"]).mean() > 0.5:
                     ref_levels.append(int(s))
         for i, metric in enumerate(metrics):
             if METRICS[metric]["column"] not in sub.columns:

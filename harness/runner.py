@@ -32,7 +32,6 @@ import signal
 import sys
 import time
 import uuid
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -140,7 +139,7 @@ def execute(job: dict) -> dict:
         return {"id": job["id"], "render_seconds": 0.0, "rendered": False, "seconds": time.perf_counter() - t0}
     else:
         # the image verified but its row is stale (e.g. a rebuilt reference): metrics only
-        from harness.images import Image, read_exr
+        from harness.images import read_exr
 
         pixels, meta = read_exr(job["out"])
         sha, render_seconds, nan_count = side["sha256"], side["render_seconds"], side["nan_count"]
@@ -908,8 +907,8 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
 
     def submit_renders(ref_key):
         rp = p.refs[ref_key]
-        ref_info = {"mean": str(p.run_dir / store.reference_relpath(*ref_key)),
-                    "var": str(p.run_dir / store.reference_relpath(*ref_key))[:-4] + ".var.exr",
+        run_paths = store.run_reference_paths(p.run_dir, *ref_key)
+        ref_info = {"mean": str(run_paths["mean"]), "var": str(run_paths["var"]),
                     "spp": rp.spp // rp.batches, "batches": rp.batches,
                     "mean_sha256": rp.meta["mean_sha256"]}
         for j in sorted(pending_renders.pop(ref_key, []), key=lambda j: -j["cost"]):

@@ -173,8 +173,11 @@ def row_path(run_dir, jid: str) -> Path:
     return Path(run_dir) / "rows" / f"{jid}{ROW_SUFFIX}"
 
 
-def reference_relpath(scene: str, renderer: str) -> str:
-    return f"references/{scene}/{renderer}.exr"
+def run_reference_paths(run_dir, scene: str, renderer: str) -> dict:
+    """A run folder's copy of a reference: ``mean`` and ``var`` EXRs and the ``meta`` JSON."""
+    base = Path(run_dir) / "references" / scene
+    return {"mean": base / f"{renderer}.exr", "var": base / f"{renderer}.var.exr",
+            "meta": base / f"{renderer}.json"}
 
 
 def cache_reference_paths(cache_dir, key: str) -> dict:
@@ -213,9 +216,8 @@ def install_reference(run_dir, scene: str, renderer: str, cache_dir, key: str) -
     if meta is None:
         raise RuntimeError(f"cached reference {key} does not verify")
     p = cache_reference_paths(cache_dir, key)
-    dst = Path(run_dir) / reference_relpath(scene, renderer)
-    dst_var = dst.with_name(f"{renderer}.var.exr")
-    dst_meta = dst.with_name(f"{renderer}.json")
+    run_paths = run_reference_paths(run_dir, scene, renderer)
+    dst, dst_var, dst_meta = run_paths["mean"], run_paths["var"], run_paths["meta"]
     have = read_json(dst_meta)
     if not (have and have.get("key") == key and sha256_file(dst) == meta["mean_sha256"]
             and sha256_file(dst_var) == meta["var_sha256"]):

@@ -195,7 +195,6 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
 def run(args) -> int:
     import warnings
 
-    from harness import UserError
     from harness import runner, store
 
     t0 = time.perf_counter()

@@ -118,8 +118,10 @@ class Run:
         return None
 
     def reference_paths(self, scene, renderer) -> tuple[Path | None, Path | None]:
-        base = self.run_dir / "references" / scene
-        mean, var = base / f"{renderer}.exr", base / f"{renderer}.var.exr"
+        from harness import store
+
+        paths = store.run_reference_paths(self.run_dir, scene, renderer)
+        mean, var = paths["mean"], paths["var"]
         return (mean if mean.exists() else None), (var if var.exists() else None)
 
     def versions(self) -> dict:
@@ -170,10 +172,6 @@ def parse_params(value) -> dict:
     return out if isinstance(out, dict) else {}
 
 
-def _bool_col(series):
-    return series.map(lambda v: str(v).strip().lower() in ("true", "1", "yes")).astype(bool)
-
-
 def _params_key(value) -> str:
     return json.dumps(parse_params(value), sort_keys=True)
 
@@ -222,11 +220,13 @@ def load_run(run_dir, rebuild: bool = False) -> Run:
     results["label"] = results["label"].astype(str)
     results["spp"] = results["spp"].astype(int)
     results["seed"] = results["seed"].astype(int)
+    from harness.convergence import as_bool
+
     for col in ("artifact_flag", "reference_noise_flag"):
         if col in results.columns:
-            results[col] = _bool_col(results[col])
+            results[col] = as_bool(results[col])
     if "artifact_flag" in convergence.columns:
-        convergence["artifact_flag"] = _bool_col(convergence["artifact_flag"])
+        convergence["artifact_flag"] = as_bool(convergence["artifact_flag"])
     for col in ("scene", "renderer", "sampler", "metric"):
         if col in convergence.columns:
             convergence[col] = convergence[col].astype(str)
