@@ -137,6 +137,17 @@ def _corner_form_factor(a, b, h):
     return (x / sx * np.arctan(y / sx) + y / sy * np.arctan(x / sy)) / (2 * np.pi)
 
 
+def _plane_under_light():
+    rho, le = 0.5, 3.0
+    d = {"camera": {"origin": [0, 0, 0.5], "target": [0, 0, 0], "fov": 2, "resolution": 16},
+         "shapes": [
+             {"type": "rectangle", "to_world": [{"scale": 10}], "material": {"type": "diffuse", "albedo": rho}},
+             {"type": "rectangle", "to_world": [{"translate": [0, 0, 1]}], "flip_normals": True,
+              "material": {"type": "diffuse", "albedo": 0.0}, "emitter": {"radiance": le}}],
+         "integrator": {"max_depth": 2}}
+    return scene(d), rho * le * 4 * _corner_form_factor(1.0, 1.0, 1.0)
+
+
 @pytest.mark.parametrize("sampler", ["random", "stratified"])
 def test_diffuse_plane_under_parallel_rectangular_light(sampler):
     if sampler not in samplers.names():
@@ -145,15 +156,8 @@ def test_diffuse_plane_under_parallel_rectangular_light(sampler):
     # the camera looks straight down at a patch of radius 0.5*tan(1 deg) around the point
     # below the light's center, where E varies by < 1e-4 relative.
     # L = rho/pi * E = rho/pi * pi * Le * 4 * F_corner(1, 1, 1).
-    rho, le = 0.5, 3.0
-    expected = rho * le * 4 * _corner_form_factor(1.0, 1.0, 1.0)
-    d = {"camera": {"origin": [0, 0, 0.5], "target": [0, 0, 0], "fov": 2, "resolution": 16},
-         "shapes": [
-             {"type": "rectangle", "to_world": [{"scale": 10}], "material": {"type": "diffuse", "albedo": rho}},
-             {"type": "rectangle", "to_world": [{"translate": [0, 0, 1]}], "flip_normals": True,
-              "material": {"type": "diffuse", "albedo": 0.0}, "emitter": {"radiance": le}}],
-         "integrator": {"max_depth": 2}}
-    img = render(scene(d), sampler=sampler, spp=64, seed=3).pixels[..., 0].astype(np.float64)
+    sc, expected = _plane_under_light()
+    img = render(sc, sampler=sampler, spp=64, seed=3).pixels[..., 0].astype(np.float64)
     se = img.std() / np.sqrt(img.size)
     assert abs(img.mean() - expected) < 5 * se + 1e-4 * expected, (img.mean(), expected, se)
     # and the estimate is not trivially noise-free (both MIS strategies contribute noise)
@@ -310,17 +314,6 @@ def test_memory_bound_chunks_in_flight(monkeypatch):
     render(sc, spp=7, chunk_size=500, threads=2)
     assert max(sizes) <= 500 and sum(sizes) == 30 * 20 * 7
     assert peak[0] <= 2
-
-
-def _plane_under_light():
-    rho, le = 0.5, 3.0
-    d = {"camera": {"origin": [0, 0, 0.5], "target": [0, 0, 0], "fov": 2, "resolution": 16},
-         "shapes": [
-             {"type": "rectangle", "to_world": [{"scale": 10}], "material": {"type": "diffuse", "albedo": rho}},
-             {"type": "rectangle", "to_world": [{"translate": [0, 0, 1]}], "flip_normals": True,
-              "material": {"type": "diffuse", "albedo": 0.0}, "emitter": {"radiance": le}}],
-         "integrator": {"max_depth": 2}}
-    return scene(d), rho * le * 4 * _corner_form_factor(1.0, 1.0, 1.0)
 
 
 @pytest.mark.parametrize("name", samplers.names())
