@@ -30,6 +30,7 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -603,6 +604,9 @@ class LocalExecutor:
         self._queue: list = []                  # (proxy future, job), in submission order
         self._split: dict = {}                  # proxy -> job whose render phase runs now
         self._render_wall: dict = {}            # proxy -> seconds of its render phase
+        self._calls_lock = threading.Lock()     # submit_call's queue, fed from result callbacks
+        self._calls: list = []                  # (proxy, fn, args) waiting
+        self._calls_busy = [False] * workers
 
     def _pool(self, i):
         if self._pools[i] is None:
@@ -718,15 +722,10 @@ class LocalExecutor:
         one queue and each worker takes the next when it finishes one, so calls of
         uneven length keep every worker busy to the end.
         """
-        import threading
         from concurrent.futures import Future
 
         if self._queue or any(b is not None for b in self._busy):
             raise RuntimeError("submit_call while jobs are running")
-        if not hasattr(self, "_calls"):
-            self._calls_lock = threading.Lock()
-            self._calls: list = []                      # (proxy, fn, args) waiting
-            self._calls_busy = [False] * self.workers
         proxy = Future()
         with self._calls_lock:
             self._calls.append((proxy, fn, args))
@@ -764,13 +763,12 @@ class LocalExecutor:
     def close(self, kill: bool = False):
         self._queue.clear()
         self._split.clear()
-        if hasattr(self, "_calls"):
-            with self._calls_lock:
-                waiting, self._calls[:] = list(self._calls), []
-            for proxy, _, _ in waiting:
-                proxy.cancel()
+        with self._calls_lock:
+            waiting, self._calls[:] = list(self._calls), []
+        for proxy, _, _ in waiting:
+            proxy.cancel()
         self._render_wall.clear()
-        idle = not any(b is not None for b in self._busy) and not any(getattr(self, "_calls_busy", ()))
+        idle = not any(b is not None for b in self._busy) and not any(self._calls_busy)
         for i, pool in enumerate(self._pools):
             if pool is None:
                 continue

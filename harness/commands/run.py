@@ -243,9 +243,10 @@ def run(args) -> int:
             stats = runner.execute_plan(p, ex, progress=not args.quiet)
             stats.phase_seconds["setup"] = t_jobs - t0
             stats.phase_seconds["jobs"] = time.perf_counter() - t_jobs
-            # the local workers are warm and idle now: they fit the curves and draw the figures
+            # the local workers are idle now: they fit the curves and draw the figures (a
+            # fully cached rerun has nothing to fit or draw, so it starts no process)
             submit = ex.submit_call if isinstance(ex, runner.LocalExecutor) else None
-            # (only workers that ran jobs: a fully cached rerun starts no process)
+            # workers that ran jobs get the fits' and figures' imports ahead of the tasks
             warm = submit is not None and ex.started()
             if warm:
                 for _ in range(workers):  # their imports, while this process reads the rows
@@ -259,10 +260,11 @@ def run(args) -> int:
             stats.phase_seconds["assemble"] = time.perf_counter() - t
             if cfg.report and not args.no_report:
                 t = time.perf_counter()
-                if warm and _report_stale(run_dir):
+                inputs = _report_inputs(run_dir)
+                if warm and _report_stale(run_dir, inputs):
                     for _ in range(workers):  # while this process loads the tables
                         submit(runner.warm_imports, runner.REPORT_IMPORTS)
-                _report(run_dir, submit=submit)
+                _report(run_dir, submit=submit, inputs=inputs)
                 stats.phase_seconds["report"] = time.perf_counter() - t
         except BaseException:
             ex.close(kill=True)  # Ctrl-C: queued fits and figures never start
@@ -318,23 +320,23 @@ def _report_inputs(run_dir: Path) -> dict:
     return {n: store.sha256_file(run_dir / n) for n in ("results.csv", "convergence.csv", "reference_agreement.csv")}
 
 
-def _report_stale(run_dir: Path) -> bool:
-    """Whether index.html is missing or older than the CSVs it was built from."""
+def _report_stale(run_dir: Path, inputs: dict) -> bool:
+    """Whether index.html is missing or older than the CSVs (``inputs``: their sha256s)."""
     from harness import store
 
     stamp = store.read_json(run_dir / "report" / ".built.json")
-    return not (stamp and stamp.get("inputs") == _report_inputs(run_dir) and (run_dir / "index.html").exists())
+    return not (stamp and stamp.get("inputs") == inputs and (run_dir / "index.html").exists())
 
 
-def _report(run_dir: Path, submit=None) -> None:
+def _report(run_dir: Path, submit=None, inputs: dict | None = None) -> None:
     """Build index.html unless it is up to date with results.csv (a fully cached rerun)."""
     import warnings
 
     from harness import store
 
     stamp_path = run_dir / "report" / ".built.json"
-    inputs = _report_inputs(run_dir)
-    if not _report_stale(run_dir):
+    inputs = inputs if inputs is not None else _report_inputs(run_dir)
+    if not _report_stale(run_dir, inputs):
         return
     from harness.report import build_report
 

@@ -100,6 +100,8 @@ STATISTICS = ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i", 
 DIRECTION = {"spectral_flatness": -1, "lowfreq_ratio": +1, "autocorr_lag1": +1,
              "moran_i": +1, "peak_score": +1}
 NULLS = ("signflip", "shuffle")
+#: the null the metric rows use (and the report redraws)
+DEFAULT_NULL = "signflip"
 
 #: One FFT thread: the runner runs metrics of many renders in parallel processes,
 #: where extra threads only contend for the same cores.
@@ -394,7 +396,7 @@ def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str):
         done += m
 
 
-def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = "signflip",
+def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT_NULL,
                    keep_null: bool = True, sequential: bool | None = None,
                    spectrum: bool | None = None) -> dict:
     """Artifact statistics of an error image, each with its null and flag.

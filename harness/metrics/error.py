@@ -251,7 +251,7 @@ def _error_columns(px, r, reference, nonfinite) -> dict:
 
 
 def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
-                null: str = "signflip", n_null: int | None = None) -> dict:
+                null: str | None = None, n_null: int | None = None) -> dict:
     """All metric columns of one results row.
 
     Parameters
@@ -287,6 +287,7 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
     """
     from . import artifacts
 
+    null = artifacts.DEFAULT_NULL if null is None else null
     px, r, reference, nonfinite = _prepare(image, reference)
     row = _error_columns(px, r, reference, nonfinite)
     tile_info = row.pop("tiles")

@@ -25,8 +25,6 @@ LAG_BLOCK = 16           # pixels per side of the block whose neighbours are pai
 LAG_SAMPLES = 8          # sample indices paired per pixel
 HIGH_DIMS = (10, 11)     # a pair deep in the path (bounce dims): where Halton's large primes correlate
 REPORT_SUBDIR = "report"
-#: The artifact statistics' null (compute_row's default): the report redraws that test.
-ARTIFACT_NULL = "signflip"
 _SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 
 
@@ -577,7 +575,7 @@ class ReportBuilder:
                     figs.append(f'<figure class="wide"><img src="{self.rel(null_path)}" alt="artifact null {_e(tag)}">'
                                 f'<figcaption>Each statistic of each sampler\'s error image (dot; red × when '
                                 f'flagged) against its distribution over {artifacts.N_NULL} '
-                                f'{_e(ARTIFACT_NULL)} '
+                                f'{_e(artifacts.DEFAULT_NULL)} '
                                 f'resamples of the same error, which keep every pixel\'s error magnitude and '
                                 f'destroy spatial correlation (box: quartiles, whiskers 1st–99th percentile, '
                                 f'| the flag threshold).</figcaption></figure>')
@@ -755,7 +753,7 @@ def artifact_view(err, seed) -> dict:
     """
     from harness.metrics import artifacts
 
-    st = artifacts.artifact_stats(err, seed=seed, keep_null=True, null=ARTIFACT_NULL)
+    st = artifacts.artifact_stats(err, seed=seed, keep_null=True, null=artifacts.DEFAULT_NULL)
     stats = {}
     for k in artifacts.STATISTICS:
         stats[k] = dict(observed=float(st[k]), null=np.asarray(st["null_samples"][k], float),

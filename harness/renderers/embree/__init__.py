@@ -147,11 +147,11 @@ class EmbreeRenderer:
             k = np.arange(start, min(start + step, total), dtype=np.int64)
             pixel = (k // spp).astype(np.uint32)
             index = (k % spp).astype(np.uint32)
-            return start, pixel, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index, stats)
+            return pixel, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index, stats)
 
         from .kernels import accumulate
 
-        def consume(start, pixel, rad):
+        def consume(pixel, rad):
             # sequential float64 sums in sample order (chunks are consumed in order)
             accumulate(rad, pixel, acc, count)
 

@@ -125,7 +125,8 @@ class SceneData:
         self.e2 = np.ascontiguousarray(tri[:, 2] - tri[:, 0])
         cross = np.cross(self.e1.astype(np.float64), self.e2.astype(np.float64))
         area = 0.5 * np.linalg.norm(cross, axis=1)
-        self.normal = (cross / (2 * area[:, None])).astype(np.float32)
+        n64 = cross / (2 * area[:, None])
+        self.normal = n64.astype(np.float32)
         self.tan_s, self.tan_t = coordinate_frames(self.normal)
         self.shape_of = np.concatenate(shape_of)
         self.uv = np.concatenate(uvs).astype(np.float32)
@@ -171,7 +172,6 @@ class SceneData:
         # kernels' Moeller-Trumbore distance
         self.v0_f64 = self.v0.astype(np.float64)
         # planes n . x = d of the triangles in float64 (hit distances of untextured hits)
-        n64 = cross / (2 * area[:, None])
         self.plane = np.ascontiguousarray(np.concatenate(
             [n64, np.einsum("ij,ij->i", n64, self.v0_f64)[:, None]], axis=1))
         self.le_rows = np.ascontiguousarray(self.le)
