@@ -562,6 +562,9 @@ class InlineExecutor:
 
     outcome = staticmethod(_future_outcome)
 
+    def dispatch(self) -> None:
+        """Nothing to start early: jobs run inside ``wait_any``."""
+
     def close(self, kill: bool = False):
         self._queue.clear()
 
@@ -833,6 +836,9 @@ class DaskExecutor:
             return None, RuntimeError("cancelled")
         return fut.result(), None
 
+    def dispatch(self) -> None:
+        """Nothing to start early: the scheduler starts tasks as they are submitted."""
+
     def close(self, kill: bool = False):
         if self._client is not None:
             if kill:
@@ -925,7 +931,7 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
         submit_renders(ref_key)
         # start them now: combining the next finished reference takes ~0.1 s in this
         # process, during which idle workers would otherwise wait for wait_any
-        getattr(executor, "dispatch", lambda: None)()
+        executor.dispatch()
 
     try:
         # cached references: install now and start their renders first
