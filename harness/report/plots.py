@@ -145,11 +145,14 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
                 break
         else:
             shown.append([f, [r]])
-    for f, rs in shown:
+    shown.sort(key=lambda g: g[0])
+    for i, (f, rs) in enumerate(shown):
         ls, _ = style_for(renderers, rs[0])
         ax.axhline(f, color="k", lw=1.0, ls=ls, alpha=0.6)
+        # a floor within 2x of the next one up has its label under the line: no overlap
+        below = i + 1 < len(shown) and shown[i + 1][0] < 2 * f
         ax.annotate(f"reference noise ({', '.join(rs)})", (0.99, f), xycoords=("axes fraction", "data"),
-                    fontsize=7.5, va="bottom", ha="right", color="0.25")
+                    fontsize=7.5, va="top" if below else "bottom", ha="right", color="0.25")
     ax.set_xscale("log", base=2)
     ax.set_yscale("log")
     _log_axes(ax, sorted(set(all_spp)))
