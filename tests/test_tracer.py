@@ -331,7 +331,8 @@ def test_every_shared_sampler_renders(name):
 
 
 def test_cosine_hemisphere_map_and_frames():
-    from harness.renderers.embree.tracer import coordinate_frames, square_to_cosine_hemisphere
+    from harness.renderers.embree.reference import square_to_cosine_hemisphere
+    from harness.renderers.embree.tracer import coordinate_frames
 
     # a 512^2 midpoint grid: the concentric map is area-preserving onto the disk, so
     # E[z] under the cosine density is 2/3 and E[z^2] = 1/2 (grid error ~1e-5)
@@ -412,7 +413,7 @@ def test_light_choice_is_uniform_over_emitters_and_area_proportional(tmp_path, m
     # frequency (1 / num_emitters) * area_t / area_e up to the grid step (2^-20 per
     # cdf boundary): the two code paths (comparisons for <= 16 light triangles, binary
     # search beyond) must both implement it.
-    from harness.renderers.embree.tracer import choose_light_triangle
+    from harness.renderers.embree.reference import choose_light_triangle
 
     walls = inward_box(0.5, 1.0)
     if mesh_walls:
@@ -437,7 +438,7 @@ def test_kernel_light_choice_equals_numpy_reference(tmp_path):
     # the kernels' scalar binary search must pick exactly the triangle the numpy
     # reference (searchsorted, clipped to the emitter) picks, for 1, 2 and 144 triangles
     from harness.renderers.embree import kernels as K
-    from harness.renderers.embree.tracer import choose_light_triangle
+    from harness.renderers.embree.reference import choose_light_triangle
 
     _grid_square_obj(tmp_path / "wall.obj")
     mesh_walls = inward_box(0.5, 1.0)
@@ -458,7 +459,7 @@ def test_kernel_cosine_hemisphere_equals_numpy_reference():
     # same float32 operations in the same order; only cos/sin come from different
     # libraries (numpy's SIMD vs libm), so x and y agree to a few ulp
     from harness.renderers.embree import kernels as K
-    from harness.renderers.embree.tracer import square_to_cosine_hemisphere
+    from harness.renderers.embree.reference import square_to_cosine_hemisphere
 
     rng = np.random.default_rng(1)
     u0, u1 = rng.random(100000, dtype=np.float32), rng.random(100000, dtype=np.float32)
@@ -478,12 +479,13 @@ def _numpy_reference_paths(sc, sampler, pixel, index):
     searchsorted light choice and cosine map; every lane runs all bounces (dead lanes
     are masked).  Returns radiance (N, 3) float64.
     """
-    from harness.renderers.embree import tracer as T
+    from harness.renderers.embree import constants as C
+    from harness.renderers.embree import reference as R
 
     sd = SceneData(sc)
     cam, integ = sc.camera, sc.integrator
     n = len(pixel)
-    D = T.camera_rays(cam, pixel, sampler.sample(pixel, index, 0), sampler.sample(pixel, index, 1)).T
+    D = R.camera_rays(cam, pixel, sampler.sample(pixel, index, 0), sampler.sample(pixel, index, 1)).T
     O = np.broadcast_to(np.asarray(cam.origin, np.float32), (n, 3)).copy()
     beta, L = np.ones((n, 3)), np.zeros((n, 3))
     prev_pdf = np.ones(n)
@@ -505,10 +507,10 @@ def _numpy_reference_paths(sc, sampler, pixel, index):
         if 0 <= integ.max_depth <= depth + 1:
             break
         ns = np.where(cos_o[:, None] < 0, -ng, ng)
-        po = p + ns * ((np.abs(p).max(axis=1) + 1) * T.RAY_EPS)[:, None]
+        po = p + ns * ((np.abs(p).max(axis=1) + 1) * C.RAY_EPS)[:, None]
         beta = beta * sd.albedo[tri]
         u = [sampler.sample(pixel, index, layout.bounce_dim(depth, k)) for k in range(6)]
-        k = T.choose_light_triangle(sd, u[0])
+        k = R.choose_light_triangle(sd, u[0])
         lt = sd.light_tri[k]
         b1, b2 = 1 - np.sqrt(1 - u[1]), np.sqrt(1 - u[1]) * u[2]
         q = sd.v0[lt] + sd.e1[lt] * b1[:, None] + sd.e2[lt] * b2[:, None]
@@ -519,12 +521,12 @@ def _numpy_reference_paths(sc, sampler, pixel, index):
         cos_x = np.einsum("ij,ij->i", ns, wi)
         ok = alive & (cos_l > 0) & (cos_x > 0)
         blocked = sd.embree.run(np.ascontiguousarray(po, np.float32), np.ascontiguousarray(wi, np.float32),
-                                dists=(dist * (1 - T.SHADOW_EPS)).astype(np.float32), query="OCCLUDED") != -1
+                                dists=(dist * (1 - C.SHADOW_EPS)).astype(np.float32), query="OCCLUDED") != -1
         ok &= ~blocked
         pdf_l = dist ** 2 * sd.pdf_area[lt] / np.where(ok, cos_l, 1)
         pb = cos_x / np.pi
         L += np.where(ok[:, None], beta * sd.le[lt] * (pb * pdf_l / (pdf_l ** 2 + pb ** 2))[:, None], 0)
-        x, y, z = T.square_to_cosine_hemisphere(u[3], u[4])
+        x, y, z = R.square_to_cosine_hemisphere(u[3], u[4])
         D = (sd.tan_s[tri] * x[:, None] + sd.tan_t[tri] * y[:, None] + ns * z[:, None]).astype(np.float32)
         O = po.astype(np.float32)
         prev_pdf = z / np.pi
@@ -593,17 +595,19 @@ def test_kernel_camera_rays_and_accumulate_equal_numpy_reference():
     # init_paths computes the camera rays with camera_rays' float32 operations in its
     # order: bit-identical; accumulate is np.bincount's sequential float64 sum
     from harness.renderers.embree import kernels as K
-    from harness.renderers.embree.tracer import camera_constants, camera_rays
+    from harness.renderers.embree.reference import camera_rays
+    from harness.renderers.embree.state import allocate
+    from harness.renderers.embree.tracer import camera_constants
 
     sc = load_scene("cornell-box", resolution=(24, 16))
     cam = sc.camera
     n = 24 * 16 * 3
     pixel = (np.arange(n) // 3).astype(np.uint32)
     u = np.random.default_rng(2).random((n, 2), dtype=np.float32)
-    O, D, beta, acc = (np.empty((n, 3), np.float32) for _ in range(4))
-    prev_pdf, lane = np.empty(n, np.float32), np.empty(n, np.int64)
-    K.init_paths(n, pixel, u, cam.width, camera_constants(cam), np.asarray(cam.origin, np.float32),
-                 O, D, beta, acc, prev_pdf, lane)
+    ps, _ = allocate(n)
+    ps.pixel[:] = pixel
+    K.init_paths(n, u, cam.width, camera_constants(cam), np.asarray(cam.origin, np.float32), ps)
+    O, D, beta, acc, prev_pdf = ps.O, ps.D, ps.beta, ps.acc, ps.prev_pdf
     assert np.array_equal(D, camera_rays(cam, pixel, u[:, 0], u[:, 1]).T)
     assert np.array_equal(O, np.broadcast_to(np.float32(cam.origin), O.shape))
     assert (beta == 1).all() and (acc == 0).all() and (prev_pdf == 1).all()
@@ -633,3 +637,39 @@ def test_concurrent_renders_share_the_cached_scene():
     for w, g, r in zip(want, got, renderers):
         assert np.array_equal(w.pixels, g.pixels)
         assert r.last_stats["rays"] == w.metadata["rays"]
+
+
+# sha256 of the float32 pixels of 32x32, 8 spp, seed 3 renders (threads=2, chunk 4096),
+# recorded before the kernels took named records (PathState, ShadowRays, SceneTables):
+# a restructuring of the tracer must leave every bit of these images in place.  An
+# intended image change bumps TRACER_VERSION and re-records them.
+PINNED_IMAGES = {
+    ("cornell-box", "random", None): "c95c774ce8b3a7630c690a321f0ecd80117460c2304f9e64da8390010b280496",
+    ("cornell-box", "sobol", 12): "f7a3a13da783f927d4df690b91c6d0c4f73f2606c114b4e640a936ccfc7003ab",
+    ("soft-shadow", "random", None): "ea347f9d3d3355f8c9d0323191b8e1a36e60930f84e69732d3c92ccff44d94d8",
+    ("checker-plane", "halton", None): "a64e42eb7a0b0e1cc48493f3910daf46ebed986cb8e12a81e030aa3a6aa0ac2f",
+}
+
+
+@pytest.mark.parametrize("name, sampler, max_depth", list(PINNED_IMAGES))
+def test_images_pinned_bit_for_bit(name, sampler, max_depth):
+    import hashlib
+
+    sc = load_scene(name, resolution=32, max_depth=max_depth, rr_depth=2 if max_depth else None)
+    img = render(sc, sampler, spp=8, seed=3, threads=2, chunk_size=4096)
+    got = hashlib.sha256(np.ascontiguousarray(img.pixels).tobytes()).hexdigest()
+    assert got == PINNED_IMAGES[name, sampler, max_depth]
+
+
+def test_kernel_records_are_named_and_layout_defined_once():
+    # the kernels take named records, and a bounce's sample columns are the block
+    # offsets of layout.py (one definition): column c of u is offset c
+    from harness.renderers.embree import state
+
+    assert state.PathState._fields[:4] == ("pixel", "index", "O", "D")
+    ps, sr = state.allocate(5)
+    assert ps.O.shape == (5, 3) and ps.lane.dtype == np.int64 and sr.tfar.shape == (5,)
+    assert list(layout.bounce_offsets(True)) == list(range(layout.BOUNCE_STRIDE))
+    assert list(layout.bounce_offsets(False)) == list(range(layout.RUSSIAN_ROULETTE))
+    src = (Path(state.__file__).parent / "kernels.py").read_text()
+    assert "from .tracer" not in src and "import tracer" not in src

@@ -1,12 +1,12 @@
 """Fused per-path kernels of the wavefront tracer, compiled with numba.
 
-Between two Embree calls a bounce used to be ~300 numpy array passes over the live
-paths, most of them holding the GIL.  Here the work between Embree calls is three
-loops over the paths, each compiled once (``nogil=True``: chunks traced on several
+The work between two Embree calls is three loops over the live paths, each compiled once (``nogil=True``: chunks traced on several
 threads run these kernels in parallel, as they do Embree's ``run``).
 
-Every operation is float32 in the order the numpy reference in
-:mod:`harness.renderers.embree.tracer` uses (``square_to_cosine_hemisphere`` etc.),
+The kernels take the named records of :mod:`.state` (``PathState``, ``ShadowRays``,
+``SceneTables``) and read a bounce's sample array by the offsets of :mod:`.layout`.
+Every operation is float32 in the order the numpy oracles in
+:mod:`harness.renderers.embree.reference` use (``square_to_cosine_hemisphere`` etc.),
 except where a comment says otherwise; numba compiles without fast-math, so there is
 no reassociation or FMA contraction and each lane's result depends on that lane
 only: any chunk split or thread count gives the same bits.
@@ -30,19 +30,11 @@ import math
 import numba
 import numpy as np
 
-from .tracer import INV_PI, RAY_EPS, SHADOW_EPS
+from . import layout as L
+from .constants import (INV_PI, ONE, ONE_MINUS_SHADOW_EPS, PI_2, PI_4, RAY_EPS, RR_MAX, TWO,
+                        ZERO)
 
 f32 = np.float32
-ONE_MINUS_SHADOW_EPS = f32(1) - SHADOW_EPS
-PI_4 = f32(np.pi / 4)
-PI_2 = f32(np.pi / 2)
-ONE = f32(1)
-TWO = f32(2)
-ZERO = f32(0)
-RR_MAX = f32(0.95)
-# columns of the per-bounce sample array u (m, 5 or 6): the bounce block's dimensions
-# LIGHT_CHOICE, LIGHT_POINT (2), BSDF_DIR (2), RUSSIAN_ROULETTE (layout.py), in order
-U_LIGHT_CHOICE, U_LIGHT_POINT, U_BSDF_DIR, U_RUSSIAN_ROULETTE = 0, 1, 3, 5
 
 
 def _jit(fn):
@@ -100,7 +92,7 @@ def cosine_hemisphere_array(u0, u1):
 
 @_jit
 def choose_light(uc, n_em, light_cdf, light_start, light_end):
-    """Index into the light-triangle table for one light-choice sample (see tracer.choose_light_triangle)."""
+    """Index into the light-triangle table for one light-choice sample (oracle: reference.choose_light_triangle)."""
     nl = len(light_cdf)
     if nl == 1:
         return 0
@@ -138,13 +130,14 @@ def choose_light_array(uc, n_em, light_cdf, light_start, light_end):
 
 
 @_jit
-def init_paths(n, pixel, u, width, cam, origin, O, D, beta, acc, prev_pdf, lane):
-    """Camera paths of Mitsuba's ``perspective`` sensor at film ``pixel + u`` (see tracer.camera_rays).
+def init_paths(n, u, width, cam, origin, ps):
+    """Camera paths of Mitsuba's ``perspective`` sensor at film ``pixel + u`` (oracle: reference.camera_rays).
 
     ``cam`` = (c_x, s_x, c_y, s_y) float32 with film x -> ``c_x - (x + u0) s_x`` and
     y likewise, then the (left, up, forward) columns of the camera frame (3 x 3).
     """
     cx0, sx, cy0, sy = cam[0, 0], cam[0, 1], cam[0, 2], cam[0, 3]
+    pixel, O, D, beta, acc = ps.pixel, ps.O, ps.D, ps.beta, ps.acc
     for i in range(n):
         x = np.float32(pixel[i] % width)
         y = np.float32(pixel[i] // width)
@@ -159,8 +152,8 @@ def init_paths(n, pixel, u, width, cam, origin, O, D, beta, acc, prev_pdf, lane)
             O[i, c] = origin[c]
             beta[i, c] = ONE
             acc[i, c] = ZERO
-        prev_pdf[i] = ONE
-        lane[i] = i
+        ps.prev_pdf[i] = ONE
+        ps.lane[i] = i
 
 
 @_jit
@@ -184,8 +177,7 @@ def accumulate(rad, pixel, acc, count):
 
 
 @_jit
-def hits(n, prim, depth, O, D, beta, acc, prev_pdf, lane, pixel, index, out,
-         v0, e1, e2, plane, textured, normal, is_emitter, le, pdf_area, tri, cos_o, bu, bv):
+def hits(n, prim, depth, ps, out, st):
     """Retire missed paths, compact the hits to the front, add emitted radiance.
 
     On return, for the first ``m`` (returned) lanes: ``O`` holds the hit point
@@ -196,6 +188,10 @@ def hits(n, prim, depth, O, D, beta, acc, prev_pdf, lane, pixel, index, out,
     unit normal and offset), or with the barycentrics from a float64 Moeller-Trumbore
     test where textures need them.
     """
+    O, D, beta, acc, prev_pdf, lane = ps.O, ps.D, ps.beta, ps.acc, ps.prev_pdf, ps.lane
+    pixel, index, tri, cos_o, bu, bv = ps.pixel, ps.index, ps.tri, ps.cos_o, ps.bu, ps.bv
+    v0, e1, e2, plane, normal = st.v0_f64, st.e1, st.e2, st.plane, st.normal
+    is_emitter, le, pdf_area, textured = st.is_emitter, st.le, st.pdf_area, st.textured
     j = 0
     for i in range(n):
         t_id = prim[i]
@@ -262,8 +258,9 @@ def hits(n, prim, depth, O, D, beta, acc, prev_pdf, lane, pixel, index, out,
 
 
 @_jit
-def retire(n, acc, lane, out):
+def retire(n, ps, out):
     """Write the radiance of the first ``n`` paths to their output rows."""
+    acc, lane = ps.acc, ps.lane
     for i in range(n):
         out[lane[i], 0] = acc[i, 0]
         out[lane[i], 1] = acc[i, 1]
@@ -271,17 +268,21 @@ def retire(n, acc, lane, out):
 
 
 @_jit
-def shade(m, O, D, beta, prev_pdf, tri, cos_o, u, tex_albedo,
-          normal, tan_s, tan_t, albedo, n_em, light_cdf, light_start, light_end, light_table,
-          s_org, s_dir, s_tfar, s_lane, s_contrib):
+def shade(m, ps, u, tex_albedo, st, sr):
     """Scatter at the hit points: next-event estimation and cosine-weighted BSDF sampling.
 
     For the first ``m`` lanes (as left by :func:`hits`): multiplies ``beta`` by the
-    albedo, writes the valid light samples as shadow rays (``s_*``, compacted; their
-    unoccluded contribution in ``s_contrib``) and replaces ``O``, ``D``, ``prev_pdf``
-    with the next ray.  ``tex_albedo`` (m, 3) overrides the per-triangle albedo when
+    albedo, writes the valid light samples as shadow rays (``sr``, compacted; their
+    unoccluded contribution in ``sr.contrib``) and replaces ``O``, ``D``, ``prev_pdf``
+    with the next ray.  ``u`` holds the bounce's samples, column = block offset
+    (:func:`layout.bounce_offsets`).  ``tex_albedo`` (m, 3) overrides the per-triangle albedo when
     it has rows (textured scenes).  Returns the number of shadow rays.
     """
+    O, D, beta, prev_pdf, tri, cos_o = ps.O, ps.D, ps.beta, ps.prev_pdf, ps.tri, ps.cos_o
+    normal, tan_s, tan_t, albedo = st.normal, st.tan_s, st.tan_t, st.albedo
+    n_em, light_cdf, light_start, light_end = st.num_emitters, st.light_cdf, st.light_start, st.light_end
+    light_table = st.light_table
+    s_org, s_dir, s_tfar, s_lane, s_contrib = sr.org, sr.dir, sr.tfar, sr.lane, sr.contrib
     textured = tex_albedo.shape[0] > 0
     s = 0
     for i in range(m):
@@ -306,23 +307,23 @@ def shade(m, O, D, beta, prev_pdf, tri, cos_o, u, tex_albedo,
         beta[i, 0], beta[i, 1], beta[i, 2] = b0, b1, b2
 
         # next-event estimation: uniform point on an area-sampled light triangle
-        L = choose_light(u[i, U_LIGHT_CHOICE], n_em, light_cdf, light_start, light_end)
-        sq = np.float32(math.sqrt(max(ONE - u[i, U_LIGHT_POINT], ZERO)))
+        li = choose_light(u[i, L.LIGHT_CHOICE], n_em, light_cdf, light_start, light_end)
+        sq = np.float32(math.sqrt(max(ONE - u[i, L.LIGHT_POINT], ZERO)))
         w1 = ONE - sq
-        w2 = sq * u[i, U_LIGHT_POINT + 1]
-        wx = light_table[L, 3] * w1 + light_table[L, 6] * w2 + light_table[L, 0] - ox
-        wy = light_table[L, 4] * w1 + light_table[L, 7] * w2 + light_table[L, 1] - oy
-        wz = light_table[L, 5] * w1 + light_table[L, 8] * w2 + light_table[L, 2] - oz
+        w2 = sq * u[i, L.LIGHT_POINT + 1]
+        wx = light_table[li, 3] * w1 + light_table[li, 6] * w2 + light_table[li, 0] - ox
+        wy = light_table[li, 4] * w1 + light_table[li, 7] * w2 + light_table[li, 1] - oy
+        wz = light_table[li, 5] * w1 + light_table[li, 8] * w2 + light_table[li, 2] - oz
         dist2 = wx * wx + wy * wy + wz * wz
         dist = np.float32(math.sqrt(dist2))
         inv = ONE / dist
         wx *= inv
         wy *= inv
         wz *= inv
-        cos_l = -(light_table[L, 9] * wx + light_table[L, 10] * wy + light_table[L, 11] * wz)
+        cos_l = -(light_table[li, 9] * wx + light_table[li, 10] * wy + light_table[li, 11] * wz)
         cos_x = nx * wx + ny * wy + nz * wz
         if cos_l > ZERO and cos_x > ZERO and dist > ZERO:
-            pdf_em = dist2 * light_table[L, 12]
+            pdf_em = dist2 * light_table[li, 12]
             pdf_em = pdf_em / cos_l
             pb = cos_x * INV_PI
             # f cos / pdf_em * w_mis, f = albedo / pi, power heuristic:
@@ -332,14 +333,14 @@ def shade(m, O, D, beta, prev_pdf, tri, cos_o, u, tex_albedo,
             s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
             s_tfar[s] = dist * ONE_MINUS_SHADOW_EPS
             s_lane[s] = i
-            s_contrib[s, 0] = b0 * (scale * light_table[L, 13])
-            s_contrib[s, 1] = b1 * (scale * light_table[L, 14])
-            s_contrib[s, 2] = b2 * (scale * light_table[L, 15])
+            s_contrib[s, 0] = b0 * (scale * light_table[li, 13])
+            s_contrib[s, 1] = b1 * (scale * light_table[li, 14])
+            s_contrib[s, 2] = b2 * (scale * light_table[li, 15])
             s += 1
 
         # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
         # mirrored to the incoming side as Mitsuba's twosided BSDF does
-        lx, ly, lz = cosine_hemisphere(u[i, U_BSDF_DIR], u[i, U_BSDF_DIR + 1])
+        lx, ly, lz = cosine_hemisphere(u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1])
         D[i, 0] = tan_s[k, 0] * lx + tan_t[k, 0] * ly + nx * lz
         D[i, 1] = tan_s[k, 1] * lx + tan_t[k, 1] * ly + ny * lz
         D[i, 2] = tan_s[k, 2] * lx + tan_t[k, 2] * ly + nz * lz
@@ -349,12 +350,14 @@ def shade(m, O, D, beta, prev_pdf, tri, cos_o, u, tex_albedo,
 
 
 @_jit
-def finish(m, ns, occluded, s_lane, s_contrib, use_rr, u,
-           O, D, beta, acc, prev_pdf, lane, pixel, index, out):
+def finish(m, ns, occluded, sr, use_rr, u, ps, out):
     """Add unoccluded light samples, apply Russian roulette, retire ended paths, compact.
 
     Returns the number of live paths (now the first lanes).
     """
+    O, D, beta, acc, prev_pdf, lane = ps.O, ps.D, ps.beta, ps.acc, ps.prev_pdf, ps.lane
+    pixel, index = ps.pixel, ps.index
+    s_lane, s_contrib = sr.lane, sr.contrib
     for s in range(ns):
         if occluded[s] == -1:
             i = s_lane[s]
@@ -368,7 +371,7 @@ def finish(m, ns, occluded, s_lane, s_contrib, use_rr, u,
         alive = bmax > ZERO
         if use_rr:
             q = min(bmax, RR_MAX)
-            alive = alive and u[i, U_RUSSIAN_ROULETTE] < q
+            alive = alive and u[i, L.RUSSIAN_ROULETTE] < q
             b0 /= q
             b1 /= q
             b2 /= q

@@ -31,6 +31,20 @@ BSDF_DIR = 3          # 2D: BSDF_DIR, BSDF_DIR + 1
 RUSSIAN_ROULETTE = 5
 
 
+# Russian roulette is the block's last offset, so a bounce without it samples a prefix
+assert RUSSIAN_ROULETTE == BOUNCE_STRIDE - 1
+
+
+def bounce_offsets(russian_roulette: bool) -> range:
+    """The block offsets one bounce samples, in the column order of its sample array.
+
+    The tracer draws a bounce's values in one call into an array whose column ``c``
+    holds offset ``c`` (so the kernels index it with the constants above); without
+    Russian roulette the last offset is left out.
+    """
+    return range(BOUNCE_STRIDE if russian_roulette else RUSSIAN_ROULETTE)
+
+
 def bounce_dim(vertex: int, offset: int) -> int:
     """Sampler dimension of ``offset`` (one of the constants above) at path vertex ``vertex``."""
     if vertex < 0 or not 0 <= offset < BOUNCE_STRIDE:

@@ -2,9 +2,9 @@
 
 All paths of a chunk advance together, bounce by bounce: one Embree call intersects
 every live path, compiled kernels (:mod:`.kernels`, GIL-free) shade them, one Embree
-call traces all shadow rays.  The numpy functions here (``camera_rays``,
-``square_to_cosine_hemisphere``, ``choose_light_triangle``) are the readable
-references the kernels are tested against.  The estimator matches
+call traces all shadow rays.  The path state the kernels share is named
+(:mod:`.state`); the numpy oracles the kernels are tested against are in
+:mod:`.reference`.  The estimator matches
 Mitsuba 3's ``path`` integrator in expectation: next-event estimation on area lights
 and BSDF sampling combined by multiple importance sampling with the power heuristic
 [Veach & Guibas 1995], cosine-weighted diffuse sampling, Russian roulette from
@@ -33,13 +33,7 @@ from collections import OrderedDict
 import numpy as np
 
 from . import layout as L
-
-# Mitsuba 3's float32 ray epsilons (RayEpsilon = 1500 * 2^-24, ShadowEpsilon = 10x that):
-# secondary rays start off the surface by (1 + max|p|) * RAY_EPS along the normal, and
-# shadow rays stop SHADOW_EPS short of the light point, so neither re-hits its own surface.
-RAY_EPS = np.float32(1500 * 2.0 ** -24)
-SHADOW_EPS = np.float32(10 * RAY_EPS)
-INV_PI = np.float32(1 / np.pi)
+from .state import PathState, SceneTables, ShadowRays, allocate, head
 
 
 def coordinate_frames(n: np.ndarray):
@@ -51,42 +45,6 @@ def coordinate_frames(n: np.ndarray):
     s = np.stack([1 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], axis=1)
     t = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
     return s.astype(np.float32), t.astype(np.float32)
-
-
-def _select(m, a, b):
-    """``where(m, a, b)`` for float32 arrays, ``m`` = -(condition) as uint32: exact, branch-free."""
-    ab, bb = a.view(np.uint32), b.view(np.uint32)
-    return (bb ^ ((ab ^ bb) & m)).view(np.float32)
-
-
-def square_to_cosine_hemisphere(u0: np.ndarray, u1: np.ndarray):
-    """Concentric disk map [2] lifted to the hemisphere; returns local (x, y, z), pdf z/pi.
-
-    Branch-free: the two wedges of the map are chosen by bit masks (exact), which is
-    several times faster than ``np.where`` on random conditions; in-place arithmetic
-    keeps the temporaries few (this runs on every path vertex).
-    """
-    f32 = np.float32
-    x = u0 * f32(2)
-    x -= 1
-    y = u1 * f32(2)
-    y -= 1
-    m = -((np.abs(x) > np.abs(y)).view(np.uint8).astype(np.uint32))  # |x| > |y| wedge
-    r = _select(m, x, y)
-    other = _select(m, y, x)
-    t = other / (r + (r == 0))                     # r = 0 only at the center: t = 0
-    t *= f32(np.pi / 4)
-    phi = _select(m, t, f32(np.pi / 2) - t)        # phi = pi/4 y/x, or pi/2 - pi/4 x/y
-    dx = np.cos(phi)
-    dx *= r
-    dy = np.sin(phi)
-    dy *= r
-    z = dx * dx
-    np.subtract(1, z, out=z)
-    z -= dy * dy
-    np.maximum(z, 0, out=z)
-    np.sqrt(z, out=z)
-    return dx, dy, z
 
 
 class SceneData:
@@ -181,6 +139,12 @@ class SceneData:
             [self.v0[lt], self.e1[lt], self.e2[lt], self.normal[lt],
              self.pdf_area[lt][:, None], self.le[lt]], axis=1), dtype=np.float32)
         self.light_cdf = np.ascontiguousarray(self.light_cdf, np.float64)
+        self.tables = SceneTables(
+            v0_f64=self.v0_f64, e1=self.e1, e2=self.e2, plane=self.plane, normal=self.normal,
+            tan_s=self.tan_s, tan_t=self.tan_t, albedo=self.albedo, is_emitter=self.is_emitter,
+            le=self.le_rows, pdf_area=self.pdf_area, light_cdf=self.light_cdf,
+            light_start=self.light_start, light_end=self.light_end, light_table=self.light_table,
+            num_emitters=int(self.num_emitters), textured=bool(self.has_checker))
         # shared by renders (scene cache): read-only from here on
         for a in (self.v0, self.e1, self.e2, self.normal, self.tan_s, self.tan_t, self.albedo,
                   self.le, self.le_rows, self.pdf_area, self.is_emitter, self.light_table,
@@ -283,80 +247,20 @@ def camera_constants(camera) -> np.ndarray:
     return out
 
 
-def camera_rays(camera, pixel, u0, u1):
-    """Primary ray directions (3, N) of Mitsuba's ``perspective`` sensor at film ``pixel + u``.
-
-    Film position (fx, fy) in [0,1)^2 maps to camera-space direction
-    ``((1 - 2 fx) tan(fov_x/2), (1 - 2 fy) tan(fov_x/2) / aspect, 1)`` in the
-    (left, up, forward) look-at frame.  numpy reference of :func:`kernels.init_paths`.
-    """
-    f32 = np.float32
-    c = camera_constants(camera)
-    x = (pixel % np.uint32(camera.width)).astype(f32)
-    y = (pixel // np.uint32(camera.width)).astype(f32)
-    cx = c[0, 0] - (x + u0) * c[0, 1]
-    cy = c[0, 2] - (y + u1) * c[0, 3]
-    fr = c[1:, :3]
-    d = fr[:, 0:1] * cx + fr[:, 1:2] * cy + fr[:, 2:3]
-    d *= 1 / np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-    return d
-
-
-def choose_light_triangle(sd: SceneData, uc: np.ndarray) -> np.ndarray:
-    """Index into ``sd.light_tri`` for light-choice samples ``uc`` in [0, 1).
-
-    The integer part of ``uc * num_emitters`` picks the emitter uniformly (Mitsuba's
-    ``Scene::sample_emitter``), its fraction picks a triangle of that emitter in
-    proportion to area (sample reuse), so the density over the emitter is 1 / A.
-    """
-    n_em = sd.num_emitters
-    if len(sd.light_tri) == 1:
-        return np.zeros(len(uc), np.intp)
-    x = uc.astype(np.float64) * n_em
-    if len(sd.light_cdf) <= 16:
-        # searchsorted(side="right") = number of cdf entries <= x; a few comparisons
-        # beat the binary search's per-call cost on small tables
-        k = np.zeros(len(x), np.intp)
-        for c in sd.light_cdf[:-1]:
-            k += x >= c
-    else:
-        k = np.searchsorted(sd.light_cdf, x, side="right")
-    if n_em > 1:
-        e = np.minimum(x.astype(np.intp), n_em - 1)
-        return np.clip(k, sd.light_start[e], sd.light_end[e] - 1)
-    return np.minimum(k, len(sd.light_tri) - 1)
-
-
 _WORKSPACE = threading.local()
-# (dtype, per-path width) of the path-state arrays of _workspace, in its return order
-_WORKSPACE_LAYOUT = ((np.uint32, 0), (np.uint32, 0),                                   # pixel, index
-                     (np.float32, 3), (np.float32, 3), (np.float32, 3), (np.float32, 3),  # O D beta acc
-                     (np.float32, 0), (np.int64, 0), (np.int64, 0),                   # prev_pdf lane tri
-                     (np.float32, 0), (np.float32, 0), (np.float32, 0),               # cos_o bu bv
-                     (np.float32, 0), (np.float32, 3), (np.float32, 3), (np.float32, 3),  # shadow rays
-                     (np.int64, 0))
 
 
-def _workspace(n: int) -> list:
-    """This thread's path-state arrays for ``n`` paths, reused from chunk to chunk.
+def _workspace(n: int) -> tuple[PathState, ShadowRays]:
+    """This thread's path state for ``n`` paths, reused from chunk to chunk.
 
     Fresh arrays per chunk cost a page fault per 4 kB on first touch (~4% of the
     render); a thread keeps one set, grown when a larger chunk comes.
     """
-    arrays = getattr(_WORKSPACE, "arrays", None)
-    if arrays is None or len(arrays[0]) < n:
-        arrays = [np.empty((n, w) if w else n, dt) for dt, w in _WORKSPACE_LAYOUT]
-        _WORKSPACE.arrays = arrays
-    return [a[:n] for a in arrays]
-
-
-# sampler dimensions of a bounce relative to its block, in the column order the
-# kernels read (kernels.U_*): without / with Russian roulette
-_BOUNCE_OFFSETS = {
-    False: (L.LIGHT_CHOICE, L.LIGHT_POINT, L.LIGHT_POINT + 1, L.BSDF_DIR, L.BSDF_DIR + 1),
-    True: (L.LIGHT_CHOICE, L.LIGHT_POINT, L.LIGHT_POINT + 1, L.BSDF_DIR, L.BSDF_DIR + 1,
-           L.RUSSIAN_ROULETTE),
-}
+    ws = getattr(_WORKSPACE, "state", None)
+    if ws is None or len(ws[0].pixel) < n:
+        ws = allocate(n)
+        _WORKSPACE.state = ws
+    return head(ws[0], n), head(ws[1], n)
 
 
 def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats: RayStats | None = None):
@@ -375,41 +279,34 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     stats = RayStats() if stats is None else stats
     n = len(pixel)
     out = np.zeros((n, 3), f32)
-    (pixel_c, index_c, O, D, beta, acc, prev_pdf, lane, tri, cos_o, bu, bv,
-     s_tfar, s_org, s_dir, s_contrib, s_lane) = _workspace(n)
-    pixel_c[:] = pixel                           # compacted in place
-    index_c[:] = index
-    pixel, index = pixel_c, index_c
-    u = sampler.sample_dims(pixel, index, [L.PIXEL_X, L.PIXEL_Y])
-    K.init_paths(n, pixel, u, camera.width, camera_constants(camera), np.asarray(camera.origin, f32),
-                 O, D, beta, acc, prev_pdf, lane)
+    ps, shadow = _workspace(n)
+    ps.pixel[:] = pixel                          # compacted in place
+    ps.index[:] = index
+    u = sampler.sample_dims(ps.pixel, ps.index, [L.PIXEL_X, L.PIXEL_Y])
+    K.init_paths(n, u, camera.width, camera_constants(camera), np.asarray(camera.origin, f32), ps)
+    tables = sd.tables
     no_tex = np.empty((0, 3), f32)
     max_depth = integrator.max_depth
     rr_depth = integrator.rr_depth
     depth = 0
     live = n
     while live:
-        prim = sd.intersect(O[:live], D[:live], stats)
-        m = K.hits(live, prim, depth, O, D, beta, acc, prev_pdf, lane, pixel, index, out,
-                   sd.v0_f64, sd.e1, sd.e2, sd.plane, sd.has_checker, sd.normal, sd.is_emitter,
-                   sd.le_rows, sd.pdf_area,
-                   tri, cos_o, bu, bv)
+        prim = sd.intersect(ps.O[:live], ps.D[:live], stats)
+        m = K.hits(live, prim, depth, ps, out, tables)
         if max_depth >= 0 and depth + 1 >= max_depth:
-            K.retire(m, acc, lane, out)
+            K.retire(m, ps, out)
             break
         if not m:
             break
         # one sample_dims call per bounce (samplers share per-lane work between dims);
         # Russian roulette's dimension is read only where it is used
         use_rr = depth + 1 >= rr_depth
-        u = sampler.sample_dims(pixel[:m], index[:m], [L.bounce_dim(depth, o) for o in _BOUNCE_OFFSETS[use_rr]])
-        tex = sd.texture_albedo(tri[:m], bu[:m], bv[:m]) if sd.has_checker else no_tex
-        ns = K.shade(m, O, D, beta, prev_pdf, tri, cos_o, u, tex,
-                     sd.normal, sd.tan_s, sd.tan_t, sd.albedo, sd.num_emitters, sd.light_cdf,
-                     sd.light_start, sd.light_end, sd.light_table,
-                     s_org, s_dir, s_tfar, s_lane, s_contrib)
-        occ = sd.occluded(s_org[:ns], s_dir[:ns], s_tfar[:ns], stats) if ns else s_lane[:0]
+        u = sampler.sample_dims(ps.pixel[:m], ps.index[:m],
+                                [L.bounce_dim(depth, o) for o in L.bounce_offsets(use_rr)])
+        tex = sd.texture_albedo(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.has_checker else no_tex
+        ns = K.shade(m, ps, u, tex, tables, shadow)
+        occ = (sd.occluded(shadow.org[:ns], shadow.dir[:ns], shadow.tfar[:ns], stats) if ns
+               else shadow.lane[:0])
         depth += 1
-        live = K.finish(m, ns, occ, s_lane, s_contrib, use_rr, u,
-                        O, D, beta, acc, prev_pdf, lane, pixel, index, out)
+        live = K.finish(m, ns, occ, shadow, use_rr, u, ps, out)
     return out

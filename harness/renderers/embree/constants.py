@@ -1,0 +1,25 @@
+"""Numeric constants shared by the tracer's numpy code and its numba kernels.
+
+Kept apart from :mod:`.tracer` so that :mod:`.kernels` depends on this module and
+:mod:`.layout` only (numba freezes module-level scalars into the compiled code).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+f32 = np.float32
+
+# Mitsuba 3's float32 ray epsilons (RayEpsilon = 1500 * 2^-24, ShadowEpsilon = 10x that):
+# secondary rays start off the surface by (1 + max|p|) * RAY_EPS along the normal, and
+# shadow rays stop SHADOW_EPS short of the light point, so neither re-hits its own surface.
+RAY_EPS = f32(1500 * 2.0 ** -24)
+SHADOW_EPS = f32(10 * RAY_EPS)
+ONE_MINUS_SHADOW_EPS = f32(1) - SHADOW_EPS
+INV_PI = f32(1 / np.pi)
+PI_4 = f32(np.pi / 4)
+PI_2 = f32(np.pi / 2)
+ONE = f32(1)
+TWO = f32(2)
+ZERO = f32(0)
+#: Russian roulette's largest survival probability (Mitsuba's ``path`` integrator)
+RR_MAX = f32(0.95)

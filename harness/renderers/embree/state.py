@@ -1,0 +1,90 @@
+"""Named per-path state of the wavefront tracer, as numba-compatible named tuples.
+
+The kernels of :mod:`.kernels` take these records instead of long positional array
+lists, so a field is read by name and two arrays of one dtype cannot be swapped
+silently.  numba compiles a named tuple of arrays into a struct of array views;
+the arrays stay ordinary numpy arrays the tracer allocates and Embree reads.
+
+The model is pbrt-v4's ``wavefront/workitems.h`` (``RayWorkItem``,
+``ShadowRayWorkItem``): one record per queue, fields per path.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class PathState(NamedTuple):
+    """The live paths of a chunk (row ``i`` = lane ``i``; live lanes are compacted to the front).
+
+    ``O``/``D`` are the next ray (Embree's (N, 3) float32 layout); after
+    :func:`kernels.hits` ``O`` holds the hit point, ``tri`` its triangle, ``cos_o``
+    ``-n_g . d`` and ``bu``/``bv`` the barycentrics (textured scenes only).
+    """
+
+    pixel: np.ndarray      # uint32 (N,)   flat pixel id of the path
+    index: np.ndarray      # uint32 (N,)   sample index within the pixel
+    O: np.ndarray          # float32 (N, 3) ray origin / hit point
+    D: np.ndarray          # float32 (N, 3) ray direction
+    beta: np.ndarray       # float32 (N, 3) path throughput
+    acc: np.ndarray        # float32 (N, 3) radiance gathered so far
+    prev_pdf: np.ndarray   # float32 (N,)   solid-angle pdf of the BSDF sample that made D
+    lane: np.ndarray       # int64 (N,)     output row of the path
+    tri: np.ndarray        # int64 (N,)     triangle hit (after hits)
+    cos_o: np.ndarray      # float32 (N,)   -n_g . d at the hit
+    bu: np.ndarray         # float32 (N,)   barycentric u at the hit (textured scenes)
+    bv: np.ndarray         # float32 (N,)   barycentric v at the hit (textured scenes)
+
+
+class ShadowRays(NamedTuple):
+    """The light samples of one bounce (compacted), traced by one Embree occlusion call."""
+
+    org: np.ndarray        # float32 (S, 3)
+    dir: np.ndarray        # float32 (S, 3)
+    tfar: np.ndarray       # float32 (S,)   ray length (stops short of the light point)
+    contrib: np.ndarray    # float32 (S, 3) unoccluded contribution, MIS weight included
+    lane: np.ndarray       # int64 (S,)     the PathState row the sample belongs to
+
+
+class SceneTables(NamedTuple):
+    """Read-only per-triangle and per-light tables the kernels read (built by SceneData)."""
+
+    v0_f64: np.ndarray     # float64 (F, 3) first vertex (Moeller-Trumbore distance)
+    e1: np.ndarray         # float32 (F, 3) v1 - v0
+    e2: np.ndarray         # float32 (F, 3) v2 - v0
+    plane: np.ndarray      # float64 (F, 4) unit normal and offset n . v0
+    normal: np.ndarray     # float32 (F, 3) face normal from the winding
+    tan_s: np.ndarray      # float32 (F, 3) tangent frame (Duff et al. 2017)
+    tan_t: np.ndarray      # float32 (F, 3)
+    albedo: np.ndarray     # float32 (F, 3) constant diffuse albedo
+    is_emitter: np.ndarray  # bool (F,)
+    le: np.ndarray         # float32 (F, 3) emitted radiance
+    pdf_area: np.ndarray   # float32 (F,)   area density of NEE on the triangle's emitter
+    light_cdf: np.ndarray  # float64 (L,)   per-emitter cumulative areas, shifted by emitter id
+    light_start: np.ndarray  # int64 (E,)   first light-table row of each emitter
+    light_end: np.ndarray  # int64 (E,)     one past its last row
+    light_table: np.ndarray  # float32 (L, 16) v0, e1, e2, normal, area density, radiance
+    num_emitters: int
+    textured: bool         # some material is a texture (hits computes barycentrics)
+
+
+_PATH_DTYPES = ((np.uint32, 0), (np.uint32, 0), (np.float32, 3), (np.float32, 3), (np.float32, 3),
+                (np.float32, 3), (np.float32, 0), (np.int64, 0), (np.int64, 0), (np.float32, 0),
+                (np.float32, 0), (np.float32, 0))
+_SHADOW_DTYPES = ((np.float32, 3), (np.float32, 3), (np.float32, 0), (np.float32, 3), (np.int64, 0))
+assert len(_PATH_DTYPES) == len(PathState._fields) and len(_SHADOW_DTYPES) == len(ShadowRays._fields)
+
+
+def _alloc(dtypes, n):
+    return [np.empty((n, w) if w else n, dt) for dt, w in dtypes]
+
+
+def allocate(n: int) -> tuple[PathState, ShadowRays]:
+    """Uninitialized state for ``n`` paths (and up to ``n`` shadow rays)."""
+    return PathState(*_alloc(_PATH_DTYPES, n)), ShadowRays(*_alloc(_SHADOW_DTYPES, n))
+
+
+def head(state, n: int):
+    """The first ``n`` rows of every array of a PathState / ShadowRays (views)."""
+    return type(state)(*(a[:n] for a in state))
