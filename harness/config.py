@@ -680,12 +680,16 @@ def _check_sampler_params(cfg, s: SamplerSpec, i, err, lines):
         try:
             _s.create(s.name, seed=0, spp=spp, **params)
         except (ValueError, TypeError) as exc:
-            loc = ("samplers", i, "params") if ("samplers", i, "params") in lines else ("samplers", i)
-            text = str(exc)
-            if spp != 4:
+            # a SamplerError names the sampler and the parameter at fault (its fields)
+            known = isinstance(exc, _s.SamplerError)
+            key = exc.key if known and exc.key in s.params else None
+            loc = ("samplers", i, "params", key) if key else (
+                ("samplers", i, "params") if ("samplers", i, "params") in lines else ("samplers", i))
+            text = exc.message if known else f"sampler {s.name!r}: {exc}"
+            if spp != 4 and not key:
                 text = f"at spp {spp}: {text}"
                 loc = ("samplers", i, "spp") if s.spp is not None else ("spp",)
-            raise err(text if text.startswith("sampler") else f"sampler {s.name!r}: {text}", loc) from None
+            raise err(text, loc, exc.allowed if known else None) from None
 
 
 def _metric_names() -> list[str]:

@@ -116,44 +116,27 @@ CURVE_COLUMNS = ("scene", "renderer", "label", "sampler", "sampler_params", "met
 _MC = "Monte Carlo: RMSE = sigma N^-1/2 (Owen 2013, ch. 2)"
 _STRAT = ("stratified/jittered: variance N^-1.5 (edges) to N^-2 (smooth) in 2D, "
           "towards N^-1 in high dimension (Mitchell 1996; Owen 2013, sec. 10.4)")
-_RQMC_SHIFT = ("randomized QMC (shift/digit permutation): RMSE up to O(N^-1 log^d N) for bounded "
-               "variation, MC rate in high dimension (L'Ecuyer & Lemieux 2002; Niederreiter 1992)")
-_OWEN = ("scrambled nets: variance O(N^-3 log^(d-1) N) when smooth (Owen 1997), "
-         "O(N^(-1-1/(2d-1))) with discontinuities (He & Wang 2015)")
-_DET = ("deterministic QMC: |error| <= V_HK(f) D*_N = O(N^-1 log^d N) for bounded Hardy-Krause "
-        "variation (Koksma-Hlawka; Niederreiter 1992); rendering integrands with visibility edges "
-        "have unbounded variation, so no rate is guaranteed, and the error at each N is a bias "
-        "that seeds do not average away")
 
-#: RMSE exponent ranges (steepest, slowest) and their citations.
-_RMSE_RANGES = {
-    "random": (-0.5, -0.5, _MC),
+#: RMSE exponent ranges (steepest, slowest) and their citations of Mitsuba's native
+#: samplers; the shared samplers declare theirs (``samplers.facts(name, params)``).
+_NATIVE_RMSE_RANGES = {
     "mitsuba:independent": (-0.5, -0.5, _MC),
-    "fixed": (-0.5, -0.5, _MC + "; one sequence in every pixel keeps each pixel an unbiased MC "
-              "estimate, so E over seeds is the MC rate, but pixel errors are correlated "
-              "(structured artifacts) and one seed's tile bootstrap under-covers"),
-    "stratified": (-1.0, -0.5, _STRAT),
     "mitsuba:stratified": (-1.0, -0.5, _STRAT),
     "mitsuba:multijitter": (-1.0, -0.5, _STRAT + "; correlated multi-jittered (Kensler 2013)"),
     "mitsuba:orthogonal": (-1.0, -0.5, _STRAT + "; orthogonal array sampling (Jarosz et al. 2019)"),
     "mitsuba:ldsampler": (-1.0, -0.5, _STRAT + "; scrambled (0,2)-sequence padded per dimension pair "
                           "(Kollig & Keller 2002)"),
-    "lattice": (-1.0, -0.5, _RQMC_SHIFT + "; randomly shifted rank-1 lattice (Sloan & Joe 1994; "
-                "Keller 2004)"),
-    "sobol": (-1.5, -0.5, _OWEN + "; hash-based Owen scrambling (Burley 2020)"),
-    "zsobol": (-1.5, -0.5, _OWEN + "; Morton-ordered Sobol (Ahmed & Wonka 2020)"),
-    "pmj02": (-1.5, -0.5, _OWEN + "; progressive multi-jittered (0,2) (Christensen et al. 2018)"),
-    "halton_fixed": (-1.0, 0.0, _DET),
 }
-_HALTON = {
-    "none": (-1.0, 0.0, _DET),
-    "rotation": (-1.0, -0.5, _RQMC_SHIFT + "; Cranley-Patterson rotation (Cranley & Patterson 1976)"),
-    "permute": (-1.0, -0.5, _RQMC_SHIFT + "; random digit permutations (Braaten & Weller 1979)"),
-    "owen": (-1.5, -0.5, _OWEN + "; Owen-scrambled Halton (Owen 2017)"),
-}
-#: Samplers whose renders do not change with the seed (bootstrap over seeds is
-#: degenerate; only tiles carry spread).
-DETERMINISTIC = {"halton_fixed"}
+
+
+def _shared_facts(sampler: str, params):
+    """``samplers.facts`` of a shared sampler, or None (native, unknown, bad params)."""
+    import samplers
+
+    try:
+        return samplers.facts(sampler, _params_dict(params))
+    except samplers.SamplerError:
+        return None
 
 
 def _params_dict(params) -> dict:
@@ -187,8 +170,8 @@ def expected_range(sampler: str, params=None, metric: str = "mse_corrected"):
     sampler : str
         Sampler name (``samplers.names()`` or ``mitsuba:<plugin>``).
     params : dict or JSON str, optional
-        Sampler parameters; ``randomization`` selects the Halton variant
-        (default ``"owen"``, the shared module's default is assumed).
+        Sampler parameters (e.g. ``halton``'s ``randomization``; the sampler's own
+        defaults apply).
     metric : str
         One of :data:`METRICS`.
 
@@ -209,15 +192,14 @@ def expected_range(sampler: str, params=None, metric: str = "mse_corrected"):
     order = METRICS[metric]["order"]
     if order is None:
         return float("nan"), float("nan"), f"no convergence-rate theory for {metric}"
-    p = _params_dict(params)
-    if sampler == "halton":
-        lo, hi, cite = _HALTON.get(str(p.get("randomization", "owen")), (math.nan, math.nan, ""))
-        if not cite:
-            return float("nan"), float("nan"), f"no expectation for halton {p}"
-    elif sampler in _RMSE_RANGES:
-        lo, hi, cite = _RMSE_RANGES[sampler]
+    if sampler in _NATIVE_RMSE_RANGES:
+        lo, hi, cite = _NATIVE_RMSE_RANGES[sampler]
     else:
-        return float("nan"), float("nan"), f"no expectation for sampler {sampler!r}"
+        f = _shared_facts(sampler, params)
+        rate = f.mse_rate("rendering") if f is not None else None
+        if rate is None:
+            return float("nan"), float("nan"), f"no expectation for sampler {sampler!r} {_params_dict(params)}"
+        lo, hi, cite = rate.steepest / 2, rate.slowest / 2, rate.citation
     return lo * order, hi * order, cite
 
 
@@ -334,10 +316,9 @@ def _tile_bootstrap(groups, tile_draw, seed_draws, n_boot):
 
 
 def is_deterministic(sampler: str, params=None) -> bool:
-    """Whether a sampler's renders do not change with the seed."""
-    if sampler in DETERMINISTIC:
-        return True
-    return sampler == "halton" and str(_params_dict(params).get("randomization", "owen")) == "none"
+    """Whether a sampler's renders do not change with the seed (its declared ``randomized``)."""
+    f = _shared_facts(sampler, params)
+    return f is not None and not f.randomized
 
 
 def _fit_one(sub, metric, rng, n_boot, deterministic=False, group=None):

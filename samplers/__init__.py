@@ -27,7 +27,8 @@ Needs ``spp``: ``stratified``, ``lattice``, ``zsobol``.  ``sobol``/``pmj02`` war
 not a power of two.  "then random" = dimensions past the table return independent
 uniform values (a salted ``random`` hash).
 """
-from .base import Sampler, SamplerError, create, get_class, names, register, with_image_size
+from .base import (INTEGRAND_CLASSES, Rate, Sampler, SamplerError, SamplerFacts, check_int, create, facts,
+                   get_class, names, register, validate_class, with_image_size)
 from . import independent  # noqa: F401  (registers random, fixed)
 from . import halton  # noqa: F401,E402  (halton, halton_fixed)
 from . import stratified  # noqa: F401,E402
@@ -36,4 +37,5 @@ from . import lattice  # noqa: F401,E402
 from . import pmj02  # noqa: F401,E402
 from . import zsobol  # noqa: F401,E402
 
-__all__ = ["Sampler", "SamplerError", "create", "get_class", "names", "register", "with_image_size"]
+__all__ = ["INTEGRAND_CLASSES", "Rate", "Sampler", "SamplerError", "SamplerFacts", "check_int", "create", "facts",
+           "get_class", "names", "register", "validate_class", "with_image_size"]

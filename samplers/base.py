@@ -1,8 +1,11 @@
-"""Sampler base class, validation and the registry."""
+"""Sampler base class, the facts each sampler declares, validation and the registry."""
 from __future__ import annotations
 
+import abc
+import dataclasses
+import math
 import numbers
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -12,8 +15,93 @@ from ._xp import NUMPY, namespace_of
 class SamplerError(ValueError):
     """A user error in sampler selection (unknown name, randomization, parameter).
 
-    The CLI treats it like :class:`harness.UserError`: one line, exit code 2.
+    The CLI treats it like :class:`harness.UserError`: one line, exit code 2.  Callers
+    locate the mistake from the fields, never from the text.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong (one line).
+    key : str, optional
+        The parameter at fault (``"randomization"``, ``"spp"``, ``"seed"``, ``"width"``,
+        ...), or ``"name"`` for the sampler's name.  ``None`` when no single one is.
+    allowed : str, optional
+        What would have been accepted.
     """
+
+    def __init__(self, message: str, *, key: str | None = None, allowed: str | None = None):
+        self.message = message
+        self.key = key
+        self.allowed = allowed
+        text = f"{message} (allowed: {allowed})" if allowed else message
+        super().__init__(" ".join(text.split()))
+
+
+#: Integrand classes a sampler's expected MSE rates are given for.
+#:
+#: ``smooth``: smooth (bounded mixed derivatives) integrands of the dimensions a sampler
+#: stratifies, e.g. ``exp(x + y)`` over the unit square.  ``discontinuous``: the same with a
+#: step across a curve that is not axis-aligned (a visibility edge inside a pixel).
+#: ``rendering``: a rendered pixel estimate (edges in the pixel dims, then many path dims
+#: of bounded but discontinuous integrands), over the spp range a benchmark uses.
+INTEGRAND_CLASSES = ("smooth", "discontinuous", "rendering")
+
+
+@dataclasses.dataclass(frozen=True)
+class Rate:
+    """Expected exponent range of ``MSE ~ N^s`` for one integrand class.
+
+    Attributes
+    ----------
+    steepest, slowest : float
+        The most negative and the least negative exponent the theory allows (equal when
+        the rate is exact).  RMSE exponents are half of these.
+    citation : str
+        Where the range comes from.
+    """
+
+    steepest: float
+    slowest: float
+    citation: str
+
+    def __post_init__(self):
+        if not (math.isfinite(self.steepest) and math.isfinite(self.slowest)
+                and self.steepest <= self.slowest <= 0):
+            raise ValueError(f"Rate needs steepest <= slowest <= 0, got {self.steepest}, {self.slowest}")
+
+
+@dataclasses.dataclass(frozen=True)
+class SamplerFacts:
+    """What a sampler declares about itself (see :class:`Sampler`)."""
+
+    nested: bool
+    randomized: bool
+    mse_rates: Mapping[str, Rate]
+
+    def mse_rate(self, integrand: str = "rendering") -> Rate | None:
+        """The expected MSE exponent range for ``integrand`` (``None``: no theory given)."""
+        if integrand not in INTEGRAND_CLASSES:
+            raise ValueError(f"unknown integrand class {integrand!r} (allowed: {', '.join(INTEGRAND_CLASSES)})")
+        return self.mse_rates.get(integrand)
+
+
+def check_int(value, what: str, minimum: int = 0, maximum: int | None = None, *,
+              allow_none: bool = False, key: str | None = None):
+    """``int(value)`` if it is an integer (not a bool) in ``[minimum, maximum]``, else
+    :class:`SamplerError` naming ``what`` (and ``key``, default ``what``)."""
+    if value is None and allow_none:
+        return None
+    bad = isinstance(value, bool) or not isinstance(value, numbers.Integral)
+    if not bad and value < minimum:
+        bad = True
+    if bad:
+        kind = {0: "a non-negative integer", 1: "a positive integer"}.get(minimum, f"an integer >= {minimum}")
+        raise SamplerError(f"{what} must be {kind}, got {value!r}", key=key or what)
+    if maximum is not None and value > maximum:
+        top = maximum + 1
+        bound = f"2**{top.bit_length() - 1}" if top & (top - 1) == 0 and top > 256 else str(top)
+        raise SamplerError(f"{what} must be < {bound}, got {value}", key=key or what)
+    return int(value)
 
 
 _CHUNK = 1 << 15
@@ -22,14 +110,44 @@ _REGISTRY: dict[str, type["Sampler"]] = {}
 
 
 def register(name: str) -> Callable[[type], type]:
-    """Class decorator registering a sampler under ``name``."""
+    """Class decorator registering a sampler under ``name`` (checked by :func:`validate_class`)."""
 
     def deco(cls):
         cls.name = name
+        validate_class(cls)
         _REGISTRY[name] = cls
         return cls
 
     return deco
+
+
+def validate_class(cls) -> type["Sampler"]:
+    """``cls`` if it is a concrete :class:`Sampler` subclass that declares its facts.
+
+    Raises
+    ------
+    SamplerError
+        Naming what is missing: not a ``Sampler`` subclass, ``_sample`` not implemented,
+        ``nested``/``randomized`` not declared as bools, ``mse_rates`` not a mapping of
+        :data:`INTEGRAND_CLASSES` to :class:`Rate`.
+    """
+    what = getattr(cls, "__qualname__", repr(cls))
+    if not (isinstance(cls, type) and issubclass(cls, Sampler)):
+        raise SamplerError(f"{what} is not a samplers.Sampler subclass", key="name",
+                           allowed="a subclass of samplers.Sampler")
+    if getattr(cls, "__abstractmethods__", None):
+        missing = ", ".join(sorted(cls.__abstractmethods__))
+        raise SamplerError(f"sampler class {what} does not implement {missing}", key="name")
+    for attr in ("nested", "randomized"):
+        if not isinstance(getattr(cls, attr, None), bool):
+            raise SamplerError(f"sampler class {what} must declare {attr} = True or False "
+                               f"(got {getattr(cls, attr, None)!r})", key="name")
+    rates = getattr(cls, "mse_rates", None)
+    if not isinstance(rates, Mapping) or any(k not in INTEGRAND_CLASSES or not isinstance(v, Rate)
+                                             for k, v in rates.items()):
+        raise SamplerError(f"sampler class {what}: mse_rates must map integrand classes to samplers.Rate",
+                           key="name", allowed=", ".join(INTEGRAND_CLASSES))
+    return cls
 
 
 def names() -> list[str]:
@@ -38,29 +156,25 @@ def names() -> list[str]:
 
 
 def get_class(name: str) -> type["Sampler"]:
+    """The registered class of ``name`` (:class:`SamplerError` listing the names if unknown)."""
     try:
         return _REGISTRY[name]
     except KeyError:
-        raise SamplerError(
-            f"unknown sampler {name!r} (allowed: {', '.join(names())})") from None
+        raise SamplerError(f"unknown sampler {name!r}", key="name", allowed=", ".join(names())) from None
 
 
-def _check_nonneg_int(value, what: str, allow_none: bool = False):
-    if value is None and allow_none:
-        return None
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise SamplerError(f"{what} must be a non-negative integer, got {value!r}")
-    if value < 0:
-        raise SamplerError(f"{what} must be a non-negative integer, got {value!r}")
-    return int(value)
+def facts(name: str, params: dict | None = None) -> SamplerFacts:
+    """What sampler ``name`` with ``params`` declares: nested, randomized, MSE rates.
+
+    Needs no ``spp`` or image size (no sampler is constructed); parameters the facts
+    depend on (``halton``'s ``randomization``) are validated, their defaults applied.
+    """
+    return get_class(name).facts_for(params or {})
 
 
 def _check_dim(value) -> int:
     """A scalar dimension: a non-negative integer below 2**32."""
-    dim = _check_nonneg_int(value, "dim")
-    if dim >= 2**32:
-        raise ValueError(f"dim must be < 2**32, got {dim}")
-    return dim
+    return check_int(value, "dim", 0, 2**32 - 1)
 
 
 def _as_uint_array(x, what: str) -> np.ndarray:
@@ -122,7 +236,7 @@ def create(name: str, seed: int = 0, spp: int | None = None, **params) -> "Sampl
     return cls(seed=seed, spp=spp, **params)
 
 
-class Sampler:
+class Sampler(abc.ABC):
     """A pure, counter-based sampler.
 
     The value for ``(seed, pixel, index, dim)`` never depends on call order or
@@ -138,32 +252,57 @@ class Sampler:
     max_dims : int or None
         Number of dimensions covered by the sampler's own table/construction; ``None``
         if unbounded.  What happens past it is documented per sampler.
+    param_names : tuple of str
+        Keyword parameters the constructor accepts besides ``seed`` and ``spp``.
+    nested : bool
+        The first ``n`` samples of a pixel at ``spp = N`` are, bit for bit, the samples at
+        ``spp = n`` (for every ``n <= N``): a progressive sweep can render the top level
+        once and read the lower levels off its prefixes.  Declared by every sampler and
+        verified by the contract tests.
+    randomized : bool
+        Renders change with the seed (an unbiased estimator whose error seeds average);
+        ``False`` for deterministic point sets, whose error at each N is a bias.
+    mse_rates : mapping of str to Rate
+        Expected ``MSE ~ N^s`` exponent ranges by :data:`INTEGRAND_CLASSES`, with
+        citations; a class left out has no theory.
+
+    Samplers whose facts depend on a parameter override :meth:`facts_for`; the instance
+    attributes are then set from it in ``__init__`` (see ``halton``).
     """
 
     name = "base"
     needs_spp = False
     max_dims: int | None = None
     param_names: tuple[str, ...] = ()
+    nested: bool | None = None
+    randomized: bool | None = None
+    mse_rates: Mapping[str, Rate] = {}
 
     def __init__(self, seed: int = 0, spp: int | None = None, **params):
-        seed = _check_nonneg_int(seed, "seed")
-        if seed >= 2**32:
-            raise SamplerError(f"seed must be < 2**32, got {seed}")
-        spp = _check_nonneg_int(spp, "spp", allow_none=True)
-        if spp is not None and spp == 0:
-            raise SamplerError("spp must be a positive integer, got 0")
-        if spp is not None and spp >= 2**32:
-            raise SamplerError(f"spp must be < 2**32, got {spp}")
+        seed = check_int(seed, f"sampler {self.name!r}: seed", 0, 2**32 - 1, key="seed")
+        spp = check_int(spp, f"sampler {self.name!r}: spp", 1, 2**32 - 1, allow_none=True, key="spp")
         if self.needs_spp and spp is None:
-            raise SamplerError(f"sampler {self.name!r} needs spp (the number of samples per pixel)")
+            raise SamplerError(f"sampler {self.name!r} needs spp (the number of samples per pixel)", key="spp")
         unknown = set(params) - set(self.param_names)
         if unknown:
-            allowed = ", ".join(self.param_names) or "none"
-            raise SamplerError(
-                f"sampler {self.name!r} has no parameter {sorted(unknown)[0]!r} (allowed: {allowed})")
+            bad = sorted(unknown)[0]
+            raise SamplerError(f"sampler {self.name!r} has no parameter {bad!r}", key=bad,
+                               allowed=", ".join(self.param_names) or "none")
         self.seed = seed
         self.spp = spp
         self.params = dict(params)
+
+    @classmethod
+    def facts_for(cls, params: Mapping) -> SamplerFacts:
+        """The facts of this sampler with ``params`` (the class attributes by default)."""
+        return SamplerFacts(nested=bool(cls.nested), randomized=bool(cls.randomized),
+                            mse_rates=dict(cls.mse_rates))
+
+    @property
+    def facts(self) -> SamplerFacts:
+        """This instance's :class:`SamplerFacts`."""
+        return SamplerFacts(nested=bool(self.nested), randomized=bool(self.randomized),
+                            mse_rates=dict(self.mse_rates))
 
     # -- public API ---------------------------------------------------------
     def sample(self, pixel, index, dim):
@@ -251,8 +390,15 @@ class Sampler:
     def _sample_dims(self, xp, pixel, index, dims):
         return [self._sample(xp, pixel, index, d) for d in dims]
 
-    def _sample(self, xp, pixel, index, dim):  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def _sample(self, xp, pixel, index, dim):
+        """Values for uint32 ``pixel``, ``index`` (same shape) and ``dim`` (int or array).
+
+        Written once over the shim ``xp`` (:mod:`samplers._xp`): operators on uint32
+        arrays plus ``xp.where``, ``xp.gather``, ``xp.to_float``, ...; no Python branching
+        on array values, so the same code traces into Dr.Jit kernels.  Returns float32
+        values in [0, 1) (``xp.to_float`` of a uint32).
+        """
 
     def describe(self) -> dict:
         """Name and parameters, for image metadata and result rows."""

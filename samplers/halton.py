@@ -72,7 +72,8 @@ import numpy as np
 
 from ._hash import hash3, hash4, mix32, reverse_bits32
 from ._xp import magic_divisor as _magic_divisor, udiv_magic
-from .base import Sampler, SamplerError, register
+from .base import Sampler, SamplerError, SamplerFacts, register
+from .theory import deterministic_rates, rqmc_rates
 
 N_PRIMES = 1000
 
@@ -190,17 +191,50 @@ class HaltonSampler(Sampler):
 
     param_names = ("randomization",)
     randomizations = ("none", "rotation", "permute", "owen")
+    default_randomization = "owen"
     max_dims = N_PRIMES
+    # class-level facts are those of the default randomization; instances and
+    # facts_for() take them from RANDOMIZATION_FACTS
+    nested = False
+    randomized = True
+
+    #: (nested, randomized, MSE rates) per randomization.  ``permute``/``owen`` scramble
+    #: the digits of ``spp - 1`` (values depend on spp): not nested.
+    RANDOMIZATION_FACTS = {
+        "none": (True, False, deterministic_rates("unrandomized Halton points (Halton 1960)")),
+        "rotation": (True, True, rqmc_rates("Cranley-Patterson rotation of Halton points "
+                                            "(Cranley & Patterson 1976)")),
+        "permute": (False, True, rqmc_rates(
+            "independent random permutations of each digit position (random digit scrambling, "
+            "Matoušek 1998; pbrt-v4 sec. 8.6.2); Braaten & Weller's (1979) permutations are one "
+            "fixed deterministic choice, not this randomization")),
+        "owen": (False, True, rqmc_rates(
+            "Owen-scrambled Halton (Owen 2017): variance o(1/N); the N^-3 of scrambled nets needs "
+            "N = b^m in one base, which Halton's mixed bases never share, so the steep end is about "
+            "N^-2")),
+    }
+    mse_rates = RANDOMIZATION_FACTS["owen"][2]
+
+    @classmethod
+    def _randomization(cls, params) -> str:
+        r = params.get("randomization", cls.default_randomization)
+        if r not in cls.randomizations:
+            raise SamplerError(f"sampler {cls.name!r}: unknown randomization {r!r}", key="randomization",
+                               allowed=", ".join(cls.randomizations))
+        return r
+
+    @classmethod
+    def facts_for(cls, params):
+        nested, randomized, rates = cls.RANDOMIZATION_FACTS[cls._randomization(params)]
+        return SamplerFacts(nested=nested, randomized=randomized, mse_rates=dict(rates))
 
     def __init__(self, seed=0, spp=None, randomization="owen", **params):
-        if randomization not in self.randomizations:
-            raise SamplerError(
-                f"sampler {self.name!r}: unknown randomization {randomization!r} "
-                f"(allowed: {', '.join(self.randomizations)})")
+        randomization = self._randomization({"randomization": randomization})
         super().__init__(seed=seed, spp=spp, **params)
         if "randomization" in self.param_names:
             self.params["randomization"] = randomization
         self.randomization = randomization
+        self.nested, self.randomized, self.mse_rates = self.RANDOMIZATION_FACTS[randomization]
         if randomization in ("permute", "owen") and spp is not None:
             self._tab = _Tables(lambda b: digits_for(b, spp))
         else:
@@ -443,9 +477,18 @@ class HaltonFixedSampler(HaltonSampler):
     """
 
     param_names = ()
+    default_randomization = "none"
+    nested = True
+    randomized = False
+    mse_rates = HaltonSampler.RANDOMIZATION_FACTS["none"][2]
+
+    @classmethod
+    def _randomization(cls, params):
+        return "none"
 
     def __init__(self, seed=0, spp=None, **params):
         if "randomization" in params:
-            raise SamplerError("sampler 'halton_fixed' is unrandomized and takes no randomization "
-                               "(use 'halton' with randomization: none|rotation|permute|owen)")
+            raise SamplerError("sampler 'halton_fixed' is unrandomized and takes no randomization",
+                               key="randomization",
+                               allowed="none here; 'halton' with randomization: none|rotation|permute|owen")
         super().__init__(seed=seed, spp=spp, randomization="none", **params)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from ._hash import hash3, hash4, hash_combine, hash_init
 from .base import Sampler, register
+from .theory import FIXED_RATES, RANDOM_RATES
 
 
 @register("random")
@@ -16,6 +17,10 @@ class RandomSampler(Sampler):
     ----------
     .. [1] M. Jarzynski, M. Olano, "Hash Functions for GPU Rendering", JCGT 9(3), 2020.
     """
+
+    nested = True          # no dependence on spp
+    randomized = True
+    mse_rates = RANDOM_RATES
 
     def _sample(self, xp, pixel, index, dim):
         seed = xp.opaque(self.seed)
@@ -38,6 +43,10 @@ class FixedSampler(Sampler):
     set, so pixel errors are correlated across the image (structured error) instead
     of being independent noise.  Unbounded in dimension.
     """
+
+    nested = True
+    randomized = True      # the sequence changes with the seed
+    mse_rates = FIXED_RATES
 
     def _sample(self, xp, pixel, index, dim):
         seed = xp.opaque(self.seed)

@@ -35,6 +35,7 @@ import numpy as np
 
 from ._hash import hash4
 from .base import Sampler, SamplerError, register
+from .theory import rqmc_rates
 
 LATTICE_DIMS = 32
 _SHIFT_SALT = 0x3C6EF35F
@@ -91,11 +92,15 @@ class LatticeSampler(Sampler):
 
     needs_spp = True
     max_dims = LATTICE_DIMS
+    nested = False         # the lattice size n is spp
+    randomized = True
+    mse_rates = rqmc_rates("randomly shifted rank-1 lattice, non-periodic integrands "
+                           "(Sloan & Joe 1994; L'Ecuyer & Lemieux 2000)")
 
     def __init__(self, seed=0, spp=None, **params):
         super().__init__(seed=seed, spp=spp, **params)
         if self.spp > 2**24:
-            raise SamplerError(f"sampler 'lattice': spp={self.spp} is too large (allowed: 1 .. 2^24)")
+            raise SamplerError(f"sampler 'lattice': spp={self.spp} is too large", key="spp", allowed="1 .. 2^24")
         self.z = generating_vector(self.spp)
 
     def _sample(self, xp, pixel, index, dim):

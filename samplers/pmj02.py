@@ -32,7 +32,8 @@ import warnings
 
 from ._hash import hash3, mix32, reverse_bits32
 from .base import Sampler, register
-from .sobol import _lookup, float_of_reversed, laine_karras
+from .theory import owen_net_rates
+from .sobol_core import float_of_reversed, laine_karras, lookup_reversed
 
 _SHUF_SALT = 0x61C88647
 _SCR_SALT = 0x5851F42D
@@ -54,6 +55,11 @@ class PMJ02Sampler(Sampler):
     .. [2] A. Helmer, P. Christensen, A. Kensler, EGSR 2021.
     """
 
+    nested = True          # a sequence: values do not depend on spp
+    randomized = True
+    mse_rates = owen_net_rates("progressive multi-jittered (0,2) per dimension pair "
+                               "(Christensen et al. 2018; Helmer et al. 2021)")
+
     def __init__(self, seed=0, spp=None, **params):
         super().__init__(seed=seed, spp=spp, **params)
         if spp is not None and spp & (spp - 1):
@@ -67,7 +73,7 @@ class PMJ02Sampler(Sampler):
         y = laine_karras(reverse_bits32(index), key)          # reverse(i')
         scr = mix32(key ^ ((d & 1) + 1) * _SCR_SALT)
         if isinstance(dim, int):
-            xr = _lookup(xp, y, dim & 1)                       # reverse(sobol_{0|1}(i'))
+            xr = lookup_reversed(xp, y, dim & 1)                       # reverse(sobol_{0|1}(i'))
         else:
-            xr = _lookup(xp, y, d & 1)
+            xr = lookup_reversed(xp, y, d & 1)
         return float_of_reversed(xp, laine_karras(xr, scr))

@@ -42,6 +42,7 @@ import numpy as np
 
 from ._hash import hash3, hash_combine, mix32
 from .base import Sampler, register
+from .theory import STRATIFIED_RATES
 
 _PERM_SALT = 0x2545F491
 _JIT_SALT = 0x94D049BB
@@ -94,6 +95,9 @@ class StratifiedSampler(Sampler):
     """
 
     needs_spp = True
+    nested = False         # the strata (and their permutation) are those of spp
+    randomized = True
+    mse_rates = STRATIFIED_RATES
 
     def __init__(self, seed=0, spp=None, **params):
         super().__init__(seed=seed, spp=spp, **params)

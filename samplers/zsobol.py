@@ -27,13 +27,13 @@ References
 from __future__ import annotations
 
 import itertools
-import numbers
 
 import numpy as np
 
 from ._hash import hash2, mix32, reverse_bits32
-from .base import Sampler, SamplerError, register
-from .sobol import _lookup, float_of_reversed, laine_karras
+from .base import Sampler, SamplerError, register, check_int
+from .theory import owen_net_rates
+from .sobol_core import float_of_reversed, laine_karras, lookup_reversed
 
 # the 24 permutations of {0, 1, 2, 3}, flattened: PERM4[4 * p + digit]
 PERM4 = np.array(list(itertools.permutations(range(4))), dtype=np.uint32).reshape(-1)
@@ -73,14 +73,18 @@ class ZSobolSampler(Sampler):
 
     needs_spp = True
     param_names = ("width", "height")
+    nested = False         # the global index is morton(pixel) * 2^ceil(log2 spp) + index
+    randomized = True
+    mse_rates = owen_net_rates("Morton-ordered global Sobol' with hashed base-4 digit permutations "
+                               "(Ahmed & Wonka 2020)")
 
     def __init__(self, seed=0, spp=None, width=None, height=None, **params):
         super().__init__(seed=seed, spp=spp, **params)
-        for k, v in (("width", width), ("height", height)):
-            if v is not None and (isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1):
-                raise SamplerError(f"zsobol: {k} must be a positive integer, got {v!r}")
+        width = check_int(width, "sampler 'zsobol': width", 1, allow_none=True, key="width")
+        height = check_int(height, "sampler 'zsobol': height", 1, allow_none=True, key="height")
         if width is None:
-            raise SamplerError("sampler 'zsobol' needs the image width (allowed: width=<pixels>, height=<pixels>)")
+            raise SamplerError("sampler 'zsobol' needs the image width", key="width",
+                               allowed="width=<pixels>, height=<pixels>")
         height = width if height is None else height
         self.width, self.height = int(width), int(height)
         self.params = {"width": self.width, "height": self.height}
@@ -90,7 +94,8 @@ class ZSobolSampler(Sampler):
         if self.nbits > 32:
             raise SamplerError(
                 f"sampler 'zsobol': {self.width}x{self.height} at spp={self.spp} needs a "
-                f"{self.nbits}-bit index (allowed: 2*ceil(log2(max(width, height))) + ceil(log2 spp) <= 32)")
+                f"{self.nbits}-bit index", key="spp",
+                allowed="2*ceil(log2(max(width, height))) + ceil(log2 spp) <= 32")
         self.n4 = self.nbits // 2          # base-4 digits (lowest digit binary if nbits odd)
 
     def permuted_index(self, xp, pixel, index, pair, seed):
@@ -124,5 +129,5 @@ class ZSobolSampler(Sampler):
         i = self.permuted_index(xp, pixel, index, pair, seed)
         scr = hash2(seed ^ _SCR_SALT, d)
         y = reverse_bits32(i)
-        xr = _lookup(xp, y, dim & 1 if isinstance(dim, int) else d & 1)
+        xr = lookup_reversed(xp, y, dim & 1 if isinstance(dim, int) else d & 1)
         return float_of_reversed(xp, laine_karras(xr, scr))

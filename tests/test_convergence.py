@@ -39,7 +39,7 @@ def test_expected_ranges_and_their_units():
     assert expected_range("random", None, "rmse")[:2] == (-0.5, -0.5)
     assert expected_range("mitsuba:independent", None, "mse_corrected")[:2] == (-1.0, -1.0)
     assert expected_range("stratified", None, "rmse")[:2] == (-1.0, -0.5)
-    assert expected_range("halton", {"randomization": "owen"}, "mse")[:2] == (-3.0, -1.0)
+    assert expected_range("halton", {"randomization": "owen"}, "mse")[:2] == (-2.0, -1.0)  # Owen 2017: not N^-3
     assert expected_range("halton", '{"randomization": "rotation"}', "rmse")[:2] == (-1.0, -0.5)
     lo, hi, cite = expected_range("halton_fixed", None, "rmse")
     assert (lo, hi) == (-1.0, 0.0) and "Koksma" in cite
@@ -133,7 +133,7 @@ def test_curves_are_keyed_by_label(rng):
     b = _rows(rng, sampler="halton", params='{"randomization": "none"}', same_image_for_all_seeds=True)
     b["label"] = "halton-none"
     out = fit_curves(pd.concat([a, b]), metrics=("mse",)).set_index("label")
-    assert out.loc["halton-owen", "expected_lo"] == -3.0
+    assert out.loc["halton-owen", "expected_lo"] == -2.0   # scrambled Halton: N^-2 (Owen 2017)
     assert out.loc["halton-none", "expected_hi"] == 0.0
     assert "tiles only" in out.loc["halton-none", "note"]
 

@@ -107,13 +107,48 @@ class SamplerContract:
         assert off.max() < 5 / np.sqrt(x.shape[0]), off.max()
 
     def test_seed_and_pixel_dependence(self):
+        # the declared ``randomized`` fact is what the seeds do: values change with the
+        # seed exactly when the sampler says it is randomized
         px, ix = grid(4, 16)
         a = self.make(seed=1).sample(px, ix, 0).reshape(4, 16)
         b = self.make(seed=2).sample(px, ix, 0).reshape(4, 16)
-        if self.name != "halton_fixed" and self.params.get("randomization") != "none":
-            assert not np.array_equal(a, b)
+        c = self.make(seed=3).sample(px, ix, 5).reshape(4, 16)
+        d = self.make(seed=4).sample(px, ix, 5).reshape(4, 16)
+        changed = not np.array_equal(a, b) or not np.array_equal(c, d)
+        assert changed == self.make().randomized
         same_across_pixels = all(np.array_equal(a[0], a[k]) for k in range(1, 4))
         assert same_across_pixels == (not self.randomized_per_pixel)
+
+    def test_nested_as_declared(self):
+        # ``nested``: the first n samples at spp N are bit for bit those at spp n.  Checked
+        # both ways, so a sampler cannot under-declare either: a nested one must match on
+        # every (n, N) pair, a non-nested one must differ on at least one
+        declared = self.make().nested
+        assert declared == samplers.facts(self.name, self.params).nested
+        pairs = []
+        for n, N in ((4, 16), (10, 64), (16, 256), (3, 5)):
+            a, b = self.make(spp=n), self.make(spp=N)
+            px, ix = grid(16, n)
+            pairs.append(all(np.array_equal(a.sample(px, ix, d), b.sample(px, ix, d)) for d in (0, 1, 2, 5, 40)))
+        if declared:
+            assert all(pairs), pairs
+        else:
+            assert not all(pairs), "declared nested=False but every prefix matched"
+
+    def test_declared_facts(self):
+        # every sampler states its facts; rates are ranges with a citation, and the
+        # instance, the class-level lookup (no spp needed) and validate_class agree
+        s = self.make()
+        f = samplers.facts(self.name, self.params)
+        assert f == s.facts
+        assert isinstance(f.nested, bool) and isinstance(f.randomized, bool)
+        assert set(f.mse_rates) == set(samplers.INTEGRAND_CLASSES)
+        for cls_, rate in f.mse_rates.items():
+            assert rate.steepest <= rate.slowest <= 0 and len(rate.citation) > 20, (cls_, rate)
+        # a rendered pixel's slowest rate: MC's N^-1 for a randomized sampler, no decay
+        # (a bias) for a deterministic one
+        assert f.mse_rate("rendering").slowest == (-1.0 if f.randomized else 0.0)
+        samplers.validate_class(type(s))
 
     def test_dims_past_table_defined(self):
         # past max_dims every sampler documents independent uniform padding: values are
@@ -393,6 +428,77 @@ class TestZSobol(SamplerContract):
             samplers.create("zsobol", spp=2**13, width=1024, height=1024)
         with pytest.raises(ValueError, match="width"):
             samplers.create("zsobol", spp=4, width=0)
+
+
+def test_every_registered_sampler_has_a_contract_class():
+    # adding a sampler to samplers/ without its contract tests fails here
+    covered = {c.name for c in globals().values()
+               if isinstance(c, type) and issubclass(c, SamplerContract) and c.__name__.startswith("Test")}
+    assert set(samplers.names()) <= covered, sorted(set(samplers.names()) - covered)
+
+
+def test_facts_without_construction():
+    # convergence fits read facts from a name and its row's params: no spp, no image size
+    assert samplers.facts("zsobol").nested is False
+    assert samplers.facts("halton").nested is False                      # default: owen
+    assert samplers.facts("halton", {"randomization": "rotation"}).nested is True
+    assert samplers.facts("halton", {"randomization": "none"}).randomized is False
+    assert samplers.facts("halton_fixed").randomized is False
+    # the corrections issue 12 asked for: scrambled Halton's steep end is N^-2, not N^-3;
+    # random digit permutations are not cited as Braaten-Weller's (deterministic) ones
+    assert samplers.facts("halton").mse_rate("smooth").steepest == -2.0
+    assert samplers.facts("sobol").mse_rate("smooth").steepest == -3.0
+    perm = samplers.facts("halton", {"randomization": "permute"}).mse_rate("rendering").citation
+    assert "deterministic" in perm and "Matou" in perm
+    with pytest.raises(SamplerError) as e:
+        samplers.facts("halton", {"randomization": "scramble"})
+    assert e.value.key == "randomization" and "owen" in e.value.allowed
+    with pytest.raises(SamplerError) as e:
+        samplers.facts("nope")
+    assert e.value.key == "name" and "sobol" in e.value.allowed
+
+
+def test_validate_class_refuses_incomplete_samplers():
+    class NoSample(samplers.Sampler):
+        nested, randomized = True, True
+
+    class Undeclared(samplers.Sampler):
+        def _sample(self, xp, pixel, index, dim):
+            return xp.to_float(index)
+
+    class BadRates(Undeclared):
+        nested, randomized = True, True
+        mse_rates = {"smoth": samplers.Rate(-1, -1, "x")}
+
+    for cls, what in ((int, "not a samplers.Sampler"), (NoSample, "_sample"), (Undeclared, "nested"),
+                      (BadRates, "mse_rates")):
+        with pytest.raises(SamplerError, match=what):
+            samplers.validate_class(cls)
+    with pytest.raises(ValueError):
+        samplers.Rate(-1.0, -2.0, "steepest above slowest")
+
+
+def test_error_fields_name_the_parameter():
+    cases = [(dict(name="halton", randomization="x"), "randomization"), (dict(name="sobol", foo=1), "foo"),
+             (dict(name="random", seed=-1), "seed"), (dict(name="random", spp=0), "spp"),
+             (dict(name="stratified"), "spp"), (dict(name="zsobol", spp=4), "width"),
+             (dict(name="zsobol", spp=4, width=0), "width"), (dict(name="lattice", spp=2**25), "spp"),
+             (dict(name="halton_fixed", randomization="owen"), "randomization")]
+    for kw, key in cases:
+        with pytest.raises(SamplerError) as e:
+            samplers.create(kw.pop("name"), **kw)
+        assert e.value.key == key, (kw, e.value.key)
+        assert "\n" not in str(e.value)
+
+
+def test_check_int():
+    assert samplers.check_int(5, "n", 1) == 5 and samplers.check_int(None, "n", 1, allow_none=True) is None
+    for bad in (0, -1, 1.0, True, "3"):
+        with pytest.raises(SamplerError, match="n must be a positive integer") as e:
+            samplers.check_int(bad, "n", 1)
+        assert e.value.key == "n"
+    with pytest.raises(SamplerError, match="must be < 2\\*\\*32"):
+        samplers.check_int(2**32, "seed", 0, 2**32 - 1)
 
 
 # --------------------------------------------------------------------------- published values
