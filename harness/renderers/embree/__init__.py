@@ -28,8 +28,9 @@ from .tracer import RayStats, scene_data, trace_chunk
 __all__ = ["EmbreeRenderer", "layout"]
 
 # bumped whenever images change bit-wise (reference caches key on it): 2 = fewer-op shading,
-# 3 = numba kernels (hit distance from a float64 ray-triangle test, libm cos/sin)
-TRACER_VERSION = "3"
+# 3 = numba kernels (hit distance from a float64 ray-triangle test, libm cos/sin),
+# 4 = Embree's non-robust triangle test (tracer.EMBREE_ROBUST)
+TRACER_VERSION = "4"
 
 
 @functools.lru_cache(maxsize=1)

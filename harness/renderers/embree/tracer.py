@@ -35,6 +35,14 @@ import numpy as np
 from . import layout as L
 from .state import PathState, SceneTables, ShadowRays, allocate, head
 
+# Embree's default (non-watertight) triangle test, as Mitsuba builds its Embree scenes,
+# instead of embreex's default robust=True: cheaper per query.  On the rays of a 64^2,
+# 512-spp Cornell box render the two modes disagree on 4 of 12.6 M rays, each meeting a
+# triangle within 1e-4 (barycentric) of an edge: which of the two triangles sharing an
+# edge is hit, a ray slipping out at a corner, a grazing shadow ray
+# (tests/test_tracer_robust.py replays renders through both).
+EMBREE_ROBUST = False
+
 
 def coordinate_frames(n: np.ndarray):
     """Tangents (s, t) with (s, t, n) orthonormal, Duff et al. 2017 (Mitsuba's coordinate_system)."""
@@ -120,7 +128,7 @@ class SceneData:
         self.light_start = np.asarray(starts, np.int64)
         self.light_end = np.asarray(ends, np.int64)
 
-        self.embree = rtcs.EmbreeScene()
+        self.embree = rtcs.EmbreeScene(robust=EMBREE_ROBUST)
         TriangleMesh(self.embree, tri)
         # commit the BVH now (embreex commits on the first run call, which is not
         # thread-safe): a cached SceneData is shared by concurrent renders
