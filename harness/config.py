@@ -51,11 +51,18 @@ class SceneSpec(_Strict):
         None, description="image width (square) or [width, height]; default: top-level resolution")
     max_depth: int | None = Field(None, ge=1, description="override the scene's max path depth")
     rr_depth: int | None = Field(None, ge=1, description="override the depth where Russian roulette starts")
+    integrand: str | dict[str, Any] | None = Field(
+        None, description="analytic renderer: a built-in integrand (harness.integrands.builtin_names()), "
+                          "an integrand .yaml (relative to the config file) or an inline declaration")
 
     @model_validator(mode="before")
     @classmethod
     def _shorthand(cls, v):
         if isinstance(v, str):
+            from harness.integrands import builtin_names as _integrands
+
+            if v in _integrands():
+                return {"integrand": v}
             if v.endswith((".yaml", ".yml")) or "/" in v:
                 return {"file": v}
             return {"name": v}
@@ -63,8 +70,9 @@ class SceneSpec(_Strict):
 
     @model_validator(mode="after")
     def _one_source(self):
-        if (self.name is None) == (self.file is None):
-            raise ValueError("give exactly one of 'name' (built-in scene) or 'file' (scene YAML)")
+        if sum(x is not None for x in (self.name, self.file, self.integrand)) != 1:
+            raise ValueError("give exactly one of 'name' (built-in scene), 'file' (scene YAML) or "
+                             "'integrand' (analytic renderer)")
         if self.label is not None and not _LABEL_RE.match(self.label):
             raise ValueError(f"label {self.label!r} must match {_LABEL_RE.pattern}")
         if isinstance(self.resolution, list):
@@ -79,13 +87,17 @@ class SceneSpec(_Strict):
     def key(self) -> str:
         if self.label:
             return self.label
+        if self.integrand is not None:
+            i = self.integrand
+            return str(i.get("name", "integrand")) if isinstance(i, dict) else (
+                Path(i).stem if i.endswith((".yaml", ".yml")) or "/" in i else i)
         return self.name if self.name else Path(self.file).stem
 
 
 class RendererSpec(_Strict):
     """A renderer: ``embree`` or ``mitsuba`` (with a JIT variant)."""
 
-    name: Literal["embree", "mitsuba"] = Field(description="renderer name")
+    name: Literal["embree", "mitsuba", "analytic"] = Field(description="renderer name")
     variant: str | None = Field(None, description="Mitsuba variant, e.g. llvm_ad_rgb (mitsuba only)")
     label: str | None = Field(None, description="folder name (default: the renderer name)")
     options: dict[str, Any] = Field(default_factory=dict, description="extra renderer options")
@@ -652,6 +664,11 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
                               NATIVE_SAMPLERS[plugin]["rule"])
         if check_names and not s.native:
             _check_sampler_params(cfg, s, i, err, lines)
+
+    if check_names:  # integrands, the analytic renderer and their pairing
+        from harness.renderers.analytic import check_config as _check_analytic
+
+        _check_analytic(cfg, err)
 
     # reference seeds must not coincide with render seeds of the `random` sampler
     ref_seeds = set(range(cfg.reference.seed, cfg.reference.seed + cfg.reference.batches))

@@ -32,6 +32,7 @@ class Renderer(Protocol):
 RENDERERS = {
     "embree": "harness.renderers.embree:EmbreeRenderer",
     "mitsuba": "harness.renderers.mitsuba:MitsubaRenderer",
+    "analytic": "harness.renderers.analytic:AnalyticRenderer",
 }
 
 

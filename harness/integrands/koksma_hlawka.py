@@ -1,0 +1,116 @@
+"""``koksma_hlawka.csv``: the Koksma–Hlawka inequality checked on every analytic render.
+
+For each render of the ``analytic`` renderer, one row about the point set that one pixel
+(:data:`harness.renderers.analytic.KH_PIXEL`) actually used:
+
+``integrand, renderer, sampler, sampler_name, sampler_params, spp, seed, pixel, n_points,
+star_discrepancy, star_discrepancy_lower, discrepancy_method, variation_hk, bound,
+abs_error, holds, kind``
+
+* ``star_discrepancy`` is ``D*`` of that pixel's N points: exact in 1 and 2 dimensions up
+  to 4096 points (``discrepancy_method = exact``), otherwise a delta-cover *upper bound*
+  (the method column says so and ``star_discrepancy_lower`` gives the matching lower bound);
+* ``bound = variation_hk * star_discrepancy``.  The Koksma–Hlawka inequality
+  ``|error| <= V_HK(f) D*(P)`` holds for every point set, random or not, when ``V_HK`` is
+  finite; ``holds`` records whether the measured ``abs_error`` (float64) respects it;
+* infinite variation: ``bound = inf`` and ``holds`` empty -- the inequality says nothing;
+  unknown variation (a declared integrand without one): ``bound`` and ``holds`` empty.
+
+The numbers come from each render's sidecar (``renders/...exr.json``, metadata ``kh``),
+written by the renderer when it rendered, so this table is rebuilt without rendering.
+
+References
+----------
+.. [1] H. Niederreiter, *Random Number Generation and Quasi-Monte Carlo Methods*, SIAM,
+   1992, Theorem 2.11 (Koksma–Hlawka inequality).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+FILENAME = "koksma_hlawka.csv"
+COLUMNS = ("integrand", "renderer", "sampler", "sampler_name", "sampler_params", "spp", "seed", "pixel",
+           "n_points", "star_discrepancy", "star_discrepancy_lower", "discrepancy_method", "variation_hk",
+           "bound", "abs_error", "holds", "kind")
+
+
+def kh_row(row: dict, meta: dict) -> dict | None:
+    """One table row from a results row and its render's metadata (None: not analytic)."""
+    from harness.integrands import parse_variation
+
+    kh, facts = meta.get("kh"), meta.get("integrand")
+    if not isinstance(kh, dict) or not isinstance(facts, dict):
+        return None
+    v = parse_variation(facts.get("variation_hk"))
+    dstar = float(kh["star_discrepancy"])
+    err = float(kh["abs_error"])
+    if math.isnan(v):
+        bound, holds = math.nan, None
+    elif math.isinf(v):
+        bound, holds = math.inf, None
+    else:
+        bound = v * dstar
+        holds = bool(err <= bound)
+    return {"integrand": row.get("scene"), "renderer": row.get("renderer"),
+            "sampler": row.get("label", row.get("sampler")), "sampler_name": row.get("sampler"),
+            "sampler_params": row.get("sampler_params", ""), "spp": int(row["spp"]), "seed": int(row["seed"]),
+            "pixel": int(kh.get("pixel", 0)), "n_points": int(kh.get("n", row["spp"])),
+            "star_discrepancy": dstar, "star_discrepancy_lower": float(kh.get("star_discrepancy_lower", dstar)),
+            "discrepancy_method": kh.get("discrepancy_method", ""), "variation_hk": v, "bound": bound,
+            "abs_error": err, "holds": holds, "kind": facts.get("kind", "")}
+
+
+def table(run_dir):
+    """The Koksma–Hlawka table of a run folder as a DataFrame (empty: no analytic renders)."""
+    import pandas as pd
+
+    from harness import store
+
+    run_dir = Path(run_dir)
+    out = []
+    for row in store.load_rows(run_dir):
+        if row.get("renderer_name") != "analytic" or not row.get("exr"):
+            continue
+        side = store.read_json(store.sidecar_path(run_dir / row["exr"])) or {}
+        r = kh_row(row, side.get("metadata") or {})
+        if r is not None:
+            out.append(r)
+    df = pd.DataFrame(out, columns=list(COLUMNS))
+    if len(df):
+        df = df.sort_values(["integrand", "renderer", "sampler", "spp", "seed"], kind="stable")
+        df["holds"] = df["holds"].astype(object)
+    return df.reset_index(drop=True)
+
+
+def write(run_dir) -> Path | None:
+    """Write ``koksma_hlawka.csv`` in the run folder (atomically); None if no analytic renders."""
+    from harness import store
+
+    run_dir = Path(run_dir)
+    df = table(run_dir)
+    path = run_dir / FILENAME
+    if not len(df):
+        return None
+    store.write_csv_atomic(path, df)
+    return path
+
+
+def read(run_dir):
+    """The table as written (``holds`` as True/False/None), or None if absent."""
+    import pandas as pd
+
+    path = Path(run_dir) / FILENAME
+    if not path.exists():
+        return None
+    df = pd.read_csv(path)
+
+    def hold(v):
+        if isinstance(v, str):
+            return {"true": True, "false": False}.get(v.strip().lower())
+        if isinstance(v, bool):
+            return v
+        return None if v is None or (isinstance(v, float) and math.isnan(v)) else bool(v)
+
+    df["holds"] = df["holds"].map(hold).astype(object)
+    return df

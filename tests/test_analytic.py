@@ -1,0 +1,393 @@
+"""The analytic renderer: integrands with known integrals, their variations, the Koksma–Hlawka table.
+
+Provenance of the numbers asserted here:
+
+* integrals against SciPy quadrature (``dblquad``) in 2D and tensor Gauss–Legendre rules
+  in 4D (exact to ~1e-12 for these analytic integrands);
+* Hardy–Krause variations against the *definition*: the sum of |alternating differences|
+  of ``f`` on the faces anchored at 1 over an m^k grid (a lower bound that increases to
+  V_HK as the grid refines), computed independently of the closed forms;
+* the Koksma–Hlawka inequality, a theorem: it must hold for every point set;
+* published rates: Monte Carlo (MSE ~ N^-1), jittered sampling in 2D (N^-2 smooth,
+  N^-1.5 with an edge; Mitchell 1996), Owen-scrambled nets (N^-3 up to logs for smooth f,
+  Owen 1997) and Niederreiter's bound on the star discrepancy of the Halton sequence.
+"""
+import itertools
+import math
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import samplers
+from harness import ConfigError
+from harness.integrands import (IntegrandError, builtin_names, get_integrand, load_integrand_file,
+                                parse_declaration)
+from harness.integrands.discrepancy import (cover_gap, star_discrepancy_2d, star_discrepancy_bounds)
+from harness.integrands.expr import ExprError, compile_expr
+from harness.renderers.analytic import AnalyticRenderer, Film, IntegrandScene
+
+FINITE = ("gaussian-2d", "product-4d", "genz-oscillatory-4d")
+INFINITE = ("disk-2d", "halfplane-2d")
+
+
+def _scene(name, w=1, h=None):
+    f = get_integrand(name) if isinstance(name, str) else name
+    return IntegrandScene(name=f.name, source=f.source, integrand=f, camera=Film(w, h or w))
+
+
+def _gauss_legendre(d, n):
+    x, w = np.polynomial.legendre.leggauss(n)
+    x, w = (x + 1) / 2, w / 2
+    X = np.stack(np.meshgrid(*[x] * d, indexing="ij"), -1).reshape(-1, d)
+    W = np.prod(np.stack(np.meshgrid(*[w] * d, indexing="ij"), -1).reshape(-1, d), axis=1)
+    return X, W
+
+
+# --------------------------------------------------------------------------- integrals
+def test_builtin_names():
+    assert set(FINITE + INFINITE) <= set(builtin_names())
+
+
+@pytest.mark.parametrize("name", ["gaussian-2d", "halfplane-2d", "disk-2d"])
+def test_2d_integrals_match_scipy_quadrature(name):
+    from scipy import integrate
+
+    from harness.integrands import builtin as b
+
+    f = get_integrand(name)
+    one = lambda y, x: float(f.func(np.array([[x, y]]))[0])  # noqa: E731
+    if name == "gaussian-2d":
+        val, abserr = integrate.dblquad(one, 0, 1, 0, 1, epsabs=1e-12)
+    elif name == "halfplane-2d":  # the region below the edge, integrated as area
+        val, abserr = integrate.quad(lambda x: b.HALFPLANE_OFFSET + b.HALFPLANE_SLOPE * x, 0, 1)
+        # and the indicator itself over the region's bounding limits
+        val2, _ = integrate.dblquad(lambda y, x: 1.0, 0, 1, 0, lambda x: b.HALFPLANE_OFFSET + b.HALFPLANE_SLOPE * x)
+        assert val2 == pytest.approx(val, abs=1e-12)
+    else:
+        cx, cy, r = *b.DISK_CENTER, b.DISK_RADIUS
+        val, abserr = integrate.dblquad(lambda y, x: 1.0, cx - r, cx + r,
+                                        lambda x: cy - math.sqrt(max(r * r - (x - cx) ** 2, 0)),
+                                        lambda x: cy + math.sqrt(max(r * r - (x - cx) ** 2, 0)))
+    assert f.integral == pytest.approx(val, abs=max(1e-10, 10 * abserr))
+
+
+def test_indicator_functions_agree_with_their_regions():
+    # the function evaluated on a fine midpoint grid gives the declared area to O(1/m)
+    m = 2000
+    g = (np.arange(m) + 0.5) / m
+    X = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    for name in INFINITE:
+        f = get_integrand(name)
+        assert f.func(X).mean() == pytest.approx(f.integral, abs=2e-3)  # edge cells: ~perimeter/m
+
+
+@pytest.mark.parametrize("name", ["product-4d", "genz-oscillatory-4d"])
+def test_4d_integrals_match_gauss_legendre(name):
+    f = get_integrand(name)
+    X, W = _gauss_legendre(4, 16)  # 16-point rule: exact to ~1e-13 for these entire functions
+    assert f.integral == pytest.approx(float(f.func(X) @ W), rel=1e-11)
+
+
+# --------------------------------------------------------------------------- variation
+def grid_variation(func, d, m):
+    """sum over faces u of sum |alternating difference| of f(x_u, 1) on an m^|u| grid."""
+    g = np.linspace(0.0, 1.0, m + 1)
+    total = 0.0
+    for r in range(1, d + 1):
+        for u in itertools.combinations(range(d), r):
+            mesh = np.meshgrid(*[g] * r, indexing="ij")
+            X = np.ones((mesh[0].size, d))
+            for j, k in enumerate(u):
+                X[:, k] = mesh[j].ravel()
+            F = func(X).reshape((m + 1,) * r)
+            for ax in range(r):
+                F = np.diff(F, axis=ax)
+            total += float(np.abs(F).sum())
+    return total
+
+
+@pytest.mark.parametrize("name,m", [("gaussian-2d", 400), ("product-4d", 40), ("genz-oscillatory-4d", 40)])
+def test_variation_matches_grid_definition(name, m):
+    f = get_integrand(name)
+    coarse = grid_variation(f.func, f.dims, m // 2)
+    fine = grid_variation(f.func, f.dims, m)
+    # grid sums are lower bounds that increase to V_HK; the gap comes from the cells where
+    # a mixed derivative changes sign, O(1/m): within 1 % at these grids
+    assert coarse <= fine + 1e-9 <= f.variation_hk + 1e-9
+    assert fine == pytest.approx(f.variation_hk, rel=1e-2)
+
+
+@pytest.mark.parametrize("name", INFINITE)
+def test_indicator_variation_grows_without_bound(name):
+    f = get_integrand(name)
+    assert math.isinf(f.variation_hk)
+    v = [grid_variation(f.func, 2, m) for m in (32, 64, 128)]
+    # a non-axis-parallel edge crosses ~m cells, each adding 1: linear growth in m
+    assert v[1] > 1.8 * v[0] and v[2] > 1.8 * v[1]
+
+
+def test_product_rule_in_closed_form():
+    from harness.integrands import builtin as b
+
+    # V_HK of prod (1 + a sin(pi x)) = prod (1 + 2a) - 1
+    assert get_integrand("product-4d").variation_hk == pytest.approx(
+        math.prod(1 + 2 * a for a in b.PRODUCT_A) - 1, rel=1e-15)
+
+
+# --------------------------------------------------------------------------- discrepancy
+def test_fast_exact_discrepancy_equals_samplers_analysis(rng):
+    from samplers.analysis import star_discrepancy
+
+    pix = np.zeros(256, np.uint32)
+    idx = np.arange(256, dtype=np.uint32)
+    sets = [rng.random((n, 2)) for n in (1, 2, 7, 64, 300)]
+    sets += [np.floor(rng.random((50, 2)) * 8) / 8]  # ties on both axes
+    for name in ("halton_fixed", "sobol", "stratified"):
+        sets.append(samplers.create(name, seed=3, spp=256).sample_dims(pix, idx, (0, 1)))
+    for x in sets:
+        assert star_discrepancy_2d(x) == pytest.approx(star_discrepancy(x), abs=1e-15)
+
+
+def test_discrepancy_bounds_bracket_the_exact_value(rng):
+    for n in (16, 200, 1000):
+        x = rng.random((n, 2))
+        lo, hi, m = star_discrepancy_bounds(x, m=64)
+        exact = star_discrepancy_2d(x)
+        assert lo <= exact <= hi <= lo + cover_gap(2, m) + 1e-12
+
+
+def test_exact_discrepancy_refuses_high_dimension():
+    with pytest.raises(ValueError, match="1 or 2 dimensions"):
+        star_discrepancy_2d(np.full((4, 3), 0.5))
+
+
+# --------------------------------------------------------------------------- renderer
+def test_render_is_the_per_pixel_sampler_mean():
+    f = get_integrand("gaussian-2d")
+    img = AnalyticRenderer().render(_scene("gaussian-2d", 3, 2), "sobol", {}, 16, 5)
+    s = samplers.create("sobol", seed=5, spp=16)
+    for p in range(6):
+        u = s.sample_dims(np.full(16, p, np.uint32), np.arange(16, dtype=np.uint32), (0, 1))
+        want = f.func(u.astype(np.float64)).mean()
+        assert img.pixels.reshape(-1, 3)[p, 0] == np.float32(want)
+    assert (img.pixels[..., 0] == img.pixels[..., 2]).all()
+    kh = img.metadata["kh"]
+    assert kh["abs_error"] == pytest.approx(abs(float(img.pixels[0, 0, 0]) - f.integral), abs=1e-7)
+
+
+def test_exact_reference_has_zero_variance():
+    from harness.metrics import Reference
+
+    f = get_integrand("disk-2d")
+    r = AnalyticRenderer()
+    imgs = [r.render(_scene("disk-2d", 4), r.reference_sampler, {}, 8, s) for s in range(3)]
+    ref = Reference.from_batches(imgs, spp=8)
+    assert (ref.var_of_mean == 0).all() and (ref.mean == np.float32(f.integral)).all()
+
+
+def test_renderer_rejects_unknown_method():
+    from harness import RendererError
+
+    with pytest.raises(RendererError, match="star_discrepancy"):
+        AnalyticRenderer(star_discrepancy="nope")
+
+
+# --------------------------------------------------------------------------- Koksma–Hlawka
+DETERMINISTIC_LEVELS = [1, 2, 3, 4, 7, 8, 16, 31, 64, 100, 128, 256, 512, 1000, 1024, 2048, 4096]
+
+
+@pytest.mark.filterwarnings("ignore:.*not a power of two")
+@pytest.mark.parametrize("name", FINITE)
+def test_koksma_hlawka_holds_for_every_deterministic_point_set(name):
+    """|error| <= V_HK D* for the unrandomized Halton points at every level, and for every
+    shared sampler's seed-0 point set (a fixed seed makes any sampler a deterministic rule)."""
+    f = get_integrand(name)
+    r = AnalyticRenderer()
+    levels = DETERMINISTIC_LEVELS if f.dims == 2 else DETERMINISTIC_LEVELS[::2]
+    checked = 0
+    for sampler in samplers.names():
+        for n in (levels if sampler == "halton_fixed" else levels[::3]):
+            params = {"width": 1, "height": 1} if sampler == "zsobol" else {}
+            kh = r.render(_scene(f), sampler, params, n, 0).metadata["kh"]
+            bound = f.variation_hk * kh["star_discrepancy"]
+            assert kh["abs_error"] <= bound, (sampler, n, kh)
+            assert ("exact" if f.dims == 2 else "upper bound") in kh["discrepancy_method"]
+            checked += 1
+    assert checked == len(levels) + (len(samplers.names()) - 1) * len(levels[::3])
+
+
+def test_halton_discrepancy_obeys_niederreiter_bound():
+    """D*_N of the 2D Halton points < d/N + prod_i ((b_i-1)/(2 ln b_i) ln N + (b_i+1)/2) / N
+    (Niederreiter 1992, Theorem 3.6), at every level; so on a finite-variation integrand the
+    error of unrandomized Halton is O((log N)^2 / N)."""
+    s = samplers.create("halton_fixed", seed=0, spp=4096)
+    for n in DETERMINISTIC_LEVELS:
+        u = s.sample_dims(np.zeros(n, np.uint32), np.arange(n, dtype=np.uint32), (0, 1))
+        bound = 2 / n + math.prod((b - 1) / (2 * math.log(b)) * math.log(n) + (b + 1) / 2 for b in (2, 3)) / n
+        assert star_discrepancy_2d(u) < bound
+
+
+def test_kh_row_marks_infinite_variation_not_applicable():
+    from harness.integrands.koksma_hlawka import kh_row
+
+    base = {"scene": "disk-2d", "renderer": "analytic", "label": "sobol", "sampler": "sobol", "spp": 4, "seed": 0}
+    kh = {"star_discrepancy": 0.3, "abs_error": 0.1, "n": 4, "pixel": 0, "discrepancy_method": "exact"}
+    r = kh_row(base, {"kh": kh, "integrand": {"variation_hk": "inf", "kind": "discontinuous"}})
+    assert math.isinf(r["bound"]) and r["holds"] is None
+    r = kh_row(base, {"kh": kh, "integrand": {"variation_hk": "unknown"}})
+    assert math.isnan(r["bound"]) and r["holds"] is None
+    r = kh_row(base, {"kh": kh, "integrand": {"variation_hk": 0.2}})
+    assert r["bound"] == pytest.approx(0.06) and r["holds"] is False  # a violation is reported
+
+
+# --------------------------------------------------------------------------- published rates
+def _mse_slope(name, sampler, levels, seeds=4, w=16):
+    f = get_integrand(name)
+    r = AnalyticRenderer()
+    mse = []
+    for n in levels:
+        errs = [((r.render(_scene(f, w), sampler, {}, n, s).pixels[..., 0].astype(np.float64)
+                  - f.integral) ** 2).mean() for s in range(seeds)]
+        mse.append(np.mean(errs))
+    return float(np.polyfit(np.log(levels), np.log(mse), 1)[0])
+
+
+LEVELS = [16, 32, 64, 128, 256, 512, 1024]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,sampler,lo,hi", [
+    # MSE slopes; tolerances: the spread of the fitted slope over 4 seeds x 256 pixels at
+    # these levels is ~0.05 (MC) to ~0.1 (scrambled nets, heavier-tailed squared errors)
+    ("gaussian-2d", "random", -1.1, -0.9),          # Monte Carlo: N^-1
+    ("gaussian-2d", "stratified", -2.2, -1.8),      # jittered, smooth, 2D: N^-2 (Mitchell 1996)
+    ("disk-2d", "stratified", -1.65, -1.35),        # jittered with an edge: N^-1.5 (Mitchell 1996)
+    ("halfplane-2d", "stratified", -1.65, -1.35),
+    ("gaussian-2d", "sobol", -3.3, -2.5),           # Owen-scrambled (0,m,2)-nets: N^-3 log N (Owen 1997)
+    ("product-4d", "sobol", -3.3, -2.3),            # 4D: N^-3 log^3 N, flatter at these N
+])
+def test_published_rates(name, sampler, lo, hi):
+    assert lo <= _mse_slope(name, sampler, LEVELS) <= hi
+
+
+# --------------------------------------------------------------------------- declarations
+def test_expression_grammar():
+    e = compile_expr("exp(-(x0**2 + x[1]**2)) * (x0 < 0.5) + (0.2 < x1 <= 0.4 and not x0 > 0.9)", 2)
+    x = np.array([[0.1, 0.3], [0.7, 0.3], [0.95, 0.1]])
+    want = np.exp(-(x[:, 0] ** 2 + x[:, 1] ** 2)) * (x[:, 0] < 0.5) + ((0.2 < x[:, 1]) & (x[:, 1] <= 0.4)
+                                                                      & ~(x[:, 0] > 0.9))
+    assert np.allclose(e(x), want)
+    assert e(np.zeros((3, 2))).shape == (3,)
+    assert compile_expr("2", 1)(np.zeros((4, 1))).tolist() == [2.0] * 4
+
+
+@pytest.mark.parametrize("text,msg", [
+    ("__import__('os').system('true')", "unknown function"),
+    ("x0.real", "Attribute"),
+    ("(lambda: 1)()", "unknown function"),
+    ("x2", "past the integrand's dims"),
+    ("y", "unknown name"),
+    ("x0 == 1", "comparison"),
+    ("[x0]", "List"),
+    ("'a'", "only numbers"),
+    ("exp(x0, x1)", "takes 1"),
+    ("x0 +", "syntax error"),
+    ("+".join(["x0"] * 500), "parts"),
+])
+def test_expression_rejects_everything_else(text, msg):
+    with pytest.raises(ExprError, match=msg):
+        compile_expr(text, 2)
+
+
+def test_overflow_is_a_value_not_an_exception():
+    v = compile_expr("10.0 ** 1000 * x0", 1)(np.array([[0.5]]))
+    assert np.isinf(v).all()
+
+
+def test_declaration_needs_an_integral():
+    with pytest.raises(IntegrandError, match="integral"):
+        parse_declaration({"name": "f", "dims": 2, "expr": "x0"})
+
+
+def test_declaration_file_and_entry_point(tmp_path):
+    (tmp_path / "mymod.py").write_text("def f(x):\n    return x[:, 0] * x[:, 1]\n")
+    (tmp_path / "f.yaml").write_text("name: xy\ndims: 2\nentry_point: 'mymod:f'\nintegral: 0.25\n"
+                                     "variation_hk: 3\nkind: smooth\n")
+    f = load_integrand_file(tmp_path / "f.yaml")
+    assert f.func(np.array([[0.5, 0.5]]))[0] == 0.25 and f.variation_hk == 3
+    # V_HK of x*y anchored at 1: V(x)V(y) + V(x)|1| + |1|V(y) = 3 (the product rule)
+    assert grid_variation(f.func, 2, 8) == pytest.approx(3.0)
+    (tmp_path / "g.yaml").write_text("name: xy\ndims: 2\nexpr: 'x0'\nintegrl: 0.5\n")
+    with pytest.raises(IntegrandError, match="did you mean 'integral'"):
+        load_integrand_file(tmp_path / "g.yaml")
+
+
+# --------------------------------------------------------------------------- config errors
+def _cfg(tmp_path, body):
+    from harness.config import parse_config_text
+
+    text = ("experiment: t\nresolution: 4\nrenderers: [analytic]\nsamplers: [random]\n"
+            "spp: [4, 8]\nseeds: 2\n" + body)
+    return parse_config_text(text, file=str(tmp_path / "c.yaml"))
+
+
+def test_config_accepts_builtin_file_and_inline_integrands(tmp_path):
+    (tmp_path / "f.yaml").write_text("name: bump\ndims: 2\nexpr: 'x0 * x1'\nintegral: 0.25\n")
+    cfg = _cfg(tmp_path, "scenes:\n  - gaussian-2d\n  - {integrand: f.yaml}\n"
+               "  - integrand: {name: lin, dims: 1, expr: 'x0', integral: 0.5, variation_hk: 1}\n")
+    assert [s.key for s in cfg.scenes] == ["gaussian-2d", "f", "lin"]
+
+
+@pytest.mark.parametrize("body,msg", [
+    ("scenes: [{integrand: gaussian-3d}]", "unknown integrand 'gaussian-3d' (did you mean 'gaussian-2d'?)"),
+    ("scenes: [{integrand: {name: f, dims: 2, expr: x0}}]", "integral: required key is missing"),
+    ("scenes: [{integrand: gaussian-2d, max_depth: 3}]", "take no max_depth"),
+    ("scenes: [cornell-box]", "no scene names one"),
+    ("scenes: [product-4d]\nrenderers: [{name: analytic, options: {star_discrepancy: exact}}]",
+     "'exact' is computed in 1 or 2 dimensions only"),
+])
+def test_config_errors(tmp_path, body, msg):
+    from harness.config import parse_config_text
+
+    text = "experiment: t\nresolution: 4\nsamplers: [random]\nspp: [4, 8]\nseeds: 2\n" + body
+    if "renderers" not in body:
+        text += "\nrenderers: [analytic]\n"
+    with pytest.raises(ConfigError, match=re.escape(msg)) as exc:
+        parse_config_text(text, file=str(tmp_path / "c.yaml"))
+    assert "\n" not in str(exc.value)
+
+
+def test_integrand_without_analytic_renderer(tmp_path):
+    from harness.config import parse_config_text
+
+    with pytest.raises(ConfigError, match="needs the analytic renderer"):
+        parse_config_text("experiment: t\nscenes: [gaussian-2d]\nrenderers: [embree]\nsamplers: [random]\n"
+                          "spp: [4]\n", file="c.yaml")
+
+
+def test_dimension_over_a_table_that_cannot_pad(tmp_path, monkeypatch):
+    cls = samplers.get_class("lattice")
+    monkeypatch.setattr(cls, "pads", False, raising=False)
+    from harness.config import parse_config_text
+
+    text = ("experiment: t\nresolution: 4\nrenderers: [analytic]\nsamplers: [lattice]\nspp: [4]\n"
+            f"scenes:\n  - integrand: {{name: big, dims: {cls.max_dims + 1}, expr: 'x0', integral: 0.5}}\n")
+    with pytest.raises(ConfigError, match="cannot pad"):
+        parse_config_text(text, file="c.yaml")
+    monkeypatch.setattr(cls, "pads", True, raising=False)
+    with pytest.warns(UserWarning, match="padded with independent values"):
+        parse_config_text(text, file="c.yaml")
+
+
+def test_cli_error_is_one_line_exit_2(tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("experiment: t\nresolution: 4\nrenderers: [analytic]\nsamplers: [random]\nspp: [4]\n"
+                   "scenes: [{integrand: nope}]\n")
+    r = subprocess.run([sys.executable, "-m", "harness.cli", "run", str(cfg), "--dry-run"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "unknown integrand 'nope'" in lines[0] and "c.yaml:6" in lines[0]
