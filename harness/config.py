@@ -20,6 +20,7 @@ import difflib
 import hashlib
 import json
 import math
+import os
 import re
 import typing
 from pathlib import Path
@@ -30,6 +31,7 @@ from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_valid
                       model_validator)
 
 from harness import ConfigError
+from harness.safeyaml import CONFIG_LIMITS, compose_bounded, construct, read_text_bounded
 
 SCHEMA_VERSION = 1
 NATIVE_PREFIX = "mitsuba:"
@@ -501,7 +503,9 @@ def parse_config_text(text: str, file: str = "<config>", check_names: bool = Tru
         One line with ``file:line``, the key path, what is wrong and what is allowed.
     """
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        # bounded: size, nesting, node count and alias expansion are checked on the
+        # event stream before anything is composed (harness.safeyaml)
+        node = compose_bounded(text, file, CONFIG_LIMITS, ConfigError)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = f":{mark.line + 1}" if mark else ""
@@ -520,7 +524,7 @@ def parse_config_text(text: str, file: str = "<config>", check_names: bool = Tru
         raise ConfigError(f"duplicate key {d.key!r} (first at line {d.first})",
                           file=f"{file}:{d.line}", key=dotted(d.path + (d.key,))) from None
     try:
-        data = yaml.safe_load(text)
+        data = construct(node)
     except yaml.YAMLError as exc:  # constructor errors (e.g. bad timestamps)
         mark = getattr(exc, "problem_mark", None)
         line = f":{mark.line + 1}" if mark else ""
@@ -557,18 +561,15 @@ def _reject_non_json(data, path, file, lines):
 
 
 def load_config(path, check_names: bool = True, check_files: bool = True) -> ExperimentConfig:
-    """Load and validate an experiment YAML file (see :func:`parse_config_text`)."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("config file not found", file=str(path)) from None
-    except IsADirectoryError:
-        raise ConfigError("config path is a folder, not a YAML file", file=str(path)) from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"config is not UTF-8 text ({exc.reason})", file=str(path)) from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read config: {exc.strerror}", file=str(path)) from None
+    """Load and validate an experiment YAML file (see :func:`parse_config_text`).
+
+    Only a regular file of at most 1 MiB is read, and its YAML is checked against
+    :data:`harness.safeyaml.CONFIG_LIMITS` (nesting, nodes, alias expansion) before it
+    is composed; each refusal is one ConfigError line with ``file:line`` and the limit.
+    """
+    # stat first, then at most CONFIG_LIMITS.max_bytes: a device, FIFO, symlink loop or
+    # an oversized file is refused without reading it
+    text = read_text_bounded(path, CONFIG_LIMITS, ConfigError)
     return parse_config_text(text, file=str(path), check_names=check_names, check_files=check_files)
 
 
@@ -592,7 +593,7 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
                       ", ".join(builtin) + ", or a scene .yaml file")
         if sc.file is not None and check_files:
             p = Path(cfg.scene_path(sc))
-            if not p.is_file():
+            if not os.path.lexists(p):  # a device or symlink loop: the scene loader names it
                 raise err(f"scene file {str(p)!r} not found",
                           ("scenes", i, "file") if ("scenes", i, "file") in lines else ("scenes", i))
         if sc.key in seen:

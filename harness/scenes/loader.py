@@ -37,12 +37,16 @@ keeps the transformed normal (the winding is flipped), and ``flip_normals`` flip
 from __future__ import annotations
 
 import numbers
+import os
 from pathlib import Path
 
 import numpy as np
 import yaml
 
 from harness import SceneError
+from harness.safeyaml import SCENE_LIMITS, load_bounded
+
+from . import limits
 
 from .spec import Camera, Checkerboard, Diffuse, Integrator, Scene, Shape
 
@@ -198,14 +202,16 @@ def cube_mesh():
 def _load_mesh_file(ctx: _Ctx, path: Path, key: str):
     import trimesh
 
-    if not path.is_file():
-        raise ctx.error(key, f"mesh file not found: {path}")
+    # a device, FIFO, symlink loop or oversized file is refused before trimesh reads it
+    limits.check_mesh_file(path, key=key, file=ctx.file)
     if path.suffix.lower() not in (".obj", ".ply"):
         raise ctx.error(key, f"unsupported mesh format {path.suffix!r}", allowed=".obj, .ply")
     try:
         mesh = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types on malformed files
         raise ctx.error(key, f"cannot read mesh {path}: {exc}") from None
+    if len(mesh.faces):
+        limits.check_mesh_arrays(mesh.vertices, mesh.faces, path, key=key, file=ctx.file)
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int32)
     if len(f) == 0:
@@ -246,7 +252,8 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
             raise ctx.error(f"{key}.file", "missing required key for type mesh")
         if not isinstance(s["file"], str):
             raise ctx.error(f"{key}.file", f"expected a file path, got {s['file']!r}")
-        v, f, uv = _load_mesh_file(ctx, (base_dir / s["file"]).resolve(), f"{key}.file")
+        # abspath, not resolve(): a symlink loop is the file check's one-line error
+        v, f, uv = _load_mesh_file(ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file")
     else:
         raise ctx.error(f"{key}.type", f"unknown shape type {typ!r}", allowed=", ".join(SHAPE_TYPES))
     if typ != "mesh" and "file" in s:
@@ -388,14 +395,10 @@ def load_scene(name_or_path, resolution=None, max_depth=None, rr_depth=None) -> 
     else:
         path = Path(text)
         source = text
-        if not path.is_file():
+        if not os.path.lexists(path):  # a device or a symlink loop: load_bounded names it
             raise SceneError(f"no such scene file or built-in scene {text!r}",
                              allowed="a .yaml path or one of " + ", ".join(builtin_names()))
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{source}:{mark.line + 1}" if mark else source
-        raise SceneError(f"invalid YAML: {getattr(exc, 'problem', exc)}", file=where) from None
+    # size, nesting, node and alias limits before anything is built (harness.safeyaml)
+    data, _ = load_bounded(path, SCENE_LIMITS, SceneError, source=source)
     return parse_scene(data, source, path.parent, resolution=resolution,
                        max_depth=max_depth, rr_depth=rr_depth)

@@ -1,0 +1,363 @@
+"""Bounded loading: YAML limits, scene-file checks (meshes, textures, XML), scene fuzzing.
+
+Every refusal here must be one :class:`harness.UserError` line naming the file and the
+limit, and must come from counting, never from building the oversized object first
+(tests patch the composer to prove it was not reached).  ``pytest-timeout`` guards
+against hangs; no test asserts a wall-clock time.
+"""
+from __future__ import annotations
+
+import os
+import re
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from harness import ConfigError, SceneError, UserError
+from harness.cli import main
+from harness.config import load_config, parse_config_text
+from harness.safeyaml import CONFIG_LIMITS, SCENE_LIMITS, check_events
+from harness.scenes import limits
+from harness.scenes.loader import BUILTIN_DIR, load_scene, parse_scene
+
+ROOT = Path(__file__).resolve().parent.parent
+
+BOMB = "".join([f"{c}: &{c} [" + ",".join([f"*{p}" if p else '"lol"'] * 9) + "]\n"
+                for p, c in zip([None, *"abcdefgh"], "abcdefghi")]) + "experiment: bomb\n"
+
+
+@pytest.fixture
+def no_compose(monkeypatch):
+    """Fail the test if PyYAML's composer or constructor is reached."""
+    def boom(*a, **k):
+        raise AssertionError("the document was composed before its limits were checked")
+
+    monkeypatch.setattr(yaml.SafeLoader, "get_single_node", boom)
+    monkeypatch.setattr(yaml.SafeLoader, "construct_document", boom)
+
+
+def _refused(text, match, no_compose_fixture=None):
+    with pytest.raises(ConfigError) as e:
+        parse_config_text(text, "t.yaml")
+    msg = str(e.value)
+    assert "\n" not in msg
+    assert re.match(r"t\.yaml(:\d+)?: ", msg), msg
+    assert match in msg, msg
+    return msg
+
+
+# -- YAML limits ---------------------------------------------------------------------
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize("text, match, line", [
+    # 9 anchors x 9 aliases: 9**9 = 387 million strings if expanded (the issue's 342-byte bomb)
+    (BOMB, "aliases expand to more than 2000 YAML nodes", 4),
+    # the issue's 50,000 levels, flow style; libyaml stops at its own 1000-level cap
+    ("experiment: x\nscenes: " + "[" * 50_000 + "]" * 50_000, "nesting deeper than 64 levels", 2),
+    ("experiment: x\nscenes: " + "{a: " * 50_000 + "1" + "}" * 50_000, "nesting deeper than 64", 2),
+    # block style: '- - - ...' on one line, and one level of indentation per line
+    ("experiment: x\nscenes:\n" + "- " * 50_000 + "1\n", "nesting deeper than 64", 3),
+    ("experiment: x\n" + "".join(" " * i + f"k{i}:\n" for i in range(200)), "nesting deeper than 64", 66),
+    ("experiment: x\nspp: [" + ",".join(["1"] * 30_000) + "]\n", "more than 20000 YAML nodes", 2),
+], ids=["alias-bomb", "flow-seq-50000", "flow-map-50000", "block-seq-50000", "indent-200", "nodes-30000"])
+def test_yaml_limits_refuse_before_composing(text, match, line, no_compose):
+    msg = _refused(text, match)
+    assert msg.startswith(f"t.yaml:{line}: "), msg
+
+
+def test_alias_budget_counts_expansion_not_aliases():
+    """Small aliases are fine; the budget is the number of nodes aliases would add."""
+    ok = "base: &b {x: 1}\n" + "".join(f"k{i}: *b\n" for i in range(300))  # 300 x 3 nodes
+    check_events(ok, "ok.yaml", CONFIG_LIMITS, ConfigError)
+    big = "base: &b [" + ",".join(["1"] * 100) + "]\n" + "".join(f"k{i}: *b\n" for i in range(20))
+    with pytest.raises(ConfigError, match="aliases expand to more than 2000"):
+        check_events(big, "big.yaml", CONFIG_LIMITS, ConfigError)   # 20 x 101 = 2020 nodes
+
+
+def _stats(text):
+    depth = maxdepth = nodes = 0
+    for ev in yaml.parse(text, Loader=yaml.SafeLoader):
+        if isinstance(ev, (yaml.ScalarEvent, yaml.AliasEvent, yaml.CollectionStartEvent)):
+            nodes += 1
+        if isinstance(ev, yaml.CollectionStartEvent):
+            depth += 1
+            maxdepth = max(maxdepth, depth)
+        elif isinstance(ev, yaml.CollectionEndEvent):
+            depth -= 1
+    return maxdepth, nodes
+
+
+def test_limits_leave_room_for_real_files():
+    """The shipped configs and scenes nest under 1/8 of the depth limit and use under a
+    tenth of the node and size limits (the margin the limits were chosen with)."""
+    for p in sorted((ROOT / "configs").glob("*.yaml")):
+        d, n = _stats(p.read_text())
+        assert d * 8 <= CONFIG_LIMITS.max_depth and n * 10 <= CONFIG_LIMITS.max_nodes, (p, d, n)
+        assert p.stat().st_size * 10 <= CONFIG_LIMITS.max_bytes
+    for p in sorted(BUILTIN_DIR.glob("*.yaml")):
+        d, n = _stats(p.read_text())
+        assert d * 8 <= SCENE_LIMITS.max_depth and n * 10 <= SCENE_LIMITS.max_nodes, (p, d, n)
+
+
+def _run_refuses(tmp_path, capsys, cfg_path, match):
+    out = tmp_path / "run"
+    rc = main(["run", str(cfg_path), "--out", str(out), "--no-report"])
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1 and "Traceback" not in err, err
+    assert match in lines[0], lines[0]
+    assert str(cfg_path) in lines[0]
+    assert not out.exists()                                  # no run folder created
+    return lines[0]
+
+
+@pytest.mark.timeout(30)
+def test_oversized_config_is_not_read(tmp_path, capsys, monkeypatch):
+    """A 40 MB config (the issue's case) is refused from its size alone."""
+    p = tmp_path / "big.yaml"
+    with open(p, "wb") as f:
+        f.write(b"experiment: big\ndescription: ")
+        f.truncate(40_000_000)                               # sparse: nothing to write
+    opened = []
+    real_open = open
+    monkeypatch.setattr("builtins.open", lambda f, *a, **k: (opened.append(str(f)), real_open(f, *a, **k))[1])
+    line = _run_refuses(tmp_path, capsys, p, "config file is 40,000,000 bytes, over the limit of 1 MiB")
+    assert str(p) not in opened, line
+
+
+def test_config_just_over_limit_after_stat(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("experiment: x\ndescription: " + "a" * CONFIG_LIMITS.max_bytes + "\n")
+    with pytest.raises(ConfigError, match="over the limit of 1 MiB"):
+        load_config(p)
+
+
+@pytest.mark.timeout(30)
+def test_special_config_paths(tmp_path, capsys):
+    loop = tmp_path / "loop.yaml"
+    loop.symlink_to(tmp_path / "loop.yaml")
+    _run_refuses(tmp_path, capsys, loop, "Too many levels of symbolic links")
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)                                          # open() would block forever
+    _run_refuses(tmp_path, capsys, fifo, "not a regular file")
+    _run_refuses(tmp_path, capsys, Path("/dev/zero"), "not a regular file")
+
+
+# -- scene YAML and mesh files -------------------------------------------------------
+SCENE = """name: t
+camera: {origin: [0, 1, 4], target: [0, 0, 0], up: [0, 1, 0], fov: 40, resolution: 8}
+shapes:
+  - type: mesh
+    file: MESH
+    material: {type: diffuse, albedo: 0.5}
+  - type: rectangle
+    material: {type: diffuse, albedo: 0.5}
+    emitter: {radiance: 1}
+"""
+
+
+def _scene_with_mesh(tmp_path, mesh) -> Path:
+    p = tmp_path / "scene.yaml"
+    p.write_text(SCENE.replace("MESH", str(mesh)))
+    return p
+
+
+def _scene_error(path, match):
+    with pytest.raises(SceneError) as e:
+        load_scene(str(path))
+    msg = str(e.value)
+    assert "\n" not in msg and match in msg, msg
+    return msg
+
+
+@pytest.mark.timeout(30)
+def test_scene_yaml_limits(tmp_path, no_compose):
+    p = tmp_path / "bomb.yaml"
+    p.write_text(BOMB.replace("experiment", "name"))
+    assert _scene_error(p, "aliases expand to more than 20000").startswith(f"{p}:")
+    p.write_text("shapes: " + "[" * 50_000)
+    _scene_error(p, "nesting deeper than 64")
+    big = tmp_path / "big.yaml"
+    with open(big, "wb") as f:
+        f.truncate(SCENE_LIMITS.max_bytes + 1)
+    _scene_error(big, "over the limit of 16 MiB")
+
+
+@pytest.mark.timeout(30)
+def test_special_mesh_paths(tmp_path):
+    loop = tmp_path / "loop.obj"
+    loop.symlink_to(tmp_path / "loop.obj")
+    msg = _scene_error(_scene_with_mesh(tmp_path, loop), "Too many levels of symbolic links")
+    assert msg.startswith(f"{tmp_path / 'scene.yaml'}: shapes[0].file: mesh {loop}")
+    fifo = tmp_path / "fifo.obj"
+    os.mkfifo(fifo)
+    _scene_error(_scene_with_mesh(tmp_path, fifo), "not a regular file")
+    _scene_error(_scene_with_mesh(tmp_path, tmp_path), "mesh path is a folder")
+    loop_scene = tmp_path / "loop.yaml"
+    loop_scene.symlink_to(loop_scene)
+    _scene_error(loop_scene, "Too many levels of symbolic links")
+
+
+def test_obj_triangle_count_read_before_parsing(tmp_path, monkeypatch):
+    """An OBJ with more face lines than the limit is refused by counting lines."""
+    monkeypatch.setattr(limits, "MAX_TRIANGLES", 1000)
+    p = tmp_path / "m.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n" + "f 1 2 3\n" * 1001)
+    import trimesh
+
+    monkeypatch.setattr(trimesh, "load", lambda *a, **k: pytest.fail("trimesh reached"))
+    _scene_error(_scene_with_mesh(tmp_path, p), "declares 1,001 faces, over the limit of 1,000 triangles")
+    assert limits.count_triangles_upper_bound(p) == 1001
+
+
+def test_triangle_count_after_parsing(tmp_path, monkeypatch):
+    """Quads (4 face lines -> 8 triangles) pass the line count and fail the exact one."""
+    monkeypatch.setattr(limits, "MAX_TRIANGLES", 6)
+    p = tmp_path / "q.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n" + "f 1 2 3 4\n" * 4)
+    _scene_error(_scene_with_mesh(tmp_path, p), "has 8 triangles, over the limit of 6")
+
+
+def test_obj_nan_and_index_errors(tmp_path):
+    p = tmp_path / "n.obj"
+    p.write_text("v 0 0 0\nv inf 0 0\nv 0 1 0\nf 1 2 3\n")
+    _scene_error(_scene_with_mesh(tmp_path, p), "vertex 1 is not finite")
+    arr = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+    with pytest.raises(SceneError, match="face 1 has vertex index out of range"):
+        limits.check_mesh_arrays(arr, [[0, 1, 2], [0, -1, 2]], "m.ply")
+    limits.check_mesh_arrays(arr, [[0, 1, 2]], "m.ply")       # a good mesh passes
+
+
+def test_good_mesh_still_loads(tmp_path):
+    p = tmp_path / "ok.obj"
+    p.write_text("v -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1\nf 1 2 3 4\n")
+    scene = load_scene(str(_scene_with_mesh(tmp_path, p)))
+    assert len(scene.shapes[0].faces) == 2
+
+
+# -- textures ------------------------------------------------------------------------
+def _png(path, w=4, h=3):
+    from PIL import Image
+
+    Image.fromarray(np.arange(w * h * 3, dtype=np.uint8).reshape(h, w, 3)).save(path)
+    return path
+
+
+def _png_header_only(path, w, h):
+    """A PNG whose IHDR (with a valid CRC) declares w x h pixels and has no pixel data."""
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+                     + chunk(b"IEND", b""))
+    return path
+
+
+def test_texture_checks(tmp_path):
+    img = limits.load_texture(_png(tmp_path / "ok.png"))
+    assert img.size == (4, 3) and np.asarray(img)[2, 3].tolist() == [33, 34, 35]
+    big = _png(tmp_path / "big.png", 64, 64)
+    data = big.read_bytes()
+    trunc = tmp_path / "trunc.png"
+    trunc.write_bytes(data[: len(data) // 2])
+    with pytest.raises(SceneError, match="damaged or truncated") as e:
+        limits.load_texture(trunc, file="s.yaml", key="shapes[0].texture")
+    assert str(e.value).startswith("s.yaml: shapes[0].texture: texture ")
+    corpus = ROOT / "tests" / "bad_configs" / "scenes" / "textures" / "truncated.png"  # half a 32x32 noise PNG
+    with pytest.raises(SceneError, match="damaged or truncated"):
+        limits.load_texture(corpus)
+    with pytest.raises(SceneError, match="is 10000x10000 pixels, over the limit of 67,108,864"):
+        limits.load_texture(_png_header_only(tmp_path / "huge.png", 10000, 10000))
+    (tmp_path / "text.png").write_text("not an image")
+    with pytest.raises(SceneError, match="not an image"):
+        limits.load_texture(tmp_path / "text.png")
+    with pytest.raises(SceneError, match="not a regular file"):
+        limits.load_texture("/dev/zero")
+
+
+# -- XML -----------------------------------------------------------------------------
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize("xml, match", [
+    ('<?xml version="1.0"?><!DOCTYPE lolz [<!ENTITY lol "lol"><!ENTITY lol2 "&lol;&lol;&lol;">]>'
+     '<scene version="3.0.0">&lol2;</scene>', "not allowed"),
+    ('<?xml version="1.0"?><!DOCTYPE s [<!ENTITY x SYSTEM "file:///etc/passwd">]><scene>&x;</scene>',
+     "not allowed"),
+    ('<scene version="3.0.0">\n<shape type="obj">\n</scene>', "invalid XML"),
+], ids=["billion-laughs", "external-entity", "syntax"])
+def test_xml_refuses_entities(tmp_path, xml, match):
+    p = tmp_path / "s.xml"
+    p.write_text(xml)
+    with pytest.raises(SceneError, match=match) as e:
+        limits.parse_xml(p)
+    assert "\n" not in str(e.value) and "root:" not in str(e.value)
+
+
+def test_xml_good(tmp_path):
+    p = tmp_path / "s.xml"
+    p.write_text('<scene version="3.0.0"><shape type="rectangle"/></scene>')
+    assert limits.parse_xml(p)[0].get("type") == "rectangle"
+
+
+# -- fuzzing the scene loader (as tests/test_config.py fuzzes the config loader) -----
+_scalars = st.one_of(st.none(), st.booleans(), st.integers(-2**40, 2**40), st.floats(allow_nan=True),
+                     st.text(max_size=8))
+_values = st.recursive(_scalars, lambda c: st.one_of(st.lists(c, max_size=4),
+                                                      st.dictionaries(st.text(max_size=6), c, max_size=4)),
+                       max_leaves=10)
+_SCENE_KEYS = ["name", "camera", "shapes", "materials", "integrator", "bogus"]
+_SHAPE = st.fixed_dictionaries({"type": st.sampled_from(["rectangle", "cube", "mesh", "sphere"])},
+                               optional={"material": _values, "to_world": _values, "file": _values,
+                                         "emitter": _values, "flip_normals": _values})
+_CAMERA = st.fixed_dictionaries({}, optional={"origin": _values, "target": _values, "fov": _values,
+                                              "up": _values, "resolution": _values, "fov_axis": _values})
+
+
+def _ok_or_scene_error(fn):
+    try:
+        fn()
+    except SceneError as exc:
+        assert "\n" not in str(exc)
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.dictionaries(st.sampled_from(_SCENE_KEYS), _values, max_size=6), _CAMERA,
+       st.lists(_SHAPE, max_size=3))
+def test_fuzz_scene_structures(tmp_path_factory, data, camera, shapes):
+    """Any structure is a Scene or one SceneError line (never another exception)."""
+    base = tmp_path_factory.getbasetemp()
+    _ok_or_scene_error(lambda: parse_scene(data, "fuzz.yaml", base))
+    _ok_or_scene_error(lambda: parse_scene({"camera": camera, "shapes": shapes}, "fuzz.yaml", base))
+
+
+_GOOD_SCENE = (BUILTIN_DIR / "cornell-box.yaml").read_text()
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.integers(0, len(_GOOD_SCENE) - 1),
+       st.sampled_from(["", ":", "-", "{", "]", " ", "x", "\n  ", "'", "0", "&a", "*a", "!!binary"]))
+def test_fuzz_mutations_of_good_scene(tmp_path, pos, ins):
+    """One-character edits of a built-in scene file: a Scene or one SceneError line."""
+    p = tmp_path / "m.yaml"
+    p.write_text(_GOOD_SCENE[:pos] + ins + _GOOD_SCENE[pos + 1:])
+    _ok_or_scene_error(lambda: load_scene(str(p)))
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.binary(max_size=300))
+def test_fuzz_scene_bytes(tmp_path, data):
+    """Arbitrary bytes as a scene file, and as a mesh file: one UserError line at most."""
+    p = tmp_path / "b.yaml"
+    p.write_bytes(data)
+    _ok_or_scene_error(lambda: load_scene(str(p)))
+    for ext in (".obj", ".ply"):
+        m = tmp_path / f"m{ext}"
+        m.write_bytes(data)
+        try:
+            load_scene(str(_scene_with_mesh(tmp_path, m)))
+        except UserError as exc:
+            assert "\n" not in str(exc)
