@@ -166,7 +166,33 @@ def test_checkerboard_semantics():
     (lambda d: d["shapes"][0].pop("emitter"), "shapes", "no emitter"),
     (lambda d: d["shapes"][0].update(emitter={"radiance": 0}), "shapes", "no emitter"),
     (lambda d: d["shapes"][0].update(material="nope"), "shapes[0].material", "unknown material"),
-    (lambda d: d["shapes"][0].update(type="sphere"), "shapes[0].type", "unknown shape type"),
+    (lambda d: d["shapes"][0].update(type="torus"), "shapes[0].type", "unknown shape type"),
+    # issue 14's bad input: NaN / negative parameters, alpha <= 0, IOR <= 0, textures
+    (lambda d: d["shapes"][0].update(material={"type": "roughconductor", "alpha": 0}),
+     "shapes[0].material.alpha", "must be positive"),
+    (lambda d: d["shapes"][0].update(material={"type": "roughconductor", "alpha": -0.1}),
+     "shapes[0].material.alpha", "must be positive"),
+    (lambda d: d["shapes"][0].update(material={"type": "roughconductor", "alpha": float("nan")}),
+     "shapes[0].material.alpha", "finite"),
+    (lambda d: d["shapes"][0].update(material={"type": "conductor", "eta": [0.2, -1, 0.3]}),
+     "shapes[0].material.eta[1]", "non-negative"),
+    (lambda d: d["shapes"][0].update(material={"type": "dielectric", "int_ior": 0}),
+     "shapes[0].material.int_ior", "must be positive"),
+    (lambda d: d["shapes"][0].update(material={"type": "dielectric", "ext_ior": -1.0}),
+     "shapes[0].material.ext_ior", "must be positive"),
+    (lambda d: d["shapes"][0].update(material={"type": "bitmap", "file": "nope.png"}),
+     "shapes[0].material.file", "texture file not found"),
+    (lambda d: d["shapes"][0].update(material={"type": "bitmap", "file": "tex.bmp"}),
+     "shapes[0].material.file", "texture file not found"),
+    (lambda d: d.update(emitters=[{"type": "envmap", "file": "sky.exr"}]), "emitters[0].file",
+     "texture file not found"),
+    (lambda d: d.update(emitters=[{"type": "point", "position": [0, 1, 0], "intensity": -1}]),
+     "emitters[0].intensity[0]", "non-negative"),
+    (lambda d: d.update(emitters=[{"type": "spot"}]), "emitters[0].type", "unknown emitter type"),
+    (lambda d: d["camera"].update(type="thinlens"), "camera.aperture_radius", "missing"),
+    (lambda d: d["camera"].update(type="thinlens", aperture_radius=0.1, focus_distance=float("nan")),
+     "camera.focus_distance", "finite"),
+    (lambda d: d["camera"].update(aperture_radius=0.1), "camera.aperture_radius", "only a thinlens"),
     (lambda d: d["camera"].update(fov_axis="z"), "camera.fov_axis", "unknown fov axis"),
     (lambda d: d["camera"].update(fov=180), "camera.fov", "(0, 180)"),
     (lambda d: d["camera"].pop("origin"), "camera.origin", "missing"),
@@ -269,3 +295,29 @@ def test_checkerboard_matches_mitsuba(rng):
         si.uv = mi.Point2f(float(u), float(v))
         theirs.append(np.array(tex.eval(si)))
     np.testing.assert_allclose(ours.eval(uv), np.array(theirs), rtol=1e-6)
+
+
+def test_bad_textures(tmp_path, monkeypatch):
+    # unreadable, huge, out-of-range and negative textures: one line naming the file
+    from harness.scenes import loader
+    from harness.images import write_exr
+
+    (tmp_path / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\nnot really")
+    from PIL import Image as PILImage
+
+    PILImage.fromarray(np.zeros((4, 8, 3), np.uint8)).save(tmp_path / "ok.png")
+    write_exr(tmp_path / "bright.exr", np.full((2, 2, 3), 2.0, np.float32))
+    write_exr(tmp_path / "neg.exr", np.full((2, 2, 3), -1.0, np.float32))
+    cases = [("broken.png", "cannot read texture"), ("bright.exr", "values above 1"),
+             ("neg.exr", "negative values")]
+    for name, text in cases:
+        d = _copy(MINIMAL)
+        d["shapes"][0]["material"] = {"type": "bitmap", "file": name}
+        with pytest.raises(SceneError) as ei:
+            load_scene(_write(tmp_path, d))
+        assert "\n" not in str(ei.value) and name in str(ei.value) and text in str(ei.value)
+    monkeypatch.setattr(loader, "MAX_TEXELS", 31)
+    d = _copy(MINIMAL)
+    d["shapes"][0]["material"] = {"type": "bitmap", "file": "ok.png"}
+    with pytest.raises(SceneError, match="too large"):
+        load_scene(_write(tmp_path, d))

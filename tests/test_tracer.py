@@ -606,7 +606,8 @@ def test_kernel_camera_rays_and_accumulate_equal_numpy_reference():
     u = np.random.default_rng(2).random((n, 2), dtype=np.float32)
     ps, _ = allocate(n)
     ps.pixel[:] = pixel
-    K.init_paths(n, u, cam.width, camera_constants(cam), np.asarray(cam.origin, np.float32), ps)
+    K.init_paths(n, u, cam.width, camera_constants(cam), np.asarray(cam.origin, np.float32),
+                 np.float32([0, 0]), ps)
     O, D, beta, acc, prev_pdf = ps.O, ps.D, ps.beta, ps.acc, ps.prev_pdf
     assert np.array_equal(D, camera_rays(cam, pixel, u[:, 0], u[:, 1]).T)
     assert np.array_equal(O, np.broadcast_to(np.float32(cam.origin), O.shape))

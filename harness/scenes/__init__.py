@@ -7,7 +7,9 @@ See :mod:`harness.scenes.loader` for the YAML format and
 :mod:`harness.scenes.spec` for the records and the conventions both renderers share.
 """
 from .loader import builtin_names, load_scene, parse_scene
-from .spec import Camera, Checkerboard, Diffuse, Integrator, Scene, Shape
+from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
+                   EnvironmentMap, Integrator, PointLight, RoughConductor, Scene, Shape)
 
-__all__ = ["Camera", "Checkerboard", "Diffuse", "Integrator", "Scene", "Shape",
+__all__ = ["Bitmap", "Camera", "Checkerboard", "Conductor", "ConstantEnvironment", "Dielectric",
+           "Diffuse", "EnvironmentMap", "Integrator", "PointLight", "RoughConductor", "Scene", "Shape",
            "builtin_names", "load_scene", "parse_scene"]

@@ -48,12 +48,21 @@ from harness.safeyaml import SCENE_LIMITS, load_bounded
 
 from . import limits
 
-from .spec import Camera, Checkerboard, Diffuse, Integrator, Scene, Shape
+from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
+                   EnvironmentMap, Integrator, PointLight, RoughConductor, Scene, Shape)
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
-SHAPE_TYPES = ("rectangle", "cube", "mesh")
-MATERIAL_TYPES = ("diffuse", "checkerboard")
+SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "mesh")
+MATERIAL_TYPES = ("diffuse", "checkerboard", "bitmap", "conductor", "roughconductor", "dielectric")
+EMITTER_TYPES = ("point", "constant", "envmap")
+CAMERA_TYPES = ("perspective", "thinlens")
 FOV_AXES = ("x", "y", "smaller", "larger")
+#: largest texture / environment map accepted (texels): 8192 x 4096 RGB float32 is 400 MB
+MAX_TEXELS = 8192 * 4096
+#: tessellation of ``disk`` (segments) and ``sphere`` (latitude bands; twice as many
+#: longitude segments): see :func:`disk_mesh` and :func:`sphere_mesh` for the error
+DISK_SEGMENTS = 128
+SPHERE_BANDS = 48
 
 
 def builtin_names() -> list[str]:
@@ -199,6 +208,108 @@ def cube_mesh():
     return np.array(verts), np.array(faces, dtype=np.int32), np.array(uvs)
 
 
+def disk_mesh(segments: int = DISK_SEGMENTS):
+    """Mitsuba's ``disk`` (unit disk at z=0, normal +z) as a fan of ``segments`` triangles.
+
+    The vertices lie on the unit circle, so the polygon's area is
+    ``(segments / 2) sin(2 pi / segments)``: 0.04 % below pi at 128 segments (as
+    emitter, the disk's power is lower by that much).  uv is Mitsuba's polar
+    ``(r, phi / 2 pi)``, each triangle with its own center vertex (at its mid angle).
+    """
+    phi = 2 * np.pi * np.arange(segments + 1) / segments
+    rim = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=1)
+    mid = (phi[:-1] + phi[1:]) / 2
+    v = np.concatenate([rim, np.zeros((segments, 3))])
+    uv = np.concatenate([np.stack([np.ones_like(phi), phi / (2 * np.pi)], axis=1),
+                         np.stack([np.zeros_like(mid), mid / (2 * np.pi)], axis=1)])
+    i = np.arange(segments)
+    f = np.stack([segments + 1 + i, i, i + 1], axis=1).astype(np.int32)
+    return v, f, uv
+
+
+def sphere_mesh(bands: int = SPHERE_BANDS):
+    """Mitsuba's ``sphere`` (unit sphere at the origin, outward normals) as a uv sphere.
+
+    ``bands`` latitude bands x ``2 bands`` longitude segments, vertices on the sphere
+    (flat-shaded: the shading normal is each face's normal, unlike Mitsuba's analytic
+    sphere).  At 48 bands the surface area is 0.18 % below 4 pi, and the faceted
+    normals deviate by up to 3.75 degrees (half a band) from the sphere's.
+    uv = ``(phi / 2 pi, theta / pi)`` as Mitsuba's sphere.
+    """
+    th = np.pi * np.arange(bands + 1) / bands
+    ph = 2 * np.pi * np.arange(2 * bands + 1) / (2 * bands)
+    T, P = np.meshgrid(th, ph, indexing="ij")
+    v = np.stack([np.sin(T) * np.cos(P), np.sin(T) * np.sin(P), np.cos(T)], axis=-1).reshape(-1, 3)
+    uv = np.stack([P / (2 * np.pi), T / np.pi], axis=-1).reshape(-1, 2)
+    cols = 2 * bands + 1
+    faces = []
+    for a in range(bands):
+        for b in range(2 * bands):
+            p, q, r, s = a * cols + b, a * cols + b + 1, (a + 1) * cols + b, (a + 1) * cols + b + 1
+            if a > 0:
+                faces.append([p, r, q])           # counter-clockwise seen from outside
+            if a < bands - 1:
+                faces.append([q, r, s])
+    return v, np.asarray(faces, np.int32), uv
+
+
+def load_texture(ctx: "_Ctx", path: Path, key: str, *, raw: bool = False, exr_only: bool = False):
+    """Linear RGB (H, W, 3) float32 of a PNG (8-bit, sRGB-decoded unless ``raw``) or EXR file.
+
+    Refuses missing, unreadable and huge (> MAX_TEXELS) files with a SceneError naming them.
+    """
+    if not path.is_file():
+        raise ctx.error(key, f"texture file not found: {path}")
+    suffix = path.suffix.lower()
+    allowed = (".exr",) if exr_only else (".png", ".exr")
+    if suffix not in allowed:
+        raise ctx.error(key, f"unsupported texture format {path.suffix!r}", allowed=", ".join(allowed))
+    if suffix == ".png":
+        from PIL import Image as PILImage
+
+        try:
+            with PILImage.open(path) as im:
+                w, h = im.size
+                if w * h > MAX_TEXELS:
+                    raise ctx.error(key, f"texture {path} is too large ({w} x {h} texels)",
+                                    allowed=f"at most {MAX_TEXELS} texels")
+                if im.mode not in ("RGB", "RGBA", "L", "LA", "P"):
+                    raise ctx.error(key, f"texture {path} has unsupported mode {im.mode}",
+                                    allowed="8-bit RGB, RGBA, grey or palette PNG")
+                arr = np.asarray(im.convert("RGB"), np.float64) / 255.0
+        except SceneError:
+            raise
+        except Exception as exc:  # PIL raises many types on corrupt files
+            raise ctx.error(key, f"cannot read texture {path}: {exc}") from None
+        if not raw:
+            # the sRGB EOTF (IEC 61966-2-1), as Mitsuba decodes 8-bit sRGB bitmaps
+            arr = np.where(arr <= 0.04045, arr / 12.92, ((arr + 0.055) / 1.055) ** 2.4)
+        data = arr.astype(np.float32)
+    else:
+        import OpenEXR
+
+        try:
+            with OpenEXR.File(str(path), separate_channels=True) as f:
+                ch = f.channels()
+                names = set(ch)
+                if not {"R", "G", "B"} <= names:
+                    raise ctx.error(key, f"EXR {path} has no R, G, B channels (has {sorted(names)})")
+                first = np.asarray(ch["R"].pixels)
+                if first.size > MAX_TEXELS:
+                    raise ctx.error(key, f"texture {path} is too large ({first.shape[1]} x {first.shape[0]})",
+                                    allowed=f"at most {MAX_TEXELS} texels")
+                data = np.stack([np.asarray(ch[c].pixels, np.float32) for c in "RGB"], axis=-1)
+        except SceneError:
+            raise
+        except Exception as exc:
+            raise ctx.error(key, f"cannot read texture {path}: {exc}") from None
+    if data.ndim != 3 or data.shape[0] < 1 or data.shape[1] < 1:
+        raise ctx.error(key, f"texture {path} has no pixels")
+    if not np.isfinite(data).all() or (data < 0).any():
+        raise ctx.error(key, f"texture {path} has NaN, infinite or negative values")
+    return np.ascontiguousarray(data)
+
+
 def _load_mesh_file(ctx: _Ctx, path: Path, key: str):
     import trimesh
 
@@ -222,21 +333,55 @@ def _load_mesh_file(ctx: _Ctx, path: Path, key: str):
 
 
 # -- sections ----------------------------------------------------------------------
-def _parse_material(ctx: _Ctx, value, key: str):
-    m = ctx.mapping(value, key, required=("type",),
-                    optional=("albedo", "color0", "color1", "uv_scale"))
-    typ = m["type"]
+_MATERIAL_KEYS = {
+    "diffuse": ("albedo",), "checkerboard": ("color0", "color1", "uv_scale"),
+    "bitmap": ("file", "uv_scale", "raw"), "conductor": ("eta", "k"),
+    "roughconductor": ("alpha", "eta", "k"), "dielectric": ("int_ior", "ext_ior"),
+}
+
+
+def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
+    if not isinstance(value, dict):
+        raise ctx.error(key, f"expected a mapping, got {type(value).__name__}")
+    typ = value.get("type")
+    if typ not in _MATERIAL_KEYS:
+        if "type" not in value:
+            raise ctx.error(f"{key}.type", "missing required key")
+        raise ctx.error(f"{key}.type", f"unknown material type {typ!r}", allowed=", ".join(MATERIAL_TYPES))
+    m = ctx.mapping(value, key, required=("type",), optional=_MATERIAL_KEYS[typ])
     if typ == "diffuse":
-        ctx.mapping(value, key, required=("type",), optional=("albedo",))
         return Diffuse(ctx.vec(m.get("albedo", 0.5), f"{key}.albedo", 3, allow_scalar=True, hi=1.0))
     if typ == "checkerboard":
-        ctx.mapping(value, key, required=("type",), optional=("color0", "color1", "uv_scale"))
         # Mitsuba's defaults: color0 = 0.4, color1 = 0.2
         c0 = ctx.vec(m.get("color0", 0.4), f"{key}.color0", 3, allow_scalar=True, hi=1.0)
         c1 = ctx.vec(m.get("color1", 0.2), f"{key}.color1", 3, allow_scalar=True, hi=1.0)
         s = ctx.vec(m.get("uv_scale", 1.0), f"{key}.uv_scale", 2, allow_scalar=True)
         return Checkerboard(c0, c1, s)
-    raise ctx.error(f"{key}.type", f"unknown material type {typ!r}", allowed=", ".join(MATERIAL_TYPES))
+    if typ == "bitmap":
+        if "file" not in m:
+            raise ctx.error(f"{key}.file", "missing required key for type bitmap")
+        if not isinstance(m["file"], str):
+            raise ctx.error(f"{key}.file", f"expected a file path, got {m['file']!r}")
+        raw = m.get("raw", False)
+        if not isinstance(raw, bool):
+            raise ctx.error(f"{key}.raw", f"expected true or false, got {raw!r}")
+        path = ((base_dir or Path(".")) / m["file"]).resolve()
+        data = load_texture(ctx, path, f"{key}.file", raw=raw)
+        if data.max() > 1.0:
+            raise ctx.error(f"{key}.file", f"texture {path} has values above 1 (a reflectance must be <= 1)")
+        s = ctx.vec(m.get("uv_scale", 1.0), f"{key}.uv_scale", 2, allow_scalar=True)
+        return Bitmap(str(m["file"]), data, s, raw)
+    if typ in ("conductor", "roughconductor"):
+        # Mitsuba's material "none": eta = 0, k = 1 (a perfect mirror)
+        eta = ctx.vec(m.get("eta", 0.0), f"{key}.eta", 3, allow_scalar=True, nonneg=True)
+        k = ctx.vec(m.get("k", 1.0), f"{key}.k", 3, allow_scalar=True, nonneg=True)
+        if typ == "conductor":
+            return Conductor(eta, k)
+        alpha = ctx.number(m.get("alpha", 0.1), f"{key}.alpha", positive=True)
+        return RoughConductor(alpha, eta, k)
+    i = ctx.number(m.get("int_ior", 1.5046), f"{key}.int_ior", positive=True)
+    e = ctx.number(m.get("ext_ior", 1.000277), f"{key}.ext_ior", positive=True)
+    return Dielectric(i, e)
 
 
 def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, index: int) -> Shape:
@@ -247,6 +392,10 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         v, f, uv = rectangle_mesh()
     elif typ == "cube":
         v, f, uv = cube_mesh()
+    elif typ == "disk":
+        v, f, uv = disk_mesh()
+    elif typ == "sphere":
+        v, f, uv = sphere_mesh()
     elif typ == "mesh":
         if "file" not in s:
             raise ctx.error(f"{key}.file", "missing required key for type mesh")
@@ -282,9 +431,9 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
                             allowed=", ".join(sorted(materials)) or "none defined")
         material = materials[mat]
     else:
-        material = _parse_material(ctx, mat, f"{key}.material")
-    if isinstance(material, Checkerboard) and uv is None:
-        raise ctx.error(f"{key}.material", "a checkerboard needs texture coordinates; mesh has none")
+        material = _parse_material(ctx, mat, f"{key}.material", base_dir)
+    if isinstance(material, (Checkerboard, Bitmap)) and uv is None:
+        raise ctx.error(f"{key}.material", f"a {material.type} texture needs texture coordinates; mesh has none")
 
     emitter = None
     if s.get("emitter") is not None:
@@ -302,6 +451,32 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
                  material=material, emitter=emitter)
 
 
+def _parse_emitter(ctx: _Ctx, value, key: str, base_dir: Path):
+    if not isinstance(value, dict) or "type" not in value:
+        raise ctx.error(f"{key}.type", "missing required key", allowed=", ".join(EMITTER_TYPES))
+    typ = value["type"]
+    if typ == "point":
+        e = ctx.mapping(value, key, required=("type", "position", "intensity"))
+        return PointLight(ctx.vec(e["position"], f"{key}.position", 3),
+                          ctx.vec(e["intensity"], f"{key}.intensity", 3, allow_scalar=True, nonneg=True))
+    if typ == "constant":
+        e = ctx.mapping(value, key, required=("type", "radiance"))
+        return ConstantEnvironment(ctx.vec(e["radiance"], f"{key}.radiance", 3, allow_scalar=True,
+                                           nonneg=True))
+    if typ == "envmap":
+        e = ctx.mapping(value, key, required=("type", "file"), optional=("scale", "to_world"))
+        if not isinstance(e["file"], str):
+            raise ctx.error(f"{key}.file", f"expected a file path, got {e['file']!r}")
+        data = load_texture(ctx, (base_dir / e["file"]).resolve(), f"{key}.file", exr_only=True)
+        m = _parse_transform(ctx, e.get("to_world"), f"{key}.to_world")
+        r = m[:3, :3]
+        if not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or np.linalg.det(r) < 0:
+            raise ctx.error(f"{key}.to_world", "an environment map's to_world must be a rotation")
+        return EnvironmentMap(e["file"], data, r, ctx.number(e.get("scale", 1.0), f"{key}.scale",
+                                                               nonneg=True))
+    raise ctx.error(f"{key}.type", f"unknown emitter type {typ!r}", allowed=", ".join(EMITTER_TYPES))
+
+
 def _parse_resolution(ctx: _Ctx, value, key: str) -> tuple[int, int]:
     if isinstance(value, numbers.Integral) and not isinstance(value, bool):
         value = [value, value]
@@ -317,9 +492,24 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     """Build a Scene from parsed YAML ``data`` (errors name ``source`` and the key)."""
     ctx = _Ctx(source)
     d = ctx.mapping(data, "", required=("camera", "shapes"),
-                    optional=("name", "integrator", "materials"))
+                    optional=("name", "integrator", "materials", "emitters"))
     cam = ctx.mapping(d["camera"], "camera", required=("origin", "target", "fov"),
-                      optional=("up", "fov_axis", "resolution"))
+                      optional=("type", "up", "fov_axis", "resolution", "aperture_radius",
+                                "focus_distance"))
+    kind = cam.get("type", "perspective")
+    if kind not in CAMERA_TYPES:
+        raise ctx.error("camera.type", f"unknown camera type {kind!r}", allowed=", ".join(CAMERA_TYPES))
+    aperture = focus = 0.0
+    if kind == "thinlens":
+        for k in ("aperture_radius", "focus_distance"):
+            if k not in cam:
+                raise ctx.error(f"camera.{k}", "missing required key for type thinlens")
+        aperture = ctx.number(cam["aperture_radius"], "camera.aperture_radius", positive=True)
+        focus = ctx.number(cam["focus_distance"], "camera.focus_distance", positive=True)
+    else:
+        for k in ("aperture_radius", "focus_distance"):
+            if k in cam:
+                raise ctx.error(f"camera.{k}", "only a thinlens camera takes this key")
     origin = ctx.vec(cam["origin"], "camera.origin", 3)
     target = ctx.vec(cam["target"], "camera.target", 3)
     up = ctx.vec(cam.get("up", [0, 1, 0]), "camera.up", 3)
@@ -353,22 +543,32 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     if not isinstance(mats, dict):
         raise ctx.error("materials", "expected a mapping of name -> material")
     for mname, mval in mats.items():
-        materials[str(mname)] = _parse_material(ctx, mval, f"materials.{mname}")
+        materials[str(mname)] = _parse_material(ctx, mval, f"materials.{mname}", base_dir)
+    emitters_in = d.get("emitters", []) or []
+    if not isinstance(emitters_in, list):
+        raise ctx.error("emitters", "expected a list of emitters")
+    emitters = [_parse_emitter(ctx, e, f"emitters[{i}]", base_dir) for i, e in enumerate(emitters_in)]
+    points = [e for e in emitters if isinstance(e, PointLight)]
+    envs = [e for e in emitters if not isinstance(e, PointLight)]
+    if len(envs) > 1:
+        raise ctx.error("emitters", "at most one environment emitter (constant or envmap)")
 
     shapes_in = d["shapes"]
     if not isinstance(shapes_in, list) or not shapes_in:
         raise ctx.error("shapes", "expected a non-empty list of shapes")
     shapes = [_parse_shape(ctx, s, f"shapes[{i}]", materials, base_dir, i)
               for i, s in enumerate(shapes_in)]
-    if not any(s.emitter is not None and np.any(s.emitter > 0) for s in shapes):
+    if not any(s.emitter is not None and np.any(s.emitter > 0) for s in shapes) and not emitters:
         raise ctx.error("shapes", "scene has no emitter with positive radiance "
-                        "(add emitter: {radiance: [r, g, b]} to a shape)")
+                        "(add emitter: {radiance: [r, g, b]} to a shape, or an emitters: list)")
     name = d.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise ctx.error("name", f"expected a string, got {name!r}")
-    camera = Camera(origin=origin, target=target, up=up, fov=fov, fov_axis=fov_axis, width=w, height=h)
+    camera = Camera(origin=origin, target=target, up=up, fov=fov, fov_axis=fov_axis, width=w, height=h,
+                    kind=kind, aperture_radius=aperture, focus_distance=focus)
     return Scene(name=name, source=source, camera=camera, shapes=shapes,
-                 integrator=Integrator(max_depth=md, rr_depth=rr))
+                 integrator=Integrator(max_depth=md, rr_depth=rr), point_lights=points,
+                 environment=envs[0] if envs else None)
 
 
 def load_scene(name_or_path, resolution=None, max_depth=None, rr_depth=None) -> Scene:

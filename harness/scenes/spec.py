@@ -9,7 +9,9 @@ Conventions shared by both renderers
 ------------------------------------
 - Triangle meshes are in world space; the shading normal is the face normal from
   the winding, ``normalize(cross(v1 - v0, v2 - v0))``; there are no vertex normals.
-- Diffuse BSDFs are two-sided (the normal is flipped toward the incoming ray).
+- Diffuse and conductor BSDFs are two-sided (the normal is flipped toward the
+  incoming ray, Mitsuba's ``twosided`` wrapper); ``dielectric`` is an interface whose
+  outside is the side the face normal points to.
 - Area emitters are one-sided: they emit constant radiance on the side the face
   normal points to, and nothing on the back.
 - Pixels use a box filter: pixel ``(x, y)`` integrates film coordinates
@@ -62,7 +64,155 @@ class Checkerboard:
                         np.asarray(self.color1, np.float32)).astype(np.float32)
 
 
-Material = Diffuse | Checkerboard
+@dataclass(frozen=True, eq=False)
+class Bitmap:
+    """Lambertian reflectance from Mitsuba 3's ``bitmap`` texture (bilinear, repeat).
+
+    ``data`` holds linear RGB (H, W, 3) float32, row 0 at ``v = 0`` (Mitsuba's
+    orientation): 8-bit sRGB images are decoded with the exact sRGB curve per texel
+    (as Mitsuba does unless ``raw``), EXR is taken as linear.  A lookup at
+    ``(s, t) = uv * uv_scale`` interpolates the texels whose centers are at
+    ``((i + 0.5) / W, (j + 0.5) / H)``, wrapping in both directions.
+    """
+
+    filename: str
+    data: np.ndarray
+    uv_scale: tuple[float, float] = (1.0, 1.0)
+    raw: bool = False
+    type: str = field(default="bitmap", init=False)
+
+    def to_dict(self) -> dict:
+        digest = hashlib.sha256(np.ascontiguousarray(self.data, "<f4").tobytes()).hexdigest()
+        return {"type": "bitmap", "filename": self.filename, "uv_scale": list(self.uv_scale),
+                "raw": self.raw, "shape": list(self.data.shape), "sha256": digest}
+
+    def eval(self, uv: np.ndarray) -> np.ndarray:
+        """Albedo (N, 3) float32 at texture coordinates ``uv`` (N, 2) (bilinear, repeat)."""
+        h, w = self.data.shape[:2]
+        st = np.asarray(uv, dtype=np.float64) * np.asarray(self.uv_scale, dtype=np.float64)
+        x = st[:, 0] * w - 0.5
+        y = st[:, 1] * h - 0.5
+        x0, y0 = np.floor(x), np.floor(y)
+        fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+        xi, yi = x0.astype(np.int64) % w, y0.astype(np.int64) % h
+        xj, yj = (xi + 1) % w, (yi + 1) % h
+        d = self.data
+        top = d[yi, xi] * (1 - fx) + d[yi, xj] * fx
+        bot = d[yj, xi] * (1 - fx) + d[yj, xj] * fx
+        return (top * (1 - fy) + bot * fy).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class Conductor:
+    """Mitsuba 3's smooth ``conductor``: mirror reflection weighted by the exact
+    conductor Fresnel term with complex IOR ``eta + i k`` (RGB)."""
+
+    eta: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    k: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    type: str = field(default="conductor", init=False)
+
+    def to_dict(self) -> dict:
+        return {"type": "conductor", "eta": list(self.eta), "k": list(self.k)}
+
+
+@dataclass(frozen=True)
+class RoughConductor:
+    """Mitsuba 3's ``roughconductor`` with the isotropic GGX distribution of roughness
+    ``alpha``, Smith's separable shadowing-masking and visible-normal sampling."""
+
+    alpha: float = 0.1
+    eta: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    k: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    type: str = field(default="roughconductor", init=False)
+
+    def to_dict(self) -> dict:
+        return {"type": "roughconductor", "alpha": float(self.alpha), "eta": list(self.eta),
+                "k": list(self.k)}
+
+
+@dataclass(frozen=True)
+class Dielectric:
+    """Mitsuba 3's smooth ``dielectric``: Fresnel-weighted choice between specular
+    reflection and refraction; ``int_ior`` inside (against the face normal), ``ext_ior`` outside."""
+
+    int_ior: float = 1.5046
+    ext_ior: float = 1.000277
+    type: str = field(default="dielectric", init=False)
+
+    def to_dict(self) -> dict:
+        return {"type": "dielectric", "int_ior": float(self.int_ior), "ext_ior": float(self.ext_ior)}
+
+
+Material = Diffuse | Checkerboard | Bitmap | Conductor | RoughConductor | Dielectric
+
+
+@dataclass(frozen=True)
+class PointLight:
+    """Mitsuba 3's ``point`` emitter: radiant ``intensity`` (RGB, W/sr) at ``position``."""
+
+    position: tuple[float, float, float]
+    intensity: tuple[float, float, float]
+    type: str = field(default="point", init=False)
+
+    def to_dict(self) -> dict:
+        return {"type": "point", "position": list(self.position), "intensity": list(self.intensity)}
+
+
+@dataclass(frozen=True)
+class ConstantEnvironment:
+    """Mitsuba 3's ``constant`` emitter: the same ``radiance`` from every direction."""
+
+    radiance: tuple[float, float, float]
+    type: str = field(default="constant", init=False)
+
+    def to_dict(self) -> dict:
+        return {"type": "constant", "radiance": list(self.radiance)}
+
+
+@dataclass(frozen=True, eq=False)
+class EnvironmentMap:
+    """Mitsuba 3's ``envmap``: a lat-long RGB image (linear, (H, W, 3) float32) times ``scale``.
+
+    A world direction ``d`` is looked up at ``v = R^-1 d`` (``R`` = ``to_world``'s
+    rotation): ``u = atan2(v_x, -v_z) / 2 pi`` (periodic), ``t = acos(v_y) / pi``;
+    bilinear over texel ``x = u W - 1/2`` (columns wrap) and ``y = t (H - 1)``
+    (rows clamp), as Mitsuba 3.9's ``envmap`` evaluates it.
+    """
+
+    filename: str
+    data: np.ndarray
+    to_world: np.ndarray            # (3, 3) float64 rotation
+    scale: float = 1.0
+    type: str = field(default="envmap", init=False)
+
+    def to_dict(self) -> dict:
+        digest = hashlib.sha256(np.ascontiguousarray(self.data, "<f4").tobytes()).hexdigest()
+        return {"type": "envmap", "filename": self.filename, "scale": float(self.scale),
+                "to_world": np.asarray(self.to_world, float).round(12).tolist(),
+                "shape": list(self.data.shape), "sha256": digest}
+
+    def eval(self, d: np.ndarray) -> np.ndarray:
+        """Radiance (N, 3) float64 arriving from world directions ``d`` (N, 3) (unit)."""
+        v = np.asarray(d, np.float64) @ np.asarray(self.to_world, np.float64)   # R^T d = R^-1 d
+        h, w = self.data.shape[:2]
+        u = np.arctan2(v[:, 0], -v[:, 2]) / (2 * np.pi)
+        u -= np.floor(u)
+        t = np.arccos(np.clip(v[:, 1], -1, 1)) / np.pi
+        x = u * w - 0.5
+        y = t * (h - 1)
+        x0 = np.floor(x)
+        y0 = np.minimum(np.floor(y), h - 2)
+        fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+        xi = x0.astype(np.int64) % w
+        xj = (xi + 1) % w
+        yi = y0.astype(np.int64)
+        dd = self.data.astype(np.float64)
+        top = dd[yi, xi] * (1 - fx) + dd[yi, xj] * fx
+        bot = dd[yi + 1, xi] * (1 - fx) + dd[yi + 1, xj] * fx
+        return (top * (1 - fy) + bot * fy) * self.scale
+
+
+Environment = ConstantEnvironment | EnvironmentMap
 
 
 @dataclass
@@ -76,7 +226,7 @@ class Shape:
     faces : int32 (F, 3)
         Counter-clockwise seen from the side the face normal points to.
     uv : float32 (V, 2) or None
-    material : Diffuse or Checkerboard
+    material : one of the ``Material`` records
     emitter : float32 (3,) RGB radiance, or None
     """
 
@@ -114,7 +264,12 @@ class Shape:
 
 @dataclass(frozen=True)
 class Camera:
-    """Perspective pinhole camera with Mitsuba 3 ``perspective`` conventions.
+    """Camera with Mitsuba 3 ``perspective`` (pinhole) or ``thinlens`` conventions.
+
+    ``thinlens``: a ray through film position p leaves a uniform point of the disk of
+    radius ``aperture_radius`` (concentric map of the lens sample) toward the point
+    where the pinhole ray through p meets the plane ``z = focus_distance`` (camera
+    space, Mitsuba ``src/sensors/thinlens.cpp``).
 
     ``fov`` (degrees) is measured along ``fov_axis``: ``'x'``, ``'y'``, or Mitsuba's
     ``'smaller'`` / ``'larger'`` (the shorter / longer image side).  The image's left
@@ -128,6 +283,14 @@ class Camera:
     fov_axis: str
     width: int
     height: int
+    kind: str = "perspective"          # or "thinlens"
+    aperture_radius: float = 0.0       # thinlens: lens radius (world units)
+    focus_distance: float = 0.0        # thinlens: distance of the plane in focus along the view axis
+
+    @property
+    def has_lens(self) -> bool:
+        """Whether the sensor draws an aperture sample (Mitsuba's ``needs_aperture_sample``)."""
+        return self.kind == "thinlens"
 
     def x_fov(self) -> float:
         """Horizontal field of view in degrees (Mitsuba's ``m_x_fov``)."""
@@ -152,9 +315,13 @@ class Camera:
         return np.stack([left, new_up, fwd], axis=1)
 
     def to_dict(self) -> dict:
-        return {"origin": list(self.origin), "target": list(self.target), "up": list(self.up),
-                "fov": float(self.fov), "fov_axis": self.fov_axis,
-                "width": int(self.width), "height": int(self.height)}
+        d = {"origin": list(self.origin), "target": list(self.target), "up": list(self.up),
+             "fov": float(self.fov), "fov_axis": self.fov_axis,
+             "width": int(self.width), "height": int(self.height)}
+        if self.has_lens:
+            d.update(kind=self.kind, aperture_radius=float(self.aperture_radius),
+                     focus_distance=float(self.focus_distance))
+        return d
 
 
 @dataclass(frozen=True)
@@ -182,16 +349,27 @@ class Scene:
     camera: Camera
     shapes: list[Shape]
     integrator: Integrator
+    point_lights: list[PointLight] = field(default_factory=list)
+    environment: Environment | None = None
 
     @property
     def emitters(self) -> list[Shape]:
         return [s for s in self.shapes if s.emitter is not None]
 
+    def _emitter_dict(self) -> dict:
+        # only present when used, so scenes without them keep their content hash
+        d = {}
+        if self.point_lights:
+            d["point_lights"] = [p.to_dict() for p in self.point_lights]
+        if self.environment is not None:
+            d["environment"] = self.environment.to_dict()
+        return d
+
     def to_dict(self, arrays: bool = True) -> dict:
         """JSON-serializable description (``arrays=False`` omits mesh arrays)."""
         return {"name": self.name, "source": self.source, "camera": self.camera.to_dict(),
                 "integrator": self.integrator.to_dict(),
-                "shapes": [s.to_dict(arrays=arrays) for s in self.shapes]}
+                "shapes": [s.to_dict(arrays=arrays) for s in self.shapes], **self._emitter_dict()}
 
     def content_hash(self) -> str:
         """sha256 (hex) of everything that changes the rendered image.
@@ -201,7 +379,7 @@ class Scene:
         """
         h = hashlib.sha256()
         meta = {"camera": self.camera.to_dict(), "integrator": self.integrator.to_dict(),
-                "shapes": [s.to_dict(arrays=False) for s in self.shapes]}
+                "shapes": [s.to_dict(arrays=False) for s in self.shapes], **self._emitter_dict()}
         for s in meta["shapes"]:
             s.pop("name")
         h.update(json.dumps(meta, sort_keys=True).encode())

@@ -23,3 +23,12 @@ TWO = f32(2)
 ZERO = f32(0)
 #: Russian roulette's largest survival probability (Mitsuba's ``path`` integrator)
 RR_MAX = f32(0.95)
+TWO_PI = f32(2 * np.pi)
+INV_FOUR_PI = f32(1 / (4 * np.pi))
+PI = f32(np.pi)
+
+#: material codes of ``SceneTables.mat_type`` (see tracer.material_row)
+MAT_DIFFUSE = 0
+MAT_CONDUCTOR = 1
+MAT_ROUGH_CONDUCTOR = 2
+MAT_DIELECTRIC = 3

@@ -31,8 +31,8 @@ import numba
 import numpy as np
 
 from . import layout as L
-from .constants import (INV_PI, ONE, ONE_MINUS_SHADOW_EPS, PI_2, PI_4, RAY_EPS, RR_MAX, TWO,
-                        ZERO)
+from .constants import (INV_FOUR_PI, INV_PI, MAT_CONDUCTOR, MAT_DIELECTRIC, MAT_ROUGH_CONDUCTOR,
+                        ONE, ONE_MINUS_SHADOW_EPS, PI, PI_2, PI_4, RAY_EPS, RR_MAX, TWO, TWO_PI, ZERO)
 
 f32 = np.float32
 
@@ -130,30 +130,63 @@ def choose_light_array(uc, n_em, light_cdf, light_start, light_end):
 
 
 @_jit
-def init_paths(n, u, width, cam, origin, ps):
-    """Camera paths of Mitsuba's ``perspective`` sensor at film ``pixel + u`` (oracle: reference.camera_rays).
+def concentric_disk(u0, u1):
+    """Shirley-Chiu concentric map of [0,1)^2 to the unit disk (Mitsuba's square_to_uniform_disk_concentric)."""
+    x = u0 * TWO - ONE
+    y = u1 * TWO - ONE
+    if abs(x) > abs(y):
+        r = x
+        phi = (y / (r + (ONE if r == ZERO else ZERO))) * PI_4
+    else:
+        r = y
+        phi = PI_2 - (x / (r + (ONE if r == ZERO else ZERO))) * PI_4
+    return np.float32(math.cos(phi)) * r, np.float32(math.sin(phi)) * r
+
+
+@_jit
+def init_paths(n, u, width, cam, origin, lens, ps):
+    """Camera paths of Mitsuba's ``perspective`` or ``thinlens`` sensor at film ``pixel + u`` (oracle: reference.camera_rays).
 
     ``cam`` = (c_x, s_x, c_y, s_y) float32 with film x -> ``c_x - (x + u0) s_x`` and
     y likewise, then the (left, up, forward) columns of the camera frame (3 x 3).
+    ``lens`` = (aperture radius, focus distance); radius 0 is the pinhole.  The thin
+    lens reads its aperture sample from columns 2, 3 of ``u`` (layout.LENS).
     """
     cx0, sx, cy0, sy = cam[0, 0], cam[0, 1], cam[0, 2], cam[0, 3]
+    radius, focus = lens[0], lens[1]
     pixel, O, D, beta, acc = ps.pixel, ps.O, ps.D, ps.beta, ps.acc
     for i in range(n):
         x = np.float32(pixel[i] % width)
         y = np.float32(pixel[i] // width)
         cx = cx0 - (x + u[i, 0]) * sx
         cy = cy0 - (y + u[i, 1]) * sy
-        dx = cam[1, 0] * cx + cam[1, 1] * cy + cam[1, 2]
-        dy = cam[2, 0] * cx + cam[2, 1] * cy + cam[2, 2]
-        dz = cam[3, 0] * cx + cam[3, 1] * cy + cam[3, 2]
+        ax = ay = ZERO
+        cz = ONE
+        if radius > ZERO:
+            # thinlens.cpp: from a disk point of the aperture toward the film point's
+            # image on the plane z = focus_distance (camera space)
+            ax, ay = concentric_disk(u[i, 2], u[i, 3])
+            ax *= radius
+            ay *= radius
+            cx = cx * focus - ax
+            cy = cy * focus - ay
+            cz = focus
+        dx = cam[1, 0] * cx + cam[1, 1] * cy + cam[1, 2] * cz
+        dy = cam[2, 0] * cx + cam[2, 1] * cy + cam[2, 2] * cz
+        dz = cam[3, 0] * cx + cam[3, 1] * cy + cam[3, 2] * cz
         inv = ONE / np.float32(math.sqrt(dx * dx + dy * dy + dz * dz))
         D[i, 0], D[i, 1], D[i, 2] = dx * inv, dy * inv, dz * inv
         for c in range(3):
             O[i, c] = origin[c]
             beta[i, c] = ONE
             acc[i, c] = ZERO
+        if radius > ZERO:
+            for c in range(3):
+                O[i, c] = origin[c] + cam[c + 1, 0] * ax + cam[c + 1, 1] * ay
         ps.prev_pdf[i] = ONE
         ps.lane[i] = i
+        ps.eta[i] = ONE
+        ps.prev_delta[i] = 1
 
 
 @_jit
@@ -176,29 +209,309 @@ def accumulate(rad, pixel, acc, count):
         acc[p, 2] += r2
 
 
+# -- environment ----------------------------------------------------------------------
+@_jit
+def env_uv(dx, dy, dz, st):
+    """(u, t) of a world direction in the envmap's lat-long parameterization (spec.EnvironmentMap)."""
+    r = st.env_rot
+    vx = r[0, 0] * dx + r[1, 0] * dy + r[2, 0] * dz       # R^T d
+    vy = r[0, 1] * dx + r[1, 1] * dy + r[2, 1] * dz
+    vz = r[0, 2] * dx + r[1, 2] * dy + r[2, 2] * dz
+    u = np.float32(math.atan2(vx, -vz)) / TWO_PI
+    u = u - np.float32(math.floor(u))
+    t = np.float32(math.acos(min(max(vy, -ONE), ONE))) / PI
+    return u, t
+
+
+@_jit
+def env_radiance(dx, dy, dz, st):
+    """Radiance arriving from world direction d (constant, or the envmap's bilinear lookup)."""
+    if st.env_kind == 1:
+        return st.env_rgb[0], st.env_rgb[1], st.env_rgb[2]
+    u, t = env_uv(dx, dy, dz, st)
+    data = st.env_data
+    h, w = data.shape[0], data.shape[1]
+    x = u * np.float32(w) - np.float32(0.5)
+    y = t * np.float32(h - 1)
+    x0 = math.floor(x)
+    y0 = min(math.floor(y), h - 2) if h > 1 else 0
+    fx = x - np.float32(x0)
+    fy = y - np.float32(y0) if h > 1 else ZERO
+    xi = int(x0) % w
+    xj = (xi + 1) % w
+    yi = int(y0)
+    yj = min(yi + 1, h - 1)
+    w00, w01 = (ONE - fx) * (ONE - fy), fx * (ONE - fy)
+    w10, w11 = (ONE - fx) * fy, fx * fy
+    r = data[yi, xi, 0] * w00 + data[yi, xj, 0] * w01 + data[yj, xi, 0] * w10 + data[yj, xj, 0] * w11
+    g = data[yi, xi, 1] * w00 + data[yi, xj, 1] * w01 + data[yj, xi, 1] * w10 + data[yj, xj, 1] * w11
+    b = data[yi, xi, 2] * w00 + data[yi, xj, 2] * w01 + data[yj, xi, 2] * w10 + data[yj, xj, 2] * w11
+    return r, g, b
+
+
+@_jit
+def env_pdf(dx, dy, dz, st):
+    """Solid-angle density of the environment's NEE sampling at direction d (emitter choice excluded)."""
+    if st.env_kind == 1:
+        return INV_FOUR_PI
+    u, t = env_uv(dx, dy, dz, st)
+    h, w = st.env_pdf.shape[0], st.env_pdf.shape[1]
+    sin_t = np.float32(math.sin(t * PI))
+    if sin_t <= ZERO:
+        return ZERO
+    i = min(int(u * w), w - 1)
+    j = min(int(t * h), h - 1)
+    return st.env_pdf[j, i] / (TWO_PI * PI * sin_t)
+
+
+@_jit
+def _search(cdf, x):
+    """Index of the first entry of the increasing ``cdf`` that exceeds ``x`` (clamped)."""
+    lo, hi = 0, len(cdf) - 1
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if cdf[mid] <= x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@_jit
+def env_sample(u1, u2, st):
+    """A direction toward the environment and its solid-angle density (emitter choice excluded)."""
+    if st.env_kind == 1:
+        # Mitsuba's constant emitter: square_to_uniform_sphere
+        z = ONE - TWO * u1
+        r = np.float32(math.sqrt(max(ONE - z * z, ZERO)))
+        phi = TWO_PI * u2
+        return r * np.float32(math.cos(phi)), r * np.float32(math.sin(phi)), z, INV_FOUR_PI
+    h, w = st.env_pdf.shape[0], st.env_pdf.shape[1]
+    rows = st.env_cdf_rows
+    j = _search(rows, np.float64(u1))
+    lo = rows[j - 1] if j > 0 else 0.0
+    ft = (np.float64(u1) - lo) / max(rows[j] - lo, 1e-300)       # sample reuse within the row
+    cols = st.env_cdf_cols[j]
+    i = _search(cols, np.float64(u2))
+    lo = cols[i - 1] if i > 0 else 0.0
+    fu = (np.float64(u2) - lo) / max(cols[i] - lo, 1e-300)
+    u = np.float32((i + min(max(fu, 0.0), 1.0)) / w)
+    t = np.float32((j + min(max(ft, 0.0), 1.0)) / h)
+    th = t * PI
+    ph = u * TWO_PI
+    st_ = np.float32(math.sin(th))
+    vx = st_ * np.float32(math.sin(ph))
+    vy = np.float32(math.cos(th))
+    vz = -st_ * np.float32(math.cos(ph))
+    r = st.env_rot
+    dx = r[0, 0] * vx + r[0, 1] * vy + r[0, 2] * vz
+    dy = r[1, 0] * vx + r[1, 1] * vy + r[1, 2] * vz
+    dz = r[2, 0] * vx + r[2, 1] * vy + r[2, 2] * vz
+    if st_ <= ZERO:
+        return dx, dy, dz, ZERO
+    return dx, dy, dz, st.env_pdf[j, i] / (TWO_PI * PI * st_)
+
+
+# -- emitter sampling -------------------------------------------------------------------
+@_jit
+def sample_emitter(uc, u1, u2, ox, oy, oz, st):
+    """Next-event sample from shading point o: a uniformly chosen emitter (Mitsuba's
+    ``Scene::sample_emitter``), then a point / direction on it.
+
+    Returns (valid, w (unit, 3), shadow-ray length, emitted value (3), pdf, delta):
+    the value is the radiance for area and environment emitters (``pdf`` their solid-
+    angle density, emitter choice included) and intensity / dist^2 for point lights
+    (``delta``: no MIS).
+    """
+    n_em = st.num_emitters
+    e = min(int(np.float64(uc) * n_em), n_em - 1)
+    if e < st.num_area:
+        lt = st.light_table
+        li = choose_light(uc, n_em, st.light_cdf, st.light_start, st.light_end)
+        sq = np.float32(math.sqrt(max(ONE - u1, ZERO)))
+        w1 = ONE - sq
+        w2 = sq * u2
+        wx = lt[li, 3] * w1 + lt[li, 6] * w2 + lt[li, 0] - ox
+        wy = lt[li, 4] * w1 + lt[li, 7] * w2 + lt[li, 1] - oy
+        wz = lt[li, 5] * w1 + lt[li, 8] * w2 + lt[li, 2] - oz
+        dist2 = wx * wx + wy * wy + wz * wz
+        dist = np.float32(math.sqrt(dist2))
+        inv = ONE / dist
+        wx *= inv
+        wy *= inv
+        wz *= inv
+        cos_l = -(lt[li, 9] * wx + lt[li, 10] * wy + lt[li, 11] * wz)
+        valid = cos_l > ZERO and dist > ZERO
+        pdf_em = dist2 * lt[li, 12]
+        pdf_em = pdf_em / cos_l
+        return (valid, wx, wy, wz, dist * ONE_MINUS_SHADOW_EPS, lt[li, 13], lt[li, 14], lt[li, 15],
+                pdf_em, False)
+    if e < st.num_area + st.point_table.shape[0]:
+        p = st.point_table[e - st.num_area]
+        wx, wy, wz = p[0] - ox, p[1] - oy, p[2] - oz
+        dist2 = wx * wx + wy * wy + wz * wz
+        dist = np.float32(math.sqrt(dist2))
+        inv = ONE / dist
+        sel = np.float32(n_em)          # the choice's probability 1 / n_em divides the value
+        scale = sel / dist2
+        return (dist > ZERO, wx * inv, wy * inv, wz * inv, dist * ONE_MINUS_SHADOW_EPS,
+                p[3] * scale, p[4] * scale, p[5] * scale, ONE, True)
+    dx, dy, dz, pdf = env_sample(u1, u2, st)
+    e0, e1, e2 = env_radiance(dx, dy, dz, st)
+    return (pdf > ZERO, dx, dy, dz, np.float32(np.inf), e0, e1, e2, pdf / np.float32(n_em), False)
+
+
+# -- BSDFs ------------------------------------------------------------------------------
+@_jit
+def fresnel_conductor(cos_i, eta, k):
+    """Unpolarized Fresnel reflectance of a conductor with IOR eta + i k (Mitsuba's fresnel_conductor)."""
+    c2 = cos_i * cos_i
+    s2 = ONE - c2
+    s4 = s2 * s2
+    temp_1 = eta * eta - k * k - s2
+    a_2_pb_2 = np.float32(math.sqrt(max(temp_1 * temp_1 + np.float32(4) * (k * eta) * (k * eta), ZERO)))
+    a = np.float32(math.sqrt(max(np.float32(0.5) * (a_2_pb_2 + temp_1), ZERO)))
+    term_1 = a_2_pb_2 + c2
+    term_2 = TWO * cos_i * a
+    r_s = (term_1 - term_2) / (term_1 + term_2)
+    term_3 = a_2_pb_2 * c2 + s4
+    term_4 = term_2 * s2
+    r_p = r_s * (term_3 - term_4) / (term_3 + term_4)
+    return np.float32(0.5) * (r_s + r_p)
+
+
+@_jit
+def fresnel_dielectric(cos_i, eta):
+    """(R, cos_t, eta_it, eta_ti) of a dielectric interface, relative IOR ``eta`` (Mitsuba's fresnel)."""
+    outside = cos_i >= ZERO
+    eta_it = eta if outside else ONE / eta
+    eta_ti = ONE / eta if outside else eta
+    cos_t_sqr = ONE - (ONE - cos_i * cos_i) * (eta_ti * eta_ti)
+    ci = abs(cos_i)
+    ct = np.float32(math.sqrt(max(cos_t_sqr, ZERO)))
+    if eta == ONE:
+        r = ZERO
+    elif ci == ZERO:
+        r = ONE
+    else:
+        a_s = (ci - eta_it * ct) / (ci + eta_it * ct)
+        a_p = (ct - eta_it * ci) / (ct + eta_it * ci)
+        r = np.float32(0.5) * (a_s * a_s + a_p * a_p)
+    return r, (-ct if cos_i >= ZERO else ct), eta_it, eta_ti
+
+
+@_jit
+def ggx_d(mx, my, mz, alpha):
+    """GGX normal distribution (isotropic), zero where D cos(theta_m) <= 1e-20 as in Mitsuba."""
+    a2 = alpha * alpha
+    q = (mx / alpha) * (mx / alpha) + (my / alpha) * (my / alpha) + mz * mz
+    d = ONE / (PI * a2 * q * q)
+    return d if d * mz > np.float32(1e-20) else ZERO
+
+
+@_jit
+def ggx_g1(vx, vy, vz, mx, my, mz, alpha):
+    """Smith's masking term of GGX for direction v and microfacet normal m."""
+    xy = (alpha * vx) * (alpha * vx) + (alpha * vy) * (alpha * vy)
+    if (vx * mx + vy * my + vz * mz) * vz <= ZERO:
+        return ZERO
+    if xy == ZERO:
+        return ONE
+    tan2 = xy / (vz * vz)
+    return TWO / (ONE + np.float32(math.sqrt(ONE + tan2)))
+
+
+@_jit
+def ggx_sample_visible(wx, wy, wz, alpha, u0, u1):
+    """Microfacet normal from GGX's visible normals (Mitsuba's MicrofacetDistribution::sample)."""
+    sx, sy, sz = alpha * wx, alpha * wy, wz
+    inv = ONE / np.float32(math.sqrt(sx * sx + sy * sy + sz * sz))
+    sx, sy, sz = sx * inv, sy * inv, sz * inv
+    sin_t = np.float32(math.sqrt(sx * sx + sy * sy))
+    if sin_t == ZERO:
+        sin_phi, cos_phi = ZERO, ONE
+    else:
+        cos_phi = min(max(sx / sin_t, -ONE), ONE)
+        sin_phi = min(max(sy / sin_t, -ONE), ONE)
+    cos_theta = sz
+    # sample_visible_11 (GGX): a disk point, warped toward the visible half
+    px, py = concentric_disk(u0, u1)
+    s = np.float32(0.5) * (ONE + cos_theta)
+    py = np.float32(math.sqrt(max(ONE - px * px, ZERO))) * (ONE - s) + py * s
+    pz = np.float32(math.sqrt(max(ONE - px * px - py * py, ZERO)))
+    sin_theta_i = np.float32(math.sqrt(max(ONE - cos_theta * cos_theta, ZERO)))
+    norm = ONE / (sin_theta_i * py + cos_theta * pz)
+    slope_x = (cos_theta * py - sin_theta_i * pz) * norm
+    slope_y = px * norm
+    tx = (cos_phi * slope_x - sin_phi * slope_y) * alpha
+    ty = (sin_phi * slope_x + cos_phi * slope_y) * alpha
+    inv = ONE / np.float32(math.sqrt(tx * tx + ty * ty + ONE))
+    return -tx * inv, -ty * inv, inv
+
+
+@_jit
+def ggx_eval(wix, wiy, wiz, wox, woy, woz, alpha):
+    """(D G / (4 cos_i), pdf of visible-normal sampling in solid angle, cos(wi, h)) of GGX."""
+    if wiz <= ZERO or woz <= ZERO:
+        return ZERO, ZERO, ZERO
+    hx, hy, hz = wix + wox, wiy + woy, wiz + woz
+    inv = ONE / np.float32(math.sqrt(hx * hx + hy * hy + hz * hz))
+    hx, hy, hz = hx * inv, hy * inv, hz * inv
+    d = ggx_d(hx, hy, hz, alpha)
+    if d == ZERO:
+        return ZERO, ZERO, ZERO
+    g1i = ggx_g1(wix, wiy, wiz, hx, hy, hz, alpha)
+    g = g1i * ggx_g1(wox, woy, woz, hx, hy, hz, alpha)
+    cih = wix * hx + wiy * hy + wiz * hz
+    coh = wox * hx + woy * hy + woz * hz
+    pdf = d * g1i * abs(cih) / wiz / (np.float32(4) * coh)
+    return d * g / (np.float32(4) * wiz), pdf, cih
+
+
+@_jit
+def mis_power(a, b):
+    """Power heuristic a^2 / (a^2 + b^2)."""
+    return a * a / (a * a + b * b)
+
+
+# -- the bounce -------------------------------------------------------------------------
 @_jit
 def hits(n, prim, depth, ps, out, st):
-    """Retire missed paths, compact the hits to the front, add emitted radiance.
+    """Retire missed paths (adding the environment), compact the hits to the front, add emitted radiance.
 
     On return, for the first ``m`` (returned) lanes: ``O`` holds the hit point
-    ``o + t d``, ``tri`` the triangle, ``cos_o = -n_g . d`` (``D`` and ``prev_pdf`` are left
-    stale: :func:`shade` overwrites them without reading them) and ``bu``, ``bv`` the
+    ``o + t d``, ``D`` the incoming direction, ``tri`` the triangle, ``cos_o = -n_g . d``
+    (``prev_pdf`` is left stale: :func:`shade` overwrites it unread) and ``bu``, ``bv`` the
     barycentrics (``textured`` only).  Embree is asked for the triangle only (its
     cheapest query); the distance comes from that triangle's plane (``plane``: float64
     unit normal and offset), or with the barycentrics from a float64 Moeller-Trumbore
-    test where textures need them.
+    test where textures need them.  Emission reached from a camera ray or through a
+    delta BSDF counts fully; otherwise it is MIS-weighted against NEE.
     """
     O, D, beta, acc, prev_pdf, lane = ps.O, ps.D, ps.beta, ps.acc, ps.prev_pdf, ps.lane
     pixel, index, tri, cos_o, bu, bv = ps.pixel, ps.index, ps.tri, ps.cos_o, ps.bu, ps.bv
+    eta, prev_delta = ps.eta, ps.prev_delta
     v0, e1, e2, plane, normal = st.v0_f64, st.e1, st.e2, st.plane, st.normal
     is_emitter, le, pdf_area, textured = st.is_emitter, st.le, st.pdf_area, st.textured
+    env = st.env_kind
+    n_em = np.float32(st.num_emitters)
     j = 0
     for i in range(n):
         t_id = prim[i]
         if t_id < 0:
-            out[lane[i], 0] = acc[i, 0]
-            out[lane[i], 1] = acc[i, 1]
-            out[lane[i], 2] = acc[i, 2]
+            a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
+            if env != 0:
+                dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
+                r0, r1, r2 = env_radiance(dx, dy, dz, st)
+                w = ONE
+                if not (depth == 0 or prev_delta[i]):
+                    w = mis_power(prev_pdf[i], env_pdf(dx, dy, dz, st) / n_em)
+                a0 += beta[i, 0] * (w * r0)
+                a1 += beta[i, 1] * (w * r1)
+                a2 += beta[i, 2] * (w * r2)
+            out[lane[i], 0] = a0
+            out[lane[i], 1] = a1
+            out[lane[i], 2] = a2
             continue
         ox, oy, oz = O[i, 0], O[i, 1], O[i, 2]
         dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
@@ -229,6 +542,7 @@ def hits(n, prim, depth, ps, out, st):
         O[j, 0] = dx * t + ox
         O[j, 1] = dy * t + oy
         O[j, 2] = dz * t + oz
+        D[j, 0], D[j, 1], D[j, 2] = dx, dy, dz
         nx, ny, nz = normal[t_id, 0], normal[t_id, 1], normal[t_id, 2]
         co = -(nx * dx + ny * dy + nz * dz)
         b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
@@ -236,7 +550,7 @@ def hits(n, prim, depth, ps, out, st):
         pp = prev_pdf[i]
         # emitter hit: one-sided; MIS-weighted against NEE except on the camera ray
         if is_emitter[t_id] and co > ZERO:
-            if depth == 0:
+            if depth == 0 or prev_delta[i]:
                 a0 += b0 * le[t_id, 0]
                 a1 += b1 * le[t_id, 1]
                 a2 += b2 * le[t_id, 2]
@@ -251,6 +565,7 @@ def hits(n, prim, depth, ps, out, st):
         lane[j] = lane[i]
         pixel[j] = pixel[i]
         index[j] = index[i]
+        eta[j] = eta[i]
         tri[j] = t_id
         cos_o[j] = co
         j += 1
@@ -269,33 +584,113 @@ def retire(n, ps, out):
 
 @_jit
 def shade(m, ps, u, tex_albedo, st, sr):
-    """Scatter at the hit points: next-event estimation and cosine-weighted BSDF sampling.
+    """Scatter at the hit points: next-event estimation and BSDF sampling.
 
     For the first ``m`` lanes (as left by :func:`hits`): multiplies ``beta`` by the
-    albedo, writes the valid light samples as shadow rays (``sr``, compacted; their
-    unoccluded contribution in ``sr.contrib``) and replaces ``O``, ``D``, ``prev_pdf``
-    with the next ray.  ``u`` holds the bounce's samples, column = block offset
-    (:func:`layout.bounce_offsets`).  ``tex_albedo`` (m, 3) overrides the per-triangle albedo when
-    it has rows (textured scenes).  Returns the number of shadow rays.
+    BSDF weight, writes the valid light samples of non-delta BSDFs as shadow rays
+    (``sr``, compacted; their unoccluded contribution in ``sr.contrib``) and replaces
+    ``O``, ``D``, ``prev_pdf``, ``prev_delta`` (and ``eta`` through glass) with the
+    next ray.  ``u`` holds the bounce's samples, column = block offset
+    (:func:`layout.bounce_offsets`).  ``tex_albedo`` (m, 3) overrides the
+    per-triangle albedo when it has rows (textured scenes).  Returns the number of
+    shadow rays.
     """
     O, D, beta, prev_pdf, tri, cos_o = ps.O, ps.D, ps.beta, ps.prev_pdf, ps.tri, ps.cos_o
     normal, tan_s, tan_t, albedo = st.normal, st.tan_s, st.tan_t, st.albedo
-    n_em, light_cdf, light_start, light_end = st.num_emitters, st.light_cdf, st.light_start, st.light_end
-    light_table = st.light_table
+    mat_type, mat_param = st.mat_type, st.mat_param
     s_org, s_dir, s_tfar, s_lane, s_contrib = sr.org, sr.dir, sr.tfar, sr.lane, sr.contrib
     textured = tex_albedo.shape[0] > 0
     s = 0
     for i in range(m):
         k = tri[i]
+        mt = mat_type[k]
         px, py, pz = O[i, 0], O[i, 1], O[i, 2]
         nx, ny, nz = normal[k, 0], normal[k, 1], normal[k, 2]
-        if math.copysign(1.0, cos_o[i]) < 0:   # the normal facing the incoming ray
+        co = cos_o[i]
+        if math.copysign(1.0, co) < 0:   # the normal facing the incoming ray
             nx, ny, nz = -nx, -ny, -nz
         mm = fmax(fmax(abs(px), abs(py)), abs(pz))
         mm = (mm + ONE) * RAY_EPS
         ox = nx * mm + px
         oy = ny * mm + py
         oz = nz * mm + pz
+        dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
+        ci = abs(co)                       # cos(wi, n) on the incoming side
+
+        if mt == MAT_DIELECTRIC or mt == MAT_CONDUCTOR:
+            # delta BSDFs: no light sample (Mitsuba samples emitters only for smooth BSDFs)
+            ps.prev_delta[i] = 1
+            prev_pdf[i] = ONE
+            rx, ry, rz = dx + TWO * ci * nx, dy + TWO * ci * ny, dz + TWO * ci * nz   # mirror
+            if mt == MAT_CONDUCTOR:
+                for c in range(3):
+                    beta[i, c] = beta[i, c] * fresnel_conductor(ci, mat_param[k, c], mat_param[k, 3 + c])
+                D[i, 0], D[i, 1], D[i, 2] = rx, ry, rz
+                O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+                continue
+            # dielectric: cos_i against the unflipped normal (outside = where it points)
+            r, cos_t, eta_it, eta_ti = fresnel_dielectric(co, mat_param[k, 0])
+            if u[i, L.BSDF_LOBE] <= r:
+                D[i, 0], D[i, 1], D[i, 2] = rx, ry, rz
+                O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+            else:
+                # refract: wo = -eta_ti wi_tangent + cos_t n (unflipped n), wi = -d
+                gx, gy, gz = normal[k, 0], normal[k, 1], normal[k, 2]
+                tx = eta_ti * (dx + co * gx) + cos_t * gx
+                ty = eta_ti * (dy + co * gy) + cos_t * gy
+                tz = eta_ti * (dz + co * gz) + cos_t * gz
+                D[i, 0], D[i, 1], D[i, 2] = tx, ty, tz
+                O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
+                f = eta_ti * eta_ti        # radiance is compressed into the denser medium
+                beta[i, 0], beta[i, 1], beta[i, 2] = beta[i, 0] * f, beta[i, 1] * f, beta[i, 2] * f
+                ps.eta[i] = ps.eta[i] * eta_it
+            continue
+
+        ps.prev_delta[i] = 0
+        if mt == MAT_ROUGH_CONDUCTOR:
+            alpha = mat_param[k, 6]
+            sx_, sy_, sz_ = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
+            tx_, ty_, tz_ = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
+            wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
+            wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
+            wiz = ci
+            b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
+            valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
+                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st)
+            if valid:
+                wox = sx_ * wx + sy_ * wy + sz_ * wz
+                woy = tx_ * wx + ty_ * wy + tz_ * wz
+                woz = nx * wx + ny * wy + nz * wz
+                fc, pb, cih = ggx_eval(wix, wiy, wiz, wox, woy, woz, alpha)
+                if fc > ZERO:
+                    wmis = ONE if delta else mis_power(pdf_em, pb)
+                    g = fc * wmis / (ONE if delta else pdf_em)
+                    s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
+                    s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
+                    s_tfar[s] = tfar
+                    s_lane[s] = i
+                    s_contrib[s, 0] = b0 * (g * fresnel_conductor(cih, mat_param[k, 0], mat_param[k, 3]) * e0)
+                    s_contrib[s, 1] = b1 * (g * fresnel_conductor(cih, mat_param[k, 1], mat_param[k, 4]) * e1)
+                    s_contrib[s, 2] = b2 * (g * fresnel_conductor(cih, mat_param[k, 2], mat_param[k, 5]) * e2)
+                    s += 1
+            hx, hy, hz = ggx_sample_visible(wix, wiy, wiz, alpha, u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1])
+            cih = wix * hx + wiy * hy + wiz * hz
+            wox, woy, woz = TWO * cih * hx - wix, TWO * cih * hy - wiy, TWO * cih * hz - wiz
+            pdf = ggx_d(hx, hy, hz, alpha) * ggx_g1(wix, wiy, wiz, hx, hy, hz, alpha) * abs(cih) / wiz
+            if woz > ZERO and pdf > ZERO:
+                wgt = ggx_g1(wox, woy, woz, hx, hy, hz, alpha)
+                for c in range(3):
+                    beta[i, c] = beta[i, c] * (wgt * fresnel_conductor(cih, mat_param[k, c], mat_param[k, 3 + c]))
+                prev_pdf[i] = pdf / (np.float32(4) * cih)     # wo . h = wi . h
+            else:
+                beta[i, 0] = beta[i, 1] = beta[i, 2] = ZERO
+                prev_pdf[i] = ONE
+            D[i, 0] = sx_ * wox + tx_ * woy + nx * woz
+            D[i, 1] = sy_ * wox + ty_ * woy + ny * woz
+            D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
+            O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+            continue
+
         if textured:
             r0, r1, r2 = tex_albedo[i, 0], tex_albedo[i, 1], tex_albedo[i, 2]
         else:
@@ -306,36 +701,25 @@ def shade(m, ps, u, tex_albedo, st, sr):
         b2 = beta[i, 2] * r2
         beta[i, 0], beta[i, 1], beta[i, 2] = b0, b1, b2
 
-        # next-event estimation: uniform point on an area-sampled light triangle
-        li = choose_light(u[i, L.LIGHT_CHOICE], n_em, light_cdf, light_start, light_end)
-        sq = np.float32(math.sqrt(max(ONE - u[i, L.LIGHT_POINT], ZERO)))
-        w1 = ONE - sq
-        w2 = sq * u[i, L.LIGHT_POINT + 1]
-        wx = light_table[li, 3] * w1 + light_table[li, 6] * w2 + light_table[li, 0] - ox
-        wy = light_table[li, 4] * w1 + light_table[li, 7] * w2 + light_table[li, 1] - oy
-        wz = light_table[li, 5] * w1 + light_table[li, 8] * w2 + light_table[li, 2] - oz
-        dist2 = wx * wx + wy * wy + wz * wz
-        dist = np.float32(math.sqrt(dist2))
-        inv = ONE / dist
-        wx *= inv
-        wy *= inv
-        wz *= inv
-        cos_l = -(light_table[li, 9] * wx + light_table[li, 10] * wy + light_table[li, 11] * wz)
+        # next-event estimation
+        valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
+            u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st)
         cos_x = nx * wx + ny * wy + nz * wz
-        if cos_l > ZERO and cos_x > ZERO and dist > ZERO:
-            pdf_em = dist2 * light_table[li, 12]
-            pdf_em = pdf_em / cos_l
+        if valid and cos_x > ZERO:
             pb = cos_x * INV_PI
-            # f cos / pdf_em * w_mis, f = albedo / pi, power heuristic:
-            # (pb / pdf_em) pdf_em^2 / (pdf_em^2 + pb^2) = pb pdf_em / (pdf_em^2 + pb^2)
-            scale = pb * pdf_em / (pdf_em * pdf_em + pb * pb)
+            if delta:
+                scale = pb
+            else:
+                # f cos / pdf_em * w_mis, f = albedo / pi, power heuristic:
+                # (pb / pdf_em) pdf_em^2 / (pdf_em^2 + pb^2) = pb pdf_em / (pdf_em^2 + pb^2)
+                scale = pb * pdf_em / (pdf_em * pdf_em + pb * pb)
             s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
             s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
-            s_tfar[s] = dist * ONE_MINUS_SHADOW_EPS
+            s_tfar[s] = tfar
             s_lane[s] = i
-            s_contrib[s, 0] = b0 * (scale * light_table[li, 13])
-            s_contrib[s, 1] = b1 * (scale * light_table[li, 14])
-            s_contrib[s, 2] = b2 * (scale * light_table[li, 15])
+            s_contrib[s, 0] = b0 * (scale * e0)
+            s_contrib[s, 1] = b1 * (scale * e1)
+            s_contrib[s, 2] = b2 * (scale * e2)
             s += 1
 
         # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
@@ -353,10 +737,11 @@ def shade(m, ps, u, tex_albedo, st, sr):
 def finish(m, ns, occluded, sr, use_rr, u, ps, out):
     """Add unoccluded light samples, apply Russian roulette, retire ended paths, compact.
 
+    Russian roulette survives with ``min(max(beta) eta^2, 0.95)`` (Mitsuba's ``path``).
     Returns the number of live paths (now the first lanes).
     """
     O, D, beta, acc, prev_pdf, lane = ps.O, ps.D, ps.beta, ps.acc, ps.prev_pdf, ps.lane
-    pixel, index = ps.pixel, ps.index
+    pixel, index, eta, prev_delta = ps.pixel, ps.index, ps.eta, ps.prev_delta
     s_lane, s_contrib = sr.lane, sr.contrib
     for s in range(ns):
         if occluded[s] == -1:
@@ -370,7 +755,7 @@ def finish(m, ns, occluded, sr, use_rr, u, ps, out):
         bmax = fmax(fmax(b0, b1), b2)
         alive = bmax > ZERO
         if use_rr:
-            q = min(bmax, RR_MAX)
+            q = min(bmax * (eta[i] * eta[i]), RR_MAX)
             alive = alive and u[i, L.RUSSIAN_ROULETTE] < q
             b0 /= q
             b1 /= q
@@ -389,5 +774,7 @@ def finish(m, ns, occluded, sr, use_rr, u, ps, out):
         lane[j] = lane[i]
         pixel[j] = pixel[i]
         index[j] = index[i]
+        eta[j] = eta[i]
+        prev_delta[j] = prev_delta[i]
         j += 1
     return j

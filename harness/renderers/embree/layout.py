@@ -5,28 +5,38 @@ layout").  The layout is fixed, so a path's decision at bounce ``k`` always read
 same dimension whatever happened before (counter-based, no per-lane counters)::
 
     dim 0, 1                 position inside the pixel (film x, film y), box filter
+    dim 2, 3  LENS           thin-lens cameras only: point on the aperture
+                             (concentric disk map); Mitsuba draws it right after the
+                             pixel position (``SamplingIntegrator::render_sample``)
     then vertex k = 0, 1, ... (k = 0 is the first surface the camera ray hits)
-    takes the block  BOUNCE_BASE + BOUNCE_STRIDE * k + offset:
+    takes the block  bounce_base(lens) + BOUNCE_STRIDE * k + offset:
       + 0  LIGHT_CHOICE      which emitter (uniform), remainder reused for the
                              triangle (area-proportional) inside that emitter
-      + 1, 2  LIGHT_POINT    uniform point on that triangle (next-event estimation)
-      + 3, 4  BSDF_DIR       cosine-weighted direction (concentric disk map)
+      + 1, 2  LIGHT_POINT    uniform point on that triangle, or the direction toward
+                             an environment (next-event estimation)
+      + 2  BSDF_LOBE         reflect or refract at a dielectric (delta BSDFs take no
+                             light sample, so the offset is free there)
+      + 3, 4  BSDF_DIR       BSDF direction: cosine-weighted (concentric disk map) or
+                             a GGX visible normal
       + 5  RUSSIAN_ROULETTE  survival test (used once depth >= rr_depth)
 
-The block size and the BSDF/RR offsets coincide with the order in which Mitsuba 3's
+The lens dimensions, the block size and the BSDF/RR offsets coincide with the order in which Mitsuba 3's
 ``path`` integrator consumes its sampler per bounce (emitter 2D, BSDF lobe 1D, BSDF
 direction 2D, RR 1D), so both renderers give a sampler's dimensions 3-4 / 5 of each
 block the same role; Mitsuba spends offsets 0-1 on the emitter sample (choice reused
-from the first value) and 2 on the (unused, diffuse) lobe choice.
+from the first value) and 2 on the lobe choice, which is where the tracer's dielectric
+reads it.
 """
 from __future__ import annotations
 
 PIXEL_X = 0
 PIXEL_Y = 1
-BOUNCE_BASE = 2
+LENS = 2              # 2D: LENS, LENS + 1 (thin-lens cameras)
+BOUNCE_BASE = 2       # perspective cameras; thin lens: BOUNCE_BASE + 2
 BOUNCE_STRIDE = 6
 LIGHT_CHOICE = 0
 LIGHT_POINT = 1       # 2D: LIGHT_POINT, LIGHT_POINT + 1
+BSDF_LOBE = 2         # dielectric vertices only (no light sample there)
 BSDF_DIR = 3          # 2D: BSDF_DIR, BSDF_DIR + 1
 RUSSIAN_ROULETTE = 5
 
@@ -45,14 +55,24 @@ def bounce_offsets(russian_roulette: bool) -> range:
     return range(BOUNCE_STRIDE if russian_roulette else RUSSIAN_ROULETTE)
 
 
-def bounce_dim(vertex: int, offset: int) -> int:
+def bounce_base(lens: bool = False) -> int:
+    """First dimension of vertex 0's block: after the pixel (and the lens) dimensions."""
+    return BOUNCE_BASE + (2 if lens else 0)
+
+
+def camera_dims(lens: bool = False) -> list[int]:
+    """The dimensions the camera ray reads: pixel position, then the aperture point."""
+    return [PIXEL_X, PIXEL_Y, LENS, LENS + 1] if lens else [PIXEL_X, PIXEL_Y]
+
+
+def bounce_dim(vertex: int, offset: int, lens: bool = False) -> int:
     """Sampler dimension of ``offset`` (one of the constants above) at path vertex ``vertex``."""
     if vertex < 0 or not 0 <= offset < BOUNCE_STRIDE:
         raise ValueError(f"invalid vertex {vertex} / offset {offset}")
-    return BOUNCE_BASE + BOUNCE_STRIDE * vertex + offset
+    return bounce_base(lens) + BOUNCE_STRIDE * vertex + offset
 
 
-def dims_used(max_depth: int) -> int:
+def dims_used(max_depth: int, lens: bool = False) -> int:
     """Number of dimensions a path of at most ``max_depth`` segments can read.
 
     With ``max_depth = d`` there are at most ``d - 1`` scattering vertices that
@@ -60,4 +80,4 @@ def dims_used(max_depth: int) -> int:
     """
     if max_depth < 0:
         return None
-    return BOUNCE_BASE + BOUNCE_STRIDE * max(max_depth - 1, 0)
+    return bounce_base(lens) + BOUNCE_STRIDE * max(max_depth - 1, 0)

@@ -35,6 +35,8 @@ class PathState(NamedTuple):
     cos_o: np.ndarray      # float32 (N,)   -n_g . d at the hit
     bu: np.ndarray         # float32 (N,)   barycentric u at the hit (textured scenes)
     bv: np.ndarray         # float32 (N,)   barycentric v at the hit (textured scenes)
+    eta: np.ndarray        # float32 (N,)   product of the relative IORs crossed (Russian roulette)
+    prev_delta: np.ndarray  # uint8 (N,)    1 if D was sampled from a delta BSDF (or is a camera ray)
 
 
 class ShadowRays(NamedTuple):
@@ -65,13 +67,24 @@ class SceneTables(NamedTuple):
     light_start: np.ndarray  # int64 (E,)   first light-table row of each emitter
     light_end: np.ndarray  # int64 (E,)     one past its last row
     light_table: np.ndarray  # float32 (L, 16) v0, e1, e2, normal, area density, radiance
-    num_emitters: int
+    num_emitters: int      # area emitters + point lights + environment (uniform choice)
     textured: bool         # some material is a texture (hits computes barycentrics)
+    mat_type: np.ndarray   # int32 (F,)     constants.MAT_* of the triangle's material
+    mat_param: np.ndarray  # float32 (F, 7) conductor eta, k, alpha / dielectric relative IOR
+    num_area: int          # area emitters (light ids 0 .. num_area - 1)
+    point_table: np.ndarray  # float32 (P, 6) position, intensity (light ids num_area ..)
+    env_kind: int          # 0 none, 1 constant, 2 envmap (the last light id)
+    env_rgb: np.ndarray    # float32 (3,)   constant radiance
+    env_data: np.ndarray   # float32 (H, W, 3) envmap radiance (scale applied)
+    env_rot: np.ndarray    # float32 (3, 3) envmap to_world rotation
+    env_cdf_rows: np.ndarray  # float64 (H,)  marginal CDF of the sampling cells' rows
+    env_cdf_cols: np.ndarray  # float64 (H, W) conditional CDF of the columns in each row
+    env_pdf: np.ndarray    # float32 (H, W) density of a cell in (u, t) space
 
 
 _PATH_DTYPES = ((np.uint32, 0), (np.uint32, 0), (np.float32, 3), (np.float32, 3), (np.float32, 3),
                 (np.float32, 3), (np.float32, 0), (np.int64, 0), (np.int64, 0), (np.float32, 0),
-                (np.float32, 0), (np.float32, 0))
+                (np.float32, 0), (np.float32, 0), (np.float32, 0), (np.uint8, 0))
 _SHADOW_DTYPES = ((np.float32, 3), (np.float32, 3), (np.float32, 0), (np.float32, 3), (np.int64, 0))
 assert len(_PATH_DTYPES) == len(PathState._fields) and len(_SHADOW_DTYPES) == len(ShadowRays._fields)
 

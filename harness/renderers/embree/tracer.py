@@ -62,11 +62,11 @@ class SceneData:
         from embreex import rtcore_scene as rtcs
         from embreex.mesh_construction import TriangleMesh
 
-        from harness.scenes.spec import Checkerboard
+        from harness.scenes.spec import Bitmap, Checkerboard
 
         tris, shape_of, uvs = [], [], []
-        albedo, checker_id, le = [], [], []
-        self.checkers: list[Checkerboard] = []
+        albedo, checker_id, le, mtype, mparam = [], [], [], [], []
+        self.checkers: list = []          # the texture of each textured material (eval(uv))
         emitter_shapes = []
         for i, sh in enumerate(scene.shapes):
             f = sh.faces
@@ -74,13 +74,17 @@ class SceneData:
             nf = len(f)
             shape_of.append(np.full(nf, i, np.int32))
             uvs.append(sh.uv[f] if sh.uv is not None else np.zeros((nf, 3, 2), np.float32))
-            if isinstance(sh.material, Checkerboard):
+            mt, mp = material_row(sh.material)
+            mtype.append(np.full(nf, mt, np.int32))
+            mparam.append(np.tile(mp, (nf, 1)))
+            if isinstance(sh.material, (Checkerboard, Bitmap)):
                 checker_id.append(np.full(nf, len(self.checkers), np.int32))
                 self.checkers.append(sh.material)
                 albedo.append(np.zeros((nf, 3), np.float32))
             else:
                 checker_id.append(np.full(nf, -1, np.int32))
-                albedo.append(np.tile(np.asarray(sh.material.albedo, np.float32), (nf, 1)))
+                albedo.append(np.tile(np.asarray(getattr(sh.material, "albedo", (0.0, 0.0, 0.0)),
+                                                 np.float32), (nf, 1)))
             le.append(np.tile(sh.emitter if sh.emitter is not None else np.zeros(3, np.float32), (nf, 1)))
             if sh.emitter is not None and np.any(sh.emitter > 0):
                 emitter_shapes.append(i)
@@ -100,7 +104,15 @@ class SceneData:
         self.checker_id = np.concatenate(checker_id)
         self.has_checker = bool(self.checkers)
         self.le = np.concatenate(le).astype(np.float32)
-        self.num_emitters = len(emitter_shapes)
+        self.mat_type = np.concatenate(mtype)
+        self.mat_param = np.ascontiguousarray(np.concatenate(mparam), dtype=np.float32)
+        # emitters, in the order the light choice indexes them: area shapes, point
+        # lights, the environment
+        self.num_area = len(emitter_shapes)
+        self.point_table = np.ascontiguousarray(
+            [[*p.position, *p.intensity] for p in scene.point_lights] or np.zeros((0, 6)), np.float32)
+        self.env = EnvironmentTables(scene.environment)
+        self.num_emitters = self.num_area + len(self.point_table) + (scene.environment is not None)
         self.is_emitter = np.isin(self.shape_of, emitter_shapes) & np.any(self.le > 0, axis=1)
 
         # Emitter sampling: uniform choice of the emitter (as Mitsuba's Scene::sample_emitter),
@@ -123,8 +135,8 @@ class SceneData:
             starts.append(offset)
             offset += len(t_ids)
             ends.append(offset)
-        self.light_cdf = np.concatenate(cdfs)
-        self.light_tri = np.concatenate(ids).astype(np.int32)
+        self.light_cdf = np.concatenate(cdfs) if cdfs else np.zeros(0)
+        self.light_tri = np.concatenate(ids).astype(np.int32) if ids else np.zeros(0, np.int32)
         self.light_start = np.asarray(starts, np.int64)
         self.light_end = np.asarray(ends, np.int64)
 
@@ -152,12 +164,16 @@ class SceneData:
             tan_s=self.tan_s, tan_t=self.tan_t, albedo=self.albedo, is_emitter=self.is_emitter,
             le=self.le_rows, pdf_area=self.pdf_area, light_cdf=self.light_cdf,
             light_start=self.light_start, light_end=self.light_end, light_table=self.light_table,
-            num_emitters=int(self.num_emitters), textured=bool(self.has_checker))
+            num_emitters=int(self.num_emitters), textured=bool(self.has_checker),
+            mat_type=self.mat_type, mat_param=self.mat_param, num_area=int(self.num_area),
+            point_table=self.point_table, env_kind=self.env.kind, env_rgb=self.env.rgb,
+            env_data=self.env.data, env_rot=self.env.rot, env_cdf_rows=self.env.cdf_rows,
+            env_cdf_cols=self.env.cdf_cols, env_pdf=self.env.pdf)
         # shared by renders (scene cache): read-only from here on
         for a in (self.v0, self.e1, self.e2, self.normal, self.tan_s, self.tan_t, self.albedo,
                   self.le, self.le_rows, self.pdf_area, self.is_emitter, self.light_table,
                   self.light_cdf, self.light_start, self.light_end, self.v0_f64, self.plane, self.uv,
-                  self.checker_id, self.light_tri):
+                  self.checker_id, self.light_tri, self.mat_type, self.mat_param, self.point_table):
             a.flags.writeable = False
 
     # -- Embree calls (timed: the benchmark reports the share of wall time inside them)
@@ -180,7 +196,7 @@ class SceneData:
         return r
 
     def texture_albedo(self, tri, bu, bv):
-        """Albedo (N, 3) float32 at hits (triangle, barycentrics), checkerboards evaluated."""
+        """Albedo (N, 3) float32 at hits (triangle, barycentrics), textures evaluated."""
         albedo = np.take(self.albedo, tri, axis=0)
         cid = np.take(self.checker_id, tri)
         for k, chk in enumerate(self.checkers):
@@ -191,6 +207,89 @@ class SceneData:
                 uv = uvt[:, 0] * (1 - a - b) + uvt[:, 1] * a + uvt[:, 2] * b
                 albedo[m] = chk.eval(uv)
         return albedo
+
+
+def material_row(material) -> tuple[int, np.ndarray]:
+    """(kernel material code, float32 (7,) parameters) of a scene material.
+
+    Parameters: conductors ``eta`` (0-2), ``k`` (3-5), GGX ``alpha`` (6); the dielectric
+    its relative IOR ``int_ior / ext_ior`` (0); diffuse materials none (albedo
+    and textures have their own tables).
+    """
+    from . import constants as C
+
+    p = np.zeros(7, np.float32)
+    kind = material.type
+    if kind in ("diffuse", "checkerboard", "bitmap"):
+        return C.MAT_DIFFUSE, p
+    if kind in ("conductor", "roughconductor"):
+        p[0:3], p[3:6] = material.eta, material.k
+        if kind == "roughconductor":
+            p[6] = material.alpha
+            return C.MAT_ROUGH_CONDUCTOR, p
+        return C.MAT_CONDUCTOR, p
+    if kind == "dielectric":
+        p[0] = material.int_ior / material.ext_ior
+        return C.MAT_DIELECTRIC, p
+    raise ValueError(f"embree tracer: unsupported material {kind!r}")
+
+
+class EnvironmentTables:
+    """The environment emitter as kernel tables, and its importance-sampling distribution.
+
+    ``kind``: 0 none, 1 ``constant`` (``rgb``; NEE samples the sphere uniformly), 2
+    ``envmap`` (``data`` (H, W, 3) float32 times its scale, ``rot`` its rotation).
+    The envmap's NEE picks a cell of the (u, t) grid (W x H equal cells) with
+    probability proportional to the largest texel value of the 3 x 3 texels around it
+    (every texel a bilinear lookup in that cell can reach) times ``sin(theta)`` at
+    the cell center, then a uniform point in the cell: a density over directions of
+    ``pdf_cell W H / (2 pi^2 sin theta)``, positive wherever the radiance is, so the
+    estimator is unbiased whatever the image.  ``cdf_rows`` (H,) / ``cdf_cols`` (H, W)
+    are the marginal and conditional CDFs, ``pdf`` (H, W) the cells' ``pdf_cell W H``.
+    """
+
+    def __init__(self, env):
+        self.kind = 0
+        self.rgb = np.zeros(3, np.float32)
+        self.data = np.zeros((1, 1, 3), np.float32)
+        self.rot = np.eye(3, dtype=np.float32)
+        self.cdf_rows = np.ones(1)
+        self.cdf_cols = np.ones((1, 1))
+        self.pdf = np.ones((1, 1), np.float32)
+        if env is None:
+            return
+        if env.type == "constant":
+            self.kind = 1
+            self.rgb = np.asarray(env.radiance, np.float32)
+            return
+        self.kind = 2
+        data = np.asarray(env.data, np.float64) * env.scale
+        self.data = np.ascontiguousarray(data, np.float32)
+        self.rot = np.ascontiguousarray(env.to_world, np.float32)
+        h, w = data.shape[:2]
+        peak = data.max(axis=2)
+        pad = np.pad(peak, ((1, 1), (0, 0)), mode="edge")
+        pad = np.concatenate([pad[:, -1:], pad, pad[:, :1]], axis=1)   # columns wrap
+        near = np.max([pad[1 + dy: 1 + dy + h, 1 + dx: 1 + dx + w]
+                       for dy in (-1, 0, 1) for dx in (-1, 0, 1)], axis=0)
+        sin_t = np.sin(np.pi * (np.arange(h) + 0.5) / h)[:, None]
+        weight = near * sin_t
+        total = weight.sum()
+        if not total > 0:
+            weight = np.broadcast_to(sin_t, (h, w)).copy()   # black map: any positive density
+            total = weight.sum()
+        p_cell = weight / total
+        rows = p_cell.sum(axis=1)
+        self.cdf_rows = np.cumsum(rows)
+        self.cdf_rows[-1] = 1.0
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cols = np.cumsum(p_cell, axis=1) / rows[:, None]
+        cols[~np.isfinite(cols)] = 1.0
+        cols[:, -1] = 1.0
+        self.cdf_cols = np.ascontiguousarray(cols)
+        self.pdf = np.ascontiguousarray(p_cell * (w * h), np.float32)
+        for a in (self.data, self.rot, self.cdf_rows, self.cdf_cols, self.pdf):
+            a.flags.writeable = False
 
 
 class RayStats:
@@ -290,8 +389,10 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     ps, shadow = _workspace(n)
     ps.pixel[:] = pixel                          # compacted in place
     ps.index[:] = index
-    u = sampler.sample_dims(ps.pixel, ps.index, [L.PIXEL_X, L.PIXEL_Y])
-    K.init_paths(n, u, camera.width, camera_constants(camera), np.asarray(camera.origin, f32), ps)
+    lens = camera.has_lens
+    u = sampler.sample_dims(ps.pixel, ps.index, L.camera_dims(lens))
+    K.init_paths(n, u, camera.width, camera_constants(camera), np.asarray(camera.origin, f32),
+                 np.float32([camera.aperture_radius if lens else 0.0, camera.focus_distance]), ps)
     tables = sd.tables
     no_tex = np.empty((0, 3), f32)
     max_depth = integrator.max_depth
@@ -310,7 +411,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
         # Russian roulette's dimension is read only where it is used
         use_rr = depth + 1 >= rr_depth
         u = sampler.sample_dims(ps.pixel[:m], ps.index[:m],
-                                [L.bounce_dim(depth, o) for o in L.bounce_offsets(use_rr)])
+                                [L.bounce_dim(depth, o, lens) for o in L.bounce_offsets(use_rr)])
         tex = sd.texture_albedo(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.has_checker else no_tex
         ns = K.shade(m, ps, u, tex, tables, shadow)
         occ = (sd.occluded(shadow.org[:ns], shadow.dir[:ns], shadow.tfar[:ns], stats) if ns
