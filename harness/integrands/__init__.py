@@ -15,7 +15,7 @@ more in YAML (see :func:`parse_declaration`)::
     expr: "exp(-(x0**2 + x1**2))"     # harness.integrands.expr grammar, or
     # entry_point: "mypkg.fns:bump"  # a Python function of an (N, d) array
     integral: 0.5577462853510335      # required: the exact value
-    variation_hk: 1.06                # optional: a number, or "inf"; omitted = unknown
+    variation_hk: 0.8646647167633873  # optional (here 1 - e^-2): a number, "inf"; omitted = unknown
     kind: smooth                      # optional: smooth | discontinuous | other
 """
 from __future__ import annotations

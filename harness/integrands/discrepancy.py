@@ -17,8 +17,12 @@ Two quantities, both of the half-open anchored boxes ``[0, a)``:
   The maximum over the cells of ``max(A(z)/N - vol(y), vol(z) - A(y)/N)`` is therefore
   an upper bound of ``D*``, and the maximum of ``|A(c)/N - vol(c)|`` over the grid
   corners ``c`` a lower bound (those are boxes too).  The gap is at most
-  ``1 - (1 - 1/m)^d`` (0.119 for ``d = 4, m = 32``): in high dimension the bound is
-  valid but loose, and says so in the table's ``discrepancy_method`` column.
+  ``1 - (1 - 1/m)^d`` (0.228 for ``d = 4, m = 16``): in high dimension the bound is
+  valid but loose, and says so in the table's ``discrepancy_method`` column.  The grid
+  is capped at :data:`GRID_MAX_CELLS` because the bound is computed for every render
+  (``configs/integrands.yaml``: ~1700 4D point sets); a finer grid would only halve the
+  gap (``m = 32``: 0.119) at 16 times the cost, and stay far above the D* of any
+  QMC set (~(log N)^d / N).
 
 References
 ----------
@@ -35,8 +39,8 @@ import numpy as np
 
 #: Largest N for the exact 2D value (the issue's limit; the sweep is O(N^2)).
 EXACT_MAX_N = 4096
-#: Cells of the delta-cover grid are capped at this many (int32 counts: 16 MiB).
-GRID_MAX_CELLS = 1 << 22
+#: Cells of the delta-cover grid are capped at this many (4D: 16^4; 2D: 256^2).
+GRID_MAX_CELLS = 1 << 16
 
 
 def _kernel():

@@ -15,6 +15,7 @@ import numpy as np
 from harness.atomic import write_text
 
 from . import images as imgs
+from . import integrands
 from . import plots
 from .data import METRIC_PREFERENCE, Run
 
@@ -205,8 +206,9 @@ class ReportBuilder:
                 ("artifacts", "Artifacts", self.artifacts_section),
                 ("samplers", "Samplers", self.samplers_section),
                 ("agreement", "Cross-renderer agreement", self.agreement_section))
+        page += integrands.page_entries(self)  # analytic renders: the Koksma–Hlawka section
         # built longest tasks first (a pool then ends evenly), shown in page order
-        order = ("samplers", "artifacts", "convergence", "images", "summary", "agreement")
+        order = ("samplers", "artifacts", "convergence", "images", "summary", "agreement", "integrands")
         content = {sid: self._section(sid, fn) for sid, fn in
                    sorted(((sid, fn) for sid, _, fn in page), key=lambda t: order.index(t[0]))}
         sections = self._finish_tasks([(sid, title, content[sid]) for sid, title, _ in page])
