@@ -49,7 +49,7 @@ class StratifiedNoJitter(StratifiedSampler):
 @pytest.fixture(autouse=True)
 def _restore_thread_env(monkeypatch):
     # an inline run sets thread-count variables in this process; give them back afterwards
-    from harness.runner import THREAD_ENV
+    from harness.run.jobs import THREAD_ENV
 
     for k in (*THREAD_ENV, "SAMPLERBENCH_THREADS"):
         if k in os.environ:

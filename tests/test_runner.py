@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -17,6 +19,22 @@ from harness import store
 from harness.cli import main
 from harness.config import parse_config_text
 from harness.images import read_exr
+
+
+@dataclass(frozen=True)
+class _FakeJob:
+    """The fields of a job that LocalExecutor reads (it decides by renderer name and kind)."""
+
+    id: str
+    renderer: SimpleNamespace
+    kind: str | None = None
+    phase: str | None = None
+    rendered_before: bool = False
+
+
+def _job(jid, renderer, kind=None):
+    return _FakeJob(jid, SimpleNamespace(name=renderer), kind)
+
 
 TINY = """experiment: tiny
 resolution: 16
@@ -241,7 +259,7 @@ def test_reference_agreement_statistics():
     """Two independent batch-means references of one image: rejection rate ~ alpha;
     a 30% bias: nearly every pixel rejected."""
     from harness.metrics import Reference
-    from harness.runner import reference_agreement
+    from harness.metrics.agreement import reference_agreement
 
     rng = np.random.default_rng(7)
     mu = rng.uniform(0.2, 1.0, (48, 48, 3))
@@ -298,21 +316,21 @@ def test_local_executor_runs_mitsuba_jobs_alone():
     workers are idle and nothing else starts while it runs (see LocalExecutor)."""
     from concurrent.futures import Future
 
-    from harness.runner import LocalExecutor
+    from harness.run.executors import LocalExecutor
 
     started = []
 
     class FakePool:
         def submit(self, fn, job):
             f = Future()
-            started.append((job["id"], f))
+            started.append((job.id, f))
             return f
 
     ex = LocalExecutor(2, 1, policy="alone")
     ex._pool = lambda i: FakePool()
-    jobs = [{"id": n, "renderer": {"name": r}} for n, r in
+    jobs = [_job(n, r) for n, r in
             [("m1", "mitsuba"), ("e1", "embree"), ("e2", "embree"), ("e3", "embree"), ("m2", "mitsuba")]]
-    proxies = {j["id"]: ex.submit(j) for j in jobs}
+    proxies = {j.id: ex.submit(j) for j in jobs}
     assert started == []                     # submit only queues
     ex.wait_any([])                          # nothing finished yet; dispatches
 
@@ -354,7 +372,7 @@ def test_local_executor_lane_policy_splits_mitsuba_metrics():
     and its future resolves only after both phases (see LocalExecutor)."""
     from concurrent.futures import Future
 
-    from harness.runner import LocalExecutor
+    from harness.run.executors import LocalExecutor
 
     started = []                             # (worker, job id, phase, future)
 
@@ -364,14 +382,14 @@ def test_local_executor_lane_policy_splits_mitsuba_metrics():
 
         def submit(self, fn, job):
             f = Future()
-            started.append((self.i, job["id"], job.get("phase"), f))
+            started.append((self.i, job.id, job.phase, f))
             return f
 
     ex = LocalExecutor(2, 1)
     ex._pool = FakePool
-    jobs = [{"id": n, "kind": "render", "renderer": {"name": r}} for n, r in
+    jobs = [_job(n, r, "render") for n, r in
             [("e1", "embree"), ("m1", "mitsuba"), ("m2", "mitsuba"), ("e2", "embree")]]
-    proxies = {j["id"]: ex.submit(j) for j in jobs}
+    proxies = {j.id: ex.submit(j) for j in jobs}
     ex.wait_any([])
 
     def finish(jid, phase, res):
@@ -396,7 +414,7 @@ def test_local_executor_calls_go_to_the_next_idle_worker():
     next call when it finishes one; results and exceptions reach the caller's Future."""
     from concurrent.futures import Future
 
-    from harness.runner import LocalExecutor
+    from harness.run.executors import LocalExecutor
 
     started = []
 
@@ -423,6 +441,6 @@ def test_local_executor_calls_go_to_the_next_idle_worker():
     assert proxies[1].result() == 1 and proxies[2].result() == 3 and proxies[3].result() == 4
     with pytest.raises(ValueError, match="boom"):
         proxies[0].result()
-    ex.submit({"id": "j", "renderer": {"name": "embree"}})
+    ex.submit(_job("j", "embree"))
     with pytest.raises(RuntimeError, match="while jobs are running"):
         ex.submit_call(len, "e")

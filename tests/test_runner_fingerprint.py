@@ -1,7 +1,7 @@
 """Reference cache keys follow the renderer's source code (issue 6 follow-up)."""
 from pathlib import Path
 
-from harness import runner
+from harness.run import plan
 
 
 def _tree(root: Path, tracer: str = "x = 1\n") -> Path:
@@ -14,26 +14,26 @@ def _tree(root: Path, tracer: str = "x = 1\n") -> Path:
 
 
 def _key(code: str) -> str:
-    return runner.reference_key(scene_hash="abc", renderer="embree", options={}, renderer_version="0.1",
-                                spp=64, batches=4, seed=0, integrator={"max_depth": 5}, code=code)
+    return plan.reference_cache_hash(scene_hash="abc", renderer="embree", options={}, renderer_version="0.1",
+                                      spp=64, batches=4, seed=0, integrator={"max_depth": 5}, code=code)
 
 
 def test_changed_tracer_source_gives_a_new_reference_key(tmp_path):
     # the fingerprint is a sha256 of file contents: one changed byte changes it, and so the key
-    a = runner.code_fingerprint("embree", root=_tree(tmp_path / "a"))
-    b = runner.code_fingerprint("embree", root=_tree(tmp_path / "b", tracer="x = 2\n"))
-    same = runner.code_fingerprint("embree", root=_tree(tmp_path / "c"))
+    a = plan.code_fingerprint("embree", root=_tree(tmp_path / "a"))
+    b = plan.code_fingerprint("embree", root=_tree(tmp_path / "b", tracer="x = 2\n"))
+    same = plan.code_fingerprint("embree", root=_tree(tmp_path / "c"))
     assert a != b and a == same
     assert _key(a) != _key(b) and _key(a) == _key(same)
 
 
 def test_fingerprint_covers_only_the_renderers_own_code(tmp_path):
-    a = runner.code_fingerprint("mitsuba", root=_tree(tmp_path / "a"))
-    b = runner.code_fingerprint("mitsuba", root=_tree(tmp_path / "b", tracer="x = 2\n"))
+    a = plan.code_fingerprint("mitsuba", root=_tree(tmp_path / "a"))
+    b = plan.code_fingerprint("mitsuba", root=_tree(tmp_path / "b", tracer="x = 2\n"))
     assert a == b                            # an embree tracer edit keeps Mitsuba's references
     (tmp_path / "b" / "samplers" / "base.py").write_text("s = 2\n")
-    runner._FINGERPRINTS.clear()
-    assert runner.code_fingerprint("mitsuba", root=tmp_path / "b") != a   # shared samplers count
+    plan._FINGERPRINTS.clear()
+    assert plan.code_fingerprint("mitsuba", root=tmp_path / "b") != a   # shared samplers count
 
 
 def test_renderer_version_stays_semantic():
@@ -41,4 +41,4 @@ def test_renderer_version_stays_semantic():
     from harness.renderers import get_renderer
 
     v = get_renderer("embree").version()
-    assert runner.code_fingerprint("embree") not in str(v)
+    assert plan.code_fingerprint("embree") not in str(v)

@@ -7,7 +7,6 @@ last line printed names the run folder and its ``index.html``.
 """
 from __future__ import annotations
 
-import os
 import sys
 import time
 from pathlib import Path
@@ -70,18 +69,11 @@ def _check_run_dir(cfg, run_dir: Path, overwrite: bool = False) -> bool:
     return False
 
 
-def _workers_threads(cfg) -> tuple[int, int]:
-    cores = os.cpu_count() or 1
-    workers = cfg.executor.workers or cores
-    threads = cfg.executor.threads or max(1, cores // workers)
-    return workers, threads
-
-
 def _print_dry_run(p, cfg, workers, threads, out) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from harness.runner import estimate_seconds
+    from harness.run.plan import estimate_seconds
 
     con = Console(file=out, width=120)
     t = Table(title=f"{cfg.experiment}: job matrix", show_lines=False)
@@ -89,25 +81,25 @@ def _print_dry_run(p, cfg, workers, threads, out) -> None:
         t.add_column(c)
     groups: dict = {}
     for j in p.renders:
-        k = (j["scene"]["key"], j["renderer"]["key"], j["sampler"]["key"])
-        g = groups.setdefault(k, {"spp": set(), "seeds": set(), "n": 0, "todo": 0, "cost": 0,
-                                  "res": "x".join(map(str, j["scene"]["resolution"]))})
-        g["spp"].add(j["spp"])
-        g["seeds"].add(j["seed"])
+        labels = (j.scene.label, j.renderer.label, j.sampler.label)
+        g = groups.setdefault(labels, {"spp": set(), "seeds": set(), "n": 0, "todo": 0, "cost": 0,
+                                       "res": "x".join(map(str, j.scene.resolution))})
+        g["spp"].add(j.spp)
+        g["seeds"].add(j.seed)
         g["n"] += 1
-        g["todo"] += 0 if j.get("done") else 1
-        g["cost"] += j["cost"]
+        g["todo"] += 0 if j.id in p.done else 1
+        g["cost"] += j.cost
     for (sk, rk, lk), g in groups.items():
         spp = sorted(g["spp"])
         t.add_row(sk, g["res"], rk, lk, f"{spp[0]}..{spp[-1]} ({len(spp)})", str(len(g["seeds"])),
                   str(g["n"]), str(g["todo"]), f"{g['cost']:.3g}")
     con.print(t)
     nref = sum(len(rp.todo) for rp in p.refs.values())
-    ref_cost = sum(j["cost"] for rp in p.refs.values() for j in rp.todo)
+    ref_cost = sum(j.cost for rp in p.refs.values() for j in rp.todo)
     con.print(f"references: {len(p.refs)} ({sum(rp.cached for rp in p.refs.values())} cached), "
               f"{nref} batch jobs to run, {ref_cost:.3g} path samples at {cfg.reference.spp} spp")
     todo = p.render_todo()
-    cost = sum(j["cost"] for j in todo)
+    cost = sum(j.cost for j in todo)
     est = estimate_seconds(p)
     line = (f"renders: {len(p.renders)} jobs, {len(todo)} to run, {cost:.3g} path samples; "
             f"executor: {cfg.executor.kind}")
@@ -195,23 +187,25 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
 def run(args) -> int:
     import warnings
 
-    from harness import runner, store
+    from harness import store
+    from harness.run import driver, executors
+    from harness.run.plan import mark_done, parse_only, plan
+    from harness.run.references import write_agreement
 
     t0 = time.perf_counter()
     cfg, run_dir = _resolve(args)
-    only = runner.parse_only(args.only, cfg)
+    only = parse_only(args.only, cfg)
     if cfg.executor.kind == "dask":
         if args.scheduler:
-            runner.check_scheduler(cfg.executor.scheduler, key="--scheduler")
+            executors.check_scheduler(cfg.executor.scheduler, key="--scheduler")
         else:
-            runner.check_scheduler(cfg.executor.scheduler, file=cfg.where("executor", "scheduler"))
-    workers, threads = _workers_threads(cfg)
+            executors.check_scheduler(cfg.executor.scheduler, file=cfg.where("executor", "scheduler"))
+    workers, threads = executors.workers_threads(cfg.executor)
     # scenes and renderers are loaded here: their errors name the config entry
-    p = runner.plan(cfg, run_dir, only=only, threads=threads if cfg.executor.kind == "local"
-                    else (cfg.executor.threads or 1))
+    p = plan(cfg, run_dir, only=only, threads=executors.job_threads(cfg.executor))
     empty_first = _check_run_dir(cfg, run_dir, overwrite=getattr(args, "overwrite", False))
     if args.dry_run:
-        runner.mark_done(p)  # a real run marks after removing unverified files (execute_plan)
+        mark_done(p)  # a real run marks after removing unverified files (execute_plan)
         _print_dry_run(p, cfg, workers, threads, sys.stdout)
         return 0
 
@@ -225,46 +219,33 @@ def run(args) -> int:
                 if child.name != ".lock":
                     shutil.rmtree(child) if child.is_dir() else child.unlink()
         store.remove_tmp_files(run_dir)
-        runner.cleanup_cache_tmp(p)
+        driver.cleanup_cache_tmp(p)
         # other runs may share the cache: elsewhere only temp files no live writer owns
         store.remove_tmp_files(p.cache_dir / "references", min_age=3600)
         store.remove_unverified(run_dir / "renders")   # left by a run killed mid-write
         _write_run_files(cfg, run_dir)
-        if cfg.executor.kind == "dask":
-            ex = runner.DaskExecutor(cfg.executor.scheduler, cfg.executor.threads).connect()
-        elif workers == 1:
-            runner._limit_threads(threads)
-            os.environ["SAMPLERBENCH_THREADS"] = str(threads)
-            ex = runner.InlineExecutor(threads)
-        else:
-            ex = runner.LocalExecutor(workers, threads, policy=os.environ.get("SAMPLERBENCH_DISPATCH", "lane"))
+        ex = executors.make_executor(cfg.executor)
         t_jobs = time.perf_counter()
         try:
-            stats = runner.execute_plan(p, ex, progress=not args.quiet)
+            stats = driver.execute_plan(p, ex, progress=not args.quiet)
             stats.phase_seconds["setup"] = t_jobs - t0
             stats.phase_seconds["jobs"] = time.perf_counter() - t_jobs
-            # the local workers are idle now: they fit the curves and draw the figures (a
-            # fully cached rerun has nothing to fit or draw, so it starts no process)
-            submit = ex.submit_call if isinstance(ex, runner.LocalExecutor) else None
-            # workers that ran jobs get the fits' and figures' imports ahead of the tasks
-            warm = submit is not None and ex.started()
-            if warm:
-                for _ in range(workers):  # their imports, while this process reads the rows
-                    submit(runner.warm_imports, runner.FIT_IMPORTS)
+            # the executor's workers are idle now: they fit the curves and draw the figures
+            # (workers that ran jobs get the fits' imports while this process reads the rows)
+            ex.warm_up(executors.FIT_IMPORTS)
             t = time.perf_counter()
             if cfg.reference.agreement:
-                runner.write_agreement(p)
+                write_agreement(p)
             if any((run_dir / "rows").glob("*.json")):
-                store.assemble_if_changed(run_dir, submit=submit)
-            runner.update_timings(p)
+                store.assemble_if_changed(run_dir, submit=ex.submit_call)
+            driver.update_timings(p)
             stats.phase_seconds["assemble"] = time.perf_counter() - t
             if cfg.report and not args.no_report:
                 t = time.perf_counter()
                 inputs = _report_inputs(run_dir)
-                if warm and _report_stale(run_dir, inputs):
-                    for _ in range(workers):  # while this process loads the tables
-                        submit(runner.warm_imports, runner.REPORT_IMPORTS)
-                _report(run_dir, submit=submit, inputs=inputs)
+                if _report_stale(run_dir, inputs):
+                    ex.warm_up(executors.REPORT_IMPORTS)  # while this process loads the tables
+                _report(run_dir, submit=ex.submit_call, inputs=inputs)
                 stats.phase_seconds["report"] = time.perf_counter() - t
         except BaseException:
             ex.close(kill=True)  # Ctrl-C: queued fits and figures never start
@@ -285,7 +266,7 @@ def _write_run_files(cfg, run_dir: Path) -> None:
     import yaml
 
     from harness import store
-    from harness.runner import machine_info
+    from harness.machine import machine_info
 
     run_dir.mkdir(parents=True, exist_ok=True)
     resolved = cfg.model_dump(mode="json")

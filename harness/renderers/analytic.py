@@ -158,7 +158,7 @@ class AnalyticRenderer:
     """
 
     name = "analytic"
-    reference_sampler = EXACT   # see harness.runner.reference_sampler
+    reference_sampler = EXACT   # see harness.run.plan.reference_sampler
 
     def __init__(self, threads: int | None = None, star_discrepancy: str = "auto"):
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, numbers.Integral)

@@ -488,7 +488,7 @@ class MitsubaRenderer:
 
     name = "mitsuba"
     #: references use Mitsuba's own PCG32 sampler, independent of the shared samplers
-    #: the embree references use (see harness.runner.reference_sampler)
+    #: the embree references use (see harness.run.plan.reference_sampler)
     reference_sampler = "mitsuba:independent"
 
     def __init__(self, variant: str = DEFAULT_VARIANT, threads: int | None = None,

@@ -634,7 +634,7 @@ class ReportBuilder:
         """The runner's reference agreement test (reference_agreement.csv), one row per pair.
 
         One test only: the runner's per-pixel Welch t with the Šidák-corrected global
-        p-value (:func:`harness.runner.reference_agreement`); the report shows it and
+        p-value (:func:`harness.metrics.agreement.reference_agreement`); the report shows it and
         does not recompute another.
         """
         import pandas as pd

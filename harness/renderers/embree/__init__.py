@@ -72,7 +72,7 @@ class EmbreeRenderer:
     """
 
     name = "embree"
-    reference_sampler = "random"   # see harness.runner.reference_sampler
+    reference_sampler = "random"   # see harness.run.plan.reference_sampler
 
     def __init__(self, threads: int | None = None, chunk_size: int = 1 << 15, record_rays: int = 0):
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, numbers.Integral)
