@@ -281,3 +281,107 @@ def test_feature_images_agree_with_mitsuba(mitsuba_llvm, name):
     rel, ok = agreement(a, b)
     assert np.all(np.abs(rel) < 0.01), f"{name}: channel means differ by {rel}"
     assert ok >= 0.97, f"{name}: only {ok:.3f} of pixels with |z| < 4"
+
+
+# -- textures and environment maps ---------------------------------------------------------
+def _assets(tmp_path, rng):
+    from PIL import Image as PILImage
+
+    from harness.images import write_exr
+
+    PILImage.fromarray((rng.random((6, 10, 3)) * 255).astype(np.uint8)).save(tmp_path / "tex.png")
+    env = rng.random((8, 16, 3)).astype(f32) * 2
+    env[2, 5] = 40.0                                  # a small bright "sun"
+    write_exr(tmp_path / "sky.exr", env)
+    return tmp_path
+
+
+@pytest.mark.mitsuba
+def test_bitmap_lookup_equals_mitsuba(mi, rng, tmp_path):
+    # Mitsuba reads the PNG itself (sRGB-decoded, bilinear, repeat, row 0 at v = 0);
+    # ours decodes it in the loader: same values to float32 rounding
+    from harness.scenes.loader import _Ctx, load_texture
+    from harness.scenes import Bitmap
+
+    _assets(tmp_path, rng)
+    ours = Bitmap("tex.png", load_texture(_Ctx("t"), tmp_path / "tex.png", "file"), (2.0, 3.0))
+    tex = mi.load_dict({"type": "bitmap", "filename": str(tmp_path / "tex.png"),
+                        "to_uv": mi.ScalarTransform4f().scale([2.0, 3.0, 1.0])})
+    uv = rng.random((300, 2)).astype(f32)
+    si = mi.SurfaceInteraction3f()
+    theirs = []
+    for u, v in uv:
+        si.uv = mi.Point2f(float(u), float(v))
+        theirs.append(np.array(tex.eval(si)))
+    np.testing.assert_allclose(ours.eval(uv), np.array(theirs), rtol=2e-5, atol=2e-6)
+
+
+@pytest.mark.mitsuba
+def test_envmap_lookup_equals_mitsuba_and_kernel(mi, rng, tmp_path):
+    # spec.EnvironmentMap.eval (numpy oracle) = Mitsuba's envmap.eval from the same EXR
+    # under a rotation, and the kernel's env_radiance = the oracle
+    from harness.scenes.loader import _Ctx, _rotation, load_texture
+    from harness.scenes import EnvironmentMap
+
+    _assets(tmp_path, rng)
+    rot = _rotation([0.3, 1, 0.2], 40)
+    env = EnvironmentMap("sky.exr", load_texture(_Ctx("t"), tmp_path / "sky.exr", "file"), rot[:3, :3], 1.5)
+    em = mi.load_dict({"type": "envmap", "filename": str(tmp_path / "sky.exr"), "scale": 1.5,
+                       "to_world": mi.ScalarTransform4f(rot)})
+    d = rng.normal(size=(300, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    si = mi.SurfaceInteraction3f()
+    theirs = []
+    for x in d:
+        si.wi = mi.Vector3f(*(-x))
+        theirs.append(np.array(em.eval(si)))
+    want = env.eval(d)
+    np.testing.assert_allclose(want, np.array(theirs), rtol=1e-4, atol=1e-5)
+    sc = _env_scene(tmp_path, env_spec={"type": "envmap", "file": "sky.exr", "scale": 1.5,
+                                        "to_world": [{"rotate": {"axis": [0.3, 1, 0.2], "angle": 40}}]})
+    st = SceneData(sc).tables
+    got = np.array([K.env_radiance(*x.astype(f32), st) for x in d])
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-5)
+
+
+def _env_scene(tmp_path, env_spec, material=None, **kw):
+    d = {"camera": CAM, "integrator": {"max_depth": 4}, "emitters": [env_spec],
+         "shapes": [_plane(material or {"type": "diffuse", "albedo": 0.6}),
+                    {**BOX, "material": {"type": "roughconductor", "alpha": 0.15}}]}
+    return parse_scene(d, "env.yaml", tmp_path, **kw)
+
+
+def test_envmap_sampling_density_is_normalized_and_consistent(rng, tmp_path):
+    # env_sample's density equals env_pdf at the sampled direction, and integrates to
+    # 1 over the sphere (Monte Carlo with uniform directions: 4 pi E[pdf] = 1 within 4
+    # standard errors of the 40k-sample mean)
+    _assets(tmp_path, rng)
+    sc = _env_scene(tmp_path, {"type": "envmap", "file": "sky.exr",
+                               "to_world": [{"rotate": {"axis": [1, 0, 0], "angle": 30}}]})
+    st = SceneData(sc).tables
+    u = rng.random((2000, 2)).astype(f32)
+    for u1, u2 in u:
+        dx, dy, dz, pdf = K.env_sample(u1, u2, st)
+        assert abs(np.sqrt(dx * dx + dy * dy + dz * dz) - 1) < 1e-5
+        assert pdf == pytest.approx(K.env_pdf(dx, dy, dz, st), rel=2e-3)
+    d = rng.normal(size=(40000, 3)).astype(f32)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    p = 4 * np.pi * np.array([K.env_pdf(*x, st) for x in d])
+    assert abs(p.mean() - 1) < 4 * p.std() / np.sqrt(len(p)) < 0.05
+
+
+@pytest.mark.mitsuba
+@pytest.mark.parametrize("which", ["bitmap", "envmap"])
+def test_texture_and_envmap_images_agree_with_mitsuba(mitsuba_llvm, rng, tmp_path, which):
+    _assets(tmp_path, rng)
+    if which == "bitmap":
+        sc = parse_scene({"camera": CAM, "shapes": [_plane({"type": "bitmap", "file": "tex.png", "uv_scale": 2}), LIGHT, BOX]},
+                         "bitmap.yaml", tmp_path)
+    else:
+        sc = _env_scene(tmp_path, {"type": "envmap", "file": "sky.exr",
+                                   "to_world": [{"rotate": {"axis": [0, 1, 0], "angle": 70}}]})
+    a = batches(mitsuba_llvm, sc, 128, 8, 0)
+    b = batches(get_renderer("embree"), sc, 128, 8, 100)
+    rel, ok = agreement(a, b)
+    assert np.all(np.abs(rel) < 0.01), f"{which}: channel means differ by {rel}"
+    assert ok >= 0.97, f"{which}: only {ok:.3f} of pixels with |z| < 4"
