@@ -258,26 +258,43 @@ def _png_header_only(path, w, h):
     return path
 
 
+TEX_SCENE = """name: t
+camera: {origin: [0, 1, 4], target: [0, 0, 0], up: [0, 1, 0], fov: 40, resolution: 8}
+shapes:
+  - type: rectangle
+    material: {type: bitmap, file: TEX}
+  - type: rectangle
+    to_world: [{translate: [0, 0, 2]}]
+    material: {type: diffuse, albedo: 0.5}
+    emitter: {radiance: 1}
+"""
+
+
+def _scene_with_texture(tmp_path, tex) -> Path:
+    p = tmp_path / "tex-scene.yaml"
+    p.write_text(TEX_SCENE.replace("TEX", str(tex)))
+    return p
+
+
 def test_texture_checks(tmp_path):
-    img = limits.load_texture(_png(tmp_path / "ok.png"))
-    assert img.size == (4, 3) and np.asarray(img)[2, 3].tolist() == [33, 34, 35]
+    scene = load_scene(str(_scene_with_texture(tmp_path, _png(tmp_path / "ok.png"))))
+    assert scene.shapes[0].material.type == "bitmap"
     big = _png(tmp_path / "big.png", 64, 64)
     data = big.read_bytes()
     trunc = tmp_path / "trunc.png"
     trunc.write_bytes(data[: len(data) // 2])
-    with pytest.raises(SceneError, match="damaged or truncated") as e:
-        limits.load_texture(trunc, file="s.yaml", key="shapes[0].texture")
-    assert str(e.value).startswith("s.yaml: shapes[0].texture: texture ")
+    msg = _scene_error(_scene_with_texture(tmp_path, trunc), "truncated")
+    assert msg.startswith(f"{tmp_path / 'tex-scene.yaml'}: shapes[0].material.file: ")
     corpus = ROOT / "tests" / "bad_configs" / "scenes" / "textures" / "truncated.png"  # half a 32x32 noise PNG
-    with pytest.raises(SceneError, match="damaged or truncated"):
-        limits.load_texture(corpus)
-    with pytest.raises(SceneError, match="is 10000x10000 pixels, over the limit of 67,108,864"):
-        limits.load_texture(_png_header_only(tmp_path / "huge.png", 10000, 10000))
+    _scene_error(_scene_with_texture(tmp_path, corpus), "truncated")
+    _scene_error(_scene_with_texture(tmp_path, _png_header_only(tmp_path / "huge.png", 10000, 10000)),
+                 "too large (10000 x 10000 texels)")
     (tmp_path / "text.png").write_text("not an image")
-    with pytest.raises(SceneError, match="not an image"):
-        limits.load_texture(tmp_path / "text.png")
-    with pytest.raises(SceneError, match="not a regular file"):
-        limits.load_texture("/dev/zero")
+    _scene_error(_scene_with_texture(tmp_path, tmp_path / "text.png"), "cannot read texture")
+    _scene_error(_scene_with_texture(tmp_path, "/dev/zero"), "not a regular file")
+    loop = tmp_path / "loop.png"
+    loop.symlink_to(loop)
+    _scene_error(_scene_with_texture(tmp_path, loop), "Too many levels of symbolic links")
 
 
 # -- XML -----------------------------------------------------------------------------

@@ -11,8 +11,9 @@ file from hanging the loader or exhausting memory, and turn every problem into o
   OBJ face lines) so an oversized mesh is refused before the mesh library parses it;
 * :func:`check_mesh_arrays`: after parsing, the triangle count, finite vertices and
   indices inside the vertex array;
-* :func:`load_texture`: header-only size check, then a full decode (a truncated PNG
-  fails here, not in a render);
+* texture files get :func:`check_regular_file` with :data:`MAX_TEXTURE_BYTES`; the
+  loader's ``load_texture`` then checks the texel count from the header and decodes
+  the whole image (a truncated PNG fails there, not in a render);
 * :func:`parse_xml`: XML with DTDs, entity expansion and external entities refused
   (defusedxml), for scene formats written in XML (Mitsuba's).
 
@@ -21,8 +22,8 @@ Limits (documented in the README's "Reliability" section):
 ================================  =================
 mesh file size                    :data:`MAX_MESH_BYTES` (1 GiB)
 triangles per mesh                :data:`MAX_TRIANGLES` (8,000,000)
-texture file size                 :data:`MAX_TEXTURE_BYTES` (256 MiB)
-texture pixels (width x height)   :data:`MAX_TEXTURE_PIXELS` (8192 x 8192)
+texture file size                 :data:`MAX_TEXTURE_BYTES` (1 GiB)
+texture texels (width x height)   ``loader.MAX_TEXELS`` (8192 x 4096)
 XML scene file size               :data:`MAX_XML_BYTES` (16 MiB)
 ================================  =================
 
@@ -35,7 +36,6 @@ import codecs
 import os
 import re
 import stat
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -46,8 +46,7 @@ GiB = 1 << 30
 MiB = 1 << 20
 MAX_MESH_BYTES = 1 * GiB
 MAX_TRIANGLES = 8_000_000
-MAX_TEXTURE_BYTES = 256 * MiB
-MAX_TEXTURE_PIXELS = 8192 * 8192
+MAX_TEXTURE_BYTES = 1 * GiB
 MAX_XML_BYTES = 16 * MiB
 
 
@@ -186,46 +185,6 @@ def check_mesh_arrays(vertices, faces, path, *, key: str | None = None,
             i = int(np.argmax(out.any(axis=1)))
             raise SceneError(f"mesh {path}: face {i} has vertex index out of range "
                              f"({f[i].tolist()}; the mesh has {len(v)} vertices)", **where)
-
-
-def load_texture(path, *, key: str | None = None, file: str | None = None):
-    """Open, check and fully decode an image texture: a loaded ``PIL.Image``.
-
-    The header is read first (Pillow's ``open`` is lazy), so an image whose declared
-    size exceeds :data:`MAX_TEXTURE_PIXELS` is refused before its pixels are decoded;
-    then the whole image is decoded, so a truncated file fails here.
-
-    Raises
-    ------
-    harness.SceneError
-        Missing/irregular/oversized file, not an image, too many pixels, truncated.
-    """
-    from PIL import Image, UnidentifiedImageError
-
-    where = dict(file=file or str(path), key=key)
-    check_regular_file(path, "texture", MAX_TEXTURE_BYTES, key=key, file=file)
-    try:
-        with warnings.catch_warnings():  # Pillow's own bomb warning: the check below decides
-            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-            img = Image.open(path)
-    except Image.DecompressionBombError as exc:  # over twice Pillow's limit, from the header
-        raise SceneError(f"texture {path}: {exc}; the limit is {MAX_TEXTURE_PIXELS:,} pixels",
-                         **where) from None
-    except UnidentifiedImageError:
-        raise SceneError(f"texture {path} is not an image Pillow can read", **where) from None
-    except (OSError, ValueError) as exc:
-        raise SceneError(f"cannot read texture {path}: {exc}", **where) from None
-    w, h = img.size
-    if w * h > MAX_TEXTURE_PIXELS:
-        img.close()
-        raise SceneError(f"texture {path} is {w}x{h} pixels, over the limit of {MAX_TEXTURE_PIXELS:,} "
-                         f"pixels (8192x8192)", **where)
-    try:
-        img.load()
-    except (OSError, ValueError, SyntaxError) as exc:  # "image file is truncated", bad CRC
-        img.close()
-        raise SceneError(f"texture {path} is damaged or truncated ({exc})", **where) from None
-    return img
 
 
 def parse_xml(path, *, file: str | None = None):

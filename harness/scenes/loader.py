@@ -258,8 +258,8 @@ def load_texture(ctx: "_Ctx", path: Path, key: str, *, raw: bool = False, exr_on
 
     Refuses missing, unreadable and huge (> MAX_TEXELS) files with a SceneError naming them.
     """
-    if not path.is_file():
-        raise ctx.error(key, f"texture file not found: {path}")
+    # a device, FIFO, symlink loop or oversized file is refused before it is opened
+    limits.check_regular_file(path, "texture", limits.MAX_TEXTURE_BYTES, key=key, file=ctx.file)
     suffix = path.suffix.lower()
     allowed = (".exr",) if exr_only else (".png", ".exr")
     if suffix not in allowed:
@@ -365,7 +365,7 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
         raw = m.get("raw", False)
         if not isinstance(raw, bool):
             raise ctx.error(f"{key}.raw", f"expected true or false, got {raw!r}")
-        path = ((base_dir or Path(".")) / m["file"]).resolve()
+        path = Path(os.path.abspath((base_dir or Path(".")) / m["file"]))  # resolve() raises on a loop
         data = load_texture(ctx, path, f"{key}.file", raw=raw)
         if data.max() > 1.0:
             raise ctx.error(f"{key}.file", f"texture {path} has values above 1 (a reflectance must be <= 1)")
@@ -467,7 +467,7 @@ def _parse_emitter(ctx: _Ctx, value, key: str, base_dir: Path):
         e = ctx.mapping(value, key, required=("type", "file"), optional=("scale", "to_world"))
         if not isinstance(e["file"], str):
             raise ctx.error(f"{key}.file", f"expected a file path, got {e['file']!r}")
-        data = load_texture(ctx, (base_dir / e["file"]).resolve(), f"{key}.file", exr_only=True)
+        data = load_texture(ctx, Path(os.path.abspath(base_dir / e["file"])), f"{key}.file", exr_only=True)
         m = _parse_transform(ctx, e.get("to_world"), f"{key}.to_world")
         r = m[:3, :3]
         if not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or np.linalg.det(r) < 0:
