@@ -86,7 +86,8 @@ def check_regular_file(path, what: str, max_bytes: int, *, key: str | None = Non
     try:
         st = os.stat(path)
     except FileNotFoundError:
-        raise err("file not found") from None
+        raise SceneError(f"{what} file not found: {p}" if file else f"{what} file not found",
+                         file=file or p, key=key) from None
     except OSError as exc:  # ELOOP for a symlink loop, EACCES, ENAMETOOLONG
         raise err(f"cannot read {what}: {exc.strerror}") from None
     except ValueError:  # a NUL byte in the path
