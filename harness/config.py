@@ -47,7 +47,7 @@ class SceneSpec(_Strict):
     """One scene: a built-in name or a scene YAML file, at a resolution."""
 
     name: str | None = Field(None, description="built-in scene name (harness.scenes.builtin_names())")
-    file: str | None = Field(None, description="path to a scene YAML (relative to the config file)")
+    file: str | None = Field(None, description="path to a scene YAML or Mitsuba 3 XML (relative to the config file)")
     label: str | None = Field(None, description="folder name in the run folder (default: name or file stem)")
     resolution: int | list[int] | None = Field(
         None, description="image width (square) or [width, height]; default: top-level resolution")
@@ -65,7 +65,7 @@ class SceneSpec(_Strict):
 
             if v in _integrands():
                 return {"integrand": v}
-            if v.endswith((".yaml", ".yml")) or "/" in v:
+            if v.endswith((".yaml", ".yml", ".xml")) or "/" in v:
                 return {"file": v}
             return {"name": v}
         return v

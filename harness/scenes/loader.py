@@ -572,12 +572,13 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
 
 
 def load_scene(name_or_path, resolution=None, max_depth=None, rr_depth=None) -> Scene:
-    """Load a built-in scene by name or a YAML scene file by path.
+    """Load a built-in scene by name, a YAML scene file or a Mitsuba 3 XML scene by path.
 
     Parameters
     ----------
     name_or_path : str or Path
-        One of :func:`builtin_names` or a path to a ``.yaml`` file.
+        One of :func:`builtin_names`, a path to a ``.yaml`` file or to a Mitsuba
+        ``.xml`` file (:mod:`harness.scenes.mitsuba_xml`).
     resolution : int or (int, int), optional
         Override ``camera.resolution`` (one int: square).
     max_depth, rr_depth : int, optional
@@ -597,7 +598,11 @@ def load_scene(name_or_path, resolution=None, max_depth=None, rr_depth=None) -> 
         source = text
         if not os.path.lexists(path):  # a device or a symlink loop: load_bounded names it
             raise SceneError(f"no such scene file or built-in scene {text!r}",
-                             allowed="a .yaml path or one of " + ", ".join(builtin_names()))
+                             allowed="a .yaml or Mitsuba .xml path or one of " + ", ".join(builtin_names()))
+        if path.suffix.lower() == ".xml":
+            from .mitsuba_xml import load_xml
+
+            return load_xml(path, source, resolution=resolution, max_depth=max_depth, rr_depth=rr_depth)
     # size, nesting, node and alias limits before anything is built (harness.safeyaml)
     data, _ = load_bounded(path, SCENE_LIMITS, SceneError, source=source)
     return parse_scene(data, source, path.parent, resolution=resolution,
