@@ -391,3 +391,77 @@ def test_cli_error_is_one_line_exit_2(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "unknown integrand 'nope'" in lines[0] and "c.yaml:6" in lines[0]
+
+
+def test_documented_example_numbers():
+    """The README / module docstring example: exp(-(x0^2 + x1^2)) has integral
+    (∫ exp(-x^2))^2 and V_HK = (V(g) + g(1))^2 - g(1)^2 = 1 - e^-2 (g decreasing)."""
+    from scipy import integrate
+
+    f = parse_declaration({"name": "bump", "dims": 2, "expr": "exp(-(x0**2 + x1**2))",
+                           "integral": 0.5577462853510335, "variation_hk": 0.8646647167633873})
+    one = integrate.quad(lambda t: math.exp(-t * t), 0, 1)[0]
+    assert f.integral == pytest.approx(one ** 2, rel=1e-14)
+    assert grid_variation(f.func, 2, 64) == pytest.approx(f.variation_hk, rel=1e-12)
+
+
+# --------------------------------------------------------------------------- end to end
+MIXED = """
+experiment: mixed
+resolution: 8
+scenes:
+  - checker-plane
+  - gaussian-2d
+  - {integrand: disk-2d, resolution: 4}
+renderers: [embree, analytic]
+samplers: [random, halton_fixed]
+spp: [4, 16, 64]
+seeds: 2
+reference: {spp: 8, batches: 2}
+executor: {kind: local, workers: 1}
+"""
+
+
+@pytest.fixture(scope="module")
+def mixed_run(tmp_path_factory):
+    from harness.cli import main
+
+    tmp = tmp_path_factory.mktemp("mixed")
+    cfg = tmp / "mixed.yaml"
+    cfg.write_text(MIXED + f"cache: {tmp / 'cache'}\n")
+    out = tmp / "run"
+    assert main(["run", str(cfg), "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+@pytest.mark.slow
+def test_mixed_run_renders_each_scene_on_its_renderer(mixed_run):
+    import pandas as pd
+
+    res = pd.read_csv(mixed_run / "results.csv")
+    pairs = set(zip(res["scene"], res["renderer"]))
+    assert pairs == {("checker-plane", "embree"), ("gaussian-2d", "analytic"), ("disk-2d", "analytic")}
+    a = res[res["renderer"] == "analytic"]
+    # the exact reference: no reference noise, the corrected MSE is the MSE
+    assert (a["reference_noise_share"] == 0).all() and np.allclose(a["mse_corrected"], a["mse"])
+    f = get_integrand("gaussian-2d")
+    row = a[(a["scene"] == "gaussian-2d") & (a["sampler"] == "random") & (a["spp"] == 16)].iloc[0]
+    from harness.images import read_exr
+
+    px, _ = read_exr(mixed_run / row["exr"])
+    assert row["mse"] == pytest.approx(float(((px.astype(np.float64) - np.float32(f.integral)) ** 2).mean()),
+                                       rel=1e-6)
+
+
+@pytest.mark.slow
+def test_mixed_run_writes_the_koksma_hlawka_table_and_section(mixed_run):
+    from harness.integrands import koksma_hlawka
+
+    kh = koksma_hlawka.read(mixed_run)
+    assert set(kh["integrand"]) == {"gaussian-2d", "disk-2d"} and len(kh) == 2 * 2 * 3 * 2
+    g, d = kh[kh["integrand"] == "gaussian-2d"], kh[kh["integrand"] == "disk-2d"]
+    assert (g["holds"] == True).all() and (g["discrepancy_method"] == "exact").all()  # noqa: E712
+    assert d["holds"].isna().all() and np.isinf(d["bound"]).all()
+    page = (mixed_run / "index.html").read_text()
+    assert 'section id="integrands"' in page and "section-failed" not in page
+    assert (mixed_run / "report" / "kh-gaussian_2d.svg").exists()

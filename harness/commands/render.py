@@ -12,7 +12,7 @@ HELP = "render one image with one renderer and sampler"
 
 def add_arguments(parser) -> None:
     parser.add_argument("--scene", required=True, help="built-in scene name or a scene YAML file")
-    parser.add_argument("--renderer", default="embree", help="embree | mitsuba (default: embree)")
+    parser.add_argument("--renderer", default="embree", help="embree | mitsuba | analytic (default: embree)")
     parser.add_argument("--sampler", default="random",
                         help="shared sampler name (samplers.names()) or mitsuba:<plugin>")
     parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
@@ -77,8 +77,13 @@ def run(args) -> int:
         raise UserError(f"spp must be a positive integer, got {args.spp}", key="--spp")
     if args.seed < 0:
         raise UserError(f"seed must be non-negative, got {args.seed}", key="--seed")
-    scene = load_scene(args.scene, resolution=parse_resolution(args.resolution),
-                       max_depth=args.max_depth, rr_depth=args.rr_depth)
+    if args.renderer == "analytic":  # its scenes are integrands (harness.integrands)
+        from harness.renderers.analytic import load_cli_scene
+
+        scene = load_cli_scene(args.scene, parse_resolution(args.resolution), args.max_depth, args.rr_depth)
+    else:
+        scene = load_scene(args.scene, resolution=parse_resolution(args.resolution),
+                           max_depth=args.max_depth, rr_depth=args.rr_depth)
     options = {}
     if args.threads is not None:
         options["threads"] = args.threads

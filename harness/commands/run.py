@@ -238,6 +238,9 @@ def run(args) -> int:
                 write_agreement(p)
             if any((run_dir / "rows").glob("*.json")):
                 store.assemble_if_changed(run_dir, submit=ex.submit_call)
+                from harness.integrands import koksma_hlawka  # analytic renders' KH table
+
+                koksma_hlawka.write(run_dir)
             driver.update_timings(p)
             stats.phase_seconds["assemble"] = time.perf_counter() - t
             if cfg.report and not args.no_report:

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import numbers
 import time
 import warnings
@@ -85,9 +84,7 @@ class IntegrandScene:
 
 
 def is_integrand_scene(sc) -> bool:
-    """Whether a config SceneSpec (or a job's scene spec dict) is an integrand."""
-    if isinstance(sc, dict):
-        return sc.get("integrand") is not None
+    """Whether a config SceneSpec or a job's :class:`harness.run.jobs.SceneSpec` is an integrand."""
     return getattr(sc, "integrand", None) is not None
 
 
@@ -96,31 +93,53 @@ def renders_scene(renderer_name: str, sc) -> bool:
     return (renderer_name == "analytic") == is_integrand_scene(sc)
 
 
-def scene_spec(cfg, sc) -> dict:
-    """The job's (picklable) scene spec of an integrand SceneSpec: file paths resolved."""
-    w, h = cfg.scene_resolution(sc)
-    value = sc.integrand
+def job_integrand(cfg, sc) -> str:
+    """The job spec's ``integrand`` field of a config SceneSpec: JSON of what to resolve, paths absolute.
+
+    A string (hashable, picklable): the built-in name, the integrand file's absolute path,
+    or the inline declaration, with the config's folder (for entry-point modules beside it).
+    """
     from harness.integrands import is_integrand_file
 
+    value = sc.integrand
     if isinstance(value, str) and is_integrand_file(value):
         p = Path(value).expanduser()
         if not p.is_absolute() and cfg._source:
             p = Path(cfg._source).parent / p
         value = str(p.resolve())
     base = str(Path(cfg._source).parent.resolve()) if cfg._source else None
-    return {"integrand": value, "base_dir": base, "resolution": [w, h], "key": sc.key,
-            "path": f"integrand:{value if isinstance(value, str) else value.get('name')}",
-            "max_depth": None, "rr_depth": None}
+    return json.dumps({"integrand": value, "base_dir": base}, sort_keys=True)
 
 
-def load_scene_spec(spec: dict) -> IntegrandScene:
-    """The IntegrandScene of a job's scene spec (see :func:`scene_spec`)."""
+def load_scene_spec(spec) -> IntegrandScene:
+    """The IntegrandScene of a job's scene spec (``integrand`` from :func:`job_integrand`)."""
     from harness.integrands import resolve
 
-    base = Path(spec["base_dir"]) if spec.get("base_dir") else None
-    f = resolve(spec["integrand"], base_dir=base)
-    w, h = spec["resolution"]
+    d = json.loads(spec.integrand)
+    f = resolve(d["integrand"], base_dir=Path(d["base_dir"]) if d.get("base_dir") else None)
+    w, h = spec.resolution
     return IntegrandScene(name=f.name, source=f.source, integrand=f, camera=Film(int(w), int(h)))
+
+
+def load_cli_scene(text: str, resolution=None, max_depth=None, rr_depth=None) -> IntegrandScene:
+    """``samplerbench render --renderer analytic --scene NAME|FILE.yaml``: the integrand scene.
+
+    ``resolution`` is an int (square) or (w, h); default :data:`CLI_RESOLUTION` pixels.
+    """
+    from harness import UserError
+    from harness.integrands import resolve
+
+    if max_depth is not None or rr_depth is not None:
+        raise UserError("the analytic renderer takes no --max-depth / --rr-depth (it traces no paths)",
+                        key="--max-depth" if max_depth is not None else "--rr-depth")
+    f = resolve(text, base_dir=Path.cwd())
+    r = CLI_RESOLUTION if resolution is None else resolution
+    w, h = (r, r) if isinstance(r, int) else r
+    return IntegrandScene(name=f.name, source=f.source, integrand=f, camera=Film(int(w), int(h)))
+
+
+#: Default image size of ``samplerbench render --renderer analytic`` (replicate estimates).
+CLI_RESOLUTION = 16
 
 
 # =========================================================================== Koksma–Hlawka

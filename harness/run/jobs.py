@@ -49,6 +49,8 @@ class SceneSpec:
     max_depth: int | None
     rr_depth: int | None
     label: str
+    #: analytic renderer: JSON of the integrand to resolve (harness.renderers.analytic.job_integrand)
+    integrand: str | None = None
 
 
 @dataclass(frozen=True)
@@ -158,6 +160,10 @@ def worker_init(threads: int) -> None:
 
 
 def _scene(spec: SceneSpec):
+    if spec not in _SCENES and spec.integrand is not None:
+        from harness.renderers.analytic import load_scene_spec
+
+        _SCENES[spec] = load_scene_spec(spec)
     if spec not in _SCENES:
         from harness.scenes import load_scene
 

@@ -88,6 +88,7 @@ _ROOT = Path(__file__).resolve().parents[2]
 FINGERPRINT_SOURCES = {
     "embree": ("harness/renderers/embree/*.py",),
     "mitsuba": ("harness/renderers/mitsuba.py",),
+    "analytic": ("harness/renderers/analytic.py", "harness/integrands/*.py"),
 }
 FINGERPRINT_COMMON = ("samplers/*.py", "harness/scenes/*.py")
 _FINGERPRINTS: dict = {}
@@ -145,7 +146,7 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
     (for its version); renders nothing and writes nothing.  Which renders already
     verify is :func:`mark_done`'s answer.
     """
-    from harness.renderers import get_renderer
+    from harness.renderers import analytic, get_renderer
     from harness.scenes import load_scene
 
     run_dir = Path(run_dir).resolve()
@@ -155,6 +156,12 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
     scenes, scene_hash = {}, {}
     for i, sc in enumerate(cfg.scenes):
         w, h = cfg.scene_resolution(sc)
+        if analytic.is_integrand_scene(sc):  # validated at config load
+            spec = SceneSpec(path=f"integrand:{sc.key}", resolution=(w, h), max_depth=None, rr_depth=None,
+                             label=sc.key, integrand=analytic.job_integrand(cfg, sc))
+            scenes[sc.key] = (spec, analytic.load_scene_spec(spec))
+            scene_hash[sc.key] = scenes[sc.key][1].content_hash()
+            continue
         spec = SceneSpec(path=cfg.scene_path(sc), resolution=(w, h), max_depth=sc.max_depth,
                          rr_depth=sc.rr_depth, label=sc.key)
         try:
@@ -189,7 +196,9 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
     reference_of = {}
     for sc in cfg.scenes:
         for r in cfg.renderers:
-            reference_of[(sc.key, r.key)] = (sc.key, cfg.reference.renderer or r.key)
+            # an integrand's reference is the analytic renderer's own (exact) one
+            own = analytic.is_integrand_scene(sc)
+            reference_of[(sc.key, r.key)] = (sc.key, r.key if own else cfg.reference.renderer or r.key)
 
     rcfg = cfg.reference
     per_batch = rcfg.spp // rcfg.batches
@@ -197,12 +206,13 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
     needed = set()
     for sc in cfg.scenes:
         for r in cfg.renderers:
-            if selected(scene=sc.key, renderer=r.key):
+            if selected(scene=sc.key, renderer=r.key) and analytic.renders_scene(r.name, sc):
                 needed.add(reference_of[(sc.key, r.key)])
     # agreement needs each (selected) renderer's own reference of the selected scenes
     if rcfg.agreement and rcfg.renderer is None and len(cfg.renderers) > 1:
         for sc in cfg.scenes:
-            needed.update((sc.key, r.key) for r in cfg.renderers if selected(scene=sc.key, renderer=r.key))
+            needed.update((sc.key, r.key) for r in cfg.renderers if selected(scene=sc.key, renderer=r.key)
+                          and analytic.renders_scene(r.name, sc))
 
     for sk, rk in sorted(needed):
         spec, scene = scenes[sk]
@@ -235,6 +245,8 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
         spec, scene = scenes[sc.key]
         npx = scene.camera.width * scene.camera.height
         for r in cfg.renderers:
+            if not analytic.renders_scene(r.name, sc):  # integrands on analytic, the rest elsewhere
+                continue
             for s in cfg.samplers:
                 if s.renderers is not None and r.key not in s.renderers:
                     continue
