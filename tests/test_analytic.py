@@ -465,3 +465,20 @@ def test_mixed_run_writes_the_koksma_hlawka_table_and_section(mixed_run):
     page = (mixed_run / "index.html").read_text()
     assert 'section id="integrands"' in page and "section-failed" not in page
     assert (mixed_run / "report" / "kh-gaussian_2d.svg").exists()
+
+
+def test_negative_integral_row_in_a_subprocess():
+    """genz-oscillatory-4d integrates to -0.233: the clamped reference is black, where
+    flip-evaluator would end the process (exit 255); the metrics row reports FLIP as NaN."""
+    code = ("import numpy as np\n"
+            "from harness.metrics import compute_row, Reference\n"
+            "from harness.integrands import get_integrand\n"
+            "from harness.renderers.analytic import AnalyticRenderer, IntegrandScene, Film\n"
+            "f = get_integrand('genz-oscillatory-4d')\n"
+            "img = AnalyticRenderer().render(IntegrandScene(f.name, '', f, Film(4, 4)), 'sobol', {}, 16, 0)\n"
+            "ref = Reference(np.full((4, 4, 3), f.integral, np.float32), None, 1, 2)\n"
+            "row = compute_row(img, ref)\n"
+            "assert np.isnan(row['flip']) and row['mse'] > 0, row\n"
+            "print('ok')\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stdout + r.stderr

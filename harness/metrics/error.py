@@ -51,6 +51,8 @@ TILE_GRID = (8, 8)
 #: SSIM settings of Wang et al. (2004) as exposed by scikit-image.
 SSIM_SETTINGS = dict(gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
                      data_range=1.0, channel_axis=-1)
+#: Largest reference value (after clamping at 0) for which FLIP is reported as NaN.
+FLIP_MIN_REFERENCE = 1e-6
 #: scikit-image's Gaussian window for sigma 1.5 is 11 pixels wide.
 SSIM_MIN_SIDE = 11
 
@@ -142,6 +144,14 @@ def flip(x, r, full: bool = False):
     x, r = _pair(x, r)
     ref = np.ascontiguousarray(np.clip(r, 0, None), dtype=np.float32)
     test = np.ascontiguousarray(np.clip(x, 0, None), dtype=np.float32)
+    if not float(ref.max(initial=0.0)) > FLIP_MIN_REFERENCE:
+        # FLIP's automatic exposure range comes from the reference's luminance: for a
+        # (clamped) black reference it is undefined and flip-evaluator ends the whole
+        # process ("Start exposure must be smaller than stop exposure!", exit code 255;
+        # measured: constant references <= 1e-7 exit, >= 3e-7 work).  E.g. an analytic
+        # integrand with a negative integral.
+        nan_map = np.full(x.shape[:2], np.nan)
+        return (float("nan"), nan_map) if full else float("nan")
     with _one_openmp_thread():
         emap, mean, _params = flip_evaluator.evaluate(ref, test, "HDR", applyMagma=False)
     emap = np.asarray(emap, dtype=np.float64).reshape(x.shape[:2])
