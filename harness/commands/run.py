@@ -26,6 +26,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--overwrite", action="store_true",
                         help="empty an existing run folder of another config first (only a samplerbench run folder)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--force", action="store_true",
+                        help="run even if the outputs' estimated size exceeds the free disk space")
 
 
 def _resolve(args):
@@ -187,7 +189,7 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
 def run(args) -> int:
     import warnings
 
-    from harness import store
+    from harness import resources, store
     from harness.run import driver, executors
     from harness.run.plan import mark_done, parse_only, plan
     from harness.run.references import write_agreement
@@ -203,10 +205,16 @@ def run(args) -> int:
     workers, threads = executors.workers_threads(cfg.executor)
     # scenes and renderers are loaded here: their errors name the config entry
     p = plan(cfg, run_dir, only=only, threads=executors.job_threads(cfg.executor))
+    # peak memory and output size from the plan, before anything is written
+    est = resources.estimate(p, workers, local=cfg.executor.kind != "dask")
+    if not args.dry_run:
+        resources.check(est, run_dir, p.cache_dir, force=getattr(args, "force", False),
+                        where=cfg.where("resolution"), where_disk=cfg.where("output"))
     empty_first = _check_run_dir(cfg, run_dir, overwrite=getattr(args, "overwrite", False))
     if args.dry_run:
         mark_done(p)  # a real run marks after removing unverified files (execute_plan)
         _print_dry_run(p, cfg, workers, threads, sys.stdout)
+        print(est.summary())
         return 0
 
     lock = store.RunLock(run_dir)

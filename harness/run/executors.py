@@ -8,13 +8,18 @@ from __future__ import annotations
 
 import os
 import threading
+import asyncio
 import uuid
+from concurrent.futures import CancelledError as _FuturesCancelled
 from concurrent.futures import Future
 from dataclasses import replace
 from typing import Any, Callable, Iterable, Protocol
 
 from harness import UserError
 from harness.run.jobs import execute, limit_threads, with_threads, worker_init
+
+#: what a future of a cancelled or lost task raises (asyncio's is not a subclass since 3.8)
+CancelledError = (_FuturesCancelled, asyncio.CancelledError)
 
 
 class Executor(Protocol):
@@ -346,17 +351,40 @@ class LocalExecutor:
         self._busy = [None] * self.workers
 
 
+class SchedulerLost(UserError):
+    """The Dask scheduler went away mid-run (finished jobs are on disk; a rerun resumes)."""
+
+
 class DaskExecutor:
-    """Jobs as Dask ``distributed`` tasks (workers must see the same file system)."""
+    """Jobs as Dask ``distributed`` tasks (workers must see the same file system).
+
+    A lost worker is the scheduler's business (its tasks are rescheduled on the other
+    workers; each job's writes are atomic, so a half-done job leaves nothing that
+    verifies).  A lost scheduler ends the run with :class:`SchedulerLost`: one line
+    saying that a rerun (locally or with another ``--scheduler``) resumes it.
+    """
 
     def __init__(self, address: str, threads: int | None):
         self.address, self.threads = address, threads
         self._client = None
         self._futures: set = set()
 
+    def _lost(self, exc) -> SchedulerLost:
+        return SchedulerLost(f"lost the Dask scheduler {self.address} mid-run ({type(exc).__name__}); the "
+                             f"finished jobs are kept: rerun `samplerbench run` (locally, or with "
+                             f"--scheduler ADDR) to resume")
+
+    def _scheduler_gone(self) -> bool:
+        return self._client is None or self._client.status not in ("running", "newly-created")
+
     def connect(self, timeout: float = 10.0):
         from distributed import Client
 
+        import logging
+
+        # the client logs each failed reconnection attempt with a traceback; a lost
+        # scheduler is reported once, as SchedulerLost
+        logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
         try:
             # the default client: distributed.wait() finds it (closed again in close())
             self._client = Client(self.address, timeout=timeout, set_as_default=True)
@@ -380,16 +408,29 @@ class DaskExecutor:
         try:
             done, _ = wait(list(futures), timeout=0.5, return_when="FIRST_COMPLETED")
         except (TimeoutError, DaskTimeout):
+            if self._scheduler_gone():
+                raise self._lost(ConnectionError("no connection")) from None
             return set()
+        except (OSError, *CancelledError) as exc:
+            raise self._lost(exc) from None
         return done
 
-    @staticmethod
-    def outcome(fut):
+    def outcome(self, fut):
         if fut.status == "error":
-            return None, fut.exception()
+            exc = fut.exception()
+            if isinstance(exc, OSError) and self._scheduler_gone():
+                raise self._lost(exc)
+            return None, exc
+        if fut.status in ("cancelled", "lost") and self._scheduler_gone():
+            raise self._lost(RuntimeError(fut.status))
         if fut.status == "cancelled":
             return None, RuntimeError("cancelled")
-        return fut.result(), None
+        try:
+            return fut.result(), None
+        except (OSError, *CancelledError) as exc:  # fetching the result from a dead cluster
+            if self._scheduler_gone() or isinstance(exc, CancelledError):
+                raise self._lost(exc) from None
+            raise
 
     def dispatch(self) -> None:
         """Nothing to start early: the scheduler starts tasks as they are submitted."""
@@ -404,10 +445,13 @@ class DaskExecutor:
 
     def close(self, kill: bool = False):
         if self._client is not None:
-            if kill:
-                # queued tasks never start; running ones finish their atomic writes
-                self._client.cancel([f for f in self._futures if not f.done()])
-            self._client.close()
+            try:
+                if kill and not self._scheduler_gone():
+                    # queued tasks never start; running ones finish their atomic writes
+                    self._client.cancel([f for f in self._futures if not f.done()])
+                self._client.close(timeout=5)
+            except (OSError, TimeoutError, *CancelledError):
+                pass  # the scheduler is gone: nothing left to cancel
             self._client = None
         self._futures.clear()
 

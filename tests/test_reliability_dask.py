@@ -1,0 +1,235 @@
+"""Dask faults with real processes: a worker SIGKILLed mid-run, a scheduler that disappears.
+
+A real ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1, each in its own
+process group (killed with it, even when a test fails); ``samplerbench run`` is a
+subprocess too.  The workload is tiny (16x16 pixels) but long enough to be interrupted.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.images import read_exr
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# 1 scene x 3 samplers x 4 spp x 3 seeds = 36 render jobs (+4 reference batches)
+CFG = """experiment: dask-faults
+resolution: 16
+cache: {cache}
+scenes: [soft-shadow]
+renderers: [embree]
+samplers: [random, stratified, {{name: halton, params: {{randomization: owen}}}}]
+spp: [4, 16, 64, 256]
+seeds: 3
+reference: {{spp: 256, batches: 4}}
+"""
+N_JOBS = 36
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Cluster:
+    """A scheduler and workers as process groups; :meth:`stop` kills whatever is left."""
+
+    def __init__(self, tmp_path: Path):
+        self.dask = shutil.which("dask", path=os.path.dirname(sys.executable)) or shutil.which("dask")
+        if self.dask is None:
+            pytest.skip("the dask command line is not installed")
+        self.tmp = tmp_path
+        self.env = dict(os.environ, PYTHONPATH=str(ROOT))
+        self.logs = tmp_path / "dask-logs"
+        self.logs.mkdir(exist_ok=True)
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def _spawn(self, name, args):
+        self.procs[name] = subprocess.Popen([self.dask, *args], cwd=ROOT, env=self.env, start_new_session=True,
+                                            stdout=open(self.logs / f"{name}.log", "w"),
+                                            stderr=subprocess.STDOUT)
+
+    def start(self, name: str = "s0", workers: int = 2) -> str:
+        port = _free_port()
+        addr = f"tcp://127.0.0.1:{port}"
+        self._spawn(name, ["scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"])
+        for i in range(workers):
+            self._spawn(f"{name}-w{i}", ["worker", addr, "--nworkers", "1", "--nthreads", "1",
+                                         "--no-dashboard", "--memory-limit", "0", "--death-timeout", "10",
+                                         "--local-directory", str(self.tmp / f"{name}-w{i}")])
+        from distributed import Client
+
+        t0 = time.monotonic()
+        while True:
+            try:
+                with Client(addr, timeout=5) as c:
+                    c.wait_for_workers(workers, timeout=60)
+                    return addr
+            except (OSError, TimeoutError):
+                assert time.monotonic() - t0 < 60, (self.logs / f"{name}.log").read_text()
+                time.sleep(0.5)
+
+    def kill(self, name: str) -> None:
+        """SIGKILL a process group (a worker's nanny and its worker process alike)."""
+        try:
+            os.killpg(self.procs[name].pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        self.procs[name].wait(timeout=20)
+
+    def stop(self) -> None:
+        for p in self.procs.values():
+            try:
+                os.killpg(p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        for p in self.procs.values():
+            p.wait(timeout=20)
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    c = Cluster(tmp_path)
+    try:
+        yield c
+    finally:
+        c.stop()
+
+
+def _start_run(cfg, out, *extra):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.Popen([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
+                             "--no-report", "--quiet", *extra], cwd=ROOT, env=env, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _rows(out: Path) -> dict:
+    d = out / "rows"
+    return {p.stem: json.loads(p.read_text()) for p in d.glob("*.json")} if d.is_dir() else {}
+
+
+def _wait_rows(proc, out, n, timeout=180):
+    t0 = time.monotonic()
+    while len(_rows(out)) < n:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < timeout, "run made no progress"
+        time.sleep(0.05)
+
+
+def _finish(proc, timeout=300):
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, err = proc.communicate()
+        pytest.fail(f"run did not finish: {err[-3000:]}")
+    return proc.returncode, out, err
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    """The uninterrupted local run every faulted run must reproduce bit for bit."""
+    d = tmp_path_factory.mktemp("local")
+    cfg = d / "c.yaml"
+    cfg.write_text(CFG.format(cache=d / "cache"))
+    p = _start_run(cfg, d / "out", "--workers", "2")
+    rc, _, err = _finish(p)
+    assert rc == 0, err
+    return d / "out"
+
+
+def _assert_same(a: Path, b: Path):
+    ra, rb = _rows(a), _rows(b)
+    assert len(ra) == N_JOBS and ra.keys() == rb.keys()
+    for k in ra:
+        assert ra[k]["exr_sha256"] == rb[k]["exr_sha256"], k     # image bytes, metadata too
+        assert np.array_equal(read_exr(a / ra[k]["exr"])[0], read_exr(b / rb[k]["exr"])[0]), k
+        assert ra[k]["row"]["mse"] == rb[k]["row"]["mse"], k
+    import pandas as pd
+
+    for d in (a, b):  # one row per job in the assembled table: none lost, none twice
+        df = pd.read_csv(d / "results.csv")
+        assert len(df) == N_JOBS and df["job_id"].is_unique
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_worker_sigkilled_mid_run(cluster, local_run, tmp_path):
+    addr = cluster.start()
+    cfg = tmp_path / "d.yaml"
+    cfg.write_text(CFG.format(cache=tmp_path / "cache"))
+    out = tmp_path / "dask"
+    p = _start_run(cfg, out, "--scheduler", addr)
+    try:
+        _wait_rows(p, out, 3)
+        cluster.kill("s0-w0")               # its running task is rescheduled on s0-w1
+        assert len(_rows(out)) < N_JOBS, "the run finished before the kill; make the workload longer"
+        rc, _, err = _finish(p)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert rc == 0, err
+    _assert_same(local_run, out)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_scheduler_lost_mid_run_then_resume(cluster, local_run, tmp_path):
+    addr = cluster.start("s0")
+    cfg = tmp_path / "d.yaml"
+    cfg.write_text(CFG.format(cache=tmp_path / "cache"))
+    out = tmp_path / "dask"
+    p = _start_run(cfg, out, "--scheduler", addr)
+    try:
+        _wait_rows(p, out, 3)
+        for name in ("s0", "s0-w0", "s0-w1"):   # the whole cluster goes away
+            cluster.kill(name)
+        rc, _, err = _finish(p)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    lines = err.strip().splitlines()
+    assert rc == 2, err
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert "lost the Dask scheduler" in lines[0] and addr in lines[0], lines[0]
+    assert "rerun" in lines[0]
+    done = len(_rows(out))
+    assert 3 <= done < N_JOBS
+    # resume on a new scheduler
+    addr2 = cluster.start("s1")
+    rc, _, err = _finish(_start_run(cfg, out, "--scheduler", addr2))
+    assert rc == 0, err
+    _assert_same(local_run, out)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_scheduler_lost_then_resume_locally(cluster, local_run, tmp_path):
+    addr = cluster.start("s0")
+    cfg = tmp_path / "d.yaml"
+    cfg.write_text(CFG.format(cache=tmp_path / "cache"))
+    out = tmp_path / "dask"
+    p = _start_run(cfg, out, "--scheduler", addr)
+    try:
+        _wait_rows(p, out, 3)
+        cluster.kill("s0")
+        rc, _, err = _finish(p)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert rc == 2 and "lost the Dask scheduler" in err, err
+    rc, _, err = _finish(_start_run(cfg, out, "--workers", "2"))
+    assert rc == 0, err
+    _assert_same(local_run, out)
