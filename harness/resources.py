@@ -31,6 +31,7 @@ Estimates are upper bounds for typical scenes, not exact figures.
 """
 from __future__ import annotations
 
+import errno
 import os
 import shutil
 from dataclasses import dataclass, field
@@ -55,6 +56,32 @@ REPORT_FIXED_BYTES = 4 * MiB
 
 class ResourceError(UserError):
     """A run that would not fit in memory or on disk (refused before anything is written)."""
+
+
+class DiskFullError(ResourceError):
+    """A write failed for lack of space mid-run; what finished before is kept."""
+
+
+#: errno values of "the disk is full" (no space, over quota, over RLIMIT_FSIZE)
+_FULL_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
+
+
+def disk_full(exc: BaseException) -> DiskFullError | None:
+    """A :class:`DiskFullError` if ``exc`` is a write failure for lack of space, else None.
+
+    Python's own writes raise ``OSError`` with the errno; OpenEXR raises a
+    ``RuntimeError`` whose message carries the C library's ``strerror`` text (no errno),
+    so that text is matched too.
+    """
+    if isinstance(exc, OSError) and exc.errno in _FULL_ERRNOS:
+        what = f"{exc.filename}: {exc.strerror}" if exc.filename else (exc.strerror or str(exc))
+    elif isinstance(exc, RuntimeError) and any(os.strerror(e) in str(exc) for e in _FULL_ERRNOS):
+        what = str(exc)
+    else:
+        return None
+    return DiskFullError(f"disk full while writing ({what}); every job that finished before is kept "
+                         f"(each is written atomically, and a partial file is removed): free space and "
+                         f"rerun to resume")
 
 
 def _size(n: float) -> str:

@@ -258,8 +258,12 @@ def run(args) -> int:
                     ex.warm_up(executors.REPORT_IMPORTS)  # while this process loads the tables
                 _report(run_dir, submit=ex.submit_call, inputs=inputs)
                 stats.phase_seconds["report"] = time.perf_counter() - t
-        except BaseException:
+        except BaseException as exc:
             ex.close(kill=True)  # Ctrl-C: queued fits and figures never start
+            full = resources.disk_full(exc)  # a write in this process (reference, tables)
+            if full is not None:
+                store.remove_tmp_files(run_dir)
+                raise full from None
             raise
         ex.close()
     finally:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass, field, replace
 
-from harness import UserError
+from harness import UserError, resources
 from harness import store
 from harness.run.jobs import ReferenceBatchJob, ReferenceFiles
 from harness.run.plan import Plan, job_done, mark_done
@@ -109,6 +109,9 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
                 if exc is not None:
                     if isinstance(exc, UserError):
                         raise exc  # e.g. RendererError: the same for every job, stop now
+                    full = resources.disk_full(exc)
+                    if full is not None:  # every later job would fail the same way
+                        raise full from None
                     st.failed.append((job.id, f"{type(exc).__name__}: {exc}"))
                     bar = bar_ref if is_batch else bar_rend
                     if bar:
