@@ -10,7 +10,9 @@ Each configuration is rendered once untimed (kernel compilation and Mitsuba's
 kernel cache), then ``--repeats`` times with fresh seeds, alternating the two
 members of a pair so that machine drift affects both alike; the median wall time of
 ``MitsubaRenderer.render`` (sensor set-up + render + copy to numpy) is reported.
-Target: ratio <= 1.25.
+Targets (issue 13, 128^2, 64 spp, warm kernels): ``random`` <= 1.05, ``halton`` owen
+<= 1.15, ``stratified`` <= 1.15.  At 128^2 x 64 spp (2^20 lanes) the bridge specialises
+``halton``'s dimensions (harness.renderers.mitsuba.SPECIALISE_MIN_LANES).
 
 Usage::
 
@@ -31,7 +33,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 PAIRS = [
     (("random", {}), ("mitsuba:independent", {})),
     (("halton", {"randomization": "owen"}), ("mitsuba:ldsampler", {})),
-    # not in the issue's target list; shows the cost of a stratifying shared sampler
     (("stratified", {}), ("mitsuba:stratified", {})),
 ]
 

@@ -131,6 +131,7 @@ class DrJitXP:
         self.UInt32 = module.UInt32
         self.Float = module.Float
         self._tables: dict = {}
+        self._opaque: dict = {}
 
     def asuint(self, x, like=None):
         if isinstance(x, self.UInt32):
@@ -165,7 +166,16 @@ class DrJitXP:
         return self.Float(u >> 8) * INV_2_24
 
     def opaque(self, value):
-        return self.dr.opaque(self.UInt32, int(value))
+        # One variable per value: two sample() calls traced into one kernel then share
+        # every operation on the seed (Dr.Jit's value numbering merges identical ops on
+        # the same variables; a fresh opaque variable per call would defeat it).
+        value = int(value)
+        v = self._opaque.get(value)
+        if v is None:
+            if len(self._opaque) >= 256:
+                self._opaque.clear()
+            v = self._opaque[value] = self.dr.opaque(self.UInt32, value)
+        return v
 
     def is_array(self, x):
         return isinstance(x, self.UInt32)

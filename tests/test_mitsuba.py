@@ -548,3 +548,22 @@ def test_scalar_variant_renders_native_samplers(renderer):
     assert "scalar_rgb" in img.metadata["renderer_version"]
     again = renderer.render(furnace(0.5, 1, res=4), "random", {}, 4, 0)
     np.testing.assert_allclose(again.pixels, 1.0, rtol=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, params", [("stratified", {}), ("halton", {"randomization": "owen"}),
+                                          ("sobol", {}), ("random", {})])
+def test_bridge_pairs_and_specialised_dims_leave_images_unchanged(renderer, monkeypatch, name, params):
+    # Drawing dimensions two at a time and tracing constant-dimension branches are
+    # pure optimisations: the image must be bit-identical to the plain bridge that
+    # calls sample() once per dimension with the per-lane counter (cornell box: the
+    # path loop runs several bounces, so loop-state dimensions are exercised).
+    sc = load_scene("cornell-box", resolution=8)
+    assert mr.bounce_blocks("halton", sc.integrator, 1 << 20) == sc.integrator.max_depth
+    assert mr.bounce_blocks("random", sc.integrator, 1 << 30) == 0
+    monkeypatch.setattr(mr, "SPECIALISE_MIN_LANES", 1)
+    fast = renderer.render(sc, name, params, 16, 3)
+    monkeypatch.setattr(mr, "BRIDGE_PAIRS", False)
+    monkeypatch.setattr(mr, "SPECIALISED_SAMPLERS", frozenset())
+    plain = renderer.render(sc, name, params, 16, 3)
+    np.testing.assert_array_equal(fast.pixels, plain.pixels)

@@ -190,6 +190,20 @@ def bridge_class(mi):
     ``pixel_count`` (int)
         film width x height; the lane layout is derived from it (default: one pass,
         i.e. ``sample_count`` lanes per pixel).
+    ``bounce_blocks`` (int)
+        number of bounce blocks of the path layout whose dimensions get specialised
+        code (default 0: none); see "Specialised dimensions" below.
+    ``pairs`` (bool)
+        draw dimensions two at a time (default true; false: one ``sample`` call per
+        dimension, the plain reference the tests compare against).
+
+    Pairs.  Each call draws its dimension ``d`` and ``d + 1`` in one trace scope and
+    keeps the second for the next call, which takes it when the counter is still the
+    very variable the first call left (no loop boundary or other scope came between:
+    Mitsuba's loops replace their state variables).  Traced together, the two share
+    their common operations through Dr.Jit's value numbering (the seed's hash prefix;
+    with constant dimensions, ``stratified``'s permutation of an even-odd pair), and
+    Mitsuba's calls (2, 1, 2, 1 dimensions a bounce) line up with the pairs.
 
     Lane layout.  Mitsuba's ``SamplingIntegrator::render`` launches
     ``pixels x spp_per_pass`` lanes and gives lane ``l`` the pixel
@@ -202,12 +216,32 @@ def bridge_class(mi):
     ``UInt32`` arrays stored on the object.  Mitsuba's symbolic loops traverse them
     as loop state, so each bounce reads the current counter; a Python ``int``
     counter would be traced once and give every bounce the same numbers.
+
+    Specialised dimensions.  A shared sampler traced with a per-lane dimension must
+    handle any dimension at run time (``halton``: gathered bases and magic divisors, a
+    digit loop of per-lane length); with a Python ``int`` dimension it traces constant
+    arithmetic instead (``halton``: 126 instead of 238 traced operations a call, 45
+    instead of 165 CPU ns per lane for a bounce's 6 calls on the development machine).
+    The counter is the same in every lane of a call, so the bridge traces, per call, a
+    chain of symbolic conditionals ``if dim == g: sample(..., g)`` over the dimensions
+    ``g`` this call can have, with the per-lane code as the final fallback.  A
+    conditional whose condition holds in no lane of a SIMD packet is skipped (measured:
+    ~1 ns per lane for a skipped 250 ns body), so a call costs the specialised code plus
+    a few comparisons.  The candidates come from the path layout
+    (:mod:`harness.renderers.embree.layout`): after the two pixel dimensions, call
+    number ``c`` of a trace is at offset ``(c - BOUNCE_BASE) % BOUNCE_STRIDE`` of some
+    bounce block ``k < bounce_blocks``.  The values never depend on that guess: each
+    branch is taken only where the run-time ``dim`` equals its constant, so a wrong
+    guess only costs speed.  A literal counter (outside loops, e.g. the pixel
+    dimensions) is passed to the sampler as its constant directly.
     """
     key = mi.variant()
     if key in _BRIDGE_CLASSES:
         return _BRIDGE_CLASSES[key]
     import drjit as dr
     import samplers
+
+    from harness.renderers.embree import layout as _layout
 
     # This variant's types, captured now: ``mi.Float`` etc. follow the global
     # variant, which another renderer instance may switch later.
@@ -225,6 +259,8 @@ def bridge_class(mi):
                 "sample_offset": int(props.get("sample_offset", 0)),
                 "pixel_count": int(props.get("pixel_count", 0)),
                 "total_spp": int(props.get("total_spp", 0)),
+                "bounce_blocks": int(props.get("bounce_blocks", 0)),
+                "pairs": bool(props.get("pairs", True)),
             }
             try:
                 self._params = json.loads(self._config["params"])
@@ -236,6 +272,8 @@ def bridge_class(mi):
             self.pixel = UInt32(0)
             self.index = UInt32(0)
             self.spw = 1
+            self._calls = 0   # next_1d calls traced since seed()/advance(): the layout guess
+            self._ahead = None  # (dim variable, value there) drawn with the previous call
 
         def _total_spp(self) -> int:
             return self._config["total_spp"] or (self._config["sample_offset"] + self.sample_count())
@@ -259,11 +297,60 @@ def bridge_class(mi):
             self.pixel = lane // spw_o
             self.index = lane - self.pixel * spw_o + dr.opaque(UInt32, self._config["sample_offset"])
             self.dim = dr.zeros(UInt32, wavefront_size)
+            self._calls = 0
+            self._ahead = None
+
+        def _candidates(self) -> list[int]:
+            """Constant dimensions this call may have (see "Specialised dimensions")."""
+            blocks = self._config["bounce_blocks"]
+            c = self._calls
+            if blocks <= 0 or c < _layout.BOUNCE_BASE:
+                return []
+            # every dimension >= BOUNCE_BASE congruent to c modulo the block size: the
+            # offset is the same whatever the first block's base (lens dimensions) and
+            # however often Dr.Jit traces a loop body
+            r = _layout.BOUNCE_BASE + (c - _layout.BOUNCE_BASE) % _layout.BOUNCE_STRIDE
+            return [r + _layout.BOUNCE_STRIDE * k for k in range(blocks + 1)]
+
+        def _pair(self, pixel, index, d, candidates):
+            """Values at dimensions ``d`` and ``d + 1`` (per-lane ``d``), specialised."""
+            if not candidates:
+                return (Float(self.shared.sample(pixel, index, d)),
+                        Float(self.shared.sample(pixel, index, d + 1)))
+            g, rest = candidates[0], candidates[1:]
+            return dr.if_stmt(
+                args=(pixel, index, d), cond=d == g,
+                true_fn=lambda p, i, _d: self._constant_pair(p, i, g),
+                false_fn=lambda p, i, dd: self._pair(p, i, dd, rest),
+                label=f"samplerbench_dim_{g}")
+
+        def _constant_pair(self, pixel, index, g):
+            # one scope: Dr.Jit's value numbering shares the work the two dimensions have
+            # in common (stratified: the pair's permutation when g is even)
+            return (Float(self.shared.sample(pixel, index, g)),
+                    Float(self.shared.sample(pixel, index, g + 1)))
 
         def next_1d(self, active=True):
-            u = self.shared.sample(self.pixel, self.index, self.dim)
-            self.dim = self.dim + 1
-            return Float(u)
+            d = self.dim
+            if not self._config["pairs"]:
+                self.dim = d + 1
+                return Float(self.shared.sample(self.pixel, self.index, d))
+            ahead = self._ahead
+            self._ahead = None
+            if ahead is not None and ahead[0].index == d.index:
+                # dimension d was drawn with the previous call's (same variable, so the
+                # same value in every lane): no other trace scope came in between
+                u = ahead[1]
+            else:
+                if d.state == dr.VarState.Literal:
+                    # the same constant in every lane and execution: constant code
+                    u, nxt = self._constant_pair(self.pixel, self.index, int(d[0]))
+                else:
+                    u, nxt = self._pair(self.pixel, self.index, d, self._candidates())
+                self._ahead = (d + 1, nxt)
+            self._calls += 1
+            self.dim = self._ahead[0] if self._ahead is not None else d + 1
+            return u
 
         def next_2d(self, active=True):
             a = self.next_1d(active)
@@ -274,6 +361,8 @@ def bridge_class(mi):
             # opaque: the pass size must not become a literal of the kernel
             self.index = self.index + dr.opaque(UInt32, self.spw)
             self.dim = dr.zeros(UInt32, dr.width(self.index))
+            self._calls = 0
+            self._ahead = None
 
         def schedule_state(self):
             dr.schedule(self.dim, self.pixel, self.index)
@@ -288,6 +377,7 @@ def bridge_class(mi):
             other.pixel = UInt32(self.pixel)
             other.index = UInt32(self.index)
             other.spw = self.spw
+            other._calls = self._calls
             return other
 
         def to_string(self):
@@ -452,6 +542,34 @@ class _quiet_log:
         return False
 
 
+#: Shared samplers whose constant-dimension code is much smaller than their per-lane
+#: code; the bridge specialises their dimensions (bridge_class, "Specialised
+#: dimensions").  Measured for a bounce's 6 calls (traced operations, per-lane dimension
+#: vs constant; CPU ns per lane on the development machine): halton owen 1426 vs 756,
+#: 165 vs 45 ns; sobol 1013 vs 660, 67 vs 69 ns; stratified 2401 vs 2313, 174 vs 146 ns
+#: (and its specialised render was slower: a 15k-operation kernel).  Others trace
+#: about the same code either way; specialising would only grow their kernels.
+SPECIALISED_SAMPLERS = frozenset({"halton", "halton_fixed"})
+#: The bridge's ``pairs`` property for renders (False only to compare against in tests).
+BRIDGE_PAIRS = True
+#: Largest number of bounce blocks specialised (longer paths fall back to per-lane code).
+MAX_SPECIALISED_BLOCKS = 16
+#: Smallest render (pixels x samples) specialised: the specialised ``halton`` kernel
+#: (7.5k instead of 2.8k traced operations for the Cornell box) took ~5 s longer to
+#: compile on the loaded development machine and saves ~0.4 us of CPU per lane, so it
+#: pays for itself from a few million lanes, or from the second render when Dr.Jit's
+#: on-disk kernel cache (``~/.drjit``, shared by processes) already holds it.
+SPECIALISE_MIN_LANES = 1 << 20
+
+
+def bounce_blocks(sampler_name: str, integrator, lanes: int) -> int:
+    """Bounce blocks the bridge specialises for ``sampler_name`` (0: none)."""
+    if sampler_name not in SPECIALISED_SAMPLERS or lanes < SPECIALISE_MIN_LANES:
+        return 0
+    depth = int(integrator.max_depth)
+    return MAX_SPECIALISED_BLOCKS if depth < 0 else min(depth, MAX_SPECIALISED_BLOCKS)
+
+
 def _largest_divisor_at_most(n: int, limit: int) -> int:
     limit = max(1, min(n, limit))
     for d in range(limit, 0, -1):
@@ -594,7 +712,8 @@ class MitsubaRenderer:
             return dict(params)
 
     def sampler_dict(self, sampler_name: str, sampler_params: dict | None, spp: int, seed: int,
-                     pixel_count: int, sample_offset: int = 0, total_spp: int | None = None) -> dict:
+                     pixel_count: int, sample_offset: int = 0, total_spp: int | None = None,
+                     bounce_blocks: int = 0) -> dict:
         """The Mitsuba sampler dict for a shared or native sampler name."""
         self.check_sampler(sampler_name, sampler_params)
         params = dict(sampler_params or {})
@@ -603,7 +722,8 @@ class MitsubaRenderer:
                     "seed": int(seed), **params}
         return {"type": BRIDGE_PLUGIN, "shared": sampler_name, "params": json.dumps(params, sort_keys=True),
                 "seed": int(seed), "sample_count": int(spp), "pixel_count": int(pixel_count),
-                "sample_offset": int(sample_offset), "total_spp": int(total_spp or spp + sample_offset)}
+                "sample_offset": int(sample_offset), "total_spp": int(total_spp or spp + sample_offset),
+                "bounce_blocks": int(bounce_blocks), "pairs": BRIDGE_PAIRS}
 
     def _check_native_count(self, mi, sampler_name, sampler_obj, spp):
         got = sampler_obj.sample_count()
@@ -688,7 +808,8 @@ class MitsubaRenderer:
                 for offset in range(0, spp, lanes_spp):
                     chunk = min(lanes_spp, spp - offset)
                     sd = self.sampler_dict(sampler_name, sampler_params, chunk, seed, npix,
-                                           sample_offset=offset, total_spp=spp)
+                                           sample_offset=offset, total_spp=spp,
+                                           bounce_blocks=bounce_blocks(sampler_name, scene.integrator, npix * spp))
                     sensor = mi.load_dict(sensor_dict(mi, cam, sd))
                     part = np.array(mi.render(mscene, sensor=sensor, integrator=integ,
                                               spp=chunk, seed=seed), dtype=np.float64)
