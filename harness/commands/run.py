@@ -178,6 +178,8 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
         con.print(t)
     con.print(f"{stats.rendered} rendered, {stats.cached} cached, {len(stats.failed)} failed; "
               f"references: {stats.ref_rendered} built, {stats.ref_cached} cached; wall {wall:.1f} s")
+    for cache_hash, why in getattr(stats, "ref_damaged", []):
+        con.print(f"  rebuilt damaged reference cache entry {cache_hash[:12]}: {why}")
     if stats.job_seconds:
         phases = ", ".join(f"{k} {v:.1f} s" for k, v in stats.phase_seconds.items())
         con.print(f"time in jobs {stats.job_seconds:.1f} s (rendering {stats.render_seconds:.1f} s, "

@@ -7,10 +7,13 @@ redone.  The executor is any :class:`harness.run.executors.Executor`.
 from __future__ import annotations
 
 import sys
+import time
+import warnings
 from dataclasses import dataclass, field, replace
 
 from harness import UserError, resources
 from harness import store
+from harness.run import cache
 from harness.run.jobs import ReferenceBatchJob, ReferenceFiles
 from harness.run.plan import Plan, job_done, mark_done
 from harness.run.references import combine_reference
@@ -27,6 +30,7 @@ class Stats:
     phase_seconds: dict = field(default_factory=dict)
     ref_rendered: int = 0
     ref_cached: int = 0
+    ref_damaged: list = field(default_factory=list)  # (cache_hash, why) of rebuilt entries
 
 
 def _bar(total, desc):
@@ -40,6 +44,11 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
     """Run the plan: reference batches, then renders as their references become ready.
 
     Raises KeyboardInterrupt after stopping the executor and deleting temp files.
+
+    A reference another run is building (its cache entry's lock is taken,
+    :mod:`harness.run.cache`) is not rendered here: this run waits for the lock, then
+    uses the entry if it verifies or builds it.  A damaged entry is reported with a
+    warning and rebuilt.
     """
     st = Stats()
     mark_done(p)
@@ -82,25 +91,70 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
         # process, during which idle workers would otherwise wait for wait_any
         executor.dispatch()
 
+    locks: dict = {}     # reference_id -> EntryLock this process holds (it builds the entry)
+    waiting: set = set()  # reference_ids whose entry another run is building
+    remaining: dict = {}
+
+    def claim(rid) -> list | None:
+        """Take the entry's lock: the batch jobs to run, or None (in use elsewhere, or
+        another run has just finished it: then it is ready)."""
+        rp = p.refs[rid]
+        lock = cache.EntryLock(p.cache_dir, rp.cache_hash)
+        if not lock.try_acquire():
+            waiting.add(rid)
+            return None
+        meta = store.verify_cached_reference(p.cache_dir, rp.cache_hash)
+        if meta is not None:  # built by another run since this one planned
+            lock.release()
+            rp.meta = meta
+            st.ref_cached += 1
+            ref_ready(rid)
+            return None
+        locks[rid] = lock
+        # another run may have rendered some batches before it stopped
+        rp.todo = [j for j in rp.jobs if store.verify(j.out) is None]
+        remaining[rid] = len(rp.todo)
+        return list(rp.todo)
+
+    def built(rid):
+        p.refs[rid].meta = combine_reference(p.refs[rid], p.cache_dir)
+        st.ref_rendered += 1
+        locks.pop(rid).release()  # the entry verifies: other runs may use it now
+        ref_ready(rid)
+
+    def start(rids):
+        jobs = {}
+        for rid in rids:
+            todo = claim(rid)
+            if todo is not None:
+                jobs[rid] = todo
+        for job in sorted((j for todo in jobs.values() for j in todo), key=lambda j: -j.cost):
+            job = replace(job, threads=p.threads)
+            futures[executor.submit(job)] = job
+        for rid, todo in jobs.items():
+            if not todo:  # all batches verified from an interrupted earlier run
+                built(rid)
+
     try:
+        for rid, rp in todo_refs.items():
+            why = cache.damage(p.cache_dir, rp.cache_hash)
+            if why:
+                st.ref_damaged.append((rp.cache_hash, why))
+                warnings.warn(f"reference cache entry {rp.cache_hash[:12]} ({rp.scene}/{rp.renderer}) is "
+                              f"damaged: {why}; rebuilding it", stacklevel=2)
         # cached references: install now and start their renders first
         for rid, rp in p.refs.items():
             if rp.cached:
                 ref_ready(rid)
-        remaining = {}
-        batch_jobs = []
-        for rid, rp in todo_refs.items():
-            remaining[rid] = len(rp.todo)
-            batch_jobs.extend(rp.todo)
-        for job in sorted(batch_jobs, key=lambda j: -j.cost):
-            job = replace(job, threads=p.threads)
-            futures[executor.submit(job)] = job
-        for rid, n in remaining.items():
-            if n == 0:  # all batches verified from an interrupted earlier run
-                p.refs[rid].meta = combine_reference(p.refs[rid], p.cache_dir)
-                st.ref_rendered += 1
-                ref_ready(rid)
-        while futures:
+        start(list(todo_refs))
+        while futures or waiting:
+            if waiting:
+                retry = sorted(waiting)
+                waiting.clear()
+                start(retry)
+                if not futures:
+                    time.sleep(0.2)  # only other runs' references left to wait for
+                    continue
             done = executor.wait_any(list(futures))
             for fut in done:
                 job = futures.pop(fut)
@@ -132,9 +186,7 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
                     if rid in remaining:
                         remaining[rid] -= 1
                         if remaining[rid] == 0:
-                            p.refs[rid].meta = combine_reference(p.refs[rid], p.cache_dir)
-                            st.ref_rendered += 1
-                            ref_ready(rid)
+                            built(rid)
                 else:
                     if bar_rend:
                         bar_rend.update(1)
@@ -142,30 +194,41 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
     except BaseException:
         executor.close(kill=True)
         store.remove_tmp_files(p.run_dir)
-        cleanup_cache_tmp(p)
+        cleanup_cache_tmp(p, held={p.refs[rid].cache_hash for rid in locks})
         store.remove_unverified(p.run_dir / "renders")
         raise
     finally:
+        for lock in locks.values():
+            lock.release()
         for b in (bar_ref, bar_rend):
             if b:
                 b.close()
     return st
 
 
-def cleanup_cache_tmp(p: Plan) -> int:
+def cleanup_cache_tmp(p: Plan, held: set = frozenset()) -> int:
     """Remove temp files of this plan's references from the (possibly shared) cache.
 
-    Only this plan's references are touched: another run sharing the cache would
-    have to be building the very same reference at the same moment to own one.
+    Only entries no live process is building are touched: those whose lock this
+    process holds (``held``: cache hashes) or can take now.
     """
     n = 0
     base = p.cache_dir / "references"
     for rp in p.refs.values():
-        n += store.remove_tmp_files(base / rp.cache_hash)
-        if base.is_dir():
-            for f in base.glob(f".{rp.cache_hash}.*{store.TMP_SUFFIX}"):
-                f.unlink(missing_ok=True)
-                n += 1
+        lock = None
+        if rp.cache_hash not in held:
+            lock = cache.EntryLock(p.cache_dir, rp.cache_hash)
+            if not base.is_dir() or not lock.try_acquire():
+                continue  # no cache yet, or another run is writing this entry
+        try:
+            n += store.remove_tmp_files(base / rp.cache_hash)
+            if base.is_dir():
+                for f in base.glob(f".{rp.cache_hash}.*{store.TMP_SUFFIX}"):
+                    f.unlink(missing_ok=True)
+                    n += 1
+        finally:
+            if lock is not None:
+                lock.release()
     return n
 
 
