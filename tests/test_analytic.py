@@ -482,3 +482,18 @@ def test_negative_integral_row_in_a_subprocess():
             "print('ok')\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stdout + r.stderr
+
+
+def test_owen_acceptance_follows_the_log_factor():
+    """Owen (1997): Var = O(N^-3 log^(d-1) N); over [N1, N2] the log factor flattens a
+    log-log fit by (d-1)(ln ln N2 - ln ln N1)/(ln N2 - ln N1). The issue's 2D threshold
+    is -2.5 (the log factor alone would allow -2.74 there)."""
+    from harness.report.integrands import acceptance_range, owen_slow_end
+    from samplers.base import Rate
+
+    flat = 3 * (math.log(math.log(4096)) - math.log(math.log(4))) / (math.log(4096) - math.log(4))
+    assert owen_slow_end(2, 4, 4096) == -2.5
+    assert owen_slow_end(4, 4, 4096) == pytest.approx(-3 + flat)
+    lo, hi = acceptance_range(Rate(-3.0, -3.0, "owen"), "sobol", 2)
+    assert hi == -2.5 and lo == pytest.approx(-3.15)
+    assert acceptance_range(Rate(-2.0, -2.0, "jitter"), "stratified", 4) == pytest.approx((-2.15, -0.85))

@@ -243,6 +243,40 @@ def _theory_text(sampler: str, params: dict, kind: str, dims: int) -> str:
     return "see the declared range"
 
 
+#: Slack on each side of a theory range for the verdict: the rates are asymptotic and the
+#: fits span N = 4..4096, where log factors and the first levels bend the slope (measured on
+#: configs/integrands.yaml: random/fixed within 0.12 of -1, jittered within 0.06 of -2/-1.5).
+RATE_TOLERANCE = 0.15
+#: Owen (1997): variance N^-3 log^(d-1) N.  The issue's "<= -2.5 at powers of two" is the
+#: slow end in 2D; in d dimensions the log factor flattens a fit over [N1, N2] by
+#: (d-1) (ln ln N2 - ln ln N1) / (ln N2 - ln N1) (0.26 per dimension over 4..4096).
+OWEN_SLOW_END = -2.5
+
+
+def owen_slow_end(dims: int, n1: float, n2: float) -> float:
+    """Slowest accepted MSE slope of an Owen-scrambled net on a smooth integrand."""
+    if not (n1 > 1 and n2 > n1):
+        return OWEN_SLOW_END
+    flat = (dims - 1) * (math.log(math.log(n2)) - math.log(math.log(n1))) / (math.log(n2) - math.log(n1))
+    return max(OWEN_SLOW_END, -3.0 + flat)
+
+
+def acceptance_range(declared, sampler: str, dims: int, n1: float = 4, n2: float = 4096) -> tuple[float, float]:
+    """The slope range the verdict accepts: the declared MSE range, made finite-N honest.
+
+    * a declared N^-3 (Owen-scrambled nets, smooth) accepts down to :func:`owen_slow_end`
+      (no further tolerance: that end is already the finite-N allowance);
+    * ``stratified`` above 2D: [-2, -1] (it jitters dimension pairs; Mitchell's rates are 2D);
+    * otherwise :data:`RATE_TOLERANCE` on both sides.
+    """
+    lo, hi = declared.steepest - RATE_TOLERANCE, declared.slowest + RATE_TOLERANCE
+    if declared.slowest <= -3.0:
+        hi = owen_slow_end(dims, n1, n2)
+    if sampler == "stratified" and dims > 2:
+        lo, hi = min(lo, -2.0 - RATE_TOLERANCE), -1.0 + RATE_TOLERANCE
+    return lo, hi
+
+
 def _rates_table(builder, facts: dict) -> str:
     import samplers
 
@@ -273,9 +307,12 @@ def _rates_table(builder, facts: dict) -> str:
         else:
             rng = (_fmt(declared.steepest, "+.2f") if declared.steepest == declared.slowest
                    else f"[{_fmt(declared.steepest, '+.2f')}, {_fmt(declared.slowest, '+.2f')}]")
-            if hi < declared.steepest:
+            a_lo, a_hi = acceptance_range(declared, str(c["sampler"]), int(f.get("dims") or 0),
+                                          _num(c.get("spp_min")), _num(c.get("spp_max")))
+            rng += f" (accepted [{_fmt(a_lo, '+.2f')}, {_fmt(a_hi, '+.2f')}])"
+            if hi < a_lo:
                 verdict, cls = "faster than expected", "fast"
-            elif lo > declared.slowest:
+            elif lo > a_hi:
                 verdict, cls = "slower than expected", "bad"
             else:
                 verdict, cls = "as expected", "good"
@@ -290,5 +327,10 @@ def _rates_table(builder, facts: dict) -> str:
             f'</tr></thead><tbody>{"".join(rows)}</tbody></table>'
             f'<p class="caption">Slopes of log {metric} against log N (convergence.csv, seed-bootstrap '
             'intervals); the declared range is what the sampler states for the integrand\'s class '
-            '(<code>samplers.facts(...).mse_rate</code>). Rates of low-discrepancy constructions hold up to '
-            'log N factors, which make slopes over a short range shallower than the exponent.</p>')
+            '(<code>samplers.facts(...).mse_rate</code>). The verdict accepts that range widened by '
+            f'{RATE_TOLERANCE:g} on each side (asymptotic rates over a short N range); a declared N⁻³ '
+            f'down to {OWEN_SLOW_END:g} in 2D, flatter in d dimensions by the log<sup>d−1</sup> N factor of '
+            'Owen (1997) over the fitted range; jittered sampling above 2D in [−2, −1] (it '
+            'stratifies dimension pairs). Samplers that stratify dimension pairs (stratified, pmj02) need '
+            'not reach their 2D rates on 4D integrands: a "slower" verdict there is a finding about the '
+            'construction, not noise.</p>')
