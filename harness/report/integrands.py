@@ -128,7 +128,7 @@ def _intro() -> str:
             'f over dimensions 0…d−1 at that pixel), the reference is the exact value with zero variance, '
             'so the image MSE is the estimator\'s mean squared error. The Koksma–Hlawka inequality '
             '|error| ≤ V<sub>HK</sub>(f)·D*(P) holds for every point set P when the Hardy–Krause variation '
-            'is finite; <code>koksma_hlawka.csv</code> checks it on the point set of pixel 0 of every render '
+            'is finite; <a href="koksma_hlawka.csv"><code>koksma_hlawka.csv</code></a> checks it on the point set of pixel 0 of every render '
             '(D* exact in 2D up to 4096 points, a delta-cover upper bound above, named in its '
             '<code>discrepancy_method</code> column).</p>')
 
@@ -255,23 +255,34 @@ OWEN_SLOW_END = -2.5
 
 def owen_slow_end(dims: int, n1: float, n2: float) -> float:
     """Slowest accepted MSE slope of an Owen-scrambled net on a smooth integrand."""
+    return max(OWEN_SLOW_END, -3.0 + (dims - 1) * log_flattening(n1, n2))
+
+
+def log_flattening(n1: float, n2: float) -> float:
+    """``(ln ln N2 - ln ln N1) / (ln N2 - ln N1)``: the slope a factor ``log N`` adds to a log-log fit."""
     if not (n1 > 1 and n2 > n1):
-        return OWEN_SLOW_END
-    flat = (dims - 1) * (math.log(math.log(n2)) - math.log(math.log(n1))) / (math.log(n2) - math.log(n1))
-    return max(OWEN_SLOW_END, -3.0 + flat)
+        return 0.0
+    return (math.log(math.log(n2)) - math.log(math.log(n1))) / (math.log(n2) - math.log(n1))
 
 
-def acceptance_range(declared, sampler: str, dims: int, n1: float = 4, n2: float = 4096) -> tuple[float, float]:
+def acceptance_range(declared, sampler: str, dims: int, n1: float = 4, n2: float = 4096,
+                     deterministic: bool = False) -> tuple[float, float]:
     """The slope range the verdict accepts: the declared MSE range, made finite-N honest.
 
     * a declared N^-3 (Owen-scrambled nets, smooth) accepts down to :func:`owen_slow_end`
       (no further tolerance: that end is already the finite-N allowance);
+    * a deterministic set on a smooth integrand (declared -2: Koksma–Hlawka with
+      |error| = O((log N)^d / N)) down to ``-2 + 2 d`` :func:`log_flattening` -- the
+      squared bound's slope over the fitted range (-0.97 in 2D over 4..4096: a weak check,
+      as the theory is);
     * ``stratified`` above 2D: [-2, -1] (it jitters dimension pairs; Mitchell's rates are 2D);
     * otherwise :data:`RATE_TOLERANCE` on both sides.
     """
     lo, hi = declared.steepest - RATE_TOLERANCE, declared.slowest + RATE_TOLERANCE
     if declared.slowest <= -3.0:
         hi = owen_slow_end(dims, n1, n2)
+    if deterministic and declared.slowest == -2.0:
+        hi = max(hi, -2.0 + 2 * dims * log_flattening(n1, n2))
     if sampler == "stratified" and dims > 2:
         lo, hi = min(lo, -2.0 - RATE_TOLERANCE), -1.0 + RATE_TOLERANCE
     return lo, hi
@@ -295,10 +306,11 @@ def _rates_table(builder, facts: dict) -> str:
             params = json.loads(c["sampler_params"]) if isinstance(c["sampler_params"], str) and c["sampler_params"] else {}
         except ValueError:
             params = {}
-        declared = None
+        declared, deterministic = None, False
         if kind in ("smooth", "discontinuous"):
             try:
-                declared = samplers.facts(str(c["sampler"]), params).mse_rate(kind)
+                sf = samplers.facts(str(c["sampler"]), params)
+                declared, deterministic = sf.mse_rate(kind), not sf.randomized
             except Exception:  # noqa: BLE001 - a sampler without facts: no declared range
                 declared = None
         lo, hi = _num(c.get("slope_lo")), _num(c.get("slope_hi"))
@@ -308,7 +320,7 @@ def _rates_table(builder, facts: dict) -> str:
             rng = (_fmt(declared.steepest, "+.2f") if declared.steepest == declared.slowest
                    else f"[{_fmt(declared.steepest, '+.2f')}, {_fmt(declared.slowest, '+.2f')}]")
             a_lo, a_hi = acceptance_range(declared, str(c["sampler"]), int(f.get("dims") or 0),
-                                          _num(c.get("spp_min")), _num(c.get("spp_max")))
+                                          _num(c.get("spp_min")), _num(c.get("spp_max")), deterministic)
             rng += f" (accepted [{_fmt(a_lo, '+.2f')}, {_fmt(a_hi, '+.2f')}])"
             if hi < a_lo:
                 verdict, cls = "faster than expected", "fast"
@@ -330,7 +342,8 @@ def _rates_table(builder, facts: dict) -> str:
             '(<code>samplers.facts(...).mse_rate</code>). The verdict accepts that range widened by '
             f'{RATE_TOLERANCE:g} on each side (asymptotic rates over a short N range); a declared N⁻³ '
             f'down to {OWEN_SLOW_END:g} in 2D, flatter in d dimensions by the log<sup>d−1</sup> N factor of '
-            'Owen (1997) over the fitted range; jittered sampling above 2D in [−2, −1] (it '
-            'stratifies dimension pairs). Samplers that stratify dimension pairs (stratified, pmj02) need '
+            'Owen (1997) over the fitted range; a deterministic set on a smooth integrand down to the '
+            'slope of the squared Koksma–Hlawka rate ((log N)<sup>d</sup>/N)<sup>2</sup> over that range; '
+            'jittered sampling above 2D in [−2, −1] (it stratifies dimension pairs). Samplers that stratify dimension pairs (stratified, pmj02) need '
             'not reach their 2D rates on 4D integrands: a "slower" verdict there is a finding about the '
             'construction, not noise.</p>')
