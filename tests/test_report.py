@@ -50,9 +50,10 @@ def test_report_is_self_contained(run_dir):
     index = run_dir / "index.html"
     links = _parse(index)
     imgs = [v for t, k, v in links.refs if t == "img"]
-    # 2 convergence plots (mse, rmse), per renderer: reference + crop, 3 samplers x 3 spp x
-    # (render, crop, error map), 2 artifact figures; 3 sampler scatters; 1 colour bar per grid
-    assert len(imgs) == 2 + 2 * (2 + 3 * 3 * 3 + 2) + 3 + 2
+    # 2 convergence plots (mse, rmse) + 1 error-vs-time plot, per renderer: reference + crop,
+    # 3 samplers x 3 spp x (render, crop, error map), 2 artifact figures; 3 sampler scatters and
+    # the low/high-discrepancy pair; 1 colour bar per grid
+    assert len(imgs) == 3 + 2 * (2 + 3 * 3 * 3 + 2) + 3 + 1 + 2
     for tag, attr, v in links.refs:
         if v.startswith("#"):
             continue
@@ -62,8 +63,15 @@ def test_report_is_self_contained(run_dir):
         assert target.is_file(), v
         assert run_dir.resolve() in target.parents
     html = index.read_text()
-    assert "<script" not in html and "@import" not in html
+    # one inline script, nothing fetched from elsewhere
+    assert html.count("<script") == 1 and "<script src" not in html and "@import" not in html
     assert "section-failed" not in html  # every section built
+    # the viewer's data files (loaded on click) are in the run folder too
+    import re
+
+    views = set(re.findall(r'data-view="([^"]+)"', html))
+    assert len(views) == 2 * 3  # one per renderer and spp column
+    assert all((run_dir / v).is_file() and run_dir.resolve() in (run_dir / v).resolve().parents for v in views)
 
 
 def test_summary_has_one_row_per_curve(run_dir):
@@ -205,7 +213,7 @@ def test_sampler_view_skips_samplers_it_cannot_create(run_dir):
     b.out.mkdir(exist_ok=True)
     html = b.samplers_section()
     assert "sampler view: fixed" in html
-    assert html.count("<figure") == 2  # random and stratified still drawn
+    assert html.count("<figure") == 1 + 2  # the low/high-discrepancy pair; random and stratified still drawn
 
 
 def test_pow10_tick_labels():

@@ -178,6 +178,13 @@ def check_page(html_path, screenshot=None, *, selectors=(), width=1400, height=2
         pipe.send("Page.navigate", {"url": url}, session=sess)
         pipe.wait_event("Page.loadEventFired", session=sess)
         pipe.drain(0.3)  # late console messages
+        # lazy images below the viewport load when scrolled to; load them all, as a reader
+        # scrolling through would, so that every image is checked
+        eager = ("Promise.all(Array.from(document.images).map(i => { i.loading = 'eager';"
+                 " return i.complete ? null : new Promise(r => { i.onload = i.onerror = r; }); }))"
+                 ".then(() => true)")
+        pipe.send("Runtime.evaluate", {"expression": eager, "awaitPromise": True}, session=sess)
+        pipe.drain(0.2)
         probe = (
             "JSON.stringify({title: document.title,"
             " images: Array.from(document.images).map(i => ({src: i.getAttribute('src'),"

@@ -13,10 +13,12 @@ from pathlib import Path
 import numpy as np
 
 from harness.atomic import write_text
+from harness.images import srgb_encode as srgb
 
 from . import images as imgs
 from . import integrands
 from . import plots
+from . import viewer
 from .data import METRIC_PREFERENCE, Run
 
 _HERE = Path(__file__).parent
@@ -59,6 +61,19 @@ def _alpha_text() -> str:
     return f"{artifacts.ALPHA:g} per statistic (Monte Carlo test, {artifacts.N_NULL} resamples)"
 
 
+def _config_order(values: list, entries) -> list:
+    """``values`` in the order the config lists them (by label or name); others after."""
+    names = []
+    for x in entries if isinstance(entries, list) else []:
+        names.append(str(x.get("label") or x.get("name")) if isinstance(x, dict) else str(x))
+    return sorted(values, key=lambda v: names.index(v) if v in names else len(names))
+
+
+def _lazy(html_text: str) -> str:
+    """Every ``<img>`` lazy-loaded and decoded off the main thread (the page has hundreds)."""
+    return html_text.replace("<img ", '<img loading="lazy" decoding="async" ')
+
+
 def _text(v) -> str:
     return "" if v is None or (isinstance(v, float) and not np.isfinite(v)) else str(v)
 
@@ -94,6 +109,12 @@ def _rate(v) -> str:
         if f >= div:
             return f"{f / div:.3g} {unit}"
     return f"{f:.3g}"
+
+
+def _v(v) -> str:
+    """A cell's sort key (``data-v``): the number, or empty."""
+    f = _num(v)
+    return repr(f) if np.isfinite(f) else ""
 
 
 def _num(v) -> float:
@@ -158,13 +179,16 @@ class ReportBuilder:
         self.res = run.results
         self.conv = run.convergence
         self.out = run.run_dir / REPORT_SUBDIR
-        self.labels = run.labels
-        self.renderers = run.renderers
-        self.scenes = run.scenes
+        # the config's order (results.csv is sorted by file name)
+        self.labels = _config_order(run.labels, run.config.get("samplers"))
+        self.renderers = _config_order(run.renderers, run.config.get("renderers"))
+        self.scenes = _config_order(run.scenes, run.config.get("scenes"))
         self.spps = run.spps
         self.seed0 = int(self.res["seed"].min()) if len(self.res) else 0
         self._exr_cache: dict[Path, np.ndarray] = {}
         self.notes: list[str] = []
+        self.view: dict = {}          # (scene, renderer, label, spp) -> (viewer file, item)
+        self.missing = None
 
     # -- files --------------------------------------------------------------
     def rel(self, path: Path) -> str:
@@ -177,6 +201,13 @@ class ReportBuilder:
         if path not in self._exr_cache:
             self._exr_cache[path] = read_exr(path)[0]
         return self._exr_cache[path]
+
+    def image_path(self, scene, renderer, label, spp, seed) -> Path | None:
+        """A render's EXR, or None when it is missing or changed since its metrics (not shown)."""
+        p = self.run.image_path(scene, renderer, label, spp, seed)
+        if p is None or (self.missing is not None and self.rel(p) in self.missing.bad_renders):
+            return None
+        return p
 
     def reference(self, scene, renderer):
         mean_p, var_p = self.run.reference_paths(scene, renderer)
@@ -200,22 +231,33 @@ class ReportBuilder:
         if self.out.exists():
             shutil.rmtree(self.out)  # the report folder is ours; stale figures must not linger
         self.out.mkdir(parents=True)
-        page = (("summary", "Summary", self.summary_section),
+        from .missing import find_missing
+
+        self.missing = find_missing(self.run)
+        page = [("headline", "Headline", self.headline_section),
+                ("summary", "Summary", self.summary_section),
                 ("convergence", "Convergence", self.convergence_section),
                 ("images", "Images", self.images_section),
                 ("artifacts", "Artifacts", self.artifacts_section),
                 ("samplers", "Samplers", self.samplers_section),
-                ("agreement", "Cross-renderer agreement", self.agreement_section))
+                ("agreement", "Cross-renderer agreement", self.agreement_section)]
+        if self.lecture_samplers():
+            page.insert(2, ("lecture", "The lecture's figure", self.lecture_section))
         page += integrands.page_entries(self)  # analytic renders: the Koksma–Hlawka section
-        # built longest tasks first (a pool then ends evenly), shown in page order
-        order = ("samplers", "artifacts", "convergence", "images", "summary", "agreement", "integrands")
+        # built longest tasks first (a pool then ends evenly), shown in page order; the
+        # headline last: it links its cells to the viewer groups the image grid writes
+        order = ("samplers", "artifacts", "convergence", "lecture", "images", "summary", "agreement",
+                 "integrands", "headline")
         content = {sid: self._section(sid, fn) for sid, fn in
-                   sorted(((sid, fn) for sid, _, fn in page), key=lambda t: order.index(t[0]))}
+                   sorted(((sid, fn) for sid, _, fn in page),
+                          key=lambda t: order.index(t[0]) if t[0] in order else -1)}
         sections = self._finish_tasks([(sid, title, content[sid]) for sid, title, _ in page])
         nav = " · ".join(f'<a href="#{sid}">{_e(title)}</a>' for sid, title, _ in sections)
-        body = "\n".join(f'<section id="{sid}"><h2>{_e(title)}</h2>\n{content}</section>'
+        body = "\n".join(f'<section id="{sid}"><h2>{_e(title)}</h2>\n{_lazy(content)}</section>'
                          for sid, title, content in sections)
         template = string.Template((_HERE / "template.html").read_text())
+        from .viewer import colormap_lut
+
         name = self.run.config.get("experiment") or self.run.config.get("name") or self.run.run_dir.parent.name
         page = template.substitute(
             title=_e(f"samplerbench · {name} · {self.run.run_dir.name}"),
@@ -223,6 +265,8 @@ class ReportBuilder:
             header=self.header_html(name),
             nav=nav,
             body=body,
+            lut=_e(json.dumps(colormap_lut(), separators=(",", ":"))),
+            script=(_HERE / "report.js").read_text(),
             footer=_e(f"generated {_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M UTC} "
                       f"by samplerbench {self.run.versions()['samplerbench']}"),
         )
@@ -307,6 +351,53 @@ class ReportBuilder:
         head = f"<p class=\"desc\">{_e(desc)}</p>" if desc else ""
         return head + "<p>" + " · ".join(facts) + "</p><p>files: " + " · ".join(links) + "</p>"
 
+    # -- headline ---------------------------------------------------------------
+    def headline_section(self) -> str:
+        """Each sampler against random at the top spp (headline.csv), as a heat map and in words."""
+        from . import headline as hl
+
+        table = hl.write_headline(self.run)
+        parts = [self.missing_html()]
+        if not len(table):
+            return "".join(parts) + "<p>No renders with an error metric: nothing to compare.</p>"
+        metric = str(table["metric"].iloc[0])
+        lines = [f"<li>{_e(hl.conclusion(sc, g))}</li>" for sc, g in table.groupby("scene", sort=False)]
+        view = {(sc, r, lab): self.view[(sc, r, lab, n)] for (sc, r, lab, n) in
+                zip(table["scene"], table["renderer"], table["sampler"], table["spp"])
+                if (sc, r, lab, n) in self.view}
+        spp = sorted(set(int(n) for n in table["spp"]))
+        basis = set(table["speedup_basis"].dropna())
+        src = set(table["ratio_source"].dropna()) - {"baseline", "none"}
+        parts.append(f'<ul class="concl">{"".join(lines)}</ul>')
+        parts.append(hl.heatmap_html(table, self.scenes, self.renderers, self.labels, view))
+        how = ("the fitter's joint fit of both curves (convergence.csv)" if src == {"convergence.csv"} else
+               "the seeds' means at that spp (delta-method interval, Welch degrees of freedom)")
+        fit = ("random's fitted MSE slope" if basis == {"fit"} else
+               "MSE ∝ 1/N, the closed form for independent samples (one spp level: no fit)"
+               if basis == {"theory"} else "random's fitted slope, or 1/N where it has no fit")
+        parts.append(
+            f'<p class="caption">At {"/".join(map(str, spp))} spp, {_e(metric)}: MSE ratio to random from '
+            f'{how}; equal-error speed-up = ratio<sup>1/b</sup> with b {fit} (how many times more samples '
+            f'random needs for this error; 95 % interval propagates the ratio\'s and the slope\'s); equal-time '
+            f'speed-up = random\'s render seconds at that sample count (a line through its measured times) '
+            f'over this sampler\'s. Rank 1 = largest equal-time speed-up. All numbers: '
+            f'<a href="headline.csv">headline.csv</a>.</p>')
+        return "".join(parts)
+
+    def missing_html(self) -> str:
+        m = self.missing
+        if not m:
+            return ""
+        titles = {"rows": "renders of the config without a results row",
+                  "renders": "render files missing or changed", "references": "references missing",
+                  "curves": "convergence curves missing"}
+        body = "".join(f"<h3>{_e(titles[k])}</h3><ul>{''.join(f'<li>{_e(x)}</li>' for x in v[:20])}"
+                       f"{f'<li>… {len(v) - 20} more</li>' if len(v) > 20 else ''}</ul>"
+                       for k, v in m.items() if v)
+        return (f'<div class="missing-report" id="missing"><b>This run folder is incomplete</b>: the report '
+                f'shows what is there; figures and numbers that need what is missing are left out, not taken '
+                f'from an earlier build.{body}</div>')
+
     # -- summary ----------------------------------------------------------------
     def _subset(self, scene, renderer, label):
         r = self.res
@@ -342,26 +433,33 @@ class ReportBuilder:
             verdict = str(c.get("verdict", ""))
             rows.append(
                 f'<tr class="curve{" first" if first else ""}" data-scene="{_e(c["scene"])}" data-renderer="{_e(c["renderer"])}" '
-                f'data-sampler="{_e(c["label"])}" data-metric="{_e(c["metric"])}">'
+                f'data-sampler="{_e(c["label"])}" data-metric="{_e(c["metric"])}" '
+                f'data-verdict="{_e(verdict or "—")}">'
                 f'<td>{_e(c["scene"])}</td><td>{_e(c["renderer"])}</td><td>{_e(c["label"])}</td>'
                 f'<td>{_e(c["metric"])}</td>'
-                f'<td class="num"><a href="#conv-{_slug(c["scene"], c["metric"])}" '
+                f'<td class="num" data-v="{_v(c.get("slope"))}"><a href="#conv-{_slug(c["scene"], c["metric"])}" '
                 f'title="convergence plot">{_slope_ci(c)}</a></td>'
-                f'<td class="num" title="{_e(_text(c.get("citation")))}">'
+                f'<td class="num" title="{_e(_text(c.get("citation")))}" data-v="{_v(c.get("expected_lo"))}">'
                 f'{_theory(c.get("expected_lo"), c.get("expected_hi"))}</td>'
                 f'<td class="verdict v-{_verdict_class(verdict)}" title="{_e(_text(c.get("note")))}">'
                 f'{_e(verdict or "—")}</td>'
                 f'<td>{" ".join(flags) or "—"}</td>'
-                f'<td class="num">{_fmt(rmse, ".3g")}</td><td class="num">{_fmt(ssim, ".4f")}</td>'
-                f'<td class="num">{nmax if nmax else "—"}</td>'
-                f'<td class="num">{_rate(sps)}</td></tr>')
+                f'<td class="num" data-v="{_v(rmse)}">{_fmt(rmse, ".3g")}</td>'
+                f'<td class="num" data-v="{_v(ssim)}">{_fmt(ssim, ".4f")}</td>'
+                f'<td class="num" data-v="{_v(nmax)}">{nmax if nmax else "—"}</td>'
+                f'<td class="num" data-v="{_v(sps)}">{_rate(sps)}</td></tr>')
         legend = ("<p class=\"caption\">Slope: least-squares slope of log error against log spp with its "
                   "95% confidence interval across seeds; theory: the rate range the sampler is expected to "
                   "reach for this metric; ⚑: the error image is structured (its statistic lies outside the "
                   "shuffled-pixel null, see <a href=\"#artifacts\">Artifacts</a>). RMSE and SSIM are means "
                   "over seeds at the highest spp; samples/s is the median over the curve's renders.</p>")
-        return (f'<table class="summary"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
-                + legend)
+        metrics = self.metrics_to_plot()
+        default = metrics[0] if metrics else ""
+        return (f'<div id="summary-filters"></div>'
+                f'<table class="summary" data-default-metric="{_e(default)}"><thead>{head}</thead>'
+                f'<tbody>{"".join(rows)}</tbody></table>'
+                + legend + '<p class="caption">Click a column to sort; the filters above choose '
+                f'the rows (by default one metric, {_e(default)}; the others through the metric filter).</p>')
 
     # -- convergence --------------------------------------------------------------
     def metrics_to_plot(self) -> list[str]:
@@ -436,8 +534,37 @@ class ReportBuilder:
                             f'<figcaption>{_e(scene)}: {_e(metric)}, geometric mean over seeds with ×/÷ one '
                             f'geometric s.d. bars; {what}; black lines the reference-noise floor (the error '
                             f'the reference itself contributes).{corr}</figcaption></figure>')
+            eff = self.efficiency_figure(scene, metrics[0])
+            if eff:
+                figs.insert(1, eff)
             parts.append(f'<h3>{_e(scene)}</h3><div class="figrow">{"".join(figs)}</div>')
         return "\n".join(parts)
+
+    def efficiency_figure(self, scene, metric) -> str:
+        """Error against render seconds (medians over seeds per level), both renderers."""
+        if "render_seconds" not in self.res.columns or metric not in self.res.columns:
+            return ""
+        curves = []
+        for renderer in self.renderers:
+            for label in self.labels:
+                sub = self._subset(scene, renderer, label)
+                sub = sub[np.isfinite(sub[metric]) & (sub[metric] > 0) & (sub["render_seconds"] > 0)]
+                if not len(sub):
+                    continue
+                g = sub.groupby("spp")
+                err = np.exp(np.log(sub[metric]).groupby(sub["spp"]).mean())
+                curves.append(dict(renderer=renderer, label=label, seconds=g["render_seconds"].median().values,
+                                   error=err.values, spp=err.index.values))
+        if not curves:
+            return ""
+        path = self.out / f"efficiency-{_slug(scene, metric)}.svg"
+        self._figure(plots.efficiency_plot, path, scene, metric, curves, self.labels, self.renderers)
+        return (f'<figure class="conv" id="eff-{_slug(scene, metric)}"><img src="{self.rel(path)}" '
+                f'alt="{_e(scene)} {_e(metric)} against render time">'
+                f'<figcaption>{_e(scene)}: {_e(metric)} against render seconds (median over seeds per spp '
+                f'level, geometric mean error): lower-left is better; a sampler that costs more per sample '
+                f'moves right. Render times are wall-clock seconds of each render on the run\'s machine.'
+                f'</figcaption></figure>')
 
     # -- images -------------------------------------------------------------------
     def grid_spps(self) -> list[int]:
@@ -454,7 +581,7 @@ class ReportBuilder:
         for scene in self.scenes:
             for renderer in self.renderers:
                 ref, _ = self.reference(scene, renderer)
-                paths = {(lab, n): self.run.image_path(scene, renderer, lab, n, self.seed0)
+                paths = {(lab, n): self.image_path(scene, renderer, lab, n, self.seed0)
                          for lab in self.labels for n in spps}
                 paths = {k: p for k, p in paths.items() if p is not None}
                 if not paths:
@@ -480,29 +607,52 @@ class ReportBuilder:
                 head = "".join(f"<th>N = {n}<br><span class=\"small\">error scale ±{_fmt(scales[n], '.2g')}"
                                f"</span></th>" for n in spps)
                 rows = []
+                groups = {n: [] for n in spps}
                 for lab in self.labels:
                     cells = []
                     for n in spps:
                         p = paths.get((lab, n))
                         if p is None:
-                            cells.append('<td class="missing">—</td>')
+                            cells.append('<td class="missing" title="no render on disk (see the headline\'s '
+                                         'list of what is missing)">—</td>')
                             continue
                         img = self.exr(p)
                         stem = f"img-{tag}-{_slug(lab)}-{n}"
                         full = imgs.preview(self.out / f"{stem}.png", img, exposure)
                         crop = imgs.preview(self.out / f"{stem}-crop.png", img[cy:cy + cs, cx:cx + cs],
                                             exposure, upscale=up)
-                        cell = (f'<a href="{self.rel(p)}" title="{_e(lab)}, N={n}, seed {self.seed0} (EXR)">'
-                                f'<img class="thumb"{ts} src="{self.rel(full)}" alt="{_e(lab)} N={n}"></a>'
-                                f'<img class="thumb"{ts} src="{self.rel(crop)}" alt="{_e(lab)} N={n} crop">')
+                        key = self.rel(self.out / f"view-{tag}-{n}.js")
+                        self.view[(scene, renderer, lab, n)] = (key, lab)
+                        rmse = (float(np.sqrt(np.mean((img.astype(np.float64) - ref) ** 2)))
+                                if ref is not None else None)
+                        groups[n].append(dict(name=lab, rgb=img, png=self.rel(full), exr=self.rel(p), rmse=rmse))
+                        va = f' data-view="{_e(key)}" data-item="{_e(lab)}"'
+                        cell = (f'<img class="thumb"{ts}{va} src="{self.rel(full)}" alt="{_e(lab)} N={n}" '
+                                f'title="{_e(lab)}, N={n}, seed {self.seed0}: click for the viewer">'
+                                f'<img class="thumb"{ts}{va} src="{self.rel(crop)}" alt="{_e(lab)} N={n} crop">')
                         if (lab, n) in errs:
                             em = imgs.error_map(self.out / f"{stem}-err.png", errs[(lab, n)], scales[n])
-                            cell += f'<img class="thumb"{ts} src="{self.rel(em)}" alt="{_e(lab)} N={n} error">'
+                            cell += (f'<img class="thumb"{ts}{va} src="{self.rel(em)}" '
+                                     f'alt="{_e(lab)} N={n} error">')
+                        cell += f'<br><a class="small" href="{self.rel(p)}">EXR</a>'
                         cells.append(f'<td>{cell}</td>')
                     rows.append(f'<tr><th class="rowhead">{_e(lab)}</th>{"".join(cells)}</tr>')
                 refcell = ""
+                rp = None
                 if ref is not None:
                     rp = imgs.preview(self.out / f"ref-{tag}.png", ref, exposure)
+                ref_exr = self.run.reference_paths(scene, renderer)[0]
+                for n, items in groups.items():
+                    if not items:
+                        continue
+                    if ref is not None:
+                        items = items + [dict(name="reference", rgb=ref, png=self.rel(rp),
+                                              exr=self.rel(ref_exr) if ref_exr else None, rmse=None)]
+                    h, w = items[0]["rgb"].shape[:2]
+                    viewer.write_group(self.out / f"view-{tag}-{n}.js", self.rel(self.out / f"view-{tag}-{n}.js"),
+                                       title=f"{scene} · {renderer} · N = {n} · seed {self.seed0}", width=w,
+                                       height=h, exposure=exposure, scale=scales[n], items=items)
+                if ref is not None:
                     rc = imgs.preview(self.out / f"ref-{tag}-crop.png", ref[cy:cy + cs, cx:cx + cs],
                                       exposure, upscale=up)
                     refcell = (f'<div class="refbox"><img class="thumb"{ts} src="{self.rel(rp)}" alt="reference">'
@@ -512,12 +662,93 @@ class ReportBuilder:
                 parts.append(
                     f'<h3>{_e(scene)} · {_e(renderer)}</h3>{refcell}'
                     f'<p class="caption">Each cell: the render (seed {self.seed0}), the zoomed crop, and the '
-                    f'signed luminance error against the reference '
+                    f'signed luminance error against the reference; click any of them for the full-resolution '
+                    f'viewer (flip samplers and the reference, split, zoom, exposure, error map) '
                     f'<img src="{self.rel(bar)}" alt="colour scale" class="cbar"> (blue: too dark, red: too '
                     f'bright, saturating at the column\'s scale = 99th percentile of |error|).</p>'
                     f'<div class="scroll"><table class="grid"><thead><tr><th></th>{head}</tr></thead>'
                     f'<tbody>{"".join(rows)}</tbody></table></div>')
         return "\n".join(parts) or "<p>No renders found on disk.</p>"
+
+    # -- the lecture's figure -------------------------------------------------------
+    def lecture_samplers(self) -> list[tuple[str, str]]:
+        """``(label, role)`` of the seed lecture's comparison, or [] when the run lacks one of them.
+
+        The lecture (10 paths per pixel) sets stratified sampling, Halton/QMC and one
+        fixed random sequence side by side; a run has the figure when it has all of
+        stratified, a randomized and an unrandomized Halton, and ``fixed`` (``random``
+        joins as the Monte Carlo baseline when present).
+        """
+        roles = {}
+        for lab in self.labels:
+            try:
+                name, params = self.run.sampler_of(lab)
+            except (IndexError, KeyError):
+                continue
+            if name == "halton":
+                role = "QMC, unrandomized" if params.get("randomization") == "none" else "QMC, randomized"
+            else:
+                role = {"random": "independent (MC)", "stratified": "stratified", "halton_fixed":
+                        "QMC, unrandomized", "fixed": "fixed random sequence"}.get(name)
+            if role and role not in roles.values():
+                roles[lab] = role
+        need = {"stratified", "QMC, randomized", "QMC, unrandomized", "fixed random sequence"}
+        if not need <= set(roles.values()):
+            return []
+        order = ["independent (MC)", "stratified", "QMC, randomized", "QMC, unrandomized",
+                 "fixed random sequence"]
+        return sorted(roles.items(), key=lambda kv: order.index(kv[1]))
+
+    def lecture_section(self) -> str:
+        chosen = self.lecture_samplers()
+        spp = min(self.spps, key=lambda n: abs(np.log(n / 10.0)))  # the lecture's 10 paths per pixel
+        figs = []
+        for renderer in self.renderers:
+            for scene in self.scenes:
+                ref, _ = self.reference(scene, renderer)
+                if ref is None:
+                    figs.append(f"<p class=\"warn\">{_e(scene)} · {_e(renderer)}: no reference, no figure.</p>")
+                    continue
+                exposure = imgs.auto_exposure(ref)
+                cy, cx, cs = imgs.crop_window(ref, frac=0.5)
+                cols, errs = [], []
+                for lab, role in chosen:
+                    p = self.image_path(scene, renderer, lab, spp, self.seed0)
+                    if p is None:
+                        continue
+                    img = self.exr(p)
+                    crop = img[cy:cy + cs, cx:cx + cs]
+                    rgb8 = (srgb(crop, exposure) * 255 + 0.5).astype(np.uint8)
+                    err = imgs.signed_error(crop, ref[cy:cy + cs, cx:cx + cs])
+                    errs.append(np.abs(err).ravel())
+                    rmse = float(np.sqrt(np.mean((img.astype(np.float64) - ref) ** 2)))
+                    cols.append(dict(label=f"{lab}\n({role})", crop=rgb8, error=err, rmse=rmse))
+                if len(cols) < 2:
+                    continue
+                scale = float(np.percentile(np.concatenate(errs), 99)) or 1.0
+                path = self.out / f"lecture-{_slug(scene, renderer)}.svg"
+                self._figure(plots.lecture_panel, path,
+                             f"{scene} · {renderer} · {spp} paths per pixel (seed {self.seed0}), crop x={cx} "
+                             f"y={cy} {cs}×{cs} px, exposure {exposure:+.1f} EV", cols, scale)
+                flagged = []
+                if "artifact_flag" in self.res.columns:
+                    for lab, _ in chosen:
+                        sub = self._subset(scene, renderer, lab)
+                        sub = sub[sub["spp"] == spp]
+                        if len(sub) and sub["artifact_flag"].any():
+                            flagged.append(f"{lab} ({int(sub['artifact_flag'].sum())}/{len(sub)} seeds)")
+                fl = (f" The run's artifact test flags the error of {', '.join(flagged)} as structured."
+                      if flagged else " The run's artifact test flags none of them.")
+                figs.append(f'<figure class="lecture"><img src="{self.rel(path)}" alt="lecture figure '
+                            f'{_e(scene)} {_e(renderer)}"><figcaption>Top: the same crop of each render at one '
+                            f'exposure; bottom: its signed luminance error against the reference on one colour '
+                            f'scale (±{scale:.2g}), with the RMSE of the whole image.{_e(fl)}</figcaption></figure>')
+        return ('<p class="caption">The seed lecture\'s point, on this run: quasi-Monte Carlo points cover '
+                'the path space more evenly than independent ones, so Halton and stratified sampling leave less '
+                'error than random sampling at the same number of paths; but an unrandomized sequence, or one '
+                'random sequence reused in every pixel, is the same in every pixel, so its error is not noise '
+                'but a regular pattern that repeats across the image — which the eye finds far more '
+                'objectionable than noise, and which more seeds do not average away.</p>' + "".join(figs))
 
     # -- artifacts ------------------------------------------------------------------
     ARTIFACT_COLUMNS = ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_z", "peak_score")
@@ -542,7 +773,7 @@ class ReportBuilder:
                     rows.append(f'<tr><td>{_e(lab)}</td><td class="num">{n}</td>{vals}'
                                 f'<td>{"⚑ " + str(int(top["artifact_flag"].sum())) + "/" + str(len(top)) if flag else "—"}'
                                 f'</td></tr>')
-                    p = self.run.image_path(scene, renderer, lab, n, self.seed0)
+                    p = self.image_path(scene, renderer, lab, n, self.seed0)
                     if ref is None or p is None:
                         continue
                     from harness.metrics import artifacts
@@ -594,7 +825,7 @@ class ReportBuilder:
                 if ref is not None:
                     return int(ref.shape[1])
         row = self.res.iloc[0]
-        p = self.run.image_path(row["scene"], row["renderer"], row["label"], row["spp"], row["seed"])
+        p = self.image_path(row["scene"], row["renderer"], row["label"], row["spp"], row["seed"])
         return int(self.exr(p).shape[1]) if p else LAG_BLOCK
 
     def samplers_section(self) -> str:
@@ -620,7 +851,10 @@ class ReportBuilder:
                  f'<th>D* neighbours</th><th>L2* neighbours</th>'
                  f'</tr></thead><tbody>{"".join(rows)}</tbody></table>')
         notes = "".join(f"<p class=\"warn\">{_e(n)}</p>" for n in self.notes if n.startswith("sampler view"))
-        return ('<p class="caption">Left: the first two dimensions (position inside the pixel) of all N '
+        pair = self._task(discrepancy_pair_view, self.out / "discrepancy-pair.svg", self.seed0)
+        return (f'<h3>Low and high discrepancy</h3>{pair}'
+                f'<h3>The run\'s samplers</h3>'
+                '<p class="caption">Left: the first two dimensions (position inside the pixel) of all N '
                 f'samples of pixel 0. Middle: dimensions {HIGH_DIMS[0]} and {HIGH_DIMS[1]} of the same samples, '
                 'deep in the path, where radical inverses in large prime bases correlate unless randomized. '
                 'Right: dimension 0 of the first samples in horizontally neighbouring '
@@ -702,6 +936,37 @@ def sampler_view(path: Path, lab: str, name: str, params: dict, seed: int, spp: 
             f'<td class="num">{_fmt(d_high.get("L2*"), ".4g")}</td>'
             f'<td class="num">{_fmt(d_lag.get("D*"), ".4g")}</td>'
             f'<td class="num">{_fmt(d_lag.get("L2*"), ".4g")}</td></tr>')
+
+
+DISCREPANCY_N = 256   # points of the low/high-discrepancy pair
+
+
+def discrepancy_pair_view(path: Path, seed: int) -> str:
+    """The lecture's first slide: a low- and a high-discrepancy set of equal N.
+
+    Low: the first N points of the 2D Halton sequence (bases 2, 3, unrandomized, dims
+    0-1 of the shared ``halton_fixed`` sampler); high: N independent uniform points
+    (``random``, same pixel).  Their exact star discrepancies are in the titles.
+    """
+    import samplers
+    from samplers import analysis
+
+    _in_worker()
+    n = DISCREPANCY_N
+    idx = np.arange(n, dtype=np.uint32)
+    pix = np.zeros(n, np.uint32)
+    low = np.asarray(samplers.create("halton_fixed", seed=seed, spp=n).sample_2d(pix, idx, 0), np.float64)
+    high = np.asarray(samplers.create("random", seed=seed, spp=n).sample_2d(pix, idx, 0), np.float64)
+    d_low, d_high = float(analysis.star_discrepancy(low)), float(analysis.star_discrepancy(high))
+    plots.discrepancy_pair(path, [dict(points=low, title="low discrepancy (Halton, bases 2 and 3)", dstar=d_low),
+                                  dict(points=high, title="high discrepancy (independent uniform)",
+                                       dstar=d_high)])
+    return (f'<div class="figrow"><figure class="small"><img src="{REPORT_SUBDIR}/{path.name}" '
+            f'alt="low and high discrepancy"></figure><p class="caption">{n} points each. The star discrepancy '
+            f'D* is the largest difference, over boxes [0, x) × [0, y), between the share of points inside '
+            f'and the box\'s area: {d_low:.4f} for the Halton points against {d_high:.4f} for independent '
+            f'ones ({d_high / d_low:.1f}× higher). Independent points cluster and leave gaps; the Koksma–Hlawka '
+            f'inequality bounds the integration error by D* times the integrand\'s variation.</p></div>')
 
 
 def sampler_points(s, spp: int, width: int, block: int) -> tuple[np.ndarray, np.ndarray]:

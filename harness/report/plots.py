@@ -308,3 +308,92 @@ def sampler_scatter(path: Path, label: str, panels: list[dict]) -> Path:
         ax.set_ylabel(pn["ylabel"], fontsize=8)
     fig.suptitle(label, fontsize=10)
     return _save(fig, path)
+
+
+def efficiency_plot(path: Path, scene: str, metric: str, curves: list[dict], labels, renderers) -> Path:
+    """Log-log error against render seconds for one scene, both renderers.
+
+    ``curves``: ``renderer, label, seconds, error, spp`` (one point per spp level).
+    """
+    fig = _figure(7.4, 4.2)
+    ax = fig.add_subplot()
+    from matplotlib.lines import Line2D
+
+    drawn, used = [], []
+    for c in curves:
+        ls, mk = style_for(renderers, c["renderer"])
+        x, y = np.asarray(c["seconds"], float), np.asarray(c["error"], float)
+        order = np.argsort(np.asarray(c["spp"], float))
+        ax.plot(x[order], y[order], color=color_for(labels, c["label"]), ls=ls, marker=mk, ms=4, lw=1.4)
+        if c["label"] not in drawn:
+            drawn.append(c["label"])
+        if c["renderer"] not in used:
+            used.append(c["renderer"])
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    _log_axes(ax, None)
+    from matplotlib import ticker
+
+    ax.xaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.set_xlabel("render seconds (median over seeds)")
+    ax.set_ylabel(metric.replace("_", " "))
+    ax.set_title(f"{scene}: {metric} vs. render time", fontsize=10)
+    ax.grid(True, which="major", alpha=0.3)
+    handles = [Line2D([], [], color=color_for(labels, lab), lw=2) for lab in labels if lab in drawn]
+    names = [lab for lab in labels if lab in drawn]
+    if len(used) > 1:
+        for r in used:
+            ls, mk = style_for(renderers, r)
+            handles.append(Line2D([], [], color="0.3", ls=ls, marker=mk, ms=4))
+            names.append(f"renderer: {r}")
+    ax.legend(handles, names, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.9,
+              borderaxespad=0)
+    return _save(fig, path)
+
+
+def lecture_panel(path: Path, title: str, columns: list[dict], scale: float) -> Path:
+    """The seed lecture's comparison: crops side by side (top), their error maps (bottom).
+
+    ``columns``: ``label``, ``crop`` (sRGB uint8, one exposure for all), ``error`` (signed
+    luminance error of the same crop), ``rmse`` (of the whole image).  One error colour
+    scale (``scale``) for all, so the maps compare.
+    """
+    n = len(columns)
+    fig = _figure(2.35 * n + 0.9, 5.2)
+    axs = fig.subplots(2, n, squeeze=False)
+    im = None
+    for j, c in enumerate(columns):
+        a, b = axs[0, j], axs[1, j]
+        a.imshow(c["crop"], interpolation="nearest")
+        a.set_title(c["label"], fontsize=9)
+        im = b.imshow(c["error"], cmap="RdBu_r", vmin=-scale, vmax=scale, interpolation="nearest")
+        b.set_title(f"RMSE {c['rmse']:.3g}" if c.get("rmse") is not None else "", fontsize=8.5)
+        for ax in (a, b):
+            ax.set_xticks([])
+            ax.set_yticks([])
+    if im is not None:
+        cb = fig.colorbar(im, ax=axs[1, :].tolist(), shrink=0.85, pad=0.01)
+        cb.ax.tick_params(labelsize=7)
+        cb.set_label("signed luminance error", fontsize=7.5)
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
+def discrepancy_pair(path: Path, panels: list[dict]) -> Path:
+    """Point sets of equal N side by side with their star discrepancy (the lecture's first slide).
+
+    ``panels``: ``points`` (n, 2), ``title``, ``dstar``.
+    """
+    fig = _figure(2.9 * len(panels) + 0.2, 3.3)
+    axs = np.atleast_1d(fig.subplots(1, len(panels)))
+    for ax, pn in zip(axs, panels):
+        p = pn["points"]
+        ax.scatter(p[:, 0], p[:, 1], s=6, c="k", lw=0)
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+        ax.set_aspect("equal")
+        ax.set_xticks([0, 0.5, 1])
+        ax.set_yticks([0, 0.5, 1])
+        ax.tick_params(labelsize=7)
+        ax.set_title(f"{pn['title']}\nN = {len(p)}, D* = {pn['dstar']:.4f}", fontsize=8.5)
+    return _save(fig, path)
