@@ -61,6 +61,22 @@ def kh_row(row: dict, meta: dict) -> dict | None:
             "abs_error": err, "holds": holds, "kind": facts.get("kind", "")}
 
 
+def _analytic_rows(run_dir: Path) -> list[dict]:
+    """Results rows of analytic renders: from results.csv when present (one read), else rows/."""
+    from harness import store
+
+    path = run_dir / "results.csv"
+    if path.exists():
+        import pandas as pd
+
+        df = pd.read_csv(path, usecols=lambda c: c in {"scene", "renderer", "renderer_name", "label", "sampler",
+                                                        "sampler_params", "spp", "seed", "exr"},
+                         keep_default_na=False)
+        if "renderer_name" in df.columns:
+            return df[df["renderer_name"] == "analytic"].to_dict("records")
+    return [r for r in store.load_rows(run_dir) if r.get("renderer_name") == "analytic"]
+
+
 def table(run_dir):
     """The Koksma–Hlawka table of a run folder as a DataFrame (empty: no analytic renders)."""
     import pandas as pd
@@ -69,8 +85,8 @@ def table(run_dir):
 
     run_dir = Path(run_dir)
     out = []
-    for row in store.load_rows(run_dir):
-        if row.get("renderer_name") != "analytic" or not row.get("exr"):
+    for row in _analytic_rows(run_dir):
+        if not row.get("exr"):
             continue
         side = store.read_json(store.sidecar_path(run_dir / row["exr"])) or {}
         r = kh_row(row, side.get("metadata") or {})
@@ -84,15 +100,24 @@ def table(run_dir):
 
 
 def write(run_dir) -> Path | None:
-    """Write ``koksma_hlawka.csv`` in the run folder (atomically); None if no analytic renders."""
+    """Write ``koksma_hlawka.csv`` in the run folder (atomically); None if no analytic renders.
+
+    Skipped when results.csv and the table are those of the last write (a cached rerun).
+    """
     from harness import store
 
     run_dir = Path(run_dir)
+    path, stamp_path = run_dir / FILENAME, run_dir / ".koksma_hlawka.json"
+    results = store.sha256_file(run_dir / "results.csv")
+    stamp = store.read_json(stamp_path)
+    if results and stamp and stamp.get("results") == results and stamp.get("table") == store.sha256_file(path):
+        return path
     df = table(run_dir)
-    path = run_dir / FILENAME
     if not len(df):
         return None
     store.write_csv_atomic(path, df)
+    if results:
+        store.write_json_atomic(stamp_path, {"results": results, "table": store.sha256_file(path)})
     return path
 
 
