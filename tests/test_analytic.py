@@ -501,3 +501,18 @@ def test_owen_acceptance_follows_the_log_factor():
     flat1 = flat / 3
     lo, hi = acceptance_range(Rate(-2.0, -2.0, "kh"), "halton_fixed", 4, deterministic=True)
     assert hi == pytest.approx(-2 + 8 * flat1)
+
+
+def test_wrong_declared_integral_is_warned_about():
+    import warnings as _w
+
+    from harness.renderers.analytic import check_declared_integral
+
+    good = parse_declaration({"name": "xy", "dims": 2, "expr": "x0 * x1", "integral": 0.25})
+    disk = parse_declaration({"name": "q", "dims": 2, "expr": "x0**2 + x1**2 < 1", "integral": math.pi / 4})
+    with _w.catch_warnings():
+        _w.simplefilter("error")
+        assert check_declared_integral(good) < 6 and check_declared_integral(disk) < 6
+    bad = parse_declaration({"name": "xy", "dims": 2, "expr": "x0 * x1", "integral": 0.2501})
+    with pytest.warns(UserWarning, match="differs from an RQMC estimate"):
+        assert check_declared_integral(bad) > 6

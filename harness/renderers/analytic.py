@@ -274,6 +274,41 @@ class AnalyticRenderer:
 
 
 # =========================================================================== config checks
+#: Randomized QMC check of a declared integral: replicates x points (Owen-scrambled Sobol').
+CHECK_REPLICATES, CHECK_POINTS = 8, 4096
+#: Warn when the declared integral is this many standard errors from the RQMC estimate.
+CHECK_Z = 6.0
+
+
+def check_declared_integral(f) -> float:
+    """Warn when a declared integral disagrees with an independent RQMC estimate; returns z.
+
+    Eight independently scrambled Sobol' replicates of 4096 points give a mean and its
+    standard error; a declared value more than :data:`CHECK_Z` standard errors away
+    (plus 1e-12 relative, for integrands the estimate gets exactly) is almost surely
+    wrong: under a correct declaration the replicate-mean's t statistic with 7 degrees
+    of freedom exceeds 6 with probability 5e-4.
+    """
+    import samplers
+
+    s_est = []
+    idx = np.arange(CHECK_POINTS, dtype=np.uint32)
+    for r in range(CHECK_REPLICATES):
+        s = samplers.create("sobol", seed=0x5EED + r, spp=CHECK_POINTS)
+        u = s.sample_dims(np.zeros(CHECK_POINTS, np.uint32), idx, list(range(f.dims))).astype(np.float64)
+        with np.errstate(all="ignore"):
+            v = np.asarray(f.func(u), dtype=np.float64).reshape(-1)
+        s_est.append(float(np.mean(v[np.isfinite(v)])) if np.isfinite(v).any() else float("nan"))
+    est = np.asarray(s_est)
+    mean, se = float(est.mean()), float(est.std(ddof=1) / np.sqrt(len(est)))
+    gap = abs(mean - f.integral)
+    z = gap / se if se > 0 else (0.0 if gap <= 1e-12 * max(1.0, abs(f.integral)) else float("inf"))
+    if not np.isfinite(mean) or z > CHECK_Z:
+        warnings.warn(f"integrand {f.name!r}: declared integral {f.integral!r} differs from an RQMC estimate "
+                      f"{mean:.10g} +- {se:.2g} ({z:.1f} standard errors); errors and rates will be measured "
+                      f"against the declared value", stacklevel=3)
+    return z
+
 def check_config(cfg, err) -> None:
     """Analytic-specific validation at config load (``err(msg, loc, allowed)`` makes the ConfigError).
 
@@ -312,6 +347,8 @@ def check_config(cfg, err) -> None:
                 raise ConfigError(exc.message, file=cfg.where(*loc), key=key, allowed=exc.allowed) from None
             raise  # an integrand file's own error names that file and its key
         dims[sc.key] = f.dims
+        if not f.source.startswith("builtin:"):
+            check_declared_integral(f)
     if integrand_scenes and not analytic:
         i, sc = integrand_scenes[0]
         raise err(f"integrand scene {sc.key!r} needs the analytic renderer", ("renderers",),
