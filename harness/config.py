@@ -254,6 +254,10 @@ class ExperimentConfig(_Strict):
         None, description="convergence-curve metrics to fit (harness.convergence.METRICS; default: its defaults)")
     executor: ExecutorSpec = Field(default_factory=ExecutorSpec)
     report: bool = Field(True, description="build the HTML report at the end")
+    progressive: bool = Field(
+        True, description="render all spp levels of a nested sampler (samplers.facts(name).nested) once, "
+                          "at the top spp, and write every level from the running sums; false: one "
+                          "render per level (samplers that are not nested always render per level)")
 
     # not part of the YAML: where it came from (for resolving relative scene files)
     _source: str | None = None
@@ -352,7 +356,8 @@ class ExperimentConfig(_Strict):
         # defaults are left out, so that a schema gaining an optional key (with a default
         # that changes nothing) keeps every existing run's hash
         d = self.model_dump(mode="json", exclude_defaults=True,
-                            exclude={"output", "run_id", "cache", "executor", "report", "description"})
+                            exclude={"output", "run_id", "cache", "executor", "report", "description",
+                                         "progressive"})
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
     def default_run_id(self) -> str:

@@ -7,6 +7,36 @@ from pathlib import Path
 from harness import store
 
 
+def cpu_summary() -> dict:
+    """CPU model, widest SIMD extension and core count: what benchmark ratios depend on.
+
+    ``vector`` is ``"AVX-512"`` (``avx512f`` in the CPU flags), ``"AVX2"``, ``"AVX"``,
+    ``"SSE4.2"`` or ``"unknown"`` (no ``/proc/cpuinfo``).  Dr.Jit's LLVM backend and
+    Embree pick their packet width from it, so a ratio of the tracer to Mitsuba measured
+    on an AVX2 machine does not carry over to an AVX-512 one (and back).
+    """
+    import platform
+
+    model, flags = None, set()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            key = key.strip()
+            if key == "model name" and model is None:
+                model = value.strip()
+            elif key == "flags" and not flags:
+                flags = set(value.split())
+    except OSError:
+        pass
+    model = model or platform.processor() or ""
+    vector = "unknown"
+    for flag, name in (("avx512f", "AVX-512"), ("avx2", "AVX2"), ("avx", "AVX"), ("sse4_2", "SSE4.2")):
+        if flag in flags:
+            vector = name
+            break
+    return {"cpu": model, "vector": vector, "cores": os.cpu_count()}
+
+
 def machine_info() -> dict:
     """Versions, CPU and git commit for ``machine.json``."""
     import platform
@@ -39,4 +69,4 @@ def machine_info() -> dict:
     except (OSError, subprocess.SubprocessError):
         pass
     return {"version": store.VERSION, "versions": versions, "cpu": cpu, "cores": os.cpu_count(),
-            "platform": platform.platform(), "git": git}
+            "vector": cpu_summary()["vector"], "platform": platform.platform(), "git": git}

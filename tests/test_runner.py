@@ -138,8 +138,9 @@ def test_dry_run_writes_nothing(tmp_path, capsys):
     text = capsys.readouterr().out
     assert not out.exists() and not (tmp_path / "cache").exists()
     assert "job matrix" in text and "renders: 8 jobs, 8 to run" in text
-    # path samples of the renders: 16*16 px * (1 + 4) spp * 2 seeds * 2 samplers
-    assert f"{16 * 16 * 5 * 2 * 2:.3g} path samples" in text
+    # path samples of the renders: 16*16 px * 2 seeds * (random, nested: one render at
+    # 4 spp; halton owen, not nested: 1 + 4 spp)
+    assert f"{16 * 16 * 2 * (4 + 5):.3g} path samples" in text
 
 
 def test_only_runs_a_subset(tmp_path):
@@ -171,7 +172,10 @@ def test_corrupt_render_is_recomputed_identically(tmp_path):
     after = rows_by_id(out)
     assert exr.read_bytes() == good                   # deterministic: the same bytes again
     assert after[victim]["attempt"] != before[victim]["attempt"]
-    assert all(after[k]["attempt"] == before[k]["attempt"] for k in before if k != victim)
+    # random is nested: its levels of seed 1 are one progressive job, which reruns whole
+    group = {k for k in before if "--random--" in k and k.endswith("seed1")}
+    assert all(after[k]["attempt"] != before[k]["attempt"] for k in group)
+    assert all(after[k]["attempt"] == before[k]["attempt"] for k in before if k not in group)
 
 
 def test_truncated_cached_reference_is_rebuilt(tmp_path, recwarn):
@@ -305,8 +309,9 @@ def test_dry_run_estimates_from_measured_rates(tiny_run, capsys):
     capsys.readouterr()
     assert main(["run", str(bigger), "--out", str(tmp / "bigger"), "--dry-run"]) == 0
     text = capsys.readouterr().out
-    # the reference is cached; 16 spp x 2 samplers x 2 seeds x 256 px path samples are new
-    expect = rate * (16 * 16 * (1 + 4 + 16) * 2 * 2)
+    # the reference is cached; 2 seeds x 256 px x (random, nested: one render at 16 spp;
+    # halton owen, not nested: 1 + 4 + 16 spp) path samples are new
+    expect = rate * (16 * 16 * 2 * (16 + 1 + 4 + 16))
     line = next(l for l in text.splitlines() if l.startswith("estimated render time"))
     assert f"{expect:.3g} s of CPU" in line
 

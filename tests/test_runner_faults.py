@@ -87,10 +87,19 @@ def test_sigkill_then_resume(cfg, tmp_path):
     assert len(after) == N_JOBS
     df = pd.read_csv(out / "results.csv")
     assert len(df) == N_JOBS and df["job_id"].is_unique       # every job exactly once
+    # random is nested: its 4 levels per (scene, seed) are one progressive job, which
+    # reruns whole when it had not finished all of them
+    def group(k):
+        return k.rsplit("--spp", 1)[0] + k.rsplit("-", 1)[1] if "--random--" in k else k
+    size = {}
+    for k in after:
+        size[group(k)] = size.get(group(k), 0) + 1
+    whole = {g for g in size if sum(group(k) == g for k in survived) == size[g]}
+    kept = {k: v for k, v in survived.items() if group(k) in whole}
     # nothing that had finished was recomputed: same attempt id, same image
-    for k, v in survived.items():
+    for k, v in kept.items():
         assert after[k]["attempt"] == v["attempt"], k
-    assert f"{N_JOBS - len(survived)} rendered, {len(survived)} cached" in r.stdout
+    assert f"{N_JOBS - len(kept)} rendered, {len(kept)} cached" in r.stdout
     assert not _tmp_files(out, tmp_path / "cache")            # killed writers' temp files removed
     for v in after.values():
         assert store.verify(out / v["exr"])["sha256"] == v["exr_sha256"]

@@ -79,7 +79,8 @@ def _print_dry_run(p, cfg, workers, threads, out) -> None:
 
     con = Console(file=out, width=120)
     t = Table(title=f"{cfg.experiment}: job matrix", show_lines=False)
-    for c in ("scene", "resolution", "renderer", "sampler", "spp", "seeds", "jobs", "to run", "path samples"):
+    for c in ("scene", "resolution", "renderer", "sampler", "progressive", "spp", "seeds", "jobs", "to run",
+              "path samples"):
         t.add_column(c)
     groups: dict = {}
     for j in p.renders:
@@ -90,10 +91,13 @@ def _print_dry_run(p, cfg, workers, threads, out) -> None:
         g["seeds"].add(j.seed)
         g["n"] += 1
         g["todo"] += 0 if j.id in p.done else 1
-        g["cost"] += j.cost
+    # path samples as they will be rendered: a progressive group once, at its top spp
+    for u in p.units(p.renders):
+        groups[(u.scene.label, u.renderer.label, u.sampler.label)]["cost"] += u.cost
     for (sk, rk, lk), g in groups.items():
         spp = sorted(g["spp"])
-        t.add_row(sk, g["res"], rk, lk, f"{spp[0]}..{spp[-1]} ({len(spp)})", str(len(g["seeds"])),
+        t.add_row(sk, g["res"], rk, lk, "yes" if (rk, lk) in p.progressive else "no",
+                  f"{spp[0]}..{spp[-1]} ({len(spp)})", str(len(g["seeds"])),
                   str(g["n"]), str(g["todo"]), f"{g['cost']:.3g}")
     con.print(t)
     nref = sum(len(rp.todo) for rp in p.refs.values())
@@ -101,12 +105,17 @@ def _print_dry_run(p, cfg, workers, threads, out) -> None:
     con.print(f"references: {len(p.refs)} ({sum(rp.cached for rp in p.refs.values())} cached), "
               f"{nref} batch jobs to run, {ref_cost:.3g} path samples at {cfg.reference.spp} spp")
     todo = p.render_todo()
-    cost = sum(j.cost for j in todo)
+    cost = sum(u.cost for u in p.units(todo))
     est = estimate_seconds(p)
     line = (f"renders: {len(p.renders)} jobs, {len(todo)} to run, {cost:.3g} path samples; "
             f"executor: {cfg.executor.kind}")
     if cfg.executor.kind == "local":
         line += f" ({workers} workers x {threads} threads)"
+    if p.progressive:
+        labels = sorted({f"{lk} ({rk})" for rk, lk in p.progressive})
+        line += f"\nprogressive (all spp levels from one render): {', '.join(labels)}"
+    elif not cfg.progressive:
+        line += "\nprogressive: false (every spp level is its own render)"
     con.print(line)
     if not todo and nref == 0:
         con.print("nothing to run: every job's outputs verify (a rerun only re-assembles and reports)")

@@ -754,8 +754,26 @@ class MitsubaRenderer:
             ``docs/ARCHITECTURE.md``; ``nan_count`` counts NaN/Inf *pixels* (see the
             class notes).
         """
-        from harness.images import Image
+        return self._render(scene, sampler_name, sampler_params, spp, seed, [spp])[0]
 
+    def render_levels(self, scene, sampler_name: str, sampler_params: dict | None, levels, seed: int):
+        """Images at every spp in ``levels`` from one bridged render at the largest.
+
+        Only for nested shared samplers (``samplers.facts(name).nested``): the bridge's
+        chunked passes, each given its sample offset, end at every level, and level
+        ``n`` is the sample-weighted mean of the passes before it, i.e. the same samples
+        as a render at ``spp = n`` up to float accumulation order.  A level's
+        ``render_seconds`` is its share ``n / N`` of the render's time.
+        """
+        import samplers
+
+        if is_native(sampler_name) or not samplers.facts(sampler_name, sampler_params).nested:
+            raise RendererError(f"sampler {sampler_name!r} is not a nested shared sampler: render each level",
+                                key="sampler")
+        levels = sorted({int(n) for n in levels})
+        return self._render(scene, sampler_name, sampler_params, levels[-1], seed, levels)
+
+    def _render(self, scene, sampler_name, sampler_params, spp, seed, levels):
         if not isinstance(spp, (int, np.integer)) or isinstance(spp, bool) or spp < 1:
             raise RendererError(f"spp must be a positive integer, got {spp!r}", key="spp")
         if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= seed < 2**32:
@@ -805,8 +823,13 @@ class MitsubaRenderer:
                 integ = mi.load_dict(integrator_dict(scene.integrator))
                 acc = None
                 n_passes = 0
-                for offset in range(0, spp, lanes_spp):
-                    chunk = min(lanes_spp, spp - offset)
+                # passes end at every level (progressive renders: level n is the mean of
+                # the passes before it); one level: chunks of lanes_spp samples
+                bounds = sorted({*range(0, spp, lanes_spp), *levels[:-1]})
+                ends = bounds[1:] + [spp]
+                level_pixels = {}
+                for offset, end in zip(bounds, ends):
+                    chunk = end - offset
                     sd = self.sampler_dict(sampler_name, sampler_params, chunk, seed, npix,
                                            sample_offset=offset, total_spp=spp,
                                            bounce_blocks=bounce_blocks(sampler_name, scene.integrator, npix * spp))
@@ -815,8 +838,24 @@ class MitsubaRenderer:
                                               spp=chunk, seed=seed), dtype=np.float64)
                     acc = part * chunk if acc is None else acc + part * chunk
                     n_passes += 1
-                pixels = (acc / spp).astype(np.float32)
+                    if end in levels:
+                        level_pixels[end] = ((acc / end).astype(np.float32), n_passes)
         seconds = time.perf_counter() - t0
+        if is_native(sampler_name):
+            level_pixels = {spp: (pixels, n_passes)}
+        images = []
+        for n in levels:
+            pixels, n_passes = level_pixels[n]
+            images.append(self._image(scene, scene_hash, sampler_name, user_params, sampler_params, n, seed,
+                                      pixels, n_passes, seconds * n / spp,
+                                      progressive_spp=spp if len(levels) > 1 else None))
+        return images
+
+    def _image(self, scene, scene_hash, sampler_name, user_params, sampler_params, spp, seed,
+               pixels, n_passes, seconds, progressive_spp=None):
+        from harness.images import Image
+
+        cam = scene.camera
         if pixels.ndim != 3 or pixels.shape[2] < 3:
             raise RendererError(f"Mitsuba returned an image of shape {pixels.shape}")
         pixels = np.ascontiguousarray(pixels[..., :3])
@@ -844,4 +883,6 @@ class MitsubaRenderer:
         }
         if sampler_params != user_params:
             meta["sampler_params_effective"] = sampler_params
+        if progressive_spp is not None:
+            meta["progressive_spp"] = int(progressive_spp)
         return Image(pixels=pixels, metadata=meta, nan_count=nan_count, render_seconds=seconds)

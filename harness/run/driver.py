@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 from harness import UserError, resources
 from harness import store
 from harness.run import cache
-from harness.run.jobs import ReferenceBatchJob, ReferenceFiles
+from harness.run.jobs import NestedRenderJob, ReferenceBatchJob, ReferenceFiles
 from harness.run.plan import Plan, job_done, mark_done
 from harness.run.references import combine_reference
 
@@ -73,14 +73,29 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
         ref_files = ReferenceFiles(mean=str(run_paths["mean"]), var=str(run_paths["var"]),
                                    spp=rp.spp // rp.batches, batches=rp.batches,
                                    mean_sha256=rp.meta["mean_sha256"])
-        for j in sorted(pending_renders.pop(reference_id, []), key=lambda j: -j.cost):
+        todo = []
+        for j in pending_renders.pop(reference_id, []):
             if job_done(j, rp.meta["mean_sha256"]):  # a rebuilt reference came out identical
                 p.done.add(j.id)
                 st.cached += 1
                 if bar_rend:
                     bar_rend.update(1)
                 continue
-            job = replace(j, reference=ref_files, threads=p.threads)
+            todo.append(j)
+        pending_ids = {j.id for j in todo}
+        for unit in sorted(p.units(todo), key=lambda j: -j.cost):
+            if isinstance(unit, NestedRenderJob):
+                # a progressive group runs whole: its levels that were cached render again
+                again = [lv for lv in unit.levels if lv.id not in pending_ids]
+                st.cached -= len(again)
+                if bar_rend:
+                    bar_rend.total += len(again)
+                    bar_rend.refresh()
+                job = replace(unit, threads=p.threads,
+                              levels=tuple(replace(lv, reference=ref_files, threads=p.threads)
+                                           for lv in unit.levels))
+            else:
+                job = replace(unit, reference=ref_files, threads=p.threads)
             futures[executor.submit(job)] = job
 
     def ref_ready(reference_id):
@@ -166,10 +181,11 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
                     full = resources.disk_full(exc)
                     if full is not None:  # every later job would fail the same way
                         raise full from None
-                    st.failed.append((job.id, f"{type(exc).__name__}: {exc}"))
+                    level_ids = [lv.id for lv in job.levels] if isinstance(job, NestedRenderJob) else [job.id]
+                    st.failed.extend((jid, f"{type(exc).__name__}: {exc}") for jid in level_ids)
                     bar = bar_ref if is_batch else bar_rend
                     if bar:
-                        bar.update(1)
+                        bar.update(len(level_ids))
                     if is_batch and job.reference_id in remaining:
                         # the renders of this reference cannot be measured
                         remaining.pop(job.reference_id)
@@ -188,9 +204,10 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
                         if remaining[rid] == 0:
                             built(rid)
                 else:
+                    n = len(job.levels) if isinstance(job, NestedRenderJob) else 1
                     if bar_rend:
-                        bar_rend.update(1)
-                    st.rendered += 1
+                        bar_rend.update(n)
+                    st.rendered += n
     except BaseException:
         executor.close(kill=True)
         store.remove_tmp_files(p.run_dir)

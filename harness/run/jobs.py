@@ -129,7 +129,45 @@ class RenderJob:
     rendered_before: bool = False
 
 
-Job = RenderJob | ReferenceBatchJob
+@dataclass(frozen=True)
+class NestedRenderJob:
+    """Every spp level of one (scene, renderer, sampler, seed) of a nested sampler.
+
+    The renderer renders the top level once and returns each level's image from the
+    running sums (``Renderer.render_levels``); each level is then stored and measured
+    exactly as its own :class:`RenderJob` would be (same EXR, sidecar and row files).
+    It runs as a whole: a rerun after an interruption renders every level again.
+    """
+
+    kind: ClassVar[str] = "nested"
+    phase: ClassVar[str | None] = None     # never split (see RenderJob)
+    id: str
+    levels: tuple                          # RenderJob per level, ascending spp
+    cost: int                              # path samples of the top level
+    threads: int | None = None
+
+    @property
+    def scene(self) -> SceneSpec:
+        return self.levels[0].scene
+
+    @property
+    def renderer(self) -> RendererSpec:
+        return self.levels[0].renderer
+
+    @property
+    def sampler(self) -> SamplerSpec:
+        return self.levels[0].sampler
+
+    @property
+    def seed(self) -> int:
+        return self.levels[0].seed
+
+    @property
+    def reference_id(self) -> tuple[str, str]:
+        return self.levels[0].reference_id
+
+
+Job = RenderJob | ReferenceBatchJob | NestedRenderJob
 
 
 def with_threads(job: Job, threads: int | None) -> Job:
@@ -213,6 +251,8 @@ def execute(job: Job) -> dict:
         store.write_exr_with_sidecar(job.out, img.pixels, dict(img.metadata),
                                      {"render_seconds": img.render_seconds, "nan_count": img.nan_count})
         return {"id": job.id, "render_seconds": img.render_seconds, "seconds": time.perf_counter() - t0}
+    if isinstance(job, NestedRenderJob):
+        return _execute_nested(job, t0)
     if not isinstance(job, RenderJob):
         raise TypeError(f"not a job: {type(job).__name__}")
 
@@ -239,6 +279,37 @@ def execute(job: Job) -> dict:
 
         pixels, meta = read_exr(job.out)
         sha, render_seconds, nan_count = side["sha256"], side["render_seconds"], side["nan_count"]
+    return _measure(job, pixels, meta, sha, render_seconds, nan_count, rendered, t0)
+
+
+def _execute_nested(job: NestedRenderJob, t0: float) -> dict:
+    """Render the levels of ``job`` at once (or measure them, if every image verifies)."""
+    sides = [store.verify(lv.out) for lv in job.levels]
+    if all(sd is not None and sd.get("job_key") == lv.job_hash for sd, lv in zip(sides, job.levels)):
+        # every image verified, some rows are stale (e.g. a rebuilt reference): metrics only
+        results = [execute(lv) for lv in job.levels]
+    else:
+        first = job.levels[0]
+        threads = job.threads or int(os.environ.get("SAMPLERBENCH_THREADS", "1"))
+        renderer = _renderer(first.renderer, threads)
+        images = renderer.render_levels(_scene(first.scene), first.sampler.name, dict(first.sampler.params),
+                                        [lv.spp for lv in job.levels], first.seed)
+        results = []
+        for lv, img in zip(job.levels, images):
+            t_l = time.perf_counter()
+            sha = store.write_exr_with_sidecar(
+                lv.out, img.pixels, dict(img.metadata),
+                {"render_seconds": img.render_seconds, "nan_count": img.nan_count, "job_key": lv.job_hash})
+            results.append(_measure(lv, img.pixels, dict(img.metadata), sha, img.render_seconds,
+                                    img.nan_count, True, t_l))
+    return {"id": job.id, "render_seconds": sum(r["render_seconds"] for r in results),
+            "metrics_seconds": sum(r.get("metrics_seconds", 0.0) for r in results),
+            "rendered": any(r.get("rendered") for r in results), "levels": len(job.levels),
+            "seconds": time.perf_counter() - t0}
+
+
+def _measure(job: RenderJob, pixels, meta, sha, render_seconds, nan_count, rendered, t0) -> dict:
+    """Compute and write the metrics row of a stored image; the job's summary."""
     from harness.images import Image
     from harness.metrics import compute_row
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from harness import ConfigError, UserError
 from harness import store
-from harness.run.jobs import (RendererSpec, ReferenceBatchJob, RenderJob, SamplerSpec,
+from harness.run.jobs import (NestedRenderJob, RendererSpec, ReferenceBatchJob, RenderJob, SamplerSpec,
                               SceneSpec)
 
 ONLY_KEYS = ("scene", "renderer", "sampler", "spp", "seed")
@@ -50,9 +50,32 @@ class Plan:
     scene_hash: dict            # scene label -> content hash
     threads: int = 1
     done: set = field(default_factory=set)  # ids of render jobs whose outputs verify
+    #: progressive groups: every level (RenderJob, ascending spp) of one (scene,
+    #: renderer, sampler, seed) of a nested sampler, rendered once as a NestedRenderJob
+    groups: list = field(default_factory=list)
+    #: labels of the samplers (per renderer label) that render progressively
+    progressive: set = field(default_factory=set)
 
     def render_todo(self) -> list:
         return [j for j in self.renders if j.id not in self.done]
+
+    def units(self, jobs) -> list:
+        """What to run for the render ``jobs``: a NestedRenderJob of every level of each
+        progressive group that has a job among them (the group runs whole), the other
+        jobs as they are."""
+        group_of = {j.id: g for g in self.groups for j in g}
+        out, seen = [], set()
+        for j in jobs:
+            g = group_of.get(j.id)
+            if g is None:
+                out.append(j)
+            elif id(g) not in seen:
+                seen.add(id(g))
+                out.append(NestedRenderJob(id=f"nested:{g[-1].id}", levels=tuple(g), cost=g[-1].cost))
+        return out
+
+    def units_todo(self) -> list:
+        return self.units(self.render_todo())
 
 
 def parse_only(text: str | None, cfg) -> dict:
@@ -137,6 +160,23 @@ def reference_cache_hash(*, scene_hash: str, renderer: str, options: dict, rende
     return _hash({"v": store.VERSION, "scene": scene_hash, "renderer": renderer, "options": options,
                   "renderer_version": renderer_version, "spp": spp, "batches": batches, "seed": seed,
                   "sampler": sampler, "integrator": integrator, "code": code})[:24]
+
+
+def renders_levels(renderer, sampler_name: str, params: dict) -> bool:
+    """Whether ``renderer`` renders all spp levels of ``sampler_name`` in one render.
+
+    It must offer ``render_levels`` and the sampler must be a nested shared sampler
+    (``samplers.facts(name, params).nested``: its first n samples at spp N are its
+    samples at spp n); Mitsuba's native samplers are rendered per level.
+    """
+    import samplers
+
+    if not hasattr(renderer, "render_levels") or sampler_name.startswith("mitsuba:"):
+        return False
+    try:
+        return samplers.facts(sampler_name, params).nested
+    except (samplers.SamplerError, ValueError):
+        return False
 
 
 def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
@@ -240,7 +280,7 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                 rp.todo.append(job)
         refs[(sk, rk)] = rp
 
-    renders = []
+    renders, groups, progressive = [], [], set()
     for sc in cfg.scenes:
         spec, scene = scenes[sc.key]
         npx = scene.camera.width * scene.camera.height
@@ -250,7 +290,8 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
             for s in cfg.samplers:
                 if s.renderers is not None and r.key not in s.renderers:
                     continue
-                for spp in cfg.sampler_spp(s):
+                levels = {}   # seed -> this seed's RenderJobs (ascending spp)
+                for spp in sorted(cfg.sampler_spp(s)):
                     for seed in cfg.seed_list():
                         if not selected(scene=sc.key, renderer=r.key, sampler=s.key, spp=spp, seed=seed):
                             continue
@@ -260,7 +301,7 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                         job_hash = _hash({"scene": scene_hash[sc.key], "renderer": r.name,
                                           "options": r.get_options(), "version": rversion[r.key],
                                           "sampler": s.name, "params": s.params, "spp": spp, "seed": seed})
-                        renders.append(RenderJob(
+                        job = RenderJob(
                             id=jid, job_hash=job_hash, scene=spec,
                             renderer=RendererSpec(name=r.name, options=r.get_options(), label=r.key),
                             sampler=SamplerSpec(name=s.name, params=dict(s.params), label=s.key),
@@ -273,9 +314,17 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                                  "sampler_params": json.dumps(s.params, sort_keys=True),
                                  "spp": spp, "seed": seed, "exr": rel,
                                  "reference_renderer": reference_id[1], "reference_spp": rcfg.spp,
-                                 "reference_batches": rcfg.batches}))
+                                 "reference_batches": rcfg.batches})
+                        renders.append(job)
+                        levels.setdefault(seed, []).append(job)
+                nested = cfg.progressive and renders_levels(rends[r.key][1], s.name, s.params)
+                if nested:
+                    progressive.add((r.key, s.key))
+                for seed_jobs in levels.values():
+                    if nested and len(seed_jobs) > 1:
+                        groups.append(seed_jobs)
     return Plan(run_dir=run_dir, cache_dir=cache_dir, refs=refs, renders=renders, scene_hash=scene_hash,
-                threads=threads)
+                threads=threads, groups=groups, progressive=progressive)
 
 
 def job_done(job: RenderJob, ref_sha: str | None) -> bool:
@@ -309,7 +358,7 @@ def estimate_seconds(p: Plan) -> float | None:
     """Estimated render seconds of the remaining jobs from past measured rates, if any."""
     t = store.read_json(p.cache_dir / "timings.json") or {}
     total, known = 0.0, False
-    jobs = [j for rp in p.refs.values() for j in rp.todo] + p.render_todo()
+    jobs = [j for rp in p.refs.values() for j in rp.todo] + p.units_todo()
 
     def entry(v):
         return (v["seconds_per_sample"], v["samples"]) if isinstance(v, dict) else None

@@ -107,12 +107,33 @@ class EmbreeRenderer:
         NaN/Inf path samples are excluded from their pixel's mean (which averages the
         finite samples) and counted in ``Image.nan_count``.
         """
+        return self._render(scene, sampler_name, sampler_params, [spp], seed)[0]
+
+    def render_levels(self, scene, sampler_name: str, sampler_params: dict | None, levels, seed: int):
+        """Images at every spp in ``levels`` from one render at the largest (a nested sampler's).
+
+        Level ``n``'s pixel sums are the running sums after each pixel's first ``n``
+        samples: the same float64 additions in the same order as :meth:`render` at
+        ``spp = n``, so for a sampler whose first ``n`` samples at spp ``N`` are its
+        samples at spp ``n`` (``samplers.facts(name).nested``) each image is bit-identical
+        to a separate render.  A level's ``render_seconds`` is its share ``n / N`` of
+        the render's time; ``metadata['progressive_spp']`` is ``N``.
+        """
+        import samplers
+
+        if not samplers.facts(sampler_name, sampler_params).nested:
+            raise RendererError(f"sampler {sampler_name!r} is not nested: render each level", key="sampler")
+        return self._render(scene, sampler_name, sampler_params, sorted(set(levels)), seed)
+
+    def _render(self, scene, sampler_name, sampler_params, levels, seed):
         import samplers
 
         from harness.images import Image
 
-        if isinstance(spp, bool) or not isinstance(spp, numbers.Integral) or spp < 1:
-            raise RendererError(f"spp must be a positive integer, got {spp!r}", key="spp")
+        for spp in levels:
+            if isinstance(spp, bool) or not isinstance(spp, numbers.Integral) or spp < 1:
+                raise RendererError(f"spp must be a positive integer, got {spp!r}", key="spp")
+        spp = int(levels[-1])
         if sampler_name.startswith("mitsuba:"):
             raise RendererError(f"sampler {sampler_name!r} is native to Mitsuba",
                                 allowed=", ".join(samplers.names()))
@@ -137,6 +158,8 @@ class EmbreeRenderer:
         total = npix * spp
         acc = np.zeros((npix, 3), np.float64)
         count = np.zeros(npix, np.int64)
+        # lower levels' running sums: the first n samples of every pixel
+        lower = [(int(n), np.zeros((npix, 3), np.float64), np.zeros(npix, np.int64)) for n in levels[:-1]]
 
         # A pixel's samples are summed by sequential float64 additions in sample order
         # (kernels.accumulate), chunks consumed in order: the same sequence of
@@ -148,13 +171,16 @@ class EmbreeRenderer:
             k = np.arange(start, min(start + step, total), dtype=np.int64)
             pixel = (k // spp).astype(np.uint32)
             index = (k % spp).astype(np.uint32)
-            return pixel, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index, stats)
+            return pixel, index, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index, stats)
 
         from .kernels import accumulate
 
-        def consume(pixel, rad):
+        def consume(pixel, index, rad):
             # sequential float64 sums in sample order (chunks are consumed in order)
             accumulate(rad, pixel, acc, count)
+            for n, acc_n, count_n in lower:
+                m = index < n
+                accumulate(rad[m], pixel[m], acc_n, count_n)
 
         starts = range(0, total, step)
         if self.threads == 1:
@@ -170,26 +196,32 @@ class EmbreeRenderer:
                         consume(*pending.popleft().result())
                 while pending:
                     consume(*pending.popleft().result())
-        nan_count = int(total - count.sum())
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mean = np.where(count[:, None] > 0, acc / np.maximum(count, 1)[:, None], 0.0)
-        pixels = mean.reshape(cam.height, cam.width, 3).astype(np.float32)
         seconds = time.perf_counter() - t0
         # cpu_seconds is this thread's CPU time: meaningful for threads=1 (benchmarks)
         self.last_stats = {"rays": stats.ray_count, "embree_seconds": stats.embree_seconds,
                            "embree_cpu_seconds": stats.embree_cpu_seconds,
                            "render_seconds": seconds, "cpu_seconds": time.thread_time() - c0,
                            "samples": total}
-        metadata = {
-            "scene": scene.name, "scene_source": scene.source, "scene_hash": scene_hash,
-            "renderer": self.name, "renderer_version": self.version(),
-            "sampler": sampler_name, "sampler_params": params, "spp": int(spp), "seed": int(seed),
-            "max_depth": scene.integrator.max_depth, "rr_depth": scene.integrator.rr_depth,
-            "width": cam.width, "height": cam.height, "versions": _versions(),
-            "nan_count": nan_count, "rays": stats.ray_count,
-            **({"sampler_params_effective": effective} if effective != params else {}),
-            "dimension_layout": {"pixel": [layout.PIXEL_X, layout.PIXEL_Y],
-                                 "bounce_base": layout.BOUNCE_BASE,
-                                 "bounce_stride": layout.BOUNCE_STRIDE},
-        }
-        return Image(pixels=pixels, metadata=metadata, nan_count=nan_count, render_seconds=seconds)
+        images = []
+        for n, acc_n, count_n in lower + [(spp, acc, count)]:
+            nan_count = int(npix * n - count_n.sum())
+            with np.errstate(invalid="ignore", divide="ignore"):
+                mean = np.where(count_n[:, None] > 0, acc_n / np.maximum(count_n, 1)[:, None], 0.0)
+            pixels = mean.reshape(cam.height, cam.width, 3).astype(np.float32)
+            metadata = {
+                "scene": scene.name, "scene_source": scene.source, "scene_hash": scene_hash,
+                "renderer": self.name, "renderer_version": self.version(),
+                "sampler": sampler_name, "sampler_params": params, "spp": int(n), "seed": int(seed),
+                "max_depth": scene.integrator.max_depth, "rr_depth": scene.integrator.rr_depth,
+                "width": cam.width, "height": cam.height, "versions": _versions(),
+                "nan_count": nan_count, "rays": stats.ray_count,
+                **({"sampler_params_effective": effective} if effective != params else {}),
+                **({"progressive_spp": int(spp)} if len(levels) > 1 else {}),
+                "dimension_layout": {"pixel": [layout.PIXEL_X, layout.PIXEL_Y],
+                                     "bounce_base": layout.BOUNCE_BASE,
+                                     "bounce_stride": layout.BOUNCE_STRIDE},
+            }
+            images.append(Image(pixels=pixels, metadata=metadata, nan_count=nan_count,
+                                render_seconds=seconds * n / spp))
+        return images
+
