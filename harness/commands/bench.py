@@ -21,7 +21,7 @@ def _available() -> list[str]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("name", help="samplers | tracer | mitsuba | harness")
+    p.add_argument("name", help="samplers | tracer | mitsuba | harness | progressive")
     p.add_argument("args", nargs=argparse.REMAINDER, help="arguments passed to the benchmark")
 
 
