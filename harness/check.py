@@ -39,12 +39,11 @@ References
 from __future__ import annotations
 
 import datetime as _dt
-import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from harness import UserError
+from harness.values import finite_or_none
 
 SCHEMA_VERSION = 1
 KIND = "samplerbench-baseline"
@@ -64,12 +63,7 @@ def _key(c: dict) -> tuple:
     return (c["scene"], c["renderer"], c["sampler"], c["metric"])
 
 
-def _f(v):
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
+_f = finite_or_none
 
 
 def curves_of(run) -> list[dict]:
@@ -109,22 +103,12 @@ def write_baseline(run, path) -> Path:
 
 
 def load_baseline(path) -> dict:
+    """A baseline JSON (:func:`harness.store.load_json`: kind, version, upgrades); BaselineError."""
+    from harness.store import load_json
+
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise BaselineError("baseline file not found", file=str(path),
-                            allowed="a JSON written by `samplerbench baseline RUN_DIR -o FILE`") from None
-    except json.JSONDecodeError as exc:
-        raise BaselineError(f"not valid JSON ({exc.msg} at line {exc.lineno})", file=str(path)) from None
-    except UnicodeDecodeError:
-        raise BaselineError("not a text file", file=str(path),
-                            allowed="a JSON written by `samplerbench baseline RUN_DIR -o FILE`") from None
-    if not isinstance(doc, dict) or doc.get("kind") != KIND:
-        raise BaselineError("not a samplerbench baseline", file=str(path), key="kind", allowed=KIND)
-    if doc.get("version") != SCHEMA_VERSION:
-        raise BaselineError(f"baseline schema version {doc.get('version')!r} is not supported",
-                            file=str(path), key="version", allowed=str(SCHEMA_VERSION))
+    doc = load_json(path, kind=KIND, version=SCHEMA_VERSION, error=BaselineError,
+                    allowed="a JSON written by `samplerbench baseline RUN_DIR -o FILE`", what="baseline file")
     curves = doc.get("curves")
     if not isinstance(curves, list):
         raise BaselineError("missing list of curves", file=str(path), key="curves")

@@ -90,6 +90,8 @@ import math
 
 import numpy as np
 
+from harness import values
+
 #: Metrics the fitter knows: the row column it reads, how seeds combine, the
 #: power of RMSE it is (None: no theory), and the tile key for the bootstrap.
 METRICS = {
@@ -139,27 +141,7 @@ def _shared_facts(sampler: str, params):
         return None
 
 
-def _params_dict(params) -> dict:
-    if params is None:
-        return {}
-    if isinstance(params, dict):
-        return params
-    if isinstance(params, float) and math.isnan(params):
-        return {}
-    text = str(params).strip()
-    if not text:
-        return {}
-    try:
-        out = json.loads(text)
-        return out if isinstance(out, dict) else {}
-    except ValueError:
-        # "key=value,key=value" as a fallback spelling
-        out = {}
-        for part in text.split(","):
-            if "=" in part:
-                k, v = part.split("=", 1)
-                out[k.strip()] = v.strip()
-        return out
+_params_dict = values.sampler_params   # the one sampler_params parser (harness.values)
 
 
 def expected_range(sampler: str, params=None, metric: str = "mse_corrected"):
@@ -228,16 +210,7 @@ def _log(a):
         return np.where(a > 0, np.log(np.where(a > 0, a, 1.0)), np.nan)
 
 
-def as_bool(series):
-    """Flags as booleans, also when a CSV round trip made them strings."""
-    def one(v):
-        if isinstance(v, str):
-            return v.strip().lower() in ("true", "1", "yes")
-        try:
-            return bool(v) and not (isinstance(v, float) and math.isnan(v))
-        except (TypeError, ValueError):
-            return False
-    return series.map(one).astype(bool)
+as_bool = values.as_bool   # the one flag parser (harness.values)
 
 
 class _Group:

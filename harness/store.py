@@ -1,8 +1,8 @@
-"""The run folder and the reference cache: layout, atomic writes, verification, lock.
+"""The run-folder API: layout, versioned JSON, atomic writes, verification, cache, lock.
 
 Layout (see DESIGN.md, "Run folder")::
 
-    <run>/config.yaml  machine.json  results.csv  convergence.csv  reference_agreement.csv
+    <run>/config.yaml  machine.json  run.json  results.csv  convergence.csv  reference_agreement.csv
     <run>/renders/<scene>/<renderer>/<sampler>/spp<N>-seed<S>.exr  (+ .exr.json sidecar)
     <run>/rows/<job-id>.json                    one metrics row per render
     <run>/references/<scene>/<renderer>.exr     (+ .var.exr, .json) copied from the cache
@@ -11,13 +11,18 @@ Layout (see DESIGN.md, "Run folder")::
 Every file is written to a temporary name in its folder and renamed into place, so a
 reader (or a resumed run) sees either the old file or the whole new one.  Sidecars
 carry the sha256 of the file they describe; a file "verifies" when its bytes hash to
-the sidecar's value.  Every JSON and CSV carries a schema ``version``.
+the sidecar's value.  Every JSON and CSV carries a schema ``version``; files a user
+hands in are read by :func:`load_json` (kind and version checked, old versions
+upgraded by registered hooks), files this program verifies itself by :func:`read_json`.
+Work whose outputs depend only on known inputs is skipped by :func:`up_to_date`.
+:class:`RunFolder` names a run folder's files and reads its tables.
 """
 from __future__ import annotations
 
 import hashlib
 import json
 import os
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from harness import UserError, atomic
@@ -29,6 +34,96 @@ TMP_SUFFIX = atomic.TMP_SUFFIX
 
 class RunLockedError(UserError):
     """Another ``samplerbench run`` holds the run folder."""
+
+
+class RunFolderError(UserError):
+    """The folder is not a samplerbench run folder (or misses a file the command needs)."""
+
+
+# --------------------------------------------------------------------------- versioned JSON
+#: (kind, version) -> function turning a document of that version into the next one.
+UPGRADES: dict = {}
+
+
+def register_upgrade(kind: str | None, from_version: int):
+    """Decorator: ``fn(doc) -> doc`` upgrades ``kind`` documents from ``from_version``.
+
+    :func:`load_json` applies the hooks one version at a time until the document has
+    the version its caller reads (asv's ``Results.load`` -> ``update_to_N`` pattern).
+    """
+    def deco(fn):
+        UPGRADES[(kind, from_version)] = fn
+        return fn
+    return deco
+
+
+def load_json(path, kind: str | None = None, version: int = VERSION, *, missing_ok: bool = False,
+              error: type[UserError] = RunFolderError, allowed: str | None = None,
+              what: str = "file") -> dict | None:
+    """A versioned JSON document that a user may have handed in (one line on any problem).
+
+    Parameters
+    ----------
+    path
+        the file.
+    kind
+        the document's ``kind`` field, if its schema has one (checked).
+    version
+        the ``version`` the caller reads; an older document is upgraded by the hooks
+        :func:`register_upgrade` registered, a newer or unknown one is refused.
+    missing_ok
+        a missing file gives None instead of an error.
+    error, allowed, what
+        the :class:`harness.UserError` subclass raised (file, key, what is allowed) and
+        the file's name in its message (``"baseline file not found"``).
+
+    Files this program verifies itself (sidecars, rows, stamps: unreadable means
+    "recompute") are read with :func:`read_json` instead.
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        if missing_ok:
+            return None
+        raise error(f"{what} not found", file=str(path), allowed=allowed) from None
+    except json.JSONDecodeError as exc:
+        raise error(f"not valid JSON ({exc.msg} at line {exc.lineno})", file=str(path)) from None
+    except (UnicodeDecodeError, IsADirectoryError):
+        raise error("not a JSON text file", file=str(path), allowed=allowed) from None
+    if not isinstance(doc, dict):
+        raise error("not a JSON object", file=str(path), allowed=allowed)
+    if kind is not None and doc.get("kind") != kind:
+        raise error(f"not a {kind} file", file=str(path), key="kind", allowed=kind)
+    have = doc.get("version")
+    while isinstance(have, int) and have < version and (kind, have) in UPGRADES:
+        doc = UPGRADES[(kind, have)](dict(doc))
+        have, doc["version"] = have + 1, have + 1
+    if have != version:
+        raise error(f"schema version {have!r} is not supported", file=str(path), key="version",
+                    allowed=str(version))
+    return doc
+
+
+def up_to_date(stamp, inputs, outputs) -> bool:
+    """Whether the work recorded in ``stamp`` is still done: same inputs, outputs unchanged.
+
+    ``inputs`` is any JSON value that identifies what the work read (hashes, names);
+    ``outputs`` the paths it wrote.  True when the stamp file records exactly these
+    inputs and the sha256 of each output as it is now (a missing output is never up
+    to date).  :func:`write_stamp` writes the record after the work.
+    """
+    old = read_json(stamp)
+    if not old or old.get("inputs") != json.loads(json.dumps(inputs, default=str)):
+        return False
+    now = {Path(o).name: sha256_file(o) for o in outputs}
+    return all(now.values()) and old.get("outputs") == now
+
+
+def write_stamp(stamp_path, inputs, outputs) -> None:
+    """Record that the work reading ``inputs`` wrote ``outputs`` (see :func:`up_to_date`)."""
+    write_json_atomic(stamp_path, {"inputs": json.loads(json.dumps(inputs, default=str)),
+                                   "outputs": {Path(o).name: sha256_file(o) for o in outputs}})
 
 
 # --------------------------------------------------------------------------- atomic I/O
@@ -311,82 +406,256 @@ def write_csv_atomic(path, df) -> Path:
     return write_text_atomic(path, df.to_csv(index=False))
 
 
-def _fit_part(df, metrics):
-    from harness.convergence import fit_curves
+def write_results(run_dir, rows: list | None = None):
+    """Write ``results.csv`` from the rows (default: :func:`load_rows`); returns the DataFrame.
 
-    return fit_curves(df, metrics=metrics) if metrics else fit_curves(df)
-
-
-def assemble(run_dir, submit=None, rows: list | None = None) -> dict:
-    """(Re)write ``results.csv`` and ``convergence.csv`` of a run folder from its rows.
-
-    ``results.csv`` has one row per render (the rows in ``rows/``, ordered by scene,
-    renderer, sampler, spp, seed); ``convergence.csv`` is
-    :func:`harness.convergence.fit_curves` of it.
-
-    ``submit`` (``Executor.submit`` of a process pool, optional) fits the curves of
-    each (scene, renderer) as one task: curves never span them, each curve's bootstrap
-    has its own seed and the tasks are concatenated in the fitter's sort order, so the
-    table is the same as one :func:`fit_curves` call.
-
-    Returns
-    -------
-    dict with the paths written and the number of rows.
+    One row per render, ordered by scene, renderer, label, sampler, spp, seed.
+    Raises :class:`RunFolderError` (a UserError) when there are no rows.
     """
     import pandas as pd
 
     run_dir = Path(run_dir)
     rows = load_rows(run_dir) if rows is None else rows
     if not rows:
-        raise UserError("run folder has no result rows (rows/*.json)", file=str(run_dir))
+        raise RunFolderError("run folder has no result rows (rows/*.json)", file=str(run_dir))
     df = pd.DataFrame(rows)
     order = [c for c in ("scene", "renderer", "label", "sampler", "spp", "seed") if c in df.columns]
     df = df.sort_values(order, kind="stable").reset_index(drop=True)
-    out = {"results": write_csv_atomic(run_dir / "results.csv", df), "rows": len(df)}
-    metrics = _config_metrics(run_dir)
-    keys = ["scene", "renderer"]
-    parts = sorted(df.groupby(keys, sort=False).groups.items(), key=lambda kv: tuple(map(str, kv[0]))) \
-        if submit is not None and set(keys) <= set(df.columns) else []
-    if len(parts) > 1:
-        futs = [submit(_fit_part, df.loc[idx], metrics) for _, idx in parts]
-        conv = pd.concat([f.result() for f in futs], ignore_index=True)
-    else:
-        conv = _fit_part(df, metrics)
-    out["convergence"] = write_csv_atomic(run_dir / "convergence.csv", conv)
-    return out
+    write_csv_atomic(run_dir / "results.csv", df)
+    return df
 
 
-def _config_metrics(run_dir: Path) -> list | None:
-    """The ``metrics:`` list of the run's resolved config.yaml (None: fitter defaults)."""
+def row_files(run_dir) -> list[tuple[str, bytes]]:
+    """(name, bytes) of every file in ``rows/``, read once (hash them, then :func:`parse_rows`)."""
+    return _row_bytes(run_dir)
+
+
+def parse_rows(files) -> list[dict]:
+    """The metrics rows among :func:`row_files` (unreadable ones are not results)."""
+    return _parse_rows(files)
+
+
+# --------------------------------------------------------------------------- the run folder
+def _read_yaml(path: Path) -> dict:
     import yaml
 
     try:
-        cfg = yaml.safe_load((Path(run_dir) / "config.yaml").read_text())
-    except (OSError, yaml.YAMLError):
-        return None
-    m = cfg.get("metrics") if isinstance(cfg, dict) else None
-    return list(m) if isinstance(m, list) and m else None
+        return yaml.safe_load(path.read_text()) or {}
+    except FileNotFoundError:
+        return {}
+    except yaml.YAMLError as exc:
+        raise RunFolderError(f"not valid YAML: {' '.join(str(exc).split())}", file=str(path)) from None
+    except UnicodeDecodeError:
+        raise RunFolderError("not a text file", file=str(path)) from None
 
 
-def assemble_if_changed(run_dir, submit=None) -> bool:
-    """:func:`assemble` unless the rows and the CSVs are exactly those of the last assembly.
+@dataclass
+class RunFolder:
+    """One run folder: its layout and, once :meth:`load` ed, its tables and metadata.
 
-    Keeps a fully cached rerun cheap (the convergence bootstrap is the costly part).
-    Returns whether it assembled.
+    ``RunFolder(run_dir=path)`` names the files (``results_csv``, ``run_json``, ...)
+    without reading anything; :meth:`load` reads ``results.csv``, ``convergence.csv``,
+    ``config.yaml`` and ``machine.json`` (raising :class:`RunFolderError` on a
+    missing or malformed file).  Renders and references are found by
+    :meth:`image_path` and :meth:`reference_paths`.
     """
-    run_dir = Path(run_dir)
-    h = hashlib.sha256()
-    files = _row_bytes(run_dir)   # read once: hashed here, parsed by assemble
-    for name, data in files:
-        h.update(name.encode())
-        h.update(hashlib.sha256(data).digest())
-    h.update(json.dumps(_config_metrics(run_dir)).encode())
-    stamp_path = run_dir / ".assembled.json"
-    stamp = read_json(stamp_path)
-    outs = {n: sha256_file(run_dir / n) for n in ("results.csv", "convergence.csv")}
-    if stamp and stamp.get("rows") == h.hexdigest() and stamp.get("outputs") == outs and all(outs.values()):
-        return False
-    assemble(run_dir, submit=submit, rows=_parse_rows(files))
-    outs = {n: sha256_file(run_dir / n) for n in ("results.csv", "convergence.csv")}
-    write_json_atomic(stamp_path, {"rows": h.hexdigest(), "outputs": outs})
-    return True
+
+    run_dir: Path
+    results: "object" = None      # pandas DataFrame, one row per render
+    convergence: "object" = None  # pandas DataFrame, one row per curve
+    config: dict = field(default_factory=dict)
+    machine: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.run_dir = Path(self.run_dir)
+
+    # -- layout ------------------------------------------------------------
+    @property
+    def results_csv(self) -> Path:
+        return self.run_dir / "results.csv"
+
+    @property
+    def convergence_csv(self) -> Path:
+        return self.run_dir / "convergence.csv"
+
+    @property
+    def agreement_csv(self) -> Path:
+        return self.run_dir / "reference_agreement.csv"
+
+    @property
+    def run_json(self) -> Path:
+        return self.run_dir / "run.json"
+
+    @property
+    def rows_dir(self) -> Path:
+        return self.run_dir / "rows"
+
+    def info(self) -> dict | None:
+        """``run.json`` (config hash, experiment, creation time), or None if absent."""
+        return load_json(self.run_json, missing_ok=True)
+
+    def config_metrics(self) -> list | None:
+        """The ``metrics:`` list of the resolved config.yaml (None: the fitter's defaults)."""
+        import yaml
+
+        try:
+            cfg = yaml.safe_load((self.run_dir / "config.yaml").read_text())
+        except (OSError, yaml.YAMLError):
+            return None
+        m = cfg.get("metrics") if isinstance(cfg, dict) else None
+        return list(m) if isinstance(m, list) and m else None
+
+    # -- reading -------------------------------------------------------------
+    @classmethod
+    def load(cls, run_dir) -> "RunFolder":
+        """Read a run folder's tables (both CSVs must exist: see :mod:`harness.assemble`)."""
+        import pandas as pd
+
+        from harness.values import as_bool
+
+        run_dir = Path(run_dir)
+        if not run_dir.is_dir():
+            raise RunFolderError("no such run folder", file=str(run_dir))
+        missing = [n for n in ("results.csv", "convergence.csv") if not (run_dir / n).exists()]
+        if missing:
+            raise RunFolderError(f"missing {', '.join(missing)} and no rows/ folder to assemble them from",
+                                 file=str(run_dir), allowed="a run folder written by `samplerbench run`")
+        try:
+            results = pd.read_csv(run_dir / "results.csv", keep_default_na=True)
+            convergence = pd.read_csv(run_dir / "convergence.csv", keep_default_na=True)
+        except pd.errors.EmptyDataError as exc:
+            raise RunFolderError(f"empty table: {exc}", file=str(run_dir)) from None
+        need = {"scene", "renderer", "sampler", "spp", "seed"}
+        if not need <= set(results.columns):
+            raise RunFolderError(f"results.csv lacks columns {sorted(need - set(results.columns))}",
+                                 file=str(run_dir / "results.csv"))
+        if "label" not in results.columns:
+            results["label"] = results["sampler"]
+        results["label"] = results["label"].astype(str)
+        results["spp"] = results["spp"].astype(int)
+        results["seed"] = results["seed"].astype(int)
+        for col in ("artifact_flag", "reference_noise_flag"):
+            if col in results.columns:
+                results[col] = as_bool(results[col])
+        if "artifact_flag" in convergence.columns:
+            convergence["artifact_flag"] = as_bool(convergence["artifact_flag"])
+        for col in ("scene", "renderer", "sampler", "metric"):
+            if col in convergence.columns:
+                convergence[col] = convergence[col].astype(str)
+        if "label" not in convergence.columns:
+            convergence["label"] = _curve_labels(results, convergence)
+        convergence["label"] = convergence["label"].astype(str)
+        machine = load_json(run_dir / "machine.json", missing_ok=True) or {}
+        return cls(run_dir=run_dir, results=results, convergence=convergence,
+                   config=_read_yaml(run_dir / "config.yaml"), machine=machine)
+
+    # -- identities ---------------------------------------------------------
+    @property
+    def scenes(self) -> list[str]:
+        return _ordered(self.results["scene"])
+
+    @property
+    def renderers(self) -> list[str]:
+        return _ordered(self.results["renderer"])
+
+    @property
+    def labels(self) -> list[str]:
+        return _ordered(self.results["label"])
+
+    @property
+    def spps(self) -> list[int]:
+        return sorted(int(s) for s in set(self.results["spp"]))
+
+    def sampler_of(self, label: str) -> tuple[str, dict]:
+        """Registry name and parameters of the sampler behind ``label``."""
+        from harness.values import sampler_params
+
+        row = self.results[self.results["label"] == label].iloc[0]
+        name = row["sampler_name"] if "sampler_name" in row.index else row["sampler"]
+        return str(name), sampler_params(row.get("sampler_params", ""))
+
+    def image_path(self, scene, renderer, label, spp, seed) -> Path | None:
+        """Path of one render, or None when it is not on disk."""
+        sel = self.results
+        sel = sel[(sel["scene"] == scene) & (sel["renderer"] == renderer) & (sel["label"] == label)
+                  & (sel["spp"] == spp) & (sel["seed"] == seed)]
+        for col in ("path", "image", "exr"):
+            if col in sel.columns and len(sel) and isinstance(sel.iloc[0][col], str):
+                p = self.run_dir / sel.iloc[0][col]
+                if p.exists():
+                    return p
+        names = [label]
+        if len(sel):
+            names.append(str(sel.iloc[0]["sampler"]))
+        for name in names:
+            p = self.run_dir / "renders" / scene / renderer / name / f"spp{int(spp)}-seed{int(seed)}.exr"
+            if p.exists():
+                return p
+        return None
+
+    def reference_paths(self, scene, renderer) -> tuple[Path | None, Path | None]:
+        paths = run_reference_paths(self.run_dir, scene, renderer)
+        mean, var = paths["mean"], paths["var"]
+        return (mean if mean.exists() else None), (var if var.exists() else None)
+
+    def versions(self) -> dict:
+        """Versions that make two runs comparable: samplerbench and each renderer's."""
+        out = {}
+        m = self.machine or {}
+        vers = m.get("versions", {}) if isinstance(m.get("versions"), dict) else {}
+        sb = vers.get("samplerbench") or m.get("samplerbench") or m.get("samplerbench_version")
+        if sb is None:
+            import harness
+
+            sb = harness.__version__
+        out["samplerbench"] = str(sb)
+        renderers = {}
+        for src in (m.get("renderers"), vers.get("renderers")):
+            if isinstance(src, dict):
+                for k, v in src.items():
+                    renderers[k] = v.get("version") if isinstance(v, dict) else v
+        if "renderer_version" in self.results.columns:
+            for r, g in self.results.groupby("renderer"):
+                renderers.setdefault(str(r), str(g["renderer_version"].iloc[0]))
+        for r in self.renderers:
+            renderers.setdefault(r, None)
+            if renderers[r] is not None:
+                renderers[r] = str(renderers[r])
+        out["renderers"] = {k: renderers[k] for k in sorted(renderers)}
+        return out
+
+
+def _ordered(values) -> list:
+    """Unique values in first-seen order (keeps the config's order)."""
+    seen = {}
+    for v in values:
+        seen.setdefault(v, None)
+    return list(seen)
+
+
+def _params_text(value) -> str:
+    from harness.values import sampler_params
+
+    return json.dumps(sampler_params(value), sort_keys=True)
+
+
+def _curve_labels(results, convergence) -> list[str]:
+    """Sampler label of each convergence row.
+
+    Curves are fitted per (scene, renderer, sampler, sampler_params); the label the
+    config gave that sampler is looked up in results.csv (falls back to the name).
+    """
+    if not len(convergence):
+        return []
+    labels = {}
+    has_params = "sampler_params" in results.columns and "sampler_params" in convergence.columns
+    for _, r in results.drop_duplicates(["scene", "renderer", "sampler", "label"]).iterrows():
+        curve = (r["scene"], r["renderer"], str(r["sampler"]),
+                 _params_text(r.get("sampler_params")) if has_params else "")
+        labels.setdefault(curve, str(r["label"]))
+    out = []
+    for _, c in convergence.iterrows():
+        curve = (c["scene"], c["renderer"], str(c["sampler"]),
+                 _params_text(c.get("sampler_params")) if has_params else "")
+        out.append(labels.get(curve, str(c["sampler"])))
+    return out

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from harness import store
+from harness import assemble, store
 
 
 def test_atomic_write_leaves_old_file_on_failure(tmp_path, monkeypatch):
@@ -107,7 +107,7 @@ def test_assemble_sorts_rows_and_versions_csv(tmp_path):
     for i, r in enumerate(rows):
         store.write_json_atomic(store.row_path(tmp_path, f"j{i}"), {"row": r})
     (tmp_path / "rows" / "junk.json").write_text("{")        # an unreadable row is not a result
-    out = store.assemble(tmp_path)
+    out = assemble.assemble(tmp_path)
     assert out["rows"] == 3
     df = pd.read_csv(tmp_path / "results.csv")
     assert list(df.columns[:1]) == ["version"] and (df["version"] == store.VERSION).all()
@@ -133,7 +133,7 @@ def test_assemble_fits_scenes_in_a_pool_to_the_same_table(tmp_path):
                     row = dict(scene=scene, renderer="embree", sampler=sampler, spp=spp, seed=seed, **r)
                     store.write_json_atomic(store.row_path(tmp_path, f"j{i}"), {"row": row})
                     i += 1
-    store.assemble(tmp_path)
+    assemble.assemble(tmp_path)
     whole = (tmp_path / "convergence.csv").read_bytes()
     calls = []
 
@@ -143,7 +143,7 @@ def test_assemble_fits_scenes_in_a_pool_to_the_same_table(tmp_path):
         fut.set_result(fn(*args))
         return fut
 
-    store.assemble(tmp_path, submit=submit)
+    assemble.assemble(tmp_path, submit=submit)
     assert calls == [["s1"], ["s2"], ["s3"]]  # one task per (scene, renderer), in sort order
     assert (tmp_path / "convergence.csv").read_bytes() == whole
 
@@ -152,4 +152,96 @@ def test_assemble_without_rows_is_a_user_error(tmp_path):
     from harness import UserError
 
     with pytest.raises(UserError):
-        store.assemble(tmp_path)
+        assemble.assemble(tmp_path)
+
+
+# --------------------------------------------------------------------------- versioned JSON
+def test_load_json_checks_kind_and_version_and_names_the_file(tmp_path):
+    p = tmp_path / "doc.json"
+    with pytest.raises(store.RunFolderError, match="file not found"):
+        store.load_json(p)
+    assert store.load_json(p, missing_ok=True) is None
+    p.write_text('{"version": 1, "kind": "thing"')
+    with pytest.raises(store.RunFolderError, match="not valid JSON") as exc:
+        store.load_json(p)
+    assert exc.value.file == str(p)
+    p.write_text("[1, 2]")
+    with pytest.raises(store.RunFolderError, match="not a JSON object"):
+        store.load_json(p)
+    p.write_text(json.dumps({"version": 1, "kind": "other"}))
+    with pytest.raises(store.RunFolderError, match="not a thing file") as exc:
+        store.load_json(p, kind="thing")
+    assert exc.value.key == "kind"
+    p.write_text(json.dumps({"version": 7, "kind": "thing"}))
+    with pytest.raises(store.RunFolderError, match="schema version 7") as exc:
+        store.load_json(p, kind="thing")
+    assert exc.value.key == "version" and exc.value.allowed == str(store.VERSION)
+
+
+def test_load_json_upgrades_old_versions_one_step_at_a_time(tmp_path):
+    p = tmp_path / "doc.json"
+    p.write_text(json.dumps({"version": 1, "kind": "test-upgrade", "old_name": 3}))
+    calls = []
+
+    @store.register_upgrade("test-upgrade", 1)
+    def _to_2(doc):
+        calls.append(doc["version"])
+        doc["new_name"] = doc.pop("old_name")
+        return doc
+
+    @store.register_upgrade("test-upgrade", 2)
+    def _to_3(doc):
+        calls.append(doc["version"])
+        doc["doubled"] = 2 * doc["new_name"]
+        return doc
+
+    try:
+        doc = store.load_json(p, kind="test-upgrade", version=3)
+        assert doc == {"version": 3, "kind": "test-upgrade", "new_name": 3, "doubled": 6}
+        assert calls == [1, 2]
+        assert store.load_json(p, kind="test-upgrade", version=2)["new_name"] == 3
+        with pytest.raises(store.RunFolderError, match="schema version 3"):  # no hook 3 -> 4
+            store.load_json(p, kind="test-upgrade", version=4)
+    finally:
+        store.UPGRADES.pop(("test-upgrade", 1))
+        store.UPGRADES.pop(("test-upgrade", 2))
+    assert json.loads(p.read_text())["version"] == 1    # upgrading never rewrites the file
+
+
+def test_load_json_raises_the_callers_error_class(tmp_path):
+    from harness import UserError
+
+    class MyError(UserError):
+        pass
+
+    with pytest.raises(MyError, match="baseline file not found"):
+        store.load_json(tmp_path / "x.json", error=MyError, what="baseline file")
+
+
+def test_up_to_date_needs_same_inputs_and_unchanged_outputs(tmp_path):
+    out, stamp = tmp_path / "out.csv", tmp_path / ".stamp.json"
+    assert not store.up_to_date(stamp, {"a": 1}, [out])          # never done
+    out.write_text("x\n")
+    store.write_stamp(stamp, {"a": 1}, [out])
+    assert store.up_to_date(stamp, {"a": 1}, [out])
+    assert not store.up_to_date(stamp, {"a": 2}, [out])          # other inputs
+    out.write_text("y\n")
+    assert not store.up_to_date(stamp, {"a": 1}, [out])          # output changed since
+    store.write_stamp(stamp, {"a": 1}, [out])
+    out.unlink()
+    assert not store.up_to_date(stamp, {"a": 1}, [out])          # output gone
+    # inputs compare as JSON: a tuple recorded reads back as a list
+    out.write_text("z\n")
+    store.write_stamp(stamp, [("s", "embree")], [out])
+    assert store.up_to_date(stamp, [("s", "embree")], [out])
+
+
+def test_run_folder_names_its_files_without_reading(tmp_path):
+    folder = store.RunFolder(run_dir=tmp_path / "none")
+    assert folder.results_csv == tmp_path / "none" / "results.csv"
+    assert folder.info() is None
+    with pytest.raises(store.RunFolderError, match="no such run folder"):
+        store.RunFolder.load(tmp_path / "none")
+    tmp_path.joinpath("run").mkdir()
+    with pytest.raises(store.RunFolderError, match="missing results.csv, convergence.csv"):
+        store.RunFolder.load(tmp_path / "run")

@@ -18,7 +18,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from harness.check import write_baseline
-    from harness.report import load_run
+    from harness.assemble import load_run
 
     run_ = load_run(args.run_dir)
     path = write_baseline(run_, args.output)

@@ -21,7 +21,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from harness.check import check_run, load_baseline
-    from harness.report import load_run
+    from harness.assemble import load_run
 
     baseline = load_baseline(args.baseline)
     comps, table = check_run(load_run(args.run_dir), baseline, args.tolerance)

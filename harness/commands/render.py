@@ -50,21 +50,10 @@ def parse_resolution(text: str | None):
 
 
 def parse_params(items: list[str]) -> dict:
-    """``["k=v", ...]`` -> dict with YAML-parsed scalar values."""
-    import yaml
+    """``["k=v", ...]`` -> dict with YAML-parsed scalar values (:func:`harness.values.sampler_params`)."""
+    from harness.values import sampler_params
 
-    from harness import UserError
-
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise UserError(f"invalid parameter {item!r}", key="--param", allowed="KEY=VALUE")
-        try:
-            out[key] = yaml.safe_load(value) if value else ""
-        except yaml.YAMLError:
-            out[key] = value
-    return out
+    return sampler_params(list(items), what="--param")
 
 
 def run(args) -> int:

@@ -55,11 +55,11 @@ def _resolve(args):
 def _check_run_dir(cfg, run_dir: Path, overwrite: bool = False) -> bool:
     """Refuse folders that are not this config's run folder; True if it must be emptied."""
     from harness import UserError
-    from harness.store import read_json
+    from harness.store import RunFolder
 
     if run_dir.exists() and not run_dir.is_dir():
         raise UserError("run folder path exists and is not a folder", file=str(run_dir))
-    info = read_json(run_dir / "run.json")
+    info = RunFolder(run_dir=run_dir).info() if run_dir.is_dir() else None
     if info and info.get("config_hash") != cfg.content_hash() and overwrite:
         return True
     if info and info.get("config_hash") != cfg.content_hash():
@@ -137,13 +137,6 @@ def _read_csv_rows(path: Path) -> list[dict] | None:
         return None
 
 
-def _float(v) -> float:
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return float("nan")
-
-
 def _summary(run_dir: Path, stats, wall: float, out) -> None:
     # the csv module, not pandas: a fully cached rerun prints this and little else, and
     # importing pandas was a quarter of its time
@@ -151,6 +144,8 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
 
     from rich.console import Console
     from rich.table import Table
+
+    from harness.values import to_float as _float
 
     con = Console(file=out, width=140)
     rows = _read_csv_rows(run_dir / "results.csv")
@@ -201,6 +196,7 @@ def run(args) -> int:
     import warnings
 
     from harness import resources, store
+    from harness.assemble import assemble_if_changed
     from harness.run import driver, executors
     from harness.run.plan import mark_done, parse_only, plan
     from harness.run.references import write_agreement
@@ -256,7 +252,7 @@ def run(args) -> int:
             if cfg.reference.agreement:
                 write_agreement(p)
             if any((run_dir / "rows").glob("*.json")):
-                store.assemble_if_changed(run_dir, submit=ex.submit_call)
+                assemble_if_changed(run_dir, submit=ex.submit_call)
                 from harness.integrands import koksma_hlawka  # analytic renders' KH table
 
                 koksma_hlawka.write(run_dir)
@@ -331,8 +327,7 @@ def _report_stale(run_dir: Path, inputs: dict) -> bool:
     """Whether index.html is missing or older than the CSVs (``inputs``: their sha256s)."""
     from harness import store
 
-    stamp = store.read_json(run_dir / "report" / ".built.json")
-    return not (stamp and stamp.get("inputs") == inputs and (run_dir / "index.html").exists())
+    return not store.up_to_date(run_dir / "report" / ".built.json", inputs, [run_dir / "index.html"])
 
 
 def _report(run_dir: Path, submit=None, inputs: dict | None = None) -> None:
@@ -351,4 +346,4 @@ def _report(run_dir: Path, submit=None, inputs: dict | None = None) -> None:
         warnings.warn("report skipped: no convergence.csv (no result rows)", stacklevel=2)
         return
     build_report(run_dir, submit=submit)
-    store.write_json_atomic(stamp_path, {"inputs": inputs})
+    store.write_stamp(stamp_path, inputs, [run_dir / "index.html"])

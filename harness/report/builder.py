@@ -14,6 +14,7 @@ import numpy as np
 
 from harness.atomic import write_text
 from harness.images import srgb_encode as srgb
+from harness.values import to_float
 
 from . import images as imgs
 from . import integrands
@@ -117,11 +118,7 @@ def _v(v) -> str:
     return repr(f) if np.isfinite(f) else ""
 
 
-def _num(v) -> float:
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return float("nan")
+_num = to_float
 
 
 #: Cyclic-GC settings while figures are drawn: matplotlib allocates many short-lived

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.values import to_float
+
 SECTION_ID = "integrands"
 TITLE = "Integrands with known answers"
 #: Convergence metric whose fitted slope is shown (the MSE: the analytic reference is exact).
@@ -36,11 +38,7 @@ def _e(x) -> str:
     return html.escape(str(x), quote=True)
 
 
-def _num(v) -> float:
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return float("nan")
+_num = to_float
 
 
 def _fmt(v, spec=".3g") -> str:

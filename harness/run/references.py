@@ -65,8 +65,8 @@ def write_agreement(p: Plan) -> Path | None:
     inputs = sorted([sk, rp.renderer, rp.meta["mean_sha256"], rp.meta["var_sha256"]]
                     for sk, rps in by_scene.items() for rp in rps)
     out = p.run_dir / "reference_agreement.csv"
-    stamp = store.read_json(p.run_dir / ".agreement.json")
-    if stamp and stamp.get("inputs") == inputs and stamp.get("sha256") == store.sha256_file(out):
+    stamp = p.run_dir / ".agreement.json"
+    if store.up_to_date(stamp, inputs, [out]):
         return out
     import pandas as pd
 
@@ -88,5 +88,5 @@ def write_agreement(p: Plan) -> Path | None:
     if not rows:
         return None
     store.write_csv_atomic(out, pd.DataFrame(rows))
-    store.write_json_atomic(p.run_dir / ".agreement.json", {"inputs": inputs, "sha256": store.sha256_file(out)})
+    store.write_stamp(stamp, inputs, [out])
     return out

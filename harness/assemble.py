@@ -1,0 +1,99 @@
+"""A run folder's tables from its rows: ``results.csv`` (store) and ``convergence.csv`` (fits).
+
+The store writes the per-render table; curve fitting is :mod:`harness.convergence`'s
+(:func:`harness.convergence.fit_curves`, called here through its interface only).
+:func:`load_run` is how the report, the check and the baseline read a run folder:
+the tables are assembled from ``rows/`` first when they are missing.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+from harness import store
+from harness.store import RunFolder, RunFolderError
+
+
+def _fit_part(df, metrics):
+    from harness.convergence import fit_curves
+
+    return fit_curves(df, metrics=metrics) if metrics else fit_curves(df)
+
+
+def fit(results, metrics: list | None = None, submit=None):
+    """``convergence.csv``'s table of a results table.
+
+    ``submit`` (``Executor.submit_call``'s signature, optional) fits the curves of each
+    (scene, renderer) as one task: curves never span them, each curve's bootstrap has
+    its own seed and the tasks are concatenated in the fitter's sort order, so the
+    table is the same as one :func:`~harness.convergence.fit_curves` call.
+    """
+    import pandas as pd
+
+    keys = ["scene", "renderer"]
+    parts = sorted(results.groupby(keys, sort=False).groups.items(), key=lambda kv: tuple(map(str, kv[0]))) \
+        if submit is not None and set(keys) <= set(results.columns) else []
+    if len(parts) > 1:
+        futs = [submit(_fit_part, results.loc[idx], metrics) for _, idx in parts]
+        return pd.concat([f.result() for f in futs], ignore_index=True)
+    return _fit_part(results, metrics)
+
+
+def assemble(run_dir, submit=None, rows: list | None = None) -> dict:
+    """(Re)write ``results.csv`` and ``convergence.csv`` of a run folder from its rows.
+
+    ``results.csv`` has one row per render (:func:`harness.store.write_results`);
+    ``convergence.csv`` is :func:`fit` of it with the config's ``metrics``.
+
+    Returns
+    -------
+    dict with the paths written and the number of rows.
+    """
+    folder = RunFolder(run_dir=Path(run_dir))
+    df = store.write_results(folder.run_dir, rows)
+    conv = fit(df, folder.config_metrics(), submit=submit)
+    return {"results": folder.results_csv, "rows": len(df),
+            "convergence": store.write_csv_atomic(folder.convergence_csv, conv)}
+
+
+def assemble_if_changed(run_dir, submit=None) -> bool:
+    """:func:`assemble` unless the rows and the CSVs are exactly those of the last assembly.
+
+    Keeps a fully cached rerun cheap (the convergence bootstrap is the costly part).
+    Returns whether it assembled.
+    """
+    folder = RunFolder(run_dir=Path(run_dir))
+    files = store.row_files(folder.run_dir)   # read once: hashed here, parsed by assemble
+    h = hashlib.sha256()
+    for name, data in files:
+        h.update(name.encode())
+        h.update(hashlib.sha256(data).digest())
+    inputs = {"rows": h.hexdigest(), "metrics": json.dumps(folder.config_metrics())}
+    outputs = (folder.results_csv, folder.convergence_csv)
+    stamp = folder.run_dir / ".assembled.json"
+    if store.up_to_date(stamp, inputs, outputs):
+        return False
+    assemble(folder.run_dir, submit=submit, rows=store.parse_rows(files))
+    store.write_stamp(stamp, inputs, outputs)
+    return True
+
+
+def ensure_csvs(run_dir, rebuild: bool = False) -> None:
+    """Make sure results.csv and convergence.csv exist, assembling them from ``rows/``.
+
+    ``rebuild`` re-assembles even when they exist (``samplerbench report``).
+    """
+    folder = RunFolder(run_dir=Path(run_dir))
+    have = folder.results_csv.exists() and folder.convergence_csv.exists()
+    if folder.rows_dir.is_dir() and (rebuild or not have):
+        assemble(folder.run_dir)
+
+
+def load_run(run_dir, rebuild: bool = False) -> RunFolder:
+    """Read a run folder (assembling its CSVs from ``rows/`` if needed, or if ``rebuild``)."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise RunFolderError("no such run folder", file=str(run_dir))
+    ensure_csvs(run_dir, rebuild=rebuild)
+    return RunFolder.load(run_dir)
