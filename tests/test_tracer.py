@@ -574,10 +574,8 @@ def test_scene_data_is_cached_per_content_hash():
     assert T.scene_data(a) is not sd
     # ray counters are per render, not per (shared) scene
     r = get_renderer("embree", threads=1)
-    r.render(a, "random", {}, 2, 0)
-    rays = r.last_stats["rays"]
-    r.render(a, "random", {}, 2, 0)
-    assert r.last_stats["rays"] == rays
+    rays = r.render(a, "random", {}, 2, 0).metadata["rays"]
+    assert r.render(a, "random", {}, 2, 0).metadata["rays"] == rays
 
 
 def test_kernels_compile_without_a_writable_cache():
@@ -630,14 +628,18 @@ def test_concurrent_renders_share_the_cached_scene():
     # cached SceneData: same images as sequential renders, ray counts kept apart
     from concurrent.futures import ThreadPoolExecutor
 
+    from harness.renderers.embree import tracer as T
+
     sc = load_scene("cornell-box", resolution=(20, 12))
     want = [render(sc, spp=6, seed=s, threads=1) for s in (1, 2)]
     renderers = [get_renderer("embree", threads=2, chunk_size=96) for _ in range(2)]
+    stats = [T.RayStats() for _ in renderers]
     with ThreadPoolExecutor(2) as ex:
-        got = list(ex.map(lambda rs: rs[0].render(sc, "random", {}, 6, rs[1]), zip(renderers, (1, 2))))
-    for w, g, r in zip(want, got, renderers):
+        got = list(ex.map(lambda rs: rs[0].render(sc, "random", {}, 6, rs[1], ray_stats=rs[2]),
+                          zip(renderers, (1, 2), stats)))
+    for w, g, st in zip(want, got, stats):
         assert np.array_equal(w.pixels, g.pixels)
-        assert r.last_stats["rays"] == w.metadata["rays"]
+        assert st.ray_count == w.metadata["rays"] == g.metadata["rays"]
 
 
 # sha256 of the float32 pixels of 32x32, 8 spp, seed 3 renders (threads=2, chunk 4096),

@@ -42,9 +42,10 @@ def _min_barycentric(sd, t, o, d):
                                                  ("soft-shadow", 32, 16)])
 def test_recorded_rays_hit_the_same_triangles_as_robust_mode(name, resolution, spp, monkeypatch):
     sc = load_scene(name, resolution=resolution)
-    r = get_renderer("embree", threads=1, record_rays=10 ** 7)
-    r.render(sc, "random", {}, spp, 0)
-    recorded, fast = r.last_recorded, r.last_scene_data
+    r = get_renderer("embree", threads=1)
+    stats = tracer.RayStats(record_budget=10 ** 7)
+    r.render(sc, "random", {}, spp, 0, ray_stats=stats)
+    recorded, fast = stats.recorded, tracer.scene_data(sc)
     assert {q for q, *_ in recorded} == {"INTERSECT", "OCCLUDED"}
     monkeypatch.setattr(tracer, "EMBREE_ROBUST", True)
     robust = tracer.SceneData(sc)          # uncached: the scene cache keeps the fast one
@@ -63,7 +64,7 @@ def test_recorded_rays_hit_the_same_triangles_as_robust_mode(name, resolution, s
                     if t >= 0:
                         assert abs(_min_barycentric(fast, t, o[i], d[i])) < 1e-3, (name, t)
         n += len(o)
-    assert n == r.last_stats["rays"]          # every ray of the render was compared
+    assert n == stats.ray_count               # every ray of the render was compared
     # measured rate 3e-7 (4 of 12.6 M); 1e-5 would flag a systematic difference
     assert differ <= 1e-5 * n, (differ, n)
 

@@ -66,15 +66,12 @@ class EmbreeRenderer:
         Paths per chunk; bounds memory (path state ~150 B per path, kept per thread,
         plus the sampler's temporaries).  2**15 measured fastest: smaller chunks pay
         per-call overheads, larger ones fall out of the per-core L2 cache.
-    record_rays : int
-        Benchmark hook: keep copies of the first ``record_rays`` rays traced (in
-        ``last_scene_data.recorded``) so they can be replayed through Embree alone.
     """
 
     name = "embree"
     reference_sampler = "random"   # see harness.run.plan.reference_sampler
 
-    def __init__(self, threads: int | None = None, chunk_size: int = 1 << 15, record_rays: int = 0):
+    def __init__(self, threads: int | None = None, chunk_size: int = 1 << 15):
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, numbers.Integral)
                                     or threads < 1):
             raise RendererError(f"threads must be a positive integer, got {threads!r}", key="threads")
@@ -87,10 +84,6 @@ class EmbreeRenderer:
             threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
         self.threads = int(threads)
         self.chunk_size = int(chunk_size)
-        self.record_rays = int(record_rays)
-        self.last_stats: dict = {}
-        self.last_scene_data = None
-        self.last_recorded = None
 
     def version(self) -> str:
         v = _versions()
@@ -101,13 +94,17 @@ class EmbreeRenderer:
 
         return not sampler_name.startswith("mitsuba:") and sampler_name in samplers.names()
 
-    def render(self, scene, sampler_name: str, sampler_params: dict | None, spp: int, seed: int):
+    def render(self, scene, sampler_name: str, sampler_params: dict | None, spp: int, seed: int, *,
+               ray_stats=None):
         """Render ``scene``; returns a :class:`harness.images.Image`.
 
         NaN/Inf path samples are excluded from their pixel's mean (which averages the
-        finite samples) and counted in ``Image.nan_count``.
+        finite samples) and counted in ``Image.nan_count``.  ``ray_stats`` (a
+        :class:`~harness.renderers.embree.tracer.RayStats`, optional) receives the
+        render's Embree counters and, up to its ``record_budget``, copies of the rays
+        traced (the benchmarks' replay); the image does not depend on it.
         """
-        return self._render(scene, sampler_name, sampler_params, [spp], seed)[0]
+        return self._render(scene, sampler_name, sampler_params, [spp], seed, ray_stats)[0]
 
     def render_levels(self, scene, sampler_name: str, sampler_params: dict | None, levels, seed: int):
         """Images at every spp in ``levels`` from one render at the largest (a nested sampler's).
@@ -125,7 +122,7 @@ class EmbreeRenderer:
             raise RendererError(f"sampler {sampler_name!r} is not nested: render each level", key="sampler")
         return self._render(scene, sampler_name, sampler_params, sorted(set(levels)), seed)
 
-    def _render(self, scene, sampler_name, sampler_params, levels, seed):
+    def _render(self, scene, sampler_name, sampler_params, levels, seed, ray_stats=None):
         import samplers
 
         from harness.images import Image
@@ -146,13 +143,11 @@ class EmbreeRenderer:
             raise
         except ValueError as exc:
             raise samplers.SamplerError(str(exc)) from None
-        t0, c0 = time.perf_counter(), time.thread_time()
+        t0 = time.perf_counter()
         scene_hash = scene.content_hash()
         sd = scene_data(scene, scene_hash)      # BVH and tables, cached per content hash
-        stats = RayStats(self.record_rays)
-        # kept only for the benchmark's replay: the BVH and the recorded rays
-        self.last_scene_data = sd if self.record_rays else None
-        self.last_recorded = stats.recorded if self.record_rays else None
+        stats = RayStats() if ray_stats is None else ray_stats
+        rays_before = stats.ray_count        # a caller's RayStats may span several renders
         cam = scene.camera
         npix = cam.width * cam.height
         total = npix * spp
@@ -197,11 +192,6 @@ class EmbreeRenderer:
                 while pending:
                     consume(*pending.popleft().result())
         seconds = time.perf_counter() - t0
-        # cpu_seconds is this thread's CPU time: meaningful for threads=1 (benchmarks)
-        self.last_stats = {"rays": stats.ray_count, "embree_seconds": stats.embree_seconds,
-                           "embree_cpu_seconds": stats.embree_cpu_seconds,
-                           "render_seconds": seconds, "cpu_seconds": time.thread_time() - c0,
-                           "samples": total}
         images = []
         for n, acc_n, count_n in lower + [(spp, acc, count)]:
             nan_count = int(npix * n - count_n.sum())
@@ -214,7 +204,7 @@ class EmbreeRenderer:
                 "sampler": sampler_name, "sampler_params": params, "spp": int(n), "seed": int(seed),
                 "max_depth": scene.integrator.max_depth, "rr_depth": scene.integrator.rr_depth,
                 "width": cam.width, "height": cam.height, "versions": _versions(),
-                "nan_count": nan_count, "rays": stats.ray_count,
+                "nan_count": nan_count, "rays": stats.ray_count - rays_before,
                 **({"sampler_params_effective": effective} if effective != params else {}),
                 **({"progressive_spp": int(spp)} if len(levels) > 1 else {}),
                 "dimension_layout": {"pixel": [layout.PIXEL_X, layout.PIXEL_Y],
