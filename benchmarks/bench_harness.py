@@ -17,15 +17,15 @@ fresh folders, each with its own fresh reference cache:
 4. 1 worker x all cores (the default for one worker), for comparison.
 
 The machine may be shared: the load average is printed with every run, and with
-``--runs N`` every figure is the median of the N rounds' ratios (each ratio from
+``runs=N`` every figure is the median of the N rounds' ratios (each ratio from
 runs of the same round).  ``SAMPLERBENCH_DISPATCH=alone|lane`` chooses the local
-executor's Mitsuba policy.  Usage::
+executor's Mitsuba policy.  Run::
 
-    python benchmarks/bench_harness.py [--config configs/quick.yaml] [--runs 2] [--no-report]
+    samplerbench bench harness [--param config=configs/quick.yaml] [--param runs=2]
+        [--param report=false] [--json FILE]
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import re
@@ -37,6 +37,9 @@ import time
 from pathlib import Path
 
 import yaml
+
+from harness import UserError
+from harness.bench import Param, Suite, Target
 
 ROOT = Path(__file__).resolve().parent.parent
 PHASES = ("setup", "jobs", "assemble", "report")
@@ -51,7 +54,7 @@ def _run(cfg: Path, out: Path, report: bool) -> tuple[float, dict]:
                        env=dict(os.environ, PYTHONPATH=str(ROOT)))
     wall = time.perf_counter() - t0
     if r.returncode != 0:
-        sys.exit(f"run failed ({r.returncode}):\n{r.stderr[-3000:]}")
+        raise RuntimeError(f"samplerbench run failed ({r.returncode}):\n{r.stderr[-3000:]}")
     phases = {k: float(v) for k, v in re.findall(r"\b(%s) ([0-9.]+) s" % "|".join(PHASES), r.stdout)}
     return wall, phases
 
@@ -98,7 +101,7 @@ def _capacity(n: int) -> float:
     return statistics.median(n * spin(1)[0] / statistics.mean(spin(n)) for _ in range(3))
 
 
-def _round(src: Path, tmp: Path, report: bool, cores: int) -> dict:
+def _round(src: Path, tmp: Path, report: bool, cores: int, print=print) -> dict:
     res = {}
     for workers, threads in ((1, 1), (2, 1), (1, cores)):
         d = tmp / f"w{workers}t{threads}"
@@ -116,29 +119,28 @@ def _round(src: Path, tmp: Path, report: bool, cores: int) -> dict:
         ph = ", ".join(f"{k} {phases[k]:.1f}" for k in PHASES if k in phases)
         print(f"load {load:.1f}; workers={workers} threads={threads}: wall {wall:.1f} s "
               f"(stages: {ph} s); render {sec['render']:.1f} s + reference batches {sec['reference']:.1f} s "
-              f"({sec['n']} renders), metrics {sec['metrics']:.1f} s", flush=True)
+              f"({sec['n']} renders), metrics {sec['metrics']:.1f} s")
     d = tmp / "w2t1"
     res["cached"], _ = _run(d / src.name, d / "run", report)
-    print(f"cached rerun (2 workers): {res['cached']:.2f} s", flush=True)
+    print(f"cached rerun (2 workers): {res['cached']:.2f} s")
     res["capacity"] = _capacity(2)
-    print(f"machine: 2 CPU-bound processes at once run {res['capacity']:.2f}x as fast as one", flush=True)
+    print(f"machine: 2 CPU-bound processes at once run {res['capacity']:.2f}x as fast as one")
     return res
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default=str(ROOT / "configs" / "quick.yaml"))
-    ap.add_argument("--runs", type=int, default=1, help="rounds; figures are medians of per-round ratios")
-    ap.add_argument("--no-report", action="store_true", help="leave the HTML report out of every run")
-    args = ap.parse_args(argv)
-    report = not args.no_report
-    src = Path(args.config).resolve()
+def measure(params: dict, log) -> dict:
+    """Figures: medians over ``runs`` rounds of the per-round ratios (see the module docstring)."""
+    report = bool(params["report"])
+    src = Path(params["config"])
+    src = (src if src.is_absolute() else ROOT / src).resolve()
+    if not src.is_file():
+        raise UserError("no such config", file=str(src), key="--param config")
     cores = os.cpu_count() or 1
     rounds = []
-    for i in range(args.runs):
+    for i in range(int(params["runs"])):
         with tempfile.TemporaryDirectory(prefix="bench-harness-") as tmp:
-            print(f"-- round {i + 1}/{args.runs}", flush=True)
-            rounds.append(_round(src, Path(tmp), report, cores))
+            log(f"-- round {i + 1}/{params['runs']}")
+            rounds.append(_round(src, Path(tmp), report, cores, print=log))
 
     def med(f):
         return statistics.median(f(r) for r in rounds)
@@ -149,48 +151,40 @@ def main(argv=None) -> int:
     def base(r):
         return one(r)["render"] + one(r)["reference"]
 
-    print()
-    print(f"config: {src.relative_to(ROOT) if src.is_relative_to(ROOT) else src}, cores: {cores}, "
-          f"report: {'yes' if report else 'no'}, rounds: {args.runs} (medians), "
-          f"dispatch: {os.environ.get('SAMPLERBENCH_DISPATCH', 'lane')}")
-    print(f"{'measure':46s} {'value':>8s} {'target':>8s}")
-    print(f"{'wall / sum of render times (1 worker x 1)':46s} {med(lambda r: one(r)['wall'] / base(r)):8.2f} "
-          f"{'<= 1.15':>8s}")
-    print(f"{'wall / (render + metrics) (1 worker x 1)':46s} "
-          f"{med(lambda r: one(r)['wall'] / (base(r) + one(r)['metrics'])):8.2f}")
-    print(f"{'speed-up 2 workers vs 1 (1 thread each)':46s} "
-          f"{med(lambda r: one(r)['wall'] / r[(2, 1)]['wall']):7.2f}x {'>= 1.7x':>8s}")
     def work(r, k):
         return r[k]["render"] + r[k]["reference"] + r[k]["metrics"]
 
     def inflation(r):
         return work(r, (2, 1)) / work(r, (1, 1))
 
-    print(f"{'  machine ceiling (2 spin loops vs 1)':46s} {med(lambda r: r['capacity']):7.2f}x")
-    print(f"{'  job seconds 2 workers / 1 worker':46s} {med(inflation):8.2f}")
-    print(f"{'  workload ceiling (2 / that)':46s} {med(lambda r: 2 / inflation(r)):7.2f}x")
-    print(f"{'  speed-up / workload ceiling':46s} "
-          f"{med(lambda r: one(r)['wall'] / r[(2, 1)]['wall'] * inflation(r) / 2):8.2f}")
-    print(f"{'  1 worker x %d threads vs 1 x 1' % cores:46s} "
-          f"{med(lambda r: one(r)['wall'] / r[(1, cores)]['wall']):7.2f}x")
-    print(f"{'fully cached rerun / first run (2 workers)':46s} {med(lambda r: r['cached'] / r[(2, 1)]['wall']):8.3f} "
-          f"{'<= 0.05':>8s}")
-    print("stage breakdown, 1 worker x 1 (median seconds):")
-    parts = {"render (renders)": lambda r: one(r)["render"],
-             "render (reference batches)": lambda r: one(r)["reference"],
-             "metrics (compute_row)": lambda r: one(r)["metrics"],
-             "jobs stage, rest (IO, scheduling, import)": lambda r: one(r)["phases"].get("jobs", 0.0)
-             - base(r) - one(r)["metrics"]}
+    out = {
+        "wall_over_render": med(lambda r: one(r)["wall"] / base(r)),
+        "wall_over_render_and_metrics": med(lambda r: one(r)["wall"] / (base(r) + one(r)["metrics"])),
+        "speedup_2_workers": med(lambda r: one(r)["wall"] / r[(2, 1)]["wall"]),
+        "machine_ceiling_2_processes": med(lambda r: r["capacity"]),
+        "job_seconds_2_over_1_workers": med(inflation),
+        "workload_ceiling_2_workers": med(lambda r: 2 / inflation(r)),
+        "speedup_over_workload_ceiling": med(lambda r: one(r)["wall"] / r[(2, 1)]["wall"] * inflation(r) / 2),
+        f"speedup_1_worker_{cores}_threads": med(lambda r: one(r)["wall"] / r[(1, cores)]["wall"]),
+        "cached_rerun_over_first_run": med(lambda r: r["cached"] / r[(2, 1)]["wall"]),
+        "seconds_render_renders": med(lambda r: one(r)["render"]),
+        "seconds_render_reference_batches": med(lambda r: one(r)["reference"]),
+        "seconds_metrics": med(lambda r: one(r)["metrics"]),
+        "seconds_wall_1_worker": med(lambda r: one(r)["wall"]),
+    }
     for k in PHASES:
-        if k != "jobs":
-            parts[f"{k} stage"] = (lambda k: lambda r: one(r)["phases"].get(k, 0.0))(k)
-    parts["unaccounted (process start, exit)"] = lambda r: one(r)["wall"] - sum(
-        one(r)["phases"].get(k, 0.0) for k in PHASES)
-    parts["wall"] = lambda r: one(r)["wall"]
-    for name, f in parts.items():
-        print(f"  {name:44s} {med(f):8.2f}")
-    return 0
+        out[f"seconds_stage_{k}"] = med(lambda r, k=k: one(r)["phases"].get(k, 0.0))
+    return out
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+SUITE = Suite(
+    name="harness",
+    description="harness overhead, 2-worker speed-up and cached-rerun cost of `samplerbench run`",
+    run=measure,
+    params={"config": Param("configs/quick.yaml", "experiment config (relative to the repository root)"),
+            "runs": Param(1, "rounds; figures are medians of per-round ratios"),
+            "report": Param(True, "build the HTML report in every run")},
+    targets=(Target("wall_over_render", "<=", 1.15, "run wall / sum of render times, 1 worker x 1 thread"),
+             Target("speedup_2_workers", ">=", 1.7, "2 workers / 1 worker wall, 1 thread each"),
+             Target("cached_rerun_over_first_run", "<=", 0.05, "fully cached rerun / first run, 2 workers")),
+)

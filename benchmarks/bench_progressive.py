@@ -8,18 +8,17 @@ Two figures, each against the same work with ``progressive: false``:
    Cornell box with ``random``, ``sobol`` and ``pmj02`` (embree, 2 seeds, 1 worker,
    no report), progressive ÷ per level (target <= 0.6).  Both runs share one
    reference cache, built by an untimed first run, so the figure compares the
-   renders and their metrics rows.  With ``--runs N`` the two kinds alternate and
-   the median of the per-round ratios is printed.
+   renders and their metrics rows.  With ``runs=N`` the two kinds alternate and
+   the median of the per-round ratios is the figure.
 
 The CPU model and its vector width are printed with the figures (they change what
-the renderer-bound part costs).  Usage::
+the renderer-bound part costs).  Run::
 
-    python benchmarks/bench_progressive.py [--runs 3] [--resolution 96] [--max-spp 256] [--json out.json]
+    samplerbench bench progressive [--param runs=3] [--param resolution=96] [--param max_spp=256]
+        [--json FILE]
 """
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import re
 import statistics
@@ -29,7 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from harness.bench import Param, Suite, Target
 
 ROOT = Path(__file__).resolve().parent.parent
 #: full.yaml's render path samples before progressive sweeps (issue 13)
@@ -53,7 +52,7 @@ def _cli(*args) -> subprocess.CompletedProcess:
     r = subprocess.run([sys.executable, "-m", "harness.cli", *map(str, args)], cwd=ROOT, capture_output=True,
                        text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))
     if r.returncode != 0:
-        sys.exit(f"samplerbench {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr[-3000:]}")
+        raise RuntimeError(f"samplerbench {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr[-3000:]}")
     return r
 
 
@@ -65,7 +64,7 @@ def full_path_samples(progressive: bool, tmp: Path) -> float:
     out = _cli("run", cfg, "--out", tmp / "full-dry", "--dry-run").stdout
     m = re.search(r"renders: \d+ jobs, \d+ to run, ([0-9.e+]+) path samples", out)
     if not m:
-        sys.exit(f"no path samples in the dry run's output:\n{out[-2000:]}")
+        raise RuntimeError(f"no path samples in the dry run's output:\n{out[-2000:]}")
     return float(m.group(1))
 
 
@@ -77,49 +76,40 @@ def sweep_wall(progressive: bool, tmp: Path, cache: Path, res: int, max_spp: int
     return time.perf_counter() - t0
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=3)
-    ap.add_argument("--resolution", type=int, default=96)
-    ap.add_argument("--max-spp", type=int, default=256)
-    ap.add_argument("--json", type=Path, default=None)
-    args = ap.parse_args(argv)
-
-    from harness.machine import cpu_summary
-
-    cpu = cpu_summary()
-    print(f"CPU {cpu['cpu']} ({cpu['vector']}, {cpu['cores']} cores), "
-          f"load average {os.getloadavg()[0]:.1f} at start")
+def measure(args: dict, log) -> dict:
+    """full.yaml's path-sample ratio and the median wall-time ratio of ``runs`` sweep pairs."""
     with tempfile.TemporaryDirectory(prefix="sb-progressive-") as d:
         tmp = Path(d)
         on, off = full_path_samples(True, tmp), full_path_samples(False, tmp)
-        print(f"full.yaml dry-run render path samples: progressive {on:.3g}, per level {off:.3g}; "
-              f"progressive / {FULL_BEFORE:.3g} = {on / FULL_BEFORE:.3f} (target <= 0.55), "
-              f"/ per level = {on / off:.3f}")
+        log(f"full.yaml dry-run render path samples: progressive {on:.3g}, per level {off:.3g}")
         cache = tmp / "cache"
-        sweep_wall(True, tmp, cache, args.resolution, args.max_spp, -1)  # builds the reference, untimed
+        res, max_spp = args["resolution"], args["max_spp"]
+        sweep_wall(True, tmp, cache, res, max_spp, -1)  # builds the reference, untimed
         ratios, walls = [], {True: [], False: []}
-        for i in range(args.runs):
+        for i in range(args["runs"]):
             order = (True, False) if i % 2 == 0 else (False, True)
-            w = {p: sweep_wall(p, tmp, cache, args.resolution, args.max_spp, i) for p in order}
+            w = {p: sweep_wall(p, tmp, cache, res, max_spp, i) for p in order}
             for p in order:
                 walls[p].append(w[p])
             ratios.append(w[True] / w[False])
-            print(f"  round {i}: progressive {w[True]:.2f} s, per level {w[False]:.2f} s, "
-                  f"ratio {ratios[-1]:.3f} (load {os.getloadavg()[0]:.1f})")
-        ratio = statistics.median(ratios)
-        print(f"sweep 1..{args.max_spp} spp at {args.resolution}^2 (random, sobol, pmj02; 2 seeds): "
-              f"progressive / per level wall = {ratio:.3f} (target <= 0.6)")
-    if args.json:
-        args.json.write_text(json.dumps({
-            "version": 1, "cpu": cpu, "full_path_samples": {"progressive": on, "per_level": off,
-                                                              "before": FULL_BEFORE},
-            "full_ratio": on / FULL_BEFORE, "sweep": {"resolution": args.resolution, "max_spp": args.max_spp,
-                                                      "walls": {"progressive": walls[True],
-                                                                "per_level": walls[False]},
-                                                      "ratios": ratios, "ratio": ratio}}, indent=2))
-    return 0
+            log(f"  round {i}: progressive {w[True]:.2f} s, per level {w[False]:.2f} s, "
+                f"ratio {ratios[-1]:.3f} (load {os.getloadavg()[0]:.1f})")
+    return {"full_path_samples_progressive": on, "full_path_samples_per_level": off,
+            "full_progressive_over_before": on / FULL_BEFORE, "full_progressive_over_per_level": on / off,
+            "sweep_progressive_over_per_level_wall": statistics.median(ratios),
+            "sweep_progressive_seconds": statistics.median(walls[True]),
+            "sweep_per_level_seconds": statistics.median(walls[False])}
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+SUITE = Suite(
+    name="progressive",
+    description="progressive (nested) spp sweeps: every level from one render vs one render per level",
+    run=measure,
+    params={"runs": Param(3, "sweep pairs (alternating order); the wall ratio is their median"),
+            "resolution": Param(96, "sweep image width and height"),
+            "max_spp": Param(256, "largest spp of the 1..max_spp sweep")},
+    targets=(Target("full_progressive_over_before", "<=", 0.55,
+                    f"full.yaml render path samples, progressive / {FULL_BEFORE:.3g} (before)"),
+             Target("sweep_progressive_over_per_level_wall", "<=", 0.6,
+                    "samplerbench run wall, 1..256 spp sweep, progressive / per level")),
+)

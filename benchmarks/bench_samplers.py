@@ -10,26 +10,23 @@ the ratios printed.  Workloads:
 * ``one-pixel``: one pixel, 2^20 samples (the same single-sequence task SciPy does).
 
 SciPy draws one sequence of 2^20 points; our samplers also randomize per pixel, so the
-comparison favours SciPy where that costs.  Each row takes ``--repeat`` paired
+comparison favours SciPy where that costs.  Each row takes ``repeat`` paired
 measurements (our run, then SciPy's Halton and Sobol' right after) and reports the median
 of the per-pair ratios, which is robust to the load drifting on a shared machine.
 Progress goes to stderr, the table to stdout.
 
-Usage: ``python benchmarks/bench_samplers.py [--repeat 3] [--samplers halton,sobol]``
+Run: ``samplerbench bench samplers [--param repeat=3] [--param samplers=halton,sobol] [--json FILE]``
 """
 from __future__ import annotations
 
-import argparse
 import os
-import sys
 import time
 import warnings
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-
-import samplers  # noqa: E402
+import samplers
+from harness.bench import Param, Suite, Target
 
 N_POINTS = 1 << 20
 N_DIMS = 8
@@ -83,48 +80,57 @@ def scipy_engine(kind):
     return run
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--samplers", default="", help="comma-separated names (default: all)")
-    args = ap.parse_args(argv)
-    want = set(filter(None, args.samplers.split(",")))
+def _figure_name(name, params, workload) -> str:
+    tag = "_".join(str(v) for k, v in params.items() if k not in ("width", "height"))
+    return f"{name}{'_' + tag if tag else ''}_{workload.replace('+', '_').replace('-', '_')}"
+
+
+def measure(params: dict, log) -> dict:
+    """Figures: per sampler and workload, Mvalues/s and the ratios to SciPy's Halton and Sobol'."""
+    want = set(filter(None, str(params["samplers"]).split(",")))
+    repeat = int(params["repeat"])
     nvals = N_POINTS * N_DIMS
     ref_h, ref_s = scipy_engine("halton"), scipy_engine("sobol")
     ref_s()  # first use loads SciPy's direction-number file; not part of generation
-    rows = []
-    for name, params in CONFIGS:
+    figures, th_all, ts_all = {}, [], []
+    for name, sparams in CONFIGS:
         if want and name not in want:
             continue
-        label = name + ("(" + ",".join(f"{v}" for v in params.values()) + ")" if params else "")
         for wl, npx, spp, batched in WORKLOADS:
-            fn = ours(name, params, npx, spp, batched)
+            fn = ours(name, sparams, npx, spp, batched)
             fn()  # warm-up: lazily built tables
             pairs = []
-            for _ in range(args.repeat):
+            for _ in range(repeat):
                 # one paired measurement: ours, then both SciPy engines right after
                 pairs.append((best_time(fn, 1), best_time(ref_h, 1), best_time(ref_s, 1)))
             t, th, ts = np.array(pairs).T
-            rows.append((label, wl, np.median(t), np.median(th / t), np.median(ts / t),
-                         np.median(th), np.median(ts)))
-            print(f"  {label} {wl}: {nvals / np.median(t) / 1e6:.1f} Mvalues/s", file=sys.stderr, flush=True)
-    th_all = np.median([r[5] for r in rows])
-    ts_all = np.median([r[6] for r in rows])
-    print(f"2^20 points x {N_DIMS} dims = {nvals} values; each row: median over {args.repeat} paired "
-          "runs (ours, then SciPy's two engines), ratio = SciPy time / our time within a pair")
-    print("workloads (each 2^20 points x 8 dims; SciPy always draws one 2^20-point sequence):")
-    for wl, npx, spp, batched in WORKLOADS:
-        how = "one sample_dims(pixel, index, range(8)) call" if batched else "8 sample(pixel, index, d) calls"
-        print(f"  {wl:11s} = {npx} pixel{'s' if npx > 1 else ''} x {spp} spp, {how}")
-    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end "
-          "(shared machine: ratios are paired within a run, absolute rates drift)")
-    print(f"scipy qmc.Halton(scramble=True) ~{nvals / th_all / 1e6:.1f} Mvalues/s, "
-          f"scipy qmc.Sobol(scramble=True) ~{nvals / ts_all / 1e6:.1f} Mvalues/s (medians)")
-    print(f"{'sampler':28s} {'workload':11s} {'Mvalues/s':>10s} {'x scipy Halton':>15s} {'x scipy Sobol':>14s}")
-    for label, wl, t, rh, rs, _, _ in rows:
-        print(f"{label:28s} {wl:11s} {nvals / t / 1e6:10.1f} {rh:15.2f} {rs:14.2f}")
-    return 0
+            key = _figure_name(name, sparams, wl)
+            figures[f"{key}_mvalues_per_s"] = nvals / np.median(t) / 1e6
+            figures[f"{key}_vs_scipy_halton"] = float(np.median(th / t))
+            figures[f"{key}_vs_scipy_sobol"] = float(np.median(ts / t))
+            th_all.append(np.median(th))
+            ts_all.append(np.median(ts))
+            log(f"  {key}: {nvals / np.median(t) / 1e6:.1f} Mvalues/s")
+    if th_all:
+        figures["scipy_halton_mvalues_per_s"] = nvals / float(np.median(th_all)) / 1e6
+        figures["scipy_sobol_mvalues_per_s"] = nvals / float(np.median(ts_all)) / 1e6
+    figures["load_average_end"] = os.getloadavg()[0]
+    return figures
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+_HALTON = ("none", "rotation", "permute", "owen")
+SUITE = Suite(
+    name="samplers",
+    description=f"sampler throughput, 2^20 points x {N_DIMS} dims, paired with scipy.stats.qmc (ratio = SciPy time / ours)",
+    run=measure,
+    params={"repeat": Param(5, "paired measurements per row (median of the per-pair ratios)"),
+            "samplers": Param("", "comma-separated sampler names (default: all)")},
+    targets=tuple(
+        [Target(f"halton_{r}_pixels_vs_scipy_halton", ">=", 3.0, f"halton ({r}) / SciPy Halton, 4096 px x 256 spp")
+         for r in _HALTON]
+        + [Target(f"halton_{r}_one_pixel_vs_scipy_halton", ">=", 3.0, f"halton ({r}) / SciPy Halton, 1 px x 2^20")
+           for r in _HALTON]
+        + [Target("sobol_one_pixel_vs_scipy_sobol", ">=", 0.5, "sobol / SciPy Sobol', 1 px x 2^20"),
+           Target("sobol_pixels_dims_vs_scipy_sobol", ">=", 0.5, "sobol / SciPy Sobol', 4096 px x 256, sample_dims"),
+           Target("sobol_pixels_vs_scipy_sobol", ">=", 0.5, "sobol / SciPy Sobol', 4096 px x 256, per-dim calls")]),
+)

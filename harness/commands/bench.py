@@ -1,43 +1,38 @@
-"""``samplerbench bench NAME [ARGS...]``: run one of the benchmarks in ``benchmarks/``.
+"""``samplerbench bench NAME [--param K=V ...] [--json FILE]``: run one benchmark suite.
 
-The benchmarks live beside the package in a source checkout (they are not installed);
-this command finds ``benchmarks/bench_<NAME>.py`` from the repository root and runs it
-with the remaining arguments, exactly like ``python benchmarks/bench_<NAME>.py ARGS``.
+The suites live beside the package in a source checkout (``benchmarks/bench_<NAME>.py``,
+each defining a :class:`harness.bench.Suite` with its parameters and targets); see
+:mod:`harness.bench`.  Prints a table of figures and targets (pass / miss) and, with
+``--json``, writes the versioned result document.
 """
 from __future__ import annotations
 
-import argparse
-import runpy
-import sys
-from pathlib import Path
-
-from harness import UserError
-
-BENCH_DIR = Path(__file__).resolve().parents[2] / "benchmarks"
+HELP = "run a benchmark suite (figures, targets) from benchmarks/"
 
 
-def _available() -> list[str]:
-    return sorted(p.stem[len("bench_"):] for p in BENCH_DIR.glob("bench_*.py"))
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("name", help="samplers | tracer | mitsuba | harness | progressive")
-    p.add_argument("args", nargs=argparse.REMAINDER, help="arguments passed to the benchmark")
+def add_arguments(p) -> None:
+    p.add_argument("name", metavar="NAME", help="suite: samplers | tracer | mitsuba | harness | progressive")
+    p.add_argument("--param", action="append", default=[], metavar="K=V",
+                   help="override a suite parameter (repeatable; see --list)")
+    p.add_argument("--json", metavar="FILE", help="write the result document (kind samplerbench-bench) here")
+    p.add_argument("--list", action="store_true", help="print the suite's parameters and targets, run nothing")
 
 
 def run(args) -> int:
-    names = _available()
-    if not names:
-        raise UserError(f"no benchmarks found in {BENCH_DIR} (they ship with a source checkout only)")
-    if args.name not in names:
-        raise UserError(f"unknown benchmark {args.name!r}", key="name", allowed=", ".join(names))
-    path = BENCH_DIR / f"bench_{args.name}.py"
-    old_argv = sys.argv
-    sys.argv = [str(path), *args.args]
-    try:
-        runpy.run_path(str(path), run_name="__main__")
-    except SystemExit as exc:  # the benchmark's own exit status
-        return int(exc.code or 0) if not isinstance(exc.code, str) else 1
-    finally:
-        sys.argv = old_argv
+    from harness import bench, store
+    from harness.values import sampler_params
+
+    suite = bench.load_suite(args.name)
+    if args.list:
+        print(f"{suite.name}: {suite.description}")
+        for k, p in suite.params.items():
+            print(f"  --param {k}={p.default!r}  {p.help}")
+        for t in suite.targets:
+            print(f"  target {t.figure} {t.op} {t.value:g}  {t.text}")
+        return 0
+    doc = bench.run_suite(suite, sampler_params(list(args.param), what="--param"))
+    bench.format_table(doc)
+    if args.json:
+        store.write_json_atomic(args.json, doc)
+        print(f"results: {args.json}")
     return 0
