@@ -22,12 +22,14 @@ COMMANDS = {
     "baseline": ("harness.commands.baseline", "write a baseline JSON of convergence rates from a run folder"),
     "points": ("harness.commands.points", "print or plot a sampler's points and their discrepancy"),
     "schema": ("harness.commands.schema", "print the experiment config JSON Schema"),
+    "check-sampler": ("harness.commands.check_sampler", "run the sampler contract suite on any sampler (exit 1 on failure)"),
     "bench": ("harness.commands.bench", "run a benchmark from benchmarks/ (samplers, tracer, mitsuba, harness)"),
 }
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="samplerbench", description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of user errors (e.g. a plugin's)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (modname, help_) in COMMANDS.items():
         p = sub.add_parser(name, help=help_, description=help_)
@@ -62,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
         mod = importlib.import_module(args._module)
         return int(mod.run(args) or 0)
     except (UserError, SamplerError) as exc:
+        if args.debug:
+            raise
         print(f"samplerbench {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:

@@ -23,6 +23,7 @@ import math
 import os
 import re
 import typing
+import warnings
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -154,7 +155,9 @@ class SppRange(_Strict):
 class SamplerSpec(_Strict):
     """A sampler: a shared sampler name (or ``mitsuba:<plugin>``), its parameters, a label."""
 
-    name: str = Field(description="samplers.names() or mitsuba:<plugin> (mitsuba renderer only)")
+    name: str = Field(description="samplers.names() (built-in or an installed 'samplerbench.samplers' entry "
+                                  "point), a 'package.module:Class' reference, or mitsuba:<plugin> "
+                                  "(mitsuba renderer only)")
     params: dict[str, Any] = Field(default_factory=dict, description="sampler parameters")
     label: str | None = Field(None, description="label in results and folders (default: name + params)")
     renderers: list[str] | None = Field(
@@ -640,8 +643,7 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
                 raise err(f"{s.name} has no parameter {bad[0]!r}", ploc,
                           ", ".join(NATIVE_SAMPLERS[plugin]["params"]) or "none")
         elif check_names and s.name not in shared:
-            raise err(f"unknown sampler {s.name!r}{_did_you_mean(s.name, shared)}", nloc,
-                      ", ".join(shared) + ", or mitsuba:<plugin>")
+            _check_sampler_reference(s, nloc, shared, err)
         if s.key in skeys:
             raise err(f"sampler label {s.key!r} used twice (also samplers[{skeys[s.key]}]); give a 'label'",
                       ("samplers", i))
@@ -670,6 +672,8 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
                               NATIVE_SAMPLERS[plugin]["rule"])
         if check_names and not s.native:
             _check_sampler_params(cfg, s, i, err, lines)
+            if any(cfg.renderers[rkeys[rk]].name == "mitsuba" for rk in targets):
+                _check_sampler_traces(cfg, s, i, err, nloc)
 
     if check_names:  # integrands, the analytic renderer and their pairing
         from harness.renderers.analytic import check_config as _check_analytic
@@ -692,6 +696,42 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
                               ", ".join(allowed))
 
 
+def _check_sampler_reference(s: SamplerSpec, nloc, shared, err):
+    """A name that is not registered: a ``package.module:Class`` reference or an error."""
+    import samplers as _s
+    from samplers.plugins import is_reference
+
+    if not is_reference(s.name):
+        raise err(f"unknown sampler {s.name!r}{_did_you_mean(s.name, shared)}", nloc,
+                  ", ".join(shared) + ", 'package.module:Class', or mitsuba:<plugin>")
+    try:
+        _s.get_class(s.name)
+    except _s.SamplerError as exc:
+        raise err(exc.message, nloc, exc.allowed) from None
+
+
+def _check_sampler_traces(cfg, s: SamplerSpec, i, err, nloc):
+    """A third-party sampler on a Mitsuba renderer must give numpy's bits on Dr.Jit arrays.
+
+    Built-ins are tested for that; a plugin is evaluated once here (``samplers.contract``),
+    so a sampler that Dr.Jit cannot trace is refused before anything renders.  It can
+    still run on embree (restrict it with ``renderers:``).
+    """
+    import samplers as _s
+    from samplers.contract import drjit_llvm, drjit_mismatch
+
+    if _s.is_builtin(s.name) or drjit_llvm() is None:
+        return          # no Dr.Jit here: the Mitsuba renderer reports that itself
+    w, h = max((cfg.scene_resolution(sc) for sc in cfg.scenes), key=lambda wh: wh[0] * wh[1])
+    spp = max(cfg.sampler_spp(s))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        why = drjit_mismatch(_s.create(s.name, seed=0, spp=spp, **_s.with_image_size(s.name, s.params, w, h)))
+    if why:
+        raise err(f"sampler {s.name!r} cannot run on Mitsuba: {why}", nloc,
+                  "renderers: [<embree label>] for this sampler (it runs on embree)")
+
+
 def _check_sampler_params(cfg, s: SamplerSpec, i, err, lines):
     """Instantiate the sampler once so bad parameters fail at load time."""
     import samplers as _s
@@ -699,19 +739,24 @@ def _check_sampler_params(cfg, s: SamplerSpec, i, err, lines):
     # samplers indexed by global pixel position get the film size, as the renderers do
     w, h = max((cfg.scene_resolution(sc) for sc in cfg.scenes), key=lambda wh: wh[0] * wh[1])
     params = _s.with_image_size(s.name, s.params, w, h)
-    for spp in [4] + [n for n in cfg.sampler_spp(s) if n != 4]:
+    for spp in cfg.sampler_spp(s):
         try:
-            _s.create(s.name, seed=0, spp=spp, **params)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")   # e.g. sobol's non-power-of-two note: not an error
+                _s.create(s.name, seed=0, spp=spp, **params)
         except (ValueError, TypeError) as exc:
-            # a SamplerError names the sampler and the parameter at fault (its fields)
+            # a SamplerError names the sampler and the parameter at fault (its fields): a
+            # parameter the config gave, the spp level, or neither (the sampler's parameters)
             known = isinstance(exc, _s.SamplerError)
-            key = exc.key if known and exc.key in s.params else None
-            loc = ("samplers", i, "params", key) if key else (
-                ("samplers", i, "params") if ("samplers", i, "params") in lines else ("samplers", i))
+            key = exc.key if known else None
             text = exc.message if known else f"sampler {s.name!r}: {exc}"
-            if spp != 4 and not key:
+            if key == "spp":
                 text = f"at spp {spp}: {text}"
                 loc = ("samplers", i, "spp") if s.spp is not None else ("spp",)
+            elif key in s.params:
+                loc = ("samplers", i, "params", key)
+            else:
+                loc = ("samplers", i, "params") if ("samplers", i, "params") in lines else ("samplers", i)
             raise err(text, loc, exc.allowed if known else None) from None
 
 

@@ -21,14 +21,22 @@ name               construction                                                 
 ``pmj02``          stochastic progressive multi-jittered (0,2) per dim pair      unbounded
 ``zsobol``         Morton-ordered global Sobol' (Ahmed & Wonka 2020); width=    unbounded
 ``lattice``        CBC rank-1 lattice, random shift per pixel                   32, then random
+``points``         precomputed point sets from a file (.npy/.npz/UTK), tiled    file's, then random
 =================  ===========================================================  ===========
+
+Third-party samplers: entry points in the group ``samplerbench.samplers`` or references
+``"package.module:Class"`` (:mod:`samplers.plugins`); ``samplers.contract`` is the suite
+every sampler must pass (``samplerbench check-sampler``).  Writing one:
+``docs/SAMPLERS.md``.
 
 Needs ``spp``: ``stratified``, ``lattice``, ``zsobol``.  ``sobol``/``pmj02`` warn when spp is
 not a power of two.  "then random" = dimensions past the table return independent
 uniform values (a salted ``random`` hash).
 """
-from .base import (INTEGRAND_CLASSES, Rate, Sampler, SamplerError, SamplerFacts, check_int, create, facts,
-                   get_class, names, register, validate_class, with_image_size)
+from .base import (INTEGRAND_CLASSES, Rate, Sampler, SamplerError, SamplerFacts, builtin_names, check_int, create,
+                   facts, get_class, is_builtin, names, provenance, register, validate_class, with_image_size)
+from ._hash import hash2, hash3, hash4, mix32, reverse_bits32
+from . import xp  # noqa: F401  (public array-namespace shim)
 from . import independent  # noqa: F401  (registers random, fixed)
 from . import halton  # noqa: F401,E402  (halton, halton_fixed)
 from . import stratified  # noqa: F401,E402
@@ -36,6 +44,8 @@ from . import sobol  # noqa: F401,E402
 from . import lattice  # noqa: F401,E402
 from . import pmj02  # noqa: F401,E402
 from . import zsobol  # noqa: F401,E402
+from . import points  # noqa: F401,E402  (precomputed point sets from files)
 
-__all__ = ["INTEGRAND_CLASSES", "Rate", "Sampler", "SamplerError", "SamplerFacts", "check_int", "create", "facts",
-           "get_class", "names", "register", "validate_class", "with_image_size"]
+__all__ = ["INTEGRAND_CLASSES", "Rate", "Sampler", "SamplerError", "SamplerFacts", "builtin_names", "check_int",
+           "create", "facts", "get_class", "hash2", "hash3", "hash4", "is_builtin", "mix32", "names", "provenance",
+           "register", "reverse_bits32", "validate_class", "with_image_size", "xp"]

@@ -9,7 +9,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from ._xp import NUMPY, namespace_of
+from .xp import NUMPY, namespace_of
 
 
 class SamplerError(ValueError):
@@ -150,17 +150,59 @@ def validate_class(cls) -> type["Sampler"]:
     return cls
 
 
-def names() -> list[str]:
-    """Sorted list of registered sampler names."""
+def builtin_names() -> list[str]:
+    """Sorted names of the samplers registered in this process (the built-ins and any
+    class registered with :func:`register`)."""
     return sorted(_REGISTRY)
 
 
+def names() -> list[str]:
+    """Sorted sampler names: :func:`builtin_names` plus installed entry-point plugins
+    (group ``samplerbench.samplers``; a plugin cannot shadow a registered name)."""
+    from .plugins import entry_points
+
+    return sorted(set(_REGISTRY) | set(entry_points()))
+
+
 def get_class(name: str) -> type["Sampler"]:
-    """The registered class of ``name`` (:class:`SamplerError` listing the names if unknown)."""
-    try:
-        return _REGISTRY[name]
-    except KeyError:
-        raise SamplerError(f"unknown sampler {name!r}", key="name", allowed=", ".join(names())) from None
+    """The sampler class of ``name``: a registered name, an entry-point plugin, or a
+    ``"package.module:Class"`` reference (:class:`SamplerError` with ``key="name"`` if none)."""
+    cls = _REGISTRY.get(name) if isinstance(name, str) else None
+    if cls is not None:
+        return cls
+    from . import plugins
+
+    if plugins.is_reference(name):
+        return plugins.load_reference(name)
+    if isinstance(name, str):
+        cls = plugins.load_entry_point(name)
+        if cls is not None:
+            return cls
+    raise SamplerError(f"unknown sampler {name!r}", key="name",
+                       allowed=", ".join(names()) + ", or 'package.module:Class'")
+
+
+def is_builtin(name: str) -> bool:
+    """Whether ``name`` is a sampler of this package (tested on numpy and Dr.Jit here)."""
+    cls = _REGISTRY.get(name) if isinstance(name, str) else None
+    return cls is not None and (cls.__module__ == "samplers" or cls.__module__.startswith("samplers."))
+
+
+def provenance(name: str, params: dict | None = None) -> dict:
+    """Where sampler ``name``'s code (and data) comes from, for cache keys and run folders.
+
+    Empty for this package's samplers (the harness fingerprints their sources itself).
+    A third-party class gives ``module``, ``class``, ``package``, ``version`` and
+    ``source_sha256`` (:func:`samplers.plugins.class_provenance`); a sampler whose values
+    depend on data files adds them through :meth:`Sampler.provenance_for` (``points``: the
+    file's sha256).
+    """
+    from .plugins import class_provenance
+
+    cls = get_class(name)
+    out = class_provenance(cls)
+    out.update(cls.provenance_for(dict(params or {})))
+    return out
 
 
 def facts(name: str, params: dict | None = None) -> SamplerFacts:
@@ -233,7 +275,20 @@ def create(name: str, seed: int = 0, spp: int | None = None, **params) -> "Sampl
         Sampler-specific parameters (e.g. ``randomization`` for ``halton``).
     """
     cls = get_class(name)
-    return cls(seed=seed, spp=spp, **params)
+    obj = cls.__new__(cls)
+    if cls.__dict__.get("name") != name:
+        obj.name = name            # a reference or entry point is known by the name it was given
+    if is_builtin(name):
+        obj.__init__(seed=seed, spp=spp, **params)
+        return obj
+    try:
+        obj.__init__(seed=seed, spp=spp, **params)
+    except SamplerError:
+        raise
+    except Exception as exc:  # foreign code: its message, one line (the CLI's --debug shows the traceback)
+        raise SamplerError(f"sampler {name!r} raised {type(exc).__name__} while being constructed: {exc}",
+                           key="params") from exc
+    return obj
 
 
 class Sampler(abc.ABC):
@@ -241,7 +296,7 @@ class Sampler(abc.ABC):
 
     The value for ``(seed, pixel, index, dim)`` never depends on call order or
     history.  Subclasses implement :meth:`_sample` once over uint32 arrays of any
-    supported namespace (numpy or Dr.Jit) via the shim in :mod:`samplers._xp`.
+    supported namespace (numpy or Dr.Jit) via the shim in :mod:`samplers.xp`.
 
     Attributes
     ----------
@@ -265,6 +320,10 @@ class Sampler(abc.ABC):
     mse_rates : mapping of str to Rate
         Expected ``MSE ~ N^s`` exponent ranges by :data:`INTEGRAND_CLASSES`, with
         citations; a class left out has no theory.
+    stratification : {None, "jittered", "net", "net01"}
+        What the contract checks about a pixel's samples: ``"jittered"``, each dimension
+        pair of ``k^2`` samples has one point per cell of the ``k x k`` grid; ``"net"``,
+        each pair of ``2^m`` samples is a (0, m, 2)-net; ``"net01"``, dims 0-1 only.
 
     Samplers whose facts depend on a parameter override :meth:`facts_for`; the instance
     attributes are then set from it in ``__init__`` (see ``halton``).
@@ -277,6 +336,7 @@ class Sampler(abc.ABC):
     nested: bool | None = None
     randomized: bool | None = None
     mse_rates: Mapping[str, Rate] = {}
+    stratification: str | None = None
 
     def __init__(self, seed: int = 0, spp: int | None = None, **params):
         seed = check_int(seed, f"sampler {self.name!r}: seed", 0, 2**32 - 1, key="seed")
@@ -297,6 +357,11 @@ class Sampler(abc.ABC):
         """The facts of this sampler with ``params`` (the class attributes by default)."""
         return SamplerFacts(nested=bool(cls.nested), randomized=bool(cls.randomized),
                             mse_rates=dict(cls.mse_rates))
+
+    @classmethod
+    def provenance_for(cls, params: Mapping) -> dict:
+        """Data besides the code that values depend on (e.g. a points file's sha256); ``{}``."""
+        return {}
 
     @property
     def facts(self) -> SamplerFacts:
@@ -394,7 +459,7 @@ class Sampler(abc.ABC):
     def _sample(self, xp, pixel, index, dim):
         """Values for uint32 ``pixel``, ``index`` (same shape) and ``dim`` (int or array).
 
-        Written once over the shim ``xp`` (:mod:`samplers._xp`): operators on uint32
+        Written once over the shim ``xp`` (:mod:`samplers.xp`): operators on uint32
         arrays plus ``xp.where``, ``xp.gather``, ``xp.to_float``, ...; no Python branching
         on array values, so the same code traces into Dr.Jit kernels.  Returns float32
         values in [0, 1) (``xp.to_float`` of a uint32).

@@ -71,7 +71,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._hash import hash3, hash4, mix32, reverse_bits32
-from ._xp import magic_divisor as _magic_divisor, udiv_magic
+from .xp import magic_divisor as _magic_divisor, udiv_magic
 from .base import Sampler, SamplerError, SamplerFacts, register
 from .theory import deterministic_rates, rqmc_rates
 

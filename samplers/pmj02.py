@@ -59,6 +59,7 @@ class PMJ02Sampler(Sampler):
     randomized = True
     mse_rates = owen_net_rates("progressive multi-jittered (0,2) per dimension pair "
                                "(Christensen et al. 2018; Helmer et al. 2021)")
+    stratification = "net"
 
     def __init__(self, seed=0, spp=None, **params):
         super().__init__(seed=seed, spp=spp, **params)

@@ -60,6 +60,7 @@ class SobolSampler(Sampler):
     nested = True          # spp is only checked (warning); values do not depend on it
     randomized = True
     mse_rates = owen_net_rates("hash-based Owen scrambling of Sobol' points (Burley 2020)")
+    stratification = "net01"    # dims 0-1 are a (0,2)-sequence; later pairs have t > 0
 
     def __init__(self, seed=0, spp=None, **params):
         super().__init__(seed=seed, spp=spp, **params)

@@ -98,6 +98,7 @@ class StratifiedSampler(Sampler):
     nested = False         # the strata (and their permutation) are those of spp
     randomized = True
     mse_rates = STRATIFIED_RATES
+    stratification = "jittered"
 
     def __init__(self, seed=0, spp=None, **params):
         super().__init__(seed=seed, spp=spp, **params)

@@ -77,6 +77,7 @@ class ZSobolSampler(Sampler):
     randomized = True
     mse_rates = owen_net_rates("Morton-ordered global Sobol' with hashed base-4 digit permutations "
                                "(Ahmed & Wonka 2020)")
+    stratification = "net"      # each pixel's 2^l samples are one aligned block of the sequence
 
     def __init__(self, seed=0, spp=None, width=None, height=None, **params):
         super().__init__(seed=seed, spp=spp, **params)

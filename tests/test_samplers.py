@@ -2,7 +2,6 @@
 plus published values, bad input and the numpy == Dr.Jit check."""
 from __future__ import annotations
 
-import os
 import warnings
 
 import numpy as np
@@ -15,163 +14,24 @@ from samplers import SamplerError
 U32 = np.uint32
 
 
-def grid(n_pixels, spp):
-    px = np.repeat(np.arange(n_pixels, dtype=U32), spp)
-    ix = np.tile(np.arange(spp, dtype=U32), n_pixels)
-    return px, ix
+from samplers.contract import SamplerContract as _LibraryContract, grid  # noqa: E402
 
 
-class SamplerContract:
-    """Properties every sampler must have.  Subclasses set ``name``/``params``."""
+class SamplerContract(_LibraryContract):
+    """The library contract (samplers/contract.py, also behind ``check-sampler``), run by
+    pytest for every built-in configuration; built-ins also declare every rate class."""
 
-    name = "random"
-    params: dict = {}
-    spp = 256
-    n_pixels = 64            # 64 x 256 = 16384 points per dimension
-    randomized_per_pixel = True
+    def skip(self, reason):
+        pytest.skip(reason)
 
-    def make(self, seed=3, spp=None, **kw):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return samplers.create(self.name, seed=seed, spp=spp or self.spp, **{**self.params, **kw})
-
-    def points(self, dims=range(6)):
-        s = self.make()
-        px, ix = grid(self.n_pixels, self.spp)
-        return np.stack([s.sample(px, ix, d) for d in dims], axis=1)
-
-    def test_range_and_dtype(self):
-        x = self.points(range(12))
-        assert x.dtype == np.float32
-        assert x.min() >= 0.0 and x.max() < 1.0
-
-    def test_batch_split_and_order(self):
-        # pure and counter-based: any split, order or per-lane dim gives identical bits
-        s = self.make()
-        px, ix = grid(16, 32)
-        for d in (0, 1, 5):
-            full = s.sample(px, ix, d)
-            rev = s.sample(px[::-1].copy(), ix[::-1].copy(), d)[::-1]
-            parts = np.concatenate([s.sample(px[a:a + 37], ix[a:a + 37], d) for a in range(0, px.size, 37)])
-            lanes = s.sample(px, ix, np.full(px.size, d, U32))
-            np.testing.assert_array_equal(full, rev)
-            np.testing.assert_array_equal(full, parts)
-            np.testing.assert_array_equal(full, lanes)
-        again = self.make().sample(px, ix, 3)
-        np.testing.assert_array_equal(again, s.sample(px, ix, 3))
-
-    def test_sample_dims_equals_sample(self):
-        s = self.make()
-        px, ix = grid(40, 1000)  # > one numpy chunk
-        dims = [0, 1, 2, 7, 3]
-        many = s.sample_dims(px, ix, dims)
-        assert many.shape == (px.size, 5) and many.dtype == np.float32
-        for j, d in enumerate(dims):
-            np.testing.assert_array_equal(many[:, j], s.sample(px, ix, d))
-        np.testing.assert_array_equal(s.sample_2d(px, ix, 2), many[:, [2, 4]])
-
-    def test_shapes_scalars_and_empty(self):
-        # any array shape (e.g. an (H, W) pixel grid) or scalars: values per element
-        s = self.make()
-        px, ix = grid(6, 10)
-        flat = s.sample(px, ix, 4)
-        np.testing.assert_array_equal(s.sample(px.reshape(6, 10), ix.reshape(6, 10), 4), flat.reshape(6, 10))
-        assert s.sample(int(px[13]), int(ix[13]), 4) == flat[13]
-        assert s.sample(np.zeros(0, U32), np.zeros(0, U32), 1).shape == (0,)
-        assert s.sample_dims(px.reshape(6, 10), ix.reshape(6, 10), [4, 5]).shape == (6, 10, 2)
-
-    def test_mixed_dims_per_lane(self):
-        s = self.make()
-        rng = np.random.default_rng(0)
-        px, ix = grid(8, 16)
-        dims = rng.integers(0, 12, px.size).astype(U32)
-        got = s.sample(px, ix, dims)
-        want = np.array([s.sample(px[i:i + 1], ix[i:i + 1], int(dims[i]))[0] for i in range(px.size)])
-        np.testing.assert_array_equal(got, want)
-
-    def test_uniform_histogram(self):
-        # chi-square on 32 bins of 16384 values per dimension.  One-sided: QMC sets are
-        # *more* even than random, so only a large statistic fails; p < 1e-6 on fixed seeds
-        # makes a false failure practically impossible while a bias of ~2% per bin fails.
-        x = self.points()
-        for d in range(x.shape[1]):
-            counts = np.bincount((x[:, d] * 32).astype(int), minlength=32)
-            chi2 = ((counts - x.shape[0] / 32) ** 2 / (x.shape[0] / 32)).sum()
-            assert stats.chi2.sf(chi2, 31) > 1e-6, (d, chi2)
-
-    def test_no_correlation_between_dimensions(self):
-        # Pearson r of independent uniforms has sd 1/sqrt(N); 5 sd bound for 15 pairs.
-        x = self.points().astype(np.float64)
-        r = np.corrcoef(x.T)
-        off = np.abs(r[np.triu_indices(x.shape[1], 1)])
-        assert off.max() < 5 / np.sqrt(x.shape[0]), off.max()
-
-    def test_seed_and_pixel_dependence(self):
-        # the declared ``randomized`` fact is what the seeds do: values change with the
-        # seed exactly when the sampler says it is randomized
-        px, ix = grid(4, 16)
-        a = self.make(seed=1).sample(px, ix, 0).reshape(4, 16)
-        b = self.make(seed=2).sample(px, ix, 0).reshape(4, 16)
-        c = self.make(seed=3).sample(px, ix, 5).reshape(4, 16)
-        d = self.make(seed=4).sample(px, ix, 5).reshape(4, 16)
-        changed = not np.array_equal(a, b) or not np.array_equal(c, d)
-        assert changed == self.make().randomized
-        same_across_pixels = all(np.array_equal(a[0], a[k]) for k in range(1, 4))
-        assert same_across_pixels == (not self.randomized_per_pixel)
-
-    def test_nested_as_declared(self):
-        # ``nested``: the first n samples at spp N are bit for bit those at spp n.  Checked
-        # both ways, so a sampler cannot under-declare either: a nested one must match on
-        # every (n, N) pair, a non-nested one must differ on at least one
-        declared = self.make().nested
-        assert declared == samplers.facts(self.name, self.params).nested
-        pairs = []
-        for n, N in ((4, 16), (10, 64), (16, 256), (3, 5)):
-            a, b = self.make(spp=n), self.make(spp=N)
-            px, ix = grid(16, n)
-            pairs.append(all(np.array_equal(a.sample(px, ix, d), b.sample(px, ix, d)) for d in (0, 1, 2, 5, 40)))
-        if declared:
-            assert all(pairs), pairs
-        else:
-            assert not all(pairs), "declared nested=False but every prefix matched"
-
-    def test_declared_facts(self):
-        # every sampler states its facts; rates are ranges with a citation, and the
-        # instance, the class-level lookup (no spp needed) and validate_class agree
-        s = self.make()
+    def test_declares_every_integrand_class(self):
         f = samplers.facts(self.name, self.params)
-        assert f == s.facts
-        assert isinstance(f.nested, bool) and isinstance(f.randomized, bool)
         assert set(f.mse_rates) == set(samplers.INTEGRAND_CLASSES)
-        for cls_, rate in f.mse_rates.items():
-            assert rate.steepest <= rate.slowest <= 0 and len(rate.citation) > 20, (cls_, rate)
+        for rate in f.mse_rates.values():
+            assert len(rate.citation) > 20
         # a rendered pixel's slowest rate: MC's N^-1 for a randomized sampler, no decay
         # (a bias) for a deterministic one
         assert f.mse_rate("rendering").slowest == (-1.0 if f.randomized else 0.0)
-        samplers.validate_class(type(s))
-
-    def test_dims_past_table_defined(self):
-        # past max_dims every sampler documents independent uniform padding: values are
-        # uniform (chi-square as above) and uncorrelated with the table's dimensions
-        s = self.make()
-        if s.max_dims is None:
-            pytest.skip(f"{self.name} has no dimension table")
-        px, ix = grid(self.n_pixels, self.spp)
-        v = s.sample(px, ix, s.max_dims + 3).astype(np.float64)
-        counts = np.bincount((v * 32).astype(int), minlength=32)
-        chi2 = ((counts - v.size / 32) ** 2 / (v.size / 32)).sum()
-        assert stats.chi2.sf(chi2, 31) > 1e-6
-        assert abs(np.corrcoef(v, s.sample(px, ix, 0))[0, 1]) < 5 / np.sqrt(v.size)
-        lanes = s.sample(px, ix, np.full(px.size, s.max_dims + 3, U32))
-        np.testing.assert_array_equal(lanes, v.astype(np.float32))
-
-    def test_describe(self):
-        s = self.make()
-        meta = s.describe()
-        assert meta["name"] == self.name and meta["seed"] == 3
-        for k, v in self.params.items():
-            assert meta[k] == v
-        assert self.name in samplers.names()
 
 
 class TestRandom(SamplerContract):
@@ -430,6 +290,28 @@ class TestZSobol(SamplerContract):
             samplers.create("zsobol", spp=4, width=0)
 
 
+class TestPoints(SamplerContract):
+    """The built-in ``points`` sampler under the shared contract, on a tiled Sobol' file."""
+
+    name = "points"
+    params: dict = {}
+
+    @pytest.fixture(autouse=True)
+    def _file(self, tmp_path_factory):
+        from scipy.stats import qmc
+
+        path = tmp_path_factory.getbasetemp() / "contract_points.npy"
+        if not path.exists():
+            sets = [qmc.Sobol(8, seed=i).random(256) for i in range(6)]
+            np.save(path, np.stack(sets).reshape(2, 3, 256, 8))
+        self.params = {"file": str(path), "width": 16}
+
+    def test_declares_every_integrand_class(self):
+        # a point file carries no theory: no rates (convergence fits say "no expectation")
+        assert samplers.facts("points", self.params).mse_rates == {}
+        assert samplers.facts("points", {"shift": "none"}).randomized is False
+
+
 def test_every_registered_sampler_has_a_contract_class():
     # adding a sampler to samplers/ without its contract tests fails here
     covered = {c.name for c in globals().values()
@@ -592,72 +474,6 @@ def test_bad_pixel_index_arrays():
         s.sample(np.array([0.5, 1.0]), np.zeros(2, U32), 0)
     with pytest.raises(ValueError, match="index"):
         s.sample(np.zeros(2, U32), np.array([-1, 2]), 0)
-
-
-# --------------------------------------------------------------------------- Dr.Jit
-def _drjit_llvm():
-    os.environ.setdefault("DRJIT_LIBLLVM_PATH", os.path.join(os.path.dirname(__file__), "..", ".venv",
-                                                            "lib", "libLLVM.so"))
-    try:
-        import drjit as dr
-        import drjit.llvm as llvm
-        if not dr.has_backend(dr.JitBackend.LLVM):
-            return None
-        llvm.UInt32(1).numpy()
-        return llvm
-    except Exception:  # pragma: no cover - depends on the machine
-        return None
-
-
-ALL_CONFIGS = [("random", {}), ("fixed", {}), ("stratified", {}), ("halton_fixed", {}), ("sobol", {}),
-               ("lattice", {}), ("pmj02", {}), ("zsobol", {"width": 64, "height": 64})] + [
-    ("halton", {"randomization": r}) for r in ("none", "rotation", "permute", "owen")]
-
-
-@pytest.mark.parametrize("name,params", ALL_CONFIGS)
-@pytest.mark.parametrize("spp", [64, 10])
-def test_numpy_equals_drjit_llvm(name, params, spp):
-    llvm = _drjit_llvm()
-    if llvm is None:
-        pytest.skip("drjit.llvm cannot load (set DRJIT_LIBLLVM_PATH to a libLLVM.so)")
-    rng = np.random.default_rng(5)
-    n = 3001  # not a multiple of the SIMD width: exercises the padded last packet
-    px = rng.integers(0, 4096, n).astype(U32)
-    ix = rng.integers(0, spp, n).astype(U32)
-    dims = rng.integers(0, 40, n).astype(U32)
-    dims[:20] = [1000, 1023, 1024, 5000] * 5  # past the tables
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        s = samplers.create(name, seed=9, spp=spp, **params)
-    want = s.sample(px, ix, dims)
-    got = s.sample(llvm.UInt32(px), llvm.UInt32(ix), llvm.UInt32(dims))
-    np.testing.assert_array_equal(got.numpy(), want)
-    got3 = s.sample(llvm.UInt32(px), llvm.UInt32(ix), 3)
-    np.testing.assert_array_equal(got3.numpy(), s.sample(px, ix, 3))
-
-
-def test_drjit_symbolic_loop_with_dimension_state():
-    # the Mitsuba bridge keeps the dimension counter in Dr.Jit state inside symbolic loops:
-    # every sampler must trace there (no Python branching on array values) and give the
-    # numpy values; the loop sums u * 2^24 as integers, exact for 24-bit values
-    if _drjit_llvm() is None:
-        pytest.skip("drjit.llvm cannot load (set DRJIT_LIBLLVM_PATH to a libLLVM.so)")
-    import drjit as dr
-    from drjit.llvm.ad import UInt32
-    n = 1000
-    px = np.arange(n, dtype=U32) % 97
-    ix = (np.arange(n, dtype=U32) * 7) % 16
-    for name, params in ALL_CONFIGS:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            s = samplers.create(name, seed=5, spp=16, **params)
-        P, I = UInt32(px), UInt32(ix)
-
-        def body(dim, acc):
-            return dim + 1, acc + UInt32(s.sample(P, I, dim) * 16777216.0)
-        _, acc = dr.while_loop(state=(UInt32(0), UInt32(0)), cond=lambda dim, acc: dim < 6, body=body)
-        want = sum((s.sample(px, ix, d) * 16777216.0).astype(np.uint64) for d in range(6))
-        np.testing.assert_array_equal(acc.numpy().astype(np.uint64), want, err_msg=name)
 
 
 def test_random_is_the_documented_hash():
