@@ -74,6 +74,17 @@ DEFAULT_VARIANT = "llvm_ad_rgb"
 DEFAULT_MAX_LANES = 1 << 24
 
 
+def _shared_sampler_known(name: str) -> bool:
+    """Whether ``name`` resolves to a shared sampler: built-in, entry point or reference."""
+    import samplers
+
+    try:
+        samplers.get_class(name)
+        return True
+    except samplers.SamplerError:
+        return False
+
+
 def native_sampler_names() -> list[str]:
     """``mitsuba:<plugin>`` names of the native samplers (no Mitsuba import)."""
     return [NATIVE_PREFIX + n for n in NATIVE_SAMPLERS]
@@ -661,9 +672,7 @@ class MitsubaRenderer:
     def supports_sampler(self, sampler_name: str) -> bool:
         if is_native(sampler_name):
             return sampler_name[len(NATIVE_PREFIX):] in NATIVE_SAMPLERS
-        import samplers
-
-        return sampler_name in samplers.names() and not self.variant.startswith("scalar")
+        return _shared_sampler_known(sampler_name) and not self.variant.startswith("scalar")
 
     def allowed_samplers(self) -> list[str]:
         import samplers
@@ -686,9 +695,7 @@ class MitsubaRenderer:
                                     key="sampler_params",
                                     allowed=", ".join(NATIVE_SAMPLERS[plugin]["params"]) or "none")
             return
-        import samplers
-
-        if sampler_name not in samplers.names():
+        if not _shared_sampler_known(sampler_name):
             raise RendererError(f"renderer 'mitsuba' has no sampler {sampler_name!r}", key="sampler",
                                 allowed=", ".join(self.allowed_samplers()))
         if self.variant.startswith("scalar"):
@@ -724,6 +731,22 @@ class MitsubaRenderer:
                 "seed": int(seed), "sample_count": int(spp), "pixel_count": int(pixel_count),
                 "sample_offset": int(sample_offset), "total_spp": int(total_spp or spp + sample_offset),
                 "bounce_blocks": int(bounce_blocks), "pairs": BRIDGE_PAIRS}
+
+    def _check_traces(self, sampler_name, shared) -> None:
+        """Refuse a third-party sampler whose Dr.Jit values are not numpy's (checked once per
+        sampler configuration; the built-ins are tested for it)."""
+        key = (sampler_name, json.dumps(shared.describe(), sort_keys=True, default=str))
+        cache = self.__dict__.setdefault("_traces_ok", {})
+        if key not in cache:
+            import sys
+
+            from samplers.contract import drjit_mismatch
+
+            mi = self._mitsuba()
+            cache[key] = drjit_mismatch(shared, sys.modules[type(mi.UInt32(0)).__module__])
+        if cache[key]:
+            raise RendererError(f"sampler {sampler_name!r} cannot run on Mitsuba: {cache[key]}", key="sampler",
+                                allowed="the embree renderer for this sampler")
 
     def _check_native_count(self, mi, sampler_name, sampler_obj, spp):
         got = sampler_obj.sample_count()
@@ -790,7 +813,9 @@ class MitsubaRenderer:
 
             # Surfaces SamplerError / ValueError for bad parameters here, as one line,
             # rather than from inside Mitsuba's plugin constructor.
-            samplers.create(sampler_name, seed=seed, spp=spp, **dict(sampler_params or {}))
+            shared = samplers.create(sampler_name, seed=seed, spp=spp, **dict(sampler_params or {}))
+            if not samplers.is_builtin(sampler_name):
+                self._check_traces(sampler_name, shared)
         mi = self._mitsuba()
         if not self.variant.startswith("scalar"):
             bridge_class(mi)  # registers the plugin for this variant
