@@ -33,8 +33,9 @@ Needs ``spp``: ``stratified``, ``lattice``, ``zsobol``.  ``sobol``/``pmj02`` war
 not a power of two.  "then random" = dimensions past the table return independent
 uniform values (a salted ``random`` hash).
 """
-from .base import (INTEGRAND_CLASSES, Rate, Sampler, SamplerError, SamplerFacts, builtin_names, check_int, create,
-                   facts, get_class, is_builtin, names, provenance, register, validate_class, with_image_size)
+from .base import (INTEGRAND_CLASSES, Rate, Sampler, SamplerError, SamplerFacts, builtin_names, check_int, register,
+                   validate_class)
+from .registry import create, facts, get_class, is_builtin, names, provenance, with_image_size
 from ._hash import hash2, hash3, hash4, mix32, reverse_bits32
 from . import xp  # noqa: F401  (public array-namespace shim)
 from . import independent  # noqa: F401  (registers random, fixed)
