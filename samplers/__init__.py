@@ -35,7 +35,7 @@ uniform values (a salted ``random`` hash).
 """
 from .base import (INTEGRAND_CLASSES, Rate, Sampler, SamplerError, SamplerFacts, builtin_names, check_int, register,
                    validate_class)
-from .registry import create, facts, get_class, is_builtin, names, provenance, with_image_size
+from .registry import create, facts, get_class, is_builtin, is_known, names, provenance, with_image_size
 from ._hash import hash2, hash3, hash4, mix32, reverse_bits32
 from . import xp  # noqa: F401  (public array-namespace shim)
 from . import independent  # noqa: F401  (registers random, fixed)
@@ -48,5 +48,5 @@ from . import zsobol  # noqa: F401,E402
 from . import points  # noqa: F401,E402  (precomputed point sets from files)
 
 __all__ = ["INTEGRAND_CLASSES", "Rate", "Sampler", "SamplerError", "SamplerFacts", "builtin_names", "check_int",
-           "create", "facts", "get_class", "hash2", "hash3", "hash4", "is_builtin", "mix32", "names", "provenance",
+           "create", "facts", "get_class", "hash2", "hash3", "hash4", "is_builtin", "is_known", "mix32", "names", "provenance",
            "register", "reverse_bits32", "validate_class", "with_image_size", "xp"]

@@ -32,6 +32,15 @@ def get_class(name: str) -> type[Sampler]:
                        allowed=", ".join(names()) + ", or 'package.module:Class'")
 
 
+def is_known(name: str) -> bool:
+    """Whether ``name`` resolves to a sampler (built-in, entry point or loadable reference)."""
+    try:
+        get_class(name)
+        return True
+    except SamplerError:
+        return False
+
+
 def is_builtin(name: str) -> bool:
     """Whether ``name`` is a sampler of this package (tested on numpy and Dr.Jit here)."""
     cls = _REGISTRY.get(name) if isinstance(name, str) else None

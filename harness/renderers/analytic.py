@@ -198,7 +198,7 @@ class AnalyticRenderer:
         import samplers
 
         return sampler_name == EXACT or (not sampler_name.startswith("mitsuba:")
-                                         and sampler_name in samplers.names())
+                                         and samplers.is_known(sampler_name))
 
     def render(self, scene: IntegrandScene, sampler_name: str, sampler_params: dict | None, spp: int,
                seed: int):

@@ -78,11 +78,7 @@ def _shared_sampler_known(name: str) -> bool:
     """Whether ``name`` resolves to a shared sampler: built-in, entry point or reference."""
     import samplers
 
-    try:
-        samplers.get_class(name)
-        return True
-    except samplers.SamplerError:
-        return False
+    return samplers.is_known(name)
 
 
 def native_sampler_names() -> list[str]:

@@ -92,7 +92,7 @@ class EmbreeRenderer:
     def supports_sampler(self, sampler_name: str) -> bool:
         import samplers
 
-        return not sampler_name.startswith("mitsuba:") and sampler_name in samplers.names()
+        return not sampler_name.startswith("mitsuba:") and samplers.is_known(sampler_name)
 
     def render(self, scene, sampler_name: str, sampler_params: dict | None, spp: int, seed: int, *,
                ray_stats=None):
