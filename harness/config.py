@@ -338,6 +338,24 @@ class ExperimentConfig(_Strict):
         """spp levels rendered with ``sampler``."""
         return _levels(sampler.spp if sampler.spp is not None else self.spp)
 
+    def sampler_sources(self) -> dict[str, dict]:
+        """Where each third-party or file-backed sampler comes from, by sampler label.
+
+        ``samplers.provenance``: package, version and source sha256 of a plugin class, a
+        points file's sha256; built-in and native samplers are left out (the harness's own
+        code fingerprint covers them).  Part of those samplers' rows' cache keys and written
+        to the run folder's ``sampler_sources.json``.
+        """
+        import samplers as _s
+
+        out = {}
+        for s in self.samplers:
+            if not s.native:
+                src = _s.provenance(s.name, s.params)
+                if src:
+                    out[s.key] = src
+        return out
+
     def seed_list(self) -> list[int]:
         return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
 

@@ -324,19 +324,10 @@ def test_points_bad_params(tmp_path, rng):
 # --------------------------------------------------------------------------- configs and runs
 def _config(tmp_path, samplers_yaml, renderers="[embree]"):
     cfg = tmp_path / "exp.yaml"
-    cfg.write_text(textwrap.dedent(f"""\
-        experiment: plug
-        resolution: 8
-        cache: {tmp_path / 'cache'}
-        scenes: [cornell-box]
-        renderers: {renderers}
-        samplers:
-        {textwrap.indent(samplers_yaml, '  ')}
-        spp: [2, 4]
-        seeds: 1
-        reference: {{spp: 64, batches: 2}}
-        report: false
-        """))
+    cfg.write_text("\n".join([
+        "experiment: plug", "resolution: 8", f"cache: {tmp_path / 'cache'}", "scenes: [cornell-box]",
+        f"renderers: {renderers}", "samplers:", textwrap.indent(samplers_yaml.strip("\n"), "  "),
+        "spp: [2, 4]", "seeds: 1", "reference: {spp: 64, batches: 2}", "report: false", ""]))
     return cfg
 
 
@@ -409,3 +400,23 @@ def test_run_mixing_builtin_and_third_party_on_both_renderers(plugin_path, tmp_p
     assert sources["my-sampler-salt3"]["version"] == "1.2.3"
     assert sources["pts"]["points_sha256"]
     assert "random" not in sources
+
+
+def test_changed_plugin_changes_its_job_hashes_only(plugin_path, tmp_path):
+    # the cache fingerprint: a plugin's rows are keyed by its source hash, built-ins' not
+    from harness.config import load_config
+    from harness.run.plan import plan
+
+    cfg_path = _config(tmp_path, '- random\n- {name: my-sampler}')
+
+    def hashes():
+        cfg = load_config(cfg_path)
+        p = plan(cfg, tmp_path / "run")
+        return {j.sampler.label: j.job_hash for j in p.renders if j.spp == 2}
+    before = hashes()
+    init = plugin_path / "mysampler_pkg" / "__init__.py"
+    init.write_text(init.read_text() + "\n# changed\n")
+    os.utime(init, ns=(2, 2))
+    after = hashes()
+    assert before["random"] == after["random"]
+    assert before["my-sampler"] != after["my-sampler"]

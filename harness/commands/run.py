@@ -315,6 +315,9 @@ def _write_run_files(cfg, run_dir: Path) -> None:
             "source": str(Path(cfg._source).resolve()) if cfg._source else None,
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
     store.write_json_atomic(run_dir / "machine.json", machine_info())
+    sources = cfg.sampler_sources()     # third-party samplers: package, version, source sha256
+    if sources:
+        store.write_json_atomic(run_dir / "sampler_sources.json", {"version": store.VERSION, "samplers": sources})
 
 
 def _report_inputs(run_dir: Path) -> dict:

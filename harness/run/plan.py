@@ -281,6 +281,9 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
         refs[(sk, rk)] = rp
 
     renders, groups, progressive = [], [], set()
+    # third-party and file-backed samplers: their code/data hash joins the job hash (a
+    # changed plugin re-renders its rows); built-ins add nothing, so their hashes are stable
+    sources = cfg.sampler_sources()
     for sc in cfg.scenes:
         spec, scene = scenes[sc.key]
         npx = scene.camera.width * scene.camera.height
@@ -300,7 +303,8 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                         reference_id = reference_of[(sc.key, r.key)]
                         job_hash = _hash({"scene": scene_hash[sc.key], "renderer": r.name,
                                           "options": r.get_options(), "version": rversion[r.key],
-                                          "sampler": s.name, "params": s.params, "spp": spp, "seed": seed})
+                                          "sampler": s.name, "params": s.params, "spp": spp, "seed": seed,
+                                          **({"sampler_source": sources[s.key]} if s.key in sources else {})})
                         job = RenderJob(
                             id=jid, job_hash=job_hash, scene=spec,
                             renderer=RendererSpec(name=r.name, options=r.get_options(), label=r.key),
