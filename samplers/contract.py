@@ -13,8 +13,9 @@ equal to ``sample``; shapes, scalars and empty input; uniform marginals (chi-squ
 no correlation between dimensions; seeds change the values exactly when ``randomized``;
 dimensions past ``max_dims`` are defined padding; ``nested`` as declared (both ways);
 declared facts well-formed; stratification where the class claims it
-(:attr:`Sampler.stratification`); numpy equal to Dr.Jit bit for bit, also inside a
-symbolic loop with the dimension as loop state (how the Mitsuba bridge calls a sampler).
+(:attr:`Sampler.stratification`); the declared smooth / discontinuous MSE rates on two
+known-answer integrands; numpy equal to Dr.Jit bit for bit, also inside a symbolic loop
+with the dimension as loop state (how the Mitsuba bridge calls a sampler).
 
 Statistical checks use fixed seeds and bounds far in the tails (chi-square p > 1e-6,
 correlations below 5 standard errors), so a sampler that meets the contract does not fail
@@ -336,6 +337,49 @@ class SamplerContract:
                         m = spp.bit_length() - 1
                         assert not elementary_intervals(uv[p], m).any(), \
                             f"pixel {p}, dims {d}-{d + 1}, spp {spp}: not a (0,{m},2)-net"
+
+    def test_declared_rate_on_known_integrands(self):
+        # the declared smooth / discontinuous MSE rates, measured on integrands with closed
+        # forms: e^(x+y) over [0,1]^2 ((e-1)^2) and the indicator of the disk of radius 0.4
+        # around the centre (area 0.16 pi; a curved edge, the class's visibility edge), in
+        # dims 0-1.  Pixels are the replicates (each randomized independently), MSE over
+        # 512 pixels at N = 4, 16, 64, 256; its relative sd is ~sqrt(2/512) = 6 %, an sd of
+        # ~0.03 on the fitted slope.  The slope must lie within 0.35 of the declared range:
+        # log factors of QMC rates make slopes over this short range shallower than the
+        # exponent (measured at seed 7: rotated Halton -1.79 vs -2 smooth, -1.38 on the disk;
+        # Owen-scrambled Sobol' -2.83 vs -3; lattice -1.34 on the disk).  A straight edge is
+        # not used: shifted lattices reach N^-2 on a half-plane (measured -1.95).
+        s0 = self.make()
+        f = s0.facts
+        classes = [c for c in ("smooth", "discontinuous") if f.mse_rate(c) is not None]
+        if not classes:
+            self.skip(f"{self.name} declares no smooth/discontinuous rate")
+        if not f.randomized:
+            self.skip("deterministic: its error is a bias, not a mean over replicates")
+        levels = [n for n in (4, 16, 64, 256) if n <= self.spp]
+        if len(levels) < 3:
+            self.skip(f"spp {self.spp} leaves fewer than 3 levels")
+        px0, ix0 = grid(2, 4)
+        first = s0.sample_2d(px0, ix0, 0).reshape(2, 4, 2)
+        if np.array_equal(first[0], first[1]):
+            self.skip("one point set in every pixel: pixels are not independent replicates")
+        integrands = {"smooth": (lambda x, y: np.exp(x + y), (np.e - 1) ** 2),
+                      "discontinuous": (lambda x, y: ((x - 0.5) ** 2 + (y - 0.5) ** 2 < 0.16).astype(float),
+                                        np.pi * 0.16)}
+        P = 512
+        mse = {c: [] for c in classes}
+        for n in levels:
+            px, ix = grid(P, n)
+            uv = self.make(seed=7, spp=n).sample_2d(px, ix, 0).astype(np.float64)
+            for c in classes:
+                fn, exact = integrands[c]
+                mse[c].append(np.mean((fn(uv[:, 0], uv[:, 1]).reshape(P, n).mean(1) - exact) ** 2))
+        for c in classes:
+            rate = f.mse_rate(c)
+            slope = float(np.polyfit(np.log(levels), np.log(mse[c]), 1)[0])
+            assert rate.steepest - 0.35 <= slope <= rate.slowest + 0.35, \
+                (f"{c} integrand: MSE slope {slope:.2f} over spp {levels[0]}..{levels[-1]}, declared "
+                 f"{rate.steepest:g} .. {rate.slowest:g} (tolerance 0.35)")
 
     def test_numpy_equals_drjit(self):
         llvm = drjit_llvm()

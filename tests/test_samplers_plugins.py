@@ -92,6 +92,15 @@ class Untraceable(_Base):
         return (h >> 8).astype(np.float32) * np.float32(2.0 ** -24)
 
 
+class OverClaims(_Base):
+    """Independent uniforms that claim jittered sampling's smooth rate N^-2."""
+
+    mse_rates = {"smooth": samplers.Rate(-2.0, -2.0, "a wrong claim")}
+
+    def _sample(self, xp, pixel, index, dim):
+        return xp.to_float(self.h(xp, pixel, index, dim))
+
+
 class NotASampler:
     pass
 '''
@@ -177,6 +186,9 @@ def test_contract_catches_broken_samplers(plugin_path):
     assert "test_range_and_dtype" in bad and "outside [0, 1)" in bad["test_range_and_dtype"]
     bad = _failed("broken_samplers:Impure")
     assert "test_batch_split_and_order" in bad
+    bad = _failed("broken_samplers:OverClaims")      # MC's -1 measured, -2 declared
+    assert set(bad) == {"test_declared_rate_on_known_integrands"}, bad
+    assert "declared -2" in bad["test_declared_rate_on_known_integrands"]
     if contract.drjit_llvm() is None:
         pytest.skip("drjit.llvm cannot load: the numpy = Dr.Jit check cannot run")
     bad = _failed("broken_samplers:NumpyOnlyBits")
