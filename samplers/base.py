@@ -205,6 +205,9 @@ class Sampler(abc.ABC):
         if unbounded.  What happens past it is documented per sampler.
     param_names : tuple of str
         Keyword parameters the constructor accepts besides ``seed`` and ``spp``.
+    needs_data : bool
+        True if a parameter naming data (``points``' ``file``) is required, so the sampler
+        has no default configuration (``samplers.names(with_data=False)`` omits it).
     nested : bool
         The first ``n`` samples of a pixel at ``spp = N`` are, bit for bit, the samples at
         ``spp = n`` (for every ``n <= N``): a progressive sweep can render the top level
@@ -233,6 +236,7 @@ class Sampler(abc.ABC):
     randomized: bool | None = None
     mse_rates: Mapping[str, Rate] = {}
     stratification: str | None = None
+    needs_data = False
 
     def __init__(self, seed: int = 0, spp: int | None = None, **params):
         seed = check_int(seed, f"sampler {self.name!r}: seed", 0, 2**32 - 1, key="seed")

@@ -182,6 +182,7 @@ class PointsSampler(Sampler):
     """
 
     param_names = ("file", "shift", "key", "tile_width", "width", "height")
+    needs_data = True      # no default: a file is required
     nested = True          # the value of sample i does not depend on spp
     randomized = True      # class default: shift "toroidal"; see facts_for
     mse_rates: dict = {}   # a file carries no theory

@@ -10,10 +10,18 @@ from .base import _REGISTRY, Sampler, SamplerError, SamplerFacts
 from . import plugins
 
 
-def names() -> list[str]:
+def names(with_data: bool = True) -> list[str]:
     """Sorted sampler names: :func:`builtin_names` plus installed entry-point plugins
-    (group ``samplerbench.samplers``; a plugin cannot shadow a registered name)."""
-    return sorted(set(_REGISTRY) | set(plugins.entry_points()))
+    (group ``samplerbench.samplers``; a plugin cannot shadow a registered name).
+
+    ``with_data=False`` leaves out registered samplers that cannot run without a data
+    parameter (``needs_data``, e.g. ``points`` needs its ``file``): the names a loop over
+    "every sampler with default parameters" can construct.
+    """
+    out = set(_REGISTRY) | set(plugins.entry_points())
+    if not with_data:
+        out = {n for n in out if not getattr(_REGISTRY.get(n), "needs_data", False)}
+    return sorted(out)
 
 
 def get_class(name: str) -> type[Sampler]:

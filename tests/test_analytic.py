@@ -208,7 +208,7 @@ def test_koksma_hlawka_holds_for_every_deterministic_point_set(name):
     r = AnalyticRenderer()
     levels = DETERMINISTIC_LEVELS if f.dims == 2 else DETERMINISTIC_LEVELS[::2]
     checked = 0
-    for sampler in samplers.names():
+    for sampler in samplers.names(with_data=False):
         for n in (levels if sampler == "halton_fixed" else levels[::3]):
             params = {"width": 1, "height": 1} if sampler == "zsobol" else {}
             kh = r.render(_scene(f), sampler, params, n, 0).metadata["kh"]
@@ -216,7 +216,7 @@ def test_koksma_hlawka_holds_for_every_deterministic_point_set(name):
             assert kh["abs_error"] <= bound, (sampler, n, kh)
             assert ("exact" if f.dims == 2 else "upper bound") in kh["discrepancy_method"]
             checked += 1
-    assert checked == len(levels) + (len(samplers.names()) - 1) * len(levels[::3])
+    assert checked == len(levels) + (len(samplers.names(with_data=False)) - 1) * len(levels[::3])
 
 
 def test_halton_discrepancy_obeys_niederreiter_bound():

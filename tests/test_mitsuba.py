@@ -265,7 +265,9 @@ def _size_params(name):
 
 
 def _bridge_cases():
-    cases = [(n, _size_params(n)) for n in samplers.names()]
+    # ``points`` needs a file: its bridge run is in tests/test_samplers_plugins.py (the mixed
+    # run) and its numpy = Dr.Jit bits in the contract (TestPoints)
+    cases = [(n, _size_params(n)) for n in samplers.names(with_data=False)]
     if "halton" in samplers.names():
         cases += [("halton", {"randomization": r}) for r in ("none", "rotation", "permute", "owen")]
     return cases
@@ -324,7 +326,7 @@ def test_new_seed_reuses_compiled_kernels(renderer):
     import drjit as dr
 
     sc = load_scene("soft-shadow", resolution=8)
-    for name in samplers.names():
+    for name in samplers.names(with_data=False):
         renderer.render(sc, name, {}, 4, 1)
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         try:

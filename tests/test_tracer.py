@@ -316,7 +316,7 @@ def test_memory_bound_chunks_in_flight(monkeypatch):
     assert peak[0] <= 2
 
 
-@pytest.mark.parametrize("name", samplers.names())
+@pytest.mark.parametrize("name", samplers.names(with_data=False))
 def test_every_shared_sampler_renders(name):
     # Smoke test over the registry: each sampler drives every dimension of the layout.
     # Per-pixel relative error at 64 spp is ~5 % with independent samples (measured
