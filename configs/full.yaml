@@ -9,6 +9,10 @@ scenes:
   - cornell-box
   - soft-shadow
   - checker-plane
+  - veach-mis
+  - dof
+  - env-glossy
+  - glass
 renderers:
   - embree
   - {name: mitsuba, variant: llvm_ad_rgb}

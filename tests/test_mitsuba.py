@@ -518,8 +518,10 @@ def _embree():
 #: relative standard error with 16 batches at 24x24 was measured at 0.06 %
 #: (checker-plane), 0.03 % (soft-shadow) and 0.17-0.24 % (cornell-box, light paths
 #: with heavy tails) at 256 spp; cornell-box gets 512 spp so that the 1 % bound on
-#: the difference of two renderers' means is >= 4 standard errors everywhere.
-AGREEMENT_SPP = {"cornell-box": 512}
+#: the difference of two renderers' means is >= 4 standard errors everywhere.  The
+#: s.e. of the *difference* of the two means, measured at 256 spp: dof 0.04-0.10 %,
+#: env-glossy 0.06-0.19 %, glass 0.19 %, veach-mis 0.34 % (hence 512 spp: 0.24 %).
+AGREEMENT_SPP = {"cornell-box": 512, "veach-mis": 512}
 
 
 @pytest.mark.slow
@@ -533,7 +535,17 @@ def test_converged_images_agree_with_embree(renderer, scene_name):
     spp = AGREEMENT_SPP.get(scene_name, 256)
     a = batches(renderer, sc, "random", spp, 16)
     b = batches(emb, sc, "random", spp, 16, seed0=500)
-    pmin, level = pixel_test(a, b)
+    # Channels that are the same number in every batch of both renderers up to float32
+    # rounding (an emitter or a constant environment seen directly: Mitsuba's RGB
+    # conversion gives 0.0799999 for 0.08) carry no statistical information; a Welch
+    # test on their ulp-level spread would flag a 5e-7 relative difference.  They
+    # must agree to 1e-5 relative and are left out of the per-pixel test.
+    scale = np.maximum(np.abs(a).max(0), np.abs(b).max(0))
+    exact = (np.ptp(a, 0) <= 1e-5 * scale) & (np.ptp(b, 0) <= 1e-5 * scale)
+    np.testing.assert_allclose(a.mean(0)[exact], b.mean(0)[exact], rtol=1e-5, atol=1e-7)
+    a0, b0 = a.copy(), b.copy()
+    a0[:, exact] = b0[:, exact] = 0.0        # zero variance in both: p is NaN, not counted
+    pmin, level = pixel_test(a0, b0)
     assert pmin > level, f"{scene_name}: per-pixel test p={pmin:.3g} <= {level:.3g}"
     ma, mb = a.mean(axis=(1, 2)), b.mean(axis=(1, 2))  # (16, 3) batch image means
     se = np.sqrt(ma.var(0, ddof=1) / 16 + mb.var(0, ddof=1) / 16) / mb.mean(0)

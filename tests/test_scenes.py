@@ -31,15 +31,18 @@ def _copy(d):
     return yaml.safe_load(yaml.safe_dump(d))
 
 
+BUILTINS = ["checker-plane", "cornell-box", "dof", "env-glossy", "glass", "soft-shadow", "veach-mis"]
+
+
 def test_builtin_names():
-    assert builtin_names() == ["checker-plane", "cornell-box", "soft-shadow"]
+    assert builtin_names() == BUILTINS
 
 
-@pytest.mark.parametrize("name", ["checker-plane", "cornell-box", "soft-shadow"])
+@pytest.mark.parametrize("name", BUILTINS)
 def test_builtin_scenes_load(name):
     s = load_scene(name)
     assert s.name == name and s.source == f"builtin:{name}"
-    assert s.emitters, "every built-in scene has an emitter"
+    assert s.emitters or s.environment is not None, "every built-in scene has an emitter"
     for sh in s.shapes:
         assert sh.vertices.dtype == np.float32 and sh.vertices.shape[1] == 3
         assert sh.faces.dtype == np.int32 and sh.faces.shape[1] == 3
@@ -321,3 +324,43 @@ def test_bad_textures(tmp_path, monkeypatch):
     d["shapes"][0]["material"] = {"type": "bitmap", "file": "ok.png"}
     with pytest.raises(SceneError, match="too large"):
         load_scene(_write(tmp_path, d))
+
+
+def test_builtin_features_and_shipped_assets(tmp_path):
+    # the new built-ins use what their comments say, and the shipped assets are exactly
+    # what harness.scenes.assets generates
+    from PIL import Image as PILImage
+
+    from harness.images import read_exr
+    from harness.scenes import assets
+
+    kinds = lambda s: {sh.material.type for sh in s.shapes}
+    veach = load_scene("veach-mis")
+    alphas = sorted(sh.material.alpha for sh in veach.shapes if sh.material.type == "roughconductor")
+    radii = sorted(float(np.ptp(sh.vertices[:, 0])) / 2 for sh in veach.shapes if sh.emitter is not None)
+    assert len(alphas) == 4 and alphas == sorted(set(alphas)) and len(radii) == 4 and radii[0] < radii[-1] / 10
+    dof = load_scene("dof")
+    assert dof.camera.has_lens and "bitmap" in kinds(dof)
+    env = load_scene("env-glossy")
+    assert env.environment.type == "envmap" and {"roughconductor", "diffuse"} <= kinds(env)
+    assert "dielectric" in kinds(load_scene("glass"))
+    got = assets.write_assets(tmp_path)
+    assert np.array_equal(np.asarray(PILImage.open(got[0])), np.asarray(PILImage.open(assets.ASSET_DIR / "wood.png")))
+    assert np.array_equal(read_exr(got[1])[0], read_exr(assets.ASSET_DIR / "sky.exr")[0])
+
+
+def test_tessellated_disk_and_sphere_errors_as_documented():
+    # loader.disk_mesh / sphere_mesh docstrings (and the README table) state these errors
+    from harness.scenes.loader import disk_mesh, sphere_mesh
+
+    def area(v, f):
+        return 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum()
+
+    v, f, _ = disk_mesh()
+    assert 0 < 1 - area(v, f) / np.pi < 0.0005
+    v, f, _ = sphere_mesh()
+    assert 0 < 1 - area(v, f) / (4 * np.pi) < 0.001
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    dev = np.degrees(np.arccos(np.clip(np.einsum("ij,ikj->ik", n, v[f]), -1, 1)))
+    assert dev.max() < 2.7 and (np.einsum("ij,ij->i", n, v[f].mean(1)) > 0).all()   # outward

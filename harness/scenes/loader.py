@@ -232,8 +232,8 @@ def sphere_mesh(bands: int = SPHERE_BANDS):
 
     ``bands`` latitude bands x ``2 bands`` longitude segments, vertices on the sphere
     (flat-shaded: the shading normal is each face's normal, unlike Mitsuba's analytic
-    sphere).  At 48 bands the surface area is 0.18 % below 4 pi, and the faceted
-    normals deviate by up to 3.75 degrees (half a band) from the sphere's.
+    sphere).  At 48 bands the surface area is 0.09 % below 4 pi, and a facet's normal
+    deviates by up to 2.7 degrees from the sphere's normal at its corners.
     uv = ``(phi / 2 pi, theta / pi)`` as Mitsuba's sphere.
     """
     th = np.pi * np.arange(bands + 1) / bands

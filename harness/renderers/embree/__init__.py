@@ -208,7 +208,8 @@ class EmbreeRenderer:
                 **({"sampler_params_effective": effective} if effective != params else {}),
                 **({"progressive_spp": int(spp)} if len(levels) > 1 else {}),
                 "dimension_layout": {"pixel": [layout.PIXEL_X, layout.PIXEL_Y],
-                                     "bounce_base": layout.BOUNCE_BASE,
+                                     **({"lens": [layout.LENS, layout.LENS + 1]} if cam.has_lens else {}),
+                                     "bounce_base": layout.bounce_base(cam.has_lens),
                                      "bounce_stride": layout.BOUNCE_STRIDE},
             }
             images.append(Image(pixels=pixels, metadata=metadata, nan_count=nan_count,
