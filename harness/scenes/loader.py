@@ -47,6 +47,7 @@ from harness import SceneError
 from harness.safeyaml import SCENE_LIMITS, load_bounded
 
 from . import limits
+from .transforms import rotation
 
 from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
                    EnvironmentMap, Integrator, PointLight, RoughConductor, Scene, Shape)
@@ -123,19 +124,7 @@ class _Ctx:
 
 
 # -- transforms --------------------------------------------------------------------
-def _rotation(axis, angle_deg) -> np.ndarray:
-    a = np.asarray(axis, dtype=np.float64)
-    a = a / np.linalg.norm(a)
-    t = np.radians(angle_deg)
-    c, s = np.cos(t), np.sin(t)
-    x, y, z = a
-    # Rodrigues' formula: right-handed rotation by angle t about axis a
-    r = np.array([[c + x * x * (1 - c), x * y * (1 - c) - z * s, x * z * (1 - c) + y * s],
-                  [y * x * (1 - c) + z * s, c + y * y * (1 - c), y * z * (1 - c) - x * s],
-                  [z * x * (1 - c) - y * s, z * y * (1 - c) + x * s, c + z * z * (1 - c)]])
-    m = np.eye(4)
-    m[:3, :3] = r
-    return m
+_rotation = rotation
 
 
 def _parse_transform(ctx: _Ctx, value, key: str) -> np.ndarray:
@@ -600,9 +589,14 @@ def load_scene(name_or_path, resolution=None, max_depth=None, rr_depth=None) -> 
             raise SceneError(f"no such scene file or built-in scene {text!r}",
                              allowed="a .yaml or Mitsuba .xml path or one of " + ", ".join(builtin_names()))
         if path.suffix.lower() == ".xml":
-            from .mitsuba_xml import load_xml
+            from .mitsuba_xml import read_xml
 
-            return load_xml(path, source, resolution=resolution, max_depth=max_depth, rr_depth=rr_depth)
+            data, relocate = read_xml(path, source)
+            try:
+                return parse_scene(data, source, path.parent, resolution=resolution,
+                                   max_depth=max_depth, rr_depth=rr_depth)
+            except SceneError as exc:
+                raise relocate(exc) from None
     # size, nesting, node and alias limits before anything is built (harness.safeyaml)
     data, _ = load_bounded(path, SCENE_LIMITS, SceneError, source=source)
     return parse_scene(data, source, path.parent, resolution=resolution,

@@ -49,6 +49,7 @@ import numpy as np
 from harness import SceneError
 
 from . import limits
+from .transforms import rotation
 
 
 @dataclass
@@ -208,8 +209,6 @@ class _Reader:
 
     def transform(self, node: Node) -> np.ndarray:
         """4x4 matrix of a <transform>: each step left-multiplies (Mitsuba's order)."""
-        from .loader import _rotation
-
         m = np.eye(4)
         for c in node.children:
             if c.tag == "translate":
@@ -228,7 +227,7 @@ class _Reader:
                 axis = self.point(c)
                 if np.linalg.norm(axis) == 0:
                     raise self.error(c, "rotation axis must be non-zero")
-                t = _rotation(axis, float(self.attr(c, "angle")))
+                t = rotation(axis, float(self.attr(c, "angle")))
             elif c.tag == "matrix":
                 v = self.numbers(c)
                 if len(v) not in (9, 16):
@@ -506,19 +505,19 @@ class _Reader:
         return out
 
 
-def load_xml(path, source: str | None = None, *, resolution=None, max_depth=None, rr_depth=None):
-    """Load a Mitsuba 3 XML scene file as a :class:`harness.scenes.spec.Scene`.
+def read_xml(path, source: str | None = None):
+    """The YAML-spec dict of a Mitsuba 3 XML scene file, and a function that relocates errors.
 
-    ``resolution``, ``max_depth`` and ``rr_depth`` override the film size and the
-    integrator's settings (as for YAML scenes).
+    :func:`harness.scenes.loader.load_scene` builds the scene from the dict with
+    ``parse_scene`` (the same checks as YAML scenes) and passes a SceneError it raises
+    through the returned function, which names the XML line of the element the spec
+    key came from.
 
     Raises
     ------
     harness.SceneError
         One line: ``file:line``, the plugin and its id, what is wrong or unsupported.
     """
-    from .loader import parse_scene
-
     path = Path(path)
     source = source or str(path)
     limits.parse_xml(path, file=source)         # refuses DTDs / entities / external references
@@ -529,11 +528,8 @@ def load_xml(path, source: str | None = None, *, resolution=None, max_depth=None
     camera_line = data.pop("_camera_line")
     if not data["emitters"]:
         data.pop("emitters")
-    try:
-        return parse_scene(data, source, path.parent, resolution=resolution, max_depth=max_depth,
-                           rr_depth=rr_depth)
-    except SceneError as exc:
-        # name the XML line of the element the spec key came from
+
+    def relocate(exc: SceneError) -> SceneError:
         key = exc.key or ""
         m = re.match(r"(shapes|emitters)\[(\d+)\]", key)
         line = None
@@ -543,5 +539,7 @@ def load_xml(path, source: str | None = None, *, resolution=None, max_depth=None
         elif key.startswith("camera"):
             line = camera_line
         if line is None or (exc.file and exc.file != source):
-            raise
-        raise SceneError(exc.message, file=f"{source}:{line}", key=key, allowed=exc.allowed) from None
+            return exc
+        return SceneError(exc.message, file=f"{source}:{line}", key=key, allowed=exc.allowed)
+
+    return data, relocate
