@@ -27,8 +27,9 @@ f32 = np.float32
 ETA, KAPPA = (0.2, 0.9, 1.1), (3.9, 2.4, 2.2)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def mi():
+    # per test: a test rendering with the LLVM renderer switches Mitsuba's global variant
     mi = pytest.importorskip("mitsuba")
     from harness.renderers.mitsuba import load_mitsuba
 
