@@ -87,6 +87,9 @@ SUITE = Suite(
             "spp": Param(64, "samples per pixel (a power of 4 so ldsampler keeps it)"),
             "repeats": Param(5, "timed renders per sampler (median)"),
             "threads": Param(0, "Mitsuba threads (0: all)"), "variant": Param("llvm_ad_rgb", "Mitsuba variant")},
-    targets=(Target("random_over_mitsuba_independent", "<=", 1.25, "bridged random / native independent"),
-             Target("halton_owen_over_mitsuba_ldsampler", "<=", 1.25, "bridged halton (owen) / native ldsampler")),
+    # issue 13's targets (128^2, 64 spp, warm kernels); at 2^20 lanes the bridge
+    # specialises halton's dimensions (harness.renderers.mitsuba.SPECIALISE_MIN_LANES)
+    targets=(Target("random_over_mitsuba_independent", "<=", 1.05, "bridged random / native independent"),
+             Target("halton_owen_over_mitsuba_ldsampler", "<=", 1.15, "bridged halton (owen) / native ldsampler"),
+             Target("stratified_over_mitsuba_stratified", "<=", 1.15, "bridged stratified / native stratified")),
 )
