@@ -67,9 +67,13 @@ def _seconds(out: Path, cache: Path) -> dict:
         n += 1
     ref = sum(json.loads(s.read_text())["render_seconds"]
               for s in (cache / "references").rglob("batch-*.exr.json"))
-    metrics = sum(json.loads(p.read_text()).get("timing", {}).get("metrics", 0.0)
-                  for p in (out / "rows").glob("*.json"))
-    return {"render": rend, "reference": ref, "n": n, "metrics": metrics}
+    timings = [json.loads(p.read_text()).get("timing", {}) for p in (out / "rows").glob("*.json")]
+    metrics = sum(t.get("metrics", 0.0) for t in timings)
+    # a job's process CPU seconds (harness.run.jobs records them); a Mitsuba job split in
+    # a render and a metrics phase (LocalExecutor) records the metrics phase's only, so
+    # its render seconds (one Dr.Jit thread: CPU ~ wall) stand in when larger
+    cpu = sum(max(t.get("cpu", 0.0), t.get("render", 0.0) + t.get("metrics", 0.0)) for t in timings)
+    return {"render": rend, "reference": ref, "n": n, "metrics": metrics, "job_cpu": cpu + ref}
 
 
 _SPIN = """
@@ -167,6 +171,10 @@ def measure(params: dict, log) -> dict:
         "speedup_over_workload_ceiling": med(lambda r: one(r)["wall"] / r[(2, 1)]["wall"] * inflation(r) / 2),
         f"speedup_1_worker_{cores}_threads": med(lambda r: one(r)["wall"] / r[(1, cores)]["wall"]),
         "cached_rerun_over_first_run": med(lambda r: r["cached"] / r[(2, 1)]["wall"]),
+        # issue 13's restated overhead: 2 workers' wall (report stage excluded) over the
+        # jobs' CPU seconds (renders, metrics, reference batches) per worker
+        "wall_over_job_cpu_per_worker": med(lambda r: (r[(2, 1)]["wall"] - r[(2, 1)]["phases"].get("report", 0.0))
+                                            / (r[(2, 1)]["job_cpu"] / 2)),
         "seconds_render_renders": med(lambda r: one(r)["render"]),
         "seconds_render_reference_batches": med(lambda r: one(r)["reference"]),
         "seconds_metrics": med(lambda r: one(r)["metrics"]),
@@ -186,5 +194,7 @@ SUITE = Suite(
             "report": Param(True, "build the HTML report in every run")},
     targets=(Target("wall_over_render", "<=", 1.15, "run wall / sum of render times, 1 worker x 1 thread"),
              Target("speedup_2_workers", ">=", 1.7, "2 workers / 1 worker wall, 1 thread each"),
-             Target("cached_rerun_over_first_run", "<=", 0.05, "fully cached rerun / first run, 2 workers")),
+             Target("cached_rerun_over_first_run", "<=", 0.05, "fully cached rerun / first run, 2 workers"),
+             Target("wall_over_job_cpu_per_worker", "<=", 1.15,
+                    "2 workers: run wall without the report / (sum of job CPU seconds / 2)")),
 )

@@ -245,14 +245,14 @@ def execute(job: Job) -> dict:
     The function is pure with respect to its outputs: the files it writes depend only
     on ``job``, whichever process or machine runs it.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if isinstance(job, ReferenceBatchJob):
         img = _render(job)
         store.write_exr_with_sidecar(job.out, img.pixels, dict(img.metadata),
                                      {"render_seconds": img.render_seconds, "nan_count": img.nan_count})
         return {"id": job.id, "render_seconds": img.render_seconds, "seconds": time.perf_counter() - t0}
     if isinstance(job, NestedRenderJob):
-        return _execute_nested(job, t0)
+        return _execute_nested(job, t0, c0)
     if not isinstance(job, RenderJob):
         raise TypeError(f"not a job: {type(job).__name__}")
 
@@ -279,10 +279,10 @@ def execute(job: Job) -> dict:
 
         pixels, meta = read_exr(job.out)
         sha, render_seconds, nan_count = side["sha256"], side["render_seconds"], side["nan_count"]
-    return _measure(job, pixels, meta, sha, render_seconds, nan_count, rendered, t0)
+    return _measure(job, pixels, meta, sha, render_seconds, nan_count, rendered, t0, c0)
 
 
-def _execute_nested(job: NestedRenderJob, t0: float) -> dict:
+def _execute_nested(job: NestedRenderJob, t0: float, c0: float) -> dict:
     """Render the levels of ``job`` at once (or measure them, if every image verifies)."""
     sides = [store.verify(lv.out) for lv in job.levels]
     if all(sd is not None and sd.get("job_key") == lv.job_hash for sd, lv in zip(sides, job.levels)):
@@ -296,20 +296,26 @@ def _execute_nested(job: NestedRenderJob, t0: float) -> dict:
                                         [lv.spp for lv in job.levels], first.seed)
         results = []
         for lv, img in zip(job.levels, images):
-            t_l = time.perf_counter()
+            # the first level's row carries the render's CPU time, each row its metrics'
+            t_l, c_l = time.perf_counter(), (c0 if not results else time.process_time())
             sha = store.write_exr_with_sidecar(
                 lv.out, img.pixels, dict(img.metadata),
                 {"render_seconds": img.render_seconds, "nan_count": img.nan_count, "job_key": lv.job_hash})
             results.append(_measure(lv, img.pixels, dict(img.metadata), sha, img.render_seconds,
-                                    img.nan_count, True, t_l))
+                                    img.nan_count, True, t_l, c_l))
     return {"id": job.id, "render_seconds": sum(r["render_seconds"] for r in results),
             "metrics_seconds": sum(r.get("metrics_seconds", 0.0) for r in results),
             "rendered": any(r.get("rendered") for r in results), "levels": len(job.levels),
             "seconds": time.perf_counter() - t0}
 
 
-def _measure(job: RenderJob, pixels, meta, sha, render_seconds, nan_count, rendered, t0) -> dict:
-    """Compute and write the metrics row of a stored image; the job's summary."""
+def _measure(job: RenderJob, pixels, meta, sha, render_seconds, nan_count, rendered, t0, c0) -> dict:
+    """Compute and write the metrics row of a stored image; the job's summary.
+
+    The row's ``timing`` holds the render and metrics seconds, the job's wall seconds
+    since ``t0`` and its process CPU seconds since ``c0`` (every thread of the worker:
+    what the harness-overhead benchmark divides the run's wall time by).
+    """
     from harness.images import Image
     from harness.metrics import compute_row
 
@@ -326,6 +332,7 @@ def _measure(job: RenderJob, pixels, meta, sha, render_seconds, nan_count, rende
         "job_id": job.id, "job_key": job.job_hash, "exr": job.row["exr"], "exr_sha256": sha,
         "reference_sha256": job.reference.mean_sha256, "attempt": uuid.uuid4().hex, "row": row,
         "timing": {"render": float(render_seconds) if rendered else 0.0, "metrics": metrics_seconds,
+                   "cpu": time.process_time() - c0,
                    "job": time.perf_counter() - t0}}, fsync=False)  # verified on resume (plan.job_done)
     return {"id": job.id, "render_seconds": float(render_seconds) if rendered else 0.0,
             "metrics_seconds": metrics_seconds, "rendered": rendered, "seconds": time.perf_counter() - t0}
