@@ -19,6 +19,8 @@ COMMANDS = {
     "render": ("harness.commands.render", "render one image with one renderer and sampler"),
     "report": ("harness.commands.report", "(re)build results.csv, convergence.csv and index.html of a run folder"),
     "check": ("harness.commands.check", "compare a run's convergence rates with a baseline (exit 1 on regression)"),
+    "compare": ("harness.commands.compare",
+                "compare two run folders: check table (B against A) and both runs' curves overlaid (HTML)"),
     "baseline": ("harness.commands.baseline", "write a baseline JSON of convergence rates from a run folder"),
     "points": ("harness.commands.points", "print or plot a sampler's points and their discrepancy"),
     "schema": ("harness.commands.schema", "print the experiment config JSON Schema"),

@@ -243,3 +243,28 @@ def test_artifact_view_reproduces_the_runs_flags(run_dir):
         flags.append(any(v["flag"] for v in view["stats"].values()))
         assert flags[-1] == bool(row["artifact_flag"]), row["sampler"]
     assert any(flags) and not all(flags)  # fixed is flagged, independent sampling is not
+
+
+def test_compare_two_runs(run_dir, tmp_path):
+    # B = A with stratified's mse slopes made 0.5 worse (intervals moved along): the check
+    # table marks those curves '+', and the page overlays both runs' curves per scene/renderer
+    import shutil
+
+    b = tmp_path / "b"
+    shutil.copytree(run_dir, b)
+    conv = pd.read_csv(b / "convergence.csv")
+    worse = (conv["sampler"] == "stratified") & (conv["metric"] == "mse")
+    for col in ("slope", "slope_lo", "slope_hi"):
+        conv.loc[worse, col] += 0.5
+    conv.to_csv(b / "convergence.csv", index=False)
+    (b / "compare-old").mkdir()
+    stale = b / "compare-old" / "compare-9.svg"
+    stale.write_text("<svg/>")
+    assert cli.main(["compare", str(run_dir), str(b), "--out", str(b / "compare-old")]) == 0
+    html = (b / "compare-old" / "index.html").read_text()
+    assert not stale.exists()
+    lines = [ln for ln in html.splitlines() if ln.startswith("+ ")]
+    assert len(lines) == 2 and all("stratified/mse" in ln for ln in lines)  # one per renderer
+    svgs = sorted(p.name for p in (b / "compare-old").glob("*.svg"))
+    assert svgs == ["compare-0.svg", "compare-1.svg"]  # one scene x two renderers
+    assert cli.main(["compare", str(run_dir), str(tmp_path / "nope")]) == 2

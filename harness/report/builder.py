@@ -358,7 +358,8 @@ class ReportBuilder:
         if not len(table):
             return "".join(parts) + "<p>No renders with an error metric: nothing to compare.</p>"
         metric = str(table["metric"].iloc[0])
-        lines = [f"<li>{_e(hl.conclusion(sc, g))}</li>" for sc, g in table.groupby("scene", sort=False)]
+        lines = [f"<li>{_e(hl.conclusion(sc, table[table['scene'] == sc]))}</li>" for sc in self.scenes
+                 if (table["scene"] == sc).any()]
         view = {(sc, r, lab): self.view[(sc, r, lab, n)] for (sc, r, lab, n) in
                 zip(table["scene"], table["renderer"], table["sampler"], table["spp"])
                 if (sc, r, lab, n) in self.view}
@@ -631,7 +632,6 @@ class ReportBuilder:
                             em = imgs.error_map(self.out / f"{stem}-err.png", errs[(lab, n)], scales[n])
                             cell += (f'<img class="thumb"{ts}{va} src="{self.rel(em)}" '
                                      f'alt="{_e(lab)} N={n} error">')
-                        cell += f'<br><a class="small" href="{self.rel(p)}">EXR</a>'
                         cells.append(f'<td>{cell}</td>')
                     rows.append(f'<tr><th class="rowhead">{_e(lab)}</th>{"".join(cells)}</tr>')
                 refcell = ""
@@ -659,10 +659,11 @@ class ReportBuilder:
                 parts.append(
                     f'<h3>{_e(scene)} · {_e(renderer)}</h3>{refcell}'
                     f'<p class="caption">Each cell: the render (seed {self.seed0}), the zoomed crop, and the '
-                    f'signed luminance error against the reference; click any of them for the full-resolution '
-                    f'viewer (flip samplers and the reference, split, zoom, exposure, error map) '
+                    f'signed luminance error against the reference '
                     f'<img src="{self.rel(bar)}" alt="colour scale" class="cbar"> (blue: too dark, red: too '
-                    f'bright, saturating at the column\'s scale = 99th percentile of |error|).</p>'
+                    f'bright, saturating at the column\'s scale = 99th percentile of |error|). Click any image '
+                    f'for the full-resolution viewer: flip samplers and the reference, split, zoom, exposure, '
+                    f'error map, links to the PNG and EXR.</p>'
                     f'<div class="scroll"><table class="grid"><thead><tr><th></th>{head}</tr></thead>'
                     f'<tbody>{"".join(rows)}</tbody></table></div>')
         return "\n".join(parts) or "<p>No renders found on disk.</p>"

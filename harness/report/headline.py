@@ -408,8 +408,8 @@ def heatmap_html(table, scenes, renderers, labels, view=None) -> str:
                    f'<thead><tr><th></th>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>')
     stops = "".join(f'<span class="sw" style="background:{cell_colour(2.0 ** k)[0]}"></span>'
                     for k in range(-4, 5, 2))
-    legend = (f'<div class="hm-legend"><span>colour: MSE ratio to {BASELINE}, 1/16</span>{stops}<span>16</span>'
-              f'<span>· <b>big</b>: equal-error speed-up (× fewer samples than {BASELINE} for its error) · '
+    legend = (f'<div class="hm-legend">colour: MSE ratio to {BASELINE}, 1/16 {stops} 16 · '
+              f'<b>big</b>: equal-error speed-up (× fewer samples than {BASELINE} for its error) · '
               f'small: equal-time speed-up (t) · <i>italic</i>: not significantly different from {BASELINE} · '
-              f'⚑ structured error · click a cell for its image</span></div>')
+              f'⚑ structured error · click a cell for its image</div>')
     return f'<div class="hm-row">{"".join(out)}</div>{legend}'
