@@ -136,3 +136,13 @@ def test_report_on_rows_only_builds(run_dir, tmp_path):
     assert "section-failed" not in html and "This run folder is incomplete" in html
     assert (part / "headline.csv").exists()
     assert len(load_run(part).results) == len(pd.read_csv(part / "headline.csv")) * 9
+
+
+def test_conclusion_without_a_baseline_or_a_ratio():
+    # a run without random (or without any ratio) still gets a sentence, not "scene: ."
+    cols = dict(renderer="r", spp=16, equal_error_speedup=np.nan, equal_time_speedup=np.nan,
+                vs_random="n/a", artifact_flag=False)
+    no_random = pd.DataFrame([dict(sampler="sobol", **cols), dict(sampler="halton", **cols)])
+    assert hl.conclusion("s", no_random) == "s: no random renders, so no sampler is compared with it."
+    no_ratio = pd.DataFrame([dict(sampler="random", **cols), dict(sampler="sobol", **cols)])
+    assert hl.conclusion("s", no_ratio) == "s: no sampler has a measured ratio to random at 16 spp."

@@ -295,6 +295,8 @@ def conclusion(scene: str, rows) -> str:
     others = rows[rows["sampler"] != BASELINE]
     if not len(others):
         return f"{scene}: only {BASELINE} was run; nothing to compare."
+    if not (rows["sampler"] == BASELINE).any():
+        return f"{scene}: no {BASELINE} renders, so no sampler is compared with it."
     spp = int(rows["spp"].max())
     renderers = list(dict.fromkeys(rows["renderer"]))
     gm = others.groupby("sampler", sort=False)["equal_time_speedup"].apply(
@@ -323,6 +325,8 @@ def conclusion(scene: str, rows) -> str:
     flagged = [s for s, g in others.groupby("sampler", sort=False) if g["artifact_flag"].astype(bool).any()]
     if flagged:
         parts.append(f"{', '.join(flagged)} {'leaves' if len(flagged) == 1 else 'leave'} structured error")
+    if not parts:
+        return f"{scene}: no sampler has a measured ratio to {BASELINE} at {spp} spp."
     return f"{scene}: " + "; ".join(parts) + "."
 
 
