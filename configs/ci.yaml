@@ -20,7 +20,7 @@ samplers:
   - {name: sobol, renderers: [analytic]}
   - {name: halton_fixed, renderers: [analytic]}
 spp: {min: 4, max: 64, factor: 2}
-seeds: 3
+seeds: 8
 reference:
   spp: 2048
   batches: 8

@@ -36,7 +36,7 @@ samplers:
   - {name: "mitsuba:multijitter", renderers: [mitsuba], spp: [1, 2, 4, 8, 16, 64, 256, 1024]}
   - {name: "mitsuba:ldsampler", renderers: [mitsuba], spp: [4, 16, 64, 256, 1024]}
 spp: {min: 1, max: 1024, factor: 2}
-seeds: 4
+seeds: 16
 reference:
   spp: 16384
   batches: 16

@@ -18,7 +18,7 @@ samplers:
   - {name: halton, params: {randomization: owen}}
   - sobol
 spp: {min: 1, max: 64, factor: 2}
-seeds: 3
+seeds: 8
 reference:
   spp: 2048
   batches: 8

@@ -17,7 +17,7 @@ samplers:
   - {name: halton_fixed, label: halton-unrandomized}
   - sobol
 spp: [10]
-seeds: 4
+seeds: 16
 reference:
   spp: 4096
   batches: 8

@@ -15,18 +15,19 @@ from harness import store
 from harness.store import RunFolder, RunFolderError
 
 
-def _fit_part(df, metrics):
+def _fit_part(df, metrics, fit_range=(None, None)):
     from harness.convergence import fit_curves
 
-    return fit_curves(df, metrics=metrics) if metrics else fit_curves(df)
+    return (fit_curves(df, metrics=metrics, fit_range=fit_range) if metrics
+            else fit_curves(df, fit_range=fit_range))
 
 
-def fit(results, metrics: list | None = None, submit=None):
+def fit(results, metrics: list | None = None, submit=None, fit_range=(None, None)):
     """``convergence.csv``'s table of a results table.
 
     ``submit`` (``Executor.submit_call``'s signature, optional) fits the curves of each
-    (scene, renderer) as one task: curves never span them, each curve's bootstrap has
-    its own seed and the tasks are concatenated in the fitter's sort order, so the
+    (scene, renderer) as one task: curves never span them, the fits are deterministic
+    and the tasks are concatenated in the fitter's sort order, so the
     table is the same as one :func:`~harness.convergence.fit_curves` call.
     """
     import pandas as pd
@@ -35,9 +36,9 @@ def fit(results, metrics: list | None = None, submit=None):
     parts = sorted(results.groupby(keys, sort=False).groups.items(), key=lambda kv: tuple(map(str, kv[0]))) \
         if submit is not None and set(keys) <= set(results.columns) else []
     if len(parts) > 1:
-        futs = [submit(_fit_part, results.loc[idx], metrics) for _, idx in parts]
+        futs = [submit(_fit_part, results.loc[idx], metrics, fit_range) for _, idx in parts]
         return pd.concat([f.result() for f in futs], ignore_index=True)
-    return _fit_part(results, metrics)
+    return _fit_part(results, metrics, fit_range)
 
 
 def assemble(run_dir, submit=None, rows: list | None = None) -> dict:
@@ -52,7 +53,9 @@ def assemble(run_dir, submit=None, rows: list | None = None) -> dict:
     """
     folder = RunFolder(run_dir=Path(run_dir))
     df = store.write_results(folder.run_dir, rows)
-    conv = fit(df, folder.config_metrics(), submit=submit)
+    from harness.convergence import config_fit_range
+
+    conv = fit(df, folder.config_metrics(), submit=submit, fit_range=config_fit_range(folder.run_dir))
     return {"results": folder.results_csv, "rows": len(df),
             "convergence": store.write_csv_atomic(folder.convergence_csv, conv)}
 
@@ -69,7 +72,10 @@ def assemble_if_changed(run_dir, submit=None) -> bool:
     for name, data in files:
         h.update(name.encode())
         h.update(hashlib.sha256(data).digest())
-    inputs = {"rows": h.hexdigest(), "metrics": json.dumps(folder.config_metrics())}
+    from harness.convergence import config_fit_range
+
+    inputs = {"rows": h.hexdigest(), "metrics": json.dumps(folder.config_metrics()),
+              "fit": json.dumps(config_fit_range(folder.run_dir))}
     outputs = (folder.results_csv, folder.convergence_csv)
     stamp = folder.run_dir / ".assembled.json"
     if store.up_to_date(stamp, inputs, outputs):

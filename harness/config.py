@@ -236,6 +236,26 @@ class ExecutorSpec(_Strict):
         return self
 
 
+class FitSpec(_Strict):
+    """The convergence fit's range of spp levels, fixed before the data are seen.
+
+    Levels outside ``[spp_min, spp_max]`` are rendered and shown but not fitted
+    (harness.convergence).  Writing a ``fit:`` block asks for fits with intervals:
+    the range must then hold at least 3 levels of every sampler and the run at least
+    the minimum number of seeds (8).
+    """
+
+    spp_min: int = Field(4, ge=1, description="lowest spp level fitted (default 4: below it the "
+                                                 "rare large errors of a render are mostly not drawn yet)")
+    spp_max: int | None = Field(None, ge=1, description="highest spp level fitted (default: all)")
+
+    @model_validator(mode="after")
+    def _order(self):
+        if self.spp_max is not None and self.spp_max < self.spp_min:
+            raise ValueError(f"spp_max ({self.spp_max}) is below spp_min ({self.spp_min})")
+        return self
+
+
 class ExperimentConfig(_Strict):
     """A samplerbench experiment (``samplerbench run CONFIG``)."""
 
@@ -255,6 +275,7 @@ class ExperimentConfig(_Strict):
     reference: ReferenceSpec = Field(default_factory=ReferenceSpec)
     metrics: list[str] | None = Field(
         None, description="convergence-curve metrics to fit (harness.convergence.METRICS; default: its defaults)")
+    fit: FitSpec = Field(default_factory=FitSpec, description="spp range of the convergence fits")
     executor: ExecutorSpec = Field(default_factory=ExecutorSpec)
     report: bool = Field(True, description="build the HTML report at the end")
     progressive: bool = Field(
@@ -704,6 +725,19 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
     if clash:
         raise err(f"seed {min(clash)} is also a reference batch seed: references must be independent of renders",
                   ("seeds",), f"seeds outside [{cfg.reference.seed}, {cfg.reference.seed + cfg.reference.batches})")
+
+    if "fit" in cfg.model_fields_set:
+        from harness.convergence import MIN_LEVELS, MIN_SEEDS, fit_range_levels
+
+        for i, s in enumerate(cfg.samplers):
+            levels = fit_range_levels(cfg.sampler_spp(s), cfg.fit.spp_min, cfg.fit.spp_max)
+            if len(levels) < MIN_LEVELS:
+                raise err(f"the fit range holds {len(levels)} spp level(s) of sampler {s.key!r} "
+                          f"({', '.join(map(str, cfg.sampler_spp(s)))})", ("fit",),
+                          f"a range with >= {MIN_LEVELS} of the sampler's levels")
+        if len(cfg.seed_list()) < MIN_SEEDS:
+            raise err(f"{len(cfg.seed_list())} seeds are too few for the fits' intervals", ("seeds",),
+                      f">= {MIN_SEEDS} seeds (or leave out 'fit:' for point slopes only)")
 
     if cfg.metrics is not None and check_names:
         allowed = _metric_names()

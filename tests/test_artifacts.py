@@ -150,55 +150,86 @@ def _hetero(rng, H=32):
     return rng.binomial(4, p) / 4.0 - p
 
 
-def test_signflip_null_is_calibrated_under_heteroscedastic_noise():
+def _hetero_sigma(H=32):
+    yy, xx = np.mgrid[0:H, 0:H] / H
+    p = np.clip((xx - 0.25 - 0.3 * yy) / 0.2, 0, 1)
+    return np.sqrt(p * (1 - p) / 4)
+
+
+def test_studentized_shuffle_null_is_calibrated_under_heteroscedastic_skewed_noise():
     # Monte Carlo p-values of an exact test are uniform under H0; KS on 200 p-values
     # (resolution 1/200, which moves the KS distance by <= 0.005 << the 0.12 critical
-    # value) must not reject at 0.1 %.
+    # value) must not reject at 0.1 %.  The field is studentized by its per-pixel s.d.;
+    # the umbra and lit pixels (zero variance) keep their place under the shuffle.
     rng = np.random.default_rng(11)
     ps = {k: [] for k in A.STATISTICS}
+    sig = _hetero_sigma()
     for t in range(200):
-        s = A.artifact_stats(_hetero(rng), seed=t, n_null=199, keep_null=False, sequential=False)
+        s = A.artifact_stats(_hetero(rng), seed=t, n_null=199, keep_null=False, sequential=False, sigma=sig)
         for k in A.STATISTICS:
             ps[k].append(s[f"{k}_p"])
     for k, v in ps.items():
         assert stats.kstest(v, "uniform").pvalue > 1e-3, k
 
 
-def test_shuffle_null_is_too_narrow_under_heteroscedastic_noise():
-    # Why the default null is the sign flip: shuffling treats pixels as exchangeable,
-    # and under the variance map above it shrinks the null of Moran's I by
-    # E[s^4]/E[s^2]^2 ~ 1/(band share) ~ 5, so far more than 1 % of independent fields
-    # reach p <= 0.01 (measured 21 %; asserted > 10 %), while the sign flip stays < 3 %,
-    # within the binomial spread of 1 % in 200 trials (s.d. 0.7 %).
+def test_raw_shuffle_is_too_narrow_and_signflip_wrong_under_skew():
+    # Why the field is studentized: shuffling the raw error treats pixels as
+    # exchangeable, and under the variance map above it shrinks the null of Moran's I
+    # by E[s^4]/E[s^2]^2 ~ 1/(band share) ~ 5, so far more than 1 % of independent
+    # fields reach p <= 0.01 (measured 21 %; asserted > 10 %).  Studentized, < 3 %
+    # (binomial spread of 1 % in 200 trials: s.d. 0.7 %).
     rng = np.random.default_rng(12)
-    shuf, flip = [], []
+    raw, stu = [], []
+    sig = _hetero_sigma()
     for t in range(200):
         e = _hetero(rng)
-        shuf.append(A.artifact_stats(e, seed=t, n_null=199, null="shuffle", keep_null=False,
-                                     sequential=False)["moran_i_p"])
-        flip.append(A.artifact_stats(e, seed=t, n_null=199, keep_null=False, sequential=False)["moran_i_p"])
-    assert np.mean(np.array(shuf) <= 0.01) > 0.10
-    assert np.mean(np.array(flip) <= 0.01) < 0.03
+        raw.append(A.artifact_stats(e, seed=t, n_null=199, keep_null=False, sequential=False)["moran_i_p"])
+        stu.append(A.artifact_stats(e, seed=t, n_null=199, keep_null=False, sequential=False,
+                                    sigma=sig)["moran_i_p"])
+    assert np.mean(np.array(raw) <= 0.01) > 0.10
+    assert np.mean(np.array(stu) <= 0.01) < 0.03
+
+
+def _bernoulli(rng, H=32):
+    return (rng.random((H, H)) < 0.03) - 0.03
+
+
+def test_signflip_null_over_flags_skewed_independent_fields():
+    # independent Bernoulli(0.03) errors: two rare positive values side by side raise
+    # the lag-1 statistics, and a sign flip makes half of such pairs negative, so its
+    # null is too narrow (measured ~5 % flagged instead of <= 0.5 %); the shuffle keeps
+    # every value and is exact for an iid field.  300 fields: > 2 % vs <= 1.5 %.
+    rng = np.random.default_rng(21)
+    fields = [_bernoulli(rng) for _ in range(300)]
+    flip = np.mean([A.artifact_stats(e, seed=t, null="signflip", keep_null=False)["artifact_flag"]
+                    for t, e in enumerate(fields)])
+    shuf = np.mean([A.artifact_stats(e, seed=t, keep_null=False)["artifact_flag"] for t, e in enumerate(fields)])
+    assert flip > 0.02 and shuf <= 0.015, (flip, shuf)
 
 
 def test_family_rate_is_bounded_and_reported():
     s = A.artifact_stats(np.random.default_rng(0).normal(size=(16, 16)), seed=0)
-    assert s["n_null"] == 999 and s["null"] == "signflip"
-    # five statistics, each an exact level-1/1000 Monte Carlo test: Bonferroni 0.5 %
+    assert s["n_null"] == 999 and s["null"] == "shuffle" and not s["studentized"]
+    # Holm over five Monte Carlo p-values: a flag needs one statistic beyond all 999
+    # resamples (p = 0.001, Holm-adjusted 0.005 = the image level)
     assert s["family_alpha"] == pytest.approx(0.005)
+    assert s["artifact_p"] == pytest.approx(min(s[f"{k}_p_holm"] for k in A.STATISTICS))
     assert set(s["null_samples"]) == set(A.STATISTICS)
     assert all(v.shape == (999,) for v in s["null_samples"].values())
 
 
 @pytest.mark.slow
 def test_independent_fields_false_positive_rate_below_one_percent():
-    # 1000 heteroscedastic independent fields at the default 999 resamples: the family
-    # rate is <= 0.5 % by Bonferroni, so ~5 flags are expected at most; more than 10
-    # (1 %) has probability ~1.4 % at 0.5 % and would signal miscalibration (fixed
-    # seeds: the outcome is deterministic).
+    # 1000 heteroscedastic independent fields (studentized) and 1000 Bernoulli(0.03)
+    # fields at the default 999 resamples: the family rate is <= 0.5 % by Holm, so ~5
+    # flags are expected at most; more than 10 (1 %) has probability ~1.4 % at 0.5 %
+    # and would signal miscalibration (fixed seeds: the outcome is deterministic).
     rng = np.random.default_rng(99)
-    flags = sum(A.artifact_stats(_hetero(rng), seed=t, keep_null=False)["artifact_flag"]
+    sig = _hetero_sigma()
+    flags = sum(A.artifact_stats(_hetero(rng), seed=t, keep_null=False, sigma=sig)["artifact_flag"]
                 for t in range(1000))
+    assert flags <= 10
+    flags = sum(A.artifact_stats(_bernoulli(rng), seed=t, keep_null=False)["artifact_flag"] for t in range(1000))
     assert flags <= 10
 
 

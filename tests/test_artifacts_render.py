@@ -65,19 +65,21 @@ def test_blue_noise_error_of_zsobol_is_not_an_artifact(tracer, reference):
 
 def test_convergence_verdicts_on_soft_shadow(tracer, reference):
     # independent sampling: corrected MSE slope -1 within its interval ("as expected"),
-    # curve not flagged; the shared sequences' curves carry the artifact flag
+    # curve not flagged; the shared sequences' curves carry the artifact flag; 8 seeds,
+    # the fewest with an interval
     r, scene = tracer
     rows = []
     for sampler in ("random", "fixed", "halton_fixed"):
         for spp in (2, 4, 8, 16):
-            for seed in range(3):
+            for seed in range(8):
                 row = compute_row(r.render(scene, sampler, {}, spp, seed), reference, seed=seed)
                 rows.append(dict(scene="soft-shadow", renderer="embree", sampler=sampler,
                                  sampler_params="", spp=spp, seed=seed, **row))
     from harness.convergence import fit_curves
-    out = fit_curves(pd.DataFrame(rows), metrics=("mse_corrected",)).set_index("sampler")
+    out = fit_curves(pd.DataFrame(rows), metrics=("mse_corrected",), fit_range=(2, None)).set_index("sampler")
     assert out.loc["random", "verdict"] == "as expected"
     assert out.loc["random", "slope_lo"] <= -1.0 <= out.loc["random", "slope_hi"]
     assert not out.loc["random", "artifact_flag"]
     assert out.loc["fixed", "artifact_flag"] and out.loc["halton_fixed", "artifact_flag"]
-    assert np.isfinite(out.loc["halton_fixed", "slope"])
+    assert np.isfinite(out.loc["halton_fixed", "slope"]) and np.isnan(out.loc["halton_fixed", "slope_lo"])
+    assert out.loc["fixed", "vs_random"] == "no better"          # same MC rate and variance per pixel

@@ -1,85 +1,126 @@
-"""The convergence-rate regression check (harness.check, `samplerbench baseline|check`)."""
+"""The regression check (harness.check, `samplerbench baseline|check`)."""
 from __future__ import annotations
 
 import json
 
-import pandas as pd
+import numpy as np
 import pytest
 
-from harness import cli
-from harness.check import (DEFAULT_TOLERANCE, MARK_BETTER, MARK_FLAG, MARK_INCOMPARABLE, MARK_MISSING,
-                           MARK_NEW, MARK_SAME, MARK_WORSE, BaselineError, compare, format_table, load_baseline)
+from harness import UserError, cli
+from harness.check import (CHECK_ALPHA, MARK_BETTER, MARK_FLAG, MARK_INCOMPARABLE, MARK_MISSING, MARK_NEW,
+                           MARK_SAME, MARK_WORSE, SCHEMA_VERSION, BaselineError, compare, format_table,
+                           load_baseline)
 
 VERSIONS = {"samplerbench": "0.1.0", "renderers": {"embree": "4.4", "mitsuba": "3.9.1"}}
 
 
-def curve(slope, lo=None, hi=None, flag=False, sampler="stratified", renderer="embree", metric="mse"):
-    return {"scene": "cornell-box", "renderer": renderer, "sampler": sampler, "metric": metric,
-            "slope": slope, "slope_lo": slope - 0.05 if lo is None else lo,
-            "slope_hi": slope + 0.05 if hi is None else hi, "artifact_flag": flag}
+def curve(slope=-1.0, half=0.1, sampler="stratified", renderer="embree", metric="mse", share=0.0,
+          ratio=None, n_seeds=8, deterministic=False):
+    c = {"scene": "cornell-box", "renderer": renderer, "sampler": sampler, "metric": metric,
+         "slope": slope, "slope_lo": slope - half, "slope_hi": slope + half, "n_seeds": n_seeds,
+         "artifact_share": share, "deterministic": deterministic}
+    if ratio is not None:
+        c.update(mse_ratio_vs_random=ratio, ratio_lo=ratio / 1.3, ratio_hi=ratio * 1.3,
+                 slope_diff_vs_random=-0.3, diff_lo=-0.45, diff_hi=-0.15)
+    return c
 
 
-def baseline(*curves, versions=VERSIONS):
-    return {"version": 1, "kind": "samplerbench-baseline", "versions": versions, "curves": list(curves)}
+def level(values, sampler="stratified", spp=16, renderer="embree"):
+    return {"scene": "cornell-box", "renderer": renderer, "sampler": sampler, "spp": spp,
+            "seeds": list(range(len(values))), "log_mse": list(map(float, values))}
 
 
-def marks(comps):
-    return {c.key[2]: c.mark for c in comps}
+def baseline(curves, levels, versions=VERSIONS, version=SCHEMA_VERSION):
+    return {"version": version, "kind": "samplerbench-baseline", "versions": versions, "curves": curves,
+            "levels": levels}
+
+
+def by_test(comps):
+    return {(c.key[2], c.test): c.mark for c in comps}
 
 
 def test_unchanged_run_passes():
-    # identical curves: nothing can differ, every mark is "unchanged"
-    b = baseline(curve(-1.5), curve(-1.0, sampler="random"))
-    comps = compare(b, [curve(-1.5), curve(-1.0, sampler="random")], VERSIONS)
-    assert [c.mark for c in comps] == [MARK_SAME, MARK_SAME]
-    assert not any(c.failed for c in comps)
+    rng = np.random.default_rng(0)
+    lv = [level(rng.normal(-5, 0.1, 8))]
+    b = baseline([curve(ratio=0.5)], lv)
+    comps = compare(b, [curve(ratio=0.5)], lv, VERSIONS)
+    assert all(c.mark == MARK_SAME for c in comps) and not any(c.failed for c in comps)
+    assert {c.test for c in comps} == {"level", "slope", "ratio", "diff"}
+    assert "OK: no regression" in format_table(comps)
 
 
-def test_worse_needs_tolerance_and_ci():
-    b = baseline(curve(-1.5))
-    # 0.3 worse and the CI [-1.25, -1.15] excludes -1.5: a regression
-    assert compare(b, [curve(-1.2)], VERSIONS)[0].mark == MARK_WORSE
-    # 0.3 worse but the CI reaches back to the baseline: seed noise, not a regression
-    assert compare(b, [curve(-1.2, lo=-1.6, hi=-0.8)], VERSIONS)[0].mark == MARK_SAME
-    # the run's CI excludes the baseline point but overlaps the baseline's own CI: the two
-    # estimates are compatible (asv's overlap rule), not a regression
-    wide = baseline(curve(-1.46, lo=-1.63, hi=-1.23))
-    assert compare(wide, [curve(-1.24, lo=-1.43, hi=-1.08)], VERSIONS)[0].mark == MARK_SAME
-    assert compare(wide, [curve(-1.0, lo=-1.15, hi=-0.85)], VERSIONS)[0].mark == MARK_WORSE
-    # within the tolerance, however tight the CI: not a regression
-    small = DEFAULT_TOLERANCE - 0.05
-    assert compare(b, [curve(-1.5 + small, lo=-1.5 + small - 0.01, hi=-1.5 + small + 0.01)],
-                   VERSIONS)[0].mark == MARK_SAME
-    # faster convergence is reported, never a failure
-    c = compare(b, [curve(-1.9)], VERSIONS)[0]
-    assert c.mark == MARK_BETTER and not c.failed
+def test_constant_factor_loss_fails_through_the_levels():
+    # every sample used twice: MSE x2 (log +0.69) at every level, slopes unchanged.  With
+    # a per-seed log-MSE s.d. of 0.1 the Welch t is ~14 -- far beyond Holm's threshold
+    rng = np.random.default_rng(1)
+    a = [level(rng.normal(-5, 0.1, 8), spp=s) for s in (4, 8, 16)]
+    r = [level(rng.normal(-5 + np.log(2), 0.1, 8), spp=s) for s in (4, 8, 16)]
+    comps = compare(baseline([curve()], a), [curve()], r, VERSIONS)
+    marks = [c.mark for c in comps if c.test == "level"]
+    assert marks == [MARK_WORSE] * 3 and any(c.failed for c in comps)
+    assert "log MSE +0.6" in next(c.note for c in comps if c.test == "level")
+    # lower error is reported, not a failure
+    comps = compare(baseline([curve()], r), [curve()], a, VERSIONS)
+    assert {c.mark for c in comps if c.test == "level"} == {MARK_BETTER} and not any(c.failed for c in comps)
 
 
-def test_new_flag_missing_new_and_incomparable():
-    b = baseline(curve(-1.0, sampler="fixed"), curve(-1.5), curve(-2.0, sampler="halton"))
-    run = [curve(-1.0, sampler="fixed", flag=True), curve(-1.5), curve(-1.0, sampler="random")]
-    m = marks(compare(b, run, VERSIONS))
-    assert m == {"fixed": MARK_FLAG, "stratified": MARK_SAME, "halton": MARK_MISSING, "random": MARK_NEW}
-    # a flag the baseline already had is not new
-    b2 = baseline(curve(-1.0, sampler="fixed", flag=True))
-    assert compare(b2, [curve(-1.0, sampler="fixed", flag=True)], VERSIONS)[0].mark == MARK_SAME
-    # another renderer version: not comparable (and not a failure), even if the slope is worse
-    other = {"samplerbench": "0.1.0", "renderers": {"embree": "4.5", "mitsuba": "3.9.1"}}
-    comps = compare(baseline(curve(-1.5)), [curve(-0.5)], other)
-    assert comps[0].mark == MARK_INCOMPARABLE and not comps[0].failed
-    assert "WARNING: 1 curves were not compared" in format_table(comps, DEFAULT_TOLERANCE)
-    # the other renderer's curves stay comparable
-    c = compare(baseline(curve(-1.5, renderer="mitsuba")), [curve(-0.5, renderer="mitsuba")], other)[0]
-    assert c.mark == MARK_WORSE
+def test_slope_and_ratio_tolerances_come_from_the_intervals():
+    lv = []
+    # slope 0.3 flatter with half-widths 0.1 (s.e. ~0.042 each): z ~ 5 -> worse
+    comps = compare(baseline([curve(-1.5)], lv), [curve(-1.2)], lv, VERSIONS)
+    assert by_test(comps)[("stratified", "slope")] == MARK_WORSE
+    # the same change with intervals 4x as wide: within the seeds' noise
+    comps = compare(baseline([curve(-1.5, half=0.4)], lv), [curve(-1.2, half=0.4)], lv, VERSIONS)
+    assert by_test(comps)[("stratified", "slope")] == MARK_SAME
+    # the ratio to random rising from 0.3 to 1 (stratified returning random's values)
+    comps = compare(baseline([curve(ratio=0.3)], lv), [curve(ratio=1.0)], lv, VERSIONS)
+    assert by_test(comps)[("stratified", "ratio")] == MARK_WORSE
 
 
-def test_curves_without_slopes():
-    # a single spp level fits no slope: comparable to nothing, not a failure; but a slope
-    # the baseline had and the run lost is missing
-    none = dict(curve(-1.0), slope=None, slope_lo=None, slope_hi=None)
-    assert compare(baseline(none), [none], VERSIONS)[0].mark == MARK_SAME
-    assert compare(baseline(curve(-1.0)), [none], VERSIONS)[0].mark == MARK_MISSING
-    assert compare(baseline(none), [curve(-1.0)], VERSIONS)[0].mark == MARK_NEW
+def test_new_flag_only_where_the_flag_is_decisive():
+    lv = []
+    b = baseline([curve(sampler="sobol", share=0.0), curve(sampler="fixed", share=0.4)], lv)
+    comps = compare(b, [curve(sampler="sobol", share=1.0), curve(sampler="fixed", share=0.6)], lv, VERSIONS)
+    m = by_test(comps)
+    assert m[("sobol", "flag")] == MARK_FLAG
+    assert ("fixed", "flag") not in m                    # 40 % -> 60 %: weak power, not compared
+
+
+def test_missing_new_incomparable_and_deterministic():
+    lv = [level([-5.0] * 8, sampler="halton_fixed")]
+    b = baseline([curve(), curve(sampler="halton", ratio=0.5),
+                  curve(sampler="halton_fixed", deterministic=True)], lv)
+    run = [curve(), curve(sampler="random"), curve(sampler="halton_fixed", deterministic=True)]
+    comps = compare(b, run, [level([-5.0 + 1e-3] * 8, sampler="halton_fixed")], VERSIONS)
+    m = by_test(comps)
+    assert m[("halton", "")] == MARK_MISSING and m[("random", "")] == MARK_NEW
+    # a deterministic sampler's level is compared exactly: any change is a change
+    assert m[("halton_fixed", "level")] == MARK_WORSE
+    # another renderer version: not comparable, not a failure
+    other = {"samplerbench": "0.1.0", "renderers": {"embree": "4.5"}}
+    comps = compare(baseline([curve(-1.5)], []), [curve(-0.5)], [], other)
+    assert comps[0].mark == MARK_INCOMPARABLE and not comps[0].failed and "embree 4.4 -> 4.5" in comps[0].note
+    # an older baseline schema: every item "?" with the reason, never a crash
+    old = {"version": 1, "kind": "samplerbench-baseline", "versions": VERSIONS, "curves": [curve(-1.5)]}
+    comps = compare(old, [curve(-0.5)], [], VERSIONS)
+    assert [c.mark for c in comps] == [MARK_INCOMPARABLE] and "schema version 1" in comps[0].note
+    assert "WARNING" in format_table(comps) and "OK" in format_table(comps)
+
+
+def test_seed_only_changes_pass_at_the_family_rate():
+    # 200 simulated reseeded checks of 40 level tests (log MSE ~ N(-5, 0.2), 8 vs 8 seeds)
+    # and 20 slope tests: under H0 the Holm family rate is <= CHECK_ALPHA = 0.5 %, so at
+    # most ~1 of 200 fails; 4 or more has probability < 2 % at 0.5 % (fixed seed)
+    rng = np.random.default_rng(3)
+    fails = 0
+    for _ in range(200):
+        a = [level(rng.normal(-5, 0.2, 8), spp=s, sampler=f"s{j}") for j in range(10) for s in (4, 8, 16, 32)]
+        r = [level(rng.normal(-5, 0.2, 8), spp=s, sampler=f"s{j}") for j in range(10) for s in (4, 8, 16, 32)]
+        se = 0.1 / 2.365
+        cb = [curve(-1 + rng.normal(0, se), sampler=f"s{j}") for j in range(20)]
+        cr = [curve(-1 + rng.normal(0, se), sampler=f"s{j}") for j in range(20)]
+        fails += any(c.failed for c in compare(baseline(cb, a), cr, r, VERSIONS))
+    assert fails <= 3, fails
 
 
 def test_baseline_file_errors(tmp_path):
@@ -92,6 +133,12 @@ def test_baseline_file_errors(tmp_path):
     p.write_text("{ not json")
     with pytest.raises(BaselineError, match="not valid JSON"):
         load_baseline(p)
+    # an older schema loads (and is reported as not comparable by compare)
+    p.write_text(json.dumps({"version": 1, "kind": "samplerbench-baseline", "curves": []}))
+    assert load_baseline(p)["version"] == 1
+    with pytest.raises(UserError, match="alpha"):
+        compare(baseline([], []), [], [], VERSIONS, alpha=0)
+    assert 0 < CHECK_ALPHA < 0.05
 
 
 @pytest.fixture(scope="module")
@@ -102,33 +149,39 @@ def toy_run(tmp_path_factory):
 
 
 def test_cli_baseline_then_check(toy_run, tmp_path, capsys):
+    import pandas as pd
+
     b = tmp_path / "base.json"
     assert cli.main(["baseline", str(toy_run), "-o", str(b)]) == 0
     doc = json.loads(b.read_text())
     conv = pd.read_csv(toy_run / "convergence.csv")
-    assert doc["version"] == 1 and len(doc["curves"]) == len(conv)  # one entry per curve
-    assert doc["versions"]["renderers"] == {"toy_a": "toy-1"}
+    assert doc["version"] == SCHEMA_VERSION and len(doc["curves"]) == len(conv)  # one entry per curve
+    assert doc["versions"]["renderers"] == {"toy_a": "toy-1"} and doc["levels"]
     assert cli.main(["check", str(toy_run), "--baseline", str(b)]) == 0
     assert "OK: no regression" in capsys.readouterr().out
 
-    # a baseline 0.5 steeper (CI moved along): the run's stratified MSE curve is now worse
-    # with disjoint intervals, so check must fail and say which curve
+    # a baseline whose stratified MSE was half the run's at every level: the run is worse
     doc2 = json.loads(b.read_text())
-    for c in doc2["curves"]:
-        if c["sampler"] == "stratified" and c["metric"] == "mse":
-            for k in ("slope", "slope_lo", "slope_hi"):
-                c[k] -= 0.5
+    for lv in doc2["levels"]:
+        if lv["sampler"] == "stratified":
+            lv["log_mse"] = [v - np.log(2) for v in lv["log_mse"]]
     b.write_text(json.dumps(doc2))
     assert cli.main(["check", str(toy_run), "--baseline", str(b)]) == 1
     out = capsys.readouterr().out
-    line = next(ln for ln in out.splitlines() if "stratified/mse" in ln)
-    assert line.startswith("+") and "FAILED" in out
+    assert any(ln.startswith("+") and "stratified/mse@" in ln for ln in out.splitlines()) and "FAILED" in out
 
     # a baseline curve the run lacks: missing, fails
     doc2["curves"].append(dict(doc2["curves"][0], sampler="halton"))
     b.write_text(json.dumps(doc2))
-    assert cli.main(["check", str(toy_run), "--baseline", str(b), "--tolerance", "1.0"]) == 1
+    assert cli.main(["check", str(toy_run), "--baseline", str(b)]) == 1
     assert any(ln.startswith("x") and "halton" in ln for ln in capsys.readouterr().out.splitlines())
+
+    # an older baseline schema: "?" with the reason, exit 0, no traceback
+    b.write_text(json.dumps({"version": 1, "kind": "samplerbench-baseline", "versions": doc["versions"],
+                             "curves": doc["curves"]}))
+    assert cli.main(["check", str(toy_run), "--baseline", str(b)]) == 0
+    out = capsys.readouterr().out
+    assert "not comparable: baseline schema version 1" in out
 
 
 def test_cli_user_errors_exit_2(toy_run, tmp_path, capsys):

@@ -1,33 +1,39 @@
 """Convergence fits (harness.convergence) on synthetic curves with known slopes."""
-import json
+import warnings
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from harness.convergence import CURVE_COLUMNS, METRICS, _verdict, expected_range, fit_curves
+from harness import cli
+from harness.convergence import (CURVE_COLUMNS, METRICS, MIN_SEEDS, VERDICTS, GLMFit, _shifted_log_link,
+                                 artifact_summary, expected_range, fit_curves)
 from harness.metrics import Reference, error_columns
 
 H = 32
 _yy, _xx = np.mgrid[0:H, 0:H] / H
 SIGMA = 0.05 + 0.4 * _xx * _yy          # heteroscedastic, as render noise is
 MU = np.stack([0.2 + 0.6 * _xx, 0.5 + 0.0 * _xx, 0.8 - 0.5 * _yy], axis=-1)
+SEEDS8 = tuple(range(8))
 
 
-def _rows(rng, *, sampler="random", levels=(4, 8, 16, 32), seeds=(0, 1, 2), exponent=1.0,
-          reference=None, bias=None, params="", same_image_for_all_seeds=False):
-    """Rows whose expected MSE is ~ spp^-exponent (noise s.d. SIGMA * spp^(-exponent/2))."""
+def _rows(rng, *, sampler="random", levels=(4, 8, 16, 32), seeds=SEEDS8, exponent=1.0,
+          reference=None, bias=None, params="", same_image_for_all_seeds=False, scale=None):
+    """Rows whose expected MSE is ~ spp^-exponent (noise s.d. SIGMA * spp^(-exponent/2)).
+
+    ``scale`` (a function of spp) multiplies the noise s.d., for bent curves.
+    """
     ref = reference if reference is not None else Reference(MU, np.zeros_like(MU), spp=0, batches=0)
     rows = []
     for s in seeds:
         for n in levels:
-            g = np.random.default_rng([0 if same_image_for_all_seeds else s, n, 7]) \
-                if same_image_for_all_seeds else rng
-            x = MU + SIGMA[..., None] * n ** (-exponent / 2) * g.normal(size=MU.shape)
+            g = np.random.default_rng([n, 7]) if same_image_for_all_seeds else rng
+            k = 1.0 if scale is None else scale(n)
+            x = MU + k * SIGMA[..., None] * n ** (-exponent / 2) * g.normal(size=MU.shape)
             if bias is not None:
                 x = x + bias
             row = error_columns(x, ref)
-            row["tiles"] = json.dumps(row["tiles"])
+            row.pop("tiles")
             rows.append(dict(scene="synthetic", renderer="numpy", sampler=sampler, sampler_params=params,
                              spp=n, seed=s, artifact_flag=False, **row))
     return pd.DataFrame(rows)
@@ -39,8 +45,16 @@ def test_expected_ranges_and_their_units():
     assert expected_range("random", None, "rmse")[:2] == (-0.5, -0.5)
     assert expected_range("mitsuba:independent", None, "mse_corrected")[:2] == (-1.0, -1.0)
     assert expected_range("stratified", None, "rmse")[:2] == (-1.0, -0.5)
+<<<<<<< HEAD
     assert expected_range("halton", {"randomization": "owen"}, "mse")[:2] == (-2.0, -1.0)  # Owen 2017: not N^-3
+=======
+    # scrambled Halton is not a base-2 net: its steep end is variance ~N^-2 (Owen 2017)
+    lo, hi, cite = expected_range("halton", {"randomization": "owen"}, "mse")
+    assert (lo, hi) == (-2.0, -1.0) and "Owen 2017" in cite
+>>>>>>> ac023de (stats (issue 12, part 1): seed-clustered GLM slope fits, verdicts, vs_random columns, studentized permutation artifact flags with Holm/BH, level/slope/ratio check with Holm)
     assert expected_range("halton", '{"randomization": "rotation"}', "rmse")[:2] == (-1.0, -0.5)
+    # Braaten-Weller's permutations are fixed; the randomized ones are Matousek's
+    assert "Matoušek 1998" in expected_range("halton", {"randomization": "permute"}, "mse")[2]
     lo, hi, cite = expected_range("halton_fixed", None, "rmse")
     assert (lo, hi) == (-1.0, 0.0) and "Koksma" in cite
     assert expected_range("halton", {"randomization": "none"}, "rmse")[:2] == (-1.0, 0.0)
@@ -51,6 +65,30 @@ def test_expected_ranges_and_their_units():
         expected_range("random", None, "psnr")
 
 
+@pytest.mark.parametrize("floor", [0.0, 0.002])
+def test_glm_fit_equals_statsmodels(floor):
+    # the hand-written IRLS + CR1 sandwich is statsmodels' GLM(Gamma, log link of mu - floor)
+    # with cov_type="cluster": same estimates, standard errors and t(G-1) intervals
+    import statsmodels.api as sm
+
+    rng = np.random.default_rng(3)
+    lv = np.log([4.0, 8, 16, 32, 64])
+    x = np.tile(lv - lv.mean(), 8)
+    groups = np.repeat(np.arange(8), 5)
+    y = (0.01 * np.exp(-x) + floor) * rng.gamma(2, 0.5, size=x.size)
+    X = np.column_stack([np.ones_like(x), x, x ** 2])
+    mine = GLMFit(y, X, groups, floor)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = sm.GLM(y, X, family=sm.families.Gamma(link=_shifted_log_link(floor))).fit(
+            cov_type="cluster", cov_kwds={"groups": groups}, use_t=True, start_params=mine.params)
+    np.testing.assert_allclose(mine.params, ref.params, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(np.sqrt(np.diag(mine.cov)), ref.bse, rtol=1e-6)
+    est, lo, hi, _ = mine.ci([0, 1, 0])
+    np.testing.assert_allclose([lo, hi], ref.conf_int()[1], rtol=1e-6)
+    assert mine.df == 7 == ref.df_resid_inference
+
+
 def test_known_slope_is_recovered_with_its_interval(rng):
     df = _rows(rng, levels=(4, 8, 16, 32, 64))
     out = fit_curves(df, metrics=("mse", "rmse"))
@@ -59,45 +97,27 @@ def test_known_slope_is_recovered_with_its_interval(rng):
     rmse_row = out[out.metric == "rmse"].iloc[0]
     assert mse_row.slope_lo <= -1.0 <= mse_row.slope_hi
     assert rmse_row.slope_lo <= -0.5 <= rmse_row.slope_hi
-    assert rmse_row.slope == pytest.approx(mse_row.slope / 2)      # rmse = sqrt(mean mse)
+    assert rmse_row.slope == pytest.approx(mse_row.slope / 2)      # rmse = sqrt(E mse)
     assert mse_row.verdict == "as expected" and mse_row.r2 > 0.99
-    assert mse_row.n_levels == 5 and mse_row.n_seeds == 3
-    assert mse_row.ci_method == "bootstrap seeds x tiles"
+    assert mse_row.n_levels == 5 and mse_row.n_seeds == 8
+    assert "cluster-robust by seed" in mse_row.ci_method
+    assert mse_row.vs_random == "n/a"                              # random itself
 
 
-@pytest.mark.parametrize("seeds,trials,min_cover", [((0, 1, 2), 100, 88), ((0,), 60, 48)])
-def test_interval_coverage_on_synthetic_curves(seeds, trials, min_cover):
-    # independent synthetic studies with true MSE slope -1 (4 levels).  A 95 % interval
-    # covers in ~95 % of them; Binomial(100, .95) < 88 has probability 0.2 %.  One seed
-    # leans on the 64-tile bootstrap alone, which under-covers a little (measured 91 %),
-    # so its bound is 48 of 60 (Binomial(60, .91) < 48: 0.6 %).
-    rng = np.random.default_rng(100 + len(seeds))
-    cover = 0
-    for _ in range(trials):
-        r = fit_curves(_rows(rng, seeds=seeds), metrics=("mse",), n_boot=400).iloc[0]
-        cover += r.slope_lo <= -1.0 <= r.slope_hi
-    assert cover >= min_cover
-
-
-def test_reference_noise_correction_recovers_the_slope_where_raw_mse_flattens():
-    # reference: 8 batches of s.d. 0.04 -> Var[ref] = 2e-4 per value; renders' own
-    # variance 0.04/spp falls below it at 256 spp, so the raw MSE flattens
-    # (slope ~ -0.8) while the corrected MSE keeps the true -1.
-    rng = np.random.default_rng(5)
-    ref = Reference.from_batches([MU + 0.04 * rng.normal(size=MU.shape) for _ in range(8)])
-    sig = np.full((H, H), 0.2)
-    rows = []
-    for s in (0, 1, 2):
-        for n in (4, 16, 64, 256):
-            x = MU + sig[..., None] / np.sqrt(n) * rng.normal(size=MU.shape)
-            row = error_columns(x, ref)
-            row["tiles"] = json.dumps(row["tiles"])
-            rows.append(dict(scene="s", renderer="r", sampler="random", spp=n, seed=s, **row))
-    out = fit_curves(pd.DataFrame(rows), metrics=("mse", "mse_corrected")).set_index("metric")
-    raw, corr = out.loc["mse"], out.loc["mse_corrected"]
-    assert raw.slope_lo > -0.9 and raw.verdict in ("slower than expected", "bias floor")
-    assert corr.slope_lo <= -1.0 <= corr.slope_hi and corr.verdict == "as expected"
-    assert "256" in corr.reference_noise_levels and "reference noise" in corr.note
+def test_too_few_seeds_and_fit_range(rng):
+    # 3 seeds: the point slope, no interval, verdict "too few seeds"
+    r = fit_curves(_rows(rng, seeds=(0, 1, 2)), metrics=("mse",)).iloc[0]
+    assert r.verdict == "too few seeds" and np.isnan(r.slope_lo) and np.isfinite(r.slope)
+    assert f">= {MIN_SEEDS}" in r.note
+    # the default fit range starts at spp 4: levels 1 and 2 are rendered but not fitted
+    df = _rows(rng, levels=(1, 2, 4, 8, 16))
+    r = fit_curves(df, metrics=("mse",)).iloc[0]
+    assert (r.spp_min, r.fit_spp_min, r.n_levels) == (1, 4, 3)
+    r = fit_curves(df, metrics=("mse",), fit_range=(1, 4)).iloc[0]
+    assert (r.fit_spp_min, r.fit_spp_max, r.n_levels) == (1, 4, 3)
+    # fewer than 3 levels in the range: insufficient data
+    r = fit_curves(df, metrics=("mse",), fit_range=(8, None)).iloc[0]
+    assert r.verdict == "insufficient data" and "2 spp level(s)" in r.note
 
 
 def test_faster_and_slower_than_expected(rng):
@@ -108,21 +128,24 @@ def test_faster_and_slower_than_expected(rng):
     assert slow.verdict == "slower than expected"
 
 
-def test_bias_floor(rng):
-    # a fixed bias of 0.05 (bias^2 = 2.5e-3) under noise 0.04/spp: the error stops
-    # falling once 0.04/spp << 2.5e-3, i.e. above ~64 spp
-    bias = 0.05 * np.sign(np.sin(7 * _xx + 3 * _yy))[..., None]
-    df = _rows(rng, levels=(4, 16, 64, 256, 1024, 4096), bias=bias)
-    r = fit_curves(df, metrics=("mse",)).iloc[0]
-    assert r.bias_floor and r.verdict == "bias floor"
-    assert r.slope_top > -0.2
+def test_a_bent_curve_is_inconclusive_not_slower(rng):
+    # Expected MSE falls as spp^-1 up to 16 spp and as spp^-2 above: no single rate
+    # describes it, and the curvature term says so (p < 0.01) before any verdict
+    bend = lambda n: 1.0 if n <= 16 else 16.0 / n ** 0.5 / 4.0  # noqa: E731
+    r = fit_curves(_rows(rng, levels=(4, 8, 16, 32, 64, 128), scale=bend), metrics=("mse",)).iloc[0]
+    assert r.verdict == "inconclusive (curved)" and r.curvature_p < 0.01 and r.curvature < 0
+    assert "curvature" in r.note
+    # a straight curve: the curvature term is not significant
+    r = fit_curves(_rows(rng, levels=(4, 8, 16, 32, 64, 128)), metrics=("mse",)).iloc[0]
+    assert r.curvature_p > 0.01 and r.verdict == "as expected"
 
 
-def test_seed_independent_sampler_gets_a_tile_interval(rng):
+def test_deterministic_sampler_gets_error_and_bias_floor_test(rng):
     df = _rows(rng, sampler="halton_fixed", same_image_for_all_seeds=True)
     r = fit_curves(df, metrics=("rmse",)).iloc[0]
-    assert np.isfinite(r.slope_lo) and r.slope_lo < r.slope < r.slope_hi
+    assert np.isnan(r.slope_lo) and np.isnan(r.slope_hi) and np.isfinite(r.slope)
     assert (r.expected_lo, r.expected_hi) == (-1.0, 0.0)
+<<<<<<< HEAD
     assert "tiles only" in r.note
 
 
@@ -141,14 +164,106 @@ def test_curves_are_keyed_by_label(rng):
 def test_artifact_flag_and_insufficient_data(rng):
     df = _rows(rng)
     df.loc[df.spp == 4, "artifact_flag"] = True
+=======
+    assert r.verdict == "deterministic" and r.ci_method.startswith("none") and r.vs_random == "n/a"
+    assert r.top_error > 0
+    # a fixed bias of 0.05 (bias^2 = 2.5e-3) under noise 0.04/spp: the error stops
+    # falling above ~64 spp -> the upper half of the fit levels is flat: bias floor
+    bias = 0.05 * np.sign(np.sin(7 * _xx + 3 * _yy))[..., None]
+    df = _rows(rng, sampler="halton_fixed", levels=(4, 16, 64, 256, 1024, 4096), bias=bias,
+               same_image_for_all_seeds=True)
+>>>>>>> ac023de (stats (issue 12, part 1): seed-clustered GLM slope fits, verdicts, vs_random columns, studentized permutation artifact flags with Holm/BH, level/slope/ratio check with Holm)
     r = fit_curves(df, metrics=("mse",)).iloc[0]
-    assert r.artifact_flag and r.artifact_levels == "4"
-    one = fit_curves(df[df.spp == 8], metrics=("mse",)).iloc[0]
-    assert one.verdict == "insufficient data"
+    assert r.bias_floor and r.verdict == "bias floor" and r.slope_top > -0.25
+
+
+def test_reference_noise_floor_is_modelled():
+    # reference: 8 batches of s.d. 0.04 -> Var[ref] = 2e-4 per value; the renders' own
+    # error 0.04/spp falls below it at 256 spp, so the raw MSE flattens while the
+    # model A N^s + floor (floor = the reference's variance of the mean) keeps -1
+    rng = np.random.default_rng(5)
+    ref = Reference.from_batches([MU + 0.04 * rng.normal(size=MU.shape) for _ in range(8)])
+    sig = np.full((H, H), 0.2)
+    rows = []
+    for s in SEEDS8:
+        for n in (4, 16, 64, 256):
+            x = MU + sig[..., None] / np.sqrt(n) * rng.normal(size=MU.shape)
+            row = error_columns(x, ref)
+            row.pop("tiles")
+            rows.append(dict(scene="s", renderer="r", sampler="random", spp=n, seed=s, **row))
+    out = fit_curves(pd.DataFrame(rows), metrics=("mse", "mse_corrected")).set_index("metric")
+    raw, corr = out.loc["mse"], out.loc["mse_corrected"]
+    assert raw.slope_hi < -0.5 and raw.slope_lo > -0.95 and raw.verdict != "as expected"
+    # the reference's one realization is shared by every seed, so its estimation error
+    # (the floor is known to ~2 %, 1/sqrt(7 * 3072) relative) is a bias the seed
+    # interval cannot contain: within 0.03 of -1, not necessarily inside the interval
+    assert corr.slope == pytest.approx(-1.0, abs=0.03)
+    assert "256" in corr.reference_noise_levels and "reference noise" in corr.note
+
+
+def test_non_positive_corrected_levels_are_modelled_not_dropped():
+    # measured MSE = floor + 0.01/N (per-seed Gamma noise, 14 % s.d.); the floor's
+    # estimate is 1.2e-5 too high, more than the render's own 1e-5 at 1024 spp, so
+    # that level's corrected mean is negative.  It stays in the fit, modelled as
+    # A N^s + floor (dropping it would select the levels on their outcome).
+    rng = np.random.default_rng(2)
+    levels = np.array([4, 16, 64, 256, 1024])
+    floor, est = 1e-4, 1.12e-4
+    rows = [dict(scene="s", renderer="r", sampler="random", spp=n, seed=s,
+                 mse=floor + 0.01 / n * rng.gamma(50, 1 / 50), mse_corrected=0.0)
+            for s in SEEDS8 for n in levels]
+    df = pd.DataFrame(rows)
+    df["mse_corrected"] = df["mse"] - est
+    assert df.loc[df.spp == 1024, "mse_corrected"].mean() < 0
+    r = fit_curves(df, metrics=("mse_corrected",)).iloc[0]
+    assert r.n_levels == 5 and np.isfinite(r.slope_lo) and r.slope < -1.0
+    assert "1024 have a non-positive mean" in r.note and "A N^s + floor" in r.note
+
+
+def _studies(rng, exponent, sampler="stratified", seeds=SEEDS8):
+    a = _rows(rng, sampler=sampler, exponent=exponent, seeds=seeds)
+    b = _rows(rng, seeds=seeds)
+    return fit_curves(pd.concat([a, b]), metrics=("mse", "rmse")).set_index(["sampler", "metric"])
+
+
+def test_comparison_with_random(rng):
+    # variance N^-1.5 against N^-1: at 32 spp the ratio is 32^-0.5 / (4.. mean) < 1
+    out = _studies(rng, 1.5)
+    s = out.loc[("stratified", "mse")]
+    assert s.vs_random == "better" and s.ratio_hi < 1 and s.diff_hi < 0
+    assert s.ratio_lo <= 32 ** -0.5 <= s.ratio_hi and s.diff_lo <= -0.5 <= s.diff_hi
+    # RMSE: the root of the ratio, half the slope difference
+    q = out.loc[("stratified", "rmse")]
+    assert q.mse_ratio_vs_random == pytest.approx(s.mse_ratio_vs_random ** 0.5)
+    assert q.slope_diff_vs_random == pytest.approx(s.slope_diff_vs_random / 2)
+    # the same distribution as random: no better (ratio 1 and difference 0 inside)
+    same = _studies(rng, 1.0).loc[("stratified", "mse")]
+    assert same.vs_random == "no better" and same.ratio_lo <= 1 <= same.ratio_hi
+    assert out.loc[("random", "mse"), "vs_random"] == "n/a"
+    # slower than random: worse
+    assert _studies(rng, 0.5).loc[("stratified", "mse"), "vs_random"] == "worse"
+    # too few seeds: no comparison
+    few = _studies(rng, 1.5, seeds=(0, 1, 2)).loc[("stratified", "mse")]
+    assert few.vs_random == "n/a" and np.isnan(few.ratio_lo)
+
+
+def test_artifact_flags_are_bh_corrected_across_a_curves_images():
+    # 40 images: one with p = 0.002 among clean ones is not a discovery at FDR 5 %
+    # (0.002 > 0.05 / 40); a level whose images all have p = 0.005 is (0.005 <= 0.05 * 8 / 40)
+    p = np.full(40, 0.6)
+    p[3] = 0.002
+    sub = pd.DataFrame({"spp": np.repeat([4, 8, 16, 32, 64], 8), "artifact_p": p})
+    assert artifact_summary(sub) == ([], 0.0)
+    p[:8] = 0.005
+    levels, share = artifact_summary(sub.assign(artifact_p=p))
+    assert levels == [4] and share == pytest.approx(8 / 40)
+    # rows without p-values fall back to their own flag
+    levels, share = artifact_summary(pd.DataFrame({"spp": [4, 4, 8], "artifact_flag": ["True", "False", "no"]}))
+    assert levels == [4] and share == pytest.approx(1 / 3)
 
 
 def test_results_csv_round_trip_gives_the_same_curves(rng, tmp_path):
-    # report and check refit from results.csv: strings, NaN params and JSON tiles
+    # report and check refit from results.csv: strings and NaN params
     df = _rows(rng)
     df.loc[df.spp == 4, "artifact_flag"] = True
     df.to_csv(tmp_path / "results.csv", index=False)
@@ -156,7 +271,7 @@ def test_results_csv_round_trip_gives_the_same_curves(rng, tmp_path):
     back["artifact_flag"] = back["artifact_flag"].astype(str)       # worst case: text flags
     a = fit_curves(df, metrics=("mse",))
     b = fit_curves(back, metrics=("mse",))
-    for k in ("slope", "slope_lo", "slope_hi", "r2"):
+    for k in ("slope", "slope_lo", "slope_hi", "r2", "curvature_p"):
         assert a[k].iloc[0] == pytest.approx(b[k].iloc[0], rel=1e-6)
     assert b.artifact_levels.iloc[0] == "4" and b.verdict.iloc[0] == a.verdict.iloc[0]
 
@@ -166,17 +281,18 @@ def test_duplicate_renders_count_once(rng):
     doubled = pd.concat([df, df[df.spp == 8]])
     a = fit_curves(df, metrics=("mse",)).iloc[0]
     b = fit_curves(doubled, metrics=("mse",)).iloc[0]
-    assert a.slope == b.slope and a.slope_lo == b.slope_lo and b.n_seeds == 3
+    assert a.slope == b.slope and a.slope_lo == b.slope_lo and b.n_seeds == 8
 
 
 def test_metric_without_theory_and_reproducibility(rng):
     df = _rows(rng)
-    df["flip"] = 0.3 / np.sqrt(df["spp"])
+    df["flip"] = 0.3 / np.sqrt(df["spp"]) * rng.gamma(20, 1 / 20, size=len(df))
     a = fit_curves(df, metrics=("mse", "flip"))
     b = fit_curves(df, metrics=("mse", "flip"))
     pd.testing.assert_frame_equal(a, b)
     f = a.set_index("metric").loc["flip"]
-    assert f.verdict == "no expectation" and f.slope == pytest.approx(-0.5)
+    assert f.verdict == "no expectation" and f.slope == pytest.approx(-0.5, abs=0.05)
+    assert set(a.verdict) <= set(VERDICTS)
 
 
 def test_bad_requests():
@@ -188,28 +304,28 @@ def test_bad_requests():
     assert set(METRICS) >= {"mse", "mse_corrected", "rmse", "relmse"}
 
 
-def test_pre_asymptotic_curve_is_not_called_slower(rng):
-    # Expected MSE ~ f(spp) / spp with a deficit f < 1 at the lowest levels: how a heavy-tailed
-    # error looks at a few spp (the few rare large errors mostly not drawn yet).  Over all
-    # levels the slope is flatter than -1 with an interval that misses it; over the upper
-    # half (spp >= 8, f = 1) it is -1.  That is "pre-asymptotic", with a note saying so.
-    deficit = {1: 0.3, 2: 0.5, 4: 0.8}
-    rows = []
-    ref = Reference(MU, np.zeros_like(MU), spp=0, batches=0)
-    for s in (0, 1, 2):
-        for n in (1, 2, 4, 8, 16, 32, 64):
-            x = MU + SIGMA[..., None] * np.sqrt(deficit.get(n, 1.0) / n) * rng.normal(size=MU.shape)
-            row = error_columns(x, ref)
-            row["tiles"] = json.dumps(row["tiles"])
-            rows.append(dict(scene="s", renderer="r", sampler="random", sampler_params="", spp=n, seed=s,
-                             artifact_flag=False, **row))
-    r = fit_curves(pd.DataFrame(rows), metrics=("mse",)).iloc[0]
-    assert r.slope_hi < -1.0 + 0.5 and r.slope_lo > -1.0        # the full fit misses -1 ...
-    assert r.slope_top_lo <= -1.0 <= r.slope_top_hi              # ... the upper half covers it
-    assert r.verdict == "pre-asymptotic" and "spp >= 8" in r.note
-    # a curve that bends *away* from the range over the upper half stays "slower than expected"
-    res = dict(n_levels=7, slope=-0.8, slope_lo=-0.85, slope_hi=-0.75, slope_top=-0.6,
-               slope_top_lo=-1.2, slope_top_hi=-0.1, bias_floor=False)
-    assert _verdict(res, -1.0, -1.0) == "slower than expected"
-    assert _verdict(dict(res, slope_top=-0.95), -1.0, -1.0) == "pre-asymptotic"
-    assert _verdict(dict(res, slope_top=-0.95, slope_top_lo=-0.9), -1.0, -1.0) == "slower than expected"
+_CONFIG = """\
+experiment: fitcheck
+resolution: 8
+scenes: [cornell-box]
+renderers: [embree]
+samplers: [random]
+spp: [2, 4, 8, 16]
+seeds: {seeds}
+reference: {{spp: 64, batches: 4, seed: 1000}}
+{fit}
+"""
+
+
+@pytest.mark.parametrize("seeds,fit,message", [
+    (8, "fit: {spp_min: 8}", "the fit range holds 2 spp level(s) of sampler 'random'"),
+    (3, "fit: {spp_min: 2}", "3 seeds are too few for the fits' intervals"),
+    (8, "fit: {spp_min: 8, spp_max: 4}", "spp_max (4) is below spp_min (8)"),
+])
+def test_bad_fit_requests_are_one_line_errors(tmp_path, capsys, seeds, fit, message):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(_CONFIG.format(seeds=seeds, fit=fit))
+    rc = cli.main(["run", str(cfg), "--out", str(tmp_path / "run"), "--no-report"])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and message in err, err
+    assert str(cfg) in err and not (tmp_path / "run").exists()

@@ -1,9 +1,10 @@
 """``samplerbench baseline RUN_DIR -o FILE``: record a run's convergence rates as a baseline.
 
-The JSON (schema ``version`` 1, ``kind: samplerbench-baseline``) holds one entry per
-curve (scene, renderer, sampler label, metric) with slope, confidence interval,
-theory range, verdict and artifact flag, and the samplerbench and renderer versions
-that make a later run comparable (see :mod:`harness.check`).
+The JSON (schema ``version`` 2, ``kind: samplerbench-baseline``) holds one entry per
+curve (scene, renderer, sampler label, metric) with slope and interval, the comparison
+with random, verdict and artifact flag share, the per-seed ``log MSE`` of every spp
+level, and the samplerbench and renderer versions that make a later run comparable
+(see :mod:`harness.check`).
 """
 from __future__ import annotations
 

@@ -32,34 +32,48 @@ This module measures that structure on the luminance error image
     few ordinates at multiples of ``1/T``.  White noise gives about
     ``ln(K) + 0.58`` for K ordinates; a ring of M ordinates bounds it by M.
 
+Studentization.  A render's error variance follows the scene (zero in flat shadow,
+large at a light's edge), so on the raw error a few pixels hold most of every
+second-order statistic (at 32^2 the Cornell box's 10 light-edge pixels carry 70-90 % of
+``sum e^2`` at low spp).  :func:`artifact_stats` therefore works on the *studentized*
+field ``z = e / sigma`` when given ``sigma``, the per-pixel standard deviation of an
+independent-sampling render's error.  :func:`harness.metrics.error.compute_row` takes it
+from the reference: its batches are independent (``random``-sampler) renders of the
+same scene and renderer, and their between-batch variance is that of one pixel at any
+spp up to a constant factor, which no statistic here depends on.  Each pixel then
+counts about equally.
+
 Calibration.  Each statistic is compared with its distribution under a null that
-destroys spatial structure but keeps the error values: a Monte Carlo test with
-``n_null = 999`` resamples flags a statistic when it is more extreme than *all*
-999 null values, i.e. its Monte Carlo p-value ``(1 + #{null >= obs}) / (n + 1)``
-is ``1/1000``.  That test has size exactly 0.001 whatever the noise in the
-estimated 99.9th percentile (Barnard 1963; Besag & Clifford 1989), which is why
-999 and not "a few thousand" resamples: more would only sharpen the threshold, not
-the size.  With five statistics the family-wise false-positive rate is at most
-``5 x 0.001 = 0.5 %`` (Bonferroni), inside the 1 % budget.
+destroys spatial structure but keeps the values: a Monte Carlo test with
+``n_null = 999`` resamples, p-value ``(1 + #{null as or more extreme}) / (n + 1)``,
+exact whatever the noise in the resampled quantiles (Barnard 1963; Besag & Clifford
+1989).  The five p-values of an image are Holm-adjusted (``statsmodels``' ``multipletests``);
+the image's ``artifact_p`` is the smallest adjusted one and ``artifact_flag`` is
+``artifact_p <= IMAGE_ALPHA`` (0.005: family-wise level 0.5 % per image).  Across the
+images of a convergence curve, :func:`harness.convergence.artifact_summary` applies
+Benjamini-Hochberg to the ``artifact_p`` of its images.
 
 Which null.  Two are implemented:
 
-``"shuffle"``
-    permute the pixels (the permutation null of spatial statistics).  It assumes
-    the pixels are exchangeable, and rendering error is not: its variance follows
-    the scene (zero in flat shadow, large in the penumbra).  Under such
-    heteroscedastic but independent noise the shuffled null is too narrow for
-    every second-order statistic (its variance shrinks by
-    ``E[sigma^4] / E[sigma^2]^2``) and independent sampling gets flagged far
-    more often than 0.1 % -- ``tests/test_artifacts.py`` measures it.
-``"signflip"`` (default)
-    multiply each pixel by an independent random sign.  It keeps the *value at
-    every location* up to sign (so the whole variance map), and destroys the
-    correlation of signs between pixels, which is exactly what an independent,
-    zero-mean per-pixel error lacks.  All five statistics are functions of the
-    periodogram or of products of pixel pairs, whose null moments under sign
-    flips equal their true moments under independence; the test is exact for
-    symmetric per-pixel errors and close otherwise.
+``"shuffle"`` (default)
+    permute the pixels of the (studentized) field -- only those whose independent-
+    sampling variance is positive: a pixel that no sample varies (a constant
+    background, the inside of an umbra) keeps its place.  It keeps every value, so it keeps
+    the error's skew exactly: at a few spp a pixel's error is a rare large positive
+    value or a small negative one, and two large values can be neighbours by chance,
+    which a symmetric null does not reproduce.  Permutation is exact when the pixels
+    are exchangeable -- true for an independent field of identically distributed
+    values (the synthetic Bernoulli field of the tests) and, after studentization,
+    close for independent sampling of a scene.  Without ``sigma`` (no reference
+    variance) the raw error is shuffled, which over-flags heteroscedastic but
+    independent noise: ``tests/test_artifacts.py`` measures both.
+``"signflip"``
+    multiply each pixel by an independent random sign: exact for *symmetric*
+    per-pixel errors, and wrong under skew (independent Bernoulli(0.03) fields are
+    flagged in ~5 % instead of <= 0.5 %); kept for comparison.
+
+The rates measured on real renders (``python -m harness.metrics.artifact_rates``)
+are in docs/METHODS.md.
 
 References
 ----------
@@ -91,17 +105,24 @@ LOWFREQ_CUTOFF = 0.125
 #: Rings with fewer independent ordinates than this are left out of the peak
 #: score (the lowest few rings): a ring of M ordinates bounds max/mean by M.
 PEAK_MIN_RING = 8
-#: Monte Carlo test: 999 resamples give an exact level-0.001 test (see module doc).
+#: Monte Carlo test: 999 resamples give p-values down to 0.001 (see module doc).
 N_NULL = 999
-#: Per-statistic level and the family of flagged statistics.
+#: Family-wise level of an image's flag (Holm over the five statistics): with 999
+#: resamples a statistic must beat every one of them (p = 0.001, Holm-adjusted 0.005).
+IMAGE_ALPHA = 0.005
+#: Per-statistic level of the smallest p-value under Holm (kept for plots' thresholds).
 ALPHA = 1.0 / (N_NULL + 1)
 STATISTICS = ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i", "peak_score")
 #: +1: large values are structured; -1: small values are.
 DIRECTION = {"spectral_flatness": -1, "lowfreq_ratio": +1, "autocorr_lag1": +1,
              "moran_i": +1, "peak_score": +1}
-NULLS = ("signflip", "shuffle")
+NULLS = ("shuffle", "signflip")
 #: the null the metric rows use (and the report redraws)
-DEFAULT_NULL = "signflip"
+DEFAULT_NULL = "shuffle"
+#: A pixel's variance is floored at this share of the image's mean variance, so that a
+#: pixel whose reference batches agreed by chance (or all missed a rare light path)
+#: cannot dominate the studentized field.
+SIGMA_FLOOR_SHARE = 0.01
 
 #: One FFT thread: the runner runs metrics of many renders in parallel processes,
 #: where extra threads only contend for the same cores.
@@ -372,12 +393,13 @@ def moran_z(err) -> tuple[float, float]:
 FIRST_BATCH = 64
 
 
-def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str):
+def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str, active=None):
     # a fixed batch schedule: the sequential test draws a prefix of the full test's
     # resamples, so both reach the same flags
     N = e.size
     chunk = max(1, min(n, (1 << 23) // N))
     e32 = e.astype(np.float32)
+    idx = None if active is None or active.all() else np.flatnonzero(active.ravel())
     done = 0
     while done < n:
         m = min(FIRST_BATCH if done == 0 else chunk, n - done)
@@ -390,15 +412,43 @@ def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str):
             out = out.reshape(m, *e.shape)
             out ^= e32.view(np.uint32)
             yield out.view(np.float32)
-        else:
+        elif idx is None:
             flat = np.broadcast_to(e32.ravel(), (m, N)).copy()
             yield rng.permuted(flat, axis=1).reshape(m, *e.shape)
+        else:
+            # pixels that no independent sample varies keep their place; the others
+            # are permuted among themselves
+            flat = np.broadcast_to(e32.ravel(), (m, N)).copy()
+            flat[:, idx] = rng.permuted(np.broadcast_to(e32.ravel()[idx], (m, idx.size)), axis=1)
+            yield flat.reshape(m, *e.shape)
         done += m
+
+
+def studentize(err, sigma):
+    """``(err / sigma, active)``: the studentized field and the pixels with variance.
+
+    ``sigma^2`` is floored at :data:`SIGMA_FLOOR_SHARE` of its mean over the pixels
+    where it is positive; ``active`` marks those pixels (all of them when ``sigma`` is
+    None or zero everywhere, which leaves the field unchanged).
+    """
+    e = _as_field(err)
+    every = np.ones(e.shape, dtype=bool)
+    if sigma is None:
+        return e, every
+    s2 = np.asarray(sigma, dtype=np.float64) ** 2
+    if s2.shape != e.shape:
+        raise ValueError(f"sigma shape {s2.shape} != error image shape {e.shape}")
+    s2 = np.where(np.isfinite(s2), s2, 0.0)
+    active = s2 > 0
+    if not active.any():
+        return e, every
+    m = float(s2[active].mean())
+    return e / np.sqrt(np.maximum(s2, SIGMA_FLOOR_SHARE * m)), active
 
 
 def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT_NULL,
                    keep_null: bool = True, sequential: bool | None = None,
-                   spectrum: bool | None = None) -> dict:
+                   spectrum: bool | None = None, sigma=None) -> dict:
     """Artifact statistics of an error image, each with its null and flag.
 
     Parameters
@@ -409,47 +459,54 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
     seed : int
         Seed of the null's resampling; fixed so that a flag is reproducible.
     n_null : int
-        Number of null resamples.  999 gives an exact level-0.001 Monte Carlo
-        test (flag = more extreme than every resample).
-    null : {"signflip", "shuffle"}
+        Number of null resamples (999: p-values down to 0.001).
+    null : {"shuffle", "signflip"}
         How resamples destroy spatial structure (see module docstring).
     keep_null : bool
         Include the null samples (float32 arrays) for "statistic vs null" plots.
     sequential : bool, optional
         Stop drawing resamples once every statistic has been matched or exceeded
-        by at least one of them: from then on none can be flagged, so the flags
-        are exactly those of the full test (Besag & Clifford 1991's sequential
+        by at least one of them: from then on none can reach p = 1/(n+1), so the
+        flags are exactly those of the full test (Besag & Clifford 1991's sequential
         Monte Carlo test with h = 1).  Clean error images usually stop after the
-        first 64 resamples, ~15x less work; their p-values are then estimates
-        from the resamples drawn (``n_null_drawn``).  Default: on unless
+        first 64 resamples; their p-values are then those of the resamples drawn
+        (``n_null_drawn``), still valid Monte Carlo p-values.  Default: on unless
         ``keep_null``.
     spectrum : bool, optional
         Include the radially averaged error ``spectrum`` (for the report's plots).
         Default: with ``keep_null`` (a results row needs neither).
+    sigma : array (H, W), optional
+        Per-pixel standard deviation of an independent-sampling error (any constant
+        factor); the statistics are computed on ``err / sigma`` (:func:`studentize`).
 
     Returns
     -------
     dict
         ``spectral_flatness, lowfreq_ratio, autocorr_lag1, moran_i, moran_z,
-        peak_score`` (observed values; ``moran_z`` under the randomization
-        assumption, ``moran_z_null`` standardised by the resampling null);
-        ``<stat>_threshold`` (the null's 99.9th percentile, 0.1th for flatness), ``<stat>_p`` (Monte Carlo p-value, in the
-        structured direction) and ``<stat>_flag``; ``artifact_flag`` (any flag),
+        peak_score`` (observed values on the studentized field; ``moran_z`` under the
+        randomization assumption, ``moran_z_null`` standardised by the resampling null);
+        ``<stat>_threshold`` (the null's 99.9th percentile, 0.1th for flatness),
+        ``<stat>_p`` (Monte Carlo p-value, in the structured direction),
+        ``<stat>_p_holm`` and ``<stat>_flag`` (Holm-adjusted p <= ``IMAGE_ALPHA``);
+        ``artifact_p`` (the smallest Holm-adjusted p), ``artifact_flag``,
         ``artifact_metrics`` (the flagged names joined by ``+``, "" if none),
-        ``family_alpha`` (the Bonferroni bound on the false-positive rate),
-        ``null``, ``n_null``, ``n_null_drawn``, ``spectrum`` ``(freq, power)`` if
-        ``spectrum`` and, if
+        ``family_alpha`` (``IMAGE_ALPHA``), ``studentized``, ``null``, ``n_null``,
+        ``n_null_drawn``, ``spectrum`` ``(freq, power)`` if ``spectrum`` and, if
         ``keep_null``, ``null_samples`` {stat: array (n_null,)}.
 
     References
     ----------
-    .. [1] Besag & Clifford (1989); Moran (1950); Cliff & Ord (1981).
+    .. [1] Besag & Clifford (1989); Moran (1950); Cliff & Ord (1981); S. Holm, "A
+       simple sequentially rejective multiple test procedure", Scand. J. Statist. 6,
+       65-70, 1979.
     """
+    from statsmodels.stats.multitest import multipletests
+
     if null not in NULLS:
         raise ValueError(f"unknown null {null!r}; allowed: {', '.join(NULLS)}")
     if n_null < 1:
         raise ValueError("n_null must be >= 1")
-    e = _as_field(err)
+    e, active = studentize(err, sigma)
     e = e - e.mean()
     lay = _Layout(*e.shape)
     obs = {k: float(v[0]) for k, v in _batch_stats(e[None].astype(np.float32), lay).items()}
@@ -458,7 +515,7 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
     if sequential is None:
         sequential = not keep_null
     reached = {k: not np.isfinite(obs[k]) for k in STATISTICS}
-    for batch in _null_batches(e, n_null, rng, null):
+    for batch in _null_batches(e, n_null, rng, null, active):
         for k, v in _batch_stats(batch, lay).items():
             parts[k].append(v)
             if not reached[k]:
@@ -473,23 +530,33 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
     # z it is not inflated by heteroscedastic error
     sd = float(nulls["moran_i"].std())
     out["moran_z_null"] = float((obs["moran_i"] - nulls["moran_i"].mean()) / sd) if sd > 0 else float("nan")
-    flagged = []
+    ps = []
     for k in STATISTICS:
         d = DIRECTION[k]
         sample = nulls[k]
         # exceedances in the structured direction; ties count against the flag
         p = ((1.0 + np.count_nonzero(d * sample >= d * obs[k])) / (n_drawn + 1.0)
              if np.isfinite(obs[k]) else float("nan"))
-        q = np.quantile(sample, 1.0 - ALPHA if d > 0 else ALPHA)
-        flag = bool(np.isfinite(obs[k])) and bool(p <= ALPHA + 1e-12)
-        out[f"{k}_threshold"] = float(q)
+        out[f"{k}_threshold"] = float(np.quantile(sample, 1.0 - ALPHA if d > 0 else ALPHA))
         out[f"{k}_p"] = float(p)
+        ps.append(p)
+    ps = np.array(ps)
+    ok = np.isfinite(ps)
+    holm = np.full(ps.shape, np.nan)
+    if ok.any():
+        holm[ok] = multipletests(ps[ok], method="holm")[1]
+    flagged = []
+    for k, q in zip(STATISTICS, holm):
+        flag = bool(np.isfinite(q) and q <= IMAGE_ALPHA + 1e-12)
+        out[f"{k}_p_holm"] = float(q)
         out[f"{k}_flag"] = flag
         if flag:
             flagged.append(k)
+    out["artifact_p"] = float(np.nanmin(holm)) if ok.any() else float("nan")
     out["artifact_flag"] = bool(flagged)
     out["artifact_metrics"] = "+".join(flagged)
-    out["family_alpha"] = len(STATISTICS) * ALPHA
+    out["family_alpha"] = IMAGE_ALPHA
+    out["studentized"] = sigma is not None
     out["null"] = null
     out["n_null"] = int(n_null)
     out["n_null_drawn"] = n_drawn

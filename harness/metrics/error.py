@@ -260,6 +260,30 @@ def _error_columns(px, r, reference, nonfinite) -> dict:
     }
 
 
+def independent_sigma(reference):
+    """Per-pixel s.d. of an independent-sampling luminance error, from the reference batches.
+
+    The reference's ``var_of_mean`` is the variance of the batch mean of independent
+    renders; up to the constant ``batches * spp``, which the artifact statistics do not
+    depend on, it is the variance of one pixel of any independent render.  The
+    luminance variance comes from ``lum_var_of_mean`` when the reference has it and
+    otherwise as ``(sum_c w_c sd_c)^2`` (channels fully correlated: a render's RGB
+    errors share the path).  ``None`` when the reference carries no variance
+    (an analytic or bare-array reference): the artifact statistics then use the raw error.
+    """
+    lv = getattr(reference, "lum_var_of_mean", None)
+    if lv is None:
+        v = getattr(reference, "var_of_mean", None)
+        if v is None:
+            return None
+        from ._color import CAT02_D65_D65, RGB_TO_XYZ
+        weights = (CAT02_D65_D65 @ RGB_TO_XYZ)[1]          # linear RGB -> Y
+        sd = np.sqrt(np.maximum(np.asarray(v, dtype=np.float64), 0.0)) @ weights
+        lv = sd ** 2
+    lv = np.asarray(lv, dtype=np.float64)
+    return np.sqrt(lv) if np.any(lv > 0) else None
+
+
 def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
                 null: str | None = None, n_null: int | None = None) -> dict:
     """All metric columns of one results row.
@@ -308,12 +332,14 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
 
     err = artifacts.error_image(px, r)
     kw = {} if n_null is None else {"n_null": n_null}
-    art = artifacts.artifact_stats(err, seed=seed, null=null, keep_null=False, **kw)
+    art = artifacts.artifact_stats(err, seed=seed, null=null, keep_null=False,
+                                   sigma=independent_sigma(reference), **kw)
     for k in ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i", "moran_z",
               "moran_z_null", "peak_score"):
         row[k] = float(art[k])
     for k in artifacts.STATISTICS:
         row[f"{k}_p"] = art[f"{k}_p"]
+    row["artifact_p"] = float(art["artifact_p"])
     row["artifact_flag"] = bool(art["artifact_flag"])
     row["artifact_metrics"] = art["artifact_metrics"]
     meta = getattr(image, "metadata", {}) or {}
