@@ -45,13 +45,9 @@ def test_expected_ranges_and_their_units():
     assert expected_range("random", None, "rmse")[:2] == (-0.5, -0.5)
     assert expected_range("mitsuba:independent", None, "mse_corrected")[:2] == (-1.0, -1.0)
     assert expected_range("stratified", None, "rmse")[:2] == (-1.0, -0.5)
-<<<<<<< HEAD
-    assert expected_range("halton", {"randomization": "owen"}, "mse")[:2] == (-2.0, -1.0)  # Owen 2017: not N^-3
-=======
     # scrambled Halton is not a base-2 net: its steep end is variance ~N^-2 (Owen 2017)
     lo, hi, cite = expected_range("halton", {"randomization": "owen"}, "mse")
     assert (lo, hi) == (-2.0, -1.0) and "Owen 2017" in cite
->>>>>>> ac023de (stats (issue 12, part 1): seed-clustered GLM slope fits, verdicts, vs_random columns, studentized permutation artifact flags with Holm/BH, level/slope/ratio check with Holm)
     assert expected_range("halton", '{"randomization": "rotation"}', "rmse")[:2] == (-1.0, -0.5)
     # Braaten-Weller's permutations are fixed; the randomized ones are Matousek's
     assert "Matoušek 1998" in expected_range("halton", {"randomization": "permute"}, "mse")[2]
@@ -145,26 +141,6 @@ def test_deterministic_sampler_gets_error_and_bias_floor_test(rng):
     r = fit_curves(df, metrics=("rmse",)).iloc[0]
     assert np.isnan(r.slope_lo) and np.isnan(r.slope_hi) and np.isfinite(r.slope)
     assert (r.expected_lo, r.expected_hi) == (-1.0, 0.0)
-<<<<<<< HEAD
-    assert "tiles only" in r.note
-
-
-def test_curves_are_keyed_by_label(rng):
-    # two configurations of one sampler (the config's labels) are two curves
-    a = _rows(rng, sampler="halton", params='{"randomization": "owen"}')
-    a["label"] = "halton-owen"
-    b = _rows(rng, sampler="halton", params='{"randomization": "none"}', same_image_for_all_seeds=True)
-    b["label"] = "halton-none"
-    out = fit_curves(pd.concat([a, b]), metrics=("mse",)).set_index("label")
-    assert out.loc["halton-owen", "expected_lo"] == -2.0   # scrambled Halton: N^-2 (Owen 2017)
-    assert out.loc["halton-none", "expected_hi"] == 0.0
-    assert "tiles only" in out.loc["halton-none", "note"]
-
-
-def test_artifact_flag_and_insufficient_data(rng):
-    df = _rows(rng)
-    df.loc[df.spp == 4, "artifact_flag"] = True
-=======
     assert r.verdict == "deterministic" and r.ci_method.startswith("none") and r.vs_random == "n/a"
     assert r.top_error > 0
     # a fixed bias of 0.05 (bias^2 = 2.5e-3) under noise 0.04/spp: the error stops
@@ -172,7 +148,6 @@ def test_artifact_flag_and_insufficient_data(rng):
     bias = 0.05 * np.sign(np.sin(7 * _xx + 3 * _yy))[..., None]
     df = _rows(rng, sampler="halton_fixed", levels=(4, 16, 64, 256, 1024, 4096), bias=bias,
                same_image_for_all_seeds=True)
->>>>>>> ac023de (stats (issue 12, part 1): seed-clustered GLM slope fits, verdicts, vs_random columns, studentized permutation artifact flags with Holm/BH, level/slope/ratio check with Holm)
     r = fit_curves(df, metrics=("mse",)).iloc[0]
     assert r.bias_floor and r.verdict == "bias floor" and r.slope_top > -0.25
 
@@ -329,3 +304,15 @@ def test_bad_fit_requests_are_one_line_errors(tmp_path, capsys, seeds, fit, mess
     err = capsys.readouterr().err
     assert rc == 2 and len(err.strip().splitlines()) == 1 and message in err, err
     assert str(cfg) in err and not (tmp_path / "run").exists()
+
+
+def test_curves_are_keyed_by_label(rng):
+    # two configurations of one sampler (the config's labels) are two curves
+    a = _rows(rng, sampler="halton", params='{"randomization": "owen"}')
+    a["label"] = "halton-owen"
+    b = _rows(rng, sampler="halton", params='{"randomization": "none"}', same_image_for_all_seeds=True)
+    b["label"] = "halton-none"
+    out = fit_curves(pd.concat([a, b]), metrics=("mse",)).set_index("label")
+    assert out.loc["halton-owen", "expected_lo"] == -2.0   # scrambled Halton: N^-2 (Owen 2017)
+    assert out.loc["halton-none", "expected_hi"] == 0.0
+    assert out.loc["halton-none", "verdict"] == "deterministic"     # declared not randomized
