@@ -40,8 +40,9 @@ def _register_injected():
     """Register the wrapped samplers (idempotent); returns {injection: {label: sampler name}}."""
     import samplers
     from samplers.base import _REGISTRY
-    from samplers.sobol import _PAD_SALT, _SHUF_SALT, SobolSampler, _lookup, float_of_reversed, laine_karras
     from samplers._hash import hash2, hash4, reverse_bits32
+    from samplers.sobol import _PAD_SALT, _SHUF_SALT, SobolSampler
+    from samplers.sobol_core import float_of_reversed, laine_karras, lookup_reversed
 
     def twice(cls):
         class Twice(cls):
@@ -70,7 +71,7 @@ def _register_injected():
                 if dim >= self.max_dims:
                     out.append(xp.to_float(hash4(seed ^ _PAD_SALT, xp.asuint(dim), pixel, index)))
                 else:
-                    out.append(float_of_reversed(xp, _lookup(xp, y, dim)))   # sobol(i'), unscrambled
+                    out.append(float_of_reversed(xp, lookup_reversed(xp, y, dim)))   # sobol(i'), unscrambled
             return out
 
     names = {}

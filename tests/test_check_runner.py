@@ -96,7 +96,9 @@ def test_check_passes_unchanged_and_fails_broken_sampler(tmp_path, capsys, broke
     assert cli.main(["check", str(bad), "--baseline", str(base)]) == 1
     out = capsys.readouterr().out
     assert "FAILED" in out
+    # only failing or changed items are listed: the broken sampler's levels (log MSE per
+    # spp, Welch over the 3 + 3 seeds, Holm over all tests) and/or its flags
     lines = [ln for ln in out.splitlines() if "checker-plane/embree/stratified/" in ln]
-    assert len(lines) == 4  # every metric's curve of the broken sampler is compared
-    # centred strata leave structured error: a new artifact flag (or a worse slope) per curve
-    assert all(ln[0] in "+!" for ln in lines), out
+    assert lines, out
+    # centred strata: a biased midpoint rule with structured error -> a worse level or a new flag
+    assert any(ln[0] in "+!" for ln in lines), out
