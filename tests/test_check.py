@@ -135,7 +135,8 @@ def test_baseline_file_errors(tmp_path):
         load_baseline(p)
     # an older schema loads (and is reported as not comparable by compare)
     p.write_text(json.dumps({"version": 1, "kind": "samplerbench-baseline", "curves": []}))
-    assert load_baseline(p)["version"] == 1
+    doc = load_baseline(p)
+    assert doc["upgraded_from"] == 1 and doc["levels"] == []
     with pytest.raises(UserError, match="alpha"):
         compare(baseline([], []), [], [], VERSIONS, alpha=0)
     assert 0 < CHECK_ALPHA < 0.05
