@@ -67,6 +67,7 @@ def test_conversion(xml_scene):
     assert (small.camera.width, small.camera.height, small.integrator.max_depth) == (10, 6, 2)
 
 
+@pytest.mark.slow
 @pytest.mark.mitsuba
 def test_agrees_with_mitsuba_rendering_the_xml_itself(xml_scene):
     # Mitsuba loads the original XML (its own analytic rectangle, PNG decoding, envmap

@@ -272,6 +272,7 @@ def mitsuba_llvm():
 FEATURE_SPP = {"dielectric": 512}
 
 
+@pytest.mark.slow
 @pytest.mark.mitsuba
 @pytest.mark.parametrize("name", list(FEATURES))
 def test_feature_images_agree_with_mitsuba(mitsuba_llvm, name):
@@ -371,6 +372,7 @@ def test_envmap_sampling_density_is_normalized_and_consistent(rng, tmp_path):
     assert abs(p.mean() - 1) < 4 * p.std() / np.sqrt(len(p)) < 0.05
 
 
+@pytest.mark.slow
 @pytest.mark.mitsuba
 @pytest.mark.parametrize("which", ["bitmap", "envmap"])
 def test_texture_and_envmap_images_agree_with_mitsuba(mitsuba_llvm, rng, tmp_path, which):
