@@ -146,3 +146,17 @@ def test_conclusion_without_a_baseline_or_a_ratio():
     assert hl.conclusion("s", no_random) == "s: no random renders, so no sampler is compared with it."
     no_ratio = pd.DataFrame([dict(sampler="random", **cols), dict(sampler="sobol", **cols)])
     assert hl.conclusion("s", no_ratio) == "s: no sampler has a measured ratio to random at 16 spp."
+
+
+def test_conclusion_prefers_a_significant_winner():
+    # a seed-independent sampler with a larger point speed-up but no interval does not
+    # displace the significantly better one, and is not called "within the noise"
+    base = dict(renderer="r", spp=64, artifact_flag=False)
+    rows = pd.DataFrame([
+        dict(sampler="random", equal_error_speedup=1.0, equal_time_speedup=1.0, vs_random="n/a", **base),
+        dict(sampler="halton_fixed", equal_error_speedup=30.0, equal_time_speedup=30.0, vs_random="n/a", **base),
+        dict(sampler="sobol", equal_error_speedup=9.0, equal_time_speedup=6.0, vs_random="better", **base)])
+    assert hl.conclusion("s", rows).startswith("s: sobol reaches random's 64-spp error with 9× fewer samples "
+                                               "(6× less time)")
+    alone = rows[rows["sampler"] != "sobol"]
+    assert "no interval: its error does not change with the seed" in hl.conclusion("s", alone)

@@ -302,10 +302,13 @@ def conclusion(scene: str, rows) -> str:
     gm = others.groupby("sampler", sort=False)["equal_time_speedup"].apply(
         lambda s: float(np.exp(np.log(s.astype(float)).mean())) if (s > 0).all() else math.nan)
     parts = []
-    best = gm.dropna().idxmax() if gm.notna().any() else None
+    sig = [s for s, g in others.groupby("sampler", sort=False)
+           if len(g) == len(renderers) and (g["vs_random"] == "better").all()]
+    pool = gm[gm.index.isin(sig)].dropna() if sig else gm.dropna()
+    best = pool.idxmax() if len(pool) else None
     if best is not None:
         b = others[others["sampler"] == best]
-        better = (b["vs_random"] == "better").all() and len(b) == len(renderers)
+        better = best in sig
         per = []
         for _, r in b.iterrows():
             per.append((r["renderer"], times(r["equal_error_speedup"]), _less(r["equal_time_speedup"], "time")))
@@ -317,8 +320,10 @@ def conclusion(scene: str, rows) -> str:
                 text += f" on {first[0]}, " + ", ".join(f"{x[1]} ({x[2]}) on {x[0]}" for x in per[1:])
             parts.append(text)
         else:
+            why = ("no interval: its error does not change with the seed" if (b["vs_random"] == "n/a").all()
+                   else "within the noise")
             parts.append(f"no sampler is clearly better than {BASELINE} at {spp} spp "
-                         f"(best: {best}, {' / '.join(x[1] for x in per)} fewer samples, within the noise)")
+                         f"(largest speed-up: {best}, {' / '.join(x[1] for x in per)} fewer samples, {why})")
     worse = [s for s, g in others.groupby("sampler", sort=False) if (g["vs_random"] == "worse").any()]
     if worse:
         parts.append(f"{', '.join(worse)} {'is' if len(worse) == 1 else 'are'} worse than {BASELINE}")
