@@ -37,9 +37,18 @@ from .constants import (INV_FOUR_PI, INV_PI, MAT_CONDUCTOR, MAT_DIELECTRIC, MAT_
 f32 = np.float32
 
 
-def _jit(fn):
-    """``numba.njit(nogil, cache)``, without the on-disk cache where none can be written."""
+def _jit(fn=None, *, inline: bool = False):
+    """``numba.njit(nogil, cache)``, without the on-disk cache where none can be written.
+
+    ``inline``: inline at numba's IR level (``inline="always"``).  Used for the
+    per-lane helpers that take the ``SceneTables`` record: called out of line, each
+    call would copy that struct of ~30 array views (measured 2-3x slower shading).
+    """
+    if fn is None:
+        return lambda f: _jit(f, inline=inline)
     opts = dict(nogil=True, error_model="numpy", boundscheck=False)
+    if inline:
+        opts["inline"] = "always"
     try:
         return numba.njit(cache=True, **opts)(fn)
     except RuntimeError:
@@ -210,7 +219,7 @@ def accumulate(rad, pixel, acc, count):
 
 
 # -- environment ----------------------------------------------------------------------
-@_jit
+@_jit(inline=True)
 def env_uv(dx, dy, dz, st):
     """(u, t) of a world direction in the envmap's lat-long parameterization (spec.EnvironmentMap)."""
     r = st.env_rot
@@ -223,7 +232,7 @@ def env_uv(dx, dy, dz, st):
     return u, t
 
 
-@_jit
+@_jit(inline=True)
 def env_radiance(dx, dy, dz, st):
     """Radiance arriving from world direction d (constant, or the envmap's bilinear lookup)."""
     if st.env_kind == 1:
@@ -249,7 +258,7 @@ def env_radiance(dx, dy, dz, st):
     return r, g, b
 
 
-@_jit
+@_jit(inline=True)
 def env_pdf(dx, dy, dz, st):
     """Solid-angle density of the environment's NEE sampling at direction d (emitter choice excluded)."""
     if st.env_kind == 1:
@@ -277,7 +286,7 @@ def _search(cdf, x):
     return lo
 
 
-@_jit
+@_jit(inline=True)
 def env_sample(u1, u2, st):
     """A direction toward the environment and its solid-angle density (emitter choice excluded)."""
     if st.env_kind == 1:
@@ -313,7 +322,7 @@ def env_sample(u1, u2, st):
 
 
 # -- emitter sampling -------------------------------------------------------------------
-@_jit
+@_jit(inline=True)
 def sample_emitter(uc, u1, u2, ox, oy, oz, st):
     """Next-event sample from shading point o: a uniformly chosen emitter (Mitsuba's
     ``Scene::sample_emitter``), then a point / direction on it.
