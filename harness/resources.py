@@ -17,7 +17,7 @@ embree render               82 B/pixel          :data:`EMBREE_RENDER_BYTES` 96 B
 mitsuba render (llvm)       115 MB for 1M px    48 B/pixel + 24 B/lane
                             x 4 spp (4M lanes)  (:data:`MITSUBA_PIXEL_BYTES`, ``_LANE``)
 metrics of one row          1.1 kB/pixel        :data:`METRICS_BYTES` 1152 B/pixel
-process after imports       185-270 MB          :data:`PROCESS_BYTES` 320 MB
+process after imports       185-344 MB peak     :data:`PROCESS_BYTES` 400 MB
 ==========================  ==================  =========================================
 
 Mitsuba lanes are ``min(pixels x spp, max(pixels, max_lanes))`` (the renderer's
@@ -46,7 +46,7 @@ MITSUBA_PIXEL_BYTES = 48
 MITSUBA_LANE_BYTES = 24
 MITSUBA_MAX_LANES = 1 << 24          # harness.renderers.mitsuba.DEFAULT_MAX_LANES
 METRICS_BYTES = 1152
-PROCESS_BYTES = 320 * MiB
+PROCESS_BYTES = 400 * MiB
 CHUNK_BYTES = 16 * MiB               # embree path state per thread (2**15 paths)
 EXR_BYTES = 12
 FILE_OVERHEAD_BYTES = 16 * 1024

@@ -95,7 +95,10 @@ r = get_renderer("embree", threads=1)
 small = r.render(load_scene("cornell-box", resolution=(8, 8)), "random", {}, 2, 0)   # imports, JIT
 compute_row(small, Reference(mean=small.pixels, var_of_mean=small.pixels * 0 + 1e-4, spp=64, batches=4), seed=0)
 scene = load_scene("cornell-box", resolution=(res, res))
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+import gc, psutil
+gc.collect()
+# the current RSS, not the high-water mark: a first numba compile can peak above the job
+base = psutil.Process().memory_info().rss
 img = r.render(scene, "random", {}, 4, 0)
 compute_row(img, Reference(mean=img.pixels.copy(), var_of_mean=img.pixels * 0 + 1e-4, spp=64, batches=4), seed=0)
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - base, base)
@@ -113,6 +116,7 @@ def test_embree_job_model_bounds_measured_peak():
     out = subprocess.run([sys.executable, "-c", MEASURE, str(res)], cwd=ROOT, capture_output=True,
                          text=True, check=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))
     grown, base = map(int, out.stdout.split()[-2:])
+    assert grown > 0, "the job's peak did not exceed the warm-up's: use a larger image"
     px = res * res
     model = resources.render_bytes("embree", px, 4) + resources.METRICS_BYTES * px
     assert grown <= model <= 3 * grown, (grown, model)
