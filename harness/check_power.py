@@ -48,11 +48,23 @@ def _register_injected():
         class Twice(cls):
             """Every sample index used twice: ``i -> i // 2``."""
 
+            # a sampler's _sample_dims may call its _sample: halve the index once
+            _halved = False
+
             def _sample(self, xp, pixel, index, dim):
-                return super()._sample(xp, pixel, index >> 1, dim)
+                return self._once(super()._sample, xp, pixel, index, dim)
 
             def _sample_dims(self, xp, pixel, index, dims):
-                return super()._sample_dims(xp, pixel, index >> 1, dims)
+                return self._once(super()._sample_dims, xp, pixel, index, dims)
+
+            def _once(self, fn, xp, pixel, index, arg):
+                if self._halved:
+                    return fn(xp, pixel, index, arg)
+                self._halved = True
+                try:
+                    return fn(xp, pixel, index >> 1, arg)
+                finally:
+                    self._halved = False
 
         return Twice
 
@@ -178,7 +190,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed-only", type=int, default=100, help="reseeded runs of unchanged code")
     ap.add_argument("--injected", type=int, default=20, help="reseeded runs of each injected regression")
     args = ap.parse_args(argv)
-    runs = {"none": args.seed_only, **{i: args.injected for i in INJECTIONS[1:]}}
+    # injected regressions first: each needs its >= 20 runs; the seed-only runs follow
+    runs = {**{i: args.injected for i in INJECTIONS[1:]}, "none": args.seed_only}
     rows = measure(runs, progress=lambda inj, f, bad: print(inj, "FAIL" if f else "pass", bad[:4], flush=True))
     print(f"\n{SCENE} {RESOLUTION}^2, {', '.join(SAMPLERS)}, spp {LEVELS}, {SEEDS} seeds per run")
     print("| change | runs | check failed (exit 1) | failing tests (count over runs) |")

@@ -1,0 +1,33 @@
+"""The injected regressions of the check's power study (harness.check_power) do what they say.
+
+The study itself (``python -m harness.check_power``) renders ~100 runs and is run by hand;
+its table is in docs/METHODS.md.  Here: the wrapped samplers, without rendering.
+"""
+import numpy as np
+
+import samplers
+from harness.check_power import INJECTIONS, _register_injected
+
+
+def test_injected_samplers():
+    swap = _register_injected()
+    assert set(swap) == set(INJECTIONS) and swap["stratified-is-random"] == {"stratified": "random"}
+    p = np.zeros(8, np.uint32)
+    i = np.arange(8, dtype=np.uint32)
+    # every sample used twice: index i draws what index i // 2 draws
+    for name, twin in swap["every-sample-twice"].items():
+        a = samplers.create(twin, seed=3, spp=8).sample_dims(p, i, (0, 1, 2))
+        b = samplers.create(name, seed=3, spp=8).sample_dims(p, i // 2, (0, 1, 2))
+        np.testing.assert_array_equal(a, b)
+    # sobol without Owen scrambling: still a (0, m, 2)-net in dims 0-1 (16 points, one per
+    # 4x4 box), but no longer the scrambled points
+    u = samplers.create("sobol__noowen", seed=1, spp=16).sample_dims(np.zeros(16, np.uint32),
+                                                                     np.arange(16, dtype=np.uint32), (0, 1))
+    boxes = (np.floor(u[:, 0] * 4) * 4 + np.floor(u[:, 1] * 4)).astype(int)
+    assert sorted(boxes) == list(range(16))
+    v = samplers.create("sobol", seed=1, spp=16).sample_dims(np.zeros(16, np.uint32),
+                                                             np.arange(16, dtype=np.uint32), (0, 1))
+    assert not np.allclose(np.sort(u[:, 0]), np.sort(v[:, 0]))
+    # unscrambled: the 1D projection is a shifted grid k/16 + c
+    frac = np.sort(u[:, 0]) * 16 % 1
+    assert np.ptp(frac) < 1e-5
