@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections import Counter
 import resource
 import shutil
 import signal
@@ -19,6 +20,7 @@ from pathlib import Path
 
 import pytest
 
+import samplers
 from harness import store
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -123,8 +125,32 @@ def test_disk_full_mid_run_then_resume(small_fs, uninterrupted):
     assert rc == 0, err
     _check_nothing_partial(out, cache)
     _same_rows(uninterrupted, _rows(out))
-    for jid, row in done.items():                      # what finished before was not redone
-        assert _rows(out)[jid]["attempt"] == row["attempt"], jid
+    # What finished before was not redone.  A progressive (nested) sampler renders all
+    # levels of one (scene, renderer, sampler, seed) in one job, and a group that the
+    # disk cut short reruns as a whole (issue 13), so its finished levels may be redone;
+    # per-level jobs and whole groups must be left untouched.
+    groups = Counter(_group(jid) for jid in done)
+    after = _rows(out)
+    kept = 0
+    for jid, row in done.items():
+        label = _group(jid)[2]
+        if samplers.facts(*SAMPLERS[label]).nested and groups[_group(jid)] < N_LEVELS:
+            continue
+        assert after[jid]["attempt"] == row["attempt"], jid
+        kept += 1
+    assert kept > 0   # the check above was not vacuous
+
+
+# the config's sampler labels and levels, for the grouping of progressive jobs
+SAMPLERS = {"random": ("random", {}), "stratified": ("stratified", {}),
+            "halton-owen": ("halton", {"randomization": "owen"})}
+N_LEVELS = 3
+
+
+def _group(jid: str) -> tuple:
+    """``scene--renderer--label--sppN-seedS`` -> (scene, renderer, label, seed)."""
+    scene, renderer, label, rest = jid.split("--")
+    return scene, renderer, label, rest.split("-")[-1]
 
 
 def _fsize_limit(nbytes):
