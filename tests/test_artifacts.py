@@ -307,3 +307,18 @@ def test_error_image_counts_a_nonfinite_channel_as_zero_error(rng):
     np.testing.assert_allclose(A.error_image(x, r), luminance(d), rtol=1e-12)
     row = compute_row(x.astype(np.float32), r.astype(np.float32), n_null=99)
     assert row["nonfinite_pixels"] == 2
+
+
+def test_holm_adjust_equals_statsmodels():
+    """The hand-written Holm step-down (statsmodels' calls gc.collect() per call) gives
+    statsmodels' adjusted p-values to the last bit on random, tied and clipped inputs."""
+    from statsmodels.stats.multitest import multipletests
+
+    from harness.metrics.artifacts import holm_adjust
+
+    rng = np.random.default_rng(7)
+    cases = [rng.uniform(size=k) for k in (1, 2, 5, 6, 30)]
+    cases += [np.array([0.001, 0.001, 0.2, 0.2, 0.9]), np.array([0.3, 0.5, 0.9, 0.99]),
+              rng.uniform(0, 1e-3, size=6)]
+    for p in cases:
+        np.testing.assert_array_equal(holm_adjust(p), multipletests(p, method="holm")[1])

@@ -47,7 +47,7 @@ Calibration.  Each statistic is compared with its distribution under a null that
 destroys spatial structure but keeps the values: a Monte Carlo test with
 ``n_null = 999`` resamples, p-value ``(1 + #{null as or more extreme}) / (n + 1)``,
 exact whatever the noise in the resampled quantiles (Barnard 1963; Besag & Clifford
-1989).  The five p-values of an image are Holm-adjusted (``statsmodels``' ``multipletests``);
+1989).  The five p-values of an image are Holm-adjusted (:func:`holm_adjust`, equal to statsmodels');
 the image's ``artifact_p`` is the smallest adjusted one and ``artifact_flag`` is
 ``artifact_p <= IMAGE_ALPHA`` (0.005: family-wise level 0.5 % per image).  Across the
 images of a convergence curve, :func:`harness.convergence.artifact_summary` applies
@@ -446,6 +446,29 @@ def studentize(err, sigma):
     return e / np.sqrt(np.maximum(s2, SIGMA_FLOOR_SHARE * m)), active
 
 
+def holm_adjust(p) -> np.ndarray:
+    """Holm's step-down adjusted p-values, in the input order.
+
+    Equal to ``statsmodels.stats.multitest.multipletests(p, method="holm")[1]`` (tested).
+    Written out because statsmodels' Holm branch calls ``gc.collect()`` on every call:
+    in a worker whose heap holds numba's and Dr.Jit's objects that full collection took
+    tens of milliseconds, against microseconds for the arithmetic, once per metrics row
+    (96 % of the artifact-rate study's time).
+
+    References
+    ----------
+    .. [1] S. Holm, "A simple sequentially rejective multiple test procedure",
+       Scand. J. Statist. 6, 65-70, 1979.
+    """
+    p = np.asarray(p, dtype=float)
+    m = p.size
+    order = np.argsort(p, kind="mergesort")
+    adjusted = np.minimum(1.0, np.maximum.accumulate(p[order] * (m - np.arange(m))))
+    out = np.empty(m)
+    out[order] = adjusted
+    return out
+
+
 def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT_NULL,
                    keep_null: bool = True, sequential: bool | None = None,
                    spectrum: bool | None = None, sigma=None) -> dict:
@@ -500,8 +523,6 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
        simple sequentially rejective multiple test procedure", Scand. J. Statist. 6,
        65-70, 1979.
     """
-    from statsmodels.stats.multitest import multipletests
-
     if null not in NULLS:
         raise ValueError(f"unknown null {null!r}; allowed: {', '.join(NULLS)}")
     if n_null < 1:
@@ -544,7 +565,7 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
     ok = np.isfinite(ps)
     holm = np.full(ps.shape, np.nan)
     if ok.any():
-        holm[ok] = multipletests(ps[ok], method="holm")[1]
+        holm[ok] = holm_adjust(ps[ok])
     flagged = []
     for k, q in zip(STATISTICS, holm):
         flag = bool(np.isfinite(q) and q <= IMAGE_ALPHA + 1e-12)
