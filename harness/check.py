@@ -63,6 +63,7 @@ from pathlib import Path
 import numpy as np
 
 from harness import UserError
+from harness.multitest import holm_adjust
 from harness.values import finite_or_none
 
 SCHEMA_VERSION = 2
@@ -366,11 +367,9 @@ def compare(baseline: dict, run_curves: list[dict], run_levels: list[dict], run_
     ps = np.array([t.p for t in tests], dtype=float)
     ok = np.isfinite(ps)
     if ok.any():
-        from statsmodels.stats.multitest import multipletests
-
-        rej = np.zeros(ps.size, dtype=bool)
         adj = np.full(ps.size, np.nan)
-        rej[ok], adj[ok] = multipletests(ps[ok], alpha=alpha, method="holm")[:2]
+        adj[ok] = holm_adjust(ps[ok])
+        rej = np.isfinite(adj) & (adj <= alpha)   # Holm's step-down rejection
         for t, r, q in zip(tests, rej, adj):
             if r:
                 t.mark = MARK_WORSE if t.delta > 0 else MARK_BETTER

@@ -314,11 +314,13 @@ def test_holm_adjust_equals_statsmodels():
     statsmodels' adjusted p-values to the last bit on random, tied and clipped inputs."""
     from statsmodels.stats.multitest import multipletests
 
-    from harness.metrics.artifacts import holm_adjust
+    from harness.multitest import holm_adjust
 
     rng = np.random.default_rng(7)
     cases = [rng.uniform(size=k) for k in (1, 2, 5, 6, 30)]
     cases += [np.array([0.001, 0.001, 0.2, 0.2, 0.9]), np.array([0.3, 0.5, 0.9, 0.99]),
               rng.uniform(0, 1e-3, size=6)]
     for p in cases:
-        np.testing.assert_array_equal(holm_adjust(p), multipletests(p, method="holm")[1])
+        rej, adj = multipletests(p, alpha=0.05, method="holm")[:2]
+        np.testing.assert_array_equal(holm_adjust(p), adj)
+        np.testing.assert_array_equal(holm_adjust(p) <= 0.05, rej)

@@ -99,6 +99,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 
+from harness.multitest import holm_adjust
+
 #: Low-frequency cut-off of ``lowfreq_ratio`` in cycles/pixel: a quarter of the
 #: axis Nyquist frequency, i.e. structure at scales above ~8 pixels.
 LOWFREQ_CUTOFF = 0.125
@@ -444,29 +446,6 @@ def studentize(err, sigma):
         return e, every
     m = float(s2[active].mean())
     return e / np.sqrt(np.maximum(s2, SIGMA_FLOOR_SHARE * m)), active
-
-
-def holm_adjust(p) -> np.ndarray:
-    """Holm's step-down adjusted p-values, in the input order.
-
-    Equal to ``statsmodels.stats.multitest.multipletests(p, method="holm")[1]`` (tested).
-    Written out because statsmodels' Holm branch calls ``gc.collect()`` on every call:
-    in a worker whose heap holds numba's and Dr.Jit's objects that full collection took
-    tens of milliseconds, against microseconds for the arithmetic, once per metrics row
-    (96 % of the artifact-rate study's time).
-
-    References
-    ----------
-    .. [1] S. Holm, "A simple sequentially rejective multiple test procedure",
-       Scand. J. Statist. 6, 65-70, 1979.
-    """
-    p = np.asarray(p, dtype=float)
-    m = p.size
-    order = np.argsort(p, kind="mergesort")
-    adjusted = np.minimum(1.0, np.maximum.accumulate(p[order] * (m - np.arange(m))))
-    out = np.empty(m)
-    out[order] = adjusted
-    return out
 
 
 def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT_NULL,
