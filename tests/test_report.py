@@ -246,17 +246,18 @@ def test_artifact_view_reproduces_the_runs_flags(run_dir):
 
 
 def test_compare_two_runs(run_dir, tmp_path):
-    # B = A with stratified's mse slopes made 0.5 worse (intervals moved along): the check
-    # table marks those curves '+', and the page overlays both runs' curves per scene/renderer
+    # B = A with stratified's per-seed MSE made 1000x larger at every level: far beyond
+    # the check's Holm-corrected Welch test on per-seed log MSE, even at this run's few
+    # seeds, so the table marks those levels '+' (and only those); the page overlays both
+    # runs' curves per scene/renderer
     import shutil
 
     b = tmp_path / "b"
     shutil.copytree(run_dir, b)
-    conv = pd.read_csv(b / "convergence.csv")
-    worse = (conv["sampler"] == "stratified") & (conv["metric"] == "mse")
-    for col in ("slope", "slope_lo", "slope_hi"):
-        conv.loc[worse, col] += 0.5
-    conv.to_csv(b / "convergence.csv", index=False)
+    res = pd.read_csv(b / "results.csv")
+    worse = res["sampler"] == "stratified"
+    res.loc[worse, "mse"] *= 1000.0
+    res.to_csv(b / "results.csv", index=False)
     (b / "compare-old").mkdir()
     stale = b / "compare-old" / "compare-9.svg"
     stale.write_text("<svg/>")
@@ -264,7 +265,8 @@ def test_compare_two_runs(run_dir, tmp_path):
     html = (b / "compare-old" / "index.html").read_text()
     assert not stale.exists()
     lines = [ln for ln in html.splitlines() if ln.startswith("+ ")]
-    assert len(lines) == 2 and all("stratified/mse" in ln for ln in lines)  # one per renderer
+    table = html[html.find("<pre"):html.find("</pre>")]
+    assert lines and all("stratified" in ln for ln in lines), table
     svgs = sorted(p.name for p in (b / "compare-old").glob("*.svg"))
     assert svgs == ["compare-0.svg", "compare-1.svg"]  # one scene x two renderers
     assert cli.main(["compare", str(run_dir), str(tmp_path / "nope")]) == 2

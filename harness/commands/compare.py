@@ -12,14 +12,14 @@ def add_arguments(parser) -> None:
     parser.add_argument("run_b", metavar="RUN_B", help="the run being judged")
     parser.add_argument("--out", metavar="DIR", default=None,
                         help="folder of the page (default RUN_B/compare-<RUN_A name>/)")
-    parser.add_argument("--tolerance", type=float, default=None, metavar="T",
-                        help="slope increase tolerated before a curve counts as worse (as for check)")
+    parser.add_argument("--alpha", type=float, default=None, metavar="A",
+                        help="family-wise level of the Holm-corrected tests (as for check; default 0.005)")
 
 
 def run(args) -> int:
     from harness.report.compare import build_compare
 
-    index, table, _ = build_compare(args.run_a, args.run_b, out=args.out, tolerance=args.tolerance)
+    index, table, _ = build_compare(args.run_a, args.run_b, out=args.out, alpha=args.alpha)
     print(table)
     print(index)
     return 0

@@ -42,14 +42,13 @@ def _metric(a, b) -> str | None:
     return None
 
 
-def build_compare(run_a, run_b, out=None, tolerance=None) -> tuple[Path, str, list]:
+def build_compare(run_a, run_b, out=None, alpha=None) -> tuple[Path, str, list]:
     """Write the comparison page; return ``(index path, check table text, comparisons)``."""
     from harness import check
 
     a, b = load_run(run_a), load_run(run_b)
-    tol = check.DEFAULT_TOLERANCE if tolerance is None else tolerance
-    comps = check.compare(check.make_baseline(a), check.curves_of(b), b.versions(), tol)
-    table = check.format_table(comps, tol)
+    # the same statistical comparison as `samplerbench check`, with A as the baseline
+    comps, table = check.check_run(b, check.make_baseline(a), check.CHECK_ALPHA if alpha is None else alpha)
     out = Path(out) if out else b.run_dir / f"compare-{a.run_dir.name}"
     out.mkdir(parents=True, exist_ok=True)
     for old in out.glob("compare-*.svg"):
