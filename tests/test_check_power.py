@@ -4,13 +4,27 @@ The study itself (``python -m harness.check_power``) renders ~100 runs and is ru
 its table is in docs/METHODS.md.  Here: the wrapped samplers, without rendering.
 """
 import numpy as np
+import pytest
 
 import samplers
 from harness.check_power import INJECTIONS, _register_injected
+from samplers.base import _REGISTRY
 
 
-def test_injected_samplers():
-    swap = _register_injected()
+@pytest.fixture
+def swap():
+    """The injected samplers, registered for this test only: left in the process-wide
+    registry they would be 'registered samplers' to every later test (the contract-class
+    and Mitsuba kernel-cache tests iterate over samplers.names())."""
+    before = set(_REGISTRY)
+    try:
+        yield _register_injected()
+    finally:
+        for name in set(_REGISTRY) - before:
+            del _REGISTRY[name]
+
+
+def test_injected_samplers(swap):
     assert set(swap) == set(INJECTIONS) and swap["stratified-is-random"] == {"stratified": "random"}
     p = np.zeros(8, np.uint32)
     i = np.arange(8, dtype=np.uint32)
