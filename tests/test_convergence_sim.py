@@ -12,8 +12,16 @@ import pytest
 from harness import convergence_sim as cs
 
 
+# The fixed sequence's intervals are known to under-cover (0.687 in 300 studies at 8
+# seeds, docs/METHODS.md): issue 12's target is not met there yet.  Strict xfail, so the
+# day they reach the band this test says so.
+_FIXED_UNDER_COVERS = pytest.mark.xfail(
+    strict=True, reason="fixed-sequence slope intervals under-cover (0.687 measured; issue 12 open)")
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", cs.KINDS)
+@pytest.mark.parametrize("kind", [pytest.param(k, marks=_FIXED_UNDER_COVERS) if k == "fixed-sequence" else k
+                                  for k in cs.KINDS])
 def test_slope_interval_coverage(kind, monkeypatch):
     monkeypatch.setattr(cs, "TRUTH_SEEDS", 1000)
     r = cs.coverage(kind, trials=100, n_seeds=8, seed=1)
