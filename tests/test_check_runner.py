@@ -23,7 +23,7 @@ renderers: [embree]
 samplers:
   - {{name: {name}, label: stratified}}
 spp: {{min: 4, max: 64, factor: 4}}
-seeds: 3
+seeds: 8
 reference: {{spp: 1024, batches: 8}}
 executor: {{kind: local, workers: 1}}
 cache: {cache}
@@ -97,7 +97,7 @@ def test_check_passes_unchanged_and_fails_broken_sampler(tmp_path, capsys, broke
     out = capsys.readouterr().out
     assert "FAILED" in out
     # only failing or changed items are listed: the broken sampler's levels (log MSE per
-    # spp, Welch over the 3 + 3 seeds, Holm over all tests) and/or its flags
+    # spp, Welch over the 8 + 8 seeds, Holm over all tests) and/or its flags
     lines = [ln for ln in out.splitlines() if "checker-plane/embree/stratified/" in ln]
     assert lines, out
     # centred strata: a biased midpoint rule with structured error -> a worse level or a new flag
