@@ -6,8 +6,9 @@ peak memory exceeds the machine's available memory is refused (one line with the
 estimate, exit 2); a run whose outputs exceed the free disk space is refused unless
 ``--force`` is given.
 
-The model is per pixel, from measurements of one job in a fresh process (peak RSS
-over the RSS after a warm-up render; Cornell box, spp 4, 256^2 and 1024^2 pixels, on
+The model is per pixel, from measurements of one job in a fresh process (the job's
+peak RSS, read from ``VmHWM`` after resetting it through ``/proc/self/clear_refs``,
+over the RSS after a warm-up render; Cornell box, spp 4, 256^2 to 1024^2 pixels, on
 the development machine):
 
 ==========================  ==================  =========================================
@@ -16,7 +17,7 @@ what                        measured            model constant
 embree render               82 B/pixel          :data:`EMBREE_RENDER_BYTES` 96 B/pixel
 mitsuba render (llvm)       115 MB for 1M px    48 B/pixel + 24 B/lane
                             x 4 spp (4M lanes)  (:data:`MITSUBA_PIXEL_BYTES`, ``_LANE``)
-metrics of one row          1.1 kB/pixel        :data:`METRICS_BYTES` 1152 B/pixel
+metrics of one row          1.2-1.3 kB/pixel    :data:`METRICS_BYTES` 1536 B/pixel
 process after imports       185-344 MB peak     :data:`PROCESS_BYTES` 400 MB
 ==========================  ==================  =========================================
 
@@ -45,7 +46,7 @@ EMBREE_RENDER_BYTES = 96
 MITSUBA_PIXEL_BYTES = 48
 MITSUBA_LANE_BYTES = 24
 MITSUBA_MAX_LANES = 1 << 24          # harness.renderers.mitsuba.DEFAULT_MAX_LANES
-METRICS_BYTES = 1152
+METRICS_BYTES = 1536
 PROCESS_BYTES = 400 * MiB
 CHUNK_BYTES = 16 * MiB               # embree path state per thread (2**15 paths)
 EXR_BYTES = 12

@@ -99,9 +99,21 @@ import gc, psutil
 gc.collect()
 # the current RSS, not the high-water mark: a first numba compile can peak above the job
 base = psutil.Process().memory_info().rss
+# Linux resets the high-water mark (VmHWM) on writing 5 to clear_refs, so the peak read
+# below is the job's own and not a warm-up compile's (which a fresh CI machine can push
+# past 1 GB); without it, fall back to the whole process's peak
+try:
+    with open("/proc/self/clear_refs", "w") as f:
+        f.write("5")
+    def peak():
+        line = next(l for l in open("/proc/self/status") if l.startswith("VmHWM:"))
+        return int(line.split()[1]) * 1024
+except OSError:
+    def peak():
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 img = r.render(scene, "random", {}, 4, 0)
 compute_row(img, Reference(mean=img.pixels.copy(), var_of_mean=img.pixels * 0 + 1e-4, spp=64, batches=4), seed=0)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - base, base)
+print(peak() - base, base)
 """
 
 
