@@ -54,6 +54,46 @@ def l2_star_discrepancy(points) -> float:
     return float(qmc.discrepancy(x, method="L2-star"))
 
 
+def _sweep_kernel():
+    """The 2-D sweep, compiled on first use (numba: it is a sequential loop over ranks)."""
+    import numba
+
+    @numba.njit(cache=True)
+    def sweep(rx, ry, gx, gy, inv_n):  # pragma: no cover - compiled
+        # points sorted by x-rank; h[j] = processed points with y-rank j, summed on the
+        # fly.  With the points of x-rank < i processed, one pass over j checks the closed
+        # boxes [0, gx[i-1]] x [0, gy[j]] (count c_j = h[0] + ... + h[j]) and the open
+        # boxes [0, gx[i]) x [0, gy[j]) (count c_(j-1)).
+        h = np.zeros(gy.size, dtype=np.int64)
+        best = 0.0
+        p = 0
+        npts = rx.size
+        for i in range(gx.size + 1):
+            a_closed = gx[i - 1] if i > 0 else 0.0
+            a_open = gx[i] if i < gx.size else 0.0
+            prev = 0
+            c = 0
+            for j in range(gy.size):
+                b = gy[j]
+                c += h[j]
+                d = c * inv_n - a_closed * b
+                if d > best:
+                    best = d
+                d = a_open * b - prev * inv_n
+                if d > best:
+                    best = d
+                prev = c
+            while p < npts and rx[p] == i:
+                h[ry[p]] += 1
+                p += 1
+        return best
+
+    return sweep
+
+
+_SWEEP: list = []
+
+
 def star_discrepancy(points, max_n: int = 4096) -> float:
     """Exact star discrepancy ``D*_N`` in 1 or 2 dimensions.
 
@@ -61,7 +101,10 @@ def star_discrepancy(points, max_n: int = 4096) -> float:
     the grid of point coordinates (and 1): the excess ``count/N - ab`` with closed boxes
     ``[0, a] x [0, b]`` and the deficit ``ab - count/N`` with open boxes, both at grid
     corners (Niederreiter 1992, eq. 2.3 for d = 1; Dobkin, Eppstein & Mitchell 1996 for
-    d = 2).  Cost O(N^2) in 2-D, done in row blocks to bound memory.
+    d = 2).  In 2-D a sweep over the x-ranks keeps one running column of counts: O(N^2)
+    time and O(N) memory (the Koksma-Hlawka table computes ~1600 of these per 2-D
+    integrand run).  The sweep is hand-written in numba because no library offers the
+    exact 2-D star discrepancy.
 
     References
     ----------
@@ -79,21 +122,11 @@ def star_discrepancy(points, max_n: int = 4096) -> float:
         closed = np.cumsum(np.bincount(ranks[0], minlength=g.size))
         open_ = np.concatenate([[0], closed[:-1]])
         return float(max(np.max(closed / n - g), np.max(g - open_ / n)))
-    gx, gy = grids
-    H = np.zeros((gx.size, gy.size), dtype=np.int32)
-    np.add.at(H, (ranks[0], ranks[1]), 1)
-    # P[i+1, j+1] = closed count of [0, a_i] x [0, b_j]; the open box [0, a_i) x [0, b_j)
-    # holds P[i, j] (points strictly below both coordinates)
-    P = np.zeros((gx.size + 1, gy.size + 1), dtype=np.int32)
-    P[1:, 1:] = np.cumsum(np.cumsum(H, axis=0), axis=1)
-    best = 0.0
-    block = 256
-    for a0 in range(0, gx.size, block):
-        a1 = min(a0 + block, gx.size)
-        area = gx[a0:a1, None] * gy[None, :]
-        best = max(best, float(np.max(P[a0 + 1:a1 + 1, 1:] / n - area)),
-                   float(np.max(area - P[a0:a1, :-1] / n)))
-    return best
+    if not _SWEEP:
+        _SWEEP.append(_sweep_kernel())
+    order = np.argsort(ranks[0], kind="stable")
+    return float(_SWEEP[0](ranks[0][order].astype(np.int64), ranks[1][order].astype(np.int64),
+                           grids[0], grids[1], 1.0 / n))
 
 
 def periodogram_2d(points, max_freq: int = 32) -> np.ndarray:

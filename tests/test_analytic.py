@@ -138,17 +138,27 @@ def test_product_rule_in_closed_form():
 
 
 # --------------------------------------------------------------------------- discrepancy
-def test_fast_exact_discrepancy_equals_samplers_analysis(rng):
-    from samplers.analysis import star_discrepancy
+def _brute_force_star_discrepancy(p):
+    # the definition, exhaustively over the critical grid: closed boxes for the excess,
+    # open boxes for the deficit (Niederreiter 1992, eq. 2.3; Dobkin et al. 1996)
+    gx = np.append(np.unique(p[:, 0]), 1.0)[:, None, None]
+    gy = np.append(np.unique(p[:, 1]), 1.0)[None, :, None]
+    x, y = p[None, None, :, 0], p[None, None, :, 1]
+    closed = np.mean((x <= gx) & (y <= gy), axis=2) - gx[..., 0] * gy[..., 0]
+    open_ = gx[..., 0] * gy[..., 0] - np.mean((x < gx) & (y < gy), axis=2)
+    return float(max(closed.max(), open_.max()))
 
+
+def test_exact_discrepancy_equals_the_definition(rng):
     pix = np.zeros(256, np.uint32)
     idx = np.arange(256, dtype=np.uint32)
-    sets = [rng.random((n, 2)) for n in (1, 2, 7, 64, 300)]
+    sets = [rng.random((n, 2)) for n in (1, 2, 7, 64, 200)]
     sets += [np.floor(rng.random((50, 2)) * 8) / 8]  # ties on both axes
     for name in ("halton_fixed", "sobol", "stratified"):
         sets.append(samplers.create(name, seed=3, spp=256).sample_dims(pix, idx, (0, 1)))
     for x in sets:
-        assert star_discrepancy_2d(x) == pytest.approx(star_discrepancy(x), abs=1e-15)
+        # both sums count the same integers over N: equal to rounding of one product
+        assert star_discrepancy_2d(x) == pytest.approx(_brute_force_star_discrepancy(x), abs=1e-15)
 
 
 def test_discrepancy_bounds_bracket_the_exact_value(rng):

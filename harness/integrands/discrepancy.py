@@ -2,13 +2,9 @@
 
 Two quantities, both of the half-open anchored boxes ``[0, a)``:
 
-* :func:`star_discrepancy_2d` -- the exact ``D*_N`` in 1 or 2 dimensions.  It computes
-  the same number as :func:`samplers.analysis.star_discrepancy` (the tests assert
-  equality on random, stratified and low-discrepancy sets) with O(N) memory instead of
-  an (N+1)^2 count table: the KH table needs ~1600 of them per 2D integrand run, and the
-  table version took ~1 s at N = 4096 on the project's machine.  The sweep is a numba
-  kernel because it is a sequential loop (hand-written for that reason: no library
-  offers the exact 2D star discrepancy).
+* :func:`star_discrepancy_2d` -- the exact ``D*_N`` in 1 or 2 dimensions, computed by
+  :func:`samplers.analysis.star_discrepancy` (its O(N)-memory sweep), with this table's
+  size limit.
 * :func:`star_discrepancy_bounds` -- a lower and an upper bound in any dimension from a
   uniform grid with ``m`` cells per axis (a delta-cover, Thiémard 2001): every anchored
   box ``[0, x)`` lies between the grid boxes ``[0, y)`` and ``[0, z)`` of the cell that
@@ -43,45 +39,6 @@ EXACT_MAX_N = 4096
 GRID_MAX_CELLS = 1 << 16
 
 
-def _kernel():
-    import numba
-
-    @numba.njit(cache=True)
-    def sweep(rx, ry, gx, gy, inv_n):  # pragma: no cover - compiled
-        # points sorted by rx; h[j] = processed points with y-rank j, summed on the fly.
-        # With the points of x-rank < i processed, one pass over j checks the closed
-        # boxes [0, gx[i-1]] x [0, gy[j]] (count c_j = h[0] + ... + h[j]) and the open
-        # boxes [0, gx[i]) x [0, gy[j]) (count c_(j-1)).
-        h = np.zeros(gy.size, dtype=np.int64)
-        best = 0.0
-        p = 0
-        npts = rx.size
-        for i in range(gx.size + 1):
-            a_closed = gx[i - 1] if i > 0 else 0.0
-            a_open = gx[i] if i < gx.size else 0.0
-            prev = 0
-            c = 0
-            for j in range(gy.size):
-                b = gy[j]
-                c += h[j]
-                d = c * inv_n - a_closed * b
-                if d > best:
-                    best = d
-                d = a_open * b - prev * inv_n
-                if d > best:
-                    best = d
-                prev = c
-            while p < npts and rx[p] == i:
-                h[ry[p]] += 1
-                p += 1
-        return best
-
-    return sweep
-
-
-_SWEEP = []
-
-
 def _points(points) -> np.ndarray:
     x = np.asarray(points, dtype=np.float64)
     if x.ndim == 1:
@@ -96,7 +53,7 @@ def _points(points) -> np.ndarray:
 def star_discrepancy_2d(points, max_n: int = EXACT_MAX_N) -> float:
     """Exact ``D*_N`` of an (N, 1) or (N, 2) point set in ``[0, 1)``.
 
-    Same definition and value as :func:`samplers.analysis.star_discrepancy`: the
+    :func:`samplers.analysis.star_discrepancy`, with the errors this table reports: the
     supremum over anchored boxes, attained on the grid of point coordinates and 1
     (excess on closed boxes, deficit on open ones).
 
@@ -111,18 +68,9 @@ def star_discrepancy_2d(points, max_n: int = EXACT_MAX_N) -> float:
         raise ValueError(f"the exact star discrepancy is computed in 1 or 2 dimensions, got {d}")
     if n > max_n:
         raise ValueError(f"exact star discrepancy: N = {n} > max_n = {max_n}")
-    if d == 1:
-        from samplers.analysis import star_discrepancy
+    from samplers.analysis import star_discrepancy
 
-        return float(star_discrepancy(x))
-    if not _SWEEP:
-        _SWEEP.append(_kernel())
-    gx = np.unique(np.append(x[:, 0], 1.0))
-    gy = np.unique(np.append(x[:, 1], 1.0))
-    rx = np.searchsorted(gx, x[:, 0])
-    ry = np.searchsorted(gy, x[:, 1])
-    order = np.argsort(rx, kind="stable")
-    return float(_SWEEP[0](rx[order].astype(np.int64), ry[order].astype(np.int64), gx, gy, 1.0 / n))
+    return float(star_discrepancy(x, max_n=max_n))
 
 
 def grid_size(d: int, max_cells: int = GRID_MAX_CELLS) -> int:
