@@ -2,8 +2,14 @@
 
 Two figures, each against the same work with ``progressive: false``:
 
-1. ``configs/full.yaml``'s dry-run path samples (the renders, references excluded):
-   progressive ÷ today's 4.46e10 (target <= 0.55) and ÷ ``progressive: false``;
+1. ``configs/full.yaml``'s dry-run path samples (the renders, references excluded),
+   progressive ÷ ``progressive: false``, both from today's full.yaml (target <= 0.55).
+   Issue 13 stated the target against 4.46e10, full.yaml's path samples when it was filed;
+   full.yaml has since grown (more scenes, samplers and Mitsuba's native samplers), so that
+   ratio (``full_progressive_over_issue_figure``) no longer compares like with like and is
+   printed for the record only.  ``full_floor_over_per_level`` is the ratio if every shared
+   sampler were nested (only Mitsuba's native samplers per level): the least any nesting
+   of the shared samplers could reach with this config;
 2. the wall time of ``samplerbench run`` for a 1..256 spp sweep at 96x96 of the
    Cornell box with ``random``, ``sobol`` and ``pmj02`` (embree, 2 seeds, 1 worker,
    no report), progressive ÷ per level (target <= 0.6).  Both runs share one
@@ -14,7 +20,7 @@ Two figures, each against the same work with ``progressive: false``:
 The CPU model and its vector width are printed with the figures (they change what
 the renderer-bound part costs).  Run::
 
-    samplerbench bench progressive [--param runs=3] [--param resolution=96] [--param max_spp=256]
+    samplerbench bench progressive [--param runs=3 (0: dry-run figures only)] [--param resolution=96] [--param max_spp=256]
         [--json FILE]
 """
 from __future__ import annotations
@@ -31,8 +37,8 @@ from pathlib import Path
 from harness.bench import Param, Suite, Target
 
 ROOT = Path(__file__).resolve().parent.parent
-#: full.yaml's render path samples before progressive sweeps (issue 13)
-FULL_BEFORE = 4.46e10
+#: full.yaml's render path samples when issue 13 was filed (a smaller full.yaml than today's)
+FULL_ISSUE_FIGURE = 4.46e10
 
 SWEEP = """experiment: progressive-bench
 resolution: {res}
@@ -68,6 +74,34 @@ def full_path_samples(progressive: bool, tmp: Path) -> float:
     return float(m.group(1))
 
 
+def full_floor_path_samples() -> tuple[float, float]:
+    """(floor, per level) render path samples of today's full.yaml, from its plan.
+
+    The floor renders every shared sampler's curve once at its top spp and Mitsuba's
+    native samplers per level: what the dry run would print if every shared sampler
+    were nested.
+    """
+    from harness.config import load_config
+    from harness.renderers.mitsuba import is_native
+    from harness.run.plan import plan
+
+    cfg = load_config(ROOT / "configs" / "full.yaml")
+    cfg.progressive = False
+    with tempfile.TemporaryDirectory(prefix="sb-floor-") as d:
+        p = plan(cfg, Path(d) / "run")
+    top: dict = {}   # (scene, renderer, sampler label, seed) of a shared sampler -> top level's cost
+    natives = 0
+    for j in p.renders:
+        if is_native(j.sampler.name):
+            natives += j.cost
+        else:
+            key = (j.scene.label, j.renderer.label, j.sampler.label, j.seed)
+            top[key] = max(top.get(key, 0), j.cost)
+    per_level = float(sum(j.cost for j in p.renders))
+    floor = float(natives + sum(top.values()))
+    return floor, per_level
+
+
 def sweep_wall(progressive: bool, tmp: Path, cache: Path, res: int, max_spp: int, i: int) -> float:
     cfg = tmp / f"sweep-{progressive}-{i}.yaml"
     cfg.write_text(SWEEP.format(res=res, cache=cache, max_spp=max_spp, progressive=str(progressive).lower()))
@@ -81,7 +115,16 @@ def measure(args: dict, log) -> dict:
     with tempfile.TemporaryDirectory(prefix="sb-progressive-") as d:
         tmp = Path(d)
         on, off = full_path_samples(True, tmp), full_path_samples(False, tmp)
-        log(f"full.yaml dry-run render path samples: progressive {on:.3g}, per level {off:.3g}")
+        floor, per_level = full_floor_path_samples()
+        log(f"full.yaml dry-run render path samples: progressive {on:.3g}, per level {off:.3g} "
+            f"(ratio {on / off:.3f}); every shared sampler nested would give {floor:.3g} "
+            f"(ratio {floor / per_level:.3f}); issue 13's figure was {FULL_ISSUE_FIGURE:.3g} for an "
+            f"older, smaller full.yaml (progressive / it = {on / FULL_ISSUE_FIGURE:.2f})")
+        figures = {"full_path_samples_progressive": on, "full_path_samples_per_level": off,
+                   "full_progressive_over_per_level": on / off, "full_floor_over_per_level": floor / per_level,
+                   "full_progressive_over_issue_figure": on / FULL_ISSUE_FIGURE}
+        if args["runs"] < 1:
+            return figures   # runs=0: the dry-run figures only (load-independent)
         cache = tmp / "cache"
         res, max_spp = args["resolution"], args["max_spp"]
         sweep_wall(True, tmp, cache, res, max_spp, -1)  # builds the reference, untimed
@@ -94,22 +137,20 @@ def measure(args: dict, log) -> dict:
             ratios.append(w[True] / w[False])
             log(f"  round {i}: progressive {w[True]:.2f} s, per level {w[False]:.2f} s, "
                 f"ratio {ratios[-1]:.3f} (load {os.getloadavg()[0]:.1f})")
-    return {"full_path_samples_progressive": on, "full_path_samples_per_level": off,
-            "full_progressive_over_before": on / FULL_BEFORE, "full_progressive_over_per_level": on / off,
-            "sweep_progressive_over_per_level_wall": statistics.median(ratios),
+    return {**figures, "sweep_progressive_over_per_level_wall": statistics.median(ratios),
             "sweep_progressive_seconds": statistics.median(walls[True]),
             "sweep_per_level_seconds": statistics.median(walls[False])}
-
 
 SUITE = Suite(
     name="progressive",
     description="progressive (nested) spp sweeps: every level from one render vs one render per level",
     run=measure,
-    params={"runs": Param(3, "sweep pairs (alternating order); the wall ratio is their median"),
+    params={"runs": Param(3, "sweep pairs (alternating order); the wall ratio is their median "
+                             "(0: only full.yaml's dry-run figures)"),
             "resolution": Param(96, "sweep image width and height"),
             "max_spp": Param(256, "largest spp of the 1..max_spp sweep")},
-    targets=(Target("full_progressive_over_before", "<=", 0.55,
-                    f"full.yaml render path samples, progressive / {FULL_BEFORE:.3g} (before)"),
+    targets=(Target("full_progressive_over_per_level", "<=", 0.55,
+                    "today's full.yaml render path samples, progressive / progressive: false"),
              Target("sweep_progressive_over_per_level_wall", "<=", 0.6,
                     "samplerbench run wall, 1..256 spp sweep, progressive / per level")),
 )
