@@ -1,19 +1,20 @@
 """Power and level of `samplerbench check`, measured on real renders with injected regressions.
 
-``python -m harness.check_power`` renders a small study (the in-repo tracer,
-``checker-plane`` at 16^2, samplers ``random``, ``stratified``, ``sobol``, spp 4-16,
-8 seeds, one cached reference), writes a baseline from seeds 0-7, then checks
+``python -m harness.check_power`` renders a small study with ci.yaml's kinds of curve
+(:data:`CURVES`: the in-repo tracer on ``checker-plane`` at 16^2 with ``random`` and
+``stratified`` at 4-16 spp; the analytic renderer on ``gaussian-2d`` and ``disk-2d`` at
+16^2 with ``random``, ``stratified`` and ``sobol`` at 4-64 spp, exact references;
+8 seeds, one cached tracer reference), writes a baseline from seeds 0-7, then checks
 reseeded runs against it -- unchanged code (the level: how often a seed-only change
-fails) and three injected regressions, each done by rendering with a wrapped sampler
-(the sampler module is not edited):
+fails) and three injected regressions:
 
 ``stratified-is-random``
     the ``stratified`` curve is rendered with ``random`` (same seed);
 ``every-sample-twice``
     every sampler's sample index ``i`` becomes ``i // 2`` (half the sample budget);
 ``sobol-no-owen``
-    ``sobol`` with its per-dimension Owen scrambling removed (the per-pixel index
-    shuffle kept).
+    ``sobol`` with ``scramble: false`` (the sampler's own switch: per-pixel index
+    shuffle kept, per-dimension Owen scrambling off).
 
 It prints the table quoted in README.md and docs/METHODS.md: for each condition the
 share of runs whose check fails (exit 1).  The study uses exactly the check's code path
@@ -25,24 +26,30 @@ from __future__ import annotations
 
 import numpy as np
 
-SCENE = "checker-plane"
-RESOLUTION = 16
+#: (renderer, scene, resolution, samplers, spp levels): ci.yaml's kinds of curve, smaller.
+#: ``sobol`` runs on the analytic integrands only, as in ci.yaml: on a path-traced scene
+#: at 4-16 spp its Owen scramble changes little, on a smooth integrand it sets the rate.
+CURVES = (
+    ("embree", "checker-plane", 16, ("random", "stratified"), (4, 8, 16)),
+    ("analytic", "gaussian-2d", 16, ("random", "stratified", "sobol"), (4, 8, 16, 32, 64)),
+    ("analytic", "disk-2d", 16, ("random", "stratified", "sobol"), (4, 8, 16, 32, 64)),
+)
 SAMPLERS = ("random", "stratified", "sobol")
-LEVELS = (4, 8, 16)
 SEEDS = 8
 REF_BATCHES, REF_SPP, REF_SEED = 8, 512, 1_000_000
 METRICS = ("mse_corrected", "mse")
-VERSIONS = {"samplerbench": "study", "renderers": {"embree": "study"}}
+VERSIONS = {"samplerbench": "study", "renderers": {"embree": "study", "analytic": "study"}}
 INJECTIONS = ("none", "stratified-is-random", "every-sample-twice", "sobol-no-owen")
 
 
 def _register_injected():
-    """Register the wrapped samplers (idempotent); returns {injection: {label: sampler name}}."""
+    """Register the wrapped samplers (idempotent).
+
+    Returns {injection: {label: (sampler name, params)}}; labels not listed render as
+    themselves with no params.
+    """
     import samplers
     from samplers.base import _REGISTRY
-    from samplers._hash import hash2, hash4, reverse_bits32
-    from samplers.sobol import _PAD_SALT, _SHUF_SALT, SobolSampler
-    from samplers.sobol_core import float_of_reversed, laine_karras, lookup_reversed
 
     def twice(cls):
         class Twice(cls):
@@ -68,51 +75,44 @@ def _register_injected():
 
         return Twice
 
-    class SobolNoOwen(SobolSampler):
-        """Sobol' with the per-pixel index shuffle but no per-dimension scrambling."""
-
-        def _sample(self, xp, pixel, index, dim):
-            return self._sample_dims(xp, pixel, index, [int(dim)])[0]
-
-        def _sample_dims(self, xp, pixel, index, dims):
-            seed = xp.opaque(self.seed)
-            shuf = hash2(seed ^ _SHUF_SALT, pixel)
-            y = laine_karras(reverse_bits32(index), shuf)             # = reverse(i')
-            out = []
-            for dim in dims:
-                if dim >= self.max_dims:
-                    out.append(xp.to_float(hash4(seed ^ _PAD_SALT, xp.asuint(dim), pixel, index)))
-                else:
-                    out.append(float_of_reversed(xp, lookup_reversed(xp, y, dim)))   # sobol(i'), unscrambled
-            return out
-
     names = {}
     for s in SAMPLERS:
         n = f"{s}__twice"
         if n not in _REGISTRY:
             samplers.register(n)(twice(samplers.get_class(s)))
-        names[s] = n
-    if "sobol__noowen" not in _REGISTRY:
-        samplers.register("sobol__noowen")(SobolNoOwen)
-    return {"none": {}, "stratified-is-random": {"stratified": "random"}, "every-sample-twice": names,
-            "sobol-no-owen": {"sobol": "sobol__noowen"}}
+        names[s] = (n, {})
+    return {"none": {}, "stratified-is-random": {"stratified": ("random", {})}, "every-sample-twice": names,
+            # the sampler module's own switch: per-pixel index shuffle kept, Owen scramble off
+            "sobol-no-owen": {"sobol": ("sobol", {"scramble": False})}}
 
 
 class Study:
-    """The renderer, scene and reference of the study (built once)."""
+    """The renderers, scenes and references of the study (built once)."""
 
     def __init__(self, threads: int = 1):
+        from harness.integrands import resolve
         from harness.metrics import Reference
         from harness.renderers import get_renderer
+        from harness.renderers.analytic import Film, IntegrandScene
         from harness.scenes import load_scene
 
-        self.renderer = get_renderer("embree", threads=threads)
-        self.scene = load_scene(SCENE, resolution=(RESOLUTION, RESOLUTION))
-        imgs = [self.renderer.render(self.scene, "random", {}, REF_SPP // REF_BATCHES, REF_SEED + b)
-                for b in range(REF_BATCHES)]
-        ref = Reference.from_batches(imgs, spp=REF_SPP // REF_BATCHES)
-        # as the runner has it: channel variances only
-        self.reference = Reference(mean=ref.mean, var_of_mean=ref.var_of_mean, spp=ref.spp, batches=ref.batches)
+        self.renderers = {"embree": get_renderer("embree", threads=threads),
+                          "analytic": get_renderer("analytic", threads=threads)}
+        self.scenes, self.references = {}, {}
+        for rname, scene, res, _, _ in CURVES:
+            r = self.renderers[rname]
+            if rname == "analytic":
+                f = resolve(scene)
+                sc = IntegrandScene(name=f.name, source=f.source, integrand=f, camera=Film(res, res))
+                exact = np.full((res, res, 3), f.integral, dtype=np.float32)
+                ref = Reference(mean=exact, var_of_mean=np.zeros_like(exact), spp=0, batches=0)
+            else:
+                sc = load_scene(scene, resolution=(res, res))
+                imgs = [r.render(sc, "random", {}, REF_SPP // REF_BATCHES, REF_SEED + b) for b in range(REF_BATCHES)]
+                full = Reference.from_batches(imgs, spp=REF_SPP // REF_BATCHES)
+                # as the runner has it: channel variances only
+                ref = Reference(mean=full.mean, var_of_mean=full.var_of_mean, spp=full.spp, batches=full.batches)
+            self.scenes[scene], self.references[scene] = sc, ref
         self.injected = _register_injected()
 
     def rows(self, seeds, injection: str = "none"):
@@ -122,21 +122,23 @@ class Study:
         from harness.metrics import artifacts, error_columns
         from harness.metrics.error import independent_sigma
 
-        sigma = independent_sigma(self.reference)
         swap = self.injected[injection]
         out = []
-        for label in SAMPLERS:
-            name = swap.get(label, label)
-            for seed in seeds:
-                for spp in LEVELS:
-                    img = self.renderer.render(self.scene, name, {}, spp, seed)
-                    row = error_columns(img, self.reference)
-                    row.pop("tiles")
-                    st = artifacts.artifact_stats(artifacts.error_image(img, self.reference), seed=seed,
-                                                  keep_null=False, sigma=sigma)
-                    out.append(dict(scene=SCENE, renderer="embree", label=label, sampler=label, sampler_params="",
-                                    spp=spp, seed=int(seed), artifact_p=st["artifact_p"],
-                                    artifact_flag=st["artifact_flag"], **row))
+        for rname, scene, _, labels, levels in CURVES:
+            ref, sc, r = self.references[scene], self.scenes[scene], self.renderers[rname]
+            sigma = independent_sigma(ref)
+            for label in labels:
+                name, params = swap.get(label, (label, {}))
+                for seed in seeds:
+                    for spp in levels:
+                        img = r.render(sc, name, params, spp, seed)
+                        row = error_columns(img, ref)
+                        row.pop("tiles")
+                        st = artifacts.artifact_stats(artifacts.error_image(img, ref), seed=seed,
+                                                      keep_null=False, sigma=sigma)
+                        out.append(dict(scene=scene, renderer=rname, label=label, sampler=label, sampler_params="",
+                                        spp=spp, seed=int(seed), artifact_p=st["artifact_p"],
+                                        artifact_flag=st["artifact_flag"], **row))
         return pd.DataFrame(out)
 
 
@@ -189,11 +191,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed-only", type=int, default=100, help="reseeded runs of unchanged code")
     ap.add_argument("--injected", type=int, default=20, help="reseeded runs of each injected regression")
+    ap.add_argument("--seed-base", type=int, default=1000, help="first seed of the reseeded runs")
+    ap.add_argument("--only", choices=INJECTIONS, action="append", help="run only these conditions")
     args = ap.parse_args(argv)
     # injected regressions first: each needs its >= 20 runs; the seed-only runs follow
     runs = {**{i: args.injected for i in INJECTIONS[1:]}, "none": args.seed_only}
-    rows = measure(runs, progress=lambda inj, f, bad: print(inj, "FAIL" if f else "pass", bad[:4], flush=True))
-    print(f"\n{SCENE} {RESOLUTION}^2, {', '.join(SAMPLERS)}, spp {LEVELS}, {SEEDS} seeds per run")
+    if args.only:
+        runs = {k: v for k, v in runs.items() if k in args.only}
+    rows = measure(runs, seed_base=args.seed_base, progress=lambda inj, f, bad: print(inj, "FAIL" if f else "pass", bad[:4], flush=True))
+    print()
+    for rname, scene, res, labels, levels in CURVES:
+        print(f"{rname} {scene} {res}^2: {', '.join(labels)}, spp {levels}")
+    print(f"{SEEDS} seeds per run")
     print("| change | runs | check failed (exit 1) | failing tests (count over runs) |")
     print("|---|---|---|---|")
     for r in rows:

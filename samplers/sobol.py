@@ -16,6 +16,12 @@ warning.
 
 Dimensions ``>= max_dims`` (1024) return independent uniform values.
 
+``scramble=False`` drops the per-dimension scramble and keeps the index shuffle: a
+pixel's ``2^m`` samples are then an aligned block of the *unscrambled* sequence, i.e. a
+digitally shifted net (the shift is the block's high bits), which is unbiased but
+loses the ``N^-3`` variance of Owen-scrambled nets on smooth integrands.  It exists to
+show (and to test that the CI check detects) what Owen scrambling buys.
+
 References
 ----------
 .. [1] I. M. Sobol', "On the distribution of points in a cube and the approximate
@@ -30,10 +36,11 @@ from __future__ import annotations
 import warnings
 
 from ._hash import hash2, hash4, mix32, reverse_bits32
-from .base import Sampler, register
+from .base import Sampler, SamplerError, register
 from .sobol_core import (N_DIMS, byte_tables, direction_numbers, float_of_reversed, laine_karras,  # noqa: F401
                          lookup_reversed, nested_uniform_scramble, scrambled_sobol_u32, sobol_u32)
-from .theory import owen_net_rates
+from .base import SamplerFacts
+from .theory import owen_net_rates, rqmc_rates
 
 _PAD_SALT = 0xC2B2AE35
 _SHUF_SALT = 0x27D4EB2F
@@ -49,6 +56,9 @@ class SobolSampler(Sampler):
     seed : int
     spp : int, optional
         Only checked: a warning is issued when it is not a power of two.
+    scramble : bool, optional
+        Owen-scramble each dimension (default ``True``).  ``False`` keeps the per-pixel
+        index shuffle only (digitally shifted Sobol' nets); see module docstring.
 
     References
     ----------
@@ -61,9 +71,31 @@ class SobolSampler(Sampler):
     randomized = True
     mse_rates = owen_net_rates("hash-based Owen scrambling of Sobol' points (Burley 2020)")
     stratification = "net01"    # dims 0-1 are a (0,2)-sequence; later pairs have t > 0
+    param_names = ("scramble",)
+
+    @classmethod
+    def facts_for(cls, params):
+        if cls._scramble(params):
+            return super().facts_for(params)
+        return SamplerFacts(nested=True, randomized=True, mse_rates=dict(rqmc_rates(
+            "digitally shifted Sobol' nets (per-pixel index shuffle, no Owen scrambling): "
+            "the N^-3 of scrambled nets needs the scramble (Owen 1997)")))
+
+    @staticmethod
+    def _scramble(params) -> bool:
+        s = params.get("scramble", True)
+        if not isinstance(s, bool):
+            raise SamplerError(f"sampler 'sobol': scramble must be true or false, got {s!r}", key="scramble",
+                               allowed="true, false")
+        return s
 
     def __init__(self, seed=0, spp=None, **params):
+        self.scramble = self._scramble(params)
+        if "scramble" in params and params["scramble"]:
+            params = {k: v for k, v in params.items() if k != "scramble"}   # default: same identity as before
         super().__init__(seed=seed, spp=spp, **params)
+        if not self.scramble:
+            self.mse_rates = self.facts_for(self.params).mse_rates
         if spp is not None and spp & (spp - 1):
             warnings.warn(f"sobol: spp={spp} is not a power of two; the samples of a pixel are "
                           "not a (t,m,s)-net and converge more slowly", stacklevel=3)
@@ -77,7 +109,10 @@ class SobolSampler(Sampler):
         shuf = hash2(seed ^ _SHUF_SALT, pixel)
         d = xp.asuint(dim)
         dc = xp.minimum(d, self.max_dims - 1)
-        x = scrambled_sobol_u32(xp, index, dc, shuf, mix32(shuf ^ ((d + 1) * _SCR_SALT)))
+        if self.scramble:
+            x = scrambled_sobol_u32(xp, index, dc, shuf, mix32(shuf ^ ((d + 1) * _SCR_SALT)))
+        else:
+            x = reverse_bits32(lookup_reversed(xp, laine_karras(reverse_bits32(index), shuf), dc))
         pad = hash4(seed ^ _PAD_SALT, d, pixel, index)
         return xp.to_float(xp.where(d < self.max_dims, x, pad))
 
@@ -91,6 +126,8 @@ class SobolSampler(Sampler):
             if dim >= self.max_dims:
                 out.append(xp.to_float(hash4(seed ^ _PAD_SALT, xp.asuint(dim), pixel, index)))
                 continue
-            scr = mix32(shuf ^ ((dim + 1) * _SCR_SALT & 0xFFFFFFFF))
-            out.append(float_of_reversed(xp, laine_karras(lookup_reversed(xp, y, dim), scr)))
+            xr = lookup_reversed(xp, y, dim)                          # = reverse(sobol(i'))
+            if self.scramble:
+                xr = laine_karras(xr, mix32(shuf ^ ((dim + 1) * _SCR_SALT & 0xFFFFFFFF)))
+            out.append(float_of_reversed(xp, xr))
         return out
