@@ -216,6 +216,29 @@ def test_changed_reference_recomputes_metrics_not_images(tmp_path):
     assert exr.stat().st_mtime_ns == mtime            # image not re-rendered
 
 
+def test_row_from_other_metrics_code_is_remeasured_not_rerendered(tmp_path):
+    """A row whose metrics_code differs from today's metrics sources is stale; its image is reused."""
+    from harness.run.plan import metrics_fingerprint
+
+    cfg = write_cfg(tmp_path)
+    out = tmp_path / "run"
+    assert run_cli(cfg, "--out", out) == 0
+    before = rows_by_id(out)
+    assert {r["metrics_code"] for r in before.values()} == {metrics_fingerprint()}
+    victim = next(iter(before))
+    r = dict(before[victim], metrics_code="0" * 64)      # as if measured by older metrics code
+    store.write_json_atomic(out / "rows" / f"{victim}.json", r)
+    exr = out / r["exr"]
+    mtime = exr.stat().st_mtime_ns
+    assert run_cli(cfg, "--out", out) == 0
+    after = rows_by_id(out)
+    assert after[victim]["metrics_code"] == metrics_fingerprint()
+    assert after[victim]["attempt"] != before[victim]["attempt"]          # measured again
+    assert after[victim]["row"]["rmse"] == before[victim]["row"]["rmse"]  # same code, same number
+    assert exr.stat().st_mtime_ns == mtime                                # image not re-rendered
+    assert all(after[k]["attempt"] == v["attempt"] for k, v in before.items() if k != victim)
+
+
 def test_other_config_into_same_folder_is_refused(tiny_run, tmp_path, capsys):
     _, _, out = tiny_run
     other = write_cfg(tmp_path, TINY.replace("seeds: 2", "seeds: 3"))

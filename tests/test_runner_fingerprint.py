@@ -42,3 +42,18 @@ def test_renderer_version_stays_semantic():
 
     v = get_renderer("embree").version()
     assert plan.code_fingerprint("embree") not in str(v)
+
+
+def test_metrics_fingerprint_follows_the_metrics_sources(tmp_path):
+    # rows record it: an edit to the metrics code marks every row stale, a tracer edit none
+    def tree(root, metric="m = 1\n"):
+        _tree(root)
+        (root / "harness/metrics").mkdir(parents=True, exist_ok=True)
+        (root / "harness/metrics/error.py").write_text(metric)
+        return root
+    a = plan.metrics_fingerprint(root=tree(tmp_path / "a"))
+    b = plan.metrics_fingerprint(root=tree(tmp_path / "b", metric="m = 2\n"))
+    assert a != b and a == plan.metrics_fingerprint(root=tree(tmp_path / "c"))
+    (tmp_path / "c/harness/renderers/embree/tracer.py").write_text("x = 3\n")
+    plan._FINGERPRINTS.clear()
+    assert plan.metrics_fingerprint(root=tmp_path / "c") == a

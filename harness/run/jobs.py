@@ -127,6 +127,7 @@ class RenderJob:
     threads: int | None = None
     phase: str | None = None
     rendered_before: bool = False
+    metrics_code: str = ""         # plan.metrics_fingerprint(): recorded in the row file
 
 
 @dataclass(frozen=True)
@@ -329,7 +330,8 @@ def _measure(job: RenderJob, pixels, meta, sha, render_seconds, nan_count, rende
            "render_seconds": float(render_seconds), "nan_count": int(nan_count),
            "exr_sha256": sha, **metrics}
     store.write_json_atomic(job.row_out, {
-        "job_id": job.id, "job_key": job.job_hash, "exr": job.row["exr"], "exr_sha256": sha,
+        "job_id": job.id, "job_key": job.job_hash, "metrics_code": job.metrics_code,
+        "exr": job.row["exr"], "exr_sha256": sha,
         "reference_sha256": job.reference.mean_sha256, "attempt": uuid.uuid4().hex, "row": row,
         "timing": {"render": float(render_seconds) if rendered else 0.0, "metrics": metrics_seconds,
                    "cpu": time.process_time() - c0,

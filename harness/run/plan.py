@@ -114,7 +114,24 @@ FINGERPRINT_SOURCES = {
     "analytic": ("harness/renderers/analytic.py", "harness/integrands/*.py"),
 }
 FINGERPRINT_COMMON = ("samplers/*.py", "harness/scenes/*.py")
+#: Source files whose code determines a row's metrics (relative globs).
+METRICS_SOURCES = ("harness/metrics/*.py", "harness/multitest.py", "harness/images.py")
 _FINGERPRINTS: dict = {}
+
+
+def _files_fingerprint(patterns, root: Path) -> str:
+    # files hashed by relative path and content, in sorted order
+    memo = (tuple(patterns), str(root))
+    if memo not in _FINGERPRINTS:
+        h = hashlib.sha256()
+        files = set()
+        for pattern in patterns:
+            files.update(root.glob(pattern))
+        for f in sorted(files):
+            h.update(f.relative_to(root).as_posix().encode() + b"\0")
+            h.update(hashlib.sha256(f.read_bytes()).digest())
+        _FINGERPRINTS[memo] = h.hexdigest()
+    return _FINGERPRINTS[memo]
 
 
 def code_fingerprint(renderer: str, root: Path | None = None) -> str:
@@ -129,18 +146,17 @@ def code_fingerprint(renderer: str, root: Path | None = None) -> str:
     order; a renderer without a listed source hashes the common files only.
     """
     root = Path(root) if root is not None else _ROOT
-    memo = (renderer, str(root))
-    if memo in _FINGERPRINTS:
-        return _FINGERPRINTS[memo]
-    h = hashlib.sha256()
-    files = set()
-    for pattern in FINGERPRINT_SOURCES.get(renderer, ()) + FINGERPRINT_COMMON:
-        files.update(root.glob(pattern))
-    for f in sorted(files):
-        h.update(f.relative_to(root).as_posix().encode() + b"\0")
-        h.update(hashlib.sha256(f.read_bytes()).digest())
-    _FINGERPRINTS[memo] = h.hexdigest()
-    return _FINGERPRINTS[memo]
+    return _files_fingerprint(FINGERPRINT_SOURCES.get(renderer, ()) + FINGERPRINT_COMMON, root)
+
+
+def metrics_fingerprint(root: Path | None = None) -> str:
+    """sha256 over the source files that compute a row's metrics (:data:`METRICS_SOURCES`).
+
+    Recorded in every row file; a row measured by other metrics code is stale, so a
+    resumed run measures its (verified, reused) image again instead of keeping numbers
+    the current code would not produce.
+    """
+    return _files_fingerprint(METRICS_SOURCES, Path(root) if root is not None else _ROOT)
 
 
 def reference_sampler(renderer) -> str:
@@ -284,6 +300,7 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
     # third-party and file-backed samplers: their code/data hash joins the job hash (a
     # changed plugin re-renders its rows); built-ins add nothing, so their hashes are stable
     sources = cfg.sampler_sources()
+    metrics_code = metrics_fingerprint()
     for sc in cfg.scenes:
         spec, scene = scenes[sc.key]
         npx = scene.camera.width * scene.camera.height
@@ -306,7 +323,7 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                                           "sampler": s.name, "params": s.params, "spp": spp, "seed": seed,
                                           **({"sampler_source": sources[s.key]} if s.key in sources else {})})
                         job = RenderJob(
-                            id=jid, job_hash=job_hash, scene=spec,
+                            id=jid, job_hash=job_hash, metrics_code=metrics_code, scene=spec,
                             renderer=RendererSpec(name=r.name, options=r.get_options(), label=r.key),
                             sampler=SamplerSpec(name=s.name, params=dict(s.params), label=s.key),
                             spp=spp, seed=seed, out=str(run_dir / rel),
@@ -336,6 +353,7 @@ def job_done(job: RenderJob, ref_sha: str | None) -> bool:
     row = store.read_json(job.row_out)
     return bool(row and ref_sha and row.get("job_key") == job.job_hash
                 and row.get("reference_sha256") == ref_sha
+                and row.get("metrics_code") == job.metrics_code
                 and store.sha256_file(job.out) == row.get("exr_sha256"))
 
 
