@@ -58,16 +58,31 @@ def swap_or_not(xp, i, n: int, key, rounds: int = SWAP_ROUNDS):
     the larger element is odd; every round is an involution, so the result is a bijection.
     """
     k1 = mix32(key)
+    drjit = xp.name == "drjit"
     for r in range(rounds):
         kr = (k1 ^ _ROUND_KEYS[r]) * 0x9E3779B1
         kr = kr ^ (kr >> 16)                       # round key: distinct high bits per round
         K = xp.mulhi(kr, n)                        # round constant in [0, n)
-        t = K + n - i                              # in (0, 2n)
-        t = xp.minimum(t, t - n)                   # mod n (t - n wraps when t < n)
+        d = K - i                                  # K - i mod 2^32 (wraps when i > K)
+        t = xp.minimum(d + n, d)                   # (K - i) mod n: d + n in (0, 2n) where d wrapped
         hi = xp.maximum(i, t)
-        swap = 0 - (mix32(hi ^ kr) >> 31)          # all ones where the pair is swapped
-        i = i ^ ((i ^ t) & swap)
+        # the swap bit is the top bit of mix32(hi ^ kr); mix32's last step x ^ (x >> 16)
+        # leaves the top bit as it is, so it is skipped (same bit, two operations fewer)
+        h = _mix32_top(hi ^ kr)
+        if drjit:
+            i = xp.where(h >= 0x80000000, t, i)    # a select: 2 traced operations instead of 5
+        else:
+            swap = 0 - (h >> 31)                   # all ones where the pair is swapped
+            i = i ^ ((i ^ t) & swap)               # numpy: cheaper than a compare and select
     return i
+
+
+def _mix32_top(x):
+    """:func:`mix32` without its final ``x ^ (x >> 16)``: the same top bit."""
+    x = x ^ (x >> 16)
+    x = x * 0x7FEB352D
+    x = x ^ (x >> 15)
+    return x * 0x846CA68B
 
 
 # odd-multiplier-friendly round constants (fractional bits of sqrt of small primes)
