@@ -40,6 +40,14 @@ Verdicts (``verdict``), in this order:
     interval: they get their error and the bias-floor test (over the upper half of
     the fit levels the error falls slower than :data:`FLOOR_RMSE_SLOPE` in RMSE
     units: ``"bias floor"``; otherwise ``"deterministic"``).
+``"no interval (shared sequence)"``
+    samplers that reuse one seed-drawn sequence in every pixel (``fixed``; the sampler
+    class declares ``shares_sequence``): a seed's image error then has the tail of a
+    *single* pixel's error (whether the one sequence hits a small bright light decides
+    the whole image), so a handful of seeds are a handful of heavy-tailed replicates
+    and the cluster-robust interval under-covers (0.69 at 8 seeds, 0.87 at 32 in
+    :mod:`harness.convergence_sim`; docs/METHODS.md).  The point slope and
+    ``top_error`` are reported, no interval, no comparison with random.
 ``"no expectation"``
     no theory gives a rate (FLIP, 1 - SSIM, unknown samplers).
 ``"inconclusive (curved)"``
@@ -62,7 +70,7 @@ ratio of the two fitted error terms at the top spp of the fit range (for RMSE me
 the ratio of RMSEs), ``slope_diff_vs_random`` the slope difference, each with its 95 %
 interval.  ``better`` only when the ratio's interval lies below 1 or the slope
 difference's interval below 0; ``worse`` when the ratio's interval lies above 1 or the
-slope difference's above 0; ``no better`` otherwise; ``n/a`` for random itself,
+slope difference's above 0; ``no better`` otherwise; ``n/a`` for random itself, shared-sequence samplers,
 deterministic samplers and curves without enough seeds.
 
 References
@@ -154,7 +162,7 @@ ARTIFACT_FDR = 0.05
 #: Samplers compared with ``random``: the reference sampler of each renderer.
 RANDOM_OF = {"mitsuba": "random"}
 VERDICTS = ("as expected", "slower than expected", "faster than expected", "inconclusive (curved)",
-            "bias floor", "deterministic", "too few seeds", "no expectation", "insufficient data")
+            "bias floor", "deterministic", "too few seeds", "no interval (shared sequence)", "no expectation", "insufficient data")
 VS_RANDOM = ("better", "no better", "worse", "n/a")
 CURVE_COLUMNS = ("scene", "renderer", "label", "sampler", "sampler_params", "metric", "slope", "slope_lo",
                  "slope_hi", "intercept", "r2", "curvature", "curvature_p", "expected_lo", "expected_hi",
@@ -405,6 +413,17 @@ def is_deterministic(sampler: str, params=None) -> bool:
     return f is not None and not f.randomized
 
 
+def shares_sequence(sampler: str) -> bool:
+    """Whether a shared sampler reuses one sequence in every pixel (its class's ``shares_sequence``)."""
+    import samplers
+
+    try:
+        cls = samplers.get_class(sampler)
+    except samplers.SamplerError:
+        return False
+    return bool(getattr(cls, "shares_sequence", False))
+
+
 def config_fit_range(run_dir) -> tuple:
     """``(fit.spp_min, fit.spp_max)`` of a run folder's config.yaml (None: the defaults)."""
     from pathlib import Path
@@ -427,7 +446,7 @@ def fit_range_levels(levels, spp_min=None, spp_max=None):
     return [v for v in levels if v >= lo and (spp_max is None or v <= spp_max)]
 
 
-def _fit_one(sub, metric, *, deterministic: bool, fit_range, min_seeds: int):
+def _fit_one(sub, metric, *, deterministic: bool, fit_range, min_seeds: int, shared: bool = False):
     """The fit of one curve: a dict of :data:`CURVE_COLUMNS` values (no keys)."""
     spec = METRICS[metric]
     nan = math.nan
@@ -499,6 +518,9 @@ def _fit_one(sub, metric, *, deterministic: bool, fit_range, min_seeds: int):
     if deterministic:
         res["ci_method"] = "none (deterministic sampler)"
         return res, notes, fit
+    if shared:
+        res["ci_method"] = "none (one sequence shared by every pixel)"
+        return res, notes, fit
     if n_seeds < min_seeds:
         res["ci_method"] = "none (too few seeds)"
         notes.append(f"{n_seeds} seeds: an interval needs >= {min_seeds}")
@@ -516,11 +538,13 @@ def _fit_one(sub, metric, *, deterministic: bool, fit_range, min_seeds: int):
     return res, notes, fit
 
 
-def _verdict(res, lo, hi, *, deterministic: bool, min_seeds: int = MIN_SEEDS):
+def _verdict(res, lo, hi, *, deterministic: bool, min_seeds: int = MIN_SEEDS, shared: bool = False):
     if res["n_levels"] < MIN_LEVELS or not np.isfinite(res["slope"]):
         return "insufficient data"
     if deterministic:
         return "bias floor" if res["bias_floor"] else "deterministic"
+    if shared:
+        return "no interval (shared sequence)"
     if res["n_seeds"] < min_seeds:
         return "too few seeds"
     if not (np.isfinite(lo) and np.isfinite(hi)):
@@ -672,6 +696,7 @@ def fit_curves(results, metrics=DEFAULT_METRICS, fit_range=(None, None), min_see
                 if as_bool(g["reference_noise_flag"]).mean() > 0.5:
                     ref_levels.append(int(s))
         det = is_deterministic(key[3], key[4])
+        shared = not det and shares_sequence(key[3])
         # random's curve of the same scene and renderer (plain `random`, default params)
         rnd = [g for k, g in groups.items() if k[0] == key[0] and k[1] == key[1] and k[3] == "random"
                and k[4] in ("", "{}")]
@@ -679,13 +704,14 @@ def fit_curves(results, metrics=DEFAULT_METRICS, fit_range=(None, None), min_see
             spec = METRICS[metric]
             if spec["column"] not in sub.columns:
                 continue
-            res, notes, _ = _fit_one(sub, metric, deterministic=det, fit_range=fit_range, min_seeds=min_seeds)
+            res, notes, _ = _fit_one(sub, metric, deterministic=det, fit_range=fit_range, min_seeds=min_seeds,
+                                     shared=shared)
             lo, hi, cite = expected_range(key[3], key[4], metric)
-            verdict = _verdict(res, lo, hi, deterministic=det, min_seeds=min_seeds)
+            verdict = _verdict(res, lo, hi, deterministic=det, min_seeds=min_seeds, shared=shared)
             cmp = dict(mse_ratio_vs_random=math.nan, ratio_lo=math.nan, ratio_hi=math.nan,
                        slope_diff_vs_random=math.nan, diff_lo=math.nan, diff_hi=math.nan)
             vs = "n/a"
-            if key[3] != "random" and not det and rnd and res["n_seeds"] >= min_seeds:
+            if key[3] != "random" and not det and not shared and rnd and res["n_seeds"] >= min_seeds:
                 cmp, vs, why = _vs_random(sub, rnd[0], metric, fit_range, min_seeds)
                 if why:
                     notes.append(why)

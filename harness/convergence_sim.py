@@ -26,7 +26,9 @@ correlated.  Four kinds of sampler:
     (``sobol``), independently scrambled per pixel and seed.
 ``fixed-sequence``
     one iid sequence per seed reused in every pixel (``fixed``): pixels' errors are
-    correlated, so a seed's image-mean error has a heavier tail.
+    correlated, so a seed's image-mean error has a heavier tail.  ``fit_curves`` gives
+    ``fixed`` no interval for that reason; :func:`coverage` with ``as_sampler="random"``
+    measures the interval it would have had.
 
 The estimand.  The fit estimates the exponent of the power law closest to the
 *expected* MSE curve in the GLM's own sense; its true value is the same fit applied to
@@ -137,11 +139,11 @@ def level_mse(kind: str, n_seeds: int, rng, chunk: int = 250) -> np.ndarray:
     return np.concatenate(out)
 
 
-def _table(kind, y, seeds_offset=0):
+def _table(kind, y, seeds_offset=0, sampler=None):
     import pandas as pd
 
     S, L = y.shape
-    return pd.DataFrame({"scene": "sim", "renderer": "numpy", "sampler": _SAMPLER[kind], "sampler_params": "",
+    return pd.DataFrame({"scene": "sim", "renderer": "numpy", "sampler": sampler or _SAMPLER[kind], "sampler_params": "",
                          "spp": np.tile(LEVELS, S), "seed": np.repeat(np.arange(S) + seeds_offset, L),
                          "mse": y.ravel()})
 
@@ -164,8 +166,13 @@ def true_fit(kind: str, rng, fit_range=(None, None), n_seeds: int = TRUTH_SEEDS)
     return float(fit.params[1]), mean
 
 
-def coverage(kind: str, trials: int = 400, n_seeds: int = 8, seed: int = 0, fit_range=(None, None)) -> dict:
+def coverage(kind: str, trials: int = 400, n_seeds: int = 8, seed: int = 0, fit_range=(None, None),
+             as_sampler: str | None = None) -> dict:
     """Coverage of the slope's 95 % interval and verdict rates over simulated studies.
+
+    ``as_sampler`` labels the simulated rows with another sampler name: the
+    fixed-sequence kind labelled ``random`` measures the interval that
+    :func:`harness.convergence.fit_curves` withholds from ``fixed`` (shared sequence).
 
     Returns
     -------
@@ -183,7 +190,7 @@ def coverage(kind: str, trials: int = 400, n_seeds: int = 8, seed: int = 0, fit_
     cover = low = high = curved = 0
     widths = []
     for t in range(trials):
-        tab = _table(kind, y[t * n_seeds:(t + 1) * n_seeds])
+        tab = _table(kind, y[t * n_seeds:(t + 1) * n_seeds], sampler=as_sampler)
         r = fit_curves(tab, metrics=("mse",), fit_range=fit_range).iloc[0]
         cover += r.slope_lo <= truth <= r.slope_hi
         low += r.slope_hi < truth
@@ -238,14 +245,16 @@ def main(argv=None) -> int:
     print("| kind | true slope | coverage | mean width | 'curved' | below | above |")
     print("|---|---|---|---|---|---|---|")
     for kind in KINDS:
-        r = coverage(kind, trials=args.trials, n_seeds=args.seeds)
+        # fixed-sequence: fit_curves gives `fixed` no interval; measure the one it withholds
+        r = coverage(kind, trials=args.trials, n_seeds=args.seeds,
+                     as_sampler="random" if kind == "fixed-sequence" else None)
         print(f"| {kind} | {r['true_slope']:+.3f} | {r['coverage']:.3f} | {r['mean_width']:.3f} | "
               f"{r['curved']:.3f} | {r['fail_low']:.3f} | {r['fail_high']:.3f} |", flush=True)
     print()
     print("comparison with random (ratio at 64 spp, slope difference)")
     print("| kind | true ratio | ratio coverage | true diff | diff coverage | called better |")
     print("|---|---|---|---|---|---|")
-    for kind in KINDS[1:]:
+    for kind in KINDS[1:-1]:      # fixed-sequence: no comparison (shared sequence)
         r = ratio_coverage(kind, trials=max(args.trials // 2, 1), n_seeds=args.seeds)
         print(f"| {kind} | {r['true_ratio']:.3f} | {r['ratio_coverage']:.3f} | {r['true_diff']:+.3f} | "
               f"{r['diff_coverage']:.3f} | {r['better']:.3f} |", flush=True)

@@ -47,6 +47,9 @@ class FixedSampler(Sampler):
     nested = True
     randomized = True      # the sequence changes with the seed
     mse_rates = FIXED_RATES
+    #: every pixel draws the same sequence: a seed's image error is one replicate of a
+    #: single pixel's, so few seeds cannot give a slope interval (harness.convergence)
+    shares_sequence = True
 
     def _sample(self, xp, pixel, index, dim):
         seed = xp.opaque(self.seed)

@@ -82,4 +82,5 @@ def test_convergence_verdicts_on_soft_shadow(tracer, reference):
     assert not out.loc["random", "artifact_flag"]
     assert out.loc["fixed", "artifact_flag"] and out.loc["halton_fixed", "artifact_flag"]
     assert np.isfinite(out.loc["halton_fixed", "slope"]) and np.isnan(out.loc["halton_fixed", "slope_lo"])
-    assert out.loc["fixed", "vs_random"] == "no better"          # same MC rate and variance per pixel
+    # one sequence in every pixel: no seed interval and no comparison (harness.convergence)
+    assert out.loc["fixed", "verdict"] == "no interval (shared sequence)" and out.loc["fixed", "vs_random"] == "n/a"

@@ -2,7 +2,7 @@
 
 The full table (300 studies per kind) is ``python -m harness.convergence_sim`` and is
 quoted in docs/METHODS.md; this test runs 100 studies per kind of 8 seeds (the default
-minimum).  A 95 % interval covering in truth 95 % lands in [0.88, 0.99] in 100 studies
+minimum); the fixed-sequence kind gets no interval, and its test shows why.  A 95 % interval covering in truth 95 % lands in [0.88, 0.99] in 100 studies
 with probability > 99 % (Binomial(100, 0.95)); an interval that covered only 85 % (or
 100 %) would fail it with probability ~0.99 (or 1).
 """
@@ -12,21 +12,30 @@ import pytest
 from harness import convergence_sim as cs
 
 
-# The fixed sequence's intervals are known to under-cover (0.687 in 300 studies at 8
-# seeds, docs/METHODS.md): issue 12's target is not met there yet.  Strict xfail, so the
-# day they reach the band this test says so.
-_FIXED_UNDER_COVERS = pytest.mark.xfail(
-    strict=True, reason="fixed-sequence slope intervals under-cover (0.687 measured; issue 12 open)")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", [pytest.param(k, marks=_FIXED_UNDER_COVERS) if k == "fixed-sequence" else k
-                                  for k in cs.KINDS])
+@pytest.mark.parametrize("kind", cs.KINDS[:3])
 def test_slope_interval_coverage(kind, monkeypatch):
     monkeypatch.setattr(cs, "TRUTH_SEEDS", 1000)
     r = cs.coverage(kind, trials=100, n_seeds=8, seed=1)
     assert 0.88 <= r["coverage"] <= 0.99, r
     assert np.isfinite(r["true_slope"]) and r["mean_width"] < 0.6
+
+
+@pytest.mark.slow
+def test_shared_sequence_gets_no_interval_because_it_would_under_cover(monkeypatch):
+    """``fixed`` (one sequence in every pixel) gets no interval.  Why, measured: the
+    interval it would get (rows labelled ``random``) covers 0.69 in 300 studies
+    (docs/METHODS.md); in 100 studies a 95 % interval lands below 0.88 with probability
+    < 0.01 (Binomial(100, 0.95)), so this fails if the withheld interval ever covers."""
+    from harness.convergence import fit_curves
+
+    monkeypatch.setattr(cs, "TRUTH_SEEDS", 1000)
+    r = cs.coverage("fixed-sequence", trials=100, n_seeds=8, seed=1, as_sampler="random")
+    assert r["coverage"] < 0.88, r
+    y = cs.level_mse("fixed-sequence", 8, np.random.default_rng(2))
+    row = fit_curves(cs._table("fixed-sequence", y), metrics=("mse",)).iloc[0]
+    assert row.verdict == "no interval (shared sequence)" and np.isnan(row.slope_lo) and np.isfinite(row.slope)
+    assert row.vs_random == "n/a" and row.ci_method.startswith("none")
 
 
 def test_simulated_points_have_their_structure():
