@@ -67,29 +67,35 @@ def test_conversion(xml_scene):
     assert (small.camera.width, small.camera.height, small.integrator.max_depth) == (10, 6, 2)
 
 
-@pytest.mark.slow
-@pytest.mark.mitsuba
-def test_agrees_with_mitsuba_rendering_the_xml_itself(xml_scene):
-    # Mitsuba loads the original XML (its own analytic rectangle, PNG decoding, envmap
-    # from the file, thin lens) and renders with its independent sampler; the embree
-    # tracer renders the converted scene.  Same bar as the cross-renderer tests
-    # (channel means within 1 %, >= 97 % of pixels |z| < 4, 8 batches of 128 spp;
-    # measured here: means within 0.03 %, 99.1 % of pixels).
+def test_xml_scene_source_refuses_other_scenes_and_values():
     from harness import RendererError
-    from harness.renderers import get_renderer
-    from harness.renderers.mitsuba import load_mitsuba
-    from test_scene_features import agreement, batches
+    from harness.renderers.mitsuba import MitsubaRenderer
 
-    try:
-        mi = load_mitsuba("llvm_ad_rgb")
-    except RendererError as e:
-        pytest.skip(str(e))
-    direct = mi.load_file(str(xml_scene))
-    a = np.stack([np.array(mi.render(direct, spp=128, seed=i))[..., :3] for i in range(8)])
-    b = batches(get_renderer("embree"), load_scene(xml_scene), 128, 8, 100)
-    rel, ok = agreement(a, b)
-    assert np.all(np.abs(rel) < 0.01), rel
-    assert ok >= 0.97, ok
+    with pytest.raises(RendererError, match="scene_source"):
+        MitsubaRenderer(scene_source="yaml")
+    with pytest.raises(RendererError, match="not a Mitsuba XML file"):
+        MitsubaRenderer(scene_source="xml")._xml_path(load_scene("cornell-box"))
+
+
+def test_original_sensor_document_keeps_the_sensor_and_replaces_film_and_sampler(xml_scene):
+    # what Mitsuba parses for the original-XML renders: the file's sensor and defaults,
+    # the run's film size, the box filter and the harness's sampler; nothing else
+    import xml.etree.ElementTree as ET
+
+    from harness.scenes.mitsuba_xml import original_scene_text, original_sensor_text
+
+    doc = ET.fromstring(original_sensor_text(xml_scene, 10, 6, {"type": "independent", "sample_count": 4}))
+    assert [c.tag for c in doc] == ["default", "default", "sensor"]
+    sensor = doc.find("sensor")
+    assert sensor.get("type") == "thinlens" and sensor.find("float[@name='aperture_radius']").get("value") == "0.08"
+    film = sensor.find("film")
+    assert {c.get("name"): c.get("value") for c in film.findall("integer")} == {"width": "10", "height": "6"}
+    assert [r.get("type") for r in film.findall("rfilter")] == ["box"]
+    (smp,) = sensor.findall("sampler")
+    assert smp.get("type") == "independent" and smp.find("integer").get("value") == "4"
+    scene = ET.fromstring(original_scene_text(xml_scene))
+    names = [e.get("value") for e in scene.iter("string") if e.get("name") == "filename"]
+    assert names == [str(xml_scene.parent.resolve() / "tex.png"), str(xml_scene.parent.resolve() / "sky.exr")]
 
 
 @pytest.mark.parametrize("body, where, text", [
@@ -160,22 +166,53 @@ def test_cli_render_xml_both_renderers_and_bad_xml_exits_2(xml_scene, tmp_path):
 
 
 @pytest.mark.slow
-def test_run_with_an_xml_scene_in_both_renderers(xml_scene, tmp_path):
+@pytest.mark.mitsuba
+def test_run_with_an_xml_scene_agrees_with_mitsuba_rendering_the_xml_itself(xml_scene, tmp_path):
+    # One run, three renderers: embree and Mitsuba on the converted scene, and Mitsuba
+    # rendering the original XML (scene_source: xml -- its own parser, analytic
+    # rectangle, PNG decoding, envmap, thin lens).  The run's references (1024 spp in 8
+    # batches, each renderer's own independent sampler) must meet the bar of the scene
+    # features for every pair (channel means within 1 %, >= 97 % of pixels |t| < 4;
+    # measured: means within 0.4 %, 99.6 % of pixels), and the report's cross-renderer
+    # section shows the original-XML rows.  The two Mitsuba references share their
+    # sampler's seeds, so they trace the same paths: their difference is the
+    # conversion's alone (measured: relative RMSE ~3e-7, float rounding of the analytic
+    # rectangle/cube against their triangles; bound 1e-4).
+    import pandas as pd
+
     from harness.cli import main
+    from harness.report.builder import ReportBuilder
+    from harness.report.data import load_run
 
     cfg = tmp_path / "xml.yaml"
     cfg.write_text(f"""experiment: xml
-resolution: 12
+resolution: 16
 cache: {tmp_path / 'cache'}
 scenes: [scene.xml]
-renderers: [embree, mitsuba]
+renderers: [embree, mitsuba, {{name: mitsuba, label: mitsuba-xml, options: {{scene_source: xml}}}}]
 samplers: [random]
-spp: [2, 4]
+spp: [2]
 seeds: 1
-reference: {{spp: 16, batches: 2}}
+reference: {{spp: 1024, batches: 8}}
 executor: {{kind: local, workers: 1}}
 """)
     out = tmp_path / "run"
-    assert main(["run", str(cfg), "--out", str(out), "--no-report", "--quiet"]) == 0
+    rc = main(["run", str(cfg), "--out", str(out), "--no-report", "--quiet"])
+    if rc == 2 and not list(out.glob("renders/**/mitsuba/**/*.exr")):
+        pytest.skip("Mitsuba is not usable here")
+    assert rc == 0
     renders = sorted(p.relative_to(out).as_posix() for p in out.glob("renders/**/*.exr"))
-    assert any("/embree/" in r for r in renders) and any("/mitsuba/" in r for r in renders), renders
+    for r in ("embree", "mitsuba", "mitsuba-xml"):
+        assert any(f"/{r}/" in p for p in renders), renders
+    df = pd.read_csv(out / "reference_agreement.csv")
+    assert len(df) == 3
+    for _, row in df.iterrows():
+        for c in "rgb":
+            assert abs(row[f"mean_ratio_{c}"] - 1) < 0.01, row.to_dict()
+        assert row["z4_share"] >= 0.97, row.to_dict()
+        if {row["renderer_a"], row["renderer_b"]} == {"mitsuba", "mitsuba-xml"}:
+            assert row["rel_rmse"] < 1e-4, row.to_dict()
+    b = ReportBuilder.__new__(ReportBuilder)
+    b.run = load_run(out)
+    html = b.agreement_section()
+    assert html.count("mitsuba-xml (original XML)") == 2 and "Mitsuba's own parser" in html

@@ -178,7 +178,26 @@ def test_agreement_section_shows_the_runners_test(tmp_path):
     s1, s2 = html.split('<tr class="agree">')[1:]
     assert ">agree<" in s1 and "0.4" in s1 and "+0.100" in s1
     assert ">differ<" in s2 and "1e−09" in s2  # _fmt writes a typographic minus
-    assert "Welch" in html
+    assert "Welch" in html and "original XML" not in html
+
+
+def test_agreement_section_marks_mitsuba_rendering_the_original_xml(tmp_path):
+    # a renderer with options.scene_source xml is named as the original XML in its rows
+    import pandas as pd
+
+    from harness import store
+    from harness.report.data import Run
+
+    row = dict(scene="x", renderer_a="embree", renderer_b="mx", mean_ratio_r=1.001, mean_ratio_g=1.0,
+               mean_ratio_b=0.999, test="welch-t", alpha=0.01, reject_fraction=0.011, t_abs_mean=0.81,
+               sidak_global_p=0.4, rel_rmse=0.02, z4_share=0.991)
+    store.write_csv_atomic(tmp_path / "reference_agreement.csv", pd.DataFrame([row]))
+    cfg = {"renderers": [{"name": "embree"}, {"name": "mitsuba", "label": "mx", "options": {"scene_source": "xml"}}]}
+    b = ReportBuilder.__new__(ReportBuilder)
+    b.run = Run(run_dir=tmp_path, results=pd.DataFrame({"seed": [0]}), convergence=pd.DataFrame(), config=cfg)
+    html = b.agreement_section()
+    assert "embree vs. mx (original XML)" in html and "99.1 %" in html
+    assert "<code>mx</code> is Mitsuba rendering each XML scene from the file itself" in html
 
 
 def test_crop_window_finds_the_edge():

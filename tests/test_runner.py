@@ -304,6 +304,12 @@ def test_reference_agreement_statistics():
         assert abs(row[f"mean_ratio_{c}"] - 1) < 3e-3
     assert row["sidak_global_p"] > 0.05     # H0 true: the global p-value is uniform
     assert (row["reference_spp_a"], row["batches_a"]) == (64, 4)
+    # |t| < 4 in all three channels: P = (1 - 2 sf_t(4; 6 dof))^3 = 0.979 per pixel;
+    # binomial over the 2304 pixels, 5 standard deviations
+    import scipy.stats
+
+    p4 = (1 - 2 * scipy.stats.t.sf(4, 2 * (B - 1))) ** 3
+    assert abs(row["z4_share"] - p4) < 5 * np.sqrt(p4 * (1 - p4) / (48 * 48))
     biased = ref(scale=1.3)
     row2 = reference_agreement(a, biased, "s", "embree", "mitsuba")
     # smallest shift 0.3 * 0.2 = 0.06 against sd(diff) = 0.05 * sqrt(2/4) = 0.035: t ~ 1.7
@@ -311,6 +317,7 @@ def test_reference_agreement_statistics():
     # (t with 6 dof has heavy tails, so the Sidak p of one extreme pixel stays ~1e-3)
     assert row2["reject_fraction"] > 0.5 and row2["sidak_global_p"] < 0.01
     assert abs(row2["mean_ratio_r"] - 1 / 1.3) < 3e-3
+    assert row2["z4_share"] < 0.5
 
 
 def test_only_builds_only_the_references_it_needs(tmp_path):

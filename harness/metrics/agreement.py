@@ -20,7 +20,11 @@ def reference_agreement(a, b, scene: str, ra: str, rb: str, alpha: float = 0.01)
     pixel-channels with a two-sided p-value below ``alpha`` (expected: ``alpha`` when
     both renderers compute the same image), the mean ``|t|`` and the Šidák-corrected
     global p-value over all pixel-channels, as in Mitsuba 3's statistical image
-    regression tests [1]_.
+    regression tests [1]_, and ``z4_share``, the share of pixels whose three channels
+    all have ``|t| < 4`` (issue 14's bar for converged images: >= 97 %, with channel
+    means within 1 %).  For ``z4_share`` a pixel without variance in either reference
+    (an emitter seen directly) gets the variance floor ``(1e-5 * value)^2``: the two
+    renderers' float32 arithmetic differs by ~1e-6 relative there.
 
     References
     ----------
@@ -59,6 +63,9 @@ def reference_agreement(a, b, scene: str, ra: str, rb: str, alpha: float = 0.01)
     row["reject_fraction"] = float((p < alpha).mean())
     row["t_abs_mean"] = float(np.abs(t).mean())
     row["sidak_global_p"] = global_p
+    floor = (1e-5 * np.maximum(np.abs(ma), np.abs(mb))) ** 2 + 1e-30
+    z = (ma - mb) / np.sqrt(v + floor)
+    row["z4_share"] = float((np.abs(z) < 4).all(axis=-1).mean())
     diff = ma - mb
     row["rel_rmse"] = float(np.sqrt((diff ** 2).mean()) / max(np.abs(mb).mean(), 1e-12))
     return row

@@ -40,9 +40,11 @@ References
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -585,6 +587,10 @@ def _largest_divisor_at_most(n: int, limit: int) -> int:
     return 1
 
 
+#: where the Mitsuba renderer's scene comes from (MitsubaRenderer's ``scene_source``)
+SCENE_SOURCES = ("converted", "xml")
+
+
 class MitsubaRenderer:
     """Mitsuba 3 behind the :class:`harness.renderers.Renderer` protocol.
 
@@ -602,6 +608,14 @@ class MitsubaRenderer:
         given its sample offset (any spp).  Native samplers: Mitsuba's own
         equal-sized passes (``samples_per_pass``, the largest divisor of spp that
         fits), in which the sampler keeps its bookkeeping.
+    scene_source : {"converted", "xml"}
+        ``converted`` (default): Mitsuba renders the common scene spec, as the embree
+        tracer does.  ``xml``: a scene read from a Mitsuba XML file is rendered from
+        that file, parsed by Mitsuba itself (``mitsuba.load_string`` of the document;
+        :func:`harness.scenes.mitsuba_xml.original_scene_text`); only the sensor's film
+        size, box filter and sampler are the harness's
+        (:func:`~harness.scenes.mitsuba_xml.original_sensor_text`).  Compared with the
+        embree render of the converted scene, this tests the conversion itself.
 
     Notes
     -----
@@ -617,7 +631,11 @@ class MitsubaRenderer:
     reference_sampler = "mitsuba:independent"
 
     def __init__(self, variant: str = DEFAULT_VARIANT, threads: int | None = None,
-                 max_lanes: int = DEFAULT_MAX_LANES):
+                 max_lanes: int = DEFAULT_MAX_LANES, scene_source: str = "converted"):
+        if scene_source not in SCENE_SOURCES:
+            raise RendererError(f"unknown scene_source {scene_source!r}", key="options.scene_source",
+                                allowed=", ".join(SCENE_SOURCES))
+        self.scene_source = scene_source
         self.variant = variant
         self.threads = threads
         self.max_lanes = int(max_lanes)
@@ -755,12 +773,39 @@ class MitsubaRenderer:
     def mitsuba_scene(self, scene, scene_hash: str | None = None):
         """The loaded ``mi.Scene`` for ``scene`` (cached by content hash and variant)."""
         mi = self._mitsuba()
+        if self.scene_source == "xml":
+            from harness.scenes.mitsuba_xml import original_scene_text
+
+            text = original_scene_text(self._xml_path(scene))
+            key = f"{self.variant}:xml:{hashlib.sha256(text.encode()).hexdigest()}"
+            if key not in self._scene_cache:
+                self._scene_cache[key] = mi.load_string(text)
+            return self._scene_cache[key]
         key = f"{self.variant}:{scene_hash or scene.content_hash()}"
         if key not in self._scene_cache:
             d = scene_dict(mi, scene)
             # The sensor/integrator are created per render call; keep the scene's own small.
             self._scene_cache[key] = mi.load_dict(d)
         return self._scene_cache[key]
+
+    @staticmethod
+    def _xml_path(scene) -> Path:
+        path = Path(scene.source)
+        if path.suffix.lower() != ".xml" or not path.is_file():
+            raise RendererError(f"scene {scene.name!r} ({scene.source}) is not a Mitsuba XML file: "
+                                "scene_source 'xml' renders XML scenes only", key="options.scene_source",
+                                allowed="converted (any scene), xml (XML scenes)")
+        return path
+
+    def _sensor(self, mi, scene, sampler: dict):
+        """The sensor of one render: the spec's camera, or the XML's own sensor (``scene_source``)."""
+        if self.scene_source == "xml":
+            from harness.scenes.mitsuba_xml import original_sensor_text
+
+            cam = scene.camera
+            doc = mi.load_string(original_sensor_text(self._xml_path(scene), cam.width, cam.height, sampler))
+            return doc.sensors()[0]
+        return mi.load_dict(sensor_dict(mi, scene.camera, sampler))
 
     # -- rendering ---------------------------------------------------------------
     def render(self, scene, sampler_name: str, sampler_params: dict | None, spp: int, seed: int):
@@ -831,7 +876,7 @@ class MitsubaRenderer:
                 per_pass = _largest_divisor_at_most(spp, lanes_spp)
                 n_passes = spp // per_pass
                 sd = self.sampler_dict(sampler_name, sampler_params, spp, seed, npix)
-                sensor = mi.load_dict(sensor_dict(mi, cam, sd))
+                sensor = self._sensor(mi, scene, sd)
                 self._check_native_count(mi, sampler_name, sensor.sampler(), spp)
                 integ = mi.load_dict(integrator_dict(scene.integrator,
                                                      per_pass if n_passes > 1 else None))
@@ -854,7 +899,7 @@ class MitsubaRenderer:
                     sd = self.sampler_dict(sampler_name, sampler_params, chunk, seed, npix,
                                            sample_offset=offset, total_spp=spp,
                                            bounce_blocks=bounce_blocks(sampler_name, scene.integrator, npix * spp))
-                    sensor = mi.load_dict(sensor_dict(mi, cam, sd))
+                    sensor = self._sensor(mi, scene, sd)
                     part = np.array(mi.render(mscene, sensor=sensor, integrator=integ,
                                               spp=chunk, seed=seed), dtype=np.float64)
                     acc = part * chunk if acc is None else acc + part * chunk
@@ -902,6 +947,8 @@ class MitsubaRenderer:
             "passes": n_passes,
             "nan_count_unit": "pixels",
         }
+        if self.scene_source != "converted":
+            meta["scene_source"] = self.scene_source
         if sampler_params != user_params:
             meta["sampler_params_effective"] = sampler_params
         if progressive_spp is not None:

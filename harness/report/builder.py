@@ -876,6 +876,7 @@ class ReportBuilder:
             return ("<p>Needs references of the same scene from two renderers "
                     "(<code>reference_agreement.csv</code>, written by <code>samplerbench run</code>).</p>")
         df = pd.read_csv(path)
+        xml_labels = xml_source_renderers(self.run.config)
         rows = []
         for _, r in df.iterrows():
             alpha = _num(r.get("alpha"))
@@ -883,10 +884,12 @@ class ReportBuilder:
             verdict = ("agree" if p >= alpha else "differ") if np.isfinite(p) and np.isfinite(alpha) else "—"
             ratios = " / ".join(_fmt((_num(r.get(f"mean_ratio_{c}")) - 1.0) * 100, "+.3f") for c in "rgb")
             rows.append(f'<tr class="agree"><td>{_e(r["scene"])}</td>'
-                        f'<td>{_e(r["renderer_a"])} vs. {_e(r["renderer_b"])}</td>'
+                        f'<td>{_renderer_cell(r["renderer_a"], xml_labels)} vs. '
+                        f'{_renderer_cell(r["renderer_b"], xml_labels)}</td>'
                         f'<td class="num">{ratios} %</td>'
                         f'<td class="num">{_fmt(r.get("rel_rmse"), ".3g")}</td>'
                         f'<td class="num">{_fmt(_num(r.get("reject_fraction")) * 100, ".2f")} %</td>'
+                        f'<td class="num">{_fmt(_num(r.get("z4_share")) * 100, ".1f")} %</td>'
                         f'<td class="num">{_fmt(r.get("t_abs_mean"), ".3f")}</td>'
                         f'<td class="num">{_fmt(p, ".3g")}</td>'
                         f'<td class="verdict v-{_verdict_class(verdict)}">{_e(verdict)}</td></tr>')
@@ -895,7 +898,8 @@ class ReportBuilder:
         alpha = _num(df["alpha"].iloc[0]) if "alpha" in df.columns else float("nan")
         return ('<table class="stats"><thead><tr><th>scene</th><th>renderers</th>'
                 '<th>Δ mean radiance (r / g / b)</th><th>relative RMSE between</th>'
-                f'<th>pixel-channels with p &lt; {_fmt(alpha, "g")}</th><th>mean |t|</th>'
+                f'<th>pixel-channels with p &lt; {_fmt(alpha, "g")}</th><th>pixels with |t| &lt; 4</th>'
+                '<th>mean |t|</th>'
                 '<th>Šidák global p</th><th>verdict</th></tr></thead><tbody>'
                 f'{"".join(rows)}</tbody></table>'
                 '<p class="caption">The runner\'s test of the two converged references '
@@ -905,7 +909,37 @@ class ReportBuilder:
                 'When both renderers compute the same image the share of pixel-channels below the level '
                 'is about the level itself; the Šidák-corrected global p-value of the smallest per-pixel '
                 'p decides the verdict ("differ" when below the level). The references use each '
-                'renderer\'s own independent sampler, so their noise is independent.</p>')
+                'renderer\'s own independent sampler, so their noise is independent. Pixels with |t| &lt; 4: '
+                'all three channels (the scene features\' bar: at least 97 %, with channel means within 1 %).</p>'
+                f'{_xml_source_note(xml_labels)}')
+
+
+# -- cross-renderer section: Mitsuba rendering the original XML (issue 14) ----------------
+def xml_source_renderers(config: dict | None) -> set[str]:
+    """Labels of the run's Mitsuba renderers that render XML scenes from the file itself
+    (``options: {scene_source: xml}``; :class:`harness.renderers.mitsuba.MitsubaRenderer`)."""
+    out = set()
+    for r in (config or {}).get("renderers") or []:
+        if isinstance(r, dict) and (r.get("options") or {}).get("scene_source") == "xml":
+            out.add(r.get("label") or r.get("name"))
+    return out
+
+
+def _renderer_cell(label: str, xml_labels: set[str]) -> str:
+    extra = " (original XML)" if label in xml_labels else ""
+    return f"{_e(label)}{extra}"
+
+
+def _xml_source_note(xml_labels: set[str]) -> str:
+    if not xml_labels:
+        return ""
+    names = ", ".join(f"<code>{_e(x)}</code>" for x in sorted(xml_labels))
+    return ('<p class="caption">Original XML: ' + names + ' is Mitsuba rendering each XML scene from the '
+            'file itself (Mitsuba\'s own parser, plugins, textures and emitters; only the film size, the box '
+            'filter and the sampler are the harness\'s), not the scene converted into the common spec. '
+            'Its rows against the other renderers test the conversion; against Mitsuba on the converted '
+            'scene, with the same reference seeds, both trace the same paths, so any difference is the '
+            'conversion\'s alone (relative RMSE near float rounding when it is exact).</p>')
 
 
 def sampler_view(path: Path, lab: str, name: str, params: dict, seed: int, spp: int, width: int,

@@ -543,3 +543,86 @@ def read_xml(path, source: str | None = None):
         return SceneError(exc.message, file=f"{source}:{line}", key=key, allowed=exc.allowed)
 
     return data, relocate
+
+
+# -- the original XML for Mitsuba itself ------------------------------------------------
+def _absolute_filenames(elem, base: Path) -> None:
+    # Mitsuba resolves relative names against its file resolver, not the XML's folder,
+    # when a document is loaded from a string: make them absolute, and touch nothing else
+    for e in elem.iter("string"):
+        if e.get("name") == "filename" and e.get("value") and "$" not in e.get("value"):
+            p = Path(e.get("value"))
+            if not p.is_absolute():
+                e.set("value", str(base / p))
+
+
+def original_scene_text(path) -> str:
+    """The XML scene document of ``path`` for ``mitsuba.load_string``, as the file says it.
+
+    The file is vetted by :func:`harness.scenes.limits.parse_xml` (no DTD, entity or
+    external reference); the only change is that relative ``filename`` values are made
+    absolute (relative to the file's folder), which is where ``mitsuba.load_file`` would
+    look for them.
+    """
+    from xml.etree.ElementTree import tostring
+
+    path = Path(path)
+    root = limits.parse_xml(path)
+    _absolute_filenames(root, path.resolve().parent)
+    return tostring(root, encoding="unicode")
+
+
+def _xml_property(name: str, value) -> str:
+    from xml.sax.saxutils import quoteattr
+
+    if isinstance(value, bool):
+        tag, text = "boolean", "true" if value else "false"
+    elif isinstance(value, (int, np.integer)):
+        tag, text = "integer", str(int(value))
+    elif isinstance(value, (float, np.floating)):
+        tag, text = "float", repr(float(value))
+    else:
+        tag, text = "string", str(value)
+    return f"<{tag} name={quoteattr(name)} value={quoteattr(text)}/>"
+
+
+def original_sensor_text(path, width: int, height: int, sampler: dict) -> str:
+    """A document holding the first ``<sensor>`` of ``path`` with the harness's film and sampler.
+
+    Mitsuba parses the sensor itself (its type, ``fov``, ``to_world``, lens, every
+    ``$default``).  Three things are replaced, the same the converter replaces: the
+    film's ``width``/``height`` (the run's resolution), its reconstruction filter (the
+    box filter both renderers use; RGB float32 output) and the ``<sampler>`` (``sampler``:
+    a Mitsuba plugin dict of scalars, e.g. the bridge's).
+    """
+    from xml.etree.ElementTree import Element, fromstring, tostring
+    from xml.sax.saxutils import quoteattr
+
+    path = Path(path)
+    root = limits.parse_xml(path)
+    sensor = root.find("sensor")
+    if sensor is None:
+        raise SceneError("the scene has no <sensor>", file=str(path))
+    keep = [c for c in root if c.tag == "default"]
+    for c in list(root):
+        root.remove(c)
+    for c in keep:
+        root.append(c)
+    root.append(sensor)
+    for c in sensor.findall("sampler"):
+        sensor.remove(c)
+    film = sensor.find("film")
+    if film is None:
+        film = Element("film", {"type": "hdrfilm"})
+        sensor.append(film)
+    for c in list(film):
+        if c.tag == "rfilter" or c.get("name") in ("width", "height", "pixel_format", "component_format"):
+            film.remove(c)
+    for text in (_xml_property("width", int(width)), _xml_property("height", int(height)),
+                 _xml_property("pixel_format", "rgb"), _xml_property("component_format", "float32"),
+                 '<rfilter type="box"/>'):
+        film.append(fromstring(text))
+    props = "".join(_xml_property(k, v) for k, v in sampler.items() if k != "type")
+    sensor.append(fromstring(f"<sampler type={quoteattr(str(sampler['type']))}>{props}</sampler>"))
+    _absolute_filenames(root, path.resolve().parent)
+    return tostring(root, encoding="unicode")
