@@ -138,6 +138,26 @@ def _finish(proc, timeout=300):
     return proc.returncode, out, err
 
 
+def _run_and_kill(cluster, tmp_path, addr, kill, after_rows=3):
+    """Start a run on the scheduler ``addr``, kill the processes ``kill`` once
+    ``after_rows`` rows exist, and let the run end: (config, run folder, rc, stderr)."""
+    cfg = tmp_path / "d.yaml"
+    cfg.write_text(CFG.format(cache=tmp_path / "cache"))
+    out = tmp_path / "dask"
+    p = _start_run(cfg, out, "--scheduler", addr)
+    try:
+        _wait_rows(p, out, after_rows)
+        for name in kill:
+            cluster.kill(name)
+        if "s0-w0" in kill:                 # a worker alone: its running task is rescheduled
+            assert len(_rows(out)) < N_JOBS, "the run finished before the kill; make the workload longer"
+        rc, _, err = _finish(p)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    return cfg, out, rc, err
+
+
 @pytest.fixture(scope="module")
 def local_run(tmp_path_factory):
     """The uninterrupted local run every faulted run must reproduce bit for bit."""
@@ -168,18 +188,7 @@ def _assert_same(a: Path, b: Path):
 @pytest.mark.timeout(600)
 def test_worker_sigkilled_mid_run(cluster, local_run, tmp_path):
     addr = cluster.start()
-    cfg = tmp_path / "d.yaml"
-    cfg.write_text(CFG.format(cache=tmp_path / "cache"))
-    out = tmp_path / "dask"
-    p = _start_run(cfg, out, "--scheduler", addr)
-    try:
-        _wait_rows(p, out, 3)
-        cluster.kill("s0-w0")               # its running task is rescheduled on s0-w1
-        assert len(_rows(out)) < N_JOBS, "the run finished before the kill; make the workload longer"
-        rc, _, err = _finish(p)
-    finally:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGKILL)
+    _, out, rc, err = _run_and_kill(cluster, tmp_path, addr, ["s0-w0"])   # rescheduled on s0-w1
     assert rc == 0, err
     _assert_same(local_run, out)
 
@@ -188,18 +197,8 @@ def test_worker_sigkilled_mid_run(cluster, local_run, tmp_path):
 @pytest.mark.timeout(600)
 def test_scheduler_lost_mid_run_then_resume(cluster, local_run, tmp_path):
     addr = cluster.start("s0")
-    cfg = tmp_path / "d.yaml"
-    cfg.write_text(CFG.format(cache=tmp_path / "cache"))
-    out = tmp_path / "dask"
-    p = _start_run(cfg, out, "--scheduler", addr)
-    try:
-        _wait_rows(p, out, 3)
-        for name in ("s0", "s0-w0", "s0-w1"):   # the whole cluster goes away
-            cluster.kill(name)
-        rc, _, err = _finish(p)
-    finally:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGKILL)
+    # the whole cluster goes away
+    cfg, out, rc, err = _run_and_kill(cluster, tmp_path, addr, ["s0", "s0-w0", "s0-w1"])
     lines = err.strip().splitlines()
     assert rc == 2, err
     assert len(lines) == 1 and "Traceback" not in err, err
@@ -218,17 +217,7 @@ def test_scheduler_lost_mid_run_then_resume(cluster, local_run, tmp_path):
 @pytest.mark.timeout(600)
 def test_scheduler_lost_then_resume_locally(cluster, local_run, tmp_path):
     addr = cluster.start("s0")
-    cfg = tmp_path / "d.yaml"
-    cfg.write_text(CFG.format(cache=tmp_path / "cache"))
-    out = tmp_path / "dask"
-    p = _start_run(cfg, out, "--scheduler", addr)
-    try:
-        _wait_rows(p, out, 3)
-        cluster.kill("s0")
-        rc, _, err = _finish(p)
-    finally:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGKILL)
+    cfg, out, rc, err = _run_and_kill(cluster, tmp_path, addr, ["s0"])
     assert rc == 2 and "lost the Dask scheduler" in err, err
     rc, _, err = _finish(_start_run(cfg, out, "--workers", "2"))
     assert rc == 0, err

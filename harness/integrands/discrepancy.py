@@ -33,21 +33,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from samplers.analysis import _points  # the (N, d) in [0, 1) check both modules share
+
 #: Largest N for the exact 2D value (the issue's limit; the sweep is O(N^2)).
 EXACT_MAX_N = 4096
 #: Cells of the delta-cover grid are capped at this many (4D: 16^4; 2D: 256^2).
 GRID_MAX_CELLS = 1 << 16
-
-
-def _points(points) -> np.ndarray:
-    x = np.asarray(points, dtype=np.float64)
-    if x.ndim == 1:
-        x = x[:, None]
-    if x.ndim != 2 or x.shape[0] == 0:
-        raise ValueError(f"points must be a non-empty (N, d) array, got shape {np.shape(points)}")
-    if not np.all((x >= 0) & (x < 1)):
-        raise ValueError("points must lie in [0, 1)")
-    return x
 
 
 def star_discrepancy_2d(points, max_n: int = EXACT_MAX_N) -> float:
