@@ -1,8 +1,9 @@
-"""Benchmark: the in-repo tracer against Mitsuba 3 on the Cornell box.
+"""Benchmark: the in-repo tracer against Mitsuba 3 on the Cornell box, veach-mis and dof.
 
-Cornell box 256x256, max_depth 8, 64 spp, ``random`` sampler (ours) vs Mitsuba 3
+Each scene at 256x256, max_depth 8, 64 spp, ``random`` sampler (ours) vs Mitsuba 3
 ``llvm_ad_rgb`` ``path`` integrator with its ``independent`` sampler and a box filter
-on the same meshes (harness.renderers.mitsuba.scene_dict).  Prints, from one run:
+on the same meshes, materials, emitters and camera (harness.renderers.mitsuba.scene_dict).
+Prints, from one run, for the Cornell box (figures without a suffix):
 
 (a) our samples/s divided by Mitsuba's (both using every core; both timed warm,
     after one render that compiles or loads their kernels), by wall time and per CPU-second of
@@ -12,13 +13,17 @@ on the same meshes (harness.renderers.mitsuba.scene_dict).  Prints, from one run
     recorded rays are replayed through Embree alone (the tracer's queries: closest
     triangle, occlusion);
 plus the wall-clock speedup of our all-core render over the single-thread one.
+and for every other scene of ``scenes`` (default ``veach-mis,dof``: GGX plates under
+four lights with MIS; thin lens and bitmap textures) the figures of (a), suffixed
+with the scene name (``ratio_vs_mitsuba_veach_mis``, ``cpu_ratio_vs_mitsuba_dof``, ...).
 The comparison is repeated ``runs`` times and medians of the per-run ratios are
 printed (with each run's value), since other jobs may share the machine.
 
 Run::
 
     samplerbench bench tracer [--param resolution=256] [--param spp=64] [--param repeat=1]
-        [--param runs=3] [--param skip_mitsuba=true] [--param breakdown=true] [--json FILE]
+        [--param runs=3] [--param scenes=veach-mis,dof] [--param skip_mitsuba=true]
+        [--param breakdown=true] [--json FILE]
 
 ``breakdown`` times one single-thread render by stage (thread CPU time of the
 Embree calls, the sampler, each numba kernel): the profile in numbers, since
@@ -83,11 +88,36 @@ class MitsubaBench:
         t0 = time.perf_counter()
         np.asarray(self.mi.render(self.scene, spp=spp, seed=0))
         self.cold = time.perf_counter() - t0
-        self.version = self.mi.__version__
         self.seed = 0
+        self.warmups = self._warm_up()
+        self.version = self.mi.__version__
+
+    def _warm_up(self, limit=5) -> int:
+        """Render until every JIT kernel of a render comes from Dr.Jit's in-memory cache.
+
+        The first renders of a scene may compile again (seen: the third render of the
+        second scene in a process compiled a new kernel, 0.5 s of a 0.53 s render at
+        16^2, while later ones hit the cache); a timed render must not include that.
+        Returns the number of warm-up renders (at most ``limit``).
+        """
+        import drjit as dr
+        import numpy as np
+
+        for i in range(1, limit + 1):
+            self.seed += 1
+            dr.set_flag(dr.JitFlag.KernelHistory, True)
+            try:
+                dr.kernel_history()  # clear
+                np.asarray(self.mi.render(self.scene, spp=self.spp, seed=self.seed))
+                hist = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+            finally:
+                dr.set_flag(dr.JitFlag.KernelHistory, False)
+            if all(k.get("cache_hit") for k in hist):
+                return i
+        return limit
 
     def run(self, repeat):
-        """Best (wall, process CPU) of ``repeat`` warm renders."""
+        """Best (wall, process CPU) of ``repeat`` warm renders (new seeds: no recompilation)."""
         import drjit as dr
         import numpy as np
 
@@ -142,8 +172,8 @@ def breakdown(scene, spp):
     return spent
 
 
-def one_run(scene, args, cores, samples, mitsuba):
-    """All figures of one comparison, ours and Mitsuba back to back."""
+def one_run(scene, args, cores, samples, mitsuba, deep=True):
+    """All figures of one comparison, ours and Mitsuba back to back (``deep``: also (b))."""
     from harness.renderers import get_renderer
     from harness.renderers.embree.tracer import RayStats, scene_data
 
@@ -154,6 +184,8 @@ def one_run(scene, args, cores, samples, mitsuba):
     out["ours_samples_per_s"] = samples / t_all
     out["ours_rays"] = stats_all["rays"]
     out["ours_cpu_seconds"] = stats_all["process_cpu_seconds"]
+    if not deep:
+        return _with_mitsuba(out, args, samples, t_all, mitsuba)
 
     # (b) single thread: Embree's share of wall time, and the rays replayed raw
     r1 = get_renderer("embree", threads=1)
@@ -172,9 +204,14 @@ def one_run(scene, args, cores, samples, mitsuba):
     out["embree_raw_rays_per_s_1thread"] = n / dt
     out["replayed_rays"] = n
 
+    return _with_mitsuba(out, args, samples, t_all, mitsuba)
+
+
+def _with_mitsuba(out, args, samples, t_all, mitsuba):
     if mitsuba is not None:
         warm, cpu = mitsuba.run(args["repeat"])
         out.update(mitsuba_seconds=warm, mitsuba_cpu_seconds=cpu, mitsuba_samples_per_s=samples / warm,
+                   # ours / Mitsuba samples per second = Mitsuba's time / ours (same samples)
                    ratio_vs_mitsuba=warm / t_all,
                    # per CPU-second of the whole process: robust when the machine is shared
                    cpu_ratio_vs_mitsuba=cpu / out["ours_cpu_seconds"])
@@ -182,28 +219,54 @@ def one_run(scene, args, cores, samples, mitsuba):
     return out
 
 
+#: the figures reported for the scenes after the Cornell box (suffixed with the scene)
+SCENE_FIGURES = ("ours_samples_per_s", "mitsuba_samples_per_s", "ratio_vs_mitsuba", "cpu_ratio_vs_mitsuba")
+
+
+def _scene_list(text: str) -> list[str]:
+    from harness import UserError
+    from harness.scenes import builtin_names
+
+    names = [t.strip() for t in str(text).split(",") if t.strip()]
+    bad = [n for n in names if n not in builtin_names() or n == "cornell-box"]
+    if bad:
+        raise UserError(f"bench tracer: unknown scene {bad[0]!r} in --param scenes",
+                        allowed="comma-separated built-ins other than cornell-box: "
+                        + ", ".join(n for n in builtin_names() if n != "cornell-box"))
+    return names
+
+
 def measure(args: dict, log) -> dict:
-    """One comparison per ``runs``; figures are the medians of the per-run values."""
+    """One comparison per ``runs`` and scene; figures are the medians of the per-run values."""
     from harness.renderers import get_renderer
     from harness.scenes import load_scene
 
-    scene = load_scene("cornell-box", resolution=args["resolution"], max_depth=args["max_depth"])
-    samples = args["resolution"] ** 2 * args["spp"]
+    others = _scene_list(args["scenes"])
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    out = {"samples": samples, "cores": cores}
-    mitsuba = None if args["skip_mitsuba"] else MitsubaBench(scene, args["spp"])
-    # ours timed warm too: the first render loads (or compiles) the numba kernels
-    t0 = time.perf_counter()
-    get_renderer("embree", threads=1).render(scene, "random", {}, 1, 0)
-    out["ours_cold_seconds"] = time.perf_counter() - t0
-    if mitsuba is not None:
-        out["mitsuba_cold_seconds"] = mitsuba.cold
-    runs = [one_run(scene, args, cores, samples, mitsuba) for _ in range(args["runs"])]
-    # medians over runs: the machine is shared, each ratio pairs figures from one run
-    for key in runs[0]:
-        out[key] = statistics.median(r[key] for r in runs)
-        if len(runs) > 1:
-            log(f"  {key}: " + ", ".join(f"{r[key]:.4g}" for r in runs))
+    out = {"cores": cores}
+    for name in ["cornell-box", *others]:
+        scene = load_scene(name, resolution=args["resolution"], max_depth=args["max_depth"])
+        samples = scene.camera.width * scene.camera.height * args["spp"]
+        mitsuba = None if args["skip_mitsuba"] else MitsubaBench(scene, args["spp"])
+        deep = name == "cornell-box"
+        suffix = "" if deep else "_" + name.replace("-", "_")
+        # ours timed warm too: the first render loads (or compiles) the numba kernels
+        t0 = time.perf_counter()
+        get_renderer("embree", threads=1).render(scene, "random", {}, 1, 0)
+        if deep:
+            out["samples"] = samples
+            out["ours_cold_seconds"] = time.perf_counter() - t0
+            if mitsuba is not None:
+                out["mitsuba_cold_seconds"] = mitsuba.cold
+        runs = [one_run(scene, args, cores, samples, mitsuba, deep) for _ in range(args["runs"])]
+        # medians over runs: the machine is shared, each ratio pairs figures from one run
+        for key in runs[0]:
+            if not deep and key not in SCENE_FIGURES:
+                continue
+            out[key + suffix] = statistics.median(r[key] for r in runs)
+            if len(runs) > 1:
+                log(f"  {key + suffix}: " + ", ".join(f"{r[key]:.4g}" for r in runs))
+    scene = load_scene("cornell-box", resolution=args["resolution"], max_depth=args["max_depth"])
     if args["breakdown"]:
         spent = breakdown(scene, args["spp"])
         total = spent.pop("total")
@@ -215,11 +278,13 @@ def measure(args: dict, log) -> dict:
 
 SUITE = Suite(
     name="tracer",
-    description="the in-repo tracer against Mitsuba 3 llvm_ad_rgb on the Cornell box (random vs independent)",
+    description="the in-repo tracer against Mitsuba 3 llvm_ad_rgb on the Cornell box, veach-mis and dof "
+                "(random vs independent)",
     run=measure,
     params={"resolution": Param(256, "image width and height"), "spp": Param(64, "samples per pixel"),
             "max_depth": Param(8, "path depth"), "repeat": Param(1, "renders per figure and run (best kept)"),
             "runs": Param(5, "whole comparisons; figures are medians over runs (shared machine)"),
+            "scenes": Param("veach-mis,dof", "built-in scenes compared after the Cornell box (comma-separated)"),
             "skip_mitsuba": Param(False, "measure ours only"),
             "breakdown": Param(False, "also time one single-thread render by stage")},
     targets=(Target("ratio_vs_mitsuba", ">=", 0.5, "ours / Mitsuba samples per second, wall, all cores each"),
