@@ -348,31 +348,12 @@ def test_image_size_params_injected(renderer):
     assert img.metadata["sampler_params_effective"] == {"width": 8, "height": 4}
 
 
-def test_path_integrator_dimension_order(renderer, mi):
+def test_path_integrator_dimension_order(renderer, mitsuba_sampler_calls):
     # The order in which Mitsuba's `path` integrator draws from the sampler: pixel
     # position (2D), then per bounce emitter (2D), BSDF lobe (1D), BSDF direction
     # (2D), Russian roulette (1D).  Dr.Jit may trace the loop body more than once.
     # The embree tracer's fixed layout is built to match this block (6 dims).
-    base = mr.bridge_class(mi)
-    log = []
-
-    class Logging(base):
-        def next_1d(self, active=True):
-            log.append(1)
-            return base.next_1d(self, active)
-
-        def next_2d(self, active=True):
-            log.append(2)
-            return mi.Point2f(base.next_1d(self, active), base.next_1d(self, active))
-
-    sc = load_scene("cornell-box", resolution=4)
-    props = mi.Properties(mr.BRIDGE_PLUGIN)
-    for k, v in renderer.sampler_dict("random", {}, 2, 0, 16).items():
-        if k != "type":
-            props[k] = v
-    sensor = mi.load_dict(mr.sensor_dict(mi, sc.camera, Logging(props)))
-    mi.render(renderer.mitsuba_scene(sc), sensor=sensor,
-              integrator=mi.load_dict(mr.integrator_dict(sc.integrator)), spp=2)
+    log = mitsuba_sampler_calls(renderer, load_scene("cornell-box", resolution=4))
     body = [2, 1, 2, 1]
     assert log[0] == 2 and len(log) > 1 and (len(log) - 1) % len(body) == 0
     assert log[1:] == body * ((len(log) - 1) // len(body))

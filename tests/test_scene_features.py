@@ -194,36 +194,10 @@ def test_thinlens_dimension_layout_pinned():
 
 
 @pytest.mark.mitsuba
-def test_mitsuba_thinlens_draws_the_lens_after_the_pixel():
+def test_mitsuba_thinlens_draws_the_lens_after_the_pixel(mitsuba_llvm, mitsuba_sampler_calls):
     # Mitsuba (llvm variant, the renderer's): 2D film position, 2D aperture, then the
     # path integrator's per-bounce body (2, 1, 2, 1) -- the embree layout above
-    from harness import RendererError
-    from harness.renderers import mitsuba as mr
-
-    try:
-        r = get_renderer("mitsuba")
-        m = mr.load_mitsuba(r.variant)
-    except RendererError as e:
-        pytest.skip(str(e))
-    base = mr.bridge_class(m)
-    log = []
-
-    class Logging(base):
-        def next_1d(self, active=True):
-            log.append(1)
-            return base.next_1d(self, active)
-
-        def next_2d(self, active=True):
-            log.append(2)
-            return m.Point2f(base.next_1d(self, active), base.next_1d(self, active))
-
-    sc = feature_scene("thinlens", resolution=4)
-    props = m.Properties(mr.BRIDGE_PLUGIN)
-    for key, v in r.sampler_dict("random", {}, 2, 0, 16).items():
-        if key != "type":
-            props[key] = v
-    sensor = m.load_dict(mr.sensor_dict(m, sc.camera, Logging(props)))
-    m.render(r.mitsuba_scene(sc), sensor=sensor, integrator=m.load_dict(mr.integrator_dict(sc.integrator)), spp=2)
+    log = mitsuba_sampler_calls(mitsuba_llvm, feature_scene("thinlens", resolution=4))
     body = [2, 1, 2, 1]
     assert log[:2] == [2, 2]
     assert log[2:] == body * ((len(log) - 2) // len(body)) and len(log) > 2
