@@ -11,17 +11,17 @@ sampler, sampler_params, spp and seed.  Convergence fits over rows live in
 """
 from . import artifacts
 from .error import (REF_NOISE_MAX_SHARE, RELMSE_EPS, SSIM_SETTINGS, TILE_GRID, compute_row, error_columns, flip,
-                    mse, mse_corrected, relmse, rmse, ssim)
+                    mse, mse_corrected, relmse, relmse_columns, rmse, ssim)
 from .reference import Reference
 
 #: Metric columns of a results row that :func:`compute_row` fills.
 ROW_COLUMNS = (
     "mse", "rmse", "mse_corrected", "rmse_corrected", "reference_noise_share", "reference_noise_flag",
-    "relmse", "ssim", "flip", "spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i",
+    "relmse", "relmse_corrected", "ssim", "flip", "spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i",
     "moran_z", "moran_z_null", "peak_score", "artifact_flag", "artifact_metrics", "nan_count", "nonfinite_pixels",
     "render_seconds", "samples_per_second", "width", "height", "tiles",
     "spectral_flatness_p", "lowfreq_ratio_p", "autocorr_lag1_p", "moran_i_p", "peak_score_p",
 )
 
-__all__ = ["Reference", "compute_row", "error_columns", "artifacts", "mse", "rmse", "relmse", "mse_corrected", "ssim",
+__all__ = ["Reference", "compute_row", "error_columns", "artifacts", "mse", "rmse", "relmse", "relmse_columns", "mse_corrected", "ssim",
            "flip", "RELMSE_EPS", "REF_NOISE_MAX_SHARE", "SSIM_SETTINGS", "TILE_GRID", "ROW_COLUMNS"]

@@ -90,6 +90,50 @@ def relmse(x, r, eps: float = RELMSE_EPS) -> float:
     return float(np.mean((x - r) ** 2 / (r ** 2 + eps)))
 
 
+def relmse_columns(x, reference, eps: float = RELMSE_EPS) -> tuple[float, float]:
+    """relMSE with the reference's noise handled: ``(relmse, relmse_corrected)``.
+
+    With a reference that carries ``half_mean`` (the mean of its odd-numbered
+    batches, ``B_o`` of ``B``), the numerator is measured against the *other* half,
+    ``r_e = (B r - B_o r_o) / B_e``, and the denominator is ``r_o^2 + eps``: the two are
+    independent, so a noisy reference pixel that happens to be low does not also
+    shrink its own denominator.  ``relmse = mean((x - r_e)^2 / (r_o^2 + eps))``;
+    ``relmse_corrected`` subtracts the numerator's reference variance,
+    ``Var[r_e] = var_of_mean * B / B_e``, pixel by pixel.  Without halves (an exact or
+    bare reference, or a cache entry written before halves were kept) both use the full
+    mean and ``var_of_mean``.  The corrected value may be <= 0 for a render much better
+    than its reference; the convergence fit models the measured value as
+    ``A N^s + floor`` (floor = the difference of the two) instead of dropping it.
+
+    References
+    ----------
+    .. [1] Rousselle, Knaus & Zwicker (2011) (relative MSE); Celarek et al. (2019)
+       (subtracting the reference's variance).
+    """
+    measured, corrected = _relmse_fields(*_pair(x, reference), reference, eps)
+    return float(np.mean(measured)), float(np.mean(corrected))
+
+
+def _relmse_fields(x, r, reference, eps: float = RELMSE_EPS):
+    """Per-pixel, per-channel terms of :func:`relmse_columns` (measured, corrected)."""
+    from .reference import Reference
+
+    if not isinstance(reference, Reference):
+        v = (x - r) ** 2 / (r ** 2 + eps)
+        return v, v
+    var = reference.var_of_mean.astype(np.float64)
+    if reference.half_mean is not None:
+        B, Bo = reference.batches, reference.half_batches
+        ro = reference.half_mean.astype(np.float64)
+        num_ref = (B * r - Bo * ro) / (B - Bo)
+        var_num = var * B / (B - Bo)
+        den = ro ** 2 + eps
+    else:
+        num_ref, var_num, den = r, var, r ** 2 + eps
+    d2 = (x - num_ref) ** 2
+    return d2 / den, (d2 - var_num) / den
+
+
 def mse_corrected(x, reference) -> tuple[float, float]:
     """MSE minus the reference's own variance, and that variance's share.
 
@@ -224,7 +268,7 @@ def error_columns(image, reference) -> dict:
     """The squared-error columns of a row (cheap: no SSIM, FLIP or artifacts).
 
     Returns ``mse, rmse, mse_corrected, rmse_corrected, reference_noise_share,
-    reference_noise_flag, relmse, nonfinite_pixels`` and ``tiles`` (JSON string:
+    reference_noise_flag, relmse, relmse_corrected, nonfinite_pixels`` and ``tiles`` (JSON string:
     ``grid, npix`` and per-tile ``mse, mse_corrected, relmse``).
     """
     return _error_columns(*_prepare(image, reference))
@@ -235,7 +279,7 @@ def _error_columns(px, r, reference, nonfinite) -> dict:
     var = reference.var_of_mean.astype(np.float64)
     m = float(d2.mean())
     mc, share = mse_corrected(px, reference)
-    rel = d2 / (r ** 2 + RELMSE_EPS)
+    rel, rel_c = _relmse_fields(px, r, reference)
     tiles = tile_slices(px.shape)
     d2p = d2.mean(axis=-1)
     vp = var.mean(axis=-1)
@@ -255,6 +299,7 @@ def _error_columns(px, r, reference, nonfinite) -> dict:
         "reference_noise_share": float(share),
         "reference_noise_flag": bool(share > REF_NOISE_MAX_SHARE),
         "relmse": float(rel.mean()),
+        "relmse_corrected": float(rel_c.mean()),
         "nonfinite_pixels": nonfinite,
         "tiles": tile_info,
     }
@@ -306,7 +351,8 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
     -------
     dict
         ``mse, rmse, mse_corrected, rmse_corrected, reference_noise_share,
-        reference_noise_flag, relmse, ssim, flip`` (image error);
+        reference_noise_flag, relmse, relmse_corrected, ssim, flip`` (image error;
+        relMSE from :func:`relmse_columns`);
         ``spectral_flatness, lowfreq_ratio, autocorr_lag1, moran_i, moran_z,
         moran_z_null, peak_score, artifact_flag, artifact_metrics`` and each
         statistic's ``<stat>_p`` (artifacts); ``nan_count, nonfinite_pixels,

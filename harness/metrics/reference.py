@@ -40,6 +40,13 @@ class Reference:
         carries the channels' covariance; computed by :meth:`from_batches`.
     metadata : dict
         Free-form provenance (renderer, sampler, seed range, hash).
+    half_mean : float32 array (H, W, 3), optional
+        Mean of the odd-numbered batches (``half_batches`` of them), an estimate
+        independent of the even-numbered ones: relMSE's denominator
+        (:func:`harness.metrics.error.relmse_columns`).  ``None`` when unknown (an
+        analytic reference, a cache entry written without it).
+    half_batches : int
+        Number of batches in ``half_mean`` (0 without one).
     """
 
     mean: np.ndarray
@@ -48,6 +55,8 @@ class Reference:
     batches: int
     lum_var_of_mean: np.ndarray | None = None
     metadata: dict = field(default_factory=dict)
+    half_mean: np.ndarray | None = None
+    half_batches: int = 0
 
     def __post_init__(self):
         self.mean = np.asarray(self.mean, dtype=np.float32)
@@ -62,6 +71,13 @@ class Reference:
             raise ValueError("var_of_mean must be finite and non-negative")
         self.spp = int(self.spp)
         self.batches = int(self.batches)
+        if self.half_mean is not None:
+            self.half_mean = np.asarray(self.half_mean, dtype=np.float32)
+            if self.half_mean.shape != self.mean.shape:
+                raise ValueError(f"half_mean shape {self.half_mean.shape} != mean shape {self.mean.shape}")
+            if not 0 < self.half_batches < self.batches:
+                raise ValueError(f"half_batches must be in 1..{self.batches - 1}, got {self.half_batches}")
+        self.half_batches = int(self.half_batches) if self.half_mean is not None else 0
 
     @property
     def shape(self):
@@ -97,5 +113,8 @@ class Reference:
         from ._color import luminance  # = harness.images.luminance, without importing colour
         lum = luminance(stack)
         lum_var = lum.var(axis=0, ddof=1) / B
+        # odd-numbered batches: independent of the even ones (relMSE's denominator)
+        half = stack[1::2].mean(axis=0)
         return cls(mean=mean, var_of_mean=var_of_mean, spp=spp, batches=B,
-                   lum_var_of_mean=lum_var, metadata=dict(metadata or {}))
+                   lum_var_of_mean=lum_var, metadata=dict(metadata or {}), half_mean=half,
+                   half_batches=B // 2)
