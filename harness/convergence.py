@@ -134,7 +134,9 @@ from harness import values
 METRICS = {
     "mse": dict(column="mse", floor_from=None, order=2, transform="identity"),
     "mse_corrected": dict(column="mse", floor_from="mse_corrected", order=2, transform="identity"),
-    "relmse": dict(column="relmse", floor_from=None, order=2, transform="identity"),
+    # relMSE is always fitted with its reference-noise floor (rows without
+    # relmse_corrected: none); "relmse_corrected" is the same curve under its explicit name
+    "relmse": dict(column="relmse", floor_from="relmse_corrected", order=2, transform="identity"),
     "relmse_corrected": dict(column="relmse", floor_from="relmse_corrected", order=2, transform="identity"),
     "rmse": dict(column="mse", floor_from=None, order=1, transform="identity"),
     "rmse_corrected": dict(column="mse", floor_from="mse_corrected", order=1, transform="identity"),

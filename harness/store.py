@@ -269,16 +269,16 @@ def row_path(run_dir, jid: str) -> Path:
 
 
 def run_reference_paths(run_dir, scene: str, renderer: str) -> dict:
-    """A run folder's copy of a reference: ``mean`` and ``var`` EXRs and the ``meta`` JSON."""
+    """A run folder's copy of a reference: ``mean``, ``var`` (and ``half``) EXRs and the ``meta`` JSON."""
     base = Path(run_dir) / "references" / scene
     return {"mean": base / f"{renderer}.exr", "var": base / f"{renderer}.var.exr",
-            "meta": base / f"{renderer}.json"}
+            "meta": base / f"{renderer}.json", "half": base / f"{renderer}.half.exr"}
 
 
 def cache_reference_paths(cache_dir, key: str) -> dict:
     base = Path(cache_dir) / "references"
     return {"mean": base / f"{key}.exr", "var": base / f"{key}.var.exr", "meta": base / f"{key}.json",
-            "batches": base / key}
+            "batches": base / key, "half": base / f"{key}.half.exr"}
 
 
 def verify_cached_reference(cache_dir, key: str) -> dict | None:
@@ -288,6 +288,8 @@ def verify_cached_reference(cache_dir, key: str) -> dict | None:
     if not meta or meta.get("key") != key:
         return None
     if sha256_file(p["mean"]) != meta.get("mean_sha256") or sha256_file(p["var"]) != meta.get("var_sha256"):
+        return None
+    if meta.get("half_sha256") and sha256_file(p["half"]) != meta["half_sha256"]:
         return None
     return meta
 
@@ -314,12 +316,19 @@ def install_reference(run_dir, scene: str, renderer: str, cache_dir, key: str) -
     run_paths = run_reference_paths(run_dir, scene, renderer)
     dst, dst_var, dst_meta = run_paths["mean"], run_paths["var"], run_paths["meta"]
     have = read_json(dst_meta)
+    # the odd batches' mean (relMSE's denominator; verified above): entries written
+    # without it have none
+    half = bool(meta.get("half_sha256"))
     if not (have and have.get("key") == key and sha256_file(dst) == meta["mean_sha256"]
-            and sha256_file(dst_var) == meta["var_sha256"]):
+            and sha256_file(dst_var) == meta["var_sha256"]
+            and (not half or sha256_file(run_paths["half"]) == meta["half_sha256"])):
         link_or_copy(p["mean"], dst)
         link_or_copy(p["var"], dst_var)
+        if half:
+            link_or_copy(p["half"], run_paths["half"])
         write_json_atomic(dst_meta, {**meta, "scene": scene, "renderer": renderer,
-                                     "mean": dst.name, "var": dst_var.name})
+                                     "mean": dst.name, "var": dst_var.name,
+                                     **({"half": run_paths["half"].name} if half else {})})
     return meta
 
 

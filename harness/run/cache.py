@@ -79,7 +79,9 @@ def damage(cache_dir, cache_hash: str) -> str | None:
         return "its metadata is missing or unreadable"
     if meta.get("key") != cache_hash:
         return "its metadata names another entry"
-    for name, field in (("mean", "mean_sha256"), ("var", "var_sha256")):
+    images = (("mean", "mean_sha256"), ("var", "var_sha256")) + ((("half", "half_sha256"),)
+                                                                  if meta.get("half_sha256") else ())
+    for name, field in images:
         sha = store.sha256_file(p[name])
         if sha is None:
             return f"its {name} image is missing"

@@ -70,9 +70,12 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
     def submit_renders(reference_id):
         rp = p.refs[reference_id]
         run_paths = store.run_reference_paths(p.run_dir, *reference_id)
+        half = bool(rp.meta.get("half_sha256"))
         ref_files = ReferenceFiles(mean=str(run_paths["mean"]), var=str(run_paths["var"]),
                                    spp=rp.spp // rp.batches, batches=rp.batches,
-                                   mean_sha256=rp.meta["mean_sha256"])
+                                   mean_sha256=rp.meta["mean_sha256"],
+                                   half=str(run_paths["half"]) if half else None,
+                                   half_batches=int(rp.meta.get("half_batches", 0)) if half else 0)
         todo = []
         for j in pending_renders.pop(reference_id, []):
             if job_done(j, rp.meta["mean_sha256"]):  # a rebuilt reference came out identical

@@ -80,6 +80,8 @@ class ReferenceFiles:
     spp: int           # spp of one batch
     batches: int
     mean_sha256: str
+    half: str | None = None    # mean of the odd batches (None: entry written without it)
+    half_batches: int = 0
 
 
 @dataclass(frozen=True)
@@ -228,9 +230,11 @@ def _reference(ref: ReferenceFiles):
 
         mean, _ = read_exr(ref.mean)
         var, _ = read_exr(ref.var)
+        half = read_exr(ref.half)[0] if ref.half else None
         if len(_REFS) > 8:
             _REFS.clear()
-        _REFS[cache_id] = Reference(mean=mean, var_of_mean=var, spp=ref.spp, batches=ref.batches)
+        _REFS[cache_id] = Reference(mean=mean, var_of_mean=var, spp=ref.spp, batches=ref.batches,
+                                    half_mean=half, half_batches=ref.half_batches if ref.half else 0)
     return _REFS[cache_id]
 
 

@@ -2,9 +2,10 @@
 
 A reference is the renderer's independent sampler at ``reference.spp`` spp, rendered
 as ``B`` batches with independent seeds (:class:`~harness.run.jobs.ReferenceBatchJob`).
-When all batches exist, :func:`combine_reference` writes the mean and the
+When all batches exist, :func:`combine_reference` writes the mean, the
 variance-of-the-mean image (sample variance of the batch means / B, the batch-means
-estimator [1]_) into ``<cache>/references/<cache_hash>``; :func:`write_agreement`
+estimator [1]_) and the mean of the odd-numbered batches (relMSE's independent
+denominator, :func:`harness.metrics.error.relmse_columns`) into ``<cache>/references/<cache_hash>``; :func:`write_agreement`
 compares the references of each scene's renderers.
 
 References
@@ -43,9 +44,12 @@ def combine_reference(rp: ReferencePlan, cache_dir: Path) -> dict:
     md.update(spp=rp.spp, batches=rp.batches, kind="reference")
     write_exr(paths["mean"], mean, {**md, "image": "mean"})
     write_exr(paths["var"], var, {**md, "image": "var_of_mean"})
+    # the odd-numbered batches' mean: relMSE's independent denominator
+    write_exr(paths["half"], ref.half_mean, {**md, "image": "half_mean", "half_batches": ref.half_batches})
     # "key" on disk is the cache hash (the file's name)
     meta = {"key": rp.cache_hash, "spp": rp.spp, "batches": rp.batches, "nan_count": nan,
             "mean_sha256": store.sha256_file(paths["mean"]), "var_sha256": store.sha256_file(paths["var"]),
+            "half_sha256": store.sha256_file(paths["half"]), "half_batches": ref.half_batches,
             "batch_seeds": [j.seed for j in rp.jobs], "sampler": rp.jobs[0].sampler.name, **md}
     store.write_json_atomic(paths["meta"], meta)
     return meta
