@@ -13,6 +13,9 @@ fresh folders, each with its own fresh reference cache:
    one) and the workload's (2 / how much longer the same renders and metrics took, in
    their own timers, when two ran at once: shared caches, hyperthreads or neighbours
    on a VM slow each job down, and no scheduling can win that back);
+   The 2-worker run also gives issue 13's restated overhead, wall without the report
+   stage / (sum of job CPU seconds / 2) (target <= 1.15), and its report stage's
+   seconds (the figures drawn by the workers' pool; target <= 5 s for quick.yaml);
 3. the 2-worker run again, fully cached: rerun wall / first wall (target <= 0.05);
 4. 1 worker x all cores (the default for one worker), for comparison.
 
@@ -182,6 +185,10 @@ def measure(params: dict, log) -> dict:
     }
     for k in PHASES:
         out[f"seconds_stage_{k}"] = med(lambda r, k=k: one(r)["phases"].get(k, 0.0))
+        # the 2-worker run's stages: its report draws the figures in the 2 workers' pool
+        out[f"seconds_stage_{k}_2_workers"] = med(lambda r, k=k: r[(2, 1)]["phases"].get(k, 0.0))
+    if not report:
+        del out["seconds_stage_report_2_workers"]   # not built: absent, not 0
     return out
 
 
@@ -196,5 +203,7 @@ SUITE = Suite(
              Target("speedup_2_workers", ">=", 1.7, "2 workers / 1 worker wall, 1 thread each"),
              Target("cached_rerun_over_first_run", "<=", 0.05, "fully cached rerun / first run, 2 workers"),
              Target("wall_over_job_cpu_per_worker", "<=", 1.15,
-                    "2 workers: run wall without the report / (sum of job CPU seconds / 2)")),
+                    "2 workers: run wall without the report / (sum of job CPU seconds / 2)"),
+             Target("seconds_stage_report_2_workers", "<=", 5.0,
+                    "2 workers: the report stage (figures drawn by the 2 workers' pool), seconds")),
 )
