@@ -122,6 +122,8 @@ def test_original_sensor_document_keeps_the_sensor_and_replaces_film_and_sampler
     ('<?xml version="1.0"?>\n<!DOCTYPE scene [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]>\n<scene>&b;</scene>',
      "", "not allowed"),
     ('<scene><shape type="rectangle"', "", "invalid XML"),
+    ('<scene>\n<sensor type="perspective"><float name="far_clip" value="50"/></sensor></scene>', ":2",
+     "far_clip is not supported"),
 ])
 def test_bad_xml_is_one_line_naming_file_and_line(tmp_path, body, where, text):
     import warnings

@@ -49,6 +49,10 @@ CAM = {"origin": [0, 1.5, 3], "target": [0, 0, 0], "fov": 45, "resolution": 20}
 BOX = {"type": "cube", "to_world": [{"scale": 0.3}, {"translate": [0, 0.3, 0]}],
        "material": {"type": "diffuse", "albedo": [0.8, 0.3, 0.2]}}
 
+#: a box 0.6 in front of the camera (CAM), 0.2 wide: about 40 % of the image width
+NEAR_BOX = {"type": "cube", "to_world": [{"scale": 0.1}, {"translate": [0, 1.232, 2.463]}],
+            "material": {"type": "diffuse", "albedo": [0.1, 0.9, 0.1]}}
+
 #: one small scene per feature (both renderers render the same arrays)
 FEATURES = {
     "conductor": {"camera": CAM, "shapes": [_plane({"type": "conductor", "eta": ETA, "k": KAPPA}), LIGHT, BOX]},
@@ -67,8 +71,10 @@ FEATURES = {
                  "emitters": [{"type": "constant", "radiance": [0.8, 1.0, 1.2]}],
                  "shapes": [_plane({"type": "diffuse", "albedo": 0.5}),
                             {**BOX, "material": {"type": "roughconductor", "alpha": 0.1}}]},
-    "thinlens": {"camera": {**CAM, "type": "thinlens", "aperture_radius": 0.1, "focus_distance": 2.5},
-                 "shapes": [_plane({"type": "checkerboard", "uv_scale": 8}), LIGHT]},
+    # with a box inside the near-clip plane (depth 0.46-0.74 of 1.0): neither renderer sees it
+    "thinlens": {"camera": {**CAM, "type": "thinlens", "aperture_radius": 0.1, "focus_distance": 2.5,
+                            "near_clip": 1.0},
+                 "shapes": [_plane({"type": "checkerboard", "uv_scale": 8}), LIGHT, NEAR_BOX]},
 }
 
 
@@ -168,6 +174,38 @@ def test_thinlens_rays_equal_mitsuba(mi, rng):
         o = np.array(ray.o)
         t = (o - ps.O[i]) @ d
         np.testing.assert_allclose(ps.O[i] + t * d, o, atol=2e-6)
+
+
+def test_near_clip_starts_camera_rays_on_the_clip_plane():
+    # camera rays whose first hit (the near box) lies before the plane z = near_clip
+    # start again on that plane and see the floor behind it, as Mitsuba's sensors
+    # start every ray there; with the default near_clip (1e-2) the box is seen
+    from harness.renderers.embree.state import allocate
+    from harness.renderers.embree.tracer import RayStats, camera_constants
+
+    for near, box_seen in ((1.0, False), (None, True)):
+        d = {**FEATURES["thinlens"], "camera": {k: v for k, v in FEATURES["thinlens"]["camera"].items()
+                                                if k != "near_clip" or near}}
+        sc = parse_scene(d, "near.yaml", Path("."), resolution=(20, 20))
+        cam, sd = sc.camera, SceneData(sc)
+        assert sd.reaches_near_clip(cam) is not box_seen
+        n = 64
+        ps, _ = allocate(n)
+        ps.pixel[:] = 10 * 20 + 10                 # the image centre: the box covers it
+        u = np.full((n, 4), 0.5, f32)
+        u[:, 2:] = np.random.default_rng(1).random((n, 2))
+        K.init_paths(n, u, cam.width, camera_constants(cam), f32(cam.origin),
+                     f32([cam.aperture_radius, cam.focus_distance]), ps)
+        o0 = ps.O.copy()
+        prim = sd.intersect(ps.O, ps.D, RayStats())
+        if sd.reaches_near_clip(cam):
+            prim = sd.clip_camera_rays(cam, ps, prim, RayStats())
+        shape = sd.shape_of[prim]
+        assert np.all(shape == 2) == box_seen and (box_seen or np.all(shape == 0))
+        if not box_seen:   # origins moved onto the plane: camera-space depth 1.0
+            depth = (ps.O - f32(cam.origin)) @ cam.frame()[:, 2]
+            np.testing.assert_allclose(depth, 1.0, rtol=1e-5)
+            assert not np.allclose(ps.O, o0)
 
 
 # -- the dimension layout with a thin lens ------------------------------------------------

@@ -493,6 +493,7 @@ def sensor_dict(mi, camera, sampler: dict | None = None) -> dict:
         "type": "thinlens" if camera.has_lens else "perspective",
         "fov": float(camera.fov),
         "fov_axis": camera.fov_axis,
+        "near_clip": float(camera.near_clip),
         "to_world": mi.ScalarTransform4f().look_at(origin=[float(x) for x in camera.origin],
                                                    target=[float(x) for x in camera.target],
                                                    up=[float(x) for x in camera.up]),

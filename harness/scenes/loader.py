@@ -10,6 +10,7 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
       fov: 40                    # degrees
       fov_axis: x                # x | y | smaller | larger (Mitsuba's meaning)
       resolution: [256, 256]     # width, height (or one int: square)
+      near_clip: 0.01            # rays start at this camera-space depth (Mitsuba's default)
     integrator: {max_depth: 8, rr_depth: 5}   # Mitsuba path semantics
     materials:                   # named materials, referenced by shapes
       white: {type: diffuse, albedo: [0.8, 0.8, 0.8]}
@@ -50,7 +51,7 @@ from . import limits
 from .transforms import rotation
 
 from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
-                   EnvironmentMap, Integrator, PointLight, RoughConductor, Scene, Shape)
+                   EnvironmentMap, Integrator, NEAR_CLIP, PointLight, RoughConductor, Scene, Shape)
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
 SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "mesh")
@@ -484,7 +485,7 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
                     optional=("name", "integrator", "materials", "emitters"))
     cam = ctx.mapping(d["camera"], "camera", required=("origin", "target", "fov"),
                       optional=("type", "up", "fov_axis", "resolution", "aperture_radius",
-                                "focus_distance"))
+                                "focus_distance", "near_clip"))
     kind = cam.get("type", "perspective")
     if kind not in CAMERA_TYPES:
         raise ctx.error("camera.type", f"unknown camera type {kind!r}", allowed=", ".join(CAMERA_TYPES))
@@ -513,6 +514,8 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     fov_axis = cam.get("fov_axis", "x")
     if fov_axis not in FOV_AXES:
         raise ctx.error("camera.fov_axis", f"unknown fov axis {fov_axis!r}", allowed=", ".join(FOV_AXES))
+    near_clip = (ctx.number(cam["near_clip"], "camera.near_clip", positive=True) if "near_clip" in cam
+                 else NEAR_CLIP)
     w, h = _parse_resolution(ctx, cam.get("resolution", [256, 256]), "camera.resolution")
     if resolution is not None:
         w, h = _parse_resolution(_Ctx("resolution override"), resolution, "resolution")
@@ -554,7 +557,7 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     if not isinstance(name, str):
         raise ctx.error("name", f"expected a string, got {name!r}")
     camera = Camera(origin=origin, target=target, up=up, fov=fov, fov_axis=fov_axis, width=w, height=h,
-                    kind=kind, aperture_radius=aperture, focus_distance=focus)
+                    kind=kind, aperture_radius=aperture, focus_distance=focus, near_clip=near_clip)
     return Scene(name=name, source=source, camera=camera, shapes=shapes,
                  integrator=Integrator(max_depth=md, rr_depth=rr), point_lights=points,
                  environment=envs[0] if envs else None)

@@ -15,7 +15,8 @@ element                plugins and parameters
 =====================  ==========================================================
 ``integrator``         ``path`` (``max_depth``, ``rr_depth``; ``hide_emitters`` false)
 ``sensor``             ``perspective``, ``thinlens`` (``fov``, ``fov_axis``,
-                       ``aperture_radius``, ``focus_distance``, ``to_world``);
+                       ``aperture_radius``, ``focus_distance``, ``near_clip``,
+                       ``to_world``; ``far_clip`` only at its default);
                        ``film`` ``hdrfilm`` (``width``, ``height``; any ``rfilter``
                        becomes the box filter both renderers use); ``sampler``
                        ignored (the harness supplies the samplers)
@@ -440,6 +441,10 @@ class _Reader:
         cam = {"origin": o.tolist(), "target": (o + r[:, 2]).tolist(), "up": r[:, 1].tolist(),
                "fov": self.scalar(p["fov"]) if "fov" in p else 90.0,
                "fov_axis": self.attr(p["fov_axis"], "value") if "fov_axis" in p else "x"}
+        if "near_clip" in p:
+            cam["near_clip"] = self.scalar(p["near_clip"])
+        if "far_clip" in p and self.scalar(p["far_clip"]) != 1e4:
+            raise self.error(p["far_clip"], "far_clip is not supported", allowed="10000 (Mitsuba's default)")
         if typ == "thinlens":
             cam["type"] = "thinlens"
             for k in ("aperture_radius", "focus_distance"):

@@ -262,6 +262,10 @@ class Shape:
         return d
 
 
+#: Mitsuba 3's default ``near_clip`` of its perspective and thinlens sensors
+NEAR_CLIP = 1e-2
+
+
 @dataclass(frozen=True)
 class Camera:
     """Camera with Mitsuba 3 ``perspective`` (pinhole) or ``thinlens`` conventions.
@@ -274,6 +278,10 @@ class Camera:
     ``fov`` (degrees) is measured along ``fov_axis``: ``'x'``, ``'y'``, or Mitsuba's
     ``'smaller'`` / ``'larger'`` (the shorter / longer image side).  The image's left
     edge looks toward ``cross(up, target - origin)`` (no mirroring).
+
+    ``near_clip``: camera rays start on the plane ``z = near_clip`` (camera space), as
+    Mitsuba's sensors start them (default 1e-2, Mitsuba's); geometry nearer than that
+    plane is not seen.
     """
 
     origin: tuple[float, float, float]
@@ -286,6 +294,7 @@ class Camera:
     kind: str = "perspective"          # or "thinlens"
     aperture_radius: float = 0.0       # thinlens: lens radius (world units)
     focus_distance: float = 0.0        # thinlens: distance of the plane in focus along the view axis
+    near_clip: float = NEAR_CLIP       # rays start at camera-space depth near_clip
 
     @property
     def has_lens(self) -> bool:
@@ -321,6 +330,8 @@ class Camera:
         if self.has_lens:
             d.update(kind=self.kind, aperture_radius=float(self.aperture_radius),
                      focus_distance=float(self.focus_distance))
+        if self.near_clip != NEAR_CLIP:  # only when set, so other scenes keep their content hash
+            d["near_clip"] = float(self.near_clip)
         return d
 
 

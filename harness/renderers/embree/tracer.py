@@ -176,6 +176,39 @@ class SceneData:
                   self.checker_id, self.light_tri, self.mat_type, self.mat_param, self.point_table):
             a.flags.writeable = False
 
+    def reaches_near_clip(self, camera) -> bool:
+        """Whether any triangle comes nearer to ``camera`` than its near-clip plane.
+
+        Camera rays start at camera-space depth ``near_clip`` (Mitsuba's sensors); a
+        triangle can only be hit before that plane if one of its vertices has a smaller
+        depth (a triangle's depth range is its vertices').  Cached per camera pose.
+        """
+        fwd = camera.frame()[:, 2]
+        key = (tuple(camera.origin), tuple(fwd), float(camera.near_clip))
+        cache = self.__dict__.setdefault("_near_cache", {})
+        if key not in cache:
+            z0 = (self.v0.astype(np.float64) - np.asarray(camera.origin, np.float64)) @ fwd
+            zmin = np.minimum(z0, np.minimum(z0 + self.e1 @ fwd, z0 + self.e2 @ fwd))
+            cache[key] = bool(len(zmin)) and float(zmin.min()) < camera.near_clip
+        return cache[key]
+
+    def clip_camera_rays(self, camera, ps, prim, stats):
+        """Mitsuba's near clip: camera rays whose closest hit lies before the plane
+        ``z = near_clip`` (camera space) start again on that plane (``o + d near_clip / d_z``,
+        as ``perspective.cpp`` / ``thinlens.cpp`` start every ray); ``prim`` updated in place."""
+        hit = np.flatnonzero(prim >= 0)
+        if not len(hit):
+            return prim
+        d = ps.D[hit].astype(np.float64)
+        near_t = camera.near_clip / (d @ camera.frame()[:, 2])
+        pl = self.plane[prim[hit]]
+        t = (pl[:, 3] - np.einsum("ij,ij->i", pl[:, :3], ps.O[hit])) / np.einsum("ij,ij->i", pl[:, :3], d)
+        close = hit[t < near_t]
+        if len(close):
+            ps.O[close] += ps.D[close] * near_t[t < near_t, None].astype(np.float32)
+            prim[close] = self.intersect(ps.O[close], ps.D[close], stats)
+        return prim
+
     # -- Embree calls (timed: the benchmark reports the share of wall time inside them)
     def intersect(self, o, d, stats):
         """Triangle ids (int32, -1: miss) of the closest hits of (N, 3) float32 rays."""
@@ -399,8 +432,11 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     rr_depth = integrator.rr_depth
     depth = 0
     live = n
+    clip = sd.reaches_near_clip(camera)
     while live:
         prim = sd.intersect(ps.O[:live], ps.D[:live], stats)
+        if depth == 0 and clip:
+            prim = sd.clip_camera_rays(camera, ps, prim, stats)
         m = K.hits(live, prim, depth, ps, out, tables)
         if max_depth >= 0 and depth + 1 >= max_depth:
             K.retire(m, ps, out)
