@@ -25,7 +25,8 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
       - type: cube               # [-1,1]^3, outward normals
         material: {type: diffuse, albedo: 0.5}
       - type: mesh
-        file: bunny.obj          # OBJ/PLY (trimesh), relative to this YAML file
+        file: bunny.obj          # OBJ/PLY (trimesh) or Mitsuba .serialized, relative to this YAML file
+        # shape_index: 0         # .serialized only: which mesh of the file
         flip_normals: false
         material: white
         emitter: {type: area, radiance: [10, 10, 10]}
@@ -300,13 +301,19 @@ def load_texture(ctx: "_Ctx", path: Path, key: str, *, raw: bool = False, exr_on
     return np.ascontiguousarray(data)
 
 
-def _load_mesh_file(ctx: _Ctx, path: Path, key: str):
+def _load_mesh_file(ctx: _Ctx, path: Path, key: str, shape_index=None):
     import trimesh
 
+    if path.suffix.lower() == ".serialized":
+        from .serialized import read_serialized
+
+        return read_serialized(path, 0 if shape_index is None else shape_index, key=key, file=ctx.file)
+    if shape_index is not None:
+        raise ctx.error(key.replace(".file", ".shape_index"), "only .serialized meshes take a shape_index")
     # a device, FIFO, symlink loop or oversized file is refused before trimesh reads it
     limits.check_mesh_file(path, key=key, file=ctx.file)
     if path.suffix.lower() not in (".obj", ".ply"):
-        raise ctx.error(key, f"unsupported mesh format {path.suffix!r}", allowed=".obj, .ply")
+        raise ctx.error(key, f"unsupported mesh format {path.suffix!r}", allowed=".obj, .ply, .serialized")
     try:
         mesh = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types on malformed files
@@ -376,7 +383,7 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
 
 def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, index: int) -> Shape:
     s = ctx.mapping(value, key, required=("type", "material"),
-                    optional=("name", "file", "to_world", "flip_normals", "emitter"))
+                    optional=("name", "file", "shape_index", "to_world", "flip_normals", "emitter"))
     typ = s["type"]
     if typ == "rectangle":
         v, f, uv = rectangle_mesh()
@@ -392,7 +399,8 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         if not isinstance(s["file"], str):
             raise ctx.error(f"{key}.file", f"expected a file path, got {s['file']!r}")
         # abspath, not resolve(): a symlink loop is the file check's one-line error
-        v, f, uv = _load_mesh_file(ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file")
+        v, f, uv = _load_mesh_file(ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file",
+                                   s.get("shape_index"))
     else:
         raise ctx.error(f"{key}.type", f"unknown shape type {typ!r}", allowed=", ".join(SHAPE_TYPES))
     if typ != "mesh" and "file" in s:

@@ -23,7 +23,8 @@ element                plugins and parameters
 ``bsdf``               ``diffuse`` (``reflectance``: rgb/float/``checkerboard``/
                        ``bitmap``), ``conductor``, ``roughconductor`` (``ggx``),
                        ``dielectric``, ``twosided`` around one of them
-``shape``              ``obj``, ``ply``, ``rectangle``, ``cube``, ``disk``,
+``shape``              ``obj``, ``ply``, ``serialized`` (``shape_index``),
+                       ``rectangle``, ``cube``, ``disk``,
                        ``sphere`` (``center``, ``radius``), ``to_world``,
                        ``flip_normals``, nested ``area`` emitter
 ``emitter``            ``point``, ``constant``, ``envmap`` (``filename``, ``scale``,
@@ -386,18 +387,24 @@ class _Reader:
         typ = node.get("type")
         keys = {"to_world": ("transform",), "flip_normals": ("boolean",), "#bsdf": ("bsdf",),
                 "#ref": ("ref",), "#emitter": ("emitter",)}
-        if typ in ("obj", "ply"):
+        if typ in ("obj", "ply", "serialized"):
             keys.update(filename=("string",), face_normals=("boolean",))
+        if typ == "serialized":
+            keys.update(shape_index=("integer",))
         elif typ == "sphere":
             keys.update(center=("point",), radius=("float",))
         elif typ not in ("rectangle", "cube", "disk"):
-            raise self.unsupported(node, "obj, ply, rectangle, cube, disk, sphere")
+            raise self.unsupported(node, "obj, ply, serialized, rectangle, cube, disk, sphere")
         p = self.params(node, keys)
         d = {"type": typ, "name": node.get("id") or f"{typ}@{node.line}"}
-        if typ in ("obj", "ply"):
+        if typ in ("obj", "ply", "serialized"):
             if "filename" not in p:
                 raise self.error(node, "missing parameter 'filename'")
             d = {"type": "mesh", "name": d["name"], "file": self.attr(p["filename"], "value")}
+            if typ == "serialized":
+                if not d["file"].lower().endswith(".serialized"):
+                    raise self.error(p["filename"], "a serialized mesh file must be named *.serialized")
+                d["shape_index"] = self.integer(p["shape_index"]) if "shape_index" in p else 0
             if not ("face_normals" in p and self.boolean(p["face_normals"])):
                 warnings.warn(f"{self.source}:{node.line}: <shape type={typ!r}>: vertex normals are not used "
                               "(the common scene spec shades with face normals)", stacklevel=2)
