@@ -67,6 +67,25 @@ def test_conversion(xml_scene):
     assert (small.camera.width, small.camera.height, small.integrator.max_depth) == (10, 6, 2)
 
 
+def test_content_hash_follows_the_xml_file(xml_scene):
+    # the same converted scene from an edited file hashes apart: the conversion drops
+    # some of what Mitsuba rendering the file itself sees (one-sided BSDFs, vertex
+    # normals), so any edit is a new scene (here only a BSDF id changes)
+    import warnings
+
+    text = xml_scene.read_text()
+    edited = xml_scene.with_name("edited.xml")
+    edited.write_text(text.replace('<bsdf type="twosided" id="tex">', '<bsdf type="twosided" id="tex2">')
+                      .replace('<ref id="tex"/>', '<ref id="tex2"/>'))
+    a, b = load_scene(xml_scene), load_scene(edited)
+    assert a.to_dict(arrays=False)["shapes"] == b.to_dict(arrays=False)["shapes"]
+    assert a.content_hash() != b.content_hash()
+    assert load_scene(xml_scene).content_hash() == a.content_hash()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert load_scene("cornell-box").xml_sha256 is None
+
+
 def test_xml_scene_source_refuses_other_scenes_and_values():
     from harness import RendererError
     from harness.renderers.mitsuba import MitsubaRenderer

@@ -38,6 +38,7 @@ keeps the transformed normal (the winding is flipped), and ``flip_normals`` flip
 """
 from __future__ import annotations
 
+import hashlib
 import numbers
 import os
 from pathlib import Path
@@ -604,10 +605,12 @@ def load_scene(name_or_path, resolution=None, max_depth=None, rr_depth=None) -> 
 
             data, relocate = read_xml(path, source)
             try:
-                return parse_scene(data, source, path.parent, resolution=resolution,
-                                   max_depth=max_depth, rr_depth=rr_depth)
+                scene = parse_scene(data, source, path.parent, resolution=resolution,
+                                    max_depth=max_depth, rr_depth=rr_depth)
             except SceneError as exc:
                 raise relocate(exc) from None
+            scene.xml_sha256 = hashlib.sha256(path.read_bytes()).hexdigest()
+            return scene
     # size, nesting, node and alias limits before anything is built (harness.safeyaml)
     data, _ = load_bounded(path, SCENE_LIMITS, SceneError, source=source)
     return parse_scene(data, source, path.parent, resolution=resolution,

@@ -362,6 +362,10 @@ class Scene:
     integrator: Integrator
     point_lights: list[PointLight] = field(default_factory=list)
     environment: Environment | None = None
+    #: sha256 of the Mitsuba XML file the scene was converted from (None otherwise):
+    #: Mitsuba can render the file itself (``scene_source: xml``), which then sees
+    #: what the conversion drops (a one-sided BSDF, vertex normals, the sampler)
+    xml_sha256: str | None = None
 
     @property
     def emitters(self) -> list[Shape]:
@@ -386,13 +390,17 @@ class Scene:
         """sha256 (hex) of everything that changes the rendered image.
 
         Name and source are excluded: the same content under another name renders the
-        same picture.
+        same picture.  A scene converted from Mitsuba XML includes the file's sha256
+        (:attr:`xml_sha256`): rendered from the file itself, an edit the conversion
+        does not carry over changes the picture.
         """
         h = hashlib.sha256()
         meta = {"camera": self.camera.to_dict(), "integrator": self.integrator.to_dict(),
                 "shapes": [s.to_dict(arrays=False) for s in self.shapes], **self._emitter_dict()}
         for s in meta["shapes"]:
             s.pop("name")
+        if self.xml_sha256 is not None:
+            meta["xml_sha256"] = self.xml_sha256
         h.update(json.dumps(meta, sort_keys=True).encode())
         for s in self.shapes:
             h.update(np.ascontiguousarray(s.vertices, dtype="<f4").tobytes())
