@@ -1,12 +1,18 @@
-"""Artifact flags on real renders at the issue's sizes (harness.metrics.artifact_rates).
+"""Artifact flags on real renders (harness.metrics.artifact_rates), at a CI size.
 
-32^2, the three built-in scenes, 1-16 spp: 510 ``random`` renders (every flag is a false
-positive), 20 ``fixed`` renders per (scene, spp) and one ``halton_fixed`` render per
-(scene, spp) (it is seed-independent).  Targets of issue 12: random <= 1 %, fixed and
-halton_fixed >= 95 % in every cell.  Measured (docs/METHODS.md): random 3/510, halton_fixed
-15/15, fixed 100 % on cornell-box and soft-shadow but 75-90 % per level on checker-plane --
-that target is NOT met, and the test pins the measured power there (>= 14/20 per level:
-an 84 % power falls below it with probability ~6 % per level) so that a loss shows.
+The issue-size figures (510 ``random`` renders, 20 ``fixed`` renders per cell, the three
+built-in scenes, 1-16 spp, 32^2) come from ``python -m harness.metrics.artifact_rates``
+and are quoted in docs/METHODS.md: random 5/510 flagged, fixed 99-100 % per scene,
+halton_fixed 15/15.  This test runs the same code on a subset (1, 4 and 16 spp; 8 random
+and 6 fixed seeds per cell) so that a loss of level or power shows in CI:
+
+* random: 72 renders (measured 1 flagged); at the study's 1.0 % the expected count is
+  0.7 and more than 2 has probability ~3 %; at the 5 % that an un-studentized or rank-scored field gave
+  on the Cornell box (measured while choosing the method) it would be ~4.
+* fixed: at least 5 of 6 per cell (measured 6/6 everywhere; at a >= 90 % per level, P(<= 4 of 6)
+  <= 11 % for the worst cell and ~0 for the 100 % cells; the old 1 %-floored
+  studentization gave 75-90 % on checker-plane).  halton_fixed: every render.
+
 Renders and null draws are seeded: the outcome is deterministic.
 """
 import pytest
@@ -15,21 +21,16 @@ pytest.importorskip("embreex")
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 12 open: this study failed on main in a fresh clone at the end of the session that "
-    "landed it (after later tracer/scene changes); its figures must be re-measured "
-    "(python -m harness.metrics.artifact_rates) before it guards again"))
 def test_flag_rates_on_real_renders():
-    from harness.metrics.artifact_rates import measure
+    from harness.metrics.artifact_rates import SCENES, measure
 
-    rows = measure()
+    rows = measure(levels=(1, 4, 16), random_seeds=8, fixed_seeds=6, threads=2)
+    assert {r["scene"] for r in rows} == set(SCENES)
     rnd = [r for r in rows if r["sampler"] == "random"]
-    n = sum(r["renders"] for r in rnd)
-    assert n >= 500
-    # level: 1 % of 510 is 5.1; the Holm family level is 0.5 % (expected ~2.6)
-    assert sum(r["flagged"] for r in rnd) <= 0.01 * n, rnd
+    assert sum(r["renders"] for r in rnd) == 72
+    assert sum(r["flagged"] for r in rnd) <= 2, rnd
     for r in rows:
-        if r["sampler"] == "halton_fixed" or (r["sampler"] == "fixed" and r["scene"] != "checker-plane"):
-            assert r["flagged"] >= 0.95 * r["renders"], r
-        elif r["sampler"] == "fixed":
-            assert r["flagged"] >= 14, r
+        if r["sampler"] == "fixed":
+            assert r["flagged"] >= 5, r
+        elif r["sampler"] == "halton_fixed":
+            assert r["flagged"] == r["renders"], r

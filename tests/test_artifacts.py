@@ -324,3 +324,25 @@ def test_holm_adjust_equals_statsmodels():
         rej, adj = multipletests(p, alpha=0.05, method="holm")[:2]
         np.testing.assert_array_equal(holm_adjust(p), adj)
         np.testing.assert_array_equal(holm_adjust(p) <= 0.05, rej)
+
+
+def test_shuffle_null_permutes_active_pixels_only_and_is_seeded(rng):
+    # each resample is a permutation of the active pixels' values (same multiset), the
+    # inactive pixels keep their place, and resample r depends only on (seed, r): the
+    # sequential test's first batch equals the first rows of a full draw
+    e = rng.normal(size=(16, 16))
+    active = rng.random((16, 16)) < 0.6
+    full = np.concatenate(list(A._null_batches(e, 300, np.random.default_rng(3), "shuffle", active)))
+    assert full.shape == (300, 16, 16)
+    e32 = e.astype(np.float32)
+    for b in full[:50]:
+        np.testing.assert_array_equal(b[~active], e32[~active])
+        np.testing.assert_array_equal(np.sort(b[active]), np.sort(e32[active]))
+    first = next(A._null_batches(e, 999, np.random.default_rng(3), "shuffle", active))
+    np.testing.assert_array_equal(first, full[:A.FIRST_BATCH])
+    # positions are uniform: over 300 shuffles a value lands on each active pixel ~300/k
+    # times; a chi-square over the active pixels of where pixel 0's value went
+    k = int(active.sum())
+    src = np.flatnonzero(active.ravel())[0]
+    hits = (full.reshape(300, -1)[:, active.ravel()] == e32.ravel()[src]).sum(axis=0)
+    assert stats.chisquare(hits).pvalue > 1e-3

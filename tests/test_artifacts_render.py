@@ -42,13 +42,15 @@ def test_independent_sampling_is_not_flagged(tracer, reference):
 @pytest.mark.parametrize("sampler", ["fixed", "halton_fixed"])
 def test_shared_sequences_are_flagged_at_low_spp(tracer, reference, sampler):
     # one sequence in every pixel: neighbouring pixels integrate nearly the same
-    # function with the same points, so their errors agree (lag-1 correlation ~0.9)
+    # function with the same points, so their errors agree (measured on the studentized
+    # field, seed 3: lag-1 correlation 0.18-0.9, randomization Moran z 13-60; under
+    # independence both are ~0 with s.d. ~1/32 and ~1)
     r, scene = tracer
     for spp in (1, 4):
         row = compute_row(r.render(scene, sampler, {}, spp, 3), reference, seed=0)
         assert row["artifact_flag"], (sampler, spp)
         assert "autocorr_lag1" in row["artifact_metrics"] and "moran_i" in row["artifact_metrics"]
-        assert row["autocorr_lag1"] > 0.5 and row["moran_z"] > 10
+        assert row["autocorr_lag1"] > 0.1 and row["moran_z"] > 10
 
 
 def test_blue_noise_error_of_zsobol_is_not_an_artifact(tracer, reference):

@@ -5,9 +5,9 @@ the in-repo tracer -- ``random`` (independent: every flag is a false positive),
 ``fixed`` (one random sequence in every pixel) and ``halton_fixed`` (one unrandomized
 Halton sequence in every pixel: seed-independent, so one render per level) at 1-16 spp
 -- and prints the share of renders flagged per (sampler, scene, spp), the table quoted
-in docs/METHODS.md.  ``tests/test_artifact_rates.py`` runs it at the issue's sizes
-(>= 500 random renders) and asserts the targets: random <= 1 %, fixed and halton_fixed
->= 95 % in every cell.
+in docs/METHODS.md, with the issue's targets: random <= 1 % of >= 500 renders, fixed and
+halton_fixed >= 95 % in every cell.  ``tests/test_artifact_rates.py`` runs the same code
+at a CI size (1, 4, 16 spp; 8 random and 6 fixed seeds per cell).
 
 The flags are those of the results rows: :func:`harness.metrics.artifacts.artifact_stats`
 on the error against a reference of independent batches, studentized by that
@@ -18,6 +18,9 @@ from __future__ import annotations
 import numpy as np
 
 LEVELS = (1, 2, 4, 8, 16)
+#: the issue's "three built-in scenes" (the built-ins that existed when the targets were
+#: set); ``--scenes`` measures the others (``harness.scenes.builtin_names()``) too
+SCENES = ("checker-plane", "cornell-box", "soft-shadow")
 #: seeds per (scene, spp) for random: 3 scenes x 5 levels x 34 = 510 renders
 RANDOM_SEEDS = 34
 FIXED_SEEDS = 20
@@ -50,11 +53,11 @@ def measure(scenes=None, levels=LEVELS, random_seeds=RANDOM_SEEDS, fixed_seeds=F
             resolution: int = 32, threads: int = 1, progress=None) -> list[dict]:
     """Rows ``{sampler, scene, spp, renders, flagged}`` for random, fixed and halton_fixed."""
     from harness.renderers import get_renderer
-    from harness.scenes import builtin_names, load_scene
+    from harness.scenes import load_scene
 
     r = get_renderer("embree", threads=threads)
     out = []
-    for name in (scenes or builtin_names()):
+    for name in (scenes or SCENES):
         scene = load_scene(name, resolution=(resolution, resolution))
         ref = reference(r, scene)
         for sampler, n in (("random", random_seeds), ("fixed", fixed_seeds), ("halton_fixed", 1)):
@@ -73,8 +76,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--random-seeds", type=int, default=RANDOM_SEEDS)
     ap.add_argument("--fixed-seeds", type=int, default=FIXED_SEEDS)
+    ap.add_argument("--scenes", default=",".join(SCENES),
+                    help="comma-separated built-in scenes, or 'all'")
     args = ap.parse_args(argv)
-    rows = measure(random_seeds=args.random_seeds, fixed_seeds=args.fixed_seeds,
+    if args.scenes == "all":
+        from harness.scenes import builtin_names
+        scenes = list(builtin_names())
+    else:
+        scenes = args.scenes.split(",")
+    rows = measure(scenes=scenes, random_seeds=args.random_seeds, fixed_seeds=args.fixed_seeds,
                    progress=lambda r: print(r, flush=True))
     print("| sampler | scene | " + " | ".join(f"{s} spp" for s in LEVELS) + " | all |")
     print("|---|---|" + "---|" * (len(LEVELS) + 1))

@@ -121,10 +121,22 @@ DIRECTION = {"spectral_flatness": -1, "lowfreq_ratio": +1, "autocorr_lag1": +1,
 NULLS = ("shuffle", "signflip")
 #: the null the metric rows use (and the report redraws)
 DEFAULT_NULL = "shuffle"
-#: A pixel's variance is floored at this share of the image's mean variance, so that a
-#: pixel whose reference batches agreed by chance (or all missed a rare light path)
-#: cannot dominate the studentized field.
-SIGMA_FLOOR_SHARE = 0.01
+#: A pixel's variance is floored at this share of the image's mean variance: only far
+#: enough to keep the division finite.  Pixels whose independent-sampling variance is
+#: tiny but real (on checker-plane the check interiors, lit by next-event estimation
+#: alone: 1e-7..1e-5 of the mean) are studentized by their own variance, so the error a
+#: shared light-sample sequence puts coherently on all of them keeps its weight; at a
+#: floor of 1 % they sat at the floor and ``fixed`` was flagged in 84 % of checker-plane
+#: renders (1e-4: 93 %, 1e-6/1e-8: 97-98 %, same level).  A pixel whose reference
+#: batches agreed by chance gets a large value, which the permutation null carries
+#: along: it costs power, not level.
+SIGMA_FLOOR_SHARE = 1e-8
+#: ... and at this share of the median variance of its 3x3 neighbourhood: a pixel whose
+#: reference batches all missed a rare light path (an estimate far below its neighbours')
+#: cannot hold most of the field (seen on soft-shadow with an 8 x 64-spp reference: one
+#: penumbra pixel made the lag-1 statistics of ``halton_fixed`` ~0), while a region of
+#: genuinely low variance (a check interior next to its edge) keeps its own.
+LOCAL_FLOOR_SHARE = 0.01
 
 #: One FFT thread: the runner runs metrics of many renders in parallel processes,
 #: where extra threads only contend for the same cores.
@@ -395,16 +407,69 @@ def moran_z(err) -> tuple[float, float]:
 FIRST_BATCH = 64
 
 
+def _njit(fn):
+    import numba
+    try:
+        return numba.njit(cache=True, nogil=True, boundscheck=False)(fn)
+    except RuntimeError:           # no writable cache location: compile per process
+        return numba.njit(nogil=True, boundscheck=False)(fn)
+
+
+def _shuffle_rows_impl(base, idx, values, seeds, out):
+    # Fisher-Yates shuffle of ``values`` into the ``idx`` positions of a copy of ``base``,
+    # one row per seed.  Hand-written because numpy's Generator.permuted spent ~70 % of
+    # the statistics' time; the stream is SplitMix64 (Steele, Lea & Flood 2014) and a
+    # bounded draw is floor(u * (i + 1)) with u of 53 bits, whose bias (< n / 2^53) is far
+    # below any Monte Carlo p-value's resolution.
+    m = seeds.shape[0]
+    k = values.shape[0]
+    buf = np.empty(k, dtype=values.dtype)
+    for r in range(m):
+        out[r, :] = base
+        buf[:] = values
+        state = np.uint64(seeds[r])
+        for i in range(k - 1, 0, -1):
+            state += np.uint64(0x9E3779B97F4A7C15)
+            z = state
+            z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+            z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+            z = z ^ (z >> np.uint64(31))
+            u = np.float64(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+            j = int(u * (i + 1))
+            t = buf[i]
+            buf[i] = buf[j]
+            buf[j] = t
+        for q in range(k):
+            out[r, idx[q]] = buf[q]
+
+
+_SHUFFLE = []
+
+
+def _shuffle_rows(e32: np.ndarray, idx: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """Copies of the flat field ``e32`` with the pixels ``idx`` permuted, one per seed."""
+    if not _SHUFFLE:
+        _SHUFFLE.append(_njit(_shuffle_rows_impl))
+    out = np.empty((seeds.size, e32.size), dtype=np.float32)
+    _SHUFFLE[0](e32, idx, e32[idx], seeds, out)
+    return out
+
+
 def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str, active=None):
-    # a fixed batch schedule: the sequential test draws a prefix of the full test's
-    # resamples, so both reach the same flags
+    # resample r is a function of (seed, r) alone (its shuffle seed is drawn up front),
+    # so the sequential test sees a prefix of the full test's resamples and both reach
+    # the same flags, whatever the batch sizes; batches double from FIRST_BATCH so that
+    # a test stopping early draws few past its stopping point
     N = e.size
-    chunk = max(1, min(n, (1 << 23) // N))
+    cap = max(1, (1 << 23) // N)
     e32 = e.astype(np.float32)
     idx = None if active is None or active.all() else np.flatnonzero(active.ravel())
+    if null != "signflip":
+        seeds = rng.integers(0, 2 ** 63, size=n, dtype=np.int64).astype(np.uint64)
+        idx = np.arange(N, dtype=np.intp) if idx is None else idx
     done = 0
     while done < n:
-        m = min(FIRST_BATCH if done == 0 else chunk, n - done)
+        m = min(FIRST_BATCH if done == 0 else done, cap, n - done)
         if null == "signflip":
             bits = np.unpackbits(np.frombuffer(rng.bytes((m * N + 7) // 8), dtype=np.uint8))[: m * N]
             # bit 1 -> multiply by -1: done as a flip of the float32 sign bit, which is
@@ -414,24 +479,20 @@ def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str, ac
             out = out.reshape(m, *e.shape)
             out ^= e32.view(np.uint32)
             yield out.view(np.float32)
-        elif idx is None:
-            flat = np.broadcast_to(e32.ravel(), (m, N)).copy()
-            yield rng.permuted(flat, axis=1).reshape(m, *e.shape)
         else:
             # pixels that no independent sample varies keep their place; the others
             # are permuted among themselves
-            flat = np.broadcast_to(e32.ravel(), (m, N)).copy()
-            flat[:, idx] = rng.permuted(np.broadcast_to(e32.ravel()[idx], (m, idx.size)), axis=1)
-            yield flat.reshape(m, *e.shape)
+            yield _shuffle_rows(e32.ravel(), idx, seeds[done:done + m]).reshape(m, *e.shape)
         done += m
 
 
 def studentize(err, sigma):
     """``(err / sigma, active)``: the studentized field and the pixels with variance.
 
-    ``sigma^2`` is floored at :data:`SIGMA_FLOOR_SHARE` of its mean over the pixels
-    where it is positive; ``active`` marks those pixels (all of them when ``sigma`` is
-    None or zero everywhere, which leaves the field unchanged).
+    ``sigma^2`` is floored at :data:`LOCAL_FLOOR_SHARE` of the median of its 3x3
+    neighbourhood and at :data:`SIGMA_FLOOR_SHARE` of its mean over the pixels where it
+    is positive; ``active`` marks those pixels (all of them when ``sigma`` is None or
+    zero everywhere, which leaves the field unchanged).
     """
     e = _as_field(err)
     every = np.ones(e.shape, dtype=bool)
@@ -444,8 +505,12 @@ def studentize(err, sigma):
     active = s2 > 0
     if not active.any():
         return e, every
+    from scipy import ndimage
+
     m = float(s2[active].mean())
-    return e / np.sqrt(np.maximum(s2, SIGMA_FLOOR_SHARE * m)), active
+    floor = np.maximum(LOCAL_FLOOR_SHARE * ndimage.median_filter(s2, size=3, mode="nearest"),
+                       SIGMA_FLOOR_SHARE * m)
+    return e / np.sqrt(np.maximum(s2, floor)), active
 
 
 def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT_NULL,
