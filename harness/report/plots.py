@@ -246,23 +246,39 @@ def null_plot(path: Path, title: str, entries: list[dict], labels) -> Path:
     """
     names = list(entries[0]["stats"]) if entries else []
     fig = _figure(2.3 * max(len(names), 1) + 1.2, 0.9 + 0.34 * max(len(entries), 1))
-    axs = np.atleast_1d(fig.subplots(1, max(len(names), 1), sharey=True))
+    # the panels share the rows by equal limits and ticks, not sharey: a shared axis
+    # measures every sibling's tick labels when it places its own label
+    axs = np.atleast_1d(fig.subplots(1, max(len(names), 1)))
     ys = np.arange(len(entries))
+    nan = np.nan
     for ax, name in zip(axs, names):
+        # one artist per kind of mark and panel (NaN-separated polylines, one collection of
+        # boxes), not one per sampler: the figure's drawing and layout walk every artist,
+        # and with ~12 per row they were most of the report's artifact section
+        whisk, box_xy, med, thr, obs = [], [], [], [], []
         for y, e in zip(ys, entries):
             st = e["stats"][name]
             null = np.asarray(st["null"], float)
             null = null[np.isfinite(null)]
             if null.size:
                 q1, q25, q50, q75, q99 = np.percentile(null, [1, 25, 50, 75, 99])
-                ax.plot([q1, q99], [y, y], color="0.6", lw=1.0, zorder=1)
-                ax.add_patch(_rect(q25, y - 0.25, q75 - q25, 0.5))
-                ax.plot([q50, q50], [y - 0.25, y + 0.25], color="0.4", lw=1.0, zorder=2)
-            ax.plot([st["threshold"]] * 2, [y - 0.38, y + 0.38], color="k", lw=1.2, zorder=2)
-            flag = bool(st["flag"])
-            ax.plot([st["observed"]], [y], ls="none", marker="X" if flag else "o", ms=7 if flag else 5,
-                    color="#d62728" if flag else color_for(labels, e["label"]), zorder=3,
-                    mec="k" if flag else "none")
+                whisk += [(q1, y), (q99, y), (nan, nan)]
+                box_xy.append((q25, y - 0.25, q75 - q25, 0.5))
+                med += [(q50, y - 0.25), (q50, y + 0.25), (nan, nan)]
+            thr += [(st["threshold"], y - 0.38), (st["threshold"], y + 0.38), (nan, nan)]
+            obs.append((st["observed"], y, bool(st["flag"]), e["label"]))
+        if whisk:
+            ax.plot(*np.array(whisk).T, color="0.6", lw=1.0, zorder=1)
+            ax.add_collection(_rects(box_xy))
+            ax.plot(*np.array(med).T, color="0.4", lw=1.0, zorder=2)
+        ax.plot(*np.array(thr).T, color="k", lw=1.2, zorder=2)
+        for flag in (False, True):
+            pts = [o for o in obs if o[2] == flag]
+            if pts:
+                ax.scatter([o[0] for o in pts], [o[1] for o in pts], marker="X" if flag else "o",
+                           s=(7 if flag else 5) ** 2, zorder=3, linewidths=1.0 if flag else 0,
+                           c=["#d62728" if flag else color_for(labels, o[3]) for o in pts],
+                           edgecolors="k" if flag else "none")
         arrow = "low = structured" if st["direction"] < 0 else "high = structured"
         ax.set_title(f"{name.replace('_', ' ')}\n({arrow})", fontsize=8)
         ax.tick_params(labelsize=7)
@@ -275,15 +291,22 @@ def null_plot(path: Path, title: str, entries: list[dict], labels) -> Path:
             # parsing was most of the text cost of these figures; same labels in Unicode
             ax.xaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: _symlog_label(v)))
     axs[0].set_yticks(ys, [e["label"] for e in entries], fontsize=8)
-    axs[0].set_ylim(len(entries) - 0.5, -0.5)
+    for ax in axs:
+        ax.set_ylim(len(entries) - 0.5, -0.5)
+    for ax in axs[1:]:
+        ax.set_yticks(ys)
+        ax.tick_params(labelleft=False)
     fig.suptitle(title, fontsize=10)
     return _save(fig, path)
 
 
-def _rect(x, y, w, h):
+def _rects(xywh):
+    """The null boxes of one panel as one collection (same look as one Rectangle each)."""
+    from matplotlib.collections import PatchCollection
     from matplotlib.patches import Rectangle
 
-    return Rectangle((x, y), w, h, facecolor="0.85", edgecolor="0.45", lw=0.8, zorder=1)
+    return PatchCollection([Rectangle((x, y), w, h) for x, y, w, h in xywh], facecolor="0.85",
+                           edgecolor="0.45", lw=0.8, zorder=1)
 
 
 def sampler_scatter(path: Path, label: str, panels: list[dict]) -> Path:
