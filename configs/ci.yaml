@@ -12,17 +12,23 @@ scenes:
 renderers:
   - embree
   - analytic
+  # Mitsuba 3 through the shared-sampler bridge: its random curves are checked like the
+  # others (per-level log MSE, slope), statistically, never bit for bit (LLVM's code and
+  # so the last bits differ between CPUs)
+  - {name: mitsuba, variant: llvm_ad_rgb}
 samplers:
   - random
-  - fixed
-  - stratified
-  - {name: halton, params: {randomization: owen}}
+  - {name: fixed, renderers: [embree, analytic]}
+  - {name: stratified, renderers: [embree, analytic]}
+  - {name: halton, params: {randomization: owen}, renderers: [embree, analytic]}
   - {name: sobol, renderers: [analytic]}
   - {name: halton_fixed, renderers: [analytic]}
 spp: {min: 4, max: 64, factor: 2}
 seeds: 8
 reference:
-  spp: 2048
+  # 1024 (was 2048): pays for the Mitsuba curves; its noise is 0.4-12 % of the MSE at
+  # 4-64 spp and is subtracted (mse_corrected, relmse)
+  spp: 1024
   batches: 8
 executor:
   kind: local
