@@ -20,7 +20,8 @@ It prints the table quoted in README.md and docs/METHODS.md: for each condition 
 share of runs whose check fails (exit 1).  The study uses exactly the check's code path
 (:func:`harness.convergence.fit_curves`, :func:`harness.check.compare`) on rows computed
 as the runner computes them (squared-error columns, studentized artifact statistics).
-``tests/test_check_power.py`` runs a reduced version.
+``tests/test_check_power.py`` tests the injected samplers (without rendering); the study
+itself (~1 min per reseeded run on one core) is run by hand.
 """
 from __future__ import annotations
 
