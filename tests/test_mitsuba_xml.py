@@ -115,6 +115,11 @@ def test_original_sensor_document_keeps_the_sensor_and_replaces_film_and_sampler
     scene = ET.fromstring(original_scene_text(xml_scene))
     names = [e.get("value") for e in scene.iter("string") if e.get("name") == "filename"]
     assert names == [str(xml_scene.parent.resolve() / "tex.png"), str(xml_scene.parent.resolve() / "sky.exr")]
+    # a $default in a file name is substituted before the path is made absolute
+    xml_scene.write_text(xml_scene.read_text().replace('value="sky.exr"', 'value="$sky"')
+                         .replace('<default name="spp"', '<default name="sky" value="sky.exr"/><default name="spp"'))
+    scene = ET.fromstring(original_scene_text(xml_scene))
+    assert str(xml_scene.parent.resolve() / "sky.exr") in [e.get("value") for e in scene.iter("string")]
 
 
 @pytest.mark.parametrize("body, where, text", [

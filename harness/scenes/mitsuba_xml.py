@@ -558,14 +558,16 @@ def read_xml(path, source: str | None = None):
 
 
 # -- the original XML for Mitsuba itself ------------------------------------------------
-def _absolute_filenames(elem, base: Path) -> None:
+def _absolute_filenames(root, base: Path) -> None:
     # Mitsuba resolves relative names against its file resolver, not the XML's folder,
-    # when a document is loaded from a string: make them absolute, and touch nothing else
-    for e in elem.iter("string"):
-        if e.get("name") == "filename" and e.get("value") and "$" not in e.get("value"):
-            p = Path(e.get("value"))
-            if not p.is_absolute():
-                e.set("value", str(base / p))
+    # when a document is loaded from a string: make them absolute (a $name in one is
+    # the file's <default> value, as Mitsuba substitutes it), and touch nothing else
+    defaults = {d.get("name"): d.get("value", "") for d in root.findall("default")}
+    for e in root.iter("string"):
+        if e.get("name") == "filename" and e.get("value"):
+            value = re.sub(r"\$(\w+)", lambda m: defaults.get(m.group(1), m.group(0)), e.get("value"))
+            p = Path(value)
+            e.set("value", value if p.is_absolute() or "$" in value else str(base / p))
 
 
 def original_scene_text(path) -> str:
