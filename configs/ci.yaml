@@ -26,8 +26,9 @@ samplers:
 spp: {min: 4, max: 64, factor: 2}
 seeds: 8
 reference:
-  # 1024 (was 2048): pays for the Mitsuba curves; its noise is 0.4-12 % of the MSE at
-  # 4-64 spp and is subtracted (mse_corrected, relmse)
+  # 1024 (was 2048): pays for the Mitsuba curves; its noise is 0.4-9 % of random's MSE
+  # at 4-64 spp (up to ~56 % of stratified/halton's at 64 spp on cornell-box, noted in
+  # convergence.csv as > 25 %) and is subtracted (mse_corrected, relmse)
   spp: 1024
   batches: 8
 executor:

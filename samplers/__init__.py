@@ -17,7 +17,7 @@ name               construction                                                 
 ``stratified``     ``spp`` equal-area jittered strata per dim pair (any spp)     unbounded
 ``halton``         radical inverse, randomization none|rotation|permute|owen    1000, then random
 ``halton_fixed``   unrandomized Halton, identical in every pixel                1000, then random
-``sobol``          Owen-scrambled, shuffled Sobol' (Burley 2020)                1024, then random
+``sobol``          Owen-scrambled, shuffled Sobol' (Burley 2020); scramble=     1024, then random
 ``pmj02``          stochastic progressive multi-jittered (0,2) per dim pair      unbounded
 ``zsobol``         Morton-ordered global Sobol' (Ahmed & Wonka 2020); width=    unbounded
 ``lattice``        CBC rank-1 lattice, random shift per pixel                   32, then random
