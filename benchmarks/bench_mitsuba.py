@@ -10,6 +10,8 @@ Each configuration is rendered once untimed (kernel compilation and Mitsuba's
 kernel cache), then ``repeats`` times with fresh seeds, alternating the two
 members of a pair so that machine drift affects both alike; the median wall time of
 ``MitsubaRenderer.render`` (sensor set-up + render + copy to numpy) is reported.
+``ops_<sampler>`` is the operation count of each configuration's largest traced
+kernel (Dr.Jit's kernel history, one extra render): load-independent.
 Targets (issue 13, 128^2, 64 spp, warm kernels): ``random`` <= 1.05, ``halton`` owen
 <= 1.15, ``stratified`` <= 1.15.  At 128^2 x 64 spp (2^20 lanes) the bridge specialises
 ``halton``'s dimensions (harness.renderers.mitsuba.SPECIALISE_MIN_LANES).
@@ -60,6 +62,10 @@ def measure(args: dict, log) -> dict:
             t0 = time.perf_counter()
             r.render(scene, name, params, args["spp"], 0)
             first[name] = time.perf_counter() - t0
+        ops = {name: _traced_ops(r, scene, name, params, args["spp"]) for name, params in
+               ((bname, bparams), (nname, nparams))}
+        out[f"ops_{_figure(bname, bparams)}"] = ops[bname]
+        out[f"ops_{_figure(nname, nparams)}"] = ops[nname]
         times = {bname: [], nname: []}
         for rep in range(args["repeats"]):
             order = [(bname, bparams), (nname, nparams)]
@@ -74,11 +80,27 @@ def measure(args: dict, log) -> dict:
         out[f"{_figure(bname, bparams)}_seconds"] = tb
         out[f"{_figure(nname, nparams)}_seconds"] = tn
         log(f"  {label(bname, bparams):>22} {tb * 1e3:8.1f} ms  /  {nname:<20} {tn * 1e3:8.1f} ms"
-            f"  = {tb / tn:5.2f}   (first call incl. compile: {first[bname]:.2f} s / {first[nname]:.2f} s)")
+            f"  = {tb / tn:5.2f}   (first call incl. compile: {first[bname]:.2f} s / {first[nname]:.2f} s; "
+            f"traced operations {ops[bname]} / {ops[nname]})")
     if args["fresh_runs"]:
         out.update(fresh_processes(args, log))
     out["load_average_end"] = os.getloadavg()[0]
     return out
+
+
+def _traced_ops(r, scene, name, params, spp) -> int:
+    """Operations of the largest Dr.Jit kernel of one render (its megakernel), from Dr.Jit's
+    kernel history: what the sampler adds to the traced code, independent of the load."""
+    import drjit as dr
+
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()  # clear
+        r.render(scene, name, params, spp, 999)
+        hist = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    return max((int(k["operation_count"]) for k in hist), default=0)
 
 
 def fresh_processes(args: dict, log) -> dict:
