@@ -3,10 +3,16 @@
 For the Cornell box at each resolution (default 32, 128, 256): one 64-spp render
 with the in-repo tracer (``random``, 1 thread) and the row's metrics
 (:func:`harness.metrics.compute_row`: MSE family with tiles, SSIM, HDR-FLIP, the
-artifact statistics with their resampled null), timed in thread CPU seconds of this
+artifact statistics with their resampled null) against a reference of 4 independent
+64-spp batches, timed in thread CPU seconds of this
 process (robust when other jobs share the machine) and broken down by part.  Target:
 metrics <= 10 % of the render at 128^2 and above (issue 13); each figure is the
-median of ``repeats`` timings.
+median of ``repeats`` timings.  ``artifacts_flagged`` is the statistics of a
+``fixed``-sampler render's error: a flagged field draws all 999 resamples for the
+statistics it is flagged by (the rows of fixed / halton_fixed pay it), where a clean
+one usually stops after 64-128.  HDR-FLIP (flip-evaluator, one OpenMP thread) costs in
+proportion to its exposure count, which its automatic range sets from the reference
+(8 on the Cornell box).
 
 Usage::
 
@@ -32,11 +38,10 @@ def _cpu(fn, repeats):
 
 
 def measure_one(res: int, spp: int, repeats: int) -> dict:
-    import numpy as np
 
     from harness.metrics import Reference, compute_row
     from harness.metrics import artifacts
-    from harness.metrics.error import _prepare, flip, ssim
+    from harness.metrics.error import _prepare, flip, independent_sigma, ssim
     from harness.renderers import get_renderer
     from harness.scenes import load_scene
 
@@ -45,18 +50,25 @@ def measure_one(res: int, spp: int, repeats: int) -> dict:
     r.render(sc, "random", {}, 1, 0)                         # kernels loaded, BVH built
     img = r.render(sc, "random", {}, spp, 1)
     render = _cpu(lambda: r.render(sc, "random", {}, spp, 2), repeats)
-    ref_img = r.render(sc, "random", {}, 4 * spp, 3)
-    ref = Reference(mean=ref_img.pixels, var_of_mean=np.full_like(ref_img.pixels, 1e-6), spp=4 * spp,
-                    batches=4)
+    # a reference as a run has it: independent batches, their mean and channel variances
+    # (which studentize the artifact field; a constant variance would leave the
+    # heteroscedastic error unstudentized and its null test running longer than a run's)
+    b = Reference.from_batches([r.render(sc, "random", {}, spp, 3 + k) for k in range(4)], spp=spp)
+    ref = Reference(mean=b.mean, var_of_mean=b.var_of_mean, spp=spp, batches=4)
     compute_row(img, ref, seed=0)                            # imports, FLIP's first call
     px, rr, _, _ = _prepare(img, ref)
     err = artifacts.error_image(px, rr)
+    # a flagged field (one sequence in every pixel) cannot stop its null early: the
+    # statistics' worst case, which every fixed / halton_fixed row of a run pays
+    err_fixed = artifacts.error_image(r.render(sc, "fixed", {}, spp, 1), rr)
+    sigma = independent_sigma(ref)
     parts = {
         "row": _cpu(lambda: compute_row(img, ref, seed=0), repeats),
         "ssim": _cpu(lambda: ssim(px, rr), repeats),
         "flip": _cpu(lambda: flip(px, rr), repeats),
-        "artifacts": _cpu(lambda: artifacts.artifact_stats(err, seed=0, null=artifacts.DEFAULT_NULL,
-                                                            keep_null=False), repeats),
+        "artifacts": _cpu(lambda: artifacts.artifact_stats(err, seed=0, keep_null=False, sigma=sigma), repeats),
+        "artifacts_flagged": _cpu(lambda: artifacts.artifact_stats(err_fixed, seed=0, keep_null=False,
+                                                                    sigma=sigma), repeats),
     }
     return {"resolution": res, "spp": spp, "render_cpu_s": render, **{f"{k}_cpu_s": v for k, v in parts.items()},
             "share": parts["row"] / render}
@@ -69,7 +81,8 @@ def measure(args: dict, log) -> dict:
         m = measure_one(res, args["spp"], args["repeats"])
         log(f"  {res:4d}^2: render {m['render_cpu_s'] * 1e3:8.1f} ms at {args['spp']} spp; row metrics "
             f"{m['row_cpu_s'] * 1e3:7.1f} ms = {100 * m['share']:5.1f} %  (ssim {m['ssim_cpu_s'] * 1e3:.1f}, "
-            f"flip {m['flip_cpu_s'] * 1e3:.1f}, artifacts {m['artifacts_cpu_s'] * 1e3:.1f} ms)")
+            f"flip {m['flip_cpu_s'] * 1e3:.1f}, artifacts {m['artifacts_cpu_s'] * 1e3:.1f} ms; "
+            f"artifacts of a flagged fixed-sampler field {m['artifacts_flagged_cpu_s'] * 1e3:.1f} ms)")
         for k, v in m.items():
             if k not in ("resolution", "spp"):
                 out[f"{k}_{res}"] = v

@@ -310,14 +310,41 @@ def _ordinates(E: np.ndarray, lay: _Layout) -> np.ndarray:
     return P[:, lay.index_sorted]
 
 
-def _batch_stats(E: np.ndarray, lay: _Layout) -> dict:
+#: the statistics that need the periodogram (one FFT per resample); the others are
+#: neighbour products
+SPECTRAL = ("spectral_flatness", "lowfreq_ratio", "peak_score")
+
+
+def _batch_stats(E: np.ndarray, lay: _Layout, spectral: bool = True) -> dict:
     """The five statistics for each field of a batch (n, H, W); fields demeaned here.
+
+    ``spectral=False`` leaves out the :data:`SPECTRAL` ones (and the FFT).
 
     float32 arithmetic with numpy's pairwise sums: the statistics are ratios of
     sums of O(N) positive terms, accurate to ~1e-6 relative, far below their
     sampling spread.
     """
     E = E - E.mean(axis=(1, 2), keepdims=True, dtype=np.float64).astype(E.dtype)
+    out = _spectral_stats(E, lay) if spectral else {}
+    ss = np.maximum(np.einsum("nij,nij->n", E, E).astype(np.float64), 1e-300)
+    n = E.shape[1] * E.shape[2]
+    hx = np.einsum("nij,nij->n", E[:, :, 1:], E[:, :, :-1]).astype(np.float64)
+    hy = np.einsum("nij,nij->n", E[:, 1:, :], E[:, :-1, :]).astype(np.float64)
+    npx = E.shape[1] * (E.shape[2] - 1)
+    npy = (E.shape[1] - 1) * E.shape[2]
+    rx = (hx / npx) / (ss / n)
+    ry = (hy / npy) / (ss / n)
+    out["autocorr_lag1"] = np.maximum(rx, ry)
+    out["moran_i"] = n * (hx + hy) / ((npx + npy) * ss)
+    out = {k: out[k] for k in STATISTICS if k in out}
+    empty = ss <= 1e-290                             # a constant field has no structure to measure
+    if empty.any():
+        for v in out.values():
+            v[empty] = np.nan
+    return out
+
+
+def _spectral_stats(E: np.ndarray, lay: _Layout) -> dict:
     P = _power(E, lay)
     tiny = np.float32(1e-30)
     total = np.maximum(P.sum(axis=(1, 2), dtype=np.float64), 1e-300)
@@ -337,22 +364,7 @@ def _batch_stats(E: np.ndarray, lay: _Layout) -> dict:
     ratio[:, ~lay.peak_ok] = 0.0
     # no ring is large enough in tiny images: no peak score
     peak = ratio.max(axis=1).astype(np.float64) if lay.peak_ok.any() else np.full(total.shape, np.nan)
-    ss = np.maximum(np.einsum("nij,nij->n", E, E).astype(np.float64), 1e-300)
-    n = E.shape[1] * E.shape[2]
-    hx = np.einsum("nij,nij->n", E[:, :, 1:], E[:, :, :-1]).astype(np.float64)
-    hy = np.einsum("nij,nij->n", E[:, 1:, :], E[:, :-1, :]).astype(np.float64)
-    npx = E.shape[1] * (E.shape[2] - 1)
-    npy = (E.shape[1] - 1) * E.shape[2]
-    rx = (hx / npx) / (ss / n)
-    ry = (hy / npy) / (ss / n)
-    moran = n * (hx + hy) / ((npx + npy) * ss)
-    out = {"spectral_flatness": flat, "lowfreq_ratio": low, "autocorr_lag1": np.maximum(rx, ry),
-           "moran_i": moran, "peak_score": peak}
-    empty = ss <= 1e-290                             # a constant field has no structure to measure
-    if empty.any():
-        for v in out.values():
-            v[empty] = np.nan
-    return out
+    return {"spectral_flatness": flat, "lowfreq_ratio": low, "peak_score": peak}
 
 
 def moran(err) -> dict:
@@ -419,14 +431,21 @@ def _shuffle_rows_impl(base, idx, values, seeds, out):
     # Fisher-Yates shuffle of ``values`` into the ``idx`` positions of a copy of ``base``,
     # one row per seed.  Hand-written because numpy's Generator.permuted spent ~70 % of
     # the statistics' time; the stream is SplitMix64 (Steele, Lea & Flood 2014) and a
-    # bounded draw is floor(u * (i + 1)) with u of 53 bits, whose bias (< n / 2^53) is far
-    # below any Monte Carlo p-value's resolution.
+    # bounded draw in [0, i] is (x * (i + 1)) >> 32 for the stream's top 32 bits x
+    # (Lemire 2019, without the rejection step: a draw's probabilities differ from
+    # 1/(i+1) by < (i+1)/2^32, 1.5e-5 at 256^2, far below a Monte Carlo p-value's
+    # resolution of 1e-3; half the cost of a 53-bit float draw).
     m = seeds.shape[0]
     k = values.shape[0]
+    every = k == base.shape[0]          # every pixel active: shuffle the output row in place
     buf = np.empty(k, dtype=values.dtype)
     for r in range(m):
-        out[r, :] = base
-        buf[:] = values
+        if every:
+            buf = out[r]
+            buf[:] = values
+        else:
+            out[r, :] = base
+            buf[:] = values
         state = np.uint64(seeds[r])
         for i in range(k - 1, 0, -1):
             state += np.uint64(0x9E3779B97F4A7C15)
@@ -434,13 +453,13 @@ def _shuffle_rows_impl(base, idx, values, seeds, out):
             z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
             z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
             z = z ^ (z >> np.uint64(31))
-            u = np.float64(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-            j = int(u * (i + 1))
+            j = np.int64(((z >> np.uint64(32)) * np.uint64(i + 1)) >> np.uint64(32))
             t = buf[i]
             buf[i] = buf[j]
             buf[j] = t
-        for q in range(k):
-            out[r, idx[q]] = buf[q]
+        if not every:
+            for q in range(k):
+                out[r, idx[q]] = buf[q]
 
 
 _SHUFFLE = []
@@ -537,8 +556,11 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
         flags are exactly those of the full test (Besag & Clifford 1991's sequential
         Monte Carlo test with h = 1).  Clean error images usually stop after the
         first 64 resamples; their p-values are then those of the resamples drawn
-        (``n_null_drawn``), still valid Monte Carlo p-values.  Default: on unless
-        ``keep_null``.
+        (``n_null_drawn``), still valid Monte Carlo p-values.  The spectral statistics
+        (:data:`SPECTRAL`, one FFT per resample) are dropped as soon as all of them
+        have been matched, so a field flagged by the neighbour statistics alone pays
+        the FFT only for its first resamples; their p-values count the resamples they
+        were computed on.  Default: on unless ``keep_null``.
     spectrum : bool, optional
         Include the radially averaged error ``spectrum`` (for the report's plots).
         Default: with ``keep_null`` (a results row needs neither).
@@ -581,14 +603,17 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
         sequential = not keep_null
     reached = {k: not np.isfinite(obs[k]) for k in STATISTICS}
     for batch in _null_batches(e, n_null, rng, null, active):
-        for k, v in _batch_stats(batch, lay).items():
+        # once every spectral statistic has met a resample at least as extreme, none of
+        # them can be flagged: the sequential test drops them (and the FFT) from then on
+        spectral = not sequential or not parts["moran_i"] or not all(reached[k] for k in SPECTRAL)
+        for k, v in _batch_stats(batch, lay, spectral=spectral).items():
             parts[k].append(v)
             if not reached[k]:
                 reached[k] = bool(np.any(DIRECTION[k] * v >= DIRECTION[k] * obs[k]))
         if sequential and all(reached.values()):
             break
     nulls = {k: np.concatenate(v) for k, v in parts.items()}
-    n_drawn = int(nulls[STATISTICS[0]].size)
+    n_drawn = int(nulls["moran_i"].size)
     out: dict = dict(obs)
     out["moran_z"] = moran_z(e)[1]
     # the same I standardised by its resampling null: unlike the randomization
@@ -600,7 +625,7 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
         d = DIRECTION[k]
         sample = nulls[k]
         # exceedances in the structured direction; ties count against the flag
-        p = ((1.0 + np.count_nonzero(d * sample >= d * obs[k])) / (n_drawn + 1.0)
+        p = ((1.0 + np.count_nonzero(d * sample >= d * obs[k])) / (sample.size + 1.0)
              if np.isfinite(obs[k]) else float("nan"))
         out[f"{k}_threshold"] = float(np.quantile(sample, 1.0 - ALPHA if d > 0 else ALPHA))
         out[f"{k}_p"] = float(p)
