@@ -38,7 +38,6 @@ def _cpu(fn, repeats):
 
 
 def measure_one(res: int, spp: int, repeats: int) -> dict:
-
     from harness.metrics import Reference, compute_row
     from harness.metrics import artifacts
     from harness.metrics.error import _prepare, flip, independent_sigma, ssim
