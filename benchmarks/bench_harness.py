@@ -62,20 +62,41 @@ def _run(cfg: Path, out: Path, report: bool) -> tuple[float, dict]:
     return wall, phases
 
 
+def _progressive_level(meta: dict) -> bool:
+    """Whether a render is a lower level of a progressive job (its seconds are a share of
+    the top level's render, which it did not run separately)."""
+    top = meta.get("progressive_spp")
+    return top is not None and meta.get("spp") != top
+
+
 def _seconds(out: Path, cache: Path) -> dict:
     """Render seconds of the renders and reference batches, renders, compute_row seconds."""
     rend, n = 0.0, 0
+    progressive = set()   # run-relative EXR paths of progressive jobs' levels
     for side in (out / "renders").rglob("*.exr.json"):
-        rend += json.loads(side.read_text())["render_seconds"]
+        sd = json.loads(side.read_text())
+        meta = sd.get("metadata") or {}
+        if meta.get("progressive_spp") is not None:
+            progressive.add(side.relative_to(out).as_posix()[: -len(".json")])
+        if not _progressive_level(meta):   # a progressive job's render counted once, at its top
+            rend += sd["render_seconds"]
         n += 1
     ref = sum(json.loads(s.read_text())["render_seconds"]
               for s in (cache / "references").rglob("batch-*.exr.json"))
-    timings = [json.loads(p.read_text()).get("timing", {}) for p in (out / "rows").glob("*.json")]
-    metrics = sum(t.get("metrics", 0.0) for t in timings)
-    # a job's process CPU seconds (harness.run.jobs records them); a Mitsuba job split in
-    # a render and a metrics phase (LocalExecutor) records the metrics phase's only, so
-    # its render seconds (one Dr.Jit thread: CPU ~ wall) stand in when larger
-    cpu = sum(max(t.get("cpu", 0.0), t.get("render", 0.0) + t.get("metrics", 0.0)) for t in timings)
+    rows = [json.loads(p.read_text()) for p in (out / "rows").glob("*.json")]
+    metrics = sum(r.get("timing", {}).get("metrics", 0.0) for r in rows)
+    # a job's process CPU seconds (harness.run.jobs records them): a progressive job's
+    # first level carries its render, the others their metrics only, so their CPU is
+    # what they did; a Mitsuba job split in a render and a metrics phase (LocalExecutor)
+    # records the metrics phase's only, so its render seconds (one Dr.Jit thread: CPU ~
+    # wall) stand in when larger
+    cpu = 0.0
+    for r in rows:
+        t = r.get("timing", {})
+        if r.get("exr") in progressive:
+            cpu += t.get("cpu", 0.0)
+        else:
+            cpu += max(t.get("cpu", 0.0), t.get("render", 0.0) + t.get("metrics", 0.0))
     return {"render": rend, "reference": ref, "n": n, "metrics": metrics, "job_cpu": cpu + ref}
 
 

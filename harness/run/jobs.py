@@ -308,7 +308,9 @@ def _execute_nested(job: NestedRenderJob, t0: float, c0: float) -> dict:
                 {"render_seconds": img.render_seconds, "nan_count": img.nan_count, "job_key": lv.job_hash})
             results.append(_measure(lv, img.pixels, dict(img.metadata), sha, img.render_seconds,
                                     img.nan_count, True, t_l, c_l))
-    return {"id": job.id, "render_seconds": sum(r["render_seconds"] for r in results),
+    # a level's render_seconds is its share n / N of the one render: the render's own
+    # seconds are the top level's, not the sum over levels (which counts ~2x)
+    return {"id": job.id, "render_seconds": results[-1]["render_seconds"],
             "metrics_seconds": sum(r.get("metrics_seconds", 0.0) for r in results),
             "rendered": any(r.get("rendered") for r in results), "levels": len(job.levels),
             "seconds": time.perf_counter() - t0}
