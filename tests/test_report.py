@@ -254,11 +254,20 @@ def test_artifact_view_reproduces_the_runs_flags(run_dir):
 
     res = pd.read_csv(run_dir / "results.csv")
     top = res[(res["spp"] == res["spp"].max()) & (res["seed"] == 0) & (res["renderer"] == "toy_a")]
+    from types import SimpleNamespace
+
+    from harness.metrics.error import independent_sigma
+
     ref, _ = read_exr(run_dir / "references" / "toy-edge" / "toy_a.exr")
+    from harness import store
+
+    var_path = store.run_reference_paths(run_dir, "toy-edge", "toy_a")["var"]
+    # the rows' studentization (the report passes the same sigma to its figure)
+    sigma = independent_sigma(SimpleNamespace(var_of_mean=read_exr(var_path)[0])) if var_path.exists() else None
     flags = []
     for _, row in top.iterrows():
         img, _ = read_exr(run_dir / row["exr"])
-        view = artifact_view(artifacts.error_image(img, ref), seed=0)
+        view = artifact_view(artifacts.error_image(img, ref), seed=0, sigma=sigma)
         flags.append(any(v["flag"] for v in view["stats"].values()))
         assert flags[-1] == bool(row["artifact_flag"]), row["sampler"]
     assert any(flags) and not all(flags)  # fixed is flagged, independent sampling is not

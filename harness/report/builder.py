@@ -9,6 +9,7 @@ import re
 import shutil
 import string
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -757,7 +758,11 @@ class ReportBuilder:
         cols = [c for c in self.ARTIFACT_COLUMNS if c in self.res.columns]
         for scene in self.scenes:
             for renderer in self.renderers:
-                ref, _ = self.reference(scene, renderer)
+                ref, var = self.reference(scene, renderer)
+                from harness.metrics.error import independent_sigma
+
+                # the rows' studentization: the reference's variance, as the run's metrics used it
+                sigma = independent_sigma(SimpleNamespace(var_of_mean=var)) if var is not None else None
                 tag = _slug(scene, renderer)
                 items, rows = [], []
                 for lab in self.labels:
@@ -788,7 +793,7 @@ class ReportBuilder:
                 spec_path, null_path = self.out / f"spectrum-{tag}.svg", self.out / f"null-{tag}.svg"
                 if items:
                     self._figure(artifact_figures, spec_path, null_path, f"{scene} · {renderer}", nmax, items,
-                                 self.seed0, self.labels)
+                                 self.seed0, self.labels, sigma)
                     figs.append(f'<figure class="spectrum"><img src="{self.rel(spec_path)}" '
                                 f'alt="error spectra {_e(tag)}">'
                                 f'<figcaption>Radially averaged power spectrum of the luminance error '
@@ -1044,15 +1049,16 @@ def _relmse_eps() -> float:
     return float(RELMSE_EPS)
 
 
-def artifact_view(err, seed) -> dict:
+def artifact_view(err, seed, sigma=None) -> dict:
     """Statistics, null samples and spectrum of one error image (harness.metrics.artifacts).
 
-    The same resampling as the run's metrics (``N_NULL`` resamples, the row's seed),
-    so the plotted thresholds are the ones its flags were decided by.
+    The same resampling as the run's metrics (``N_NULL`` resamples, the row's seed) and
+    the same studentization (``sigma``: :func:`harness.metrics.error.independent_sigma`
+    of the reference), so the plotted thresholds are the ones its flags were decided by.
     """
     from harness.metrics import artifacts
 
-    st = artifacts.artifact_stats(err, seed=seed, keep_null=True, null=artifacts.DEFAULT_NULL)
+    st = artifacts.artifact_stats(err, seed=seed, keep_null=True, null=artifacts.DEFAULT_NULL, sigma=sigma)
     stats = {}
     for k in artifacts.STATISTICS:
         stats[k] = dict(observed=float(st[k]), null=np.asarray(st["null_samples"][k], float),
@@ -1062,15 +1068,17 @@ def artifact_view(err, seed) -> dict:
     return dict(stats=stats, freq=np.asarray(f), power=np.asarray(pw), null=str(st["null"]))
 
 
-def artifact_figures(spec_path: Path, null_path: Path, title: str, nmax, items, seed, labels) -> str:
+def artifact_figures(spec_path: Path, null_path: Path, title: str, nmax, items, seed, labels,
+                     sigma=None) -> str:
     """The artifact section's two figures of one (scene, renderer): spectra and the null test.
 
     ``items``: ``(label, error image, flagged statistics or None)``; ``flagged`` (the
-    run's recorded flags) overrides the view's own, which come from the same test.
+    run's recorded flags) overrides the view's own, which come from the same test;
+    ``sigma``: the reference's per-pixel independent-error s.d. the rows were studentized by.
     """
     spectra, stats = [], []
     for lab, err, flagged in items:
-        av = artifact_view(err, seed=seed)
+        av = artifact_view(err, seed=seed, sigma=sigma)
         if flagged is not None:
             for k, v in av["stats"].items():
                 v["flag"] = k in flagged
