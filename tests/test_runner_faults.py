@@ -21,6 +21,8 @@ from harness import store
 ROOT = Path(__file__).resolve().parent.parent
 
 # 2 scenes x 3 samplers x 4 spp x 4 seeds = 96 jobs: long enough to be interrupted
+# (the Ctrl-C test takes 32 seeds, N_JOBS_LONG: its second, refused run's start-up
+# takes seconds, in which 96 jobs can finish now that sweeps are progressive)
 CFG = """experiment: faults
 resolution: 16
 cache: {cache}
@@ -28,11 +30,12 @@ scenes: [soft-shadow, checker-plane]
 renderers: [embree]
 samplers: [random, stratified, {{name: halton, params: {{randomization: owen}}}}]
 spp: [4, 16, 64, 256]
-seeds: 4
+seeds: {seeds}
 reference: {{spp: 256, batches: 4}}
 executor: {{kind: local, workers: 2}}
 """
 N_JOBS = 96
+N_JOBS_LONG = 768
 
 
 def _start(cfg, out, *extra):
@@ -62,7 +65,14 @@ def _tmp_files(*roots):
 @pytest.fixture
 def cfg(tmp_path):
     p = tmp_path / "faults.yaml"
-    p.write_text(CFG.format(cache=tmp_path / "cache"))
+    p.write_text(CFG.format(cache=tmp_path / "cache", seeds=4))
+    return p
+
+
+@pytest.fixture
+def long_cfg(tmp_path):
+    p = tmp_path / "faults-long.yaml"
+    p.write_text(CFG.format(cache=tmp_path / "cache", seeds=32))
     return p
 
 
@@ -107,7 +117,8 @@ def test_sigkill_then_resume(cfg, tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("workers", [1, 2], ids=["inline", "pool"])
-def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(cfg, tmp_path, workers):
+def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(long_cfg, tmp_path, workers):
+    cfg = long_cfg
     out = tmp_path / "run"
     proc = _start(cfg, out, "--workers", str(workers))
     try:
@@ -130,7 +141,7 @@ def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(cfg, tmp_path, workers
     for exr in (out / "renders").rglob("*.exr"):
         assert store.verify(exr) is not None, exr              # every image present is whole
     rows = _rows(out)
-    assert 6 <= len(rows) < N_JOBS
+    assert 6 <= len(rows) < N_JOBS_LONG
     for v in rows.values():
         assert store.sha256_file(out / v["exr"]) == v["exr_sha256"]
     # the workers are gone and the lock is free again
