@@ -21,10 +21,11 @@ from harness import store
 ROOT = Path(__file__).resolve().parent.parent
 
 # 2 scenes x 3 samplers x 4 spp x 4 seeds = 96 jobs: long enough to be interrupted
-# (the Ctrl-C test takes 32 seeds, N_JOBS_LONG: its second, refused run's start-up
-# takes seconds, in which 96 jobs can finish now that sweeps are progressive)
+# (the Ctrl-C test takes 32 seeds at 32x32, N_JOBS_LONG, minutes of work: its second,
+# refused run starts up in a fresh clone's cold caches while the first run holds both
+# cores, and 96 or even 768 16x16 jobs finished in that time on CI)
 CFG = """experiment: faults
-resolution: 16
+resolution: {res}
 cache: {cache}
 scenes: [soft-shadow, checker-plane]
 renderers: [embree]
@@ -65,14 +66,14 @@ def _tmp_files(*roots):
 @pytest.fixture
 def cfg(tmp_path):
     p = tmp_path / "faults.yaml"
-    p.write_text(CFG.format(cache=tmp_path / "cache", seeds=4))
+    p.write_text(CFG.format(cache=tmp_path / "cache", seeds=4, res=16))
     return p
 
 
 @pytest.fixture
 def long_cfg(tmp_path):
     p = tmp_path / "faults-long.yaml"
-    p.write_text(CFG.format(cache=tmp_path / "cache", seeds=32))
+    p.write_text(CFG.format(cache=tmp_path / "cache", seeds=32, res=32))
     return p
 
 
