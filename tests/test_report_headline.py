@@ -160,3 +160,22 @@ def test_conclusion_prefers_a_significant_winner():
                                                "(6× less time)")
     alone = rows[rows["sampler"] != "sobol"]
     assert "no interval: its error does not change with the seed" in hl.conclusion("s", alone)
+
+
+def test_expected_jobs_pair_integrands_with_the_analytic_renderer_only():
+    # the planner renders integrands on analytic and the other scenes elsewhere
+    # (harness.renderers.analytic.renders_scene): a mixed config such as ci.yaml expects
+    # no cornell-box/analytic or gaussian-2d/embree renders, so the report must not list them
+    from harness.report.missing import expected_jobs
+
+    config = {"scenes": [{"label": "cornell-box", "integrand": None},
+                         {"label": "gaussian-2d", "integrand": "gaussian-2d"}],
+              "renderers": [{"name": "embree", "label": "embree"}, {"name": "analytic", "label": "analytic"},
+                            {"name": "mitsuba", "label": "mitsuba-xml"}],
+              "samplers": [{"name": "random", "label": "random"},
+                           {"name": "sobol", "label": "sobol", "renderers": ["analytic"]}],
+              "spp": [4, 16], "seeds": [0]}
+    pairs = {(sc, r, lab) for sc, r, lab, _, _ in expected_jobs(config)}
+    assert pairs == {("cornell-box", "embree", "random"), ("cornell-box", "mitsuba-xml", "random"),
+                     ("gaussian-2d", "analytic", "random"), ("gaussian-2d", "analytic", "sobol")}
+    assert len(expected_jobs(config)) == 4 * 2

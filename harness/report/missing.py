@@ -51,8 +51,11 @@ def expected_jobs(config: dict) -> set | None:
     anything else returns None (the report then cannot say which rows are missing).
     """
     try:
-        scenes = [_label(s) for s in config["scenes"]]
-        renderers = [_label(r) for r in config["renderers"]]
+        # (label, is an integrand) and (label, renderer name): the analytic renderer renders
+        # the integrands and only them (harness.renderers.analytic.renders_scene)
+        scenes = [(_label(s), isinstance(s, dict) and s.get("integrand") is not None)
+                  for s in config["scenes"]]
+        renderers = [(_label(r), _label(r, "name")) for r in config["renderers"]]
         spps = [int(n) for n in config["spp"]]
         seeds = [int(s) for s in config["seeds"]]
         jobs = set()
@@ -60,9 +63,9 @@ def expected_jobs(config: dict) -> set | None:
             lab = _label(s)
             rs = s.get("renderers") if isinstance(s, dict) else None
             ns = s.get("spp") if isinstance(s, dict) else None
-            for sc in scenes:
-                for r in renderers:
-                    if rs and r not in rs:
+            for sc, integrand in scenes:
+                for r, name in renderers:
+                    if (rs and r not in rs) or (name == "analytic") != integrand:
                         continue
                     for n in ([int(v) for v in ns] if isinstance(ns, list) else spps):
                         for seed in seeds:
