@@ -132,7 +132,9 @@ def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(long_cfg, tmp_path, wo
         assert "another samplerbench run is writing into this run folder" in second.stderr
         assert f"pid {proc.pid}" in second.stderr and "Traceback" not in second.stderr
         os.killpg(proc.pid, signal.SIGINT)        # what a terminal's Ctrl-C sends
-        _, err = proc.communicate(timeout=60)
+        # an interrupted run still assembles what finished (convergence fits of 32 seeds):
+        # under a loaded suite that took over 60 s
+        _, err = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
