@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 
 
 @dataclass
@@ -51,9 +52,10 @@ def expected_jobs(config: dict) -> set | None:
     anything else returns None (the report then cannot say which rows are missing).
     """
     try:
-        # (label, is an integrand) and (label, renderer name): the analytic renderer renders
-        # the integrands and only them (harness.renderers.analytic.renders_scene)
-        scenes = [(_label(s), isinstance(s, dict) and s.get("integrand") is not None)
+        from harness.renderers.analytic import renders_scene  # the planner's own pairing rule
+
+        # (label, the entry as renders_scene reads it) and (label, renderer name)
+        scenes = [(_label(s), SimpleNamespace(integrand=s.get("integrand") if isinstance(s, dict) else None))
                   for s in config["scenes"]]
         renderers = [(_label(r), _label(r, "name")) for r in config["renderers"]]
         spps = [int(n) for n in config["spp"]]
@@ -63,9 +65,9 @@ def expected_jobs(config: dict) -> set | None:
             lab = _label(s)
             rs = s.get("renderers") if isinstance(s, dict) else None
             ns = s.get("spp") if isinstance(s, dict) else None
-            for sc, integrand in scenes:
+            for sc, entry in scenes:
                 for r, name in renderers:
-                    if (rs and r not in rs) or (name == "analytic") != integrand:
+                    if (rs and r not in rs) or not renders_scene(name, entry):
                         continue
                     for n in ([int(v) for v in ns] if isinstance(ns, list) else spps):
                         for seed in seeds:
