@@ -71,7 +71,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._hash import hash3, hash4, mix32, reverse_bits32
-from .xp import magic_divisor as _magic_divisor, udiv_magic
+from .xp import magic_divisor, udiv_magic
 from .base import Sampler, SamplerError, SamplerFacts, register
 from .theory import deterministic_rates, rqmc_rates
 
@@ -116,10 +116,6 @@ _DIGIT_SALT = 0x1B56C4E9
 _GOLD = 0x9E3779B9
 
 
-# per-lane division (Granlund-Montgomery magic numbers) lives in the shim; the old names
-# stay importable from here
-magic_divisor = _magic_divisor
-udiv_lanes = udiv_magic
 
 
 def udiv_scaled(xp, num64, den64, inv):
@@ -275,7 +271,7 @@ class HaltonSampler(Sampler):
             _, mm, ml, inv = nmask
 
             def div(a):
-                return udiv_lanes(xp, a, mm, ml)
+                return udiv_magic(xp, a, mm, ml)
         if scalar and b == 2 and mode in ("none", "rotation"):
             # n = 32 in base 2: the radical inverse is the bit reversal of the index.
             u = reverse_bits32(index)

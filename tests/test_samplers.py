@@ -504,7 +504,8 @@ def test_random_is_the_documented_hash():
 def test_exact_integer_division_helpers():
     # per-lane division by invariant integers (Granlund & Montgomery 1994) and the float64-
     # estimate-plus-correction quotient must equal integer division exactly
-    from samplers.halton import PRIMES, _FULL, magic_divisor, udiv_lanes, udiv_scaled
+    from samplers.halton import PRIMES, _FULL, udiv_scaled
+    from samplers.xp import magic_divisor, udiv_magic
     from samplers._xp import NUMPY
     rng = np.random.default_rng(3)
     q = np.concatenate([np.array([0, 1, 2, 3, 2**31 - 1, 2**31, 2**32 - 2, 2**32 - 1], U32),
@@ -512,7 +513,7 @@ def test_exact_integer_division_helpers():
     for b in list(PRIMES[:40]) + list(PRIMES[-5:]) + [2**16 + 1]:
         m, ell = magic_divisor(int(b))
         qq = np.concatenate([q, (np.arange(1, 50, dtype=np.uint64) * int(b) + np.array([-1, 0, 1])[:, None].astype(np.int64)).ravel().clip(0, 2**32 - 1).astype(U32)])
-        got = udiv_lanes(NUMPY, qq, np.full(qq.size, m, U32), np.full(qq.size, ell, U32))
+        got = udiv_magic(NUMPY, qq, np.full(qq.size, m, U32), np.full(qq.size, ell, U32))
         np.testing.assert_array_equal(got, qq // U32(b))
     B = _FULL.bpow[rng.integers(0, 1000, 4000)]
     R = (rng.random(4000) * B).astype(np.uint64)
