@@ -70,6 +70,33 @@ def test_yaml_limits_refuse_before_composing(text, match, line, no_compose):
     assert msg.startswith(f"t.yaml:{line}: "), msg
 
 
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize("text, most", [
+    ("experiment: x\nscenes: " + "[" * 50_000 + "]" * 50_000, 2 * 64),     # 100,004 events
+    ("experiment: x\nspp: [" + ",".join(["1"] * 30_000) + "]\n", 20_010),  # 30,008 events
+], ids=["nesting-50000", "nodes-30000"])
+def test_refusal_work_is_bounded_by_the_limit(text, most, monkeypatch):
+    """The refusal stops at the first event over a limit: the events read are bounded by
+    the limit, not by the input's (expanded) size.  This is the test's stand-in for the
+    issue's "< 1 s" (tests assert no wall-clock time).  The alias bomb is only ~90
+    events; what bounds its cost is that nothing is composed (``no_compose`` above), and
+    the 40 MB config is refused from its size without being opened (below)."""
+    from harness import safeyaml
+
+    seen = []
+    real = safeyaml._event_parser
+
+    def counting(text, fast):
+        for ev in real(text, fast):
+            seen.append(ev)
+            yield ev
+
+    monkeypatch.setattr(safeyaml, "_event_parser", counting)
+    with pytest.raises(ConfigError):
+        parse_config_text(text, "t.yaml")
+    assert 0 < len(seen) <= most, len(seen)
+
+
 def test_alias_budget_counts_expansion_not_aliases():
     """Small aliases are fine; the budget is the number of nodes aliases would add."""
     ok = "base: &b {x: 1}\n" + "".join(f"k{i}: *b\n" for i in range(300))  # 300 x 3 nodes
@@ -297,6 +324,58 @@ def test_texture_checks(tmp_path):
     _scene_error(_scene_with_texture(tmp_path, loop), "Too many levels of symbolic links")
 
 
+def _exr_declaring(path, w, h):
+    """A 2x2 EXR whose header's data window is patched to declare w x h pixels."""
+    import OpenEXR
+
+    OpenEXR.File({"compression": OpenEXR.NO_COMPRESSION, "type": OpenEXR.scanlineimage},
+                 {"RGB": np.full((2, 2, 3), 0.5, np.float32)}).write(str(path))
+    data = bytearray(path.read_bytes())
+    key = b"dataWindow\0box2i\0" + struct.pack("<i", 16)
+    i = data.index(key) + len(key)
+    data[i:i + 16] = struct.pack("<4i", 0, 0, w - 1, h - 1)
+    path.write_bytes(bytes(data))
+    return path
+
+
+def test_oversized_textures_are_refused_from_their_headers(tmp_path, monkeypatch):
+    """PNG and EXR headers declaring more texels than the limit: refused before any pixel
+    is decoded (reading the EXR's pixels would allocate 37 GiB per channel)."""
+    import OpenEXR
+    from PIL import Image as PILImage
+
+    exr = _exr_declaring(tmp_path / "huge.exr", 100_000, 100_000)
+    real = OpenEXR.File
+
+    def header_only(path, *a, **k):
+        assert k.get("header_only"), "pixels read before the size was checked"
+        return real(path, *a, **k)
+
+    monkeypatch.setattr(OpenEXR, "File", header_only)
+    monkeypatch.setattr(PILImage, "open", lambda *a, **k: pytest.fail("Pillow reached"))
+    msg = _scene_error(_scene_with_texture(tmp_path, exr), "is too large (100000 x 100000 texels)")
+    assert str(exr) in msg and "at most 33554432 texels" in msg
+    # 30000^2 is past Pillow's own bomb limit (2 x 89 M pixels): our limit speaks first
+    png = _png_header_only(tmp_path / "huge.png", 30_000, 30_000)
+    _scene_error(_scene_with_texture(tmp_path, png), "is too large (30000 x 30000 texels)")
+    monkeypatch.setattr(OpenEXR, "File", real)
+    ok = _exr_declaring(tmp_path / "ok.exr", 2, 2)           # the patch itself leaves a good file
+    scene = load_scene(str(_scene_with_texture(tmp_path, ok)))
+    assert scene.shapes[0].material.type == "bitmap"
+
+
+def test_file_size_limits_of_meshes_and_textures(tmp_path, monkeypatch):
+    """Files over the documented byte limits are refused from stat() alone."""
+    monkeypatch.setattr(limits, "MAX_MESH_BYTES", 100)
+    monkeypatch.setattr(limits, "MAX_TEXTURE_BYTES", 100)
+    mesh = tmp_path / "m.obj"
+    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n" + "f 1 2 3\n" * 20)
+    msg = _scene_error(_scene_with_mesh(tmp_path, mesh), "mesh file is 184 bytes, over the limit of 100 bytes")
+    assert str(mesh) in msg
+    tex = _png(tmp_path / "t.png", 16, 16)
+    _scene_error(_scene_with_texture(tmp_path, tex), f"texture file is {tex.stat().st_size:,} bytes, over the limit")
+
+
 # -- XML -----------------------------------------------------------------------------
 @pytest.mark.timeout(30)
 @pytest.mark.parametrize("xml, match", [
@@ -378,3 +457,44 @@ def test_fuzz_scene_bytes(tmp_path, data):
             load_scene(str(_scene_with_mesh(tmp_path, m)))
         except UserError as exc:
             assert "\n" not in str(exc)
+
+
+# -- the corpus: issue 17's cases are in tests/bad_configs (run by test_config.py) ---
+ISSUE_CASES = {
+    "yaml_alias_bomb.yaml": "9 anchors x 9 aliases in a config",
+    "yaml_deep_nesting.yaml": "a config nested 50,000 levels deep",
+    "yaml_too_many_nodes.yaml": "more nodes than the node limit",
+    "resolution_2000000.yaml": "a run whose memory estimate is over the machine's",
+    "scene_alias_bomb.yaml": "an alias bomb in a scene file",
+    "scene_xml_entity_bomb.yaml": "XML entity expansion",
+    "scene_xml_external_entity.yaml": "an XML external entity",
+    "scene_mesh_too_many_triangles.yaml": "a mesh over the triangle limit",
+    "scene_texture_too_large.yaml": "a PNG texture over the texel limit",
+    "scene_texture_exr_too_large.yaml": "an EXR texture over the texel limit",
+    "scene_mesh_nan_vertex.yaml": "NaN/Inf vertices",
+    "scene_mesh_index_out_of_range.yaml": "out-of-range indices",
+    "scene_mesh_not_a_mesh.yaml": "a mesh that is not a mesh",
+    "scene_mesh_empty.yaml": "an empty mesh",
+    "scene_symlink_loop.yaml": "a scene file that is a symlink loop",
+    "scene_mesh_symlink_loop.yaml": "a mesh file that is a symlink loop",
+    "scene_dev_zero.yaml": "/dev/zero as the scene file",
+    "scene_mesh_dev_zero.yaml": "/dev/zero as the mesh file",
+    "scene_texture_dev_zero.yaml": "/dev/zero as the texture",
+    "scene_texture_truncated.yaml": "a truncated PNG texture",
+}
+
+
+@pytest.mark.parametrize("name", sorted(ISSUE_CASES))
+def test_corpus_holds_the_issue_cases(name):
+    """Each case is a corpus file with its expected message (tests/test_config.py's
+    test_bad_config runs it: one line naming the file, exit 2, nothing written).  The
+    40 MB config is made by test_oversized_config_is_not_read instead (a 40 MB file in
+    the repository would be the only thing in it bigger than the limit it tests)."""
+    p = ROOT / "tests" / "bad_configs" / name
+    assert p.is_file(), ISSUE_CASES[name]
+    assert p.read_text().startswith("# expect: ")
+    if "symlink_loop" in name:   # the loop itself is committed (git keeps symlinks)
+        target = {"scene_symlink_loop.yaml": "scenes/loop.yaml",
+                  "scene_mesh_symlink_loop.yaml": "scenes/meshes/loop.obj"}[name]
+        loop = p.parent / target
+        assert loop.is_symlink() and os.readlink(loop) == loop.name

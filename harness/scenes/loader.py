@@ -257,10 +257,23 @@ def load_texture(ctx: "_Ctx", path: Path, key: str, *, raw: bool = False, exr_on
     if suffix not in allowed:
         raise ctx.error(key, f"unsupported texture format {path.suffix!r}", allowed=", ".join(allowed))
     if suffix == ".png":
+        import warnings
+
         from PIL import Image as PILImage
 
+        # the size from the PNG's IHDR chunk (the first chunk, by the PNG spec) before
+        # Pillow sees the file: Pillow's own decompression-bomb check words its refusal
+        # differently and only warns below 2 x 89 M pixels
+        with open(path, "rb") as fh:
+            head = fh.read(24)
+        if len(head) == 24 and head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR":
+            w, h = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+            if w * h > MAX_TEXELS:
+                raise ctx.error(key, f"texture {path} is too large ({w} x {h} texels)",
+                                allowed=f"at most {MAX_TEXELS} texels")
         try:
-            with PILImage.open(path) as im:
+            with warnings.catch_warnings(), PILImage.open(path) as im:
+                warnings.simplefilter("ignore", PILImage.DecompressionBombWarning)
                 w, h = im.size
                 if w * h > MAX_TEXELS:
                     raise ctx.error(key, f"texture {path} is too large ({w} x {h} texels)",
@@ -281,15 +294,18 @@ def load_texture(ctx: "_Ctx", path: Path, key: str, *, raw: bool = False, exr_on
         import OpenEXR
 
         try:
+            # the header first: reading the pixels allocates what its data window declares
+            with OpenEXR.File(str(path), header_only=True) as f:
+                lo, hi = (np.asarray(c, np.int64) for c in f.header()["dataWindow"])
+            w, h = (int(n) for n in hi - lo + 1)
+            if w * h > MAX_TEXELS:
+                raise ctx.error(key, f"texture {path} is too large ({w} x {h} texels)",
+                                allowed=f"at most {MAX_TEXELS} texels")
             with OpenEXR.File(str(path), separate_channels=True) as f:
                 ch = f.channels()
                 names = set(ch)
                 if not {"R", "G", "B"} <= names:
                     raise ctx.error(key, f"EXR {path} has no R, G, B channels (has {sorted(names)})")
-                first = np.asarray(ch["R"].pixels)
-                if first.size > MAX_TEXELS:
-                    raise ctx.error(key, f"texture {path} is too large ({first.shape[1]} x {first.shape[0]})",
-                                    allowed=f"at most {MAX_TEXELS} texels")
                 data = np.stack([np.asarray(ch[c].pixels, np.float32) for c in "RGB"], axis=-1)
         except SceneError:
             raise
