@@ -78,7 +78,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"samplerbench {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"samplerbench {args.command}: interrupted", file=sys.stderr)
+        # a run stops at once: its finished jobs are on disk (atomic writes) and the fits
+        # and report are not assembled from a partial matrix; a rerun resumes
+        hint = "; finished jobs are kept, rerun to resume" if args.command == "run" else ""
+        print(f"samplerbench {args.command}: interrupted{hint}", file=sys.stderr)
         return 130
 
 

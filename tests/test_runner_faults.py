@@ -21,9 +21,6 @@ from harness import store
 ROOT = Path(__file__).resolve().parent.parent
 
 # 2 scenes x 3 samplers x 4 spp x 4 seeds = 96 jobs: long enough to be interrupted
-# (the Ctrl-C test takes 32 seeds at 32x32, N_JOBS_LONG, minutes of work: its second,
-# refused run starts up in a fresh clone's cold caches while the first run holds both
-# cores, and 96 or even 768 16x16 jobs finished in that time on CI)
 CFG = """experiment: faults
 resolution: {res}
 cache: {cache}
@@ -36,7 +33,6 @@ reference: {{spp: 256, batches: 4}}
 executor: {{kind: local, workers: 2}}
 """
 N_JOBS = 96
-N_JOBS_LONG = 768
 
 
 def _start(cfg, out, *extra):
@@ -67,13 +63,6 @@ def _tmp_files(*roots):
 def cfg(tmp_path):
     p = tmp_path / "faults.yaml"
     p.write_text(CFG.format(cache=tmp_path / "cache", seeds=4, res=16))
-    return p
-
-
-@pytest.fixture
-def long_cfg(tmp_path):
-    p = tmp_path / "faults-long.yaml"
-    p.write_text(CFG.format(cache=tmp_path / "cache", seeds=32, res=32))
     return p
 
 
@@ -116,36 +105,90 @@ def test_sigkill_then_resume(cfg, tmp_path):
         assert store.verify(out / v["exr"])["sha256"] == v["exr_sha256"]
 
 
+# A sampler whose renders of seeds >= GATE_SEED wait until a gate file exists: the test
+# decides which jobs finish and which are still running when it interrupts, so the run can
+# neither finish early (a fast machine, a slow second run) nor need minutes of real work.
+GATED = """
+import os, time
+from samplers.independent import RandomSampler
+
+GATE_SEED = 2
+
+
+class Gated(RandomSampler):
+    \"\"\"``random``'s values; construction for seed >= GATE_SEED waits for $SB_TEST_GATE.\"\"\"
+
+    nested = False      # one job per spp level, as a per-level sampler runs
+
+    def __init__(self, seed=0, spp=None, **params):
+        super().__init__(seed=seed, spp=spp, **params)
+        while seed >= GATE_SEED and not os.path.exists(os.environ["SB_TEST_GATE"]):
+            time.sleep(0.05)
+"""
+GATED_CFG = """experiment: gated
+resolution: 8
+cache: {cache}
+scenes: [soft-shadow]
+renderers: [embree]
+samplers: ["gated_sampler:Gated"]
+spp: [2]
+seeds: 4
+reference: {{spp: 16, batches: 2}}
+executor: {{kind: local, workers: 2}}
+"""
+# seeds 0 and 1 finish, seeds 2 and 3 wait at the gate: jobs of equal cost start in seed
+# order, so inline the third job blocks, and with 2 workers both are held by gated jobs
+N_GATED_OPEN = 2
+
+
+@pytest.fixture
+def gated(tmp_path, monkeypatch):
+    """The config of a run whose seeds >= 2 wait at a gate that never opens."""
+    (tmp_path / "plugin").mkdir()
+    (tmp_path / "plugin" / "gated_sampler.py").write_text(GATED)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT), str(tmp_path / "plugin")]))
+    monkeypatch.setenv("SB_TEST_GATE", str(tmp_path / "gate-open"))
+    cfg = tmp_path / "gated.yaml"
+    cfg.write_text(GATED_CFG.format(cache=tmp_path / "cache"))
+    return cfg
+
+
 @pytest.mark.slow
+@pytest.mark.timeout(300)
 @pytest.mark.parametrize("workers", [1, 2], ids=["inline", "pool"])
-def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(long_cfg, tmp_path, workers):
-    cfg = long_cfg
+def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(gated, tmp_path, workers):
+    """Ctrl-C while jobs are running: exit 130 at once, the finished rows kept and nothing
+    else; no temp file, no unverified image; no fits or report are assembled (a user who
+    interrupts wants the prompt back: a rerun resumes, ``samplerbench report`` assembles)."""
+    cfg = gated
     out = tmp_path / "run"
-    proc = _start(cfg, out, "--workers", str(workers))
+    env = dict(os.environ)
+    proc = subprocess.Popen([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
+                             "--no-report", "--workers", str(workers)], cwd=ROOT, env=env,
+                            start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        _wait_rows(proc, out, 6)
+        _wait_rows(proc, out, N_GATED_OPEN)
         # a second run into the same folder while the first is alive: refused by the lock
         second = subprocess.run([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
-                                 "--no-report"], cwd=ROOT, capture_output=True, text=True,
-                                env=dict(os.environ, PYTHONPATH=str(ROOT)))
-        assert second.returncode == 2
+                                 "--no-report"], cwd=ROOT, capture_output=True, text=True, env=env)
+        assert second.returncode == 2, second.stderr
         assert "another samplerbench run is writing into this run folder" in second.stderr
         assert f"pid {proc.pid}" in second.stderr and "Traceback" not in second.stderr
-        os.killpg(proc.pid, signal.SIGINT)        # what a terminal's Ctrl-C sends
-        # an interrupted run still assembles what finished (convergence fits of 32 seeds):
-        # under a loaded suite that took over 60 s
-        _, err = proc.communicate(timeout=300)
+        assert proc.poll() is None          # still running: its gated jobs cannot finish
+        os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C sends
+        _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err
-    assert "interrupted" in err and "Traceback" not in err
+    assert "interrupted" in err and "rerun to resume" in err and "Traceback" not in err, err
     assert not _tmp_files(out, tmp_path / "cache")            # no partial files anywhere
     for exr in (out / "renders").rglob("*.exr"):
         assert store.verify(exr) is not None, exr              # every image present is whole
     rows = _rows(out)
-    assert 6 <= len(rows) < N_JOBS_LONG
+    assert sorted(rows) == [f"soft-shadow--embree--gated_sampler-Gated--spp2-seed{s}" for s in range(2)]
     for v in rows.values():
         assert store.sha256_file(out / v["exr"]) == v["exr_sha256"]
+    assert not (out / "results.csv").exists() and not (out / "convergence.csv").exists()
     # the workers are gone and the lock is free again
     store.RunLock(out).acquire().release()
