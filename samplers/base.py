@@ -203,6 +203,11 @@ class Sampler(abc.ABC):
     max_dims : int or None
         Number of dimensions covered by the sampler's own table/construction; ``None``
         if unbounded.  What happens past it is documented per sampler.
+    pads : bool
+        True (every built-in) if dimensions past ``max_dims`` are defined (independent
+        uniform padding, as pbrt-v4 pads); False if the sampler cannot produce them, so
+        a renderer that needs more dimensions refuses it at config load (the ``analytic``
+        renderer does, for an integrand of more than ``max_dims`` dimensions).
     param_names : tuple of str
         Keyword parameters the constructor accepts besides ``seed`` and ``spp``.
     needs_data : bool
@@ -231,6 +236,7 @@ class Sampler(abc.ABC):
     name = "base"
     needs_spp = False
     max_dims: int | None = None
+    pads = True
     param_names: tuple[str, ...] = ()
     nested: bool | None = None
     randomized: bool | None = None

@@ -265,6 +265,8 @@ class SamplerContract:
         s = self.make()
         if s.max_dims is None:
             self.skip(f"{self.name} has no dimension table")
+        if not s.pads:
+            self.skip(f"{self.name} declares pads = False (no dimensions past its table)")
         px, ix = grid(self.n_pixels, self.spp)
         v = s.sample(px, ix, s.max_dims + 3).astype(np.float64)
         p, chi2 = _chi2_sf(v, 32)

@@ -216,17 +216,21 @@ def test_koksma_hlawka_holds_for_every_deterministic_point_set(name):
     shared sampler's seed-0 point set (a fixed seed makes any sampler a deterministic rule)."""
     f = get_integrand(name)
     r = AnalyticRenderer()
-    levels = DETERMINISTIC_LEVELS if f.dims == 2 else DETERMINISTIC_LEVELS[::2]
+    levels = DETERMINISTIC_LEVELS
+    # the unrandomized construction at every level (halton with randomization none draws the
+    # same points); every other sampler's seed-0 sets at a third of the levels
+    configs = [("halton_fixed", {}, levels), ("halton", {"randomization": "none"}, levels[::3])]
+    configs += [(s, {"width": 1, "height": 1} if s == "zsobol" else {}, levels[::3])
+                for s in samplers.names(with_data=False) if s != "halton_fixed"]
     checked = 0
-    for sampler in samplers.names(with_data=False):
-        for n in (levels if sampler == "halton_fixed" else levels[::3]):
-            params = {"width": 1, "height": 1} if sampler == "zsobol" else {}
+    for sampler, params, ns in configs:
+        for n in ns:
             kh = r.render(_scene(f), sampler, params, n, 0).metadata["kh"]
             bound = f.variation_hk * kh["star_discrepancy"]
-            assert kh["abs_error"] <= bound, (sampler, n, kh)
+            assert kh["abs_error"] <= bound, (sampler, params, n, kh)
             assert ("exact" if f.dims == 2 else "upper bound") in kh["discrepancy_method"]
             checked += 1
-    assert checked == len(levels) + (len(samplers.names(with_data=False)) - 1) * len(levels[::3])
+    assert checked == len(levels) + (len(configs) - 1) * len(levels[::3])
 
 
 def test_halton_discrepancy_obeys_niederreiter_bound():
@@ -355,6 +359,10 @@ def test_config_accepts_builtin_file_and_inline_integrands(tmp_path):
     ("scenes: [{integrand: gaussian-3d}]", "unknown integrand 'gaussian-3d' (did you mean 'gaussian-2d'?)"),
     ("scenes: [{integrand: {name: f, dims: 2, expr: x0}}]", "integral: required key is missing"),
     ("scenes: [{integrand: gaussian-2d, max_depth: 3}]", "take no max_depth"),
+    ("scenes: [gaussian-2d]\nrenderers: [{name: analytic, options: {max_depth: 3}}]",
+     "options.max_depth: the analytic renderer takes no max_depth"),
+    ("scenes: [gaussian-2d]\nrenderers: [{name: analytic, options: {star_discrepancy: best}}]",
+     "unknown star_discrepancy method 'best' (allowed: auto, exact, bound)"),
     ("scenes: [cornell-box]", "no scene names one"),
     ("scenes: [product-4d]\nrenderers: [{name: analytic, options: {star_discrepancy: exact}}]",
      "'exact' is computed in 1 or 2 dimensions only"),
@@ -390,6 +398,63 @@ def test_dimension_over_a_table_that_cannot_pad(tmp_path, monkeypatch):
     monkeypatch.setattr(cls, "pads", True, raising=False)
     with pytest.warns(UserWarning, match="padded with independent values"):
         parse_config_text(text, file="c.yaml")
+
+
+_BAD_CFG = "experiment: t\nresolution: 4\nspp: [4]\n"
+TWO_DIM_PLUGIN = """import samplers
+
+
+class TwoDim(samplers.Sampler):
+    max_dims = 2
+    pads = False          # dimensions past 2 are not defined
+    nested = True
+    randomized = True
+    mse_rates = {}
+
+    def _sample(self, xp, pixel, index, dim):
+        return xp.to_float(samplers.hash4(xp.opaque(self.seed), pixel, xp.asuint(dim), index))
+"""
+
+
+@pytest.mark.parametrize("case,body,line,key,words,allowed", [
+    ("unknown integrand", "renderers: [analytic]\nsamplers: [random]\nscenes: [{integrand: gausian-2d}]\n",
+     6, "scenes[0].integrand", "unknown integrand 'gausian-2d'", "gaussian-2d"),
+    ("YAML integrand without an integral", "renderers: [analytic]\nsamplers: [random]\nscenes: [{integrand: f.yaml}]\n",
+     None, "integral", "required key is missing", "a finite number"),
+    ("dimension over a table that cannot pad",
+     "renderers: [analytic]\nsamplers: ['twodim:TwoDim']\nscenes: [product-4d]\n",
+     5, "samplers[0].name", "has d = 4 but sampler 'twodim:TwoDim' covers 2 dimensions and cannot pad",
+     "integrands with d <= 2"),
+    ("exact D* with d > 2",
+     "renderers: [{name: analytic, options: {star_discrepancy: exact}}]\nsamplers: [random]\nscenes: [product-4d]\n",
+     4, "renderers[0].options.star_discrepancy", "computed in 1 or 2 dimensions only", "auto"),
+])
+def test_bad_input_through_the_cli(tmp_path, case, body, line, key, words, allowed):
+    """The issue's four bad inputs: one line naming file, key and what is allowed; exit 2; nothing written."""
+    (tmp_path / "f.yaml").write_text("name: f\ndims: 2\nexpr: 'x0 * x1'\nvariation_hk: 3\n")
+    (tmp_path / "twodim.py").write_text(TWO_DIM_PLUGIN)
+    (tmp_path / "c.yaml").write_text(_BAD_CFG + body)
+    r = subprocess.run([sys.executable, "-m", "harness.cli", "run", "c.yaml", "--out", "out"],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 2, (case, r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    where = "f.yaml: " if line is None else f"c.yaml:{line}: "
+    assert f"{where}{key}: " in lines[0] and words in lines[0] and "(allowed: " in lines[0], lines[0]
+    assert allowed in lines[0].split("(allowed: ", 1)[1], lines[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_renderer_refuses_a_sampler_that_cannot_pad(tmp_path, monkeypatch):
+    """The same rule at render time (``samplerbench render``, the API): no silent garbage past the table."""
+    from harness import RendererError
+
+    (tmp_path / "twodim.py").write_text(TWO_DIM_PLUGIN)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(RendererError, match="cannot pad"):
+        AnalyticRenderer().render(_scene("product-4d", 2), "twodim:TwoDim", {}, 4, 0)
+    img = AnalyticRenderer().render(_scene("gaussian-2d", 2), "twodim:TwoDim", {}, 4, 0)  # d = 2: fine
+    assert np.isfinite(img.pixels).all()
 
 
 def test_cli_error_is_one_line_exit_2(tmp_path):
@@ -467,6 +532,10 @@ def test_mixed_run_renders_each_scene_on_its_renderer(mixed_run):
 def test_mixed_run_writes_the_koksma_hlawka_table_and_section(mixed_run):
     from harness.integrands import koksma_hlawka
 
+    header = (mixed_run / "koksma_hlawka.csv").read_text().splitlines()[0].split(",")
+    # the schema version, then the issue's nine columns in its order, then how D* was obtained
+    assert header[:10] == ["version", "integrand", "sampler", "spp", "seed", "star_discrepancy", "variation_hk",
+                           "bound", "abs_error", "holds"] and header[10] == "discrepancy_method"
     kh = koksma_hlawka.read(mixed_run)
     assert set(kh["integrand"]) == {"gaussian-2d", "disk-2d"} and len(kh) == 2 * 2 * 3 * 2
     g, d = kh[kh["integrand"] == "gaussian-2d"], kh[kh["integrand"] == "disk-2d"]
@@ -526,3 +595,34 @@ def test_wrong_declared_integral_is_warned_about():
     bad = parse_declaration({"name": "xy", "dims": 2, "expr": "x0 * x1", "integral": 0.2501})
     with pytest.warns(UserWarning, match="differs from an RQMC estimate"):
         assert check_declared_integral(bad) > 6
+
+
+def test_rate_verdict_reads_the_interval_against_the_accepted_range():
+    from harness.report.integrands import declared_rate, rate_verdict
+
+    mc, det = declared_rate("random", {}, "smooth")
+    assert (mc.steepest, mc.slowest, det) == (-1.0, -1.0, False)
+    assert rate_verdict(mc, "random", 2, -1.05, -0.95)[0] == "as expected"
+    assert rate_verdict(mc, "random", 2, -0.84, -0.70)[0] == "slower than expected"   # accepted up to -0.85
+    assert rate_verdict(mc, "random", 2, -2.2, -2.1)[0] == "faster than expected"
+    assert rate_verdict(None, "random", 2, -1.0, -1.0)[0] == "no expectation"
+    assert rate_verdict(mc, "random", 2, math.nan, math.nan)[0] == "no expectation"
+    net, _ = declared_rate("sobol", {}, "smooth")
+    assert rate_verdict(net, "sobol", 2, -2.45, -2.40)[0] == "slower than expected"   # Owen 1997: <= -2.5 in 2D
+    assert declared_rate("halton_fixed", {}, "smooth")[1] is True
+    assert declared_rate("random", {}, "other") == (None, False)
+
+
+def test_kh_figure_has_one_panel_per_sampler(tmp_path):
+    """Small multiples with the bound where finite, 'not applicable' where the variation is infinite."""
+    from harness.report.integrands import kh_plot
+
+    curves = [{"label": lab, "spp": [4, 16, 64], "error": [1e-1, 3e-2, 1e-2], "bound": [1.0, 0.3, 0.1],
+               "bound_lower": [0.5, 0.1, 0.01]} for lab in ("random", "sobol", "stratified", "pmj02")]
+    p = kh_plot(tmp_path / "f.svg", "product-4d", curves, ["random", "sobol", "stratified", "pmj02"], 21.5, 4)
+    svg = p.read_text()
+    assert all(f">{lab}<" in svg for lab in ("random", "sobol", "stratified", "pmj02"))
+    assert "V_HK = 21.5" in svg and "D* bracketed" in svg
+    inf = [{**c, "bound": [math.inf] * 3, "bound_lower": [math.inf] * 3} for c in curves[:2]]
+    svg = kh_plot(tmp_path / "g.svg", "disk-2d", inf, ["random", "sobol"], math.inf, 2).read_text()
+    assert svg.count("bound: not applicable") == 2 and "V_HK = ∞" in svg

@@ -1,11 +1,15 @@
 """``koksma_hlawka.csv``: the Koksma–Hlawka inequality checked on every analytic render.
 
 For each render of the ``analytic`` renderer, one row about the point set that one pixel
-(:data:`harness.renderers.analytic.KH_PIXEL`) actually used:
+(:data:`harness.renderers.analytic.KH_PIXEL`) actually used.  After the project's schema
+``version`` column come the issue's nine columns, in its order (:data:`SPEC_COLUMNS`):
 
-``integrand, renderer, sampler, sampler_name, sampler_params, spp, seed, pixel, n_points,
-star_discrepancy, star_discrepancy_lower, discrepancy_method, variation_hk, bound,
-abs_error, holds, kind``
+``integrand, sampler, spp, seed, star_discrepancy, variation_hk, bound, abs_error, holds``
+
+then what a reader needs to interpret them (:data:`EXTRA_COLUMNS`): ``discrepancy_method``
+(``exact``, or the words ``upper bound (delta-cover ...)``), ``star_discrepancy_lower``,
+``kind``, ``renderer``, ``sampler_name`` (``sampler`` is the config's label),
+``sampler_params``, ``pixel``, ``n_points``.
 
 * ``star_discrepancy`` is ``D*`` of that pixel's N points: exact in 1 and 2 dimensions up
   to 4096 points (``discrepancy_method = exact``), otherwise a delta-cover *upper bound*
@@ -30,9 +34,13 @@ import math
 from pathlib import Path
 
 FILENAME = "koksma_hlawka.csv"
-COLUMNS = ("integrand", "renderer", "sampler", "sampler_name", "sampler_params", "spp", "seed", "pixel",
-           "n_points", "star_discrepancy", "star_discrepancy_lower", "discrepancy_method", "variation_hk",
-           "bound", "abs_error", "holds", "kind")
+#: The columns issue 16 specifies, in its order.
+SPEC_COLUMNS = ("integrand", "sampler", "spp", "seed", "star_discrepancy", "variation_hk", "bound",
+                "abs_error", "holds")
+#: What says how each number was obtained (``discrepancy_method``: exact or an upper bound).
+EXTRA_COLUMNS = ("discrepancy_method", "star_discrepancy_lower", "kind", "renderer", "sampler_name",
+                 "sampler_params", "pixel", "n_points")
+COLUMNS = SPEC_COLUMNS + EXTRA_COLUMNS
 
 
 def kh_row(row: dict, meta: dict) -> dict | None:

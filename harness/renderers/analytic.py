@@ -44,6 +44,8 @@ EXACT = "exact"
 #: The pixel whose point set the Koksma–Hlawka table examines.
 KH_PIXEL = 0
 DISCREPANCY_METHODS = ("auto", "exact", "bound")
+#: Options a config's ``{name: analytic, options: {...}}`` may give.
+RENDERER_OPTIONS = ("star_discrepancy", "threads")
 #: Sample points evaluated per chunk (bounds memory: d float32 + a few float64 per point).
 CHUNK_POINTS = 1 << 18
 
@@ -229,6 +231,10 @@ class AnalyticRenderer:
                                 allowed="shared samplers (samplers.names())")
         s = samplers.create(sampler_name, seed=seed, spp=spp,
                             **samplers.with_image_size(sampler_name, params, W, H))
+        if s.max_dims is not None and d > s.max_dims and not s.pads:
+            raise RendererError(f"integrand {f.name!r} has d = {d} but sampler {sampler_name!r} covers "
+                                f"{s.max_dims} dimensions and cannot pad", key="sampler",
+                                allowed=f"integrands with d <= {s.max_dims}, or a sampler that covers d")
         sums = np.zeros(npix)
         counts = np.zeros(npix, dtype=np.int64)
         kh_points = None
@@ -312,7 +318,8 @@ def check_declared_integral(f) -> float:
 def check_config(cfg, err) -> None:
     """Analytic-specific validation at config load (``err(msg, loc, allowed)`` makes the ConfigError).
 
-    Checks: every integrand resolves (known name; a declaration with its integral);
+    Checks: the analytic renderer's options (:data:`RENDERER_OPTIONS`; no ``max_depth``);
+    every integrand resolves (known name; a declaration with its integral);
     integrand scenes take no ``max_depth``/``rr_depth``; the analytic renderer has an
     integrand to render and every integrand a renderer; ``star_discrepancy: exact``
     only with d <= 2 and spp <= 4096; a sampler whose table is shorter than d and that
@@ -325,6 +332,18 @@ def check_config(cfg, err) -> None:
     from harness.integrands.discrepancy import EXACT_MAX_N
 
     analytic = [r for r in cfg.renderers if r.name == "analytic"]
+    for r in analytic:
+        ri = cfg.renderers.index(r)
+        for key in r.options:
+            if key not in RENDERER_OPTIONS:
+                why = (f"the analytic renderer takes no {key} (it traces no paths)"
+                       if key in ("max_depth", "rr_depth", "variant", "integrator") else
+                       f"unknown analytic renderer option {key!r}")
+                raise err(why, ("renderers", ri, "options", key), ", ".join(RENDERER_OPTIONS))
+        method = r.options.get("star_discrepancy", "auto")
+        if method not in DISCREPANCY_METHODS:
+            raise err(f"unknown star_discrepancy method {method!r}", ("renderers", ri, "options", "star_discrepancy"),
+                      ", ".join(DISCREPANCY_METHODS))
     integrand_scenes = [(i, sc) for i, sc in enumerate(cfg.scenes) if is_integrand_scene(sc)]
     if not analytic and not integrand_scenes:
         return
@@ -373,19 +392,21 @@ def check_config(cfg, err) -> None:
                 raise err(f"star_discrepancy 'exact' is limited to {EXACT_MAX_N} points (O(N^2)); spp "
                           f"{max(big)} is more", ("renderers", ri, "options", "star_discrepancy"),
                           "auto, bound")
-    names = set(samplers.names())
     for k, s in enumerate(cfg.samplers):
-        if s.native or s.name not in names:
+        if s.native:
             continue
         targets = s.renderers if s.renderers is not None else [r.key for r in cfg.renderers]
         if not any(r.key in targets for r in analytic):
             continue
-        cls = samplers.get_class(s.name)
+        try:  # built-in, entry-point plugin or "module:Class" reference
+            cls = samplers.get_class(s.name)
+        except samplers.SamplerError:
+            continue  # the config's sampler check names it
         table = getattr(cls, "max_dims", None)
         if table is None or dmax <= table:
             continue
         worst = max(dims, key=dims.get)
-        if not getattr(cls, "pads", True):
+        if not cls.pads:
             raise err(f"integrand {worst!r} has d = {dmax} but sampler {s.name!r} covers {table} "
                       f"dimensions and cannot pad", ("samplers", k, "name"),
                       f"integrands with d <= {table}, or a sampler that covers d")

@@ -104,13 +104,16 @@ def section(builder) -> str:
         method = ", ".join(sorted(set(map(str, sub["discrepancy_method"]))))
         builder._figure(kh_plot, path, scene, curves, labels, v, facts[scene].get("dims"))
         if math.isfinite(v):
-            cap = (f"{_e(scene)} (V<sub>HK</sub> = {_fmt(v)}): |error| of pixel 0's estimate (solid; "
-                   f"geometric mean over seeds) and the Koksma–Hlawka bound V<sub>HK</sub>·D* of the very "
-                   f"point set that pixel used (dashed; D*: {_e(method)}).")
+            cap = (f"{_e(scene)} (V<sub>HK</sub> = {_fmt(v)}), one panel per sampler: |error| of pixel 0's "
+                   f"estimate (solid; geometric mean over seeds; random's in grey) and the Koksma–Hlawka bound "
+                   f"V<sub>HK</sub>·D* of the very point set that pixel used (dashed; D*: {_e(method)})"
+                   + ("; the shaded band runs from V<sub>HK</sub> times the discrepancy's lower bound to the "
+                      "dashed upper one: the true bound lies in it." if "upper bound" in method else "."))
         else:
             cap = (f"{_e(scene)}: infinite Hardy–Krause variation, so the bound is not applicable (∞): "
-                   f"only the errors (geometric mean over seeds of pixel 0's |error|) are drawn. QMC still "
-                   f"converges here, which the inequality neither promises nor forbids.")
+                   f"only the errors (geometric mean over seeds of pixel 0's |error|; random's in grey) are "
+                   f"drawn, one panel per sampler. QMC still converges here, which the inequality neither "
+                   f"promises nor forbids.")
         figs.append(f'<figure class="conv" id="kh-{_slug(scene)}"><img src="{builder.rel(path)}" '
                     f'alt="{_e(scene)} Koksma-Hlawka"><figcaption>{cap}</figcaption></figure>')
     if figs:
@@ -154,43 +157,90 @@ def _variation(v):
 
 
 def _curves(sub) -> list[dict]:
+    """Per sampler label and N: geometric-mean |error| over seeds, mean bound and its lower end.
+
+    ``bound_lower`` is ``V_HK`` times the discrepancy's lower bound (equal to ``bound``
+    where D* is exact): the true ``V_HK · D*`` lies between the two.
+    """
     out = []
     for lab, g in sub.groupby("sampler", sort=True):
         by = g.groupby("spp")
         err = by["abs_error"].apply(lambda s: float(np.exp(np.mean(np.log(np.maximum(s.to_numpy(float), 1e-300))))))
         bound = by["bound"].mean()
+        lower = (g["variation_hk"].astype(float) * g["star_discrepancy_lower"].astype(float)).groupby(g["spp"]).mean()
         out.append({"label": str(lab), "spp": [int(x) for x in err.index], "error": err.to_numpy(float).tolist(),
-                    "bound": bound.to_numpy(float).tolist()})
+                    "bound": bound.to_numpy(float).tolist(), "bound_lower": lower.to_numpy(float).tolist()})
     return out
 
 
+#: Panels per row of the Koksma–Hlawka figure (one panel per sampler).
+KH_COLUMNS = 3
+#: The sampler drawn in grey in every panel, for comparison.
+KH_BASELINE = "random"
+
+
 def kh_plot(path: Path, scene: str, curves: list[dict], labels, variation: float, dims) -> Path:
-    """|error| (solid) and V_HK·D* (dashed) against N per sampler, log–log."""
+    """One log–log panel per sampler: |error| (solid) and V_HK·D* (dashed) against N.
+
+    Small multiples rather than one crowded panel: nine samplers' errors and nine
+    bounds on one axis could not be told apart.  Every panel has the same axes and
+    shows ``random``'s error in grey for comparison; where D* is only bracketed (above
+    2D) the band between V_HK times the discrepancy's lower and upper bounds is shaded
+    (the true bound lies in it) and the dashed line is its upper end, the one checked.
+    """
     from . import plots
 
-    fig = plots._figure()
-    ax = fig.add_subplot(1, 1, 1)
-    xs = set()
-    for c in curves:
-        col = plots.color_for(labels, c["label"]) if c["label"] in labels else None
+    order = {lab: i for i, lab in enumerate(labels)}
+    curves = sorted(curves, key=lambda c: (order.get(c["label"], len(order)), c["label"]))
+    n = max(1, len(curves))
+    ncol = min(KH_COLUMNS, n)
+    nrow = -(-n // ncol)
+    fig = plots._figure(2.3 * ncol + 0.4, 1.9 * nrow + 0.7)
+    axes = fig.subplots(nrow, ncol, sharex=True, sharey=True, squeeze=False)
+    finite = math.isfinite(variation)
+    base = next((c for c in curves if c["label"] == KH_BASELINE), None)
+    xs = sorted({x for c in curves for x in c["spp"]})
+    vals = [v for c in curves for v in c["error"] + (c["bound"] + c["bound_lower"] if finite else [])
+            if np.isfinite(v) and v > 0]
+    for k, ax in enumerate(axes.flat):
+        if k >= n:
+            ax.set_visible(False)
+            continue
+        c = curves[k]
+        col = plots.color_for(labels, c["label"]) if c["label"] in labels else "C0"
         spp = np.asarray(c["spp"], float)
+        if base is not None and base is not c:
+            be = np.asarray(base["error"], float)
+            ax.loglog(np.asarray(base["spp"], float)[be > 0], be[be > 0], "-", color="0.7", lw=1.0, base=2)
         err = np.asarray(c["error"], float)
         ok = err > 0
-        ax.loglog(spp[ok], err[ok], "-o", color=col, ms=3, lw=1.2, label=c["label"], base=2)
-        b = np.asarray(c["bound"], float)
-        if np.isfinite(b).any():
+        ax.loglog(spp[ok], err[ok], "-o", color=col, ms=2.5, lw=1.3, base=2)
+        if finite:
+            b, bl = np.asarray(c["bound"], float), np.asarray(c["bound_lower"], float)
+            if np.any(bl < b * (1 - 1e-9)):
+                ax.fill_between(spp, bl, b, color=col, alpha=0.15, lw=0)
             ax.loglog(spp, b, "--", color=col, lw=1.0, base=2)
-        xs.update(c["spp"])
-    ax.set_yscale("log", base=10)
-    ax.set_xlabel("N (points per pixel)")
-    ax.set_ylabel("|error| of pixel 0")
-    if math.isfinite(variation):
-        ax.set_title(f"{scene}: |error| (solid) ≤ V_HK·D* (dashed), V_HK = {variation:.4g}", fontsize=9)
+        ax.set_yscale("log", base=10)
+        ax.set_title(c["label"], fontsize=8, pad=2)
+        ax.grid(True, which="major", alpha=0.3)
+        ax.tick_params(labelsize=7)
+        if not finite:
+            ax.text(0.97, 0.95, "bound: not applicable", transform=ax.transAxes, ha="right", va="top",
+                    fontsize=6.5, color="0.35")
+    if vals:
+        axes.flat[0].set_ylim(min(vals) / 2, max(vals) * 2)
+    for ax in axes.flat[:n]:
+        plots._log_axes(ax, xs)
+        ax.tick_params(axis="x", labelsize=6.5)
+    fig.supxlabel("N (points per pixel)", fontsize=8)
+    fig.supylabel("|error| of pixel 0 (geometric mean over seeds)", fontsize=8)
+    grey = f"; grey: {KH_BASELINE}" if base is not None else ""
+    if finite:
+        title = (f"{scene}: |error| (solid) ≤ V_HK·D* (dashed), V_HK = {variation:.4g}{grey}"
+                 + ("; band: D* bracketed" if dims and int(dims) > 2 else ""))
     else:
-        ax.set_title(f"{scene}: V_HK = ∞, Koksma–Hlawka bound not applicable", fontsize=9)
-    plots._log_axes(ax, sorted(xs))
-    ax.grid(True, which="major", alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+        title = f"{scene}: V_HK = ∞, Koksma–Hlawka bound not applicable (errors only){grey}"
+    fig.suptitle(title, fontsize=8.5)
     return plots._save(fig, path)
 
 
@@ -232,7 +282,10 @@ def _theory_text(sampler: str, params: dict, kind: str, dims: int) -> str:
         if dims == 2:
             return "−2 smooth / −1.5 discontinuous (jittered in 2D, Mitchell 1996)"
         return "between −2 and −1 (jittered per dimension pair; Mitchell's rates are 2D)"
-    if sampler in ("sobol", "zsobol", "pmj02") or (sampler == "halton" and params.get("randomization", "owen") == "owen"):
+    if sampler == "halton" and params.get("randomization", "owen") != "none":
+        return ("−2 smooth (scrambled Halton is not a base-2 net: Owen 2017), −1.5 to −1 with a discontinuity"
+                if kind == "smooth" else "−1.5 to −1 with a discontinuity")
+    if sampler in ("sobol", "zsobol", "pmj02"):
         return ("≤ −2.5 measured, N⁻³ log^(d−1) N asymptotically at powers of two (Owen-scrambled nets, Owen 1997)"
                 if kind == "smooth" else "−1.5 to −1.33 with a discontinuity (He & Wang 2015)")
     if sampler == "halton_fixed" or (sampler == "halton" and params.get("randomization") == "none"):
@@ -286,9 +339,40 @@ def acceptance_range(declared, sampler: str, dims: int, n1: float = 4, n2: float
     return lo, hi
 
 
-def _rates_table(builder, facts: dict) -> str:
+def declared_rate(sampler: str, params: dict, kind: str):
+    """``(Rate, deterministic)`` a shared sampler declares for an integrand class, or ``(None, False)``."""
     import samplers
 
+    if kind not in ("smooth", "discontinuous"):
+        return None, False
+    try:
+        sf = samplers.facts(str(sampler), params)
+    except Exception:  # noqa: BLE001 - a sampler without facts: no declared range
+        return None, False
+    return sf.mse_rate(kind), not sf.randomized
+
+
+def rate_verdict(declared, sampler: str, dims: int, slope_lo: float, slope_hi: float,
+                 n1: float = 4, n2: float = 4096, deterministic: bool = False) -> tuple:
+    """The section's verdict on one fitted slope interval: ``(verdict, css class, accepted range)``.
+
+    ``as expected`` when the interval ``[slope_lo, slope_hi]`` overlaps
+    :func:`acceptance_range`, ``faster`` / ``slower than expected`` when it lies below /
+    above it, ``no expectation`` without a declared rate or an interval.  Its error rates
+    on known answers are measured by :mod:`harness.integrands.verdict_sim`
+    (docs/METHODS.md, "Rate verdicts on known answers").
+    """
+    if declared is None or not (math.isfinite(slope_lo) and math.isfinite(slope_hi)):
+        return "no expectation", "none", (math.nan, math.nan)
+    a_lo, a_hi = acceptance_range(declared, sampler, dims, n1, n2, deterministic)
+    if slope_hi < a_lo:
+        return "faster than expected", "fast", (a_lo, a_hi)
+    if slope_lo > a_hi:
+        return "slower than expected", "bad", (a_lo, a_hi)
+    return "as expected", "good", (a_lo, a_hi)
+
+
+def _rates_table(builder, facts: dict) -> str:
     conv = builder.conv
     if conv is None or not len(conv) or "metric" not in conv.columns:
         return "<p>No convergence fits.</p>"
@@ -304,30 +388,24 @@ def _rates_table(builder, facts: dict) -> str:
             params = json.loads(c["sampler_params"]) if isinstance(c["sampler_params"], str) and c["sampler_params"] else {}
         except ValueError:
             params = {}
-        declared, deterministic = None, False
-        if kind in ("smooth", "discontinuous"):
-            try:
-                sf = samplers.facts(str(c["sampler"]), params)
-                declared, deterministic = sf.mse_rate(kind), not sf.randomized
-            except Exception:  # noqa: BLE001 - a sampler without facts: no declared range
-                declared = None
+        declared, deterministic = declared_rate(str(c["sampler"]), params, kind)
         lo, hi = _num(c.get("slope_lo")), _num(c.get("slope_hi"))
-        if declared is None or not (math.isfinite(lo) and math.isfinite(hi)):
-            rng, verdict, cls = "—", "no expectation", "none"
+        point = deterministic and math.isfinite(_num(c.get("slope"))) and not math.isfinite(lo)
+        if point:  # one point set per N, no seed distribution: the slope itself is judged
+            lo = hi = _num(c.get("slope"))
+        verdict, cls, (a_lo, a_hi) = rate_verdict(declared, str(c["sampler"]), int(f.get("dims") or 0), lo, hi,
+                                                  _num(c.get("spp_min")), _num(c.get("spp_max")), deterministic)
+        if declared is None or not math.isfinite(a_lo):
+            rng = "—"
         else:
             rng = (_fmt(declared.steepest, "+.2f") if declared.steepest == declared.slowest
                    else f"[{_fmt(declared.steepest, '+.2f')}, {_fmt(declared.slowest, '+.2f')}]")
-            a_lo, a_hi = acceptance_range(declared, str(c["sampler"]), int(f.get("dims") or 0),
-                                          _num(c.get("spp_min")), _num(c.get("spp_max")), deterministic)
             rng += f" (accepted [{_fmt(a_lo, '+.2f')}, {_fmt(a_hi, '+.2f')}])"
-            if hi < a_lo:
-                verdict, cls = "faster than expected", "fast"
-            elif lo > a_hi:
-                verdict, cls = "slower than expected", "bad"
-            else:
-                verdict, cls = "as expected", "good"
-        ci = (f"{_fmt(c.get('slope'), '+.2f')} [{_fmt(lo, '+.2f')}, {_fmt(hi, '+.2f')}]"
-              if math.isfinite(_num(c.get("slope"))) else "—")
+        if point:
+            ci = f"{_fmt(c.get('slope'), '+.2f')} (deterministic: no interval)"
+        else:
+            ci = (f"{_fmt(c.get('slope'), '+.2f')} [{_fmt(lo, '+.2f')}, {_fmt(hi, '+.2f')}]"
+                  if math.isfinite(_num(c.get("slope"))) else "—")
         rows.append(f"<tr><td>{_e(c['scene'])}</td><td>{_e(kind)}</td><td>{_e(c['label'])}</td>"
                     f"<td class=\"num\">{ci}</td><td class=\"num\">{rng}</td>"
                     f"<td>{_e(_theory_text(str(c['sampler']), params, kind, int(f.get('dims') or 0)))}</td>"
@@ -335,8 +413,9 @@ def _rates_table(builder, facts: dict) -> str:
     return ('<table class="stats"><thead><tr><th>integrand</th><th>kind</th><th>sampler</th>'
             f'<th>fitted {metric} slope [95% CI]</th><th>declared range</th><th>theory</th><th>verdict</th>'
             f'</tr></thead><tbody>{"".join(rows)}</tbody></table>'
-            f'<p class="caption">Slopes of log {metric} against log N (convergence.csv, seed-bootstrap '
-            'intervals); the declared range is what the sampler states for the integrand\'s class '
+            f'<p class="caption">Slopes of log {metric} against log N (convergence.csv: quasi-Gamma GLM, '
+            'cluster-robust 95 % intervals over the seeds; a deterministic sampler\'s one slope is judged as '
+            'it is); the declared range is what the sampler states for the integrand\'s class '
             '(<code>samplers.facts(...).mse_rate</code>). The verdict accepts that range widened by '
             f'{RATE_TOLERANCE:g} on each side (asymptotic rates over a short N range); a declared N⁻³ '
             f'down to {OWEN_SLOW_END:g} in 2D, flatter in d dimensions by the log<sup>d−1</sup> N factor of '
