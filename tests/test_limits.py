@@ -498,3 +498,44 @@ def test_corpus_holds_the_issue_cases(name):
                   "scene_mesh_symlink_loop.yaml": "scenes/meshes/loop.obj"}[name]
         loop = p.parent / target
         assert loop.is_symlink() and os.readlink(loop) == loop.name
+
+
+# -- fuzzing the Mitsuba XML import (scene files in XML go through the same loader) ---
+_GOOD_XML = (ROOT / "tests" / "data" / "xml" / "textured-ggx-thinlens-envmap.xml").read_text()
+
+
+@pytest.fixture(scope="module")
+def xml_assets(tmp_path_factory):
+    """The test XML's texture and envmap (small, seeded), in a folder the fuzzed files share."""
+    from PIL import Image as PILImage
+
+    from harness.images import write_exr
+
+    d = tmp_path_factory.mktemp("xml-fuzz")
+    rng = np.random.default_rng(5)
+    PILImage.fromarray((rng.random((8, 8, 3)) * 255).astype(np.uint8)).save(d / "tex.png")
+    write_exr(d / "sky.exr", rng.random((16, 32, 3)).astype(np.float32))
+    (d / "good.xml").write_text(_GOOD_XML)
+    load_scene(str(d / "good.xml"))          # the unmutated file is a scene
+    return d
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.integers(0, len(_GOOD_XML) - 1), st.integers(0, 3),
+       st.sampled_from(["", "<", ">", '"', "&", "&x;", "<!DOCTYPE s>", "/", "=", " ", "0", "-1", "nan",
+                        "1e309", "inf", "<shape type=\"obj\"/>", "\x00"]))
+def test_fuzz_mutations_of_good_xml_scene(xml_assets, pos, cut, ins):
+    """Edits of the Mitsuba XML test scene (replace 0-3 characters): a Scene or one
+    SceneError line, never another exception."""
+    p = xml_assets / f"m{os.getpid()}.xml"
+    p.write_text(_GOOD_XML[:pos] + ins + _GOOD_XML[pos + cut:])
+    _ok_or_scene_error(lambda: load_scene(str(p)))
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.binary(max_size=300))
+def test_fuzz_xml_scene_bytes(xml_assets, data):
+    """Arbitrary bytes as an XML scene file: a Scene or one SceneError line."""
+    p = xml_assets / "b.xml"
+    p.write_bytes(data)
+    _ok_or_scene_error(lambda: load_scene(str(p)))

@@ -40,6 +40,7 @@ BSDFs become two-sided, and mesh vertex normals are ignored (face normals).
 """
 from __future__ import annotations
 
+import math
 import re
 import warnings
 import xml.parsers.expat
@@ -144,6 +145,16 @@ class _Reader:
         except ValueError:
             raise self.error(node, f"expected numbers in {key}={text!r}") from None
 
+    def number_attr(self, node: Node, key: str, default: float) -> float:
+        """One number from attribute ``key`` (``default`` where it is absent)."""
+        v = self.attr(node, key, required=False)
+        if v is None or v.strip() == "":
+            return default
+        try:
+            return float(v)
+        except ValueError:
+            raise self.error(node, f"expected a number in {key}={v!r}") from None
+
     def params(self, node: Node, plugin_keys: dict) -> dict:
         """{name: child node} of a plugin's parameters; unknown names and tags refused.
 
@@ -175,7 +186,7 @@ class _Reader:
 
     def integer(self, node: Node) -> int:
         x = self.scalar(node)
-        if x != int(x):
+        if not math.isfinite(x) or x != int(x):
             raise self.error(node, "expected an integer")
         return int(x)
 
@@ -204,7 +215,7 @@ class _Reader:
             if len(v) == 1:
                 v = v * 3
         else:
-            v = [float(self.attr(node, k, required=False) or 0.0) for k in "xyz"]
+            v = [self.number_attr(node, k, 0.0) for k in "xyz"]
         if len(v) != 3:
             raise self.error(node, "expected three coordinates")
         return v
@@ -221,7 +232,7 @@ class _Reader:
                     s = self.numbers(c)
                     s = s * 3 if len(s) == 1 else s
                 else:
-                    s = [float(self.attr(c, k, required=False) or 1.0) for k in "xyz"]
+                    s = [self.number_attr(c, k, 1.0) for k in "xyz"]
                 if len(s) != 3 or any(x == 0 for x in s):
                     raise self.error(c, "scale needs three non-zero factors")
                 t = np.diag([*s, 1.0])
@@ -229,7 +240,9 @@ class _Reader:
                 axis = self.point(c)
                 if np.linalg.norm(axis) == 0:
                     raise self.error(c, "rotation axis must be non-zero")
-                t = rotation(axis, float(self.attr(c, "angle")))
+                if c.get("angle") is None:
+                    raise self.error(c, "missing attribute 'angle'")
+                t = rotation(axis, self.number_attr(c, "angle", 0.0))
             elif c.tag == "matrix":
                 v = self.numbers(c)
                 if len(v) not in (9, 16):
@@ -240,10 +253,13 @@ class _Reader:
                 else:
                     t = np.reshape(v, (4, 4))
             elif c.tag == "lookat":
-                o = np.array(self.numbers(c, "origin"))
-                tg = np.array(self.numbers(c, "target"))
-                up = np.array(self.numbers(c, "up")) if c.get("up") else np.array([0.0, 1.0, 0.0])
+                o, tg, up = (np.array(self.numbers(c, k)) if k != "up" or c.get("up") else np.array([0.0, 1.0, 0.0])
+                             for k in ("origin", "target", "up"))
+                if not len(o) == len(tg) == len(up) == 3:
+                    raise self.error(c, "lookat needs three coordinates in origin, target and up")
                 fwd = tg - o
+                if not np.linalg.norm(fwd) > 0:
+                    raise self.error(c, "lookat target equals origin")
                 fwd /= np.linalg.norm(fwd)
                 left = np.cross(up, fwd)
                 if np.linalg.norm(left) == 0:
