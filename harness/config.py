@@ -809,7 +809,9 @@ def _check_sampler_params(cfg, s: SamplerSpec, i, err, lines):
                 loc = ("samplers", i, "params", key)
             else:
                 loc = ("samplers", i, "params") if ("samplers", i, "params") in lines else ("samplers", i)
-            raise err(text, loc, exc.allowed if known else None) from None
+            # a plugin's own exception (the SamplerError's cause) stays chained: --debug shows
+            # the plugin's traceback; without --debug the CLI prints this one line
+            raise err(text, loc, exc.allowed if known else None) from (exc.__cause__ if known else None)
 
 
 def _metric_names() -> list[str]:

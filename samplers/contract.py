@@ -44,6 +44,31 @@ def grid(n_pixels, spp):
     return px, ix
 
 
+def distinct_pixels(x, spp):
+    """Rows of ``x`` (``n_pixels * spp`` pixel-major rows) without the pixels whose whole
+    point set repeats an earlier pixel's.
+
+    The chi-square and correlation bounds assume independent points; a pixel that repeats
+    another's set (a ``fixed`` sequence, a tiled point file without shifts) counts the same
+    points twice and would inflate the statistic ``k``-fold for ``k`` copies, failing a
+    correct sampler.  Keeping one copy of each set tests what the sampler actually draws.
+    """
+    sets = np.ascontiguousarray(x).reshape(-1, spp * x.shape[1])
+    _, first = np.unique(sets.view(np.dtype((np.void, sets.dtype.itemsize * sets.shape[1]))).ravel(),
+                         return_index=True)
+    if first.size == sets.shape[0]:
+        return x
+    return sets[np.sort(first)].reshape(-1, x.shape[1])
+
+
+def shares_one_point_set(sampler, n_pixels=4, spp=16, dims=range(6)) -> bool:
+    """Whether ``sampler`` gives its first ``spp`` samples identically in every pixel
+    (``fixed``, unrandomized Halton, a point file with ``shift: none``)."""
+    px, ix = grid(n_pixels, spp)
+    v = sampler.sample_dims(px, ix, list(dims)).reshape(n_pixels, spp, -1)
+    return bool((v == v[0]).all())
+
+
 def _chi2_sf(v, bins):
     from scipy import stats
 
@@ -152,6 +177,10 @@ class SamplerContract:
     params: dict = {}
     spp = 256
     n_pixels = 64            # 64 x 256 = 16384 points per dimension
+    #: seed of the statistical checks' sampler (the rate check uses ``seed + 4``); the
+    #: built-ins' tests keep 3, ``check-sampler --seed`` and :mod:`samplers.contract_rates`
+    #: vary it to measure how often a correct sampler fails by chance
+    seed = 3
     #: whether values differ between pixels (False: one point set in every pixel);
     #: None skips that half of the seed/pixel check (unknown for third-party samplers)
     randomized_per_pixel: bool | None = True
@@ -161,15 +190,18 @@ class SamplerContract:
         """Mark the running check not applicable (pytest subclasses call pytest.skip)."""
         raise NotApplicable(reason)
 
-    def make(self, seed=3, spp=None, **kw):
+    def make(self, seed=None, spp=None, **kw):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return samplers.create(self.name, seed=seed, spp=spp or self.spp, **{**self.params, **kw})
+            return samplers.create(self.name, seed=self.seed if seed is None else seed, spp=spp or self.spp,
+                                   **{**self.params, **kw})
 
     def points(self, dims=range(6)):
+        """``(points, dims)`` values of :attr:`n_pixels` pixels x :attr:`spp` samples, with
+        pixels whose point sets repeat an earlier pixel's dropped (:func:`distinct_pixels`)."""
         s = self.make()
         px, ix = grid(self.n_pixels, self.spp)
-        return np.stack([s.sample(px, ix, d) for d in dims], axis=1)
+        return distinct_pixels(np.stack([s.sample(px, ix, d) for d in dims], axis=1), self.spp)
 
     # -- checks ------------------------------------------------------------
     def test_range_and_dtype(self):
@@ -268,18 +300,18 @@ class SamplerContract:
         if not s.pads:
             self.skip(f"{self.name} declares pads = False (no dimensions past its table)")
         px, ix = grid(self.n_pixels, self.spp)
+        both = distinct_pixels(np.stack([s.sample(px, ix, s.max_dims + 3), s.sample(px, ix, 0)], 1), self.spp)
         v = s.sample(px, ix, s.max_dims + 3).astype(np.float64)
-        p, chi2 = _chi2_sf(v, 32)
+        p, chi2 = _chi2_sf(both[:, 0], 32)
         assert p > 1e-6, f"dim max_dims+3 = {s.max_dims + 3} is not uniform (p = {p:.1e})"
-        assert abs(np.corrcoef(v, s.sample(px, ix, 0))[0, 1]) < 5 / np.sqrt(v.size), \
-            "padding dims correlate with dim 0"
+        assert abs(np.corrcoef(both.T)[0, 1]) < 5 / np.sqrt(both.shape[0]), "padding dims correlate with dim 0"
         lanes = s.sample(px, ix, np.full(px.size, s.max_dims + 3, U32))
         assert np.array_equal(lanes, v.astype(np.float32)), "padding differs between scalar and per-lane dims"
 
     def test_describe(self):
         s = self.make()
         meta = s.describe()
-        assert meta["name"] == self.name and meta["seed"] == 3, f"describe() = {meta}"
+        assert meta["name"] == self.name and meta["seed"] == self.seed, f"describe() = {meta}"
         for k, v in self.params.items():
             assert meta.get(k) == v, f"describe() lacks parameter {k}={v!r}"
 
@@ -344,13 +376,17 @@ class SamplerContract:
         # the declared smooth / discontinuous MSE rates, measured on integrands with closed
         # forms: e^(x+y) over [0,1]^2 ((e-1)^2) and the indicator of the disk of radius 0.4
         # around the centre (area 0.16 pi; a curved edge, the class's visibility edge), in
-        # dims 0-1.  Pixels are the replicates (each randomized independently), MSE over
-        # 512 pixels at N = 4, 16, 64, 256; its relative sd is ~sqrt(2/512) = 6 %, an sd of
-        # ~0.03 on the fitted slope.  The slope must lie within 0.35 of the declared range:
-        # log factors of QMC rates make slopes over this short range shallower than the
-        # exponent (measured at seed 7: rotated Halton -1.79 vs -2 smooth, -1.38 on the disk;
-        # Owen-scrambled Sobol' -2.83 vs -3; lattice -1.34 on the disk).  A straight edge is
-        # not used: shifted lattices reach N^-2 on a half-plane (measured -1.95).
+        # dims 0-1, at N = 4, 16, 64, 256.  Replicates: 32 seeds x 16 pixels 37 apart (512
+        # estimates).  Seeds, not only pixels, because a sampler may correlate its pixels
+        # (zsobol's Morton blocks share one net): over 512 adjacent pixels of one seed
+        # zsobol's smooth slope had sd 0.19 and failed at 8 of 100 seeds; over seeds x
+        # spread pixels its sd is 0.035 (sobol 0.016, stratified 0.021; 20 seeds each).
+        # The slope must lie within 0.35 of the declared range: log factors of QMC rates
+        # make slopes over this short range shallower than the exponent (means over 20
+        # seeds: Owen-scrambled Sobol' and zsobol -2.86 vs -3, stratified -1.98 vs -2).
+        # The tolerance is the power: an over-claim by more than ~0.35 fails, less passes
+        # (measured by ``python -m samplers.contract_rates``).  A straight edge is not used:
+        # shifted lattices reach N^-2 on a half-plane (measured -1.95).
         s0 = self.make()
         f = s0.facts
         classes = [c for c in ("smooth", "discontinuous") if f.mse_rate(c) is not None]
@@ -368,14 +404,16 @@ class SamplerContract:
         integrands = {"smooth": (lambda x, y: np.exp(x + y), (np.e - 1) ** 2),
                       "discontinuous": (lambda x, y: ((x - 0.5) ** 2 + (y - 0.5) ** 2 < 0.16).astype(float),
                                         np.pi * 0.16)}
-        P = 512
+        n_seeds, n_px = 32, 16
+        seeds = [(self.seed + 4 + 7919 * k) % 2**32 for k in range(n_seeds)]
         mse = {c: [] for c in classes}
         for n in levels:
-            px, ix = grid(P, n)
-            uv = self.make(seed=7, spp=n).sample_2d(px, ix, 0).astype(np.float64)
+            px, ix = grid(n_px, n)
+            uv = np.concatenate([self.make(seed=sd, spp=n).sample_2d(px * 37, ix, 0) for sd in seeds])
+            uv = uv.astype(np.float64)
             for c in classes:
                 fn, exact = integrands[c]
-                mse[c].append(np.mean((fn(uv[:, 0], uv[:, 1]).reshape(P, n).mean(1) - exact) ** 2))
+                mse[c].append(np.mean((fn(uv[:, 0], uv[:, 1]).reshape(-1, n).mean(1) - exact) ** 2))
         for c in classes:
             rate = f.mse_rate(c)
             slope = float(np.polyfit(np.log(levels), np.log(mse[c]), 1)[0])
@@ -419,23 +457,49 @@ def contract_checks() -> list[str]:
     return [k for k in SamplerContract.__dict__ if k.startswith("test_")]
 
 
+def check_sizes(name: str, params: dict, spp: int, n_pixels: int, seed: int = 3) -> tuple[int, int, bool]:
+    """``(spp, n_pixels, shared)`` the statistical checks of :func:`run_contract` use.
+
+    Constructs the sampler once (so a constructor error surfaces here, before any check).
+    ``shared``: one point set in every pixel; then one pixel of ``n_pixels * spp`` samples
+    if the sampler accepts that spp, else one pixel of ``spp``.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        probe = samplers.create(name, seed=seed, spp=spp, **params)
+        try:
+            shared = shares_one_point_set(probe, spp=min(spp, 16))
+        except Exception:                      # the checks report what the sampler raises
+            shared = False
+        if shared and n_pixels > 1:
+            try:
+                samplers.create(name, seed=seed, spp=spp * n_pixels, **params)
+                spp = spp * n_pixels
+            except (ValueError, TypeError):    # e.g. a point file with fewer points
+                pass
+            n_pixels = 1
+    return spp, n_pixels, shared
+
+
 def run_contract(name: str, params: dict | None = None, spp: int = 256, n_pixels: int = 64,
-                 checks: list[str] | None = None) -> list[CheckResult]:
+                 checks: list[str] | None = None, seed: int = 3) -> list[CheckResult]:
     """Run :class:`SamplerContract` against sampler ``name`` (registered, plugin or reference).
 
     The sampler must construct with ``params`` (a :class:`samplers.SamplerError` otherwise,
     raised before any check).  A check that raises anything else than an assertion fails
-    with the exception as its reason.
+    with the exception as its reason.  ``seed`` is the statistical checks' sampler seed.
+
+    A sampler that draws one point set in every pixel (:func:`shares_one_point_set`) is
+    checked as the built-ins' pytest classes check ``fixed`` and ``halton_fixed``: one
+    pixel with ``n_pixels * spp`` samples (if it accepts that spp, else ``spp``), since
+    its pixels are copies, not replicates.
     """
     params = dict(params or {})
     cls = samplers.get_class(name)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        probe = samplers.create(name, seed=3, spp=spp, **params)   # surfaces construction errors
+    spp, n_pixels, shared = check_sizes(name, params, spp, n_pixels, seed)
     suite = type("CheckedContract", (SamplerContract,), {
-        "name": name, "params": params, "spp": spp, "n_pixels": n_pixels,
-        "randomized_per_pixel": getattr(cls, "randomized_per_pixel", None)})()
-    del probe
+        "name": name, "params": params, "spp": spp, "n_pixels": n_pixels, "seed": seed,
+        "randomized_per_pixel": False if shared else getattr(cls, "randomized_per_pixel", None)})()
     out = []
     for check in checks or contract_checks():
         try:
