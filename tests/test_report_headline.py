@@ -179,3 +179,48 @@ def test_expected_jobs_pair_integrands_with_the_analytic_renderer_only():
     assert pairs == {("cornell-box", "embree", "random"), ("cornell-box", "mitsuba-xml", "random"),
                      ("gaussian-2d", "analytic", "random"), ("gaussian-2d", "analytic", "sobol")}
     assert len(expected_jobs(config)) == 4 * 2
+
+
+def _hl_rows(cells):
+    """Headline rows ``(renderer, sampler, vs_random, speed-up)`` at 64 spp, one scene."""
+    out = []
+    for r, lab, vs, sp in cells:
+        ratio = 1.0 / sp
+        lo, hi = {"better": (ratio * 0.7, ratio * 1.4), "no better": (ratio * 0.5, 1.2), "n/a": (1.0, 1.0)}[vs]
+        out.append(dict(scene="s", renderer=r, sampler=lab, spp=64, mse_ratio_vs_random=ratio, ratio_lo=lo,
+                        ratio_hi=hi, equal_error_speedup=sp, speedup_lo=np.nan, speedup_hi=np.nan,
+                        equal_time_speedup=sp, vs_random=vs, artifact_flag=False, rank=1))
+    return pd.DataFrame(out)
+
+
+def test_one_test_sets_the_sentence_and_the_heat_map_italics():
+    # ci.yaml's cornell-box: halton-owen better on embree, where Mitsuba renders random only;
+    # the sentence called it "within the noise" (it asked for "better" on every renderer of
+    # the scene) while its cell was upright
+    rows = _hl_rows([("embree", "random", "n/a", 1.0), ("embree", "halton-owen", "better", 4.8),
+                     ("embree", "stratified", "better", 4.3), ("mitsuba", "random", "n/a", 1.0)])
+    text = hl.conclusion("s", rows)
+    assert text.startswith("s: halton-owen reaches random's 64-spp error with 4.8× fewer samples")
+    html = hl.heatmap_html(rows, ["s"], ["embree", "mitsuba"], ["random", "halton-owen", "stratified"])
+    assert html.count('class="ns"') == 0
+    # the same sampler within the noise on a second renderer: quoted where it is better, named where not
+    two = pd.concat([rows[rows["sampler"] != "stratified"], _hl_rows([("mitsuba", "halton-owen", "no better", 2.0)])])
+    text = hl.conclusion("s", two)
+    assert "4.8× fewer samples (4.8× less time) on embree; within the noise on mitsuba" in text
+    html = hl.heatmap_html(two, ["s"], ["embree", "mitsuba"], ["random", "halton-owen", "stratified"])
+    assert html.count('class="ns"') == 1
+    # nothing better anywhere: every non-baseline cell italic, and the sentence says so
+    none = _hl_rows([("embree", "random", "n/a", 1.0), ("embree", "halton-owen", "no better", 2.0)])
+    assert "no sampler is clearly better than random" in hl.conclusion("s", none)
+    assert hl.heatmap_html(none, ["s"], ["embree"], ["random", "halton-owen"]).count('class="ns"') == 1
+
+
+def test_headline_verdict_is_the_rows_ratio_interval(run_dir):
+    assert hl.ratio_verdict(0.2, 0.9) == "better" and hl.ratio_verdict(1.1, 3.0) == "worse"
+    assert hl.ratio_verdict(0.5, 1.5) == "no better" and hl.ratio_verdict(np.nan, np.nan) == "n/a"
+    df = _headline(run_dir)
+    for _, r in df[df["sampler"] != "random"].iterrows():
+        assert r["vs_random"] == hl.ratio_verdict(r["ratio_lo"], r["ratio_hi"])
+    # fixed shares one sequence in every pixel: no seed interval, so no verdict (METHODS sec. 1)
+    fixed = df[df["sampler"] == "fixed"]
+    assert fixed["ratio_lo"].isna().all() and (fixed["vs_random"] == "n/a").all()

@@ -21,10 +21,17 @@ For every (scene, renderer, sampler) at the highest spp level of the curve:
   fixed cost per render is not scaled) at the equal-error spp, over this sampler's
   median render seconds at the top spp.  The interval carries the error's uncertainty
   only (the timings are one measurement each).
-* ``vs_random`` (convergence.csv's verdict when present, else ``better`` / ``worse``
-  when the ratio's interval lies below / above 1, ``no better`` otherwise, ``n/a``
-  for random itself), ``artifact_flag``, and ``rank`` (1 = largest equal-time
-  speed-up in its scene and renderer).
+* ``vs_random`` -- ``better`` / ``worse`` when the 95 % interval of the ratio in the
+  same row (``ratio_lo``, ``ratio_hi``) lies below / above 1, ``no better`` when it
+  holds 1, ``n/a`` for random itself, for samplers without a seed interval (seed-
+  independent ones; ``fixed``, which reuses one sequence in every pixel and whose
+  interval would under-cover, docs/METHODS.md) and where there is no interval.  This one
+  verdict decides the heat map's italics and the conclusion sentence, so the page never
+  calls a sampler better in words while its cell says "within the noise" or the reverse.
+  convergence.csv's own ``vs_random`` (which also counts a significant slope
+  difference) is kept as ``vs_random_fit``.
+* ``artifact_flag``, and ``rank`` (1 = largest equal-time speed-up in its scene and
+  renderer).
 """
 from __future__ import annotations
 
@@ -35,7 +42,7 @@ import numpy as np
 #: headline.csv's columns, in order (the issue's list first, then the extras).
 COLUMNS = ("scene", "renderer", "sampler", "spp", "mse_ratio_vs_random", "ratio_lo", "ratio_hi",
            "equal_error_speedup", "equal_time_speedup", "rank", "speedup_lo", "speedup_hi", "time_speedup_lo",
-           "time_speedup_hi", "vs_random", "artifact_flag", "metric", "n_seeds", "render_seconds",
+           "time_speedup_hi", "vs_random", "vs_random_fit", "artifact_flag", "metric", "n_seeds", "render_seconds",
            "random_slope", "ratio_source", "speedup_basis", "extrapolated", "note")
 VERSION = 1
 CONFIDENCE = 0.95
@@ -89,6 +96,18 @@ def seed_ratio(s: np.ndarray, r: np.ndarray, confidence: float = CONFIDENCE):
     df = (vs + vr) ** 2 / sum(terms)
     t = float(stats.t.ppf(0.5 + confidence / 2, df))
     return ratio, ratio * math.exp(-t * se), ratio * math.exp(t * se), se
+
+
+def ratio_verdict(lo, hi) -> str:
+    """The headline's one test: the ratio's 95 % interval against 1.
+
+    ``better`` when it lies below 1, ``worse`` above, ``no better`` when it holds 1,
+    ``n/a`` without an interval.
+    """
+    lo, hi = _num(lo), _num(hi)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "n/a"
+    return "better" if hi < 1 else "worse" if lo > 1 else "no better"
 
 
 def speedup_interval(ratio, ratio_lo, ratio_hi, slope, slope_lo, slope_hi, rng, confidence=CONFIDENCE):
@@ -160,7 +179,7 @@ def headline_table(run):
     """One row per (scene, renderer, sampler label) with :data:`COLUMNS` (a DataFrame)."""
     import pandas as pd
 
-    from harness.convergence import is_deterministic
+    from harness.convergence import is_deterministic, shares_sequence
 
     res, conv = run.results, run.convergence
     metric = primary_metric(res, conv)
@@ -205,7 +224,7 @@ def headline_table(run):
             if label == BASELINE:
                 row.update(mse_ratio_vs_random=1.0, ratio_lo=1.0, ratio_hi=1.0, equal_error_speedup=1.0,
                            speedup_lo=1.0, speedup_hi=1.0, equal_time_speedup=1.0, time_speedup_lo=1.0,
-                           time_speedup_hi=1.0, vs_random="n/a", ratio_source="baseline", extrapolated=False,
+                           time_speedup_hi=1.0, vs_random="n/a", vs_random_fit="n/a", ratio_source="baseline", extrapolated=False,
                            note="")
                 rows.append(row)
                 continue
@@ -225,18 +244,20 @@ def headline_table(run):
                     notes.append(f"non-positive mean {metric}: no ratio")
                 elif not np.isfinite(lo):
                     notes.append("fewer than 2 seeds: no interval")
-            has_vs = len(crow) and "vs_random" in crow.columns
-            vs = c.get("vs_random") if has_vs else None
-            if has_vs and not isinstance(vs, str):
-                vs = "n/a"   # the fitter's own "n/a" (pandas reads it as NaN)
-            if not isinstance(vs, str) or not vs:
-                if is_deterministic(*run.sampler_of(label)):
-                    vs = "n/a"
-                    notes.append("seed-independent sampler: its error is a fixed bias, not a mean over seeds")
-                elif np.isfinite(lo) and np.isfinite(hi):
-                    vs = "better" if hi < 1 else "worse" if lo > 1 else "no better"
-                else:
-                    vs = "n/a"
+            fit_vs = c.get("vs_random") if len(crow) and "vs_random" in crow.columns else None
+            if len(crow) and not isinstance(fit_vs, str):
+                fit_vs = "n/a"   # the fitter's own "n/a" (pandas reads it as NaN)
+            name, params = run.sampler_of(label)
+            if is_deterministic(name, params):
+                lo = hi = math.nan
+                notes.append("seed-independent sampler: its error is a fixed bias, not a mean over seeds")
+            elif shares_sequence(name):
+                lo = hi = math.nan
+                notes.append("one sequence shared by every pixel: a seed interval would under-cover "
+                             "(docs/METHODS.md), so none is given")
+            vs = ratio_verdict(lo, hi)
+            if isinstance(fit_vs, str) and fit_vs != vs and fit_vs != "n/a":
+                notes.append(f"convergence.csv's comparison (ratio or slope difference) says {fit_vs!r}")
             sp, sp_lo, sp_hi = speedup_interval(ratio, lo, hi, slope, slope_lo, slope_hi, rng)
             levels = sorted(set(base["spp"]))
             extrap = bool(np.isfinite(sp) and (n * sp > max(levels) * 1.0001 or n * sp < min(levels) * 0.9999))
@@ -246,7 +267,7 @@ def headline_table(run):
                 tt = [(c0 + c1 * n * v) / secs if np.isfinite(v) else math.nan for v in (sp, sp_lo, sp_hi)]
             row.update(mse_ratio_vs_random=ratio, ratio_lo=lo, ratio_hi=hi, equal_error_speedup=sp,
                        speedup_lo=sp_lo, speedup_hi=sp_hi, equal_time_speedup=tt[0], time_speedup_lo=tt[1],
-                       time_speedup_hi=tt[2], vs_random=vs, ratio_source=source, extrapolated=extrap,
+                       time_speedup_hi=tt[2], vs_random=vs, vs_random_fit=fit_vs or "", ratio_source=source, extrapolated=extrap,
                        note="; ".join(notes))
             rows.append(row)
     df = pd.DataFrame(rows, columns=list(COLUMNS))
@@ -287,10 +308,14 @@ def _less(v, noun) -> str:
 def conclusion(scene: str, rows) -> str:
     """One plain-language sentence on ``scene`` from its headline rows (all renderers).
 
-    The best sampler is the one with the largest equal-time speed-up (geometric mean
-    over renderers); it is called better only when its ratio's interval lies below 1
-    on every renderer.  Samplers whose interval lies above 1 are named worse, and
-    flagged ones as leaving structured error.
+    Reads only the rows' ``vs_random`` (:func:`ratio_verdict`, the test that also sets
+    the heat map's italics).  The best sampler is the one with the largest equal-time
+    speed-up (geometric mean over its renderers) among those called ``better`` on at
+    least one renderer and ``worse`` on none; its speed-ups are quoted on the renderers
+    where it is ``better``, and the others are named "within the noise".  A sampler
+    without a renderer of random to compare with is not counted there.  Without such a
+    sampler the sentence says none is clearly better.  Samplers called ``worse`` are
+    named, and flagged ones as leaving structured error.
     """
     others = rows[rows["sampler"] != BASELINE]
     if not len(others):
@@ -298,41 +323,46 @@ def conclusion(scene: str, rows) -> str:
     if not (rows["sampler"] == BASELINE).any():
         return f"{scene}: no {BASELINE} renders, so no sampler is compared with it."
     spp = int(rows["spp"].max())
-    renderers = list(dict.fromkeys(rows["renderer"]))
+    multi = rows["renderer"].nunique() > 1
     gm = others.groupby("sampler", sort=False)["equal_time_speedup"].apply(
         lambda s: float(np.exp(np.log(s.astype(float)).mean())) if (s > 0).all() else math.nan)
     parts = []
-    sig = [s for s, g in others.groupby("sampler", sort=False)
-           if len(g) == len(renderers) and (g["vs_random"] == "better").all()]
+    by = dict(list(others.groupby("sampler", sort=False)))
+    sig = [s for s, g in by.items() if (g["vs_random"] == "better").any() and not (g["vs_random"] == "worse").any()]
     pool = gm[gm.index.isin(sig)].dropna() if sig else gm.dropna()
     best = pool.idxmax() if len(pool) else None
     if best is not None:
-        b = others[others["sampler"] == best]
-        better = best in sig
-        per = []
-        for _, r in b.iterrows():
-            per.append((r["renderer"], times(r["equal_error_speedup"]), _less(r["equal_time_speedup"], "time")))
-        if better:
-            first = per[0]
-            text = (f"{best} reaches {BASELINE}'s {spp}-spp error with {first[1]} fewer samples "
-                    f"({first[2]})")
-            if len(per) > 1:
-                text += f" on {first[0]}, " + ", ".join(f"{x[1]} ({x[2]}) on {x[0]}" for x in per[1:])
+        b = by[best]
+        where = (lambda r: f" on {r}") if multi else (lambda r: "")
+        if best in sig:
+            good = b[b["vs_random"] == "better"]
+            per = [f"{times(r['equal_error_speedup'])} fewer samples ({_less(r['equal_time_speedup'], 'time')})"
+                   f"{where(r['renderer'])}" for _, r in good.iterrows()]
+            text = f"{best} reaches {BASELINE}'s {spp}-spp error with " + ", ".join(per)
+            rest = [str(r) for r in b.loc[b["vs_random"] != "better", "renderer"]]
+            if rest:
+                text += f"; within the noise on {', '.join(rest)}"
             parts.append(text)
         else:
             why = ("no interval: its error does not change with the seed" if (b["vs_random"] == "n/a").all()
                    else "within the noise")
             parts.append(f"no sampler is clearly better than {BASELINE} at {spp} spp "
-                         f"(largest speed-up: {best}, {' / '.join(x[1] for x in per)} fewer samples, {why})")
-    worse = [s for s, g in others.groupby("sampler", sort=False) if (g["vs_random"] == "worse").any()]
+                         f"(largest speed-up: {best}, {' / '.join(times(v) for v in b['equal_error_speedup'])} "
+                         f"fewer samples, {why})")
+    worse = [s for s, g in by.items() if (g["vs_random"] == "worse").any()]
     if worse:
         parts.append(f"{', '.join(worse)} {'is' if len(worse) == 1 else 'are'} worse than {BASELINE}")
-    flagged = [s for s, g in others.groupby("sampler", sort=False) if g["artifact_flag"].astype(bool).any()]
+    flagged = [s for s, g in by.items() if g["artifact_flag"].astype(bool).any()]
     if flagged:
         parts.append(f"{', '.join(flagged)} {'leaves' if len(flagged) == 1 else 'leave'} structured error")
     if not parts:
         return f"{scene}: no sampler has a measured ratio to {BASELINE} at {spp} spp."
     return f"{scene}: " + "; ".join(parts) + "."
+
+
+def is_significant(row) -> bool:
+    """Whether a heat-map cell is set upright: the same ``vs_random`` the sentence reads."""
+    return row["sampler"] == BASELINE or row["vs_random"] in ("better", "worse")
 
 
 # -- HTML ----------------------------------------------------------------------------
@@ -399,7 +429,7 @@ def heatmap_html(table, scenes, renderers, labels, view=None) -> str:
                 x = row.iloc[0]
                 ratio = float(x["mse_ratio_vs_random"])
                 bg, fg = cell_colour(ratio)
-                sig = x["vs_random"] in ("better", "worse") or lab == BASELINE
+                sig = is_significant(x)
                 flag = ' <span title="structured error (artifact flag)">⚑</span>' if x["artifact_flag"] else ""
                 tip = (f"{lab} on {sc} ({r}) at {int(x['spp'])} spp: MSE ratio to {BASELINE} {ratio:.3g} "
                        f"{_ci(x['ratio_lo'], x['ratio_hi'])}; equal-error speed-up {times(x['equal_error_speedup'])} "
@@ -419,6 +449,7 @@ def heatmap_html(table, scenes, renderers, labels, view=None) -> str:
                     for k in range(-4, 5, 2))
     legend = (f'<div class="hm-legend">colour: MSE ratio to {BASELINE}, 1/16 {stops} 16 · '
               f'<b>big</b>: equal-error speed-up (× fewer samples than {BASELINE} for its error) · '
-              f'small: equal-time speed-up (t) · <i>italic</i>: not significantly different from {BASELINE} · '
+              f'small: equal-time speed-up (t) · <i>italic</i>: not significantly different from {BASELINE} (the '
+              f'ratio\'s 95 % interval holds 1, or the sampler has no seed interval) · '
               f'⚑ structured error · click a cell for its image</div>')
     return f'<div class="hm-row">{"".join(out)}</div>{legend}'
