@@ -81,7 +81,8 @@ def test_disk_refusal_and_force_on_the_command_line(tmp_path, capsys, monkeypatc
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "of disk, but 4096 bytes is free" in err and len(err.splitlines()) == 1, err
     assert not out.exists()
-    assert main(["run", str(cfg), "--out", str(out), "--no-report", "--quiet", "--force"]) == 0
+    # inline (one process): the refusal is what is tested, not the pool
+    assert main(["run", str(cfg), "--out", str(out), "--no-report", "--quiet", "--force", "--workers", "1"]) == 0
     assert len(list((out / "rows").glob("*.json"))) == 2
 
 
