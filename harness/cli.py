@@ -29,13 +29,21 @@ COMMANDS = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; with ``command``, only that sub-command's arguments are added.
+
+    Other commands' modules are then not imported: their ``add_arguments`` may import
+    what they need for defaults (``check`` imports :mod:`harness.check`, and numpy with
+    it), which a ``run`` refused for its config's YAML limits should not wait for.
+    """
     parser = argparse.ArgumentParser(prog="samplerbench", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks of user errors (e.g. a plugin's)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (modname, help_) in COMMANDS.items():
         p = sub.add_parser(name, help=help_, description=help_)
         p.set_defaults(_module=modname)
+        if command is not None and name != command:
+            continue
         try:
             mod = importlib.import_module(modname)
         except ModuleNotFoundError as exc:
@@ -46,11 +54,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _sampler_error():
+    """``samplers.SamplerError`` if the samplers were imported (else nothing raised one).
+
+    Evaluated only when an exception is being matched, so a command that fails before
+    it needs the samplers (a config refused by its YAML limits) never imports numpy.
+    """
+    from harness import UserError
+
+    mod = sys.modules.get("samplers")
+    return mod.SamplerError if mod is not None else UserError
+
+
 def main(argv: list[str] | None = None) -> int:
     from harness import UserError
-    from samplers import SamplerError
 
-    parser = build_parser()
+    words = sys.argv[1:] if argv is None else argv
+    # the command is the first word that is not an option (--debug takes no value)
+    command = next((w for w in words if not w.startswith("-")), None)
+    parser = build_parser(command if command in COMMANDS else None)
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()
@@ -65,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         mod = importlib.import_module(args._module)
         return int(mod.run(args) or 0)
-    except (UserError, SamplerError) as exc:
+    except (UserError, _sampler_error()) as exc:
         if args.debug:
             raise
         print(f"samplerbench {args.command}: error: {exc}", file=sys.stderr)

@@ -539,3 +539,23 @@ def test_fuzz_xml_scene_bytes(xml_assets, data):
     p = xml_assets / "b.xml"
     p.write_bytes(data)
     _ok_or_scene_error(lambda: load_scene(str(p)))
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("name", ["yaml_alias_bomb", "yaml_deep_nesting", "yaml_too_many_nodes"])
+def test_cli_refuses_yaml_limits_before_heavy_imports(name, tmp_path):
+    """``samplerbench run`` checks a config's size and YAML limits with only PyYAML
+    imported: numpy, pydantic and the samplers (most of a refusal's ~1 s CPU before)
+    are never imported, so the refusal costs a bare interpreter's start-up."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from harness.cli import main; "
+            f"rc = main(['run', {str(ROOT / 'tests' / 'bad_configs' / (name + '.yaml'))!r}, '--out', "
+            f"{str(tmp_path / 'out')!r}, '--no-report']); "
+            "print(rc, sorted(m for m in ('numpy', 'pydantic', 'samplers', 'harness.config') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert r.stdout.strip() == "2 []", (r.stdout, r.stderr)
+    assert len(r.stderr.strip().splitlines()) == 1 and "YAML" in r.stderr
+    assert not (tmp_path / "out").exists()

@@ -95,6 +95,10 @@ def test_two_experiments_share_one_cache_at_once(tmp_path):
         rows = _rows(tmp_path / c.stem)
         assert len(rows) == 4
         assert {r["reference_sha256"] for r in rows.values()} == {meta["mean_sha256"]}
+        # what the run's jobs read: its installed reference is the verified entry, whole
+        installed = store.run_reference_paths(tmp_path / c.stem, "soft-shadow", "embree")
+        assert store.sha256_file(installed["mean"]) == meta["mean_sha256"]
+        assert store.sha256_file(installed["var"]) == meta["var_sha256"]
     assert not list(cache.rglob(f"*{store.TMP_SUFFIX}"))
 
 

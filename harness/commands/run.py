@@ -32,7 +32,13 @@ def add_arguments(parser) -> None:
 
 def _resolve(args):
     """Config + overrides + run folder; raises UserError, writes nothing."""
-    from harness import UserError
+    from harness import ConfigError, UserError
+    from harness.safeyaml import CONFIG_LIMITS, check_events, read_text_bounded
+
+    # the size and YAML limits first, with only PyYAML imported: a hostile config is
+    # refused before numpy, pydantic and the samplers are (load_config checks again)
+    check_events(read_text_bounded(args.config, CONFIG_LIMITS, ConfigError), str(args.config),
+                 CONFIG_LIMITS, ConfigError)
     from harness.config import load_config
 
     cfg = load_config(args.config)
@@ -195,14 +201,15 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
 def run(args) -> int:
     import warnings
 
+    t0 = time.perf_counter()
+    cfg, run_dir = _resolve(args)   # first: a refused config waits for no other import
+
     from harness import resources, store
     from harness.assemble import assemble_if_changed
     from harness.run import driver, executors
     from harness.run.plan import mark_done, parse_only, plan
     from harness.run.references import write_agreement
 
-    t0 = time.perf_counter()
-    cfg, run_dir = _resolve(args)
     only = parse_only(args.only, cfg)
     if cfg.executor.kind == "dask":
         if args.scheduler:
