@@ -50,14 +50,7 @@ def machine_info() -> dict:
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             versions[pkg] = None
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = cpu_summary()
     repo = Path(__file__).resolve().parent.parent
     git = {"commit": None, "dirty": None}
     try:
@@ -68,5 +61,33 @@ def machine_info() -> dict:
         git["dirty"] = bool(st.strip())
     except (OSError, subprocess.SubprocessError):
         pass
-    return {"version": store.VERSION, "versions": versions, "cpu": cpu, "cores": os.cpu_count(),
-            "vector": cpu_summary()["vector"], "platform": platform.platform(), "git": git}
+    return {"version": store.VERSION, "versions": versions, **cpu, "platform": platform.platform(), "git": git,
+            "load_average": load_average()}
+
+
+def load_average() -> list[float] | None:
+    """The 1-, 5- and 15-minute load averages (``os.getloadavg``), or ``None`` where there are none.
+
+    Recorded in ``machine.json`` when a run starts, before its workers do: render seconds (and
+    so equal-time speed-ups and samples per second) are only comparable between samplers
+    when nothing else competed for the cores while they were measured.
+    """
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return None
+
+
+def busy_warning(machine: dict) -> str | None:
+    """A sentence saying the machine was busy when the run started, or ``None``.
+
+    Busy means a 1-minute load average above half the cores before any of the run's own
+    workers started: then other processes held at least that share of the machine while
+    render times were being measured.
+    """
+    load, cores = machine.get("load_average"), machine.get("cores")
+    if not load or not cores or load[0] <= 0.5 * cores:
+        return None
+    return (f"the machine was busy when this run started (load average {load[0]:.1f} on {cores} cores): "
+            "render seconds, samples per second and equal-time speed-ups include other processes' "
+            "contention; compare error-per-sample figures, or rerun on a quiet machine")

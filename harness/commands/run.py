@@ -194,6 +194,13 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
         phases = ", ".join(f"{k} {v:.1f} s" for k, v in stats.phase_seconds.items())
         con.print(f"time in jobs {stats.job_seconds:.1f} s (rendering {stats.render_seconds:.1f} s, "
                   f"metrics {stats.metrics_seconds:.1f} s); {phases}")
+    if stats.rendered:   # this run measured render times: say if other processes competed
+        from harness import store
+        from harness.machine import busy_warning
+
+        busy = busy_warning(store.read_json(run_dir / "machine.json") or {})
+        if busy:
+            con.print(f"warning: {busy}", markup=False)
     for jid, why in stats.failed[:10]:
         con.print(f"  failed: {jid}: {why}")
 
