@@ -258,13 +258,13 @@ def test_kh_row_marks_infinite_variation_not_applicable():
 
 
 # --------------------------------------------------------------------------- published rates
-def _mse_slope(name, sampler, levels, seeds=4, w=16):
+def _mse_slope(name, sampler, levels, seeds=4, w=16, seed0=0):
     f = get_integrand(name)
     r = AnalyticRenderer()
     mse = []
     for n in levels:
         errs = [((r.render(_scene(f, w), sampler, {}, n, s).pixels[..., 0].astype(np.float64)
-                  - f.integral) ** 2).mean() for s in range(seeds)]
+                  - f.integral) ** 2).mean() for s in range(seed0, seed0 + seeds)]
         mse.append(np.mean(errs))
     return float(np.polyfit(np.log(levels), np.log(mse), 1)[0])
 
@@ -274,8 +274,13 @@ LEVELS = [16, 32, 64, 128, 256, 512, 1024]
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name,sampler,lo,hi", [
-    # MSE slopes; tolerances: the spread of the fitted slope over 4 seeds x 256 pixels at
-    # these levels is ~0.05 (MC) to ~0.1 (scrambled nets, heavier-tailed squared errors)
+    # MSE slopes. Measured spread of this very statistic over 12 reseeded runs (seeds 4k..4k+3,
+    # _mse_slope(..., seed0=4 * k), k = 0..11): mean (sd) random -0.997 (0.012), stratified
+    # gaussian -1.973 (0.012), disk -1.478 (0.012), halfplane -1.501 (0.015), sobol gaussian
+    # -2.793 (0.013), product-4d -2.548 (0.019). Exact rates (MC, jittered) get +-0.1/0.15:
+    # >= 6 sd of the statistic plus its finite-N offset (<= 0.03). The nets' upper ends are the
+    # theory's finite-N allowance, not noise: the issue's <= -2.5 in 2D; in 4D Owen's log^3 N
+    # flattens a 16..1024 fit to -3 + 3 * 0.220 = -2.34 (harness.integrands.rates.owen_slow_end).
     ("gaussian-2d", "random", -1.1, -0.9),          # Monte Carlo: N^-1
     ("gaussian-2d", "stratified", -2.2, -1.8),      # jittered, smooth, 2D: N^-2 (Mitchell 1996)
     ("disk-2d", "stratified", -1.65, -1.35),        # jittered with an edge: N^-1.5 (Mitchell 1996)
@@ -567,7 +572,7 @@ def test_owen_acceptance_follows_the_log_factor():
     """Owen (1997): Var = O(N^-3 log^(d-1) N); over [N1, N2] the log factor flattens a
     log-log fit by (d-1)(ln ln N2 - ln ln N1)/(ln N2 - ln N1). The issue's 2D threshold
     is -2.5 (the log factor alone would allow -2.74 there)."""
-    from harness.report.integrands import acceptance_range, owen_slow_end
+    from harness.integrands.rates import acceptance_range, owen_slow_end
     from samplers.base import Rate
 
     flat = 3 * (math.log(math.log(4096)) - math.log(math.log(4))) / (math.log(4096) - math.log(4))
@@ -598,7 +603,7 @@ def test_wrong_declared_integral_is_warned_about():
 
 
 def test_rate_verdict_reads_the_interval_against_the_accepted_range():
-    from harness.report.integrands import declared_rate, rate_verdict
+    from harness.integrands.rates import declared_rate, rate_verdict
 
     mc, det = declared_rate("random", {}, "smooth")
     assert (mc.steepest, mc.slowest, det) == (-1.0, -1.0, False)
@@ -626,3 +631,58 @@ def test_kh_figure_has_one_panel_per_sampler(tmp_path):
     inf = [{**c, "bound": [math.inf] * 3, "bound_lower": [math.inf] * 3} for c in curves[:2]]
     svg = kh_plot(tmp_path / "g.svg", "disk-2d", inf, ["random", "sobol"], math.inf, 2).read_text()
     assert svg.count("bound: not applicable") == 2 and "V_HK = ∞" in svg
+
+
+def test_ci_baseline_rates_on_known_answers_match_theory():
+    """configs/baselines/ci.json's analytic curves (what `samplerbench check` holds the CI run
+    to) are judged by the report's rate verdict: a baseline regenerated from a broken sampler
+    fails here. Every randomized curve with an interval is 'as expected' except on gaussian-2d:
+    sobol's N <= 64 slope (-2.2) has not reached Owen's <= -2.5 (it does over 4..1024: -2.61,
+    docs/METHODS.md section 6), pinned as 'slower'; halton-owen's (-1.85) lies on the accepted
+    range's edge (-2 + 0.15), so a regenerated baseline may land either side: it must stay
+    steeper than -1.75, far from Monte Carlo's -1."""
+    import json
+    from pathlib import Path
+
+    from harness.integrands.rates import declared_rate, rate_verdict
+
+    base = json.loads((Path(__file__).parents[1] / "configs" / "baselines" / "ci.json").read_text())
+    spp = sorted({lv["spp"] for lv in base["levels"] if lv["renderer"] == "analytic"})
+    params = {"halton-owen": ("halton", {"randomization": "owen"})}
+    seen = {}
+    for c in base["curves"]:
+        if c["renderer"] != "analytic" or c["metric"] != "mse" or c["slope_lo"] is None:
+            continue
+        name, p = params.get(c["sampler"], (c["sampler"], {}))
+        f = get_integrand(c["scene"])
+        declared, det = declared_rate(name, p, f.kind)
+        seen[(c["scene"], c["sampler"])] = rate_verdict(declared, name, f.dims, c["slope_lo"], c["slope_hi"],
+                                                        spp[0], spp[-1], det)[0]
+    assert len(seen) == 8, seen    # random, stratified, halton-owen, sobol on gaussian-2d and disk-2d
+    want = {k: "as expected" for k in seen}
+    want[("gaussian-2d", "sobol")] = "slower than expected"
+    edge = ("gaussian-2d", "halton-owen")
+    assert seen.pop(edge) in ("as expected", "slower than expected") and want.pop(edge)
+    assert seen == want
+    assert next(c["slope"] for c in base["curves"] if c["renderer"] == "analytic" and c["metric"] == "mse"
+                and (c["scene"], c["sampler"]) == edge) < -1.75
+
+
+def test_verdict_simulation_uses_the_run_estimates_and_can_fail():
+    """harness.integrands.verdict_sim: its per-seed MSE is the renderer's (prefixes of a nested
+    sampler's top level = the per-level renders), a correct claim passes and a wrong one fails."""
+    from harness.integrands import verdict_sim as vs
+
+    rows = vs.seed_set_mse("gaussian-2d", "sobol", {}, [3], levels=(4, 16), pixels=4)
+    f = get_integrand("gaussian-2d")
+    for row in rows:
+        img = AnalyticRenderer().render(_scene(f, 2), "sobol", {}, row["spp"], 3)
+        want = float(((img.pixels[..., 0].astype(np.float64) - np.float32(f.integral)) ** 2).mean())
+        assert row["mse"] == pytest.approx(want, rel=1e-6)   # float32 pixels, sums in another order
+    res = vs.simulate(1, cases=[("gaussian-2d", "random", {})], wrong=[("gaussian-2d", "random", "stratified")],
+                      levels=(4, 16, 64), seeds=8, pixels=16, deltas=(1.0,))
+    case = res["cases"]["gaussian-2d/random"]
+    assert case["report"] == {"as expected": 1}                      # random's -1 claim holds
+    assert case["power"] == {"1.0": 1}                               # a claim of 0 (1 slower) is refused
+    assert res["wrong"]["gaussian-2d/random judged as stratified"] == {"detected": 1, "n": 1}
+    assert "| gaussian-2d/random |" in vs.format_table(res)

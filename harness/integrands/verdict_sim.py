@@ -7,9 +7,9 @@ integrand and a correct sampler), many independent *seed sets* the size of
 Each seed set is fitted exactly as a run is (:func:`harness.convergence.fit_curves` on
 the per-seed image MSE) and judged by the two verdicts an analytic run shows:
 
-* the report section's rate verdict (:func:`harness.report.integrands.rate_verdict`:
+* the report section's rate verdict (:func:`harness.integrands.rates.rate_verdict`:
   the slope's 95 % interval against the class's declared rate, widened by the
-  finite-N allowances of :func:`harness.report.integrands.acceptance_range`);
+  finite-N allowances of :func:`harness.integrands.rates.acceptance_range`);
 * ``convergence.csv``'s own verdict (against the ``rendering``-class range, with the
   curvature test: :func:`harness.convergence.fit_curves`).
 
@@ -104,7 +104,7 @@ def judge(rows, integrand: str, sampler: str, params: dict, levels=LEVELS) -> di
 
     from harness.convergence import fit_curves
     from harness.integrands import get_integrand
-    from harness.report.integrands import declared_rate, rate_verdict
+    from harness.integrands.rates import declared_rate, rate_verdict
 
     f = get_integrand(integrand)
     conv = fit_curves(pd.DataFrame(rows), metrics=("mse",))
@@ -141,7 +141,7 @@ def simulate(n_sets: int, cases=CASES, wrong=WRONG, levels=LEVELS, seed0: int = 
     none of them the seeds 0..15 of configs/integrands.yaml).
     """
     from harness.integrands import get_integrand
-    from harness.report.integrands import declared_rate
+    from harness.integrands.rates import declared_rate
 
     out = {"n_sets": n_sets, "levels": list(levels), "seeds": seeds, "pixels": pixels, "cases": {}, "wrong": {}}
     fits = {}
@@ -168,7 +168,7 @@ def simulate(n_sets: int, cases=CASES, wrong=WRONG, levels=LEVELS, seed0: int = 
         js = fits.get((integrand, sampler), [])
         f = get_integrand(integrand)
         declared, _ = declared_rate(claimed, {}, f.kind)
-        from harness.report.integrands import rate_verdict
+        from harness.integrands.rates import rate_verdict
 
         n_off = sum(rate_verdict(declared, claimed, f.dims, j["lo"], j["hi"], min(levels), max(levels))[0]
                     != "as expected" for j in js)

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.integrands.rates import (OWEN_SLOW_END, RATE_TOLERANCE, acceptance_range,  # noqa: F401
+                                      declared_rate, log_flattening, owen_slow_end, rate_verdict)
 from harness.values import to_float
 
 SECTION_ID = "integrands"
@@ -294,85 +296,9 @@ def _theory_text(sampler: str, params: dict, kind: str, dims: int) -> str:
     return "see the declared range"
 
 
-#: Slack on each side of a theory range for the verdict: the rates are asymptotic and the
-#: fits span N = 4..4096, where log factors and the first levels bend the slope (measured on
-#: configs/integrands.yaml: random/fixed within 0.12 of -1, jittered within 0.06 of -2/-1.5).
-RATE_TOLERANCE = 0.15
-#: Owen (1997): variance N^-3 log^(d-1) N.  The issue's "<= -2.5 at powers of two" is the
-#: slow end in 2D; in d dimensions the log factor flattens a fit over [N1, N2] by
-#: (d-1) (ln ln N2 - ln ln N1) / (ln N2 - ln N1) (0.26 per dimension over 4..4096).
-OWEN_SLOW_END = -2.5
-
-
-def owen_slow_end(dims: int, n1: float, n2: float) -> float:
-    """Slowest accepted MSE slope of an Owen-scrambled net on a smooth integrand."""
-    return max(OWEN_SLOW_END, -3.0 + (dims - 1) * log_flattening(n1, n2))
-
-
-def log_flattening(n1: float, n2: float) -> float:
-    """``(ln ln N2 - ln ln N1) / (ln N2 - ln N1)``: the slope a factor ``log N`` adds to a log-log fit."""
-    if not (n1 > 1 and n2 > n1):
-        return 0.0
-    return (math.log(math.log(n2)) - math.log(math.log(n1))) / (math.log(n2) - math.log(n1))
-
-
-def acceptance_range(declared, sampler: str, dims: int, n1: float = 4, n2: float = 4096,
-                     deterministic: bool = False) -> tuple[float, float]:
-    """The slope range the verdict accepts: the declared MSE range, made finite-N honest.
-
-    * a declared N^-3 (Owen-scrambled nets, smooth) accepts down to :func:`owen_slow_end`
-      (no further tolerance: that end is already the finite-N allowance);
-    * a deterministic set on a smooth integrand (declared -2: Koksma–Hlawka with
-      |error| = O((log N)^d / N)) down to ``-2 + 2 d`` :func:`log_flattening` -- the
-      squared bound's slope over the fitted range (-0.97 in 2D over 4..4096: a weak check,
-      as the theory is);
-    * ``stratified`` above 2D: [-2, -1] (it jitters dimension pairs; Mitchell's rates are 2D);
-    * otherwise :data:`RATE_TOLERANCE` on both sides.
-    """
-    lo, hi = declared.steepest - RATE_TOLERANCE, declared.slowest + RATE_TOLERANCE
-    if declared.slowest <= -3.0:
-        hi = owen_slow_end(dims, n1, n2)
-    if deterministic and declared.slowest == -2.0:
-        hi = max(hi, -2.0 + 2 * dims * log_flattening(n1, n2))
-    if sampler == "stratified" and dims > 2:
-        lo, hi = min(lo, -2.0 - RATE_TOLERANCE), -1.0 + RATE_TOLERANCE
-    return lo, hi
-
-
-def declared_rate(sampler: str, params: dict, kind: str):
-    """``(Rate, deterministic)`` a shared sampler declares for an integrand class, or ``(None, False)``."""
-    import samplers
-
-    if kind not in ("smooth", "discontinuous"):
-        return None, False
-    try:
-        sf = samplers.facts(str(sampler), params)
-    except Exception:  # noqa: BLE001 - a sampler without facts: no declared range
-        return None, False
-    return sf.mse_rate(kind), not sf.randomized
-
-
-def rate_verdict(declared, sampler: str, dims: int, slope_lo: float, slope_hi: float,
-                 n1: float = 4, n2: float = 4096, deterministic: bool = False) -> tuple:
-    """The section's verdict on one fitted slope interval: ``(verdict, css class, accepted range)``.
-
-    ``as expected`` when the interval ``[slope_lo, slope_hi]`` overlaps
-    :func:`acceptance_range`, ``faster`` / ``slower than expected`` when it lies below /
-    above it, ``no expectation`` without a declared rate or an interval.  Its error rates
-    on known answers are measured by :mod:`harness.integrands.verdict_sim`
-    (docs/METHODS.md, "Rate verdicts on known answers").
-    """
-    if declared is None or not (math.isfinite(slope_lo) and math.isfinite(slope_hi)):
-        return "no expectation", "none", (math.nan, math.nan)
-    a_lo, a_hi = acceptance_range(declared, sampler, dims, n1, n2, deterministic)
-    if slope_hi < a_lo:
-        return "faster than expected", "fast", (a_lo, a_hi)
-    if slope_lo > a_hi:
-        return "slower than expected", "bad", (a_lo, a_hi)
-    return "as expected", "good", (a_lo, a_hi)
-
-
 def _rates_table(builder, facts: dict) -> str:
+    from harness.convergence import shares_sequence
+
     conv = builder.conv
     if conv is None or not len(conv) or "metric" not in conv.columns:
         return "<p>No convergence fits.</p>"
@@ -395,6 +321,8 @@ def _rates_table(builder, facts: dict) -> str:
             lo = hi = _num(c.get("slope"))
         verdict, cls, (a_lo, a_hi) = rate_verdict(declared, str(c["sampler"]), int(f.get("dims") or 0), lo, hi,
                                                   _num(c.get("spp_min")), _num(c.get("spp_max")), deterministic)
+        if verdict == "no expectation" and declared is not None and shares_sequence(str(c["sampler"])):
+            verdict = "no interval (shared sequence)"  # see harness.convergence: seeds under-cover
         if declared is None or not math.isfinite(a_lo):
             rng = "—"
         else:
@@ -421,6 +349,7 @@ def _rates_table(builder, facts: dict) -> str:
             f'down to {OWEN_SLOW_END:g} in 2D, flatter in d dimensions by the log<sup>d−1</sup> N factor of '
             'Owen (1997) over the fitted range; a deterministic set on a smooth integrand down to the '
             'slope of the squared Koksma–Hlawka rate ((log N)<sup>d</sup>/N)<sup>2</sup> over that range; '
-            'jittered sampling above 2D in [−2, −1] (it stratifies dimension pairs). Samplers that stratify dimension pairs (stratified, pmj02) need '
+            'jittered sampling above 2D in [−2, −1] (it stratifies dimension pairs). Samplers built from 2D patterns (stratified, pmj02, zsobol) need '
             'not reach their 2D rates on 4D integrands: a "slower" verdict there is a finding about the '
-            'construction, not noise.</p>')
+            'construction, not noise. Measured error rates of these verdicts on correct samplers: '
+            'docs/METHODS.md, section 6.</p>')
