@@ -298,3 +298,31 @@ def test_compare_two_runs(run_dir, tmp_path):
     svgs = sorted(p.name for p in (b / "compare-old").glob("*.svg"))
     assert svgs == ["compare-0.svg", "compare-1.svg"]  # one scene x two renderers
     assert cli.main(["compare", str(run_dir), str(tmp_path / "nope")]) == 2
+
+
+def test_relmse_noise_floor_is_the_rows_half_reference_floor():
+    # relMSE rows are measured against the even half and divided by the odd half
+    # (harness.metrics.error.relmse_columns); the plot's floor must be the one the rows
+    # (and the fitter) were corrected by, not var / (full mean^2 + eps)
+    from types import SimpleNamespace
+
+    from harness.metrics import RELMSE_EPS, Reference
+    from harness.metrics.error import relmse_columns
+
+    rng = np.random.default_rng(3)
+    mu = rng.uniform(0.02, 1.0, (8, 8, 3))
+    ref = Reference.from_batches([mu + rng.normal(0, 0.05, mu.shape) for _ in range(8)], spp=16)
+    rows = []
+    for seed in range(3):
+        x = mu + rng.normal(0, 0.2, mu.shape)
+        m, c = relmse_columns(x, ref)
+        rows.append(dict(scene="s", renderer="r", label="random", sampler="random", spp=4, seed=seed,
+                         relmse=m, relmse_corrected=c))
+    run = SimpleNamespace(results=pd.DataFrame(rows), convergence=pd.DataFrame(), run_dir=Path("."),
+                          labels=["random"], config={}, renderers=["r"], scenes=["s"], spps=[4])
+    b = ReportBuilder(run)
+    var, ro = ref.var_of_mean.astype(float), ref.half_mean.astype(float)
+    want = float(np.mean(var * 8 / 4 / (ro ** 2 + RELMSE_EPS)))
+    assert b.noise_floor("s", "r", "relmse") == pytest.approx(want, rel=1e-9)
+    full = float(np.mean(var / (ref.mean.astype(float) ** 2 + RELMSE_EPS)))
+    assert abs(full / want - 1) > 0.3     # the full-mean formula is another number

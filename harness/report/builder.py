@@ -467,21 +467,35 @@ class ReportBuilder:
         return sorted(have, key=lambda m: (METRIC_PREFERENCE.index(m) if m in METRIC_PREFERENCE
                                            else len(METRIC_PREFERENCE), m))
 
+    #: metric -> (measured column, corrected column): their difference is the reference's noise
+    _FLOOR_COLUMNS = {"mse": ("mse", "mse_corrected"), "mse_corrected": ("mse", "mse_corrected"),
+                      "rmse": ("mse", "mse_corrected"), "rmse_corrected": ("mse", "mse_corrected"),
+                      "relmse": ("relmse", "relmse_corrected"), "relmse_corrected": ("relmse", "relmse_corrected")}
+
     def noise_floor(self, scene, renderer, metric) -> float | None:
-        """The part of ``metric`` the reference's own noise contributes (a line on the plot)."""
-        mean, var = self.reference(scene, renderer)
-        if var is None:
+        """The part of ``metric`` the reference's own noise contributes (a line on the plot).
+
+        Taken from the rows, as the fitter takes its floor (:mod:`harness.convergence`):
+        the median over the curve's rows of measured minus corrected value, so the line is
+        the floor the rows were corrected by (relMSE: the odd-batch half reference's
+        denominator, :func:`harness.metrics.error.relmse_columns`).  Rows without the
+        corrected column: the reference's mean variance of the mean (MSE metrics only).
+        """
+        cols = self._FLOOR_COLUMNS.get(metric)
+        if cols is None:
             return None
-        v = float(np.mean(np.nan_to_num(var)))
-        if metric in ("mse", "mse_corrected"):
-            return v
-        if metric in ("rmse", "rmse_corrected"):
-            return float(np.sqrt(v))
-        if metric == "relmse" and mean is not None:
-            # relMSE = mean((x - ref)^2 / (ref^2 + eps)); eps as in harness.metrics
-            eps = _relmse_eps()
-            return float(np.mean(np.nan_to_num(var) / (mean.astype(np.float64) ** 2 + eps)))
-        return None
+        sub = self.res[(self.res["scene"] == scene) & (self.res["renderer"] == renderer)]
+        v = None
+        if len(sub) and all(c in sub.columns for c in cols):
+            d = (sub[cols[0]].astype(float) - sub[cols[1]].astype(float)).to_numpy()
+            d = d[np.isfinite(d)]
+            v = float(np.median(d)) if d.size else None
+        elif cols[0] == "mse":
+            _, var = self.reference(scene, renderer)
+            v = float(np.mean(np.nan_to_num(var))) if var is not None else None
+        if v is None or not v > 0:
+            return None
+        return float(np.sqrt(v)) if metric.startswith("rmse") else v
 
     def convergence_section(self) -> str:
         parts = []
@@ -1041,12 +1055,6 @@ def _discrepancies(points: np.ndarray) -> dict:
 
     return {"L2*": float(analysis.l2_star_discrepancy(points)),
             "D*": float(analysis.star_discrepancy(points)) if len(points) <= 4096 else None}
-
-
-def _relmse_eps() -> float:
-    from harness.metrics import RELMSE_EPS  # the metric's own regularizer
-
-    return float(RELMSE_EPS)
 
 
 def artifact_view(err, seed, sigma=None) -> dict:
