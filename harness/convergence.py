@@ -55,7 +55,10 @@ Verdicts (``verdict``), in this order:
     t test at :data:`CURVATURE_ALPHA`): one slope does not describe the curve over
     the fit range, so comparing it with a rate would be meaningless.
 ``"as expected"`` / ``"slower than expected"`` / ``"faster than expected"``
-    the slope's 95 % interval overlaps / lies above / lies below the theory's range.
+    the slope's 95 % interval overlaps / lies above / lies below the theory's range,
+    and the miss survives Holm's correction over the run's curves of the same metric
+    (``rate_p``, ``rate_p_holm``; :func:`_holm_rate_verdicts`): a run tests tens of
+    curves, and a per-curve 5 % rule would show a false verdict in most runs.
 
 The fit range is fixed before looking at the data (config key ``fit: {spp_min,
 spp_max}``, default spp >= :data:`FIT_SPP_MIN`): the lowest levels, where the rare
@@ -171,7 +174,7 @@ CURVE_COLUMNS = ("scene", "renderer", "label", "sampler", "sampler_params", "met
                  "verdict", "vs_random", "mse_ratio_vs_random", "ratio_lo", "ratio_hi", "slope_diff_vs_random",
                  "diff_lo", "diff_hi", "artifact_flag", "artifact_levels", "artifact_share", "bias_floor",
                  "slope_top", "n_levels", "n_seeds", "spp_min", "spp_max", "fit_spp_min", "fit_spp_max",
-                 "top_error", "ci_method", "reference_noise_levels", "citation", "note")
+                 "top_error", "ci_method", "reference_noise_levels", "rate_p", "rate_p_holm", "citation", "note")
 
 _MC = "Monte Carlo: RMSE = sigma N^-1/2 (Owen 2013, ch. 2)"
 _STRAT = ("stratified/jittered: variance N^-1.5 (edges) to N^-2 (smooth) in 2D, "
@@ -529,6 +532,7 @@ def _fit_one(sub, metric, *, deterministic: bool, fit_range, min_seeds: int, sha
         return res, notes, fit
     res["ci_method"] = f"quasi-Gamma GLM, log link, cluster-robust by seed (t, {fit.df} df)"
     res["slope_lo"], res["slope_hi"] = lo * power, hi * power
+    res["_se"], res["_df"] = fit.ci([0, 1])[3] * power, fit.df
     # curvature: the quadratic term of log N in the same model
     X2 = np.column_stack([X, x ** 2 - np.mean(lx ** 2)])
     try:
@@ -557,6 +561,57 @@ def _verdict(res, lo, hi, *, deterministic: bool, min_seeds: int = MIN_SEEDS, sh
     if s_lo <= hi and s_hi >= lo:
         return "as expected"
     return "faster than expected" if s_hi < lo else "slower than expected"
+
+
+def rate_p(res, lo, hi) -> float:
+    """p-value of "the slope lies outside the theory's range ``[lo, hi]``".
+
+    Two-sided-equivalent t test of the distance from the nearer end: ``p < 0.05``
+    exactly when the slope's 95 % interval misses the range (the per-curve rule of
+    :func:`_verdict`); 1 inside the range, NaN without an interval.
+    """
+    from scipy import stats
+
+    se, df, s = res.get("_se", math.nan), res.get("_df", 0), res["slope"]
+    if not (np.isfinite(se) and se > 0 and df >= 1 and np.isfinite(lo) and np.isfinite(hi)):
+        return math.nan
+    d = max(s - hi, lo - s)
+    if d <= 0:
+        return 1.0
+    return float(min(1.0, 2 * stats.t.sf(d / se, df)))
+
+
+def _holm_rate_verdicts(out: list) -> None:
+    """Holm over the rate verdicts of one metric's curves (in place).
+
+    A run tests every curve's slope against its theory at 95 %; with the ~15-40
+    curves of a run some 5 % misses are expected in every run (ci.yaml's seeds 0-7 of
+    random on checker-plane, slope -0.969 [-0.999, -0.939]: its renders' between-seed
+    variance, which no reference enters, falls at the same -0.967, so neither the
+    reference nor the floor causes it).  "slower/faster than expected" is therefore
+    called when the Holm-adjusted p-value (family: the run's curves of one metric with
+    a rate verdict) is below ``1 - CONFIDENCE``: at most a 5 % chance that a run with
+    all samplers as the theory says shows any such verdict.  A family of one is the
+    per-curve rule.
+    """
+    from harness.multitest import holm_adjust
+
+    by_metric: dict = {}
+    for i, row in enumerate(out):
+        if np.isfinite(row["rate_p"]) and row["verdict"] in ("as expected", "slower than expected",
+                                                              "faster than expected"):
+            by_metric.setdefault(row["metric"], []).append(i)
+    for idx in by_metric.values():
+        adj = holm_adjust([out[i]["rate_p"] for i in idx])
+        for i, a in zip(idx, adj):
+            row = out[i]
+            row["rate_p_holm"] = float(a)
+            if row["verdict"] != "as expected" and a >= 1 - CONFIDENCE:
+                row["note"] = "; ".join(x for x in (row["note"], (
+                    f"slope outside the theory's range at 95 % for this curve alone (p = {row['rate_p']:.2g}), "
+                    f"not after Holm over the run's {len(idx)} {row['metric']} curves "
+                    f"(p = {a:.2g})")) if x)
+                row["verdict"] = "as expected"
 
 
 def _vs_random(sub, rnd, metric, fit_range, min_seeds):
@@ -721,11 +776,15 @@ def fit_curves(results, metrics=DEFAULT_METRICS, fit_range=(None, None), min_see
                 notes.append("reference noise > 25% of the MSE at spp " + ",".join(map(str, ref_levels)))
             if verdict == "inconclusive (curved)":
                 notes.append(f"curvature {res['curvature']:+.3f} per (log spp)^2, p = {res['curvature_p']:.2g}")
+            p_rate = rate_p(res, lo, hi)
+            res.pop("_se", None), res.pop("_df", None)
             out.append(dict(zip(keys, key), metric=metric, **res, **cmp, expected_lo=lo, expected_hi=hi,
+                            rate_p=p_rate, rate_p_holm=math.nan,
                             verdict=verdict, vs_random=vs, artifact_flag=bool(art_levels),
                             artifact_levels=",".join(map(str, art_levels)), artifact_share=art_share,
                             reference_noise_levels=",".join(map(str, ref_levels)),
                             citation=cite, note="; ".join(notes)))
+    _holm_rate_verdicts(out)
     if not out:
         return pd.DataFrame(columns=list(CURVE_COLUMNS))
     return pd.DataFrame(out)[list(CURVE_COLUMNS)]

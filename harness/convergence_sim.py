@@ -202,6 +202,57 @@ def coverage(kind: str, trials: int = 400, n_seeds: int = 8, seed: int = 0, fit_
                 fail_high=high / trials)
 
 
+def family_rates(families: int = 40, size: int = 11, n_seeds: int = 8, seed: int = 0,
+                 odd_bias: float = 0.5) -> dict:
+    """Run-level rates of the rate verdicts: families of ``size`` curves fitted together.
+
+    Each family is one simulated run: ``size`` independent-sampler curves labelled
+    ``random`` (theory: slope -1) on as many scenes, fitted by one
+    :func:`harness.convergence.fit_curves` call, so the Holm correction of its rate
+    verdicts spans them as it spans a real run's curves of one metric.  A second set of
+    families gives one curve a bias: ``odd_bias`` times the expected 64-spp MSE added to
+    every level (a squared bias, as a biased estimator leaves), so its expected curve
+    flattens off -1; the share of those curves called off their theory is the power.
+
+    Returns
+    -------
+    dict
+        ``per_curve`` (share of null curves with p < 0.05 alone), ``family_raw`` (share of
+        null families with any such curve), ``family_holm`` (share with any verdict other
+        than "as expected" after Holm), ``power_holm`` / ``power_raw`` (share of the odd
+        curves called off their theory).
+    """
+    import pandas as pd
+
+    from harness.convergence import fit_curves
+
+    rng = np.random.default_rng([seed, 99])
+    bias = odd_bias * float(true_fit("independent", rng, n_seeds=400)[1][-1])
+    raw = fam_raw = fam_holm = 0
+    hit = hit_raw = 0
+    for f in range(families):
+        for odd in (False, True):
+            tabs = []
+            for c in range(size):
+                y = level_mse("independent", n_seeds, rng) + (bias if odd and c == 0 else 0.0)
+                tab = _table("independent", y, sampler="random")
+                tab["scene"] = f"sim{c}"
+                tabs.append(tab)
+            out = fit_curves(pd.concat(tabs, ignore_index=True), metrics=("mse",)).set_index("scene")
+            off = out["verdict"].isin(["slower than expected", "faster than expected"])
+            p_raw = out["rate_p"] < 0.05
+            if odd:
+                hit += bool(off["sim0"])
+                hit_raw += bool(p_raw["sim0"])
+            else:
+                raw += int(p_raw.sum())
+                fam_raw += bool(p_raw.any())
+                fam_holm += bool(off.any())
+    return dict(families=families, size=size, seeds=n_seeds, per_curve=raw / (families * size),
+                family_raw=fam_raw / families, family_holm=fam_holm / families,
+                power_raw=hit_raw / families, power_holm=hit / families, odd_bias=odd_bias)
+
+
 def ratio_coverage(kind: str, trials: int = 200, n_seeds: int = 8, seed: int = 0) -> dict:
     """Coverage of ``mse_ratio_vs_random`` and ``slope_diff_vs_random`` intervals."""
     import pandas as pd

@@ -316,3 +316,37 @@ def test_curves_are_keyed_by_label(rng):
     assert out.loc["halton-owen", "expected_lo"] == -2.0   # scrambled Halton: N^-2 (Owen 2017)
     assert out.loc["halton-none", "expected_hi"] == 0.0
     assert out.loc["halton-none", "verdict"] == "deterministic"     # declared not randomized
+
+
+def test_rate_verdicts_are_holm_corrected_over_the_runs_curves(rng):
+    from harness.convergence import _holm_rate_verdicts, rate_p
+
+    # p of the distance from the range: < 0.05 exactly when the 95 % interval misses it
+    from scipy import stats
+
+    q = stats.t.ppf(0.975, 7)
+    res = dict(slope=-0.97, _se=0.03 / q * 1.01, _df=7)       # interval just touches -1: p just above 0.05
+    assert 0.05 < rate_p(res, -1.0, -1.0) < 0.06
+    assert rate_p(dict(res, slope=-1.0), -1.0, -1.0) == 1.0 and np.isnan(rate_p(dict(slope=-1.0), -1, -1))
+
+    def row(p, verdict, metric="mse"):
+        return dict(metric=metric, rate_p=p, rate_p_holm=np.nan, verdict=verdict, note="")
+    # ci.yaml's checker-plane random (p = 0.043) among 11 curves: not a run-level miss
+    out = [row(0.043, "slower than expected")] + [row(1.0, "as expected") for _ in range(10)]
+    _holm_rate_verdicts(out)
+    assert out[0]["verdict"] == "as expected" and "Holm over the run's 11 mse curves" in out[0]["note"]
+    assert out[0]["rate_p_holm"] == pytest.approx(0.473)
+    # alone, the same curve keeps the per-curve rule; a clear miss survives the family
+    one = [row(0.043, "slower than expected")]
+    _holm_rate_verdicts(one)
+    assert one[0]["verdict"] == "slower than expected"
+    big = [row(1e-6, "faster than expected")] + [row(0.5, "as expected") for _ in range(20)]
+    _holm_rate_verdicts(big)
+    assert big[0]["verdict"] == "faster than expected"
+    # families are per metric: another metric's curves do not dilute this one
+    mixed = [row(0.01, "slower than expected", "mse")] + [row(1.0, "as expected", "relmse") for _ in range(9)]
+    _holm_rate_verdicts(mixed)
+    assert mixed[0]["verdict"] == "slower than expected"
+    # through fit_curves: a curve steeper than its theory is still called so
+    fast = fit_curves(_rows(rng, exponent=2.0), metrics=("mse",)).iloc[0]
+    assert fast.verdict == "faster than expected" and fast.rate_p < 0.05 and fast.rate_p_holm == fast.rate_p
