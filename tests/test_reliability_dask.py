@@ -2,7 +2,10 @@
 
 A real ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1, each in its own
 process group (killed with it, even when a test fails); ``samplerbench run`` is a
-subprocess too.  The workload is tiny (16x16 pixels) but long enough to be interrupted.
+subprocess too.  The workload is tiny (8x8 pixels, 6 jobs); its sampler
+(``tests/plugins/gated_sampler.py``) holds the jobs of seeds >= 2 until the test opens
+a gate file, so the faults always hit a run that is still running, however fast the
+machine, and the gated jobs are the ones a killed worker was running or had queued.
 """
 from __future__ import annotations
 
@@ -23,18 +26,26 @@ from harness.images import read_exr
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# 1 scene x 3 samplers x 4 spp x 3 seeds = 36 render jobs (+4 reference batches)
+# 1 scene x 1 sampler x 1 spp x 6 seeds = 6 render jobs (+2 reference batches); seeds 0
+# and 1 finish at once, seeds 2..5 wait at the gate (jobs of equal cost are submitted in
+# seed order, and each worker runs its tasks in that order)
 CFG = """experiment: dask-faults
-resolution: 16
+resolution: 8
 cache: {cache}
 scenes: [soft-shadow]
 renderers: [embree]
-samplers: [random, stratified, {{name: halton, params: {{randomization: owen}}}}]
-spp: [4, 16, 64, 256]
-seeds: 3
-reference: {{spp: 256, batches: 4}}
+samplers: ["gated_sampler:Gated"]
+spp: [2]
+seeds: 6
+reference: {{spp: 16, batches: 2}}
 """
-N_JOBS = 36
+N_JOBS = 6
+N_OPEN = 2
+PLUGINS = ROOT / "tests" / "plugins"
+
+
+def _env(gate: Path) -> dict:
+    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), str(PLUGINS)]), SB_TEST_GATE=str(gate))
 
 
 def _free_port() -> int:
@@ -51,7 +62,8 @@ class Cluster:
         if self.dask is None:
             pytest.skip("the dask command line is not installed")
         self.tmp = tmp_path
-        self.env = dict(os.environ, PYTHONPATH=str(ROOT))
+        self.gate = tmp_path / "gate-open"     # created by the test to let gated jobs finish
+        self.env = _env(self.gate)
         self.logs = tmp_path / "dask-logs"
         self.logs.mkdir(exist_ok=True)
         self.procs: dict[str, subprocess.Popen] = {}
@@ -108,8 +120,8 @@ def cluster(tmp_path):
         c.stop()
 
 
-def _start_run(cfg, out, *extra):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+def _start_run(cfg, out, gate, *extra):
+    env = _env(gate)
     return subprocess.Popen([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
                              "--no-report", "--quiet", *extra], cwd=ROOT, env=env, start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -138,20 +150,24 @@ def _finish(proc, timeout=300):
     return proc.returncode, out, err
 
 
-def _run_and_kill(cluster, tmp_path, addr, kill, after_rows=3):
-    """Start a run on the scheduler ``addr``, kill the processes ``kill`` once
-    ``after_rows`` rows exist, and let the run end: (config, run folder, rc, stderr)."""
+def _run_and_kill(cluster, tmp_path, addr, kill):
+    """Start a run on the scheduler ``addr``, kill the processes ``kill`` once the
+    ungated rows exist (both workers then hold gated jobs), and let the run end, with
+    the gate opened after the kill if the scheduler survives, else after the run ended
+    (surviving workers then finish nothing more): (config, run folder, rc, stderr)."""
     cfg = tmp_path / "d.yaml"
     cfg.write_text(CFG.format(cache=tmp_path / "cache"))
     out = tmp_path / "dask"
-    p = _start_run(cfg, out, "--scheduler", addr)
+    p = _start_run(cfg, out, cluster.gate, "--scheduler", addr)
     try:
-        _wait_rows(p, out, after_rows)
+        _wait_rows(p, out, N_OPEN)
         for name in kill:
             cluster.kill(name)
-        if "s0-w0" in kill:                 # a worker alone: its running task is rescheduled
-            assert len(_rows(out)) < N_JOBS, "the run finished before the kill; make the workload longer"
+        assert len(_rows(out)) == N_OPEN    # the gated jobs were still running or queued
+        if "s0" not in kill:
+            cluster.gate.touch()            # a worker alone: its tasks finish on the other
         rc, _, err = _finish(p)
+        cluster.gate.touch()                # (after a lost scheduler: for the rerun)
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
@@ -164,7 +180,8 @@ def local_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("local")
     cfg = d / "c.yaml"
     cfg.write_text(CFG.format(cache=d / "cache"))
-    p = _start_run(cfg, d / "out", "--workers", "2")
+    (d / "gate-open").touch()
+    p = _start_run(cfg, d / "out", d / "gate-open", "--workers", "2")
     rc, _, err = _finish(p)
     assert rc == 0, err
     return d / "out"
@@ -204,11 +221,10 @@ def test_scheduler_lost_mid_run_then_resume(cluster, local_run, tmp_path):
     assert len(lines) == 1 and "Traceback" not in err, err
     assert "lost the Dask scheduler" in lines[0] and addr in lines[0], lines[0]
     assert "rerun" in lines[0]
-    done = len(_rows(out))
-    assert 3 <= done < N_JOBS
+    assert len(_rows(out)) == N_OPEN
     # resume on a new scheduler
     addr2 = cluster.start("s1")
-    rc, _, err = _finish(_start_run(cfg, out, "--scheduler", addr2))
+    rc, _, err = _finish(_start_run(cfg, out, cluster.gate, "--scheduler", addr2))
     assert rc == 0, err
     _assert_same(local_run, out)
 
@@ -219,6 +235,7 @@ def test_scheduler_lost_then_resume_locally(cluster, local_run, tmp_path):
     addr = cluster.start("s0")
     cfg, out, rc, err = _run_and_kill(cluster, tmp_path, addr, ["s0"])
     assert rc == 2 and "lost the Dask scheduler" in err, err
-    rc, _, err = _finish(_start_run(cfg, out, "--workers", "2"))
+    assert len(_rows(out)) == N_OPEN
+    rc, _, err = _finish(_start_run(cfg, out, cluster.gate, "--workers", "2"))
     assert rc == 0, err
     _assert_same(local_run, out)

@@ -105,26 +105,8 @@ def test_sigkill_then_resume(cfg, tmp_path):
         assert store.verify(out / v["exr"])["sha256"] == v["exr_sha256"]
 
 
-# A sampler whose renders of seeds >= GATE_SEED wait until a gate file exists: the test
-# decides which jobs finish and which are still running when it interrupts, so the run can
-# neither finish early (a fast machine, a slow second run) nor need minutes of real work.
-GATED = """
-import os, time
-from samplers.independent import RandomSampler
-
-GATE_SEED = 2
-
-
-class Gated(RandomSampler):
-    \"\"\"``random``'s values; construction for seed >= GATE_SEED waits for $SB_TEST_GATE.\"\"\"
-
-    nested = False      # one job per spp level, as a per-level sampler runs
-
-    def __init__(self, seed=0, spp=None, **params):
-        super().__init__(seed=seed, spp=spp, **params)
-        while seed >= GATE_SEED and not os.path.exists(os.environ["SB_TEST_GATE"]):
-            time.sleep(0.05)
-"""
+# tests/plugins/gated_sampler.py holds seeds >= 2 at a gate: the test decides which jobs
+# finish and which are still running when it interrupts
 GATED_CFG = """experiment: gated
 resolution: 8
 cache: {cache}
@@ -144,9 +126,7 @@ N_GATED_OPEN = 2
 @pytest.fixture
 def gated(tmp_path, monkeypatch):
     """The config of a run whose seeds >= 2 wait at a gate that never opens."""
-    (tmp_path / "plugin").mkdir()
-    (tmp_path / "plugin" / "gated_sampler.py").write_text(GATED)
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT), str(tmp_path / "plugin")]))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT), str(ROOT / "tests" / "plugins")]))
     monkeypatch.setenv("SB_TEST_GATE", str(tmp_path / "gate-open"))
     cfg = tmp_path / "gated.yaml"
     cfg.write_text(GATED_CFG.format(cache=tmp_path / "cache"))

@@ -377,6 +377,21 @@ class DaskExecutor:
     def _scheduler_gone(self) -> bool:
         return self._client is None or self._client.status not in ("running", "newly-created")
 
+    def _confirm_gone(self) -> bool:
+        """After a connection error: whether the scheduler is gone.
+
+        The client's status lags the error (a result fetch can fail with a closed
+        connection while the client still says "running"), so the scheduler's port is
+        asked too: nothing listening there means it is gone.
+        """
+        if self._scheduler_gone():
+            return True
+        try:
+            check_scheduler(self.address, timeout=2.0)
+        except UserError:
+            return True
+        return False
+
     def connect(self, timeout: float = 10.0):
         from distributed import Client
 
@@ -418,7 +433,7 @@ class DaskExecutor:
     def outcome(self, fut):
         if fut.status == "error":
             exc = fut.exception()
-            if isinstance(exc, OSError) and self._scheduler_gone():
+            if isinstance(exc, OSError) and self._confirm_gone():
                 raise self._lost(exc)
             return None, exc
         if fut.status in ("cancelled", "lost") and self._scheduler_gone():
@@ -428,7 +443,7 @@ class DaskExecutor:
         try:
             return fut.result(), None
         except (OSError, *CancelledError) as exc:  # fetching the result from a dead cluster
-            if self._scheduler_gone() or isinstance(exc, CancelledError):
+            if isinstance(exc, CancelledError) or self._confirm_gone():
                 raise self._lost(exc) from None
             raise
 
