@@ -413,7 +413,7 @@ def test_sobol_matches_scipy():
     # Gray-code-ordered output at index gray(k) = k ^ (k >> 1), exactly
     from scipy.stats import _sobol, qmc
     from samplers import sobol
-    from samplers._xp import NUMPY
+    from samplers.xp import NUMPY
     v = np.zeros((1024, 32), dtype=U32)
     _sobol._initialize_v(v, dim=1024, bits=32)
     np.testing.assert_array_equal(sobol.direction_numbers(), v)
@@ -506,7 +506,7 @@ def test_exact_integer_division_helpers():
     # estimate-plus-correction quotient must equal integer division exactly
     from samplers.halton import PRIMES, _FULL, udiv_scaled
     from samplers.xp import magic_divisor, udiv_magic
-    from samplers._xp import NUMPY
+    from samplers.xp import NUMPY
     rng = np.random.default_rng(3)
     q = np.concatenate([np.array([0, 1, 2, 3, 2**31 - 1, 2**31, 2**32 - 2, 2**32 - 1], U32),
                         rng.integers(0, 2**32, 4000, dtype=np.uint64).astype(U32)])

@@ -1,4 +1,4 @@
-"""Per-lane division by invariant integers (samplers._xp.udiv_magic) is exact.
+"""Per-lane division by invariant integers (samplers.xp.udiv_magic) is exact.
 
 Provenance: the round-up method of Granlund & Montgomery (1994) is exact for every uint32
 numerator; these tests check the implementation against numpy's integer division (exact
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from samplers._xp import NUMPY, magic_divisor, udiv_magic
+from samplers.xp import NUMPY, magic_divisor, udiv_magic
 from samplers.halton import PRIMES
 
 U32 = np.uint32

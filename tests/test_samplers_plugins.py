@@ -277,6 +277,11 @@ def test_contract_passes_the_plugin_and_the_example(plugin_path):
         res = contract.run_contract(name, params)
         assert not [r for r in res if r.status == "FAIL"], [r for r in res if r.status == "FAIL"]
         assert sum(r.status == "pass" for r in res) >= 11
+    # docs/SAMPLERS.md: with a = 5 (= 1 mod 4) dims 0 and 1 coincide at spp 4 and 16, and
+    # the rate check says so
+    bad = contract.run_contract("examples.cp_lattice:CPLattice", {"a": 5},
+                                checks=["test_declared_rate_on_known_integrands"])
+    assert bad[0].status == "FAIL" and "declared -2 .. -2" in bad[0].reason, bad
 
 
 def _without_docstrings(src: str) -> str:
