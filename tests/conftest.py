@@ -17,6 +17,21 @@ try:
 except Exception:  # no usable LLVM: Mitsuba/Dr.Jit tests skip or fail with the hint
     pass
 
+#: CI sets SAMPLERBENCH_REQUIRE_BROWSER=1 (.ci/run): a browser test that would skip (no
+#: Chromium, no Playwright) fails instead, so the viewer test cannot pass CI by not running.
+REQUIRE_BROWSER = os.environ.get("SAMPLERBENCH_REQUIRE_BROWSER") == "1"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    rep = outcome.get_result()
+    if REQUIRE_BROWSER and rep.skipped and item.get_closest_marker("browser") is not None:
+        rep.outcome = "failed"
+        rep.longrepr = (f"browser test {item.nodeid} skipped ({rep.longrepr}) but "
+                        "SAMPLERBENCH_REQUIRE_BROWSER=1: install chromium and the test extras (playwright)")
+
+
 # Keep numeric libraries from oversubscribing CI's 2 cores when pytest-xdist is used.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 

@@ -187,6 +187,19 @@ class ReportBuilder:
         self.notes: list[str] = []
         self.view: dict = {}          # (scene, renderer, label, spp) -> (viewer file, item)
         self.missing = None
+        # the rows of each curve and each render, looked up once: boolean masks over
+        # results.csv per lookup were ~10 % of a build (thousands of lookups)
+        self._by_label: dict = {}
+        self._by_sampler: dict = {}
+        self._paths: dict = {}
+        res = self.res
+        if len(res) and {"scene", "renderer", "label", "sampler"} <= set(res.columns):
+            self._by_label = {k: g for k, g in res.groupby(["scene", "renderer", "label"], sort=False)}
+            self._by_sampler = {k: g for k, g in res.groupby(["scene", "renderer", "sampler"], sort=False)}
+        self._exr: dict = {}
+        if len(res) and "exr" in res.columns and not {"path", "image"} & set(res.columns):
+            keys = zip(res["scene"], res["renderer"], res["label"], res["spp"].astype(int), res["seed"].astype(int))
+            self._exr = {k: v for k, v in zip(keys, res["exr"]) if isinstance(v, str)}
 
     # -- files --------------------------------------------------------------
     def rel(self, path: Path) -> str:
@@ -202,7 +215,14 @@ class ReportBuilder:
 
     def image_path(self, scene, renderer, label, spp, seed) -> Path | None:
         """A render's EXR, or None when it is missing or changed since its metrics (not shown)."""
-        p = self.run.image_path(scene, renderer, label, spp, seed)
+        key = (scene, renderer, label, int(spp), int(seed))
+        if key not in self._paths:
+            rel = self._exr.get(key)
+            p = self.run.run_dir / rel if rel else None
+            # the row's file, as RunFolder.image_path finds it first; otherwise its other spellings
+            self._paths[key] = p if p is not None and p.exists() else self.run.image_path(scene, renderer, label,
+                                                                                           spp, seed)
+        p = self._paths[key]
         if p is None or (self.missing is not None and self.rel(p) in self.missing.bad_renders):
             return None
         return p
@@ -369,8 +389,10 @@ class ReportBuilder:
         src = set(table["ratio_source"].dropna()) - {"baseline", "none"}
         parts.append(f'<ul class="concl">{"".join(lines)}</ul>')
         parts.append(hl.heatmap_html(table, self.scenes, self.renderers, self.labels, view))
+        seeds = "the seeds' means at that spp (delta-method interval, Welch degrees of freedom)"
         how = ("the fitter's joint fit of both curves (convergence.csv)" if src == {"convergence.csv"} else
-               "the seeds' means at that spp (delta-method interval, Welch degrees of freedom)")
+               "the fitter's joint fit of both curves (convergence.csv), otherwise " + seeds
+               if "convergence.csv" in src else seeds)
         fit = ("random's fitted MSE slope" if basis == {"fit"} else
                "MSE ∝ 1/N, the closed form for independent samples (one spp level: no fit)"
                if basis == {"theory"} else "random's fitted slope, or 1/N where it has no fit")
@@ -379,7 +401,9 @@ class ReportBuilder:
             f'{how}; equal-error speed-up = ratio<sup>1/b</sup> with b {fit} (how many times more samples '
             f'random needs for this error; 95 % interval propagates the ratio\'s and the slope\'s); equal-time '
             f'speed-up = random\'s render seconds at that sample count (a line through its measured times) '
-            f'over this sampler\'s. Rank 1 = largest equal-time speed-up. All numbers: '
+            f'over this sampler\'s. Rank 1 = largest equal-time speed-up. One test sets both the sentences '
+            f'and the upright cells: the ratio\'s 95 % interval below (better) or above (worse) 1; fixed and '
+            f'seed-independent samplers have no seed interval (docs/METHODS.md). All numbers: '
             f'<a href="headline.csv">headline.csv</a>.</p>')
         return "".join(parts)
 
@@ -399,11 +423,10 @@ class ReportBuilder:
 
     # -- summary ----------------------------------------------------------------
     def _subset(self, scene, renderer, label):
-        r = self.res
-        sel = r[(r["scene"] == scene) & (r["renderer"] == renderer) & (r["label"] == label)]
-        if not len(sel):  # convergence.csv may name the registry sampler, not the label
-            sel = r[(r["scene"] == scene) & (r["renderer"] == renderer) & (r["sampler"] == label)]
-        return sel
+        sel = self._by_label.get((scene, renderer, label))
+        if sel is None:  # convergence.csv may name the registry sampler, not the label
+            sel = self._by_sampler.get((scene, renderer, label))
+        return sel if sel is not None else self.res.iloc[:0]
 
     def summary_section(self) -> str:
         head = ("<tr><th>scene</th><th>renderer</th><th>sampler</th><th>metric</th>"
@@ -846,8 +869,6 @@ class ReportBuilder:
         return int(self.exr(p).shape[1]) if p else LAG_BLOCK
 
     def samplers_section(self) -> str:
-        import samplers
-
         spp = min(max(self.spps), MAX_VIEW_SPP) if self.spps else 64
         width = self.image_width()
         block = min(LAG_BLOCK, width)
@@ -855,7 +876,7 @@ class ReportBuilder:
         for lab in self.labels:
             name, params = self.run.sampler_of(lab)
             try:
-                samplers.create(name, seed=self.seed0, spp=spp, **params)
+                _quiet_create(name, self.seed0, spp, params)
             except (ValueError, KeyError) as exc:  # a sampler registered only in the run's process
                 self.notes.append(f"sampler view: {lab}: {exc}")
                 continue
@@ -961,13 +982,23 @@ def _xml_source_note(xml_labels: set[str]) -> str:
             'conversion\'s alone (relative RMSE near float rounding when it is exact).</p>')
 
 
+def _quiet_create(name: str, seed: int, spp: int, params: dict):
+    """``samplers.create`` without its quality warnings (e.g. Sobol' at a non-power-of-two
+    spp): the run warned about them already; the report only draws the points."""
+    import warnings
+
+    import samplers
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return samplers.create(name, seed=seed, spp=spp, **params)
+
+
 def sampler_view(path: Path, lab: str, name: str, params: dict, seed: int, spp: int, width: int,
                  block: int) -> str:
     """One sampler's scatter figure (written to ``path``) and its discrepancy table row."""
-    import samplers
-
     _in_worker()
-    s = samplers.create(name, seed=seed, spp=spp, **params)
+    s = _quiet_create(name, seed, spp, params)
     pts, lag = sampler_points(s, spp, width, block)
     high = np.asarray(s.sample_2d(np.zeros(spp, np.uint32), np.arange(spp, dtype=np.uint32),
                                   HIGH_DIMS[0]), dtype=np.float64)
