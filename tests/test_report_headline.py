@@ -224,3 +224,16 @@ def test_headline_verdict_is_the_rows_ratio_interval(run_dir):
     # fixed shares one sequence in every pixel: no seed interval, so no verdict (METHODS sec. 1)
     fixed = df[df["sampler"] == "fixed"]
     assert fixed["ratio_lo"].isna().all() and (fixed["vs_random"] == "n/a").all()
+
+
+def test_headline_csv_without_the_page(run_dir, tmp_path):
+    # `samplerbench run --no-report` still writes headline.csv (harness.commands.run)
+    from harness.report import write_headline_csv
+
+    part = tmp_path / "tables"
+    part.mkdir()
+    for f in ("results.csv", "convergence.csv", "config.yaml", "machine.json"):
+        shutil.copy(run_dir / f, part / f)
+    out = write_headline_csv(part)
+    assert out == part / "headline.csv" and not (part / "index.html").exists()
+    pd.testing.assert_frame_equal(_headline(part), _headline(run_dir))

@@ -279,6 +279,10 @@ def run(args) -> int:
                     ex.warm_up(executors.REPORT_IMPORTS)  # while this process loads the tables
                 _report(run_dir, submit=ex.submit_call, inputs=inputs)
                 stats.phase_seconds["report"] = time.perf_counter() - t
+            elif (run_dir / "convergence.csv").exists():
+                from harness.report import write_headline_csv
+
+                write_headline_csv(run_dir)  # the headline table for every run, also without the page
         except BaseException as exc:
             ex.close(kill=True)  # Ctrl-C: queued fits and figures never start
             full = resources.disk_full(exc)  # a write in this process (reference, tables)

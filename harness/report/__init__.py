@@ -11,7 +11,7 @@ from pathlib import Path
 
 from .data import Run, RunFolderError, load_run  # noqa: F401
 
-__all__ = ["build_report", "load_run", "Run", "RunFolderError"]
+__all__ = ["build_report", "write_headline_csv", "load_run", "Run", "RunFolderError"]
 
 
 def build_report(run_dir, rebuild_csv: bool = False, submit=None) -> Path:
@@ -31,3 +31,15 @@ def build_report(run_dir, rebuild_csv: bool = False, submit=None) -> Path:
 
     run = load_run(run_dir, rebuild=rebuild_csv)
     return ReportBuilder(run, submit=submit).build()
+
+
+def write_headline_csv(run_dir) -> Path:
+    """Write only ``RUN_DIR/headline.csv`` (no figures, no page); return its path.
+
+    ``samplerbench run --no-report`` (or ``report: false``) still leaves the headline
+    table, so every run folder with curves has one.
+    """
+    from .headline import write_headline
+
+    write_headline(load_run(run_dir))
+    return Path(run_dir) / "headline.csv"
