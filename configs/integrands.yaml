@@ -2,9 +2,11 @@
 # integrand of the analytic renderer, N = 4..4096 points per pixel, 16 seeds.
 #   samplerbench run configs/integrands.yaml
 # Each pixel is an independent estimate of the integral; 4x4 pixels x 16 seeds = 256
-# replicates per level estimate each MSE (relative s.e. ~9 % for Gaussian errors), which
-# keeps the run near 2 minutes on 2 cores.  The report's "Integrands with known answers"
-# section shows the Koksma-Hlawka bound (koksma_hlawka.csv) and the rates beside theory.
+# replicates per level estimate each MSE (relative s.e. ~9 % for Gaussian errors); the
+# issue's target is <= 2 minutes on 2 cores (timed by the lead on a quiet machine:
+# `time samplerbench run configs/integrands.yaml`).  The report's "Integrands with known
+# answers" section shows the Koksma-Hlawka bound (koksma_hlawka.csv) and the rates beside
+# theory; the rate verdicts' measured error rates are in docs/METHODS.md, section 6.
 experiment: integrands
 description: Known integrals on [0,1]^d; every shared sampler; Koksma-Hlawka bound where the variation is finite.
 resolution: 4
