@@ -19,6 +19,11 @@ if ! command -v chromium >/dev/null 2>&1; then
     echo "warning: chromium missing and not root; the browser test will be skipped"
   fi
 fi
+# The viewer's browser tests must really run wherever Chromium is there or could be installed
+# (root, as on CI): then a browser test that would skip fails instead (tests/conftest.py).
+if [ "$(id -u)" = 0 ] || command -v chromium >/dev/null 2>&1; then
+  export SAMPLERBENCH_REQUIRE_BROWSER=${SAMPLERBENCH_REQUIRE_BROWSER:-1}
+fi
 python -m pytest -q -p no:cacheprovider "$@"
 samplerbench run configs/ci.yaml --out reports/ci/latest --overwrite
 samplerbench check reports/ci/latest --baseline configs/baselines/ci.json

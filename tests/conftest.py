@@ -17,7 +17,8 @@ try:
 except Exception:  # no usable LLVM: Mitsuba/Dr.Jit tests skip or fail with the hint
     pass
 
-#: CI sets SAMPLERBENCH_REQUIRE_BROWSER=1 (.ci/run): a browser test that would skip (no
+#: scripts/test.sh (the README's test command, run by CI) sets SAMPLERBENCH_REQUIRE_BROWSER=1
+#: as root or with Chromium on PATH: a browser test that would skip (no
 #: Chromium, no Playwright) fails instead, so the viewer test cannot pass CI by not running.
 REQUIRE_BROWSER = os.environ.get("SAMPLERBENCH_REQUIRE_BROWSER") == "1"
 
