@@ -58,16 +58,26 @@ class Rate:
         the rate is exact).  RMSE exponents are half of these.
     citation : str
         Where the range comes from.
+    dims : int or None
+        The range holds for integrands of at most this many dimensions (``None``: any).
+        A sampler that stratifies groups of ``dims`` dimensions and matches the groups at
+        random (``stratified``, ``pmj02`` and ``zsobol`` work in dimension pairs) makes
+        the ANOVA terms that span two groups converge at the Monte Carlo rate, so above
+        ``dims`` its MSE slope tends to -1 (Owen 2013, sec. 10.4; Christensen et al. 2018).
     """
 
     steepest: float
     slowest: float
     citation: str
+    dims: int | None = None
 
     def __post_init__(self):
         if not (math.isfinite(self.steepest) and math.isfinite(self.slowest)
                 and self.steepest <= self.slowest <= 0):
             raise ValueError(f"Rate needs steepest <= slowest <= 0, got {self.steepest}, {self.slowest}")
+        if self.dims is not None and (isinstance(self.dims, bool) or not isinstance(self.dims, int)
+                                      or self.dims < 1):
+            raise ValueError(f"Rate.dims must be a positive integer or None, got {self.dims!r}")
 
 
 @dataclasses.dataclass(frozen=True)

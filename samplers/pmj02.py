@@ -58,7 +58,7 @@ class PMJ02Sampler(Sampler):
     nested = True          # a sequence: values do not depend on spp
     randomized = True
     mse_rates = owen_net_rates("progressive multi-jittered (0,2) per dimension pair "
-                               "(Christensen et al. 2018; Helmer et al. 2021)")
+                               "(Christensen et al. 2018; Helmer et al. 2021)", dims=2)
     stratification = "net"
 
     def __init__(self, seed=0, spp=None, **params):

@@ -56,17 +56,22 @@ RANDOM_RATES = {c: Rate(-1.0, -1.0, MC) for c in ("smooth", "discontinuous", "re
 FIXED_RATES = {c: Rate(-1.0, -1.0, MC + _FIXED) for c in ("smooth", "discontinuous", "rendering")}
 #: jittered sampling per dimension pair
 STRATIFIED_RATES = {
-    "smooth": Rate(-2.0, -2.0, _JIT_SMOOTH),
-    "discontinuous": Rate(-1.5, -1.5, _JIT_EDGE),
+    "smooth": Rate(-2.0, -2.0, _JIT_SMOOTH, dims=2),
+    "discontinuous": Rate(-1.5, -1.5, _JIT_EDGE, dims=2),
     "rendering": Rate(-2.0, -1.0, _JIT_RENDER),
 }
 
 
-def owen_net_rates(what: str) -> dict:
-    """Rates of an Owen-scrambled base-2 net construction; ``what`` names it and its source."""
+def owen_net_rates(what: str, dims: int | None = None) -> dict:
+    """Rates of an Owen-scrambled base-2 net construction; ``what`` names it and its source.
+
+    ``dims``: the net spans groups of this many dimensions only, matched at random between
+    groups (``pmj02`` and ``zsobol`` use pairs), so its smooth and discontinuous rates hold
+    up to that dimension (:class:`samplers.base.Rate`).
+    """
     return {
-        "smooth": Rate(-3.0, -3.0, f"{_OWEN_SMOOTH}; {what}"),
-        "discontinuous": Rate(-1.5, -4.0 / 3.0, f"{_OWEN_EDGE}; {what}"),
+        "smooth": Rate(-3.0, -3.0, f"{_OWEN_SMOOTH}; {what}", dims=dims),
+        "discontinuous": Rate(-1.5, -4.0 / 3.0, f"{_OWEN_EDGE}; {what}", dims=dims),
         "rendering": Rate(-3.0, -1.0, f"{_OWEN_SMOOTH}, MC rate in high dimension; {what}"),
     }
 

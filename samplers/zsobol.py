@@ -76,7 +76,7 @@ class ZSobolSampler(Sampler):
     nested = False         # the global index is morton(pixel) * 2^ceil(log2 spp) + index
     randomized = True
     mse_rates = owen_net_rates("Morton-ordered global Sobol' with hashed base-4 digit permutations "
-                               "(Ahmed & Wonka 2020)")
+                               "(Ahmed & Wonka 2020)", dims=2)
     stratification = "net"      # each pixel's 2^l samples are one aligned block of the sequence
 
     def __init__(self, seed=0, spp=None, width=None, height=None, **params):

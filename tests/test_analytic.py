@@ -580,7 +580,10 @@ def test_owen_acceptance_follows_the_log_factor():
     assert owen_slow_end(4, 4, 4096) == pytest.approx(-3 + flat)
     lo, hi = acceptance_range(Rate(-3.0, -3.0, "owen"), "sobol", 2)
     assert hi == -2.5 and lo == pytest.approx(-3.15)
-    assert acceptance_range(Rate(-2.0, -2.0, "jitter"), "stratified", 4) == pytest.approx((-2.15, -0.85))
+    assert acceptance_range(Rate(-2.0, -2.0, "jitter", dims=2), "stratified", 4) == pytest.approx((-2.15, -0.85))
+    assert acceptance_range(Rate(-2.0, -2.0, "jitter", dims=2), "stratified", 2) == pytest.approx((-2.15, -1.85))
+    # a pairwise net above 2D: from its steep end to the MC rate of the cross-pair terms
+    assert acceptance_range(Rate(-3.0, -3.0, "pairs", dims=2), "pmj02", 4) == pytest.approx((-3.15, -0.85))
     # deterministic (Koksma-Hlawka, (log N)^d / N): the squared bound's slope over 4..4096
     flat1 = flat / 3
     lo, hi = acceptance_range(Rate(-2.0, -2.0, "kh"), "halton_fixed", 4, deterministic=True)

@@ -51,7 +51,9 @@ def acceptance_range(declared, sampler: str, dims: int, n1: float = 4, n2: float
       |error| = O((log N)^d / N)) down to ``-2 + 2 d`` :func:`log_flattening` -- the
       squared bound's slope over the fitted range (-0.97 in 2D over 4..4096: a weak check,
       as the theory is);
-    * ``stratified`` above 2D: [-2, -1] (it jitters dimension pairs; Mitchell's rates are 2D);
+    * above the dimension a range is declared for (``declared.dims``: ``stratified``,
+      ``pmj02`` and ``zsobol`` stratify dimension pairs matched at random), from the
+      declared steep end to the Monte Carlo rate -1, which the cross-pair terms have;
     * otherwise :data:`RATE_TOLERANCE` on both sides.
     """
     lo, hi = declared.steepest - RATE_TOLERANCE, declared.slowest + RATE_TOLERANCE
@@ -59,8 +61,8 @@ def acceptance_range(declared, sampler: str, dims: int, n1: float = 4, n2: float
         hi = owen_slow_end(dims, n1, n2)
     if deterministic and declared.slowest == -2.0:
         hi = max(hi, -2.0 + 2 * dims * log_flattening(n1, n2))
-    if sampler == "stratified" and dims > 2:
-        lo, hi = min(lo, -2.0 - RATE_TOLERANCE), -1.0 + RATE_TOLERANCE
+    if declared.dims is not None and dims > declared.dims:
+        hi = -1.0 + RATE_TOLERANCE
     return lo, hi
 
 

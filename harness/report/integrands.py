@@ -349,7 +349,7 @@ def _rates_table(builder, facts: dict) -> str:
             f'down to {OWEN_SLOW_END:g} in 2D, flatter in d dimensions by the log<sup>d−1</sup> N factor of '
             'Owen (1997) over the fitted range; a deterministic set on a smooth integrand down to the '
             'slope of the squared Koksma–Hlawka rate ((log N)<sup>d</sup>/N)<sup>2</sup> over that range; '
-            'jittered sampling above 2D in [−2, −1] (it stratifies dimension pairs). Samplers built from 2D patterns (stratified, pmj02, zsobol) need '
-            'not reach their 2D rates on 4D integrands: a "slower" verdict there is a finding about the '
-            'construction, not noise. Measured error rates of these verdicts on correct samplers: '
+            'a sampler that stratifies dimension pairs matched at random (stratified, pmj02, zsobol: '
+            'the declared range\'s <code>dims</code> is 2) above 2D from its declared steep end to the '
+            'Monte Carlo rate −1 of the terms that span two pairs. Measured error rates of these verdicts on correct samplers: '
             'docs/METHODS.md, section 6.</p>')
