@@ -197,12 +197,11 @@ def _shared_facts(sampler: str, params):
     import samplers
 
     try:
-        return samplers.facts(sampler, _params_dict(params))
+        return samplers.facts(sampler, values.sampler_params(params))
     except samplers.SamplerError:
         return None
 
 
-_params_dict = values.sampler_params   # the one sampler_params parser (harness.values)
 
 
 def expected_range(sampler: str, params=None, metric: str = "mse_corrected"):
@@ -241,7 +240,7 @@ def expected_range(sampler: str, params=None, metric: str = "mse_corrected"):
         f = _shared_facts(sampler, params)
         rate = f.mse_rate("rendering") if f is not None else None
         if rate is None:
-            return float("nan"), float("nan"), f"no expectation for sampler {sampler!r} {_params_dict(params)}"
+            return float("nan"), float("nan"), f"no expectation for sampler {sampler!r} {values.sampler_params(params)}"
         lo, hi, cite = rate.steepest / 2, rate.slowest / 2, rate.citation
     return lo * order, hi * order, cite
 

@@ -151,7 +151,7 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from harness.values import to_float as _float
+    from harness.values import to_float
 
     con = Console(file=out, width=140)
     rows = _read_csv_rows(run_dir / "results.csv")
@@ -169,8 +169,8 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
             groups.setdefault((r["scene"], r["renderer"], r[lab]), []).append(r)
         conv_ok = bool(conv) and {"scene", "renderer", "sampler", "slope"} <= set(conv[0])
         for (sk, rk, lk), g in sorted(groups.items()):
-            nmax = max(_float(r["spp"]) for r in g)
-            vals = [_float(r[metric]) for r in g if _float(r["spp"]) == nmax] if metric else []
+            nmax = max(to_float(r["spp"]) for r in g)
+            vals = [to_float(r[metric]) for r in g if to_float(r["spp"]) == nmax] if metric else []
             vals = [v for v in vals if not math.isnan(v)]
             val = (f"{sum(vals) / len(vals):.4g}" if vals else "nan") if metric else "-"
             slope = "-"
@@ -182,8 +182,8 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
                 if c and "metric" in c[0] and metric in {x["metric"] for x in c}:
                     c = [x for x in c if x["metric"] == metric]
                 if c:
-                    slope = f"{_float(c[0]['slope']):.2f}"
-            secs = sum(_float(r.get("render_seconds")) for r in g)
+                    slope = f"{to_float(c[0]['slope']):.2f}"
+            secs = sum(to_float(r.get("render_seconds")) for r in g)
             t.add_row(str(sk), str(rk), str(lk), str(len(g)), f"{secs:.2f}", val, slope)
         con.print(t)
     con.print(f"{stats.rendered} rendered, {stats.cached} cached, {len(stats.failed)} failed; "

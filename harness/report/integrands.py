@@ -40,11 +40,8 @@ def _e(x) -> str:
     return html.escape(str(x), quote=True)
 
 
-_num = to_float
-
-
 def _fmt(v, spec=".3g") -> str:
-    f = _num(v)
+    f = to_float(v)
     if math.isinf(f):
         return "∞"
     if not math.isfinite(f):
@@ -315,12 +312,12 @@ def _rates_table(builder, facts: dict) -> str:
         except ValueError:
             params = {}
         declared, deterministic = declared_rate(str(c["sampler"]), params, kind)
-        lo, hi = _num(c.get("slope_lo")), _num(c.get("slope_hi"))
-        point = deterministic and math.isfinite(_num(c.get("slope"))) and not math.isfinite(lo)
+        lo, hi = to_float(c.get("slope_lo")), to_float(c.get("slope_hi"))
+        point = deterministic and math.isfinite(to_float(c.get("slope"))) and not math.isfinite(lo)
         if point:  # one point set per N, no seed distribution: the slope itself is judged
-            lo = hi = _num(c.get("slope"))
+            lo = hi = to_float(c.get("slope"))
         verdict, cls, (a_lo, a_hi) = rate_verdict(declared, str(c["sampler"]), int(f.get("dims") or 0), lo, hi,
-                                                  _num(c.get("spp_min")), _num(c.get("spp_max")), deterministic)
+                                                  to_float(c.get("spp_min")), to_float(c.get("spp_max")), deterministic)
         if verdict == "no expectation" and declared is not None and shares_sequence(str(c["sampler"])):
             verdict = "no interval (shared sequence)"  # see harness.convergence: seeds under-cover
         if declared is None or not math.isfinite(a_lo):
@@ -333,7 +330,7 @@ def _rates_table(builder, facts: dict) -> str:
             ci = f"{_fmt(c.get('slope'), '+.2f')} (deterministic: no interval)"
         else:
             ci = (f"{_fmt(c.get('slope'), '+.2f')} [{_fmt(lo, '+.2f')}, {_fmt(hi, '+.2f')}]"
-                  if math.isfinite(_num(c.get("slope"))) else "—")
+                  if math.isfinite(to_float(c.get("slope"))) else "—")
         rows.append(f"<tr><td>{_e(c['scene'])}</td><td>{_e(kind)}</td><td>{_e(c['label'])}</td>"
                     f"<td class=\"num\">{ci}</td><td class=\"num\">{rng}</td>"
                     f"<td>{_e(_theory_text(str(c['sampler']), params, kind, int(f.get('dims') or 0)))}</td>"
