@@ -75,7 +75,18 @@ def _figure(w=6.4, h=4.2):
     return fig
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig, path: Path, spines_in_layout: bool = True) -> Path:
+    """Write ``fig``; ``spines_in_layout=False`` leaves the spines out of constrained layout.
+
+    A spine's extent asks its axis to update every tick (~5 % of a build's figure time);
+    where the tick labels already bound the margins the layout, and so the file, is the
+    same (checked byte for byte on the convergence, efficiency, spectrum and scatter
+    figures; not on the artifact-null and lecture figures, which keep them).
+    """
+    if not spines_in_layout:
+        for ax in fig.axes:
+            for sp in ax.spines.values():
+                sp.set_in_layout(False)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, format=path.suffix.lstrip("."), metadata={"Date": None} if path.suffix == ".svg" else None)
     return path
@@ -177,7 +188,7 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
             names.append(f"renderer: {r}")
     ax.legend(handles, names, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.9,
               title="sampler  slope (" + " / ".join(used) + ")", title_fontsize=7, borderaxespad=0)
-    return _save(fig, path)
+    return _save(fig, path, spines_in_layout=False)
 
 
 def level_plot(path: Path, scene: str, metric: str, spp: int, curves: list[dict], labels, renderers,
@@ -234,7 +245,7 @@ def spectrum_plot(path: Path, title: str, spectra: list[dict], labels) -> Path:
     ax.set_title(title, fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, framealpha=0.85)
-    return _save(fig, path)
+    return _save(fig, path, spines_in_layout=False)
 
 
 def null_plot(path: Path, title: str, entries: list[dict], labels) -> Path:
@@ -330,7 +341,7 @@ def sampler_scatter(path: Path, label: str, panels: list[dict]) -> Path:
         ax.set_xlabel(pn["xlabel"], fontsize=8)
         ax.set_ylabel(pn["ylabel"], fontsize=8)
     fig.suptitle(label, fontsize=10)
-    return _save(fig, path)
+    return _save(fig, path, spines_in_layout=False)
 
 
 def efficiency_plot(path: Path, scene: str, metric: str, curves: list[dict], labels, renderers) -> Path:
@@ -371,7 +382,7 @@ def efficiency_plot(path: Path, scene: str, metric: str, curves: list[dict], lab
             names.append(f"renderer: {r}")
     ax.legend(handles, names, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.9,
               borderaxespad=0)
-    return _save(fig, path)
+    return _save(fig, path, spines_in_layout=False)
 
 
 def lecture_panel(path: Path, title: str, columns: list[dict], scale: float) -> Path:
