@@ -237,3 +237,20 @@ def test_headline_csv_without_the_page(run_dir, tmp_path):
     out = write_headline_csv(part)
     assert out == part / "headline.csv" and not (part / "index.html").exists()
     pd.testing.assert_frame_equal(_headline(part), _headline(run_dir))
+
+
+def test_busy_machine_is_stated_under_the_heat_map(run_dir, tmp_path):
+    # equal-time speed-ups divide render seconds: a run started on a machine loaded above
+    # half its cores (machine.json's load_average, harness.machine.busy_warning) says so
+    import json
+
+    for name, load, shown in (("busy", [9.0, 8.0, 7.0], True), ("quiet", [0.2, 0.3, 0.4], False)):
+        part = tmp_path / name
+        part.mkdir()
+        for f in ("results.csv", "convergence.csv", "config.yaml"):
+            shutil.copy(run_dir / f, part / f)
+        machine = json.loads((run_dir / "machine.json").read_text())
+        machine.update(cores=2, load_average=load)
+        (part / "machine.json").write_text(json.dumps(machine))
+        html = build_report(part).read_text()
+        assert ("machine was busy when this run started (load average 9.0 on 2 cores)" in html) is shown

@@ -405,6 +405,11 @@ class ReportBuilder:
             f'and the upright cells: the ratio\'s 95 % interval below (better) or above (worse) 1; fixed and '
             f'seed-independent samplers have no seed interval (docs/METHODS.md). All numbers: '
             f'<a href="headline.csv">headline.csv</a>.</p>')
+        from harness.machine import busy_warning
+
+        busy = busy_warning(self.run.machine or {})
+        if busy:   # equal-time speed-ups are render-time ratios: say when others shared the cores
+            parts.append(f'<p class="caption busy"><strong>Timing:</strong> {_e(busy[0].upper() + busy[1:])}.</p>')
         return "".join(parts)
 
     def missing_html(self) -> str:
