@@ -194,7 +194,14 @@ def kh_plot(path: Path, scene: str, curves: list[dict], labels, variation: float
     n = max(1, len(curves))
     ncol = min(KH_COLUMNS, n)
     nrow = -(-n // ncol)
-    fig = plots._figure(2.3 * ncol + 0.4, 1.9 * nrow + 0.7)
+    w, h = 2.3 * ncol + 0.4, 1.9 * nrow + 0.7
+    fig = plots._figure(w, h, layout=None)
+    # Fixed margins instead of constrained layout: the panels share both axes, so the only
+    # labels to make room for are the first column's and the last row's, known in inches.
+    # Constrained layout measured every panel's log-axis ticks three times (5.7 s a figure,
+    # 37 % of configs/integrands.yaml's report).
+    fig.subplots_adjust(left=0.6 / w, right=1 - 0.1 / w, bottom=0.5 / h, top=1 - 0.45 / h,
+                        wspace=0.08, hspace=0.28)
     axes = fig.subplots(nrow, ncol, sharex=True, sharey=True, squeeze=False)
     finite = math.isfinite(variation)
     base = next((c for c in curves if c["label"] == KH_BASELINE), None)
@@ -228,9 +235,13 @@ def kh_plot(path: Path, scene: str, curves: list[dict], labels, variation: float
                     fontsize=6.5, color="0.35")
     if vals:
         axes.flat[0].set_ylim(min(vals) / 2, max(vals) * 2)
+    from matplotlib import ticker
+
     for ax in axes.flat[:n]:
         plots._log_axes(ax, xs)
         ax.tick_params(axis="x", labelsize=6.5)
+        ax.yaxis.set_major_locator(ticker.LogLocator(base=10, numticks=6))
+        ax.yaxis.set_minor_locator(ticker.NullLocator())  # unlabelled over decades: not drawn
     fig.supxlabel("N (points per pixel)", fontsize=8)
     fig.supylabel("|error| of pixel 0 (geometric mean over seeds)", fontsize=8)
     grey = f"; grey: {KH_BASELINE}" if base is not None else ""

@@ -66,12 +66,12 @@ def _log_axes(ax, xticks) -> None:
         ax.yaxis.set_minor_formatter(ticker.NullFormatter())
 
 
-def _figure(w=6.4, h=4.2):
+def _figure(w=6.4, h=4.2, layout: str | None = "constrained"):
     import matplotlib
     from matplotlib.figure import Figure
 
     matplotlib.rcParams.update(_RC)
-    fig = Figure(figsize=(w, h), layout="constrained")
+    fig = Figure(figsize=(w, h), layout=layout)
     return fig
 
 
