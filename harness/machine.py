@@ -62,15 +62,15 @@ def machine_info() -> dict:
     except (OSError, subprocess.SubprocessError):
         pass
     return {"version": store.VERSION, "versions": versions, **cpu, "platform": platform.platform(), "git": git,
-            "load_average": load_average()}
+            "load_average": load_average(), "busy_cores": busy_cores()}
 
 
 def load_average() -> list[float] | None:
     """The 1-, 5- and 15-minute load averages (``os.getloadavg``), or ``None`` where there are none.
 
-    Recorded in ``machine.json`` when a run starts, before its workers do: render seconds (and
-    so equal-time speed-ups and samples per second) are only comparable between samplers
-    when nothing else competed for the cores while they were measured.
+    Recorded for the record only: a decaying average stays high for a minute after a heavy
+    job has ended (CI's test suite right before its experiment), so it cannot tell whether
+    anything competes now.  :func:`busy_cores` does.
     """
     try:
         return [round(x, 2) for x in os.getloadavg()]
@@ -78,16 +78,36 @@ def load_average() -> list[float] | None:
         return None
 
 
+#: seconds over which :func:`busy_cores` samples the machine's CPU use
+BUSY_SAMPLE_SECONDS = 0.25
+
+
+def busy_cores(interval: float = BUSY_SAMPLE_SECONDS) -> float | None:
+    """Cores in use by other processes now: system-wide CPU use over ``interval`` seconds.
+
+    Taken when a run starts, before any of its workers do (this process sleeps while it
+    samples), so what it counts is other processes' work.  Render seconds (and so
+    equal-time speed-ups and samples per second) are only comparable between samplers
+    when nothing else competes for the cores while they are measured.
+    """
+    try:
+        import psutil
+
+        return round(psutil.cpu_percent(interval=interval) / 100.0 * (os.cpu_count() or 1), 2)
+    except Exception:  # noqa: BLE001 - no /proc/stat (or no psutil): unknown, not busy
+        return None
+
+
 def busy_warning(machine: dict) -> str | None:
     """A sentence saying the machine was busy when the run started, or ``None``.
 
-    Busy means a 1-minute load average above half the cores before any of the run's own
-    workers started: then other processes held at least that share of the machine while
-    render times were being measured.
+    Busy means other processes used more than half the cores (``busy_cores``) just before
+    the run's own workers started.  A ``machine.json`` without ``busy_cores`` (written
+    before it was recorded) gives ``None``.
     """
-    load, cores = machine.get("load_average"), machine.get("cores")
-    if not load or not cores or load[0] <= 0.5 * cores:
+    busy, cores = machine.get("busy_cores"), machine.get("cores")
+    if busy is None or not cores or busy <= 0.5 * cores:
         return None
-    return (f"the machine was busy when this run started (load average {load[0]:.1f} on {cores} cores): "
-            "render seconds, samples per second and equal-time speed-ups include other processes' "
+    return (f"the machine was busy when this run started ({busy:.1f} of {cores} cores in use by other processes): "
+            "render seconds, samples per second and equal-time speed-ups include their "
             "contention; compare error-per-sample figures, or rerun on a quiet machine")

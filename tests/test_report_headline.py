@@ -240,17 +240,17 @@ def test_headline_csv_without_the_page(run_dir, tmp_path):
 
 
 def test_busy_machine_is_stated_under_the_heat_map(run_dir, tmp_path):
-    # equal-time speed-ups divide render seconds: a run started on a machine loaded above
-    # half its cores (machine.json's load_average, harness.machine.busy_warning) says so
+    # equal-time speed-ups divide render seconds: a run started while other processes used
+    # more than half the cores (machine.json's busy_cores, harness.machine.busy_warning) says so
     import json
 
-    for name, load, shown in (("busy", [9.0, 8.0, 7.0], True), ("quiet", [0.2, 0.3, 0.4], False)):
+    for name, busy, shown in (("busy", 1.6, True), ("quiet", 0.4, False)):
         part = tmp_path / name
         part.mkdir()
         for f in ("results.csv", "convergence.csv", "config.yaml"):
             shutil.copy(run_dir / f, part / f)
         machine = json.loads((run_dir / "machine.json").read_text())
-        machine.update(cores=2, load_average=load)
+        machine.update(cores=2, busy_cores=busy)
         (part / "machine.json").write_text(json.dumps(machine))
         html = build_report(part).read_text()
-        assert ("machine was busy when this run started (load average 9.0 on 2 cores)" in html) is shown
+        assert ("machine was busy when this run started (1.6 of 2 cores in use by other processes)" in html) is shown

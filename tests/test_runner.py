@@ -482,24 +482,28 @@ def test_local_executor_calls_go_to_the_next_idle_worker():
 
 
 def test_busy_machine_is_recorded_and_warned(tmp_path, monkeypatch, capsys):
-    # machine.json records the load average before the workers start; a run that measured
-    # render times on a machine already loaded above half its cores says so, since its
-    # render seconds (and the report's equal-time speed-ups) include other processes' work
+    # machine.json records the cores other processes use as the run starts (system-wide CPU
+    # use sampled before the workers start); a run that measured render times while others
+    # used more than half the cores says so, since its render seconds (and the report's
+    # equal-time speed-ups) include their work
     import os
+
+    import psutil
 
     from harness.machine import busy_warning
 
     cores = os.cpu_count()
     cfg = write_cfg(tmp_path, TINY.replace("seeds: 2", "seeds: 1").replace("spp: [1, 4]", "spp: [1]"))
-    monkeypatch.setattr(os, "getloadavg", lambda: (4.0 * cores, 3.0 * cores, 1.0))
+    monkeypatch.setattr(psutil, "cpu_percent", lambda interval=None: 80.0)
     assert main(["run", str(cfg), "--out", str(tmp_path / "busy"), "--no-report"]) == 0
     text = capsys.readouterr().out
     machine = json.loads((tmp_path / "busy" / "machine.json").read_text())
-    assert machine["load_average"] == [4.0 * cores, 3.0 * cores, 1.0]
+    assert machine["busy_cores"] == pytest.approx(0.8 * cores, abs=0.01)
+    assert len(machine["load_average"]) == 3
     assert "warning: the machine was busy" in " ".join(text.split())
     # quiet: at or below half the cores, no warning (the threshold is the documented one)
-    monkeypatch.setattr(os, "getloadavg", lambda: (0.5 * cores, 0.1, 0.1))
+    monkeypatch.setattr(psutil, "cpu_percent", lambda interval=None: 50.0)
     assert main(["run", str(cfg), "--out", str(tmp_path / "quiet"), "--no-report"]) == 0
     assert "machine was busy" not in capsys.readouterr().out
-    assert busy_warning({"cores": 2, "load_average": [1.01, 0, 0]}) is not None
-    assert busy_warning({"cores": 2}) is None    # an older machine.json without the field
+    assert busy_warning({"cores": 2, "busy_cores": 1.01}) is not None
+    assert busy_warning({"cores": 2, "load_average": [9.0, 9.0, 9.0]}) is None  # a decaying average alone: no
