@@ -578,15 +578,15 @@ def test_owen_acceptance_follows_the_log_factor():
     flat = 3 * (math.log(math.log(4096)) - math.log(math.log(4))) / (math.log(4096) - math.log(4))
     assert owen_slow_end(2, 4, 4096) == -2.5
     assert owen_slow_end(4, 4, 4096) == pytest.approx(-3 + flat)
-    lo, hi = acceptance_range(Rate(-3.0, -3.0, "owen"), "sobol", 2)
+    lo, hi = acceptance_range(Rate(-3.0, -3.0, "owen"), 2)
     assert hi == -2.5 and lo == pytest.approx(-3.15)
-    assert acceptance_range(Rate(-2.0, -2.0, "jitter", dims=2), "stratified", 4) == pytest.approx((-2.15, -0.85))
-    assert acceptance_range(Rate(-2.0, -2.0, "jitter", dims=2), "stratified", 2) == pytest.approx((-2.15, -1.85))
+    assert acceptance_range(Rate(-2.0, -2.0, "jitter", dims=2), 4) == pytest.approx((-2.15, -0.85))
+    assert acceptance_range(Rate(-2.0, -2.0, "jitter", dims=2), 2) == pytest.approx((-2.15, -1.85))
     # a pairwise net above 2D: from its steep end to the MC rate of the cross-pair terms
-    assert acceptance_range(Rate(-3.0, -3.0, "pairs", dims=2), "pmj02", 4) == pytest.approx((-3.15, -0.85))
+    assert acceptance_range(Rate(-3.0, -3.0, "pairs", dims=2), 4) == pytest.approx((-3.15, -0.85))
     # deterministic (Koksma-Hlawka, (log N)^d / N): the squared bound's slope over 4..4096
     flat1 = flat / 3
-    lo, hi = acceptance_range(Rate(-2.0, -2.0, "kh"), "halton_fixed", 4, deterministic=True)
+    lo, hi = acceptance_range(Rate(-2.0, -2.0, "kh"), 4, deterministic=True)
     assert hi == pytest.approx(-2 + 8 * flat1)
 
 
@@ -610,13 +610,13 @@ def test_rate_verdict_reads_the_interval_against_the_accepted_range():
 
     mc, det = declared_rate("random", {}, "smooth")
     assert (mc.steepest, mc.slowest, det) == (-1.0, -1.0, False)
-    assert rate_verdict(mc, "random", 2, -1.05, -0.95)[0] == "as expected"
-    assert rate_verdict(mc, "random", 2, -0.84, -0.70)[0] == "slower than expected"   # accepted up to -0.85
-    assert rate_verdict(mc, "random", 2, -2.2, -2.1)[0] == "faster than expected"
-    assert rate_verdict(None, "random", 2, -1.0, -1.0)[0] == "no expectation"
-    assert rate_verdict(mc, "random", 2, math.nan, math.nan)[0] == "no expectation"
+    assert rate_verdict(mc, 2, -1.05, -0.95)[0] == "as expected"
+    assert rate_verdict(mc, 2, -0.84, -0.70)[0] == "slower than expected"   # accepted up to -0.85
+    assert rate_verdict(mc, 2, -2.2, -2.1)[0] == "faster than expected"
+    assert rate_verdict(None, 2, -1.0, -1.0)[0] == "no expectation"
+    assert rate_verdict(mc, 2, math.nan, math.nan)[0] == "no expectation"
     net, _ = declared_rate("sobol", {}, "smooth")
-    assert rate_verdict(net, "sobol", 2, -2.45, -2.40)[0] == "slower than expected"   # Owen 1997: <= -2.5 in 2D
+    assert rate_verdict(net, 2, -2.45, -2.40)[0] == "slower than expected"   # Owen 1997: <= -2.5 in 2D
     assert declared_rate("halton_fixed", {}, "smooth")[1] is True
     assert declared_rate("random", {}, "other") == (None, False)
 
@@ -659,7 +659,7 @@ def test_ci_baseline_rates_on_known_answers_match_theory():
         name, p = params.get(c["sampler"], (c["sampler"], {}))
         f = get_integrand(c["scene"])
         declared, det = declared_rate(name, p, f.kind)
-        seen[(c["scene"], c["sampler"])] = rate_verdict(declared, name, f.dims, c["slope_lo"], c["slope_hi"],
+        seen[(c["scene"], c["sampler"])] = rate_verdict(declared, f.dims, c["slope_lo"], c["slope_hi"],
                                                         spp[0], spp[-1], det)[0]
     assert len(seen) == 8, seen    # random, stratified, halton-owen, sobol on gaussian-2d and disk-2d
     want = {k: "as expected" for k in seen}

@@ -41,7 +41,7 @@ def log_flattening(n1: float, n2: float) -> float:
     return (math.log(math.log(n2)) - math.log(math.log(n1))) / (math.log(n2) - math.log(n1))
 
 
-def acceptance_range(declared, sampler: str, dims: int, n1: float = 4, n2: float = 4096,
+def acceptance_range(declared, dims: int, n1: float = 4, n2: float = 4096,
                      deterministic: bool = False) -> tuple[float, float]:
     """The slope range the verdict accepts: the declared MSE range, made finite-N honest.
 
@@ -79,7 +79,7 @@ def declared_rate(sampler: str, params: dict, kind: str):
     return sf.mse_rate(kind), not sf.randomized
 
 
-def rate_verdict(declared, sampler: str, dims: int, slope_lo: float, slope_hi: float,
+def rate_verdict(declared, dims: int, slope_lo: float, slope_hi: float,
                  n1: float = 4, n2: float = 4096, deterministic: bool = False) -> tuple:
     """The section's verdict on one fitted slope interval: ``(verdict, css class, accepted range)``.
 
@@ -91,7 +91,7 @@ def rate_verdict(declared, sampler: str, dims: int, slope_lo: float, slope_hi: f
     """
     if declared is None or not (math.isfinite(slope_lo) and math.isfinite(slope_hi)):
         return "no expectation", "none", (math.nan, math.nan)
-    a_lo, a_hi = acceptance_range(declared, sampler, dims, n1, n2, deterministic)
+    a_lo, a_hi = acceptance_range(declared, dims, n1, n2, deterministic)
     if slope_hi < a_lo:
         return "faster than expected", "fast", (a_lo, a_hi)
     if slope_lo > a_hi:

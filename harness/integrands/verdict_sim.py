@@ -111,7 +111,7 @@ def judge(rows, integrand: str, sampler: str, params: dict, levels=LEVELS) -> di
     c = conv.iloc[0]
     declared, det = declared_rate(sampler, params, f.kind)
     lo, hi = float(c["slope_lo"]), float(c["slope_hi"])
-    verdict, _, acc = rate_verdict(declared, sampler, f.dims, lo, hi, min(levels), max(levels), det)
+    verdict, _, acc = rate_verdict(declared, f.dims, lo, hi, min(levels), max(levels), det)
     return {"slope": float(c["slope"]), "lo": lo, "hi": hi, "accepted": acc, "report": verdict,
             "convergence": str(c["verdict"])}
 
@@ -170,7 +170,7 @@ def simulate(n_sets: int, cases=CASES, wrong=WRONG, levels=LEVELS, seed0: int = 
         declared, _ = declared_rate(claimed, {}, f.kind)
         from harness.integrands.rates import rate_verdict
 
-        n_off = sum(rate_verdict(declared, claimed, f.dims, j["lo"], j["hi"], min(levels), max(levels))[0]
+        n_off = sum(rate_verdict(declared, f.dims, j["lo"], j["hi"], min(levels), max(levels))[0]
                     != "as expected" for j in js)
         out["wrong"][f"{integrand}/{sampler} judged as {claimed}"] = {"detected": n_off, "n": len(js)}
     return out

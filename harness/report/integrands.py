@@ -327,7 +327,7 @@ def _rates_table(builder, facts: dict) -> str:
         point = deterministic and math.isfinite(to_float(c.get("slope"))) and not math.isfinite(lo)
         if point:  # one point set per N, no seed distribution: the slope itself is judged
             lo = hi = to_float(c.get("slope"))
-        verdict, cls, (a_lo, a_hi) = rate_verdict(declared, str(c["sampler"]), int(f.get("dims") or 0), lo, hi,
+        verdict, cls, (a_lo, a_hi) = rate_verdict(declared, int(f.get("dims") or 0), lo, hi,
                                                   to_float(c.get("spp_min")), to_float(c.get("spp_max")), deterministic)
         if verdict == "no expectation" and declared is not None and shares_sequence(str(c["sampler"])):
             verdict = "no interval (shared sequence)"  # see harness.convergence: seeds under-cover
