@@ -1,7 +1,7 @@
 """A run folder's tables from its rows: ``results.csv`` (store) and ``convergence.csv`` (fits).
 
-The store writes the per-render table; curve fitting is :mod:`harness.convergence`'s
-(:func:`harness.convergence.fit_curves`, called here through its interface only).
+The store writes the per-render table; curve fitting is :mod:`harness.stats.convergence`'s
+(:func:`harness.stats.convergence.fit_curves`, called here through its interface only).
 :func:`load_run` is how the report, the check and the baseline read a run folder:
 the tables are assembled from ``rows/`` first when they are missing.
 """
@@ -16,7 +16,7 @@ from harness.store import RunFolder, RunFolderError
 
 
 def _fit_part(df, metrics, fit_range=(None, None)):
-    from harness.convergence import fit_curves
+    from harness.stats.convergence import fit_curves
 
     return (fit_curves(df, metrics=metrics, fit_range=fit_range) if metrics
             else fit_curves(df, fit_range=fit_range))
@@ -28,7 +28,7 @@ def fit(results, metrics: list | None = None, submit=None, fit_range=(None, None
     ``submit`` (``Executor.submit_call``'s signature, optional) fits the curves of each
     (scene, renderer) as one task: curves never span them, the fits are deterministic
     and the tasks are concatenated in the fitter's sort order, so the
-    table is the same as one :func:`~harness.convergence.fit_curves` call.
+    table is the same as one :func:`~harness.stats.convergence.fit_curves` call.
     """
     import pandas as pd
 
@@ -53,7 +53,7 @@ def assemble(run_dir, submit=None, rows: list | None = None) -> dict:
     """
     folder = RunFolder(run_dir=Path(run_dir))
     df = store.write_results(folder.run_dir, rows)
-    from harness.convergence import config_fit_range
+    from harness.stats.convergence import config_fit_range
 
     conv = fit(df, folder.config_metrics(), submit=submit, fit_range=config_fit_range(folder.run_dir))
     return {"results": folder.results_csv, "rows": len(df),
@@ -72,7 +72,7 @@ def assemble_if_changed(run_dir, submit=None) -> bool:
     for name, data in files:
         h.update(name.encode())
         h.update(hashlib.sha256(data).digest())
-    from harness.convergence import config_fit_range
+    from harness.stats.convergence import config_fit_range
 
     inputs = {"rows": h.hexdigest(), "metrics": json.dumps(folder.config_metrics()),
               "fit": json.dumps(config_fit_range(folder.run_dir))}

@@ -33,7 +33,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The argument parser; with ``command``, only that sub-command's arguments are added.
 
     Other commands' modules are then not imported: their ``add_arguments`` may import
-    what they need for defaults (``check`` imports :mod:`harness.check`, and numpy with
+    what they need for defaults (``check`` imports :mod:`harness.stats.check`, and numpy with
     it), which a ``run`` refused for its config's YAML limits should not wait for.
     """
     parser = argparse.ArgumentParser(prog="samplerbench", description=__doc__.splitlines()[0])

@@ -240,7 +240,7 @@ class FitSpec(_Strict):
     """The convergence fit's range of spp levels, fixed before the data are seen.
 
     Levels outside ``[spp_min, spp_max]`` are rendered and shown but not fitted
-    (harness.convergence).  Writing a ``fit:`` block asks for fits with intervals:
+    (harness.stats.convergence).  Writing a ``fit:`` block asks for fits with intervals:
     the range must then hold at least 3 levels of every sampler and the run at least
     the minimum number of seeds (8).
     """
@@ -274,7 +274,7 @@ class ExperimentConfig(_Strict):
     seeds: int | list[int] = Field(3, description="number of seeds (0..n-1) or an explicit list")
     reference: ReferenceSpec = Field(default_factory=ReferenceSpec)
     metrics: list[str] | None = Field(
-        None, description="convergence-curve metrics to fit (harness.convergence.METRICS; default: its defaults)")
+        None, description="convergence-curve metrics to fit (harness.stats.convergence.METRICS; default: its defaults)")
     fit: FitSpec = Field(default_factory=FitSpec, description="spp range of the convergence fits")
     executor: ExecutorSpec = Field(default_factory=ExecutorSpec)
     report: bool = Field(True, description="build the HTML report at the end")
@@ -727,7 +727,7 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
                   ("seeds",), f"seeds outside [{cfg.reference.seed}, {cfg.reference.seed + cfg.reference.batches})")
 
     if "fit" in cfg.model_fields_set:
-        from harness.convergence import MIN_LEVELS, MIN_SEEDS, fit_range_levels
+        from harness.stats.convergence import MIN_LEVELS, MIN_SEEDS, fit_range_levels
 
         for i, s in enumerate(cfg.samplers):
             levels = fit_range_levels(cfg.sampler_spp(s), cfg.fit.spp_min, cfg.fit.spp_max)
@@ -816,7 +816,7 @@ def _check_sampler_params(cfg, s: SamplerSpec, i, err, lines):
 
 def _metric_names() -> list[str]:
     """Curve metrics the convergence fitter knows (``metrics:`` selects among them)."""
-    from harness.convergence import METRICS
+    from harness.stats.convergence import METRICS
 
     return list(METRICS)
 

@@ -48,7 +48,7 @@ class FixedSampler(Sampler):
     randomized = True      # the sequence changes with the seed
     mse_rates = FIXED_RATES
     #: every pixel draws the same sequence: a seed's image error is one replicate of a
-    #: single pixel's, so few seeds cannot give a slope interval (harness.convergence)
+    #: single pixel's, so few seeds cannot give a slope interval (harness.stats.convergence)
     shares_sequence = True
 
     def _sample(self, xp, pixel, index, dim):

@@ -672,9 +672,9 @@ def test_ci_baseline_rates_on_known_answers_match_theory():
 
 
 def test_verdict_simulation_uses_the_run_estimates_and_can_fail():
-    """harness.integrands.verdict_sim: its per-seed MSE is the renderer's (prefixes of a nested
+    """harness.studies.verdict_sim: its per-seed MSE is the renderer's (prefixes of a nested
     sampler's top level = the per-level renders), a correct claim passes and a wrong one fails."""
-    from harness.integrands import verdict_sim as vs
+    from harness.studies import verdict_sim as vs
 
     rows = vs.seed_set_mse("gaussian-2d", "sobol", {}, [3], levels=(4, 16), pixels=4)
     f = get_integrand("gaussian-2d")

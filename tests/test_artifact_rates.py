@@ -1,7 +1,7 @@
-"""Artifact flags on real renders (harness.metrics.artifact_rates), at a CI size.
+"""Artifact flags on real renders (harness.studies.artifact_rates), at a CI size.
 
 The issue-size figures (510 ``random`` renders, 20 ``fixed`` renders per cell, the three
-built-in scenes, 1-16 spp, 32^2) come from ``python -m harness.metrics.artifact_rates``
+built-in scenes, 1-16 spp, 32^2) come from ``python -m harness.studies.artifact_rates``
 and are quoted in docs/METHODS.md: random 5/510 flagged, fixed 99-100 % per scene,
 halton_fixed 15/15.  This test runs the same code on a subset (1, 4 and 16 spp; 8 random
 and 6 fixed seeds per cell) so that a loss of level or power shows in CI:
@@ -22,7 +22,7 @@ pytest.importorskip("embreex")
 
 @pytest.mark.slow
 def test_flag_rates_on_real_renders():
-    from harness.metrics.artifact_rates import SCENES, measure
+    from harness.studies.artifact_rates import SCENES, measure
 
     rows = measure(levels=(1, 4, 16), random_seeds=8, fixed_seeds=6, threads=2)
     assert {r["scene"] for r in rows} == set(SCENES)

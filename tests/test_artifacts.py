@@ -314,7 +314,7 @@ def test_holm_adjust_equals_statsmodels():
     statsmodels' adjusted p-values to the last bit on random, tied and clipped inputs."""
     from statsmodels.stats.multitest import multipletests
 
-    from harness.multitest import holm_adjust
+    from harness.stats.multitest import holm_adjust
 
     rng = np.random.default_rng(7)
     cases = [rng.uniform(size=k) for k in (1, 2, 5, 6, 30)]

@@ -77,12 +77,12 @@ def test_convergence_verdicts_on_soft_shadow(tracer, reference):
                 row = compute_row(r.render(scene, sampler, {}, spp, seed), reference, seed=seed)
                 rows.append(dict(scene="soft-shadow", renderer="embree", sampler=sampler,
                                  sampler_params="", spp=spp, seed=seed, **row))
-    from harness.convergence import fit_curves
+    from harness.stats.convergence import fit_curves
     out = fit_curves(pd.DataFrame(rows), metrics=("mse_corrected",), fit_range=(2, None)).set_index("sampler")
     assert out.loc["random", "verdict"] == "as expected"
     assert out.loc["random", "slope_lo"] <= -1.0 <= out.loc["random", "slope_hi"]
     assert not out.loc["random", "artifact_flag"]
     assert out.loc["fixed", "artifact_flag"] and out.loc["halton_fixed", "artifact_flag"]
     assert np.isfinite(out.loc["halton_fixed", "slope"]) and np.isnan(out.loc["halton_fixed", "slope_lo"])
-    # one sequence in every pixel: no seed interval and no comparison (harness.convergence)
+    # one sequence in every pixel: no seed interval and no comparison (harness.stats.convergence)
     assert out.loc["fixed", "verdict"] == "no interval (shared sequence)" and out.loc["fixed", "vs_random"] == "n/a"

@@ -1,4 +1,4 @@
-"""The regression check (harness.check, `samplerbench baseline|check`)."""
+"""The regression check (harness.stats.check, `samplerbench baseline|check`)."""
 from __future__ import annotations
 
 import json
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from harness import UserError, cli
-from harness.check import (CHECK_ALPHA, MARK_BETTER, MARK_FLAG, MARK_INCOMPARABLE, MARK_MISSING, MARK_NEW,
+from harness.stats.check import (CHECK_ALPHA, MARK_BETTER, MARK_FLAG, MARK_INCOMPARABLE, MARK_MISSING, MARK_NEW,
                            MARK_SAME, MARK_WORSE, SCHEMA_VERSION, BaselineError, compare, format_table,
                            load_baseline)
 

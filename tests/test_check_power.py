@@ -1,13 +1,13 @@
-"""The injected regressions of the check's power study (harness.check_power) do what they say.
+"""The injected regressions of the check's power study (harness.studies.check_power) do what they say.
 
-The study itself (``python -m harness.check_power``) renders ~100 runs and is run by hand;
+The study itself (``python -m harness.studies.check_power``) renders ~100 runs and is run by hand;
 its table is in docs/METHODS.md.  Here: the wrapped samplers, without rendering.
 """
 import numpy as np
 import pytest
 
 import samplers
-from harness.check_power import INJECTIONS, _register_injected
+from harness.studies.check_power import INJECTIONS, _register_injected
 from samplers.base import _REGISTRY
 
 

@@ -1,4 +1,4 @@
-"""Convergence fits (harness.convergence) on synthetic curves with known slopes."""
+"""Convergence fits (harness.stats.convergence) on synthetic curves with known slopes."""
 import warnings
 
 import numpy as np
@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 from harness import cli
-from harness.convergence import (CURVE_COLUMNS, METRICS, MIN_SEEDS, VERDICTS, GLMFit, _shifted_log_link,
+from harness.stats.convergence import (CURVE_COLUMNS, METRICS, MIN_SEEDS, VERDICTS, GLMFit, _shifted_log_link,
                                  artifact_summary, expected_range, fit_curves)
 from harness.metrics import Reference, error_columns
 
@@ -319,7 +319,7 @@ def test_curves_are_keyed_by_label(rng):
 
 
 def test_rate_verdicts_are_holm_corrected_over_the_runs_curves(rng):
-    from harness.convergence import _holm_rate_verdicts, rate_p
+    from harness.stats.convergence import _holm_rate_verdicts, rate_p
 
     # p of the distance from the range: < 0.05 exactly when the 95 % interval misses it
     from scipy import stats

@@ -1,6 +1,6 @@
 """Coverage of the convergence fits' intervals on simulated render-like studies.
 
-The full table (300 studies per kind) is ``python -m harness.convergence_sim`` and is
+The full table (300 studies per kind) is ``python -m harness.studies.convergence_sim`` and is
 quoted in docs/METHODS.md; this test runs 100 studies per kind of 8 seeds (the default
 minimum); the fixed-sequence kind gets no interval, and its test shows why.  A 95 % interval covering in truth 95 % lands in [0.88, 0.99] in 100 studies
 with probability > 99 % (Binomial(100, 0.95)); an interval that covered only 85 % (or
@@ -9,7 +9,7 @@ with probability > 99 % (Binomial(100, 0.95)); an interval that covered only 85 
 import numpy as np
 import pytest
 
-from harness import convergence_sim as cs
+from harness.studies import convergence_sim as cs
 
 
 @pytest.mark.slow
@@ -27,7 +27,7 @@ def test_shared_sequence_gets_no_interval_because_it_would_under_cover(monkeypat
     interval it would get (rows labelled ``random``) covers 0.69 in 300 studies
     (docs/METHODS.md); in 100 studies a 95 % interval lands below 0.88 with probability
     < 0.01 (Binomial(100, 0.95)), so this fails if the withheld interval ever covers."""
-    from harness.convergence import fit_curves
+    from harness.stats.convergence import fit_curves
 
     monkeypatch.setattr(cs, "TRUTH_SEEDS", 1000)
     r = cs.coverage("fixed-sequence", trials=100, n_seeds=8, seed=1, as_sampler="random")

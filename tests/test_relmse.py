@@ -7,7 +7,7 @@ curve whose corrected levels reach <= 0 is checked against the slope it was made
 import numpy as np
 import pandas as pd
 
-from harness.convergence import fit_curves
+from harness.stats.convergence import fit_curves
 from harness.metrics import RELMSE_EPS, Reference, relmse_columns
 
 

@@ -4,7 +4,7 @@ The JSON (schema ``version`` 2, ``kind: samplerbench-baseline``) holds one entry
 curve (scene, renderer, sampler label, metric) with slope and interval, the comparison
 with random, verdict and artifact flag share, the per-seed ``log MSE`` of every spp
 level, and the samplerbench and renderer versions that make a later run comparable
-(see :mod:`harness.check`).
+(see :mod:`harness.stats.check`).
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from harness.check import write_baseline
+    from harness.stats.check import write_baseline
     from harness.assemble import load_run
 
     run_ = load_run(args.run_dir)

@@ -2,7 +2,7 @@
 
 Prints an asv-style table (``+`` worse, ``-`` better, ``!`` new artifact flag, ``x``
 missing, ``?`` not comparable, ``n`` new) and exits 1 when any item is ``+``, ``!`` or
-``x``; 0 otherwise.  See :mod:`harness.check` for the tests and their Holm correction.
+``x``; 0 otherwise.  See :mod:`harness.stats.check` for the tests and their Holm correction.
 """
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ HELP = "compare a run's error levels and convergence rates with a baseline (exit
 
 
 def add_arguments(parser) -> None:
-    from harness.check import CHECK_ALPHA
+    from harness.stats.check import CHECK_ALPHA
 
     parser.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by `samplerbench run`")
     parser.add_argument("--baseline", metavar="FILE", required=True, help="baseline JSON (samplerbench baseline)")
@@ -21,7 +21,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from harness.check import check_run, load_baseline
+    from harness.stats.check import check_run, load_baseline
     from harness.assemble import load_run
 
     baseline = load_baseline(args.baseline)

@@ -4,7 +4,7 @@ The report's "Integrands with known answers" section (:mod:`harness.report.integ
 judges each fitted MSE slope interval (``convergence.csv``) against the rate the sampler
 declares for the integrand's class (:func:`samplers.facts`), widened by what finite N
 allows (:func:`acceptance_range`).  The verdict's error rates on correct samplers and its
-power are measured by :mod:`harness.integrands.verdict_sim` (docs/METHODS.md, section 6).
+power are measured by :mod:`harness.studies.verdict_sim` (docs/METHODS.md, section 6).
 
 References
 ----------
@@ -86,7 +86,7 @@ def rate_verdict(declared, dims: int, slope_lo: float, slope_hi: float,
     ``as expected`` when the interval ``[slope_lo, slope_hi]`` overlaps
     :func:`acceptance_range`, ``faster`` / ``slower than expected`` when it lies below /
     above it, ``no expectation`` without a declared rate or an interval.  Its error rates
-    on known answers are measured by :mod:`harness.integrands.verdict_sim`
+    on known answers are measured by :mod:`harness.studies.verdict_sim`
     (docs/METHODS.md, "Rate verdicts on known answers").
     """
     if declared is None or not (math.isfinite(slope_lo) and math.isfinite(slope_hi)):

@@ -7,7 +7,7 @@
 ``compute_row`` returns the metric columns of one results row (see
 :func:`harness.metrics.error.compute_row`); the runner adds scene, renderer,
 sampler, sampler_params, spp and seed.  Convergence fits over rows live in
-:mod:`harness.convergence`.
+:mod:`harness.stats.convergence`.
 """
 from . import artifacts
 from .error import (REF_NOISE_MAX_SHARE, RELMSE_EPS, SSIM_SETTINGS, TILE_GRID, compute_row, error_columns, flip,

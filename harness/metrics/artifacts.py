@@ -50,7 +50,7 @@ exact whatever the noise in the resampled quantiles (Barnard 1963; Besag & Cliff
 1989).  The five p-values of an image are Holm-adjusted (:func:`holm_adjust`, equal to statsmodels');
 the image's ``artifact_p`` is the smallest adjusted one and ``artifact_flag`` is
 ``artifact_p <= IMAGE_ALPHA`` (0.005: family-wise level 0.5 % per image).  Across the
-images of a convergence curve, :func:`harness.convergence.artifact_summary` applies
+images of a convergence curve, :func:`harness.stats.convergence.artifact_summary` applies
 Benjamini-Hochberg to the ``artifact_p`` of its images.
 
 Which null.  Two are implemented:
@@ -72,7 +72,7 @@ Which null.  Two are implemented:
     per-pixel errors, and wrong under skew (independent Bernoulli(0.03) fields are
     flagged in ~5 % instead of <= 0.5 %); kept for comparison.
 
-The rates measured on real renders (``python -m harness.metrics.artifact_rates``)
+The rates measured on real renders (``python -m harness.studies.artifact_rates``)
 are in docs/METHODS.md.
 
 References
@@ -99,7 +99,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 
-from harness.multitest import holm_adjust
+from harness.stats.multitest import holm_adjust
 
 #: Low-frequency cut-off of ``lowfreq_ratio`` in cycles/pixel: a quarter of the
 #: axis Nyquist frequency, i.e. structure at scales above ~8 pixels.

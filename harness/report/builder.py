@@ -503,7 +503,7 @@ class ReportBuilder:
     def noise_floor(self, scene, renderer, metric) -> float | None:
         """The part of ``metric`` the reference's own noise contributes (a line on the plot).
 
-        Taken from the rows, as the fitter takes its floor (:mod:`harness.convergence`):
+        Taken from the rows, as the fitter takes its floor (:mod:`harness.stats.convergence`):
         the median over the curve's rows of measured minus corrected value, so the line is
         the floor the rows were corrected by (relMSE: the odd-batch half reference's
         denominator, :func:`harness.metrics.error.relmse_columns`).  Rows without the

@@ -1,7 +1,7 @@
 """``samplerbench compare RUN_A RUN_B``: two runs' convergence side by side.
 
 For a researcher tuning a sampler: the ``check`` table with RUN_A as the baseline
-(:func:`harness.check.compare`, the same marks and rule as the CI check), and per
+(:func:`harness.stats.check.compare`, the same marks and rule as the CI check), and per
 (scene, renderer) the error-vs-spp curves of both runs overlaid, one colour per
 sampler, solid for RUN_A and dashed for RUN_B.  Written as a static page with its SVGs
 in ``OUT`` (default ``RUN_B/compare-<RUN_A name>/``).
@@ -44,7 +44,7 @@ def _metric(a, b) -> str | None:
 
 def build_compare(run_a, run_b, out=None, alpha=None) -> tuple[Path, str, list]:
     """Write the comparison page; return ``(index path, check table text, comparisons)``."""
-    from harness import check
+    from harness.stats import check
 
     a, b = load_run(run_a), load_run(run_b)
     # the same statistical comparison as `samplerbench check`, with A as the baseline

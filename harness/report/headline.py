@@ -4,7 +4,7 @@ For every (scene, renderer, sampler) at the highest spp level of the curve:
 
 * ``mse_ratio_vs_random`` (``ratio_lo``, ``ratio_hi``: 95 % interval) -- the
   sampler's MSE over random's.  Taken from ``convergence.csv`` when the fitter wrote
-  it (its joint fit of both curves, :mod:`harness.convergence`); otherwise computed
+  it (its joint fit of both curves, :mod:`harness.stats.convergence`); otherwise computed
   here from the seeds (``ratio_source = "seeds"``): the ratio of the seed means at the
   top spp, with a delta-method interval on the log ratio and Welch-Satterthwaite
   degrees of freedom (the seed is the unit of replication; with 3-4 seeds a bootstrap
@@ -59,7 +59,7 @@ def _num(v) -> float:
 
 
 def _mse_column(metric: str) -> str:
-    from harness.convergence import METRICS
+    from harness.stats.convergence import METRICS
 
     return METRICS[metric]["column"] if metric in METRICS else metric
 
@@ -179,7 +179,7 @@ def headline_table(run):
     """One row per (scene, renderer, sampler label) with :data:`COLUMNS` (a DataFrame)."""
     import pandas as pd
 
-    from harness.convergence import is_deterministic, shares_sequence
+    from harness.stats.convergence import is_deterministic, shares_sequence
 
     res, conv = run.results, run.convergence
     metric = primary_metric(res, conv)

@@ -305,7 +305,7 @@ def _theory_text(sampler: str, params: dict, kind: str, dims: int) -> str:
 
 
 def _rates_table(builder, facts: dict) -> str:
-    from harness.convergence import shares_sequence
+    from harness.stats.convergence import shares_sequence
 
     conv = builder.conv
     if conv is None or not len(conv) or "metric" not in conv.columns:
@@ -330,7 +330,7 @@ def _rates_table(builder, facts: dict) -> str:
         verdict, cls, (a_lo, a_hi) = rate_verdict(declared, int(f.get("dims") or 0), lo, hi,
                                                   to_float(c.get("spp_min")), to_float(c.get("spp_max")), deterministic)
         if verdict == "no expectation" and declared is not None and shares_sequence(str(c["sampler"])):
-            verdict = "no interval (shared sequence)"  # see harness.convergence: seeds under-cover
+            verdict = "no interval (shared sequence)"  # see harness.stats.convergence: seeds under-cover
         if declared is None or not math.isfinite(a_lo):
             rng = "—"
         else:

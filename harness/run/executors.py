@@ -61,7 +61,7 @@ def warm_imports(modules) -> None:
 
 #: What the work after the jobs imports in a worker: pandas (fits), and for a report
 #: matplotlib (figures) and scipy.stats (the sampler view's discrepancies).
-FIT_IMPORTS = ("pandas", "harness.convergence")
+FIT_IMPORTS = ("pandas", "harness.stats.convergence")
 REPORT_IMPORTS = ("matplotlib.figure", "harness.report.builder", "scipy.stats")
 
 

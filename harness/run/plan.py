@@ -115,7 +115,7 @@ FINGERPRINT_SOURCES = {
 }
 FINGERPRINT_COMMON = ("samplers/*.py", "harness/scenes/*.py")
 #: Source files whose code determines a row's metrics (relative globs).
-METRICS_SOURCES = ("harness/metrics/*.py", "harness/multitest.py", "harness/images.py")
+METRICS_SOURCES = ("harness/metrics/*.py", "harness/stats/multitest.py", "harness/images.py")
 _FINGERPRINTS: dict = {}
 
 

@@ -1,17 +1,17 @@
 """Error rates of the rate verdicts on integrands with known answers (a simulation with real samplers).
 
-``python -m harness.integrands.verdict_sim --sets 100`` renders, for each case (an
+``python -m harness.studies.verdict_sim --sets 100`` renders, for each case (an
 integrand and a correct sampler), many independent *seed sets* the size of
 ``configs/integrands.yaml``'s (16 seeds, 4 x 4 replicate pixels) at reduced levels
 (N = 4..1024, factor 4), with the shared samplers' real points and the exact integral.
-Each seed set is fitted exactly as a run is (:func:`harness.convergence.fit_curves` on
+Each seed set is fitted exactly as a run is (:func:`harness.stats.convergence.fit_curves` on
 the per-seed image MSE) and judged by the two verdicts an analytic run shows:
 
 * the report section's rate verdict (:func:`harness.integrands.rates.rate_verdict`:
   the slope's 95 % interval against the class's declared rate, widened by the
   finite-N allowances of :func:`harness.integrands.rates.acceptance_range`);
 * ``convergence.csv``'s own verdict (against the ``rendering``-class range, with the
-  curvature test: :func:`harness.convergence.fit_curves`).
+  curvature test: :func:`harness.stats.convergence.fit_curves`).
 
 For a correct sampler every verdict other than ``as expected`` is a false one
 (``inconclusive (curved)`` is counted apart: a refusal to judge, not a wrong judgement).
@@ -102,7 +102,7 @@ def judge(rows, integrand: str, sampler: str, params: dict, levels=LEVELS) -> di
     """Both verdicts of one seed set (and the fitted interval)."""
     import pandas as pd
 
-    from harness.convergence import fit_curves
+    from harness.stats.convergence import fit_curves
     from harness.integrands import get_integrand
     from harness.integrands.rates import declared_rate, rate_verdict
 
@@ -206,7 +206,7 @@ def format_table(res: dict) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m harness.integrands.verdict_sim", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m harness.studies.verdict_sim", description=__doc__.split("\n")[0])
     ap.add_argument("--sets", type=int, default=100, help="seed sets per case (default 100)")
     ap.add_argument("--json", help="also write the counts to this JSON file")
     a = ap.parse_args(argv)

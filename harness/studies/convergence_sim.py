@@ -1,6 +1,6 @@
 """Simulated convergence studies that behave like renders, to measure the fits' error rates.
 
-``python -m harness.convergence_sim`` prints the coverage table quoted in
+``python -m harness.studies.convergence_sim`` prints the coverage table quoted in
 ``docs/METHODS.md``; ``tests/test_convergence_sim.py`` runs a smaller version.
 
 What is simulated.  An 8 x 8 "image" whose pixel ``p`` integrates, over a sample point
@@ -154,7 +154,7 @@ _SAMPLER = {"independent": "random", "stratified": "stratified", "scrambled-net"
 
 def true_fit(kind: str, rng, fit_range=(None, None), n_seeds: int = TRUTH_SEEDS):
     """Pseudo-true slope of the expected MSE curve over the fit range, and E[MSE] (L,)."""
-    from harness.convergence import GLMFit, fit_range_levels
+    from harness.stats.convergence import GLMFit, fit_range_levels
 
     y = level_mse(kind, n_seeds, rng)
     mean = y.mean(axis=0)
@@ -172,7 +172,7 @@ def coverage(kind: str, trials: int = 400, n_seeds: int = 8, seed: int = 0, fit_
 
     ``as_sampler`` labels the simulated rows with another sampler name: the
     fixed-sequence kind labelled ``random`` measures the interval that
-    :func:`harness.convergence.fit_curves` withholds from ``fixed`` (shared sequence).
+    :func:`harness.stats.convergence.fit_curves` withholds from ``fixed`` (shared sequence).
 
     Returns
     -------
@@ -182,7 +182,7 @@ def coverage(kind: str, trials: int = 400, n_seeds: int = 8, seed: int = 0, fit_
         only as curved as the kind's expected MSE curve) and ``fail_low`` /
         ``fail_high`` (intervals entirely below / above the truth).
     """
-    from harness.convergence import fit_curves
+    from harness.stats.convergence import fit_curves
 
     rng = np.random.default_rng([seed, KINDS.index(kind)])
     truth, _ = true_fit(kind, rng, fit_range)
@@ -208,7 +208,7 @@ def family_rates(families: int = 40, size: int = 11, n_seeds: int = 8, seed: int
 
     Each family is one simulated run: ``size`` independent-sampler curves labelled
     ``random`` (theory: slope -1) on as many scenes, fitted by one
-    :func:`harness.convergence.fit_curves` call, so the Holm correction of its rate
+    :func:`harness.stats.convergence.fit_curves` call, so the Holm correction of its rate
     verdicts spans them as it spans a real run's curves of one metric.  A second set of
     families gives one curve a bias: ``odd_bias`` times the expected 64-spp MSE added to
     every level (a squared bias, as a biased estimator leaves), so its expected curve
@@ -224,7 +224,7 @@ def family_rates(families: int = 40, size: int = 11, n_seeds: int = 8, seed: int
     """
     import pandas as pd
 
-    from harness.convergence import fit_curves
+    from harness.stats.convergence import fit_curves
 
     rng = np.random.default_rng([seed, 99])
     bias = odd_bias * float(true_fit("independent", rng, n_seeds=400)[1][-1])
@@ -257,7 +257,7 @@ def ratio_coverage(kind: str, trials: int = 200, n_seeds: int = 8, seed: int = 0
     """Coverage of ``mse_ratio_vs_random`` and ``slope_diff_vs_random`` intervals."""
     import pandas as pd
 
-    from harness.convergence import GLMFit, fit_curves, fit_range_levels
+    from harness.stats.convergence import GLMFit, fit_curves, fit_range_levels
 
     rng = np.random.default_rng([seed, 10 + KINDS.index(kind)])
     yk = level_mse(kind, TRUTH_SEEDS, rng).mean(axis=0)
@@ -288,7 +288,7 @@ def ratio_coverage(kind: str, trials: int = 200, n_seeds: int = 8, seed: int = 0
 def main(argv=None) -> int:
     import argparse
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m harness.studies.convergence_sim", description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=400)
     ap.add_argument("--seeds", type=int, default=8)
     args = ap.parse_args(argv)

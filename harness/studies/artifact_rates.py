@@ -1,6 +1,6 @@
 """Measured false-flag rate and power of the artifact flags on real renders.
 
-``python -m harness.metrics.artifact_rates`` renders every built-in scene at 32^2 with
+``python -m harness.studies.artifact_rates`` renders every built-in scene at 32^2 with
 the in-repo tracer -- ``random`` (independent: every flag is a false positive),
 ``fixed`` (one random sequence in every pixel) and ``halton_fixed`` (one unrandomized
 Halton sequence in every pixel: seed-independent, so one render per level) at 1-16 spp
@@ -73,7 +73,7 @@ def measure(scenes=None, levels=LEVELS, random_seeds=RANDOM_SEEDS, fixed_seeds=F
 def main(argv=None) -> int:
     import argparse
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m harness.studies.artifact_rates", description=__doc__.splitlines()[0])
     ap.add_argument("--random-seeds", type=int, default=RANDOM_SEEDS)
     ap.add_argument("--fixed-seeds", type=int, default=FIXED_SEEDS)
     ap.add_argument("--scenes", default=",".join(SCENES),

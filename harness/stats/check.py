@@ -24,7 +24,7 @@ values, plus the versions that make two runs comparable.
 Every test gives a two-sided p-value; Holm's procedure over all of them keeps the
 probability that a run differing from the baseline only in its seeds fails below
 :data:`CHECK_ALPHA` (if the tests are calibrated: measured by
-:mod:`harness.check_power`, docs/METHODS.md).  Tolerances are therefore the
+:mod:`harness.studies.check_power`, docs/METHODS.md).  Tolerances are therefore the
 intervals themselves, in each metric's units; there is no fixed slope tolerance.
 Deterministic samplers (no seed spread) compare their level exactly: any change of
 ``log MSE`` beyond :data:`DETERMINISTIC_RTOL` is a change.
@@ -63,7 +63,7 @@ from pathlib import Path
 import numpy as np
 
 from harness import UserError
-from harness.multitest import holm_adjust
+from harness.stats.multitest import holm_adjust
 from harness.values import finite_or_none
 
 SCHEMA_VERSION = 2
@@ -95,7 +95,7 @@ def curves_of_table(conv) -> list[dict]:
     """A convergence table's curves as plain dicts (one per row), keyed by label."""
     import pandas as pd
 
-    from harness.convergence import as_bool, is_deterministic
+    from harness.stats.convergence import as_bool, is_deterministic
 
     out = []
     for _, c in conv.iterrows():

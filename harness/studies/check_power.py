@@ -1,6 +1,6 @@
 """Power and level of `samplerbench check`, measured on real renders with injected regressions.
 
-``python -m harness.check_power`` renders a small study with ci.yaml's kinds of curve
+``python -m harness.studies.check_power`` renders a small study with ci.yaml's kinds of curve
 (:data:`CURVES`: the in-repo tracer on ``checker-plane`` at 16^2 with ``random`` and
 ``stratified`` at 4-16 spp; the analytic renderer on ``gaussian-2d`` and ``disk-2d`` at
 16^2 with ``random``, ``stratified`` and ``sobol`` at 4-64 spp, exact references;
@@ -18,7 +18,7 @@ fails) and three injected regressions:
 
 It prints the table quoted in README.md and docs/METHODS.md: for each condition the
 share of runs whose check fails (exit 1).  The study uses exactly the check's code path
-(:func:`harness.convergence.fit_curves`, :func:`harness.check.compare`) on rows computed
+(:func:`harness.stats.convergence.fit_curves`, :func:`harness.stats.check.compare`) on rows computed
 as the runner computes them (squared-error columns, studentized artifact statistics).
 ``tests/test_check_power.py`` tests the injected samplers (without rendering); the study
 itself (~1 min per reseeded run on one core) is run by hand.
@@ -144,8 +144,8 @@ class Study:
 
 
 def baseline_doc(rows) -> dict:
-    from harness.check import KIND, SCHEMA_VERSION, curves_of_table, levels_of_table
-    from harness.convergence import fit_curves
+    from harness.stats.check import KIND, SCHEMA_VERSION, curves_of_table, levels_of_table
+    from harness.stats.convergence import fit_curves
 
     conv = fit_curves(rows, metrics=METRICS)
     return {"version": SCHEMA_VERSION, "kind": KIND, "versions": VERSIONS, "curves": curves_of_table(conv),
@@ -154,8 +154,8 @@ def baseline_doc(rows) -> dict:
 
 def check(baseline: dict, rows):
     """The comparisons of one run against the baseline; (failed, failing items)."""
-    from harness.check import compare, curves_of_table, levels_of_table
-    from harness.convergence import fit_curves
+    from harness.stats.check import compare, curves_of_table, levels_of_table
+    from harness.stats.convergence import fit_curves
 
     conv = fit_curves(rows, metrics=METRICS)
     comps = compare(baseline, curves_of_table(conv), levels_of_table(rows), VERSIONS)
@@ -189,7 +189,7 @@ def measure(runs: dict, seed_base: int = 1000, progress=None) -> list[dict]:
 def main(argv=None) -> int:
     import argparse
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m harness.studies.check_power", description=__doc__.splitlines()[0])
     ap.add_argument("--seed-only", type=int, default=100, help="reseeded runs of unchanged code")
     ap.add_argument("--injected", type=int, default=20, help="reseeded runs of each injected regression")
     ap.add_argument("--seed-base", type=int, default=1000, help="first seed of the reseeded runs")

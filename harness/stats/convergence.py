@@ -24,7 +24,7 @@ are prefixes of one sample sequence, strongly correlated -- and any distribution
 the per-seed errors (Liang & Zeger 1986).  With G seeds the Wald intervals use
 Student t with G - 1 degrees of freedom and the CR1 small-sample factor
 (Cameron & Miller 2015), which is what keeps them near 95 % at 8 seeds; the coverage
-is measured by :mod:`harness.convergence_sim` (see ``docs/METHODS.md``).  Tiles of
+is measured by :mod:`harness.studies.convergence_sim` (see ``docs/METHODS.md``).  Tiles of
 one render are never replicates: pixels share the render's sample sequence.
 
 Verdicts (``verdict``), in this order:
@@ -46,7 +46,7 @@ Verdicts (``verdict``), in this order:
     *single* pixel's error (whether the one sequence hits a small bright light decides
     the whole image), so a handful of seeds are a handful of heavy-tailed replicates
     and the cluster-robust interval under-covers (0.69 at 8 seeds, 0.87 at 32 in
-    :mod:`harness.convergence_sim`; docs/METHODS.md).  The point slope and
+    :mod:`harness.studies.convergence_sim`; docs/METHODS.md).  The point slope and
     ``top_error`` are reported, no interval, no comparison with random.
 ``"no expectation"``
     no theory gives a rate (FLIP, 1 - SSIM, unknown samplers).
@@ -593,7 +593,7 @@ def _holm_rate_verdicts(out: list) -> None:
     all samplers as the theory says shows any such verdict.  A family of one is the
     per-curve rule.
     """
-    from harness.multitest import holm_adjust
+    from harness.stats.multitest import holm_adjust
 
     by_metric: dict = {}
     for i, row in enumerate(out):
