@@ -8,7 +8,7 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
       target: [0, 0, 0]
       up: [0, 1, 0]
       fov: 40                    # degrees
-      fov_axis: x                # x | y | smaller | larger (Mitsuba's meaning)
+      fov_axis: x                # x | y | smaller | larger | diagonal (Mitsuba's meaning)
       resolution: [256, 256]     # width, height (or one int: square)
       near_clip: 0.01            # rays start at this camera-space depth (Mitsuba's default)
     integrator: {max_depth: 8, rr_depth: 5}   # Mitsuba path semantics
@@ -60,7 +60,7 @@ SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "mesh")
 MATERIAL_TYPES = ("diffuse", "checkerboard", "bitmap", "conductor", "roughconductor", "dielectric")
 EMITTER_TYPES = ("point", "constant", "envmap")
 CAMERA_TYPES = ("perspective", "thinlens")
-FOV_AXES = ("x", "y", "smaller", "larger")
+FOV_AXES = ("x", "y", "smaller", "larger", "diagonal")
 #: largest texture / environment map accepted (texels): 8192 x 4096 RGB float32 is 400 MB
 MAX_TEXELS = 8192 * 4096
 #: tessellation of ``disk`` (segments) and ``sphere`` (latitude bands; twice as many

@@ -409,7 +409,7 @@ class _Reader:
             keys.update(shape_index=("integer",))
         elif typ == "sphere":
             keys.update(center=("point",), radius=("float",))
-        elif typ not in ("rectangle", "cube", "disk"):
+        elif typ not in ("obj", "ply", "rectangle", "cube", "disk"):
             raise self.unsupported(node, "obj, ply, serialized, rectangle, cube, disk, sphere")
         p = self.params(node, keys)
         d = {"type": typ, "name": node.get("id") or f"{typ}@{node.line}"}
@@ -451,7 +451,8 @@ class _Reader:
         typ = node.get("type")
         if typ not in ("perspective", "thinlens"):
             raise self.unsupported(node, "perspective, thinlens")
-        p = self.params(node, {"fov": ("float",), "fov_axis": ("string",), "to_world": ("transform",),
+        p = self.params(node, {"fov": ("float",), "fov_axis": ("string",), "focal_length": ("string", "float"),
+                               "to_world": ("transform",),
                                "aperture_radius": ("float",), "focus_distance": ("float",),
                                "near_clip": ("float",), "far_clip": ("float",),
                                "#film": ("film",), "#sampler": ("sampler",)})
@@ -461,9 +462,14 @@ class _Reader:
             raise self.error(p.get("to_world", node), "the sensor's to_world must be a rotation and translation "
                              "(Mitsuba refuses scale factors too)")
         o = m[:3, 3]
-        cam = {"origin": o.tolist(), "target": (o + r[:, 2]).tolist(), "up": r[:, 1].tolist(),
-               "fov": self.scalar(p["fov"]) if "fov" in p else 90.0,
-               "fov_axis": self.attr(p["fov_axis"], "value") if "fov_axis" in p else "x"}
+        cam = {"origin": o.tolist(), "target": (o + r[:, 2]).tolist(), "up": r[:, 1].tolist()}
+        if "fov" in p:
+            if "focal_length" in p:
+                raise self.error(p["focal_length"], "give either fov or focal_length, not both")
+            cam["fov"] = self.scalar(p["fov"])
+            cam["fov_axis"] = self.attr(p["fov_axis"], "value").lower() if "fov_axis" in p else "x"
+        else:
+            cam["fov"], cam["fov_axis"] = self.focal_length_fov(p.get("focal_length"))
         if "near_clip" in p:
             cam["near_clip"] = self.scalar(p["near_clip"])
         if "far_clip" in p and self.scalar(p["far_clip"]) != 1e4:
@@ -486,6 +492,21 @@ class _Reader:
         cam["resolution"] = [w, h]
         out["camera"] = cam
         out["_camera_line"] = node.line
+
+    def focal_length_fov(self, node: Node | None) -> tuple[float, str]:
+        """(fov, 'diagonal') of a ``focal_length`` (Mitsuba's default "50mm") on a 36 x 24 mm film.
+
+        Mitsuba's sensors measure the field of view of a focal length along the film's
+        diagonal (``parse_fov`` in its ``sensor.h``; a test compares with the loaded sensor).
+        """
+        text = "50mm" if node is None else self.attr(node, "value").strip()
+        try:
+            f = float(text[:-2] if text.lower().endswith("mm") else text)
+        except ValueError:
+            raise self.error(node, f"expected a focal length such as '50mm', got {text!r}") from None
+        if not (math.isfinite(f) and f > 0):
+            raise self.error(node, f"focal length must be positive, got {text!r}")
+        return math.degrees(2 * math.atan(math.hypot(36.0, 24.0) / (2 * f))), "diagonal"
 
     def integrator(self, node: Node, out: dict) -> None:
         if node.get("type") != "path":

@@ -275,8 +275,9 @@ class Camera:
     where the pinhole ray through p meets the plane ``z = focus_distance`` (camera
     space, Mitsuba ``src/sensors/thinlens.cpp``).
 
-    ``fov`` (degrees) is measured along ``fov_axis``: ``'x'``, ``'y'``, or Mitsuba's
-    ``'smaller'`` / ``'larger'`` (the shorter / longer image side).  The image's left
+    ``fov`` (degrees) is measured along ``fov_axis``: ``'x'``, ``'y'``, Mitsuba's
+    ``'smaller'`` / ``'larger'`` (the shorter / longer image side) or ``'diagonal'``
+    (the film's diagonal: what Mitsuba's ``focal_length`` gives, 50 mm by default).  The image's left
     edge looks toward ``cross(up, target - origin)`` (no mirroring).
 
     ``near_clip``: camera rays start on the plane ``z = near_clip`` (camera space), as
@@ -311,6 +312,10 @@ class Camera:
             axis = "y" if aspect < 1 else "x"
         if axis == "x":
             return float(self.fov)
+        if axis == "diagonal":
+            # the film's diagonal spans fov: its width is diagonal / sqrt(1 + 1 / aspect^2)
+            half = np.tan(np.radians(self.fov) / 2) / np.sqrt(1 + 1 / aspect ** 2)
+            return float(np.degrees(2 * np.arctan(half)))
         return float(np.degrees(2 * np.arctan(np.tan(np.radians(self.fov) / 2) * aspect)))
 
     def frame(self) -> np.ndarray:
