@@ -20,6 +20,7 @@ name               construction                                                 
 ``sobol``          Owen-scrambled, shuffled Sobol' (Burley 2020); scramble=     1024, then random
 ``pmj02``          stochastic progressive multi-jittered (0,2) per dim pair      unbounded
 ``zsobol``         Morton-ordered global Sobol' (Ahmed & Wonka 2020); width=    unbounded
+``padded_sobol``   Owen-scrambled Sobol' dims 0-1 per dim pair, permuted index  unbounded
 ``lattice``        CBC rank-1 lattice, random shift per pixel                   32, then random
 ``points``         precomputed point sets from a file (.npy/.npz/UTK), tiled    file's, then random
 =================  ===========================================================  ===========
@@ -29,7 +30,7 @@ Third-party samplers: entry points in the group ``samplerbench.samplers`` or ref
 every sampler must pass (``samplerbench check-sampler``).  Writing one:
 ``docs/SAMPLERS.md``.
 
-Needs ``spp``: ``stratified``, ``lattice``, ``zsobol``.  ``sobol``/``pmj02`` warn when spp is
+Needs ``spp``: ``stratified``, ``lattice``, ``zsobol``, ``padded_sobol``.  ``sobol``/``pmj02`` warn when spp is
 not a power of two.  "then random" = dimensions past the table return independent
 uniform values (a salted ``random`` hash).
 """
@@ -45,6 +46,7 @@ from . import sobol  # noqa: F401,E402
 from . import lattice  # noqa: F401,E402
 from . import pmj02  # noqa: F401,E402
 from . import zsobol  # noqa: F401,E402
+from . import padded_sobol  # noqa: F401,E402
 from . import points  # noqa: F401,E402  (precomputed point sets from files)
 
 __all__ = ["INTEGRAND_CLASSES", "Rate", "Sampler", "SamplerError", "SamplerFacts", "builtin_names", "check_int",

@@ -314,7 +314,9 @@ class TestPoints(SamplerContract):
 
 def test_every_registered_sampler_has_a_contract_class():
     # adding a sampler to samplers/ without its contract tests fails here
-    covered = {c.name for c in globals().values()
+    # (the newer samplers' contract classes live in test_samplers_new.py)
+    import test_samplers_new
+    covered = {c.name for c in [*globals().values(), *vars(test_samplers_new).values()]
                if isinstance(c, type) and issubclass(c, SamplerContract) and c.__name__.startswith("Test")}
     assert set(samplers.names()) <= covered, sorted(set(samplers.names()) - covered)
 

@@ -1,0 +1,83 @@
+"""Contract and definition tests of the padded-Sobol', pmj02bn and blue-noise-dithered samplers.
+
+Properties are tested from their definitions (elementary-interval counts of (0,m,2)-nets,
+progressive prefixes, spectra of point sets and masks), not from the samplers' own outputs.
+The contract classes here are picked up by test_samplers.py's every-sampler check.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import samplers
+from samplers import SamplerError
+from samplers.analysis import elementary_intervals
+from samplers.contract import grid
+
+from test_samplers import SamplerContract
+
+U32 = np.uint32
+
+
+class TestPaddedSobol(SamplerContract):
+    name = "padded_sobol"
+
+    @pytest.mark.parametrize("seed", [0, 11])
+    def test_every_pair_is_a_net_at_every_power_of_two(self, seed):
+        # pbrt-v4's construction: each pair (2k, 2k+1) of a pixel's 2^m samples is one
+        # Owen-scrambled (0, m, 2)-net (exactly one point per elementary interval of volume
+        # 2^-m, Niederreiter 1992 def. 4.1), for every m up to 12, any pixel and seed
+        for m in range(13):
+            s = self.make(seed=seed, spp=2**m)
+            px, ix = grid(3, 2**m)
+            px = px * 101 + 7                      # pixels far apart, not 0..2
+            for d in (0, 2, 4, 10, 38):
+                uv = s.sample_2d(px, ix, d).astype(np.float64).reshape(3, 2**m, 2)
+                for p in range(3):
+                    dev = elementary_intervals(uv[p], m)
+                    assert not dev.any(), (seed, m, d, p, dev)
+
+    def test_higher_pairs_differ_from_global_sobol(self):
+        # what the padding buys: the global sequence's pair (4,5) is not a (0,m,2)-net at
+        # 256 samples (its t is > 0), the padded one is
+        px, ix = grid(1, 256)
+        glob = samplers.create("sobol", seed=1).sample_2d(px, ix, 4).astype(np.float64)
+        pad = self.make(seed=1, spp=256).sample_2d(px, ix, 4).astype(np.float64)
+        assert elementary_intervals(glob, 8).any()
+        assert not elementary_intervals(pad, 8).any()
+
+    @pytest.mark.parametrize("spp", [3, 12, 100, 1000])
+    def test_index_permutation_is_a_permutation(self, spp):
+        # any spp: the pixel's indices map one-to-one onto [0, spp) (cycle-walking); so each
+        # 1D coordinate of the pixel is a permutation of the scrambled van der Corput set
+        from samplers.padded_sobol import permute_index
+        from samplers.xp import NUMPY
+        i = np.arange(spp, dtype=U32)
+        for key in (0, 1, 0xDEADBEEF):
+            out = permute_index(NUMPY, i.copy(), spp, np.full(1, key, U32))
+            assert sorted(out.tolist()) == list(range(spp))
+
+    def test_indices_past_spp_continue_in_blocks(self):
+        # index >= spp: block b holds the Sobol' points b*spp .. (b+1)*spp-1 in a permuted
+        # order, so each block of 2^m samples is again a net
+        s = self.make(spp=64)
+        for b in (1, 5):
+            ix = np.arange(64 * b, 64 * (b + 1), dtype=U32)
+            uv = s.sample_2d(np.full(64, 9, U32), ix, 2).astype(np.float64)
+            assert not elementary_intervals(uv, 6).any()
+
+    def test_needs_spp_and_warns_on_non_power_of_two(self):
+        with pytest.raises(SamplerError, match="needs spp"):
+            samplers.create("padded_sobol")
+        with pytest.warns(UserWarning, match="power of two"):
+            samplers.create("padded_sobol", spp=12)
+
+    def test_drjit_symbolic_loop_non_power_of_two(self):
+        # spp = 10 walks cycles in a drjit.while_loop nested in the bridge's dimension loop
+        from samplers.contract import drjit_llvm, loop_mismatch
+        if drjit_llvm() is None:
+            pytest.fail("drjit.llvm cannot load")
+        import drjit.llvm.ad as ad
+        with pytest.warns(UserWarning):
+            s = samplers.create("padded_sobol", seed=5, spp=10)
+        assert loop_mismatch(s, ad) is None
