@@ -14,7 +14,7 @@ members of a pair so that machine drift affects both alike; the median wall time
 kernel (Dr.Jit's kernel history, one extra render): load-independent.
 Targets (issue 13, 128^2, 64 spp, warm kernels): ``random`` <= 1.05, ``halton`` owen
 <= 1.15, ``stratified`` <= 1.15.  At 128^2 x 64 spp (2^20 lanes) the bridge specialises
-``halton``'s dimensions (harness.renderers.mitsuba.SPECIALISE_MIN_LANES).
+``halton``'s dimensions (harness.renderers.mitsuba.renderer.SPECIALISE_MIN_LANES).
 
 Run::
 
@@ -151,7 +151,7 @@ SUITE = Suite(
                                    "(median; 0: skip)"),
             "fresh_resolution": Param(256, "image size of the fresh-process renders")},
     # issue 13's targets (128^2, 64 spp, warm kernels); at 2^20 lanes the bridge
-    # specialises halton's dimensions (harness.renderers.mitsuba.SPECIALISE_MIN_LANES)
+    # specialises halton's dimensions (harness.renderers.mitsuba.renderer.SPECIALISE_MIN_LANES)
     targets=(Target("random_over_mitsuba_independent", "<=", 1.05, "bridged random / native independent"),
              Target("halton_owen_over_mitsuba_ldsampler", "<=", 1.15, "bridged halton (owen) / native ldsampler"),
              Target("stratified_over_mitsuba_stratified", "<=", 1.15, "bridged stratified / native stratified"),

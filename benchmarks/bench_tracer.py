@@ -2,7 +2,7 @@
 
 Each scene at 256x256, max_depth 8, 64 spp, ``random`` sampler (ours) vs Mitsuba 3
 ``llvm_ad_rgb`` ``path`` integrator with its ``independent`` sampler and a box filter
-on the same meshes, materials, emitters and camera (harness.renderers.mitsuba.scene_dict).
+on the same meshes, materials, emitters and camera (harness.renderers.mitsuba.conversion.scene_dict).
 Prints, from one run, for the Cornell box (figures without a suffix):
 
 (a) our samples/s divided by Mitsuba's (both using every core; both timed warm,
@@ -77,7 +77,8 @@ class MitsubaBench:
     """Mitsuba 3 on the same scene, loaded and compiled once, timed warm."""
 
     def __init__(self, scene, spp):
-        from harness.renderers.mitsuba import load_mitsuba, scene_dict
+        from harness.renderers.mitsuba.conversion import scene_dict
+        from harness.renderers.mitsuba.loading import load_mitsuba
 
         self.mi = load_mitsuba("llvm_ad_rgb")
         import numpy as np

@@ -669,7 +669,7 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
     for i, s in enumerate(cfg.samplers):
         nloc = ("samplers", i, "name") if ("samplers", i, "name") in lines else ("samplers", i)
         if s.native:
-            from harness.renderers.mitsuba import NATIVE_SAMPLERS, native_sampler_names
+            from harness.renderers.mitsuba.native import NATIVE_SAMPLERS, native_sampler_names
 
             plugin = s.name[len(NATIVE_PREFIX):]
             if plugin not in NATIVE_SAMPLERS:
@@ -700,7 +700,7 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
                           f"(add 'renderers: [<mitsuba label>]' to this sampler)", nloc,
                           "shared samplers on every renderer; mitsuba:<plugin> only on mitsuba")
         if s.native:
-            from harness.renderers.mitsuba import NATIVE_SAMPLERS, native_spp_ok
+            from harness.renderers.mitsuba.native import NATIVE_SAMPLERS, native_spp_ok
 
             plugin = s.name[len(NATIVE_PREFIX):]
             for n in cfg.sampler_spp(s):

@@ -53,10 +53,10 @@ def mitsuba_sampler_calls():
     """
 
     def calls(renderer, scene, spp=2):
-        from harness.renderers import mitsuba as mr
+        from harness.renderers.mitsuba import bridge as mbridge, conversion as mconv, loading as mload  # noqa: I001
 
-        m = mr.load_mitsuba(renderer.variant)
-        base = mr.bridge_class(m)
+        m = mload.load_mitsuba(renderer.variant)
+        base = mbridge.bridge_class(m)
         log = []
 
         class Logging(base):
@@ -69,13 +69,13 @@ def mitsuba_sampler_calls():
                 return m.Point2f(base.next_1d(self, active), base.next_1d(self, active))
 
         npix = scene.camera.width * scene.camera.height
-        props = m.Properties(mr.BRIDGE_PLUGIN)
+        props = m.Properties(mbridge.BRIDGE_PLUGIN)
         for key, v in renderer.sampler_dict("random", {}, spp, 0, npix).items():
             if key != "type":
                 props[key] = v
-        sensor = m.load_dict(mr.sensor_dict(m, scene.camera, Logging(props)))
+        sensor = m.load_dict(mconv.sensor_dict(m, scene.camera, Logging(props)))
         m.render(renderer.mitsuba_scene(scene), sensor=sensor,
-                 integrator=m.load_dict(mr.integrator_dict(scene.integrator)), spp=spp)
+                 integrator=m.load_dict(mconv.integrator_dict(scene.integrator)), spp=spp)
         return log
 
     return calls

@@ -18,7 +18,11 @@ import samplers
 from harness import RendererError
 from harness.llvm import ensure_llvm
 from harness.renderers import get_renderer
-from harness.renderers import mitsuba as mr
+from harness.renderers.mitsuba import bridge as mbridge
+from harness.renderers.mitsuba import conversion as mconv
+from harness.renderers.mitsuba import loading as mload
+from harness.renderers.mitsuba import native as mnative
+from harness.renderers.mitsuba import renderer as mrend
 from harness.scenes import Camera, Diffuse, Checkerboard, Integrator, Scene, Shape, builtin_names, load_scene
 
 try:
@@ -47,7 +51,7 @@ def renderer():
 
 @pytest.fixture(scope="module")
 def mi(renderer):
-    return mr.load_mitsuba(renderer.variant)
+    return mload.load_mitsuba(renderer.variant)
 
 
 def batches(renderer, scene, sampler, spp, k, params=None, seed0=0):
@@ -102,11 +106,11 @@ def furnace(albedo, max_depth, inward=True, res=16):
 def test_supports_and_allowed(renderer):
     for name in samplers.names():
         assert renderer.supports_sampler(name)
-    for name in mr.native_sampler_names():
+    for name in mnative.native_sampler_names():
         assert renderer.supports_sampler(name)
     assert not renderer.supports_sampler("mitsuba:nosuch")
     assert not renderer.supports_sampler("nosuch")
-    assert set(mr.native_sampler_names()) == {
+    assert set(mnative.native_sampler_names()) == {
         "mitsuba:independent", "mitsuba:stratified", "mitsuba:multijitter",
         "mitsuba:orthogonal", "mitsuba:ldsampler"}
 
@@ -119,7 +123,7 @@ def test_version_names_variant(renderer, mi):
 
 
 def test_scalar_variant_refuses_shared_samplers():
-    r = mr.MitsubaRenderer(variant="scalar_rgb")
+    r = mrend.MitsubaRenderer(variant="scalar_rgb")
     assert not r.supports_sampler("random")
     assert r.supports_sampler("mitsuba:independent")
     with pytest.raises(RendererError, match="once per sample") as e:
@@ -129,7 +133,7 @@ def test_scalar_variant_refuses_shared_samplers():
 
 def test_non_rgb_and_missing_variants_refused():
     with pytest.raises(RendererError, match="not an RGB variant"):
-        mr.load_mitsuba("llvm_ad_spectral")
+        mload.load_mitsuba("llvm_ad_spectral")
 
 
 def test_cuda_variant_needs_a_gpu():
@@ -138,7 +142,7 @@ def test_cuda_variant_needs_a_gpu():
     if dr.has_backend(dr.JitBackend.CUDA):
         pytest.skip("a CUDA device is present")
     with pytest.raises(RendererError, match="GPU"):
-        mr.load_mitsuba("cuda_ad_rgb")
+        mload.load_mitsuba("cuda_ad_rgb")
 
 
 @pytest.mark.parametrize("name, spp, rule", [
@@ -154,11 +158,11 @@ def test_native_sample_count_rules(renderer, name, spp, rule):
 def test_native_spp_rules_match_mitsuba(mi):
     # The pure-Python rule (used by config validation without importing Mitsuba)
     # against the plugins themselves.
-    with mr._quiet_log(mi):
-        for plugin in mr.NATIVE_SAMPLERS:
+    with mload._quiet_log(mi):
+        for plugin in mnative.NATIVE_SAMPLERS:
             for n in range(1, 301):
                 kept = mi.load_dict({"type": plugin, "sample_count": n}).sample_count() == n
-                assert mr.native_spp_ok(plugin, n) == kept, (plugin, n)
+                assert mnative.native_spp_ok(plugin, n) == kept, (plugin, n)
 
 
 def test_unknown_names_and_params(renderer):
@@ -191,11 +195,11 @@ def test_conversion_geometry_film_integrator(renderer, mi):
         np.testing.assert_array_equal(np.array(params[f"{key}.faces"]).reshape(-1, 3), shape.faces)
         assert not shapes[key].has_vertex_normals()
         assert shapes[key].is_emitter() == (shape.emitter is not None)
-    sensor = mi.load_dict(mr.sensor_dict(mi, scene.camera))
+    sensor = mi.load_dict(mconv.sensor_dict(mi, scene.camera))
     film = sensor.film()
     assert film.rfilter().is_box_filter()
     assert tuple(film.size()) == (24, 16)
-    integ = mi.load_dict(mr.integrator_dict(scene.integrator))
+    integ = mi.load_dict(mconv.integrator_dict(scene.integrator))
     text = str(integ)
     assert f"max_depth = {scene.integrator.max_depth}" in text
     assert f"rr_depth = {scene.integrator.rr_depth}" in text
@@ -205,7 +209,7 @@ def test_checkerboard_texture_matches_spec(renderer, mi):
     # Mitsuba's texture evaluated through the converted BSDF equals the spec's
     # numpy definition (color order and to_uv scale) at random texture coordinates.
     mat = Checkerboard((0.8, 0.7, 0.6), (0.1, 0.2, 0.3), (3.0, 5.0))
-    bsdf = mi.load_dict(mr.bsdf_dict(mat))
+    bsdf = mi.load_dict(mconv.bsdf_dict(mat))
     uv = np.random.default_rng(3).random((2000, 2)).astype(np.float32)
     si = mi.SurfaceInteraction3f()
     si.uv = mi.Point2f(uv[:, 0], uv[:, 1])
@@ -277,9 +281,9 @@ def _bridge_cases():
 def test_bridge_values_equal_numpy(renderer, mi, name, params):
     # 64 pixels x 64 samples = 4096 lanes, 12 dimensions through next_1d/next_2d:
     # the Dr.Jit evaluation must be bit-identical to the numpy one.
-    mr.bridge_class(mi)
+    mbridge.bridge_class(mi)
     npix, spp, seed = 64, 64, 12345
-    smp = mi.load_dict({"type": mr.BRIDGE_PLUGIN, "shared": name, "params": json.dumps(params),
+    smp = mi.load_dict({"type": mbridge.BRIDGE_PLUGIN, "shared": name, "params": json.dumps(params),
                         "seed": seed, "sample_count": spp, "pixel_count": npix})
     smp.seed(0, npix * spp)
     ref = samplers.create(name, seed=seed, spp=spp, **params)
@@ -300,17 +304,17 @@ def test_bridge_values_equal_numpy(renderer, mi, name, params):
 
 def test_bridge_offset_advance_and_clone(renderer, mi):
     # A second pass (advance) and an explicit sample_offset both continue the index.
-    mr.bridge_class(mi)
+    mbridge.bridge_class(mi)
     npix, spp = 16, 8
     ref = samplers.create("random", seed=3, spp=2 * spp)
     lane = np.arange(npix * spp, dtype=np.uint32)
     want = ref.sample(lane // spp, lane % spp + spp, 0)
-    s = mi.load_dict({"type": mr.BRIDGE_PLUGIN, "shared": "random", "seed": 3,
+    s = mi.load_dict({"type": mbridge.BRIDGE_PLUGIN, "shared": "random", "seed": 3,
                       "sample_count": spp, "pixel_count": npix, "total_spp": 2 * spp})
     s.seed(0, npix * spp)
     s.advance()
     np.testing.assert_array_equal(np.array(s.next_1d()), want)
-    t = mi.load_dict({"type": mr.BRIDGE_PLUGIN, "shared": "random", "seed": 3, "sample_count": spp,
+    t = mi.load_dict({"type": mbridge.BRIDGE_PLUGIN, "shared": "random", "seed": 3, "sample_count": spp,
                       "pixel_count": npix, "sample_offset": spp, "total_spp": 2 * spp})
     t.seed(0, npix * spp)
     c = t.clone()
@@ -388,7 +392,7 @@ def test_chunked_bridge_equals_single_pass(renderer, spp, lanes_spp, passes):
     # one pass (15 = 4+4+4+3 too); only float summation order differs.
     sc = load_scene("cornell-box", resolution=16)
     one = renderer.render(sc, "random", {}, spp, 2)
-    multi = mr.MitsubaRenderer(max_lanes=16 * 16 * lanes_spp).render(sc, "random", {}, spp, 2)
+    multi = mrend.MitsubaRenderer(max_lanes=16 * 16 * lanes_spp).render(sc, "random", {}, spp, 2)
     assert multi.metadata["passes"] == passes and one.metadata["passes"] == 1
     np.testing.assert_allclose(multi.pixels, one.pixels, rtol=1e-5, atol=1e-6)
 
@@ -400,11 +404,11 @@ def test_mitsuba_passes_call_advance(renderer, mi):
     sc = load_scene("cornell-box", resolution=16)
     ms = renderer.mitsuba_scene(sc)
     out = []
-    with mr._quiet_log(mi):
+    with mload._quiet_log(mi):
         for spp_pass in (None, 4):
             sd = renderer.sampler_dict("random", {}, 16, 5, 256)
-            sensor = mi.load_dict(mr.sensor_dict(mi, sc.camera, sd))
-            integ = mi.load_dict(mr.integrator_dict(sc.integrator, spp_pass))
+            sensor = mi.load_dict(mconv.sensor_dict(mi, sc.camera, sd))
+            integ = mi.load_dict(mconv.integrator_dict(sc.integrator, spp_pass))
             out.append(np.array(mi.render(ms, sensor=sensor, integrator=integ, spp=16, seed=5)))
     np.testing.assert_allclose(out[1], out[0], rtol=1e-5, atol=1e-6)
 
@@ -415,7 +419,7 @@ def test_native_multipass(renderer):
     # of ~1 % across seeds (measured: 0.0015 / 0.147), so 5 % is ~5 sigma.
     sc = load_scene("cornell-box", resolution=32)
     one = renderer.render(sc, "mitsuba:independent", {}, 64, 2)
-    multi = mr.MitsubaRenderer(max_lanes=32 * 32 * 16).render(sc, "mitsuba:independent", {}, 64, 2)
+    multi = mrend.MitsubaRenderer(max_lanes=32 * 32 * 16).render(sc, "mitsuba:independent", {}, 64, 2)
     assert multi.metadata["passes"] == 4
     assert abs(multi.pixels.mean() / one.pixels.mean() - 1) < 0.05
 
@@ -439,7 +443,7 @@ def test_python_int_dimension_counter_is_caught(renderer, mi):
     # once inside Mitsuba's symbolic loop, so every bounce reuses the same
     # dimensions.  The image comes out biased (about 2 % dark on cornell-box) and the
     # per-pixel test above rejects it, i.e. that test guards the bridge's design.
-    base = mr.bridge_class(mi)
+    base = mbridge.bridge_class(mi)
 
     class IntCounter(base):
         def seed(self, seed, wavefront_size=0xFFFFFFFF):
@@ -453,14 +457,14 @@ def test_python_int_dimension_counter_is_caught(renderer, mi):
 
     sc = load_scene("cornell-box", resolution=32)
     ms = renderer.mitsuba_scene(sc)
-    integ = mi.load_dict(mr.integrator_dict(sc.integrator))
+    integ = mi.load_dict(mconv.integrator_dict(sc.integrator))
 
     def render(seed):
-        props = mi.Properties(mr.BRIDGE_PLUGIN)
+        props = mi.Properties(mbridge.BRIDGE_PLUGIN)
         for k, v in renderer.sampler_dict("random", {}, 64, seed, 32 * 32).items():
             if k != "type":
                 props[k] = v
-        sensor = mi.load_dict(mr.sensor_dict(mi, sc.camera, IntCounter(props)))
+        sensor = mi.load_dict(mconv.sensor_dict(mi, sc.camera, IntCounter(props)))
         return np.array(mi.render(ms, sensor=sensor, integrator=integ, spp=64, seed=seed))
 
     a = np.stack([render(k) for k in range(16)])
@@ -537,7 +541,7 @@ def test_converged_images_agree_with_embree(renderer, scene_name):
 def test_scalar_variant_renders_native_samplers(renderer):
     # Last in this file: it switches Mitsuba's global variant (every render of the
     # LLVM renderer switches back).  Emitters only (max_depth 1): exactly radiance 1.
-    r = mr.MitsubaRenderer(variant="scalar_rgb")
+    r = mrend.MitsubaRenderer(variant="scalar_rgb")
     img = r.render(furnace(0.5, 1, res=4), "mitsuba:independent", {}, 4, 0)
     np.testing.assert_allclose(img.pixels, 1.0, rtol=1e-6)
     assert "scalar_rgb" in img.metadata["renderer_version"]
@@ -554,11 +558,11 @@ def test_bridge_pairs_and_specialised_dims_leave_images_unchanged(renderer, monk
     # calls sample() once per dimension with the per-lane counter (cornell box: the
     # path loop runs several bounces, so loop-state dimensions are exercised).
     sc = load_scene("cornell-box", resolution=8)
-    assert mr.bounce_blocks("halton", sc.integrator, 1 << 20) == sc.integrator.max_depth
-    assert mr.bounce_blocks("random", sc.integrator, 1 << 30) == 0
-    monkeypatch.setattr(mr, "SPECIALISE_MIN_LANES", 1)
+    assert mrend.bounce_blocks("halton", sc.integrator, 1 << 20) == sc.integrator.max_depth
+    assert mrend.bounce_blocks("random", sc.integrator, 1 << 30) == 0
+    monkeypatch.setattr(mrend, "SPECIALISE_MIN_LANES", 1)
     fast = renderer.render(sc, name, params, 16, 3)
-    monkeypatch.setattr(mr, "BRIDGE_PAIRS", False)
-    monkeypatch.setattr(mr, "SPECIALISED_SAMPLERS", frozenset())
+    monkeypatch.setattr(mrend, "BRIDGE_PAIRS", False)
+    monkeypatch.setattr(mrend, "SPECIALISED_SAMPLERS", frozenset())
     plain = renderer.render(sc, name, params, 16, 3)
     np.testing.assert_array_equal(fast.pixels, plain.pixels)

@@ -6,7 +6,7 @@ from harness.run import plan
 
 def _tree(root: Path, tracer: str = "x = 1\n") -> Path:
     for rel, text in {"harness/renderers/embree/tracer.py": tracer,
-                      "harness/renderers/mitsuba.py": "m = 1\n",
+                      "harness/renderers/mitsuba/renderer.py": "m = 1\n",
                       "samplers/base.py": "s = 1\n", "harness/scenes/loader.py": "l = 1\n"}.items():
         (root / rel).parent.mkdir(parents=True, exist_ok=True)
         (root / rel).write_text(text)

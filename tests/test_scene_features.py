@@ -101,11 +101,11 @@ def _dirs(rng, n):
 def test_conductor_fresnel_and_ggx_equal_mitsuba(mi, rng):
     # Same formulas in float32: values agree to float32 rounding (rtol 1e-5 allows
     # a few ulp of the different operation order in Dr.Jit's fused multiply-adds)
-    from harness.renderers import mitsuba as mr
+    from harness.renderers.mitsuba import conversion as mconv
     from harness.scenes import Conductor, RoughConductor
 
-    smooth = mi.load_dict(mr.bsdf_dict(Conductor(ETA, KAPPA)))
-    rough = mi.load_dict(mr.bsdf_dict(RoughConductor(0.3, ETA, KAPPA)))
+    smooth = mi.load_dict(mconv.bsdf_dict(Conductor(ETA, KAPPA)))
+    rough = mi.load_dict(mconv.bsdf_dict(RoughConductor(0.3, ETA, KAPPA)))
     ctx = mi.BSDFContext()
     for wi, wo, u in zip(_dirs(rng, 40), _dirs(rng, 40), rng.random((40, 2)).astype(f32)):
         si = _si(mi, wi)
@@ -150,13 +150,13 @@ def test_thinlens_rays_equal_mitsuba(mi, rng):
     # kernels.init_paths' thin-lens rays = Mitsuba's thinlens.sample_ray for the same
     # film and aperture samples (Mitsuba also moves the origin to its near clip plane,
     # 1e-2 along the ray: compare the lines, i.e. directions and origin + t d)
-    from harness.renderers import mitsuba as mr
+    from harness.renderers.mitsuba import conversion as mconv
     from harness.renderers.embree.state import allocate
     from harness.renderers.embree.tracer import camera_constants
 
     sc = feature_scene("thinlens", resolution=(12, 8))
     cam = sc.camera
-    sensor = mi.load_dict(mr.sensor_dict(mi, cam))
+    sensor = mi.load_dict(mconv.sensor_dict(mi, cam))
     n = 64
     pixel = rng.integers(0, 96, n).astype(np.uint32)
     u = rng.random((n, 4)).astype(f32)

@@ -110,7 +110,7 @@ _ROOT = Path(__file__).resolve().parents[2]
 #: Source files whose code determines a renderer's reference image (relative globs).
 FINGERPRINT_SOURCES = {
     "embree": ("harness/renderers/embree/*.py",),
-    "mitsuba": ("harness/renderers/mitsuba.py",),
+    "mitsuba": ("harness/renderers/mitsuba/*.py",),
     "analytic": ("harness/renderers/analytic.py", "harness/integrands/*.py"),
 }
 FINGERPRINT_COMMON = ("samplers/*.py", "harness/scenes/*.py")

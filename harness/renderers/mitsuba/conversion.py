@@ -1,0 +1,143 @@
+"""Scene spec -> Mitsuba scene dict.
+
+Meshes are built from the scene's exact vertex/face/uv arrays; two-sided diffuse (RGB,
+checkerboard or bitmap texture), conductor and GGX roughconductor BSDFs and the smooth
+dielectric; one-sided area, point, constant and envmap emitters; a ``perspective`` or
+``thinlens`` sensor with an ``hdrfilm`` and a **box** reconstruction filter; the
+``path`` integrator with the scene's ``max_depth``/``rr_depth``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from harness import RendererError
+
+def _rgb(value) -> dict:
+    return {"type": "rgb", "value": [float(x) for x in value]}
+
+
+def _texture_bitmap(mi, data):
+    """A ``mi.Bitmap`` of linear float32 RGB texels (no sRGB conversion on load)."""
+    return mi.Bitmap(np.ascontiguousarray(data, dtype=np.float32), mi.Bitmap.PixelFormat.RGB)
+
+
+def bsdf_dict(material) -> dict:
+    """Mitsuba BSDF dict for a scene material.
+
+    Diffuse and conductor BSDFs are wrapped in ``twosided`` (our convention); the
+    dielectric is a two-sided interface by itself.  Textures are handed over as
+    in-memory bitmaps of the spec's linear texels (``raw``: Mitsuba converts nothing).
+    """
+    import mitsuba as mi
+
+    kind = getattr(material, "type", None)
+    if kind == "diffuse":
+        reflectance = _rgb(material.albedo)
+    elif kind == "checkerboard":
+        sx, sy = (float(s) for s in material.uv_scale)
+        reflectance = {"type": "checkerboard", "color0": _rgb(material.color0),
+                       "color1": _rgb(material.color1),
+                       "to_uv": mi.ScalarTransform4f().scale([sx, sy, 1.0])}
+    elif kind == "bitmap":
+        sx, sy = (float(s) for s in material.uv_scale)
+        reflectance = {"type": "bitmap", "bitmap": _texture_bitmap(mi, material.data), "raw": True,
+                       "filter_type": "bilinear", "wrap_mode": "repeat",
+                       "to_uv": mi.ScalarTransform4f().scale([sx, sy, 1.0])}
+    elif kind == "conductor":
+        return {"type": "twosided", "bsdf": {"type": "conductor", "eta": _rgb(material.eta),
+                                             "k": _rgb(material.k)}}
+    elif kind == "roughconductor":
+        return {"type": "twosided", "bsdf": {
+            "type": "roughconductor", "distribution": "ggx", "alpha": float(material.alpha),
+            "sample_visible": True, "eta": _rgb(material.eta), "k": _rgb(material.k)}}
+    elif kind == "dielectric":
+        return {"type": "dielectric", "int_ior": float(material.int_ior),
+                "ext_ior": float(material.ext_ior)}
+    else:
+        raise RendererError(f"Mitsuba adapter: unsupported material {material!r}",
+                            allowed="diffuse, checkerboard, bitmap, conductor, roughconductor, dielectric")
+    return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
+
+
+def emitter_dicts(mi, scene) -> dict:
+    """Mitsuba dicts of the scene's point lights and environment emitter (by scene key)."""
+    out = {}
+    for i, p in enumerate(scene.point_lights):
+        out[f"point_{i:03d}"] = {"type": "point", "position": [float(x) for x in p.position],
+                                 "intensity": _rgb(p.intensity)}
+    env = scene.environment
+    if env is not None and env.type == "constant":
+        out["environment"] = {"type": "constant", "radiance": _rgb(env.radiance)}
+    elif env is not None:
+        m = np.eye(4)
+        m[:3, :3] = env.to_world
+        out["environment"] = {"type": "envmap", "bitmap": _texture_bitmap(mi, env.data),
+                              "scale": float(env.scale), "to_world": mi.ScalarTransform4f(m)}
+    return out
+
+
+def mesh_from_shape(mi, shape):
+    """A ``mi.Mesh`` with the shape's exact world-space arrays (face normals only)."""
+    import drjit as dr
+
+    v = np.ascontiguousarray(shape.vertices, dtype=np.float32)
+    f = np.ascontiguousarray(shape.faces, dtype=np.uint32)
+    has_uv = shape.uv is not None
+    props = mi.Properties()
+    props["bsdf"] = mi.load_dict(bsdf_dict(shape.material))
+    if shape.emitter is not None:
+        props["emitter"] = mi.load_dict({"type": "area", "radiance": _rgb(shape.emitter)})
+    mesh = mi.Mesh(shape.name, len(v), len(f), props=props,
+                   has_vertex_normals=False, has_vertex_texcoords=has_uv)
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = dr.ravel(mi.TensorXf(v))
+    params["faces"] = dr.ravel(mi.TensorXu(f))
+    if has_uv:
+        params["vertex_texcoords"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(shape.uv, np.float32)))
+    params.update()
+    return mesh
+
+
+def sensor_dict(mi, camera, sampler: dict | None = None) -> dict:
+    """``perspective`` or ``thinlens`` sensor + ``hdrfilm`` (box filter, float32 RGB)."""
+    d = {
+        "type": "thinlens" if camera.has_lens else "perspective",
+        "fov": float(camera.fov),
+        "fov_axis": camera.fov_axis,
+        "near_clip": float(camera.near_clip),
+        "to_world": mi.ScalarTransform4f().look_at(origin=[float(x) for x in camera.origin],
+                                                   target=[float(x) for x in camera.target],
+                                                   up=[float(x) for x in camera.up]),
+        "film": {
+            "type": "hdrfilm",
+            "width": int(camera.width),
+            "height": int(camera.height),
+            "rfilter": {"type": "box"},
+            "pixel_format": "rgb",
+            "component_format": "float32",
+        },
+    }
+    if camera.has_lens:
+        d["aperture_radius"] = float(camera.aperture_radius)
+        d["focus_distance"] = float(camera.focus_distance)
+    if sampler is not None:
+        d["sampler"] = sampler
+    return d
+
+
+def integrator_dict(integrator, samples_per_pass: int | None = None) -> dict:
+    d = {"type": "path", "max_depth": int(integrator.max_depth),
+         "rr_depth": int(integrator.rr_depth), "hide_emitters": False}
+    if samples_per_pass is not None:
+        d["samples_per_pass"] = int(samples_per_pass)
+    return d
+
+
+def scene_dict(mi, scene, sampler: dict | None = None) -> dict:
+    """Full Mitsuba scene dict for ``scene`` (meshes are ready ``mi.Mesh`` objects)."""
+    d = {"type": "scene", "integrator": integrator_dict(scene.integrator),
+         "sensor": sensor_dict(mi, scene.camera, sampler)}
+    for i, shape in enumerate(scene.shapes):
+        d[f"shape_{i:03d}_{shape.name}"] = mesh_from_shape(mi, shape)
+    d.update(emitter_dicts(mi, scene))
+    return d
