@@ -256,6 +256,50 @@ class FitSpec(_Strict):
         return self
 
 
+#: Where a row metric is computed: at every spp level, only at each sampler's top
+#: level, or nowhere (its column is then NaN and the row's ``metrics_skipped`` names it).
+METRIC_LEVELS = ("top", "all", "off")
+MetricLevel = Literal["top", "all", "off"]
+
+
+class MetricsSpec(_Strict):
+    """Which row metrics a run computes, at which spp levels, and which curves it fits.
+
+    The squared-error family (MSE, relMSE and their corrected forms, with tiles) and the
+    artifact statistics are computed at every level: the convergence fits and the
+    artifact flags' multiple-testing read every level.  The costlier image metrics are
+    chosen per metric: ``all`` levels, the ``top`` level of each sampler (every seed
+    there), or ``off``.  HDR-FLIP defaults to ``top``: it costs about as much as a
+    64-spp render at 128^2 (``samplerbench bench metrics``) and has no rate theory, so
+    the report reads it where it is final.  A bare list is the ``curves`` shorthand.
+    """
+
+    curves: list[str] | None = Field(
+        None, description="convergence-curve metrics to fit (harness.stats.convergence.METRICS; default: its defaults)")
+    flip: MetricLevel = Field("top", description="HDR-FLIP: top (each sampler's top spp level, every seed), "
+                                                 "all (every level) or off")
+    ssim: MetricLevel = Field("all", description="SSIM: all, top or off")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, v):
+        return {"curves": v} if isinstance(v, list) else v
+
+    @field_validator("flip", "ssim", mode="before")
+    @classmethod
+    def _yaml_bool(cls, v):
+        # YAML 1.1 reads a bare off/no/false as False and on/yes/true as True
+        return {False: "off", True: "all"}.get(v, v) if isinstance(v, bool) else v
+
+    #: optional row metrics and the curve metrics (harness.stats.convergence.METRICS) each feeds
+    OPTIONAL: typing.ClassVar[dict] = {"flip": ("flip",), "ssim": ("dssim",)}
+
+    def computed(self, spp: int, top_spp: int) -> tuple[str, ...]:
+        """The optional metrics a row at ``spp`` computes (its sampler's top level ``top_spp``)."""
+        return tuple(m for m in self.OPTIONAL
+                     if getattr(self, m) == "all" or (getattr(self, m) == "top" and spp == top_spp))
+
+
 class ExperimentConfig(_Strict):
     """A samplerbench experiment (``samplerbench run CONFIG``)."""
 
@@ -273,8 +317,10 @@ class ExperimentConfig(_Strict):
         description="spp levels: a list, or {min, max, factor}")
     seeds: int | list[int] = Field(3, description="number of seeds (0..n-1) or an explicit list")
     reference: ReferenceSpec = Field(default_factory=ReferenceSpec)
-    metrics: list[str] | None = Field(
-        None, description="convergence-curve metrics to fit (harness.stats.convergence.METRICS; default: its defaults)")
+    metrics: MetricsSpec = Field(
+        default_factory=MetricsSpec,
+        description="row metrics and their spp levels (flip, ssim: top|all|off) and the "
+                    "convergence curves to fit (curves:, or a bare list)")
     fit: FitSpec = Field(default_factory=FitSpec, description="spp range of the convergence fits")
     executor: ExecutorSpec = Field(default_factory=ExecutorSpec)
     report: bool = Field(True, description="build the HTML report at the end")
@@ -739,13 +785,22 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
             raise err(f"{len(cfg.seed_list())} seeds are too few for the fits' intervals", ("seeds",),
                       f">= {MIN_SEEDS} seeds (or leave out 'fit:' for point slopes only)")
 
-    if cfg.metrics is not None and check_names:
+    curves = cfg.metrics.curves
+    # a bare list's items sit at metrics[i], a mapping's at metrics.curves[i]
+    cpath = ("metrics",) if ("metrics", "curves") not in lines else ("metrics", "curves")
+    if curves is not None and check_names:
         allowed = _metric_names()
         if allowed:
-            for i, m in enumerate(cfg.metrics):
+            for i, m in enumerate(curves):
                 if m not in allowed:
-                    raise err(f"unknown metric {m!r}{_did_you_mean(m, allowed)}", ("metrics", i),
+                    raise err(f"unknown metric {m!r}{_did_you_mean(m, allowed)}", cpath + (i,),
                               ", ".join(allowed))
+    for i, m in enumerate(curves or ()):
+        for opt, fed in MetricsSpec.OPTIONAL.items():
+            if m in fed and getattr(cfg.metrics, opt) != "all":
+                raise err(f"the {m!r} curve needs {opt} at every spp level, but metrics.{opt} is "
+                          f"{getattr(cfg.metrics, opt)!r}", cpath + (i,),
+                          f"metrics.{opt}: all, or leave {m!r} out of the curves")
 
 
 def _check_sampler_reference(s: SamplerSpec, nloc, shared, err):

@@ -504,7 +504,7 @@ class RunFolder:
         return load_json(self.run_json, missing_ok=True)
 
     def config_metrics(self) -> list | None:
-        """The ``metrics:`` list of the resolved config.yaml (None: the fitter's defaults)."""
+        """The ``metrics.curves`` list of the resolved config.yaml (None: the fitter's defaults)."""
         import yaml
 
         try:
@@ -512,6 +512,8 @@ class RunFolder:
         except (OSError, yaml.YAMLError):
             return None
         m = cfg.get("metrics") if isinstance(cfg, dict) else None
+        if isinstance(m, dict):     # metrics: {curves: [...], flip: top, ...}
+            m = m.get("curves")
         return list(m) if isinstance(m, list) and m else None
 
     # -- reading -------------------------------------------------------------

@@ -224,7 +224,8 @@ def test_row_from_other_metrics_code_is_remeasured_not_rerendered(tmp_path):
     out = tmp_path / "run"
     assert run_cli(cfg, "--out", out) == 0
     before = rows_by_id(out)
-    assert {r["metrics_code"] for r in before.values()} == {metrics_fingerprint()}
+    # the metrics sources' fingerprint and the optional metrics of the row's level
+    assert {r["metrics_code"].split(":")[0] for r in before.values()} == {metrics_fingerprint()}
     victim = next(iter(before))
     r = dict(before[victim], metrics_code="0" * 64)      # as if measured by older metrics code
     store.write_json_atomic(out / "rows" / f"{victim}.json", r)
@@ -232,7 +233,7 @@ def test_row_from_other_metrics_code_is_remeasured_not_rerendered(tmp_path):
     mtime = exr.stat().st_mtime_ns
     assert run_cli(cfg, "--out", out) == 0
     after = rows_by_id(out)
-    assert after[victim]["metrics_code"] == metrics_fingerprint()
+    assert after[victim]["metrics_code"] == before[victim]["metrics_code"]
     assert after[victim]["attempt"] != before[victim]["attempt"]          # measured again
     assert after[victim]["row"]["rmse"] == before[victim]["row"]["rmse"]  # same code, same number
     assert exr.stat().st_mtime_ns == mtime                                # image not re-rendered

@@ -329,8 +329,13 @@ def independent_sigma(reference):
     return np.sqrt(lv) if np.any(lv > 0) else None
 
 
+#: The row metrics a run may leave out at some spp levels (``metrics:`` in the config).
+OPTIONAL_METRICS = ("ssim", "flip")
+
+
 def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
-                null: str | None = None, n_null: int | None = None) -> dict:
+                null: str | None = None, n_null: int | None = None,
+                compute=OPTIONAL_METRICS) -> dict:
     """All metric columns of one results row.
 
     Parameters
@@ -346,13 +351,18 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
         Fixed exposure (stops) of the display transform used by SSIM.
     null, n_null
         Passed to :func:`harness.metrics.artifacts.artifact_stats`.
+    compute : iterable of str
+        Which of :data:`OPTIONAL_METRICS` to compute (default: both); a metric left out
+        has NaN in its column and is named in ``metrics_skipped`` ("+"-joined, "" when
+        none), so that a reader tells "not computed" from "undefined" (FLIP's NaN on a
+        black reference, SSIM's on an image smaller than its window).
 
     Returns
     -------
     dict
         ``mse, rmse, mse_corrected, rmse_corrected, reference_noise_share,
         reference_noise_flag, relmse, relmse_corrected, ssim, flip`` (image error;
-        relMSE from :func:`relmse_columns`);
+        relMSE from :func:`relmse_columns`), ``metrics_skipped``;
         ``spectral_flatness, lowfreq_ratio, autocorr_lag1, moran_i, moran_z,
         moran_z_null, peak_score, artifact_flag, artifact_metrics`` and each
         statistic's ``<stat>_p`` (artifacts); ``nan_count, nonfinite_pixels,
@@ -371,10 +381,13 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
     px, r, reference, nonfinite = _prepare(image, reference)
     row = _error_columns(px, r, reference, nonfinite)
     tile_info = row.pop("tiles")
-    s_val = ssim(px, r, exposure=exposure)
-    f_val = flip(px, r)
-    row["ssim"] = float(s_val)
-    row["flip"] = float(f_val)
+    compute = set(compute)
+    unknown = compute - set(OPTIONAL_METRICS)
+    if unknown:
+        raise ValueError(f"unknown optional metric(s) {sorted(unknown)}; allowed: {', '.join(OPTIONAL_METRICS)}")
+    row["ssim"] = float(ssim(px, r, exposure=exposure)) if "ssim" in compute else float("nan")
+    row["flip"] = float(flip(px, r)) if "flip" in compute else float("nan")
+    row["metrics_skipped"] = "+".join(m for m in OPTIONAL_METRICS if m not in compute)
 
     err = artifacts.error_image(px, r)
     kw = {} if n_null is None else {"n_null": n_null}
@@ -398,3 +411,33 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
     row["width"], row["height"] = int(W), int(H)
     row["tiles"] = json.dumps(tile_info, separators=(",", ":"))
     return row
+
+
+_METRIC_NAMES = {"ssim": "SSIM", "flip": "FLIP"}
+
+
+def skipped_note(results) -> str | None:
+    """One sentence per optional metric a run left out at some spp levels, or None.
+
+    ``results`` is a results table (pandas DataFrame) with ``spp`` and
+    ``metrics_skipped`` (rows measured before that column existed computed every
+    metric).  E.g. "FLIP was computed at spp 256 only (not at 1, 4, 16, 64: the
+    config's metrics.flip)".
+    """
+    if results is None or "metrics_skipped" not in getattr(results, "columns", ()) or "spp" not in results:
+        return None
+    skipped = results["metrics_skipped"].fillna("").astype(str).str.split("+")
+    notes = []
+    for m in OPTIONAL_METRICS:
+        off = skipped.map(lambda parts, m=m: m in parts).to_numpy(dtype=bool)
+        if not off.any():
+            continue
+        name = _METRIC_NAMES[m]
+        not_at = sorted({int(x) for x in results["spp"][off]})
+        at = sorted({int(x) for x in results["spp"][~off]})
+        if not at:
+            notes.append(f"{name} was not computed (the config's metrics.{m}: off).")
+        else:
+            notes.append(f"{name} was computed at spp {', '.join(map(str, at))} only (not at "
+                         f"{', '.join(map(str, not_at))}: the config's metrics.{m}).")
+    return " ".join(notes) or None

@@ -480,6 +480,10 @@ class ReportBuilder:
                   "reach for this metric; ⚑: the error image is structured (its statistic lies outside the "
                   "shuffled-pixel null, see <a href=\"#artifacts\">Artifacts</a>). RMSE and SSIM are means "
                   "over seeds at the highest spp; samples/s is the median over the curve's renders.</p>")
+        from harness.metrics.error import skipped_note
+        note = skipped_note(self.res)      # metrics the config computed at some levels only
+        if note:
+            legend += f'<p class="caption" id="metrics-skipped">{_e(note)}</p>'
         metrics = self.metrics_to_plot()
         default = metrics[0] if metrics else ""
         return (f'<div id="summary-filters"></div>'

@@ -129,7 +129,10 @@ class RenderJob:
     threads: int | None = None
     phase: str | None = None
     rendered_before: bool = False
-    metrics_code: str = ""         # plan.metrics_fingerprint(): recorded in the row file
+    metrics_code: str = ""         # plan.metrics_fingerprint() + the optional metrics: recorded in the row file
+    #: the optional row metrics (harness.metrics.error.OPTIONAL_METRICS) this level computes
+    #: (the config's ``metrics:`` levels); None: all of them
+    compute: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -329,7 +332,8 @@ def _measure(job: RenderJob, pixels, meta, sha, render_seconds, nan_count, rende
     reference = _reference(job.reference)
     image = Image(pixels=pixels, metadata=meta, nan_count=nan_count, render_seconds=render_seconds)
     t_m = time.perf_counter()
-    metrics = compute_row(image, reference, seed=job.seed)
+    kw = {} if job.compute is None else {"compute": job.compute}
+    metrics = compute_row(image, reference, seed=job.seed, **kw)
     metrics_seconds = time.perf_counter() - t_m
     row = {**job.row, "renderer_version": meta.get("renderer_version"),
            "width": int(pixels.shape[1]), "height": int(pixels.shape[0]),

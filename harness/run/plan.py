@@ -311,7 +311,9 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                 if s.renderers is not None and r.key not in s.renderers:
                     continue
                 levels = {}   # seed -> this seed's RenderJobs (ascending spp)
+                top_spp = max(cfg.sampler_spp(s))
                 for spp in sorted(cfg.sampler_spp(s)):
+                    compute = cfg.metrics.computed(spp, top_spp)
                     for seed in cfg.seed_list():
                         if not selected(scene=sc.key, renderer=r.key, sampler=s.key, spp=spp, seed=seed):
                             continue
@@ -323,7 +325,8 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                                           "sampler": s.name, "params": s.params, "spp": spp, "seed": seed,
                                           **({"sampler_source": sources[s.key]} if s.key in sources else {})})
                         job = RenderJob(
-                            id=jid, job_hash=job_hash, metrics_code=metrics_code, scene=spec,
+                            id=jid, job_hash=job_hash, metrics_code=f"{metrics_code}:{'+'.join(compute)}",
+                            compute=compute, scene=spec,
                             renderer=RendererSpec(name=r.name, options=r.get_options(), label=r.key),
                             sampler=SamplerSpec(name=s.name, params=dict(s.params), label=s.key),
                             spp=spp, seed=seed, out=str(run_dir / rel),
