@@ -350,7 +350,7 @@ def test_builtin_features_and_shipped_assets(tmp_path):
 
 
 def test_tessellated_disk_and_sphere_errors_as_documented():
-    # loader.disk_mesh / sphere_mesh docstrings (and the README table) state these errors
+    # loader.disk_mesh / sphere_mesh docstrings (and the table in docs/SCENES.md) state these errors
     from harness.scenes.loader import disk_mesh, sphere_mesh
 
     def area(v, f):
