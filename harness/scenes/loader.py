@@ -53,7 +53,8 @@ from . import limits
 from .transforms import rotation
 
 from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
-                   EnvironmentMap, Integrator, NEAR_CLIP, PointLight, RoughConductor, Scene, Shape)
+                   EnvironmentMap, Integrator, MICROFACET_DISTRIBUTIONS, NEAR_CLIP, PointLight, RoughConductor,
+                   Scene, Shape)
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
 SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "mesh")
@@ -350,8 +351,42 @@ def _load_mesh_file(ctx: _Ctx, path: Path, key: str, shape_index=None):
 _MATERIAL_KEYS = {
     "diffuse": ("albedo",), "checkerboard": ("color0", "color1", "uv_scale"),
     "bitmap": ("file", "uv_scale", "raw"), "conductor": ("eta", "k"),
-    "roughconductor": ("alpha", "eta", "k"), "dielectric": ("int_ior", "ext_ior"),
+    "roughconductor": ("alpha", "alpha_u", "alpha_v", "distribution", "sample_visible", "eta", "k"), "dielectric": ("int_ior", "ext_ior"),
 }
+
+
+def _flag(ctx: _Ctx, m: dict, key: str, name: str, default: bool) -> bool:
+    v = m.get(name, default)
+    if not isinstance(v, bool):
+        raise ctx.error(f"{key}.{name}", f"expected true or false, got {v!r}")
+    return v
+
+
+def _distribution(ctx: _Ctx, m: dict, key: str, default: str = "ggx") -> str:
+    d = m.get("distribution", default)
+    if d not in MICROFACET_DISTRIBUTIONS:
+        raise ctx.error(f"{key}.distribution", f"unknown microfacet distribution {d!r}",
+                        allowed=", ".join(MICROFACET_DISTRIBUTIONS))
+    return d
+
+
+def _roughness(ctx: _Ctx, m: dict, key: str, anisotropic: bool = True) -> tuple[float, float | None]:
+    """(alpha or alpha_u, alpha_v or None) of a rough material: ``alpha``, or both of
+    ``alpha_u`` and ``alpha_v`` (as Mitsuba's microfacet models take them)."""
+    has_uv = "alpha_u" in m or "alpha_v" in m
+    if has_uv and not anisotropic:
+        raise ctx.error(f"{key}.{'alpha_u' if 'alpha_u' in m else 'alpha_v'}",
+                        "this material is isotropic (Mitsuba refuses anisotropic roughness here)",
+                        allowed="alpha")
+    if has_uv:
+        if "alpha" in m:
+            raise ctx.error(f"{key}.alpha", "give either alpha or both alpha_u and alpha_v, not both")
+        for name in ("alpha_u", "alpha_v"):
+            if name not in m:
+                raise ctx.error(f"{key}.{name}", "alpha_u and alpha_v go together: missing required key")
+        return (ctx.number(m["alpha_u"], f"{key}.alpha_u", positive=True),
+                ctx.number(m["alpha_v"], f"{key}.alpha_v", positive=True))
+    return ctx.number(m.get("alpha", 0.1), f"{key}.alpha", positive=True), None
 
 
 def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
@@ -391,8 +426,10 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
         k = ctx.vec(m.get("k", 1.0), f"{key}.k", 3, allow_scalar=True, nonneg=True)
         if typ == "conductor":
             return Conductor(eta, k)
-        alpha = ctx.number(m.get("alpha", 0.1), f"{key}.alpha", positive=True)
-        return RoughConductor(alpha, eta, k)
+        alpha, alpha_v = _roughness(ctx, m, key)
+        dist = _distribution(ctx, m, key)
+        vis = _flag(ctx, m, key, "sample_visible", True)
+        return RoughConductor(alpha, eta, k, dist, alpha_v, vis)
     i = ctx.number(m.get("int_ior", 1.5046), f"{key}.int_ior", positive=True)
     e = ctx.number(m.get("ext_ior", 1.000277), f"{key}.ext_ior", positive=True)
     return Dielectric(i, e)

@@ -115,19 +115,49 @@ class Conductor:
         return {"type": "conductor", "eta": list(self.eta), "k": list(self.k)}
 
 
+#: microfacet distributions of the rough materials (Mitsuba's names)
+MICROFACET_DISTRIBUTIONS = ("beckmann", "ggx")
+
+
 @dataclass(frozen=True)
 class RoughConductor:
-    """Mitsuba 3's ``roughconductor`` with the isotropic GGX distribution of roughness
-    ``alpha``, Smith's separable shadowing-masking and visible-normal sampling."""
+    """Mitsuba 3's ``roughconductor``: a microfacet reflector with the exact conductor
+    Fresnel term, Smith's separable shadowing-masking and (``sample_visible``)
+    visible-normal sampling.
+
+    ``distribution``: ``ggx`` (this format's default) or ``beckmann`` (Mitsuba's
+    default, which its XML import writes out).  Roughness ``alpha``, or anisotropic
+    with ``alpha_v`` set: ``alpha`` is then ``alpha_u`` (along the shading frame's
+    tangent, Mitsuba's dp/du direction) and ``alpha_v`` along the bitangent.
+    """
 
     alpha: float = 0.1
     eta: tuple[float, float, float] = (0.0, 0.0, 0.0)
     k: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    distribution: str = "ggx"
+    alpha_v: float | None = None
+    sample_visible: bool = True
     type: str = field(default="roughconductor", init=False)
 
+    @property
+    def alpha_u(self) -> float:
+        return float(self.alpha)
+
+    @property
+    def anisotropic(self) -> bool:
+        return self.alpha_v is not None and self.alpha_v != self.alpha
+
     def to_dict(self) -> dict:
-        return {"type": "roughconductor", "alpha": float(self.alpha), "eta": list(self.eta),
-                "k": list(self.k)}
+        d = {"type": "roughconductor", "alpha": float(self.alpha), "eta": list(self.eta),
+             "k": list(self.k)}
+        # keys only where they differ from the defaults: other scenes keep their content hash
+        if self.distribution != "ggx":
+            d["distribution"] = self.distribution
+        if self.alpha_v is not None:
+            d["alpha_v"] = float(self.alpha_v)
+        if not self.sample_visible:
+            d["sample_visible"] = False
+        return d
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,8 @@ import numba
 import numpy as np
 
 from . import layout as L
-from .constants import (INV_FOUR_PI, INV_PI, MAT_CONDUCTOR, MAT_DIELECTRIC, MAT_ROUGH_CONDUCTOR,
+from .constants import (INV_FOUR_PI, INV_PI, MAT_CONDUCTOR, MAT_DIELECTRIC, MAT_ROUGH_CONDUCTOR, MF_BECKMANN,
+                        MF_GGX,
                         ONE, ONE_MINUS_SHADOW_EPS, PI, PI_2, PI_4, RAY_EPS, RR_MAX, TWO, TWO_PI, ZERO)
 
 f32 = np.float32
@@ -410,30 +411,146 @@ def fresnel_dielectric(cos_i, eta):
 
 
 @_jit
-def ggx_d(mx, my, mz, alpha):
-    """GGX normal distribution (isotropic), zero where D cos(theta_m) <= 1e-20 as in Mitsuba."""
-    a2 = alpha * alpha
-    q = (mx / alpha) * (mx / alpha) + (my / alpha) * (my / alpha) + mz * mz
-    d = ONE / (PI * a2 * q * q)
+def ggx_sample_visible(wx, wy, wz, alpha, u0, u1):
+    """Microfacet normal from isotropic GGX's visible normals (:func:`mf_sample`)."""
+    hx, hy, hz, _ = mf_sample(wx, wy, wz, MF_GGX, alpha, alpha, True, u0, u1)
+    return hx, hy, hz
+
+
+@_jit
+def ggx_eval(wix, wiy, wiz, wox, woy, woz, alpha):
+    """(D G / (4 cos_i), pdf of visible-normal sampling in solid angle, cos(wi, h)) of isotropic GGX."""
+    return mf_eval(wix, wiy, wiz, wox, woy, woz, MF_GGX, alpha, alpha, True)
+
+
+# -- microfacet distributions (Mitsuba's MicrofacetDistribution: Beckmann and GGX,
+# anisotropic alpha_u / alpha_v, all-normal or visible-normal sampling) --------------
+INV_SQRT_PI = np.float32(1 / math.sqrt(math.pi))
+
+
+@_jit
+def erfinv32(x):
+    """Inverse error function, M. Giles' single-precision approximation ("Approximating
+    the erfinv function", GPU Computing Gems, 2011), the one Dr.Jit evaluates."""
+    w = -np.float32(math.log((ONE - x) * (ONE + x)))
+    if w < np.float32(5):
+        w = w - np.float32(2.5)
+        p = np.float32(2.81022636e-08)
+        p = np.float32(3.43273939e-07) + p * w
+        p = np.float32(-3.5233877e-06) + p * w
+        p = np.float32(-4.39150654e-06) + p * w
+        p = np.float32(0.00021858087) + p * w
+        p = np.float32(-0.00125372503) + p * w
+        p = np.float32(-0.00417768164) + p * w
+        p = np.float32(0.246640727) + p * w
+        p = np.float32(1.50140941) + p * w
+    else:
+        w = np.float32(math.sqrt(w)) - np.float32(3)
+        p = np.float32(-0.000200214257)
+        p = np.float32(0.000100950558) + p * w
+        p = np.float32(0.00134934322) + p * w
+        p = np.float32(-0.00367342844) + p * w
+        p = np.float32(0.00573950773) + p * w
+        p = np.float32(-0.0076224613) + p * w
+        p = np.float32(0.00943887047) + p * w
+        p = np.float32(1.00167406) + p * w
+        p = np.float32(2.83297682) + p * w
+    return p * x
+
+
+@_jit
+def mf_d(mx, my, mz, dist, au, av):
+    """Normal distribution D(m) (Beckmann or GGX, anisotropic), zero where D cos <= 1e-20.
+
+    The GGX branch is :func:`ggx_d`'s arithmetic with ``alpha`` split into (au, av)."""
+    if dist == MF_BECKMANN:
+        ct2 = mz * mz
+        e = -((mx / au) * (mx / au) + (my / av) * (my / av)) / ct2
+        d = np.float32(math.exp(e)) / (PI * (au * av) * (ct2 * ct2))
+    else:
+        a2 = au * av
+        q = (mx / au) * (mx / au) + (my / av) * (my / av) + mz * mz
+        d = ONE / (PI * a2 * q * q)
     return d if d * mz > np.float32(1e-20) else ZERO
 
 
 @_jit
-def ggx_g1(vx, vy, vz, mx, my, mz, alpha):
-    """Smith's masking term of GGX for direction v and microfacet normal m."""
-    xy = (alpha * vx) * (alpha * vx) + (alpha * vy) * (alpha * vy)
+def mf_g1(vx, vy, vz, mx, my, mz, dist, au, av):
+    """Smith's masking term for direction v and microfacet normal m (Beckmann: Mitsuba's
+    rational fit, < 0.35 % from the exact term)."""
+    xy = (au * vx) * (au * vx) + (av * vy) * (av * vy)
     if (vx * mx + vy * my + vz * mz) * vz <= ZERO:
         return ZERO
     if xy == ZERO:
         return ONE
     tan2 = xy / (vz * vz)
+    if dist == MF_BECKMANN:
+        a = ONE / np.float32(math.sqrt(tan2))
+        if a >= np.float32(1.6):
+            return ONE
+        a2 = a * a
+        return (np.float32(3.535) * a + np.float32(2.181) * a2) / (
+            ONE + np.float32(2.276) * a + np.float32(2.577) * a2)
     return TWO / (ONE + np.float32(math.sqrt(ONE + tan2)))
 
 
 @_jit
-def ggx_sample_visible(wx, wy, wz, alpha, u0, u1):
-    """Microfacet normal from GGX's visible normals (Mitsuba's MicrofacetDistribution::sample)."""
-    sx, sy, sz = alpha * wx, alpha * wy, wz
+def _beckmann_visible_11(cos_theta_i, u0, u1):
+    """Slopes of the visible Beckmann normals for alpha = 1 (Jakob's numerical inversion,
+    three Newton steps in the erf domain, as Mitsuba's sample_visible_11)."""
+    tan_t = np.float32(math.sqrt(max(ONE - cos_theta_i * cos_theta_i, ZERO))) / cos_theta_i
+    cot_t = ONE / tan_t
+    maxval = np.float32(math.erf(cot_t))
+    lo, hi = np.float32(1e-6), ONE - np.float32(1e-6)
+    u0 = min(max(u0, lo), hi)
+    u1 = min(max(u1, lo), hi)
+    x = maxval - (maxval + ONE) * np.float32(math.erf(np.float32(math.sqrt(-np.float32(math.log(u0))))))
+    u0 = u0 * (ONE + maxval + INV_SQRT_PI * tan_t * np.float32(math.exp(-(cot_t * cot_t))))
+    for _ in range(3):
+        slope = erfinv32(x)
+        value = ONE + x + INV_SQRT_PI * tan_t * np.float32(math.exp(-(slope * slope))) - u0
+        deriv = ONE - slope * tan_t
+        x = x - value / deriv
+    return erfinv32(x), erfinv32(TWO * u1 - ONE)
+
+
+@_jit
+def mf_sample(wx, wy, wz, dist, au, av, visible, u0, u1):
+    """(microfacet normal m, its density) for incident w (Mitsuba's MicrofacetDistribution::sample).
+
+    ``visible``: the normals visible from w (Heitz and d'Eon 2014; the density is
+    ``D G1(w, m) |w . m| / cos(w)``), else D(m) cos(m) itself.  The GGX visible branch
+    is :func:`ggx_sample_visible`'s arithmetic.
+    """
+    if not visible:
+        if au == av:
+            phi = TWO_PI * u1
+            sin_phi, cos_phi = np.float32(math.sin(phi)), np.float32(math.cos(phi))
+            alpha_2 = au * au
+        else:
+            ratio = av / au
+            tmp = ratio * np.float32(math.tan(TWO_PI * u1))
+            cos_phi = ONE / np.float32(math.sqrt(tmp * tmp + ONE))
+            cos_phi = math.copysign(cos_phi, abs(u1 - np.float32(0.5)) - np.float32(0.25))
+            cos_phi = np.float32(cos_phi)
+            sin_phi = cos_phi * tmp
+            alpha_2 = ONE / ((cos_phi / au) * (cos_phi / au) + (sin_phi / av) * (sin_phi / av))
+        if dist == MF_BECKMANN:
+            cos_t = ONE / np.float32(math.sqrt(ONE - alpha_2 * np.float32(math.log(ONE - u0))))
+            ct2 = cos_t * cos_t
+            ct3 = max(ct2 * cos_t, np.float32(1e-20))
+            pdf = (ONE - u0) / (PI * au * av * ct3)
+        else:
+            tan2 = alpha_2 * u0 / (ONE - u0)
+            cos_t = ONE / np.float32(math.sqrt(ONE + tan2))
+            ct2 = cos_t * cos_t
+            temp = ONE + tan2 / alpha_2
+            ct3 = max(ct2 * cos_t, np.float32(1e-20))
+            pdf = ONE / (PI * au * av * ct3 * (temp * temp))
+        sin_t = np.float32(math.sqrt(max(ONE - ct2, ZERO)))
+        return cos_phi * sin_t, sin_phi * sin_t, cos_t, pdf
+    # visible normals: stretch w, sample the alpha = 1 slopes, rotate and unstretch
+    sx, sy, sz = au * wx, av * wy, wz
     inv = ONE / np.float32(math.sqrt(sx * sx + sy * sy + sz * sz))
     sx, sy, sz = sx * inv, sy * inv, sz * inv
     sin_t = np.float32(math.sqrt(sx * sx + sy * sy))
@@ -443,37 +560,66 @@ def ggx_sample_visible(wx, wy, wz, alpha, u0, u1):
         cos_phi = min(max(sx / sin_t, -ONE), ONE)
         sin_phi = min(max(sy / sin_t, -ONE), ONE)
     cos_theta = sz
-    # sample_visible_11 (GGX): a disk point, warped toward the visible half
-    px, py = concentric_disk(u0, u1)
-    s = np.float32(0.5) * (ONE + cos_theta)
-    py = np.float32(math.sqrt(max(ONE - px * px, ZERO))) * (ONE - s) + py * s
-    pz = np.float32(math.sqrt(max(ONE - px * px - py * py, ZERO)))
-    sin_theta_i = np.float32(math.sqrt(max(ONE - cos_theta * cos_theta, ZERO)))
-    norm = ONE / (sin_theta_i * py + cos_theta * pz)
-    slope_x = (cos_theta * py - sin_theta_i * pz) * norm
-    slope_y = px * norm
-    tx = (cos_phi * slope_x - sin_phi * slope_y) * alpha
-    ty = (sin_phi * slope_x + cos_phi * slope_y) * alpha
+    if dist == MF_BECKMANN:
+        slope_x, slope_y = _beckmann_visible_11(cos_theta, u0, u1)
+    else:
+        # GGX: a disk point, warped toward the visible half
+        px, py = concentric_disk(u0, u1)
+        s = np.float32(0.5) * (ONE + cos_theta)
+        py = np.float32(math.sqrt(max(ONE - px * px, ZERO))) * (ONE - s) + py * s
+        pz = np.float32(math.sqrt(max(ONE - px * px - py * py, ZERO)))
+        sin_theta_i = np.float32(math.sqrt(max(ONE - cos_theta * cos_theta, ZERO)))
+        norm = ONE / (sin_theta_i * py + cos_theta * pz)
+        slope_x = (cos_theta * py - sin_theta_i * pz) * norm
+        slope_y = px * norm
+    tx = (cos_phi * slope_x - sin_phi * slope_y) * au
+    ty = (sin_phi * slope_x + cos_phi * slope_y) * av
     inv = ONE / np.float32(math.sqrt(tx * tx + ty * ty + ONE))
-    return -tx * inv, -ty * inv, inv
+    hx, hy, hz = -tx * inv, -ty * inv, inv
+    cih = wx * hx + wy * hy + wz * hz
+    pdf = mf_d(hx, hy, hz, dist, au, av) * mf_g1(wx, wy, wz, hx, hy, hz, dist, au, av) * abs(cih) / wz
+    return hx, hy, hz, pdf
 
 
 @_jit
-def ggx_eval(wix, wiy, wiz, wox, woy, woz, alpha):
-    """(D G / (4 cos_i), pdf of visible-normal sampling in solid angle, cos(wi, h)) of GGX."""
+def mf_reflect(wix, wiy, wiz, dist, au, av, visible, u0, u1):
+    """Sampled reflection off a microfacet normal (Mitsuba's roughconductor sample, Fresnel excluded).
+
+    Returns (valid, wo (3), weight = f cos / pdf without F, solid-angle pdf of wo, cos(wi, m)).
+    """
+    hx, hy, hz, pdf = mf_sample(wix, wiy, wiz, dist, au, av, visible, u0, u1)
+    cih = wix * hx + wiy * hy + wiz * hz
+    wox, woy, woz = TWO * cih * hx - wix, TWO * cih * hy - wiy, TWO * cih * hz - wiz
+    if not (woz > ZERO and pdf > ZERO):
+        return False, wox, woy, woz, ZERO, ZERO, cih
+    wgt = mf_g1(wox, woy, woz, hx, hy, hz, dist, au, av)
+    if not visible:   # all normals sampled: G (wi . m) / (cos_i cos_m)
+        wgt = wgt * mf_g1(wix, wiy, wiz, hx, hy, hz, dist, au, av) * cih / (wiz * hz)
+    return True, wox, woy, woz, wgt, pdf / (np.float32(4) * cih), cih     # wo . m = wi . m
+
+
+@_jit
+def mf_eval(wix, wiy, wiz, wox, woy, woz, dist, au, av, visible):
+    """(D G / (4 cos_i), the solid-angle density of reflecting off a sampled normal, cos(wi, h))
+    of a microfacet reflector (Fresnel excluded): Mitsuba's roughconductor eval_pdf."""
     if wiz <= ZERO or woz <= ZERO:
         return ZERO, ZERO, ZERO
     hx, hy, hz = wix + wox, wiy + woy, wiz + woz
     inv = ONE / np.float32(math.sqrt(hx * hx + hy * hy + hz * hz))
     hx, hy, hz = hx * inv, hy * inv, hz * inv
-    d = ggx_d(hx, hy, hz, alpha)
+    d = mf_d(hx, hy, hz, dist, au, av)
     if d == ZERO:
         return ZERO, ZERO, ZERO
-    g1i = ggx_g1(wix, wiy, wiz, hx, hy, hz, alpha)
-    g = g1i * ggx_g1(wox, woy, woz, hx, hy, hz, alpha)
+    g1i = mf_g1(wix, wiy, wiz, hx, hy, hz, dist, au, av)
+    g = g1i * mf_g1(wox, woy, woz, hx, hy, hz, dist, au, av)
     cih = wix * hx + wiy * hy + wiz * hz
     coh = wox * hx + woy * hy + woz * hz
-    pdf = d * g1i * abs(cih) / wiz / (np.float32(4) * coh)
+    if visible:
+        pdf = d * g1i * abs(cih) / wiz / (np.float32(4) * coh)
+    elif cih > ZERO and coh > ZERO:
+        pdf = d * hz / (np.float32(4) * coh)
+    else:
+        pdf = ZERO
     return d * g / (np.float32(4) * wiz), pdf, cih
 
 
@@ -657,9 +803,15 @@ def shade(m, ps, u, tex_albedo, st, sr):
 
         ps.prev_delta[i] = 0
         if mt == MAT_ROUGH_CONDUCTOR:
-            alpha = mat_param[k, 6]
-            sx_, sy_, sz_ = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
-            tx_, ty_, tz_ = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
+            au, av = mat_param[k, 6], mat_param[k, 7]
+            dist = np.int64(mat_param[k, 8])
+            vis = mat_param[k, 9] == ZERO
+            if au == av:      # isotropic: any tangent frame
+                sx_, sy_, sz_ = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
+                tx_, ty_, tz_ = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
+            else:             # anisotropic: Mitsuba's shading frame (s along dp/du)
+                sx_, sy_, sz_ = st.sh_s[k, 0], st.sh_s[k, 1], st.sh_s[k, 2]
+                tx_, ty_, tz_ = st.sh_t[k, 0], st.sh_t[k, 1], st.sh_t[k, 2]
             wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
             wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
             wiz = ci
@@ -670,7 +822,7 @@ def shade(m, ps, u, tex_albedo, st, sr):
                 wox = sx_ * wx + sy_ * wy + sz_ * wz
                 woy = tx_ * wx + ty_ * wy + tz_ * wz
                 woz = nx * wx + ny * wy + nz * wz
-                fc, pb, cih = ggx_eval(wix, wiy, wiz, wox, woy, woz, alpha)
+                fc, pb, cih = mf_eval(wix, wiy, wiz, wox, woy, woz, dist, au, av, vis)
                 if fc > ZERO:
                     wmis = ONE if delta else mis_power(pdf_em, pb)
                     g = fc * wmis / (ONE if delta else pdf_em)
@@ -682,15 +834,12 @@ def shade(m, ps, u, tex_albedo, st, sr):
                     s_contrib[s, 1] = b1 * (g * fresnel_conductor(cih, mat_param[k, 1], mat_param[k, 4]) * e1)
                     s_contrib[s, 2] = b2 * (g * fresnel_conductor(cih, mat_param[k, 2], mat_param[k, 5]) * e2)
                     s += 1
-            hx, hy, hz = ggx_sample_visible(wix, wiy, wiz, alpha, u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1])
-            cih = wix * hx + wiy * hy + wiz * hz
-            wox, woy, woz = TWO * cih * hx - wix, TWO * cih * hy - wiy, TWO * cih * hz - wiz
-            pdf = ggx_d(hx, hy, hz, alpha) * ggx_g1(wix, wiy, wiz, hx, hy, hz, alpha) * abs(cih) / wiz
-            if woz > ZERO and pdf > ZERO:
-                wgt = ggx_g1(wox, woy, woz, hx, hy, hz, alpha)
+            valid, wox, woy, woz, wgt, pdf, cih = mf_reflect(wix, wiy, wiz, dist, au, av, vis,
+                                                             u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1])
+            if valid:
                 for c in range(3):
                     beta[i, c] = beta[i, c] * (wgt * fresnel_conductor(cih, mat_param[k, c], mat_param[k, 3 + c]))
-                prev_pdf[i] = pdf / (np.float32(4) * cih)     # wo . h = wi . h
+                prev_pdf[i] = pdf
             else:
                 beta[i, 0] = beta[i, 1] = beta[i, 2] = ZERO
                 prev_pdf[i] = ONE

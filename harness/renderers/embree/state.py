@@ -59,6 +59,8 @@ class SceneTables(NamedTuple):
     normal: np.ndarray     # float32 (F, 3) face normal from the winding
     tan_s: np.ndarray      # float32 (F, 3) tangent frame (Duff et al. 2017)
     tan_t: np.ndarray      # float32 (F, 3)
+    sh_s: np.ndarray       # float32 (F, 3) Mitsuba's shading frame (s along dp/du): anisotropic BSDFs
+    sh_t: np.ndarray       # float32 (F, 3)
     albedo: np.ndarray     # float32 (F, 3) constant diffuse albedo
     is_emitter: np.ndarray  # bool (F,)
     le: np.ndarray         # float32 (F, 3) emitted radiance
@@ -70,7 +72,7 @@ class SceneTables(NamedTuple):
     num_emitters: int      # area emitters + point lights + environment (uniform choice)
     textured: bool         # some material is a texture (hits computes barycentrics)
     mat_type: np.ndarray   # int32 (F,)     constants.MAT_* of the triangle's material
-    mat_param: np.ndarray  # float32 (F, 7) conductor eta, k, alpha / dielectric relative IOR
+    mat_param: np.ndarray  # float32 (F, 16) per-material parameters (tracer.material_row)
     num_area: int          # area emitters (light ids 0 .. num_area - 1)
     point_table: np.ndarray  # float32 (P, 6) position, intensity (light ids num_area ..)
     env_kind: int          # 0 none, 1 constant, 2 envmap (the last light id)

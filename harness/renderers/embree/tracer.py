@@ -55,6 +55,34 @@ def coordinate_frames(n: np.ndarray):
     return s.astype(np.float32), t.astype(np.float32)
 
 
+def shading_frames(n64: np.ndarray, e1: np.ndarray, e2: np.ndarray, uv: np.ndarray):
+    """Mitsuba's per-triangle shading frame (s, t): ``s`` = dp/du made orthogonal to n
+    and normalized, ``t = n x s``.
+
+    dp/du comes from the triangle's texture coordinates (``uv`` (F, 3, 2), all zeros
+    where the mesh has none), or is the edge ``e1`` where they are missing or
+    degenerate, as Mitsuba's mesh parameterizes such triangles barycentrically.
+    Anisotropic BSDFs orient their roughness in this frame.
+    """
+    e1, e2 = e1.astype(np.float64), e2.astype(np.float64)
+    uv = uv.astype(np.float64)
+    d0, d1 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    det = d0[:, 0] * d1[:, 1] - d0[:, 1] * d1[:, 0]
+    ok = det != 0
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    dpdu = (d1[:, 1, None] * e1 - d0[:, 1, None] * e2) * inv[:, None]
+    dpdu = np.where(ok[:, None], dpdu, e1)
+    s = dpdu - n64 * np.einsum("ij,ij->i", n64, dpdu)[:, None]
+    ln = np.linalg.norm(s, axis=1)
+    bad = ~(ln > 1e-30)
+    if bad.any():         # dp/du along the normal: any tangent
+        s[bad] = coordinate_frames(n64[bad].astype(np.float32))[0]
+        ln[bad] = np.linalg.norm(s[bad], axis=1)
+    s /= ln[:, None]
+    t = np.cross(n64, s)
+    return s.astype(np.float32), t.astype(np.float32)
+
+
 class SceneData:
     """The scene flattened to per-triangle arrays plus one Embree BVH."""
 
@@ -98,6 +126,7 @@ class SceneData:
         n64 = cross / (2 * area[:, None])
         self.normal = n64.astype(np.float32)
         self.tan_s, self.tan_t = coordinate_frames(self.normal)
+        self.sh_s, self.sh_t = shading_frames(n64, self.e1, self.e2, np.concatenate(uvs))
         self.shape_of = np.concatenate(shape_of)
         self.uv = np.concatenate(uvs).astype(np.float32)
         self.albedo = np.concatenate(albedo)
@@ -161,7 +190,7 @@ class SceneData:
         self.light_cdf = np.ascontiguousarray(self.light_cdf, np.float64)
         self.tables = SceneTables(
             v0_f64=self.v0_f64, e1=self.e1, e2=self.e2, plane=self.plane, normal=self.normal,
-            tan_s=self.tan_s, tan_t=self.tan_t, albedo=self.albedo, is_emitter=self.is_emitter,
+            tan_s=self.tan_s, tan_t=self.tan_t, sh_s=self.sh_s, sh_t=self.sh_t, albedo=self.albedo, is_emitter=self.is_emitter,
             le=self.le_rows, pdf_area=self.pdf_area, light_cdf=self.light_cdf,
             light_start=self.light_start, light_end=self.light_end, light_table=self.light_table,
             num_emitters=int(self.num_emitters), textured=bool(self.has_checker),
@@ -170,7 +199,8 @@ class SceneData:
             env_data=self.env.data, env_rot=self.env.rot, env_cdf_rows=self.env.cdf_rows,
             env_cdf_cols=self.env.cdf_cols, env_pdf=self.env.pdf)
         # shared by renders (scene cache): read-only from here on
-        for a in (self.v0, self.e1, self.e2, self.normal, self.tan_s, self.tan_t, self.albedo,
+        for a in (self.v0, self.e1, self.e2, self.normal, self.tan_s, self.tan_t, self.sh_s, self.sh_t,
+                  self.albedo,
                   self.le, self.le_rows, self.pdf_area, self.is_emitter, self.light_table,
                   self.light_cdf, self.light_start, self.light_end, self.v0_f64, self.plane, self.uv,
                   self.checker_id, self.light_tri, self.mat_type, self.mat_param, self.point_table):
@@ -242,23 +272,33 @@ class SceneData:
         return albedo
 
 
-def material_row(material) -> tuple[int, np.ndarray]:
-    """(kernel material code, float32 (7,) parameters) of a scene material.
+#: columns of ``SceneTables.mat_param``
+MAT_PARAMS = 16
 
-    Parameters: conductors ``eta`` (0-2), ``k`` (3-5), GGX ``alpha`` (6); the dielectric
-    its relative IOR ``int_ior / ext_ior`` (0); diffuse materials none (albedo
-    and textures have their own tables).
+
+def material_row(material) -> tuple[int, np.ndarray]:
+    """(kernel material code, float32 (MAT_PARAMS,) parameters) of a scene material.
+
+    Parameters: conductors ``eta`` (0-2), ``k`` (3-5); rough conductors also
+    ``alpha_u`` (6), ``alpha_v`` (7), the distribution (8: constants.MF_GGX or
+    MF_BECKMANN) and 1 where all normals are sampled instead of the visible ones (9);
+    the dielectric its relative IOR ``int_ior / ext_ior`` (0); diffuse materials none
+    (albedo and textures have their own tables).  Roughness is clamped to >= 1e-4 as
+    Mitsuba's microfacet distribution clamps it.
     """
     from . import constants as C
 
-    p = np.zeros(7, np.float32)
+    p = np.zeros(MAT_PARAMS, np.float32)
     kind = material.type
     if kind in ("diffuse", "checkerboard", "bitmap"):
         return C.MAT_DIFFUSE, p
     if kind in ("conductor", "roughconductor"):
         p[0:3], p[3:6] = material.eta, material.k
         if kind == "roughconductor":
-            p[6] = material.alpha
+            p[6] = max(material.alpha_u, 1e-4)
+            p[7] = max(material.alpha if material.alpha_v is None else material.alpha_v, 1e-4)
+            p[8] = C.MF_BECKMANN if material.distribution == "beckmann" else C.MF_GGX
+            p[9] = 0.0 if material.sample_visible else 1.0
             return C.MAT_ROUGH_CONDUCTOR, p
         return C.MAT_CONDUCTOR, p
     if kind == "dielectric":
