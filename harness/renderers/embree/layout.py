@@ -17,7 +17,8 @@ same dimension whatever happened before (counter-based, no per-lane counters)::
       + 2  BSDF_LOBE         reflect or refract at a dielectric (delta BSDFs take no
                              light sample, so the offset is free there)
       + 3, 4  BSDF_DIR       BSDF direction: cosine-weighted (concentric disk map) or
-                             a GGX visible normal
+                             a microfacet normal (GGX or Beckmann, visible normals or
+                             all normals, isotropic or anisotropic)
       + 5  RUSSIAN_ROULETTE  survival test (used once depth >= rr_depth)
 
 The lens dimensions, the block size and the BSDF/RR offsets coincide with the order in which Mitsuba 3's

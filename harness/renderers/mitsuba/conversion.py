@@ -1,7 +1,7 @@
 """Scene spec -> Mitsuba scene dict.
 
 Meshes are built from the scene's exact vertex/face/uv arrays; two-sided diffuse (RGB,
-checkerboard or bitmap texture), conductor and GGX roughconductor BSDFs and the smooth
+checkerboard or bitmap texture), conductor and roughconductor (Beckmann or GGX, anisotropic) BSDFs and the smooth
 dielectric; one-sided area, point, constant and envmap emitters; a ``perspective`` or
 ``thinlens`` sensor with an ``hdrfilm`` and a **box** reconstruction filter; the
 ``path`` integrator with the scene's ``max_depth``/``rr_depth``.
@@ -19,6 +19,16 @@ def _rgb(value) -> dict:
 def _texture_bitmap(mi, data):
     """A ``mi.Bitmap`` of linear float32 RGB texels (no sRGB conversion on load)."""
     return mi.Bitmap(np.ascontiguousarray(data, dtype=np.float32), mi.Bitmap.PixelFormat.RGB)
+
+
+def _microfacet(material) -> dict:
+    """The microfacet keys of a rough material: distribution, roughness, sample_visible."""
+    d = {"distribution": material.distribution, "sample_visible": bool(material.sample_visible)}
+    if getattr(material, "alpha_v", None) is not None:
+        d["alpha_u"], d["alpha_v"] = float(material.alpha), float(material.alpha_v)
+    else:
+        d["alpha"] = float(material.alpha)
+    return d
 
 
 def bsdf_dict(material) -> dict:
@@ -48,8 +58,8 @@ def bsdf_dict(material) -> dict:
                                              "k": _rgb(material.k)}}
     elif kind == "roughconductor":
         return {"type": "twosided", "bsdf": {
-            "type": "roughconductor", "distribution": "ggx", "alpha": float(material.alpha),
-            "sample_visible": True, "eta": _rgb(material.eta), "k": _rgb(material.k)}}
+            "type": "roughconductor", **_microfacet(material), "eta": _rgb(material.eta),
+            "k": _rgb(material.k)}}
     elif kind == "dielectric":
         return {"type": "dielectric", "int_ior": float(material.int_ior),
                 "ext_ior": float(material.ext_ior)}
