@@ -30,53 +30,6 @@ def add_arguments(parser) -> None:
                         help="run even if the outputs' estimated size exceeds the free disk space")
 
 
-def _resolve(args):
-    """Config + overrides + run folder; raises UserError, writes nothing."""
-    from harness import ConfigError, UserError
-    from harness.safeyaml import CONFIG_LIMITS, check_events, read_text_bounded
-
-    # the size and YAML limits first, with only PyYAML imported: a hostile config is
-    # refused before numpy, pydantic and the samplers are (load_config checks again)
-    check_events(read_text_bounded(args.config, CONFIG_LIMITS, ConfigError), str(args.config),
-                 CONFIG_LIMITS, ConfigError)
-    from harness.config import load_config
-
-    cfg = load_config(args.config)
-    if args.workers is not None:
-        if args.workers < 1:
-            raise UserError(f"--workers must be >= 1, got {args.workers}")
-        cfg.executor.workers = args.workers
-    if args.scheduler:
-        from harness.config import ExecutorSpec
-
-        try:
-            cfg.executor = ExecutorSpec(kind="dask", scheduler=args.scheduler, threads=cfg.executor.threads)
-        except Exception as exc:  # pydantic ValidationError -> one line
-            msg = exc.errors()[0]["msg"].removeprefix("Value error, ") if hasattr(exc, "errors") else str(exc)
-            raise UserError(f"--scheduler: {msg}") from None
-    run_dir = Path(args.out) if args.out else Path(cfg.output) / cfg.experiment / cfg.default_run_id()
-    return cfg, run_dir.expanduser().resolve()
-
-
-def _check_run_dir(cfg, run_dir: Path, overwrite: bool = False) -> bool:
-    """Refuse folders that are not this config's run folder; True if it must be emptied."""
-    from harness import UserError
-    from harness.store import RunFolder
-
-    if run_dir.exists() and not run_dir.is_dir():
-        raise UserError("run folder path exists and is not a folder", file=str(run_dir))
-    info = RunFolder(run_dir=run_dir).info() if run_dir.is_dir() else None
-    if info and info.get("config_hash") != cfg.content_hash() and overwrite:
-        return True
-    if info and info.get("config_hash") != cfg.content_hash():
-        raise UserError("run folder holds results of a different config; choose another --out "
-                        "(or --overwrite to empty it)", file=str(run_dir))
-    if run_dir.is_dir() and not info and any(p.name not in (".lock",) for p in run_dir.iterdir()):
-        raise UserError("folder is not empty and is not a samplerbench run folder; choose another --out",
-                        file=str(run_dir))
-    return False
-
-
 def _print_dry_run(p, cfg, workers, threads, out) -> None:
     from rich.console import Console
     from rich.table import Table
@@ -206,93 +159,26 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
 
 
 def run(args) -> int:
+    """Build the plan (:mod:`harness.run.prepare`), hand it to the driver, print the summary."""
     import warnings
 
+    from harness.run import prepare
+
     t0 = time.perf_counter()
-    cfg, run_dir = _resolve(args)   # first: a refused config waits for no other import
-
-    from harness import resources, store
-    from harness.assemble import assemble_if_changed
-    from harness.run import driver, executors
-    from harness.run.plan import mark_done, parse_only, plan
-    from harness.run.references import write_agreement
-
-    only = parse_only(args.only, cfg)
-    if cfg.executor.kind == "dask":
-        if args.scheduler:
-            executors.check_scheduler(cfg.executor.scheduler, key="--scheduler")
-        else:
-            executors.check_scheduler(cfg.executor.scheduler, file=cfg.where("executor", "scheduler"))
-    workers, threads = executors.workers_threads(cfg.executor)
-    # scenes and renderers are loaded here: their errors name the config entry
-    p = plan(cfg, run_dir, only=only, threads=executors.job_threads(cfg.executor))
-    # peak memory and output size from the plan, before anything is written
-    est = resources.estimate(p, workers, local=cfg.executor.kind != "dask")
-    if not args.dry_run:
-        resources.check(est, run_dir, p.cache_dir, force=getattr(args, "force", False),
-                        where=cfg.where("resolution"), where_disk=cfg.where("output"))
-    empty_first = _check_run_dir(cfg, run_dir, overwrite=getattr(args, "overwrite", False))
+    # first: a refused config waits for no other import
+    cfg, run_dir = prepare.resolve(args.config, out=args.out, workers=args.workers, scheduler=args.scheduler)
+    prep = prepare.prepare(cfg, run_dir, only=args.only, scheduler_given=bool(args.scheduler),
+                           dry_run=args.dry_run, force=getattr(args, "force", False),
+                           overwrite=getattr(args, "overwrite", False))
     if args.dry_run:
-        mark_done(p)  # a real run marks after removing unverified files (execute_plan)
-        _print_dry_run(p, cfg, workers, threads, sys.stdout)
-        print(est.summary())
+        _print_dry_run(prep.plan, cfg, prep.workers, prep.threads, sys.stdout)
+        print(prep.estimate.summary())
         return 0
 
-    lock = store.RunLock(run_dir)
-    lock.acquire()
-    try:
-        if empty_first:  # --overwrite of another config's run folder (checked: has run.json)
-            import shutil
+    from harness.run import driver
 
-            for child in run_dir.iterdir():
-                if child.name != ".lock":
-                    shutil.rmtree(child) if child.is_dir() else child.unlink()
-        store.remove_tmp_files(run_dir)
-        driver.cleanup_cache_tmp(p)
-        # other runs may share the cache: elsewhere only temp files no live writer owns
-        store.remove_tmp_files(p.cache_dir / "references", min_age=3600)
-        store.remove_unverified(run_dir / "renders")   # left by a run killed mid-write
-        _write_run_files(cfg, run_dir)
-        ex = executors.make_executor(cfg.executor)
-        t_jobs = time.perf_counter()
-        try:
-            stats = driver.execute_plan(p, ex, progress=not args.quiet)
-            stats.phase_seconds["setup"] = t_jobs - t0
-            stats.phase_seconds["jobs"] = time.perf_counter() - t_jobs
-            # the executor's workers are idle now: they fit the curves and draw the figures
-            # (workers that ran jobs get the fits' imports while this process reads the rows)
-            ex.warm_up(executors.FIT_IMPORTS)
-            t = time.perf_counter()
-            if cfg.reference.agreement:
-                write_agreement(p)
-            if any((run_dir / "rows").glob("*.json")):
-                assemble_if_changed(run_dir, submit=ex.submit_call)
-                from harness.integrands import koksma_hlawka  # analytic renders' KH table
-
-                koksma_hlawka.write(run_dir)
-            driver.update_timings(p)
-            stats.phase_seconds["assemble"] = time.perf_counter() - t
-            if cfg.report and not args.no_report:
-                t = time.perf_counter()
-                inputs = _report_inputs(run_dir)
-                if _report_stale(run_dir, inputs):
-                    ex.warm_up(executors.REPORT_IMPORTS)  # while this process loads the tables
-                _report(run_dir, submit=ex.submit_call, inputs=inputs)
-                stats.phase_seconds["report"] = time.perf_counter() - t
-            elif (run_dir / "convergence.csv").exists():
-                from harness.report import write_headline_csv
-
-                write_headline_csv(run_dir)  # the headline table for every run, also without the page
-        except BaseException as exc:
-            ex.close(kill=True)  # Ctrl-C: queued fits and figures never start
-            full = resources.disk_full(exc)  # a write in this process (reference, tables)
-            if full is not None:
-                store.remove_tmp_files(run_dir)
-                raise full from None
-            raise
-        ex.close()
-    finally:
-        lock.release()
+    stats = driver.run_experiment(prep, report=bool(cfg.report) and not args.no_report,
+                                  progress=not args.quiet, t0=t0)
     _summary(run_dir, stats, time.perf_counter() - t0, sys.stdout)
     index = run_dir / "index.html"
     print(f"run folder: {run_dir}  report: {index if index.exists() else '(no index.html)'}", flush=True)
@@ -300,71 +186,3 @@ def run(args) -> int:
         warnings.warn(f"{len(stats.failed)} jobs failed", stacklevel=1)
         return 1
     return 0
-
-
-def _write_run_files(cfg, run_dir: Path) -> None:
-    import yaml
-
-    from harness import store
-    from harness.machine import machine_info
-
-    run_dir.mkdir(parents=True, exist_ok=True)
-    resolved = cfg.model_dump(mode="json")
-    resolved["spp"] = cfg.spp_levels()
-    resolved["seeds"] = cfg.seed_list()
-    for sc, d in zip(cfg.scenes, resolved["scenes"]):
-        d["resolution"] = list(cfg.scene_resolution(sc))
-        if sc.file:
-            d["file"] = cfg.scene_path(sc)
-        d["label"] = sc.key
-    for s, d in zip(cfg.samplers, resolved["samplers"]):
-        d["label"] = s.key
-    for r, d in zip(cfg.renderers, resolved["renderers"]):
-        d["label"] = r.key
-    text = "# resolved samplerbench config (schema version %d)\n" % store.VERSION + \
-        yaml.safe_dump(resolved, sort_keys=False)
-    old = (run_dir / "config.yaml").read_text() if (run_dir / "config.yaml").exists() else None
-    if old != text:
-        store.write_text_atomic(run_dir / "config.yaml", text)
-    info = store.read_json(run_dir / "run.json")
-    if not info:
-        store.write_json_atomic(run_dir / "run.json", {
-            "config_hash": cfg.content_hash(), "experiment": cfg.experiment, "run_id": run_dir.name,
-            "source": str(Path(cfg._source).resolve()) if cfg._source else None,
-            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
-    store.write_json_atomic(run_dir / "machine.json", machine_info())
-    sources = cfg.sampler_sources()     # third-party samplers: package, version, source sha256
-    if sources:
-        store.write_json_atomic(run_dir / "sampler_sources.json", {"version": store.VERSION, "samplers": sources})
-
-
-def _report_inputs(run_dir: Path) -> dict:
-    from harness import store
-
-    return {n: store.sha256_file(run_dir / n) for n in ("results.csv", "convergence.csv", "reference_agreement.csv")}
-
-
-def _report_stale(run_dir: Path, inputs: dict) -> bool:
-    """Whether index.html is missing or older than the CSVs (``inputs``: their sha256s)."""
-    from harness import store
-
-    return not store.up_to_date(run_dir / "report" / ".built.json", inputs, [run_dir / "index.html"])
-
-
-def _report(run_dir: Path, submit=None, inputs: dict | None = None) -> None:
-    """Build index.html unless it is up to date with results.csv (a fully cached rerun)."""
-    import warnings
-
-    from harness import store
-
-    stamp_path = run_dir / "report" / ".built.json"
-    inputs = inputs if inputs is not None else _report_inputs(run_dir)
-    if not _report_stale(run_dir, inputs):
-        return
-    from harness.report import build_report
-
-    if not (run_dir / "convergence.csv").exists():
-        warnings.warn("report skipped: no convergence.csv (no result rows)", stacklevel=2)
-        return
-    build_report(run_dir, submit=submit)
-    store.write_stamp(stamp_path, inputs, [run_dir / "index.html"])

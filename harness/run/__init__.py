@@ -6,6 +6,9 @@
 * :mod:`harness.run.references` -- combining reference batches, the agreement table;
 * :mod:`harness.run.executors` -- the ``Executor`` protocol (inline, local pool, Dask)
   and ``make_executor``;
+* :mod:`harness.run.prepare` -- config + overrides -> run folder, plan and resource
+  checks (everything checked before anything is written);
 * :mod:`harness.run.driver` -- ``execute_plan``: batches, then renders as their
-  references become ready.
+  references become ready (the references' states: ``Ref``); ``run_experiment``: the
+  run folder's steps (clean, jobs, assemble, report) around it.
 """

@@ -6,6 +6,7 @@ redone.  The executor is any :class:`harness.run.executors.Executor`.
 """
 from __future__ import annotations
 
+import enum
 import sys
 import time
 import warnings
@@ -40,36 +41,119 @@ def _bar(total, desc):
                 leave=True)
 
 
-def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
-    """Run the plan: reference batches, then renders as their references become ready.
+class Ref(enum.Enum):
+    """Where one reference of the plan stands (the states of :class:`_Execution`).
 
-    Raises KeyboardInterrupt after stopping the executor and deleting temp files.
-
-    A reference another run is building (its cache entry's lock is taken,
-    :mod:`harness.run.cache`) is not rendered here: this run waits for the lock, then
-    uses the entry if it verifies or builds it.  A damaged entry is reported with a
-    warning and rebuilt.
+    ``CACHED`` or ``TO_CLAIM`` when planned; ``TO_CLAIM``/``WAITING`` -> :meth:`_Execution.claim`
+    -> ``WAITING`` (another run holds the entry's lock), ``READY`` (that run has just
+    finished it) or ``BUILDING`` (this run holds the lock and runs the missing batches);
+    ``BUILDING`` -> ``READY`` once its last batch is in, or ``FAILED`` when a batch fails.
+    ``CACHED`` -> ``READY`` at the start.  Entering ``READY`` installs the reference in
+    the run folder and submits its renders.
     """
-    st = Stats()
-    mark_done(p)
-    todo_refs = {rid: rp for rid, rp in p.refs.items() if not rp.cached}
-    st.ref_cached = len(p.refs) - len(todo_refs)
-    pending_renders: dict = {}
-    for j in p.renders:
-        if j.id in p.done and p.refs[j.reference_id].cached:
-            st.cached += 1
-        else:
-            pending_renders.setdefault(j.reference_id, []).append(j)
 
-    n_batches = sum(len(rp.todo) for rp in todo_refs.values())
-    n_render = sum(len(v) for v in pending_renders.values())
-    bar_ref = _bar(n_batches, "references") if progress and n_batches else None
-    bar_rend = _bar(n_render, "renders") if progress and n_render else None
-    futures = {}
+    CACHED = "cached"
+    TO_CLAIM = "to claim"
+    WAITING = "waiting"
+    BUILDING = "building"
+    READY = "ready"
+    FAILED = "failed"
 
-    def submit_renders(reference_id):
-        rp = p.refs[reference_id]
-        run_paths = store.run_reference_paths(p.run_dir, *reference_id)
+
+class _Execution:
+    """One :func:`execute_plan` call: the references' states, the jobs in flight, the stats."""
+
+    def __init__(self, p: Plan, executor, progress: bool):
+        self.p, self.executor = p, executor
+        self.st = Stats()
+        mark_done(p)
+        self.state = {rid: Ref.CACHED if rp.cached else Ref.TO_CLAIM for rid, rp in p.refs.items()}
+        self.st.ref_cached = sum(s is Ref.CACHED for s in self.state.values())
+        self.pending_renders: dict = {}   # reference_id -> its renders not yet submitted
+        for j in p.renders:
+            if j.id in p.done and p.refs[j.reference_id].cached:
+                self.st.cached += 1
+            else:
+                self.pending_renders.setdefault(j.reference_id, []).append(j)
+        self.locks: dict = {}      # reference_id -> EntryLock this process holds (it builds the entry)
+        self.remaining: dict = {}  # reference_id -> batches of a BUILDING reference still out
+        self.futures: dict = {}    # future -> job
+        n_batches = sum(len(p.refs[rid].todo) for rid, s in self.state.items() if s is Ref.TO_CLAIM)
+        n_render = sum(len(v) for v in self.pending_renders.values())
+        self.bar_ref = _bar(n_batches, "references") if progress and n_batches else None
+        self.bar_rend = _bar(n_render, "renders") if progress and n_render else None
+
+    def _in(self, state: Ref) -> list:
+        return sorted(rid for rid, s in self.state.items() if s is state)
+
+    # -- transitions --------------------------------------------------------------
+    def ready(self, rid) -> None:
+        """-> READY: install the reference, submit its renders and start them."""
+        rp = self.p.refs[rid]
+        self.state[rid] = Ref.READY
+        store.install_reference(self.p.run_dir, rp.scene, rp.renderer, self.p.cache_dir, rp.cache_hash)
+        self.submit_renders(rid)
+        # start them now: combining the next finished reference takes ~0.1 s in this
+        # process, during which idle workers would otherwise wait for wait_any
+        self.executor.dispatch()
+
+    def claim(self, rid) -> list | None:
+        """TO_CLAIM/WAITING -> WAITING, READY or BUILDING: take the entry's lock; the
+        batch jobs to run, or None (in use elsewhere, or another run has just finished
+        it: then it is ready)."""
+        p, rp = self.p, self.p.refs[rid]
+        lock = cache.EntryLock(p.cache_dir, rp.cache_hash)
+        if not lock.try_acquire():
+            self.state[rid] = Ref.WAITING
+            return None
+        meta = store.verify_cached_reference(p.cache_dir, rp.cache_hash)
+        if meta is not None:  # built by another run since this one planned
+            lock.release()
+            rp.meta = meta
+            self.st.ref_cached += 1
+            self.ready(rid)
+            return None
+        self.state[rid] = Ref.BUILDING
+        self.locks[rid] = lock
+        # another run may have rendered some batches before it stopped
+        rp.todo = [j for j in rp.jobs if store.verify(j.out) is None]
+        self.remaining[rid] = len(rp.todo)
+        return list(rp.todo)
+
+    def built(self, rid) -> None:
+        """BUILDING -> READY: combine the batches into the cache entry, release its lock."""
+        self.p.refs[rid].meta = combine_reference(self.p.refs[rid], self.p.cache_dir)
+        self.st.ref_rendered += 1
+        self.remaining.pop(rid, None)
+        self.locks.pop(rid).release()  # the entry verifies: other runs may use it now
+        self.ready(rid)
+
+    def failed(self, rid) -> None:
+        """BUILDING -> FAILED: the renders of this reference cannot be measured."""
+        self.state[rid] = Ref.FAILED
+        self.remaining.pop(rid)
+        for j in self.pending_renders.pop(rid, []):
+            self.st.failed.append((j.id, "its reference failed"))
+
+    # -- submitting -----------------------------------------------------------------
+    def start(self, rids) -> None:
+        """Claim ``rids`` and submit their batch jobs, longest first."""
+        jobs = {}
+        for rid in rids:
+            todo = self.claim(rid)
+            if todo is not None:
+                jobs[rid] = todo
+        for job in sorted((j for todo in jobs.values() for j in todo), key=lambda j: -j.cost):
+            job = replace(job, threads=self.p.threads)
+            self.futures[self.executor.submit(job)] = job
+        for rid, todo in jobs.items():
+            if not todo:  # all batches verified from an interrupted earlier run
+                self.built(rid)
+
+    def submit_renders(self, rid) -> None:
+        p, st, bar_rend = self.p, self.st, self.bar_rend
+        rp = p.refs[rid]
+        run_paths = store.run_reference_paths(p.run_dir, *rid)
         half = bool(rp.meta.get("half_sha256"))
         ref_files = ReferenceFiles(mean=str(run_paths["mean"]), var=str(run_paths["var"]),
                                    spp=rp.spp // rp.batches, batches=rp.batches,
@@ -77,7 +161,7 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
                                    half=str(run_paths["half"]) if half else None,
                                    half_batches=int(rp.meta.get("half_batches", 0)) if half else 0)
         todo = []
-        for j in pending_renders.pop(reference_id, []):
+        for j in self.pending_renders.pop(rid, []):
             if job_done(j, rp.meta["mean_sha256"]):  # a rebuilt reference came out identical
                 p.done.add(j.id)
                 st.cached += 1
@@ -99,131 +183,96 @@ def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
                                            for lv in unit.levels))
             else:
                 job = replace(unit, reference=ref_files, threads=p.threads)
-            futures[executor.submit(job)] = job
+            self.futures[self.executor.submit(job)] = job
 
-    def ref_ready(reference_id):
-        rp = p.refs[reference_id]
-        store.install_reference(p.run_dir, rp.scene, rp.renderer, p.cache_dir, rp.cache_hash)
-        submit_renders(reference_id)
-        # start them now: combining the next finished reference takes ~0.1 s in this
-        # process, during which idle workers would otherwise wait for wait_any
-        executor.dispatch()
+    # -- finished jobs ------------------------------------------------------------------
+    def finished(self, fut) -> None:
+        job = self.futures.pop(fut)
+        st = self.st
+        is_batch = isinstance(job, ReferenceBatchJob)
+        res, exc = self.executor.outcome(fut)
+        if exc is not None:
+            if isinstance(exc, UserError):
+                raise exc  # e.g. RendererError: the same for every job, stop now
+            full = resources.disk_full(exc)
+            if full is not None:  # every later job would fail the same way
+                raise full from None
+            level_ids = [lv.id for lv in job.levels] if isinstance(job, NestedRenderJob) else [job.id]
+            st.failed.extend((jid, f"{type(exc).__name__}: {exc}") for jid in level_ids)
+            bar = self.bar_ref if is_batch else self.bar_rend
+            if bar:
+                bar.update(len(level_ids))
+            if is_batch and self.state[job.reference_id] is Ref.BUILDING:
+                self.failed(job.reference_id)
+            return
+        st.render_seconds += res.get("render_seconds", 0.0)
+        st.metrics_seconds += res.get("metrics_seconds", 0.0)
+        st.job_seconds += res.get("seconds", 0.0)
+        if is_batch:
+            if self.bar_ref:
+                self.bar_ref.update(1)
+            rid = job.reference_id
+            if self.state[rid] is Ref.BUILDING:
+                self.remaining[rid] -= 1
+                if self.remaining[rid] == 0:
+                    self.built(rid)
+        else:
+            n = len(job.levels) if isinstance(job, NestedRenderJob) else 1
+            if self.bar_rend:
+                self.bar_rend.update(n)
+            st.rendered += n
 
-    locks: dict = {}     # reference_id -> EntryLock this process holds (it builds the entry)
-    waiting: set = set()  # reference_ids whose entry another run is building
-    remaining: dict = {}
+    # -- the loop ---------------------------------------------------------------------------
+    def run(self) -> Stats:
+        p = self.p
+        try:
+            to_claim = [rid for rid, s in self.state.items() if s is Ref.TO_CLAIM]
+            for rid in to_claim:
+                rp = p.refs[rid]
+                why = cache.damage(p.cache_dir, rp.cache_hash)
+                if why:
+                    self.st.ref_damaged.append((rp.cache_hash, why))
+                    warnings.warn(f"reference cache entry {rp.cache_hash[:12]} ({rp.scene}/{rp.renderer}) is "
+                                  f"damaged: {why}; rebuilding it", stacklevel=3)
+            # cached references: install now and start their renders first
+            for rid in [rid for rid, s in self.state.items() if s is Ref.CACHED]:
+                self.ready(rid)
+            self.start(to_claim)
+            while self.futures or self._in(Ref.WAITING):
+                waiting = self._in(Ref.WAITING)
+                if waiting:
+                    self.start(waiting)
+                    if not self.futures:
+                        time.sleep(0.2)  # only other runs' references left to wait for
+                        continue
+                for fut in self.executor.wait_any(list(self.futures)):
+                    self.finished(fut)
+        except BaseException:
+            self.executor.close(kill=True)
+            store.remove_tmp_files(p.run_dir)
+            cleanup_cache_tmp(p, held={p.refs[rid].cache_hash for rid in self.locks})
+            store.remove_unverified(p.run_dir / "renders")
+            raise
+        finally:
+            for lock in self.locks.values():
+                lock.release()
+            for b in (self.bar_ref, self.bar_rend):
+                if b:
+                    b.close()
+        return self.st
 
-    def claim(rid) -> list | None:
-        """Take the entry's lock: the batch jobs to run, or None (in use elsewhere, or
-        another run has just finished it: then it is ready)."""
-        rp = p.refs[rid]
-        lock = cache.EntryLock(p.cache_dir, rp.cache_hash)
-        if not lock.try_acquire():
-            waiting.add(rid)
-            return None
-        meta = store.verify_cached_reference(p.cache_dir, rp.cache_hash)
-        if meta is not None:  # built by another run since this one planned
-            lock.release()
-            rp.meta = meta
-            st.ref_cached += 1
-            ref_ready(rid)
-            return None
-        locks[rid] = lock
-        # another run may have rendered some batches before it stopped
-        rp.todo = [j for j in rp.jobs if store.verify(j.out) is None]
-        remaining[rid] = len(rp.todo)
-        return list(rp.todo)
 
-    def built(rid):
-        p.refs[rid].meta = combine_reference(p.refs[rid], p.cache_dir)
-        st.ref_rendered += 1
-        locks.pop(rid).release()  # the entry verifies: other runs may use it now
-        ref_ready(rid)
+def execute_plan(p: Plan, executor, progress: bool = True) -> Stats:
+    """Run the plan: reference batches, then renders as their references become ready.
 
-    def start(rids):
-        jobs = {}
-        for rid in rids:
-            todo = claim(rid)
-            if todo is not None:
-                jobs[rid] = todo
-        for job in sorted((j for todo in jobs.values() for j in todo), key=lambda j: -j.cost):
-            job = replace(job, threads=p.threads)
-            futures[executor.submit(job)] = job
-        for rid, todo in jobs.items():
-            if not todo:  # all batches verified from an interrupted earlier run
-                built(rid)
+    Raises KeyboardInterrupt after stopping the executor and deleting temp files.
 
-    try:
-        for rid, rp in todo_refs.items():
-            why = cache.damage(p.cache_dir, rp.cache_hash)
-            if why:
-                st.ref_damaged.append((rp.cache_hash, why))
-                warnings.warn(f"reference cache entry {rp.cache_hash[:12]} ({rp.scene}/{rp.renderer}) is "
-                              f"damaged: {why}; rebuilding it", stacklevel=2)
-        # cached references: install now and start their renders first
-        for rid, rp in p.refs.items():
-            if rp.cached:
-                ref_ready(rid)
-        start(list(todo_refs))
-        while futures or waiting:
-            if waiting:
-                retry = sorted(waiting)
-                waiting.clear()
-                start(retry)
-                if not futures:
-                    time.sleep(0.2)  # only other runs' references left to wait for
-                    continue
-            done = executor.wait_any(list(futures))
-            for fut in done:
-                job = futures.pop(fut)
-                is_batch = isinstance(job, ReferenceBatchJob)
-                res, exc = executor.outcome(fut)
-                if exc is not None:
-                    if isinstance(exc, UserError):
-                        raise exc  # e.g. RendererError: the same for every job, stop now
-                    full = resources.disk_full(exc)
-                    if full is not None:  # every later job would fail the same way
-                        raise full from None
-                    level_ids = [lv.id for lv in job.levels] if isinstance(job, NestedRenderJob) else [job.id]
-                    st.failed.extend((jid, f"{type(exc).__name__}: {exc}") for jid in level_ids)
-                    bar = bar_ref if is_batch else bar_rend
-                    if bar:
-                        bar.update(len(level_ids))
-                    if is_batch and job.reference_id in remaining:
-                        # the renders of this reference cannot be measured
-                        remaining.pop(job.reference_id)
-                        for j in pending_renders.pop(job.reference_id, []):
-                            st.failed.append((j.id, "its reference failed"))
-                    continue
-                st.render_seconds += res.get("render_seconds", 0.0)
-                st.metrics_seconds += res.get("metrics_seconds", 0.0)
-                st.job_seconds += res.get("seconds", 0.0)
-                if is_batch:
-                    if bar_ref:
-                        bar_ref.update(1)
-                    rid = job.reference_id
-                    if rid in remaining:
-                        remaining[rid] -= 1
-                        if remaining[rid] == 0:
-                            built(rid)
-                else:
-                    n = len(job.levels) if isinstance(job, NestedRenderJob) else 1
-                    if bar_rend:
-                        bar_rend.update(n)
-                    st.rendered += n
-    except BaseException:
-        executor.close(kill=True)
-        store.remove_tmp_files(p.run_dir)
-        cleanup_cache_tmp(p, held={p.refs[rid].cache_hash for rid in locks})
-        store.remove_unverified(p.run_dir / "renders")
-        raise
-    finally:
-        for lock in locks.values():
-            lock.release()
-        for b in (bar_ref, bar_rend):
-            if b:
-                b.close()
-    return st
+    A reference another run is building (its cache entry's lock is taken,
+    :mod:`harness.run.cache`) is not rendered here: this run waits for the lock, then
+    uses the entry if it verifies or builds it.  A damaged entry is reported with a
+    warning and rebuilt.  The references' states and transitions are :class:`Ref`'s.
+    """
+    return _Execution(p, executor, progress).run()
 
 
 def cleanup_cache_tmp(p: Plan, held: set = frozenset()) -> int:
@@ -270,3 +319,158 @@ def update_timings(p: Plan) -> None:
             t[rate_id] = {"seconds_per_sample": sec / samples, "samples": samples}
     p.cache_dir.mkdir(parents=True, exist_ok=True)
     store.write_json_atomic(path, t)
+
+
+# ---------------------------------------------------------------------------
+# A whole run: the run folder's steps around execute_plan
+# ---------------------------------------------------------------------------
+
+@dataclass
+class _RunState:
+    prep: object           # harness.run.prepare.Prepared
+    executor: object
+    report: bool
+    progress: bool
+    stats: Stats | None = None
+
+
+def _jobs(r: _RunState) -> bool:
+    r.stats = execute_plan(r.prep.plan, r.executor, progress=r.progress)
+    return True
+
+
+def _warm_up_fits(r: _RunState) -> bool:
+    # the executor's workers are idle now: they fit the curves and draw the figures
+    # (workers that ran jobs get the fits' imports while this process reads the rows)
+    from harness.run import executors
+
+    r.executor.warm_up(executors.FIT_IMPORTS)
+    return False
+
+
+def _assemble(r: _RunState) -> bool:
+    from harness.assemble import assemble_if_changed
+    from harness.run.references import write_agreement
+
+    p, run_dir = r.prep.plan, r.prep.run_dir
+    if r.prep.cfg.reference.agreement:
+        write_agreement(p)
+    if any((run_dir / "rows").glob("*.json")):
+        assemble_if_changed(run_dir, submit=r.executor.submit_call)
+        from harness.integrands import koksma_hlawka  # analytic renders' KH table
+
+        koksma_hlawka.write(run_dir)
+    update_timings(p)
+    return True
+
+
+def _report_step(r: _RunState) -> bool:
+    run_dir = r.prep.run_dir
+    if r.report:
+        from harness.run import executors
+
+        inputs = report_inputs(run_dir)
+        if report_stale(run_dir, inputs):
+            r.executor.warm_up(executors.REPORT_IMPORTS)  # while this process loads the tables
+        build_report_if_stale(run_dir, submit=r.executor.submit_call, inputs=inputs)
+        return True
+    if (run_dir / "convergence.csv").exists():
+        from harness.report import write_headline_csv
+
+        write_headline_csv(run_dir)  # the headline table for every run, also without the page
+    return False
+
+
+#: The steps of :func:`run_experiment` after the run folder is prepared, in order:
+#: (phase name, step).  A step returns whether its seconds go into ``Stats.phase_seconds``.
+STEPS = (
+    ("jobs", _jobs),              # references, then renders (execute_plan)
+    ("warm-up", _warm_up_fits),   # idle workers import what the fits need
+    ("assemble", _assemble),      # agreement table, results/convergence tables, KH table, timings
+    ("report", _report_step),     # index.html when stale (or headline.csv alone)
+)
+
+
+def _clean_run_folder(prep) -> None:
+    """Empty it for --overwrite; remove what a killed run left (temp files, unverified renders)."""
+    run_dir, p = prep.run_dir, prep.plan
+    if prep.empty_first:  # --overwrite of another config's run folder (checked: has run.json)
+        import shutil
+
+        for child in run_dir.iterdir():
+            if child.name != ".lock":
+                shutil.rmtree(child) if child.is_dir() else child.unlink()
+    store.remove_tmp_files(run_dir)
+    cleanup_cache_tmp(p)
+    # other runs may share the cache: elsewhere only temp files no live writer owns
+    store.remove_tmp_files(p.cache_dir / "references", min_age=3600)
+    store.remove_unverified(run_dir / "renders")   # left by a run killed mid-write
+
+
+def run_experiment(prep, *, report: bool = True, progress: bool = True, t0: float | None = None) -> Stats:
+    """Run a prepared experiment (:func:`harness.run.prepare.prepare`) in its run folder.
+
+    Holds the run folder's lock throughout: cleans the folder, writes its own files
+    (:func:`harness.run.prepare.write_run_files`), then runs :data:`STEPS` on one
+    executor.  ``Stats.phase_seconds`` gets ``setup`` (from ``t0`` to the first step)
+    and each timed step's seconds.  On any exception (Ctrl-C included) the executor
+    is killed, so queued fits and figures never start; a full disk is re-raised as
+    :class:`harness.resources.DiskFullError` after removing temp files.
+    """
+    from harness.run import executors
+    from harness.run.prepare import write_run_files
+
+    t0 = time.perf_counter() if t0 is None else t0
+    run_dir = prep.run_dir
+    lock = store.RunLock(run_dir)
+    lock.acquire()
+    try:
+        _clean_run_folder(prep)
+        write_run_files(prep.cfg, run_dir)
+        r = _RunState(prep=prep, executor=executors.make_executor(prep.cfg.executor), report=report,
+                      progress=progress)
+        setup_seconds = time.perf_counter() - t0
+        try:
+            for name, step in STEPS:
+                t = time.perf_counter()
+                timed = step(r)
+                if name == "jobs":   # execute_plan made the stats
+                    r.stats.phase_seconds["setup"] = setup_seconds
+                if timed:
+                    r.stats.phase_seconds[name] = time.perf_counter() - t
+        except BaseException as exc:
+            r.executor.close(kill=True)  # Ctrl-C: queued fits and figures never start
+            full = resources.disk_full(exc)  # a write in this process (reference, tables)
+            if full is not None:
+                store.remove_tmp_files(run_dir)
+                raise full from None
+            raise
+        r.executor.close()
+    finally:
+        lock.release()
+    return r.stats
+
+
+def report_inputs(run_dir) -> dict:
+    """sha256 of the tables the report is built from."""
+    return {n: store.sha256_file(run_dir / n) for n in ("results.csv", "convergence.csv", "reference_agreement.csv")}
+
+
+def report_stale(run_dir, inputs: dict) -> bool:
+    """Whether index.html is missing or older than the CSVs (``inputs``: their sha256s)."""
+    return not store.up_to_date(run_dir / "report" / ".built.json", inputs, [run_dir / "index.html"])
+
+
+def build_report_if_stale(run_dir, submit=None, inputs: dict | None = None) -> None:
+    """Build index.html unless it is up to date with results.csv (a fully cached rerun)."""
+    stamp_path = run_dir / "report" / ".built.json"
+    inputs = inputs if inputs is not None else report_inputs(run_dir)
+    if not report_stale(run_dir, inputs):
+        return
+    from harness.report import build_report
+
+    if not (run_dir / "convergence.csv").exists():
+        warnings.warn("report skipped: no convergence.csv (no result rows)", stacklevel=2)
+        return
+    build_report(run_dir, submit=submit)
+    store.write_stamp(stamp_path, inputs, [run_dir / "index.html"])
