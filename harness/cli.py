@@ -25,6 +25,8 @@ COMMANDS = {
     "points": ("harness.commands.points", "print or plot a sampler's points and their discrepancy"),
     "schema": ("harness.commands.schema", "print the experiment config JSON Schema"),
     "check-sampler": ("harness.commands.check_sampler", "run the sampler contract suite on any sampler (exit 1 on failure)"),
+    "scenes": ("harness.commands.scenes",
+               "say which Mitsuba XML scenes render on both renderers: scenes.csv, checks, an offline page"),
     "bench": ("harness.commands.bench", "run a benchmark from benchmarks/ (samplers, tracer, mitsuba, harness)"),
 }
 

@@ -1,0 +1,323 @@
+"""One scene's row of ``samplerbench scenes``: load, render, check (runs in a worker).
+
+:func:`survey_scene` never raises for a scene's own problems: a refusal (the loader's
+or a renderer's one line) becomes the row's ``reason`` and ``plugin``; only a bug
+would escape (the runner turns that into an ``error`` row with its last line).
+"""
+from __future__ import annotations
+
+import re
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+#: conversion-check bound: Mitsuba tracing the same paths through the converted and
+#: the original scene differs by float rounding only (relative RMSE)
+CONVERSION_RTOL = 1e-4
+#: agreement bars for two converged references (channel means, share of |z| < 4)
+MEAN_RTOL = 0.01
+Z4_SHARE = 0.97
+#: the shared sampler the conversion check traces with on both sides
+CHECK_SAMPLER = "random"
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What every row is measured with (part of the cache key)."""
+
+    size: int = 16
+    #: samples per pixel of the conversion check's renders
+    check_spp: int = 4
+    #: total samples per pixel of each agreement reference, in ``batches`` batches
+    spp: int = 4
+    batches: int = 4
+    #: apply Mitsuba's render test where the folder has references
+    refs: bool = True
+    #: write thumbnails (PNG) under the images folder
+    images: bool = True
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def rel_rmse(a, b) -> float:
+    """RMSE of ``a - b`` over the mean magnitude of ``b`` (inf where ``b`` is black and ``a`` not)."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    rmse = float(np.sqrt(np.mean((a - b) ** 2)))
+    scale = float(np.abs(b).mean())
+    if scale == 0.0:
+        return 0.0 if rmse == 0.0 else float("inf")
+    return rmse / scale
+
+
+_PLUGIN = re.compile(r"<(\w+)(?: type='([^']*)')?")
+_QUOTED = re.compile(r"(?:plugin|material|shape|emitter|element) '?<?([\w.-]+)")
+
+
+def plugin_of(message: str) -> str:
+    """The plugin a refusal line names (``shape obj``, ``bsdf plastic``, ``include``...), or ''."""
+    m = _PLUGIN.search(message)
+    if m:
+        return f"{m.group(1)} {m.group(2)}" if m.group(2) else m.group(1)
+    m = _QUOTED.search(message)
+    return m.group(1) if m else ""
+
+
+def one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return (text[0] if text else type(exc).__name__)[:400]
+
+
+#: Mitsuba shape classes whose triangles the converted scene has as they are (mesh files,
+#: in their own vertex and face order)
+EXACT_SHAPES = ("Mesh", "OBJMesh", "PLYMesh", "SerializedMesh")
+
+
+def approximated_shapes(mscene) -> list:
+    """Mitsuba's shapes of the original file that the converted scene does not have as they are.
+
+    Analytic shapes (``sphere``, ``disk``, ``cylinder``) become triangle meshes, and
+    Mitsuba's built-in meshes (``rectangle``, ``cube``) become the converter's own
+    triangles: the same surface, but a sample lands elsewhere on it, so Mitsuba does not
+    trace the same paths through both scenes.
+    """
+    return [sh for sh in mscene.shapes() if sh.class_name() not in EXACT_SHAPES]
+
+
+def _approximations(mscene) -> list[str]:
+    counts: dict[str, int] = {}
+    for sh in approximated_shapes(mscene):
+        kind = sh.class_name().lower() + (" (triangle mesh)" if not sh.is_mesh() else " (own triangles)")
+        counts[kind] = counts.get(kind, 0) + 1
+    return [f"{k.split(' ')[0]} x{n} {k.split(' ', 1)[1]}" for k, n in sorted(counts.items())]
+
+
+def swapped_scene(mi, original, converted) -> tuple[object, int]:
+    """Mitsuba's objects of the original file, with each approximated shape swapped for
+    the converted scene's triangle mesh of it (matched by bounding box).
+
+    Each swapped mesh keeps the original shape's BSDF object; its area emitter (if any)
+    gets the converted radiance.  Everything else (mesh files, cubes, environment and
+    point emitters) is the original's own object.  Mitsuba rendering this scene and our
+    converted scene traces the same paths when the conversion is exact; against the
+    original file it measures the approximation alone.  Returns ``(scene, swapped)``;
+    raises LookupError when an approximated shape has no converted mesh of its size.
+    """
+    import drjit as dr
+
+    shapes = list(converted.shapes)
+    boxes = [(np.asarray(s.vertices, np.float64).min(0), np.asarray(s.vertices, np.float64).max(0))
+             for s in shapes]
+    used: set[int] = set()
+    d: dict = {"type": "scene"}
+    swapped = 0
+    for i, sh in enumerate(original.shapes()):
+        if sh.class_name() in EXACT_SHAPES:
+            d[f"shape_{i:04d}"] = sh
+            continue
+        bb = sh.bbox()
+        lo, hi = np.array(bb.min, np.float64), np.array(bb.max, np.float64)
+        scale = max(float((hi - lo).max()), 1e-12)
+        best, dist = None, 0.05  # a tessellated sphere's box is at most a few % inside
+        for j, (blo, bhi) in enumerate(boxes):
+            e = max(float(np.abs(blo - lo).max()), float(np.abs(bhi - hi).max())) / scale
+            if j not in used and e < dist:
+                best, dist = j, e
+        if best is None:
+            raise LookupError(f"no converted mesh matches the {sh.class_name().lower()} {sh.id()!r}")
+        used.add(best)
+        spec = shapes[best]
+        props = mi.Properties()
+        props["bsdf"] = sh.bsdf()
+        if sh.emitter() is not None and spec.emitter is not None:
+            props["emitter"] = mi.load_dict({"type": "area", "radiance": {
+                "type": "rgb", "value": [float(x) for x in spec.emitter]}})
+        has_uv = spec.uv is not None
+        mesh = mi.Mesh(f"swapped_{i}", len(spec.vertices), len(spec.faces), props=props,
+                       has_vertex_normals=False, has_vertex_texcoords=has_uv)
+        params = mi.traverse(mesh)
+        params["vertex_positions"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(spec.vertices, np.float32)))
+        params["faces"] = dr.ravel(mi.TensorXu(np.ascontiguousarray(spec.faces, np.uint32)))
+        if has_uv:
+            params["vertex_texcoords"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(spec.uv, np.float32)))
+        params.update()
+        d[f"shape_{i:04d}"] = mesh
+        swapped += 1
+    for k, em in enumerate(original.emitters()):
+        if em.get_shape() is None:  # environment, point, directional...: the original's own
+            d[f"emitter_{k:04d}"] = em
+    return mi.load_dict(d), swapped
+
+
+def _fixed_scene_renderer(renderer, mscene):
+    """A Mitsuba renderer like ``renderer`` (same class and options) that renders ``mscene``."""
+
+    class Fixed(type(renderer)):
+        def mitsuba_scene(self, scene, scene_hash=None):
+            return mscene
+
+    return Fixed(scene_source=renderer.scene_source)
+
+
+def _reference(renderer, scene, sampler: str, spp: int, batches: int):
+    from harness.metrics.reference import Reference
+
+    per = max(1, spp // batches)
+    images = [renderer.render(scene, sampler, {}, per, seed) for seed in range(batches)]
+    return Reference.from_batches(images, spp=per, metadata={"renderer": renderer.name})
+
+
+def _png(path: Path, pixels, exposure: float) -> str:
+    from harness.images import write_png
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_png(path, np.nan_to_num(np.asarray(pixels, np.float32)), exposure=exposure)
+    return path.name
+
+
+def _exposure(pixels) -> float:
+    """Stops that put the image's 99th-percentile luminance near 1 (shared by a row's thumbnails)."""
+    from harness.images import luminance
+
+    lum = luminance(np.asarray(pixels, np.float64))
+    hi = float(np.percentile(lum, 99)) if lum.size else 0.0
+    return float(np.clip(-np.log2(hi), -20, 20)) if hi > 0 else 0.0
+
+
+def survey_scene(path, settings: Settings, image_dir: Path | None = None) -> dict:
+    """The row of one XML scene (see :mod:`harness.survey`)."""
+    from harness import UserError
+    from harness.renderers import get_renderer
+    from harness.scenes import load_scene
+
+    path = Path(path)
+    t0 = time.perf_counter()
+    row: dict = {"status": "refused", "reason": "", "plugin": "", "embree": "", "mitsuba": "",
+                 "mitsuba_xml": "", "approximated": ""}
+    images: dict[str, np.ndarray] = {}
+    s = settings
+
+    def refuse(where: str, exc: BaseException) -> None:
+        line = one_line(exc)
+        row[where] = f"refused: {line}"
+        if not row["reason"]:
+            row["reason"], row["plugin"] = line, plugin_of(line)
+
+    import warnings
+
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            scene = load_scene(path, resolution=s.size)
+        # what the conversion changes, in the loader's own words (one-sided BSDFs, normals)
+        row["notes"] = "; ".join(dict.fromkeys(one_line(w.message) for w in caught))
+    except UserError as exc:
+        refuse("embree", exc)
+        row["mitsuba"] = row["mitsuba_xml"] = row["embree"]
+        row["seconds"] = time.perf_counter() - t0
+        return row
+
+    embree = get_renderer("embree")
+    mconv = get_renderer("mitsuba", scene_source="converted")
+    mxml = get_renderer("mitsuba", scene_source="xml")
+
+    # the conversion check: the same paths through both scenes
+    conv = orig = None
+    try:
+        orig = mxml.render(scene, CHECK_SAMPLER, {}, s.check_spp, 0)
+        row["mitsuba_xml"] = "ok"
+        row["approximated"] = "; ".join(_approximations(mxml.mitsuba_scene(scene)))
+    except UserError as exc:
+        refuse("mitsuba_xml", exc)
+    try:
+        conv = mconv.render(scene, CHECK_SAMPLER, {}, s.check_spp, 0)
+        row["mitsuba"] = "ok"
+    except UserError as exc:
+        refuse("mitsuba", exc)
+    if conv is not None and orig is not None:
+        exact = orig
+        if row["approximated"]:
+            # measured separately: the conversion against the original's objects with the
+            # approximated shapes swapped for the converted meshes, and the approximation
+            try:
+                import mitsuba as mi  # the variant the renderer set
+                fixed, _ = swapped_scene(mi, mxml.mitsuba_scene(scene), scene)
+                exact = _fixed_scene_renderer(mxml, fixed).render(scene, CHECK_SAMPLER, {}, s.check_spp, 0)
+                row["approximation_rel_rmse"] = rel_rmse(exact.pixels, orig.pixels)
+            except LookupError as exc:
+                note = f"conversion measured with the approximated shapes: {one_line(exc)}"
+                row["notes"] = "; ".join(x for x in (row.get("notes"), note) if x)
+        row["conversion_rel_rmse"] = rel_rmse(conv.pixels, exact.pixels)
+        row["conversion_spp"] = s.check_spp
+        row["conversion_ok"] = row["conversion_rel_rmse"] <= CONVERSION_RTOL
+
+    # embree against Mitsuba on the original file: two independent references
+    ra = rb = None
+    try:
+        ra = _reference(embree, scene, embree.reference_sampler, s.spp, s.batches)
+        row["embree"] = "ok"
+        images["embree"] = ra.mean
+    except UserError as exc:
+        refuse("embree", exc)
+    if orig is not None:
+        try:
+            rb = _reference(mxml, scene, mxml.reference_sampler, s.spp, s.batches)
+            images["xml"] = rb.mean
+        except UserError as exc:
+            refuse("mitsuba_xml", exc)
+    if conv is not None:
+        images["mitsuba"] = conv.pixels
+    if ra is not None and rb is not None:
+        from harness.metrics.agreement import reference_agreement
+
+        ag = reference_agreement(ra, rb, scene.name, "embree", "mitsuba-xml")
+        ratios = [ag[f"mean_ratio_{c}"] for c in "rgb"]
+        row.update({f"mean_ratio_{c}": r for c, r in zip("rgb", ratios)})
+        row["z4_share"] = ag["z4_share"]
+        row["agreement_spp"] = ra.spp * ra.batches
+        row["means_ok"] = bool(all(np.isfinite(r) and abs(r - 1) <= MEAN_RTOL for r in ratios))
+        row["agreement_ok"] = bool(row["means_ok"] and ag["z4_share"] >= Z4_SHARE)
+
+    # Mitsuba's render test against the folder's committed references
+    if s.refs and row["embree"] == "ok":
+        from .rendertest import reference_files
+        refs = reference_files(path)
+        if refs is not None:
+            _render_tests(row, images, path, refs, embree, mconv, row["mitsuba"] == "ok")
+
+    row["status"] = ("rendered" if row["embree"] == "ok" and row["mitsuba"] == "ok"
+                     else "partial" if "ok" in (row["embree"], row["mitsuba"]) else "refused")
+    if image_dir is not None and s.images and images:
+        exp = _exposure(images.get("xml", next(iter(images.values()))))
+        for name, px in images.items():
+            row[f"img_{name}"] = _png(Path(image_dir) / f"{name}.png", px, exp)
+    row["seconds"] = time.perf_counter() - t0
+    return row
+
+
+def _render_tests(row, images, path, refs, embree, mconv, mitsuba_ok) -> None:
+    from harness import UserError
+    from harness.images import read_exr
+    from harness.scenes import load_scene
+
+    from .rendertest import render_test, spp_for
+
+    ref, var = (read_exr(f)[0] for f in refs)
+    h, w = ref.shape[:2]
+    row["refs"] = refs[0].name
+    images["ref"] = ref
+    scene = load_scene(path, resolution=(w, h))
+    spp = spp_for(w, h)
+    for name, r, ok in (("embree", embree, True), ("mitsuba", mconv, mitsuba_ok)):
+        if not ok:
+            continue
+        try:
+            img = r.render(scene, r.reference_sampler, {}, spp, 0)
+        except UserError as exc:
+            row[f"rendertest_{name}"] = f"refused: {one_line(exc)}"
+            continue
+        t = render_test(img.pixels, spp, ref, var)
+        row[f"rendertest_{name}"] = "pass" if t["passed"] else "fail"
+        row[f"rendertest_{name}_share"] = t["share"]

@@ -1,0 +1,51 @@
+<scene version="3.0.0">
+    <!-- a floor, a back wall and a ceiling light, all flattened cubes: Mitsuba's cube mesh
+         is the converter's, so both trace the same paths; renders on both renderers -->
+    <integrator type="path">
+        <integer name="max_depth" value="4"/>
+    </integrator>
+    <sensor type="perspective">
+        <float name="fov" value="45"/>
+        <transform name="to_world">
+            <lookat origin="0, 1, 3.5" target="0, 0.6, 0" up="0, 1, 0"/>
+        </transform>
+        <film type="hdrfilm">
+            <integer name="width" value="8"/>
+            <integer name="height" value="8"/>
+            <rfilter type="box"/>
+        </film>
+    </sensor>
+    <shape type="cube">
+        <transform name="to_world">
+            <scale x="2" y="0.01" z="2"/>
+        </transform>
+        <bsdf type="twosided">
+            <bsdf type="diffuse">
+                <rgb name="reflectance" value="0.7, 0.5, 0.3"/>
+            </bsdf>
+        </bsdf>
+    </shape>
+    <shape type="cube">
+        <transform name="to_world">
+            <scale x="2" y="2" z="0.01"/>
+            <translate z="-1.5"/>
+        </transform>
+        <bsdf type="twosided">
+            <bsdf type="diffuse">
+                <rgb name="reflectance" value="0.3, 0.6, 0.4"/>
+            </bsdf>
+        </bsdf>
+    </shape>
+    <shape type="cube">
+        <transform name="to_world">
+            <scale x="0.6" y="0.01" z="0.6"/>
+            <translate y="2"/>
+        </transform>
+        <bsdf type="twosided">
+            <bsdf type="diffuse"/>
+        </bsdf>
+        <emitter type="area">
+            <rgb name="radiance" value="6, 6, 5"/>
+        </emitter>
+    </shape>
+</scene>

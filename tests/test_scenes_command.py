@@ -1,0 +1,162 @@
+"""``samplerbench scenes``: rows, checks, cache, exit codes and bad input on small XML files.
+
+The scenes are written for these tests (``tests/data/survey/``): ``tiny/room_path.xml``
+renders on both renderers (flattened cubes, a cube light), ``tiny/sub/plastic.xml`` is
+refused (no plastic BSDF).  The room's committed reference is made per test by Mitsuba
+itself rendering the original file, as Mitsuba's own render-test references are.
+"""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from harness.cli import main
+
+DATA = Path(__file__).parent / "data" / "survey" / "tiny"
+
+
+def _fake_reference(scene_path: Path) -> None:
+    """``refs/room_ref_rgb.exr`` and its per-sample variance, from Mitsuba on the file itself.
+
+    64 independent batches of 4096 spp: the per-sample variance is the variance of the
+    batch means times the samples per batch (what Mitsuba's moment integrator estimates;
+    63 degrees of freedom keep its relative error near 18 %: with 8 batches some of the
+    192 pixel-channels' variances come out several times too small and even Mitsuba on
+    the file itself fails).
+    The statistic neglects the reference's own noise: 262144 spp against the render's
+    2e6 / 64 = 31250 inflate ``z`` by sqrt(1 + 31250 / 262144) = 1.06 only.
+    """
+    from harness.images import write_exr
+    from harness.renderers import get_renderer
+    from harness.scenes import load_scene
+
+    scene = load_scene(scene_path)  # the file's own 8x8 film
+    r = get_renderer("mitsuba", scene_source="xml")
+    batches = np.stack([r.render(scene, "mitsuba:independent", {}, 4096, 100 + b).pixels for b in range(64)])
+    refs = scene_path.parent / "refs"
+    refs.mkdir()
+    write_exr(refs / "room_ref_rgb.exr", batches.mean(0))
+    write_exr(refs / "room_ref_rgb_var.exr", batches.var(0, ddof=1) * 4096)
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    folder = tmp_path / "tiny"
+    shutil.copytree(DATA, folder)
+    return folder
+
+
+@pytest.mark.mitsuba
+def test_command_on_a_tiny_folder(tiny, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["scenes", str(tiny), "--size", "8", "--out", str(out), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "2 XML scenes" in text and "(0 of 2 rows from the cache)" in text
+    df = pd.read_csv(out / "scenes.csv")
+    for col in ("scene", "status", "reason", "plugin", "embree", "mitsuba", "conversion_rel_rmse",
+                "conversion_ok", "mean_ratio_r", "z4_share", "rendertest_embree", "sha256"):
+        assert col in df.columns
+    rows = {r["scene"]: r for r in df.to_dict("records")}
+    room, plastic = rows["tiny/room_path.xml"], rows["tiny/sub/plastic.xml"]
+    assert room["status"] == "rendered" and room["embree"] == "ok" and room["mitsuba"] == "ok"
+    # cubes are the converter's own triangles: named, and the conversion measured with
+    # Mitsuba's objects swapped for the converted meshes (same paths: float rounding,
+    # ~1e-7 relative; the bound is the issue's 1e-4)
+    assert "cube x3" in room["approximated"]
+    assert room["conversion_rel_rmse"] <= 1e-4 and room["conversion_ok"]
+    assert room["approximation_rel_rmse"] > 1e-3   # different paths: 4 spp of noise
+    assert pd.isna(room["rendertest_embree"])        # no refs/ folder
+    assert plastic["status"] == "refused" and plastic["plugin"] == "bsdf plastic"
+    assert "plastic.xml:" in plastic["reason"] and "\n" not in plastic["reason"]
+    page = (out / "index.html").read_text()
+    for img in ("embree", "mitsuba", "xml"):
+        rel = room[f"img_{img}"]
+        assert not rel.startswith("/") and (out / rel).is_file() and f'src="{rel}"' in page
+    # cached by file hash: a rerun renders nothing; an edit re-surveys that scene only
+    assert main(["scenes", str(tiny), "--size", "8", "--out", str(out), "--quiet"]) == 0
+    assert "(2 of 2 rows from the cache)" in capsys.readouterr().out
+    p = tiny / "sub" / "plastic.xml"
+    p.write_text(p.read_text().replace("<!--", "<!-- edited"))
+    assert main(["scenes", str(tiny), "--size", "8", "--out", str(out), "--quiet"]) == 0
+    assert "(1 of 2 rows from the cache)" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+@pytest.mark.mitsuba
+def test_render_test_against_a_reference_mitsuba_made(tiny, tmp_path):
+    """Where the folder has ``refs/``, both renderers pass Mitsuba's render test against
+    Mitsuba's own reference of the file (~20 s: the reference is 16.7 M samples)."""
+    _fake_reference(tiny / "room_path.xml")
+    out = tmp_path / "out"
+    assert main(["scenes", str(tiny / "room_path.xml"), "--size", "8", "--out", str(out), "--quiet"]) == 0
+    room = pd.read_csv(out / "scenes.csv").to_dict("records")[0]
+    assert room["refs"] == "room_ref_rgb.exr"
+    assert room["rendertest_embree"] == "pass" and room["rendertest_mitsuba"] == "pass"
+    assert (out / room["img_ref"]).is_file()
+
+
+def test_bad_path_is_one_line_and_exit_2(tmp_path, capsys):
+    assert main(["scenes", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "missing" in err and "no such file or folder" in err
+    (tmp_path / "a.txt").write_text("x")
+    assert main(["scenes", str(tmp_path / "a.txt")]) == 2
+    assert "not a Mitsuba XML scene file" in capsys.readouterr().err
+    assert main(["scenes", str(DATA), "--size", "0"]) == 2
+    assert "--size" in capsys.readouterr().err
+
+
+def test_included_fragments_are_not_scenes(tmp_path):
+    from harness.survey.files import dependencies, find_scenes
+
+    (tmp_path / "frag").mkdir()
+    (tmp_path / "frag" / "shapes.xml").write_text('<scene version="3.0.0"><shape type="obj">'
+                                                  '<string name="filename" value="m.obj"/></shape></scene>')
+    (tmp_path / "frag" / "bsdfs.xml").write_text('<scene version="3.0.0"><bsdf type="diffuse" id="w"/></scene>')
+    (tmp_path / "m.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    (tmp_path / "main.xml").write_text('<scene version="3.0.0"><include filename="frag/shapes.xml"/></scene>')
+    found = find_scenes([tmp_path])
+    assert found.scenes == [(tmp_path / "main.xml").resolve()]
+    assert set(found.included) == {(tmp_path / "frag" / "shapes.xml").resolve()}
+    assert found.empty == [(tmp_path / "frag" / "bsdfs.xml").resolve()]   # nothing to render
+    # the mesh a fragment names resolves against the including scene's folder (Mitsuba's resolver)
+    assert (tmp_path / "m.obj").resolve() in dependencies(tmp_path / "main.xml")
+    # named on the command line, a fragment is a scene
+    assert find_scenes([tmp_path / "frag" / "shapes.xml"]).scenes == [(tmp_path / "frag" / "shapes.xml").resolve()]
+
+
+def test_a_scene_past_its_timeout_is_a_row(tmp_path, capsys):
+    out = tmp_path / "out"
+    # 0.2 s: the worker cannot even import the renderers in that time
+    assert main(["scenes", str(DATA / "room_path.xml"), "--out", str(out), "--timeout", "0.2", "--quiet"]) == 1
+    df = pd.read_csv(out / "scenes.csv")
+    assert df["status"].tolist() == ["timeout"] and "killed" in df["reason"][0]
+    assert "timeout                     1" in capsys.readouterr().out
+
+
+def test_render_test_statistic():
+    """Mitsuba's render-test statistic: its colour conversion is Mitsuba's, it passes a render
+    whose noise has the reference's variance and fails a 5 % bias."""
+    import mitsuba as mi
+
+    from harness.renderers.mitsuba import load_mitsuba
+    from harness.survey.rendertest import render_test, spp_for, to_xyz
+
+    load_mitsuba()
+    x = np.random.default_rng(1).random((4, 5, 3)).astype(np.float32)
+    xyz = mi.Bitmap(x, mi.Bitmap.PixelFormat.RGB).convert(mi.Bitmap.PixelFormat.XYZ, mi.Struct.Type.Float32, False)
+    np.testing.assert_allclose(to_xyz(x), np.array(xyz), atol=1e-6)   # float32 rounding
+    rng = np.random.default_rng(2)
+    ref = rng.uniform(0.2, 1.0, (32, 32, 3))
+    var = np.full_like(ref, 0.05)            # per-sample variance: sd of the mean 0.005
+    spp = spp_for(32, 32)
+    assert spp == 2_000_000 // 1024
+    # noise of the mean of spp samples: sd sqrt(var / spp); independent channels in RGB
+    # map to XYZ variances sum_j M_ij^2 v, below the statistic's sum_j M_ij v (M_ij < 1)
+    noisy = ref + rng.normal(0, np.sqrt(0.05 / spp), ref.shape)
+    assert render_test(noisy, spp, ref, var)["passed"]
+    assert not render_test(ref * 1.05, spp, ref, var)["passed"]   # z = 0.01..0.05 / 0.005
