@@ -21,7 +21,8 @@ from harness.renderers.embree.constants import MF_BECKMANN, MF_GGX
 from harness.renderers.mitsuba.conversion import bsdf_dict
 from harness import SceneError
 from harness.scenes import parse_scene
-from harness.scenes.spec import RoughConductor
+from harness.renderers.embree.tracer import material_row
+from harness.scenes.spec import Plastic, RoughConductor, RoughPlastic
 from test_scene_features import BOX, CAM, LIGHT, _plane, agreement, batches, mitsuba_llvm  # noqa: F401
 
 f32 = np.float32
@@ -95,6 +96,63 @@ def test_roughconductor_equals_mitsuba(mi, rng, dist, au, av, vis):
     assert n_checked > 30
 
 
+PLASTICS = [
+    Plastic((0.2, 0.5, 0.9)),
+    Plastic((0.7, 0.3, 0.1), (0.8, 0.9, 1.0), 1.7, 1.1, nonlinear=True),
+    RoughPlastic((0.2, 0.5, 0.9)),                                   # Mitsuba's defaults: Beckmann 0.1
+    RoughPlastic((0.6, 0.6, 0.2), alpha=0.35, distribution="ggx"),
+    RoughPlastic((0.9, 0.2, 0.3), (0.5, 1.0, 0.7), 1.33, 1.0, True, 0.25, "beckmann", False),
+    RoughPlastic((0.3, 0.3, 0.3), int_ior=1.2, ext_ior=1.5, alpha=0.2, distribution="ggx"),  # eta < 1
+]
+
+
+@pytest.mark.mitsuba
+@pytest.mark.parametrize("mat", PLASTICS, ids=lambda m: f"{m.type}-{m.diffuse_reflectance}")
+def test_plastic_equals_mitsuba(mi, rng, mat):
+    # eval/pdf (NEE) and sample (lobe choice from BSDF_LOBE, direction from BSDF_DIR):
+    # also checks the host's precomputed terms (fresnel_diffuse_reflectance, the
+    # sampling weight, roughplastic's transmittance table and internal reflectance),
+    # which enter every diffuse value.  rtol 2e-4 as for the rough conductors (the
+    # quadrature tables are float32 sums of 1024-16384 terms in Mitsuba's order;
+    # measured <= 1e-4)
+    bsdf = mi.load_dict(bsdf_dict(mat))
+    ctx = mi.BSDFContext()
+    rows = {}
+    code, mp = material_row(mat, rows)
+    rough = mat.type == "roughplastic"
+    table = rows[next(iter(rows))][1] if rows else np.zeros(64, f32)
+    r = [f32(x) for x in mat.diffuse_reflectance]
+    n_spec = n_diff = 0
+    for wi, wo, u in zip(_dirs(rng, 80), _dirs(rng, 80), rng.random((80, 3)).astype(f32)):
+        si = _si(mi, wi)
+        *f, pdf = K.plastic_eval(rough, *wi, *wo, mp, table, *r)
+        np.testing.assert_allclose(f, np.array(bsdf.eval(ctx, si, _v(mi, wo))), rtol=2e-4, atol=1e-7)
+        np.testing.assert_allclose(pdf, bsdf.pdf(ctx, si, _v(mi, wo)), rtol=2e-4, atol=1e-7)
+        bs, wt = bsdf.sample(ctx, si, float(u[0]), mi.Point2f(float(u[1]), float(u[2])))
+        ok, *rest = K.plastic_sample(rough, *wi, u[0], u[1], u[2], mp, table, *r)
+        wo_s, w, pdf_s, delta = rest[:3], rest[3:6], rest[6], rest[7]
+        assert ok == (bs.pdf > 0 and np.any(np.array(wt) > 0))
+        if ok:
+            np.testing.assert_allclose(wo_s, np.array(bs.wo), atol=5e-5)
+            np.testing.assert_allclose(w, np.array(wt), rtol=2e-4)
+            np.testing.assert_allclose(pdf_s, bs.pdf, rtol=2e-4)
+            is_delta = bool(mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta))
+            assert delta == is_delta
+            n_spec += bs.sampled_component == 0
+            n_diff += bs.sampled_component == 1
+    assert n_spec > 3 and n_diff > 3          # both lobes were compared
+
+
+def test_fresnel_diffuse_reflectance_matches_mitsuba_printout():
+    # Mitsuba prints the smooth plastic's fdr_int / fdr_ext (eta = 1.49 / 1.000277):
+    # SmoothPlastic[... fdr_int = 0.590479, fdr_ext = 0.090239] (printed to 6 digits)
+    from harness.renderers.embree.tracer import fresnel_diffuse_reflectance
+
+    eta = np.float32(1.49) / np.float32(1.000277)
+    assert fresnel_diffuse_reflectance(1 / eta) == pytest.approx(0.590479, abs=1e-6)
+    assert fresnel_diffuse_reflectance(eta) == pytest.approx(0.090239, abs=1e-6)
+
+
 # -- converged images -------------------------------------------------------------------
 #: one small scene per material (20 x 20, both renderers render the same arrays); the
 #: rectangle's uv make dp/du the plane's x axis, so anisotropic roughness is oriented
@@ -104,6 +162,12 @@ MATERIALS = {
                        "alpha_v": 0.35, "eta": list(ETA), "k": list(KAPPA)},
     "beckmann-all-normals": {"type": "roughconductor", "distribution": "beckmann", "alpha": 0.2,
                              "sample_visible": False, "eta": list(ETA), "k": list(KAPPA)},
+    "plastic": {"type": "plastic", "diffuse_reflectance": [0.2, 0.5, 0.8]},
+    "plastic-nonlinear": {"type": "plastic", "diffuse_reflectance": [0.9, 0.6, 0.2], "nonlinear": True,
+                          "int_ior": 1.8},
+    "roughplastic": {"type": "roughplastic", "diffuse_reflectance": [0.2, 0.5, 0.8], "alpha": 0.15},
+    "roughplastic-ggx": {"type": "roughplastic", "diffuse_reflectance": [0.7, 0.2, 0.2], "alpha": 0.3,
+                         "distribution": "ggx", "specular_reflectance": [1.0, 0.8, 0.6]},
 }
 
 
@@ -139,6 +203,11 @@ def test_material_images_agree_with_mitsuba(mitsuba_llvm, name):
     ({"type": "roughconductor", "alpha": 0.1, "alpha_u": 0.1, "alpha_v": 0.2}, "alpha", "either"),
     ({"type": "roughconductor", "distribution": "phong"}, "distribution", "beckmann, ggx"),
     ({"type": "roughconductor", "sample_visible": "yes"}, "sample_visible", "true or false"),
+    ({"type": "plastic", "int_ior": 0}, "int_ior", "positive"),
+    ({"type": "plastic", "diffuse_reflectance": 1.2}, "diffuse_reflectance[0]", "[0.0, 1.0]"),
+    ({"type": "roughplastic", "int_ior": 1.3, "ext_ior": 1.3}, "int_ior", "must differ"),
+    ({"type": "roughplastic", "alpha_u": 0.1, "alpha_v": 0.2}, "alpha_u", "isotropic"),
+    ({"type": "roughplastic", "alpha": 0}, "alpha", "positive"),
 ])
 def test_bad_material_is_one_line_naming_the_key(mat, key, words):
     with pytest.raises(SceneError) as e:

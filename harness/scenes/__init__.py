@@ -8,8 +8,9 @@ See :mod:`harness.scenes.loader` for the YAML format and
 """
 from .loader import builtin_names, load_scene, parse_scene
 from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
-                   EnvironmentMap, Integrator, PointLight, RoughConductor, Scene, Shape)
+                   EnvironmentMap, Integrator, Plastic, PointLight, RoughConductor, RoughPlastic, Scene, Shape)
 
 __all__ = ["Bitmap", "Camera", "Checkerboard", "Conductor", "ConstantEnvironment", "Dielectric",
-           "Diffuse", "EnvironmentMap", "Integrator", "PointLight", "RoughConductor", "Scene", "Shape",
+           "Diffuse", "EnvironmentMap", "Integrator", "Plastic", "PointLight", "RoughConductor",
+           "RoughPlastic", "Scene", "Shape",
            "builtin_names", "load_scene", "parse_scene"]

@@ -15,6 +15,8 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
     materials:                   # named materials, referenced by shapes
       white: {type: diffuse, albedo: [0.8, 0.8, 0.8]}
       check: {type: checkerboard, color0: 0.8, color1: 0.1, uv_scale: 10}
+      metal: {type: roughconductor, distribution: beckmann, alpha_u: 0.05, alpha_v: 0.3}
+      coat: {type: roughplastic, diffuse_reflectance: [0.1, 0.3, 0.7], alpha: 0.1}
     shapes:
       - type: rectangle          # [-1,1]^2 at z=0, normal +z, uv in [0,1]^2
         to_world:                # applied in the order listed (first acts first)
@@ -30,6 +32,14 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
         flip_normals: false
         material: white
         emitter: {type: area, radiance: [10, 10, 10]}
+
+Materials take Mitsuba's parameter names and defaults (``plastic`` and
+``roughplastic``: ``diffuse_reflectance`` 0.5, ``specular_reflectance`` 1,
+``int_ior`` 1.49, ``ext_ior`` 1.000277, ``nonlinear`` false; ``roughplastic``
+``distribution`` beckmann, ``alpha`` 0.1, ``sample_visible`` true), except that
+``roughconductor``'s ``distribution`` defaults to ``ggx`` (this format's original; the
+XML import writes Mitsuba's ``beckmann`` default out).  Rough materials take ``alpha``
+or, where anisotropic (``roughconductor``), both ``alpha_u`` and ``alpha_v``.
 
 ``to_world`` entries are ``scale`` (number or 3-vector), ``rotate`` (``axis``,
 ``angle`` in degrees, right-handed), ``translate`` (3-vector) or ``matrix`` (4x4
@@ -53,12 +63,13 @@ from . import limits
 from .transforms import rotation
 
 from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
-                   EnvironmentMap, Integrator, MICROFACET_DISTRIBUTIONS, NEAR_CLIP, PointLight, RoughConductor,
-                   Scene, Shape)
+                   EnvironmentMap, Integrator, MICROFACET_DISTRIBUTIONS, NEAR_CLIP, AIR_IOR, Plastic, PointLight,
+                   POLYPROPYLENE_IOR, RoughConductor, RoughPlastic, Scene, Shape)
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
 SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "mesh")
-MATERIAL_TYPES = ("diffuse", "checkerboard", "bitmap", "conductor", "roughconductor", "dielectric")
+MATERIAL_TYPES = ("diffuse", "checkerboard", "bitmap", "conductor", "roughconductor", "dielectric",
+                  "plastic", "roughplastic")
 EMITTER_TYPES = ("point", "constant", "envmap")
 CAMERA_TYPES = ("perspective", "thinlens")
 FOV_AXES = ("x", "y", "smaller", "larger", "diagonal")
@@ -351,7 +362,10 @@ def _load_mesh_file(ctx: _Ctx, path: Path, key: str, shape_index=None):
 _MATERIAL_KEYS = {
     "diffuse": ("albedo",), "checkerboard": ("color0", "color1", "uv_scale"),
     "bitmap": ("file", "uv_scale", "raw"), "conductor": ("eta", "k"),
-    "roughconductor": ("alpha", "alpha_u", "alpha_v", "distribution", "sample_visible", "eta", "k"), "dielectric": ("int_ior", "ext_ior"),
+    "roughconductor": ("alpha", "alpha_u", "alpha_v", "distribution", "sample_visible", "eta", "k"),
+    "plastic": ("diffuse_reflectance", "specular_reflectance", "int_ior", "ext_ior", "nonlinear"),
+    "roughplastic": ("diffuse_reflectance", "specular_reflectance", "int_ior", "ext_ior", "nonlinear",
+                     "alpha", "alpha_u", "alpha_v", "distribution", "sample_visible"), "dielectric": ("int_ior", "ext_ior"),
 }
 
 
@@ -430,6 +444,22 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
         dist = _distribution(ctx, m, key)
         vis = _flag(ctx, m, key, "sample_visible", True)
         return RoughConductor(alpha, eta, k, dist, alpha_v, vis)
+    if typ in ("plastic", "roughplastic"):
+        dr = ctx.vec(m.get("diffuse_reflectance", 0.5), f"{key}.diffuse_reflectance", 3,
+                     allow_scalar=True, hi=1.0)
+        sr = ctx.vec(m.get("specular_reflectance", 1.0), f"{key}.specular_reflectance", 3,
+                     allow_scalar=True, hi=1.0)
+        i = ctx.number(m.get("int_ior", POLYPROPYLENE_IOR), f"{key}.int_ior", positive=True)
+        e = ctx.number(m.get("ext_ior", AIR_IOR), f"{key}.ext_ior", positive=True)
+        nl = _flag(ctx, m, key, "nonlinear", False)
+        if typ == "plastic":
+            return Plastic(dr, sr, i, e, nl)
+        if i == e:
+            raise ctx.error(f"{key}.int_ior", f"int_ior and ext_ior must differ (both {i})",
+                            allowed="an int_ior other than ext_ior (Mitsuba's roughplastic refuses equal ones)")
+        alpha, _ = _roughness(ctx, m, key, anisotropic=False)
+        return RoughPlastic(dr, sr, i, e, nl, alpha, _distribution(ctx, m, key, "beckmann"),
+                            _flag(ctx, m, key, "sample_visible", True))
     i = ctx.number(m.get("int_ior", 1.5046), f"{key}.int_ior", positive=True)
     e = ctx.number(m.get("ext_ior", 1.000277), f"{key}.ext_ior", positive=True)
     return Dielectric(i, e)

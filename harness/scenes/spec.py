@@ -173,7 +173,62 @@ class Dielectric:
         return {"type": "dielectric", "int_ior": float(self.int_ior), "ext_ior": float(self.ext_ior)}
 
 
-Material = Diffuse | Checkerboard | Bitmap | Conductor | RoughConductor | Dielectric
+#: Mitsuba's named IORs of the plastics' defaults ("polypropylene", "air")
+POLYPROPYLENE_IOR = 1.49
+AIR_IOR = 1.000277
+
+
+@dataclass(frozen=True)
+class Plastic:
+    """Mitsuba 3's ``plastic``: a diffuse base (``diffuse_reflectance``) under a smooth
+    dielectric coating of relative IOR ``int_ior / ext_ior``.
+
+    A delta specular lobe weighted by the Fresnel reflectance (times
+    ``specular_reflectance``) and a diffuse lobe with the coating's transmission in
+    and out and its internal reflections (``fresnel_diffuse_reflectance(1 / eta)``; with
+    ``nonlinear`` the albedo-dependent series of Mitsuba).  Two-sided here, like
+    the other opaque materials.
+    """
+
+    diffuse_reflectance: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    specular_reflectance: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    int_ior: float = POLYPROPYLENE_IOR
+    ext_ior: float = AIR_IOR
+    nonlinear: bool = False
+    type: str = field(default="plastic", init=False)
+
+    @property
+    def albedo(self) -> tuple[float, float, float]:
+        """The diffuse base (the tracer's per-triangle albedo table)."""
+        return self.diffuse_reflectance
+
+    def to_dict(self) -> dict:
+        return {"type": self.type, "diffuse_reflectance": list(self.diffuse_reflectance),
+                "specular_reflectance": list(self.specular_reflectance),
+                "int_ior": float(self.int_ior), "ext_ior": float(self.ext_ior),
+                "nonlinear": bool(self.nonlinear)}
+
+
+@dataclass(frozen=True)
+class RoughPlastic(Plastic):
+    """Mitsuba 3's ``roughplastic``: :class:`Plastic` with a microfacet coating of
+    isotropic roughness ``alpha`` (``distribution`` ``beckmann``, Mitsuba's default, or
+    ``ggx``).  The coating's external transmittance (a 64-entry table over the
+    incident cosine) and its internal diffuse reflectance are the integrals Mitsuba
+    precomputes over visible normals (Gauss-Legendre quadrature, 32^2 / 128^2 nodes).
+    """
+
+    alpha: float = 0.1
+    distribution: str = "beckmann"
+    sample_visible: bool = True
+    type: str = field(default="roughplastic", init=False)
+
+    def to_dict(self) -> dict:
+        return {**super().to_dict(), "alpha": float(self.alpha), "distribution": self.distribution,
+                "sample_visible": bool(self.sample_visible)}
+
+
+Material = Diffuse | Checkerboard | Bitmap | Conductor | RoughConductor | Dielectric | Plastic | RoughPlastic
 
 
 @dataclass(frozen=True)

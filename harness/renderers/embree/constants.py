@@ -32,6 +32,8 @@ MAT_DIFFUSE = 0
 MAT_CONDUCTOR = 1
 MAT_ROUGH_CONDUCTOR = 2
 MAT_DIELECTRIC = 3
+MAT_PLASTIC = 4
+MAT_ROUGH_PLASTIC = 5
 
 #: microfacet distribution codes of the kernels' generic microfacet functions
 #: (``mat_param`` column 8 of rough materials; 0 is GGX, the tracer's original)

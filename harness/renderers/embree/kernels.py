@@ -31,8 +31,8 @@ import numba
 import numpy as np
 
 from . import layout as L
-from .constants import (INV_FOUR_PI, INV_PI, MAT_CONDUCTOR, MAT_DIELECTRIC, MAT_ROUGH_CONDUCTOR, MF_BECKMANN,
-                        MF_GGX,
+from .constants import (INV_FOUR_PI, INV_PI, MAT_CONDUCTOR, MAT_DIELECTRIC, MAT_PLASTIC, MAT_ROUGH_CONDUCTOR,
+                        MAT_ROUGH_PLASTIC, MF_BECKMANN, MF_GGX,
                         ONE, ONE_MINUS_SHADOW_EPS, PI, PI_2, PI_4, RAY_EPS, RR_MAX, TWO, TWO_PI, ZERO)
 
 f32 = np.float32
@@ -623,6 +623,148 @@ def mf_eval(wix, wiy, wiz, wox, woy, woz, dist, au, av, visible):
     return d * g / (np.float32(4) * wiz), pdf, cih
 
 
+# -- plastics (Mitsuba's plastic and roughplastic: a diffuse base under a dielectric
+# coating, its specular lobe smooth or microfacet) ------------------------------------
+# mat_param columns (tracer.material_row): 0 eta, 1 1 / eta^2, 2 the internal diffuse
+# reflectance (plastic: fresnel_diffuse_reflectance(1 / eta); roughplastic: the
+# microfacet integral), 3 specular sampling weight, 4 nonlinear, 5-7 specular
+# reflectance, 8 alpha, 9 distribution, 10 1 = all normals sampled, 11 the row of the
+# roughplastic's external-transmittance table (SceneTables.rough_table)
+@_jit
+def lerp_table(table, x):
+    """Linear lookup of a table over [0, 1] (Mitsuba's roughplastic lerp_gather)."""
+    n = len(table)
+    x = x * np.float32(n - 1)
+    i = min(np.int64(x), n - 2)
+    t = x - np.float32(i)
+    return table[i + 1] * t + (table[i] - table[i] * t)
+
+
+@_jit
+def plastic_probs(rough, ci, mp, table):
+    """(probability of the specular lobe, of the diffuse lobe) at incident cosine ci."""
+    ssw = mp[3]
+    if rough:
+        t_i = lerp_table(table, ci)
+        ps = (ONE - t_i) * ssw
+        pd = t_i * (ONE - ssw)
+    else:
+        f_i = fresnel_dielectric(ci, mp[0])[0]
+        ps = f_i * ssw
+        pd = (ONE - f_i) * (ONE - ssw)
+    p_spec = ps / (ps + pd)
+    return p_spec, ONE - p_spec
+
+
+@_jit
+def _plastic_base(r, mp):
+    """The diffuse base's albedo after the coating's internal reflections (linear or nonlinear)."""
+    return r / (ONE - (r * mp[2] if mp[4] != ZERO else mp[2]))
+
+
+@_jit
+def plastic_eval(rough, wix, wiy, wiz, wox, woy, woz, mp, table, r0, r1, r2):
+    """(f cos (3), solid-angle pdf) of a plastic for local wi, wo: Mitsuba's eval_pdf.
+
+    The smooth plastic's value is its diffuse lobe only (the specular one is a delta);
+    its pdf is the diffuse lobe's times its probability.
+    """
+    if wiz <= ZERO or woz <= ZERO:
+        return ZERO, ZERO, ZERO, ZERO
+    p_spec, p_diff = plastic_probs(rough, wiz, mp, table)
+    if not rough:
+        f_i = fresnel_dielectric(wiz, mp[0])[0]
+        f_o = fresnel_dielectric(woz, mp[0])[0]
+        hemi = INV_PI * woz
+        c = hemi * mp[1] * (ONE - f_i) * (ONE - f_o)
+        return (_plastic_base(r0, mp) * c, _plastic_base(r1, mp) * c, _plastic_base(r2, mp) * c,
+                hemi * p_diff)
+    dist, alpha, vis = np.int64(mp[9]), mp[8], mp[10] == ZERO
+    dg, pdf_m, cih = mf_eval(wix, wiy, wiz, wox, woy, woz, dist, alpha, alpha, vis)
+    spec = fresnel_dielectric(cih, mp[0])[0] * dg if dg > ZERO else ZERO
+    t_i = lerp_table(table, wiz)
+    t_o = lerp_table(table, woz)
+    c = INV_PI * mp[1] * woz * t_i * t_o
+    pdf = pdf_m * p_spec + p_diff * (INV_PI * woz)
+    return (spec * mp[5] + _plastic_base(r0, mp) * c, spec * mp[6] + _plastic_base(r1, mp) * c,
+            spec * mp[7] + _plastic_base(r2, mp) * c, pdf)
+
+
+@_jit
+def plastic_sample(rough, wix, wiy, wiz, u_lobe, u0, u1, mp, table, r0, r1, r2):
+    """A sampled direction of a plastic: Mitsuba's sample (lobe chosen by ``u_lobe``).
+
+    Returns (valid, wo (3), weight f cos / pdf (3), solid-angle pdf, delta).
+    """
+    p_spec, p_diff = plastic_probs(rough, wiz, mp, table)
+    if not rough:
+        f_i = fresnel_dielectric(wiz, mp[0])[0]
+        if u_lobe < p_spec:
+            w = f_i / p_spec
+            return True, -wix, -wiy, wiz, w * mp[5], w * mp[6], w * mp[7], p_spec, True
+        wox, woy, woz = cosine_hemisphere(u0, u1)
+        pdf = p_diff * (INV_PI * woz)
+        f_o = fresnel_dielectric(woz, mp[0])[0]
+        c = mp[1] * (ONE - f_i) * (ONE - f_o) / p_diff
+        return (pdf > ZERO, wox, woy, woz, _plastic_base(r0, mp) * c, _plastic_base(r1, mp) * c,
+                _plastic_base(r2, mp) * c, pdf, False)
+    if u_lobe < p_spec:
+        hx, hy, hz, _ = mf_sample(wix, wiy, wiz, np.int64(mp[9]), mp[8], mp[8], mp[10] == ZERO, u0, u1)
+        cih = wix * hx + wiy * hy + wiz * hz
+        wox, woy, woz = TWO * cih * hx - wix, TWO * cih * hy - wiy, TWO * cih * hz - wiz
+    else:
+        wox, woy, woz = cosine_hemisphere(u0, u1)
+    f0, f1, f2, pdf = plastic_eval(True, wix, wiy, wiz, wox, woy, woz, mp, table, r0, r1, r2)
+    if not pdf > ZERO:
+        return False, wox, woy, woz, ZERO, ZERO, ZERO, ZERO, False
+    return True, wox, woy, woz, f0 / pdf, f1 / pdf, f2 / pdf, pdf, False
+
+
+@_jit
+def refract(wix, wiy, wiz, mx, my, mz, cos_t, eta_ti):
+    """Refraction of wi through the microfacet normal m (Mitsuba's refract(wi, m, cos_t, eta_ti))."""
+    c = (wix * mx + wiy * my + wiz * mz) * eta_ti + cos_t
+    return mx * c - wix * eta_ti, my * c - wiy * eta_ti, mz * c - wiz * eta_ti
+
+
+@_jit
+def rough_interface_integrals(dist, alpha, eta, mu, nodes, weights, transmit):
+    """Mitsuba's eval_transmittance / eval_reflectance of a rough dielectric interface.
+
+    For each incident cosine ``mu[i]`` (wi in the xz plane): the visible-normal
+    expectation of G1(wo, m) (1 - F) (transmit) or G1(wo, m) F (reflect), by the
+    tensor Gauss-Legendre rule ``nodes``/``weights`` over [-1, 1]^2 mapped to the
+    sample square, accumulated in float32 in Mitsuba's order.
+    """
+    n = len(nodes)
+    out = np.zeros(len(mu), np.float32)
+    for i in range(len(mu)):
+        wz = mu[i]
+        wx = np.float32(math.sqrt(ONE - wz * wz))
+        acc = ZERO
+        for b in range(n):
+            for a in range(n):
+                u0 = nodes[a] * np.float32(0.5) + np.float32(0.5)
+                u1 = nodes[b] * np.float32(0.5) + np.float32(0.5)
+                w = weights[a] * weights[b]
+                mx, my, mz, _ = mf_sample(wx, ZERO, wz, dist, alpha, alpha, True, u0, u1)
+                cih = wx * mx + wz * mz
+                r, cos_t, eta_it, eta_ti = fresnel_dielectric(cih, eta)
+                if transmit:
+                    ox, oy, oz = refract(wx, ZERO, wz, mx, my, mz, cos_t, eta_ti)
+                    s = mf_g1(ox, oy, oz, mx, my, mz, dist, alpha, alpha) * (ONE - r)
+                    if oz * wz >= ZERO:
+                        s = ZERO
+                else:
+                    ox, oy, oz = TWO * cih * mx - wx, TWO * cih * my, TWO * cih * mz - wz
+                    s = mf_g1(ox, oy, oz, mx, my, mz, dist, alpha, alpha) * r
+                    if oz <= ZERO or wz <= ZERO:
+                        s = ZERO
+                acc += s * w * np.float32(0.25)
+        out[i] = acc
+    return out
+
+
 @_jit
 def mis_power(a, b):
     """Power heuristic a^2 / (a^2 + b^2)."""
@@ -853,6 +995,49 @@ def shade(m, ps, u, tex_albedo, st, sr):
             r0, r1, r2 = tex_albedo[i, 0], tex_albedo[i, 1], tex_albedo[i, 2]
         else:
             r0, r1, r2 = albedo[k, 0], albedo[k, 1], albedo[k, 2]
+        if mt == MAT_PLASTIC or mt == MAT_ROUGH_PLASTIC:
+            # plastics: the diffuse base's light sample, then Mitsuba's lobe choice (BSDF_LOBE)
+            rough = mt == MAT_ROUGH_PLASTIC
+            mp = mat_param[k]
+            table = st.rough_table[np.int64(mp[11])]
+            sx_, sy_, sz_ = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
+            tx_, ty_, tz_ = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
+            wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
+            wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
+            wiz = ci
+            b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
+            valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
+                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st)
+            if valid:
+                wox = sx_ * wx + sy_ * wy + sz_ * wz
+                woy = tx_ * wx + ty_ * wy + tz_ * wz
+                woz = nx * wx + ny * wy + nz * wz
+                f0, f1, f2, pb = plastic_eval(rough, wix, wiy, wiz, wox, woy, woz, mp, table, r0, r1, r2)
+                if pb > ZERO:
+                    g = ONE if delta else mis_power(pdf_em, pb) / pdf_em
+                    s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
+                    s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
+                    s_tfar[s] = tfar
+                    s_lane[s] = i
+                    s_contrib[s, 0] = b0 * (f0 * g * e0)
+                    s_contrib[s, 1] = b1 * (f1 * g * e1)
+                    s_contrib[s, 2] = b2 * (f2 * g * e2)
+                    s += 1
+            valid, wox, woy, woz, w0, w1, w2, pdf, delta = plastic_sample(
+                rough, wix, wiy, wiz, u[i, L.BSDF_LOBE], u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1], mp, table,
+                r0, r1, r2)
+            if valid:
+                beta[i, 0], beta[i, 1], beta[i, 2] = b0 * w0, b1 * w1, b2 * w2
+                prev_pdf[i] = ONE if delta else pdf
+                ps.prev_delta[i] = 1 if delta else 0
+            else:
+                beta[i, 0] = beta[i, 1] = beta[i, 2] = ZERO
+                prev_pdf[i] = ONE
+            D[i, 0] = sx_ * wox + tx_ * woy + nx * woz
+            D[i, 1] = sy_ * wox + ty_ * woy + ny * woz
+            D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
+            O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+            continue
         # beta * albedo serves both the NEE contribution and the next throughput
         b0 = beta[i, 0] * r0
         b1 = beta[i, 1] * r1

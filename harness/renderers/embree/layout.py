@@ -15,7 +15,10 @@ same dimension whatever happened before (counter-based, no per-lane counters)::
       + 1, 2  LIGHT_POINT    uniform point on that triangle, or the direction toward
                              an environment (next-event estimation)
       + 2  BSDF_LOBE         reflect or refract at a dielectric (delta BSDFs take no
-                             light sample, so the offset is free there)
+                             light sample, so the offset is free there); at a plastic
+                             or rough plastic, the specular or the diffuse lobe
+                             (Mitsuba's sample1), although its light sample reads this
+                             offset too (see below)
       + 3, 4  BSDF_DIR       BSDF direction: cosine-weighted (concentric disk map) or
                              a microfacet normal (GGX or Beckmann, visible normals or
                              all normals, isotropic or anisotropic)
@@ -27,6 +30,14 @@ direction 2D, RR 1D), so both renderers give a sampler's dimensions 3-4 / 5 of e
 block the same role; Mitsuba spends offsets 0-1 on the emitter sample (choice reused
 from the first value) and 2 on the lobe choice, which is where the tracer's dielectric
 reads it.
+
+Plastics both sample a light and choose a lobe, so their offset 2 serves as the light
+point's second coordinate and as the lobe choice.  The two uses enter different terms
+of the path's estimate (the light sample's contribution at this vertex; the
+continuation through the chosen lobe), and within each term every dimension is read
+once, so each term stays unbiased; the two decisions are correlated, which changes
+the variance only.  (Reading the lobe from the Russian-roulette offset instead would
+bias: the continuation depends on both.)
 """
 from __future__ import annotations
 

@@ -73,6 +73,7 @@ class SceneTables(NamedTuple):
     textured: bool         # some material is a texture (hits computes barycentrics)
     mat_type: np.ndarray   # int32 (F,)     constants.MAT_* of the triangle's material
     mat_param: np.ndarray  # float32 (F, 16) per-material parameters (tracer.material_row)
+    rough_table: np.ndarray  # float32 (R, 64) roughplastic external transmittance over cos theta_i
     num_area: int          # area emitters (light ids 0 .. num_area - 1)
     point_table: np.ndarray  # float32 (P, 6) position, intensity (light ids num_area ..)
     env_kind: int          # 0 none, 1 constant, 2 envmap (the last light id)

@@ -26,6 +26,7 @@ References
 """
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from collections import OrderedDict
@@ -93,6 +94,7 @@ class SceneData:
         from harness.scenes.spec import Bitmap, Checkerboard
 
         tris, shape_of, uvs = [], [], []
+        rough_rows: dict = {}             # roughplastic transmittance tables, by (distribution, alpha, eta)
         albedo, checker_id, le, mtype, mparam = [], [], [], [], []
         self.checkers: list = []          # the texture of each textured material (eval(uv))
         emitter_shapes = []
@@ -102,7 +104,7 @@ class SceneData:
             nf = len(f)
             shape_of.append(np.full(nf, i, np.int32))
             uvs.append(sh.uv[f] if sh.uv is not None else np.zeros((nf, 3, 2), np.float32))
-            mt, mp = material_row(sh.material)
+            mt, mp = material_row(sh.material, rough_rows)
             mtype.append(np.full(nf, mt, np.int32))
             mparam.append(np.tile(mp, (nf, 1)))
             if isinstance(sh.material, (Checkerboard, Bitmap)):
@@ -135,6 +137,9 @@ class SceneData:
         self.le = np.concatenate(le).astype(np.float32)
         self.mat_type = np.concatenate(mtype)
         self.mat_param = np.ascontiguousarray(np.concatenate(mparam), dtype=np.float32)
+        self.rough_table = np.ascontiguousarray(
+            [t for _, t in sorted(rough_rows.values(), key=lambda r: r[0])] or np.zeros((1, ROUGH_TABLE_RES)),
+            np.float32)
         # emitters, in the order the light choice indexes them: area shapes, point
         # lights, the environment
         self.num_area = len(emitter_shapes)
@@ -194,7 +199,7 @@ class SceneData:
             le=self.le_rows, pdf_area=self.pdf_area, light_cdf=self.light_cdf,
             light_start=self.light_start, light_end=self.light_end, light_table=self.light_table,
             num_emitters=int(self.num_emitters), textured=bool(self.has_checker),
-            mat_type=self.mat_type, mat_param=self.mat_param, num_area=int(self.num_area),
+            mat_type=self.mat_type, mat_param=self.mat_param, rough_table=self.rough_table, num_area=int(self.num_area),
             point_table=self.point_table, env_kind=self.env.kind, env_rgb=self.env.rgb,
             env_data=self.env.data, env_rot=self.env.rot, env_cdf_rows=self.env.cdf_rows,
             env_cdf_cols=self.env.cdf_cols, env_pdf=self.env.pdf)
@@ -203,7 +208,8 @@ class SceneData:
                   self.albedo,
                   self.le, self.le_rows, self.pdf_area, self.is_emitter, self.light_table,
                   self.light_cdf, self.light_start, self.light_end, self.v0_f64, self.plane, self.uv,
-                  self.checker_id, self.light_tri, self.mat_type, self.mat_param, self.point_table):
+                  self.checker_id, self.light_tri, self.mat_type, self.mat_param, self.rough_table,
+                  self.point_table):
             a.flags.writeable = False
 
     def reaches_near_clip(self, camera) -> bool:
@@ -276,7 +282,34 @@ class SceneData:
 MAT_PARAMS = 16
 
 
-def material_row(material) -> tuple[int, np.ndarray]:
+#: entries of a roughplastic's external-transmittance table (Mitsuba's MI_ROUGH_TRANSMITTANCE_RES)
+ROUGH_TABLE_RES = 64
+
+
+@functools.lru_cache(maxsize=64)
+def rough_coating_terms(dist: int, alpha: float, eta: float) -> tuple[np.ndarray, float]:
+    """(external transmittance (ROUGH_TABLE_RES,) over cos theta_i in [0, 1], internal
+    diffuse reflectance) of a rough dielectric coating, as Mitsuba's roughplastic
+    precomputes them: Gauss-Legendre over the visible normals (32^2 nodes where the
+    relative IOR exceeds 1, else 128^2), the reflectance cosine-weighted over the same
+    64 directions."""
+    from . import kernels as K
+
+    f32 = np.float32
+    mu = np.maximum(f32(1e-6), np.linspace(0, 1, ROUGH_TABLE_RES, dtype=f32)).astype(f32)
+
+    def rule(e):
+        x, w = np.polynomial.legendre.leggauss(32 if e > 1 else 128)
+        return x.astype(f32), w.astype(f32)
+
+    a, e = f32(max(alpha, 1e-4)), f32(eta)
+    table = K.rough_interface_integrals(dist, a, e, mu, *rule(e), True)
+    inv = f32(1) / e
+    refl = K.rough_interface_integrals(dist, a, inv, mu, *rule(inv), False)
+    return table, float(np.mean(refl * mu, dtype=f32) * f32(2))
+
+
+def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndarray]:
     """(kernel material code, float32 (MAT_PARAMS,) parameters) of a scene material.
 
     Parameters: conductors ``eta`` (0-2), ``k`` (3-5); rough conductors also
@@ -304,7 +337,47 @@ def material_row(material) -> tuple[int, np.ndarray]:
     if kind == "dielectric":
         p[0] = material.int_ior / material.ext_ior
         return C.MAT_DIELECTRIC, p
+    if kind in ("plastic", "roughplastic"):
+        f32 = np.float32
+        eta = f32(material.int_ior) / f32(material.ext_ior)
+        p[0] = eta
+        p[1] = f32(1) / (eta * eta)
+        d_mean = np.mean(np.asarray(material.diffuse_reflectance, f32), dtype=f32)
+        s_mean = np.mean(np.asarray(material.specular_reflectance, f32), dtype=f32)
+        p[3] = s_mean / (d_mean + s_mean)
+        p[4] = 1.0 if material.nonlinear else 0.0
+        p[5:8] = material.specular_reflectance
+        if kind == "plastic":
+            p[2] = fresnel_diffuse_reflectance(f32(1) / eta)
+            return C.MAT_PLASTIC, p
+        dist = C.MF_BECKMANN if material.distribution == "beckmann" else C.MF_GGX
+        p[8] = max(material.alpha, 1e-4)
+        p[9] = dist
+        p[10] = 0.0 if material.sample_visible else 1.0
+        table, p[2] = rough_coating_terms(dist, float(p[8]), float(eta))
+        rows = {} if rough_rows is None else rough_rows
+        key = (dist, float(p[8]), float(eta))
+        if key not in rows:
+            rows[key] = (len(rows), table)
+        p[11] = rows[key][0]
+        return C.MAT_ROUGH_PLASTIC, p
     raise ValueError(f"embree tracer: unsupported material {kind!r}")
+
+
+def fresnel_diffuse_reflectance(eta: float) -> float:
+    """Hemispherical average of the dielectric Fresnel reflectance at relative IOR ``eta``
+    (Mitsuba's fresnel_diffuse_reflectance: the fits of Egan and Hilgeman 1973 for
+    eta < 1 and of d'Eon and Irving 2011 otherwise), in float32."""
+    f32 = np.float32
+    eta = f32(eta)
+    inv = f32(1) / eta
+    if eta < 1:
+        return float(f32(0.0636) * inv + (eta * (eta * f32(-1.4399) + f32(0.7099)) + f32(0.6681)))
+    c = [f32(x) for x in (0.919317, -3.4793, 6.75335, -7.80989, 4.98554, -1.36881)]
+    r = c[-1]
+    for x in c[-2::-1]:
+        r = r * inv + x
+    return float(r)
 
 
 class EnvironmentTables:

@@ -1,9 +1,9 @@
 """Scene spec -> Mitsuba scene dict.
 
 Meshes are built from the scene's exact vertex/face/uv arrays; two-sided diffuse (RGB,
-checkerboard or bitmap texture), conductor and roughconductor (Beckmann or GGX, anisotropic) BSDFs and the smooth
-dielectric; one-sided area, point, constant and envmap emitters; a ``perspective`` or
-``thinlens`` sensor with an ``hdrfilm`` and a **box** reconstruction filter; the
+checkerboard or bitmap texture), conductor, roughconductor (Beckmann or GGX,
+anisotropic), plastic and roughplastic BSDFs and the smooth dielectric; one-sided area,
+point, constant and envmap emitters; a ``perspective`` or ``thinlens`` sensor with an ``hdrfilm`` and a **box** reconstruction filter; the
 ``path`` integrator with the scene's ``max_depth``/``rr_depth``.
 """
 from __future__ import annotations
@@ -63,9 +63,18 @@ def bsdf_dict(material) -> dict:
     elif kind == "dielectric":
         return {"type": "dielectric", "int_ior": float(material.int_ior),
                 "ext_ior": float(material.ext_ior)}
+    elif kind in ("plastic", "roughplastic"):
+        d = {"type": kind, "diffuse_reflectance": _rgb(material.diffuse_reflectance),
+             "specular_reflectance": _rgb(material.specular_reflectance),
+             "int_ior": float(material.int_ior), "ext_ior": float(material.ext_ior),
+             "nonlinear": bool(material.nonlinear)}
+        if kind == "roughplastic":
+            d.update(_microfacet(material))
+        return {"type": "twosided", "bsdf": d}
     else:
         raise RendererError(f"Mitsuba adapter: unsupported material {material!r}",
-                            allowed="diffuse, checkerboard, bitmap, conductor, roughconductor, dielectric")
+                            allowed="diffuse, checkerboard, bitmap, conductor, roughconductor, dielectric, "
+                                    "plastic, roughplastic")
     return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
 
 
