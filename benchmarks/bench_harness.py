@@ -13,7 +13,7 @@ fresh folders, each with its own fresh reference cache:
    one) and the workload's (2 / how much longer the same renders and metrics took, in
    their own timers, when two ran at once: shared caches, hyperthreads or neighbours
    on a VM slow each job down, and no scheduling can win that back);
-   The 2-worker run also gives issue 13's restated overhead, wall without the report
+   The 2-worker run also gives the harness overhead, wall without the report
    stage / (sum of job CPU seconds / 2) (target <= 1.15), and its report stage's
    seconds (the figures drawn by the workers' pool; target <= 5 s for quick.yaml);
 3. the 2-worker run again, fully cached: rerun wall / first wall (target <= 0.05);
@@ -195,7 +195,7 @@ def measure(params: dict, log) -> dict:
         "speedup_over_workload_ceiling": med(lambda r: one(r)["wall"] / r[(2, 1)]["wall"] * inflation(r) / 2),
         f"speedup_1_worker_{cores}_threads": med(lambda r: one(r)["wall"] / r[(1, cores)]["wall"]),
         "cached_rerun_over_first_run": med(lambda r: r["cached"] / r[(2, 1)]["wall"]),
-        # issue 13's restated overhead: 2 workers' wall (report stage excluded) over the
+        # the harness overhead: 2 workers' wall (report stage excluded) over the
         # jobs' CPU seconds (renders, metrics, reference batches) per worker
         "wall_over_job_cpu_per_worker": med(lambda r: (r[(2, 1)]["wall"] - r[(2, 1)]["phases"].get("report", 0.0))
                                             / (r[(2, 1)]["job_cpu"] / 2)),

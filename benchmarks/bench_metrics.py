@@ -6,7 +6,7 @@ with the in-repo tracer (``random``, 1 thread) and the row's metrics
 artifact statistics with their resampled null) against a reference of 4 independent
 64-spp batches, timed in thread CPU seconds of this
 process (robust when other jobs share the machine) and broken down by part.  Target:
-metrics <= 10 % of the render at 128^2 and above (issue 13); each figure is the
+metrics <= 10 % of the render at 128^2 and above; each figure is the
 median of ``repeats`` timings.  ``artifacts_flagged`` is the statistics of a
 ``fixed``-sampler render's error: a flagged field draws all 999 resamples for the
 statistics it is flagged by (the rows of fixed / halton_fixed pay it), where a clean

@@ -12,7 +12,7 @@ members of a pair so that machine drift affects both alike; the median wall time
 ``MitsubaRenderer.render`` (sensor set-up + render + copy to numpy) is reported.
 ``ops_<sampler>`` is the operation count of each configuration's largest traced
 kernel (Dr.Jit's kernel history, one extra render): load-independent.
-Targets (issue 13, 128^2, 64 spp, warm kernels): ``random`` <= 1.05, ``halton`` owen
+Targets (128^2, 64 spp, warm kernels): ``random`` <= 1.05, ``halton`` owen
 <= 1.15, ``stratified`` <= 1.15.  At 128^2 x 64 spp (2^20 lanes) the bridge specialises
 ``halton``'s dimensions (harness.renderers.mitsuba.renderer.SPECIALISE_MIN_LANES).
 
@@ -150,7 +150,7 @@ SUITE = Suite(
             "fresh_runs": Param(0, "also time whole `samplerbench render` processes, this many per sampler "
                                    "(median; 0: skip)"),
             "fresh_resolution": Param(256, "image size of the fresh-process renders")},
-    # issue 13's targets (128^2, 64 spp, warm kernels); at 2^20 lanes the bridge
+    # the targets (128^2, 64 spp, warm kernels); at 2^20 lanes the bridge
     # specialises halton's dimensions (harness.renderers.mitsuba.renderer.SPECIALISE_MIN_LANES)
     targets=(Target("random_over_mitsuba_independent", "<=", 1.05, "bridged random / native independent"),
              Target("halton_owen_over_mitsuba_ldsampler", "<=", 1.15, "bridged halton (owen) / native ldsampler"),

@@ -4,7 +4,7 @@ Two figures, each against the same work with ``progressive: false``:
 
 1. ``configs/full.yaml``'s dry-run path samples (the renders, references excluded),
    progressive ÷ ``progressive: false``, both from today's full.yaml (target <= 0.55).
-   Issue 13 stated the target against 4.46e10, full.yaml's path samples when it was filed;
+   The target was first stated against 4.46e10, full.yaml's path samples at the time;
    full.yaml has since grown (more scenes, samplers and Mitsuba's native samplers), so that
    ratio (``full_progressive_over_issue_figure``) no longer compares like with like and is
    printed for the record only.  ``full_floor_over_per_level`` is the ratio if every shared
@@ -37,7 +37,7 @@ from pathlib import Path
 from harness.bench import Param, Suite, Target
 
 ROOT = Path(__file__).resolve().parent.parent
-#: full.yaml's render path samples when issue 13 was filed (a smaller full.yaml than today's)
+#: full.yaml's render path samples when the target was first stated (a smaller full.yaml than today's)
 FULL_ISSUE_FIGURE = 4.46e10
 
 SWEEP = """experiment: progressive-bench
@@ -118,7 +118,7 @@ def measure(args: dict, log) -> dict:
         floor, per_level = full_floor_path_samples()
         log(f"full.yaml dry-run render path samples: progressive {on:.3g}, per level {off:.3g} "
             f"(ratio {on / off:.3f}); every shared sampler nested would give {floor:.3g} "
-            f"(ratio {floor / per_level:.3f}); issue 13's figure was {FULL_ISSUE_FIGURE:.3g} for an "
+            f"(ratio {floor / per_level:.3f}); the target's first figure was {FULL_ISSUE_FIGURE:.3g} for an "
             f"older, smaller full.yaml (progressive / it = {on / FULL_ISSUE_FIGURE:.2f})")
         figures = {"full_path_samples_progressive": on, "full_path_samples_per_level": off,
                    "full_progressive_over_per_level": on / off, "full_floor_over_per_level": floor / per_level,

@@ -288,7 +288,7 @@ SUITE = Suite(
             "scenes": Param("veach-mis,dof", "built-in scenes compared after the Cornell box (comma-separated)"),
             "skip_mitsuba": Param(False, "measure ours only"),
             "breakdown": Param(False, "also time one single-thread render by stage")},
-    targets=(Target("ratio_vs_mitsuba", ">=", 0.75, "ours / Mitsuba samples per second, wall, all cores each (issue 13)"),
+    targets=(Target("ratio_vs_mitsuba", ">=", 0.75, "ours / Mitsuba samples per second, wall, all cores each"),
              Target("cpu_ratio_vs_mitsuba", ">=", 0.5, "ours / Mitsuba samples per CPU-second"),
              Target("embree_cpu_share", ">=", 0.5, "share of our single-thread CPU time inside embreex")),
 )

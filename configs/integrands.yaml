@@ -1,9 +1,9 @@
-# Integrands with known answers (issue 16): every shared sampler on every built-in
+# Integrands with known answers: every shared sampler on every built-in
 # integrand of the analytic renderer, N = 4..4096 points per pixel, 16 seeds.
 #   samplerbench run configs/integrands.yaml
 # Each pixel is an independent estimate of the integral; 4x4 pixels x 16 seeds = 256
 # replicates per level estimate each MSE (relative s.e. ~9 % for Gaussian errors); the
-# issue's target is <= 2 minutes on 2 cores (timed by the lead on a quiet machine:
+# target is <= 2 minutes on 2 cores (timed on a quiet machine with
 # `time samplerbench run configs/integrands.yaml`).  The report's "Integrands with known
 # answers" section shows the Koksma-Hlawka bound (koksma_hlawka.csv) and the rates beside
 # theory; the rate verdicts' measured error rates are in docs/METHODS.md, section 6.

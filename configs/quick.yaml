@@ -4,7 +4,7 @@
 experiment: quick
 description: Built-in scenes, both renderers, random/fixed/stratified/halton/sobol at 1-64 spp.
 resolution: 32
-# The scene features of issue 14 (veach-mis, dof, env-glossy, glass) are in full.yaml,
+# The scenes of the richer materials (veach-mis, dof, env-glossy, glass) are in full.yaml,
 # not here: each would add about a third to this run.  Render cost of an spp 1..64
 # sweep at 32^2 relative to cornell-box (process CPU seconds, one thread, one process,
 # median of 3; embree / mitsuba): soft-shadow 0.28 / 0.54, checker-plane 0.25 / 0.57,

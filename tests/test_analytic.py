@@ -279,7 +279,7 @@ LEVELS = [16, 32, 64, 128, 256, 512, 1024]
     # gaussian -1.973 (0.012), disk -1.478 (0.012), halfplane -1.501 (0.015), sobol gaussian
     # -2.793 (0.013), product-4d -2.548 (0.019). Exact rates (MC, jittered) get +-0.1/0.15:
     # >= 6 sd of the statistic plus its finite-N offset (<= 0.03). The nets' upper ends are the
-    # theory's finite-N allowance, not noise: the issue's <= -2.5 in 2D; in 4D Owen's log^3 N
+    # theory's finite-N allowance, not noise: the target's <= -2.5 in 2D; in 4D Owen's log^3 N
     # flattens a 16..1024 fit to -3 + 3 * 0.220 = -2.34 (harness.integrands.rates.owen_slow_end).
     ("gaussian-2d", "random", -1.1, -0.9),          # Monte Carlo: N^-1
     ("gaussian-2d", "stratified", -2.2, -1.8),      # jittered, smooth, 2D: N^-2 (Mitchell 1996)
@@ -435,7 +435,7 @@ class TwoDim(samplers.Sampler):
      4, "renderers[0].options.star_discrepancy", "computed in 1 or 2 dimensions only", "auto"),
 ])
 def test_bad_input_through_the_cli(tmp_path, case, body, line, key, words, allowed):
-    """The issue's four bad inputs: one line naming file, key and what is allowed; exit 2; nothing written."""
+    """Four bad inputs: one line naming file, key and what is allowed; exit 2; nothing written."""
     (tmp_path / "f.yaml").write_text("name: f\ndims: 2\nexpr: 'x0 * x1'\nvariation_hk: 3\n")
     (tmp_path / "twodim.py").write_text(TWO_DIM_PLUGIN)
     (tmp_path / "c.yaml").write_text(_BAD_CFG + body)
@@ -538,7 +538,7 @@ def test_mixed_run_writes_the_koksma_hlawka_table_and_section(mixed_run):
     from harness.integrands import koksma_hlawka
 
     header = (mixed_run / "koksma_hlawka.csv").read_text().splitlines()[0].split(",")
-    # the schema version, then the issue's nine columns in its order, then how D* was obtained
+    # the schema version, then the nine specified columns in their order, then how D* was obtained
     assert header[:10] == ["version", "integrand", "sampler", "spp", "seed", "star_discrepancy", "variation_hk",
                            "bound", "abs_error", "holds"] and header[10] == "discrepancy_method"
     kh = koksma_hlawka.read(mixed_run)
@@ -570,7 +570,7 @@ def test_negative_integral_row_in_a_subprocess():
 
 def test_owen_acceptance_follows_the_log_factor():
     """Owen (1997): Var = O(N^-3 log^(d-1) N); over [N1, N2] the log factor flattens a
-    log-log fit by (d-1)(ln ln N2 - ln ln N1)/(ln N2 - ln N1). The issue's 2D threshold
+    log-log fit by (d-1)(ln ln N2 - ln ln N1)/(ln N2 - ln N1). The target's 2D threshold
     is -2.5 (the log factor alone would allow -2.74 there)."""
     from harness.integrands.rates import acceptance_range, owen_slow_end
     from samplers.base import Rate

@@ -1,6 +1,6 @@
 """Artifact flags on real renders (harness.studies.artifact_rates), at a CI size.
 
-The issue-size figures (510 ``random`` renders, 20 ``fixed`` renders per cell, the three
+The full-size figures (510 ``random`` renders, 20 ``fixed`` renders per cell, the three
 built-in scenes, 1-16 spp, 32^2) come from ``python -m harness.studies.artifact_rates``
 and are quoted in docs/METHODS.md: random 5/510 flagged, fixed 99-100 % per scene,
 halton_fixed 15/15.  This test runs the same code on a subset (1, 4 and 16 spp; 8 random

@@ -55,9 +55,9 @@ def _refused(text, match, no_compose_fixture=None):
 # -- YAML limits ---------------------------------------------------------------------
 @pytest.mark.timeout(30)
 @pytest.mark.parametrize("text, match, line", [
-    # 9 anchors x 9 aliases: 9**9 = 387 million strings if expanded (the issue's 342-byte bomb)
+    # 9 anchors x 9 aliases: 9**9 = 387 million strings if expanded (a 342-byte bomb)
     (BOMB, "aliases expand to more than 2000 YAML nodes", 4),
-    # the issue's 50,000 levels, flow style; libyaml stops at its own 1000-level cap
+    # 50,000 levels, flow style; libyaml stops at its own 1000-level cap
     ("experiment: x\nscenes: " + "[" * 50_000 + "]" * 50_000, "nesting deeper than 64 levels", 2),
     ("experiment: x\nscenes: " + "{a: " * 50_000 + "1" + "}" * 50_000, "nesting deeper than 64", 2),
     # block style: '- - - ...' on one line, and one level of indentation per line
@@ -78,7 +78,7 @@ def test_yaml_limits_refuse_before_composing(text, match, line, no_compose):
 def test_refusal_work_is_bounded_by_the_limit(text, most, monkeypatch):
     """The refusal stops at the first event over a limit: the events read are bounded by
     the limit, not by the input's (expanded) size.  This is the test's stand-in for the
-    issue's "< 1 s" (tests assert no wall-clock time).  The alias bomb is only ~90
+    target "< 1 s" (tests assert no wall-clock time).  The alias bomb is only ~90
     events; what bounds its cost is that nothing is composed (``no_compose`` above), and
     the 40 MB config is refused from its size without being opened (below)."""
     from harness import safeyaml
@@ -145,7 +145,7 @@ def _run_refuses(tmp_path, capsys, cfg_path, match):
 
 @pytest.mark.timeout(30)
 def test_oversized_config_is_not_read(tmp_path, capsys, monkeypatch):
-    """A 40 MB config (the issue's case) is refused from its size alone."""
+    """A 40 MB config is refused from its size alone."""
     p = tmp_path / "big.yaml"
     with open(p, "wb") as f:
         f.write(b"experiment: big\ndescription: ")
@@ -459,7 +459,7 @@ def test_fuzz_scene_bytes(tmp_path, data):
             assert "\n" not in str(exc)
 
 
-# -- the corpus: issue 17's cases are in tests/bad_configs (run by test_config.py) ---
+# -- the corpus: the hostile inputs are in tests/bad_configs (run by test_config.py) ---
 ISSUE_CASES = {
     "yaml_alias_bomb.yaml": "9 anchors x 9 aliases in a config",
     "yaml_deep_nesting.yaml": "a config nested 50,000 levels deep",

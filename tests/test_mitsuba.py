@@ -27,7 +27,7 @@ from harness.scenes import Camera, Diffuse, Checkerboard, Integrator, Scene, Sha
 
 try:
     # ``import drjit`` (hence ``import mitsuba``) loads libLLVM at import time, so the
-    # variable must be set before any test of the session imports them; doing it at
+    # variable must be set before any test of the test session imports them; doing it at
     # collection (none of the imports above loads drjit) also covers tests elsewhere
     # that call pytest.importorskip("mitsuba").
     ensure_llvm()

@@ -127,7 +127,7 @@ def test_disk_full_mid_run_then_resume(small_fs, uninterrupted):
     _same_rows(uninterrupted, _rows(out))
     # What finished before was not redone.  A progressive (nested) sampler renders all
     # levels of one (scene, renderer, sampler, seed) in one job, and a group that the
-    # disk cut short reruns as a whole (issue 13), so its finished levels may be redone;
+    # disk cut short reruns as a whole, so its finished levels may be redone;
     # per-level jobs and whole groups must be left untouched.
     groups = Counter(_group(jid) for jid in done)
     after = _rows(out)

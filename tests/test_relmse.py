@@ -1,4 +1,4 @@
-"""relMSE with the reference's noise handled (issue 12 part 4).
+"""relMSE with the reference's noise handled.
 
 Provenance: synthetic pixels with known means and variances, so the noise-free relMSE
 ``mean(sigma_x^2 / (mu^2 + eps))`` is known in closed form; the convergence fit of a

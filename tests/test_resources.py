@@ -33,7 +33,7 @@ def _plan(tmp_path, res=16):
 
 
 def test_resolution_2000000_is_refused_with_its_estimate(tmp_path, capsys):
-    """The issue's case: 4e12 pixels need petabytes; one line, exit 2, no run folder."""
+    """4e12 pixels need petabytes; one line, exit 2, no run folder."""
     cfg = tmp_path / "c.yaml"
     cfg.write_text(TINY.format(res=2000000, cache=tmp_path / "cache"))
     out = tmp_path / "run"

@@ -1,4 +1,4 @@
-"""Reference cache keys follow the renderer's source code (issue 6 follow-up)."""
+"""Reference cache keys follow the renderer's source code."""
 from pathlib import Path
 
 from harness.run import plan

@@ -56,7 +56,7 @@ def test_both_renderers_and_reference_agreement(tmp_path):
     assert len(agree) == 1 and agree["version"].iloc[0] == store.VERSION
     row = agree.iloc[0]
     assert (row["renderer_a"], row["renderer_b"]) == ("embree", "mitsuba")
-    # Both renderers compute the same expectation (the Mitsuba engineer's closed-form and
+    # Both renderers compute the same expectation (the closed-form and
     # Z-test checks): image means agree to the references' noise (1024 spp, 768 values:
     # relative standard error ~ 1e-3; 1% is > 5 sigma) and the per-pixel Welch t-test
     # rejects at about its level alpha = 1% (binomial 5-sigma bound on 768 tests: 4.6%).

@@ -328,7 +328,7 @@ def test_facts_without_construction():
     assert samplers.facts("halton", {"randomization": "rotation"}).nested is True
     assert samplers.facts("halton", {"randomization": "none"}).randomized is False
     assert samplers.facts("halton_fixed").randomized is False
-    # the corrections issue 12 asked for: scrambled Halton's steep end is N^-2, not N^-3;
+    # the corrected rates: scrambled Halton's steep end is N^-2, not N^-3;
     # random digit permutations are not cited as Braaten-Weller's (deterministic) ones
     assert samplers.facts("halton").mse_rate("smooth").steepest == -2.0
     assert samplers.facts("sobol").mse_rate("smooth").steepest == -3.0

@@ -1,7 +1,7 @@
 """Pinned sampler values: the speed work on samplers/ must not change a single bit.
 
-Provenance: the digests below were produced by the samplers at commit 8d63cd4 (before the
-division/hash speed-ups of issues 2 and 4), by the very function in this file.  The inputs
+Provenance: the digests below were produced by the samplers of 2026-12-14 (before the
+division/hash speed-ups), by the very function in this file.  The inputs
 cover scalar dims (incl. past-table dims 1000, 1024, 5000), ``sample_dims`` and per-lane
 dims, with edge indices 0, 1 and spp-1.  numpy == Dr.Jit is asserted in test_samplers.py,
 so pinning numpy pins both backends.  Exact equality (sha256 of the float32 bytes): the

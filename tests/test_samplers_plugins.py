@@ -1,4 +1,4 @@
-"""Third-party samplers (issue 18): entry points, references, the points sampler, check-sampler.
+"""Third-party samplers: entry points, references, the points sampler, check-sampler.
 
 A throwaway distribution (``*.dist-info`` with an ``entry_points.txt``) is written to a
 temporary folder and put on ``sys.path`` -- how ``pip install`` exposes a plugin to
@@ -192,7 +192,7 @@ def _check_sampler(capsys, *args):
 
 
 def test_check_sampler_catches_broken_samplers(plugin_path, capsys):
-    # the failure kinds the issue names, through the command: exit 1, a table row per
+    # the failure kinds of the contract, through the command: exit 1, a table row per
     # check, each broken sampler failed by the check meant for it, with the reason
     def failed(ref):
         rc, rows, _ = _check_sampler(capsys, ref, "--spp", "64")

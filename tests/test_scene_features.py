@@ -1,4 +1,4 @@
-"""Materials, emitters, thin lens and shapes of issue 14, in both renderers.
+"""Materials, emitters, thin lens and shapes, in both renderers.
 
 Three kinds of checks:
 
@@ -7,7 +7,7 @@ Three kinds of checks:
 * the dimension layout of a thin-lens camera in both renderers (pinned);
 * converged-image agreement of the embree tracer and Mitsuba on small scenes per
   feature: channel means within 1 % and >= 97 % of pixels with |z| < 4 (Welch, each
-  image's variance of the mean from K independent batches), the bar of issue 14.
+  image's variance of the mean from K independent batches), the bar for converged images.
 """
 from __future__ import annotations
 

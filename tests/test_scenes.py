@@ -170,7 +170,7 @@ def test_checkerboard_semantics():
     (lambda d: d["shapes"][0].update(emitter={"radiance": 0}), "shapes", "no emitter"),
     (lambda d: d["shapes"][0].update(material="nope"), "shapes[0].material", "unknown material"),
     (lambda d: d["shapes"][0].update(type="torus"), "shapes[0].type", "unknown shape type"),
-    # issue 14's bad input: NaN / negative parameters, alpha <= 0, IOR <= 0, textures
+    # bad input: NaN / negative parameters, alpha <= 0, IOR <= 0, textures
     (lambda d: d["shapes"][0].update(material={"type": "roughconductor", "alpha": 0}),
      "shapes[0].material.alpha", "must be positive"),
     (lambda d: d["shapes"][0].update(material={"type": "roughconductor", "alpha": -0.1}),

@@ -65,7 +65,7 @@ def test_command_on_a_tiny_folder(tiny, tmp_path, capsys):
     assert room["status"] == "rendered" and room["embree"] == "ok" and room["mitsuba"] == "ok"
     # cubes are the converter's own triangles: named, and the conversion measured with
     # Mitsuba's objects swapped for the converted meshes (same paths: float rounding,
-    # ~1e-7 relative; the bound is the 1e-4)
+    # ~1e-7 relative; the bound is the specified 1e-4)
     assert "cube x3" in room["approximated"]
     assert room["conversion_rel_rmse"] <= 1e-4 and room["conversion_ok"]
     assert room["approximation_rel_rmse"] > 1e-3   # different paths: 4 spp of noise

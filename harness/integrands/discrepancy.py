@@ -35,7 +35,7 @@ import numpy as np
 
 from samplers.analysis import _points  # the (N, d) in [0, 1) check both modules share
 
-#: Largest N for the exact 2D value (the issue's limit; the sweep is O(N^2)).
+#: Largest N for the exact 2D value (the project's limit; the sweep is O(N^2)).
 EXACT_MAX_N = 4096
 #: Cells of the delta-cover grid are capped at this many (4D: 16^4; 2D: 256^2).
 GRID_MAX_CELLS = 1 << 16

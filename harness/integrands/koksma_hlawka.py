@@ -2,7 +2,7 @@
 
 For each render of the ``analytic`` renderer, one row about the point set that one pixel
 (:data:`harness.renderers.analytic.KH_PIXEL`) actually used.  After the project's schema
-``version`` column come the issue's nine columns, in its order (:data:`SPEC_COLUMNS`):
+``version`` column come the nine specified columns, in their order (:data:`SPEC_COLUMNS`):
 
 ``integrand, sampler, spp, seed, star_discrepancy, variation_hk, bound, abs_error, holds``
 
@@ -34,7 +34,7 @@ import math
 from pathlib import Path
 
 FILENAME = "koksma_hlawka.csv"
-#: The columns issue 16 specifies, in its order.
+#: The specified columns, in their order.
 SPEC_COLUMNS = ("integrand", "sampler", "spp", "seed", "star_discrepancy", "variation_hk", "bound",
                 "abs_error", "holds")
 #: What says how each number was obtained (``discrepancy_method``: exact or an upper bound).

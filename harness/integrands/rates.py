@@ -23,7 +23,7 @@ import math
 #: the verdict made 0 false verdicts in 1100 simulated seed sets of correct samplers (16 seeds,
 #: N = 4..1024; slope sd 0.014-0.023 per set; docs/METHODS.md section 6).
 RATE_TOLERANCE = 0.15
-#: Owen (1997): variance N^-3 log^(d-1) N.  The issue's "<= -2.5 at powers of two" is the
+#: Owen (1997): variance N^-3 log^(d-1) N.  The target "<= -2.5 at powers of two" is the
 #: slow end in 2D; in d dimensions the log factor flattens a fit over [N1, N2] by
 #: (d-1) (ln ln N2 - ln ln N1) / (ln N2 - ln N1) (0.26 per dimension over 4..4096).
 OWEN_SLOW_END = -2.5

@@ -21,7 +21,7 @@ def reference_agreement(a, b, scene: str, ra: str, rb: str, alpha: float = 0.01)
     both renderers compute the same image), the mean ``|t|`` and the Šidák-corrected
     global p-value over all pixel-channels, as in Mitsuba 3's statistical image
     regression tests [1]_, and ``z4_share``, the share of pixels whose three channels
-    all have ``|t| < 4`` (issue 14's bar for converged images: >= 97 %, with channel
+    all have ``|t| < 4`` (the bar for converged images: >= 97 %, with channel
     means within 1 %).  For ``z4_share`` a pixel without variance in either reference
     (an emitter seen directly) gets the variance floor ``(1e-5 * value)^2``: the two
     renderers' float32 arithmetic differs by ~1e-6 relative there.

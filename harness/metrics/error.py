@@ -39,7 +39,7 @@ import json
 
 import numpy as np
 
-#: relMSE's epsilon, pinned by the project (issue 5): it caps the weight of a black
+#: relMSE's epsilon, pinned by the project: it caps the weight of a black
 #: reference pixel at 1/eps = 100 so that dark regions cannot dominate.
 RELMSE_EPS = 1e-2
 #: Above this share of the measured MSE, the reference's own variance makes the

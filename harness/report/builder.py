@@ -963,7 +963,7 @@ class ReportBuilder:
                 f'{_xml_source_note(xml_labels)}')
 
 
-# -- cross-renderer section: Mitsuba rendering the original XML (issue 14) ----------------
+# -- cross-renderer section: Mitsuba rendering the original XML --------------------------
 def xml_source_renderers(config: dict | None) -> set[str]:
     """Labels of the run's Mitsuba renderers that render XML scenes from the file itself
     (``options: {scene_source: xml}``; :class:`harness.renderers.mitsuba.MitsubaRenderer`)."""

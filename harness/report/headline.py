@@ -39,7 +39,7 @@ import math
 
 import numpy as np
 
-#: headline.csv's columns, in order (the issue's list first, then the extras).
+#: headline.csv's columns, in order (the specified list first, then the extras).
 COLUMNS = ("scene", "renderer", "sampler", "spp", "mse_ratio_vs_random", "ratio_lo", "ratio_hi",
            "equal_error_speedup", "equal_time_speedup", "rank", "speedup_lo", "speedup_hi", "time_speedup_lo",
            "time_speedup_hi", "vs_random", "vs_random_fit", "artifact_flag", "metric", "n_seeds", "render_seconds",

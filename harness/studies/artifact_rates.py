@@ -5,7 +5,7 @@ the in-repo tracer -- ``random`` (independent: every flag is a false positive),
 ``fixed`` (one random sequence in every pixel) and ``halton_fixed`` (one unrandomized
 Halton sequence in every pixel: seed-independent, so one render per level) at 1-16 spp
 -- and prints the share of renders flagged per (sampler, scene, spp), the table quoted
-in docs/METHODS.md, with the issue's targets: random <= 1 % of >= 500 renders, fixed and
+in docs/METHODS.md, with the targets: random <= 1 % of >= 500 renders, fixed and
 halton_fixed >= 95 % in every cell.  ``tests/test_artifact_rates.py`` runs the same code
 at a CI size (1, 4, 16 spp; 8 random and 6 fixed seeds per cell).
 
@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 LEVELS = (1, 2, 4, 8, 16)
-#: the issue's "three built-in scenes" (the built-ins that existed when the targets were
+#: the "three built-in scenes" of the targets (the built-ins that existed when they were
 #: set); ``--scenes`` measures the others (``harness.scenes.builtin_names()``) too
 SCENES = ("checker-plane", "cornell-box", "soft-shadow")
 #: seeds per (scene, spp) for random: 3 scenes x 5 levels x 34 = 510 renders

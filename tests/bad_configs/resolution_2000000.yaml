@@ -1,5 +1,5 @@
 # expect: of memory
-# the issue's case: every job used to fail with "MemoryError: Unable to allocate 87.3 TiB"
+# the reported case: every job used to fail with "MemoryError: Unable to allocate 87.3 TiB"
 experiment: bad
 resolution: 2000000
 scenes: [cornell-box]
