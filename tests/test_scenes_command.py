@@ -160,3 +160,51 @@ def test_render_test_statistic():
     noisy = ref + rng.normal(0, np.sqrt(0.05 / spp), ref.shape)
     assert render_test(noisy, spp, ref, var)["passed"]
     assert not render_test(ref * 1.05, spp, ref, var)["passed"]   # z = 0.01..0.05 / 0.005
+
+
+def _run_config(tmp_path, scene: Path) -> Path:
+    cfg = tmp_path / "run.yaml"
+    cfg.write_text(f"""experiment: xml-check
+resolution: 8
+cache: {tmp_path / 'cache'}
+scenes: [{scene}]
+renderers: [embree]
+samplers: [random]
+spp: [1]
+seeds: 1
+reference: {{spp: 4, batches: 2}}
+executor: {{kind: local, workers: 1}}
+""")
+    return cfg
+
+
+@pytest.mark.mitsuba
+def test_a_run_stops_on_a_conversion_mismatch_before_rendering(tmp_path, capsys):
+    """The run-time conversion check: a one-sided BSDF seen from behind (Mitsuba: black;
+    the converter: two-sided) stops the run with one line; nothing is rendered."""
+    scene = tmp_path / "onesided.xml"
+    shutil.copy(DATA.parent / "onesided.xml", scene)
+    out = tmp_path / "run"
+    assert main(["run", str(_run_config(tmp_path, scene)), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "onesided.xml" in err[0] and "conversion check" in err[0], err
+    assert not list(out.glob("renders/**/*.exr")) and not list((tmp_path / "cache").glob("references/*/*.exr"))
+
+
+@pytest.mark.mitsuba
+def test_a_run_checks_each_xml_file_once(tmp_path, monkeypatch):
+    from harness.survey import conversion
+
+    scene = tmp_path / "room_path.xml"
+    shutil.copy(DATA / "room_path.xml", scene)
+    found = conversion.check_file(scene, tmp_path / "cache")
+    assert found["conversion_ok"] and found["conversion_rel_rmse"] <= 1e-4   # float rounding
+    assert len(list((tmp_path / "cache" / "conversion").glob("*.json"))) == 1
+
+    def no_render(path):
+        raise AssertionError("the cached verdict was not used")
+
+    monkeypatch.setattr(conversion, "measure", no_render)
+    out = tmp_path / "run"
+    assert main(["run", str(_run_config(tmp_path, scene)), "--out", str(out), "--no-report", "--quiet"]) == 0
+    assert list(out.glob("renders/**/*.exr"))

@@ -99,6 +99,9 @@ def prepare(cfg, run_dir: Path, only: str | None = None, scheduler_given: bool =
     if not dry_run:
         resources.check(est, run_dir, p.cache_dir, force=force,
                         where=cfg.where("resolution"), where_disk=cfg.where("output"))
+        from harness.survey.conversion import check_config_scenes
+
+        check_config_scenes(cfg, p.cache_dir)  # XML scenes: 16^2 renders once per file (cached)
     empty_first = check_run_dir(cfg, run_dir, overwrite=overwrite)
     if dry_run:
         mark_done(p)  # a real run marks after removing unverified files (execute_plan)

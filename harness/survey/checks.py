@@ -161,6 +161,33 @@ def _fixed_scene_renderer(renderer, mscene):
     return Fixed(scene_source=renderer.scene_source)
 
 
+def compare_conversion(scene, mxml, conv, orig, spp: int, seed: int = 0) -> dict:
+    """The conversion check's figures from Mitsuba's renders of the converted scene
+    (``conv``) and of the original file (``orig``, by ``mxml``), same sampler and seed.
+
+    Where the original has approximated shapes (:func:`approximated_shapes`) the
+    conversion is measured against Mitsuba's own objects with those shapes swapped for
+    the converted meshes (:func:`swapped_scene`), and the approximation alone as that
+    render against ``orig``.  Keys: ``conversion_rel_rmse``, ``conversion_ok``,
+    ``conversion_spp``, ``approximated``, ``approximation_rel_rmse``, ``note``.
+    """
+    out = {"approximated": "; ".join(_approximations(mxml.mitsuba_scene(scene)))}
+    exact = orig
+    if out["approximated"]:
+        try:
+            import mitsuba as mi  # the variant the renderer set
+
+            fixed, _ = swapped_scene(mi, mxml.mitsuba_scene(scene), scene)
+            exact = _fixed_scene_renderer(mxml, fixed).render(scene, CHECK_SAMPLER, {}, spp, seed)
+            out["approximation_rel_rmse"] = rel_rmse(exact.pixels, orig.pixels)
+        except LookupError as exc:
+            out["note"] = f"conversion measured with the approximated shapes: {one_line(exc)}"
+    out["conversion_rel_rmse"] = rel_rmse(conv.pixels, exact.pixels)
+    out["conversion_spp"] = int(spp)
+    out["conversion_ok"] = bool(out["conversion_rel_rmse"] <= CONVERSION_RTOL)
+    return out
+
+
 def _reference(renderer, scene, sampler: str, spp: int, batches: int):
     from harness.metrics.reference import Reference
 
@@ -228,7 +255,6 @@ def survey_scene(path, settings: Settings, image_dir: Path | None = None) -> dic
     try:
         orig = mxml.render(scene, CHECK_SAMPLER, {}, s.check_spp, 0)
         row["mitsuba_xml"] = "ok"
-        row["approximated"] = "; ".join(_approximations(mxml.mitsuba_scene(scene)))
     except UserError as exc:
         refuse("mitsuba_xml", exc)
     try:
@@ -237,21 +263,10 @@ def survey_scene(path, settings: Settings, image_dir: Path | None = None) -> dic
     except UserError as exc:
         refuse("mitsuba", exc)
     if conv is not None and orig is not None:
-        exact = orig
-        if row["approximated"]:
-            # measured separately: the conversion against the original's objects with the
-            # approximated shapes swapped for the converted meshes, and the approximation
-            try:
-                import mitsuba as mi  # the variant the renderer set
-                fixed, _ = swapped_scene(mi, mxml.mitsuba_scene(scene), scene)
-                exact = _fixed_scene_renderer(mxml, fixed).render(scene, CHECK_SAMPLER, {}, s.check_spp, 0)
-                row["approximation_rel_rmse"] = rel_rmse(exact.pixels, orig.pixels)
-            except LookupError as exc:
-                note = f"conversion measured with the approximated shapes: {one_line(exc)}"
-                row["notes"] = "; ".join(x for x in (row.get("notes"), note) if x)
-        row["conversion_rel_rmse"] = rel_rmse(conv.pixels, exact.pixels)
-        row["conversion_spp"] = s.check_spp
-        row["conversion_ok"] = row["conversion_rel_rmse"] <= CONVERSION_RTOL
+        found = compare_conversion(scene, mxml, conv, orig, s.check_spp)
+        note = found.pop("note", "")
+        row["notes"] = "; ".join(x for x in (row.get("notes"), note) if x)
+        row.update(found)
 
     # embree against Mitsuba on the original file: two independent references
     ra = rb = None
