@@ -104,9 +104,9 @@ def test_original_sensor_document_keeps_the_sensor_and_replaces_film_and_sampler
     from harness.scenes.mitsuba_xml import original_scene_text, original_sensor_text
 
     doc = ET.fromstring(original_sensor_text(xml_scene, 10, 6, {"type": "independent", "sample_count": 4}))
-    assert [c.tag for c in doc] == ["default", "default", "sensor"]
+    assert [c.tag for c in doc] == ["sensor"] and "$" not in ET.tostring(doc, encoding="unicode")
     sensor = doc.find("sensor")
-    assert sensor.get("type") == "thinlens" and sensor.find("float[@name='aperture_radius']").get("value") == "0.08"
+    assert sensor.get("type") == "thinlens" and float(sensor.find("float[@name='aperture_radius']").get("value")) == 0.08
     film = sensor.find("film")
     assert {c.get("name"): c.get("value") for c in film.findall("integer")} == {"width": "10", "height": "6"}
     assert [r.get("type") for r in film.findall("rfilter")] == ["box"]
@@ -123,31 +123,31 @@ def test_original_sensor_document_keeps_the_sensor_and_replaces_film_and_sampler
 
 
 @pytest.mark.parametrize("body, where, text", [
-    ('<scene><bsdf type="plastic" id="shiny"/></scene>', ":1", "unsupported Mitsuba plugin 'plastic'"),
-    (f'<scene>{SENSOR}\n\n<shape type="torus" id="donut"/></scene>', ":5", "'torus'"),
-    (f'<scene>{SENSOR}\n<emitter type="spot" id="s1"/></scene>', ":4", "id='s1'"),
-    (f'<scene>{SENSOR}\n<integrator type="volpath"/></scene>', ":4", "'volpath'"),
-    (f'<scene>{SENSOR}<shape type="rectangle"><bsdf type="roughconductor"><float name="alpha" value="0.1"/>'
-     '</bsdf></shape></scene>', ":3", "beckmann"),
-    (f'<scene>{SENSOR}<shape type="rectangle" id="r"><bsdf type="twosided"><bsdf type="roughconductor">'
+    ('<scene version="3.0.0"><bsdf type="plastic" id="shiny"/></scene>', ":1", "unsupported Mitsuba plugin 'plastic'"),
+    (f'<scene version="3.0.0">{SENSOR}\n\n<shape type="torus" id="donut"/></scene>', ":5", "'torus'"),
+    (f'<scene version="3.0.0">{SENSOR}\n<emitter type="spot" id="s1"/></scene>', ":4", "id='s1'"),
+    (f'<scene version="3.0.0">{SENSOR}\n<integrator type="volpath"/></scene>', ":4", "'volpath'"),
+    (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="roughconductor"><float name="alpha" value="0.1"/>'
+     '<string name="distribution" value="phong"/></bsdf></shape></scene>', ":3", "'phong'"),
+    (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle" id="r"><bsdf type="twosided"><bsdf type="roughconductor">'
      '<string name="distribution" value="ggx"/><float name="alpha" value="0"/></bsdf></bsdf></shape>'
      f'{LIGHT}</scene>', ":3", "alpha: must be positive"),
-    (f'<scene>{SENSOR}<shape type="rectangle"><bsdf type="dielectric"><float name="int_ior" value="-1.5"/>'
-     f'</bsdf></shape>{LIGHT}</scene>', ":3", "int_ior: must be positive"),
-    (f'<scene>{SENSOR}<shape type="rectangle"><bsdf type="twosided"><bsdf type="diffuse"><texture type="bitmap" '
+    (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="dielectric"><float name="int_ior" value="-1.5"/>'
+     f'</bsdf></shape>{LIGHT}</scene>', ":3", "indices of refraction must be positive"),
+    (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="twosided"><bsdf type="diffuse"><texture type="bitmap" '
      f'name="reflectance"><string name="filename" value="missing.png"/></texture></bsdf></bsdf></shape>{LIGHT}</scene>',
      ":3", "file not found"),
-    (f'<scene>{SENSOR}<shape type="rectangle"><bsdf type="conductor"><string name="material" value="Au"/>'
-     '</bsdf></shape></scene>', ":3", "presets"),
-    (f'<scene>{SENSOR}<shape type="rectangle"><float name="radius" value="2"/></shape></scene>', ":3",
+    (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="conductor"><string name="material" value="Xx"/>'
+     '</bsdf></shape></scene>', ":3", "Xx"),
+    (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><float name="radius" value="2"/></shape></scene>', ":3",
      "not supported by the converter"),
-    (f'<scene>{SENSOR}<emitter type="point"><rgb name="intensity" value="nan, 1, 1"/></emitter></scene>', ":3",
+    (f'<scene version="3.0.0">{SENSOR}<emitter type="point"><rgb name="intensity" value="nan, 1, 1"/></emitter></scene>', ":3",
      "finite"),
     ('<?xml version="1.0"?>\n<!DOCTYPE scene [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]>\n<scene>&b;</scene>',
      "", "not allowed"),
-    ('<scene><shape type="rectangle"', "", "invalid XML"),
-    ('<scene>\n<sensor type="perspective"><float name="far_clip" value="50"/></sensor></scene>', ":2",
-     "far_clip is not supported"),
+    ('<scene version="3.0.0"><shape type="rectangle"', "", "invalid XML"),
+    ('<scene version="3.0.0">\n<sensor type="perspective"><float name="far_clip" value="0.001"/></sensor></scene>', ":2",
+     "must satisfy 0 < near_clip < far_clip"),
 ])
 def test_bad_xml_is_one_line_naming_file_and_line(tmp_path, body, where, text):
     import warnings
@@ -163,7 +163,7 @@ def test_bad_xml_is_one_line_naming_file_and_line(tmp_path, body, where, text):
 
 
 def test_one_sided_bsdfs_and_vertex_normals_warn(tmp_path):
-    p = _write(tmp_path, f'<scene>{SENSOR}<shape type="rectangle"><bsdf type="diffuse"/>'
+    p = _write(tmp_path, f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="diffuse"/>'
                          '<emitter type="area"><float name="radiance" value="1"/></emitter></shape></scene>')
     with pytest.warns(UserWarning, match="two-sided"):
         sc = load_scene(p)
@@ -184,7 +184,7 @@ def test_cli_render_xml_both_renderers_and_bad_xml_exits_2(xml_scene, tmp_path):
         px, meta = read_exr(out)
         assert px.shape == (6, 8, 3) and np.isfinite(px).all() and px.mean() > 0
         assert meta["max_depth"] == 3
-    bad = _write(tmp_path, '<scene><bsdf type="plastic" id="shiny"/></scene>', "bad.xml")
+    bad = _write(tmp_path, '<scene version="3.0.0"><bsdf type="plastic" id="shiny"/></scene>', "bad.xml")
     r = subprocess.run([sys.executable, "-m", "harness.cli", "render", "--scene", str(bad),
                         "-o", str(tmp_path / "x.exr")], capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "bad.xml:1" in r.stderr

@@ -57,3 +57,167 @@ def test_sensor_without_fov_takes_mitsubas_50mm_focal_length(size):
     assert sc.camera.x_fov() == pytest.approx(float(x_fov), abs=1e-4)
     if size[0] == size[1]:
         assert sc.camera.x_fov() == pytest.approx(34.02, abs=5e-3)       # the figure Mitsuba documents
+
+
+def _mitsuba_scene(mi, path, **kw):
+    """The file loaded by Mitsuba itself (no merging, so parameters keep their ids)."""
+    return mi.load_file(str(path), optimize=False, **kw)
+
+
+def _sensor_params(params):
+    (prefix,) = {k.rsplit(".", 1)[0] for k in params.keys() if k.endswith(".x_fov")}
+    return {k[len(prefix) + 1:]: params[k] for k in params.keys() if k.startswith(prefix + ".")}
+
+
+def test_cbox_like_file_with_includes_paths_obj_spectra_and_far_clip():
+    # includes (one of them after an emitter it references by id), a <path> folder for
+    # the OBJ walls, $defaults in the included sensor, wavelength spectra: every value
+    # compared with Mitsuba loading the same file (float32 values of the same
+    # conversion: rtol 1e-6)
+    path = Path(__file__).parent / "data" / "xml" / "cbox-like" / "scene.xml"
+    sc = _load(path)
+    assert [s.name for s in sc.shapes] == ["light", "floor", "ceiling", "back", "left", "right"]
+    assert all(len(s.faces) == 2 for s in sc.shapes)
+    cam = sc.camera
+    assert (cam.width, cam.height, cam.near_clip, cam.far_clip) == (16, 16, 0.1, 280.0)
+    assert (sc.integrator.max_depth, sc.integrator.rr_depth) == (4, 5)
+    with scalar_rgb() as mi:
+        params = mi.traverse(_mitsuba_scene(mi, path))
+        sensor = _sensor_params(params)
+        assert cam.x_fov() == pytest.approx(float(sensor["x_fov"]), rel=1e-6)
+        assert cam.far_clip == pytest.approx(float(sensor["far_clip"]))
+        for shape, bsdf in (("floor", "white"), ("left", "red"), ("right", "green")):
+            mat = next(s.material for s in sc.shapes if s.name == shape)
+            np.testing.assert_allclose(mat.albedo, list(params[f"{bsdf}.reflectance.value"]), rtol=1e-6)
+        np.testing.assert_allclose(sc.shapes[0].emitter, list(params["light-emitter.radiance.value"]), rtol=1e-6)
+
+
+def test_values_as_mitsubas_rgb_variant_converts_them():
+    # conductor presets (Au, Cu, Al), named IORs (water/air; the bk7/air default),
+    # reflectance, emission and intensity spectra by wavelength: the loaded Mitsuba
+    # scene's parameters are the oracle (the same float32 conversion: rtol 1e-6);
+    # $metal in a type= attribute, named refs, a sampler and an emitter by id, and
+    # moment around path all load
+    path = DATA / "values.xml"
+    sc = _load(path)
+    by = {s.name: s for s in sc.shapes}
+    assert (sc.integrator.max_depth, by["s-gold"].material.type) == (3, "conductor")
+    with scalar_rgb() as mi:
+        scene = _mitsuba_scene(mi, path)
+        params = mi.traverse(scene)
+        for shape, bsdf in (("s-gold", "gold"), ("s-copper", "copper"), ("s-aluminium", "aluminium")):
+            m = by[shape].material
+            np.testing.assert_allclose(m.eta, list(params[f"{bsdf}.eta.value"]), rtol=1e-6)
+            np.testing.assert_allclose(m.k, list(params[f"{bsdf}.k.value"]), rtol=1e-6)
+        assert by["s-copper"].material.alpha == pytest.approx(float(params["copper.alpha.value"]))
+        for shape, bsdf in (("s-water", "water"), ("s-glass", "glass")):
+            m = by[shape].material
+            assert m.int_ior / m.ext_ior == pytest.approx(float(params[f"{bsdf}.eta"]), rel=1e-6)
+        assert by["s-water"].material.int_ior == pytest.approx(1.333, rel=1e-6)   # Mitsuba's table
+        np.testing.assert_allclose(by["s-lamp"].material.albedo, list(params["white.brdf_0.reflectance.value"]),
+                                   rtol=1e-6)
+        np.testing.assert_allclose(by["s-lamp"].emitter, list(params["lamp.radiance.value"]), rtol=1e-6)
+        (bulb,) = sc.point_lights
+        np.testing.assert_allclose(bulb.intensity, list(params["bulb.intensity.value"]), rtol=1e-6)
+        np.testing.assert_allclose(bulb.position, list(params["bulb.position"]), rtol=1e-6)
+        assert "max_depth = 3" in str(scene.integrator())
+
+
+def test_legacy_0_6_scene_loads_through_mitsubas_upgrade():
+    # camelCase names of Mitsuba 0.6 (fovAxis, nearClip, farClip, toWorld, maxDepth,
+    # rrDepth, flipNormals) upgraded by Mitsuba's parser; the loaded sensor is the oracle
+    path = DATA / "legacy-0.6.xml"
+    sc = _load(path)
+    cam = sc.camera
+    assert (cam.fov_axis, cam.near_clip, cam.far_clip) == ("y", 0.5, 50.0)
+    assert (sc.integrator.max_depth, sc.integrator.rr_depth) == (3, 2)
+    with scalar_rgb() as mi:
+        scene = _mitsuba_scene(mi, path)
+        sensor = _sensor_params(mi.traverse(scene))
+        assert cam.x_fov() == pytest.approx(float(sensor["x_fov"]), rel=1e-6)
+        m = np.array(sensor["to_world"].matrix)
+        np.testing.assert_allclose(cam.origin, m[:3, 3], atol=1e-6)
+        fwd = np.subtract(cam.target, cam.origin)
+        np.testing.assert_allclose(fwd / np.linalg.norm(fwd), m[:3, 2], atol=1e-6)
+    # flipNormals: the rectangle (normal +z rotated to -y) faces +y
+    n = sc.shapes[0].face_normals
+    np.testing.assert_allclose(n, [[0, 1, 0]] * len(n), atol=1e-6)
+
+
+def test_defaults_are_the_loaded_mitsuba_objects():
+    # every default the converter takes from its table, against the loaded plugin
+    from harness.scenes.mitsuba_xml import DEFAULTS
+
+    with scalar_rgb() as mi:
+        path = str(mi.load_dict({"type": "path"}))
+        assert f"max_depth = {DEFAULTS['path.max_depth'] % 2**32}" in path      # -1 as uint32
+        assert f"rr_depth = {DEFAULTS['path.rr_depth']}" in path
+        sensor = mi.traverse(mi.load_dict({"type": "perspective"}))
+        assert float(sensor["near_clip"]) == pytest.approx(DEFAULTS["sensor.near_clip"])
+        assert float(sensor["far_clip"]) == pytest.approx(DEFAULTS["sensor.far_clip"])
+        assert list(sensor["film.size"]) == [DEFAULTS["hdrfilm.width"], DEFAULTS["hdrfilm.height"]]
+        rc = str(mi.load_dict({"type": "roughconductor"}))
+        assert f"distribution = {DEFAULTS['roughconductor.distribution']}" in rc
+        assert f"sample_visible = {int(DEFAULTS['roughconductor.sample_visible'])}" in rc
+        sphere = str(mi.load_dict({"type": "sphere"}))
+        assert f"radius = {DEFAULTS['sphere.radius']:g}" in sphere and "center = [0, 0, 0]" in sphere
+        assert "reflectance = UniformSpectrum[value=0.500000]" in sphere      # a shape's default BSDF
+        bsdf = mi.traverse(mi.load_dict({"type": "diffuse"}))
+        assert float(bsdf["reflectance.value"]) == 0.5
+    sc = _load(DATA / "values.xml")
+    # the default dielectric (bk7 inside, air outside) as Mitsuba's table has it
+    glass = next(s.material for s in sc.shapes if s.name == "s-glass")
+    assert (glass.int_ior, glass.ext_ior) == pytest.approx((1.5046, 1.000277), rel=1e-6)
+
+
+def _texture_scene(tmp_path):
+    from PIL import Image as PILImage
+
+    rng = np.random.default_rng(7)
+    PILImage.fromarray((rng.random((8, 12, 3)) * 255).astype(np.uint8)).save(tmp_path / "tex.jpg", quality=90)
+    PILImage.fromarray((rng.random((6, 4, 3)) * 255).astype(np.uint8)).save(tmp_path / "tex.bmp")
+    p = tmp_path / "textures.xml"
+    p.write_text((DATA / "textures.xml").read_text())
+    return p
+
+
+def test_jpeg_and_bmp_textures_decode_as_mitsuba_and_to_uv_matrix(tmp_path):
+    # the decoded texels equal Mitsuba's own bitmap of the same file (JPEG: the same
+    # libjpeg decode; sRGB -> linear for JPEG, raw BMP left as stored): 8-bit values
+    # agree exactly, float32 linearization within 1e-6
+    path = _texture_scene(tmp_path)
+    sc = _load(path)
+    jpeg, bmp = sc.shapes
+    assert jpeg.material.uv_scale == (8.0, 8.0) and bmp.material.raw
+    with scalar_rgb() as mi:
+        for shape, name, srgb in ((jpeg, "tex.jpg", True), (bmp, "tex.bmp", False)):
+            b = mi.Bitmap(str(tmp_path / name)).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32,
+                                                        srgb_gamma=False) if srgb else \
+                mi.Bitmap(str(tmp_path / name)).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32)
+            np.testing.assert_allclose(shape.material.data, np.array(b), atol=1e-6)
+        tex = mi.traverse(_mitsuba_scene(mi, path))
+        uv = [k for k in tex.keys() if k.endswith("to_uv")]
+        assert uv and all(np.allclose(np.array(tex[k].matrix)[:2, :2], np.diag([8.0, 8.0])) or
+                          np.allclose(np.array(tex[k].matrix)[:2, :2], np.eye(2)) for k in uv)
+
+
+def test_far_clip_hides_what_lies_beyond_on_both_renderers(tmp_path):
+    # a wall 5 units away: behind far_clip 3 the camera sees the constant sky (radiance
+    # exactly 1 in every sample, on the tracer and on Mitsuba rendering the file);
+    # with far_clip 10 it sees the wall (albedo 0.5 under a unit sky: 0.5 in the mean)
+    from harness.renderers.embree import EmbreeRenderer
+
+    r = EmbreeRenderer()
+    clipped = _load(DATA / "far-clip.xml")
+    assert clipped.camera.far_clip == 3.0
+    img = r.render(clipped, "random", None, 4, 0).pixels
+    np.testing.assert_array_equal(img, np.ones_like(img))
+    seen = tmp_path / "far-clip.xml"
+    seen.write_text((DATA / "far-clip.xml").read_text().replace('value="3"', 'value="10"'))
+    wall = r.render(_load(seen), "random", None, 16, 0).pixels
+    assert abs(float(wall.mean()) - 0.5) < 0.05          # 1024 paths; MIS noise of a few %
+    with scalar_rgb() as mi:
+        img = np.array(mi.render(_mitsuba_scene(mi, DATA / "far-clip.xml"), spp=4))
+        np.testing.assert_allclose(img[..., :3], 1.0, rtol=1e-6)
+        wall_m = np.array(mi.render(_mitsuba_scene(mi, seen), spp=16))
+        assert abs(float(wall_m[..., :3].mean()) - 0.5) < 0.05

@@ -11,6 +11,7 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
       fov_axis: x                # x | y | smaller | larger | diagonal (Mitsuba's meaning)
       resolution: [256, 256]     # width, height (or one int: square)
       near_clip: 0.01            # rays start at this camera-space depth (Mitsuba's default)
+      far_clip: 10000            # camera rays end at this camera-space depth (Mitsuba's default)
     integrator: {max_depth: 8, rr_depth: 5}   # Mitsuba path semantics
     materials:                   # named materials, referenced by shapes
       white: {type: diffuse, albedo: [0.8, 0.8, 0.8]}
@@ -65,6 +66,7 @@ from .transforms import rotation
 from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
                    EnvironmentMap, Integrator, MICROFACET_DISTRIBUTIONS, NEAR_CLIP, AIR_IOR, Plastic, PointLight,
                    POLYPROPYLENE_IOR, RoughConductor, RoughPlastic, Scene, Shape)
+from .spec import FAR_CLIP
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
 SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "mesh")
@@ -258,17 +260,17 @@ def sphere_mesh(bands: int = SPHERE_BANDS):
 
 
 def load_texture(ctx: "_Ctx", path: Path, key: str, *, raw: bool = False, exr_only: bool = False):
-    """Linear RGB (H, W, 3) float32 of a PNG (8-bit, sRGB-decoded unless ``raw``) or EXR file.
+    """Linear RGB (H, W, 3) float32 of an 8-bit PNG/JPEG/BMP/TGA (sRGB-decoded unless ``raw``) or EXR file.
 
     Refuses missing, unreadable and huge (> MAX_TEXELS) files with a SceneError naming them.
     """
     # a device, FIFO, symlink loop or oversized file is refused before it is opened
     limits.check_regular_file(path, "texture", limits.MAX_TEXTURE_BYTES, key=key, file=ctx.file)
     suffix = path.suffix.lower()
-    allowed = (".exr",) if exr_only else (".png", ".exr")
+    allowed = (".exr",) if exr_only else (".png", ".jpg", ".jpeg", ".bmp", ".tga", ".exr")
     if suffix not in allowed:
         raise ctx.error(key, f"unsupported texture format {path.suffix!r}", allowed=", ".join(allowed))
-    if suffix == ".png":
+    if suffix != ".exr":        # 8-bit formats (Pillow reads the header first, then decodes)
         import warnings
 
         from PIL import Image as PILImage
@@ -292,7 +294,7 @@ def load_texture(ctx: "_Ctx", path: Path, key: str, *, raw: bool = False, exr_on
                                     allowed=f"at most {MAX_TEXELS} texels")
                 if im.mode not in ("RGB", "RGBA", "L", "LA", "P"):
                     raise ctx.error(key, f"texture {path} has unsupported mode {im.mode}",
-                                    allowed="8-bit RGB, RGBA, grey or palette PNG")
+                                    allowed="8-bit RGB, RGBA, grey or palette images")
                 arr = np.asarray(im.convert("RGB"), np.float64) / 255.0
         except SceneError:
             raise
@@ -577,7 +579,7 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
                     optional=("name", "integrator", "materials", "emitters"))
     cam = ctx.mapping(d["camera"], "camera", required=("origin", "target", "fov"),
                       optional=("type", "up", "fov_axis", "resolution", "aperture_radius",
-                                "focus_distance", "near_clip"))
+                                "focus_distance", "near_clip", "far_clip"))
     kind = cam.get("type", "perspective")
     if kind not in CAMERA_TYPES:
         raise ctx.error("camera.type", f"unknown camera type {kind!r}", allowed=", ".join(CAMERA_TYPES))
@@ -608,6 +610,10 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
         raise ctx.error("camera.fov_axis", f"unknown fov axis {fov_axis!r}", allowed=", ".join(FOV_AXES))
     near_clip = (ctx.number(cam["near_clip"], "camera.near_clip", positive=True) if "near_clip" in cam
                  else NEAR_CLIP)
+    far_clip = (ctx.number(cam["far_clip"], "camera.far_clip", positive=True) if "far_clip" in cam
+                else FAR_CLIP)
+    if not far_clip > near_clip:
+        raise ctx.error("camera.far_clip", f"must be greater than near_clip ({near_clip}), got {far_clip}")
     w, h = _parse_resolution(ctx, cam.get("resolution", [256, 256]), "camera.resolution")
     if resolution is not None:
         w, h = _parse_resolution(_Ctx("resolution override"), resolution, "resolution")
@@ -649,7 +655,8 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     if not isinstance(name, str):
         raise ctx.error("name", f"expected a string, got {name!r}")
     camera = Camera(origin=origin, target=target, up=up, fov=fov, fov_axis=fov_axis, width=w, height=h,
-                    kind=kind, aperture_radius=aperture, focus_distance=focus, near_clip=near_clip)
+                    kind=kind, aperture_radius=aperture, focus_distance=focus, near_clip=near_clip,
+                    far_clip=far_clip)
     return Scene(name=name, source=source, camera=camera, shapes=shapes,
                  integrator=Integrator(max_depth=md, rr_depth=rr), point_lights=points,
                  environment=envs[0] if envs else None)

@@ -1,10 +1,16 @@
 """Mitsuba 3 XML scenes -> the common scene spec (:class:`harness.scenes.spec.Scene`).
 
-The file is parsed by :func:`harness.scenes.limits.parse_xml` first (defusedxml: DTDs,
-entity declarations and external references are refused, nothing is ever resolved),
-then read again with expat for line numbers, so that every error names
-``file:line`` and the plugin's ``id``.  The supported subset is converted into the
-same dictionary a YAML scene file gives and built by
+The file is read as Mitsuba reads it: :func:`harness.scenes.mitsuba_parse.parse` vets
+the file and everything it includes (size, regular file, no DTD/entity, include
+cycles; each refusal names ``file:line``), then Mitsuba's own parser
+(``mitsuba.parser``) resolves includes, ``<path>`` folders, ``$name`` defaults
+anywhere (``type=`` attributes too), named references and upgrades files written
+for older versions (``version="0.6.0"``).  This module converts the resulting node
+graph.  Values are Mitsuba's: each supported BSDF, emitter and texture is
+instantiated alone in Mitsuba's ``scalar_rgb`` variant and its parameters are read
+back (spectra given by wavelengths, named IORs, conductor presets and every default
+come out as Mitsuba's RGB variants compute them).  The supported subset is converted
+into the same dictionary a YAML scene file gives and built by
 :func:`harness.scenes.loader.parse_scene`, so both kinds of scene files obey one set
 of checks (alpha > 0, IOR > 0, finite values, existing files, ...).
 
@@ -13,38 +19,37 @@ Supported (README "Mitsuba XML scenes" has the table):
 =====================  ==========================================================
 element                plugins and parameters
 =====================  ==========================================================
-``integrator``         ``path`` (``max_depth``, ``rr_depth``; ``hide_emitters`` false)
+``integrator``         ``path`` (``max_depth``, ``rr_depth``; ``hide_emitters``
+                       false), ``moment`` around one ``path``
 ``sensor``             ``perspective``, ``thinlens`` (``fov``, ``fov_axis``,
-                       ``aperture_radius``, ``focus_distance``, ``near_clip``,
-                       ``to_world``; ``far_clip`` only at its default);
-                       ``film`` ``hdrfilm`` (``width``, ``height``; any ``rfilter``
-                       becomes the box filter both renderers use); ``sampler``
-                       ignored (the harness supplies the samplers)
-``bsdf``               ``diffuse`` (``reflectance``: rgb/float/``checkerboard``/
-                       ``bitmap``), ``conductor``, ``roughconductor`` (``ggx``),
+                       ``focal_length``, ``aperture_radius``, ``focus_distance``,
+                       ``near_clip``, ``far_clip``, ``to_world``); ``film``
+                       ``hdrfilm`` (``width``, ``height``; any ``rfilter`` becomes
+                       the box filter both renderers use); ``sampler`` ignored
+                       (the harness supplies the samplers)
+``bsdf``               ``diffuse`` (``reflectance``: rgb/spectrum/``checkerboard``/
+                       ``bitmap``), ``conductor``, ``roughconductor`` (``beckmann``,
+                       ``ggx``, anisotropic ``alpha_u``/``alpha_v``),
                        ``dielectric``, ``twosided`` around one of them
 ``shape``              ``obj``, ``ply``, ``serialized`` (``shape_index``),
                        ``rectangle``, ``cube``, ``disk``,
                        ``sphere`` (``center``, ``radius``), ``to_world``,
-                       ``flip_normals``, nested ``area`` emitter
+                       ``flip_normals``, an ``area`` emitter (nested or by id)
 ``emitter``            ``point``, ``constant``, ``envmap`` (``filename``, ``scale``,
-                       ``to_world``), ``area`` inside a shape
-``default``            ``$name`` substitution in attribute values
+                       ``to_world``), ``area`` on a shape
 =====================  ==========================================================
 
 Everything else (another plugin, a parameter the converter does not know, a
-spectrum given by wavelengths, a named IOR or conductor preset) is refused with one
-line naming the plugin, its ``id`` and the line.  Two conventions of the common
-spec are applied with a warning, not silently: one-sided ``diffuse``/``conductor``
-BSDFs become two-sided, and mesh vertex normals are ignored (face normals).
+textured parameter where only a value is converted) is refused with one line naming
+the plugin, its ``id`` and ``file:line``.  Two conventions of the common spec are
+applied with a warning, not silently: one-sided ``diffuse``/``conductor`` BSDFs
+become two-sided, and mesh vertex normals are ignored (face normals).
 """
 from __future__ import annotations
 
 import math
 import re
 import warnings
-import xml.parsers.expat
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -52,454 +57,407 @@ import numpy as np
 from harness import SceneError
 
 from . import limits
-from .transforms import rotation
+from . import mitsuba_parse as mp
+
+#: Mitsuba 3.9's defaults of the parameters the converter reads from the parsed file
+#: itself (the others are read from the loaded plugin); a test compares each with the
+#: loaded Mitsuba object
+DEFAULTS = {
+    "path.max_depth": -1, "path.rr_depth": 5, "path.hide_emitters": False,
+    "sensor.fov_axis": "x", "sensor.focal_length": "50mm",
+    "sensor.near_clip": 1e-2, "sensor.far_clip": 1e4,
+    "hdrfilm.width": 768, "hdrfilm.height": 576,
+    "roughconductor.distribution": "beckmann", "roughconductor.sample_visible": True,
+    "bitmap.raw": False, "bitmap.filter_type": "bilinear", "bitmap.wrap_mode": "repeat",
+    "sphere.radius": 1.0, "sphere.center": [0.0, 0.0, 0.0],
+    "envmap.scale": 1.0, "shape.flip_normals": False, "mesh.face_normals": False,
+    "serialized.shape_index": 0,
+}
+
+_TAGS = {"BSDF": "bsdf", "ReconstructionFilter": "rfilter", "PhaseFunction": "phase"}
 
 
-@dataclass
-class Node:
-    """One XML element with the line it starts on."""
-
-    tag: str
-    attrib: dict
-    line: int
-    children: list = field(default_factory=list)
-
-    def get(self, key, default=None):
-        return self.attrib.get(key, default)
+def _tag(node) -> str:
+    name = str(node.type).rsplit(".", 1)[-1]
+    return _TAGS.get(name, name.lower())
 
 
-def _read_tree(path: Path) -> Node:
-    """The element tree of ``path`` with line numbers (called after parse_xml vetted the file)."""
-    root = Node("#document", {}, 0)
-    stack = [root]
-    p = xml.parsers.expat.ParserCreate()
-
-    def start(tag, attrib):
-        n = Node(tag, dict(attrib), p.CurrentLineNumber)
-        stack[-1].children.append(n)
-        stack.append(n)
-
-    def end(tag):
-        stack.pop()
-
-    def refuse(*args):  # parse_xml refused these already; never expand anything here
-        raise SceneError("XML entity declarations are not allowed in scene files", file=str(path))
-
-    p.StartElementHandler = start
-    p.EndElementHandler = end
-    p.EntityDeclHandler = refuse
-    p.StartDoctypeDeclHandler = refuse
-    p.Parse(path.read_bytes(), True)
-    if len(root.children) != 1:
-        raise SceneError("expected one <scene> root element", file=str(path))
-    return root.children[0]
-
-
-_NUM = re.compile(r"[,\s]+")
-_VALUE_TAGS = ("float", "integer", "boolean", "string", "rgb", "spectrum", "point", "vector",
-               "transform", "ref", "bsdf", "texture", "emitter", "film", "sampler", "rfilter",
-               "shape", "sensor", "integrator", "default")
+# kinds of parameter values: property types Mitsuba's parser gives them
+_KINDS = {
+    "float": ("Float", "Integer"), "int": ("Integer",), "bool": ("Bool",), "string": ("String",),
+    "color": ("Color", "Float", "Integer", "Spectrum"), "vector": ("Vector",),
+    "transform": ("Transform",), "ior": ("Float", "Integer", "String"),
+    "focal": ("String", "Float", "Integer"),
+}
+_REF_KINDS = ("bsdf", "emitter", "texture", "film", "sampler", "rfilter", "integrator", "shape", "sensor")
 
 
 class _Reader:
-    def __init__(self, path: Path, source: str):
-        self.path = path
-        self.source = source
-        self.defaults: dict[str, str] = {}
-        self.bsdfs: dict[str, dict] = {}
-        self.textures: dict[str, dict] = {}
+    def __init__(self, parsed: mp.Parsed):
+        self.P = parsed
+        self.mi = parsed.mi
+        self.source = parsed.source
+        self.cache: dict = {}
 
     # -- errors -------------------------------------------------------------------------
-    def error(self, node: Node, message: str, allowed: str | None = None) -> SceneError:
-        what = f"<{node.tag}"
-        if node.get("type"):
-            what += f" type={node.get('type')!r}"
-        if node.get("id"):
-            what += f" id={node.get('id')!r}"
-        if node.get("name"):
-            what += f" name={node.get('name')!r}"
-        return SceneError(f"{what}>: {message}", file=f"{self.source}:{node.line}", allowed=allowed)
+    def error(self, node, message: str, allowed: str | None = None) -> SceneError:
+        what = f"<{_tag(node)}"
+        if node.props.plugin_name() and _tag(node) != "scene":
+            what += f" type={node.props.plugin_name()!r}"
+        if node.props.id():
+            what += f" id={node.props.id()!r}"
+        return SceneError(f"{what}>: {message}", file=self.P.where(node), allowed=allowed)
 
-    def unsupported(self, node: Node, allowed: str) -> SceneError:
-        return self.error(node, f"unsupported Mitsuba plugin {node.get('type')!r} "
+    def unsupported(self, node, allowed: str) -> SceneError:
+        return self.error(node, f"unsupported Mitsuba plugin {node.props.plugin_name()!r} "
                                 "(the converter never substitutes another)", allowed=allowed)
 
-    # -- values -------------------------------------------------------------------------
-    def attr(self, node: Node, key: str, required: bool = True):
-        v = node.get(key)
-        if v is None:
-            if required:
-                raise self.error(node, f"missing attribute {key!r}")
-            return None
-        def sub(m):
-            name = m.group(1)
-            if name not in self.defaults:
-                raise self.error(node, f"undefined parameter ${name} (no <default name={name!r}>)")
-            return self.defaults[name]
-        return re.sub(r"\$([A-Za-z_][A-Za-z0-9_]*)", sub, v)
+    # -- parameters ---------------------------------------------------------------------
+    def params(self, node, allowed: dict) -> dict:
+        """{name: value or child node} of a node's parameters; others refused in one line.
 
-    def numbers(self, node: Node, key: str = "value") -> list[float]:
-        text = self.attr(node, key).strip()
-        try:
-            return [float(x) for x in _NUM.split(text) if x]
-        except ValueError:
-            raise self.error(node, f"expected numbers in {key}={text!r}") from None
-
-    def number_attr(self, node: Node, key: str, default: float) -> float:
-        """One number from attribute ``key`` (``default`` where it is absent)."""
-        v = self.attr(node, key, required=False)
-        if v is None or v.strip() == "":
-            return default
-        try:
-            return float(v)
-        except ValueError:
-            raise self.error(node, f"expected a number in {key}={v!r}") from None
-
-    def params(self, node: Node, plugin_keys: dict) -> dict:
-        """{name: child node} of a plugin's parameters; unknown names and tags refused.
-
-        ``plugin_keys`` maps each accepted parameter name to the tags it may use.
+        ``allowed`` maps a parameter name (``'#bsdf'`` etc. for unnamed nested objects)
+        to the kinds it may take (``_KINDS`` names, or object tags for nested objects).
         """
+        props = node.props
+        T = self.mi.Properties.Type
         out = {}
-        for c in node.children:
-            if c.tag == "ref" and "ref" in plugin_keys.get(c.get("name", "#ref"), ()):
-                out[c.get("name", "#ref")] = c
+        for k in props.keys():
+            t = props.type(k)
+            if t == T.ResolvedReference:
+                child = self.P.state.nodes[props[k].index()]
+                tag = _tag(child)
+                name = f"#{tag}" if k.startswith("_arg_") else k
+                kinds = allowed.get(name, ())
+                if tag not in kinds:
+                    if name not in allowed:
+                        raise self.error(child, f"nested <{tag}> of <{_tag(node)} type={node.props.plugin_name()!r}> "
+                                                "is not supported by the converter" if name.startswith("#") else
+                                         f"parameter {name!r} of <{_tag(node)} type={node.props.plugin_name()!r}> "
+                                         "is not supported by the converter",
+                                         allowed=", ".join(a.lstrip("#") for a in allowed) or "none")
+                    raise self.error(node, f"parameter {name!r} given as a nested <{tag} "
+                                           f"type={child.props.plugin_name()!r}>",
+                                     allowed=", ".join(str(x) for x in allowed[name]))
+                if name in out:
+                    raise self.error(child, f"more than one nested <{tag}>")
+                out[name] = child
                 continue
-            name = c.get("name")
-            if c.tag in ("bsdf", "emitter", "film", "sampler", "rfilter", "texture", "transform") and name is None:
-                name = "#" + c.tag
-            if name not in plugin_keys:
-                raise self.error(c, f"parameter {name or c.tag!r} of <{node.tag} type={node.get('type')!r}> "
-                                    "is not supported by the converter",
-                                 allowed=", ".join(k.lstrip("#") for k in plugin_keys) or "none")
-            if c.tag not in plugin_keys[name]:
-                raise self.error(c, f"parameter {name!r} given as <{c.tag}>",
-                                 allowed=", ".join(f"<{t}>" for t in plugin_keys[name]))
-            out[name] = c
+            tname = str(t).rsplit(".", 1)[-1]
+            if k not in allowed:
+                raise self.error(node, f"parameter {k!r} of <{_tag(node)} type={node.props.plugin_name()!r}> "
+                                       "is not supported by the converter",
+                                 allowed=", ".join(a.lstrip("#") for a in allowed) or "none")
+            ok = [kd for kd in allowed[k] if kd in _KINDS and tname in _KINDS[kd]]
+            if not ok:
+                raise self.error(node, f"parameter {k!r} given as a {tname.lower()} value",
+                                 allowed=", ".join(str(x) for x in allowed[k]))
+            out[k] = props[k]
         return out
 
-    def scalar(self, node: Node) -> float:
-        v = self.numbers(node)
-        if len(v) != 1:
-            raise self.error(node, "expected one number")
-        return v[0]
+    def value(self, node, name: str, v, kind: str):
+        """A plain Python value of a parameter read by :meth:`params`."""
+        if kind == "float":
+            x = float(v)
+            if not math.isfinite(x):
+                raise self.error(node, f"{name} must be finite, got {v!r}")
+            return x
+        if kind == "int":
+            return int(v)
+        if kind == "bool":
+            return bool(v)
+        if kind == "string":
+            return str(v)
+        if kind == "vector":
+            return [float(x) for x in v]
+        if kind == "transform":
+            m = np.array(v.matrix, dtype=np.float64)
+            if not np.isfinite(m).all():
+                raise self.error(node, f"{name} has NaN or infinite values")
+            return m
+        raise AssertionError(kind)
 
-    def integer(self, node: Node) -> int:
-        x = self.scalar(node)
-        if not math.isfinite(x) or x != int(x):
-            raise self.error(node, "expected an integer")
-        return int(x)
+    def loaded(self, node, keep: dict, plugin_name: str | None = None) -> dict:
+        """traverse() parameters of the node's plugin loaded alone with the ``keep`` properties."""
+        q = self.mi.Properties(plugin_name or node.props.plugin_name())
+        for k in keep:
+            q[k] = node.props[k]
+        return mp.params(mp.plugin(self.P, node, q))
 
-    def boolean(self, node: Node) -> bool:
-        v = self.attr(node, "value").strip().lower()
-        if v not in ("true", "false"):
-            raise self.error(node, f"expected true or false, got {v!r}")
-        return v == "true"
+    def pick(self, node, name: str, got: dict, key: str | None = None):
+        """A parameter as written where it is a number or an RGB value, else the loaded plugin's.
 
-    def color(self, node: Node) -> list[float]:
-        """An RGB triple from <rgb>, <float> or a uniform <spectrum value="x">."""
-        if node.tag == "spectrum" and node.get("filename") is not None:
-            raise self.error(node, "spectra from files are not supported (RGB scenes)")
-        v = self.numbers(node)
-        if node.tag == "spectrum" and ":" in (node.get("value") or ""):
-            raise self.error(node, "spectra given by wavelengths are not supported (RGB scenes)")
-        if len(v) == 1:
-            return v * 3
-        if len(v) == 3 and node.tag == "rgb":
-            return v
-        raise self.error(node, f"expected one or three numbers, got {len(v)}")
+        Mitsuba stores values in float32; a number written in the file is kept in full
+        (the float32 rounding happens in each renderer).  Spectra, named presets and
+        defaults come from the loaded plugin (``got``, its ``traverse()``).
+        """
+        T = self.mi.Properties.Type
+        props = node.props
+        if name in props.keys() and props.type(name) in (T.Float, T.Integer, T.Color):
+            v = props[name]
+            return [float(x) for x in v] if props.type(name) == T.Color else float(v)
+        return got[key or f"{name}.value"]
 
-    def point(self, node: Node) -> list[float]:
-        if node.get("value") is not None:
-            v = self.numbers(node)
-            if len(v) == 1:
-                v = v * 3
-        else:
-            v = [self.number_attr(node, k, 0.0) for k in "xyz"]
-        if len(v) != 3:
-            raise self.error(node, "expected three coordinates")
-        return v
-
-    def transform(self, node: Node) -> np.ndarray:
-        """4x4 matrix of a <transform>: each step left-multiplies (Mitsuba's order)."""
-        m = np.eye(4)
-        for c in node.children:
-            if c.tag == "translate":
-                t = np.eye(4)
-                t[:3, 3] = self.point(c)
-            elif c.tag == "scale":
-                if c.get("value") is not None:
-                    s = self.numbers(c)
-                    s = s * 3 if len(s) == 1 else s
-                else:
-                    s = [self.number_attr(c, k, 1.0) for k in "xyz"]
-                if len(s) != 3 or any(x == 0 for x in s):
-                    raise self.error(c, "scale needs three non-zero factors")
-                t = np.diag([*s, 1.0])
-            elif c.tag == "rotate":
-                axis = self.point(c)
-                if np.linalg.norm(axis) == 0:
-                    raise self.error(c, "rotation axis must be non-zero")
-                if c.get("angle") is None:
-                    raise self.error(c, "missing attribute 'angle'")
-                t = rotation(axis, self.number_attr(c, "angle", 0.0))
-            elif c.tag == "matrix":
-                v = self.numbers(c)
-                if len(v) not in (9, 16):
-                    raise self.error(c, "matrix needs 9 or 16 numbers")
-                t = np.eye(4)
-                if len(v) == 9:
-                    t[:3, :3] = np.reshape(v, (3, 3))
-                else:
-                    t = np.reshape(v, (4, 4))
-            elif c.tag == "lookat":
-                o, tg, up = (np.array(self.numbers(c, k)) if k != "up" or c.get("up") else np.array([0.0, 1.0, 0.0])
-                             for k in ("origin", "target", "up"))
-                if not len(o) == len(tg) == len(up) == 3:
-                    raise self.error(c, "lookat needs three coordinates in origin, target and up")
-                fwd = tg - o
-                if not np.linalg.norm(fwd) > 0:
-                    raise self.error(c, "lookat target equals origin")
-                fwd /= np.linalg.norm(fwd)
-                left = np.cross(up, fwd)
-                if np.linalg.norm(left) == 0:
-                    raise self.error(c, "up is parallel to target - origin")
-                left /= np.linalg.norm(left)
-                t = np.eye(4)
-                t[:3, 0], t[:3, 1], t[:3, 2], t[:3, 3] = left, np.cross(fwd, left), fwd, o
-            else:
-                raise self.error(c, f"unsupported transform step <{c.tag}>",
-                                 allowed="translate, scale, rotate, matrix, lookat")
-            if not np.isfinite(t).all():
-                raise self.error(c, "transform has NaN or infinite values")
-            m = t @ m
-        return m
+    @staticmethod
+    def rgb(v) -> list[float]:
+        return [float(x) for x in v] if isinstance(v, list) else [float(v)] * 3
 
     # -- plugins ------------------------------------------------------------------------
-    def texture(self, node: Node) -> dict:
-        typ = node.get("type")
+    def texture(self, node) -> dict:
+        key = ("texture", id(node), node.props.id(), self.P.where(node))
+        if key in self.cache:
+            return dict(self.cache[key])
+        typ = node.props.plugin_name()
         if typ == "checkerboard":
-            p = self.params(node, {"color0": ("rgb", "float", "spectrum"), "color1": ("rgb", "float", "spectrum"),
-                                   "to_uv": ("transform",)})
-            d = {"type": "checkerboard"}
-            for k in ("color0", "color1"):
-                if k in p:
-                    d[k] = self.color(p[k])
+            p = self.params(node, {"color0": ("color",), "color1": ("color",), "to_uv": ("transform",)})
+            got = self.loaded(node, p)
+            d = {"type": "checkerboard", "color0": self.rgb(self.pick(node, "color0", got)),
+                 "color1": self.rgb(self.pick(node, "color1", got))}
         elif typ == "bitmap":
-            p = self.params(node, {"filename": ("string",), "raw": ("boolean",), "to_uv": ("transform",),
+            p = self.params(node, {"filename": ("string",), "raw": ("bool",), "to_uv": ("transform",),
                                    "filter_type": ("string",), "wrap_mode": ("string",)})
             if "filename" not in p:
                 raise self.error(node, "missing parameter 'filename'")
-            for k, ok in (("filter_type", "bilinear"), ("wrap_mode", "repeat")):
-                if k in p and self.attr(p[k], "value") != ok:
-                    raise self.error(p[k], f"{k} {self.attr(p[k], 'value')!r} is not supported", allowed=ok)
-            d = {"type": "bitmap", "file": self.attr(p["filename"], "value")}
-            if "raw" in p:
-                d["raw"] = self.boolean(p["raw"])
+            for k in ("filter_type", "wrap_mode"):
+                ok = DEFAULTS[f"bitmap.{k}"]
+                if k in p and p[k] != ok:
+                    raise self.error(node, f"{k} {p[k]!r} is not supported", allowed=ok)
+            d = {"type": "bitmap", "file": str(self.P.resolve_file(p["filename"], node)),
+                 "raw": bool(p.get("raw", DEFAULTS["bitmap.raw"]))}
+            # to_uv as Mitsuba's textures read it, asked of a texture that opens no file
+            got = self.loaded(node, {k: 1 for k in p if k == "to_uv"}, "checkerboard") if "to_uv" in p else {}
         else:
             raise self.unsupported(node, "checkerboard, bitmap")
         if "to_uv" in p:
-            m = self.transform(p["to_uv"])
-            if not np.allclose(m - np.diag(np.diag(m)), 0) or m[2, 2] != 1:
-                raise self.error(p["to_uv"], "only a <scale> of u and v is supported in to_uv")
+            m = np.array(got["to_uv"].matrix, dtype=np.float64) if not isinstance(got["to_uv"], list) else None
+            if m is None or not np.isfinite(m).all():
+                raise self.error(node, "to_uv could not be read")
+            if m[0, 1] != 0 or m[1, 0] != 0 or m[0, 2] != 0 or m[1, 2] != 0:
+                raise self.error(node, "to_uv acts on (u, v) with a rotation, shear or translation; "
+                                       "only a scale of u and v is converted", allowed="<scale> of u and v")
             d["uv_scale"] = [float(m[0, 0]), float(m[1, 1])]
-        return d
+        self.cache[key] = d
+        return dict(d)
 
-    def bsdf(self, node: Node, wrapped: bool = False) -> dict:
-        typ = node.get("type")
-        if node.tag == "ref":
-            rid = self.attr(node, "id")
-            if rid not in self.bsdfs:
-                raise self.error(node, f"reference to unknown BSDF id {rid!r}",
-                                 allowed=", ".join(self.bsdfs) or "no BSDF defined before this line")
-            return self.bsdfs[rid]
+    def bsdf(self, node, wrapped: bool = False) -> dict:
+        key = ("bsdf", id(node), node.props.id(), self.P.where(node), wrapped)
+        if key not in self.cache:
+            self.cache[key] = self._bsdf(node, wrapped)
+        return dict(self.cache[key])
+
+    def _bsdf(self, node, wrapped: bool) -> dict:
+        typ = node.props.plugin_name()
         if typ == "twosided":
-            inner = [c for c in node.children if c.tag in ("bsdf", "ref")]
-            if len(inner) != 1 or len(node.children) != 1:
+            p = self.params(node, {"#bsdf": ("bsdf",)})
+            if "#bsdf" not in p:
                 raise self.error(node, "twosided takes exactly one nested <bsdf> (one for both sides)")
-            d = self.bsdf(inner[0], wrapped=True)
+            d = self.bsdf(p["#bsdf"], wrapped=True)
             if d["type"] == "dielectric":
                 raise self.error(node, "a twosided dielectric is not supported")
             return d
         if typ == "diffuse":
-            p = self.params(node, {"reflectance": ("rgb", "float", "spectrum", "texture", "ref")})
-            d = {"type": "diffuse", "albedo": 0.5}
+            p = self.params(node, {"reflectance": ("color", "texture")})
             r = p.get("reflectance")
-            if r is not None and r.tag == "texture":
+            if type(r).__name__ == "SceneNode":
                 d = self.texture(r)
-            elif r is not None and r.tag == "ref":
-                rid = self.attr(r, "id")
-                if rid not in self.textures:
-                    raise self.error(r, f"reference to unknown texture id {rid!r}")
-                d = dict(self.textures[rid])
-            elif r is not None:
-                d["albedo"] = self.color(r)
+            else:
+                got = self.loaded(node, p)
+                d = {"type": "diffuse", "albedo": self.rgb(self.pick(node, "reflectance", got))}
         elif typ in ("conductor", "roughconductor"):
-            keys = {"eta": ("rgb", "float", "spectrum"), "k": ("rgb", "float", "spectrum"),
-                    "material": ("string",)}
+            keys = {"eta": ("color",), "k": ("color",), "material": ("string",),
+                    "specular_reflectance": ("color",)}
             if typ == "roughconductor":
-                keys.update(alpha=("float",), distribution=("string",), sample_visible=("boolean",))
+                keys.update(alpha=("float",), alpha_u=("float",), alpha_v=("float",),
+                            distribution=("string",), sample_visible=("bool",))
             p = self.params(node, keys)
-            if "material" in p and self.attr(p["material"], "value") != "none":
-                raise self.error(p["material"], f"named conductor presets ({self.attr(p['material'], 'value')!r}) "
-                                                "are not converted", allowed="'none', or eta and k as RGB")
-            d = {"type": typ}
-            for k in ("eta", "k"):
-                if k in p:
-                    d[k] = self.color(p[k])
+            got = self.loaded(node, p)
+            sr = got.get("specular_reflectance.value", 1.0)
+            if self.rgb(sr) != [1.0, 1.0, 1.0]:
+                raise self.error(node, "specular_reflectance other than 1 is not supported", allowed="1")
+            d = {"type": typ, "eta": self.rgb(self.pick(node, "eta", got)), "k": self.rgb(self.pick(node, "k", got))}
             if typ == "roughconductor":
-                dist = self.attr(p["distribution"], "value") if "distribution" in p else "beckmann"
-                if dist != "ggx":
-                    raise self.error(p.get("distribution", node), f"microfacet distribution {dist!r} "
-                                     "is not supported (Mitsuba's default is beckmann)", allowed="ggx")
-                if "sample_visible" in p and not self.boolean(p["sample_visible"]):
-                    raise self.error(p["sample_visible"], "only visible-normal sampling is supported",
-                                     allowed="true")
-                if "alpha" in p:
-                    d["alpha"] = self.scalar(p["alpha"])
+                dist = str(p.get("distribution", DEFAULTS["roughconductor.distribution"]))
+                if dist not in ("beckmann", "ggx"):
+                    raise self.error(node, f"microfacet distribution {dist!r} is not supported",
+                                     allowed="beckmann (Mitsuba's default), ggx")
+                d["distribution"] = dist
+                d["sample_visible"] = bool(p.get("sample_visible", DEFAULTS["roughconductor.sample_visible"]))
+                if "alpha.value" in got:
+                    d["alpha"] = float(self.pick(node, "alpha", got))
+                else:
+                    au, av = float(self.pick(node, "alpha_u", got)), float(self.pick(node, "alpha_v", got))
+                    if au == av:
+                        d["alpha"] = au
+                    else:
+                        d["alpha_u"], d["alpha_v"] = au, av
         elif typ == "dielectric":
-            p = self.params(node, {"int_ior": ("float",), "ext_ior": ("float",)})
-            d = {"type": "dielectric"}
-            for k in ("int_ior", "ext_ior"):
+            p = self.params(node, {"int_ior": ("ior",), "ext_ior": ("ior",),
+                                   "specular_reflectance": ("color",), "specular_transmittance": ("color",)})
+            for k in ("specular_reflectance", "specular_transmittance"):
                 if k in p:
-                    d[k] = self.scalar(p[k])
+                    got = self.loaded(node, {k: 1})
+                    if self.rgb(got[f"{k}.value"]) != [1.0, 1.0, 1.0]:
+                        raise self.error(node, f"{k} other than 1 is not supported", allowed="1")
+            # Mitsuba keeps only eta = int / ext: ask for each side against an IOR of 1
+            q = self.mi.Properties("dielectric")
+            if "int_ior" in p:
+                q["int_ior"] = node.props["int_ior"]
+            q["ext_ior"] = 1.0
+            int_ior = self.pick(node, "int_ior", mp.params(mp.plugin(self.P, node, q)), "eta")
+            q = self.mi.Properties("dielectric")
+            if "ext_ior" in p:
+                q["ext_ior"] = node.props["ext_ior"]
+            q["int_ior"] = 1.0
+            got = mp.params(mp.plugin(self.P, node, q))
+            ext_ior = self.pick(node, "ext_ior", {"eta": 1.0 / got["eta"]}, "eta")
+            int_ior, ext_ior = float(int_ior), float(ext_ior)
+            d = {"type": "dielectric", "int_ior": int_ior, "ext_ior": ext_ior}
         else:
-            raise self.unsupported(node, "diffuse, conductor, roughconductor (ggx), dielectric, twosided")
+            raise self.unsupported(node, "diffuse, conductor, roughconductor, dielectric, twosided")
         if not wrapped and typ in ("diffuse", "conductor", "roughconductor"):
-            warnings.warn(f"{self.source}:{node.line}: one-sided <bsdf type={typ!r}> converted to two-sided "
+            warnings.warn(f"{self.P.where(node)}: one-sided <bsdf type={typ!r}> converted to two-sided "
                           "(the common scene spec's convention; back faces differ from Mitsuba's)",
                           stacklevel=2)
         return d
 
-    def emitter(self, node: Node) -> dict:
-        typ = node.get("type")
+    def emitter(self, node) -> dict:
+        typ = node.props.plugin_name()
         if typ == "point":
-            p = self.params(node, {"position": ("point", "vector"), "intensity": ("rgb", "float", "spectrum"),
-                                   "to_world": ("transform",)})
-            pos = np.zeros(3)
-            if "position" in p:
-                pos = np.array(self.point(p["position"]))
+            p = self.params(node, {"position": ("vector",), "intensity": ("color",), "to_world": ("transform",)})
+            got = self.loaded(node, p)
+            pos = np.asarray(p["position"] if "position" in p else [0.0, 0.0, 0.0], dtype=np.float64)
             if "to_world" in p:
-                m = self.transform(p["to_world"])
+                m = self.value(node, "to_world", p["to_world"], "transform")
                 pos = m[:3, :3] @ pos + m[:3, 3]
+            # (the loaded plugin's position, float32, is what the test compares with)
             return {"type": "point", "position": pos.tolist(),
-                    "intensity": self.color(p["intensity"]) if "intensity" in p else 1.0}
+                    "intensity": self.rgb(self.pick(node, "intensity", got))}
         if typ == "constant":
-            p = self.params(node, {"radiance": ("rgb", "float", "spectrum")})
-            return {"type": "constant", "radiance": self.color(p["radiance"]) if "radiance" in p else 1.0}
+            p = self.params(node, {"radiance": ("color",)})
+            got = self.loaded(node, p)
+            return {"type": "constant", "radiance": self.rgb(self.pick(node, "radiance", got))}
         if typ == "envmap":
             p = self.params(node, {"filename": ("string",), "scale": ("float",), "to_world": ("transform",)})
             if "filename" not in p:
                 raise self.error(node, "missing parameter 'filename'")
-            d = {"type": "envmap", "file": self.attr(p["filename"], "value")}
-            if "scale" in p:
-                d["scale"] = self.scalar(p["scale"])
+            d = {"type": "envmap", "file": str(self.P.resolve_file(p["filename"], node)),
+                 "scale": self.value(node, "scale", p.get("scale", DEFAULTS["envmap.scale"]), "float")}
             if "to_world" in p:
-                d["to_world"] = [{"matrix": self.transform(p["to_world"]).tolist()}]
+                d["to_world"] = [{"matrix": self.value(node, "to_world", p["to_world"], "transform").tolist()}]
             return d
-        raise self.unsupported(node, "point, constant, envmap (area inside a <shape>)")
+        raise self.unsupported(node, "point, constant, envmap (area on a <shape>)")
 
-    def shape(self, node: Node) -> dict:
-        typ = node.get("type")
-        keys = {"to_world": ("transform",), "flip_normals": ("boolean",), "#bsdf": ("bsdf",),
-                "#ref": ("ref",), "#emitter": ("emitter",)}
-        if typ in ("obj", "ply", "serialized"):
-            keys.update(filename=("string",), face_normals=("boolean",))
+    def area(self, node) -> dict:
+        if node.props.plugin_name() != "area":
+            raise self.unsupported(node, "area (on a shape)")
+        p = self.params(node, {"radiance": ("color",)})
+        got = self.loaded(node, p)
+        return {"radiance": self.rgb(self.pick(node, "radiance", got))}
+
+    def shape(self, node) -> dict:
+        typ = node.props.plugin_name()
+        keys = {"to_world": ("transform",), "flip_normals": ("bool",), "#bsdf": ("bsdf",),
+                "bsdf": ("bsdf",), "#emitter": ("emitter",)}
+        meshes = ("obj", "ply", "serialized")
+        if typ in meshes:
+            keys.update(filename=("string",), face_normals=("bool",))
         if typ == "serialized":
-            keys.update(shape_index=("integer",))
+            keys.update(shape_index=("int",))
         elif typ == "sphere":
-            keys.update(center=("point",), radius=("float",))
+            keys.update(center=("vector",), radius=("float",))
         elif typ not in ("obj", "ply", "rectangle", "cube", "disk"):
             raise self.unsupported(node, "obj, ply, serialized, rectangle, cube, disk, sphere")
         p = self.params(node, keys)
-        d = {"type": typ, "name": node.get("id") or f"{typ}@{node.line}"}
-        if typ in ("obj", "ply", "serialized"):
+        name = node.props.id() or f"{typ}@{self.P.where(node).rsplit(':', 1)[-1]}"
+        d = {"type": typ, "name": name}
+        if typ in meshes:
             if "filename" not in p:
                 raise self.error(node, "missing parameter 'filename'")
-            d = {"type": "mesh", "name": d["name"], "file": self.attr(p["filename"], "value")}
+            d = {"type": "mesh", "name": name, "file": str(self.P.resolve_file(p["filename"], node))}
             if typ == "serialized":
                 if not d["file"].lower().endswith(".serialized"):
-                    raise self.error(p["filename"], "a serialized mesh file must be named *.serialized")
-                d["shape_index"] = self.integer(p["shape_index"]) if "shape_index" in p else 0
-            if not ("face_normals" in p and self.boolean(p["face_normals"])):
-                warnings.warn(f"{self.source}:{node.line}: <shape type={typ!r}>: vertex normals are not used "
+                    raise self.error(node, "a serialized mesh file must be named *.serialized")
+                d["shape_index"] = int(p.get("shape_index", DEFAULTS["serialized.shape_index"]))
+            if not p.get("face_normals", DEFAULTS["mesh.face_normals"]):
+                warnings.warn(f"{self.P.where(node)}: <shape type={typ!r}>: vertex normals are not used "
                               "(the common scene spec shades with face normals)", stacklevel=2)
-        m = self.transform(p["to_world"]) if "to_world" in p else np.eye(4)
+        m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
         if typ == "sphere":
-            r = self.scalar(p["radius"]) if "radius" in p else 1.0
-            c = self.point(p["center"]) if "center" in p else [0.0, 0.0, 0.0]
+            r = self.value(node, "radius", p.get("radius", DEFAULTS["sphere.radius"]), "float")
+            c = self.value(node, "center", p["center"], "vector") if "center" in p else DEFAULTS["sphere.center"]
             if not r > 0:
-                raise self.error(p["radius"], f"radius must be positive, got {r}")
+                raise self.error(node, f"radius must be positive, got {r}")
             pre = np.diag([r, r, r, 1.0])
             pre[:3, 3] = c
             m = m @ pre
         d["to_world"] = [{"matrix": m.tolist()}]
         if "flip_normals" in p:
-            d["flip_normals"] = self.boolean(p["flip_normals"])
-        b = p.get("#bsdf", p.get("#ref"))
+            d["flip_normals"] = bool(p["flip_normals"])
+        if "#bsdf" in p and "bsdf" in p:
+            raise self.error(node, "more than one BSDF")
+        b = p.get("bsdf", p.get("#bsdf"))
+        # Mitsuba's shapes default to a diffuse BSDF of reflectance 0.5
         d["material"] = self.bsdf(b) if b is not None else {"type": "diffuse", "albedo": 0.5}
         if "#emitter" in p:
-            e = p["#emitter"]
-            if e.get("type") != "area":
-                raise self.unsupported(e, "area (inside a shape)")
-            ep = self.params(e, {"radiance": ("rgb", "float", "spectrum")})
-            d["emitter"] = {"radiance": self.color(ep["radiance"]) if "radiance" in ep else 1.0}
-        d["_line"] = node.line
+            d["emitter"] = self.area(p["#emitter"])
+        d["_where"] = self.P.where(node)
         return d
 
-    def sensor(self, node: Node, out: dict) -> None:
-        typ = node.get("type")
+    def sensor(self, node, out: dict) -> None:
+        typ = node.props.plugin_name()
         if typ not in ("perspective", "thinlens"):
             raise self.unsupported(node, "perspective, thinlens")
-        p = self.params(node, {"fov": ("float",), "fov_axis": ("string",), "focal_length": ("string", "float"),
-                               "to_world": ("transform",),
-                               "aperture_radius": ("float",), "focus_distance": ("float",),
-                               "near_clip": ("float",), "far_clip": ("float",),
+        p = self.params(node, {"fov": ("float",), "fov_axis": ("string",), "focal_length": ("focal",),
+                               "to_world": ("transform",), "aperture_radius": ("float",),
+                               "focus_distance": ("float",), "near_clip": ("float",), "far_clip": ("float",),
                                "#film": ("film",), "#sampler": ("sampler",)})
-        m = self.transform(p["to_world"]) if "to_world" in p else np.eye(4)
+        m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
         r = m[:3, :3]
         if not np.allclose(r.T @ r, np.eye(3), atol=1e-5) or np.linalg.det(r) < 0:
-            raise self.error(p.get("to_world", node), "the sensor's to_world must be a rotation and translation "
+            raise self.error(node, "the sensor's to_world must be a rotation and translation "
                              "(Mitsuba refuses scale factors too)")
         o = m[:3, 3]
         cam = {"origin": o.tolist(), "target": (o + r[:, 2]).tolist(), "up": r[:, 1].tolist()}
         if "fov" in p:
             if "focal_length" in p:
-                raise self.error(p["focal_length"], "give either fov or focal_length, not both")
-            cam["fov"] = self.scalar(p["fov"])
-            cam["fov_axis"] = self.attr(p["fov_axis"], "value").lower() if "fov_axis" in p else "x"
+                raise self.error(node, "give either fov or focal_length, not both")
+            cam["fov"] = self.value(node, "fov", p["fov"], "float")
+            cam["fov_axis"] = str(p.get("fov_axis", DEFAULTS["sensor.fov_axis"])).lower()
         else:
-            cam["fov"], cam["fov_axis"] = self.focal_length_fov(p.get("focal_length"))
-        if "near_clip" in p:
-            cam["near_clip"] = self.scalar(p["near_clip"])
-        if "far_clip" in p and self.scalar(p["far_clip"]) != 1e4:
-            raise self.error(p["far_clip"], "far_clip is not supported", allowed="10000 (Mitsuba's default)")
+            cam["fov"], cam["fov_axis"] = self.focal_length_fov(node, p.get("focal_length"))
+        cam["near_clip"] = self.value(node, "near_clip", p.get("near_clip", DEFAULTS["sensor.near_clip"]), "float")
+        cam["far_clip"] = self.value(node, "far_clip", p.get("far_clip", DEFAULTS["sensor.far_clip"]), "float")
+        if not 0 < cam["near_clip"] < cam["far_clip"]:
+            raise self.error(node, f"near_clip {cam['near_clip']} and far_clip {cam['far_clip']} "
+                                   "must satisfy 0 < near_clip < far_clip")
         if typ == "thinlens":
             cam["type"] = "thinlens"
             for k in ("aperture_radius", "focus_distance"):
                 if k not in p:
                     raise self.error(node, f"missing parameter {k!r}")
-                cam[k] = self.scalar(p[k])
-        w, h = 768, 576                                    # Mitsuba's hdrfilm defaults
+                cam[k] = self.value(node, k, p[k], "float")
+        w, h = DEFAULTS["hdrfilm.width"], DEFAULTS["hdrfilm.height"]
         if "#film" in p:
             f = p["#film"]
-            if f.get("type") != "hdrfilm":
+            if f.props.plugin_name() != "hdrfilm":
                 raise self.unsupported(f, "hdrfilm")
-            fp = self.params(f, {"width": ("integer",), "height": ("integer",), "#rfilter": ("rfilter",),
-                                 "pixel_format": ("string",), "component_format": ("string",)})
-            w = self.integer(fp["width"]) if "width" in fp else w
-            h = self.integer(fp["height"]) if "height" in fp else h
+            fp = self.params(f, {"width": ("int",), "height": ("int",), "#rfilter": ("rfilter",),
+                                 "pixel_format": ("string",), "component_format": ("string",),
+                                 "file_format": ("string",), "sample_border": ("bool",),
+                                 "banner": ("bool",)})
+            w = int(fp.get("width", w))
+            h = int(fp.get("height", h))
         cam["resolution"] = [w, h]
         out["camera"] = cam
-        out["_camera_line"] = node.line
+        out["_camera_where"] = self.P.where(node)
 
-    def focal_length_fov(self, node: Node | None) -> tuple[float, str]:
+    def focal_length_fov(self, node, value) -> tuple[float, str]:
         """(fov, 'diagonal') of a ``focal_length`` (Mitsuba's default "50mm") on a 36 x 24 mm film.
 
         Mitsuba's sensors measure the field of view of a focal length along the film's
         diagonal (``parse_fov`` in its ``sensor.h``; a test compares with the loaded sensor).
         """
-        text = "50mm" if node is None else self.attr(node, "value").strip()
+        text = str(DEFAULTS["sensor.focal_length"] if value is None else value).strip()
         try:
             f = float(text[:-2] if text.lower().endswith("mm") else text)
         except ValueError:
@@ -508,47 +466,57 @@ class _Reader:
             raise self.error(node, f"focal length must be positive, got {text!r}")
         return math.degrees(2 * math.atan(math.hypot(36.0, 24.0) / (2 * f))), "diagonal"
 
-    def integrator(self, node: Node, out: dict) -> None:
-        if node.get("type") != "path":
-            raise self.unsupported(node, "path")
-        p = self.params(node, {"max_depth": ("integer",), "rr_depth": ("integer",), "hide_emitters": ("boolean",)})
-        if "hide_emitters" in p and self.boolean(p["hide_emitters"]):
-            raise self.error(p["hide_emitters"], "hide_emitters is not supported", allowed="false")
-        integ = {}
-        for k in ("max_depth", "rr_depth"):
-            if k in p:
-                integ[k] = self.integer(p[k])
-        out["integrator"] = integ
+    def integrator(self, node, out: dict) -> None:
+        typ = node.props.plugin_name()
+        if typ == "moment":
+            # Mitsuba's moment integrator renders its nested integrator's image (plus
+            # the second moment, an AOV the harness does not use)
+            p = self.params(node, {"#integrator": ("integrator",)})
+            if "#integrator" not in p:
+                raise self.error(node, "moment needs one nested <integrator>")
+            return self.integrator(p["#integrator"], out)
+        if typ != "path":
+            raise self.unsupported(node, "path, moment (around a path)")
+        p = self.params(node, {"max_depth": ("int",), "rr_depth": ("int",), "hide_emitters": ("bool",)})
+        if p.get("hide_emitters", DEFAULTS["path.hide_emitters"]):
+            raise self.error(node, "hide_emitters is not supported", allowed="false")
+        out["integrator"] = {"max_depth": int(p.get("max_depth", DEFAULTS["path.max_depth"])),
+                             "rr_depth": int(p.get("rr_depth", DEFAULTS["path.rr_depth"]))}
+        out["_integrator_where"] = self.P.where(node)
 
-    def scene(self, root: Node) -> dict:
-        if root.tag != "scene":
-            raise self.error(root, "the root element must be <scene>")
-        out: dict = {"name": self.path.stem, "shapes": [], "emitters": [], "_emitter_lines": []}
-        for c in root.children:
-            if c.tag == "default":
-                self.defaults[self.attr(c, "name")] = self.attr(c, "value")
-            elif c.tag == "integrator":
+    def scene(self) -> dict:
+        root = self.P.state.root
+        out: dict = {"name": self.P.path.stem, "shapes": [], "emitters": [], "_emitter_where": []}
+        T = self.mi.Properties.Type
+        for k in root.props.keys():
+            if root.props.type(k) != T.ResolvedReference:
+                raise self.error(root, f"unsupported scene parameter {k!r}", allowed="none")
+        for _, c in self.P.children(root):
+            tag = _tag(c)
+            if tag == "integrator":
+                if "integrator" in out:
+                    raise self.error(c, "more than one <integrator>")
                 self.integrator(c, out)
-            elif c.tag == "sensor":
-                self.sensor(c, out)
-            elif c.tag == "bsdf":
-                bid = c.get("id")
-                if bid is None:
-                    raise self.error(c, "a top-level <bsdf> needs an id")
-                self.bsdfs[bid] = self.bsdf(c)
-            elif c.tag == "texture":
-                tid = c.get("id")
-                if tid is None:
-                    raise self.error(c, "a top-level <texture> needs an id")
-                self.textures[tid] = self.texture(c)
-            elif c.tag == "shape":
+            elif tag == "sensor":
+                if "camera" not in out:        # Mitsuba renders the first sensor
+                    self.sensor(c, out)
+            elif tag == "bsdf":
+                self.bsdf(c)
+            elif tag == "texture":
+                self.texture(c)
+            elif tag == "shape":
                 out["shapes"].append(self.shape(c))
-            elif c.tag == "emitter":
+            elif tag == "emitter":
+                if c.props.plugin_name() == "area":
+                    self.area(c)               # an area emitter by id, for the shapes that <ref> it
+                    continue
                 out["emitters"].append(self.emitter(c))
-                out["_emitter_lines"].append(c.line)
+                out["_emitter_where"].append(self.P.where(c))
+            elif tag == "sampler":
+                continue                       # the harness supplies the samplers
             else:
-                raise self.error(c, f"unsupported element <{c.tag}>",
-                                 allowed="default, integrator, sensor, bsdf, texture, shape, emitter")
+                raise self.error(c, f"unsupported element <{tag}>",
+                                 allowed="integrator, sensor, bsdf, texture, shape, emitter, sampler")
         if "camera" not in out:
             raise self.error(root, "the scene has no <sensor>")
         return out
@@ -559,8 +527,9 @@ def read_xml(path, source: str | None = None):
 
     :func:`harness.scenes.loader.load_scene` builds the scene from the dict with
     ``parse_scene`` (the same checks as YAML scenes) and passes a SceneError it raises
-    through the returned function, which names the XML line of the element the spec
-    key came from.
+    through the returned function, which names the XML file and line of the element
+    the spec key came from.  File names in the dict are absolute (resolved as
+    Mitsuba's file resolver finds them).
 
     Raises
     ------
@@ -569,58 +538,71 @@ def read_xml(path, source: str | None = None):
     """
     path = Path(path)
     source = source or str(path)
-    limits.parse_xml(path, file=source)         # refuses DTDs / entities / external references
-    reader = _Reader(path, source)
-    data = reader.scene(_read_tree(path))
-    shape_lines = [s.pop("_line") for s in data["shapes"]]
-    emitter_lines = data.pop("_emitter_lines")
-    camera_line = data.pop("_camera_line")
+    parsed = mp.parse(path, source)
+    with mp.variant():
+        data = _Reader(parsed).scene()
+    shape_where = [s.pop("_where") for s in data["shapes"]]
+    emitter_where = data.pop("_emitter_where")
+    camera_where = data.pop("_camera_where")
+    integrator_where = data.pop("_integrator_where", None)
     if not data["emitters"]:
         data.pop("emitters")
 
     def relocate(exc: SceneError) -> SceneError:
         key = exc.key or ""
         m = re.match(r"(shapes|emitters)\[(\d+)\]", key)
-        line = None
+        where = None
         if m:
-            lines = shape_lines if m.group(1) == "shapes" else emitter_lines
-            line = lines[int(m.group(2))]
+            lines = shape_where if m.group(1) == "shapes" else emitter_where
+            where = lines[int(m.group(2))]
         elif key.startswith("camera"):
-            line = camera_line
-        if line is None or (exc.file and exc.file != source):
+            where = camera_where
+        elif key.startswith("integrator"):
+            where = integrator_where
+        if where is None or (exc.file and exc.file != source):
             return exc
-        return SceneError(exc.message, file=f"{source}:{line}", key=key, allowed=exc.allowed)
+        return SceneError(exc.message, file=where, key=key, allowed=exc.allowed)
 
     return data, relocate
 
 
 # -- the original XML for Mitsuba itself ------------------------------------------------
-def _absolute_filenames(root, base: Path) -> None:
-    # Mitsuba resolves relative names against its file resolver, not the XML's folder,
-    # when a document is loaded from a string: make them absolute (a $name in one is
-    # the file's <default> value, as Mitsuba substitutes it), and touch nothing else
-    defaults = {d.get("name"): d.get("value", "") for d in root.findall("default")}
-    for e in root.iter("string"):
-        if e.get("name") == "filename" and e.get("value"):
-            value = re.sub(r"\$(\w+)", lambda m: defaults.get(m.group(1), m.group(0)), e.get("value"))
-            p = Path(value)
-            e.set("value", value if p.is_absolute() or "$" in value else str(base / p))
+def _document(path, keep_sensor_only: bool = False) -> str:
+    """The scene as one document written by Mitsuba's parser (after :func:`mitsuba_parse.parse`).
+
+    Includes are inlined, ``$name`` defaults substituted, older versions upgraded; file
+    names are made absolute (where Mitsuba's file resolver finds them), because a
+    document loaded from a string resolves them against the working folder.
+    """
+    import mitsuba.parser as mpp
+
+    parsed = mp.parse(path)
+    with mp.variant() as mi:
+        T = mi.Properties.Type
+        for n in parsed.state.nodes:
+            props = n.props
+            if "filename" in props.keys() and props.type("filename") == T.String:
+                props["filename"] = str(parsed.resolve_file(props["filename"], n))
+        if keep_sensor_only:
+            root = parsed.state.root.props
+            sensors = [k for k, c in parsed.children(parsed.state.root) if _tag(c) == "sensor"]
+            if not sensors:
+                raise SceneError("the scene has no <sensor>", file=parsed.source)
+            for k in list(root.keys()):
+                if k != sensors[0]:
+                    del root[k]
+        return mpp.write_string(parsed.state)
 
 
 def original_scene_text(path) -> str:
-    """The XML scene document of ``path`` for ``mitsuba.load_string``, as the file says it.
+    """The XML scene document of ``path`` for ``mitsuba.load_string``, as Mitsuba reads the file.
 
-    The file is vetted by :func:`harness.scenes.limits.parse_xml` (no DTD, entity or
-    external reference); the only change is that relative ``filename`` values are made
-    absolute (relative to the file's folder), which is where ``mitsuba.load_file`` would
-    look for them.
+    The file and its includes are vetted by :func:`harness.scenes.mitsuba_parse.parse`
+    and parsed by Mitsuba's parser, which writes the scene back as one document; the
+    only change is that relative ``filename`` values are made absolute, which is where
+    ``mitsuba.load_file`` would look for them.
     """
-    from xml.etree.ElementTree import tostring
-
-    path = Path(path)
-    root = limits.parse_xml(path)
-    _absolute_filenames(root, path.resolve().parent)
-    return tostring(root, encoding="unicode")
+    return _document(path)
 
 
 def _xml_property(name: str, value) -> str:
@@ -641,7 +623,7 @@ def original_sensor_text(path, width: int, height: int, sampler: dict) -> str:
     """A document holding the first ``<sensor>`` of ``path`` with the harness's film and sampler.
 
     Mitsuba parses the sensor itself (its type, ``fov``, ``to_world``, lens, every
-    ``$default``).  Three things are replaced, the same the converter replaces: the
+    ``$default``, in whichever included file it is).  Three things are replaced, the same the converter replaces: the
     film's ``width``/``height`` (the run's resolution), its reconstruction filter (the
     box filter both renderers use; RGB float32 output) and the ``<sampler>`` (``sampler``:
     a Mitsuba plugin dict of scalars, e.g. the bridge's).
@@ -649,16 +631,16 @@ def original_sensor_text(path, width: int, height: int, sampler: dict) -> str:
     from xml.etree.ElementTree import Element, fromstring, tostring
     from xml.sax.saxutils import quoteattr
 
-    path = Path(path)
-    root = limits.parse_xml(path)
+    root = fromstring(_document(path, keep_sensor_only=True))
     sensor = root.find("sensor")
-    if sensor is None:
-        raise SceneError("the scene has no <sensor>", file=str(path))
-    keep = [c for c in root if c.tag == "default"]
+    # the <default>s Mitsuba's writer puts back (sample count, film size) substituted:
+    # the document is the sensor alone
+    defaults = {d.get("name"): d.get("value", "") for d in root.findall("default")}
+    for e in sensor.iter():
+        for k, v in e.attrib.items():
+            e.set(k, re.sub(r"\$(\w+)", lambda m: defaults.get(m.group(1), m.group(0)), v))
     for c in list(root):
         root.remove(c)
-    for c in keep:
-        root.append(c)
     root.append(sensor)
     for c in sensor.findall("sampler"):
         sensor.remove(c)
@@ -675,5 +657,4 @@ def original_sensor_text(path, width: int, height: int, sampler: dict) -> str:
         film.append(fromstring(text))
     props = "".join(_xml_property(k, v) for k, v in sampler.items() if k != "type")
     sensor.append(fromstring(f"<sampler type={quoteattr(str(sampler['type']))}>{props}</sampler>"))
-    _absolute_filenames(root, path.resolve().parent)
     return tostring(root, encoding="unicode")

@@ -349,6 +349,8 @@ class Shape:
 
 #: Mitsuba 3's default ``near_clip`` of its perspective and thinlens sensors
 NEAR_CLIP = 1e-2
+#: Mitsuba 3's default ``far_clip`` of its perspective and thinlens sensors
+FAR_CLIP = 1e4
 
 
 @dataclass(frozen=True)
@@ -367,7 +369,8 @@ class Camera:
 
     ``near_clip``: camera rays start on the plane ``z = near_clip`` (camera space), as
     Mitsuba's sensors start them (default 1e-2, Mitsuba's); geometry nearer than that
-    plane is not seen.
+    plane is not seen.  ``far_clip``: camera rays end on the plane ``z = far_clip``
+    (default 1e4, Mitsuba's); what lies beyond is not seen (the ray misses).
     """
 
     origin: tuple[float, float, float]
@@ -381,6 +384,7 @@ class Camera:
     aperture_radius: float = 0.0       # thinlens: lens radius (world units)
     focus_distance: float = 0.0        # thinlens: distance of the plane in focus along the view axis
     near_clip: float = NEAR_CLIP       # rays start at camera-space depth near_clip
+    far_clip: float = FAR_CLIP         # camera rays end at camera-space depth far_clip
 
     @property
     def has_lens(self) -> bool:
@@ -422,6 +426,8 @@ class Camera:
                      focus_distance=float(self.focus_distance))
         if self.near_clip != NEAR_CLIP:  # only when set, so other scenes keep their content hash
             d["near_clip"] = float(self.near_clip)
+        if self.far_clip != FAR_CLIP:
+            d["far_clip"] = float(self.far_clip)
         return d
 
 

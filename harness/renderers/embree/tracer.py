@@ -245,6 +245,34 @@ class SceneData:
             prim[close] = self.intersect(ps.O[close], ps.D[close], stats)
         return prim
 
+    def reaches_far_clip(self, camera) -> bool:
+        """Whether any triangle reaches beyond ``camera``'s far-clip plane (cached per pose)."""
+        fwd = camera.frame()[:, 2]
+        key = (tuple(camera.origin), tuple(fwd), float(camera.far_clip))
+        cache = self.__dict__.setdefault("_far_cache", {})
+        if key not in cache:
+            z0 = (self.v0.astype(np.float64) - np.asarray(camera.origin, np.float64)) @ fwd
+            zmax = np.maximum(z0, np.maximum(z0 + self.e1 @ fwd, z0 + self.e2 @ fwd))
+            cache[key] = bool(len(zmax)) and float(zmax.max()) > camera.far_clip
+        return cache[key]
+
+    def far_clip_camera_rays(self, camera, ps, prim):
+        """Mitsuba's far clip: a camera ray ends on the plane ``z = far_clip`` (camera
+        space; ``maxt = (far_clip - near_clip) / d_z`` from the near plane in
+        ``perspective.cpp`` / ``thinlens.cpp``), so a closest hit beyond it is a miss;
+        ``prim`` updated in place."""
+        hit = np.flatnonzero(prim >= 0)
+        if not len(hit):
+            return prim
+        d = ps.D[hit].astype(np.float64)
+        o = ps.O[hit].astype(np.float64)
+        pl = self.plane[prim[hit]]
+        t = (pl[:, 3] - np.einsum("ij,ij->i", pl[:, :3], o)) / np.einsum("ij,ij->i", pl[:, :3], d)
+        fwd = camera.frame()[:, 2]
+        depth = (o + d * t[:, None] - np.asarray(camera.origin, np.float64)) @ fwd
+        prim[hit[depth > camera.far_clip]] = -1
+        return prim
+
     # -- Embree calls (timed: the benchmark reports the share of wall time inside them)
     def intersect(self, o, d, stats):
         """Triangle ids (int32, -1: miss) of the closest hits of (N, 3) float32 rays."""
@@ -546,10 +574,13 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     depth = 0
     live = n
     clip = sd.reaches_near_clip(camera)
+    far = sd.reaches_far_clip(camera)
     while live:
         prim = sd.intersect(ps.O[:live], ps.D[:live], stats)
         if depth == 0 and clip:
             prim = sd.clip_camera_rays(camera, ps, prim, stats)
+        if depth == 0 and far:
+            prim = sd.far_clip_camera_rays(camera, ps, prim)
         m = K.hits(live, prim, depth, ps, out, tables)
         if max_depth >= 0 and depth + 1 >= max_depth:
             K.retire(m, ps, out)
