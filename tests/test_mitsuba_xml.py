@@ -128,7 +128,7 @@ def test_original_sensor_document_keeps_the_sensor_and_replaces_film_and_sampler
     (f'<scene version="3.0.0">{SENSOR}\n<emitter type="spot" id="s1"/></scene>', ":4", "id='s1'"),
     (f'<scene version="3.0.0">{SENSOR}\n<integrator type="volpath"/></scene>', ":4", "'volpath'"),
     (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="roughconductor"><float name="alpha" value="0.1"/>'
-     '<string name="distribution" value="phong"/></bsdf></shape></scene>', ":3", "'phong'"),
+     '<string name="distribution" value="phong"/></bsdf></shape></scene>', ":3", 'invalid distribution "phong"'),
     (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle" id="r"><bsdf type="twosided"><bsdf type="roughconductor">'
      '<string name="distribution" value="ggx"/><float name="alpha" value="0"/></bsdf></bsdf></shape>'
      f'{LIGHT}</scene>', ":3", "alpha: must be positive"),
