@@ -21,6 +21,7 @@ name               construction                                                 
 ``pmj02``          stochastic progressive multi-jittered (0,2) per dim pair      unbounded
 ``zsobol``         Morton-ordered global Sobol' (Ahmed & Wonka 2020); width=    unbounded
 ``padded_sobol``   Owen-scrambled Sobol' dims 0-1 per dim pair, permuted index  unbounded
+``pmj02bn``        pmj02 with blue-noise selection, generated tables (cached)   unbounded
 ``lattice``        CBC rank-1 lattice, random shift per pixel                   32, then random
 ``points``         precomputed point sets from a file (.npy/.npz/UTK), tiled    file's, then random
 =================  ===========================================================  ===========
@@ -47,6 +48,7 @@ from . import lattice  # noqa: F401,E402
 from . import pmj02  # noqa: F401,E402
 from . import zsobol  # noqa: F401,E402
 from . import padded_sobol  # noqa: F401,E402
+from . import pmj02bn  # noqa: F401,E402
 from . import points  # noqa: F401,E402  (precomputed point sets from files)
 
 __all__ = ["INTEGRAND_CLASSES", "Rate", "Sampler", "SamplerError", "SamplerFacts", "builtin_names", "check_int",
