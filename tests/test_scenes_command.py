@@ -208,3 +208,25 @@ def test_a_run_checks_each_xml_file_once(tmp_path, monkeypatch):
     out = tmp_path / "run"
     assert main(["run", str(_run_config(tmp_path, scene)), "--out", str(out), "--no-report", "--quiet"]) == 0
     assert list(out.glob("renders/**/*.exr"))
+
+
+def test_plugin_inventory_counts_includes_and_takes_status_from_the_rows(tmp_path):
+    from harness.survey.inventory import inventory, markdown
+
+    (tmp_path / "frag.xml").write_text('<scene version="3.0.0"><integrator type="$integ">'
+                                       '<integer name="max_depth" value="3"/></integrator></scene>')
+    (tmp_path / "a.xml").write_text('<scene version="3.0.0"><default name="integ" value="path"/>'
+                                    '<include filename="frag.xml"/><shape type="rectangle">'
+                                    '<bsdf type="plastic"><float name="int_ior" value="1.5"/></bsdf></shape></scene>')
+    (tmp_path / "b.xml").write_text('<scene version="3.0.0"><shape type="rectangle"/></scene>')
+    rows = [{"scene": "a.xml", "file": str(tmp_path / "a.xml"), "status": "refused",
+             "reason": f"{tmp_path / 'a.xml'}:1: <bsdf type='plastic'>: unsupported", "plugin": "bsdf plastic"},
+            {"scene": "b.xml", "file": str(tmp_path / "b.xml"), "status": "rendered"}]
+    items = {(i["plugin"], i["parameter"]): i for i in inventory(rows)}
+    assert items[("integrator path", "max_depth")]["scenes"] == 1   # through the include, $integ expanded
+    assert items[("bsdf plastic", "")]["status"] == "refused"
+    assert items[("bsdf plastic", "")]["reason"] == "<bsdf type='plastic'>: unsupported"  # no file:line
+    assert items[("shape rectangle", "")] == {"plugin": "shape rectangle", "parameter": "", "scenes": 2,
+                                              "rendered": 1, "status": "converted", "reason": ""}
+    assert items[("include", "")]["status"] == "not reached"
+    assert "| `shape rectangle` | 2 | 1 | converted |" in markdown(list(items.values()))

@@ -9,7 +9,9 @@ files other scenes only ``<include>`` are skipped) one row of ``OUT/scenes.csv``
 rendered on each renderer or refused (the one-line reason and the plugin), the
 conversion check, embree against Mitsuba on the original file and, where the folder
 has Mitsuba's committed references, Mitsuba's render-test statistic
-(:mod:`harness.survey`).  ``OUT/index.html`` shows the thumbnails offline.  Exit
+(:mod:`harness.survey`).  ``OUT/index.html`` shows the thumbnails offline;
+``OUT/plugins.csv`` and ``plugins.md`` list every plugin and parameter the scenes use
+with its status (:mod:`harness.survey.inventory`).  Exit
 status: 0; 1 when a scene timed out, hit a bug, or failed the conversion check;
 2 on bad input.
 """
@@ -82,6 +84,14 @@ def run(args) -> int:
     lines = summary(rows, skipped=len(found.included) + len(found.empty))
     csv = write_csv(out / "scenes.csv", rows)
     page = write_page(out, rows, lines)
+    import pandas as pd
+
+    from harness import store
+    from harness.survey.inventory import inventory, markdown
+
+    plugins = inventory(rows)
+    store.write_csv_atomic(out / "plugins.csv", pd.DataFrame(plugins))
+    store.write_text_atomic(out / "plugins.md", markdown(plugins))
     print("\n".join(lines))
     if not args.quiet:
         detail = scene_lines(rows)

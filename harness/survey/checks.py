@@ -52,15 +52,18 @@ def rel_rmse(a, b) -> float:
     return rmse / scale
 
 
-_PLUGIN = re.compile(r"<(\w+)(?: type='([^']*)')?")
+_PLUGIN = re.compile(r"<(\w+)(?: type='([^']*)')?(?: id='[^']*')?(?: name='([^']*)')?")
 _QUOTED = re.compile(r"(?:plugin|material|shape|emitter|element) '?<?([\w.-]+)")
 
 
 def plugin_of(message: str) -> str:
-    """The plugin a refusal line names (``shape obj``, ``bsdf plastic``, ``include``...), or ''."""
+    """The plugin a refusal line names (``shape obj``, ``bsdf plastic``, ``include``, a
+    parameter as ``float far_clip``), or ''."""
     m = _PLUGIN.search(message)
     if m:
-        return f"{m.group(1)} {m.group(2)}" if m.group(2) else m.group(1)
+        if m.group(2):
+            return f"{m.group(1)} {m.group(2)}"
+        return f"{m.group(1)} {m.group(3)}" if m.group(3) else m.group(1)
     m = _QUOTED.search(message)
     return m.group(1) if m else ""
 
