@@ -22,17 +22,16 @@ estimator unbiased and its variance no larger than independent sampling.
 Index ``>= spp``: the sequence continues in blocks of ``spp`` samples; block
 ``index // spp`` uses its own permutation, so each block is again one sample per stratum.
 
-The per-pixel permutation is a swap-or-not shuffle (Hoang, Morris & Rogaway 2012), a
-bijection of ``[0, n)`` for any ``n`` built from a fixed number of data-independent
-rounds, so it runs unchanged inside Dr.Jit kernels.  Arithmetic is exact integer
-arithmetic (uint64 for the final scaling), so numpy and Dr.Jit agree bit for bit.
+The per-pixel permutation is Kensler's hash-based permutation (cycle-walked; two hash
+applications and a third key word for the final rotation: :func:`kensler_permute`), which
+runs unchanged inside Dr.Jit kernels (a symbolic ``while_loop`` walks non-power-of-two
+sizes).  Arithmetic is exact integer arithmetic, so numpy and Dr.Jit agree bit for bit.
 
 References
 ----------
 .. [1] R. L. Cook, "Stochastic sampling in computer graphics", ACM TOG 5(1) (1986) 51-72.
 .. [2] D. P. Mitchell, "Consequences of stratified sampling in graphics", SIGGRAPH 1996.
-.. [3] V. T. Hoang, B. Morris, P. Rogaway, "An enciphering scheme based on a card
-   shuffle", CRYPTO 2012, LNCS 7417, 1-13.
+.. [3] A. Kensler, "Correlated Multi-Jittered Sampling", Pixar Technical Memo 13-01, 2013.
 """
 from __future__ import annotations
 
@@ -40,55 +39,134 @@ import math
 
 import numpy as np
 
-from ._hash import hash3, hash_combine, mix32
+from ._hash import hash_combine, hash_init, mix32
 from .base import Sampler, register
 from .theory import STRATIFIED_RATES
 
 _PERM_SALT = 0x2545F491
 _JIT_SALT = 0x94D049BB
-# statistical decorrelation, not cryptography: with 12 rounds the joint law of two lanes'
-# strata is uniform over distinct pairs to chi-square precision at 10^6 pixels (n = 3..100)
-SWAP_ROUNDS = 12
 
 
-def swap_or_not(xp, i, n: int, key, rounds: int = SWAP_ROUNDS):
-    """Keyed permutation of ``[0, n)`` (swap-or-not shuffle), array-generic and branch-free.
-
-    Each round pairs ``i`` with ``K_r - i (mod n)`` and swaps the pair when a keyed hash of
-    the larger element is odd; every round is an involution, so the result is a bijection.
-    """
-    k1 = mix32(key)
-    drjit = xp.name == "drjit"
-    for r in range(rounds):
-        kr = (k1 ^ _ROUND_KEYS[r]) * 0x9E3779B1
-        kr = kr ^ (kr >> 16)                       # round key: distinct high bits per round
-        K = xp.mulhi(kr, n)                        # round constant in [0, n)
-        d = K - i                                  # K - i mod 2^32 (wraps when i > K)
-        t = xp.minimum(d + n, d)                   # (K - i) mod n: d + n in (0, 2n) where d wrapped
-        hi = xp.maximum(i, t)
-        # the swap bit is the top bit of mix32(hi ^ kr); mix32's last step x ^ (x >> 16)
-        # leaves the top bit as it is, so it is skipped (same bit, two operations fewer)
-        h = _mix32_top(hi ^ kr)
-        if drjit:
-            i = xp.where(h >= 0x80000000, t, i)    # a select: 2 traced operations instead of 5
+def _kensler_round_numpy(i, p, w: int):
+    """:func:`_kensler_round` on numpy arrays in place (the same operations and bits,
+    without a temporary array per operation)."""
+    u32 = np.uint32
+    i = i ^ p
+    t = np.empty_like(i)
+    for step in ("*E170893D", "^p16", "^w4", "^p8", "*0929EB3F", "^p23", "^w1", "*p27", "*6935FA69",
+                 "^w11", "*74DCB303", "^w2", "*9E501CC3", "^w2", "*C860A3DF"):
+        op, arg = step[0], step[1:]
+        if op == "*" and arg == "p27":
+            np.right_shift(p, u32(27), out=t)
+            np.bitwise_or(t, u32(1), out=t)
+            np.multiply(i, t, out=i)
+        elif op == "*":
+            np.multiply(i, u32(int(arg, 16)), out=i)
+        elif arg[0] == "p":
+            np.right_shift(p, u32(int(arg[1:])), out=t)
+            np.bitwise_xor(i, t, out=i)
         else:
-            swap = 0 - (h >> 31)                   # all ones where the pair is swapped
-            i = i ^ ((i ^ t) & swap)               # numpy: cheaper than a compare and select
+            np.bitwise_and(i, u32(w), out=t)
+            np.right_shift(t, u32(int(arg[1:])), out=t)
+            np.bitwise_xor(i, t, out=i)
+    np.bitwise_and(i, u32(w), out=i)
+    np.right_shift(i, u32(5), out=t)
+    np.bitwise_xor(i, t, out=i)
     return i
 
 
-def _mix32_top(x):
-    """:func:`mix32` without its final ``x ^ (x >> 16)``: the same top bit."""
-    x = x ^ (x >> 16)
-    x = x * 0x7FEB352D
-    x = x ^ (x >> 15)
-    return x * 0x846CA68B
+def _kensler_round(i, p, w: int):
+    """One application of Kensler's hash ``h_p`` on ``[0, w]`` (``w + 1`` a power of two).
+
+    A bijection of ``[0, 2^k)`` for every key ``p``: each step is an xor with a key word, an
+    odd multiplication or an xor-shift of the masked value, each invertible modulo ``2^k``
+    (Kensler 2013, Listing 3; the constants are his).
+    """
+    i = i ^ p
+    i = i * 0xE170893D
+    i = i ^ (p >> 16)
+    i = i ^ ((i & w) >> 4)
+    i = i ^ (p >> 8)
+    i = i * 0x0929EB3F
+    i = i ^ (p >> 23)
+    i = i ^ ((i & w) >> 1)
+    i = i * (1 | (p >> 27))
+    i = i * 0x6935FA69
+    i = i ^ ((i & w) >> 11)
+    i = i * 0x74DCB303
+    i = i ^ ((i & w) >> 2)
+    i = i * 0x9E501CC3
+    i = i ^ ((i & w) >> 2)
+    i = i * 0xC860A3DF
+    i = i & w
+    return i ^ (i >> 5)
 
 
-# odd-multiplier-friendly round constants (fractional bits of sqrt of small primes)
-_ROUND_KEYS = [0x6A09E667, 0xBB67AE85, 0x3C6EF372, 0xA54FF53A, 0x510E527F, 0x9B05688C,
-               0x1F83D9AB, 0x5BE0CD19, 0xCBBB9D5D, 0x629A292A, 0x9159015A, 0x152FECD8,
-               0x67332667, 0x8EB44A87, 0xDB0C2E0D, 0x47B5481D]
+#: Below this size every permutation is tabulated and one is drawn exactly uniformly:
+#: on 2 bits Kensler's xor-shifts vanish and his hash reaches only a few of the 24
+#: permutations of 4 (the joint law of two strata is then far from uniform).
+TABLE_MAX = 4
+_TABLES: dict = {}
+
+
+def _perm_table(n: int):
+    """All ``n!`` permutations of ``[0, n)``, row-major (uint32), built once per ``n``."""
+    if n not in _TABLES:
+        import itertools
+
+        _TABLES[n] = np.array(list(itertools.permutations(range(n))), dtype=np.uint32).reshape(-1)
+    return _TABLES[n]
+
+
+def kensler_permute(xp, i, n: int, p):
+    """Keyed permutation of ``[0, n)`` after Kensler's hash-based permutation, array-generic.
+
+    Kensler's hash ``h_p`` permutes ``[0, 2^k)`` (``2^k`` the next power of two >= ``n``);
+    cycle-walking (apply it again while the value is ``>= n``) restricts it to ``[0, n)``,
+    and a keyed rotation ``(i + r) mod n`` finishes it (Kensler's Listing 3; Mitsuba's and
+    pbrt-v4's stratified samplers).  Two changes, both measured (``docs/METHODS.md``): the
+    walked function is two applications of the hash with two words of the key, and the
+    rotation ``r`` is a third word, not ``p`` itself.  With one application and ``r = p``
+    (the listing) the stratum of an index is not uniform (chi-square p = 1e-102 over 10^6
+    keys at n = 10) and the pairing of two dimension pairs' strata is far from uniform
+    (chi-square / dof 10 at n = 16, 2.3 at n = 32); with two and a third word both are
+    uniform to chi-square precision at 10^5-10^6 keys for n = 5..100.  ``n <= TABLE_MAX``
+    draws one of the ``n!`` permutations from a table instead.  For a power-of-two ``n``
+    there is no walking; otherwise numpy walks only the lanes still out of range and Dr.Jit
+    runs a symbolic ``while_loop`` (fewer than two steps on average); the integer steps are
+    the same, so both give the same bits.
+
+    References
+    ----------
+    .. [1] A. Kensler, "Correlated Multi-Jittered Sampling", Pixar Technical Memo 13-01, 2013.
+    """
+    if n <= TABLE_MAX:
+        table = _perm_table(n)
+        row = xp.mulhi(p, len(table) // n)                # uniform in [0, n!) up to 2^-32
+        return xp.gather(table, row * n + i)
+    w = (1 << (n - 1).bit_length()) - 1
+    p2 = p * 0x9E3779B1 + 0x7F4A7C15
+
+    rnd = _kensler_round if xp.name == "drjit" else _kensler_round_numpy
+
+    def h(j, p, p2):
+        return rnd(rnd(j, p, w), p2, w)
+
+    j = h(i, p, p2)
+    if w + 1 != n:
+        if xp.name == "drjit":
+            j, _, _ = xp.dr.while_loop((j, p, p2), lambda j, p, p2: j >= n,
+                                       lambda j, p, p2: (h(j, p, p2), p, p2), labels=("j", "p", "p2"),
+                                       label="stratified_permute")
+        else:
+            p_lanes, p2_lanes = np.broadcast_to(p, j.shape), np.broadcast_to(p2, j.shape)
+            out = np.flatnonzero(j >= n)
+            while out.size:
+                k = h(j[out], p_lanes[out], p2_lanes[out])
+                j[out] = k
+                out = out[k >= n]
+    t = j + xp.mulhi((p * 0x2C1B3C6D) ^ (p >> 16), n)  # rotation by a third key word in [0, n)
+    return xp.minimum(t, t - n)                         # t mod n (t - n wraps where t < n)
 
 
 @register("stratified")
@@ -106,7 +184,7 @@ class StratifiedSampler(Sampler):
     ----------
     .. [1] R. L. Cook, ACM TOG 5(1) (1986) 51-72.
     .. [2] D. P. Mitchell, "Consequences of stratified sampling in graphics", SIGGRAPH 1996.
-    .. [3] V. T. Hoang, B. Morris, P. Rogaway, CRYPTO 2012.
+    .. [3] A. Kensler, Pixar Technical Memo 13-01, 2013.
     """
 
     needs_spp = True
@@ -131,6 +209,11 @@ class StratifiedSampler(Sampler):
             rows.append((before, before + k, n))
             before += k
         self._y0, self._yw = self._bounds(rows)
+        # (log2 nx, log2 ny) when the grid is nx x ny with both powers of two >= 2 (spp 4,
+        # 8, 16, 64, 256, 1024, ...): cells and their bounds are shifts
+        pow2 = lambda v: v >= 2 and v & (v - 1) == 0
+        self._shift = ((self.nx.bit_length() - 1, self.ny.bit_length() - 1)
+                       if self.rem == 0 and pow2(self.nx) and pow2(self.ny) else None)
 
     @staticmethod
     def _bounds(cells):
@@ -143,30 +226,66 @@ class StratifiedSampler(Sampler):
         """Row cell counts, bottom to top (documentation and tests)."""
         return [self.nx] * (self.ny - self.rem) + [self.nx + 1] * self.rem
 
-    def _sample(self, xp, pixel, index, dim):
+    def _cells(self, xp, pixel, index, pair):
+        """Per (pixel, index, dimension pair): ``(hash of key and index, column cell, row)``.
+
+        ``pair`` is ``dim >> 1`` (int or per-lane array).  Both coordinates of a pair share
+        it: :meth:`_sample_dims` computes it once per pair (Dr.Jit's value numbering merges
+        the two traced copies of :meth:`_sample` itself).
+        """
         n = self.spp
         seed = xp.opaque(self.seed)
-        scalar = isinstance(dim, int)
-        d = xp.asuint(dim)
         block = xp.div(index, n)
         i = index - block * n
-        key = hash3(seed ^ _PERM_SALT, pixel, (d >> 1) + block * 0x9E3779B9)
-        s = swap_or_not(xp, i, n, key)
-        short = s < self.n_short
-        longrow = xp.from_bool(short) ^ 1
-        s2 = s - longrow * self.n_short
-        # quotient by the per-lane k in {nx, nx+1}: two constant divisions and a select
-        # (constant divisors are fast on both backends; the quotient is the same integer)
-        q = xp.where(short, xp.div(s2, self.nx), xp.div(s2, self.nx + 1))
-        c = s2 - q * (self.nx + longrow)              # column inside the row
-        # jitter: hash of (pixel-pair key, index, coordinate); uniform in the cell
-        jit = mix32(hash_combine(key, index) ^ (((d & 1) + 1) * _JIT_SALT))
-        if not scalar or dim % 2 == 0:
-            cx = c + longrow * self.nx
-            ux = xp.gather(self._x0, cx) + xp.mulhi(jit, xp.gather(self._xw, cx))
-        if not scalar or dim % 2 == 1:
-            r = q + longrow * (self.ny - self.rem)
-            uy = xp.gather(self._y0, r) + xp.mulhi(jit, xp.gather(self._yw, r))
-        if scalar:
-            return xp.to_float(ux if dim % 2 == 0 else uy)
-        return xp.to_float(xp.where((d & 1) == 0, ux, uy))
+        # the pair folds into the per-lane-free part of the hash when it is an int
+        key = hash_combine(hash_combine(hash_init(seed ^ _PERM_SALT), pair), pixel + block * 0x9E3779B9)
+        s = kensler_permute(xp, i, n, key)
+        if self._shift is not None:
+            cx, r = s & (self.nx - 1), s >> self._shift[0]
+        elif self.rem == 0:
+            # nx x ny grid (square spp and e.g. 12 = 3 x 4): every row holds nx cells
+            q = xp.div(s, self.nx)
+            cx, r = s - q * self.nx, q
+        else:
+            short = s < self.n_short
+            longrow = xp.from_bool(short) ^ 1
+            s2 = s - longrow * self.n_short
+            # quotient by the per-lane k in {nx, nx+1}: two constant divisions and a select
+            # (constant divisors are fast on both backends; the quotient is the same integer)
+            q = xp.where(short, xp.div(s2, self.nx), xp.div(s2, self.nx + 1))
+            c = s2 - q * (self.nx + longrow)              # column inside the row
+            cx, r = c + longrow * self.nx, q + longrow * (self.ny - self.rem)
+        return hash_combine(key, index), cx, r
+
+    def _coord(self, xp, hk, cell, axis):
+        """Fixed-point coordinate ``axis`` (0: x, 1: y) jittered inside its cell."""
+        # jitter: the hash of (pixel-pair key, index) for x, one more mix of it for y;
+        # uniform in the cell
+        jit = hk if axis == 0 else mix32(hk ^ _JIT_SALT)
+        if self._shift is not None:
+            # power-of-two cells: ceil(c 2^32 / 2^k) = c << (32 - k) and the width 2^(32 - k)
+            # scales by a shift, the same integers as the tables give
+            k = self._shift[axis]
+            return (cell << (32 - k)) | (jit >> k)
+        lo, width = (self._x0, self._xw) if axis == 0 else (self._y0, self._yw)
+        return xp.gather(lo, cell) + xp.mulhi(jit, xp.gather(width, cell))
+
+    def _sample(self, xp, pixel, index, dim):
+        if isinstance(dim, int):
+            hk, cx, r = self._cells(xp, pixel, index, dim >> 1)
+            return xp.to_float(self._coord(xp, hk, cx, 0) if dim % 2 == 0 else self._coord(xp, hk, r, 1))
+        d = xp.asuint(dim)
+        hk, cx, r = self._cells(xp, pixel, index, d >> 1)
+        # the per-lane coordinate: a select of the two axes' values
+        return xp.to_float(xp.where((d & 1) == 0, self._coord(xp, hk, cx, 0), self._coord(xp, hk, r, 1)))
+
+    def _sample_dims(self, xp, pixel, index, dims):
+        cells = {}
+        out = []
+        for dim in dims:
+            pair = dim >> 1
+            if pair not in cells:
+                cells[pair] = self._cells(xp, pixel, index, pair)
+            hk, cx, r = cells[pair]
+            out.append(xp.to_float(self._coord(xp, hk, cx, 0) if dim % 2 == 0 else self._coord(xp, hk, r, 1)))
+        return out

@@ -88,7 +88,7 @@ def test_cli_prints_a_table_and_writes_json(bench_dir, tmp_path, capsys):
 
 def test_the_shipped_suites_load_and_declare_targets():
     names = bench.available()
-    assert names == ["harness", "metrics", "mitsuba", "progressive", "samplers", "tracer"]
+    assert names == ["harness", "metrics", "mitsuba", "progressive", "samplers", "stratified", "tracer"]
     for name in names:
         suite = bench.load_suite(name)
         assert suite.name == name and suite.targets

@@ -5,7 +5,9 @@ division/hash speed-ups), by the very function in this file.  The inputs
 cover scalar dims (incl. past-table dims 1000, 1024, 5000), ``sample_dims`` and per-lane
 dims, with edge indices 0, 1 and spp-1.  numpy == Dr.Jit is asserted in test_samplers.py,
 so pinning numpy pins both backends.  Exact equality (sha256 of the float32 bytes): the
-contract is bit-identical values, so there is no tolerance.
+contract is bit-identical values, so there is no tolerance.  Exception: stratified's two
+digests are those of its Kensler-hash stratum permutation, which replaced the swap-or-not
+shuffle on purpose (other values; their statistics in tests/test_stratified_permutation.py).
 """
 from __future__ import annotations
 
@@ -23,8 +25,8 @@ DIMS = [0, 1, 2, 3, 4, 5, 6, 7, 8, 13, 31, 32, 33, 999, 1000, 1023, 1024, 5000]
 PINS = {
     ('random', '{}', None): "ffd5cf952ec143447630c591f3669837",
     ('fixed', '{}', None): "255981555896e1b8ec2d2a3d4a3ebbba",
-    ('stratified', '{}', 10): "fe5e9330301230a533c3e9d506da6378",
-    ('stratified', '{}', 64): "1c4890a5e04e2a855ad5c113e70c9314",
+    ('stratified', '{}', 10): "237c15eef16c9809a095c6e1e066836c",
+    ('stratified', '{}', 64): "98f4684e39478c19b829dca5b2b90783",
     ('halton', '{"randomization": "none"}', 64): "11b0504529a6bc7dad55500abb43aa2d",
     ('halton', '{"randomization": "rotation"}', 64): "89b78cda40266cb4892c5ec9a502d54f",
     ('halton', '{"randomization": "permute"}', 64): "a2f9ed43a8b8a6d631073d26547c0e13",
