@@ -18,6 +18,7 @@ COMMANDS = {
     "run": ("harness.commands.run", "run an experiment from a YAML config (renders, metrics, report)"),
     "render": ("harness.commands.render", "render one image with one renderer and sampler"),
     "report": ("harness.commands.report", "(re)build results.csv, convergence.csv and index.html of a run folder"),
+    "figures": ("harness.commands.figures", "draw the report's plots as paper/slide figures with a figures.tex"),
     "check": ("harness.commands.check", "compare a run's convergence rates with a baseline (exit 1 on regression)"),
     "compare": ("harness.commands.compare",
                 "compare two run folders: check table (B against A) and both runs' curves overlaid (HTML)"),

@@ -548,7 +548,9 @@ def test_mixed_run_writes_the_koksma_hlawka_table_and_section(mixed_run):
     assert d["holds"].isna().all() and np.isinf(d["bound"]).all()
     page = (mixed_run / "index.html").read_text()
     assert 'section id="integrands"' in page and "section-failed" not in page
-    assert (mixed_run / "report" / "kh-gaussian_2d.svg").exists()
+    import json
+
+    assert "kh-gaussian_2d" in json.loads((mixed_run / "report" / "plots.json").read_text())["plots"]
 
 
 def test_negative_integral_row_in_a_subprocess():
@@ -623,17 +625,18 @@ def test_rate_verdict_reads_the_interval_against_the_accepted_range():
 
 def test_kh_figure_has_one_panel_per_sampler(tmp_path):
     """Small multiples with the bound where finite, 'not applicable' where the variation is infinite."""
-    from harness.report.integrands import kh_plot
+    from harness.report.sections.integrands import kh_plot, kh_spec
 
     curves = [{"label": lab, "spp": [4, 16, 64], "error": [1e-1, 3e-2, 1e-2], "bound": [1.0, 0.3, 0.1],
                "bound_lower": [0.5, 0.1, 0.01]} for lab in ("random", "sobol", "stratified", "pmj02")]
-    p = kh_plot(tmp_path / "f.svg", "product-4d", curves, ["random", "sobol", "stratified", "pmj02"], 21.5, 4)
-    svg = p.read_text()
-    assert all(f">{lab}<" in svg for lab in ("random", "sobol", "stratified", "pmj02"))
-    assert "V_HK = 21.5" in svg and "D* bracketed" in svg
+    labels = ["random", "sobol", "stratified", "pmj02"]
+    spec = kh_spec("product-4d", curves, labels, 21.5, 4)
+    assert [p["title"] for p in spec["panels"]] == labels
+    assert "V_HK = 21.5" in spec["title"] and "D* bracketed" in spec["title"]
+    assert kh_plot(tmp_path / "f.pdf", "product-4d", curves, labels, 21.5, 4).stat().st_size > 1000
     inf = [{**c, "bound": [math.inf] * 3, "bound_lower": [math.inf] * 3} for c in curves[:2]]
-    svg = kh_plot(tmp_path / "g.svg", "disk-2d", inf, ["random", "sobol"], math.inf, 2).read_text()
-    assert svg.count("bound: not applicable") == 2 and "V_HK = ∞" in svg
+    spec = kh_spec("disk-2d", inf, ["random", "sobol"], math.inf, 2)
+    assert [p["note"] for p in spec["panels"]] == ["bound: not applicable"] * 2 and "V_HK = ∞" in spec["title"]
 
 
 def test_ci_baseline_rates_on_known_answers_match_theory():

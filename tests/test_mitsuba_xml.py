@@ -208,6 +208,7 @@ def test_run_with_an_xml_scene_agrees_with_mitsuba_rendering_the_xml_itself(xml_
 
     from harness.cli import main
     from harness.report.builder import ReportBuilder
+    from harness.report.sections import agreement
     from harness.report.data import load_run
 
     cfg = tmp_path / "xml.yaml"
@@ -240,5 +241,5 @@ executor: {{kind: local, workers: 1}}
             assert row["rel_rmse"] < 1e-4, row.to_dict()
     b = ReportBuilder.__new__(ReportBuilder)
     b.run = load_run(out)
-    html = b.agreement_section()
+    html = agreement.build(b)
     assert html.count("mitsuba-xml (original XML)") == 2 and "Mitsuba's own parser" in html

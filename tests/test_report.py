@@ -13,7 +13,10 @@ from harness import cli
 from harness.images import read_exr
 from harness.report import build_report, load_run
 from harness.report import images as rimg
-from harness.report.builder import ReportBuilder, sampler_points
+from harness.report.builder import ReportBuilder
+from harness.report.sections import agreement, convergence
+from harness.report.sections import samplers as sampler_section
+from harness.report.sections.samplers import sampler_points
 
 
 class _Links(HTMLParser):
@@ -50,10 +53,21 @@ def test_report_is_self_contained(run_dir):
     index = run_dir / "index.html"
     links = _parse(index)
     imgs = [v for t, k, v in links.refs if t == "img"]
-    # 2 convergence plots (mse, rmse) + 1 error-vs-time plot, per renderer: reference + crop,
-    # 3 samplers x 3 spp x (render, crop, error map), 2 artifact figures; 3 sampler scatters and
-    # the low/high-discrepancy pair; 1 colour bar per grid
-    assert len(imgs) == 3 + 2 * (2 + 3 * 3 * 3 + 2) + 3 + 1 + 2
+    # per renderer: reference + crop, 3 samplers x 3 spp x (render, crop, error map), 1 colour bar
+    # per grid; the plots are not images
+    assert len(imgs) == 2 * (2 + 3 * 3 * 3) + 2
+    import json
+    import re
+
+    html = index.read_text()
+    # plots: 2 convergence (mse, rmse) + 1 error-vs-time, per renderer the spectra and the null
+    # test, 3 sampler scatters and the low/high-discrepancy pair; each drawn from its inline spec
+    divs = re.findall(r'<div class="plot" data-plot="([^"]+)"', html)
+    assert len(divs) == 3 + 2 * 2 + 3 + 1 and len(set(divs)) == len(divs)
+    inline = json.loads(re.search(r'<script type="application/json" id="sb-plots">(.*?)</script>', html,
+                                  re.S).group(1))
+    assert sorted(inline["plots"]) == sorted(divs)
+    assert json.loads((run_dir / "report" / "plots.json").read_text()) == inline
     for tag, attr, v in links.refs:
         if v.startswith("#"):
             continue
@@ -62,13 +76,13 @@ def test_report_is_self_contained(run_dir):
         target = (run_dir / v).resolve()
         assert target.is_file(), v
         assert run_dir.resolve() in target.parents
-    html = index.read_text()
-    # one inline script, nothing fetched from elsewhere
-    assert html.count("<script") == 1 and "<script src" not in html and "@import" not in html
+    # plotly.js from the run folder (relative), the plot data and the page's own script inline
+    assert html.count("<script") == 3 and "@import" not in html
+    srcs = re.findall(r'<script src="([^"]+)"', html)
+    assert len(srcs) == 1 and re.fullmatch(r"report/plotly-[0-9.]+\.min\.js", srcs[0])
+    assert (run_dir / srcs[0]).stat().st_size > 1_000_000
     assert "section-failed" not in html  # every section built
     # the viewer's data files (loaded on click) are in the run folder too
-    import re
-
     views = set(re.findall(r'data-view="([^"]+)"', html))
     assert len(views) == 2 * 3  # one per renderer and spp column
     assert all((run_dir / v).is_file() and run_dir.resolve() in (run_dir / v).resolve().parents for v in views)
@@ -86,7 +100,7 @@ def test_failing_section_is_shown_not_fatal(run_dir, monkeypatch):
     def boom(self):
         raise RuntimeError("figure bug")
 
-    monkeypatch.setattr(ReportBuilder, "samplers_section", boom)
+    monkeypatch.setattr(sampler_section, "build", boom)
     with pytest.warns(UserWarning, match="'samplers' failed: RuntimeError: figure bug"):
         index = build_report(run_dir)
     html = index.read_text()
@@ -108,12 +122,11 @@ def test_figures_drawn_by_a_pool_give_the_same_page(run_dir):
     import multiprocessing as mp
 
     serial = _page(build_report(run_dir))
-    svgs = sorted(p.name for p in (run_dir / "report").glob("*.svg"))
+    plots = (run_dir / "report" / "plots.json").read_bytes()
     with ProcessPoolExecutor(2, mp_context=mp.get_context("spawn")) as pool:
         index = build_report(run_dir, submit=pool.submit)
-    assert "\x00" not in index.read_text() and _page(index) == serial
-    assert sorted(p.name for p in (run_dir / "report").glob("*.svg")) == svgs
-    assert all(p.stat().st_size > 1000 for p in (run_dir / "report").glob("*.svg"))
+    assert "\x00" not in index.read_text() and "{{plot:" not in index.read_text() and _page(index) == serial
+    assert (run_dir / "report" / "plots.json").read_bytes() == plots
 
 
 def test_failing_pool_task_fails_its_section_only(run_dir):
@@ -136,7 +149,7 @@ def test_failing_pool_task_fails_its_section_only(run_dir):
 
 
 def test_rebuild_removes_stale_figures(run_dir):
-    stale = run_dir / "report" / "convergence-old.svg"
+    stale = run_dir / "report" / "convergence-old.png"
     stale.write_text("<svg/>")
     build_report(run_dir)
     assert not stale.exists()
@@ -152,8 +165,8 @@ def test_noise_floor_is_reference_variance(run_dir):
     # E[(x - ref)^2] = E[(x - mu)^2] + Var[ref]: the floor of MSE is the mean variance of the mean
     b = ReportBuilder(load_run(run_dir))
     var, _ = read_exr(run_dir / "references" / "toy-edge" / "toy_a.var.exr")
-    assert b.noise_floor("toy-edge", "toy_a", "mse") == pytest.approx(float(var.mean()), rel=1e-6)
-    assert b.noise_floor("toy-edge", "toy_a", "rmse") == pytest.approx(np.sqrt(var.mean()), rel=1e-6)
+    assert convergence.noise_floor(b, "toy-edge", "toy_a", "mse") == pytest.approx(float(var.mean()), rel=1e-6)
+    assert convergence.noise_floor(b, "toy-edge", "toy_a", "rmse") == pytest.approx(np.sqrt(var.mean()), rel=1e-6)
 
 
 def test_agreement_section_shows_the_runners_test(tmp_path):
@@ -173,7 +186,7 @@ def test_agreement_section_shows_the_runners_test(tmp_path):
     run = Run(run_dir=tmp_path, results=pd.DataFrame({"seed": [0]}), convergence=pd.DataFrame())
     b = ReportBuilder.__new__(ReportBuilder)
     b.run = run
-    html = b.agreement_section()
+    html = agreement.build(b)
     assert html.count('<tr class="agree">') == 2
     s1, s2 = html.split('<tr class="agree">')[1:]
     assert ">agree<" in s1 and "0.4" in s1 and "+0.100" in s1
@@ -195,7 +208,7 @@ def test_agreement_section_marks_mitsuba_rendering_the_original_xml(tmp_path):
     cfg = {"renderers": [{"name": "embree"}, {"name": "mitsuba", "label": "mx", "options": {"scene_source": "xml"}}]}
     b = ReportBuilder.__new__(ReportBuilder)
     b.run = Run(run_dir=tmp_path, results=pd.DataFrame({"seed": [0]}), convergence=pd.DataFrame(), config=cfg)
-    html = b.agreement_section()
+    html = agreement.build(b)
     assert "embree vs. mx (original XML)" in html and "99.1 %" in html
     assert "<code>mx</code> is Mitsuba rendering each XML scene from the file itself" in html
 
@@ -230,9 +243,13 @@ def test_sampler_view_skips_samplers_it_cannot_create(run_dir):
     run.results.loc[run.results["label"] == "fixed", "sampler_name"] = "mitsuba:independent"
     b = ReportBuilder(run)
     b.out.mkdir(exist_ok=True)
-    html = b.samplers_section()
+    b._sid = sampler_section.ID
+    html = sampler_section.build(b)
     assert "sampler view: fixed" in html
-    assert html.count("<figure") == 1 + 2  # the low/high-discrepancy pair; random and stratified still drawn
+    # the low/high-discrepancy pair; random and stratified still drawn
+    assert html.count("{{plot:") == 1 + 2 and set(b.plots) == {"discrepancy-pair", "sampler-random",
+                                                               "sampler-stratified"}
+    assert any(s == "samplers" and "fixed" in what for s, what, _ in b.missing_plots)
 
 
 def test_pow10_tick_labels():
@@ -250,7 +267,7 @@ def test_artifact_view_reproduces_the_runs_flags(run_dir):
     # the artifact figure recomputes the run's test (same field, seed and resampling), so its
     # flags must be exactly the flags recorded in results.csv
     from harness.metrics import artifacts
-    from harness.report.builder import artifact_view
+    from harness.report.sections.artifacts import artifact_view
 
     res = pd.read_csv(run_dir / "results.csv")
     top = res[(res["spp"] == res["spp"].max()) & (res["seed"] == 0) & (res["renderer"] == "toy_a")]
@@ -323,6 +340,6 @@ def test_relmse_noise_floor_is_the_rows_half_reference_floor():
     b = ReportBuilder(run)
     var, ro = ref.var_of_mean.astype(float), ref.half_mean.astype(float)
     want = float(np.mean(var * 8 / 4 / (ro ** 2 + RELMSE_EPS)))
-    assert b.noise_floor("s", "r", "relmse") == pytest.approx(want, rel=1e-9)
+    assert convergence.noise_floor(b, "s", "r", "relmse") == pytest.approx(want, rel=1e-9)
     full = float(np.mean(var / (ref.mean.astype(float) ** 2 + RELMSE_EPS)))
     assert abs(full / want - 1) > 0.3     # the full-mean formula is another number

@@ -1,25 +1,51 @@
-"""Matplotlib figures of the report (SVG, paper-ready: labelled log-log axes, legends).
+"""Matplotlib figures: the report's plot specs drawn for papers and slides, and the compare page.
+
+A *plot spec* is the data of one plot, as the report's sections make it
+(:meth:`harness.report.builder.ReportBuilder.plot`), JSON-able::
+
+    {"id", "title", "kind": "xy" | "null", "columns", "sharex", "sharey", "xlabel", "ylabel",
+     "legend_title", "renderers_used",
+     "panels": [{"title", "xlabel", "ylabel", "xlog", "xbase", "ylog", "xticks", "xticklabels",
+                 "yticks", "yticklabels", "xrange", "yrange", "square", "note",
+                 "series": [{"type": "line" | "points" | "band" | "guide" | "hline" | "null",
+                             "label" (sampler: colour, legend group), "renderer" (line style, marker),
+                             "name", "legend", "x", "y", "lo", "hi", "hover", ...}]}]}
+
+The page draws the same specs with plotly.js (``report.js``); :func:`draw` draws them
+with matplotlib for ``samplerbench figures``.  Colours (:data:`PALETTE`) follow the
+config's sampler order, the same in the page and in every figure.
 
 matplotlib is imported inside the functions (``Figure`` objects, no pyplot state), so
 importing :mod:`harness.report` stays cheap.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
-# One colour per sampler label, the same in every figure; one line style per renderer.
-_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2",
-           "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#637939"]
+#: One colour per sampler label (the config's order), the same in every figure and in the
+#: page: Okabe & Ito's colour-blind-safe set (2008, without its yellow, too light on white),
+#: then Paul Tol's "muted" colours for runs with more samplers.
+PALETTE = ["#0072B2", "#D55E00", "#009E73", "#E69F00", "#CC79A7", "#56B4E9", "#000000",
+           "#882255", "#44AA99", "#999933", "#332288", "#AA4499"]
+_COLORS = PALETTE
+GREY = "#9a9a9a"
+FLAG_COLOR = "#d62728"
+#: One line style and marker per renderer (the config's order).
 _STYLES = {0: ("-", "o"), 1: ("--", "s"), 2: (":", "^"), 3: ("-.", "D")}
 
 
 def color_for(labels: list[str], label: str) -> str:
+    if label not in labels:
+        return "#000000"
     return _COLORS[labels.index(label) % len(_COLORS)]
 
 
 def style_for(renderers: list[str], renderer: str) -> tuple[str, str]:
+    if renderer not in renderers:
+        return _STYLES[0]
     return _STYLES[renderers.index(renderer) % len(_STYLES)]
 
 
@@ -191,243 +217,207 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
     return _save(fig, path, spines_in_layout=False)
 
 
-def level_plot(path: Path, scene: str, metric: str, spp: int, curves: list[dict], labels, renderers,
-               floors: dict[str, float]) -> Path:
-    """Error of each sampler at one spp level (runs with a single level have no curves).
-
-    ``curves`` as for :func:`convergence_plot` (one point each).
-    """
-    fig = _figure(7.4, 3.6)
-    ax = fig.add_subplot()
-    used = [r for r in renderers if any(c["renderer"] == r for c in curves)]
-    width = 0.6 / max(len(used), 1)
-    for c in curves:
-        i = labels.index(c["label"])
-        j = used.index(c["renderer"])
-        x = i - 0.3 + width * (j + 0.5)
-        y, lo, hi = float(c["mean"][0]), float(c["lo"][0]), float(c["hi"][0])
-        if not (np.isfinite(y) and y > 0):
-            continue
-        _, mk = style_for(renderers, c["renderer"])
-        ax.errorbar([x], [y], yerr=[[max(y - lo, 0)], [max(hi - y, 0)]], color=color_for(labels, c["label"]),
-                    marker=mk, ms=6, capsize=3, ls="none")
-    for r, f in floors.items():
-        if f is not None and np.isfinite(f) and f > 0:
-            ax.axhline(f, color="k", lw=1.0, ls=style_for(renderers, r)[0], alpha=0.6)
-            ax.annotate(f"reference noise ({r})", (0.99, f), xycoords=("axes fraction", "data"), fontsize=7.5,
-                        va="bottom", ha="right", color="0.25")
-    ax.set_yscale("log")
-    _log_axes(ax, None)
-    ax.set_xticks(range(len(labels)), labels, rotation=20, ha="right", fontsize=8)
-    ax.set_xlim(-0.6, len(labels) - 0.4)
-    ax.set_ylabel(metric.replace("_", " "))
-    marks = ", ".join(f"{style_for(renderers, r)[1]} {r}" for r in used)
-    ax.set_title(f"{scene}: {metric} at N = {spp} (markers: {marks})", fontsize=10)
-    ax.grid(True, axis="y", alpha=0.3)
-    return _save(fig, path)
 
 
-def spectrum_plot(path: Path, title: str, spectra: list[dict], labels) -> Path:
-    """Radially averaged power spectra of the error image, one line per sampler.
-
-    ``spectra``: ``label, freq, power``.  White (unstructured) error is flat.
-    """
-    fig = _figure(5.0, 3.2)
-    ax = fig.add_subplot()
-    for s in spectra:
-        f, p = np.asarray(s["freq"], float), np.asarray(s["power"], float)
-        ok = (f > 0) & np.isfinite(p) & (p > 0)
-        ax.plot(f[ok], p[ok], color=color_for(labels, s["label"]), lw=1.3, label=s["label"])
-    ax.set_yscale("log")
-    _log_axes(ax, None)
-    ax.set_xlabel("radial frequency (cycles / pixel)")
-    ax.set_ylabel("error power")
-    ax.set_title(title, fontsize=10)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, framealpha=0.85)
-    return _save(fig, path, spines_in_layout=False)
+# -- plot specs drawn with matplotlib (samplerbench figures) ---------------------------------
+#: Figure styles: widths (inches) of a one- and a two-column figure, type sizes (points).
+STYLES = {
+    "paper": dict(one=3.3, two=6.9, font=8.0, small=7.0, title=9.0, lw=1.0, ms=3.0, height=2.3, titles=False),
+    "slides": dict(one=6.4, two=12.0, font=14.0, small=12.0, title=16.0, lw=2.0, ms=6.0, height=4.2, titles=True),
+}
+#: rcParams of the figures: fonts embedded as TrueType (PDF) and glyph outlines (SVG),
+#: no creation dates and a fixed SVG id salt, so the same data give the same bytes.
+FIGURE_RC = {"pdf.fonttype": 42, "ps.fonttype": 42, "svg.fonttype": "path", "svg.hashsalt": "samplerbench",
+             "axes.formatter.use_mathtext": False, "font.family": "DejaVu Sans", "path.simplify": False}
 
 
-def null_plot(path: Path, title: str, entries: list[dict], labels) -> Path:
-    """Each artifact statistic (one panel) per sampler (one row) against its null.
+def plain(text) -> str:
+    """A spec's text without the page's markup (``<br>`` becomes a new line)."""
+    import re
 
-    ``entries``: ``label`` and ``stats`` {name: {observed, null (array), threshold,
-    flag, direction}}.  The box spans the null's quartiles, whiskers its 1st-99th
-    percentiles, the tick is the flag threshold, the dot the observed value.
-    """
-    names = list(entries[0]["stats"]) if entries else []
-    fig = _figure(2.3 * max(len(names), 1) + 1.2, 0.9 + 0.34 * max(len(entries), 1))
-    # the panels share the rows by equal limits and ticks, not sharey: a shared axis
-    # measures every sibling's tick labels when it places its own label
-    axs = np.atleast_1d(fig.subplots(1, max(len(names), 1)))
-    ys = np.arange(len(entries))
-    nan = np.nan
-    for ax, name in zip(axs, names):
-        # one artist per kind of mark and panel (NaN-separated polylines, one collection of
-        # boxes), not one per sampler: the figure's drawing and layout walk every artist,
-        # and with ~12 per row they were most of the report's artifact section
-        whisk, box_xy, med, thr, obs = [], [], [], [], []
-        for y, e in zip(ys, entries):
-            st = e["stats"][name]
-            null = np.asarray(st["null"], float)
-            null = null[np.isfinite(null)]
-            if null.size:
-                q1, q25, q50, q75, q99 = np.percentile(null, [1, 25, 50, 75, 99])
-                whisk += [(q1, y), (q99, y), (nan, nan)]
-                box_xy.append((q25, y - 0.25, q75 - q25, 0.5))
-                med += [(q50, y - 0.25), (q50, y + 0.25), (nan, nan)]
-            thr += [(st["threshold"], y - 0.38), (st["threshold"], y + 0.38), (nan, nan)]
-            obs.append((st["observed"], y, bool(st["flag"]), e["label"]))
-        if whisk:
-            ax.plot(*np.array(whisk).T, color="0.6", lw=1.0, zorder=1)
-            ax.add_collection(_rects(box_xy))
-            ax.plot(*np.array(med).T, color="0.4", lw=1.0, zorder=2)
-        ax.plot(*np.array(thr).T, color="k", lw=1.2, zorder=2)
-        for flag in (False, True):
-            pts = [o for o in obs if o[2] == flag]
-            if pts:
-                ax.scatter([o[0] for o in pts], [o[1] for o in pts], marker="X" if flag else "o",
-                           s=(7 if flag else 5) ** 2, zorder=3, linewidths=1.0 if flag else 0,
-                           c=["#d62728" if flag else color_for(labels, o[3]) for o in pts],
-                           edgecolors="k" if flag else "none")
-        arrow = "low = structured" if st["direction"] < 0 else "high = structured"
-        ax.set_title(f"{name.replace('_', ' ')}\n({arrow})", fontsize=8)
-        ax.tick_params(labelsize=7)
-        ax.grid(True, axis="x", alpha=0.3)
-        if name in ("peak_score", "lowfreq_ratio"):
-            from matplotlib import ticker
-
-            ax.set_xscale("symlog")
-            # symlog's default LogFormatterSciNotation writes mathtext ($10^{1}$), whose
-            # parsing was most of the text cost of these figures; same labels in Unicode
-            ax.xaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: _symlog_label(v)))
-    axs[0].set_yticks(ys, [e["label"] for e in entries], fontsize=8)
-    for ax in axs:
-        ax.set_ylim(len(entries) - 0.5, -0.5)
-    for ax in axs[1:]:
-        ax.set_yticks(ys)
-        ax.tick_params(labelleft=False)
-    fig.suptitle(title, fontsize=10)
-    return _save(fig, path)
+    return re.sub(r"<[^>]+>", "", str(text or "").replace("<br>", "\n"))
 
 
-def _rects(xywh):
-    """The null boxes of one panel as one collection (same look as one Rectangle each)."""
-    from matplotlib.collections import PatchCollection
-    from matplotlib.patches import Rectangle
-
-    return PatchCollection([Rectangle((x, y), w, h) for x, y, w, h in xywh], facecolor="0.85",
-                           edgecolor="0.45", lw=0.8, zorder=1)
+def is_wide(spec: dict) -> bool:
+    """Two-column figure: more than one panel (small multiples, the null test, point sets)."""
+    return len(spec.get("panels") or []) > 1
 
 
-def sampler_scatter(path: Path, label: str, panels: list[dict]) -> Path:
-    """Unit squares of 2D point sets side by side (the sampler view).
-
-    ``panels``: ``points`` (n, 2), ``title``, ``xlabel``, ``ylabel``, ``disc`` {name: value}.
-    """
-    fig = _figure(2.9 * len(panels) + 0.3, 3.7)
-    axs = np.atleast_1d(fig.subplots(1, len(panels)))
-    for ax, pn in zip(axs, panels):
-        p = pn["points"]
-        ax.scatter(p[:, 0], p[:, 1], s=float(np.clip(60.0 / np.sqrt(max(len(p), 1)), 0.6, 8.0)), c="k", lw=0)
-        ax.set_xlim(0, 1)
-        ax.set_ylim(0, 1)
-        ax.set_aspect("equal")
-        ax.set_xticks([0, 0.5, 1])
-        ax.set_yticks([0, 0.5, 1])
-        ax.tick_params(labelsize=7)
-        sub = ", ".join(f"{k} = {v:.4g}" for k, v in pn["disc"].items() if v is not None)
-        ax.set_title(f"{pn['title']}\n{sub}", fontsize=7.5)
-        ax.set_xlabel(pn["xlabel"], fontsize=8)
-        ax.set_ylabel(pn["ylabel"], fontsize=8)
-    fig.suptitle(label, fontsize=10)
-    return _save(fig, path, spines_in_layout=False)
+def figure_size(spec: dict, style: str = "paper") -> tuple[float, float]:
+    st = STYLES[style]
+    panels = spec.get("panels") or [{}]
+    if not is_wide(spec):
+        h = st["height"] + (0.55 if spec.get("legend", True) else 0.0) * st["font"] / 8
+        return st["one"], round(h, 2)
+    ncol = int(spec.get("columns") or len(panels))
+    nrow = -(-len(panels) // ncol)
+    w = st["two"]
+    if spec.get("kind") == "null":
+        rows = max(len(p.get("yticklabels") or []) for p in panels)
+        return w, round(0.9 * st["font"] / 8 + 0.16 * rows * st["font"] / 8 + 0.5, 2)
+    pw = w / ncol
+    square = all(p.get("square") for p in panels)
+    ph = pw * (1.05 if square else 0.72) + 0.25 * st["font"] / 8
+    return w, round(ph * nrow + 0.3, 2)
 
 
-def efficiency_plot(path: Path, scene: str, metric: str, curves: list[dict], labels, renderers) -> Path:
-    """Log-log error against render seconds for one scene, both renderers.
-
-    ``curves``: ``renderer, label, seconds, error, spp`` (one point per spp level).
-    """
-    fig = _figure(7.4, 4.2)
-    ax = fig.add_subplot()
-    from matplotlib.lines import Line2D
-
-    drawn, used = [], []
-    for c in curves:
-        ls, mk = style_for(renderers, c["renderer"])
-        x, y = np.asarray(c["seconds"], float), np.asarray(c["error"], float)
-        order = np.argsort(np.asarray(c["spp"], float))
-        ax.plot(x[order], y[order], color=color_for(labels, c["label"]), ls=ls, marker=mk, ms=4, lw=1.4)
-        if c["label"] not in drawn:
-            drawn.append(c["label"])
-        if c["renderer"] not in used:
-            used.append(c["renderer"])
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    _log_axes(ax, None)
+def _apply_axes(ax, panel: dict, st: dict) -> None:
     from matplotlib import ticker
 
-    ax.xaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
-    ax.set_xlabel("render seconds (median over seeds)")
-    ax.set_ylabel(metric.replace("_", " "))
-    ax.set_title(f"{scene}: {metric} vs. render time", fontsize=10)
-    ax.grid(True, which="major", alpha=0.3)
-    handles = [Line2D([], [], color=color_for(labels, lab), lw=2) for lab in labels if lab in drawn]
-    names = [lab for lab in labels if lab in drawn]
-    if len(used) > 1:
-        for r in used:
-            ls, mk = style_for(renderers, r)
-            handles.append(Line2D([], [], color="0.3", ls=ls, marker=mk, ms=4))
-            names.append(f"renderer: {r}")
-    ax.legend(handles, names, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.9,
-              borderaxespad=0)
-    return _save(fig, path, spines_in_layout=False)
-
-
-def lecture_panel(path: Path, title: str, columns: list[dict], scale: float) -> Path:
-    """The seed lecture's comparison: crops side by side (top), their error maps (bottom).
-
-    ``columns``: ``label``, ``crop`` (sRGB uint8, one exposure for all), ``error`` (signed
-    luminance error of the same crop), ``rmse`` (of the whole image).  One error colour
-    scale (``scale``) for all, so the maps compare.
-    """
-    n = len(columns)
-    fig = _figure(2.35 * n + 0.9, 5.2)
-    axs = fig.subplots(2, n, squeeze=False)
-    im = None
-    for j, c in enumerate(columns):
-        a, b = axs[0, j], axs[1, j]
-        a.imshow(c["crop"], interpolation="nearest")
-        a.set_title(c["label"], fontsize=9)
-        im = b.imshow(c["error"], cmap="RdBu_r", vmin=-scale, vmax=scale, interpolation="nearest")
-        b.set_title(f"RMSE {c['rmse']:.3g}" if c.get("rmse") is not None else "", fontsize=8.5)
-        for ax in (a, b):
-            ax.set_xticks([])
-            ax.set_yticks([])
-    if im is not None:
-        cb = fig.colorbar(im, ax=axs[1, :].tolist(), shrink=0.85, pad=0.01)
-        cb.ax.tick_params(labelsize=7)
-        cb.set_label("signed luminance error", fontsize=7.5)
-    fig.suptitle(title, fontsize=10)
-    return _save(fig, path)
-
-
-def discrepancy_pair(path: Path, panels: list[dict]) -> Path:
-    """Point sets of equal N side by side with their star discrepancy (the lecture's first slide).
-
-    ``panels``: ``points`` (n, 2), ``title``, ``dstar``.
-    """
-    fig = _figure(2.9 * len(panels) + 0.2, 3.3)
-    axs = np.atleast_1d(fig.subplots(1, len(panels)))
-    for ax, pn in zip(axs, panels):
-        p = pn["points"]
-        ax.scatter(p[:, 0], p[:, 1], s=6, c="k", lw=0)
-        ax.set_xlim(0, 1)
-        ax.set_ylim(0, 1)
+    if panel.get("xlog"):
+        ax.set_xscale("log", base=panel.get("xbase") or 10)
+    if panel.get("ylog"):
+        ax.set_yscale("log")
+    if panel.get("xrange"):
+        ax.set_xlim(*panel["xrange"])
+    if panel.get("yrange"):
+        ax.set_ylim(*panel["yrange"])
+    if panel.get("xticks"):
+        ax.xaxis.set_major_locator(ticker.FixedLocator(panel["xticks"]))
+        labels = panel.get("xticklabels") or [f"{x:g}" for x in panel["xticks"]]
+        ax.xaxis.set_major_formatter(ticker.FixedFormatter(labels))
+        ax.xaxis.set_minor_locator(ticker.NullLocator())
+    elif panel.get("xlog"):
+        ax.xaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    if panel.get("yticks") is not None and panel.get("yticklabels"):
+        ax.set_yticks(panel["yticks"], panel["yticklabels"])
+    elif panel.get("yticks"):
+        ax.yaxis.set_major_locator(ticker.FixedLocator(panel["yticks"]))
+    if panel.get("ylog"):
+        ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: pow10_label(v)))
+        ax.yaxis.set_minor_formatter(ticker.NullFormatter())
+    if panel.get("square"):
         ax.set_aspect("equal")
-        ax.set_xticks([0, 0.5, 1])
-        ax.set_yticks([0, 0.5, 1])
-        ax.tick_params(labelsize=7)
-        ax.set_title(f"{pn['title']}\nN = {len(p)}, D* = {pn['dstar']:.4f}", fontsize=8.5)
-    return _save(fig, path)
+    if panel.get("xticklabels") and len(panel["xticklabels"]) > 3:
+        for t in ax.get_xticklabels():
+            t.set_rotation(20)
+            t.set_ha("right")
+    ax.tick_params(labelsize=st["small"])
+    ax.grid(True, which="major", alpha=0.3, lw=0.5)
+
+
+def _draw_null(ax, s: dict, color: str, st: dict) -> None:
+    from matplotlib.patches import Rectangle
+
+    y = s["y"]
+    if s.get("q"):
+        q1, q25, q50, q75, q99 = s["q"]
+        ax.plot([q1, q99], [y, y], color="0.6", lw=st["lw"], zorder=1)
+        ax.add_patch(Rectangle((q25, y - 0.25), q75 - q25, 0.5, facecolor="0.88", edgecolor="0.45",
+                               lw=st["lw"] * 0.8, zorder=1))
+        ax.plot([q50, q50], [y - 0.25, y + 0.25], color="0.4", lw=st["lw"], zorder=2)
+    ax.plot([s["threshold"]] * 2, [y - 0.38, y + 0.38], color="k", lw=st["lw"] * 1.2, zorder=2)
+    if s.get("flag"):
+        ax.scatter([s["observed"]], [y], marker="X", s=(st["ms"] * 2.2) ** 2, c=FLAG_COLOR, edgecolors="k",
+                   linewidths=0.6, zorder=3)
+    else:
+        ax.scatter([s["observed"]], [y], marker="o", s=(st["ms"] * 1.6) ** 2, c=color, linewidths=0, zorder=3)
+
+
+def _draw_series(ax, s: dict, labels, renderers, st: dict, xr) -> None:
+    t = s.get("type", "line")
+    color = GREY if s.get("grey") else color_for(labels, s.get("label"))
+    ls, mk = style_for(renderers, s.get("renderer"))
+    if s.get("dash") == "dash":
+        ls = "--"
+    if t == "null":
+        _draw_null(ax, s, color, st)
+        return
+    if t == "hline":
+        ax.axhline(s["y"], color="k", lw=st["lw"], ls=ls, alpha=0.6)
+        ax.annotate(plain(s.get("text")), (0.99, s["y"]), xycoords=("axes fraction", "data"), fontsize=st["small"],
+                    va="top" if s.get("below") else "bottom", ha="right", color="0.25")
+        return
+    x, y = np.asarray(s.get("x", []), float), np.asarray(s.get("y", []), float)
+    if t == "guide":
+        ax.plot(x, y, color="0.55", lw=st["lw"] * 0.8, ls=(0, (4, 3)), zorder=0)
+        ax.annotate(plain(s.get("text")), (x[-1], y[-1]), fontsize=st["small"], color="0.4", xytext=(2, 0),
+                    textcoords="offset points", va="center")
+        return
+    if t == "band":
+        ax.fill_between(x, np.asarray(s["lo"], float), np.asarray(s["hi"], float), color=color, alpha=0.15, lw=0)
+        return
+    if t == "points" and s.get("small"):
+        n = max(len(x), 1)
+        ax.scatter(x, y, s=float(np.clip(40.0 / math.sqrt(n), 0.4, 6.0)) * (st["ms"] / 3) ** 2, c=color, lw=0)
+        return
+    marker = mk if s.get("marker", True) else None
+    line = ls if t == "line" else "none"
+    if s.get("lo") is not None and s.get("hi") is not None:
+        lo, hi = np.asarray(s["lo"], float), np.asarray(s["hi"], float)
+        ax.errorbar(x, y, yerr=np.clip(np.vstack([y - lo, hi - y]), 0, None), color=color, ls=line, marker=marker,
+                    ms=st["ms"], lw=st["lw"], capsize=st["ms"] * 0.7, elinewidth=st["lw"] * 0.8)
+    else:
+        ax.plot(x, y, color=color, ls=line, marker=marker, ms=st["ms"], lw=st["lw"])
+
+
+def draw(spec: dict, path: Path, labels, renderers=None, style: str = "paper", fmt: str | None = None,
+         dpi: int = 300) -> Path:
+    """Draw one plot spec with matplotlib into ``path`` (format from ``fmt`` or the suffix).
+
+    ``labels``/``renderers``: the run's order (colours and line styles).  Same spec, same
+    bytes: no dates in the metadata, a fixed SVG salt, fonts embedded.
+    """
+    import matplotlib
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    st = STYLES[style]
+    renderers = list(renderers or spec.get("renderers_used") or [])
+    panels = spec.get("panels") or []
+    w, h = figure_size(spec, style)
+    with matplotlib.rc_context({**FIGURE_RC, "font.size": st["font"], "axes.titlesize": st["font"],
+                                "axes.labelsize": st["font"], "legend.fontsize": st["small"]}):
+        fig = Figure(figsize=(w, h), layout="constrained")
+        ncol = int(spec.get("columns") or 1) if is_wide(spec) else 1
+        nrow = max(1, -(-len(panels) // ncol))
+        axes = fig.subplots(nrow, ncol, squeeze=False, sharex=bool(spec.get("sharex")),
+                            sharey=bool(spec.get("sharey")))
+        drawn_labels: dict = {}
+        used = []
+        for k, ax in enumerate(axes.flat):
+            if k >= len(panels):
+                ax.set_visible(False)
+                continue
+            panel = panels[k]
+            for s in panel.get("series", []):
+                _draw_series(ax, s, labels, renderers, st, panel.get("xrange"))
+                if s.get("legend") and s.get("label") is not None:
+                    drawn_labels.setdefault(s["label"], plain(s.get("name") or s["label"]))
+                if s.get("renderer") and s.get("type") in ("line", "points") and s["renderer"] not in used:
+                    used.append(s["renderer"])
+            _apply_axes(ax, panel, st)
+            if panel.get("title") and (len(panels) > 1 or st["titles"]):
+                ax.set_title(plain(panel["title"]), fontsize=st["font"])
+            if panel.get("xlabel") and (not spec.get("sharex") or k >= len(panels) - ncol):
+                ax.set_xlabel(plain(panel["xlabel"]))
+            if panel.get("ylabel") and (not spec.get("sharey") or k % ncol == 0):
+                ax.set_ylabel(plain(panel["ylabel"]))
+            if panel.get("note"):
+                ax.text(0.97, 0.95, plain(panel["note"]), transform=ax.transAxes, ha="right", va="top",
+                        fontsize=st["small"], color="0.35")
+            if spec.get("kind") == "null" and k > 0:
+                ax.tick_params(labelleft=False)
+        if spec.get("xlabel") and len(panels) > 1:
+            fig.supxlabel(plain(spec["xlabel"]), fontsize=st["font"])
+        if spec.get("ylabel") and len(panels) > 1:
+            fig.supylabel(plain(spec["ylabel"]), fontsize=st["font"])
+        if st["titles"] and spec.get("title"):
+            fig.suptitle(plain(spec["title"]), fontsize=st["title"])
+        if len(panels) == 1 and spec.get("legend", True) and drawn_labels:
+            handles = [Line2D([], [], color=color_for(labels, lab), lw=st["lw"] * 1.6) for lab in drawn_labels]
+            names = list(drawn_labels.values())
+            if len(used) > 1:
+                for r in used:
+                    ls, mk = style_for(renderers, r)
+                    handles.append(Line2D([], [], color="0.3", ls=ls, marker=mk, ms=st["ms"], lw=st["lw"]))
+                    names.append(r)
+            fig.legend(handles, names, loc="outside lower center", ncol=min(3, len(names)), frameon=False,
+                       fontsize=st["small"], handlelength=1.8, columnspacing=1.0)
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fmt = fmt or path.suffix.lstrip(".")
+        meta = {"svg": {"Date": None}, "pdf": {"CreationDate": None, "ModDate": None},
+                "png": {"Software": None}}.get(fmt)
+        fig.savefig(path, format=fmt, metadata=meta, dpi=dpi)
+    return path

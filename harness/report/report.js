@@ -266,3 +266,218 @@ const SBV = (function () {
   document.addEventListener("DOMContentLoaded", init);
   return {add, open, close, state, groups};
 })();
+
+/* ---------------- plots: plotly.js draws the page's plot specs (inline JSON) ----------------
+   One spec per plot (harness/report/plots.py documents the format). A click on a legend
+   entry hides that sampler (or renderer) in every plot of the section; plots are drawn
+   when they come near the viewport, and the rest one per idle frame. */
+const SBP = (function () {
+  const src = document.getElementById("sb-plots");
+  if (!src || typeof Plotly === "undefined") return null;
+  const D = JSON.parse(src.textContent);
+  const DASH = ["solid", "dash", "dot", "dashdot"], MARK = ["circle", "square", "triangle-up", "diamond"];
+  const GREY = "#9a9a9a", FLAG = "#d62728";
+  const hidden = {};                 // section -> Set of "label:X" / "renderer:Y"
+  const drawn = new Map();           // plot id -> graph div
+  const queue = [];
+  const rs = r => { const i = D.renderers.indexOf(r); return i < 0 ? 0 : i % 4; };
+  const colour = s => s.grey ? GREY : (D.colors[s.label] || "#000000");
+  const lg10 = v => Math.log10(v);
+
+  function isHidden(sec, meta) {
+    const h = hidden[sec];
+    if (!h || !meta) return false;
+    return (meta.label != null && h.has("label:" + meta.label)) || (meta.renderer != null && h.has("renderer:" + meta.renderer));
+  }
+  function extent(panel, key) {
+    let lo = Infinity, hi = -Infinity;
+    const see = v => { if (v > 0 && isFinite(v)) { if (v < lo) lo = v; if (v > hi) hi = v; } };
+    for (const s of panel.series) {
+      if (s.type === "null") { if (key === "x") [s.observed, s.threshold].concat(s.q || []).forEach(see); continue; }
+      const v = key === "x" ? s.x : s.type === "hline" ? [s.y] : s.y;
+      if (Array.isArray(v)) v.forEach(see);
+      if (key === "y" && s.lo) s.lo.forEach(see);
+      if (key === "y" && s.hi) s.hi.forEach(see);
+    }
+    return [lo, hi];
+  }
+  function axisOf(p, key) {
+    const log = p[key + "log"], range = p[key + "range"], ticks = p[key + "ticks"], labels = p[key + "ticklabels"];
+    const a = {type: log ? "log" : "linear", zeroline: false, gridcolor: "#e6e6e6", linecolor: "#888",
+               mirror: true, ticks: "outside", automargin: true, title: {font: {size: 12}}};
+    if (range) a.range = log ? range.map(lg10) : range.slice();
+    if (ticks) { a.tickvals = ticks; a.ticktext = labels || ticks.map(t => String(t)); }
+    else if (log) {
+      a.exponentformat = "power";
+      const [lo, hi] = extent(p, key);   // over a decade: label the decades only (minor labels crowd)
+      if (hi / lo > 12) a.dtick = 1;
+    }
+    return a;
+  }
+  function xExtent(panel) {
+    let lo = Infinity, hi = -Infinity;
+    for (const s of panel.series) if (s.x && Array.isArray(s.x)) for (const v of s.x) { if (v < lo) lo = v; if (v > hi) hi = v; }
+    if (panel.xrange) { lo = panel.xrange[0]; hi = panel.xrange[1]; }
+    return [lo, hi];
+  }
+  function traces(spec, panel, k, sec) {
+    const xa = k ? "x" + (k + 1) : "x", ya = k ? "y" + (k + 1) : "y";
+    const out = [], notes = [];
+    const single = spec.panels.length === 1;
+    for (const s of panel.series) {
+      const meta = {label: s.label, renderer: s.renderer};
+      const base = {xaxis: xa, yaxis: ya, meta: meta, legendgroup: s.label != null ? "label:" + s.label : undefined,
+                    name: s.name || s.label || "", showlegend: !!s.legend && s.label != null && spec.legend !== false,
+                    hoverlabel: {align: "left"}};
+      const text = Array.isArray(s.hover) ? s.hover : undefined;
+      const tmpl = text ? "%{text}<extra></extra>" : (typeof s.hover === "string" ? s.hover + "<extra></extra>" : undefined);
+      const c = colour(s), st = rs(s.renderer);
+      if (s.type === "null") {
+        if (s.q) out.push(Object.assign({}, base, {type: "box", orientation: "h", y: [s.y], q1: [s.q[1]], median: [s.q[2]],
+          q3: [s.q[3]], lowerfence: [s.q[0]], upperfence: [s.q[4]], fillcolor: "#e3e3e3", boxpoints: false,
+          line: {color: "#777", width: 1}, width: 0.5, hoverinfo: "skip", showlegend: false}));
+        out.push(Object.assign({}, base, {type: "scatter", mode: "markers", x: [s.observed, s.threshold], y: [s.y, s.y],
+          text: [s.hover, s.hover], hovertemplate: "%{text}<extra></extra>",
+          marker: {symbol: [s.flag ? "x" : "circle", "line-ns-open"], size: [s.flag ? 11 : 8, 16],
+                   color: [s.flag ? FLAG : c, "#000"], line: {width: [s.flag ? 1 : 0, 2], color: "#000"}},
+          showlegend: !!s.legend}));
+        continue;
+      }
+      if (s.type === "hline") {
+        const [x0, x1] = xExtent(panel);
+        out.push(Object.assign({}, base, {type: "scatter", mode: "lines", x: [x0, x1], y: [s.y, s.y], showlegend: false,
+          line: {color: "rgba(0,0,0,0.6)", width: 1.2, dash: DASH[st]}, hovertemplate: s.hover + "<extra></extra>",
+          legendgroup: undefined, meta: {renderer: s.renderer}}));
+        notes.push({xref: xa + " domain", yref: ya, x: 0.99, y: panel.ylog ? lg10(s.y) : s.y, text: s.text,
+                    showarrow: false, xanchor: "right", yanchor: s.below ? "top" : "bottom", font: {size: 10, color: "#444"}});
+        continue;
+      }
+      if (s.type === "guide") {
+        out.push(Object.assign({}, base, {type: "scatter", mode: "lines", x: s.x, y: s.y, showlegend: false,
+          line: {color: "#8c8c8c", width: 1, dash: "dash"}, hovertemplate: s.hover + "<extra></extra>",
+          legendgroup: undefined, meta: {}}));
+        const xl = s.x[s.x.length - 1], yl = s.y[s.y.length - 1];
+        notes.push({xref: xa, yref: ya, x: panel.xlog ? lg10(xl) : xl, y: panel.ylog ? lg10(yl) : yl, text: s.text,
+                    showarrow: false, xanchor: "left", xshift: 3, font: {size: 10, color: "#666"}});
+        continue;
+      }
+      if (s.type === "band") {
+        out.push(Object.assign({}, base, {type: "scatter", mode: "lines", x: s.x, y: s.lo, line: {width: 0},
+          hoverinfo: "skip", showlegend: false}));
+        out.push(Object.assign({}, base, {type: "scatter", mode: "lines", x: s.x, y: s.hi, line: {width: 0},
+          fill: "tonexty", fillcolor: c + "26", hoverinfo: "skip", showlegend: false}));
+        continue;
+      }
+      const t = Object.assign({}, base, {type: "scatter", x: s.x, y: s.y, text: text, hovertemplate: tmpl});
+      if (s.type === "points") {
+        t.mode = "markers";
+        const n = s.n || s.x.length;
+        t.marker = {color: c, size: s.small ? Math.max(2, Math.min(7, 36 / Math.sqrt(n))) : 9, symbol: MARK[st]};
+        if (s.small) { t.hoverinfo = "skip"; delete t.hovertemplate; }
+      } else {
+        t.mode = s.marker === false ? "lines" : "lines+markers";
+        t.line = {color: c, width: s.grey ? 1.2 : 1.8, dash: s.dash || DASH[st]};
+        t.marker = {color: c, size: 6, symbol: MARK[st]};
+      }
+      if (s.lo && s.hi) {
+        t.error_y = {type: "data", symmetric: false, array: s.hi.map((h, i) => h - s.y[i]),
+                     arrayminus: s.lo.map((l, i) => s.y[i] - l), color: c, thickness: 1.2, width: 3};
+      }
+      out.push(t);
+    }
+    if (single && spec.legend !== false && (spec.renderers_used || []).length > 1) {
+      for (const r of spec.renderers_used) {
+        out.push({type: "scatter", x: [null], y: [null], mode: "lines+markers", name: "renderer: " + r, xaxis: xa, yaxis: ya,
+                  line: {color: "#555", dash: DASH[rs(r)], width: 1.5}, marker: {color: "#555", symbol: MARK[rs(r)], size: 6},
+                  legendgroup: "renderer:" + r, meta: {renderer: r, key: "renderer:" + r}, hoverinfo: "skip"});
+      }
+    }
+    if (panel.note) notes.push({xref: xa + " domain", yref: ya + " domain", x: 0.97, y: 0.95, text: panel.note,
+                                showarrow: false, xanchor: "right", yanchor: "top", font: {size: 10, color: "#555"}});
+    for (const t of out) if (isHidden(sec, t.meta)) t.visible = "legendonly";
+    return [out, notes];
+  }
+  function figure(spec) {
+    const sec = spec.section, panels = spec.panels, n = panels.length;
+    const ncol = n > 1 ? (spec.columns || n) : 1, nrow = Math.ceil(n / ncol);
+    const gx = n > 1 ? (spec.kind === "null" ? 0.025 : 0.09) : 0, gy = nrow > 1 ? 0.12 / nrow + 0.04 : 0;
+    const layout = {margin: {l: 60, r: 12, t: n > 1 ? 58 : 34, b: 46}, font: {size: 12, family: "system-ui, sans-serif"},
+                    plot_bgcolor: "#fff", paper_bgcolor: "#fff", hovermode: "closest", annotations: [],
+                    title: {text: spec.title, font: {size: 13}, x: 0.01, xanchor: "left", y: 0.985, yanchor: "top"},
+                    legend: {title: {text: spec.legend_title || ""}, font: {size: 11}, tracegroupgap: 2}};
+    let data = [];
+    panels.forEach((p, k) => {
+      const r = Math.floor(k / ncol), c = k % ncol;
+      const w = (1 - gx * (ncol - 1)) / ncol, h = (1 - gy * (nrow - 1)) / nrow;
+      const x0 = c * (w + gx), y1 = 1 - r * (h + gy);
+      const xa = axisOf(p, "x"), ya = axisOf(p, "y");
+      xa.domain = [x0, x0 + w]; ya.domain = [y1 - h, y1];
+      const sfx = k ? String(k + 1) : "";
+      xa.anchor = "y" + sfx; ya.anchor = "x" + sfx;
+      if (k && spec.sharex) xa.matches = "x";
+      if (k && spec.sharey) ya.matches = "y";
+      if (spec.kind === "null" && k) ya.showticklabels = false;
+      if (p.square) { xa.constrain = "domain"; ya.scaleanchor = "x" + sfx; ya.scaleratio = 1; }
+      const xt = p.xlabel || (spec.sharex && r === nrow - 1 ? "" : ""), yt = p.ylabel || "";
+      xa.title.text = xt; ya.title.text = yt;
+      layout["xaxis" + sfx] = xa; layout["yaxis" + sfx] = ya;
+      if (n > 1 && p.title) layout.annotations.push({text: p.title, xref: "x" + sfx + " domain", yref: "y" + sfx + " domain",
+        x: 0.5, y: 1.0, yanchor: "bottom", showarrow: false, font: {size: 11}});
+      const [tr, notes] = traces(spec, p, k, sec);
+      data = data.concat(tr);
+      layout.annotations = layout.annotations.concat(notes);
+    });
+    if (n > 1 && spec.xlabel) layout.annotations.push({text: spec.xlabel, xref: "paper", yref: "paper", x: 0.5, y: -0.02,
+      yanchor: "top", yshift: -22, showarrow: false, font: {size: 12}});
+    if (n > 1 && spec.ylabel) layout.annotations.push({text: spec.ylabel, xref: "paper", yref: "paper", x: 0, xshift: -48,
+      y: 0.5, textangle: -90, showarrow: false, font: {size: 12}});
+    const square = panels.every(p => p.square);
+    layout.height = spec.kind === "null" ? 110 + 26 * Math.max(...panels.map(p => (p.yticklabels || []).length)) :
+      n > 1 ? (square ? 60 + 250 * nrow : 70 + 210 * nrow) : 390;
+    layout.showlegend = spec.legend !== false && data.some(t => t.showlegend !== false && t.name);
+    return [data, layout];
+  }
+  function draw(div) {
+    const id = div.dataset.plot, spec = D.plots[id];
+    if (!spec || drawn.has(id)) return;
+    const [data, layout] = figure(spec);
+    drawn.set(id, div);
+    Plotly.newPlot(div, data, layout, {displaylogo: false, responsive: true,
+      modeBarButtonsToRemove: ["select2d", "lasso2d"], toImageButtonOptions: {format: "svg", filename: id}});
+    div.on("plotly_legendclick", ev => {
+      const t = ev.data[ev.curveNumber], m = t.meta || {};
+      const key = m.key || (m.label != null ? "label:" + m.label : m.renderer != null ? "renderer:" + m.renderer : null);
+      if (key) toggle(spec.section, key);
+      return false;
+    });
+    div.on("plotly_legenddoubleclick", () => false);
+  }
+  function toggle(sec, key) {
+    const h = hidden[sec] || (hidden[sec] = new Set());
+    if (h.has(key)) h.delete(key); else h.add(key);
+    for (const [id, div] of drawn) {
+      if (D.plots[id].section !== sec) continue;
+      Plotly.restyle(div, {visible: div.data.map(t => isHidden(sec, t.meta) ? "legendonly" : true)});
+    }
+  }
+  function drawAll() { for (const div of document.querySelectorAll("div.plot[data-plot]")) draw(div); }
+  function idle() {
+    const div = queue.shift();
+    if (!div) return;
+    draw(div);
+    setTimeout(idle, 0);
+  }
+  function init() {
+    const divs = Array.from(document.querySelectorAll("div.plot[data-plot]"));
+    if ("IntersectionObserver" in window) {
+      const io = new IntersectionObserver(es => { for (const e of es) if (e.isIntersecting) { draw(e.target); io.unobserve(e.target); } },
+                                          {rootMargin: "800px 0px"});
+      divs.forEach(d => io.observe(d));
+    }
+    queue.push(...divs);
+    setTimeout(idle, 50);
+  }
+  document.addEventListener("DOMContentLoaded", init);
+  return {draw, drawAll, toggle, hidden, drawn, pending: () => document.querySelectorAll("div.plot[data-plot]").length - drawn.size,
+          specs: D.plots};
+})();

@@ -60,9 +60,10 @@ def warm_imports(modules) -> None:
 
 
 #: What the work after the jobs imports in a worker: pandas (fits), and for a report
-#: matplotlib (figures) and scipy.stats (the sampler view's discrepancies).
+#: its sections and scipy.stats (the sampler view's discrepancies; the page's plots are
+#: drawn by the browser, so no matplotlib).
 FIT_IMPORTS = ("pandas", "harness.stats.convergence")
-REPORT_IMPORTS = ("matplotlib.figure", "harness.report.builder", "scipy.stats")
+REPORT_IMPORTS = ("harness.report.builder", "harness.report.sections", "scipy.stats")
 
 
 def _future_outcome(fut):

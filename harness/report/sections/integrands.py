@@ -28,7 +28,7 @@ from harness.integrands.rates import (OWEN_SLOW_END, RATE_TOLERANCE, acceptance_
                                       declared_rate, log_flattening, owen_slow_end, rate_verdict)
 from harness.values import to_float
 
-SECTION_ID = "integrands"
+ID = "integrands"
 TITLE = "Integrands with known answers"
 #: Convergence metric whose fitted slope is shown (the MSE: the analytic reference is exact).
 RATE_METRICS = ("mse", "mse_corrected")
@@ -53,12 +53,10 @@ def _slug(*parts) -> str:
     return "-".join(re.sub(r"[^A-Za-z0-9_.]+", "_", str(p)) for p in parts)
 
 
-def page_entries(builder) -> tuple:
-    """``((id, title, fn),)`` when the run has analytic renders, else ``()`` (the builder's hook)."""
-    res = builder.res
-    if "renderer_name" not in res.columns or not (res["renderer_name"] == "analytic").any():
-        return ()
-    return ((SECTION_ID, TITLE, lambda: section(builder)),)
+def applies(b) -> bool:
+    """Shown when the run has analytic renders."""
+    res = b.res
+    return "renderer_name" in res.columns and bool((res["renderer_name"] == "analytic").any())
 
 
 def _facts_of_run(run_dir: Path) -> dict:
@@ -76,7 +74,7 @@ def _facts_of_run(run_dir: Path) -> dict:
     return out
 
 
-def section(builder) -> str:
+def build(builder) -> str:
     from harness.integrands import koksma_hlawka as khmod
     from harness.integrands import parse_variation
 
@@ -87,6 +85,8 @@ def section(builder) -> str:
         kh = khmod.read(run_dir)
     facts = _facts_of_run(run_dir)
     if kh is None or not len(kh):
+        builder.plot_missing("Koksma–Hlawka panels", "koksma_hlawka.csv is missing and no analytic render "
+                                                     "sidecar holds the integrand facts to rebuild it")
         return "<p>No analytic renders with Koksma–Hlawka data (koksma_hlawka.csv is missing).</p>"
     labels = list(builder.labels)
     parts = [_intro(), _facts_table(facts)]
@@ -99,9 +99,8 @@ def section(builder) -> str:
             continue
         curves = _curves(sub)
         v = parse_variation(facts[scene].get("variation_hk"))
-        path = builder.out / f"kh-{_slug(scene)}.svg"
         method = ", ".join(sorted(set(map(str, sub["discrepancy_method"]))))
-        builder._figure(kh_plot, path, scene, curves, labels, v, facts[scene].get("dims"))
+        spec = kh_spec(scene, curves, labels, v, facts[scene].get("dims"))
         if math.isfinite(v):
             cap = (f"{_e(scene)} (V<sub>HK</sub> = {_fmt(v)}), one panel per sampler: |error| of pixel 0's "
                    f"estimate (solid; geometric mean over seeds; random's in grey) and the Koksma–Hlawka bound "
@@ -113,8 +112,7 @@ def section(builder) -> str:
                    f"only the errors (geometric mean over seeds of pixel 0's |error|; random's in grey) are "
                    f"drawn, one panel per sampler. QMC still converges here, which the inequality neither "
                    f"promises nor forbids.")
-        figs.append(f'<figure class="conv" id="kh-{_slug(scene)}"><img src="{builder.rel(path)}" '
-                    f'alt="{_e(scene)} Koksma-Hlawka"><figcaption>{cap}</figcaption></figure>')
+        figs.append(builder.plot(spec, cap))
     if figs:
         parts.append(f'<div class="figrow">{"".join(figs)}</div>')
     parts.append(_holds_table(kh))
@@ -178,7 +176,7 @@ KH_COLUMNS = 3
 KH_BASELINE = "random"
 
 
-def kh_plot(path: Path, scene: str, curves: list[dict], labels, variation: float, dims) -> Path:
+def kh_spec(scene: str, curves: list[dict], labels, variation: float, dims) -> dict:
     """One log–log panel per sampler: |error| (solid) and V_HK·D* (dashed) against N.
 
     Small multiples rather than one crowded panel: nine samplers' errors and nine
@@ -187,71 +185,58 @@ def kh_plot(path: Path, scene: str, curves: list[dict], labels, variation: float
     2D) the band between V_HK times the discrepancy's lower and upper bounds is shaded
     (the true bound lies in it) and the dashed line is its upper end, the one checked.
     """
-    from . import plots
-
     order = {lab: i for i, lab in enumerate(labels)}
     curves = sorted(curves, key=lambda c: (order.get(c["label"], len(order)), c["label"]))
-    n = max(1, len(curves))
-    ncol = min(KH_COLUMNS, n)
-    nrow = -(-n // ncol)
-    w, h = 2.3 * ncol + 0.4, 1.9 * nrow + 0.7
-    fig = plots._figure(w, h, layout=None)
-    # Fixed margins instead of constrained layout: the panels share both axes, so the only
-    # labels to make room for are the first column's and the last row's, known in inches.
-    # Constrained layout measured every panel's log-axis ticks three times (5.7 s a figure,
-    # 37 % of configs/integrands.yaml's report).
-    fig.subplots_adjust(left=0.6 / w, right=1 - 0.1 / w, bottom=0.5 / h, top=1 - 0.45 / h,
-                        wspace=0.08, hspace=0.28)
-    axes = fig.subplots(nrow, ncol, sharex=True, sharey=True, squeeze=False)
     finite = math.isfinite(variation)
     base = next((c for c in curves if c["label"] == KH_BASELINE), None)
     xs = sorted({x for c in curves for x in c["spp"]})
     vals = [v for c in curves for v in c["error"] + (c["bound"] + c["bound_lower"] if finite else [])
             if np.isfinite(v) and v > 0]
-    for k, ax in enumerate(axes.flat):
-        if k >= n:
-            ax.set_visible(False)
-            continue
-        c = curves[k]
-        col = plots.color_for(labels, c["label"]) if c["label"] in labels else "C0"
-        spp = np.asarray(c["spp"], float)
+    yrange = [min(vals) / 2, max(vals) * 2] if vals else None
+    panels = []
+    for c in curves:
+        lab = c["label"]
+        series = []
         if base is not None and base is not c:
             be = np.asarray(base["error"], float)
-            ax.loglog(np.asarray(base["spp"], float)[be > 0], be[be > 0], "-", color="0.7", lw=1.0, base=2)
+            ok = be > 0
+            series.append(dict(type="line", label=KH_BASELINE, grey=True, marker=False, legend=False,
+                               name=f"{KH_BASELINE} (comparison)", x=np.asarray(base["spp"])[ok].tolist(),
+                               y=be[ok].tolist(), hover=[f"{KH_BASELINE}: N = {n}, |error| {v:.4g}"
+                                                         for n, v in zip(np.asarray(base["spp"])[ok], be[ok])]))
         err = np.asarray(c["error"], float)
         ok = err > 0
-        ax.loglog(spp[ok], err[ok], "-o", color=col, ms=2.5, lw=1.3, base=2)
+        spp = np.asarray(c["spp"])
         if finite:
-            b, bl = np.asarray(c["bound"], float), np.asarray(c["bound_lower"], float)
-            if np.any(bl < b * (1 - 1e-9)):
-                ax.fill_between(spp, bl, b, color=col, alpha=0.15, lw=0)
-            ax.loglog(spp, b, "--", color=col, lw=1.0, base=2)
-        ax.set_yscale("log", base=10)
-        ax.set_title(c["label"], fontsize=8, pad=2)
-        ax.grid(True, which="major", alpha=0.3)
-        ax.tick_params(labelsize=7)
-        if not finite:
-            ax.text(0.97, 0.95, "bound: not applicable", transform=ax.transAxes, ha="right", va="top",
-                    fontsize=6.5, color="0.35")
-    if vals:
-        axes.flat[0].set_ylim(min(vals) / 2, max(vals) * 2)
-    from matplotlib import ticker
-
-    for ax in axes.flat[:n]:
-        plots._log_axes(ax, xs)
-        ax.tick_params(axis="x", labelsize=6.5)
-        ax.yaxis.set_major_locator(ticker.LogLocator(base=10, numticks=6))
-        ax.yaxis.set_minor_locator(ticker.NullLocator())  # unlabelled over decades: not drawn
-    fig.supxlabel("N (points per pixel)", fontsize=8)
-    fig.supylabel("|error| of pixel 0 (geometric mean over seeds)", fontsize=8)
+            b_, bl = np.asarray(c["bound"], float), np.asarray(c["bound_lower"], float)
+            if np.any(bl < b_ * (1 - 1e-9)):
+                series.append(dict(type="band", label=lab, x=spp.tolist(), lo=bl.tolist(), hi=b_.tolist(),
+                                   legend=False, name=f"{lab}: V_HK·D* bracket"))
+            series.append(dict(type="line", label=lab, dash="dash", marker=False, legend=False,
+                               name=f"{lab}: V_HK·D*", x=spp.tolist(), y=b_.tolist(),
+                               hover=[f"<b>{_e(lab)}</b>: N = {n}, bound V_HK·D* {v:.4g}" for n, v in zip(spp, b_)]))
+        series.append(dict(type="line", label=lab, legend=True, name=lab, x=spp[ok].tolist(), y=err[ok].tolist(),
+                           hover=[f"<b>{_e(lab)}</b>: N = {n}, |error| {v:.4g} (geometric mean over seeds)"
+                                  + (f"<br>bound {bv:.4g}" if finite else "")
+                                  for n, v, bv in zip(spp[ok], err[ok], np.asarray(c["bound"], float)[ok])]))
+        panels.append(dict(title=lab, xlog=True, xbase=2, ylog=True, xticks=xs, yrange=yrange, series=series,
+                           note=None if finite else "bound: not applicable"))
     grey = f"; grey: {KH_BASELINE}" if base is not None else ""
     if finite:
         title = (f"{scene}: |error| (solid) ≤ V_HK·D* (dashed), V_HK = {variation:.4g}{grey}"
                  + ("; band: D* bracketed" if dims and int(dims) > 2 else ""))
     else:
         title = f"{scene}: V_HK = ∞, Koksma–Hlawka bound not applicable (errors only){grey}"
-    fig.suptitle(title, fontsize=8.5)
-    return plots._save(fig, path)
+    return dict(id=f"kh-{_slug(scene)}", title=title, panels=panels, columns=min(KH_COLUMNS, max(1, len(panels))),
+                sharex=True, sharey=True, xlabel="N (points per pixel)",
+                ylabel="|error| of pixel 0 (geometric mean over seeds)", legend_title="sampler")
+
+
+def kh_plot(path: Path, scene: str, curves: list[dict], labels, variation: float, dims) -> Path:
+    """:func:`kh_spec` drawn with matplotlib to ``path`` (what ``samplerbench figures`` writes)."""
+    from .. import plots
+
+    return plots.draw(kh_spec(scene, curves, labels, variation, dims), path, labels=labels)
 
 
 def _holds_table(kh) -> str:
