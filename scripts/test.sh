@@ -24,6 +24,10 @@ fi
 if [ "$(id -u)" = 0 ] || command -v chromium >/dev/null 2>&1; then
   export SAMPLERBENCH_REQUIRE_BROWSER=${SAMPLERBENCH_REQUIRE_BROWSER:-1}
 fi
-python -m pytest -q -p no:cacheprovider "$@"
+# Mitsuba, Dr.Jit and the LLVM library are dependencies: a mitsuba/drjit-marked test that
+# would skip (LLVM discovery broken, say) fails instead (tests/conftest.py).
+export SAMPLERBENCH_REQUIRE_MITSUBA=${SAMPLERBENCH_REQUIRE_MITSUBA:-1}
+# -rs: every skip's reason goes into the log
+python -m pytest -q -rs -p no:cacheprovider "$@"
 samplerbench run configs/ci.yaml --out reports/ci/latest --overwrite
 samplerbench check reports/ci/latest --baseline configs/baselines/ci.json

@@ -342,7 +342,6 @@ def test_shuffle_null_permutes_active_pixels_only_and_is_seeded(rng):
     np.testing.assert_array_equal(first, full[:A.FIRST_BATCH])
     # positions are uniform: over 300 shuffles a value lands on each active pixel ~300/k
     # times; a chi-square over the active pixels of where pixel 0's value went
-    k = int(active.sum())
     src = np.flatnonzero(active.ravel())[0]
     hits = (full.reshape(300, -1)[:, active.ravel()] == e32.ravel()[src]).sum(axis=0)
     assert stats.chisquare(hits).pvalue > 1e-3

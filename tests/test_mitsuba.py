@@ -140,7 +140,7 @@ def test_cuda_variant_needs_a_gpu():
     import drjit as dr
 
     if dr.has_backend(dr.JitBackend.CUDA):
-        pytest.skip("a CUDA device is present")
+        pytest.skip("not applicable here: a CUDA device is present")
     with pytest.raises(RendererError, match="GPU"):
         mload.load_mitsuba("cuda_ad_rgb")
 
@@ -344,8 +344,6 @@ def test_new_seed_reuses_compiled_kernels(renderer):
 
 
 def test_image_size_params_injected(renderer):
-    if "zsobol" not in samplers.names():
-        pytest.skip("zsobol not available")
     sc = load_scene("soft-shadow", resolution=(8, 4))
     img = renderer.render(sc, "zsobol", {}, 4, 0)
     assert img.metadata["sampler_params"] == {}
@@ -476,8 +474,6 @@ def test_python_int_dimension_counter_is_caught(renderer, mi):
 @pytest.mark.slow
 @pytest.mark.parametrize("better", ["stratified", "halton"])
 def test_bridged_stratified_beats_random(renderer, better):
-    if better not in samplers.names():
-        pytest.skip(f"shared sampler {better!r} not available yet")
     # soft-shadow (direct lighting, 5-dim integrand with a visibility edge) at 16 spp:
     # stratification lowers the error (theory: O(N^-0.75) vs O(N^-0.5) at edges).
     # The reference (native independent, 4096 spp) adds the same noise floor
@@ -493,10 +489,7 @@ def test_bridged_stratified_beats_random(renderer, better):
 
 
 def _embree():
-    try:
-        return get_renderer("embree")
-    except (ImportError, AttributeError, RendererError) as e:
-        pytest.skip(f"embree renderer not available ({e})")
+    return get_renderer("embree")
 
 
 #: Samples per pixel per batch in the embree agreement test.  The image mean's

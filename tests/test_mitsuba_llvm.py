@@ -113,7 +113,7 @@ def test_renderer_starts_without_the_variable():
 @pytest.mark.mitsuba
 def test_drjit_imported_too_early_is_an_error_not_a_crash():
     if not any(llvm.llvm_major(p) in llvm.BAD_MAJORS for p in llvm._system_candidates()):
-        pytest.skip("no known-bad system LLVM for Dr.Jit to pick up by default here")
+        pytest.skip("not applicable here: no known-bad system LLVM for Dr.Jit to pick up by default")
     code = ("import drjit\n"
             "from harness import RendererError\n"
             "from harness.renderers.mitsuba import MitsubaRenderer\n"
@@ -121,6 +121,6 @@ def test_drjit_imported_too_early_is_an_error_not_a_crash():
     out = _run(code)
     if "RendererError" not in out.stdout:
         loaded = out.stdout + out.stderr
-        pytest.skip(f"drjit did not pick a known-bad LLVM by default here ({loaded[-200:]})")
+        pytest.skip(f"not applicable here: drjit did not pick a known-bad LLVM by default ({loaded[-200:]})")
     assert out.returncode == 0
     assert "ensure_llvm" in out.stdout

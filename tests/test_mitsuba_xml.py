@@ -170,6 +170,7 @@ def test_one_sided_bsdfs_and_vertex_normals_warn(tmp_path):
     assert sc.shapes[0].material.type == "diffuse"
 
 
+@pytest.mark.mitsuba
 def test_cli_render_xml_both_renderers_and_bad_xml_exits_2(xml_scene, tmp_path):
     from harness.images import read_exr
 

@@ -48,7 +48,7 @@ def test_estimate_scales_with_pixels_and_workers(tmp_path):
     _, p16 = _plan(tmp_path, 16)
     _, p64 = _plan(tmp_path, 64)
     e16, e64 = resources.estimate(p16, 2), resources.estimate(p64, 2)
-    px16, px64 = 16 * 16, 64 * 64
+    px16 = 16 * 16
     # one worker's job beyond the process: render + metrics per pixel (the module's model)
     job = lambda px: resources.EMBREE_RENDER_BYTES * px + resources.CHUNK_BYTES + resources.METRICS_BYTES * px
     assert e16.memory_parts["2 workers"] == 2 * (resources.PROCESS_BYTES + job(px16))

@@ -191,6 +191,7 @@ def _check_sampler(capsys, *args):
     return rc, rows, out.err
 
 
+@pytest.mark.drjit
 def test_check_sampler_catches_broken_samplers(plugin_path, capsys):
     # the failure kinds of the contract, through the command: exit 1, a table row per
     # check, each broken sampler failed by the check meant for it, with the reason
@@ -493,6 +494,7 @@ def test_run_debug_shows_the_plugins_exception(plugin_path, tmp_path):
     assert isinstance(cause, RuntimeError) and str(cause) == "salt 13 is unlucky"
 
 
+@pytest.mark.drjit
 @pytest.mark.skipif(contract.drjit_llvm() is None, reason="drjit.llvm cannot load")
 def test_untraceable_sampler_refused_for_mitsuba_but_runs_on_embree(plugin_path, tmp_path, capsys):
     # refused when the config loads (one line naming the way out, exit 2, nothing written);

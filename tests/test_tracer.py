@@ -150,8 +150,6 @@ def _plane_under_light():
 
 @pytest.mark.parametrize("sampler", ["random", "stratified"])
 def test_diffuse_plane_under_parallel_rectangular_light(sampler):
-    if sampler not in samplers.names():
-        pytest.skip(f"sampler {sampler} not registered")
     # plane z=0 (albedo 0.5) under a 2x2 light at height h=1 facing down, radiance 3;
     # the camera looks straight down at a patch of radius 0.5*tan(1 deg) around the point
     # below the light's center, where E varies by < 1e-4 relative.
