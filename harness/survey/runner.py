@@ -23,8 +23,10 @@ from harness import store
 
 from .checks import Settings
 
-#: seconds a scene may take at 16^2, 4 spp; scaled by the samples the settings ask for
+#: seconds a scene may take at 16^2, 4 spp (no references); more samples add time at
+#: :data:`SAMPLES_PER_SECOND`, a rate every renderer beats on two loaded cores
 BASE_TIMEOUT = 60.0
+SAMPLES_PER_SECOND = 50_000
 #: columns of scenes.csv, in order (a row has those it measured)
 COLUMNS = ["scene", "status", "reason", "plugin", "embree", "mitsuba", "mitsuba_xml", "approximated",
            "notes", "conversion_rel_rmse", "conversion_spp", "conversion_ok", "approximation_rel_rmse",
@@ -34,11 +36,19 @@ COLUMNS = ["scene", "status", "reason", "plugin", "embree", "mitsuba", "mitsuba_
            "img_embree", "img_mitsuba", "img_xml", "img_ref"]
 
 
-def default_timeout(s: Settings) -> float:
-    """60 s at 16^2 and 4 spp, scaled by the pixels x samples of the settings (never less)."""
-    base = 16 * 16 * 4
-    work = s.size * s.size * max(s.spp, s.check_spp)
-    return BASE_TIMEOUT * max(1.0, work / base) * (2.0 if s.refs else 1.0)
+def samples(s: Settings, refs: bool | None = None) -> int:
+    """Camera samples one scene's row takes: 3 conversion-check renders, 2 references and,
+    with ``refs``, the render tests' 2 renders of :data:`rendertest.SAMPLE_BUDGET`."""
+    from .rendertest import SAMPLE_BUDGET
+
+    n = s.size * s.size * (3 * s.check_spp + 2 * s.spp)
+    return n + (2 * SAMPLE_BUDGET if (s.refs if refs is None else refs) else 0)
+
+
+def default_timeout(s: Settings, refs: bool = False) -> float:
+    """60 s at 16^2 and 4 spp, plus the samples beyond those at :data:`SAMPLES_PER_SECOND`."""
+    extra = max(0, samples(s, refs) - samples(Settings(refs=False)))
+    return BASE_TIMEOUT + extra / SAMPLES_PER_SECOND
 
 
 def code_hash() -> str:
@@ -70,7 +80,7 @@ class Survey:
         self.out = Path(out)
         self.settings = settings
         self.workers = max(1, int(workers))
-        self.timeout = float(timeout) if timeout else default_timeout(settings)
+        self.timeout = float(timeout) if timeout else None
         self.progress = progress
         self.use_cache = use_cache
         code = code_hash()
@@ -83,7 +93,11 @@ class Survey:
                 name = f.relative_to(root.parent).as_posix()
             except ValueError:
                 name = f.name
-            self.items.append({"path": f, "name": name, "sha256": sha, "key": row_key(sha, settings, code)})
+            from .rendertest import reference_files
+
+            refs = settings.refs and reference_files(f) is not None
+            self.items.append({"path": f, "name": name, "sha256": sha, "key": row_key(sha, settings, code),
+                               "timeout": self.timeout or default_timeout(settings, refs)})
         self.rows: list[dict] = [None] * len(self.items)
         self.cached = 0
 
@@ -124,12 +138,13 @@ class Survey:
                 for i in list(running):
                     proc, out, t0 = running[i]
                     elapsed = time.monotonic() - t0
-                    if proc.poll() is None and elapsed < self.timeout:
+                    limit = self.items[i]["timeout"]
+                    if proc.poll() is None and elapsed < limit:
                         continue
                     if proc.poll() is None:
                         _kill(proc)
                         row = {"status": "timeout", "plugin": "",
-                               "reason": f"no result within {self.timeout:.0f} s (killed)"}
+                               "reason": f"no result within {limit:.0f} s (killed)"}
                     else:
                         row = store.read_json(out)
                         if row is None:
