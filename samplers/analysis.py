@@ -44,6 +44,15 @@ def l2_star_discrepancy(points) -> float:
     :func:`scipy.stats.qmc.discrepancy` (``method="L2-star"``), which implements this
     formula.
 
+    Examples
+    --------
+    One point at the centre of the square: Warnock's formula gives
+    1/9 - 2 (3/4)^2 / 4 + 1/4 = 23/288:
+
+    >>> from samplers.analysis import l2_star_discrepancy
+    >>> round(l2_star_discrepancy([[0.5, 0.5]]) ** 2 * 288, 9)
+    23.0
+
     References
     ----------
     .. [1] T. T. Warnock (1972), see module references.
@@ -106,6 +115,15 @@ def star_discrepancy(points, max_n: int = 4096) -> float:
     integrand run).  The sweep is hand-written in numba because no library offers the
     exact 2-D star discrepancy.
 
+    Examples
+    --------
+    One point at the centre: the box [0, 0.5] x [0, 0.5] holds it but has area 1/4, so
+    D* = 1 - 1/4:
+
+    >>> from samplers.analysis import star_discrepancy
+    >>> star_discrepancy([[0.5, 0.5]])
+    0.75
+
     References
     ----------
     .. [1] H. Niederreiter (1992), Theorem 2.6.
@@ -136,6 +154,14 @@ def periodogram_2d(points, max_freq: int = 32) -> np.ndarray:
     points have expected power 1 at every ``f != 0``; blue-noise and stratified sets have
     less power at low frequencies.  Separable: two ``N x (2K+1)`` exponential tables and
     one matrix product.
+
+    Examples
+    --------
+    A single point has power 1 at every frequency:
+
+    >>> from samplers.analysis import periodogram_2d
+    >>> periodogram_2d([[0.3, 0.7]], max_freq=1).round(12).tolist()
+    [[1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, 1.0]]
 
     References
     ----------
@@ -169,6 +195,13 @@ def periodogram(points, max_freq: int = 32):
     power : (R,) float array
         Mean power in each ring (1 for independent uniform points, in expectation).
 
+    Examples
+    --------
+    >>> from samplers.analysis import periodogram
+    >>> radius, power = periodogram([[0.3, 0.7]], max_freq=2)
+    >>> radius.tolist(), power.round(12).tolist()
+    ([1.0, 2.0], [1.0, 1.0])
+
     References
     ----------
     .. [1] R. A. Ulichney, "Digital Halftoning" (1987).
@@ -195,6 +228,20 @@ def elementary_intervals(points, m: int) -> np.ndarray:
     (m+1,) int array
         ``dev[kx]``: the largest ``|count - N/2^m|`` over the boxes of split ``kx``.  The
         points (first two columns) form a (0, m, 2)-net iff all entries are 0.
+
+    Examples
+    --------
+    The first 16 points of scrambled Sobol' dimensions 0-1 form a (0, 4, 2)-net;
+    independent points do not:
+
+    >>> import numpy as np, samplers
+    >>> from samplers.analysis import elementary_intervals
+    >>> pixel, index = np.zeros(16, np.uint32), np.arange(16, dtype=np.uint32)
+    >>> sobol = samplers.create("sobol", seed=3, spp=16).sample_dims(pixel, index, [0, 1])
+    >>> elementary_intervals(sobol, 4).tolist()
+    [0, 0, 0, 0, 0]
+    >>> bool(elementary_intervals(samplers.create("random", seed=3).sample_dims(pixel, index, [0, 1]), 4).any())
+    True
 
     References
     ----------

@@ -299,6 +299,26 @@ class Sampler(abc.ABC):
         Returns
         -------
         float32 array (N,) in [0, 1).
+
+        Examples
+        --------
+        Unrandomized Halton is the radical inverse of the index: base 2 in dimension 0,
+        base 3 in dimension 1 (Halton 1960):
+
+        >>> import numpy as np, samplers
+        >>> s = samplers.create("halton", spp=4, randomization="none")
+        >>> pixel, index = np.zeros(4, np.uint32), np.arange(4, dtype=np.uint32)
+        >>> s.sample(pixel, index, 0).tolist()
+        [0.0, 0.5, 0.25, 0.75]
+        >>> bool(np.allclose(s.sample(pixel, index, 1), [0, 1 / 3, 2 / 3, 1 / 9]))
+        True
+
+        Values depend on (seed, pixel, index, dim) only, never on the batch:
+
+        >>> r = samplers.create("random", seed=7)
+        >>> whole = r.sample(np.zeros(8, np.uint32), np.arange(8, dtype=np.uint32), 3)
+        >>> bool((r.sample(np.zeros(3, np.uint32), np.arange(5, 8, dtype=np.uint32), 3) == whole[5:]).all())
+        True
         """
         xp = namespace_of(pixel)
         if xp is NUMPY:
@@ -350,6 +370,17 @@ class Sampler(abc.ABC):
         Returns
         -------
         numpy: float32 array (N, len(dims)); Dr.Jit: a list of arrays.
+
+        Examples
+        --------
+        >>> import numpy as np, samplers
+        >>> s = samplers.create("sobol", seed=3, spp=16)
+        >>> pixel, index = np.zeros(16, np.uint32), np.arange(16, dtype=np.uint32)
+        >>> uv = s.sample_dims(pixel, index, [0, 1])
+        >>> uv.shape, uv.dtype
+        ((16, 2), dtype('float32'))
+        >>> bool((uv[:, 1] == s.sample(pixel, index, 1)).all())
+        True
         """
         dims = [_check_dim(d) for d in dims]
         xp = namespace_of(pixel)

@@ -75,6 +75,20 @@ def facts(name: str, params: dict | None = None) -> SamplerFacts:
 
     Needs no ``spp`` or image size (no sampler is constructed); parameters the facts
     depend on (``halton``'s ``randomization``) are validated, their defaults applied.
+
+    Examples
+    --------
+    Independent sampling converges at the Monte Carlo rate, MSE ~ N^-1, on every
+    integrand class; jittered sampling at N^-2 on smooth 2D integrands:
+
+    >>> import samplers
+    >>> f = samplers.facts("random")
+    >>> f.nested, f.randomized, f.mse_rate("smooth").steepest
+    (True, True, -1.0)
+    >>> samplers.facts("stratified").mse_rate("smooth").steepest
+    -2.0
+    >>> samplers.facts("halton", {"randomization": "none"}).randomized
+    False
     """
     return get_class(name).facts_for(params or {})
 
@@ -108,6 +122,22 @@ def create(name: str, seed: int = 0, spp: int | None = None, **params) -> Sample
         samplers that stratify or shuffle (``needs_spp = True``).
     **params
         Sampler-specific parameters (e.g. ``randomization`` for ``halton``).
+
+    Examples
+    --------
+    >>> import samplers
+    >>> s = samplers.create("halton", seed=0, spp=4, randomization="none")
+    >>> s
+    samplers.create('halton', seed=0, spp=4, randomization='none')
+    >>> s.describe()["randomization"]
+    'none'
+
+    A bad name or parameter is one :class:`SamplerError` naming what is allowed:
+
+    >>> samplers.create("halton", randomization="shuffle")
+    Traceback (most recent call last):
+    ...
+    samplers.base.SamplerError: ...
     """
     cls = get_class(name)
     obj = cls.__new__(cls)
