@@ -5,7 +5,7 @@ import abc
 import dataclasses
 import math
 import numbers
-from typing import Callable, Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -116,7 +116,7 @@ def check_int(value, what: str, minimum: int = 0, maximum: int | None = None, *,
 
 _CHUNK = 1 << 15
 
-_REGISTRY: dict[str, type["Sampler"]] = {}
+_REGISTRY: dict[str, type[Sampler]] = {}
 
 
 def register(name: str) -> Callable[[type], type]:
@@ -131,7 +131,7 @@ def register(name: str) -> Callable[[type], type]:
     return deco
 
 
-def validate_class(cls) -> type["Sampler"]:
+def validate_class(cls) -> type[Sampler]:
     """``cls`` if it is a concrete :class:`Sampler` subclass that declares its facts.
 
     Raises
@@ -347,9 +347,9 @@ class Sampler(abc.ABC):
             for a in range(0, n, _CHUNK):
                 sl = slice(a, a + _CHUNK)
                 d = dim[sl] if isinstance(dim, np.ndarray) else dim
-                out[sl] = self._sample(xp, _uniform_or_lanes(pixel[sl]), index[sl], d)
+                out[sl] = self._draw(xp, _uniform_or_lanes(pixel[sl]), index[sl], d)
             return out.reshape(shape)
-        return self._sample(xp, xp.asuint(pixel), xp.asuint(index), dim)
+        return self._draw(xp, xp.asuint(pixel), xp.asuint(index), dim)
 
     def sample_2d(self, pixel, index, dim):
         """Values for dimensions ``dim`` and ``dim + 1``: array (N, 2) (numpy) or a pair (Dr.Jit)."""
@@ -385,7 +385,7 @@ class Sampler(abc.ABC):
         dims = [_check_dim(d) for d in dims]
         xp = namespace_of(pixel)
         if xp is not NUMPY:
-            return self._sample_dims(xp, xp.asuint(pixel), xp.asuint(index), dims)
+            return self._draw_dims(xp, xp.asuint(pixel), xp.asuint(index), dims)
         pixel = _as_uint_array(pixel, "pixel")
         index = _as_uint_array(index, "index")
         if pixel.shape != index.shape:
@@ -395,12 +395,27 @@ class Sampler(abc.ABC):
         out = np.empty((pixel.size, len(dims)), dtype=np.float32)
         for a in range(0, pixel.size, _CHUNK):
             sl = slice(a, a + _CHUNK)
-            for j, v in enumerate(self._sample_dims(xp, _uniform_or_lanes(pixel[sl]), index[sl], dims)):
+            for j, v in enumerate(self._draw_dims(xp, _uniform_or_lanes(pixel[sl]), index[sl], dims)):
                 out[sl, j] = v
         return out.reshape(shape + (len(dims),))
 
     def _sample_dims(self, xp, pixel, index, dims):
         return [self._sample(xp, pixel, index, d) for d in dims]
+
+    # the public methods call these; a mixin that transforms every value (dithering,
+    # samplers.bluenoise.DitherMixin) overrides them, the samplers themselves implement
+    # _sample / _sample_dims
+    def _draw(self, xp, pixel, index, dim):
+        return self._sample(xp, pixel, index, dim)
+
+    def _draw_dims(self, xp, pixel, index, dims):
+        return self._sample_dims(xp, pixel, index, dims)
+
+    @classmethod
+    def image_size_keys(cls, params) -> tuple:
+        """The parameters among ``width``/``height`` the renderers inject for ``params``
+        (:func:`samplers.with_image_size`): those the class takes, by default."""
+        return tuple(k for k in ("width", "height") if k in cls.param_names)
 
     @abc.abstractmethod
     def _sample(self, xp, pixel, index, dim):

@@ -43,6 +43,7 @@ import numpy as np
 
 from ._hash import hash3, mix32, reverse_bits32
 from .base import Sampler, register
+from .bluenoise import DitherMixin
 from .sobol_core import float_of_reversed, laine_karras, lookup_reversed
 from .theory import owen_net_rates
 
@@ -95,7 +96,7 @@ def permute_index(xp, i, n: int, key):
 
 
 @register("padded_sobol")
-class PaddedSobolSampler(Sampler):
+class PaddedSobolSampler(DitherMixin, Sampler):
     """pbrt-v4's padded Sobol' sampler: an Owen-scrambled (0,2)-net per dimension pair
     (module docstring).
 
@@ -117,6 +118,7 @@ class PaddedSobolSampler(Sampler):
     randomized = True
     mse_rates = owen_net_rates("padded Sobol': Owen-scrambled Sobol' dims 0-1 per dimension pair at a "
                                "per-pixel permuted index (pbrt-v4 PaddedSobolSampler)", dims=2)
+    param_names = ("dither", "dither_size")
     stratification = "net"      # each pair of a pixel's 2^m samples is a (0, m, 2)-net
 
     def __init__(self, seed=0, spp=None, **params):

@@ -32,6 +32,7 @@ import warnings
 
 from ._hash import hash3, mix32, reverse_bits32
 from .base import Sampler, register
+from .bluenoise import DitherMixin
 from .theory import owen_net_rates
 from .sobol_core import float_of_reversed, laine_karras, lookup_reversed
 
@@ -40,7 +41,7 @@ _SCR_SALT = 0x5851F42D
 
 
 @register("pmj02")
-class PMJ02Sampler(Sampler):
+class PMJ02Sampler(DitherMixin, Sampler):
     """Stochastic progressive multi-jittered (0,2) sequences per dimension pair (module docstring).
 
     Parameters
@@ -48,6 +49,8 @@ class PMJ02Sampler(Sampler):
     seed : int
     spp : int, optional
         Only checked: a warning is issued when it is not a power of two.
+    dither : {"none", "blue_noise"}, optional
+        Blue-noise dithered sampling (:mod:`samplers.bluenoise`).
 
     References
     ----------
@@ -60,6 +63,7 @@ class PMJ02Sampler(Sampler):
     mse_rates = owen_net_rates("progressive multi-jittered (0,2) per dimension pair "
                                "(Christensen et al. 2018; Helmer et al. 2021)", dims=2)
     stratification = "net"
+    param_names = ("dither", "dither_size")
 
     def __init__(self, seed=0, spp=None, **params):
         super().__init__(seed=seed, spp=spp, **params)

@@ -65,6 +65,7 @@ import numpy as np
 
 from ._hash import hash3, mix32, reverse_bits32
 from .base import Rate, Sampler, register
+from .bluenoise import DitherMixin
 from .sobol_core import float_of_reversed, laine_karras, lookup_reversed
 
 #: log4 of the points per set, the points per set and the number of sets
@@ -193,7 +194,7 @@ def _octave_permute(xp, r, key):
 
 
 @register("pmj02bn")
-class PMJ02BNSampler(Sampler):
+class PMJ02BNSampler(DitherMixin, Sampler):
     """Progressive multi-jittered (0,2) sequences with blue-noise selection (module docstring).
 
     Parameters
@@ -207,6 +208,7 @@ class PMJ02BNSampler(Sampler):
     randomized = True
     mse_rates = _RATES
     stratification = "net"
+    param_names = ("dither", "dither_size")
 
     def __init__(self, seed=0, spp=None, **params):
         super().__init__(seed=seed, spp=spp, **params)

@@ -6,8 +6,8 @@ accept all three kinds of name; :mod:`samplers.base` holds the registry the buil
 """
 from __future__ import annotations
 
-from .base import _REGISTRY, Sampler, SamplerError, SamplerFacts
 from . import plugins
+from .base import _REGISTRY, Sampler, SamplerError, SamplerFacts
 
 
 def names(with_data: bool = True) -> list[str]:
@@ -96,14 +96,15 @@ def facts(name: str, params: dict | None = None) -> SamplerFacts:
 def with_image_size(name: str, params: dict | None, width: int, height: int) -> dict:
     """``params`` plus the image ``width``/``height`` for samplers that take them.
 
-    Samplers indexed by global pixel position (``zsobol``) need the film size to make
-    sense of the flat pixel id ``y * width + x``; renderers and config validation call
+    Samplers indexed by global pixel position (``zsobol``, a ``dither: blue_noise``
+    sampler) need the film size to make sense of the flat pixel id ``y * width + x``
+    (:meth:`Sampler.image_size_keys`); renderers and config validation call
     this so the user does not have to repeat the resolution.  Values the user gave win.
     """
     out = dict(params or {})
-    names_ = get_class(name).param_names
+    keys = get_class(name).image_size_keys(out)
     for key, value in (("width", width), ("height", height)):
-        if key in names_ and key not in out:
+        if key in keys and key not in out:
             out[key] = int(value)
     return out
 

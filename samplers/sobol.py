@@ -37,6 +37,7 @@ import warnings
 
 from ._hash import hash2, hash4, mix32, reverse_bits32
 from .base import Sampler, SamplerError, register
+from .bluenoise import DitherMixin
 from .sobol_core import (N_DIMS, byte_tables, direction_numbers, float_of_reversed, laine_karras,  # noqa: F401
                          lookup_reversed, nested_uniform_scramble, scrambled_sobol_u32, sobol_u32)
 from .base import SamplerFacts
@@ -48,7 +49,7 @@ _SCR_SALT = 0x165667B1
 
 
 @register("sobol")
-class SobolSampler(Sampler):
+class SobolSampler(DitherMixin, Sampler):
     """Owen-scrambled, per-pixel shuffled Sobol' points (Burley 2020); see module docstring.
 
     Parameters
@@ -59,6 +60,11 @@ class SobolSampler(Sampler):
     scramble : bool, optional
         Owen-scramble each dimension (default ``True``).  ``False`` keeps the per-pixel
         index shuffle only (digitally shifted Sobol' nets); see module docstring.
+
+    dither : {"none", "blue_noise"}, optional
+        Blue-noise dithered sampling (:mod:`samplers.bluenoise`): every pixel draws pixel
+        0's points shifted by a blue-noise mask offset; needs ``width`` (and ``height``,
+        injected by the renderers) and takes ``dither_size`` (mask side, power of two).
 
     References
     ----------
@@ -71,11 +77,11 @@ class SobolSampler(Sampler):
     randomized = True
     mse_rates = owen_net_rates("hash-based Owen scrambling of Sobol' points (Burley 2020)")
     stratification = "net01"    # dims 0-1 are a (0,2)-sequence; later pairs have t > 0
-    param_names = ("scramble",)
+    param_names = ("scramble", "dither", "dither_size")
 
     @classmethod
     def facts_for(cls, params):
-        if cls._scramble(params):
+        if cls._scramble(params) or cls._dither_of(params) != "none":
             return super().facts_for(params)
         return SamplerFacts(nested=True, randomized=True, mse_rates=dict(rqmc_rates(
             "digitally shifted Sobol' nets (per-pixel index shuffle, no Owen scrambling): "
@@ -94,7 +100,7 @@ class SobolSampler(Sampler):
         if "scramble" in params and params["scramble"]:
             params = {k: v for k, v in params.items() if k != "scramble"}   # default: same identity as before
         super().__init__(seed=seed, spp=spp, **params)
-        if not self.scramble:
+        if not self.scramble and self.dither == "none":
             self.mse_rates = self.facts_for(self.params).mse_rates
         if spp is not None and spp & (spp - 1):
             warnings.warn(f"sobol: spp={spp} is not a power of two; the samples of a pixel are "

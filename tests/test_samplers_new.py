@@ -136,3 +136,99 @@ class TestPMJ02BN(SamplerContract):
         path.write_bytes(b"junk")
         again = pmj02bn.tables(n_sets=2, log4=2, candidates=4)
         assert np.array_equal(again, small)
+
+
+class TestSobolBlueNoiseDither(SamplerContract):
+    # every pixel draws pixel 0's Sobol' points, toroidally shifted by its mask offsets
+    name = "sobol"
+    params: dict = {"dither": "blue_noise", "width": 16}
+
+
+class TestPMJ02BNBlueNoiseDither(SamplerContract):
+    # the pbrt-v4 PMJ02BNSampler arrangement: one pmj02bn set per pair, blue-noise shifts
+    name = "pmj02bn"
+    params: dict = {"dither": "blue_noise", "width": 16, "dither_size": 16}
+
+
+class TestPaddedSobolBlueNoiseDither(SamplerContract):
+    name = "padded_sobol"
+    params: dict = {"dither": "blue_noise", "width": 8}
+
+
+def test_masks_are_blue_and_complete():
+    # void-and-cluster masks: each a permutation of the ranks 0 .. S^2-1 (a dither array),
+    # and blue: the share of the (mean-free) mask's power below 1/4 cycle per pixel,
+    # measured 0.0015 .. 0.0019 for the eight 64^2 masks, against 0.193 for white noise
+    # (the share of frequency bins below the cut-off); bound 0.02, 10x the measured
+    from samplers import bluenoise
+    m = bluenoise.masks(64).reshape(-1, 64, 64)
+    white = bluenoise.white_low_frequency_share((64, 64))
+    assert abs(white - 0.1934) < 1e-3
+    for k in m:
+        assert np.array_equal(np.sort(k.ravel()), np.arange(64 * 64))
+        assert bluenoise.low_frequency_share(k) < 0.02
+    # white noise of the same size measures its expected share (check of the statistic)
+    rng = np.random.default_rng(0)
+    shares = [bluenoise.low_frequency_share(rng.random((64, 64))) for _ in range(20)]
+    assert abs(np.mean(shares) - white) < 0.01
+
+
+def test_mask_generation_deterministic_and_cached(tmp_path, monkeypatch):
+    from samplers import bluenoise
+    monkeypatch.setenv("SAMPLERBENCH_CACHE", str(tmp_path))
+    a = bluenoise.void_and_cluster(16, np.random.default_rng([1, 2]))
+    b = bluenoise.void_and_cluster(16, np.random.default_rng([1, 2]))
+    assert np.array_equal(a, b)
+    m = bluenoise.masks(8, 2)
+    assert (tmp_path / "samplers" / f"{bluenoise.mask_key(8, 2)}.npy").is_file()
+    bluenoise._MASKS.clear()
+    assert np.array_equal(bluenoise.masks(8, 2), m)
+
+
+def test_dithered_pixels_share_one_shifted_set():
+    # blue-noise dithering (Georgiev & Fajardo 2016): pixel p's samples are pixel 0's
+    # undithered set shifted by one offset per dimension, mod 1
+    s = samplers.create("sobol", seed=4, spp=16, dither="blue_noise", width=8)
+    base = samplers.create("sobol", seed=4, spp=16)
+    ix = np.arange(16, dtype=U32)
+    b0 = base.sample(np.zeros(16, U32), ix, 3).astype(np.float64)
+    for p in (0, 5, 63):
+        v = s.sample(np.full(16, p, U32), ix, 3).astype(np.float64)
+        shift = (v - b0) % 1.0
+        assert np.ptp(shift) < 1e-6 or np.ptp((shift + 0.5) % 1.0) < 1e-6
+
+
+def test_dithered_neighbour_offsets_are_anticorrelated():
+    # the offsets of a 64x64 image are the mask values: neighbouring pixels' offsets
+    # correlate negatively (a blue mask); 4096 pixels, the correlation's s.e. is 1/64
+    s = samplers.create("pmj02", seed=2, spp=1, dither="blue_noise", width=64)
+    px = np.arange(64 * 64, dtype=U32)
+    v = s.sample(px, np.zeros_like(px), 0).astype(np.float64).reshape(64, 64)
+    off = (v - v[0, 0]) % 1.0
+    c = np.exp(2j * np.pi * off)                      # circular: offsets live on the torus
+    r = np.real(np.mean(c * np.conj(np.roll(c, 1, 1))))
+    assert r < -0.2, r
+
+
+def test_dither_bad_input():
+    with pytest.raises(SamplerError, match="unknown dither") as e:
+        samplers.create("sobol", dither="bluenoise", width=8)
+    assert e.value.key == "dither" and "none, blue_noise" in str(e.value)
+    with pytest.raises(SamplerError, match="power of two") as e:
+        samplers.create("pmj02", dither="blue_noise", dither_size=48, width=8)
+    assert e.value.key == "dither_size"
+    with pytest.raises(SamplerError, match="needs the image width"):
+        samplers.create("pmj02", dither="blue_noise")
+    with pytest.raises(SamplerError, match="needs dither"):
+        samplers.create("sobol", dither_size=32)
+
+
+def test_dither_none_keeps_values_and_identity():
+    # dither: none is the sampler itself (same bits, same description)
+    a = samplers.create("sobol", seed=3, spp=16, dither="none")
+    b = samplers.create("sobol", seed=3, spp=16)
+    px, ix = grid(4, 16)
+    assert np.array_equal(a.sample(px, ix, 5), b.sample(px, ix, 5))
+    assert a.describe() == b.describe()
+    assert samplers.with_image_size("sobol", {}, 16, 8) == {}
+    assert samplers.with_image_size("sobol", {"dither": "blue_noise"}, 16, 8)["width"] == 16
