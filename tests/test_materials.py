@@ -174,19 +174,37 @@ MATERIALS = {
 MATERIAL_SPP: dict[str, int] = {}
 
 
+#: glass: a sphere of the material over a diffuse floor, under the light (max_depth 10)
+GLASS = {
+    "roughdielectric": {"type": "roughdielectric", "alpha": 0.2, "int_ior": 1.5, "ext_ior": 1.0},
+    "roughdielectric-ggx-aniso": {"type": "roughdielectric", "distribution": "ggx", "alpha_u": 0.05,
+                                  "alpha_v": 0.3, "int_ior": 1.33, "specular_transmittance": [0.9, 1.0, 0.8]},
+    "thindielectric": {"type": "thindielectric", "int_ior": 1.5, "specular_transmittance": [1.0, 0.8, 0.6]},
+}
+
+
+MATERIAL_SPP.update({name: 1024 for name in GLASS})
+
+
 def material_scene(name, **kw):
-    d = {"camera": CAM, "shapes": [_plane(MATERIALS[name]), LIGHT, BOX]}
+    if name in GLASS:
+        d = {"camera": CAM, "integrator": {"max_depth": 10}, "shapes": [
+            _plane({"type": "diffuse", "albedo": 0.7}), LIGHT,
+            {"type": "sphere", "to_world": [{"scale": 0.5}, {"translate": [0, 0.6, 0]}], "material": GLASS[name]}]}
+    else:
+        d = {"camera": CAM, "shapes": [_plane(MATERIALS[name]), LIGHT, BOX]}
     return parse_scene(d, f"{name}.yaml", Path("."), **kw)
 
 
 @pytest.mark.slow
 @pytest.mark.mitsuba
-@pytest.mark.parametrize("name", list(MATERIALS))
+@pytest.mark.parametrize("name", list(MATERIALS) + list(GLASS))
 def test_material_images_agree_with_mitsuba(mitsuba_llvm, name):
     # 8 independent batches of MATERIAL_SPP per renderer: the difference of the two
     # image means then has a relative standard error <= 0.25 % (measured from 16
     # reseeded batches of 256 spp per renderer: 0.25 % for the anisotropic Beckmann
-    # glint, whose highlight dominates the image), so the 1 % bound is >= 4 s.e. away
+    # glint, whose highlight dominates the image; the rough glass sphere's caustic
+    # 0.27 % at that count, hence 1024 spp there: 0.19 %), so the 1 % bound is >= 4 s.e. away
     sc = material_scene(name)
     spp = MATERIAL_SPP.get(name, 512)
     a = batches(mitsuba_llvm, sc, spp, 8, 0)
@@ -208,9 +226,77 @@ def test_material_images_agree_with_mitsuba(mitsuba_llvm, name):
     ({"type": "roughplastic", "int_ior": 1.3, "ext_ior": 1.3}, "int_ior", "must differ"),
     ({"type": "roughplastic", "alpha_u": 0.1, "alpha_v": 0.2}, "alpha_u", "isotropic"),
     ({"type": "roughplastic", "alpha": 0}, "alpha", "positive"),
+    ({"type": "roughdielectric", "int_ior": -1.5}, "int_ior", "positive"),
+    ({"type": "roughdielectric", "int_ior": 1.2, "ext_ior": 1.2}, "int_ior", "must differ"),
+    ({"type": "roughdielectric", "alpha_v": 0.2}, "alpha_u", "go together"),
+    ({"type": "thindielectric", "ext_ior": 0}, "ext_ior", "positive"),
+    ({"type": "thindielectric", "specular_transmittance": [1, 1]}, "specular_transmittance", "3 numbers"),
 ])
 def test_bad_material_is_one_line_naming_the_key(mat, key, words):
     with pytest.raises(SceneError) as e:
         parse_scene({"camera": CAM, "shapes": [_plane(mat), LIGHT]}, "bad.yaml", Path("."))
     msg = str(e.value)
     assert "\n" not in msg and "bad.yaml" in msg and f"material.{key}" in msg and words in msg, msg
+
+
+DIELECTRICS = [  # (int_ior, ext_ior, distribution, alpha_u, alpha_v, sample_visible)
+    (1.5, 1.0, "beckmann", 0.2, None, True), (1.33, 1.0, "ggx", 0.3, None, True),
+    (1.5, 1.0, "beckmann", 0.1, 0.4, True), (1.7, 1.2, "ggx", 0.25, None, False),
+    (1.0, 1.45, "beckmann", 0.3, None, False), (1.5, 1.0, "ggx", 0.05, 0.2, True),
+]
+
+
+@pytest.mark.mitsuba
+@pytest.mark.parametrize("i, e, dist, au, av, vis", DIELECTRICS)
+def test_roughdielectric_equals_mitsuba(mi, rng, i, e, dist, au, av, vis):
+    # both sides (wi below the surface), reflection and transmission pairs, the lobe
+    # choice on BSDF_LOBE: value, density and weight; rtol 2e-4 as for the rough
+    # conductors (transmission divides by (wi.m + eta wo.m)^2, which loses a few more
+    # float32 digits near grazing refraction: atol covers values below 1e-6)
+    from harness.scenes.spec import RoughDielectric
+
+    mat = RoughDielectric(au, i, e, dist, av, vis, (1.0, 0.9, 0.8), (0.7, 0.8, 1.0))
+    bsdf = mi.load_dict(bsdf_dict(mat))
+    ctx = mi.BSDFContext()
+    _, mp = material_row(mat)
+    n_r = n_t = 0
+    for wi, wo, u in zip(_dirs(rng, 120), _dirs(rng, 120), rng.random((120, 3)).astype(f32)):
+        wi = wi * f32([1, 1, rng.choice([-1, 1])])
+        wo = wo * f32([1, 1, rng.choice([-1, 1])])
+        si = _si(mi, wi)
+        *f, pdf = K.rough_dielectric_eval(*wi, *wo, mp)
+        np.testing.assert_allclose(f, np.array(bsdf.eval(ctx, si, _v(mi, wo))), rtol=2e-4, atol=1e-6)
+        np.testing.assert_allclose(pdf, bsdf.pdf(ctx, si, _v(mi, wo)), rtol=2e-4, atol=1e-6)
+        bs, wt = bsdf.sample(ctx, si, float(u[0]), mi.Point2f(float(u[1]), float(u[2])))
+        ok, *rest = K.rough_dielectric_sample(*wi, u[0], u[1], u[2], mp)
+        wo_s, w, pdf_s, eta = rest[:3], rest[3:6], rest[6], rest[7]
+        assert ok == (bs.pdf > 0 and np.any(np.array(wt) > 0))
+        if ok:
+            np.testing.assert_allclose(wo_s, np.array(bs.wo), atol=5e-5)
+            np.testing.assert_allclose(w, np.array(wt), rtol=2e-4, atol=1e-6)
+            np.testing.assert_allclose(pdf_s, bs.pdf, rtol=2e-4)
+            assert eta == pytest.approx(bs.eta, rel=1e-6)
+            n_r += bs.sampled_component == 0
+            n_t += bs.sampled_component == 1
+    assert n_r > 3 and n_t > 3
+
+
+@pytest.mark.mitsuba
+def test_thindielectric_equals_mitsuba(mi, rng):
+    # the slab's total reflectance 2R / (1 + R) decides the lobe (BSDF_LOBE); weight 1
+    # times the lobe's specular factor, transmission straight through (null)
+    from harness.scenes.spec import ThinDielectric
+
+    mat = ThinDielectric(1.6, 1.05, (0.9, 0.8, 0.7), (0.5, 0.6, 1.0))
+    bsdf = mi.load_dict(bsdf_dict(mat))
+    ctx = mi.BSDFContext()
+    for wi, u in zip(_dirs(rng, 60), rng.random(60).astype(f32)):
+        wi = wi * f32([1, 1, rng.choice([-1, 1])])
+        bs, wt = bsdf.sample(ctx, _si(mi, wi), float(u), mi.Point2f(0.5, 0.5))
+        r = K.thin_dielectric_reflectance(wi[2], f32(1.6) / f32(1.05))
+        reflect = u <= r
+        assert bs.pdf == pytest.approx(r if reflect else 1 - r, rel=2e-6)
+        want_wo = np.array([-wi[0], -wi[1], wi[2]]) if reflect else -wi
+        np.testing.assert_allclose(np.array(bs.wo), want_wo, atol=1e-7)
+        np.testing.assert_allclose(np.array(wt), mat.specular_reflectance if reflect
+                                   else mat.specular_transmittance, rtol=1e-6)

@@ -8,9 +8,10 @@ See :mod:`harness.scenes.loader` for the YAML format and
 """
 from .loader import builtin_names, load_scene, parse_scene
 from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
-                   EnvironmentMap, Integrator, Plastic, PointLight, RoughConductor, RoughPlastic, Scene, Shape)
+                   EnvironmentMap, Integrator, Plastic, PointLight, RoughConductor, RoughDielectric, RoughPlastic,
+                   Scene, Shape, ThinDielectric)
 
 __all__ = ["Bitmap", "Camera", "Checkerboard", "Conductor", "ConstantEnvironment", "Dielectric",
            "Diffuse", "EnvironmentMap", "Integrator", "Plastic", "PointLight", "RoughConductor",
-           "RoughPlastic", "Scene", "Shape",
+           "RoughDielectric", "RoughPlastic", "Scene", "Shape", "ThinDielectric",
            "builtin_names", "load_scene", "parse_scene"]

@@ -37,10 +37,13 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
 Materials take Mitsuba's parameter names and defaults (``plastic`` and
 ``roughplastic``: ``diffuse_reflectance`` 0.5, ``specular_reflectance`` 1,
 ``int_ior`` 1.49, ``ext_ior`` 1.000277, ``nonlinear`` false; ``roughplastic``
-``distribution`` beckmann, ``alpha`` 0.1, ``sample_visible`` true), except that
+``distribution`` beckmann, ``alpha`` 0.1, ``sample_visible`` true; ``thindielectric``
+and ``roughdielectric``: ``int_ior`` 1.5046, ``ext_ior`` 1.000277, ``specular_reflectance``
+and ``specular_transmittance`` 1, ``roughdielectric`` as ``roughplastic``), except that
 ``roughconductor``'s ``distribution`` defaults to ``ggx`` (this format's original; the
 XML import writes Mitsuba's ``beckmann`` default out).  Rough materials take ``alpha``
-or, where anisotropic (``roughconductor``), both ``alpha_u`` and ``alpha_v``.
+or, where anisotropic (``roughconductor``, ``roughdielectric``), both ``alpha_u`` and
+``alpha_v``.
 
 ``to_world`` entries are ``scale`` (number or 3-vector), ``rotate`` (``axis``,
 ``angle`` in degrees, right-handed), ``translate`` (3-vector) or ``matrix`` (4x4
@@ -65,13 +68,13 @@ from .transforms import rotation
 
 from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
                    EnvironmentMap, Integrator, MICROFACET_DISTRIBUTIONS, NEAR_CLIP, AIR_IOR, Plastic, PointLight,
-                   POLYPROPYLENE_IOR, RoughConductor, RoughPlastic, Scene, Shape)
+                   POLYPROPYLENE_IOR, RoughConductor, RoughDielectric, RoughPlastic, Scene, Shape, ThinDielectric)
 from .spec import FAR_CLIP
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
 SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "mesh")
 MATERIAL_TYPES = ("diffuse", "checkerboard", "bitmap", "conductor", "roughconductor", "dielectric",
-                  "plastic", "roughplastic")
+                  "thindielectric", "roughdielectric", "plastic", "roughplastic")
 EMITTER_TYPES = ("point", "constant", "envmap")
 CAMERA_TYPES = ("perspective", "thinlens")
 FOV_AXES = ("x", "y", "smaller", "larger", "diagonal")
@@ -366,6 +369,9 @@ _MATERIAL_KEYS = {
     "bitmap": ("file", "uv_scale", "raw"), "conductor": ("eta", "k"),
     "roughconductor": ("alpha", "alpha_u", "alpha_v", "distribution", "sample_visible", "eta", "k"),
     "plastic": ("diffuse_reflectance", "specular_reflectance", "int_ior", "ext_ior", "nonlinear"),
+    "thindielectric": ("int_ior", "ext_ior", "specular_reflectance", "specular_transmittance"),
+    "roughdielectric": ("int_ior", "ext_ior", "specular_reflectance", "specular_transmittance", "alpha",
+                        "alpha_u", "alpha_v", "distribution", "sample_visible"),
     "roughplastic": ("diffuse_reflectance", "specular_reflectance", "int_ior", "ext_ior", "nonlinear",
                      "alpha", "alpha_u", "alpha_v", "distribution", "sample_visible"), "dielectric": ("int_ior", "ext_ior"),
 }
@@ -464,7 +470,20 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
                             _flag(ctx, m, key, "sample_visible", True))
     i = ctx.number(m.get("int_ior", 1.5046), f"{key}.int_ior", positive=True)
     e = ctx.number(m.get("ext_ior", 1.000277), f"{key}.ext_ior", positive=True)
-    return Dielectric(i, e)
+    if typ == "dielectric":
+        return Dielectric(i, e)
+    sr = ctx.vec(m.get("specular_reflectance", 1.0), f"{key}.specular_reflectance", 3,
+                 allow_scalar=True, hi=1.0)
+    st = ctx.vec(m.get("specular_transmittance", 1.0), f"{key}.specular_transmittance", 3,
+                 allow_scalar=True, hi=1.0)
+    if typ == "thindielectric":
+        return ThinDielectric(i, e, sr, st)
+    if i == e:
+        raise ctx.error(f"{key}.int_ior", f"int_ior and ext_ior must differ (both {i})",
+                        allowed="an int_ior other than ext_ior (Mitsuba's roughdielectric refuses equal ones)")
+    alpha, alpha_v = _roughness(ctx, m, key)
+    return RoughDielectric(alpha, i, e, _distribution(ctx, m, key, "beckmann"), alpha_v,
+                           _flag(ctx, m, key, "sample_visible", True), sr, st)
 
 
 def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, index: int) -> Shape:

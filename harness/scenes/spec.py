@@ -173,6 +173,61 @@ class Dielectric:
         return {"type": "dielectric", "int_ior": float(self.int_ior), "ext_ior": float(self.ext_ior)}
 
 
+@dataclass(frozen=True)
+class ThinDielectric:
+    """Mitsuba 3's ``thindielectric``: a thin slab of relative IOR ``int_ior / ext_ior``.
+
+    Light is reflected (delta) with the slab's total reflectance ``R' = 2R / (1 + R)``
+    (R the interface's Fresnel reflectance, all internal bounces summed) or passes
+    straight through with ``1 - R'`` (Mitsuba's null transmission: no refraction).
+    ``specular_reflectance`` / ``specular_transmittance`` scale the two lobes.
+    """
+
+    int_ior: float = 1.5046
+    ext_ior: float = 1.000277
+    specular_reflectance: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    specular_transmittance: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    type: str = field(default="thindielectric", init=False)
+
+    def to_dict(self) -> dict:
+        return {"type": self.type, "int_ior": float(self.int_ior), "ext_ior": float(self.ext_ior),
+                "specular_reflectance": list(self.specular_reflectance),
+                "specular_transmittance": list(self.specular_transmittance)}
+
+
+@dataclass(frozen=True)
+class RoughDielectric:
+    """Mitsuba 3's ``roughdielectric``: a microfacet interface (Walter et al. 2007) whose
+    outside is the side the face normal points to; reflection and refraction through
+    a sampled microfacet normal, chosen by its Fresnel term.
+
+    ``distribution`` ``beckmann`` (Mitsuba's default) or ``ggx``; ``alpha``, or
+    anisotropic with ``alpha_v`` (``alpha`` is then ``alpha_u``), oriented in Mitsuba's
+    shading frame; ``sample_visible`` as Mitsuba (where off, sampling widens the lobe by
+    ``1.2 - 0.2 sqrt|cos theta_i|``, Walter et al.'s trick).
+    """
+
+    alpha: float = 0.1
+    int_ior: float = 1.5046
+    ext_ior: float = 1.000277
+    distribution: str = "beckmann"
+    alpha_v: float | None = None
+    sample_visible: bool = True
+    specular_reflectance: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    specular_transmittance: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    type: str = field(default="roughdielectric", init=False)
+
+    def to_dict(self) -> dict:
+        d = {"type": self.type, "alpha": float(self.alpha), "int_ior": float(self.int_ior),
+             "ext_ior": float(self.ext_ior), "distribution": self.distribution,
+             "sample_visible": bool(self.sample_visible),
+             "specular_reflectance": list(self.specular_reflectance),
+             "specular_transmittance": list(self.specular_transmittance)}
+        if self.alpha_v is not None:
+            d["alpha_v"] = float(self.alpha_v)
+        return d
+
+
 #: Mitsuba's named IORs of the plastics' defaults ("polypropylene", "air")
 POLYPROPYLENE_IOR = 1.49
 AIR_IOR = 1.000277
@@ -228,7 +283,8 @@ class RoughPlastic(Plastic):
                 "sample_visible": bool(self.sample_visible)}
 
 
-Material = Diffuse | Checkerboard | Bitmap | Conductor | RoughConductor | Dielectric | Plastic | RoughPlastic
+Material = (Diffuse | Checkerboard | Bitmap | Conductor | RoughConductor | Dielectric | ThinDielectric
+            | RoughDielectric | Plastic | RoughPlastic)
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,8 @@ MAT_ROUGH_CONDUCTOR = 2
 MAT_DIELECTRIC = 3
 MAT_PLASTIC = 4
 MAT_ROUGH_PLASTIC = 5
+MAT_ROUGH_DIELECTRIC = 6
+MAT_THIN_DIELECTRIC = 7
 
 #: microfacet distribution codes of the kernels' generic microfacet functions
 #: (``mat_param`` column 8 of rough materials; 0 is GGX, the tracer's original)

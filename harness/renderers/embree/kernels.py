@@ -32,7 +32,7 @@ import numpy as np
 
 from . import layout as L
 from .constants import (INV_FOUR_PI, INV_PI, MAT_CONDUCTOR, MAT_DIELECTRIC, MAT_PLASTIC, MAT_ROUGH_CONDUCTOR,
-                        MAT_ROUGH_PLASTIC, MF_BECKMANN, MF_GGX,
+                        MAT_ROUGH_DIELECTRIC, MAT_ROUGH_PLASTIC, MAT_THIN_DIELECTRIC, MF_BECKMANN, MF_GGX,
                         ONE, ONE_MINUS_SHADOW_EPS, PI, PI_2, PI_4, RAY_EPS, RR_MAX, TWO, TWO_PI, ZERO)
 
 f32 = np.float32
@@ -765,6 +765,102 @@ def rough_interface_integrals(dist, alpha, eta, mu, nodes, weights, transmit):
     return out
 
 
+# -- rough and thin dielectrics ----------------------------------------------------------
+# mat_param columns (tracer.material_row): 0 relative IOR int_ior / ext_ior; rough: 1
+# alpha_u, 2 alpha_v, 3 distribution, 4 1 = all normals sampled; both: 5-7 specular
+# reflectance, 8-10 specular transmittance.  Local directions are in the frame of the
+# unflipped face normal (the outside is where it points).
+@_jit
+def rough_dielectric_eval(wix, wiy, wiz, wox, woy, woz, mp):
+    """(f cos (3), solid-angle pdf) of Mitsuba's roughdielectric (radiance transport)."""
+    if wiz == ZERO:
+        return ZERO, ZERO, ZERO, ZERO
+    eta_m, au, av, dist, vis = mp[0], mp[1], mp[2], np.int64(mp[3]), mp[4] == ZERO
+    reflect = wiz * woz > ZERO
+    eta = eta_m if wiz > ZERO else ONE / eta_m
+    inv_eta = ONE / eta_m if wiz > ZERO else eta_m
+    sc = ONE if reflect else eta
+    mx, my, mz = wix + wox * sc, wiy + woy * sc, wiz + woz * sc
+    inv = ONE / np.float32(math.sqrt(mx * mx + my * my + mz * mz))
+    if mz < ZERO:
+        inv = -inv
+    mx, my, mz = mx * inv, my * inv, mz * inv
+    dwi = wix * mx + wiy * my + wiz * mz
+    dwo = wox * mx + woy * my + woz * mz
+    if not (dwi * wiz > ZERO and dwo * woz > ZERO):
+        return ZERO, ZERO, ZERO, ZERO
+    d = mf_d(mx, my, mz, dist, au, av)
+    f = fresnel_dielectric(dwi, eta_m)[0]
+    g = mf_g1(wix, wiy, wiz, mx, my, mz, dist, au, av) * mf_g1(wox, woy, woz, mx, my, mz, dist, au, av)
+    if reflect:
+        v = f * d * g / (np.float32(4) * abs(wiz))
+        c0, c1, c2 = mp[5], mp[6], mp[7]
+        dwh = ONE / (np.float32(4) * dwo)
+    else:
+        den = dwi + eta * dwo
+        v = abs((inv_eta * inv_eta) * (ONE - f) * d * g * eta * eta * dwi * dwo / (wiz * (den * den)))
+        c0, c1, c2 = mp[8], mp[9], mp[10]
+        dwh = eta * eta * dwo / (den * den)
+    # the density of sample(): Walter et al.'s widened lobe where all normals are sampled
+    ks = ONE if vis else np.float32(1.2) - np.float32(0.2) * np.float32(math.sqrt(abs(wiz)))
+    if vis:
+        sg = ONE if wiz >= ZERO else -ONE
+        sx, sy, sz = wix * sg, wiy * sg, wiz * sg
+        prob = d * mf_g1(sx, sy, sz, mx, my, mz, dist, au, av) * abs(sx * mx + sy * my + sz * mz) / sz
+    else:
+        prob = mf_d(mx, my, mz, dist, au * ks, av * ks) * mz
+    prob = prob * (f if reflect else ONE - f)
+    return v * c0, v * c1, v * c2, prob * abs(dwh)
+
+
+@_jit
+def rough_dielectric_sample(wix, wiy, wiz, u_lobe, u0, u1, mp):
+    """Mitsuba's roughdielectric sample: a microfacet normal (BSDF_DIR), then reflection
+    or refraction through it by its Fresnel term (BSDF_LOBE).
+
+    Returns (valid, wo (3), weight (3), solid-angle pdf, relative IOR crossed).
+    """
+    eta_m, au, av, dist, vis = mp[0], mp[1], mp[2], np.int64(mp[3]), mp[4] == ZERO
+    if wiz == ZERO:
+        return False, ZERO, ZERO, ONE, ZERO, ZERO, ZERO, ZERO, ONE
+    ks = ONE if vis else np.float32(1.2) - np.float32(0.2) * np.float32(math.sqrt(abs(wiz)))
+    sg = ONE if wiz >= ZERO else -ONE
+    mx, my, mz, pdf = mf_sample(wix * sg, wiy * sg, wiz * sg, dist, au * ks, av * ks, vis, u0, u1)
+    if pdf == ZERO:
+        return False, ZERO, ZERO, ONE, ZERO, ZERO, ZERO, ZERO, ONE
+    dwi = wix * mx + wiy * my + wiz * mz
+    f, cos_t, eta_it, eta_ti = fresnel_dielectric(dwi, eta_m)
+    if u_lobe <= f:
+        wox, woy, woz = TWO * dwi * mx - wix, TWO * dwi * my - wiy, TWO * dwi * mz - wiz
+        pdf = pdf * f
+        c0, c1, c2 = mp[5], mp[6], mp[7]
+        dwh = ONE / (np.float32(4) * (wox * mx + woy * my + woz * mz))
+        eta_sel = ONE
+    else:
+        wox, woy, woz = refract(wix, wiy, wiz, mx, my, mz, cos_t, eta_ti)
+        pdf = pdf * (ONE - f)
+        fac = eta_ti * eta_ti
+        c0, c1, c2 = fac * mp[8], fac * mp[9], fac * mp[10]
+        dwo = wox * mx + woy * my + woz * mz
+        den = dwi + eta_it * dwo
+        dwh = eta_it * eta_it * dwo / (den * den)
+        eta_sel = eta_it
+    g = mf_g1(wox, woy, woz, mx, my, mz, dist, au, av)
+    if not vis:
+        g = g * mf_g1(wix, wiy, wiz, mx, my, mz, dist, au, av) * dwi / (wiz * mz)
+    pdf = pdf * abs(dwh)
+    valid = pdf > ZERO and g != ZERO
+    return valid, wox, woy, woz, c0 * g, c1 * g, c2 * g, pdf, eta_sel
+
+
+@_jit
+def thin_dielectric_reflectance(cos_i, eta):
+    """Reflectance of a thin slab with all its internal reflections: R' = 2R / (1 + R)
+    (Mitsuba's thindielectric)."""
+    r = fresnel_dielectric(abs(cos_i), eta)[0]
+    return r * (TWO / (ONE + r))
+
+
 @_jit
 def mis_power(a, b):
     """Power heuristic a^2 / (a^2 + b^2)."""
@@ -914,6 +1010,21 @@ def shade(m, ps, u, tex_albedo, st, sr):
         dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
         ci = abs(co)                       # cos(wi, n) on the incoming side
 
+        if mt == MAT_THIN_DIELECTRIC:
+            # a thin slab: delta reflection (all internal bounces summed) or straight through
+            ps.prev_delta[i] = 1
+            prev_pdf[i] = ONE
+            if u[i, L.BSDF_LOBE] <= thin_dielectric_reflectance(ci, mat_param[k, 0]):
+                D[i, 0], D[i, 1], D[i, 2] = dx + TWO * ci * nx, dy + TWO * ci * ny, dz + TWO * ci * nz
+                O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+                for c in range(3):
+                    beta[i, c] = beta[i, c] * mat_param[k, 5 + c]
+            else:
+                O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
+                for c in range(3):
+                    beta[i, c] = beta[i, c] * mat_param[k, 8 + c]
+            continue
+
         if mt == MAT_DIELECTRIC or mt == MAT_CONDUCTOR:
             # delta BSDFs: no light sample (Mitsuba samples emitters only for smooth BSDFs)
             ps.prev_delta[i] = 1
@@ -944,6 +1055,55 @@ def shade(m, ps, u, tex_albedo, st, sr):
             continue
 
         ps.prev_delta[i] = 0
+        if mt == MAT_ROUGH_DIELECTRIC:
+            # an interface whose outside is where the (unflipped) face normal points; the
+            # light sample and the next ray leave on the side of their direction
+            mp = mat_param[k]
+            gx, gy, gz = normal[k, 0], normal[k, 1], normal[k, 2]
+            if mp[1] == mp[2]:
+                sx_, sy_, sz_ = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
+                tx_, ty_, tz_ = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
+            else:
+                sx_, sy_, sz_ = st.sh_s[k, 0], st.sh_s[k, 1], st.sh_s[k, 2]
+                tx_, ty_, tz_ = st.sh_t[k, 0], st.sh_t[k, 1], st.sh_t[k, 2]
+            wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
+            wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
+            wiz = co
+            b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
+            valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
+                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], px, py, pz, st)
+            if valid:
+                wox = sx_ * wx + sy_ * wy + sz_ * wz
+                woy = tx_ * wx + ty_ * wy + tz_ * wz
+                woz = gx * wx + gy * wy + gz * wz
+                f0, f1, f2, pb = rough_dielectric_eval(wix, wiy, wiz, wox, woy, woz, mp)
+                if pb > ZERO:
+                    g = ONE if delta else mis_power(pdf_em, pb) / pdf_em
+                    side = mm if woz >= ZERO else -mm
+                    s_org[s, 0], s_org[s, 1], s_org[s, 2] = gx * side + px, gy * side + py, gz * side + pz
+                    s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
+                    s_tfar[s] = tfar
+                    s_lane[s] = i
+                    s_contrib[s, 0] = b0 * (f0 * g * e0)
+                    s_contrib[s, 1] = b1 * (f1 * g * e1)
+                    s_contrib[s, 2] = b2 * (f2 * g * e2)
+                    s += 1
+            valid, wox, woy, woz, w0, w1, w2, pdf, eta_sel = rough_dielectric_sample(
+                wix, wiy, wiz, u[i, L.BSDF_LOBE], u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1], mp)
+            if valid:
+                beta[i, 0], beta[i, 1], beta[i, 2] = b0 * w0, b1 * w1, b2 * w2
+                prev_pdf[i] = pdf
+                ps.eta[i] = ps.eta[i] * eta_sel
+            else:
+                beta[i, 0] = beta[i, 1] = beta[i, 2] = ZERO
+                prev_pdf[i] = ONE
+            D[i, 0] = sx_ * wox + tx_ * woy + gx * woz
+            D[i, 1] = sy_ * wox + ty_ * woy + gy * woz
+            D[i, 2] = sz_ * wox + tz_ * woy + gz * woz
+            side = mm if woz >= ZERO else -mm
+            O[i, 0], O[i, 1], O[i, 2] = gx * side + px, gy * side + py, gz * side + pz
+            continue
+
         if mt == MAT_ROUGH_CONDUCTOR:
             au, av = mat_param[k, 6], mat_param[k, 7]
             dist = np.int64(mat_param[k, 8])

@@ -14,11 +14,12 @@ same dimension whatever happened before (counter-based, no per-lane counters)::
                              triangle (area-proportional) inside that emitter
       + 1, 2  LIGHT_POINT    uniform point on that triangle, or the direction toward
                              an environment (next-event estimation)
-      + 2  BSDF_LOBE         reflect or refract at a dielectric (delta BSDFs take no
-                             light sample, so the offset is free there); at a plastic
-                             or rough plastic, the specular or the diffuse lobe
-                             (Mitsuba's sample1), although its light sample reads this
-                             offset too (see below)
+      + 2  BSDF_LOBE         reflect or refract at a dielectric, reflect or pass at a
+                             thin dielectric (delta BSDFs take no light sample, so the
+                             offset is free there); at a plastic or rough plastic the
+                             specular or the diffuse lobe, at a rough dielectric
+                             reflection or refraction (Mitsuba's sample1), although
+                             their light sample reads this offset too (see below)
       + 3, 4  BSDF_DIR       BSDF direction: cosine-weighted (concentric disk map) or
                              a microfacet normal (GGX or Beckmann, visible normals or
                              all normals, isotropic or anisotropic)
@@ -31,7 +32,7 @@ block the same role; Mitsuba spends offsets 0-1 on the emitter sample (choice re
 from the first value) and 2 on the lobe choice, which is where the tracer's dielectric
 reads it.
 
-Plastics both sample a light and choose a lobe, so their offset 2 serves as the light
+Plastics and rough dielectrics both sample a light and choose a lobe, so their offset 2 serves as the light
 point's second coordinate and as the lobe choice.  The two uses enter different terms
 of the path's estimate (the light sample's contribution at this vertex; the
 continuation through the chosen lobe), and within each term every dimension is read
@@ -48,7 +49,7 @@ BOUNCE_BASE = 2       # perspective cameras; thin lens: BOUNCE_BASE + 2
 BOUNCE_STRIDE = 6
 LIGHT_CHOICE = 0
 LIGHT_POINT = 1       # 2D: LIGHT_POINT, LIGHT_POINT + 1
-BSDF_LOBE = 2         # dielectric vertices only (no light sample there)
+BSDF_LOBE = 2         # lobe choice: dielectrics, thin and rough dielectrics, plastics
 BSDF_DIR = 3          # 2D: BSDF_DIR, BSDF_DIR + 1
 RUSSIAN_ROULETTE = 5
 

@@ -365,6 +365,17 @@ def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndar
     if kind == "dielectric":
         p[0] = material.int_ior / material.ext_ior
         return C.MAT_DIELECTRIC, p
+    if kind in ("roughdielectric", "thindielectric"):
+        p[0] = np.float32(material.int_ior) / np.float32(material.ext_ior)
+        p[5:8] = material.specular_reflectance
+        p[8:11] = material.specular_transmittance
+        if kind == "thindielectric":
+            return C.MAT_THIN_DIELECTRIC, p
+        p[1] = max(material.alpha, 1e-4)
+        p[2] = max(material.alpha if material.alpha_v is None else material.alpha_v, 1e-4)
+        p[3] = C.MF_BECKMANN if material.distribution == "beckmann" else C.MF_GGX
+        p[4] = 0.0 if material.sample_visible else 1.0
+        return C.MAT_ROUGH_DIELECTRIC, p
     if kind in ("plastic", "roughplastic"):
         f32 = np.float32
         eta = f32(material.int_ior) / f32(material.ext_ior)

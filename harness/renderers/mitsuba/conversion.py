@@ -2,9 +2,10 @@
 
 Meshes are built from the scene's exact vertex/face/uv arrays; two-sided diffuse (RGB,
 checkerboard or bitmap texture), conductor, roughconductor (Beckmann or GGX,
-anisotropic), plastic and roughplastic BSDFs and the smooth dielectric; one-sided area,
-point, constant and envmap emitters; a ``perspective`` or ``thinlens`` sensor with an ``hdrfilm`` and a **box** reconstruction filter; the
-``path`` integrator with the scene's ``max_depth``/``rr_depth``.
+anisotropic), plastic and roughplastic BSDFs and the smooth, thin and rough
+dielectrics (interfaces, not wrapped); one-sided area, point, constant and envmap
+emitters; a ``perspective`` or ``thinlens`` sensor with an ``hdrfilm`` and a **box**
+reconstruction filter; the ``path`` integrator with the scene's ``max_depth``/``rr_depth``.
 """
 from __future__ import annotations
 
@@ -63,6 +64,13 @@ def bsdf_dict(material) -> dict:
     elif kind == "dielectric":
         return {"type": "dielectric", "int_ior": float(material.int_ior),
                 "ext_ior": float(material.ext_ior)}
+    elif kind in ("thindielectric", "roughdielectric"):
+        d = {"type": kind, "int_ior": float(material.int_ior), "ext_ior": float(material.ext_ior),
+             "specular_reflectance": _rgb(material.specular_reflectance),
+             "specular_transmittance": _rgb(material.specular_transmittance)}
+        if kind == "roughdielectric":
+            d.update(_microfacet(material))
+        return d
     elif kind in ("plastic", "roughplastic"):
         d = {"type": kind, "diffuse_reflectance": _rgb(material.diffuse_reflectance),
              "specular_reflectance": _rgb(material.specular_reflectance),
@@ -74,7 +82,7 @@ def bsdf_dict(material) -> dict:
     else:
         raise RendererError(f"Mitsuba adapter: unsupported material {material!r}",
                             allowed="diffuse, checkerboard, bitmap, conductor, roughconductor, dielectric, "
-                                    "plastic, roughplastic")
+                                    "thindielectric, roughdielectric, plastic, roughplastic")
     return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
 
 
