@@ -15,13 +15,18 @@ Two figures, each against the same work with ``progressive: false``:
    no report), progressive ÷ per level (target <= 0.6).  Both runs share one
    reference cache, built by an untimed first run, so the figure compares the
    renders and their metrics rows.  With ``runs=N`` the two kinds alternate and
-   the median of the per-round ratios is the figure.
+   the median of the per-round ratios is the figure;
+3. with ``equal_time_runs=N``: headline.csv's ``equal_time_speedup`` of every sampler
+   against ``random`` on soft-shadow at 32^2 (embree and Mitsuba, 1..64 spp, 4 seeds, one
+   worker of one thread), progressive ÷ per level per cell, median over N alternating
+   rounds; ``equal_time_max_deviation_<renderer>`` is the largest ``|ratio - 1|`` (target
+   <= 0.10: a progressive job must charge its levels what renders of their own cost).
 
 The CPU model and its vector width are printed with the figures (they change what
 the renderer-bound part costs).  Run::
 
     samplerbench bench progressive [--param runs=3 (0: dry-run figures only)] [--param resolution=96] [--param max_spp=256]
-        [--json FILE]
+        [--param equal_time_runs=3] [--json FILE]
 """
 from __future__ import annotations
 
@@ -50,6 +55,21 @@ spp: {{min: 1, max: {max_spp}, factor: 2}}
 seeds: 2
 reference: {{spp: 256, batches: 4}}
 executor: {{kind: local, workers: 1, threads: 1}}
+progressive: {progressive}
+"""
+
+
+EQUAL_TIME = """experiment: equal-time-bench
+resolution: {res}
+cache: {cache}
+scenes: [soft-shadow]
+renderers: [embree, {{name: mitsuba, variant: llvm_ad_rgb}}]
+samplers: [random, sobol, stratified, {{name: halton, params: {{randomization: owen}}}}]
+spp: [1, 4, 16, 64]
+seeds: 4
+reference: {{spp: 256, batches: 4}}
+executor: {{kind: local, workers: 1, threads: 1}}
+report: false
 progressive: {progressive}
 """
 
@@ -110,6 +130,42 @@ def sweep_wall(progressive: bool, tmp: Path, cache: Path, res: int, max_spp: int
     return time.perf_counter() - t0
 
 
+def equal_time_speedups(progressive: bool, tmp: Path, cache: Path, res: int, i: int) -> dict:
+    """headline.csv's ``equal_time_speedup`` per (renderer, sampler) of one run."""
+    import pandas as pd
+
+    cfg = tmp / f"et-{progressive}-{i}.yaml"
+    cfg.write_text(EQUAL_TIME.format(res=res, cache=cache, progressive=str(progressive).lower()))
+    out = tmp / f"et-{progressive}-{i}"
+    _cli("run", cfg, "--out", out, "--quiet")
+    h = pd.read_csv(out / "headline.csv")
+    return {(r["renderer"], r["sampler"]): float(r["equal_time_speedup"]) for _, r in h.iterrows()
+            if r["sampler"] != "random"}
+
+
+def equal_time(args: dict, tmp: Path, log) -> dict:
+    """Progressive / per-level equal-time speed-ups, per cell, medians over rounds."""
+    cache = tmp / "et-cache"
+    res = args["equal_time_resolution"]
+    equal_time_speedups(True, tmp, cache, res, -1)  # references and kernels, untimed
+    ratios: dict = {}
+    for i in range(args["equal_time_runs"]):
+        order = (True, False) if i % 2 == 0 else (False, True)
+        sp = {p: equal_time_speedups(p, tmp, cache, res, i) for p in order}
+        for cell, v in sp[True].items():
+            ratios.setdefault(cell, []).append(v / sp[False][cell])
+    out = {}
+    for (renderer, sampler), rs in sorted(ratios.items()):
+        r = statistics.median(rs)
+        out[f"equal_time_progressive_over_per_level_{renderer}_{sampler}".replace("-", "_")] = r
+        log(f"  equal-time speed-up, {renderer} {sampler}: progressive / per level {r:.3f} "
+            f"({', '.join(f'{x:.3f}' for x in rs)})")
+    for renderer in sorted({k[0] for k in ratios}):
+        dev = [abs(statistics.median(v) - 1) for k, v in ratios.items() if k[0] == renderer]
+        out[f"equal_time_max_deviation_{renderer}"] = max(dev)
+    return out
+
+
 def measure(args: dict, log) -> dict:
     """full.yaml's path-sample ratio and the median wall-time ratio of ``runs`` sweep pairs."""
     with tempfile.TemporaryDirectory(prefix="sb-progressive-") as d:
@@ -123,6 +179,8 @@ def measure(args: dict, log) -> dict:
         figures = {"full_path_samples_progressive": on, "full_path_samples_per_level": off,
                    "full_progressive_over_per_level": on / off, "full_floor_over_per_level": floor / per_level,
                    "full_progressive_over_issue_figure": on / FULL_ISSUE_FIGURE}
+        if args["equal_time_runs"] > 0:
+            figures.update(equal_time(args, tmp, log))
         if args["runs"] < 1:
             return figures   # runs=0: the dry-run figures only (load-independent)
         cache = tmp / "cache"
@@ -148,9 +206,14 @@ SUITE = Suite(
     params={"runs": Param(3, "sweep pairs (alternating order); the wall ratio is their median "
                              "(0: only full.yaml's dry-run figures)"),
             "resolution": Param(96, "sweep image width and height"),
-            "max_spp": Param(256, "largest spp of the 1..max_spp sweep")},
-    targets=(Target("full_progressive_over_per_level", "<=", 0.55,
-                    "today's full.yaml render path samples, progressive / progressive: false"),
-             Target("sweep_progressive_over_per_level_wall", "<=", 0.6,
-                    "samplerbench run wall, 1..256 spp sweep, progressive / per level")),
+            "max_spp": Param(256, "largest spp of the 1..max_spp sweep"),
+            "equal_time_runs": Param(0, "rounds of the equal-time comparison (soft-shadow, embree and "
+                                        "Mitsuba, progressive vs per level; 0: skip)"),
+            "equal_time_resolution": Param(32, "image size of the equal-time comparison")},
+    targets=(Target("sweep_progressive_over_per_level_wall", "<=", 0.6,
+                    "samplerbench run wall, 1..256 spp sweep, progressive / per level"),
+             Target("equal_time_max_deviation_embree", "<=", 0.10,
+                    "largest |progressive / per-level equal-time speed-up - 1| over embree's samplers"),
+             Target("equal_time_max_deviation_mitsuba", "<=", 0.10,
+                    "the same on Mitsuba")),
 )

@@ -300,8 +300,10 @@ def _execute_nested(job: NestedRenderJob, t0: float, c0: float) -> dict:
         first = job.levels[0]
         threads = job.threads or int(os.environ.get("SAMPLERBENCH_THREADS", "1"))
         renderer = _renderer(first.renderer, threads)
+        t_r = time.perf_counter()
         images = renderer.render_levels(_scene(first.scene), first.sampler.name, dict(first.sampler.params),
                                         [lv.spp for lv in job.levels], first.seed)
+        job_render = time.perf_counter() - t_r
         results = []
         for lv, img in zip(job.levels, images):
             # the first level's row carries the render's CPU time, each row its metrics'
@@ -311,8 +313,9 @@ def _execute_nested(job: NestedRenderJob, t0: float, c0: float) -> dict:
                 {"render_seconds": img.render_seconds, "nan_count": img.nan_count, "job_key": lv.job_hash})
             results.append(_measure(lv, img.pixels, dict(img.metadata), sha, img.render_seconds,
                                     img.nan_count, True, t_l, c_l))
-    # a level's render_seconds is its share n / N of the one render: the render's own
-    # seconds are the top level's, not the sum over levels (which counts ~2x)
+        # each level's row carries what a render of its own would take (the renderer's
+        # render_levels); the job's summary the one render's time (estimates, run summary)
+        results[-1] = dict(results[-1], render_seconds=max(job_render, results[-1]["render_seconds"]))
     return {"id": job.id, "render_seconds": results[-1]["render_seconds"],
             "metrics_seconds": sum(r.get("metrics_seconds", 0.0) for r in results),
             "rendered": any(r.get("rendered") for r in results), "levels": len(job.levels),

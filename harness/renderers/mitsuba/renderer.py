@@ -53,6 +53,38 @@ def bounce_blocks(sampler_name: str, integrator, lanes: int) -> int:
     return MAX_SPECIALISED_BLOCKS if depth < 0 else min(depth, MAX_SPECIALISED_BLOCKS)
 
 
+def level_seconds(passes, levels, lanes_spp: int, setup: float, seconds: float) -> list[float]:
+    """Render seconds of each level of a progressive job, as a render of its own would take.
+
+    ``passes`` are the job's ``(samples, seconds)`` per ``mi.render`` call (each pass ends
+    where a level or a chunk of ``lanes_spp`` samples does).  A pass costs a fixed part F
+    (tracing and launching the kernels, the sensor and sampler set-up) plus c per sample;
+    ``t = F + c m`` is fitted over the passes by Theil-Sen (a pass that compiled its kernels
+    is one outlier, not a bias of the fit), and level ``n`` is charged
+    ``setup + F ceil(n / lanes_spp) + c n``: the passes a render at ``n`` spp makes.  Where
+    the passes do not have two sizes (or the fit is not positive) each level is charged its
+    share ``n / N`` of ``seconds``, the job's wall time.
+
+    Why not the share everywhere: at 1-64 spp a progressive job makes 7 passes where a
+    render of 64 spp makes 1, so its fixed cost, pro-rated by samples, charged the top level
+    2-4x a standalone render's time at 32^2 (and the equal-time speed-ups against a nested
+    sampler grew by that factor).
+    """
+    top = levels[-1]
+    share = [seconds * n / top for n in levels]
+    sizes = np.array([m for m, _ in passes], dtype=np.float64)
+    times = np.array([t for _, t in passes], dtype=np.float64)
+    if len(passes) < 2 or len(np.unique(sizes)) < 2:
+        return share
+    from scipy.stats import theilslopes
+
+    c, f = theilslopes(times, sizes)[:2]
+    if not (np.isfinite(c) and np.isfinite(f) and c > 0):
+        return share
+    f = max(float(f), 0.0)
+    return [setup + f * -(-n // lanes_spp) + float(c) * n for n in levels]
+
+
 def _largest_divisor_at_most(n: int, limit: int) -> int:
     limit = max(1, min(n, limit))
     for d in range(limit, 0, -1):
@@ -301,7 +333,10 @@ class MitsubaRenderer:
         chunked passes, each given its sample offset, end at every level, and level
         ``n`` is the sample-weighted mean of the passes before it, i.e. the same samples
         as a render at ``spp = n`` up to float accumulation order.  A level's
-        ``render_seconds`` is its share ``n / N`` of the render's time.
+        ``render_seconds`` is what a render of its own would take, from the passes' times
+        (:func:`level_seconds`): each pass is a whole ``mi.render`` call, whose fixed cost
+        (tracing the kernels, launching them) a share ``n / N`` of the job's time would
+        charge every level once per pass of the job.
         """
         import samplers
 
@@ -363,12 +398,15 @@ class MitsubaRenderer:
                 integ = mi.load_dict(integrator_dict(scene.integrator))
                 acc = None
                 n_passes = 0
+                passes = []         # (samples, seconds) of each pass: a progressive job's levels
+                setup = time.perf_counter() - t0
                 # passes end at every level (progressive renders: level n is the mean of
                 # the passes before it); one level: chunks of lanes_spp samples
                 bounds = sorted({*range(0, spp, lanes_spp), *levels[:-1]})
                 ends = bounds[1:] + [spp]
                 level_pixels = {}
                 for offset, end in zip(bounds, ends):
+                    t_pass = time.perf_counter()
                     chunk = end - offset
                     sd = self.sampler_dict(sampler_name, sampler_params, chunk, seed, npix,
                                            sample_offset=offset, total_spp=spp,
@@ -378,16 +416,19 @@ class MitsubaRenderer:
                                               spp=chunk, seed=seed), dtype=np.float64)
                     acc = part * chunk if acc is None else acc + part * chunk
                     n_passes += 1
+                    passes.append((chunk, time.perf_counter() - t_pass))
                     if end in levels:
                         level_pixels[end] = ((acc / end).astype(np.float32), n_passes)
         seconds = time.perf_counter() - t0
         if is_native(sampler_name):
             level_pixels = {spp: (pixels, n_passes)}
+        charged = ([seconds] if len(levels) == 1 else
+                   level_seconds(passes, levels, lanes_spp, setup, seconds))
         images = []
-        for n in levels:
+        for n, secs in zip(levels, charged):
             pixels, n_passes = level_pixels[n]
             images.append(self._image(scene, scene_hash, sampler_name, user_params, sampler_params, n, seed,
-                                      pixels, n_passes, seconds * n / spp,
+                                      pixels, n_passes, secs,
                                       progressive_spp=spp if len(levels) > 1 else None))
         return images
 
