@@ -6,6 +6,7 @@ and an importance-sampled envmap.  Its two assets are generated per test (seeded
 """
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -244,3 +245,21 @@ executor: {{kind: local, workers: 1}}
     b.run = load_run(out)
     html = agreement.build(b)
     assert html.count("mitsuba-xml (original XML)") == 2 and "Mitsuba's own parser" in html
+
+
+@pytest.mark.mitsuba
+def test_original_xml_with_an_envmap_renders_with_one_thread(xml_scene):
+    # Mitsuba's EXR reader deadlocked inside mitsuba.load_string when Dr.Jit had no
+    # worker thread (threads: 1): the renderer loads the file with two.  A subprocess,
+    # since the thread count is the process's; a hang fails at the timeout
+    code = ("import warnings; warnings.simplefilter('ignore')\n"
+            "from harness.scenes import load_scene\n"
+            "from harness.renderers.mitsuba import MitsubaRenderer\n"
+            f"sc = load_scene({str(xml_scene)!r}, resolution=8)\n"
+            "img = MitsubaRenderer(scene_source='xml', threads=1).render(sc, 'random', None, 2, 0)\n"
+            "import drjit as dr\n"
+            "print(float(img.pixels.mean()) > 0, dr.thread_count())\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, PYTHONPATH=str(Path(__file__).parent.parent)))
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.split() == ["True", "1"]          # the render itself ran on one thread

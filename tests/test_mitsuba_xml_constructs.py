@@ -203,7 +203,8 @@ def test_jpeg_and_bmp_textures_decode_as_mitsuba_and_to_uv_matrix(tmp_path):
 
 def test_far_clip_hides_what_lies_beyond_on_both_renderers(tmp_path):
     # a wall 5 units away: behind far_clip 3 the camera sees the constant sky (radiance
-    # exactly 1 in every sample, on the tracer and on Mitsuba rendering the file);
+    # exactly 1 in every sample, on the tracer, on Mitsuba rendering the converted scene
+    # and on Mitsuba rendering the file);
     # with far_clip 10 it sees the wall (albedo 0.5 under a unit sky: 0.5 in the mean)
     from harness.renderers.embree import EmbreeRenderer
 
@@ -216,6 +217,10 @@ def test_far_clip_hides_what_lies_beyond_on_both_renderers(tmp_path):
     seen.write_text((DATA / "far-clip.xml").read_text().replace('value="3"', 'value="10"'))
     wall = r.render(_load(seen), "random", None, 16, 0).pixels
     assert abs(float(wall.mean()) - 0.5) < 0.05          # 1024 paths; MIS noise of a few %
+    from harness.renderers.mitsuba import MitsubaRenderer
+
+    conv = MitsubaRenderer().render(clipped, "random", None, 4, 0).pixels   # the converted scene
+    np.testing.assert_allclose(conv, 1.0, rtol=1e-6)
     with scalar_rgb() as mi:
         img = np.array(mi.render(_mitsuba_scene(mi, DATA / "far-clip.xml"), spp=4))
         np.testing.assert_allclose(img[..., :3], 1.0, rtol=1e-6)

@@ -132,6 +132,7 @@ def sensor_dict(mi, camera, sampler: dict | None = None) -> dict:
         "fov": float(camera.fov),
         "fov_axis": camera.fov_axis,
         "near_clip": float(camera.near_clip),
+        "far_clip": float(camera.far_clip),
         "to_world": mi.ScalarTransform4f().look_at(origin=[float(x) for x in camera.origin],
                                                    target=[float(x) for x in camera.target],
                                                    up=[float(x) for x in camera.up]),

@@ -285,7 +285,7 @@ class MitsubaRenderer:
             text = original_scene_text(self._xml_path(scene))
             key = f"{self.variant}:xml:{hashlib.sha256(text.encode()).hexdigest()}"
             if key not in self._scene_cache:
-                self._scene_cache[key] = mi.load_string(text)
+                self._scene_cache[key] = self._load_xml_text(mi, text)
             return self._scene_cache[key]
         key = f"{self.variant}:{scene_hash or scene.content_hash()}"
         if key not in self._scene_cache:
@@ -293,6 +293,27 @@ class MitsubaRenderer:
             # The sensor/integrator are created per render call; keep the scene's own small.
             self._scene_cache[key] = mi.load_dict(d)
         return self._scene_cache[key]
+
+    def _load_xml_text(self, mi, text: str):
+        """``mi.load_string(text)``, with Dr.Jit's pool at two threads while it runs if ``threads`` <= 1.
+
+        Mitsuba reads an EXR file (an ``envmap``'s image) through OpenEXR's threaded
+        reader, whose tasks it hands to Dr.Jit's pool; its provider reports one thread
+        when the pool has none (``dr.set_thread_count(1)``: the calling thread only), so
+        OpenEXR takes its threaded path and its first task, run synchronously inside
+        the call that queues it, waits on a line buffer the caller holds: the load never
+        returns.  A second thread for the load only avoids that; the render itself keeps
+        the thread count asked for.
+        """
+        if self.threads is None or int(self.threads) >= 2:
+            return mi.load_string(text)
+        import drjit as dr
+
+        dr.set_thread_count(2)
+        try:
+            return mi.load_string(text)
+        finally:
+            dr.set_thread_count(int(self.threads))
 
     @staticmethod
     def _xml_path(scene) -> Path:
