@@ -130,3 +130,35 @@ def test_fuzz_edits_of_an_included_file(cbox_copy, pos, cut, ins):
             load_scene(str(cbox_copy / "scene.xml"))
         except SceneError as exc:
             assert "\n" not in str(exc)
+
+
+def test_oversized_mesh_and_texture_named_by_the_xml_line(tmp_path):
+    # the mesh and texture limits hold for XML scenes: a PLY header declaring more
+    # faces than the triangle limit and a PNG over the texel limit are refused before
+    # they are parsed, at the line of the shape that names them
+    from harness.scenes import limits
+    from harness.scenes.loader import MAX_TEXELS
+
+    (tmp_path / "big.ply").write_bytes(b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                       b"property float y\nproperty float z\n"
+                                       + f"element face {limits.MAX_TRIANGLES + 1}\n".encode()
+                                       + b"property list uchar int vertex_indices\nend_header\n")
+    sensor = '<sensor type="perspective"><float name="fov" value="40"/></sensor>\n'
+    a = _write(tmp_path / "a.xml", HEAD + sensor + '<shape type="ply">\n<string name="filename" value="big.ply"/>'
+               '<emitter type="area"/></shape>\n</scene>')
+    msg = _refusal(a)
+    assert msg.startswith(f"{a}:3:") and "over the limit" in msg, msg
+    # a PNG whose header declares more texels than the limit (the pixels are never read)
+    import struct
+    import zlib
+
+    w, h = MAX_TEXELS, 2
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
+    chunk = b"IHDR" + ihdr
+    png = b"\x89PNG\r\n\x1a\n" + struct.pack(">I", len(ihdr)) + chunk + struct.pack(">I", zlib.crc32(chunk))
+    (tmp_path / "big.png").write_bytes(png)
+    b = _write(tmp_path / "b.xml", HEAD + sensor + '<shape type="rectangle">\n<bsdf type="diffuse">'
+               '<texture type="bitmap" name="reflectance"><string name="filename" value="big.png"/></texture>'
+               '</bsdf><emitter type="area"/></shape>\n</scene>')
+    msg = _refusal(b)
+    assert msg.startswith(f"{b}:3:") and "too large" in msg, msg

@@ -14,7 +14,7 @@ into the same dictionary a YAML scene file gives and built by
 :func:`harness.scenes.loader.parse_scene`, so both kinds of scene files obey one set
 of checks (alpha > 0, IOR > 0, finite values, existing files, ...).
 
-Supported (README "Mitsuba XML scenes" has the table):
+Supported (``docs/SCENES.md`` has the table):
 
 =====================  ==========================================================
 element                plugins and parameters
@@ -204,7 +204,7 @@ class _Reader:
 
     # -- plugins ------------------------------------------------------------------------
     def texture(self, node) -> dict:
-        key = ("texture", id(node), node.props.id(), self.P.where(node))
+        key = ("texture", node.file_index, node.offset)      # the node's place: unique
         if key in self.cache:
             return dict(self.cache[key])
         typ = node.props.plugin_name()
@@ -240,7 +240,7 @@ class _Reader:
         return dict(d)
 
     def bsdf(self, node, wrapped: bool = False) -> dict:
-        key = ("bsdf", id(node), node.props.id(), self.P.where(node), wrapped)
+        key = ("bsdf", node.file_index, node.offset, wrapped)
         if key not in self.cache:
             self.cache[key] = self._bsdf(node, wrapped)
         return dict(self.cache[key])
