@@ -279,6 +279,16 @@ class MetricsSpec(_Strict):
     flip: MetricLevel = Field("top", description="HDR-FLIP: top (each sampler's top spp level, every seed), "
                                                  "all (every level) or off")
     ssim: MetricLevel = Field("all", description="SSIM: all, top or off")
+    blur_sigma: float = Field(1.0, description="Gaussian sigma in pixels of the 'error you see' columns "
+                                               "(blur_mse, blur_mse_corrected, lowfreq_error_share; "
+                                               "harness.metrics.perceptual), > 0")
+
+    @field_validator("blur_sigma", mode="before")
+    @classmethod
+    def _positive_sigma(cls, v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0) or v != v or v == float("inf"):
+            raise ValueError(f"blur_sigma must be a number of pixels > 0 (allowed: e.g. 0.5, 1, 2), got {v!r}")
+        return float(v)
 
     @model_validator(mode="before")
     @classmethod

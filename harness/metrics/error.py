@@ -335,7 +335,7 @@ OPTIONAL_METRICS = ("ssim", "flip")
 
 def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
                 null: str | None = None, n_null: int | None = None,
-                compute=OPTIONAL_METRICS) -> dict:
+                compute=OPTIONAL_METRICS, blur_sigma: float | None = None) -> dict:
     """All metric columns of one results row.
 
     Parameters
@@ -356,6 +356,9 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
         has NaN in its column and is named in ``metrics_skipped`` ("+"-joined, "" when
         none), so that a reader tells "not computed" from "undefined" (FLIP's NaN on a
         black reference, SSIM's on an image smaller than its window).
+    blur_sigma : float, optional
+        Gaussian sigma (pixels) of the "error you see" columns
+        (:mod:`harness.metrics.perceptual`; default its ``DEFAULT_SIGMA``, 1).
 
     Returns
     -------
@@ -390,6 +393,9 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
     row["metrics_skipped"] = "+".join(m for m in OPTIONAL_METRICS if m not in compute)
 
     err = artifacts.error_image(px, r)
+    from . import perceptual
+    row.update(perceptual.blur_columns(px, r, reference.var_of_mean, err,
+                                       perceptual.DEFAULT_SIGMA if blur_sigma is None else blur_sigma))
     kw = {} if n_null is None else {"n_null": n_null}
     art = artifacts.artifact_stats(err, seed=seed, null=null, keep_null=False,
                                    sigma=independent_sigma(reference), **kw)

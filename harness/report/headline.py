@@ -43,7 +43,12 @@ import numpy as np
 COLUMNS = ("scene", "renderer", "sampler", "spp", "mse_ratio_vs_random", "ratio_lo", "ratio_hi",
            "equal_error_speedup", "equal_time_speedup", "rank", "speedup_lo", "speedup_hi", "time_speedup_lo",
            "time_speedup_hi", "vs_random", "vs_random_fit", "artifact_flag", "metric", "n_seeds", "render_seconds",
-           "random_slope", "ratio_source", "speedup_basis", "extrapolated", "note")
+           "random_slope", "ratio_source", "speedup_basis", "extrapolated", "note",
+           "blur_ratio_vs_random", "blur_ratio_lo", "blur_ratio_hi", "blur_sigma", "lowfreq_error_share",
+           "lowfreq_error_share_white")
+#: the second view, "error you see": the blurred error's MSE ratio to random
+#: (harness.metrics.perceptual), from convergence.csv's curve of this metric or the seeds
+BLUR_METRIC = "blur_mse_corrected"
 VERSION = 1
 CONFIDENCE = 0.95
 N_DRAWS = 4000
@@ -270,11 +275,43 @@ def headline_table(run):
                        time_speedup_hi=tt[2], vs_random=vs, vs_random_fit=fit_vs or "", ratio_source=source, extrapolated=extrap,
                        note="; ".join(notes))
             rows.append(row)
+    for row in rows:
+        row.update(_blur_view(res, conv, row))
     df = pd.DataFrame(rows, columns=list(COLUMNS))
     key = df["equal_time_speedup"].astype(float)
     df["rank"] = (key.groupby([df["scene"], df["renderer"]]).rank(ascending=False, method="min")
                   .astype("Int64"))
     return df
+
+
+def _blur_view(res, conv, row) -> dict:
+    """The "error you see" columns of one headline row (NaN where the run has no blur columns)."""
+    out = dict.fromkeys(("blur_ratio_vs_random", "blur_ratio_lo", "blur_ratio_hi", "blur_sigma",
+                         "lowfreq_error_share", "lowfreq_error_share_white"), math.nan)
+    if "blur_mse" not in res.columns:
+        return out
+    g = res[(res["scene"] == row["scene"]) & (res["renderer"] == row["renderer"])]
+    top = g[(g["label"] == row["sampler"]) & (g["spp"] == row["spp"])]
+    base = g[(g["label"] == BASELINE) & (g["spp"] == row["spp"])]
+    for k in ("blur_sigma", "lowfreq_error_share", "lowfreq_error_share_white"):
+        if k in top.columns and len(top):
+            out[k] = float(top[k].astype(float).median())
+    if row["sampler"] == BASELINE:
+        out.update(blur_ratio_vs_random=1.0, blur_ratio_lo=1.0, blur_ratio_hi=1.0)
+        return out
+    c = conv[(conv["scene"] == row["scene"]) & (conv["renderer"] == row["renderer"])
+             & (conv["metric"] == BLUR_METRIC) & (conv["label"] == row["sampler"])] if len(conv) else conv
+    ratio = _num(c["mse_ratio_vs_random"].iloc[0]) if len(c) else math.nan
+    if np.isfinite(ratio):
+        lo, hi = _num(c["ratio_lo"].iloc[0]), _num(c["ratio_hi"].iloc[0])
+    elif len(top) and len(base):
+        ratio, lo, hi, _ = seed_ratio(top["blur_mse"].to_numpy(float), base["blur_mse"].to_numpy(float))
+    else:
+        return out
+    if not np.isfinite(row.get("ratio_lo", math.nan)) and row.get("ratio_source") not in (None, "none"):
+        lo = hi = math.nan       # no seed interval for this sampler (as for the MSE ratio)
+    out.update(blur_ratio_vs_random=ratio, blur_ratio_lo=lo, blur_ratio_hi=hi)
+    return out
 
 
 def write_headline(run, table=None):
@@ -400,12 +437,16 @@ def _ci(lo, hi) -> str:
     return f"[{lo:.3g}, {hi:.3g}]"
 
 
-def heatmap_html(table, scenes, renderers, labels, view=None) -> str:
+def heatmap_html(table, scenes, renderers, labels, view=None, quantity="mse") -> str:
     """Scenes x samplers per renderer, coloured by log ratio, annotated with speed-ups.
 
     ``view``: ``{(scene, renderer, label): (viewer key, item)}``; a cell with one opens
-    that render in the image viewer.
+    that render in the image viewer.  ``quantity="blur"``: the second view, "error you
+    see" -- coloured and labelled by the blurred error's MSE ratio to random
+    (``blur_ratio_vs_random``), with the error's low-frequency share in the tooltip.
     """
+    if quantity == "blur":
+        return _blur_heatmap_html(table, scenes, renderers, labels, view or {})
     view = view or {}
     out = []
     for r in renderers:
@@ -452,4 +493,58 @@ def heatmap_html(table, scenes, renderers, labels, view=None) -> str:
               f'small: equal-time speed-up (t) · <i>italic</i>: not significantly different from {BASELINE} (the '
               f'ratio\'s 95 % interval holds 1, or the sampler has no seed interval) · '
               f'⚑ structured error · click a cell for its image</div>')
+    return f'<div class="hm-row">{"".join(out)}</div>{legend}'
+
+
+def _blur_heatmap_html(table, scenes, renderers, labels, view) -> str:
+    if "blur_ratio_vs_random" not in table.columns or not np.isfinite(table["blur_ratio_vs_random"].astype(float)).any():
+        return ""
+    out = []
+    for r in renderers:
+        t = table[table["renderer"] == r]
+        if not len(t):
+            continue
+        cols = sorted((lab for lab in labels if lab in set(t["sampler"])), key=lambda lab: lab != BASELINE)
+        head = "".join(f"<th>{_e(lab)}</th>" for lab in cols)
+        body = []
+        for sc in scenes:
+            ts = t[t["scene"] == sc]
+            if not len(ts):
+                continue
+            cells = []
+            for lab in cols:
+                row = ts[ts["sampler"] == lab]
+                if not len(row):
+                    cells.append('<td class="na">—</td>')
+                    continue
+                x = row.iloc[0]
+                ratio = float(x["blur_ratio_vs_random"])
+                mse_ratio = float(x["mse_ratio_vs_random"])
+                bg, fg = cell_colour(ratio)
+                lo, hi = float(x["blur_ratio_lo"]), float(x["blur_ratio_hi"])
+                sig = np.isfinite(lo) and np.isfinite(hi) and (hi < 1 or lo > 1)
+                tip = (f"{lab} on {sc} ({r}) at {int(x['spp'])} spp: blurred-error MSE ratio to {BASELINE} "
+                       f"{ratio:.3g} {_ci(lo, hi)} (Gaussian sigma {float(x['blur_sigma']):g} px); MSE ratio "
+                       f"{mse_ratio:.3g}; error power below the blur's half-amplitude frequency "
+                       f"{float(x['lowfreq_error_share']):.3g} (independent pixels: "
+                       f"{float(x['lowfreq_error_share_white']):.3g})")
+                v = view.get((sc, r, lab))
+                attrs = f' data-view="{_e(v[0])}" data-item="{_e(v[1])}"' if v else ""
+                cls = "" if sig else ' class="ns"'
+                style = f' style="background:{bg};color:{fg}"' if bg else ""
+                rmse = math.sqrt(ratio) if np.isfinite(ratio) and ratio > 0 else math.nan
+                cells.append(f'<td{cls}{style}{attrs} title="{_e(tip)}" data-ratio="{ratio:.6g}">'
+                             f'<b>{times(rmse)}</b><br><span>MSE {times(math.sqrt(mse_ratio)) if mse_ratio > 0 else "—"}'
+                             f'</span></td>')
+            body.append(f'<tr><th class="rowhead">{_e(sc)}</th>{"".join(cells)}</tr>')
+        out.append(f'<table class="hm hm-blur" data-renderer="{_e(r)}"><caption>{_e(r)}: error you see'
+                   f'</caption><thead><tr><th></th>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>')
+    if not out:
+        return ""
+    sigma = float(np.nanmedian(table["blur_sigma"].astype(float))) if "blur_sigma" in table.columns else math.nan
+    legend = (f'<div class="hm-legend">error you see: colour and <b>big</b> number: the RMSE of the error '
+              f'image after a Gaussian blur of sigma {sigma:g} px, as a ratio to {BASELINE}\'s (the blurred '
+              f'MSE ratio\'s square root; corrected for the reference\'s noise) · small: the same ratio of the '
+              f'plain RMSE · <i>italic</i>: the blurred MSE ratio\'s 95 % interval holds 1 · same MSE with a '
+              f'smaller blurred error = error pushed to high frequencies (blue noise)</div>')
     return f'<div class="hm-row">{"".join(out)}</div>{legend}'

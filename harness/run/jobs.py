@@ -133,6 +133,8 @@ class RenderJob:
     #: the optional row metrics (harness.metrics.error.OPTIONAL_METRICS) this level computes
     #: (the config's ``metrics:`` levels); None: all of them
     compute: tuple | None = None
+    #: Gaussian sigma (pixels) of the blurred-error columns (config ``metrics.blur_sigma``)
+    blur_sigma: float | None = None
 
 
 @dataclass(frozen=True)
@@ -336,6 +338,8 @@ def _measure(job: RenderJob, pixels, meta, sha, render_seconds, nan_count, rende
     image = Image(pixels=pixels, metadata=meta, nan_count=nan_count, render_seconds=render_seconds)
     t_m = time.perf_counter()
     kw = {} if job.compute is None else {"compute": job.compute}
+    if getattr(job, "blur_sigma", None) is not None:
+        kw["blur_sigma"] = job.blur_sigma
     metrics = compute_row(image, reference, seed=job.seed, **kw)
     metrics_seconds = time.perf_counter() - t_m
     row = {**job.row, "renderer_version": meta.get("renderer_version"),

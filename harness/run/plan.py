@@ -325,8 +325,9 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                                           "sampler": s.name, "params": s.params, "spp": spp, "seed": seed,
                                           **({"sampler_source": sources[s.key]} if s.key in sources else {})})
                         job = RenderJob(
-                            id=jid, job_hash=job_hash, metrics_code=f"{metrics_code}:{'+'.join(compute)}",
-                            compute=compute, scene=spec,
+                            id=jid, job_hash=job_hash,
+                            metrics_code=f"{metrics_code}:{'+'.join(compute)}:blur{cfg.metrics.blur_sigma:g}",
+                            compute=compute, blur_sigma=cfg.metrics.blur_sigma, scene=spec,
                             renderer=RendererSpec(name=r.name, options=r.get_options(), label=r.key),
                             sampler=SamplerSpec(name=s.name, params=dict(s.params), label=s.key),
                             spp=spp, seed=seed, out=str(run_dir / rel),

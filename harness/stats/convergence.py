@@ -144,6 +144,10 @@ METRICS = {
     "rmse": dict(column="mse", floor_from=None, order=1, transform="identity"),
     "rmse_corrected": dict(column="mse", floor_from="mse_corrected", order=1, transform="identity"),
     "flip": dict(column="flip", floor_from=None, order=None, transform="identity"),
+    # the error you see: the MSE of the Gaussian-blurred error image with its own
+    # reference-noise floor (harness.metrics.perceptual); same rate expectation as the MSE
+    "blur_mse_corrected": dict(column="blur_mse", floor_from="blur_mse_corrected", order=2, transform="identity"),
+    "blur_rmse_corrected": dict(column="blur_mse", floor_from="blur_mse_corrected", order=1, transform="identity"),
     "dssim": dict(column="ssim", floor_from=None, order=None, transform="one_minus"),
 }
 #: Squared-error metrics are fitted as MSE; RMSE metrics report half the exponent.
@@ -151,7 +155,7 @@ _MSE_POWER = {2: 1.0, 1: 0.5, None: 1.0}
 #: "Bias floor": over the upper half of the fit levels the error falls slower than
 #: RMSE ~ spp^-1/8, a quarter of the slowest rate of any unbiased sampler.
 FLOOR_RMSE_SLOPE = -0.125
-DEFAULT_METRICS = ("mse_corrected", "rmse_corrected", "relmse", "mse")
+DEFAULT_METRICS = ("mse_corrected", "rmse_corrected", "relmse", "mse", "blur_mse_corrected")
 CONFIDENCE = 0.95
 #: Fewest seeds for an interval (cluster-robust errors need clusters; measured
 #: coverage at 8 seeds in docs/METHODS.md).

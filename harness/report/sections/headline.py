@@ -31,6 +31,9 @@ def build(b) -> str:
     src = set(table["ratio_source"].dropna()) - {"baseline", "none"}
     parts.append(f'<ul class="concl">{"".join(lines)}</ul>')
     parts.append(hl.heatmap_html(table, b.scenes, b.renderers, b.labels, view))
+    blur = hl.heatmap_html(table, b.scenes, b.renderers, b.labels, view, quantity="blur")
+    if blur:   # the second view: the error you see (Gaussian-blurred error), when the rows have it
+        parts.append(f"<h3>Error you see</h3>{blur}")
     seeds = "the seeds' means at that spp (delta-method interval, Welch degrees of freedom)"
     how = ("the fitter's joint fit of both curves (convergence.csv)" if src == {"convergence.csv"} else
            "the fitter's joint fit of both curves (convergence.csv), otherwise " + seeds
