@@ -162,3 +162,12 @@ def test_oversized_mesh_and_texture_named_by_the_xml_line(tmp_path):
                '</bsdf><emitter type="area"/></shape>\n</scene>')
     msg = _refusal(b)
     assert msg.startswith(f"{b}:3:") and "too large" in msg, msg
+
+
+def test_spectrum_file_is_checked_before_mitsubas_parser_reads_it(tmp_path):
+    # Mitsuba's parser opens a <spectrum filename=...> itself: a device there is refused first
+    os.symlink("/dev/zero", tmp_path / "zero.spd")
+    a = _write(tmp_path / "a.xml", HEAD + '<emitter type="constant">\n'
+               '<spectrum name="radiance" filename="zero.spd"/></emitter>\n</scene>')
+    msg = _refusal(a)
+    assert msg.startswith(f"{a}:3: spectrum") and "not a regular file" in msg, msg

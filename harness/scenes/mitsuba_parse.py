@@ -114,6 +114,12 @@ def vet(path, source: str | None = None) -> Vetted:
                 elif c.tag == "path" and "value" in c.attrib:
                     d = Path(_SUB.sub(lambda m: defaults.get(m.group(1), m.group(0)), c.attrib["value"]))
                     out.search.append(d if d.is_absolute() else here / d)
+                elif c.tag == "spectrum" and c.attrib.get("filename"):
+                    # Mitsuba's parser reads a spectrum file itself: the file limits first
+                    name = _SUB.sub(lambda m: defaults.get(m.group(1), m.group(0)), c.attrib["filename"])
+                    target = find(name, here, main) or (Path(os.path.abspath(name)) if os.path.lexists(name) else None)
+                    if target is not None:
+                        limits.check_regular_file(target, "spectrum", MAX_TOTAL_XML_BYTES, file=f"{shown}:{c.line}")
                 elif c.tag == "include":
                     at = f"{shown}:{c.line}"
                     name = _SUB.sub(lambda m: defaults.get(m.group(1), m.group(0)), c.attrib.get("filename", ""))
