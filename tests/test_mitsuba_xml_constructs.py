@@ -144,7 +144,7 @@ def test_legacy_0_6_scene_loads_through_mitsubas_upgrade():
     np.testing.assert_allclose(n, [[0, 1, 0]] * len(n), atol=1e-6)
 
 
-def test_defaults_are_the_loaded_mitsuba_objects():
+def test_defaults_are_the_loaded_mitsuba_objects(tmp_path):
     # every default the converter takes from its table, against the loaded plugin
     from harness.scenes.mitsuba_xml import DEFAULTS
 
@@ -164,6 +164,16 @@ def test_defaults_are_the_loaded_mitsuba_objects():
         assert "reflectance = UniformSpectrum[value=0.500000]" in sphere      # a shape's default BSDF
         bsdf = mi.traverse(mi.load_dict({"type": "diffuse"}))
         assert float(bsdf["reflectance.value"]) == 0.5
+        mesh = str(mi.load_dict({"type": "obj", "filename": str(Path(__file__).parent / "data" / "tetra.obj")}))
+        assert f"face_normals = {int(DEFAULTS['mesh.face_normals'])}" in mesh
+        from harness.images import write_exr
+
+        img = tmp_path / "probe.exr"            # a bitmap and an envmap need an image
+        write_exr(img, np.ones((2, 4, 3), np.float32))
+        bitmap = str(mi.load_dict({"type": "bitmap", "filename": str(img)}))
+        assert f"raw = {int(DEFAULTS['bitmap.raw'])}" in bitmap
+        env = mi.traverse(mi.load_dict({"type": "envmap", "filename": str(img)}))
+        assert float(env["scale"]) == DEFAULTS["envmap.scale"]
     sc = _load(DATA / "values.xml")
     # the default dielectric (bk7 inside, air outside) as Mitsuba's table has it
     glass = next(s.material for s in sc.shapes if s.name == "s-glass")
