@@ -33,7 +33,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--workers", type=int, default=1, help="scenes surveyed at once (default: 1)")
     parser.add_argument("--timeout", type=float, default=None,
                         help="seconds per scene before it is killed and recorded as a timeout "
-                             "(default: 60 at 16^2 and 4 spp, plus 1 s per 50,000 further samples)")
+                             "(default: 180 at 16^2 and 4 spp, plus 1 s per 50,000 further samples)")
     parser.add_argument("--no-refs", action="store_true", dest="no_refs",
                         help="skip Mitsuba's render test against committed references")
     parser.add_argument("--no-cache", action="store_true", dest="no_cache", help="recompute every row")

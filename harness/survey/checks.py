@@ -81,18 +81,27 @@ EXACT_SHAPES = ("Mesh", "OBJMesh", "PLYMesh", "SerializedMesh")
 def approximated_shapes(mscene) -> list:
     """Mitsuba's shapes of the original file that the converted scene does not have as they are.
 
-    Analytic shapes (``sphere``, ``disk``, ``cylinder``) become triangle meshes, and
+    Analytic shapes (``sphere``, ``disk``, ``cylinder``) become triangle meshes,
     Mitsuba's built-in meshes (``rectangle``, ``cube``) become the converter's own
-    triangles: the same surface, but a sample lands elsewhere on it, so Mitsuba does not
-    trace the same paths through both scenes.
+    triangles (the same surface, but an emitter sample lands elsewhere on it, so Mitsuba
+    does not trace the same paths through both scenes), and meshes with vertex normals
+    are shaded with face normals.
     """
-    return [sh for sh in mscene.shapes() if sh.class_name() not in EXACT_SHAPES]
+    return [sh for sh in mscene.shapes() if sh.class_name() not in EXACT_SHAPES or _has_normals(sh)]
+
+
+def _has_normals(sh) -> bool:
+    """A mesh with vertex normals: the converted one shades with face normals."""
+    return bool(sh.is_mesh() and sh.has_vertex_normals())
 
 
 def _approximations(mscene) -> list[str]:
     counts: dict[str, int] = {}
     for sh in approximated_shapes(mscene):
-        kind = sh.class_name().lower() + (" (triangle mesh)" if not sh.is_mesh() else " (own triangles)")
+        if sh.class_name() in EXACT_SHAPES:
+            kind = sh.class_name().lower() + " (vertex normals -> face normals)"
+        else:
+            kind = sh.class_name().lower() + (" (triangle mesh)" if not sh.is_mesh() else " (own triangles)")
         counts[kind] = counts.get(kind, 0) + 1
     return [f"{k.split(' ')[0]} x{n} {k.split(' ', 1)[1]}" for k, n in sorted(counts.items())]
 
@@ -101,14 +110,14 @@ def swapped_scene(mi, original, converted) -> tuple[object, int]:
     """Mitsuba's objects of the original file, with each approximated shape swapped for
     the converted scene's triangle mesh of it (matched by bounding box).
 
-    Each swapped mesh keeps the original shape's BSDF object; its area emitter (if any)
-    gets the converted radiance.  Everything else (mesh files, cubes, environment and
-    point emitters) is the original's own object.  Mitsuba rendering this scene and our
+    Each swapped mesh keeps the original shape's BSDF object and its area emitter's
+    radiance; a mesh file with vertex normals becomes a copy of its own arrays without
+    them.  Everything else (mesh files without normals, environment and point emitters)
+    is the original's own object.  Mitsuba rendering this scene and our
     converted scene traces the same paths when the conversion is exact; against the
     original file it measures the approximation alone.  Returns ``(scene, swapped)``;
     raises LookupError when an approximated shape has no converted mesh of its size.
     """
-    import drjit as dr
 
     shapes = list(converted.shapes)
     boxes = [(np.asarray(s.vertices, np.float64).min(0), np.asarray(s.vertices, np.float64).max(0))
@@ -118,7 +127,10 @@ def swapped_scene(mi, original, converted) -> tuple[object, int]:
     swapped = 0
     for i, sh in enumerate(original.shapes()):
         if sh.class_name() in EXACT_SHAPES:
-            d[f"shape_{i:04d}"] = sh
+            # a mesh file: its own arrays, without the vertex normals (no matching needed;
+            # Mitsuba may have merged several files sharing a BSDF into one mesh)
+            d[f"shape_{i:04d}"] = _mesh_copy(mi, sh, _mesh_arrays(mi, sh)) if _has_normals(sh) else sh
+            swapped += _has_normals(sh)
             continue
         bb = sh.bbox()
         lo, hi = np.array(bb.min, np.float64), np.array(bb.max, np.float64)
@@ -132,26 +144,53 @@ def swapped_scene(mi, original, converted) -> tuple[object, int]:
             raise LookupError(f"no converted mesh matches the {sh.class_name().lower()} {sh.id()!r}")
         used.add(best)
         spec = shapes[best]
-        props = mi.Properties()
-        props["bsdf"] = sh.bsdf()
-        if sh.emitter() is not None and spec.emitter is not None:
-            props["emitter"] = mi.load_dict({"type": "area", "radiance": {
-                "type": "rgb", "value": [float(x) for x in spec.emitter]}})
-        has_uv = spec.uv is not None
-        mesh = mi.Mesh(f"swapped_{i}", len(spec.vertices), len(spec.faces), props=props,
-                       has_vertex_normals=False, has_vertex_texcoords=has_uv)
-        params = mi.traverse(mesh)
-        params["vertex_positions"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(spec.vertices, np.float32)))
-        params["faces"] = dr.ravel(mi.TensorXu(np.ascontiguousarray(spec.faces, np.uint32)))
-        if has_uv:
-            params["vertex_texcoords"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(spec.uv, np.float32)))
-        params.update()
-        d[f"shape_{i:04d}"] = mesh
+        d[f"shape_{i:04d}"] = _mesh_copy(mi, sh, (spec.vertices, spec.faces, spec.uv), spec.emitter)
         swapped += 1
     for k, em in enumerate(original.emitters()):
         if em.get_shape() is None:  # environment, point, directional...: the original's own
             d[f"emitter_{k:04d}"] = em
     return mi.load_dict(d), swapped
+
+
+def _mesh_arrays(mi, sh):
+    params = mi.traverse(sh)
+    v = np.array(params["vertex_positions"], np.float32).reshape(-1, 3)
+    f = np.array(params["faces"], np.uint32).reshape(-1, 3)
+    uv = (np.array(params["vertex_texcoords"], np.float32).reshape(-1, 2)
+          if "vertex_texcoords" in params.keys() and sh.has_vertex_texcoords() else None)
+    return v, f, uv
+
+
+def _radiance(mi, emitter, fallback):
+    """The uniform RGB radiance of an area emitter (Mitsuba's own value), else ``fallback``."""
+    params = mi.traverse(emitter)
+    if "radiance.value" in params.keys():
+        return [float(x) for x in np.ravel(np.array(params["radiance.value"]))][:3] * (
+            3 if np.size(params["radiance.value"]) == 1 else 1)
+    if fallback is None:
+        raise LookupError(f"the area emitter {emitter.id()!r} has no uniform radiance")
+    return [float(x) for x in fallback]
+
+
+def _mesh_copy(mi, sh, arrays, spec_emitter=None):
+    """A face-normal ``mi.Mesh`` of ``arrays`` with ``sh``'s BSDF and (uniform) area emission."""
+    import drjit as dr
+
+    v, f, uv = arrays
+    props = mi.Properties()
+    props["bsdf"] = sh.bsdf()
+    if sh.emitter() is not None:
+        props["emitter"] = mi.load_dict({"type": "area", "radiance": {
+            "type": "rgb", "value": _radiance(mi, sh.emitter(), spec_emitter)}})
+    mesh = mi.Mesh(f"swapped_{sh.id()}", len(v), len(f), props=props, has_vertex_normals=False,
+                   has_vertex_texcoords=uv is not None)
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(v, np.float32)))
+    params["faces"] = dr.ravel(mi.TensorXu(np.ascontiguousarray(f, np.uint32)))
+    if uv is not None:
+        params["vertex_texcoords"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(uv, np.float32)))
+    params.update()
+    return mesh
 
 
 def _fixed_scene_renderer(renderer, mscene):

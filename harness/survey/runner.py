@@ -23,9 +23,11 @@ from harness import store
 
 from .checks import Settings
 
-#: seconds a scene may take at 16^2, 4 spp (no references); more samples add time at
-#: :data:`SAMPLES_PER_SECOND`, a rate every renderer beats on two loaded cores
-BASE_TIMEOUT = 60.0
+#: seconds a scene's row may take at 16^2, 4 spp (no references): about ten renders, each
+#: well inside the 60 s a load and render must take, most of it Mitsuba compiling its
+#: kernels; more samples add time at :data:`SAMPLES_PER_SECOND`, a rate every renderer
+#: beats on two loaded cores
+BASE_TIMEOUT = 180.0
 SAMPLES_PER_SECOND = 50_000
 #: columns of scenes.csv, in order (a row has those it measured)
 COLUMNS = ["scene", "status", "reason", "plugin", "embree", "mitsuba", "mitsuba_xml", "approximated",
@@ -46,7 +48,7 @@ def samples(s: Settings, refs: bool | None = None) -> int:
 
 
 def default_timeout(s: Settings, refs: bool = False) -> float:
-    """60 s at 16^2 and 4 spp, plus the samples beyond those at :data:`SAMPLES_PER_SECOND`."""
+    """180 s at 16^2 and 4 spp, plus the samples beyond those at :data:`SAMPLES_PER_SECOND`."""
     extra = max(0, samples(s, refs) - samples(Settings(refs=False)))
     return BASE_TIMEOUT + extra / SAMPLES_PER_SECOND
 
