@@ -332,37 +332,47 @@ def install_reference(run_dir, scene: str, renderer: str, cache_dir, key: str) -
     return meta
 
 
-# --------------------------------------------------------------------------- lock
-class RunLock:
-    """An exclusive, non-blocking lock on a run folder (``<run>/.lock``, ``flock``).
+# --------------------------------------------------------------------------- locks
+class FileLock:
+    """An exclusive, non-blocking ``flock`` on ``path``; the file holds the holder's pid.
 
     The kernel drops the lock when the holder dies (even by SIGKILL), so a crashed
-    run never leaves a stale lock behind.
+    process never leaves a stale lock behind.  ``flock`` is advisory and local to one
+    machine's kernel.
     """
 
-    def __init__(self, run_dir):
-        self.path = Path(run_dir) / ".lock"
-        self._fd = None
+    def __init__(self, path):
+        self.path = Path(path)
+        self._fd: int | None = None
 
-    def acquire(self) -> "RunLock":
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+    def try_acquire(self) -> bool:
+        """Take the lock if no other process holds it; True if this object holds it now."""
         import fcntl
 
+        if self._fd is not None:
+            return True
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            try:
-                holder = os.read(fd, 200).decode(errors="replace").strip() or "unknown"
-            finally:
-                os.close(fd)
-            raise RunLockedError(
-                f"another samplerbench run is writing into this run folder (pid {holder}); "
-                "wait for it to finish or choose another --out", file=str(self.path.parent)) from None
+            os.close(fd)
+            return False
         os.ftruncate(fd, 0)
         os.write(fd, str(os.getpid()).encode())
         self._fd = fd
-        return self
+        return True
+
+    def holder(self) -> str:
+        """The pid the lock file names ("unknown" if none)."""
+        try:
+            return self.path.read_bytes()[:200].decode(errors="replace").strip() or "unknown"
+        except OSError:
+            return "unknown"
 
     def release(self) -> None:
         if self._fd is not None:
@@ -371,6 +381,20 @@ class RunLock:
             fcntl.flock(self._fd, fcntl.LOCK_UN)
             os.close(self._fd)
             self._fd = None
+
+
+class RunLock(FileLock):
+    """The lock on a run folder (``<run>/.lock``): one run writes into a folder at a time."""
+
+    def __init__(self, run_dir):
+        super().__init__(Path(run_dir) / ".lock")
+
+    def acquire(self) -> "RunLock":
+        if not self.try_acquire():
+            raise RunLockedError(
+                f"another samplerbench run is writing into this run folder (pid {self.holder()}); "
+                "wait for it to finish or choose another --out", file=str(self.path.parent))
+        return self
 
     def __enter__(self):
         return self.acquire()

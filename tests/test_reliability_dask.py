@@ -9,7 +9,6 @@ machine, and the gated jobs are the ones a killed worker was running or had queu
 """
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import signal
@@ -23,6 +22,7 @@ import numpy as np
 import pytest
 
 from harness.images import read_exr
+from helpers import run_rows, wait_for_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -127,19 +127,6 @@ def _start_run(cfg, out, gate, *extra):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _rows(out: Path) -> dict:
-    d = out / "rows"
-    return {p.stem: json.loads(p.read_text()) for p in d.glob("*.json")} if d.is_dir() else {}
-
-
-def _wait_rows(proc, out, n, timeout=180):
-    t0 = time.monotonic()
-    while len(_rows(out)) < n:
-        assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() - t0 < timeout, "run made no progress"
-        time.sleep(0.05)
-
-
 def _finish(proc, timeout=300):
     try:
         out, err = proc.communicate(timeout=timeout)
@@ -160,10 +147,10 @@ def _run_and_kill(cluster, tmp_path, addr, kill):
     out = tmp_path / "dask"
     p = _start_run(cfg, out, cluster.gate, "--scheduler", addr)
     try:
-        _wait_rows(p, out, N_OPEN)
+        wait_for_rows(p, out, N_OPEN, timeout=180)
         for name in kill:
             cluster.kill(name)
-        assert len(_rows(out)) == N_OPEN    # the gated jobs were still running or queued
+        assert len(run_rows(out)) == N_OPEN    # the gated jobs were still running or queued
         if "s0" not in kill:
             cluster.gate.touch()            # a worker alone: its tasks finish on the other
         rc, _, err = _finish(p)
@@ -188,7 +175,7 @@ def local_run(tmp_path_factory):
 
 
 def _assert_same(a: Path, b: Path):
-    ra, rb = _rows(a), _rows(b)
+    ra, rb = run_rows(a), run_rows(b)
     assert len(ra) == N_JOBS and ra.keys() == rb.keys()
     for k in ra:
         assert ra[k]["exr_sha256"] == rb[k]["exr_sha256"], k     # image bytes, metadata too
@@ -221,7 +208,7 @@ def test_scheduler_lost_mid_run_then_resume(cluster, local_run, tmp_path):
     assert len(lines) == 1 and "Traceback" not in err, err
     assert "lost the Dask scheduler" in lines[0] and addr in lines[0], lines[0]
     assert "rerun" in lines[0]
-    assert len(_rows(out)) == N_OPEN
+    assert len(run_rows(out)) == N_OPEN
     # resume on a new scheduler
     addr2 = cluster.start("s1")
     rc, _, err = _finish(_start_run(cfg, out, cluster.gate, "--scheduler", addr2))
@@ -235,7 +222,7 @@ def test_scheduler_lost_then_resume_locally(cluster, local_run, tmp_path):
     addr = cluster.start("s0")
     cfg, out, rc, err = _run_and_kill(cluster, tmp_path, addr, ["s0"])
     assert rc == 2 and "lost the Dask scheduler" in err, err
-    assert len(_rows(out)) == N_OPEN
+    assert len(run_rows(out)) == N_OPEN
     rc, _, err = _finish(_start_run(cfg, out, cluster.gate, "--workers", "2"))
     assert rc == 0, err
     _assert_same(local_run, out)

@@ -5,18 +5,17 @@ waits until some jobs have finished, then kills or interrupts the whole group.
 """
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from harness import store
+from helpers import run_rows, wait_for_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -42,19 +41,6 @@ def _start(cfg, out, *extra):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _rows(out: Path) -> dict:
-    d = out / "rows"
-    return {p.stem: json.loads(p.read_text()) for p in d.glob("*.json")} if d.is_dir() else {}
-
-
-def _wait_rows(proc, out, n, timeout=120):
-    t0 = time.monotonic()
-    while len(_rows(out)) < n:
-        assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() - t0 < timeout, "run made no progress"
-        time.sleep(0.05)
-
-
 def _tmp_files(*roots):
     return [p for r in roots if Path(r).exists() for p in Path(r).rglob(f"*{store.TMP_SUFFIX}")]
 
@@ -71,19 +57,19 @@ def test_sigkill_then_resume(cfg, tmp_path):
     out = tmp_path / "run"
     proc = _start(cfg, out)
     try:
-        _wait_rows(proc, out, 12)
+        wait_for_rows(proc, out, 12, timeout=120)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)       # the parent and its pool workers
         proc.wait()
         proc.communicate()
-    survived = {k: v for k, v in _rows(out).items()
+    survived = {k: v for k, v in run_rows(out).items()
                 if store.sha256_file(out / v["exr"]) == v["exr_sha256"]}
     assert 12 <= len(survived) < N_JOBS
     r = subprocess.run([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
                         "--no-report", "--quiet"], cwd=ROOT, capture_output=True, text=True,
                        env=dict(os.environ, PYTHONPATH=str(ROOT)))
     assert r.returncode == 0, r.stderr
-    after = _rows(out)
+    after = run_rows(out)
     assert len(after) == N_JOBS
     df = pd.read_csv(out / "results.csv")
     assert len(df) == N_JOBS and df["job_id"].is_unique       # every job exactly once
@@ -147,7 +133,7 @@ def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(gated, tmp_path, worke
                              "--no-report", "--workers", str(workers)], cwd=ROOT, env=env,
                             start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        _wait_rows(proc, out, N_GATED_OPEN)
+        wait_for_rows(proc, out, N_GATED_OPEN, timeout=120)
         # a second run into the same folder while the first is alive: refused by the lock
         second = subprocess.run([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
                                  "--no-report"], cwd=ROOT, capture_output=True, text=True, env=env)
@@ -165,7 +151,7 @@ def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(gated, tmp_path, worke
     assert not _tmp_files(out, tmp_path / "cache")            # no partial files anywhere
     for exr in (out / "renders").rglob("*.exr"):
         assert store.verify(exr) is not None, exr              # every image present is whole
-    rows = _rows(out)
+    rows = run_rows(out)
     assert sorted(rows) == [f"soft-shadow--embree--gated_sampler-Gated--spp2-seed{s}" for s in range(2)]
     for v in rows.values():
         assert store.sha256_file(out / v["exr"]) == v["exr_sha256"]

@@ -48,33 +48,12 @@ class MySampler(samplers.Sampler):
 '''
 
 BROKEN_SRC = '''
+# the broken samplers of the contract's power study (samplers.contract_rates), and the
+# kinds only these tests need
 import numpy as np
 import samplers
-
-
-class _Base(samplers.Sampler):
-    nested = True
-    randomized = True
-
-    def h(self, xp, pixel, index, dim):
-        return samplers.hash4(xp.opaque(self.seed), pixel, index, xp.asuint(dim))
-
-
-class OutOfRange(_Base):
-    """Values in [0, 2)."""
-
-    def _sample(self, xp, pixel, index, dim):
-        return xp.to_float(self.h(xp, pixel, index, dim)) * 2.0
-
-
-class Impure(_Base):
-    """A call counter leaks into the values: batch splits change them."""
-
-    calls = 0
-
-    def _sample(self, xp, pixel, index, dim):
-        type(self).calls += 1
-        return xp.to_float(self.h(xp, pixel, index, dim) ^ (type(self).calls << 8))
+from samplers.contract_rates import Impure, OutOfRange  # noqa: F401  (the references name them)
+from samplers.contract_rates import _Uniform as _Base
 
 
 class NumpyOnlyBits(_Base):
@@ -82,14 +61,14 @@ class NumpyOnlyBits(_Base):
 
     def _sample(self, xp, pixel, index, dim):
         flip = 0 if xp.name == "numpy" else 1 << 9
-        return xp.to_float(self.h(xp, pixel, index, dim) ^ flip)
+        return xp.to_float(self._bits(xp, pixel, index, dim) ^ flip)
 
 
 class Untraceable(_Base):
     """Converts its input to numpy: fine in the tracer, impossible inside Dr.Jit kernels."""
 
     def _sample(self, xp, pixel, index, dim):
-        h = np.asarray(self.h(xp, pixel, index, dim), dtype=np.uint32)
+        h = np.asarray(self._bits(xp, pixel, index, dim), dtype=np.uint32)
         return (h >> 8).astype(np.float32) * np.float32(2.0 ** -24)
 
 
@@ -99,7 +78,7 @@ class OverClaims(_Base):
     mse_rates = {"smooth": samplers.Rate(-2.0, -2.0, "a wrong claim")}
 
     def _sample(self, xp, pixel, index, dim):
-        return xp.to_float(self.h(xp, pixel, index, dim))
+        return xp.to_float(self._bits(xp, pixel, index, dim))
 
 
 class NotASampler:

@@ -20,48 +20,16 @@ An entry that exists but does not verify (truncated, bit-flipped, metadata missi
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from harness import store
 
 
-class EntryLock:
-    """Exclusive, non-blocking lock on one reference cache entry (``flock``)."""
+class EntryLock(store.FileLock):
+    """Exclusive, non-blocking lock on one reference cache entry (:class:`harness.store.FileLock`)."""
 
     def __init__(self, cache_dir, cache_hash: str):
-        self.path = Path(cache_dir) / "references" / f".{cache_hash}.lock"
-        self._fd: int | None = None
-
-    @property
-    def held(self) -> bool:
-        return self._fd is not None
-
-    def try_acquire(self) -> bool:
-        """Take the lock if no other process holds it; True if this process holds it now."""
-        import fcntl
-
-        if self._fd is not None:
-            return True
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            return False
-        os.ftruncate(fd, 0)
-        os.write(fd, str(os.getpid()).encode())
-        self._fd = fd
-        return True
-
-    def release(self) -> None:
-        if self._fd is not None:
-            import fcntl
-
-            fcntl.flock(self._fd, fcntl.LOCK_UN)
-            os.close(self._fd)
-            self._fd = None
+        super().__init__(Path(cache_dir) / "references" / f".{cache_hash}.lock")
 
 
 def damage(cache_dir, cache_hash: str) -> str | None:

@@ -297,20 +297,25 @@ def compare(baseline: dict, run_curves: list[dict], run_levels: list[dict], run_
     out: list[Comparison] = []
     tests: list[Comparison] = []
 
-    def incomparable(k, renderer):
-        why = _versions_note(baseline, run_versions, renderer)
-        if why:
-            out.append(Comparison(MARK_INCOMPARABLE, k, "", note=f"not comparable: {why}"))
-        return bool(why)
+    def paired(base: dict, new: dict, what: str, test: str):
+        """``(key, baseline item, run item)`` for the keys both hold, if their versions
+        compare; the missing, incomparable and new items go into ``out``."""
+        for k, b in base.items():
+            n = new.get(k)
+            if n is None:
+                out.append(Comparison(MARK_MISSING, k, test, note=f"{what} missing from the run"))
+                continue
+            why = _versions_note(baseline, run_versions, k[1])
+            if why:
+                out.append(Comparison(MARK_INCOMPARABLE, k, "", note=f"not comparable: {why}"))
+                continue
+            yield k, b, n
+        for k in new:
+            if k not in base:
+                out.append(Comparison(MARK_NEW, k, test, note=f"{what} not in the baseline"))
 
     # ---- levels: log MSE per spp --------------------------------------------
-    for k, b in base_l.items():
-        n = new_l.get(k)
-        if n is None:
-            out.append(Comparison(MARK_MISSING, k, "level", note="level missing from the run"))
-            continue
-        if incomparable(k, k[1]):
-            continue
+    for k, b, n in paired(base_l, new_l, "level", "level"):
         a = [v for v in b["log_mse"] if v is not None]
         c = [v for v in n["log_mse"] if v is not None]
         if not a or not c:
@@ -326,18 +331,9 @@ def compare(baseline: dict, run_curves: list[dict], run_levels: list[dict], run_
         p, d, lo, hi = _welch(a, c)
         tests.append(Comparison(MARK_SAME, k, "level", _fmt(float(np.mean(a))), _fmt(float(np.mean(c))),
                                 f"log MSE {_fmt(d, lo, hi)}", d, p))
-    for k in new_l:
-        if k not in base_l:
-            out.append(Comparison(MARK_NEW, k, "level", note="level not in the baseline"))
 
     # ---- curves: slope, ratio and slope difference to random, flags ------------
-    for k, b in base_c.items():
-        n = new_c.get(k)
-        if n is None:
-            out.append(Comparison(MARK_MISSING, k, "", note="curve missing from the run"))
-            continue
-        if incomparable(k, k[1]):
-            continue
+    for k, b, n in paired(base_c, new_c, "curve", ""):
         nb, nn = int(b.get("n_seeds") or 0), int(n.get("n_seeds") or 0)
         df = min(nb, nn) - 1
         for test, est, lo, hi, log in (("slope", "slope", "slope_lo", "slope_hi", False),
@@ -359,9 +355,6 @@ def compare(baseline: dict, run_curves: list[dict], run_levels: list[dict], run_
         if sb is not None and sn is not None and sb <= FLAG_LOW and sn >= FLAG_HIGH:
             out.append(Comparison(MARK_FLAG, k, "flag", f"{sb:.0%}", f"{sn:.0%}",
                                   f"new artifact flag: {sn:.0%} of the images flagged (baseline {sb:.0%})"))
-    for k in new_c:
-        if k not in base_c:
-            out.append(Comparison(MARK_NEW, k, "", note="curve not in the baseline"))
 
     # ---- Holm over every test ----------------------------------------------------
     ps = np.array([t.p for t in tests], dtype=float)
