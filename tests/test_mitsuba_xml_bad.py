@@ -171,3 +171,13 @@ def test_spectrum_file_is_checked_before_mitsubas_parser_reads_it(tmp_path):
                '<spectrum name="radiance" filename="zero.spd"/></emitter>\n</scene>')
     msg = _refusal(a)
     assert msg.startswith(f"{a}:3: spectrum") and "not a regular file" in msg, msg
+
+
+def test_blackbody_is_refused_as_mitsubas_rgb_variants_refuse_it(tmp_path):
+    # Mitsuba's RGB variants load a blackbody spectrum but refuse to render it
+    # ("Not implemented for non-spectral modes"): the converter says so at once
+    a = _write(tmp_path / "a.xml", HEAD + '<sensor type="perspective"/>\n<emitter type="constant">'
+               '<spectrum type="blackbody" name="radiance"><float name="temperature" value="3000"/></spectrum>'
+               '</emitter>\n</scene>')
+    msg = _refusal(a)
+    assert msg.startswith(f"{a}:3: <emitter type='constant'>") and "blackbody" in msg, msg

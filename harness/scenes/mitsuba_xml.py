@@ -129,6 +129,10 @@ class _Reader:
                 tag = _tag(child)
                 name = f"#{tag}" if k.startswith("_arg_") else k
                 kinds = allowed.get(name, ())
+                if tag == "texture" and child.props.plugin_name() == "blackbody":
+                    raise self.error(node, f"parameter {name!r} is a blackbody spectrum, which Mitsuba's "
+                                           "RGB variants do not implement (they refuse to render it)",
+                                     allowed="rgb, spectrum values")
                 if tag not in kinds:
                     if name not in allowed:
                         raise self.error(child, f"nested <{tag}> of <{_tag(node)} type={node.props.plugin_name()!r}> "
