@@ -81,7 +81,12 @@ def test_conclusion_names_the_winner_and_the_flagged(run_dir):
     df = _headline(run_dir)
     text = hl.conclusion("toy-edge", df)
     assert text.startswith("toy-edge: stratified reaches random's 64-spp error with ")
-    assert "fixed leaves structured error" in text
+    # fixed (one sequence in every pixel) is always flagged; the toy's unstudentized test on a
+    # step edge may flag another sampler's top-spp seed too (make_run computes the flags without
+    # the reference's sigma), so fixed must be named among those that leave structured error
+    import re
+
+    assert re.search(r"\bfixed(, [a-z-]+)* leaves? structured error", text), text
     html = (run_dir / "index.html").read_text()
     assert html.index('id="headline"') < html.index('id="summary"')
     assert "stratified reaches random" in html

@@ -15,12 +15,14 @@ def add_arguments(parser) -> None:
                         help="file format of the figures (default pdf, fonts embedded)")
     parser.add_argument("--style", choices=("paper", "slides"), default="paper",
                         help="paper: 3.3 in / 6.9 in wide, 8-9 pt type; slides: larger type and titles")
+    parser.add_argument("--only", action="append", metavar="PATTERN",
+                        help="draw only the plots whose id matches (shell pattern, e.g. 'conv-*'; repeatable)")
 
 
 def run(args) -> int:
     from harness.report.figures import build_figures
 
-    paths = build_figures(args.run_dir, fmt=args.format, style=args.style)
+    paths = build_figures(args.run_dir, fmt=args.format, style=args.style, only=args.only)
     print(f"{len(paths) - 1} figures in {paths[-1].parent}")
     print(paths[-1])
     return 0

@@ -104,6 +104,8 @@ class ReportBuilder:
         # results.csv per lookup were ~10 % of a build (thousands of lookups)
         self._by_label: dict = {}
         self._by_sampler: dict = {}
+        self._by_pair = None
+        self._curves = None
         self._paths: dict = {}
         res = self.res
         if len(res) and {"scene", "renderer", "label", "sampler"} <= set(res.columns):
@@ -152,6 +154,25 @@ class ReportBuilder:
         if sel is None:  # convergence.csv may name the registry sampler, not the label
             sel = self._by_sampler.get((scene, renderer, label))
         return sel if sel is not None else self.res.iloc[:0]
+
+    def curve_row(self, scene, renderer, label, metric):
+        """``(convergence.csv row as a dict, its file line)`` of one curve, or ``(None, None)``."""
+        if self._curves is None:
+            c = self.conv
+            self._curves = {}
+            if len(c) and {"scene", "renderer", "label", "metric"} <= set(c.columns):
+                for i, row in zip(c.index, c.to_dict("records")):
+                    self._curves.setdefault((row["scene"], row["renderer"], row["label"], row["metric"]),
+                                            (row, int(i) + 2))
+        return self._curves.get((scene, renderer, label, metric), (None, None))
+
+    def rows_of(self, scene, renderer):
+        """results.csv's rows of one (scene, renderer)."""
+        if self._by_pair is None:
+            res = self.res
+            self._by_pair = ({k: g for k, g in res.groupby(["scene", "renderer"], sort=False)}
+                             if len(res) and {"scene", "renderer"} <= set(res.columns) else {})
+        return self._by_pair.get((scene, renderer), self.res.iloc[:0])
 
     def metrics_to_plot(self) -> list[str]:
         from .data import METRIC_PREFERENCE

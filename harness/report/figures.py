@@ -58,13 +58,24 @@ def tex_escape(text: str) -> str:
     return "".join(_TEX.get(c, c) for c in text)
 
 
-def build_figures(run_dir, fmt: str = "pdf", style: str = "paper", say=print) -> list[Path]:
-    """Write every plot of the run's report as a figure file; return their paths (``figures.tex`` last)."""
+def build_figures(run_dir, fmt: str = "pdf", style: str = "paper", only=None, say=print) -> list[Path]:
+    """Write every plot of the run's report as a figure file; return their paths (``figures.tex`` last).
+
+    ``only``: shell patterns of plot ids (``conv-*``); default every plot.
+    """
+    import fnmatch
+
+    from harness import UserError
+
     from . import plots as mpl
 
     run_dir = Path(run_dir)
     data = load_specs(run_dir, say=say)
     labels = list(data.get("colors") or {})
+    ids = [pid for pid in data["plots"] if not only or any(fnmatch.fnmatchcase(pid, pat) for pat in only)]
+    if not ids:
+        raise UserError(f"no plot id matches {', '.join(only)}", file=str(run_dir / "report" / "plots.json"),
+                        allowed=", ".join(data["plots"]) or "none: the report has no plots")
     renderers = list(data.get("renderers") or [])
     out = run_dir / FIGURES_DIR
     if out.exists():
@@ -74,7 +85,8 @@ def build_figures(run_dir, fmt: str = "pdf", style: str = "paper", say=print) ->
                         "% One-column figures are \\columnwidth wide, two-column ones \\textwidth "
                         "(figure* environments).",
                         "\\providecommand{\\sbfigdir}{figures}"]
-    for pid, spec in data["plots"].items():
+    for pid in ids:
+        spec = data["plots"][pid]
         path = mpl.draw(spec, out / f"{pid}.{fmt}", labels, renderers, style=style, fmt=fmt)
         written.append(path)
         wide = mpl.is_wide(spec)

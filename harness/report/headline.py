@@ -84,7 +84,7 @@ def seed_ratio(s: np.ndarray, r: np.ndarray, confidence: float = CONFIDENCE):
     Returns ``(ratio, lo, hi, se_log)``; ``lo``/``hi``/``se_log`` are NaN with fewer
     than 2 seeds on a side, all NaN when a mean is not positive.
     """
-    from scipy import stats
+    from scipy.special import stdtrit   # Student t quantile; scipy.stats' import alone costs ~0.5 s
 
     s, r = np.asarray(s, float), np.asarray(r, float)
     s, r = s[np.isfinite(s)], r[np.isfinite(r)]
@@ -99,7 +99,7 @@ def seed_ratio(s: np.ndarray, r: np.ndarray, confidence: float = CONFIDENCE):
         return ratio, ratio, ratio, 0.0
     terms = [v ** 2 / (n - 1) for v, n in ((vs, s.size), (vr, r.size)) if v > 0]
     df = (vs + vr) ** 2 / sum(terms)
-    t = float(stats.t.ppf(0.5 + confidence / 2, df))
+    t = float(stdtrit(df, 0.5 + confidence / 2))
     return ratio, ratio * math.exp(-t * se), ratio * math.exp(t * se), se
 
 

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.images import luminance, srgb_encode
+from harness.metrics._color import luminance, srgb_encode  # colour-science's arithmetic, without its 1 s import
 from harness.metrics import artifacts
 
 
@@ -74,20 +74,32 @@ def signed_error(rgb: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return artifacts.error_image(rgb, reference)
 
 
+#: ColorBrewer's 11-class RdBu (Brewer, colorbrewer2.org), red to blue, as 8-bit sRGB: the
+#: colours matplotlib's "RdBu" interpolates between; reversed (RdBu_r) blue is negative.
+RDBU_11 = ((103, 0, 31), (178, 24, 43), (214, 96, 77), (244, 165, 130), (253, 219, 199), (247, 247, 247),
+           (209, 229, 240), (146, 197, 222), (67, 147, 195), (33, 102, 172), (5, 48, 97))
+
+
+def rdbu_r_lut(n: int = 256) -> np.ndarray:
+    """The error maps' colour scale (RdBu_r: blue negative, white zero, red positive) as ``n`` RGB
+    bytes, interpolated linearly between the ColorBrewer colours as matplotlib does (within one
+    level of its table; matplotlib is not imported: ~0.5 s of a report build)."""
+    anchors = np.asarray(RDBU_11[::-1], dtype=np.float64)
+    x = np.linspace(0.0, 1.0, len(anchors))
+    t = np.linspace(0.0, 1.0, n)
+    lut = np.stack([np.interp(t, x, anchors[:, c]) for c in range(3)], axis=1)
+    return np.clip(np.round(lut), 0, 255).astype(np.uint8)
+
+
 def error_map(path: Path, err: np.ndarray, scale: float) -> Path:
     """False-colour PNG of a signed error: blue negative, white zero, red positive at ``scale``."""
-    import matplotlib
-
-    cmap = matplotlib.colormaps["RdBu_r"]
-    t = 0.5 + 0.5 * np.clip(err / max(scale, 1e-30), -1.0, 1.0)
-    rgba = cmap(t, bytes=True)
-    return _save_rgb8(path, np.ascontiguousarray(rgba[..., :3]))
+    lut = rdbu_r_lut()
+    t = 0.5 + 0.5 * np.clip(np.nan_to_num(err / max(scale, 1e-30)), -1.0, 1.0)
+    return _save_rgb8(path, np.ascontiguousarray(lut[np.round(t * 255).astype(np.intp)]))
 
 
 def colorbar_png(path: Path, width: int = 160, height: int = 10) -> Path:
     """The error maps' colour scale as a small horizontal strip."""
-    import matplotlib
-
-    t = np.linspace(0, 1, width)[None, :].repeat(height, axis=0)
-    rgba = matplotlib.colormaps["RdBu_r"](t, bytes=True)
-    return _save_rgb8(path, np.ascontiguousarray(rgba[..., :3]))
+    lut = rdbu_r_lut()
+    idx = np.round(np.linspace(0, 255, width)).astype(np.intp)
+    return _save_rgb8(path, np.ascontiguousarray(np.repeat(lut[idx][None], height, axis=0)))

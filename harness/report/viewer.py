@@ -30,11 +30,10 @@ def encode(rgb: np.ndarray) -> str:
 
 
 def colormap_lut(n: int = 256) -> list[list[int]]:
-    """The error maps' colour scale (matplotlib's RdBu_r) as ``n`` RGB triples."""
-    import matplotlib
+    """The error maps' colour scale (RdBu_r, :func:`harness.report.images.rdbu_r_lut`) as ``n`` RGB triples."""
+    from .images import rdbu_r_lut
 
-    rgba = matplotlib.colormaps["RdBu_r"](np.linspace(0, 1, n), bytes=True)
-    return rgba[:, :3].astype(int).tolist()
+    return rdbu_r_lut(n).astype(int).tolist()
 
 
 def write_group(path: Path, key: str, *, title: str, width: int, height: int, exposure: float,

@@ -34,8 +34,7 @@ def noise_floor(b, scene, renderer, metric) -> float | None:
     cols = FLOOR_COLUMNS.get(metric)
     if cols is None:
         return None
-    res = b.res
-    sub = res[(res["scene"] == scene) & (res["renderer"] == renderer)]
+    sub = b.rows_of(scene, renderer)
     v = None
     if len(sub) and all(c in sub.columns for c in cols):
         d = (sub[cols[0]].astype(float) - sub[cols[1]].astype(float)).to_numpy()
@@ -71,23 +70,26 @@ def curve_points(sub, metric):
     Non-finite and non-positive values (a corrected metric below zero) are left out.
     Returns a list of dicts (spp, mean, lo, hi, ci_lo, ci_hi, n, lines) in spp order.
     """
-    from scipy import stats
+    from scipy.special import stdtrit   # Student t quantile (scipy.stats' import costs ~0.5 s)
 
-    vals = sub[["spp", metric]]
-    vals = vals[np.isfinite(vals[metric]) & (vals[metric] > 0)]
+    spp = sub["spp"].to_numpy()
+    y = sub[metric].to_numpy(float)
+    lines = sub.index.to_numpy() + 2
+    ok = np.isfinite(y) & (y > 0)
     out = []
-    for n, g in vals.groupby("spp", sort=True):
-        lg = np.log(g[metric].to_numpy(float))
+    for n in np.unique(spp[ok]):
+        sel = ok & (spp == n)
+        lg = np.log(y[sel])
         k = len(lg)
         mu = float(lg.mean())
         sd = float(lg.std(ddof=1)) if k > 1 else 0.0
         if k > 1:
-            half = float(stats.t.ppf(0.5 + CONFIDENCE / 2, k - 1)) * sd / np.sqrt(k)
+            half = float(stdtrit(k - 1, 0.5 + CONFIDENCE / 2)) * sd / np.sqrt(k)
             ci = (float(np.exp(mu - half)), float(np.exp(mu + half)))
         else:
             ci = (float("nan"), float("nan"))
         out.append(dict(spp=int(n), mean=float(np.exp(mu)), lo=float(np.exp(mu - sd)), hi=float(np.exp(mu + sd)),
-                        ci_lo=ci[0], ci_hi=ci[1], n=k, lines=[int(i) + 2 for i in g.index]))
+                        ci_lo=ci[0], ci_hi=ci[1], n=k, lines=[int(i) for i in lines[sel]]))
     return out
 
 
@@ -99,16 +101,6 @@ def _hover(label, renderer, metric, p, slope_text, conv_line) -> str:
             f"{ci}<br>bar: ×/÷ 1 geometric s.d. [{p['lo']:.4g}, {p['hi']:.4g}]<br>"
             f"results.csv lines {line_ranges(p['lines'])}<br>{e(slope_text)}"
             + (f" (convergence.csv line {conv_line})" if conv_line else ""))
-
-
-def _conv_row(b, scene, renderer, label, metric):
-    c = b.conv
-    if not len(c):
-        return None, None
-    sel = c[(c["scene"] == scene) & (c["renderer"] == renderer) & (c["label"] == label) & (c["metric"] == metric)]
-    if not len(sel):
-        return None, None
-    return sel.iloc[0], int(sel.index[0]) + 2
 
 
 def convergence_spec(b, scene, metric) -> dict | None:
@@ -123,7 +115,7 @@ def convergence_spec(b, scene, metric) -> dict | None:
             pts = curve_points(sub, metric)
             if not pts:
                 continue
-            crow, line = _conv_row(b, scene, renderer, label, metric)
+            crow, line = b.curve_row(scene, renderer, label, metric)
             st = _slope_text(crow)
             if crow is not None and np.isfinite(num(crow.get("slope"))):
                 slopes.setdefault(label, {})[renderer] = float(num(crow.get("slope")))
@@ -188,14 +180,16 @@ def efficiency_spec(b, scene, metric) -> dict | None:
             sub = b.subset(scene, renderer, label)
             if not len(sub) or metric not in sub:
                 continue
-            sub = sub[np.isfinite(sub[metric]) & (sub[metric] > 0) & (sub["render_seconds"] > 0)]
-            if not len(sub):
-                continue
+            spp, y = sub["spp"].to_numpy(), sub[metric].to_numpy(float)
+            t, lines = sub["render_seconds"].to_numpy(float), sub.index.to_numpy() + 2
+            ok = np.isfinite(y) & (y > 0) & (t > 0)
             pts = []
-            for n, g in sub.groupby("spp", sort=True):
-                err = float(np.exp(np.log(g[metric].to_numpy(float)).mean()))
-                sec = float(g["render_seconds"].median())
-                pts.append((int(n), sec, err, [int(i) + 2 for i in g.index]))
+            for n in np.unique(spp[ok]):
+                sel = ok & (spp == n)
+                pts.append((int(n), float(np.median(t[sel])), float(np.exp(np.log(y[sel]).mean())),
+                            [int(i) for i in lines[sel]]))
+            if not pts:
+                continue
             series.append(dict(type="line", label=label, renderer=renderer, name=label, legend=label not in seen,
                                x=[p[1] for p in pts], y=[p[2] for p in pts],
                                hover=[f"<b>{e(label)}</b> · {e(renderer)} · N = {n}<br>{e(metric)} {err:.4g} "

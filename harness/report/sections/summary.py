@@ -40,6 +40,30 @@ SLOPE_CAPTION = ("Slope: the curve's fitted rate from convergence.csv — a quas
                  "shared by every pixel)")
 
 
+def _curve_stats(sub):
+    """``(N_max, mean RMSE and SSIM at N_max, median samples/s, any reference-noise flag, NaNs)``."""
+    if not len(sub):
+        return None, np.nan, np.nan, np.nan, False, 0
+    spp = sub["spp"].to_numpy()
+    nmax = int(spp.max())
+    top = spp == nmax
+    col = lambda name: sub[name].to_numpy(float) if name in sub else None  # noqa: E731
+    rmse, ssim, sps = col("rmse"), col("ssim"), col("samples_per_second")
+    ref_noise = bool(sub["reference_noise_flag"].to_numpy(bool).any()) if "reference_noise_flag" in sub else False
+    nans = int(np.nansum(col("nan_count"))) if "nan_count" in sub else 0
+    return (nmax, _finite(np.mean, rmse, top), _finite(np.mean, ssim, top), _finite(np.median, sps, None),
+            ref_noise, nans)
+
+
+def _finite(fn, x, sel):
+    """``fn`` of the finite values of ``x[sel]`` (NaN when there are none), as pandas skips NaN."""
+    if x is None:
+        return np.nan
+    v = x[sel] if sel is not None else x
+    v = v[np.isfinite(v)]
+    return float(fn(v)) if v.size else np.nan
+
+
 def build(b) -> str:
     head = ("<tr><th>scene</th><th>renderer</th><th>sampler</th><th>metric</th>"
             "<th>slope [95% CI]</th><th>theory</th><th>verdict</th><th>artifacts</th>"
@@ -47,23 +71,21 @@ def build(b) -> str:
             "<th>samples / s</th></tr>")
     rows = []
     prev = None
+    stats: dict = {}
     for _, c in b.conv.iterrows():
         group = (c["scene"], c["renderer"], c["label"])
         first = group != prev
         prev = group
-        sub = b.subset(c["scene"], c["renderer"], c["label"])
-        nmax = int(sub["spp"].max()) if len(sub) else None
-        top = sub[sub["spp"] == nmax] if nmax else sub
-        rmse = top["rmse"].mean() if "rmse" in top else np.nan
-        ssim = top["ssim"].mean() if "ssim" in top else np.nan
-        sps = sub["samples_per_second"].median() if "samples_per_second" in sub else np.nan
+        if group not in stats:   # one curve's rows serve each of its metrics
+            stats[group] = _curve_stats(b.subset(*group))
+        nmax, rmse, ssim, sps, ref_noise, nans = stats[group]
         flags = []
         if bool(c.get("artifact_flag", False)):
             flags.append('<span class="flag">⚑ structured error</span>')
-        if "reference_noise_flag" in sub and sub["reference_noise_flag"].any():
+        if ref_noise:
             flags.append('<span class="warn">reference noise</span>')
-        if "nan_count" in sub and sub["nan_count"].fillna(0).sum() > 0:
-            flags.append(f'<span class="warn">{int(sub["nan_count"].sum())} NaN</span>')
+        if nans > 0:
+            flags.append(f'<span class="warn">{nans} NaN</span>')
         verdict = str(c.get("verdict", ""))
         rows.append(
             f'<tr class="curve{" first" if first else ""}" data-scene="{e(c["scene"])}" '
