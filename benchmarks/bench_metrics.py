@@ -6,8 +6,10 @@ with the in-repo tracer (``random``, 1 thread) and the row's metrics
 artifact statistics with their resampled null) against a reference of 4 independent
 64-spp batches, timed in thread CPU seconds of this
 process (robust when other jobs share the machine) and broken down by part.  Target:
-metrics <= 10 % of the render at 128^2 and above; each figure is the
-median of ``repeats`` timings.  ``artifacts_flagged`` is the statistics of a
+metrics <= 10 % of the render at 128^2 and above with the default ``metrics:`` (FLIP at
+each sampler's top spp level only), i.e. ``share_<res>``: a row at a level without FLIP;
+``share_top_<res>`` is a top-level row (with FLIP), ``share_flagged_<res>`` a row without
+FLIP whose field is flagged.  Each figure is the median of ``repeats`` timings.  ``artifacts_flagged`` is the statistics of a
 ``fixed``-sampler render's error: a flagged field draws all 999 resamples for the
 statistics it is flagged by (the rows of fixed / halton_fixed pay it), where a clean
 one usually stops after 64-128.  HDR-FLIP (flip-evaluator, one OpenMP thread) costs in
@@ -62,7 +64,10 @@ def measure_one(res: int, spp: int, repeats: int) -> dict:
     err_fixed = artifacts.error_image(r.render(sc, "fixed", {}, spp, 1), rr)
     sigma = independent_sigma(ref)
     parts = {
-        "row": _cpu(lambda: compute_row(img, ref, seed=0), repeats),
+        # the default metrics (harness.config.MetricsSpec: flip at each sampler's top level
+        # only): every level but the top computes no FLIP
+        "row": _cpu(lambda: compute_row(img, ref, seed=0, compute=("ssim",)), repeats),
+        "row_top": _cpu(lambda: compute_row(img, ref, seed=0), repeats),
         "ssim": _cpu(lambda: ssim(px, rr), repeats),
         "flip": _cpu(lambda: flip(px, rr), repeats),
         "artifacts": _cpu(lambda: artifacts.artifact_stats(err, seed=0, keep_null=False, sigma=sigma), repeats),
@@ -70,7 +75,8 @@ def measure_one(res: int, spp: int, repeats: int) -> dict:
                                                                     sigma=sigma), repeats),
     }
     return {"resolution": res, "spp": spp, "render_cpu_s": render, **{f"{k}_cpu_s": v for k, v in parts.items()},
-            "share": parts["row"] / render}
+            "share": parts["row"] / render, "share_top": parts["row_top"] / render,
+            "share_flagged": (parts["row"] - parts["artifacts"] + parts["artifacts_flagged"]) / render}
 
 
 def measure(args: dict, log) -> dict:
@@ -79,7 +85,9 @@ def measure(args: dict, log) -> dict:
     for res in (int(x) for x in str(args["resolutions"]).split(",")):
         m = measure_one(res, args["spp"], args["repeats"])
         log(f"  {res:4d}^2: render {m['render_cpu_s'] * 1e3:8.1f} ms at {args['spp']} spp; row metrics "
-            f"{m['row_cpu_s'] * 1e3:7.1f} ms = {100 * m['share']:5.1f} %  (ssim {m['ssim_cpu_s'] * 1e3:.1f}, "
+            f"{m['row_cpu_s'] * 1e3:7.1f} ms = {100 * m['share']:5.1f} % at a level without FLIP, "
+            f"{m['row_top_cpu_s'] * 1e3:7.1f} ms = {100 * m['share_top']:5.1f} % at the top level  "
+            f"(ssim {m['ssim_cpu_s'] * 1e3:.1f}, "
             f"flip {m['flip_cpu_s'] * 1e3:.1f}, artifacts {m['artifacts_cpu_s'] * 1e3:.1f} ms; "
             f"artifacts of a flagged fixed-sampler field {m['artifacts_flagged_cpu_s'] * 1e3:.1f} ms)")
         for k, v in m.items():
@@ -94,6 +102,7 @@ SUITE = Suite(
     run=measure,
     params={"resolutions": Param("32,128,256", "comma-separated image sizes"),
             "spp": Param(64, "render spp"), "repeats": Param(3, "timings per part (median)")},
-    targets=(Target("share_128", "<=", TARGET, "row metrics / 64-spp render at 128^2"),
-             Target("share_256", "<=", TARGET, "row metrics / 64-spp render at 256^2")),
+    targets=(Target("share_128", "<=", TARGET, "row metrics (default metrics: a level without FLIP) / "
+                                                "64-spp render at 128^2"),
+             Target("share_256", "<=", TARGET, "the same at 256^2")),
 )
