@@ -20,6 +20,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--scheduler", metavar="ADDR", help="run on a Dask scheduler, e.g. tcp://HOST:8786")
     parser.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: cores)")
     parser.add_argument("--dry-run", action="store_true", help="print the job matrix and a cost estimate")
+    parser.add_argument("--calibrate", action="store_true",
+                        help="with --dry-run: time one small render per scene and renderer the cache has "
+                             "no measured rate for, so the estimate covers every job (writes nothing)")
     parser.add_argument("--only", metavar="K=V,...",
                         help="run a subset: scene=,renderer=,sampler=,spp=,seed= (repeat a key for several)")
     parser.add_argument("--no-report", action="store_true", help="skip the HTML report")
@@ -30,11 +33,11 @@ def add_arguments(parser) -> None:
                         help="run even if the outputs' estimated size exceeds the free disk space")
 
 
-def _print_dry_run(p, cfg, workers, threads, out) -> None:
+def _print_dry_run(p, cfg, workers, threads, out, calibrate: bool = False) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from harness.run.plan import estimate_seconds
+    from harness.run.plan import calibrate_rates, estimate_seconds
 
     con = Console(file=out, width=120)
     t = Table(title=f"{cfg.experiment}: job matrix", show_lines=False)
@@ -65,7 +68,8 @@ def _print_dry_run(p, cfg, workers, threads, out) -> None:
               f"{nref} batch jobs to run, {ref_cost:.3g} path samples at {cfg.reference.spp} spp")
     todo = p.render_todo()
     cost = sum(u.cost for u in p.units(todo))
-    est = estimate_seconds(p)
+    rates = calibrate_rates(p) if calibrate else None
+    est = estimate_seconds(p, rates)
     line = (f"renders: {len(p.renders)} jobs, {len(todo)} to run, {cost:.3g} path samples; "
             f"executor: {cfg.executor.kind}")
     if cfg.executor.kind == "local":
@@ -80,10 +84,13 @@ def _print_dry_run(p, cfg, workers, threads, out) -> None:
         con.print("nothing to run: every job's outputs verify (a rerun only re-assembles and reports)")
     elif est is not None:
         par = workers if cfg.executor.kind == "local" else 1
-        con.print(f"estimated render time: {est:.3g} s of CPU, ~{est / par:.3g} s wall "
-                  "(from rates measured by earlier runs with this cache)")
+        src = ("rates measured by earlier runs with this cache" if not rates else
+               "rates of earlier runs with this cache, else of 4-spp calibration renders (high for "
+               "large spp: their fixed cost is spread over 4 samples)")
+        con.print(f"estimated render time: {est:.3g} s of CPU, ~{est / par:.3g} s wall ({src})")
     else:
-        con.print("estimated render time: unknown (no earlier run measured these renderers with this cache)")
+        con.print("estimated render time: unknown (no earlier run measured these renderers with this cache; "
+                  "--calibrate times one small render per scene and renderer)")
 
 
 def _read_csv_rows(path: Path) -> list[dict] | None:
@@ -171,7 +178,8 @@ def run(args) -> int:
                            dry_run=args.dry_run, force=getattr(args, "force", False),
                            overwrite=getattr(args, "overwrite", False))
     if args.dry_run:
-        _print_dry_run(prep.plan, cfg, prep.workers, prep.threads, sys.stdout)
+        _print_dry_run(prep.plan, cfg, prep.workers, prep.threads, sys.stdout,
+                       calibrate=getattr(args, "calibrate", False))
         print(prep.estimate.summary())
         return 0
 

@@ -380,9 +380,43 @@ def mark_done(p: Plan) -> None:
             p.done.add(j.id)
 
 
-def estimate_seconds(p: Plan) -> float | None:
-    """Estimated render seconds of the remaining jobs from past measured rates, if any."""
-    t = store.read_json(p.cache_dir / "timings.json") or {}
+def calibrate_rates(p: Plan, spp: int = 4) -> dict:
+    """Seconds per path sample of each (renderer, scene) the remaining jobs need, measured now.
+
+    One render per pair at the scene's resolution with the renderer's reference sampler at
+    ``spp`` (after an untimed 1-spp render that compiles kernels and builds the BVH), in
+    this process, writing nothing: the entries :func:`estimate_seconds` reads from
+    ``timings.json``, for a cache without them.  A per-render fixed cost is spread over
+    ``spp`` samples only, so at higher spp the estimate errs high.
+    """
+    import time as _time
+
+    from harness.run import jobs as _jobs
+
+    rates: dict = {}
+    todo = [j for rp in p.refs.values() for j in rp.todo] + p.units_todo()
+    for j in todo:
+        rate_id = f"{j.renderer.name}/{p.scene_hash[j.scene.label]}"
+        if rate_id in rates:
+            continue
+        renderer = _jobs._renderer(j.renderer, p.threads)
+        scene = _jobs._scene(j.scene)
+        name = reference_sampler(renderer)
+        renderer.render(scene, name, {}, 1, 0)
+        t0 = _time.perf_counter()
+        renderer.render(scene, name, {}, spp, 1)
+        npx = int(j.scene.resolution[0]) * int(j.scene.resolution[1])
+        rates[rate_id] = {"seconds_per_sample": (_time.perf_counter() - t0) / (npx * spp), "samples": npx * spp}
+    return rates
+
+
+def estimate_seconds(p: Plan, rates: dict | None = None) -> float | None:
+    """Estimated render seconds of the remaining jobs from measured rates, if any.
+
+    ``timings.json`` (rates of earlier runs with this cache) first; ``rates`` (e.g.
+    :func:`calibrate_rates`) for the (renderer, scene) pairs it lacks.
+    """
+    t = {**(rates or {}), **(store.read_json(p.cache_dir / "timings.json") or {})}
     total, known = 0.0, False
     jobs = [j for rp in p.refs.values() for j in rp.todo] + p.units_todo()
 
