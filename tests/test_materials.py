@@ -300,3 +300,93 @@ def test_thindielectric_equals_mitsuba(mi, rng):
         np.testing.assert_allclose(np.array(bs.wo), want_wo, atol=1e-7)
         np.testing.assert_allclose(np.array(wt), mat.specular_reflectance if reflect
                                    else mat.specular_transmittance, rtol=1e-6)
+
+
+# -- Mitsuba XML ----------------------------------------------------------------------------
+XML = """<scene version="3.0.0">
+    <default name="au" value="0.05"/><default name="av" value="0.2"/>
+    <integrator type="path"><integer name="max_depth" value="6"/></integrator>
+    <sensor type="perspective">
+        <float name="fov" value="45"/>
+        <transform name="to_world"><lookat origin="0, 1.5, 3" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <film type="hdrfilm"><integer name="width" value="20"/><integer name="height" value="20"/>
+            <rfilter type="box"/></film>
+    </sensor>
+    <bsdf type="twosided" id="floor">
+        <bsdf type="roughplastic">
+            <rgb name="diffuse_reflectance" value="0.2, 0.4, 0.7"/>
+            <float name="alpha" value="0.15"/>
+            <string name="int_ior" value="water"/>
+            <boolean name="nonlinear" value="true"/>
+        </bsdf>
+    </bsdf>
+    <shape type="rectangle">
+        <transform name="to_world"><scale value="2"/><rotate x="1" angle="-90"/></transform>
+        <ref id="floor"/>
+    </shape>
+    <shape type="cube">
+        <transform name="to_world"><scale value="0.25"/><rotate y="1" angle="30"/><translate x="-0.5" y="0.25"/></transform>
+        <bsdf type="roughdielectric">
+            <string name="distribution" value="ggx"/>
+            <float name="alpha_u" value="$au"/><float name="alpha_v" value="$av"/>
+            <float name="int_ior" value="1.33"/>
+        </bsdf>
+    </shape>
+    <shape type="cube">
+        <transform name="to_world"><scale value="0.25"/><translate x="0.5" y="0.25"/></transform>
+        <bsdf type="twosided"><bsdf type="plastic">
+            <rgb name="diffuse_reflectance" value="0.8, 0.3, 0.1"/>
+            <rgb name="specular_reflectance" value="0.9, 0.9, 0.8"/>
+        </bsdf></bsdf>
+    </shape>
+    <shape type="rectangle">
+        <transform name="to_world"><scale value="0.3"/><translate x="0" y="0.6" z="0.8"/></transform>
+        <bsdf type="thindielectric"><string name="int_ior" value="bk7"/></bsdf>
+    </shape>
+    <shape type="rectangle">
+        <transform name="to_world"><scale value="0.5"/><rotate x="1" angle="90"/><translate x="0.3" y="1.5" z="0.2"/></transform>
+        <emitter type="area"><rgb name="radiance" value="8"/></emitter>
+    </shape>
+</scene>
+"""
+
+
+def test_xml_plugins_convert(tmp_path):
+    # the XML import maps each new plugin with Mitsuba's defaults and named IORs
+    # (water 1.333, bk7 1.5046, polypropylene 1.49, air 1.000277)
+    from harness.scenes import load_scene
+
+    (tmp_path / "m.xml").write_text(XML)
+    sc = load_scene(tmp_path / "m.xml")
+    mats = {s.material.type: s.material for s in sc.shapes}
+    rp, rd, pl, td = mats["roughplastic"], mats["roughdielectric"], mats["plastic"], mats["thindielectric"]
+    assert (rp.alpha, rp.distribution, rp.nonlinear, rp.diffuse_reflectance) == (0.15, "beckmann", True,
+                                                                                 (0.2, 0.4, 0.7))
+    assert rp.int_ior == pytest.approx(1.333, abs=1e-6) and rp.ext_ior == pytest.approx(1.000277)
+    assert (rd.distribution, rd.alpha, rd.alpha_v, rd.int_ior) == ("ggx", 0.05, 0.2, 1.33)
+    assert pl.int_ior == pytest.approx(1.49) and pl.specular_reflectance == (0.9, 0.9, 0.8)
+    assert td.int_ior == pytest.approx(1.5046, abs=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.mitsuba
+def test_xml_scene_agrees_with_mitsuba_rendering_the_file(mitsuba_llvm, tmp_path):
+    # embree on the converted scene vs Mitsuba rendering the XML file itself (only film,
+    # filter and sampler replaced): catches a conversion that changes a parameter.
+    # 512 spp x 8 batches: relative s.e. of the mean difference <= 0.1 % (the plastics'
+    # scene of the measurement above: 0.02-0.06 % at 4096 spp x 4)
+    from harness.scenes import load_scene
+
+    # Without the glass cube: Mitsuba's own cube of a smooth or rough dielectric renders
+    # 0.3-0.4 % darker in red from the file than converted (4096 spp x 4 batches, 4-5
+    # s.e., the same with the smooth dielectric, so not this conversion's BSDFs; not
+    # resolved); the rough glass is covered by the converted-image test above
+    start = XML.index('    <shape type="cube">')
+    (tmp_path / "m.xml").write_text(XML[:start] + XML[XML.index("</shape>", start) + len("</shape>\n"):])
+    sc = load_scene(tmp_path / "m.xml")
+    xml = get_renderer("mitsuba", scene_source="xml")
+    a = batches(xml, sc, 512, 8, 0)
+    b = batches(get_renderer("embree"), sc, 512, 8, 100)
+    rel, ok = agreement(a, b)
+    assert np.all(np.abs(rel) < 0.01), f"channel means differ by {rel}"
+    assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"

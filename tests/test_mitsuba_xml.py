@@ -124,7 +124,7 @@ def test_original_sensor_document_keeps_the_sensor_and_replaces_film_and_sampler
 
 
 @pytest.mark.parametrize("body, where, text", [
-    ('<scene version="3.0.0"><bsdf type="plastic" id="shiny"/></scene>', ":1", "unsupported Mitsuba plugin 'plastic'"),
+    ('<scene version="3.0.0"><bsdf type="principled" id="shiny"/></scene>', ":1", "unsupported Mitsuba plugin 'principled'"),
     (f'<scene version="3.0.0">{SENSOR}\n\n<shape type="torus" id="donut"/></scene>', ":5", "'torus'"),
     (f'<scene version="3.0.0">{SENSOR}\n<emitter type="spot" id="s1"/></scene>', ":4", "id='s1'"),
     (f'<scene version="3.0.0">{SENSOR}\n<integrator type="volpath"/></scene>', ":4", "'volpath'"),
@@ -186,7 +186,7 @@ def test_cli_render_xml_both_renderers_and_bad_xml_exits_2(xml_scene, tmp_path):
         px, meta = read_exr(out)
         assert px.shape == (6, 8, 3) and np.isfinite(px).all() and px.mean() > 0
         assert meta["max_depth"] == 3
-    bad = _write(tmp_path, '<scene version="3.0.0"><bsdf type="plastic" id="shiny"/></scene>', "bad.xml")
+    bad = _write(tmp_path, '<scene version="3.0.0"><bsdf type="principled" id="shiny"/></scene>', "bad.xml")
     r = subprocess.run([sys.executable, "-m", "harness.cli", "render", "--scene", str(bad),
                         "-o", str(tmp_path / "x.exr")], capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "bad.xml:1" in r.stderr

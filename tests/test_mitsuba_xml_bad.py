@@ -85,9 +85,9 @@ def test_too_deep_includes_are_refused(tmp_path):
 
 def test_unknown_plugin_in_an_included_file_names_that_file(tmp_path):
     a = _write(tmp_path / "a.xml", HEAD + '<include filename="m.xml"/>\n</scene>')
-    m = _write(tmp_path / "m.xml", HEAD + '\n<bsdf type="plastic" id="p"/>\n</scene>')
+    m = _write(tmp_path / "m.xml", HEAD + '\n<bsdf type="principled" id="p"/>\n</scene>')
     msg = _refusal(a)
-    assert msg.startswith(f"{m}:3: <bsdf type='plastic' id='p'>: unsupported Mitsuba plugin 'plastic'"), msg
+    assert msg.startswith(f"{m}:3: <bsdf type='principled' id='p'>: unsupported Mitsuba plugin 'principled'"), msg
 
 
 def test_missing_mesh_and_undefined_parameter(tmp_path):

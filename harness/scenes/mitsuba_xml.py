@@ -68,6 +68,7 @@ DEFAULTS = {
     "sensor.near_clip": 1e-2, "sensor.far_clip": 1e4,
     "hdrfilm.width": 768, "hdrfilm.height": 576,
     "roughconductor.distribution": "beckmann", "roughconductor.sample_visible": True,
+    "plastic.int_ior": 1.49, "dielectric.int_ior": 1.5046, "dielectric.ext_ior": 1.000277,
     "bitmap.raw": False, "bitmap.filter_type": "bilinear", "bitmap.wrap_mode": "repeat",
     "sphere.radius": 1.0, "sphere.center": [0.0, 0.0, 0.0],
     "envmap.scale": 1.0, "shape.flip_normals": False, "mesh.face_normals": False,
@@ -316,12 +317,65 @@ class _Reader:
             ext_ior = self.pick(node, "ext_ior", {"eta": 1.0 / got["eta"]}, "eta")
             int_ior, ext_ior = float(int_ior), float(ext_ior)
             d = {"type": "dielectric", "int_ior": int_ior, "ext_ior": ext_ior}
+        elif typ in ("plastic", "roughplastic", "thindielectric", "roughdielectric"):
+            d = self.coated(node, typ)
         else:
-            raise self.unsupported(node, "diffuse, conductor, roughconductor, dielectric, twosided")
-        if not wrapped and typ in ("diffuse", "conductor", "roughconductor"):
+            raise self.unsupported(node, "diffuse, conductor, roughconductor, dielectric, twosided, "
+                                         "plastic, roughplastic, thindielectric, roughdielectric")
+        if not wrapped and typ in ("diffuse", "conductor", "roughconductor", "plastic", "roughplastic"):
             warnings.warn(f"{self.P.where(node)}: one-sided <bsdf type={typ!r}> converted to two-sided "
                           "(the common scene spec's convention; back faces differ from Mitsuba's)",
                           stacklevel=2)
+        return d
+
+    def ior(self, node, p: dict, name: str, default: float) -> float:
+        """An IOR parameter as written (number) or as Mitsuba looks up a named one."""
+        if name not in p:
+            return default
+        q = self.mi.Properties("dielectric")
+        q[name] = node.props[name]
+        q["ext_ior" if name == "int_ior" else "int_ior"] = 1.0
+        eta = mp.params(mp.plugin(self.P, node, q))["eta"]
+        return float(self.pick(node, name, {"eta": eta if name == "int_ior" else 1.0 / eta}, "eta"))
+
+    def coated(self, node, typ: str) -> dict:
+        """plastic, roughplastic, thindielectric, roughdielectric (RGB reflectances only)."""
+        plastic = typ in ("plastic", "roughplastic")
+        keys = {"int_ior": ("ior",), "ext_ior": ("ior",), "specular_reflectance": ("color",)}
+        if plastic:
+            keys.update(diffuse_reflectance=("color",), nonlinear=("bool",))
+        else:
+            keys.update(specular_transmittance=("color",))
+        if typ.startswith("rough"):
+            keys.update(alpha=("float",), distribution=("string",), sample_visible=("bool",))
+            if typ == "roughdielectric":
+                keys.update(alpha_u=("float",), alpha_v=("float",))
+        p = self.params(node, keys)
+        got = self.loaded(node, p)
+        d = {"type": typ,
+             "int_ior": self.ior(node, p, "int_ior", DEFAULTS["plastic.int_ior" if plastic else "dielectric.int_ior"]),
+             "ext_ior": self.ior(node, p, "ext_ior", DEFAULTS["dielectric.ext_ior"])}
+        refl = ["specular_reflectance"] + (["diffuse_reflectance"] if plastic else ["specular_transmittance"])
+        for k in refl:
+            if f"{k}.value" in got:
+                d[k] = self.rgb(self.pick(node, k, got))
+        if plastic:
+            d["nonlinear"] = bool(p.get("nonlinear", False))
+        if typ.startswith("rough"):
+            dist = str(p.get("distribution", DEFAULTS["roughconductor.distribution"]))
+            if dist not in ("beckmann", "ggx"):
+                raise self.error(node, f"microfacet distribution {dist!r} is not supported",
+                                 allowed="beckmann (Mitsuba's default), ggx")
+            d["distribution"] = dist
+            d["sample_visible"] = bool(p.get("sample_visible", DEFAULTS["roughconductor.sample_visible"]))
+            if "alpha" in got or "alpha.value" in got:
+                d["alpha"] = float(self.pick(node, "alpha", got, "alpha" if "alpha" in got else None))
+            else:
+                au, av = float(self.pick(node, "alpha_u", got)), float(self.pick(node, "alpha_v", got))
+                if au == av:
+                    d["alpha"] = au
+                else:
+                    d["alpha_u"], d["alpha_v"] = au, av
         return d
 
     def emitter(self, node) -> dict:
@@ -400,8 +454,9 @@ class _Reader:
         if "#bsdf" in p and "bsdf" in p:
             raise self.error(node, "more than one BSDF")
         b = p.get("bsdf", p.get("#bsdf"))
-        # Mitsuba's shapes default to a diffuse BSDF of reflectance 0.5
-        d["material"] = self.bsdf(b) if b is not None else {"type": "diffuse", "albedo": 0.5}
+        # Mitsuba's shapes default to a diffuse BSDF of reflectance 0.5, 0 on an emitter (shape.cpp)
+        d["material"] = self.bsdf(b) if b is not None else {"type": "diffuse",
+                                                            "albedo": 0.0 if "#emitter" in p else 0.5}
         if "#emitter" in p:
             d["emitter"] = self.area(p["#emitter"])
         d["_where"] = self.P.where(node)
