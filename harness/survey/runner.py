@@ -87,12 +87,15 @@ class Survey:
         self.use_cache = use_cache
         code = code_hash()
         self.items = []
+        # names relative to the folder above every root (``scenes/cbox/cbox.xml``,
+        # ``tests/scenes/...`` when both folders are named)
+        scenes = [Path(f) for f in scenes]
+        parents = [Path(roots.get(f, f.parent)).parent for f in scenes]
+        base = Path(os.path.commonpath([str(p) for p in parents])) if parents else Path("/")
         for f in scenes:
-            f = Path(f)
             sha = content_sha256(f)
-            root = Path(roots.get(f, f.parent))
             try:
-                name = f.relative_to(root.parent).as_posix()
+                name = f.relative_to(base).as_posix()
             except ValueError:
                 name = f.name
             from .rendertest import reference_files
