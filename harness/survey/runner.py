@@ -54,14 +54,17 @@ def default_timeout(s: Settings, refs: bool = False) -> float:
 
 
 def code_hash() -> str:
-    """The code a row depends on: the renderers' fingerprints and this package's files."""
+    """The code a row depends on: the renderers' fingerprints (scene loader, samplers,
+    renderers) and the modules that measure a row."""
     from harness.run.plan import code_fingerprint
 
     h = hashlib.sha256()
     for r in ("embree", "mitsuba"):
         h.update(code_fingerprint(r).encode())
     here = Path(__file__).parent
-    for f in sorted(here.glob("*.py")) + [here.parent / "metrics" / "agreement.py"]:
+    # the modules that compute a row (not the runner, page or inventory around them)
+    for f in [here / "checks.py", here / "rendertest.py", here / "worker.py",
+              here.parent / "metrics" / "agreement.py", here.parent / "metrics" / "reference.py"]:
         h.update(f.name.encode() + (store.sha256_file(f) or "").encode())
     return h.hexdigest()
 
