@@ -236,3 +236,49 @@ def test_far_clip_hides_what_lies_beyond_on_both_renderers(tmp_path):
         np.testing.assert_allclose(img[..., :3], 1.0, rtol=1e-6)
         wall_m = np.array(mi.render(_mitsuba_scene(mi, seen), spp=16))
         assert abs(float(wall_m[..., :3].mean()) - 0.5) < 0.05
+
+
+def test_to_uv_scale_and_translation_evaluate_as_mitsubas_textures(tmp_path):
+    # the converted textures, evaluated at 200 random (u, v), against the diffuse
+    # reflectance Mitsuba's loaded BSDFs give there (scalar_rgb): checkerboard colors
+    # exactly (the same float32 arithmetic; a boundary hit would show as a color
+    # swap), bitmap texels within 1e-5 (bilinear weights in float32 vs float64 here)
+    from PIL import Image as PILImage
+
+    rng = np.random.default_rng(11)
+    PILImage.fromarray((rng.random((5, 7, 3)) * 255).astype(np.uint8)).save(tmp_path / "tex.png")
+    path = tmp_path / "uv-transform.xml"
+    path.write_text((DATA / "uv-transform.xml").read_text())
+    sc = _load(path)
+    checker, bitmap = (s.material for s in sc.shapes)
+    assert checker.uv_scale == (2.0, 3.0) and checker.uv_offset == (-0.5, -0.25)
+    assert bitmap.uv_scale == (1.5, 1.5) and bitmap.uv_offset == pytest.approx((0.45, 1.05))
+    uv = rng.random((200, 2)).astype(np.float32)
+    with scalar_rgb() as mi:
+        shapes = {s.id(): s for s in _mitsuba_scene(mi, path).shapes()}
+        for name, mat, tol in (("checker", checker, 0.0), ("bitmap", bitmap, 1e-5)):
+            bsdf = shapes[name].bsdf()
+            ref = []
+            for u, v in uv:
+                si = mi.SurfaceInteraction3f()
+                si.uv = mi.Point2f(float(u), float(v))
+                ref.append(list(bsdf.eval_diffuse_reflectance(si)))
+            np.testing.assert_allclose(mat.eval(uv), np.array(ref), atol=tol, rtol=0)
+
+
+@pytest.mark.mitsuba
+def test_to_uv_translation_reaches_mitsuba_through_the_conversion(tmp_path):
+    # Mitsuba rendering the converted scene and the file itself, same sampler and seed
+    # (the same paths): relative RMSE at float rounding (measured 1.4e-7; bound 1e-4)
+    from PIL import Image as PILImage
+
+    from harness.renderers.mitsuba import MitsubaRenderer
+
+    rng = np.random.default_rng(11)
+    PILImage.fromarray((rng.random((5, 7, 3)) * 255).astype(np.uint8)).save(tmp_path / "tex.png")
+    path = tmp_path / "uv-transform.xml"
+    path.write_text((DATA / "uv-transform.xml").read_text())
+    sc = _load(path, resolution=12)
+    a = MitsubaRenderer(scene_source="xml").render(sc, "random", None, 4, 0).pixels
+    b = MitsubaRenderer().render(sc, "random", None, 4, 0).pixels
+    assert float(np.sqrt(((a - b) ** 2).mean()) / b.mean()) < 1e-4

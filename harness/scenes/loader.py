@@ -15,7 +15,7 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
     integrator: {max_depth: 8, rr_depth: 5}   # Mitsuba path semantics
     materials:                   # named materials, referenced by shapes
       white: {type: diffuse, albedo: [0.8, 0.8, 0.8]}
-      check: {type: checkerboard, color0: 0.8, color1: 0.1, uv_scale: 10}
+      check: {type: checkerboard, color0: 0.8, color1: 0.1, uv_scale: 10}   # uv_offset: [0, 0]
       metal: {type: roughconductor, distribution: beckmann, alpha_u: 0.05, alpha_v: 0.3}
       coat: {type: roughplastic, diffuse_reflectance: [0.1, 0.3, 0.7], alpha: 0.1}
     shapes:
@@ -365,8 +365,8 @@ def _load_mesh_file(ctx: _Ctx, path: Path, key: str, shape_index=None):
 
 # -- sections ----------------------------------------------------------------------
 _MATERIAL_KEYS = {
-    "diffuse": ("albedo",), "checkerboard": ("color0", "color1", "uv_scale"),
-    "bitmap": ("file", "uv_scale", "raw"), "conductor": ("eta", "k"),
+    "diffuse": ("albedo",), "checkerboard": ("color0", "color1", "uv_scale", "uv_offset"),
+    "bitmap": ("file", "uv_scale", "uv_offset", "raw"), "conductor": ("eta", "k"),
     "roughconductor": ("alpha", "alpha_u", "alpha_v", "distribution", "sample_visible", "eta", "k"),
     "plastic": ("diffuse_reflectance", "specular_reflectance", "int_ior", "ext_ior", "nonlinear"),
     "thindielectric": ("int_ior", "ext_ior", "specular_reflectance", "specular_transmittance"),
@@ -427,7 +427,8 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
         c0 = ctx.vec(m.get("color0", 0.4), f"{key}.color0", 3, allow_scalar=True, hi=1.0)
         c1 = ctx.vec(m.get("color1", 0.2), f"{key}.color1", 3, allow_scalar=True, hi=1.0)
         s = ctx.vec(m.get("uv_scale", 1.0), f"{key}.uv_scale", 2, allow_scalar=True)
-        return Checkerboard(c0, c1, s)
+        o = ctx.vec(m.get("uv_offset", 0.0), f"{key}.uv_offset", 2, allow_scalar=True)
+        return Checkerboard(c0, c1, s, o)
     if typ == "bitmap":
         if "file" not in m:
             raise ctx.error(f"{key}.file", "missing required key for type bitmap")
@@ -441,7 +442,8 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
         if data.max() > 1.0:
             raise ctx.error(f"{key}.file", f"texture {path} has values above 1 (a reflectance must be <= 1)")
         s = ctx.vec(m.get("uv_scale", 1.0), f"{key}.uv_scale", 2, allow_scalar=True)
-        return Bitmap(str(m["file"]), data, s, raw)
+        o = ctx.vec(m.get("uv_offset", 0.0), f"{key}.uv_offset", 2, allow_scalar=True)
+        return Bitmap(str(m["file"]), data, s, raw, o)
     if typ in ("conductor", "roughconductor"):
         # Mitsuba's material "none": eta = 0, k = 1 (a perfect mirror)
         eta = ctx.vec(m.get("eta", 0.0), f"{key}.eta", 3, allow_scalar=True, nonneg=True)

@@ -40,7 +40,8 @@ element                plugins and parameters
 =====================  ==========================================================
 
 Everything else (another plugin, a parameter the converter does not know, a
-textured parameter where only a value is converted) is refused with one line naming
+textured parameter where only a value is converted, a ``to_uv`` that rotates)
+is refused with one line naming
 the plugin, its ``id`` and ``file:line``.  Two conventions of the common spec are
 applied with a warning, not silently: one-sided ``diffuse``/``conductor`` BSDFs
 become two-sided, and mesh vertex normals are ignored (face normals).
@@ -237,10 +238,12 @@ class _Reader:
             m = np.array(got["to_uv"].matrix, dtype=np.float64) if not isinstance(got["to_uv"], list) else None
             if m is None or not np.isfinite(m).all():
                 raise self.error(node, "to_uv could not be read")
-            if m[0, 1] != 0 or m[1, 0] != 0 or m[0, 2] != 0 or m[1, 2] != 0:
-                raise self.error(node, "to_uv acts on (u, v) with a rotation, shear or translation; "
-                                       "only a scale of u and v is converted", allowed="<scale> of u and v")
+            if m[0, 1] != 0 or m[1, 0] != 0:
+                raise self.error(node, "to_uv rotates or shears (u, v); only a scale and a translation "
+                                       "of u and v are converted", allowed="<scale>, <translate> of u and v")
             d["uv_scale"] = [float(m[0, 0]), float(m[1, 1])]
+            if m[0, 2] or m[1, 2]:
+                d["uv_offset"] = [float(m[0, 2]), float(m[1, 2])]
         self.cache[key] = d
         return dict(d)
 

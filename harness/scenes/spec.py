@@ -41,23 +41,29 @@ class Diffuse:
 class Checkerboard:
     """Lambertian reflectance from Mitsuba 3's ``checkerboard`` texture.
 
-    With ``(s, t) = (u * uv_scale[0], v * uv_scale[1])`` (Mitsuba's ``to_uv`` scale),
-    the albedo is ``color0`` where ``frac(s) > 0.5`` and ``frac(t) > 0.5`` agree and
+    With ``(s, t) = (u * uv_scale[0] + uv_offset[0], v * uv_scale[1] + uv_offset[1])``
+    (Mitsuba's ``to_uv``, a scale and a translation of u and v), the albedo is ``color0`` where ``frac(s) > 0.5`` and ``frac(t) > 0.5`` agree and
     ``color1`` where they differ (Mitsuba ``src/textures/checkerboard.cpp``).
     """
 
     color0: tuple[float, float, float]
     color1: tuple[float, float, float]
     uv_scale: tuple[float, float] = (1.0, 1.0)
+    uv_offset: tuple[float, float] = (0.0, 0.0)
     type: str = field(default="checkerboard", init=False)
 
     def to_dict(self) -> dict:
-        return {"type": "checkerboard", "color0": list(self.color0),
-                "color1": list(self.color1), "uv_scale": list(self.uv_scale)}
+        d = {"type": "checkerboard", "color0": list(self.color0),
+             "color1": list(self.color1), "uv_scale": list(self.uv_scale)}
+        if any(self.uv_offset):     # only when set: other scenes keep their content hash
+            d["uv_offset"] = list(self.uv_offset)
+        return d
 
     def eval(self, uv: np.ndarray) -> np.ndarray:
         """Albedo (N, 3) float32 at texture coordinates ``uv`` (N, 2)."""
         st = np.asarray(uv, dtype=np.float32) * np.asarray(self.uv_scale, dtype=np.float32)
+        if any(self.uv_offset):
+            st = st + np.asarray(self.uv_offset, dtype=np.float32)
         mask = (st - np.floor(st)) > np.float32(0.5)
         same = mask[:, 0] == mask[:, 1]
         return np.where(same[:, None], np.asarray(self.color0, np.float32),
@@ -71,7 +77,7 @@ class Bitmap:
     ``data`` holds linear RGB (H, W, 3) float32, row 0 at ``v = 0`` (Mitsuba's
     orientation): 8-bit sRGB images are decoded with the exact sRGB curve per texel
     (as Mitsuba does unless ``raw``), EXR is taken as linear.  A lookup at
-    ``(s, t) = uv * uv_scale`` interpolates the texels whose centers are at
+    ``(s, t) = uv * uv_scale + uv_offset`` interpolates the texels whose centers are at
     ``((i + 0.5) / W, (j + 0.5) / H)``, wrapping in both directions.
     """
 
@@ -79,17 +85,22 @@ class Bitmap:
     data: np.ndarray
     uv_scale: tuple[float, float] = (1.0, 1.0)
     raw: bool = False
+    uv_offset: tuple[float, float] = (0.0, 0.0)
     type: str = field(default="bitmap", init=False)
 
     def to_dict(self) -> dict:
         digest = hashlib.sha256(np.ascontiguousarray(self.data, "<f4").tobytes()).hexdigest()
-        return {"type": "bitmap", "filename": self.filename, "uv_scale": list(self.uv_scale),
-                "raw": self.raw, "shape": list(self.data.shape), "sha256": digest}
+        d = {"type": "bitmap", "filename": self.filename, "uv_scale": list(self.uv_scale),
+             "raw": self.raw, "shape": list(self.data.shape), "sha256": digest}
+        if any(self.uv_offset):     # only when set: other scenes keep their content hash
+            d["uv_offset"] = list(self.uv_offset)
+        return d
 
     def eval(self, uv: np.ndarray) -> np.ndarray:
         """Albedo (N, 3) float32 at texture coordinates ``uv`` (N, 2) (bilinear, repeat)."""
         h, w = self.data.shape[:2]
         st = np.asarray(uv, dtype=np.float64) * np.asarray(self.uv_scale, dtype=np.float64)
+        st = st + np.asarray(self.uv_offset, dtype=np.float64)
         x = st[:, 0] * w - 0.5
         y = st[:, 1] * h - 0.5
         x0, y0 = np.floor(x), np.floor(y)

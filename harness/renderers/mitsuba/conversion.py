@@ -32,6 +32,16 @@ def _microfacet(material) -> dict:
     return d
 
 
+def _to_uv(mi, material):
+    """Mitsuba's ``to_uv`` of a texture: ``(s, t) = uv * uv_scale + uv_offset``."""
+    sx, sy = (float(s) for s in material.uv_scale)
+    ox, oy = (float(o) for o in getattr(material, "uv_offset", (0.0, 0.0)))
+    m = mi.ScalarTransform4f().scale([sx, sy, 1.0])
+    if ox or oy:
+        m = mi.ScalarTransform4f().translate([ox, oy, 0.0]) @ m
+    return m
+
+
 def bsdf_dict(material) -> dict:
     """Mitsuba BSDF dict for a scene material.
 
@@ -45,15 +55,11 @@ def bsdf_dict(material) -> dict:
     if kind == "diffuse":
         reflectance = _rgb(material.albedo)
     elif kind == "checkerboard":
-        sx, sy = (float(s) for s in material.uv_scale)
         reflectance = {"type": "checkerboard", "color0": _rgb(material.color0),
-                       "color1": _rgb(material.color1),
-                       "to_uv": mi.ScalarTransform4f().scale([sx, sy, 1.0])}
+                       "color1": _rgb(material.color1), "to_uv": _to_uv(mi, material)}
     elif kind == "bitmap":
-        sx, sy = (float(s) for s in material.uv_scale)
         reflectance = {"type": "bitmap", "bitmap": _texture_bitmap(mi, material.data), "raw": True,
-                       "filter_type": "bilinear", "wrap_mode": "repeat",
-                       "to_uv": mi.ScalarTransform4f().scale([sx, sy, 1.0])}
+                       "filter_type": "bilinear", "wrap_mode": "repeat", "to_uv": _to_uv(mi, material)}
     elif kind == "conductor":
         return {"type": "twosided", "bsdf": {"type": "conductor", "eta": _rgb(material.eta),
                                              "k": _rgb(material.k)}}
