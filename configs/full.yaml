@@ -13,6 +13,7 @@ scenes:
   - dof
   - env-glossy
   - glass
+  - material-preview
 renderers:
   - embree
   - {name: mitsuba, variant: llvm_ad_rgb}

@@ -31,7 +31,8 @@ def _copy(d):
     return yaml.safe_load(yaml.safe_dump(d))
 
 
-BUILTINS = ["checker-plane", "cornell-box", "dof", "env-glossy", "glass", "soft-shadow", "veach-mis"]
+BUILTINS = ["checker-plane", "cornell-box", "dof", "env-glossy", "glass", "material-preview", "soft-shadow",
+            "veach-mis"]
 
 
 def test_builtin_names():
