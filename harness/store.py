@@ -1,6 +1,6 @@
 """The run-folder API: layout, versioned JSON, atomic writes, verification, cache, lock.
 
-Layout (see DESIGN.md, "Run folder")::
+Layout (docs/ARCHITECTURE.md, "Run folder")::
 
     <run>/config.yaml  machine.json  run.json  results.csv  convergence.csv  reference_agreement.csv
     <run>/renders/<scene>/<renderer>/<sampler>/spp<N>-seed<S>.exr  (+ .exr.json sidecar)

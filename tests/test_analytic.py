@@ -474,7 +474,7 @@ def test_cli_error_is_one_line_exit_2(tmp_path):
 
 
 def test_documented_example_numbers():
-    """The README / module docstring example: exp(-(x0^2 + x1^2)) has integral
+    """The docs/INTEGRANDS.md / module docstring example: exp(-(x0^2 + x1^2)) has integral
     (∫ exp(-x^2))^2 and V_HK = (V(g) + g(1))^2 - g(1)^2 = 1 - e^-2 (g decreasing)."""
     from scipy import integrate
 

@@ -5,7 +5,7 @@ step edge) over each pixel with the shared samplers (dims 0-1 = position in the 
 box filter), so the renders have genuine Monte Carlo error; the reference is a
 batch-means estimate with the ``random`` sampler.  The metric columns are computed
 here with their documented definitions, convergence slopes by least squares over all
-seeds.  The layout matches DESIGN.md's run folder, so the report cannot tell it from
+seeds.  The layout matches the run folder of docs/ARCHITECTURE.md, so the report cannot tell it from
 a run of ``samplerbench run``.
 """
 from __future__ import annotations

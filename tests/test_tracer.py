@@ -48,7 +48,7 @@ CAM_INSIDE = {"origin": [0.1, -0.2, 0.05], "target": [1, 0.3, 0.2], "fov": 70, "
 
 # -- the dimension layout ----------------------------------------------------------
 def test_layout_constants_pinned():
-    # DESIGN.md "Dimension layout": changing these changes every sampler's results
+    # docs/ARCHITECTURE.md "Dimension layout of a path": changing these changes every sampler's results
     assert (layout.PIXEL_X, layout.PIXEL_Y, layout.BOUNCE_BASE, layout.BOUNCE_STRIDE) == (0, 1, 2, 6)
     assert (layout.LIGHT_CHOICE, layout.LIGHT_POINT, layout.BSDF_DIR, layout.RUSSIAN_ROULETTE) == (0, 1, 3, 5)
     assert layout.bounce_dim(0, layout.LIGHT_CHOICE) == 2

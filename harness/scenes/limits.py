@@ -17,7 +17,7 @@ file from hanging the loader or exhausting memory, and turn every problem into o
 * :func:`parse_xml`: XML with DTDs, entity expansion and external entities refused
   (defusedxml), for scene formats written in XML (Mitsuba's).
 
-Limits (documented in the README's "Reliability" section):
+Limits (documented in docs/RELIABILITY.md):
 
 ================================  =================
 mesh file size                    :data:`MAX_MESH_BYTES` (1 GiB)

@@ -16,7 +16,7 @@ fails) and three injected regressions:
     ``sobol`` with ``scramble: false`` (the sampler's own switch: per-pixel index
     shuffle kept, per-dimension Owen scrambling off).
 
-It prints the table quoted in README.md and docs/METHODS.md: for each condition the
+It prints the table quoted in docs/CI.md and docs/METHODS.md: for each condition the
 share of runs whose check fails (exit 1).  The study uses exactly the check's code path
 (:func:`harness.stats.convergence.fit_curves`, :func:`harness.stats.check.compare`) on rows computed
 as the runner computes them (squared-error columns, studentized artifact statistics).

@@ -1,7 +1,7 @@
 """Dimension layout of a path: which sampler dimension drives which decision.
 
-A path is one point of the sampler's high-dimensional space (DESIGN.md, "Dimension
-layout").  The layout is fixed, so a path's decision at bounce ``k`` always reads the
+A path is one point of the sampler's high-dimensional space (docs/ARCHITECTURE.md,
+"Dimension layout of a path").  The layout is fixed, so a path's decision at bounce ``k`` always reads the
 same dimension whatever happened before (counter-based, no per-lane counters)::
 
     dim 0, 1                 position inside the pixel (film x, film y), box filter
