@@ -282,3 +282,24 @@ def test_to_uv_translation_reaches_mitsuba_through_the_conversion(tmp_path):
     a = MitsubaRenderer(scene_source="xml").render(sc, "random", None, 4, 0).pixels
     b = MitsubaRenderer().render(sc, "random", None, 4, 0).pixels
     assert float(np.sqrt(((a - b) ** 2).mean()) / b.mean()) < 1e-4
+
+
+@pytest.mark.parametrize("flip", [None, "false"])
+def test_obj_texture_coordinates_as_mitsubas_obj_reads_them(tmp_path, flip):
+    # Mitsuba's obj flips v (flip_tex_coords, default true): each vertex's (u, v)
+    # against the loaded Mitsuba mesh's, matched by position (it reorders vertices)
+    text = (DATA / "obj-default-fov.xml").read_text().replace("../../tetra.obj", str(DATA.parent.parent / "tetra.obj"))
+    if flip is not None:
+        text = text.replace('<string name="filename"', f'<boolean name="flip_tex_coords" value="{flip}"/>'
+                            '<string name="filename"')
+    path = tmp_path / "obj.xml"
+    path.write_text(text)
+    (tetra,) = _load(path).shapes
+    ours = {tuple(np.round(p, 6)): tuple(t) for p, t in zip(tetra.vertices.tolist(), tetra.uv.tolist())}
+    with scalar_rgb() as mi:
+        params = mi.traverse(_mitsuba_scene(mi, path))
+        pos = np.array(params["tetra.vertex_positions"]).reshape(-1, 3)
+        uv = np.array(params["tetra.vertex_texcoords"]).reshape(-1, 2)
+    assert len(pos) == len(ours)
+    for p, t in zip(pos.tolist(), uv.tolist()):
+        assert ours[tuple(np.round(p, 6))] == pytest.approx(tuple(t), abs=1e-7)

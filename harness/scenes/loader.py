@@ -29,6 +29,7 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
         material: {type: diffuse, albedo: 0.5}
       - type: mesh
         file: bunny.obj          # OBJ/PLY (trimesh) or Mitsuba .serialized, relative to this YAML file
+        # flip_tex_coords: false # v -> 1 - v of the file's texture coordinates
         # shape_index: 0         # .serialized only: which mesh of the file
         flip_normals: false
         material: white
@@ -490,7 +491,8 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
 
 def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, index: int) -> Shape:
     s = ctx.mapping(value, key, required=("type", "material"),
-                    optional=("name", "file", "shape_index", "to_world", "flip_normals", "emitter"))
+                    optional=("name", "file", "shape_index", "to_world", "flip_normals", "emitter",
+                              "flip_tex_coords"))
     typ = s["type"]
     if typ == "rectangle":
         v, f, uv = rectangle_mesh()
@@ -508,6 +510,11 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         # abspath, not resolve(): a symlink loop is the file check's one-line error
         v, f, uv = _load_mesh_file(ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file",
                                    s.get("shape_index"))
+        flip_uv = s.get("flip_tex_coords", False)
+        if not isinstance(flip_uv, bool):
+            raise ctx.error(f"{key}.flip_tex_coords", f"expected true or false, got {flip_uv!r}")
+        if flip_uv and uv is not None:   # v -> 1 - v (Mitsuba's obj default)
+            uv = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
     else:
         raise ctx.error(f"{key}.type", f"unknown shape type {typ!r}", allowed=", ".join(SHAPE_TYPES))
     if typ != "mesh" and "file" in s:

@@ -73,7 +73,7 @@ DEFAULTS = {
     "bitmap.raw": False, "bitmap.filter_type": "bilinear", "bitmap.wrap_mode": "repeat",
     "sphere.radius": 1.0, "sphere.center": [0.0, 0.0, 0.0],
     "envmap.scale": 1.0, "shape.flip_normals": False, "mesh.face_normals": False,
-    "serialized.shape_index": 0,
+    "serialized.shape_index": 0, "obj.flip_tex_coords": True,
 }
 
 _TAGS = {"BSDF": "bsdf", "ReconstructionFilter": "rfilter", "PhaseFunction": "phase"}
@@ -422,6 +422,8 @@ class _Reader:
         meshes = ("obj", "ply", "serialized")
         if typ in meshes:
             keys.update(filename=("string",), face_normals=("bool",))
+        if typ == "obj":
+            keys.update(flip_tex_coords=("bool",))
         if typ == "serialized":
             keys.update(shape_index=("int",))
         elif typ == "sphere":
@@ -439,6 +441,9 @@ class _Reader:
                 if not d["file"].lower().endswith(".serialized"):
                     raise self.error(node, "a serialized mesh file must be named *.serialized")
                 d["shape_index"] = int(p.get("shape_index", DEFAULTS["serialized.shape_index"]))
+            if typ == "obj":
+                # Mitsuba's obj reads v upside down unless told otherwise
+                d["flip_tex_coords"] = bool(p.get("flip_tex_coords", DEFAULTS["obj.flip_tex_coords"]))
             if not p.get("face_normals", DEFAULTS["mesh.face_normals"]):
                 warnings.warn(f"{self.P.where(node)}: <shape type={typ!r}>: vertex normals are not used "
                               "(the common scene spec shades with face normals)", stacklevel=2)
