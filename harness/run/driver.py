@@ -12,8 +12,7 @@ import time
 import warnings
 from dataclasses import dataclass, field, replace
 
-from harness import UserError, resources
-from harness import store
+from harness import UserError, resources, store
 from harness.run import cache
 from harness.run.jobs import NestedRenderJob, ReferenceBatchJob, ReferenceFiles
 from harness.run.plan import Plan, job_done, mark_done

@@ -15,8 +15,6 @@ reference's per-pixel variance, permutation null, Holm over the five statistics.
 """
 from __future__ import annotations
 
-import numpy as np
-
 LEVELS = (1, 2, 4, 8, 16)
 #: the "three built-in scenes" of the targets (the built-ins that existed when they were
 #: set); ``--scenes`` measures the others (``harness.scenes.builtin_names()``) too

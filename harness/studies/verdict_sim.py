@@ -73,7 +73,6 @@ def seed_set_mse(integrand: str, sampler: str, params: dict, seeds, levels=LEVEL
     others are evaluated per level.
     """
     import samplers
-
     from harness.integrands import get_integrand
 
     f = get_integrand(integrand)
@@ -102,9 +101,9 @@ def judge(rows, integrand: str, sampler: str, params: dict, levels=LEVELS) -> di
     """Both verdicts of one seed set (and the fitted interval)."""
     import pandas as pd
 
-    from harness.stats.convergence import fit_curves
     from harness.integrands import get_integrand
     from harness.integrands.rates import declared_rate, rate_verdict
+    from harness.stats.convergence import fit_curves
 
     f = get_integrand(integrand)
     conv = fit_curves(pd.DataFrame(rows), metrics=("mse",))
