@@ -26,7 +26,7 @@ def test_binary_baseline_is_one_line_exit_2(tmp_path):
 
 def test_unknown_benchmark_lists_the_allowed_ones():
     r = _run("bench", "nope")
-    assert r.returncode == 2 and "allowed: harness, metrics, mitsuba, progressive, samplers, tracer" in r.stderr
+    assert r.returncode == 2 and "allowed: harness, metrics, mitsuba, progressive, samplers, stratified, tracer" in r.stderr
 
 
 def test_bad_sampler_parameters_are_one_line_errors(tmp_path):
