@@ -460,7 +460,7 @@ def test_fuzz_scene_bytes(tmp_path, data):
 
 
 # -- the corpus: the hostile inputs are in tests/bad_configs (run by test_config.py) ---
-ISSUE_CASES = {
+HOSTILE_CASES = {
     "yaml_alias_bomb.yaml": "9 anchors x 9 aliases in a config",
     "yaml_deep_nesting.yaml": "a config nested 50,000 levels deep",
     "yaml_too_many_nodes.yaml": "more nodes than the node limit",
@@ -484,14 +484,14 @@ ISSUE_CASES = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(ISSUE_CASES))
-def test_corpus_holds_the_issue_cases(name):
+@pytest.mark.parametrize("name", sorted(HOSTILE_CASES))
+def test_corpus_holds_the_hostile_cases(name):
     """Each case is a corpus file with its expected message (tests/test_config.py's
     test_bad_config runs it: one line naming the file, exit 2, nothing written).  The
     40 MB config is made by test_oversized_config_is_not_read instead (a 40 MB file in
     the repository would be the only thing in it bigger than the limit it tests)."""
     p = ROOT / "tests" / "bad_configs" / name
-    assert p.is_file(), ISSUE_CASES[name]
+    assert p.is_file(), HOSTILE_CASES[name]
     assert p.read_text().startswith("# expect: ")
     if "symlink_loop" in name:   # the loop itself is committed (git keeps symlinks)
         target = {"scene_symlink_loop.yaml": "scenes/loop.yaml",
