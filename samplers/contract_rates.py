@@ -53,7 +53,8 @@ BUILTINS = (("random", {}), ("fixed", {}), ("stratified", {}),
             ("halton", {"randomization": "rotation"}), ("halton", {"randomization": "permute"}),
             ("halton", {"randomization": "owen"}), ("halton", {"randomization": "none"}),
             ("halton_fixed", {}), ("sobol", {}), ("pmj02", {}), ("lattice", {}),
-            ("zsobol", {"width": 16, "height": 8}))
+            ("zsobol", {"width": 16, "height": 8}), ("padded_sobol", {}), ("pmj02bn", {}),
+            ("sobol", {"dither": "blue_noise", "width": 16}), ("pmj02bn", {"dither": "blue_noise", "width": 16}))
 
 _U32 = 2.0 ** 32
 

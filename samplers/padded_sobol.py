@@ -21,11 +21,14 @@ prefix is a net and the sampler is nested; ``padded_sobol`` uses a uniform rando
 permutation of ``[0, spp)`` as pbrt does, so only the whole pixel set is a net and its
 values depend on ``spp`` (``nested = False``).
 
-The permutation is cycle-walking over a keyed bijection of ``ceil(log2 spp)`` bits (the
-principle of Kensler 2013's ``permute``; the rounds here are this module's own): for
-``spp = 2^m`` one pass, otherwise repeated while the value is ``>= spp`` (a
-``drjit.while_loop`` on Dr.Jit; the same per-lane iteration on numpy, so the same bits).
-The Owen scrambling is Burley's hash-based one (pbrt-v4's ``FastOwen``, its default).
+The permutation is the stratified sampler's Kensler-style keyed permutation of
+``[0, spp)`` (:func:`samplers.stratified.kensler_permute`: cycle-walking over a hash of
+``ceil(log2 spp)`` bits, a table of all permutations for ``spp <= 4``; pbrt-v4 uses
+Kensler's ``PermutationElement`` here), whose pairing of two pairs' orders was measured
+uniform; a 3-round xor/multiply/xor-shift bijection tried first correlated the pairs
+(the contract's correlation check failed at 1 of 30 seeds; |z| of the worst of 15 pairs
+averaged 3.2 instead of ~2.1).  The Owen scrambling is Burley's hash-based one
+(pbrt-v4's ``FastOwen``, its default).
 
 References
 ----------
@@ -39,62 +42,15 @@ from __future__ import annotations
 
 import warnings
 
-import numpy as np
-
 from ._hash import hash3, mix32, reverse_bits32
 from .base import Sampler, register
 from .bluenoise import DitherMixin
 from .sobol_core import float_of_reversed, laine_karras, lookup_reversed
+from .stratified import kensler_permute
 from .theory import owen_net_rates
 
 _KEY_SALT = 0x7F4A7C15
 _SCR_SALT = 0x4CF5AD43
-_ROUND_SALT = (0x85EBCA77, 0xC2B2AE3D, 0x27D4EB2F)
-_ODD = (0x9E3779B1, 0x2C1B3C6D, 0x297A2D39)
-
-
-def _bits_round(i, key, w: int, bits: int):
-    """One keyed bijection of ``[0, 2^bits)`` (``w = 2^bits - 1``): ``i`` already ``< 2^bits``.
-
-    Each step is invertible modulo ``2^bits``: xor with a key, multiplication by an odd
-    constant (both only carry upward), and an xor-shift to the right within the mask (which
-    carries high bits down); three rounds with distinct keys and shifts.
-    """
-    s1 = max(1, (bits + 1) // 2)
-    s2 = max(1, bits // 3)
-    for r in range(3):
-        kr = mix32(key ^ _ROUND_SALT[r])
-        i = ((i ^ kr) * _ODD[r]) & w
-        i = i ^ (i >> (s1 if r != 1 else s2))
-    return i
-
-
-def permute_index(xp, i, n: int, key):
-    """A keyed uniform-looking permutation of ``[0, n)`` applied to ``i < n`` (cycle-walking)."""
-    if n == 1:
-        return xp.full_like(i, 0) if xp.is_array(i) else 0
-    bits = (n - 1).bit_length()
-    w = (1 << bits) - 1
-    i = _bits_round(i, key, w, bits)
-    if n == w + 1:
-        return i
-    if xp.name == "drjit":
-        dr = xp.dr
-        (i,) = dr.while_loop(state=(i,), cond=lambda i: i >= n,
-                             body=lambda i: (_bits_round(i, key, w, bits),),
-                             labels=("i",), label="padded_sobol_permute")
-        return i
-    # numpy: the lanes still outside [0, n) walk on; each lane's sequence is the same as
-    # in the Dr.Jit loop
-    key = np.broadcast_to(key, i.shape)
-    bad = np.flatnonzero(i >= n)
-    while bad.size:
-        j = _bits_round(i[bad], key[bad], w, bits)
-        i[bad] = j
-        bad = bad[j >= n]
-    return i
-
-
 @register("padded_sobol")
 class PaddedSobolSampler(DitherMixin, Sampler):
     """pbrt-v4's padded Sobol' sampler: an Owen-scrambled (0,2)-net per dimension pair
@@ -138,7 +94,7 @@ class PaddedSobolSampler(DitherMixin, Sampler):
         else:
             block = xp.div(index, n) * n
             within = index - block
-        i = block + permute_index(xp, within, n, key)
+        i = block + kensler_permute(xp, within, n, key)
         scr = mix32(key ^ ((d & 1) + 1) * _SCR_SALT)
         xr = lookup_reversed(xp, reverse_bits32(i), dim & 1 if isinstance(dim, int) else d & 1)
         return float_of_reversed(xp, laine_karras(xr, scr))

@@ -45,16 +45,19 @@ class TestPaddedSobol(SamplerContract):
         assert elementary_intervals(glob, 8).any()
         assert not elementary_intervals(pad, 8).any()
 
-    @pytest.mark.parametrize("spp", [3, 12, 100, 1000])
+    @pytest.mark.parametrize("spp", [3, 12, 100, 1000, 256])
     def test_index_permutation_is_a_permutation(self, spp):
         # any spp: the pixel's indices map one-to-one onto [0, spp) (cycle-walking); so each
         # 1D coordinate of the pixel is a permutation of the scrambled van der Corput set
-        from samplers.padded_sobol import permute_index
-        from samplers.xp import NUMPY
-        i = np.arange(spp, dtype=U32)
-        for key in (0, 1, 0xDEADBEEF):
-            out = permute_index(NUMPY, i.copy(), spp, np.full(1, key, U32))
-            assert sorted(out.tolist()) == list(range(spp))
+        s = self.make(spp=spp)
+        for p in (0, 7, 1000):
+            v = s.sample(np.full(spp, p, U32), np.arange(spp, dtype=U32), 2).astype(np.float64)
+            # dim 2 is van der Corput (Owen-scrambled): a permutation of [0, spp) of the
+            # index puts exactly one value in each 1/2^k stratum of the first 2^k indices'
+            # points; for the whole set of a power of two, every 1/spp stratum holds one
+            assert len(np.unique(v)) == spp
+        if spp & (spp - 1) == 0:
+            assert sorted(np.floor(v * spp).astype(int).tolist()) == list(range(spp))
 
     def test_indices_past_spp_continue_in_blocks(self):
         # index >= spp: block b holds the Sobol' points b*spp .. (b+1)*spp-1 in a permuted

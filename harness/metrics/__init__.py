@@ -22,7 +22,7 @@ ROW_COLUMNS = (
     "render_seconds", "samples_per_second", "width", "height", "tiles",
     "spectral_flatness_p", "lowfreq_ratio_p", "autocorr_lag1_p", "moran_i_p", "peak_score_p",
     "blur_sigma", "blur_mse", "blur_mse_corrected", "blur_rmse_corrected", "blur_noise_share",
-    "lowfreq_error_share", "lowfreq_error_share_white",
+    "lowfreq_error_share", "lowfreq_error_share_white", "artifact_kind",
 )
 
 __all__ = ["Reference", "compute_row", "error_columns", "artifacts", "mse", "rmse", "relmse", "relmse_columns", "mse_corrected", "ssim",

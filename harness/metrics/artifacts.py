@@ -532,6 +532,37 @@ def studentize(err, sigma):
     return e / np.sqrt(np.maximum(s2, floor)), active
 
 
+#: What a flagged image is: "structured" (positive neighbour correlation, patterns) or
+#: "blue noise" (negative neighbour correlation: Moran's I < 0); "none" when not flagged.
+ARTIFACT_KINDS = ("none", "structured", "blue noise")
+
+
+#: One-sided level of "neighbours anti-correlated" (Moran's I in its null's lower tail).
+BLUE_ALPHA = 0.05
+
+
+def artifact_kind(flagged, moran_p_blue: float, lowfreq_ratio: float = 0.0) -> str:
+    """:data:`ARTIFACT_KINDS` of an image from its flagged statistics (a list of names),
+    the lower-tail Monte Carlo p-value of Moran's I (``moran_i_p_blue``) and the
+    low-frequency ratio.
+
+    Blue noise: flagged by the spectral flatness alone (its power sits at high
+    frequencies, so the spectrum is uneven), with neighbours anti-correlated (Moran's I in
+    the lowest :data:`BLUE_ALPHA` of its null) and less low-frequency power than white
+    noise (``lowfreq_ratio < 1``).  Every pattern the flags are meant for has positive
+    neighbour correlation (blotches, bands, a shared sequence) or a periodic peak
+    (``peak_score``), and stays "structured"; so does a flatness flag without significant
+    anti-correlation (e.g. a wrong null's false flag).  Measured error rates of the split:
+    docs/METHODS.md, section 3.
+    """
+    names = list(flagged or [])
+    if not names:
+        return "none"
+    blue = (set(names) == {"spectral_flatness"} and np.isfinite(moran_p_blue) and moran_p_blue <= BLUE_ALPHA
+            and np.isfinite(lowfreq_ratio) and lowfreq_ratio < 1)
+    return "blue noise" if blue else "structured"
+
+
 def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT_NULL,
                    keep_null: bool = True, sequential: bool | None = None,
                    spectrum: bool | None = None, sigma=None) -> dict:
@@ -577,7 +608,9 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
         ``<stat>_threshold`` (the null's 99.9th percentile, 0.1th for flatness),
         ``<stat>_p`` (Monte Carlo p-value, in the structured direction),
         ``<stat>_p_holm`` and ``<stat>_flag`` (Holm-adjusted p <= ``IMAGE_ALPHA``);
-        ``artifact_p`` (the smallest Holm-adjusted p), ``artifact_flag``,
+        ``artifact_p`` (the smallest Holm-adjusted p), ``artifact_kind`` (none |
+        structured | blue noise: :func:`artifact_kind`), ``artifact_flag`` (structured),
+        ``blue_noise_flag``,
         ``artifact_metrics`` (the flagged names joined by ``+``, "" if none),
         ``family_alpha`` (``IMAGE_ALPHA``), ``studentized``, ``null``, ``n_null``,
         ``n_null_drawn``, ``spectrum`` ``(freq, power)`` if ``spectrum`` and, if
@@ -643,7 +676,15 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
         if flag:
             flagged.append(k)
     out["artifact_p"] = float(np.nanmin(holm)) if ok.any() else float("nan")
-    out["artifact_flag"] = bool(flagged)
+    # structured or blue: a flagged field whose neighbours are anti-correlated (Moran's I
+    # < 0) is blue-noise error (the error pushed to high frequencies, which makes the
+    # spectrum uneven too), not a pattern; only structured error is the artifact flag
+    m_null = nulls["moran_i"]
+    out["moran_i_p_blue"] = (float((1.0 + np.count_nonzero(m_null <= obs["moran_i"])) / (m_null.size + 1.0))
+                             if np.isfinite(obs["moran_i"]) else float("nan"))
+    out["artifact_kind"] = artifact_kind(flagged, out["moran_i_p_blue"], obs["lowfreq_ratio"])
+    out["artifact_flag"] = out["artifact_kind"] == "structured"
+    out["blue_noise_flag"] = out["artifact_kind"] == "blue noise"
     out["artifact_metrics"] = "+".join(flagged)
     out["family_alpha"] = IMAGE_ALPHA
     out["studentized"] = sigma is not None

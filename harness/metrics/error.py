@@ -406,6 +406,7 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
         row[f"{k}_p"] = art[f"{k}_p"]
     row["artifact_p"] = float(art["artifact_p"])
     row["artifact_flag"] = bool(art["artifact_flag"])
+    row["artifact_kind"] = art["artifact_kind"]
     row["artifact_metrics"] = art["artifact_metrics"]
     meta = getattr(image, "metadata", {}) or {}
     secs = float(getattr(image, "render_seconds", 0.0) or 0.0)

@@ -677,6 +677,9 @@ def artifact_summary(sub, fdr: float = ARTIFACT_FDR):
     """
     if "artifact_p" in sub.columns:
         p = sub["artifact_p"].astype(float).to_numpy()
+        if "artifact_kind" in sub.columns:
+            # blue-noise images are not structured: they leave the structure family
+            p = np.where(sub["artifact_kind"].astype(str).to_numpy() == "blue noise", 1.0, p)
         flagged = np.zeros(len(sub), dtype=bool)
         ok = np.isfinite(p)
         if ok.any():
