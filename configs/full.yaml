@@ -30,6 +30,11 @@ samplers:
   - pmj02
   - zsobol
   - lattice
+  - padded_sobol
+  - pmj02bn
+  # blue-noise dithered sampling (one point set per image, shifted per pixel by a mask)
+  - {name: sobol, params: {dither: blue_noise}, label: sobol-dithered}
+  - {name: pmj02bn, params: {dither: blue_noise}, label: pmj02bn-dithered}
   - {name: "mitsuba:independent", renderers: [mitsuba]}
   - {name: "mitsuba:stratified", renderers: [mitsuba], spp: [1, 4, 16, 64, 256, 1024]}
   - {name: "mitsuba:orthogonal", renderers: [mitsuba], spp: [4, 9, 25, 49, 121, 289, 961]}

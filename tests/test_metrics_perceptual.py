@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.metrics import Reference, compute_row
-from harness.metrics import perceptual as pc
+from harness.metrics import Reference, compute_row, perceptual as pc
 
 
 def test_blur_operator_is_scipys_filter():
