@@ -1,8 +1,8 @@
 """``samplerbench scenes``: rows, checks, cache, exit codes and bad input on small XML files.
 
 The scenes are written for these tests (``tests/data/survey/``): ``tiny/room_path.xml``
-renders on both renderers (flattened cubes, a cube light), ``tiny/sub/plastic.xml`` is
-refused (no plastic BSDF).  The room's committed reference is made per test by Mitsuba
+renders on both renderers (flattened cubes, a cube light, a sphere), ``tiny/sub/hair.xml`` is
+refused (no hair BSDF).  The room's committed reference is made per test by Mitsuba
 itself rendering the original file, as Mitsuba's own render-test references are.
 """
 from __future__ import annotations
@@ -61,17 +61,19 @@ def test_command_on_a_tiny_folder(tiny, tmp_path, capsys):
                 "conversion_ok", "mean_ratio_r", "z4_share", "rendertest_embree", "sha256"):
         assert col in df.columns
     rows = {r["scene"]: r for r in df.to_dict("records")}
-    room, plastic = rows["tiny/room_path.xml"], rows["tiny/sub/plastic.xml"]
+    room, hair = rows["tiny/room_path.xml"], rows["tiny/sub/hair.xml"]
     assert room["status"] == "rendered" and room["embree"] == "ok" and room["mitsuba"] == "ok"
-    # cubes are the converter's own triangles: named, and the conversion measured with
+    # cubes are the converter's own triangles and the sphere is tessellated: named, and
+    # the conversion measured with
     # Mitsuba's objects swapped for the converted meshes (same paths: float rounding,
     # ~1e-7 relative; the bound is the specified 1e-4)
-    assert "cube x3" in room["approximated"]
+    assert "cube x3 (own triangles)" in room["approximated"]
+    assert "sphere x1 (triangle mesh)" in room["approximated"]
     assert room["conversion_rel_rmse"] <= 1e-4 and room["conversion_ok"]
     assert room["approximation_rel_rmse"] > 1e-3   # different paths: 4 spp of noise
     assert pd.isna(room["rendertest_embree"])        # no refs/ folder
-    assert plastic["status"] == "refused" and plastic["plugin"] == "bsdf plastic"
-    assert "plastic.xml:" in plastic["reason"] and "\n" not in plastic["reason"]
+    assert hair["status"] == "refused" and hair["plugin"] == "bsdf hair"
+    assert "hair.xml:" in hair["reason"] and "\n" not in hair["reason"]
     page = (out / "index.html").read_text()
     for img in ("embree", "mitsuba", "xml"):
         rel = room[f"img_{img}"]
@@ -79,7 +81,7 @@ def test_command_on_a_tiny_folder(tiny, tmp_path, capsys):
     # cached by file hash: a rerun renders nothing; an edit re-surveys that scene only
     assert main(["scenes", str(tiny), "--size", "8", "--out", str(out), "--quiet"]) == 0
     assert "(2 of 2 rows from the cache)" in capsys.readouterr().out
-    p = tiny / "sub" / "plastic.xml"
+    p = tiny / "sub" / "hair.xml"
     p.write_text(p.read_text().replace("<!--", "<!-- edited"))
     assert main(["scenes", str(tiny), "--size", "8", "--out", str(out), "--quiet"]) == 0
     assert "(1 of 2 rows from the cache)" in capsys.readouterr().out

@@ -1,6 +1,7 @@
 <scene version="3.0.0">
-    <!-- a floor, a back wall and a ceiling light, all flattened cubes: Mitsuba's cube mesh
-         is the converter's, so both trace the same paths; renders on both renderers -->
+    <!-- a floor, a back wall and a ceiling light (flattened cubes) and a sphere: renders on
+         both renderers; the cubes and the sphere are approximated (the converter's own
+         triangles, a tessellated sphere) -->
     <integrator type="path">
         <integer name="max_depth" value="4"/>
     </integrator>
@@ -33,6 +34,15 @@
         <bsdf type="twosided">
             <bsdf type="diffuse">
                 <rgb name="reflectance" value="0.3, 0.6, 0.4"/>
+            </bsdf>
+        </bsdf>
+    </shape>
+    <shape type="sphere">
+        <point name="center" x="0.3" y="0.5" z="0"/>
+        <float name="radius" value="0.4"/>
+        <bsdf type="twosided">
+            <bsdf type="diffuse">
+                <rgb name="reflectance" value="0.8, 0.8, 0.8"/>
             </bsdf>
         </bsdf>
     </shape>

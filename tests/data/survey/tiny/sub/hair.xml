@@ -1,5 +1,5 @@
 <scene version="3.0.0">
-    <!-- refused: the converter has no plastic BSDF -->
+    <!-- refused: the converter has no hair BSDF -->
     <sensor type="perspective">
         <float name="fov" value="45"/>
         <film type="hdrfilm">
@@ -8,7 +8,7 @@
         </film>
     </sensor>
     <shape type="rectangle">
-        <bsdf type="plastic"/>
+        <bsdf type="hair"/>
     </shape>
     <emitter type="constant"/>
 </scene>
