@@ -95,7 +95,7 @@ pre{background:#f6f6f6;padding:8px}"""
 
 def _img(row: dict, key: str, out: Path) -> str:
     rel = row.get(f"img_{key}")
-    if rel and (out / rel).exists():
+    if isinstance(rel, str) and rel and (out / rel).exists():
         return f'<img src="{html.escape(rel)}" alt="{key}">'
     return '<span class="small">-</span>'
 
@@ -111,7 +111,14 @@ def _verdict(v) -> str:
 def write_page(out: Path, rows: list[dict], lines: list[str]) -> Path:
     """``OUT/index.html``: the summary, then per scene its thumbnails and figures."""
     out = Path(out)
-    body = [f"<h1>samplerbench scenes</h1><pre>{html.escape(chr(10).join(lines))}</pre>",
+    spp = sorted({int(_num(r.get("agreement_spp")) or 0) for r in rows if _num(r.get("agreement_spp"))})
+    check = sorted({int(_num(r.get("conversion_spp")) or 0) for r in rows if _num(r.get("conversion_spp"))})
+    caption = ("<p class='small'>embree: its reference of the converted scene"
+               f"{' (' + '/'.join(map(str, spp)) + ' spp)' if spp else ''}; Mitsuba: its render of the "
+               f"converted scene in the conversion check{' (' + '/'.join(map(str, check)) + ' spp)' if check else ''};"
+               " original XML: Mitsuba's reference of the file itself; reference: the folder's committed "
+               "reference (refs/). One exposure per row.</p>")
+    body = [f"<h1>samplerbench scenes</h1><pre>{html.escape(chr(10).join(lines))}</pre>", caption,
             ("<table><tr><th>scene</th><th>embree</th><th>Mitsuba</th><th>original XML</th>"
              "<th>reference</th><th>outcome</th></tr>")]
     for r in rows:
