@@ -36,20 +36,36 @@ def reference(renderer, scene):
     return Reference(mean=ref.mean, var_of_mean=ref.var_of_mean, spp=ref.spp, batches=ref.batches)
 
 
-def flag_of(renderer, scene, ref, sampler, spp, seed) -> tuple[bool, float]:
-    """Artifact flag and ``artifact_p`` of one render, as its results row has them."""
-    from harness.metrics import artifacts
-    from harness.metrics.error import independent_sigma
+#: ``--blue-noise``: samplers whose error is blue (negatively correlated between
+#: neighbouring pixels), measured with the same method: how often the flags fire and
+#: which kind (:func:`harness.metrics.artifacts.artifact_kind`) they call it
+BLUE_NOISE = (("zsobol", {}), ("sobol", {"dither": "blue_noise"}), ("pmj02bn", {"dither": "blue_noise"}),
+              ("pmj02bn", {}), ("padded_sobol", {}))
 
-    img = renderer.render(scene, sampler, {}, spp, seed)
-    err = artifacts.error_image(img, ref)
-    st = artifacts.artifact_stats(err, seed=seed, keep_null=False, sigma=independent_sigma(ref))
+
+def flag_of(renderer, scene, ref, sampler, spp, seed, params=None) -> tuple[bool, float]:
+    """Artifact flag and ``artifact_p`` of one render, as its results row has them."""
+    st = stats_of(renderer, scene, ref, sampler, spp, seed, params)
     return bool(st["artifact_flag"]), float(st["artifact_p"])
 
 
+def stats_of(renderer, scene, ref, sampler, spp, seed, params=None) -> dict:
+    """:func:`harness.metrics.artifacts.artifact_stats` of one render (as its row has them)."""
+    import samplers
+    from harness.metrics import artifacts
+    from harness.metrics.error import independent_sigma
+
+    params = samplers.with_image_size(sampler, params or {}, scene.camera.width, scene.camera.height)
+    img = renderer.render(scene, sampler, params, spp, seed)
+    err = artifacts.error_image(img, ref)
+    return artifacts.artifact_stats(err, seed=seed, keep_null=False, sigma=independent_sigma(ref))
+
+
 def measure(scenes=None, levels=LEVELS, random_seeds=RANDOM_SEEDS, fixed_seeds=FIXED_SEEDS,
-            resolution: int = 32, threads: int = 1, progress=None) -> list[dict]:
-    """Rows ``{sampler, scene, spp, renders, flagged}`` for random, fixed and halton_fixed."""
+            resolution: int = 32, threads: int = 1, progress=None, blue_noise: bool = False) -> list[dict]:
+    """Rows ``{sampler, scene, spp, renders, flagged}`` for random, fixed and halton_fixed
+    (and, with ``blue_noise``, :data:`BLUE_NOISE` at ``fixed_seeds`` seeds, with
+    ``structured`` and ``blue`` counts of the split verdict)."""
     from harness.renderers import get_renderer
     from harness.scenes import load_scene
 
@@ -65,6 +81,17 @@ def measure(scenes=None, levels=LEVELS, random_seeds=RANDOM_SEEDS, fixed_seeds=F
                 out.append(row)
                 if progress:
                     progress(row)
+        for sampler, params in (BLUE_NOISE if blue_noise else ()):
+            label = sampler + "".join(f" {k}={v}" for k, v in params.items())
+            for spp in levels:
+                kinds = [stats_of(r, scene, ref, sampler, spp, 100 + s, params)["artifact_kind"]
+                         for s in range(fixed_seeds)]
+                row = dict(sampler=label, scene=name, spp=spp, renders=len(kinds),
+                           flagged=sum(k != "none" for k in kinds), structured=kinds.count("structured"),
+                           blue=kinds.count("blue noise"))
+                out.append(row)
+                if progress:
+                    progress(row)
     return out
 
 
@@ -76,6 +103,9 @@ def main(argv=None) -> int:
     ap.add_argument("--fixed-seeds", type=int, default=FIXED_SEEDS)
     ap.add_argument("--scenes", default=",".join(SCENES),
                     help="comma-separated built-in scenes, or 'all'")
+    ap.add_argument("--blue-noise", action="store_true",
+                    help="also the blue-noise samplers (zsobol, dithered sobol/pmj02bn, pmj02bn, padded_sobol) "
+                         "at --fixed-seeds seeds, with the structured / blue-noise split")
     args = ap.parse_args(argv)
     if args.scenes == "all":
         from harness.scenes import builtin_names
@@ -83,15 +113,19 @@ def main(argv=None) -> int:
     else:
         scenes = args.scenes.split(",")
     rows = measure(scenes=scenes, random_seeds=args.random_seeds, fixed_seeds=args.fixed_seeds,
-                   progress=lambda r: print(r, flush=True))
+                   progress=lambda r: print(r, flush=True), blue_noise=args.blue_noise)
     print("| sampler | scene | " + " | ".join(f"{s} spp" for s in LEVELS) + " | all |")
     print("|---|---|" + "---|" * (len(LEVELS) + 1))
-    for sampler in ("random", "fixed", "halton_fixed"):
+    for sampler in dict.fromkeys(r["sampler"] for r in rows):
         for scene in sorted({r["scene"] for r in rows}):
             cells = [r for r in rows if r["sampler"] == sampler and r["scene"] == scene]
             tot = sum(c["flagged"] for c in cells), sum(c["renders"] for c in cells)
+            if not cells:
+                continue
+            split = (f", structured {sum(c['structured'] for c in cells)}, blue noise {sum(c['blue'] for c in cells)}"
+                     if "blue" in cells[0] else "")
             print(f"| {sampler} | {scene} | " + " | ".join(f"{c['flagged']}/{c['renders']}" for c in cells)
-                  + f" | {tot[0]}/{tot[1]} ({100 * tot[0] / tot[1]:.1f} %) |")
+                  + f" | {tot[0]}/{tot[1]} ({100 * tot[0] / tot[1]:.1f} %{split}) |")
     return 0
 
 
