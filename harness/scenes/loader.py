@@ -30,6 +30,7 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
       - type: mesh
         file: bunny.obj          # OBJ/PLY (trimesh) or Mitsuba .serialized, relative to this YAML file
         # flip_tex_coords: false # v -> 1 - v of the file's texture coordinates
+        # mitsuba_obj: false     # read an OBJ with Mitsuba's own reader (its vertex order and triangles)
         # shape_index: 0         # .serialized only: which mesh of the file
         flip_normals: false
         material: white
@@ -336,7 +337,33 @@ def load_texture(ctx: "_Ctx", path: Path, key: str, *, raw: bool = False, exr_on
     return np.ascontiguousarray(data)
 
 
-def _load_mesh_file(ctx: _Ctx, path: Path, key: str, shape_index=None):
+def _load_obj_as_mitsuba(ctx: _Ctx, path: Path, key: str, flip_tex_coords: bool):
+    """(vertices, faces, uv) of an OBJ file read by Mitsuba's own ``obj`` plugin (``scalar_rgb``).
+
+    Its vertex order, fan triangulation of polygons and texture coordinates (``v``
+    flipped unless ``flip_tex_coords`` is false) are what Mitsuba renders from the file,
+    so a converted XML scene samples its lights with the same triangles and corners.
+    Called after :func:`limits.check_mesh_file`; Mitsuba refuses out-of-range indices
+    and non-finite positions itself (one line).
+    """
+    from .mitsuba_parse import variant
+
+    with variant() as mi:
+        try:
+            mesh = mi.load_dict({"type": "obj", "filename": str(path), "flip_tex_coords": bool(flip_tex_coords)})
+        except Exception as exc:
+            msg = " ".join(str(exc).split())
+            msg = msg.split(": ", 2)[-1] if msg.startswith("[parser.cpp") else msg
+            raise ctx.error(key, f"cannot read mesh {path}: {msg}") from None
+        p = mi.traverse(mesh)
+        v = np.array(p["vertex_positions"], dtype=np.float64).reshape(-1, 3)
+        f = np.array(p["faces"], dtype=np.int64).reshape(-1, 3)
+        uv = np.array(p["vertex_texcoords"], dtype=np.float64).reshape(-1, 2) if "vertex_texcoords" in p.keys() else None
+    return v, f, (uv if uv is not None and len(uv) == len(v) else None)
+
+
+def _load_mesh_file(ctx: _Ctx, path: Path, key: str, shape_index=None, mitsuba_obj: bool = False,
+                    flip_tex_coords: bool = True):
     import trimesh
 
     if path.suffix.lower() == ".serialized":
@@ -349,6 +376,12 @@ def _load_mesh_file(ctx: _Ctx, path: Path, key: str, shape_index=None):
     limits.check_mesh_file(path, key=key, file=ctx.file)
     if path.suffix.lower() not in (".obj", ".ply"):
         raise ctx.error(key, f"unsupported mesh format {path.suffix!r}", allowed=".obj, .ply, .serialized")
+    if mitsuba_obj and path.suffix.lower() == ".obj":
+        v, f, uv = _load_obj_as_mitsuba(ctx, path, key, flip_tex_coords)
+        limits.check_mesh_arrays(v, f, path, key=key, file=ctx.file)
+        if len(f) == 0:
+            raise ctx.error(key, f"mesh {path} has no triangles")
+        return v, f.astype(np.int32), uv
     try:
         mesh = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types on malformed files
@@ -492,7 +525,7 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
 def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, index: int) -> Shape:
     s = ctx.mapping(value, key, required=("type", "material"),
                     optional=("name", "file", "shape_index", "to_world", "flip_normals", "emitter",
-                              "flip_tex_coords"))
+                              "flip_tex_coords", "mitsuba_obj"))
     typ = s["type"]
     if typ == "rectangle":
         v, f, uv = rectangle_mesh()
@@ -508,13 +541,16 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         if not isinstance(s["file"], str):
             raise ctx.error(f"{key}.file", f"expected a file path, got {s['file']!r}")
         # abspath, not resolve(): a symlink loop is the file check's one-line error
-        v, f, uv = _load_mesh_file(ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file",
-                                   s.get("shape_index"))
         flip_uv = s.get("flip_tex_coords", False)
         if not isinstance(flip_uv, bool):
             raise ctx.error(f"{key}.flip_tex_coords", f"expected true or false, got {flip_uv!r}")
-        if flip_uv and uv is not None:   # v -> 1 - v (Mitsuba's obj default)
-            uv = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
+        mitsuba_obj = s.get("mitsuba_obj", False)
+        if not isinstance(mitsuba_obj, bool):
+            raise ctx.error(f"{key}.mitsuba_obj", f"expected true or false, got {mitsuba_obj!r}")
+        v, f, uv = _load_mesh_file(ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file",
+                                   s.get("shape_index"), mitsuba_obj=mitsuba_obj, flip_tex_coords=flip_uv)
+        if flip_uv and uv is not None and not (mitsuba_obj and s["file"].lower().endswith(".obj")):
+            uv = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])     # v -> 1 - v (Mitsuba's obj default)
     else:
         raise ctx.error(f"{key}.type", f"unknown shape type {typ!r}", allowed=", ".join(SHAPE_TYPES))
     if typ != "mesh" and "file" in s:

@@ -444,6 +444,9 @@ class _Reader:
             if typ == "obj":
                 # Mitsuba's obj reads v upside down unless told otherwise
                 d["flip_tex_coords"] = bool(p.get("flip_tex_coords", DEFAULTS["obj.flip_tex_coords"]))
+                # Mitsuba's own reader: the same vertex order and polygon triangulation (and
+                # so the same light samples) as Mitsuba rendering the file
+                d["mitsuba_obj"] = True
             if not p.get("face_normals", DEFAULTS["mesh.face_normals"]):
                 warnings.warn(f"{self.P.where(node)}: <shape type={typ!r}>: vertex normals are not used "
                               "(the common scene spec shades with face normals)", stacklevel=2)
