@@ -303,3 +303,19 @@ def test_obj_texture_coordinates_as_mitsubas_obj_reads_them(tmp_path, flip):
     assert len(pos) == len(ours)
     for p, t in zip(pos.tolist(), uv.tolist()):
         assert ours[tuple(np.round(p, 6))] == pytest.approx(tuple(t), abs=1e-7)
+
+
+def test_obj_polygons_are_triangulated_as_mitsubas_obj(tmp_path):
+    # a quad and a pentagon: every triangle's corners, in order, equal the loaded
+    # Mitsuba mesh's (area-light samples land on the same points)
+    (tmp_path / "poly.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 3 0 0\nv 3 1 0\n"
+                                       "v 2.5 2 0\nv 2 1 0\nf 1 2 3 4\nf 5 6 7 8 9\n")
+    path = tmp_path / "poly.xml"
+    path.write_text((DATA / "obj-default-fov.xml").read_text().replace("../../tetra.obj", "poly.obj"))
+    (poly,) = _load(path).shapes
+    with scalar_rgb() as mi:
+        params = mi.traverse(_mitsuba_scene(mi, path))
+        v = np.array(params["tetra.vertex_positions"]).reshape(-1, 3)
+        f = np.array(params["tetra.faces"]).reshape(-1, 3)
+    assert len(f) == 5
+    np.testing.assert_allclose(poly.vertices[poly.faces], v[f], atol=1e-6)
