@@ -210,8 +210,8 @@ def test_run_with_an_xml_scene_agrees_with_mitsuba_rendering_the_xml_itself(xml_
 
     from harness.cli import main
     from harness.report.builder import ReportBuilder
-    from harness.report.sections import agreement
     from harness.report.data import load_run
+    from harness.report.sections import agreement
 
     cfg = tmp_path / "xml.yaml"
     cfg.write_text(f"""experiment: xml

@@ -6,7 +6,6 @@ Where a value or default is Mitsuba's, the test loads the same plugin in Mitsuba
 from __future__ import annotations
 
 import contextlib
-import math
 import warnings
 from pathlib import Path
 

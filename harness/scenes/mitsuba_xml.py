@@ -57,7 +57,6 @@ import numpy as np
 
 from harness import SceneError
 
-from . import limits
 from . import mitsuba_parse as mp
 
 #: Mitsuba 3.9's defaults of the parameters the converter reads from the parsed file
