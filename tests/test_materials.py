@@ -390,3 +390,86 @@ def test_xml_scene_agrees_with_mitsuba_rendering_the_file(mitsuba_llvm, tmp_path
     rel, ok = agreement(a, b)
     assert np.all(np.abs(rel) < 0.01), f"channel means differ by {rel}"
     assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"
+
+
+# -- delta emitters ---------------------------------------------------------------------------
+SPOT = {"type": "spot", "position": [0.4, 1.6, 0.5], "target": [0, 0, 0], "intensity": [6, 5, 4],
+        "cutoff_angle": 30, "beam_width": 18}
+SUN = {"type": "directional", "direction": [-0.3, -1, -0.4], "irradiance": [2.0, 1.8, 1.5]}
+
+
+def _lights_scene(emitters, floor=None, **kw):
+    d = {"camera": CAM, "emitters": emitters, "integrator": {"max_depth": 4},
+         "shapes": [_plane(floor or {"type": "diffuse", "albedo": 0.6}, scale=2), BOX]}
+    return parse_scene(d, "lights.yaml", Path("."), **kw)
+
+
+@pytest.mark.mitsuba
+def test_spot_and_directional_equal_mitsuba(mi, rng):
+    # sample_emitter's value for points on the floor (falloff inside the beam, the
+    # linear ramp to the cutoff, zero outside) and direction = Mitsuba's
+    # sample_direction of the converted emitter; rtol 1e-4: the same float32 formulas,
+    # but on the ramp cutoff - acos(cos theta) cancels: an ulp of cos theta (6e-8) is
+    # 6e-8 / sin theta in angle, relative to a ramp that goes to 0 at the cutoff
+    # (measured 1.1e-5 at these points)
+    from harness.renderers.embree.tracer import SceneData
+    from harness.renderers.mitsuba.conversion import emitter_dicts
+
+    sc = _lights_scene([SPOT, SUN])
+    st = SceneData(sc).tables
+    ems = emitter_dicts(mi, sc)
+    spot, sun = mi.load_dict(ems["point_000"]), mi.load_dict(ems["point_001"])
+    n_ramp = n_out = 0
+    for x, z in rng.uniform(-2, 2, (300, 2)).astype(f32):
+        it = mi.Interaction3f()
+        it.p = mi.Point3f(float(x), 0.0, float(z))
+        for uc, em in ((0.2, spot), (0.7, sun)):
+            ok, wx, wy, wz, tfar, e0, e1, e2, pdf, delta = K.sample_emitter(f32(uc), f32(0.5), f32(0.5),
+                                                                            x, f32(0), z, st)
+            ds, val = em.sample_direction(it, mi.Point2f(0.5, 0.5))
+            want = np.array(val) * 2        # our value includes the 1/2 choice probability
+            assert delta
+            if not np.any(want > 0):
+                assert not ok or max(e0, e1, e2) == 0
+                n_out += em is spot
+                continue
+            assert ok
+            np.testing.assert_allclose([e0, e1, e2], want, rtol=1e-4)
+            np.testing.assert_allclose([wx, wy, wz], np.array(ds.d), atol=1e-6)
+            n_ramp += em is spot and not np.allclose(want, np.array(SPOT["intensity"]) * 2 / ds.dist ** 2)
+    assert n_ramp > 5 and n_out > 5
+
+
+LIGHT_SCENES = {
+    "spot": ([SPOT], None),
+    "spot-roughplastic": ([SPOT], {"type": "roughplastic", "diffuse_reflectance": [0.3, 0.5, 0.2], "alpha": 0.2}),
+    "directional": ([SUN], None),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.mitsuba
+@pytest.mark.parametrize("name", list(LIGHT_SCENES))
+def test_light_images_agree_with_mitsuba(mitsuba_llvm, name):
+    # 512 spp x 8 batches; delta lights give low-variance direct light (s.e. of the mean
+    # difference < 0.2 % on these scenes)
+    sc = _lights_scene(*LIGHT_SCENES[name])
+    a = batches(mitsuba_llvm, sc, 512, 8, 0)
+    b = batches(get_renderer("embree"), sc, 512, 8, 100)
+    rel, ok = agreement(a, b)
+    assert np.all(np.abs(rel) < 0.01), f"{name}: channel means differ by {rel}"
+    assert ok >= 0.97, f"{name}: only {ok:.3f} of pixels with |z| < 4"
+
+
+@pytest.mark.parametrize("em, key, words", [
+    ({**SPOT, "cutoff_angle": 120}, "cutoff_angle", "(0, 90]"),
+    ({**SPOT, "beam_width": 40}, "beam_width", "[0, cutoff_angle"),
+    ({**SPOT, "direction": [0, -1, 0]}, "direction", "exactly one of direction and target"),
+    ({**SUN, "direction": [0, 0, 0]}, "direction", "zero"),
+    ({**SUN, "irradiance": -1}, "irradiance[0]", "non-negative"),
+])
+def test_bad_light_is_one_line_naming_the_key(em, key, words):
+    with pytest.raises(SceneError) as e:
+        _lights_scene([em])
+    msg = str(e.value)
+    assert "\n" not in msg and "lights.yaml" in msg and f"emitters[0].{key}" in msg and words in msg, msg

@@ -9,9 +9,10 @@ See :mod:`harness.scenes.loader` for the YAML format and
 from .loader import builtin_names, load_scene, parse_scene
 from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
                    EnvironmentMap, Integrator, Plastic, PointLight, RoughConductor, RoughDielectric, RoughPlastic,
-                   Scene, Shape, ThinDielectric)
+                   Scene, Shape, ThinDielectric, SpotLight, DirectionalLight)
 
 __all__ = ["Bitmap", "Camera", "Checkerboard", "Conductor", "ConstantEnvironment", "Dielectric",
            "Diffuse", "EnvironmentMap", "Integrator", "Plastic", "PointLight", "RoughConductor",
-           "RoughDielectric", "RoughPlastic", "Scene", "Shape", "ThinDielectric",
+           "RoughDielectric", "RoughPlastic", "Scene", "Shape", "ThinDielectric", "SpotLight",
+           "DirectionalLight",
            "builtin_names", "load_scene", "parse_scene"]

@@ -70,14 +70,15 @@ from .transforms import rotation
 
 from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
                    EnvironmentMap, Integrator, MICROFACET_DISTRIBUTIONS, NEAR_CLIP, AIR_IOR, Plastic, PointLight,
-                   POLYPROPYLENE_IOR, RoughConductor, RoughDielectric, RoughPlastic, Scene, Shape, ThinDielectric)
+                   POLYPROPYLENE_IOR, RoughConductor, RoughDielectric, RoughPlastic, Scene, Shape, ThinDielectric,
+                   DirectionalLight, SpotLight)
 from .spec import FAR_CLIP
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
 SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "mesh")
 MATERIAL_TYPES = ("diffuse", "checkerboard", "bitmap", "conductor", "roughconductor", "dielectric",
                   "thindielectric", "roughdielectric", "plastic", "roughplastic")
-EMITTER_TYPES = ("point", "constant", "envmap")
+EMITTER_TYPES = ("point", "spot", "directional", "constant", "envmap")
 CAMERA_TYPES = ("perspective", "thinlens")
 FOV_AXES = ("x", "y", "smaller", "larger", "diagonal")
 #: largest texture / environment map accepted (texels): 8192 x 4096 RGB float32 is 400 MB
@@ -607,6 +608,32 @@ def _parse_emitter(ctx: _Ctx, value, key: str, base_dir: Path):
         e = ctx.mapping(value, key, required=("type", "position", "intensity"))
         return PointLight(ctx.vec(e["position"], f"{key}.position", 3),
                           ctx.vec(e["intensity"], f"{key}.intensity", 3, allow_scalar=True, nonneg=True))
+    if typ == "spot":
+        e = ctx.mapping(value, key, required=("type", "position", "intensity"),
+                        optional=("direction", "target", "cutoff_angle", "beam_width"))
+        pos = ctx.vec(e["position"], f"{key}.position", 3)
+        if ("direction" in e) == ("target" in e):
+            raise ctx.error(f"{key}.direction", "give exactly one of direction and target")
+        d = (np.asarray(ctx.vec(e["direction"], f"{key}.direction", 3)) if "direction" in e
+             else np.subtract(ctx.vec(e["target"], f"{key}.target", 3), pos))
+        if not np.linalg.norm(d) > 0:
+            raise ctx.error(f"{key}.{'direction' if 'direction' in e else 'target'}", "the spot's axis is zero")
+        cutoff = ctx.number(e.get("cutoff_angle", 20.0), f"{key}.cutoff_angle")
+        if not 0 < cutoff <= 90:
+            raise ctx.error(f"{key}.cutoff_angle", f"must be in (0, 90] degrees, got {cutoff!r}")
+        beam = ctx.number(e.get("beam_width", cutoff * 0.75), f"{key}.beam_width")
+        if not 0 <= beam < cutoff:
+            raise ctx.error(f"{key}.beam_width", f"must be in [0, cutoff_angle = {cutoff}) degrees, got {beam!r}")
+        return SpotLight(pos, tuple(float(x) for x in d / np.linalg.norm(d)),
+                         ctx.vec(e["intensity"], f"{key}.intensity", 3, allow_scalar=True, nonneg=True),
+                         cutoff, beam)
+    if typ == "directional":
+        e = ctx.mapping(value, key, required=("type", "direction", "irradiance"))
+        d = np.asarray(ctx.vec(e["direction"], f"{key}.direction", 3))
+        if not np.linalg.norm(d) > 0:
+            raise ctx.error(f"{key}.direction", "the direction is zero")
+        return DirectionalLight(tuple(float(x) for x in d / np.linalg.norm(d)),
+                                ctx.vec(e["irradiance"], f"{key}.irradiance", 3, allow_scalar=True, nonneg=True))
     if typ == "constant":
         e = ctx.mapping(value, key, required=("type", "radiance"))
         return ConstantEnvironment(ctx.vec(e["radiance"], f"{key}.radiance", 3, allow_scalar=True,
@@ -702,8 +729,8 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     if not isinstance(emitters_in, list):
         raise ctx.error("emitters", "expected a list of emitters")
     emitters = [_parse_emitter(ctx, e, f"emitters[{i}]", base_dir) for i, e in enumerate(emitters_in)]
-    points = [e for e in emitters if isinstance(e, PointLight)]
-    envs = [e for e in emitters if not isinstance(e, PointLight)]
+    points = [e for e in emitters if isinstance(e, (PointLight, SpotLight, DirectionalLight))]
+    envs = [e for e in emitters if not isinstance(e, (PointLight, SpotLight, DirectionalLight))]
     if len(envs) > 1:
         raise ctx.error("emitters", "at most one environment emitter (constant or envmap)")
 

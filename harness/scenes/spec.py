@@ -311,6 +311,42 @@ class PointLight:
 
 
 @dataclass(frozen=True)
+class SpotLight:
+    """Mitsuba 3's ``spot`` emitter: radiant ``intensity`` (RGB, W/sr) at ``position``
+    toward unit ``direction``, full inside ``beam_width`` degrees of the axis, falling
+    linearly in angle to 0 at ``cutoff_angle`` (Mitsuba's defaults: 20 and 3/4 of it)."""
+
+    position: tuple[float, float, float]
+    direction: tuple[float, float, float]
+    intensity: tuple[float, float, float]
+    cutoff_angle: float = 20.0
+    beam_width: float = 15.0
+    type: str = field(default="spot", init=False)
+
+    def to_dict(self) -> dict:
+        return {"type": "spot", "position": list(self.position), "direction": list(self.direction),
+                "intensity": list(self.intensity), "cutoff_angle": float(self.cutoff_angle),
+                "beam_width": float(self.beam_width)}
+
+
+@dataclass(frozen=True)
+class DirectionalLight:
+    """Mitsuba 3's ``directional`` emitter: ``irradiance`` (RGB, W/m^2) arriving along
+    the unit ``direction`` the light travels (from infinitely far)."""
+
+    direction: tuple[float, float, float]
+    irradiance: tuple[float, float, float]
+    type: str = field(default="directional", init=False)
+
+    def to_dict(self) -> dict:
+        return {"type": "directional", "direction": list(self.direction), "irradiance": list(self.irradiance)}
+
+
+#: the delta emitters (``Scene.point_lights``)
+DeltaLight = PointLight | SpotLight | DirectionalLight
+
+
+@dataclass(frozen=True)
 class ConstantEnvironment:
     """Mitsuba 3's ``constant`` emitter: the same ``radiance`` from every direction."""
 
@@ -523,7 +559,8 @@ class Scene:
     camera: Camera
     shapes: list[Shape]
     integrator: Integrator
-    point_lights: list[PointLight] = field(default_factory=list)
+    #: the delta emitters: point, spot and directional lights
+    point_lights: list[DeltaLight] = field(default_factory=list)
     environment: Environment | None = None
     #: sha256 of the Mitsuba XML file the scene was converted from (None otherwise):
     #: Mitsuba can render the file itself (``scene_source: xml``), which then sees

@@ -330,8 +330,8 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st):
 
     Returns (valid, w (unit, 3), shadow-ray length, emitted value (3), pdf, delta):
     the value is the radiance for area and environment emitters (``pdf`` their solid-
-    angle density, emitter choice included) and intensity / dist^2 for point lights
-    (``delta``: no MIS).
+    angle density, emitter choice included), intensity / dist^2 for point lights (times
+    the falloff for spots) and the irradiance for directional lights (``delta``: no MIS).
     """
     n_em = st.num_emitters
     e = min(int(np.float64(uc) * n_em), n_em - 1)
@@ -358,12 +358,26 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st):
                 pdf_em, False)
     if e < st.num_area + st.point_table.shape[0]:
         p = st.point_table[e - st.num_area]
+        sel = np.float32(n_em)          # the choice's probability 1 / n_em divides the value
+        if p[6] == TWO:
+            # directional: from infinitely far against its travel direction, irradiance
+            return (True, -p[0], -p[1], -p[2], np.float32(np.inf), p[3] * sel, p[4] * sel, p[5] * sel,
+                    ONE, True)
         wx, wy, wz = p[0] - ox, p[1] - oy, p[2] - oz
         dist2 = wx * wx + wy * wy + wz * wz
         dist = np.float32(math.sqrt(dist2))
         inv = ONE / dist
-        sel = np.float32(n_em)          # the choice's probability 1 / n_em divides the value
         scale = sel / dist2
+        if p[6] == ONE:
+            # spot: Mitsuba's falloff, linear in angle from the beam width to the cutoff
+            cos_t = -(p[7] * wx + p[8] * wy + p[9] * wz) * inv
+            if cos_t > p[10]:
+                fall = ONE if cos_t >= p[11] else (p[12] - np.float32(math.acos(min(cos_t, ONE)))) * p[13]
+            else:
+                fall = ZERO
+            scale = scale * fall
+            return (dist > ZERO and fall > ZERO, wx * inv, wy * inv, wz * inv, dist * ONE_MINUS_SHADOW_EPS,
+                    p[3] * scale, p[4] * scale, p[5] * scale, ONE, True)
         return (dist > ZERO, wx * inv, wy * inv, wz * inv, dist * ONE_MINUS_SHADOW_EPS,
                 p[3] * scale, p[4] * scale, p[5] * scale, ONE, True)
     dx, dy, dz, pdf = env_sample(u1, u2, st)

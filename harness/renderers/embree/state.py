@@ -75,7 +75,7 @@ class SceneTables(NamedTuple):
     mat_param: np.ndarray  # float32 (F, 16) per-material parameters (tracer.material_row)
     rough_table: np.ndarray  # float32 (R, 64) roughplastic external transmittance over cos theta_i
     num_area: int          # area emitters (light ids 0 .. num_area - 1)
-    point_table: np.ndarray  # float32 (P, 6) position, intensity (light ids num_area ..)
+    point_table: np.ndarray  # float32 (P, 14) delta lights (tracer.delta_light_row; light ids num_area ..)
     env_kind: int          # 0 none, 1 constant, 2 envmap (the last light id)
     env_rgb: np.ndarray    # float32 (3,)   constant radiance
     env_data: np.ndarray   # float32 (H, W, 3) envmap radiance (scale applied)

@@ -144,7 +144,7 @@ class SceneData:
         # lights, the environment
         self.num_area = len(emitter_shapes)
         self.point_table = np.ascontiguousarray(
-            [[*p.position, *p.intensity] for p in scene.point_lights] or np.zeros((0, 6)), np.float32)
+            [delta_light_row(p) for p in scene.point_lights] or np.zeros((0, DELTA_LIGHT_COLS)), np.float32)
         self.env = EnvironmentTables(scene.environment)
         self.num_emitters = self.num_area + len(self.point_table) + (scene.environment is not None)
         self.is_emitter = np.isin(self.shape_of, emitter_shapes) & np.any(self.le > 0, axis=1)
@@ -335,6 +335,29 @@ def rough_coating_terms(dist: int, alpha: float, eta: float) -> tuple[np.ndarray
     inv = f32(1) / e
     refl = K.rough_interface_integrals(dist, a, inv, mu, *rule(inv), False)
     return table, float(np.mean(refl * mu, dtype=f32) * f32(2))
+
+
+#: columns of ``SceneTables.point_table``
+DELTA_LIGHT_COLS = 14
+
+
+def delta_light_row(light) -> list[float]:
+    """A delta light as a kernel row: position (0-2), intensity (3-5), kind (6: 0 point,
+    1 spot, 2 directional); a spot's unit axis (7-9), cos(cutoff) and cos(beam width)
+    (10, 11), the cutoff in radians and 1 / (cutoff - beam width) (12, 13), in float32 as
+    Mitsuba's spot precomputes them; a directional light's travel direction in 0-2 and
+    irradiance in 3-5."""
+    zeros = [0.0] * 7
+    if light.type == "point":
+        return [*light.position, *light.intensity, 0.0, *zeros]
+    if light.type == "directional":
+        return [*light.direction, *light.irradiance, 2.0, *zeros]
+    f32 = np.float32
+    cutoff = f32(light.cutoff_angle) * f32(np.pi / 180)
+    beam = f32(light.beam_width) * f32(np.pi / 180)
+    return [*light.position, *light.intensity, 1.0, *light.direction,
+            float(np.cos(cutoff, dtype=f32)), float(np.cos(beam, dtype=f32)),
+            float(cutoff), float(f32(1) / (cutoff - beam))]
 
 
 def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndarray]:

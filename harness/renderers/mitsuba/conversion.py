@@ -3,8 +3,8 @@
 Meshes are built from the scene's exact vertex/face/uv arrays; two-sided diffuse (RGB,
 checkerboard or bitmap texture), conductor, roughconductor (Beckmann or GGX,
 anisotropic), plastic and roughplastic BSDFs and the smooth, thin and rough
-dielectrics (interfaces, not wrapped); one-sided area, point, constant and envmap
-emitters; a ``perspective`` or ``thinlens`` sensor with an ``hdrfilm`` and a **box**
+dielectrics (interfaces, not wrapped); one-sided area, point, spot, directional,
+constant and envmap emitters; a ``perspective`` or ``thinlens`` sensor with an ``hdrfilm`` and a **box**
 reconstruction filter; the ``path`` integrator with the scene's ``max_depth``/``rr_depth``.
 """
 from __future__ import annotations
@@ -96,8 +96,21 @@ def emitter_dicts(mi, scene) -> dict:
     """Mitsuba dicts of the scene's point lights and environment emitter (by scene key)."""
     out = {}
     for i, p in enumerate(scene.point_lights):
-        out[f"point_{i:03d}"] = {"type": "point", "position": [float(x) for x in p.position],
-                                 "intensity": _rgb(p.intensity)}
+        if p.type == "directional":
+            out[f"point_{i:03d}"] = {"type": "directional", "direction": [float(x) for x in p.direction],
+                                     "irradiance": _rgb(p.irradiance)}
+        elif p.type == "spot":
+            o = np.asarray(p.position, np.float64)
+            d = np.asarray(p.direction, np.float64)
+            up = np.eye(3)[int(np.argmin(np.abs(d)))]         # any axis not along d
+            out[f"point_{i:03d}"] = {
+                "type": "spot", "intensity": _rgb(p.intensity), "cutoff_angle": float(p.cutoff_angle),
+                "beam_width": float(p.beam_width),
+                "to_world": mi.ScalarTransform4f().look_at(origin=o.tolist(), target=(o + d).tolist(),
+                                                           up=up.tolist())}
+        else:
+            out[f"point_{i:03d}"] = {"type": "point", "position": [float(x) for x in p.position],
+                                     "intensity": _rgb(p.intensity)}
     env = scene.environment
     if env is not None and env.type == "constant":
         out["environment"] = {"type": "constant", "radiance": _rgb(env.radiance)}
