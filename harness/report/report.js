@@ -441,6 +441,7 @@ const SBP = (function () {
     const id = div.dataset.plot, spec = D.plots[id];
     if (!spec || drawn.has(id)) return;
     const [data, layout] = figure(spec);
+    div.style.height = layout.height + "px";   // a responsive resize keeps the plot's own height
     drawn.set(id, div);
     Plotly.newPlot(div, data, layout, {displaylogo: false, responsive: true,
       modeBarButtonsToRemove: ["select2d", "lasso2d"], toImageButtonOptions: {format: "svg", filename: id}});
