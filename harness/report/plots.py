@@ -279,6 +279,7 @@ def _apply_axes(ax, panel: dict, st: dict) -> None:
         ax.xaxis.set_minor_locator(ticker.NullLocator())
     elif panel.get("xlog"):
         ax.xaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(ticker.NullFormatter())
     if panel.get("yticks") is not None and panel.get("yticklabels"):
         ax.set_yticks(panel["yticks"], panel["yticklabels"])
     elif panel.get("yticks"):
@@ -325,8 +326,9 @@ def _draw_series(ax, s: dict, labels, renderers, st: dict, xr) -> None:
         return
     if t == "hline":
         ax.axhline(s["y"], color="k", lw=st["lw"], ls=ls, alpha=0.6)
-        ax.annotate(plain(s.get("text")), (0.99, s["y"]), xycoords=("axes fraction", "data"), fontsize=st["small"],
-                    va="top" if s.get("below") else "bottom", ha="right", color="0.25")
+        # at the left end: the guides' labels sit at the right one
+        ax.annotate(plain(s.get("text")), (0.01, s["y"]), xycoords=("axes fraction", "data"), fontsize=st["small"],
+                    va="top" if s.get("below") else "bottom", ha="left", color="0.25")
         return
     x, y = np.asarray(s.get("x", []), float), np.asarray(s.get("y", []), float)
     if t == "guide":
@@ -412,7 +414,9 @@ def draw(spec: dict, path: Path, labels, renderers=None, style: str = "paper", f
                     ls, mk = style_for(renderers, r)
                     handles.append(Line2D([], [], color="0.3", ls=ls, marker=mk, ms=st["ms"], lw=st["lw"]))
                     names.append(r)
-            fig.legend(handles, names, loc="outside lower center", ncol=min(3, len(names)), frameon=False,
+            ncol = min(2 if st is STYLES["paper"] else 3, len(names))
+            fig.legend(handles, names, loc="outside lower center", ncol=ncol, frameon=False,
+                       title=plain(spec.get("legend_title")) or None, title_fontsize=st["small"],
                        fontsize=st["small"], handlelength=1.8, columnspacing=1.0)
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -348,8 +348,8 @@ const SBP = (function () {
         out.push(Object.assign({}, base, {type: "scatter", mode: "lines", x: [x0, x1], y: [s.y, s.y], showlegend: false,
           line: {color: "rgba(0,0,0,0.6)", width: 1.2, dash: DASH[st]}, hovertemplate: s.hover + "<extra></extra>",
           legendgroup: undefined, meta: {renderer: s.renderer}}));
-        notes.push({xref: xa + " domain", yref: ya, x: 0.99, y: panel.ylog ? lg10(s.y) : s.y, text: s.text,
-                    showarrow: false, xanchor: "right", yanchor: s.below ? "top" : "bottom", font: {size: 10, color: "#444"}});
+        notes.push({xref: xa + " domain", yref: ya, x: 0.01, y: panel.ylog ? lg10(s.y) : s.y, text: s.text,
+                    showarrow: false, xanchor: "left", yanchor: s.below ? "top" : "bottom", font: {size: 10, color: "#444"}});
         continue;
       }
       if (s.type === "guide") {
@@ -401,7 +401,7 @@ const SBP = (function () {
     const sec = spec.section, panels = spec.panels, n = panels.length;
     const ncol = n > 1 ? (spec.columns || n) : 1, nrow = Math.ceil(n / ncol);
     const gx = n > 1 ? (spec.kind === "null" ? 0.025 : 0.09) : 0, gy = nrow > 1 ? 0.12 / nrow + 0.04 : 0;
-    const layout = {margin: {l: 60, r: 12, t: n > 1 ? 58 : 34, b: 46}, font: {size: 12, family: "system-ui, sans-serif"},
+    const layout = {margin: {l: 60, r: 12, t: spec.kind === "null" ? 72 : n > 1 ? 58 : 34, b: 46}, font: {size: 12, family: "system-ui, sans-serif"},
                     plot_bgcolor: "#fff", paper_bgcolor: "#fff", hovermode: "closest", annotations: [],
                     title: {text: spec.title, font: {size: 13}, x: 0.01, xanchor: "left", y: 0.985, yanchor: "top"},
                     legend: {title: {text: spec.legend_title || ""}, font: {size: 11}, tracegroupgap: 2}};

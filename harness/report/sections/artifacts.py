@@ -96,7 +96,7 @@ def artifact_plots(tag: str, title: str, nmax, items, seed, sigma, table_html: s
                                       + f"results.csv line {line}")))
         vals = np.asarray(vals, float)
         log = name in LOG_STATISTICS and vals.size and bool(np.all(vals[np.isfinite(vals)] > 0))
-        panels.append(dict(title=f"{name.replace('_', ' ')} ({'low' if direction < 0 else 'high'} = structured)",
+        panels.append(dict(title=f"{name.replace('_', ' ')}<br>({'low' if direction < 0 else 'high'} = structured)",
                            xlog=bool(log), yticks=list(range(len(ylabels))), yticklabels=ylabels,
                            yrange=[len(ylabels) - 0.5, -0.5], series=series))
     null = dict(id=f"null-{tag}", title=f"{title}: artifact statistics vs. {null_name} null (N = {nmax})",
