@@ -473,3 +473,59 @@ def test_bad_light_is_one_line_naming_the_key(em, key, words):
         _lights_scene([em])
     msg = str(e.value)
     assert "\n" not in msg and "lights.yaml" in msg and f"emitters[0].{key}" in msg and words in msg, msg
+
+
+XML_LIGHTS = """<scene version="3.0.0">
+    <integrator type="path"><integer name="max_depth" value="3"/></integrator>
+    <sensor type="perspective">
+        <float name="fov" value="45"/>
+        <transform name="to_world"><lookat origin="0, 1.5, 3" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <film type="hdrfilm"><integer name="width" value="20"/><integer name="height" value="20"/>
+            <rfilter type="box"/></film>
+    </sensor>
+    <emitter type="spot">
+        <transform name="to_world"><lookat origin="0.4, 1.6, 0.5" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <rgb name="intensity" value="6, 5, 4"/>
+        <float name="cutoff_angle" value="30"/>
+    </emitter>
+    <emitter type="directional">
+        <vector name="direction" x="-0.3" y="-1" z="-0.4"/>
+        <rgb name="irradiance" value="0.5, 0.4, 0.3"/>
+    </emitter>
+    <shape type="rectangle">
+        <transform name="to_world"><scale value="2"/><rotate x="1" angle="-90"/></transform>
+        <bsdf type="roughplastic"><rgb name="diffuse_reflectance" value="0.3, 0.5, 0.2"/></bsdf>
+    </shape>
+    <shape type="cube">
+        <transform name="to_world"><scale value="0.3"/><translate y="0.3"/></transform>
+    </shape>
+</scene>
+"""
+
+
+def test_xml_delta_lights_convert(tmp_path):
+    # spot: position and axis from its look_at, Mitsuba's beam_width default 3/4 cutoff
+    from harness.scenes import load_scene
+
+    (tmp_path / "l.xml").write_text(XML_LIGHTS)
+    sc = load_scene(tmp_path / "l.xml")
+    spot, sun = sc.point_lights
+    d = -np.array([0.4, 1.6, 0.5]) / np.linalg.norm([0.4, 1.6, 0.5])
+    np.testing.assert_allclose(spot.position, [0.4, 1.6, 0.5], atol=1e-6)
+    np.testing.assert_allclose(spot.direction, d, atol=1e-6)
+    assert (spot.cutoff_angle, spot.beam_width, spot.intensity) == (30.0, 22.5, (6.0, 5.0, 4.0))
+    np.testing.assert_allclose(sun.direction, np.array([-0.3, -1, -0.4]) / np.linalg.norm([-0.3, -1, -0.4]))
+
+
+@pytest.mark.slow
+@pytest.mark.mitsuba
+def test_xml_delta_lights_agree_with_mitsuba_rendering_the_file(mitsuba_llvm, tmp_path):
+    from harness.scenes import load_scene
+
+    (tmp_path / "l.xml").write_text(XML_LIGHTS)
+    sc = load_scene(tmp_path / "l.xml")
+    a = batches(get_renderer("mitsuba", scene_source="xml"), sc, 512, 8, 0)
+    b = batches(get_renderer("embree"), sc, 512, 8, 100)
+    rel, ok = agreement(a, b)
+    assert np.all(np.abs(rel) < 0.01), f"channel means differ by {rel}"
+    assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"

@@ -126,7 +126,7 @@ def test_original_sensor_document_keeps_the_sensor_and_replaces_film_and_sampler
 @pytest.mark.parametrize("body, where, text", [
     ('<scene version="3.0.0"><bsdf type="principled" id="shiny"/></scene>', ":1", "unsupported Mitsuba plugin 'principled'"),
     (f'<scene version="3.0.0">{SENSOR}\n\n<shape type="torus" id="donut"/></scene>', ":5", "'torus'"),
-    (f'<scene version="3.0.0">{SENSOR}\n<emitter type="spot" id="s1"/></scene>', ":4", "id='s1'"),
+    (f'<scene version="3.0.0">{SENSOR}\n<emitter type="projector" id="s1"/></scene>', ":4", "id='s1'"),
     (f'<scene version="3.0.0">{SENSOR}\n<integrator type="volpath"/></scene>', ":4", "'volpath'"),
     (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="roughconductor"><float name="alpha" value="0.1"/>'
      '<string name="distribution" value="phong"/></bsdf></shape></scene>', ":3", 'invalid distribution "phong"'),

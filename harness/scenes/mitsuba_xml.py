@@ -405,7 +405,33 @@ class _Reader:
             if "to_world" in p:
                 d["to_world"] = [{"matrix": self.value(node, "to_world", p["to_world"], "transform").tolist()}]
             return d
-        raise self.unsupported(node, "point, constant, envmap (area on a <shape>)")
+        if typ in ("spot", "directional"):
+            return self.delta_light(node, typ)
+        raise self.unsupported(node, "point, spot, directional, constant, envmap (area on a <shape>)")
+
+    def delta_light(self, node, typ: str) -> dict:
+        """spot (position and axis from to_world, cutoff_angle, beam_width) or directional."""
+        keys = {"to_world": ("transform",)}
+        keys.update({"intensity": ("color",), "cutoff_angle": ("float",), "beam_width": ("float",)}
+                    if typ == "spot" else {"irradiance": ("color",), "direction": ("vector",)})
+        p = self.params(node, keys)
+        got = self.loaded(node, p)
+        m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
+        r = m[:3, :3]
+        g = r.T @ r
+        if not np.allclose(g, np.eye(3) * g[0, 0], rtol=1e-5, atol=1e-9 * max(g[0, 0], 1e-300)):
+            raise self.error(node, f"the {typ} emitter's to_world shears or scales unevenly",
+                             allowed="a rotation (look_at), translation and uniform scale")
+        if typ == "directional":
+            d = (np.asarray(self.value(node, "direction", p["direction"], "vector")) if "direction" in p
+                 else r @ np.array([0.0, 0.0, 1.0]))
+            return {"type": "directional", "direction": (d / np.linalg.norm(d)).tolist(),
+                    "irradiance": self.rgb(self.pick(node, "irradiance", got))}
+        d = r @ np.array([0.0, 0.0, 1.0])
+        cutoff = float(self.pick(node, "cutoff_angle", got, "cutoff_angle"))
+        return {"type": "spot", "position": m[:3, 3].tolist(), "direction": (d / np.linalg.norm(d)).tolist(),
+                "intensity": self.rgb(self.pick(node, "intensity", got)), "cutoff_angle": cutoff,
+                "beam_width": float(self.pick(node, "beam_width", got, "beam_width"))}
 
     def area(self, node) -> dict:
         if node.props.plugin_name() != "area":
