@@ -30,8 +30,12 @@ element                plugins and parameters
 ``bsdf``               ``diffuse`` (``reflectance``: rgb/spectrum/``checkerboard``/
                        ``bitmap``), ``conductor``, ``roughconductor`` (``beckmann``,
                        ``ggx``, anisotropic ``alpha_u``/``alpha_v``),
-                       ``dielectric``, ``twosided`` around one of them
-``shape``              ``obj``, ``ply``, ``serialized`` (``shape_index``),
+                       ``dielectric``, ``thindielectric``, ``roughdielectric``,
+                       ``plastic``, ``roughplastic`` (RGB reflectances), ``twosided``
+                       around one of them; textures' ``to_uv``: a scale and a
+                       translation of (u, v)
+``shape``              ``obj`` (read by Mitsuba's own ``obj`` reader; ``flip_tex_coords``),
+                       ``ply``, ``serialized`` (``shape_index``),
                        ``rectangle``, ``cube``, ``disk``,
                        ``sphere`` (``center``, ``radius``), ``to_world``,
                        ``flip_normals``, an ``area`` emitter (nested or by id)
@@ -40,9 +44,9 @@ element                plugins and parameters
 =====================  ==========================================================
 
 Everything else (another plugin, a parameter the converter does not know, a
-textured parameter where only a value is converted, a ``to_uv`` that rotates)
-is refused with one line naming
-the plugin, its ``id`` and ``file:line``.  Two conventions of the common spec are
+textured parameter where only a value is converted, a ``to_uv`` that rotates,
+a blackbody spectrum, which Mitsuba's RGB variants do not render) is refused with
+one line naming the plugin, its ``id`` and ``file:line``.  Two conventions of the common spec are
 applied with a warning, not silently: one-sided ``diffuse``/``conductor`` BSDFs
 become two-sided, and mesh vertex normals are ignored (face normals).
 """
