@@ -318,3 +318,17 @@ def test_obj_polygons_are_triangulated_as_mitsubas_obj(tmp_path):
         f = np.array(params["tetra.faces"]).reshape(-1, 3)
     assert len(f) == 5
     np.testing.assert_allclose(poly.vertices[poly.faces], v[f], atol=1e-6)
+
+
+@pytest.mark.mitsuba
+def test_cbox_like_conversion_traces_the_same_paths_as_mitsuba_on_the_file():
+    # Mitsuba on the converted scene and on the file itself, same sampler and seed:
+    # includes, <path>, OBJ quads (Mitsuba's own triangulation), spectra and far_clip
+    # all converted, so the paths are the same up to float rounding (bound 1e-4)
+    from harness.renderers.mitsuba import MitsubaRenderer
+
+    sc = _load(Path(__file__).parent / "data" / "xml" / "cbox-like" / "scene.xml", resolution=8)
+    a = MitsubaRenderer(scene_source="xml").render(sc, "random", None, 4, 0).pixels
+    b = MitsubaRenderer().render(sc, "random", None, 4, 0).pixels
+    assert b.mean() > 0
+    assert float(np.sqrt(((a - b) ** 2).mean()) / b.mean()) < 1e-4
