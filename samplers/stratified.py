@@ -65,13 +65,14 @@ def _kensler_round_numpy(i, p, w: int):
         elif arg[0] == "p":
             np.right_shift(p, u32(int(arg[1:])), out=t)
             np.bitwise_xor(i, t, out=i)
-        else:
+        elif w >> int(arg[1:]):          # (i & w) >> s is 0 where w < 2^s: nothing to xor
             np.bitwise_and(i, u32(w), out=t)
             np.right_shift(t, u32(int(arg[1:])), out=t)
             np.bitwise_xor(i, t, out=i)
     np.bitwise_and(i, u32(w), out=i)
-    np.right_shift(i, u32(5), out=t)
-    np.bitwise_xor(i, t, out=i)
+    if w >> 5:
+        np.right_shift(i, u32(5), out=t)
+        np.bitwise_xor(i, t, out=i)
     return i
 
 
@@ -82,24 +83,27 @@ def _kensler_round(i, p, w: int):
     odd multiplication or an xor-shift of the masked value, each invertible modulo ``2^k``
     (Kensler 2013, Listing 3; the constants are his).
     """
+    def xs(i, s):     # i ^ ((i & w) >> s); the term is 0 where w < 2^s (same bits, fewer ops)
+        return i ^ ((i & w) >> s) if w >> s else i
+
     i = i ^ p
     i = i * 0xE170893D
     i = i ^ (p >> 16)
-    i = i ^ ((i & w) >> 4)
+    i = xs(i, 4)
     i = i ^ (p >> 8)
     i = i * 0x0929EB3F
     i = i ^ (p >> 23)
-    i = i ^ ((i & w) >> 1)
+    i = xs(i, 1)
     i = i * (1 | (p >> 27))
     i = i * 0x6935FA69
-    i = i ^ ((i & w) >> 11)
+    i = xs(i, 11)
     i = i * 0x74DCB303
-    i = i ^ ((i & w) >> 2)
+    i = xs(i, 2)
     i = i * 0x9E501CC3
-    i = i ^ ((i & w) >> 2)
+    i = xs(i, 2)
     i = i * 0xC860A3DF
     i = i & w
-    return i ^ (i >> 5)
+    return i ^ (i >> 5) if w >> 5 else i
 
 
 #: Below this size every permutation is tabulated and one is drawn exactly uniformly:
@@ -165,7 +169,11 @@ def kensler_permute(xp, i, n: int, p):
                 k = h(j[out], p_lanes[out], p2_lanes[out])
                 j[out] = k
                 out = out[k >= n]
-    t = j + xp.mulhi((p * 0x2C1B3C6D) ^ (p >> 16), n)  # rotation by a third key word in [0, n)
+    r = (p * 0x2C1B3C6D) ^ (p >> 16)                    # rotation by a third key word in [0, n)
+    if w + 1 == n:
+        # mulhi(r, 2^k) = r >> (32 - k) and (j + r') mod 2^k = (j + r') & w: the same integers
+        return (j + (r >> (32 - n.bit_length() + 1))) & w
+    t = j + xp.mulhi(r, n)
     return xp.minimum(t, t - n)                         # t mod n (t - n wraps where t < n)
 
 
@@ -235,8 +243,11 @@ class StratifiedSampler(Sampler):
         """
         n = self.spp
         seed = xp.opaque(self.seed)
-        block = xp.div(index, n)
-        i = index - block * n
+        if n & (n - 1) == 0:        # a power of two: the same quotient and remainder by shifts
+            block, i = index >> (n.bit_length() - 1), index & (n - 1)
+        else:
+            block = xp.div(index, n)
+            i = index - block * n
         # the pair folds into the per-lane-free part of the hash when it is an int
         key = hash_combine(hash_combine(hash_init(seed ^ _PERM_SALT), pair), pixel + block * 0x9E3779B9)
         s = kensler_permute(xp, i, n, key)
