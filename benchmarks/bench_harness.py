@@ -203,6 +203,8 @@ def measure(params: dict, log) -> dict:
         "seconds_render_reference_batches": med(lambda r: one(r)["reference"]),
         "seconds_metrics": med(lambda r: one(r)["metrics"]),
         "seconds_wall_1_worker": med(lambda r: one(r)["wall"]),
+        # the user's command as the README gives it: 2 workers, fresh reference cache, report
+        "seconds_wall_2_workers": med(lambda r: r[(2, 1)]["wall"]),
     }
     for k in PHASES:
         out[f"seconds_stage_{k}"] = med(lambda r, k=k: one(r)["phases"].get(k, 0.0))
@@ -226,5 +228,7 @@ SUITE = Suite(
              Target("wall_over_job_cpu_per_worker", "<=", 1.15,
                     "2 workers: run wall without the report / (sum of job CPU seconds / 2)"),
              Target("seconds_stage_report_2_workers", "<=", 5.0,
-                    "2 workers: the report stage (figures drawn by the 2 workers' pool), seconds")),
+                    "2 workers: the report stage (figures drawn by the 2 workers' pool), seconds"),
+             Target("seconds_wall_2_workers", "<=", 120.0,
+                    "2 workers, fresh reference cache, report included (quick.yaml: the 2-minute target)")),
 )
