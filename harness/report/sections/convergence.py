@@ -120,7 +120,11 @@ def convergence_spec(b, scene, metric) -> dict | None:
             if crow is not None and np.isfinite(num(crow.get("slope"))):
                 slopes.setdefault(label, {})[renderer] = float(num(crow.get("slope")))
             drawn.setdefault(label, []).append(renderer)
-            xs = [b.labels.index(label)] * len(pts) if single else [p["spp"] for p in pts]
+            if single:   # side by side per renderer around the sampler's tick
+                w = 0.6 / max(len(b.renderers), 1)
+                xs = [b.labels.index(label) - 0.3 + w * (b.renderers.index(renderer) + 0.5)] * len(pts)
+            else:
+                xs = [p["spp"] for p in pts]
             series.append(dict(type="points" if single else "line", label=label, renderer=renderer,
                                x=xs, y=[p["mean"] for p in pts], lo=[p["lo"] for p in pts],
                                hi=[p["hi"] for p in pts], legend=len(drawn[label]) == 1,
