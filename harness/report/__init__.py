@@ -2,7 +2,7 @@
 
 :func:`build_report` reads ``results.csv`` / ``convergence.csv`` (assembling them from
 ``rows/`` if needed), the renders and references of a run folder, writes PNG/SVG
-figures under ``RUN_DIR/report/`` and ``RUN_DIR/index.html``.  Every link is relative
+files under ``RUN_DIR/report/`` and ``RUN_DIR/index.html`` (plots drawn in the page by plotly.js).  Every link is relative
 and no external asset is used, so the folder can be zipped, copied or opened offline.
 """
 from __future__ import annotations
@@ -24,11 +24,17 @@ def build_report(run_dir, rebuild_csv: bool = False, submit=None) -> Path:
     rebuild_csv : bool
         Re-assemble results.csv / convergence.csv from ``rows/`` first.
     submit : callable, optional
-        ``Executor.submit`` of a process pool that draws the figures (see
-        :class:`~harness.report.builder.ReportBuilder`); default: drawn here.
+        ``Executor.submit`` of a process pool that fits the curves (when re-assembling)
+        and runs the sections' slow computations (see
+        :class:`~harness.report.builder.ReportBuilder`); default: all here.
     """
     from .builder import ReportBuilder
 
+    if rebuild_csv and submit is not None and (Path(run_dir) / "rows").is_dir():
+        from harness.assemble import assemble
+
+        assemble(run_dir, submit=submit)   # the curves of each (scene, renderer) fitted in the pool
+        rebuild_csv = False
     run = load_run(run_dir, rebuild=rebuild_csv)
     return ReportBuilder(run, submit=submit).build()
 
