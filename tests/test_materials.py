@@ -529,3 +529,58 @@ def test_xml_delta_lights_agree_with_mitsuba_rendering_the_file(mitsuba_llvm, tm
     rel, ok = agreement(a, b)
     assert np.all(np.abs(rel) < 0.01), f"channel means differ by {rel}"
     assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"
+
+
+# -- orthographic sensor -------------------------------------------------------------------
+ORTHO = {"type": "orthographic", "origin": [0.5, 2, 3], "target": [0, 0, 0], "scale": [1.6, 1.2],
+         "resolution": [24, 16]}
+
+
+@pytest.mark.mitsuba
+def test_orthographic_rays_equal_mitsuba(mi, rng):
+    # kernels.init_paths' orthographic rays = Mitsuba's orthographic.sample_ray of the
+    # converted sensor for the same film samples (atol 2e-6: float32 rounding of the
+    # origin's offsets, |offset| <= 2)
+    from harness.renderers.embree.state import allocate
+    from harness.renderers.embree.tracer import camera_constants
+    from harness.renderers.mitsuba.conversion import sensor_dict
+
+    sc = parse_scene({"camera": ORTHO, "shapes": [_plane({"type": "diffuse"}), LIGHT]}, "o.yaml", Path("."))
+    cam = sc.camera
+    sensor = mi.load_dict(sensor_dict(mi, cam))
+    n = 64
+    pixel = rng.integers(0, 24 * 16, n).astype(np.uint32)
+    u = rng.random((n, 2)).astype(f32)
+    ps, _ = allocate(n)
+    ps.pixel[:] = pixel
+    K.init_paths(n, u, cam.width, camera_constants(cam), f32(cam.origin), f32([0, 0, cam.near_clip]), ps)
+    for i in range(n):
+        fx = (pixel[i] % 24 + u[i, 0]) / 24
+        fy = (pixel[i] // 24 + u[i, 1]) / 16
+        ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(float(fx), float(fy)), mi.Point2f(0.5, 0.5))
+        np.testing.assert_allclose(ps.D[i], np.array(ray.d), atol=2e-6)
+        np.testing.assert_allclose(ps.O[i], np.array(ray.o), atol=2e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.mitsuba
+def test_orthographic_image_agrees_with_mitsuba(mitsuba_llvm):
+    sc = parse_scene({"camera": ORTHO, "shapes": [_plane({"type": "checkerboard", "uv_scale": 6}), LIGHT, BOX]},
+                     "o.yaml", Path("."))
+    a = batches(mitsuba_llvm, sc, 256, 8, 0)
+    b = batches(get_renderer("embree"), sc, 256, 8, 100)
+    rel, ok = agreement(a, b)
+    assert np.all(np.abs(rel) < 0.01), f"channel means differ by {rel}"
+    assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"
+
+
+@pytest.mark.parametrize("cam, key, words", [
+    ({**ORTHO, "scale": [1, -1]}, "scale", "positive"),
+    ({**ORTHO, "fov": 40}, "fov", "no field of view"),
+    ({**CAM, "scale": 2}, "scale", "only an orthographic"),
+])
+def test_bad_orthographic_camera_is_one_line(cam, key, words):
+    with pytest.raises(SceneError) as e:
+        parse_scene({"camera": cam, "shapes": [_plane({"type": "diffuse"}), LIGHT]}, "bad.yaml", Path("."))
+    msg = str(e.value)
+    assert "\\n" not in msg and f"camera.{key}" in msg and words in msg, msg

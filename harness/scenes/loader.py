@@ -79,7 +79,7 @@ SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "mesh")
 MATERIAL_TYPES = ("diffuse", "checkerboard", "bitmap", "conductor", "roughconductor", "dielectric",
                   "thindielectric", "roughdielectric", "plastic", "roughplastic")
 EMITTER_TYPES = ("point", "spot", "directional", "constant", "envmap")
-CAMERA_TYPES = ("perspective", "thinlens")
+CAMERA_TYPES = ("perspective", "thinlens", "orthographic")
 FOV_AXES = ("x", "y", "smaller", "larger", "diagonal")
 #: largest texture / environment map accepted (texels): 8192 x 4096 RGB float32 is 400 MB
 MAX_TEXELS = 8192 * 4096
@@ -668,12 +668,26 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     ctx = _Ctx(source)
     d = ctx.mapping(data, "", required=("camera", "shapes"),
                     optional=("name", "integrator", "materials", "emitters"))
-    cam = ctx.mapping(d["camera"], "camera", required=("origin", "target", "fov"),
-                      optional=("type", "up", "fov_axis", "resolution", "aperture_radius",
-                                "focus_distance", "near_clip", "far_clip"))
+    cam = ctx.mapping(d["camera"], "camera", required=("origin", "target"),
+                      optional=("type", "fov", "up", "fov_axis", "resolution", "aperture_radius",
+                                "focus_distance", "near_clip", "far_clip", "scale"))
     kind = cam.get("type", "perspective")
     if kind not in CAMERA_TYPES:
         raise ctx.error("camera.type", f"unknown camera type {kind!r}", allowed=", ".join(CAMERA_TYPES))
+    ortho_scale = (1.0, 1.0)
+    if kind == "orthographic":
+        for k in ("fov", "fov_axis"):
+            if k in cam:
+                raise ctx.error(f"camera.{k}", "an orthographic camera has no field of view",
+                                allowed="scale: half the view's width and height in world units")
+        ortho_scale = ctx.vec(cam.get("scale", 1.0), "camera.scale", 2, allow_scalar=True)
+        if not all(x > 0 for x in ortho_scale):
+            raise ctx.error("camera.scale", f"must be positive, got {cam['scale']!r}")
+        cam = {**cam, "fov": 90.0}           # unused by the orthographic projection
+    elif "scale" in cam:
+        raise ctx.error("camera.scale", "only an orthographic camera takes this key")
+    elif "fov" not in cam:
+        raise ctx.error("camera.fov", "missing required key")
     aperture = focus = 0.0
     if kind == "thinlens":
         for k in ("aperture_radius", "focus_distance"):
@@ -747,7 +761,7 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
         raise ctx.error("name", f"expected a string, got {name!r}")
     camera = Camera(origin=origin, target=target, up=up, fov=fov, fov_axis=fov_axis, width=w, height=h,
                     kind=kind, aperture_radius=aperture, focus_distance=focus, near_clip=near_clip,
-                    far_clip=far_clip)
+                    far_clip=far_clip, ortho_scale=ortho_scale)
     return Scene(name=name, source=source, camera=camera, shapes=shapes,
                  integrator=Integrator(max_depth=md, rr_depth=rr), point_lights=points,
                  environment=envs[0] if envs else None)

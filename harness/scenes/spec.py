@@ -458,7 +458,7 @@ FAR_CLIP = 1e4
 
 @dataclass(frozen=True)
 class Camera:
-    """Camera with Mitsuba 3 ``perspective`` (pinhole) or ``thinlens`` conventions.
+    """Camera with Mitsuba 3 ``perspective`` (pinhole), ``thinlens`` or ``orthographic`` conventions.
 
     ``thinlens``: a ray through film position p leaves a uniform point of the disk of
     radius ``aperture_radius`` (concentric map of the lens sample) toward the point
@@ -488,6 +488,11 @@ class Camera:
     focus_distance: float = 0.0        # thinlens: distance of the plane in focus along the view axis
     near_clip: float = NEAR_CLIP       # rays start at camera-space depth near_clip
     far_clip: float = FAR_CLIP         # camera rays end at camera-space depth far_clip
+    #: orthographic: half the view's (width, height) in world units; camera rays are
+    #: parallel to the view axis from film point p, as Mitsuba's ``orthographic`` with
+    #: ``to_world = look_at * scale(sx, sy, 1)`` (x: ``sx (1 - 2 p_x)``, y:
+    #: ``sy (1 - 2 p_y) / aspect``), starting on the near-clip plane
+    ortho_scale: tuple[float, float] = (1.0, 1.0)
 
     @property
     def has_lens(self) -> bool:
@@ -531,6 +536,8 @@ class Camera:
             d["near_clip"] = float(self.near_clip)
         if self.far_clip != FAR_CLIP:
             d["far_clip"] = float(self.far_clip)
+        if self.kind == "orthographic":
+            d.update(kind=self.kind, scale=[float(x) for x in self.ortho_scale])
         return d
 
 

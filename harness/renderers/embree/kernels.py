@@ -165,6 +165,25 @@ def init_paths(n, u, width, cam, origin, lens, ps):
     cx0, sx, cy0, sy = cam[0, 0], cam[0, 1], cam[0, 2], cam[0, 3]
     radius, focus = lens[0], lens[1]
     pixel, O, D, beta, acc = ps.pixel, ps.O, ps.D, ps.beta, ps.acc
+    if len(lens) > 2 and lens[2] >= ZERO:
+        # orthographic (lens[2] = near clip): parallel rays along the view axis from the
+        # film point's offset on the near-clip plane (Mitsuba's orthographic.cpp)
+        near = lens[2]
+        for i in range(n):
+            x = np.float32(pixel[i] % width)
+            y = np.float32(pixel[i] // width)
+            cx = cx0 - (x + u[i, 0]) * sx
+            cy = cy0 - (y + u[i, 1]) * sy
+            for c in range(3):
+                O[i, c] = origin[c] + cam[c + 1, 0] * cx + cam[c + 1, 1] * cy + cam[c + 1, 2] * near
+                D[i, c] = cam[c + 1, 2]
+                beta[i, c] = ONE
+                acc[i, c] = ZERO
+            ps.prev_pdf[i] = ONE
+            ps.lane[i] = i
+            ps.eta[i] = ONE
+            ps.prev_delta[i] = 1
+        return
     for i in range(n):
         x = np.float32(pixel[i] % width)
         y = np.float32(pixel[i] // width)

@@ -555,8 +555,14 @@ def camera_constants(camera) -> np.ndarray:
     """(4, 4) float32 for :func:`kernels.init_paths`: row 0 the film-to-camera scale and
     offset (c_x, s_x, c_y, s_y), rows 1-3 the camera frame (columns left, up, forward)."""
     w, h = camera.width, camera.height
-    tx = np.tan(np.radians(camera.x_fov()) / 2)
     out = np.zeros((4, 4), np.float32)
+    if camera.kind == "orthographic":
+        # camera-space offsets of the ray origin: x = s_x (1 - 2 p_x), y = s_y (1 - 2 p_y) / aspect
+        sx, sy = camera.ortho_scale
+        out[0] = [sx, 2 * sx / w, sy / (w / h), 2 * sy / (w / h) / h]
+        out[1:, :3] = camera.frame()
+        return out
+    tx = np.tan(np.radians(camera.x_fov()) / 2)
     out[0] = [tx, 2 * tx / w, tx / (w / h), 2 * tx / (w / h) / h]
     out[1:, :3] = camera.frame()
     return out
@@ -600,14 +606,15 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     lens = camera.has_lens
     u = sampler.sample_dims(ps.pixel, ps.index, L.camera_dims(lens))
     K.init_paths(n, u, camera.width, camera_constants(camera), np.asarray(camera.origin, f32),
-                 np.float32([camera.aperture_radius if lens else 0.0, camera.focus_distance]), ps)
+                 np.float32([camera.aperture_radius if lens else 0.0, camera.focus_distance,
+                             camera.near_clip if camera.kind == "orthographic" else -1.0]), ps)
     tables = sd.tables
     no_tex = np.empty((0, 3), f32)
     max_depth = integrator.max_depth
     rr_depth = integrator.rr_depth
     depth = 0
     live = n
-    clip = sd.reaches_near_clip(camera)
+    clip = camera.kind != "orthographic" and sd.reaches_near_clip(camera)   # ortho rays start on it
     far = sd.reaches_far_clip(camera)
     while live:
         prim = sd.intersect(ps.O[:live], ps.D[:live], stats)

@@ -4,8 +4,9 @@ Meshes are built from the scene's exact vertex/face/uv arrays; two-sided diffuse
 checkerboard or bitmap texture), conductor, roughconductor (Beckmann or GGX,
 anisotropic), plastic and roughplastic BSDFs and the smooth, thin and rough
 dielectrics (interfaces, not wrapped); one-sided area, point, spot, directional,
-constant and envmap emitters; a ``perspective`` or ``thinlens`` sensor with an ``hdrfilm`` and a **box**
-reconstruction filter; the ``path`` integrator with the scene's ``max_depth``/``rr_depth``.
+constant and envmap emitters; a ``perspective``, ``thinlens`` or ``orthographic``
+sensor with an ``hdrfilm`` and a **box** reconstruction filter; the ``path``
+integrator with the scene's ``max_depth``/``rr_depth``.
 """
 from __future__ import annotations
 
@@ -145,7 +146,7 @@ def mesh_from_shape(mi, shape):
 
 
 def sensor_dict(mi, camera, sampler: dict | None = None) -> dict:
-    """``perspective`` or ``thinlens`` sensor + ``hdrfilm`` (box filter, float32 RGB)."""
+    """``perspective``, ``thinlens`` or ``orthographic`` sensor + ``hdrfilm`` (box filter, float32 RGB)."""
     d = {
         "type": "thinlens" if camera.has_lens else "perspective",
         "fov": float(camera.fov),
@@ -167,6 +168,11 @@ def sensor_dict(mi, camera, sampler: dict | None = None) -> dict:
     if camera.has_lens:
         d["aperture_radius"] = float(camera.aperture_radius)
         d["focus_distance"] = float(camera.focus_distance)
+    if camera.kind == "orthographic":
+        del d["fov"], d["fov_axis"]
+        d["type"] = "orthographic"
+        sx, sy = (float(x) for x in camera.ortho_scale)
+        d["to_world"] = d["to_world"] @ mi.ScalarTransform4f().scale([sx, sy, 1.0])
     if sampler is not None:
         d["sampler"] = sampler
     return d
