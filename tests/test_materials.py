@@ -517,12 +517,19 @@ def test_xml_delta_lights_convert(tmp_path):
     np.testing.assert_allclose(sun.direction, np.array([-0.3, -1, -0.4]) / np.linalg.norm([-0.3, -1, -0.4]))
 
 
+ORTHO_XML = ('<sensor type="perspective">\n        <float name="fov" value="45"/>\n'
+             '        <transform name="to_world"><lookat',
+             '<sensor type="orthographic">\n'
+             '        <transform name="to_world"><scale x="1.5" y="1.2"/><lookat')
+
+
 @pytest.mark.slow
 @pytest.mark.mitsuba
-def test_xml_delta_lights_agree_with_mitsuba_rendering_the_file(mitsuba_llvm, tmp_path):
+@pytest.mark.parametrize("sensor", ["perspective", "orthographic"])
+def test_xml_delta_lights_agree_with_mitsuba_rendering_the_file(mitsuba_llvm, tmp_path, sensor):
     from harness.scenes import load_scene
 
-    (tmp_path / "l.xml").write_text(XML_LIGHTS)
+    (tmp_path / "l.xml").write_text(XML_LIGHTS if sensor == "perspective" else XML_LIGHTS.replace(*ORTHO_XML))
     sc = load_scene(tmp_path / "l.xml")
     a = batches(get_renderer("mitsuba", scene_source="xml"), sc, 512, 8, 0)
     b = batches(get_renderer("embree"), sc, 512, 8, 100)
@@ -584,3 +591,18 @@ def test_bad_orthographic_camera_is_one_line(cam, key, words):
         parse_scene({"camera": cam, "shapes": [_plane({"type": "diffuse"}), LIGHT]}, "bad.yaml", Path("."))
     msg = str(e.value)
     assert "\\n" not in msg and f"camera.{key}" in msg and words in msg, msg
+
+
+def test_xml_orthographic_sensor_converts(tmp_path):
+    # Mitsuba's orthographic: scale(x, y) then lookat; the half extents become the spec's scale
+    from harness.scenes import load_scene
+
+    assert ORTHO_XML[0] in XML_LIGHTS
+    (tmp_path / "o.xml").write_text(XML_LIGHTS.replace(*ORTHO_XML))
+    cam = load_scene(tmp_path / "o.xml").camera
+    assert cam.kind == "orthographic"
+    np.testing.assert_allclose(cam.ortho_scale, [1.5, 1.2], rtol=1e-6)
+    np.testing.assert_allclose(cam.origin, [0, 1.5, 3], atol=1e-6)
+    fwd = np.subtract(cam.target, cam.origin)
+    np.testing.assert_allclose(fwd / np.linalg.norm(fwd), -np.array([0, 1.5, 3]) / np.linalg.norm([0, 1.5, 3]),
+                               atol=1e-6)

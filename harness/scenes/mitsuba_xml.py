@@ -504,20 +504,32 @@ class _Reader:
 
     def sensor(self, node, out: dict) -> None:
         typ = node.props.plugin_name()
-        if typ not in ("perspective", "thinlens"):
-            raise self.unsupported(node, "perspective, thinlens")
+        if typ not in ("perspective", "thinlens", "orthographic"):
+            raise self.unsupported(node, "perspective, thinlens, orthographic")
         p = self.params(node, {"fov": ("float",), "fov_axis": ("string",), "focal_length": ("focal",),
                                "to_world": ("transform",), "aperture_radius": ("float",),
                                "focus_distance": ("float",), "near_clip": ("float",), "far_clip": ("float",),
                                "#film": ("film",), "#sampler": ("sampler",)})
         m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
         r = m[:3, :3]
+        scale = np.linalg.norm(r, axis=0)
+        if typ == "orthographic":
+            # to_world = look_at * scale(sx, sy, 1): the view's half width and height
+            if not abs(scale[2] - 1) < 1e-5 or not np.all(scale > 0):
+                raise self.error(node, "the orthographic sensor's to_world scales along the view axis",
+                                 allowed="a scale of x and y (the view's half extents) before the lookat")
+            r = r / scale
         if not np.allclose(r.T @ r, np.eye(3), atol=1e-5) or np.linalg.det(r) < 0:
             raise self.error(node, "the sensor's to_world must be a rotation and translation "
                              "(Mitsuba refuses scale factors too)")
         o = m[:3, 3]
         cam = {"origin": o.tolist(), "target": (o + r[:, 2]).tolist(), "up": r[:, 1].tolist()}
-        if "fov" in p:
+        if typ == "orthographic":
+            for k in ("fov", "fov_axis", "focal_length"):
+                if k in p:
+                    raise self.error(node, f"an orthographic sensor has no {k}")
+            cam["type"], cam["scale"] = "orthographic", [float(scale[0]), float(scale[1])]
+        elif "fov" in p:
             if "focal_length" in p:
                 raise self.error(node, "give either fov or focal_length, not both")
             cam["fov"] = self.value(node, "fov", p["fov"], "float")
