@@ -51,3 +51,11 @@ def test_without_two_pass_sizes_levels_share_the_job():
     # levels 1 and 2 are two passes of one sample: F and c cannot be told apart
     got = level_seconds([(1, 0.01), (1, 0.011)], [1, 2], 10**9, 0.0, 0.03)
     assert got == pytest.approx([0.015, 0.03])
+
+
+def test_a_negative_slope_is_noise_on_the_fixed_part():
+    # small films: every pass costs about the same, and noise can tilt the fit downwards;
+    # the charge is then one pass's median per pass, never the job's share
+    passes = list(zip([1, 1, 2, 4, 8, 16, 32], [0.05, 0.049, 0.048, 0.05, 0.047, 0.046, 0.045]))
+    got = level_seconds(passes, LEVELS, 10**9, 0.0, 0.335)
+    assert got == pytest.approx([0.048] * len(LEVELS))

@@ -62,8 +62,9 @@ def level_seconds(passes, levels, lanes_spp: int, setup: float, seconds: float) 
     ``t = F + c m`` is fitted over the passes by Theil-Sen (a pass that compiled its kernels
     is one outlier, not a bias of the fit), and level ``n`` is charged
     ``setup + F ceil(n / lanes_spp) + c n``: the passes a render at ``n`` spp makes.  Where
-    the passes do not have two sizes (or the fit is not positive) each level is charged its
-    share ``n / N`` of ``seconds``, the job's wall time.
+    the passes do not have two sizes each level is charged its
+    share ``n / N`` of ``seconds``, the job's wall time.  A negative fitted slope (noise
+    where the fixed part dominates) counts as 0: each pass then costs the passes' median.
 
     Why not the share everywhere: at 1-64 spp a progressive job makes 7 passes where a
     render of 64 spp makes 1, so its fixed cost, pro-rated by samples, charged the top level
@@ -78,11 +79,14 @@ def level_seconds(passes, levels, lanes_spp: int, setup: float, seconds: float) 
         return share
     from scipy.stats import theilslopes
 
-    c, f = theilslopes(times, sizes)[:2]
-    if not (np.isfinite(c) and np.isfinite(f) and c > 0):
+    c = float(theilslopes(times, sizes)[0])
+    if not np.isfinite(c):
         return share
-    f = max(float(f), 0.0)
-    return [setup + f * -(-n // lanes_spp) + float(c) * n for n in levels]
+    # a negative slope is noise on passes whose fixed part dominates (small films): the
+    # per-sample part is then taken as 0 and a pass costs its median
+    c = max(c, 0.0)
+    f = max(float(np.median(times - c * sizes)), 0.0)
+    return [setup + f * -(-n // lanes_spp) + c * n for n in levels]
 
 
 def _largest_divisor_at_most(n: int, limit: int) -> int:
