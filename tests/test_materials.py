@@ -606,3 +606,62 @@ def test_xml_orthographic_sensor_converts(tmp_path):
     fwd = np.subtract(cam.target, cam.origin)
     np.testing.assert_allclose(fwd / np.linalg.norm(fwd), -np.array([0, 1.5, 3]) / np.linalg.norm([0, 1.5, 3]),
                                atol=1e-6)
+
+
+# -- cylinder -------------------------------------------------------------------------------
+CYL = {"type": "cylinder", "to_world": [{"scale": [0.3, 0.3, 0.8]}, {"rotate": {"axis": [1, 0, 0], "angle": -90}},
+                                        {"translate": [0.2, 0, -0.2]}],
+       "material": {"type": "roughplastic", "diffuse_reflectance": [0.7, 0.5, 0.2], "alpha": 0.2}}
+
+
+def test_cylinder_mesh_is_mitsubas_cylinder(mi):
+    # vertices on Mitsuba's cylinder (radius 1 about z, z in [0, 1]), outward normals,
+    # uv = (phi / 2 pi, z) as Mitsuba's cylinder evaluates it at those points
+    from harness.scenes.loader import cylinder_mesh
+
+    v, f, uv = cylinder_mesh()
+    np.testing.assert_allclose(np.hypot(v[:, 0], v[:, 1]), 1.0, atol=1e-12)
+    c = v[f].mean(axis=1)
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    assert np.all(np.einsum("ij,ij->i", n[:, :2], c[:, :2]) > 0)
+    # Mitsuba's uv where a ray from outside meets its cylinder toward each vertex
+    # (atol 1e-5: the float32 intersection)
+    scene = mi.load_dict({"type": "scene", "c": {"type": "cylinder"}})
+    for k in list(range(1, 96, 7)) + list(range(98, 193, 7)):
+        x, y, z = v[k]
+        z = min(max(z, 1e-3), 1 - 1e-3)
+        si = scene.ray_intersect(mi.Ray3f(mi.Point3f(3 * x, 3 * y, z), mi.Vector3f(-x, -y, 0)))
+        np.testing.assert_allclose(np.array(si.uv), [uv[k, 0], z], atol=1e-5)
+
+
+@pytest.mark.slow
+@pytest.mark.mitsuba
+def test_cylinder_image_agrees_with_mitsuba(mitsuba_llvm):
+    sc = parse_scene({"camera": CAM, "shapes": [_plane({"type": "diffuse", "albedo": 0.6}), LIGHT, CYL]},
+                     "cyl.yaml", Path("."))
+    a = batches(mitsuba_llvm, sc, 256, 8, 0)
+    b = batches(get_renderer("embree"), sc, 256, 8, 100)
+    rel, ok = agreement(a, b)
+    assert np.all(np.abs(rel) < 0.01), f"channel means differ by {rel}"
+    assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"
+
+
+def test_xml_cylinder_converts(tmp_path):
+    # p0, p1, radius -> Mitsuba's own to_world: the converted mesh's vertices lie on
+    # the cylinder Mitsuba builds from the same parameters
+    import mitsuba as mi_
+
+    from harness.scenes import load_scene
+
+    xml = XML_LIGHTS.replace('<shape type="cube">', '<shape type="cylinder"><point name="p0" x="0.1" y="0" z="0.2"/>'
+                             '<point name="p1" x="0.3" y="0.9" z="-0.1"/><float name="radius" value="0.25"/>'
+                             '</shape>\n    <shape type="cube">')
+    (tmp_path / "c.xml").write_text(xml)
+    sh = [s for s in load_scene(tmp_path / "c.xml").shapes if s.name.startswith("cylinder")][0]
+    p0, p1 = np.array([0.1, 0, 0.2]), np.array([0.3, 0.9, -0.1])
+    d = (p1 - p0) / np.linalg.norm(p1 - p0)
+    rel = sh.vertices - p0
+    along = rel @ d
+    np.testing.assert_allclose(np.linalg.norm(rel - along[:, None] * d, axis=1), 0.25, rtol=1e-5)
+    assert along.min() == pytest.approx(0, abs=1e-6) and along.max() == pytest.approx(np.linalg.norm(p1 - p0), rel=1e-6)
+    assert mi_ is not None

@@ -27,6 +27,8 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
         material: white          # a name from materials, or an inline material
       - type: cube               # [-1,1]^3, outward normals
         material: {type: diffuse, albedo: 0.5}
+      - type: cylinder           # radius 1 about z from z = 0 to 1, open, outward normals
+        material: {type: diffuse, albedo: 0.5}
       - type: mesh
         file: bunny.obj          # OBJ/PLY (trimesh) or Mitsuba .serialized, relative to this YAML file
         # flip_tex_coords: false # v -> 1 - v of the file's texture coordinates
@@ -75,7 +77,7 @@ from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment,
 from .spec import FAR_CLIP
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
-SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "mesh")
+SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "cylinder", "mesh")
 MATERIAL_TYPES = ("diffuse", "checkerboard", "bitmap", "conductor", "roughconductor", "dielectric",
                   "thindielectric", "roughdielectric", "plastic", "roughplastic")
 EMITTER_TYPES = ("point", "spot", "directional", "constant", "envmap")
@@ -87,6 +89,8 @@ MAX_TEXELS = 8192 * 4096
 #: longitude segments): see :func:`disk_mesh` and :func:`sphere_mesh` for the error
 DISK_SEGMENTS = 128
 SPHERE_BANDS = 48
+#: tessellation of ``cylinder`` (quads around the axis; see :func:`cylinder_mesh`)
+CYLINDER_SEGMENTS = 96
 
 
 def builtin_names() -> list[str]:
@@ -263,6 +267,26 @@ def sphere_mesh(bands: int = SPHERE_BANDS):
             if a < bands - 1:
                 faces.append([q, r, s])
     return v, np.asarray(faces, np.int32), uv
+
+
+def cylinder_mesh(segments: int = CYLINDER_SEGMENTS):
+    """Mitsuba's ``cylinder`` (radius 1 about the z axis from z = 0 to 1, open ends,
+    outward normals) as ``segments`` flat quads.
+
+    The vertices lie on the circle, so the area is ``segments sin(pi / segments) / pi``
+    of Mitsuba's (0.018 % less at 96 segments) and the flat facets' normals deviate up to
+    ``pi / segments`` (1.9 degrees) from the analytic one.  uv is Mitsuba's
+    ``(phi / 2 pi, z)``.
+    """
+    phi = 2 * np.pi * np.arange(segments + 1) / segments
+    ring = np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    v = np.concatenate([np.c_[ring, np.zeros(segments + 1)], np.c_[ring, np.ones(segments + 1)]])
+    uv = np.concatenate([np.c_[phi / (2 * np.pi), np.zeros(segments + 1)],
+                         np.c_[phi / (2 * np.pi), np.ones(segments + 1)]])
+    j = np.arange(segments)
+    a, b, c, d = j, j + 1, segments + 2 + j, segments + 1 + j
+    f = np.concatenate([np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)]).astype(np.int32)
+    return v, f, uv
 
 
 def load_texture(ctx: "_Ctx", path: Path, key: str, *, raw: bool = False, exr_only: bool = False):
@@ -536,6 +560,8 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         v, f, uv = disk_mesh()
     elif typ == "sphere":
         v, f, uv = sphere_mesh()
+    elif typ == "cylinder":
+        v, f, uv = cylinder_mesh()
     elif typ == "mesh":
         if "file" not in s:
             raise ctx.error(f"{key}.file", "missing required key for type mesh")

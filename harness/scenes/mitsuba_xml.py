@@ -457,8 +457,10 @@ class _Reader:
             keys.update(shape_index=("int",))
         elif typ == "sphere":
             keys.update(center=("vector",), radius=("float",))
+        elif typ == "cylinder":
+            keys.update(p0=("vector",), p1=("vector",), radius=("float",))
         elif typ not in ("obj", "ply", "rectangle", "cube", "disk"):
-            raise self.unsupported(node, "obj, ply, serialized, rectangle, cube, disk, sphere")
+            raise self.unsupported(node, "obj, ply, serialized, rectangle, cube, disk, sphere, cylinder")
         p = self.params(node, keys)
         name = node.props.id() or f"{typ}@{self.P.where(node).rsplit(':', 1)[-1]}"
         d = {"type": typ, "name": name}
@@ -487,6 +489,19 @@ class _Reader:
                 raise self.error(node, f"radius must be positive, got {r}")
             pre = np.diag([r, r, r, 1.0])
             pre[:3, 3] = c
+            m = m @ pre
+        if typ == "cylinder":
+            # Mitsuba's translate(p0) * to_frame(Frame(d / |d|)) * scale(r, r, |d|)
+            r = self.value(node, "radius", p.get("radius", 1.0), "float")
+            p0 = np.asarray(self.value(node, "p0", p["p0"], "vector") if "p0" in p else [0.0, 0.0, 0.0])
+            p1 = np.asarray(self.value(node, "p1", p["p1"], "vector") if "p1" in p else [0.0, 0.0, 1.0])
+            length = float(np.linalg.norm(p1 - p0))
+            if not r > 0 or not length > 0:
+                raise self.error(node, f"radius ({r}) and the length |p1 - p0| ({length}) must be positive")
+            fr = self.mi.Frame3f(self.mi.ScalarVector3f(*((p1 - p0) / length)))
+            pre = np.eye(4)
+            pre[:3, :3] = np.stack([np.array(fr.s), np.array(fr.t), np.array(fr.n)], axis=1) @ np.diag([r, r, length])
+            pre[:3, 3] = p0
             m = m @ pre
         d["to_world"] = [{"matrix": m.tolist()}]
         if "flip_normals" in p:
