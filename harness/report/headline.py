@@ -294,8 +294,10 @@ def _blur_view(res, conv, row) -> dict:
     top = g[(g["label"] == row["sampler"]) & (g["spp"] == row["spp"])]
     base = g[(g["label"] == BASELINE) & (g["spp"] == row["spp"])]
     for k in ("blur_sigma", "lowfreq_error_share", "lowfreq_error_share_white"):
+        # the mean over seeds: the share is a ratio per image, and the white-noise value is
+        # the ratio of expected powers, which the mean approaches (the median does not)
         if k in top.columns and len(top):
-            out[k] = float(top[k].astype(float).median())
+            out[k] = float(top[k].astype(float).mean())
     if row["sampler"] == BASELINE:
         out.update(blur_ratio_vs_random=1.0, blur_ratio_lo=1.0, blur_ratio_hi=1.0)
         return out
