@@ -601,6 +601,15 @@ class _Reader:
             if "#integrator" not in p:
                 raise self.error(node, "moment needs one nested <integrator>")
             return self.integrator(p["#integrator"], out)
+        if typ == "direct":
+            # Mitsuba's direct draws emitter_samples light samples and bsdf_samples BSDF
+            # samples per camera sample, a sampler-dimension layout of its own; path with
+            # max_depth 2 estimates the same image (direct light, MIS) in the layout both
+            # renderers share, so the benchmark compares samplers on that one estimator
+            raise self.error(node, "the direct integrator is not converted (its per-sample "
+                                   "emitter_samples/bsdf_samples loop has its own dimension layout)",
+                             allowed="<integrator type=\"path\"> with <integer name=\"max_depth\" value=\"2\"/>, "
+                                     "the same direct-lighting image")
         if typ != "path":
             raise self.unsupported(node, "path, moment (around a path)")
         p = self.params(node, {"max_depth": ("int",), "rr_depth": ("int",), "hide_emitters": ("bool",)})
