@@ -184,6 +184,10 @@ def check_page(html_path, screenshot=None, *, selectors=(), width=1400, height=2
                  " return i.complete ? null : new Promise(r => { i.onload = i.onerror = r; }); }))"
                  ".then(() => true)")
         pipe.send("Runtime.evaluate", {"expression": eager, "awaitPromise": True}, session=sess)
+        # the report's plots (report.js's SBP) are drawn after the load, one per idle frame
+        plots = ("new Promise(r => { const t = () => (typeof SBP === 'undefined' || SBP === null || "
+                 "SBP.pending() === 0) ? r(true) : setTimeout(t, 50); t(); })")
+        pipe.send("Runtime.evaluate", {"expression": plots, "awaitPromise": True}, session=sess)
         pipe.drain(0.2)
         probe = (
             "JSON.stringify({title: document.title,"
@@ -239,17 +243,20 @@ def main(argv=None) -> int:
     """``python -m harness.report.browser INDEX.html [--screenshot PNG] [--viewport]``.
 
     Prints what the browser saw; exits 1 on console errors or broken images.
-    (docs/report-screenshot.png is the ``--viewport`` screenshot of the report of
-    ``samplerbench run configs/ci.yaml``.)
+    (docs/report-screenshot.png is ``--viewport --size 1400x900`` of the report of
+    ``samplerbench run configs/quick.yaml``.)
     """
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m harness.report.browser", description=main.__doc__.splitlines()[0])
     ap.add_argument("index")
     ap.add_argument("--screenshot", metavar="PNG")
-    ap.add_argument("--viewport", action="store_true", help="screenshot the top 1400x2400 only")
+    ap.add_argument("--viewport", action="store_true", help="screenshot the top of the page only (--size)")
+    ap.add_argument("--size", default="1400x2400", metavar="WxH",
+                    help="window size in CSS pixels (default 1400x2400; the README's screenshot: 1400x900)")
     args = ap.parse_args(argv)
-    page = check_page(args.index, args.screenshot, full_page=not args.viewport)
+    w, _, h = args.size.partition("x")
+    page = check_page(args.index, args.screenshot, full_page=not args.viewport, width=int(w), height=int(h))
     print(f"{page.url}: {len(page.images)} images, {len(page.broken_images)} broken, {len(page.errors)} errors")
     for e in page.errors:
         print(f"  error: {e}")

@@ -401,7 +401,7 @@ const SBP = (function () {
     const sec = spec.section, panels = spec.panels, n = panels.length;
     const ncol = n > 1 ? (spec.columns || n) : 1, nrow = Math.ceil(n / ncol);
     const gx = n > 1 ? (spec.kind === "null" ? 0.025 : 0.09) : 0, gy = nrow > 1 ? 0.12 / nrow + 0.04 : 0;
-    const layout = {margin: {l: 60, r: 12, t: spec.kind === "null" ? 72 : n > 1 ? 58 : 34, b: 46}, font: {size: 12, family: "system-ui, sans-serif"},
+    const layout = {margin: {l: n > 1 && spec.ylabel ? 84 : 60, r: 12, t: spec.kind === "null" ? 72 : n > 1 ? 58 : 34, b: 46}, font: {size: 12, family: "system-ui, sans-serif"},
                     plot_bgcolor: "#fff", paper_bgcolor: "#fff", hovermode: "closest", annotations: [],
                     title: {text: spec.title, font: {size: 13}, x: 0.01, xanchor: "left", y: 0.985, yanchor: "top"},
                     legend: {title: {text: spec.legend_title || ""}, font: {size: 11}, tracegroupgap: 2}};
@@ -416,7 +416,7 @@ const SBP = (function () {
       xa.anchor = "y" + sfx; ya.anchor = "x" + sfx;
       if (k && spec.sharex) xa.matches = "x";
       if (k && spec.sharey) ya.matches = "y";
-      if (spec.kind === "null" && k) ya.showticklabels = false;
+      if ((spec.kind === "null" || spec.sharey) && c) ya.showticklabels = false;
       if (p.square) { xa.constrain = "domain"; ya.scaleanchor = "x" + sfx; ya.scaleratio = 1; }
       const xt = p.xlabel || (spec.sharex && r === nrow - 1 ? "" : ""), yt = p.ylabel || "";
       xa.title.text = xt; ya.title.text = yt;
@@ -429,7 +429,7 @@ const SBP = (function () {
     });
     if (n > 1 && spec.xlabel) layout.annotations.push({text: spec.xlabel, xref: "paper", yref: "paper", x: 0.5, y: -0.02,
       yanchor: "top", yshift: -22, showarrow: false, font: {size: 12}});
-    if (n > 1 && spec.ylabel) layout.annotations.push({text: spec.ylabel, xref: "paper", yref: "paper", x: 0, xshift: -48,
+    if (n > 1 && spec.ylabel) layout.annotations.push({text: spec.ylabel, xref: "paper", yref: "paper", x: 0, xshift: -72,
       y: 0.5, textangle: -90, showarrow: false, font: {size: 12}});
     const square = panels.every(p => p.square);
     layout.height = spec.kind === "null" ? 110 + 26 * Math.max(...panels.map(p => (p.yticklabels || []).length)) :
