@@ -49,10 +49,9 @@ def summary(rows: list[dict], skipped: int = 0) -> list[str]:
     conv = [r for r in rows if _num(r.get("conversion_rel_rmse")) is not None]
     if conv:
         ok = sum(bool(r.get("conversion_ok")) for r in conv)
-        exact = [r for r in conv if not r.get("approximated")]
-        ok_exact = sum(bool(r.get("conversion_ok")) for r in exact)
+        approx = sum(bool(r.get("approximated")) for r in conv)
         lines.append(f"conversion check (relative RMSE <= 1e-4): {ok}/{len(conv)} "
-                     f"({ok_exact}/{len(exact)} of the scenes without approximated shapes)")
+                     f"({approx} with approximated shapes swapped for the check)")
     ag = [r for r in rows if _num(r.get("z4_share")) is not None]
     if ag:
         spp = sorted({int(_num(r.get("agreement_spp")) or 0) for r in ag})
