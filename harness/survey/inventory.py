@@ -6,8 +6,9 @@ replaced by the file's ``<default>``) or a structural element (``include``, ``pa
 ``default``, ``ref``); its parameters are the ``name`` attributes of its children.
 The status comes from the survey's rows: ``refused`` where a row's refusal names the
 plugin (or the parameter), with that line without its ``file:line``; ``converted``
-where a scene that uses it rendered; otherwise ``not reached`` (every scene using it
-stopped at another plugin first).
+where a scene that uses it rendered (``converted; refused in N`` when some of its
+forms, e.g. a textured parameter, are refused); otherwise ``not reached`` (every scene
+using it stopped at another plugin first).
 """
 from __future__ import annotations
 
@@ -82,15 +83,18 @@ def inventory(rows: list[dict]) -> list[dict]:
         line = re.sub(r"^\S+?:\d+: ", "", str(r["reason"]))
         line = re.sub(r"^\S+\.xml: ", "", line)
         refusals[str(r.get("plugin") or "")][line] += 1
-        m = re.match(r"<\w+ name='([^']+)'>", line)
+        m = re.match(r"<\w+ name='([^']+)'>", line) or re.search(r"parameter '([^']+)'", line)
         if m:
             param_refusals[m.group(1)][line] += 1
     out = []
     for (plugin, param), scenes in sorted(scenes_of.items()):
         why = refusals.get(plugin) if not param else param_refusals.get(param)
-        if why:
+        rendered = rendered_of.get((plugin, param))
+        if why and rendered:  # converted, but refused in some of its forms
+            status, reason = f"converted; refused in {sum(why.values())}", why.most_common(1)[0][0]
+        elif why:
             status, reason = "refused", why.most_common(1)[0][0]
-        elif rendered_of.get((plugin, param)):
+        elif rendered:
             status, reason = "converted", ""
         else:
             status, reason = "not reached", ""
@@ -98,6 +102,12 @@ def inventory(rows: list[dict]) -> list[dict]:
                     "rendered": len(rendered_of.get((plugin, param), ())), "status": status,
                     "reason": reason})
     return out
+
+
+def _short(reason: str) -> str:
+    """A refusal line without what the table says elsewhere (the allowed list, the promise)."""
+    reason = re.sub(r"\s*\(allowed: .*\)\s*$", "", reason)
+    return reason.replace(" (the converter never substitutes another)", "")
 
 
 def markdown(items: list[dict]) -> str:
@@ -112,8 +122,9 @@ def markdown(items: list[dict]) -> str:
     lines = ["| plugin | scenes | rendered | status | parameters (scenes; refused ones marked) |",
              "|---|---|---|---|---|"]
     for plugin, it in sorted(by_plugin.items(), key=lambda kv: (-kv[1]["scenes"], kv[0])):
-        ps = ", ".join(f"`{p['parameter']}` {p['scenes']}" + (" **refused**" if p["status"] == "refused" else "")
+        ps = ", ".join(f"`{p['parameter']}` {p['scenes']}" + (" **refused**" if p["status"] == "refused" else
+                                                              " (partly refused)" if p["reason"] else "")
                        for p in sorted(params.get(plugin, []), key=lambda p: -p["scenes"]))
-        status = it["status"] + (f": {it['reason']}" if it["reason"] else "")
+        status = it["status"] + (f": {_short(it['reason'])}" if it["reason"] else "")
         lines.append(f"| `{plugin}` | {it['scenes']} | {it['rendered']} | {status.replace('|', '/')} | {ps} |")
     return "\n".join(lines) + "\n"
