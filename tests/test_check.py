@@ -161,11 +161,15 @@ def test_cli_baseline_then_check(toy_run, tmp_path, capsys):
     assert cli.main(["check", str(toy_run), "--baseline", str(b)]) == 0
     assert "OK: no regression" in capsys.readouterr().out
 
-    # a baseline whose stratified MSE was half the run's at every level: the run is worse
+    # a baseline whose stratified MSE was a tenth of the run's at every level: the run is worse.
+    # With the toy's 3 seeds a level's Welch test on log MSE (df ~ 4) needs |t| > ~8.6 to pass
+    # Holm at 0.005 over 6 tests, i.e. |ln ratio| > 8.6 * sqrt(2/3) * sd(log MSE) ~ 1.3-1.9 for
+    # the toy's between-seed sd of 0.19-0.27: a 2x change is below the check's power at 3 seeds
+    # (it passed or failed with the sampler's values), ln 10 = 2.3 is above it at every level.
     doc2 = json.loads(b.read_text())
     for lv in doc2["levels"]:
         if lv["sampler"] == "stratified":
-            lv["log_mse"] = [v - np.log(2) for v in lv["log_mse"]]
+            lv["log_mse"] = [v - np.log(10) for v in lv["log_mse"]]
     b.write_text(json.dumps(doc2))
     assert cli.main(["check", str(toy_run), "--baseline", str(b)]) == 1
     out = capsys.readouterr().out

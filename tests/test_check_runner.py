@@ -40,10 +40,16 @@ class StratifiedNoJitter(StratifiedSampler):
     still shuffle which pairs meet), biased on edges and with spatially structured error.
     """
 
-    def _sample(self, xp, pixel, index, dim):
-        u = np.asarray(super()._sample(xp, pixel, index, dim), dtype=np.float64)
+    def _centre(self, u):
         k = math.isqrt(self.spp)
-        return ((np.floor(u * k) + 0.5) / k).astype(np.float32)
+        return ((np.floor(np.asarray(u, dtype=np.float64) * k) + 0.5) / k).astype(np.float32)
+
+    def _sample(self, xp, pixel, index, dim):
+        return self._centre(super()._sample(xp, pixel, index, dim))
+
+    # the renderers draw through sample_dims, which the stratified sampler serves itself
+    def _sample_dims(self, xp, pixel, index, dims):
+        return [self._centre(u) for u in super()._sample_dims(xp, pixel, index, dims)]
 
 
 @pytest.fixture(autouse=True)
