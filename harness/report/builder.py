@@ -30,6 +30,8 @@ from .data import Run
 _HERE = Path(__file__).parent
 REPORT_SUBDIR = "report"
 PLOTS_JSON = "plots.json"
+FIGURES_DIR = "figures"      # samplerbench figures writes RUN/figures/ (harness.report.figures)
+TEX_NAME = "figures.tex"
 
 
 def plotly_js_path() -> Path:
@@ -331,7 +333,6 @@ class ReportBuilder:
         links = [f'<a href="{p}">{p}</a>' for p in ("results.csv", "convergence.csv", "reference_agreement.csv",
                                                     "config.yaml", "machine.json")
                  if (self.run.run_dir / p).exists()]
-        from .figures import FIGURES_DIR, TEX_NAME
 
         tex = self.run.run_dir / FIGURES_DIR / TEX_NAME
         if tex.is_file():

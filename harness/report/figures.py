@@ -16,8 +16,7 @@ from pathlib import Path
 
 from harness.atomic import write_text
 
-FIGURES_DIR = "figures"
-TEX_NAME = "figures.tex"
+from .builder import FIGURES_DIR, TEX_NAME  # noqa: E402  (one definition; the page links them)
 FORMATS = ("pdf", "svg", "png")
 
 
