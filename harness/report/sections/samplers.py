@@ -37,13 +37,17 @@ def image_width(b) -> int:
     return int(b.exr(p).shape[1]) if p else LAG_BLOCK
 
 
-def quiet_create(name: str, seed: int, spp: int, params: dict):
+def quiet_create(name: str, seed: int, spp: int, params: dict, width: int | None = None):
     """``samplers.create`` without its quality warnings (e.g. Sobol' at a non-power-of-two
-    spp): the run warned about them already; the report only draws the points."""
+    spp): the run warned about them already; the report only draws the points.  ``width``:
+    the image width (and height) a sampler indexed by pixel position takes (zsobol, a
+    dithered sampler), injected as the renderers do."""
     import warnings
 
     import samplers
 
+    if width is not None:
+        params = samplers.with_image_size(name, params, width, width)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         return samplers.create(name, seed=seed, spp=spp, **params)
@@ -102,7 +106,7 @@ def _square(title, xlabel, ylabel, pts, label, disc=None) -> dict:
 
 def sampler_view(lab: str, name: str, params: dict, seed: int, spp: int, width: int, block: int):
     """One sampler's scatter spec and its discrepancy table row (a pool task)."""
-    s = quiet_create(name, seed, spp, params)
+    s = quiet_create(name, seed, spp, params, width)
     pts, lag = sampler_points(s, spp, width, block)
     high = np.asarray(s.sample_2d(np.zeros(spp, np.uint32), np.arange(spp, dtype=np.uint32),
                                   HIGH_DIMS[0]), dtype=np.float64)
@@ -162,7 +166,7 @@ def build(b) -> str:
     for lab in b.labels:
         name, params = b.run.sampler_of(lab)
         try:
-            quiet_create(name, b.seed0, spp, params)
+            quiet_create(name, b.seed0, spp, params, width)
         except (ValueError, KeyError) as exc:  # a sampler registered only in the run's process
             b.notes.append(f"sampler view: {lab}: {exc}")
             b.plot_missing(f"point sets of {lab}", f"sampler {name!r} cannot be created here: {exc}")
