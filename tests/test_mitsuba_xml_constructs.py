@@ -332,3 +332,24 @@ def test_cbox_like_conversion_traces_the_same_paths_as_mitsuba_on_the_file():
     b = MitsubaRenderer().render(sc, "random", None, 4, 0).pixels
     assert b.mean() > 0
     assert float(np.sqrt(((a - b) ** 2).mean()) / b.mean()) < 1e-4
+
+
+@pytest.mark.mitsuba
+def test_emitters_keep_the_files_order_for_mitsuba():
+    # an environment between two point lights: the converted scene lists Mitsuba's
+    # emitters as the file does, so light samples pick the same emitters and Mitsuba
+    # on the converted scene traces the file's paths (float rounding: bound 1e-4)
+    from harness.renderers.mitsuba import MitsubaRenderer
+
+    sc = _load(DATA / "emitter-order.xml", resolution=8)
+    assert sc.environment_index == 1 and len(sc.point_lights) == 2
+    with scalar_rgb() as mi:
+        # as the renderer loads it (merging shapes puts their area lights last); kept
+        # alive while its emitters print
+        scene = mi.load_file(str(DATA / "emitter-order.xml"))
+        kinds = [str(e).split("[")[0] for e in scene.emitters()]
+        del scene
+    assert kinds == ["PointLight", "ConstantBackgroundEmitter", "PointLight", "AreaLight"]
+    a = MitsubaRenderer(scene_source="xml").render(sc, "random", None, 4, 0).pixels
+    b = MitsubaRenderer().render(sc, "random", None, 4, 0).pixels
+    assert float(np.sqrt(((a - b) ** 2).mean()) / b.mean()) < 1e-4

@@ -693,7 +693,7 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     """Build a Scene from parsed YAML ``data`` (errors name ``source`` and the key)."""
     ctx = _Ctx(source)
     d = ctx.mapping(data, "", required=("camera", "shapes"),
-                    optional=("name", "integrator", "materials", "emitters"))
+                    optional=("name", "integrator", "materials", "emitters", "environment_index"))
     cam = ctx.mapping(d["camera"], "camera", required=("origin", "target"),
                       optional=("type", "fov", "up", "fov_axis", "resolution", "aperture_radius",
                                 "focus_distance", "near_clip", "far_clip", "scale"))
@@ -773,6 +773,12 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     envs = [e for e in emitters if not isinstance(e, (PointLight, SpotLight, DirectionalLight))]
     if len(envs) > 1:
         raise ctx.error("emitters", "at most one environment emitter (constant or envmap)")
+    env_index = None
+    if "environment_index" in d:        # the environment's place among the point lights
+        env_index = ctx.integer(d["environment_index"], "environment_index", lo=0)
+        if not envs or env_index > len(points):
+            raise ctx.error("environment_index", f"must be at most {len(points)} (the point lights) "
+                            "and needs an environment emitter")
 
     shapes_in = d["shapes"]
     if not isinstance(shapes_in, list) or not shapes_in:
@@ -790,7 +796,7 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
                     far_clip=far_clip, ortho_scale=ortho_scale)
     return Scene(name=name, source=source, camera=camera, shapes=shapes,
                  integrator=Integrator(max_depth=md, rr_depth=rr), point_lights=points,
-                 environment=envs[0] if envs else None)
+                 environment=envs[0] if envs else None, environment_index=env_index)
 
 
 def load_scene(name_or_path, resolution=None, max_depth=None, rr_depth=None) -> Scene:

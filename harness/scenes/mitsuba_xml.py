@@ -682,6 +682,11 @@ def read_xml(path, source: str | None = None):
     integrator_where = data.pop("_integrator_where", None)
     if not data["emitters"]:
         data.pop("emitters")
+    else:
+        envs = [i for i, e in enumerate(data["emitters"]) if e["type"] in ("constant", "envmap")]
+        if len(envs) == 1 and envs[0] < len(data["emitters"]) - 1:
+            # the environment before some point lights: Mitsuba's emitter order (by XML order)
+            data["environment_index"] = envs[0]
 
     def relocate(exc: SceneError) -> SceneError:
         key = exc.key or ""

@@ -573,6 +573,11 @@ class Scene:
     #: Mitsuba can render the file itself (``scene_source: xml``), which then sees
     #: what the conversion drops (a one-sided BSDF, vertex normals, the sampler)
     xml_sha256: str | None = None
+    #: where the environment stands among ``point_lights`` in Mitsuba's emitter list
+    #: (a Mitsuba XML file's order of its emitters; None: after them).  The order
+    #: decides which emitter a light sample picks, so Mitsuba rendering the converted
+    #: scene traces the file's paths only in the file's order
+    environment_index: int | None = None
 
     @property
     def emitters(self) -> list[Shape]:
@@ -585,6 +590,8 @@ class Scene:
             d["point_lights"] = [p.to_dict() for p in self.point_lights]
         if self.environment is not None:
             d["environment"] = self.environment.to_dict()
+        if self.environment_index is not None:
+            d["environment_index"] = int(self.environment_index)
         return d
 
     def to_dict(self, arrays: bool = True) -> dict:

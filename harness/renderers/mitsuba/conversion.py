@@ -120,6 +120,13 @@ def emitter_dicts(mi, scene) -> dict:
         m[:3, :3] = env.to_world
         out["environment"] = {"type": "envmap", "bitmap": _texture_bitmap(mi, env.data),
                               "scale": float(env.scale), "to_world": mi.ScalarTransform4f(m)}
+    k = getattr(scene, "environment_index", None)
+    if k is not None and "environment" in out:
+        # Mitsuba lists a scene's emitters in the order of its children (light samples
+        # pick by that order): the environment where the XML file had it
+        items = [(key, v) for key, v in out.items() if key != "environment"]
+        items.insert(int(k), ("environment", out["environment"]))
+        out = dict(items)
     return out
 
 
@@ -190,7 +197,14 @@ def scene_dict(mi, scene, sampler: dict | None = None) -> dict:
     """Full Mitsuba scene dict for ``scene`` (meshes are ready ``mi.Mesh`` objects)."""
     d = {"type": "scene", "integrator": integrator_dict(scene.integrator),
          "sensor": sensor_dict(mi, scene.camera, sampler)}
+    # a scene read from a Mitsuba XML file: Mitsuba's parser puts the file's emitters
+    # before its shapes (whose area lights then follow), and light samples pick
+    # emitters by that order, so the same order traces the file's paths
+    xml_order = getattr(scene, "xml_sha256", None) is not None
+    if xml_order:
+        d.update(emitter_dicts(mi, scene))
     for i, shape in enumerate(scene.shapes):
         d[f"shape_{i:03d}_{shape.name}"] = mesh_from_shape(mi, shape)
-    d.update(emitter_dicts(mi, scene))
+    if not xml_order:
+        d.update(emitter_dicts(mi, scene))
     return d

@@ -295,7 +295,9 @@ class MitsubaRenderer:
         if key not in self._scene_cache:
             d = scene_dict(mi, scene)
             # The sensor/integrator are created per render call; keep the scene's own small.
-            self._scene_cache[key] = mi.load_dict(d)
+            # optimize=False keeps the dict's order of the emitters (light samples pick by
+            # it; Mitsuba's reordering would put the ready meshes' area lights first)
+            self._scene_cache[key] = mi.load_dict(d, optimize=False)
         return self._scene_cache[key]
 
     def _load_xml_text(self, mi, text: str):
