@@ -98,6 +98,7 @@ def test_render_test_against_a_reference_mitsuba_made(tiny, tmp_path):
     room = pd.read_csv(out / "scenes.csv").to_dict("records")[0]
     assert room["refs"] == "room_ref_rgb.exr"
     assert room["rendertest_embree"] == "pass" and room["rendertest_mitsuba"] == "pass"
+    assert room["rendertest_xml"] == "pass"   # the control: Mitsuba on the file it was made from
     assert (out / room["img_ref"]).is_file()
 
 

@@ -342,7 +342,8 @@ def survey_scene(path, settings: Settings, image_dir: Path | None = None) -> dic
         from .rendertest import reference_files
         refs = reference_files(path)
         if refs is not None:
-            _render_tests(row, images, path, refs, embree, mconv, row["mitsuba"] == "ok")
+            _render_tests(row, images, path, refs, embree, mconv, mxml, row["mitsuba"] == "ok",
+                          row["mitsuba_xml"] == "ok")
 
     row["status"] = ("rendered" if row["embree"] == "ok" and row["mitsuba"] == "ok"
                      else "partial" if "ok" in (row["embree"], row["mitsuba"]) else "refused")
@@ -354,7 +355,9 @@ def survey_scene(path, settings: Settings, image_dir: Path | None = None) -> dic
     return row
 
 
-def _render_tests(row, images, path, refs, embree, mconv, mitsuba_ok) -> None:
+def _render_tests(row, images, path, refs, embree, mconv, mxml, mitsuba_ok, xml_ok) -> None:
+    """Mitsuba's render test on embree and Mitsuba (converted), and on Mitsuba rendering
+    the file itself: the control that the reference and the statistic hold."""
     from harness import UserError
     from harness.images import read_exr
     from harness.scenes import load_scene
@@ -367,7 +370,7 @@ def _render_tests(row, images, path, refs, embree, mconv, mitsuba_ok) -> None:
     images["ref"] = ref
     scene = load_scene(path, resolution=(w, h))
     spp = spp_for(w, h)
-    for name, r, ok in (("embree", embree, True), ("mitsuba", mconv, mitsuba_ok)):
+    for name, r, ok in (("embree", embree, True), ("mitsuba", mconv, mitsuba_ok), ("xml", mxml, xml_ok)):
         if not ok:
             continue
         try:

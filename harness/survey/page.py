@@ -58,11 +58,13 @@ def summary(rows: list[dict], skipped: int = 0) -> list[str]:
         lines.append(f"embree vs Mitsuba (original file), {'/'.join(map(str, spp))} spp: "
                      f"means within 1 % {sum(bool(r.get('means_ok')) for r in ag)}/{len(ag)}, "
                      f"means and >= 97 % |z| < 4 {sum(bool(r.get('agreement_ok')) for r in ag)}/{len(ag)}")
-    for name in ("embree", "mitsuba"):
+    for name in ("embree", "mitsuba", "xml"):
         rt = [r for r in rows if r.get(f"rendertest_{name}") in ("pass", "fail")]
         if rt:
             passed = [r["scene"] for r in rt if r[f"rendertest_{name}"] == "pass"]
-            lines.append(f"Mitsuba's render test against the committed references ({name}): "
+            what = {"embree": "embree", "mitsuba": "Mitsuba, converted",
+                    "xml": "Mitsuba on the file itself: the control"}[name]
+            lines.append(f"Mitsuba's render test against the committed references ({what}): "
                          f"{len(passed)}/{len(rt)} pass")
     return lines
 
@@ -136,7 +138,7 @@ def write_page(out: Path, rows: list[dict], lines: list[str]) -> Path:
             ratios = "/".join(f"{_num(r.get(f'mean_ratio_{c}')) or float('nan'):.4f}" for c in "rgb")
             facts.append(f"embree/Mitsuba means {ratios}, |z| &lt; 4: {z4:.1%} "
                          f"({int(_num(r.get('agreement_spp')) or 0)} spp) {_verdict(r.get('agreement_ok'))}")
-        for name in ("embree", "mitsuba"):
+        for name in ("embree", "mitsuba", "xml"):
             if r.get(f"rendertest_{name}"):
                 facts.append(f"render test ({name}) vs {html.escape(str(r.get('refs')))}: "
                              f"{_verdict(r.get(f'rendertest_{name}'))}")

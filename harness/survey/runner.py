@@ -34,17 +34,17 @@ COLUMNS = ["scene", "status", "reason", "plugin", "embree", "mitsuba", "mitsuba_
            "notes", "conversion_rel_rmse", "conversion_spp", "conversion_ok", "approximation_rel_rmse",
            "mean_ratio_r", "mean_ratio_g", "mean_ratio_b", "z4_share", "agreement_spp", "means_ok",
            "agreement_ok", "refs", "rendertest_embree", "rendertest_embree_share", "rendertest_mitsuba",
-           "rendertest_mitsuba_share", "seconds", "sha256", "file",
+           "rendertest_mitsuba_share", "rendertest_xml", "rendertest_xml_share", "seconds", "sha256", "file",
            "img_embree", "img_mitsuba", "img_xml", "img_ref"]
 
 
 def samples(s: Settings, refs: bool | None = None) -> int:
     """Camera samples one scene's row takes: 3 conversion-check renders, 2 references and,
-    with ``refs``, the render tests' 2 renders of :data:`rendertest.SAMPLE_BUDGET`."""
+    with ``refs``, the render tests' 3 renders of :data:`rendertest.SAMPLE_BUDGET`."""
     from .rendertest import SAMPLE_BUDGET
 
     n = s.size * s.size * (3 * s.check_spp + 2 * s.spp)
-    return n + (2 * SAMPLE_BUDGET if (s.refs if refs is None else refs) else 0)
+    return n + (3 * SAMPLE_BUDGET if (s.refs if refs is None else refs) else 0)
 
 
 def default_timeout(s: Settings, refs: bool = False) -> float:
