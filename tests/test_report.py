@@ -11,11 +11,9 @@ import pytest
 import samplers
 from harness import cli
 from harness.images import read_exr
-from harness.report import build_report, load_run
-from harness.report import images as rimg
+from harness.report import build_report, images as rimg, load_run
 from harness.report.builder import ReportBuilder
-from harness.report.sections import agreement, convergence
-from harness.report.sections import samplers as sampler_section
+from harness.report.sections import agreement, convergence, samplers as sampler_section
 from harness.report.sections.samplers import sampler_points
 
 
@@ -118,8 +116,8 @@ def _page(index: Path) -> str:
 
 def test_figures_drawn_by_a_pool_give_the_same_page(run_dir):
     # the run's local workers draw the figures (submit=); the page is the one drawn here
-    from concurrent.futures import ProcessPoolExecutor
     import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
 
     serial = _page(build_report(run_dir))
     plots = (run_dir / "report" / "plots.json").read_bytes()

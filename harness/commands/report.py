@@ -18,10 +18,10 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    import os
+
     from harness import UserError
     from harness.report import build_report
-
-    import os
 
     workers = args.workers if args.workers is not None else min(2, os.cpu_count() or 1)
     if workers < 1:

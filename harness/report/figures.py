@@ -17,6 +17,7 @@ from pathlib import Path
 from harness.atomic import write_text
 
 from .builder import FIGURES_DIR, TEX_NAME  # noqa: E402  (one definition; the page links them)
+
 FORMATS = ("pdf", "svg", "png")
 
 

@@ -84,7 +84,7 @@ def seed_ratio(s: np.ndarray, r: np.ndarray, confidence: float = CONFIDENCE):
     Returns ``(ratio, lo, hi, se_log)``; ``lo``/``hi``/``se_log`` are NaN with fewer
     than 2 seeds on a side, all NaN when a mean is not positive.
     """
-    from scipy.special import stdtrit   # Student t quantile; scipy.stats' import alone costs ~0.5 s
+    from scipy.special import stdtrit  # Student t quantile; scipy.stats' import alone costs ~0.5 s
 
     s, r = np.asarray(s, float), np.asarray(r, float)
     s, r = s[np.isfinite(s)], r[np.isfinite(r)]

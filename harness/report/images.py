@@ -5,8 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.metrics._color import luminance, srgb_encode  # colour-science's arithmetic, without its 1 s import
 from harness.metrics import artifacts
+from harness.metrics._color import luminance, srgb_encode  # colour-science's arithmetic, without its 1 s import
 
 
 def auto_exposure(reference: np.ndarray) -> float:

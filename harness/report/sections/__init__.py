@@ -8,8 +8,7 @@ Adding a section is one module and one entry of :data:`SECTIONS`.
 """
 from __future__ import annotations
 
-from . import (agreement, artifacts, convergence, headline, images, integrands, lecture, samplers,
-               summary)
+from . import agreement, artifacts, convergence, headline, images, integrands, lecture, samplers, summary
 
 #: Page order.
 SECTIONS = (headline, summary, lecture, convergence, images, artifacts, samplers, agreement, integrands)

@@ -56,7 +56,7 @@ def artifact_plots(tag: str, title: str, nmax, items, seed, sigma, table_html: s
     """
     from harness.metrics import artifacts
 
-    spectra, rows = [], []
+    spectra = []
     views = []
     for lab, err, flagged, line in items:
         av = artifact_view(err, seed=seed, sigma=sigma)

@@ -70,7 +70,7 @@ def curve_points(sub, metric):
     Non-finite and non-positive values (a corrected metric below zero) are left out.
     Returns a list of dicts (spp, mean, lo, hi, ci_lo, ci_hi, n, lines) in spp order.
     """
-    from scipy.special import stdtrit   # Student t quantile (scipy.stats' import costs ~0.5 s)
+    from scipy.special import stdtrit  # Student t quantile (scipy.stats' import costs ~0.5 s)
 
     spp = sub["spp"].to_numpy()
     y = sub[metric].to_numpy(float)

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import images as imgs
-from .. import viewer
+from .. import images as imgs, viewer
 from ..fmt import e, fmt, slug
 
 ID = "images"

@@ -24,8 +24,15 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.integrands.rates import (OWEN_SLOW_END, RATE_TOLERANCE, acceptance_range,  # noqa: F401
-                                      declared_rate, log_flattening, owen_slow_end, rate_verdict)
+from harness.integrands.rates import (  # noqa: F401
+    OWEN_SLOW_END,
+    RATE_TOLERANCE,
+    acceptance_range,
+    declared_rate,
+    log_flattening,
+    owen_slow_end,
+    rate_verdict,
+)
 from harness.values import to_float
 
 ID = "integrands"
@@ -75,8 +82,7 @@ def _facts_of_run(run_dir: Path) -> dict:
 
 
 def build(builder) -> str:
-    from harness.integrands import koksma_hlawka as khmod
-    from harness.integrands import parse_variation
+    from harness.integrands import koksma_hlawka as khmod, parse_variation
 
     run_dir = builder.run.run_dir
     kh = khmod.read(run_dir)
