@@ -40,6 +40,12 @@ PINS = {
     ('lattice', '{}', 1000): "05d1c810d52b4930fc7e4f5d4111c2d8",
     ('pmj02', '{}', 64): "57bdc79c7d6c4404a7a5a718fcab8657",
     ('zsobol', '{"height": 8, "width": 8}', 16): "c62256a393403d9b53a5a69c072ddc60",
+    # padded_sobol: pinned when it was added (integer arithmetic only).  pmj02bn and the
+    # dithered samplers are not pinned here: their tables and masks are generated with
+    # float64 arithmetic (distances, FFT energies) whose last bits may differ between
+    # numpy builds; their tests check the definitions instead
+    ('padded_sobol', '{}', 64): "68bb44e09aa099d3545dc666cd61f29e",
+    ('padded_sobol', '{}', 10): "1280d8c838df5a6f760cc0f07552a9d7",
 }
 
 
