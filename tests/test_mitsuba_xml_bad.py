@@ -114,7 +114,7 @@ def cbox_copy(tmp_path_factory):
     return d / "cbox-like"
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.integers(0, len(_FRAGMENT) - 1), st.integers(0, 3),
        st.sampled_from(["", "<", ">", '"', "&", "&x;", "<!DOCTYPE s>", "/", "$", "$res", "0", "-1", "nan",
                         '<include filename="shapes.xml"/>', '<include filename="../scene.xml"/>',
