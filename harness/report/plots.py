@@ -400,6 +400,8 @@ def draw(spec: dict, path: Path, labels, renderers=None, style: str = "paper", f
                         fontsize=st["small"], color="0.35")
             if spec.get("kind") == "null" and k > 0:
                 ax.tick_params(labelleft=False)
+            if spec.get("sharex") and k + ncol >= len(panels):   # no panel below: it labels its x axis
+                ax.tick_params(labelbottom=True)
         if spec.get("xlabel") and len(panels) > 1:
             fig.supxlabel(plain(spec["xlabel"]), fontsize=st["font"])
         if spec.get("ylabel") and len(panels) > 1:
