@@ -91,7 +91,17 @@ _CSS = """body{font:14px system-ui,sans-serif;margin:1.5em;color:#222}
 table{border-collapse:collapse}td,th{border-bottom:1px solid #ddd;padding:4px 8px;vertical-align:top;text-align:left}
 th{position:sticky;top:0;background:#f6f6f6}img{width:96px;height:96px;image-rendering:pixelated;background:#000}
 .refused{color:#a00}.ok{color:#070}.fail{color:#a00}.small{font-size:12px;color:#555;max-width:36em}
+td{overflow-wrap:anywhere}td:first-child{max-width:16em}details ul{margin:2px 0;padding-left:1.2em}
 pre{background:#f6f6f6;padding:8px}"""
+
+
+def _notes(text: str) -> str:
+    """The loader's warnings, folded: each message once with its count (file:line left out)."""
+    import re
+
+    counts = Counter(re.sub(r"^\S+?:\d+: ", "", part.strip()) for part in text.split("; ") if part.strip())
+    items = "".join(f"<li>{html.escape(m)}{f' (x{n})' if n > 1 else ''}</li>" for m, n in counts.items())
+    return f"<details><summary>{sum(counts.values())} conversion notes</summary><ul>{items}</ul></details>"
 
 
 def _img(row: dict, key: str, out: Path) -> str:
@@ -133,7 +143,7 @@ def write_page(out: Path, rows: list[dict], lines: list[str]) -> Path:
         if r.get("approximated"):
             facts.append(f"approximated: {html.escape(str(r['approximated']))}")
         if r.get("notes"):
-            facts.append(f'<span class="small">{html.escape(str(r["notes"]))}</span>')
+            facts.append(_notes(str(r["notes"])))
         if z4 is not None:
             ratios = "/".join(f"{_num(r.get(f'mean_ratio_{c}')) or float('nan'):.4f}" for c in "rgb")
             facts.append(f"embree/Mitsuba means {ratios}, |z| &lt; 4: {z4:.1%} "
