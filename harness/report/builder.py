@@ -185,8 +185,12 @@ class ReportBuilder:
                                            else len(METRIC_PREFERENCE), m))
 
     # -- plots ----------------------------------------------------------------
-    def plot(self, spec: dict, caption: str = "", cls: str = "conv") -> str:
-        """Register a plot spec of the current section; returns its ``<figure>`` HTML."""
+    def plot(self, spec: dict, caption: str = "", cls: str = "conv", page_note: str = "") -> str:
+        """Register a plot spec of the current section; returns its ``<figure>`` HTML.
+
+        ``caption`` goes with the spec (``samplerbench figures`` writes it into figures.tex);
+        ``page_note`` is for the page only (how to hover, hide).
+        """
         from .plots import plain
 
         spec = dict(spec, section=self._sid)
@@ -196,7 +200,8 @@ class ReportBuilder:
         self.plots[pid] = spec
         return (f'<figure class="{cls}" id="{fmt.e(pid)}"><div class="plot" data-plot="{fmt.e(pid)}" '
                 f'data-section="{fmt.e(self._sid)}" role="img" aria-label="{fmt.e(spec.get("title", pid))}"></div>'
-                + (f'<figcaption>{caption}</figcaption>' if caption else "") + '</figure>')
+                + (f'<figcaption>{caption}{" " + page_note if page_note else ""}</figcaption>'
+                   if caption or page_note else "") + '</figure>')
 
     def plot_missing(self, what: str, why: str) -> None:
         """Say that a plot of the current section is not drawn, and why (shown in the page)."""

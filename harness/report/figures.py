@@ -47,7 +47,7 @@ def load_specs(run_dir: Path, say=print) -> dict:
 _TEX = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{",
         "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "·": r"$\cdot$", "−": "-",
         "–": "--", "—": "---", "×": r"$\times$", "÷": r"$\div$", "≤": r"$\le$", "∞": r"$\infty$", "∝": r"$\propto$",
-        "√": r"$\surd$", "⁻": "", "ᐟ": "/", "²": r"\textsuperscript{2}", "¹": r"\textsuperscript{1}",
+        "√": r"$\surd$", "|": r"$|$", "<": r"$<$", ">": r"$>$", "⁻": "", "ᐟ": "/", "²": r"\textsuperscript{2}", "¹": r"\textsuperscript{1}",
         "³": r"\textsuperscript{3}", "±": r"$\pm$", "Σ": r"$\Sigma$", "≈": r"$\approx$"}
 
 

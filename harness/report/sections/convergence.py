@@ -233,9 +233,9 @@ def build(b) -> str:
                                         "no reference variance was found."
             figs.append(b.plot(spec, f'{e(scene)}: {e(metric)}, geometric mean over seeds with ×/÷ one '
                                      f'geometric s.d. bars; {what}; black lines the reference-noise floor (the '
-                                     f'error the reference itself contributes).{corr}{nofloor} Hover a point for '
-                                     f'its value, interval and rows; click a sampler in the legend to hide it in '
-                                     f'every plot of this section.'))
+                                     f'error the reference itself contributes).{corr}{nofloor}',
+                                page_note="Hover a point for its value, interval and rows; click a sampler in "
+                                          "the legend to hide it in every plot of this section."))
         if metrics and "render_seconds" not in b.res.columns:
             b.plot_missing(f"{scene}: error against render time", "results.csv has no render_seconds column")
         elif metrics:
