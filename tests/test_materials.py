@@ -14,16 +14,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_scene_features import BOX, CAM, LIGHT, _plane, agreement, batches, mitsuba_llvm  # noqa: F401
 
+from harness import SceneError
 from harness.renderers import get_renderer
 from harness.renderers.embree import kernels as K
 from harness.renderers.embree.constants import MF_BECKMANN, MF_GGX
-from harness.renderers.mitsuba.conversion import bsdf_dict
-from harness import SceneError
-from harness.scenes import parse_scene
 from harness.renderers.embree.tracer import material_row
+from harness.renderers.mitsuba.conversion import bsdf_dict
+from harness.scenes import parse_scene
 from harness.scenes.spec import Plastic, RoughConductor, RoughPlastic
-from test_scene_features import BOX, CAM, LIGHT, _plane, agreement, batches, mitsuba_llvm  # noqa: F401
 
 f32 = np.float32
 ETA, KAPPA = (0.2, 0.9, 1.1), (3.9, 2.4, 2.2)

@@ -62,19 +62,38 @@ import os
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from harness import SceneError
 from harness.safeyaml import SCENE_LIMITS, load_bounded
 
 from . import limits
+from .spec import (
+    AIR_IOR,
+    FAR_CLIP,
+    MICROFACET_DISTRIBUTIONS,
+    NEAR_CLIP,
+    POLYPROPYLENE_IOR,
+    Bitmap,
+    Camera,
+    Checkerboard,
+    Conductor,
+    ConstantEnvironment,
+    Dielectric,
+    Diffuse,
+    DirectionalLight,
+    EnvironmentMap,
+    Integrator,
+    Plastic,
+    PointLight,
+    RoughConductor,
+    RoughDielectric,
+    RoughPlastic,
+    Scene,
+    Shape,
+    SpotLight,
+    ThinDielectric,
+)
 from .transforms import rotation
-
-from .spec import (Bitmap, Camera, Checkerboard, Conductor, ConstantEnvironment, Dielectric, Diffuse,
-                   EnvironmentMap, Integrator, MICROFACET_DISTRIBUTIONS, NEAR_CLIP, AIR_IOR, Plastic, PointLight,
-                   POLYPROPYLENE_IOR, RoughConductor, RoughDielectric, RoughPlastic, Scene, Shape, ThinDielectric,
-                   DirectionalLight, SpotLight)
-from .spec import FAR_CLIP
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
 SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "cylinder", "mesh")
@@ -289,7 +308,7 @@ def cylinder_mesh(segments: int = CYLINDER_SEGMENTS):
     return v, f, uv
 
 
-def load_texture(ctx: "_Ctx", path: Path, key: str, *, raw: bool = False, exr_only: bool = False):
+def load_texture(ctx: _Ctx, path: Path, key: str, *, raw: bool = False, exr_only: bool = False):
     """Linear RGB (H, W, 3) float32 of an 8-bit PNG/JPEG/BMP/TGA (sRGB-decoded unless ``raw``) or EXR file.
 
     Refuses missing, unreadable and huge (> MAX_TEXELS) files with a SceneError naming them.

@@ -124,7 +124,6 @@ class EmbreeRenderer:
 
     def _render(self, scene, sampler_name, sampler_params, levels, seed, ray_stats=None):
         import samplers
-
         from harness.images import Image
 
         for spp in levels:

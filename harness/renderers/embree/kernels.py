@@ -31,9 +31,29 @@ import numba
 import numpy as np
 
 from . import layout as L
-from .constants import (INV_FOUR_PI, INV_PI, MAT_CONDUCTOR, MAT_DIELECTRIC, MAT_PLASTIC, MAT_ROUGH_CONDUCTOR,
-                        MAT_ROUGH_DIELECTRIC, MAT_ROUGH_PLASTIC, MAT_THIN_DIELECTRIC, MF_BECKMANN, MF_GGX,
-                        ONE, ONE_MINUS_SHADOW_EPS, PI, PI_2, PI_4, RAY_EPS, RR_MAX, TWO, TWO_PI, ZERO)
+from .constants import (
+    INV_FOUR_PI,
+    INV_PI,
+    MAT_CONDUCTOR,
+    MAT_DIELECTRIC,
+    MAT_PLASTIC,
+    MAT_ROUGH_CONDUCTOR,
+    MAT_ROUGH_DIELECTRIC,
+    MAT_ROUGH_PLASTIC,
+    MAT_THIN_DIELECTRIC,
+    MF_BECKMANN,
+    MF_GGX,
+    ONE,
+    ONE_MINUS_SHADOW_EPS,
+    PI,
+    PI_2,
+    PI_4,
+    RAY_EPS,
+    RR_MAX,
+    TWO,
+    TWO_PI,
+    ZERO,
+)
 
 f32 = np.float32
 

@@ -14,6 +14,7 @@ import numpy as np
 
 from harness import RendererError
 
+
 def _rgb(value) -> dict:
     return {"type": "rgb", "value": [float(x) for x in value]}
 
