@@ -293,17 +293,10 @@ class SceneData:
         return r
 
     def texture_albedo(self, tri, bu, bv):
-        """Albedo (N, 3) float32 at hits (triangle, barycentrics), textures evaluated."""
-        albedo = np.take(self.albedo, tri, axis=0)
-        cid = np.take(self.checker_id, tri)
-        for k, chk in enumerate(self.checkers):
-            m = np.flatnonzero(cid == k)
-            if len(m):
-                uvt = self.uv[tri[m]]
-                a, b = bu[m][:, None], bv[m][:, None]
-                uv = uvt[:, 0] * (1 - a - b) + uvt[:, 1] * a + uvt[:, 2] * b
-                albedo[m] = chk.eval(uv)
-        return albedo
+        """Albedo (N, 3) float32 at hits (triangle, barycentrics), textures evaluated
+        (compiled: :func:`.textures.texture_albedo`)."""
+        from .textures import texture_albedo
+        return texture_albedo(self, tri, bu, bv)
 
 
 #: columns of ``SceneTables.mat_param``
