@@ -25,10 +25,18 @@ triangles per mesh                :data:`MAX_TRIANGLES` (8,000,000)
 texture file size                 :data:`MAX_TEXTURE_BYTES` (1 GiB)
 texture texels (width x height)   ``loader.MAX_TEXELS`` (8192 x 4096)
 XML scene file size               :data:`MAX_XML_BYTES` (16 MiB)
+flattened instances (triangles)   :data:`MAX_FLATTENED_TRIANGLES` (8,000,000)
 ================================  =================
 
 8 M triangles keep one mesh's tracer arrays (float32 vertices, int32 faces, Embree's BVH
 at roughly 100 bytes a triangle) under about 1.5 GB.
+
+Mitsuba XML ``instance`` shapes are flattened at load (each instance gets its own copy
+of its ``shapegroup``'s triangles, moved by the instance's ``to_world``).
+:func:`check_flattened` refuses a scene whose instances would add more than
+:data:`MAX_FLATTENED_TRIANGLES` triangles (estimated at
+:data:`FLATTENED_BYTES_PER_TRIANGLE` bytes each, about 1.5 GB: the budget of one
+mesh of :data:`MAX_TRIANGLES`) before any mesh is built.
 """
 from __future__ import annotations
 
@@ -48,6 +56,11 @@ MAX_MESH_BYTES = 1 * GiB
 MAX_TRIANGLES = 8_000_000
 MAX_TEXTURE_BYTES = 1 * GiB
 MAX_XML_BYTES = 16 * MiB
+MAX_FLATTENED_TRIANGLES = 8_000_000
+#: bytes a flattened triangle costs the tracer: 3 unshared float32 positions (36) and
+#: uv (24), one int32 face (12), tracer per-triangle arrays (about 20) and Embree's BVH
+#: (about 100)
+FLATTENED_BYTES_PER_TRIANGLE = 192
 
 
 def _size(n: int) -> str:
@@ -132,6 +145,14 @@ def count_triangles_upper_bound(path) -> int | None:
     return None
 
 
+def check_flattened(triangles: int, instances: int, *, file: str | None = None) -> None:
+    """Refuse instancing whose flattened copies would exceed :data:`MAX_FLATTENED_TRIANGLES`."""
+    if triangles > MAX_FLATTENED_TRIANGLES:
+        raise SceneError(f"flattening {instances} instances would make {triangles:,} triangles "
+                         f"(about {triangles * FLATTENED_BYTES_PER_TRIANGLE / GiB:.1f} GiB)",
+                         file=file, allowed=f"at most {MAX_FLATTENED_TRIANGLES:,} triangles of instances")
+
+
 def check_mesh_file(path, *, key: str | None = None, file: str | None = None) -> None:
     """File checks and the cheap triangle count for a mesh, before parsing it."""
     where = dict(file=file or str(path), key=key)
@@ -199,9 +220,10 @@ def parse_xml(path, *, file: str | None = None):
     harness.SceneError
         ``file:line`` and what was refused, or the XML syntax error.
     """
+    from xml.etree.ElementTree import ParseError
+
     import defusedxml
     import defusedxml.ElementTree as DET
-    from xml.etree.ElementTree import ParseError
 
     src = file or str(path)
     check_regular_file(path, "XML scene", MAX_XML_BYTES, file=file)

@@ -38,7 +38,10 @@ element                plugins and parameters
                        ``ply``, ``serialized`` (``shape_index``),
                        ``rectangle``, ``cube``, ``disk``,
                        ``sphere`` (``center``, ``radius``), ``to_world``,
-                       ``flip_normals``, an ``area`` emitter (nested or by id)
+                       ``flip_normals``, an ``area`` emitter (nested or by id);
+                       ``shapegroup`` and ``instance`` (flattened at load: each
+                       instance gets the group's shapes moved by its ``to_world``,
+                       within ``limits.MAX_FLATTENED_TRIANGLES``)
 ``emitter``            ``point``, ``constant``, ``envmap`` (``filename``, ``scale``,
                        ``to_world``), ``area`` on a shape
 =====================  ==========================================================
@@ -52,6 +55,7 @@ become two-sided, and mesh vertex normals are ignored (face normals).
 """
 from __future__ import annotations
 
+import copy
 import math
 import re
 import warnings
@@ -61,7 +65,7 @@ import numpy as np
 
 from harness import SceneError
 
-from . import mitsuba_parse as mp
+from . import limits, mitsuba_parse as mp
 
 #: Mitsuba 3.9's defaults of the parameters the converter reads from the parsed file
 #: itself (the others are read from the loaded plugin); a test compares each with the
@@ -103,6 +107,8 @@ class _Reader:
         self.mi = parsed.mi
         self.source = parsed.source
         self.cache: dict = {}
+        self.instances = 0                     # instance shapes flattened so far
+        self.flattened = 0                     # and the triangles of their copies
 
     # -- errors -------------------------------------------------------------------------
     def error(self, node, message: str, allowed: str | None = None) -> SceneError:
@@ -639,6 +645,10 @@ class _Reader:
                 self.bsdf(c)
             elif tag == "texture":
                 self.texture(c)
+            elif tag == "shape" and c.props.plugin_name() == "shapegroup":
+                self.shapegroup(c)             # drawn only through its instances
+            elif tag == "shape" and c.props.plugin_name() == "instance":
+                out["shapes"].extend(self.instance(c))
             elif tag == "shape":
                 out["shapes"].append(self.shape(c))
             elif tag == "emitter":
@@ -654,6 +664,68 @@ class _Reader:
                                  allowed="integrator, sensor, bsdf, texture, shape, emitter, sampler")
         if "camera" not in out:
             raise self.error(root, "the scene has no <sensor>")
+        if self.instances:
+            # before any mesh is built: the flattened copies' triangles
+            limits.check_flattened(self.flattened, self.instances, file=self.P.where(root))
+        return out
+
+    # -- instancing: flattened at load ----------------------------------------------------
+    def shapegroup(self, node) -> list[dict]:
+        """The spec dicts of a shapegroup's shapes (once per group) and their triangle count."""
+        key = ("shapegroup", id(node))
+        if key in self.cache:
+            return self.cache[key]
+        shapes = []
+        for _, c in self.P.children(node):
+            if _tag(c) != "shape":
+                raise self.error(c, f"a shapegroup holds shapes only, got <{_tag(c)}>", allowed="shape")
+            if c.props.plugin_name() in ("shapegroup", "instance"):
+                raise self.error(c, "nested instancing is not permitted (as in Mitsuba)",
+                                 allowed="shapes other than shapegroup and instance")
+            d = self.shape(c)
+            if "emitter" in d:
+                raise self.error(c, "instancing of emitters is not supported (as in Mitsuba)",
+                                 allowed="shapes without an area emitter")
+            shapes.append(d)
+        if not shapes:
+            raise self.error(node, "the shapegroup holds no shape")
+        tris = sum(self.triangles(d) for d in shapes)
+        self.cache[key] = (shapes, tris)
+        return self.cache[key]
+
+    def triangles(self, d: dict) -> int:
+        """Triangles the loader will build for one shape dict (a mesh file's cheap count)."""
+        from . import loader
+        if d["type"] != "mesh":
+            make = {"rectangle": loader.rectangle_mesh, "cube": loader.cube_mesh, "disk": loader.disk_mesh,
+                    "sphere": loader.sphere_mesh, "cylinder": loader.cylinder_mesh}[d["type"]]
+            return len(make()[1])
+        limits.check_mesh_file(d["file"], key="filename", file=d["_where"])
+        n = limits.count_triangles_upper_bound(d["file"])
+        if n is None:                          # serialized: the one mesh, read within the mesh limits
+            from .serialized import read_serialized
+            n = len(read_serialized(d["file"], d.get("shape_index", 0), key="filename", file=d["_where"])[1])
+        return int(n)
+
+    def instance(self, node) -> list[dict]:
+        """An instance's copy of its shapegroup's shapes, each moved by the instance's to_world."""
+        p = self.params(node, {"to_world": ("transform",), "#shape": ("shape",)})
+        group = p.get("#shape")
+        if group is None or group.props.plugin_name() != "shapegroup":
+            raise self.error(node, "an instance needs a <ref> to a shapegroup", allowed="<ref id=\"a shapegroup\"/>")
+        shapes, tris = self.shapegroup(group)
+        m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
+        if abs(np.linalg.det(m[:3, :3])) < 1e-12:
+            raise self.error(node, "the instance's to_world is singular", allowed="an invertible transform")
+        self.instances += 1
+        self.flattened += tris
+        name = node.props.id() or f"instance@{self.P.where(node).rsplit(':', 1)[-1]}"
+        out = []
+        for d in shapes:
+            e = copy.deepcopy(d)
+            e["name"] = f"{name}/{d['name']}"
+            e["to_world"] = [{"matrix": (m @ np.array(d["to_world"][0]["matrix"])).tolist()}]
+            out.append(e)
         return out
 
 
