@@ -59,6 +59,7 @@ from __future__ import annotations
 import hashlib
 import numbers
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -569,7 +570,7 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
 def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, index: int) -> Shape:
     s = ctx.mapping(value, key, required=("type", "material"),
                     optional=("name", "file", "shape_index", "to_world", "flip_normals", "emitter",
-                              "flip_tex_coords", "mitsuba_obj"))
+                              "flip_tex_coords", "mitsuba_obj", "vertex_normals"))
     typ = s["type"]
     if typ == "rectangle":
         v, f, uv = rectangle_mesh()
@@ -617,6 +618,17 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
     if not keep.any():
         raise ctx.error(key, "shape has no triangle of non-zero area")
     f = f[keep]
+    normals = None
+    smooth = s.get("vertex_normals", False)
+    if not isinstance(smooth, bool):
+        raise ctx.error(f"{key}.vertex_normals", f"expected true or false, got {smooth!r}")
+    if smooth:
+        if typ != "mesh":
+            raise ctx.error(f"{key}.vertex_normals", f"only shapes of type mesh take vertex normals, not {typ}")
+        normals = _mitsuba_vertex_normals(ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file",
+                                          s.get("shape_index"), m, v)
+        if flip:
+            normals = -normals
 
     mat = s["material"]
     if isinstance(mat, str):
@@ -642,7 +654,39 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
     return Shape(name=name, vertices=v,
                  faces=np.ascontiguousarray(f, dtype=np.int32),
                  uv=None if uv is None else np.ascontiguousarray(uv, dtype=np.float32),
-                 material=material, emitter=emitter)
+                 material=material, emitter=emitter, normals=normals)
+
+
+def _mitsuba_vertex_normals(ctx: _Ctx, path: Path, key: str, shape_index, m: np.ndarray,
+                            v: np.ndarray) -> np.ndarray | None:
+    """(V, 3) float32 world-space vertex normals of a mesh file as Mitsuba's own ``obj``,
+    ``ply`` or ``serialized`` plugin (``scalar_rgb``) shades it under ``to_world = m``:
+    the file's normals transformed as normals, or where it has none, the ones Mitsuba
+    computes from the world-space triangles.  ``v``: the scene's world-space vertices
+    of the same file; None (with a warning: face normals shade) where Mitsuba's
+    vertices are not these, in number or place.
+    """
+    from .mitsuba_parse import variant
+
+    typ = path.suffix.lower().lstrip(".")
+    d = {"type": typ, "filename": str(path)}
+    if typ == "serialized":
+        d["shape_index"] = 0 if shape_index is None else int(shape_index)
+    with variant() as mi:
+        d["to_world"] = mi.ScalarTransform4f(np.asarray(m, dtype=np.float64).tolist())
+        try:
+            p = mi.traverse(mi.load_dict(d))
+        except Exception as exc:
+            msg = " ".join(str(exc).split())
+            raise ctx.error(key, f"cannot read mesh {path}: {msg.split(': ', 2)[-1]}") from None
+        pos = np.array(p["vertex_positions"], dtype=np.float32).reshape(-1, 3)
+        n = np.array(p["vertex_normals"], dtype=np.float32).reshape(-1, 3) if "vertex_normals" in p.keys() else None
+    scale = float(np.abs(v).max()) + 1.0
+    if n is None or len(n) != len(v) or pos.shape != v.shape or not np.allclose(pos, v, rtol=0, atol=1e-5 * scale):
+        warnings.warn(f"{ctx.file}: {key}: Mitsuba reads {path} with other vertices than this loader; "
+                      "its vertex normals are not used (face normals shade)", stacklevel=2)
+        return None
+    return np.ascontiguousarray(n, dtype=np.float32)
 
 
 def _parse_emitter(ctx: _Ctx, value, key: str, base_dir: Path):

@@ -51,7 +51,8 @@ textured parameter where only a value is converted, a ``to_uv`` that rotates,
 a blackbody spectrum, which Mitsuba's RGB variants do not render) is refused with
 one line naming the plugin, its ``id`` and ``file:line``.  Two conventions of the common spec are
 applied with a warning, not silently: one-sided ``diffuse``/``conductor`` BSDFs
-become two-sided, and mesh vertex normals are ignored (face normals).
+become two-sided.  Mesh files keep the vertex normals Mitsuba's plugin shades with
+(unless ``face_normals``).
 """
 from __future__ import annotations
 
@@ -485,8 +486,7 @@ class _Reader:
                 # so the same light samples) as Mitsuba rendering the file
                 d["mitsuba_obj"] = True
             if not p.get("face_normals", DEFAULTS["mesh.face_normals"]):
-                warnings.warn(f"{self.P.where(node)}: <shape type={typ!r}>: vertex normals are not used "
-                              "(the common scene spec shades with face normals)", stacklevel=2)
+                d["vertex_normals"] = True     # the ones Mitsuba's plugin loads or computes
         m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
         if typ == "sphere":
             r = self.value(node, "radius", p.get("radius", DEFAULTS["sphere.radius"]), "float")

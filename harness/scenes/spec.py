@@ -416,6 +416,11 @@ class Shape:
     uv : float32 (V, 2) or None
     material : one of the ``Material`` records
     emitter : float32 (3,) RGB radiance, or None
+    normals : float32 (V, 3) unit world-space vertex normals, or None
+        Smooth shading as Mitsuba's meshes do it: the shading normal at a hit is the
+        normalized barycentric interpolation of the corners' normals; the face normal
+        (:attr:`face_normals`) still decides sides, ray offsets and emission.  None:
+        face normals shade.
     """
 
     name: str
@@ -424,6 +429,7 @@ class Shape:
     uv: np.ndarray | None
     material: Material
     emitter: np.ndarray | None = None
+    normals: np.ndarray | None = None
 
     @property
     def face_normals(self) -> np.ndarray:
@@ -447,6 +453,10 @@ class Shape:
             d["vertices"] = self.vertices.tolist()
             d["faces"] = self.faces.tolist()
             d["uv"] = None if self.uv is None else self.uv.tolist()
+        if self.normals is not None:   # only when present, so other scenes keep their content hash
+            d["vertex_normals"] = True
+            if arrays:
+                d["normals"] = self.normals.tolist()
         return d
 
 
@@ -571,7 +581,7 @@ class Scene:
     environment: Environment | None = None
     #: sha256 of the Mitsuba XML file the scene was converted from (None otherwise):
     #: Mitsuba can render the file itself (``scene_source: xml``), which then sees
-    #: what the conversion drops (a one-sided BSDF, vertex normals, the sampler)
+    #: what the conversion drops (a one-sided BSDF, the sampler)
     xml_sha256: str | None = None
     #: where the environment stands among ``point_lights`` in Mitsuba's emitter list
     #: (a Mitsuba XML file's order of its emitters; None: after them).  The order
@@ -621,4 +631,6 @@ class Scene:
             h.update(np.ascontiguousarray(s.faces, dtype="<i4").tobytes())
             if s.uv is not None:
                 h.update(np.ascontiguousarray(s.uv, dtype="<f4").tobytes())
+            if s.normals is not None:
+                h.update(np.ascontiguousarray(s.normals, dtype="<f4").tobytes())
         return h.hexdigest()

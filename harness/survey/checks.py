@@ -84,24 +84,16 @@ def approximated_shapes(mscene) -> list:
     Analytic shapes (``sphere``, ``disk``, ``cylinder``) become triangle meshes,
     Mitsuba's built-in meshes (``rectangle``, ``cube``) become the converter's own
     triangles (the same surface, but an emitter sample lands elsewhere on it, so Mitsuba
-    does not trace the same paths through both scenes), and meshes with vertex normals
-    are shaded with face normals.
+    does not trace the same paths through both scenes).  Mesh files keep their vertex
+    normals in the conversion.
     """
-    return [sh for sh in mscene.shapes() if sh.class_name() not in EXACT_SHAPES or _has_normals(sh)]
-
-
-def _has_normals(sh) -> bool:
-    """A mesh with vertex normals: the converted one shades with face normals."""
-    return bool(sh.is_mesh() and sh.has_vertex_normals())
+    return [sh for sh in mscene.shapes() if sh.class_name() not in EXACT_SHAPES]
 
 
 def _approximations(mscene) -> list[str]:
     counts: dict[str, int] = {}
     for sh in approximated_shapes(mscene):
-        if sh.class_name() in EXACT_SHAPES:
-            kind = sh.class_name().lower() + " (vertex normals -> face normals)"
-        else:
-            kind = sh.class_name().lower() + (" (triangle mesh)" if not sh.is_mesh() else " (own triangles)")
+        kind = sh.class_name().lower() + (" (triangle mesh)" if not sh.is_mesh() else " (own triangles)")
         counts[kind] = counts.get(kind, 0) + 1
     return [f"{k.split(' ')[0]} x{n} {k.split(' ', 1)[1]}" for k, n in sorted(counts.items())]
 
@@ -111,9 +103,8 @@ def swapped_scene(mi, original, converted) -> tuple[object, int]:
     the converted scene's triangle mesh of it (matched by bounding box).
 
     Each swapped mesh keeps the original shape's BSDF object and its area emitter's
-    radiance; a mesh file with vertex normals becomes a copy of its own arrays without
-    them.  Everything else (mesh files without normals, environment and point emitters)
-    is the original's own object.  Mitsuba rendering this scene and our
+    radiance.  Everything else (mesh files, environment and point emitters) is the
+    original's own object.  Mitsuba rendering this scene and our
     converted scene traces the same paths when the conversion is exact; against the
     original file it measures the approximation alone.  Returns ``(scene, swapped)``;
     raises LookupError when an approximated shape has no converted mesh of its size.
@@ -127,10 +118,7 @@ def swapped_scene(mi, original, converted) -> tuple[object, int]:
     swapped = 0
     for i, sh in enumerate(original.shapes()):
         if sh.class_name() in EXACT_SHAPES:
-            # a mesh file: its own arrays, without the vertex normals (no matching needed;
-            # Mitsuba may have merged several files sharing a BSDF into one mesh)
-            d[f"shape_{i:04d}"] = _mesh_copy(mi, sh, _mesh_arrays(mi, sh)) if _has_normals(sh) else sh
-            swapped += _has_normals(sh)
+            d[f"shape_{i:04d}"] = sh   # a mesh file, vertex normals included, as converted
             continue
         bb = sh.bbox()
         lo, hi = np.array(bb.min, np.float64), np.array(bb.max, np.float64)
@@ -150,15 +138,6 @@ def swapped_scene(mi, original, converted) -> tuple[object, int]:
         if em.get_shape() is None:  # environment, point, directional...: the original's own
             d[f"emitter_{k:04d}"] = em
     return mi.load_dict(d), swapped
-
-
-def _mesh_arrays(mi, sh):
-    params = mi.traverse(sh)
-    v = np.array(params["vertex_positions"], np.float32).reshape(-1, 3)
-    f = np.array(params["faces"], np.uint32).reshape(-1, 3)
-    uv = (np.array(params["vertex_texcoords"], np.float32).reshape(-1, 2)
-          if "vertex_texcoords" in params.keys() and sh.has_vertex_texcoords() else None)
-    return v, f, uv
 
 
 def _radiance(mi, emitter, fallback):

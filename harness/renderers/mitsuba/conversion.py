@@ -132,7 +132,7 @@ def emitter_dicts(mi, scene) -> dict:
 
 
 def mesh_from_shape(mi, shape):
-    """A ``mi.Mesh`` with the shape's exact world-space arrays (face normals only)."""
+    """A ``mi.Mesh`` with the shape's exact world-space arrays (and vertex normals where it has them)."""
     import drjit as dr
 
     v = np.ascontiguousarray(shape.vertices, dtype=np.float32)
@@ -143,10 +143,12 @@ def mesh_from_shape(mi, shape):
     if shape.emitter is not None:
         props["emitter"] = mi.load_dict({"type": "area", "radiance": _rgb(shape.emitter)})
     mesh = mi.Mesh(shape.name, len(v), len(f), props=props,
-                   has_vertex_normals=False, has_vertex_texcoords=has_uv)
+                   has_vertex_normals=shape.normals is not None, has_vertex_texcoords=has_uv)
     params = mi.traverse(mesh)
     params["vertex_positions"] = dr.ravel(mi.TensorXf(v))
     params["faces"] = dr.ravel(mi.TensorXu(f))
+    if shape.normals is not None:
+        params["vertex_normals"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(shape.normals, np.float32)))
     if has_uv:
         params["vertex_texcoords"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(shape.uv, np.float32)))
     params.update()
