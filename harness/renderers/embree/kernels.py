@@ -920,6 +920,42 @@ def mis_power(a, b):
     return a * a / (a * a + b * b)
 
 
+# -- smooth shading (meshes with vertex normals) ---------------------------------------
+@_jit(inline=True)
+def shading_normal(vn, b1, b2, dx, dy, dz):
+    """Unit shading normal at barycentrics (b1, b2) of a triangle's corner normals ``vn``
+    (9,), as Mitsuba's mesh interpolates it (n0 + b1 (n1 - n0) + b2 (n2 - n0), normalized),
+    turned to face the incoming direction d (a two-sided BSDF's side)."""
+    x = vn[0] + (vn[3] - vn[0]) * b1 + (vn[6] - vn[0]) * b2
+    y = vn[1] + (vn[4] - vn[1]) * b1 + (vn[7] - vn[1]) * b2
+    z = vn[2] + (vn[5] - vn[2]) * b1 + (vn[8] - vn[2]) * b2
+    il = np.float32(ONE / math.sqrt(x * x + y * y + z * z))
+    x, y, z = np.float32(x * il), np.float32(y * il), np.float32(z * il)
+    if x * dx + y * dy + z * dz > ZERO:
+        x, y, z = -x, -y, -z
+    return x, y, z
+
+
+@_jit(inline=True)
+def tangent_frame(nx, ny, nz):
+    """Tangents (s, t) of unit n, Duff et al. 2017 (tracer.coordinate_frames, Mitsuba's coordinate_system)."""
+    sign = ONE if nz >= ZERO else -ONE
+    a = np.float32(-ONE / (sign + nz))
+    b = np.float32(nx * ny * a)
+    return (np.float32(ONE + sign * nx * nx * a), np.float32(sign * b), np.float32(-sign * nx), b,
+            np.float32(sign + ny * ny * a), np.float32(-ny))
+
+
+@_jit(inline=True)
+def spawn_origin(ox, oy, oz, px, py, pz, gx, gy, gz, mm, wx, wy, wz):
+    """A ray origin for direction w from hit p: ``o`` (p offset along the geometric normal
+    g, which faces the incoming ray) where w leaves on g's side, else p offset the other
+    way (Mitsuba's offset_p: a smooth-shaded direction can dip below the surface)."""
+    if gx * wx + gy * wy + gz * wz >= ZERO:
+        return ox, oy, oz
+    return np.float32(px - gx * mm), np.float32(py - gy * mm), np.float32(pz - gz * mm)
+
+
 # -- the bounce -------------------------------------------------------------------------
 @_jit
 def hits(n, prim, depth, ps, out, st):
@@ -961,9 +997,9 @@ def hits(n, prim, depth, ps, out, st):
             continue
         ox, oy, oz = O[i, 0], O[i, 1], O[i, 2]
         dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
-        if textured:
+        if textured or st.smooth:
             # Moeller-Trumbore in float64 (the ray is known to hit this triangle): the
-            # distance and the barycentrics the texture lookup needs
+            # distance and the barycentrics the texture lookup (or the shading normal) needs
             ax, ay, az = np.float64(e1[t_id, 0]), np.float64(e1[t_id, 1]), np.float64(e1[t_id, 2])
             bx, by, bz = np.float64(e2[t_id, 0]), np.float64(e2[t_id, 1]), np.float64(e2[t_id, 2])
             ddx, ddy, ddz = np.float64(dx), np.float64(dy), np.float64(dz)
@@ -1062,6 +1098,27 @@ def shade(m, ps, u, tex_albedo, st, sr):
         oz = nz * mm + pz
         dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
         ci = abs(co)                       # cos(wi, n) on the incoming side
+        # two-sided BSDFs of a smooth-shaded mesh: evaluated and sampled in the frame of
+        # the interpolated normal; ray origins leave on the side of their direction
+        smooth = (st.smooth and st.smooth_tri[k] != 0 and mt != MAT_THIN_DIELECTRIC
+                  and mt != MAT_DIELECTRIC and mt != MAT_ROUGH_DIELECTRIC)
+        fx, fy, fz = nx, ny, nz            # the geometric normal facing the incoming ray
+        ts0, ts1, ts2 = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
+        tt0, tt1, tt2 = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
+        as0, as1, as2 = st.sh_s[k, 0], st.sh_s[k, 1], st.sh_s[k, 2]
+        at0, at1, at2 = st.sh_t[k, 0], st.sh_t[k, 1], st.sh_t[k, 2]
+        if smooth:
+            nx, ny, nz = shading_normal(st.vnormal[k], ps.bu[i], ps.bv[i], dx, dy, dz)
+            ci = np.float32(-(nx * dx + ny * dy + nz * dz))
+            ts0, ts1, ts2, tt0, tt1, tt2 = tangent_frame(nx, ny, nz)
+            # Mitsuba's sh_frame.s: dp/du (along sh_s) made orthogonal to the shading normal
+            c = np.float32(nx * as0 + ny * as1 + nz * as2)
+            as0, as1, as2 = np.float32(as0 - c * nx), np.float32(as1 - c * ny), np.float32(as2 - c * nz)
+            il = np.float32(ONE / math.sqrt(as0 * as0 + as1 * as1 + as2 * as2))
+            as0, as1, as2 = np.float32(as0 * il), np.float32(as1 * il), np.float32(as2 * il)
+            at0 = np.float32(ny * as2 - nz * as1)
+            at1 = np.float32(nz * as0 - nx * as2)
+            at2 = np.float32(nx * as1 - ny * as0)
 
         if mt == MAT_THIN_DIELECTRIC:
             # a thin slab: delta reflection (all internal bounces summed) or straight through
@@ -1088,6 +1145,8 @@ def shade(m, ps, u, tex_albedo, st, sr):
                     beta[i, c] = beta[i, c] * fresnel_conductor(ci, mat_param[k, c], mat_param[k, 3 + c])
                 D[i, 0], D[i, 1], D[i, 2] = rx, ry, rz
                 O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+                if smooth:
+                    O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm, rx, ry, rz)
                 continue
             # dielectric: cos_i against the unflipped normal (outside = where it points)
             r, cos_t, eta_it, eta_ti = fresnel_dielectric(co, mat_param[k, 0])
@@ -1162,11 +1221,11 @@ def shade(m, ps, u, tex_albedo, st, sr):
             dist = np.int64(mat_param[k, 8])
             vis = mat_param[k, 9] == ZERO
             if au == av:      # isotropic: any tangent frame
-                sx_, sy_, sz_ = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
-                tx_, ty_, tz_ = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
+                sx_, sy_, sz_ = ts0, ts1, ts2
+                tx_, ty_, tz_ = tt0, tt1, tt2
             else:             # anisotropic: Mitsuba's shading frame (s along dp/du)
-                sx_, sy_, sz_ = st.sh_s[k, 0], st.sh_s[k, 1], st.sh_s[k, 2]
-                tx_, ty_, tz_ = st.sh_t[k, 0], st.sh_t[k, 1], st.sh_t[k, 2]
+                sx_, sy_, sz_ = as0, as1, as2
+                tx_, ty_, tz_ = at0, at1, at2
             wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
             wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
             wiz = ci
@@ -1182,6 +1241,9 @@ def shade(m, ps, u, tex_albedo, st, sr):
                     wmis = ONE if delta else mis_power(pdf_em, pb)
                     g = fc * wmis / (ONE if delta else pdf_em)
                     s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
+                    if smooth:
+                        s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz,
+                                                                             mm, wx, wy, wz)
                     s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
                     s_tfar[s] = tfar
                     s_lane[s] = i
@@ -1202,6 +1264,9 @@ def shade(m, ps, u, tex_albedo, st, sr):
             D[i, 1] = sy_ * wox + ty_ * woy + ny * woz
             D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
             O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+            if smooth:
+                O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm,
+                                                         D[i, 0], D[i, 1], D[i, 2])
             continue
 
         if textured:
@@ -1213,8 +1278,8 @@ def shade(m, ps, u, tex_albedo, st, sr):
             rough = mt == MAT_ROUGH_PLASTIC
             mp = mat_param[k]
             table = st.rough_table[np.int64(mp[11])]
-            sx_, sy_, sz_ = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
-            tx_, ty_, tz_ = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
+            sx_, sy_, sz_ = ts0, ts1, ts2
+            tx_, ty_, tz_ = tt0, tt1, tt2
             wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
             wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
             wiz = ci
@@ -1229,6 +1294,9 @@ def shade(m, ps, u, tex_albedo, st, sr):
                 if pb > ZERO:
                     g = ONE if delta else mis_power(pdf_em, pb) / pdf_em
                     s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
+                    if smooth:
+                        s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz,
+                                                                             mm, wx, wy, wz)
                     s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
                     s_tfar[s] = tfar
                     s_lane[s] = i
@@ -1250,6 +1318,9 @@ def shade(m, ps, u, tex_albedo, st, sr):
             D[i, 1] = sy_ * wox + ty_ * woy + ny * woz
             D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
             O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+            if smooth:
+                O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm,
+                                                         D[i, 0], D[i, 1], D[i, 2])
             continue
         # beta * albedo serves both the NEE contribution and the next throughput
         b0 = beta[i, 0] * r0
@@ -1270,6 +1341,9 @@ def shade(m, ps, u, tex_albedo, st, sr):
                 # (pb / pdf_em) pdf_em^2 / (pdf_em^2 + pb^2) = pb pdf_em / (pdf_em^2 + pb^2)
                 scale = pb * pdf_em / (pdf_em * pdf_em + pb * pb)
             s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
+            if smooth:
+                s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz,
+                                                                     mm, wx, wy, wz)
             s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
             s_tfar[s] = tfar
             s_lane[s] = i
@@ -1281,10 +1355,13 @@ def shade(m, ps, u, tex_albedo, st, sr):
         # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
         # mirrored to the incoming side as Mitsuba's twosided BSDF does
         lx, ly, lz = cosine_hemisphere(u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1])
-        D[i, 0] = tan_s[k, 0] * lx + tan_t[k, 0] * ly + nx * lz
-        D[i, 1] = tan_s[k, 1] * lx + tan_t[k, 1] * ly + ny * lz
-        D[i, 2] = tan_s[k, 2] * lx + tan_t[k, 2] * ly + nz * lz
+        D[i, 0] = ts0 * lx + tt0 * ly + nx * lz
+        D[i, 1] = ts1 * lx + tt1 * ly + ny * lz
+        D[i, 2] = ts2 * lx + tt2 * ly + nz * lz
         O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+        if smooth:
+            O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm,
+                                                     D[i, 0], D[i, 1], D[i, 2])
         prev_pdf[i] = lz * INV_PI
     return s
 

@@ -83,6 +83,9 @@ class SceneTables(NamedTuple):
     env_cdf_rows: np.ndarray  # float64 (H,)  marginal CDF of the sampling cells' rows
     env_cdf_cols: np.ndarray  # float64 (H, W) conditional CDF of the columns in each row
     env_pdf: np.ndarray    # float32 (H, W) density of a cell in (u, t) space
+    smooth: bool           # some mesh has vertex normals (hits computes barycentrics)
+    smooth_tri: np.ndarray  # uint8 (F,)    1 where the triangle's mesh has vertex normals
+    vnormal: np.ndarray    # float32 (F, 9) its corners' unit normals (zeros elsewhere)
 
 
 _PATH_DTYPES = ((np.uint32, 0), (np.uint32, 0), (np.float32, 3), (np.float32, 3), (np.float32, 3),

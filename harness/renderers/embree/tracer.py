@@ -93,7 +93,7 @@ class SceneData:
 
         from harness.scenes.spec import Bitmap, Checkerboard
 
-        tris, shape_of, uvs = [], [], []
+        tris, shape_of, uvs, vnormals, smooth_tri = [], [], [], [], []
         rough_rows: dict = {}             # roughplastic transmittance tables, by (distribution, alpha, eta)
         albedo, checker_id, le, mtype, mparam = [], [], [], [], []
         self.checkers: list = []          # the texture of each textured material (eval(uv))
@@ -104,6 +104,8 @@ class SceneData:
             nf = len(f)
             shape_of.append(np.full(nf, i, np.int32))
             uvs.append(sh.uv[f] if sh.uv is not None else np.zeros((nf, 3, 2), np.float32))
+            vnormals.append(sh.normals[f].reshape(nf, 9) if sh.normals is not None else np.zeros((nf, 9), np.float32))
+            smooth_tri.append(np.full(nf, sh.normals is not None, np.uint8))
             mt, mp = material_row(sh.material, rough_rows)
             mtype.append(np.full(nf, mt, np.int32))
             mparam.append(np.tile(mp, (nf, 1)))
@@ -130,6 +132,10 @@ class SceneData:
         self.tan_s, self.tan_t = coordinate_frames(self.normal)
         self.sh_s, self.sh_t = shading_frames(n64, self.e1, self.e2, np.concatenate(uvs))
         self.shape_of = np.concatenate(shape_of)
+        # smooth shading: per-triangle corner normals where a mesh has them
+        self.smooth_tri = np.concatenate(smooth_tri)
+        self.smooth = bool(self.smooth_tri.any())
+        self.vnormal = np.ascontiguousarray(np.concatenate(vnormals), dtype=np.float32)
         self.uv = np.concatenate(uvs).astype(np.float32)
         self.albedo = np.concatenate(albedo)
         self.checker_id = np.concatenate(checker_id)
@@ -202,14 +208,15 @@ class SceneData:
             mat_type=self.mat_type, mat_param=self.mat_param, rough_table=self.rough_table, num_area=int(self.num_area),
             point_table=self.point_table, env_kind=self.env.kind, env_rgb=self.env.rgb,
             env_data=self.env.data, env_rot=self.env.rot, env_cdf_rows=self.env.cdf_rows,
-            env_cdf_cols=self.env.cdf_cols, env_pdf=self.env.pdf)
+            env_cdf_cols=self.env.cdf_cols, env_pdf=self.env.pdf,
+            smooth=self.smooth, smooth_tri=self.smooth_tri, vnormal=self.vnormal)
         # shared by renders (scene cache): read-only from here on
         for a in (self.v0, self.e1, self.e2, self.normal, self.tan_s, self.tan_t, self.sh_s, self.sh_t,
                   self.albedo,
                   self.le, self.le_rows, self.pdf_area, self.is_emitter, self.light_table,
                   self.light_cdf, self.light_start, self.light_end, self.v0_f64, self.plane, self.uv,
                   self.checker_id, self.light_tri, self.mat_type, self.mat_param, self.rough_table,
-                  self.point_table):
+                  self.point_table, self.smooth_tri, self.vnormal):
             a.flags.writeable = False
 
     def reaches_near_clip(self, camera) -> bool:
