@@ -36,8 +36,8 @@ SINGLE, DOUBLE = 0x1000, 0x2000
 def read_serialized(path, shape_index: int = 0, *, key: str | None = None, file: str | None = None):
     """(vertices (V, 3) float64, faces (F, 3) int32, uv (V, 2) float64 or None) of one mesh.
 
-    Vertex normals and colours in the file are skipped (the common scene spec shades
-    with face normals).
+    Vertex normals and colours in the file are skipped here (the loader takes the
+    normals from Mitsuba's own plugin, see ``loader._mitsuba_vertex_normals``).
 
     Raises
     ------
