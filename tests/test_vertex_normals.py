@@ -119,8 +119,9 @@ def test_embree_smooth_shading_agrees_with_mitsuba(tmp_path):
     # relative standard error per renderer is about 0.2 %, so 1 % is > 3 s.e. of the
     # difference away; the face-normal render misses the criterion (asserted below),
     # so the test sees the shading normals.
-    from harness.renderers import get_renderer
     from test_scene_features import agreement, batches
+
+    from harness.renderers import get_renderer
 
     sc = load_scene(write_scene(tmp_path))
     a = batches(get_renderer("mitsuba"), sc, 64, 8, 0)
