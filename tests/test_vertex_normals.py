@@ -115,22 +115,23 @@ def test_embree_smooth_shading_agrees_with_mitsuba(tmp_path):
     # converged agreement of the two renderers on the smooth-shaded scene (diffuse and
     # GGX rough conductor on interpolated normals), the feature tests' criterion and
     # helpers: 8 independent batches each, channel means within 1 %, >= 97 % of the
-    # pixels with |z| < 4.  At 64 spp per batch on 16 x 12 pixels the image mean's
-    # relative standard error per renderer is about 0.2 %, so 1 % is > 3 s.e. of the
-    # difference away; the face-normal render misses the criterion (asserted below),
-    # so the test sees the shading normals.
+    # pixels with |z| < 4.  At 128 spp per batch on 16 x 12 pixels the image mean's
+    # relative standard error, measured over the 8 batches, is 0.18 % (Mitsuba) and
+    # 0.26 % (embree), so 1 % is 3.2 s.e. of the difference away (measured: means
+    # within 0.47 %, 99.5 % of pixels).  The face-normal embree render misses the
+    # criterion (81 % of pixels; asserted below), so the test sees the shading normals.
     from test_scene_features import agreement, batches
 
     from harness.renderers import get_renderer
 
     sc = load_scene(write_scene(tmp_path))
-    a = batches(get_renderer("mitsuba"), sc, 64, 8, 0)
-    b = batches(get_renderer("embree"), sc, 64, 8, 100)
+    a = batches(get_renderer("mitsuba"), sc, 128, 8, 0)
+    b = batches(get_renderer("embree"), sc, 128, 8, 100)
     rel, ok = agreement(a, b)
     assert np.all(np.abs(rel) < 0.01), f"channel means differ by {rel}"
     assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"
     for s in sc.shapes:
         s.normals = None
-    flat = batches(get_renderer("embree"), sc, 64, 8, 100)
+    flat = batches(get_renderer("embree"), sc, 128, 8, 100)
     rel_f, ok_f = agreement(a, flat)
     assert ok_f < 0.97 or np.any(np.abs(rel_f) >= 0.01), (rel_f, ok_f)
