@@ -135,3 +135,17 @@ def test_embree_smooth_shading_agrees_with_mitsuba(tmp_path):
     flat = batches(get_renderer("embree"), sc, 128, 8, 100)
     rel_f, ok_f = agreement(a, flat)
     assert ok_f < 0.97 or np.any(np.abs(rel_f) >= 0.01), (rel_f, ok_f)
+
+
+def test_embree_says_where_it_does_not_use_vertex_normals(tmp_path):
+    # glass and area emitters on a smooth mesh are shaded with face normals by the
+    # embree tracer (Mitsuba uses the interpolated normals there): a warning, not silence
+    from harness.renderers.embree.tracer import SceneData
+
+    write_scene(tmp_path)
+    (tmp_path / "g.yaml").write_text(
+        "camera: {origin: [0, 0, 5], target: [0, 0, 0], fov: 40}\n"
+        "emitters: [{type: point, position: [0, 0, 5], intensity: 1}]\n"
+        "shapes:\n  - {type: mesh, file: ball.ply, material: {type: dielectric}, vertex_normals: true}\n")
+    with pytest.warns(UserWarning, match="vertex normals are not used.*dielectric"):
+        SceneData(load_scene(tmp_path / "g.yaml"))

@@ -106,6 +106,13 @@ class SceneData:
             uvs.append(sh.uv[f] if sh.uv is not None else np.zeros((nf, 3, 2), np.float32))
             vnormals.append(sh.normals[f].reshape(nf, 9) if sh.normals is not None else np.zeros((nf, 9), np.float32))
             smooth_tri.append(np.full(nf, sh.normals is not None, np.uint8))
+            if sh.normals is not None and (sh.emitter is not None or sh.material.type in
+                                           ("dielectric", "thindielectric", "roughdielectric")):
+                import warnings
+
+                warnings.warn(f"embree: shape {sh.name!r}: its vertex normals are not used "
+                              f"({'an area emitter' if sh.emitter is not None else 'a ' + sh.material.type}; "
+                              "face normals shade), unlike Mitsuba", stacklevel=2)
             mt, mp = material_row(sh.material, rough_rows)
             mtype.append(np.full(nf, mt, np.int32))
             mparam.append(np.tile(mp, (nf, 1)))
