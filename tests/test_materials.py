@@ -678,3 +678,33 @@ def test_xml_direct_integrator_is_refused_in_one_line(tmp_path):
         load_scene(tmp_path / "d.xml")
     msg = str(e.value)
     assert "\\n" not in msg and f"{tmp_path / 'd.xml'}:2" in msg and "direct" in msg and 'value="2"' in msg, msg
+
+
+# -- mask (opacity) --------------------------------------------------------------------------
+def _mask_scene(tmp_path, opacity):
+    from PIL import Image as PILImage
+
+    rng = np.random.default_rng(7)
+    cells = (rng.random((4, 6)) > 0.5).astype(np.uint8) * 230 + 10      # a blocky leaf-like mask
+    PILImage.fromarray(np.kron(cells, np.ones((4, 4), np.uint8))).save(tmp_path / "mask.png")
+    leaf = {"type": "rectangle", "to_world": [{"scale": 0.6}, {"rotate": {"axis": [1, 0, 0], "angle": -70}},
+                                              {"translate": [0, 0.5, 0.3]}],
+            "material": {"type": "mask", "opacity": opacity,
+                         "bsdf": {"type": "diffuse", "albedo": [0.2, 0.7, 0.1]}}}
+    d = {"camera": CAM, "integrator": {"max_depth": 6},
+         "shapes": [_plane({"type": "diffuse", "albedo": 0.6}), LIGHT, BOX, leaf]}
+    return parse_scene(d, "mask.yaml", tmp_path)
+
+
+@pytest.mark.slow
+@pytest.mark.mitsuba
+@pytest.mark.parametrize("opacity", [0.4, {"file": "mask.png"}], ids=["constant", "bitmap"])
+def test_mask_image_agrees_with_mitsuba(mitsuba_llvm, tmp_path, opacity):
+    # light passes through where the mask is transparent (a delta event), scatters off the
+    # diffuse base elsewhere; shadow rays are blocked by the whole rectangle in both
+    sc = _mask_scene(tmp_path, opacity)
+    a = batches(mitsuba_llvm, sc, 512, 8, 0)
+    b = batches(get_renderer("embree"), sc, 512, 8, 100)
+    rel, ok = agreement(a, b)
+    assert np.all(np.abs(rel) < 0.01), f"channel means differ by {rel}"
+    assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"

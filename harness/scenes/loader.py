@@ -84,6 +84,7 @@ from .spec import (
     DirectionalLight,
     EnvironmentMap,
     Integrator,
+    Mask,
     Plastic,
     PointLight,
     RoughConductor,
@@ -99,7 +100,7 @@ from .transforms import rotation
 BUILTIN_DIR = Path(__file__).parent / "builtin"
 SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "cylinder", "mesh")
 MATERIAL_TYPES = ("diffuse", "checkerboard", "bitmap", "conductor", "roughconductor", "dielectric",
-                  "thindielectric", "roughdielectric", "plastic", "roughplastic")
+                  "thindielectric", "roughdielectric", "plastic", "roughplastic", "mask")
 EMITTER_TYPES = ("point", "spot", "directional", "constant", "envmap")
 CAMERA_TYPES = ("perspective", "thinlens", "orthographic")
 FOV_AXES = ("x", "y", "smaller", "larger", "diagonal")
@@ -448,6 +449,7 @@ _MATERIAL_KEYS = {
     "bitmap": ("file", "uv_scale", "uv_offset", "raw"), "conductor": ("eta", "k"),
     "roughconductor": ("alpha", "alpha_u", "alpha_v", "distribution", "sample_visible", "eta", "k"),
     "plastic": ("diffuse_reflectance", "specular_reflectance", "int_ior", "ext_ior", "nonlinear"),
+    "mask": ("opacity", "bsdf"),
     "thindielectric": ("int_ior", "ext_ior", "specular_reflectance", "specular_transmittance"),
     "roughdielectric": ("int_ior", "ext_ior", "specular_reflectance", "specular_transmittance", "alpha",
                         "alpha_u", "alpha_v", "distribution", "sample_visible"),
@@ -533,6 +535,26 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
         dist = _distribution(ctx, m, key)
         vis = _flag(ctx, m, key, "sample_visible", True)
         return RoughConductor(alpha, eta, k, dist, alpha_v, vis)
+    if typ == "mask":
+        if "bsdf" not in m:
+            raise ctx.error(f"{key}.bsdf", "missing required key for type mask")
+        base = _parse_material(ctx, m["bsdf"], f"{key}.bsdf", base_dir)
+        if base.type not in ("diffuse", "checkerboard", "bitmap"):
+            raise ctx.error(f"{key}.bsdf.type", f"a mask's base must be diffuse, not {base.type}",
+                            allowed="diffuse, checkerboard, bitmap")
+        op = m.get("opacity", 0.5)
+        if isinstance(op, dict):
+            t = ctx.mapping(op, f"{key}.opacity", required=("file",), optional=("uv_scale", "raw"))
+            if not isinstance(t["file"], str):
+                raise ctx.error(f"{key}.opacity.file", f"expected a file path, got {t['file']!r}")
+            raw = _flag(ctx, t, f"{key}.opacity", "raw", False)
+            path = Path(os.path.abspath((base_dir or Path(".")) / t["file"]))
+            data = load_texture(ctx, path, f"{key}.opacity.file", raw=raw)
+            if data.max() > 1.0:
+                raise ctx.error(f"{key}.opacity.file", f"texture {path} has values above 1 (an opacity is <= 1)")
+            sc = ctx.vec(t.get("uv_scale", 1.0), f"{key}.opacity.uv_scale", 2, allow_scalar=True)
+            return Mask(base, 1.0, Bitmap(str(t["file"]), data, sc, raw))
+        return Mask(base, ctx.number(op, f"{key}.opacity", lo=0.0, hi=1.0))
     if typ in ("plastic", "roughplastic"):
         dr = ctx.vec(m.get("diffuse_reflectance", 0.5), f"{key}.diffuse_reflectance", 3,
                      allow_scalar=True, hi=1.0)
@@ -638,6 +660,9 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         material = materials[mat]
     else:
         material = _parse_material(ctx, mat, f"{key}.material", base_dir)
+    if isinstance(material, Mask) and (material.opacity_texture is not None
+                                       or isinstance(material.bsdf, (Checkerboard, Bitmap))) and uv is None:
+        raise ctx.error(f"{key}.material", "a textured mask needs texture coordinates; mesh has none")
     if isinstance(material, (Checkerboard, Bitmap)) and uv is None:
         raise ctx.error(f"{key}.material", f"a {material.type} texture needs texture coordinates; mesh has none")
 

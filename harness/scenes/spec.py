@@ -239,6 +239,37 @@ class RoughDielectric:
         return d
 
 
+@dataclass(frozen=True, eq=False)
+class Mask:
+    """Mitsuba 3's ``mask`` around a diffuse base (``bsdf``: diffuse, checkerboard or bitmap).
+
+    With probability ``1 - opacity`` light passes straight through (Mitsuba's null
+    transmission, a delta event that counts as a path vertex); otherwise the base
+    scatters; the base's value and density are scaled by the opacity.  ``opacity`` is a
+    number in [0, 1] or, with ``opacity_texture`` (a :class:`Bitmap`), the luminance of
+    that texture at the hit (Mitsuba's ``eval_1``).  Shadow rays are blocked by the
+    surface whatever its opacity, as in Mitsuba's ``path`` integrator.  As there, a
+    path whose every vertex so far passed straight through (no environment, no emitter
+    met) counts 0, light samples taken at those vertices included (``valid_ray``; at
+    the last vertex, where Mitsuba's vectorized variants still draw the mask's choice,
+    the tracer weights the path by the opacity there).
+    """
+
+    bsdf: Diffuse | Checkerboard | Bitmap
+    opacity: float = 0.5
+    opacity_texture: Bitmap | None = None
+    type: str = field(default="mask", init=False)
+
+    @property
+    def albedo(self):
+        return getattr(self.bsdf, "albedo", (0.0, 0.0, 0.0))
+
+    def to_dict(self) -> dict:
+        return {"type": "mask", "bsdf": self.bsdf.to_dict(),
+                "opacity": self.opacity_texture.to_dict() if self.opacity_texture is not None
+                else float(self.opacity)}
+
+
 #: Mitsuba's named IORs of the plastics' defaults ("polypropylene", "air")
 POLYPROPYLENE_IOR = 1.49
 AIR_IOR = 1.000277
@@ -295,7 +326,7 @@ class RoughPlastic(Plastic):
 
 
 Material = (Diffuse | Checkerboard | Bitmap | Conductor | RoughConductor | Dielectric | ThinDielectric
-            | RoughDielectric | Plastic | RoughPlastic)
+            | RoughDielectric | Plastic | RoughPlastic | Mask)
 
 
 @dataclass(frozen=True)

@@ -991,6 +991,8 @@ def hits(n, prim, depth, ps, out, st):
                 a0 += beta[i, 0] * (w * r0)
                 a1 += beta[i, 1] * (w * r1)
                 a2 += beta[i, 2] * (w * r2)
+            if not ps.valid[i]:
+                continue
             out[lane[i], 0] = a0
             out[lane[i], 1] = a1
             out[lane[i], 2] = a2
@@ -1048,6 +1050,7 @@ def hits(n, prim, depth, ps, out, st):
         pixel[j] = pixel[i]
         index[j] = index[i]
         eta[j] = eta[i]
+        ps.valid[j] = 1 if is_emitter[t_id] else ps.valid[i]
         tri[j] = t_id
         cos_o[j] = co
         j += 1
@@ -1055,17 +1058,28 @@ def hits(n, prim, depth, ps, out, st):
 
 
 @_jit
-def retire(n, ps, out):
-    """Write the radiance of the first ``n`` paths to their output rows."""
-    acc, lane = ps.acc, ps.lane
+def retire(n, ps, out, op):
+    """Write the radiance of the first ``n`` paths to their output rows.
+
+    These paths stop at their last vertex.  One that has only passed through masks so
+    far counts where Mitsuba's vectorized ``path`` counts it: when the mask hit here
+    would pick its surface (probability ``op``, the opacity at the hit, (n,)), taken
+    here in expectation as the weight ``op``.
+    """
+    acc, lane, valid = ps.acc, ps.lane, ps.valid
     for i in range(n):
-        out[lane[i], 0] = acc[i, 0]
-        out[lane[i], 1] = acc[i, 1]
-        out[lane[i], 2] = acc[i, 2]
+        if valid[i] or op.shape[0] == 0:
+            out[lane[i], 0] = acc[i, 0]
+            out[lane[i], 1] = acc[i, 1]
+            out[lane[i], 2] = acc[i, 2]
+        else:
+            out[lane[i], 0] = acc[i, 0] * op[i]
+            out[lane[i], 1] = acc[i, 1] * op[i]
+            out[lane[i], 2] = acc[i, 2] * op[i]
 
 
 @_jit
-def shade(m, ps, u, tex_albedo, st, sr):
+def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
     """Scatter at the hit points: next-event estimation and BSDF sampling.
 
     For the first ``m`` lanes (as left by :func:`hits`): multiplies ``beta`` by the
@@ -1074,8 +1088,8 @@ def shade(m, ps, u, tex_albedo, st, sr):
     ``O``, ``D``, ``prev_pdf``, ``prev_delta`` (and ``eta`` through glass) with the
     next ray.  ``u`` holds the bounce's samples, column = block offset
     (:func:`layout.bounce_offsets`).  ``tex_albedo`` (m, 3) overrides the
-    per-triangle albedo when it has rows (textured scenes).  Returns the number of
-    shadow rays.
+    per-triangle albedo when it has rows (textured scenes), ``tex_opacity`` (m,) a mask's
+    per-triangle opacity (textured masks).  Returns the number of shadow rays.
     """
     O, D, beta, prev_pdf, tri, cos_o = ps.O, ps.D, ps.beta, ps.prev_pdf, ps.tri, ps.cos_o
     normal, tan_s, tan_t, albedo = st.normal, st.tan_s, st.tan_t, st.albedo
@@ -1086,6 +1100,8 @@ def shade(m, ps, u, tex_albedo, st, sr):
     for i in range(m):
         k = tri[i]
         mt = mat_type[k]
+        was_valid = ps.valid[i]
+        ps.valid[i] = 1                    # a scattering vertex (Mitsuba's valid_ray)
         px, py, pz = O[i, 0], O[i, 1], O[i, 2]
         nx, ny, nz = normal[k, 0], normal[k, 1], normal[k, 2]
         co = cos_o[i]
@@ -1322,6 +1338,13 @@ def shade(m, ps, u, tex_albedo, st, sr):
                 O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm,
                                                          D[i, 0], D[i, 1], D[i, 2])
             continue
+        # a mask (diffuse base): value and density times the opacity, which also picks
+        # the base over passing straight through (BSDF_LOBE, as Mitsuba's mask)
+        opac = ONE
+        ob0 = ob1 = ob2 = ZERO
+        if st.has_mask:
+            opac = tex_opacity[i] if tex_opacity.shape[0] > 0 else st.opacity[k]
+            ob0, ob1, ob2 = beta[i, 0], beta[i, 1], beta[i, 2]
         # beta * albedo serves both the NEE contribution and the next throughput
         b0 = beta[i, 0] * r0
         b1 = beta[i, 1] * r1
@@ -1332,8 +1355,10 @@ def shade(m, ps, u, tex_albedo, st, sr):
         valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
             u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st)
         cos_x = nx * wx + ny * wy + nz * wz
-        if valid and cos_x > ZERO:
+        if valid and cos_x > ZERO and opac > ZERO:
             pb = cos_x * INV_PI
+            if opac < ONE:
+                pb = pb * opac
             if delta:
                 scale = pb
             else:
@@ -1352,6 +1377,15 @@ def shade(m, ps, u, tex_albedo, st, sr):
             s_contrib[s, 2] = b2 * (scale * e2)
             s += 1
 
+        if opac < ONE and u[i, L.BSDF_LOBE] >= opac:
+            # through the mask: straight on from the far side, throughput unchanged (a
+            # delta event: emission reached next counts fully)
+            beta[i, 0], beta[i, 1], beta[i, 2] = ob0, ob1, ob2
+            O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
+            ps.prev_delta[i] = 1
+            prev_pdf[i] = ONE
+            ps.valid[i] = was_valid            # a null event leaves valid_ray as it was
+            continue
         # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
         # mirrored to the incoming side as Mitsuba's twosided BSDF does
         lx, ly, lz = cosine_hemisphere(u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1])
@@ -1363,6 +1397,8 @@ def shade(m, ps, u, tex_albedo, st, sr):
             O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm,
                                                      D[i, 0], D[i, 1], D[i, 2])
         prev_pdf[i] = lz * INV_PI
+        if opac < ONE:
+            prev_pdf[i] = prev_pdf[i] * opac
     return s
 
 
@@ -1394,9 +1430,10 @@ def finish(m, ns, occluded, sr, use_rr, u, ps, out):
             b1 /= q
             b2 /= q
         if not alive:
-            out[lane[i], 0] = acc[i, 0]
-            out[lane[i], 1] = acc[i, 1]
-            out[lane[i], 2] = acc[i, 2]
+            if ps.valid[i]:
+                out[lane[i], 0] = acc[i, 0]
+                out[lane[i], 1] = acc[i, 1]
+                out[lane[i], 2] = acc[i, 2]
             continue
         for c in range(3):
             O[j, c] = O[i, c]
@@ -1409,5 +1446,6 @@ def finish(m, ns, occluded, sr, use_rr, u, ps, out):
         index[j] = index[i]
         eta[j] = eta[i]
         prev_delta[j] = prev_delta[i]
+        ps.valid[j] = ps.valid[i]
         j += 1
     return j

@@ -19,7 +19,8 @@ same dimension whatever happened before (counter-based, no per-lane counters)::
                              thin dielectric (delta BSDFs take no light sample, so the
                              offset is free there); at a plastic or rough plastic the
                              specular or the diffuse lobe, at a rough dielectric
-                             reflection or refraction (Mitsuba's sample1), although
+                             reflection or refraction, at a mask its base or straight
+                             through (Mitsuba's sample1), although
                              their light sample reads this offset too (see below)
       + 3, 4  BSDF_DIR       BSDF direction: cosine-weighted (concentric disk map) or
                              a microfacet normal (GGX or Beckmann, visible normals or

@@ -37,6 +37,8 @@ class PathState(NamedTuple):
     bv: np.ndarray         # float32 (N,)   barycentric v at the hit (textured scenes)
     eta: np.ndarray        # float32 (N,)   product of the relative IORs crossed (Russian roulette)
     prev_delta: np.ndarray  # uint8 (N,)    1 if D was sampled from a delta BSDF (or is a camera ray)
+    valid: np.ndarray      # uint8 (N,)    Mitsuba's valid_ray: 0 while every vertex so far passed
+                           #               through a mask (no environment); such a path counts 0
 
 
 class ShadowRays(NamedTuple):
@@ -71,6 +73,8 @@ class SceneTables(NamedTuple):
     light_table: np.ndarray  # float32 (L, 16) v0, e1, e2, normal, area density, radiance
     num_emitters: int      # area emitters + point lights + environment (uniform choice)
     textured: bool         # some material is a texture (hits computes barycentrics)
+    has_mask: bool         # some triangle has an opacity below 1 (a mask)
+    opacity: np.ndarray    # float32 (F,)   a mask's constant opacity (1: opaque)
     mat_type: np.ndarray   # int32 (F,)     constants.MAT_* of the triangle's material
     mat_param: np.ndarray  # float32 (F, 16) per-material parameters (tracer.material_row)
     rough_table: np.ndarray  # float32 (R, 64) roughplastic external transmittance over cos theta_i
@@ -90,7 +94,7 @@ class SceneTables(NamedTuple):
 
 _PATH_DTYPES = ((np.uint32, 0), (np.uint32, 0), (np.float32, 3), (np.float32, 3), (np.float32, 3),
                 (np.float32, 3), (np.float32, 0), (np.int64, 0), (np.int64, 0), (np.float32, 0),
-                (np.float32, 0), (np.float32, 0), (np.float32, 0), (np.uint8, 0))
+                (np.float32, 0), (np.float32, 0), (np.float32, 0), (np.uint8, 0), (np.uint8, 0))
 _SHADOW_DTYPES = ((np.float32, 3), (np.float32, 3), (np.float32, 0), (np.float32, 3), (np.int64, 0))
 assert len(_PATH_DTYPES) == len(PathState._fields) and len(_SHADOW_DTYPES) == len(ShadowRays._fields)
 

@@ -97,6 +97,8 @@ class SceneData:
         rough_rows: dict = {}             # roughplastic transmittance tables, by (distribution, alpha, eta)
         albedo, checker_id, le, mtype, mparam = [], [], [], [], []
         self.checkers: list = []          # the texture of each textured material (eval(uv))
+        self.opacity_textures: list = []  # the opacity texture of each textured mask
+        opacity, opacity_id = [], []
         emitter_shapes = []
         for i, sh in enumerate(scene.shapes):
             f = sh.faces
@@ -113,16 +115,27 @@ class SceneData:
                 warnings.warn(f"embree: shape {sh.name!r}: its vertex normals are not used "
                               f"({'an area emitter' if sh.emitter is not None else 'a ' + sh.material.type}; "
                               "face normals shade), unlike Mitsuba", stacklevel=2)
-            mt, mp = material_row(sh.material, rough_rows)
+            mat = sh.material
+            if mat.type == "mask":       # per-triangle opacity around the base material
+                opacity.append(np.full(nf, mat.opacity, np.float32))
+                opacity_id.append(np.full(nf, len(self.opacity_textures) if mat.opacity_texture is not None
+                                          else -1, np.int32))
+                if mat.opacity_texture is not None:
+                    self.opacity_textures.append(mat.opacity_texture)
+                mat = mat.bsdf
+            else:
+                opacity.append(np.ones(nf, np.float32))
+                opacity_id.append(np.full(nf, -1, np.int32))
+            mt, mp = material_row(mat, rough_rows)
             mtype.append(np.full(nf, mt, np.int32))
             mparam.append(np.tile(mp, (nf, 1)))
-            if isinstance(sh.material, (Checkerboard, Bitmap)):
+            if isinstance(mat, (Checkerboard, Bitmap)):
                 checker_id.append(np.full(nf, len(self.checkers), np.int32))
-                self.checkers.append(sh.material)
+                self.checkers.append(mat)
                 albedo.append(np.zeros((nf, 3), np.float32))
             else:
                 checker_id.append(np.full(nf, -1, np.int32))
-                albedo.append(np.tile(np.asarray(getattr(sh.material, "albedo", (0.0, 0.0, 0.0)),
+                albedo.append(np.tile(np.asarray(getattr(mat, "albedo", (0.0, 0.0, 0.0)),
                                                  np.float32), (nf, 1)))
             le.append(np.tile(sh.emitter if sh.emitter is not None else np.zeros(3, np.float32), (nf, 1)))
             if sh.emitter is not None and np.any(sh.emitter > 0):
@@ -147,6 +160,9 @@ class SceneData:
         self.albedo = np.concatenate(albedo)
         self.checker_id = np.concatenate(checker_id)
         self.has_checker = bool(self.checkers)
+        self.opacity = np.ascontiguousarray(np.concatenate(opacity), np.float32)
+        self.opacity_id = np.concatenate(opacity_id)
+        self.has_mask = bool(np.any(self.opacity < 1) or self.opacity_textures)
         self.le = np.concatenate(le).astype(np.float32)
         self.mat_type = np.concatenate(mtype)
         self.mat_param = np.ascontiguousarray(np.concatenate(mparam), dtype=np.float32)
@@ -211,7 +227,8 @@ class SceneData:
             tan_s=self.tan_s, tan_t=self.tan_t, sh_s=self.sh_s, sh_t=self.sh_t, albedo=self.albedo, is_emitter=self.is_emitter,
             le=self.le_rows, pdf_area=self.pdf_area, light_cdf=self.light_cdf,
             light_start=self.light_start, light_end=self.light_end, light_table=self.light_table,
-            num_emitters=int(self.num_emitters), textured=bool(self.has_checker),
+            num_emitters=int(self.num_emitters), textured=bool(self.has_checker or self.opacity_textures),
+            has_mask=self.has_mask, opacity=self.opacity,
             mat_type=self.mat_type, mat_param=self.mat_param, rough_table=self.rough_table, num_area=int(self.num_area),
             point_table=self.point_table, env_kind=self.env.kind, env_rgb=self.env.rgb,
             env_data=self.env.data, env_rot=self.env.rot, env_cdf_rows=self.env.cdf_rows,
@@ -305,6 +322,21 @@ class SceneData:
         if stats.record_budget > 0:
             stats.record("OCCLUDED", o, d, tfar)
         return r
+
+    def texture_opacity(self, tri, bu, bv):
+        """Opacity (N,) float32 at hits: the mask's texture luminance (Mitsuba's eval_1) or constant."""
+        op = np.take(self.opacity, tri)
+        oid = np.take(self.opacity_id, tri)
+        for k, tex in enumerate(self.opacity_textures):
+            m = np.flatnonzero(oid == k)
+            if len(m):
+                uvt = self.uv[tri[m]]
+                a, b = bu[m][:, None], bv[m][:, None]
+                uv = uvt[:, 0] * (1 - a - b) + uvt[:, 1] * a + uvt[:, 2] * b
+                rgb = tex.eval(uv)
+                op[m] = (rgb[:, 0] * np.float32(0.212671) + rgb[:, 1] * np.float32(0.715160)
+                         + rgb[:, 2] * np.float32(0.072169))
+        return op
 
     def texture_albedo(self, tri, bu, bv):
         """Albedo (N, 3) float32 at hits (triangle, barycentrics), textures evaluated
@@ -616,7 +648,12 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
                  np.float32([camera.aperture_radius if lens else 0.0, camera.focus_distance,
                              camera.near_clip if camera.kind == "orthographic" else -1.0]), ps)
     tables = sd.tables
+    # Mitsuba's path integrator (valid_ray) counts a path whose every vertex passed
+    # through a mask (and that met no emitter) as 0, its light samples at those
+    # vertices too, unless the scene has an environment
+    ps.valid[:n] = 0 if sd.has_mask and sd.env.kind == 0 else 1
     no_tex = np.empty((0, 3), f32)
+    no_op = np.empty(0, f32)
     max_depth = integrator.max_depth
     rr_depth = integrator.rr_depth
     depth = 0
@@ -631,7 +668,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
             prim = sd.far_clip_camera_rays(camera, ps, prim)
         m = K.hits(live, prim, depth, ps, out, tables)
         if max_depth >= 0 and depth + 1 >= max_depth:
-            K.retire(m, ps, out)
+            K.retire(m, ps, out, sd.texture_opacity(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.has_mask else no_op)
             break
         if not m:
             break
@@ -641,7 +678,8 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
         u = sampler.sample_dims(ps.pixel[:m], ps.index[:m],
                                 [L.bounce_dim(depth, o, lens) for o in L.bounce_offsets(use_rr)])
         tex = sd.texture_albedo(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.has_checker else no_tex
-        ns = K.shade(m, ps, u, tex, tables, shadow)
+        op = sd.texture_opacity(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.opacity_textures else no_op
+        ns = K.shade(m, ps, u, tex, tables, shadow, op)
         occ = (sd.occluded(shadow.org[:ns], shadow.dir[:ns], shadow.tfar[:ns], stats) if ns
                else shadow.lane[:0])
         depth += 1

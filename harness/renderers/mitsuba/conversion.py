@@ -72,6 +72,16 @@ def bsdf_dict(material) -> dict:
     elif kind == "dielectric":
         return {"type": "dielectric", "int_ior": float(material.int_ior),
                 "ext_ior": float(material.ext_ior)}
+    elif kind == "mask":
+        if material.opacity_texture is not None:
+            t = material.opacity_texture
+            sx, sy = (float(x) for x in t.uv_scale)
+            opacity = {"type": "bitmap", "bitmap": _texture_bitmap(mi, t.data), "raw": True,
+                       "filter_type": "bilinear", "wrap_mode": "repeat",
+                       "to_uv": mi.ScalarTransform4f().scale([sx, sy, 1.0])}
+        else:
+            opacity = float(material.opacity)
+        return {"type": "mask", "opacity": opacity, "bsdf": bsdf_dict(material.bsdf)}
     elif kind in ("thindielectric", "roughdielectric"):
         d = {"type": kind, "int_ior": float(material.int_ior), "ext_ior": float(material.ext_ior),
              "specular_reflectance": _rgb(material.specular_reflectance),
@@ -90,7 +100,7 @@ def bsdf_dict(material) -> dict:
     else:
         raise RendererError(f"Mitsuba adapter: unsupported material {material!r}",
                             allowed="diffuse, checkerboard, bitmap, conductor, roughconductor, dielectric, "
-                                    "thindielectric, roughdielectric, plastic, roughplastic")
+                                    "thindielectric, roughdielectric, plastic, roughplastic, mask")
     return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
 
 
