@@ -708,3 +708,56 @@ def test_mask_image_agrees_with_mitsuba(mitsuba_llvm, tmp_path, opacity):
     rel, ok = agreement(a, b)
     assert np.all(np.abs(rel) < 0.01), f"channel means differ by {rel}"
     assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"
+
+
+MASK_XML = ('    <shape type="cube">',
+            '    <shape type="rectangle">\n'
+            '        <transform name="to_world"><scale value="0.5"/><rotate x="1" angle="-60"/>'
+            '<translate y="0.6" z="0.4"/></transform>\n'
+            '        <bsdf type="mask">OPACITY<bsdf type="twosided"><bsdf type="diffuse">'
+            '<rgb name="reflectance" value="0.2, 0.7, 0.1"/></bsdf></bsdf></bsdf>\n'
+            '    </shape>\n    <shape type="cube">')
+
+
+def _mask_xml(tmp_path, opacity):
+    from PIL import Image as PILImage
+
+    rng = np.random.default_rng(3)
+    cells = (rng.random((4, 6)) > 0.5).astype(np.uint8) * 230 + 10
+    PILImage.fromarray(np.kron(cells, np.ones((4, 4), np.uint8))).save(tmp_path / "leaf.png")
+    op = (f'<float name="opacity" value="{opacity}"/>' if opacity is not None else
+          '<texture name="opacity" type="bitmap"><string name="filename" value="leaf.png"/></texture>')
+    (tmp_path / "mask.xml").write_text(XML_LIGHTS.replace(MASK_XML[0], MASK_XML[1].replace("OPACITY", op)))
+    return tmp_path / "mask.xml"
+
+
+def test_xml_mask_converts(tmp_path):
+    # a number or a bitmap (read as Mitsuba's bitmap: sRGB PNG linearized) around the
+    # nested diffuse; a mask around another BSDF is refused in one line
+    from harness.scenes import load_scene
+    from harness.scenes.spec import Mask
+
+    m = [s.material for s in load_scene(_mask_xml(tmp_path, 0.3)).shapes if isinstance(s.material, Mask)][0]
+    assert (m.opacity, m.opacity_texture, m.bsdf.albedo) == (0.3, None, (0.2, 0.7, 0.1))
+    m = [s.material for s in load_scene(_mask_xml(tmp_path, None)).shapes if isinstance(s.material, Mask)][0]
+    assert m.opacity_texture is not None and m.opacity_texture.data.shape[:2] == (16, 24)
+    bad = _mask_xml(tmp_path, 0.3)
+    bad.write_text(bad.read_text().replace('<bsdf type="diffuse"><rgb name="reflectance" value="0.2, 0.7, 0.1"/>'
+                                           '</bsdf>', '<bsdf type="conductor"/>'))
+    with pytest.raises(SceneError) as e:
+        load_scene(bad)
+    assert "\n" not in str(e.value) and "mask.xml:" in str(e.value) and "conductor" in str(e.value)
+
+
+@pytest.mark.slow
+@pytest.mark.mitsuba
+@pytest.mark.parametrize("opacity", [0.4, None], ids=["constant", "bitmap"])
+def test_xml_mask_agrees_with_mitsuba_rendering_the_file(mitsuba_llvm, tmp_path, opacity):
+    from harness.scenes import load_scene
+
+    sc = load_scene(_mask_xml(tmp_path, opacity))
+    a = batches(get_renderer("mitsuba", scene_source="xml"), sc, 512, 8, 0)
+    b = batches(get_renderer("embree"), sc, 512, 8, 100)
+    rel, ok = agreement(a, b)
+    assert np.all(np.abs(rel) < 0.01), f"channel means differ by {rel}"
+    assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"

@@ -32,7 +32,8 @@ element                plugins and parameters
                        ``ggx``, anisotropic ``alpha_u``/``alpha_v``),
                        ``dielectric``, ``thindielectric``, ``roughdielectric``,
                        ``plastic``, ``roughplastic`` (RGB reflectances), ``twosided``
-                       around one of them; textures' ``to_uv``: a scale and a
+                       around one of them, ``mask`` (``opacity``: a number or a
+                       ``bitmap``) around a diffuse one; textures' ``to_uv``: a scale and a
                        translation of (u, v)
 ``shape``              ``obj`` (read by Mitsuba's own ``obj`` reader; ``flip_tex_coords``),
                        ``ply``, ``serialized`` (``shape_index``),
@@ -332,14 +333,38 @@ class _Reader:
             d = {"type": "dielectric", "int_ior": int_ior, "ext_ior": ext_ior}
         elif typ in ("plastic", "roughplastic", "thindielectric", "roughdielectric"):
             d = self.coated(node, typ)
+        elif typ == "mask":
+            d = self.mask(node, wrapped)
         else:
             raise self.unsupported(node, "diffuse, conductor, roughconductor, dielectric, twosided, "
-                                         "plastic, roughplastic, thindielectric, roughdielectric")
+                                         "plastic, roughplastic, thindielectric, roughdielectric, mask")
         if not wrapped and typ in ("diffuse", "conductor", "roughconductor", "plastic", "roughplastic"):
             warnings.warn(f"{self.P.where(node)}: one-sided <bsdf type={typ!r}> converted to two-sided "
                           "(the common scene spec's convention; back faces differ from Mitsuba's)",
                           stacklevel=2)
         return d
+
+    def mask(self, node, wrapped: bool) -> dict:
+        """Mitsuba's mask: an opacity (number, Mitsuba's default 0.5, or a bitmap) around one BSDF."""
+        p = self.params(node, {"opacity": ("float", "texture"), "#bsdf": ("bsdf",)})
+        if "#bsdf" not in p:
+            raise self.error(node, "mask needs one nested <bsdf>")
+        base = self.bsdf(p["#bsdf"], wrapped=wrapped)
+        if base["type"] not in ("diffuse", "checkerboard", "bitmap"):
+            raise self.error(node, f"a mask around a {base['type']} BSDF is not converted",
+                             allowed="a mask around diffuse (or twosided diffuse)")
+        op = p.get("opacity", 0.5)
+        if type(op).__name__ == "SceneNode":
+            t = self.texture(op)
+            if t["type"] != "bitmap" or "uv_offset" in t:
+                raise self.error(op, "a mask's opacity texture is converted as a bitmap with a to_uv scale only",
+                                 allowed="<texture type=\"bitmap\">, to_uv a scale")
+            op = {k: t[k] for k in ("file", "raw", "uv_scale") if k in t}
+        else:
+            op = self.value(node, "opacity", op, "float")
+            if not 0 <= op <= 1:
+                raise self.error(node, f"opacity must lie in [0, 1], got {op}")
+        return {"type": "mask", "opacity": op, "bsdf": base}
 
     def ior(self, node, p: dict, name: str, default: float) -> float:
         """An IOR parameter as written (number) or as Mitsuba looks up a named one."""
