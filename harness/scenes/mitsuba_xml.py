@@ -720,10 +720,10 @@ class _Reader:
 
     def triangles(self, d: dict) -> int:
         """Triangles the loader will build for one shape dict (a mesh file's cheap count)."""
-        from . import loader
+        from . import primitives as pr
         if d["type"] != "mesh":
-            make = {"rectangle": loader.rectangle_mesh, "cube": loader.cube_mesh, "disk": loader.disk_mesh,
-                    "sphere": loader.sphere_mesh, "cylinder": loader.cylinder_mesh}[d["type"]]
+            make = {"rectangle": pr.rectangle_mesh, "cube": pr.cube_mesh, "disk": pr.disk_mesh,
+                    "sphere": pr.sphere_mesh, "cylinder": pr.cylinder_mesh}[d["type"]]
             return len(make()[1])
         limits.check_mesh_file(d["file"], key="filename", file=d["_where"])
         n = limits.count_triangles_upper_bound(d["file"])
