@@ -27,6 +27,7 @@ executor's Mitsuba policy.  Run::
     samplerbench bench harness [--param config=configs/quick.yaml] [--param runs=2]
         [--param report=false] [--json FILE]
 """
+
 from __future__ import annotations
 
 import json
@@ -53,8 +54,7 @@ def _run(cfg: Path, out: Path, report: bool) -> tuple[float, dict]:
     if not report:
         cmd.append("--no-report")
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
-                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))
     wall = time.perf_counter() - t0
     if r.returncode != 0:
         raise RuntimeError(f"samplerbench run failed ({r.returncode}):\n{r.stderr[-3000:]}")
@@ -72,17 +72,16 @@ def _progressive_level(meta: dict) -> bool:
 def _seconds(out: Path, cache: Path) -> dict:
     """Render seconds of the renders and reference batches, renders, compute_row seconds."""
     rend, n = 0.0, 0
-    progressive = set()   # run-relative EXR paths of progressive jobs' levels
+    progressive = set()  # run-relative EXR paths of progressive jobs' levels
     for side in (out / "renders").rglob("*.exr.json"):
         sd = json.loads(side.read_text())
         meta = sd.get("metadata") or {}
         if meta.get("progressive_spp") is not None:
             progressive.add(side.relative_to(out).as_posix()[: -len(".json")])
-        if not _progressive_level(meta):   # a progressive job's render counted once, at its top
+        if not _progressive_level(meta):  # a progressive job's render counted once, at its top
             rend += sd["render_seconds"]
         n += 1
-    ref = sum(json.loads(s.read_text())["render_seconds"]
-              for s in (cache / "references").rglob("batch-*.exr.json"))
+    ref = sum(json.loads(s.read_text())["render_seconds"] for s in (cache / "references").rglob("batch-*.exr.json"))
     rows = [json.loads(p.read_text()) for p in (out / "rows").glob("*.json")]
     metrics = sum(r.get("timing", {}).get("metrics", 0.0) for r in rows)
     # a job's process CPU seconds (harness.run.jobs records them): a progressive job's
@@ -120,9 +119,9 @@ def _capacity(n: int) -> float:
     be hyperthreads or shared with other tenants (on the 2-vCPU sandbox two processes
     at once ran 1.1-1.6x as fast as one, depending on the neighbours).
     """
+
     def spin(k):
-        procs = [subprocess.Popen([sys.executable, "-c", _SPIN], stdout=subprocess.PIPE, text=True)
-                 for _ in range(k)]
+        procs = [subprocess.Popen([sys.executable, "-c", _SPIN], stdout=subprocess.PIPE, text=True) for _ in range(k)]
         return [float(p.communicate()[0]) for p in procs]
 
     # alone and together back to back, thrice: the neighbours' load drifts
@@ -145,9 +144,11 @@ def _round(src: Path, tmp: Path, report: bool, cores: int, print=print) -> dict:
         sec = _seconds(d / "run", d / "cache")
         res[(workers, threads)] = {"wall": wall, "phases": phases, **sec}
         ph = ", ".join(f"{k} {phases[k]:.1f}" for k in PHASES if k in phases)
-        print(f"load {load:.1f}; workers={workers} threads={threads}: wall {wall:.1f} s "
-              f"(stages: {ph} s); render {sec['render']:.1f} s + reference batches {sec['reference']:.1f} s "
-              f"({sec['n']} renders), metrics {sec['metrics']:.1f} s")
+        print(
+            f"load {load:.1f}; workers={workers} threads={threads}: wall {wall:.1f} s "
+            f"(stages: {ph} s); render {sec['render']:.1f} s + reference batches {sec['reference']:.1f} s "
+            f"({sec['n']} renders), metrics {sec['metrics']:.1f} s"
+        )
     d = tmp / "w2t1"
     res["cached"], _ = _run(d / src.name, d / "run", report)
     print(f"cached rerun (2 workers): {res['cached']:.2f} s")
@@ -197,8 +198,9 @@ def measure(params: dict, log) -> dict:
         "cached_rerun_over_first_run": med(lambda r: r["cached"] / r[(2, 1)]["wall"]),
         # the harness overhead: 2 workers' wall (report stage excluded) over the
         # jobs' CPU seconds (renders, metrics, reference batches) per worker
-        "wall_over_job_cpu_per_worker": med(lambda r: (r[(2, 1)]["wall"] - r[(2, 1)]["phases"].get("report", 0.0))
-                                            / (r[(2, 1)]["job_cpu"] / 2)),
+        "wall_over_job_cpu_per_worker": med(
+            lambda r: (r[(2, 1)]["wall"] - r[(2, 1)]["phases"].get("report", 0.0)) / (r[(2, 1)]["job_cpu"] / 2)
+        ),
         "seconds_render_renders": med(lambda r: one(r)["render"]),
         "seconds_render_reference_batches": med(lambda r: one(r)["reference"]),
         "seconds_metrics": med(lambda r: one(r)["metrics"]),
@@ -211,7 +213,7 @@ def measure(params: dict, log) -> dict:
         # the 2-worker run's stages: its report draws the figures in the 2 workers' pool
         out[f"seconds_stage_{k}_2_workers"] = med(lambda r, k=k: r[(2, 1)]["phases"].get(k, 0.0))
     if not report:
-        del out["seconds_stage_report_2_workers"]   # not built: absent, not 0
+        del out["seconds_stage_report_2_workers"]  # not built: absent, not 0
     return out
 
 
@@ -219,16 +221,32 @@ SUITE = Suite(
     name="harness",
     description="harness overhead, 2-worker speed-up and cached-rerun cost of `samplerbench run`",
     run=measure,
-    params={"config": Param("configs/quick.yaml", "experiment config (relative to the repository root)"),
-            "runs": Param(1, "rounds; figures are medians of per-round ratios"),
-            "report": Param(True, "build the HTML report in every run")},
-    targets=(Target("wall_over_render", "<=", 1.15, "run wall / sum of render times, 1 worker x 1 thread"),
-             Target("speedup_2_workers", ">=", 1.7, "2 workers / 1 worker wall, 1 thread each"),
-             Target("cached_rerun_over_first_run", "<=", 0.05, "fully cached rerun / first run, 2 workers"),
-             Target("wall_over_job_cpu_per_worker", "<=", 1.15,
-                    "2 workers: run wall without the report / (sum of job CPU seconds / 2)"),
-             Target("seconds_stage_report_2_workers", "<=", 5.0,
-                    "2 workers: the report stage (figures drawn by the 2 workers' pool), seconds"),
-             Target("seconds_wall_2_workers", "<=", 120.0,
-                    "2 workers, fresh reference cache, report included (quick.yaml: the 2-minute target)")),
+    params={
+        "config": Param("configs/quick.yaml", "experiment config (relative to the repository root)"),
+        "runs": Param(1, "rounds; figures are medians of per-round ratios"),
+        "report": Param(True, "build the HTML report in every run"),
+    },
+    targets=(
+        Target("wall_over_render", "<=", 1.15, "run wall / sum of render times, 1 worker x 1 thread"),
+        Target("speedup_2_workers", ">=", 1.7, "2 workers / 1 worker wall, 1 thread each"),
+        Target("cached_rerun_over_first_run", "<=", 0.05, "fully cached rerun / first run, 2 workers"),
+        Target(
+            "wall_over_job_cpu_per_worker",
+            "<=",
+            1.15,
+            "2 workers: run wall without the report / (sum of job CPU seconds / 2)",
+        ),
+        Target(
+            "seconds_stage_report_2_workers",
+            "<=",
+            5.0,
+            "2 workers: the report stage (figures drawn by the 2 workers' pool), seconds",
+        ),
+        Target(
+            "seconds_wall_2_workers",
+            "<=",
+            120.0,
+            "2 workers, fresh reference cache, report included (quick.yaml: the 2-minute target)",
+        ),
+    ),
 )

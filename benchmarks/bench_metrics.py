@@ -20,6 +20,7 @@ Usage::
 
     samplerbench bench metrics [--param resolutions=32,128,256] [--param repeats=3] [--json FILE]
 """
+
 from __future__ import annotations
 
 import statistics
@@ -40,15 +41,14 @@ def _cpu(fn, repeats):
 
 
 def measure_one(res: int, spp: int, repeats: int) -> dict:
-    from harness.metrics import Reference, compute_row
-    from harness.metrics import artifacts
+    from harness.metrics import Reference, artifacts, compute_row
     from harness.metrics.error import _prepare, flip, independent_sigma, ssim
     from harness.renderers import get_renderer
     from harness.scenes import load_scene
 
     sc = load_scene("cornell-box", resolution=res)
     r = get_renderer("embree", threads=1)
-    r.render(sc, "random", {}, 1, 0)                         # kernels loaded, BVH built
+    r.render(sc, "random", {}, 1, 0)  # kernels loaded, BVH built
     img = r.render(sc, "random", {}, spp, 1)
     render = _cpu(lambda: r.render(sc, "random", {}, spp, 2), repeats)
     # a reference as a run has it: independent batches, their mean and channel variances
@@ -56,7 +56,7 @@ def measure_one(res: int, spp: int, repeats: int) -> dict:
     # heteroscedastic error unstudentized and its null test running longer than a run's)
     b = Reference.from_batches([r.render(sc, "random", {}, spp, 3 + k) for k in range(4)], spp=spp)
     ref = Reference(mean=b.mean, var_of_mean=b.var_of_mean, spp=spp, batches=4)
-    compute_row(img, ref, seed=0)                            # imports, FLIP's first call
+    compute_row(img, ref, seed=0)  # imports, FLIP's first call
     px, rr, _, _ = _prepare(img, ref)
     err = artifacts.error_image(px, rr)
     # a flagged field (one sequence in every pixel) cannot stop its null early: the
@@ -71,12 +71,19 @@ def measure_one(res: int, spp: int, repeats: int) -> dict:
         "ssim": _cpu(lambda: ssim(px, rr), repeats),
         "flip": _cpu(lambda: flip(px, rr), repeats),
         "artifacts": _cpu(lambda: artifacts.artifact_stats(err, seed=0, keep_null=False, sigma=sigma), repeats),
-        "artifacts_flagged": _cpu(lambda: artifacts.artifact_stats(err_fixed, seed=0, keep_null=False,
-                                                                    sigma=sigma), repeats),
+        "artifacts_flagged": _cpu(
+            lambda: artifacts.artifact_stats(err_fixed, seed=0, keep_null=False, sigma=sigma), repeats
+        ),
     }
-    return {"resolution": res, "spp": spp, "render_cpu_s": render, **{f"{k}_cpu_s": v for k, v in parts.items()},
-            "share": parts["row"] / render, "share_top": parts["row_top"] / render,
-            "share_flagged": (parts["row"] - parts["artifacts"] + parts["artifacts_flagged"]) / render}
+    return {
+        "resolution": res,
+        "spp": spp,
+        "render_cpu_s": render,
+        **{f"{k}_cpu_s": v for k, v in parts.items()},
+        "share": parts["row"] / render,
+        "share_top": parts["row_top"] / render,
+        "share_flagged": (parts["row"] - parts["artifacts"] + parts["artifacts_flagged"]) / render,
+    }
 
 
 def measure(args: dict, log) -> dict:
@@ -84,12 +91,14 @@ def measure(args: dict, log) -> dict:
     out = {}
     for res in (int(x) for x in str(args["resolutions"]).split(",")):
         m = measure_one(res, args["spp"], args["repeats"])
-        log(f"  {res:4d}^2: render {m['render_cpu_s'] * 1e3:8.1f} ms at {args['spp']} spp; row metrics "
+        log(
+            f"  {res:4d}^2: render {m['render_cpu_s'] * 1e3:8.1f} ms at {args['spp']} spp; row metrics "
             f"{m['row_cpu_s'] * 1e3:7.1f} ms = {100 * m['share']:5.1f} % at a level without FLIP, "
             f"{m['row_top_cpu_s'] * 1e3:7.1f} ms = {100 * m['share_top']:5.1f} % at the top level  "
             f"(ssim {m['ssim_cpu_s'] * 1e3:.1f}, "
             f"flip {m['flip_cpu_s'] * 1e3:.1f}, artifacts {m['artifacts_cpu_s'] * 1e3:.1f} ms; "
-            f"artifacts of a flagged fixed-sampler field {m['artifacts_flagged_cpu_s'] * 1e3:.1f} ms)")
+            f"artifacts of a flagged fixed-sampler field {m['artifacts_flagged_cpu_s'] * 1e3:.1f} ms)"
+        )
         for k, v in m.items():
             if k not in ("resolution", "spp"):
                 out[f"{k}_{res}"] = v
@@ -100,9 +109,15 @@ SUITE = Suite(
     name="metrics",
     description="thread CPU of one row's metrics (MSE family, SSIM, HDR-FLIP, artifacts) vs a 64-spp render",
     run=measure,
-    params={"resolutions": Param("32,128,256", "comma-separated image sizes"),
-            "spp": Param(64, "render spp"), "repeats": Param(3, "timings per part (median)")},
-    targets=(Target("share_128", "<=", TARGET, "row metrics (default metrics: a level without FLIP) / "
-                                                "64-spp render at 128^2"),
-             Target("share_256", "<=", TARGET, "the same at 256^2")),
+    params={
+        "resolutions": Param("32,128,256", "comma-separated image sizes"),
+        "spp": Param(64, "render spp"),
+        "repeats": Param(3, "timings per part (median)"),
+    },
+    targets=(
+        Target(
+            "share_128", "<=", TARGET, "row metrics (default metrics: a level without FLIP) / 64-spp render at 128^2"
+        ),
+        Target("share_256", "<=", TARGET, "the same at 256^2"),
+    ),
 )

@@ -28,6 +28,7 @@ the renderer-bound part costs).  Run::
     samplerbench bench progressive [--param runs=3 (0: dry-run figures only)] [--param resolution=96] [--param max_spp=256]
         [--param equal_time_runs=3] [--json FILE]
 """
+
 from __future__ import annotations
 
 import os
@@ -75,8 +76,13 @@ progressive: {progressive}
 
 
 def _cli(*args) -> subprocess.CompletedProcess:
-    r = subprocess.run([sys.executable, "-m", "harness.cli", *map(str, args)], cwd=ROOT, capture_output=True,
-                       text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    r = subprocess.run(
+        [sys.executable, "-m", "harness.cli", *map(str, args)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+    )
     if r.returncode != 0:
         raise RuntimeError(f"samplerbench {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr[-3000:]}")
     return r
@@ -109,7 +115,7 @@ def full_floor_path_samples() -> tuple[float, float]:
     cfg.progressive = False
     with tempfile.TemporaryDirectory(prefix="sb-floor-") as d:
         p = plan(cfg, Path(d) / "run")
-    top: dict = {}   # (scene, renderer, sampler label, seed) of a shared sampler -> top level's cost
+    top: dict = {}  # (scene, renderer, sampler label, seed) of a shared sampler -> top level's cost
     natives = 0
     for j in p.renders:
         if is_native(j.sampler.name):
@@ -139,8 +145,11 @@ def equal_time_speedups(progressive: bool, tmp: Path, cache: Path, res: int, i: 
     out = tmp / f"et-{progressive}-{i}"
     _cli("run", cfg, "--out", out, "--quiet")
     h = pd.read_csv(out / "headline.csv")
-    return {(r["renderer"], r["sampler"]): float(r["equal_time_speedup"]) for _, r in h.iterrows()
-            if r["sampler"] != "random"}
+    return {
+        (r["renderer"], r["sampler"]): float(r["equal_time_speedup"])
+        for _, r in h.iterrows()
+        if r["sampler"] != "random"
+    }
 
 
 def equal_time(args: dict, tmp: Path, log) -> dict:
@@ -158,8 +167,10 @@ def equal_time(args: dict, tmp: Path, log) -> dict:
     for (renderer, sampler), rs in sorted(ratios.items()):
         r = statistics.median(rs)
         out[f"equal_time_progressive_over_per_level_{renderer}_{sampler}".replace("-", "_")] = r
-        log(f"  equal-time speed-up, {renderer} {sampler}: progressive / per level {r:.3f} "
-            f"({', '.join(f'{x:.3f}' for x in rs)})")
+        log(
+            f"  equal-time speed-up, {renderer} {sampler}: progressive / per level {r:.3f} "
+            f"({', '.join(f'{x:.3f}' for x in rs)})"
+        )
     for renderer in sorted({k[0] for k in ratios}):
         dev = [abs(statistics.median(v) - 1) for k, v in ratios.items() if k[0] == renderer]
         out[f"equal_time_max_deviation_{renderer}"] = max(dev)
@@ -172,17 +183,23 @@ def measure(args: dict, log) -> dict:
         tmp = Path(d)
         on, off = full_path_samples(True, tmp), full_path_samples(False, tmp)
         floor, per_level = full_floor_path_samples()
-        log(f"full.yaml dry-run render path samples: progressive {on:.3g}, per level {off:.3g} "
+        log(
+            f"full.yaml dry-run render path samples: progressive {on:.3g}, per level {off:.3g} "
             f"(ratio {on / off:.3f}); every shared sampler nested would give {floor:.3g} "
             f"(ratio {floor / per_level:.3f}); the target's first figure was {FULL_ISSUE_FIGURE:.3g} for an "
-            f"older, smaller full.yaml (progressive / it = {on / FULL_ISSUE_FIGURE:.2f})")
-        figures = {"full_path_samples_progressive": on, "full_path_samples_per_level": off,
-                   "full_progressive_over_per_level": on / off, "full_floor_over_per_level": floor / per_level,
-                   "full_progressive_over_issue_figure": on / FULL_ISSUE_FIGURE}
+            f"older, smaller full.yaml (progressive / it = {on / FULL_ISSUE_FIGURE:.2f})"
+        )
+        figures = {
+            "full_path_samples_progressive": on,
+            "full_path_samples_per_level": off,
+            "full_progressive_over_per_level": on / off,
+            "full_floor_over_per_level": floor / per_level,
+            "full_progressive_over_issue_figure": on / FULL_ISSUE_FIGURE,
+        }
         if args["equal_time_runs"] > 0:
             figures.update(equal_time(args, tmp, log))
         if args["runs"] < 1:
-            return figures   # runs=0: the dry-run figures only (load-independent)
+            return figures  # runs=0: the dry-run figures only (load-independent)
         cache = tmp / "cache"
         res, max_spp = args["resolution"], args["max_spp"]
         sweep_wall(True, tmp, cache, res, max_spp, -1)  # builds the reference, untimed
@@ -193,27 +210,47 @@ def measure(args: dict, log) -> dict:
             for p in order:
                 walls[p].append(w[p])
             ratios.append(w[True] / w[False])
-            log(f"  round {i}: progressive {w[True]:.2f} s, per level {w[False]:.2f} s, "
-                f"ratio {ratios[-1]:.3f} (load {os.getloadavg()[0]:.1f})")
-    return {**figures, "sweep_progressive_over_per_level_wall": statistics.median(ratios),
-            "sweep_progressive_seconds": statistics.median(walls[True]),
-            "sweep_per_level_seconds": statistics.median(walls[False])}
+            log(
+                f"  round {i}: progressive {w[True]:.2f} s, per level {w[False]:.2f} s, "
+                f"ratio {ratios[-1]:.3f} (load {os.getloadavg()[0]:.1f})"
+            )
+    return {
+        **figures,
+        "sweep_progressive_over_per_level_wall": statistics.median(ratios),
+        "sweep_progressive_seconds": statistics.median(walls[True]),
+        "sweep_per_level_seconds": statistics.median(walls[False]),
+    }
+
 
 SUITE = Suite(
     name="progressive",
     description="progressive (nested) spp sweeps: every level from one render vs one render per level",
     run=measure,
-    params={"runs": Param(3, "sweep pairs (alternating order); the wall ratio is their median "
-                             "(0: only full.yaml's dry-run figures)"),
-            "resolution": Param(96, "sweep image width and height"),
-            "max_spp": Param(256, "largest spp of the 1..max_spp sweep"),
-            "equal_time_runs": Param(0, "rounds of the equal-time comparison (soft-shadow, embree and "
-                                        "Mitsuba, progressive vs per level; 0: skip)"),
-            "equal_time_resolution": Param(32, "image size of the equal-time comparison")},
-    targets=(Target("sweep_progressive_over_per_level_wall", "<=", 0.6,
-                    "samplerbench run wall, 1..256 spp sweep, progressive / per level"),
-             Target("equal_time_max_deviation_embree", "<=", 0.10,
-                    "largest |progressive / per-level equal-time speed-up - 1| over embree's samplers"),
-             Target("equal_time_max_deviation_mitsuba", "<=", 0.10,
-                    "the same on Mitsuba")),
+    params={
+        "runs": Param(
+            3, "sweep pairs (alternating order); the wall ratio is their median (0: only full.yaml's dry-run figures)"
+        ),
+        "resolution": Param(96, "sweep image width and height"),
+        "max_spp": Param(256, "largest spp of the 1..max_spp sweep"),
+        "equal_time_runs": Param(
+            0,
+            "rounds of the equal-time comparison (soft-shadow, embree and Mitsuba, progressive vs per level; 0: skip)",
+        ),
+        "equal_time_resolution": Param(32, "image size of the equal-time comparison"),
+    },
+    targets=(
+        Target(
+            "sweep_progressive_over_per_level_wall",
+            "<=",
+            0.6,
+            "samplerbench run wall, 1..256 spp sweep, progressive / per level",
+        ),
+        Target(
+            "equal_time_max_deviation_embree",
+            "<=",
+            0.10,
+            "largest |progressive / per-level equal-time speed-up - 1| over embree's samplers",
+        ),
+        Target("equal_time_max_deviation_mitsuba", "<=", 0.10, "the same on Mitsuba"),
+    ),
 )

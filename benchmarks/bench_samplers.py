@@ -17,6 +17,7 @@ Progress goes to stderr, the table to stdout.
 
 Run: ``samplerbench bench samplers [--param repeat=3] [--param samplers=halton,sobol] [--json FILE]``
 """
+
 from __future__ import annotations
 
 import os
@@ -32,17 +33,23 @@ N_POINTS = 1 << 20
 N_DIMS = 8
 
 CONFIGS = [
-    ("random", {}), ("fixed", {}), ("stratified", {}),
-    ("halton", {"randomization": "none"}), ("halton", {"randomization": "rotation"}),
-    ("halton", {"randomization": "permute"}), ("halton", {"randomization": "owen"}),
-    ("halton_fixed", {}), ("sobol", {}), ("lattice", {}), ("pmj02", {}),
+    ("random", {}),
+    ("fixed", {}),
+    ("stratified", {}),
+    ("halton", {"randomization": "none"}),
+    ("halton", {"randomization": "rotation"}),
+    ("halton", {"randomization": "permute"}),
+    ("halton", {"randomization": "owen"}),
+    ("halton_fixed", {}),
+    ("sobol", {}),
+    ("lattice", {}),
+    ("pmj02", {}),
     ("zsobol", {"width": 64, "height": 64}),
 ]
 
 
 # (label, pixels, spp, through sample_dims?): every workload is 2^20 points x N_DIMS dims
-WORKLOADS = [("pixels", 4096, 256, False), ("pixels+dims", 4096, 256, True),
-             ("one-pixel", 1, N_POINTS, False)]
+WORKLOADS = [("pixels", 4096, 256, False), ("pixels+dims", 4096, 256, True), ("one-pixel", 1, N_POINTS, False)]
 
 
 def best_time(fn, repeat: int) -> float:
@@ -67,6 +74,7 @@ def ours(name, params, n_pixels, spp, batched):
         else:
             for d in range(N_DIMS):
                 s.sample(pixel, index, d)
+
     return run
 
 
@@ -74,9 +82,13 @@ def scipy_engine(kind):
     from scipy.stats import qmc
 
     def run():
-        eng = qmc.Halton(d=N_DIMS, scramble=True, seed=1) if kind == "halton" else \
-            qmc.Sobol(d=N_DIMS, scramble=True, seed=1)
+        eng = (
+            qmc.Halton(d=N_DIMS, scramble=True, seed=1)
+            if kind == "halton"
+            else qmc.Sobol(d=N_DIMS, scramble=True, seed=1)
+        )
         eng.random(N_POINTS)
+
     return run
 
 
@@ -123,14 +135,23 @@ SUITE = Suite(
     name="samplers",
     description=f"sampler throughput, 2^20 points x {N_DIMS} dims, paired with scipy.stats.qmc (ratio = SciPy time / ours)",
     run=measure,
-    params={"repeat": Param(5, "paired measurements per row (median of the per-pair ratios)"),
-            "samplers": Param("", "comma-separated sampler names (default: all)")},
+    params={
+        "repeat": Param(5, "paired measurements per row (median of the per-pair ratios)"),
+        "samplers": Param("", "comma-separated sampler names (default: all)"),
+    },
     targets=tuple(
-        [Target(f"halton_{r}_pixels_vs_scipy_halton", ">=", 3.0, f"halton ({r}) / SciPy Halton, 4096 px x 256 spp")
-         for r in _HALTON]
-        + [Target(f"halton_{r}_one_pixel_vs_scipy_halton", ">=", 3.0, f"halton ({r}) / SciPy Halton, 1 px x 2^20")
-           for r in _HALTON]
-        + [Target("sobol_one_pixel_vs_scipy_sobol", ">=", 0.5, "sobol / SciPy Sobol', 1 px x 2^20"),
-           Target("sobol_pixels_dims_vs_scipy_sobol", ">=", 0.5, "sobol / SciPy Sobol', 4096 px x 256, sample_dims"),
-           Target("sobol_pixels_vs_scipy_sobol", ">=", 0.5, "sobol / SciPy Sobol', 4096 px x 256, per-dim calls")]),
+        [
+            Target(f"halton_{r}_pixels_vs_scipy_halton", ">=", 3.0, f"halton ({r}) / SciPy Halton, 4096 px x 256 spp")
+            for r in _HALTON
+        ]
+        + [
+            Target(f"halton_{r}_one_pixel_vs_scipy_halton", ">=", 3.0, f"halton ({r}) / SciPy Halton, 1 px x 2^20")
+            for r in _HALTON
+        ]
+        + [
+            Target("sobol_one_pixel_vs_scipy_sobol", ">=", 0.5, "sobol / SciPy Sobol', 1 px x 2^20"),
+            Target("sobol_pixels_dims_vs_scipy_sobol", ">=", 0.5, "sobol / SciPy Sobol', 4096 px x 256, sample_dims"),
+            Target("sobol_pixels_vs_scipy_sobol", ">=", 0.5, "sobol / SciPy Sobol', 4096 px x 256, per-dim calls"),
+        ]
+    ),
 )

@@ -32,6 +32,7 @@ The Embree counters come from a :class:`~harness.renderers.embree.tracer.RayStat
 the benchmark passes to ``render(..., ray_stats=)``, which also records the rays for
 the replay.
 """
+
 from __future__ import annotations
 
 import os
@@ -84,8 +85,7 @@ class MitsubaBench:
         import numpy as np
 
         self.spp = spp
-        self.scene = self.mi.load_dict(scene_dict(self.mi, scene,
-                                                  sampler={"type": "independent", "sample_count": spp}))
+        self.scene = self.mi.load_dict(scene_dict(self.mi, scene, sampler={"type": "independent", "sample_count": spp}))
         t0 = time.perf_counter()
         np.asarray(self.mi.render(self.scene, spp=spp, seed=0))
         self.cold = time.perf_counter() - t0
@@ -151,13 +151,16 @@ def breakdown(scene, spp):
                 return f(*a, **kw)
             finally:
                 spent[key] = spent.get(key, 0.0) + time.thread_time() - c0
+
         setattr(owner, name, wrapper)
         return f
 
     r = get_renderer("embree", threads=1)
-    r.render(scene, "random", {}, 1, 0)           # kernels compiled / loaded from cache
-    patched = [(kernels, n, timed(kernels, n, f"kernel {n}"))
-               for n in ("init_paths", "hits", "shade", "finish", "retire", "accumulate")]
+    r.render(scene, "random", {}, 1, 0)  # kernels compiled / loaded from cache
+    patched = [
+        (kernels, n, timed(kernels, n, f"kernel {n}"))
+        for n in ("init_paths", "hits", "shade", "finish", "retire", "accumulate")
+    ]
     patched += [(sb.Sampler, n, timed(sb.Sampler, n, "sampler")) for n in ("sample", "sample_dims")]
     ray_stats = RayStats()
     try:
@@ -190,7 +193,7 @@ def one_run(scene, args, cores, samples, mitsuba, deep=True):
 
     # (b) single thread: Embree's share of wall time, and the rays replayed raw
     r1 = get_renderer("embree", threads=1)
-    st = RayStats(record_budget=4_000_000)     # also keeps the first 4 M rays for the replay
+    st = RayStats(record_budget=4_000_000)  # also keeps the first 4 M rays for the replay
     c0 = time.thread_time()
     img1 = r1.render(scene, "random", {}, args["spp"], 0, ray_stats=st)
     cpu1 = time.thread_time() - c0
@@ -211,11 +214,15 @@ def one_run(scene, args, cores, samples, mitsuba, deep=True):
 def _with_mitsuba(out, args, samples, t_all, mitsuba):
     if mitsuba is not None:
         warm, cpu = mitsuba.run(args["repeat"])
-        out.update(mitsuba_seconds=warm, mitsuba_cpu_seconds=cpu, mitsuba_samples_per_s=samples / warm,
-                   # ours / Mitsuba samples per second = Mitsuba's time / ours (same samples)
-                   ratio_vs_mitsuba=warm / t_all,
-                   # per CPU-second of the whole process: robust when the machine is shared
-                   cpu_ratio_vs_mitsuba=cpu / out["ours_cpu_seconds"])
+        out.update(
+            mitsuba_seconds=warm,
+            mitsuba_cpu_seconds=cpu,
+            mitsuba_samples_per_s=samples / warm,
+            # ours / Mitsuba samples per second = Mitsuba's time / ours (same samples)
+            ratio_vs_mitsuba=warm / t_all,
+            # per CPU-second of the whole process: robust when the machine is shared
+            cpu_ratio_vs_mitsuba=cpu / out["ours_cpu_seconds"],
+        )
     out["load_after"] = os.getloadavg()[0]
     return out
 
@@ -231,9 +238,11 @@ def _scene_list(text: str) -> list[str]:
     names = [t.strip() for t in str(text).split(",") if t.strip()]
     bad = [n for n in names if n not in builtin_names() or n == "cornell-box"]
     if bad:
-        raise UserError(f"bench tracer: unknown scene {bad[0]!r} in --param scenes",
-                        allowed="comma-separated built-ins other than cornell-box: "
-                        + ", ".join(n for n in builtin_names() if n != "cornell-box"))
+        raise UserError(
+            f"bench tracer: unknown scene {bad[0]!r} in --param scenes",
+            allowed="comma-separated built-ins other than cornell-box: "
+            + ", ".join(n for n in builtin_names() if n != "cornell-box"),
+        )
     return names
 
 
@@ -271,8 +280,10 @@ def measure(args: dict, log) -> dict:
     if args["breakdown"]:
         spent = breakdown(scene, args["spp"])
         total = spent.pop("total")
-        log(f"  single-thread CPU by stage ({total:.2f} s): " + ", ".join(
-            f"{k} {v / total:.1%}" for k, v in sorted(spent.items(), key=lambda kv: -kv[1])))
+        log(
+            f"  single-thread CPU by stage ({total:.2f} s): "
+            + ", ".join(f"{k} {v / total:.1%}" for k, v in sorted(spent.items(), key=lambda kv: -kv[1]))
+        )
         out.update({f"breakdown_share_{k.split(' (')[0].replace(' ', '_')}": v / total for k, v in spent.items()})
     return out
 
@@ -280,15 +291,21 @@ def measure(args: dict, log) -> dict:
 SUITE = Suite(
     name="tracer",
     description="the in-repo tracer against Mitsuba 3 llvm_ad_rgb on the Cornell box, veach-mis and dof "
-                "(random vs independent)",
+    "(random vs independent)",
     run=measure,
-    params={"resolution": Param(256, "image width and height"), "spp": Param(64, "samples per pixel"),
-            "max_depth": Param(8, "path depth"), "repeat": Param(1, "renders per figure and run (best kept)"),
-            "runs": Param(5, "whole comparisons; figures are medians over runs (shared machine)"),
-            "scenes": Param("veach-mis,dof", "built-in scenes compared after the Cornell box (comma-separated)"),
-            "skip_mitsuba": Param(False, "measure ours only"),
-            "breakdown": Param(False, "also time one single-thread render by stage")},
-    targets=(Target("ratio_vs_mitsuba", ">=", 0.75, "ours / Mitsuba samples per second, wall, all cores each"),
-             Target("cpu_ratio_vs_mitsuba", ">=", 0.5, "ours / Mitsuba samples per CPU-second"),
-             Target("embree_cpu_share", ">=", 0.5, "share of our single-thread CPU time inside embreex")),
+    params={
+        "resolution": Param(256, "image width and height"),
+        "spp": Param(64, "samples per pixel"),
+        "max_depth": Param(8, "path depth"),
+        "repeat": Param(1, "renders per figure and run (best kept)"),
+        "runs": Param(5, "whole comparisons; figures are medians over runs (shared machine)"),
+        "scenes": Param("veach-mis,dof", "built-in scenes compared after the Cornell box (comma-separated)"),
+        "skip_mitsuba": Param(False, "measure ours only"),
+        "breakdown": Param(False, "also time one single-thread render by stage"),
+    },
+    targets=(
+        Target("ratio_vs_mitsuba", ">=", 0.75, "ours / Mitsuba samples per second, wall, all cores each"),
+        Target("cpu_ratio_vs_mitsuba", ">=", 0.5, "ours / Mitsuba samples per CPU-second"),
+        Target("embree_cpu_share", ">=", 0.5, "share of our single-thread CPU time inside embreex"),
+    ),
 )

@@ -3,6 +3,7 @@
 User-caused errors (config, paths, names, values) raise :class:`UserError`
 subclasses; the CLI prints ``str(err)`` on one line and exits 2.
 """
+
 from __future__ import annotations
 
 __version__ = "0.1.0"
@@ -23,8 +24,7 @@ class UserError(Exception):
         What would have been accepted.
     """
 
-    def __init__(self, message: str, *, file: str | None = None, key: str | None = None,
-                 allowed: str | None = None):
+    def __init__(self, message: str, *, file: str | None = None, key: str | None = None, allowed: str | None = None):
         self.message = message
         self.file = file
         self.key = key

@@ -5,6 +5,7 @@ The store writes the per-render table; curve fitting is :mod:`harness.stats.conv
 :func:`load_run` is how the report, the check and the baseline read a run folder:
 the tables are assembled from ``rows/`` first when they are missing.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -18,8 +19,7 @@ from harness.store import RunFolder, RunFolderError
 def _fit_part(df, metrics, fit_range=(None, None)):
     from harness.stats.convergence import fit_curves
 
-    return (fit_curves(df, metrics=metrics, fit_range=fit_range) if metrics
-            else fit_curves(df, fit_range=fit_range))
+    return fit_curves(df, metrics=metrics, fit_range=fit_range) if metrics else fit_curves(df, fit_range=fit_range)
 
 
 def fit(results, metrics: list | None = None, submit=None, fit_range=(None, None)):
@@ -33,8 +33,11 @@ def fit(results, metrics: list | None = None, submit=None, fit_range=(None, None
     import pandas as pd
 
     keys = ["scene", "renderer"]
-    parts = sorted(results.groupby(keys, sort=False).groups.items(), key=lambda kv: tuple(map(str, kv[0]))) \
-        if submit is not None and set(keys) <= set(results.columns) else []
+    parts = (
+        sorted(results.groupby(keys, sort=False).groups.items(), key=lambda kv: tuple(map(str, kv[0])))
+        if submit is not None and set(keys) <= set(results.columns)
+        else []
+    )
     if len(parts) > 1:
         futs = [submit(_fit_part, results.loc[idx], metrics, fit_range) for _, idx in parts]
         return pd.concat([f.result() for f in futs], ignore_index=True)
@@ -56,8 +59,11 @@ def assemble(run_dir, submit=None, rows: list | None = None) -> dict:
     from harness.stats.convergence import config_fit_range
 
     conv = fit(df, folder.config_metrics(), submit=submit, fit_range=config_fit_range(folder.run_dir))
-    return {"results": folder.results_csv, "rows": len(df),
-            "convergence": store.write_csv_atomic(folder.convergence_csv, conv)}
+    return {
+        "results": folder.results_csv,
+        "rows": len(df),
+        "convergence": store.write_csv_atomic(folder.convergence_csv, conv),
+    }
 
 
 def assemble_if_changed(run_dir, submit=None) -> bool:
@@ -67,15 +73,18 @@ def assemble_if_changed(run_dir, submit=None) -> bool:
     Returns whether it assembled.
     """
     folder = RunFolder(run_dir=Path(run_dir))
-    files = store.row_files(folder.run_dir)   # read once: hashed here, parsed by assemble
+    files = store.row_files(folder.run_dir)  # read once: hashed here, parsed by assemble
     h = hashlib.sha256()
     for name, data in files:
         h.update(name.encode())
         h.update(hashlib.sha256(data).digest())
     from harness.stats.convergence import config_fit_range
 
-    inputs = {"rows": h.hexdigest(), "metrics": json.dumps(folder.config_metrics()),
-              "fit": json.dumps(config_fit_range(folder.run_dir))}
+    inputs = {
+        "rows": h.hexdigest(),
+        "metrics": json.dumps(folder.config_metrics()),
+        "fit": json.dumps(config_fit_range(folder.run_dir)),
+    }
     outputs = (folder.results_csv, folder.convergence_csv)
     stamp = folder.run_dir / ".assembled.json"
     if store.up_to_date(stamp, inputs, outputs):

@@ -5,6 +5,7 @@ partial write.  ``tempfile.mkstemp`` creates files readable by the owner only; t
 final file gets the permissions an ordinary ``open()`` would give (0666 minus umask),
 so run folders and reports stay readable by the people they are shared with.
 """
+
 from __future__ import annotations
 
 import contextlib

@@ -18,15 +18,17 @@ figure and the targets -- the way asv's ``track_*`` benchmarks and result files 
 Suites are loaded from their file (no ``sys.path`` edits); a missed target is a
 result, not an error.
 """
+
 from __future__ import annotations
 
 import datetime as _dt
 import importlib.util
 import operator
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from harness import UserError
 
@@ -80,7 +82,7 @@ class BenchError(UserError):
 
 def available(bench_dir: Path | None = None) -> list[str]:
     """Names of the suites in ``bench_dir`` (default :data:`BENCH_DIR`; ``bench_<name>.py`` files)."""
-    return sorted(p.stem[len("bench_"):] for p in Path(bench_dir or BENCH_DIR).glob("bench_*.py"))
+    return sorted(p.stem[len("bench_") :] for p in Path(bench_dir or BENCH_DIR).glob("bench_*.py"))
 
 
 def load_suite(name: str, bench_dir: Path | None = None) -> Suite:
@@ -106,8 +108,11 @@ def resolve_params(suite: Suite, given: dict) -> dict:
     out = {k: p.default for k, p in suite.params.items()}
     for k, v in given.items():
         if k not in suite.params:
-            raise BenchError(f"unknown parameter {k!r} of benchmark {suite.name!r}", key="--param",
-                             allowed=", ".join(sorted(suite.params)) or "none")
+            raise BenchError(
+                f"unknown parameter {k!r} of benchmark {suite.name!r}",
+                key="--param",
+                allowed=", ".join(sorted(suite.params)) or "none",
+            )
         default = suite.params[k].default
         try:
             if isinstance(default, bool):
@@ -117,8 +122,7 @@ def resolve_params(suite: Suite, given: dict) -> dict:
             elif default is not None and not isinstance(v, type(default)):
                 v = type(default)(v)
         except (TypeError, ValueError):
-            raise BenchError(f"parameter {k}={v!r} is not of type {type(default).__name__}",
-                             key="--param") from None
+            raise BenchError(f"parameter {k}={v!r} is not of type {type(default).__name__}", key="--param") from None
         out[k] = v
     return out
 
@@ -133,14 +137,33 @@ def run_suite(suite: Suite, params: dict | None = None, log=None) -> dict:
     figures = {k: float(v) for k, v in suite.run(p, log).items()}
     machine = machine_info()
     return {
-        "version": VERSION, "kind": KIND, "suite": suite.name, "description": suite.description,
-        "created": created, "params": p,
-        "machine": {"cpu": machine["cpu"], "vector_width": machine.get("vector"),
-                    "cores": machine["cores"], "platform": machine["platform"], "versions": machine["versions"]},
-        "commit": machine["git"]["commit"], "dirty": machine["git"]["dirty"],
+        "version": VERSION,
+        "kind": KIND,
+        "suite": suite.name,
+        "description": suite.description,
+        "created": created,
+        "params": p,
+        "machine": {
+            "cpu": machine["cpu"],
+            "vector_width": machine.get("vector"),
+            "cores": machine["cores"],
+            "platform": machine["platform"],
+            "versions": machine["versions"],
+        },
+        "commit": machine["git"]["commit"],
+        "dirty": machine["git"]["dirty"],
         "figures": figures,
-        "targets": [{"figure": t.figure, "op": t.op, "value": t.value, "text": t.text,
-                     "measured": figures.get(t.figure), "status": t.status(figures)} for t in suite.targets],
+        "targets": [
+            {
+                "figure": t.figure,
+                "op": t.op,
+                "value": t.value,
+                "text": t.text,
+                "measured": figures.get(t.figure),
+                "status": t.status(figures),
+            }
+            for t in suite.targets
+        ],
     }
 
 
@@ -151,17 +174,20 @@ def format_table(doc: dict, out=None) -> None:
 
     con = Console(file=out or sys.stdout, width=140)
     m = doc["machine"]
-    con.print(f"{doc['suite']}: {doc['description']}\n{m['cpu']} ({m.get('vector_width') or '?'}), "
-              f"{m['cores']} cores; commit {str(doc.get('commit'))[:10]}{' (dirty)' if doc.get('dirty') else ''}; "
-              f"params {doc['params']}")
+    con.print(
+        f"{doc['suite']}: {doc['description']}\n{m['cpu']} ({m.get('vector_width') or '?'}), "
+        f"{m['cores']} cores; commit {str(doc.get('commit'))[:10]}{' (dirty)' if doc.get('dirty') else ''}; "
+        f"params {doc['params']}"
+    )
     t = Table(show_lines=False)
     for c in ("figure", "measured", "target", "status", "what"):
         t.add_column(c)
     targets = {x["figure"]: x for x in doc["targets"]}
     for name, v in doc["figures"].items():
         x = targets.get(name)
-        t.add_row(name, f"{v:.4g}", f"{x['op']} {x['value']:g}" if x else "", x["status"] if x else "",
-                  x["text"] if x else "")
+        t.add_row(
+            name, f"{v:.4g}", f"{x['op']} {x['value']:g}" if x else "", x["status"] if x else "", x["text"] if x else ""
+        )
     for name, x in targets.items():
         if name not in doc["figures"]:
             t.add_row(name, "-", f"{x['op']} {x['value']:g}", x["status"], x["text"])

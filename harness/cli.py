@@ -6,6 +6,7 @@ Each command module defines ``HELP`` (one line), ``add_arguments(parser)`` and
 (:class:`harness.UserError`, :class:`samplers.SamplerError`) print one line to
 stderr and exit 2; no traceback.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -20,14 +21,21 @@ COMMANDS = {
     "report": ("harness.commands.report", "(re)build results.csv, convergence.csv and index.html of a run folder"),
     "figures": ("harness.commands.figures", "draw the report's plots as paper/slide figures with a figures.tex"),
     "check": ("harness.commands.check", "compare a run's convergence rates with a baseline (exit 1 on regression)"),
-    "compare": ("harness.commands.compare",
-                "compare two run folders: check table (B against A) and both runs' curves overlaid (HTML)"),
+    "compare": (
+        "harness.commands.compare",
+        "compare two run folders: check table (B against A) and both runs' curves overlaid (HTML)",
+    ),
     "baseline": ("harness.commands.baseline", "write a baseline JSON of convergence rates from a run folder"),
     "points": ("harness.commands.points", "print or plot a sampler's points and their discrepancy"),
     "schema": ("harness.commands.schema", "print the experiment config JSON Schema"),
-    "check-sampler": ("harness.commands.check_sampler", "run the sampler contract suite on any sampler (exit 1 on failure)"),
-    "scenes": ("harness.commands.scenes",
-               "say which Mitsuba XML scenes render on both renderers: scenes.csv, checks, an offline page"),
+    "check-sampler": (
+        "harness.commands.check_sampler",
+        "run the sampler contract suite on any sampler (exit 1 on failure)",
+    ),
+    "scenes": (
+        "harness.commands.scenes",
+        "say which Mitsuba XML scenes render on both renderers: scenes.csv, checks, an offline page",
+    ),
     "bench": ("harness.commands.bench", "run a benchmark from benchmarks/ (samplers, tracer, mitsuba, harness)"),
 }
 

@@ -14,6 +14,7 @@ scheduled on the embree renderer.  Every problem is raised as one
 Relative scene-file paths are resolved against the config file's folder; ``output``
 and ``cache`` are relative to the current directory (like any CLI output option).
 """
+
 from __future__ import annotations
 
 import difflib
@@ -28,8 +29,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
-                      model_validator)
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from harness import ConfigError
 from harness.safeyaml import CONFIG_LIMITS, compose_bounded, construct, read_text_bounded
@@ -51,12 +51,15 @@ class SceneSpec(_Strict):
     file: str | None = Field(None, description="path to a scene YAML or Mitsuba 3 XML (relative to the config file)")
     label: str | None = Field(None, description="folder name in the run folder (default: name or file stem)")
     resolution: int | list[int] | None = Field(
-        None, description="image width (square) or [width, height]; default: top-level resolution")
+        None, description="image width (square) or [width, height]; default: top-level resolution"
+    )
     max_depth: int | None = Field(None, ge=1, description="override the scene's max path depth")
     rr_depth: int | None = Field(None, ge=1, description="override the depth where Russian roulette starts")
     integrand: str | dict[str, Any] | None = Field(
-        None, description="analytic renderer: a built-in integrand (harness.integrands.builtin_names()), "
-                          "an integrand .yaml (relative to the config file) or an inline declaration")
+        None,
+        description="analytic renderer: a built-in integrand (harness.integrands.builtin_names()), "
+        "an integrand .yaml (relative to the config file) or an inline declaration",
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -74,8 +77,9 @@ class SceneSpec(_Strict):
     @model_validator(mode="after")
     def _one_source(self):
         if sum(x is not None for x in (self.name, self.file, self.integrand)) != 1:
-            raise ValueError("give exactly one of 'name' (built-in scene), 'file' (scene YAML) or "
-                             "'integrand' (analytic renderer)")
+            raise ValueError(
+                "give exactly one of 'name' (built-in scene), 'file' (scene YAML) or 'integrand' (analytic renderer)"
+            )
         if self.label is not None and not _LABEL_RE.match(self.label):
             raise ValueError(f"label {self.label!r} must match {_LABEL_RE.pattern}")
         if isinstance(self.resolution, list):
@@ -92,8 +96,11 @@ class SceneSpec(_Strict):
             return self.label
         if self.integrand is not None:
             i = self.integrand
-            return str(i.get("name", "integrand")) if isinstance(i, dict) else (
-                Path(i).stem if i.endswith((".yaml", ".yml")) or "/" in i else i)
+            return (
+                str(i.get("name", "integrand"))
+                if isinstance(i, dict)
+                else (Path(i).stem if i.endswith((".yaml", ".yml")) or "/" in i else i)
+            )
         return self.name if self.name else Path(self.file).stem
 
 
@@ -155,16 +162,21 @@ class SppRange(_Strict):
 class SamplerSpec(_Strict):
     """A sampler: a shared sampler name (or ``mitsuba:<plugin>``), its parameters, a label."""
 
-    name: str = Field(description="samplers.names() (built-in or an installed 'samplerbench.samplers' entry "
-                                  "point), a 'package.module:Class' reference, or mitsuba:<plugin> "
-                                  "(mitsuba renderer only)")
+    name: str = Field(
+        description="samplers.names() (built-in or an installed 'samplerbench.samplers' entry "
+        "point), a 'package.module:Class' reference, or mitsuba:<plugin> "
+        "(mitsuba renderer only)"
+    )
     params: dict[str, Any] = Field(default_factory=dict, description="sampler parameters")
     label: str | None = Field(None, description="label in results and folders (default: name + params)")
     renderers: list[str] | None = Field(
-        None, description="restrict this sampler to these renderer labels (default: all)")
+        None, description="restrict this sampler to these renderer labels (default: all)"
+    )
     spp: list[Annotated[int, Field(gt=0)]] | SppRange | None = Field(
-        None, description="this sampler's own spp levels (default: the experiment's), e.g. for "
-                          "native Mitsuba samplers that take only some counts")
+        None,
+        description="this sampler's own spp levels (default: the experiment's), e.g. for "
+        "native Mitsuba samplers that take only some counts",
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -199,9 +211,9 @@ class ReferenceSpec(_Strict):
     spp: int = Field(4096, ge=1, description="total reference samples per pixel")
     batches: int = Field(8, ge=2, description="independent batches for the variance-of-the-mean image")
     renderer: str | None = Field(
-        None, description="renderer label that renders the reference for all (default: each its own)")
-    seed: int = Field(1_000_000, ge=0, lt=2**32 - 4096,
-                      description="first batch seed (batches use seed, seed+1, ...)")
+        None, description="renderer label that renders the reference for all (default: each its own)"
+    )
+    seed: int = Field(1_000_000, ge=0, lt=2**32 - 4096, description="first batch seed (batches use seed, seed+1, ...)")
     agreement: bool = Field(True, description="write reference_agreement.csv (cross-renderer rows)")
 
     @model_validator(mode="after")
@@ -245,8 +257,12 @@ class FitSpec(_Strict):
     the minimum number of seeds (8).
     """
 
-    spp_min: int = Field(4, ge=1, description="lowest spp level fitted (default 4: below it the "
-                                                 "rare large errors of a render are mostly not drawn yet)")
+    spp_min: int = Field(
+        4,
+        ge=1,
+        description="lowest spp level fitted (default 4: below it the "
+        "rare large errors of a render are mostly not drawn yet)",
+    )
     spp_max: int | None = Field(None, ge=1, description="highest spp level fitted (default: all)")
 
     @model_validator(mode="after")
@@ -275,13 +291,18 @@ class MetricsSpec(_Strict):
     """
 
     curves: list[str] | None = Field(
-        None, description="convergence-curve metrics to fit (harness.stats.convergence.METRICS; default: its defaults)")
-    flip: MetricLevel = Field("top", description="HDR-FLIP: top (each sampler's top spp level, every seed), "
-                                                 "all (every level) or off")
+        None, description="convergence-curve metrics to fit (harness.stats.convergence.METRICS; default: its defaults)"
+    )
+    flip: MetricLevel = Field(
+        "top", description="HDR-FLIP: top (each sampler's top spp level, every seed), all (every level) or off"
+    )
     ssim: MetricLevel = Field("all", description="SSIM: all, top or off")
-    blur_sigma: float = Field(1.0, description="Gaussian sigma in pixels of the 'error you see' columns "
-                                               "(blur_mse, blur_mse_corrected, lowfreq_error_share; "
-                                               "harness.metrics.perceptual), > 0")
+    blur_sigma: float = Field(
+        1.0,
+        description="Gaussian sigma in pixels of the 'error you see' columns "
+        "(blur_mse, blur_mse_corrected, lowfreq_error_share; "
+        "harness.metrics.perceptual), > 0",
+    )
 
     @field_validator("blur_sigma", mode="before")
     @classmethod
@@ -306,8 +327,9 @@ class MetricsSpec(_Strict):
 
     def computed(self, spp: int, top_spp: int) -> tuple[str, ...]:
         """The optional metrics a row at ``spp`` computes (its sampler's top level ``top_spp``)."""
-        return tuple(m for m in self.OPTIONAL
-                     if getattr(self, m) == "all" or (getattr(self, m) == "top" and spp == top_spp))
+        return tuple(
+            m for m in self.OPTIONAL if getattr(self, m) == "all" or (getattr(self, m) == "top" and spp == top_spp)
+        )
 
 
 class ExperimentConfig(_Strict):
@@ -323,21 +345,23 @@ class ExperimentConfig(_Strict):
     scenes: list[SceneSpec] = Field(min_length=1)
     renderers: list[RendererSpec] = Field(min_length=1)
     samplers: list[SamplerSpec] = Field(min_length=1)
-    spp: list[Annotated[int, Field(gt=0)]] | SppRange = Field(
-        description="spp levels: a list, or {min, max, factor}")
+    spp: list[Annotated[int, Field(gt=0)]] | SppRange = Field(description="spp levels: a list, or {min, max, factor}")
     seeds: int | list[int] = Field(3, description="number of seeds (0..n-1) or an explicit list")
     reference: ReferenceSpec = Field(default_factory=ReferenceSpec)
     metrics: MetricsSpec = Field(
         default_factory=MetricsSpec,
         description="row metrics and their spp levels (flip, ssim: top|all|off) and the "
-                    "convergence curves to fit (curves:, or a bare list)")
+        "convergence curves to fit (curves:, or a bare list)",
+    )
     fit: FitSpec = Field(default_factory=FitSpec, description="spp range of the convergence fits")
     executor: ExecutorSpec = Field(default_factory=ExecutorSpec)
     report: bool = Field(True, description="build the HTML report at the end")
     progressive: bool = Field(
-        True, description="render all spp levels of a nested sampler (samplers.facts(name).nested) once, "
-                          "at the top spp, and write every level from the running sums; false: one "
-                          "render per level (samplers that are not nested always render per level)")
+        True,
+        description="render all spp levels of a nested sampler (samplers.facts(name).nested) once, "
+        "at the top spp, and write every level from the running sums; false: one "
+        "render per level (samplers that are not nested always render per level)",
+    )
 
     # not part of the YAML: where it came from (for resolving relative scene files)
     _source: str | None = None
@@ -411,7 +435,7 @@ class ExperimentConfig(_Strict):
                 levels |= set(_levels(s.spp))
         return sorted(levels)
 
-    def sampler_spp(self, sampler: "SamplerSpec") -> list[int]:
+    def sampler_spp(self, sampler: SamplerSpec) -> list[int]:
         """spp levels rendered with ``sampler``."""
         return _levels(sampler.spp if sampler.spp is not None else self.spp)
 
@@ -453,9 +477,11 @@ class ExperimentConfig(_Strict):
         """Hash of what determines the results (not where or how they are computed)."""
         # defaults are left out, so that a schema gaining an optional key (with a default
         # that changes nothing) keeps every existing run's hash
-        d = self.model_dump(mode="json", exclude_defaults=True,
-                            exclude={"output", "run_id", "cache", "executor", "report", "description",
-                                         "progressive"})
+        d = self.model_dump(
+            mode="json",
+            exclude_defaults=True,
+            exclude={"output", "run_id", "cache", "executor", "report", "description", "progressive"},
+        )
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
     def default_run_id(self) -> str:
@@ -537,8 +563,9 @@ def _clean_loc(loc) -> tuple:
     # pydantic puts union-member tags ('int', 'list[int]', 'function-after[...]') in loc
     out = []
     for p in loc:
-        if isinstance(p, str) and (p in {"int", "str", "list[int]", "SppRange", "bool"}
-                                   or "[" in p or p.startswith("function-")):
+        if isinstance(p, str) and (
+            p in {"int", "str", "list[int]", "SppRange", "bool"} or "[" in p or p.startswith("function-")
+        ):
             continue
         out.append(p)
     return tuple(out)
@@ -566,8 +593,7 @@ def _from_validation_error(exc: ValidationError, file: str, lines, key_lines) ->
     # prefer the most specific error: unknown keys first, then the deepest path
     # (a type mismatch against one member of a union is less telling than a value error
     # inside the member whose type matched)
-    errors.sort(key=lambda e: (e["type"] != "extra_forbidden", e["type"].endswith("_type"),
-                               -len(e["loc"])))
+    errors.sort(key=lambda e: (e["type"] != "extra_forbidden", e["type"].endswith("_type"), -len(e["loc"])))
     e = errors[0]
     loc = _clean_loc(e["loc"])
     line = _line_for(loc, lines, key_lines)
@@ -587,7 +613,7 @@ def _from_validation_error(exc: ValidationError, file: str, lines, key_lines) ->
     else:
         msg = e["msg"]
         if msg.startswith("Value error, "):
-            msg = msg[len("Value error, "):]
+            msg = msg[len("Value error, ") :]
         if "input" in e and e["type"] not in ("value_error",) and not isinstance(e["input"], dict):
             msg += f" (got {_short(e['input'])})"
         ctx = e.get("ctx") or {}
@@ -596,8 +622,9 @@ def _from_validation_error(exc: ValidationError, file: str, lines, key_lines) ->
     return ConfigError(msg, file=where, key=dotted(loc) or None, allowed=allowed)
 
 
-def parse_config_text(text: str, file: str = "<config>", check_names: bool = True,
-                      check_files: bool = True) -> ExperimentConfig:
+def parse_config_text(
+    text: str, file: str = "<config>", check_names: bool = True, check_files: bool = True
+) -> ExperimentConfig:
     """Parse and validate a config from YAML text.
 
     Raises
@@ -619,13 +646,15 @@ def parse_config_text(text: str, file: str = "<config>", check_names: bool = Tru
     if node is None:
         raise ConfigError("config is empty", file=file)
     if not isinstance(node, yaml.MappingNode):
-        raise ConfigError("config must be a mapping of keys (experiment:, scenes:, ...)",
-                          file=f"{file}:{node.start_mark.line + 1}")
+        raise ConfigError(
+            "config must be a mapping of keys (experiment:, scenes:, ...)", file=f"{file}:{node.start_mark.line + 1}"
+        )
     try:
         lines, key_lines = _line_map(node)
     except _Dup as d:
-        raise ConfigError(f"duplicate key {d.key!r} (first at line {d.first})",
-                          file=f"{file}:{d.line}", key=dotted(d.path + (d.key,))) from None
+        raise ConfigError(
+            f"duplicate key {d.key!r} (first at line {d.first})", file=f"{file}:{d.line}", key=dotted(d.path + (d.key,))
+        ) from None
     try:
         data = construct(node)
     except yaml.YAMLError as exc:  # constructor errors (e.g. bad timestamps)
@@ -648,19 +677,26 @@ def _reject_non_json(data, path, file, lines):
     if isinstance(data, dict):
         for k, v in data.items():
             if not isinstance(k, str):
-                raise ConfigError(f"keys must be strings, got {_short(k)}",
-                                  file=f"{file}:{_line_for(path, lines, {}) or 1}", key=dotted(path) or None)
+                raise ConfigError(
+                    f"keys must be strings, got {_short(k)}",
+                    file=f"{file}:{_line_for(path, lines, {}) or 1}",
+                    key=dotted(path) or None,
+                )
             _reject_non_json(v, path + (k,), file, lines)
     elif isinstance(data, list):
         for i, v in enumerate(data):
             _reject_non_json(v, path + (i,), file, lines)
     elif data is None or isinstance(data, (str, int, float, bool)):
         if isinstance(data, float) and not math.isfinite(data):
-            raise ConfigError("value must be finite", file=f"{file}:{_line_for(path, lines, {}) or 1}",
-                              key=dotted(path) or None)
+            raise ConfigError(
+                "value must be finite", file=f"{file}:{_line_for(path, lines, {}) or 1}", key=dotted(path) or None
+            )
     else:
-        raise ConfigError(f"unsupported YAML value of type {type(data).__name__}",
-                          file=f"{file}:{_line_for(path, lines, {}) or 1}", key=dotted(path) or None)
+        raise ConfigError(
+            f"unsupported YAML value of type {type(data).__name__}",
+            file=f"{file}:{_line_for(path, lines, {}) or 1}",
+            key=dotted(path) or None,
+        )
 
 
 def load_config(path, check_names: bool = True, check_files: bool = True) -> ExperimentConfig:
@@ -691,29 +727,37 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
     seen = {}
     for i, sc in enumerate(cfg.scenes):
         if sc.name is not None and check_names and sc.name not in builtin:
-            raise err(f"unknown built-in scene {sc.name!r}{_did_you_mean(sc.name, builtin)}",
-                      ("scenes", i, "name") if ("scenes", i, "name") in lines else ("scenes", i),
-                      ", ".join(builtin) + ", or a scene .yaml file")
+            raise err(
+                f"unknown built-in scene {sc.name!r}{_did_you_mean(sc.name, builtin)}",
+                ("scenes", i, "name") if ("scenes", i, "name") in lines else ("scenes", i),
+                ", ".join(builtin) + ", or a scene .yaml file",
+            )
         if sc.file is not None and check_files:
             p = Path(cfg.scene_path(sc))
             if not os.path.lexists(p):  # a device or symlink loop: the scene loader names it
-                raise err(f"scene file {str(p)!r} not found",
-                          ("scenes", i, "file") if ("scenes", i, "file") in lines else ("scenes", i))
+                raise err(
+                    f"scene file {str(p)!r} not found",
+                    ("scenes", i, "file") if ("scenes", i, "file") in lines else ("scenes", i),
+                )
         if sc.key in seen:
-            raise err(f"scene label {sc.key!r} used twice (also scenes[{seen[sc.key]}]); give a 'label'",
-                      ("scenes", i))
+            raise err(f"scene label {sc.key!r} used twice (also scenes[{seen[sc.key]}]); give a 'label'", ("scenes", i))
         seen[sc.key] = i
 
     # renderers
     rkeys = {}
     for i, r in enumerate(cfg.renderers):
         if r.key in rkeys:
-            raise err(f"renderer label {r.key!r} used twice (also renderers[{rkeys[r.key]}]); give a 'label'",
-                      ("renderers", i))
+            raise err(
+                f"renderer label {r.key!r} used twice (also renderers[{rkeys[r.key]}]); give a 'label'",
+                ("renderers", i),
+            )
         rkeys[r.key] = i
     if cfg.reference.renderer is not None and cfg.reference.renderer not in rkeys:
-        raise err(f"unknown renderer {cfg.reference.renderer!r}{_did_you_mean(cfg.reference.renderer, rkeys)}",
-                  ("reference", "renderer"), ", ".join(rkeys))
+        raise err(
+            f"unknown renderer {cfg.reference.renderer!r}{_did_you_mean(cfg.reference.renderer, rkeys)}",
+            ("reference", "renderer"),
+            ", ".join(rkeys),
+        )
 
     # samplers
     shared: list[str] = []
@@ -727,44 +771,59 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
         if s.native:
             from harness.renderers.mitsuba.native import NATIVE_SAMPLERS, native_sampler_names
 
-            plugin = s.name[len(NATIVE_PREFIX):]
+            plugin = s.name[len(NATIVE_PREFIX) :]
             if plugin not in NATIVE_SAMPLERS:
-                raise err(f"unknown native Mitsuba sampler {s.name!r}"
-                          f"{_did_you_mean(s.name, native_sampler_names())}", nloc,
-                          ", ".join(native_sampler_names()))
+                raise err(
+                    f"unknown native Mitsuba sampler {s.name!r}{_did_you_mean(s.name, native_sampler_names())}",
+                    nloc,
+                    ", ".join(native_sampler_names()),
+                )
             bad = sorted(set(s.params) - set(NATIVE_SAMPLERS[plugin]["params"]))
             if bad:
                 ploc = ("samplers", i, "params", bad[0])
-                raise err(f"{s.name} has no parameter {bad[0]!r}", ploc,
-                          ", ".join(NATIVE_SAMPLERS[plugin]["params"]) or "none")
+                raise err(
+                    f"{s.name} has no parameter {bad[0]!r}",
+                    ploc,
+                    ", ".join(NATIVE_SAMPLERS[plugin]["params"]) or "none",
+                )
         elif check_names and s.name not in shared:
             _check_sampler_reference(s, nloc, shared, err)
         if s.key in skeys:
-            raise err(f"sampler label {s.key!r} used twice (also samplers[{skeys[s.key]}]); give a 'label'",
-                      ("samplers", i))
+            raise err(
+                f"sampler label {s.key!r} used twice (also samplers[{skeys[s.key]}]); give a 'label'", ("samplers", i)
+            )
         skeys[s.key] = i
         if s.renderers is not None:
             for j, rk in enumerate(s.renderers):
                 if rk not in rkeys:
-                    raise err(f"unknown renderer {rk!r}{_did_you_mean(rk, rkeys)}",
-                              ("samplers", i, "renderers", j), ", ".join(rkeys))
+                    raise err(
+                        f"unknown renderer {rk!r}{_did_you_mean(rk, rkeys)}",
+                        ("samplers", i, "renderers", j),
+                        ", ".join(rkeys),
+                    )
         targets = s.renderers if s.renderers is not None else list(rkeys)
         for rk in targets:
             r = cfg.renderers[rkeys[rk]]
             if s.native and r.name != "mitsuba":
-                raise err(f"native Mitsuba sampler {s.name!r} cannot run on renderer {rk!r} "
-                          f"(add 'renderers: [<mitsuba label>]' to this sampler)", nloc,
-                          "shared samplers on every renderer; mitsuba:<plugin> only on mitsuba")
+                raise err(
+                    f"native Mitsuba sampler {s.name!r} cannot run on renderer {rk!r} "
+                    f"(add 'renderers: [<mitsuba label>]' to this sampler)",
+                    nloc,
+                    "shared samplers on every renderer; mitsuba:<plugin> only on mitsuba",
+                )
         if s.native:
             from harness.renderers.mitsuba.native import NATIVE_SAMPLERS, native_spp_ok
 
-            plugin = s.name[len(NATIVE_PREFIX):]
+            plugin = s.name[len(NATIVE_PREFIX) :]
             for n in cfg.sampler_spp(s):
                 if not native_spp_ok(plugin, n):
                     where = ("samplers", i, "spp") if s.spp is not None else ("spp",)
-                    raise err(f"{s.name} cannot take spp {n} (Mitsuba would silently change it); "
-                              f"give samplers[{i}] its own 'spp:' list", where,
-                              NATIVE_SAMPLERS[plugin]["rule"])
+                    raise err(
+                        f"{s.name} cannot take spp {n} (Mitsuba would silently change it); "
+                        f"give samplers[{i}] its own 'spp:' list",
+                        where,
+                        NATIVE_SAMPLERS[plugin]["rule"],
+                    )
         if check_names and not s.native:
             _check_sampler_params(cfg, s, i, err, lines)
             if any(cfg.renderers[rkeys[rk]].name == "mitsuba" for rk in targets):
@@ -779,8 +838,11 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
     ref_seeds = set(range(cfg.reference.seed, cfg.reference.seed + cfg.reference.batches))
     clash = ref_seeds & set(cfg.seed_list())
     if clash:
-        raise err(f"seed {min(clash)} is also a reference batch seed: references must be independent of renders",
-                  ("seeds",), f"seeds outside [{cfg.reference.seed}, {cfg.reference.seed + cfg.reference.batches})")
+        raise err(
+            f"seed {min(clash)} is also a reference batch seed: references must be independent of renders",
+            ("seeds",),
+            f"seeds outside [{cfg.reference.seed}, {cfg.reference.seed + cfg.reference.batches})",
+        )
 
     if "fit" in cfg.model_fields_set:
         from harness.stats.convergence import MIN_LEVELS, MIN_SEEDS, fit_range_levels
@@ -788,12 +850,18 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
         for i, s in enumerate(cfg.samplers):
             levels = fit_range_levels(cfg.sampler_spp(s), cfg.fit.spp_min, cfg.fit.spp_max)
             if len(levels) < MIN_LEVELS:
-                raise err(f"the fit range holds {len(levels)} spp level(s) of sampler {s.key!r} "
-                          f"({', '.join(map(str, cfg.sampler_spp(s)))})", ("fit",),
-                          f"a range with >= {MIN_LEVELS} of the sampler's levels")
+                raise err(
+                    f"the fit range holds {len(levels)} spp level(s) of sampler {s.key!r} "
+                    f"({', '.join(map(str, cfg.sampler_spp(s)))})",
+                    ("fit",),
+                    f"a range with >= {MIN_LEVELS} of the sampler's levels",
+                )
         if len(cfg.seed_list()) < MIN_SEEDS:
-            raise err(f"{len(cfg.seed_list())} seeds are too few for the fits' intervals", ("seeds",),
-                      f">= {MIN_SEEDS} seeds (or leave out 'fit:' for point slopes only)")
+            raise err(
+                f"{len(cfg.seed_list())} seeds are too few for the fits' intervals",
+                ("seeds",),
+                f">= {MIN_SEEDS} seeds (or leave out 'fit:' for point slopes only)",
+            )
 
     curves = cfg.metrics.curves
     # a bare list's items sit at metrics[i], a mapping's at metrics.curves[i]
@@ -803,14 +871,16 @@ def _semantic_checks(cfg: ExperimentConfig, file, lines, key_lines, check_names,
         if allowed:
             for i, m in enumerate(curves):
                 if m not in allowed:
-                    raise err(f"unknown metric {m!r}{_did_you_mean(m, allowed)}", cpath + (i,),
-                              ", ".join(allowed))
+                    raise err(f"unknown metric {m!r}{_did_you_mean(m, allowed)}", cpath + (i,), ", ".join(allowed))
     for i, m in enumerate(curves or ()):
         for opt, fed in MetricsSpec.OPTIONAL.items():
             if m in fed and getattr(cfg.metrics, opt) != "all":
-                raise err(f"the {m!r} curve needs {opt} at every spp level, but metrics.{opt} is "
-                          f"{getattr(cfg.metrics, opt)!r}", cpath + (i,),
-                          f"metrics.{opt}: all, or leave {m!r} out of the curves")
+                raise err(
+                    f"the {m!r} curve needs {opt} at every spp level, but metrics.{opt} is "
+                    f"{getattr(cfg.metrics, opt)!r}",
+                    cpath + (i,),
+                    f"metrics.{opt}: all, or leave {m!r} out of the curves",
+                )
 
 
 def _check_sampler_reference(s: SamplerSpec, nloc, shared, err):
@@ -819,8 +889,11 @@ def _check_sampler_reference(s: SamplerSpec, nloc, shared, err):
     from samplers.plugins import is_reference
 
     if not is_reference(s.name):
-        raise err(f"unknown sampler {s.name!r}{_did_you_mean(s.name, shared)}", nloc,
-                  ", ".join(shared) + ", 'package.module:Class', or mitsuba:<plugin>")
+        raise err(
+            f"unknown sampler {s.name!r}{_did_you_mean(s.name, shared)}",
+            nloc,
+            ", ".join(shared) + ", 'package.module:Class', or mitsuba:<plugin>",
+        )
     try:
         _s.get_class(s.name)
     except _s.SamplerError as exc:
@@ -838,15 +911,18 @@ def _check_sampler_traces(cfg, s: SamplerSpec, i, err, nloc):
     from samplers.contract import drjit_llvm, drjit_mismatch
 
     if _s.is_builtin(s.name) or drjit_llvm() is None:
-        return          # no Dr.Jit here: the Mitsuba renderer reports that itself
+        return  # no Dr.Jit here: the Mitsuba renderer reports that itself
     w, h = max((cfg.scene_resolution(sc) for sc in cfg.scenes), key=lambda wh: wh[0] * wh[1])
     spp = max(cfg.sampler_spp(s))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         why = drjit_mismatch(_s.create(s.name, seed=0, spp=spp, **_s.with_image_size(s.name, s.params, w, h)))
     if why:
-        raise err(f"sampler {s.name!r} cannot run on Mitsuba: {why}", nloc,
-                  "renderers: [<embree label>] for this sampler (it runs on embree)")
+        raise err(
+            f"sampler {s.name!r} cannot run on Mitsuba: {why}",
+            nloc,
+            "renderers: [<embree label>] for this sampler (it runs on embree)",
+        )
 
 
 def _check_sampler_params(cfg, s: SamplerSpec, i, err, lines):
@@ -859,7 +935,7 @@ def _check_sampler_params(cfg, s: SamplerSpec, i, err, lines):
     for spp in cfg.sampler_spp(s):
         try:
             with warnings.catch_warnings():
-                warnings.simplefilter("ignore")   # e.g. sobol's non-power-of-two note: not an error
+                warnings.simplefilter("ignore")  # e.g. sobol's non-power-of-two note: not an error
                 _s.create(s.name, seed=0, spp=spp, **params)
         except (ValueError, TypeError) as exc:
             # a SamplerError names the sampler and the parameter at fault (its fields): a

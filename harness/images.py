@@ -5,6 +5,7 @@ EXR files go through the ``OpenEXR`` package (v3 ``OpenEXR.File`` API); the
 metadata dict is stored as one JSON string header attribute ``samplerbench``.
 Display transforms use colour-science's sRGB encoding (IEC 61966-2-1).
 """
+
 from __future__ import annotations
 
 import json
@@ -89,7 +90,7 @@ def srgb_encode(rgb: np.ndarray, exposure: float = 0.0) -> np.ndarray:
     """
     import colour
 
-    lin = np.clip(np.asarray(rgb, dtype=np.float64) * (2.0 ** exposure), 0.0, 1.0)
+    lin = np.clip(np.asarray(rgb, dtype=np.float64) * (2.0**exposure), 0.0, 1.0)
     return np.clip(colour.cctf_encoding(lin, function="sRGB"), 0.0, 1.0)
 
 

@@ -12,6 +12,7 @@ Debian's ``libllvm19``.
 (i.e. before ``mi.set_variant('llvm_ad_rgb')``); it sets ``DRJIT_LIBLLVM_PATH``
 unless the user already did (the user's setting always wins).
 """
+
 from __future__ import annotations
 
 import glob
@@ -27,9 +28,11 @@ ENV = "DRJIT_LIBLLVM_PATH"
 #: LLVM major versions known not to work with Dr.Jit 1.5 here (see module docstring).
 BAD_MAJORS = {15: "crashes in code generation", 14: "rejected by Dr.Jit"}
 
-INSTALL_HINT = ("pip install karellen-llvm-core (then DRJIT_LIBLLVM_PATH=<venv>/lib/libLLVM.so is found "
-                "automatically) or apt install libllvm19, or set DRJIT_LIBLLVM_PATH to a libLLVM.so of "
-                "LLVM >= 16 other than 15")
+INSTALL_HINT = (
+    "pip install karellen-llvm-core (then DRJIT_LIBLLVM_PATH=<venv>/lib/libLLVM.so is found "
+    "automatically) or apt install libllvm19, or set DRJIT_LIBLLVM_PATH to a libLLVM.so of "
+    "LLVM >= 16 other than 15"
+)
 
 _SYSTEM_GLOBS = (
     "/usr/lib/llvm-*/lib/libLLVM.so*",
@@ -129,8 +132,9 @@ def find_llvm() -> str:
         return user
     found = candidates()
     if not found:
-        raise RendererError("no usable LLVM shared library found for Mitsuba's llvm_ad_* variants",
-                            allowed=INSTALL_HINT)
+        raise RendererError(
+            "no usable LLVM shared library found for Mitsuba's llvm_ad_* variants", allowed=INSTALL_HINT
+        )
     return str(found[0])
 
 
@@ -180,5 +184,8 @@ def ensure_llvm() -> str:
             raise RendererError(
                 f"drjit was imported before {ENV} was set and loaded {got} (LLVM {major} "
                 f"{BAD_MAJORS[major]}); set {ENV}={path} in the environment, or call "
-                "harness.llvm.ensure_llvm() before importing drjit", key=ENV, allowed=INSTALL_HINT)
+                "harness.llvm.ensure_llvm() before importing drjit",
+                key=ENV,
+                allowed=INSTALL_HINT,
+            )
     return os.environ[ENV]

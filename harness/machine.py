@@ -1,4 +1,5 @@
 """The machine a run or a benchmark ran on: versions, CPU, git commit (``machine.json``)."""
+
 from __future__ import annotations
 
 import os
@@ -44,8 +45,21 @@ def machine_info() -> dict:
     from importlib import metadata
 
     versions = {"python": platform.python_version()}
-    for pkg in ("samplerbench", "numpy", "scipy", "embreex", "mitsuba", "drjit", "pandas", "pydantic",
-                "OpenEXR", "scikit-image", "flip-evaluator", "dask", "distributed"):
+    for pkg in (
+        "samplerbench",
+        "numpy",
+        "scipy",
+        "embreex",
+        "mitsuba",
+        "drjit",
+        "pandas",
+        "pydantic",
+        "OpenEXR",
+        "scikit-image",
+        "flip-evaluator",
+        "dask",
+        "distributed",
+    ):
         try:
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
@@ -54,15 +68,31 @@ def machine_info() -> dict:
     repo = Path(__file__).resolve().parent.parent
     git = {"commit": None, "dirty": None}
     try:
-        git["commit"] = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True,
-                                       timeout=5).stdout.strip() or None
-        st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo,
-                            capture_output=True, text=True, timeout=5).stdout
+        git["commit"] = (
+            subprocess.run(
+                ["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, timeout=5
+            ).stdout.strip()
+            or None
+        )
+        st = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=repo,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout
         git["dirty"] = bool(st.strip())
     except (OSError, subprocess.SubprocessError):
         pass
-    return {"version": store.VERSION, "versions": versions, **cpu, "platform": platform.platform(), "git": git,
-            "load_average": load_average(), "busy_cores": busy_cores()}
+    return {
+        "version": store.VERSION,
+        "versions": versions,
+        **cpu,
+        "platform": platform.platform(),
+        "git": git,
+        "load_average": load_average(),
+        "busy_cores": busy_cores(),
+    }
 
 
 def load_average() -> list[float] | None:
@@ -108,6 +138,8 @@ def busy_warning(machine: dict) -> str | None:
     busy, cores = machine.get("busy_cores"), machine.get("cores")
     if busy is None or not cores or busy <= 0.5 * cores:
         return None
-    return (f"the machine was busy when this run started ({busy:.1f} of {cores} cores in use by other processes): "
-            "render seconds, samples per second and equal-time speed-ups include their "
-            "contention; compare error-per-sample figures, or rerun on a quiet machine")
+    return (
+        f"the machine was busy when this run started ({busy:.1f} of {cores} cores in use by other processes): "
+        "render seconds, samples per second and equal-time speed-ups include their "
+        "contention; compare error-per-sample figures, or rerun on a quiet machine"
+    )

@@ -30,6 +30,7 @@ pixel (float32 RGB; ZIP compression does not shrink render noise much) plus
 mean and variance likewise; the report at 3 bytes a pixel per image it shows.
 Estimates are upper bounds for typical scenes, not exact figures.
 """
+
 from __future__ import annotations
 
 import errno
@@ -45,10 +46,10 @@ GiB = 1 << 30
 EMBREE_RENDER_BYTES = 96
 MITSUBA_PIXEL_BYTES = 48
 MITSUBA_LANE_BYTES = 24
-MITSUBA_MAX_LANES = 1 << 24          # harness.renderers.mitsuba.renderer.DEFAULT_MAX_LANES
+MITSUBA_MAX_LANES = 1 << 24  # harness.renderers.mitsuba.renderer.DEFAULT_MAX_LANES
 METRICS_BYTES = 1536
 PROCESS_BYTES = 400 * MiB
-CHUNK_BYTES = 16 * MiB               # embree path state per thread (2**15 paths)
+CHUNK_BYTES = 16 * MiB  # embree path state per thread (2**15 paths)
 EXR_BYTES = 12
 FILE_OVERHEAD_BYTES = 16 * 1024
 REPORT_PIXEL_BYTES = 3
@@ -80,9 +81,11 @@ def disk_full(exc: BaseException) -> DiskFullError | None:
         what = str(exc)
     else:
         return None
-    return DiskFullError(f"disk full while writing ({what}); every job that finished before is kept "
-                         f"(each is written atomically, and a partial file is removed): free space and "
-                         f"rerun to resume")
+    return DiskFullError(
+        f"disk full while writing ({what}); every job that finished before is kept "
+        f"(each is written atomically, and a partial file is removed): free space and "
+        f"rerun to resume"
+    )
 
 
 def _size(n: float) -> str:
@@ -103,8 +106,7 @@ class Estimate:
     largest_job: str = ""
 
     def summary(self) -> str:
-        return (f"estimated peak memory {_size(self.memory)}, disk {_size(self.disk)} "
-                f"(largest job: {self.largest_job})")
+        return f"estimated peak memory {_size(self.memory)}, disk {_size(self.disk)} (largest job: {self.largest_job})"
 
 
 def _pixels(job) -> int:
@@ -155,8 +157,9 @@ def estimate(p, workers: int, local: bool = True) -> Estimate:
     est.memory = sum(est.memory_parts.values())
     est.largest_job = worst_name
 
-    renders = sum(_pixels(j) * EXR_BYTES + FILE_OVERHEAD_BYTES for j in p.renders
-                  if not Path(j.row_out).exists())       # a row on disk: written before
+    renders = sum(
+        _pixels(j) * EXR_BYTES + FILE_OVERHEAD_BYTES for j in p.renders if not Path(j.row_out).exists()
+    )  # a row on disk: written before
     refs = 0
     for rp in p.refs.values():
         if not rp.cached:
@@ -176,9 +179,10 @@ def available_memory() -> int:
     import psutil
 
     avail = int(psutil.virtual_memory().available)
-    for limit_f, usage_f in (("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
-                             ("/sys/fs/cgroup/memory/memory.limit_in_bytes",
-                              "/sys/fs/cgroup/memory/memory.usage_in_bytes")):
+    for limit_f, usage_f in (
+        ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+        ("/sys/fs/cgroup/memory/memory.limit_in_bytes", "/sys/fs/cgroup/memory/memory.usage_in_bytes"),
+    ):
         try:
             limit = Path(limit_f).read_text().strip()
             usage = int(Path(usage_f).read_text().strip())
@@ -197,8 +201,17 @@ def free_disk(path) -> int:
     return int(shutil.disk_usage(p).free)
 
 
-def check(est: Estimate, run_dir, cache_dir, *, force: bool = False, memory: int | None = None,
-          free: dict | None = None, where: str | None = None, where_disk: str | None = None) -> None:
+def check(
+    est: Estimate,
+    run_dir,
+    cache_dir,
+    *,
+    force: bool = False,
+    memory: int | None = None,
+    free: dict | None = None,
+    where: str | None = None,
+    where_disk: str | None = None,
+) -> None:
     """Refuse a run whose estimate exceeds available memory, or free disk unless ``force``.
 
     ``memory`` and ``free`` (path -> bytes) override the measured values (tests);
@@ -212,12 +225,17 @@ def check(est: Estimate, run_dir, cache_dir, *, force: bool = False, memory: int
     avail = available_memory() if memory is None else memory
     if est.memory > avail:
         parts = ", ".join(f"{k} {_size(v)}" for k, v in est.memory_parts.items())
-        raise ResourceError(f"the run needs about {_size(est.memory)} of memory ({parts}; largest job "
-                            f"{est.largest_job}), but {_size(avail)} is available; lower the "
-                            f"resolution or the number of workers", file=where)
+        raise ResourceError(
+            f"the run needs about {_size(est.memory)} of memory ({parts}; largest job "
+            f"{est.largest_job}), but {_size(avail)} is available; lower the "
+            f"resolution or the number of workers",
+            file=where,
+        )
     run_dir, cache_dir = Path(run_dir), Path(cache_dir)
-    need = {run_dir: est.disk_parts["renders"] + est.disk_parts["report"] + est.disk_parts["references"] // 2,
-            cache_dir: est.disk_parts["references"] // 2}
+    need = {
+        run_dir: est.disk_parts["renders"] + est.disk_parts["report"] + est.disk_parts["references"] // 2,
+        cache_dir: est.disk_parts["references"] // 2,
+    }
     if force:
         return
     # run folder and cache may share a filesystem: add up what lands on each device
@@ -233,5 +251,8 @@ def check(est: Estimate, run_dir, cache_dir, *, force: bool = False, memory: int
         d[0] += n
     for n, have, path in by_dev.values():
         if n > have:
-            raise ResourceError(f"the run's outputs need about {_size(n)} of disk, but {_size(have)} is "
-                                f"free at {path}; free space or pass --force", file=where_disk or where)
+            raise ResourceError(
+                f"the run's outputs need about {_size(n)} of disk, but {_size(have)} is "
+                f"free at {path}; free space or pass --force",
+                file=where_disk or where,
+            )

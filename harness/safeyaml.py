@@ -24,6 +24,7 @@ config or scene needs: the shipped configs and built-in scenes nest at most 7 de
 use under a tenth of the node limits (``tests/test_limits.py`` keeps it so).  Meshes and textures are separate files with their own limits
 (:mod:`harness.scenes.limits`).
 """
+
 from __future__ import annotations
 
 import os
@@ -64,10 +65,8 @@ class YamlLimits:
     max_alias_nodes: int
 
 
-CONFIG_LIMITS = YamlLimits("config file", max_bytes=1 * MiB, max_depth=64, max_nodes=20_000,
-                           max_alias_nodes=2_000)
-SCENE_LIMITS = YamlLimits("scene file", max_bytes=16 * MiB, max_depth=64, max_nodes=250_000,
-                          max_alias_nodes=20_000)
+CONFIG_LIMITS = YamlLimits("config file", max_bytes=1 * MiB, max_depth=64, max_nodes=20_000, max_alias_nodes=2_000)
+SCENE_LIMITS = YamlLimits("scene file", max_bytes=16 * MiB, max_depth=64, max_nodes=250_000, max_alias_nodes=20_000)
 
 
 def _human(n: int) -> str:
@@ -99,8 +98,7 @@ def read_text_bounded(path, limits: YamlLimits, error=UserError) -> str:
         # /dev/zero would never end; a FIFO would block in open()
         raise error(f"{limits.what} path is not a regular file (a device, FIFO or socket)", file=f)
     if st.st_size > limits.max_bytes:
-        raise error(f"{limits.what} is {st.st_size:,} bytes, over the limit of "
-                    f"{_human(limits.max_bytes)}", file=f)
+        raise error(f"{limits.what} is {st.st_size:,} bytes, over the limit of {_human(limits.max_bytes)}", file=f)
     try:
         with open(p, "rb") as fh:
             raw = fh.read(limits.max_bytes + 1)
@@ -134,8 +132,7 @@ def check_events(text: str, file: str, limits: YamlLimits, error=UserError) -> N
     """
     nbytes = len(text) if len(text) * 4 <= limits.max_bytes else len(text.encode("utf-8", "replace"))
     if nbytes > limits.max_bytes:
-        raise error(f"{limits.what} is {nbytes:,} bytes, over the limit of {_human(limits.max_bytes)}",
-                    file=file)
+        raise error(f"{limits.what} is {nbytes:,} bytes, over the limit of {_human(limits.max_bytes)}", file=file)
     try:
         _walk(_event_parser(text, fast=True), file, limits, error)
     except yaml.YAMLError as exc:
@@ -144,8 +141,10 @@ def check_events(text: str, file: str, limits: YamlLimits, error=UserError) -> N
             # possible simple key; PyYAML's scanner would spend seconds on the same
             # look-ahead (its simple-key bookkeeping is quadratic in the flow depth)
             mark = exc.problem_mark
-            raise error(f"YAML nesting deeper than {limits.max_depth} levels (the limit for a "
-                        f"{limits.what})", file=f"{file}:{mark.line + 1}" if mark else file) from None
+            raise error(
+                f"YAML nesting deeper than {limits.max_depth} levels (the limit for a {limits.what})",
+                file=f"{file}:{mark.line + 1}" if mark else file,
+            ) from None
         # libyaml and PyYAML disagree on a few edge cases of the spec; the pure-Python
         # parser is the one that will compose the document, so its stream is checked
         # too (up to its own first syntax error, which the caller then reports)
@@ -157,7 +156,7 @@ def check_events(text: str, file: str, limits: YamlLimits, error=UserError) -> N
 
 def _walk(events, file, limits: YamlLimits, error) -> None:
     anchors: dict[str, int] = {}
-    stack: list[list] = []        # [anchor, expanded size] of each open collection
+    stack: list[list] = []  # [anchor, expanded size] of each open collection
     nodes = 0
     alias_nodes = 0
 
@@ -169,12 +168,10 @@ def _walk(events, file, limits: YamlLimits, error) -> None:
             stack[-1][1] += size
 
     for ev in events:
-        if isinstance(ev, (yaml.ScalarEvent, yaml.AliasEvent, yaml.SequenceStartEvent,
-                           yaml.MappingStartEvent)):
+        if isinstance(ev, (yaml.ScalarEvent, yaml.AliasEvent, yaml.SequenceStartEvent, yaml.MappingStartEvent)):
             nodes += 1
             if nodes > limits.max_nodes:
-                raise error(f"more than {limits.max_nodes} YAML nodes (the limit for a "
-                            f"{limits.what})", file=where(ev))
+                raise error(f"more than {limits.max_nodes} YAML nodes (the limit for a {limits.what})", file=where(ev))
         if isinstance(ev, yaml.ScalarEvent):
             if ev.anchor is not None:
                 anchors[ev.anchor] = 1
@@ -183,14 +180,19 @@ def _walk(events, file, limits: YamlLimits, error) -> None:
             size = anchors.get(ev.anchor, 1)  # an undefined alias is the loader's error
             alias_nodes += size
             if alias_nodes > limits.max_alias_nodes:
-                raise error(f"aliases expand to more than {limits.max_alias_nodes} YAML nodes "
-                            f"(the limit for a {limits.what}; an alias bomb?)", file=where(ev))
+                raise error(
+                    f"aliases expand to more than {limits.max_alias_nodes} YAML nodes "
+                    f"(the limit for a {limits.what}; an alias bomb?)",
+                    file=where(ev),
+                )
             add(size)
         elif isinstance(ev, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
             stack.append([ev.anchor, 1])
             if len(stack) > limits.max_depth:
-                raise error(f"YAML nesting deeper than {limits.max_depth} levels (the limit "
-                            f"for a {limits.what})", file=where(ev))
+                raise error(
+                    f"YAML nesting deeper than {limits.max_depth} levels (the limit for a {limits.what})",
+                    file=where(ev),
+                )
         elif isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
             anchor, size = stack.pop()
             if anchor is not None:

@@ -17,6 +17,7 @@ upgraded by registered hooks), files this program verifies itself by :func:`read
 Work whose outputs depend only on known inputs is skipped by :func:`up_to_date`.
 :class:`RunFolder` names a run folder's files and reads its tables.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -51,15 +52,24 @@ def register_upgrade(kind: str | None, from_version: int):
     :func:`load_json` applies the hooks one version at a time until the document has
     the version its caller reads (asv's ``Results.load`` -> ``update_to_N`` pattern).
     """
+
     def deco(fn):
         UPGRADES[(kind, from_version)] = fn
         return fn
+
     return deco
 
 
-def load_json(path, kind: str | None = None, version: int = VERSION, *, missing_ok: bool = False,
-              error: type[UserError] = RunFolderError, allowed: str | None = None,
-              what: str = "file") -> dict | None:
+def load_json(
+    path,
+    kind: str | None = None,
+    version: int = VERSION,
+    *,
+    missing_ok: bool = False,
+    error: type[UserError] = RunFolderError,
+    allowed: str | None = None,
+    what: str = "file",
+) -> dict | None:
     """A versioned JSON document that a user may have handed in (one line on any problem).
 
     Parameters
@@ -100,8 +110,7 @@ def load_json(path, kind: str | None = None, version: int = VERSION, *, missing_
         doc = UPGRADES[(kind, have)](dict(doc))
         have, doc["version"] = have + 1, have + 1
     if have != version:
-        raise error(f"schema version {have!r} is not supported", file=str(path), key="version",
-                    allowed=str(version))
+        raise error(f"schema version {have!r} is not supported", file=str(path), key="version", allowed=str(version))
     return doc
 
 
@@ -122,8 +131,13 @@ def up_to_date(stamp, inputs, outputs) -> bool:
 
 def write_stamp(stamp_path, inputs, outputs) -> None:
     """Record that the work reading ``inputs`` wrote ``outputs`` (see :func:`up_to_date`)."""
-    write_json_atomic(stamp_path, {"inputs": json.loads(json.dumps(inputs, default=str)),
-                                   "outputs": {Path(o).name: sha256_file(o) for o in outputs}})
+    write_json_atomic(
+        stamp_path,
+        {
+            "inputs": json.loads(json.dumps(inputs, default=str)),
+            "outputs": {Path(o).name: sha256_file(o) for o in outputs},
+        },
+    )
 
 
 # --------------------------------------------------------------------------- atomic I/O
@@ -140,8 +154,7 @@ def write_json_atomic(path, obj: dict, fsync: bool = True) -> Path:
     """
     if "version" not in obj:
         obj = {"version": VERSION, **obj}
-    return write_text_atomic(path, json.dumps(obj, indent=1, sort_keys=True, default=_json_default) + "\n",
-                             fsync=fsync)
+    return write_text_atomic(path, json.dumps(obj, indent=1, sort_keys=True, default=_json_default) + "\n", fsync=fsync)
 
 
 def _json_default(o):
@@ -186,8 +199,9 @@ def write_exr_with_sidecar(path, pixels, metadata: dict, extra: dict | None = No
     write_exr(path, pixels, metadata)
     sha = sha256_file(path)
     # no fsync: the image is not fsync'd either; a torn pair fails verify() and is redone
-    write_json_atomic(sidecar_path(path), {"file": path.name, "sha256": sha, "metadata": metadata,
-                                           **(extra or {})}, fsync=False)
+    write_json_atomic(
+        sidecar_path(path), {"file": path.name, "sha256": sha, "metadata": metadata, **(extra or {})}, fsync=False
+    )
     return sha
 
 
@@ -271,14 +285,23 @@ def row_path(run_dir, jid: str) -> Path:
 def run_reference_paths(run_dir, scene: str, renderer: str) -> dict:
     """A run folder's copy of a reference: ``mean``, ``var`` (and ``half``) EXRs and the ``meta`` JSON."""
     base = Path(run_dir) / "references" / scene
-    return {"mean": base / f"{renderer}.exr", "var": base / f"{renderer}.var.exr",
-            "meta": base / f"{renderer}.json", "half": base / f"{renderer}.half.exr"}
+    return {
+        "mean": base / f"{renderer}.exr",
+        "var": base / f"{renderer}.var.exr",
+        "meta": base / f"{renderer}.json",
+        "half": base / f"{renderer}.half.exr",
+    }
 
 
 def cache_reference_paths(cache_dir, key: str) -> dict:
     base = Path(cache_dir) / "references"
-    return {"mean": base / f"{key}.exr", "var": base / f"{key}.var.exr", "meta": base / f"{key}.json",
-            "batches": base / key, "half": base / f"{key}.half.exr"}
+    return {
+        "mean": base / f"{key}.exr",
+        "var": base / f"{key}.var.exr",
+        "meta": base / f"{key}.json",
+        "batches": base / key,
+        "half": base / f"{key}.half.exr",
+    }
 
 
 def verify_cached_reference(cache_dir, key: str) -> dict | None:
@@ -319,16 +342,28 @@ def install_reference(run_dir, scene: str, renderer: str, cache_dir, key: str) -
     # the odd batches' mean (relMSE's denominator; verified above): entries written
     # without it have none
     half = bool(meta.get("half_sha256"))
-    if not (have and have.get("key") == key and sha256_file(dst) == meta["mean_sha256"]
-            and sha256_file(dst_var) == meta["var_sha256"]
-            and (not half or sha256_file(run_paths["half"]) == meta["half_sha256"])):
+    if not (
+        have
+        and have.get("key") == key
+        and sha256_file(dst) == meta["mean_sha256"]
+        and sha256_file(dst_var) == meta["var_sha256"]
+        and (not half or sha256_file(run_paths["half"]) == meta["half_sha256"])
+    ):
         link_or_copy(p["mean"], dst)
         link_or_copy(p["var"], dst_var)
         if half:
             link_or_copy(p["half"], run_paths["half"])
-        write_json_atomic(dst_meta, {**meta, "scene": scene, "renderer": renderer,
-                                     "mean": dst.name, "var": dst_var.name,
-                                     **({"half": run_paths["half"].name} if half else {})})
+        write_json_atomic(
+            dst_meta,
+            {
+                **meta,
+                "scene": scene,
+                "renderer": renderer,
+                "mean": dst.name,
+                "var": dst_var.name,
+                **({"half": run_paths["half"].name} if half else {}),
+            },
+        )
     return meta
 
 
@@ -389,11 +424,13 @@ class RunLock(FileLock):
     def __init__(self, run_dir):
         super().__init__(Path(run_dir) / ".lock")
 
-    def acquire(self) -> "RunLock":
+    def acquire(self) -> RunLock:
         if not self.try_acquire():
             raise RunLockedError(
                 f"another samplerbench run is writing into this run folder (pid {self.holder()}); "
-                "wait for it to finish or choose another --out", file=str(self.path.parent))
+                "wait for it to finish or choose another --out",
+                file=str(self.path.parent),
+            )
         return self
 
     def __enter__(self):
@@ -494,8 +531,8 @@ class RunFolder:
     """
 
     run_dir: Path
-    results: "object" = None      # pandas DataFrame, one row per render
-    convergence: "object" = None  # pandas DataFrame, one row per curve
+    results: object = None  # pandas DataFrame, one row per render
+    convergence: object = None  # pandas DataFrame, one row per curve
     config: dict = field(default_factory=dict)
     machine: dict = field(default_factory=dict)
 
@@ -536,13 +573,13 @@ class RunFolder:
         except (OSError, yaml.YAMLError):
             return None
         m = cfg.get("metrics") if isinstance(cfg, dict) else None
-        if isinstance(m, dict):     # metrics: {curves: [...], flip: top, ...}
+        if isinstance(m, dict):  # metrics: {curves: [...], flip: top, ...}
             m = m.get("curves")
         return list(m) if isinstance(m, list) and m else None
 
     # -- reading -------------------------------------------------------------
     @classmethod
-    def load(cls, run_dir) -> "RunFolder":
+    def load(cls, run_dir) -> RunFolder:
         """Read a run folder's tables (both CSVs must exist: see :mod:`harness.assemble`)."""
         import pandas as pd
 
@@ -553,8 +590,11 @@ class RunFolder:
             raise RunFolderError("no such run folder", file=str(run_dir))
         missing = [n for n in ("results.csv", "convergence.csv") if not (run_dir / n).exists()]
         if missing:
-            raise RunFolderError(f"missing {', '.join(missing)} and no rows/ folder to assemble them from",
-                                 file=str(run_dir), allowed="a run folder written by `samplerbench run`")
+            raise RunFolderError(
+                f"missing {', '.join(missing)} and no rows/ folder to assemble them from",
+                file=str(run_dir),
+                allowed="a run folder written by `samplerbench run`",
+            )
         try:
             results = pd.read_csv(run_dir / "results.csv", keep_default_na=True)
             convergence = pd.read_csv(run_dir / "convergence.csv", keep_default_na=True)
@@ -562,8 +602,9 @@ class RunFolder:
             raise RunFolderError(f"empty table: {exc}", file=str(run_dir)) from None
         need = {"scene", "renderer", "sampler", "spp", "seed"}
         if not need <= set(results.columns):
-            raise RunFolderError(f"results.csv lacks columns {sorted(need - set(results.columns))}",
-                                 file=str(run_dir / "results.csv"))
+            raise RunFolderError(
+                f"results.csv lacks columns {sorted(need - set(results.columns))}", file=str(run_dir / "results.csv")
+            )
         if "label" not in results.columns:
             results["label"] = results["sampler"]
         results["label"] = results["label"].astype(str)
@@ -581,8 +622,13 @@ class RunFolder:
             convergence["label"] = _curve_labels(results, convergence)
         convergence["label"] = convergence["label"].astype(str)
         machine = load_json(run_dir / "machine.json", missing_ok=True) or {}
-        return cls(run_dir=run_dir, results=results, convergence=convergence,
-                   config=_read_yaml(run_dir / "config.yaml"), machine=machine)
+        return cls(
+            run_dir=run_dir,
+            results=results,
+            convergence=convergence,
+            config=_read_yaml(run_dir / "config.yaml"),
+            machine=machine,
+        )
 
     # -- identities ---------------------------------------------------------
     @property
@@ -612,8 +658,13 @@ class RunFolder:
     def image_path(self, scene, renderer, label, spp, seed) -> Path | None:
         """Path of one render, or None when it is not on disk."""
         sel = self.results
-        sel = sel[(sel["scene"] == scene) & (sel["renderer"] == renderer) & (sel["label"] == label)
-                  & (sel["spp"] == spp) & (sel["seed"] == seed)]
+        sel = sel[
+            (sel["scene"] == scene)
+            & (sel["renderer"] == renderer)
+            & (sel["label"] == label)
+            & (sel["spp"] == spp)
+            & (sel["seed"] == seed)
+        ]
         for col in ("path", "image", "exr"):
             if col in sel.columns and len(sel) and isinstance(sel.iloc[0][col], str):
                 p = self.run_dir / sel.iloc[0][col]
@@ -685,12 +736,20 @@ def _curve_labels(results, convergence) -> list[str]:
     labels = {}
     has_params = "sampler_params" in results.columns and "sampler_params" in convergence.columns
     for _, r in results.drop_duplicates(["scene", "renderer", "sampler", "label"]).iterrows():
-        curve = (r["scene"], r["renderer"], str(r["sampler"]),
-                 _params_text(r.get("sampler_params")) if has_params else "")
+        curve = (
+            r["scene"],
+            r["renderer"],
+            str(r["sampler"]),
+            _params_text(r.get("sampler_params")) if has_params else "",
+        )
         labels.setdefault(curve, str(r["label"]))
     out = []
     for _, c in convergence.iterrows():
-        curve = (c["scene"], c["renderer"], str(c["sampler"]),
-                 _params_text(c.get("sampler_params")) if has_params else "")
+        curve = (
+            c["scene"],
+            c["renderer"],
+            str(c["sampler"]),
+            _params_text(c.get("sampler_params")) if has_params else "",
+        )
         out.append(labels.get(curve, str(c["sampler"])))
     return out

@@ -5,6 +5,7 @@ One place for the conversions every reader needs: a CSV cell to a float (``nan``
 written by the planner) or ``--param`` items to a dict, a flag column to booleans.
 Imports nothing from the project but :class:`harness.UserError`, so every layer may use it.
 """
+
 from __future__ import annotations
 
 import json
@@ -76,6 +77,7 @@ def sampler_params(value, *, what: str | None = None) -> dict:
 
 def as_bool(series):
     """A flag column as booleans, also when a CSV round trip made the flags strings."""
+
     def one(v):
         if isinstance(v, str):
             return v.strip().lower() in ("true", "1", "yes")
@@ -83,4 +85,5 @@ def as_bool(series):
             return bool(v) and not (isinstance(v, float) and math.isnan(v))
         except (TypeError, ValueError):
             return False
+
     return series.map(one).astype(bool)

@@ -35,22 +35,56 @@ Needs ``spp``: ``stratified``, ``lattice``, ``zsobol``, ``padded_sobol``.  ``sob
 not a power of two.  "then random" = dimensions past the table return independent
 uniform values (a salted ``random`` hash).
 """
-from .base import (INTEGRAND_CLASSES, Rate, Sampler, SamplerError, SamplerFacts, builtin_names, check_int, register,
-                   validate_class)
-from .registry import create, facts, get_class, is_builtin, is_known, names, provenance, with_image_size
-from ._hash import hash2, hash3, hash4, mix32, reverse_bits32
-from . import xp  # noqa: F401  (public array-namespace shim)
-from . import independent  # noqa: F401  (registers random, fixed)
-from . import halton  # noqa: F401,E402  (halton, halton_fixed)
-from . import stratified  # noqa: F401,E402
-from . import sobol  # noqa: F401,E402
-from . import lattice  # noqa: F401,E402
-from . import pmj02  # noqa: F401,E402
-from . import zsobol  # noqa: F401,E402
-from . import padded_sobol  # noqa: F401,E402
-from . import pmj02bn  # noqa: F401,E402
-from . import points  # noqa: F401,E402  (precomputed point sets from files)
 
-__all__ = ["INTEGRAND_CLASSES", "Rate", "Sampler", "SamplerError", "SamplerFacts", "builtin_names", "check_int",
-           "create", "facts", "get_class", "hash2", "hash3", "hash4", "is_builtin", "is_known", "mix32", "names", "provenance",
-           "register", "reverse_bits32", "validate_class", "with_image_size", "xp"]
+from . import (
+    halton,  # noqa: F401,E402  (halton, halton_fixed)
+    independent,  # noqa: F401  (registers random, fixed)
+    lattice,  # noqa: F401,E402
+    padded_sobol,  # noqa: F401,E402
+    pmj02,  # noqa: F401,E402
+    pmj02bn,  # noqa: F401,E402
+    points,  # noqa: F401,E402  (precomputed point sets from files)
+    sobol,  # noqa: F401,E402
+    stratified,  # noqa: F401,E402
+    xp,  # noqa: F401  (public array-namespace shim)
+    zsobol,  # noqa: F401,E402
+)
+from ._hash import hash2, hash3, hash4, mix32, reverse_bits32
+from .base import (
+    INTEGRAND_CLASSES,
+    Rate,
+    Sampler,
+    SamplerError,
+    SamplerFacts,
+    builtin_names,
+    check_int,
+    register,
+    validate_class,
+)
+from .registry import create, facts, get_class, is_builtin, is_known, names, provenance, with_image_size
+
+__all__ = [
+    "INTEGRAND_CLASSES",
+    "Rate",
+    "Sampler",
+    "SamplerError",
+    "SamplerFacts",
+    "builtin_names",
+    "check_int",
+    "create",
+    "facts",
+    "get_class",
+    "hash2",
+    "hash3",
+    "hash4",
+    "is_builtin",
+    "is_known",
+    "mix32",
+    "names",
+    "provenance",
+    "register",
+    "reverse_bits32",
+    "validate_class",
+    "with_image_size",
+    "xp",
+]

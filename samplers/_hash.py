@@ -7,6 +7,7 @@ References
 .. [2] M. Jarzynski, M. Olano, "Hash Functions for GPU Rendering", JCGT 9(3), 2020:
    counter-based hashing of (pixel, sample, dimension) for rendering.
 """
+
 from __future__ import annotations
 
 

@@ -2,6 +2,7 @@
 
 Imported on first table generation only, so ``import samplers`` stays numpy-only.
 """
+
 import numba
 import numpy as np
 
@@ -124,15 +125,15 @@ def run(pts, jitter, pick, log4, K, blue):
     other_y = np.zeros(total, np.int64)
     G = 1
     while G * G * 2 < total:
-        G *= 2                                         # ~2 samples per bucket at the end
+        G *= 2  # ~2 samples per bucket at the end
     head = np.full((G, G), -1, np.int64)
     nxt = np.full(total, -1, np.int64)
     insert(head, nxt, pts, 0)
     while N < total:
         n = 1 << k
-        M = k * 2 + 1                                  # 2N = 2^(2k+1)
+        M = k * 2 + 1  # 2N = 2^(2k+1)
         occ = occupancy(pts, N, M)
-        for s in range(N):                             # even step: diagonally opposite
+        for s in range(N):  # even step: diagonally opposite
             x = pts[s, 0] * n
             y = pts[s, 1] * n
             i = int(x)
@@ -142,10 +143,10 @@ def run(pts, jitter, pick, log4, K, blue):
             if place(pts, N + s, i, j, 1 - xh, 1 - yh, 0, 0, 1, n, M, occ, jitter, pick, K, blue, head, nxt) < 0:
                 return N + s
         N *= 2
-        M = k * 2 + 2                                  # 2N = 4^(k+1)
+        M = k * 2 + 2  # 2N = 4^(k+1)
         occ = occupancy(pts, N, M)
         half = N // 2
-        for s in range(half):                          # odd step: the two empty sub-quadrants
+        for s in range(half):  # odd step: the two empty sub-quadrants
             x = pts[s, 0] * n
             y = pts[s, 1] * n
             i = int(x)
@@ -160,8 +161,29 @@ def run(pts, jitter, pick, log4, K, blue):
         for s in range(half):
             i = int(pts[s, 0] * n)
             j = int(pts[s, 1] * n)
-            if place(pts, N + half + s, i, j, other_x[s], other_y[s], 0, 0, 1, n, M, occ,
-                     jitter, pick, K, blue, head, nxt) < 0:
+            if (
+                place(
+                    pts,
+                    N + half + s,
+                    i,
+                    j,
+                    other_x[s],
+                    other_y[s],
+                    0,
+                    0,
+                    1,
+                    n,
+                    M,
+                    occ,
+                    jitter,
+                    pick,
+                    K,
+                    blue,
+                    head,
+                    nxt,
+                )
+                < 0
+            ):
                 return N + half + s
         N *= 2
         k += 1

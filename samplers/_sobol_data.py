@@ -11,6 +11,7 @@ References
    projections", SIAM J. Sci. Comput. 30 (2008) 2635-2654.
    https://web.maths.unsw.edu.au/~fkuo/sobol/
 """
+
 # fmt: off
 POLY = (
     1, 3, 7, 11, 13, 19, 25, 37, 41, 47, 55, 59, 61, 67, 91, 97,

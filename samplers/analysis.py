@@ -15,12 +15,12 @@ References
 .. [4] R. A. Ulichney, "Digital Halftoning", MIT Press (1987): radially averaged power
    spectrum of point distributions.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["l2_star_discrepancy", "star_discrepancy", "periodogram", "periodogram_2d",
-           "elementary_intervals"]
+__all__ = ["l2_star_discrepancy", "star_discrepancy", "periodogram", "periodogram_2d", "elementary_intervals"]
 
 
 def _points(points, max_dim=None) -> np.ndarray:
@@ -143,8 +143,9 @@ def star_discrepancy(points, max_n: int = 4096) -> float:
     if not _SWEEP:
         _SWEEP.append(_sweep_kernel())
     order = np.argsort(ranks[0], kind="stable")
-    return float(_SWEEP[0](ranks[0][order].astype(np.int64), ranks[1][order].astype(np.int64),
-                           grids[0], grids[1], 1.0 / n))
+    return float(
+        _SWEEP[0](ranks[0][order].astype(np.int64), ranks[1][order].astype(np.int64), grids[0], grids[1], 1.0 / n)
+    )
 
 
 def periodogram_2d(points, max_freq: int = 32) -> np.ndarray:
@@ -213,7 +214,7 @@ def periodogram(points, max_freq: int = 32):
     radius = np.arange(1, max_freq + 1)
     sums = np.bincount(ring.ravel(), weights=P.ravel(), minlength=max_freq + 2)
     counts = np.bincount(ring.ravel(), minlength=max_freq + 2)
-    return radius.astype(float), sums[1:max_freq + 1] / counts[1:max_freq + 1]
+    return radius.astype(float), sums[1 : max_freq + 1] / counts[1 : max_freq + 1]
 
 
 def elementary_intervals(points, m: int) -> np.ndarray:

@@ -1,4 +1,5 @@
 """Sampler base class, the facts each sampler declares, validation and the registry."""
+
 from __future__ import annotations
 
 import abc
@@ -72,11 +73,9 @@ class Rate:
     dims: int | None = None
 
     def __post_init__(self):
-        if not (math.isfinite(self.steepest) and math.isfinite(self.slowest)
-                and self.steepest <= self.slowest <= 0):
+        if not (math.isfinite(self.steepest) and math.isfinite(self.slowest) and self.steepest <= self.slowest <= 0):
             raise ValueError(f"Rate needs steepest <= slowest <= 0, got {self.steepest}, {self.slowest}")
-        if self.dims is not None and (isinstance(self.dims, bool) or not isinstance(self.dims, int)
-                                      or self.dims < 1):
+        if self.dims is not None and (isinstance(self.dims, bool) or not isinstance(self.dims, int) or self.dims < 1):
             raise ValueError(f"Rate.dims must be a positive integer or None, got {self.dims!r}")
 
 
@@ -95,8 +94,9 @@ class SamplerFacts:
         return self.mse_rates.get(integrand)
 
 
-def check_int(value, what: str, minimum: int = 0, maximum: int | None = None, *,
-              allow_none: bool = False, key: str | None = None):
+def check_int(
+    value, what: str, minimum: int = 0, maximum: int | None = None, *, allow_none: bool = False, key: str | None = None
+):
     """``int(value)`` if it is an integer (not a bool) in ``[minimum, maximum]``, else
     :class:`SamplerError` naming ``what`` (and ``key``, default ``what``)."""
     if value is None and allow_none:
@@ -143,20 +143,27 @@ def validate_class(cls) -> type[Sampler]:
     """
     what = getattr(cls, "__qualname__", repr(cls))
     if not (isinstance(cls, type) and issubclass(cls, Sampler)):
-        raise SamplerError(f"{what} is not a samplers.Sampler subclass", key="name",
-                           allowed="a subclass of samplers.Sampler")
+        raise SamplerError(
+            f"{what} is not a samplers.Sampler subclass", key="name", allowed="a subclass of samplers.Sampler"
+        )
     if getattr(cls, "__abstractmethods__", None):
         missing = ", ".join(sorted(cls.__abstractmethods__))
         raise SamplerError(f"sampler class {what} does not implement {missing}", key="name")
     for attr in ("nested", "randomized"):
         if not isinstance(getattr(cls, attr, None), bool):
-            raise SamplerError(f"sampler class {what} must declare {attr} = True or False "
-                               f"(got {getattr(cls, attr, None)!r})", key="name")
+            raise SamplerError(
+                f"sampler class {what} must declare {attr} = True or False (got {getattr(cls, attr, None)!r})",
+                key="name",
+            )
     rates = getattr(cls, "mse_rates", None)
-    if not isinstance(rates, Mapping) or any(k not in INTEGRAND_CLASSES or not isinstance(v, Rate)
-                                             for k, v in rates.items()):
-        raise SamplerError(f"sampler class {what}: mse_rates must map integrand classes to samplers.Rate",
-                           key="name", allowed=", ".join(INTEGRAND_CLASSES))
+    if not isinstance(rates, Mapping) or any(
+        k not in INTEGRAND_CLASSES or not isinstance(v, Rate) for k, v in rates.items()
+    ):
+        raise SamplerError(
+            f"sampler class {what}: mse_rates must map integrand classes to samplers.Rate",
+            key="name",
+            allowed=", ".join(INTEGRAND_CLASSES),
+        )
     return cls
 
 
@@ -164,7 +171,6 @@ def builtin_names() -> list[str]:
     """Sorted names of the samplers registered in this process (the built-ins and any
     class registered with :func:`register`)."""
     return sorted(_REGISTRY)
-
 
 
 def _check_dim(value) -> int:
@@ -262,8 +268,11 @@ class Sampler(abc.ABC):
         unknown = set(params) - set(self.param_names)
         if unknown:
             bad = sorted(unknown)[0]
-            raise SamplerError(f"sampler {self.name!r} has no parameter {bad!r}", key=bad,
-                               allowed=", ".join(self.param_names) or "none")
+            raise SamplerError(
+                f"sampler {self.name!r} has no parameter {bad!r}",
+                key=bad,
+                allowed=", ".join(self.param_names) or "none",
+            )
         self.seed = seed
         self.spp = spp
         self.params = dict(params)
@@ -271,8 +280,7 @@ class Sampler(abc.ABC):
     @classmethod
     def facts_for(cls, params: Mapping) -> SamplerFacts:
         """The facts of this sampler with ``params`` (the class attributes by default)."""
-        return SamplerFacts(nested=bool(cls.nested), randomized=bool(cls.randomized),
-                            mse_rates=dict(cls.mse_rates))
+        return SamplerFacts(nested=bool(cls.nested), randomized=bool(cls.randomized), mse_rates=dict(cls.mse_rates))
 
     @classmethod
     def provenance_for(cls, params: Mapping) -> dict:
@@ -282,8 +290,7 @@ class Sampler(abc.ABC):
     @property
     def facts(self) -> SamplerFacts:
         """This instance's :class:`SamplerFacts`."""
-        return SamplerFacts(nested=bool(self.nested), randomized=bool(self.randomized),
-                            mse_rates=dict(self.mse_rates))
+        return SamplerFacts(nested=bool(self.nested), randomized=bool(self.randomized), mse_rates=dict(self.mse_rates))
 
     # -- public API ---------------------------------------------------------
     def sample(self, pixel, index, dim):

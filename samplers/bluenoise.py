@@ -34,6 +34,7 @@ References
 .. [3] E. Heitz, L. Belcour, "Distributing Monte Carlo errors as a blue noise in screen
    space by permuting pixel seeds between frames", CGF 38(4) (2019).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -53,19 +54,20 @@ DEFAULT_SIZE = 64
 MAX_SIZE = 256
 SIGMA = 1.5
 _GEN_VERSION = 1
-_GEN_SEED = 0x564E4331          # "VNC1"
+_GEN_SEED = 0x564E4331  # "VNC1"
 _TILE_SALT = 0x2F6B1D35
 _SHIFT_SALT = 0x61C88647
 
 
 def _gauss_kernel(size: int, sigma: float) -> np.ndarray:
     d = np.minimum(np.arange(size), size - np.arange(size)).astype(np.float64)
-    g = np.exp(-(d ** 2) / (2 * sigma ** 2))
-    return np.outer(g, g)                              # toroidal, centred at (0, 0)
+    g = np.exp(-(d**2) / (2 * sigma**2))
+    return np.outer(g, g)  # toroidal, centred at (0, 0)
 
 
-def void_and_cluster(size: int, rng: np.random.Generator, sigma: float = SIGMA,
-                     initial_density: float = 0.1) -> np.ndarray:
+def void_and_cluster(
+    size: int, rng: np.random.Generator, sigma: float = SIGMA, initial_density: float = 0.1
+) -> np.ndarray:
     """A ``size x size`` int array of ranks ``0 .. size^2 - 1`` (Ulichney 1993)."""
     n = size * size
     kernel = _gauss_kernel(size, sigma)
@@ -149,8 +151,9 @@ def masks(size: int = DEFAULT_SIZE, count: int = 2 * N_MASK_PAIRS) -> np.ndarray
         except (OSError, ValueError):
             arr = None
     if arr is None:
-        arr = np.concatenate([void_and_cluster(size, np.random.default_rng([_GEN_SEED, size, k])).ravel()
-                              for k in range(count)]).astype(np.uint32)
+        arr = np.concatenate(
+            [void_and_cluster(size, np.random.default_rng([_GEN_SEED, size, k])).ravel() for k in range(count)]
+        ).astype(np.uint32)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
@@ -188,13 +191,17 @@ def white_low_frequency_share(shape, cutoff: float = 0.25) -> float:
 
 
 def _dither_rates(base_rates) -> dict:
-    why = ("Cranley-Patterson rotation of one shared point set by a blue-noise mask (Georgiev & Fajardo "
-           "2016): a randomly shifted low-discrepancy set, variance O(N^-2 log^2 N) for bounded variation "
-           "(L'Ecuyer & Lemieux 2002); the shift breaks Owen's N^-3")
+    why = (
+        "Cranley-Patterson rotation of one shared point set by a blue-noise mask (Georgiev & Fajardo "
+        "2016): a randomly shifted low-discrepancy set, variance O(N^-2 log^2 N) for bounded variation "
+        "(L'Ecuyer & Lemieux 2002); the shift breaks Owen's N^-3"
+    )
     dims = base_rates.get("smooth").dims if base_rates.get("smooth") is not None else None
-    return {"smooth": Rate(-2.0, -2.0, why, dims=dims),
-            "discontinuous": Rate(-1.5, -1.0, why + "; N^-1.5 on a smooth edge at best (Mitchell 1996)", dims=dims),
-            "rendering": Rate(-2.0, -1.0, why + ", MC rate in high dimension")}
+    return {
+        "smooth": Rate(-2.0, -2.0, why, dims=dims),
+        "discontinuous": Rate(-1.5, -1.0, why + "; N^-1.5 on a smooth edge at best (Mitchell 1996)", dims=dims),
+        "rendering": Rate(-2.0, -1.0, why + ", MC rate in high dimension"),
+    }
 
 
 class DitherMixin:
@@ -207,8 +214,9 @@ class DitherMixin:
     def _dither_of(cls, params) -> str:
         d = params.get("dither", "none")
         if d not in DITHER_VALUES:
-            raise SamplerError(f"sampler {cls.name!r}: unknown dither {d!r}", key="dither",
-                               allowed=", ".join(DITHER_VALUES))
+            raise SamplerError(
+                f"sampler {cls.name!r}: unknown dither {d!r}", key="dither", allowed=", ".join(DITHER_VALUES)
+            )
         return d
 
     @classmethod
@@ -230,24 +238,34 @@ class DitherMixin:
         if self.dither == "none":
             extra = sorted(k for k in own if k != "dither")
             if extra:
-                raise SamplerError(f"sampler {self.name!r}: {extra[0]} needs dither: blue_noise", key=extra[0],
-                                   allowed="dither: blue_noise")
+                raise SamplerError(
+                    f"sampler {self.name!r}: {extra[0]} needs dither: blue_noise",
+                    key=extra[0],
+                    allowed="dither: blue_noise",
+                )
             return
-        size = check_int(own.get("dither_size", DEFAULT_SIZE), f"sampler {self.name!r}: dither_size", 4,
-                         MAX_SIZE, key="dither_size")
+        size = check_int(
+            own.get("dither_size", DEFAULT_SIZE), f"sampler {self.name!r}: dither_size", 4, MAX_SIZE, key="dither_size"
+        )
         if size & (size - 1):
-            raise SamplerError(f"sampler {self.name!r}: dither_size must be a power of two, got {size}",
-                               key="dither_size", allowed=f"4, 8, 16, ..., {MAX_SIZE}")
+            raise SamplerError(
+                f"sampler {self.name!r}: dither_size must be a power of two, got {size}",
+                key="dither_size",
+                allowed=f"4, 8, 16, ..., {MAX_SIZE}",
+            )
         width = check_int(own.get("width"), f"sampler {self.name!r}: width", 1, allow_none=True, key="width")
         if width is None:
-            raise SamplerError(f"sampler {self.name!r} with dither: blue_noise needs the image width",
-                               key="width", allowed="width=<pixels>, height=<pixels>")
+            raise SamplerError(
+                f"sampler {self.name!r} with dither: blue_noise needs the image width",
+                key="width",
+                allowed="width=<pixels>, height=<pixels>",
+            )
         height = check_int(own.get("height", width), f"sampler {self.name!r}: height", 1, key="height")
         self.dither_size, self.width, self.height = size, width, height
         self.params.update(dither=self.dither, dither_size=size, width=width, height=height)
         self.mse_rates = self.facts_for(self.params).mse_rates
         self.randomized = True
-        self.stratification = None        # a shifted net is not a net
+        self.stratification = None  # a shifted net is not a net
         self._masks = masks(size)
         self._log2 = size.bit_length() - 1
 
@@ -258,18 +276,18 @@ class DitherMixin:
         x = pixel - xp.div(pixel, self.width) * self.width
         y = xp.div(pixel, self.width)
         pair = d >> 1
-        m = d & (2 * N_MASK_PAIRS - 1)                      # the pair's x or y mask
-        t = hash3(seed ^ _TILE_SALT, pair >> 2, d & 1)      # tiling origin per seed (and per reuse)
+        m = d & (2 * N_MASK_PAIRS - 1)  # the pair's x or y mask
+        t = hash3(seed ^ _TILE_SALT, pair >> 2, d & 1)  # tiling origin per seed (and per reuse)
         mx = (x + (t & (S - 1))) & (S - 1)
         my = (y + ((t >> 16) & (S - 1))) & (S - 1)
         rank = xp.gather(self._masks, (m << (2 * lg)) + (my << lg) + mx)
-        shift = mix32(hash3(seed ^ _SHIFT_SALT, d, 0))      # uniform, the same in every pixel
+        shift = mix32(hash3(seed ^ _SHIFT_SALT, d, 0))  # uniform, the same in every pixel
         return (rank << (32 - 2 * lg)) + shift
 
     def _draw(self, xp, pixel, index, dim):
         if self.dither == "none":
             return self._sample(xp, pixel, index, dim)
-        v = self._sample(xp, pixel ^ pixel, index, dim)     # pixel 0's values in every pixel
+        v = self._sample(xp, pixel ^ pixel, index, dim)  # pixel 0's values in every pixel
         return xp.to_float(_to_u32(xp, v) + self._offset(xp, pixel, dim))
 
     def _draw_dims(self, xp, pixel, index, dims):

@@ -21,6 +21,7 @@ Statistical checks use fixed seeds and bounds far in the tails (chi-square p > 1
 correlations below 5 standard errors), so a sampler that meets the contract does not fail
 by chance, while a bias of a few percent per bin or a correlation of ~0.04 fails.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -54,8 +55,7 @@ def distinct_pixels(x, spp):
     correct sampler.  Keeping one copy of each set tests what the sampler actually draws.
     """
     sets = np.ascontiguousarray(x).reshape(-1, spp * x.shape[1])
-    _, first = np.unique(sets.view(np.dtype((np.void, sets.dtype.itemsize * sets.shape[1]))).ravel(),
-                         return_index=True)
+    _, first = np.unique(sets.view(np.dtype((np.void, sets.dtype.itemsize * sets.shape[1]))).ravel(), return_index=True)
     if first.size == sets.shape[0]:
         return x
     return sets[np.sort(first)].reshape(-1, x.shape[1])
@@ -124,16 +124,20 @@ def drjit_mismatch(sampler, module=None, n: int = 1001) -> str | None:
     except Exception as exc:
         return f"it does not trace in Dr.Jit ({type(exc).__name__}: {_first_line(exc)})"
     if not type(got_raw).__module__.startswith("drjit"):
-        return (f"it returns {type(got_raw).__name__} for Dr.Jit input (computed outside the kernel, "
-                "so it cannot run inside Mitsuba's symbolic loops)")
+        return (
+            f"it returns {type(got_raw).__name__} for Dr.Jit input (computed outside the kernel, "
+            "so it cannot run inside Mitsuba's symbolic loops)"
+        )
     for label, g, w in (("per-lane dims", got, want), ("dim 3", got3, want3)):
         if g.shape != w.shape:
             return f"Dr.Jit returned shape {g.shape} for {label}, numpy {w.shape}"
         bad = np.flatnonzero(g.astype(np.float32) != w)
         if bad.size:
             i = bad[0]
-            return (f"Dr.Jit values differ from numpy ({label}: {bad.size} of {w.size} lanes, e.g. "
-                    f"pixel {px[i]}, index {ix[i]}: {g[i]!r} vs {w[i]!r})")
+            return (
+                f"Dr.Jit values differ from numpy ({label}: {bad.size} of {w.size} lanes, e.g. "
+                f"pixel {px[i]}, index {ix[i]}: {g[i]!r} vs {w[i]!r})"
+            )
     return loop_mismatch(sampler, module)
 
 
@@ -151,6 +155,7 @@ def loop_mismatch(sampler, module, n: int = 1000, ndims: int = 6) -> str | None:
 
     def body(dim, acc):
         return dim + 1, acc + UInt32(sampler.sample(P, I, dim) * 16777216.0)
+
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -176,7 +181,7 @@ class SamplerContract:
     name = "random"
     params: dict = {}
     spp = 256
-    n_pixels = 64            # 64 x 256 = 16384 points per dimension
+    n_pixels = 64  # 64 x 256 = 16384 points per dimension
     #: seed of the statistical checks' sampler (the rate check uses ``seed + 4``); the
     #: built-ins' tests keep 3, ``check-sampler --seed`` and :mod:`samplers.contract_rates`
     #: vary it to measure how often a correct sampler fails by chance
@@ -193,8 +198,9 @@ class SamplerContract:
     def make(self, seed=None, spp=None, **kw):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return samplers.create(self.name, seed=self.seed if seed is None else seed, spp=spp or self.spp,
-                                   **{**self.params, **kw})
+            return samplers.create(
+                self.name, seed=self.seed if seed is None else seed, spp=spp or self.spp, **{**self.params, **kw}
+            )
 
     def points(self, dims=range(6)):
         """``(points, dims)`` values of :attr:`n_pixels` pixels x :attr:`spp` samples, with
@@ -217,7 +223,7 @@ class SamplerContract:
         for d in (0, 1, 5):
             full = s.sample(px, ix, d)
             rev = s.sample(px[::-1].copy(), ix[::-1].copy(), d)[::-1]
-            parts = np.concatenate([s.sample(px[a:a + 37], ix[a:a + 37], d) for a in range(0, px.size, 37)])
+            parts = np.concatenate([s.sample(px[a : a + 37], ix[a : a + 37], d) for a in range(0, px.size, 37)])
             lanes = s.sample(px, ix, np.full(px.size, d, U32))
             assert np.array_equal(full, rev), f"dim {d}: values change when the batch is reversed"
             assert np.array_equal(full, parts), f"dim {d}: values change when the batch is split"
@@ -240,8 +246,9 @@ class SamplerContract:
         s = self.make()
         px, ix = grid(6, 10)
         flat = s.sample(px, ix, 4)
-        assert np.array_equal(s.sample(px.reshape(6, 10), ix.reshape(6, 10), 4), flat.reshape(6, 10)), \
+        assert np.array_equal(s.sample(px.reshape(6, 10), ix.reshape(6, 10), 4), flat.reshape(6, 10)), (
             "a (6, 10) input gives other values than the flat one"
+        )
         assert s.sample(int(px[13]), int(ix[13]), 4) == flat[13], "scalar input differs from the array lane"
         assert s.sample(np.zeros(0, U32), np.zeros(0, U32), 1).shape == (0,), "empty input"
         assert s.sample_dims(px.reshape(6, 10), ix.reshape(6, 10), [4, 5]).shape == (6, 10, 2)
@@ -252,7 +259,7 @@ class SamplerContract:
         px, ix = grid(8, 16)
         dims = rng.integers(0, 12, px.size).astype(U32)
         got = s.sample(px, ix, dims)
-        want = np.array([s.sample(px[i:i + 1], ix[i:i + 1], int(dims[i]))[0] for i in range(px.size)])
+        want = np.array([s.sample(px[i : i + 1], ix[i : i + 1], int(dims[i]))[0] for i in range(px.size)])
         assert np.array_equal(got, want), "per-lane dims differ from one call per lane"
 
     def test_uniform_histogram(self):
@@ -271,8 +278,9 @@ class SamplerContract:
         iu = np.triu_indices(x.shape[1], 1)
         off = np.abs(r[iu])
         k = int(np.argmax(off))
-        assert off.max() < 5 / np.sqrt(x.shape[0]), \
+        assert off.max() < 5 / np.sqrt(x.shape[0]), (
             f"dims {iu[0][k]} and {iu[1][k]} correlate: r = {r[iu][k]:.3f} (bound {5 / np.sqrt(x.shape[0]):.3f})"
+        )
 
     def test_seed_and_pixel_dependence(self):
         # the declared ``randomized`` is what the seeds do: values change with the seed
@@ -284,12 +292,14 @@ class SamplerContract:
         d = self.make(seed=4).sample(px, ix, 5).reshape(4, 16)
         changed = not np.array_equal(a, b) or not np.array_equal(c, d)
         declared = self.make().randomized
-        assert changed == declared, (f"declared randomized={declared}, but values "
-                                     f"{'change' if changed else 'do not change'} with the seed")
+        assert changed == declared, (
+            f"declared randomized={declared}, but values {'change' if changed else 'do not change'} with the seed"
+        )
         if self.randomized_per_pixel is not None:
             same = all(np.array_equal(a[0], a[k]) for k in range(1, 4))
-            assert same == (not self.randomized_per_pixel), \
+            assert same == (not self.randomized_per_pixel), (
                 f"pixels {'share' if same else 'do not share'} one point set"
+            )
 
     def test_dims_past_table_defined(self):
         # past max_dims every sampler documents independent uniform padding: values are
@@ -320,8 +330,9 @@ class SamplerContract:
         # both ways, so a sampler cannot under-declare either: a nested one must match on
         # every (n, N) pair, a non-nested one must differ on at least one
         declared = self.make().nested
-        assert declared == samplers.facts(self.name, self.params).nested, \
+        assert declared == samplers.facts(self.name, self.params).nested, (
             "instance and class-level facts disagree on nested"
+        )
         pairs = []
         for n, N in ((4, 16), (10, 64), (16, 256), (3, 5)):
             if N > self.spp:
@@ -363,14 +374,16 @@ class SamplerContract:
                 uv = s.sample_2d(px, ix, d).astype(np.float64).reshape(3, spp, 2)
                 for p in range(3):
                     if claim == "jittered":
-                        k = int(round(spp ** 0.5))
+                        k = int(round(spp**0.5))
                         cells = np.floor(uv[p, :, 0] * k).astype(int) * k + np.floor(uv[p, :, 1] * k).astype(int)
-                        assert sorted(cells.tolist()) == list(range(spp)), \
+                        assert sorted(cells.tolist()) == list(range(spp)), (
                             f"pixel {p}, dims {d}-{d + 1}, spp {spp}: not one point per jitter cell"
+                        )
                     else:
                         m = spp.bit_length() - 1
-                        assert not elementary_intervals(uv[p], m).any(), \
+                        assert not elementary_intervals(uv[p], m).any(), (
                             f"pixel {p}, dims {d}-{d + 1}, spp {spp}: not a (0,{m},2)-net"
+                        )
 
     def test_declared_rate_on_known_integrands(self):
         # the declared smooth / discontinuous MSE rates, measured on integrands with closed
@@ -401,9 +414,10 @@ class SamplerContract:
         first = s0.sample_2d(px0, ix0, 0).reshape(2, 4, 2)
         if np.array_equal(first[0], first[1]):
             self.skip("one point set in every pixel: pixels are not independent replicates")
-        integrands = {"smooth": (lambda x, y: np.exp(x + y), (np.e - 1) ** 2),
-                      "discontinuous": (lambda x, y: ((x - 0.5) ** 2 + (y - 0.5) ** 2 < 0.16).astype(float),
-                                        np.pi * 0.16)}
+        integrands = {
+            "smooth": (lambda x, y: np.exp(x + y), (np.e - 1) ** 2),
+            "discontinuous": (lambda x, y: ((x - 0.5) ** 2 + (y - 0.5) ** 2 < 0.16).astype(float), np.pi * 0.16),
+        }
         n_seeds, n_px = 32, 16
         seeds = [(self.seed + 4 + 7919 * k) % 2**32 for k in range(n_seeds)]
         mse = {c: [] for c in classes}
@@ -417,9 +431,10 @@ class SamplerContract:
         for c in classes:
             rate = f.mse_rate(c)
             slope = float(np.polyfit(np.log(levels), np.log(mse[c]), 1)[0])
-            assert rate.steepest - 0.35 <= slope <= rate.slowest + 0.35, \
-                (f"{c} integrand: MSE slope {slope:.2f} over spp {levels[0]}..{levels[-1]}, declared "
-                 f"{rate.steepest:g} .. {rate.slowest:g} (tolerance 0.35)")
+            assert rate.steepest - 0.35 <= slope <= rate.slowest + 0.35, (
+                f"{c} integrand: MSE slope {slope:.2f} over spp {levels[0]}..{levels[-1]}, declared "
+                f"{rate.steepest:g} .. {rate.slowest:g} (tolerance 0.35)"
+            )
 
     def test_numpy_equals_drjit(self):
         llvm = drjit_llvm()
@@ -469,20 +484,26 @@ def check_sizes(name: str, params: dict, spp: int, n_pixels: int, seed: int = 3)
         probe = samplers.create(name, seed=seed, spp=spp, **params)
         try:
             shared = shares_one_point_set(probe, spp=min(spp, 16))
-        except Exception:                      # the checks report what the sampler raises
+        except Exception:  # the checks report what the sampler raises
             shared = False
         if shared and n_pixels > 1:
             try:
                 samplers.create(name, seed=seed, spp=spp * n_pixels, **params)
                 spp = spp * n_pixels
-            except (ValueError, TypeError):    # e.g. a point file with fewer points
+            except (ValueError, TypeError):  # e.g. a point file with fewer points
                 pass
             n_pixels = 1
     return spp, n_pixels, shared
 
 
-def run_contract(name: str, params: dict | None = None, spp: int = 256, n_pixels: int = 64,
-                 checks: list[str] | None = None, seed: int = 3) -> list[CheckResult]:
+def run_contract(
+    name: str,
+    params: dict | None = None,
+    spp: int = 256,
+    n_pixels: int = 64,
+    checks: list[str] | None = None,
+    seed: int = 3,
+) -> list[CheckResult]:
     """Run :class:`SamplerContract` against sampler ``name`` (registered, plugin or reference).
 
     The sampler must construct with ``params`` (a :class:`samplers.SamplerError` otherwise,
@@ -497,9 +518,18 @@ def run_contract(name: str, params: dict | None = None, spp: int = 256, n_pixels
     params = dict(params or {})
     cls = samplers.get_class(name)
     spp, n_pixels, shared = check_sizes(name, params, spp, n_pixels, seed)
-    suite = type("CheckedContract", (SamplerContract,), {
-        "name": name, "params": params, "spp": spp, "n_pixels": n_pixels, "seed": seed,
-        "randomized_per_pixel": False if shared else getattr(cls, "randomized_per_pixel", None)})()
+    suite = type(
+        "CheckedContract",
+        (SamplerContract,),
+        {
+            "name": name,
+            "params": params,
+            "spp": spp,
+            "n_pixels": n_pixels,
+            "seed": seed,
+            "randomized_per_pixel": False if shared else getattr(cls, "randomized_per_pixel", None),
+        },
+    )()
     out = []
     for check in checks or contract_checks():
         try:
@@ -512,5 +542,3 @@ def run_contract(name: str, params: dict | None = None, spp: int = 256, n_pixels
         except Exception as exc:  # the sampler raised inside a check
             out.append(CheckResult(check, "FAIL", f"raised {type(exc).__name__}: {' '.join(str(exc).split())}"))
     return out
-
-

@@ -28,6 +28,7 @@ same verdict at every seed: they count once.  The fixtures are :class:`samplers.
 subclasses written over ``xp`` like any plugin, loaded by ``"module:Class"`` reference
 with parameters (the plugin path ``check-sampler`` takes).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -45,18 +46,34 @@ from samplers import contract
 from samplers.base import SamplerFacts
 
 #: The seed-dependent checks (the rest are exact comparisons).
-STATISTICAL = ("test_uniform_histogram", "test_no_correlation_between_dimensions",
-               "test_dims_past_table_defined", "test_declared_rate_on_known_integrands")
+STATISTICAL = (
+    "test_uniform_histogram",
+    "test_no_correlation_between_dimensions",
+    "test_dims_past_table_defined",
+    "test_declared_rate_on_known_integrands",
+)
 
 #: Built-in configurations whose false-fail rate is measured.
-BUILTINS = (("random", {}), ("fixed", {}), ("stratified", {}),
-            ("halton", {"randomization": "rotation"}), ("halton", {"randomization": "permute"}),
-            ("halton", {"randomization": "owen"}), ("halton", {"randomization": "none"}),
-            ("halton_fixed", {}), ("sobol", {}), ("pmj02", {}), ("lattice", {}),
-            ("zsobol", {"width": 16, "height": 8}), ("padded_sobol", {}), ("pmj02bn", {}),
-            ("sobol", {"dither": "blue_noise", "width": 16}), ("pmj02bn", {"dither": "blue_noise", "width": 16}))
+BUILTINS = (
+    ("random", {}),
+    ("fixed", {}),
+    ("stratified", {}),
+    ("halton", {"randomization": "rotation"}),
+    ("halton", {"randomization": "permute"}),
+    ("halton", {"randomization": "owen"}),
+    ("halton", {"randomization": "none"}),
+    ("halton_fixed", {}),
+    ("sobol", {}),
+    ("pmj02", {}),
+    ("lattice", {}),
+    ("zsobol", {"width": 16, "height": 8}),
+    ("padded_sobol", {}),
+    ("pmj02bn", {}),
+    ("sobol", {"dither": "blue_noise", "width": 16}),
+    ("pmj02bn", {"dither": "blue_noise", "width": 16}),
+)
 
-_U32 = 2.0 ** 32
+_U32 = 2.0**32
 
 
 def _threshold(p: float) -> int:
@@ -68,8 +85,10 @@ class _Uniform(samplers.Sampler):
 
     nested = True
     randomized = True
-    mse_rates = {"smooth": samplers.Rate(-1.0, -1.0, "Monte Carlo"),
-                 "discontinuous": samplers.Rate(-1.0, -1.0, "Monte Carlo")}
+    mse_rates = {
+        "smooth": samplers.Rate(-1.0, -1.0, "Monte Carlo"),
+        "discontinuous": samplers.Rate(-1.0, -1.0, "Monte Carlo"),
+    }
 
     def _bits(self, xp, pixel, index, dim):
         return samplers.hash4(xp.opaque(self.seed), pixel, index, xp.asuint(dim))
@@ -174,16 +193,39 @@ def _ref(cls) -> str:
 
 #: Broken samplers: (label, reference, params, the check meant to catch it, checks run).
 BROKEN = (
-    [("out of range [0, 2)", _ref(OutOfRange), {}, "test_range_and_dtype", None),
-     ("impure (call counter)", _ref(Impure), {}, "test_batch_split_and_order", None)]
-    + [(f"marginal bias p={p}", _ref(MarginalBias), {"p": p}, "test_uniform_histogram", STATISTICAL)
-       for p in (0.02, 0.04, 0.06, 0.08)]
-    + [(f"correlation rho={r}", _ref(Correlated), {"rho": r}, "test_no_correlation_between_dimensions",
-        STATISTICAL) for r in (0.02, 0.03, 0.04, 0.05, 0.06)]
-    + [(f"MC claims smooth -{1 + d:g}", _ref(OverClaimsMC), {"delta": d},
-        "test_declared_rate_on_known_integrands", STATISTICAL) for d in (0.25, 0.35, 0.45, 0.5, 1.0)]
-    + [(f"jittered claims smooth -{2 + d:g}", _ref(OverClaimsJittered), {"delta": d},
-        "test_declared_rate_on_known_integrands", STATISTICAL) for d in (0.25, 0.5, 1.0)])
+    [
+        ("out of range [0, 2)", _ref(OutOfRange), {}, "test_range_and_dtype", None),
+        ("impure (call counter)", _ref(Impure), {}, "test_batch_split_and_order", None),
+    ]
+    + [
+        (f"marginal bias p={p}", _ref(MarginalBias), {"p": p}, "test_uniform_histogram", STATISTICAL)
+        for p in (0.02, 0.04, 0.06, 0.08)
+    ]
+    + [
+        (f"correlation rho={r}", _ref(Correlated), {"rho": r}, "test_no_correlation_between_dimensions", STATISTICAL)
+        for r in (0.02, 0.03, 0.04, 0.05, 0.06)
+    ]
+    + [
+        (
+            f"MC claims smooth -{1 + d:g}",
+            _ref(OverClaimsMC),
+            {"delta": d},
+            "test_declared_rate_on_known_integrands",
+            STATISTICAL,
+        )
+        for d in (0.25, 0.35, 0.45, 0.5, 1.0)
+    ]
+    + [
+        (
+            f"jittered claims smooth -{2 + d:g}",
+            _ref(OverClaimsJittered),
+            {"delta": d},
+            "test_declared_rate_on_known_integrands",
+            STATISTICAL,
+        )
+        for d in (0.25, 0.5, 1.0)
+    ]
+)
 
 
 def _label(name, params):
@@ -208,14 +250,26 @@ def seeds_of(n: int, start: int = 1000) -> list[int]:
     return [start + 10 * k for k in range(n)]
 
 
-def measure(n_seeds: int = 100, n_broken_seeds: int | None = None, start: int = 1000,
-            builtins=BUILTINS, broken=BROKEN, log=print) -> dict:
+def measure(
+    n_seeds: int = 100,
+    n_broken_seeds: int | None = None,
+    start: int = 1000,
+    builtins=BUILTINS,
+    broken=BROKEN,
+    log=print,
+) -> dict:
     """The false-fail and power table (see the module docstring) as a dict."""
     n_broken_seeds = n_seeds if n_broken_seeds is None else n_broken_seeds
-    out = {"seeds": n_seeds, "broken_seeds": n_broken_seeds, "start": start,
-           "checks": list(STATISTICAL), "correct": [], "broken": []}
+    out = {
+        "seeds": n_seeds,
+        "broken_seeds": n_broken_seeds,
+        "start": start,
+        "checks": list(STATISTICAL),
+        "correct": [],
+        "broken": [],
+    }
     with tempfile.TemporaryDirectory() as tmp:
-        pts = Path(tmp) / "sobol-256x6.npy"        # a point file: one Owen-scrambled Sobol' set
+        pts = Path(tmp) / "sobol-256x6.npy"  # a point file: one Owen-scrambled Sobol' set
         s = samplers.create("sobol", seed=1, spp=256)
         px = np.zeros(256, np.uint32)
         np.save(pts, s.sample_dims(px, np.arange(256, dtype=np.uint32), range(6)).astype(np.float64))
@@ -232,11 +286,18 @@ def measure(n_seeds: int = 100, n_broken_seeds: int | None = None, start: int = 
                 for c in bad:
                     per_check[c] += 1
             label = "points (Sobol' file, toroidal)" if name == "points" else _label(name, params)
-            row = {"sampler": label, "runs": len(seeds), "failed": failed, "deterministic": deterministic,
-                   "per_check": {k[5:]: v for k, v in per_check.items() if v}}
+            row = {
+                "sampler": label,
+                "runs": len(seeds),
+                "failed": failed,
+                "deterministic": deterministic,
+                "per_check": {k[5:]: v for k, v in per_check.items() if v},
+            }
             out["correct"].append(row)
-            log(f"  {label:<34} {failed}/{len(seeds)} runs failed {row['per_check'] or ''}"
-                f" ({time.perf_counter() - t0:.0f} s)")
+            log(
+                f"  {label:<34} {failed}/{len(seeds)} runs failed {row['per_check'] or ''}"
+                f" ({time.perf_counter() - t0:.0f} s)"
+            )
     runs = sum(r["runs"] for r in out["correct"] if not r["deterministic"])
     fails = sum(r["failed"] for r in out["correct"] if not r["deterministic"])
     out["false_fail"] = {"runs": runs, "failed": fails, "upper95": _upper95(fails, runs)}
@@ -248,8 +309,15 @@ def measure(n_seeds: int = 100, n_broken_seeds: int | None = None, start: int = 
             bad = _failures(ref, params, seed, checks)
             caught += bool(bad)
             by_meant += meant in bad
-        out["broken"].append({"sampler": label, "runs": len(seeds), "caught": caught,
-                              "caught_by": meant[5:], "caught_by_meant": by_meant})
+        out["broken"].append(
+            {
+                "sampler": label,
+                "runs": len(seeds),
+                "caught": caught,
+                "caught_by": meant[5:],
+                "caught_by_meant": by_meant,
+            }
+        )
         log(f"  {label:<34} caught {caught}/{len(seeds)} (by {meant[5:]}: {by_meant})")
     return out
 
@@ -262,9 +330,13 @@ def markdown(res: dict) -> str:
         which = ", ".join(f"{k} {v}" for k, v in r["per_check"].items())
         lines.append(f"| {r['sampler']}{extra} | {r['runs']} | {r['failed']}{' — ' + which if which else ''} |")
     ff = res["false_fail"]
-    lines += ["", f"False-fail rate: {ff['failed']}/{ff['runs']} randomized runs "
-              f"(95 % upper bound {100 * ff['upper95']:.2f} %).", "",
-              "| broken sampler | runs | caught | by the check meant for it |", "|---|---|---|---|"]
+    lines += [
+        "",
+        f"False-fail rate: {ff['failed']}/{ff['runs']} randomized runs (95 % upper bound {100 * ff['upper95']:.2f} %).",
+        "",
+        "| broken sampler | runs | caught | by the check meant for it |",
+        "|---|---|---|---|",
+    ]
     for r in res["broken"]:
         lines.append(f"| {r['sampler']} | {r['runs']} | {r['caught']} | {r['caught_by_meant']} ({r['caught_by']}) |")
     return "\n".join(lines)

@@ -66,14 +66,15 @@ References
 .. [5] M. Pharr, W. Jakob, G. Humphreys, "Physically Based Rendering", 4th ed., sec. 8.6
    (Halton sampler, digit permutations, Owen scrambling).
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from ._hash import hash3, hash4, mix32, reverse_bits32
-from .xp import magic_divisor, udiv_magic
 from .base import Sampler, SamplerError, SamplerFacts, register
 from .theory import deterministic_rates, rqmc_rates
+from .xp import magic_divisor, udiv_magic
 
 N_PRIMES = 1000
 
@@ -85,7 +86,7 @@ def first_primes(n: int) -> np.ndarray:
     sieve[:2] = False
     for p in range(2, int(limit**0.5) + 1):
         if sieve[p]:
-            sieve[p * p::p] = False
+            sieve[p * p :: p] = False
     return np.flatnonzero(sieve)[:n].astype(np.uint32)
 
 
@@ -116,8 +117,6 @@ _DIGIT_SALT = 0x1B56C4E9
 _GOLD = 0x9E3779B9
 
 
-
-
 def udiv_scaled(xp, num64, den64, inv):
     """Exact ``num64 // den64`` (uint64, quotient < 2^32) from a float64 estimate.
 
@@ -125,7 +124,7 @@ def udiv_scaled(xp, num64, den64, inv):
     one integer correction step each way makes it exact.  Avoids per-lane 64-bit division.
     """
     q = xp.f64_to_u64(xp.to_f64(num64) * inv)
-    rem = num64 - q * den64                 # wraps to >= 2^63 if q is one too large
+    rem = num64 - q * den64  # wraps to >= 2^63 if q is one too large
     neg = (rem >> 63) == 1
     q = xp.where(neg, q - 1, q)
     rem = xp.where(neg, rem + den64, rem)
@@ -198,16 +197,25 @@ class HaltonSampler(Sampler):
     #: the digits of ``spp - 1`` (values depend on spp): not nested.
     RANDOMIZATION_FACTS = {
         "none": (True, False, deterministic_rates("unrandomized Halton points (Halton 1960)")),
-        "rotation": (True, True, rqmc_rates("Cranley-Patterson rotation of Halton points "
-                                            "(Cranley & Patterson 1976)")),
-        "permute": (False, True, rqmc_rates(
-            "independent random permutations of each digit position (random digit scrambling, "
-            "Matoušek 1998; pbrt-v4 sec. 8.6.2); Braaten & Weller's (1979) permutations are one "
-            "fixed deterministic choice, not this randomization")),
-        "owen": (False, True, rqmc_rates(
-            "Owen-scrambled Halton (Owen 2017): variance o(1/N); the N^-3 of scrambled nets needs "
-            "N = b^m in one base, which Halton's mixed bases never share, so the steep end is about "
-            "N^-2")),
+        "rotation": (True, True, rqmc_rates("Cranley-Patterson rotation of Halton points (Cranley & Patterson 1976)")),
+        "permute": (
+            False,
+            True,
+            rqmc_rates(
+                "independent random permutations of each digit position (random digit scrambling, "
+                "Matoušek 1998; pbrt-v4 sec. 8.6.2); Braaten & Weller's (1979) permutations are one "
+                "fixed deterministic choice, not this randomization"
+            ),
+        ),
+        "owen": (
+            False,
+            True,
+            rqmc_rates(
+                "Owen-scrambled Halton (Owen 2017): variance o(1/N); the N^-3 of scrambled nets needs "
+                "N = b^m in one base, which Halton's mixed bases never share, so the steep end is about "
+                "N^-2"
+            ),
+        ),
     }
     mse_rates = RANDOMIZATION_FACTS["owen"][2]
 
@@ -215,8 +223,11 @@ class HaltonSampler(Sampler):
     def _randomization(cls, params) -> str:
         r = params.get("randomization", cls.default_randomization)
         if r not in cls.randomizations:
-            raise SamplerError(f"sampler {cls.name!r}: unknown randomization {r!r}", key="randomization",
-                               allowed=", ".join(cls.randomizations))
+            raise SamplerError(
+                f"sampler {cls.name!r}: unknown randomization {r!r}",
+                key="randomization",
+                allowed=", ".join(cls.randomizations),
+            )
         return r
 
     @classmethod
@@ -243,8 +254,21 @@ class HaltonSampler(Sampler):
             if dim >= self.max_dims:
                 return xp.to_float(hash4(seed ^ _PAD_SALT, xp.asuint(dim), pixel, index))
             t = self._tab
-            return xp.to_float(self._halton(xp, seed, pixel, index, dim, int(t.base[dim]), int(t.ndig[dim]),
-                                            int(t.w0[dim]), int(t.bpow[dim]), None, int(t.ndig[dim])))
+            return xp.to_float(
+                self._halton(
+                    xp,
+                    seed,
+                    pixel,
+                    index,
+                    dim,
+                    int(t.base[dim]),
+                    int(t.ndig[dim]),
+                    int(t.w0[dim]),
+                    int(t.bpow[dim]),
+                    None,
+                    int(t.ndig[dim]),
+                )
+            )
         # per-lane dimensions (Dr.Jit bridge, or numpy with a dim array)
         d = xp.asuint(dim)
         inside = d < self.max_dims
@@ -265,6 +289,7 @@ class HaltonSampler(Sampler):
         mode = self.randomization
         scalar = nmask is None
         if scalar:
+
             def div(a):
                 return xp.div(a, b)
         else:
@@ -272,6 +297,7 @@ class HaltonSampler(Sampler):
 
             def div(a):
                 return udiv_magic(xp, a, mm, ml)
+
         if scalar and b == 2 and mode in ("none", "rotation"):
             # n = 32 in base 2: the radical inverse is the bit reversal of the index.
             u = reverse_bits32(index)
@@ -289,9 +315,17 @@ class HaltonSampler(Sampler):
                 # a symbolic loop that runs each lane's own n digits: in a renderer all lanes
                 # of a call share the dimension, so dims past the first few (1-2 digits at
                 # usual spp) skip the masked iterations of the unrolled loop (kmax = 6 at spp 64)
-                q, R, s = self._digits_drjit(xp, mode, b, nmask[0], div, q, R,
-                                             s0 if mode in ("permute", "owen") else R,
-                                             b * (b - 1) if mode in ("permute", "owen") else None)
+                q, R, s = self._digits_drjit(
+                    xp,
+                    mode,
+                    b,
+                    nmask[0],
+                    div,
+                    q,
+                    R,
+                    s0 if mode in ("permute", "owen") else R,
+                    b * (b - 1) if mode in ("permute", "owen") else None,
+                )
                 kmax = 0
             k0 = 0
             if scalar and xp.name == "numpy" and mode in ("permute", "owen") and pixel.size == 1:
@@ -315,12 +349,12 @@ class HaltonSampler(Sampler):
                 if mode == "permute":
                     s = mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))
                 if mode == "permute" or mode == "owen":
-                    r = xp.mulhi(s, bb1)          # uniform in [0, b(b-1))
+                    r = xp.mulhi(s, bb1)  # uniform in [0, b(b-1))
                     if mode == "owen":
                         # next node of the digit tree: depends on the whole prefix
                         s_next = mix32(s + (e + 1) * _GOLD)
                     if scalar:
-                        ra = div(r)                   # constant divisor: cheap on numpy
+                        ra = div(r)  # constant divisor: cheap on numpy
                     else:
                         # floor(floor(s b(b-1) / 2^32) / b) == floor(s (b-1) / 2^32): one
                         # mulhi replaces a per-lane division (same integer)
@@ -374,12 +408,12 @@ class HaltonSampler(Sampler):
         owen = self.randomization == "owen"
         R = np.zeros(1, np.uint32)
         st = np.asarray(s0, dtype=np.uint32).reshape(1)
-        digits = np.arange(b, dtype=np.uint32)[:, None]        # digit k of the new entries
+        digits = np.arange(b, dtype=np.uint32)[:, None]  # digit k of the new entries
         for k in range(K):
             sk = st if owen else mix32(s0 ^ ((k + 1) * _DIGIT_SALT & 0xFFFFFFFF))
             r = xp.mulhi(sk, bb1)
             ra = r // b
-            x = (ra + 1) * digits + (r - ra * b)               # (b, b^k)
+            x = (ra + 1) * digits + (r - ra * b)  # (b, b^k)
             e = x - (x // b) * b
             R = (R + e * np.uint32(w)).reshape(-1)
             if owen:
@@ -404,16 +438,21 @@ class HaltonSampler(Sampler):
             if mode in ("permute", "owen"):
                 sk = mix32(s0 ^ ((k + 1) * _DIGIT_SALT)) if mode == "permute" else s
                 r = xp.mulhi(sk, bb1)
-                ra = xp.mulhi(sk, b1)                # == r // b (see _halton)
+                ra = xp.mulhi(sk, b1)  # == r // b (see _halton)
                 x = (ra + 1) * e + (r - ra * b)
                 if mode == "owen":
-                    s = mix32(s + (e + 1) * _GOLD)    # the unscrambled digit picks the node
+                    s = mix32(s + (e + 1) * _GOLD)  # the unscrambled digit picks the node
                 e = x - div(x) * b
             return k + 1, q2, R * b + e, s
 
         k0 = dr.zeros(xp.UInt32, dr.width(q))
-        _, q, R, s = dr.while_loop(state=(k0, q, R, s0), cond=lambda k, q, R, s: k < n, body=body,
-                                   labels=("k", "q", "R", "s"), label="halton_digits")
+        _, q, R, s = dr.while_loop(
+            state=(k0, q, R, s0),
+            cond=lambda k, q, R, s: k < n,
+            body=body,
+            labels=("k", "q", "R", "s"),
+            label="halton_digits",
+        )
         return q, R, s
 
     def _base2_scrambled(self, xp, seed, pixel, index, dim, n):
@@ -484,7 +523,9 @@ class HaltonFixedSampler(HaltonSampler):
 
     def __init__(self, seed=0, spp=None, **params):
         if "randomization" in params:
-            raise SamplerError("sampler 'halton_fixed' is unrandomized and takes no randomization",
-                               key="randomization",
-                               allowed="none here; 'halton' with randomization: none|rotation|permute|owen")
+            raise SamplerError(
+                "sampler 'halton_fixed' is unrandomized and takes no randomization",
+                key="randomization",
+                allowed="none here; 'halton' with randomization: none|rotation|permute|owen",
+            )
         super().__init__(seed=seed, spp=spp, randomization="none", **params)

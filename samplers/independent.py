@@ -1,4 +1,5 @@
 """Independent uniform samples and the fixed random sequence."""
+
 from __future__ import annotations
 
 from ._hash import hash3, hash4, hash_combine, hash_init
@@ -18,7 +19,7 @@ class RandomSampler(Sampler):
     .. [1] M. Jarzynski, M. Olano, "Hash Functions for GPU Rendering", JCGT 9(3), 2020.
     """
 
-    nested = True          # no dependence on spp
+    nested = True  # no dependence on spp
     randomized = True
     mse_rates = RANDOM_RATES
 
@@ -45,7 +46,7 @@ class FixedSampler(Sampler):
     """
 
     nested = True
-    randomized = True      # the sequence changes with the seed
+    randomized = True  # the sequence changes with the seed
     mse_rates = FIXED_RATES
     #: every pixel draws the same sequence: a seed's image error is one replicate of a
     #: single pixel's, so few seeds cannot give a slope interval (harness.stats.convergence)

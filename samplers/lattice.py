@@ -26,6 +26,7 @@ References
    rules", Math. Comp. 71 (2002) 263-273.
 .. [3] R. Cranley, T. N. L. Patterson, SIAM J. Numer. Anal. 13(6) (1976) 904-914.
 """
+
 from __future__ import annotations
 
 import functools
@@ -59,12 +60,12 @@ def generating_vector(n: int, dims: int = LATTICE_DIMS) -> np.ndarray:
         x = m / n
         return 2 * np.pi**2 * (x * x - x + 1.0 / 6.0)
 
-    prod = 1.0 + 0.8**0 * omega(k % n)            # z_0 = 1
+    prod = 1.0 + 0.8**0 * omega(k % n)  # z_0 = 1
     for d in range(1, dims):
         g = 0.8**d
         best, best_e = 1, np.inf
         for c0 in range(0, cands.size, 16):
-            c = cands[c0:c0 + 16]
+            c = cands[c0 : c0 + 16]
             e = ((1.0 + g * omega((k[None, :] * c[:, None]) % n)) * prod[None, :]).sum(axis=1)
             j = int(np.argmin(e))
             if e[j] < best_e:
@@ -92,10 +93,11 @@ class LatticeSampler(Sampler):
 
     needs_spp = True
     max_dims = LATTICE_DIMS
-    nested = False         # the lattice size n is spp
+    nested = False  # the lattice size n is spp
     randomized = True
-    mse_rates = rqmc_rates("randomly shifted rank-1 lattice, non-periodic integrands "
-                           "(Sloan & Joe 1994; L'Ecuyer & Lemieux 2000)")
+    mse_rates = rqmc_rates(
+        "randomly shifted rank-1 lattice, non-periodic integrands (Sloan & Joe 1994; L'Ecuyer & Lemieux 2000)"
+    )
 
     def __init__(self, seed=0, spp=None, **params):
         super().__init__(seed=seed, spp=spp, **params)

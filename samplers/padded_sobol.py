@@ -38,6 +38,7 @@ References
 .. [3] B. Burley, "Practical Hash-based Owen Scrambling", JCGT 9(4) (2020).
 .. [4] A. B. Owen, "Randomly permuted (t,m,s)-nets and (t,s)-sequences" (1995).
 """
+
 from __future__ import annotations
 
 import warnings
@@ -51,6 +52,8 @@ from .theory import owen_net_rates
 
 _KEY_SALT = 0x7F4A7C15
 _SCR_SALT = 0x4CF5AD43
+
+
 @register("padded_sobol")
 class PaddedSobolSampler(DitherMixin, Sampler):
     """pbrt-v4's padded Sobol' sampler: an Owen-scrambled (0,2)-net per dimension pair
@@ -70,18 +73,23 @@ class PaddedSobolSampler(DitherMixin, Sampler):
     """
 
     needs_spp = True
-    nested = False         # the index is permuted over [0, spp): prefixes depend on spp
+    nested = False  # the index is permuted over [0, spp): prefixes depend on spp
     randomized = True
-    mse_rates = owen_net_rates("padded Sobol': Owen-scrambled Sobol' dims 0-1 per dimension pair at a "
-                               "per-pixel permuted index (pbrt-v4 PaddedSobolSampler)", dims=2)
+    mse_rates = owen_net_rates(
+        "padded Sobol': Owen-scrambled Sobol' dims 0-1 per dimension pair at a "
+        "per-pixel permuted index (pbrt-v4 PaddedSobolSampler)",
+        dims=2,
+    )
     param_names = ("dither", "dither_size")
-    stratification = "net"      # each pair of a pixel's 2^m samples is a (0, m, 2)-net
+    stratification = "net"  # each pair of a pixel's 2^m samples is a (0, m, 2)-net
 
     def __init__(self, seed=0, spp=None, **params):
         super().__init__(seed=seed, spp=spp, **params)
         if self.spp & (self.spp - 1):
-            warnings.warn(f"padded_sobol: spp={self.spp} is not a power of two; the samples of a pixel "
-                          "are not a (0,m,2)-net", stacklevel=3)
+            warnings.warn(
+                f"padded_sobol: spp={self.spp} is not a power of two; the samples of a pixel are not a (0,m,2)-net",
+                stacklevel=3,
+            )
 
     def _sample(self, xp, pixel, index, dim):
         seed = xp.opaque(self.seed)

@@ -13,6 +13,7 @@ its facts (:func:`samplers.validate_class`).  :func:`provenance` describes where
 came from (distribution name and version, sha256 over the module's package sources) so a
 changed plugin changes the cache keys of the rows it rendered.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -59,8 +60,11 @@ def load_reference(ref: str) -> type:
         attribute, or the attribute is not a usable sampler class.
     """
     if not is_reference(ref):
-        raise SamplerError(f"sampler reference {ref!r} is not of the form 'package.module:Class'",
-                           key="name", allowed="a registered name or 'package.module:Class'")
+        raise SamplerError(
+            f"sampler reference {ref!r} is not of the form 'package.module:Class'",
+            key="name",
+            allowed="a registered name or 'package.module:Class'",
+        )
     mod_name, attr = ref.split(":", 1)
     cwd = os.getcwd()
     if cwd not in sys.path and "" not in sys.path:
@@ -70,15 +74,15 @@ def load_reference(ref: str) -> type:
     try:
         mod = importlib.import_module(mod_name)
     except Exception as exc:  # any import-time failure of foreign code is the user's to fix
-        raise SamplerError(f"sampler {ref!r}: cannot import module {mod_name!r} "
-                           f"({type(exc).__name__}: {exc})", key="name") from exc
+        raise SamplerError(
+            f"sampler {ref!r}: cannot import module {mod_name!r} ({type(exc).__name__}: {exc})", key="name"
+        ) from exc
     obj = mod
     for part in attr.split("."):
         try:
             obj = getattr(obj, part)
         except AttributeError:
-            raise SamplerError(f"sampler {ref!r}: module {mod_name!r} has no attribute {attr!r}",
-                               key="name") from None
+            raise SamplerError(f"sampler {ref!r}: module {mod_name!r} has no attribute {attr!r}", key="name") from None
     return _validated(obj, ref)
 
 
@@ -90,8 +94,9 @@ def load_entry_point(name: str) -> type | None:
     try:
         obj = ep.load()
     except Exception as exc:
-        raise SamplerError(f"sampler {name!r} (entry point {ep.value!r}): cannot load it "
-                           f"({type(exc).__name__}: {exc})", key="name") from exc
+        raise SamplerError(
+            f"sampler {name!r} (entry point {ep.value!r}): cannot load it ({type(exc).__name__}: {exc})", key="name"
+        ) from exc
     return _validated(obj, name)
 
 
@@ -107,7 +112,7 @@ def _source_files(module_name: str) -> tuple[Path, list[Path]]:
     top = module_name.split(".")[0]
     mod = sys.modules.get(top) or importlib.import_module(top)
     path = getattr(mod, "__file__", None)
-    if path is None:                      # namespace package: hash the defining module only
+    if path is None:  # namespace package: hash the defining module only
         f = Path(sys.modules[module_name].__file__)
         return f.parent, [f]
     path = Path(path)
@@ -153,5 +158,10 @@ def class_provenance(cls) -> dict:
     if module == "samplers" or module.startswith("samplers."):
         return {}
     package, version = distribution_of(module)
-    return {"module": module, "class": cls.__qualname__, "package": package, "version": version,
-            "source_sha256": source_hash(module)}
+    return {
+        "module": module,
+        "class": cls.__qualname__,
+        "package": package,
+        "version": version,
+        "source_sha256": source_hash(module),
+    }

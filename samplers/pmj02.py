@@ -26,6 +26,7 @@ References
    Sequences", EGSR 2021 (Digital Library only).
 .. [3] B. Burley, "Practical Hash-based Owen Scrambling", JCGT 9(4) (2020).
 """
+
 from __future__ import annotations
 
 import warnings
@@ -33,8 +34,8 @@ import warnings
 from ._hash import hash3, mix32, reverse_bits32
 from .base import Sampler, register
 from .bluenoise import DitherMixin
-from .theory import owen_net_rates
 from .sobol_core import float_of_reversed, laine_karras, lookup_reversed
+from .theory import owen_net_rates
 
 _SHUF_SALT = 0x61C88647
 _SCR_SALT = 0x5851F42D
@@ -58,27 +59,29 @@ class PMJ02Sampler(DitherMixin, Sampler):
     .. [2] A. Helmer, P. Christensen, A. Kensler, EGSR 2021.
     """
 
-    nested = True          # a sequence: values do not depend on spp
+    nested = True  # a sequence: values do not depend on spp
     randomized = True
-    mse_rates = owen_net_rates("progressive multi-jittered (0,2) per dimension pair "
-                               "(Christensen et al. 2018; Helmer et al. 2021)", dims=2)
+    mse_rates = owen_net_rates(
+        "progressive multi-jittered (0,2) per dimension pair (Christensen et al. 2018; Helmer et al. 2021)", dims=2
+    )
     stratification = "net"
     param_names = ("dither", "dither_size")
 
     def __init__(self, seed=0, spp=None, **params):
         super().__init__(seed=seed, spp=spp, **params)
         if spp is not None and spp & (spp - 1):
-            warnings.warn(f"pmj02: spp={spp} is not a power of two; the samples of a pixel are "
-                          "not a (0,m,2)-net", stacklevel=3)
+            warnings.warn(
+                f"pmj02: spp={spp} is not a power of two; the samples of a pixel are not a (0,m,2)-net", stacklevel=3
+            )
 
     def _sample(self, xp, pixel, index, dim):
         seed = xp.opaque(self.seed)
         d = xp.asuint(dim)
         key = hash3(seed ^ _SHUF_SALT, d >> 1, pixel)
-        y = laine_karras(reverse_bits32(index), key)          # reverse(i')
+        y = laine_karras(reverse_bits32(index), key)  # reverse(i')
         scr = mix32(key ^ ((d & 1) + 1) * _SCR_SALT)
         if isinstance(dim, int):
-            xr = lookup_reversed(xp, y, dim & 1)                       # reverse(sobol_{0|1}(i'))
+            xr = lookup_reversed(xp, y, dim & 1)  # reverse(sobol_{0|1}(i'))
         else:
             xr = lookup_reversed(xp, y, d & 1)
         return float_of_reversed(xp, laine_karras(xr, scr))

@@ -54,6 +54,7 @@ References
    SIGGRAPH 1991 (best-candidate sampling).
 .. [3] M. Pharr, W. Jakob, G. Humphreys, PBR 4th ed., sec. 8.5 (PMJ02BNSampler).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -70,21 +71,22 @@ from .sobol_core import float_of_reversed, laine_karras, lookup_reversed
 
 #: log4 of the points per set, the points per set and the number of sets
 SET_LOG4 = 6
-SET_SIZE = 4 ** SET_LOG4
+SET_SIZE = 4**SET_LOG4
 N_SETS = 16
 #: best-candidate candidates per new sample (both sub-quadrants together in the odd step)
 CANDIDATES = 32
 _GEN_VERSION = 1
-_GEN_SEED = 0x504D4A42          # "PMJB"
+_GEN_SEED = 0x504D4A42  # "PMJB"
 _SEL_SALT = 0x3C6EF372
 _LOW_SALT = 0xA54FF53A
 _BEYOND_SALT = 0x1B873593
 _SCR_SALT = 0x5851F42D
-_LOW_MASK = (1 << (32 - 2 * SET_LOG4)) - 1       # bits below the 2^-12 strata
+_LOW_MASK = (1 << (32 - 2 * SET_LOG4)) - 1  # bits below the 2^-12 strata
 
 
-def generate_set(log4: int, rng: np.random.Generator, candidates: int = CANDIDATES,
-                 blue_noise: bool = True) -> np.ndarray:
+def generate_set(
+    log4: int, rng: np.random.Generator, candidates: int = CANDIDATES, blue_noise: bool = True
+) -> np.ndarray:
     """One pmj02(bn) sequence of ``4^log4`` points, float64 ``(N, 2)`` in [0, 1).
 
     ``blue_noise=False`` picks a uniform random valid position (plain pmj02).  The random
@@ -92,12 +94,13 @@ def generate_set(log4: int, rng: np.random.Generator, candidates: int = CANDIDAT
     greedy construction, one sample after the other, that no array library expresses).
     Raises RuntimeError if a sample has no valid position (never seen in generation).
     """
-    total = 4 ** log4
+    total = 4**log4
     k = max(1, int(candidates)) if blue_noise else 1
     jitter = rng.random((total, k, 2))
     first = rng.random(2)
     pick = rng.random(total)
     from ._pmj02bn_kernel import run as kernel
+
     pts = np.zeros((total, 2))
     pts[0] = first
     status = kernel(pts, jitter, pick, log4, k, bool(blue_noise))
@@ -112,7 +115,9 @@ def _cache_dir() -> Path:
 
 def table_key(n_sets: int = N_SETS, log4: int = SET_LOG4, candidates: int = CANDIDATES) -> str:
     """Name of the cached table: the generator's inputs (version, sizes, numpy version)."""
-    text = f"pmj02bn v{_GEN_VERSION} sets={n_sets} log4={log4} cand={candidates} seed={_GEN_SEED} numpy={np.__version__}"
+    text = (
+        f"pmj02bn v{_GEN_VERSION} sets={n_sets} log4={log4} cand={candidates} seed={_GEN_SEED} numpy={np.__version__}"
+    )
     return f"pmj02bn-v{_GEN_VERSION}-{hashlib.sha256(text.encode()).hexdigest()[:16]}"
 
 
@@ -127,7 +132,7 @@ def tables(n_sets: int = N_SETS, log4: int = SET_LOG4, candidates: int = CANDIDA
     if hit is not None:
         return hit
     path = _cache_dir() / f"{key}.npy"
-    size = n_sets * 4 ** log4 * 2
+    size = n_sets * 4**log4 * 2
     arr = None
     if path.is_file():
         try:
@@ -146,20 +151,34 @@ def tables(n_sets: int = N_SETS, log4: int = SET_LOG4, candidates: int = CANDIDA
                 np.save(f, arr)
             os.replace(tmp, path)
         except OSError:
-            pass                           # a read-only cache: keep the table in memory only
+            pass  # a read-only cache: keep the table in memory only
     _TABLES[key] = arr
     return arr
 
 
 _RATES = {
-    "smooth": Rate(-3.0, -2.0, "(0,2)-sequence point sets per dimension pair: Christensen et al. 2018 measured "
-                   "MSE ~N^-3 for pmj02(bn) on smooth 2D integrands; the randomization here is a finite family "
-                   "of net-preserving maps, not an Owen scrambling, so only the Koksma-Hlawka N^-2 log^2 N is "
-                   "guaranteed (Niederreiter 1992)", dims=2),
-    "discontinuous": Rate(-1.5, -1.0, "pmj02(bn) on a disk: MSE ~N^-1.5 measured by Christensen et al. 2018; "
-                          "jittered-like sets reach N^-1.5 on a smooth edge (Mitchell 1996)", dims=2),
-    "rendering": Rate(-3.0, -1.0, "(0,2)-sequences per dimension pair: N^-3 (smooth) to the MC rate N^-1 as the "
-                      "path dims add up (Christensen et al. 2018)"),
+    "smooth": Rate(
+        -3.0,
+        -2.0,
+        "(0,2)-sequence point sets per dimension pair: Christensen et al. 2018 measured "
+        "MSE ~N^-3 for pmj02(bn) on smooth 2D integrands; the randomization here is a finite family "
+        "of net-preserving maps, not an Owen scrambling, so only the Koksma-Hlawka N^-2 log^2 N is "
+        "guaranteed (Niederreiter 1992)",
+        dims=2,
+    ),
+    "discontinuous": Rate(
+        -1.5,
+        -1.0,
+        "pmj02(bn) on a disk: MSE ~N^-1.5 measured by Christensen et al. 2018; "
+        "jittered-like sets reach N^-1.5 on a smooth edge (Mitchell 1996)",
+        dims=2,
+    ),
+    "rendering": Rate(
+        -3.0,
+        -1.0,
+        "(0,2)-sequences per dimension pair: N^-3 (smooth) to the MC rate N^-1 as the "
+        "path dims add up (Christensen et al. 2018)",
+    ),
 }
 
 
@@ -204,7 +223,7 @@ class PMJ02BNSampler(DitherMixin, Sampler):
         Only checked: a warning is issued when it is not a power of two.
     """
 
-    nested = True          # prefixes of one table sequence: values do not depend on spp
+    nested = True  # prefixes of one table sequence: values do not depend on spp
     randomized = True
     mse_rates = _RATES
     stratification = "net"
@@ -215,8 +234,9 @@ class PMJ02BNSampler(DitherMixin, Sampler):
         if spp is not None and spp & (spp - 1):
             import warnings
 
-            warnings.warn(f"pmj02bn: spp={spp} is not a power of two; the samples of a pixel are "
-                          "not a (0,m,2)-net", stacklevel=3)
+            warnings.warn(
+                f"pmj02bn: spp={spp} is not a power of two; the samples of a pixel are not a (0,m,2)-net", stacklevel=3
+            )
         self.table = tables()
 
     def _sample(self, xp, pixel, index, dim):
@@ -227,8 +247,9 @@ class PMJ02BNSampler(DitherMixin, Sampler):
             if dim >> 1 >= N_SETS:
                 return self._beyond(xp, seed, pixel, index, d, dim & 1)
             return self._table(xp, seed, pixel, index, d, pair)
-        return xp.where(pair < N_SETS, self._table(xp, seed, pixel, index, d, pair),
-                        self._beyond(xp, seed, pixel, index, d, d & 1))
+        return xp.where(
+            pair < N_SETS, self._table(xp, seed, pixel, index, d, pair), self._beyond(xp, seed, pixel, index, d, d & 1)
+        )
 
     def _table(self, xp, seed, pixel, index, d, pair):
         block = index >> (2 * SET_LOG4)
@@ -238,8 +259,8 @@ class PMJ02BNSampler(DitherMixin, Sampler):
         s = (xp.mulhi(hp, N_SETS) + pair) & (N_SETS - 1)
         h = mix32(hp ^ (pair * 0x9E3779B9 + 0x7F4A7C15))
         swap = h & 1
-        c = (d & 1) ^ swap                              # axis read from the table
-        bits = (h >> (1 + 2 * (d & 1))) & 3             # this axis' map: 2 bits
+        c = (d & 1) ^ swap  # axis read from the table
+        bits = (h >> (1 + 2 * (d & 1))) & 3  # this axis' map: 2 bits
         mask = ((bits >> 1) << 31) ^ ((bits & 1) * 0x7FFFFFFF)
         i = _octave_permute(xp, index & (SET_SIZE - 1), h)
         u = xp.gather(self.table, (s * SET_SIZE + i) * 2 + c)

@@ -31,6 +31,7 @@ Values are stored as ``floor(v * 2^32)`` uint32 and returned through ``xp.to_flo
 (top 24 bits), so numpy and Dr.Jit agree bit for bit; in the Mitsuba bridge the table
 is a Dr.Jit array read with ``gather``.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -66,14 +67,20 @@ def read_points(path, key: str | None = None, tile_width: int | None = None) -> 
                 if key is None:
                     key = keys[0] if len(keys) == 1 else "points"
                 if key not in keys:
-                    raise SamplerError(f"{where}: no array {key!r} in the archive", key="key",
-                                       allowed=", ".join(keys) or "none (empty archive)")
+                    raise SamplerError(
+                        f"{where}: no array {key!r} in the archive",
+                        key="key",
+                        allowed=", ".join(keys) or "none (empty archive)",
+                    )
                 a = z[key]
         elif suffix in (".dat", ".txt", ".pts"):
             a = _read_utk(p, tile_width, where)
         else:
-            raise SamplerError(f"{where}: unknown point-file format {suffix or '(none)'!r}", key="file",
-                               allowed=".npy, .npz, .dat/.txt/.pts (UTK text)")
+            raise SamplerError(
+                f"{where}: unknown point-file format {suffix or '(none)'!r}",
+                key="file",
+                allowed=".npy, .npz, .dat/.txt/.pts (UTK text)",
+            )
     except SamplerError:
         raise
     except (OSError, ValueError) as exc:
@@ -81,8 +88,11 @@ def read_points(path, key: str | None = None, tile_width: int | None = None) -> 
     if a.dtype.kind not in "fiu":
         raise SamplerError(f"{where}: values must be numbers, got dtype {a.dtype}", key="file")
     if a.ndim not in (2, 4):
-        raise SamplerError(f"{where}: array shape {a.shape} has rank {a.ndim}", key="file",
-                           allowed="(spp, dims) or (tile_h, tile_w, spp, dims)")
+        raise SamplerError(
+            f"{where}: array shape {a.shape} has rank {a.ndim}",
+            key="file",
+            allowed="(spp, dims) or (tile_h, tile_w, spp, dims)",
+        )
     if 0 in a.shape:
         raise SamplerError(f"{where}: array shape {a.shape} holds no points", key="file")
     if a.size > MAX_VALUES:
@@ -90,13 +100,19 @@ def read_points(path, key: str | None = None, tile_width: int | None = None) -> 
     a = a.astype(np.float64)
     if not np.isfinite(a).all():
         i = np.argwhere(~np.isfinite(a))[0]
-        raise SamplerError(f"{where}: non-finite value {float(a[tuple(i)])} at index {tuple(int(v) for v in i)}",
-                           key="file", allowed="values in [0, 1)")
+        raise SamplerError(
+            f"{where}: non-finite value {float(a[tuple(i)])} at index {tuple(int(v) for v in i)}",
+            key="file",
+            allowed="values in [0, 1)",
+        )
     bad = (a < 0) | (a >= 1)
     if bad.any():
         i = np.argwhere(bad)[0]
-        raise SamplerError(f"{where}: value {float(a[tuple(i)])!r} at index {tuple(int(v) for v in i)} is outside "
-                           "[0, 1)", key="file", allowed="values in [0, 1)")
+        raise SamplerError(
+            f"{where}: value {float(a[tuple(i)])!r} at index {tuple(int(v) for v in i)} is outside [0, 1)",
+            key="file",
+            allowed="values in [0, 1)",
+        )
     return a
 
 
@@ -122,15 +138,21 @@ def _read_utk(p: Path, tile_width, where) -> np.ndarray:
         raise SamplerError(f"{where}: no points in the file", key="file")
     shapes = {(len(s), len(s[0])) for s in sets}
     if any(len(row) != len(sets[0][0]) for s in sets for row in s) or len(shapes) != 1:
-        raise SamplerError(f"{where}: point sets differ in size or dimension ({sorted(shapes)})", key="file",
-                           allowed="every set with the same number of points and coordinates")
-    a = np.array(sets, dtype=np.float64)             # (K, spp, dims)
+        raise SamplerError(
+            f"{where}: point sets differ in size or dimension ({sorted(shapes)})",
+            key="file",
+            allowed="every set with the same number of points and coordinates",
+        )
+    a = np.array(sets, dtype=np.float64)  # (K, spp, dims)
     if a.shape[0] == 1:
         return a[0]
     tw = a.shape[0] if tile_width is None else tile_width
     if a.shape[0] % tw:
-        raise SamplerError(f"{where}: {a.shape[0]} point sets do not fill rows of tile_width={tw}",
-                           key="tile_width", allowed=f"a divisor of {a.shape[0]}")
+        raise SamplerError(
+            f"{where}: {a.shape[0]} point sets do not fill rows of tile_width={tw}",
+            key="tile_width",
+            allowed=f"a divisor of {a.shape[0]}",
+        )
     return a.reshape(a.shape[0] // tw, tw, a.shape[1], a.shape[2])
 
 
@@ -147,7 +169,7 @@ def _load(path, key, tile_width):
         a = read_points(path, key, tile_width)
         if a.ndim == 2:
             a = a[None, None]
-        table = np.floor(a * 2.0**32).astype(np.uint32).reshape(-1)   # exact: a < 1
+        table = np.floor(a * 2.0**32).astype(np.uint32).reshape(-1)  # exact: a < 1
         digest = hashlib.sha256(Path(p).read_bytes()).hexdigest()
         hit = (table, a.shape, digest)
         if stamp:
@@ -182,10 +204,10 @@ class PointsSampler(Sampler):
     """
 
     param_names = ("file", "shift", "key", "tile_width", "width", "height")
-    needs_data = True      # no default: a file is required
-    nested = True          # the value of sample i does not depend on spp
-    randomized = True      # class default: shift "toroidal"; see facts_for
-    mse_rates: dict = {}   # a file carries no theory
+    needs_data = True  # no default: a file is required
+    nested = True  # the value of sample i does not depend on spp
+    randomized = True  # class default: shift "toroidal"; see facts_for
+    mse_rates: dict = {}  # a file carries no theory
 
     @classmethod
     def facts_for(cls, params):
@@ -199,12 +221,23 @@ class PointsSampler(Sampler):
         _, shape, digest = _load(params["file"], params.get("key"), params.get("tile_width"))
         return {"points_file": str(params["file"]), "points_sha256": digest, "points_shape": list(shape)}
 
-    def __init__(self, seed=0, spp=None, file=None, shift="toroidal", key=None, tile_width=None,
-                 width=None, height=None, **params):
+    def __init__(
+        self,
+        seed=0,
+        spp=None,
+        file=None,
+        shift="toroidal",
+        key=None,
+        tile_width=None,
+        width=None,
+        height=None,
+        **params,
+    ):
         super().__init__(seed=seed, spp=spp, **params)
         if file is None:
-            raise SamplerError("sampler 'points' needs a point file", key="file",
-                               allowed="file: <path>.npy | .npz | UTK .dat/.txt")
+            raise SamplerError(
+                "sampler 'points' needs a point file", key="file", allowed="file: <path>.npy | .npz | UTK .dat/.txt"
+            )
         if shift not in SHIFTS:
             raise SamplerError(f"sampler 'points': unknown shift {shift!r}", key="shift", allowed=", ".join(SHIFTS))
         tile_width = check_int(tile_width, "sampler 'points': tile_width", 1, allow_none=True, key="tile_width")
@@ -212,11 +245,17 @@ class PointsSampler(Sampler):
         self.table, shape, self.sha256 = _load(file, key, tile_width)
         self.tile_h, self.tile_w, self.n, self.dims = (int(v) for v in shape)
         if self.spp is not None and self.spp > self.n:
-            raise SamplerError(f"sampler 'points': spp {self.spp} exceeds the file's {self.n} points per set",
-                               key="spp", allowed=f"spp <= {self.n}")
+            raise SamplerError(
+                f"sampler 'points': spp {self.spp} exceeds the file's {self.n} points per set",
+                key="spp",
+                allowed=f"spp <= {self.n}",
+            )
         if (self.tile_h, self.tile_w) != (1, 1) and width is None:
-            raise SamplerError("sampler 'points': a tiled file needs the image width", key="width",
-                               allowed="width=<pixels> (the renderers pass it)")
+            raise SamplerError(
+                "sampler 'points': a tiled file needs the image width",
+                key="width",
+                allowed="width=<pixels> (the renderers pass it)",
+            )
         self.width = width or 1
         self.shift = shift
         self.max_dims = self.dims
@@ -245,7 +284,7 @@ class PointsSampler(Sampler):
         dc = xp.minimum(d, self.dims - 1)
         u = xp.gather(self.table, (cell * self.n + i) * self.dims + dc)
         if self.shift == "toroidal":
-            u = u + hash3(seed ^ _SHIFT_SALT, pixel, d)          # + shift mod 1 (uint32 wrap)
+            u = u + hash3(seed ^ _SHIFT_SALT, pixel, d)  # + shift mod 1 (uint32 wrap)
         pad = hash4(seed ^ _PAD_SALT, d, pixel, index)
         inside = (index < self.n) & (d < self.dims)
         return xp.to_float(xp.where(inside, u, pad))

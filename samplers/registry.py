@@ -4,6 +4,7 @@
 accept all three kinds of name; :mod:`samplers.base` holds the registry the built-ins
 (and :func:`samplers.register`) fill, :mod:`samplers.plugins` the loaders.
 """
+
 from __future__ import annotations
 
 from . import plugins
@@ -36,8 +37,9 @@ def get_class(name: str) -> type[Sampler]:
         cls = plugins.load_entry_point(name)
         if cls is not None:
             return cls
-    raise SamplerError(f"unknown sampler {name!r}", key="name",
-                       allowed=", ".join(names()) + ", or 'package.module:Class'")
+    raise SamplerError(
+        f"unknown sampler {name!r}", key="name", allowed=", ".join(names()) + ", or 'package.module:Class'"
+    )
 
 
 def is_known(name: str) -> bool:
@@ -143,7 +145,7 @@ def create(name: str, seed: int = 0, spp: int | None = None, **params) -> Sample
     cls = get_class(name)
     obj = cls.__new__(cls)
     if cls.__dict__.get("name") != name:
-        obj.name = name            # a reference or entry point is known by the name it was given
+        obj.name = name  # a reference or entry point is known by the name it was given
     if is_builtin(name):
         obj.__init__(seed=seed, spp=spp, **params)
         return obj
@@ -152,6 +154,7 @@ def create(name: str, seed: int = 0, spp: int | None = None, **params) -> Sample
     except SamplerError:
         raise
     except Exception as exc:  # foreign code: its message, one line (the CLI's --debug shows the traceback)
-        raise SamplerError(f"sampler {name!r} raised {type(exc).__name__} while being constructed: {exc}",
-                           key="params") from exc
+        raise SamplerError(
+            f"sampler {name!r} raised {type(exc).__name__} while being constructed: {exc}", key="params"
+        ) from exc
     return obj

@@ -31,16 +31,25 @@ References
 .. [3] B. Burley, "Practical Hash-based Owen Scrambling", JCGT 9(4) (2020) 1-20.
 .. [4] A. B. Owen, "Randomly permuted (t,m,s)-nets and (t,s)-sequences" (1995).
 """
+
 from __future__ import annotations
 
 import warnings
 
 from ._hash import hash2, hash4, mix32, reverse_bits32
-from .base import Sampler, SamplerError, register
+from .base import Sampler, SamplerError, SamplerFacts, register
 from .bluenoise import DitherMixin
-from .sobol_core import (N_DIMS, byte_tables, direction_numbers, float_of_reversed, laine_karras,  # noqa: F401
-                         lookup_reversed, nested_uniform_scramble, scrambled_sobol_u32, sobol_u32)
-from .base import SamplerFacts
+from .sobol_core import (  # noqa: F401
+    N_DIMS,
+    byte_tables,
+    direction_numbers,
+    float_of_reversed,
+    laine_karras,
+    lookup_reversed,
+    nested_uniform_scramble,
+    scrambled_sobol_u32,
+    sobol_u32,
+)
 from .theory import owen_net_rates, rqmc_rates
 
 _PAD_SALT = 0xC2B2AE35
@@ -73,38 +82,49 @@ class SobolSampler(DitherMixin, Sampler):
     """
 
     max_dims = N_DIMS
-    nested = True          # spp is only checked (warning); values do not depend on it
+    nested = True  # spp is only checked (warning); values do not depend on it
     randomized = True
     mse_rates = owen_net_rates("hash-based Owen scrambling of Sobol' points (Burley 2020)")
-    stratification = "net01"    # dims 0-1 are a (0,2)-sequence; later pairs have t > 0
+    stratification = "net01"  # dims 0-1 are a (0,2)-sequence; later pairs have t > 0
     param_names = ("scramble", "dither", "dither_size")
 
     @classmethod
     def facts_for(cls, params):
         if cls._scramble(params) or cls._dither_of(params) != "none":
             return super().facts_for(params)
-        return SamplerFacts(nested=True, randomized=True, mse_rates=dict(rqmc_rates(
-            "digitally shifted Sobol' nets (per-pixel index shuffle, no Owen scrambling): "
-            "the N^-3 of scrambled nets needs the scramble (Owen 1997)")))
+        return SamplerFacts(
+            nested=True,
+            randomized=True,
+            mse_rates=dict(
+                rqmc_rates(
+                    "digitally shifted Sobol' nets (per-pixel index shuffle, no Owen scrambling): "
+                    "the N^-3 of scrambled nets needs the scramble (Owen 1997)"
+                )
+            ),
+        )
 
     @staticmethod
     def _scramble(params) -> bool:
         s = params.get("scramble", True)
         if not isinstance(s, bool):
-            raise SamplerError(f"sampler 'sobol': scramble must be true or false, got {s!r}", key="scramble",
-                               allowed="true, false")
+            raise SamplerError(
+                f"sampler 'sobol': scramble must be true or false, got {s!r}", key="scramble", allowed="true, false"
+            )
         return s
 
     def __init__(self, seed=0, spp=None, **params):
         self.scramble = self._scramble(params)
         if "scramble" in params and params["scramble"]:
-            params = {k: v for k, v in params.items() if k != "scramble"}   # default: same identity as before
+            params = {k: v for k, v in params.items() if k != "scramble"}  # default: same identity as before
         super().__init__(seed=seed, spp=spp, **params)
         if not self.scramble and self.dither == "none":
             self.mse_rates = self.facts_for(self.params).mse_rates
         if spp is not None and spp & (spp - 1):
-            warnings.warn(f"sobol: spp={spp} is not a power of two; the samples of a pixel are "
-                          "not a (t,m,s)-net and converge more slowly", stacklevel=3)
+            warnings.warn(
+                f"sobol: spp={spp} is not a power of two; the samples of a pixel are "
+                "not a (t,m,s)-net and converge more slowly",
+                stacklevel=3,
+            )
 
     def _sample(self, xp, pixel, index, dim):
         seed = xp.opaque(self.seed)
@@ -126,13 +146,13 @@ class SobolSampler(DitherMixin, Sampler):
         # the index shuffle is shared by all dimensions of a pixel sample: compute it once
         seed = xp.opaque(self.seed)
         shuf = hash2(seed ^ _SHUF_SALT, pixel)
-        y = laine_karras(reverse_bits32(index), shuf)             # = reverse(i')
+        y = laine_karras(reverse_bits32(index), shuf)  # = reverse(i')
         out = []
         for dim in dims:
             if dim >= self.max_dims:
                 out.append(xp.to_float(hash4(seed ^ _PAD_SALT, xp.asuint(dim), pixel, index)))
                 continue
-            xr = lookup_reversed(xp, y, dim)                          # = reverse(sobol(i'))
+            xr = lookup_reversed(xp, y, dim)  # = reverse(sobol(i'))
             if self.scramble:
                 xr = laine_karras(xr, mix32(shuf ^ ((dim + 1) * _SCR_SALT & 0xFFFFFFFF)))
             out.append(float_of_reversed(xp, xr))

@@ -17,6 +17,7 @@ References
 .. [3] B. Burley, "Practical Hash-based Owen Scrambling", JCGT 9(4) (2020) 1-20.
 .. [4] S. Laine, T. Karras, "Stratified sampling for stochastic transparency", CGF 30(4) (2011).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -72,8 +73,8 @@ def byte_tables() -> np.ndarray:
     """
     global _BYTE_TABLE
     if _BYTE_TABLE is None:
-        V = direction_numbers()                     # V[j, k]: column for index bit k
-        Vr = _rev32_np(V)                           # reversed output
+        V = direction_numbers()  # V[j, k]: column for index bit k
+        Vr = _rev32_np(V)  # reversed output
         T = np.zeros((N_DIMS, 4, 256), dtype=np.uint32)
         vals = np.arange(256)
         for b in range(4):
@@ -107,7 +108,7 @@ def _tables16(dim: int):
     """numpy-only 16-bit tables of one dimension (2 lookups instead of 4; same values)."""
     t = _T16.get(dim)
     if t is None:
-        b = byte_tables()[dim * 1024:(dim + 1) * 1024]
+        b = byte_tables()[dim * 1024 : (dim + 1) * 1024]
         v = np.arange(65536)
         lo = b[v & 0xFF] ^ b[256 + (v >> 8)]
         hi = b[512 + (v & 0xFF)] ^ b[768 + (v >> 8)]
@@ -125,8 +126,12 @@ def lookup_reversed(xp, y, dim):
         out ^= np.take(hi, (y >> 16).astype(np.intp), mode="clip")
         return out
     base = xp.asuint(dim) * 1024
-    return (xp.gather(T, base + (y & 0xFF)) ^ xp.gather(T, base + (256 + ((y >> 8) & 0xFF)))
-            ^ xp.gather(T, base + (512 + ((y >> 16) & 0xFF))) ^ xp.gather(T, base + (768 + (y >> 24))))
+    return (
+        xp.gather(T, base + (y & 0xFF))
+        ^ xp.gather(T, base + (256 + ((y >> 8) & 0xFF)))
+        ^ xp.gather(T, base + (512 + ((y >> 16) & 0xFF)))
+        ^ xp.gather(T, base + (768 + (y >> 24)))
+    )
 
 
 def sobol_u32(xp, i, dim):
@@ -137,8 +142,8 @@ def sobol_u32(xp, i, dim):
 def _reversed_float_tables():
     v = np.arange(65536, dtype=np.uint32)
     r16 = reverse_bits32(v) >> 16
-    lo = (r16.astype(np.float64) / 2**16).astype(np.float32)          # exact: 16 bits
-    hi = ((r16 >> 8).astype(np.float64) / 2**24).astype(np.float32)   # exact: 8 bits
+    lo = (r16.astype(np.float64) / 2**16).astype(np.float32)  # exact: 16 bits
+    hi = ((r16 >> 8).astype(np.float64) / 2**24).astype(np.float32)  # exact: 8 bits
     return lo, hi
 
 
@@ -163,6 +168,6 @@ def scrambled_sobol_u32(xp, index, dim, shuffle_seed, scramble_seed):
 
     Same value as the composition written out, with the inner reversals cancelled.
     """
-    y = laine_karras(reverse_bits32(index), shuffle_seed)   # = reverse(i')
-    xr = lookup_reversed(xp, y, dim)                                  # = reverse(sobol(i'))
+    y = laine_karras(reverse_bits32(index), shuffle_seed)  # = reverse(i')
+    xr = lookup_reversed(xp, y, dim)  # = reverse(sobol(i'))
     return reverse_bits32(laine_karras(xr, scramble_seed))

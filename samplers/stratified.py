@@ -33,6 +33,7 @@ References
 .. [2] D. P. Mitchell, "Consequences of stratified sampling in graphics", SIGGRAPH 1996.
 .. [3] A. Kensler, "Correlated Multi-Jittered Sampling", Pixar Technical Memo 13-01, 2013.
 """
+
 from __future__ import annotations
 
 import math
@@ -53,8 +54,23 @@ def _kensler_round_numpy(i, p, w: int):
     u32 = np.uint32
     i = i ^ p
     t = np.empty_like(i)
-    for step in ("*E170893D", "^p16", "^w4", "^p8", "*0929EB3F", "^p23", "^w1", "*p27", "*6935FA69",
-                 "^w11", "*74DCB303", "^w2", "*9E501CC3", "^w2", "*C860A3DF"):
+    for step in (
+        "*E170893D",
+        "^p16",
+        "^w4",
+        "^p8",
+        "*0929EB3F",
+        "^p23",
+        "^w1",
+        "*p27",
+        "*6935FA69",
+        "^w11",
+        "*74DCB303",
+        "^w2",
+        "*9E501CC3",
+        "^w2",
+        "*C860A3DF",
+    ):
         op, arg = step[0], step[1:]
         if op == "*" and arg == "p27":
             np.right_shift(p, u32(27), out=t)
@@ -65,7 +81,7 @@ def _kensler_round_numpy(i, p, w: int):
         elif arg[0] == "p":
             np.right_shift(p, u32(int(arg[1:])), out=t)
             np.bitwise_xor(i, t, out=i)
-        elif w >> int(arg[1:]):          # (i & w) >> s is 0 where w < 2^s: nothing to xor
+        elif w >> int(arg[1:]):  # (i & w) >> s is 0 where w < 2^s: nothing to xor
             np.bitwise_and(i, u32(w), out=t)
             np.right_shift(t, u32(int(arg[1:])), out=t)
             np.bitwise_xor(i, t, out=i)
@@ -83,7 +99,8 @@ def _kensler_round(i, p, w: int):
     odd multiplication or an xor-shift of the masked value, each invertible modulo ``2^k``
     (Kensler 2013, Listing 3; the constants are his).
     """
-    def xs(i, s):     # i ^ ((i & w) >> s); the term is 0 where w < 2^s (same bits, fewer ops)
+
+    def xs(i, s):  # i ^ ((i & w) >> s); the term is 0 where w < 2^s (same bits, fewer ops)
         return i ^ ((i & w) >> s) if w >> s else i
 
     i = i ^ p
@@ -146,7 +163,7 @@ def kensler_permute(xp, i, n: int, p):
     """
     if n <= TABLE_MAX:
         table = _perm_table(n)
-        row = xp.mulhi(p, len(table) // n)                # uniform in [0, n!) up to 2^-32
+        row = xp.mulhi(p, len(table) // n)  # uniform in [0, n!) up to 2^-32
         return xp.gather(table, row * n + i)
     w = (1 << (n - 1).bit_length()) - 1
     p2 = p * 0x9E3779B1 + 0x7F4A7C15
@@ -159,9 +176,13 @@ def kensler_permute(xp, i, n: int, p):
     j = h(i, p, p2)
     if w + 1 != n:
         if xp.name == "drjit":
-            j, _, _ = xp.dr.while_loop((j, p, p2), lambda j, p, p2: j >= n,
-                                       lambda j, p, p2: (h(j, p, p2), p, p2), labels=("j", "p", "p2"),
-                                       label="stratified_permute")
+            j, _, _ = xp.dr.while_loop(
+                (j, p, p2),
+                lambda j, p, p2: j >= n,
+                lambda j, p, p2: (h(j, p, p2), p, p2),
+                labels=("j", "p", "p2"),
+                label="stratified_permute",
+            )
         else:
             p_lanes, p2_lanes = np.broadcast_to(p, j.shape), np.broadcast_to(p2, j.shape)
             out = np.flatnonzero(j >= n)
@@ -169,12 +190,12 @@ def kensler_permute(xp, i, n: int, p):
                 k = h(j[out], p_lanes[out], p2_lanes[out])
                 j[out] = k
                 out = out[k >= n]
-    r = (p * 0x2C1B3C6D) ^ (p >> 16)                    # rotation by a third key word in [0, n)
+    r = (p * 0x2C1B3C6D) ^ (p >> 16)  # rotation by a third key word in [0, n)
     if w + 1 == n:
         # mulhi(r, 2^k) = r >> (32 - k) and (j + r') mod 2^k = (j + r') & w: the same integers
         return (j + (r >> (32 - n.bit_length() + 1))) & w
     t = j + xp.mulhi(r, n)
-    return xp.minimum(t, t - n)                         # t mod n (t - n wraps where t < n)
+    return xp.minimum(t, t - n)  # t mod n (t - n wraps where t < n)
 
 
 @register("stratified")
@@ -196,7 +217,7 @@ class StratifiedSampler(Sampler):
     """
 
     needs_spp = True
-    nested = False         # the strata (and their permutation) are those of spp
+    nested = False  # the strata (and their permutation) are those of spp
     randomized = True
     mse_rates = STRATIFIED_RATES
     stratification = "jittered"
@@ -220,14 +241,17 @@ class StratifiedSampler(Sampler):
         # (log2 nx, log2 ny) when the grid is nx x ny with both powers of two >= 2 (spp 4,
         # 8, 16, 64, 256, 1024, ...): cells and their bounds are shifts
         pow2 = lambda v: v >= 2 and v & (v - 1) == 0
-        self._shift = ((self.nx.bit_length() - 1, self.ny.bit_length() - 1)
-                       if self.rem == 0 and pow2(self.nx) and pow2(self.ny) else None)
+        self._shift = (
+            (self.nx.bit_length() - 1, self.ny.bit_length() - 1)
+            if self.rem == 0 and pow2(self.nx) and pow2(self.ny)
+            else None
+        )
 
     @staticmethod
     def _bounds(cells):
-        lo = [-((-a << 32) // m) for a, _, m in cells]            # ceil(a 2^32 / m)
+        lo = [-((-a << 32) // m) for a, _, m in cells]  # ceil(a 2^32 / m)
         hi = [-((-b << 32) // m) for _, b, m in cells]
-        w = [min(h - l_, 2**32 - 1) for l_, h in zip(lo, hi)]     # width; 2^32 clamps by 1
+        w = [min(h - l_, 2**32 - 1) for l_, h in zip(lo, hi)]  # width; 2^32 clamps by 1
         return np.array(lo, dtype=np.uint32), np.array(w, dtype=np.uint32)
 
     def grid(self):
@@ -243,7 +267,7 @@ class StratifiedSampler(Sampler):
         """
         n = self.spp
         seed = xp.opaque(self.seed)
-        if n & (n - 1) == 0:        # a power of two: the same quotient and remainder by shifts
+        if n & (n - 1) == 0:  # a power of two: the same quotient and remainder by shifts
             block, i = index >> (n.bit_length() - 1), index & (n - 1)
         else:
             block = xp.div(index, n)
@@ -264,7 +288,7 @@ class StratifiedSampler(Sampler):
             # quotient by the per-lane k in {nx, nx+1}: two constant divisions and a select
             # (constant divisors are fast on both backends; the quotient is the same integer)
             q = xp.where(short, xp.div(s2, self.nx), xp.div(s2, self.nx + 1))
-            c = s2 - q * (self.nx + longrow)              # column inside the row
+            c = s2 - q * (self.nx + longrow)  # column inside the row
             cx, r = c + longrow * self.nx, q + longrow * (self.ny - self.rem)
         return hash_combine(key, index), cx, r
 

@@ -28,28 +28,45 @@ References
 .. [8] J. Matoušek, "On the L2-discrepancy for anchored boxes", J. Complexity 14 (1998)
    527-556 (random digit scrambling).
 """
+
 from __future__ import annotations
 
 from .base import Rate
 
 MC = "Monte Carlo: variance sigma^2 / N (Owen 2013, ch. 2)"
-_FIXED = ("; one random sequence reused in every pixel is still an unbiased MC estimate per "
-          "pixel, so the mean over seeds falls at the MC rate while pixel errors are correlated")
-_JIT_SMOOTH = "jittered (stratified) sampling in 2D: variance N^-2 for smooth integrands (Mitchell 1996; Owen 2013, sec. 10.4)"
+_FIXED = (
+    "; one random sequence reused in every pixel is still an unbiased MC estimate per "
+    "pixel, so the mean over seeds falls at the MC rate while pixel errors are correlated"
+)
+_JIT_SMOOTH = (
+    "jittered (stratified) sampling in 2D: variance N^-2 for smooth integrands (Mitchell 1996; Owen 2013, sec. 10.4)"
+)
 _JIT_EDGE = "jittered sampling in 2D: variance N^-1.5 across a smooth edge (Mitchell 1996)"
-_JIT_RENDER = ("jittered per dimension pair: N^-2 (smooth) to N^-1.5 (edges) in the pixel dims, towards the MC "
-               "rate N^-1 as the path dims add up (Mitchell 1996; Owen 2013, sec. 10.4)")
-_KH = ("Koksma-Hlawka: |error| <= V_HK(f) D*_N = O(N^-1 log^d N) for bounded Hardy-Krause variation, so "
-       "squared error O(N^-2 log^2d N) (Niederreiter 1992)")
-_ISO = ("a step across a curve has unbounded Hardy-Krause variation; the isotropic discrepancy bound gives "
-        "squared error O(N^-1) in 2D, jittered-like sets reach N^-1.5 (Niederreiter 1992; Mitchell 1996)")
-_RQMC = ("randomized QMC: the randomization keeps the estimate unbiased and its variance within the squared "
-         "Koksma-Hlawka bound, O(N^-2 log^2d N) for bounded variation (L'Ecuyer & Lemieux 2002)")
+_JIT_RENDER = (
+    "jittered per dimension pair: N^-2 (smooth) to N^-1.5 (edges) in the pixel dims, towards the MC "
+    "rate N^-1 as the path dims add up (Mitchell 1996; Owen 2013, sec. 10.4)"
+)
+_KH = (
+    "Koksma-Hlawka: |error| <= V_HK(f) D*_N = O(N^-1 log^d N) for bounded Hardy-Krause variation, so "
+    "squared error O(N^-2 log^2d N) (Niederreiter 1992)"
+)
+_ISO = (
+    "a step across a curve has unbounded Hardy-Krause variation; the isotropic discrepancy bound gives "
+    "squared error O(N^-1) in 2D, jittered-like sets reach N^-1.5 (Niederreiter 1992; Mitchell 1996)"
+)
+_RQMC = (
+    "randomized QMC: the randomization keeps the estimate unbiased and its variance within the squared "
+    "Koksma-Hlawka bound, O(N^-2 log^2d N) for bounded variation (L'Ecuyer & Lemieux 2002)"
+)
 _OWEN_SMOOTH = "Owen-scrambled (t,m,s)-nets: variance O(N^-3 log^(d-1) N) for smooth integrands at N = b^m (Owen 1997)"
-_OWEN_EDGE = ("scrambled nets with a discontinuity: variance O(N^(-1-1/(2d-1))), N^-4/3 in 2D (He & Wang 2015); "
-              "a (0,m,2)-net is stratified like jittered sampling, N^-1.5 on a smooth edge (Mitchell 1996)")
-_DET_RENDER = ("deterministic: error at each N is a bias that seeds do not average; rendering integrands with "
-               "visibility edges have unbounded variation, so no rate is guaranteed (Koksma-Hlawka, Niederreiter 1992)")
+_OWEN_EDGE = (
+    "scrambled nets with a discontinuity: variance O(N^(-1-1/(2d-1))), N^-4/3 in 2D (He & Wang 2015); "
+    "a (0,m,2)-net is stratified like jittered sampling, N^-1.5 on a smooth edge (Mitchell 1996)"
+)
+_DET_RENDER = (
+    "deterministic: error at each N is a bias that seeds do not average; rendering integrands with "
+    "visibility edges have unbounded variation, so no rate is guaranteed (Koksma-Hlawka, Niederreiter 1992)"
+)
 
 #: independent and fixed-sequence Monte Carlo
 RANDOM_RATES = {c: Rate(-1.0, -1.0, MC) for c in ("smooth", "discontinuous", "rendering")}

@@ -43,6 +43,7 @@ same values on both paths.
 numpy >= 2 is required: with NEP 50 a Python int constant keeps ``uint32``
 dtype, and ``uint32 * int`` wraps modulo 2**32 exactly like Dr.Jit does.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -71,8 +72,7 @@ class NumpyXP:
 
     @staticmethod
     def where(cond, a, b):
-        if (isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.dtype == b.dtype
-                and a.dtype.kind == "u"):
+        if isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.dtype == b.dtype and a.dtype.kind == "u":
             # branch-free select: np.where mispredicts on random conditions (~10 ns/lane)
             m = -(np.asarray(cond).astype(a.dtype))
             return b ^ ((a ^ b) & m)
@@ -116,8 +116,14 @@ class NumpyXP:
     @staticmethod
     def mulhi(a, b):
         """High 32 bits of the 64-bit product of two uint32 values."""
-        return ((a.astype(np.uint64) * np.uint64(b) if not isinstance(b, np.ndarray)
-                 else a.astype(np.uint64) * b.astype(np.uint64)) >> np.uint64(32)).astype(np.uint32)
+        return (
+            (
+                a.astype(np.uint64) * np.uint64(b)
+                if not isinstance(b, np.ndarray)
+                else a.astype(np.uint64) * b.astype(np.uint64)
+            )
+            >> np.uint64(32)
+        ).astype(np.uint32)
 
     @staticmethod
     def to_u64(a):
@@ -214,7 +220,6 @@ class DrJitXP:
             v = self._opaque[value] = self.dr.opaque(self.UInt32, value)
         return v
 
-
     def is_array(self, x):
         return isinstance(x, self.UInt32)
 
@@ -262,8 +267,10 @@ class DrJitXP:
 def _const_divisor(b) -> int:
     if isinstance(b, (int, np.integer)) and not isinstance(b, bool) and b > 0:
         return int(b)
-    raise TypeError(f"xp.div/xp.mod take a positive int divisor, got {type(b).__name__}; "
-                    "divide by per-lane values with udiv_magic() and magic_divisor() tables")
+    raise TypeError(
+        f"xp.div/xp.mod take a positive int divisor, got {type(b).__name__}; "
+        "divide by per-lane values with udiv_magic() and magic_divisor() tables"
+    )
 
 
 def magic_divisor(b: int) -> tuple[int, int]:

@@ -24,6 +24,7 @@ References
 .. [2] M. Pharr, W. Jakob, G. Humphreys, PBR 4th ed., sec. 8.7 (ZSobolSampler).
 .. [3] B. Burley, "Practical Hash-based Owen Scrambling", JCGT 9(4) (2020).
 """
+
 from __future__ import annotations
 
 import itertools
@@ -31,9 +32,9 @@ import itertools
 import numpy as np
 
 from ._hash import hash2, mix32, reverse_bits32
-from .base import Sampler, SamplerError, register, check_int
-from .theory import owen_net_rates
+from .base import Sampler, SamplerError, check_int, register
 from .sobol_core import float_of_reversed, laine_karras, lookup_reversed
+from .theory import owen_net_rates
 
 # the 24 permutations of {0, 1, 2, 3}, flattened: PERM4[4 * p + digit]
 PERM4 = np.array(list(itertools.permutations(range(4))), dtype=np.uint32).reshape(-1)
@@ -43,6 +44,7 @@ _SCR_SALT = 0x2F6B8A1D
 
 def morton2(x, y):
     """Interleave the low 16 bits of x (even bits) and y (odd bits), array-generic."""
+
     def spread(v):
         v = v & 0x0000FFFF
         v = (v | (v << 8)) & 0x00FF00FF
@@ -50,6 +52,7 @@ def morton2(x, y):
         v = (v | (v << 2)) & 0x33333333
         v = (v | (v << 1)) & 0x55555555
         return v
+
     return spread(x) | (spread(y) << 1)
 
 
@@ -73,19 +76,21 @@ class ZSobolSampler(Sampler):
 
     needs_spp = True
     param_names = ("width", "height")
-    nested = False         # the global index is morton(pixel) * 2^ceil(log2 spp) + index
+    nested = False  # the global index is morton(pixel) * 2^ceil(log2 spp) + index
     randomized = True
-    mse_rates = owen_net_rates("Morton-ordered global Sobol' with hashed base-4 digit permutations "
-                               "(Ahmed & Wonka 2020)", dims=2)
-    stratification = "net"      # each pixel's 2^l samples are one aligned block of the sequence
+    mse_rates = owen_net_rates(
+        "Morton-ordered global Sobol' with hashed base-4 digit permutations (Ahmed & Wonka 2020)", dims=2
+    )
+    stratification = "net"  # each pixel's 2^l samples are one aligned block of the sequence
 
     def __init__(self, seed=0, spp=None, width=None, height=None, **params):
         super().__init__(seed=seed, spp=spp, **params)
         width = check_int(width, "sampler 'zsobol': width", 1, allow_none=True, key="width")
         height = check_int(height, "sampler 'zsobol': height", 1, allow_none=True, key="height")
         if width is None:
-            raise SamplerError("sampler 'zsobol' needs the image width", key="width",
-                               allowed="width=<pixels>, height=<pixels>")
+            raise SamplerError(
+                "sampler 'zsobol' needs the image width", key="width", allowed="width=<pixels>, height=<pixels>"
+            )
         height = width if height is None else height
         self.width, self.height = int(width), int(height)
         self.params = {"width": self.width, "height": self.height}
@@ -94,10 +99,11 @@ class ZSobolSampler(Sampler):
         self.nbits = 2 * res_bits + self.log2spp
         if self.nbits > 32:
             raise SamplerError(
-                f"sampler 'zsobol': {self.width}x{self.height} at spp={self.spp} needs a "
-                f"{self.nbits}-bit index", key="spp",
-                allowed="2*ceil(log2(max(width, height))) + ceil(log2 spp) <= 32")
-        self.n4 = self.nbits // 2          # base-4 digits (lowest digit binary if nbits odd)
+                f"sampler 'zsobol': {self.width}x{self.height} at spp={self.spp} needs a {self.nbits}-bit index",
+                key="spp",
+                allowed="2*ceil(log2(max(width, height))) + ceil(log2 spp) <= 32",
+            )
+        self.n4 = self.nbits // 2  # base-4 digits (lowest digit binary if nbits odd)
 
     def permuted_index(self, xp, pixel, index, pair, seed):
         """The global sample index after the hashed digit permutations of pair ``pair``."""
@@ -109,7 +115,7 @@ class ZSobolSampler(Sampler):
         salt = mix32(seed ^ (pair * _DIG_SALT + 1))
         out = xp.full_like(index, 0)
         odd = self.nbits & 1
-        for k in range(self.n4):                # fixed trip count: unrolls in Dr.Jit
+        for k in range(self.n4):  # fixed trip count: unrolls in Dr.Jit
             shift = 2 * k + odd
             digit = (m >> shift) & 3
             higher = m >> (shift + 2) if shift + 2 < 32 else xp.full_like(m, 0)

@@ -27,6 +27,9 @@ fi
 # Mitsuba, Dr.Jit and the LLVM library are dependencies: a mitsuba/drjit-marked test that
 # would skip (LLVM discovery broken, say) fails instead (tests/conftest.py).
 export SAMPLERBENCH_REQUIRE_MITSUBA=${SAMPLERBENCH_REQUIRE_MITSUBA:-1}
+# lint and format first (pyproject.toml [tool.ruff]): seconds, and a failure names file:line
+ruff check .
+ruff format --check .
 # -rs: every skip's reason goes into the log
 python -m pytest -q -rs -p no:cacheprovider "$@"
 samplerbench run configs/ci.yaml --out reports/ci/latest --overwrite

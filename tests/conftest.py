@@ -16,6 +16,7 @@ system LLVM to provoke) skips with a reason starting with :data:`NOT_APPLICABLE`
 skips stay skips.  The numpy = Dr.Jit checks of the sampler contract
 (:data:`DRJIT_CHECKS`) get the ``drjit`` marker here.
 """
+
 import os
 
 import numpy as np
@@ -42,12 +43,17 @@ REQUIRE_MITSUBA = os.environ.get("SAMPLERBENCH_REQUIRE_MITSUBA") == "1"
 NOT_APPLICABLE = "not applicable here:"
 #: the sampler contract's (samplers/contract.py) checks that need Dr.Jit's LLVM backend
 DRJIT_CHECKS = ("test_numpy_equals_drjit", "test_drjit_symbolic_loop")
-_REQUIRED = {"browser": (REQUIRE_BROWSER, "SAMPLERBENCH_REQUIRE_BROWSER=1: install chromium and the test "
-                                          "extras (playwright)"),
-             "mitsuba": (REQUIRE_MITSUBA, "SAMPLERBENCH_REQUIRE_MITSUBA=1: Mitsuba 3 with a working LLVM "
-                                          "library is a dependency (see harness/llvm.py)"),
-             "drjit": (REQUIRE_MITSUBA, "SAMPLERBENCH_REQUIRE_MITSUBA=1: Dr.Jit's LLVM backend is a "
-                                        "dependency (see harness/llvm.py)")}
+_REQUIRED = {
+    "browser": (REQUIRE_BROWSER, "SAMPLERBENCH_REQUIRE_BROWSER=1: install chromium and the test extras (playwright)"),
+    "mitsuba": (
+        REQUIRE_MITSUBA,
+        "SAMPLERBENCH_REQUIRE_MITSUBA=1: Mitsuba 3 with a working LLVM library is a dependency (see harness/llvm.py)",
+    ),
+    "drjit": (
+        REQUIRE_MITSUBA,
+        "SAMPLERBENCH_REQUIRE_MITSUBA=1: Dr.Jit's LLVM backend is a dependency (see harness/llvm.py)",
+    ),
+}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -121,8 +127,12 @@ def mitsuba_sampler_calls():
             if key != "type":
                 props[key] = v
         sensor = m.load_dict(mconv.sensor_dict(m, scene.camera, Logging(props)))
-        m.render(renderer.mitsuba_scene(scene), sensor=sensor,
-                 integrator=m.load_dict(mconv.integrator_dict(scene.integrator)), spp=spp)
+        m.render(
+            renderer.mitsuba_scene(scene),
+            sensor=sensor,
+            integrator=m.load_dict(mconv.integrator_dict(scene.integrator)),
+            spp=spp,
+        )
         return log
 
     return calls

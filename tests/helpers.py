@@ -1,4 +1,5 @@
 """Helpers shared by the tests that run ``samplerbench run`` in a child process and interrupt it."""
+
 from __future__ import annotations
 
 import json

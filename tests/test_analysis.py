@@ -1,12 +1,12 @@
 """samplers.analysis against closed forms and published values."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 import samplers
-from samplers.analysis import (elementary_intervals, l2_star_discrepancy, periodogram,
-                               periodogram_2d, star_discrepancy)
+from samplers.analysis import elementary_intervals, l2_star_discrepancy, periodogram, periodogram_2d, star_discrepancy
 
 
 def centered(n):
@@ -33,8 +33,11 @@ def test_l2_star_warnock_by_hand(rng):
     # Warnock's formula written out, d = 3
     x = rng.random((40, 3))
     n, d = x.shape
-    t2 = 3.0**-d - 2 ** (1 - d) / n * np.prod(1 - x**2, 1).sum() + \
-        np.prod(1 - np.maximum(x[:, None], x[None]), 2).sum() / n**2
+    t2 = (
+        3.0**-d
+        - 2 ** (1 - d) / n * np.prod(1 - x**2, 1).sum()
+        + np.prod(1 - np.maximum(x[:, None], x[None]), 2).sum() / n**2
+    )
     assert l2_star_discrepancy(x) == pytest.approx(np.sqrt(t2), rel=1e-10)
 
 
@@ -57,8 +60,9 @@ def test_2d_star_discrepancy_brute_force(rng):
     best = 0.0
     for a in gx:
         for b in gy:
-            best = max(best, np.mean((p[:, 0] <= a) & (p[:, 1] <= b)) - a * b,
-                       a * b - np.mean((p[:, 0] < a) & (p[:, 1] < b)))
+            best = max(
+                best, np.mean((p[:, 0] <= a) & (p[:, 1] <= b)) - a * b, a * b - np.mean((p[:, 0] < a) & (p[:, 1] < b))
+            )
     assert star_discrepancy(p) == pytest.approx(best, rel=1e-12)
 
 

@@ -12,6 +12,7 @@ Provenance of the numbers asserted here:
   N^-1.5 with an edge; Mitchell 1996), Owen-scrambled nets (N^-3 up to logs for smooth f,
   Owen 1997) and Niederreiter's bound on the star discrepancy of the Halton sequence.
 """
+
 import itertools
 import math
 import re
@@ -23,9 +24,8 @@ import pytest
 
 import samplers
 from harness import ConfigError
-from harness.integrands import (IntegrandError, builtin_names, get_integrand, load_integrand_file,
-                                parse_declaration)
-from harness.integrands.discrepancy import (cover_gap, star_discrepancy_2d, star_discrepancy_bounds)
+from harness.integrands import IntegrandError, builtin_names, get_integrand, load_integrand_file, parse_declaration
+from harness.integrands.discrepancy import cover_gap, star_discrepancy_2d, star_discrepancy_bounds
 from harness.integrands.expr import ExprError, compile_expr
 from harness.renderers.analytic import AnalyticRenderer, Film, IntegrandScene
 
@@ -68,9 +68,13 @@ def test_2d_integrals_match_scipy_quadrature(name):
         assert val2 == pytest.approx(val, abs=1e-12)
     else:
         cx, cy, r = *b.DISK_CENTER, b.DISK_RADIUS
-        val, abserr = integrate.dblquad(lambda y, x: 1.0, cx - r, cx + r,
-                                        lambda x: cy - math.sqrt(max(r * r - (x - cx) ** 2, 0)),
-                                        lambda x: cy + math.sqrt(max(r * r - (x - cx) ** 2, 0)))
+        val, abserr = integrate.dblquad(
+            lambda y, x: 1.0,
+            cx - r,
+            cx + r,
+            lambda x: cy - math.sqrt(max(r * r - (x - cx) ** 2, 0)),
+            lambda x: cy + math.sqrt(max(r * r - (x - cx) ** 2, 0)),
+        )
     assert f.integral == pytest.approx(val, abs=max(1e-10, 10 * abserr))
 
 
@@ -134,7 +138,8 @@ def test_product_rule_in_closed_form():
 
     # V_HK of prod (1 + a sin(pi x)) = prod (1 + 2a) - 1
     assert get_integrand("product-4d").variation_hk == pytest.approx(
-        math.prod(1 + 2 * a for a in b.PRODUCT_A) - 1, rel=1e-15)
+        math.prod(1 + 2 * a for a in b.PRODUCT_A) - 1, rel=1e-15
+    )
 
 
 # --------------------------------------------------------------------------- discrepancy
@@ -220,8 +225,11 @@ def test_koksma_hlawka_holds_for_every_deterministic_point_set(name):
     # the unrandomized construction at every level (halton with randomization none draws the
     # same points); every other sampler's seed-0 sets at a third of the levels
     configs = [("halton_fixed", {}, levels), ("halton", {"randomization": "none"}, levels[::3])]
-    configs += [(s, {"width": 1, "height": 1} if s == "zsobol" else {}, levels[::3])
-                for s in samplers.names(with_data=False) if s != "halton_fixed"]
+    configs += [
+        (s, {"width": 1, "height": 1} if s == "zsobol" else {}, levels[::3])
+        for s in samplers.names(with_data=False)
+        if s != "halton_fixed"
+    ]
     checked = 0
     for sampler, params, ns in configs:
         for n in ns:
@@ -263,8 +271,10 @@ def _mse_slope(name, sampler, levels, seeds=4, w=16, seed0=0):
     r = AnalyticRenderer()
     mse = []
     for n in levels:
-        errs = [((r.render(_scene(f, w), sampler, {}, n, s).pixels[..., 0].astype(np.float64)
-                  - f.integral) ** 2).mean() for s in range(seed0, seed0 + seeds)]
+        errs = [
+            ((r.render(_scene(f, w), sampler, {}, n, s).pixels[..., 0].astype(np.float64) - f.integral) ** 2).mean()
+            for s in range(seed0, seed0 + seeds)
+        ]
         mse.append(np.mean(errs))
     return float(np.polyfit(np.log(levels), np.log(mse), 1)[0])
 
@@ -273,21 +283,24 @@ LEVELS = [16, 32, 64, 128, 256, 512, 1024]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,sampler,lo,hi", [
-    # MSE slopes. Measured spread of this very statistic over 12 reseeded runs (seeds 4k..4k+3,
-    # _mse_slope(..., seed0=4 * k), k = 0..11): mean (sd) random -0.997 (0.012), stratified
-    # gaussian -1.973 (0.012), disk -1.478 (0.012), halfplane -1.501 (0.015), sobol gaussian
-    # -2.793 (0.013), product-4d -2.548 (0.019). Exact rates (MC, jittered) get +-0.1/0.15:
-    # >= 6 sd of the statistic plus its finite-N offset (<= 0.03). The nets' upper ends are the
-    # theory's finite-N allowance, not noise: the target's <= -2.5 in 2D; in 4D Owen's log^3 N
-    # flattens a 16..1024 fit to -3 + 3 * 0.220 = -2.34 (harness.integrands.rates.owen_slow_end).
-    ("gaussian-2d", "random", -1.1, -0.9),          # Monte Carlo: N^-1
-    ("gaussian-2d", "stratified", -2.2, -1.8),      # jittered, smooth, 2D: N^-2 (Mitchell 1996)
-    ("disk-2d", "stratified", -1.65, -1.35),        # jittered with an edge: N^-1.5 (Mitchell 1996)
-    ("halfplane-2d", "stratified", -1.65, -1.35),
-    ("gaussian-2d", "sobol", -3.3, -2.5),           # Owen-scrambled (0,m,2)-nets: N^-3 log N (Owen 1997)
-    ("product-4d", "sobol", -3.3, -2.3),            # 4D: N^-3 log^3 N, flatter at these N
-])
+@pytest.mark.parametrize(
+    "name,sampler,lo,hi",
+    [
+        # MSE slopes. Measured spread of this very statistic over 12 reseeded runs (seeds 4k..4k+3,
+        # _mse_slope(..., seed0=4 * k), k = 0..11): mean (sd) random -0.997 (0.012), stratified
+        # gaussian -1.973 (0.012), disk -1.478 (0.012), halfplane -1.501 (0.015), sobol gaussian
+        # -2.793 (0.013), product-4d -2.548 (0.019). Exact rates (MC, jittered) get +-0.1/0.15:
+        # >= 6 sd of the statistic plus its finite-N offset (<= 0.03). The nets' upper ends are the
+        # theory's finite-N allowance, not noise: the target's <= -2.5 in 2D; in 4D Owen's log^3 N
+        # flattens a 16..1024 fit to -3 + 3 * 0.220 = -2.34 (harness.integrands.rates.owen_slow_end).
+        ("gaussian-2d", "random", -1.1, -0.9),  # Monte Carlo: N^-1
+        ("gaussian-2d", "stratified", -2.2, -1.8),  # jittered, smooth, 2D: N^-2 (Mitchell 1996)
+        ("disk-2d", "stratified", -1.65, -1.35),  # jittered with an edge: N^-1.5 (Mitchell 1996)
+        ("halfplane-2d", "stratified", -1.65, -1.35),
+        ("gaussian-2d", "sobol", -3.3, -2.5),  # Owen-scrambled (0,m,2)-nets: N^-3 log N (Owen 1997)
+        ("product-4d", "sobol", -3.3, -2.3),  # 4D: N^-3 log^3 N, flatter at these N
+    ],
+)
 def test_published_rates(name, sampler, lo, hi):
     assert lo <= _mse_slope(name, sampler, LEVELS) <= hi
 
@@ -296,26 +309,30 @@ def test_published_rates(name, sampler, lo, hi):
 def test_expression_grammar():
     e = compile_expr("exp(-(x0**2 + x[1]**2)) * (x0 < 0.5) + (0.2 < x1 <= 0.4 and not x0 > 0.9)", 2)
     x = np.array([[0.1, 0.3], [0.7, 0.3], [0.95, 0.1]])
-    want = np.exp(-(x[:, 0] ** 2 + x[:, 1] ** 2)) * (x[:, 0] < 0.5) + ((0.2 < x[:, 1]) & (x[:, 1] <= 0.4)
-                                                                      & ~(x[:, 0] > 0.9))
+    want = np.exp(-(x[:, 0] ** 2 + x[:, 1] ** 2)) * (x[:, 0] < 0.5) + (
+        (0.2 < x[:, 1]) & (x[:, 1] <= 0.4) & ~(x[:, 0] > 0.9)
+    )
     assert np.allclose(e(x), want)
     assert e(np.zeros((3, 2))).shape == (3,)
     assert compile_expr("2", 1)(np.zeros((4, 1))).tolist() == [2.0] * 4
 
 
-@pytest.mark.parametrize("text,msg", [
-    ("__import__('os').system('true')", "unknown function"),
-    ("x0.real", "Attribute"),
-    ("(lambda: 1)()", "unknown function"),
-    ("x2", "past the integrand's dims"),
-    ("y", "unknown name"),
-    ("x0 == 1", "comparison"),
-    ("[x0]", "List"),
-    ("'a'", "only numbers"),
-    ("exp(x0, x1)", "takes 1"),
-    ("x0 +", "syntax error"),
-    ("+".join(["x0"] * 500), "parts"),
-])
+@pytest.mark.parametrize(
+    "text,msg",
+    [
+        ("__import__('os').system('true')", "unknown function"),
+        ("x0.real", "Attribute"),
+        ("(lambda: 1)()", "unknown function"),
+        ("x2", "past the integrand's dims"),
+        ("y", "unknown name"),
+        ("x0 == 1", "comparison"),
+        ("[x0]", "List"),
+        ("'a'", "only numbers"),
+        ("exp(x0, x1)", "takes 1"),
+        ("x0 +", "syntax error"),
+        ("+".join(["x0"] * 500), "parts"),
+    ],
+)
 def test_expression_rejects_everything_else(text, msg):
     with pytest.raises(ExprError, match=msg):
         compile_expr(text, 2)
@@ -333,8 +350,9 @@ def test_declaration_needs_an_integral():
 
 def test_declaration_file_and_entry_point(tmp_path):
     (tmp_path / "mymod.py").write_text("def f(x):\n    return x[:, 0] * x[:, 1]\n")
-    (tmp_path / "f.yaml").write_text("name: xy\ndims: 2\nentry_point: 'mymod:f'\nintegral: 0.25\n"
-                                     "variation_hk: 3\nkind: smooth\n")
+    (tmp_path / "f.yaml").write_text(
+        "name: xy\ndims: 2\nentry_point: 'mymod:f'\nintegral: 0.25\nvariation_hk: 3\nkind: smooth\n"
+    )
     f = load_integrand_file(tmp_path / "f.yaml")
     assert f.func(np.array([[0.5, 0.5]]))[0] == 0.25 and f.variation_hk == 3
     # V_HK of x*y anchored at 1: V(x)V(y) + V(x)|1| + |1|V(y) = 3 (the product rule)
@@ -348,30 +366,41 @@ def test_declaration_file_and_entry_point(tmp_path):
 def _cfg(tmp_path, body):
     from harness.config import parse_config_text
 
-    text = ("experiment: t\nresolution: 4\nrenderers: [analytic]\nsamplers: [random]\n"
-            "spp: [4, 8]\nseeds: 2\n" + body)
+    text = "experiment: t\nresolution: 4\nrenderers: [analytic]\nsamplers: [random]\nspp: [4, 8]\nseeds: 2\n" + body
     return parse_config_text(text, file=str(tmp_path / "c.yaml"))
 
 
 def test_config_accepts_builtin_file_and_inline_integrands(tmp_path):
     (tmp_path / "f.yaml").write_text("name: bump\ndims: 2\nexpr: 'x0 * x1'\nintegral: 0.25\n")
-    cfg = _cfg(tmp_path, "scenes:\n  - gaussian-2d\n  - {integrand: f.yaml}\n"
-               "  - integrand: {name: lin, dims: 1, expr: 'x0', integral: 0.5, variation_hk: 1}\n")
+    cfg = _cfg(
+        tmp_path,
+        "scenes:\n  - gaussian-2d\n  - {integrand: f.yaml}\n"
+        "  - integrand: {name: lin, dims: 1, expr: 'x0', integral: 0.5, variation_hk: 1}\n",
+    )
     assert [s.key for s in cfg.scenes] == ["gaussian-2d", "f", "lin"]
 
 
-@pytest.mark.parametrize("body,msg", [
-    ("scenes: [{integrand: gaussian-3d}]", "unknown integrand 'gaussian-3d' (did you mean 'gaussian-2d'?)"),
-    ("scenes: [{integrand: {name: f, dims: 2, expr: x0}}]", "integral: required key is missing"),
-    ("scenes: [{integrand: gaussian-2d, max_depth: 3}]", "take no max_depth"),
-    ("scenes: [gaussian-2d]\nrenderers: [{name: analytic, options: {max_depth: 3}}]",
-     "options.max_depth: the analytic renderer takes no max_depth"),
-    ("scenes: [gaussian-2d]\nrenderers: [{name: analytic, options: {star_discrepancy: best}}]",
-     "unknown star_discrepancy method 'best' (allowed: auto, exact, bound)"),
-    ("scenes: [cornell-box]", "no scene names one"),
-    ("scenes: [product-4d]\nrenderers: [{name: analytic, options: {star_discrepancy: exact}}]",
-     "'exact' is computed in 1 or 2 dimensions only"),
-])
+@pytest.mark.parametrize(
+    "body,msg",
+    [
+        ("scenes: [{integrand: gaussian-3d}]", "unknown integrand 'gaussian-3d' (did you mean 'gaussian-2d'?)"),
+        ("scenes: [{integrand: {name: f, dims: 2, expr: x0}}]", "integral: required key is missing"),
+        ("scenes: [{integrand: gaussian-2d, max_depth: 3}]", "take no max_depth"),
+        (
+            "scenes: [gaussian-2d]\nrenderers: [{name: analytic, options: {max_depth: 3}}]",
+            "options.max_depth: the analytic renderer takes no max_depth",
+        ),
+        (
+            "scenes: [gaussian-2d]\nrenderers: [{name: analytic, options: {star_discrepancy: best}}]",
+            "unknown star_discrepancy method 'best' (allowed: auto, exact, bound)",
+        ),
+        ("scenes: [cornell-box]", "no scene names one"),
+        (
+            "scenes: [product-4d]\nrenderers: [{name: analytic, options: {star_discrepancy: exact}}]",
+            "'exact' is computed in 1 or 2 dimensions only",
+        ),
+    ],
+)
 def test_config_errors(tmp_path, body, msg):
     from harness.config import parse_config_text
 
@@ -387,8 +416,9 @@ def test_integrand_without_analytic_renderer(tmp_path):
     from harness.config import parse_config_text
 
     with pytest.raises(ConfigError, match="needs the analytic renderer"):
-        parse_config_text("experiment: t\nscenes: [gaussian-2d]\nrenderers: [embree]\nsamplers: [random]\n"
-                          "spp: [4]\n", file="c.yaml")
+        parse_config_text(
+            "experiment: t\nscenes: [gaussian-2d]\nrenderers: [embree]\nsamplers: [random]\nspp: [4]\n", file="c.yaml"
+        )
 
 
 def test_dimension_over_a_table_that_cannot_pad(tmp_path, monkeypatch):
@@ -396,8 +426,10 @@ def test_dimension_over_a_table_that_cannot_pad(tmp_path, monkeypatch):
     monkeypatch.setattr(cls, "pads", False, raising=False)
     from harness.config import parse_config_text
 
-    text = ("experiment: t\nresolution: 4\nrenderers: [analytic]\nsamplers: [lattice]\nspp: [4]\n"
-            f"scenes:\n  - integrand: {{name: big, dims: {cls.max_dims + 1}, expr: 'x0', integral: 0.5}}\n")
+    text = (
+        "experiment: t\nresolution: 4\nrenderers: [analytic]\nsamplers: [lattice]\nspp: [4]\n"
+        f"scenes:\n  - integrand: {{name: big, dims: {cls.max_dims + 1}, expr: 'x0', integral: 0.5}}\n"
+    )
     with pytest.raises(ConfigError, match="cannot pad"):
         parse_config_text(text, file="c.yaml")
     monkeypatch.setattr(cls, "pads", True, raising=False)
@@ -421,26 +453,54 @@ class TwoDim(samplers.Sampler):
 """
 
 
-@pytest.mark.parametrize("case,body,line,key,words,allowed", [
-    ("unknown integrand", "renderers: [analytic]\nsamplers: [random]\nscenes: [{integrand: gausian-2d}]\n",
-     6, "scenes[0].integrand", "unknown integrand 'gausian-2d'", "gaussian-2d"),
-    ("YAML integrand without an integral", "renderers: [analytic]\nsamplers: [random]\nscenes: [{integrand: f.yaml}]\n",
-     None, "integral", "required key is missing", "a finite number"),
-    ("dimension over a table that cannot pad",
-     "renderers: [analytic]\nsamplers: ['twodim:TwoDim']\nscenes: [product-4d]\n",
-     5, "samplers[0].name", "has d = 4 but sampler 'twodim:TwoDim' covers 2 dimensions and cannot pad",
-     "integrands with d <= 2"),
-    ("exact D* with d > 2",
-     "renderers: [{name: analytic, options: {star_discrepancy: exact}}]\nsamplers: [random]\nscenes: [product-4d]\n",
-     4, "renderers[0].options.star_discrepancy", "computed in 1 or 2 dimensions only", "auto"),
-])
+@pytest.mark.parametrize(
+    "case,body,line,key,words,allowed",
+    [
+        (
+            "unknown integrand",
+            "renderers: [analytic]\nsamplers: [random]\nscenes: [{integrand: gausian-2d}]\n",
+            6,
+            "scenes[0].integrand",
+            "unknown integrand 'gausian-2d'",
+            "gaussian-2d",
+        ),
+        (
+            "YAML integrand without an integral",
+            "renderers: [analytic]\nsamplers: [random]\nscenes: [{integrand: f.yaml}]\n",
+            None,
+            "integral",
+            "required key is missing",
+            "a finite number",
+        ),
+        (
+            "dimension over a table that cannot pad",
+            "renderers: [analytic]\nsamplers: ['twodim:TwoDim']\nscenes: [product-4d]\n",
+            5,
+            "samplers[0].name",
+            "has d = 4 but sampler 'twodim:TwoDim' covers 2 dimensions and cannot pad",
+            "integrands with d <= 2",
+        ),
+        (
+            "exact D* with d > 2",
+            "renderers: [{name: analytic, options: {star_discrepancy: exact}}]\nsamplers: [random]\nscenes: [product-4d]\n",
+            4,
+            "renderers[0].options.star_discrepancy",
+            "computed in 1 or 2 dimensions only",
+            "auto",
+        ),
+    ],
+)
 def test_bad_input_through_the_cli(tmp_path, case, body, line, key, words, allowed):
     """Four bad inputs: one line naming file, key and what is allowed; exit 2; nothing written."""
     (tmp_path / "f.yaml").write_text("name: f\ndims: 2\nexpr: 'x0 * x1'\nvariation_hk: 3\n")
     (tmp_path / "twodim.py").write_text(TWO_DIM_PLUGIN)
     (tmp_path / "c.yaml").write_text(_BAD_CFG + body)
-    r = subprocess.run([sys.executable, "-m", "harness.cli", "run", "c.yaml", "--out", "out"],
-                       capture_output=True, text=True, cwd=tmp_path)
+    r = subprocess.run(
+        [sys.executable, "-m", "harness.cli", "run", "c.yaml", "--out", "out"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
     assert r.returncode == 2, (case, r.stdout, r.stderr)
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
@@ -464,10 +524,13 @@ def test_renderer_refuses_a_sampler_that_cannot_pad(tmp_path, monkeypatch):
 
 def test_cli_error_is_one_line_exit_2(tmp_path):
     cfg = tmp_path / "c.yaml"
-    cfg.write_text("experiment: t\nresolution: 4\nrenderers: [analytic]\nsamplers: [random]\nspp: [4]\n"
-                   "scenes: [{integrand: nope}]\n")
-    r = subprocess.run([sys.executable, "-m", "harness.cli", "run", str(cfg), "--dry-run"],
-                       capture_output=True, text=True)
+    cfg.write_text(
+        "experiment: t\nresolution: 4\nrenderers: [analytic]\nsamplers: [random]\nspp: [4]\n"
+        "scenes: [{integrand: nope}]\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-m", "harness.cli", "run", str(cfg), "--dry-run"], capture_output=True, text=True
+    )
     assert r.returncode == 2 and "Traceback" not in r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "unknown integrand 'nope'" in lines[0] and "c.yaml:6" in lines[0]
@@ -478,10 +541,17 @@ def test_documented_example_numbers():
     (∫ exp(-x^2))^2 and V_HK = (V(g) + g(1))^2 - g(1)^2 = 1 - e^-2 (g decreasing)."""
     from scipy import integrate
 
-    f = parse_declaration({"name": "bump", "dims": 2, "expr": "exp(-(x0**2 + x1**2))",
-                           "integral": 0.5577462853510335, "variation_hk": 0.8646647167633873})
+    f = parse_declaration(
+        {
+            "name": "bump",
+            "dims": 2,
+            "expr": "exp(-(x0**2 + x1**2))",
+            "integral": 0.5577462853510335,
+            "variation_hk": 0.8646647167633873,
+        }
+    )
     one = integrate.quad(lambda t: math.exp(-t * t), 0, 1)[0]
-    assert f.integral == pytest.approx(one ** 2, rel=1e-14)
+    assert f.integral == pytest.approx(one**2, rel=1e-14)
     assert grid_variation(f.func, 2, 64) == pytest.approx(f.variation_hk, rel=1e-12)
 
 
@@ -529,8 +599,7 @@ def test_mixed_run_renders_each_scene_on_its_renderer(mixed_run):
     from harness.images import read_exr
 
     px, _ = read_exr(mixed_run / row["exr"])
-    assert row["mse"] == pytest.approx(float(((px.astype(np.float64) - np.float32(f.integral)) ** 2).mean()),
-                                       rel=1e-6)
+    assert row["mse"] == pytest.approx(float(((px.astype(np.float64) - np.float32(f.integral)) ** 2).mean()), rel=1e-6)
 
 
 @pytest.mark.slow
@@ -539,8 +608,22 @@ def test_mixed_run_writes_the_koksma_hlawka_table_and_section(mixed_run):
 
     header = (mixed_run / "koksma_hlawka.csv").read_text().splitlines()[0].split(",")
     # the schema version, then the nine specified columns in their order, then how D* was obtained
-    assert header[:10] == ["version", "integrand", "sampler", "spp", "seed", "star_discrepancy", "variation_hk",
-                           "bound", "abs_error", "holds"] and header[10] == "discrepancy_method"
+    assert (
+        header[:10]
+        == [
+            "version",
+            "integrand",
+            "sampler",
+            "spp",
+            "seed",
+            "star_discrepancy",
+            "variation_hk",
+            "bound",
+            "abs_error",
+            "holds",
+        ]
+        and header[10] == "discrepancy_method"
+    )
     kh = koksma_hlawka.read(mixed_run)
     assert set(kh["integrand"]) == {"gaussian-2d", "disk-2d"} and len(kh) == 2 * 2 * 3 * 2
     g, d = kh[kh["integrand"] == "gaussian-2d"], kh[kh["integrand"] == "disk-2d"]
@@ -556,16 +639,18 @@ def test_mixed_run_writes_the_koksma_hlawka_table_and_section(mixed_run):
 def test_negative_integral_row_in_a_subprocess():
     """genz-oscillatory-4d integrates to -0.233: the clamped reference is black, where
     flip-evaluator would end the process (exit 255); the metrics row reports FLIP as NaN."""
-    code = ("import numpy as np\n"
-            "from harness.metrics import compute_row, Reference\n"
-            "from harness.integrands import get_integrand\n"
-            "from harness.renderers.analytic import AnalyticRenderer, IntegrandScene, Film\n"
-            "f = get_integrand('genz-oscillatory-4d')\n"
-            "img = AnalyticRenderer().render(IntegrandScene(f.name, '', f, Film(4, 4)), 'sobol', {}, 16, 0)\n"
-            "ref = Reference(np.full((4, 4, 3), f.integral, np.float32), None, 1, 2)\n"
-            "row = compute_row(img, ref)\n"
-            "assert np.isnan(row['flip']) and row['mse'] > 0, row\n"
-            "print('ok')\n")
+    code = (
+        "import numpy as np\n"
+        "from harness.metrics import compute_row, Reference\n"
+        "from harness.integrands import get_integrand\n"
+        "from harness.renderers.analytic import AnalyticRenderer, IntegrandScene, Film\n"
+        "f = get_integrand('genz-oscillatory-4d')\n"
+        "img = AnalyticRenderer().render(IntegrandScene(f.name, '', f, Film(4, 4)), 'sobol', {}, 16, 0)\n"
+        "ref = Reference(np.full((4, 4, 3), f.integral, np.float32), None, 1, 2)\n"
+        "row = compute_row(img, ref)\n"
+        "assert np.isnan(row['flip']) and row['mse'] > 0, row\n"
+        "print('ok')\n"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stdout + r.stderr
 
@@ -613,12 +698,12 @@ def test_rate_verdict_reads_the_interval_against_the_accepted_range():
     mc, det = declared_rate("random", {}, "smooth")
     assert (mc.steepest, mc.slowest, det) == (-1.0, -1.0, False)
     assert rate_verdict(mc, 2, -1.05, -0.95)[0] == "as expected"
-    assert rate_verdict(mc, 2, -0.84, -0.70)[0] == "slower than expected"   # accepted up to -0.85
+    assert rate_verdict(mc, 2, -0.84, -0.70)[0] == "slower than expected"  # accepted up to -0.85
     assert rate_verdict(mc, 2, -2.2, -2.1)[0] == "faster than expected"
     assert rate_verdict(None, 2, -1.0, -1.0)[0] == "no expectation"
     assert rate_verdict(mc, 2, math.nan, math.nan)[0] == "no expectation"
     net, _ = declared_rate("sobol", {}, "smooth")
-    assert rate_verdict(net, 2, -2.45, -2.40)[0] == "slower than expected"   # Owen 1997: <= -2.5 in 2D
+    assert rate_verdict(net, 2, -2.45, -2.40)[0] == "slower than expected"  # Owen 1997: <= -2.5 in 2D
     assert declared_rate("halton_fixed", {}, "smooth")[1] is True
     assert declared_rate("random", {}, "other") == (None, False)
 
@@ -627,8 +712,16 @@ def test_kh_figure_has_one_panel_per_sampler(tmp_path):
     """Small multiples with the bound where finite, 'not applicable' where the variation is infinite."""
     from harness.report.sections.integrands import kh_plot, kh_spec
 
-    curves = [{"label": lab, "spp": [4, 16, 64], "error": [1e-1, 3e-2, 1e-2], "bound": [1.0, 0.3, 0.1],
-               "bound_lower": [0.5, 0.1, 0.01]} for lab in ("random", "sobol", "stratified", "pmj02")]
+    curves = [
+        {
+            "label": lab,
+            "spp": [4, 16, 64],
+            "error": [1e-1, 3e-2, 1e-2],
+            "bound": [1.0, 0.3, 0.1],
+            "bound_lower": [0.5, 0.1, 0.01],
+        }
+        for lab in ("random", "sobol", "stratified", "pmj02")
+    ]
     labels = ["random", "sobol", "stratified", "pmj02"]
     spec = kh_spec("product-4d", curves, labels, 21.5, 4)
     assert [p["title"] for p in spec["panels"]] == labels
@@ -662,16 +755,23 @@ def test_ci_baseline_rates_on_known_answers_match_theory():
         name, p = params.get(c["sampler"], (c["sampler"], {}))
         f = get_integrand(c["scene"])
         declared, det = declared_rate(name, p, f.kind)
-        seen[(c["scene"], c["sampler"])] = rate_verdict(declared, f.dims, c["slope_lo"], c["slope_hi"],
-                                                        spp[0], spp[-1], det)[0]
-    assert len(seen) == 8, seen    # random, stratified, halton-owen, sobol on gaussian-2d and disk-2d
+        seen[(c["scene"], c["sampler"])] = rate_verdict(
+            declared, f.dims, c["slope_lo"], c["slope_hi"], spp[0], spp[-1], det
+        )[0]
+    assert len(seen) == 8, seen  # random, stratified, halton-owen, sobol on gaussian-2d and disk-2d
     want = {k: "as expected" for k in seen}
     want[("gaussian-2d", "sobol")] = "slower than expected"
     edge = ("gaussian-2d", "halton-owen")
     assert seen.pop(edge) in ("as expected", "slower than expected") and want.pop(edge)
     assert seen == want
-    assert next(c["slope"] for c in base["curves"] if c["renderer"] == "analytic" and c["metric"] == "mse"
-                and (c["scene"], c["sampler"]) == edge) < -1.75
+    assert (
+        next(
+            c["slope"]
+            for c in base["curves"]
+            if c["renderer"] == "analytic" and c["metric"] == "mse" and (c["scene"], c["sampler"]) == edge
+        )
+        < -1.75
+    )
 
 
 def test_verdict_simulation_uses_the_run_estimates_and_can_fail():
@@ -684,11 +784,18 @@ def test_verdict_simulation_uses_the_run_estimates_and_can_fail():
     for row in rows:
         img = AnalyticRenderer().render(_scene(f, 2), "sobol", {}, row["spp"], 3)
         want = float(((img.pixels[..., 0].astype(np.float64) - np.float32(f.integral)) ** 2).mean())
-        assert row["mse"] == pytest.approx(want, rel=1e-6)   # float32 pixels, sums in another order
-    res = vs.simulate(1, cases=[("gaussian-2d", "random", {})], wrong=[("gaussian-2d", "random", "stratified")],
-                      levels=(4, 16, 64), seeds=8, pixels=16, deltas=(1.0,))
+        assert row["mse"] == pytest.approx(want, rel=1e-6)  # float32 pixels, sums in another order
+    res = vs.simulate(
+        1,
+        cases=[("gaussian-2d", "random", {})],
+        wrong=[("gaussian-2d", "random", "stratified")],
+        levels=(4, 16, 64),
+        seeds=8,
+        pixels=16,
+        deltas=(1.0,),
+    )
     case = res["cases"]["gaussian-2d/random"]
-    assert case["report"] == {"as expected": 1}                      # random's -1 claim holds
-    assert case["power"] == {"1.0": 1}                               # a claim of 0 (1 slower) is refused
+    assert case["report"] == {"as expected": 1}  # random's -1 claim holds
+    assert case["power"] == {"1.0": 1}  # a claim of 0 (1 slower) is refused
     assert res["wrong"]["gaussian-2d/random judged as stratified"] == {"detected": 1, "n": 1}
     assert "| gaussian-2d/random |" in vs.format_table(res)

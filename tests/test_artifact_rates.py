@@ -15,6 +15,7 @@ and 6 fixed seeds per cell) so that a loss of level or power shows in CI:
 
 Renders and null draws are seeded: the outcome is deterministic.
 """
+
 import pytest
 
 pytest.importorskip("embreex")

@@ -2,6 +2,7 @@
 
 Every statistical test fixes its seeds; tolerances are stated with their origin.
 """
+
 import numpy as np
 import pytest
 from scipy import ndimage, stats
@@ -17,10 +18,10 @@ def test_parseval_mean_periodogram_equals_mean_square(rng):
     # Parseval: sum |DFT e|^2 = N sum e^2, so with P = |DFT|^2 / N, mean(P) = mean(e^2).
     # Only float64 rounding separates the two sides (~1e-15 relative).
     for shape in [(64, 64), (48, 80), (33, 17)]:
-        e = rng.normal(size=shape) + 0.3          # a DC offset too: it is part of both sides
+        e = rng.normal(size=shape) + 0.3  # a DC offset too: it is part of both sides
         P = A.periodogram(e)
         assert P.shape == shape
-        np.testing.assert_allclose(P.mean(), np.mean(e ** 2), rtol=1e-12)
+        np.testing.assert_allclose(P.mean(), np.mean(e**2), rtol=1e-12)
 
 
 def test_white_noise_has_flat_spectrum_within_one_over_sqrt_m(rng):
@@ -30,7 +31,7 @@ def test_white_noise_has_flat_spectrum_within_one_over_sqrt_m(rng):
     s2 = e.var()
     f, p, M = A.radial_spectrum(e)
     assert f[0] == pytest.approx(1 / 128) and f[-1] == pytest.approx(0.5)
-    dev = (p / s2 - 1.0) * np.sqrt(M)            # ~ N(0, 1) per ring
+    dev = (p / s2 - 1.0) * np.sqrt(M)  # ~ N(0, 1) per ring
     # 64 rings: |dev| <= 4 for all is a 4-sigma band (P(any exceed) ~ 0.4 %)
     assert np.all(np.abs(dev) <= 4.0), dev.max()
     # their spread is 1 within the sampling error of a 64-value std (1/sqrt(128) ~ 0.09; 3 sigma)
@@ -55,7 +56,7 @@ def test_tiled_pattern_has_power_only_at_multiples_of_w_over_t(rng, H, W, T):
     P = A.periodogram(e)
     ky, kx = np.nonzero(P > 1e-20 * P.max())
     assert np.all(kx % (W // T) == 0) and np.all(ky % (H // T) == 0)
-    assert len(kx) > 1                               # and the pattern has some harmonics
+    assert len(kx) > 1  # and the pattern has some harmonics
     # the peak score sees it through additive white noise of equal power
     s = A.artifact_stats(e / e.std() + rng.normal(size=(H, W)), seed=1)
     assert s["peak_score_flag"] and s["artifact_flag"]
@@ -99,7 +100,7 @@ def test_moran_moments_match_the_permutation_distribution():
     # permutations of the pixels; 4000 shuffles estimate them with relative s.e.
     # sqrt(2/4000) = 2.2 % on the variance (tolerance 10 %, ~4.5 s.e.).
     rng = np.random.default_rng(3)
-    e = rng.exponential(size=(32, 32))              # skewed: the kurtosis term matters
+    e = rng.exponential(size=(32, 32))  # skewed: the kurtosis term matters
     m = A.moran(e)
     null = A.artifact_stats(e, seed=4, null="shuffle", n_null=4000)["null_samples"]["moran_i"]
     assert m["expected"] == pytest.approx(-1 / (32 * 32 - 1))
@@ -184,8 +185,7 @@ def test_raw_shuffle_is_too_narrow_and_signflip_wrong_under_skew():
     for t in range(200):
         e = _hetero(rng)
         raw.append(A.artifact_stats(e, seed=t, n_null=199, keep_null=False, sequential=False)["moran_i_p"])
-        stu.append(A.artifact_stats(e, seed=t, n_null=199, keep_null=False, sequential=False,
-                                    sigma=sig)["moran_i_p"])
+        stu.append(A.artifact_stats(e, seed=t, n_null=199, keep_null=False, sequential=False, sigma=sig)["moran_i_p"])
     assert np.mean(np.array(raw) <= 0.01) > 0.10
     assert np.mean(np.array(stu) <= 0.01) < 0.03
 
@@ -201,8 +201,9 @@ def test_signflip_null_over_flags_skewed_independent_fields():
     # every value and is exact for an iid field.  300 fields: > 2 % vs <= 1.5 %.
     rng = np.random.default_rng(21)
     fields = [_bernoulli(rng) for _ in range(300)]
-    flip = np.mean([A.artifact_stats(e, seed=t, null="signflip", keep_null=False)["artifact_flag"]
-                    for t, e in enumerate(fields)])
+    flip = np.mean(
+        [A.artifact_stats(e, seed=t, null="signflip", keep_null=False)["artifact_flag"] for t, e in enumerate(fields)]
+    )
     shuf = np.mean([A.artifact_stats(e, seed=t, keep_null=False)["artifact_flag"] for t, e in enumerate(fields)])
     assert flip > 0.02 and shuf <= 0.015, (flip, shuf)
 
@@ -226,8 +227,9 @@ def test_independent_fields_false_positive_rate_below_one_percent():
     # and would signal miscalibration (fixed seeds: the outcome is deterministic).
     rng = np.random.default_rng(99)
     sig = _hetero_sigma()
-    flags = sum(A.artifact_stats(_hetero(rng), seed=t, keep_null=False, sigma=sig)["artifact_flag"]
-                for t in range(1000))
+    flags = sum(
+        A.artifact_stats(_hetero(rng), seed=t, keep_null=False, sigma=sig)["artifact_flag"] for t in range(1000)
+    )
     assert flags <= 10
     flags = sum(A.artifact_stats(_bernoulli(rng), seed=t, keep_null=False)["artifact_flag"] for t in range(1000))
     assert flags <= 10
@@ -259,6 +261,7 @@ def test_flags_are_reproducible_for_a_fixed_seed(rng):
 
 def test_rgb_error_is_reduced_to_luminance(rng):
     from harness.images import luminance
+
     r = rng.random((8, 8, 3))
     # Rec.709 luminance weights sum to 1: a grey offset of 0.5 has Y = 0.5
     np.testing.assert_allclose(A.error_image(r + 0.5, r), 0.5, atol=1e-4)
@@ -297,6 +300,7 @@ def test_error_image_counts_a_nonfinite_channel_as_zero_error(rng):
     # the artifact statistics and the report's error maps: the other channels still count
     from harness.images import luminance
     from harness.metrics import compute_row
+
     r = rng.random((8, 8, 3))
     x = r + 0.25
     x[2, 3, 1] = np.inf
@@ -318,8 +322,7 @@ def test_holm_adjust_equals_statsmodels():
 
     rng = np.random.default_rng(7)
     cases = [rng.uniform(size=k) for k in (1, 2, 5, 6, 30)]
-    cases += [np.array([0.001, 0.001, 0.2, 0.2, 0.9]), np.array([0.3, 0.5, 0.9, 0.99]),
-              rng.uniform(0, 1e-3, size=6)]
+    cases += [np.array([0.001, 0.001, 0.2, 0.2, 0.9]), np.array([0.3, 0.5, 0.9, 0.99]), rng.uniform(0, 1e-3, size=6)]
     for p in cases:
         rej, adj = multipletests(p, alpha=0.05, method="holm")[:2]
         np.testing.assert_array_equal(holm_adjust(p), adj)
@@ -339,7 +342,7 @@ def test_shuffle_null_permutes_active_pixels_only_and_is_seeded(rng):
         np.testing.assert_array_equal(b[~active], e32[~active])
         np.testing.assert_array_equal(np.sort(b[active]), np.sort(e32[active]))
     first = next(A._null_batches(e, 999, np.random.default_rng(3), "shuffle", active))
-    np.testing.assert_array_equal(first, full[:A.FIRST_BATCH])
+    np.testing.assert_array_equal(first, full[: A.FIRST_BATCH])
     # positions are uniform: over 300 shuffles a value lands on each active pixel ~300/k
     # times; a chi-square over the active pixels of where pixel 0's value went
     src = np.flatnonzero(active.ravel())[0]

@@ -1,4 +1,5 @@
 """The artifact verdict split: structured (positive neighbour correlation) vs blue noise."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -27,9 +28,10 @@ def test_blue_mask_is_blue_noise_and_blurred_noise_is_structured():
     from scipy.ndimage import gaussian_filter
 
     from samplers import bluenoise
+
     m = bluenoise.masks(64).reshape(-1, 64, 64)[0].astype(np.float64)
     st = artifacts.artifact_stats(m - m.mean(), seed=1, keep_null=False)
-    assert st["moran_i"] < -0.2          # measured -0.264
+    assert st["moran_i"] < -0.2  # measured -0.264
     assert st["artifact_kind"] == "blue noise" and not st["artifact_flag"] and st["blue_noise_flag"]
     red = gaussian_filter(np.random.default_rng(2).normal(size=(64, 64)), 1.5, mode="wrap")
     st = artifacts.artifact_stats(red, seed=1, keep_null=False)
@@ -38,8 +40,7 @@ def test_blue_mask_is_blue_noise_and_blurred_noise_is_structured():
 
 def test_blue_noise_images_leave_the_curve_summary():
     # Benjamini-Hochberg over a curve's images counts structured images only
-    sub = pd.DataFrame({"spp": [4, 4, 16, 16], "artifact_p": [0.001] * 4,
-                        "artifact_kind": ["blue noise"] * 4})
+    sub = pd.DataFrame({"spp": [4, 4, 16, 16], "artifact_p": [0.001] * 4, "artifact_kind": ["blue noise"] * 4})
     assert artifact_summary(sub) == ([], 0.0)
     sub["artifact_kind"] = "structured"
     assert artifact_summary(sub) == ([4, 16], 1.0)

@@ -4,6 +4,7 @@
 is where a sequence shared by all pixels (``fixed``, ``halton_fixed``) turns noise
 into structure.  Independent sampling must not be flagged; the shared sequences must.
 """
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -17,6 +18,7 @@ from harness.metrics import Reference, compute_row  # noqa: E402
 def tracer():
     from harness.renderers import get_renderer
     from harness.scenes import load_scene
+
     return get_renderer("embree", threads=2), load_scene("soft-shadow", resolution=(32, 32))
 
 
@@ -33,8 +35,11 @@ def test_independent_sampling_is_not_flagged(tracer, reference):
     # (Bonferroni over five level-0.001 tests), so even one flag here (P <= 8 %) would
     # be a finding -- and the seeds are fixed, so this is deterministic.
     r, scene = tracer
-    rows = [compute_row(r.render(scene, "random", {}, spp, seed), reference, seed=seed)
-            for spp in (1, 4) for seed in range(8)]
+    rows = [
+        compute_row(r.render(scene, "random", {}, spp, seed), reference, seed=seed)
+        for spp in (1, 4)
+        for seed in range(8)
+    ]
     assert not any(row["artifact_flag"] for row in rows), [row["artifact_metrics"] for row in rows]
     assert all(row["reference_noise_share"] < 0.05 for row in rows)
 
@@ -75,9 +80,19 @@ def test_convergence_verdicts_on_soft_shadow(tracer, reference):
         for spp in (2, 4, 8, 16):
             for seed in range(8):
                 row = compute_row(r.render(scene, sampler, {}, spp, seed), reference, seed=seed)
-                rows.append(dict(scene="soft-shadow", renderer="embree", sampler=sampler,
-                                 sampler_params="", spp=spp, seed=seed, **row))
+                rows.append(
+                    dict(
+                        scene="soft-shadow",
+                        renderer="embree",
+                        sampler=sampler,
+                        sampler_params="",
+                        spp=spp,
+                        seed=seed,
+                        **row,
+                    )
+                )
     from harness.stats.convergence import fit_curves
+
     out = fit_curves(pd.DataFrame(rows), metrics=("mse_corrected",), fit_range=(2, None)).set_index("sampler")
     assert out.loc["random", "verdict"] == "as expected"
     assert out.loc["random", "slope_lo"] <= -1.0 <= out.loc["random", "slope_hi"]

@@ -1,4 +1,5 @@
 """The benchmark runner (harness.bench, `samplerbench bench`) on a tiny fake suite; no timings."""
+
 from __future__ import annotations
 
 import json
@@ -8,7 +9,7 @@ import pytest
 from harness import bench
 from harness.cli import main
 
-FAKE = '''
+FAKE = """
 from harness.bench import Param, Suite, Target
 
 
@@ -24,7 +25,7 @@ SUITE = Suite(
     targets=(Target("double", ">=", 6, "n doubled"), Target("half", "<=", 1.0, "n halved"),
              Target("never_measured", ">=", 0, "not among the figures")),
 )
-'''
+"""
 
 
 @pytest.fixture
@@ -42,7 +43,7 @@ def test_suite_figures_targets_and_result_document(bench_dir):
     doc = bench.run_suite(bench.load_suite("fake"), {"n": "4"}, log=logged.append)
     assert logged == ["measuring"]
     assert doc["kind"] == bench.KIND and doc["version"] == bench.VERSION and doc["suite"] == "fake"
-    assert doc["params"] == {"n": 4, "label": "ab", "flag": False}        # "4" converted to the default's int
+    assert doc["params"] == {"n": 4, "label": "ab", "flag": False}  # "4" converted to the default's int
     assert doc["figures"] == {"double": 8.0, "half": 2.0, "label_len": 2.0}
     status = {t["figure"]: t["status"] for t in doc["targets"]}
     assert status == {"double": "pass", "half": "miss", "never_measured": "absent"}
@@ -81,7 +82,7 @@ def test_cli_prints_a_table_and_writes_json(bench_dir, tmp_path, capsys):
     assert "double" in text and "pass" in text and "miss" in text
     doc = json.loads(out.read_text())
     assert doc["figures"]["double"] == 10.0 and doc["params"]["flag"] is True
-    assert main(["bench", "fake", "--param", "x=1"]) == 2                      # a user error: exit 2
+    assert main(["bench", "fake", "--param", "x=1"]) == 2  # a user error: exit 2
     assert main(["bench", "fake", "--list"]) == 0
     assert "target double >= 6" in capsys.readouterr().out
 

@@ -1,4 +1,5 @@
 """The report as a browser shows it: headless Chromium from file://, via the DevTools pipe."""
+
 from __future__ import annotations
 
 import struct
@@ -10,9 +11,12 @@ import pytest
 from harness.report import build_report
 from harness.report.browser import check_page, find_chromium
 
-pytestmark = [pytest.mark.browser,
-              pytest.mark.skipif(find_chromium() is None,
-                                 reason="chromium not installed (apt-get install chromium); CI installs it")]
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(
+        find_chromium() is None, reason="chromium not installed (apt-get install chromium); CI installs it"
+    ),
+]
 
 
 def _png_size(path: Path) -> tuple[int, int]:
@@ -46,7 +50,8 @@ def test_check_page_sees_broken_pages(tmp_path):
     (tmp_path / "ok.png").write_bytes(_tiny_png())
     (tmp_path / "bad.html").write_text(
         '<!doctype html><title>bad</title><img src="ok.png"><img src="missing.png">'
-        '<script>console.error("boom"); undefinedFunction();</script>')
+        '<script>console.error("boom"); undefinedFunction();</script>'
+    )
     page = check_page(tmp_path / "bad.html")
     assert page.broken_images == ["missing.png"]
     assert [im["ok"] for im in page.images] == [True, False]

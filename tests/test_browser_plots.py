@@ -5,6 +5,7 @@ results.csv, computed here independently), a click on a legend entry must hide t
 sampler in every plot of the section and nowhere else, and the page must not try to
 reach the network (every non-file:// request is blocked and recorded).
 """
+
 from __future__ import annotations
 
 import os
@@ -18,16 +19,28 @@ import pytest
 from harness.report import build_report
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
 
-if os.environ.get("SAMPLERBENCH_REQUIRE_BROWSER") == "1":   # CI: a missing Playwright fails, never skips
+if os.environ.get("SAMPLERBENCH_REQUIRE_BROWSER") == "1":  # CI: a missing Playwright fails, never skips
     import playwright.sync_api as playwright
 else:
     playwright = pytest.importorskip("playwright.sync_api", reason="playwright is in the test extras")
-pytestmark = [pytest.mark.browser, pytest.mark.slow,
-              pytest.mark.skipif(shutil.which("chromium") is None and not os.path.exists(CHROMIUM),
-                                 reason="chromium not installed (CI installs it)")]
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        shutil.which("chromium") is None and not os.path.exists(CHROMIUM),
+        reason="chromium not installed (CI installs it)",
+    ),
+]
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +54,7 @@ def page(tmp_path_factory):
         ctx = browser.new_context(viewport={"width": 1400, "height": 900})
         blocked, local = [], []
 
-        def route(r):   # the page may read its own folder only
+        def route(r):  # the page may read its own folder only
             if r.request.url.startswith("file://"):
                 local.append(r.request.url)
                 r.continue_()
@@ -77,14 +90,17 @@ def test_hover_shows_the_value_and_its_interval(page):
     pid = "conv-toy_edge-mse"
     page.locator(f'div.plot[data-plot="{pid}"]').scroll_into_view_if_needed()
     # the pixel of random's toy_a point at N = 16, from plotly's own axis transforms
-    xy = page.evaluate("""([pid]) => {
+    xy = page.evaluate(
+        """([pid]) => {
         const gd = document.querySelector(`div.plot[data-plot="${pid}"]`);
         const k = gd.data.findIndex(t => t.meta && t.meta.label === "random" && t.meta.renderer === "toy_a"
                                          && t.mode !== "lines");
         const t = gd.data[k], i = t.x.indexOf(16), fl = gd._fullLayout, r = gd.getBoundingClientRect();
         return [r.left + fl.xaxis._offset + fl.xaxis.l2p(Math.log10(t.x[i])),
                 r.top + fl.yaxis._offset + fl.yaxis.l2p(Math.log10(t.y[i]))];
-    }""", [pid])
+    }""",
+        [pid],
+    )
     page.mouse.move(xy[0], xy[1])
     page.wait_for_selector(".hoverlayer .hovertext", timeout=5000)
     text = page.text_content(".hoverlayer .hovertext")
@@ -111,11 +127,14 @@ def test_hover_shows_the_value_and_its_interval(page):
 
 
 def _section_state(page, section):
-    return page.evaluate("""([sec]) => Array.from(document.querySelectorAll(`div.plot[data-section="${sec}"]`))
+    return page.evaluate(
+        """([sec]) => Array.from(document.querySelectorAll(`div.plot[data-section="${sec}"]`))
         .map(gd => ({id: gd.dataset.plot,
                      traces: gd._fullData.filter(t => t.meta && t.meta.label != null)
                                 .map(t => [t.meta.label, t.visible === true]),
-                     drawn: gd.querySelectorAll(".scatterlayer .trace").length}))""", [section])
+                     drawn: gd.querySelectorAll(".scatterlayer .trace").length}))""",
+        [section],
+    )
 
 
 def test_legend_click_hides_a_sampler_in_every_plot_of_the_section(page):
@@ -132,16 +151,16 @@ def test_legend_click_hides_a_sampler_in_every_plot_of_the_section(page):
         assert all(not vis for lab, vis in a["traces"] if lab == "stratified"), a["id"]
         assert all(vis for lab, vis in a["traces"] if lab != "stratified"), a["id"]
         n_strat = sum(1 for lab, _ in b["traces"] if lab == "stratified")
-        assert a["drawn"] == b["drawn"] - n_strat, a["id"]   # its lines are gone from the drawing
-    assert _section_state(page, "artifacts") == other       # another section keeps it
-    entry.click()                                              # and a second click brings it back
+        assert a["drawn"] == b["drawn"] - n_strat, a["id"]  # its lines are gone from the drawing
+    assert _section_state(page, "artifacts") == other  # another section keeps it
+    entry.click()  # and a second click brings it back
     page.wait_for_timeout(300)
     assert _section_state(page, "convergence") == before
     assert page.errors == []
 
 
 def test_no_network_request(page):
-    assert page.local and any(u.endswith(".min.js") for u in page.local)   # plotly.js from the run folder
+    assert page.local and any(u.endswith(".min.js") for u in page.local)  # plotly.js from the run folder
     assert page.blocked == []
     # the check can fail: a request the page made would be recorded (and blocked)
     page.evaluate("fetch('https://example.invalid/x').catch(() => 0)")

@@ -1,4 +1,5 @@
 """The regression check (harness.stats.check, `samplerbench baseline|check`)."""
+
 from __future__ import annotations
 
 import json
@@ -7,32 +8,79 @@ import numpy as np
 import pytest
 
 from harness import UserError, cli
-from harness.stats.check import (CHECK_ALPHA, MARK_BETTER, MARK_FLAG, MARK_INCOMPARABLE, MARK_MISSING, MARK_NEW,
-                           MARK_SAME, MARK_WORSE, SCHEMA_VERSION, BaselineError, compare, format_table,
-                           load_baseline)
+from harness.stats.check import (
+    CHECK_ALPHA,
+    MARK_BETTER,
+    MARK_FLAG,
+    MARK_INCOMPARABLE,
+    MARK_MISSING,
+    MARK_NEW,
+    MARK_SAME,
+    MARK_WORSE,
+    SCHEMA_VERSION,
+    BaselineError,
+    compare,
+    format_table,
+    load_baseline,
+)
 
 VERSIONS = {"samplerbench": "0.1.0", "renderers": {"embree": "4.4", "mitsuba": "3.9.1"}}
 
 
-def curve(slope=-1.0, half=0.1, sampler="stratified", renderer="embree", metric="mse", share=0.0,
-          ratio=None, n_seeds=8, deterministic=False):
-    c = {"scene": "cornell-box", "renderer": renderer, "sampler": sampler, "metric": metric,
-         "slope": slope, "slope_lo": slope - half, "slope_hi": slope + half, "n_seeds": n_seeds,
-         "artifact_share": share, "deterministic": deterministic}
+def curve(
+    slope=-1.0,
+    half=0.1,
+    sampler="stratified",
+    renderer="embree",
+    metric="mse",
+    share=0.0,
+    ratio=None,
+    n_seeds=8,
+    deterministic=False,
+):
+    c = {
+        "scene": "cornell-box",
+        "renderer": renderer,
+        "sampler": sampler,
+        "metric": metric,
+        "slope": slope,
+        "slope_lo": slope - half,
+        "slope_hi": slope + half,
+        "n_seeds": n_seeds,
+        "artifact_share": share,
+        "deterministic": deterministic,
+    }
     if ratio is not None:
-        c.update(mse_ratio_vs_random=ratio, ratio_lo=ratio / 1.3, ratio_hi=ratio * 1.3,
-                 slope_diff_vs_random=-0.3, diff_lo=-0.45, diff_hi=-0.15)
+        c.update(
+            mse_ratio_vs_random=ratio,
+            ratio_lo=ratio / 1.3,
+            ratio_hi=ratio * 1.3,
+            slope_diff_vs_random=-0.3,
+            diff_lo=-0.45,
+            diff_hi=-0.15,
+        )
     return c
 
 
 def level(values, sampler="stratified", spp=16, renderer="embree"):
-    return {"scene": "cornell-box", "renderer": renderer, "sampler": sampler, "spp": spp,
-            "seeds": list(range(len(values))), "log_mse": list(map(float, values))}
+    return {
+        "scene": "cornell-box",
+        "renderer": renderer,
+        "sampler": sampler,
+        "spp": spp,
+        "seeds": list(range(len(values))),
+        "log_mse": list(map(float, values)),
+    }
 
 
 def baseline(curves, levels, versions=VERSIONS, version=SCHEMA_VERSION):
-    return {"version": version, "kind": "samplerbench-baseline", "versions": versions, "curves": curves,
-            "levels": levels}
+    return {
+        "version": version,
+        "kind": "samplerbench-baseline",
+        "versions": versions,
+        "curves": curves,
+        "levels": levels,
+    }
 
 
 def by_test(comps):
@@ -83,13 +131,12 @@ def test_new_flag_only_where_the_flag_is_decisive():
     comps = compare(b, [curve(sampler="sobol", share=1.0), curve(sampler="fixed", share=0.6)], lv, VERSIONS)
     m = by_test(comps)
     assert m[("sobol", "flag")] == MARK_FLAG
-    assert ("fixed", "flag") not in m                    # 40 % -> 60 %: weak power, not compared
+    assert ("fixed", "flag") not in m  # 40 % -> 60 %: weak power, not compared
 
 
 def test_missing_new_incomparable_and_deterministic():
     lv = [level([-5.0] * 8, sampler="halton_fixed")]
-    b = baseline([curve(), curve(sampler="halton", ratio=0.5),
-                  curve(sampler="halton_fixed", deterministic=True)], lv)
+    b = baseline([curve(), curve(sampler="halton", ratio=0.5), curve(sampler="halton_fixed", deterministic=True)], lv)
     run = [curve(), curve(sampler="random"), curve(sampler="halton_fixed", deterministic=True)]
     comps = compare(b, run, [level([-5.0 + 1e-3] * 8, sampler="halton_fixed")], VERSIONS)
     m = by_test(comps)
@@ -182,8 +229,11 @@ def test_cli_baseline_then_check(toy_run, tmp_path, capsys):
     assert any(ln.startswith("x") and "halton" in ln for ln in capsys.readouterr().out.splitlines())
 
     # an older baseline schema: "?" with the reason, exit 0, no traceback
-    b.write_text(json.dumps({"version": 1, "kind": "samplerbench-baseline", "versions": doc["versions"],
-                             "curves": doc["curves"]}))
+    b.write_text(
+        json.dumps(
+            {"version": 1, "kind": "samplerbench-baseline", "versions": doc["versions"], "curves": doc["curves"]}
+        )
+    )
     assert cli.main(["check", str(toy_run), "--baseline", str(b)]) == 0
     out = capsys.readouterr().out
     assert "not comparable: baseline schema version 1" in out

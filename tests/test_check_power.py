@@ -3,6 +3,7 @@
 The study itself (``python -m harness.studies.check_power``) renders ~100 runs and is run by hand;
 its table is in docs/METHODS.md.  Here: the wrapped samplers, without rendering.
 """
+
 import numpy as np
 import pytest
 
@@ -36,12 +37,14 @@ def test_injected_samplers(swap):
     # sobol without Owen scrambling: still a (0, m, 2)-net in dims 0-1 (16 points, one per
     # 4x4 box), but no longer the scrambled points
     name, params = swap["sobol-no-owen"]["sobol"]
-    u = samplers.create(name, seed=1, spp=16, **params).sample_dims(np.zeros(16, np.uint32),
-                                                                     np.arange(16, dtype=np.uint32), (0, 1))
+    u = samplers.create(name, seed=1, spp=16, **params).sample_dims(
+        np.zeros(16, np.uint32), np.arange(16, dtype=np.uint32), (0, 1)
+    )
     boxes = (np.floor(u[:, 0] * 4) * 4 + np.floor(u[:, 1] * 4)).astype(int)
     assert sorted(boxes) == list(range(16))
-    v = samplers.create("sobol", seed=1, spp=16).sample_dims(np.zeros(16, np.uint32),
-                                                             np.arange(16, dtype=np.uint32), (0, 1))
+    v = samplers.create("sobol", seed=1, spp=16).sample_dims(
+        np.zeros(16, np.uint32), np.arange(16, dtype=np.uint32), (0, 1)
+    )
     assert not np.allclose(np.sort(u[:, 0]), np.sort(v[:, 0]))
     # unscrambled: the 1D projection is a shifted grid k/16 + c
     frac = np.sort(u[:, 0]) * 16 % 1

@@ -1,5 +1,6 @@
 """`samplerbench check` end to end on real runs: it passes on unchanged code and fails on a
 deliberately broken sampler (stratified with its jitter removed)."""
+
 from __future__ import annotations
 
 import math
@@ -10,10 +11,10 @@ import numpy as np
 import pytest
 
 import samplers
-from samplers.base import _REGISTRY
-from samplers.stratified import StratifiedSampler
 from harness import cli
 from harness.report import build_report
+from samplers.base import _REGISTRY
+from samplers.stratified import StratifiedSampler
 
 CONFIG = """\
 experiment: check-e2e

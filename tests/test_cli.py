@@ -1,4 +1,5 @@
 """The CLI's error contract: user mistakes print one line and exit 2, no traceback."""
+
 import subprocess
 import sys
 
@@ -26,16 +27,21 @@ def test_binary_baseline_is_one_line_exit_2(tmp_path):
 
 def test_unknown_benchmark_lists_the_allowed_ones():
     r = _run("bench", "nope")
-    assert r.returncode == 2 and "allowed: harness, metrics, mitsuba, progressive, samplers, stratified, tracer" in r.stderr
+    assert (
+        r.returncode == 2
+        and "allowed: harness, metrics, mitsuba, progressive, samplers, stratified, tracer" in r.stderr
+    )
 
 
 def test_bad_sampler_parameters_are_one_line_errors(tmp_path):
     """Parameter mistakes raised inside samplers (SamplerError, a ValueError) reach the
     user as one line on both renderers, not as a traceback."""
     out = str(tmp_path / "x.exr")
-    for args in (["--sampler", "halton_fixed", "--param", "randomization=owen"],
-                 ["--sampler", "zsobol", "--param", "width=0"],
-                 ["--sampler", "random", "--seed", "-1"]):
+    for args in (
+        ["--sampler", "halton_fixed", "--param", "randomization=owen"],
+        ["--sampler", "zsobol", "--param", "width=0"],
+        ["--sampler", "random", "--seed", "-1"],
+    ):
         r = _run("render", "--scene", "cornell-box", "--resolution", "8", "--spp", "1", *args, "-o", out)
         assert r.returncode == 2, (args, r.stderr)
         assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr

@@ -1,4 +1,5 @@
 """Experiment config: schema, line-numbered errors, the malformed-config corpus, fuzzing."""
+
 from __future__ import annotations
 
 import hashlib
@@ -8,8 +9,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from harness import ConfigError
 from harness.cli import main
@@ -91,8 +91,11 @@ def existing_run(tmp_path):
 
 
 def _snapshot(d: Path) -> dict:
-    return {str(p.relative_to(d)): (p.stat().st_mtime_ns, hashlib.sha256(p.read_bytes()).hexdigest())
-            for p in sorted(d.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(d)): (p.stat().st_mtime_ns, hashlib.sha256(p.read_bytes()).hexdigest())
+        for p in sorted(d.rglob("*"))
+        if p.is_file()
+    }
 
 
 def test_corpus_is_large_enough():
@@ -107,12 +110,12 @@ def test_bad_config(path, existing_run, capsys):
     out, err = capsys.readouterr()
     assert rc == 2
     lines = err.strip().splitlines()
-    assert len(lines) == 1, err                      # one line, no traceback
+    assert len(lines) == 1, err  # one line, no traceback
     assert "Traceback" not in err
     assert expect in lines[0], lines[0]
     # where: file:line, or at least the file and a key path
     assert re.search(re.escape(str(path)) + r"(:\d+)?:", lines[0]), lines[0]
-    assert _snapshot(existing_run) == before         # nothing written into the run folder
+    assert _snapshot(existing_run) == before  # nothing written into the run folder
 
 
 def test_missing_config_file(tmp_path, capsys):
@@ -125,7 +128,7 @@ def test_schema_command_prints_json_schema(capsys):
     assert main(["schema"]) == 0
     schema = json.loads(capsys.readouterr().out)
     assert schema["title"] == "samplerbench experiment"
-    assert schema["additionalProperties"] is False        # unknown keys are errors for editors too
+    assert schema["additionalProperties"] is False  # unknown keys are errors for editors too
     assert {"experiment", "scenes", "renderers", "samplers", "spp"} <= set(schema["required"])
     # shorthand strings are part of the schema (editors must accept `- cornell-box`)
     assert json_schema() == schema
@@ -140,13 +143,29 @@ def test_schema_validates_shipped_configs():
 
 
 # -- fuzzing -------------------------------------------------------------------------
-_scalars = st.one_of(st.none(), st.booleans(), st.integers(-2**40, 2**40), st.floats(allow_nan=True),
-                     st.text(max_size=12))
-_values = st.recursive(_scalars, lambda c: st.one_of(st.lists(c, max_size=4),
-                                                      st.dictionaries(st.text(max_size=8), c, max_size=4)),
-                       max_leaves=12)
-_KEYS = ["experiment", "scenes", "renderers", "samplers", "spp", "seeds", "reference", "executor",
-         "resolution", "metrics", "output", "cache", "bogus"]
+_scalars = st.one_of(
+    st.none(), st.booleans(), st.integers(-(2**40), 2**40), st.floats(allow_nan=True), st.text(max_size=12)
+)
+_values = st.recursive(
+    _scalars,
+    lambda c: st.one_of(st.lists(c, max_size=4), st.dictionaries(st.text(max_size=8), c, max_size=4)),
+    max_leaves=12,
+)
+_KEYS = [
+    "experiment",
+    "scenes",
+    "renderers",
+    "samplers",
+    "spp",
+    "seeds",
+    "reference",
+    "executor",
+    "resolution",
+    "metrics",
+    "output",
+    "cache",
+    "bogus",
+]
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -177,7 +196,7 @@ def test_fuzz_text(text):
 @given(st.integers(0, len(GOOD) - 1), st.sampled_from(["", ":", "-", "{", "]", " ", "x", "\n  ", "'", "0"]))
 def test_fuzz_mutations_of_good_config(pos, ins):
     """One-character edits of a good config: valid, or one ConfigError line."""
-    text = GOOD[:pos] + ins + GOOD[pos + 1:]
+    text = GOOD[:pos] + ins + GOOD[pos + 1 :]
     try:
         parse_config_text(text, "m.yaml")
     except ConfigError as exc:

@@ -1,4 +1,5 @@
 """Convergence fits (harness.stats.convergence) on synthetic curves with known slopes."""
+
 import warnings
 
 import numpy as np
@@ -6,19 +7,39 @@ import pandas as pd
 import pytest
 
 from harness import cli
-from harness.stats.convergence import (CURVE_COLUMNS, METRICS, MIN_SEEDS, VERDICTS, GLMFit, _shifted_log_link,
-                                 artifact_summary, expected_range, fit_curves)
 from harness.metrics import Reference, error_columns
+from harness.stats.convergence import (
+    CURVE_COLUMNS,
+    METRICS,
+    MIN_SEEDS,
+    VERDICTS,
+    GLMFit,
+    _shifted_log_link,
+    artifact_summary,
+    expected_range,
+    fit_curves,
+)
 
 H = 32
 _yy, _xx = np.mgrid[0:H, 0:H] / H
-SIGMA = 0.05 + 0.4 * _xx * _yy          # heteroscedastic, as render noise is
+SIGMA = 0.05 + 0.4 * _xx * _yy  # heteroscedastic, as render noise is
 MU = np.stack([0.2 + 0.6 * _xx, 0.5 + 0.0 * _xx, 0.8 - 0.5 * _yy], axis=-1)
 SEEDS8 = tuple(range(8))
 
 
-def _rows(rng, *, sampler="random", levels=(4, 8, 16, 32), seeds=SEEDS8, exponent=1.0,
-          reference=None, bias=None, params="", same_image_for_all_seeds=False, scale=None):
+def _rows(
+    rng,
+    *,
+    sampler="random",
+    levels=(4, 8, 16, 32),
+    seeds=SEEDS8,
+    exponent=1.0,
+    reference=None,
+    bias=None,
+    params="",
+    same_image_for_all_seeds=False,
+    scale=None,
+):
     """Rows whose expected MSE is ~ spp^-exponent (noise s.d. SIGMA * spp^(-exponent/2)).
 
     ``scale`` (a function of spp) multiplies the noise s.d., for bent curves.
@@ -34,8 +55,18 @@ def _rows(rng, *, sampler="random", levels=(4, 8, 16, 32), seeds=SEEDS8, exponen
                 x = x + bias
             row = error_columns(x, ref)
             row.pop("tiles")
-            rows.append(dict(scene="synthetic", renderer="numpy", sampler=sampler, sampler_params=params,
-                             spp=n, seed=s, artifact_flag=False, **row))
+            rows.append(
+                dict(
+                    scene="synthetic",
+                    renderer="numpy",
+                    sampler=sampler,
+                    sampler_params=params,
+                    spp=n,
+                    seed=s,
+                    artifact_flag=False,
+                    **row,
+                )
+            )
     return pd.DataFrame(rows)
 
 
@@ -55,8 +86,8 @@ def test_expected_ranges_and_their_units():
     assert (lo, hi) == (-1.0, 0.0) and "Koksma" in cite
     assert expected_range("halton", {"randomization": "none"}, "rmse")[:2] == (-1.0, 0.0)
     assert "Owen 1997" in expected_range("sobol", None, "mse")[2]
-    assert np.isnan(expected_range("flip", None, "mse")[0])          # unknown sampler
-    assert np.isnan(expected_range("random", None, "flip")[0])       # no theory for FLIP
+    assert np.isnan(expected_range("flip", None, "mse")[0])  # unknown sampler
+    assert np.isnan(expected_range("random", None, "flip")[0])  # no theory for FLIP
     with pytest.raises(ValueError, match="allowed"):
         expected_range("random", None, "psnr")
 
@@ -72,12 +103,13 @@ def test_glm_fit_equals_statsmodels(floor):
     x = np.tile(lv - lv.mean(), 8)
     groups = np.repeat(np.arange(8), 5)
     y = (0.01 * np.exp(-x) + floor) * rng.gamma(2, 0.5, size=x.size)
-    X = np.column_stack([np.ones_like(x), x, x ** 2])
+    X = np.column_stack([np.ones_like(x), x, x**2])
     mine = GLMFit(y, X, groups, floor)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         ref = sm.GLM(y, X, family=sm.families.Gamma(link=_shifted_log_link(floor))).fit(
-            cov_type="cluster", cov_kwds={"groups": groups}, use_t=True, start_params=mine.params)
+            cov_type="cluster", cov_kwds={"groups": groups}, use_t=True, start_params=mine.params
+        )
     np.testing.assert_allclose(mine.params, ref.params, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(np.sqrt(np.diag(mine.cov)), ref.bse, rtol=1e-6)
     est, lo, hi, _ = mine.ci([0, 1, 0])
@@ -93,11 +125,11 @@ def test_known_slope_is_recovered_with_its_interval(rng):
     rmse_row = out[out.metric == "rmse"].iloc[0]
     assert mse_row.slope_lo <= -1.0 <= mse_row.slope_hi
     assert rmse_row.slope_lo <= -0.5 <= rmse_row.slope_hi
-    assert rmse_row.slope == pytest.approx(mse_row.slope / 2)      # rmse = sqrt(E mse)
+    assert rmse_row.slope == pytest.approx(mse_row.slope / 2)  # rmse = sqrt(E mse)
     assert mse_row.verdict == "as expected" and mse_row.r2 > 0.99
     assert mse_row.n_levels == 5 and mse_row.n_seeds == 8
     assert "cluster-robust by seed" in mse_row.ci_method
-    assert mse_row.vs_random == "n/a"                              # random itself
+    assert mse_row.vs_random == "n/a"  # random itself
 
 
 def test_too_few_seeds_and_fit_range(rng):
@@ -127,7 +159,7 @@ def test_faster_and_slower_than_expected(rng):
 def test_a_bent_curve_is_inconclusive_not_slower(rng):
     # Expected MSE falls as spp^-1 up to 16 spp and as spp^-2 above: no single rate
     # describes it, and the curvature term says so (p < 0.01) before any verdict
-    bend = lambda n: 1.0 if n <= 16 else 16.0 / n ** 0.5 / 4.0  # noqa: E731
+    bend = lambda n: 1.0 if n <= 16 else 16.0 / n**0.5 / 4.0  # noqa: E731
     r = fit_curves(_rows(rng, levels=(4, 8, 16, 32, 64, 128), scale=bend), metrics=("mse",)).iloc[0]
     assert r.verdict == "inconclusive (curved)" and r.curvature_p < 0.01 and r.curvature < 0
     assert "curvature" in r.note
@@ -146,8 +178,9 @@ def test_deterministic_sampler_gets_error_and_bias_floor_test(rng):
     # a fixed bias of 0.05 (bias^2 = 2.5e-3) under noise 0.04/spp: the error stops
     # falling above ~64 spp -> the upper half of the fit levels is flat: bias floor
     bias = 0.05 * np.sign(np.sin(7 * _xx + 3 * _yy))[..., None]
-    df = _rows(rng, sampler="halton_fixed", levels=(4, 16, 64, 256, 1024, 4096), bias=bias,
-               same_image_for_all_seeds=True)
+    df = _rows(
+        rng, sampler="halton_fixed", levels=(4, 16, 64, 256, 1024, 4096), bias=bias, same_image_for_all_seeds=True
+    )
     r = fit_curves(df, metrics=("mse",)).iloc[0]
     assert r.bias_floor and r.verdict == "bias floor" and r.slope_top > -0.25
 
@@ -184,9 +217,19 @@ def test_non_positive_corrected_levels_are_modelled_not_dropped():
     rng = np.random.default_rng(2)
     levels = np.array([4, 16, 64, 256, 1024])
     floor, est = 1e-4, 1.12e-4
-    rows = [dict(scene="s", renderer="r", sampler="random", spp=n, seed=s,
-                 mse=floor + 0.01 / n * rng.gamma(50, 1 / 50), mse_corrected=0.0)
-            for s in SEEDS8 for n in levels]
+    rows = [
+        dict(
+            scene="s",
+            renderer="r",
+            sampler="random",
+            spp=n,
+            seed=s,
+            mse=floor + 0.01 / n * rng.gamma(50, 1 / 50),
+            mse_corrected=0.0,
+        )
+        for s in SEEDS8
+        for n in levels
+    ]
     df = pd.DataFrame(rows)
     df["mse_corrected"] = df["mse"] - est
     assert df.loc[df.spp == 1024, "mse_corrected"].mean() < 0
@@ -206,10 +249,10 @@ def test_comparison_with_random(rng):
     out = _studies(rng, 1.5)
     s = out.loc[("stratified", "mse")]
     assert s.vs_random == "better" and s.ratio_hi < 1 and s.diff_hi < 0
-    assert s.ratio_lo <= 32 ** -0.5 <= s.ratio_hi and s.diff_lo <= -0.5 <= s.diff_hi
+    assert s.ratio_lo <= 32**-0.5 <= s.ratio_hi and s.diff_lo <= -0.5 <= s.diff_hi
     # RMSE: the root of the ratio, half the slope difference
     q = out.loc[("stratified", "rmse")]
-    assert q.mse_ratio_vs_random == pytest.approx(s.mse_ratio_vs_random ** 0.5)
+    assert q.mse_ratio_vs_random == pytest.approx(s.mse_ratio_vs_random**0.5)
     assert q.slope_diff_vs_random == pytest.approx(s.slope_diff_vs_random / 2)
     # the same distribution as random: no better (ratio 1 and difference 0 inside)
     same = _studies(rng, 1.0).loc[("stratified", "mse")]
@@ -243,7 +286,7 @@ def test_results_csv_round_trip_gives_the_same_curves(rng, tmp_path):
     df.loc[df.spp == 4, "artifact_flag"] = True
     df.to_csv(tmp_path / "results.csv", index=False)
     back = pd.read_csv(tmp_path / "results.csv")
-    back["artifact_flag"] = back["artifact_flag"].astype(str)       # worst case: text flags
+    back["artifact_flag"] = back["artifact_flag"].astype(str)  # worst case: text flags
     a = fit_curves(df, metrics=("mse",))
     b = fit_curves(back, metrics=("mse",))
     for k in ("slope", "slope_lo", "slope_hi", "r2", "curvature_p"):
@@ -272,8 +315,7 @@ def test_metric_without_theory_and_reproducibility(rng):
 
 def test_bad_requests():
     with pytest.raises(ValueError, match="allowed"):
-        fit_curves(pd.DataFrame({"scene": [], "renderer": [], "sampler": [], "spp": [], "seed": []}),
-                   metrics=("psnr",))
+        fit_curves(pd.DataFrame({"scene": [], "renderer": [], "sampler": [], "spp": [], "seed": []}), metrics=("psnr",))
     with pytest.raises(ValueError, match="lacks column"):
         fit_curves(pd.DataFrame({"scene": ["a"]}))
     assert set(METRICS) >= {"mse", "mse_corrected", "rmse", "relmse"}
@@ -292,11 +334,14 @@ reference: {{spp: 64, batches: 4, seed: 1000}}
 """
 
 
-@pytest.mark.parametrize("seeds,fit,message", [
-    (8, "fit: {spp_min: 8}", "the fit range holds 2 spp level(s) of sampler 'random'"),
-    (3, "fit: {spp_min: 2}", "3 seeds are too few for the fits' intervals"),
-    (8, "fit: {spp_min: 8, spp_max: 4}", "spp_max (4) is below spp_min (8)"),
-])
+@pytest.mark.parametrize(
+    "seeds,fit,message",
+    [
+        (8, "fit: {spp_min: 8}", "the fit range holds 2 spp level(s) of sampler 'random'"),
+        (3, "fit: {spp_min: 2}", "3 seeds are too few for the fits' intervals"),
+        (8, "fit: {spp_min: 8, spp_max: 4}", "spp_max (4) is below spp_min (8)"),
+    ],
+)
 def test_bad_fit_requests_are_one_line_errors(tmp_path, capsys, seeds, fit, message):
     cfg = tmp_path / "c.yaml"
     cfg.write_text(_CONFIG.format(seeds=seeds, fit=fit))
@@ -313,24 +358,25 @@ def test_curves_are_keyed_by_label(rng):
     b = _rows(rng, sampler="halton", params='{"randomization": "none"}', same_image_for_all_seeds=True)
     b["label"] = "halton-none"
     out = fit_curves(pd.concat([a, b]), metrics=("mse",)).set_index("label")
-    assert out.loc["halton-owen", "expected_lo"] == -2.0   # scrambled Halton: N^-2 (Owen 2017)
+    assert out.loc["halton-owen", "expected_lo"] == -2.0  # scrambled Halton: N^-2 (Owen 2017)
     assert out.loc["halton-none", "expected_hi"] == 0.0
-    assert out.loc["halton-none", "verdict"] == "deterministic"     # declared not randomized
+    assert out.loc["halton-none", "verdict"] == "deterministic"  # declared not randomized
 
 
 def test_rate_verdicts_are_holm_corrected_over_the_runs_curves(rng):
-    from harness.stats.convergence import _holm_rate_verdicts, rate_p
-
     # p of the distance from the range: < 0.05 exactly when the 95 % interval misses it
     from scipy import stats
 
+    from harness.stats.convergence import _holm_rate_verdicts, rate_p
+
     q = stats.t.ppf(0.975, 7)
-    res = dict(slope=-0.97, _se=0.03 / q * 1.01, _df=7)       # interval just touches -1: p just above 0.05
+    res = dict(slope=-0.97, _se=0.03 / q * 1.01, _df=7)  # interval just touches -1: p just above 0.05
     assert 0.05 < rate_p(res, -1.0, -1.0) < 0.06
     assert rate_p(dict(res, slope=-1.0), -1.0, -1.0) == 1.0 and np.isnan(rate_p(dict(slope=-1.0), -1, -1))
 
     def row(p, verdict, metric="mse"):
         return dict(metric=metric, rate_p=p, rate_p_holm=np.nan, verdict=verdict, note="")
+
     # ci.yaml's checker-plane random (p = 0.043) among 11 curves: not a run-level miss
     out = [row(0.043, "slower than expected")] + [row(1.0, "as expected") for _ in range(10)]
     _holm_rate_verdicts(out)

@@ -6,6 +6,7 @@ minimum); the fixed-sequence kind gets no interval, and its test shows why.  A 9
 with probability > 99 % (Binomial(100, 0.95)); an interval that covered only 85 % (or
 100 %) would fail it with probability ~0.99 (or 1).
 """
+
 import numpy as np
 import pytest
 

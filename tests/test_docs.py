@@ -1,4 +1,5 @@
 """The README stays a page for users, and the documentation's relative links resolve."""
+
 import re
 from pathlib import Path
 
@@ -9,8 +10,12 @@ _LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
 
 
 def _docs() -> list[Path]:
-    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")),
-            ROOT / "samplers" / "NOTES.md", ROOT / "harness" / "report" / "NOTES.md"]
+    return [
+        ROOT / "README.md",
+        *sorted((ROOT / "docs").glob("*.md")),
+        ROOT / "samplers" / "NOTES.md",
+        ROOT / "harness" / "report" / "NOTES.md",
+    ]
 
 
 def test_readme_is_short():

@@ -5,6 +5,7 @@
 have a stated source (closed forms: the radical inverse, Warnock's formula, the star
 discrepancy of one point; properties: batch independence, the (0, m, 2)-net property).
 """
+
 import doctest
 import importlib
 
@@ -15,8 +16,13 @@ MODULES = {
     "samplers": [],
     "samplers.registry": ["create", "facts"],
     "samplers.base": ["Sampler.sample", "Sampler.sample_dims"],
-    "samplers.analysis": ["l2_star_discrepancy", "star_discrepancy", "periodogram_2d", "periodogram",
-                          "elementary_intervals"],
+    "samplers.analysis": [
+        "l2_star_discrepancy",
+        "star_discrepancy",
+        "periodogram_2d",
+        "periodogram",
+        "elementary_intervals",
+    ],
 }
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 

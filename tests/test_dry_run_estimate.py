@@ -1,4 +1,5 @@
 """``samplerbench run --dry-run --calibrate``: a time estimate for a cache that has no rates."""
+
 from __future__ import annotations
 
 import re

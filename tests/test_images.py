@@ -1,4 +1,5 @@
 """harness.images: EXR round trip with metadata, sRGB previews, luminance."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -11,9 +12,15 @@ def test_exr_round_trip_is_bit_exact_with_metadata(tmp_path, rng):
     # float32 EXR channels store the values exactly; include HDR, tiny and zero values
     pixels = (rng.random((5, 7, 3)) * 10 ** rng.uniform(-6, 4, (5, 7, 3))).astype(np.float32)
     pixels[0, 0] = 0.0
-    meta = {"scene": "cornell-box", "renderer": "embree", "sampler": "halton",
-            "sampler_params": {"randomization": "owen"}, "spp": 64, "seed": 3,
-            "versions": {"numpy": np.__version__}}
+    meta = {
+        "scene": "cornell-box",
+        "renderer": "embree",
+        "sampler": "halton",
+        "sampler_params": {"randomization": "owen"},
+        "spp": 64,
+        "seed": 3,
+        "versions": {"numpy": np.__version__},
+    }
     path = write_exr(tmp_path / "sub" / "a.exr", pixels, meta)
     back, meta_back = read_exr(path)
     assert back.dtype == np.float32 and back.shape == (5, 7, 3)
@@ -43,8 +50,8 @@ def test_png_preview(tmp_path):
     from PIL import Image as PILImage
 
     rgb = np.zeros((2, 2, 3), np.float32)
-    rgb[0, 0] = 0.5     # sRGB(0.5) = 0.7354 -> 188
-    rgb[1, 1] = 7.0     # clipped to white
+    rgb[0, 0] = 0.5  # sRGB(0.5) = 0.7354 -> 188
+    rgb[1, 1] = 7.0  # clipped to white
     write_png(tmp_path / "p.png", rgb)
     img = np.asarray(PILImage.open(tmp_path / "p.png"))
     assert img.dtype == np.uint8 and img.shape == (2, 2, 3)

@@ -6,6 +6,7 @@ or optional imports), plus the packages above each of them, whose ``__init__`` r
 first.  A cycle would make the layering (samplers -> scenes/renderers -> metrics ->
 convergence -> run/report/check -> commands) a matter of import order.
 """
+
 from __future__ import annotations
 
 import ast
@@ -43,7 +44,7 @@ def import_graph(mods: dict[str, Path]) -> dict[str, set[str]]:
     graph = {}
     for mod, path in mods.items():
         package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
-        named = set()     # modules the source names
+        named = set()  # modules the source names
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             if isinstance(node, ast.Import):
                 named.update(known(a.name) for a in node.names)
@@ -68,8 +69,8 @@ def test_graph_sees_imports_inside_functions():
     # the graph must count function-level imports, or the test below could not fail
     g = import_graph(_modules())
     assert "harness.run.jobs" in g["harness.run.executors"]
-    assert "harness.scenes" in g["harness.run.jobs"]          # imported inside _scene()
-    assert "harness.renderers" in g["harness.run.plan"]       # imported inside plan()
+    assert "harness.scenes" in g["harness.run.jobs"]  # imported inside _scene()
+    assert "harness.renderers" in g["harness.run.plan"]  # imported inside plan()
 
 
 def _cycle(graph) -> list | None:
@@ -87,7 +88,7 @@ def test_a_cycle_through_a_function_level_import_is_found(tmp_path):
     (pkg / "a.py").write_text("from pkg import b\n")
     (pkg / "b.py").write_text("def f():\n    from .c import g\n")
     (pkg / "c.py").write_text("import pkg.a\n")
-    (pkg / "d.py").write_text("from pkg.a import x\n")   # depends on the cycle, not part of it
+    (pkg / "d.py").write_text("from pkg.a import x\n")  # depends on the cycle, not part of it
     cycle = _cycle(import_graph(_modules(tmp_path, ("pkg",))))
     assert cycle is not None and set(cycle) == {"pkg.a", "pkg.b", "pkg.c"}
     (pkg / "c.py").write_text("import pkg\n")

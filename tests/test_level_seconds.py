@@ -5,6 +5,7 @@ Provenance: the model is the one the function documents, ``t = F + c m`` per
 is exact on collinear points), and a level's charge is the passes a render at its spp
 makes (``ceil(n / lanes_spp)``) times F plus c n plus the once-per-render set-up.
 """
+
 from __future__ import annotations
 
 import pytest
@@ -32,7 +33,7 @@ def test_exact_passes_give_the_standalone_model():
 
 def test_a_level_above_the_lane_limit_is_charged_its_passes():
     f, c = 0.003, 0.0001
-    passes = _passes(LEVELS, f, c, lanes=16)       # 32 and 64 spp need 2 and 4 passes
+    passes = _passes(LEVELS, f, c, lanes=16)  # 32 and 64 spp need 2 and 4 passes
     got = level_seconds(passes, LEVELS, 16, 0.0, 1.0)
     assert got[-1] == pytest.approx(4 * f + 64 * c)
     assert got[-2] == pytest.approx(2 * f + 32 * c)

@@ -5,6 +5,7 @@ limit, and must come from counting, never from building the oversized object fir
 (tests patch the composer to prove it was not reached).  ``pytest-timeout`` guards
 against hangs; no test asserts a wall-clock time.
 """
+
 from __future__ import annotations
 
 import os
@@ -16,8 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from harness import ConfigError, SceneError, UserError
 from harness.cli import main
@@ -28,13 +28,21 @@ from harness.scenes.loader import BUILTIN_DIR, load_scene, parse_scene
 
 ROOT = Path(__file__).resolve().parent.parent
 
-BOMB = "".join([f"{c}: &{c} [" + ",".join([f"*{p}" if p else '"lol"'] * 9) + "]\n"
-                for p, c in zip([None, *"abcdefgh"], "abcdefghi")]) + "experiment: bomb\n"
+BOMB = (
+    "".join(
+        [
+            f"{c}: &{c} [" + ",".join([f"*{p}" if p else '"lol"'] * 9) + "]\n"
+            for p, c in zip([None, *"abcdefgh"], "abcdefghi")
+        ]
+    )
+    + "experiment: bomb\n"
+)
 
 
 @pytest.fixture
 def no_compose(monkeypatch):
     """Fail the test if PyYAML's composer or constructor is reached."""
+
     def boom(*a, **k):
         raise AssertionError("the document was composed before its limits were checked")
 
@@ -54,27 +62,35 @@ def _refused(text, match, no_compose_fixture=None):
 
 # -- YAML limits ---------------------------------------------------------------------
 @pytest.mark.timeout(30)
-@pytest.mark.parametrize("text, match, line", [
-    # 9 anchors x 9 aliases: 9**9 = 387 million strings if expanded (a 342-byte bomb)
-    (BOMB, "aliases expand to more than 2000 YAML nodes", 4),
-    # 50,000 levels, flow style; libyaml stops at its own 1000-level cap
-    ("experiment: x\nscenes: " + "[" * 50_000 + "]" * 50_000, "nesting deeper than 64 levels", 2),
-    ("experiment: x\nscenes: " + "{a: " * 50_000 + "1" + "}" * 50_000, "nesting deeper than 64", 2),
-    # block style: '- - - ...' on one line, and one level of indentation per line
-    ("experiment: x\nscenes:\n" + "- " * 50_000 + "1\n", "nesting deeper than 64", 3),
-    ("experiment: x\n" + "".join(" " * i + f"k{i}:\n" for i in range(200)), "nesting deeper than 64", 66),
-    ("experiment: x\nspp: [" + ",".join(["1"] * 30_000) + "]\n", "more than 20000 YAML nodes", 2),
-], ids=["alias-bomb", "flow-seq-50000", "flow-map-50000", "block-seq-50000", "indent-200", "nodes-30000"])
+@pytest.mark.parametrize(
+    "text, match, line",
+    [
+        # 9 anchors x 9 aliases: 9**9 = 387 million strings if expanded (a 342-byte bomb)
+        (BOMB, "aliases expand to more than 2000 YAML nodes", 4),
+        # 50,000 levels, flow style; libyaml stops at its own 1000-level cap
+        ("experiment: x\nscenes: " + "[" * 50_000 + "]" * 50_000, "nesting deeper than 64 levels", 2),
+        ("experiment: x\nscenes: " + "{a: " * 50_000 + "1" + "}" * 50_000, "nesting deeper than 64", 2),
+        # block style: '- - - ...' on one line, and one level of indentation per line
+        ("experiment: x\nscenes:\n" + "- " * 50_000 + "1\n", "nesting deeper than 64", 3),
+        ("experiment: x\n" + "".join(" " * i + f"k{i}:\n" for i in range(200)), "nesting deeper than 64", 66),
+        ("experiment: x\nspp: [" + ",".join(["1"] * 30_000) + "]\n", "more than 20000 YAML nodes", 2),
+    ],
+    ids=["alias-bomb", "flow-seq-50000", "flow-map-50000", "block-seq-50000", "indent-200", "nodes-30000"],
+)
 def test_yaml_limits_refuse_before_composing(text, match, line, no_compose):
     msg = _refused(text, match)
     assert msg.startswith(f"t.yaml:{line}: "), msg
 
 
 @pytest.mark.timeout(30)
-@pytest.mark.parametrize("text, most", [
-    ("experiment: x\nscenes: " + "[" * 50_000 + "]" * 50_000, 2 * 64),     # 100,004 events
-    ("experiment: x\nspp: [" + ",".join(["1"] * 30_000) + "]\n", 20_010),  # 30,008 events
-], ids=["nesting-50000", "nodes-30000"])
+@pytest.mark.parametrize(
+    "text, most",
+    [
+        ("experiment: x\nscenes: " + "[" * 50_000 + "]" * 50_000, 2 * 64),  # 100,004 events
+        ("experiment: x\nspp: [" + ",".join(["1"] * 30_000) + "]\n", 20_010),  # 30,008 events
+    ],
+    ids=["nesting-50000", "nodes-30000"],
+)
 def test_refusal_work_is_bounded_by_the_limit(text, most, monkeypatch):
     """The refusal stops at the first event over a limit: the events read are bounded by
     the limit, not by the input's (expanded) size.  This is the test's stand-in for the
@@ -103,7 +119,7 @@ def test_alias_budget_counts_expansion_not_aliases():
     check_events(ok, "ok.yaml", CONFIG_LIMITS, ConfigError)
     big = "base: &b [" + ",".join(["1"] * 100) + "]\n" + "".join(f"k{i}: *b\n" for i in range(20))
     with pytest.raises(ConfigError, match="aliases expand to more than 2000"):
-        check_events(big, "big.yaml", CONFIG_LIMITS, ConfigError)   # 20 x 101 = 2020 nodes
+        check_events(big, "big.yaml", CONFIG_LIMITS, ConfigError)  # 20 x 101 = 2020 nodes
 
 
 def _stats(text):
@@ -139,7 +155,7 @@ def _run_refuses(tmp_path, capsys, cfg_path, match):
     assert rc == 2 and len(lines) == 1 and "Traceback" not in err, err
     assert match in lines[0], lines[0]
     assert str(cfg_path) in lines[0]
-    assert not out.exists()                                  # no run folder created
+    assert not out.exists()  # no run folder created
     return lines[0]
 
 
@@ -149,7 +165,7 @@ def test_oversized_config_is_not_read(tmp_path, capsys, monkeypatch):
     p = tmp_path / "big.yaml"
     with open(p, "wb") as f:
         f.write(b"experiment: big\ndescription: ")
-        f.truncate(40_000_000)                               # sparse: nothing to write
+        f.truncate(40_000_000)  # sparse: nothing to write
     opened = []
     real_open = open
     monkeypatch.setattr("builtins.open", lambda f, *a, **k: (opened.append(str(f)), real_open(f, *a, **k))[1])
@@ -170,7 +186,7 @@ def test_special_config_paths(tmp_path, capsys):
     loop.symlink_to(tmp_path / "loop.yaml")
     _run_refuses(tmp_path, capsys, loop, "Too many levels of symbolic links")
     fifo = tmp_path / "fifo.yaml"
-    os.mkfifo(fifo)                                          # open() would block forever
+    os.mkfifo(fifo)  # open() would block forever
     _run_refuses(tmp_path, capsys, fifo, "not a regular file")
     _run_refuses(tmp_path, capsys, Path("/dev/zero"), "not a regular file")
 
@@ -257,7 +273,7 @@ def test_obj_nan_and_index_errors(tmp_path):
     arr = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
     with pytest.raises(SceneError, match="face 1 has vertex index out of range"):
         limits.check_mesh_arrays(arr, [[0, 1, 2], [0, -1, 2]], "m.ply")
-    limits.check_mesh_arrays(arr, [[0, 1, 2]], "m.ply")       # a good mesh passes
+    limits.check_mesh_arrays(arr, [[0, 1, 2]], "m.ply")  # a good mesh passes
 
 
 def test_good_mesh_still_loads(tmp_path):
@@ -277,11 +293,13 @@ def _png(path, w=4, h=3):
 
 def _png_header_only(path, w, h):
     """A PNG whose IHDR (with a valid CRC) declares w x h pixels and has no pixel data."""
+
     def chunk(kind, data):
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
-    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-                     + chunk(b"IEND", b""))
+    path.write_bytes(
+        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)) + chunk(b"IEND", b"")
+    )
     return path
 
 
@@ -314,8 +332,10 @@ def test_texture_checks(tmp_path):
     assert msg.startswith(f"{tmp_path / 'tex-scene.yaml'}: shapes[0].material.file: ")
     corpus = ROOT / "tests" / "bad_configs" / "scenes" / "textures" / "truncated.png"  # half a 32x32 noise PNG
     _scene_error(_scene_with_texture(tmp_path, corpus), "truncated")
-    _scene_error(_scene_with_texture(tmp_path, _png_header_only(tmp_path / "huge.png", 10000, 10000)),
-                 "too large (10000 x 10000 texels)")
+    _scene_error(
+        _scene_with_texture(tmp_path, _png_header_only(tmp_path / "huge.png", 10000, 10000)),
+        "too large (10000 x 10000 texels)",
+    )
     (tmp_path / "text.png").write_text("not an image")
     _scene_error(_scene_with_texture(tmp_path, tmp_path / "text.png"), "cannot read texture")
     _scene_error(_scene_with_texture(tmp_path, "/dev/zero"), "not a regular file")
@@ -328,12 +348,14 @@ def _exr_declaring(path, w, h):
     """A 2x2 EXR whose header's data window is patched to declare w x h pixels."""
     import OpenEXR
 
-    OpenEXR.File({"compression": OpenEXR.NO_COMPRESSION, "type": OpenEXR.scanlineimage},
-                 {"RGB": np.full((2, 2, 3), 0.5, np.float32)}).write(str(path))
+    OpenEXR.File(
+        {"compression": OpenEXR.NO_COMPRESSION, "type": OpenEXR.scanlineimage},
+        {"RGB": np.full((2, 2, 3), 0.5, np.float32)},
+    ).write(str(path))
     data = bytearray(path.read_bytes())
     key = b"dataWindow\0box2i\0" + struct.pack("<i", 16)
     i = data.index(key) + len(key)
-    data[i:i + 16] = struct.pack("<4i", 0, 0, w - 1, h - 1)
+    data[i : i + 16] = struct.pack("<4i", 0, 0, w - 1, h - 1)
     path.write_bytes(bytes(data))
     return path
 
@@ -359,7 +381,7 @@ def test_oversized_textures_are_refused_from_their_headers(tmp_path, monkeypatch
     png = _png_header_only(tmp_path / "huge.png", 30_000, 30_000)
     _scene_error(_scene_with_texture(tmp_path, png), "is too large (30000 x 30000 texels)")
     monkeypatch.setattr(OpenEXR, "File", real)
-    ok = _exr_declaring(tmp_path / "ok.exr", 2, 2)           # the patch itself leaves a good file
+    ok = _exr_declaring(tmp_path / "ok.exr", 2, 2)  # the patch itself leaves a good file
     scene = load_scene(str(_scene_with_texture(tmp_path, ok)))
     assert scene.shapes[0].material.type == "bitmap"
 
@@ -378,13 +400,22 @@ def test_file_size_limits_of_meshes_and_textures(tmp_path, monkeypatch):
 
 # -- XML -----------------------------------------------------------------------------
 @pytest.mark.timeout(30)
-@pytest.mark.parametrize("xml, match", [
-    ('<?xml version="1.0"?><!DOCTYPE lolz [<!ENTITY lol "lol"><!ENTITY lol2 "&lol;&lol;&lol;">]>'
-     '<scene version="3.0.0">&lol2;</scene>', "not allowed"),
-    ('<?xml version="1.0"?><!DOCTYPE s [<!ENTITY x SYSTEM "file:///etc/passwd">]><scene>&x;</scene>',
-     "not allowed"),
-    ('<scene version="3.0.0">\n<shape type="obj">\n</scene>', "invalid XML"),
-], ids=["billion-laughs", "external-entity", "syntax"])
+@pytest.mark.parametrize(
+    "xml, match",
+    [
+        (
+            '<?xml version="1.0"?><!DOCTYPE lolz [<!ENTITY lol "lol"><!ENTITY lol2 "&lol;&lol;&lol;">]>'
+            '<scene version="3.0.0">&lol2;</scene>',
+            "not allowed",
+        ),
+        (
+            '<?xml version="1.0"?><!DOCTYPE s [<!ENTITY x SYSTEM "file:///etc/passwd">]><scene>&x;</scene>',
+            "not allowed",
+        ),
+        ('<scene version="3.0.0">\n<shape type="obj">\n</scene>', "invalid XML"),
+    ],
+    ids=["billion-laughs", "external-entity", "syntax"],
+)
 def test_xml_refuses_entities(tmp_path, xml, match):
     p = tmp_path / "s.xml"
     p.write_text(xml)
@@ -400,17 +431,30 @@ def test_xml_good(tmp_path):
 
 
 # -- fuzzing the scene loader (as tests/test_config.py fuzzes the config loader) -----
-_scalars = st.one_of(st.none(), st.booleans(), st.integers(-2**40, 2**40), st.floats(allow_nan=True),
-                     st.text(max_size=8))
-_values = st.recursive(_scalars, lambda c: st.one_of(st.lists(c, max_size=4),
-                                                      st.dictionaries(st.text(max_size=6), c, max_size=4)),
-                       max_leaves=10)
+_scalars = st.one_of(
+    st.none(), st.booleans(), st.integers(-(2**40), 2**40), st.floats(allow_nan=True), st.text(max_size=8)
+)
+_values = st.recursive(
+    _scalars,
+    lambda c: st.one_of(st.lists(c, max_size=4), st.dictionaries(st.text(max_size=6), c, max_size=4)),
+    max_leaves=10,
+)
 _SCENE_KEYS = ["name", "camera", "shapes", "materials", "integrator", "bogus"]
-_SHAPE = st.fixed_dictionaries({"type": st.sampled_from(["rectangle", "cube", "mesh", "sphere"])},
-                               optional={"material": _values, "to_world": _values, "file": _values,
-                                         "emitter": _values, "flip_normals": _values})
-_CAMERA = st.fixed_dictionaries({}, optional={"origin": _values, "target": _values, "fov": _values,
-                                              "up": _values, "resolution": _values, "fov_axis": _values})
+_SHAPE = st.fixed_dictionaries(
+    {"type": st.sampled_from(["rectangle", "cube", "mesh", "sphere"])},
+    optional={"material": _values, "to_world": _values, "file": _values, "emitter": _values, "flip_normals": _values},
+)
+_CAMERA = st.fixed_dictionaries(
+    {},
+    optional={
+        "origin": _values,
+        "target": _values,
+        "fov": _values,
+        "up": _values,
+        "resolution": _values,
+        "fov_axis": _values,
+    },
+)
 
 
 def _ok_or_scene_error(fn):
@@ -421,8 +465,7 @@ def _ok_or_scene_error(fn):
 
 
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.dictionaries(st.sampled_from(_SCENE_KEYS), _values, max_size=6), _CAMERA,
-       st.lists(_SHAPE, max_size=3))
+@given(st.dictionaries(st.sampled_from(_SCENE_KEYS), _values, max_size=6), _CAMERA, st.lists(_SHAPE, max_size=3))
 def test_fuzz_scene_structures(tmp_path_factory, data, camera, shapes):
     """Any structure is a Scene or one SceneError line (never another exception)."""
     base = tmp_path_factory.getbasetemp()
@@ -434,12 +477,14 @@ _GOOD_SCENE = (BUILTIN_DIR / "cornell-box.yaml").read_text()
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(st.integers(0, len(_GOOD_SCENE) - 1),
-       st.sampled_from(["", ":", "-", "{", "]", " ", "x", "\n  ", "'", "0", "&a", "*a", "!!binary"]))
+@given(
+    st.integers(0, len(_GOOD_SCENE) - 1),
+    st.sampled_from(["", ":", "-", "{", "]", " ", "x", "\n  ", "'", "0", "&a", "*a", "!!binary"]),
+)
 def test_fuzz_mutations_of_good_scene(tmp_path, pos, ins):
     """One-character edits of a built-in scene file: a Scene or one SceneError line."""
     p = tmp_path / "m.yaml"
-    p.write_text(_GOOD_SCENE[:pos] + ins + _GOOD_SCENE[pos + 1:])
+    p.write_text(_GOOD_SCENE[:pos] + ins + _GOOD_SCENE[pos + 1 :])
     _ok_or_scene_error(lambda: load_scene(str(p)))
 
 
@@ -493,9 +538,11 @@ def test_corpus_holds_the_hostile_cases(name):
     p = ROOT / "tests" / "bad_configs" / name
     assert p.is_file(), HOSTILE_CASES[name]
     assert p.read_text().startswith("# expect: ")
-    if "symlink_loop" in name:   # the loop itself is committed (git keeps symlinks)
-        target = {"scene_symlink_loop.yaml": "scenes/loop.yaml",
-                  "scene_mesh_symlink_loop.yaml": "scenes/meshes/loop.obj"}[name]
+    if "symlink_loop" in name:  # the loop itself is committed (git keeps symlinks)
+        target = {
+            "scene_symlink_loop.yaml": "scenes/loop.yaml",
+            "scene_mesh_symlink_loop.yaml": "scenes/meshes/loop.obj",
+        }[name]
         loop = p.parent / target
         assert loop.is_symlink() and os.readlink(loop) == loop.name
 
@@ -516,19 +563,41 @@ def xml_assets(tmp_path_factory):
     PILImage.fromarray((rng.random((8, 8, 3)) * 255).astype(np.uint8)).save(d / "tex.png")
     write_exr(d / "sky.exr", rng.random((16, 32, 3)).astype(np.float32))
     (d / "good.xml").write_text(_GOOD_XML)
-    load_scene(str(d / "good.xml"))          # the unmutated file is a scene
+    load_scene(str(d / "good.xml"))  # the unmutated file is a scene
     return d
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(st.integers(0, len(_GOOD_XML) - 1), st.integers(0, 3),
-       st.sampled_from(["", "<", ">", '"', "&", "&x;", "<!DOCTYPE s>", "/", "=", " ", "0", "-1", "nan",
-                        "1e309", "inf", "<shape type=\"obj\"/>", "\x00"]))
+@given(
+    st.integers(0, len(_GOOD_XML) - 1),
+    st.integers(0, 3),
+    st.sampled_from(
+        [
+            "",
+            "<",
+            ">",
+            '"',
+            "&",
+            "&x;",
+            "<!DOCTYPE s>",
+            "/",
+            "=",
+            " ",
+            "0",
+            "-1",
+            "nan",
+            "1e309",
+            "inf",
+            '<shape type="obj"/>',
+            "\x00",
+        ]
+    ),
+)
 def test_fuzz_mutations_of_good_xml_scene(xml_assets, pos, cut, ins):
     """Edits of the Mitsuba XML test scene (replace 0-3 characters): a Scene or one
     SceneError line, never another exception."""
     p = xml_assets / f"m{os.getpid()}.xml"
-    p.write_text(_GOOD_XML[:pos] + ins + _GOOD_XML[pos + cut:])
+    p.write_text(_GOOD_XML[:pos] + ins + _GOOD_XML[pos + cut :])
     _ok_or_scene_error(lambda: load_scene(str(p)))
 
 
@@ -550,12 +619,19 @@ def test_cli_refuses_yaml_limits_before_heavy_imports(name, tmp_path):
     import subprocess
     import sys
 
-    code = ("import sys; from harness.cli import main; "
-            f"rc = main(['run', {str(ROOT / 'tests' / 'bad_configs' / (name + '.yaml'))!r}, '--out', "
-            f"{str(tmp_path / 'out')!r}, '--no-report']); "
-            "print(rc, sorted(m for m in ('numpy', 'pydantic', 'samplers', 'harness.config') if m in sys.modules))")
-    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    code = (
+        "import sys; from harness.cli import main; "
+        f"rc = main(['run', {str(ROOT / 'tests' / 'bad_configs' / (name + '.yaml'))!r}, '--out', "
+        f"{str(tmp_path / 'out')!r}, '--no-report']); "
+        "print(rc, sorted(m for m in ('numpy', 'pydantic', 'samplers', 'harness.config') if m in sys.modules))"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+    )
     assert r.stdout.strip() == "2 []", (r.stdout, r.stderr)
     assert len(r.stderr.strip().splitlines()) == 1 and "YAML" in r.stderr
     assert not (tmp_path / "out").exists()

@@ -8,6 +8,7 @@ to a few float32 ulp; quantities that go through ``exp``/``erf``/``erfinv`` or a
 division by a small cosine are compared with a relative tolerance of 1e-4 to 2e-4
 (measured worst case below each bound, stated per test).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -57,9 +58,14 @@ def _v(mi, w):
 
 
 ROUGH_CASES = [  # (distribution, alpha_u, alpha_v, sample_visible)
-    ("beckmann", 0.3, 0.3, True), ("beckmann", 0.05, 0.05, True), ("beckmann", 0.1, 0.4, True),
-    ("ggx", 0.15, 0.5, True), ("beckmann", 0.3, 0.3, False), ("ggx", 0.2, 0.2, False),
-    ("ggx", 0.4, 0.1, False), ("beckmann", 0.5, 0.2, False),
+    ("beckmann", 0.3, 0.3, True),
+    ("beckmann", 0.05, 0.05, True),
+    ("beckmann", 0.1, 0.4, True),
+    ("ggx", 0.15, 0.5, True),
+    ("beckmann", 0.3, 0.3, False),
+    ("ggx", 0.2, 0.2, False),
+    ("ggx", 0.4, 0.1, False),
+    ("beckmann", 0.5, 0.2, False),
 ]
 
 
@@ -99,7 +105,7 @@ def test_roughconductor_equals_mitsuba(mi, rng, dist, au, av, vis):
 PLASTICS = [
     Plastic((0.2, 0.5, 0.9)),
     Plastic((0.7, 0.3, 0.1), (0.8, 0.9, 1.0), 1.7, 1.1, nonlinear=True),
-    RoughPlastic((0.2, 0.5, 0.9)),                                   # Mitsuba's defaults: Beckmann 0.1
+    RoughPlastic((0.2, 0.5, 0.9)),  # Mitsuba's defaults: Beckmann 0.1
     RoughPlastic((0.6, 0.6, 0.2), alpha=0.35, distribution="ggx"),
     RoughPlastic((0.9, 0.2, 0.3), (0.5, 1.0, 0.7), 1.33, 1.0, True, 0.25, "beckmann", False),
     RoughPlastic((0.3, 0.3, 0.3), int_ior=1.2, ext_ior=1.5, alpha=0.2, distribution="ggx"),  # eta < 1
@@ -140,7 +146,7 @@ def test_plastic_equals_mitsuba(mi, rng, mat):
             assert delta == is_delta
             n_spec += bs.sampled_component == 0
             n_diff += bs.sampled_component == 1
-    assert n_spec > 3 and n_diff > 3          # both lobes were compared
+    assert n_spec > 3 and n_diff > 3  # both lobes were compared
 
 
 def test_fresnel_diffuse_reflectance_matches_mitsuba_printout():
@@ -158,16 +164,32 @@ def test_fresnel_diffuse_reflectance_matches_mitsuba_printout():
 #: rectangle's uv make dp/du the plane's x axis, so anisotropic roughness is oriented
 #: as in Mitsuba's shading frame
 MATERIALS = {
-    "beckmann-aniso": {"type": "roughconductor", "distribution": "beckmann", "alpha_u": 0.08,
-                       "alpha_v": 0.35, "eta": list(ETA), "k": list(KAPPA)},
-    "beckmann-all-normals": {"type": "roughconductor", "distribution": "beckmann", "alpha": 0.2,
-                             "sample_visible": False, "eta": list(ETA), "k": list(KAPPA)},
+    "beckmann-aniso": {
+        "type": "roughconductor",
+        "distribution": "beckmann",
+        "alpha_u": 0.08,
+        "alpha_v": 0.35,
+        "eta": list(ETA),
+        "k": list(KAPPA),
+    },
+    "beckmann-all-normals": {
+        "type": "roughconductor",
+        "distribution": "beckmann",
+        "alpha": 0.2,
+        "sample_visible": False,
+        "eta": list(ETA),
+        "k": list(KAPPA),
+    },
     "plastic": {"type": "plastic", "diffuse_reflectance": [0.2, 0.5, 0.8]},
-    "plastic-nonlinear": {"type": "plastic", "diffuse_reflectance": [0.9, 0.6, 0.2], "nonlinear": True,
-                          "int_ior": 1.8},
+    "plastic-nonlinear": {"type": "plastic", "diffuse_reflectance": [0.9, 0.6, 0.2], "nonlinear": True, "int_ior": 1.8},
     "roughplastic": {"type": "roughplastic", "diffuse_reflectance": [0.2, 0.5, 0.8], "alpha": 0.15},
-    "roughplastic-ggx": {"type": "roughplastic", "diffuse_reflectance": [0.7, 0.2, 0.2], "alpha": 0.3,
-                         "distribution": "ggx", "specular_reflectance": [1.0, 0.8, 0.6]},
+    "roughplastic-ggx": {
+        "type": "roughplastic",
+        "diffuse_reflectance": [0.7, 0.2, 0.2],
+        "alpha": 0.3,
+        "distribution": "ggx",
+        "specular_reflectance": [1.0, 0.8, 0.6],
+    },
 }
 
 
@@ -177,8 +199,14 @@ MATERIAL_SPP: dict[str, int] = {}
 #: glass: a sphere of the material over a diffuse floor, under the light (max_depth 10)
 GLASS = {
     "roughdielectric": {"type": "roughdielectric", "alpha": 0.2, "int_ior": 1.5, "ext_ior": 1.0},
-    "roughdielectric-ggx-aniso": {"type": "roughdielectric", "distribution": "ggx", "alpha_u": 0.05,
-                                  "alpha_v": 0.3, "int_ior": 1.33, "specular_transmittance": [0.9, 1.0, 0.8]},
+    "roughdielectric-ggx-aniso": {
+        "type": "roughdielectric",
+        "distribution": "ggx",
+        "alpha_u": 0.05,
+        "alpha_v": 0.3,
+        "int_ior": 1.33,
+        "specular_transmittance": [0.9, 1.0, 0.8],
+    },
     "thindielectric": {"type": "thindielectric", "int_ior": 1.5, "specular_transmittance": [1.0, 0.8, 0.6]},
 }
 
@@ -188,9 +216,15 @@ MATERIAL_SPP.update({name: 1024 for name in GLASS})
 
 def material_scene(name, **kw):
     if name in GLASS:
-        d = {"camera": CAM, "integrator": {"max_depth": 10}, "shapes": [
-            _plane({"type": "diffuse", "albedo": 0.7}), LIGHT,
-            {"type": "sphere", "to_world": [{"scale": 0.5}, {"translate": [0, 0.6, 0]}], "material": GLASS[name]}]}
+        d = {
+            "camera": CAM,
+            "integrator": {"max_depth": 10},
+            "shapes": [
+                _plane({"type": "diffuse", "albedo": 0.7}),
+                LIGHT,
+                {"type": "sphere", "to_world": [{"scale": 0.5}, {"translate": [0, 0.6, 0]}], "material": GLASS[name]},
+            ],
+        }
     else:
         d = {"camera": CAM, "shapes": [_plane(MATERIALS[name]), LIGHT, BOX]}
     return parse_scene(d, f"{name}.yaml", Path("."), **kw)
@@ -215,23 +249,26 @@ def test_material_images_agree_with_mitsuba(mitsuba_llvm, name):
 
 
 # -- bad input ----------------------------------------------------------------------------
-@pytest.mark.parametrize("mat, key, words", [
-    ({"type": "roughconductor", "alpha": -0.1}, "alpha", "positive"),
-    ({"type": "roughconductor", "alpha_u": 0.1}, "alpha_v", "go together"),
-    ({"type": "roughconductor", "alpha": 0.1, "alpha_u": 0.1, "alpha_v": 0.2}, "alpha", "either"),
-    ({"type": "roughconductor", "distribution": "phong"}, "distribution", "beckmann, ggx"),
-    ({"type": "roughconductor", "sample_visible": "yes"}, "sample_visible", "true or false"),
-    ({"type": "plastic", "int_ior": 0}, "int_ior", "positive"),
-    ({"type": "plastic", "diffuse_reflectance": 1.2}, "diffuse_reflectance[0]", "[0.0, 1.0]"),
-    ({"type": "roughplastic", "int_ior": 1.3, "ext_ior": 1.3}, "int_ior", "must differ"),
-    ({"type": "roughplastic", "alpha_u": 0.1, "alpha_v": 0.2}, "alpha_u", "isotropic"),
-    ({"type": "roughplastic", "alpha": 0}, "alpha", "positive"),
-    ({"type": "roughdielectric", "int_ior": -1.5}, "int_ior", "positive"),
-    ({"type": "roughdielectric", "int_ior": 1.2, "ext_ior": 1.2}, "int_ior", "must differ"),
-    ({"type": "roughdielectric", "alpha_v": 0.2}, "alpha_u", "go together"),
-    ({"type": "thindielectric", "ext_ior": 0}, "ext_ior", "positive"),
-    ({"type": "thindielectric", "specular_transmittance": [1, 1]}, "specular_transmittance", "3 numbers"),
-])
+@pytest.mark.parametrize(
+    "mat, key, words",
+    [
+        ({"type": "roughconductor", "alpha": -0.1}, "alpha", "positive"),
+        ({"type": "roughconductor", "alpha_u": 0.1}, "alpha_v", "go together"),
+        ({"type": "roughconductor", "alpha": 0.1, "alpha_u": 0.1, "alpha_v": 0.2}, "alpha", "either"),
+        ({"type": "roughconductor", "distribution": "phong"}, "distribution", "beckmann, ggx"),
+        ({"type": "roughconductor", "sample_visible": "yes"}, "sample_visible", "true or false"),
+        ({"type": "plastic", "int_ior": 0}, "int_ior", "positive"),
+        ({"type": "plastic", "diffuse_reflectance": 1.2}, "diffuse_reflectance[0]", "[0.0, 1.0]"),
+        ({"type": "roughplastic", "int_ior": 1.3, "ext_ior": 1.3}, "int_ior", "must differ"),
+        ({"type": "roughplastic", "alpha_u": 0.1, "alpha_v": 0.2}, "alpha_u", "isotropic"),
+        ({"type": "roughplastic", "alpha": 0}, "alpha", "positive"),
+        ({"type": "roughdielectric", "int_ior": -1.5}, "int_ior", "positive"),
+        ({"type": "roughdielectric", "int_ior": 1.2, "ext_ior": 1.2}, "int_ior", "must differ"),
+        ({"type": "roughdielectric", "alpha_v": 0.2}, "alpha_u", "go together"),
+        ({"type": "thindielectric", "ext_ior": 0}, "ext_ior", "positive"),
+        ({"type": "thindielectric", "specular_transmittance": [1, 1]}, "specular_transmittance", "3 numbers"),
+    ],
+)
 def test_bad_material_is_one_line_naming_the_key(mat, key, words):
     with pytest.raises(SceneError) as e:
         parse_scene({"camera": CAM, "shapes": [_plane(mat), LIGHT]}, "bad.yaml", Path("."))
@@ -240,9 +277,12 @@ def test_bad_material_is_one_line_naming_the_key(mat, key, words):
 
 
 DIELECTRICS = [  # (int_ior, ext_ior, distribution, alpha_u, alpha_v, sample_visible)
-    (1.5, 1.0, "beckmann", 0.2, None, True), (1.33, 1.0, "ggx", 0.3, None, True),
-    (1.5, 1.0, "beckmann", 0.1, 0.4, True), (1.7, 1.2, "ggx", 0.25, None, False),
-    (1.0, 1.45, "beckmann", 0.3, None, False), (1.5, 1.0, "ggx", 0.05, 0.2, True),
+    (1.5, 1.0, "beckmann", 0.2, None, True),
+    (1.33, 1.0, "ggx", 0.3, None, True),
+    (1.5, 1.0, "beckmann", 0.1, 0.4, True),
+    (1.7, 1.2, "ggx", 0.25, None, False),
+    (1.0, 1.45, "beckmann", 0.3, None, False),
+    (1.5, 1.0, "ggx", 0.05, 0.2, True),
 ]
 
 
@@ -298,8 +338,9 @@ def test_thindielectric_equals_mitsuba(mi, rng):
         assert bs.pdf == pytest.approx(r if reflect else 1 - r, rel=2e-6)
         want_wo = np.array([-wi[0], -wi[1], wi[2]]) if reflect else -wi
         np.testing.assert_allclose(np.array(bs.wo), want_wo, atol=1e-7)
-        np.testing.assert_allclose(np.array(wt), mat.specular_reflectance if reflect
-                                   else mat.specular_transmittance, rtol=1e-6)
+        np.testing.assert_allclose(
+            np.array(wt), mat.specular_reflectance if reflect else mat.specular_transmittance, rtol=1e-6
+        )
 
 
 # -- Mitsuba XML ----------------------------------------------------------------------------
@@ -360,8 +401,12 @@ def test_xml_plugins_convert(tmp_path):
     sc = load_scene(tmp_path / "m.xml")
     mats = {s.material.type: s.material for s in sc.shapes}
     rp, rd, pl, td = mats["roughplastic"], mats["roughdielectric"], mats["plastic"], mats["thindielectric"]
-    assert (rp.alpha, rp.distribution, rp.nonlinear, rp.diffuse_reflectance) == (0.15, "beckmann", True,
-                                                                                 (0.2, 0.4, 0.7))
+    assert (rp.alpha, rp.distribution, rp.nonlinear, rp.diffuse_reflectance) == (
+        0.15,
+        "beckmann",
+        True,
+        (0.2, 0.4, 0.7),
+    )
     assert rp.int_ior == pytest.approx(1.333, abs=1e-6) and rp.ext_ior == pytest.approx(1.000277)
     assert (rd.distribution, rd.alpha, rd.alpha_v, rd.int_ior) == ("ggx", 0.05, 0.2, 1.33)
     assert pl.int_ior == pytest.approx(1.49) and pl.specular_reflectance == (0.9, 0.9, 0.8)
@@ -382,7 +427,7 @@ def test_xml_scene_agrees_with_mitsuba_rendering_the_file(mitsuba_llvm, tmp_path
     # s.e., the same with the smooth dielectric, so not this conversion's BSDFs; not
     # resolved); the rough glass is covered by the converted-image test above
     start = XML.index('    <shape type="cube">')
-    (tmp_path / "m.xml").write_text(XML[:start] + XML[XML.index("</shape>", start) + len("</shape>\n"):])
+    (tmp_path / "m.xml").write_text(XML[:start] + XML[XML.index("</shape>", start) + len("</shape>\n") :])
     sc = load_scene(tmp_path / "m.xml")
     xml = get_renderer("mitsuba", scene_source="xml")
     a = batches(xml, sc, 512, 8, 0)
@@ -393,14 +438,24 @@ def test_xml_scene_agrees_with_mitsuba_rendering_the_file(mitsuba_llvm, tmp_path
 
 
 # -- delta emitters ---------------------------------------------------------------------------
-SPOT = {"type": "spot", "position": [0.4, 1.6, 0.5], "target": [0, 0, 0], "intensity": [6, 5, 4],
-        "cutoff_angle": 30, "beam_width": 18}
+SPOT = {
+    "type": "spot",
+    "position": [0.4, 1.6, 0.5],
+    "target": [0, 0, 0],
+    "intensity": [6, 5, 4],
+    "cutoff_angle": 30,
+    "beam_width": 18,
+}
 SUN = {"type": "directional", "direction": [-0.3, -1, -0.4], "irradiance": [2.0, 1.8, 1.5]}
 
 
 def _lights_scene(emitters, floor=None, **kw):
-    d = {"camera": CAM, "emitters": emitters, "integrator": {"max_depth": 4},
-         "shapes": [_plane(floor or {"type": "diffuse", "albedo": 0.6}, scale=2), BOX]}
+    d = {
+        "camera": CAM,
+        "emitters": emitters,
+        "integrator": {"max_depth": 4},
+        "shapes": [_plane(floor or {"type": "diffuse", "albedo": 0.6}, scale=2), BOX],
+    }
     return parse_scene(d, "lights.yaml", Path("."), **kw)
 
 
@@ -424,10 +479,11 @@ def test_spot_and_directional_equal_mitsuba(mi, rng):
         it = mi.Interaction3f()
         it.p = mi.Point3f(float(x), 0.0, float(z))
         for uc, em in ((0.2, spot), (0.7, sun)):
-            ok, wx, wy, wz, tfar, e0, e1, e2, pdf, delta = K.sample_emitter(f32(uc), f32(0.5), f32(0.5),
-                                                                            x, f32(0), z, st)
+            ok, wx, wy, wz, tfar, e0, e1, e2, pdf, delta = K.sample_emitter(
+                f32(uc), f32(0.5), f32(0.5), x, f32(0), z, st
+            )
             ds, val = em.sample_direction(it, mi.Point2f(0.5, 0.5))
-            want = np.array(val) * 2        # our value includes the 1/2 choice probability
+            want = np.array(val) * 2  # our value includes the 1/2 choice probability
             assert delta
             if not np.any(want > 0):
                 assert not ok or max(e0, e1, e2) == 0
@@ -436,7 +492,7 @@ def test_spot_and_directional_equal_mitsuba(mi, rng):
             assert ok
             np.testing.assert_allclose([e0, e1, e2], want, rtol=1e-4)
             np.testing.assert_allclose([wx, wy, wz], np.array(ds.d), atol=1e-6)
-            n_ramp += em is spot and not np.allclose(want, np.array(SPOT["intensity"]) * 2 / ds.dist ** 2)
+            n_ramp += em is spot and not np.allclose(want, np.array(SPOT["intensity"]) * 2 / ds.dist**2)
     assert n_ramp > 5 and n_out > 5
 
 
@@ -461,13 +517,16 @@ def test_light_images_agree_with_mitsuba(mitsuba_llvm, name):
     assert ok >= 0.97, f"{name}: only {ok:.3f} of pixels with |z| < 4"
 
 
-@pytest.mark.parametrize("em, key, words", [
-    ({**SPOT, "cutoff_angle": 120}, "cutoff_angle", "(0, 90]"),
-    ({**SPOT, "beam_width": 40}, "beam_width", "[0, cutoff_angle"),
-    ({**SPOT, "direction": [0, -1, 0]}, "direction", "exactly one of direction and target"),
-    ({**SUN, "direction": [0, 0, 0]}, "direction", "zero"),
-    ({**SUN, "irradiance": -1}, "irradiance[0]", "non-negative"),
-])
+@pytest.mark.parametrize(
+    "em, key, words",
+    [
+        ({**SPOT, "cutoff_angle": 120}, "cutoff_angle", "(0, 90]"),
+        ({**SPOT, "beam_width": 40}, "beam_width", "[0, cutoff_angle"),
+        ({**SPOT, "direction": [0, -1, 0]}, "direction", "exactly one of direction and target"),
+        ({**SUN, "direction": [0, 0, 0]}, "direction", "zero"),
+        ({**SUN, "irradiance": -1}, "irradiance[0]", "non-negative"),
+    ],
+)
 def test_bad_light_is_one_line_naming_the_key(em, key, words):
     with pytest.raises(SceneError) as e:
         _lights_scene([em])
@@ -517,10 +576,10 @@ def test_xml_delta_lights_convert(tmp_path):
     np.testing.assert_allclose(sun.direction, np.array([-0.3, -1, -0.4]) / np.linalg.norm([-0.3, -1, -0.4]))
 
 
-ORTHO_XML = ('<sensor type="perspective">\n        <float name="fov" value="45"/>\n'
-             '        <transform name="to_world"><lookat',
-             '<sensor type="orthographic">\n'
-             '        <transform name="to_world"><scale x="1.5" y="1.2"/><lookat')
+ORTHO_XML = (
+    '<sensor type="perspective">\n        <float name="fov" value="45"/>\n        <transform name="to_world"><lookat',
+    '<sensor type="orthographic">\n        <transform name="to_world"><scale x="1.5" y="1.2"/><lookat',
+)
 
 
 @pytest.mark.slow
@@ -539,8 +598,13 @@ def test_xml_delta_lights_agree_with_mitsuba_rendering_the_file(mitsuba_llvm, tm
 
 
 # -- orthographic sensor -------------------------------------------------------------------
-ORTHO = {"type": "orthographic", "origin": [0.5, 2, 3], "target": [0, 0, 0], "scale": [1.6, 1.2],
-         "resolution": [24, 16]}
+ORTHO = {
+    "type": "orthographic",
+    "origin": [0.5, 2, 3],
+    "target": [0, 0, 0],
+    "scale": [1.6, 1.2],
+    "resolution": [24, 16],
+}
 
 
 @pytest.mark.mitsuba
@@ -572,8 +636,9 @@ def test_orthographic_rays_equal_mitsuba(mi, rng):
 @pytest.mark.slow
 @pytest.mark.mitsuba
 def test_orthographic_image_agrees_with_mitsuba(mitsuba_llvm):
-    sc = parse_scene({"camera": ORTHO, "shapes": [_plane({"type": "checkerboard", "uv_scale": 6}), LIGHT, BOX]},
-                     "o.yaml", Path("."))
+    sc = parse_scene(
+        {"camera": ORTHO, "shapes": [_plane({"type": "checkerboard", "uv_scale": 6}), LIGHT, BOX]}, "o.yaml", Path(".")
+    )
     a = batches(mitsuba_llvm, sc, 256, 8, 0)
     b = batches(get_renderer("embree"), sc, 256, 8, 100)
     rel, ok = agreement(a, b)
@@ -581,11 +646,14 @@ def test_orthographic_image_agrees_with_mitsuba(mitsuba_llvm):
     assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"
 
 
-@pytest.mark.parametrize("cam, key, words", [
-    ({**ORTHO, "scale": [1, -1]}, "scale", "positive"),
-    ({**ORTHO, "fov": 40}, "fov", "no field of view"),
-    ({**CAM, "scale": 2}, "scale", "only an orthographic"),
-])
+@pytest.mark.parametrize(
+    "cam, key, words",
+    [
+        ({**ORTHO, "scale": [1, -1]}, "scale", "positive"),
+        ({**ORTHO, "fov": 40}, "fov", "no field of view"),
+        ({**CAM, "scale": 2}, "scale", "only an orthographic"),
+    ],
+)
 def test_bad_orthographic_camera_is_one_line(cam, key, words):
     with pytest.raises(SceneError) as e:
         parse_scene({"camera": cam, "shapes": [_plane({"type": "diffuse"}), LIGHT]}, "bad.yaml", Path("."))
@@ -604,14 +672,21 @@ def test_xml_orthographic_sensor_converts(tmp_path):
     np.testing.assert_allclose(cam.ortho_scale, [1.5, 1.2], rtol=1e-6)
     np.testing.assert_allclose(cam.origin, [0, 1.5, 3], atol=1e-6)
     fwd = np.subtract(cam.target, cam.origin)
-    np.testing.assert_allclose(fwd / np.linalg.norm(fwd), -np.array([0, 1.5, 3]) / np.linalg.norm([0, 1.5, 3]),
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        fwd / np.linalg.norm(fwd), -np.array([0, 1.5, 3]) / np.linalg.norm([0, 1.5, 3]), atol=1e-6
+    )
 
 
 # -- cylinder -------------------------------------------------------------------------------
-CYL = {"type": "cylinder", "to_world": [{"scale": [0.3, 0.3, 0.8]}, {"rotate": {"axis": [1, 0, 0], "angle": -90}},
-                                        {"translate": [0.2, 0, -0.2]}],
-       "material": {"type": "roughplastic", "diffuse_reflectance": [0.7, 0.5, 0.2], "alpha": 0.2}}
+CYL = {
+    "type": "cylinder",
+    "to_world": [
+        {"scale": [0.3, 0.3, 0.8]},
+        {"rotate": {"axis": [1, 0, 0], "angle": -90}},
+        {"translate": [0.2, 0, -0.2]},
+    ],
+    "material": {"type": "roughplastic", "diffuse_reflectance": [0.7, 0.5, 0.2], "alpha": 0.2},
+}
 
 
 def test_cylinder_mesh_is_mitsubas_cylinder(mi):
@@ -637,8 +712,9 @@ def test_cylinder_mesh_is_mitsubas_cylinder(mi):
 @pytest.mark.slow
 @pytest.mark.mitsuba
 def test_cylinder_image_agrees_with_mitsuba(mitsuba_llvm):
-    sc = parse_scene({"camera": CAM, "shapes": [_plane({"type": "diffuse", "albedo": 0.6}), LIGHT, CYL]},
-                     "cyl.yaml", Path("."))
+    sc = parse_scene(
+        {"camera": CAM, "shapes": [_plane({"type": "diffuse", "albedo": 0.6}), LIGHT, CYL]}, "cyl.yaml", Path(".")
+    )
     a = batches(mitsuba_llvm, sc, 256, 8, 0)
     b = batches(get_renderer("embree"), sc, 256, 8, 100)
     rel, ok = agreement(a, b)
@@ -653,9 +729,12 @@ def test_xml_cylinder_converts(tmp_path):
 
     from harness.scenes import load_scene
 
-    xml = XML_LIGHTS.replace('<shape type="cube">', '<shape type="cylinder"><point name="p0" x="0.1" y="0" z="0.2"/>'
-                             '<point name="p1" x="0.3" y="0.9" z="-0.1"/><float name="radius" value="0.25"/>'
-                             '</shape>\n    <shape type="cube">')
+    xml = XML_LIGHTS.replace(
+        '<shape type="cube">',
+        '<shape type="cylinder"><point name="p0" x="0.1" y="0" z="0.2"/>'
+        '<point name="p1" x="0.3" y="0.9" z="-0.1"/><float name="radius" value="0.25"/>'
+        '</shape>\n    <shape type="cube">',
+    )
     (tmp_path / "c.xml").write_text(xml)
     sh = [s for s in load_scene(tmp_path / "c.xml").shapes if s.name.startswith("cylinder")][0]
     p0, p1 = np.array([0.1, 0, 0.2]), np.array([0.3, 0.9, -0.1])
@@ -671,8 +750,9 @@ def test_xml_direct_integrator_is_refused_in_one_line(tmp_path):
     # file:line, why, and what to write instead
     from harness.scenes import load_scene
 
-    xml = XML_LIGHTS.replace('<integrator type="path"><integer name="max_depth" value="3"/></integrator>',
-                             '<integrator type="direct"/>')
+    xml = XML_LIGHTS.replace(
+        '<integrator type="path"><integer name="max_depth" value="3"/></integrator>', '<integrator type="direct"/>'
+    )
     (tmp_path / "d.xml").write_text(xml)
     with pytest.raises(SceneError) as e:
         load_scene(tmp_path / "d.xml")
@@ -685,14 +765,18 @@ def _mask_scene(tmp_path, opacity):
     from PIL import Image as PILImage
 
     rng = np.random.default_rng(7)
-    cells = (rng.random((4, 6)) > 0.5).astype(np.uint8) * 230 + 10      # a blocky leaf-like mask
+    cells = (rng.random((4, 6)) > 0.5).astype(np.uint8) * 230 + 10  # a blocky leaf-like mask
     PILImage.fromarray(np.kron(cells, np.ones((4, 4), np.uint8))).save(tmp_path / "mask.png")
-    leaf = {"type": "rectangle", "to_world": [{"scale": 0.6}, {"rotate": {"axis": [1, 0, 0], "angle": -70}},
-                                              {"translate": [0, 0.5, 0.3]}],
-            "material": {"type": "mask", "opacity": opacity,
-                         "bsdf": {"type": "diffuse", "albedo": [0.2, 0.7, 0.1]}}}
-    d = {"camera": CAM, "integrator": {"max_depth": 6},
-         "shapes": [_plane({"type": "diffuse", "albedo": 0.6}), LIGHT, BOX, leaf]}
+    leaf = {
+        "type": "rectangle",
+        "to_world": [{"scale": 0.6}, {"rotate": {"axis": [1, 0, 0], "angle": -70}}, {"translate": [0, 0.5, 0.3]}],
+        "material": {"type": "mask", "opacity": opacity, "bsdf": {"type": "diffuse", "albedo": [0.2, 0.7, 0.1]}},
+    }
+    d = {
+        "camera": CAM,
+        "integrator": {"max_depth": 6},
+        "shapes": [_plane({"type": "diffuse", "albedo": 0.6}), LIGHT, BOX, leaf],
+    }
     return parse_scene(d, "mask.yaml", tmp_path)
 
 
@@ -710,13 +794,15 @@ def test_mask_image_agrees_with_mitsuba(mitsuba_llvm, tmp_path, opacity):
     assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"
 
 
-MASK_XML = ('    <shape type="cube">',
-            '    <shape type="rectangle">\n'
-            '        <transform name="to_world"><scale value="0.5"/><rotate x="1" angle="-60"/>'
-            '<translate y="0.6" z="0.4"/></transform>\n'
-            '        <bsdf type="mask">OPACITY<bsdf type="twosided"><bsdf type="diffuse">'
-            '<rgb name="reflectance" value="0.2, 0.7, 0.1"/></bsdf></bsdf></bsdf>\n'
-            '    </shape>\n    <shape type="cube">')
+MASK_XML = (
+    '    <shape type="cube">',
+    '    <shape type="rectangle">\n'
+    '        <transform name="to_world"><scale value="0.5"/><rotate x="1" angle="-60"/>'
+    '<translate y="0.6" z="0.4"/></transform>\n'
+    '        <bsdf type="mask">OPACITY<bsdf type="twosided"><bsdf type="diffuse">'
+    '<rgb name="reflectance" value="0.2, 0.7, 0.1"/></bsdf></bsdf></bsdf>\n'
+    '    </shape>\n    <shape type="cube">',
+)
 
 
 def _mask_xml(tmp_path, opacity):
@@ -725,8 +811,11 @@ def _mask_xml(tmp_path, opacity):
     rng = np.random.default_rng(3)
     cells = (rng.random((4, 6)) > 0.5).astype(np.uint8) * 230 + 10
     PILImage.fromarray(np.kron(cells, np.ones((4, 4), np.uint8))).save(tmp_path / "leaf.png")
-    op = (f'<float name="opacity" value="{opacity}"/>' if opacity is not None else
-          '<texture name="opacity" type="bitmap"><string name="filename" value="leaf.png"/></texture>')
+    op = (
+        f'<float name="opacity" value="{opacity}"/>'
+        if opacity is not None
+        else '<texture name="opacity" type="bitmap"><string name="filename" value="leaf.png"/></texture>'
+    )
     (tmp_path / "mask.xml").write_text(XML_LIGHTS.replace(MASK_XML[0], MASK_XML[1].replace("OPACITY", op)))
     return tmp_path / "mask.xml"
 
@@ -742,8 +831,11 @@ def test_xml_mask_converts(tmp_path):
     m = [s.material for s in load_scene(_mask_xml(tmp_path, None)).shapes if isinstance(s.material, Mask)][0]
     assert m.opacity_texture is not None and m.opacity_texture.data.shape[:2] == (16, 24)
     bad = _mask_xml(tmp_path, 0.3)
-    bad.write_text(bad.read_text().replace('<bsdf type="diffuse"><rgb name="reflectance" value="0.2, 0.7, 0.1"/>'
-                                           '</bsdf>', '<bsdf type="conductor"/>'))
+    bad.write_text(
+        bad.read_text().replace(
+            '<bsdf type="diffuse"><rgb name="reflectance" value="0.2, 0.7, 0.1"/></bsdf>', '<bsdf type="conductor"/>'
+        )
+    )
     with pytest.raises(SceneError) as e:
         load_scene(bad)
     assert "\n" not in str(e.value) and "mask.xml:" in str(e.value) and "conductor" in str(e.value)

@@ -1,6 +1,7 @@
 """Mitsuba XML ``shapegroup`` / ``instance``: flattened at load (each instance gets the
 group's shapes moved by its ``to_world``), checked against Mitsuba rendering the file
 with its own instancing, and the flattening's memory limit."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -88,12 +89,15 @@ def test_instances_are_flattened_as_mitsuba_places_them(xml_file):
 def _written_out(xml):
     """The file with each instance replaced by the group's shapes, the instance's
     transform appended to each shape's own (flattening written by hand in XML)."""
-    head = xml[:xml.index('<shape type="shapegroup"')]
+    head = xml[: xml.index('<shape type="shapegroup"')]
     start = xml.index('<shape type="shapegroup" id="group">') + len('<shape type="shapegroup" id="group">')
-    group = xml[start:xml.index('<shape type="instance"')]
-    group = group[:group.rindex("</shape>")]
-    moves = ["", '<rotate y="1" angle="60"/><translate x="-1.1" z="-0.4"/>',
-             '<rotate y="1" angle="-40"/><scale x="1.3" y="0.8" z="1"/><translate x="1" z="0.6"/>']
+    group = xml[start : xml.index('<shape type="instance"')]
+    group = group[: group.rindex("</shape>")]
+    moves = [
+        "",
+        '<rotate y="1" angle="60"/><translate x="-1.1" z="-0.4"/>',
+        '<rotate y="1" angle="-40"/><scale x="1.3" y="0.8" z="1"/><translate x="1" z="0.6"/>',
+    ]
     for m in moves[1:]:
         assert m in xml
     return head + "".join(group.replace("</transform>", m + "</transform>") for m in moves) + "</scene>\n"
@@ -115,7 +119,7 @@ def test_flattening_is_mitsubas_instancing(mitsuba_llvm, tmp_path, xml_file):
     xml = get_renderer("mitsuba", scene_source="xml")
     a = batches(xml, sc, 64, 1, 0)[0]
     b = batches(xml, sc_flat, 64, 1, 0)[0]
-    rel = np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(a ** 2))
+    rel = np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(a**2))
     assert rel < 1e-5, rel
 
 
@@ -148,15 +152,24 @@ def test_flattening_over_the_limit_is_refused_before_building(xml_file, monkeypa
     assert len(load_scene(xml_file).shapes) == 8
 
 
-@pytest.mark.parametrize("edit, words", [
-    ('<shape type="instance" id="a"><ref id="group"/></shape>',
-     '<shape type="instance" id="a"><ref id="floor"/></shape>'),
-    ('<bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.3, 0.2"/></bsdf>',
-     '<emitter type="area"><rgb name="radiance" value="1, 1, 1"/></emitter>'),
-])
+@pytest.mark.parametrize(
+    "edit, words",
+    [
+        (
+            '<shape type="instance" id="a"><ref id="group"/></shape>',
+            '<shape type="instance" id="a"><ref id="floor"/></shape>',
+        ),
+        (
+            '<bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.3, 0.2"/></bsdf>',
+            '<emitter type="area"><rgb name="radiance" value="1, 1, 1"/></emitter>',
+        ),
+    ],
+)
 def test_bad_instancing_is_one_line(tmp_path, edit, words):
-    xml = XML.replace('<shape type="rectangle">\n        <transform name="to_world"><scale value="3"/>',
-                      '<shape type="rectangle" id="floor">\n        <transform name="to_world"><scale value="3"/>')
+    xml = XML.replace(
+        '<shape type="rectangle">\n        <transform name="to_world"><scale value="3"/>',
+        '<shape type="rectangle" id="floor">\n        <transform name="to_world"><scale value="3"/>',
+    )
     assert edit in xml
     (tmp_path / "b.xml").write_text(xml.replace(edit, words))
     with pytest.raises(SceneError) as e:

@@ -1,12 +1,26 @@
 """Image error metrics and the reference-noise correction (harness.metrics)."""
+
 import json
 
 import numpy as np
 import pytest
 
 from harness.images import Image
-from harness.metrics import (REF_NOISE_MAX_SHARE, RELMSE_EPS, ROW_COLUMNS, SSIM_SETTINGS, Reference,
-                             compute_row, error_columns, flip, mse, mse_corrected, relmse, rmse, ssim)
+from harness.metrics import (
+    REF_NOISE_MAX_SHARE,
+    RELMSE_EPS,
+    ROW_COLUMNS,
+    SSIM_SETTINGS,
+    Reference,
+    compute_row,
+    error_columns,
+    flip,
+    mse,
+    mse_corrected,
+    relmse,
+    rmse,
+    ssim,
+)
 
 
 def test_mse_rmse_relmse_on_a_toy_array_by_hand():
@@ -14,7 +28,7 @@ def test_mse_rmse_relmse_on_a_toy_array_by_hand():
     x = np.array([[[1.0, 0.5, 0.0], [0.2, 0.2, 0.2]]])
     r = np.array([[[0.5, 0.5, 0.1], [0.0, 0.2, 0.4]]])
     d2 = [0.25, 0.0, 0.01, 0.04, 0.0, 0.04]
-    assert mse(x, r) == pytest.approx(sum(d2) / 6)                 # 0.34 / 6
+    assert mse(x, r) == pytest.approx(sum(d2) / 6)  # 0.34 / 6
     assert rmse(x, r) == pytest.approx(np.sqrt(0.34 / 6))
     # relMSE = mean(d2 / (r^2 + 0.01)):
     #   0.25/0.26, 0/0.26, 0.01/0.02, 0.04/0.01, 0/0.05, 0.04/0.17
@@ -28,6 +42,7 @@ def _camera_pair():
     # the legacy global RandomState(5), clipped and cast to uint8, exactly as in
     # skimage/metrics/tests/test_structural_similarity.py
     from skimage import data
+
     state = np.random.RandomState(5)
     cam = data.camera()
     noisy = np.clip(cam + 20.0 * state.randn(*cam.shape), 0, 255).astype(cam.dtype)
@@ -36,6 +51,7 @@ def _camera_pair():
 
 def test_ssim_settings_reproduce_the_published_ipol_value():
     from skimage.metrics import structural_similarity
+
     cam, noisy = _camera_pair()
     wang = {k: SSIM_SETTINGS[k] for k in ("gaussian_weights", "sigma", "use_sample_covariance")}
     # 0.357959091663361: IPOL imdiff (Wang et al.'s Gaussian-window SSIM), quoted in
@@ -62,11 +78,11 @@ def test_ssim_uses_the_fixed_display_transform(rng):
     assert ssim(a, b) == 1.0
     # while one stop less exposure puts 9.0 / 2 and 3.0 / 2 still above 1: still identical
     assert ssim(a, b, exposure=-1.0) == 1.0
-    assert ssim(a, b, exposure=-3.0) < 1.0      # 3/8 vs 9/8: now visible
+    assert ssim(a, b, exposure=-3.0) < 1.0  # 3/8 vs 9/8: now visible
 
 
 def test_flip_is_zero_for_identical_images_and_grows_with_error(rng):
-    img = (rng.random((32, 32, 3)) * 2.0).astype(np.float32)   # HDR: values above 1
+    img = (rng.random((32, 32, 3)) * 2.0).astype(np.float32)  # HDR: values above 1
     assert flip(img, img) == pytest.approx(0.0, abs=1e-6)
     small = flip(img * 1.05, img)
     large = flip(img * 1.5, img)
@@ -81,11 +97,11 @@ def test_reference_from_batches_estimates_variance_of_the_mean():
     s, B = 0.3, 8
     ref = Reference.from_batches([mu + s * rng.normal(size=mu.shape) for _ in range(B)], spp=16)
     assert ref.batches == B and ref.spp == 16 and ref.total_spp == 128
-    assert ref.var_of_mean.mean() == pytest.approx(s ** 2 / B, rel=0.04)
+    assert ref.var_of_mean.mean() == pytest.approx(s**2 / B, rel=0.04)
     # luminance variance: Y is a fixed linear form w.x of independent channels here,
     # so Var[Y mean] = s^2 |w|^2 / B
     w = np.array([0.2126, 0.7152, 0.0722])
-    assert ref.lum_var_of_mean.mean() == pytest.approx(s ** 2 * (w ** 2).sum() / B, rel=0.08)
+    assert ref.lum_var_of_mean.mean() == pytest.approx(s**2 * (w**2).sum() / B, rel=0.08)
 
 
 def test_reference_rejects_inconsistent_input():
@@ -194,9 +210,13 @@ def test_metrics_colour_transforms_are_colour_sciences_bit_for_bit():
     from harness.metrics import _color
 
     rng = np.random.default_rng(11)
-    arrays = [rng.normal(size=(32, 32, 3)), rng.uniform(-0.1, 2.0, (17, 5, 3)),
-              rng.uniform(0, 1, (8, 64, 64, 3)) * rng.uniform(0, 5, (8, 64, 64, 1)),
-              np.full((3, 3, 3), 0.0031308), rng.normal(size=(9, 9, 3)).astype(np.float32)]
+    arrays = [
+        rng.normal(size=(32, 32, 3)),
+        rng.uniform(-0.1, 2.0, (17, 5, 3)),
+        rng.uniform(0, 1, (8, 64, 64, 3)) * rng.uniform(0, 5, (8, 64, 64, 1)),
+        np.full((3, 3, 3), 0.0031308),
+        rng.normal(size=(9, 9, 3)).astype(np.float32),
+    ]
     for a in arrays:
         assert np.array_equal(_color.luminance(a), images.luminance(a))
         for exposure in (0.0, 1.5, -2.0):

@@ -1,9 +1,9 @@
 """The ``metrics:`` config key: which optional row metrics a run computes, at which spp levels."""
+
 from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -46,13 +46,16 @@ def test_bare_list_is_the_curves_shorthand():
     assert m.computed(1, 4) == ("flip",)
 
 
-@pytest.mark.parametrize("extra, key, words", [
-    ("metrics: {flip: sometimes}\n", "metrics.flip", ["unknown value 'sometimes'", "top, all, off"]),
-    ("metrics: {flp: all}\n", "metrics.flp", ["unknown key 'flp'", "did you mean 'flip'", "flip"]),
-    ("metrics: {curves: [msee]}\n", "metrics.curves[0]", ["unknown metric 'msee'", "mse_corrected"]),
-    ("metrics: [flip]\n", "metrics[0]", ["'flip' curve needs flip at every spp level", "metrics.flip: all"]),
-    ("metrics: {curves: [dssim], ssim: top}\n", "metrics.curves[0]", ["needs ssim", "metrics.ssim: all"]),
-])
+@pytest.mark.parametrize(
+    "extra, key, words",
+    [
+        ("metrics: {flip: sometimes}\n", "metrics.flip", ["unknown value 'sometimes'", "top, all, off"]),
+        ("metrics: {flp: all}\n", "metrics.flp", ["unknown key 'flp'", "did you mean 'flip'", "flip"]),
+        ("metrics: {curves: [msee]}\n", "metrics.curves[0]", ["unknown metric 'msee'", "mse_corrected"]),
+        ("metrics: [flip]\n", "metrics[0]", ["'flip' curve needs flip at every spp level", "metrics.flip: all"]),
+        ("metrics: {curves: [dssim], ssim: top}\n", "metrics.curves[0]", ["needs ssim", "metrics.ssim: all"]),
+    ],
+)
 def test_bad_metrics_key_is_one_line_naming_key_and_allowed(extra, key, words):
     with pytest.raises(ConfigError) as e:
         _cfg(extra)
@@ -88,11 +91,10 @@ def test_compute_row_leaves_out_what_it_is_told_and_says_so(rng):
 
 def test_skipped_note_names_the_levels():
     df = pd.DataFrame({"spp": [1, 4, 16, 16], "metrics_skipped": ["flip", "flip", "", ""]})
-    assert skipped_note(df) == ("FLIP was computed at spp 16 only (not at 1, 4: the config's "
-                                "metrics.flip).")
+    assert skipped_note(df) == ("FLIP was computed at spp 16 only (not at 1, 4: the config's metrics.flip).")
     assert skipped_note(df.assign(metrics_skipped="ssim+flip")).startswith("SSIM was not computed")
     assert skipped_note(df.assign(metrics_skipped="")) is None
-    assert skipped_note(df.drop(columns="metrics_skipped")) is None   # rows of older runs
+    assert skipped_note(df.drop(columns="metrics_skipped")) is None  # rows of older runs
 
 
 def test_run_computes_flip_at_the_top_level_and_the_report_says_where_not(tmp_path):

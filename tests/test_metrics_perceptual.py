@@ -1,5 +1,6 @@
 """The "error you see" metric (harness.metrics.perceptual): blurred error with the
 reference-noise correction, the low-frequency share and its white-noise expectation."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -11,6 +12,7 @@ from harness.metrics import Reference, compute_row, perceptual as pc
 def test_blur_operator_is_scipys_filter():
     # the exact matrix of scipy.ndimage.gaussian_filter (reflect): applying it equals the filter
     from scipy.ndimage import gaussian_filter
+
     rng = np.random.default_rng(0)
     e = rng.normal(size=(20, 13, 3))
     want = gaussian_filter(e, sigma=(1.3, 1.3, 0), mode="reflect", truncate=pc.TRUNCATE)
@@ -26,8 +28,8 @@ def test_corrected_blur_mse_is_unbiased_for_the_render_error():
     H, W, sx, sr = 24, 16, 0.3, 0.2
     mu = rng.random((H, W, 3))
     By, Bx = pc.blur_operator(H, 1.0), pc.blur_operator(W, 1.0)
-    exact = sx ** 2 * (By ** 2).sum(1).mean() * (Bx ** 2).sum(1).mean()
-    var = np.full((H, W, 3), sr ** 2)
+    exact = sx**2 * (By**2).sum(1).mean() * (Bx**2).sum(1).mean()
+    var = np.full((H, W, 3), sr**2)
     vals, raw = [], []
     for _ in range(300):
         x = mu + rng.normal(0, sx, mu.shape)
@@ -37,7 +39,7 @@ def test_corrected_blur_mse_is_unbiased_for_the_render_error():
         raw.append(c["blur_mse"])
     se = np.std(vals) / np.sqrt(len(vals))
     assert abs(np.mean(vals) - exact) < 4 * se, (np.mean(vals), exact, se)
-    assert np.mean(raw) - exact > 10 * se          # uncorrected: the reference's noise on top
+    assert np.mean(raw) - exact > 10 * se  # uncorrected: the reference's noise on top
 
 
 def test_blue_error_is_smaller_after_the_blur_with_the_same_mse():
@@ -46,6 +48,7 @@ def test_blue_error_is_smaller_after_the_blur_with_the_same_mse():
     # 0.03 at sigma 1 for a 64^2 mask; bound 0.2) and its low-frequency share is far below
     # white's expected value (which white noise meets within 0.02)
     from samplers import bluenoise
+
     m = bluenoise.masks(64).reshape(-1, 64, 64)[0].astype(np.float64)
     blue = (m - m.mean()) / m.std()
     rng = np.random.default_rng(2)
@@ -62,7 +65,7 @@ def test_white_share_is_the_bin_fraction():
     # f_c = sqrt(ln 2 / 2) / (pi sigma) = 0.1874 cycles/pixel at sigma 1: for a large image
     # the share of bins inside that radius tends to pi f_c^2 = 0.1103
     assert abs(pc.cutoff_frequency(1.0) - 0.18739) < 1e-4
-    assert abs(pc.white_share((256, 256), pc.cutoff_frequency(1.0)) - np.pi * 0.18739 ** 2) < 2e-3
+    assert abs(pc.white_share((256, 256), pc.cutoff_frequency(1.0)) - np.pi * 0.18739**2) < 2e-3
 
 
 def test_compute_row_has_the_columns_and_sigma():

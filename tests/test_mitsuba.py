@@ -8,6 +8,7 @@ an estimated variance; t tails are heavier than normal at small K, and using nor
 tails would inflate false alarms at the Šidák level of ~3e-6).  Seeds are fixed, so
 every run computes the same p-values.
 """
+
 import json
 
 import numpy as np
@@ -18,12 +19,14 @@ import samplers
 from harness import RendererError
 from harness.llvm import ensure_llvm
 from harness.renderers import get_renderer
-from harness.renderers.mitsuba import bridge as mbridge
-from harness.renderers.mitsuba import conversion as mconv
-from harness.renderers.mitsuba import loading as mload
-from harness.renderers.mitsuba import native as mnative
-from harness.renderers.mitsuba import renderer as mrend
-from harness.scenes import Camera, Diffuse, Checkerboard, Integrator, Scene, Shape, builtin_names, load_scene
+from harness.renderers.mitsuba import (
+    bridge as mbridge,
+    conversion as mconv,
+    loading as mload,
+    native as mnative,
+    renderer as mrend,
+)
+from harness.scenes import Camera, Checkerboard, Diffuse, Integrator, Scene, Shape, builtin_names, load_scene
 
 try:
     # ``import drjit`` (hence ``import mitsuba``) loads libLLVM at import time, so the
@@ -56,8 +59,7 @@ def mi(renderer):
 
 def batches(renderer, scene, sampler, spp, k, params=None, seed0=0):
     """K independent renders (seeds seed0 .. seed0+k-1), stacked (K, H, W, 3)."""
-    return np.stack([renderer.render(scene, sampler, params or {}, spp, seed0 + i).pixels
-                     for i in range(k)])
+    return np.stack([renderer.render(scene, sampler, params or {}, spp, seed0 + i).pixels for i in range(k)])
 
 
 def pixel_test(a, b, alpha=ALPHA):
@@ -73,9 +75,14 @@ def pixel_test(a, b, alpha=ALPHA):
 
 def quad(name, corners, material, emitter=None):
     v = np.asarray(corners, np.float32)
-    return Shape(name, v, np.array([[0, 1, 2], [0, 2, 3]], np.int32),
-                 np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32), material,
-                 None if emitter is None else np.asarray(emitter, np.float32))
+    return Shape(
+        name,
+        v,
+        np.array([[0, 1, 2], [0, 2, 3]], np.int32),
+        np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32),
+        material,
+        None if emitter is None else np.asarray(emitter, np.float32),
+    )
 
 
 def furnace(albedo, max_depth, inward=True, res=16):
@@ -103,6 +110,7 @@ def furnace(albedo, max_depth, inward=True, res=16):
 # Variants, sampler names, errors
 # ---------------------------------------------------------------------------
 
+
 def test_supports_and_allowed(renderer):
     for name in samplers.names():
         assert renderer.supports_sampler(name)
@@ -111,8 +119,12 @@ def test_supports_and_allowed(renderer):
     assert not renderer.supports_sampler("mitsuba:nosuch")
     assert not renderer.supports_sampler("nosuch")
     assert set(mnative.native_sampler_names()) == {
-        "mitsuba:independent", "mitsuba:stratified", "mitsuba:multijitter",
-        "mitsuba:orthogonal", "mitsuba:ldsampler"}
+        "mitsuba:independent",
+        "mitsuba:stratified",
+        "mitsuba:multijitter",
+        "mitsuba:orthogonal",
+        "mitsuba:ldsampler",
+    }
 
 
 def test_version_names_variant(renderer, mi):
@@ -145,11 +157,14 @@ def test_cuda_variant_needs_a_gpu():
         mload.load_mitsuba("cuda_ad_rgb")
 
 
-@pytest.mark.parametrize("name, spp, rule", [
-    ("mitsuba:orthogonal", 16, "prime"),      # Mitsuba would round 16 up to 25
-    ("mitsuba:stratified", 20, "square"),     # ... 20 up to 25
-    ("mitsuba:ldsampler", 32, "power of 4"),
-])
+@pytest.mark.parametrize(
+    "name, spp, rule",
+    [
+        ("mitsuba:orthogonal", 16, "prime"),  # Mitsuba would round 16 up to 25
+        ("mitsuba:stratified", 20, "square"),  # ... 20 up to 25
+        ("mitsuba:ldsampler", 32, "power of 4"),
+    ],
+)
 def test_native_sample_count_rules(renderer, name, spp, rule):
     with pytest.raises(RendererError, match=rule):
         renderer.render(furnace(0.5, 1, res=4), name, {}, spp, 0)
@@ -180,6 +195,7 @@ def test_unknown_names_and_params(renderer):
 # ---------------------------------------------------------------------------
 # Scene conversion
 # ---------------------------------------------------------------------------
+
 
 def test_conversion_geometry_film_integrator(renderer, mi):
     scene = load_scene("cornell-box", resolution=(24, 16))
@@ -226,7 +242,7 @@ def test_furnace_closed_form(renderer, max_depth):
     # across seeds is 0.02 % (measured over 8 seeds), so 0.5 % is > 20 sigma while a
     # missing or extra bounce (>= 6 %) fails.
     a = 0.5
-    expected = (1 - a ** max_depth) / (1 - a)
+    expected = (1 - a**max_depth) / (1 - a)
     img = renderer.render(furnace(a, max_depth), "random", {}, 1024, 1).pixels
     if max_depth == 1:
         np.testing.assert_allclose(img, 1.0, rtol=1e-6)  # emitters only: no noise
@@ -262,6 +278,7 @@ def test_agrees_with_mitsubas_own_cornell_box(renderer, mi):
 # The bridge
 # ---------------------------------------------------------------------------
 
+
 def _size_params(name):
     # Samplers that take the image size (zsobol) get the 8 x 8 image of the test.
     names = samplers.get_class(name).param_names
@@ -283,8 +300,16 @@ def test_bridge_values_equal_numpy(renderer, mi, name, params):
     # the Dr.Jit evaluation must be bit-identical to the numpy one.
     mbridge.bridge_class(mi)
     npix, spp, seed = 64, 64, 12345
-    smp = mi.load_dict({"type": mbridge.BRIDGE_PLUGIN, "shared": name, "params": json.dumps(params),
-                        "seed": seed, "sample_count": spp, "pixel_count": npix})
+    smp = mi.load_dict(
+        {
+            "type": mbridge.BRIDGE_PLUGIN,
+            "shared": name,
+            "params": json.dumps(params),
+            "seed": seed,
+            "sample_count": spp,
+            "pixel_count": npix,
+        }
+    )
     smp.seed(0, npix * spp)
     ref = samplers.create(name, seed=seed, spp=spp, **params)
     lane = np.arange(npix * spp, dtype=np.uint32)
@@ -309,13 +334,30 @@ def test_bridge_offset_advance_and_clone(renderer, mi):
     ref = samplers.create("random", seed=3, spp=2 * spp)
     lane = np.arange(npix * spp, dtype=np.uint32)
     want = ref.sample(lane // spp, lane % spp + spp, 0)
-    s = mi.load_dict({"type": mbridge.BRIDGE_PLUGIN, "shared": "random", "seed": 3,
-                      "sample_count": spp, "pixel_count": npix, "total_spp": 2 * spp})
+    s = mi.load_dict(
+        {
+            "type": mbridge.BRIDGE_PLUGIN,
+            "shared": "random",
+            "seed": 3,
+            "sample_count": spp,
+            "pixel_count": npix,
+            "total_spp": 2 * spp,
+        }
+    )
     s.seed(0, npix * spp)
     s.advance()
     np.testing.assert_array_equal(np.array(s.next_1d()), want)
-    t = mi.load_dict({"type": mbridge.BRIDGE_PLUGIN, "shared": "random", "seed": 3, "sample_count": spp,
-                      "pixel_count": npix, "sample_offset": spp, "total_spp": 2 * spp})
+    t = mi.load_dict(
+        {
+            "type": mbridge.BRIDGE_PLUGIN,
+            "shared": "random",
+            "seed": 3,
+            "sample_count": spp,
+            "pixel_count": npix,
+            "sample_offset": spp,
+            "total_spp": 2 * spp,
+        }
+    )
     t.seed(0, npix * spp)
     c = t.clone()
     assert c.sample_count() == spp
@@ -376,8 +418,21 @@ def test_render_deterministic_and_seeded(renderer):
     assert not np.array_equal(a.pixels, c.pixels)
     assert a.pixels.dtype == np.float32 and a.pixels.shape == (16, 16, 3)
     m = a.metadata
-    for key in ("scene", "scene_hash", "renderer", "renderer_version", "sampler", "sampler_params",
-                "spp", "seed", "max_depth", "rr_depth", "width", "height", "versions"):
+    for key in (
+        "scene",
+        "scene_hash",
+        "renderer",
+        "renderer_version",
+        "sampler",
+        "sampler_params",
+        "spp",
+        "seed",
+        "max_depth",
+        "rr_depth",
+        "width",
+        "height",
+        "versions",
+    ):
         assert key in m
     assert m["renderer"] == "mitsuba" and m["spp"] == 8 and m["seed"] == 7
     assert m["scene_hash"] == sc.content_hash()
@@ -482,8 +537,7 @@ def test_bridged_stratified_beats_random(renderer, better):
     ref = renderer.render(sc, "mitsuba:independent", {}, 4096, 999).pixels
 
     def rmse(name):
-        return np.mean([np.sqrt(np.mean((renderer.render(sc, name, {}, 16, s).pixels - ref) ** 2))
-                        for s in range(4)])
+        return np.mean([np.sqrt(np.mean((renderer.render(sc, name, {}, 16, s).pixels - ref) ** 2)) for s in range(4)])
 
     assert rmse(better) < rmse("random")
 
@@ -522,7 +576,7 @@ def test_converged_images_agree_with_embree(renderer, scene_name):
     exact = (np.ptp(a, 0) <= 1e-5 * scale) & (np.ptp(b, 0) <= 1e-5 * scale)
     np.testing.assert_allclose(a.mean(0)[exact], b.mean(0)[exact], rtol=1e-5, atol=1e-7)
     a0, b0 = a.copy(), b.copy()
-    a0[:, exact] = b0[:, exact] = 0.0        # zero variance in both: p is NaN, not counted
+    a0[:, exact] = b0[:, exact] = 0.0  # zero variance in both: p is NaN, not counted
     pmin, level = pixel_test(a0, b0)
     assert pmin > level, f"{scene_name}: per-pixel test p={pmin:.3g} <= {level:.3g}"
     ma, mb = a.mean(axis=(1, 2)), b.mean(axis=(1, 2))  # (16, 3) batch image means
@@ -543,8 +597,9 @@ def test_scalar_variant_renders_native_samplers(renderer):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, params", [("stratified", {}), ("halton", {"randomization": "owen"}),
-                                          ("sobol", {}), ("random", {})])
+@pytest.mark.parametrize(
+    "name, params", [("stratified", {}), ("halton", {"randomization": "owen"}), ("sobol", {}), ("random", {})]
+)
 def test_bridge_pairs_and_specialised_dims_leave_images_unchanged(renderer, monkeypatch, name, params):
     # Drawing dimensions two at a time and tracing constant-dimension branches are
     # pure optimisations: the image must be bit-identical to the plain bridge that

@@ -2,29 +2,32 @@
 
 No Mitsuba import: these run in every test session.
 """
+
 import os
 from pathlib import Path
 
 import pytest
 
-from harness import RendererError
-from harness import llvm
+from harness import RendererError, llvm
 
 
-@pytest.mark.parametrize("path, major", [
-    ("/usr/lib/x86_64-linux-gnu/libLLVM-15.so.1", 15),
-    ("/usr/lib/x86_64-linux-gnu/libLLVM-19.so", 19),
-    ("/usr/lib/llvm-19/lib/libLLVM.so", 19),
-    ("/venv/lib/libLLVM.so.23.1", 23),
-    ("/x/libLLVM.so.18git", 18),
-])
+@pytest.mark.parametrize(
+    "path, major",
+    [
+        ("/usr/lib/x86_64-linux-gnu/libLLVM-15.so.1", 15),
+        ("/usr/lib/x86_64-linux-gnu/libLLVM-19.so", 19),
+        ("/usr/lib/llvm-19/lib/libLLVM.so", 19),
+        ("/venv/lib/libLLVM.so.23.1", 23),
+        ("/x/libLLVM.so.18git", 18),
+    ],
+)
 def test_llvm_major_from_file_names(path, major):
     # Debian, LLVM's own and the karellen wheel's naming schemes.
     assert llvm.llvm_major(path) == major
 
 
 def test_user_variable_wins(monkeypatch, tmp_path):
-    lib = tmp_path / "libLLVM-15.so"   # even a "bad" major: the user's choice wins
+    lib = tmp_path / "libLLVM-15.so"  # even a "bad" major: the user's choice wins
     lib.write_bytes(b"")
     monkeypatch.setenv(llvm.ENV, str(lib))
     assert llvm.find_llvm() == str(lib)
@@ -56,8 +59,9 @@ def test_bad_majors_are_skipped_and_newest_first(monkeypatch, tmp_path):
         p.write_bytes(b"")
         files.append(p)
     monkeypatch.setattr(llvm, "_package_candidates", lambda: [])
-    monkeypatch.setattr(llvm, "_system_candidates",
-                        lambda: sorted(files, key=lambda p: llvm.llvm_major(p), reverse=True))
+    monkeypatch.setattr(
+        llvm, "_system_candidates", lambda: sorted(files, key=lambda p: llvm.llvm_major(p), reverse=True)
+    )
     monkeypatch.delenv(llvm.ENV, raising=False)
     found = llvm.candidates()
     assert [llvm.llvm_major(p) for p in found] == [19, 17]
@@ -94,17 +98,18 @@ def _run(code, env_unset=True):
         env.pop(llvm.ENV, None)
     root = Path(__file__).resolve().parents[1]
     env["PYTHONPATH"] = str(root) + os.pathsep + env.get("PYTHONPATH", "")
-    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                          timeout=120, cwd=root)
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, cwd=root)
 
 
 @pytest.mark.mitsuba
 def test_renderer_starts_without_the_variable():
     # "Install and start": a fresh process with DRJIT_LIBLLVM_PATH unset finds the
     # library itself and compiles a kernel (LLVM 15 would abort the process here).
-    code = ("from harness.renderers.mitsuba import load_mitsuba; mi = load_mitsuba();"
-            "import numpy as np, drjit as dr; x = dr.arange(mi.Float, 10) * 2;"
-            "print(float(dr.sum(x)[0]))")
+    code = (
+        "from harness.renderers.mitsuba import load_mitsuba; mi = load_mitsuba();"
+        "import numpy as np, drjit as dr; x = dr.arange(mi.Float, 10) * 2;"
+        "print(float(dr.sum(x)[0]))"
+    )
     out = _run(code)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().endswith("90.0")
@@ -114,10 +119,12 @@ def test_renderer_starts_without_the_variable():
 def test_drjit_imported_too_early_is_an_error_not_a_crash():
     if not any(llvm.llvm_major(p) in llvm.BAD_MAJORS for p in llvm._system_candidates()):
         pytest.skip("not applicable here: no known-bad system LLVM for Dr.Jit to pick up by default")
-    code = ("import drjit\n"
-            "from harness import RendererError\n"
-            "from harness.renderers.mitsuba import MitsubaRenderer\n"
-            "try:\n    MitsubaRenderer().version()\nexcept RendererError as e:\n    print('RendererError', e)\n")
+    code = (
+        "import drjit\n"
+        "from harness import RendererError\n"
+        "from harness.renderers.mitsuba import MitsubaRenderer\n"
+        "try:\n    MitsubaRenderer().version()\nexcept RendererError as e:\n    print('RendererError', e)\n"
+    )
     out = _run(code)
     if "RendererError" not in out.stdout:
         loaded = out.stdout + out.stderr

@@ -4,6 +4,7 @@ The test scene ``tests/data/xml/textured-ggx-thinlens-envmap.xml`` was written f
 this test: a bitmap-textured floor, a GGX roughconductor cube, a thin-lens camera
 and an importance-sampled envmap.  Its two assets are generated per test (seeded).
 """
+
 from __future__ import annotations
 
 import os
@@ -76,8 +77,11 @@ def test_content_hash_follows_the_xml_file(xml_scene):
 
     text = xml_scene.read_text()
     edited = xml_scene.with_name("edited.xml")
-    edited.write_text(text.replace('<bsdf type="twosided" id="tex">', '<bsdf type="twosided" id="tex2">')
-                      .replace('<ref id="tex"/>', '<ref id="tex2"/>'))
+    edited.write_text(
+        text.replace('<bsdf type="twosided" id="tex">', '<bsdf type="twosided" id="tex2">').replace(
+            '<ref id="tex"/>', '<ref id="tex2"/>'
+        )
+    )
     a, b = load_scene(xml_scene), load_scene(edited)
     assert a.to_dict(arrays=False)["shapes"] == b.to_dict(arrays=False)["shapes"]
     assert a.content_hash() != b.content_hash()
@@ -107,7 +111,9 @@ def test_original_sensor_document_keeps_the_sensor_and_replaces_film_and_sampler
     doc = ET.fromstring(original_sensor_text(xml_scene, 10, 6, {"type": "independent", "sample_count": 4}))
     assert [c.tag for c in doc] == ["sensor"] and "$" not in ET.tostring(doc, encoding="unicode")
     sensor = doc.find("sensor")
-    assert sensor.get("type") == "thinlens" and float(sensor.find("float[@name='aperture_radius']").get("value")) == 0.08
+    assert (
+        sensor.get("type") == "thinlens" and float(sensor.find("float[@name='aperture_radius']").get("value")) == 0.08
+    )
     film = sensor.find("film")
     assert {c.get("name"): c.get("value") for c in film.findall("integer")} == {"width": "10", "height": "6"}
     assert [r.get("type") for r in film.findall("rfilter")] == ["box"]
@@ -117,39 +123,80 @@ def test_original_sensor_document_keeps_the_sensor_and_replaces_film_and_sampler
     names = [e.get("value") for e in scene.iter("string") if e.get("name") == "filename"]
     assert names == [str(xml_scene.parent.resolve() / "tex.png"), str(xml_scene.parent.resolve() / "sky.exr")]
     # a $default in a file name is substituted before the path is made absolute
-    xml_scene.write_text(xml_scene.read_text().replace('value="sky.exr"', 'value="$sky"')
-                         .replace('<default name="spp"', '<default name="sky" value="sky.exr"/><default name="spp"'))
+    xml_scene.write_text(
+        xml_scene.read_text()
+        .replace('value="sky.exr"', 'value="$sky"')
+        .replace('<default name="spp"', '<default name="sky" value="sky.exr"/><default name="spp"')
+    )
     scene = ET.fromstring(original_scene_text(xml_scene))
     assert str(xml_scene.parent.resolve() / "sky.exr") in [e.get("value") for e in scene.iter("string")]
 
 
-@pytest.mark.parametrize("body, where, text", [
-    ('<scene version="3.0.0"><bsdf type="principled" id="shiny"/></scene>', ":1", "unsupported Mitsuba plugin 'principled'"),
-    (f'<scene version="3.0.0">{SENSOR}\n\n<shape type="torus" id="donut"/></scene>', ":5", "'torus'"),
-    (f'<scene version="3.0.0">{SENSOR}\n<emitter type="projector" id="s1"/></scene>', ":4", "id='s1'"),
-    (f'<scene version="3.0.0">{SENSOR}\n<integrator type="volpath"/></scene>', ":4", "'volpath'"),
-    (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="roughconductor"><float name="alpha" value="0.1"/>'
-     '<string name="distribution" value="phong"/></bsdf></shape></scene>', ":3", 'invalid distribution "phong"'),
-    (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle" id="r"><bsdf type="twosided"><bsdf type="roughconductor">'
-     '<string name="distribution" value="ggx"/><float name="alpha" value="0"/></bsdf></bsdf></shape>'
-     f'{LIGHT}</scene>', ":3", "alpha: must be positive"),
-    (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="dielectric"><float name="int_ior" value="-1.5"/>'
-     f'</bsdf></shape>{LIGHT}</scene>', ":3", "indices of refraction must be positive"),
-    (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="twosided"><bsdf type="diffuse"><texture type="bitmap" '
-     f'name="reflectance"><string name="filename" value="missing.png"/></texture></bsdf></bsdf></shape>{LIGHT}</scene>',
-     ":3", "file not found"),
-    (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="conductor"><string name="material" value="Xx"/>'
-     '</bsdf></shape></scene>', ":3", "Xx"),
-    (f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><float name="radius" value="2"/></shape></scene>', ":3",
-     "not supported by the converter"),
-    (f'<scene version="3.0.0">{SENSOR}<emitter type="point"><rgb name="intensity" value="nan, 1, 1"/></emitter></scene>', ":3",
-     "finite"),
-    ('<?xml version="1.0"?>\n<!DOCTYPE scene [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]>\n<scene>&b;</scene>',
-     "", "not allowed"),
-    ('<scene version="3.0.0"><shape type="rectangle"', "", "invalid XML"),
-    ('<scene version="3.0.0">\n<sensor type="perspective"><float name="far_clip" value="0.001"/></sensor></scene>', ":2",
-     "must satisfy 0 < near_clip < far_clip"),
-])
+@pytest.mark.parametrize(
+    "body, where, text",
+    [
+        (
+            '<scene version="3.0.0"><bsdf type="principled" id="shiny"/></scene>',
+            ":1",
+            "unsupported Mitsuba plugin 'principled'",
+        ),
+        (f'<scene version="3.0.0">{SENSOR}\n\n<shape type="torus" id="donut"/></scene>', ":5", "'torus'"),
+        (f'<scene version="3.0.0">{SENSOR}\n<emitter type="projector" id="s1"/></scene>', ":4", "id='s1'"),
+        (f'<scene version="3.0.0">{SENSOR}\n<integrator type="volpath"/></scene>', ":4", "'volpath'"),
+        (
+            f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="roughconductor"><float name="alpha" value="0.1"/>'
+            '<string name="distribution" value="phong"/></bsdf></shape></scene>',
+            ":3",
+            'invalid distribution "phong"',
+        ),
+        (
+            f'<scene version="3.0.0">{SENSOR}<shape type="rectangle" id="r"><bsdf type="twosided"><bsdf type="roughconductor">'
+            '<string name="distribution" value="ggx"/><float name="alpha" value="0"/></bsdf></bsdf></shape>'
+            f"{LIGHT}</scene>",
+            ":3",
+            "alpha: must be positive",
+        ),
+        (
+            f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="dielectric"><float name="int_ior" value="-1.5"/>'
+            f"</bsdf></shape>{LIGHT}</scene>",
+            ":3",
+            "indices of refraction must be positive",
+        ),
+        (
+            f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="twosided"><bsdf type="diffuse"><texture type="bitmap" '
+            f'name="reflectance"><string name="filename" value="missing.png"/></texture></bsdf></bsdf></shape>{LIGHT}</scene>',
+            ":3",
+            "file not found",
+        ),
+        (
+            f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="conductor"><string name="material" value="Xx"/>'
+            "</bsdf></shape></scene>",
+            ":3",
+            "Xx",
+        ),
+        (
+            f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><float name="radius" value="2"/></shape></scene>',
+            ":3",
+            "not supported by the converter",
+        ),
+        (
+            f'<scene version="3.0.0">{SENSOR}<emitter type="point"><rgb name="intensity" value="nan, 1, 1"/></emitter></scene>',
+            ":3",
+            "finite",
+        ),
+        (
+            '<?xml version="1.0"?>\n<!DOCTYPE scene [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]>\n<scene>&b;</scene>',
+            "",
+            "not allowed",
+        ),
+        ('<scene version="3.0.0"><shape type="rectangle"', "", "invalid XML"),
+        (
+            '<scene version="3.0.0">\n<sensor type="perspective"><float name="far_clip" value="0.001"/></sensor></scene>',
+            ":2",
+            "must satisfy 0 < near_clip < far_clip",
+        ),
+    ],
+)
 def test_bad_xml_is_one_line_naming_file_and_line(tmp_path, body, where, text):
     import warnings
 
@@ -164,8 +211,11 @@ def test_bad_xml_is_one_line_naming_file_and_line(tmp_path, body, where, text):
 
 
 def test_one_sided_bsdfs_and_vertex_normals_warn(tmp_path):
-    p = _write(tmp_path, f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="diffuse"/>'
-                         '<emitter type="area"><float name="radiance" value="1"/></emitter></shape></scene>')
+    p = _write(
+        tmp_path,
+        f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="diffuse"/>'
+        '<emitter type="area"><float name="radiance" value="1"/></emitter></shape></scene>',
+    )
     with pytest.warns(UserWarning, match="two-sided"):
         sc = load_scene(p)
     assert sc.shapes[0].material.type == "diffuse"
@@ -177,9 +227,28 @@ def test_cli_render_xml_both_renderers_and_bad_xml_exits_2(xml_scene, tmp_path):
 
     for renderer in ("embree", "mitsuba"):
         out = tmp_path / f"{renderer}.exr"
-        r = subprocess.run([sys.executable, "-m", "harness.cli", "render", "--scene", str(xml_scene),
-                            "--renderer", renderer, "--spp", "2", "--resolution", "8x6", "--max-depth", "3",
-                            "-o", str(out)], capture_output=True, text=True)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "harness.cli",
+                "render",
+                "--scene",
+                str(xml_scene),
+                "--renderer",
+                renderer,
+                "--spp",
+                "2",
+                "--resolution",
+                "8x6",
+                "--max-depth",
+                "3",
+                "-o",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+        )
         if renderer == "mitsuba" and r.returncode == 2 and "LLVM" in r.stderr:
             pytest.skip(r.stderr)
         assert r.returncode == 0, r.stderr
@@ -187,8 +256,11 @@ def test_cli_render_xml_both_renderers_and_bad_xml_exits_2(xml_scene, tmp_path):
         assert px.shape == (6, 8, 3) and np.isfinite(px).all() and px.mean() > 0
         assert meta["max_depth"] == 3
     bad = _write(tmp_path, '<scene version="3.0.0"><bsdf type="principled" id="shiny"/></scene>', "bad.xml")
-    r = subprocess.run([sys.executable, "-m", "harness.cli", "render", "--scene", str(bad),
-                        "-o", str(tmp_path / "x.exr")], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "harness.cli", "render", "--scene", str(bad), "-o", str(tmp_path / "x.exr")],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "bad.xml:1" in r.stderr
     assert not (tmp_path / "x.exr").exists()
 
@@ -216,7 +288,7 @@ def test_run_with_an_xml_scene_agrees_with_mitsuba_rendering_the_xml_itself(xml_
     cfg = tmp_path / "xml.yaml"
     cfg.write_text(f"""experiment: xml
 resolution: 16
-cache: {tmp_path / 'cache'}
+cache: {tmp_path / "cache"}
 scenes: [scene.xml]
 renderers: [embree, mitsuba, {{name: mitsuba, label: mitsuba-xml, options: {{scene_source: xml}}}}]
 samplers: [random]
@@ -252,14 +324,21 @@ def test_original_xml_with_an_envmap_renders_with_one_thread(xml_scene):
     # Mitsuba's EXR reader deadlocked inside mitsuba.load_string when Dr.Jit had no
     # worker thread (threads: 1): the renderer loads the file with two.  A subprocess,
     # since the thread count is the process's; a hang fails at the timeout
-    code = ("import warnings; warnings.simplefilter('ignore')\n"
-            "from harness.scenes import load_scene\n"
-            "from harness.renderers.mitsuba import MitsubaRenderer\n"
-            f"sc = load_scene({str(xml_scene)!r}, resolution=8)\n"
-            "img = MitsubaRenderer(scene_source='xml', threads=1).render(sc, 'random', None, 2, 0)\n"
-            "import drjit as dr\n"
-            "print(float(img.pixels.mean()) > 0, dr.thread_count())\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
-                       env=dict(os.environ, PYTHONPATH=str(Path(__file__).parent.parent)))
+    code = (
+        "import warnings; warnings.simplefilter('ignore')\n"
+        "from harness.scenes import load_scene\n"
+        "from harness.renderers.mitsuba import MitsubaRenderer\n"
+        f"sc = load_scene({str(xml_scene)!r}, resolution=8)\n"
+        "img = MitsubaRenderer(scene_source='xml', threads=1).render(sc, 'random', None, 2, 0)\n"
+        "import drjit as dr\n"
+        "print(float(img.pixels.mean()) > 0, dr.thread_count())\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=dict(os.environ, PYTHONPATH=str(Path(__file__).parent.parent)),
+    )
     assert r.returncode == 0, r.stderr[-2000:]
-    assert r.stdout.split() == ["True", "1"]          # the render itself ran on one thread
+    assert r.stdout.split() == ["True", "1"]  # the render itself ran on one thread

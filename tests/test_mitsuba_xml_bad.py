@@ -1,5 +1,6 @@
 """Bad Mitsuba XML input: every refusal is one line naming ``file:line`` (the including
 file's for an ``<include>``), before Mitsuba's parser reads anything it should not."""
+
 from __future__ import annotations
 
 import os
@@ -57,11 +58,13 @@ def test_bad_included_files_are_refused_before_mitsuba_reads_them(tmp_path, kind
     if kind == "dtd":
         inc.write_text('<?xml version="1.0"?><!DOCTYPE scene [<!ENTITY a "aaaa">]><scene version="3.0.0">&a;</scene>')
     elif kind == "entity":
-        inc.write_text('<?xml version="1.0"?><!DOCTYPE s [<!ENTITY x SYSTEM "file:///etc/passwd">]>'
-                       '<scene version="3.0.0">&x;</scene>')
+        inc.write_text(
+            '<?xml version="1.0"?><!DOCTYPE s [<!ENTITY x SYSTEM "file:///etc/passwd">]>'
+            '<scene version="3.0.0">&x;</scene>'
+        )
     elif kind == "oversized":
         with open(inc, "wb") as fh:
-            fh.truncate(limits.MAX_XML_BYTES + 1)      # sparse: no disk use
+            fh.truncate(limits.MAX_XML_BYTES + 1)  # sparse: no disk use
     elif kind == "symlink-loop":
         os.symlink("inc.xml", inc)
     elif kind == "device":
@@ -91,8 +94,11 @@ def test_unknown_plugin_in_an_included_file_names_that_file(tmp_path):
 
 def test_missing_mesh_and_undefined_parameter(tmp_path):
     sensor = '<sensor type="perspective"><float name="fov" value="40"/></sensor>\n'
-    a = _write(tmp_path / "a.xml", HEAD + sensor + '<shape type="obj">\n<string name="filename" value="no.obj"/>'
-               '<emitter type="area"/></shape>\n</scene>')
+    a = _write(
+        tmp_path / "a.xml",
+        HEAD + sensor + '<shape type="obj">\n<string name="filename" value="no.obj"/>'
+        '<emitter type="area"/></shape>\n</scene>',
+    )
     msg = _refusal(a)
     assert msg.startswith(f"{a}:3:") and "mesh file not found" in msg, msg
     b = _write(tmp_path / "b.xml", HEAD + sensor + '<bsdf type="$what" id="x"/>\n</scene>')
@@ -115,14 +121,35 @@ def cbox_copy(tmp_path_factory):
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(st.integers(0, len(_FRAGMENT) - 1), st.integers(0, 3),
-       st.sampled_from(["", "<", ">", '"', "&", "&x;", "<!DOCTYPE s>", "/", "$", "$res", "0", "-1", "nan",
-                        '<include filename="shapes.xml"/>', '<include filename="../scene.xml"/>',
-                        '<ref id="nothing"/>', "\x00"]))
+@given(
+    st.integers(0, len(_FRAGMENT) - 1),
+    st.integers(0, 3),
+    st.sampled_from(
+        [
+            "",
+            "<",
+            ">",
+            '"',
+            "&",
+            "&x;",
+            "<!DOCTYPE s>",
+            "/",
+            "$",
+            "$res",
+            "0",
+            "-1",
+            "nan",
+            '<include filename="shapes.xml"/>',
+            '<include filename="../scene.xml"/>',
+            '<ref id="nothing"/>',
+            "\x00",
+        ]
+    ),
+)
 def test_fuzz_edits_of_an_included_file(cbox_copy, pos, cut, ins):
     """Edits of an included fragment (replace 0-3 characters, or insert an include of
     itself or of the including scene): a Scene or one SceneError line, nothing else."""
-    (cbox_copy / "fragments" / "shapes.xml").write_text(_FRAGMENT[:pos] + ins + _FRAGMENT[pos + cut:])
+    (cbox_copy / "fragments" / "shapes.xml").write_text(_FRAGMENT[:pos] + ins + _FRAGMENT[pos + cut :])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
@@ -138,13 +165,18 @@ def test_oversized_mesh_and_texture_named_by_the_xml_line(tmp_path):
     from harness.scenes import limits
     from harness.scenes.loader import MAX_TEXELS
 
-    (tmp_path / "big.ply").write_bytes(b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
-                                       b"property float y\nproperty float z\n"
-                                       + f"element face {limits.MAX_TRIANGLES + 1}\n".encode()
-                                       + b"property list uchar int vertex_indices\nend_header\n")
+    (tmp_path / "big.ply").write_bytes(
+        b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+        b"property float y\nproperty float z\n"
+        + f"element face {limits.MAX_TRIANGLES + 1}\n".encode()
+        + b"property list uchar int vertex_indices\nend_header\n"
+    )
     sensor = '<sensor type="perspective"><float name="fov" value="40"/></sensor>\n'
-    a = _write(tmp_path / "a.xml", HEAD + sensor + '<shape type="ply">\n<string name="filename" value="big.ply"/>'
-               '<emitter type="area"/></shape>\n</scene>')
+    a = _write(
+        tmp_path / "a.xml",
+        HEAD + sensor + '<shape type="ply">\n<string name="filename" value="big.ply"/>'
+        '<emitter type="area"/></shape>\n</scene>',
+    )
     msg = _refusal(a)
     assert msg.startswith(f"{a}:3:") and "over the limit" in msg, msg
     # a PNG whose header declares more texels than the limit (the pixels are never read)
@@ -156,9 +188,12 @@ def test_oversized_mesh_and_texture_named_by_the_xml_line(tmp_path):
     chunk = b"IHDR" + ihdr
     png = b"\x89PNG\r\n\x1a\n" + struct.pack(">I", len(ihdr)) + chunk + struct.pack(">I", zlib.crc32(chunk))
     (tmp_path / "big.png").write_bytes(png)
-    b = _write(tmp_path / "b.xml", HEAD + sensor + '<shape type="rectangle">\n<bsdf type="diffuse">'
-               '<texture type="bitmap" name="reflectance"><string name="filename" value="big.png"/></texture>'
-               '</bsdf><emitter type="area"/></shape>\n</scene>')
+    b = _write(
+        tmp_path / "b.xml",
+        HEAD + sensor + '<shape type="rectangle">\n<bsdf type="diffuse">'
+        '<texture type="bitmap" name="reflectance"><string name="filename" value="big.png"/></texture>'
+        '</bsdf><emitter type="area"/></shape>\n</scene>',
+    )
     msg = _refusal(b)
     assert msg.startswith(f"{b}:3:") and "too large" in msg, msg
 
@@ -166,8 +201,10 @@ def test_oversized_mesh_and_texture_named_by_the_xml_line(tmp_path):
 def test_spectrum_file_is_checked_before_mitsubas_parser_reads_it(tmp_path):
     # Mitsuba's parser opens a <spectrum filename=...> itself: a device there is refused first
     os.symlink("/dev/zero", tmp_path / "zero.spd")
-    a = _write(tmp_path / "a.xml", HEAD + '<emitter type="constant">\n'
-               '<spectrum name="radiance" filename="zero.spd"/></emitter>\n</scene>')
+    a = _write(
+        tmp_path / "a.xml",
+        HEAD + '<emitter type="constant">\n<spectrum name="radiance" filename="zero.spd"/></emitter>\n</scene>',
+    )
     msg = _refusal(a)
     assert msg.startswith(f"{a}:3: spectrum") and "not a regular file" in msg, msg
 
@@ -175,8 +212,11 @@ def test_spectrum_file_is_checked_before_mitsubas_parser_reads_it(tmp_path):
 def test_blackbody_is_refused_as_mitsubas_rgb_variants_refuse_it(tmp_path):
     # Mitsuba's RGB variants load a blackbody spectrum but refuse to render it
     # ("Not implemented for non-spectral modes"): the converter says so at once
-    a = _write(tmp_path / "a.xml", HEAD + '<sensor type="perspective"/>\n<emitter type="constant">'
-               '<spectrum type="blackbody" name="radiance"><float name="temperature" value="3000"/></spectrum>'
-               '</emitter>\n</scene>')
+    a = _write(
+        tmp_path / "a.xml",
+        HEAD + '<sensor type="perspective"/>\n<emitter type="constant">'
+        '<spectrum type="blackbody" name="radiance"><float name="temperature" value="3000"/></spectrum>'
+        "</emitter>\n</scene>",
+    )
     msg = _refusal(a)
     assert msg.startswith(f"{a}:3: <emitter type='constant'>") and "blackbody" in msg, msg

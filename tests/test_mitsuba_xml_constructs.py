@@ -3,6 +3,7 @@
 Where a value or default is Mitsuba's, the test loads the same plugin in Mitsuba's
 ``scalar_rgb`` variant (the oracle) and compares.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -40,7 +41,7 @@ def _load(path, **kw):
 def test_obj_shape_loads_with_its_triangles():
     sc = _load(DATA / "obj-default-fov.xml")
     (tetra,) = sc.shapes
-    assert len(tetra.faces) == 4 and len(tetra.vertices) >= 4     # tests/data/tetra.obj: 4 faces
+    assert len(tetra.faces) == 4 and len(tetra.vertices) >= 4  # tests/data/tetra.obj: 4 faces
 
 
 @pytest.mark.parametrize("size", [(16, 12), (12, 16), (10, 10)])
@@ -50,12 +51,11 @@ def test_sensor_without_fov_takes_mitsubas_50mm_focal_length(size):
     # is the oracle; float32 inside Mitsuba -> 1e-4 degrees
     sc = _load(DATA / "obj-default-fov.xml", resolution=size)
     with scalar_rgb() as mi:
-        sensor = mi.load_dict({"type": "perspective",
-                               "film": {"type": "hdrfilm", "width": size[0], "height": size[1]}})
+        sensor = mi.load_dict({"type": "perspective", "film": {"type": "hdrfilm", "width": size[0], "height": size[1]}})
         x_fov = mi.traverse(sensor)["x_fov"]
     assert sc.camera.x_fov() == pytest.approx(float(x_fov), abs=1e-4)
     if size[0] == size[1]:
-        assert sc.camera.x_fov() == pytest.approx(34.02, abs=5e-3)       # the figure Mitsuba documents
+        assert sc.camera.x_fov() == pytest.approx(34.02, abs=5e-3)  # the figure Mitsuba documents
 
 
 def _mitsuba_scene(mi, path, **kw):
@@ -65,7 +65,7 @@ def _mitsuba_scene(mi, path, **kw):
 
 def _sensor_params(params):
     (prefix,) = {k.rsplit(".", 1)[0] for k in params.keys() if k.endswith(".x_fov")}
-    return {k[len(prefix) + 1:]: params[k] for k in params.keys() if k.startswith(prefix + ".")}
+    return {k[len(prefix) + 1 :]: params[k] for k in params.keys() if k.startswith(prefix + ".")}
 
 
 def test_cbox_like_file_with_includes_paths_obj_spectra_and_far_clip():
@@ -112,9 +112,10 @@ def test_values_as_mitsubas_rgb_variant_converts_them():
         for shape, bsdf in (("s-water", "water"), ("s-glass", "glass")):
             m = by[shape].material
             assert m.int_ior / m.ext_ior == pytest.approx(float(params[f"{bsdf}.eta"]), rel=1e-6)
-        assert by["s-water"].material.int_ior == pytest.approx(1.333, rel=1e-6)   # Mitsuba's table
-        np.testing.assert_allclose(by["s-lamp"].material.albedo, list(params["white.brdf_0.reflectance.value"]),
-                                   rtol=1e-6)
+        assert by["s-water"].material.int_ior == pytest.approx(1.333, rel=1e-6)  # Mitsuba's table
+        np.testing.assert_allclose(
+            by["s-lamp"].material.albedo, list(params["white.brdf_0.reflectance.value"]), rtol=1e-6
+        )
         np.testing.assert_allclose(by["s-lamp"].emitter, list(params["lamp.radiance.value"]), rtol=1e-6)
         (bulb,) = sc.point_lights
         np.testing.assert_allclose(bulb.intensity, list(params["bulb.intensity.value"]), rtol=1e-6)
@@ -149,7 +150,7 @@ def test_defaults_are_the_loaded_mitsuba_objects(tmp_path):
 
     with scalar_rgb() as mi:
         path = str(mi.load_dict({"type": "path"}))
-        assert f"max_depth = {DEFAULTS['path.max_depth'] % 2**32}" in path      # -1 as uint32
+        assert f"max_depth = {DEFAULTS['path.max_depth'] % 2**32}" in path  # -1 as uint32
         assert f"rr_depth = {DEFAULTS['path.rr_depth']}" in path
         sensor = mi.traverse(mi.load_dict({"type": "perspective"}))
         assert float(sensor["near_clip"]) == pytest.approx(DEFAULTS["sensor.near_clip"])
@@ -160,14 +161,14 @@ def test_defaults_are_the_loaded_mitsuba_objects(tmp_path):
         assert f"sample_visible = {int(DEFAULTS['roughconductor.sample_visible'])}" in rc
         sphere = str(mi.load_dict({"type": "sphere"}))
         assert f"radius = {DEFAULTS['sphere.radius']:g}" in sphere and "center = [0, 0, 0]" in sphere
-        assert "reflectance = UniformSpectrum[value=0.500000]" in sphere      # a shape's default BSDF
+        assert "reflectance = UniformSpectrum[value=0.500000]" in sphere  # a shape's default BSDF
         bsdf = mi.traverse(mi.load_dict({"type": "diffuse"}))
         assert float(bsdf["reflectance.value"]) == 0.5
         mesh = str(mi.load_dict({"type": "obj", "filename": str(Path(__file__).parent / "data" / "tetra.obj")}))
         assert f"face_normals = {int(DEFAULTS['mesh.face_normals'])}" in mesh
         from harness.images import write_exr
 
-        img = tmp_path / "probe.exr"            # a bitmap and an envmap need an image
+        img = tmp_path / "probe.exr"  # a bitmap and an envmap need an image
         write_exr(img, np.ones((2, 4, 3), np.float32))
         bitmap = str(mi.load_dict({"type": "bitmap", "filename": str(img)}))
         assert f"raw = {int(DEFAULTS['bitmap.raw'])}" in bitmap
@@ -200,14 +201,21 @@ def test_jpeg_and_bmp_textures_decode_as_mitsuba_and_to_uv_matrix(tmp_path):
     assert jpeg.material.uv_scale == (8.0, 8.0) and bmp.material.raw
     with scalar_rgb() as mi:
         for shape, name, srgb in ((jpeg, "tex.jpg", True), (bmp, "tex.bmp", False)):
-            b = mi.Bitmap(str(tmp_path / name)).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32,
-                                                        srgb_gamma=False) if srgb else \
-                mi.Bitmap(str(tmp_path / name)).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32)
+            b = (
+                mi.Bitmap(str(tmp_path / name)).convert(
+                    mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False
+                )
+                if srgb
+                else mi.Bitmap(str(tmp_path / name)).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32)
+            )
             np.testing.assert_allclose(shape.material.data, np.array(b), atol=1e-6)
         tex = mi.traverse(_mitsuba_scene(mi, path))
         uv = [k for k in tex.keys() if k.endswith("to_uv")]
-        assert uv and all(np.allclose(np.array(tex[k].matrix)[:2, :2], np.diag([8.0, 8.0])) or
-                          np.allclose(np.array(tex[k].matrix)[:2, :2], np.eye(2)) for k in uv)
+        assert uv and all(
+            np.allclose(np.array(tex[k].matrix)[:2, :2], np.diag([8.0, 8.0]))
+            or np.allclose(np.array(tex[k].matrix)[:2, :2], np.eye(2))
+            for k in uv
+        )
 
 
 def test_far_clip_hides_what_lies_beyond_on_both_renderers(tmp_path):
@@ -225,10 +233,10 @@ def test_far_clip_hides_what_lies_beyond_on_both_renderers(tmp_path):
     seen = tmp_path / "far-clip.xml"
     seen.write_text((DATA / "far-clip.xml").read_text().replace('value="3"', 'value="10"'))
     wall = r.render(_load(seen), "random", None, 16, 0).pixels
-    assert abs(float(wall.mean()) - 0.5) < 0.05          # 1024 paths; MIS noise of a few %
+    assert abs(float(wall.mean()) - 0.5) < 0.05  # 1024 paths; MIS noise of a few %
     from harness.renderers.mitsuba import MitsubaRenderer
 
-    conv = MitsubaRenderer().render(clipped, "random", None, 4, 0).pixels   # the converted scene
+    conv = MitsubaRenderer().render(clipped, "random", None, 4, 0).pixels  # the converted scene
     np.testing.assert_allclose(conv, 1.0, rtol=1e-6)
     with scalar_rgb() as mi:
         img = np.array(mi.render(_mitsuba_scene(mi, DATA / "far-clip.xml"), spp=4))
@@ -289,8 +297,9 @@ def test_obj_texture_coordinates_as_mitsubas_obj_reads_them(tmp_path, flip):
     # against the loaded Mitsuba mesh's, matched by position (it reorders vertices)
     text = (DATA / "obj-default-fov.xml").read_text().replace("../../tetra.obj", str(DATA.parent.parent / "tetra.obj"))
     if flip is not None:
-        text = text.replace('<string name="filename"', f'<boolean name="flip_tex_coords" value="{flip}"/>'
-                            '<string name="filename"')
+        text = text.replace(
+            '<string name="filename"', f'<boolean name="flip_tex_coords" value="{flip}"/><string name="filename"'
+        )
     path = tmp_path / "obj.xml"
     path.write_text(text)
     (tetra,) = _load(path).shapes
@@ -307,8 +316,9 @@ def test_obj_texture_coordinates_as_mitsubas_obj_reads_them(tmp_path, flip):
 def test_obj_polygons_are_triangulated_as_mitsubas_obj(tmp_path):
     # a quad and a pentagon: every triangle's corners, in order, equal the loaded
     # Mitsuba mesh's (area-light samples land on the same points)
-    (tmp_path / "poly.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 3 0 0\nv 3 1 0\n"
-                                       "v 2.5 2 0\nv 2 1 0\nf 1 2 3 4\nf 5 6 7 8 9\n")
+    (tmp_path / "poly.obj").write_text(
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 3 0 0\nv 3 1 0\nv 2.5 2 0\nv 2 1 0\nf 1 2 3 4\nf 5 6 7 8 9\n"
+    )
     path = tmp_path / "poly.xml"
     path.write_text((DATA / "obj-default-fov.xml").read_text().replace("../../tetra.obj", "poly.obj"))
     (poly,) = _load(path).shapes

@@ -7,6 +7,7 @@ each level must be bit-identical to a separate render.  Mitsuba averages each pa
 inside its kernels in float32 and the bridge combines passes in float64, so there the
 levels agree with separate renders only up to float accumulation order.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -84,11 +85,11 @@ def test_plan_groups_nested_samplers_only(tmp_path):
     cfg = parse_config_text(_cfg(tmp_path).read_text(), str(tmp_path / "prog.yaml"))
     p = plan(cfg, tmp_path / "run")
     assert p.progressive == {("embree", "random")}
-    assert len(p.groups) == 2                                   # one per seed
+    assert len(p.groups) == 2  # one per seed
     assert all([j.spp for j in g] == [1, 2, 4, 8] and j.sampler.name == "random" for g in p.groups for j in g)
     units = p.units_todo()
     nested = [u for u in units if isinstance(u, NestedRenderJob)]
-    assert len(nested) == 2 and len(units) == 2 + 8             # stratified: one job per level
+    assert len(nested) == 2 and len(units) == 2 + 8  # stratified: one job per level
     npx = 16 * 16
     assert sum(u.cost for u in units) == npx * (2 * 8 + 2 * (1 + 2 + 4 + 8))
     off = parse_config_text(_cfg(tmp_path, "progressive: false\n").read_text(), str(tmp_path / "prog.yaml"))
@@ -112,11 +113,22 @@ def _rows(run_dir):
 def test_run_progressive_equals_per_level_and_resumes_whole_groups(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     assert main(["run", str(_cfg(tmp_path)), "--out", str(a), "--no-report", "--quiet"]) == 0
-    assert main(["run", str(_cfg(tmp_path, "progressive: false\n", name="p2.yaml")), "--out", str(b),
-                 "--no-report", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                str(_cfg(tmp_path, "progressive: false\n", name="p2.yaml")),
+                "--out",
+                str(b),
+                "--no-report",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     ra, rb = _rows(a), _rows(b)
     assert set(ra) == set(rb) and len(ra) == 16
-    skip = {"render_seconds", "samples_per_second", "exr_sha256"}   # timing; the EXR header: progressive_spp
+    skip = {"render_seconds", "samples_per_second", "exr_sha256"}  # timing; the EXR header: progressive_spp
     for jid in ra:
         ka, kb = ra[jid]["row"], rb[jid]["row"]
         assert {k: v for k, v in ka.items() if k not in skip} == {k: v for k, v in kb.items() if k not in skip}

@@ -6,6 +6,7 @@ and uses it), and both finish against the same verified entry.  A truncated or
 bit-flipped entry is found, reported and rebuilt bit-identically, and the renders
 measured against it are not redone.
 """
+
 from __future__ import annotations
 
 import json
@@ -38,9 +39,15 @@ executor: {{kind: local, workers: 1}}
 
 def _start(cfg, out):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.Popen([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
-                             "--no-report", "--quiet"], cwd=ROOT, env=env, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out), "--no-report", "--quiet"],
+        cwd=ROOT,
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _finish(p, timeout=600):
@@ -76,7 +83,7 @@ def test_two_experiments_share_one_cache_at_once(tmp_path):
         c = tmp_path / f"{name}.yaml"
         c.write_text(CFG.format(name=name, cache=cache, sampler=sampler))
         cfgs.append(c)
-    procs = [_start(c, tmp_path / c.stem) for c in cfgs]   # started at once
+    procs = [_start(c, tmp_path / c.stem) for c in cfgs]  # started at once
     try:
         results = [_finish(p) for p in procs]
     finally:
@@ -106,17 +113,18 @@ def test_entry_lock_excludes_other_processes(tmp_path):
     """The lock is exclusive across processes and dropped when its holder dies."""
     from harness.run.cache import EntryLock
 
-    code = ("import sys, time; from harness.run.cache import EntryLock; "
-            "l = EntryLock(sys.argv[1], 'abc'); assert l.try_acquire(); print('held', flush=True); "
-            "time.sleep(60)")
+    code = (
+        "import sys, time; from harness.run.cache import EntryLock; "
+        "l = EntryLock(sys.argv[1], 'abc'); assert l.try_acquire(); print('held', flush=True); "
+        "time.sleep(60)"
+    )
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    holder = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], env=env, stdout=subprocess.PIPE,
-                              text=True)
+    holder = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], env=env, stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "held"
         mine = EntryLock(tmp_path, "abc")
         assert not mine.try_acquire()
-        holder.kill()                          # SIGKILL: the kernel drops the lock
+        holder.kill()  # SIGKILL: the kernel drops the lock
         holder.wait(timeout=20)
         t0 = time.monotonic()
         while not mine.try_acquire():
@@ -163,8 +171,8 @@ def test_damaged_entry_is_reported_and_rebuilt(tmp_path, damage, image):
     assert "does not match its sha256" in stdout
     assert _built(stdout) == (1, 0)
     assert store.verify_cached_reference(cache, entry) is not None
-    assert paths[image].read_bytes() == before                 # rebuilt bit-identically
+    assert paths[image].read_bytes() == before  # rebuilt bit-identically
     after = _rows(out)
     assert after.keys() == rows.keys()
-    for k in rows:                                           # renders were not redone
+    for k in rows:  # renders were not redone
         assert after[k]["attempt"] == rows[k]["attempt"], k

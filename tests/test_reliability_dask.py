@@ -7,6 +7,7 @@ subprocess too.  The workload is tiny (8x8 pixels, 6 jobs); its sampler
 a gate file, so the faults always hit a run that is still running, however fast the
 machine, and the gated jobs are the ones a killed worker was running or had queued.
 """
+
 from __future__ import annotations
 
 import os
@@ -20,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_rows, wait_for_rows
 
 from harness.images import read_exr
-from helpers import run_rows, wait_for_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -62,25 +63,45 @@ class Cluster:
         if self.dask is None:
             pytest.skip("the dask command line is not installed")
         self.tmp = tmp_path
-        self.gate = tmp_path / "gate-open"     # created by the test to let gated jobs finish
+        self.gate = tmp_path / "gate-open"  # created by the test to let gated jobs finish
         self.env = _env(self.gate)
         self.logs = tmp_path / "dask-logs"
         self.logs.mkdir(exist_ok=True)
         self.procs: dict[str, subprocess.Popen] = {}
 
     def _spawn(self, name, args):
-        self.procs[name] = subprocess.Popen([self.dask, *args], cwd=ROOT, env=self.env, start_new_session=True,
-                                            stdout=open(self.logs / f"{name}.log", "w"),
-                                            stderr=subprocess.STDOUT)
+        self.procs[name] = subprocess.Popen(
+            [self.dask, *args],
+            cwd=ROOT,
+            env=self.env,
+            start_new_session=True,
+            stdout=open(self.logs / f"{name}.log", "w"),
+            stderr=subprocess.STDOUT,
+        )
 
     def start(self, name: str = "s0", workers: int = 2) -> str:
         port = _free_port()
         addr = f"tcp://127.0.0.1:{port}"
         self._spawn(name, ["scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"])
         for i in range(workers):
-            self._spawn(f"{name}-w{i}", ["worker", addr, "--nworkers", "1", "--nthreads", "1",
-                                         "--no-dashboard", "--memory-limit", "0", "--death-timeout", "10",
-                                         "--local-directory", str(self.tmp / f"{name}-w{i}")])
+            self._spawn(
+                f"{name}-w{i}",
+                [
+                    "worker",
+                    addr,
+                    "--nworkers",
+                    "1",
+                    "--nthreads",
+                    "1",
+                    "--no-dashboard",
+                    "--memory-limit",
+                    "0",
+                    "--death-timeout",
+                    "10",
+                    "--local-directory",
+                    str(self.tmp / f"{name}-w{i}"),
+                ],
+            )
         from distributed import Client
 
         t0 = time.monotonic()
@@ -122,9 +143,15 @@ def cluster(tmp_path):
 
 def _start_run(cfg, out, gate, *extra):
     env = _env(gate)
-    return subprocess.Popen([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
-                             "--no-report", "--quiet", *extra], cwd=ROOT, env=env, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out), "--no-report", "--quiet", *extra],
+        cwd=ROOT,
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _finish(proc, timeout=300):
@@ -150,11 +177,11 @@ def _run_and_kill(cluster, tmp_path, addr, kill):
         wait_for_rows(p, out, N_OPEN, timeout=180)
         for name in kill:
             cluster.kill(name)
-        assert len(run_rows(out)) == N_OPEN    # the gated jobs were still running or queued
+        assert len(run_rows(out)) == N_OPEN  # the gated jobs were still running or queued
         if "s0" not in kill:
-            cluster.gate.touch()            # a worker alone: its tasks finish on the other
+            cluster.gate.touch()  # a worker alone: its tasks finish on the other
         rc, _, err = _finish(p)
-        cluster.gate.touch()                # (after a lost scheduler: for the rerun)
+        cluster.gate.touch()  # (after a lost scheduler: for the rerun)
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
@@ -178,7 +205,7 @@ def _assert_same(a: Path, b: Path):
     ra, rb = run_rows(a), run_rows(b)
     assert len(ra) == N_JOBS and ra.keys() == rb.keys()
     for k in ra:
-        assert ra[k]["exr_sha256"] == rb[k]["exr_sha256"], k     # image bytes, metadata too
+        assert ra[k]["exr_sha256"] == rb[k]["exr_sha256"], k  # image bytes, metadata too
         assert np.array_equal(read_exr(a / ra[k]["exr"])[0], read_exr(b / rb[k]["exr"])[0]), k
         assert ra[k]["row"]["mse"] == rb[k]["row"]["mse"], k
     import pandas as pd
@@ -192,7 +219,7 @@ def _assert_same(a: Path, b: Path):
 @pytest.mark.timeout(600)
 def test_worker_sigkilled_mid_run(cluster, local_run, tmp_path):
     addr = cluster.start()
-    _, out, rc, err = _run_and_kill(cluster, tmp_path, addr, ["s0-w0"])   # rescheduled on s0-w1
+    _, out, rc, err = _run_and_kill(cluster, tmp_path, addr, ["s0-w0"])  # rescheduled on s0-w1
     assert rc == 0, err
     _assert_same(local_run, out)
 

@@ -6,16 +6,17 @@ stop with one clear line, leave no temp file and no row or image that does not
 verify, and after the ballast is deleted a rerun must finish with exactly the rows of
 an uninterrupted run.
 """
+
 from __future__ import annotations
 
 import json
 import os
-from collections import Counter
 import resource
 import shutil
 import signal
 import subprocess
 import sys
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -42,9 +43,15 @@ N_JOBS = 36
 
 def _run(cfg, out, *extra, preexec=None, timeout=600):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    p = subprocess.run([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out), "--no-report",
-                        "--quiet", *extra], cwd=ROOT, env=env, capture_output=True, text=True,
-                       timeout=timeout, preexec_fn=preexec)
+    p = subprocess.run(
+        [sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out), "--no-report", "--quiet", *extra],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        preexec_fn=preexec,
+    )
     return p.returncode, p.stdout, p.stderr
 
 
@@ -55,10 +62,10 @@ def _rows(out: Path) -> dict:
 
 def _check_nothing_partial(out: Path, cache: Path):
     assert not [p for r in (out, cache) if r.exists() for p in r.rglob(f"*{store.TMP_SUFFIX}")]
-    for jid, row in _rows(out).items():   # every row on disk is whole and its image verifies
+    for jid, row in _rows(out).items():  # every row on disk is whole and its image verifies
         assert store.sha256_file(out / row["exr"]) == row["exr_sha256"], jid
     for exr in (out / "renders").rglob("*.exr") if (out / "renders").exists() else []:
-        assert store.verify(exr) is not None, exr   # no image without a verifying sidecar
+        assert store.verify(exr) is not None, exr  # no image without a verifying sidecar
 
 
 @pytest.fixture(scope="module")
@@ -120,7 +127,7 @@ def test_disk_full_mid_run_then_resume(small_fs, uninterrupted):
     done = _rows(out)
     assert len(done) < N_JOBS
     _check_nothing_partial(out, cache)
-    ballast.unlink()                                   # space is freed
+    ballast.unlink()  # space is freed
     rc, _, err = _run(cfg, out)
     assert rc == 0, err
     _check_nothing_partial(out, cache)
@@ -138,12 +145,15 @@ def test_disk_full_mid_run_then_resume(small_fs, uninterrupted):
             continue
         assert after[jid]["attempt"] == row["attempt"], jid
         kept += 1
-    assert kept > 0   # the check above was not vacuous
+    assert kept > 0  # the check above was not vacuous
 
 
 # the config's sampler labels and levels, for the grouping of progressive jobs
-SAMPLERS = {"random": ("random", {}), "stratified": ("stratified", {}),
-            "halton-owen": ("halton", {"randomization": "owen"})}
+SAMPLERS = {
+    "random": ("random", {}),
+    "stratified": ("stratified", {}),
+    "halton-owen": ("halton", {"randomization": "owen"}),
+}
 N_LEVELS = 3
 
 
@@ -159,6 +169,7 @@ def _fsize_limit(nbytes):
         # the ignored signal and the limit are inherited by the worker processes
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, nbytes))
+
     return preexec
 
 

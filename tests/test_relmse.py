@@ -4,11 +4,12 @@ Provenance: synthetic pixels with known means and variances, so the noise-free r
 ``mean(sigma_x^2 / (mu^2 + eps))`` is known in closed form; the convergence fit of a
 curve whose corrected levels reach <= 0 is checked against the slope it was made with.
 """
+
 import numpy as np
 import pandas as pd
 
-from harness.stats.convergence import fit_curves
 from harness.metrics import RELMSE_EPS, Reference, relmse_columns
+from harness.stats.convergence import fit_curves
 
 
 def _field(rng, H=64, W=64):
@@ -24,7 +25,7 @@ def test_corrected_relmse_is_unbiased_for_the_noise_free_value():
     while the uncorrected one is >= 5 % above it (the reference's variance, ~10 %)."""
     rng = np.random.default_rng(0)
     mu, sx = _field(rng)
-    truth = float(np.mean(sx ** 2 / (mu ** 2 + RELMSE_EPS)))
+    truth = float(np.mean(sx**2 / (mu**2 + RELMSE_EPS)))
     meas, corr = [], []
     for _ in range(20):
         ref = Reference.from_batches([mu + 0.1 * rng.standard_normal(mu.shape) for _ in range(8)], spp=1)
@@ -51,7 +52,7 @@ def test_denominator_comes_from_the_other_half():
     exact = Reference(mean=mu, var_of_mean=np.zeros_like(mu), spp=0, batches=0)
     x = mu + 0.05
     m, c = relmse_columns(x, exact)
-    assert m == c and np.isclose(m, np.mean(0.05 ** 2 / (mu ** 2 + RELMSE_EPS)))
+    assert m == c and np.isclose(m, np.mean(0.05**2 / (mu**2 + RELMSE_EPS)))
 
 
 def test_non_positive_corrected_levels_are_modelled_not_dropped():
@@ -65,10 +66,19 @@ def test_non_positive_corrected_levels_are_modelled_not_dropped():
     for seed in range(8):
         for n in (4, 8, 16, 32, 64, 128, 256):
             term = 0.5 / n * rng.gamma(20, 1 / 20)
-            noise = rng.normal(0, 0.0015)        # the reference-noise part of the measured value
+            noise = rng.normal(0, 0.0015)  # the reference-noise part of the measured value
             meas = term + floor + noise
-            rows.append(dict(scene="s", renderer="r", sampler="random", spp=n, seed=seed,
-                             relmse=meas, relmse_corrected=meas - floor))
+            rows.append(
+                dict(
+                    scene="s",
+                    renderer="r",
+                    sampler="random",
+                    spp=n,
+                    seed=seed,
+                    relmse=meas,
+                    relmse_corrected=meas - floor,
+                )
+            )
     tab = pd.DataFrame(rows)
     assert (tab.loc[tab.spp == 256, "relmse_corrected"] <= 0).any()
     r = fit_curves(tab, metrics=("relmse",)).iloc[0]

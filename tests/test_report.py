@@ -1,4 +1,5 @@
 """The static HTML report (harness.report) on a small real run folder."""
+
 from __future__ import annotations
 
 from html.parser import HTMLParser
@@ -62,8 +63,7 @@ def test_report_is_self_contained(run_dir):
     # test, 3 sampler scatters and the low/high-discrepancy pair; each drawn from its inline spec
     divs = re.findall(r'<div class="plot" data-plot="([^"]+)"', html)
     assert len(divs) == 3 + 2 * 2 + 3 + 1 and len(set(divs)) == len(divs)
-    inline = json.loads(re.search(r'<script type="application/json" id="sb-plots">(.*?)</script>', html,
-                                  re.S).group(1))
+    inline = json.loads(re.search(r'<script type="application/json" id="sb-plots">(.*?)</script>', html, re.S).group(1))
     assert sorted(inline["plots"]) == sorted(divs)
     assert json.loads((run_dir / "report" / "plots.json").read_text()) == inline
     for tag, attr, v in links.refs:
@@ -174,12 +174,36 @@ def test_agreement_section_shows_the_runners_test(tmp_path):
     from harness import store
     from harness.report.data import Run
 
-    rows = [dict(scene="s1", renderer_a="embree", renderer_b="mitsuba", mean_ratio_r=1.001, mean_ratio_g=1.0,
-                 mean_ratio_b=0.999, test="welch-t", alpha=0.01, reject_fraction=0.011, t_abs_mean=0.81,
-                 sidak_global_p=0.4, rel_rmse=0.02),
-            dict(scene="s2", renderer_a="embree", renderer_b="mitsuba", mean_ratio_r=1.05, mean_ratio_g=1.05,
-                 mean_ratio_b=1.05, test="welch-t", alpha=0.01, reject_fraction=0.3, t_abs_mean=3.2,
-                 sidak_global_p=1e-9, rel_rmse=0.1)]
+    rows = [
+        dict(
+            scene="s1",
+            renderer_a="embree",
+            renderer_b="mitsuba",
+            mean_ratio_r=1.001,
+            mean_ratio_g=1.0,
+            mean_ratio_b=0.999,
+            test="welch-t",
+            alpha=0.01,
+            reject_fraction=0.011,
+            t_abs_mean=0.81,
+            sidak_global_p=0.4,
+            rel_rmse=0.02,
+        ),
+        dict(
+            scene="s2",
+            renderer_a="embree",
+            renderer_b="mitsuba",
+            mean_ratio_r=1.05,
+            mean_ratio_g=1.05,
+            mean_ratio_b=1.05,
+            test="welch-t",
+            alpha=0.01,
+            reject_fraction=0.3,
+            t_abs_mean=3.2,
+            sidak_global_p=1e-9,
+            rel_rmse=0.1,
+        ),
+    ]
     store.write_csv_atomic(tmp_path / "reference_agreement.csv", pd.DataFrame(rows))
     run = Run(run_dir=tmp_path, results=pd.DataFrame({"seed": [0]}), convergence=pd.DataFrame())
     b = ReportBuilder.__new__(ReportBuilder)
@@ -199,9 +223,21 @@ def test_agreement_section_marks_mitsuba_rendering_the_original_xml(tmp_path):
     from harness import store
     from harness.report.data import Run
 
-    row = dict(scene="x", renderer_a="embree", renderer_b="mx", mean_ratio_r=1.001, mean_ratio_g=1.0,
-               mean_ratio_b=0.999, test="welch-t", alpha=0.01, reject_fraction=0.011, t_abs_mean=0.81,
-               sidak_global_p=0.4, rel_rmse=0.02, z4_share=0.991)
+    row = dict(
+        scene="x",
+        renderer_a="embree",
+        renderer_b="mx",
+        mean_ratio_r=1.001,
+        mean_ratio_g=1.0,
+        mean_ratio_b=0.999,
+        test="welch-t",
+        alpha=0.01,
+        reject_fraction=0.011,
+        t_abs_mean=0.81,
+        sidak_global_p=0.4,
+        rel_rmse=0.02,
+        z4_share=0.991,
+    )
     store.write_csv_atomic(tmp_path / "reference_agreement.csv", pd.DataFrame([row]))
     cfg = {"renderers": [{"name": "embree"}, {"name": "mitsuba", "label": "mx", "options": {"scene_source": "xml"}}]}
     b = ReportBuilder.__new__(ReportBuilder)
@@ -245,8 +281,11 @@ def test_sampler_view_skips_samplers_it_cannot_create(run_dir):
     html = sampler_section.build(b)
     assert "sampler view: fixed" in html
     # the low/high-discrepancy pair; random and stratified still drawn
-    assert html.count("{{plot:") == 1 + 2 and set(b.plots) == {"discrepancy-pair", "sampler-random",
-                                                               "sampler-stratified"}
+    assert html.count("{{plot:") == 1 + 2 and set(b.plots) == {
+        "discrepancy-pair",
+        "sampler-random",
+        "sampler-stratified",
+    }
     assert any(s == "samplers" and "fixed" in what for s, what, _ in b.missing_plots)
 
 
@@ -308,7 +347,7 @@ def test_compare_two_runs(run_dir, tmp_path):
     html = (b / "compare-old" / "index.html").read_text()
     assert not stale.exists()
     lines = [ln for ln in html.splitlines() if ln.startswith("+ ")]
-    table = html[html.find("<pre"):html.find("</pre>")]
+    table = html[html.find("<pre") : html.find("</pre>")]
     assert lines and all("stratified" in ln for ln in lines), table
     svgs = sorted(p.name for p in (b / "compare-old").glob("*.svg"))
     assert svgs == ["compare-0.svg", "compare-1.svg"]  # one scene x two renderers
@@ -331,13 +370,31 @@ def test_relmse_noise_floor_is_the_rows_half_reference_floor():
     for seed in range(3):
         x = mu + rng.normal(0, 0.2, mu.shape)
         m, c = relmse_columns(x, ref)
-        rows.append(dict(scene="s", renderer="r", label="random", sampler="random", spp=4, seed=seed,
-                         relmse=m, relmse_corrected=c))
-    run = SimpleNamespace(results=pd.DataFrame(rows), convergence=pd.DataFrame(), run_dir=Path("."),
-                          labels=["random"], config={}, renderers=["r"], scenes=["s"], spps=[4])
+        rows.append(
+            dict(
+                scene="s",
+                renderer="r",
+                label="random",
+                sampler="random",
+                spp=4,
+                seed=seed,
+                relmse=m,
+                relmse_corrected=c,
+            )
+        )
+    run = SimpleNamespace(
+        results=pd.DataFrame(rows),
+        convergence=pd.DataFrame(),
+        run_dir=Path("."),
+        labels=["random"],
+        config={},
+        renderers=["r"],
+        scenes=["s"],
+        spps=[4],
+    )
     b = ReportBuilder(run)
     var, ro = ref.var_of_mean.astype(float), ref.half_mean.astype(float)
-    want = float(np.mean(var * 8 / 4 / (ro ** 2 + RELMSE_EPS)))
+    want = float(np.mean(var * 8 / 4 / (ro**2 + RELMSE_EPS)))
     assert convergence.noise_floor(b, "s", "r", "relmse") == pytest.approx(want, rel=1e-9)
     full = float(np.mean(var / (ref.mean.astype(float) ** 2 + RELMSE_EPS)))
-    assert abs(full / want - 1) > 0.3     # the full-mean formula is another number
+    assert abs(full / want - 1) > 0.3  # the full-mean formula is another number

@@ -1,4 +1,5 @@
 """``samplerbench figures`` and the page's plot data on a small real run folder."""
+
 from __future__ import annotations
 
 import json
@@ -51,7 +52,7 @@ def test_figures_are_byte_stable_with_fonts_embedded(run_dir, tmp_path, capsys):
     assert tex == run_dir / "figures" / "figures.tex"
     specs = json.loads((run_dir / "report" / "plots.json").read_text())["plots"]
     pdfs = sorted((run_dir / "figures").glob("*.pdf"))
-    assert [p.stem for p in pdfs] == sorted(specs)          # one figure per plot of the page
+    assert [p.stem for p in pdfs] == sorted(specs)  # one figure per plot of the page
     first = {p.name: p.read_bytes() for p in pdfs}
     body = tex.read_text()
     # one figure environment per file; two-column (figure*) for the multi-panel ones
@@ -67,9 +68,9 @@ def test_figures_are_byte_stable_with_fonts_embedded(run_dir, tmp_path, capsys):
     for name, data in first.items():
         assert b"/CreationDate" not in data, name
         fonts, embedded = _pdf_fonts(data)
-        assert embedded and all(embedded), (name, fonts)       # every font descriptor has its font file
+        assert embedded and all(embedded), (name, fonts)  # every font descriptor has its font file
         assert b"/FontFile2" in data and b"/Subtype /Type3" not in data, name  # TrueType (pdf.fonttype 42)
-    if shutil.which("pdffonts"):   # poppler's own listing agrees: every font embedded ('emb' = yes)
+    if shutil.which("pdffonts"):  # poppler's own listing agrees: every font embedded ('emb' = yes)
         import subprocess
 
         out = subprocess.run(["pdffonts", str(pdfs[0])], capture_output=True, text=True, check=True).stdout
@@ -97,10 +98,10 @@ def test_png_and_svg_formats(run_dir, capsys):
     pngs = sorted((run_dir / "figures").glob("*.png"))
     assert len(pngs) == 1 and pngs[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert cli.main(["figures", str(run_dir), "--format", "svg", "--only", "spectrum-*"]) == 0
-    assert sorted((run_dir / "figures").glob("*.png")) == []   # the folder is rewritten
+    assert sorted((run_dir / "figures").glob("*.png")) == []  # the folder is rewritten
     svgs = list((run_dir / "figures").glob("*.svg"))
     assert len(svgs) == 1 and b"<svg" in svgs[0].read_bytes()[:400]
-    assert cli.main(["figures", str(run_dir), "--only", "nothing-*"]) == 2   # one line naming the ids
+    assert cli.main(["figures", str(run_dir), "--only", "nothing-*"]) == 2  # one line naming the ids
     assert "conv-toy_edge-mse" in capsys.readouterr().err
 
 
@@ -143,13 +144,13 @@ def test_interrupted_run_names_the_plots_it_cannot_draw(tmp_path):
         p.unlink()
     html = build_report(d).read_text()
     assert "section-failed" not in html
-    box = html[html.index('id="missing"'):]
-    box = box[:box.index("</div>")]
+    box = html[html.index('id="missing"') :]
+    box = box[: box.index("</div>")]
     assert "plots not drawn" in box
     assert "toy-edge: error against render time" in box and "no render_seconds column" in box
     assert "toy-edge · toy_b: error spectra and artifact null test" in box and "no reference image" in box
     assert "spectra and null test of stratified" in box and "N = 64, seed 0" in box
-    conv = html[html.index('<section id="convergence">'):html.index('<section id="images">')]
+    conv = html[html.index('<section id="convergence">') : html.index('<section id="images">')]
     assert 'class="missing-report missing-plots"' in conv and "no render_seconds column" in conv
     plots = json.loads((d / "report" / "plots.json").read_text())["plots"]
     assert "eff-toy_edge-mse" not in plots and "null-toy_edge-toy_b" not in plots

@@ -1,4 +1,5 @@
 """headline.csv, its numbers, and a report on a partial run folder."""
+
 from __future__ import annotations
 
 import shutil
@@ -27,12 +28,12 @@ def test_seed_ratio_is_the_ratio_of_means_with_a_welch_interval():
     assert ratio == pytest.approx(2.0 / 6.0)
     # delta method by hand: var log mean = s^2 / (n m^2); Welch-Satterthwaite df
     vs, vr = 1.0 / (3 * 4.0), (14.0 / 3) / (4 * 36.0)
-    df = (vs + vr) ** 2 / (vs ** 2 / 2 + vr ** 2 / 3)
+    df = (vs + vr) ** 2 / (vs**2 / 2 + vr**2 / 3)
     t = stats.t.ppf(0.975, df)
     assert se == pytest.approx(np.sqrt(vs + vr))
     assert lo == pytest.approx(ratio * np.exp(-t * se)) and hi == pytest.approx(ratio * np.exp(t * se))
-    assert np.isnan(hl.seed_ratio(s[:1], r)[1])            # one seed: a ratio, no interval
-    assert np.isnan(hl.seed_ratio(-s, r)[0])               # non-positive mean: no ratio
+    assert np.isnan(hl.seed_ratio(s[:1], r)[1])  # one seed: a ratio, no interval
+    assert np.isnan(hl.seed_ratio(-s, r)[0])  # non-positive mean: no ratio
 
 
 def test_equal_error_speedup_inverts_randoms_rate():
@@ -59,10 +60,20 @@ def _headline(run_dir):
 
 def test_headline_csv_columns_and_verdicts(run_dir):
     df = _headline(run_dir)
-    need = ["scene", "renderer", "sampler", "spp", "mse_ratio_vs_random", "ratio_lo", "ratio_hi",
-            "equal_error_speedup", "equal_time_speedup", "rank"]
+    need = [
+        "scene",
+        "renderer",
+        "sampler",
+        "spp",
+        "mse_ratio_vs_random",
+        "ratio_lo",
+        "ratio_hi",
+        "equal_error_speedup",
+        "equal_time_speedup",
+        "rank",
+    ]
     assert list(df.columns[1:11]) == need and df["version"].eq(hl.VERSION).all()
-    assert len(df) == 2 * 3                                  # 2 renderers x 3 samplers at the top spp
+    assert len(df) == 2 * 3  # 2 renderers x 3 samplers at the top spp
     assert (df["spp"] == 64).all()
     rnd = df[df["sampler"] == "random"]
     assert (rnd["mse_ratio_vs_random"] == 1).all() and (rnd["vs_random"] == "n/a").all()
@@ -100,11 +111,13 @@ def test_partial_run_folder_says_what_is_missing(run_dir, tmp_path):
     gone = (res["sampler"] == "stratified") & (res["renderer"] == "toy_b") & (res["spp"] == 16)
     res = res[~gone]
     # a render missing, and one replaced after its metrics were computed
-    lost = res.index[(res["sampler"] == "random") & (res["renderer"] == "toy_a") & (res["spp"] == 64)
-                     & (res["seed"] == 0)][0]
+    lost = res.index[
+        (res["sampler"] == "random") & (res["renderer"] == "toy_a") & (res["spp"] == 64) & (res["seed"] == 0)
+    ][0]
     (part / res.loc[lost, "exr"]).unlink()
-    changed = res.index[(res["sampler"] == "fixed") & (res["renderer"] == "toy_a") & (res["spp"] == 64)
-                        & (res["seed"] == 0)][0]
+    changed = res.index[
+        (res["sampler"] == "fixed") & (res["renderer"] == "toy_a") & (res["spp"] == 64) & (res["seed"] == 0)
+    ][0]
     from harness.report.missing import _sha256
 
     res["exr_sha256"] = [_sha256(part / p) if (part / p).exists() else "" for p in res["exr"]]
@@ -145,8 +158,14 @@ def test_report_on_rows_only_builds(run_dir, tmp_path):
 
 def test_conclusion_without_a_baseline_or_a_ratio():
     # a run without random (or without any ratio) still gets a sentence, not "scene: ."
-    cols = dict(renderer="r", spp=16, equal_error_speedup=np.nan, equal_time_speedup=np.nan,
-                vs_random="n/a", artifact_flag=False)
+    cols = dict(
+        renderer="r",
+        spp=16,
+        equal_error_speedup=np.nan,
+        equal_time_speedup=np.nan,
+        vs_random="n/a",
+        artifact_flag=False,
+    )
     no_random = pd.DataFrame([dict(sampler="sobol", **cols), dict(sampler="halton", **cols)])
     assert hl.conclusion("s", no_random) == "s: no random renders, so no sampler is compared with it."
     no_ratio = pd.DataFrame([dict(sampler="random", **cols), dict(sampler="sobol", **cols)])
@@ -157,12 +176,16 @@ def test_conclusion_prefers_a_significant_winner():
     # a seed-independent sampler with a larger point speed-up but no interval does not
     # displace the significantly better one, and is not called "within the noise"
     base = dict(renderer="r", spp=64, artifact_flag=False)
-    rows = pd.DataFrame([
-        dict(sampler="random", equal_error_speedup=1.0, equal_time_speedup=1.0, vs_random="n/a", **base),
-        dict(sampler="halton_fixed", equal_error_speedup=30.0, equal_time_speedup=30.0, vs_random="n/a", **base),
-        dict(sampler="sobol", equal_error_speedup=9.0, equal_time_speedup=6.0, vs_random="better", **base)])
-    assert hl.conclusion("s", rows).startswith("s: sobol reaches random's 64-spp error with 9× fewer samples "
-                                               "(6× less time)")
+    rows = pd.DataFrame(
+        [
+            dict(sampler="random", equal_error_speedup=1.0, equal_time_speedup=1.0, vs_random="n/a", **base),
+            dict(sampler="halton_fixed", equal_error_speedup=30.0, equal_time_speedup=30.0, vs_random="n/a", **base),
+            dict(sampler="sobol", equal_error_speedup=9.0, equal_time_speedup=6.0, vs_random="better", **base),
+        ]
+    )
+    assert hl.conclusion("s", rows).startswith(
+        "s: sobol reaches random's 64-spp error with 9× fewer samples (6× less time)"
+    )
     alone = rows[rows["sampler"] != "sobol"]
     assert "no interval: its error does not change with the seed" in hl.conclusion("s", alone)
 
@@ -173,16 +196,27 @@ def test_expected_jobs_pair_integrands_with_the_analytic_renderer_only():
     # no cornell-box/analytic or gaussian-2d/embree renders, so the report must not list them
     from harness.report.missing import expected_jobs
 
-    config = {"scenes": [{"label": "cornell-box", "integrand": None},
-                         {"label": "gaussian-2d", "integrand": "gaussian-2d"}],
-              "renderers": [{"name": "embree", "label": "embree"}, {"name": "analytic", "label": "analytic"},
-                            {"name": "mitsuba", "label": "mitsuba-xml"}],
-              "samplers": [{"name": "random", "label": "random"},
-                           {"name": "sobol", "label": "sobol", "renderers": ["analytic"]}],
-              "spp": [4, 16], "seeds": [0]}
+    config = {
+        "scenes": [{"label": "cornell-box", "integrand": None}, {"label": "gaussian-2d", "integrand": "gaussian-2d"}],
+        "renderers": [
+            {"name": "embree", "label": "embree"},
+            {"name": "analytic", "label": "analytic"},
+            {"name": "mitsuba", "label": "mitsuba-xml"},
+        ],
+        "samplers": [
+            {"name": "random", "label": "random"},
+            {"name": "sobol", "label": "sobol", "renderers": ["analytic"]},
+        ],
+        "spp": [4, 16],
+        "seeds": [0],
+    }
     pairs = {(sc, r, lab) for sc, r, lab, _, _ in expected_jobs(config)}
-    assert pairs == {("cornell-box", "embree", "random"), ("cornell-box", "mitsuba-xml", "random"),
-                     ("gaussian-2d", "analytic", "random"), ("gaussian-2d", "analytic", "sobol")}
+    assert pairs == {
+        ("cornell-box", "embree", "random"),
+        ("cornell-box", "mitsuba-xml", "random"),
+        ("gaussian-2d", "analytic", "random"),
+        ("gaussian-2d", "analytic", "sobol"),
+    }
     assert len(expected_jobs(config)) == 4 * 2
 
 
@@ -192,9 +226,24 @@ def _hl_rows(cells):
     for r, lab, vs, sp in cells:
         ratio = 1.0 / sp
         lo, hi = {"better": (ratio * 0.7, ratio * 1.4), "no better": (ratio * 0.5, 1.2), "n/a": (1.0, 1.0)}[vs]
-        out.append(dict(scene="s", renderer=r, sampler=lab, spp=64, mse_ratio_vs_random=ratio, ratio_lo=lo,
-                        ratio_hi=hi, equal_error_speedup=sp, speedup_lo=np.nan, speedup_hi=np.nan,
-                        equal_time_speedup=sp, vs_random=vs, artifact_flag=False, rank=1))
+        out.append(
+            dict(
+                scene="s",
+                renderer=r,
+                sampler=lab,
+                spp=64,
+                mse_ratio_vs_random=ratio,
+                ratio_lo=lo,
+                ratio_hi=hi,
+                equal_error_speedup=sp,
+                speedup_lo=np.nan,
+                speedup_hi=np.nan,
+                equal_time_speedup=sp,
+                vs_random=vs,
+                artifact_flag=False,
+                rank=1,
+            )
+        )
     return pd.DataFrame(out)
 
 
@@ -202,8 +251,14 @@ def test_one_test_sets_the_sentence_and_the_heat_map_italics():
     # ci.yaml's cornell-box: halton-owen better on embree, where Mitsuba renders random only;
     # the sentence called it "within the noise" (it asked for "better" on every renderer of
     # the scene) while its cell was upright
-    rows = _hl_rows([("embree", "random", "n/a", 1.0), ("embree", "halton-owen", "better", 4.8),
-                     ("embree", "stratified", "better", 4.3), ("mitsuba", "random", "n/a", 1.0)])
+    rows = _hl_rows(
+        [
+            ("embree", "random", "n/a", 1.0),
+            ("embree", "halton-owen", "better", 4.8),
+            ("embree", "stratified", "better", 4.3),
+            ("mitsuba", "random", "n/a", 1.0),
+        ]
+    )
     text = hl.conclusion("s", rows)
     assert text.startswith("s: halton-owen reaches random's 64-spp error with 4.8× fewer samples")
     html = hl.heatmap_html(rows, ["s"], ["embree", "mitsuba"], ["random", "halton-owen", "stratified"])

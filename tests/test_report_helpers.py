@@ -8,6 +8,7 @@ here with their documented definitions, convergence slopes by least squares over
 seeds.  The layout matches the run folder of docs/ARCHITECTURE.md, so the report cannot tell it from
 a run of ``samplerbench run``.
 """
+
 from __future__ import annotations
 
 import json
@@ -59,7 +60,7 @@ def _fit(spp, err):
     x, y = np.log(spp), np.log(err)
     res = stats.linregress(x, y)
     t = stats.t.ppf(0.975, len(x) - 2)
-    return res.slope, res.slope - t * res.stderr, res.slope + t * res.stderr, res.rvalue ** 2
+    return res.slope, res.slope - t * res.stderr, res.slope + t * res.stderr, res.rvalue**2
 
 
 def make_run(run_dir: Path, renderers=RENDERERS, sampler_list=SAMPLERS) -> Path:
@@ -86,17 +87,38 @@ def make_run(run_dir: Path, renderers=RENDERERS, sampler_list=SAMPLERS) -> Path:
                     mse = float(np.mean(d * d))
                     err = luminance(d)
                     st = artifacts.artifact_stats(err, seed=seed, keep_null=False)
-                    rows.append(dict(
-                        version=1, scene=SCENE, renderer=r, renderer_name=r, renderer_version="toy-1",
-                        sampler=lab, sampler_name=lab, sampler_params="{}", spp=spp, seed=seed, exr=rel,
-                        width=W, height=H, mse=mse, rmse=np.sqrt(mse), mse_corrected=mse - floor,
-                        relmse=float(np.mean(d * d / (ref.astype(np.float64) ** 2 + 1e-2))),
-                        ssim=float(structural_similarity(luminance(img), luminance(ref), data_range=1.6)),
-                        spectral_flatness=st["spectral_flatness"], lowfreq_ratio=st["lowfreq_ratio"],
-                        autocorr_lag1=st["autocorr_lag1"], moran_z=st["moran_z"], peak_score=st["peak_score"],
-                        artifact_flag=st["artifact_flag"],
-                        reference_noise_flag=floor / mse > REF_NOISE_MAX_SHARE,
-                        nan_count=0, render_seconds=0.01, samples_per_second=W * H * spp / 0.01))
+                    rows.append(
+                        dict(
+                            version=1,
+                            scene=SCENE,
+                            renderer=r,
+                            renderer_name=r,
+                            renderer_version="toy-1",
+                            sampler=lab,
+                            sampler_name=lab,
+                            sampler_params="{}",
+                            spp=spp,
+                            seed=seed,
+                            exr=rel,
+                            width=W,
+                            height=H,
+                            mse=mse,
+                            rmse=np.sqrt(mse),
+                            mse_corrected=mse - floor,
+                            relmse=float(np.mean(d * d / (ref.astype(np.float64) ** 2 + 1e-2))),
+                            ssim=float(structural_similarity(luminance(img), luminance(ref), data_range=1.6)),
+                            spectral_flatness=st["spectral_flatness"],
+                            lowfreq_ratio=st["lowfreq_ratio"],
+                            autocorr_lag1=st["autocorr_lag1"],
+                            moran_z=st["moran_z"],
+                            peak_score=st["peak_score"],
+                            artifact_flag=st["artifact_flag"],
+                            reference_noise_flag=floor / mse > REF_NOISE_MAX_SHARE,
+                            nan_count=0,
+                            render_seconds=0.01,
+                            samples_per_second=W * H * spp / 0.01,
+                        )
+                    )
     res = pd.DataFrame(rows)
     conv = []
     for (r, lab), g in res.groupby(["renderer", "sampler"], sort=False):
@@ -106,14 +128,38 @@ def make_run(run_dir: Path, renderers=RENDERERS, sampler_list=SAMPLERS) -> Path:
             elo, ehi = (k * EXPECTED[lab][0], k * EXPECTED[lab][1])
             verdict = "as expected" if hi >= elo and lo <= ehi else ("slower" if lo > ehi else "faster")
             top = g[g["spp"] == g["spp"].max()]
-            conv.append(dict(version=1, scene=SCENE, renderer=r, sampler=lab, metric=metric, slope=slope,
-                             slope_lo=lo, slope_hi=hi, r2=r2, expected_lo=elo, expected_hi=ehi,
-                             verdict=verdict, artifact_flag=bool(top["artifact_flag"].any())))
+            conv.append(
+                dict(
+                    version=1,
+                    scene=SCENE,
+                    renderer=r,
+                    sampler=lab,
+                    metric=metric,
+                    slope=slope,
+                    slope_lo=lo,
+                    slope_hi=hi,
+                    r2=r2,
+                    expected_lo=elo,
+                    expected_hi=ehi,
+                    verdict=verdict,
+                    artifact_flag=bool(top["artifact_flag"].any()),
+                )
+            )
     res.to_csv(run_dir / "results.csv", index=False)
     pd.DataFrame(conv).to_csv(run_dir / "convergence.csv", index=False)
-    (run_dir / "machine.json").write_text(json.dumps(
-        {"version": 1, "versions": {"samplerbench": "0.1.0"}, "git": {"commit": "0" * 40}}))
-    (run_dir / "config.yaml").write_text(yaml.safe_dump(
-        {"experiment": "toy", "scenes": [SCENE], "renderers": list(renderers),
-         "samplers": list(sampler_list), "spp": list(SPPS), "seeds": list(SEEDS)}))
+    (run_dir / "machine.json").write_text(
+        json.dumps({"version": 1, "versions": {"samplerbench": "0.1.0"}, "git": {"commit": "0" * 40}})
+    )
+    (run_dir / "config.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "experiment": "toy",
+                "scenes": [SCENE],
+                "renderers": list(renderers),
+                "samplers": list(sampler_list),
+                "spp": list(SPPS),
+                "seeds": list(SEEDS),
+            }
+        )
+    )
     return run_dir

@@ -4,6 +4,7 @@ Clicking an image-grid cell must open the viewer, keys and buttons must change w
 it shows (the canvas pixels, not only a label), the split slider must move the split,
 and the summary table's filter and sort must act on its rows.
 """
+
 from __future__ import annotations
 
 import os
@@ -15,16 +16,28 @@ import pytest
 from harness.report import build_report
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
 
-if os.environ.get("SAMPLERBENCH_REQUIRE_BROWSER") == "1":   # CI: a missing Playwright fails, never skips
+if os.environ.get("SAMPLERBENCH_REQUIRE_BROWSER") == "1":  # CI: a missing Playwright fails, never skips
     import playwright.sync_api as playwright
 else:
     playwright = pytest.importorskip("playwright.sync_api", reason="playwright is in the test extras")
-pytestmark = [pytest.mark.browser, pytest.mark.slow,
-              pytest.mark.skipif(shutil.which("chromium") is None and not shutil.os.path.exists(CHROMIUM),
-                                 reason="chromium not installed (CI installs it)")]
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        shutil.which("chromium") is None and not shutil.os.path.exists(CHROMIUM),
+        reason="chromium not installed (CI installs it)",
+    ),
+]
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +67,7 @@ def test_headline_is_the_first_screen(page):
     assert first == "headline"
     box = page.locator("#headline table.hm").first.bounding_box()
     assert box is not None and box["y"] + box["height"] <= 900  # the heat map is on the first screen
-    assert page.locator("#headline .concl li").count() == 1     # one conclusion per scene (one scene)
+    assert page.locator("#headline .concl li").count() == 1  # one conclusion per scene (one scene)
     assert page.errors == []
 
 
@@ -70,11 +83,11 @@ def test_clicking_a_cell_opens_the_viewer_and_keys_flip(page):
     name = page.text_content("#sbv-name")
     assert not name.startswith(label)
     after = _canvas(page)
-    assert after != before                    # another sampler's pixels, not just another title
+    assert after != before  # another sampler's pixels, not just another title
     page.keyboard.press("r")
     assert page.text_content("#sbv-name").startswith("reference")
-    page.keyboard.press("ArrowLeft")          # back from the reference to the last sampler
-    page.click("#sbv-err")                    # the button toggles the signed error map
+    page.keyboard.press("ArrowLeft")  # back from the reference to the last sampler
+    page.click("#sbv-err")  # the button toggles the signed error map
     assert page.get_attribute("#sbv-err", "aria-pressed") == "true"
     assert _canvas(page) != after
     page.click("#sbv-err")
@@ -87,7 +100,7 @@ def test_exposure_zoom_and_split(page):
         page.locator("#images img[data-view]").first.click()
         page.wait_for_selector("#sbv:not([hidden])")
     before = _canvas(page)
-    page.fill("#sbv-ev", "2")                 # range input: Playwright sets it and fires input
+    page.fill("#sbv-ev", "2")  # range input: Playwright sets it and fires input
     assert "+2 EV" in page.text_content("#sbv-evtext")
     assert _canvas(page) != before
     z = int(page.get_attribute("#sbv-stage", "data-zoom"))
@@ -100,7 +113,7 @@ def test_exposure_zoom_and_split(page):
     page.fill("#sbv-split", "20")
     clip1 = page.eval_on_selector("#sbv-b", "c => c.style.clipPath")
     line1 = page.eval_on_selector("#sbv-line", "d => d.getBoundingClientRect().left")
-    assert clip1 != clip0 and line1 < line0   # the split line moved left
+    assert clip1 != clip0 and line1 < line0  # the split line moved left
     page.keyboard.press("Escape")
     assert page.locator("#sbv").is_hidden()
     assert page.errors == []
@@ -120,7 +133,7 @@ def test_summary_filters_and_sorts(page):
     visible = "Array.from(document.querySelectorAll('table.summary tbody tr')).filter(r => !r.hidden)"
     default = page.get_attribute("table.summary", "data-default-metric")
     n = page.evaluate(f"{visible}.length")
-    assert n == (conv["metric"] == default).sum()      # one primary metric by default
+    assert n == (conv["metric"] == default).sum()  # one primary metric by default
     page.select_option("#summary-filters select[name=metric]", "")
     assert page.evaluate(f"{visible}.length") == len(conv)
     page.select_option("#summary-filters select[name=sampler]", "fixed")

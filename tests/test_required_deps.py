@@ -5,6 +5,7 @@
 discovery on purpose (``DRJIT_LIBLLVM_PATH`` naming a missing library) in a child pytest
 and checks that the marked tests fail there, and only skip without the switch.
 """
+
 import os
 import subprocess
 import sys
@@ -35,10 +36,24 @@ def _child_pytest(env_extra: dict) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if not k.startswith("SAMPLERBENCH_REQUIRE")}
     env.update(env_extra, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     me = Path(__file__).relative_to(ROOT).as_posix()
-    return subprocess.run([sys.executable, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider",
-                           f"{me}::test_mitsuba_loads_in_its_default_variant",
-                           f"{me}::test_drjit_llvm_backend_computes"],
-                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-rs",
+            "-p",
+            "no:cacheprovider",
+            f"{me}::test_mitsuba_loads_in_its_default_variant",
+            f"{me}::test_drjit_llvm_backend_computes",
+        ],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def test_broken_llvm_discovery_fails_the_test_command_instead_of_skipping(tmp_path):

@@ -1,4 +1,5 @@
 """Memory and disk estimates: refused before anything is written, and close to measured use."""
+
 from __future__ import annotations
 
 import os
@@ -57,13 +58,13 @@ def test_estimate_scales_with_pixels_and_workers(tmp_path):
     per = lambda px: px * resources.EXR_BYTES + resources.FILE_OVERHEAD_BYTES
     assert e16.disk_parts["renders"] == 2 * per(px16)
     assert e16.disk_parts["references"] == 2 * 4 * per(px16)
-    assert resources.estimate(p16, 1).memory < e16.memory             # inline: one process
+    assert resources.estimate(p16, 1).memory < e16.memory  # inline: one process
 
 
 def test_check_memory_and_disk(tmp_path):
     _, p = _plan(tmp_path)
     est = resources.estimate(p, 2)
-    resources.check(est, tmp_path / "run", tmp_path / "cache", memory=est.memory)   # exactly fits
+    resources.check(est, tmp_path / "run", tmp_path / "cache", memory=est.memory)  # exactly fits
     with pytest.raises(resources.ResourceError, match="of memory"):
         resources.check(est, tmp_path / "run", tmp_path / "cache", memory=est.memory - 1, where="c.yaml:2")
     free = {str(tmp_path / "run"): 1000, str(tmp_path / "cache"): 1000}
@@ -126,8 +127,14 @@ def test_embree_job_model_bounds_measured_peak():
     them honest when the tracer or the metrics change.
     """
     res = 512
-    out = subprocess.run([sys.executable, "-c", MEASURE, str(res)], cwd=ROOT, capture_output=True,
-                         text=True, check=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    out = subprocess.run(
+        [sys.executable, "-c", MEASURE, str(res)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+    )
     grown, base = map(int, out.stdout.split()[-2:])
     assert grown > 0, "the job's peak did not exceed the warm-up's: use a larger image"
     px = res * res

@@ -3,6 +3,7 @@
 Resolutions are 16x16 (the smallest SSIM's 11-pixel window accepts with margin) so a
 whole experiment renders in seconds on CI's 2 cores.
 """
+
 from __future__ import annotations
 
 import json
@@ -101,8 +102,9 @@ def test_reference_is_batch_mean_and_variance(tiny_run):
     """mean = average of the batch images; var_of_mean = s^2 / B (batch means, ddof=1)."""
     tmp, cfg, out = tiny_run
     meta = json.loads((out / "references" / "soft-shadow" / "embree.json").read_text())
-    batches = [read_exr(tmp / "cache" / "references" / meta["key"] / f"batch-{b}.exr")[0].astype(np.float64)
-               for b in range(4)]
+    batches = [
+        read_exr(tmp / "cache" / "references" / meta["key"] / f"batch-{b}.exr")[0].astype(np.float64) for b in range(4)
+    ]
     for b, seed in enumerate(meta["batch_seeds"]):
         assert read_exr(tmp / "cache" / "references" / meta["key"] / f"batch-{b}.exr")[1]["seed"] == seed
     stack = np.stack(batches)
@@ -147,8 +149,10 @@ def test_only_runs_a_subset(tmp_path):
     cfg = write_cfg(tmp_path)
     out = tmp_path / "run"
     assert run_cli(cfg, "--out", out, "--only", "sampler=halton-owen,spp=4") == 0
-    assert sorted(rows_by_id(out)) == ["soft-shadow--embree--halton-owen--spp4-seed0",
-                                       "soft-shadow--embree--halton-owen--spp4-seed1"]
+    assert sorted(rows_by_id(out)) == [
+        "soft-shadow--embree--halton-owen--spp4-seed0",
+        "soft-shadow--embree--halton-owen--spp4-seed1",
+    ]
 
 
 def test_only_rejects_unknown_values(tmp_path, capsys):
@@ -167,10 +171,10 @@ def test_corrupt_render_is_recomputed_identically(tmp_path):
     victim = "soft-shadow--embree--random--spp4-seed1"
     exr = out / before[victim]["exr"]
     good = exr.read_bytes()
-    exr.write_bytes(good[:100])                       # truncate one finished render
+    exr.write_bytes(good[:100])  # truncate one finished render
     assert run_cli(cfg, "--out", out) == 0
     after = rows_by_id(out)
-    assert exr.read_bytes() == good                   # deterministic: the same bytes again
+    assert exr.read_bytes() == good  # deterministic: the same bytes again
     assert after[victim]["attempt"] != before[victim]["attempt"]
     # random is nested: its levels of seed 1 are one progressive job, which reruns whole
     group = {k for k in before if "--random--" in k and k.endswith("seed1")}
@@ -186,7 +190,7 @@ def test_truncated_cached_reference_is_rebuilt(tmp_path, recwarn):
     cached = tmp_path / "cache" / "references" / f"{meta['key']}.exr"
     good = cached.read_bytes()
     cached.write_bytes(good[: len(good) // 3])
-    shutil.rmtree(tmp_path / "cache" / "references" / meta["key"])   # batches gone too: re-render
+    shutil.rmtree(tmp_path / "cache" / "references" / meta["key"])  # batches gone too: re-render
     before = rows_by_id(out)
     assert run_cli(cfg, "--out", out) == 0
     # rebuilt from freshly rendered batches: bit-identical (counter-based sampler, fixed seeds)
@@ -213,7 +217,7 @@ def test_changed_reference_recomputes_metrics_not_images(tmp_path):
     after = rows_by_id(out)
     assert after[victim]["reference_sha256"] == meta["mean_sha256"]
     assert after[victim]["row"]["rmse"] == before[victim]["row"]["rmse"]
-    assert exr.stat().st_mtime_ns == mtime            # image not re-rendered
+    assert exr.stat().st_mtime_ns == mtime  # image not re-rendered
 
 
 def test_row_from_other_metrics_code_is_remeasured_not_rerendered(tmp_path):
@@ -227,16 +231,16 @@ def test_row_from_other_metrics_code_is_remeasured_not_rerendered(tmp_path):
     # the metrics sources' fingerprint and the optional metrics of the row's level
     assert {r["metrics_code"].split(":")[0] for r in before.values()} == {metrics_fingerprint()}
     victim = next(iter(before))
-    r = dict(before[victim], metrics_code="0" * 64)      # as if measured by older metrics code
+    r = dict(before[victim], metrics_code="0" * 64)  # as if measured by older metrics code
     store.write_json_atomic(out / "rows" / f"{victim}.json", r)
     exr = out / r["exr"]
     mtime = exr.stat().st_mtime_ns
     assert run_cli(cfg, "--out", out) == 0
     after = rows_by_id(out)
     assert after[victim]["metrics_code"] == before[victim]["metrics_code"]
-    assert after[victim]["attempt"] != before[victim]["attempt"]          # measured again
+    assert after[victim]["attempt"] != before[victim]["attempt"]  # measured again
     assert after[victim]["row"]["rmse"] == before[victim]["row"]["rmse"]  # same code, same number
-    assert exr.stat().st_mtime_ns == mtime                                # image not re-rendered
+    assert exr.stat().st_mtime_ns == mtime  # image not re-rendered
     assert all(after[k]["attempt"] == v["attempt"] for k, v in before.items() if k != victim)
 
 
@@ -291,9 +295,10 @@ def test_reference_agreement_statistics():
 
     rng = np.random.default_rng(7)
     mu = rng.uniform(0.2, 1.0, (48, 48, 3))
-    sd, B = 0.05, 4          # per-batch noise; 4 batches as in the shipped configs' smallest
+    sd, B = 0.05, 4  # per-batch noise; 4 batches as in the shipped configs' smallest
     ref = lambda scale=1.0: Reference.from_batches(  # noqa: E731
-        [scale * (mu + rng.normal(0, sd, mu.shape)) for _ in range(B)], spp=16)
+        [scale * (mu + rng.normal(0, sd, mu.shape)) for _ in range(B)], spp=16
+    )
     a, b = ref(), ref()
     row = reference_agreement(a, b, "s", "embree", "mitsuba", alpha=0.01)
     n = mu.size
@@ -303,7 +308,7 @@ def test_reference_agreement_statistics():
     for c in "rgb":
         # relative noise of an image mean: sd / sqrt(B * n/3) / 0.6 ~ 6e-4; 5 sigma
         assert abs(row[f"mean_ratio_{c}"] - 1) < 3e-3
-    assert row["sidak_global_p"] > 0.05     # H0 true: the global p-value is uniform
+    assert row["sidak_global_p"] > 0.05  # H0 true: the global p-value is uniform
     assert (row["reference_spp_a"], row["batches_a"]) == (64, 4)
     # |t| < 4 in all three channels: P = (1 - 2 sf_t(4; 6 dof))^3 = 0.979 per pixel;
     # binomial over the 2304 pixels, 5 standard deviations
@@ -327,7 +332,7 @@ def test_only_builds_only_the_references_it_needs(tmp_path):
     out = tmp_path / "run"
     assert run_cli(cfg, "--out", out, "--only", "scene=checker-plane,spp=1") == 0
     assert sorted(p.name for p in (out / "references").iterdir()) == ["checker-plane"]
-    assert len(rows_by_id(out)) == 4          # 2 samplers x 1 spp x 2 seeds
+    assert len(rows_by_id(out)) == 4  # 2 samplers x 1 spp x 2 seeds
 
 
 def test_dry_run_estimates_from_measured_rates(tiny_run, capsys):
@@ -364,11 +369,13 @@ def test_local_executor_runs_mitsuba_jobs_alone():
 
     ex = LocalExecutor(2, 1, policy="alone")
     ex._pool = lambda i: FakePool()
-    jobs = [_job(n, r) for n, r in
-            [("m1", "mitsuba"), ("e1", "embree"), ("e2", "embree"), ("e3", "embree"), ("m2", "mitsuba")]]
+    jobs = [
+        _job(n, r)
+        for n, r in [("m1", "mitsuba"), ("e1", "embree"), ("e2", "embree"), ("e3", "embree"), ("m2", "mitsuba")]
+    ]
     proxies = {j.id: ex.submit(j) for j in jobs}
-    assert started == []                     # submit only queues
-    ex.wait_any([])                          # nothing finished yet; dispatches
+    assert started == []  # submit only queues
+    ex.wait_any([])  # nothing finished yet; dispatches
 
     def finish(jid):
         next(f for i, f in started if i == jid).set_result({"id": jid})
@@ -377,7 +384,7 @@ def test_local_executor_runs_mitsuba_jobs_alone():
     assert [i for i, _ in started] == ["e1", "e2"]
     assert finish("e1") == {proxies["e1"]} and [i for i, _ in started] == ["e1", "e2", "e3"]
     finish("e2")
-    assert [i for i, _ in started] == ["e1", "e2", "e3"]        # m1 waits for e3
+    assert [i for i, _ in started] == ["e1", "e2", "e3"]  # m1 waits for e3
     finish("e3")
     assert [i for i, _ in started] == ["e1", "e2", "e3", "m1"]  # alone now
     finish("m1")
@@ -390,7 +397,7 @@ def test_overwrite_empties_another_configs_run_folder(tmp_path, capsys):
     out = tmp_path / "run"
     assert run_cli(cfg, "--out", out, "--only", "spp=1") == 0
     other = write_cfg(tmp_path, TINY.replace("seeds: 2", "seeds: 1"), name="other.yaml")
-    assert run_cli(other, "--out", out) == 2                       # refused without --overwrite
+    assert run_cli(other, "--out", out) == 2  # refused without --overwrite
     assert run_cli(other, "--out", out, "--overwrite") == 0
     rows = rows_by_id(out)
     assert len(rows) == 4 and all(k.endswith("seed0") for k in rows)  # only the new config's jobs
@@ -410,7 +417,7 @@ def test_local_executor_lane_policy_splits_mitsuba_metrics():
 
     from harness.run.executors import LocalExecutor
 
-    started = []                             # (worker, job id, phase, future)
+    started = []  # (worker, job id, phase, future)
 
     class FakePool:
         def __init__(self, i):
@@ -423,8 +430,7 @@ def test_local_executor_lane_policy_splits_mitsuba_metrics():
 
     ex = LocalExecutor(2, 1)
     ex._pool = FakePool
-    jobs = [_job(n, r, "render") for n, r in
-            [("e1", "embree"), ("m1", "mitsuba"), ("m2", "mitsuba"), ("e2", "embree")]]
+    jobs = [_job(n, r, "render") for n, r in [("e1", "embree"), ("m1", "mitsuba"), ("m2", "mitsuba"), ("e2", "embree")]]
     proxies = {j.id: ex.submit(j) for j in jobs}
     ex.wait_any([])
 
@@ -442,7 +448,7 @@ def test_local_executor_lane_policy_splits_mitsuba_metrics():
     assert started[-1][3] is ex._busy[1][0]
     done = finish("m1", "metrics", {"id": "m1", "seconds": 0.25, "rendered": True})
     assert done == {proxies["m1"]}
-    assert ex.outcome(proxies["m1"])[0]["seconds"] == 0.75   # both phases' seconds (exact in binary)
+    assert ex.outcome(proxies["m1"])[0]["seconds"] == 0.75  # both phases' seconds (exact in binary)
 
 
 def test_local_executor_calls_go_to_the_next_idle_worker():
@@ -467,8 +473,8 @@ def test_local_executor_calls_go_to_the_next_idle_worker():
     ex = LocalExecutor(2, 1)
     ex._pool = lambda i: pools.setdefault(i, FakePool(i))
     proxies = [ex.submit_call(len, n) for n in ("a", "b", "c", "d")]
-    assert [(w, a) for w, a, _ in started] == [(0, "a"), (1, "b")]   # one call per worker
-    started[1][2].set_result(1)                                       # worker 1 finishes first
+    assert [(w, a) for w, a, _ in started] == [(0, "a"), (1, "b")]  # one call per worker
+    started[1][2].set_result(1)  # worker 1 finishes first
     assert [(w, a) for w, a, _ in started][2:] == [(1, "c")]
     started[0][2].set_exception(ValueError("boom"))
     assert [(w, a) for w, a, _ in started][3:] == [(0, "d")]

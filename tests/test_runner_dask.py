@@ -1,4 +1,5 @@
 """The Dask executor: a real `dask scheduler` and two `dask worker` processes on 127.0.0.1."""
+
 from __future__ import annotations
 
 import json
@@ -46,16 +47,41 @@ def cluster(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     logs = tmp_path / "dask-logs"
     logs.mkdir()
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], cwd=ROOT, env=env, start_new_session=True,
-                              stdout=open(logs / "scheduler.log", "w"), stderr=subprocess.STDOUT)]
+    procs = [
+        subprocess.Popen(
+            [dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            cwd=ROOT,
+            env=env,
+            start_new_session=True,
+            stdout=open(logs / "scheduler.log", "w"),
+            stderr=subprocess.STDOUT,
+        )
+    ]
     try:
         for i in range(2):
-            procs.append(subprocess.Popen(
-                [dask, "worker", addr, "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
-                 "--memory-limit", "0", "--local-directory", str(tmp_path / f"w{i}")],
-                cwd=ROOT, env=env, start_new_session=True,
-                stdout=open(logs / f"worker{i}.log", "w"), stderr=subprocess.STDOUT))
+            procs.append(
+                subprocess.Popen(
+                    [
+                        dask,
+                        "worker",
+                        addr,
+                        "--nworkers",
+                        "1",
+                        "--nthreads",
+                        "1",
+                        "--no-dashboard",
+                        "--memory-limit",
+                        "0",
+                        "--local-directory",
+                        str(tmp_path / f"w{i}"),
+                    ],
+                    cwd=ROOT,
+                    env=env,
+                    start_new_session=True,
+                    stdout=open(logs / f"worker{i}.log", "w"),
+                    stderr=subprocess.STDOUT,
+                )
+            )
         from distributed import Client
 
         t0 = time.monotonic()
@@ -89,20 +115,20 @@ def _rows(out):
 def test_dask_run_is_bit_identical_to_local(cluster, tmp_path):
     cfg = tmp_path / "c.yaml"
     cfg.write_text(CFG.format(cache=tmp_path / "cache-local"))
-    assert main(["run", str(cfg), "--out", str(tmp_path / "local"), "--no-report", "--quiet",
-                 "--workers", "1"]) == 0
+    assert main(["run", str(cfg), "--out", str(tmp_path / "local"), "--no-report", "--quiet", "--workers", "1"]) == 0
     # separate cache: the references are rendered by the Dask workers too
     cfg2 = tmp_path / "d.yaml"
     cfg2.write_text(CFG.format(cache=tmp_path / "cache-dask"))
-    assert main(["run", str(cfg2), "--out", str(tmp_path / "dask"), "--no-report", "--quiet",
-                 "--scheduler", cluster]) == 0
+    assert (
+        main(["run", str(cfg2), "--out", str(tmp_path / "dask"), "--no-report", "--quiet", "--scheduler", cluster]) == 0
+    )
     local, dist = _rows(tmp_path / "local"), _rows(tmp_path / "dask")
     assert len(local) == 2 * 3 * 3 * 2 and local.keys() == dist.keys()
     for k in local:
         a, _ = read_exr(tmp_path / "local" / local[k]["exr"])
         b, _ = read_exr(tmp_path / "dask" / dist[k]["exr"])
-        assert np.array_equal(a, b), k                             # bit-identical pixels
-        assert local[k]["exr_sha256"] == dist[k]["exr_sha256"]     # and bytes (metadata too)
+        assert np.array_equal(a, b), k  # bit-identical pixels
+        assert local[k]["exr_sha256"] == dist[k]["exr_sha256"]  # and bytes (metadata too)
         assert local[k]["row"]["mse"] == dist[k]["row"]["mse"]
     for scene in ("soft-shadow", "checker-plane"):
         ra, _ = read_exr(tmp_path / "local" / "references" / scene / "embree.exr")

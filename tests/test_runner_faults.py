@@ -3,6 +3,7 @@
 Each test starts ``samplerbench run`` as a separate process group (like a shell job),
 waits until some jobs have finished, then kills or interrupts the whole group.
 """
+
 from __future__ import annotations
 
 import os
@@ -13,9 +14,9 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from helpers import run_rows, wait_for_rows
 
 from harness import store
-from helpers import run_rows, wait_for_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -36,9 +37,15 @@ N_JOBS = 96
 
 def _start(cfg, out, *extra):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.Popen([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
-                             "--no-report", *extra], cwd=ROOT, env=env, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out), "--no-report", *extra],
+        cwd=ROOT,
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _tmp_files(*roots):
@@ -59,24 +66,29 @@ def test_sigkill_then_resume(cfg, tmp_path):
     try:
         wait_for_rows(proc, out, 12, timeout=120)
     finally:
-        os.killpg(proc.pid, signal.SIGKILL)       # the parent and its pool workers
+        os.killpg(proc.pid, signal.SIGKILL)  # the parent and its pool workers
         proc.wait()
         proc.communicate()
-    survived = {k: v for k, v in run_rows(out).items()
-                if store.sha256_file(out / v["exr"]) == v["exr_sha256"]}
+    survived = {k: v for k, v in run_rows(out).items() if store.sha256_file(out / v["exr"]) == v["exr_sha256"]}
     assert 12 <= len(survived) < N_JOBS
-    r = subprocess.run([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
-                        "--no-report", "--quiet"], cwd=ROOT, capture_output=True, text=True,
-                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    r = subprocess.run(
+        [sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out), "--no-report", "--quiet"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+    )
     assert r.returncode == 0, r.stderr
     after = run_rows(out)
     assert len(after) == N_JOBS
     df = pd.read_csv(out / "results.csv")
-    assert len(df) == N_JOBS and df["job_id"].is_unique       # every job exactly once
+    assert len(df) == N_JOBS and df["job_id"].is_unique  # every job exactly once
+
     # random is nested: its 4 levels per (scene, seed) are one progressive job, which
     # reruns whole when it had not finished all of them
     def group(k):
         return k.rsplit("--spp", 1)[0] + k.rsplit("-", 1)[1] if "--random--" in k else k
+
     size = {}
     for k in after:
         size[group(k)] = size.get(group(k), 0) + 1
@@ -86,7 +98,7 @@ def test_sigkill_then_resume(cfg, tmp_path):
     for k, v in kept.items():
         assert after[k]["attempt"] == v["attempt"], k
     assert f"{N_JOBS - len(kept)} rendered, {len(kept)} cached" in r.stdout
-    assert not _tmp_files(out, tmp_path / "cache")            # killed writers' temp files removed
+    assert not _tmp_files(out, tmp_path / "cache")  # killed writers' temp files removed
     for v in after.values():
         assert store.verify(out / v["exr"])["sha256"] == v["exr_sha256"]
 
@@ -129,18 +141,40 @@ def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(gated, tmp_path, worke
     cfg = gated
     out = tmp_path / "run"
     env = dict(os.environ)
-    proc = subprocess.Popen([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
-                             "--no-report", "--workers", str(workers)], cwd=ROOT, env=env,
-                            start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "harness.cli",
+            "run",
+            str(cfg),
+            "--out",
+            str(out),
+            "--no-report",
+            "--workers",
+            str(workers),
+        ],
+        cwd=ROOT,
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         wait_for_rows(proc, out, N_GATED_OPEN, timeout=120)
         # a second run into the same folder while the first is alive: refused by the lock
-        second = subprocess.run([sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out),
-                                 "--no-report"], cwd=ROOT, capture_output=True, text=True, env=env)
+        second = subprocess.run(
+            [sys.executable, "-m", "harness.cli", "run", str(cfg), "--out", str(out), "--no-report"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            env=env,
+        )
         assert second.returncode == 2, second.stderr
         assert "another samplerbench run is writing into this run folder" in second.stderr
         assert f"pid {proc.pid}" in second.stderr and "Traceback" not in second.stderr
-        assert proc.poll() is None          # still running: its gated jobs cannot finish
+        assert proc.poll() is None  # still running: its gated jobs cannot finish
         os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C sends
         _, err = proc.communicate(timeout=60)
     finally:
@@ -148,9 +182,9 @@ def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(gated, tmp_path, worke
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err
     assert "interrupted" in err and "rerun to resume" in err and "Traceback" not in err, err
-    assert not _tmp_files(out, tmp_path / "cache")            # no partial files anywhere
+    assert not _tmp_files(out, tmp_path / "cache")  # no partial files anywhere
     for exr in (out / "renders").rglob("*.exr"):
-        assert store.verify(exr) is not None, exr              # every image present is whole
+        assert store.verify(exr) is not None, exr  # every image present is whole
     rows = run_rows(out)
     assert sorted(rows) == [f"soft-shadow--embree--gated_sampler-Gated--spp2-seed{s}" for s in range(2)]
     for v in rows.values():

@@ -1,21 +1,34 @@
 """Reference cache keys follow the renderer's source code."""
+
 from pathlib import Path
 
 from harness.run import plan
 
 
 def _tree(root: Path, tracer: str = "x = 1\n") -> Path:
-    for rel, text in {"harness/renderers/embree/tracer.py": tracer,
-                      "harness/renderers/mitsuba/renderer.py": "m = 1\n",
-                      "samplers/base.py": "s = 1\n", "harness/scenes/loader.py": "l = 1\n"}.items():
+    for rel, text in {
+        "harness/renderers/embree/tracer.py": tracer,
+        "harness/renderers/mitsuba/renderer.py": "m = 1\n",
+        "samplers/base.py": "s = 1\n",
+        "harness/scenes/loader.py": "l = 1\n",
+    }.items():
         (root / rel).parent.mkdir(parents=True, exist_ok=True)
         (root / rel).write_text(text)
     return root
 
 
 def _key(code: str) -> str:
-    return plan.reference_cache_hash(scene_hash="abc", renderer="embree", options={}, renderer_version="0.1",
-                                      spp=64, batches=4, seed=0, integrator={"max_depth": 5}, code=code)
+    return plan.reference_cache_hash(
+        scene_hash="abc",
+        renderer="embree",
+        options={},
+        renderer_version="0.1",
+        spp=64,
+        batches=4,
+        seed=0,
+        integrator={"max_depth": 5},
+        code=code,
+    )
 
 
 def test_changed_tracer_source_gives_a_new_reference_key(tmp_path):
@@ -30,10 +43,10 @@ def test_changed_tracer_source_gives_a_new_reference_key(tmp_path):
 def test_fingerprint_covers_only_the_renderers_own_code(tmp_path):
     a = plan.code_fingerprint("mitsuba", root=_tree(tmp_path / "a"))
     b = plan.code_fingerprint("mitsuba", root=_tree(tmp_path / "b", tracer="x = 2\n"))
-    assert a == b                            # an embree tracer edit keeps Mitsuba's references
+    assert a == b  # an embree tracer edit keeps Mitsuba's references
     (tmp_path / "b" / "samplers" / "base.py").write_text("s = 2\n")
     plan._FINGERPRINTS.clear()
-    assert plan.code_fingerprint("mitsuba", root=tmp_path / "b") != a   # shared samplers count
+    assert plan.code_fingerprint("mitsuba", root=tmp_path / "b") != a  # shared samplers count
 
 
 def test_renderer_version_stays_semantic():
@@ -51,6 +64,7 @@ def test_metrics_fingerprint_follows_the_metrics_sources(tmp_path):
         (root / "harness/metrics").mkdir(parents=True, exist_ok=True)
         (root / "harness/metrics/error.py").write_text(metric)
         return root
+
     a = plan.metrics_fingerprint(root=tree(tmp_path / "a"))
     b = plan.metrics_fingerprint(root=tree(tmp_path / "b", metric="m = 2\n"))
     assert a != b and a == plan.metrics_fingerprint(root=tree(tmp_path / "c"))

@@ -1,4 +1,5 @@
 """The runner with both renderers: Mitsuba jobs, per-renderer references, agreement rows."""
+
 from __future__ import annotations
 
 import json

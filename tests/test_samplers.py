@@ -1,5 +1,6 @@
 """Sampler contract tests: one base class inherited per sampler (SciPy QMCEngineTests style),
 plus published values, bad input and the numpy == Dr.Jit check."""
+
 from __future__ import annotations
 
 import warnings
@@ -86,8 +87,8 @@ class TestStratified(SamplerContract):
         # two stratum indices are uncorrelated across samples
         s = self.make(spp=16)
         px, ix = grid(256, 16)
-        a = (np.floor(s.sample(px, ix, 0) * 4) + 4 * np.floor(s.sample(px, ix, 1) * 4))
-        b = (np.floor(s.sample(px, ix, 2) * 4) + 4 * np.floor(s.sample(px, ix, 3) * 4))
+        a = np.floor(s.sample(px, ix, 0) * 4) + 4 * np.floor(s.sample(px, ix, 1) * 4)
+        b = np.floor(s.sample(px, ix, 2) * 4) + 4 * np.floor(s.sample(px, ix, 3) * 4)
         r = np.corrcoef(a, b)[0, 1]
         assert abs(r) < 5 / np.sqrt(a.size)
 
@@ -144,8 +145,10 @@ class TestHaltonFixed(HaltonContract):
     def test_equals_halton_none(self):
         px, ix = grid(3, 50)
         for d in (0, 1, 7, 30):
-            np.testing.assert_array_equal(samplers.create("halton_fixed").sample(px, ix, d),
-                                          samplers.create("halton", randomization="none").sample(px, ix, d))
+            np.testing.assert_array_equal(
+                samplers.create("halton_fixed").sample(px, ix, d),
+                samplers.create("halton", randomization="none").sample(px, ix, d),
+            )
 
 
 class TestHaltonRotation(HaltonContract):
@@ -178,6 +181,7 @@ class TestSobol(SamplerContract):
         # Sobol' dims 0-1 are a (0,2)-sequence; Owen scrambling and the aligned block chosen
         # by the shuffle keep the (0, m, 2)-net property exactly (pbrt-v4 samplers_test)
         from samplers.analysis import elementary_intervals
+
         s = self.make(spp=2**m)
         px, ix = grid(5, 2**m)
         for p in range(5):
@@ -210,6 +214,7 @@ class TestLattice(SamplerContract):
         # after removing the pixel's shift, x_d * n is the integer (i z_d mod n): every 1-D
         # projection has one point per interval [j/n, (j+1)/n) (gcd(z_d, n) = 1)
         from samplers.lattice import generating_vector
+
         z = generating_vector(n)
         assert all(np.gcd(int(c), n) == 1 for c in z) and z[0] == 1
         s = self.make(spp=n)
@@ -223,6 +228,7 @@ class TestLattice(SamplerContract):
     def test_cbc_beats_random_generating_vectors(self):
         # the CBC vector's P_2 criterion must beat the median of random vectors (n = 64)
         from samplers.lattice import generating_vector
+
         n, dims = 64, 6
         k = np.arange(n)
 
@@ -230,6 +236,7 @@ class TestLattice(SamplerContract):
             x = (k[:, None] * np.asarray(z)[None, :dims] % n) / n
             w = 0.8 ** np.arange(dims)
             return np.prod(1 + w * 2 * np.pi**2 * (x * x - x + 1 / 6), axis=1).mean() - 1
+
         rng = np.random.default_rng(0)
         odd = np.arange(1, n, 2)
         rand = [p2(np.concatenate([[1], rng.choice(odd, dims - 1)])) for _ in range(200)]
@@ -250,13 +257,14 @@ class TestPMJ02(SamplerContract):
         # progressive: each power-of-two prefix of a pixel's samples is a (0, k, 2)-net,
         # in every dimension pair (Christensen et al. 2018, sec. 3)
         from samplers.analysis import elementary_intervals
+
         s = self.make(spp=2**m)
         px, ix = grid(3, 2**m)
         for d in (0, 2, 10):
             uv = s.sample_2d(px, ix, d).reshape(3, 2**m, 2)
             for p in range(3):
                 for k in range(m + 1):
-                    assert not elementary_intervals(uv[p, :2**k], k).any(), (d, p, k)
+                    assert not elementary_intervals(uv[p, : 2**k], k).any(), (d, p, k)
 
     def test_warns_on_non_power_of_two(self):
         with pytest.warns(UserWarning, match="power of two"):
@@ -271,6 +279,7 @@ class TestZSobol(SamplerContract):
         # Ahmed & Wonka 2020: the 4 pixels of an aligned 2x2 Morton block hold consecutive
         # samples of one (0,2)-sequence, so together they are a (0, m+2, 2)-net
         from samplers.analysis import elementary_intervals
+
         s = self.make(spp=16)
         w = self.params["width"]
         for bx, by in ((0, 0), (2, 4), (6, 2)):
@@ -316,15 +325,19 @@ def test_every_registered_sampler_has_a_contract_class():
     # adding a sampler to samplers/ without its contract tests fails here
     # (the newer samplers' contract classes live in test_samplers_new.py)
     import test_samplers_new
-    covered = {c.name for c in [*globals().values(), *vars(test_samplers_new).values()]
-               if isinstance(c, type) and issubclass(c, SamplerContract) and c.__name__.startswith("Test")}
+
+    covered = {
+        c.name
+        for c in [*globals().values(), *vars(test_samplers_new).values()]
+        if isinstance(c, type) and issubclass(c, SamplerContract) and c.__name__.startswith("Test")
+    }
     assert set(samplers.names()) <= covered, sorted(set(samplers.names()) - covered)
 
 
 def test_facts_without_construction():
     # convergence fits read facts from a name and its row's params: no spp, no image size
     assert samplers.facts("zsobol").nested is False
-    assert samplers.facts("halton").nested is False                      # default: owen
+    assert samplers.facts("halton").nested is False  # default: owen
     assert samplers.facts("halton", {"randomization": "rotation"}).nested is True
     assert samplers.facts("halton", {"randomization": "none"}).randomized is False
     assert samplers.facts("halton_fixed").randomized is False
@@ -354,8 +367,12 @@ def test_validate_class_refuses_incomplete_samplers():
         nested, randomized = True, True
         mse_rates = {"smoth": samplers.Rate(-1, -1, "x")}
 
-    for cls, what in ((int, "not a samplers.Sampler"), (NoSample, "_sample"), (Undeclared, "nested"),
-                      (BadRates, "mse_rates")):
+    for cls, what in (
+        (int, "not a samplers.Sampler"),
+        (NoSample, "_sample"),
+        (Undeclared, "nested"),
+        (BadRates, "mse_rates"),
+    ):
         with pytest.raises(SamplerError, match=what):
             samplers.validate_class(cls)
     with pytest.raises(ValueError):
@@ -363,11 +380,17 @@ def test_validate_class_refuses_incomplete_samplers():
 
 
 def test_error_fields_name_the_parameter():
-    cases = [(dict(name="halton", randomization="x"), "randomization"), (dict(name="sobol", foo=1), "foo"),
-             (dict(name="random", seed=-1), "seed"), (dict(name="random", spp=0), "spp"),
-             (dict(name="stratified"), "spp"), (dict(name="zsobol", spp=4), "width"),
-             (dict(name="zsobol", spp=4, width=0), "width"), (dict(name="lattice", spp=2**25), "spp"),
-             (dict(name="halton_fixed", randomization="owen"), "randomization")]
+    cases = [
+        (dict(name="halton", randomization="x"), "randomization"),
+        (dict(name="sobol", foo=1), "foo"),
+        (dict(name="random", seed=-1), "seed"),
+        (dict(name="random", spp=0), "spp"),
+        (dict(name="stratified"), "spp"),
+        (dict(name="zsobol", spp=4), "width"),
+        (dict(name="zsobol", spp=4, width=0), "width"),
+        (dict(name="lattice", spp=2**25), "spp"),
+        (dict(name="halton_fixed", randomization="owen"), "randomization"),
+    ]
     for kw, key in cases:
         with pytest.raises(SamplerError) as e:
             samplers.create(kw.pop("name"), **kw)
@@ -389,8 +412,17 @@ def test_check_int():
 def test_halton_published_values():
     # Halton (1960) points in bases (2, 3) for indices 1..9, as listed e.g. by Niederreiter
     # (1992) and Wikipedia "Halton sequence"; our values are floor(x * 2^24) / 2^24.
-    want = [(1 / 2, 1 / 3), (1 / 4, 2 / 3), (3 / 4, 1 / 9), (1 / 8, 4 / 9), (5 / 8, 7 / 9),
-            (3 / 8, 2 / 9), (7 / 8, 5 / 9), (1 / 16, 8 / 9), (9 / 16, 1 / 27)]
+    want = [
+        (1 / 2, 1 / 3),
+        (1 / 4, 2 / 3),
+        (3 / 4, 1 / 9),
+        (1 / 8, 4 / 9),
+        (5 / 8, 7 / 9),
+        (3 / 8, 2 / 9),
+        (7 / 8, 5 / 9),
+        (1 / 16, 8 / 9),
+        (9 / 16, 1 / 27),
+    ]
     s = samplers.create("halton_fixed")
     ix = np.arange(1, 10, dtype=U32)
     got = s.sample_2d(np.zeros(9, U32), ix, 0).astype(np.float64)
@@ -402,6 +434,7 @@ def test_halton_matches_scipy_unscrambled():
     # peer implementation: scipy.stats.qmc.Halton(scramble=False) uses the same primes in
     # the same dimension order; agreement to the 24-bit output grid
     from scipy.stats import qmc
+
     n, d = 2000, 12
     ref = qmc.Halton(d=d, scramble=False).random(n)
     s = samplers.create("halton_fixed")
@@ -414,8 +447,10 @@ def test_sobol_matches_scipy():
     # direction numbers (Joe-Kuo) equal SciPy's; the unscrambled sequence equals SciPy's
     # Gray-code-ordered output at index gray(k) = k ^ (k >> 1), exactly
     from scipy.stats import _sobol, qmc
+
     from samplers import sobol
     from samplers.xp import NUMPY
+
     v = np.zeros((1024, 32), dtype=U32)
     _sobol._initialize_v(v, dim=1024, bits=32)
     np.testing.assert_array_equal(sobol.direction_numbers(), v)
@@ -456,8 +491,19 @@ def test_unknown_parameter():
     assert issubclass(SamplerError, ValueError)
 
 
-@pytest.mark.parametrize("kw", [{"seed": -1}, {"seed": 1.5}, {"seed": 2**32}, {"spp": -4}, {"spp": 2**32},
-                                {"spp": 2.0}, {"spp": 0}, {"seed": True}])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"seed": -1},
+        {"seed": 1.5},
+        {"seed": 2**32},
+        {"spp": -4},
+        {"spp": 2**32},
+        {"spp": 2.0},
+        {"spp": 0},
+        {"seed": True},
+    ],
+)
 def test_bad_seed_spp(kw):
     with pytest.raises(ValueError):
         samplers.create("halton", **kw)
@@ -506,15 +552,27 @@ def test_random_is_the_documented_hash():
 def test_exact_integer_division_helpers():
     # per-lane division by invariant integers (Granlund & Montgomery 1994) and the float64-
     # estimate-plus-correction quotient must equal integer division exactly
-    from samplers.halton import PRIMES, _FULL, udiv_scaled
-    from samplers.xp import magic_divisor, udiv_magic
-    from samplers.xp import NUMPY
+    from samplers.halton import _FULL, PRIMES, udiv_scaled
+    from samplers.xp import NUMPY, magic_divisor, udiv_magic
+
     rng = np.random.default_rng(3)
-    q = np.concatenate([np.array([0, 1, 2, 3, 2**31 - 1, 2**31, 2**32 - 2, 2**32 - 1], U32),
-                        rng.integers(0, 2**32, 4000, dtype=np.uint64).astype(U32)])
+    q = np.concatenate(
+        [
+            np.array([0, 1, 2, 3, 2**31 - 1, 2**31, 2**32 - 2, 2**32 - 1], U32),
+            rng.integers(0, 2**32, 4000, dtype=np.uint64).astype(U32),
+        ]
+    )
     for b in list(PRIMES[:40]) + list(PRIMES[-5:]) + [2**16 + 1]:
         m, ell = magic_divisor(int(b))
-        qq = np.concatenate([q, (np.arange(1, 50, dtype=np.uint64) * int(b) + np.array([-1, 0, 1])[:, None].astype(np.int64)).ravel().clip(0, 2**32 - 1).astype(U32)])
+        qq = np.concatenate(
+            [
+                q,
+                (np.arange(1, 50, dtype=np.uint64) * int(b) + np.array([-1, 0, 1])[:, None].astype(np.int64))
+                .ravel()
+                .clip(0, 2**32 - 1)
+                .astype(U32),
+            ]
+        )
         got = udiv_magic(NUMPY, qq, np.full(qq.size, m, U32), np.full(qq.size, ell, U32))
         np.testing.assert_array_equal(got, qq // U32(b))
     B = _FULL.bpow[rng.integers(0, 1000, 4000)]

@@ -1,4 +1,5 @@
 """`samplerbench points`: output matches samplers + analysis; user errors exit 2."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -11,8 +12,24 @@ from samplers.analysis import l2_star_discrepancy, star_discrepancy
 
 def test_points_prints_points_and_discrepancy(capsys, tmp_path):
     png = tmp_path / "p.png"
-    rc = main(["points", "halton", "--param", "randomization=owen", "--spp", "32", "--seed", "4",
-               "--pixel", "7", "--dims", "2,3", "--png", str(png)])
+    rc = main(
+        [
+            "points",
+            "halton",
+            "--param",
+            "randomization=owen",
+            "--spp",
+            "32",
+            "--seed",
+            "4",
+            "--pixel",
+            "7",
+            "--dims",
+            "2,3",
+            "--png",
+            str(png),
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == 0
     rows = [line.split("\t") for line in out.splitlines() if line[:1].isdigit()]
@@ -27,13 +44,16 @@ def test_points_prints_points_and_discrepancy(capsys, tmp_path):
     assert png.stat().st_size > 1000
 
 
-@pytest.mark.parametrize("argv,msg", [
-    (["points", "nope"], "unknown sampler 'nope'"),
-    (["points", "halton", "--param", "randomization=x"], "allowed: none, rotation, permute, owen"),
-    (["points", "random", "--dims", "a,b"], "--dims"),
-    (["points", "random", "--spp", "0"], "--spp"),
-    (["points", "random", "--seed", "-1"], "seed must be a non-negative integer"),
-])
+@pytest.mark.parametrize(
+    "argv,msg",
+    [
+        (["points", "nope"], "unknown sampler 'nope'"),
+        (["points", "halton", "--param", "randomization=x"], "allowed: none, rotation, permute, owen"),
+        (["points", "random", "--dims", "a,b"], "--dims"),
+        (["points", "random", "--spp", "0"], "--spp"),
+        (["points", "random", "--seed", "-1"], "seed must be a non-negative integer"),
+    ],
+)
 def test_points_user_errors_exit_2(capsys, argv, msg):
     assert main(argv) == 2
     err = capsys.readouterr().err

@@ -10,6 +10,7 @@ i.e. an sd of ~0.02 on the fitted slope over the 5.5-unit log range; the bounds 
 wider (0.15 - 0.3) to cover pre-asymptotic curvature (log factors of QMC rates, the
 N^-1.5 edge term only dominating at larger N).
 """
+
 from __future__ import annotations
 
 import warnings

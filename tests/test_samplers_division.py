@@ -7,13 +7,14 @@ off-by-one in ``m`` or ``l`` would show: multiples of ``b`` and their neighbours
 of the range (2^32 - 1) and ``b = 2`` (shift ``l - 1 = 0``).  A one-off run with 4M random
 numerators per base (1005 divisors, 0 mismatches) is reported in samplers/NOTES.md.
 """
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from samplers.xp import NUMPY, magic_divisor, udiv_magic
 from samplers.halton import PRIMES
+from samplers.xp import NUMPY, magic_divisor, udiv_magic
 
 U32 = np.uint32
 
@@ -21,8 +22,9 @@ U32 = np.uint32
 def _numerators(b, rng, n_random):
     k = np.arange(0, 2**32 // b + 1, max(1, (2**32 // b) // 512), dtype=np.int64) * b
     top = (2**32 - 1) // b * b
-    edge = np.concatenate([k - 1, k, k + 1, [0, 1, 2, b - 1, b, b + 1, top - 1, top, top + 1,
-                                             2**31 - 1, 2**31, 2**32 - 2, 2**32 - 1]])
+    edge = np.concatenate(
+        [k - 1, k, k + 1, [0, 1, 2, b - 1, b, b + 1, top - 1, top, top + 1, 2**31 - 1, 2**31, 2**32 - 2, 2**32 - 1]]
+    )
     edge = edge[(edge >= 0) & (edge < 2**32)]
     return np.concatenate([edge, rng.integers(0, 2**32, n_random, dtype=np.int64)]).astype(U32)
 

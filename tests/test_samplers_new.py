@@ -4,6 +4,7 @@ Properties are tested from their definitions (elementary-interval counts of (0,m
 progressive prefixes, spectra of point sets and masks), not from the samplers' own outputs.
 The contract classes here are picked up by test_samplers.py's every-sampler check.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -29,7 +30,7 @@ class TestPaddedSobol(SamplerContract):
         for m in range(13):
             s = self.make(seed=seed, spp=2**m)
             px, ix = grid(3, 2**m)
-            px = px * 101 + 7                      # pixels far apart, not 0..2
+            px = px * 101 + 7  # pixels far apart, not 0..2
             for d in (0, 2, 4, 10, 38):
                 uv = s.sample_2d(px, ix, d).astype(np.float64).reshape(3, 2**m, 2)
                 for p in range(3):
@@ -77,9 +78,11 @@ class TestPaddedSobol(SamplerContract):
     def test_drjit_symbolic_loop_non_power_of_two(self):
         # spp = 10 walks cycles in a drjit.while_loop nested in the bridge's dimension loop
         from samplers.contract import drjit_llvm, loop_mismatch
+
         if drjit_llvm() is None:
             pytest.fail("drjit.llvm cannot load")
         from drjit.llvm import ad
+
         with pytest.warns(UserWarning):
             s = samplers.create("padded_sobol", seed=5, spp=10)
         assert loop_mismatch(s, ad) is None
@@ -98,16 +101,17 @@ class TestPMJ02BN(SamplerContract):
             uv = s.sample_2d(px * 53, ix, d).astype(np.float64).reshape(3, 2**m, 2)
             for p in range(3):
                 for k in range(m + 1):
-                    assert not elementary_intervals(uv[p, :2**k], k).any(), (d, p, k)
+                    assert not elementary_intervals(uv[p, : 2**k], k).any(), (d, p, k)
 
     def test_every_table_set_is_progressive(self):
         # the generated tables themselves, all sets, every prefix up to 2^12 (the definition,
         # independent of the per-pixel maps)
         from samplers import pmj02bn
+
         t = pmj02bn.tables().reshape(pmj02bn.N_SETS, pmj02bn.SET_SIZE, 2).astype(np.float64) / 2.0**32
         for pts in t:
             for k in range(13):
-                assert not elementary_intervals(pts[:2**k], k).any(), k
+                assert not elementary_intervals(pts[: 2**k], k).any(), k
 
     def test_less_low_frequency_power_than_pmj02(self):
         # blue-noise selection moves power out of the low frequencies: the mean periodogram
@@ -118,6 +122,7 @@ class TestPMJ02BN(SamplerContract):
         # "lower" at 64 and 1024 only; both sides are fixed point sets (deterministic).
         from samplers import pmj02bn
         from samplers.analysis import periodogram
+
         t = pmj02bn.tables().reshape(pmj02bn.N_SETS, pmj02bn.SET_SIZE, 2).astype(np.float64) / 2.0**32
         s = samplers.create("pmj02", seed=1)
         px, ix = grid(pmj02bn.N_SETS, 1024)
@@ -131,6 +136,7 @@ class TestPMJ02BN(SamplerContract):
     def test_table_cache_round_trip(self, tmp_path, monkeypatch):
         # the cache file holds the generated table; a damaged file is regenerated
         from samplers import pmj02bn
+
         monkeypatch.setenv("SAMPLERBENCH_CACHE", str(tmp_path))
         small = pmj02bn.tables(n_sets=2, log4=2, candidates=4)
         path = tmp_path / "samplers" / f"{pmj02bn.table_key(2, 2, 4)}.npy"
@@ -164,6 +170,7 @@ def test_masks_are_blue_and_complete():
     # measured 0.0015 .. 0.0019 for the eight 64^2 masks, against 0.193 for white noise
     # (the share of frequency bins below the cut-off); bound 0.02, 10x the measured
     from samplers import bluenoise
+
     m = bluenoise.masks(64).reshape(-1, 64, 64)
     white = bluenoise.white_low_frequency_share((64, 64))
     assert abs(white - 0.1934) < 1e-3
@@ -178,6 +185,7 @@ def test_masks_are_blue_and_complete():
 
 def test_mask_generation_deterministic_and_cached(tmp_path, monkeypatch):
     from samplers import bluenoise
+
     monkeypatch.setenv("SAMPLERBENCH_CACHE", str(tmp_path))
     a = bluenoise.void_and_cluster(16, np.random.default_rng([1, 2]))
     b = bluenoise.void_and_cluster(16, np.random.default_rng([1, 2]))
@@ -208,7 +216,7 @@ def test_dithered_neighbour_offsets_are_anticorrelated():
     px = np.arange(64 * 64, dtype=U32)
     v = s.sample(px, np.zeros_like(px), 0).astype(np.float64).reshape(64, 64)
     off = (v - v[0, 0]) % 1.0
-    c = np.exp(2j * np.pi * off)                      # circular: offsets live on the torus
+    c = np.exp(2j * np.pi * off)  # circular: offsets live on the torus
     r = np.real(np.mean(c * np.conj(np.roll(c, 1, 1))))
     assert r < -0.2, r
 

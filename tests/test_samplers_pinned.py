@@ -9,6 +9,7 @@ contract is bit-identical values, so there is no tolerance.  Exception: stratifi
 digests are those of its Kensler-hash stratum permutation, which replaced the swap-or-not
 shuffle on purpose (other values; their statistics in tests/test_stratified_permutation.py).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -23,29 +24,29 @@ import samplers
 DIMS = [0, 1, 2, 3, 4, 5, 6, 7, 8, 13, 31, 32, 33, 999, 1000, 1023, 1024, 5000]
 
 PINS = {
-    ('random', '{}', None): "ffd5cf952ec143447630c591f3669837",
-    ('fixed', '{}', None): "255981555896e1b8ec2d2a3d4a3ebbba",
-    ('stratified', '{}', 10): "237c15eef16c9809a095c6e1e066836c",
-    ('stratified', '{}', 64): "98f4684e39478c19b829dca5b2b90783",
-    ('halton', '{"randomization": "none"}', 64): "11b0504529a6bc7dad55500abb43aa2d",
-    ('halton', '{"randomization": "rotation"}', 64): "89b78cda40266cb4892c5ec9a502d54f",
-    ('halton', '{"randomization": "permute"}', 64): "a2f9ed43a8b8a6d631073d26547c0e13",
-    ('halton', '{"randomization": "owen"}', 64): "a4dcaf2e7cb98bf484d3c582f95332eb",
-    ('halton', '{"randomization": "permute"}', None): "2541a2098b1e3f4d46da94ca32dbf645",
-    ('halton', '{"randomization": "owen"}', 1000): "6c68fd0eccda0b3a683c859ebf3eb228",
-    ('halton_fixed', '{}', None): "d438b72f85c28b199213afa6657e88ac",
-    ('sobol', '{}', 64): "0ac9ca8d5c6b787ed233b966f2853253",
-    ('sobol', '{}', 10): "d1dbe1e9652763cc3c70202466b00a7e",
-    ('lattice', '{}', 64): "abc2824bc1edd82a5679bcdfe4e38b57",
-    ('lattice', '{}', 1000): "05d1c810d52b4930fc7e4f5d4111c2d8",
-    ('pmj02', '{}', 64): "57bdc79c7d6c4404a7a5a718fcab8657",
-    ('zsobol', '{"height": 8, "width": 8}', 16): "c62256a393403d9b53a5a69c072ddc60",
+    ("random", "{}", None): "ffd5cf952ec143447630c591f3669837",
+    ("fixed", "{}", None): "255981555896e1b8ec2d2a3d4a3ebbba",
+    ("stratified", "{}", 10): "237c15eef16c9809a095c6e1e066836c",
+    ("stratified", "{}", 64): "98f4684e39478c19b829dca5b2b90783",
+    ("halton", '{"randomization": "none"}', 64): "11b0504529a6bc7dad55500abb43aa2d",
+    ("halton", '{"randomization": "rotation"}', 64): "89b78cda40266cb4892c5ec9a502d54f",
+    ("halton", '{"randomization": "permute"}', 64): "a2f9ed43a8b8a6d631073d26547c0e13",
+    ("halton", '{"randomization": "owen"}', 64): "a4dcaf2e7cb98bf484d3c582f95332eb",
+    ("halton", '{"randomization": "permute"}', None): "2541a2098b1e3f4d46da94ca32dbf645",
+    ("halton", '{"randomization": "owen"}', 1000): "6c68fd0eccda0b3a683c859ebf3eb228",
+    ("halton_fixed", "{}", None): "d438b72f85c28b199213afa6657e88ac",
+    ("sobol", "{}", 64): "0ac9ca8d5c6b787ed233b966f2853253",
+    ("sobol", "{}", 10): "d1dbe1e9652763cc3c70202466b00a7e",
+    ("lattice", "{}", 64): "abc2824bc1edd82a5679bcdfe4e38b57",
+    ("lattice", "{}", 1000): "05d1c810d52b4930fc7e4f5d4111c2d8",
+    ("pmj02", "{}", 64): "57bdc79c7d6c4404a7a5a718fcab8657",
+    ("zsobol", '{"height": 8, "width": 8}', 16): "c62256a393403d9b53a5a69c072ddc60",
     # padded_sobol: pinned when it was added (integer arithmetic only).  pmj02bn and the
     # dithered samplers are not pinned here: their tables and masks are generated with
     # float64 arithmetic (distances, FFT energies) whose last bits may differ between
     # numpy builds; their tests check the definitions instead
-    ('padded_sobol', '{}', 64): "68bb44e09aa099d3545dc666cd61f29e",
-    ('padded_sobol', '{}', 10): "1280d8c838df5a6f760cc0f07552a9d7",
+    ("padded_sobol", "{}", 64): "68bb44e09aa099d3545dc666cd61f29e",
+    ("padded_sobol", "{}", 10): "1280d8c838df5a6f760cc0f07552a9d7",
 }
 
 
@@ -89,14 +90,14 @@ def test_single_pixel_fast_path_same_values(name, params, spp):
         got = s.sample(same, index[:n], d)
         assert got.shape == (n,)
         np.testing.assert_array_equal(got, s.sample(mixed, index, d)[:n], err_msg=f"dim {d}")
-    np.testing.assert_array_equal(s.sample_dims(same, index[:n], range(6)),
-                                  s.sample_dims(mixed, index, range(6))[:n])
+    np.testing.assert_array_equal(s.sample_dims(same, index[:n], range(6)), s.sample_dims(mixed, index, range(6))[:n])
 
 
 def test_reverse_bits_numpy_paths():
     # numpy reverses by a 16-bit table (one lookup when all values < 2^16); both must equal
     # the five-swap definition used by Dr.Jit
     from samplers._hash import _reverse_swaps, reverse_bits32
+
     rng = np.random.default_rng(9)
     big = rng.integers(0, 2**32, 10000, dtype=np.uint64).astype(np.uint32)
     big[:4] = [0, 1, 2**31, 2**32 - 1]
@@ -120,5 +121,4 @@ def test_halton_one_pixel_prefix_tables(randomization, spp):
     same = np.full(n, 3, np.uint32)
     mixed = np.append(same, np.uint32(4))
     for d in (0, 1, 2, 5, 40, 999):
-        np.testing.assert_array_equal(s.sample(same, index[:n], d), s.sample(mixed, index, d)[:n],
-                                      err_msg=f"dim {d}")
+        np.testing.assert_array_equal(s.sample(same, index[:n], d), s.sample(mixed, index, d)[:n], err_msg=f"dim {d}")

@@ -4,6 +4,7 @@ A throwaway distribution (``*.dist-info`` with an ``entry_points.txt``) is writt
 temporary folder and put on ``sys.path`` -- how ``pip install`` exposes a plugin to
 ``importlib.metadata`` -- so the loader is exercised without installing anything.
 """
+
 from __future__ import annotations
 
 import json
@@ -12,7 +13,6 @@ import shutil
 import subprocess
 import sys
 import textwrap
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -112,8 +112,9 @@ def plugin_path(tmp_path, monkeypatch):
 def _cli(*args, env_path=None, cwd=ROOT):
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + ([str(env_path)] if env_path else []))
-    return subprocess.run([sys.executable, "-m", "harness.cli", *args], capture_output=True, text=True,
-                          env=env, cwd=cwd, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "harness.cli", *args], capture_output=True, text=True, env=env, cwd=cwd, timeout=600
+    )
 
 
 # --------------------------------------------------------------------------- loading
@@ -128,24 +129,26 @@ def test_entry_point_plugin_is_a_sampler_name(plugin_path):
     prov = samplers.provenance("my-sampler")
     assert (prov["package"], prov["version"], prov["module"]) == ("mysampler-pkg", "1.2.3", "mysampler_pkg")
     assert len(prov["source_sha256"]) == 64
-    assert samplers.provenance("halton") == {}          # built-ins: the harness fingerprints samplers/
+    assert samplers.provenance("halton") == {}  # built-ins: the harness fingerprints samplers/
 
 
 def test_changed_plugin_source_changes_its_provenance(plugin_path):
     before = samplers.provenance("my-sampler")["source_sha256"]
     init = plugin_path / "mysampler_pkg" / "__init__.py"
     init.write_text(init.read_text() + "\n# a changed plugin\n")
-    os.utime(init, ns=(1, 1))                         # a new stamp even within the mtime granularity
+    os.utime(init, ns=(1, 1))  # a new stamp even within the mtime granularity
     assert samplers.provenance("my-sampler")["source_sha256"] != before
 
 
 def test_reference_loading_and_its_errors(plugin_path):
     s = samplers.create("broken_samplers:OutOfRange", seed=1, spp=4)
     assert s.name == "broken_samplers:OutOfRange"
-    cases = [("nomodule_xyz:Thing", "cannot import module 'nomodule_xyz'"),
-             ("broken_samplers:Missing", "has no attribute 'Missing'"),
-             ("broken_samplers:NotASampler", "not a samplers.Sampler subclass"),
-             ("broken_samplers:_Base", "does not implement _sample")]
+    cases = [
+        ("nomodule_xyz:Thing", "cannot import module 'nomodule_xyz'"),
+        ("broken_samplers:Missing", "has no attribute 'Missing'"),
+        ("broken_samplers:NotASampler", "not a samplers.Sampler subclass"),
+        ("broken_samplers:_Base", "does not implement _sample"),
+    ]
     for ref, msg in cases:
         with pytest.raises(SamplerError, match=msg) as e:
             samplers.create(ref, spp=4)
@@ -184,7 +187,7 @@ def test_check_sampler_catches_broken_samplers(plugin_path, capsys):
     assert "range_and_dtype" in bad and "outside [0, 1)" in bad["range_and_dtype"]
     bad = failed("broken_samplers:Impure")
     assert "values change when the batch is" in bad["batch_split_and_order"]
-    bad = failed("broken_samplers:OverClaims")      # MC's -1 measured, -2 declared
+    bad = failed("broken_samplers:OverClaims")  # MC's -1 measured, -2 declared
     assert set(bad) == {"declared_rate_on_known_integrands"}, bad
     assert "declared -2" in bad["declared_rate_on_known_integrands"]
     if contract.drjit_llvm() is None:
@@ -206,11 +209,11 @@ def test_check_sampler_passes_one_point_set_samplers(capsys, args):
 
 
 def test_distinct_pixels_drops_repeated_sets():
-    x = np.arange(24, dtype=np.float32).reshape(12, 2)          # 4 pixels x 3 samples x 2 dims
-    x[6:9] = x[0:3]                                               # pixel 2 repeats pixel 0
+    x = np.arange(24, dtype=np.float32).reshape(12, 2)  # 4 pixels x 3 samples x 2 dims
+    x[6:9] = x[0:3]  # pixel 2 repeats pixel 0
     got = contract.distinct_pixels(x, 3)
     np.testing.assert_array_equal(got, np.concatenate([x[:6], x[9:]]))
-    np.testing.assert_array_equal(contract.distinct_pixels(x[:6], 3), x[:6])      # nothing repeated
+    np.testing.assert_array_equal(contract.distinct_pixels(x[:6], 3), x[:6])  # nothing repeated
 
 
 def test_contract_rates_script_runs():
@@ -219,14 +222,16 @@ def test_contract_rates_script_runs():
     # and a correct sampler passes
     from samplers import contract_rates as cr
 
-    broken = [("bias", cr._ref(cr.MarginalBias), {"p": 0.2}, "test_uniform_histogram", cr.STATISTICAL),
-               ("corr", cr._ref(cr.Correlated), {"rho": 0.2}, "test_no_correlation_between_dimensions",
-                cr.STATISTICAL),
-               ("claim", cr._ref(cr.OverClaimsMC), {"delta": 1.0}, "test_declared_rate_on_known_integrands",
-                cr.STATISTICAL)]
+    broken = [
+        ("bias", cr._ref(cr.MarginalBias), {"p": 0.2}, "test_uniform_histogram", cr.STATISTICAL),
+        ("corr", cr._ref(cr.Correlated), {"rho": 0.2}, "test_no_correlation_between_dimensions", cr.STATISTICAL),
+        ("claim", cr._ref(cr.OverClaimsMC), {"delta": 1.0}, "test_declared_rate_on_known_integrands", cr.STATISTICAL),
+    ]
     res = cr.measure(1, builtins=[("random", {})], broken=broken, log=lambda *a: None)
     assert [(r["sampler"], r["runs"], r["failed"]) for r in res["correct"]] == [
-        ("random", 1, 0), ("points (Sobol' file, toroidal)", 1, 0)]
+        ("random", 1, 0),
+        ("points (Sobol' file, toroidal)", 1, 0),
+    ]
     assert all(r["caught_by_meant"] == 1 for r in res["broken"]), res["broken"]
     assert "| random | 1 | 0 |" in cr.markdown(res)
     # weakly broken versions pass: the checks are not stricter than their bounds say
@@ -237,11 +242,13 @@ def test_contract_rates_script_runs():
 def test_check_sampler_command_errors(plugin_path, capsys):
     from harness.cli import main
 
-    for args, msg in ((["nomod_zz:X"], "cannot import module 'nomod_zz'"),
-                      (["broken_samplers:Missing"], "has no attribute 'Missing'"),
-                      (["broken_samplers:NotASampler"], "not a samplers.Sampler subclass"),
-                      (["my-sampler", "--params", "salt=13"], "salt 13 is unlucky"),
-                      (["random", "--seed", "-2"], "--seed -2")):
+    for args, msg in (
+        (["nomod_zz:X"], "cannot import module 'nomod_zz'"),
+        (["broken_samplers:Missing"], "has no attribute 'Missing'"),
+        (["broken_samplers:NotASampler"], "not a samplers.Sampler subclass"),
+        (["my-sampler", "--params", "salt=13"], "salt 13 is unlucky"),
+        (["random", "--seed", "-2"], "--seed -2"),
+    ):
         assert main(["check-sampler", *args]) == 2
         err = capsys.readouterr().err
         assert msg in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
@@ -259,8 +266,9 @@ def test_contract_passes_the_plugin_and_the_example(plugin_path):
         assert sum(r.status == "pass" for r in res) >= 11
     # docs/SAMPLERS.md: with a = 5 (= 1 mod 4) dims 0 and 1 coincide at spp 4 and 16, and
     # the rate check says so
-    bad = contract.run_contract("examples.cp_lattice:CPLattice", {"a": 5},
-                                checks=["test_declared_rate_on_known_integrands"])
+    bad = contract.run_contract(
+        "examples.cp_lattice:CPLattice", {"a": 5}, checks=["test_declared_rate_on_known_integrands"]
+    )
     assert bad[0].status == "FAIL" and "declared -2 .. -2" in bad[0].reason, bad
 
 
@@ -270,9 +278,13 @@ def _without_docstrings(src: str) -> str:
     tree = ast.parse(src)
     for node in ast.walk(tree):
         body = getattr(node, "body", None)
-        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef)) and body
-                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
-                and isinstance(body[0].value.value, str)):
+        if (
+            isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef))
+            and body
+            and isinstance(body[0], ast.Expr)
+            and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)
+        ):
             node.body = body[1:]
     return ast.dump(tree)
 
@@ -344,8 +356,7 @@ def test_points_formats_agree(tmp_path, rng, shape):
     vals = {}
     for f, extra in (("p.npy", {}), ("p.npz", {}), ("p.dat", {"tile_width": tiles.shape[1]})):
         s = samplers.create("points", seed=1, spp=16, file=str(tmp_path / f), width=8, shift="none", **extra)
-        assert samplers.provenance("points", {"file": str(tmp_path / f), **extra})["points_shape"] == list(
-            tiles.shape)
+        assert samplers.provenance("points", {"file": str(tmp_path / f), **extra})["points_shape"] == list(tiles.shape)
         vals[f] = s.sample_dims(px, ix, [0, 1, 3, 4])
     np.testing.assert_array_equal(vals["p.npy"], vals["p.npz"])
     np.testing.assert_array_equal(vals["p.npy"], vals["p.dat"])
@@ -362,10 +373,13 @@ def test_points_shifts(tmp_path, rng):
     a = _point_sets(rng, (16, 2))
     np.save(tmp_path / "p.npy", a)
     px, ix = grid(4, 16)
-    mk = lambda seed, shift: samplers.create("points", seed=seed, spp=16, file=str(tmp_path / "p.npy"),
-                                             shift=shift).sample_2d(px, ix, 0).reshape(4, 16, 2)
+    mk = lambda seed, shift: (
+        samplers.create("points", seed=seed, spp=16, file=str(tmp_path / "p.npy"), shift=shift)
+        .sample_2d(px, ix, 0)
+        .reshape(4, 16, 2)
+    )
     none, tor = mk(1, "none"), mk(1, "toroidal")
-    assert (none == none[0]).all()                       # one shared set, no randomization
+    assert (none == none[0]).all()  # one shared set, no randomization
     # toroidal: each pixel's set is the file's set rotated mod 1 by one vector per pixel
     for p in range(4):
         diff = (tor[p].astype(np.float64) - none[p]) % 1.0
@@ -375,20 +389,27 @@ def test_points_shifts(tmp_path, rng):
     # tile offsets move with the seed over a tiled file, values stay the file's
     b = _point_sets(rng, (4, 4, 8, 2))
     np.save(tmp_path / "t.npy", b)
-    t = [samplers.create("points", seed=sd, spp=8, file=str(tmp_path / "t.npy"), width=4, shift="tile")
-         .sample(np.zeros(8, np.uint32), np.arange(8, dtype=np.uint32), 0) for sd in range(6)]
+    t = [
+        samplers.create("points", seed=sd, spp=8, file=str(tmp_path / "t.npy"), width=4, shift="tile").sample(
+            np.zeros(8, np.uint32), np.arange(8, dtype=np.uint32), 0
+        )
+        for sd in range(6)
+    ]
     assert len({v.tobytes() for v in t}) > 1
     cells = {np.floor(b[i, j, :, 0] * 2**24).tobytes() for i in range(4) for j in range(4)}
     assert all((np.floor(v.astype(np.float64) * 2**24)).tobytes() in cells for v in t)
 
 
-@pytest.mark.parametrize("content,msg", [
-    (np.full((4, 2), np.nan), "non-finite value nan at index (0, 0)"),
-    (np.array([[0.1, 1.0], [0.2, 0.3]]), "value 1.0 at index (0, 1) is outside [0, 1)"),
-    (np.array([[-0.5, 0.1]]), "outside [0, 1)"),
-    (np.zeros((2, 2, 2)), "shape (2, 2, 2) has rank 3"),
-    (np.zeros((0, 2)), "holds no points"),
-])
+@pytest.mark.parametrize(
+    "content,msg",
+    [
+        (np.full((4, 2), np.nan), "non-finite value nan at index (0, 0)"),
+        (np.array([[0.1, 1.0], [0.2, 0.3]]), "value 1.0 at index (0, 1) is outside [0, 1)"),
+        (np.array([[-0.5, 0.1]]), "outside [0, 1)"),
+        (np.zeros((2, 2, 2)), "shape (2, 2, 2) has rank 3"),
+        (np.zeros((0, 2)), "holds no points"),
+    ],
+)
 def test_points_bad_files(tmp_path, content, msg):
     np.save(tmp_path / "bad.npy", content)
     with pytest.raises(SamplerError, match=msg.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")) as e:
@@ -401,12 +422,14 @@ def test_points_bad_params(tmp_path, rng):
     (tmp_path / "p.dat").write_text("0.1 0.2\n0.3\n")
     (tmp_path / "p.csv").write_text("0.1,0.2\n")
     f = str(tmp_path / "p.npy")
-    cases = [(dict(file=f, spp=16), "spp", "exceeds the file's 8 points"),
-             (dict(file=f, spp=4, shift="jitter"), "shift", "unknown shift 'jitter'"),
-             (dict(spp=4), "file", "needs a point file"),
-             (dict(file=str(tmp_path / "nope.npy"), spp=4), "file", "no such file"),
-             (dict(file=str(tmp_path / "p.csv"), spp=4), "file", "unknown point-file format"),
-             (dict(file=str(tmp_path / "p.dat"), spp=1), "file", "differ in size or dimension")]
+    cases = [
+        (dict(file=f, spp=16), "spp", "exceeds the file's 8 points"),
+        (dict(file=f, spp=4, shift="jitter"), "shift", "unknown shift 'jitter'"),
+        (dict(spp=4), "file", "needs a point file"),
+        (dict(file=str(tmp_path / "nope.npy"), spp=4), "file", "no such file"),
+        (dict(file=str(tmp_path / "p.csv"), spp=4), "file", "unknown point-file format"),
+        (dict(file=str(tmp_path / "p.dat"), spp=1), "file", "differ in size or dimension"),
+    ]
     for kw, key, msg in cases:
         with pytest.raises(SamplerError, match=msg) as e:
             samplers.create("points", **kw)
@@ -416,17 +439,38 @@ def test_points_bad_params(tmp_path, rng):
 # --------------------------------------------------------------------------- configs and runs
 def _config(tmp_path, samplers_yaml, renderers="[embree]"):
     cfg = tmp_path / "exp.yaml"
-    cfg.write_text("\n".join([
-        "experiment: plug", "resolution: 8", f"cache: {tmp_path / 'cache'}", "scenes: [cornell-box]",
-        f"renderers: {renderers}", "samplers:", textwrap.indent(samplers_yaml.strip("\n"), "  "),
-        "spp: [2, 4]", "seeds: 1", "reference: {spp: 64, batches: 2}", "report: false", ""]))
+    cfg.write_text(
+        "\n".join(
+            [
+                "experiment: plug",
+                "resolution: 8",
+                f"cache: {tmp_path / 'cache'}",
+                "scenes: [cornell-box]",
+                f"renderers: {renderers}",
+                "samplers:",
+                textwrap.indent(samplers_yaml.strip("\n"), "  "),
+                "spp: [2, 4]",
+                "seeds: 1",
+                "reference: {spp: 64, batches: 2}",
+                "report: false",
+                "",
+            ]
+        )
+    )
     return cfg
 
 
 def _bad_points(tmp_path, what):
     f = tmp_path / f"{what}.npy"
-    np.save(f, {"rank3": np.full((2, 4, 2), 0.5), "range": np.full((4, 2), 1.5),
-                "nan": np.full((4, 2), np.nan), "few": np.full((3, 2), 0.5)}[what])
+    np.save(
+        f,
+        {
+            "rank3": np.full((2, 4, 2), 0.5),
+            "range": np.full((4, 2), 1.5),
+            "nan": np.full((4, 2), np.nan),
+            "few": np.full((3, 2), 0.5),
+        }[what],
+    )
     return f"- {{name: points, params: {{file: {f}}}}}"
 
 
@@ -443,9 +487,20 @@ BAD_RUN_INPUTS = [  # (sampler YAML or a builder, what the one line must say); l
 ]
 
 
-@pytest.mark.parametrize("sampler,msg", BAD_RUN_INPUTS,
-                         ids=["no-module", "no-attribute", "not-a-sampler", "constructor-raises",
-                              "points-rank", "points-range", "points-nan", "points-spp"])
+@pytest.mark.parametrize(
+    "sampler,msg",
+    BAD_RUN_INPUTS,
+    ids=[
+        "no-module",
+        "no-attribute",
+        "not-a-sampler",
+        "constructor-raises",
+        "points-rank",
+        "points-range",
+        "points-nan",
+        "points-spp",
+    ],
+)
 def test_run_bad_sampler_inputs_are_one_line_errors(plugin_path, tmp_path, capsys, sampler, msg):
     # through the CLI's main (what the console script calls): exit 2, one line naming the
     # config file and samplers[0], no traceback, and no run folder written
@@ -516,13 +571,16 @@ def test_run_mixing_builtin_and_third_party_on_both_renderers(plugin_path, tmp_p
     import pandas as pd
 
     np.savez(tmp_path / "pts.npz", points=np.random.default_rng(3).random((4, 4, 4, 6)))
-    cfg = _config(tmp_path, textwrap.dedent(f"""\
+    cfg = _config(
+        tmp_path,
+        textwrap.dedent(f"""\
         - random
         - {{name: my-sampler, params: {{salt: 3}}}}
         - {{name: "examples.cp_lattice:CPLattice", params: {{a: 3}}, label: cp-lattice}}
-        - {{name: points, params: {{file: {tmp_path / 'pts.npz'}}}, label: pts}}
+        - {{name: points, params: {{file: {tmp_path / "pts.npz"}}}, label: pts}}
         - {{name: "broken_samplers:Untraceable", renderers: [embree], label: numpy-only}}"""),
-        "[embree, {name: mitsuba, variant: llvm_ad_rgb}]")
+        "[embree, {name: mitsuba, variant: llvm_ad_rgb}]",
+    )
     out = tmp_path / "run"
     args = ["run", str(cfg), "--out", str(out), "--no-report", "--workers", "1"]
     r = _console_script(*args, env_path=plugin_path, cwd=tmp_path)
@@ -545,12 +603,13 @@ def test_run_mixing_builtin_and_third_party_on_both_renderers(plugin_path, tmp_p
 
     def stamps():
         return {f.relative_to(out).as_posix(): f.stat().st_mtime_ns for f in (out / "renders").rglob("*.exr")}
+
     before = stamps()
     init = plugin_path / "mysampler_pkg" / "__init__.py"
     init.write_text(init.read_text() + "\n# a changed plugin\n")
     r = _console_script(*args, env_path=plugin_path, cwd=tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "4 rendered, 14 cached" in r.stdout, r.stdout            # 2 renderers x 2 spp
+    assert "4 rendered, 14 cached" in r.stdout, r.stdout  # 2 renderers x 2 spp
     after = stamps()
     changed = {k for k in before if after[k] != before[k]}
     assert len(before) == 18 and changed and all("/my-sampler-salt3/" in k for k in changed), changed

@@ -9,6 +9,7 @@ Three kinds of checks:
   feature: channel means within 1 % and >= 97 % of pixels with |z| < 4 (Welch, each
   image's variance of the mean from K independent batches), the bar for converged images.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -18,8 +19,7 @@ import pytest
 
 import samplers
 from harness.renderers import get_renderer
-from harness.renderers.embree import kernels as K
-from harness.renderers.embree import layout
+from harness.renderers.embree import kernels as K, layout
 from harness.renderers.embree.tracer import SceneData, trace_chunk
 from harness.scenes import parse_scene
 
@@ -38,43 +38,83 @@ def mi():
 
 
 def _plane(mat, scale=2):
-    return {"type": "rectangle", "to_world": [{"scale": scale}, {"rotate": {"axis": [1, 0, 0], "angle": -90}}],
-            "material": mat}
+    return {
+        "type": "rectangle",
+        "to_world": [{"scale": scale}, {"rotate": {"axis": [1, 0, 0], "angle": -90}}],
+        "material": mat,
+    }
 
 
-LIGHT = {"type": "rectangle", "material": {"type": "diffuse", "albedo": 0},
-         "to_world": [{"scale": 0.5}, {"rotate": {"axis": [1, 0, 0], "angle": 90}}, {"translate": [0.3, 1.5, 0.2]}],
-         "emitter": {"radiance": 8}}
+LIGHT = {
+    "type": "rectangle",
+    "material": {"type": "diffuse", "albedo": 0},
+    "to_world": [{"scale": 0.5}, {"rotate": {"axis": [1, 0, 0], "angle": 90}}, {"translate": [0.3, 1.5, 0.2]}],
+    "emitter": {"radiance": 8},
+}
 CAM = {"origin": [0, 1.5, 3], "target": [0, 0, 0], "fov": 45, "resolution": 20}
-BOX = {"type": "cube", "to_world": [{"scale": 0.3}, {"translate": [0, 0.3, 0]}],
-       "material": {"type": "diffuse", "albedo": [0.8, 0.3, 0.2]}}
+BOX = {
+    "type": "cube",
+    "to_world": [{"scale": 0.3}, {"translate": [0, 0.3, 0]}],
+    "material": {"type": "diffuse", "albedo": [0.8, 0.3, 0.2]},
+}
 
 #: a box 0.6 in front of the camera (CAM), 0.2 wide: about 40 % of the image width
-NEAR_BOX = {"type": "cube", "to_world": [{"scale": 0.1}, {"translate": [0, 1.232, 2.463]}],
-            "material": {"type": "diffuse", "albedo": [0.1, 0.9, 0.1]}}
+NEAR_BOX = {
+    "type": "cube",
+    "to_world": [{"scale": 0.1}, {"translate": [0, 1.232, 2.463]}],
+    "material": {"type": "diffuse", "albedo": [0.1, 0.9, 0.1]},
+}
 
 #: one small scene per feature (both renderers render the same arrays)
 FEATURES = {
     "conductor": {"camera": CAM, "shapes": [_plane({"type": "conductor", "eta": ETA, "k": KAPPA}), LIGHT, BOX]},
-    "roughconductor": {"camera": CAM, "shapes": [
-        _plane({"type": "roughconductor", "alpha": 0.3, "eta": ETA, "k": KAPPA}), LIGHT, BOX]},
-    "dielectric": {"camera": CAM, "integrator": {"max_depth": 10}, "shapes": [
-        _plane({"type": "diffuse", "albedo": 0.7}), LIGHT,
-        {"type": "sphere", "to_world": [{"scale": 0.5}, {"translate": [0, 0.6, 0]}],
-         "material": {"type": "dielectric", "int_ior": 1.5, "ext_ior": 1.0}}]},
-    "point": {"camera": CAM, "emitters": [{"type": "point", "position": [0.5, 1.0, 0.5], "intensity": [3, 2, 1]}],
-              "shapes": [_plane({"type": "roughconductor", "alpha": 0.2}),
-                         {"type": "disk", "to_world": [{"scale": 0.4}, {"rotate": {"axis": [1, 0, 0], "angle": -90}},
-                                                       {"translate": [-0.5, 0.3, 0]}],
-                          "material": {"type": "diffuse", "albedo": 0.6}}]},
-    "constant": {"camera": CAM, "integrator": {"max_depth": 5},
-                 "emitters": [{"type": "constant", "radiance": [0.8, 1.0, 1.2]}],
-                 "shapes": [_plane({"type": "diffuse", "albedo": 0.5}),
-                            {**BOX, "material": {"type": "roughconductor", "alpha": 0.1}}]},
+    "roughconductor": {
+        "camera": CAM,
+        "shapes": [_plane({"type": "roughconductor", "alpha": 0.3, "eta": ETA, "k": KAPPA}), LIGHT, BOX],
+    },
+    "dielectric": {
+        "camera": CAM,
+        "integrator": {"max_depth": 10},
+        "shapes": [
+            _plane({"type": "diffuse", "albedo": 0.7}),
+            LIGHT,
+            {
+                "type": "sphere",
+                "to_world": [{"scale": 0.5}, {"translate": [0, 0.6, 0]}],
+                "material": {"type": "dielectric", "int_ior": 1.5, "ext_ior": 1.0},
+            },
+        ],
+    },
+    "point": {
+        "camera": CAM,
+        "emitters": [{"type": "point", "position": [0.5, 1.0, 0.5], "intensity": [3, 2, 1]}],
+        "shapes": [
+            _plane({"type": "roughconductor", "alpha": 0.2}),
+            {
+                "type": "disk",
+                "to_world": [
+                    {"scale": 0.4},
+                    {"rotate": {"axis": [1, 0, 0], "angle": -90}},
+                    {"translate": [-0.5, 0.3, 0]},
+                ],
+                "material": {"type": "diffuse", "albedo": 0.6},
+            },
+        ],
+    },
+    "constant": {
+        "camera": CAM,
+        "integrator": {"max_depth": 5},
+        "emitters": [{"type": "constant", "radiance": [0.8, 1.0, 1.2]}],
+        "shapes": [
+            _plane({"type": "diffuse", "albedo": 0.5}),
+            {**BOX, "material": {"type": "roughconductor", "alpha": 0.1}},
+        ],
+    },
     # with a box inside the near-clip plane (depth 0.46-0.74 of 1.0): neither renderer sees it
-    "thinlens": {"camera": {**CAM, "type": "thinlens", "aperture_radius": 0.1, "focus_distance": 2.5,
-                            "near_clip": 1.0},
-                 "shapes": [_plane({"type": "checkerboard", "uv_scale": 8}), LIGHT, NEAR_BOX]},
+    "thinlens": {
+        "camera": {**CAM, "type": "thinlens", "aperture_radius": 0.1, "focus_distance": 2.5, "near_clip": 1.0},
+        "shapes": [_plane({"type": "checkerboard", "uv_scale": 8}), LIGHT, NEAR_BOX],
+    },
 }
 
 
@@ -115,8 +155,7 @@ def test_conductor_fresnel_and_ggx_equal_mitsuba(mi, rng):
         # GGX eval / pdf (NEE) and visible-normal sampling (BSDF_DIR dims)
         fc, pdf, cih = K.ggx_eval(*wi, *wo, f32(0.3))
         f = fc * np.array([K.fresnel_conductor(cih, f32(e), f32(k)) for e, k in zip(ETA, KAPPA)])
-        np.testing.assert_allclose(f, np.array(rough.eval(ctx, si, mi.Vector3f(*map(float, wo)))),
-                                   rtol=1e-4, atol=1e-7)
+        np.testing.assert_allclose(f, np.array(rough.eval(ctx, si, mi.Vector3f(*map(float, wo)))), rtol=1e-4, atol=1e-7)
         np.testing.assert_allclose(pdf, rough.pdf(ctx, si, mi.Vector3f(*map(float, wo))), rtol=1e-4)
         bs, wt = rough.sample(ctx, si, 0.5, mi.Point2f(float(u[0]), float(u[1])))
         m = np.array(K.ggx_sample_visible(*wi, f32(0.3), u[0], u[1]))
@@ -139,7 +178,7 @@ def test_dielectric_lobes_equal_mitsuba(mi, rng):
             if u <= r:
                 wo, weight, eta = np.array([-w_in[0], -w_in[1], w_in[2]]), 1.0, 1.0
             else:
-                wo, weight, eta = np.array([-eta_ti * w_in[0], -eta_ti * w_in[1], cos_t]), eta_ti ** 2, eta_it
+                wo, weight, eta = np.array([-eta_ti * w_in[0], -eta_ti * w_in[1], cos_t]), eta_ti**2, eta_it
             np.testing.assert_allclose(wo, np.array(bs.wo), atol=2e-6)
             np.testing.assert_allclose(weight, np.array(wt)[0], rtol=2e-6)
             assert bs.eta == pytest.approx(eta, rel=1e-6)
@@ -150,9 +189,9 @@ def test_thinlens_rays_equal_mitsuba(mi, rng):
     # kernels.init_paths' thin-lens rays = Mitsuba's thinlens.sample_ray for the same
     # film and aperture samples (Mitsuba also moves the origin to its near clip plane,
     # 1e-2 along the ray: compare the lines, i.e. directions and origin + t d)
-    from harness.renderers.mitsuba import conversion as mconv
     from harness.renderers.embree.state import allocate
     from harness.renderers.embree.tracer import camera_constants
+    from harness.renderers.mitsuba import conversion as mconv
 
     sc = feature_scene("thinlens", resolution=(12, 8))
     cam = sc.camera
@@ -162,13 +201,15 @@ def test_thinlens_rays_equal_mitsuba(mi, rng):
     u = rng.random((n, 4)).astype(f32)
     ps, _ = allocate(n)
     ps.pixel[:] = pixel
-    K.init_paths(n, u, cam.width, camera_constants(cam), f32(cam.origin),
-                 f32([cam.aperture_radius, cam.focus_distance]), ps)
+    K.init_paths(
+        n, u, cam.width, camera_constants(cam), f32(cam.origin), f32([cam.aperture_radius, cam.focus_distance]), ps
+    )
     for i in range(n):
         fx = (pixel[i] % 12 + u[i, 0]) / 12
         fy = (pixel[i] // 12 + u[i, 1]) / 8
-        ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(float(fx), float(fy)),
-                                   mi.Point2f(float(u[i, 2]), float(u[i, 3])))
+        ray, _ = sensor.sample_ray(
+            0.0, 0.5, mi.Point2f(float(fx), float(fy)), mi.Point2f(float(u[i, 2]), float(u[i, 3]))
+        )
         d = np.array(ray.d)
         np.testing.assert_allclose(ps.D[i], d, atol=2e-6)
         o = np.array(ray.o)
@@ -184,25 +225,28 @@ def test_near_clip_starts_camera_rays_on_the_clip_plane():
     from harness.renderers.embree.tracer import RayStats, camera_constants
 
     for near, box_seen in ((1.0, False), (None, True)):
-        d = {**FEATURES["thinlens"], "camera": {k: v for k, v in FEATURES["thinlens"]["camera"].items()
-                                                if k != "near_clip" or near}}
+        d = {
+            **FEATURES["thinlens"],
+            "camera": {k: v for k, v in FEATURES["thinlens"]["camera"].items() if k != "near_clip" or near},
+        }
         sc = parse_scene(d, "near.yaml", Path("."), resolution=(20, 20))
         cam, sd = sc.camera, SceneData(sc)
         assert sd.reaches_near_clip(cam) is not box_seen
         n = 64
         ps, _ = allocate(n)
-        ps.pixel[:] = 10 * 20 + 10                 # the image centre: the box covers it
+        ps.pixel[:] = 10 * 20 + 10  # the image centre: the box covers it
         u = np.full((n, 4), 0.5, f32)
         u[:, 2:] = np.random.default_rng(1).random((n, 2))
-        K.init_paths(n, u, cam.width, camera_constants(cam), f32(cam.origin),
-                     f32([cam.aperture_radius, cam.focus_distance]), ps)
+        K.init_paths(
+            n, u, cam.width, camera_constants(cam), f32(cam.origin), f32([cam.aperture_radius, cam.focus_distance]), ps
+        )
         o0 = ps.O.copy()
         prim = sd.intersect(ps.O, ps.D, RayStats())
         if sd.reaches_near_clip(cam):
             prim = sd.clip_camera_rays(cam, ps, prim, RayStats())
         shape = sd.shape_of[prim]
         assert np.all(shape == 2) == box_seen and (box_seen or np.all(shape == 0))
-        if not box_seen:   # origins moved onto the plane: camera-space depth 1.0
+        if not box_seen:  # origins moved onto the plane: camera-space depth 1.0
             depth = (ps.O - f32(cam.origin)) @ cam.frame()[:, 2]
             np.testing.assert_allclose(depth, 1.0, rtol=1e-5)
             assert not np.allclose(ps.O, o0)
@@ -305,7 +349,7 @@ def _assets(tmp_path, rng):
 
     PILImage.fromarray((rng.random((6, 10, 3)) * 255).astype(np.uint8)).save(tmp_path / "tex.png")
     env = rng.random((8, 16, 3)).astype(f32) * 2
-    env[2, 5] = 40.0                                  # a small bright "sun"
+    env[2, 5] = 40.0  # a small bright "sun"
     write_exr(tmp_path / "sky.exr", env)
     return tmp_path
 
@@ -314,13 +358,18 @@ def _assets(tmp_path, rng):
 def test_bitmap_lookup_equals_mitsuba(mi, rng, tmp_path):
     # Mitsuba reads the PNG itself (sRGB-decoded, bilinear, repeat, row 0 at v = 0);
     # ours decodes it in the loader: same values to float32 rounding
-    from harness.scenes.loader import _Ctx, load_texture
     from harness.scenes import Bitmap
+    from harness.scenes.loader import _Ctx, load_texture
 
     _assets(tmp_path, rng)
     ours = Bitmap("tex.png", load_texture(_Ctx("t"), tmp_path / "tex.png", "file"), (2.0, 3.0))
-    tex = mi.load_dict({"type": "bitmap", "filename": str(tmp_path / "tex.png"),
-                        "to_uv": mi.ScalarTransform4f().scale([2.0, 3.0, 1.0])})
+    tex = mi.load_dict(
+        {
+            "type": "bitmap",
+            "filename": str(tmp_path / "tex.png"),
+            "to_uv": mi.ScalarTransform4f().scale([2.0, 3.0, 1.0]),
+        }
+    )
     uv = rng.random((300, 2)).astype(f32)
     si = mi.SurfaceInteraction3f()
     theirs = []
@@ -334,14 +383,15 @@ def test_bitmap_lookup_equals_mitsuba(mi, rng, tmp_path):
 def test_envmap_lookup_equals_mitsuba_and_kernel(mi, rng, tmp_path):
     # spec.EnvironmentMap.eval (numpy oracle) = Mitsuba's envmap.eval from the same EXR
     # under a rotation, and the kernel's env_radiance = the oracle
-    from harness.scenes.loader import _Ctx, _rotation, load_texture
     from harness.scenes import EnvironmentMap
+    from harness.scenes.loader import _Ctx, _rotation, load_texture
 
     _assets(tmp_path, rng)
     rot = _rotation([0.3, 1, 0.2], 40)
     env = EnvironmentMap("sky.exr", load_texture(_Ctx("t"), tmp_path / "sky.exr", "file"), rot[:3, :3], 1.5)
-    em = mi.load_dict({"type": "envmap", "filename": str(tmp_path / "sky.exr"), "scale": 1.5,
-                       "to_world": mi.ScalarTransform4f(rot)})
+    em = mi.load_dict(
+        {"type": "envmap", "filename": str(tmp_path / "sky.exr"), "scale": 1.5, "to_world": mi.ScalarTransform4f(rot)}
+    )
     d = rng.normal(size=(300, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     si = mi.SurfaceInteraction3f()
@@ -351,17 +401,30 @@ def test_envmap_lookup_equals_mitsuba_and_kernel(mi, rng, tmp_path):
         theirs.append(np.array(em.eval(si)))
     want = env.eval(d)
     np.testing.assert_allclose(want, np.array(theirs), rtol=1e-4, atol=1e-5)
-    sc = _env_scene(tmp_path, env_spec={"type": "envmap", "file": "sky.exr", "scale": 1.5,
-                                        "to_world": [{"rotate": {"axis": [0.3, 1, 0.2], "angle": 40}}]})
+    sc = _env_scene(
+        tmp_path,
+        env_spec={
+            "type": "envmap",
+            "file": "sky.exr",
+            "scale": 1.5,
+            "to_world": [{"rotate": {"axis": [0.3, 1, 0.2], "angle": 40}}],
+        },
+    )
     st = SceneData(sc).tables
     got = np.array([K.env_radiance(*x.astype(f32), st) for x in d])
     np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-5)
 
 
 def _env_scene(tmp_path, env_spec, material=None, **kw):
-    d = {"camera": CAM, "integrator": {"max_depth": 4}, "emitters": [env_spec],
-         "shapes": [_plane(material or {"type": "diffuse", "albedo": 0.6}),
-                    {**BOX, "material": {"type": "roughconductor", "alpha": 0.15}}]}
+    d = {
+        "camera": CAM,
+        "integrator": {"max_depth": 4},
+        "emitters": [env_spec],
+        "shapes": [
+            _plane(material or {"type": "diffuse", "albedo": 0.6}),
+            {**BOX, "material": {"type": "roughconductor", "alpha": 0.15}},
+        ],
+    }
     return parse_scene(d, "env.yaml", tmp_path, **kw)
 
 
@@ -370,8 +433,9 @@ def test_envmap_sampling_density_is_normalized_and_consistent(rng, tmp_path):
     # 1 over the sphere (Monte Carlo with uniform directions: 4 pi E[pdf] = 1 within 4
     # standard errors of the 40k-sample mean)
     _assets(tmp_path, rng)
-    sc = _env_scene(tmp_path, {"type": "envmap", "file": "sky.exr",
-                               "to_world": [{"rotate": {"axis": [1, 0, 0], "angle": 30}}]})
+    sc = _env_scene(
+        tmp_path, {"type": "envmap", "file": "sky.exr", "to_world": [{"rotate": {"axis": [1, 0, 0], "angle": 30}}]}
+    )
     st = SceneData(sc).tables
     u = rng.random((2000, 2)).astype(f32)
     for u1, u2 in u:
@@ -390,11 +454,15 @@ def test_envmap_sampling_density_is_normalized_and_consistent(rng, tmp_path):
 def test_texture_and_envmap_images_agree_with_mitsuba(mitsuba_llvm, rng, tmp_path, which):
     _assets(tmp_path, rng)
     if which == "bitmap":
-        sc = parse_scene({"camera": CAM, "shapes": [_plane({"type": "bitmap", "file": "tex.png", "uv_scale": 2}), LIGHT, BOX]},
-                         "bitmap.yaml", tmp_path)
+        sc = parse_scene(
+            {"camera": CAM, "shapes": [_plane({"type": "bitmap", "file": "tex.png", "uv_scale": 2}), LIGHT, BOX]},
+            "bitmap.yaml",
+            tmp_path,
+        )
     else:
-        sc = _env_scene(tmp_path, {"type": "envmap", "file": "sky.exr",
-                                   "to_world": [{"rotate": {"axis": [0, 1, 0], "angle": 70}}]})
+        sc = _env_scene(
+            tmp_path, {"type": "envmap", "file": "sky.exr", "to_world": [{"rotate": {"axis": [0, 1, 0], "angle": 70}}]}
+        )
     a = batches(mitsuba_llvm, sc, 128, 8, 0)
     b = batches(get_renderer("embree"), sc, 128, 8, 100)
     rel, ok = agreement(a, b)

@@ -1,4 +1,5 @@
 """Scene spec: built-in scenes, primitives, mesh files, overrides, hashing, bad input."""
+
 from __future__ import annotations
 
 import subprocess
@@ -16,8 +17,7 @@ DATA = Path(__file__).parent / "data"
 
 MINIMAL = {
     "camera": {"origin": [0, 0, 3], "target": [0, 0, 0], "fov": 40},
-    "shapes": [{"type": "rectangle", "material": {"type": "diffuse", "albedo": 0.5},
-                "emitter": {"radiance": 1.0}}],
+    "shapes": [{"type": "rectangle", "material": {"type": "diffuse", "albedo": 0.5}, "emitter": {"radiance": 1.0}}],
 }
 
 
@@ -31,8 +31,16 @@ def _copy(d):
     return yaml.safe_load(yaml.safe_dump(d))
 
 
-BUILTINS = ["checker-plane", "cornell-box", "dof", "env-glossy", "glass", "material-preview", "soft-shadow",
-            "veach-mis"]
+BUILTINS = [
+    "checker-plane",
+    "cornell-box",
+    "dof",
+    "env-glossy",
+    "glass",
+    "material-preview",
+    "soft-shadow",
+    "veach-mis",
+]
 
 
 def test_builtin_names():
@@ -76,8 +84,11 @@ def test_cube_primitive_is_closed_with_outward_normals():
 def test_transform_order_and_negative_determinant():
     d = _copy(MINIMAL)
     # scale first, then rotate +90 deg about x (normal +z -> -y), then translate
-    d["shapes"][0]["to_world"] = [{"scale": [2, 1, 1]}, {"rotate": {"axis": [1, 0, 0], "angle": 90}},
-                                  {"translate": [0, 5, 0]}]
+    d["shapes"][0]["to_world"] = [
+        {"scale": [2, 1, 1]},
+        {"rotate": {"axis": [1, 0, 0], "angle": 90}},
+        {"translate": [0, 5, 0]},
+    ]
     sh = parse_scene(d, "t.yaml", Path(".")).shapes[0]
     np.testing.assert_allclose(sh.face_normals, [[0, -1, 0]] * 2, atol=1e-7)
     np.testing.assert_allclose(sh.vertices.min(axis=0), [-2, 5, -1], atol=1e-6)
@@ -101,7 +112,7 @@ def test_mesh_files_obj_and_ply():
     assert tet.uv is not None and tet.uv.shape == (4, 2)
     assert isinstance(tet.material, Checkerboard) and tet.material.uv_scale == (2.0, 2.0)
     # outward normals of the OBJ's counter-clockwise winding: the slanted face is (1,1,1)/sqrt3
-    np.testing.assert_allclose(tet.face_normals[3], np.full(3, 3 ** -0.5), rtol=1e-6)
+    np.testing.assert_allclose(tet.face_normals[3], np.full(3, 3**-0.5), rtol=1e-6)
     # PLY: flip_normals turns +z into -z; emitter radiance read per channel
     np.testing.assert_allclose(quad.face_normals, [[0, 0, -1]] * 2, atol=1e-7)
     np.testing.assert_array_equal(quad.emitter, [1, 2, 3])
@@ -111,11 +122,9 @@ def test_mesh_files_obj_and_ply():
 def test_degenerate_triangles_dropped_at_float32(tmp_path):
     # the second triangle has area 1e-12 in float64 but 2 + 1e-12 rounds to 2 in float32:
     # both renderers get float32 vertices, where it is a zero-area sliver (NaN normal)
-    (tmp_path / "m.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 2 2.000000000001 0\n"
-                                    "f 1 2 3\nf 1 4 5\n")
+    (tmp_path / "m.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 2 2.000000000001 0\nf 1 2 3\nf 1 4 5\n")
     data = _copy(MINIMAL)
-    data["shapes"].append({"type": "mesh", "file": "m.obj",
-                           "material": {"type": "diffuse", "albedo": 0.5}})
+    data["shapes"].append({"type": "mesh", "file": "m.obj", "material": {"type": "diffuse", "albedo": 0.5}})
     shape = load_scene(_write(tmp_path, data)).shapes[1]
     assert shape.faces.shape == (1, 3)
     assert np.isfinite(shape.face_normals).all()
@@ -148,7 +157,7 @@ def test_content_hash():
 def test_fov_axis():
     # Mitsuba: fov along y converts to x via tan(x/2) = tan(y/2) * aspect
     s = load_scene("cornell-box", resolution=(200, 100))
-    assert s.camera.fov_axis == "smaller"   # the smaller side is y here
+    assert s.camera.fov_axis == "smaller"  # the smaller side is y here
     assert s.camera.x_fov() == pytest.approx(np.degrees(2 * np.arctan(np.tan(np.radians(39.3077 / 2)) * 2)))
     assert load_scene("cornell-box", resolution=(100, 200)).camera.x_fov() == pytest.approx(39.3077)
 
@@ -161,53 +170,94 @@ def test_checkerboard_semantics():
 
 
 # -- bad input: one-line SceneError naming file and key --------------------------------
-@pytest.mark.parametrize("mutate, key, text", [
-    (lambda d: d["shapes"][0].update(type="mesh", file="missing.obj"), "shapes[0].file", "not found"),
-    (lambda d: d["shapes"][0].update(material={"type": "glass"}), "shapes[0].material.type",
-     "unknown material type"),
-    (lambda d: d["camera"].update(resolution=[0, 10]), "camera.resolution[0]", ">= 1"),
-    (lambda d: d["camera"].update(resolution=[-4, 10]), "camera.resolution[0]", ">= 1"),
-    (lambda d: d["shapes"][0].pop("emitter"), "shapes", "no emitter"),
-    (lambda d: d["shapes"][0].update(emitter={"radiance": 0}), "shapes", "no emitter"),
-    (lambda d: d["shapes"][0].update(material="nope"), "shapes[0].material", "unknown material"),
-    (lambda d: d["shapes"][0].update(type="torus"), "shapes[0].type", "unknown shape type"),
-    # bad input: NaN / negative parameters, alpha <= 0, IOR <= 0, textures
-    (lambda d: d["shapes"][0].update(material={"type": "roughconductor", "alpha": 0}),
-     "shapes[0].material.alpha", "must be positive"),
-    (lambda d: d["shapes"][0].update(material={"type": "roughconductor", "alpha": -0.1}),
-     "shapes[0].material.alpha", "must be positive"),
-    (lambda d: d["shapes"][0].update(material={"type": "roughconductor", "alpha": float("nan")}),
-     "shapes[0].material.alpha", "finite"),
-    (lambda d: d["shapes"][0].update(material={"type": "conductor", "eta": [0.2, -1, 0.3]}),
-     "shapes[0].material.eta[1]", "non-negative"),
-    (lambda d: d["shapes"][0].update(material={"type": "dielectric", "int_ior": 0}),
-     "shapes[0].material.int_ior", "must be positive"),
-    (lambda d: d["shapes"][0].update(material={"type": "dielectric", "ext_ior": -1.0}),
-     "shapes[0].material.ext_ior", "must be positive"),
-    (lambda d: d["shapes"][0].update(material={"type": "bitmap", "file": "nope.png"}),
-     "shapes[0].material.file", "file not found"),
-    (lambda d: d["shapes"][0].update(material={"type": "bitmap", "file": "tex.bmp"}),
-     "shapes[0].material.file", "file not found"),
-    (lambda d: d.update(emitters=[{"type": "envmap", "file": "sky.exr"}]), "emitters[0].file",
-     "file not found"),
-    (lambda d: d.update(emitters=[{"type": "point", "position": [0, 1, 0], "intensity": -1}]),
-     "emitters[0].intensity[0]", "non-negative"),
-    (lambda d: d.update(emitters=[{"type": "projector"}]), "emitters[0].type", "unknown emitter type"),
-    (lambda d: d["camera"].update(type="thinlens"), "camera.aperture_radius", "missing"),
-    (lambda d: d["camera"].update(type="thinlens", aperture_radius=0.1, focus_distance=float("nan")),
-     "camera.focus_distance", "finite"),
-    (lambda d: d["camera"].update(aperture_radius=0.1), "camera.aperture_radius", "only a thinlens"),
-    (lambda d: d["camera"].update(fov_axis="z"), "camera.fov_axis", "unknown fov axis"),
-    (lambda d: d["camera"].update(fov=180), "camera.fov", "(0, 180)"),
-    (lambda d: d["camera"].pop("origin"), "camera.origin", "missing"),
-    (lambda d: d.update(integrator={"max_depth": 0}), "integrator.max_depth", "got 0"),
-    (lambda d: d.update(integrator={"rr_depth": 0}), "integrator.rr_depth", ">= 1"),
-    (lambda d: d.update(integrator={"maxdepth": 3}), "integrator.maxdepth", "unknown key"),
-    (lambda d: d["shapes"][0].update(material={"type": "diffuse", "albedo": 1.5}),
-     "shapes[0].material.albedo[0]", "[0.0, 1.0]"),
-    (lambda d: d["shapes"][0].update(to_world=[{"shear": 1}]), "shapes[0].to_world[0].shear",
-     "unknown transform step"),
-])
+@pytest.mark.parametrize(
+    "mutate, key, text",
+    [
+        (lambda d: d["shapes"][0].update(type="mesh", file="missing.obj"), "shapes[0].file", "not found"),
+        (
+            lambda d: d["shapes"][0].update(material={"type": "glass"}),
+            "shapes[0].material.type",
+            "unknown material type",
+        ),
+        (lambda d: d["camera"].update(resolution=[0, 10]), "camera.resolution[0]", ">= 1"),
+        (lambda d: d["camera"].update(resolution=[-4, 10]), "camera.resolution[0]", ">= 1"),
+        (lambda d: d["shapes"][0].pop("emitter"), "shapes", "no emitter"),
+        (lambda d: d["shapes"][0].update(emitter={"radiance": 0}), "shapes", "no emitter"),
+        (lambda d: d["shapes"][0].update(material="nope"), "shapes[0].material", "unknown material"),
+        (lambda d: d["shapes"][0].update(type="torus"), "shapes[0].type", "unknown shape type"),
+        # bad input: NaN / negative parameters, alpha <= 0, IOR <= 0, textures
+        (
+            lambda d: d["shapes"][0].update(material={"type": "roughconductor", "alpha": 0}),
+            "shapes[0].material.alpha",
+            "must be positive",
+        ),
+        (
+            lambda d: d["shapes"][0].update(material={"type": "roughconductor", "alpha": -0.1}),
+            "shapes[0].material.alpha",
+            "must be positive",
+        ),
+        (
+            lambda d: d["shapes"][0].update(material={"type": "roughconductor", "alpha": float("nan")}),
+            "shapes[0].material.alpha",
+            "finite",
+        ),
+        (
+            lambda d: d["shapes"][0].update(material={"type": "conductor", "eta": [0.2, -1, 0.3]}),
+            "shapes[0].material.eta[1]",
+            "non-negative",
+        ),
+        (
+            lambda d: d["shapes"][0].update(material={"type": "dielectric", "int_ior": 0}),
+            "shapes[0].material.int_ior",
+            "must be positive",
+        ),
+        (
+            lambda d: d["shapes"][0].update(material={"type": "dielectric", "ext_ior": -1.0}),
+            "shapes[0].material.ext_ior",
+            "must be positive",
+        ),
+        (
+            lambda d: d["shapes"][0].update(material={"type": "bitmap", "file": "nope.png"}),
+            "shapes[0].material.file",
+            "file not found",
+        ),
+        (
+            lambda d: d["shapes"][0].update(material={"type": "bitmap", "file": "tex.bmp"}),
+            "shapes[0].material.file",
+            "file not found",
+        ),
+        (lambda d: d.update(emitters=[{"type": "envmap", "file": "sky.exr"}]), "emitters[0].file", "file not found"),
+        (
+            lambda d: d.update(emitters=[{"type": "point", "position": [0, 1, 0], "intensity": -1}]),
+            "emitters[0].intensity[0]",
+            "non-negative",
+        ),
+        (lambda d: d.update(emitters=[{"type": "projector"}]), "emitters[0].type", "unknown emitter type"),
+        (lambda d: d["camera"].update(type="thinlens"), "camera.aperture_radius", "missing"),
+        (
+            lambda d: d["camera"].update(type="thinlens", aperture_radius=0.1, focus_distance=float("nan")),
+            "camera.focus_distance",
+            "finite",
+        ),
+        (lambda d: d["camera"].update(aperture_radius=0.1), "camera.aperture_radius", "only a thinlens"),
+        (lambda d: d["camera"].update(fov_axis="z"), "camera.fov_axis", "unknown fov axis"),
+        (lambda d: d["camera"].update(fov=180), "camera.fov", "(0, 180)"),
+        (lambda d: d["camera"].pop("origin"), "camera.origin", "missing"),
+        (lambda d: d.update(integrator={"max_depth": 0}), "integrator.max_depth", "got 0"),
+        (lambda d: d.update(integrator={"rr_depth": 0}), "integrator.rr_depth", ">= 1"),
+        (lambda d: d.update(integrator={"maxdepth": 3}), "integrator.maxdepth", "unknown key"),
+        (
+            lambda d: d["shapes"][0].update(material={"type": "diffuse", "albedo": 1.5}),
+            "shapes[0].material.albedo[0]",
+            "[0.0, 1.0]",
+        ),
+        (
+            lambda d: d["shapes"][0].update(to_world=[{"shear": 1}]),
+            "shapes[0].to_world[0].shear",
+            "unknown transform step",
+        ),
+    ],
+)
 def test_bad_scene_files(tmp_path, mutate, key, text):
     d = _copy(MINIMAL)
     mutate(d)
@@ -238,8 +288,11 @@ def test_cli_bad_scene_exits_2(tmp_path):
     d = _copy(MINIMAL)
     d["shapes"][0].pop("emitter")
     p = _write(tmp_path, d)
-    r = subprocess.run([sys.executable, "-m", "harness.cli", "render", "--scene", str(p),
-                        "-o", str(tmp_path / "x.exr")], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "harness.cli", "render", "--scene", str(p), "-o", str(tmp_path / "x.exr")],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "shapes" in lines[0] and str(p) in lines[0]
@@ -258,8 +311,9 @@ def test_cornell_box_matches_mitsuba():
     # float32 vertices from our float64 transforms vs Mitsuba's float32 matrices: ~1e-7
     for name, sh in by_name.items():
         m = np.array(ref[name]["to_world"].matrix, dtype=np.float64)
-        prim = {"rectangle": np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float),
-                "cube": None}[ref[name]["type"]]
+        prim = {"rectangle": np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float), "cube": None}[
+            ref[name]["type"]
+        ]
         if prim is None:
             prim = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
             ours = np.unique(np.round(sh.vertices, 5), axis=0)
@@ -272,8 +326,7 @@ def test_cornell_box_matches_mitsuba():
             np.testing.assert_allclose(sh.face_normals[0], n / np.linalg.norm(n), atol=1e-6)
         bsdf = ref[name]["bsdf"]["id"]
         np.testing.assert_allclose(sh.material.albedo, ref[bsdf]["reflectance"]["value"], rtol=1e-6)
-    np.testing.assert_allclose(by_name["light"].emitter, ref["light"]["emitter"]["radiance"]["value"],
-                               rtol=1e-6)
+    np.testing.assert_allclose(by_name["light"].emitter, ref["light"]["emitter"]["radiance"]["value"], rtol=1e-6)
     sensor = ref["sensor"]
     assert s.camera.fov == pytest.approx(sensor["fov"]) and s.camera.fov_axis == sensor["fov_axis"]
     assert (s.camera.width, s.camera.height) == (sensor["film"]["width"], sensor["film"]["height"])
@@ -288,9 +341,14 @@ def test_cornell_box_matches_mitsuba():
 def test_checkerboard_matches_mitsuba(rng):
     mi = pytest.importorskip("mitsuba")
     mi.set_variant("scalar_rgb")
-    tex = mi.load_dict({"type": "checkerboard", "color0": {"type": "rgb", "value": [0.9, 0.1, 0.2]},
-                        "color1": {"type": "rgb", "value": [0.05, 0.6, 0.3]},
-                        "to_uv": mi.ScalarTransform4f().scale([3.0, 5.0, 1.0])})
+    tex = mi.load_dict(
+        {
+            "type": "checkerboard",
+            "color0": {"type": "rgb", "value": [0.9, 0.1, 0.2]},
+            "color1": {"type": "rgb", "value": [0.05, 0.6, 0.3]},
+            "to_uv": mi.ScalarTransform4f().scale([3.0, 5.0, 1.0]),
+        }
+    )
     ours = Checkerboard((0.9, 0.1, 0.2), (0.05, 0.6, 0.3), (3.0, 5.0))
     uv = rng.random((200, 2)).astype(np.float32)
     si = mi.SurfaceInteraction3f()
@@ -303,8 +361,8 @@ def test_checkerboard_matches_mitsuba(rng):
 
 def test_bad_textures(tmp_path, monkeypatch):
     # unreadable, huge, out-of-range and negative textures: one line naming the file
-    from harness.scenes import loader
     from harness.images import write_exr
+    from harness.scenes import loader
 
     (tmp_path / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\nnot really")
     from PIL import Image as PILImage
@@ -312,8 +370,7 @@ def test_bad_textures(tmp_path, monkeypatch):
     PILImage.fromarray(np.zeros((4, 8, 3), np.uint8)).save(tmp_path / "ok.png")
     write_exr(tmp_path / "bright.exr", np.full((2, 2, 3), 2.0, np.float32))
     write_exr(tmp_path / "neg.exr", np.full((2, 2, 3), -1.0, np.float32))
-    cases = [("broken.png", "cannot read texture"), ("bright.exr", "values above 1"),
-             ("neg.exr", "negative values")]
+    cases = [("broken.png", "cannot read texture"), ("bright.exr", "values above 1"), ("neg.exr", "negative values")]
     for name, text in cases:
         d = _copy(MINIMAL)
         d["shapes"][0]["material"] = {"type": "bitmap", "file": name}
@@ -364,4 +421,4 @@ def test_tessellated_disk_and_sphere_errors_as_documented():
     n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     dev = np.degrees(np.arccos(np.clip(np.einsum("ij,ikj->ik", n, v[f]), -1, 1)))
-    assert dev.max() < 2.7 and (np.einsum("ij,ij->i", n, v[f].mean(1)) > 0).all()   # outward
+    assert dev.max() < 2.7 and (np.einsum("ij,ij->i", n, v[f].mean(1)) > 0).all()  # outward

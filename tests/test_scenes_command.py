@@ -5,6 +5,7 @@ renders on both renderers (flattened cubes, a cube light, a sphere), ``tiny/sub/
 refused (no hair BSDF).  The room's committed reference is made per test by Mitsuba
 itself rendering the original file, as Mitsuba's own render-test references are.
 """
+
 from __future__ import annotations
 
 import shutil
@@ -57,8 +58,20 @@ def test_command_on_a_tiny_folder(tiny, tmp_path, capsys):
     text = capsys.readouterr().out
     assert "2 XML scenes" in text and "(0 of 2 rows from the cache)" in text
     df = pd.read_csv(out / "scenes.csv")
-    for col in ("scene", "status", "reason", "plugin", "embree", "mitsuba", "conversion_rel_rmse",
-                "conversion_ok", "mean_ratio_r", "z4_share", "rendertest_embree", "sha256"):
+    for col in (
+        "scene",
+        "status",
+        "reason",
+        "plugin",
+        "embree",
+        "mitsuba",
+        "conversion_rel_rmse",
+        "conversion_ok",
+        "mean_ratio_r",
+        "z4_share",
+        "rendertest_embree",
+        "sha256",
+    ):
         assert col in df.columns
     rows = {r["scene"]: r for r in df.to_dict("records")}
     room, hair = rows["tiny/room_path.xml"], rows["tiny/sub/hair.xml"]
@@ -70,8 +83,8 @@ def test_command_on_a_tiny_folder(tiny, tmp_path, capsys):
     assert "cube x3 (own triangles)" in room["approximated"]
     assert "sphere x1 (triangle mesh)" in room["approximated"]
     assert room["conversion_rel_rmse"] <= 1e-4 and room["conversion_ok"]
-    assert room["approximation_rel_rmse"] > 1e-3   # different paths: 4 spp of noise
-    assert pd.isna(room["rendertest_embree"])        # no refs/ folder
+    assert room["approximation_rel_rmse"] > 1e-3  # different paths: 4 spp of noise
+    assert pd.isna(room["rendertest_embree"])  # no refs/ folder
     assert hair["status"] == "refused" and hair["plugin"] == "bsdf hair"
     assert "hair.xml:" in hair["reason"] and "\n" not in hair["reason"]
     page = (out / "index.html").read_text()
@@ -98,7 +111,7 @@ def test_render_test_against_a_reference_mitsuba_made(tiny, tmp_path):
     room = pd.read_csv(out / "scenes.csv").to_dict("records")[0]
     assert room["refs"] == "room_ref_rgb.exr"
     assert room["rendertest_embree"] == "pass" and room["rendertest_mitsuba"] == "pass"
-    assert room["rendertest_xml"] == "pass"   # the control: Mitsuba on the file it was made from
+    assert room["rendertest_xml"] == "pass"  # the control: Mitsuba on the file it was made from
     assert (out / room["img_ref"]).is_file()
 
 
@@ -117,15 +130,16 @@ def test_included_fragments_are_not_scenes(tmp_path):
     from harness.survey.files import dependencies, find_scenes
 
     (tmp_path / "frag").mkdir()
-    (tmp_path / "frag" / "shapes.xml").write_text('<scene version="3.0.0"><shape type="obj">'
-                                                  '<string name="filename" value="m.obj"/></shape></scene>')
+    (tmp_path / "frag" / "shapes.xml").write_text(
+        '<scene version="3.0.0"><shape type="obj"><string name="filename" value="m.obj"/></shape></scene>'
+    )
     (tmp_path / "frag" / "bsdfs.xml").write_text('<scene version="3.0.0"><bsdf type="diffuse" id="w"/></scene>')
     (tmp_path / "m.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     (tmp_path / "main.xml").write_text('<scene version="3.0.0"><include filename="frag/shapes.xml"/></scene>')
     found = find_scenes([tmp_path])
     assert found.scenes == [(tmp_path / "main.xml").resolve()]
     assert set(found.included) == {(tmp_path / "frag" / "shapes.xml").resolve()}
-    assert found.empty == [(tmp_path / "frag" / "bsdfs.xml").resolve()]   # nothing to render
+    assert found.empty == [(tmp_path / "frag" / "bsdfs.xml").resolve()]  # nothing to render
     # the mesh a fragment names resolves against the including scene's folder (Mitsuba's resolver)
     assert (tmp_path / "m.obj").resolve() in dependencies(tmp_path / "main.xml")
     # named on the command line, a fragment is a scene
@@ -152,24 +166,24 @@ def test_render_test_statistic():
     load_mitsuba()
     x = np.random.default_rng(1).random((4, 5, 3)).astype(np.float32)
     xyz = mi.Bitmap(x, mi.Bitmap.PixelFormat.RGB).convert(mi.Bitmap.PixelFormat.XYZ, mi.Struct.Type.Float32, False)
-    np.testing.assert_allclose(to_xyz(x), np.array(xyz), atol=1e-6)   # float32 rounding
+    np.testing.assert_allclose(to_xyz(x), np.array(xyz), atol=1e-6)  # float32 rounding
     rng = np.random.default_rng(2)
     ref = rng.uniform(0.2, 1.0, (32, 32, 3))
-    var = np.full_like(ref, 0.05)            # per-sample variance: sd of the mean 0.005
+    var = np.full_like(ref, 0.05)  # per-sample variance: sd of the mean 0.005
     spp = spp_for(32, 32)
     assert spp == 2_000_000 // 1024
     # noise of the mean of spp samples: sd sqrt(var / spp); independent channels in RGB
     # map to XYZ variances sum_j M_ij^2 v, below the statistic's sum_j M_ij v (M_ij < 1)
     noisy = ref + rng.normal(0, np.sqrt(0.05 / spp), ref.shape)
     assert render_test(noisy, spp, ref, var)["passed"]
-    assert not render_test(ref * 1.05, spp, ref, var)["passed"]   # z = 0.01..0.05 / 0.005
+    assert not render_test(ref * 1.05, spp, ref, var)["passed"]  # z = 0.01..0.05 / 0.005
 
 
 def _run_config(tmp_path, scene: Path) -> Path:
     cfg = tmp_path / "run.yaml"
     cfg.write_text(f"""experiment: xml-check
 resolution: 8
-cache: {tmp_path / 'cache'}
+cache: {tmp_path / "cache"}
 scenes: [{scene}]
 renderers: [embree]
 samplers: [random]
@@ -201,7 +215,7 @@ def test_a_run_checks_each_xml_file_once(tmp_path, monkeypatch):
     scene = tmp_path / "room_path.xml"
     shutil.copy(DATA / "room_path.xml", scene)
     found = conversion.check_file(scene, tmp_path / "cache")
-    assert found["conversion_ok"] and found["conversion_rel_rmse"] <= 1e-4   # float rounding
+    assert found["conversion_ok"] and found["conversion_rel_rmse"] <= 1e-4  # float rounding
     assert len(list((tmp_path / "cache" / "conversion").glob("*.json"))) == 1
 
     def no_render(path):
@@ -216,20 +230,36 @@ def test_a_run_checks_each_xml_file_once(tmp_path, monkeypatch):
 def test_plugin_inventory_counts_includes_and_takes_status_from_the_rows(tmp_path):
     from harness.survey.inventory import inventory, markdown
 
-    (tmp_path / "frag.xml").write_text('<scene version="3.0.0"><integrator type="$integ">'
-                                       '<integer name="max_depth" value="3"/></integrator></scene>')
-    (tmp_path / "a.xml").write_text('<scene version="3.0.0"><default name="integ" value="path"/>'
-                                    '<include filename="frag.xml"/><shape type="rectangle">'
-                                    '<bsdf type="plastic"><float name="int_ior" value="1.5"/></bsdf></shape></scene>')
+    (tmp_path / "frag.xml").write_text(
+        '<scene version="3.0.0"><integrator type="$integ"><integer name="max_depth" value="3"/></integrator></scene>'
+    )
+    (tmp_path / "a.xml").write_text(
+        '<scene version="3.0.0"><default name="integ" value="path"/>'
+        '<include filename="frag.xml"/><shape type="rectangle">'
+        '<bsdf type="plastic"><float name="int_ior" value="1.5"/></bsdf></shape></scene>'
+    )
     (tmp_path / "b.xml").write_text('<scene version="3.0.0"><shape type="rectangle"/></scene>')
-    rows = [{"scene": "a.xml", "file": str(tmp_path / "a.xml"), "status": "refused",
-             "reason": f"{tmp_path / 'a.xml'}:1: <bsdf type='plastic'>: unsupported", "plugin": "bsdf plastic"},
-            {"scene": "b.xml", "file": str(tmp_path / "b.xml"), "status": "rendered"}]
+    rows = [
+        {
+            "scene": "a.xml",
+            "file": str(tmp_path / "a.xml"),
+            "status": "refused",
+            "reason": f"{tmp_path / 'a.xml'}:1: <bsdf type='plastic'>: unsupported",
+            "plugin": "bsdf plastic",
+        },
+        {"scene": "b.xml", "file": str(tmp_path / "b.xml"), "status": "rendered"},
+    ]
     items = {(i["plugin"], i["parameter"]): i for i in inventory(rows)}
-    assert items[("integrator path", "max_depth")]["scenes"] == 1   # through the include, $integ expanded
+    assert items[("integrator path", "max_depth")]["scenes"] == 1  # through the include, $integ expanded
     assert items[("bsdf plastic", "")]["status"] == "refused"
     assert items[("bsdf plastic", "")]["reason"] == "<bsdf type='plastic'>: unsupported"  # no file:line
-    assert items[("shape rectangle", "")] == {"plugin": "shape rectangle", "parameter": "", "scenes": 2,
-                                              "rendered": 1, "status": "converted", "reason": ""}
+    assert items[("shape rectangle", "")] == {
+        "plugin": "shape rectangle",
+        "parameter": "",
+        "scenes": 2,
+        "rendered": 1,
+        "status": "converted",
+        "reason": "",
+    }
     assert items[("include", "")]["status"] == "not reached"
     assert "| `shape rectangle` | 2 | 1 | converted |" in markdown(list(items.values()))

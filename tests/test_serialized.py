@@ -4,6 +4,7 @@ The files are written here from the format Mitsuba documents (``_write``); Mitsu
 reads each back and its vertex and index buffers must equal ours, so both renderers
 get the same triangles (they already agree on a given mesh: tests/test_scene_features).
 """
+
 from __future__ import annotations
 
 import struct
@@ -39,8 +40,12 @@ def _write(path, meshes, version=4, double=False):
 
 
 def _meshes(rng):
-    tet = (rng.random((4, 3)), np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]), rng.random((4, 2)),
-           rng.normal(size=(4, 3)))
+    tet = (
+        rng.random((4, 3)),
+        np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]),
+        rng.random((4, 2)),
+        rng.normal(size=(4, 3)),
+    )
     quad = (rng.random((4, 3)) + 2, np.array([[0, 1, 2], [0, 2, 3]]), None, None)
     return [tet, quad]
 
@@ -70,12 +75,12 @@ def test_equals_mitsubas_serialized_plugin(tmp_path, rng):
         ours_v, ours_f, ours_uv = read_serialized(p, i)
         m = mi.load_dict({"type": "serialized", "filename": str(p), "shape_index": i})
         params = mi.traverse(m)
-        np.testing.assert_array_equal(np.array(params["vertex_positions"]).reshape(-1, 3),
-                                      ours_v.astype(np.float32))
+        np.testing.assert_array_equal(np.array(params["vertex_positions"]).reshape(-1, 3), ours_v.astype(np.float32))
         np.testing.assert_array_equal(np.array(params["faces"]).reshape(-1, 3), ours_f)
         if ours_uv is not None:
-            np.testing.assert_array_equal(np.array(params["vertex_texcoords"]).reshape(-1, 2),
-                                          ours_uv.astype(np.float32))
+            np.testing.assert_array_equal(
+                np.array(params["vertex_texcoords"]).reshape(-1, 2), ours_uv.astype(np.float32)
+            )
 
 
 def test_xml_and_yaml_scenes_load_serialized_meshes(tmp_path, rng):
@@ -89,20 +94,25 @@ def test_xml_and_yaml_scenes_load_serialized_meshes(tmp_path, rng):
         '<shape type="serialized"><string name="filename" value="m.serialized"/>'
         '<integer name="shape_index" value="1"/><boolean name="face_normals" value="true"/>'
         '<transform name="to_world"><translate x="1"/></transform>'
-        '<emitter type="area"><rgb name="radiance" value="1, 1, 1"/></emitter></shape></scene>')
+        '<emitter type="area"><rgb name="radiance" value="1, 1, 1"/></emitter></shape></scene>'
+    )
     sc = load_scene(tmp_path / "s.xml", resolution=8)
     np.testing.assert_allclose(sc.shapes[0].vertices, ms[1][0] + [1, 0, 0], rtol=1e-6)
     (tmp_path / "s.yaml").write_text(
         "camera: {origin: [0, 0, 6], target: [0, 0, 0], fov: 40}\n"
-        "shapes: [{type: mesh, file: m.serialized, material: {type: diffuse}, emitter: {radiance: 1}}]\n")
+        "shapes: [{type: mesh, file: m.serialized, material: {type: diffuse}, emitter: {radiance: 1}}]\n"
+    )
     np.testing.assert_allclose(load_scene(tmp_path / "s.yaml").shapes[0].vertices, ms[0][0], rtol=1e-6)
 
 
-@pytest.mark.parametrize("damage, text", [
-    (lambda b: b[:40], "truncated"),
-    (lambda b: b"\x1d\x04" + b[2:], "not a Mitsuba serialized file"),
-    (lambda b: b[:4] + b"\x00" * 8 + b[12:], "corrupt compressed data"),
-])
+@pytest.mark.parametrize(
+    "damage, text",
+    [
+        (lambda b: b[:40], "truncated"),
+        (lambda b: b"\x1d\x04" + b[2:], "not a Mitsuba serialized file"),
+        (lambda b: b[:4] + b"\x00" * 8 + b[12:], "corrupt compressed data"),
+    ],
+)
 def test_bad_files_are_one_line_errors(tmp_path, rng, damage, text):
     p = _write(tmp_path / "m.serialized", _meshes(rng))
     p.write_bytes(damage(p.read_bytes()))

@@ -1,4 +1,5 @@
 """Run-folder store: atomic writes, sha256 verification, the run lock, assembly."""
+
 from __future__ import annotations
 
 import json
@@ -38,15 +39,15 @@ def test_verify_detects_truncation_and_bitflip(tmp_path):
     sha = store.write_exr_with_sidecar(p, px, {"spp": 1})
     assert store.verify(p)["sha256"] == sha
     data = p.read_bytes()
-    p.write_bytes(data[: len(data) // 2])                # truncated
+    p.write_bytes(data[: len(data) // 2])  # truncated
     assert store.verify(p) is None
     flipped = bytearray(data)
-    flipped[-1] ^= 1                                     # one bit of pixel data
+    flipped[-1] ^= 1  # one bit of pixel data
     p.write_bytes(bytes(flipped))
     assert store.verify(p) is None
     p.write_bytes(data)
     assert store.verify(p) is not None
-    store.sidecar_path(p).write_text("{trunc")           # a torn sidecar never verifies
+    store.sidecar_path(p).write_text("{trunc")  # a torn sidecar never verifies
     assert store.verify(p) is None
 
 
@@ -69,9 +70,11 @@ def test_remove_tmp_files(tmp_path):
 def test_run_lock_excludes_second_holder(tmp_path):
     with store.RunLock(tmp_path):
         # flock conflicts between open file descriptions, so a second process is refused
-        code = ("import sys; from harness import store\n"
-                "try:\n store.RunLock(sys.argv[1]).acquire()\nexcept store.RunLockedError as e:\n"
-                " print(e); sys.exit(3)\n")
+        code = (
+            "import sys; from harness import store\n"
+            "try:\n store.RunLock(sys.argv[1]).acquire()\nexcept store.RunLockedError as e:\n"
+            " print(e); sys.exit(3)\n"
+        )
         r = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True)
         assert r.returncode == 3
         assert f"pid {os.getpid()}" in r.stdout and "another samplerbench run" in r.stdout
@@ -80,8 +83,10 @@ def test_run_lock_excludes_second_holder(tmp_path):
 
 
 def test_lock_released_when_holder_is_killed(tmp_path):
-    code = ("import sys, time; from harness import store\n"
-            "store.RunLock(sys.argv[1]).acquire(); print('locked', flush=True); time.sleep(60)\n")
+    code = (
+        "import sys, time; from harness import store\n"
+        "store.RunLock(sys.argv[1]).acquire(); print('locked', flush=True); time.sleep(60)\n"
+    )
     p = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True)
     try:
         assert p.stdout.readline().strip() == "locked"
@@ -89,15 +94,14 @@ def test_lock_released_when_holder_is_killed(tmp_path):
             store.RunLock(tmp_path).acquire()
         p.kill()
         p.wait()
-        store.RunLock(tmp_path).acquire().release()      # the kernel dropped the dead holder's lock
+        store.RunLock(tmp_path).acquire().release()  # the kernel dropped the dead holder's lock
     finally:
         if p.poll() is None:
             p.kill()
 
 
 def _row(scene, sampler, spp, seed, rmse):
-    return {"scene": scene, "renderer": "embree", "sampler": sampler, "spp": spp, "seed": seed,
-            "rmse": rmse}
+    return {"scene": scene, "renderer": "embree", "sampler": sampler, "spp": spp, "seed": seed, "rmse": rmse}
 
 
 def test_assemble_sorts_rows_and_versions_csv(tmp_path):
@@ -106,7 +110,7 @@ def test_assemble_sorts_rows_and_versions_csv(tmp_path):
     rows = [_row("b", "random", 4, 0, 0.5), _row("a", "random", 16, 1, 0.25), _row("a", "random", 4, 1, 0.5)]
     for i, r in enumerate(rows):
         store.write_json_atomic(store.row_path(tmp_path, f"j{i}"), {"row": r})
-    (tmp_path / "rows" / "junk.json").write_text("{")        # an unreadable row is not a result
+    (tmp_path / "rows" / "junk.json").write_text("{")  # an unreadable row is not a result
     out = assemble.assemble(tmp_path)
     assert out["rows"] == 3
     df = pd.read_csv(tmp_path / "results.csv")
@@ -128,7 +132,7 @@ def test_assemble_fits_scenes_in_a_pool_to_the_same_table(tmp_path):
         for sampler in ("random", "stratified"):
             for spp in (4, 8, 16, 32):
                 for seed in range(3):
-                    r = error_columns(mu + 0.3 * spp ** -0.5 * rng.normal(size=mu.shape), mu)
+                    r = error_columns(mu + 0.3 * spp**-0.5 * rng.normal(size=mu.shape), mu)
                     r["tiles"] = json.dumps(r["tiles"])
                     row = dict(scene=scene, renderer="embree", sampler=sampler, spp=spp, seed=seed, **r)
                     store.write_json_atomic(store.row_path(tmp_path, f"j{i}"), {"row": row})
@@ -205,7 +209,7 @@ def test_load_json_upgrades_old_versions_one_step_at_a_time(tmp_path):
     finally:
         store.UPGRADES.pop(("test-upgrade", 1))
         store.UPGRADES.pop(("test-upgrade", 2))
-    assert json.loads(p.read_text())["version"] == 1    # upgrading never rewrites the file
+    assert json.loads(p.read_text())["version"] == 1  # upgrading never rewrites the file
 
 
 def test_load_json_raises_the_callers_error_class(tmp_path):
@@ -220,16 +224,16 @@ def test_load_json_raises_the_callers_error_class(tmp_path):
 
 def test_up_to_date_needs_same_inputs_and_unchanged_outputs(tmp_path):
     out, stamp = tmp_path / "out.csv", tmp_path / ".stamp.json"
-    assert not store.up_to_date(stamp, {"a": 1}, [out])          # never done
+    assert not store.up_to_date(stamp, {"a": 1}, [out])  # never done
     out.write_text("x\n")
     store.write_stamp(stamp, {"a": 1}, [out])
     assert store.up_to_date(stamp, {"a": 1}, [out])
-    assert not store.up_to_date(stamp, {"a": 2}, [out])          # other inputs
+    assert not store.up_to_date(stamp, {"a": 2}, [out])  # other inputs
     out.write_text("y\n")
-    assert not store.up_to_date(stamp, {"a": 1}, [out])          # output changed since
+    assert not store.up_to_date(stamp, {"a": 1}, [out])  # output changed since
     store.write_stamp(stamp, {"a": 1}, [out])
     out.unlink()
-    assert not store.up_to_date(stamp, {"a": 1}, [out])          # output gone
+    assert not store.up_to_date(stamp, {"a": 1}, [out])  # output gone
     # inputs compare as JSON: a tuple recorded reads back as a list
     out.write_text("z\n")
     store.write_stamp(stamp, [("s", "embree")], [out])

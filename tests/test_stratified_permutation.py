@@ -6,6 +6,7 @@ uniform over keys (unbiased cross-pair terms), the pairing of two dimension pair
 is uniform over pairs of strata, and numpy and Dr.Jit give the same bits, inside a
 symbolic loop too (the Mitsuba bridge).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -66,6 +67,7 @@ def test_numpy_equals_drjit_inside_a_symbolic_loop():
     if llvm is None:
         pytest.fail("drjit.llvm cannot load (set DRJIT_LIBLLVM_PATH to a libLLVM.so)")
     import drjit as dr
+
     from samplers.xp import DrJitXP
 
     xp = DrJitXP(llvm)

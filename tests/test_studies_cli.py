@@ -1,4 +1,5 @@
 """The error-rate studies run from their package: ``python -m harness.studies.NAME --help``."""
+
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +12,12 @@ STUDIES = ("convergence_sim", "check_power", "artifact_rates", "verdict_sim")
 
 @pytest.mark.parametrize("name", STUDIES)
 def test_study_runs_as_a_module(name):
-    out = subprocess.run([sys.executable, "-m", f"harness.studies.{name}", "--help"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", f"harness.studies.{name}", "--help"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     assert f"python -m harness.studies.{name}" in out.stdout

@@ -7,6 +7,7 @@ coordinates): equality is asserted with no tolerance, on random hits and on the
 edges where rounding or wrapping could differ (texel centers and borders, the seam
 at integer coordinates, negative coordinates, barycentric corners).
 """
+
 from __future__ import annotations
 
 from types import SimpleNamespace
@@ -26,7 +27,7 @@ def _scene(rng):
     textures = [
         Checkerboard((0.4, 0.4, 0.4), (0.2, 0.1, 0.05)),
         Checkerboard((0.9, 0.5, 0.1), (0.3, 0.6, 0.7), (-3.5, 7.25), (0.3, -1.7)),
-        Bitmap("a.png", rng.random((5, 7, 3), dtype=f32)),               # odd, non-square
+        Bitmap("a.png", rng.random((5, 7, 3), dtype=f32)),  # odd, non-square
         Bitmap("b.exr", rng.random((1, 4, 3), dtype=f32), (2.5, -0.75), True, (0.125, 0.6)),
         Bitmap("c.png", rng.random((16, 16, 3), dtype=f32), (8.0, 8.0)),
     ]
@@ -35,7 +36,8 @@ def _scene(rng):
         albedo=np.vstack([[0.25, 0.5, 0.75]] + [[0.0, 0.0, 0.0]] * len(textures)).astype(f32),
         checker_id=np.arange(-1, len(textures), dtype=np.int32),
         uv=rng.uniform(-2.5, 2.5, (n, 3, 2)).astype(f32),
-        checkers=textures)
+        checkers=textures,
+    )
 
 
 def _edge_uv():
@@ -77,9 +79,12 @@ def test_kernel_equals_numpy_on_edges_and_wrap():
     # vertex exactly: one triangle per (texture, lookup), via per-lookup uv rows
     k = len(sd.checkers)
     tid = np.repeat(np.arange(k, dtype=np.int32), n)
-    big = SimpleNamespace(albedo=np.zeros((k * n, 3), f32), checker_id=tid,
-                          uv=np.repeat(np.tile(uv, (k, 1))[:, None, :], 3, axis=1).astype(f32),
-                          checkers=sd.checkers)
+    big = SimpleNamespace(
+        albedo=np.zeros((k * n, 3), f32),
+        checker_id=tid,
+        uv=np.repeat(np.tile(uv, (k, 1))[:, None, :], 3, axis=1).astype(f32),
+        checkers=sd.checkers,
+    )
     tri = np.arange(k * n, dtype=np.int32)
     z = np.zeros(k * n, f32)
     got = texture_albedo(big, tri, z, z)
@@ -96,13 +101,18 @@ def test_kernel_equals_numpy_on_the_dof_texture():
     assert any(isinstance(t, Bitmap) for t in tex)
     rng = np.random.default_rng(3)
     n = 5000
-    sd = SimpleNamespace(albedo=np.zeros((len(tex), 3), f32), checker_id=np.arange(len(tex), dtype=np.int32),
-                         uv=rng.uniform(-1.5, 2.5, (len(tex), 3, 2)).astype(f32), checkers=tex)
+    sd = SimpleNamespace(
+        albedo=np.zeros((len(tex), 3), f32),
+        checker_id=np.arange(len(tex), dtype=np.int32),
+        uv=rng.uniform(-1.5, 2.5, (len(tex), 3, 2)).astype(f32),
+        checkers=tex,
+    )
     tri = rng.integers(0, len(tex), n).astype(np.int32)
     bu = rng.random(n, dtype=f32)
     bv = (rng.random(n, dtype=f32) * (f32(1) - bu)).astype(f32)
-    np.testing.assert_array_equal(texture_albedo(sd, tri, bu, bv).view(np.uint32),
-                                  texture_albedo_numpy(sd, tri, bu, bv).view(np.uint32))
+    np.testing.assert_array_equal(
+        texture_albedo(sd, tri, bu, bv).view(np.uint32), texture_albedo_numpy(sd, tri, bu, bv).view(np.uint32)
+    )
 
 
 def test_empty_hits_and_bad_texels():

@@ -5,6 +5,7 @@ Statistical assertions use the per-pixel spread of the image itself: with the
 image mean is ``std(pixels) / sqrt(num_pixels)``; tolerances are 4-5 standard
 errors (false-failure probability < 1e-4 with the fixed seeds anyway).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -38,9 +39,16 @@ def inward_box(albedo, radiance):
         ([{"rotate": {"axis": [1, 0, 0], "angle": -90}}, {"translate": [0, -1, 0]}], False),
         ([{"rotate": {"axis": [1, 0, 0], "angle": 90}}, {"translate": [0, 1, 0]}], False),
     ]
-    return [{"type": "rectangle", "to_world": tw, "flip_normals": flip,
-             "material": {"type": "diffuse", "albedo": albedo},
-             "emitter": {"radiance": radiance}} for tw, flip in walls]
+    return [
+        {
+            "type": "rectangle",
+            "to_world": tw,
+            "flip_normals": flip,
+            "material": {"type": "diffuse", "albedo": albedo},
+            "emitter": {"radiance": radiance},
+        }
+        for tw, flip in walls
+    ]
 
 
 CAM_INSIDE = {"origin": [0.1, -0.2, 0.05], "target": [1, 0.3, 0.2], "fov": 70, "resolution": 16}
@@ -76,16 +84,24 @@ class RecordingSampler:
         return self.inner.sample_dims(pixel, index, dims)
 
 
-@pytest.mark.parametrize("max_depth, rr_depth, expected", [
-    (1, 5, [0, 1]),
-    (3, 5, [0, 1, *range(2, 7), *range(8, 13)]),            # no RR before depth 5
-    (3, 1, [0, 1, *range(2, 8), *range(8, 14)]),            # RR after every bounce
-    (3, 2, [0, 1, *range(2, 7), *range(8, 14)]),            # RR from the 2nd bounce on
-])
+@pytest.mark.parametrize(
+    "max_depth, rr_depth, expected",
+    [
+        (1, 5, [0, 1]),
+        (3, 5, [0, 1, *range(2, 7), *range(8, 13)]),  # no RR before depth 5
+        (3, 1, [0, 1, *range(2, 8), *range(8, 14)]),  # RR after every bounce
+        (3, 2, [0, 1, *range(2, 7), *range(8, 14)]),  # RR from the 2nd bounce on
+    ],
+)
 def test_tracer_reads_layout_dimensions(max_depth, rr_depth, expected):
     # in a closed box every path hits a surface at every vertex, so it reads every dim
-    sc = scene({"camera": CAM_INSIDE, "shapes": inward_box(0.9, 1.0),
-                "integrator": {"max_depth": max_depth, "rr_depth": rr_depth}})
+    sc = scene(
+        {
+            "camera": CAM_INSIDE,
+            "shapes": inward_box(0.9, 1.0),
+            "integrator": {"max_depth": max_depth, "rr_depth": rr_depth},
+        }
+    )
     rec = RecordingSampler(samplers.create("random", seed=0, spp=4))
     pixel = np.arange(64, dtype=np.uint32)
     trace_chunk(SceneData(sc), sc.camera, sc.integrator, rec, pixel, np.zeros(64, np.uint32))
@@ -95,10 +111,13 @@ def test_tracer_reads_layout_dimensions(max_depth, rr_depth, expected):
 # -- closed forms ------------------------------------------------------------------
 def test_emitter_seen_directly_is_exact():
     radiance = [0.25, 0.5, 2.0]
-    d = {"camera": {"origin": [0, 0, 1], "target": [0, 0, 0], "fov": 30, "resolution": [12, 8]},
-         "shapes": [{"type": "rectangle", "material": {"type": "diffuse", "albedo": 0.0},
-                     "emitter": {"radiance": radiance}}]}
-    for md in (1, 2, 5):   # black material: deeper paths add exactly zero
+    d = {
+        "camera": {"origin": [0, 0, 1], "target": [0, 0, 0], "fov": 30, "resolution": [12, 8]},
+        "shapes": [
+            {"type": "rectangle", "material": {"type": "diffuse", "albedo": 0.0}, "emitter": {"radiance": radiance}}
+        ],
+    }
+    for md in (1, 2, 5):  # black material: deeper paths add exactly zero
         img = render(scene(d, max_depth=md), spp=8)
         # every sample returns the radiance exactly (float32)
         assert np.array_equal(img.pixels, np.broadcast_to(np.float32(radiance), img.pixels.shape))
@@ -113,12 +132,18 @@ def test_camera_pixel_footprint_and_orientation():
     # The emitter spans world x in [-1, -0.25], y in [0.25, 1] (image left is world -x,
     # image top is +y): film x in [0, 1.5), film y in [0, 1.5).  Box filter: pixel (0,0)
     # is fully covered, (1,0) and (0,1) half, (1,1) a quarter, the rest not at all.
-    d = {"camera": {"origin": [0, 0, 0], "target": [0, 0, -1], "up": [0, 1, 0], "fov": 90,
-                    "resolution": 4},
-         "shapes": [{"type": "rectangle", "material": {"type": "diffuse", "albedo": 0.0},
-                     "to_world": [{"scale": [0.375, 0.375, 1]}, {"translate": [-0.625, 0.625, -1]}],
-                     "emitter": {"radiance": 1.0}}],
-         "integrator": {"max_depth": 1}}
+    d = {
+        "camera": {"origin": [0, 0, 0], "target": [0, 0, -1], "up": [0, 1, 0], "fov": 90, "resolution": 4},
+        "shapes": [
+            {
+                "type": "rectangle",
+                "material": {"type": "diffuse", "albedo": 0.0},
+                "to_world": [{"scale": [0.375, 0.375, 1]}, {"translate": [-0.625, 0.625, -1]}],
+                "emitter": {"radiance": 1.0},
+            }
+        ],
+        "integrator": {"max_depth": 1},
+    }
     spp = 4096
     img = render(scene(d), spp=spp).pixels[..., 0]
     expected = np.zeros((4, 4))
@@ -139,12 +164,20 @@ def _corner_form_factor(a, b, h):
 
 def _plane_under_light():
     rho, le = 0.5, 3.0
-    d = {"camera": {"origin": [0, 0, 0.5], "target": [0, 0, 0], "fov": 2, "resolution": 16},
-         "shapes": [
-             {"type": "rectangle", "to_world": [{"scale": 10}], "material": {"type": "diffuse", "albedo": rho}},
-             {"type": "rectangle", "to_world": [{"translate": [0, 0, 1]}], "flip_normals": True,
-              "material": {"type": "diffuse", "albedo": 0.0}, "emitter": {"radiance": le}}],
-         "integrator": {"max_depth": 2}}
+    d = {
+        "camera": {"origin": [0, 0, 0.5], "target": [0, 0, 0], "fov": 2, "resolution": 16},
+        "shapes": [
+            {"type": "rectangle", "to_world": [{"scale": 10}], "material": {"type": "diffuse", "albedo": rho}},
+            {
+                "type": "rectangle",
+                "to_world": [{"translate": [0, 0, 1]}],
+                "flip_normals": True,
+                "material": {"type": "diffuse", "albedo": 0.0},
+                "emitter": {"radiance": le},
+            },
+        ],
+        "integrator": {"max_depth": 2},
+    }
     return scene(d), rho * le * 4 * _corner_form_factor(1.0, 1.0, 1.0)
 
 
@@ -162,20 +195,28 @@ def test_diffuse_plane_under_parallel_rectangular_light(sampler):
     assert se > 0
 
 
-@pytest.mark.parametrize("max_depth, rr_depth, expected", [
-    (4, 5, 1 + 0.5 + 0.25 + 0.125),      # sum_{k<4} rho^k, no roulette
-    (6, 2, sum(0.5 ** k for k in range(6))),  # with roulette: still unbiased
-    (-1, 3, 2.0),                         # unbounded: Le / (1 - rho)
-])
+@pytest.mark.parametrize(
+    "max_depth, rr_depth, expected",
+    [
+        (4, 5, 1 + 0.5 + 0.25 + 0.125),  # sum_{k<4} rho^k, no roulette
+        (6, 2, sum(0.5**k for k in range(6))),  # with roulette: still unbiased
+        (-1, 3, 2.0),  # unbounded: Le / (1 - rho)
+    ],
+)
 def test_furnace_closed_box(max_depth, rr_depth, expected):
     # A closed box whose six walls all emit Le=1 and reflect rho=0.5: radiance is
     # sum_{k<max_depth} rho^k everywhere.  Six emitters exercise the uniform emitter
     # choice and MIS weights summing to one; rays leaking through walls or re-hitting
     # their own surface would change the answer.
-    sc = scene({"camera": CAM_INSIDE, "shapes": inward_box(0.5, 1.0),
-                "integrator": {"max_depth": max_depth, "rr_depth": rr_depth}})
+    sc = scene(
+        {
+            "camera": CAM_INSIDE,
+            "shapes": inward_box(0.5, 1.0),
+            "integrator": {"max_depth": max_depth, "rr_depth": rr_depth},
+        }
+    )
     img = render(sc, spp=32, seed=5).pixels.astype(np.float64)
-    se = img.std() / np.sqrt(img.size / 3)   # channels identical: 256 independent pixels
+    se = img.std() / np.sqrt(img.size / 3)  # channels identical: 256 independent pixels
     assert abs(img.mean() - expected) < 5 * se + 1e-6, (img.mean(), expected, se)
 
 
@@ -184,7 +225,7 @@ def test_max_depth_one_shows_only_the_light():
     img = render(sc, spp=4).pixels
     le = np.float32([18.387, 13.9873, 6.75357])
     lit = img.any(axis=2)
-    assert 0 < lit.sum() < 20   # the 0.46 x 0.38 light covers a few pixels at 32^2
+    assert 0 < lit.sum() < 20  # the 0.46 x 0.38 light covers a few pixels at 32^2
     # every lit value is Le times a coverage fraction in {1/4, ..., 1}
     cover = img[lit] / le
     np.testing.assert_allclose(cover, cover[:, :1].repeat(3, 1), rtol=1e-6)
@@ -252,8 +293,21 @@ def test_renderer_interface_and_metadata():
     img = r.render(sc, "random", {}, 2, 3)
     assert img.pixels.shape == (12, 16, 3) and img.pixels.dtype == np.float32
     m = img.metadata
-    for key in ("scene", "scene_hash", "renderer", "renderer_version", "sampler", "sampler_params",
-                "spp", "seed", "max_depth", "rr_depth", "width", "height", "versions"):
+    for key in (
+        "scene",
+        "scene_hash",
+        "renderer",
+        "renderer_version",
+        "sampler",
+        "sampler_params",
+        "spp",
+        "seed",
+        "max_depth",
+        "rr_depth",
+        "width",
+        "height",
+        "versions",
+    ):
         assert key in m
     assert (m["scene"], m["spp"], m["seed"], m["scene_hash"]) == ("checker-plane", 2, 3, sc.content_hash())
     assert img.render_seconds > 0
@@ -272,9 +326,29 @@ def test_cli_render_writes_exr_and_png(tmp_path):
     from harness.images import read_exr
 
     out = tmp_path / "img.exr"
-    rc = main(["render", "--scene", "soft-shadow", "--renderer", "embree", "--sampler", "random",
-               "--spp", "2", "--seed", "4", "--resolution", "16x8", "--max-depth", "2",
-               "-o", str(out), "--png", str(tmp_path / "img.png")])
+    rc = main(
+        [
+            "render",
+            "--scene",
+            "soft-shadow",
+            "--renderer",
+            "embree",
+            "--sampler",
+            "random",
+            "--spp",
+            "2",
+            "--seed",
+            "4",
+            "--resolution",
+            "16x8",
+            "--max-depth",
+            "2",
+            "-o",
+            str(out),
+            "--png",
+            str(tmp_path / "img.png"),
+        ]
+    )
     assert rc == 0 and (tmp_path / "img.png").exists()
     pixels, meta = read_exr(out)
     ref = render(load_scene("soft-shadow", resolution=(16, 8)), spp=2, seed=4)
@@ -376,8 +450,9 @@ def test_furnace_with_many_emitter_triangles(tmp_path):
     walls = inward_box(0.5, 1.0)
     for w in walls:
         w.update(type="mesh", file="wall.obj")
-    sc = parse_scene({"camera": CAM_INSIDE, "shapes": walls,
-                      "integrator": {"max_depth": 4, "rr_depth": 5}}, "t.yaml", tmp_path)
+    sc = parse_scene(
+        {"camera": CAM_INSIDE, "shapes": walls, "integrator": {"max_depth": 4, "rr_depth": 5}}, "t.yaml", tmp_path
+    )
     sd = SceneData(sc)
     assert len(sd.light_tri) == 144 and sd.num_emitters == 6
     img = render(sc, spp=32, seed=9).pixels.astype(np.float64)
@@ -392,13 +467,21 @@ def test_parallel_light_closed_form_with_a_mesh_light(tmp_path):
     # by test_light_choice_is_uniform_over_emitters_and_area_proportional.)
     _grid_square_obj(tmp_path / "light.obj")
     _, expected = _plane_under_light()
-    d = {"camera": {"origin": [0, 0, 0.5], "target": [0, 0, 0], "fov": 2, "resolution": 16},
-         "shapes": [
-             {"type": "rectangle", "to_world": [{"scale": 10}], "material": {"type": "diffuse", "albedo": 0.5}},
-             {"type": "mesh", "file": "light.obj", "to_world": [{"translate": [0, 0, 1]}],
-              "flip_normals": True, "material": {"type": "diffuse", "albedo": 0.0},
-              "emitter": {"radiance": 3.0}}],
-         "integrator": {"max_depth": 2}}
+    d = {
+        "camera": {"origin": [0, 0, 0.5], "target": [0, 0, 0], "fov": 2, "resolution": 16},
+        "shapes": [
+            {"type": "rectangle", "to_world": [{"scale": 10}], "material": {"type": "diffuse", "albedo": 0.5}},
+            {
+                "type": "mesh",
+                "file": "light.obj",
+                "to_world": [{"translate": [0, 0, 1]}],
+                "flip_normals": True,
+                "material": {"type": "diffuse", "albedo": 0.0},
+                "emitter": {"radiance": 3.0},
+            },
+        ],
+        "integrator": {"max_depth": 2},
+    }
     sc = parse_scene(d, "t.yaml", tmp_path)
     img = render(sc, spp=256, seed=4).pixels[..., 0].astype(np.float64)
     se = img.std() / np.sqrt(img.size)
@@ -442,9 +525,12 @@ def test_kernel_light_choice_equals_numpy_reference(tmp_path):
     mesh_walls = inward_box(0.5, 1.0)
     for w in mesh_walls:
         w.update(type="mesh", file="wall.obj")
-    scenes = [load_scene("soft-shadow"), load_scene("cornell-box"),
-              parse_scene({"camera": CAM_INSIDE, "shapes": inward_box(0.5, 1.0)}, "t.yaml", tmp_path),
-              parse_scene({"camera": CAM_INSIDE, "shapes": mesh_walls}, "t.yaml", tmp_path)]
+    scenes = [
+        load_scene("soft-shadow"),
+        load_scene("cornell-box"),
+        parse_scene({"camera": CAM_INSIDE, "shapes": inward_box(0.5, 1.0)}, "t.yaml", tmp_path),
+        parse_scene({"camera": CAM_INSIDE, "shapes": mesh_walls}, "t.yaml", tmp_path),
+    ]
     u = np.random.default_rng(0).random(20000, dtype=np.float32)
     u[:3] = [0.0, np.nextafter(np.float32(1), np.float32(0)), 0.5]
     for sc in scenes:
@@ -461,13 +547,13 @@ def test_kernel_cosine_hemisphere_equals_numpy_reference():
 
     rng = np.random.default_rng(1)
     u0, u1 = rng.random(100000, dtype=np.float32), rng.random(100000, dtype=np.float32)
-    u0[:4], u1[:4] = [0.5, 0.5, 0.0, 1 - 2**-24], [0.5, 0.0, 0.5, 0.25]   # center, edges
+    u0[:4], u1[:4] = [0.5, 0.5, 0.0, 1 - 2**-24], [0.5, 0.0, 0.5, 0.25]  # center, edges
     got = K.cosine_hemisphere_array(u0, u1)
     want = np.stack(square_to_cosine_hemisphere(u0, u1))
     np.testing.assert_allclose(got[:2], want[:2], rtol=0, atol=4e-7)
     # z = sqrt(1 - x^2 - y^2) amplifies those ulp near the rim: compare z^2
     np.testing.assert_allclose(got[2] ** 2, want[2] ** 2, rtol=0, atol=2e-6)
-    assert np.array_equal(got[:, 0], want[:, 0])                  # the center maps to (0, 0, 1)
+    assert np.array_equal(got[:, 0], want[:, 0])  # the center maps to (0, 0, 1)
 
 
 def _numpy_reference_paths(sc, sampler, pixel, index):
@@ -477,8 +563,7 @@ def _numpy_reference_paths(sc, sampler, pixel, index):
     searchsorted light choice and cosine map; every lane runs all bounces (dead lanes
     are masked).  Returns radiance (N, 3) float64.
     """
-    from harness.renderers.embree import constants as C
-    from harness.renderers.embree import reference as R
+    from harness.renderers.embree import constants as C, reference as R
 
     sd = SceneData(sc)
     cam, integ = sc.camera, sc.integrator
@@ -500,7 +585,7 @@ def _numpy_reference_paths(sc, sampler, pixel, index):
         cos_o = -np.einsum("ij,ij->i", ng, D)
         em = alive & sd.is_emitter[tri] & (cos_o > 0)
         pdf_hit = sd.pdf_area[tri] * t * t / np.where(em, cos_o, 1)
-        w = np.ones(n) if depth == 0 else prev_pdf ** 2 / (prev_pdf ** 2 + pdf_hit ** 2)
+        w = np.ones(n) if depth == 0 else prev_pdf**2 / (prev_pdf**2 + pdf_hit**2)
         L += np.where(em[:, None], beta * w[:, None] * sd.le[tri], 0)
         if 0 <= integ.max_depth <= depth + 1:
             break
@@ -518,12 +603,19 @@ def _numpy_reference_paths(sc, sampler, pixel, index):
         cos_l = -np.einsum("ij,ij->i", sd.normal[lt], wi)
         cos_x = np.einsum("ij,ij->i", ns, wi)
         ok = alive & (cos_l > 0) & (cos_x > 0)
-        blocked = sd.embree.run(np.ascontiguousarray(po, np.float32), np.ascontiguousarray(wi, np.float32),
-                                dists=(dist * (1 - C.SHADOW_EPS)).astype(np.float32), query="OCCLUDED") != -1
+        blocked = (
+            sd.embree.run(
+                np.ascontiguousarray(po, np.float32),
+                np.ascontiguousarray(wi, np.float32),
+                dists=(dist * (1 - C.SHADOW_EPS)).astype(np.float32),
+                query="OCCLUDED",
+            )
+            != -1
+        )
         ok &= ~blocked
-        pdf_l = dist ** 2 * sd.pdf_area[lt] / np.where(ok, cos_l, 1)
+        pdf_l = dist**2 * sd.pdf_area[lt] / np.where(ok, cos_l, 1)
         pb = cos_x / np.pi
-        L += np.where(ok[:, None], beta * sd.le[lt] * (pb * pdf_l / (pdf_l ** 2 + pb ** 2))[:, None], 0)
+        L += np.where(ok[:, None], beta * sd.le[lt] * (pb * pdf_l / (pdf_l**2 + pb**2))[:, None], 0)
         x, y, z = R.square_to_cosine_hemisphere(u[3], u[4])
         D = (sd.tan_s[tri] * x[:, None] + sd.tan_t[tri] * y[:, None] + ns * z[:, None]).astype(np.float32)
         O = po.astype(np.float32)
@@ -552,7 +644,7 @@ def test_kernels_match_a_plain_numpy_reference_path_by_path(name):
     want = _numpy_reference_paths(sc, sampler, pixel, index)
     close = np.all(np.abs(got - want) <= 1e-4 * np.abs(want) + 1e-6, axis=1)
     assert close.mean() > 0.995, close.mean()
-    assert (want > 0).any(axis=1).mean() > 0.3    # a meaningful share of paths carries light
+    assert (want > 0).any(axis=1).mean() > 0.3  # a meaningful share of paths carries light
 
 
 def test_scene_data_is_cached_per_content_hash():
@@ -561,8 +653,8 @@ def test_scene_data_is_cached_per_content_hash():
     a = load_scene("soft-shadow", resolution=8)
     b = load_scene("soft-shadow", resolution=8)
     sd = T.scene_data(a)
-    assert T.scene_data(b) is sd                       # same content, other object: one BVH
-    assert not sd.normal.flags.writeable               # shared: read-only tables
+    assert T.scene_data(b) is sd  # same content, other object: one BVH
+    assert not sd.normal.flags.writeable  # shared: read-only tables
     first = render(a, spp=2, seed=1)
     assert np.array_equal(first.pixels, render(b, spp=2, seed=1).pixels)
     # bounded LRU: older scenes fall out
@@ -602,8 +694,7 @@ def test_kernel_camera_rays_and_accumulate_equal_numpy_reference():
     u = np.random.default_rng(2).random((n, 2), dtype=np.float32)
     ps, _ = allocate(n)
     ps.pixel[:] = pixel
-    K.init_paths(n, u, cam.width, camera_constants(cam), np.asarray(cam.origin, np.float32),
-                 np.float32([0, 0]), ps)
+    K.init_paths(n, u, cam.width, camera_constants(cam), np.asarray(cam.origin, np.float32), np.float32([0, 0]), ps)
     O, D, beta, acc, prev_pdf = ps.O, ps.D, ps.beta, ps.acc, ps.prev_pdf
     assert np.array_equal(D, camera_rays(cam, pixel, u[:, 0], u[:, 1]).T)
     assert np.array_equal(O, np.broadcast_to(np.float32(cam.origin), O.shape))
@@ -633,8 +724,9 @@ def test_concurrent_renders_share_the_cached_scene():
     renderers = [get_renderer("embree", threads=2, chunk_size=96) for _ in range(2)]
     stats = [T.RayStats() for _ in renderers]
     with ThreadPoolExecutor(2) as ex:
-        got = list(ex.map(lambda rs: rs[0].render(sc, "random", {}, 6, rs[1], ray_stats=rs[2]),
-                          zip(renderers, (1, 2), stats)))
+        got = list(
+            ex.map(lambda rs: rs[0].render(sc, "random", {}, 6, rs[1], ray_stats=rs[2]), zip(renderers, (1, 2), stats))
+        )
     for w, g, st in zip(want, got, stats):
         assert np.array_equal(w.pixels, g.pixels)
         assert st.ray_count == w.metadata["rays"] == g.metadata["rays"]

@@ -6,6 +6,7 @@ The two modes differ only on rays that meet a triangle edge up to float32 roundi
 grazes it); these tests replay every ray of real renders of the built-in scenes
 through both and check that differences are that rare and only at edges.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -13,7 +14,7 @@ import pytest
 
 from harness.renderers import get_renderer
 from harness.renderers.embree import tracer
-from harness.scenes import builtin_names, load_scene
+from harness.scenes import load_scene
 
 
 def _query(sd, query, o, d, tfar):
@@ -38,17 +39,18 @@ def _min_barycentric(sd, t, o, d):
     return min(u, v, 1 - u - v)
 
 
-@pytest.mark.parametrize("name,resolution,spp", [("cornell-box", 32, 64), ("checker-plane", 32, 16),
-                                                 ("soft-shadow", 32, 16)])
+@pytest.mark.parametrize(
+    "name,resolution,spp", [("cornell-box", 32, 64), ("checker-plane", 32, 16), ("soft-shadow", 32, 16)]
+)
 def test_recorded_rays_hit_the_same_triangles_as_robust_mode(name, resolution, spp, monkeypatch):
     sc = load_scene(name, resolution=resolution)
     r = get_renderer("embree", threads=1)
-    stats = tracer.RayStats(record_budget=10 ** 7)
+    stats = tracer.RayStats(record_budget=10**7)
     r.render(sc, "random", {}, spp, 0, ray_stats=stats)
     recorded, fast = stats.recorded, tracer.scene_data(sc)
     assert {q for q, *_ in recorded} == {"INTERSECT", "OCCLUDED"}
     monkeypatch.setattr(tracer, "EMBREE_ROBUST", True)
-    robust = tracer.SceneData(sc)          # uncached: the scene cache keeps the fast one
+    robust = tracer.SceneData(sc)  # uncached: the scene cache keeps the fast one
     n, differ = 0, 0
     for query, o, d, tfar in recorded:
         a, b = _query(fast, query, o, d, tfar), _query(robust, query, o, d, tfar)
@@ -64,7 +66,7 @@ def test_recorded_rays_hit_the_same_triangles_as_robust_mode(name, resolution, s
                     if t >= 0:
                         assert abs(_min_barycentric(fast, t, o[i], d[i])) < 1e-3, (name, t)
         n += len(o)
-    assert n == stats.ray_count               # every ray of the render was compared
+    assert n == stats.ray_count  # every ray of the render was compared
     # measured rate 3e-7 (4 of 12.6 M); 1e-5 would flag a systematic difference
     assert differ <= 1e-5 * n, (differ, n)
 

@@ -1,4 +1,5 @@
 """The one parser of cell values and KEY=VALUE parameters (harness.values)."""
+
 from __future__ import annotations
 
 import math
@@ -22,7 +23,7 @@ def test_sampler_params_reads_every_spelling():
     assert sampler_params({"a": 1}) == {"a": 1}
     for empty in (None, float("nan"), "", "  ", "{}"):
         assert sampler_params(empty) == {}
-    assert sampler_params('{"randomization": "owen"}') == {"randomization": "owen"}   # the CSV column
+    assert sampler_params('{"randomization": "owen"}') == {"randomization": "owen"}  # the CSV column
     assert sampler_params("randomization=owen, scale=2") == {"randomization": "owen", "scale": 2}
     assert sampler_params(["randomization=owen", "bits=16", "x="]) == {"randomization": "owen", "bits": 16, "x": ""}
     assert sampler_params("[1, 2]") == {} and sampler_params("{broken") == {}

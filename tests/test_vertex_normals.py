@@ -6,6 +6,7 @@ without normals (Mitsuba computes them), diffuse and rough-conductor, on a floor
 quad area light (an OBJ: Mitsuba's analytic rectangle would sample other points
 than its two triangles do, so the paths would differ).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -53,7 +54,7 @@ def test_xml_meshes_keep_mitsubas_vertex_normals(tmp_path):
     sc = load_scene(write_scene(tmp_path))
     ply, obj = sc.shapes[0], sc.shapes[1]
     assert ply.normals is not None and obj.normals is not None
-    assert sc.shapes[2].normals is None                     # face_normals=true
+    assert sc.shapes[2].normals is None  # face_normals=true
     for s in (ply, obj):
         assert s.normals.shape == s.vertices.shape and s.normals.dtype == np.float32
         np.testing.assert_allclose(np.linalg.norm(s.normals, axis=1), 1.0, atol=1e-6)
@@ -65,8 +66,9 @@ def test_xml_meshes_keep_mitsubas_vertex_normals(tmp_path):
     np.testing.assert_allclose(ply.normals, want, atol=1e-6)
     # face_normals=true drops them; the hash changes with them, and stays without them
     text = (tmp_path / "balls.xml").read_text()
-    (tmp_path / "flat.xml").write_text(text.replace('value="ball.ply"/>',
-                                                    'value="ball.ply"/><boolean name="face_normals" value="true"/>'))
+    (tmp_path / "flat.xml").write_text(
+        text.replace('value="ball.ply"/>', 'value="ball.ply"/><boolean name="face_normals" value="true"/>')
+    )
     flat = load_scene(tmp_path / "flat.xml")
     assert flat.shapes[0].normals is None and flat.shapes[1].normals is not None
     assert "normals" not in flat.shapes[0].to_dict() and "normals" in sc.shapes[0].to_dict()
@@ -76,9 +78,11 @@ def test_yaml_vertex_normals_key_is_checked(tmp_path):
     from harness import SceneError
 
     write_scene(tmp_path)
-    base = ("camera: {origin: [0, 0, 5], target: [0, 0, 0], fov: 40}\n"
-            "emitters: [{type: point, position: [0, 0, 5], intensity: 1}]\n"
-            "shapes:\n  - {type: %s, material: {type: diffuse}, vertex_normals: %s}\n")
+    base = (
+        "camera: {origin: [0, 0, 5], target: [0, 0, 0], fov: 40}\n"
+        "emitters: [{type: point, position: [0, 0, 5], intensity: 1}]\n"
+        "shapes:\n  - {type: %s, material: {type: diffuse}, vertex_normals: %s}\n"
+    )
     (tmp_path / "a.yaml").write_text(base % ("mesh, file: ball.ply", "true"))
     assert load_scene(tmp_path / "a.yaml").shapes[0].normals is not None
     (tmp_path / "b.yaml").write_text(base % ("mesh, file: ball.ply", "1"))
@@ -146,6 +150,7 @@ def test_embree_says_where_it_does_not_use_vertex_normals(tmp_path):
     (tmp_path / "g.yaml").write_text(
         "camera: {origin: [0, 0, 5], target: [0, 0, 0], fov: 40}\n"
         "emitters: [{type: point, position: [0, 0, 5], intensity: 1}]\n"
-        "shapes:\n  - {type: mesh, file: ball.ply, material: {type: dielectric}, vertex_normals: true}\n")
+        "shapes:\n  - {type: mesh, file: ball.ply, material: {type: dielectric}, vertex_normals: true}\n"
+    )
     with pytest.warns(UserWarning, match="vertex normals are not used.*dielectric"):
         SceneData(load_scene(tmp_path / "g.yaml"))

@@ -9,6 +9,7 @@ pytest's test session) is allowed by :data:`ALLOW`, each entry with its reason.
 On failure the message lists every hit as ``file:line: rule 'word'`` with the line, so a
 hit is fixed by rephrasing that line (state the fact, the machine and the date instead).
 """
+
 from __future__ import annotations
 
 import re
@@ -63,8 +64,10 @@ def _tracked_files(root: Path = ROOT) -> list[Path]:
 def _allowed(rel: str, rule: str, line: str) -> bool:
     from fnmatch import fnmatch
 
-    return any(fnmatch(rel, glob) and (r == "*" or r == rule) and re.search(pat, line, re.IGNORECASE)
-               for glob, r, pat, _why in ALLOW)
+    return any(
+        fnmatch(rel, glob) and (r == "*" or r == rule) and re.search(pat, line, re.IGNORECASE)
+        for glob, r, pat, _why in ALLOW
+    )
 
 
 def find_words(text: str, rel: str = "") -> list[tuple[int, str, str, str]]:
@@ -91,26 +94,56 @@ def test_no_words_about_how_the_work_was_organised():
         rel = path.relative_to(ROOT).as_posix()
         hits += [f"{rel}:{n}: {rule} {word!r}: {line[:140]}" for n, rule, word, line in find_words(text, rel)]
     if hits:
-        pytest.fail(f"{len(hits)} place(s) speak of how the work was organised (sessions, issue numbers, "
-                    "lead/engineer, commit ids); rephrase each as a fact about the software (with machine "
-                    "and date for a figure), or, for a technical use of the word, add an entry with its "
-                    "reason to ALLOW in tests/test_words.py:\n" + "\n".join(hits), pytrace=False)
+        pytest.fail(
+            f"{len(hits)} place(s) speak of how the work was organised (sessions, issue numbers, "
+            "lead/engineer, commit ids); rephrase each as a fact about the software (with machine "
+            "and date for a figure), or, for a technical use of the word, add an entry with its "
+            "reason to ALLOW in tests/test_words.py:\n" + "\n".join(hits),
+            pytrace=False,
+        )
 
 
-@pytest.mark.parametrize("text", [
-    "measured in session 5", "two sessions ago", "see issue 13", "(issues 2-5)", "fixed in #12",
-    "the issue's 342-byte alias bomb", "the issue-size figures", "not in this issue", "timed by the lead",
-    "the lead's figure", "the Mitsuba engineer's closed form", "with 5 other engineers",
-    "at commit 0807b92", "before 8d63cd4, after", "main 8b773d6"])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "measured in session 5",
+        "two sessions ago",
+        "see issue 13",
+        "(issues 2-5)",
+        "fixed in #12",
+        "the issue's 342-byte alias bomb",
+        "the issue-size figures",
+        "not in this issue",
+        "timed by the lead",
+        "the lead's figure",
+        "the Mitsuba engineer's closed form",
+        "with 5 other engineers",
+        "at commit 0807b92",
+        "before 8d63cd4, after",
+        "main 8b773d6",
+    ],
+)
 def test_rules_catch_organisational_words(text):
     assert find_words(text, "docs/X.md"), text
 
 
-@pytest.mark.parametrize("text", [
-    "this may lead to a bias", "leading zeros", "Scientific and Engineering Computation",
-    "colour #1f77b4", 'digest "ffd5cf952ec143447630c591f3669837"', "sha256 of the file",
-    "tissues", "a 1e-10 floor", "renders/cornell-box--embree/abc1234f.exr", "the deadbeef value",
-    "reissued", "1234567 samples"])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "this may lead to a bias",
+        "leading zeros",
+        "Scientific and Engineering Computation",
+        "colour #1f77b4",
+        'digest "ffd5cf952ec143447630c591f3669837"',
+        "sha256 of the file",
+        "tissues",
+        "a 1e-10 floor",
+        "renders/cornell-box--embree/abc1234f.exr",
+        "the deadbeef value",
+        "reissued",
+        "1234567 samples",
+    ],
+)
 def test_rules_leave_ordinary_words_alone(text):
     assert not find_words(text, "docs/X.md"), find_words(text, "docs/X.md")
 

@@ -6,6 +6,7 @@ with random, verdict and artifact flag share, the per-seed ``log MSE`` of every 
 level, and the samplerbench and renderer versions that make a later run comparable
 (see :mod:`harness.stats.check`).
 """
+
 from __future__ import annotations
 
 HELP = "write a baseline JSON of convergence rates from a run folder"
@@ -13,13 +14,14 @@ HELP = "write a baseline JSON of convergence rates from a run folder"
 
 def add_arguments(parser) -> None:
     parser.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by `samplerbench run`")
-    parser.add_argument("-o", "--output", metavar="FILE", required=True,
-                        help="baseline JSON to write, e.g. configs/baselines/ci.json")
+    parser.add_argument(
+        "-o", "--output", metavar="FILE", required=True, help="baseline JSON to write, e.g. configs/baselines/ci.json"
+    )
 
 
 def run(args) -> int:
-    from harness.stats.check import write_baseline
     from harness.assemble import load_run
+    from harness.stats.check import write_baseline
 
     run_ = load_run(args.run_dir)
     path = write_baseline(run_, args.output)

@@ -5,6 +5,7 @@ each defining a :class:`harness.bench.Suite` with its parameters and targets); s
 :mod:`harness.bench`.  Prints a table of figures and targets (pass / miss) and, with
 ``--json``, writes the versioned result document.
 """
+
 from __future__ import annotations
 
 HELP = "run a benchmark suite (figures, targets) from benchmarks/"
@@ -12,8 +13,13 @@ HELP = "run a benchmark suite (figures, targets) from benchmarks/"
 
 def add_arguments(p) -> None:
     p.add_argument("name", metavar="NAME", help="suite: samplers | tracer | mitsuba | harness | progressive")
-    p.add_argument("--param", action="append", default=[], metavar="K=V",
-                   help="override a suite parameter (repeatable; see --list)")
+    p.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="K=V",
+        help="override a suite parameter (repeatable; see --list)",
+    )
     p.add_argument("--json", metavar="FILE", help="write the result document (kind samplerbench-bench) here")
     p.add_argument("--list", action="store_true", help="print the suite's parameters and targets, run nothing")
 

@@ -14,6 +14,7 @@ Prints one row per check (pass / FAIL / n/a and the reason); exits 1 if any chec
 2 if the sampler cannot be loaded or constructed.  The statistical checks' false-fail
 rate and power are measured by ``python -m samplers.contract_rates`` (docs/SAMPLERS.md).
 """
+
 from __future__ import annotations
 
 HELP = "run the sampler contract suite against a built-in or third-party sampler (exit 1 on failure)"
@@ -21,13 +22,27 @@ HELP = "run the sampler contract suite against a built-in or third-party sampler
 
 def add_arguments(parser) -> None:
     parser.add_argument("sampler", help="a sampler name, an entry-point plugin, or 'package.module:Class'")
-    parser.add_argument("--params", action="append", nargs="+", default=[], metavar="KEY=VALUE",
-                        help="sampler parameters, e.g. --params randomization=owen (repeatable)")
-    parser.add_argument("--spp", type=int, default=256,
-                        help="samples per pixel of the statistical checks (default 256; at most a points file's)")
+    parser.add_argument(
+        "--params",
+        action="append",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="sampler parameters, e.g. --params randomization=owen (repeatable)",
+    )
+    parser.add_argument(
+        "--spp",
+        type=int,
+        default=256,
+        help="samples per pixel of the statistical checks (default 256; at most a points file's)",
+    )
     parser.add_argument("--pixels", type=int, default=64, help="pixels of the statistical checks (default 64)")
-    parser.add_argument("--seed", type=int, default=3,
-                        help="sampler seed of the statistical checks (default 3; the rate check uses seed+4)")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=3,
+        help="sampler seed of the statistical checks (default 3; the rate check uses seed+4)",
+    )
 
 
 def run(args) -> int:
@@ -51,7 +66,7 @@ def run(args) -> int:
     print(f"# check-sampler {args.sampler} params={params} seed={args.seed} spp={spp} pixels={pixels}{note}")
     print(f"{'check':<{width}}  {'result':<6}  reason")
     for r in results:
-        print(f"{r.check[len('test_'):]:<{width}}  {r.status:<6}  {r.reason}".rstrip())
+        print(f"{r.check[len('test_') :]:<{width}}  {r.status:<6}  {r.reason}".rstrip())
     failed = [r for r in results if r.status == "FAIL"]
     n_pass = sum(r.status == "pass" for r in results)
     print(f"# {n_pass} passed, {len(failed)} failed, {len(results) - n_pass - len(failed)} not applicable")

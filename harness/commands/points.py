@@ -8,6 +8,7 @@ Prints one line per sample (index and the requested dimensions), then the L2-sta
 discrepancy (Warnock) and, for 1 or 2 dimensions and N <= 4096, the exact star
 discrepancy.  ``--png`` writes a scatter plot (first two dimensions; matplotlib).
 """
+
 from __future__ import annotations
 
 HELP = "print or plot a sampler's points and their discrepancy"
@@ -16,8 +17,13 @@ HELP = "print or plot a sampler's points and their discrepancy"
 def add_arguments(parser) -> None:
     parser.add_argument("sampler", help="sampler name (see `samplerbench points --list`)", nargs="?")
     parser.add_argument("--list", action="store_true", help="list the sampler names and exit")
-    parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
-                        help="sampler parameter, e.g. randomization=owen (repeatable)")
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="sampler parameter, e.g. randomization=owen (repeatable)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="sampler seed (default 0)")
     parser.add_argument("--spp", type=int, default=64, help="number of points = samples per pixel (default 64)")
     parser.add_argument("--pixel", type=int, default=0, help="flat pixel id y*width+x (default 0)")
@@ -41,8 +47,9 @@ def _parse_dims(text):
     except ValueError:
         dims = []
     if not dims or min(dims) < 0:
-        raise UserError(f"--dims {text!r} must be comma-separated non-negative integers",
-                        key="--dims", allowed="e.g. 0,1")
+        raise UserError(
+            f"--dims {text!r} must be comma-separated non-negative integers", key="--dims", allowed="e.g. 0,1"
+        )
     return dims
 
 

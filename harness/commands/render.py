@@ -5,6 +5,7 @@ Example::
     samplerbench render --scene cornell-box --renderer embree --sampler halton \\
         --param randomization=owen --spp 64 --seed 0 --resolution 128 -o out.exr --png out.png
 """
+
 from __future__ import annotations
 
 HELP = "render one image with one renderer and sampler"
@@ -13,18 +14,31 @@ HELP = "render one image with one renderer and sampler"
 def add_arguments(parser) -> None:
     parser.add_argument("--scene", required=True, help="built-in scene name or a scene YAML file")
     parser.add_argument("--renderer", default="embree", help="embree | mitsuba | analytic (default: embree)")
-    parser.add_argument("--sampler", default="random",
-                        help="shared sampler name (samplers.names()) or mitsuba:<plugin>")
-    parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
-                        help="sampler parameter (repeatable); values parsed as YAML scalars")
+    parser.add_argument(
+        "--sampler", default="random", help="shared sampler name (samplers.names()) or mitsuba:<plugin>"
+    )
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="sampler parameter (repeatable); values parsed as YAML scalars",
+    )
     parser.add_argument("--spp", type=int, default=16, help="samples per pixel (default: 16)")
     parser.add_argument("--seed", type=int, default=0, help="sampler seed (default: 0)")
-    parser.add_argument("--resolution", default=None, metavar="W[xH]",
-                        help="override the scene's resolution (one number: square)")
-    parser.add_argument("--max-depth", type=int, default=None, dest="max_depth",
-                        help="override the integrator's max_depth (-1: unbounded)")
-    parser.add_argument("--rr-depth", type=int, default=None, dest="rr_depth",
-                        help="override the integrator's rr_depth")
+    parser.add_argument(
+        "--resolution", default=None, metavar="W[xH]", help="override the scene's resolution (one number: square)"
+    )
+    parser.add_argument(
+        "--max-depth",
+        type=int,
+        default=None,
+        dest="max_depth",
+        help="override the integrator's max_depth (-1: unbounded)",
+    )
+    parser.add_argument(
+        "--rr-depth", type=int, default=None, dest="rr_depth", help="override the integrator's rr_depth"
+    )
     parser.add_argument("--variant", default=None, help="Mitsuba variant (renderer mitsuba only)")
     parser.add_argument("--threads", type=int, default=None, help="threads for the renderer")
     parser.add_argument("-o", "--output", required=True, help="output EXR path")
@@ -44,8 +58,11 @@ def parse_resolution(text: str | None):
     except ValueError:
         nums = []
     if len(nums) not in (1, 2) or any(n < 1 for n in nums):
-        raise UserError(f"invalid resolution {text!r}", key="--resolution",
-                        allowed="W or WxH with positive integers, e.g. 256 or 320x240")
+        raise UserError(
+            f"invalid resolution {text!r}",
+            key="--resolution",
+            allowed="W or WxH with positive integers, e.g. 256 or 320x240",
+        )
     return nums[0] if len(nums) == 1 else (nums[0], nums[1])
 
 
@@ -71,8 +88,9 @@ def run(args) -> int:
 
         scene = load_cli_scene(args.scene, parse_resolution(args.resolution), args.max_depth, args.rr_depth)
     else:
-        scene = load_scene(args.scene, resolution=parse_resolution(args.resolution),
-                           max_depth=args.max_depth, rr_depth=args.rr_depth)
+        scene = load_scene(
+            args.scene, resolution=parse_resolution(args.resolution), max_depth=args.max_depth, rr_depth=args.rr_depth
+        )
     options = {}
     if args.threads is not None:
         options["threads"] = args.threads
@@ -84,8 +102,11 @@ def run(args) -> int:
     if not renderer.supports_sampler(args.sampler):
         import samplers
 
-        raise UserError(f"renderer {args.renderer!r} does not support sampler {args.sampler!r}",
-                        key="--sampler", allowed=", ".join(samplers.names()))
+        raise UserError(
+            f"renderer {args.renderer!r} does not support sampler {args.sampler!r}",
+            key="--sampler",
+            allowed=", ".join(samplers.names()),
+        )
     image = renderer.render(scene, args.sampler, parse_params(args.param), args.spp, args.seed)
     meta = dict(image.metadata)
     meta.setdefault("nan_count", image.nan_count)
@@ -93,9 +114,11 @@ def run(args) -> int:
     write_exr(args.output, image.pixels, meta)
     if args.png:
         write_png(args.png, image.pixels, exposure=args.exposure)
-    msg = (f"{args.output}: {scene.name} {scene.camera.width}x{scene.camera.height} "
-           f"{args.renderer}/{args.sampler} spp={args.spp} seed={args.seed} "
-           f"in {image.render_seconds:.2f} s")
+    msg = (
+        f"{args.output}: {scene.name} {scene.camera.width}x{scene.camera.height} "
+        f"{args.renderer}/{args.sampler} spp={args.spp} seed={args.seed} "
+        f"in {image.render_seconds:.2f} s"
+    )
     if image.nan_count:
         msg += f"; {image.nan_count} NaN/Inf samples excluded"
     print(msg)

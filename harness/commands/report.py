@@ -3,6 +3,7 @@
 Reads only the run folder (rows, renders, references); nothing is rendered.  The last
 line printed is the path of ``index.html``.
 """
+
 from __future__ import annotations
 
 HELP = "(re)build results.csv, convergence.csv and index.html of a run folder"
@@ -10,11 +11,19 @@ HELP = "(re)build results.csv, convergence.csv and index.html of a run folder"
 
 def add_arguments(parser) -> None:
     parser.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by `samplerbench run`")
-    parser.add_argument("--no-assemble", action="store_true",
-                        help="use the existing results.csv/convergence.csv instead of re-assembling rows/")
-    parser.add_argument("--workers", type=int, default=None, metavar="N",
-                        help="processes that fit the curves and compute the artifact and sampler views "
-                             "(default: 2 where the machine has 2 cores or more; 1: all in this one)")
+    parser.add_argument(
+        "--no-assemble",
+        action="store_true",
+        help="use the existing results.csv/convergence.csv instead of re-assembling rows/",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="processes that fit the curves and compute the artifact and sampler views "
+        "(default: 2 where the machine has 2 cores or more; 1: all in this one)",
+    )
 
 
 def run(args) -> int:

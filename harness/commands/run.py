@@ -5,6 +5,7 @@ config's content, so rerunning the same config resumes it); ``--out DIR`` puts i
 DIR.  Everything the user can get wrong is checked before anything is written.  The
 last line printed names the run folder and its ``index.html``.
 """
+
 from __future__ import annotations
 
 import sys
@@ -20,17 +21,27 @@ def add_arguments(parser) -> None:
     parser.add_argument("--scheduler", metavar="ADDR", help="run on a Dask scheduler, e.g. tcp://HOST:8786")
     parser.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: cores)")
     parser.add_argument("--dry-run", action="store_true", help="print the job matrix and a cost estimate")
-    parser.add_argument("--calibrate", action="store_true",
-                        help="with --dry-run: time one small render per scene and renderer the cache has "
-                             "no measured rate for, so the estimate covers every job (writes nothing)")
-    parser.add_argument("--only", metavar="K=V,...",
-                        help="run a subset: scene=,renderer=,sampler=,spp=,seed= (repeat a key for several)")
+    parser.add_argument(
+        "--calibrate",
+        action="store_true",
+        help="with --dry-run: time one small render per scene and renderer the cache has "
+        "no measured rate for, so the estimate covers every job (writes nothing)",
+    )
+    parser.add_argument(
+        "--only",
+        metavar="K=V,...",
+        help="run a subset: scene=,renderer=,sampler=,spp=,seed= (repeat a key for several)",
+    )
     parser.add_argument("--no-report", action="store_true", help="skip the HTML report")
-    parser.add_argument("--overwrite", action="store_true",
-                        help="empty an existing run folder of another config first (only a samplerbench run folder)")
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="empty an existing run folder of another config first (only a samplerbench run folder)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    parser.add_argument("--force", action="store_true",
-                        help="run even if the outputs' estimated size exceeds the free disk space")
+    parser.add_argument(
+        "--force", action="store_true", help="run even if the outputs' estimated size exceeds the free disk space"
+    )
 
 
 def _print_dry_run(p, cfg, workers, threads, out, calibrate: bool = False) -> None:
@@ -41,14 +52,26 @@ def _print_dry_run(p, cfg, workers, threads, out, calibrate: bool = False) -> No
 
     con = Console(file=out, width=120)
     t = Table(title=f"{cfg.experiment}: job matrix", show_lines=False)
-    for c in ("scene", "resolution", "renderer", "sampler", "progressive", "spp", "seeds", "jobs", "to run",
-              "path samples"):
+    for c in (
+        "scene",
+        "resolution",
+        "renderer",
+        "sampler",
+        "progressive",
+        "spp",
+        "seeds",
+        "jobs",
+        "to run",
+        "path samples",
+    ):
         t.add_column(c)
     groups: dict = {}
     for j in p.renders:
         labels = (j.scene.label, j.renderer.label, j.sampler.label)
-        g = groups.setdefault(labels, {"spp": set(), "seeds": set(), "n": 0, "todo": 0, "cost": 0,
-                                       "res": "x".join(map(str, j.scene.resolution))})
+        g = groups.setdefault(
+            labels,
+            {"spp": set(), "seeds": set(), "n": 0, "todo": 0, "cost": 0, "res": "x".join(map(str, j.scene.resolution))},
+        )
         g["spp"].add(j.spp)
         g["seeds"].add(j.seed)
         g["n"] += 1
@@ -58,20 +81,30 @@ def _print_dry_run(p, cfg, workers, threads, out, calibrate: bool = False) -> No
         groups[(u.scene.label, u.renderer.label, u.sampler.label)]["cost"] += u.cost
     for (sk, rk, lk), g in groups.items():
         spp = sorted(g["spp"])
-        t.add_row(sk, g["res"], rk, lk, "yes" if (rk, lk) in p.progressive else "no",
-                  f"{spp[0]}..{spp[-1]} ({len(spp)})", str(len(g["seeds"])),
-                  str(g["n"]), str(g["todo"]), f"{g['cost']:.3g}")
+        t.add_row(
+            sk,
+            g["res"],
+            rk,
+            lk,
+            "yes" if (rk, lk) in p.progressive else "no",
+            f"{spp[0]}..{spp[-1]} ({len(spp)})",
+            str(len(g["seeds"])),
+            str(g["n"]),
+            str(g["todo"]),
+            f"{g['cost']:.3g}",
+        )
     con.print(t)
     nref = sum(len(rp.todo) for rp in p.refs.values())
     ref_cost = sum(j.cost for rp in p.refs.values() for j in rp.todo)
-    con.print(f"references: {len(p.refs)} ({sum(rp.cached for rp in p.refs.values())} cached), "
-              f"{nref} batch jobs to run, {ref_cost:.3g} path samples at {cfg.reference.spp} spp")
+    con.print(
+        f"references: {len(p.refs)} ({sum(rp.cached for rp in p.refs.values())} cached), "
+        f"{nref} batch jobs to run, {ref_cost:.3g} path samples at {cfg.reference.spp} spp"
+    )
     todo = p.render_todo()
     cost = sum(u.cost for u in p.units(todo))
     rates = calibrate_rates(p) if calibrate else None
     est = estimate_seconds(p, rates)
-    line = (f"renders: {len(p.renders)} jobs, {len(todo)} to run, {cost:.3g} path samples; "
-            f"executor: {cfg.executor.kind}")
+    line = f"renders: {len(p.renders)} jobs, {len(todo)} to run, {cost:.3g} path samples; executor: {cfg.executor.kind}"
     if cfg.executor.kind == "local":
         line += f" ({workers} workers x {threads} threads)"
     if p.progressive:
@@ -84,13 +117,18 @@ def _print_dry_run(p, cfg, workers, threads, out, calibrate: bool = False) -> No
         con.print("nothing to run: every job's outputs verify (a rerun only re-assembles and reports)")
     elif est is not None:
         par = workers if cfg.executor.kind == "local" else 1
-        src = ("rates measured by earlier runs with this cache" if not rates else
-               "rates of earlier runs with this cache, else of 4-spp calibration renders (high for "
-               "large spp: their fixed cost is spread over 4 samples)")
+        src = (
+            "rates measured by earlier runs with this cache"
+            if not rates
+            else "rates of earlier runs with this cache, else of 4-spp calibration renders (high for "
+            "large spp: their fixed cost is spread over 4 samples)"
+        )
         con.print(f"estimated render time: {est:.3g} s of CPU, ~{est / par:.3g} s wall ({src})")
     else:
-        con.print("estimated render time: unknown (no earlier run measured these renderers with this cache; "
-                  "--calibrate times one small render per scene and renderer)")
+        con.print(
+            "estimated render time: unknown (no earlier run measured these renderers with this cache; "
+            "--calibrate times one small render per scene and renderer)"
+        )
 
 
 def _read_csv_rows(path: Path) -> list[dict] | None:
@@ -120,8 +158,7 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
         cols = set(rows[0])
         t = Table(title="summary (error at the highest spp, mean over seeds)")
         metric = next((m for m in ("rmse_corrected", "relmse", "rmse", "mse") if m in cols), None)
-        for c in ("scene", "renderer", "sampler", "images", "render s", f"{metric or 'metric'} @max spp",
-                  "slope"):
+        for c in ("scene", "renderer", "sampler", "images", "render s", f"{metric or 'metric'} @max spp", "slope"):
             t.add_column(c)
         lab = "label" if "label" in cols else "sampler"
         groups: dict = {}
@@ -146,15 +183,19 @@ def _summary(run_dir: Path, stats, wall: float, out) -> None:
             secs = sum(to_float(r.get("render_seconds")) for r in g)
             t.add_row(str(sk), str(rk), str(lk), str(len(g)), f"{secs:.2f}", val, slope)
         con.print(t)
-    con.print(f"{stats.rendered} rendered, {stats.cached} cached, {len(stats.failed)} failed; "
-              f"references: {stats.ref_rendered} built, {stats.ref_cached} cached; wall {wall:.1f} s")
+    con.print(
+        f"{stats.rendered} rendered, {stats.cached} cached, {len(stats.failed)} failed; "
+        f"references: {stats.ref_rendered} built, {stats.ref_cached} cached; wall {wall:.1f} s"
+    )
     for cache_hash, why in getattr(stats, "ref_damaged", []):
         con.print(f"  rebuilt damaged reference cache entry {cache_hash[:12]}: {why}")
     if stats.job_seconds:
         phases = ", ".join(f"{k} {v:.1f} s" for k, v in stats.phase_seconds.items())
-        con.print(f"time in jobs {stats.job_seconds:.1f} s (rendering {stats.render_seconds:.1f} s, "
-                  f"metrics {stats.metrics_seconds:.1f} s); {phases}")
-    if stats.rendered:   # this run measured render times: say if other processes competed
+        con.print(
+            f"time in jobs {stats.job_seconds:.1f} s (rendering {stats.render_seconds:.1f} s, "
+            f"metrics {stats.metrics_seconds:.1f} s); {phases}"
+        )
+    if stats.rendered:  # this run measured render times: say if other processes competed
         from harness import store
         from harness.machine import busy_warning
 
@@ -174,19 +215,25 @@ def run(args) -> int:
     t0 = time.perf_counter()
     # first: a refused config waits for no other import
     cfg, run_dir = prepare.resolve(args.config, out=args.out, workers=args.workers, scheduler=args.scheduler)
-    prep = prepare.prepare(cfg, run_dir, only=args.only, scheduler_given=bool(args.scheduler),
-                           dry_run=args.dry_run, force=getattr(args, "force", False),
-                           overwrite=getattr(args, "overwrite", False))
+    prep = prepare.prepare(
+        cfg,
+        run_dir,
+        only=args.only,
+        scheduler_given=bool(args.scheduler),
+        dry_run=args.dry_run,
+        force=getattr(args, "force", False),
+        overwrite=getattr(args, "overwrite", False),
+    )
     if args.dry_run:
-        _print_dry_run(prep.plan, cfg, prep.workers, prep.threads, sys.stdout,
-                       calibrate=getattr(args, "calibrate", False))
+        _print_dry_run(
+            prep.plan, cfg, prep.workers, prep.threads, sys.stdout, calibrate=getattr(args, "calibrate", False)
+        )
         print(prep.estimate.summary())
         return 0
 
     from harness.run import driver
 
-    stats = driver.run_experiment(prep, report=bool(cfg.report) and not args.no_report,
-                                  progress=not args.quiet, t0=t0)
+    stats = driver.run_experiment(prep, report=bool(cfg.report) and not args.no_report, progress=not args.quiet, t0=t0)
     _summary(run_dir, stats, time.perf_counter() - t0, sys.stdout)
     index = run_dir / "index.html"
     print(f"run folder: {run_dir}  report: {index if index.exists() else '(no index.html)'}", flush=True)

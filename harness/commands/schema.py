@@ -3,6 +3,7 @@
 Point a YAML language server at it, e.g. a first line
 ``# yaml-language-server: $schema=samplerbench.schema.json`` in the config.
 """
+
 from __future__ import annotations
 
 HELP = "print the experiment config JSON Schema"

@@ -18,15 +18,16 @@ more in YAML (see :func:`parse_declaration`)::
     variation_hk: 0.8646647167633873  # optional (here 1 - e^-2): a number, "inf"; omitted = unknown
     kind: smooth                      # optional: smooth | discontinuous | other
 """
+
 from __future__ import annotations
 
 import hashlib
 import json
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from harness import ConfigError
 
@@ -85,10 +86,17 @@ class Integrand:
 
     def facts(self) -> dict:
         """JSON-able summary (image metadata, report tables); infinite/unknown as strings."""
-        return {"name": self.name, "dims": self.dims, "integral": self.integral,
-                "variation_hk": _num_text(self.variation_hk), "kind": self.kind,
-                "description": self.description, "integral_note": self.integral_note,
-                "variation_note": self.variation_note, "source": self.source}
+        return {
+            "name": self.name,
+            "dims": self.dims,
+            "integral": self.integral,
+            "variation_hk": _num_text(self.variation_hk),
+            "kind": self.kind,
+            "description": self.description,
+            "integral_note": self.integral_note,
+            "variation_note": self.variation_note,
+            "source": self.source,
+        }
 
     def content_hash(self) -> str:
         return hashlib.sha256(json.dumps(self.definition, sort_keys=True, default=str).encode()).hexdigest()
@@ -134,22 +142,41 @@ def get_integrand(name: str) -> Integrand:
 
         m = difflib.get_close_matches(str(name), list(BUILTINS), n=1, cutoff=0.6)
         hint = f" (did you mean {m[0]!r}?)" if m else ""
-        raise IntegrandError(f"unknown integrand {name!r}{hint}",
-                             allowed=", ".join(builtin_names()) + ", or an integrand .yaml file")
+        raise IntegrandError(
+            f"unknown integrand {name!r}{hint}", allowed=", ".join(builtin_names()) + ", or an integrand .yaml file"
+        )
     if name not in _CACHE:
         func, dims, kind, desc, facts, inote, vnote = BUILTINS[name]
         integral, variation = facts()
-        _CACHE[name] = Integrand(name=name, dims=dims, func=func, integral=float(integral),
-                                 variation_hk=float(variation), kind=kind, description=desc,
-                                 integral_note=inote, variation_note=vnote,
-                                 definition={"builtin": name, "version": BUILTIN_VERSION},
-                                 source=f"builtin:{name}")
+        _CACHE[name] = Integrand(
+            name=name,
+            dims=dims,
+            func=func,
+            integral=float(integral),
+            variation_hk=float(variation),
+            kind=kind,
+            description=desc,
+            integral_note=inote,
+            variation_note=vnote,
+            definition={"builtin": name, "version": BUILTIN_VERSION},
+            source=f"builtin:{name}",
+        )
     return _CACHE[name]
 
 
 # --------------------------------------------------------------------------- declarations
-_KEYS = {"name", "dims", "expr", "entry_point", "integral", "variation_hk", "kind", "description",
-         "integral_note", "variation_note"}
+_KEYS = {
+    "name",
+    "dims",
+    "expr",
+    "entry_point",
+    "integral",
+    "variation_hk",
+    "kind",
+    "description",
+    "integral_note",
+    "variation_note",
+}
 
 
 def parse_declaration(data, where: str = "<integrand>", base_dir: Path | None = None) -> Integrand:
@@ -162,6 +189,7 @@ def parse_declaration(data, where: str = "<integrand>", base_dir: Path | None = 
         ``integral``, neither or both of ``expr`` / ``entry_point``, an expression
         outside the grammar, an entry point that does not import.
     """
+
     def err(key, msg, allowed=None):
         return IntegrandError(msg, file=where, key=key, allowed=allowed)
 
@@ -172,8 +200,11 @@ def parse_declaration(data, where: str = "<integrand>", base_dir: Path | None = 
         import difflib
 
         m = difflib.get_close_matches(unknown[0], sorted(_KEYS), n=1, cutoff=0.6)
-        raise err(unknown[0], f"unknown key {unknown[0]!r}" + (f" (did you mean {m[0]!r}?)" if m else ""),
-                  ", ".join(sorted(_KEYS)))
+        raise err(
+            unknown[0],
+            f"unknown key {unknown[0]!r}" + (f" (did you mean {m[0]!r}?)" if m else ""),
+            ", ".join(sorted(_KEYS)),
+        )
     for k in ("name", "dims"):
         if k not in data:
             raise err(k, "required key is missing")
@@ -184,16 +215,20 @@ def parse_declaration(data, where: str = "<integrand>", base_dir: Path | None = 
     if isinstance(dims, bool) or not isinstance(dims, int) or not 1 <= dims <= MAX_DIMS:
         raise err("dims", f"dims must be an integer in 1..{MAX_DIMS}, got {dims!r}")
     if "integral" not in data or data["integral"] is None:
-        raise err("integral", "required key is missing: a declared integrand needs its exact integral",
-                  "a finite number")
+        raise err(
+            "integral", "required key is missing: a declared integrand needs its exact integral", "a finite number"
+        )
     integral = data["integral"]
     if isinstance(integral, bool) or not isinstance(integral, (int, float)) or not math.isfinite(integral):
         raise err("integral", f"integral must be a finite number, got {integral!r}")
     try:
         variation = parse_variation(data.get("variation_hk"))
     except (TypeError, ValueError):
-        raise err("variation_hk", f"variation_hk must be a number or 'inf', got {data.get('variation_hk')!r}",
-                  "a non-negative number, inf, or omitted (unknown)") from None
+        raise err(
+            "variation_hk",
+            f"variation_hk must be a number or 'inf', got {data.get('variation_hk')!r}",
+            "a non-negative number, inf, or omitted (unknown)",
+        ) from None
     if variation < 0:
         raise err("variation_hk", f"variation_hk must be non-negative, got {variation!r}")
     kind = data.get("kind", "other")
@@ -205,8 +240,13 @@ def parse_declaration(data, where: str = "<integrand>", base_dir: Path | None = 
     has_expr, has_ep = data.get("expr") is not None, data.get("entry_point") is not None
     if has_expr == has_ep:
         raise err("expr", "give exactly one of 'expr' (an expression) or 'entry_point' (module:function)")
-    definition = {"name": name, "dims": dims, "integral": float(integral),
-                  "variation_hk": _num_text(variation), "kind": kind}
+    definition = {
+        "name": name,
+        "dims": dims,
+        "integral": float(integral),
+        "variation_hk": _num_text(variation),
+        "kind": kind,
+    }
     if has_expr:
         from .expr import ExprError, compile_expr
 
@@ -221,12 +261,19 @@ def parse_declaration(data, where: str = "<integrand>", base_dir: Path | None = 
         definition["entry_point"] = data["entry_point"]
         definition["entry_point_source"] = src_hash
         desc = data.get("description") or f"f = {data['entry_point']}"
-    return Integrand(name=name, dims=dims, func=func, integral=float(integral), variation_hk=variation,
-                     kind=kind, description=desc,
-                     integral_note=data.get("integral_note", "declared"),
-                     variation_note=data.get("variation_note", "declared" if "variation_hk" in data
-                                             else "not declared (unknown)"),
-                     definition=definition, source=where)
+    return Integrand(
+        name=name,
+        dims=dims,
+        func=func,
+        integral=float(integral),
+        variation_hk=variation,
+        kind=kind,
+        description=desc,
+        integral_note=data.get("integral_note", "declared"),
+        variation_note=data.get("variation_note", "declared" if "variation_hk" in data else "not declared (unknown)"),
+        definition=definition,
+        source=where,
+    )
 
 
 def _entry_point(text, err, base_dir):
@@ -297,5 +344,14 @@ def resolve(spec, base_dir: Path | None = None) -> Integrand:
     return get_integrand(spec)
 
 
-__all__ = ["Integrand", "IntegrandError", "builtin_names", "get_integrand", "parse_declaration",
-           "load_integrand_file", "resolve", "parse_variation", "KINDS"]
+__all__ = [
+    "Integrand",
+    "IntegrandError",
+    "builtin_names",
+    "get_integrand",
+    "parse_declaration",
+    "load_integrand_file",
+    "resolve",
+    "parse_variation",
+    "KINDS",
+]

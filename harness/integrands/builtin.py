@@ -24,6 +24,7 @@ References
 .. [3] H. Niederreiter, *Random Number Generation and Quasi-Monte Carlo Methods*, SIAM,
    1992, Theorem 2.11 (Koksma–Hlawka).
 """
+
 from __future__ import annotations
 
 import itertools
@@ -54,7 +55,7 @@ def _gauss_factor(c, s):
     from scipy.special import ndtr
 
     integral = s * math.sqrt(2 * math.pi) * float(ndtr((1 - c) / s) - ndtr(-c / s))
-    g0, g1 = math.exp(-c * c / (2 * s * s)), math.exp(-(1 - c) ** 2 / (2 * s * s))
+    g0, g1 = math.exp(-c * c / (2 * s * s)), math.exp(-((1 - c) ** 2) / (2 * s * s))
     var = (1 - g0) + (1 - g1)  # rises to 1 at c, falls after
     return integral, var, g1
 
@@ -94,8 +95,7 @@ DISK_RADIUS = 0.35
 
 def disk_2d(x: np.ndarray) -> np.ndarray:
     """Indicator of the disk of radius 0.35 about (0.45, 0.55) (inside the square)."""
-    return (((x[:, 0] - DISK_CENTER[0]) ** 2 + (x[:, 1] - DISK_CENTER[1]) ** 2)
-            < DISK_RADIUS ** 2).astype(np.float64)
+    return (((x[:, 0] - DISK_CENTER[0]) ** 2 + (x[:, 1] - DISK_CENTER[1]) ** 2) < DISK_RADIUS**2).astype(np.float64)
 
 
 # --------------------------------------------------------------------------- halfplane-2d
@@ -164,34 +164,49 @@ def genz_oscillatory_facts(u: float = GENZ_U, a=GENZ_A) -> tuple[float, float]:
 #: name -> (function, dims, kind, description, facts(), integral note, variation note)
 BUILTINS = {
     "gaussian-2d": (
-        gaussian_2d, 2, "smooth",
+        gaussian_2d,
+        2,
+        "smooth",
         "Gaussian bump exp(-|x-c|^2/(2 sigma^2)), c = (0.4, 0.6), sigma = 0.2",
         gaussian_2d_facts,
         "closed form: product of sigma sqrt(2 pi) (Phi((1-c)/sigma) - Phi(-c/sigma))",
-        "closed form: product rule (Owen 2005) with V(g) = (1 - g(0)) + (1 - g(1))"),
+        "closed form: product rule (Owen 2005) with V(g) = (1 - g(0)) + (1 - g(1))",
+    ),
     "product-4d": (
-        product_4d, 4, "smooth",
+        product_4d,
+        4,
+        "smooth",
         "prod_k (1 + a_k sin(pi x_k)), a = (1, 0.75, 0.5, 0.25)",
         product_4d_facts,
         "closed form: prod_k (1 + 2 a_k / pi)",
-        "closed form: prod_k (1 + 2 a_k) - 1 (product rule, V(g_k) = 2 a_k, g_k(1) = 1)"),
+        "closed form: prod_k (1 + 2 a_k) - 1 (product rule, V(g_k) = 2 a_k, g_k(1) = 1)",
+    ),
     "disk-2d": (
-        disk_2d, 2, "discontinuous",
+        disk_2d,
+        2,
+        "discontinuous",
         "indicator of the disk of radius 0.35 about (0.45, 0.55)",
-        lambda: (math.pi * DISK_RADIUS ** 2, math.inf),
+        lambda: (math.pi * DISK_RADIUS**2, math.inf),
         "closed form: pi r^2 (the disk lies inside the square)",
-        "infinite: curved boundary not parallel to the axes (Owen 2005, sec. 8)"),
+        "infinite: curved boundary not parallel to the axes (Owen 2005, sec. 8)",
+    ),
     "halfplane-2d": (
-        halfplane_2d, 2, "discontinuous",
+        halfplane_2d,
+        2,
+        "discontinuous",
         "indicator of x1 < 0.2 + tan(30 deg) x0",
         lambda: (HALFPLANE_OFFSET + HALFPLANE_SLOPE / 2, math.inf),
         "closed form: 0.2 + tan(30 deg) / 2 (the edge stays inside the square)",
-        "infinite: straight boundary not parallel to the axes (Owen 2005, sec. 8)"),
+        "infinite: straight boundary not parallel to the axes (Owen 2005, sec. 8)",
+    ),
     "genz-oscillatory-4d": (
-        genz_oscillatory_4d, 4, "smooth",
+        genz_oscillatory_4d,
+        4,
+        "smooth",
         "Genz oscillatory cos(2 pi u + a . x), u = 0.3, a = (2, 1.5, 1, 0.5)",
         genz_oscillatory_facts,
         "closed form: Re[exp(2 pi i u) prod_k (exp(i a_k) - 1) / (i a_k)]",
         "series: sum over faces of prod a_k E|cos(.)| by the Fourier series of |cos| "
-        "(truncation error < 1e-7 in total)"),
+        "(truncation error < 1e-7 in total)",
+    ),
 }

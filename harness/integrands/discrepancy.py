@@ -29,6 +29,7 @@ References
 .. [3] D. P. Dobkin, D. Eppstein, D. P. Mitchell, "Computing the discrepancy with
    applications to supersampling patterns", ACM TOG 15(4), 1996.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -94,13 +95,13 @@ def star_discrepancy_bounds(points, m: int | None = None) -> tuple[float, float,
     x = _points(points)
     n, d = x.shape
     m = grid_size(d) if m is None else int(m)
-    if m < 1 or m ** d > 4 * GRID_MAX_CELLS:
+    if m < 1 or m**d > 4 * GRID_MAX_CELLS:
         raise ValueError(f"grid {m}^{d} is too large")
     cell = np.minimum((x * m).astype(np.int64), m - 1)
     flat = np.ravel_multi_index(tuple(cell.T), (m,) * d)
     # A[k] = points in the anchored box [0, k/m) for corner k in 0..m per axis
     A = np.zeros((m + 1,) * d, dtype=np.int64)
-    inner = np.bincount(flat, minlength=m ** d).reshape((m,) * d)
+    inner = np.bincount(flat, minlength=m**d).reshape((m,) * d)
     for ax in range(d):
         inner = np.cumsum(inner, axis=ax)
     A[(slice(1, None),) * d] = inner
@@ -117,6 +118,4 @@ def star_discrepancy_bounds(points, m: int | None = None) -> tuple[float, float,
 
 def describe_bound(d: int, m: int) -> str:
     """The ``discrepancy_method`` text of a delta-cover bound."""
-    return (f"upper bound (delta-cover {m}^{d} grid, Thiémard 2001; "
-            f"within {cover_gap(d, m):.3g} of the lower bound)")
-
+    return f"upper bound (delta-cover {m}^{d} grid, Thiémard 2001; within {cover_gap(d, m):.3g} of the lower bound)"

@@ -17,6 +17,7 @@ Grammar (Python syntax):
 * ``a if cond else b``;
 * functions: see :data:`FUNCTIONS`.
 """
+
 from __future__ import annotations
 
 import ast
@@ -31,16 +32,38 @@ MAX_LENGTH = 2000
 MAX_NODES = 400
 
 FUNCTIONS = {
-    "exp": np.exp, "log": np.log, "sqrt": np.sqrt, "abs": np.abs,
-    "sin": np.sin, "cos": np.cos, "tan": np.tan, "arctan": np.arctan, "atan": np.arctan,
-    "arcsin": np.arcsin, "arccos": np.arccos, "sinh": np.sinh, "cosh": np.cosh, "tanh": np.tanh,
-    "floor": np.floor, "ceil": np.ceil, "sign": np.sign,
-    "min": np.minimum, "max": np.maximum, "atan2": np.arctan2, "hypot": np.hypot,
+    "exp": np.exp,
+    "log": np.log,
+    "sqrt": np.sqrt,
+    "abs": np.abs,
+    "sin": np.sin,
+    "cos": np.cos,
+    "tan": np.tan,
+    "arctan": np.arctan,
+    "atan": np.arctan,
+    "arcsin": np.arcsin,
+    "arccos": np.arccos,
+    "sinh": np.sinh,
+    "cosh": np.cosh,
+    "tanh": np.tanh,
+    "floor": np.floor,
+    "ceil": np.ceil,
+    "sign": np.sign,
+    "min": np.minimum,
+    "max": np.maximum,
+    "atan2": np.arctan2,
+    "hypot": np.hypot,
 }
 _ARITY = {"min": 2, "max": 2, "atan2": 2, "hypot": 2}
 CONSTANTS = {"pi": math.pi, "e": math.e}
-_BIN = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
-        ast.Div: operator.truediv, ast.Pow: operator.pow, ast.Mod: operator.mod}
+_BIN = {
+    ast.Add: operator.add,
+    ast.Sub: operator.sub,
+    ast.Mult: operator.mul,
+    ast.Div: operator.truediv,
+    ast.Pow: operator.pow,
+    ast.Mod: operator.mod,
+}
 _CMP = {ast.Lt: operator.lt, ast.LtE: operator.le, ast.Gt: operator.gt, ast.GtE: operator.ge}
 
 
@@ -70,9 +93,13 @@ def _check(node, dims: int) -> None:
             return None
         raise ExprError(f"unknown name {node.id!r} (allowed: x0..x{dims - 1}, x[k], pi, e)")
     if isinstance(node, ast.Subscript):
-        if not (isinstance(node.value, ast.Name) and node.value.id == "x"
-                and isinstance(node.slice, ast.Constant) and isinstance(node.slice.value, int)
-                and not isinstance(node.slice.value, bool)):
+        if not (
+            isinstance(node.value, ast.Name)
+            and node.value.id == "x"
+            and isinstance(node.slice, ast.Constant)
+            and isinstance(node.slice.value, int)
+            and not isinstance(node.slice.value, bool)
+        ):
             raise ExprError("only x[k] with an integer k may be subscripted")
         if not 0 <= node.slice.value < dims:
             raise ExprError(f"x[{node.slice.value}] is past the integrand's dims ({dims})")

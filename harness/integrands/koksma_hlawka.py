@@ -28,6 +28,7 @@ References
 .. [1] H. Niederreiter, *Random Number Generation and Quasi-Monte Carlo Methods*, SIAM,
    1992, Theorem 2.11 (Koksma–Hlawka inequality).
 """
+
 from __future__ import annotations
 
 import math
@@ -35,11 +36,28 @@ from pathlib import Path
 
 FILENAME = "koksma_hlawka.csv"
 #: The specified columns, in their order.
-SPEC_COLUMNS = ("integrand", "sampler", "spp", "seed", "star_discrepancy", "variation_hk", "bound",
-                "abs_error", "holds")
+SPEC_COLUMNS = (
+    "integrand",
+    "sampler",
+    "spp",
+    "seed",
+    "star_discrepancy",
+    "variation_hk",
+    "bound",
+    "abs_error",
+    "holds",
+)
 #: What says how each number was obtained (``discrepancy_method``: exact or an upper bound).
-EXTRA_COLUMNS = ("discrepancy_method", "star_discrepancy_lower", "kind", "renderer", "sampler_name",
-                 "sampler_params", "pixel", "n_points")
+EXTRA_COLUMNS = (
+    "discrepancy_method",
+    "star_discrepancy_lower",
+    "kind",
+    "renderer",
+    "sampler_name",
+    "sampler_params",
+    "pixel",
+    "n_points",
+)
 COLUMNS = SPEC_COLUMNS + EXTRA_COLUMNS
 
 
@@ -60,13 +78,25 @@ def kh_row(row: dict, meta: dict) -> dict | None:
     else:
         bound = v * dstar
         holds = bool(err <= bound)
-    return {"integrand": row.get("scene"), "renderer": row.get("renderer"),
-            "sampler": row.get("label", row.get("sampler")), "sampler_name": row.get("sampler"),
-            "sampler_params": row.get("sampler_params", ""), "spp": int(row["spp"]), "seed": int(row["seed"]),
-            "pixel": int(kh.get("pixel", 0)), "n_points": int(kh.get("n", row["spp"])),
-            "star_discrepancy": dstar, "star_discrepancy_lower": float(kh.get("star_discrepancy_lower", dstar)),
-            "discrepancy_method": kh.get("discrepancy_method", ""), "variation_hk": v, "bound": bound,
-            "abs_error": err, "holds": holds, "kind": facts.get("kind", "")}
+    return {
+        "integrand": row.get("scene"),
+        "renderer": row.get("renderer"),
+        "sampler": row.get("label", row.get("sampler")),
+        "sampler_name": row.get("sampler"),
+        "sampler_params": row.get("sampler_params", ""),
+        "spp": int(row["spp"]),
+        "seed": int(row["seed"]),
+        "pixel": int(kh.get("pixel", 0)),
+        "n_points": int(kh.get("n", row["spp"])),
+        "star_discrepancy": dstar,
+        "star_discrepancy_lower": float(kh.get("star_discrepancy_lower", dstar)),
+        "discrepancy_method": kh.get("discrepancy_method", ""),
+        "variation_hk": v,
+        "bound": bound,
+        "abs_error": err,
+        "holds": holds,
+        "kind": facts.get("kind", ""),
+    }
 
 
 def _analytic_rows(run_dir: Path) -> list[dict]:
@@ -77,9 +107,13 @@ def _analytic_rows(run_dir: Path) -> list[dict]:
     if path.exists():
         import pandas as pd
 
-        df = pd.read_csv(path, usecols=lambda c: c in {"scene", "renderer", "renderer_name", "label", "sampler",
-                                                        "sampler_params", "spp", "seed", "exr"},
-                         keep_default_na=False)
+        df = pd.read_csv(
+            path,
+            usecols=lambda c: (
+                c in {"scene", "renderer", "renderer_name", "label", "sampler", "sampler_params", "spp", "seed", "exr"}
+            ),
+            keep_default_na=False,
+        )
         if "renderer_name" in df.columns:
             return df[df["renderer_name"] == "analytic"].to_dict("records")
     return [r for r in store.load_rows(run_dir) if r.get("renderer_name") == "analytic"]

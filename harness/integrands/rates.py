@@ -14,6 +14,7 @@ References
 .. [3] H. Niederreiter, *Random Number Generation and Quasi-Monte Carlo Methods*, SIAM 1992
    (Koksma-Hlawka; Halton's discrepancy ``O((log N)^d / N)``).
 """
+
 from __future__ import annotations
 
 import math
@@ -41,8 +42,9 @@ def log_flattening(n1: float, n2: float) -> float:
     return (math.log(math.log(n2)) - math.log(math.log(n1))) / (math.log(n2) - math.log(n1))
 
 
-def acceptance_range(declared, dims: int, n1: float = 4, n2: float = 4096,
-                     deterministic: bool = False) -> tuple[float, float]:
+def acceptance_range(
+    declared, dims: int, n1: float = 4, n2: float = 4096, deterministic: bool = False
+) -> tuple[float, float]:
     """The slope range the verdict accepts: the declared MSE range, made finite-N honest.
 
     * a declared N^-3 (Owen-scrambled nets, smooth) accepts down to :func:`owen_slow_end`
@@ -79,8 +81,9 @@ def declared_rate(sampler: str, params: dict, kind: str):
     return sf.mse_rate(kind), not sf.randomized
 
 
-def rate_verdict(declared, dims: int, slope_lo: float, slope_hi: float,
-                 n1: float = 4, n2: float = 4096, deterministic: bool = False) -> tuple:
+def rate_verdict(
+    declared, dims: int, slope_lo: float, slope_hi: float, n1: float = 4, n2: float = 4096, deterministic: bool = False
+) -> tuple:
     """The section's verdict on one fitted slope interval: ``(verdict, css class, accepted range)``.
 
     ``as expected`` when the interval ``[slope_lo, slope_hi]`` overlaps

@@ -4,6 +4,7 @@ Two independent references (each the mean of ``B`` batches with a batch-means
 variance) of the same scene should agree within their noise when both renderers
 compute the same image; :func:`reference_agreement` tests that per pixel and channel.
 """
+
 from __future__ import annotations
 
 from harness import store
@@ -45,16 +46,23 @@ def reference_agreement(a, b, scene: str, ra: str, rb: str, alpha: float = 0.01)
     t[ok] = (ma[ok] - mb[ok]) / np.sqrt(v[ok])
     dfa, dfb = max(a.batches - 1, 1), max(b.batches - 1, 1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        df = np.where(ok, v ** 2 / (va ** 2 / dfa + vb ** 2 / dfb), 1.0)
+        df = np.where(ok, v**2 / (va**2 / dfa + vb**2 / dfb), 1.0)
     p = 2.0 * stdtr(np.maximum(df, 1.0), -np.abs(t))
     # zero variance on both sides: equal values agree, different ones cannot
     p[~ok] = np.where(ma[~ok] == mb[~ok], 1.0, 0.0)
     pmin = float(p.min()) if p.size else 1.0
     n = p.size
     global_p = float(-np.expm1(n * np.log1p(-pmin))) if pmin < 1 else 1.0
-    row = {"version": store.VERSION, "scene": scene, "renderer_a": ra, "renderer_b": rb,
-           "reference_spp_a": a.spp * a.batches, "reference_spp_b": b.spp * b.batches,
-           "batches_a": a.batches, "batches_b": b.batches}
+    row = {
+        "version": store.VERSION,
+        "scene": scene,
+        "renderer_a": ra,
+        "renderer_b": rb,
+        "reference_spp_a": a.spp * a.batches,
+        "reference_spp_b": b.spp * b.batches,
+        "batches_a": a.batches,
+        "batches_b": b.batches,
+    }
     for c, name in enumerate("rgb"):
         sa, sb = float(ma[..., c].mean()), float(mb[..., c].mean())
         row[f"mean_ratio_{name}"] = sa / sb if sb != 0 else float("nan")
@@ -67,5 +75,5 @@ def reference_agreement(a, b, scene: str, ra: str, rb: str, alpha: float = 0.01)
     z = (ma - mb) / np.sqrt(v + floor)
     row["z4_share"] = float((np.abs(z) < 4).all(axis=-1).mean())
     diff = ma - mb
-    row["rel_rmse"] = float(np.sqrt((diff ** 2).mean()) / max(np.abs(mb).mean(), 1e-12))
+    row["rel_rmse"] = float(np.sqrt((diff**2).mean()) / max(np.abs(mb).mean(), 1e-12))
     return row

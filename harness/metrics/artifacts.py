@@ -94,6 +94,7 @@ References
 .. [7] R. A. Fisher, "Tests of significance in harmonic analysis", Proc. R. Soc.
    A 125, 54-59, 1929 (peak periodogram ordinate as a test for periodicity).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -116,8 +117,7 @@ IMAGE_ALPHA = 0.005
 ALPHA = 1.0 / (N_NULL + 1)
 STATISTICS = ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i", "peak_score")
 #: +1: large values are structured; -1: small values are.
-DIRECTION = {"spectral_flatness": -1, "lowfreq_ratio": +1, "autocorr_lag1": +1,
-             "moran_i": +1, "peak_score": +1}
+DIRECTION = {"spectral_flatness": -1, "lowfreq_ratio": +1, "autocorr_lag1": +1, "moran_i": +1, "peak_score": +1}
 NULLS = ("shuffle", "signflip")
 #: the null the metric rows use (and the report redraws)
 DEFAULT_NULL = "shuffle"
@@ -147,6 +147,7 @@ def _as_field(err) -> np.ndarray:
     e = np.asarray(err, dtype=np.float64)
     if e.ndim == 3 and e.shape[2] == 3:
         from ._color import luminance
+
         e = luminance(e)
     if e.ndim != 2:
         raise ValueError(f"expected an (H, W) error image or (H, W, 3) RGB error, got {e.shape}")
@@ -166,6 +167,7 @@ def error_image(render, reference) -> np.ndarray:
     :class:`harness.metrics.Reference` or an array.
     """
     from ._color import luminance
+
     x = np.asarray(getattr(render, "pixels", render), dtype=np.float64)
     ref = reference.mean if hasattr(reference, "var_of_mean") else reference
     d = x - np.asarray(ref, dtype=np.float64)
@@ -185,7 +187,7 @@ def periodogram(err, demean: bool = False) -> np.ndarray:
     if demean:
         e = e - e.mean()
     F = scipy.fft.fft2(e, workers=_FFT_WORKERS)
-    return (F.real ** 2 + F.imag ** 2) / e.size
+    return (F.real**2 + F.imag**2) / e.size
 
 
 class _Layout:
@@ -210,11 +212,11 @@ class _Layout:
         fy = np.fft.fftfreq(H)[:, None] * np.ones((1, Wr))
         fx = np.fft.rfftfreq(W)[None, :] * np.ones((H, 1))
         keep = np.ones((H, Wr), dtype=bool)
-        self.dup_rows = slice(H // 2 + 1, H)      # negative fy of columns 0 and W/2
+        self.dup_rows = slice(H // 2 + 1, H)  # negative fy of columns 0 and W/2
         self.dup_cols = [0] + ([Wr - 1] if W % 2 == 0 and Wr > 1 else [])
         for c in self.dup_cols:
             keep[self.dup_rows, c] = False
-        keep[0, 0] = False                          # DC
+        keep[0, 0] = False  # DC
         self.shape = (H, W)
         self.keep = keep
         self.n_keep = int(keep.sum())
@@ -224,7 +226,7 @@ class _Layout:
         low = keep & (r_full < LOWFREQ_CUTOFF)
         ry = int(np.ceil(LOWFREQ_CUTOFF * H)) + 1
         rx = min(Wr, int(np.ceil(LOWFREQ_CUTOFF * W)) + 1)
-        rows = np.r_[0:min(ry, H), max(H - ry, min(ry, H)):H]
+        rows = np.r_[0 : min(ry, H), max(H - ry, min(ry, H)) : H]
         self.low_rows = np.unique(rows)
         self.low_cols = slice(0, rx)
         self.low_block = low[self.low_rows][:, self.low_cols].astype(np.float32)
@@ -246,11 +248,13 @@ class _Layout:
         # ring means of a whole batch by one sparse product; peak ordinates are
         # those of rings with enough ordinates for a stable mean
         import scipy.sparse
+
         ring_pos = np.searchsorted(self.ring_ids, ring)
         flat_keep = np.flatnonzero(keep.ravel())
         self.ring_matrix = scipy.sparse.csr_matrix(
             ((1.0 / self.ring_counts[ring_pos]).astype(np.float32), (flat_keep, ring_pos)),
-            shape=(keep.size, self.ring_ids.size))
+            shape=(keep.size, self.ring_ids.size),
+        )
         self.ring_map = np.zeros(keep.size, dtype=np.intp)
         self.ring_map[flat_keep] = ring_pos
         ok = np.zeros(keep.size, dtype=bool)
@@ -337,7 +341,7 @@ def _batch_stats(E: np.ndarray, lay: _Layout, spectral: bool = True) -> dict:
     out["autocorr_lag1"] = np.maximum(rx, ry)
     out["moran_i"] = n * (hx + hy) / ((npx + npy) * ss)
     out = {k: out[k] for k in STATISTICS if k in out}
-    empty = ss <= 1e-290                             # a constant field has no structure to measure
+    empty = ss <= 1e-290  # a constant field has no structure to measure
     if empty.any():
         for v in out.values():
             v[empty] = np.nan
@@ -386,26 +390,25 @@ def moran(err) -> dict:
     H, W = e.shape
     N = float(H * W)
     z = e - e.mean()
-    m2 = (z ** 2).sum()
+    m2 = (z**2).sum()
     if m2 <= 0:
         nan = float("nan")
         return {"I": nan, "expected": -1.0 / (N - 1.0), "variance": nan, "z": nan}
     pairs = (z[:, 1:] * z[:, :-1]).sum() + (z[1:, :] * z[:-1, :]).sum()
     n_pairs = H * (W - 1) + (H - 1) * W
-    S0 = 2.0 * n_pairs                       # ordered neighbour pairs, w_ij = 1
+    S0 = 2.0 * n_pairs  # ordered neighbour pairs, w_ij = 1
     I = N / S0 * 2.0 * pairs / m2
-    S1 = 2.0 * S0                            # 1/2 sum (w_ij + w_ji)^2 = 1/2 * 4 * S0
+    S1 = 2.0 * S0  # 1/2 sum (w_ij + w_ji)^2 = 1/2 * 4 * S0
     deg = np.full((H, W), 4.0)
     deg[0, :] -= 1
     deg[-1, :] -= 1
     deg[:, 0] -= 1
     deg[:, -1] -= 1
-    S2 = (4.0 * deg ** 2).sum()              # sum_i (w_i. + w_.i)^2
-    b2 = N * (z ** 4).sum() / m2 ** 2
+    S2 = (4.0 * deg**2).sum()  # sum_i (w_i. + w_.i)^2
+    b2 = N * (z**4).sum() / m2**2
     EI = -1.0 / (N - 1.0)
-    num = (N * ((N * N - 3 * N + 3) * S1 - N * S2 + 3 * S0 ** 2)
-           - b2 * ((N * N - N) * S1 - 2 * N * S2 + 6 * S0 ** 2))
-    var = num / ((N - 1) * (N - 2) * (N - 3) * S0 ** 2) - EI ** 2
+    num = N * ((N * N - 3 * N + 3) * S1 - N * S2 + 3 * S0**2) - b2 * ((N * N - N) * S1 - 2 * N * S2 + 6 * S0**2)
+    var = num / ((N - 1) * (N - 2) * (N - 3) * S0**2) - EI**2
     return {"I": float(I), "expected": EI, "variance": float(var), "z": float((I - EI) / np.sqrt(var))}
 
 
@@ -421,9 +424,10 @@ FIRST_BATCH = 64
 
 def _njit(fn):
     import numba
+
     try:
         return numba.njit(cache=True, nogil=True, boundscheck=False)(fn)
-    except RuntimeError:           # no writable cache location: compile per process
+    except RuntimeError:  # no writable cache location: compile per process
         return numba.njit(nogil=True, boundscheck=False)(fn)
 
 
@@ -437,7 +441,7 @@ def _shuffle_rows_impl(base, idx, values, seeds, out):
     # resolution of 1e-3; half the cost of a 53-bit float draw).
     m = seeds.shape[0]
     k = values.shape[0]
-    every = k == base.shape[0]          # every pixel active: shuffle the output row in place
+    every = k == base.shape[0]  # every pixel active: shuffle the output row in place
     buf = np.empty(k, dtype=values.dtype)
     for r in range(m):
         if every:
@@ -484,7 +488,7 @@ def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str, ac
     e32 = e.astype(np.float32)
     idx = None if active is None or active.all() else np.flatnonzero(active.ravel())
     if null != "signflip":
-        seeds = rng.integers(0, 2 ** 63, size=n, dtype=np.int64).astype(np.uint64)
+        seeds = rng.integers(0, 2**63, size=n, dtype=np.int64).astype(np.uint64)
         idx = np.arange(N, dtype=np.intp) if idx is None else idx
     done = 0
     while done < n:
@@ -501,7 +505,7 @@ def _null_batches(e: np.ndarray, n: int, rng: np.random.Generator, null: str, ac
         else:
             # pixels that no independent sample varies keep their place; the others
             # are permuted among themselves
-            yield _shuffle_rows(e32.ravel(), idx, seeds[done:done + m]).reshape(m, *e.shape)
+            yield _shuffle_rows(e32.ravel(), idx, seeds[done : done + m]).reshape(m, *e.shape)
         done += m
 
 
@@ -527,8 +531,7 @@ def studentize(err, sigma):
     from scipy import ndimage
 
     m = float(s2[active].mean())
-    floor = np.maximum(LOCAL_FLOOR_SHARE * ndimage.median_filter(s2, size=3, mode="nearest"),
-                       SIGMA_FLOOR_SHARE * m)
+    floor = np.maximum(LOCAL_FLOOR_SHARE * ndimage.median_filter(s2, size=3, mode="nearest"), SIGMA_FLOOR_SHARE * m)
     return e / np.sqrt(np.maximum(s2, floor)), active
 
 
@@ -558,14 +561,26 @@ def artifact_kind(flagged, moran_p_blue: float, lowfreq_ratio: float = 0.0) -> s
     names = list(flagged or [])
     if not names:
         return "none"
-    blue = (set(names) == {"spectral_flatness"} and np.isfinite(moran_p_blue) and moran_p_blue <= BLUE_ALPHA
-            and np.isfinite(lowfreq_ratio) and lowfreq_ratio < 1)
+    blue = (
+        set(names) == {"spectral_flatness"}
+        and np.isfinite(moran_p_blue)
+        and moran_p_blue <= BLUE_ALPHA
+        and np.isfinite(lowfreq_ratio)
+        and lowfreq_ratio < 1
+    )
     return "blue noise" if blue else "structured"
 
 
-def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT_NULL,
-                   keep_null: bool = True, sequential: bool | None = None,
-                   spectrum: bool | None = None, sigma=None) -> dict:
+def artifact_stats(
+    err,
+    seed: int = 0,
+    n_null: int = N_NULL,
+    null: str = DEFAULT_NULL,
+    keep_null: bool = True,
+    sequential: bool | None = None,
+    spectrum: bool | None = None,
+    sigma=None,
+) -> dict:
     """Artifact statistics of an error image, each with its null and flag.
 
     Parameters
@@ -658,8 +673,11 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
         d = DIRECTION[k]
         sample = nulls[k]
         # exceedances in the structured direction; ties count against the flag
-        p = ((1.0 + np.count_nonzero(d * sample >= d * obs[k])) / (sample.size + 1.0)
-             if np.isfinite(obs[k]) else float("nan"))
+        p = (
+            (1.0 + np.count_nonzero(d * sample >= d * obs[k])) / (sample.size + 1.0)
+            if np.isfinite(obs[k])
+            else float("nan")
+        )
         out[f"{k}_threshold"] = float(np.quantile(sample, 1.0 - ALPHA if d > 0 else ALPHA))
         out[f"{k}_p"] = float(p)
         ps.append(p)
@@ -680,8 +698,11 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
     # < 0) is blue-noise error (the error pushed to high frequencies, which makes the
     # spectrum uneven too), not a pattern; only structured error is the artifact flag
     m_null = nulls["moran_i"]
-    out["moran_i_p_blue"] = (float((1.0 + np.count_nonzero(m_null <= obs["moran_i"])) / (m_null.size + 1.0))
-                             if np.isfinite(obs["moran_i"]) else float("nan"))
+    out["moran_i_p_blue"] = (
+        float((1.0 + np.count_nonzero(m_null <= obs["moran_i"])) / (m_null.size + 1.0))
+        if np.isfinite(obs["moran_i"])
+        else float("nan")
+    )
     out["artifact_kind"] = artifact_kind(flagged, out["moran_i_p_blue"], obs["lowfreq_ratio"])
     out["artifact_flag"] = out["artifact_kind"] == "structured"
     out["blue_noise_flag"] = out["artifact_kind"] == "blue noise"
@@ -691,7 +712,7 @@ def artifact_stats(err, seed: int = 0, n_null: int = N_NULL, null: str = DEFAULT
     out["null"] = null
     out["n_null"] = int(n_null)
     out["n_null_drawn"] = n_drawn
-    if (keep_null if spectrum is None else spectrum):
+    if keep_null if spectrum is None else spectrum:
         out["spectrum"] = error_spectrum(e)
     if keep_null:
         out["null_samples"] = {k: v.astype(np.float32) for k, v in nulls.items()}

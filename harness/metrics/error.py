@@ -33,6 +33,7 @@ References
    light transport algorithms", CGF 38(4), 2019 (expected error from many
    independent short renders).
 """
+
 from __future__ import annotations
 
 import json
@@ -49,8 +50,7 @@ REF_NOISE_MAX_SHARE = 0.25
 #: bootstrap resamples when a curve has one seed.
 TILE_GRID = (8, 8)
 #: SSIM settings of Wang et al. (2004) as exposed by scikit-image.
-SSIM_SETTINGS = dict(gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
-                     data_range=1.0, channel_axis=-1)
+SSIM_SETTINGS = dict(gaussian_weights=True, sigma=1.5, use_sample_covariance=False, data_range=1.0, channel_axis=-1)
 #: Largest reference value (after clamping at 0) for which FLIP is reported as NaN.
 FLIP_MIN_REFERENCE = 1e-6
 #: scikit-image's Gaussian window for sigma 1.5 is 11 pixels wide.
@@ -60,6 +60,7 @@ SSIM_MIN_SIDE = 11
 def _pair(x, r):
     from ..images import Image
     from .reference import Reference
+
     x = np.asarray(x.pixels if isinstance(x, Image) else x, dtype=np.float64)
     r = np.asarray(r.mean if isinstance(r, Reference) else r, dtype=np.float64)
     if x.shape != r.shape:
@@ -87,7 +88,7 @@ def relmse(x, r, eps: float = RELMSE_EPS) -> float:
        estimate and evaluation.
     """
     x, r = _pair(x, r)
-    return float(np.mean((x - r) ** 2 / (r ** 2 + eps)))
+    return float(np.mean((x - r) ** 2 / (r**2 + eps)))
 
 
 def relmse_columns(x, reference, eps: float = RELMSE_EPS) -> tuple[float, float]:
@@ -119,7 +120,7 @@ def _relmse_fields(x, r, reference, eps: float = RELMSE_EPS):
     from .reference import Reference
 
     if not isinstance(reference, Reference):
-        v = (x - r) ** 2 / (r ** 2 + eps)
+        v = (x - r) ** 2 / (r**2 + eps)
         return v, v
     var = reference.var_of_mean.astype(np.float64)
     if reference.half_mean is not None:
@@ -127,9 +128,9 @@ def _relmse_fields(x, r, reference, eps: float = RELMSE_EPS):
         ro = reference.half_mean.astype(np.float64)
         num_ref = (B * r - Bo * ro) / (B - Bo)
         var_num = var * B / (B - Bo)
-        den = ro ** 2 + eps
+        den = ro**2 + eps
     else:
-        num_ref, var_num, den = r, var, r ** 2 + eps
+        num_ref, var_num, den = r, var, r**2 + eps
     d2 = (x - num_ref) ** 2
     return d2 / den, (d2 - var_num) / den
 
@@ -149,8 +150,8 @@ def mse_corrected(x, reference) -> tuple[float, float]:
     """
     m = mse(x, reference)
     from .reference import Reference
-    vr = (float(np.mean(reference.var_of_mean, dtype=np.float64))
-          if isinstance(reference, Reference) else 0.0)
+
+    vr = float(np.mean(reference.var_of_mean, dtype=np.float64)) if isinstance(reference, Reference) else 0.0
     share = vr / m if m > 0 else (0.0 if vr == 0 else float("inf"))
     return m - vr, share
 
@@ -158,6 +159,7 @@ def mse_corrected(x, reference) -> tuple[float, float]:
 def display(rgb, exposure: float = 0.0) -> np.ndarray:
     """The fixed display transform for SSIM: 2**exposure, clamp to [0, 1], sRGB OETF."""
     from ._color import srgb_encode  # = harness.images.srgb_encode, without importing colour
+
     return srgb_encode(rgb, exposure)
 
 
@@ -168,6 +170,7 @@ def ssim(x, r, exposure: float = 0.0, full: bool = False):
     study), so that every render of a curve is judged through the same display.
     """
     from skimage.metrics import structural_similarity
+
     x, r = _pair(x, r)
     if min(x.shape[:2]) < SSIM_MIN_SIDE:
         # the 11x11 Gaussian window does not fit: SSIM is undefined
@@ -185,6 +188,7 @@ def flip(x, r, full: bool = False):
     Exposure range is FLIP's own automatic choice from the reference.
     """
     import flip_evaluator
+
     x, r = _pair(x, r)
     ref = np.ascontiguousarray(np.clip(r, 0, None), dtype=np.float32)
     test = np.ascontiguousarray(np.clip(x, 0, None), dtype=np.float32)
@@ -216,6 +220,7 @@ def _one_openmp_thread():
     loaded library on each call, ~0.8 ms of a ~20 ms metrics row at 32x32.
     """
     import contextlib
+
     try:
         from threadpoolctl import ThreadpoolController
     except ImportError:
@@ -322,9 +327,10 @@ def independent_sigma(reference):
         if v is None:
             return None
         from ._color import CAT02_D65_D65, RGB_TO_XYZ
-        weights = (CAT02_D65_D65 @ RGB_TO_XYZ)[1]          # linear RGB -> Y
+
+        weights = (CAT02_D65_D65 @ RGB_TO_XYZ)[1]  # linear RGB -> Y
         sd = np.sqrt(np.maximum(np.asarray(v, dtype=np.float64), 0.0)) @ weights
-        lv = sd ** 2
+        lv = sd**2
     lv = np.asarray(lv, dtype=np.float64)
     return np.sqrt(lv) if np.any(lv > 0) else None
 
@@ -333,9 +339,16 @@ def independent_sigma(reference):
 OPTIONAL_METRICS = ("ssim", "flip")
 
 
-def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
-                null: str | None = None, n_null: int | None = None,
-                compute=OPTIONAL_METRICS, blur_sigma: float | None = None) -> dict:
+def compute_row(
+    image,
+    reference,
+    seed: int = 0,
+    exposure: float = 0.0,
+    null: str | None = None,
+    n_null: int | None = None,
+    compute=OPTIONAL_METRICS,
+    blur_sigma: float | None = None,
+) -> dict:
     """All metric columns of one results row.
 
     Parameters
@@ -394,13 +407,23 @@ def compute_row(image, reference, seed: int = 0, exposure: float = 0.0,
 
     err = artifacts.error_image(px, r)
     from . import perceptual
-    row.update(perceptual.blur_columns(px, r, reference.var_of_mean, err,
-                                       perceptual.DEFAULT_SIGMA if blur_sigma is None else blur_sigma))
+
+    row.update(
+        perceptual.blur_columns(
+            px, r, reference.var_of_mean, err, perceptual.DEFAULT_SIGMA if blur_sigma is None else blur_sigma
+        )
+    )
     kw = {} if n_null is None else {"n_null": n_null}
-    art = artifacts.artifact_stats(err, seed=seed, null=null, keep_null=False,
-                                   sigma=independent_sigma(reference), **kw)
-    for k in ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_i", "moran_z",
-              "moran_z_null", "peak_score"):
+    art = artifacts.artifact_stats(err, seed=seed, null=null, keep_null=False, sigma=independent_sigma(reference), **kw)
+    for k in (
+        "spectral_flatness",
+        "lowfreq_ratio",
+        "autocorr_lag1",
+        "moran_i",
+        "moran_z",
+        "moran_z_null",
+        "peak_score",
+    ):
         row[k] = float(art[k])
     for k in artifacts.STATISTICS:
         row[f"{k}_p"] = art[f"{k}_p"]
@@ -445,6 +468,8 @@ def skipped_note(results) -> str | None:
         if not at:
             notes.append(f"{name} was not computed (the config's metrics.{m}: off).")
         else:
-            notes.append(f"{name} was computed at spp {', '.join(map(str, at))} only (not at "
-                         f"{', '.join(map(str, not_at))}: the config's metrics.{m}).")
+            notes.append(
+                f"{name} was computed at spp {', '.join(map(str, at))} only (not at "
+                f"{', '.join(map(str, not_at))}: the config's metrics.{m})."
+            )
     return " ".join(notes) or None

@@ -37,6 +37,7 @@ References
 .. [4] R. Ulichney, "Digital Halftoning", MIT Press (1987): low-frequency power as the
    visible part of a pattern.
 """
+
 from __future__ import annotations
 
 import math
@@ -114,9 +115,9 @@ def blur_columns(px, r, var_of_mean, lum_err, sigma: float = DEFAULT_SIGMA) -> d
     H, W = px.shape[:2]
     By, Bx = blur_operator(H, sigma), blur_operator(W, sigma)
     g = np.einsum("ij,jkc,lk->ilc", By, np.asarray(px, np.float64) - r, Bx, optimize=True)
-    m = float(np.mean(g ** 2))
+    m = float(np.mean(g**2))
     v = np.asarray(var_of_mean, np.float64)
-    vg = np.einsum("ij,jkc,lk->ilc", By ** 2, v, Bx ** 2, optimize=True)
+    vg = np.einsum("ij,jkc,lk->ilc", By**2, v, Bx**2, optimize=True)
     noise = float(np.mean(vg))
     mc = m - noise
     fc = cutoff_frequency(sigma)

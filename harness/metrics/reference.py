@@ -12,6 +12,7 @@ References
    (many short independent renders to estimate expected error and per-pixel
    variance).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -88,7 +89,7 @@ class Reference:
         return self.spp * self.batches
 
     @classmethod
-    def from_batches(cls, images, spp: int = 0, metadata: dict | None = None) -> "Reference":
+    def from_batches(cls, images, spp: int = 0, metadata: dict | None = None) -> Reference:
         """Build a reference from independent batch renders.
 
         Parameters
@@ -111,10 +112,18 @@ class Reference:
         mean = stack.mean(axis=0)
         var_of_mean = stack.var(axis=0, ddof=1) / B
         from ._color import luminance  # = harness.images.luminance, without importing colour
+
         lum = luminance(stack)
         lum_var = lum.var(axis=0, ddof=1) / B
         # odd-numbered batches: independent of the even ones (relMSE's denominator)
         half = stack[1::2].mean(axis=0)
-        return cls(mean=mean, var_of_mean=var_of_mean, spp=spp, batches=B,
-                   lum_var_of_mean=lum_var, metadata=dict(metadata or {}), half_mean=half,
-                   half_batches=B // 2)
+        return cls(
+            mean=mean,
+            var_of_mean=var_of_mean,
+            spp=spp,
+            batches=B,
+            lum_var_of_mean=lum_var,
+            metadata=dict(metadata or {}),
+            half_mean=half,
+            half_batches=B // 2,
+        )

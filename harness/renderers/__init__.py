@@ -4,6 +4,7 @@ A renderer turns (scene, sampler, spp, seed) into an :class:`harness.images.Imag
 float32 (H, W, 3) linear RGB, box-filtered per pixel, NaN/Inf samples counted in
 ``Image.nan_count`` and excluded from the mean.
 """
+
 from __future__ import annotations
 
 from typing import Protocol, runtime_checkable

@@ -23,6 +23,7 @@ Config (``renderers: [{name: analytic, options: {star_discrepancy: auto}}]``):
 ``star_discrepancy`` is ``auto`` (exact where possible, else the bound), ``exact``
 (an error for d > 2 or spp > 4096) or ``bound``.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -79,9 +80,12 @@ class IntegrandScene:
     integrator: _NoIntegrator = _NoIntegrator()
 
     def content_hash(self) -> str:
-        h = hashlib.sha256(json.dumps({"integrand": self.integrand.content_hash(),
-                                       "film": [self.camera.width, self.camera.height]},
-                                      sort_keys=True).encode())
+        h = hashlib.sha256(
+            json.dumps(
+                {"integrand": self.integrand.content_hash(), "film": [self.camera.width, self.camera.height]},
+                sort_keys=True,
+            ).encode()
+        )
         return h.hexdigest()
 
 
@@ -132,8 +136,10 @@ def load_cli_scene(text: str, resolution=None, max_depth=None, rr_depth=None) ->
     from harness.integrands import resolve
 
     if max_depth is not None or rr_depth is not None:
-        raise UserError("the analytic renderer takes no --max-depth / --rr-depth (it traces no paths)",
-                        key="--max-depth" if max_depth is not None else "--rr-depth")
+        raise UserError(
+            "the analytic renderer takes no --max-depth / --rr-depth (it traces no paths)",
+            key="--max-depth" if max_depth is not None else "--rr-depth",
+        )
     f = resolve(text, base_dir=Path.cwd())
     r = CLI_RESOLUTION if resolution is None else resolution
     w, h = (r, r) if isinstance(r, int) else r
@@ -155,15 +161,16 @@ def point_set_discrepancy(points: np.ndarray, method: str) -> dict:
     n, d = points.shape
     exact_ok = d <= 2 and n <= disc.EXACT_MAX_N
     if method == "exact" and not exact_ok:
-        raise RendererError(f"the exact star discrepancy needs d <= 2 and N <= {disc.EXACT_MAX_N}, "
-                            f"got d = {d}, N = {n}", key="star_discrepancy", allowed="auto, bound")
+        raise RendererError(
+            f"the exact star discrepancy needs d <= 2 and N <= {disc.EXACT_MAX_N}, got d = {d}, N = {n}",
+            key="star_discrepancy",
+            allowed="auto, bound",
+        )
     if method in ("exact", "auto") and exact_ok:
         v = disc.star_discrepancy_2d(points)
-        return {"star_discrepancy": v, "star_discrepancy_lower": v,
-                "discrepancy_method": "exact"}
+        return {"star_discrepancy": v, "star_discrepancy_lower": v, "discrepancy_method": "exact"}
     lo, hi, m = disc.star_discrepancy_bounds(points)
-    return {"star_discrepancy": hi, "star_discrepancy_lower": lo,
-            "discrepancy_method": disc.describe_bound(d, m)}
+    return {"star_discrepancy": hi, "star_discrepancy_lower": lo, "discrepancy_method": disc.describe_bound(d, m)}
 
 
 # =========================================================================== renderer
@@ -179,15 +186,19 @@ class AnalyticRenderer:
     """
 
     name = "analytic"
-    reference_sampler = EXACT   # see harness.run.plan.reference_sampler
+    reference_sampler = EXACT  # see harness.run.plan.reference_sampler
 
     def __init__(self, threads: int | None = None, star_discrepancy: str = "auto"):
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, numbers.Integral)
-                                    or threads < 1):
+        if threads is not None and (
+            isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1
+        ):
             raise RendererError(f"threads must be a positive integer, got {threads!r}", key="threads")
         if star_discrepancy not in DISCREPANCY_METHODS:
-            raise RendererError(f"unknown star_discrepancy method {star_discrepancy!r}",
-                                key="options.star_discrepancy", allowed=", ".join(DISCREPANCY_METHODS))
+            raise RendererError(
+                f"unknown star_discrepancy method {star_discrepancy!r}",
+                key="options.star_discrepancy",
+                allowed=", ".join(DISCREPANCY_METHODS),
+            )
         self.threads = threads or 1
         self.star_discrepancy = star_discrepancy
 
@@ -199,42 +210,55 @@ class AnalyticRenderer:
     def supports_sampler(self, sampler_name: str) -> bool:
         import samplers
 
-        return sampler_name == EXACT or (not sampler_name.startswith("mitsuba:")
-                                         and samplers.is_known(sampler_name))
+        return sampler_name == EXACT or (not sampler_name.startswith("mitsuba:") and samplers.is_known(sampler_name))
 
-    def render(self, scene: IntegrandScene, sampler_name: str, sampler_params: dict | None, spp: int,
-               seed: int):
+    def render(self, scene: IntegrandScene, sampler_name: str, sampler_params: dict | None, spp: int, seed: int):
         """Estimate the integral in every pixel; returns a :class:`harness.images.Image`.
 
         Non-finite values of ``f`` (a declared integrand's poles) are excluded from
         their pixel's mean and counted in ``Image.nan_count``.
         """
         import samplers
-
         from harness.images import Image
 
         f = scene.integrand
         W, H = scene.camera.width, scene.camera.height
         npix, d = W * H, f.dims
         params = dict(sampler_params or {})
-        meta = {"scene": scene.name, "scene_source": scene.source, "scene_hash": scene.content_hash(),
-                "renderer": self.name, "renderer_version": self.version(), "sampler": sampler_name,
-                "sampler_params": params, "spp": int(spp), "seed": int(seed), "width": W, "height": H,
-                "integrand": f.facts(), "dims_used": [0, d - 1]}
+        meta = {
+            "scene": scene.name,
+            "scene_source": scene.source,
+            "scene_hash": scene.content_hash(),
+            "renderer": self.name,
+            "renderer_version": self.version(),
+            "sampler": sampler_name,
+            "sampler_params": params,
+            "spp": int(spp),
+            "seed": int(seed),
+            "width": W,
+            "height": H,
+            "integrand": f.facts(),
+            "dims_used": [0, d - 1],
+        }
         t0 = time.perf_counter()
         if sampler_name == EXACT:
             pixels = np.full((H, W, 3), f.integral, dtype=np.float32)
-            return Image(pixels=pixels, metadata={**meta, "kind": "exact"}, nan_count=0,
-                         render_seconds=time.perf_counter() - t0)
+            return Image(
+                pixels=pixels, metadata={**meta, "kind": "exact"}, nan_count=0, render_seconds=time.perf_counter() - t0
+            )
         if not self.supports_sampler(sampler_name):
-            raise RendererError(f"renderer 'analytic' does not support sampler {sampler_name!r}",
-                                allowed="shared samplers (samplers.names())")
-        s = samplers.create(sampler_name, seed=seed, spp=spp,
-                            **samplers.with_image_size(sampler_name, params, W, H))
+            raise RendererError(
+                f"renderer 'analytic' does not support sampler {sampler_name!r}",
+                allowed="shared samplers (samplers.names())",
+            )
+        s = samplers.create(sampler_name, seed=seed, spp=spp, **samplers.with_image_size(sampler_name, params, W, H))
         if s.max_dims is not None and d > s.max_dims and not s.pads:
-            raise RendererError(f"integrand {f.name!r} has d = {d} but sampler {sampler_name!r} covers "
-                                f"{s.max_dims} dimensions and cannot pad", key="sampler",
-                                allowed=f"integrands with d <= {s.max_dims}, or a sampler that covers d")
+            raise RendererError(
+                f"integrand {f.name!r} has d = {d} but sampler {sampler_name!r} covers "
+                f"{s.max_dims} dimensions and cannot pad",
+                key="sampler",
+                allowed=f"integrands with d <= {s.max_dims}, or a sampler that covers d",
+            )
         sums = np.zeros(npix)
         counts = np.zeros(npix, dtype=np.int64)
         kh_points = None
@@ -255,7 +279,7 @@ class AnalyticRenderer:
             counts[p0:p1] = ok.reshape(p1 - p0, spp).sum(axis=1)
             if p0 <= KH_PIXEL < p1:
                 k = KH_PIXEL - p0
-                kh_points = u[k * spp:(k + 1) * spp]
+                kh_points = u[k * spp : (k + 1) * spp]
                 kh_est = float(v[k].sum() / max(counts[KH_PIXEL], 1))
         nan_count = int(npix * spp - counts.sum())
         est = np.where(counts > 0, sums / np.maximum(counts, 1), 0.0)
@@ -268,15 +292,27 @@ class AnalyticRenderer:
     def _kh(self, sampler_name, params, seed, spp, points, estimate, f) -> dict:
         """The Koksma–Hlawka pixel's numbers (discrepancy memoized per point set)."""
         t = time.perf_counter()
-        key = (sampler_name, json.dumps(params, sort_keys=True), seed, spp, points.shape[1],
-               self.star_discrepancy, hashlib.sha256(points.tobytes()).hexdigest())
+        key = (
+            sampler_name,
+            json.dumps(params, sort_keys=True),
+            seed,
+            spp,
+            points.shape[1],
+            self.star_discrepancy,
+            hashlib.sha256(points.tobytes()).hexdigest(),
+        )
         if key not in _KH_MEMO:
             if len(_KH_MEMO) > 4096:
                 _KH_MEMO.clear()
             _KH_MEMO[key] = point_set_discrepancy(points, self.star_discrepancy)
-        return {"pixel": KH_PIXEL, "n": int(spp), "estimate": estimate,
-                "abs_error": abs(estimate - f.integral), **_KH_MEMO[key],
-                "seconds": time.perf_counter() - t}
+        return {
+            "pixel": KH_PIXEL,
+            "n": int(spp),
+            "estimate": estimate,
+            "abs_error": abs(estimate - f.integral),
+            **_KH_MEMO[key],
+            "seconds": time.perf_counter() - t,
+        }
 
 
 # =========================================================================== config checks
@@ -310,10 +346,14 @@ def check_declared_integral(f) -> float:
     gap = abs(mean - f.integral)
     z = gap / se if se > 0 else (0.0 if gap <= 1e-12 * max(1.0, abs(f.integral)) else float("inf"))
     if not np.isfinite(mean) or z > CHECK_Z:
-        warnings.warn(f"integrand {f.name!r}: declared integral {f.integral!r} differs from an RQMC estimate "
-                      f"{mean:.10g} +- {se:.2g} ({z:.1f} standard errors); errors and rates will be measured "
-                      f"against the declared value", stacklevel=3)
+        warnings.warn(
+            f"integrand {f.name!r}: declared integral {f.integral!r} differs from an RQMC estimate "
+            f"{mean:.10g} +- {se:.2g} ({z:.1f} standard errors); errors and rates will be measured "
+            f"against the declared value",
+            stacklevel=3,
+        )
     return z
+
 
 def check_config(cfg, err) -> None:
     """Analytic-specific validation at config load (``err(msg, loc, allowed)`` makes the ConfigError).
@@ -327,7 +367,6 @@ def check_config(cfg, err) -> None:
     independent sampling).
     """
     import samplers
-
     from harness.integrands import IntegrandError, builtin_names, is_integrand_file, resolve
     from harness.integrands.discrepancy import EXACT_MAX_N
 
@@ -336,14 +375,19 @@ def check_config(cfg, err) -> None:
         ri = cfg.renderers.index(r)
         for key in r.options:
             if key not in RENDERER_OPTIONS:
-                why = (f"the analytic renderer takes no {key} (it traces no paths)"
-                       if key in ("max_depth", "rr_depth", "variant", "integrator") else
-                       f"unknown analytic renderer option {key!r}")
+                why = (
+                    f"the analytic renderer takes no {key} (it traces no paths)"
+                    if key in ("max_depth", "rr_depth", "variant", "integrator")
+                    else f"unknown analytic renderer option {key!r}"
+                )
                 raise err(why, ("renderers", ri, "options", key), ", ".join(RENDERER_OPTIONS))
         method = r.options.get("star_discrepancy", "auto")
         if method not in DISCREPANCY_METHODS:
-            raise err(f"unknown star_discrepancy method {method!r}", ("renderers", ri, "options", "star_discrepancy"),
-                      ", ".join(DISCREPANCY_METHODS))
+            raise err(
+                f"unknown star_discrepancy method {method!r}",
+                ("renderers", ri, "options", "star_discrepancy"),
+                ", ".join(DISCREPANCY_METHODS),
+            )
     integrand_scenes = [(i, sc) for i, sc in enumerate(cfg.scenes) if is_integrand_scene(sc)]
     if not analytic and not integrand_scenes:
         return
@@ -353,8 +397,11 @@ def check_config(cfg, err) -> None:
         loc = ("scenes", i, "integrand")
         for k in ("max_depth", "rr_depth"):
             if getattr(sc, k) is not None:
-                raise err(f"integrand scenes take no {k} (the analytic renderer traces no paths)",
-                          ("scenes", i, k), "integrand, label, resolution")
+                raise err(
+                    f"integrand scenes take no {k} (the analytic renderer traces no paths)",
+                    ("scenes", i, k),
+                    "integrand, label, resolution",
+                )
         v = sc.integrand
         try:
             f = resolve(v, base_dir=base)
@@ -370,11 +417,15 @@ def check_config(cfg, err) -> None:
             check_declared_integral(f)
     if integrand_scenes and not analytic:
         i, sc = integrand_scenes[0]
-        raise err(f"integrand scene {sc.key!r} needs the analytic renderer", ("renderers",),
-                  "add 'analytic' to renderers")
+        raise err(
+            f"integrand scene {sc.key!r} needs the analytic renderer", ("renderers",), "add 'analytic' to renderers"
+        )
     if analytic and not integrand_scenes:
-        raise err("the analytic renderer renders integrands; no scene names one", ("scenes",),
-                  ", ".join(builtin_names()) + " (as 'integrand: NAME'), or an integrand .yaml")
+        raise err(
+            "the analytic renderer renders integrands; no scene names one",
+            ("scenes",),
+            ", ".join(builtin_names()) + " (as 'integrand: NAME'), or an integrand .yaml",
+        )
     if not dims:
         return
     dmax = max(dims.values())
@@ -384,14 +435,19 @@ def check_config(cfg, err) -> None:
         if method == "exact":
             worst = max(dims, key=dims.get)
             if dmax > 2:
-                raise err(f"star_discrepancy 'exact' is computed in 1 or 2 dimensions only; integrand "
-                          f"{worst!r} has d = {dmax}", ("renderers", ri, "options", "star_discrepancy"),
-                          "auto (exact in 2D, a delta-cover bound above), bound")
+                raise err(
+                    f"star_discrepancy 'exact' is computed in 1 or 2 dimensions only; integrand "
+                    f"{worst!r} has d = {dmax}",
+                    ("renderers", ri, "options", "star_discrepancy"),
+                    "auto (exact in 2D, a delta-cover bound above), bound",
+                )
             big = [n for s in cfg.samplers for n in cfg.sampler_spp(s) if n > EXACT_MAX_N]
             if big:
-                raise err(f"star_discrepancy 'exact' is limited to {EXACT_MAX_N} points (O(N^2)); spp "
-                          f"{max(big)} is more", ("renderers", ri, "options", "star_discrepancy"),
-                          "auto, bound")
+                raise err(
+                    f"star_discrepancy 'exact' is limited to {EXACT_MAX_N} points (O(N^2)); spp {max(big)} is more",
+                    ("renderers", ri, "options", "star_discrepancy"),
+                    "auto, bound",
+                )
     for k, s in enumerate(cfg.samplers):
         if s.native:
             continue
@@ -407,8 +463,13 @@ def check_config(cfg, err) -> None:
             continue
         worst = max(dims, key=dims.get)
         if not cls.pads:
-            raise err(f"integrand {worst!r} has d = {dmax} but sampler {s.name!r} covers {table} "
-                      f"dimensions and cannot pad", ("samplers", k, "name"),
-                      f"integrands with d <= {table}, or a sampler that covers d")
-        warnings.warn(f"sampler {s.name!r} covers {table} dimensions; integrand {worst!r} has {dmax}: "
-                      f"dimensions {table}..{dmax - 1} are padded with independent values", stacklevel=2)
+            raise err(
+                f"integrand {worst!r} has d = {dmax} but sampler {s.name!r} covers {table} dimensions and cannot pad",
+                ("samplers", k, "name"),
+                f"integrands with d <= {table}, or a sampler that covers d",
+            )
+        warnings.warn(
+            f"sampler {s.name!r} covers {table} dimensions; integrand {worst!r} has {dmax}: "
+            f"dimensions {table}..{dmax - 1} are padded with independent values",
+            stacklevel=2,
+        )

@@ -5,6 +5,7 @@
 files under ``RUN_DIR/report/`` and ``RUN_DIR/index.html`` (plots drawn in the page by plotly.js).  Every link is relative
 and no external asset is used, so the folder can be zipped, copied or opened offline.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -33,7 +34,7 @@ def build_report(run_dir, rebuild_csv: bool = False, submit=None) -> Path:
     if rebuild_csv and submit is not None and (Path(run_dir) / "rows").is_dir():
         from harness.assemble import assemble
 
-        assemble(run_dir, submit=submit)   # the curves of each (scene, renderer) fitted in the pool
+        assemble(run_dir, submit=submit)  # the curves of each (scene, renderer) fitted in the pool
         rebuild_csv = False
     run = load_run(run_dir, rebuild=rebuild_csv)
     return ReportBuilder(run, submit=submit).build()

@@ -11,6 +11,7 @@ References
 Chrome DevTools Protocol, https://chromedevtools.github.io/devtools-protocol/
 (domains Target, Page, Runtime, Log, Emulation).
 """
+
 from __future__ import annotations
 
 import base64
@@ -26,9 +27,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 CHROMIUM_FLAGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--disable-extensions", "--disable-dev-shm-usage", "--hide-scrollbars",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-extensions",
+    "--disable-dev-shm-usage",
+    "--hide-scrollbars",
     "--remote-debugging-pipe",
 ]
 
@@ -50,8 +59,8 @@ class PageCheck:
     """What the browser saw on one page."""
 
     url: str
-    errors: list[str] = field(default_factory=list)      # console errors, exceptions, failed loads
-    images: list[dict] = field(default_factory=list)      # {src, ok, width, height}
+    errors: list[str] = field(default_factory=list)  # console errors, exceptions, failed loads
+    images: list[dict] = field(default_factory=list)  # {src, ok, width, height}
     counts: dict[str, int] = field(default_factory=dict)  # selector -> number of matches
     title: str = ""
     screenshot: Path | None = None
@@ -126,8 +135,9 @@ def _high_fd(fd: int) -> int:
     return new
 
 
-def check_page(html_path, screenshot=None, *, selectors=(), width=1400, height=2400,
-               full_page=True, timeout=60.0, chromium=None) -> PageCheck:
+def check_page(
+    html_path, screenshot=None, *, selectors=(), width=1400, height=2400, full_page=True, timeout=60.0, chromium=None
+) -> PageCheck:
     """Load ``html_path`` from ``file://`` in headless Chromium and report what happened.
 
     Parameters
@@ -158,10 +168,13 @@ def check_page(html_path, screenshot=None, *, selectors=(), width=1400, height=2
         os.dup2(from_child_w, 4)
 
     proc = subprocess.Popen(
-        [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--window-size={width},{height}",
-         "about:blank"],
-        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-        preexec_fn=_child_fds, close_fds=False)  # only inheritable fds (3, 4) survive exec
+        [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--window-size={width},{height}", "about:blank"],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=_child_fds,
+        close_fds=False,
+    )  # only inheritable fds (3, 4) survive exec
     os.close(to_child_r)
     os.close(from_child_w)
     result = PageCheck(url=url)
@@ -171,22 +184,28 @@ def check_page(html_path, screenshot=None, *, selectors=(), width=1400, height=2
         sess = pipe.send("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
         for domain in ("Page", "Runtime", "Log"):
             pipe.send(f"{domain}.enable", session=sess)
-        pipe.send("Emulation.setDeviceMetricsOverride",
-                  {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False},
-                  session=sess)
+        pipe.send(
+            "Emulation.setDeviceMetricsOverride",
+            {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False},
+            session=sess,
+        )
         pipe.events.clear()
         pipe.send("Page.navigate", {"url": url}, session=sess)
         pipe.wait_event("Page.loadEventFired", session=sess)
         pipe.drain(0.3)  # late console messages
         # lazy images below the viewport load when scrolled to; load them all, as a reader
         # scrolling through would, so that every image is checked
-        eager = ("Promise.all(Array.from(document.images).map(i => { i.loading = 'eager';"
-                 " return i.complete ? null : new Promise(r => { i.onload = i.onerror = r; }); }))"
-                 ".then(() => true)")
+        eager = (
+            "Promise.all(Array.from(document.images).map(i => { i.loading = 'eager';"
+            " return i.complete ? null : new Promise(r => { i.onload = i.onerror = r; }); }))"
+            ".then(() => true)"
+        )
         pipe.send("Runtime.evaluate", {"expression": eager, "awaitPromise": True}, session=sess)
         # the report's plots (report.js's SBP) are drawn after the load, one per idle frame
-        plots = ("new Promise(r => { const t = () => (typeof SBP === 'undefined' || SBP === null || "
-                 "SBP.pending() === 0) ? r(true) : setTimeout(t, 50); t(); })")
+        plots = (
+            "new Promise(r => { const t = () => (typeof SBP === 'undefined' || SBP === null || "
+            "SBP.pending() === 0) ? r(true) : setTimeout(t, 50); t(); })"
+        )
         pipe.send("Runtime.evaluate", {"expression": plots, "awaitPromise": True}, session=sess)
         pipe.drain(0.2)
         probe = (
@@ -194,9 +213,11 @@ def check_page(html_path, screenshot=None, *, selectors=(), width=1400, height=2
             " images: Array.from(document.images).map(i => ({src: i.getAttribute('src'),"
             "  ok: i.complete && i.naturalWidth > 0, width: i.naturalWidth, height: i.naturalHeight})),"
             f" counts: Object.fromEntries({json.dumps(list(selectors))}.map("
-            "  s => [s, document.querySelectorAll(s).length]))})")
-        value = pipe.send("Runtime.evaluate", {"expression": probe, "returnByValue": True},
-                          session=sess)["result"]["value"]
+            "  s => [s, document.querySelectorAll(s).length]))})"
+        )
+        value = pipe.send("Runtime.evaluate", {"expression": probe, "returnByValue": True}, session=sess)["result"][
+            "value"
+        ]
         page = json.loads(value)
         result.title, result.images, result.counts = page["title"], page["images"], page["counts"]
         for ev in pipe.events:
@@ -214,11 +235,14 @@ def check_page(html_path, screenshot=None, *, selectors=(), width=1400, height=2
             metrics = pipe.send("Page.getLayoutMetrics", session=sess)
             size = metrics.get("cssContentSize") or metrics["contentSize"]
             full_h = int(min(max(size["height"], 1), 16000)) if full_page else height
-            pipe.send("Emulation.setDeviceMetricsOverride",
-                      {"width": width, "height": full_h, "deviceScaleFactor": 1, "mobile": False},
-                      session=sess)
-            shot = pipe.send("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": full_page},
-                             session=sess)
+            pipe.send(
+                "Emulation.setDeviceMetricsOverride",
+                {"width": width, "height": full_h, "deviceScaleFactor": 1, "mobile": False},
+                session=sess,
+            )
+            shot = pipe.send(
+                "Page.captureScreenshot", {"format": "png", "captureBeyondViewport": full_page}, session=sess
+            )
             screenshot = Path(screenshot)
             screenshot.parent.mkdir(parents=True, exist_ok=True)
             screenshot.write_bytes(base64.b64decode(shot["data"]))
@@ -252,8 +276,12 @@ def main(argv=None) -> int:
     ap.add_argument("index")
     ap.add_argument("--screenshot", metavar="PNG")
     ap.add_argument("--viewport", action="store_true", help="screenshot the top of the page only (--size)")
-    ap.add_argument("--size", default="1400x2400", metavar="WxH",
-                    help="window size in CSS pixels (default 1400x2400; the README's screenshot: 1400x900)")
+    ap.add_argument(
+        "--size",
+        default="1400x2400",
+        metavar="WxH",
+        help="window size in CSS pixels (default 1400x2400; the README's screenshot: 1400x900)",
+    )
     args = ap.parse_args(argv)
     w, _, h = args.size.partition("x")
     page = check_page(args.index, args.screenshot, full_page=not args.viewport, width=int(w), height=int(h))

@@ -10,6 +10,7 @@ spec, :mod:`harness.report.plots`), the page carries every spec inline as JSON a
 into the run folder), so the page stays offline.  The same specs are written to
 ``report/plots.json``, which ``samplerbench figures`` draws with matplotlib.
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -30,7 +31,7 @@ from .data import Run
 _HERE = Path(__file__).parent
 REPORT_SUBDIR = "report"
 PLOTS_JSON = "plots.json"
-FIGURES_DIR = "figures"      # samplerbench figures writes RUN/figures/ (harness.report.figures)
+FIGURES_DIR = "figures"  # samplerbench figures writes RUN/figures/ (harness.report.figures)
 TEX_NAME = "figures.tex"
 
 
@@ -84,7 +85,7 @@ class ReportBuilder:
     def __init__(self, run: Run, submit=None):
         self.run = run
         self._submit = submit
-        self._tasks: list = []        # (section id, placeholder, future)
+        self._tasks: list = []  # (section id, placeholder, future)
         self._sid = None
         self.res = run.results
         self.conv = run.convergence
@@ -97,11 +98,11 @@ class ReportBuilder:
         self.seed0 = int(self.res["seed"].min()) if len(self.res) else 0
         self._exr_cache: dict[Path, np.ndarray] = {}
         self.notes: list[str] = []
-        self.view: dict = {}          # (scene, renderer, label, spp) -> (viewer file, item)
+        self.view: dict = {}  # (scene, renderer, label, spp) -> (viewer file, item)
         self.missing = None
-        self.plots: dict = {}         # plot id -> spec, in page order
+        self.plots: dict = {}  # plot id -> spec, in page order
         self.missing_plots: list = []  # (section id, what, why)
-        self._figs: dict = {}         # plot id -> its <figure> (tasks' plots, placed by {{plot:ID}})
+        self._figs: dict = {}  # plot id -> its <figure> (tasks' plots, placed by {{plot:ID}})
         # the rows of each curve and each render, looked up once: boolean masks over
         # results.csv per lookup were ~10 % of a build (thousands of lookups)
         self._by_label: dict = {}
@@ -137,8 +138,9 @@ class ReportBuilder:
             rel = self._exr.get(key)
             p = self.run.run_dir / rel if rel else None
             # the row's file, as RunFolder.image_path finds it first; otherwise its other spellings
-            self._paths[key] = p if p is not None and p.exists() else self.run.image_path(scene, renderer, label,
-                                                                                           spp, seed)
+            self._paths[key] = (
+                p if p is not None and p.exists() else self.run.image_path(scene, renderer, label, spp, seed)
+            )
         p = self._paths[key]
         if p is None or (self.missing is not None and self.rel(p) in self.missing.bad_renders):
             return None
@@ -164,25 +166,29 @@ class ReportBuilder:
             self._curves = {}
             if len(c) and {"scene", "renderer", "label", "metric"} <= set(c.columns):
                 for i, row in zip(c.index, c.to_dict("records")):
-                    self._curves.setdefault((row["scene"], row["renderer"], row["label"], row["metric"]),
-                                            (row, int(i) + 2))
+                    self._curves.setdefault(
+                        (row["scene"], row["renderer"], row["label"], row["metric"]), (row, int(i) + 2)
+                    )
         return self._curves.get((scene, renderer, label, metric), (None, None))
 
     def rows_of(self, scene, renderer):
         """results.csv's rows of one (scene, renderer)."""
         if self._by_pair is None:
             res = self.res
-            self._by_pair = ({k: g for k, g in res.groupby(["scene", "renderer"], sort=False)}
-                             if len(res) and {"scene", "renderer"} <= set(res.columns) else {})
+            self._by_pair = (
+                {k: g for k, g in res.groupby(["scene", "renderer"], sort=False)}
+                if len(res) and {"scene", "renderer"} <= set(res.columns)
+                else {}
+            )
         return self._by_pair.get((scene, renderer), self.res.iloc[:0])
 
     def metrics_to_plot(self) -> list[str]:
         from .data import METRIC_PREFERENCE
 
-        have = [m for m in dict.fromkeys(self.conv["metric"]) if m in self.res.columns] \
-            if "metric" in self.conv else []
-        return sorted(have, key=lambda m: (METRIC_PREFERENCE.index(m) if m in METRIC_PREFERENCE
-                                           else len(METRIC_PREFERENCE), m))
+        have = [m for m in dict.fromkeys(self.conv["metric"]) if m in self.res.columns] if "metric" in self.conv else []
+        return sorted(
+            have, key=lambda m: (METRIC_PREFERENCE.index(m) if m in METRIC_PREFERENCE else len(METRIC_PREFERENCE), m)
+        )
 
     # -- plots ----------------------------------------------------------------
     def plot(self, spec: dict, caption: str = "", cls: str = "conv", page_note: str = "") -> str:
@@ -198,10 +204,16 @@ class ReportBuilder:
             spec["caption"] = plain(caption)
         pid = spec["id"]
         self.plots[pid] = spec
-        return (f'<figure class="{cls}" id="{fmt.e(pid)}"><div class="plot" data-plot="{fmt.e(pid)}" '
-                f'data-section="{fmt.e(self._sid)}" role="img" aria-label="{fmt.e(spec.get("title", pid))}"></div>'
-                + (f'<figcaption>{caption}{" " + page_note if page_note else ""}</figcaption>'
-                   if caption or page_note else "") + '</figure>')
+        return (
+            f'<figure class="{cls}" id="{fmt.e(pid)}"><div class="plot" data-plot="{fmt.e(pid)}" '
+            f'data-section="{fmt.e(self._sid)}" role="img" aria-label="{fmt.e(spec.get("title", pid))}"></div>'
+            + (
+                f"<figcaption>{caption}{' ' + page_note if page_note else ''}</figcaption>"
+                if caption or page_note
+                else ""
+            )
+            + "</figure>"
+        )
 
     def plot_missing(self, what: str, why: str) -> None:
         """Say that a plot of the current section is not drawn, and why (shown in the page)."""
@@ -227,8 +239,10 @@ class ReportBuilder:
         sections = self._finish_tasks([(s.ID, s.TITLE, content[s.ID]) for s in page])
         sections = [(sid, title, self._missing_plots_html(sid) + body) for sid, title, body in sections]
         nav = " · ".join(f'<a href="#{sid}">{fmt.e(title)}</a>' for sid, title, _ in sections)
-        body = "\n".join(f'<section id="{sid}"><h2>{fmt.e(title)}</h2>\n{fmt.lazy(content)}</section>'
-                         for sid, title, content in sections)
+        body = "\n".join(
+            f'<section id="{sid}"><h2>{fmt.e(title)}</h2>\n{fmt.lazy(content)}</section>'
+            for sid, title, content in sections
+        )
         js = self.out / f"plotly-{plotly_version()}.min.js"
         shutil.copyfile(plotly_js_path(), js)
         plots = json_clean({"colors": self.colors(), "renderers": self.renderers, "plots": self.plots})
@@ -248,8 +262,10 @@ class ReportBuilder:
             # inline JSON: '</' cannot end the script element early
             plots=json.dumps(plots, separators=(",", ":"), allow_nan=False).replace("</", "<\\/"),
             script=(_HERE / "report.js").read_text(),
-            footer=fmt.e(f"generated {_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M UTC} "
-                         f"by samplerbench {self.run.versions()['samplerbench']}"),
+            footer=fmt.e(
+                f"generated {_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M UTC} "
+                f"by samplerbench {self.run.versions()['samplerbench']}"
+            ),
         )
         index = self.run.run_dir / "index.html"
         write_text(index, page, fsync=False)
@@ -329,15 +345,19 @@ class ReportBuilder:
         if not items:
             return ""
         lis = "".join(f"<li><b>{fmt.e(what)}</b>: {fmt.e(why)}</li>" for what, why in items)
-        return (f'<div class="missing-report missing-plots"><b>Plots not drawn</b> (the run folder lacks '
-                f'their data):<ul>{lis}</ul></div>')
+        return (
+            f'<div class="missing-report missing-plots"><b>Plots not drawn</b> (the run folder lacks '
+            f"their data):<ul>{lis}</ul></div>"
+        )
 
     def header_html(self, name) -> str:
         v = self.run.versions()
         rv = ", ".join(f"{fmt.e(k)} {fmt.e(x or '?')}" for k, x in v["renderers"].items())
-        links = [f'<a href="{p}">{p}</a>' for p in ("results.csv", "convergence.csv", "reference_agreement.csv",
-                                                    "config.yaml", "machine.json")
-                 if (self.run.run_dir / p).exists()]
+        links = [
+            f'<a href="{p}">{p}</a>'
+            for p in ("results.csv", "convergence.csv", "reference_agreement.csv", "config.yaml", "machine.json")
+            if (self.run.run_dir / p).exists()
+        ]
 
         tex = self.run.run_dir / FIGURES_DIR / TEX_NAME
         if tex.is_file():
@@ -345,17 +365,21 @@ class ReportBuilder:
         m = self.run.machine or {}
         git = m.get("git")
         commit = m.get("git_commit") or m.get("commit") or (git.get("commit") if isinstance(git, dict) else git)
-        facts = [f"<b>{fmt.e(name)}</b> run <code>{fmt.e(self.run.run_dir.name)}</code>",
-                 f"{len(self.res)} renders, {len(self.conv)} curves",
-                 f"scenes: {fmt.e(', '.join(self.scenes))}",
-                 f"renderers: {rv}",
-                 f"samplerbench {fmt.e(v['samplerbench'])}"]
+        facts = [
+            f"<b>{fmt.e(name)}</b> run <code>{fmt.e(self.run.run_dir.name)}</code>",
+            f"{len(self.res)} renders, {len(self.conv)} curves",
+            f"scenes: {fmt.e(', '.join(self.scenes))}",
+            f"renderers: {rv}",
+            f"samplerbench {fmt.e(v['samplerbench'])}",
+        ]
         if commit:
             facts.append(f"commit <code>{fmt.e(str(commit)[:12])}</code>")
         ref = self.run.config.get("reference") if isinstance(self.run.config.get("reference"), dict) else {}
         if ref.get("spp"):
-            facts.append(f"references: {fmt.e(ref['spp'])} spp"
-                         + (f" in {fmt.e(ref['batches'])} batches" if ref.get("batches") else ""))
+            facts.append(
+                f"references: {fmt.e(ref['spp'])} spp"
+                + (f" in {fmt.e(ref['batches'])} batches" if ref.get("batches") else "")
+            )
         desc = self.run.config.get("description")
-        head = f"<p class=\"desc\">{fmt.e(desc)}</p>" if desc else ""
+        head = f'<p class="desc">{fmt.e(desc)}</p>' if desc else ""
         return head + "<p>" + " · ".join(facts) + "</p><p>files: " + " · ".join(links) + "</p>"

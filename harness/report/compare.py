@@ -6,6 +6,7 @@ For a researcher tuning a sampler: the ``check`` table with RUN_A as the baselin
 sampler, solid for RUN_A and dashed for RUN_B.  Written as a static page with its SVGs
 in ``OUT`` (default ``RUN_B/compare-<RUN_A name>/``).
 """
+
 from __future__ import annotations
 
 import html
@@ -31,8 +32,7 @@ def curve_points(res, metric: str) -> dict | None:
         return None
     lg = np.log(vals[metric]).groupby(vals["spp"])
     mu, sd = lg.mean(), lg.std(ddof=1).fillna(0.0)
-    return dict(spp=mu.index.values, mean=np.exp(mu).values, lo=np.exp(mu - sd).values,
-                hi=np.exp(mu + sd).values)
+    return dict(spp=mu.index.values, mean=np.exp(mu).values, lo=np.exp(mu - sd).values, hi=np.exp(mu + sd).values)
 
 
 def _metric(a, b) -> str | None:
@@ -52,7 +52,7 @@ def build_compare(run_a, run_b, out=None, alpha=None) -> tuple[Path, str, list]:
     out = Path(out) if out else b.run_dir / f"compare-{a.run_dir.name}"
     out.mkdir(parents=True, exist_ok=True)
     for old in out.glob("compare-*.svg"):
-        old.unlink()   # a figure of an earlier comparison must not stay linked
+        old.unlink()  # a figure of an earlier comparison must not stay linked
     metric = _metric(a, b)
     names = [f"A: {a.run_dir.name}", f"B: {b.run_dir.name}"]
     if names[0] == names[1]:
@@ -73,26 +73,34 @@ def build_compare(run_a, run_b, out=None, alpha=None) -> tuple[Path, str, list]:
                         if pts is None:
                             continue
                         conv = run.convergence
-                        crow = conv[(conv["scene"] == sc) & (conv["renderer"] == r) & (conv["label"] == lab)
-                                    & (conv["metric"] == metric)]
+                        crow = conv[
+                            (conv["scene"] == sc)
+                            & (conv["renderer"] == r)
+                            & (conv["label"] == lab)
+                            & (conv["metric"] == metric)
+                        ]
                         slope = float(crow["slope"].iloc[0]) if len(crow) else None
                         curves.append(dict(renderer=name, label=lab, slope=slope, **pts))
                 if not curves:
                     continue
                 path = out / f"compare-{len(figs)}.svg"
                 plots.convergence_plot(path, f"{sc} · {r}", metric, curves, labels, names, {})
-                figs.append(f'<figure class="conv"><img src="{path.name}" alt="{_e(sc)} {_e(r)}">'
-                            f'<figcaption>{_e(sc)} · {_e(r)}: {_e(metric)}; solid: {_e(names[0])}, dashed: '
-                            f'{_e(names[1])}; slopes in the legend (A / B).</figcaption></figure>')
+                figs.append(
+                    f'<figure class="conv"><img src="{path.name}" alt="{_e(sc)} {_e(r)}">'
+                    f"<figcaption>{_e(sc)} · {_e(r)}: {_e(metric)}; solid: {_e(names[0])}, dashed: "
+                    f"{_e(names[1])}; slopes in the legend (A / B).</figcaption></figure>"
+                )
     css = (Path(__file__).parent / "style.css").read_text()
-    page = (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>samplerbench compare '
-            f'{_e(names[0])} vs {_e(names[1])}</title><style>{css}</style></head><body>'
-            f'<h1>samplerbench compare</h1><p>A (baseline): <code>{_e(a.run_dir)}</code><br>B: '
-            f'<code>{_e(b.run_dir)}</code></p><h2>Check table (B against A)</h2>'
-            f'<pre>{_e(table)}</pre><p class="caption">Marks as in <code>samplerbench check</code>: + worse '
-            f'slope, ! new artifact flag, x missing curve, ? versions differ, - better, n new curve.</p>'
-            f'<h2>Curves</h2><div class="figrow">{"".join(figs) or "<p>No common error metric.</p>"}</div>'
-            f'</body></html>')
+    page = (
+        f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>samplerbench compare '
+        f"{_e(names[0])} vs {_e(names[1])}</title><style>{css}</style></head><body>"
+        f"<h1>samplerbench compare</h1><p>A (baseline): <code>{_e(a.run_dir)}</code><br>B: "
+        f"<code>{_e(b.run_dir)}</code></p><h2>Check table (B against A)</h2>"
+        f'<pre>{_e(table)}</pre><p class="caption">Marks as in <code>samplerbench check</code>: + worse '
+        f"slope, ! new artifact flag, x missing curve, ? versions differ, - better, n new curve.</p>"
+        f'<h2>Curves</h2><div class="figrow">{"".join(figs) or "<p>No common error metric.</p>"}</div>'
+        f"</body></html>"
+    )
     index = out / "index.html"
     write_text(index, page, fsync=False)
     return index, table, comps

@@ -7,6 +7,7 @@ under ``references/<scene>/<renderer>.exr`` (+ ``.var.exr``).  Nothing is re-ren
 The run-folder API itself lives in :mod:`harness.store` (``RunFolder``) and
 :mod:`harness.assemble` (``load_run``); the names below are the report's spellings.
 """
+
 from __future__ import annotations
 
 from harness.assemble import ensure_csvs, load_run  # noqa: F401

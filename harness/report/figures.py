@@ -8,6 +8,7 @@ two-column (6.9 in) paper figure in 8-9 pt type, or for slides.  They go into
 ``figures.tex``, one ``figure`` environment per file, which a paper ``\\input``s.
 The same data give the same bytes (no dates in the files, fixed SVG ids).
 """
+
 from __future__ import annotations
 
 import re
@@ -25,8 +26,9 @@ def _stale(run_dir: Path, plots: Path) -> bool:
     if not plots.is_file():
         return True
     t = plots.stat().st_mtime
-    return any((run_dir / n).is_file() and (run_dir / n).stat().st_mtime > t
-               for n in ("results.csv", "convergence.csv"))
+    return any(
+        (run_dir / n).is_file() and (run_dir / n).stat().st_mtime > t for n in ("results.csv", "convergence.csv")
+    )
 
 
 def load_specs(run_dir: Path, say=print) -> dict:
@@ -36,7 +38,7 @@ def load_specs(run_dir: Path, say=print) -> dict:
     from . import build_report, load_run
     from .builder import PLOTS_JSON, REPORT_SUBDIR
 
-    load_run(run_dir)   # RunFolderError (one line, exit 2) before anything is written
+    load_run(run_dir)  # RunFolderError (one line, exit 2) before anything is written
     plots = run_dir / REPORT_SUBDIR / PLOTS_JSON
     if _stale(run_dir, plots):
         say(f"{plots}: missing or older than the run's tables; building the report first")
@@ -44,17 +46,46 @@ def load_specs(run_dir: Path, say=print) -> dict:
     return json.loads(plots.read_text())
 
 
-_TEX = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{",
-        "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "·": r"$\cdot$", "−": "-",
-        "–": "--", "—": "---", "×": r"$\times$", "÷": r"$\div$", "≤": r"$\le$", "∞": r"$\infty$", "∝": r"$\propto$",
-        "√": r"$\surd$", "|": r"$|$", "<": r"$<$", ">": r"$>$", "⁻": "", "ᐟ": "/", "²": r"\textsuperscript{2}", "¹": r"\textsuperscript{1}",
-        "³": r"\textsuperscript{3}", "±": r"$\pm$", "Σ": r"$\Sigma$", "≈": r"$\approx$"}
+_TEX = {
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
+    "·": r"$\cdot$",
+    "−": "-",
+    "–": "--",
+    "—": "---",
+    "×": r"$\times$",
+    "÷": r"$\div$",
+    "≤": r"$\le$",
+    "∞": r"$\infty$",
+    "∝": r"$\propto$",
+    "√": r"$\surd$",
+    "|": r"$|$",
+    "<": r"$<$",
+    ">": r"$>$",
+    "⁻": "",
+    "ᐟ": "/",
+    "²": r"\textsuperscript{2}",
+    "¹": r"\textsuperscript{1}",
+    "³": r"\textsuperscript{3}",
+    "±": r"$\pm$",
+    "Σ": r"$\Sigma$",
+    "≈": r"$\approx$",
+}
 
 
 def tex_escape(text: str) -> str:
     """Plain text as LaTeX (pdflatex-safe for the symbols the report's titles use)."""
-    text = re.sub(r"N⁻([¹²ᐟ]+)", lambda m: "$N^{-" + m.group(1).replace("¹", "1").replace("²", "2")
-                  .replace("ᐟ", "/") + "}$", text)
+    text = re.sub(
+        r"N⁻([¹²ᐟ]+)", lambda m: "$N^{-" + m.group(1).replace("¹", "1").replace("²", "2").replace("ᐟ", "/") + "}$", text
+    )
     return "".join(_TEX.get(c, c) for c in text)
 
 
@@ -74,17 +105,24 @@ def build_figures(run_dir, fmt: str = "pdf", style: str = "paper", only=None, sa
     labels = list(data.get("colors") or {})
     ids = [pid for pid in data["plots"] if not only or any(fnmatch.fnmatchcase(pid, pat) for pat in only)]
     if not ids:
-        raise UserError(f"no plot id matches {', '.join(only)}", file=str(run_dir / "report" / "plots.json"),
-                        allowed=", ".join(data["plots"]) or "none: the report has no plots")
+        raise UserError(
+            f"no plot id matches {', '.join(only)}",
+            file=str(run_dir / "report" / "plots.json"),
+            allowed=", ".join(data["plots"]) or "none: the report has no plots",
+        )
     renderers = list(data.get("renderers") or [])
     out = run_dir / FIGURES_DIR
     if out.exists():
-        shutil.rmtree(out)   # the folder is this command's: no figure of an earlier call lingers
+        shutil.rmtree(out)  # the folder is this command's: no figure of an earlier call lingers
     out.mkdir(parents=True)
-    written, tex = [], ["% samplerbench figures: \\input{figures/figures.tex} (or set \\sbfigdir to this folder).",
-                        "% One-column figures are \\columnwidth wide, two-column ones \\textwidth "
-                        "(figure* environments).",
-                        "\\providecommand{\\sbfigdir}{figures}"]
+    written, tex = (
+        [],
+        [
+            "% samplerbench figures: \\input{figures/figures.tex} (or set \\sbfigdir to this folder).",
+            "% One-column figures are \\columnwidth wide, two-column ones \\textwidth (figure* environments).",
+            "\\providecommand{\\sbfigdir}{figures}",
+        ],
+    )
     for pid in ids:
         spec = data["plots"][pid]
         path = mpl.draw(spec, out / f"{pid}.{fmt}", labels, renderers, style=style, fmt=fmt)
@@ -94,10 +132,15 @@ def build_figures(run_dir, fmt: str = "pdf", style: str = "paper", only=None, sa
         width = r"\textwidth" if wide else r"\columnwidth"
         caption = tex_escape(mpl.plain(spec.get("title", pid)).replace("\n", " "))
         more = tex_escape(mpl.plain(spec.get("caption", "")).replace("\n", " "))
-        tex += [f"\\begin{{{env}}}[t]", "  \\centering",
-                f"  \\includegraphics[width={width}]{{\\sbfigdir/{path.name}}}",
-                f"  \\caption{{{caption}{'. ' + more if more else ''}}}",
-                f"  \\label{{fig:{pid}}}", f"\\end{{{env}}}", ""]
+        tex += [
+            f"\\begin{{{env}}}[t]",
+            "  \\centering",
+            f"  \\includegraphics[width={width}]{{\\sbfigdir/{path.name}}}",
+            f"  \\caption{{{caption}{'. ' + more if more else ''}}}",
+            f"  \\label{{fig:{pid}}}",
+            f"\\end{{{env}}}",
+            "",
+        ]
     write_text(out / TEX_NAME, "\n".join(tex) + "\n", fsync=False)
     written.append(out / TEX_NAME)
     return written

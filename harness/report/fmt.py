@@ -1,4 +1,5 @@
 """Small text helpers shared by the report's sections (escaping, numbers, intervals)."""
+
 from __future__ import annotations
 
 import html
@@ -42,9 +43,19 @@ def text(v) -> str:
 
 def verdict_class(verdict: str) -> str:
     v = verdict.lower()
-    for key, cls in (("pre-asymptotic", "pre"), ("slower", "bad"), ("fail", "bad"), ("differ", "bad"), ("worse", "bad"),
-                     ("faster", "fast"), ("better", "fast"), ("no expectation", "none"), ("expected", "good"),
-                     ("agree", "good"), ("pass", "good")):
+    for key, cls in (
+        ("pre-asymptotic", "pre"),
+        ("slower", "bad"),
+        ("fail", "bad"),
+        ("differ", "bad"),
+        ("worse", "bad"),
+        ("faster", "fast"),
+        ("better", "fast"),
+        ("no expectation", "none"),
+        ("expected", "good"),
+        ("agree", "good"),
+        ("pass", "good"),
+    ):
         if key in v:
             return cls
     return "none"

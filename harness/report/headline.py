@@ -33,6 +33,7 @@ For every (scene, renderer, sampler) at the highest spp level of the curve:
 * ``artifact_flag``, and ``rank`` (1 = largest equal-time speed-up in its scene and
   renderer).
 """
+
 from __future__ import annotations
 
 import math
@@ -40,12 +41,39 @@ import math
 import numpy as np
 
 #: headline.csv's columns, in order (the specified list first, then the extras).
-COLUMNS = ("scene", "renderer", "sampler", "spp", "mse_ratio_vs_random", "ratio_lo", "ratio_hi",
-           "equal_error_speedup", "equal_time_speedup", "rank", "speedup_lo", "speedup_hi", "time_speedup_lo",
-           "time_speedup_hi", "vs_random", "vs_random_fit", "artifact_flag", "metric", "n_seeds", "render_seconds",
-           "random_slope", "ratio_source", "speedup_basis", "extrapolated", "note",
-           "blur_ratio_vs_random", "blur_ratio_lo", "blur_ratio_hi", "blur_sigma", "lowfreq_error_share",
-           "lowfreq_error_share_white")
+COLUMNS = (
+    "scene",
+    "renderer",
+    "sampler",
+    "spp",
+    "mse_ratio_vs_random",
+    "ratio_lo",
+    "ratio_hi",
+    "equal_error_speedup",
+    "equal_time_speedup",
+    "rank",
+    "speedup_lo",
+    "speedup_hi",
+    "time_speedup_lo",
+    "time_speedup_hi",
+    "vs_random",
+    "vs_random_fit",
+    "artifact_flag",
+    "metric",
+    "n_seeds",
+    "render_seconds",
+    "random_slope",
+    "ratio_source",
+    "speedup_basis",
+    "extrapolated",
+    "note",
+    "blur_ratio_vs_random",
+    "blur_ratio_lo",
+    "blur_ratio_hi",
+    "blur_sigma",
+    "lowfreq_error_share",
+    "lowfreq_error_share_white",
+)
 #: the second view, "error you see": the blurred error's MSE ratio to random
 #: (harness.metrics.perceptual), from convergence.csv's curve of this metric or the seeds
 BLUR_METRIC = "blur_mse_corrected"
@@ -97,7 +125,7 @@ def seed_ratio(s: np.ndarray, r: np.ndarray, confidence: float = CONFIDENCE):
     se = math.sqrt(vs + vr)
     if se == 0:
         return ratio, ratio, ratio, 0.0
-    terms = [v ** 2 / (n - 1) for v, n in ((vs, s.size), (vr, r.size)) if v > 0]
+    terms = [v**2 / (n - 1) for v, n in ((vs, s.size), (vr, r.size)) if v > 0]
     df = (vs + vr) ** 2 / sum(terms)
     t = float(stdtrit(df, 0.5 + confidence / 2))
     return ratio, ratio * math.exp(-t * se), ratio * math.exp(t * se), se
@@ -127,8 +155,11 @@ def speedup_interval(ratio, ratio_lo, ratio_hi, slope, slope_lo, slope_hi, rng, 
         return (math.nan,) * 3
     point = ratio ** (1.0 / slope)
     z = 1.959963984540054
-    se_r = ((math.log(ratio_hi) - math.log(ratio_lo)) / (2 * z)
-            if np.isfinite(ratio_lo) and np.isfinite(ratio_hi) and ratio_lo > 0 else math.nan)
+    se_r = (
+        (math.log(ratio_hi) - math.log(ratio_lo)) / (2 * z)
+        if np.isfinite(ratio_lo) and np.isfinite(ratio_hi) and ratio_lo > 0
+        else math.nan
+    )
     se_b = (slope_hi - slope_lo) / (2 * z) if np.isfinite(slope_lo) and np.isfinite(slope_hi) else 0.0
     if not np.isfinite(se_r):
         return point, math.nan, math.nan
@@ -197,8 +228,11 @@ def headline_table(run):
         base = g[g["label"] == BASELINE]
         if not len(base):
             base = g[g["sampler"] == BASELINE]
-        crow_all = conv[(conv["scene"] == scene) & (conv["renderer"] == renderer)
-                        & (conv["metric"] == metric)] if len(conv) else conv
+        crow_all = (
+            conv[(conv["scene"] == scene) & (conv["renderer"] == renderer) & (conv["metric"] == metric)]
+            if len(conv)
+            else conv
+        )
         rb = crow_all[crow_all["label"] == BASELINE] if len(crow_all) else crow_all
         slope = _num(rb["slope"].iloc[0]) if len(rb) else math.nan
         slope_lo = _num(rb["slope_lo"].iloc[0]) if len(rb) else math.nan
@@ -218,8 +252,16 @@ def headline_table(run):
             crow = crow_all[crow_all["label"] == label] if len(crow_all) else crow_all
             c = crow.iloc[0] if len(crow) else {}
             notes = []
-            row = dict(scene=scene, renderer=renderer, sampler=label, spp=n, metric=metric,
-                       n_seeds=int(top["seed"].nunique()), random_slope=slope, speedup_basis=basis)
+            row = dict(
+                scene=scene,
+                renderer=renderer,
+                sampler=label,
+                spp=n,
+                metric=metric,
+                n_seeds=int(top["seed"].nunique()),
+                random_slope=slope,
+                speedup_basis=basis,
+            )
             secs = top["render_seconds"].median() if "render_seconds" in top.columns else math.nan
             row["render_seconds"] = _num(secs)
             flag = c.get("artifact_flag") if len(crow) else None
@@ -227,15 +269,31 @@ def headline_table(run):
                 flag = bool(top["artifact_flag"].any()) if "artifact_flag" in top.columns else False
             row["artifact_flag"] = bool(flag)
             if label == BASELINE:
-                row.update(mse_ratio_vs_random=1.0, ratio_lo=1.0, ratio_hi=1.0, equal_error_speedup=1.0,
-                           speedup_lo=1.0, speedup_hi=1.0, equal_time_speedup=1.0, time_speedup_lo=1.0,
-                           time_speedup_hi=1.0, vs_random="n/a", vs_random_fit="n/a", ratio_source="baseline", extrapolated=False,
-                           note="")
+                row.update(
+                    mse_ratio_vs_random=1.0,
+                    ratio_lo=1.0,
+                    ratio_hi=1.0,
+                    equal_error_speedup=1.0,
+                    speedup_lo=1.0,
+                    speedup_hi=1.0,
+                    equal_time_speedup=1.0,
+                    time_speedup_lo=1.0,
+                    time_speedup_hi=1.0,
+                    vs_random="n/a",
+                    vs_random_fit="n/a",
+                    ratio_source="baseline",
+                    extrapolated=False,
+                    note="",
+                )
                 rows.append(row)
                 continue
             if not len(rtop):
-                row.update(ratio_source="none", vs_random="n/a", extrapolated=False,
-                           note=f"no {BASELINE} renders at {n} spp to compare with")
+                row.update(
+                    ratio_source="none",
+                    vs_random="n/a",
+                    extrapolated=False,
+                    note=f"no {BASELINE} renders at {n} spp to compare with",
+                )
                 rows.append(row)
                 continue
             ratio = _num(c.get("mse_ratio_vs_random")) if len(crow) else math.nan
@@ -251,15 +309,17 @@ def headline_table(run):
                     notes.append("fewer than 2 seeds: no interval")
             fit_vs = c.get("vs_random") if len(crow) and "vs_random" in crow.columns else None
             if len(crow) and not isinstance(fit_vs, str):
-                fit_vs = "n/a"   # the fitter's own "n/a" (pandas reads it as NaN)
+                fit_vs = "n/a"  # the fitter's own "n/a" (pandas reads it as NaN)
             name, params = run.sampler_of(label)
             if is_deterministic(name, params):
                 lo = hi = math.nan
                 notes.append("seed-independent sampler: its error is a fixed bias, not a mean over seeds")
             elif shares_sequence(name):
                 lo = hi = math.nan
-                notes.append("one sequence shared by every pixel: a seed interval would under-cover "
-                             "(docs/METHODS.md), so none is given")
+                notes.append(
+                    "one sequence shared by every pixel: a seed interval would under-cover "
+                    "(docs/METHODS.md), so none is given"
+                )
             vs = ratio_verdict(lo, hi)
             if isinstance(fit_vs, str) and fit_vs != vs and fit_vs != "n/a":
                 notes.append(f"convergence.csv's comparison (ratio or slope difference) says {fit_vs!r}")
@@ -270,24 +330,44 @@ def headline_table(run):
             if tmodel is not None and np.isfinite(secs) and secs > 0:
                 c0, c1 = tmodel
                 tt = [(c0 + c1 * n * v) / secs if np.isfinite(v) else math.nan for v in (sp, sp_lo, sp_hi)]
-            row.update(mse_ratio_vs_random=ratio, ratio_lo=lo, ratio_hi=hi, equal_error_speedup=sp,
-                       speedup_lo=sp_lo, speedup_hi=sp_hi, equal_time_speedup=tt[0], time_speedup_lo=tt[1],
-                       time_speedup_hi=tt[2], vs_random=vs, vs_random_fit=fit_vs or "", ratio_source=source, extrapolated=extrap,
-                       note="; ".join(notes))
+            row.update(
+                mse_ratio_vs_random=ratio,
+                ratio_lo=lo,
+                ratio_hi=hi,
+                equal_error_speedup=sp,
+                speedup_lo=sp_lo,
+                speedup_hi=sp_hi,
+                equal_time_speedup=tt[0],
+                time_speedup_lo=tt[1],
+                time_speedup_hi=tt[2],
+                vs_random=vs,
+                vs_random_fit=fit_vs or "",
+                ratio_source=source,
+                extrapolated=extrap,
+                note="; ".join(notes),
+            )
             rows.append(row)
     for row in rows:
         row.update(_blur_view(res, conv, row))
     df = pd.DataFrame(rows, columns=list(COLUMNS))
     key = df["equal_time_speedup"].astype(float)
-    df["rank"] = (key.groupby([df["scene"], df["renderer"]]).rank(ascending=False, method="min")
-                  .astype("Int64"))
+    df["rank"] = key.groupby([df["scene"], df["renderer"]]).rank(ascending=False, method="min").astype("Int64")
     return df
 
 
 def _blur_view(res, conv, row) -> dict:
     """The "error you see" columns of one headline row (NaN where the run has no blur columns)."""
-    out = dict.fromkeys(("blur_ratio_vs_random", "blur_ratio_lo", "blur_ratio_hi", "blur_sigma",
-                         "lowfreq_error_share", "lowfreq_error_share_white"), math.nan)
+    out = dict.fromkeys(
+        (
+            "blur_ratio_vs_random",
+            "blur_ratio_lo",
+            "blur_ratio_hi",
+            "blur_sigma",
+            "lowfreq_error_share",
+            "lowfreq_error_share_white",
+        ),
+        math.nan,
+    )
     if "blur_mse" not in res.columns:
         return out
     g = res[(res["scene"] == row["scene"]) & (res["renderer"] == row["renderer"])]
@@ -301,8 +381,16 @@ def _blur_view(res, conv, row) -> dict:
     if row["sampler"] == BASELINE:
         out.update(blur_ratio_vs_random=1.0, blur_ratio_lo=1.0, blur_ratio_hi=1.0)
         return out
-    c = conv[(conv["scene"] == row["scene"]) & (conv["renderer"] == row["renderer"])
-             & (conv["metric"] == BLUR_METRIC) & (conv["label"] == row["sampler"])] if len(conv) else conv
+    c = (
+        conv[
+            (conv["scene"] == row["scene"])
+            & (conv["renderer"] == row["renderer"])
+            & (conv["metric"] == BLUR_METRIC)
+            & (conv["label"] == row["sampler"])
+        ]
+        if len(conv)
+        else conv
+    )
     ratio = _num(c["mse_ratio_vs_random"].iloc[0]) if len(c) else math.nan
     if np.isfinite(ratio):
         lo, hi = _num(c["ratio_lo"].iloc[0]), _num(c["ratio_hi"].iloc[0])
@@ -311,7 +399,7 @@ def _blur_view(res, conv, row) -> dict:
     else:
         return out
     if not np.isfinite(row.get("ratio_lo", math.nan)) and row.get("ratio_source") not in (None, "none"):
-        lo = hi = math.nan       # no seed interval for this sampler (as for the MSE ratio)
+        lo = hi = math.nan  # no seed interval for this sampler (as for the MSE ratio)
     out.update(blur_ratio_vs_random=ratio, blur_ratio_lo=lo, blur_ratio_hi=hi)
     return out
 
@@ -364,7 +452,8 @@ def conclusion(scene: str, rows) -> str:
     spp = int(rows["spp"].max())
     multi = rows["renderer"].nunique() > 1
     gm = others.groupby("sampler", sort=False)["equal_time_speedup"].apply(
-        lambda s: float(np.exp(np.log(s.astype(float)).mean())) if (s > 0).all() else math.nan)
+        lambda s: float(np.exp(np.log(s.astype(float)).mean())) if (s > 0).all() else math.nan
+    )
     parts = []
     by = dict(list(others.groupby("sampler", sort=False)))
     sig = [s for s, g in by.items() if (g["vs_random"] == "better").any() and not (g["vs_random"] == "worse").any()]
@@ -375,19 +464,27 @@ def conclusion(scene: str, rows) -> str:
         where = (lambda r: f" on {r}") if multi else (lambda r: "")
         if best in sig:
             good = b[b["vs_random"] == "better"]
-            per = [f"{times(r['equal_error_speedup'])} fewer samples ({_less(r['equal_time_speedup'], 'time')})"
-                   f"{where(r['renderer'])}" for _, r in good.iterrows()]
+            per = [
+                f"{times(r['equal_error_speedup'])} fewer samples ({_less(r['equal_time_speedup'], 'time')})"
+                f"{where(r['renderer'])}"
+                for _, r in good.iterrows()
+            ]
             text = f"{best} reaches {BASELINE}'s {spp}-spp error with " + ", ".join(per)
             rest = [str(r) for r in b.loc[b["vs_random"] != "better", "renderer"]]
             if rest:
                 text += f"; within the noise on {', '.join(rest)}"
             parts.append(text)
         else:
-            why = ("no interval: its error does not change with the seed" if (b["vs_random"] == "n/a").all()
-                   else "within the noise")
-            parts.append(f"no sampler is clearly better than {BASELINE} at {spp} spp "
-                         f"(largest speed-up: {best}, {' / '.join(times(v) for v in b['equal_error_speedup'])} "
-                         f"fewer samples, {why})")
+            why = (
+                "no interval: its error does not change with the seed"
+                if (b["vs_random"] == "n/a").all()
+                else "within the noise"
+            )
+            parts.append(
+                f"no sampler is clearly better than {BASELINE} at {spp} spp "
+                f"(largest speed-up: {best}, {' / '.join(times(v) for v in b['equal_error_speedup'])} "
+                f"fewer samples, {why})"
+            )
     worse = [s for s, g in by.items() if (g["vs_random"] == "worse").any()]
     if worse:
         parts.append(f"{', '.join(worse)} {'is' if len(worse) == 1 else 'are'} worse than {BASELINE}")
@@ -408,8 +505,7 @@ def is_significant(row) -> bool:
 #: The heat map's colour scale: log2 of the MSE ratio, blue (lower error than random)
 #: through white to red, saturating at 16x either way.  Five anchors of ColorBrewer's
 #: RdBu, interpolated here: a cell colour needs no matplotlib.
-_ANCHORS = ((-4, (33, 102, 172)), (-2, (103, 169, 207)), (0, (247, 247, 247)), (2, (239, 138, 98)),
-            (4, (178, 24, 43)))
+_ANCHORS = ((-4, (33, 102, 172)), (-2, (103, 169, 207)), (0, (247, 247, 247)), (2, (239, 138, 98)), (4, (178, 24, 43)))
 LOG2_RANGE = 4.0
 
 
@@ -474,32 +570,42 @@ def heatmap_html(table, scenes, renderers, labels, view=None, quantity="mse") ->
                 bg, fg = cell_colour(ratio)
                 sig = is_significant(x)
                 flag = ' <span title="structured error (artifact flag)">⚑</span>' if x["artifact_flag"] else ""
-                tip = (f"{lab} on {sc} ({r}) at {int(x['spp'])} spp: MSE ratio to {BASELINE} {ratio:.3g} "
-                       f"{_ci(x['ratio_lo'], x['ratio_hi'])}; equal-error speed-up {times(x['equal_error_speedup'])} "
-                       f"{_ci(x['speedup_lo'], x['speedup_hi'])}; equal-time speed-up "
-                       f"{times(x['equal_time_speedup'])}; vs {BASELINE}: {x['vs_random']}; rank {x['rank']}")
+                tip = (
+                    f"{lab} on {sc} ({r}) at {int(x['spp'])} spp: MSE ratio to {BASELINE} {ratio:.3g} "
+                    f"{_ci(x['ratio_lo'], x['ratio_hi'])}; equal-error speed-up {times(x['equal_error_speedup'])} "
+                    f"{_ci(x['speedup_lo'], x['speedup_hi'])}; equal-time speed-up "
+                    f"{times(x['equal_time_speedup'])}; vs {BASELINE}: {x['vs_random']}; rank {x['rank']}"
+                )
                 v = view.get((sc, r, lab))
                 attrs = f' data-view="{_e(v[0])}" data-item="{_e(v[1])}"' if v else ""
                 cls = "" if sig else ' class="ns"'
                 style = f' style="background:{bg};color:{fg}"' if bg else ""
-                cells.append(f'<td{cls}{style}{attrs} title="{_e(tip)}" data-ratio="{ratio:.6g}">'
-                             f'<b>{times(x["equal_error_speedup"])}</b>{flag}<br>'
-                             f'<span>{times(x["equal_time_speedup"])} t</span></td>')
+                cells.append(
+                    f'<td{cls}{style}{attrs} title="{_e(tip)}" data-ratio="{ratio:.6g}">'
+                    f"<b>{times(x['equal_error_speedup'])}</b>{flag}<br>"
+                    f"<span>{times(x['equal_time_speedup'])} t</span></td>"
+                )
             body.append(f'<tr><th class="rowhead">{_e(sc)}</th>{"".join(cells)}</tr>')
-        out.append(f'<table class="hm" data-renderer="{_e(r)}"><caption>{_e(r)}</caption>'
-                   f'<thead><tr><th></th>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>')
-    stops = "".join(f'<span class="sw" style="background:{cell_colour(2.0 ** k)[0]}"></span>'
-                    for k in range(-4, 5, 2))
-    legend = (f'<div class="hm-legend">colour: MSE ratio to {BASELINE}, 1/16 {stops} 16 · '
-              f'<b>big</b>: equal-error speed-up (× fewer samples than {BASELINE} for its error) · '
-              f'small: equal-time speed-up (t) · <i>italic</i>: not significantly different from {BASELINE} (the '
-              f'ratio\'s 95 % interval holds 1, or the sampler has no seed interval) · '
-              f'⚑ structured error · click a cell for its image</div>')
+        out.append(
+            f'<table class="hm" data-renderer="{_e(r)}"><caption>{_e(r)}</caption>'
+            f"<thead><tr><th></th>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+        )
+    stops = "".join(f'<span class="sw" style="background:{cell_colour(2.0**k)[0]}"></span>' for k in range(-4, 5, 2))
+    legend = (
+        f'<div class="hm-legend">colour: MSE ratio to {BASELINE}, 1/16 {stops} 16 · '
+        f"<b>big</b>: equal-error speed-up (× fewer samples than {BASELINE} for its error) · "
+        f"small: equal-time speed-up (t) · <i>italic</i>: not significantly different from {BASELINE} (the "
+        f"ratio's 95 % interval holds 1, or the sampler has no seed interval) · "
+        f"⚑ structured error · click a cell for its image</div>"
+    )
     return f'<div class="hm-row">{"".join(out)}</div>{legend}'
 
 
 def _blur_heatmap_html(table, scenes, renderers, labels, view) -> str:
-    if "blur_ratio_vs_random" not in table.columns or not np.isfinite(table["blur_ratio_vs_random"].astype(float)).any():
+    if (
+        "blur_ratio_vs_random" not in table.columns
+        or not np.isfinite(table["blur_ratio_vs_random"].astype(float)).any()
+    ):
         return ""
     out = []
     for r in renderers:
@@ -525,28 +631,36 @@ def _blur_heatmap_html(table, scenes, renderers, labels, view) -> str:
                 bg, fg = cell_colour(ratio)
                 lo, hi = float(x["blur_ratio_lo"]), float(x["blur_ratio_hi"])
                 sig = np.isfinite(lo) and np.isfinite(hi) and (hi < 1 or lo > 1)
-                tip = (f"{lab} on {sc} ({r}) at {int(x['spp'])} spp: blurred-error MSE ratio to {BASELINE} "
-                       f"{ratio:.3g} {_ci(lo, hi)} (Gaussian sigma {float(x['blur_sigma']):g} px); MSE ratio "
-                       f"{mse_ratio:.3g}; error power below the blur's half-amplitude frequency "
-                       f"{float(x['lowfreq_error_share']):.3g} (independent pixels: "
-                       f"{float(x['lowfreq_error_share_white']):.3g})")
+                tip = (
+                    f"{lab} on {sc} ({r}) at {int(x['spp'])} spp: blurred-error MSE ratio to {BASELINE} "
+                    f"{ratio:.3g} {_ci(lo, hi)} (Gaussian sigma {float(x['blur_sigma']):g} px); MSE ratio "
+                    f"{mse_ratio:.3g}; error power below the blur's half-amplitude frequency "
+                    f"{float(x['lowfreq_error_share']):.3g} (independent pixels: "
+                    f"{float(x['lowfreq_error_share_white']):.3g})"
+                )
                 v = view.get((sc, r, lab))
                 attrs = f' data-view="{_e(v[0])}" data-item="{_e(v[1])}"' if v else ""
                 cls = "" if sig else ' class="ns"'
                 style = f' style="background:{bg};color:{fg}"' if bg else ""
                 rmse = math.sqrt(ratio) if np.isfinite(ratio) and ratio > 0 else math.nan
-                cells.append(f'<td{cls}{style}{attrs} title="{_e(tip)}" data-ratio="{ratio:.6g}">'
-                             f'<b>{times(rmse)}</b><br><span>MSE {times(math.sqrt(mse_ratio)) if mse_ratio > 0 else "—"}'
-                             f'</span></td>')
+                cells.append(
+                    f'<td{cls}{style}{attrs} title="{_e(tip)}" data-ratio="{ratio:.6g}">'
+                    f"<b>{times(rmse)}</b><br><span>MSE {times(math.sqrt(mse_ratio)) if mse_ratio > 0 else '—'}"
+                    f"</span></td>"
+                )
             body.append(f'<tr><th class="rowhead">{_e(sc)}</th>{"".join(cells)}</tr>')
-        out.append(f'<table class="hm hm-blur" data-renderer="{_e(r)}"><caption>{_e(r)}: error you see'
-                   f'</caption><thead><tr><th></th>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>')
+        out.append(
+            f'<table class="hm hm-blur" data-renderer="{_e(r)}"><caption>{_e(r)}: error you see'
+            f"</caption><thead><tr><th></th>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+        )
     if not out:
         return ""
     sigma = float(np.nanmedian(table["blur_sigma"].astype(float))) if "blur_sigma" in table.columns else math.nan
-    legend = (f'<div class="hm-legend">error you see: colour and <b>big</b> number: the RMSE of the error '
-              f'image after a Gaussian blur of sigma {sigma:g} px, as a ratio to {BASELINE}\'s (the blurred '
-              f'MSE ratio\'s square root; corrected for the reference\'s noise) · small: the same ratio of the '
-              f'plain RMSE · <i>italic</i>: the blurred MSE ratio\'s 95 % interval holds 1 · same MSE with a '
-              f'smaller blurred error = error pushed to high frequencies (blue noise)</div>')
+    legend = (
+        f'<div class="hm-legend">error you see: colour and <b>big</b> number: the RMSE of the error '
+        f"image after a Gaussian blur of sigma {sigma:g} px, as a ratio to {BASELINE}'s (the blurred "
+        f"MSE ratio's square root; corrected for the reference's noise) · small: the same ratio of the "
+        f"plain RMSE · <i>italic</i>: the blurred MSE ratio's 95 % interval holds 1 · same MSE with a "
+        f"smaller blurred error = error pushed to high frequencies (blue noise)</div>"
+    )
     return f'<div class="hm-row">{"".join(out)}</div>{legend}'

@@ -1,4 +1,5 @@
 """PNG previews for the report: tonemapped renders, zoomed crops, false-colour error maps."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -76,8 +77,19 @@ def signed_error(rgb: np.ndarray, reference: np.ndarray) -> np.ndarray:
 
 #: ColorBrewer's 11-class RdBu (Brewer, colorbrewer2.org), red to blue, as 8-bit sRGB: the
 #: colours matplotlib's "RdBu" interpolates between; reversed (RdBu_r) blue is negative.
-RDBU_11 = ((103, 0, 31), (178, 24, 43), (214, 96, 77), (244, 165, 130), (253, 219, 199), (247, 247, 247),
-           (209, 229, 240), (146, 197, 222), (67, 147, 195), (33, 102, 172), (5, 48, 97))
+RDBU_11 = (
+    (103, 0, 31),
+    (178, 24, 43),
+    (214, 96, 77),
+    (244, 165, 130),
+    (253, 219, 199),
+    (247, 247, 247),
+    (209, 229, 240),
+    (146, 197, 222),
+    (67, 147, 195),
+    (33, 102, 172),
+    (5, 48, 97),
+)
 
 
 def rdbu_r_lut(n: int = 256) -> np.ndarray:

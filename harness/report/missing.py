@@ -15,6 +15,7 @@ what is not, and why as far as the files tell:
   views or noise floor for it);
 * **curves**: a (scene, renderer, sampler) with rows but no convergence.csv row.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -31,14 +32,18 @@ class Missing:
     renders: list[str] = field(default_factory=list)
     references: list[str] = field(default_factory=list)
     curves: list[str] = field(default_factory=list)
-    bad_renders: set = field(default_factory=set)   # relative EXR paths not to show
+    bad_renders: set = field(default_factory=set)  # relative EXR paths not to show
 
     def __bool__(self):
         return bool(self.rows or self.renders or self.references or self.curves)
 
     def items(self):
-        return [("rows", self.rows), ("renders", self.renders), ("references", self.references),
-                ("curves", self.curves)]
+        return [
+            ("rows", self.rows),
+            ("renders", self.renders),
+            ("references", self.references),
+            ("curves", self.curves),
+        ]
 
 
 def _label(entry, key="label") -> str:
@@ -55,8 +60,10 @@ def expected_jobs(config: dict) -> set | None:
         from harness.renderers.analytic import renders_scene  # the planner's own pairing rule
 
         # (label, the entry as renders_scene reads it) and (label, renderer name)
-        scenes = [(_label(s), SimpleNamespace(integrand=s.get("integrand") if isinstance(s, dict) else None))
-                  for s in config["scenes"]]
+        scenes = [
+            (_label(s), SimpleNamespace(integrand=s.get("integrand") if isinstance(s, dict) else None))
+            for s in config["scenes"]
+        ]
         renderers = [(_label(r), _label(r, "name")) for r in config["renderers"]]
         spps = [int(n) for n in config["spp"]]
         seeds = [int(s) for s in config["seeds"]]
@@ -69,7 +76,7 @@ def expected_jobs(config: dict) -> set | None:
                 for r, name in renderers:
                     if (rs and r not in rs) or not renders_scene(name, entry):
                         continue
-                    for n in ([int(v) for v in ns] if isinstance(ns, list) else spps):
+                    for n in [int(v) for v in ns] if isinstance(ns, list) else spps:
                         for seed in seeds:
                             jobs.add((sc, r, lab, n, seed))
         return jobs
@@ -93,8 +100,15 @@ def find_missing(run) -> Missing:
     """Compare the run folder with its config and its own tables (see the module doc)."""
     m = Missing()
     res, conv, run_dir = run.results, run.convergence, run.run_dir
-    have = set(zip(res["scene"].astype(str), res["renderer"].astype(str), res["label"].astype(str),
-                   res["spp"].astype(int), res["seed"].astype(int)))
+    have = set(
+        zip(
+            res["scene"].astype(str),
+            res["renderer"].astype(str),
+            res["label"].astype(str),
+            res["spp"].astype(int),
+            res["seed"].astype(int),
+        )
+    )
     expected = expected_jobs(run.config)
     if expected is not None:
         lost = expected - have
@@ -106,8 +120,10 @@ def find_missing(run) -> Missing:
         for (sc, r, lab, why), jobs in sorted(groups.items()):
             spps = sorted({n for n, _ in jobs})
             seeds = sorted({s for _, s in jobs})
-            m.rows.append(f"{sc} · {r} · {lab}: {len(jobs)} of the config's renders have no row "
-                          f"(spp {_ranges(spps)}; seeds {_ranges(seeds)}) — {why}")
+            m.rows.append(
+                f"{sc} · {r} · {lab}: {len(jobs)} of the config's renders have no row "
+                f"(spp {_ranges(spps)}; seeds {_ranges(seeds)}) — {why}"
+            )
     elif not run.config:
         m.rows.append("config.yaml is missing: cannot tell which renders the run should have")
     if "exr" in res.columns:
@@ -121,29 +137,35 @@ def find_missing(run) -> Missing:
             if not p.exists():
                 gone.setdefault(key, []).append(rel)
                 m.bad_renders.add(rel)
-            elif sha is not None and isinstance(sha.iat[i], str) and len(sha.iat[i]) == 64 \
-                    and _sha256(p) != sha.iat[i]:
+            elif sha is not None and isinstance(sha.iat[i], str) and len(sha.iat[i]) == 64 and _sha256(p) != sha.iat[i]:
                 changed.setdefault(key, []).append(rel)
                 m.bad_renders.add(rel)
         for (sc, r, lab), rels in sorted(gone.items()):
-            m.renders.append(f"{sc} · {r} · {lab}: {len(rels)} EXR file(s) listed in results.csv are gone "
-                             f"(e.g. {rels[0]}); their images are not shown, their metrics are")
+            m.renders.append(
+                f"{sc} · {r} · {lab}: {len(rels)} EXR file(s) listed in results.csv are gone "
+                f"(e.g. {rels[0]}); their images are not shown, their metrics are"
+            )
         for (sc, r, lab), rels in sorted(changed.items()):
-            m.renders.append(f"{sc} · {r} · {lab}: {len(rels)} EXR file(s) changed since their metrics "
-                             f"were computed (sha256 differs; e.g. {rels[0]}); not shown — rerun "
-                             f"`samplerbench run` to re-measure them")
+            m.renders.append(
+                f"{sc} · {r} · {lab}: {len(rels)} EXR file(s) changed since their metrics "
+                f"were computed (sha256 differs; e.g. {rels[0]}); not shown — rerun "
+                f"`samplerbench run` to re-measure them"
+            )
     for sc in run.scenes:
         for r in sorted(set(res.loc[res["scene"] == sc, "renderer"])):
             mean, _ = run.reference_paths(sc, r)
             if mean is None:
-                m.references.append(f"{sc} · {r}: no reference image — no error maps, artifact views or "
-                                    f"reference-noise floor for it")
+                m.references.append(
+                    f"{sc} · {r}: no reference image — no error maps, artifact views or reference-noise floor for it"
+                )
     if len(res):
         curves = set(zip(conv["scene"], conv["renderer"], conv["label"])) if len(conv) else set()
         levels = res.groupby(["scene", "renderer", "label"], sort=False)["spp"].nunique()
         for key, n_levels in levels.items():
             if n_levels >= 2 and key not in curves:
-                m.curves.append(f"{' · '.join(map(str, key))}: rows but no convergence.csv curve "
-                                f"(convergence.csv out of date: `samplerbench report RUN_DIR` "
-                                f"re-assembles it)")
+                m.curves.append(
+                    f"{' · '.join(map(str, key))}: rows but no convergence.csv curve "
+                    f"(convergence.csv out of date: `samplerbench report RUN_DIR` "
+                    f"re-assembles it)"
+                )
     return m

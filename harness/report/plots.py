@@ -18,6 +18,7 @@ config's sampler order, the same in the page and in every figure.
 matplotlib is imported inside the functions (``Figure`` objects, no pyplot state), so
 importing :mod:`harness.report` stays cheap.
 """
+
 from __future__ import annotations
 
 import math
@@ -28,8 +29,20 @@ import numpy as np
 #: One colour per sampler label (the config's order), the same in every figure and in the
 #: page: Okabe & Ito's colour-blind-safe set (2008, without its yellow, too light on white),
 #: then Paul Tol's "muted" colours for runs with more samplers.
-PALETTE = ["#0072B2", "#D55E00", "#009E73", "#E69F00", "#CC79A7", "#56B4E9", "#000000",
-           "#882255", "#44AA99", "#999933", "#332288", "#AA4499"]
+PALETTE = [
+    "#0072B2",
+    "#D55E00",
+    "#009E73",
+    "#E69F00",
+    "#CC79A7",
+    "#56B4E9",
+    "#000000",
+    "#882255",
+    "#44AA99",
+    "#999933",
+    "#332288",
+    "#AA4499",
+]
 _COLORS = PALETTE
 GREY = "#9a9a9a"
 FLAG_COLOR = "#d62728"
@@ -60,7 +73,7 @@ def pow10_label(v: float) -> str:
     if not np.isfinite(v) or v <= 0:
         return ""
     e = int(np.floor(np.log10(v) + 1e-9))
-    m = v / 10.0 ** e
+    m = v / 10.0**e
     exp = str(e).translate(_SUP)
     return f"10{exp}" if abs(m - 1) < 1e-6 else f"{m:.2g}×10{exp}"
 
@@ -83,6 +96,7 @@ def _log_axes(ax, xticks) -> None:
     ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: pow10_label(v)))
     lo, hi = ax.get_ylim()
     if hi / max(lo, 1e-300) < 10:  # less than a decade: label the 2x and 5x minor ticks too
+
         def minor(v, _):
             m = v / 10.0 ** np.floor(np.log10(v) + 1e-9) if v > 0 else 0
             return pow10_label(v) if min(abs(m - 2), abs(m - 5)) < 1e-6 else ""
@@ -123,8 +137,9 @@ def metric_exponent_scale(metric: str) -> float:
     return 0.5 if metric.startswith("rmse") else 1.0
 
 
-def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], labels, renderers,
-                     floors: dict[str, float]) -> Path:
+def convergence_plot(
+    path: Path, scene: str, metric: str, curves: list[dict], labels, renderers, floors: dict[str, float]
+) -> Path:
     """Log-log error against samples per pixel for one scene, both renderers.
 
     Parameters
@@ -151,8 +166,7 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
         lo = np.clip(np.asarray(c["lo"], float), y * 1e-3, None)
         hi = np.asarray(c["hi"], float)
         err = np.vstack([y - lo, hi - y])[:, ok]
-        ax.errorbar(x[ok], y[ok], yerr=np.clip(err, 0, None), color=col, ls=ls, marker=mk, ms=4,
-                    lw=1.4, capsize=2.5)
+        ax.errorbar(x[ok], y[ok], yerr=np.clip(err, 0, None), color=col, ls=ls, marker=mk, ms=4, lw=1.4, capsize=2.5)
         if c.get("slope") is not None and np.isfinite(c["slope"]):
             slopes.setdefault(c["label"], {})[c["renderer"]] = c["slope"]
         drawn.setdefault(c["label"], set()).add(c["renderer"])
@@ -169,8 +183,15 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
         for e, lab in guides:
             ys = y0 * (xs / x0) ** (-e)
             ax.plot(xs, ys, color="0.55", lw=0.9, ls=(0, (4, 3)), zorder=0)
-            ax.annotate(f"∝ {lab}", (xs[-1], ys[-1]), fontsize=8, color="0.4",
-                        xytext=(3, 0), textcoords="offset points", va="center")
+            ax.annotate(
+                f"∝ {lab}",
+                (xs[-1], ys[-1]),
+                fontsize=8,
+                color="0.4",
+                xytext=(3, 0),
+                textcoords="offset points",
+                va="center",
+            )
     # one line per distinct floor: renderers whose references are equally noisy share it
     shown: list[list] = []
     for r, f in floors.items():
@@ -188,8 +209,15 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
         ax.axhline(f, color="k", lw=1.0, ls=ls, alpha=0.6)
         # a floor within 2x of the next one up has its label under the line: no overlap
         below = i + 1 < len(shown) and shown[i + 1][0] < 2 * f
-        ax.annotate(f"reference noise ({', '.join(rs)})", (0.99, f), xycoords=("axes fraction", "data"),
-                    fontsize=7.5, va="top" if below else "bottom", ha="right", color="0.25")
+        ax.annotate(
+            f"reference noise ({', '.join(rs)})",
+            (0.99, f),
+            xycoords=("axes fraction", "data"),
+            fontsize=7.5,
+            va="top" if below else "bottom",
+            ha="right",
+            color="0.25",
+        )
     ax.set_xscale("log", base=2)
     ax.set_yscale("log")
     _log_axes(ax, sorted(set(all_spp)))
@@ -212,11 +240,18 @@ def convergence_plot(path: Path, scene: str, metric: str, curves: list[dict], la
             ls, mk = style_for(renderers, r)
             handles.append(Line2D([], [], color="0.3", ls=ls, marker=mk, ms=4))
             names.append(f"renderer: {r}")
-    ax.legend(handles, names, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.9,
-              title="sampler  slope (" + " / ".join(used) + ")", title_fontsize=7, borderaxespad=0)
+    ax.legend(
+        handles,
+        names,
+        fontsize=7,
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        framealpha=0.9,
+        title="sampler  slope (" + " / ".join(used) + ")",
+        title_fontsize=7,
+        borderaxespad=0,
+    )
     return _save(fig, path, spines_in_layout=False)
-
-
 
 
 # -- plot specs drawn with matplotlib (samplerbench figures) ---------------------------------
@@ -227,8 +262,15 @@ STYLES = {
 }
 #: rcParams of the figures: fonts embedded as TrueType (PDF) and glyph outlines (SVG),
 #: no creation dates and a fixed SVG id salt, so the same data give the same bytes.
-FIGURE_RC = {"pdf.fonttype": 42, "ps.fonttype": 42, "svg.fonttype": "path", "svg.hashsalt": "samplerbench",
-             "axes.formatter.use_mathtext": False, "font.family": "DejaVu Sans", "path.simplify": False}
+FIGURE_RC = {
+    "pdf.fonttype": 42,
+    "ps.fonttype": 42,
+    "svg.fonttype": "path",
+    "svg.hashsalt": "samplerbench",
+    "axes.formatter.use_mathtext": False,
+    "font.family": "DejaVu Sans",
+    "path.simplify": False,
+}
 
 
 def plain(text) -> str:
@@ -304,13 +346,22 @@ def _draw_null(ax, s: dict, color: str, st: dict) -> None:
     if s.get("q"):
         q1, q25, q50, q75, q99 = s["q"]
         ax.plot([q1, q99], [y, y], color="0.6", lw=st["lw"], zorder=1)
-        ax.add_patch(Rectangle((q25, y - 0.25), q75 - q25, 0.5, facecolor="0.88", edgecolor="0.45",
-                               lw=st["lw"] * 0.8, zorder=1))
+        ax.add_patch(
+            Rectangle((q25, y - 0.25), q75 - q25, 0.5, facecolor="0.88", edgecolor="0.45", lw=st["lw"] * 0.8, zorder=1)
+        )
         ax.plot([q50, q50], [y - 0.25, y + 0.25], color="0.4", lw=st["lw"], zorder=2)
     ax.plot([s["threshold"]] * 2, [y - 0.38, y + 0.38], color="k", lw=st["lw"] * 1.2, zorder=2)
     if s.get("flag"):
-        ax.scatter([s["observed"]], [y], marker="X", s=(st["ms"] * 2.2) ** 2, c=FLAG_COLOR, edgecolors="k",
-                   linewidths=0.6, zorder=3)
+        ax.scatter(
+            [s["observed"]],
+            [y],
+            marker="X",
+            s=(st["ms"] * 2.2) ** 2,
+            c=FLAG_COLOR,
+            edgecolors="k",
+            linewidths=0.6,
+            zorder=3,
+        )
     else:
         ax.scatter([s["observed"]], [y], marker="o", s=(st["ms"] * 1.6) ** 2, c=color, linewidths=0, zorder=3)
 
@@ -327,14 +378,28 @@ def _draw_series(ax, s: dict, labels, renderers, st: dict, xr) -> None:
     if t == "hline":
         ax.axhline(s["y"], color="k", lw=st["lw"], ls=ls, alpha=0.6)
         # at the left end: the guides' labels sit at the right one
-        ax.annotate(plain(s.get("text")), (0.01, s["y"]), xycoords=("axes fraction", "data"), fontsize=st["small"],
-                    va="top" if s.get("below") else "bottom", ha="left", color="0.25")
+        ax.annotate(
+            plain(s.get("text")),
+            (0.01, s["y"]),
+            xycoords=("axes fraction", "data"),
+            fontsize=st["small"],
+            va="top" if s.get("below") else "bottom",
+            ha="left",
+            color="0.25",
+        )
         return
     x, y = np.asarray(s.get("x", []), float), np.asarray(s.get("y", []), float)
     if t == "guide":
         ax.plot(x, y, color="0.55", lw=st["lw"] * 0.8, ls=(0, (4, 3)), zorder=0)
-        ax.annotate(plain(s.get("text")), (x[-1], y[-1]), fontsize=st["small"], color="0.4", xytext=(2, 0),
-                    textcoords="offset points", va="center")
+        ax.annotate(
+            plain(s.get("text")),
+            (x[-1], y[-1]),
+            fontsize=st["small"],
+            color="0.4",
+            xytext=(2, 0),
+            textcoords="offset points",
+            va="center",
+        )
         return
     if t == "band":
         ax.fill_between(x, np.asarray(s["lo"], float), np.asarray(s["hi"], float), color=color, alpha=0.15, lw=0)
@@ -347,14 +412,25 @@ def _draw_series(ax, s: dict, labels, renderers, st: dict, xr) -> None:
     line = ls if t == "line" else "none"
     if s.get("lo") is not None and s.get("hi") is not None:
         lo, hi = np.asarray(s["lo"], float), np.asarray(s["hi"], float)
-        ax.errorbar(x, y, yerr=np.clip(np.vstack([y - lo, hi - y]), 0, None), color=color, ls=line, marker=marker,
-                    ms=st["ms"], lw=st["lw"], capsize=st["ms"] * 0.7, elinewidth=st["lw"] * 0.8)
+        ax.errorbar(
+            x,
+            y,
+            yerr=np.clip(np.vstack([y - lo, hi - y]), 0, None),
+            color=color,
+            ls=line,
+            marker=marker,
+            ms=st["ms"],
+            lw=st["lw"],
+            capsize=st["ms"] * 0.7,
+            elinewidth=st["lw"] * 0.8,
+        )
     else:
         ax.plot(x, y, color=color, ls=line, marker=marker, ms=st["ms"], lw=st["lw"])
 
 
-def draw(spec: dict, path: Path, labels, renderers=None, style: str = "paper", fmt: str | None = None,
-         dpi: int = 300) -> Path:
+def draw(
+    spec: dict, path: Path, labels, renderers=None, style: str = "paper", fmt: str | None = None, dpi: int = 300
+) -> Path:
     """Draw one plot spec with matplotlib into ``path`` (format from ``fmt`` or the suffix).
 
     ``labels``/``renderers``: the run's order (colours and line styles).  Same spec, same
@@ -368,13 +444,19 @@ def draw(spec: dict, path: Path, labels, renderers=None, style: str = "paper", f
     renderers = list(renderers or spec.get("renderers_used") or [])
     panels = spec.get("panels") or []
     w, h = figure_size(spec, style)
-    with matplotlib.rc_context({**FIGURE_RC, "font.size": st["font"], "axes.titlesize": st["font"],
-                                "axes.labelsize": st["font"], "legend.fontsize": st["small"]}):
+    with matplotlib.rc_context(
+        {
+            **FIGURE_RC,
+            "font.size": st["font"],
+            "axes.titlesize": st["font"],
+            "axes.labelsize": st["font"],
+            "legend.fontsize": st["small"],
+        }
+    ):
         fig = Figure(figsize=(w, h), layout="constrained")
         ncol = int(spec.get("columns") or 1) if is_wide(spec) else 1
         nrow = max(1, -(-len(panels) // ncol))
-        axes = fig.subplots(nrow, ncol, squeeze=False, sharex=bool(spec.get("sharex")),
-                            sharey=bool(spec.get("sharey")))
+        axes = fig.subplots(nrow, ncol, squeeze=False, sharex=bool(spec.get("sharex")), sharey=bool(spec.get("sharey")))
         drawn_labels: dict = {}
         used = []
         for k, ax in enumerate(axes.flat):
@@ -396,11 +478,19 @@ def draw(spec: dict, path: Path, labels, renderers=None, style: str = "paper", f
             if panel.get("ylabel") and (not spec.get("sharey") or k % ncol == 0):
                 ax.set_ylabel(plain(panel["ylabel"]))
             if panel.get("note"):
-                ax.text(0.97, 0.95, plain(panel["note"]), transform=ax.transAxes, ha="right", va="top",
-                        fontsize=st["small"], color="0.35")
+                ax.text(
+                    0.97,
+                    0.95,
+                    plain(panel["note"]),
+                    transform=ax.transAxes,
+                    ha="right",
+                    va="top",
+                    fontsize=st["small"],
+                    color="0.35",
+                )
             if spec.get("kind") == "null" and k > 0:
                 ax.tick_params(labelleft=False)
-            if spec.get("sharex") and k + ncol >= len(panels):   # no panel below: it labels its x axis
+            if spec.get("sharex") and k + ncol >= len(panels):  # no panel below: it labels its x axis
                 ax.tick_params(labelbottom=True)
         if spec.get("xlabel") and len(panels) > 1:
             fig.supxlabel(plain(spec["xlabel"]), fontsize=st["font"])
@@ -417,13 +507,23 @@ def draw(spec: dict, path: Path, labels, renderers=None, style: str = "paper", f
                     handles.append(Line2D([], [], color="0.3", ls=ls, marker=mk, ms=st["ms"], lw=st["lw"]))
                     names.append(r)
             ncol = min(2 if st is STYLES["paper"] else 3, len(names))
-            fig.legend(handles, names, loc="outside lower center", ncol=ncol, frameon=False,
-                       title=plain(spec.get("legend_title")) or None, title_fontsize=st["small"],
-                       fontsize=st["small"], handlelength=1.8, columnspacing=1.0)
+            fig.legend(
+                handles,
+                names,
+                loc="outside lower center",
+                ncol=ncol,
+                frameon=False,
+                title=plain(spec.get("legend_title")) or None,
+                title_fontsize=st["small"],
+                fontsize=st["small"],
+                handlelength=1.8,
+                columnspacing=1.0,
+            )
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fmt = fmt or path.suffix.lstrip(".")
-        meta = {"svg": {"Date": None}, "pdf": {"CreationDate": None, "ModDate": None},
-                "png": {"Software": None}}.get(fmt)
+        meta = {"svg": {"Date": None}, "pdf": {"CreationDate": None, "ModDate": None}, "png": {"Software": None}}.get(
+            fmt
+        )
         fig.savefig(path, format=fmt, metadata=meta, dpi=dpi)
     return path

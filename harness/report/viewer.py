@@ -12,6 +12,7 @@ element, which ``file://`` allows), so the page itself stays small.
 
 The sRGB preview PNGs (full resolution) and the EXRs stay linked from the viewer.
 """
+
 from __future__ import annotations
 
 import base64
@@ -36,16 +37,25 @@ def colormap_lut(n: int = 256) -> list[list[int]]:
     return rdbu_r_lut(n).astype(int).tolist()
 
 
-def write_group(path: Path, key: str, *, title: str, width: int, height: int, exposure: float,
-                scale: float, items: list[dict]) -> Path:
+def write_group(
+    path: Path, key: str, *, title: str, width: int, height: int, exposure: float, scale: float, items: list[dict]
+) -> Path:
     """Write one group's data file.
 
     ``items``: ``name``, ``rgb`` (H, W, 3 linear), ``png`` and ``exr`` (relative URLs,
     or None), ``rmse`` (float or None); the item named ``reference`` (if any) is what
     error maps are computed against.
     """
-    group = dict(title=title, w=int(width), h=int(height), exposure=float(exposure), scale=float(scale),
-                 items=[dict(name=it["name"], png=it.get("png"), exr=it.get("exr"), rmse=it.get("rmse"),
-                             data=encode(it["rgb"])) for it in items])
+    group = dict(
+        title=title,
+        w=int(width),
+        h=int(height),
+        exposure=float(exposure),
+        scale=float(scale),
+        items=[
+            dict(name=it["name"], png=it.get("png"), exr=it.get("exr"), rmse=it.get("rmse"), data=encode(it["rgb"]))
+            for it in items
+        ],
+    )
     write_text(path, f"SBV.add({json.dumps(key)}, {json.dumps(group, separators=(',', ':'))});\n", fsync=False)
     return path

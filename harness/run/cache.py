@@ -18,6 +18,7 @@ process's plan decides who renders the batches.
 An entry that exists but does not verify (truncated, bit-flipped, metadata missing) is
 *damaged*: :func:`damage` says why, the driver warns and rebuilds it.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -47,8 +48,9 @@ def damage(cache_dir, cache_hash: str) -> str | None:
         return "its metadata is missing or unreadable"
     if meta.get("key") != cache_hash:
         return "its metadata names another entry"
-    images = (("mean", "mean_sha256"), ("var", "var_sha256")) + ((("half", "half_sha256"),)
-                                                                  if meta.get("half_sha256") else ())
+    images = (("mean", "mean_sha256"), ("var", "var_sha256")) + (
+        (("half", "half_sha256"),) if meta.get("half_sha256") else ()
+    )
     for name, field in images:
         sha = store.sha256_file(p[name])
         if sha is None:

@@ -4,6 +4,7 @@ Jobs are submitted longest first (LPT order), which keeps all workers busy until
 end; a render whose row verifies against a rebuilt but identical reference is not
 redone.  The executor is any :class:`harness.run.executors.Executor`.
 """
+
 from __future__ import annotations
 
 import enum
@@ -36,8 +37,7 @@ class Stats:
 def _bar(total, desc):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit="job", file=sys.stderr, disable=None, dynamic_ncols=True,
-                leave=True)
+    return tqdm(total=total, desc=desc, unit="job", file=sys.stderr, disable=None, dynamic_ncols=True, leave=True)
 
 
 class Ref(enum.Enum):
@@ -68,15 +68,15 @@ class _Execution:
         mark_done(p)
         self.state = {rid: Ref.CACHED if rp.cached else Ref.TO_CLAIM for rid, rp in p.refs.items()}
         self.st.ref_cached = sum(s is Ref.CACHED for s in self.state.values())
-        self.pending_renders: dict = {}   # reference_id -> its renders not yet submitted
+        self.pending_renders: dict = {}  # reference_id -> its renders not yet submitted
         for j in p.renders:
             if j.id in p.done and p.refs[j.reference_id].cached:
                 self.st.cached += 1
             else:
                 self.pending_renders.setdefault(j.reference_id, []).append(j)
-        self.locks: dict = {}      # reference_id -> EntryLock this process holds (it builds the entry)
+        self.locks: dict = {}  # reference_id -> EntryLock this process holds (it builds the entry)
         self.remaining: dict = {}  # reference_id -> batches of a BUILDING reference still out
-        self.futures: dict = {}    # future -> job
+        self.futures: dict = {}  # future -> job
         n_batches = sum(len(p.refs[rid].todo) for rid, s in self.state.items() if s is Ref.TO_CLAIM)
         n_render = sum(len(v) for v in self.pending_renders.values())
         self.bar_ref = _bar(n_batches, "references") if progress and n_batches else None
@@ -154,11 +154,15 @@ class _Execution:
         rp = p.refs[rid]
         run_paths = store.run_reference_paths(p.run_dir, *rid)
         half = bool(rp.meta.get("half_sha256"))
-        ref_files = ReferenceFiles(mean=str(run_paths["mean"]), var=str(run_paths["var"]),
-                                   spp=rp.spp // rp.batches, batches=rp.batches,
-                                   mean_sha256=rp.meta["mean_sha256"],
-                                   half=str(run_paths["half"]) if half else None,
-                                   half_batches=int(rp.meta.get("half_batches", 0)) if half else 0)
+        ref_files = ReferenceFiles(
+            mean=str(run_paths["mean"]),
+            var=str(run_paths["var"]),
+            spp=rp.spp // rp.batches,
+            batches=rp.batches,
+            mean_sha256=rp.meta["mean_sha256"],
+            half=str(run_paths["half"]) if half else None,
+            half_batches=int(rp.meta.get("half_batches", 0)) if half else 0,
+        )
         todo = []
         for j in self.pending_renders.pop(rid, []):
             if job_done(j, rp.meta["mean_sha256"]):  # a rebuilt reference came out identical
@@ -177,9 +181,11 @@ class _Execution:
                 if bar_rend:
                     bar_rend.total += len(again)
                     bar_rend.refresh()
-                job = replace(unit, threads=p.threads,
-                              levels=tuple(replace(lv, reference=ref_files, threads=p.threads)
-                                           for lv in unit.levels))
+                job = replace(
+                    unit,
+                    threads=p.threads,
+                    levels=tuple(replace(lv, reference=ref_files, threads=p.threads) for lv in unit.levels),
+                )
             else:
                 job = replace(unit, reference=ref_files, threads=p.threads)
             self.futures[self.executor.submit(job)] = job
@@ -231,8 +237,11 @@ class _Execution:
                 why = cache.damage(p.cache_dir, rp.cache_hash)
                 if why:
                     self.st.ref_damaged.append((rp.cache_hash, why))
-                    warnings.warn(f"reference cache entry {rp.cache_hash[:12]} ({rp.scene}/{rp.renderer}) is "
-                                  f"damaged: {why}; rebuilding it", stacklevel=3)
+                    warnings.warn(
+                        f"reference cache entry {rp.cache_hash[:12]} ({rp.scene}/{rp.renderer}) is "
+                        f"damaged: {why}; rebuilding it",
+                        stacklevel=3,
+                    )
             # cached references: install now and start their renders first
             for rid in [rid for rid, s in self.state.items() if s is Ref.CACHED]:
                 self.ready(rid)
@@ -324,9 +333,10 @@ def update_timings(p: Plan) -> None:
 # A whole run: the run folder's steps around execute_plan
 # ---------------------------------------------------------------------------
 
+
 @dataclass
 class _RunState:
-    prep: object           # harness.run.prepare.Prepared
+    prep: object  # harness.run.prepare.Prepared
     executor: object
     report: bool
     progress: bool
@@ -383,10 +393,10 @@ def _report_step(r: _RunState) -> bool:
 #: The steps of :func:`run_experiment` after the run folder is prepared, in order:
 #: (phase name, step).  A step returns whether its seconds go into ``Stats.phase_seconds``.
 STEPS = (
-    ("jobs", _jobs),              # references, then renders (execute_plan)
-    ("warm-up", _warm_up_fits),   # idle workers import what the fits need
-    ("assemble", _assemble),      # agreement table, results/convergence tables, KH table, timings
-    ("report", _report_step),     # index.html when stale (or headline.csv alone)
+    ("jobs", _jobs),  # references, then renders (execute_plan)
+    ("warm-up", _warm_up_fits),  # idle workers import what the fits need
+    ("assemble", _assemble),  # agreement table, results/convergence tables, KH table, timings
+    ("report", _report_step),  # index.html when stale (or headline.csv alone)
 )
 
 
@@ -403,7 +413,7 @@ def _clean_run_folder(prep) -> None:
     cleanup_cache_tmp(p)
     # other runs may share the cache: elsewhere only temp files no live writer owns
     store.remove_tmp_files(p.cache_dir / "references", min_age=3600)
-    store.remove_unverified(run_dir / "renders")   # left by a run killed mid-write
+    store.remove_unverified(run_dir / "renders")  # left by a run killed mid-write
 
 
 def run_experiment(prep, *, report: bool = True, progress: bool = True, t0: float | None = None) -> Stats:
@@ -426,14 +436,13 @@ def run_experiment(prep, *, report: bool = True, progress: bool = True, t0: floa
     try:
         _clean_run_folder(prep)
         write_run_files(prep.cfg, run_dir)
-        r = _RunState(prep=prep, executor=executors.make_executor(prep.cfg.executor), report=report,
-                      progress=progress)
+        r = _RunState(prep=prep, executor=executors.make_executor(prep.cfg.executor), report=report, progress=progress)
         setup_seconds = time.perf_counter() - t0
         try:
             for name, step in STEPS:
                 t = time.perf_counter()
                 timed = step(r)
-                if name == "jobs":   # execute_plan made the stats
+                if name == "jobs":  # execute_plan made the stats
                     r.stats.phase_seconds["setup"] = setup_seconds
                 if timed:
                     r.stats.phase_seconds[name] = time.perf_counter() - t

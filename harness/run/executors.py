@@ -4,16 +4,17 @@ Every executor implements :class:`Executor`; :func:`make_executor` picks one fro
 config's ``executor`` section, and callers use nothing but the protocol.  All three run
 the same pure :func:`harness.run.jobs.execute`, so they write bit-identical files.
 """
+
 from __future__ import annotations
 
+import asyncio
 import os
 import threading
-import asyncio
 import uuid
-from concurrent.futures import CancelledError as _FuturesCancelled
-from concurrent.futures import Future
+from collections.abc import Callable, Iterable
+from concurrent.futures import CancelledError as _FuturesCancelled, Future
 from dataclasses import replace
-from typing import Any, Callable, Iterable, Protocol
+from typing import Any, Protocol
 
 from harness import UserError
 from harness.run.jobs import execute, limit_threads, with_threads, worker_init
@@ -159,12 +160,12 @@ class LocalExecutor:
         self.workers, self.threads, self.policy = workers, threads, policy
         self.exclusive = set(exclusive)
         self._pools: list = [None] * workers
-        self._busy: list = [None] * workers     # (real future, proxy future, exclusive?) per worker
-        self._queue: list = []                  # (proxy future, job), in submission order
-        self._split: dict = {}                  # proxy -> job whose render phase runs now
-        self._render_wall: dict = {}            # proxy -> seconds of its render phase
-        self._calls_lock = threading.Lock()     # submit_call's queue, fed from result callbacks
-        self._calls: list = []                  # (proxy, fn, args) waiting
+        self._busy: list = [None] * workers  # (real future, proxy future, exclusive?) per worker
+        self._queue: list = []  # (proxy future, job), in submission order
+        self._split: dict = {}  # proxy -> job whose render phase runs now
+        self._render_wall: dict = {}  # proxy -> seconds of its render phase
+        self._calls_lock = threading.Lock()  # submit_call's queue, fed from result callbacks
+        self._calls: list = []  # (proxy, fn, args) waiting
         self._calls_busy = [False] * workers
 
     def _pool(self, i):
@@ -172,8 +173,9 @@ class LocalExecutor:
             import multiprocessing as mp
             from concurrent.futures import ProcessPoolExecutor
 
-            self._pools[i] = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"),
-                                                 initializer=worker_init, initargs=(self.threads,))
+            self._pools[i] = ProcessPoolExecutor(
+                1, mp_context=mp.get_context("spawn"), initializer=worker_init, initargs=(self.threads,)
+            )
         return self._pools[i]
 
     def _is_exclusive(self, job) -> bool:
@@ -371,9 +373,11 @@ class DaskExecutor:
         self._futures: set = set()
 
     def _lost(self, exc) -> SchedulerLost:
-        return SchedulerLost(f"lost the Dask scheduler {self.address} mid-run ({type(exc).__name__}); the "
-                             f"finished jobs are kept: rerun `samplerbench run` (locally, or with "
-                             f"--scheduler ADDR) to resume")
+        return SchedulerLost(
+            f"lost the Dask scheduler {self.address} mid-run ({type(exc).__name__}); the "
+            f"finished jobs are kept: rerun `samplerbench run` (locally, or with "
+            f"--scheduler ADDR) to resume"
+        )
 
     def _scheduler_gone(self) -> bool:
         return self._client is None or self._client.status not in ("running", "newly-created")
@@ -394,9 +398,9 @@ class DaskExecutor:
         return False
 
     def connect(self, timeout: float = 10.0):
-        from distributed import Client
-
         import logging
+
+        from distributed import Client
 
         # the client logs each failed reconnection attempt with a traceback; a lost
         # scheduler is reported once, as SchedulerLost
@@ -405,8 +409,9 @@ class DaskExecutor:
             # the default client: distributed.wait() finds it (closed again in close())
             self._client = Client(self.address, timeout=timeout, set_as_default=True)
         except (OSError, TimeoutError) as exc:
-            raise UserError(f"cannot reach the Dask scheduler {self.address} ({type(exc).__name__})",
-                            key="executor.scheduler") from None
+            raise UserError(
+                f"cannot reach the Dask scheduler {self.address} ({type(exc).__name__})", key="executor.scheduler"
+            ) from None
         return self
 
     def submit(self, job):
@@ -418,8 +423,7 @@ class DaskExecutor:
         return fut
 
     def wait_any(self, futures):
-        from distributed import TimeoutError as DaskTimeout
-        from distributed import wait
+        from distributed import TimeoutError as DaskTimeout, wait
 
         try:
             done, _ = wait(list(futures), timeout=0.5, return_when="FIRST_COMPLETED")
@@ -472,8 +476,9 @@ class DaskExecutor:
         self._futures.clear()
 
 
-def check_scheduler(address: str, timeout: float = 3.0, file: str | None = None,
-                    key: str = "executor.scheduler") -> None:
+def check_scheduler(
+    address: str, timeout: float = 3.0, file: str | None = None, key: str = "executor.scheduler"
+) -> None:
     """Fail fast (UserError) if nothing listens at a tcp:// scheduler address."""
     import socket
 
@@ -485,8 +490,12 @@ def check_scheduler(address: str, timeout: float = 3.0, file: str | None = None,
         with socket.create_connection((host, int(port)), timeout=timeout):
             pass
     except OSError as exc:
-        raise UserError(f"cannot reach the Dask scheduler {address}: {exc.strerror or exc}",
-                        file=file, key=key, allowed="a running `dask scheduler` address") from None
+        raise UserError(
+            f"cannot reach the Dask scheduler {address}: {exc.strerror or exc}",
+            file=file,
+            key=key,
+            allowed="a running `dask scheduler` address",
+        ) from None
 
 
 def workers_threads(spec) -> tuple[int, int]:

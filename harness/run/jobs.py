@@ -24,6 +24,7 @@ Names used throughout :mod:`harness.run`:
     the content hash of a render job's inputs, recorded in its sidecar and row
     (the ``job_key`` field on disk) so that a changed job is redone.
 """
+
 from __future__ import annotations
 
 import json
@@ -36,8 +37,13 @@ from typing import ClassVar
 
 from harness import store
 
-THREAD_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS",
-              "VECLIB_MAXIMUM_THREADS")
+THREAD_ENV = (
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+)
 
 
 @dataclass(frozen=True)
@@ -77,10 +83,10 @@ class ReferenceFiles:
 
     mean: str
     var: str
-    spp: int           # spp of one batch
+    spp: int  # spp of one batch
     batches: int
     mean_sha256: str
-    half: str | None = None    # mean of the odd batches (None: entry written without it)
+    half: str | None = None  # mean of the odd batches (None: entry written without it)
     half_batches: int = 0
 
 
@@ -89,17 +95,17 @@ class ReferenceBatchJob:
     """One batch image of a reference, written into the reference cache."""
 
     kind: ClassVar[str] = "ref_batch"
-    phase: ClassVar[str | None] = None     # never split in phases (see RenderJob)
+    phase: ClassVar[str | None] = None  # never split in phases (see RenderJob)
     id: str
     scene: SceneSpec
     renderer: RendererSpec
     sampler: SamplerSpec
     spp: int
     seed: int
-    out: str                       # the batch EXR in the cache
-    cost: int                      # path samples (pixels x spp): LPT order and estimates
+    out: str  # the batch EXR in the cache
+    cost: int  # path samples (pixels x spp): LPT order and estimates
     reference_id: tuple[str, str]
-    threads: int | None = None     # renderer threads (None: the worker's default)
+    threads: int | None = None  # renderer threads (None: the worker's default)
 
 
 @dataclass(frozen=True)
@@ -120,16 +126,16 @@ class RenderJob:
     sampler: SamplerSpec
     spp: int
     seed: int
-    out: str                       # the EXR in the run folder
-    row_out: str                   # rows/<job-id>.json
+    out: str  # the EXR in the run folder
+    row_out: str  # rows/<job-id>.json
     reference_id: tuple[str, str]
     cost: int
-    row: dict                      # the row's columns known before rendering (not changed)
+    row: dict  # the row's columns known before rendering (not changed)
     reference: ReferenceFiles | None = None
     threads: int | None = None
     phase: str | None = None
     rendered_before: bool = False
-    metrics_code: str = ""         # plan.metrics_fingerprint() + the optional metrics: recorded in the row file
+    metrics_code: str = ""  # plan.metrics_fingerprint() + the optional metrics: recorded in the row file
     #: the optional row metrics (harness.metrics.error.OPTIONAL_METRICS) this level computes
     #: (the config's ``metrics:`` levels); None: all of them
     compute: tuple | None = None
@@ -148,10 +154,10 @@ class NestedRenderJob:
     """
 
     kind: ClassVar[str] = "nested"
-    phase: ClassVar[str | None] = None     # never split (see RenderJob)
+    phase: ClassVar[str | None] = None  # never split (see RenderJob)
     id: str
-    levels: tuple                          # RenderJob per level, ascending spp
-    cost: int                              # path samples of the top level
+    levels: tuple  # RenderJob per level, ascending spp
+    cost: int  # path samples of the top level
     threads: int | None = None
 
     @property
@@ -213,8 +219,9 @@ def _scene(spec: SceneSpec):
     if spec not in _SCENES:
         from harness.scenes import load_scene
 
-        _SCENES[spec] = load_scene(spec.path, resolution=tuple(spec.resolution),
-                                   max_depth=spec.max_depth, rr_depth=spec.rr_depth)
+        _SCENES[spec] = load_scene(
+            spec.path, resolution=tuple(spec.resolution), max_depth=spec.max_depth, rr_depth=spec.rr_depth
+        )
     return _SCENES[spec]
 
 
@@ -238,8 +245,14 @@ def _reference(ref: ReferenceFiles):
         half = read_exr(ref.half)[0] if ref.half else None
         if len(_REFS) > 8:
             _REFS.clear()
-        _REFS[cache_id] = Reference(mean=mean, var_of_mean=var, spp=ref.spp, batches=ref.batches,
-                                    half_mean=half, half_batches=ref.half_batches if ref.half else 0)
+        _REFS[cache_id] = Reference(
+            mean=mean,
+            var_of_mean=var,
+            spp=ref.spp,
+            batches=ref.batches,
+            half_mean=half,
+            half_batches=ref.half_batches if ref.half else 0,
+        )
     return _REFS[cache_id]
 
 
@@ -258,8 +271,9 @@ def execute(job: Job) -> dict:
     t0, c0 = time.perf_counter(), time.process_time()
     if isinstance(job, ReferenceBatchJob):
         img = _render(job)
-        store.write_exr_with_sidecar(job.out, img.pixels, dict(img.metadata),
-                                     {"render_seconds": img.render_seconds, "nan_count": img.nan_count})
+        store.write_exr_with_sidecar(
+            job.out, img.pixels, dict(img.metadata), {"render_seconds": img.render_seconds, "nan_count": img.nan_count}
+        )
         return {"id": job.id, "render_seconds": img.render_seconds, "seconds": time.perf_counter() - t0}
     if isinstance(job, NestedRenderJob):
         return _execute_nested(job, t0, c0)
@@ -274,13 +288,20 @@ def execute(job: Job) -> dict:
         img = _render(job)
         pixels, meta = img.pixels, dict(img.metadata)
         sha = store.write_exr_with_sidecar(
-            job.out, pixels, meta, {"render_seconds": img.render_seconds, "nan_count": img.nan_count,
-                                    "job_key": job.job_hash})
+            job.out,
+            pixels,
+            meta,
+            {"render_seconds": img.render_seconds, "nan_count": img.nan_count, "job_key": job.job_hash},
+        )
         render_seconds, nan_count = img.render_seconds, img.nan_count
         rendered = True
         if job.phase == "render":
-            return {"id": job.id, "render_seconds": float(render_seconds), "rendered": True,
-                    "seconds": time.perf_counter() - t0}
+            return {
+                "id": job.id,
+                "render_seconds": float(render_seconds),
+                "rendered": True,
+                "seconds": time.perf_counter() - t0,
+            }
     elif job.phase == "render":
         return {"id": job.id, "render_seconds": 0.0, "rendered": False, "seconds": time.perf_counter() - t0}
     else:
@@ -303,25 +324,38 @@ def _execute_nested(job: NestedRenderJob, t0: float, c0: float) -> dict:
         threads = job.threads or int(os.environ.get("SAMPLERBENCH_THREADS", "1"))
         renderer = _renderer(first.renderer, threads)
         t_r = time.perf_counter()
-        images = renderer.render_levels(_scene(first.scene), first.sampler.name, dict(first.sampler.params),
-                                        [lv.spp for lv in job.levels], first.seed)
+        images = renderer.render_levels(
+            _scene(first.scene),
+            first.sampler.name,
+            dict(first.sampler.params),
+            [lv.spp for lv in job.levels],
+            first.seed,
+        )
         job_render = time.perf_counter() - t_r
         results = []
         for lv, img in zip(job.levels, images):
             # the first level's row carries the render's CPU time, each row its metrics'
             t_l, c_l = time.perf_counter(), (c0 if not results else time.process_time())
             sha = store.write_exr_with_sidecar(
-                lv.out, img.pixels, dict(img.metadata),
-                {"render_seconds": img.render_seconds, "nan_count": img.nan_count, "job_key": lv.job_hash})
-            results.append(_measure(lv, img.pixels, dict(img.metadata), sha, img.render_seconds,
-                                    img.nan_count, True, t_l, c_l))
+                lv.out,
+                img.pixels,
+                dict(img.metadata),
+                {"render_seconds": img.render_seconds, "nan_count": img.nan_count, "job_key": lv.job_hash},
+            )
+            results.append(
+                _measure(lv, img.pixels, dict(img.metadata), sha, img.render_seconds, img.nan_count, True, t_l, c_l)
+            )
         # each level's row carries what a render of its own would take (the renderer's
         # render_levels); the job's summary the one render's time (estimates, run summary)
         results[-1] = dict(results[-1], render_seconds=max(job_render, results[-1]["render_seconds"]))
-    return {"id": job.id, "render_seconds": results[-1]["render_seconds"],
-            "metrics_seconds": sum(r.get("metrics_seconds", 0.0) for r in results),
-            "rendered": any(r.get("rendered") for r in results), "levels": len(job.levels),
-            "seconds": time.perf_counter() - t0}
+    return {
+        "id": job.id,
+        "render_seconds": results[-1]["render_seconds"],
+        "metrics_seconds": sum(r.get("metrics_seconds", 0.0) for r in results),
+        "rendered": any(r.get("rendered") for r in results),
+        "levels": len(job.levels),
+        "seconds": time.perf_counter() - t0,
+    }
 
 
 def _measure(job: RenderJob, pixels, meta, sha, render_seconds, nan_count, rendered, t0, c0) -> dict:
@@ -342,16 +376,40 @@ def _measure(job: RenderJob, pixels, meta, sha, render_seconds, nan_count, rende
         kw["blur_sigma"] = job.blur_sigma
     metrics = compute_row(image, reference, seed=job.seed, **kw)
     metrics_seconds = time.perf_counter() - t_m
-    row = {**job.row, "renderer_version": meta.get("renderer_version"),
-           "width": int(pixels.shape[1]), "height": int(pixels.shape[0]),
-           "render_seconds": float(render_seconds), "nan_count": int(nan_count),
-           "exr_sha256": sha, **metrics}
-    store.write_json_atomic(job.row_out, {
-        "job_id": job.id, "job_key": job.job_hash, "metrics_code": job.metrics_code,
-        "exr": job.row["exr"], "exr_sha256": sha,
-        "reference_sha256": job.reference.mean_sha256, "attempt": uuid.uuid4().hex, "row": row,
-        "timing": {"render": float(render_seconds) if rendered else 0.0, "metrics": metrics_seconds,
-                   "cpu": time.process_time() - c0,
-                   "job": time.perf_counter() - t0}}, fsync=False)  # verified on resume (plan.job_done)
-    return {"id": job.id, "render_seconds": float(render_seconds) if rendered else 0.0,
-            "metrics_seconds": metrics_seconds, "rendered": rendered, "seconds": time.perf_counter() - t0}
+    row = {
+        **job.row,
+        "renderer_version": meta.get("renderer_version"),
+        "width": int(pixels.shape[1]),
+        "height": int(pixels.shape[0]),
+        "render_seconds": float(render_seconds),
+        "nan_count": int(nan_count),
+        "exr_sha256": sha,
+        **metrics,
+    }
+    store.write_json_atomic(
+        job.row_out,
+        {
+            "job_id": job.id,
+            "job_key": job.job_hash,
+            "metrics_code": job.metrics_code,
+            "exr": job.row["exr"],
+            "exr_sha256": sha,
+            "reference_sha256": job.reference.mean_sha256,
+            "attempt": uuid.uuid4().hex,
+            "row": row,
+            "timing": {
+                "render": float(render_seconds) if rendered else 0.0,
+                "metrics": metrics_seconds,
+                "cpu": time.process_time() - c0,
+                "job": time.perf_counter() - t0,
+            },
+        },
+        fsync=False,
+    )  # verified on resume (plan.job_done)
+    return {
+        "id": job.id,
+        "render_seconds": float(render_seconds) if rendered else 0.0,
+        "metrics_seconds": metrics_seconds,
+        "rendered": rendered,
+        "seconds": time.perf_counter() - t0,
+    }

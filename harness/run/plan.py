@@ -6,6 +6,7 @@ measured against; :func:`mark_done` records which renders' rows and images alrea
 verify, so a rerun recomputes only the rest.  Planning renders nothing and writes
 nothing.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -13,10 +14,8 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from harness import ConfigError, UserError
-from harness import store
-from harness.run.jobs import (NestedRenderJob, RendererSpec, ReferenceBatchJob, RenderJob, SamplerSpec,
-                              SceneSpec)
+from harness import ConfigError, UserError, store
+from harness.run.jobs import NestedRenderJob, ReferenceBatchJob, RendererSpec, RenderJob, SamplerSpec, SceneSpec
 
 ONLY_KEYS = ("scene", "renderer", "sampler", "spp", "seed")
 
@@ -25,15 +24,15 @@ ONLY_KEYS = ("scene", "renderer", "sampler", "spp", "seed")
 class ReferencePlan:
     """One converged reference: its batch jobs and, once built or found, its cache entry."""
 
-    scene: str                   # scene label
-    renderer: str                # label of the renderer that renders it
-    cache_hash: str              # its name in <cache>/references/
-    spp: int                     # total spp over all batches
+    scene: str  # scene label
+    renderer: str  # label of the renderer that renders it
+    cache_hash: str  # its name in <cache>/references/
+    spp: int  # total spp over all batches
     batches: int
     jobs: list = field(default_factory=list)  # every ReferenceBatchJob
     todo: list = field(default_factory=list)  # the batch jobs that must run
     cached: bool = False
-    meta: dict | None = None     # the cache entry's metadata once it verifies
+    meta: dict | None = None  # the cache entry's metadata once it verifies
     pixels: int = 0
 
     @property
@@ -45,9 +44,9 @@ class ReferencePlan:
 class Plan:
     run_dir: Path
     cache_dir: Path
-    refs: dict                  # reference_id -> ReferencePlan
-    renders: list               # every RenderJob
-    scene_hash: dict            # scene label -> content hash
+    refs: dict  # reference_id -> ReferencePlan
+    renders: list  # every RenderJob
+    scene_hash: dict  # scene label -> content hash
     threads: int = 1
     done: set = field(default_factory=set)  # ids of render jobs whose outputs verify
     #: progressive groups: every level (RenderJob, ascending spp) of one (scene,
@@ -82,9 +81,13 @@ def parse_only(text: str | None, cfg) -> dict:
     """``scene=a,sampler=b,sampler=c`` -> {'scene': {'a'}, 'sampler': {'b', 'c'}} (validated)."""
     if not text:
         return {}
-    allowed = {"scene": [s.key for s in cfg.scenes], "renderer": [r.key for r in cfg.renderers],
-               "sampler": [s.key for s in cfg.samplers], "spp": [str(x) for x in cfg.spp_levels()],
-               "seed": [str(x) for x in cfg.seed_list()]}
+    allowed = {
+        "scene": [s.key for s in cfg.scenes],
+        "renderer": [r.key for r in cfg.renderers],
+        "sampler": [s.key for s in cfg.samplers],
+        "spp": [str(x) for x in cfg.spp_levels()],
+        "seed": [str(x) for x in cfg.seed_list()],
+    }
     out: dict = {}
     for part in text.split(","):
         part = part.strip()
@@ -96,8 +99,7 @@ def parse_only(text: str | None, cfg) -> dict:
         if k not in allowed:
             raise UserError(f"--only: unknown key {k!r}", allowed=", ".join(ONLY_KEYS))
         if v not in allowed[k]:
-            raise UserError(f"--only: {k} {v!r} is not in this experiment", key=k,
-                            allowed=", ".join(allowed[k]))
+            raise UserError(f"--only: {k} {v!r} is not in this experiment", key=k, allowed=", ".join(allowed[k]))
         out.setdefault(k, set()).add(v)
     return out
 
@@ -170,12 +172,35 @@ def reference_sampler(renderer) -> str:
     return getattr(renderer, "reference_sampler", "random")
 
 
-def reference_cache_hash(*, scene_hash: str, renderer: str, options: dict, renderer_version, spp: int,
-                         batches: int, seed: int, integrator: dict, code: str, sampler: str = "random") -> str:
+def reference_cache_hash(
+    *,
+    scene_hash: str,
+    renderer: str,
+    options: dict,
+    renderer_version,
+    spp: int,
+    batches: int,
+    seed: int,
+    integrator: dict,
+    code: str,
+    sampler: str = "random",
+) -> str:
     """A reference's name in the cache: a hash of everything that determines its batch images."""
-    return _hash({"v": store.VERSION, "scene": scene_hash, "renderer": renderer, "options": options,
-                  "renderer_version": renderer_version, "spp": spp, "batches": batches, "seed": seed,
-                  "sampler": sampler, "integrator": integrator, "code": code})[:24]
+    return _hash(
+        {
+            "v": store.VERSION,
+            "scene": scene_hash,
+            "renderer": renderer,
+            "options": options,
+            "renderer_version": renderer_version,
+            "spp": spp,
+            "batches": batches,
+            "seed": seed,
+            "sampler": sampler,
+            "integrator": integrator,
+            "code": code,
+        }
+    )[:24]
 
 
 def renders_levels(renderer, sampler_name: str, params: dict) -> bool:
@@ -213,18 +238,24 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
     for i, sc in enumerate(cfg.scenes):
         w, h = cfg.scene_resolution(sc)
         if analytic.is_integrand_scene(sc):  # validated at config load
-            spec = SceneSpec(path=f"integrand:{sc.key}", resolution=(w, h), max_depth=None, rr_depth=None,
-                             label=sc.key, integrand=analytic.job_integrand(cfg, sc))
+            spec = SceneSpec(
+                path=f"integrand:{sc.key}",
+                resolution=(w, h),
+                max_depth=None,
+                rr_depth=None,
+                label=sc.key,
+                integrand=analytic.job_integrand(cfg, sc),
+            )
             scenes[sc.key] = (spec, analytic.load_scene_spec(spec))
             scene_hash[sc.key] = scenes[sc.key][1].content_hash()
             continue
-        spec = SceneSpec(path=cfg.scene_path(sc), resolution=(w, h), max_depth=sc.max_depth,
-                         rr_depth=sc.rr_depth, label=sc.key)
+        spec = SceneSpec(
+            path=cfg.scene_path(sc), resolution=(w, h), max_depth=sc.max_depth, rr_depth=sc.rr_depth, label=sc.key
+        )
         try:
             scene = load_scene(spec.path, resolution=(w, h), max_depth=sc.max_depth, rr_depth=sc.rr_depth)
         except UserError as exc:  # name the config entry as well as the scene file's own key
-            raise ConfigError(f"invalid scene: {exc}", file=cfg.where("scenes", i),
-                              key=f"scenes[{i}]") from None
+            raise ConfigError(f"invalid scene: {exc}", file=cfg.where("scenes", i), key=f"scenes[{i}]") from None
         scenes[sc.key] = (spec, scene)
         scene_hash[sc.key] = scene.content_hash()
 
@@ -234,16 +265,21 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
             inst = get_renderer(r.name, **r.get_options())
             rversion[r.key] = inst.version()
         except UserError as exc:
-            raise ConfigError(exc.message, file=cfg.where("renderers", i) or exc.file,
-                              key=f"renderers[{i}]", allowed=exc.allowed) from None
+            raise ConfigError(
+                exc.message, file=cfg.where("renderers", i) or exc.file, key=f"renderers[{i}]", allowed=exc.allowed
+            ) from None
         except TypeError as exc:  # an option the renderer does not take
-            raise ConfigError(f"renderer {r.name!r}: {exc}", file=cfg.where("renderers", i, "options"),
-                              key=f"renderers[{i}].options") from None
+            raise ConfigError(
+                f"renderer {r.name!r}: {exc}", file=cfg.where("renderers", i, "options"), key=f"renderers[{i}].options"
+            ) from None
         rends[r.key] = (r, inst)
         for k, s in enumerate(cfg.samplers):
             if (s.renderers is None or r.key in s.renderers) and not inst.supports_sampler(s.name):
-                raise ConfigError(f"renderer {r.key!r} does not support sampler {s.name!r}",
-                                  file=cfg.where("samplers", k), key=f"samplers[{k}].name")
+                raise ConfigError(
+                    f"renderer {r.key!r} does not support sampler {s.name!r}",
+                    file=cfg.where("samplers", k),
+                    key=f"samplers[{k}].name",
+                )
 
     def selected(**kv):
         return all(str(kv[k]) in only[k] for k in only if k in kv)
@@ -267,30 +303,51 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
     # agreement needs each (selected) renderer's own reference of the selected scenes
     if rcfg.agreement and rcfg.renderer is None and len(cfg.renderers) > 1:
         for sc in cfg.scenes:
-            needed.update((sc.key, r.key) for r in cfg.renderers if selected(scene=sc.key, renderer=r.key)
-                          and analytic.renders_scene(r.name, sc))
+            needed.update(
+                (sc.key, r.key)
+                for r in cfg.renderers
+                if selected(scene=sc.key, renderer=r.key) and analytic.renders_scene(r.name, sc)
+            )
 
     for sk, rk in sorted(needed):
         spec, scene = scenes[sk]
         rspec, inst = rends[rk]
         cache_hash = reference_cache_hash(
-            scene_hash=scene_hash[sk], renderer=rspec.name, options=rspec.get_options(),
-            renderer_version=rversion[rk], spp=rcfg.spp, batches=rcfg.batches, seed=rcfg.seed,
-            integrator=scene.integrator.to_dict(), code=code_fingerprint(rspec.name),
-            sampler=reference_sampler(inst))
-        rp = ReferencePlan(scene=sk, renderer=rk, cache_hash=cache_hash, spp=rcfg.spp, batches=rcfg.batches,
-                           pixels=scene.camera.width * scene.camera.height)
+            scene_hash=scene_hash[sk],
+            renderer=rspec.name,
+            options=rspec.get_options(),
+            renderer_version=rversion[rk],
+            spp=rcfg.spp,
+            batches=rcfg.batches,
+            seed=rcfg.seed,
+            integrator=scene.integrator.to_dict(),
+            code=code_fingerprint(rspec.name),
+            sampler=reference_sampler(inst),
+        )
+        rp = ReferencePlan(
+            scene=sk,
+            renderer=rk,
+            cache_hash=cache_hash,
+            spp=rcfg.spp,
+            batches=rcfg.batches,
+            pixels=scene.camera.width * scene.camera.height,
+        )
         paths = store.cache_reference_paths(cache_dir, cache_hash)
         rp.meta = store.verify_cached_reference(cache_dir, cache_hash)
         rp.cached = rp.meta is not None
         for b in range(rcfg.batches):
             out = paths["batches"] / f"batch-{b}.exr"
             job = ReferenceBatchJob(
-                id=f"ref:{sk}/{rk}/{b}", scene=spec,
+                id=f"ref:{sk}/{rk}/{b}",
+                scene=spec,
                 renderer=RendererSpec(name=rspec.name, options=rspec.get_options(), label=rk),
                 sampler=SamplerSpec(name=reference_sampler(inst), params={}, label=reference_sampler(inst)),
-                spp=per_batch, seed=rcfg.seed + b, out=str(out), cost=rp.pixels * per_batch,
-                reference_id=(sk, rk))
+                spp=per_batch,
+                seed=rcfg.seed + b,
+                out=str(out),
+                cost=rp.pixels * per_batch,
+                reference_id=(sk, rk),
+            )
             rp.jobs.append(job)
             if not rp.cached and store.verify(out) is None:
                 rp.todo.append(job)
@@ -310,7 +367,7 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
             for s in cfg.samplers:
                 if s.renderers is not None and r.key not in s.renderers:
                     continue
-                levels = {}   # seed -> this seed's RenderJobs (ascending spp)
+                levels = {}  # seed -> this seed's RenderJobs (ascending spp)
                 top_spp = max(cfg.sampler_spp(s))
                 for spp in sorted(cfg.sampler_spp(s)):
                     compute = cfg.metrics.computed(spp, top_spp)
@@ -320,26 +377,52 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                         jid = store.job_id(sc.key, r.key, s.key, spp, seed)
                         rel = store.render_relpath(sc.key, r.key, s.key, spp, seed)
                         reference_id = reference_of[(sc.key, r.key)]
-                        job_hash = _hash({"scene": scene_hash[sc.key], "renderer": r.name,
-                                          "options": r.get_options(), "version": rversion[r.key],
-                                          "sampler": s.name, "params": s.params, "spp": spp, "seed": seed,
-                                          **({"sampler_source": sources[s.key]} if s.key in sources else {})})
+                        job_hash = _hash(
+                            {
+                                "scene": scene_hash[sc.key],
+                                "renderer": r.name,
+                                "options": r.get_options(),
+                                "version": rversion[r.key],
+                                "sampler": s.name,
+                                "params": s.params,
+                                "spp": spp,
+                                "seed": seed,
+                                **({"sampler_source": sources[s.key]} if s.key in sources else {}),
+                            }
+                        )
                         job = RenderJob(
-                            id=jid, job_hash=job_hash,
+                            id=jid,
+                            job_hash=job_hash,
                             metrics_code=f"{metrics_code}:{'+'.join(compute)}:blur{cfg.metrics.blur_sigma:g}",
-                            compute=compute, blur_sigma=cfg.metrics.blur_sigma, scene=spec,
+                            compute=compute,
+                            blur_sigma=cfg.metrics.blur_sigma,
+                            scene=spec,
                             renderer=RendererSpec(name=r.name, options=r.get_options(), label=r.key),
                             sampler=SamplerSpec(name=s.name, params=dict(s.params), label=s.key),
-                            spp=spp, seed=seed, out=str(run_dir / rel),
-                            row_out=str(store.row_path(run_dir, jid)), reference_id=reference_id,
+                            spp=spp,
+                            seed=seed,
+                            out=str(run_dir / rel),
+                            row_out=str(store.row_path(run_dir, jid)),
+                            reference_id=reference_id,
                             cost=npx * spp,
-                            row={"experiment": cfg.experiment, "job_id": jid, "scene": sc.key,
-                                 "scene_hash": scene_hash[sc.key], "renderer": r.key,
-                                 "renderer_name": r.name, "sampler": s.name, "label": s.key,
-                                 "sampler_params": json.dumps(s.params, sort_keys=True),
-                                 "spp": spp, "seed": seed, "exr": rel,
-                                 "reference_renderer": reference_id[1], "reference_spp": rcfg.spp,
-                                 "reference_batches": rcfg.batches})
+                            row={
+                                "experiment": cfg.experiment,
+                                "job_id": jid,
+                                "scene": sc.key,
+                                "scene_hash": scene_hash[sc.key],
+                                "renderer": r.key,
+                                "renderer_name": r.name,
+                                "sampler": s.name,
+                                "label": s.key,
+                                "sampler_params": json.dumps(s.params, sort_keys=True),
+                                "spp": spp,
+                                "seed": seed,
+                                "exr": rel,
+                                "reference_renderer": reference_id[1],
+                                "reference_spp": rcfg.spp,
+                                "reference_batches": rcfg.batches,
+                            },
+                        )
                         renders.append(job)
                         levels.setdefault(seed, []).append(job)
                 nested = cfg.progressive and renders_levels(rends[r.key][1], s.name, s.params)
@@ -348,17 +431,29 @@ def plan(cfg, run_dir, only: dict | None = None, threads: int = 1) -> Plan:
                 for seed_jobs in levels.values():
                     if nested and len(seed_jobs) > 1:
                         groups.append(seed_jobs)
-    return Plan(run_dir=run_dir, cache_dir=cache_dir, refs=refs, renders=renders, scene_hash=scene_hash,
-                threads=threads, groups=groups, progressive=progressive)
+    return Plan(
+        run_dir=run_dir,
+        cache_dir=cache_dir,
+        refs=refs,
+        renders=renders,
+        scene_hash=scene_hash,
+        threads=threads,
+        groups=groups,
+        progressive=progressive,
+    )
 
 
 def job_done(job: RenderJob, ref_sha: str | None) -> bool:
     """Whether a render job's row and image verify against the reference ``ref_sha``."""
     row = store.read_json(job.row_out)
-    return bool(row and ref_sha and row.get("job_key") == job.job_hash
-                and row.get("reference_sha256") == ref_sha
-                and row.get("metrics_code") == job.metrics_code
-                and store.sha256_file(job.out) == row.get("exr_sha256"))
+    return bool(
+        row
+        and ref_sha
+        and row.get("job_key") == job.job_hash
+        and row.get("reference_sha256") == ref_sha
+        and row.get("metrics_code") == job.metrics_code
+        and store.sha256_file(job.out) == row.get("exr_sha256")
+    )
 
 
 def mark_done(p: Plan) -> None:

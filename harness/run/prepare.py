@@ -9,6 +9,7 @@ estimates peak memory and output size, and checks the run folder.  The result,
 a :class:`Prepared`, is what :func:`harness.run.driver.run_experiment` runs and what
 ``samplerbench run --dry-run`` prints.
 """
+
 from __future__ import annotations
 
 import time
@@ -52,11 +53,14 @@ def check_run_dir(cfg, run_dir: Path, overwrite: bool = False) -> bool:
     if info and info.get("config_hash") != cfg.content_hash() and overwrite:
         return True
     if info and info.get("config_hash") != cfg.content_hash():
-        raise UserError("run folder holds results of a different config; choose another --out "
-                        "(or --overwrite to empty it)", file=str(run_dir))
+        raise UserError(
+            "run folder holds results of a different config; choose another --out (or --overwrite to empty it)",
+            file=str(run_dir),
+        )
     if run_dir.is_dir() and not info and any(p.name not in (".lock",) for p in run_dir.iterdir()):
-        raise UserError("folder is not empty and is not a samplerbench run folder; choose another --out",
-                        file=str(run_dir))
+        raise UserError(
+            "folder is not empty and is not a samplerbench run folder; choose another --out", file=str(run_dir)
+        )
     return False
 
 
@@ -66,15 +70,22 @@ class Prepared:
 
     cfg: object
     run_dir: Path
-    plan: object             # harness.run.plan.Plan
-    estimate: object         # harness.resources.Estimate
+    plan: object  # harness.run.plan.Plan
+    estimate: object  # harness.resources.Estimate
     workers: int
     threads: int
-    empty_first: bool        # --overwrite of another config's run folder
+    empty_first: bool  # --overwrite of another config's run folder
 
 
-def prepare(cfg, run_dir: Path, only: str | None = None, scheduler_given: bool = False,
-            dry_run: bool = False, force: bool = False, overwrite: bool = False) -> Prepared:
+def prepare(
+    cfg,
+    run_dir: Path,
+    only: str | None = None,
+    scheduler_given: bool = False,
+    dry_run: bool = False,
+    force: bool = False,
+    overwrite: bool = False,
+) -> Prepared:
     """Plan the run and check what it needs; raises UserError, writes nothing.
 
     ``scheduler_given``: the scheduler came from ``--scheduler`` (its errors name the
@@ -97,16 +108,18 @@ def prepare(cfg, run_dir: Path, only: str | None = None, scheduler_given: bool =
     # peak memory and output size from the plan, before anything is written
     est = resources.estimate(p, workers, local=cfg.executor.kind != "dask")
     if not dry_run:
-        resources.check(est, run_dir, p.cache_dir, force=force,
-                        where=cfg.where("resolution"), where_disk=cfg.where("output"))
+        resources.check(
+            est, run_dir, p.cache_dir, force=force, where=cfg.where("resolution"), where_disk=cfg.where("output")
+        )
         from harness.survey.conversion import check_config_scenes
 
         check_config_scenes(cfg, p.cache_dir)  # XML scenes: 16^2 renders once per file (cached)
     empty_first = check_run_dir(cfg, run_dir, overwrite=overwrite)
     if dry_run:
         mark_done(p)  # a real run marks after removing unverified files (execute_plan)
-    return Prepared(cfg=cfg, run_dir=run_dir, plan=p, estimate=est, workers=workers, threads=threads,
-                    empty_first=empty_first)
+    return Prepared(
+        cfg=cfg, run_dir=run_dir, plan=p, estimate=est, workers=workers, threads=threads, empty_first=empty_first
+    )
 
 
 def write_run_files(cfg, run_dir: Path) -> None:
@@ -129,18 +142,25 @@ def write_run_files(cfg, run_dir: Path) -> None:
         d["label"] = s.key
     for r, d in zip(cfg.renderers, resolved["renderers"]):
         d["label"] = r.key
-    text = "# resolved samplerbench config (schema version %d)\n" % store.VERSION + \
-        yaml.safe_dump(resolved, sort_keys=False)
+    text = "# resolved samplerbench config (schema version %d)\n" % store.VERSION + yaml.safe_dump(
+        resolved, sort_keys=False
+    )
     old = (run_dir / "config.yaml").read_text() if (run_dir / "config.yaml").exists() else None
     if old != text:
         store.write_text_atomic(run_dir / "config.yaml", text)
     info = store.read_json(run_dir / "run.json")
     if not info:
-        store.write_json_atomic(run_dir / "run.json", {
-            "config_hash": cfg.content_hash(), "experiment": cfg.experiment, "run_id": run_dir.name,
-            "source": str(Path(cfg._source).resolve()) if cfg._source else None,
-            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+        store.write_json_atomic(
+            run_dir / "run.json",
+            {
+                "config_hash": cfg.content_hash(),
+                "experiment": cfg.experiment,
+                "run_id": run_dir.name,
+                "source": str(Path(cfg._source).resolve()) if cfg._source else None,
+                "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            },
+        )
     store.write_json_atomic(run_dir / "machine.json", machine_info())
-    sources = cfg.sampler_sources()     # third-party samplers: package, version, source sha256
+    sources = cfg.sampler_sources()  # third-party samplers: package, version, source sha256
     if sources:
         store.write_json_atomic(run_dir / "sampler_sources.json", {"version": store.VERSION, "samplers": sources})

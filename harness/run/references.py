@@ -13,6 +13,7 @@ References
 .. [1] G. S. Fishman, "Monte Carlo: Concepts, Algorithms, and Applications",
    Springer 1996, section 6.6 (batch means).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -39,18 +40,29 @@ def combine_reference(rp: ReferencePlan, cache_dir: Path) -> dict:
     ref = Reference.from_batches(imgs, spp=rp.spp // rp.batches)
     mean, var = ref.mean, ref.var_of_mean
     paths = store.cache_reference_paths(cache_dir, rp.cache_hash)
-    md = {k: meta0.get(k) for k in ("scene", "scene_hash", "renderer", "renderer_version", "max_depth",
-                                     "rr_depth", "width", "height")}
+    md = {
+        k: meta0.get(k)
+        for k in ("scene", "scene_hash", "renderer", "renderer_version", "max_depth", "rr_depth", "width", "height")
+    }
     md.update(spp=rp.spp, batches=rp.batches, kind="reference")
     write_exr(paths["mean"], mean, {**md, "image": "mean"})
     write_exr(paths["var"], var, {**md, "image": "var_of_mean"})
     # the odd-numbered batches' mean: relMSE's independent denominator
     write_exr(paths["half"], ref.half_mean, {**md, "image": "half_mean", "half_batches": ref.half_batches})
     # "key" on disk is the cache hash (the file's name)
-    meta = {"key": rp.cache_hash, "spp": rp.spp, "batches": rp.batches, "nan_count": nan,
-            "mean_sha256": store.sha256_file(paths["mean"]), "var_sha256": store.sha256_file(paths["var"]),
-            "half_sha256": store.sha256_file(paths["half"]), "half_batches": ref.half_batches,
-            "batch_seeds": [j.seed for j in rp.jobs], "sampler": rp.jobs[0].sampler.name, **md}
+    meta = {
+        "key": rp.cache_hash,
+        "spp": rp.spp,
+        "batches": rp.batches,
+        "nan_count": nan,
+        "mean_sha256": store.sha256_file(paths["mean"]),
+        "var_sha256": store.sha256_file(paths["var"]),
+        "half_sha256": store.sha256_file(paths["half"]),
+        "half_batches": ref.half_batches,
+        "batch_seeds": [j.seed for j in rp.jobs],
+        "sampler": rp.jobs[0].sampler.name,
+        **md,
+    }
     store.write_json_atomic(paths["meta"], meta)
     return meta
 
@@ -66,8 +78,9 @@ def write_agreement(p: Plan) -> Path | None:
     for (scene, _), rp in p.refs.items():
         if rp.meta:
             by_scene.setdefault(scene, []).append(rp)
-    inputs = sorted([sk, rp.renderer, rp.meta["mean_sha256"], rp.meta["var_sha256"]]
-                    for sk, rps in by_scene.items() for rp in rps)
+    inputs = sorted(
+        [sk, rp.renderer, rp.meta["mean_sha256"], rp.meta["var_sha256"]] for sk, rps in by_scene.items() for rp in rps
+    )
     out = p.run_dir / "reference_agreement.csv"
     stamp = p.run_dir / ".agreement.json"
     if store.up_to_date(stamp, inputs, [out]):
@@ -86,8 +99,14 @@ def write_agreement(p: Plan) -> Path | None:
                 refs = []
                 for rp in (a, b):
                     pth = store.cache_reference_paths(p.cache_dir, rp.cache_hash)
-                    refs.append(Reference(mean=read_exr(pth["mean"])[0], var_of_mean=read_exr(pth["var"])[0],
-                                          spp=rp.spp // rp.batches, batches=rp.batches))
+                    refs.append(
+                        Reference(
+                            mean=read_exr(pth["mean"])[0],
+                            var_of_mean=read_exr(pth["var"])[0],
+                            spp=rp.spp // rp.batches,
+                            batches=rp.batches,
+                        )
+                    )
                 rows.append(reference_agreement(refs[0], refs[1], sk, a.renderer, b.renderer))
     if not rows:
         return None

@@ -12,6 +12,7 @@ checks the shipped files against it):
     sky, a grey ground below the horizon and a small bright sun (about 2 degrees,
     radiance 2000) at elevation 35 degrees, so importance sampling matters.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -36,7 +37,7 @@ def wood_texture(n: int = 64) -> np.ndarray:
 
 def sky_map(width: int = 128, height: int = 64) -> np.ndarray:
     """(height, width, 3) float32 linear radiance of ``sky.exr`` (Mitsuba's lat-long: row 0 is up)."""
-    t = (np.arange(height) + 0.5) / height * np.pi          # polar angle from +y
+    t = (np.arange(height) + 0.5) / height * np.pi  # polar angle from +y
     u = (np.arange(width) + 0.5) / width * 2 * np.pi
     T, U = np.meshgrid(t, u, indexing="ij")
     elev = np.pi / 2 - T

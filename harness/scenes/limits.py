@@ -38,6 +38,7 @@ of its ``shapegroup``'s triangles, moved by the instance's ``to_world``).
 :data:`FLATTENED_BYTES_PER_TRIANGLE` bytes each, about 1.5 GB: the budget of one
 mesh of :data:`MAX_TRIANGLES`) before any mesh is built.
 """
+
 from __future__ import annotations
 
 import codecs
@@ -71,8 +72,7 @@ def _size(n: int) -> str:
     return f"{n:,} bytes"
 
 
-def check_regular_file(path, what: str, max_bytes: int, *, key: str | None = None,
-                       file: str | None = None) -> int:
+def check_regular_file(path, what: str, max_bytes: int, *, key: str | None = None, file: str | None = None) -> int:
     """Refuse anything but a regular file of at most ``max_bytes``; return its size.
 
     Parameters
@@ -99,8 +99,9 @@ def check_regular_file(path, what: str, max_bytes: int, *, key: str | None = Non
     try:
         st = os.stat(path)
     except FileNotFoundError:
-        raise SceneError(f"{what} file not found: {p}" if file else f"{what} file not found",
-                         file=file or p, key=key) from None
+        raise SceneError(
+            f"{what} file not found: {p}" if file else f"{what} file not found", file=file or p, key=key
+        ) from None
     except OSError as exc:  # ELOOP for a symlink loop, EACCES, ENAMETOOLONG
         raise err(f"cannot read {what}: {exc.strerror}") from None
     except ValueError:  # a NUL byte in the path
@@ -148,9 +149,12 @@ def count_triangles_upper_bound(path) -> int | None:
 def check_flattened(triangles: int, instances: int, *, file: str | None = None) -> None:
     """Refuse instancing whose flattened copies would exceed :data:`MAX_FLATTENED_TRIANGLES`."""
     if triangles > MAX_FLATTENED_TRIANGLES:
-        raise SceneError(f"flattening {instances} instances would make {triangles:,} triangles "
-                         f"(about {triangles * FLATTENED_BYTES_PER_TRIANGLE / GiB:.1f} GiB)",
-                         file=file, allowed=f"at most {MAX_FLATTENED_TRIANGLES:,} triangles of instances")
+        raise SceneError(
+            f"flattening {instances} instances would make {triangles:,} triangles "
+            f"(about {triangles * FLATTENED_BYTES_PER_TRIANGLE / GiB:.1f} GiB)",
+            file=file,
+            allowed=f"at most {MAX_FLATTENED_TRIANGLES:,} triangles of instances",
+        )
 
 
 def check_mesh_file(path, *, key: str | None = None, file: str | None = None) -> None:
@@ -170,16 +174,13 @@ def check_mesh_file(path, *, key: str | None = None, file: str | None = None) ->
         except UnicodeDecodeError:
             text = False
         if not text:
-            raise SceneError(f"mesh {path}: not a text OBJ file (binary bytes in its first 64 KiB)",
-                             **where)
+            raise SceneError(f"mesh {path}: not a text OBJ file (binary bytes in its first 64 KiB)", **where)
     n = count_triangles_upper_bound(path)
     if n is not None and n > MAX_TRIANGLES:
-        raise SceneError(f"mesh {path} declares {n:,} faces, over the limit of {MAX_TRIANGLES:,} triangles",
-                         **where)
+        raise SceneError(f"mesh {path} declares {n:,} faces, over the limit of {MAX_TRIANGLES:,} triangles", **where)
 
 
-def check_mesh_arrays(vertices, faces, path, *, key: str | None = None,
-                      file: str | None = None) -> None:
+def check_mesh_arrays(vertices, faces, path, *, key: str | None = None, file: str | None = None) -> None:
     """Triangle count, finite vertex coordinates and in-range indices of a parsed mesh.
 
     Raises
@@ -191,22 +192,30 @@ def check_mesh_arrays(vertices, faces, path, *, key: str | None = None,
     v = np.asarray(vertices)
     f = np.asarray(faces)
     if f.ndim != 2 or f.shape[1] != 3 or v.ndim != 2 or v.shape[1] != 3:
-        raise SceneError(f"mesh {path}: expected triangles and 3D vertices, got faces of shape "
-                         f"{f.shape} and vertices of shape {v.shape}", **where)
+        raise SceneError(
+            f"mesh {path}: expected triangles and 3D vertices, got faces of shape "
+            f"{f.shape} and vertices of shape {v.shape}",
+            **where,
+        )
     if len(f) > MAX_TRIANGLES:
-        raise SceneError(f"mesh {path} has {len(f):,} triangles, over the limit of {MAX_TRIANGLES:,}",
-                         **where)
+        raise SceneError(f"mesh {path} has {len(f):,} triangles, over the limit of {MAX_TRIANGLES:,}", **where)
     bad = ~np.isfinite(v).all(axis=1)
     if bad.any():
         i = int(np.argmax(bad))
-        raise SceneError(f"mesh {path}: vertex {i} is not finite ({v[i].tolist()}); "
-                         f"{int(bad.sum())} of {len(v)} vertices have NaN or Inf coordinates", **where)
+        raise SceneError(
+            f"mesh {path}: vertex {i} is not finite ({v[i].tolist()}); "
+            f"{int(bad.sum())} of {len(v)} vertices have NaN or Inf coordinates",
+            **where,
+        )
     if len(f):
         out = (f < 0) | (f >= len(v))
         if out.any():
             i = int(np.argmax(out.any(axis=1)))
-            raise SceneError(f"mesh {path}: face {i} has vertex index out of range "
-                             f"({f[i].tolist()}; the mesh has {len(v)} vertices)", **where)
+            raise SceneError(
+                f"mesh {path}: face {i} has vertex index out of range "
+                f"({f[i].tolist()}; the mesh has {len(v)} vertices)",
+                **where,
+            )
 
 
 def parse_xml(path, *, file: str | None = None):
@@ -233,11 +242,11 @@ def parse_xml(path, *, file: str | None = None):
     except defusedxml.DTDForbidden:
         raise SceneError("XML DTDs (<!DOCTYPE ...>) are not allowed in scene files", file=src) from None
     except defusedxml.EntitiesForbidden as exc:
-        raise SceneError(f"XML entity declarations are not allowed in scene files ({exc.name!r})",
-                         file=src) from None
+        raise SceneError(f"XML entity declarations are not allowed in scene files ({exc.name!r})", file=src) from None
     except defusedxml.ExternalReferenceForbidden:
         raise SceneError("XML external references are not allowed in scene files", file=src) from None
     except ParseError as exc:
         line = exc.position[0] if getattr(exc, "position", None) else None
-        raise SceneError(f"invalid XML: {exc.msg if hasattr(exc, 'msg') else exc}",
-                         file=f"{src}:{line}" if line else src) from None
+        raise SceneError(
+            f"invalid XML: {exc.msg if hasattr(exc, 'msg') else exc}", file=f"{src}:{line}" if line else src
+        ) from None

@@ -54,6 +54,7 @@ or, where anisotropic (``roughconductor``, ``roughdielectric``), both ``alpha_u`
 row-major).  As in Mitsuba's ``rectangle``, a transform with negative determinant
 keeps the transformed normal (the winding is flipped), and ``flip_normals`` flips it.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -109,8 +110,19 @@ from .transforms import rotation
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
 SHAPE_TYPES = ("rectangle", "cube", "disk", "sphere", "cylinder", "mesh")
-MATERIAL_TYPES = ("diffuse", "checkerboard", "bitmap", "conductor", "roughconductor", "dielectric",
-                  "thindielectric", "roughdielectric", "plastic", "roughplastic", "mask")
+MATERIAL_TYPES = (
+    "diffuse",
+    "checkerboard",
+    "bitmap",
+    "conductor",
+    "roughconductor",
+    "dielectric",
+    "thindielectric",
+    "roughdielectric",
+    "plastic",
+    "roughplastic",
+    "mask",
+)
 EMITTER_TYPES = ("point", "spot", "directional", "constant", "envmap")
 CAMERA_TYPES = ("perspective", "thinlens", "orthographic")
 FOV_AXES = ("x", "y", "smaller", "larger", "diagonal")
@@ -140,8 +152,7 @@ class _Ctx:
         allowed = set(required) | set(optional)
         for k in value:
             if k not in allowed:
-                raise self.error(f"{key}.{k}" if key else str(k), "unknown key",
-                                 allowed=", ".join(sorted(allowed)))
+                raise self.error(f"{key}.{k}" if key else str(k), "unknown key", allowed=", ".join(sorted(allowed)))
         return value
 
     def number(self, value, key: str, *, positive=False, nonneg=False, lo=None, hi=None) -> float:
@@ -171,8 +182,10 @@ class _Ctx:
         if not isinstance(value, (list, tuple)) or len(value) != n:
             what = f"a number or a list of {n} numbers" if allow_scalar else f"a list of {n} numbers"
             raise self.error(key, f"expected {what}, got {value!r}")
-        return tuple(self.number(v, f"{key}[{i}]", nonneg=nonneg, lo=0.0 if hi is not None else None,
-                                 hi=hi) for i, v in enumerate(value))
+        return tuple(
+            self.number(v, f"{key}[{i}]", nonneg=nonneg, lo=0.0 if hi is not None else None, hi=hi)
+            for i, v in enumerate(value)
+        )
 
 
 # -- transforms --------------------------------------------------------------------
@@ -190,9 +203,10 @@ def _parse_transform(ctx: _Ctx, value, key: str) -> np.ndarray:
     for i, step in enumerate(value):
         k = f"{key}[{i}]"
         if not isinstance(step, dict) or len(step) != 1:
-            raise ctx.error(k, "each step must be a mapping with exactly one key",
-                            allowed="scale, rotate, translate, matrix")
-        (op, arg), = step.items()
+            raise ctx.error(
+                k, "each step must be a mapping with exactly one key", allowed="scale, rotate, translate, matrix"
+            )
+        ((op, arg),) = step.items()
         if op == "scale":
             s = ctx.vec(arg, f"{k}.scale", 3, allow_scalar=True)
             if any(x == 0 for x in s):
@@ -214,8 +228,7 @@ def _parse_transform(ctx: _Ctx, value, key: str) -> np.ndarray:
             if abs(np.linalg.det(t[:3, :3])) < 1e-12:
                 raise ctx.error(f"{k}.matrix", "matrix is singular")
         else:
-            raise ctx.error(f"{k}.{op}", "unknown transform step",
-                            allowed="scale, rotate, translate, matrix")
+            raise ctx.error(f"{k}.{op}", "unknown transform step", allowed="scale, rotate, translate, matrix")
         m = t @ m
     return m
 
@@ -232,7 +245,7 @@ def load_texture(ctx: _Ctx, path: Path, key: str, *, raw: bool = False, exr_only
     allowed = (".exr",) if exr_only else (".png", ".jpg", ".jpeg", ".bmp", ".tga", ".exr")
     if suffix not in allowed:
         raise ctx.error(key, f"unsupported texture format {path.suffix!r}", allowed=", ".join(allowed))
-    if suffix != ".exr":        # 8-bit formats (Pillow reads the header first, then decodes)
+    if suffix != ".exr":  # 8-bit formats (Pillow reads the header first, then decodes)
         import warnings
 
         from PIL import Image as PILImage
@@ -245,18 +258,23 @@ def load_texture(ctx: _Ctx, path: Path, key: str, *, raw: bool = False, exr_only
         if len(head) == 24 and head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR":
             w, h = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
             if w * h > MAX_TEXELS:
-                raise ctx.error(key, f"texture {path} is too large ({w} x {h} texels)",
-                                allowed=f"at most {MAX_TEXELS} texels")
+                raise ctx.error(
+                    key, f"texture {path} is too large ({w} x {h} texels)", allowed=f"at most {MAX_TEXELS} texels"
+                )
         try:
             with warnings.catch_warnings(), PILImage.open(path) as im:
                 warnings.simplefilter("ignore", PILImage.DecompressionBombWarning)
                 w, h = im.size
                 if w * h > MAX_TEXELS:
-                    raise ctx.error(key, f"texture {path} is too large ({w} x {h} texels)",
-                                    allowed=f"at most {MAX_TEXELS} texels")
+                    raise ctx.error(
+                        key, f"texture {path} is too large ({w} x {h} texels)", allowed=f"at most {MAX_TEXELS} texels"
+                    )
                 if im.mode not in ("RGB", "RGBA", "L", "LA", "P"):
-                    raise ctx.error(key, f"texture {path} has unsupported mode {im.mode}",
-                                    allowed="8-bit RGB, RGBA, grey or palette images")
+                    raise ctx.error(
+                        key,
+                        f"texture {path} has unsupported mode {im.mode}",
+                        allowed="8-bit RGB, RGBA, grey or palette images",
+                    )
                 arr = np.asarray(im.convert("RGB"), np.float64) / 255.0
         except SceneError:
             raise
@@ -275,8 +293,9 @@ def load_texture(ctx: _Ctx, path: Path, key: str, *, raw: bool = False, exr_only
                 lo, hi = (np.asarray(c, np.int64) for c in f.header()["dataWindow"])
             w, h = (int(n) for n in hi - lo + 1)
             if w * h > MAX_TEXELS:
-                raise ctx.error(key, f"texture {path} is too large ({w} x {h} texels)",
-                                allowed=f"at most {MAX_TEXELS} texels")
+                raise ctx.error(
+                    key, f"texture {path} is too large ({w} x {h} texels)", allowed=f"at most {MAX_TEXELS} texels"
+                )
             with OpenEXR.File(str(path), separate_channels=True) as f:
                 ch = f.channels()
                 names = set(ch)
@@ -315,12 +334,15 @@ def _load_obj_as_mitsuba(ctx: _Ctx, path: Path, key: str, flip_tex_coords: bool)
         p = mi.traverse(mesh)
         v = np.array(p["vertex_positions"], dtype=np.float64).reshape(-1, 3)
         f = np.array(p["faces"], dtype=np.int64).reshape(-1, 3)
-        uv = np.array(p["vertex_texcoords"], dtype=np.float64).reshape(-1, 2) if "vertex_texcoords" in p.keys() else None
+        uv = (
+            np.array(p["vertex_texcoords"], dtype=np.float64).reshape(-1, 2) if "vertex_texcoords" in p.keys() else None
+        )
     return v, f, (uv if uv is not None and len(uv) == len(v) else None)
 
 
-def _load_mesh_file(ctx: _Ctx, path: Path, key: str, shape_index=None, mitsuba_obj: bool = False,
-                    flip_tex_coords: bool = True):
+def _load_mesh_file(
+    ctx: _Ctx, path: Path, key: str, shape_index=None, mitsuba_obj: bool = False, flip_tex_coords: bool = True
+):
     import trimesh
 
     if path.suffix.lower() == ".serialized":
@@ -356,16 +378,38 @@ def _load_mesh_file(ctx: _Ctx, path: Path, key: str, shape_index=None, mitsuba_o
 
 # -- sections ----------------------------------------------------------------------
 _MATERIAL_KEYS = {
-    "diffuse": ("albedo",), "checkerboard": ("color0", "color1", "uv_scale", "uv_offset"),
-    "bitmap": ("file", "uv_scale", "uv_offset", "raw"), "conductor": ("eta", "k"),
+    "diffuse": ("albedo",),
+    "checkerboard": ("color0", "color1", "uv_scale", "uv_offset"),
+    "bitmap": ("file", "uv_scale", "uv_offset", "raw"),
+    "conductor": ("eta", "k"),
     "roughconductor": ("alpha", "alpha_u", "alpha_v", "distribution", "sample_visible", "eta", "k"),
     "plastic": ("diffuse_reflectance", "specular_reflectance", "int_ior", "ext_ior", "nonlinear"),
     "mask": ("opacity", "bsdf"),
     "thindielectric": ("int_ior", "ext_ior", "specular_reflectance", "specular_transmittance"),
-    "roughdielectric": ("int_ior", "ext_ior", "specular_reflectance", "specular_transmittance", "alpha",
-                        "alpha_u", "alpha_v", "distribution", "sample_visible"),
-    "roughplastic": ("diffuse_reflectance", "specular_reflectance", "int_ior", "ext_ior", "nonlinear",
-                     "alpha", "alpha_u", "alpha_v", "distribution", "sample_visible"), "dielectric": ("int_ior", "ext_ior"),
+    "roughdielectric": (
+        "int_ior",
+        "ext_ior",
+        "specular_reflectance",
+        "specular_transmittance",
+        "alpha",
+        "alpha_u",
+        "alpha_v",
+        "distribution",
+        "sample_visible",
+    ),
+    "roughplastic": (
+        "diffuse_reflectance",
+        "specular_reflectance",
+        "int_ior",
+        "ext_ior",
+        "nonlinear",
+        "alpha",
+        "alpha_u",
+        "alpha_v",
+        "distribution",
+        "sample_visible",
+    ),
+    "dielectric": ("int_ior", "ext_ior"),
 }
 
 
@@ -379,8 +423,9 @@ def _flag(ctx: _Ctx, m: dict, key: str, name: str, default: bool) -> bool:
 def _distribution(ctx: _Ctx, m: dict, key: str, default: str = "ggx") -> str:
     d = m.get("distribution", default)
     if d not in MICROFACET_DISTRIBUTIONS:
-        raise ctx.error(f"{key}.distribution", f"unknown microfacet distribution {d!r}",
-                        allowed=", ".join(MICROFACET_DISTRIBUTIONS))
+        raise ctx.error(
+            f"{key}.distribution", f"unknown microfacet distribution {d!r}", allowed=", ".join(MICROFACET_DISTRIBUTIONS)
+        )
     return d
 
 
@@ -389,17 +434,21 @@ def _roughness(ctx: _Ctx, m: dict, key: str, anisotropic: bool = True) -> tuple[
     ``alpha_u`` and ``alpha_v`` (as Mitsuba's microfacet models take them)."""
     has_uv = "alpha_u" in m or "alpha_v" in m
     if has_uv and not anisotropic:
-        raise ctx.error(f"{key}.{'alpha_u' if 'alpha_u' in m else 'alpha_v'}",
-                        "this material is isotropic (Mitsuba refuses anisotropic roughness here)",
-                        allowed="alpha")
+        raise ctx.error(
+            f"{key}.{'alpha_u' if 'alpha_u' in m else 'alpha_v'}",
+            "this material is isotropic (Mitsuba refuses anisotropic roughness here)",
+            allowed="alpha",
+        )
     if has_uv:
         if "alpha" in m:
             raise ctx.error(f"{key}.alpha", "give either alpha or both alpha_u and alpha_v, not both")
         for name in ("alpha_u", "alpha_v"):
             if name not in m:
                 raise ctx.error(f"{key}.{name}", "alpha_u and alpha_v go together: missing required key")
-        return (ctx.number(m["alpha_u"], f"{key}.alpha_u", positive=True),
-                ctx.number(m["alpha_v"], f"{key}.alpha_v", positive=True))
+        return (
+            ctx.number(m["alpha_u"], f"{key}.alpha_u", positive=True),
+            ctx.number(m["alpha_v"], f"{key}.alpha_v", positive=True),
+        )
     return ctx.number(m.get("alpha", 0.1), f"{key}.alpha", positive=True), None
 
 
@@ -451,8 +500,11 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
             raise ctx.error(f"{key}.bsdf", "missing required key for type mask")
         base = _parse_material(ctx, m["bsdf"], f"{key}.bsdf", base_dir)
         if base.type not in ("diffuse", "checkerboard", "bitmap"):
-            raise ctx.error(f"{key}.bsdf.type", f"a mask's base must be diffuse, not {base.type}",
-                            allowed="diffuse, checkerboard, bitmap")
+            raise ctx.error(
+                f"{key}.bsdf.type",
+                f"a mask's base must be diffuse, not {base.type}",
+                allowed="diffuse, checkerboard, bitmap",
+            )
         op = m.get("opacity", 0.5)
         if isinstance(op, dict):
             t = ctx.mapping(op, f"{key}.opacity", required=("file",), optional=("uv_scale", "raw"))
@@ -467,43 +519,60 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
             return Mask(base, 1.0, Bitmap(str(t["file"]), data, sc, raw))
         return Mask(base, ctx.number(op, f"{key}.opacity", lo=0.0, hi=1.0))
     if typ in ("plastic", "roughplastic"):
-        dr = ctx.vec(m.get("diffuse_reflectance", 0.5), f"{key}.diffuse_reflectance", 3,
-                     allow_scalar=True, hi=1.0)
-        sr = ctx.vec(m.get("specular_reflectance", 1.0), f"{key}.specular_reflectance", 3,
-                     allow_scalar=True, hi=1.0)
+        dr = ctx.vec(m.get("diffuse_reflectance", 0.5), f"{key}.diffuse_reflectance", 3, allow_scalar=True, hi=1.0)
+        sr = ctx.vec(m.get("specular_reflectance", 1.0), f"{key}.specular_reflectance", 3, allow_scalar=True, hi=1.0)
         i = ctx.number(m.get("int_ior", POLYPROPYLENE_IOR), f"{key}.int_ior", positive=True)
         e = ctx.number(m.get("ext_ior", AIR_IOR), f"{key}.ext_ior", positive=True)
         nl = _flag(ctx, m, key, "nonlinear", False)
         if typ == "plastic":
             return Plastic(dr, sr, i, e, nl)
         if i == e:
-            raise ctx.error(f"{key}.int_ior", f"int_ior and ext_ior must differ (both {i})",
-                            allowed="an int_ior other than ext_ior (Mitsuba's roughplastic refuses equal ones)")
+            raise ctx.error(
+                f"{key}.int_ior",
+                f"int_ior and ext_ior must differ (both {i})",
+                allowed="an int_ior other than ext_ior (Mitsuba's roughplastic refuses equal ones)",
+            )
         alpha, _ = _roughness(ctx, m, key, anisotropic=False)
-        return RoughPlastic(dr, sr, i, e, nl, alpha, _distribution(ctx, m, key, "beckmann"),
-                            _flag(ctx, m, key, "sample_visible", True))
+        return RoughPlastic(
+            dr, sr, i, e, nl, alpha, _distribution(ctx, m, key, "beckmann"), _flag(ctx, m, key, "sample_visible", True)
+        )
     i = ctx.number(m.get("int_ior", 1.5046), f"{key}.int_ior", positive=True)
     e = ctx.number(m.get("ext_ior", 1.000277), f"{key}.ext_ior", positive=True)
     if typ == "dielectric":
         return Dielectric(i, e)
-    sr = ctx.vec(m.get("specular_reflectance", 1.0), f"{key}.specular_reflectance", 3,
-                 allow_scalar=True, hi=1.0)
-    st = ctx.vec(m.get("specular_transmittance", 1.0), f"{key}.specular_transmittance", 3,
-                 allow_scalar=True, hi=1.0)
+    sr = ctx.vec(m.get("specular_reflectance", 1.0), f"{key}.specular_reflectance", 3, allow_scalar=True, hi=1.0)
+    st = ctx.vec(m.get("specular_transmittance", 1.0), f"{key}.specular_transmittance", 3, allow_scalar=True, hi=1.0)
     if typ == "thindielectric":
         return ThinDielectric(i, e, sr, st)
     if i == e:
-        raise ctx.error(f"{key}.int_ior", f"int_ior and ext_ior must differ (both {i})",
-                        allowed="an int_ior other than ext_ior (Mitsuba's roughdielectric refuses equal ones)")
+        raise ctx.error(
+            f"{key}.int_ior",
+            f"int_ior and ext_ior must differ (both {i})",
+            allowed="an int_ior other than ext_ior (Mitsuba's roughdielectric refuses equal ones)",
+        )
     alpha, alpha_v = _roughness(ctx, m, key)
-    return RoughDielectric(alpha, i, e, _distribution(ctx, m, key, "beckmann"), alpha_v,
-                           _flag(ctx, m, key, "sample_visible", True), sr, st)
+    return RoughDielectric(
+        alpha, i, e, _distribution(ctx, m, key, "beckmann"), alpha_v, _flag(ctx, m, key, "sample_visible", True), sr, st
+    )
 
 
 def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, index: int) -> Shape:
-    s = ctx.mapping(value, key, required=("type", "material"),
-                    optional=("name", "file", "shape_index", "to_world", "flip_normals", "emitter",
-                              "flip_tex_coords", "mitsuba_obj", "vertex_normals"))
+    s = ctx.mapping(
+        value,
+        key,
+        required=("type", "material"),
+        optional=(
+            "name",
+            "file",
+            "shape_index",
+            "to_world",
+            "flip_normals",
+            "emitter",
+            "flip_tex_coords",
+            "mitsuba_obj",
+            "vertex_normals",
+        ),
+    )
     typ = s["type"]
     if typ == "rectangle":
         v, f, uv = rectangle_mesh()
@@ -527,10 +596,16 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         mitsuba_obj = s.get("mitsuba_obj", False)
         if not isinstance(mitsuba_obj, bool):
             raise ctx.error(f"{key}.mitsuba_obj", f"expected true or false, got {mitsuba_obj!r}")
-        v, f, uv = _load_mesh_file(ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file",
-                                   s.get("shape_index"), mitsuba_obj=mitsuba_obj, flip_tex_coords=flip_uv)
+        v, f, uv = _load_mesh_file(
+            ctx,
+            Path(os.path.abspath(base_dir / s["file"])),
+            f"{key}.file",
+            s.get("shape_index"),
+            mitsuba_obj=mitsuba_obj,
+            flip_tex_coords=flip_uv,
+        )
         if flip_uv and uv is not None and not (mitsuba_obj and s["file"].lower().endswith(".obj")):
-            uv = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])     # v -> 1 - v (Mitsuba's obj default)
+            uv = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])  # v -> 1 - v (Mitsuba's obj default)
     else:
         raise ctx.error(f"{key}.type", f"unknown shape type {typ!r}", allowed=", ".join(SHAPE_TYPES))
     if typ != "mesh" and "file" in s:
@@ -558,21 +633,26 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
     if smooth:
         if typ != "mesh":
             raise ctx.error(f"{key}.vertex_normals", f"only shapes of type mesh take vertex normals, not {typ}")
-        normals = _mitsuba_vertex_normals(ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file",
-                                          s.get("shape_index"), m, v)
+        normals = _mitsuba_vertex_normals(
+            ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file", s.get("shape_index"), m, v
+        )
         if flip:
             normals = -normals
 
     mat = s["material"]
     if isinstance(mat, str):
         if mat not in materials:
-            raise ctx.error(f"{key}.material", f"unknown material {mat!r}",
-                            allowed=", ".join(sorted(materials)) or "none defined")
+            raise ctx.error(
+                f"{key}.material", f"unknown material {mat!r}", allowed=", ".join(sorted(materials)) or "none defined"
+            )
         material = materials[mat]
     else:
         material = _parse_material(ctx, mat, f"{key}.material", base_dir)
-    if isinstance(material, Mask) and (material.opacity_texture is not None
-                                       or isinstance(material.bsdf, (Checkerboard, Bitmap))) and uv is None:
+    if (
+        isinstance(material, Mask)
+        and (material.opacity_texture is not None or isinstance(material.bsdf, (Checkerboard, Bitmap)))
+        and uv is None
+    ):
         raise ctx.error(f"{key}.material", "a textured mask needs texture coordinates; mesh has none")
     if isinstance(material, (Checkerboard, Bitmap)) and uv is None:
         raise ctx.error(f"{key}.material", f"a {material.type} texture needs texture coordinates; mesh has none")
@@ -582,19 +662,26 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         e = ctx.mapping(s["emitter"], f"{key}.emitter", required=("radiance",), optional=("type",))
         if e.get("type", "area") != "area":
             raise ctx.error(f"{key}.emitter.type", f"unknown emitter type {e['type']!r}", allowed="area")
-        emitter = np.asarray(ctx.vec(e["radiance"], f"{key}.emitter.radiance", 3,
-                                     allow_scalar=True, nonneg=True), dtype=np.float32)
+        emitter = np.asarray(
+            ctx.vec(e["radiance"], f"{key}.emitter.radiance", 3, allow_scalar=True, nonneg=True), dtype=np.float32
+        )
     name = s.get("name", f"shape{index}")
     if not isinstance(name, str):
         raise ctx.error(f"{key}.name", f"expected a string, got {name!r}")
-    return Shape(name=name, vertices=v,
-                 faces=np.ascontiguousarray(f, dtype=np.int32),
-                 uv=None if uv is None else np.ascontiguousarray(uv, dtype=np.float32),
-                 material=material, emitter=emitter, normals=normals)
+    return Shape(
+        name=name,
+        vertices=v,
+        faces=np.ascontiguousarray(f, dtype=np.int32),
+        uv=None if uv is None else np.ascontiguousarray(uv, dtype=np.float32),
+        material=material,
+        emitter=emitter,
+        normals=normals,
+    )
 
 
-def _mitsuba_vertex_normals(ctx: _Ctx, path: Path, key: str, shape_index, m: np.ndarray,
-                            v: np.ndarray) -> np.ndarray | None:
+def _mitsuba_vertex_normals(
+    ctx: _Ctx, path: Path, key: str, shape_index, m: np.ndarray, v: np.ndarray
+) -> np.ndarray | None:
     """(V, 3) float32 world-space vertex normals of a mesh file as Mitsuba's own ``obj``,
     ``ply`` or ``serialized`` plugin (``scalar_rgb``) shades it under ``to_world = m``:
     the file's normals transformed as normals, or where it has none, the ones Mitsuba
@@ -619,8 +706,11 @@ def _mitsuba_vertex_normals(ctx: _Ctx, path: Path, key: str, shape_index, m: np.
         n = np.array(p["vertex_normals"], dtype=np.float32).reshape(-1, 3) if "vertex_normals" in p.keys() else None
     scale = float(np.abs(v).max()) + 1.0
     if n is None or len(n) != len(v) or pos.shape != v.shape or not np.allclose(pos, v, rtol=0, atol=1e-5 * scale):
-        warnings.warn(f"{ctx.file}: {key}: Mitsuba reads {path} with other vertices than this loader; "
-                      "its vertex normals are not used (face normals shade)", stacklevel=2)
+        warnings.warn(
+            f"{ctx.file}: {key}: Mitsuba reads {path} with other vertices than this loader; "
+            "its vertex normals are not used (face normals shade)",
+            stacklevel=2,
+        )
         return None
     return np.ascontiguousarray(n, dtype=np.float32)
 
@@ -631,16 +721,25 @@ def _parse_emitter(ctx: _Ctx, value, key: str, base_dir: Path):
     typ = value["type"]
     if typ == "point":
         e = ctx.mapping(value, key, required=("type", "position", "intensity"))
-        return PointLight(ctx.vec(e["position"], f"{key}.position", 3),
-                          ctx.vec(e["intensity"], f"{key}.intensity", 3, allow_scalar=True, nonneg=True))
+        return PointLight(
+            ctx.vec(e["position"], f"{key}.position", 3),
+            ctx.vec(e["intensity"], f"{key}.intensity", 3, allow_scalar=True, nonneg=True),
+        )
     if typ == "spot":
-        e = ctx.mapping(value, key, required=("type", "position", "intensity"),
-                        optional=("direction", "target", "cutoff_angle", "beam_width"))
+        e = ctx.mapping(
+            value,
+            key,
+            required=("type", "position", "intensity"),
+            optional=("direction", "target", "cutoff_angle", "beam_width"),
+        )
         pos = ctx.vec(e["position"], f"{key}.position", 3)
         if ("direction" in e) == ("target" in e):
             raise ctx.error(f"{key}.direction", "give exactly one of direction and target")
-        d = (np.asarray(ctx.vec(e["direction"], f"{key}.direction", 3)) if "direction" in e
-             else np.subtract(ctx.vec(e["target"], f"{key}.target", 3), pos))
+        d = (
+            np.asarray(ctx.vec(e["direction"], f"{key}.direction", 3))
+            if "direction" in e
+            else np.subtract(ctx.vec(e["target"], f"{key}.target", 3), pos)
+        )
         if not np.linalg.norm(d) > 0:
             raise ctx.error(f"{key}.{'direction' if 'direction' in e else 'target'}", "the spot's axis is zero")
         cutoff = ctx.number(e.get("cutoff_angle", 20.0), f"{key}.cutoff_angle")
@@ -649,20 +748,25 @@ def _parse_emitter(ctx: _Ctx, value, key: str, base_dir: Path):
         beam = ctx.number(e.get("beam_width", cutoff * 0.75), f"{key}.beam_width")
         if not 0 <= beam < cutoff:
             raise ctx.error(f"{key}.beam_width", f"must be in [0, cutoff_angle = {cutoff}) degrees, got {beam!r}")
-        return SpotLight(pos, tuple(float(x) for x in d / np.linalg.norm(d)),
-                         ctx.vec(e["intensity"], f"{key}.intensity", 3, allow_scalar=True, nonneg=True),
-                         cutoff, beam)
+        return SpotLight(
+            pos,
+            tuple(float(x) for x in d / np.linalg.norm(d)),
+            ctx.vec(e["intensity"], f"{key}.intensity", 3, allow_scalar=True, nonneg=True),
+            cutoff,
+            beam,
+        )
     if typ == "directional":
         e = ctx.mapping(value, key, required=("type", "direction", "irradiance"))
         d = np.asarray(ctx.vec(e["direction"], f"{key}.direction", 3))
         if not np.linalg.norm(d) > 0:
             raise ctx.error(f"{key}.direction", "the direction is zero")
-        return DirectionalLight(tuple(float(x) for x in d / np.linalg.norm(d)),
-                                ctx.vec(e["irradiance"], f"{key}.irradiance", 3, allow_scalar=True, nonneg=True))
+        return DirectionalLight(
+            tuple(float(x) for x in d / np.linalg.norm(d)),
+            ctx.vec(e["irradiance"], f"{key}.irradiance", 3, allow_scalar=True, nonneg=True),
+        )
     if typ == "constant":
         e = ctx.mapping(value, key, required=("type", "radiance"))
-        return ConstantEnvironment(ctx.vec(e["radiance"], f"{key}.radiance", 3, allow_scalar=True,
-                                           nonneg=True))
+        return ConstantEnvironment(ctx.vec(e["radiance"], f"{key}.radiance", 3, allow_scalar=True, nonneg=True))
     if typ == "envmap":
         e = ctx.mapping(value, key, required=("type", "file"), optional=("scale", "to_world"))
         if not isinstance(e["file"], str):
@@ -672,8 +776,7 @@ def _parse_emitter(ctx: _Ctx, value, key: str, base_dir: Path):
         r = m[:3, :3]
         if not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or np.linalg.det(r) < 0:
             raise ctx.error(f"{key}.to_world", "an environment map's to_world must be a rotation")
-        return EnvironmentMap(e["file"], data, r, ctx.number(e.get("scale", 1.0), f"{key}.scale",
-                                                               nonneg=True))
+        return EnvironmentMap(e["file"], data, r, ctx.number(e.get("scale", 1.0), f"{key}.scale", nonneg=True))
     raise ctx.error(f"{key}.type", f"unknown emitter type {typ!r}", allowed=", ".join(EMITTER_TYPES))
 
 
@@ -687,15 +790,32 @@ def _parse_resolution(ctx: _Ctx, value, key: str) -> tuple[int, int]:
     return w, h
 
 
-def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth=None,
-                rr_depth=None) -> Scene:
+def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth=None, rr_depth=None) -> Scene:
     """Build a Scene from parsed YAML ``data`` (errors name ``source`` and the key)."""
     ctx = _Ctx(source)
-    d = ctx.mapping(data, "", required=("camera", "shapes"),
-                    optional=("name", "integrator", "materials", "emitters", "environment_index"))
-    cam = ctx.mapping(d["camera"], "camera", required=("origin", "target"),
-                      optional=("type", "fov", "up", "fov_axis", "resolution", "aperture_radius",
-                                "focus_distance", "near_clip", "far_clip", "scale"))
+    d = ctx.mapping(
+        data,
+        "",
+        required=("camera", "shapes"),
+        optional=("name", "integrator", "materials", "emitters", "environment_index"),
+    )
+    cam = ctx.mapping(
+        d["camera"],
+        "camera",
+        required=("origin", "target"),
+        optional=(
+            "type",
+            "fov",
+            "up",
+            "fov_axis",
+            "resolution",
+            "aperture_radius",
+            "focus_distance",
+            "near_clip",
+            "far_clip",
+            "scale",
+        ),
+    )
     kind = cam.get("type", "perspective")
     if kind not in CAMERA_TYPES:
         raise ctx.error("camera.type", f"unknown camera type {kind!r}", allowed=", ".join(CAMERA_TYPES))
@@ -703,12 +823,15 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     if kind == "orthographic":
         for k in ("fov", "fov_axis"):
             if k in cam:
-                raise ctx.error(f"camera.{k}", "an orthographic camera has no field of view",
-                                allowed="scale: half the view's width and height in world units")
+                raise ctx.error(
+                    f"camera.{k}",
+                    "an orthographic camera has no field of view",
+                    allowed="scale: half the view's width and height in world units",
+                )
         ortho_scale = ctx.vec(cam.get("scale", 1.0), "camera.scale", 2, allow_scalar=True)
         if not all(x > 0 for x in ortho_scale):
             raise ctx.error("camera.scale", f"must be positive, got {cam['scale']!r}")
-        cam = {**cam, "fov": 90.0}           # unused by the orthographic projection
+        cam = {**cam, "fov": 90.0}  # unused by the orthographic projection
     elif "scale" in cam:
         raise ctx.error("camera.scale", "only an orthographic camera takes this key")
     elif "fov" not in cam:
@@ -738,10 +861,8 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     fov_axis = cam.get("fov_axis", "x")
     if fov_axis not in FOV_AXES:
         raise ctx.error("camera.fov_axis", f"unknown fov axis {fov_axis!r}", allowed=", ".join(FOV_AXES))
-    near_clip = (ctx.number(cam["near_clip"], "camera.near_clip", positive=True) if "near_clip" in cam
-                 else NEAR_CLIP)
-    far_clip = (ctx.number(cam["far_clip"], "camera.far_clip", positive=True) if "far_clip" in cam
-                else FAR_CLIP)
+    near_clip = ctx.number(cam["near_clip"], "camera.near_clip", positive=True) if "near_clip" in cam else NEAR_CLIP
+    far_clip = ctx.number(cam["far_clip"], "camera.far_clip", positive=True) if "far_clip" in cam else FAR_CLIP
     if not far_clip > near_clip:
         raise ctx.error("camera.far_clip", f"must be greater than near_clip ({near_clip}), got {far_clip}")
     w, h = _parse_resolution(ctx, cam.get("resolution", [256, 256]), "camera.resolution")
@@ -773,29 +894,52 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     if len(envs) > 1:
         raise ctx.error("emitters", "at most one environment emitter (constant or envmap)")
     env_index = None
-    if "environment_index" in d:        # the environment's place among the point lights
+    if "environment_index" in d:  # the environment's place among the point lights
         env_index = ctx.integer(d["environment_index"], "environment_index", lo=0)
         if not envs or env_index > len(points):
-            raise ctx.error("environment_index", f"must be at most {len(points)} (the point lights) "
-                            "and needs an environment emitter")
+            raise ctx.error(
+                "environment_index",
+                f"must be at most {len(points)} (the point lights) and needs an environment emitter",
+            )
 
     shapes_in = d["shapes"]
     if not isinstance(shapes_in, list) or not shapes_in:
         raise ctx.error("shapes", "expected a non-empty list of shapes")
-    shapes = [_parse_shape(ctx, s, f"shapes[{i}]", materials, base_dir, i)
-              for i, s in enumerate(shapes_in)]
+    shapes = [_parse_shape(ctx, s, f"shapes[{i}]", materials, base_dir, i) for i, s in enumerate(shapes_in)]
     if not any(s.emitter is not None and np.any(s.emitter > 0) for s in shapes) and not emitters:
-        raise ctx.error("shapes", "scene has no emitter with positive radiance "
-                        "(add emitter: {radiance: [r, g, b]} to a shape, or an emitters: list)")
+        raise ctx.error(
+            "shapes",
+            "scene has no emitter with positive radiance "
+            "(add emitter: {radiance: [r, g, b]} to a shape, or an emitters: list)",
+        )
     name = d.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise ctx.error("name", f"expected a string, got {name!r}")
-    camera = Camera(origin=origin, target=target, up=up, fov=fov, fov_axis=fov_axis, width=w, height=h,
-                    kind=kind, aperture_radius=aperture, focus_distance=focus, near_clip=near_clip,
-                    far_clip=far_clip, ortho_scale=ortho_scale)
-    return Scene(name=name, source=source, camera=camera, shapes=shapes,
-                 integrator=Integrator(max_depth=md, rr_depth=rr), point_lights=points,
-                 environment=envs[0] if envs else None, environment_index=env_index)
+    camera = Camera(
+        origin=origin,
+        target=target,
+        up=up,
+        fov=fov,
+        fov_axis=fov_axis,
+        width=w,
+        height=h,
+        kind=kind,
+        aperture_radius=aperture,
+        focus_distance=focus,
+        near_clip=near_clip,
+        far_clip=far_clip,
+        ortho_scale=ortho_scale,
+    )
+    return Scene(
+        name=name,
+        source=source,
+        camera=camera,
+        shapes=shapes,
+        integrator=Integrator(max_depth=md, rr_depth=rr),
+        point_lights=points,
+        environment=envs[0] if envs else None,
+        environment_index=env_index,
+    )
 
 
 def load_scene(name_or_path, resolution=None, max_depth=None, rr_depth=None) -> Scene:
@@ -824,20 +968,22 @@ def load_scene(name_or_path, resolution=None, max_depth=None, rr_depth=None) -> 
         path = Path(text)
         source = text
         if not os.path.lexists(path):  # a device or a symlink loop: load_bounded names it
-            raise SceneError(f"no such scene file or built-in scene {text!r}",
-                             allowed="a .yaml or Mitsuba .xml path or one of " + ", ".join(builtin_names()))
+            raise SceneError(
+                f"no such scene file or built-in scene {text!r}",
+                allowed="a .yaml or Mitsuba .xml path or one of " + ", ".join(builtin_names()),
+            )
         if path.suffix.lower() == ".xml":
             from .mitsuba_xml import read_xml
 
             data, relocate = read_xml(path, source)
             try:
-                scene = parse_scene(data, source, path.parent, resolution=resolution,
-                                    max_depth=max_depth, rr_depth=rr_depth)
+                scene = parse_scene(
+                    data, source, path.parent, resolution=resolution, max_depth=max_depth, rr_depth=rr_depth
+                )
             except SceneError as exc:
                 raise relocate(exc) from None
             scene.xml_sha256 = hashlib.sha256(path.read_bytes()).hexdigest()
             return scene
     # size, nesting, node and alias limits before anything is built (harness.safeyaml)
     data, _ = load_bounded(path, SCENE_LIMITS, SceneError, source=source)
-    return parse_scene(data, source, path.parent, resolution=resolution,
-                       max_depth=max_depth, rr_depth=rr_depth)
+    return parse_scene(data, source, path.parent, resolution=resolution, max_depth=max_depth, rr_depth=rr_depth)

@@ -15,6 +15,7 @@ loaded object for a value as Mitsuba's RGB variants compute it (spectra given by
 wavelengths, named IORs, conductor presets, defaults).  Meshes and image files are
 never opened by Mitsuba here: the converter reads them behind the file limits.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -94,15 +95,18 @@ def vet(path, source: str | None = None) -> Vetted:
 
     def visit(p: Path, shown: str, chain: list, where: str | None):
         if len(chain) > MAX_INCLUDE_DEPTH:
-            raise SceneError(f"<include> nested deeper than {MAX_INCLUDE_DEPTH} files", file=where,
-                             allowed=f"at most {MAX_INCLUDE_DEPTH} levels")
-        size = limits.check_regular_file(p, "XML scene", limits.MAX_XML_BYTES,
-                                         file=where) if where else None
-        limits.parse_xml(p, file=shown)       # size, DTD, entities, external references, syntax
+            raise SceneError(
+                f"<include> nested deeper than {MAX_INCLUDE_DEPTH} files",
+                file=where,
+                allowed=f"at most {MAX_INCLUDE_DEPTH} levels",
+            )
+        size = limits.check_regular_file(p, "XML scene", limits.MAX_XML_BYTES, file=where) if where else None
+        limits.parse_xml(p, file=shown)  # size, DTD, entities, external references, syntax
         out.total_bytes += size if size is not None else os.path.getsize(p)
         if out.total_bytes > MAX_TOTAL_XML_BYTES:
-            raise SceneError(f"the scene's XML files (with their includes) exceed {MAX_TOTAL_XML_BYTES:,} bytes",
-                             file=where or shown)
+            raise SceneError(
+                f"the scene's XML files (with their includes) exceed {MAX_TOTAL_XML_BYTES:,} bytes", file=where or shown
+            )
         key = os.path.realpath(p)
         out.files.append(key)
         here = Path(os.path.abspath(p)).parent
@@ -127,11 +131,14 @@ def vet(path, source: str | None = None) -> Vetted:
                         raise SceneError("<include> without a filename", file=at)
                     target = find(name, here, main)
                     if target is None:
-                        raise SceneError(f"<include>: included file {name!r} not found",
-                                         file=at, allowed="a file relative to the including file or a <path> folder")
+                        raise SceneError(
+                            f"<include>: included file {name!r} not found",
+                            file=at,
+                            allowed="a file relative to the including file or a <path> folder",
+                        )
                     real = os.path.realpath(target)
                     if real in chain:
-                        loop = " -> ".join([*(Path(c_).name for c_ in chain[chain.index(real):]), Path(real).name])
+                        loop = " -> ".join([*(Path(c_).name for c_ in chain[chain.index(real) :]), Path(real).name])
                         raise SceneError(f"<include> cycle: {name!r} is already being included ({loop})", file=at)
                     visit(target, str(target), [*chain, real], at)
                 walk(c)
@@ -160,14 +167,16 @@ def variant():
     from harness.llvm import ensure_llvm
 
     try:
-        ensure_llvm()          # importing Dr.Jit loads libLLVM, even for the scalar variants
+        ensure_llvm()  # importing Dr.Jit loads libLLVM, even for the scalar variants
     except RendererError:
-        pass                   # scalar_rgb itself runs without it
+        pass  # scalar_rgb itself runs without it
     try:
         import mitsuba as mi
     except ImportError as exc:
-        raise SceneError(f"Mitsuba XML scenes are read by Mitsuba's parser, which cannot be imported: {exc}",
-                         allowed="pip install mitsuba") from None
+        raise SceneError(
+            f"Mitsuba XML scenes are read by Mitsuba's parser, which cannot be imported: {exc}",
+            allowed="pip install mitsuba",
+        ) from None
 
     prev = mi.variant()
     if prev != VARIANT:
@@ -306,8 +315,7 @@ def parse(path, source: str | None = None) -> Parsed:
         for f in state.files:
             real = os.path.realpath(str(f))
             if real not in vetted.files:
-                raise SceneError(f"Mitsuba's parser read {f}, which the include check did not find",
-                                 file=source)
+                raise SceneError(f"Mitsuba's parser read {f}, which the include check did not find", file=source)
         return Parsed(mi, state, source, Path(os.path.abspath(path)), vetted)
     finally:
         ctx.__exit__(None, None, None)

@@ -55,6 +55,7 @@ applied with a warning, not silently: one-sided ``diffuse``/``conductor`` BSDFs
 become two-sided.  Mesh files keep the vertex normals Mitsuba's plugin shades with
 (unless ``face_normals``).
 """
+
 from __future__ import annotations
 
 import copy
@@ -73,16 +74,30 @@ from . import limits, mitsuba_parse as mp
 #: itself (the others are read from the loaded plugin); a test compares each with the
 #: loaded Mitsuba object
 DEFAULTS = {
-    "path.max_depth": -1, "path.rr_depth": 5, "path.hide_emitters": False,
-    "sensor.fov_axis": "x", "sensor.focal_length": "50mm",
-    "sensor.near_clip": 1e-2, "sensor.far_clip": 1e4,
-    "hdrfilm.width": 768, "hdrfilm.height": 576,
-    "roughconductor.distribution": "beckmann", "roughconductor.sample_visible": True,
-    "plastic.int_ior": 1.49, "dielectric.int_ior": 1.5046, "dielectric.ext_ior": 1.000277,
-    "bitmap.raw": False, "bitmap.filter_type": "bilinear", "bitmap.wrap_mode": "repeat",
-    "sphere.radius": 1.0, "sphere.center": [0.0, 0.0, 0.0],
-    "envmap.scale": 1.0, "shape.flip_normals": False, "mesh.face_normals": False,
-    "serialized.shape_index": 0, "obj.flip_tex_coords": True,
+    "path.max_depth": -1,
+    "path.rr_depth": 5,
+    "path.hide_emitters": False,
+    "sensor.fov_axis": "x",
+    "sensor.focal_length": "50mm",
+    "sensor.near_clip": 1e-2,
+    "sensor.far_clip": 1e4,
+    "hdrfilm.width": 768,
+    "hdrfilm.height": 576,
+    "roughconductor.distribution": "beckmann",
+    "roughconductor.sample_visible": True,
+    "plastic.int_ior": 1.49,
+    "dielectric.int_ior": 1.5046,
+    "dielectric.ext_ior": 1.000277,
+    "bitmap.raw": False,
+    "bitmap.filter_type": "bilinear",
+    "bitmap.wrap_mode": "repeat",
+    "sphere.radius": 1.0,
+    "sphere.center": [0.0, 0.0, 0.0],
+    "envmap.scale": 1.0,
+    "shape.flip_normals": False,
+    "mesh.face_normals": False,
+    "serialized.shape_index": 0,
+    "obj.flip_tex_coords": True,
 }
 
 _TAGS = {"BSDF": "bsdf", "ReconstructionFilter": "rfilter", "PhaseFunction": "phase"}
@@ -95,9 +110,14 @@ def _tag(node) -> str:
 
 # kinds of parameter values: property types Mitsuba's parser gives them
 _KINDS = {
-    "float": ("Float", "Integer"), "int": ("Integer",), "bool": ("Bool",), "string": ("String",),
-    "color": ("Color", "Float", "Integer", "Spectrum"), "vector": ("Vector",),
-    "transform": ("Transform",), "ior": ("Float", "Integer", "String"),
+    "float": ("Float", "Integer"),
+    "int": ("Integer",),
+    "bool": ("Bool",),
+    "string": ("String",),
+    "color": ("Color", "Float", "Integer", "Spectrum"),
+    "vector": ("Vector",),
+    "transform": ("Transform",),
+    "ior": ("Float", "Integer", "String"),
     "focal": ("String", "Float", "Integer"),
 }
 _REF_KINDS = ("bsdf", "emitter", "texture", "film", "sampler", "rfilter", "integrator", "shape", "sensor")
@@ -109,8 +129,8 @@ class _Reader:
         self.mi = parsed.mi
         self.source = parsed.source
         self.cache: dict = {}
-        self.instances = 0                     # instance shapes flattened so far
-        self.flattened = 0                     # and the triangles of their copies
+        self.instances = 0  # instance shapes flattened so far
+        self.flattened = 0  # and the triangles of their copies
 
     # -- errors -------------------------------------------------------------------------
     def error(self, node, message: str, allowed: str | None = None) -> SceneError:
@@ -122,8 +142,11 @@ class _Reader:
         return SceneError(f"{what}>: {message}", file=self.P.where(node), allowed=allowed)
 
     def unsupported(self, node, allowed: str) -> SceneError:
-        return self.error(node, f"unsupported Mitsuba plugin {node.props.plugin_name()!r} "
-                                "(the converter never substitutes another)", allowed=allowed)
+        return self.error(
+            node,
+            f"unsupported Mitsuba plugin {node.props.plugin_name()!r} (the converter never substitutes another)",
+            allowed=allowed,
+        )
 
     # -- parameters ---------------------------------------------------------------------
     def params(self, node, allowed: dict) -> dict:
@@ -143,32 +166,47 @@ class _Reader:
                 name = f"#{tag}" if k.startswith("_arg_") else k
                 kinds = allowed.get(name, ())
                 if tag == "texture" and child.props.plugin_name() == "blackbody":
-                    raise self.error(node, f"parameter {name!r} is a blackbody spectrum, which Mitsuba's "
-                                           "RGB variants do not implement (they refuse to render it)",
-                                     allowed="rgb, spectrum values")
+                    raise self.error(
+                        node,
+                        f"parameter {name!r} is a blackbody spectrum, which Mitsuba's "
+                        "RGB variants do not implement (they refuse to render it)",
+                        allowed="rgb, spectrum values",
+                    )
                 if tag not in kinds:
                     if name not in allowed:
-                        raise self.error(child, f"nested <{tag}> of <{_tag(node)} type={node.props.plugin_name()!r}> "
-                                                "is not supported by the converter" if name.startswith("#") else
-                                         f"parameter {name!r} of <{_tag(node)} type={node.props.plugin_name()!r}> "
-                                         "is not supported by the converter",
-                                         allowed=", ".join(a.lstrip("#") for a in allowed) or "none")
-                    raise self.error(node, f"parameter {name!r} given as a nested <{tag} "
-                                           f"type={child.props.plugin_name()!r}>",
-                                     allowed=", ".join(str(x) for x in allowed[name]))
+                        raise self.error(
+                            child,
+                            f"nested <{tag}> of <{_tag(node)} type={node.props.plugin_name()!r}> "
+                            "is not supported by the converter"
+                            if name.startswith("#")
+                            else f"parameter {name!r} of <{_tag(node)} type={node.props.plugin_name()!r}> "
+                            "is not supported by the converter",
+                            allowed=", ".join(a.lstrip("#") for a in allowed) or "none",
+                        )
+                    raise self.error(
+                        node,
+                        f"parameter {name!r} given as a nested <{tag} type={child.props.plugin_name()!r}>",
+                        allowed=", ".join(str(x) for x in allowed[name]),
+                    )
                 if name in out:
                     raise self.error(child, f"more than one nested <{tag}>")
                 out[name] = child
                 continue
             tname = str(t).rsplit(".", 1)[-1]
             if k not in allowed:
-                raise self.error(node, f"parameter {k!r} of <{_tag(node)} type={node.props.plugin_name()!r}> "
-                                       "is not supported by the converter",
-                                 allowed=", ".join(a.lstrip("#") for a in allowed) or "none")
+                raise self.error(
+                    node,
+                    f"parameter {k!r} of <{_tag(node)} type={node.props.plugin_name()!r}> "
+                    "is not supported by the converter",
+                    allowed=", ".join(a.lstrip("#") for a in allowed) or "none",
+                )
             ok = [kd for kd in allowed[k] if kd in _KINDS and tname in _KINDS[kd]]
             if not ok:
-                raise self.error(node, f"parameter {k!r} given as a {tname.lower()} value",
-                                 allowed=", ".join(str(x) for x in allowed[k]))
+                raise self.error(
+                    node,
+                    f"parameter {k!r} given as a {tname.lower()} value",
+                    allowed=", ".join(str(x) for x in allowed[k]),
+                )
             out[k] = props[k]
         return out
 
@@ -221,26 +259,40 @@ class _Reader:
 
     # -- plugins ------------------------------------------------------------------------
     def texture(self, node) -> dict:
-        key = ("texture", node.file_index, node.offset)      # the node's place: unique
+        key = ("texture", node.file_index, node.offset)  # the node's place: unique
         if key in self.cache:
             return dict(self.cache[key])
         typ = node.props.plugin_name()
         if typ == "checkerboard":
             p = self.params(node, {"color0": ("color",), "color1": ("color",), "to_uv": ("transform",)})
             got = self.loaded(node, p)
-            d = {"type": "checkerboard", "color0": self.rgb(self.pick(node, "color0", got)),
-                 "color1": self.rgb(self.pick(node, "color1", got))}
+            d = {
+                "type": "checkerboard",
+                "color0": self.rgb(self.pick(node, "color0", got)),
+                "color1": self.rgb(self.pick(node, "color1", got)),
+            }
         elif typ == "bitmap":
-            p = self.params(node, {"filename": ("string",), "raw": ("bool",), "to_uv": ("transform",),
-                                   "filter_type": ("string",), "wrap_mode": ("string",)})
+            p = self.params(
+                node,
+                {
+                    "filename": ("string",),
+                    "raw": ("bool",),
+                    "to_uv": ("transform",),
+                    "filter_type": ("string",),
+                    "wrap_mode": ("string",),
+                },
+            )
             if "filename" not in p:
                 raise self.error(node, "missing parameter 'filename'")
             for k in ("filter_type", "wrap_mode"):
                 ok = DEFAULTS[f"bitmap.{k}"]
                 if k in p and p[k] != ok:
                     raise self.error(node, f"{k} {p[k]!r} is not supported", allowed=ok)
-            d = {"type": "bitmap", "file": str(self.P.resolve_file(p["filename"], node)),
-                 "raw": bool(p.get("raw", DEFAULTS["bitmap.raw"]))}
+            d = {
+                "type": "bitmap",
+                "file": str(self.P.resolve_file(p["filename"], node)),
+                "raw": bool(p.get("raw", DEFAULTS["bitmap.raw"])),
+            }
             # to_uv as Mitsuba's textures read it, asked of a texture that opens no file
             got = self.loaded(node, {k: 1 for k in p if k == "to_uv"}, "checkerboard") if "to_uv" in p else {}
         else:
@@ -250,8 +302,11 @@ class _Reader:
             if m is None or not np.isfinite(m).all():
                 raise self.error(node, "to_uv could not be read")
             if m[0, 1] != 0 or m[1, 0] != 0:
-                raise self.error(node, "to_uv rotates or shears (u, v); only a scale and a translation "
-                                       "of u and v are converted", allowed="<scale>, <translate> of u and v")
+                raise self.error(
+                    node,
+                    "to_uv rotates or shears (u, v); only a scale and a translation of u and v are converted",
+                    allowed="<scale>, <translate> of u and v",
+                )
             d["uv_scale"] = [float(m[0, 0]), float(m[1, 1])]
             if m[0, 2] or m[1, 2]:
                 d["uv_offset"] = [float(m[0, 2]), float(m[1, 2])]
@@ -283,11 +338,15 @@ class _Reader:
                 got = self.loaded(node, p)
                 d = {"type": "diffuse", "albedo": self.rgb(self.pick(node, "reflectance", got))}
         elif typ in ("conductor", "roughconductor"):
-            keys = {"eta": ("color",), "k": ("color",), "material": ("string",),
-                    "specular_reflectance": ("color",)}
+            keys = {"eta": ("color",), "k": ("color",), "material": ("string",), "specular_reflectance": ("color",)}
             if typ == "roughconductor":
-                keys.update(alpha=("float",), alpha_u=("float",), alpha_v=("float",),
-                            distribution=("string",), sample_visible=("bool",))
+                keys.update(
+                    alpha=("float",),
+                    alpha_u=("float",),
+                    alpha_v=("float",),
+                    distribution=("string",),
+                    sample_visible=("bool",),
+                )
             p = self.params(node, keys)
             got = self.loaded(node, p)
             sr = got.get("specular_reflectance.value", 1.0)
@@ -297,8 +356,11 @@ class _Reader:
             if typ == "roughconductor":
                 dist = str(p.get("distribution", DEFAULTS["roughconductor.distribution"]))
                 if dist not in ("beckmann", "ggx"):
-                    raise self.error(node, f"microfacet distribution {dist!r} is not supported",
-                                     allowed="beckmann (Mitsuba's default), ggx")
+                    raise self.error(
+                        node,
+                        f"microfacet distribution {dist!r} is not supported",
+                        allowed="beckmann (Mitsuba's default), ggx",
+                    )
                 d["distribution"] = dist
                 d["sample_visible"] = bool(p.get("sample_visible", DEFAULTS["roughconductor.sample_visible"]))
                 if "alpha.value" in got:
@@ -310,8 +372,15 @@ class _Reader:
                     else:
                         d["alpha_u"], d["alpha_v"] = au, av
         elif typ == "dielectric":
-            p = self.params(node, {"int_ior": ("ior",), "ext_ior": ("ior",),
-                                   "specular_reflectance": ("color",), "specular_transmittance": ("color",)})
+            p = self.params(
+                node,
+                {
+                    "int_ior": ("ior",),
+                    "ext_ior": ("ior",),
+                    "specular_reflectance": ("color",),
+                    "specular_transmittance": ("color",),
+                },
+            )
             for k in ("specular_reflectance", "specular_transmittance"):
                 if k in p:
                     got = self.loaded(node, {k: 1})
@@ -336,12 +405,17 @@ class _Reader:
         elif typ == "mask":
             d = self.mask(node, wrapped)
         else:
-            raise self.unsupported(node, "diffuse, conductor, roughconductor, dielectric, twosided, "
-                                         "plastic, roughplastic, thindielectric, roughdielectric, mask")
+            raise self.unsupported(
+                node,
+                "diffuse, conductor, roughconductor, dielectric, twosided, "
+                "plastic, roughplastic, thindielectric, roughdielectric, mask",
+            )
         if not wrapped and typ in ("diffuse", "conductor", "roughconductor", "plastic", "roughplastic"):
-            warnings.warn(f"{self.P.where(node)}: one-sided <bsdf type={typ!r}> converted to two-sided "
-                          "(the common scene spec's convention; back faces differ from Mitsuba's)",
-                          stacklevel=2)
+            warnings.warn(
+                f"{self.P.where(node)}: one-sided <bsdf type={typ!r}> converted to two-sided "
+                "(the common scene spec's convention; back faces differ from Mitsuba's)",
+                stacklevel=2,
+            )
         return d
 
     def mask(self, node, wrapped: bool) -> dict:
@@ -351,14 +425,20 @@ class _Reader:
             raise self.error(node, "mask needs one nested <bsdf>")
         base = self.bsdf(p["#bsdf"], wrapped=wrapped)
         if base["type"] not in ("diffuse", "checkerboard", "bitmap"):
-            raise self.error(node, f"a mask around a {base['type']} BSDF is not converted",
-                             allowed="a mask around diffuse (or twosided diffuse)")
+            raise self.error(
+                node,
+                f"a mask around a {base['type']} BSDF is not converted",
+                allowed="a mask around diffuse (or twosided diffuse)",
+            )
         op = p.get("opacity", 0.5)
         if type(op).__name__ == "SceneNode":
             t = self.texture(op)
             if t["type"] != "bitmap" or "uv_offset" in t:
-                raise self.error(op, "a mask's opacity texture is converted as a bitmap with a to_uv scale only",
-                                 allowed="<texture type=\"bitmap\">, to_uv a scale")
+                raise self.error(
+                    op,
+                    "a mask's opacity texture is converted as a bitmap with a to_uv scale only",
+                    allowed='<texture type="bitmap">, to_uv a scale',
+                )
             op = {k: t[k] for k in ("file", "raw", "uv_scale") if k in t}
         else:
             op = self.value(node, "opacity", op, "float")
@@ -390,9 +470,11 @@ class _Reader:
                 keys.update(alpha_u=("float",), alpha_v=("float",))
         p = self.params(node, keys)
         got = self.loaded(node, p)
-        d = {"type": typ,
-             "int_ior": self.ior(node, p, "int_ior", DEFAULTS["plastic.int_ior" if plastic else "dielectric.int_ior"]),
-             "ext_ior": self.ior(node, p, "ext_ior", DEFAULTS["dielectric.ext_ior"])}
+        d = {
+            "type": typ,
+            "int_ior": self.ior(node, p, "int_ior", DEFAULTS["plastic.int_ior" if plastic else "dielectric.int_ior"]),
+            "ext_ior": self.ior(node, p, "ext_ior", DEFAULTS["dielectric.ext_ior"]),
+        }
         refl = ["specular_reflectance"] + (["diffuse_reflectance"] if plastic else ["specular_transmittance"])
         for k in refl:
             if f"{k}.value" in got:
@@ -402,8 +484,11 @@ class _Reader:
         if typ.startswith("rough"):
             dist = str(p.get("distribution", DEFAULTS["roughconductor.distribution"]))
             if dist not in ("beckmann", "ggx"):
-                raise self.error(node, f"microfacet distribution {dist!r} is not supported",
-                                 allowed="beckmann (Mitsuba's default), ggx")
+                raise self.error(
+                    node,
+                    f"microfacet distribution {dist!r} is not supported",
+                    allowed="beckmann (Mitsuba's default), ggx",
+                )
             d["distribution"] = dist
             d["sample_visible"] = bool(p.get("sample_visible", DEFAULTS["roughconductor.sample_visible"]))
             if "alpha" in got or "alpha.value" in got:
@@ -426,8 +511,7 @@ class _Reader:
                 m = self.value(node, "to_world", p["to_world"], "transform")
                 pos = m[:3, :3] @ pos + m[:3, 3]
             # (the loaded plugin's position, float32, is what the test compares with)
-            return {"type": "point", "position": pos.tolist(),
-                    "intensity": self.rgb(self.pick(node, "intensity", got))}
+            return {"type": "point", "position": pos.tolist(), "intensity": self.rgb(self.pick(node, "intensity", got))}
         if typ == "constant":
             p = self.params(node, {"radiance": ("color",)})
             got = self.loaded(node, p)
@@ -436,8 +520,11 @@ class _Reader:
             p = self.params(node, {"filename": ("string",), "scale": ("float",), "to_world": ("transform",)})
             if "filename" not in p:
                 raise self.error(node, "missing parameter 'filename'")
-            d = {"type": "envmap", "file": str(self.P.resolve_file(p["filename"], node)),
-                 "scale": self.value(node, "scale", p.get("scale", DEFAULTS["envmap.scale"]), "float")}
+            d = {
+                "type": "envmap",
+                "file": str(self.P.resolve_file(p["filename"], node)),
+                "scale": self.value(node, "scale", p.get("scale", DEFAULTS["envmap.scale"]), "float"),
+            }
             if "to_world" in p:
                 d["to_world"] = [{"matrix": self.value(node, "to_world", p["to_world"], "transform").tolist()}]
             return d
@@ -448,26 +535,43 @@ class _Reader:
     def delta_light(self, node, typ: str) -> dict:
         """spot (position and axis from to_world, cutoff_angle, beam_width) or directional."""
         keys = {"to_world": ("transform",)}
-        keys.update({"intensity": ("color",), "cutoff_angle": ("float",), "beam_width": ("float",)}
-                    if typ == "spot" else {"irradiance": ("color",), "direction": ("vector",)})
+        keys.update(
+            {"intensity": ("color",), "cutoff_angle": ("float",), "beam_width": ("float",)}
+            if typ == "spot"
+            else {"irradiance": ("color",), "direction": ("vector",)}
+        )
         p = self.params(node, keys)
         got = self.loaded(node, p)
         m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
         r = m[:3, :3]
         g = r.T @ r
         if not np.allclose(g, np.eye(3) * g[0, 0], rtol=1e-5, atol=1e-9 * max(g[0, 0], 1e-300)):
-            raise self.error(node, f"the {typ} emitter's to_world shears or scales unevenly",
-                             allowed="a rotation (look_at), translation and uniform scale")
+            raise self.error(
+                node,
+                f"the {typ} emitter's to_world shears or scales unevenly",
+                allowed="a rotation (look_at), translation and uniform scale",
+            )
         if typ == "directional":
-            d = (np.asarray(self.value(node, "direction", p["direction"], "vector")) if "direction" in p
-                 else r @ np.array([0.0, 0.0, 1.0]))
-            return {"type": "directional", "direction": (d / np.linalg.norm(d)).tolist(),
-                    "irradiance": self.rgb(self.pick(node, "irradiance", got))}
+            d = (
+                np.asarray(self.value(node, "direction", p["direction"], "vector"))
+                if "direction" in p
+                else r @ np.array([0.0, 0.0, 1.0])
+            )
+            return {
+                "type": "directional",
+                "direction": (d / np.linalg.norm(d)).tolist(),
+                "irradiance": self.rgb(self.pick(node, "irradiance", got)),
+            }
         d = r @ np.array([0.0, 0.0, 1.0])
         cutoff = float(self.pick(node, "cutoff_angle", got, "cutoff_angle"))
-        return {"type": "spot", "position": m[:3, 3].tolist(), "direction": (d / np.linalg.norm(d)).tolist(),
-                "intensity": self.rgb(self.pick(node, "intensity", got)), "cutoff_angle": cutoff,
-                "beam_width": float(self.pick(node, "beam_width", got, "beam_width"))}
+        return {
+            "type": "spot",
+            "position": m[:3, 3].tolist(),
+            "direction": (d / np.linalg.norm(d)).tolist(),
+            "intensity": self.rgb(self.pick(node, "intensity", got)),
+            "cutoff_angle": cutoff,
+            "beam_width": float(self.pick(node, "beam_width", got, "beam_width")),
+        }
 
     def area(self, node) -> dict:
         if node.props.plugin_name() != "area":
@@ -478,8 +582,13 @@ class _Reader:
 
     def shape(self, node) -> dict:
         typ = node.props.plugin_name()
-        keys = {"to_world": ("transform",), "flip_normals": ("bool",), "#bsdf": ("bsdf",),
-                "bsdf": ("bsdf",), "#emitter": ("emitter",)}
+        keys = {
+            "to_world": ("transform",),
+            "flip_normals": ("bool",),
+            "#bsdf": ("bsdf",),
+            "bsdf": ("bsdf",),
+            "#emitter": ("emitter",),
+        }
         meshes = ("obj", "ply", "serialized")
         if typ in meshes:
             keys.update(filename=("string",), face_normals=("bool",))
@@ -511,7 +620,7 @@ class _Reader:
                 # so the same light samples) as Mitsuba rendering the file
                 d["mitsuba_obj"] = True
             if not p.get("face_normals", DEFAULTS["mesh.face_normals"]):
-                d["vertex_normals"] = True     # the ones Mitsuba's plugin loads or computes
+                d["vertex_normals"] = True  # the ones Mitsuba's plugin loads or computes
         m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
         if typ == "sphere":
             r = self.value(node, "radius", p.get("radius", DEFAULTS["sphere.radius"]), "float")
@@ -541,8 +650,9 @@ class _Reader:
             raise self.error(node, "more than one BSDF")
         b = p.get("bsdf", p.get("#bsdf"))
         # Mitsuba's shapes default to a diffuse BSDF of reflectance 0.5, 0 on an emitter (shape.cpp)
-        d["material"] = self.bsdf(b) if b is not None else {"type": "diffuse",
-                                                            "albedo": 0.0 if "#emitter" in p else 0.5}
+        d["material"] = (
+            self.bsdf(b) if b is not None else {"type": "diffuse", "albedo": 0.0 if "#emitter" in p else 0.5}
+        )
         if "#emitter" in p:
             d["emitter"] = self.area(p["#emitter"])
         d["_where"] = self.P.where(node)
@@ -552,22 +662,37 @@ class _Reader:
         typ = node.props.plugin_name()
         if typ not in ("perspective", "thinlens", "orthographic"):
             raise self.unsupported(node, "perspective, thinlens, orthographic")
-        p = self.params(node, {"fov": ("float",), "fov_axis": ("string",), "focal_length": ("focal",),
-                               "to_world": ("transform",), "aperture_radius": ("float",),
-                               "focus_distance": ("float",), "near_clip": ("float",), "far_clip": ("float",),
-                               "#film": ("film",), "#sampler": ("sampler",)})
+        p = self.params(
+            node,
+            {
+                "fov": ("float",),
+                "fov_axis": ("string",),
+                "focal_length": ("focal",),
+                "to_world": ("transform",),
+                "aperture_radius": ("float",),
+                "focus_distance": ("float",),
+                "near_clip": ("float",),
+                "far_clip": ("float",),
+                "#film": ("film",),
+                "#sampler": ("sampler",),
+            },
+        )
         m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
         r = m[:3, :3]
         scale = np.linalg.norm(r, axis=0)
         if typ == "orthographic":
             # to_world = look_at * scale(sx, sy, 1): the view's half width and height
             if not abs(scale[2] - 1) < 1e-5 or not np.all(scale > 0):
-                raise self.error(node, "the orthographic sensor's to_world scales along the view axis",
-                                 allowed="a scale of x and y (the view's half extents) before the lookat")
+                raise self.error(
+                    node,
+                    "the orthographic sensor's to_world scales along the view axis",
+                    allowed="a scale of x and y (the view's half extents) before the lookat",
+                )
             r = r / scale
         if not np.allclose(r.T @ r, np.eye(3), atol=1e-5) or np.linalg.det(r) < 0:
-            raise self.error(node, "the sensor's to_world must be a rotation and translation "
-                             "(Mitsuba refuses scale factors too)")
+            raise self.error(
+                node, "the sensor's to_world must be a rotation and translation (Mitsuba refuses scale factors too)"
+            )
         o = m[:3, 3]
         cam = {"origin": o.tolist(), "target": (o + r[:, 2]).tolist(), "up": r[:, 1].tolist()}
         if typ == "orthographic":
@@ -585,8 +710,10 @@ class _Reader:
         cam["near_clip"] = self.value(node, "near_clip", p.get("near_clip", DEFAULTS["sensor.near_clip"]), "float")
         cam["far_clip"] = self.value(node, "far_clip", p.get("far_clip", DEFAULTS["sensor.far_clip"]), "float")
         if not 0 < cam["near_clip"] < cam["far_clip"]:
-            raise self.error(node, f"near_clip {cam['near_clip']} and far_clip {cam['far_clip']} "
-                                   "must satisfy 0 < near_clip < far_clip")
+            raise self.error(
+                node,
+                f"near_clip {cam['near_clip']} and far_clip {cam['far_clip']} must satisfy 0 < near_clip < far_clip",
+            )
         if typ == "thinlens":
             cam["type"] = "thinlens"
             for k in ("aperture_radius", "focus_distance"):
@@ -598,10 +725,19 @@ class _Reader:
             f = p["#film"]
             if f.props.plugin_name() != "hdrfilm":
                 raise self.unsupported(f, "hdrfilm")
-            fp = self.params(f, {"width": ("int",), "height": ("int",), "#rfilter": ("rfilter",),
-                                 "pixel_format": ("string",), "component_format": ("string",),
-                                 "file_format": ("string",), "sample_border": ("bool",),
-                                 "banner": ("bool",)})
+            fp = self.params(
+                f,
+                {
+                    "width": ("int",),
+                    "height": ("int",),
+                    "#rfilter": ("rfilter",),
+                    "pixel_format": ("string",),
+                    "component_format": ("string",),
+                    "file_format": ("string",),
+                    "sample_border": ("bool",),
+                    "banner": ("bool",),
+                },
+            )
             w = int(fp.get("width", w))
             h = int(fp.get("height", h))
         cam["resolution"] = [w, h]
@@ -637,17 +773,22 @@ class _Reader:
             # samples per camera sample, a sampler-dimension layout of its own; path with
             # max_depth 2 estimates the same image (direct light, MIS) in the layout both
             # renderers share, so the benchmark compares samplers on that one estimator
-            raise self.error(node, "the direct integrator is not converted (its per-sample "
-                                   "emitter_samples/bsdf_samples loop has its own dimension layout)",
-                             allowed="<integrator type=\"path\"> with <integer name=\"max_depth\" value=\"2\"/>, "
-                                     "the same direct-lighting image")
+            raise self.error(
+                node,
+                "the direct integrator is not converted (its per-sample "
+                "emitter_samples/bsdf_samples loop has its own dimension layout)",
+                allowed='<integrator type="path"> with <integer name="max_depth" value="2"/>, '
+                "the same direct-lighting image",
+            )
         if typ != "path":
             raise self.unsupported(node, "path, moment (around a path)")
         p = self.params(node, {"max_depth": ("int",), "rr_depth": ("int",), "hide_emitters": ("bool",)})
         if p.get("hide_emitters", DEFAULTS["path.hide_emitters"]):
             raise self.error(node, "hide_emitters is not supported", allowed="false")
-        out["integrator"] = {"max_depth": int(p.get("max_depth", DEFAULTS["path.max_depth"])),
-                             "rr_depth": int(p.get("rr_depth", DEFAULTS["path.rr_depth"]))}
+        out["integrator"] = {
+            "max_depth": int(p.get("max_depth", DEFAULTS["path.max_depth"])),
+            "rr_depth": int(p.get("rr_depth", DEFAULTS["path.rr_depth"])),
+        }
         out["_integrator_where"] = self.P.where(node)
 
     def scene(self) -> dict:
@@ -664,29 +805,32 @@ class _Reader:
                     raise self.error(c, "more than one <integrator>")
                 self.integrator(c, out)
             elif tag == "sensor":
-                if "camera" not in out:        # Mitsuba renders the first sensor
+                if "camera" not in out:  # Mitsuba renders the first sensor
                     self.sensor(c, out)
             elif tag == "bsdf":
                 self.bsdf(c)
             elif tag == "texture":
                 self.texture(c)
             elif tag == "shape" and c.props.plugin_name() == "shapegroup":
-                self.shapegroup(c)             # drawn only through its instances
+                self.shapegroup(c)  # drawn only through its instances
             elif tag == "shape" and c.props.plugin_name() == "instance":
                 out["shapes"].extend(self.instance(c))
             elif tag == "shape":
                 out["shapes"].append(self.shape(c))
             elif tag == "emitter":
                 if c.props.plugin_name() == "area":
-                    self.area(c)               # an area emitter by id, for the shapes that <ref> it
+                    self.area(c)  # an area emitter by id, for the shapes that <ref> it
                     continue
                 out["emitters"].append(self.emitter(c))
                 out["_emitter_where"].append(self.P.where(c))
             elif tag == "sampler":
-                continue                       # the harness supplies the samplers
+                continue  # the harness supplies the samplers
             else:
-                raise self.error(c, f"unsupported element <{tag}>",
-                                 allowed="integrator, sensor, bsdf, texture, shape, emitter, sampler")
+                raise self.error(
+                    c,
+                    f"unsupported element <{tag}>",
+                    allowed="integrator, sensor, bsdf, texture, shape, emitter, sampler",
+                )
         if "camera" not in out:
             raise self.error(root, "the scene has no <sensor>")
         if self.instances:
@@ -705,12 +849,18 @@ class _Reader:
             if _tag(c) != "shape":
                 raise self.error(c, f"a shapegroup holds shapes only, got <{_tag(c)}>", allowed="shape")
             if c.props.plugin_name() in ("shapegroup", "instance"):
-                raise self.error(c, "nested instancing is not permitted (as in Mitsuba)",
-                                 allowed="shapes other than shapegroup and instance")
+                raise self.error(
+                    c,
+                    "nested instancing is not permitted (as in Mitsuba)",
+                    allowed="shapes other than shapegroup and instance",
+                )
             d = self.shape(c)
             if "emitter" in d:
-                raise self.error(c, "instancing of emitters is not supported (as in Mitsuba)",
-                                 allowed="shapes without an area emitter")
+                raise self.error(
+                    c,
+                    "instancing of emitters is not supported (as in Mitsuba)",
+                    allowed="shapes without an area emitter",
+                )
             shapes.append(d)
         if not shapes:
             raise self.error(node, "the shapegroup holds no shape")
@@ -721,14 +871,21 @@ class _Reader:
     def triangles(self, d: dict) -> int:
         """Triangles the loader will build for one shape dict (a mesh file's cheap count)."""
         from . import primitives as pr
+
         if d["type"] != "mesh":
-            make = {"rectangle": pr.rectangle_mesh, "cube": pr.cube_mesh, "disk": pr.disk_mesh,
-                    "sphere": pr.sphere_mesh, "cylinder": pr.cylinder_mesh}[d["type"]]
+            make = {
+                "rectangle": pr.rectangle_mesh,
+                "cube": pr.cube_mesh,
+                "disk": pr.disk_mesh,
+                "sphere": pr.sphere_mesh,
+                "cylinder": pr.cylinder_mesh,
+            }[d["type"]]
             return len(make()[1])
         limits.check_mesh_file(d["file"], key="filename", file=d["_where"])
         n = limits.count_triangles_upper_bound(d["file"])
-        if n is None:                          # serialized: the one mesh, read within the mesh limits
+        if n is None:  # serialized: the one mesh, read within the mesh limits
             from .serialized import read_serialized
+
             n = len(read_serialized(d["file"], d.get("shape_index", 0), key="filename", file=d["_where"])[1])
         return int(n)
 
@@ -737,7 +894,7 @@ class _Reader:
         p = self.params(node, {"to_world": ("transform",), "#shape": ("shape",)})
         group = p.get("#shape")
         if group is None or group.props.plugin_name() != "shapegroup":
-            raise self.error(node, "an instance needs a <ref> to a shapegroup", allowed="<ref id=\"a shapegroup\"/>")
+            raise self.error(node, "an instance needs a <ref> to a shapegroup", allowed='<ref id="a shapegroup"/>')
         shapes, tris = self.shapegroup(group)
         m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
         if abs(np.linalg.det(m[:3, :3])) < 1e-12:
@@ -888,9 +1045,13 @@ def original_sensor_text(path, width: int, height: int, sampler: dict) -> str:
     for c in list(film):
         if c.tag == "rfilter" or c.get("name") in ("width", "height", "pixel_format", "component_format"):
             film.remove(c)
-    for text in (_xml_property("width", int(width)), _xml_property("height", int(height)),
-                 _xml_property("pixel_format", "rgb"), _xml_property("component_format", "float32"),
-                 '<rfilter type="box"/>'):
+    for text in (
+        _xml_property("width", int(width)),
+        _xml_property("height", int(height)),
+        _xml_property("pixel_format", "rgb"),
+        _xml_property("component_format", "float32"),
+        '<rfilter type="box"/>',
+    ):
         film.append(fromstring(text))
     props = "".join(_xml_property(k, v) for k, v in sampler.items() if k != "type")
     sensor.append(fromstring(f"<sampler type={quoteattr(str(sampler['type']))}>{props}</sampler>"))

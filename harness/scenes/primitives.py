@@ -1,6 +1,7 @@
 """Triangle meshes of the analytic shapes (``rectangle``, ``cube``, ``disk``, ``sphere``,
 ``cylinder``) in their object space, as the scene loader and the Mitsuba XML import
 (which counts a flattened scene's triangles before building it) both build them."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,7 +35,7 @@ def cube_mesh():
             c = np.zeros(3)
             c[axis] = sign
             base = len(verts)
-            for (s, t) in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+            for s, t in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
                 verts.append(c + s * a + t * b)
                 uvs.append(((s + 1) / 2, (t + 1) / 2))
             faces += [[base, base + 1, base + 2], [base, base + 2, base + 3]]
@@ -53,8 +54,12 @@ def disk_mesh(segments: int = DISK_SEGMENTS):
     rim = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=1)
     mid = (phi[:-1] + phi[1:]) / 2
     v = np.concatenate([rim, np.zeros((segments, 3))])
-    uv = np.concatenate([np.stack([np.ones_like(phi), phi / (2 * np.pi)], axis=1),
-                         np.stack([np.zeros_like(mid), mid / (2 * np.pi)], axis=1)])
+    uv = np.concatenate(
+        [
+            np.stack([np.ones_like(phi), phi / (2 * np.pi)], axis=1),
+            np.stack([np.zeros_like(mid), mid / (2 * np.pi)], axis=1),
+        ]
+    )
     i = np.arange(segments)
     f = np.stack([segments + 1 + i, i, i + 1], axis=1).astype(np.int32)
     return v, f, uv
@@ -80,7 +85,7 @@ def sphere_mesh(bands: int = SPHERE_BANDS):
         for b in range(2 * bands):
             p, q, r, s = a * cols + b, a * cols + b + 1, (a + 1) * cols + b, (a + 1) * cols + b + 1
             if a > 0:
-                faces.append([p, r, q])           # counter-clockwise seen from outside
+                faces.append([p, r, q])  # counter-clockwise seen from outside
             if a < bands - 1:
                 faces.append([q, r, s])
     return v, np.asarray(faces, np.int32), uv
@@ -98,8 +103,9 @@ def cylinder_mesh(segments: int = CYLINDER_SEGMENTS):
     phi = 2 * np.pi * np.arange(segments + 1) / segments
     ring = np.stack([np.cos(phi), np.sin(phi)], axis=1)
     v = np.concatenate([np.c_[ring, np.zeros(segments + 1)], np.c_[ring, np.ones(segments + 1)]])
-    uv = np.concatenate([np.c_[phi / (2 * np.pi), np.zeros(segments + 1)],
-                         np.c_[phi / (2 * np.pi), np.ones(segments + 1)]])
+    uv = np.concatenate(
+        [np.c_[phi / (2 * np.pi), np.zeros(segments + 1)], np.c_[phi / (2 * np.pi), np.ones(segments + 1)]]
+    )
     j = np.arange(segments)
     a, b, c, d = j, j + 1, segments + 2 + j, segments + 1 + j
     f = np.concatenate([np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)]).astype(np.int32)

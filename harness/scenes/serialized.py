@@ -15,6 +15,7 @@ format exists); the decompressed size is bounded by the counts the stream declar
 which are checked against :data:`harness.scenes.limits.MAX_TRIANGLES` before any array
 is read, so a small file cannot expand into an arbitrarily large one.
 """
+
 from __future__ import annotations
 
 import struct
@@ -59,7 +60,9 @@ def read_serialized(path, shape_index: int = 0, *, key: str | None = None, file:
     if fmt != HEADER:
         raise fail(f"not a Mitsuba serialized file (identifier {fmt:#06x}, expected {HEADER:#06x})")
     if version not in VERSIONS:
-        raise fail(f"unsupported version {version}", )
+        raise fail(
+            f"unsupported version {version}",
+        )
     if not isinstance(shape_index, int) or isinstance(shape_index, bool) or shape_index < 0:
         raise fail(f"shape_index must be a non-negative integer, got {shape_index!r}")
     start = 0
@@ -80,8 +83,9 @@ def read_serialized(path, shape_index: int = 0, *, key: str | None = None, file:
         stream.name()
     n_v, n_f = stream.unpack("<Q"), stream.unpack("<Q")
     if n_f > limits.MAX_TRIANGLES or n_v > 3 * limits.MAX_TRIANGLES:
-        raise fail(f"declares {n_v:,} vertices and {n_f:,} triangles, over the limit of "
-                   f"{limits.MAX_TRIANGLES:,} triangles")
+        raise fail(
+            f"declares {n_v:,} vertices and {n_f:,} triangles, over the limit of {limits.MAX_TRIANGLES:,} triangles"
+        )
     real = np.dtype("<f8" if flags & DOUBLE else "<f4")
     v = stream.array(real, n_v * 3).reshape(n_v, 3)
     if flags & HAS_NORMALS:
@@ -110,7 +114,7 @@ class _Inflated:
             if self.z.unconsumed_tail:
                 src = self.z.unconsumed_tail
             elif len(self.pending):
-                src, self.pending = bytes(self.pending[:1 << 20]), self.pending[1 << 20:]
+                src, self.pending = bytes(self.pending[: 1 << 20]), self.pending[1 << 20 :]
             else:
                 raise self.fail("truncated mesh data")
             try:

@@ -17,6 +17,7 @@ Conventions shared by both renderers
 - Pixels use a box filter: pixel ``(x, y)`` integrates film coordinates
   ``[x, x+1) x [y, y+1)``, with ``y`` down from the top row.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -53,9 +54,13 @@ class Checkerboard:
     type: str = field(default="checkerboard", init=False)
 
     def to_dict(self) -> dict:
-        d = {"type": "checkerboard", "color0": list(self.color0),
-             "color1": list(self.color1), "uv_scale": list(self.uv_scale)}
-        if any(self.uv_offset):     # only when set: other scenes keep their content hash
+        d = {
+            "type": "checkerboard",
+            "color0": list(self.color0),
+            "color1": list(self.color1),
+            "uv_scale": list(self.uv_scale),
+        }
+        if any(self.uv_offset):  # only when set: other scenes keep their content hash
             d["uv_offset"] = list(self.uv_offset)
         return d
 
@@ -66,8 +71,9 @@ class Checkerboard:
             st = st + np.asarray(self.uv_offset, dtype=np.float32)
         mask = (st - np.floor(st)) > np.float32(0.5)
         same = mask[:, 0] == mask[:, 1]
-        return np.where(same[:, None], np.asarray(self.color0, np.float32),
-                        np.asarray(self.color1, np.float32)).astype(np.float32)
+        return np.where(same[:, None], np.asarray(self.color0, np.float32), np.asarray(self.color1, np.float32)).astype(
+            np.float32
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,9 +96,15 @@ class Bitmap:
 
     def to_dict(self) -> dict:
         digest = hashlib.sha256(np.ascontiguousarray(self.data, "<f4").tobytes()).hexdigest()
-        d = {"type": "bitmap", "filename": self.filename, "uv_scale": list(self.uv_scale),
-             "raw": self.raw, "shape": list(self.data.shape), "sha256": digest}
-        if any(self.uv_offset):     # only when set: other scenes keep their content hash
+        d = {
+            "type": "bitmap",
+            "filename": self.filename,
+            "uv_scale": list(self.uv_scale),
+            "raw": self.raw,
+            "shape": list(self.data.shape),
+            "sha256": digest,
+        }
+        if any(self.uv_offset):  # only when set: other scenes keep their content hash
             d["uv_offset"] = list(self.uv_offset)
         return d
 
@@ -159,8 +171,7 @@ class RoughConductor:
         return self.alpha_v is not None and self.alpha_v != self.alpha
 
     def to_dict(self) -> dict:
-        d = {"type": "roughconductor", "alpha": float(self.alpha), "eta": list(self.eta),
-             "k": list(self.k)}
+        d = {"type": "roughconductor", "alpha": float(self.alpha), "eta": list(self.eta), "k": list(self.k)}
         # keys only where they differ from the defaults: other scenes keep their content hash
         if self.distribution != "ggx":
             d["distribution"] = self.distribution
@@ -201,9 +212,13 @@ class ThinDielectric:
     type: str = field(default="thindielectric", init=False)
 
     def to_dict(self) -> dict:
-        return {"type": self.type, "int_ior": float(self.int_ior), "ext_ior": float(self.ext_ior),
-                "specular_reflectance": list(self.specular_reflectance),
-                "specular_transmittance": list(self.specular_transmittance)}
+        return {
+            "type": self.type,
+            "int_ior": float(self.int_ior),
+            "ext_ior": float(self.ext_ior),
+            "specular_reflectance": list(self.specular_reflectance),
+            "specular_transmittance": list(self.specular_transmittance),
+        }
 
 
 @dataclass(frozen=True)
@@ -229,11 +244,16 @@ class RoughDielectric:
     type: str = field(default="roughdielectric", init=False)
 
     def to_dict(self) -> dict:
-        d = {"type": self.type, "alpha": float(self.alpha), "int_ior": float(self.int_ior),
-             "ext_ior": float(self.ext_ior), "distribution": self.distribution,
-             "sample_visible": bool(self.sample_visible),
-             "specular_reflectance": list(self.specular_reflectance),
-             "specular_transmittance": list(self.specular_transmittance)}
+        d = {
+            "type": self.type,
+            "alpha": float(self.alpha),
+            "int_ior": float(self.int_ior),
+            "ext_ior": float(self.ext_ior),
+            "distribution": self.distribution,
+            "sample_visible": bool(self.sample_visible),
+            "specular_reflectance": list(self.specular_reflectance),
+            "specular_transmittance": list(self.specular_transmittance),
+        }
         if self.alpha_v is not None:
             d["alpha_v"] = float(self.alpha_v)
         return d
@@ -265,9 +285,11 @@ class Mask:
         return getattr(self.bsdf, "albedo", (0.0, 0.0, 0.0))
 
     def to_dict(self) -> dict:
-        return {"type": "mask", "bsdf": self.bsdf.to_dict(),
-                "opacity": self.opacity_texture.to_dict() if self.opacity_texture is not None
-                else float(self.opacity)}
+        return {
+            "type": "mask",
+            "bsdf": self.bsdf.to_dict(),
+            "opacity": self.opacity_texture.to_dict() if self.opacity_texture is not None else float(self.opacity),
+        }
 
 
 #: Mitsuba's named IORs of the plastics' defaults ("polypropylene", "air")
@@ -300,10 +322,14 @@ class Plastic:
         return self.diffuse_reflectance
 
     def to_dict(self) -> dict:
-        return {"type": self.type, "diffuse_reflectance": list(self.diffuse_reflectance),
-                "specular_reflectance": list(self.specular_reflectance),
-                "int_ior": float(self.int_ior), "ext_ior": float(self.ext_ior),
-                "nonlinear": bool(self.nonlinear)}
+        return {
+            "type": self.type,
+            "diffuse_reflectance": list(self.diffuse_reflectance),
+            "specular_reflectance": list(self.specular_reflectance),
+            "int_ior": float(self.int_ior),
+            "ext_ior": float(self.ext_ior),
+            "nonlinear": bool(self.nonlinear),
+        }
 
 
 @dataclass(frozen=True)
@@ -321,12 +347,27 @@ class RoughPlastic(Plastic):
     type: str = field(default="roughplastic", init=False)
 
     def to_dict(self) -> dict:
-        return {**super().to_dict(), "alpha": float(self.alpha), "distribution": self.distribution,
-                "sample_visible": bool(self.sample_visible)}
+        return {
+            **super().to_dict(),
+            "alpha": float(self.alpha),
+            "distribution": self.distribution,
+            "sample_visible": bool(self.sample_visible),
+        }
 
 
-Material = (Diffuse | Checkerboard | Bitmap | Conductor | RoughConductor | Dielectric | ThinDielectric
-            | RoughDielectric | Plastic | RoughPlastic | Mask)
+Material = (
+    Diffuse
+    | Checkerboard
+    | Bitmap
+    | Conductor
+    | RoughConductor
+    | Dielectric
+    | ThinDielectric
+    | RoughDielectric
+    | Plastic
+    | RoughPlastic
+    | Mask
+)
 
 
 @dataclass(frozen=True)
@@ -355,9 +396,14 @@ class SpotLight:
     type: str = field(default="spot", init=False)
 
     def to_dict(self) -> dict:
-        return {"type": "spot", "position": list(self.position), "direction": list(self.direction),
-                "intensity": list(self.intensity), "cutoff_angle": float(self.cutoff_angle),
-                "beam_width": float(self.beam_width)}
+        return {
+            "type": "spot",
+            "position": list(self.position),
+            "direction": list(self.direction),
+            "intensity": list(self.intensity),
+            "cutoff_angle": float(self.cutoff_angle),
+            "beam_width": float(self.beam_width),
+        }
 
 
 @dataclass(frozen=True)
@@ -400,19 +446,24 @@ class EnvironmentMap:
 
     filename: str
     data: np.ndarray
-    to_world: np.ndarray            # (3, 3) float64 rotation
+    to_world: np.ndarray  # (3, 3) float64 rotation
     scale: float = 1.0
     type: str = field(default="envmap", init=False)
 
     def to_dict(self) -> dict:
         digest = hashlib.sha256(np.ascontiguousarray(self.data, "<f4").tobytes()).hexdigest()
-        return {"type": "envmap", "filename": self.filename, "scale": float(self.scale),
-                "to_world": np.asarray(self.to_world, float).round(12).tolist(),
-                "shape": list(self.data.shape), "sha256": digest}
+        return {
+            "type": "envmap",
+            "filename": self.filename,
+            "scale": float(self.scale),
+            "to_world": np.asarray(self.to_world, float).round(12).tolist(),
+            "shape": list(self.data.shape),
+            "sha256": digest,
+        }
 
     def eval(self, d: np.ndarray) -> np.ndarray:
         """Radiance (N, 3) float64 arriving from world directions ``d`` (N, 3) (unit)."""
-        v = np.asarray(d, np.float64) @ np.asarray(self.to_world, np.float64)   # R^T d = R^-1 d
+        v = np.asarray(d, np.float64) @ np.asarray(self.to_world, np.float64)  # R^T d = R^-1 d
         h, w = self.data.shape[:2]
         u = np.arctan2(v[:, 0], -v[:, 2]) / (2 * np.pi)
         u -= np.floor(u)
@@ -477,14 +528,18 @@ class Shape:
         return float(0.5 * np.linalg.norm(n, axis=1).sum())
 
     def to_dict(self, arrays: bool = True) -> dict:
-        d = {"name": self.name, "material": self.material.to_dict(),
-             "emitter": None if self.emitter is None else [float(x) for x in self.emitter],
-             "num_vertices": int(len(self.vertices)), "num_faces": int(len(self.faces))}
+        d = {
+            "name": self.name,
+            "material": self.material.to_dict(),
+            "emitter": None if self.emitter is None else [float(x) for x in self.emitter],
+            "num_vertices": int(len(self.vertices)),
+            "num_faces": int(len(self.faces)),
+        }
         if arrays:
             d["vertices"] = self.vertices.tolist()
             d["faces"] = self.faces.tolist()
             d["uv"] = None if self.uv is None else self.uv.tolist()
-        if self.normals is not None:   # only when present, so other scenes keep their content hash
+        if self.normals is not None:  # only when present, so other scenes keep their content hash
             d["vertex_normals"] = True
             if arrays:
                 d["normals"] = self.normals.tolist()
@@ -524,11 +579,11 @@ class Camera:
     fov_axis: str
     width: int
     height: int
-    kind: str = "perspective"          # or "thinlens"
-    aperture_radius: float = 0.0       # thinlens: lens radius (world units)
-    focus_distance: float = 0.0        # thinlens: distance of the plane in focus along the view axis
-    near_clip: float = NEAR_CLIP       # rays start at camera-space depth near_clip
-    far_clip: float = FAR_CLIP         # camera rays end at camera-space depth far_clip
+    kind: str = "perspective"  # or "thinlens"
+    aperture_radius: float = 0.0  # thinlens: lens radius (world units)
+    focus_distance: float = 0.0  # thinlens: distance of the plane in focus along the view axis
+    near_clip: float = NEAR_CLIP  # rays start at camera-space depth near_clip
+    far_clip: float = FAR_CLIP  # camera rays end at camera-space depth far_clip
     #: orthographic: half the view's (width, height) in world units; camera rays are
     #: parallel to the view axis from film point p, as Mitsuba's ``orthographic`` with
     #: ``to_world = look_at * scale(sx, sy, 1)`` (x: ``sx (1 - 2 p_x)``, y:
@@ -552,7 +607,7 @@ class Camera:
             return float(self.fov)
         if axis == "diagonal":
             # the film's diagonal spans fov: its width is diagonal / sqrt(1 + 1 / aspect^2)
-            half = np.tan(np.radians(self.fov) / 2) / np.sqrt(1 + 1 / aspect ** 2)
+            half = np.tan(np.radians(self.fov) / 2) / np.sqrt(1 + 1 / aspect**2)
             return float(np.degrees(2 * np.arctan(half)))
         return float(np.degrees(2 * np.arctan(np.tan(np.radians(self.fov) / 2) * aspect)))
 
@@ -567,12 +622,19 @@ class Camera:
         return np.stack([left, new_up, fwd], axis=1)
 
     def to_dict(self) -> dict:
-        d = {"origin": list(self.origin), "target": list(self.target), "up": list(self.up),
-             "fov": float(self.fov), "fov_axis": self.fov_axis,
-             "width": int(self.width), "height": int(self.height)}
+        d = {
+            "origin": list(self.origin),
+            "target": list(self.target),
+            "up": list(self.up),
+            "fov": float(self.fov),
+            "fov_axis": self.fov_axis,
+            "width": int(self.width),
+            "height": int(self.height),
+        }
         if self.has_lens:
-            d.update(kind=self.kind, aperture_radius=float(self.aperture_radius),
-                     focus_distance=float(self.focus_distance))
+            d.update(
+                kind=self.kind, aperture_radius=float(self.aperture_radius), focus_distance=float(self.focus_distance)
+            )
         if self.near_clip != NEAR_CLIP:  # only when set, so other scenes keep their content hash
             d["near_clip"] = float(self.near_clip)
         if self.far_clip != FAR_CLIP:
@@ -637,9 +699,14 @@ class Scene:
 
     def to_dict(self, arrays: bool = True) -> dict:
         """JSON-serializable description (``arrays=False`` omits mesh arrays)."""
-        return {"name": self.name, "source": self.source, "camera": self.camera.to_dict(),
-                "integrator": self.integrator.to_dict(),
-                "shapes": [s.to_dict(arrays=arrays) for s in self.shapes], **self._emitter_dict()}
+        return {
+            "name": self.name,
+            "source": self.source,
+            "camera": self.camera.to_dict(),
+            "integrator": self.integrator.to_dict(),
+            "shapes": [s.to_dict(arrays=arrays) for s in self.shapes],
+            **self._emitter_dict(),
+        }
 
     def content_hash(self) -> str:
         """sha256 (hex) of everything that changes the rendered image.
@@ -650,8 +717,12 @@ class Scene:
         does not carry over changes the picture.
         """
         h = hashlib.sha256()
-        meta = {"camera": self.camera.to_dict(), "integrator": self.integrator.to_dict(),
-                "shapes": [s.to_dict(arrays=False) for s in self.shapes], **self._emitter_dict()}
+        meta = {
+            "camera": self.camera.to_dict(),
+            "integrator": self.integrator.to_dict(),
+            "shapes": [s.to_dict(arrays=False) for s in self.shapes],
+            **self._emitter_dict(),
+        }
         for s in meta["shapes"]:
             s.pop("name")
         if self.xml_sha256 is not None:

@@ -53,6 +53,7 @@ References
 .. [3] S. Holm, "A simple sequentially rejective multiple test procedure", Scand. J.
    Statist. 6, 65-70, 1979.
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -75,8 +76,15 @@ FLAG_LOW, FLAG_HIGH = 0.1, 0.9
 #: Relative change of a deterministic sampler's MSE that counts as a change.
 DETERMINISTIC_RTOL = 1e-6
 
-MARK_WORSE, MARK_BETTER, MARK_FLAG, MARK_MISSING, MARK_INCOMPARABLE, MARK_NEW, MARK_SAME = \
-    "+", "-", "!", "x", "?", "n", " "
+MARK_WORSE, MARK_BETTER, MARK_FLAG, MARK_MISSING, MARK_INCOMPARABLE, MARK_NEW, MARK_SAME = (
+    "+",
+    "-",
+    "!",
+    "x",
+    "?",
+    "n",
+    " ",
+)
 FAILING = (MARK_WORSE, MARK_FLAG, MARK_MISSING)
 
 
@@ -87,8 +95,20 @@ class BaselineError(UserError):
 _f = finite_or_none
 
 
-_CURVE_FIELDS = ("slope", "slope_lo", "slope_hi", "expected_lo", "expected_hi", "mse_ratio_vs_random",
-                 "ratio_lo", "ratio_hi", "slope_diff_vs_random", "diff_lo", "diff_hi", "artifact_share")
+_CURVE_FIELDS = (
+    "slope",
+    "slope_lo",
+    "slope_hi",
+    "expected_lo",
+    "expected_hi",
+    "mse_ratio_vs_random",
+    "ratio_lo",
+    "ratio_hi",
+    "slope_diff_vs_random",
+    "diff_lo",
+    "diff_hi",
+    "artifact_share",
+)
 
 
 def curves_of_table(conv) -> list[dict]:
@@ -99,12 +119,17 @@ def curves_of_table(conv) -> list[dict]:
 
     out = []
     for _, c in conv.iterrows():
-        d = {"scene": str(c["scene"]), "renderer": str(c["renderer"]), "sampler": str(c["label"]),
-             "metric": str(c["metric"]), "verdict": None if c.get("verdict") is None else str(c.get("verdict")),
-             "vs_random": None if c.get("vs_random") is None else str(c.get("vs_random")),
-             "n_seeds": int(c["n_seeds"]) if _f(c.get("n_seeds")) is not None else 0,
-             "deterministic": bool(is_deterministic(str(c["sampler"]), c.get("sampler_params"))),
-             "artifact_flag": bool(as_bool(pd.Series([c.get("artifact_flag", False)])).iloc[0])}
+        d = {
+            "scene": str(c["scene"]),
+            "renderer": str(c["renderer"]),
+            "sampler": str(c["label"]),
+            "metric": str(c["metric"]),
+            "verdict": None if c.get("verdict") is None else str(c.get("verdict")),
+            "vs_random": None if c.get("vs_random") is None else str(c.get("vs_random")),
+            "n_seeds": int(c["n_seeds"]) if _f(c.get("n_seeds")) is not None else 0,
+            "deterministic": bool(is_deterministic(str(c["sampler"]), c.get("sampler_params"))),
+            "artifact_flag": bool(as_bool(pd.Series([c.get("artifact_flag", False)])).iloc[0]),
+        }
         for k in _CURVE_FIELDS:
             d[k] = _f(c.get(k))
         out.append(d)
@@ -121,9 +146,16 @@ def levels_of_table(results) -> list[dict]:
     for (scene, renderer, label, spp), g in df.groupby(["scene", "renderer", "label", "spp"], sort=True):
         g = g.drop_duplicates("seed", keep="last").sort_values("seed")
         m = g["mse"].astype(float).to_numpy()
-        out.append({"scene": str(scene), "renderer": str(renderer), "sampler": str(label), "spp": int(spp),
-                    "seeds": [int(s) for s in g["seed"]],
-                    "log_mse": [float(np.log(v)) if v > 0 else None for v in m]})
+        out.append(
+            {
+                "scene": str(scene),
+                "renderer": str(renderer),
+                "sampler": str(label),
+                "spp": int(spp),
+                "seeds": [int(s) for s in g["seed"]],
+                "log_mse": [float(np.log(v)) if v > 0 else None for v in m],
+            }
+        )
     return out
 
 
@@ -138,9 +170,13 @@ def make_baseline(run) -> dict:
         "version": SCHEMA_VERSION,
         "kind": KIND,
         "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "source": {"run": run.run_dir.name, "experiment": run.config.get("experiment") or run.config.get("name"),
-                   "commit": ((run.machine or {}).get("git") or {}).get("commit")
-                   if isinstance((run.machine or {}).get("git"), dict) else None},
+        "source": {
+            "run": run.run_dir.name,
+            "experiment": run.config.get("experiment") or run.config.get("name"),
+            "commit": ((run.machine or {}).get("git") or {}).get("commit")
+            if isinstance((run.machine or {}).get("git"), dict)
+            else None,
+        },
         "versions": run.versions(),
         "curves": sorted(curves_of(run), key=_key),
         "levels": levels_of_table(run.results),
@@ -164,8 +200,14 @@ def load_baseline(path) -> dict:
     from harness.store import load_json
 
     path = Path(path)
-    doc = load_json(path, kind=KIND, version=SCHEMA_VERSION, error=BaselineError,
-                    allowed="a JSON written by `samplerbench baseline RUN_DIR -o FILE`", what="baseline file")
+    doc = load_json(
+        path,
+        kind=KIND,
+        version=SCHEMA_VERSION,
+        error=BaselineError,
+        allowed="a JSON written by `samplerbench baseline RUN_DIR -o FILE`",
+        what="baseline file",
+    )
     curves = doc.get("curves")
     if not isinstance(curves, list):
         raise BaselineError("missing list of curves", file=str(path), key="curves")
@@ -209,7 +251,7 @@ class Comparison:
 
     mark: str
     key: tuple
-    test: str                 # "level", "slope", "ratio", "diff", "flag", or "" (no test)
+    test: str  # "level", "slope", "ratio", "diff", "flag", or "" (no test)
     base: str = "—"
     new: str = "—"
     note: str = ""
@@ -233,7 +275,7 @@ def _welch(a, b):
     se = math.sqrt(va + vb)
     if not se > 0:
         return (1.0 if d == 0 else 0.0), d, d, d
-    df = (va + vb) ** 2 / (va ** 2 / (a.size - 1) + vb ** 2 / (b.size - 1)) if va + vb > 0 else a.size + b.size - 2
+    df = (va + vb) ** 2 / (va**2 / (a.size - 1) + vb**2 / (b.size - 1)) if va + vb > 0 else a.size + b.size - 2
     q = float(stats.t.ppf(0.975, df))
     return float(2 * stats.t.sf(abs(d) / se, df)), d, d - q * se, d + q * se
 
@@ -252,7 +294,7 @@ def _z_test(b_est, b_se, n_est, n_se, df):
     from scipy import stats
 
     d = n_est - b_est
-    se = math.sqrt(b_se ** 2 + n_se ** 2)
+    se = math.sqrt(b_se**2 + n_se**2)
     if not se > 0:
         return math.nan, d
     return float(2 * stats.t.sf(abs(d) / se, max(df, 1))), d
@@ -261,8 +303,10 @@ def _z_test(b_est, b_se, n_est, n_se, df):
 def _versions_note(baseline, run_versions, renderer):
     old = baseline.get("upgraded_from", baseline.get("version"))
     if old != SCHEMA_VERSION:
-        return (f"baseline schema version {old} has no per-level values or intervals "
-                f"from seeds (this samplerbench writes {SCHEMA_VERSION}); regenerate it")
+        return (
+            f"baseline schema version {old} has no per-level values or intervals "
+            f"from seeds (this samplerbench writes {SCHEMA_VERSION}); regenerate it"
+        )
     bv = baseline.get("versions", {}) or {}
     if bv.get("samplerbench") != run_versions.get("samplerbench"):
         return f"samplerbench {bv.get('samplerbench')} -> {run_versions.get('samplerbench')}"
@@ -282,8 +326,9 @@ def _fmt(est, lo=None, hi=None, digits=3):
     return s
 
 
-def compare(baseline: dict, run_curves: list[dict], run_levels: list[dict], run_versions: dict,
-            alpha: float = CHECK_ALPHA) -> list[Comparison]:
+def compare(
+    baseline: dict, run_curves: list[dict], run_levels: list[dict], run_versions: dict, alpha: float = CHECK_ALPHA
+) -> list[Comparison]:
     """Compare a run with a baseline document; one :class:`Comparison` per test."""
     if not (0 < alpha < 1):
         raise UserError(f"--alpha must be in (0, 1), got {alpha}")
@@ -292,8 +337,9 @@ def compare(baseline: dict, run_curves: list[dict], run_levels: list[dict], run_
     lkey = lambda d: (d["scene"], d["renderer"], d["sampler"], f"mse@{int(d['spp'])}")  # noqa: E731
     base_l = {lkey(d): d for d in baseline.get("levels", []) or []}
     new_l = {lkey(d): d for d in run_levels}
-    det = {(c["scene"], c["renderer"], c["sampler"]) for c in run_curves + list(base_c.values())
-           if c.get("deterministic")}
+    det = {
+        (c["scene"], c["renderer"], c["sampler"]) for c in run_curves + list(base_c.values()) if c.get("deterministic")
+    }
     out: list[Comparison] = []
     tests: list[Comparison] = []
 
@@ -325,20 +371,42 @@ def compare(baseline: dict, run_curves: list[dict], run_levels: list[dict], run_
             d = float(np.mean(c) - np.mean(a))
             changed = abs(d) > DETERMINISTIC_RTOL
             mark = (MARK_WORSE if d > 0 else MARK_BETTER) if changed else MARK_SAME
-            out.append(Comparison(mark, k, "level", _fmt(float(np.mean(a))), _fmt(float(np.mean(c))),
-                                  f"deterministic sampler: log MSE {d:+.2g}" if changed else "", d, 0.0 if changed else 1.0))
+            out.append(
+                Comparison(
+                    mark,
+                    k,
+                    "level",
+                    _fmt(float(np.mean(a))),
+                    _fmt(float(np.mean(c))),
+                    f"deterministic sampler: log MSE {d:+.2g}" if changed else "",
+                    d,
+                    0.0 if changed else 1.0,
+                )
+            )
             continue
         p, d, lo, hi = _welch(a, c)
-        tests.append(Comparison(MARK_SAME, k, "level", _fmt(float(np.mean(a))), _fmt(float(np.mean(c))),
-                                f"log MSE {_fmt(d, lo, hi)}", d, p))
+        tests.append(
+            Comparison(
+                MARK_SAME,
+                k,
+                "level",
+                _fmt(float(np.mean(a))),
+                _fmt(float(np.mean(c))),
+                f"log MSE {_fmt(d, lo, hi)}",
+                d,
+                p,
+            )
+        )
 
     # ---- curves: slope, ratio and slope difference to random, flags ------------
     for k, b, n in paired(base_c, new_c, "curve", ""):
         nb, nn = int(b.get("n_seeds") or 0), int(n.get("n_seeds") or 0)
         df = min(nb, nn) - 1
-        for test, est, lo, hi, log in (("slope", "slope", "slope_lo", "slope_hi", False),
-                                       ("ratio", "mse_ratio_vs_random", "ratio_lo", "ratio_hi", True),
-                                       ("diff", "slope_diff_vs_random", "diff_lo", "diff_hi", False)):
+        for test, est, lo, hi, log in (
+            ("slope", "slope", "slope_lo", "slope_hi", False),
+            ("ratio", "mse_ratio_vs_random", "ratio_lo", "ratio_hi", True),
+            ("diff", "slope_diff_vs_random", "diff_lo", "diff_hi", False),
+        ):
             vals = [b.get(est), b.get(lo), b.get(hi), n.get(est), n.get(lo), n.get(hi)]
             if any(v is None for v in vals) or (log and min(vals) <= 0):
                 continue
@@ -349,12 +417,30 @@ def compare(baseline: dict, run_curves: list[dict], run_levels: list[dict], run_
                 continue
             p, d = _z_test(vals[0], se_b, vals[3], se_n, df)
             unit = "log ratio" if log else test
-            tests.append(Comparison(MARK_SAME, k, test, _fmt(vals[0], vals[1], vals[2]),
-                                    _fmt(vals[3], vals[4], vals[5]), f"{unit} {d:+.3f}", d, p))
+            tests.append(
+                Comparison(
+                    MARK_SAME,
+                    k,
+                    test,
+                    _fmt(vals[0], vals[1], vals[2]),
+                    _fmt(vals[3], vals[4], vals[5]),
+                    f"{unit} {d:+.3f}",
+                    d,
+                    p,
+                )
+            )
         sb, sn = b.get("artifact_share"), n.get("artifact_share")
         if sb is not None and sn is not None and sb <= FLAG_LOW and sn >= FLAG_HIGH:
-            out.append(Comparison(MARK_FLAG, k, "flag", f"{sb:.0%}", f"{sn:.0%}",
-                                  f"new artifact flag: {sn:.0%} of the images flagged (baseline {sb:.0%})"))
+            out.append(
+                Comparison(
+                    MARK_FLAG,
+                    k,
+                    "flag",
+                    f"{sb:.0%}",
+                    f"{sn:.0%}",
+                    f"new artifact flag: {sn:.0%} of the images flagged (baseline {sb:.0%})",
+                )
+            )
 
     # ---- Holm over every test ----------------------------------------------------
     ps = np.array([t.p for t in tests], dtype=float)
@@ -362,14 +448,18 @@ def compare(baseline: dict, run_curves: list[dict], run_levels: list[dict], run_
     if ok.any():
         adj = np.full(ps.size, np.nan)
         adj[ok] = holm_adjust(ps[ok])
-        rej = np.isfinite(adj) & (adj <= alpha)   # Holm's step-down rejection
+        rej = np.isfinite(adj) & (adj <= alpha)  # Holm's step-down rejection
         for t, r, q in zip(tests, rej, adj):
             if r:
                 t.mark = MARK_WORSE if t.delta > 0 else MARK_BETTER
                 t.note += f" (Holm p {q:.1g})"
     out.extend(tests)
-    order = {m: i for i, m in enumerate((MARK_WORSE, MARK_FLAG, MARK_MISSING, MARK_INCOMPARABLE,
-                                         MARK_BETTER, MARK_NEW, MARK_SAME))}
+    order = {
+        m: i
+        for i, m in enumerate(
+            (MARK_WORSE, MARK_FLAG, MARK_MISSING, MARK_INCOMPARABLE, MARK_BETTER, MARK_NEW, MARK_SAME)
+        )
+    }
     out.sort(key=lambda c: (order[c.mark], c.key, c.test))
     return out
 
@@ -385,17 +475,22 @@ def format_table(comparisons: list[Comparison], alpha: float = CHECK_ALPHA, verb
         lines.append("  ".join(v.ljust(widths[i]) for i, v in enumerate(r)).rstrip())
         if j == 0:
             lines.append("  ".join("=" * w for w in widths).rstrip())
-    counts = {m: sum(c.mark == m for c in comparisons) for m in (MARK_WORSE, MARK_FLAG, MARK_MISSING,
-                                                                  MARK_INCOMPARABLE, MARK_BETTER, MARK_NEW,
-                                                                  MARK_SAME)}
+    counts = {
+        m: sum(c.mark == m for c in comparisons)
+        for m in (MARK_WORSE, MARK_FLAG, MARK_MISSING, MARK_INCOMPARABLE, MARK_BETTER, MARK_NEW, MARK_SAME)
+    }
     failed = sum(c.failed for c in comparisons)
     lines.append("")
-    lines.append(f"{len(comparisons)} tests/items: {counts['+']} worse (+), {counts['!']} new flags (!), "
-                 f"{counts['x']} missing (x), {counts['?']} not comparable (?), {counts['-']} better (-), "
-                 f"{counts['n']} new (n), {counts[' ']} unchanged; Holm over all tests at {alpha:g}")
+    lines.append(
+        f"{len(comparisons)} tests/items: {counts['+']} worse (+), {counts['!']} new flags (!), "
+        f"{counts['x']} missing (x), {counts['?']} not comparable (?), {counts['-']} better (-), "
+        f"{counts['n']} new (n), {counts[' ']} unchanged; Holm over all tests at {alpha:g}"
+    )
     if counts["?"]:
-        lines.append(f"WARNING: {counts['?']} items were not compared (see their reason); "
-                     "regenerate the baseline with `samplerbench baseline RUN_DIR -o BASELINE.json`")
+        lines.append(
+            f"WARNING: {counts['?']} items were not compared (see their reason); "
+            "regenerate the baseline with `samplerbench baseline RUN_DIR -o BASELINE.json`"
+        )
     lines.append("FAILED: regression" if failed else "OK: no regression")
     return "\n".join(lines)
 

@@ -121,6 +121,7 @@ References
 .. [16] Y. Benjamini and Y. Hochberg, "Controlling the false discovery rate",
    JRSS B 57(1), 289-300, 1995 (artifact flags across a curve's images).
 """
+
 from __future__ import annotations
 
 import json
@@ -170,19 +171,68 @@ CURVATURE_ALPHA = 0.01
 ARTIFACT_FDR = 0.05
 #: Samplers compared with ``random``: the reference sampler of each renderer.
 RANDOM_OF = {"mitsuba": "random"}
-VERDICTS = ("as expected", "slower than expected", "faster than expected", "inconclusive (curved)",
-            "bias floor", "deterministic", "too few seeds", "no interval (shared sequence)", "no expectation", "insufficient data")
+VERDICTS = (
+    "as expected",
+    "slower than expected",
+    "faster than expected",
+    "inconclusive (curved)",
+    "bias floor",
+    "deterministic",
+    "too few seeds",
+    "no interval (shared sequence)",
+    "no expectation",
+    "insufficient data",
+)
 VS_RANDOM = ("better", "no better", "worse", "n/a")
-CURVE_COLUMNS = ("scene", "renderer", "label", "sampler", "sampler_params", "metric", "slope", "slope_lo",
-                 "slope_hi", "intercept", "r2", "curvature", "curvature_p", "expected_lo", "expected_hi",
-                 "verdict", "vs_random", "mse_ratio_vs_random", "ratio_lo", "ratio_hi", "slope_diff_vs_random",
-                 "diff_lo", "diff_hi", "artifact_flag", "artifact_levels", "artifact_share", "bias_floor",
-                 "slope_top", "n_levels", "n_seeds", "spp_min", "spp_max", "fit_spp_min", "fit_spp_max",
-                 "top_error", "ci_method", "reference_noise_levels", "rate_p", "rate_p_holm", "citation", "note")
+CURVE_COLUMNS = (
+    "scene",
+    "renderer",
+    "label",
+    "sampler",
+    "sampler_params",
+    "metric",
+    "slope",
+    "slope_lo",
+    "slope_hi",
+    "intercept",
+    "r2",
+    "curvature",
+    "curvature_p",
+    "expected_lo",
+    "expected_hi",
+    "verdict",
+    "vs_random",
+    "mse_ratio_vs_random",
+    "ratio_lo",
+    "ratio_hi",
+    "slope_diff_vs_random",
+    "diff_lo",
+    "diff_hi",
+    "artifact_flag",
+    "artifact_levels",
+    "artifact_share",
+    "bias_floor",
+    "slope_top",
+    "n_levels",
+    "n_seeds",
+    "spp_min",
+    "spp_max",
+    "fit_spp_min",
+    "fit_spp_max",
+    "top_error",
+    "ci_method",
+    "reference_noise_levels",
+    "rate_p",
+    "rate_p_holm",
+    "citation",
+    "note",
+)
 
 _MC = "Monte Carlo: RMSE = sigma N^-1/2 (Owen 2013, ch. 2)"
-_STRAT = ("stratified/jittered: variance N^-1.5 (edges) to N^-2 (smooth) in 2D, "
-          "towards N^-1 in high dimension (Mitchell 1996; Owen 2013, sec. 10.4)")
+_STRAT = (
+    "stratified/jittered: variance N^-1.5 (edges) to N^-2 (smooth) in 2D, "
+    "towards N^-1 in high dimension (Mitchell 1996; Owen 2013, sec. 10.4)"
+)
 
 #: RMSE exponent ranges (steepest, slowest) and their citations of Mitsuba's native
 #: samplers; the shared samplers declare theirs (``samplers.facts(name, params)``).
@@ -191,8 +241,11 @@ _NATIVE_RMSE_RANGES = {
     "mitsuba:stratified": (-1.0, -0.5, _STRAT),
     "mitsuba:multijitter": (-1.0, -0.5, _STRAT + "; correlated multi-jittered (Kensler 2013)"),
     "mitsuba:orthogonal": (-1.0, -0.5, _STRAT + "; orthogonal array sampling (Jarosz et al. 2019)"),
-    "mitsuba:ldsampler": (-1.0, -0.5, _STRAT + "; scrambled (0,2)-sequence padded per dimension pair "
-                          "(Kollig & Keller 2002)"),
+    "mitsuba:ldsampler": (
+        -1.0,
+        -0.5,
+        _STRAT + "; scrambled (0,2)-sequence padded per dimension pair (Kollig & Keller 2002)",
+    ),
 }
 
 
@@ -204,8 +257,6 @@ def _shared_facts(sampler: str, params):
         return samplers.facts(sampler, values.sampler_params(params))
     except samplers.SamplerError:
         return None
-
-
 
 
 def expected_range(sampler: str, params=None, metric: str = "mse_corrected"):
@@ -249,7 +300,7 @@ def expected_range(sampler: str, params=None, metric: str = "mse_corrected"):
     return lo * order, hi * order, cite
 
 
-as_bool = values.as_bool   # the one flag parser (harness.values)
+as_bool = values.as_bool  # the one flag parser (harness.values)
 
 
 # --------------------------------------------------------------------------- the model
@@ -340,9 +391,9 @@ class GLMFit:
         self.converged = False
         for _ in range(maxiter):
             eta = np.clip(X @ beta, -700, 700)
-            m = np.exp(eta)                  # dmu/deta = mu - floor
+            m = np.exp(eta)  # dmu/deta = mu - floor
             mu = c + m
-            w = (m / mu) ** 2                # (dmu/deta)^2 / V(mu), V(mu) = mu^2
+            w = (m / mu) ** 2  # (dmu/deta)^2 / V(mu), V(mu) = mu^2
             z = eta + (yy - mu) / m
             XtW = X.T * w
             new = np.linalg.solve(XtW @ X, XtW @ z)
@@ -356,12 +407,12 @@ class GLMFit:
         mu = c + m
         # bread: the observed information of the quasi-score (what statsmodels uses for
         # a non-canonical link); the expected one where that is not positive definite
-        h = (m / mu) ** 2 - (yy - mu) * (m / mu ** 2 - 2 * m ** 2 / mu ** 3)
+        h = (m / mu) ** 2 - (yy - mu) * (m / mu**2 - 2 * m**2 / mu**3)
         H = (X.T * h) @ X
         if np.any(np.linalg.eigvalsh(H) <= 0):
             H = (X.T * (m / mu) ** 2) @ X
         bread = np.linalg.inv(H)
-        u = X * ((yy - mu) * m / mu ** 2)[:, None]        # per-row quasi-score
+        u = X * ((yy - mu) * m / mu**2)[:, None]  # per-row quasi-score
         labels, g = np.unique(np.asarray(groups), return_inverse=True)
         G = labels.size
         self.n_groups = int(G)
@@ -464,11 +515,25 @@ def _fit_one(sub, metric, *, deterministic: bool, fit_range, min_seeds: int, sha
     sel = sub[sub["spp"].astype(float).isin(levels)]
     seeds_per_level = [sel.loc[sel["spp"] == v, "seed"].nunique() for v in levels]
     n_seeds = int(min(seeds_per_level)) if levels else 0
-    res = dict(slope=nan, slope_lo=nan, slope_hi=nan, intercept=nan, r2=nan, curvature=nan,
-               curvature_p=nan, slope_top=nan, bias_floor=False, n_levels=len(levels), n_seeds=n_seeds,
-               spp_min=all_levels[0] if all_levels else nan, spp_max=all_levels[-1] if all_levels else nan,
-               fit_spp_min=levels[0] if levels else nan, fit_spp_max=levels[-1] if levels else nan,
-               top_error=nan, ci_method="none")
+    res = dict(
+        slope=nan,
+        slope_lo=nan,
+        slope_hi=nan,
+        intercept=nan,
+        r2=nan,
+        curvature=nan,
+        curvature_p=nan,
+        slope_top=nan,
+        bias_floor=False,
+        n_levels=len(levels),
+        n_seeds=n_seeds,
+        spp_min=all_levels[0] if all_levels else nan,
+        spp_max=all_levels[-1] if all_levels else nan,
+        fit_spp_min=levels[0] if levels else nan,
+        fit_spp_max=levels[-1] if levels else nan,
+        top_error=nan,
+        ci_method="none",
+    )
     notes = []
     if len(levels) < MIN_LEVELS:
         notes.append(f"{len(levels)} spp level(s) in the fit range (need {MIN_LEVELS})")
@@ -508,12 +573,14 @@ def _fit_one(sub, metric, *, deterministic: bool, fit_range, min_seeds: int, sha
         ss = ((ly - ly.mean()) ** 2).sum()
         res["r2"] = float(1 - ((ly - pred) ** 2).sum() / ss) if ss > 0 else 1.0
     if (~pos).any():
-        notes.append(f"levels {', '.join(f'{v:g}' for v in np.asarray(levels)[~pos])} have a non-positive "
-                     "mean after the reference-noise floor; modelled as A N^s + floor")
+        notes.append(
+            f"levels {', '.join(f'{v:g}' for v in np.asarray(levels)[~pos])} have a non-positive "
+            "mean after the reference-noise floor; modelled as A N^s + floor"
+        )
     top = float(fit.params[0] + fit.params[1] * lx[-1])
     res["top_error"] = float(np.exp(top * power))
     # upper half of the fit levels: the bias-floor test's slope
-    half = levels[len(levels) // 2:]
+    half = levels[len(levels) // 2 :]
     if len(half) >= 2:
         m = np.isin(logn, np.log(half))
         try:
@@ -521,8 +588,11 @@ def _fit_one(sub, metric, *, deterministic: bool, fit_range, min_seeds: int, sha
             res["slope_top"] = float(ft.params[1] * power)
         except (ValueError, np.linalg.LinAlgError):
             pass
-    res["bias_floor"] = bool(np.isfinite(res["slope_top"]) and spec["order"] is not None
-                             and res["slope_top"] > FLOOR_RMSE_SLOPE * spec["order"])
+    res["bias_floor"] = bool(
+        np.isfinite(res["slope_top"])
+        and spec["order"] is not None
+        and res["slope_top"] > FLOOR_RMSE_SLOPE * spec["order"]
+    )
     if deterministic:
         res["ci_method"] = "none (deterministic sampler)"
         return res, notes, fit
@@ -537,7 +607,7 @@ def _fit_one(sub, metric, *, deterministic: bool, fit_range, min_seeds: int, sha
     res["slope_lo"], res["slope_hi"] = lo * power, hi * power
     res["_se"], res["_df"] = fit.ci([0, 1])[3] * power, fit.df
     # curvature: the quadratic term of log N in the same model
-    X2 = np.column_stack([X, x ** 2 - np.mean(lx ** 2)])
+    X2 = np.column_stack([X, x**2 - np.mean(lx**2)])
     try:
         f2 = GLMFit(y, X2, groups, floor)
         res["curvature"] = float(f2.params[2] * power)
@@ -601,8 +671,11 @@ def _holm_rate_verdicts(out: list) -> None:
 
     by_metric: dict = {}
     for i, row in enumerate(out):
-        if np.isfinite(row["rate_p"]) and row["verdict"] in ("as expected", "slower than expected",
-                                                              "faster than expected"):
+        if np.isfinite(row["rate_p"]) and row["verdict"] in (
+            "as expected",
+            "slower than expected",
+            "faster than expected",
+        ):
             by_metric.setdefault(row["metric"], []).append(i)
     for idx in by_metric.values():
         adj = holm_adjust([out[i]["rate_p"] for i in idx])
@@ -610,10 +683,18 @@ def _holm_rate_verdicts(out: list) -> None:
             row = out[i]
             row["rate_p_holm"] = float(a)
             if row["verdict"] != "as expected" and a >= 1 - CONFIDENCE:
-                row["note"] = "; ".join(x for x in (row["note"], (
-                    f"slope outside the theory's range at 95 % for this curve alone (p = {row['rate_p']:.2g}), "
-                    f"not after Holm over the run's {len(idx)} {row['metric']} curves "
-                    f"(p = {a:.2g})")) if x)
+                row["note"] = "; ".join(
+                    x
+                    for x in (
+                        row["note"],
+                        (
+                            f"slope outside the theory's range at 95 % for this curve alone (p = {row['rate_p']:.2g}), "
+                            f"not after Holm over the run's {len(idx)} {row['metric']} curves "
+                            f"(p = {a:.2g})"
+                        ),
+                    )
+                    if x
+                )
                 row["verdict"] = "as expected"
 
 
@@ -621,8 +702,14 @@ def _vs_random(sub, rnd, metric, fit_range, min_seeds):
     """Ratio to ``random`` at the top spp and slope difference, with intervals."""
     spec = METRICS[metric]
     power = _MSE_POWER[spec["order"]]
-    out = dict(mse_ratio_vs_random=math.nan, ratio_lo=math.nan, ratio_hi=math.nan,
-               slope_diff_vs_random=math.nan, diff_lo=math.nan, diff_hi=math.nan)
+    out = dict(
+        mse_ratio_vs_random=math.nan,
+        ratio_lo=math.nan,
+        ratio_hi=math.nan,
+        slope_diff_vs_random=math.nan,
+        diff_lo=math.nan,
+        diff_hi=math.nan,
+    )
     common = sorted(set(map(float, sub["spp"].unique())) & set(map(float, rnd["spp"].unique())))
     levels = fit_range_levels(common, *fit_range)
     if len(levels) < MIN_LEVELS:
@@ -649,9 +736,14 @@ def _vs_random(sub, rnd, metric, fit_range, min_seeds):
     xt = math.log(levels[-1]) - xbar
     r, rlo, rhi, _ = fit.ci([0, 0, 1, xt])
     s, slo, shi, _ = fit.ci([0, 0, 0, 1])
-    out.update(mse_ratio_vs_random=math.exp(r * power), ratio_lo=math.exp(rlo * power),
-               ratio_hi=math.exp(rhi * power), slope_diff_vs_random=s * power,
-               diff_lo=slo * power, diff_hi=shi * power)
+    out.update(
+        mse_ratio_vs_random=math.exp(r * power),
+        ratio_lo=math.exp(rlo * power),
+        ratio_hi=math.exp(rhi * power),
+        slope_diff_vs_random=s * power,
+        diff_lo=slo * power,
+        diff_hi=shi * power,
+    )
     if out["ratio_hi"] < 1 or out["diff_hi"] < 0:
         verdict = "better"
     elif out["ratio_lo"] > 1 or out["diff_lo"] > 0:
@@ -732,8 +824,12 @@ def fit_curves(results, metrics=DEFAULT_METRICS, fit_range=(None, None), min_see
     if "sampler_params" not in df.columns:
         df["sampler_params"] = ""
     df["sampler_params"] = df["sampler_params"].map(
-        lambda p: json.dumps(p, sort_keys=True) if isinstance(p, dict)
-        else ("" if p is None or (isinstance(p, float) and math.isnan(p)) else str(p)))
+        lambda p: (
+            json.dumps(p, sort_keys=True)
+            if isinstance(p, dict)
+            else ("" if p is None or (isinstance(p, float) and math.isnan(p)) else str(p))
+        )
+    )
     for k in ("scene", "renderer", "sampler", "spp", "seed"):
         if k not in df.columns:
             raise ValueError(f"results table lacks column {k!r}")
@@ -761,18 +857,28 @@ def fit_curves(results, metrics=DEFAULT_METRICS, fit_range=(None, None), min_see
         det = is_deterministic(key[3], key[4])
         shared = not det and shares_sequence(key[3])
         # random's curve of the same scene and renderer (plain `random`, default params)
-        rnd = [g for k, g in groups.items() if k[0] == key[0] and k[1] == key[1] and k[3] == "random"
-               and k[4] in ("", "{}")]
+        rnd = [
+            g
+            for k, g in groups.items()
+            if k[0] == key[0] and k[1] == key[1] and k[3] == "random" and k[4] in ("", "{}")
+        ]
         for metric in metrics:
             spec = METRICS[metric]
             if spec["column"] not in sub.columns:
                 continue
-            res, notes, _ = _fit_one(sub, metric, deterministic=det, fit_range=fit_range, min_seeds=min_seeds,
-                                     shared=shared)
+            res, notes, _ = _fit_one(
+                sub, metric, deterministic=det, fit_range=fit_range, min_seeds=min_seeds, shared=shared
+            )
             lo, hi, cite = expected_range(key[3], key[4], metric)
             verdict = _verdict(res, lo, hi, deterministic=det, min_seeds=min_seeds, shared=shared)
-            cmp = dict(mse_ratio_vs_random=math.nan, ratio_lo=math.nan, ratio_hi=math.nan,
-                       slope_diff_vs_random=math.nan, diff_lo=math.nan, diff_hi=math.nan)
+            cmp = dict(
+                mse_ratio_vs_random=math.nan,
+                ratio_lo=math.nan,
+                ratio_hi=math.nan,
+                slope_diff_vs_random=math.nan,
+                diff_lo=math.nan,
+                diff_hi=math.nan,
+            )
             vs = "n/a"
             if key[3] != "random" and not det and not shared and rnd and res["n_seeds"] >= min_seeds:
                 cmp, vs, why = _vs_random(sub, rnd[0], metric, fit_range, min_seeds)
@@ -784,12 +890,26 @@ def fit_curves(results, metrics=DEFAULT_METRICS, fit_range=(None, None), min_see
                 notes.append(f"curvature {res['curvature']:+.3f} per (log spp)^2, p = {res['curvature_p']:.2g}")
             p_rate = rate_p(res, lo, hi)
             res.pop("_se", None), res.pop("_df", None)
-            out.append(dict(zip(keys, key), metric=metric, **res, **cmp, expected_lo=lo, expected_hi=hi,
-                            rate_p=p_rate, rate_p_holm=math.nan,
-                            verdict=verdict, vs_random=vs, artifact_flag=bool(art_levels),
-                            artifact_levels=",".join(map(str, art_levels)), artifact_share=art_share,
-                            reference_noise_levels=",".join(map(str, ref_levels)),
-                            citation=cite, note="; ".join(notes)))
+            out.append(
+                dict(
+                    zip(keys, key),
+                    metric=metric,
+                    **res,
+                    **cmp,
+                    expected_lo=lo,
+                    expected_hi=hi,
+                    rate_p=p_rate,
+                    rate_p_holm=math.nan,
+                    verdict=verdict,
+                    vs_random=vs,
+                    artifact_flag=bool(art_levels),
+                    artifact_levels=",".join(map(str, art_levels)),
+                    artifact_share=art_share,
+                    reference_noise_levels=",".join(map(str, ref_levels)),
+                    citation=cite,
+                    note="; ".join(notes),
+                )
+            )
     _holm_rate_verdicts(out)
     if not out:
         return pd.DataFrame(columns=list(CURVE_COLUMNS))

@@ -5,6 +5,7 @@ References
 .. [1] S. Holm, "A simple sequentially rejective multiple test procedure",
    Scand. J. Statist. 6, 65-70, 1979.
 """
+
 from __future__ import annotations
 
 import numpy as np

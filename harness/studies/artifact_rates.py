@@ -13,6 +13,7 @@ The flags are those of the results rows: :func:`harness.metrics.artifacts.artifa
 on the error against a reference of independent batches, studentized by that
 reference's per-pixel variance, permutation null, Holm over the five statistics.
 """
+
 from __future__ import annotations
 
 LEVELS = (1, 2, 4, 8, 16)
@@ -39,8 +40,13 @@ def reference(renderer, scene):
 #: ``--blue-noise``: samplers whose error is blue (negatively correlated between
 #: neighbouring pixels), measured with the same method: how often the flags fire and
 #: which kind (:func:`harness.metrics.artifacts.artifact_kind`) they call it
-BLUE_NOISE = (("zsobol", {}), ("sobol", {"dither": "blue_noise"}), ("pmj02bn", {"dither": "blue_noise"}),
-              ("pmj02bn", {}), ("padded_sobol", {}))
+BLUE_NOISE = (
+    ("zsobol", {}),
+    ("sobol", {"dither": "blue_noise"}),
+    ("pmj02bn", {"dither": "blue_noise"}),
+    ("pmj02bn", {}),
+    ("padded_sobol", {}),
+)
 
 
 def flag_of(renderer, scene, ref, sampler, spp, seed, params=None) -> tuple[bool, float]:
@@ -61,8 +67,16 @@ def stats_of(renderer, scene, ref, sampler, spp, seed, params=None) -> dict:
     return artifacts.artifact_stats(err, seed=seed, keep_null=False, sigma=independent_sigma(ref))
 
 
-def measure(scenes=None, levels=LEVELS, random_seeds=RANDOM_SEEDS, fixed_seeds=FIXED_SEEDS,
-            resolution: int = 32, threads: int = 1, progress=None, blue_noise: bool = False) -> list[dict]:
+def measure(
+    scenes=None,
+    levels=LEVELS,
+    random_seeds=RANDOM_SEEDS,
+    fixed_seeds=FIXED_SEEDS,
+    resolution: int = 32,
+    threads: int = 1,
+    progress=None,
+    blue_noise: bool = False,
+) -> list[dict]:
     """Rows ``{sampler, scene, spp, renders, flagged}`` for random, fixed and halton_fixed
     (and, with ``blue_noise``, :data:`BLUE_NOISE` at ``fixed_seeds`` seeds, with
     ``structured`` and ``blue`` counts of the split verdict)."""
@@ -71,7 +85,7 @@ def measure(scenes=None, levels=LEVELS, random_seeds=RANDOM_SEEDS, fixed_seeds=F
 
     r = get_renderer("embree", threads=threads)
     out = []
-    for name in (scenes or SCENES):
+    for name in scenes or SCENES:
         scene = load_scene(name, resolution=(resolution, resolution))
         ref = reference(r, scene)
         for sampler, n in (("random", random_seeds), ("fixed", fixed_seeds), ("halton_fixed", 1)):
@@ -81,14 +95,21 @@ def measure(scenes=None, levels=LEVELS, random_seeds=RANDOM_SEEDS, fixed_seeds=F
                 out.append(row)
                 if progress:
                     progress(row)
-        for sampler, params in (BLUE_NOISE if blue_noise else ()):
+        for sampler, params in BLUE_NOISE if blue_noise else ():
             label = sampler + "".join(f" {k}={v}" for k, v in params.items())
             for spp in levels:
-                kinds = [stats_of(r, scene, ref, sampler, spp, 100 + s, params)["artifact_kind"]
-                         for s in range(fixed_seeds)]
-                row = dict(sampler=label, scene=name, spp=spp, renders=len(kinds),
-                           flagged=sum(k != "none" for k in kinds), structured=kinds.count("structured"),
-                           blue=kinds.count("blue noise"))
+                kinds = [
+                    stats_of(r, scene, ref, sampler, spp, 100 + s, params)["artifact_kind"] for s in range(fixed_seeds)
+                ]
+                row = dict(
+                    sampler=label,
+                    scene=name,
+                    spp=spp,
+                    renders=len(kinds),
+                    flagged=sum(k != "none" for k in kinds),
+                    structured=kinds.count("structured"),
+                    blue=kinds.count("blue noise"),
+                )
                 out.append(row)
                 if progress:
                     progress(row)
@@ -101,19 +122,27 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m harness.studies.artifact_rates", description=__doc__.splitlines()[0])
     ap.add_argument("--random-seeds", type=int, default=RANDOM_SEEDS)
     ap.add_argument("--fixed-seeds", type=int, default=FIXED_SEEDS)
-    ap.add_argument("--scenes", default=",".join(SCENES),
-                    help="comma-separated built-in scenes, or 'all'")
-    ap.add_argument("--blue-noise", action="store_true",
-                    help="also the blue-noise samplers (zsobol, dithered sobol/pmj02bn, pmj02bn, padded_sobol) "
-                         "at --fixed-seeds seeds, with the structured / blue-noise split")
+    ap.add_argument("--scenes", default=",".join(SCENES), help="comma-separated built-in scenes, or 'all'")
+    ap.add_argument(
+        "--blue-noise",
+        action="store_true",
+        help="also the blue-noise samplers (zsobol, dithered sobol/pmj02bn, pmj02bn, padded_sobol) "
+        "at --fixed-seeds seeds, with the structured / blue-noise split",
+    )
     args = ap.parse_args(argv)
     if args.scenes == "all":
         from harness.scenes import builtin_names
+
         scenes = list(builtin_names())
     else:
         scenes = args.scenes.split(",")
-    rows = measure(scenes=scenes, random_seeds=args.random_seeds, fixed_seeds=args.fixed_seeds,
-                   progress=lambda r: print(r, flush=True), blue_noise=args.blue_noise)
+    rows = measure(
+        scenes=scenes,
+        random_seeds=args.random_seeds,
+        fixed_seeds=args.fixed_seeds,
+        progress=lambda r: print(r, flush=True),
+        blue_noise=args.blue_noise,
+    )
     print("| sampler | scene | " + " | ".join(f"{s} spp" for s in LEVELS) + " | all |")
     print("|---|---|" + "---|" * (len(LEVELS) + 1))
     for sampler in dict.fromkeys(r["sampler"] for r in rows):
@@ -122,10 +151,16 @@ def main(argv=None) -> int:
             tot = sum(c["flagged"] for c in cells), sum(c["renders"] for c in cells)
             if not cells:
                 continue
-            split = (f", structured {sum(c['structured'] for c in cells)}, blue noise {sum(c['blue'] for c in cells)}"
-                     if "blue" in cells[0] else "")
-            print(f"| {sampler} | {scene} | " + " | ".join(f"{c['flagged']}/{c['renders']}" for c in cells)
-                  + f" | {tot[0]}/{tot[1]} ({100 * tot[0] / tot[1]:.1f} %{split}) |")
+            split = (
+                f", structured {sum(c['structured'] for c in cells)}, blue noise {sum(c['blue'] for c in cells)}"
+                if "blue" in cells[0]
+                else ""
+            )
+            print(
+                f"| {sampler} | {scene} | "
+                + " | ".join(f"{c['flagged']}/{c['renders']}" for c in cells)
+                + f" | {tot[0]}/{tot[1]} ({100 * tot[0] / tot[1]:.1f} %{split}) |"
+            )
     return 0
 
 

@@ -23,6 +23,7 @@ as the runner computes them (squared-error columns, studentized artifact statist
 ``tests/test_check_power.py`` tests the injected samplers (without rendering); the study
 itself (~1 min per reseeded run on one core) is run by hand.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -82,9 +83,13 @@ def _register_injected():
         if n not in _REGISTRY:
             samplers.register(n)(twice(samplers.get_class(s)))
         names[s] = (n, {})
-    return {"none": {}, "stratified-is-random": {"stratified": ("random", {})}, "every-sample-twice": names,
-            # the sampler module's own switch: per-pixel index shuffle kept, Owen scramble off
-            "sobol-no-owen": {"sobol": ("sobol", {"scramble": False})}}
+    return {
+        "none": {},
+        "stratified-is-random": {"stratified": ("random", {})},
+        "every-sample-twice": names,
+        # the sampler module's own switch: per-pixel index shuffle kept, Owen scramble off
+        "sobol-no-owen": {"sobol": ("sobol", {"scramble": False})},
+    }
 
 
 class Study:
@@ -97,8 +102,10 @@ class Study:
         from harness.renderers.analytic import Film, IntegrandScene
         from harness.scenes import load_scene
 
-        self.renderers = {"embree": get_renderer("embree", threads=threads),
-                          "analytic": get_renderer("analytic", threads=threads)}
+        self.renderers = {
+            "embree": get_renderer("embree", threads=threads),
+            "analytic": get_renderer("analytic", threads=threads),
+        }
         self.scenes, self.references = {}, {}
         for rname, scene, res, _, _ in CURVES:
             r = self.renderers[rname]
@@ -135,11 +142,23 @@ class Study:
                         img = r.render(sc, name, params, spp, seed)
                         row = error_columns(img, ref)
                         row.pop("tiles")
-                        st = artifacts.artifact_stats(artifacts.error_image(img, ref), seed=seed,
-                                                      keep_null=False, sigma=sigma)
-                        out.append(dict(scene=scene, renderer=rname, label=label, sampler=label, sampler_params="",
-                                        spp=spp, seed=int(seed), artifact_p=st["artifact_p"],
-                                        artifact_flag=st["artifact_flag"], **row))
+                        st = artifacts.artifact_stats(
+                            artifacts.error_image(img, ref), seed=seed, keep_null=False, sigma=sigma
+                        )
+                        out.append(
+                            dict(
+                                scene=scene,
+                                renderer=rname,
+                                label=label,
+                                sampler=label,
+                                sampler_params="",
+                                spp=spp,
+                                seed=int(seed),
+                                artifact_p=st["artifact_p"],
+                                artifact_flag=st["artifact_flag"],
+                                **row,
+                            )
+                        )
         return pd.DataFrame(out)
 
 
@@ -148,8 +167,13 @@ def baseline_doc(rows) -> dict:
     from harness.stats.convergence import fit_curves
 
     conv = fit_curves(rows, metrics=METRICS)
-    return {"version": SCHEMA_VERSION, "kind": KIND, "versions": VERSIONS, "curves": curves_of_table(conv),
-            "levels": levels_of_table(rows)}
+    return {
+        "version": SCHEMA_VERSION,
+        "kind": KIND,
+        "versions": VERSIONS,
+        "curves": curves_of_table(conv),
+        "levels": levels_of_table(rows),
+    }
 
 
 def check(baseline: dict, rows):
@@ -181,8 +205,7 @@ def measure(runs: dict, seed_base: int = 1000, progress=None) -> list[dict]:
                 reasons[what] = reasons.get(what, 0) + 1
             if progress:
                 progress(inj, failed, bad)
-        out.append(dict(injection=inj, runs=n, failed=fails, share=fails / n if n else float("nan"),
-                        reasons=reasons))
+        out.append(dict(injection=inj, runs=n, failed=fails, share=fails / n if n else float("nan"), reasons=reasons))
     return out
 
 
@@ -199,7 +222,11 @@ def main(argv=None) -> int:
     runs = {**{i: args.injected for i in INJECTIONS[1:]}, "none": args.seed_only}
     if args.only:
         runs = {k: v for k, v in runs.items() if k in args.only}
-    rows = measure(runs, seed_base=args.seed_base, progress=lambda inj, f, bad: print(inj, "FAIL" if f else "pass", bad[:4], flush=True))
+    rows = measure(
+        runs,
+        seed_base=args.seed_base,
+        progress=lambda inj, f, bad: print(inj, "FAIL" if f else "pass", bad[:4], flush=True),
+    )
     print()
     for rname, scene, res, labels, levels in CURVES:
         print(f"{rname} {scene} {res}^2: {', '.join(labels)}, spp {levels}")

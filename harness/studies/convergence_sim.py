@@ -41,6 +41,7 @@ References
    *Monte Carlo and Quasi-Monte Carlo Methods in Scientific Computing*, Springer,
    1995 (nested uniform scrambling).
 """
+
 from __future__ import annotations
 
 import math
@@ -59,15 +60,21 @@ TRUTH_SEEDS = 2000
 def _pixel_params():
     yy, xx = (np.mgrid[0:SIDE, 0:SIDE] + 0.5) / SIDE
     yy, xx = yy.ravel(), xx.ravel()
-    return dict(A=0.5 + 0.5 * yy, t=0.15 + 0.7 * xx, B=0.4 * (1 - xx), s=0.4 + 1.2 * yy,
-                C=0.3 + 0.2 * xx * yy, a=0.01 + 0.04 * xx * (1 - yy) + 0.01 * yy)
+    return dict(
+        A=0.5 + 0.5 * yy,
+        t=0.15 + 0.7 * xx,
+        B=0.4 * (1 - xx),
+        s=0.4 + 1.2 * yy,
+        C=0.3 + 0.2 * xx * yy,
+        a=0.01 + 0.04 * xx * (1 - yy) + 0.01 * yy,
+    )
 
 
 PARAMS = _pixel_params()
 
 
 def _tri(s):
-    return np.where(s <= 1, s ** 2 / 2, 1 - (2 - s) ** 2 / 2)
+    return np.where(s <= 1, s**2 / 2, 1 - (2 - s) ** 2 / 2)
 
 
 def integrals() -> np.ndarray:
@@ -79,8 +86,12 @@ def integrals() -> np.ndarray:
 def integrand(u: np.ndarray) -> np.ndarray:
     """f_p(u) for points u (..., P, N, 4) -> (..., P, N)."""
     p = {k: v[:, None] for k, v in PARAMS.items()}
-    return (p["A"] * (u[..., 0] < p["t"]) + p["B"] * (u[..., 0] + u[..., 1] < p["s"])
-            + p["C"] * u[..., 1] ** 2 + (0.3 / p["a"]) * (u[..., 2] < p["a"]) * (0.5 + u[..., 3]))
+    return (
+        p["A"] * (u[..., 0] < p["t"])
+        + p["B"] * (u[..., 0] + u[..., 1] < p["s"])
+        + p["C"] * u[..., 1] ** 2
+        + (0.3 / p["a"]) * (u[..., 2] < p["a"]) * (0.5 + u[..., 3])
+    )
 
 
 def _owen(ints: np.ndarray, R: int, rng) -> np.ndarray:
@@ -104,7 +115,7 @@ def _sobol_ints() -> np.ndarray:
     from scipy.stats import qmc
 
     pts = qmc.Sobol(d=DIMS, scramble=False).random(N_MAX)
-    return np.rint(pts * N_MAX).astype(np.int64)          # (N, 4), exact: m-bit digits
+    return np.rint(pts * N_MAX).astype(np.int64)  # (N, 4), exact: m-bit digits
 
 
 def points(kind: str, n_seeds: int, rng) -> np.ndarray:
@@ -134,7 +145,7 @@ def level_mse(kind: str, n_seeds: int, rng, chunk: int = 250) -> np.ndarray:
     for start in range(0, n_seeds, chunk):
         k = min(chunk, n_seeds - start)
         f = integrand(points(kind, k, rng))
-        means = np.cumsum(f, axis=-1)[..., idx] / np.array(LEVELS)      # (k, P, L)
+        means = np.cumsum(f, axis=-1)[..., idx] / np.array(LEVELS)  # (k, P, L)
         out.append(((means - I[None, :, None]) ** 2).mean(axis=1))
     return np.concatenate(out)
 
@@ -143,13 +154,20 @@ def _table(kind, y, seeds_offset=0, sampler=None):
     import pandas as pd
 
     S, L = y.shape
-    return pd.DataFrame({"scene": "sim", "renderer": "numpy", "sampler": sampler or _SAMPLER[kind], "sampler_params": "",
-                         "spp": np.tile(LEVELS, S), "seed": np.repeat(np.arange(S) + seeds_offset, L),
-                         "mse": y.ravel()})
+    return pd.DataFrame(
+        {
+            "scene": "sim",
+            "renderer": "numpy",
+            "sampler": sampler or _SAMPLER[kind],
+            "sampler_params": "",
+            "spp": np.tile(LEVELS, S),
+            "seed": np.repeat(np.arange(S) + seeds_offset, L),
+            "mse": y.ravel(),
+        }
+    )
 
 
-_SAMPLER = {"independent": "random", "stratified": "stratified", "scrambled-net": "sobol",
-            "fixed-sequence": "fixed"}
+_SAMPLER = {"independent": "random", "stratified": "stratified", "scrambled-net": "sobol", "fixed-sequence": "fixed"}
 
 
 def true_fit(kind: str, rng, fit_range=(None, None), n_seeds: int = TRUTH_SEEDS):
@@ -166,8 +184,9 @@ def true_fit(kind: str, rng, fit_range=(None, None), n_seeds: int = TRUTH_SEEDS)
     return float(fit.params[1]), mean
 
 
-def coverage(kind: str, trials: int = 400, n_seeds: int = 8, seed: int = 0, fit_range=(None, None),
-             as_sampler: str | None = None) -> dict:
+def coverage(
+    kind: str, trials: int = 400, n_seeds: int = 8, seed: int = 0, fit_range=(None, None), as_sampler: str | None = None
+) -> dict:
     """Coverage of the slope's 95 % interval and verdict rates over simulated studies.
 
     ``as_sampler`` labels the simulated rows with another sampler name: the
@@ -190,20 +209,27 @@ def coverage(kind: str, trials: int = 400, n_seeds: int = 8, seed: int = 0, fit_
     cover = low = high = curved = 0
     widths = []
     for t in range(trials):
-        tab = _table(kind, y[t * n_seeds:(t + 1) * n_seeds], sampler=as_sampler)
+        tab = _table(kind, y[t * n_seeds : (t + 1) * n_seeds], sampler=as_sampler)
         r = fit_curves(tab, metrics=("mse",), fit_range=fit_range).iloc[0]
         cover += r.slope_lo <= truth <= r.slope_hi
         low += r.slope_hi < truth
         high += r.slope_lo > truth
         curved += r.curvature_p < 0.01
         widths.append(r.slope_hi - r.slope_lo)
-    return dict(kind=kind, trials=trials, seeds=n_seeds, true_slope=truth, coverage=cover / trials,
-                mean_width=float(np.mean(widths)), curved=curved / trials, fail_low=low / trials,
-                fail_high=high / trials)
+    return dict(
+        kind=kind,
+        trials=trials,
+        seeds=n_seeds,
+        true_slope=truth,
+        coverage=cover / trials,
+        mean_width=float(np.mean(widths)),
+        curved=curved / trials,
+        fail_low=low / trials,
+        fail_high=high / trials,
+    )
 
 
-def family_rates(families: int = 40, size: int = 11, n_seeds: int = 8, seed: int = 0,
-                 odd_bias: float = 0.5) -> dict:
+def family_rates(families: int = 40, size: int = 11, n_seeds: int = 8, seed: int = 0, odd_bias: float = 0.5) -> dict:
     """Run-level rates of the rate verdicts: families of ``size`` curves fitted together.
 
     Each family is one simulated run: ``size`` independent-sampler curves labelled
@@ -248,9 +274,17 @@ def family_rates(families: int = 40, size: int = 11, n_seeds: int = 8, seed: int
                 raw += int(p_raw.sum())
                 fam_raw += bool(p_raw.any())
                 fam_holm += bool(off.any())
-    return dict(families=families, size=size, seeds=n_seeds, per_curve=raw / (families * size),
-                family_raw=fam_raw / families, family_holm=fam_holm / families,
-                power_raw=hit_raw / families, power_holm=hit / families, odd_bias=odd_bias)
+    return dict(
+        families=families,
+        size=size,
+        seeds=n_seeds,
+        per_curve=raw / (families * size),
+        family_raw=fam_raw / families,
+        family_holm=fam_holm / families,
+        power_raw=hit_raw / families,
+        power_holm=hit / families,
+        odd_bias=odd_bias,
+    )
 
 
 def ratio_coverage(kind: str, trials: int = 200, n_seeds: int = 8, seed: int = 0) -> dict:
@@ -275,14 +309,25 @@ def ratio_coverage(kind: str, trials: int = 200, n_seeds: int = 8, seed: int = 0
     b = level_mse("independent", trials * n_seeds, rng)
     c_ratio = c_diff = better = 0
     for t in range(trials):
-        tab = pd.concat([_table(kind, a[t * n_seeds:(t + 1) * n_seeds]),
-                         _table("independent", b[t * n_seeds:(t + 1) * n_seeds], seeds_offset=100)])
+        tab = pd.concat(
+            [
+                _table(kind, a[t * n_seeds : (t + 1) * n_seeds]),
+                _table("independent", b[t * n_seeds : (t + 1) * n_seeds], seeds_offset=100),
+            ]
+        )
         r = fit_curves(tab, metrics=("mse",)).set_index("sampler").loc[_SAMPLER[kind]]
         c_ratio += r.ratio_lo <= true_ratio <= r.ratio_hi
         c_diff += r.diff_lo <= true_diff <= r.diff_hi
         better += r.vs_random == "better"
-    return dict(kind=kind, trials=trials, true_ratio=true_ratio, true_diff=true_diff,
-                ratio_coverage=c_ratio / trials, diff_coverage=c_diff / trials, better=better / trials)
+    return dict(
+        kind=kind,
+        trials=trials,
+        true_ratio=true_ratio,
+        true_diff=true_diff,
+        ratio_coverage=c_ratio / trials,
+        diff_coverage=c_diff / trials,
+        better=better / trials,
+    )
 
 
 def main(argv=None) -> int:
@@ -297,18 +342,25 @@ def main(argv=None) -> int:
     print("|---|---|---|---|---|---|---|")
     for kind in KINDS:
         # fixed-sequence: fit_curves gives `fixed` no interval; measure the one it withholds
-        r = coverage(kind, trials=args.trials, n_seeds=args.seeds,
-                     as_sampler="random" if kind == "fixed-sequence" else None)
-        print(f"| {kind} | {r['true_slope']:+.3f} | {r['coverage']:.3f} | {r['mean_width']:.3f} | "
-              f"{r['curved']:.3f} | {r['fail_low']:.3f} | {r['fail_high']:.3f} |", flush=True)
+        r = coverage(
+            kind, trials=args.trials, n_seeds=args.seeds, as_sampler="random" if kind == "fixed-sequence" else None
+        )
+        print(
+            f"| {kind} | {r['true_slope']:+.3f} | {r['coverage']:.3f} | {r['mean_width']:.3f} | "
+            f"{r['curved']:.3f} | {r['fail_low']:.3f} | {r['fail_high']:.3f} |",
+            flush=True,
+        )
     print()
     print("comparison with random (ratio at 64 spp, slope difference)")
     print("| kind | true ratio | ratio coverage | true diff | diff coverage | called better |")
     print("|---|---|---|---|---|---|")
-    for kind in KINDS[1:-1]:      # fixed-sequence: no comparison (shared sequence)
+    for kind in KINDS[1:-1]:  # fixed-sequence: no comparison (shared sequence)
         r = ratio_coverage(kind, trials=max(args.trials // 2, 1), n_seeds=args.seeds)
-        print(f"| {kind} | {r['true_ratio']:.3f} | {r['ratio_coverage']:.3f} | {r['true_diff']:+.3f} | "
-              f"{r['diff_coverage']:.3f} | {r['better']:.3f} |", flush=True)
+        print(
+            f"| {kind} | {r['true_ratio']:.3f} | {r['ratio_coverage']:.3f} | {r['true_diff']:+.3f} | "
+            f"{r['diff_coverage']:.3f} | {r['better']:.3f} |",
+            flush=True,
+        )
     return 0
 
 

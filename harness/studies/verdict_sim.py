@@ -26,6 +26,7 @@ distribution: their verdict is one fact per level set, not a rate, and is left o
 ``fixed`` (one sequence shared by every pixel) gets no interval (docs/METHODS.md) and
 is left out too.  Results are quoted in docs/METHODS.md ("Rate verdicts on known answers").
 """
+
 from __future__ import annotations
 
 import argparse
@@ -54,11 +55,11 @@ CASES = (
 )
 #: Wrong-claim cases: (integrand, sampler rendered, sampler whose declared rate is claimed).
 WRONG = (
-    ("gaussian-2d", "random", "stratified"),   # MC claimed to be jittered: -1 vs -2
-    ("gaussian-2d", "stratified", "sobol"),    # jittered claimed to be a scrambled net: -2 vs <= -2.5
-    ("disk-2d", "stratified", "random"),       # jittered with an edge claimed to be MC: -1.5 vs -1
-    ("gaussian-2d", "sobol", "stratified"),    # a scrambled net claimed to be only jittered: <= -2.5 vs -2
-    ("gaussian-2d", "halton", "sobol"),        # scrambled Halton (not a net) claimed to be a net: -2 vs <= -2.5
+    ("gaussian-2d", "random", "stratified"),  # MC claimed to be jittered: -1 vs -2
+    ("gaussian-2d", "stratified", "sobol"),  # jittered claimed to be a scrambled net: -2 vs <= -2.5
+    ("disk-2d", "stratified", "random"),  # jittered with an edge claimed to be MC: -1.5 vs -1
+    ("gaussian-2d", "sobol", "stratified"),  # a scrambled net claimed to be only jittered: <= -2.5 vs -2
+    ("gaussian-2d", "halton", "sobol"),  # scrambled Halton (not a net) claimed to be a net: -2 vs <= -2.5
 )
 LEVELS = (4, 16, 64, 256, 1024)
 SEEDS, PIXELS = 16, 16
@@ -81,19 +82,30 @@ def seed_set_mse(integrand: str, sampler: str, params: dict, seeds, levels=LEVEL
     rows = []
     pjson = json.dumps(params, sort_keys=True) if params else ""
     for seed in seeds:
-        for spp in ([max(levels)] if nested else levels):
-            s = samplers.create(sampler, seed=int(seed), spp=spp,
-                                **samplers.with_image_size(sampler, params, side, side))
+        for spp in [max(levels)] if nested else levels:
+            s = samplers.create(
+                sampler, seed=int(seed), spp=spp, **samplers.with_image_size(sampler, params, side, side)
+            )
             pix = np.repeat(np.arange(pixels, dtype=np.uint32), spp)
             idx = np.tile(np.arange(spp, dtype=np.uint32), pixels)
             v = f.func(s.sample_dims(pix, idx, list(range(f.dims))).astype(np.float64)).reshape(pixels, spp)
-            for n in (levels if nested else [spp]):
+            for n in levels if nested else [spp]:
                 # the image stores float32 pixels: the error is measured on them, as a run does
                 est = v[:, :n].mean(axis=1).astype(np.float32).astype(np.float64)
                 mse = float(np.mean((est - np.float32(f.integral)) ** 2))
-                rows.append({"scene": integrand, "renderer": "analytic", "sampler": sampler,
-                             "sampler_params": pjson, "label": sampler, "spp": n, "seed": int(seed),
-                             "mse": mse, "mse_corrected": mse})
+                rows.append(
+                    {
+                        "scene": integrand,
+                        "renderer": "analytic",
+                        "sampler": sampler,
+                        "sampler_params": pjson,
+                        "label": sampler,
+                        "spp": n,
+                        "seed": int(seed),
+                        "mse": mse,
+                        "mse_corrected": mse,
+                    }
+                )
     return rows
 
 
@@ -111,8 +123,14 @@ def judge(rows, integrand: str, sampler: str, params: dict, levels=LEVELS) -> di
     declared, det = declared_rate(sampler, params, f.kind)
     lo, hi = float(c["slope_lo"]), float(c["slope_hi"])
     verdict, _, acc = rate_verdict(declared, f.dims, lo, hi, min(levels), max(levels), det)
-    return {"slope": float(c["slope"]), "lo": lo, "hi": hi, "accepted": acc, "report": verdict,
-            "convergence": str(c["verdict"])}
+    return {
+        "slope": float(c["slope"]),
+        "lo": lo,
+        "hi": hi,
+        "accepted": acc,
+        "report": verdict,
+        "convergence": str(c["verdict"]),
+    }
 
 
 def _verdict_in(lo, hi, a_lo, a_hi) -> str:
@@ -132,8 +150,17 @@ def _ci(k: int, n: int) -> str:
     return f"{k}/{n} = {k / n:.3f} [{ci.low:.3f}, {ci.high:.3f}]"
 
 
-def simulate(n_sets: int, cases=CASES, wrong=WRONG, levels=LEVELS, seed0: int = 1_000_000,
-             seeds: int = SEEDS, pixels: int = PIXELS, deltas=DELTAS, progress=None) -> dict:
+def simulate(
+    n_sets: int,
+    cases=CASES,
+    wrong=WRONG,
+    levels=LEVELS,
+    seed0: int = 1_000_000,
+    seeds: int = SEEDS,
+    pixels: int = PIXELS,
+    deltas=DELTAS,
+    progress=None,
+) -> dict:
     """Run ``n_sets`` seed sets per case; returns counts (see :func:`format_table`).
 
     Seed set ``k`` of every case uses seeds ``seed0 + k * seeds ...`` (disjoint sets,
@@ -149,8 +176,7 @@ def simulate(n_sets: int, cases=CASES, wrong=WRONG, levels=LEVELS, seed0: int = 
         rec = {"report": {}, "convergence": {}, "slopes": [], "power": {str(d): 0 for d in deltas}}
         for k in range(n_sets):
             sd = range(seed0 + k * seeds, seed0 + (k + 1) * seeds)
-            j = judge(seed_set_mse(integrand, sampler, params, sd, levels, pixels), integrand, sampler, params,
-                      levels)
+            j = judge(seed_set_mse(integrand, sampler, params, sd, levels, pixels), integrand, sampler, params, levels)
             fits.setdefault((integrand, sampler), []).append(j)
             rec["report"][j["report"]] = rec["report"].get(j["report"], 0) + 1
             rec["convergence"][j["convergence"]] = rec["convergence"].get(j["convergence"], 0) + 1
@@ -169,8 +195,9 @@ def simulate(n_sets: int, cases=CASES, wrong=WRONG, levels=LEVELS, seed0: int = 
         declared, _ = declared_rate(claimed, {}, f.kind)
         from harness.integrands.rates import rate_verdict
 
-        n_off = sum(rate_verdict(declared, f.dims, j["lo"], j["hi"], min(levels), max(levels))[0]
-                    != "as expected" for j in js)
+        n_off = sum(
+            rate_verdict(declared, f.dims, j["lo"], j["hi"], min(levels), max(levels))[0] != "as expected" for j in js
+        )
         out["wrong"][f"{integrand}/{sampler} judged as {claimed}"] = {"detected": n_off, "n": len(js)}
     return out
 
@@ -178,10 +205,13 @@ def simulate(n_sets: int, cases=CASES, wrong=WRONG, levels=LEVELS, seed0: int = 
 def format_table(res: dict) -> str:
     """Markdown tables of :func:`simulate`'s counts (as quoted in docs/METHODS.md)."""
     n = res["n_sets"]
-    lines = [f"{n} seed sets per case, {res['seeds']} seeds x {res['pixels']} pixels, N = "
-             f"{', '.join(map(str, res['levels']))}; proportions with Clopper-Pearson 95 % intervals", "",
-             "| case | mean slope (sd) | accepted | report: false verdicts | convergence.csv: false | curved |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        f"{n} seed sets per case, {res['seeds']} seeds x {res['pixels']} pixels, N = "
+        f"{', '.join(map(str, res['levels']))}; proportions with Clopper-Pearson 95 % intervals",
+        "",
+        "| case | mean slope (sd) | accepted | report: false verdicts | convergence.csv: false | curved |",
+        "|---|---|---|---|---|---|",
+    ]
     for key, r in res["cases"].items():
         s = np.asarray(r["slopes"], float)
         false_rep = n - r["report"].get("as expected", 0) - r["report"].get("no expectation", 0)
@@ -189,13 +219,19 @@ def format_table(res: dict) -> str:
         curved = conv.get("inconclusive (curved)", 0)
         false_conv = n - conv.get("as expected", 0) - curved
         acc = r["accepted"]
-        lines.append(f"| {key} | {s.mean():+.3f} ({s.std(ddof=1) if len(s) > 1 else 0:.3f}) | "
-                     f"[{acc[0]:+.2f}, {acc[1]:+.2f}] | {_ci(false_rep, n)} | {_ci(false_conv, n)} | "
-                     f"{_ci(curved, n)} |")
+        lines.append(
+            f"| {key} | {s.mean():+.3f} ({s.std(ddof=1) if len(s) > 1 else 0:.3f}) | "
+            f"[{acc[0]:+.2f}, {acc[1]:+.2f}] | {_ci(false_rep, n)} | {_ci(false_conv, n)} | "
+            f"{_ci(curved, n)} |"
+        )
     deltas = list(next(iter(res["cases"].values()))["power"]) if res["cases"] else []
-    lines += ["", "Power against a declared rate off by delta (accepted range shifted by delta):", "",
-              "| case | " + " | ".join(f"delta {float(d):+g}" for d in deltas) + " |",
-              "|---|" + "---|" * len(deltas)]
+    lines += [
+        "",
+        "Power against a declared rate off by delta (accepted range shifted by delta):",
+        "",
+        "| case | " + " | ".join(f"delta {float(d):+g}" for d in deltas) + " |",
+        "|---|" + "---|" * len(deltas),
+    ]
     for key, r in res["cases"].items():
         lines.append(f"| {key} | " + " | ".join(f"{r['power'][d] / n:.2f}" for d in deltas) + " |")
     lines += ["", "| wrong claim | detected (verdict not 'as expected') |", "|---|---|"]

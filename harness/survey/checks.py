@@ -4,6 +4,7 @@
 or a renderer's one line) becomes the row's ``reason`` and ``plugin``; only a bug
 would escape (the runner turns that into an ``error`` row with its last line).
 """
+
 from __future__ import annotations
 
 import re
@@ -111,14 +112,13 @@ def swapped_scene(mi, original, converted) -> tuple[object, int]:
     """
 
     shapes = list(converted.shapes)
-    boxes = [(np.asarray(s.vertices, np.float64).min(0), np.asarray(s.vertices, np.float64).max(0))
-             for s in shapes]
+    boxes = [(np.asarray(s.vertices, np.float64).min(0), np.asarray(s.vertices, np.float64).max(0)) for s in shapes]
     used: set[int] = set()
     d: dict = {"type": "scene"}
     swapped = 0
     for i, sh in enumerate(original.shapes()):
         if sh.class_name() in EXACT_SHAPES:
-            d[f"shape_{i:04d}"] = sh   # a mesh file, vertex normals included, as converted
+            d[f"shape_{i:04d}"] = sh  # a mesh file, vertex normals included, as converted
             continue
         bb = sh.bbox()
         lo, hi = np.array(bb.min, np.float64), np.array(bb.max, np.float64)
@@ -145,7 +145,8 @@ def _radiance(mi, emitter, fallback):
     params = mi.traverse(emitter)
     if "radiance.value" in params.keys():
         return [float(x) for x in np.ravel(np.array(params["radiance.value"]))][:3] * (
-            3 if np.size(params["radiance.value"]) == 1 else 1)
+            3 if np.size(params["radiance.value"]) == 1 else 1
+        )
     if fallback is None:
         raise LookupError(f"the area emitter {emitter.id()!r} has no uniform radiance")
     return [float(x) for x in fallback]
@@ -159,10 +160,12 @@ def _mesh_copy(mi, sh, arrays, spec_emitter=None):
     props = mi.Properties()
     props["bsdf"] = sh.bsdf()
     if sh.emitter() is not None:
-        props["emitter"] = mi.load_dict({"type": "area", "radiance": {
-            "type": "rgb", "value": _radiance(mi, sh.emitter(), spec_emitter)}})
-    mesh = mi.Mesh(f"swapped_{sh.id()}", len(v), len(f), props=props, has_vertex_normals=False,
-                   has_vertex_texcoords=uv is not None)
+        props["emitter"] = mi.load_dict(
+            {"type": "area", "radiance": {"type": "rgb", "value": _radiance(mi, sh.emitter(), spec_emitter)}}
+        )
+    mesh = mi.Mesh(
+        f"swapped_{sh.id()}", len(v), len(f), props=props, has_vertex_normals=False, has_vertex_texcoords=uv is not None
+    )
     params = mi.traverse(mesh)
     params["vertex_positions"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(v, np.float32)))
     params["faces"] = dr.ravel(mi.TensorXu(np.ascontiguousarray(f, np.uint32)))
@@ -242,8 +245,15 @@ def survey_scene(path, settings: Settings, image_dir: Path | None = None) -> dic
 
     path = Path(path)
     t0 = time.perf_counter()
-    row: dict = {"status": "refused", "reason": "", "plugin": "", "embree": "", "mitsuba": "",
-                 "mitsuba_xml": "", "approximated": ""}
+    row: dict = {
+        "status": "refused",
+        "reason": "",
+        "plugin": "",
+        "embree": "",
+        "mitsuba": "",
+        "mitsuba_xml": "",
+        "approximated": "",
+    }
     images: dict[str, np.ndarray] = {}
     s = settings
 
@@ -319,13 +329,20 @@ def survey_scene(path, settings: Settings, image_dir: Path | None = None) -> dic
     # Mitsuba's render test against the folder's committed references
     if s.refs and row["embree"] == "ok":
         from .rendertest import reference_files
+
         refs = reference_files(path)
         if refs is not None:
-            _render_tests(row, images, path, refs, embree, mconv, mxml, row["mitsuba"] == "ok",
-                          row["mitsuba_xml"] == "ok")
+            _render_tests(
+                row, images, path, refs, embree, mconv, mxml, row["mitsuba"] == "ok", row["mitsuba_xml"] == "ok"
+            )
 
-    row["status"] = ("rendered" if row["embree"] == "ok" and row["mitsuba"] == "ok"
-                     else "partial" if "ok" in (row["embree"], row["mitsuba"]) else "refused")
+    row["status"] = (
+        "rendered"
+        if row["embree"] == "ok" and row["mitsuba"] == "ok"
+        else "partial"
+        if "ok" in (row["embree"], row["mitsuba"])
+        else "refused"
+    )
     if image_dir is not None and s.images and images:
         exp = _exposure(images.get("xml", next(iter(images.values()))))
         for name, px in images.items():

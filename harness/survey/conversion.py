@@ -8,6 +8,7 @@ code that converts and renders it; a relative RMSE above 1e-4 stops the run with
 line naming the file.  A scene the loader or Mitsuba refuses is left to the run's own
 refusal (the plan loaded it already; Mitsuba's is the renderer's error).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -24,8 +25,10 @@ def _key(path: Path) -> str:
     from .files import content_sha256
     from .runner import code_hash
 
-    blob = json.dumps({"v": store.VERSION, "scene": content_sha256(path), "code": code_hash(),
-                       "size": SIZE, "spp": SPP}, sort_keys=True)
+    blob = json.dumps(
+        {"v": store.VERSION, "scene": content_sha256(path), "code": code_hash(), "size": SIZE, "spp": SPP},
+        sort_keys=True,
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:24]
 
 
@@ -56,12 +59,16 @@ def check_file(path, cache_dir, where: str | None = None) -> dict | None:
             return None
         store.write_json_atomic(entry, {"file": str(path), **found}, fsync=False)
     if not found.get("conversion_ok"):
-        approx = f"; approximated shapes swapped for the check: {found['approximated']}" if found.get(
-            "approximated") else ""
-        raise SceneError(f"the converted scene does not trace the paths Mitsuba traces through the file "
-                         f"(conversion check at {SIZE}x{SIZE}, {SPP} spp: relative RMSE "
-                         f"{found.get('conversion_rel_rmse', float('nan')):.2e} > 1e-4{approx}); "
-                         "`samplerbench scenes FILE` shows the images", file=where or str(path))
+        approx = (
+            f"; approximated shapes swapped for the check: {found['approximated']}" if found.get("approximated") else ""
+        )
+        raise SceneError(
+            f"the converted scene does not trace the paths Mitsuba traces through the file "
+            f"(conversion check at {SIZE}x{SIZE}, {SPP} spp: relative RMSE "
+            f"{found.get('conversion_rel_rmse', float('nan')):.2e} > 1e-4{approx}); "
+            "`samplerbench scenes FILE` shows the images",
+            file=where or str(path),
+        )
     return found
 
 

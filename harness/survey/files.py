@@ -12,6 +12,7 @@ The files a scene depends on (its includes, recursively, and every
 entries) go into its cache key with the scene file itself: editing a mesh or a
 fragment re-surveys the scenes that use it.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -68,22 +69,22 @@ def references(path: Path, search=()) -> tuple[list[Path], list[Path], list[Path
         if not name:
             return None
         name = _expand(name, defaults)
-        for d in ([Path("/")] if Path(name).is_absolute() else dirs):
+        for d in [Path("/")] if Path(name).is_absolute() else dirs:
             p = (d / name).resolve()
             if p.is_file():
                 return p
         return None
 
     includes = [p for p in (resolve(e.get("filename")) for e in root.iter("include")) if p]
-    names = [p for p in (resolve(e.get("value")) for e in root.iter("string")
-                         if e.get("name") == "filename") if p]
+    names = [p for p in (resolve(e.get("value")) for e in root.iter("string") if e.get("name") == "filename") if p]
     return includes, names, dirs
 
 
 def _renders_something(path: Path) -> bool:
     root = _xml_root(path)
-    return root is None or any(next(root.iter(tag), None) is not None
-                               for tag in ("shape", "sensor", "emitter", "include"))
+    return root is None or any(
+        next(root.iter(tag), None) is not None for tag in ("shape", "sensor", "emitter", "include")
+    )
 
 
 def find_scenes(paths) -> Found:
@@ -95,18 +96,20 @@ def find_scenes(paths) -> Found:
         A path that does not exist, or a file that is not ``.xml`` (one line naming it).
     """
     found = Found()
-    walked: list[tuple[Path, Path]] = []   # (file, root) from folder walks
+    walked: list[tuple[Path, Path]] = []  # (file, root) from folder walks
     named: list[Path] = []
     for text in paths:
         p = Path(text)
         if not p.exists():
-            raise UserError(f"no such file or folder: {text}", key="PATH",
-                            allowed="Mitsuba XML scene files or folders holding them")
+            raise UserError(
+                f"no such file or folder: {text}", key="PATH", allowed="Mitsuba XML scene files or folders holding them"
+            )
         if p.is_dir():
             walked += [(f.resolve(), p.resolve()) for f in sorted(p.rglob("*.xml")) if f.is_file()]
         elif p.suffix.lower() != ".xml":
-            raise UserError(f"{text}: not a Mitsuba XML scene file", key="PATH",
-                            allowed="*.xml files or folders holding them")
+            raise UserError(
+                f"{text}: not a Mitsuba XML scene file", key="PATH", allowed="*.xml files or folders holding them"
+            )
         else:
             named.append(p.resolve())
     for f, _ in walked:

@@ -10,6 +10,7 @@ where a scene that uses it rendered (``converted; refused in N`` when some of it
 forms, e.g. a textured parameter, are refused); otherwise ``not reached`` (every scene
 using it stopped at another plugin first).
 """
+
 from __future__ import annotations
 
 import re
@@ -17,8 +18,22 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 STRUCTURAL = ("include", "path", "default", "ref", "alias")
-VALUE_TAGS = ("float", "integer", "boolean", "string", "rgb", "spectrum", "point", "vector",
-              "transform", "matrix", "lookat", "translate", "rotate", "scale")
+VALUE_TAGS = (
+    "float",
+    "integer",
+    "boolean",
+    "string",
+    "rgb",
+    "spectrum",
+    "point",
+    "vector",
+    "transform",
+    "matrix",
+    "lookat",
+    "translate",
+    "rotate",
+    "scale",
+)
 
 
 def _defaults(path: Path) -> dict:
@@ -98,9 +113,16 @@ def inventory(rows: list[dict]) -> list[dict]:
             status, reason = "converted", ""
         else:
             status, reason = "not reached", ""
-        out.append({"plugin": plugin, "parameter": param, "scenes": len(scenes),
-                    "rendered": len(rendered_of.get((plugin, param), ())), "status": status,
-                    "reason": reason})
+        out.append(
+            {
+                "plugin": plugin,
+                "parameter": param,
+                "scenes": len(scenes),
+                "rendered": len(rendered_of.get((plugin, param), ())),
+                "status": status,
+                "reason": reason,
+            }
+        )
     return out
 
 
@@ -119,12 +141,16 @@ def markdown(items: list[dict]) -> str:
             params[it["plugin"]].append(it)
         else:
             by_plugin[it["plugin"]] = it
-    lines = ["| plugin | scenes | rendered | status | parameters (scenes; refused ones marked) |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "| plugin | scenes | rendered | status | parameters (scenes; refused ones marked) |",
+        "|---|---|---|---|---|",
+    ]
     for plugin, it in sorted(by_plugin.items(), key=lambda kv: (-kv[1]["scenes"], kv[0])):
-        ps = ", ".join(f"`{p['parameter']}` {p['scenes']}" + (" **refused**" if p["status"] == "refused" else
-                                                              " (partly refused)" if p["reason"] else "")
-                       for p in sorted(params.get(plugin, []), key=lambda p: -p["scenes"]))
+        ps = ", ".join(
+            f"`{p['parameter']}` {p['scenes']}"
+            + (" **refused**" if p["status"] == "refused" else " (partly refused)" if p["reason"] else "")
+            for p in sorted(params.get(plugin, []), key=lambda p: -p["scenes"])
+        )
         status = it["status"] + (f": {_short(it['reason'])}" if it["reason"] else "")
         lines.append(f"| `{plugin}` | {it['scenes']} | {it['rendered']} | {status.replace('|', '/')} | {ps} |")
     return "\n".join(lines) + "\n"

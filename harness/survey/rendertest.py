@@ -20,6 +20,7 @@ squared mean, at 32,000 spp).  Its test, re-expressed here:
 The file name's last ``_``-separated word is the integrator
 (``test_arealight_path.xml`` -> ``refs/test_arealight_ref_rgb.exr``).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -34,9 +35,7 @@ PASS_SHARE = 0.9975
 VARIANCE_FLOOR = 1e-4
 #: linear sRGB (Rec. 709 primaries, D65) -> CIE XYZ, the matrix of Mitsuba's
 #: ``srgb_to_xyz`` (checked against ``mitsuba.Bitmap.convert`` in the tests)
-SRGB_TO_XYZ = np.array([[0.412453, 0.357580, 0.180423],
-                        [0.212671, 0.715160, 0.072169],
-                        [0.019334, 0.119193, 0.950227]])
+SRGB_TO_XYZ = np.array([[0.412453, 0.357580, 0.180423], [0.212671, 0.715160, 0.072169], [0.019334, 0.119193, 0.950227]])
 
 
 def reference_files(scene_path) -> tuple[Path, Path] | None:
@@ -70,9 +69,14 @@ def render_test(image, spp: int, reference, variance) -> dict:
         raise ValueError(f"render {img.shape[:2]} and reference {ref.shape[:2]} differ in size")
     z = np.abs(img - ref) * np.sqrt(spp / np.maximum(var, VARIANCE_FLOOR))
     p = erfc(z / np.sqrt(2.0))
-    p = np.where(np.isfinite(p), p, 0.0)          # a NaN pixel fails
+    p = np.where(np.isfinite(p), p, 0.0)  # a NaN pixel fails
     pixels = img.shape[0] * img.shape[1]
     alpha = -np.expm1(np.log1p(-SIGNIFICANCE) / pixels)
     good = int(np.count_nonzero(p > alpha))
-    return {"passed": bool(good / 3 >= PASS_SHARE * pixels), "share": good / p.size,
-            "min_p": float(p.min()), "alpha": float(alpha), "spp": int(spp)}
+    return {
+        "passed": bool(good / 3 >= PASS_SHARE * pixels),
+        "share": good / p.size,
+        "min_p": float(p.min()),
+        "alpha": float(alpha),
+        "spp": int(spp),
+    }

@@ -8,6 +8,7 @@ the scene file and every file it names (:func:`harness.survey.files.content_sha2
 the settings, and the code that computes the row (scene loader, renderers, samplers,
 this package), so a rerun recomputes exactly the scenes whose inputs changed.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -30,12 +31,42 @@ from .checks import Settings
 BASE_TIMEOUT = 180.0
 SAMPLES_PER_SECOND = 50_000
 #: columns of scenes.csv, in order (a row has those it measured)
-COLUMNS = ["scene", "status", "reason", "plugin", "embree", "mitsuba", "mitsuba_xml", "approximated",
-           "notes", "conversion_rel_rmse", "conversion_spp", "conversion_ok", "approximation_rel_rmse",
-           "mean_ratio_r", "mean_ratio_g", "mean_ratio_b", "z4_share", "agreement_spp", "means_ok",
-           "agreement_ok", "refs", "rendertest_embree", "rendertest_embree_share", "rendertest_mitsuba",
-           "rendertest_mitsuba_share", "rendertest_xml", "rendertest_xml_share", "seconds", "sha256", "file",
-           "img_embree", "img_mitsuba", "img_xml", "img_ref"]
+COLUMNS = [
+    "scene",
+    "status",
+    "reason",
+    "plugin",
+    "embree",
+    "mitsuba",
+    "mitsuba_xml",
+    "approximated",
+    "notes",
+    "conversion_rel_rmse",
+    "conversion_spp",
+    "conversion_ok",
+    "approximation_rel_rmse",
+    "mean_ratio_r",
+    "mean_ratio_g",
+    "mean_ratio_b",
+    "z4_share",
+    "agreement_spp",
+    "means_ok",
+    "agreement_ok",
+    "refs",
+    "rendertest_embree",
+    "rendertest_embree_share",
+    "rendertest_mitsuba",
+    "rendertest_mitsuba_share",
+    "rendertest_xml",
+    "rendertest_xml_share",
+    "seconds",
+    "sha256",
+    "file",
+    "img_embree",
+    "img_mitsuba",
+    "img_xml",
+    "img_ref",
+]
 
 
 def samples(s: Settings, refs: bool | None = None) -> int:
@@ -63,23 +94,38 @@ def code_hash() -> str:
         h.update(code_fingerprint(r).encode())
     here = Path(__file__).parent
     # the modules that compute a row (not the runner, page or inventory around them)
-    for f in [here / "checks.py", here / "rendertest.py", here / "worker.py",
-              here.parent / "metrics" / "agreement.py", here.parent / "metrics" / "reference.py"]:
+    for f in [
+        here / "checks.py",
+        here / "rendertest.py",
+        here / "worker.py",
+        here.parent / "metrics" / "agreement.py",
+        here.parent / "metrics" / "reference.py",
+    ]:
         h.update(f.name.encode() + (store.sha256_file(f) or "").encode())
     return h.hexdigest()
 
 
 def row_key(content_sha: str, settings: Settings, code: str) -> str:
-    blob = json.dumps({"v": store.VERSION, "scene": content_sha, "settings": settings.to_dict(),
-                       "code": code}, sort_keys=True)
+    blob = json.dumps(
+        {"v": store.VERSION, "scene": content_sha, "settings": settings.to_dict(), "code": code}, sort_keys=True
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:24]
 
 
 class Survey:
     """The scenes of one command: ``run()`` fills ``rows`` (one per scene, in order)."""
 
-    def __init__(self, scenes, roots, out: Path, settings: Settings, workers: int = 1,
-                 timeout: float | None = None, progress: bool = True, use_cache: bool = True):
+    def __init__(
+        self,
+        scenes,
+        roots,
+        out: Path,
+        settings: Settings,
+        workers: int = 1,
+        timeout: float | None = None,
+        progress: bool = True,
+        use_cache: bool = True,
+    ):
         from .files import content_sha256
 
         self.out = Path(out)
@@ -104,8 +150,15 @@ class Survey:
             from .rendertest import reference_files
 
             refs = settings.refs and reference_files(f) is not None
-            self.items.append({"path": f, "name": name, "sha256": sha, "key": row_key(sha, settings, code),
-                               "timeout": self.timeout or default_timeout(settings, refs)})
+            self.items.append(
+                {
+                    "path": f,
+                    "name": name,
+                    "sha256": sha,
+                    "key": row_key(sha, settings, code),
+                    "timeout": self.timeout or default_timeout(settings, refs),
+                }
+            )
         self.rows: list[dict] = [None] * len(self.items)
         self.cached = 0
 
@@ -151,15 +204,17 @@ class Survey:
                         continue
                     if proc.poll() is None:
                         _kill(proc)
-                        row = {"status": "timeout", "plugin": "",
-                               "reason": f"no result within {limit:.0f} s (killed)"}
+                        row = {"status": "timeout", "plugin": "", "reason": f"no result within {limit:.0f} s (killed)"}
                     else:
                         row = store.read_json(out)
                         if row is None:
                             err = (proc.stderr.read() if proc.stderr else b"").decode(errors="replace")
                             last = [ln for ln in err.strip().splitlines() if ln.strip()][-1:] or ["no output"]
-                            row = {"status": "error", "plugin": "",
-                                   "reason": f"worker exited with {proc.returncode}: {last[0][:300]}"}
+                            row = {
+                                "status": "error",
+                                "plugin": "",
+                                "reason": f"worker exited with {proc.returncode}: {last[0][:300]}",
+                            }
                     if proc.stderr:
                         proc.stderr.close()
                     del running[i]
@@ -180,14 +235,26 @@ class Survey:
         job = tmp / f"{i}.job.json"
         out = tmp / f"{i}.row.json"
         image_dir = self.out / "images" / it["key"]
-        job.write_text(json.dumps({"path": str(it["path"]), "settings": self.settings.to_dict(),
-                                   "image_dir": str(image_dir), "out": str(out)}))
+        job.write_text(
+            json.dumps(
+                {
+                    "path": str(it["path"]),
+                    "settings": self.settings.to_dict(),
+                    "image_dir": str(image_dir),
+                    "out": str(out),
+                }
+            )
+        )
         env = dict(os.environ)
         root = str(Path(__file__).resolve().parents[2])
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        proc = subprocess.Popen([sys.executable, "-m", "harness.survey.worker", str(job)],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
-                                start_new_session=True)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "harness.survey.worker", str(job)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            env=env,
+            start_new_session=True,
+        )
         return proc, out, time.monotonic()
 
 
@@ -218,8 +285,14 @@ class _Progress:
                 TimeElapsedColumn,
             )
 
-            self._p = Progress(TextColumn("scenes"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                               TextColumn("{task.description}"), transient=True)
+            self._p = Progress(
+                TextColumn("scenes"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                TextColumn("{task.description}"),
+                transient=True,
+            )
             self._p.__enter__()
             self._task = self._p.add_task("", total=self.total, completed=self.done)
         return self

@@ -5,6 +5,7 @@
 anything else (a bug) is an ``error`` row with the exception's last line, so the
 parent never parses a traceback.  The parent kills the process at its timeout.
 """
+
 from __future__ import annotations
 
 import json

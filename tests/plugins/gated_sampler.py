@@ -7,6 +7,7 @@ naming ``"gated_sampler:Gated"``) decides which jobs finish and which are still 
 when it interrupts, kills a worker or a scheduler, so the run can neither finish before
 the fault (on a fast machine) nor need minutes of real work to be interrupted.
 """
+
 import os
 import time
 
@@ -18,7 +19,7 @@ GATE_SEED = 2
 class Gated(RandomSampler):
     """``random``'s values; construction for seed >= GATE_SEED waits for $SB_TEST_GATE."""
 
-    nested = False      # one job per spp level, as a per-level sampler runs
+    nested = False  # one job per spp level, as a per-level sampler runs
 
     def __init__(self, seed=0, spp=None, **params):
         super().__init__(seed=seed, spp=spp, **params)

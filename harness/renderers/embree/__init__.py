@@ -10,6 +10,7 @@ bounded for any resolution and spp), in order of ``k = pixel * spp + index``;
 per-pixel sums are sequential float64 additions in order of ``k``, so the image is
 bit-identical for every chunk size and thread count.
 """
+
 from __future__ import annotations
 
 import functools
@@ -40,8 +41,12 @@ def _cached_versions() -> tuple:
 
     import harness
 
-    out = {"python": platform.python_version(), "numpy": np.__version__,
-           "samplerbench": harness.__version__, "tracer": TRACER_VERSION}
+    out = {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "samplerbench": harness.__version__,
+        "tracer": TRACER_VERSION,
+    }
     try:
         out["embreex"] = md.version("embreex")
     except md.PackageNotFoundError:  # pragma: no cover - embreex is a dependency
@@ -69,15 +74,15 @@ class EmbreeRenderer:
     """
 
     name = "embree"
-    reference_sampler = "random"   # see harness.run.plan.reference_sampler
+    reference_sampler = "random"  # see harness.run.plan.reference_sampler
 
     def __init__(self, threads: int | None = None, chunk_size: int = 1 << 15):
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, numbers.Integral)
-                                    or threads < 1):
+        if threads is not None and (
+            isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1
+        ):
             raise RendererError(f"threads must be a positive integer, got {threads!r}", key="threads")
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, numbers.Integral) or chunk_size < 1:
-            raise RendererError(f"chunk_size must be a positive integer, got {chunk_size!r}",
-                                key="chunk_size")
+            raise RendererError(f"chunk_size must be a positive integer, got {chunk_size!r}", key="chunk_size")
         if threads is None:
             import os
 
@@ -94,8 +99,7 @@ class EmbreeRenderer:
 
         return not sampler_name.startswith("mitsuba:") and samplers.is_known(sampler_name)
 
-    def render(self, scene, sampler_name: str, sampler_params: dict | None, spp: int, seed: int, *,
-               ray_stats=None):
+    def render(self, scene, sampler_name: str, sampler_params: dict | None, spp: int, seed: int, *, ray_stats=None):
         """Render ``scene``; returns a :class:`harness.images.Image`.
 
         NaN/Inf path samples are excluded from their pixel's mean (which averages the
@@ -131,8 +135,7 @@ class EmbreeRenderer:
                 raise RendererError(f"spp must be a positive integer, got {spp!r}", key="spp")
         spp = int(levels[-1])
         if sampler_name.startswith("mitsuba:"):
-            raise RendererError(f"sampler {sampler_name!r} is native to Mitsuba",
-                                allowed=", ".join(samplers.names()))
+            raise RendererError(f"sampler {sampler_name!r} is native to Mitsuba", allowed=", ".join(samplers.names()))
         params = dict(sampler_params or {})
         # samplers indexed by global pixel position (zsobol, ...) get the film size
         effective = samplers.with_image_size(sampler_name, params, scene.camera.width, scene.camera.height)
@@ -144,9 +147,9 @@ class EmbreeRenderer:
             raise samplers.SamplerError(str(exc)) from None
         t0 = time.perf_counter()
         scene_hash = scene.content_hash()
-        sd = scene_data(scene, scene_hash)      # BVH and tables, cached per content hash
+        sd = scene_data(scene, scene_hash)  # BVH and tables, cached per content hash
         stats = RayStats() if ray_stats is None else ray_stats
-        rays_before = stats.ray_count        # a caller's RayStats may span several renders
+        rays_before = stats.ray_count  # a caller's RayStats may span several renders
         cam = scene.camera
         npix = cam.width * cam.height
         total = npix * spp
@@ -198,20 +201,32 @@ class EmbreeRenderer:
                 mean = np.where(count_n[:, None] > 0, acc_n / np.maximum(count_n, 1)[:, None], 0.0)
             pixels = mean.reshape(cam.height, cam.width, 3).astype(np.float32)
             metadata = {
-                "scene": scene.name, "scene_source": scene.source, "scene_hash": scene_hash,
-                "renderer": self.name, "renderer_version": self.version(),
-                "sampler": sampler_name, "sampler_params": params, "spp": int(n), "seed": int(seed),
-                "max_depth": scene.integrator.max_depth, "rr_depth": scene.integrator.rr_depth,
-                "width": cam.width, "height": cam.height, "versions": _versions(),
-                "nan_count": nan_count, "rays": stats.ray_count - rays_before,
+                "scene": scene.name,
+                "scene_source": scene.source,
+                "scene_hash": scene_hash,
+                "renderer": self.name,
+                "renderer_version": self.version(),
+                "sampler": sampler_name,
+                "sampler_params": params,
+                "spp": int(n),
+                "seed": int(seed),
+                "max_depth": scene.integrator.max_depth,
+                "rr_depth": scene.integrator.rr_depth,
+                "width": cam.width,
+                "height": cam.height,
+                "versions": _versions(),
+                "nan_count": nan_count,
+                "rays": stats.ray_count - rays_before,
                 **({"sampler_params_effective": effective} if effective != params else {}),
                 **({"progressive_spp": int(spp)} if len(levels) > 1 else {}),
-                "dimension_layout": {"pixel": [layout.PIXEL_X, layout.PIXEL_Y],
-                                     **({"lens": [layout.LENS, layout.LENS + 1]} if cam.has_lens else {}),
-                                     "bounce_base": layout.bounce_base(cam.has_lens),
-                                     "bounce_stride": layout.BOUNCE_STRIDE},
+                "dimension_layout": {
+                    "pixel": [layout.PIXEL_X, layout.PIXEL_Y],
+                    **({"lens": [layout.LENS, layout.LENS + 1]} if cam.has_lens else {}),
+                    "bounce_base": layout.bounce_base(cam.has_lens),
+                    "bounce_stride": layout.BOUNCE_STRIDE,
+                },
             }
-            images.append(Image(pixels=pixels, metadata=metadata, nan_count=nan_count,
-                                render_seconds=seconds * n / spp))
+            images.append(
+                Image(pixels=pixels, metadata=metadata, nan_count=nan_count, render_seconds=seconds * n / spp)
+            )
         return images
-

@@ -3,6 +3,7 @@
 Kept apart from :mod:`.tracer` so that :mod:`.kernels` depends on this module and
 :mod:`.layout` only (numba freezes module-level scalars into the compiled code).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -12,7 +13,7 @@ f32 = np.float32
 # Mitsuba 3's float32 ray epsilons (RayEpsilon = 1500 * 2^-24, ShadowEpsilon = 10x that):
 # secondary rays start off the surface by (1 + max|p|) * RAY_EPS along the normal, and
 # shadow rays stop SHADOW_EPS short of the light point, so neither re-hits its own surface.
-RAY_EPS = f32(1500 * 2.0 ** -24)
+RAY_EPS = f32(1500 * 2.0**-24)
 SHADOW_EPS = f32(10 * RAY_EPS)
 ONE_MINUS_SHADOW_EPS = f32(1) - SHADOW_EPS
 INV_PI = f32(1 / np.pi)

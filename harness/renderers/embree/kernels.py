@@ -23,6 +23,7 @@ origin cell and direction octant before Embree (Embree 7% faster per ray, the so
 costs as much); branch-free concentric-map wedges and one division fewer in the MIS
 weight (no change); chunk sizes 4k-128k paths (2^15 best, 4k 20% slower).
 """
+
 from __future__ import annotations
 
 import math
@@ -263,7 +264,7 @@ def accumulate(rad, pixel, acc, count):
 def env_uv(dx, dy, dz, st):
     """(u, t) of a world direction in the envmap's lat-long parameterization (spec.EnvironmentMap)."""
     r = st.env_rot
-    vx = r[0, 0] * dx + r[1, 0] * dy + r[2, 0] * dz       # R^T d
+    vx = r[0, 0] * dx + r[1, 0] * dy + r[2, 0] * dz  # R^T d
     vy = r[0, 1] * dx + r[1, 1] * dy + r[2, 1] * dz
     vz = r[0, 2] * dx + r[1, 2] * dy + r[2, 2] * dz
     u = np.float32(math.atan2(vx, -vz)) / TWO_PI
@@ -339,7 +340,7 @@ def env_sample(u1, u2, st):
     rows = st.env_cdf_rows
     j = _search(rows, np.float64(u1))
     lo = rows[j - 1] if j > 0 else 0.0
-    ft = (np.float64(u1) - lo) / max(rows[j] - lo, 1e-300)       # sample reuse within the row
+    ft = (np.float64(u1) - lo) / max(rows[j] - lo, 1e-300)  # sample reuse within the row
     cols = st.env_cdf_cols[j]
     i = _search(cols, np.float64(u2))
     lo = cols[i - 1] if i > 0 else 0.0
@@ -393,15 +394,13 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st):
         valid = cos_l > ZERO and dist > ZERO
         pdf_em = dist2 * lt[li, 12]
         pdf_em = pdf_em / cos_l
-        return (valid, wx, wy, wz, dist * ONE_MINUS_SHADOW_EPS, lt[li, 13], lt[li, 14], lt[li, 15],
-                pdf_em, False)
+        return (valid, wx, wy, wz, dist * ONE_MINUS_SHADOW_EPS, lt[li, 13], lt[li, 14], lt[li, 15], pdf_em, False)
     if e < st.num_area + st.point_table.shape[0]:
         p = st.point_table[e - st.num_area]
-        sel = np.float32(n_em)          # the choice's probability 1 / n_em divides the value
+        sel = np.float32(n_em)  # the choice's probability 1 / n_em divides the value
         if p[6] == TWO:
             # directional: from infinitely far against its travel direction, irradiance
-            return (True, -p[0], -p[1], -p[2], np.float32(np.inf), p[3] * sel, p[4] * sel, p[5] * sel,
-                    ONE, True)
+            return (True, -p[0], -p[1], -p[2], np.float32(np.inf), p[3] * sel, p[4] * sel, p[5] * sel, ONE, True)
         wx, wy, wz = p[0] - ox, p[1] - oy, p[2] - oz
         dist2 = wx * wx + wy * wy + wz * wz
         dist = np.float32(math.sqrt(dist2))
@@ -415,10 +414,30 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st):
             else:
                 fall = ZERO
             scale = scale * fall
-            return (dist > ZERO and fall > ZERO, wx * inv, wy * inv, wz * inv, dist * ONE_MINUS_SHADOW_EPS,
-                    p[3] * scale, p[4] * scale, p[5] * scale, ONE, True)
-        return (dist > ZERO, wx * inv, wy * inv, wz * inv, dist * ONE_MINUS_SHADOW_EPS,
-                p[3] * scale, p[4] * scale, p[5] * scale, ONE, True)
+            return (
+                dist > ZERO and fall > ZERO,
+                wx * inv,
+                wy * inv,
+                wz * inv,
+                dist * ONE_MINUS_SHADOW_EPS,
+                p[3] * scale,
+                p[4] * scale,
+                p[5] * scale,
+                ONE,
+                True,
+            )
+        return (
+            dist > ZERO,
+            wx * inv,
+            wy * inv,
+            wz * inv,
+            dist * ONE_MINUS_SHADOW_EPS,
+            p[3] * scale,
+            p[4] * scale,
+            p[5] * scale,
+            ONE,
+            True,
+        )
     dx, dy, dz, pdf = env_sample(u1, u2, st)
     e0, e1, e2 = env_radiance(dx, dy, dz, st)
     return (pdf > ZERO, dx, dy, dz, np.float32(np.inf), e0, e1, e2, pdf / np.float32(n_em), False)
@@ -542,8 +561,7 @@ def mf_g1(vx, vy, vz, mx, my, mz, dist, au, av):
         if a >= np.float32(1.6):
             return ONE
         a2 = a * a
-        return (np.float32(3.535) * a + np.float32(2.181) * a2) / (
-            ONE + np.float32(2.276) * a + np.float32(2.577) * a2)
+        return (np.float32(3.535) * a + np.float32(2.181) * a2) / (ONE + np.float32(2.276) * a + np.float32(2.577) * a2)
     return TWO / (ONE + np.float32(math.sqrt(ONE + tan2)))
 
 
@@ -646,9 +664,9 @@ def mf_reflect(wix, wiy, wiz, dist, au, av, visible, u0, u1):
     if not (woz > ZERO and pdf > ZERO):
         return False, wox, woy, woz, ZERO, ZERO, cih
     wgt = mf_g1(wox, woy, woz, hx, hy, hz, dist, au, av)
-    if not visible:   # all normals sampled: G (wi . m) / (cos_i cos_m)
+    if not visible:  # all normals sampled: G (wi . m) / (cos_i cos_m)
         wgt = wgt * mf_g1(wix, wiy, wiz, hx, hy, hz, dist, au, av) * cih / (wiz * hz)
-    return True, wox, woy, woz, wgt, pdf / (np.float32(4) * cih), cih     # wo . m = wi . m
+    return True, wox, woy, woz, wgt, pdf / (np.float32(4) * cih), cih  # wo . m = wi . m
 
 
 @_jit
@@ -730,8 +748,7 @@ def plastic_eval(rough, wix, wiy, wiz, wox, woy, woz, mp, table, r0, r1, r2):
         f_o = fresnel_dielectric(woz, mp[0])[0]
         hemi = INV_PI * woz
         c = hemi * mp[1] * (ONE - f_i) * (ONE - f_o)
-        return (_plastic_base(r0, mp) * c, _plastic_base(r1, mp) * c, _plastic_base(r2, mp) * c,
-                hemi * p_diff)
+        return (_plastic_base(r0, mp) * c, _plastic_base(r1, mp) * c, _plastic_base(r2, mp) * c, hemi * p_diff)
     dist, alpha, vis = np.int64(mp[9]), mp[8], mp[10] == ZERO
     dg, pdf_m, cih = mf_eval(wix, wiy, wiz, wox, woy, woz, dist, alpha, alpha, vis)
     spec = fresnel_dielectric(cih, mp[0])[0] * dg if dg > ZERO else ZERO
@@ -739,8 +756,12 @@ def plastic_eval(rough, wix, wiy, wiz, wox, woy, woz, mp, table, r0, r1, r2):
     t_o = lerp_table(table, woz)
     c = INV_PI * mp[1] * woz * t_i * t_o
     pdf = pdf_m * p_spec + p_diff * (INV_PI * woz)
-    return (spec * mp[5] + _plastic_base(r0, mp) * c, spec * mp[6] + _plastic_base(r1, mp) * c,
-            spec * mp[7] + _plastic_base(r2, mp) * c, pdf)
+    return (
+        spec * mp[5] + _plastic_base(r0, mp) * c,
+        spec * mp[6] + _plastic_base(r1, mp) * c,
+        spec * mp[7] + _plastic_base(r2, mp) * c,
+        pdf,
+    )
 
 
 @_jit
@@ -759,8 +780,17 @@ def plastic_sample(rough, wix, wiy, wiz, u_lobe, u0, u1, mp, table, r0, r1, r2):
         pdf = p_diff * (INV_PI * woz)
         f_o = fresnel_dielectric(woz, mp[0])[0]
         c = mp[1] * (ONE - f_i) * (ONE - f_o) / p_diff
-        return (pdf > ZERO, wox, woy, woz, _plastic_base(r0, mp) * c, _plastic_base(r1, mp) * c,
-                _plastic_base(r2, mp) * c, pdf, False)
+        return (
+            pdf > ZERO,
+            wox,
+            woy,
+            woz,
+            _plastic_base(r0, mp) * c,
+            _plastic_base(r1, mp) * c,
+            _plastic_base(r2, mp) * c,
+            pdf,
+            False,
+        )
     if u_lobe < p_spec:
         hx, hy, hz, _ = mf_sample(wix, wiy, wiz, np.int64(mp[9]), mp[8], mp[8], mp[10] == ZERO, u0, u1)
         cih = wix * hx + wiy * hy + wiz * hz
@@ -942,8 +972,14 @@ def tangent_frame(nx, ny, nz):
     sign = ONE if nz >= ZERO else -ONE
     a = np.float32(-ONE / (sign + nz))
     b = np.float32(nx * ny * a)
-    return (np.float32(ONE + sign * nx * nx * a), np.float32(sign * b), np.float32(-sign * nx), b,
-            np.float32(sign + ny * ny * a), np.float32(-ny))
+    return (
+        np.float32(ONE + sign * nx * nx * a),
+        np.float32(sign * b),
+        np.float32(-sign * nx),
+        b,
+        np.float32(sign + ny * ny * a),
+        np.float32(-ny),
+    )
 
 
 @_jit(inline=True)
@@ -1020,8 +1056,10 @@ def hits(n, prim, depth, ps, out, st):
             bv[j] = np.float32((ddx * qx + ddy * qy + ddz * qz) * inv)
         else:
             # distance to the triangle's plane n . x = n . v0, in float64
-            t = np.float32((plane[t_id, 3] - (plane[t_id, 0] * ox + plane[t_id, 1] * oy + plane[t_id, 2] * oz))
-                           / (plane[t_id, 0] * dx + plane[t_id, 1] * dy + plane[t_id, 2] * dz))
+            t = np.float32(
+                (plane[t_id, 3] - (plane[t_id, 0] * ox + plane[t_id, 1] * oy + plane[t_id, 2] * oz))
+                / (plane[t_id, 0] * dx + plane[t_id, 1] * dy + plane[t_id, 2] * dz)
+            )
         # hit point from the ray (the offset of the next ray dwarfs its float32 error)
         O[j, 0] = dx * t + ox
         O[j, 1] = dy * t + oy
@@ -1101,11 +1139,11 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
         k = tri[i]
         mt = mat_type[k]
         was_valid = ps.valid[i]
-        ps.valid[i] = 1                    # a scattering vertex (Mitsuba's valid_ray)
+        ps.valid[i] = 1  # a scattering vertex (Mitsuba's valid_ray)
         px, py, pz = O[i, 0], O[i, 1], O[i, 2]
         nx, ny, nz = normal[k, 0], normal[k, 1], normal[k, 2]
         co = cos_o[i]
-        if math.copysign(1.0, co) < 0:   # the normal facing the incoming ray
+        if math.copysign(1.0, co) < 0:  # the normal facing the incoming ray
             nx, ny, nz = -nx, -ny, -nz
         mm = fmax(fmax(abs(px), abs(py)), abs(pz))
         mm = (mm + ONE) * RAY_EPS
@@ -1113,12 +1151,17 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
         oy = ny * mm + py
         oz = nz * mm + pz
         dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
-        ci = abs(co)                       # cos(wi, n) on the incoming side
+        ci = abs(co)  # cos(wi, n) on the incoming side
         # two-sided BSDFs of a smooth-shaded mesh: evaluated and sampled in the frame of
         # the interpolated normal; ray origins leave on the side of their direction
-        smooth = (st.smooth and st.smooth_tri[k] != 0 and mt != MAT_THIN_DIELECTRIC
-                  and mt != MAT_DIELECTRIC and mt != MAT_ROUGH_DIELECTRIC)
-        fx, fy, fz = nx, ny, nz            # the geometric normal facing the incoming ray
+        smooth = (
+            st.smooth
+            and st.smooth_tri[k] != 0
+            and mt != MAT_THIN_DIELECTRIC
+            and mt != MAT_DIELECTRIC
+            and mt != MAT_ROUGH_DIELECTRIC
+        )
+        fx, fy, fz = nx, ny, nz  # the geometric normal facing the incoming ray
         ts0, ts1, ts2 = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
         tt0, tt1, tt2 = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
         as0, as1, as2 = st.sh_s[k, 0], st.sh_s[k, 1], st.sh_s[k, 2]
@@ -1155,7 +1198,7 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
             # delta BSDFs: no light sample (Mitsuba samples emitters only for smooth BSDFs)
             ps.prev_delta[i] = 1
             prev_pdf[i] = ONE
-            rx, ry, rz = dx + TWO * ci * nx, dy + TWO * ci * ny, dz + TWO * ci * nz   # mirror
+            rx, ry, rz = dx + TWO * ci * nx, dy + TWO * ci * ny, dz + TWO * ci * nz  # mirror
             if mt == MAT_CONDUCTOR:
                 for c in range(3):
                     beta[i, c] = beta[i, c] * fresnel_conductor(ci, mat_param[k, c], mat_param[k, 3 + c])
@@ -1177,7 +1220,7 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
                 tz = eta_ti * (dz + co * gz) + cos_t * gz
                 D[i, 0], D[i, 1], D[i, 2] = tx, ty, tz
                 O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
-                f = eta_ti * eta_ti        # radiance is compressed into the denser medium
+                f = eta_ti * eta_ti  # radiance is compressed into the denser medium
                 beta[i, 0], beta[i, 1], beta[i, 2] = beta[i, 0] * f, beta[i, 1] * f, beta[i, 2] * f
                 ps.eta[i] = ps.eta[i] * eta_it
             continue
@@ -1199,7 +1242,8 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
             wiz = co
             b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
             valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], px, py, pz, st)
+                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], px, py, pz, st
+            )
             if valid:
                 wox = sx_ * wx + sy_ * wy + sz_ * wz
                 woy = tx_ * wx + ty_ * wy + tz_ * wz
@@ -1217,7 +1261,8 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
                     s_contrib[s, 2] = b2 * (f2 * g * e2)
                     s += 1
             valid, wox, woy, woz, w0, w1, w2, pdf, eta_sel = rough_dielectric_sample(
-                wix, wiy, wiz, u[i, L.BSDF_LOBE], u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1], mp)
+                wix, wiy, wiz, u[i, L.BSDF_LOBE], u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1], mp
+            )
             if valid:
                 beta[i, 0], beta[i, 1], beta[i, 2] = b0 * w0, b1 * w1, b2 * w2
                 prev_pdf[i] = pdf
@@ -1236,10 +1281,10 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
             au, av = mat_param[k, 6], mat_param[k, 7]
             dist = np.int64(mat_param[k, 8])
             vis = mat_param[k, 9] == ZERO
-            if au == av:      # isotropic: any tangent frame
+            if au == av:  # isotropic: any tangent frame
                 sx_, sy_, sz_ = ts0, ts1, ts2
                 tx_, ty_, tz_ = tt0, tt1, tt2
-            else:             # anisotropic: Mitsuba's shading frame (s along dp/du)
+            else:  # anisotropic: Mitsuba's shading frame (s along dp/du)
                 sx_, sy_, sz_ = as0, as1, as2
                 tx_, ty_, tz_ = at0, at1, at2
             wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
@@ -1247,7 +1292,8 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
             wiz = ci
             b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
             valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st)
+                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st
+            )
             if valid:
                 wox = sx_ * wx + sy_ * wy + sz_ * wz
                 woy = tx_ * wx + ty_ * wy + tz_ * wz
@@ -1258,8 +1304,9 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
                     g = fc * wmis / (ONE if delta else pdf_em)
                     s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
                     if smooth:
-                        s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz,
-                                                                             mm, wx, wy, wz)
+                        s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(
+                            ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz
+                        )
                     s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
                     s_tfar[s] = tfar
                     s_lane[s] = i
@@ -1267,8 +1314,9 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
                     s_contrib[s, 1] = b1 * (g * fresnel_conductor(cih, mat_param[k, 1], mat_param[k, 4]) * e1)
                     s_contrib[s, 2] = b2 * (g * fresnel_conductor(cih, mat_param[k, 2], mat_param[k, 5]) * e2)
                     s += 1
-            valid, wox, woy, woz, wgt, pdf, cih = mf_reflect(wix, wiy, wiz, dist, au, av, vis,
-                                                             u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1])
+            valid, wox, woy, woz, wgt, pdf, cih = mf_reflect(
+                wix, wiy, wiz, dist, au, av, vis, u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1]
+            )
             if valid:
                 for c in range(3):
                     beta[i, c] = beta[i, c] * (wgt * fresnel_conductor(cih, mat_param[k, c], mat_param[k, 3 + c]))
@@ -1281,8 +1329,9 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
             D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
             O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
             if smooth:
-                O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm,
-                                                         D[i, 0], D[i, 1], D[i, 2])
+                O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
+                    ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
+                )
             continue
 
         if textured:
@@ -1301,7 +1350,8 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
             wiz = ci
             b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
             valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st)
+                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st
+            )
             if valid:
                 wox = sx_ * wx + sy_ * wy + sz_ * wz
                 woy = tx_ * wx + ty_ * wy + tz_ * wz
@@ -1311,8 +1361,9 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
                     g = ONE if delta else mis_power(pdf_em, pb) / pdf_em
                     s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
                     if smooth:
-                        s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz,
-                                                                             mm, wx, wy, wz)
+                        s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(
+                            ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz
+                        )
                     s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
                     s_tfar[s] = tfar
                     s_lane[s] = i
@@ -1321,8 +1372,8 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
                     s_contrib[s, 2] = b2 * (f2 * g * e2)
                     s += 1
             valid, wox, woy, woz, w0, w1, w2, pdf, delta = plastic_sample(
-                rough, wix, wiy, wiz, u[i, L.BSDF_LOBE], u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1], mp, table,
-                r0, r1, r2)
+                rough, wix, wiy, wiz, u[i, L.BSDF_LOBE], u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1], mp, table, r0, r1, r2
+            )
             if valid:
                 beta[i, 0], beta[i, 1], beta[i, 2] = b0 * w0, b1 * w1, b2 * w2
                 prev_pdf[i] = ONE if delta else pdf
@@ -1335,8 +1386,9 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
             D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
             O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
             if smooth:
-                O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm,
-                                                         D[i, 0], D[i, 1], D[i, 2])
+                O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
+                    ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
+                )
             continue
         # a mask (diffuse base): value and density times the opacity, which also picks
         # the base over passing straight through (BSDF_LOBE, as Mitsuba's mask)
@@ -1353,7 +1405,8 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
 
         # next-event estimation
         valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-            u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st)
+            u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st
+        )
         cos_x = nx * wx + ny * wy + nz * wz
         if valid and cos_x > ZERO and opac > ZERO:
             pb = cos_x * INV_PI
@@ -1367,8 +1420,7 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
                 scale = pb * pdf_em / (pdf_em * pdf_em + pb * pb)
             s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
             if smooth:
-                s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz,
-                                                                     mm, wx, wy, wz)
+                s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz)
             s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
             s_tfar[s] = tfar
             s_lane[s] = i
@@ -1384,7 +1436,7 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
             O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
             ps.prev_delta[i] = 1
             prev_pdf[i] = ONE
-            ps.valid[i] = was_valid            # a null event leaves valid_ray as it was
+            ps.valid[i] = was_valid  # a null event leaves valid_ray as it was
             continue
         # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
         # mirrored to the incoming side as Mitsuba's twosided BSDF does
@@ -1394,8 +1446,7 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
         D[i, 2] = ts2 * lx + tt2 * ly + nz * lz
         O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
         if smooth:
-            O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm,
-                                                     D[i, 0], D[i, 1], D[i, 2])
+            O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2])
         prev_pdf[i] = lz * INV_PI
         if opac < ONE:
             prev_pdf[i] = prev_pdf[i] * opac

@@ -42,17 +42,18 @@ once, so each term stays unbiased; the two decisions are correlated, which chang
 the variance only.  (Reading the lobe from the Russian-roulette offset instead would
 bias: the continuation depends on both.)
 """
+
 from __future__ import annotations
 
 PIXEL_X = 0
 PIXEL_Y = 1
-LENS = 2              # 2D: LENS, LENS + 1 (thin-lens cameras)
-BOUNCE_BASE = 2       # perspective cameras; thin lens: BOUNCE_BASE + 2
+LENS = 2  # 2D: LENS, LENS + 1 (thin-lens cameras)
+BOUNCE_BASE = 2  # perspective cameras; thin lens: BOUNCE_BASE + 2
 BOUNCE_STRIDE = 6
 LIGHT_CHOICE = 0
-LIGHT_POINT = 1       # 2D: LIGHT_POINT, LIGHT_POINT + 1
-BSDF_LOBE = 2         # lobe choice: dielectrics, thin and rough dielectrics, plastics
-BSDF_DIR = 3          # 2D: BSDF_DIR, BSDF_DIR + 1
+LIGHT_POINT = 1  # 2D: LIGHT_POINT, LIGHT_POINT + 1
+BSDF_LOBE = 2  # lobe choice: dielectrics, thin and rough dielectrics, plastics
+BSDF_DIR = 3  # 2D: BSDF_DIR, BSDF_DIR + 1
 RUSSIAN_ROULETTE = 5
 
 

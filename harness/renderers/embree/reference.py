@@ -4,6 +4,7 @@ Each function computes, on whole arrays, what one kernel of :mod:`.kernels` comp
 per path, with the same float32 operations in the same order (see the tests in
 ``tests/test_tracer.py``).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -31,9 +32,9 @@ def square_to_cosine_hemisphere(u0: np.ndarray, u1: np.ndarray):
     m = -((np.abs(x) > np.abs(y)).view(np.uint8).astype(np.uint32))  # |x| > |y| wedge
     r = _select(m, x, y)
     other = _select(m, y, x)
-    t = other / (r + (r == 0))                     # r = 0 only at the center: t = 0
+    t = other / (r + (r == 0))  # r = 0 only at the center: t = 0
     t *= f32(np.pi / 4)
-    phi = _select(m, t, f32(np.pi / 2) - t)        # phi = pi/4 y/x, or pi/2 - pi/4 x/y
+    phi = _select(m, t, f32(np.pi / 2) - t)  # phi = pi/4 y/x, or pi/2 - pi/4 x/y
     dx = np.cos(phi)
     dx *= r
     dy = np.sin(phi)

@@ -13,6 +13,7 @@ definition as the oracle the tests compare against.
 :class:`TextureTables` packs a scene's textures into flat arrays the kernel reads:
 one row of parameters per texture, and every bitmap's texels in one float32 array.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -69,8 +70,9 @@ class TextureTables:
             elif isinstance(t, Bitmap):
                 data = np.asarray(t.data)
                 if data.dtype != f32 or data.ndim != 3 or data.shape[2] != 3:
-                    raise ValueError(f"bitmap {t.filename}: expected (H, W, 3) float32 texels, "
-                                     f"got {data.dtype} {data.shape}")
+                    raise ValueError(
+                        f"bitmap {t.filename}: expected (H, W, 3) float32 texels, got {data.dtype} {data.shape}"
+                    )
                 kind[k] = TEX_BITMAP
                 p64[k, 0:2] = np.asarray(t.uv_scale, np.float64)
                 p64[k, 2:4] = np.asarray(t.uv_offset, np.float64)
@@ -124,9 +126,9 @@ def texture_albedo_kernel(tri, bu, bv, albedo, checker_id, uv, kind, p32, p64, t
             y0 = np.floor(y)
             fx = x - x0
             fy = y - y0
-            xi = np.int64(x0) % w          # Python modulo: in [0, w) for negative x0 too
+            xi = np.int64(x0) % w  # Python modulo: in [0, w) for negative x0 too
             yi = np.int64(y0) % h
-            xj = xi + 1 if xi + 1 < w else 0     # (xi + 1) % w, one division fewer
+            xj = xi + 1 if xi + 1 < w else 0  # (xi + 1) % w, one division fewer
             yj = yi + 1 if yi + 1 < h else 0
             r00 = base + (yi * w + xi) * 3
             r01 = base + (yi * w + xj) * 3
@@ -147,9 +149,19 @@ def texture_albedo(sd, tri, bu, bv):
     tables = sd.__dict__.get("_texture_tables")
     if tables is None:
         tables = sd.__dict__["_texture_tables"] = TextureTables.pack(sd.checkers)
-    return texture_albedo_kernel(np.ascontiguousarray(tri), np.ascontiguousarray(bu, f32),
-                                 np.ascontiguousarray(bv, f32), sd.albedo, sd.checker_id, sd.uv,
-                                 tables.kind, tables.p32, tables.p64, tables.texels, tables.shape)
+    return texture_albedo_kernel(
+        np.ascontiguousarray(tri),
+        np.ascontiguousarray(bu, f32),
+        np.ascontiguousarray(bv, f32),
+        sd.albedo,
+        sd.checker_id,
+        sd.uv,
+        tables.kind,
+        tables.p32,
+        tables.p64,
+        tables.texels,
+        tables.shape,
+    )
 
 
 def texture_albedo_numpy(sd, tri, bu, bv):

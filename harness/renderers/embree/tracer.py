@@ -24,6 +24,7 @@ References
 .. [4] S. Laine, T. Karras, T. Aila, "Megakernels Considered Harmful: Wavefront Path
    Tracing on GPUs", HPG 2013.
 """
+
 from __future__ import annotations
 
 import functools
@@ -76,7 +77,7 @@ def shading_frames(n64: np.ndarray, e1: np.ndarray, e2: np.ndarray, uv: np.ndarr
     s = dpdu - n64 * np.einsum("ij,ij->i", n64, dpdu)[:, None]
     ln = np.linalg.norm(s, axis=1)
     bad = ~(ln > 1e-30)
-    if bad.any():         # dp/du along the normal: any tangent
+    if bad.any():  # dp/du along the normal: any tangent
         s[bad] = coordinate_frames(n64[bad].astype(np.float32))[0]
         ln[bad] = np.linalg.norm(s[bad], axis=1)
     s /= ln[:, None]
@@ -94,9 +95,9 @@ class SceneData:
         from harness.scenes.spec import Bitmap, Checkerboard
 
         tris, shape_of, uvs, vnormals, smooth_tri = [], [], [], [], []
-        rough_rows: dict = {}             # roughplastic transmittance tables, by (distribution, alpha, eta)
+        rough_rows: dict = {}  # roughplastic transmittance tables, by (distribution, alpha, eta)
         albedo, checker_id, le, mtype, mparam = [], [], [], [], []
-        self.checkers: list = []          # the texture of each textured material (eval(uv))
+        self.checkers: list = []  # the texture of each textured material (eval(uv))
         self.opacity_textures: list = []  # the opacity texture of each textured mask
         opacity, opacity_id = [], []
         emitter_shapes = []
@@ -108,18 +109,23 @@ class SceneData:
             uvs.append(sh.uv[f] if sh.uv is not None else np.zeros((nf, 3, 2), np.float32))
             vnormals.append(sh.normals[f].reshape(nf, 9) if sh.normals is not None else np.zeros((nf, 9), np.float32))
             smooth_tri.append(np.full(nf, sh.normals is not None, np.uint8))
-            if sh.normals is not None and (sh.emitter is not None or sh.material.type in
-                                           ("dielectric", "thindielectric", "roughdielectric")):
+            if sh.normals is not None and (
+                sh.emitter is not None or sh.material.type in ("dielectric", "thindielectric", "roughdielectric")
+            ):
                 import warnings
 
-                warnings.warn(f"embree: shape {sh.name!r}: its vertex normals are not used "
-                              f"({'an area emitter' if sh.emitter is not None else 'a ' + sh.material.type}; "
-                              "face normals shade), unlike Mitsuba", stacklevel=2)
+                warnings.warn(
+                    f"embree: shape {sh.name!r}: its vertex normals are not used "
+                    f"({'an area emitter' if sh.emitter is not None else 'a ' + sh.material.type}; "
+                    "face normals shade), unlike Mitsuba",
+                    stacklevel=2,
+                )
             mat = sh.material
-            if mat.type == "mask":       # per-triangle opacity around the base material
+            if mat.type == "mask":  # per-triangle opacity around the base material
                 opacity.append(np.full(nf, mat.opacity, np.float32))
-                opacity_id.append(np.full(nf, len(self.opacity_textures) if mat.opacity_texture is not None
-                                          else -1, np.int32))
+                opacity_id.append(
+                    np.full(nf, len(self.opacity_textures) if mat.opacity_texture is not None else -1, np.int32)
+                )
                 if mat.opacity_texture is not None:
                     self.opacity_textures.append(mat.opacity_texture)
                 mat = mat.bsdf
@@ -135,12 +141,11 @@ class SceneData:
                 albedo.append(np.zeros((nf, 3), np.float32))
             else:
                 checker_id.append(np.full(nf, -1, np.int32))
-                albedo.append(np.tile(np.asarray(getattr(mat, "albedo", (0.0, 0.0, 0.0)),
-                                                 np.float32), (nf, 1)))
+                albedo.append(np.tile(np.asarray(getattr(mat, "albedo", (0.0, 0.0, 0.0)), np.float32), (nf, 1)))
             le.append(np.tile(sh.emitter if sh.emitter is not None else np.zeros(3, np.float32), (nf, 1)))
             if sh.emitter is not None and np.any(sh.emitter > 0):
                 emitter_shapes.append(i)
-        tri = np.concatenate(tris).astype(np.float32)          # (F, 3, 3)
+        tri = np.concatenate(tris).astype(np.float32)  # (F, 3, 3)
         self.num_triangles = len(tri)
         self.v0 = np.ascontiguousarray(tri[:, 0])
         self.e1 = np.ascontiguousarray(tri[:, 1] - tri[:, 0])
@@ -168,12 +173,14 @@ class SceneData:
         self.mat_param = np.ascontiguousarray(np.concatenate(mparam), dtype=np.float32)
         self.rough_table = np.ascontiguousarray(
             [t for _, t in sorted(rough_rows.values(), key=lambda r: r[0])] or np.zeros((1, ROUGH_TABLE_RES)),
-            np.float32)
+            np.float32,
+        )
         # emitters, in the order the light choice indexes them: area shapes, point
         # lights, the environment
         self.num_area = len(emitter_shapes)
         self.point_table = np.ascontiguousarray(
-            [delta_light_row(p) for p in scene.point_lights] or np.zeros((0, DELTA_LIGHT_COLS)), np.float32)
+            [delta_light_row(p) for p in scene.point_lights] or np.zeros((0, DELTA_LIGHT_COLS)), np.float32
+        )
         self.env = EnvironmentTables(scene.environment)
         self.num_emitters = self.num_area + len(self.point_table) + (scene.environment is not None)
         self.is_emitter = np.isin(self.shape_of, emitter_shapes) & np.any(self.le > 0, axis=1)
@@ -213,34 +220,89 @@ class SceneData:
         # kernels' Moeller-Trumbore distance
         self.v0_f64 = self.v0.astype(np.float64)
         # planes n . x = d of the triangles in float64 (hit distances of untextured hits)
-        self.plane = np.ascontiguousarray(np.concatenate(
-            [n64, np.einsum("ij,ij->i", n64, self.v0_f64)[:, None]], axis=1))
+        self.plane = np.ascontiguousarray(
+            np.concatenate([n64, np.einsum("ij,ij->i", n64, self.v0_f64)[:, None]], axis=1)
+        )
         self.le_rows = np.ascontiguousarray(self.le)
         lt = self.light_tri
         # per light triangle: v0, e1, e2, normal, area density, radiance (L, 16)
-        self.light_table = np.ascontiguousarray(np.concatenate(
-            [self.v0[lt], self.e1[lt], self.e2[lt], self.normal[lt],
-             self.pdf_area[lt][:, None], self.le[lt]], axis=1), dtype=np.float32)
+        self.light_table = np.ascontiguousarray(
+            np.concatenate(
+                [self.v0[lt], self.e1[lt], self.e2[lt], self.normal[lt], self.pdf_area[lt][:, None], self.le[lt]],
+                axis=1,
+            ),
+            dtype=np.float32,
+        )
         self.light_cdf = np.ascontiguousarray(self.light_cdf, np.float64)
         self.tables = SceneTables(
-            v0_f64=self.v0_f64, e1=self.e1, e2=self.e2, plane=self.plane, normal=self.normal,
-            tan_s=self.tan_s, tan_t=self.tan_t, sh_s=self.sh_s, sh_t=self.sh_t, albedo=self.albedo, is_emitter=self.is_emitter,
-            le=self.le_rows, pdf_area=self.pdf_area, light_cdf=self.light_cdf,
-            light_start=self.light_start, light_end=self.light_end, light_table=self.light_table,
-            num_emitters=int(self.num_emitters), textured=bool(self.has_checker or self.opacity_textures),
-            has_mask=self.has_mask, opacity=self.opacity,
-            mat_type=self.mat_type, mat_param=self.mat_param, rough_table=self.rough_table, num_area=int(self.num_area),
-            point_table=self.point_table, env_kind=self.env.kind, env_rgb=self.env.rgb,
-            env_data=self.env.data, env_rot=self.env.rot, env_cdf_rows=self.env.cdf_rows,
-            env_cdf_cols=self.env.cdf_cols, env_pdf=self.env.pdf,
-            smooth=self.smooth, smooth_tri=self.smooth_tri, vnormal=self.vnormal)
+            v0_f64=self.v0_f64,
+            e1=self.e1,
+            e2=self.e2,
+            plane=self.plane,
+            normal=self.normal,
+            tan_s=self.tan_s,
+            tan_t=self.tan_t,
+            sh_s=self.sh_s,
+            sh_t=self.sh_t,
+            albedo=self.albedo,
+            is_emitter=self.is_emitter,
+            le=self.le_rows,
+            pdf_area=self.pdf_area,
+            light_cdf=self.light_cdf,
+            light_start=self.light_start,
+            light_end=self.light_end,
+            light_table=self.light_table,
+            num_emitters=int(self.num_emitters),
+            textured=bool(self.has_checker or self.opacity_textures),
+            has_mask=self.has_mask,
+            opacity=self.opacity,
+            mat_type=self.mat_type,
+            mat_param=self.mat_param,
+            rough_table=self.rough_table,
+            num_area=int(self.num_area),
+            point_table=self.point_table,
+            env_kind=self.env.kind,
+            env_rgb=self.env.rgb,
+            env_data=self.env.data,
+            env_rot=self.env.rot,
+            env_cdf_rows=self.env.cdf_rows,
+            env_cdf_cols=self.env.cdf_cols,
+            env_pdf=self.env.pdf,
+            smooth=self.smooth,
+            smooth_tri=self.smooth_tri,
+            vnormal=self.vnormal,
+        )
         # shared by renders (scene cache): read-only from here on
-        for a in (self.v0, self.e1, self.e2, self.normal, self.tan_s, self.tan_t, self.sh_s, self.sh_t,
-                  self.albedo,
-                  self.le, self.le_rows, self.pdf_area, self.is_emitter, self.light_table,
-                  self.light_cdf, self.light_start, self.light_end, self.v0_f64, self.plane, self.uv,
-                  self.checker_id, self.light_tri, self.mat_type, self.mat_param, self.rough_table,
-                  self.point_table, self.smooth_tri, self.vnormal):
+        for a in (
+            self.v0,
+            self.e1,
+            self.e2,
+            self.normal,
+            self.tan_s,
+            self.tan_t,
+            self.sh_s,
+            self.sh_t,
+            self.albedo,
+            self.le,
+            self.le_rows,
+            self.pdf_area,
+            self.is_emitter,
+            self.light_table,
+            self.light_cdf,
+            self.light_start,
+            self.light_end,
+            self.v0_f64,
+            self.plane,
+            self.uv,
+            self.checker_id,
+            self.light_tri,
+            self.mat_type,
+            self.mat_param,
+            self.rough_table,
+            self.point_table,
+            self.smooth_tri,
+            self.vnormal,
+        ):
             a.flags.writeable = False
 
     def reaches_near_clip(self, camera) -> bool:
@@ -334,14 +396,18 @@ class SceneData:
                 a, b = bu[m][:, None], bv[m][:, None]
                 uv = uvt[:, 0] * (1 - a - b) + uvt[:, 1] * a + uvt[:, 2] * b
                 rgb = tex.eval(uv)
-                op[m] = (rgb[:, 0] * np.float32(0.212671) + rgb[:, 1] * np.float32(0.715160)
-                         + rgb[:, 2] * np.float32(0.072169))
+                op[m] = (
+                    rgb[:, 0] * np.float32(0.212671)
+                    + rgb[:, 1] * np.float32(0.715160)
+                    + rgb[:, 2] * np.float32(0.072169)
+                )
         return op
 
     def texture_albedo(self, tri, bu, bv):
         """Albedo (N, 3) float32 at hits (triangle, barycentrics), textures evaluated
         (compiled: :func:`.textures.texture_albedo`)."""
         from .textures import texture_albedo
+
         return texture_albedo(self, tri, bu, bv)
 
 
@@ -394,9 +460,16 @@ def delta_light_row(light) -> list[float]:
     f32 = np.float32
     cutoff = f32(light.cutoff_angle) * f32(np.pi / 180)
     beam = f32(light.beam_width) * f32(np.pi / 180)
-    return [*light.position, *light.intensity, 1.0, *light.direction,
-            float(np.cos(cutoff, dtype=f32)), float(np.cos(beam, dtype=f32)),
-            float(cutoff), float(f32(1) / (cutoff - beam))]
+    return [
+        *light.position,
+        *light.intensity,
+        1.0,
+        *light.direction,
+        float(np.cos(cutoff, dtype=f32)),
+        float(np.cos(beam, dtype=f32)),
+        float(cutoff),
+        float(f32(1) / (cutoff - beam)),
+    ]
 
 
 def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndarray]:
@@ -516,14 +589,13 @@ class EnvironmentTables:
         h, w = data.shape[:2]
         peak = data.max(axis=2)
         pad = np.pad(peak, ((1, 1), (0, 0)), mode="edge")
-        pad = np.concatenate([pad[:, -1:], pad, pad[:, :1]], axis=1)   # columns wrap
-        near = np.max([pad[1 + dy: 1 + dy + h, 1 + dx: 1 + dx + w]
-                       for dy in (-1, 0, 1) for dx in (-1, 0, 1)], axis=0)
+        pad = np.concatenate([pad[:, -1:], pad, pad[:, :1]], axis=1)  # columns wrap
+        near = np.max([pad[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w] for dy in (-1, 0, 1) for dx in (-1, 0, 1)], axis=0)
         sin_t = np.sin(np.pi * (np.arange(h) + 0.5) / h)[:, None]
         weight = near * sin_t
         total = weight.sum()
         if not total > 0:
-            weight = np.broadcast_to(sin_t, (h, w)).copy()   # black map: any positive density
+            weight = np.broadcast_to(sin_t, (h, w)).copy()  # black map: any positive density
             total = weight.sum()
         p_cell = weight / total
         rows = p_cell.sum(axis=1)
@@ -561,8 +633,9 @@ class RayStats:
         with self._lock:
             n = min(len(o), self.record_budget)
             self.record_budget -= n
-            self.recorded.append((query, o[:n].copy(), d[:n].copy(),
-                                  None if tfar is None else np.array(tfar[:n], np.float32)))
+            self.recorded.append(
+                (query, o[:n].copy(), d[:n].copy(), None if tfar is None else np.array(tfar[:n], np.float32))
+            )
 
 
 _SCENE_CACHE: OrderedDict = OrderedDict()
@@ -640,13 +713,25 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     n = len(pixel)
     out = np.zeros((n, 3), f32)
     ps, shadow = _workspace(n)
-    ps.pixel[:] = pixel                          # compacted in place
+    ps.pixel[:] = pixel  # compacted in place
     ps.index[:] = index
     lens = camera.has_lens
     u = sampler.sample_dims(ps.pixel, ps.index, L.camera_dims(lens))
-    K.init_paths(n, u, camera.width, camera_constants(camera), np.asarray(camera.origin, f32),
-                 np.float32([camera.aperture_radius if lens else 0.0, camera.focus_distance,
-                             camera.near_clip if camera.kind == "orthographic" else -1.0]), ps)
+    K.init_paths(
+        n,
+        u,
+        camera.width,
+        camera_constants(camera),
+        np.asarray(camera.origin, f32),
+        np.float32(
+            [
+                camera.aperture_radius if lens else 0.0,
+                camera.focus_distance,
+                camera.near_clip if camera.kind == "orthographic" else -1.0,
+            ]
+        ),
+        ps,
+    )
     tables = sd.tables
     # Mitsuba's path integrator (valid_ray) counts a path whose every vertex passed
     # through a mask (and that met no emitter) as 0, its light samples at those
@@ -658,7 +743,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     rr_depth = integrator.rr_depth
     depth = 0
     live = n
-    clip = camera.kind != "orthographic" and sd.reaches_near_clip(camera)   # ortho rays start on it
+    clip = camera.kind != "orthographic" and sd.reaches_near_clip(camera)  # ortho rays start on it
     far = sd.reaches_far_clip(camera)
     while live:
         prim = sd.intersect(ps.O[:live], ps.D[:live], stats)
@@ -675,13 +760,13 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
         # one sample_dims call per bounce (samplers share per-lane work between dims);
         # Russian roulette's dimension is read only where it is used
         use_rr = depth + 1 >= rr_depth
-        u = sampler.sample_dims(ps.pixel[:m], ps.index[:m],
-                                [L.bounce_dim(depth, o, lens) for o in L.bounce_offsets(use_rr)])
+        u = sampler.sample_dims(
+            ps.pixel[:m], ps.index[:m], [L.bounce_dim(depth, o, lens) for o in L.bounce_offsets(use_rr)]
+        )
         tex = sd.texture_albedo(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.has_checker else no_tex
         op = sd.texture_opacity(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.opacity_textures else no_op
         ns = K.shade(m, ps, u, tex, tables, shadow, op)
-        occ = (sd.occluded(shadow.org[:ns], shadow.dir[:ns], shadow.tfar[:ns], stats) if ns
-               else shadow.lane[:0])
+        occ = sd.occluded(shadow.org[:ns], shadow.dir[:ns], shadow.tfar[:ns], stats) if ns else shadow.lane[:0]
         depth += 1
         live = K.finish(m, ns, occ, shadow, use_rr, u, ps, out)
     return out

@@ -51,9 +51,18 @@ Modules
 :mod:`~harness.renderers.mitsuba.renderer`
     :class:`MitsubaRenderer` and the specialisation policy.
 """
+
 from .loading import DEFAULT_VARIANT, load_mitsuba
 from .native import NATIVE_PREFIX, NATIVE_SAMPLERS, is_native, native_sampler_names, native_spp_ok
 from .renderer import MitsubaRenderer
 
-__all__ = ["DEFAULT_VARIANT", "NATIVE_PREFIX", "NATIVE_SAMPLERS", "MitsubaRenderer", "is_native", "load_mitsuba",
-           "native_sampler_names", "native_spp_ok"]
+__all__ = [
+    "DEFAULT_VARIANT",
+    "NATIVE_PREFIX",
+    "NATIVE_SAMPLERS",
+    "MitsubaRenderer",
+    "is_native",
+    "load_mitsuba",
+    "native_sampler_names",
+    "native_spp_ok",
+]

@@ -6,6 +6,7 @@ per-lane state, dimension pairs, specialised dimensions: see its docstring).  Wh
 renders get specialised dimensions is the renderer's policy
 (:func:`harness.renderers.mitsuba.renderer.bounce_blocks`).
 """
+
 from __future__ import annotations
 
 import json
@@ -92,8 +93,8 @@ def bridge_class(mi):
     if key in _BRIDGE_CLASSES:
         return _BRIDGE_CLASSES[key]
     import drjit as dr
-    import samplers
 
+    import samplers
     from harness.renderers.embree import layout as _layout
 
     # This variant's types, captured now: ``mi.Float`` etc. follow the global
@@ -125,7 +126,7 @@ def bridge_class(mi):
             self.pixel = UInt32(0)
             self.index = UInt32(0)
             self.spw = 1
-            self._calls = 0   # next_1d calls traced since seed()/advance(): the layout guess
+            self._calls = 0  # next_1d calls traced since seed()/advance(): the layout guess
             self._ahead = None  # (dim variable, value there) drawn with the previous call
 
         def _total_spp(self) -> int:
@@ -134,8 +135,9 @@ def bridge_class(mi):
         def _build(self):
             spp = self._total_spp()
             if self._built_for != spp:
-                self.shared = samplers.create(self._config["shared"], seed=self._config["seed"],
-                                              spp=spp, **self._params)
+                self.shared = samplers.create(
+                    self._config["shared"], seed=self._config["seed"], spp=spp, **self._params
+                )
                 self._built_for = spp
 
         def seed(self, seed, wavefront_size=0xFFFFFFFF):
@@ -168,20 +170,20 @@ def bridge_class(mi):
         def _pair(self, pixel, index, d, candidates):
             """Values at dimensions ``d`` and ``d + 1`` (per-lane ``d``), specialised."""
             if not candidates:
-                return (Float(self.shared.sample(pixel, index, d)),
-                        Float(self.shared.sample(pixel, index, d + 1)))
+                return (Float(self.shared.sample(pixel, index, d)), Float(self.shared.sample(pixel, index, d + 1)))
             g, rest = candidates[0], candidates[1:]
             return dr.if_stmt(
-                args=(pixel, index, d), cond=d == g,
+                args=(pixel, index, d),
+                cond=d == g,
                 true_fn=lambda p, i, _d: self._constant_pair(p, i, g),
                 false_fn=lambda p, i, dd: self._pair(p, i, dd, rest),
-                label=f"samplerbench_dim_{g}")
+                label=f"samplerbench_dim_{g}",
+            )
 
         def _constant_pair(self, pixel, index, g):
             # one scope: Dr.Jit's value numbering shares the work the two dimensions have
             # in common (stratified: the pair's permutation when g is even)
-            return (Float(self.shared.sample(pixel, index, g)),
-                    Float(self.shared.sample(pixel, index, g + 1)))
+            return (Float(self.shared.sample(pixel, index, g)), Float(self.shared.sample(pixel, index, g + 1)))
 
         def next_1d(self, active=True):
             d = self.dim

@@ -8,6 +8,7 @@ constant and envmap emitters; a ``perspective``, ``thinlens`` or ``orthographic`
 sensor with an ``hdrfilm`` and a **box** reconstruction filter; the ``path``
 integrator with the scene's ``max_depth``/``rr_depth``.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -57,50 +58,79 @@ def bsdf_dict(material) -> dict:
     if kind == "diffuse":
         reflectance = _rgb(material.albedo)
     elif kind == "checkerboard":
-        reflectance = {"type": "checkerboard", "color0": _rgb(material.color0),
-                       "color1": _rgb(material.color1), "to_uv": _to_uv(mi, material)}
+        reflectance = {
+            "type": "checkerboard",
+            "color0": _rgb(material.color0),
+            "color1": _rgb(material.color1),
+            "to_uv": _to_uv(mi, material),
+        }
     elif kind == "bitmap":
-        reflectance = {"type": "bitmap", "bitmap": _texture_bitmap(mi, material.data), "raw": True,
-                       "filter_type": "bilinear", "wrap_mode": "repeat", "to_uv": _to_uv(mi, material)}
+        reflectance = {
+            "type": "bitmap",
+            "bitmap": _texture_bitmap(mi, material.data),
+            "raw": True,
+            "filter_type": "bilinear",
+            "wrap_mode": "repeat",
+            "to_uv": _to_uv(mi, material),
+        }
     elif kind == "conductor":
-        return {"type": "twosided", "bsdf": {"type": "conductor", "eta": _rgb(material.eta),
-                                             "k": _rgb(material.k)}}
+        return {"type": "twosided", "bsdf": {"type": "conductor", "eta": _rgb(material.eta), "k": _rgb(material.k)}}
     elif kind == "roughconductor":
-        return {"type": "twosided", "bsdf": {
-            "type": "roughconductor", **_microfacet(material), "eta": _rgb(material.eta),
-            "k": _rgb(material.k)}}
+        return {
+            "type": "twosided",
+            "bsdf": {
+                "type": "roughconductor",
+                **_microfacet(material),
+                "eta": _rgb(material.eta),
+                "k": _rgb(material.k),
+            },
+        }
     elif kind == "dielectric":
-        return {"type": "dielectric", "int_ior": float(material.int_ior),
-                "ext_ior": float(material.ext_ior)}
+        return {"type": "dielectric", "int_ior": float(material.int_ior), "ext_ior": float(material.ext_ior)}
     elif kind == "mask":
         if material.opacity_texture is not None:
             t = material.opacity_texture
             sx, sy = (float(x) for x in t.uv_scale)
-            opacity = {"type": "bitmap", "bitmap": _texture_bitmap(mi, t.data), "raw": True,
-                       "filter_type": "bilinear", "wrap_mode": "repeat",
-                       "to_uv": mi.ScalarTransform4f().scale([sx, sy, 1.0])}
+            opacity = {
+                "type": "bitmap",
+                "bitmap": _texture_bitmap(mi, t.data),
+                "raw": True,
+                "filter_type": "bilinear",
+                "wrap_mode": "repeat",
+                "to_uv": mi.ScalarTransform4f().scale([sx, sy, 1.0]),
+            }
         else:
             opacity = float(material.opacity)
         return {"type": "mask", "opacity": opacity, "bsdf": bsdf_dict(material.bsdf)}
     elif kind in ("thindielectric", "roughdielectric"):
-        d = {"type": kind, "int_ior": float(material.int_ior), "ext_ior": float(material.ext_ior),
-             "specular_reflectance": _rgb(material.specular_reflectance),
-             "specular_transmittance": _rgb(material.specular_transmittance)}
+        d = {
+            "type": kind,
+            "int_ior": float(material.int_ior),
+            "ext_ior": float(material.ext_ior),
+            "specular_reflectance": _rgb(material.specular_reflectance),
+            "specular_transmittance": _rgb(material.specular_transmittance),
+        }
         if kind == "roughdielectric":
             d.update(_microfacet(material))
         return d
     elif kind in ("plastic", "roughplastic"):
-        d = {"type": kind, "diffuse_reflectance": _rgb(material.diffuse_reflectance),
-             "specular_reflectance": _rgb(material.specular_reflectance),
-             "int_ior": float(material.int_ior), "ext_ior": float(material.ext_ior),
-             "nonlinear": bool(material.nonlinear)}
+        d = {
+            "type": kind,
+            "diffuse_reflectance": _rgb(material.diffuse_reflectance),
+            "specular_reflectance": _rgb(material.specular_reflectance),
+            "int_ior": float(material.int_ior),
+            "ext_ior": float(material.ext_ior),
+            "nonlinear": bool(material.nonlinear),
+        }
         if kind == "roughplastic":
             d.update(_microfacet(material))
         return {"type": "twosided", "bsdf": d}
     else:
-        raise RendererError(f"Mitsuba adapter: unsupported material {material!r}",
-                            allowed="diffuse, checkerboard, bitmap, conductor, roughconductor, dielectric, "
-                                    "thindielectric, roughdielectric, plastic, roughplastic, mask")
+        raise RendererError(
+            f"Mitsuba adapter: unsupported material {material!r}",
+            allowed="diffuse, checkerboard, bitmap, conductor, roughconductor, dielectric, "
+            "thindielectric, roughdielectric, plastic, roughplastic, mask",
+        )
     return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
 
 
@@ -109,28 +139,40 @@ def emitter_dicts(mi, scene) -> dict:
     out = {}
     for i, p in enumerate(scene.point_lights):
         if p.type == "directional":
-            out[f"point_{i:03d}"] = {"type": "directional", "direction": [float(x) for x in p.direction],
-                                     "irradiance": _rgb(p.irradiance)}
+            out[f"point_{i:03d}"] = {
+                "type": "directional",
+                "direction": [float(x) for x in p.direction],
+                "irradiance": _rgb(p.irradiance),
+            }
         elif p.type == "spot":
             o = np.asarray(p.position, np.float64)
             d = np.asarray(p.direction, np.float64)
-            up = np.eye(3)[int(np.argmin(np.abs(d)))]         # any axis not along d
+            up = np.eye(3)[int(np.argmin(np.abs(d)))]  # any axis not along d
             out[f"point_{i:03d}"] = {
-                "type": "spot", "intensity": _rgb(p.intensity), "cutoff_angle": float(p.cutoff_angle),
+                "type": "spot",
+                "intensity": _rgb(p.intensity),
+                "cutoff_angle": float(p.cutoff_angle),
                 "beam_width": float(p.beam_width),
-                "to_world": mi.ScalarTransform4f().look_at(origin=o.tolist(), target=(o + d).tolist(),
-                                                           up=up.tolist())}
+                "to_world": mi.ScalarTransform4f().look_at(origin=o.tolist(), target=(o + d).tolist(), up=up.tolist()),
+            }
         else:
-            out[f"point_{i:03d}"] = {"type": "point", "position": [float(x) for x in p.position],
-                                     "intensity": _rgb(p.intensity)}
+            out[f"point_{i:03d}"] = {
+                "type": "point",
+                "position": [float(x) for x in p.position],
+                "intensity": _rgb(p.intensity),
+            }
     env = scene.environment
     if env is not None and env.type == "constant":
         out["environment"] = {"type": "constant", "radiance": _rgb(env.radiance)}
     elif env is not None:
         m = np.eye(4)
         m[:3, :3] = env.to_world
-        out["environment"] = {"type": "envmap", "bitmap": _texture_bitmap(mi, env.data),
-                              "scale": float(env.scale), "to_world": mi.ScalarTransform4f(m)}
+        out["environment"] = {
+            "type": "envmap",
+            "bitmap": _texture_bitmap(mi, env.data),
+            "scale": float(env.scale),
+            "to_world": mi.ScalarTransform4f(m),
+        }
     k = getattr(scene, "environment_index", None)
     if k is not None and "environment" in out:
         # Mitsuba lists a scene's emitters in the order of its children (light samples
@@ -152,8 +194,14 @@ def mesh_from_shape(mi, shape):
     props["bsdf"] = mi.load_dict(bsdf_dict(shape.material))
     if shape.emitter is not None:
         props["emitter"] = mi.load_dict({"type": "area", "radiance": _rgb(shape.emitter)})
-    mesh = mi.Mesh(shape.name, len(v), len(f), props=props,
-                   has_vertex_normals=shape.normals is not None, has_vertex_texcoords=has_uv)
+    mesh = mi.Mesh(
+        shape.name,
+        len(v),
+        len(f),
+        props=props,
+        has_vertex_normals=shape.normals is not None,
+        has_vertex_texcoords=has_uv,
+    )
     params = mi.traverse(mesh)
     params["vertex_positions"] = dr.ravel(mi.TensorXf(v))
     params["faces"] = dr.ravel(mi.TensorXu(f))
@@ -173,9 +221,11 @@ def sensor_dict(mi, camera, sampler: dict | None = None) -> dict:
         "fov_axis": camera.fov_axis,
         "near_clip": float(camera.near_clip),
         "far_clip": float(camera.far_clip),
-        "to_world": mi.ScalarTransform4f().look_at(origin=[float(x) for x in camera.origin],
-                                                   target=[float(x) for x in camera.target],
-                                                   up=[float(x) for x in camera.up]),
+        "to_world": mi.ScalarTransform4f().look_at(
+            origin=[float(x) for x in camera.origin],
+            target=[float(x) for x in camera.target],
+            up=[float(x) for x in camera.up],
+        ),
         "film": {
             "type": "hdrfilm",
             "width": int(camera.width),
@@ -199,8 +249,12 @@ def sensor_dict(mi, camera, sampler: dict | None = None) -> dict:
 
 
 def integrator_dict(integrator, samples_per_pass: int | None = None) -> dict:
-    d = {"type": "path", "max_depth": int(integrator.max_depth),
-         "rr_depth": int(integrator.rr_depth), "hide_emitters": False}
+    d = {
+        "type": "path",
+        "max_depth": int(integrator.max_depth),
+        "rr_depth": int(integrator.rr_depth),
+        "hide_emitters": False,
+    }
     if samples_per_pass is not None:
         d["samples_per_pass"] = int(samples_per_pass)
     return d
@@ -208,8 +262,11 @@ def integrator_dict(integrator, samples_per_pass: int | None = None) -> dict:
 
 def scene_dict(mi, scene, sampler: dict | None = None) -> dict:
     """Full Mitsuba scene dict for ``scene`` (meshes are ready ``mi.Mesh`` objects)."""
-    d = {"type": "scene", "integrator": integrator_dict(scene.integrator),
-         "sensor": sensor_dict(mi, scene.camera, sampler)}
+    d = {
+        "type": "scene",
+        "integrator": integrator_dict(scene.integrator),
+        "sensor": sensor_dict(mi, scene.camera, sampler),
+    }
     # a scene read from a Mitsuba XML file: Mitsuba's parser puts the file's emitters
     # before its shapes (whose area lights then follow), and light samples pick
     # emitters by that order, so the same order traces the file's paths

@@ -5,6 +5,7 @@ never touches the LLVM library.  :func:`load_mitsuba` checks the variant (RGB,
 compiled in, its backend started) and raises :class:`~harness.RendererError` with
 a one-line reason otherwise.
 """
+
 from __future__ import annotations
 
 from harness import RendererError
@@ -24,8 +25,11 @@ def load_mitsuba(variant: str = DEFAULT_VARIANT):
         Unknown/unavailable variant, no LLVM library, or no CUDA device.
     """
     if not isinstance(variant, str) or not variant.endswith("_rgb"):
-        raise RendererError(f"Mitsuba variant {variant!r} is not an RGB variant; scenes are RGB",
-                            key="variant", allowed="llvm_ad_rgb, cuda_ad_rgb, scalar_rgb")
+        raise RendererError(
+            f"Mitsuba variant {variant!r} is not an RGB variant; scenes are RGB",
+            key="variant",
+            allowed="llvm_ad_rgb, cuda_ad_rgb, scalar_rgb",
+        )
     from harness.llvm import ensure_llvm
 
     if variant.startswith("llvm"):
@@ -43,18 +47,27 @@ def load_mitsuba(variant: str = DEFAULT_VARIANT):
     except ImportError as e:  # pragma: no cover - mitsuba is a dependency
         raise RendererError(f"Mitsuba 3 is not importable ({e})", allowed="pip install mitsuba") from None
     if variant not in mi.variants():
-        raise RendererError(f"Mitsuba variant {variant!r} is not compiled into this Mitsuba",
-                            key="variant",
-                            allowed=", ".join(v for v in mi.variants() if v.endswith("_rgb")))
+        raise RendererError(
+            f"Mitsuba variant {variant!r} is not compiled into this Mitsuba",
+            key="variant",
+            allowed=", ".join(v for v in mi.variants() if v.endswith("_rgb")),
+        )
     if variant.startswith("cuda") and not dr.has_backend(dr.JitBackend.CUDA):
-        raise RendererError(f"Mitsuba variant {variant!r} needs an NVIDIA GPU with a CUDA driver; "
-                            "none was found", key="variant", allowed="llvm_ad_rgb")
+        raise RendererError(
+            f"Mitsuba variant {variant!r} needs an NVIDIA GPU with a CUDA driver; none was found",
+            key="variant",
+            allowed="llvm_ad_rgb",
+        )
     if variant.startswith("llvm") and not dr.has_backend(dr.JitBackend.LLVM):
-        from harness.llvm import INSTALL_HINT, ENV
         import os
 
-        raise RendererError(f"Dr.Jit's LLVM backend did not start with {ENV}="
-                            f"{os.environ.get(ENV)!r}", key="variant", allowed=INSTALL_HINT)
+        from harness.llvm import ENV, INSTALL_HINT
+
+        raise RendererError(
+            f"Dr.Jit's LLVM backend did not start with {ENV}={os.environ.get(ENV)!r}",
+            key="variant",
+            allowed=INSTALL_HINT,
+        )
     if mi.variant() != variant:
         mi.set_variant(variant)
     return mi

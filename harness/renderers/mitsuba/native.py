@@ -4,6 +4,7 @@ The table of plugins, the parameters each takes, and the rule its ``sample_count
 obeys (Mitsuba rounds other counts up, which would silently change spp; the renderer
 refuses instead).  Used by config validation as well as the renderer.
 """
+
 from __future__ import annotations
 
 import math
@@ -14,10 +15,11 @@ import math
 NATIVE_SAMPLERS: dict[str, dict] = {
     "independent": {"params": (), "rule": "any spp"},
     "stratified": {"params": ("jitter",), "rule": "spp a perfect square (1, 4, 9, 16, ...)"},
-    "multijitter": {"params": ("jitter",),
-                    "rule": "spp = k*k, k*(k+1) or k*(k+2) (1, 2, 3, 4, 6, 8, 9, 12, 15, 16, ...)"},
-    "orthogonal": {"params": ("jitter", "strength"),
-                   "rule": "spp the square of a prime (4, 9, 25, 49, 121, ...)"},
+    "multijitter": {
+        "params": ("jitter",),
+        "rule": "spp = k*k, k*(k+1) or k*(k+2) (1, 2, 3, 4, 6, 8, 9, 12, 15, 16, ...)",
+    },
+    "orthogonal": {"params": ("jitter", "strength"), "rule": "spp the square of a prime (4, 9, 25, 49, 121, ...)"},
     "ldsampler": {"params": (), "rule": "spp a power of 4 (4, 16, 64, 256, ...)"},
 }
 NATIVE_PREFIX = "mitsuba:"
@@ -41,7 +43,7 @@ def native_spp_ok(plugin: str, spp: int) -> bool:
     Pure Python, no Mitsuba import: the rules of Mitsuba 3's sampler constructors,
     checked against the plugins for spp 1..300 in ``tests/test_mitsuba.py``.
     """
-    plugin = plugin[len(NATIVE_PREFIX):] if plugin.startswith(NATIVE_PREFIX) else plugin
+    plugin = plugin[len(NATIVE_PREFIX) :] if plugin.startswith(NATIVE_PREFIX) else plugin
     if spp < 1:
         return False
     r = math.isqrt(spp)

@@ -2,6 +2,7 @@
 
 See :mod:`harness.renderers.mitsuba` for the overview (samplers, dimensions).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -16,7 +17,14 @@ from harness import RendererError
 from .bridge import BRIDGE_PLUGIN, bridge_class
 from .conversion import integrator_dict, scene_dict, sensor_dict
 from .loading import DEFAULT_VARIANT, _quiet_log, load_mitsuba
-from .native import NATIVE_PREFIX, NATIVE_SAMPLERS, _shared_sampler_known, is_native, native_sampler_names, native_spp_ok
+from .native import (
+    NATIVE_PREFIX,
+    NATIVE_SAMPLERS,
+    _shared_sampler_known,
+    is_native,
+    native_sampler_names,
+    native_spp_ok,
+)
 
 #: Lanes (pixels x samples) per kernel launch; more samples are rendered in passes.
 #: Mitsuba's path tracer runs as one megakernel, so memory per lane is small (the
@@ -140,11 +148,17 @@ class MitsubaRenderer:
     #: the embree references use (see harness.run.plan.reference_sampler)
     reference_sampler = "mitsuba:independent"
 
-    def __init__(self, variant: str = DEFAULT_VARIANT, threads: int | None = None,
-                 max_lanes: int = DEFAULT_MAX_LANES, scene_source: str = "converted"):
+    def __init__(
+        self,
+        variant: str = DEFAULT_VARIANT,
+        threads: int | None = None,
+        max_lanes: int = DEFAULT_MAX_LANES,
+        scene_source: str = "converted",
+    ):
         if scene_source not in SCENE_SOURCES:
-            raise RendererError(f"unknown scene_source {scene_source!r}", key="options.scene_source",
-                                allowed=", ".join(SCENE_SOURCES))
+            raise RendererError(
+                f"unknown scene_source {scene_source!r}", key="options.scene_source", allowed=", ".join(SCENE_SOURCES)
+            )
         self.scene_source = scene_source
         self.variant = variant
         self.threads = threads
@@ -182,8 +196,9 @@ class MitsubaRenderer:
     def versions(self) -> dict:
         if self._versions is None:
             mi = self._mitsuba()
-            import drjit as dr
             import os
+
+            import drjit as dr
 
             v = {"mitsuba": mi.__version__, "drjit": dr.__version__, "variant": self.variant}
             if self.variant.startswith("llvm"):
@@ -195,7 +210,7 @@ class MitsubaRenderer:
 
     def supports_sampler(self, sampler_name: str) -> bool:
         if is_native(sampler_name):
-            return sampler_name[len(NATIVE_PREFIX):] in NATIVE_SAMPLERS
+            return sampler_name[len(NATIVE_PREFIX) :] in NATIVE_SAMPLERS
         return _shared_sampler_known(sampler_name) and not self.variant.startswith("scalar")
 
     def allowed_samplers(self) -> list[str]:
@@ -209,24 +224,34 @@ class MitsubaRenderer:
         """Raise :class:`RendererError` unless this renderer can run the sampler (no Mitsuba import)."""
         params = dict(sampler_params or {})
         if is_native(sampler_name):
-            plugin = sampler_name[len(NATIVE_PREFIX):]
+            plugin = sampler_name[len(NATIVE_PREFIX) :]
             if plugin not in NATIVE_SAMPLERS:
-                raise RendererError(f"unknown native Mitsuba sampler {sampler_name!r}",
-                                    key="sampler", allowed=", ".join(native_sampler_names()))
+                raise RendererError(
+                    f"unknown native Mitsuba sampler {sampler_name!r}",
+                    key="sampler",
+                    allowed=", ".join(native_sampler_names()),
+                )
             bad = set(params) - set(NATIVE_SAMPLERS[plugin]["params"])
             if bad:
-                raise RendererError(f"{sampler_name} has no parameter {sorted(bad)[0]!r}",
-                                    key="sampler_params",
-                                    allowed=", ".join(NATIVE_SAMPLERS[plugin]["params"]) or "none")
+                raise RendererError(
+                    f"{sampler_name} has no parameter {sorted(bad)[0]!r}",
+                    key="sampler_params",
+                    allowed=", ".join(NATIVE_SAMPLERS[plugin]["params"]) or "none",
+                )
             return
         if not _shared_sampler_known(sampler_name):
-            raise RendererError(f"renderer 'mitsuba' has no sampler {sampler_name!r}", key="sampler",
-                                allowed=", ".join(self.allowed_samplers()))
+            raise RendererError(
+                f"renderer 'mitsuba' has no sampler {sampler_name!r}",
+                key="sampler",
+                allowed=", ".join(self.allowed_samplers()),
+            )
         if self.variant.startswith("scalar"):
             raise RendererError(
                 f"shared sampler {sampler_name!r} needs a JIT variant: in {self.variant!r} Mitsuba "
-                "would call the Python sampler once per sample", key="variant",
-                allowed="llvm_ad_rgb, cuda_ad_rgb (or a mitsuba:<native> sampler)")
+                "would call the Python sampler once per sample",
+                key="variant",
+                allowed="llvm_ad_rgb, cuda_ad_rgb (or a mitsuba:<native> sampler)",
+            )
 
     @staticmethod
     def effective_params(sampler_name: str, params: dict, camera) -> dict:
@@ -242,19 +267,34 @@ class MitsubaRenderer:
         except samplers.SamplerError:
             return dict(params)
 
-    def sampler_dict(self, sampler_name: str, sampler_params: dict | None, spp: int, seed: int,
-                     pixel_count: int, sample_offset: int = 0, total_spp: int | None = None,
-                     bounce_blocks: int = 0) -> dict:
+    def sampler_dict(
+        self,
+        sampler_name: str,
+        sampler_params: dict | None,
+        spp: int,
+        seed: int,
+        pixel_count: int,
+        sample_offset: int = 0,
+        total_spp: int | None = None,
+        bounce_blocks: int = 0,
+    ) -> dict:
         """The Mitsuba sampler dict for a shared or native sampler name."""
         self.check_sampler(sampler_name, sampler_params)
         params = dict(sampler_params or {})
         if is_native(sampler_name):
-            return {"type": sampler_name[len(NATIVE_PREFIX):], "sample_count": int(spp),
-                    "seed": int(seed), **params}
-        return {"type": BRIDGE_PLUGIN, "shared": sampler_name, "params": json.dumps(params, sort_keys=True),
-                "seed": int(seed), "sample_count": int(spp), "pixel_count": int(pixel_count),
-                "sample_offset": int(sample_offset), "total_spp": int(total_spp or spp + sample_offset),
-                "bounce_blocks": int(bounce_blocks), "pairs": BRIDGE_PAIRS}
+            return {"type": sampler_name[len(NATIVE_PREFIX) :], "sample_count": int(spp), "seed": int(seed), **params}
+        return {
+            "type": BRIDGE_PLUGIN,
+            "shared": sampler_name,
+            "params": json.dumps(params, sort_keys=True),
+            "seed": int(seed),
+            "sample_count": int(spp),
+            "pixel_count": int(pixel_count),
+            "sample_offset": int(sample_offset),
+            "total_spp": int(total_spp or spp + sample_offset),
+            "bounce_blocks": int(bounce_blocks),
+            "pairs": BRIDGE_PAIRS,
+        }
 
     def _check_traces(self, sampler_name, shared) -> None:
         """Refuse a third-party sampler whose Dr.Jit values are not numpy's (checked once per
@@ -269,15 +309,21 @@ class MitsubaRenderer:
             mi = self._mitsuba()
             cache[key] = drjit_mismatch(shared, sys.modules[type(mi.UInt32(0)).__module__])
         if cache[key]:
-            raise RendererError(f"sampler {sampler_name!r} cannot run on Mitsuba: {cache[key]}", key="sampler",
-                                allowed="the embree renderer for this sampler")
+            raise RendererError(
+                f"sampler {sampler_name!r} cannot run on Mitsuba: {cache[key]}",
+                key="sampler",
+                allowed="the embree renderer for this sampler",
+            )
 
     def _check_native_count(self, mi, sampler_name, sampler_obj, spp):
         got = sampler_obj.sample_count()
         if got != spp:
-            plugin = sampler_name[len(NATIVE_PREFIX):]
-            raise RendererError(f"{sampler_name} cannot draw spp={spp} (Mitsuba would use {got})",
-                                key="spp", allowed=NATIVE_SAMPLERS[plugin]["rule"])
+            plugin = sampler_name[len(NATIVE_PREFIX) :]
+            raise RendererError(
+                f"{sampler_name} cannot draw spp={spp} (Mitsuba would use {got})",
+                key="spp",
+                allowed=NATIVE_SAMPLERS[plugin]["rule"],
+            )
 
     # -- scenes -----------------------------------------------------------------
     def mitsuba_scene(self, scene, scene_hash: str | None = None):
@@ -325,9 +371,12 @@ class MitsubaRenderer:
     def _xml_path(scene) -> Path:
         path = Path(scene.source)
         if path.suffix.lower() != ".xml" or not path.is_file():
-            raise RendererError(f"scene {scene.name!r} ({scene.source}) is not a Mitsuba XML file: "
-                                "scene_source 'xml' renders XML scenes only", key="options.scene_source",
-                                allowed="converted (any scene), xml (XML scenes)")
+            raise RendererError(
+                f"scene {scene.name!r} ({scene.source}) is not a Mitsuba XML file: "
+                "scene_source 'xml' renders XML scenes only",
+                key="options.scene_source",
+                allowed="converted (any scene), xml (XML scenes)",
+            )
         return path
 
     def _sensor(self, mi, scene, sampler: dict):
@@ -368,8 +417,9 @@ class MitsubaRenderer:
         import samplers
 
         if is_native(sampler_name) or not samplers.facts(sampler_name, sampler_params).nested:
-            raise RendererError(f"sampler {sampler_name!r} is not a nested shared sampler: render each level",
-                                key="sampler")
+            raise RendererError(
+                f"sampler {sampler_name!r} is not a nested shared sampler: render each level", key="sampler"
+            )
         levels = sorted({int(n) for n in levels})
         return self._render(scene, sampler_name, sampler_params, levels[-1], seed, levels)
 
@@ -383,8 +433,11 @@ class MitsubaRenderer:
         sampler_params = self.effective_params(sampler_name, user_params, scene.camera)
         self.check_sampler(sampler_name, sampler_params)
         if is_native(sampler_name) and not native_spp_ok(sampler_name, spp):
-            raise RendererError(f"{sampler_name} cannot draw spp={spp} (Mitsuba would round it up)",
-                                key="spp", allowed=NATIVE_SAMPLERS[sampler_name[len(NATIVE_PREFIX):]]["rule"])
+            raise RendererError(
+                f"{sampler_name} cannot draw spp={spp} (Mitsuba would round it up)",
+                key="spp",
+                allowed=NATIVE_SAMPLERS[sampler_name[len(NATIVE_PREFIX) :]]["rule"],
+            )
         if not is_native(sampler_name):
             import samplers
 
@@ -414,8 +467,7 @@ class MitsubaRenderer:
                 sd = self.sampler_dict(sampler_name, sampler_params, spp, seed, npix)
                 sensor = self._sensor(mi, scene, sd)
                 self._check_native_count(mi, sampler_name, sensor.sampler(), spp)
-                integ = mi.load_dict(integrator_dict(scene.integrator,
-                                                     per_pass if n_passes > 1 else None))
+                integ = mi.load_dict(integrator_dict(scene.integrator, per_pass if n_passes > 1 else None))
                 img = mi.render(mscene, sensor=sensor, integrator=integ, spp=spp, seed=seed)
                 pixels = np.array(img, dtype=np.float32)
             else:
@@ -425,7 +477,7 @@ class MitsubaRenderer:
                 integ = mi.load_dict(integrator_dict(scene.integrator))
                 acc = None
                 n_passes = 0
-                passes = []         # (samples, seconds) of each pass: a progressive job's levels
+                passes = []  # (samples, seconds) of each pass: a progressive job's levels
                 setup = time.perf_counter() - t0
                 # passes end at every level (progressive renders: level n is the mean of
                 # the passes before it); one level: chunks of lanes_spp samples
@@ -435,12 +487,20 @@ class MitsubaRenderer:
                 for offset, end in zip(bounds, ends):
                     t_pass = time.perf_counter()
                     chunk = end - offset
-                    sd = self.sampler_dict(sampler_name, sampler_params, chunk, seed, npix,
-                                           sample_offset=offset, total_spp=spp,
-                                           bounce_blocks=bounce_blocks(sampler_name, scene.integrator, npix * spp))
+                    sd = self.sampler_dict(
+                        sampler_name,
+                        sampler_params,
+                        chunk,
+                        seed,
+                        npix,
+                        sample_offset=offset,
+                        total_spp=spp,
+                        bounce_blocks=bounce_blocks(sampler_name, scene.integrator, npix * spp),
+                    )
                     sensor = self._sensor(mi, scene, sd)
-                    part = np.array(mi.render(mscene, sensor=sensor, integrator=integ,
-                                              spp=chunk, seed=seed), dtype=np.float64)
+                    part = np.array(
+                        mi.render(mscene, sensor=sensor, integrator=integ, spp=chunk, seed=seed), dtype=np.float64
+                    )
                     acc = part * chunk if acc is None else acc + part * chunk
                     n_passes += 1
                     passes.append((chunk, time.perf_counter() - t_pass))
@@ -449,18 +509,41 @@ class MitsubaRenderer:
         seconds = time.perf_counter() - t0
         if is_native(sampler_name):
             level_pixels = {spp: (pixels, n_passes)}
-        charged = ([seconds] if len(levels) == 1 else
-                   level_seconds(passes, levels, lanes_spp, setup, seconds))
+        charged = [seconds] if len(levels) == 1 else level_seconds(passes, levels, lanes_spp, setup, seconds)
         images = []
         for n, secs in zip(levels, charged):
             pixels, n_passes = level_pixels[n]
-            images.append(self._image(scene, scene_hash, sampler_name, user_params, sampler_params, n, seed,
-                                      pixels, n_passes, secs,
-                                      progressive_spp=spp if len(levels) > 1 else None))
+            images.append(
+                self._image(
+                    scene,
+                    scene_hash,
+                    sampler_name,
+                    user_params,
+                    sampler_params,
+                    n,
+                    seed,
+                    pixels,
+                    n_passes,
+                    secs,
+                    progressive_spp=spp if len(levels) > 1 else None,
+                )
+            )
         return images
 
-    def _image(self, scene, scene_hash, sampler_name, user_params, sampler_params, spp, seed,
-               pixels, n_passes, seconds, progressive_spp=None):
+    def _image(
+        self,
+        scene,
+        scene_hash,
+        sampler_name,
+        user_params,
+        sampler_params,
+        spp,
+        seed,
+        pixels,
+        n_passes,
+        seconds,
+        progressive_spp=None,
+    ):
         from harness.images import Image
 
         cam = scene.camera

@@ -6,6 +6,7 @@ after every other section, shown in its place: the headline links its cells to t
 viewer groups that the image grid writes, and lists the plots the others could not draw).
 Adding a section is one module and one entry of :data:`SECTIONS`.
 """
+
 from __future__ import annotations
 
 from . import agreement, artifacts, convergence, headline, images, integrands, lecture, samplers, summary

@@ -6,6 +6,7 @@ sign-flip null with the run's own resampling (:mod:`harness.metrics.artifacts`, 
 field, seed and studentization), so the thresholds and flags shown are exactly the
 run's.  The resampling test runs in the builder's pool (:meth:`ReportBuilder.task`).
 """
+
 from __future__ import annotations
 
 from types import SimpleNamespace
@@ -39,9 +40,13 @@ def artifact_view(err, seed, sigma=None) -> dict:
     st = artifacts.artifact_stats(err, seed=seed, keep_null=True, null=artifacts.DEFAULT_NULL, sigma=sigma)
     stats = {}
     for k in artifacts.STATISTICS:
-        stats[k] = dict(observed=float(st[k]), null=np.asarray(st["null_samples"][k], float),
-                        threshold=float(st[f"{k}_threshold"]), flag=bool(st[f"{k}_flag"]),
-                        direction=int(artifacts.DIRECTION[k]))
+        stats[k] = dict(
+            observed=float(st[k]),
+            null=np.asarray(st["null_samples"][k], float),
+            threshold=float(st[f"{k}_threshold"]),
+            flag=bool(st[f"{k}_flag"]),
+            direction=int(artifacts.DIRECTION[k]),
+        )
     f, pw = st["spectrum"]
     return dict(stats=stats, freq=np.asarray(f), power=np.asarray(pw), null=str(st["null"]))
 
@@ -66,16 +71,34 @@ def artifact_plots(tag: str, title: str, nmax, items, seed, sigma, table_html: s
         views.append((lab, av, line))
         f, p = np.asarray(av["freq"], float), np.asarray(av["power"], float)
         ok = (f > 0) & np.isfinite(p) & (p > 0)
-        spectra.append(dict(type="line", label=lab, name=lab, legend=True, marker=False,
-                            x=f[ok].tolist(), y=p[ok].tolist(),
-                            hover=[f"<b>{e(lab)}</b> · N = {nmax}, seed {seed}<br>frequency {a:.3g} cycles/px: "
-                                   f"error power {b:.4g}<br>results.csv line {line}" for a, b in zip(f[ok], p[ok])]))
+        spectra.append(
+            dict(
+                type="line",
+                label=lab,
+                name=lab,
+                legend=True,
+                marker=False,
+                x=f[ok].tolist(),
+                y=p[ok].tolist(),
+                hover=[
+                    f"<b>{e(lab)}</b> · N = {nmax}, seed {seed}<br>frequency {a:.3g} cycles/px: "
+                    f"error power {b:.4g}<br>results.csv line {line}"
+                    for a, b in zip(f[ok], p[ok])
+                ],
+            )
+        )
     null_name = views[0][1]["null"] if views else artifacts.DEFAULT_NULL
-    spec = dict(id=f"spectrum-{tag}", title=f"{title}: error power spectrum at N = {nmax}", legend_title="sampler",
-                panels=[dict(xlabel="radial frequency (cycles / pixel)", ylabel="error power", ylog=True,
-                             series=spectra)],
-                _caption=(f'Radially averaged power spectrum of the luminance error (seed {seed}); white noise '
-                          f'is flat, structured error peaks.'), _class="spectrum")
+    spec = dict(
+        id=f"spectrum-{tag}",
+        title=f"{title}: error power spectrum at N = {nmax}",
+        legend_title="sampler",
+        panels=[dict(xlabel="radial frequency (cycles / pixel)", ylabel="error power", ylog=True, series=spectra)],
+        _caption=(
+            f"Radially averaged power spectrum of the luminance error (seed {seed}); white noise "
+            f"is flat, structured error peaks."
+        ),
+        _class="spectrum",
+    )
     names = list(views[0][1]["stats"]) if views else []
     ylabels = [lab for lab, _, _ in views]
     panels = []
@@ -87,26 +110,52 @@ def artifact_plots(tag: str, title: str, nmax, items, seed, sigma, table_html: s
             null = st["null"][np.isfinite(st["null"])]
             q = np.percentile(null, [1, 25, 50, 75, 99]).tolist() if null.size else None
             vals += (q or []) + [st["observed"], st["threshold"]]
-            series.append(dict(type="null", label=lab, y=row, q=q, observed=st["observed"],
-                               threshold=st["threshold"], flag=st["flag"],
-                               hover=(f"<b>{e(lab)}</b>: {e(name)} {st['observed']:.4g}"
-                                      f"{' — flagged' if st['flag'] else ''}<br>threshold {st['threshold']:.4g} "
-                                      f"({'low' if direction < 0 else 'high'} = structured)<br>"
-                                      + (f"null 1/25/50/75/99 %: {', '.join(f'{v:.3g}' for v in q)}<br>" if q else "")
-                                      + f"results.csv line {line}")))
+            series.append(
+                dict(
+                    type="null",
+                    label=lab,
+                    y=row,
+                    q=q,
+                    observed=st["observed"],
+                    threshold=st["threshold"],
+                    flag=st["flag"],
+                    hover=(
+                        f"<b>{e(lab)}</b>: {e(name)} {st['observed']:.4g}"
+                        f"{' — flagged' if st['flag'] else ''}<br>threshold {st['threshold']:.4g} "
+                        f"({'low' if direction < 0 else 'high'} = structured)<br>"
+                        + (f"null 1/25/50/75/99 %: {', '.join(f'{v:.3g}' for v in q)}<br>" if q else "")
+                        + f"results.csv line {line}"
+                    ),
+                )
+            )
         vals = np.asarray(vals, float)
         log = name in LOG_STATISTICS and vals.size and bool(np.all(vals[np.isfinite(vals)] > 0))
-        panels.append(dict(title=f"{name.replace('_', ' ')}<br>({'low' if direction < 0 else 'high'} = structured)",
-                           xlog=bool(log), yticks=list(range(len(ylabels))), yticklabels=ylabels,
-                           yrange=[len(ylabels) - 0.5, -0.5], series=series))
-    null = dict(id=f"null-{tag}", title=f"{title}: artifact statistics vs. {null_name} null (N = {nmax})",
-                kind="null", panels=panels, columns=max(len(panels), 1), legend_title="sampler",
-                _class="wide",
-                _caption=(f'Each statistic of each sampler\'s error image (dot; red × when flagged) against its '
-                          f'distribution over {artifacts.N_NULL} {e(artifacts.DEFAULT_NULL)} resamples of the same '
-                          f'error, which keep every pixel\'s error magnitude and destroy spatial correlation (box: '
-                          f'quartiles, whiskers 1st–99th percentile, | the flag threshold).'))
-    html = (f'<div class="figrow">{{{{plot:spectrum-{tag}}}}}{table_html}{{{{plot:null-{tag}}}}}</div>')
+        panels.append(
+            dict(
+                title=f"{name.replace('_', ' ')}<br>({'low' if direction < 0 else 'high'} = structured)",
+                xlog=bool(log),
+                yticks=list(range(len(ylabels))),
+                yticklabels=ylabels,
+                yrange=[len(ylabels) - 0.5, -0.5],
+                series=series,
+            )
+        )
+    null = dict(
+        id=f"null-{tag}",
+        title=f"{title}: artifact statistics vs. {null_name} null (N = {nmax})",
+        kind="null",
+        panels=panels,
+        columns=max(len(panels), 1),
+        legend_title="sampler",
+        _class="wide",
+        _caption=(
+            f"Each statistic of each sampler's error image (dot; red × when flagged) against its "
+            f"distribution over {artifacts.N_NULL} {e(artifacts.DEFAULT_NULL)} resamples of the same "
+            f"error, which keep every pixel's error magnitude and destroy spatial correlation (box: "
+            f"quartiles, whiskers 1st–99th percentile, | the flag threshold)."
+        ),
+    )
+    html = f'<div class="figrow">{{{{plot:spectrum-{tag}}}}}{table_html}{{{{plot:null-{tag}}}}}</div>'
     return html, [spec, null]
 
 
@@ -132,9 +181,11 @@ def build(b) -> str:
                 top = sub[sub["spp"] == n]
                 flag = bool(top["artifact_flag"].any()) if "artifact_flag" in top else False
                 vals = "".join(f'<td class="num">{fmt(top[c].mean(), ".3g")}</td>' for c in cols)
-                rows.append(f'<tr><td>{e(lab)}</td><td class="num">{n}</td>{vals}'
-                            f'<td>{"⚑ " + str(int(top["artifact_flag"].sum())) + "/" + str(len(top)) if flag else "—"}'
-                            f'</td></tr>')
+                rows.append(
+                    f'<tr><td>{e(lab)}</td><td class="num">{n}</td>{vals}'
+                    f"<td>{'⚑ ' + str(int(top['artifact_flag'].sum())) + '/' + str(len(top)) if flag else '—'}"
+                    f"</td></tr>"
+                )
                 p = b.image_path(scene, renderer, lab, n, b.seed0)
                 if ref is None:
                     continue
@@ -143,28 +194,37 @@ def build(b) -> str:
                     continue
                 row0 = top[top["seed"] == b.seed0]
                 # the run's flags are authoritative (same test, recorded at render time)
-                flagged = (sorted(set(text(row0["artifact_metrics"].iloc[0]).split("+")) - {""})
-                           if len(row0) and "artifact_metrics" in row0 else None)
+                flagged = (
+                    sorted(set(text(row0["artifact_metrics"].iloc[0]).split("+")) - {""})
+                    if len(row0) and "artifact_metrics" in row0
+                    else None
+                )
                 line = int(row0.index[0]) + 2 if len(row0) else None
                 # the very field the run's metrics tested (same function, same seed)
                 items.append((lab, artifacts.error_image(b.exr(p), ref), flagged, line))
             if not rows:
                 continue
             if ref is None:
-                b.plot_missing(f"{scene} · {renderer}: error spectra and artifact null test",
-                               "no reference image (the error image needs it)")
+                b.plot_missing(
+                    f"{scene} · {renderer}: error spectra and artifact null test",
+                    "no reference image (the error image needs it)",
+                )
             elif lost:
-                b.plot_missing(f"{scene} · {renderer}: spectra and null test of {', '.join(lost)}",
-                               f"no render at N = {nmax}, seed {b.seed0} on disk")
+                b.plot_missing(
+                    f"{scene} · {renderer}: spectra and null test of {', '.join(lost)}",
+                    f"no render at N = {nmax}, seed {b.seed0} on disk",
+                )
             head = "".join(f"<th>{e(c)}</th>" for c in cols)
-            table = (f'<div class="side"><table class="stats"><thead><tr><th>sampler</th><th>N</th>{head}'
-                     f'<th>flagged seeds</th></tr></thead><tbody>{"".join(rows)}</tbody></table>'
-                     f'<p class="caption">Means over seeds at the highest spp (from results.csv); '
-                     f'flagged seeds: renders whose error is structured at level '
-                     f'{_alpha_text()}.</p></div>')
+            table = (
+                f'<div class="side"><table class="stats"><thead><tr><th>sampler</th><th>N</th>{head}'
+                f"<th>flagged seeds</th></tr></thead><tbody>{''.join(rows)}</tbody></table>"
+                f'<p class="caption">Means over seeds at the highest spp (from results.csv); '
+                f"flagged seeds: renders whose error is structured at level "
+                f"{_alpha_text()}.</p></div>"
+            )
             if items:
                 body = b.task(artifact_plots, tag, f"{scene} · {renderer}", nmax, items, b.seed0, sigma, table)
             else:
                 body = f'<div class="figrow">{table}</div>'
-            parts.append(f'<h3>{e(scene)} · {e(renderer)}</h3>{body}')
+            parts.append(f"<h3>{e(scene)} · {e(renderer)}</h3>{body}")
     return "\n".join(parts) or "<p>No artifact statistics.</p>"

@@ -5,6 +5,7 @@ clips, and the signed luminance error against the reference with one colour scal
 spp column.  Clicking an image opens the viewer (:mod:`harness.report.viewer`), whose
 per-(scene, renderer, spp) data files this section writes.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -14,7 +15,7 @@ from ..fmt import e, fmt, slug
 
 ID = "images"
 TITLE = "Images"
-MAX_GRID_COLUMNS = 5     # spp columns of the image grid (more would not fit a screen)
+MAX_GRID_COLUMNS = 5  # spp columns of the image grid (more would not fit a screen)
 
 
 def grid_spps(b) -> list[int]:
@@ -24,6 +25,7 @@ def grid_spps(b) -> list[int]:
     idx = np.unique(np.round(np.linspace(0, len(s) - 1, MAX_GRID_COLUMNS)).astype(int))
     return [s[i] for i in idx]
 
+
 def build(b) -> str:
     parts = []
     spps = grid_spps(b)
@@ -31,8 +33,7 @@ def build(b) -> str:
     for scene in b.scenes:
         for renderer in b.renderers:
             ref, _ = b.reference(scene, renderer)
-            paths = {(lab, n): b.image_path(scene, renderer, lab, n, b.seed0)
-                     for lab in b.labels for n in spps}
+            paths = {(lab, n): b.image_path(scene, renderer, lab, n, b.seed0) for lab in b.labels for n in spps}
             paths = {k: p for k, p in paths.items() if p is not None}
             if not paths:
                 continue
@@ -52,10 +53,10 @@ def build(b) -> str:
             scales = {}
             for n in spps:
                 vals = [np.abs(e) for (lab, m), e in errs.items() if m == n]
-                scales[n] = float(np.percentile(np.concatenate([v.ravel() for v in vals]), 99)) \
-                    if vals else 1.0
-            head = "".join(f"<th>N = {n}<br><span class=\"small\">error scale ±{fmt(scales[n], '.2g')}"
-                           f"</span></th>" for n in spps)
+                scales[n] = float(np.percentile(np.concatenate([v.ravel() for v in vals]), 99)) if vals else 1.0
+            head = "".join(
+                f'<th>N = {n}<br><span class="small">error scale ±{fmt(scales[n], ".2g")}</span></th>' for n in spps
+            )
             rows = []
             groups = {n: [] for n in spps}
             for lab in b.labels:
@@ -63,28 +64,31 @@ def build(b) -> str:
                 for n in spps:
                     p = paths.get((lab, n))
                     if p is None:
-                        cells.append('<td class="missing" title="no render on disk (see the headline\'s '
-                                     'list of what is missing)">—</td>')
+                        cells.append(
+                            '<td class="missing" title="no render on disk (see the headline\'s '
+                            'list of what is missing)">—</td>'
+                        )
                         continue
                     img = b.exr(p)
                     stem = f"img-{tag}-{slug(lab)}-{n}"
                     full = imgs.preview(b.out / f"{stem}.png", img, exposure)
-                    crop = imgs.preview(b.out / f"{stem}-crop.png", img[cy:cy + cs, cx:cx + cs],
-                                        exposure, upscale=up)
+                    crop = imgs.preview(
+                        b.out / f"{stem}-crop.png", img[cy : cy + cs, cx : cx + cs], exposure, upscale=up
+                    )
                     key = b.rel(b.out / f"view-{tag}-{n}.js")
                     b.view[(scene, renderer, lab, n)] = (key, lab)
-                    rmse = (float(np.sqrt(np.mean((img.astype(np.float64) - ref) ** 2)))
-                            if ref is not None else None)
+                    rmse = float(np.sqrt(np.mean((img.astype(np.float64) - ref) ** 2))) if ref is not None else None
                     groups[n].append(dict(name=lab, rgb=img, png=b.rel(full), exr=b.rel(p), rmse=rmse))
                     va = f' data-view="{e(key)}" data-item="{e(lab)}"'
-                    cell = (f'<img class="thumb"{ts}{va} src="{b.rel(full)}" alt="{e(lab)} N={n}" '
-                            f'title="{e(lab)}, N={n}, seed {b.seed0}: click for the viewer">'
-                            f'<img class="thumb"{ts}{va} src="{b.rel(crop)}" alt="{e(lab)} N={n} crop">')
+                    cell = (
+                        f'<img class="thumb"{ts}{va} src="{b.rel(full)}" alt="{e(lab)} N={n}" '
+                        f'title="{e(lab)}, N={n}, seed {b.seed0}: click for the viewer">'
+                        f'<img class="thumb"{ts}{va} src="{b.rel(crop)}" alt="{e(lab)} N={n} crop">'
+                    )
                     if (lab, n) in errs:
                         em = imgs.error_map(b.out / f"{stem}-err.png", errs[(lab, n)], scales[n])
-                        cell += (f'<img class="thumb"{ts}{va} src="{b.rel(em)}" '
-                                 f'alt="{e(lab)} N={n} error">')
-                    cells.append(f'<td>{cell}</td>')
+                        cell += f'<img class="thumb"{ts}{va} src="{b.rel(em)}" alt="{e(lab)} N={n} error">'
+                    cells.append(f"<td>{cell}</td>")
                 rows.append(f'<tr><th class="rowhead">{e(lab)}</th>{"".join(cells)}</tr>')
             refcell = ""
             rp = None
@@ -95,27 +99,39 @@ def build(b) -> str:
                 if not items:
                     continue
                 if ref is not None:
-                    items = items + [dict(name="reference", rgb=ref, png=b.rel(rp),
-                                          exr=b.rel(ref_exr) if ref_exr else None, rmse=None)]
+                    items = items + [
+                        dict(
+                            name="reference", rgb=ref, png=b.rel(rp), exr=b.rel(ref_exr) if ref_exr else None, rmse=None
+                        )
+                    ]
                 h, w = items[0]["rgb"].shape[:2]
-                viewer.write_group(b.out / f"view-{tag}-{n}.js", b.rel(b.out / f"view-{tag}-{n}.js"),
-                                   title=f"{scene} · {renderer} · N = {n} · seed {b.seed0}", width=w,
-                                   height=h, exposure=exposure, scale=scales[n], items=items)
+                viewer.write_group(
+                    b.out / f"view-{tag}-{n}.js",
+                    b.rel(b.out / f"view-{tag}-{n}.js"),
+                    title=f"{scene} · {renderer} · N = {n} · seed {b.seed0}",
+                    width=w,
+                    height=h,
+                    exposure=exposure,
+                    scale=scales[n],
+                    items=items,
+                )
             if ref is not None:
-                rc = imgs.preview(b.out / f"ref-{tag}-crop.png", ref[cy:cy + cs, cx:cx + cs],
-                                  exposure, upscale=up)
-                refcell = (f'<div class="refbox"><img class="thumb"{ts} src="{b.rel(rp)}" alt="reference">'
-                           f'<img class="thumb"{ts} src="{b.rel(rc)}" alt="reference crop">'
-                           f'<span class="small">reference ({e(renderer)}); crop at x={cx}, y={cy}, '
-                           f'{cs}×{cs} px (×{up}); exposure {exposure:+.1f} EV</span></div>')
+                rc = imgs.preview(b.out / f"ref-{tag}-crop.png", ref[cy : cy + cs, cx : cx + cs], exposure, upscale=up)
+                refcell = (
+                    f'<div class="refbox"><img class="thumb"{ts} src="{b.rel(rp)}" alt="reference">'
+                    f'<img class="thumb"{ts} src="{b.rel(rc)}" alt="reference crop">'
+                    f'<span class="small">reference ({e(renderer)}); crop at x={cx}, y={cy}, '
+                    f"{cs}×{cs} px (×{up}); exposure {exposure:+.1f} EV</span></div>"
+                )
             parts.append(
-                f'<h3>{e(scene)} · {e(renderer)}</h3>{refcell}'
+                f"<h3>{e(scene)} · {e(renderer)}</h3>{refcell}"
                 f'<p class="caption">Each cell: the render (seed {b.seed0}), the zoomed crop, and the '
-                f'signed luminance error against the reference '
+                f"signed luminance error against the reference "
                 f'<img src="{b.rel(bar)}" alt="colour scale" class="cbar"> (blue: too dark, red: too '
-                f'bright, saturating at the column\'s scale = 99th percentile of |error|). Click any image '
-                f'for the full-resolution viewer: flip samplers and the reference, split, zoom, exposure, '
-                f'error map, links to the PNG and EXR.</p>'
+                f"bright, saturating at the column's scale = 99th percentile of |error|). Click any image "
+                f"for the full-resolution viewer: flip samplers and the reference, split, zoom, exposure, "
+                f"error map, links to the PNG and EXR.</p>"
                 f'<div class="scroll"><table class="grid"><thead><tr><th></th>{head}</tr></thead>'
-                f'<tbody>{"".join(rows)}</tbody></table></div>')
+                f"<tbody>{''.join(rows)}</tbody></table></div>"
+            )
     return "\n".join(parts) or "<p>No renders found on disk.</p>"

@@ -6,6 +6,7 @@ randomized) and dimension 0 across neighbouring pixels (a sequence reused in eve
 collapses onto the diagonal), with star and L2-star discrepancies.  The point sets and
 discrepancies are computed in the builder's pool.
 """
+
 from __future__ import annotations
 
 import json
@@ -16,12 +17,12 @@ from ..fmt import SUB, e, fmt, slug
 
 ID = "samplers"
 TITLE = "Samplers"
-MAX_VIEW_SPP = 1024      # points drawn in one pixel's scatter
-LAG_BLOCK = 16           # pixels per side of the block whose neighbours are paired
-LAG_SAMPLES = 8          # sample indices paired per pixel
-HIGH_DIMS = (10, 11)     # a pair deep in the path (bounce dims): where Halton's large primes correlate
-DISCREPANCY_N = 256      # points of the low/high-discrepancy pair
-DIGITS = 5               # decimals of the points in the page (1e-5 of the unit square: below a pixel)
+MAX_VIEW_SPP = 1024  # points drawn in one pixel's scatter
+LAG_BLOCK = 16  # pixels per side of the block whose neighbours are paired
+LAG_SAMPLES = 8  # sample indices paired per pixel
+HIGH_DIMS = (10, 11)  # a pair deep in the path (bounce dims): where Halton's large primes correlate
+DISCREPANCY_N = 256  # points of the low/high-discrepancy pair
+DIGITS = 5  # decimals of the points in the page (1e-5 of the unit square: below a pixel)
 
 
 def image_width(b) -> int:
@@ -86,8 +87,10 @@ def discrepancies(points: np.ndarray) -> dict:
     """
     from samplers import analysis
 
-    return {"L2*": float(analysis.l2_star_discrepancy(points)),
-            "D*": float(analysis.star_discrepancy(points)) if len(points) <= 4096 else None}
+    return {
+        "L2*": float(analysis.l2_star_discrepancy(points)),
+        "D*": float(analysis.star_discrepancy(points)) if len(points) <= 4096 else None,
+    }
 
 
 def _points(p: np.ndarray) -> tuple[list, list]:
@@ -98,35 +101,54 @@ def _points(p: np.ndarray) -> tuple[list, list]:
 def _square(title, xlabel, ylabel, pts, label, disc=None) -> dict:
     x, y = _points(pts)
     sub = ", ".join(f"{k} = {v:.4g}" for k, v in (disc or {}).items() if v is not None)
-    return dict(title=title + (f"<br>{sub}" if sub else ""), xlabel=xlabel, ylabel=ylabel, square=True,
-                xrange=[0, 1], yrange=[0, 1], xticks=[0, 0.5, 1], yticks=[0, 0.5, 1],
-                series=[dict(type="points", label=label, name=label, legend=False, x=x, y=y, small=True,
-                             n=len(x))])
+    return dict(
+        title=title + (f"<br>{sub}" if sub else ""),
+        xlabel=xlabel,
+        ylabel=ylabel,
+        square=True,
+        xrange=[0, 1],
+        yrange=[0, 1],
+        xticks=[0, 0.5, 1],
+        yticks=[0, 0.5, 1],
+        series=[dict(type="points", label=label, name=label, legend=False, x=x, y=y, small=True, n=len(x))],
+    )
 
 
 def sampler_view(lab: str, name: str, params: dict, seed: int, spp: int, width: int, block: int):
     """One sampler's scatter spec and its discrepancy table row (a pool task)."""
     s = quiet_create(name, seed, spp, params, width)
     pts, lag = sampler_points(s, spp, width, block)
-    high = np.asarray(s.sample_2d(np.zeros(spp, np.uint32), np.arange(spp, dtype=np.uint32),
-                                  HIGH_DIMS[0]), dtype=np.float64)
+    high = np.asarray(
+        s.sample_2d(np.zeros(spp, np.uint32), np.arange(spp, dtype=np.uint32), HIGH_DIMS[0]), dtype=np.float64
+    )
     d_pix, d_lag, d_high = discrepancies(pts), discrepancies(lag), discrepancies(high)
     h0, h1 = HIGH_DIMS
     panels = [
         _square(f"pixel 0, dims (0,1), N={spp}", "u₀", "u₁", pts, lab, d_pix),
-        _square(f"pixel 0, dims ({h0},{h1}), N={spp}", f"u{h0}".translate(SUB), f"u{h1}".translate(SUB), high,
-                lab, d_high),
-        _square(f"dim 0, samples 0–{min(spp, LAG_SAMPLES) - 1}, {block}×{block} px:<br>pixel x vs. x+1",
-                "u₀ at pixel x", "u₀ at pixel x+1", lag, lab, d_lag)]
-    spec = dict(id=f"sampler-{slug(lab)}", title=lab, panels=panels, columns=3, legend=False,
-                _class="small", _caption="")
-    row = (f'<tr><td>{e(lab)}</td><td><code>{e(name)}</code> {e(json.dumps(params) if params else "")}'
-           f'</td><td class="num">{fmt(d_pix.get("D*"), ".4g")}</td>'
-           f'<td class="num">{fmt(d_pix.get("L2*"), ".4g")}</td>'
-           f'<td class="num">{fmt(d_high.get("D*"), ".4g")}</td>'
-           f'<td class="num">{fmt(d_high.get("L2*"), ".4g")}</td>'
-           f'<td class="num">{fmt(d_lag.get("D*"), ".4g")}</td>'
-           f'<td class="num">{fmt(d_lag.get("L2*"), ".4g")}</td></tr>')
+        _square(
+            f"pixel 0, dims ({h0},{h1}), N={spp}", f"u{h0}".translate(SUB), f"u{h1}".translate(SUB), high, lab, d_high
+        ),
+        _square(
+            f"dim 0, samples 0–{min(spp, LAG_SAMPLES) - 1}, {block}×{block} px:<br>pixel x vs. x+1",
+            "u₀ at pixel x",
+            "u₀ at pixel x+1",
+            lag,
+            lab,
+            d_lag,
+        ),
+    ]
+    spec = dict(
+        id=f"sampler-{slug(lab)}", title=lab, panels=panels, columns=3, legend=False, _class="small", _caption=""
+    )
+    row = (
+        f"<tr><td>{e(lab)}</td><td><code>{e(name)}</code> {e(json.dumps(params) if params else '')}"
+        f'</td><td class="num">{fmt(d_pix.get("D*"), ".4g")}</td>'
+        f'<td class="num">{fmt(d_pix.get("L2*"), ".4g")}</td>'
+        f'<td class="num">{fmt(d_high.get("D*"), ".4g")}</td>'
+        f'<td class="num">{fmt(d_high.get("L2*"), ".4g")}</td>'
+        f'<td class="num">{fmt(d_lag.get("D*"), ".4g")}</td>'
+        f'<td class="num">{fmt(d_lag.get("L2*"), ".4g")}</td></tr>'
+    )
     return row, [spec]
 
 
@@ -146,15 +168,26 @@ def discrepancy_pair_view(seed: int):
     low = np.asarray(samplers.create("halton_fixed", seed=seed, spp=n).sample_2d(pix, idx, 0), np.float64)
     high = np.asarray(samplers.create("random", seed=seed, spp=n).sample_2d(pix, idx, 0), np.float64)
     d_low, d_high = float(analysis.star_discrepancy(low)), float(analysis.star_discrepancy(high))
-    panels = [_square(f"low discrepancy (Halton, bases 2 and 3)<br>N = {n}, D* = {d_low:.4f}", "", "", low, None),
-              _square(f"high discrepancy (independent uniform)<br>N = {n}, D* = {d_high:.4f}", "", "", high, None)]
-    spec = dict(id="discrepancy-pair", title="low and high discrepancy", panels=panels, columns=2, legend=False,
-                _class="small", _caption="")
-    html = (f'<div class="figrow">{{{{plot:discrepancy-pair}}}}<p class="caption">{n} points each. The star '
-            f'discrepancy D* is the largest difference, over boxes [0, x) × [0, y), between the share of points '
-            f'inside and the box\'s area: {d_low:.4f} for the Halton points against {d_high:.4f} for independent '
-            f'ones ({d_high / d_low:.1f}× higher). Independent points cluster and leave gaps; the Koksma–Hlawka '
-            f'inequality bounds the integration error by D* times the integrand\'s variation.</p></div>')
+    panels = [
+        _square(f"low discrepancy (Halton, bases 2 and 3)<br>N = {n}, D* = {d_low:.4f}", "", "", low, None),
+        _square(f"high discrepancy (independent uniform)<br>N = {n}, D* = {d_high:.4f}", "", "", high, None),
+    ]
+    spec = dict(
+        id="discrepancy-pair",
+        title="low and high discrepancy",
+        panels=panels,
+        columns=2,
+        legend=False,
+        _class="small",
+        _caption="",
+    )
+    html = (
+        f'<div class="figrow">{{{{plot:discrepancy-pair}}}}<p class="caption">{n} points each. The star '
+        f"discrepancy D* is the largest difference, over boxes [0, x) × [0, y), between the share of points "
+        f"inside and the box's area: {d_low:.4f} for the Halton points against {d_high:.4f} for independent "
+        f"ones ({d_high / d_low:.1f}× higher). Independent points cluster and leave gaps; the Koksma–Hlawka "
+        f"inequality bounds the integration error by D* times the integrand's variation.</p></div>"
+    )
     return html, [spec]
 
 
@@ -173,20 +206,24 @@ def build(b) -> str:
             continue
         rows.append(b.task(sampler_view, lab, name, params, b.seed0, spp, width, block))
         figs.append(f"{{{{plot:sampler-{slug(lab)}}}}}")
-    table = ('<table class="stats"><thead><tr><th>label</th><th>sampler</th>'
-             f'<th>D* dims 0,1 ({spp} pts)</th><th>L2* dims 0,1</th>'
-             f'<th>D* dims {HIGH_DIMS[0]},{HIGH_DIMS[1]}</th><th>L2* dims {HIGH_DIMS[0]},{HIGH_DIMS[1]}</th>'
-             f'<th>D* neighbours</th><th>L2* neighbours</th>'
-             f'</tr></thead><tbody>{"".join(rows)}</tbody></table>')
-    notes = "".join(f"<p class=\"warn\">{e(n)}</p>" for n in b.notes if n.startswith("sampler view"))
+    table = (
+        '<table class="stats"><thead><tr><th>label</th><th>sampler</th>'
+        f"<th>D* dims 0,1 ({spp} pts)</th><th>L2* dims 0,1</th>"
+        f"<th>D* dims {HIGH_DIMS[0]},{HIGH_DIMS[1]}</th><th>L2* dims {HIGH_DIMS[0]},{HIGH_DIMS[1]}</th>"
+        f"<th>D* neighbours</th><th>L2* neighbours</th>"
+        f"</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+    )
+    notes = "".join(f'<p class="warn">{e(n)}</p>' for n in b.notes if n.startswith("sampler view"))
     pair = b.task(discrepancy_pair_view, b.seed0)
-    return (f'<h3>Low and high discrepancy</h3>{pair}'
-            f'<h3>The run\'s samplers</h3>'
-            '<p class="caption">Left: the first two dimensions (position inside the pixel) of all N '
-            f'samples of pixel 0. Middle: dimensions {HIGH_DIMS[0]} and {HIGH_DIMS[1]} of the same samples, '
-            'deep in the path, where radical inverses in large prime bases correlate unless randomized. '
-            'Right: dimension 0 of the first samples in horizontally neighbouring '
-            'pixels — a sequence reused in every pixel collapses onto the diagonal (the correlation the '
-            '"fixed random sequence" shows as structured error). D*: star discrepancy, L2*: L2-star '
-            'discrepancy (Warnock); lower is more uniform.</p>'
-            f'{table}<div class="figrow">{"".join(figs)}</div>{notes}')
+    return (
+        f"<h3>Low and high discrepancy</h3>{pair}"
+        f"<h3>The run's samplers</h3>"
+        '<p class="caption">Left: the first two dimensions (position inside the pixel) of all N '
+        f"samples of pixel 0. Middle: dimensions {HIGH_DIMS[0]} and {HIGH_DIMS[1]} of the same samples, "
+        "deep in the path, where radical inverses in large prime bases correlate unless randomized. "
+        "Right: dimension 0 of the first samples in horizontally neighbouring "
+        "pixels — a sequence reused in every pixel collapses onto the diagonal (the correlation the "
+        '"fixed random sequence" shows as structured error). D*: star discrepancy, L2*: L2-star '
+        "discrepancy (Warnock); lower is more uniform.</p>"
+        f'{table}<div class="figrow">{"".join(figs)}</div>{notes}'
+    )

@@ -1,4 +1,5 @@
 """Summary: one row per convergence curve (convergence.csv), with its slope, theory and verdict."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,10 +35,12 @@ def _rate(v) -> str:
 
 #: The summary's caption on the slope column: what convergence.csv's fitter does
 #: (:mod:`harness.stats.convergence`), not a least-squares line.
-SLOPE_CAPTION = ("Slope: the curve's fitted rate from convergence.csv — a quasi-Gamma GLM (log link) of the "
-                 "per-seed error against log spp with the reference's noise as a known floor — and its 95 % "
-                 "cluster-robust interval over the seeds (none for deterministic samplers and for one sequence "
-                 "shared by every pixel)")
+SLOPE_CAPTION = (
+    "Slope: the curve's fitted rate from convergence.csv — a quasi-Gamma GLM (log link) of the "
+    "per-seed error against log spp with the reference's noise as a known floor — and its 95 % "
+    "cluster-robust interval over the seeds (none for deterministic samplers and for one sequence "
+    "shared by every pixel)"
+)
 
 
 def _curve_stats(sub):
@@ -51,8 +54,14 @@ def _curve_stats(sub):
     rmse, ssim, sps = col("rmse"), col("ssim"), col("samples_per_second")
     ref_noise = bool(sub["reference_noise_flag"].to_numpy(bool).any()) if "reference_noise_flag" in sub else False
     nans = int(np.nansum(col("nan_count"))) if "nan_count" in sub else 0
-    return (nmax, _finite(np.mean, rmse, top), _finite(np.mean, ssim, top), _finite(np.median, sps, None),
-            ref_noise, nans)
+    return (
+        nmax,
+        _finite(np.mean, rmse, top),
+        _finite(np.mean, ssim, top),
+        _finite(np.median, sps, None),
+        ref_noise,
+        nans,
+    )
 
 
 def _finite(fn, x, sel):
@@ -65,10 +74,12 @@ def _finite(fn, x, sel):
 
 
 def build(b) -> str:
-    head = ("<tr><th>scene</th><th>renderer</th><th>sampler</th><th>metric</th>"
-            "<th>slope [95% CI]</th><th>theory</th><th>verdict</th><th>artifacts</th>"
-            "<th>RMSE @ N<sub>max</sub></th><th>SSIM @ N<sub>max</sub></th><th>N<sub>max</sub></th>"
-            "<th>samples / s</th></tr>")
+    head = (
+        "<tr><th>scene</th><th>renderer</th><th>sampler</th><th>metric</th>"
+        "<th>slope [95% CI]</th><th>theory</th><th>verdict</th><th>artifacts</th>"
+        "<th>RMSE @ N<sub>max</sub></th><th>SSIM @ N<sub>max</sub></th><th>N<sub>max</sub></th>"
+        "<th>samples / s</th></tr>"
+    )
     rows = []
     prev = None
     stats: dict = {}
@@ -76,7 +87,7 @@ def build(b) -> str:
         group = (c["scene"], c["renderer"], c["label"])
         first = group != prev
         prev = group
-        if group not in stats:   # one curve's rows serve each of its metrics
+        if group not in stats:  # one curve's rows serve each of its metrics
             stats[group] = _curve_stats(b.subset(*group))
         nmax, rmse, ssim, sps, ref_noise, nans = stats[group]
         flags = []
@@ -92,32 +103,38 @@ def build(b) -> str:
             f'data-renderer="{e(c["renderer"])}" '
             f'data-sampler="{e(c["label"])}" data-metric="{e(c["metric"])}" '
             f'data-verdict="{e(verdict or "—")}">'
-            f'<td>{e(c["scene"])}</td><td>{e(c["renderer"])}</td><td>{e(c["label"])}</td>'
-            f'<td>{e(c["metric"])}</td>'
+            f"<td>{e(c['scene'])}</td><td>{e(c['renderer'])}</td><td>{e(c['label'])}</td>"
+            f"<td>{e(c['metric'])}</td>"
             f'<td class="num" data-v="{sort_key(c.get("slope"))}"><a href="#conv-{slug(c["scene"], c["metric"])}" '
             f'title="convergence plot">{_slope_ci(c)}</a></td>'
             f'<td class="num" title="{e(text(c.get("citation")))}" data-v="{sort_key(c.get("expected_lo"))}">'
-            f'{_theory(c.get("expected_lo"), c.get("expected_hi"))}</td>'
+            f"{_theory(c.get('expected_lo'), c.get('expected_hi'))}</td>"
             f'<td class="verdict v-{verdict_class(verdict)}" title="{e(text(c.get("note")))}">'
-            f'{e(verdict or "—")}</td>'
-            f'<td>{" ".join(flags) or "—"}</td>'
+            f"{e(verdict or '—')}</td>"
+            f"<td>{' '.join(flags) or '—'}</td>"
             f'<td class="num" data-v="{sort_key(rmse)}">{fmt(rmse, ".3g")}</td>'
             f'<td class="num" data-v="{sort_key(ssim)}">{fmt(ssim, ".4f")}</td>'
             f'<td class="num" data-v="{sort_key(nmax)}">{nmax if nmax else "—"}</td>'
-            f'<td class="num" data-v="{sort_key(sps)}">{_rate(sps)}</td></tr>')
-    legend = (f"<p class=\"caption\">{SLOPE_CAPTION}; theory: the rate range the sampler is expected to "
-              "reach for this metric; ⚑: the error image is structured (its statistic lies outside the "
-              "shuffled-pixel null, see <a href=\"#artifacts\">Artifacts</a>). RMSE and SSIM are means "
-              "over seeds at the highest spp; samples/s is the median over the curve's renders.</p>")
+            f'<td class="num" data-v="{sort_key(sps)}">{_rate(sps)}</td></tr>'
+        )
+    legend = (
+        f'<p class="caption">{SLOPE_CAPTION}; theory: the rate range the sampler is expected to '
+        "reach for this metric; ⚑: the error image is structured (its statistic lies outside the "
+        'shuffled-pixel null, see <a href="#artifacts">Artifacts</a>). RMSE and SSIM are means '
+        "over seeds at the highest spp; samples/s is the median over the curve's renders.</p>"
+    )
     from harness.metrics.error import skipped_note
 
-    note = skipped_note(b.res)      # metrics the config computed at some levels only
+    note = skipped_note(b.res)  # metrics the config computed at some levels only
     if note:
         legend += f'<p class="caption" id="metrics-skipped">{e(note)}</p>'
     metrics = b.metrics_to_plot()
     default = metrics[0] if metrics else ""
-    return (f'<div id="summary-filters"></div>'
-            f'<table class="summary" data-default-metric="{e(default)}"><thead>{head}</thead>'
-            f'<tbody>{"".join(rows)}</tbody></table>'
-            + legend + '<p class="caption">Click a column to sort; the filters above choose '
-            f'the rows (by default one metric, {e(default)}; the others through the metric filter).</p>')
+    return (
+        f'<div id="summary-filters"></div>'
+        f'<table class="summary" data-default-metric="{e(default)}"><thead>{head}</thead>'
+        f"<tbody>{''.join(rows)}</tbody></table>"
+        + legend
+        + '<p class="caption">Click a column to sort; the filters above choose '
+        f"the rows (by default one metric, {e(default)}; the others through the metric filter).</p>"
+    )
