@@ -19,13 +19,7 @@ class CPLattice(samplers.Sampler):
     param_names = ("a",)  # the Korobov generator (default ~ n / golden ratio)
     nested = False  # a lattice of n points is not a prefix of one of N
     randomized = True  # one random rotation per (seed, pixel, dim)
-    mse_rates = {
-        "smooth": samplers.Rate(
-            -2.0,
-            -2.0,
-            "randomly shifted lattice rule, O(N^-2 log^2d N) for bounded variation (L'Ecuyer & Lemieux 2000)",
-        )
-    }
+    mse_rates = {"smooth": samplers.Rate(-2.0, -2.0, "shifted lattice rule, O(N^-2 log^2d N), L'Ecuyer & Lemieux 2000")}
 
     def __init__(self, seed=0, spp=None, a=None, **params):
         super().__init__(seed=seed, spp=spp, **params)
