@@ -11,6 +11,7 @@ import os
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -210,15 +211,50 @@ def test_bad_xml_is_one_line_naming_file_and_line(tmp_path, body, where, text):
     assert text in msg, msg
 
 
-def test_one_sided_bsdfs_and_vertex_normals_warn(tmp_path):
+def test_one_sided_bsdfs_convert_as_one_sided_and_twosided_ones_as_two_sided(tmp_path):
+    # Mitsuba's bare diffuse/conductor/plastic plugins are one-sided (black from the
+    # back); inside twosided they are not; a shape without a BSDF gets Mitsuba's default
+    # bare diffuse (shape.cpp); the dielectric has no sides
     p = _write(
         tmp_path,
         f'<scene version="3.0.0">{SENSOR}<shape type="rectangle"><bsdf type="diffuse"/>'
-        '<emitter type="area"><float name="radiance" value="1"/></emitter></shape></scene>',
+        '<emitter type="area"><float name="radiance" value="1"/></emitter></shape>'
+        '<shape type="rectangle"><bsdf type="twosided"><bsdf type="roughplastic"/></bsdf></shape>'
+        '<shape type="rectangle"><bsdf type="conductor"/></shape>'
+        '<shape type="rectangle"/><shape type="rectangle"><bsdf type="dielectric"/></shape></scene>',
     )
-    with pytest.warns(UserWarning, match="two-sided"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
         sc = load_scene(p)
-    assert sc.shapes[0].material.type == "diffuse"
+    sides = [getattr(s.material, "one_sided", None) for s in sc.shapes]
+    assert sides == [True, False, True, True, None]
+    assert sc.shapes[0].material.to_dict()["one_sided"] is True
+    assert "one_sided" not in sc.shapes[1].material.to_dict()  # two-sided: the YAML spec's default
+
+
+def test_yaml_one_sided_key_and_two_sided_default(tmp_path):
+    from harness.scenes.loader import parse_scene
+
+    base = {
+        "camera": {"origin": [0, 0, -3], "target": [0, 0, 0], "fov": 40},
+        "shapes": [{"type": "rectangle", "material": {"type": "diffuse", "albedo": 0.5}}],
+        "emitters": [{"type": "constant", "radiance": 1}],
+    }
+    two = parse_scene(base, "a.yaml", tmp_path)
+    assert two.shapes[0].material.one_sided is False
+    one = parse_scene(
+        {**base, "shapes": [{"type": "rectangle", "material": {"type": "diffuse", "albedo": 0.5, "one_sided": True}}]},
+        "b.yaml",
+        tmp_path,
+    )
+    assert one.shapes[0].material.one_sided is True
+    assert one.content_hash() != two.content_hash()
+    with pytest.raises(SceneError, match="one_sided"):
+        parse_scene(
+            {**base, "shapes": [{"type": "rectangle", "material": {"type": "diffuse", "one_sided": "yes"}}]},
+            "c.yaml",
+            tmp_path,
+        )
 
 
 @pytest.mark.mitsuba

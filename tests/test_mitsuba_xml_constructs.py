@@ -363,3 +363,76 @@ def test_emitters_keep_the_files_order_for_mitsuba():
     a = MitsubaRenderer(scene_source="xml").render(sc, "random", None, 4, 0).pixels
     b = MitsubaRenderer().render(sc, "random", None, 4, 0).pixels
     assert float(np.sqrt(((a - b) ** 2).mean()) / b.mean()) < 1e-4
+
+
+def _radiances(mscene) -> list:
+    """The RGB radiance of each emitter of a loaded Mitsuba scene, in its emitter list's order."""
+    import mitsuba as mi
+
+    out = []
+    for em in mscene.emitters():
+        params = mi.traverse(em)
+        out.append(tuple(round(float(x), 5) for x in np.ravel(np.array(params["radiance.value"]))))
+    return out
+
+
+@pytest.mark.mitsuba
+def test_two_area_lights_keep_mitsubas_emitter_order():
+    # Mitsuba's parser merges a file's meshes and lists their area lights in its hash
+    # table's order; the converted scene takes the order from the loaded file, so the
+    # light samples pick the same emitters and Mitsuba on the converted scene traces the
+    # file's paths (float rounding: bound 1e-4)
+    from harness.renderers.mitsuba import MitsubaRenderer
+
+    path = DATA / "two-area-emitters.xml"
+    sc = _load(path, resolution=12)
+    assert sorted(sc.emitter_order) == [0, 1]
+    xml, conv = MitsubaRenderer(scene_source="xml"), MitsubaRenderer()
+    assert _radiances(conv.mitsuba_scene(sc)) == _radiances(xml.mitsuba_scene(sc))
+    a = xml.render(sc, "random", None, 4, 0).pixels
+    b = conv.render(sc, "random", None, 4, 0).pixels
+    assert b.mean() > 0
+    assert float(np.sqrt(((a - b) ** 2).mean()) / a.mean()) < 1e-4
+    if tuple(sc.emitter_order) != (0, 1):
+        # the file's order instead: other emitters picked, other paths (power of the check)
+        sc.emitter_order = None
+        c = MitsubaRenderer().render(sc, "random", None, 4, 0).pixels
+        assert float(np.sqrt(((a - c) ** 2).mean()) / a.mean()) > 1e-2
+
+
+@pytest.mark.mitsuba
+def test_one_sided_wall_seen_from_behind_is_black_in_both_renderers(tmp_path):
+    # a bare diffuse BSDF is one-sided in Mitsuba: hit from the back it reflects
+    # nothing.  The wall's pixels (lit when it is wrapped in twosided) are exactly 0 in
+    # Mitsuba on the file, on the converted scene and in the embree tracer, and the
+    # conversion traces the file's paths (float rounding: bound 1e-4)
+    from harness.renderers import get_renderer
+    from harness.renderers.mitsuba import MitsubaRenderer
+
+    path = DATA / "one-sided-wall.xml"
+    text = path.read_text()
+    assert text.count('<bsdf type="diffuse"/>') == 2
+    two = tmp_path / "two-sided-wall.xml"
+    two.write_text(
+        text.replace('<bsdf type="diffuse"/>', '<bsdf type="twosided"><bsdf type="diffuse"/></bsdf>', 1).replace(
+            "../common", str(DATA.parent / "common")
+        )
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning: the one-sided BSDF converts as it is
+        sc = load_scene(path, resolution=16)
+    wall, floor = sc.shapes
+    assert wall.material.one_sided and not floor.material.one_sided
+    sc2 = _load(two, resolution=16)
+    assert not sc2.shapes[0].material.one_sided
+    xml, conv, embree = MitsubaRenderer(scene_source="xml"), MitsubaRenderer(), get_renderer("embree")
+    a = xml.render(sc, "random", None, 4, 0).pixels
+    b = conv.render(sc, "random", None, 4, 0).pixels
+    e = embree.render(sc, "random", {}, 4, 0).pixels
+    lit = xml.render(sc2, "random", None, 4, 0).pixels
+    wall_px = (a.max(axis=2) == 0) & (lit.min(axis=2) > 0)
+    assert wall_px.sum() >= 40  # the wall covers about a quarter of the 16 x 16 image
+    assert (b[wall_px] == 0).all() and (e[wall_px] == 0).all()
+    assert float(np.sqrt(((a - b) ** 2).mean()) / a.mean()) < 1e-4
+    # where the wall is lit two-sided, embree renders it too (the flag, not a lost wall)
+    assert (embree.render(sc2, "random", {}, 4, 0).pixels[wall_px].min(axis=1) > 0).all()

@@ -197,8 +197,9 @@ executor: {{kind: local, workers: 1}}
 
 @pytest.mark.mitsuba
 def test_a_run_stops_on_a_conversion_mismatch_before_rendering(tmp_path, capsys):
-    """The run-time conversion check: a one-sided BSDF seen from behind (Mitsuba: black;
-    the converter: two-sided) stops the run with one line; nothing is rendered."""
+    """The run-time conversion check: a one-sided BSDF inside a mask seen from behind
+    (Mitsuba: black; the converter: a two-sided base) stops the run with one line;
+    nothing is rendered."""
     scene = tmp_path / "onesided.xml"
     shutil.copy(DATA.parent / "onesided.xml", scene)
     out = tmp_path / "run"

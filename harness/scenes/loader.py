@@ -47,7 +47,9 @@ and ``specular_transmittance`` 1, ``roughdielectric`` as ``roughplastic``), exce
 ``roughconductor``'s ``distribution`` defaults to ``ggx`` (this format's original; the
 XML import writes Mitsuba's ``beckmann`` default out).  Rough materials take ``alpha``
 or, where anisotropic (``roughconductor``, ``roughdielectric``), both ``alpha_u`` and
-``alpha_v``.
+``alpha_v``.  The opaque materials (``diffuse``, ``checkerboard``, ``bitmap``, the
+conductors and plastics) are two-sided unless ``one_sided: true`` (Mitsuba's BSDF not
+wrapped in ``twosided``: black when hit from the back).
 
 ``to_world`` entries are ``scale`` (number or 3-vector), ``rotate`` (``axis``,
 ``angle`` in degrees, right-handed), ``translate`` (3-vector) or ``matrix`` (4x4
@@ -57,6 +59,7 @@ keeps the transformed normal (the winding is flipped), and ``flip_normals`` flip
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import numbers
 import os
@@ -378,12 +381,12 @@ def _load_mesh_file(
 
 # -- sections ----------------------------------------------------------------------
 _MATERIAL_KEYS = {
-    "diffuse": ("albedo",),
-    "checkerboard": ("color0", "color1", "uv_scale", "uv_offset"),
-    "bitmap": ("file", "uv_scale", "uv_offset", "raw"),
-    "conductor": ("eta", "k"),
-    "roughconductor": ("alpha", "alpha_u", "alpha_v", "distribution", "sample_visible", "eta", "k"),
-    "plastic": ("diffuse_reflectance", "specular_reflectance", "int_ior", "ext_ior", "nonlinear"),
+    "diffuse": ("albedo", "one_sided"),
+    "checkerboard": ("color0", "color1", "uv_scale", "uv_offset", "one_sided"),
+    "bitmap": ("file", "uv_scale", "uv_offset", "raw", "one_sided"),
+    "conductor": ("eta", "k", "one_sided"),
+    "roughconductor": ("alpha", "alpha_u", "alpha_v", "distribution", "sample_visible", "eta", "k", "one_sided"),
+    "plastic": ("diffuse_reflectance", "specular_reflectance", "int_ior", "ext_ior", "nonlinear", "one_sided"),
     "mask": ("opacity", "bsdf"),
     "thindielectric": ("int_ior", "ext_ior", "specular_reflectance", "specular_transmittance"),
     "roughdielectric": (
@@ -408,6 +411,7 @@ _MATERIAL_KEYS = {
         "alpha_v",
         "distribution",
         "sample_visible",
+        "one_sided",
     ),
     "dielectric": ("int_ior", "ext_ior"),
 }
@@ -453,6 +457,14 @@ def _roughness(ctx: _Ctx, m: dict, key: str, anisotropic: bool = True) -> tuple[
 
 
 def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
+    material = _parse_material_body(ctx, value, key, base_dir)
+    # one_sided: Mitsuba's BSDF without twosided (black from the back); default two-sided
+    if isinstance(value, dict) and _flag(ctx, value, key, "one_sided", False):
+        material = dataclasses.replace(material, one_sided=True)
+    return material
+
+
+def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
     if not isinstance(value, dict):
         raise ctx.error(key, f"expected a mapping, got {type(value).__name__}")
     typ = value.get("type")
@@ -499,6 +511,8 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
         if "bsdf" not in m:
             raise ctx.error(f"{key}.bsdf", "missing required key for type mask")
         base = _parse_material(ctx, m["bsdf"], f"{key}.bsdf", base_dir)
+        if base.one_sided:
+            raise ctx.error(f"{key}.bsdf.one_sided", "a mask's base is two-sided", allowed="false")
         if base.type not in ("diffuse", "checkerboard", "bitmap"):
             raise ctx.error(
                 f"{key}.bsdf.type",
@@ -633,11 +647,16 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
     if smooth:
         if typ != "mesh":
             raise ctx.error(f"{key}.vertex_normals", f"only shapes of type mesh take vertex normals, not {typ}")
-        normals = _mitsuba_vertex_normals(
+        got = _mitsuba_vertex_normals(
             ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file", s.get("shape_index"), m, v
         )
-        if flip:
-            normals = -normals
+        if got is not None:
+            # Mitsuba's world-space vertices too: its plugin transforms them in float32,
+            # which differs from this loader's float64 transform by an ulp or so, and a
+            # ray grazing an edge then hits another triangle in the two scenes
+            normals, v = got
+            if flip:
+                normals = -normals
 
     mat = s["material"]
     if isinstance(mat, str):
@@ -681,13 +700,14 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
 
 def _mitsuba_vertex_normals(
     ctx: _Ctx, path: Path, key: str, shape_index, m: np.ndarray, v: np.ndarray
-) -> np.ndarray | None:
-    """(V, 3) float32 world-space vertex normals of a mesh file as Mitsuba's own ``obj``,
-    ``ply`` or ``serialized`` plugin (``scalar_rgb``) shades it under ``to_world = m``:
-    the file's normals transformed as normals, or where it has none, the ones Mitsuba
-    computes from the world-space triangles.  ``v``: the scene's world-space vertices
-    of the same file; None (with a warning: face normals shade) where Mitsuba's
-    vertices are not these, in number or place.
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """((V, 3) float32 world-space vertex normals, (V, 3) float32 world-space vertices)
+    of a mesh file as Mitsuba's own ``obj``, ``ply`` or ``serialized`` plugin
+    (``scalar_rgb``) loads it under ``to_world = m``: the file's normals transformed as
+    normals, or where it has none, the ones Mitsuba computes from the world-space
+    triangles, and the vertices as Mitsuba transformed them.  ``v``: the scene's
+    world-space vertices of the same file; None (with a warning: face normals shade)
+    where Mitsuba's vertices are not these, in number or place.
     """
     from .mitsuba_parse import variant
 
@@ -696,7 +716,9 @@ def _mitsuba_vertex_normals(
     if typ == "serialized":
         d["shape_index"] = 0 if shape_index is None else int(shape_index)
     with variant() as mi:
-        d["to_world"] = mi.ScalarTransform4f(np.asarray(m, dtype=np.float64).tolist())
+        # in double precision, as Mitsuba's parser hands a to_world to the plugin (the
+        # normals' inverse transpose then rounds from double, not from a float32 inverse)
+        d["to_world"] = mi.ScalarTransform4d(np.asarray(m, dtype=np.float64).tolist())
         try:
             p = mi.traverse(mi.load_dict(d))
         except Exception as exc:
@@ -712,7 +734,7 @@ def _mitsuba_vertex_normals(
             stacklevel=2,
         )
         return None
-    return np.ascontiguousarray(n, dtype=np.float32)
+    return np.ascontiguousarray(n, dtype=np.float32), np.ascontiguousarray(pos, dtype=np.float32)
 
 
 def _parse_emitter(ctx: _Ctx, value, key: str, base_dir: Path):
@@ -814,6 +836,7 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
             "near_clip",
             "far_clip",
             "scale",
+            "to_world",
         ),
     )
     kind = cam.get("type", "perspective")
@@ -865,6 +888,22 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     far_clip = ctx.number(cam["far_clip"], "camera.far_clip", positive=True) if "far_clip" in cam else FAR_CLIP
     if not far_clip > near_clip:
         raise ctx.error("camera.far_clip", f"must be greater than near_clip ({near_clip}), got {far_clip}")
+    to_world = None
+    if "to_world" in cam:
+        # a sensor's exact matrix (Mitsuba XML): it must be the camera origin/target/up give
+        tw = cam["to_world"]
+        flat = [ctx.number(x, f"camera.to_world[{i}]") for i, x in enumerate(tw)] if isinstance(tw, list) else []
+        if len(flat) != 16:
+            raise ctx.error("camera.to_world", "expected 16 numbers (a row-major 4x4 matrix)")
+        mt = np.array(flat, np.float64).reshape(4, 4)
+        r = mt[:3, :3] / np.linalg.norm(mt[:3, :3], axis=0)
+        fwd = np.subtract(target, origin) / np.linalg.norm(np.subtract(target, origin))
+        if not (
+            np.allclose(mt[:3, 3], origin, atol=1e-6 * (1 + np.abs(origin).max()))
+            and np.allclose(r[:, 2], fwd, atol=1e-6)
+        ):
+            raise ctx.error("camera.to_world", "does not place the camera at origin looking at target")
+        to_world = tuple(flat)
     w, h = _parse_resolution(ctx, cam.get("resolution", [256, 256]), "camera.resolution")
     if resolution is not None:
         w, h = _parse_resolution(_Ctx("resolution override"), resolution, "resolution")
@@ -929,6 +968,7 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
         near_clip=near_clip,
         far_clip=far_clip,
         ortho_scale=ortho_scale,
+        to_world=to_world,
     )
     return Scene(
         name=name,
@@ -983,6 +1023,9 @@ def load_scene(name_or_path, resolution=None, max_depth=None, rr_depth=None) -> 
             except SceneError as exc:
                 raise relocate(exc) from None
             scene.xml_sha256 = hashlib.sha256(path.read_bytes()).hexdigest()
+            from .mitsuba_xml import emitter_order
+
+            scene.emitter_order = emitter_order(path, scene)
             return scene
     # size, nesting, node and alias limits before anything is built (harness.safeyaml)
     data, _ = load_bounded(path, SCENE_LIMITS, SceneError, source=source)

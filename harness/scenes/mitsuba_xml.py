@@ -50,10 +50,10 @@ element                plugins and parameters
 Everything else (another plugin, a parameter the converter does not know, a
 textured parameter where only a value is converted, a ``to_uv`` that rotates,
 a blackbody spectrum, which Mitsuba's RGB variants do not render) is refused with
-one line naming the plugin, its ``id`` and ``file:line``.  Two conventions of the common spec are
-applied with a warning, not silently: one-sided ``diffuse``/``conductor`` BSDFs
-become two-sided.  Mesh files keep the vertex normals Mitsuba's plugin shades with
-(unless ``face_normals``).
+one line naming the plugin, its ``id`` and ``file:line``.  A ``diffuse``, conductor or
+plastic BSDF outside ``twosided`` is one-sided (``one_sided``: black from the back, as
+Mitsuba's plugin); only inside a ``mask`` is it made two-sided, with a warning.  Mesh
+files keep the vertex normals Mitsuba's plugin shades with (unless ``face_normals``).
 """
 
 from __future__ import annotations
@@ -411,11 +411,7 @@ class _Reader:
                 "plastic, roughplastic, thindielectric, roughdielectric, mask",
             )
         if not wrapped and typ in ("diffuse", "conductor", "roughconductor", "plastic", "roughplastic"):
-            warnings.warn(
-                f"{self.P.where(node)}: one-sided <bsdf type={typ!r}> converted to two-sided "
-                "(the common scene spec's convention; back faces differ from Mitsuba's)",
-                stacklevel=2,
-            )
+            d["one_sided"] = True  # Mitsuba's bare plugin: black from the back
         return d
 
     def mask(self, node, wrapped: bool) -> dict:
@@ -424,6 +420,13 @@ class _Reader:
         if "#bsdf" not in p:
             raise self.error(node, "mask needs one nested <bsdf>")
         base = self.bsdf(p["#bsdf"], wrapped=wrapped)
+        if base.pop("one_sided", False):
+            # the spec's masks hold two-sided bases only
+            warnings.warn(
+                f"{self.P.where(node)}: the one-sided <bsdf> inside a mask converted to two-sided "
+                "(back faces differ from Mitsuba's)",
+                stacklevel=2,
+            )
         if base["type"] not in ("diffuse", "checkerboard", "bitmap"):
             raise self.error(
                 node,
@@ -649,9 +652,12 @@ class _Reader:
         if "#bsdf" in p and "bsdf" in p:
             raise self.error(node, "more than one BSDF")
         b = p.get("bsdf", p.get("#bsdf"))
-        # Mitsuba's shapes default to a diffuse BSDF of reflectance 0.5, 0 on an emitter (shape.cpp)
+        # Mitsuba's shapes default to a bare (one-sided) diffuse BSDF of reflectance 0.5,
+        # 0 on an emitter (shape.cpp)
         d["material"] = (
-            self.bsdf(b) if b is not None else {"type": "diffuse", "albedo": 0.0 if "#emitter" in p else 0.5}
+            self.bsdf(b)
+            if b is not None
+            else {"type": "diffuse", "albedo": 0.0 if "#emitter" in p else 0.5, "one_sided": True}
         )
         if "#emitter" in p:
             d["emitter"] = self.area(p["#emitter"])
@@ -694,7 +700,13 @@ class _Reader:
                 node, "the sensor's to_world must be a rotation and translation (Mitsuba refuses scale factors too)"
             )
         o = m[:3, 3]
-        cam = {"origin": o.tolist(), "target": (o + r[:, 2]).tolist(), "up": r[:, 1].tolist()}
+        # the exact matrix for Mitsuba (spec Camera.to_world), origin/target/up for all
+        cam = {
+            "origin": o.tolist(),
+            "target": (o + r[:, 2]).tolist(),
+            "up": r[:, 1].tolist(),
+            "to_world": m.ravel().tolist(),
+        }
         if typ == "orthographic":
             for k in ("fov", "fov_axis", "focal_length"):
                 if k in p:
@@ -971,12 +983,24 @@ def _document(path, keep_sensor_only: bool = False) -> str:
     import mitsuba.parser as mpp
 
     parsed = mp.parse(path)
+    exact: dict[str, str] = {}
     with mp.variant() as mi:
         T = mi.Properties.Type
         for n in parsed.state.nodes:
             props = n.props
             if "filename" in props.keys() and props.type("filename") == T.String:
                 props["filename"] = str(parsed.resolve_file(props["filename"], n))
+            # Mitsuba's writer turns a transform into scale, rotate and translate (a
+            # sensor's into a lookat) where that matches within 1e-6, which re-parses to
+            # another matrix (a 1e-7 translation dropped, scales within 1e-6 made
+            # uniform): each transform goes through as its exact 4x4 matrix instead
+            for k in list(props.keys()):
+                if props.type(k) == T.Transform:
+                    m = np.array(props[k].matrix, dtype=np.float64)
+                    token = f"__samplerbench_transform_{len(exact)}__"
+                    exact[token] = " ".join(f"{x:.17g}" for x in m.ravel())
+                    del props[k]
+                    props[k] = token
         if keep_sensor_only:
             root = parsed.state.root.props
             sensors = [k for k, c in parsed.children(parsed.state.root) if _tag(c) == "sensor"]
@@ -985,7 +1009,12 @@ def _document(path, keep_sensor_only: bool = False) -> str:
             for k in list(root.keys()):
                 if k != sensors[0]:
                     del root[k]
-        return mpp.write_string(parsed.state)
+        text = mpp.write_string(parsed.state)
+    return re.sub(
+        r'<string name="([^"]+)" value="(__samplerbench_transform_\d+__)"\s*/>',
+        lambda g: f'<transform name="{g.group(1)}"><matrix value="{exact[g.group(2)]}"/></transform>',
+        text,
+    )
 
 
 def original_scene_text(path) -> str:
@@ -997,6 +1026,77 @@ def original_scene_text(path) -> str:
     ``mitsuba.load_file`` would look for them.
     """
     return _document(path)
+
+
+def emitter_order(path, scene) -> tuple[int, ...] | None:
+    """Mitsuba's emitter list of the file ``path`` as indices into ``scene``'s emitters.
+
+    Indices count :attr:`Scene.emitters <harness.scenes.spec.Scene.emitters>` (the area
+    lights, in shape order), then the point lights, then the environment: the value of
+    :attr:`Scene.emitter_order <harness.scenes.spec.Scene.emitter_order>`.  Light samples
+    pick an emitter by its place in that list.  Mitsuba's parser moves a file's shapes
+    into its ``merge`` shape, which groups the meshes by BSDF and emitter in a hash table
+    and hands them back in the table's order (the reverse of the file's for a few
+    meshes), after the other shapes and emitters; rather than re-derive that, the file
+    is loaded (``scalar_rgb``) and its ``emitters()`` read.  Area lights are matched
+    to the converted shapes by bounding box (the nearest of the shapes not yet matched:
+    an analytic shape's tessellation lies a little inside its box), delta lights by
+    their order, the environment by being one.  None where the scene has fewer than two
+    emitters, or where the lists do not match (the file's order is then kept).
+    """
+    area = scene.emitters
+    points = list(scene.point_lights)
+    if len(area) + len(points) + (scene.environment is not None) < 2:
+        return None
+    text = original_scene_text(path)
+    with mp.variant() as mi:
+        import drjit as dr
+
+        # OpenEXR's threaded reader waits forever on a pool of one thread (an envmap)
+        threads = dr.thread_count()
+        if threads < 2:
+            dr.set_thread_count(2)
+        try:
+            loaded = mi.load_string(text)
+        finally:
+            if threads < 2:
+                dr.set_thread_count(threads)
+        found = []
+        for em in loaded.emitters():
+            shape = em.get_shape()
+            if shape is not None:
+                bb = shape.bbox()
+                found.append(("area", np.array(bb.min, np.float64), np.array(bb.max, np.float64)))
+            else:
+                found.append(("environment" if em.is_environment() else "point", None, None))
+        del loaded
+    boxes = [(np.asarray(s.vertices, np.float64).min(0), np.asarray(s.vertices, np.float64).max(0)) for s in area]
+    used: set[int] = set()
+    order, k_point = [], 0
+    for kind, lo, hi in found:
+        if kind == "point":
+            if k_point >= len(points):
+                return None
+            order.append(len(area) + k_point)
+            k_point += 1
+        elif kind == "environment":
+            if scene.environment is None:
+                return None
+            order.append(len(area) + len(points))
+        else:
+            scale = max(float((hi - lo).max()), 1e-12)
+            dist = [
+                max(float(np.abs(b[0] - lo).max()), float(np.abs(b[1] - hi).max())) / scale if j not in used else np.inf
+                for j, b in enumerate(boxes)
+            ]
+            j = int(np.argmin(dist)) if dist else -1
+            if j < 0 or not dist[j] < 0.05:
+                return None
+            used.add(j)
+            order.append(j)
+    if sorted(order) != list(range(len(area) + len(points) + (scene.environment is not None))):
+        return None
+    return tuple(order)
 
 
 def _xml_property(name: str, value) -> str:

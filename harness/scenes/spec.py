@@ -11,7 +11,11 @@ Conventions shared by both renderers
   the winding, ``normalize(cross(v1 - v0, v2 - v0))``; there are no vertex normals.
 - Diffuse and conductor BSDFs are two-sided (the normal is flipped toward the
   incoming ray, Mitsuba's ``twosided`` wrapper); ``dielectric`` is an interface whose
-  outside is the side the face normal points to.
+  outside is the side the face normal points to.  A diffuse, checkerboard, bitmap,
+  (rough) conductor or (rough) plastic material with ``one_sided`` set is Mitsuba's
+  BSDF without the wrapper: hit from the back (the side opposite the shading normal:
+  the interpolated vertex normal where a mesh has them, else the face normal) it
+  reflects nothing, and the path ends there.
 - Area emitters are one-sided: they emit constant radiance on the side the face
   normal points to, and nothing on the back.
 - Pixels use a box filter: pixel ``(x, y)`` integrates film coordinates
@@ -27,15 +31,25 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+def _sided(material, d: dict) -> dict:
+    """``d`` with ``one_sided: true`` where the material is one-sided (only then, so that
+    two-sided scenes keep their content hash)."""
+    if getattr(material, "one_sided", False):
+        d["one_sided"] = True
+    return d
+
+
 @dataclass(frozen=True)
 class Diffuse:
     """Lambertian reflectance with a constant RGB albedo in [0, 1]."""
 
     albedo: tuple[float, float, float]
     type: str = field(default="diffuse", init=False)
+    #: Mitsuba's BSDF without ``twosided``: black when hit from the back (see module docstring)
+    one_sided: bool = field(default=False, kw_only=True)
 
     def to_dict(self) -> dict:
-        return {"type": "diffuse", "albedo": list(self.albedo)}
+        return _sided(self, {"type": "diffuse", "albedo": list(self.albedo)})
 
 
 @dataclass(frozen=True)
@@ -52,6 +66,8 @@ class Checkerboard:
     uv_scale: tuple[float, float] = (1.0, 1.0)
     uv_offset: tuple[float, float] = (0.0, 0.0)
     type: str = field(default="checkerboard", init=False)
+    #: Mitsuba's BSDF without ``twosided``: black when hit from the back (see module docstring)
+    one_sided: bool = field(default=False, kw_only=True)
 
     def to_dict(self) -> dict:
         d = {
@@ -62,7 +78,7 @@ class Checkerboard:
         }
         if any(self.uv_offset):  # only when set: other scenes keep their content hash
             d["uv_offset"] = list(self.uv_offset)
-        return d
+        return _sided(self, d)
 
     def eval(self, uv: np.ndarray) -> np.ndarray:
         """Albedo (N, 3) float32 at texture coordinates ``uv`` (N, 2)."""
@@ -93,6 +109,8 @@ class Bitmap:
     raw: bool = False
     uv_offset: tuple[float, float] = (0.0, 0.0)
     type: str = field(default="bitmap", init=False)
+    #: Mitsuba's BSDF without ``twosided``: black when hit from the back (see module docstring)
+    one_sided: bool = field(default=False, kw_only=True)
 
     def to_dict(self) -> dict:
         digest = hashlib.sha256(np.ascontiguousarray(self.data, "<f4").tobytes()).hexdigest()
@@ -106,7 +124,7 @@ class Bitmap:
         }
         if any(self.uv_offset):  # only when set: other scenes keep their content hash
             d["uv_offset"] = list(self.uv_offset)
-        return d
+        return _sided(self, d)
 
     def eval(self, uv: np.ndarray) -> np.ndarray:
         """Albedo (N, 3) float32 at texture coordinates ``uv`` (N, 2) (bilinear, repeat)."""
@@ -133,9 +151,11 @@ class Conductor:
     eta: tuple[float, float, float] = (0.0, 0.0, 0.0)
     k: tuple[float, float, float] = (1.0, 1.0, 1.0)
     type: str = field(default="conductor", init=False)
+    #: Mitsuba's BSDF without ``twosided``: black when hit from the back (see module docstring)
+    one_sided: bool = field(default=False, kw_only=True)
 
     def to_dict(self) -> dict:
-        return {"type": "conductor", "eta": list(self.eta), "k": list(self.k)}
+        return _sided(self, {"type": "conductor", "eta": list(self.eta), "k": list(self.k)})
 
 
 #: microfacet distributions of the rough materials (Mitsuba's names)
@@ -161,6 +181,8 @@ class RoughConductor:
     alpha_v: float | None = None
     sample_visible: bool = True
     type: str = field(default="roughconductor", init=False)
+    #: Mitsuba's BSDF without ``twosided``: black when hit from the back (see module docstring)
+    one_sided: bool = field(default=False, kw_only=True)
 
     @property
     def alpha_u(self) -> float:
@@ -179,7 +201,7 @@ class RoughConductor:
             d["alpha_v"] = float(self.alpha_v)
         if not self.sample_visible:
             d["sample_visible"] = False
-        return d
+        return _sided(self, d)
 
 
 @dataclass(frozen=True)
@@ -315,6 +337,8 @@ class Plastic:
     ext_ior: float = AIR_IOR
     nonlinear: bool = False
     type: str = field(default="plastic", init=False)
+    #: Mitsuba's BSDF without ``twosided``: black when hit from the back (see module docstring)
+    one_sided: bool = field(default=False, kw_only=True)
 
     @property
     def albedo(self) -> tuple[float, float, float]:
@@ -322,14 +346,17 @@ class Plastic:
         return self.diffuse_reflectance
 
     def to_dict(self) -> dict:
-        return {
-            "type": self.type,
-            "diffuse_reflectance": list(self.diffuse_reflectance),
-            "specular_reflectance": list(self.specular_reflectance),
-            "int_ior": float(self.int_ior),
-            "ext_ior": float(self.ext_ior),
-            "nonlinear": bool(self.nonlinear),
-        }
+        return _sided(
+            self,
+            {
+                "type": self.type,
+                "diffuse_reflectance": list(self.diffuse_reflectance),
+                "specular_reflectance": list(self.specular_reflectance),
+                "int_ior": float(self.int_ior),
+                "ext_ior": float(self.ext_ior),
+                "nonlinear": bool(self.nonlinear),
+            },
+        )
 
 
 @dataclass(frozen=True)
@@ -589,6 +616,12 @@ class Camera:
     #: ``to_world = look_at * scale(sx, sy, 1)`` (x: ``sx (1 - 2 p_x)``, y:
     #: ``sy (1 - 2 p_y) / aspect``), starting on the near-clip plane
     ortho_scale: tuple[float, float] = (1.0, 1.0)
+    #: the exact 4x4 row-major ``to_world`` of a Mitsuba XML sensor (the orthographic's
+    #: with its scale), or None.  The Mitsuba conversion hands it over as it is; a
+    #: look_at rebuilt from origin/target/up differs from it by float rounding (~1e-7),
+    #: enough for a ray grazing an edge to hit another triangle.  The tracer uses the
+    #: look_at (the same camera)
+    to_world: tuple[float, ...] | None = None
 
     @property
     def has_lens(self) -> bool:
@@ -641,6 +674,8 @@ class Camera:
             d["far_clip"] = float(self.far_clip)
         if self.kind == "orthographic":
             d.update(kind=self.kind, scale=[float(x) for x in self.ortho_scale])
+        if self.to_world is not None:
+            d["to_world"] = [float(x) for x in self.to_world]
         return d
 
 
@@ -681,6 +716,13 @@ class Scene:
     #: decides which emitter a light sample picks, so Mitsuba rendering the converted
     #: scene traces the file's paths only in the file's order
     environment_index: int | None = None
+    #: Mitsuba's emitter list of the XML file it was converted from (None: the order
+    #: above), as indices into (:attr:`emitters`, then :attr:`point_lights`, then the
+    #: environment); overrides :attr:`environment_index`.  Mitsuba's parser merges a
+    #: file's meshes (its ``merge`` shape) and lists their area lights in the order of
+    #: its hash table, so :func:`harness.scenes.mitsuba_xml.emitter_order` asks the
+    #: loaded file; the Mitsuba conversion lists the emitters in this order
+    emitter_order: tuple[int, ...] | None = None
 
     @property
     def emitters(self) -> list[Shape]:
@@ -695,6 +737,8 @@ class Scene:
             d["environment"] = self.environment.to_dict()
         if self.environment_index is not None:
             d["environment_index"] = int(self.environment_index)
+        if self.emitter_order is not None:
+            d["emitter_order"] = [int(k) for k in self.emitter_order]
         return d
 
     def to_dict(self, arrays: bool = True) -> dict:

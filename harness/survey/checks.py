@@ -116,7 +116,21 @@ def swapped_scene(mi, original, converted) -> tuple[object, int]:
     used: set[int] = set()
     d: dict = {"type": "scene"}
     swapped = 0
-    for i, sh in enumerate(original.shapes()):
+    # the original's emitter list kept (light samples pick by it; load_dict with
+    # optimize=False keeps the dict's order): each emitter, or the shape carrying it,
+    # in the original's order, then the other shapes
+    all_shapes = list(original.shapes())
+    index = {id(sh): i for i, sh in enumerate(all_shapes)}
+    ordered = []
+    for em in original.emitters():
+        sh = em.get_shape()
+        ordered.append(("shape", index[id(sh)], sh) if sh is not None and id(sh) in index else ("emitter", 0, em))
+    placed = {i for kind, i, _ in ordered if kind == "shape"}
+    ordered += [("shape", i, sh) for i, sh in enumerate(all_shapes) if i not in placed]
+    for k, (kind, i, sh) in enumerate(ordered):
+        if kind == "emitter":
+            d[f"emitter_{k:04d}"] = sh  # environment, point, directional...: the original's own
+            continue
         if sh.class_name() in EXACT_SHAPES:
             d[f"shape_{i:04d}"] = sh  # a mesh file, vertex normals included, as converted
             continue
@@ -134,10 +148,7 @@ def swapped_scene(mi, original, converted) -> tuple[object, int]:
         spec = shapes[best]
         d[f"shape_{i:04d}"] = _mesh_copy(mi, sh, (spec.vertices, spec.faces, spec.uv), spec.emitter)
         swapped += 1
-    for k, em in enumerate(original.emitters()):
-        if em.get_shape() is None:  # environment, point, directional...: the original's own
-            d[f"emitter_{k:04d}"] = em
-    return mi.load_dict(d), swapped
+    return mi.load_dict(d, optimize=False), swapped
 
 
 def _radiance(mi, emitter, fallback):

@@ -37,6 +37,8 @@ MAT_PLASTIC = 4
 MAT_ROUGH_PLASTIC = 5
 MAT_ROUGH_DIELECTRIC = 6
 MAT_THIN_DIELECTRIC = 7
+#: ``mat_param`` column set to 1 for a one-sided opaque material (black from the back)
+P_ONE_SIDED = 15
 
 #: microfacet distribution codes of the kernels' generic microfacet functions
 #: (``mat_param`` column 8 of rough materials; 0 is GGX, the tracer's original)

@@ -46,6 +46,7 @@ from .constants import (
     MF_GGX,
     ONE,
     ONE_MINUS_SHADOW_EPS,
+    P_ONE_SIDED,
     PI,
     PI_2,
     PI_4,
@@ -1178,6 +1179,24 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
             at0 = np.float32(ny * as2 - nz * as1)
             at1 = np.float32(nz * as0 - nx * as2)
             at2 = np.float32(nx * as1 - ny * as0)
+
+        if mat_param[k, P_ONE_SIDED] != ZERO:
+            # a one-sided BSDF (Mitsuba's, not in twosided) hit from the back of its
+            # shading normal (unturned: the interpolated one on a smooth mesh) is black:
+            # no light sample, the path ends (finish retires a zero throughput)
+            back = co <= ZERO
+            if smooth:
+                vn, b1, b2 = st.vnormal[k], ps.bu[i], ps.bv[i]
+                back = (
+                    (vn[0] + (vn[3] - vn[0]) * b1 + (vn[6] - vn[0]) * b2) * dx
+                    + (vn[1] + (vn[4] - vn[1]) * b1 + (vn[7] - vn[1]) * b2) * dy
+                    + (vn[2] + (vn[5] - vn[2]) * b1 + (vn[8] - vn[2]) * b2) * dz
+                ) >= ZERO
+            if back:
+                beta[i, 0], beta[i, 1], beta[i, 2] = ZERO, ZERO, ZERO
+                ps.prev_delta[i] = 1
+                prev_pdf[i] = ONE
+                continue
 
         if mt == MAT_THIN_DIELECTRIC:
             # a thin slab: delta reflection (all internal bounces summed) or straight through

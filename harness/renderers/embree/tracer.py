@@ -479,13 +479,16 @@ def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndar
     ``alpha_u`` (6), ``alpha_v`` (7), the distribution (8: constants.MF_GGX or
     MF_BECKMANN) and 1 where all normals are sampled instead of the visible ones (9);
     the dielectric its relative IOR ``int_ior / ext_ior`` (0); diffuse materials none
-    (albedo and textures have their own tables).  Roughness is clamped to >= 1e-4 as
+    (albedo and textures have their own tables); column ``constants.P_ONE_SIDED`` (15)
+    is 1 for a one-sided opaque material.  Roughness is clamped to >= 1e-4 as
     Mitsuba's microfacet distribution clamps it.
     """
     from . import constants as C
 
     p = np.zeros(MAT_PARAMS, np.float32)
     kind = material.type
+    if getattr(material, "one_sided", False):  # black from the back (kernels.shade)
+        p[C.P_ONE_SIDED] = 1.0
     if kind in ("diffuse", "checkerboard", "bitmap"):
         return C.MAT_DIFFUSE, p
     if kind in ("conductor", "roughconductor"):

@@ -1,6 +1,7 @@
 """Scene spec -> Mitsuba scene dict.
 
-Meshes are built from the scene's exact vertex/face/uv arrays; two-sided diffuse (RGB,
+Meshes are built from the scene's exact vertex/face/uv arrays; two-sided (or, where
+the material says so, one-sided) diffuse (RGB,
 checkerboard or bitmap texture), conductor, roughconductor (Beckmann or GGX,
 anisotropic), plastic and roughplastic BSDFs and the smooth, thin and rough
 dielectrics (interfaces, not wrapped); one-sided area, point, spot, directional,
@@ -48,10 +49,18 @@ def _to_uv(mi, material):
 def bsdf_dict(material) -> dict:
     """Mitsuba BSDF dict for a scene material.
 
-    Diffuse and conductor BSDFs are wrapped in ``twosided`` (our convention); the
-    dielectric is a two-sided interface by itself.  Textures are handed over as
+    Diffuse, conductor and plastic BSDFs are wrapped in ``twosided`` (our convention)
+    unless the material is ``one_sided`` (Mitsuba's bare plugin, black from the back);
+    the dielectrics are two-sided interfaces by themselves.  Textures are handed over as
     in-memory bitmaps of the spec's linear texels (``raw``: Mitsuba converts nothing).
     """
+    d = _bsdf_dict(material)
+    if getattr(material, "one_sided", False) and d["type"] == "twosided":
+        return d["bsdf"]
+    return d
+
+
+def _bsdf_dict(material) -> dict:
     import mitsuba as mi
 
     kind = getattr(material, "type", None)
@@ -243,6 +252,9 @@ def sensor_dict(mi, camera, sampler: dict | None = None) -> dict:
         d["type"] = "orthographic"
         sx, sy = (float(x) for x in camera.ortho_scale)
         d["to_world"] = d["to_world"] @ mi.ScalarTransform4f().scale([sx, sy, 1.0])
+    if getattr(camera, "to_world", None) is not None:
+        # a Mitsuba XML sensor's own matrix (the look_at above differs by float rounding)
+        d["to_world"] = mi.ScalarTransform4d(np.asarray(camera.to_world, np.float64).reshape(4, 4).tolist())
     if sampler is not None:
         d["sampler"] = sampler
     return d
@@ -271,10 +283,21 @@ def scene_dict(mi, scene, sampler: dict | None = None) -> dict:
     # before its shapes (whose area lights then follow), and light samples pick
     # emitters by that order, so the same order traces the file's paths
     xml_order = getattr(scene, "xml_sha256", None) is not None
-    if xml_order:
+    order = getattr(scene, "emitter_order", None)
+    shapes = {f"shape_{i:03d}_{shape.name}": shape for i, shape in enumerate(scene.shapes)}
+    if order is not None:
+        # the file's emitter list as Mitsuba loaded it (Scene.emitter_order), kept by
+        # load_dict(optimize=False): area lights, point lights and environment interleaved
+        area = [k for k, shape in shapes.items() if shape.emitter is not None]
+        lights = emitter_dicts(mi, scene)
+        named = area + [f"point_{i:03d}" for i in range(len(scene.point_lights))] + ["environment"]
+        for j in order:
+            key = named[int(j)]
+            d[key] = mesh_from_shape(mi, shapes.pop(key)) if key in shapes else lights[key]
+    elif xml_order:
         d.update(emitter_dicts(mi, scene))
-    for i, shape in enumerate(scene.shapes):
-        d[f"shape_{i:03d}_{shape.name}"] = mesh_from_shape(mi, shape)
-    if not xml_order:
+    for key, shape in shapes.items():
+        d[key] = mesh_from_shape(mi, shape)
+    if not xml_order and order is None:
         d.update(emitter_dicts(mi, scene))
     return d

@@ -1,7 +1,8 @@
 <scene version="3.0.0">
-    <!-- a one-sided diffuse plane seen from behind, lit from the camera's side: Mitsuba
-         renders its back black, the converter makes it two-sided (with a warning), so
-         the conversion check must stop a run that uses this file -->
+    <!-- a one-sided diffuse plane inside a mask (opacity 1), seen from behind and lit
+         from the camera's side: Mitsuba renders its back black, the converter makes a
+         mask's base two-sided (with a warning), so the conversion check must stop a
+         run that uses this file -->
     <integrator type="path">
         <integer name="max_depth" value="3"/>
     </integrator>
@@ -16,8 +17,11 @@
         </film>
     </sensor>
     <shape type="rectangle">
-        <bsdf type="diffuse">
-            <rgb name="reflectance" value="0.8, 0.8, 0.8"/>
+        <bsdf type="mask">
+            <float name="opacity" value="1"/>
+            <bsdf type="diffuse">
+                <rgb name="reflectance" value="0.8, 0.8, 0.8"/>
+            </bsdf>
         </bsdf>
     </shape>
     <emitter type="point">
