@@ -81,6 +81,21 @@ VERSION = 1
 CONFIDENCE = 0.95
 N_DRAWS = 4000
 BASELINE = "random"
+#: results.csv's columns the table reads (besides the metric's own)
+_USED_COLUMNS = (
+    "scene",
+    "renderer",
+    "label",
+    "sampler",
+    "spp",
+    "seed",
+    "render_seconds",
+    "artifact_flag",
+    "blur_mse",
+    "blur_sigma",
+    "lowfreq_error_share",
+    "lowfreq_error_share_white",
+)
 
 
 def _num(v) -> float:
@@ -222,18 +237,23 @@ def headline_table(run):
     if metric is None or not len(res):
         return pd.DataFrame(columns=list(COLUMNS))
     col = _mse_column(metric)
+    # only the columns read here, and each curve's rows grouped once: a boolean mask over
+    # all of results.csv's columns per cell was most of the headline's time
+    res = res[[c for c in dict.fromkeys((*_USED_COLUMNS, col)) if c in res.columns]]
     rng = np.random.default_rng(0)
     rows = []
+    cells = {}  # (scene, renderer, label, spp) -> rows (in results.csv's order)
+    curves, no_curve = _curves(conv, (metric, BLUR_METRIC)), conv.iloc[:0]
+    sampler_of: dict = {}
     for (scene, renderer), g in res.groupby(["scene", "renderer"], sort=False):
-        base = g[g["label"] == BASELINE]
+        by_label = dict(iter(g.groupby("label", sort=False)))
+        base = by_label.get(BASELINE, g.iloc[:0])
         if not len(base):
             base = g[g["sampler"] == BASELINE]
-        crow_all = (
-            conv[(conv["scene"] == scene) & (conv["renderer"] == renderer) & (conv["metric"] == metric)]
-            if len(conv)
-            else conv
-        )
-        rb = crow_all[crow_all["label"] == BASELINE] if len(crow_all) else crow_all
+        for label, sub in by_label.items():
+            for n, rows_n in sub.groupby("spp", sort=False):
+                cells[(scene, renderer, label, n)] = rows_n
+        rb = curves.get((scene, renderer, metric, BASELINE), no_curve)
         slope = _num(rb["slope"].iloc[0]) if len(rb) else math.nan
         slope_lo = _num(rb["slope_lo"].iloc[0]) if len(rb) else math.nan
         slope_hi = _num(rb["slope_hi"].iloc[0]) if len(rb) else math.nan
@@ -245,11 +265,11 @@ def headline_table(run):
             med = base.groupby("spp")["render_seconds"].median()
             tmodel = time_model(med.index.to_numpy(), med.to_numpy())
         for label in dict.fromkeys(g["label"]):
-            sub = g[g["label"] == label]
+            sub = by_label[label]
             n = int(sub["spp"].max())
             top = sub[sub["spp"] == n]
             rtop = base[base["spp"] == n] if len(base) else base
-            crow = crow_all[crow_all["label"] == label] if len(crow_all) else crow_all
+            crow = curves.get((scene, renderer, metric, label), no_curve)
             c = crow.iloc[0] if len(crow) else {}
             notes = []
             row = dict(
@@ -310,7 +330,9 @@ def headline_table(run):
             fit_vs = c.get("vs_random") if len(crow) and "vs_random" in crow.columns else None
             if len(crow) and not isinstance(fit_vs, str):
                 fit_vs = "n/a"  # the fitter's own "n/a" (pandas reads it as NaN)
-            name, params = run.sampler_of(label)
+            if label not in sampler_of:
+                sampler_of[label] = run.sampler_of(label)
+            name, params = sampler_of[label]
             if is_deterministic(name, params):
                 lo = hi = math.nan
                 notes.append("seed-independent sampler: its error is a fixed bias, not a mean over seeds")
@@ -348,15 +370,27 @@ def headline_table(run):
             )
             rows.append(row)
     for row in rows:
-        row.update(_blur_view(res, conv, row))
+        row.update(_blur_view(res, conv, row, cells, curves))
     df = pd.DataFrame(rows, columns=list(COLUMNS))
     key = df["equal_time_speedup"].astype(float)
     df["rank"] = key.groupby([df["scene"], df["renderer"]]).rank(ascending=False, method="min").astype("Int64")
     return df
 
 
-def _blur_view(res, conv, row) -> dict:
-    """The "error you see" columns of one headline row (NaN where the run has no blur columns)."""
+def _curves(conv, metrics) -> dict:
+    """convergence.csv's rows of ``metrics`` grouped by (scene, renderer, metric, label), in file order."""
+    if not len(conv):
+        return {}
+    conv = conv[conv["metric"].isin(metrics)]
+    return dict(iter(conv.groupby(["scene", "renderer", "metric", "label"], sort=False)))
+
+
+def _blur_view(res, conv, row, cells, curves) -> dict:
+    """The "error you see" columns of one headline row (NaN where the run has no blur columns).
+
+    ``cells`` and ``curves``: ``res``'s rows grouped by (scene, renderer, label, spp) and
+    :func:`_curves` of ``conv``, as :func:`headline_table` has them.
+    """
     out = dict.fromkeys(
         (
             "blur_ratio_vs_random",
@@ -370,9 +404,8 @@ def _blur_view(res, conv, row) -> dict:
     )
     if "blur_mse" not in res.columns:
         return out
-    g = res[(res["scene"] == row["scene"]) & (res["renderer"] == row["renderer"])]
-    top = g[(g["label"] == row["sampler"]) & (g["spp"] == row["spp"])]
-    base = g[(g["label"] == BASELINE) & (g["spp"] == row["spp"])]
+    top = cells.get((row["scene"], row["renderer"], row["sampler"], row["spp"]), res.iloc[:0])
+    base = cells.get((row["scene"], row["renderer"], BASELINE, row["spp"]), res.iloc[:0])
     for k in ("blur_sigma", "lowfreq_error_share", "lowfreq_error_share_white"):
         # the mean over seeds: the share is a ratio per image, and the white-noise value is
         # the ratio of expected powers, which the mean approaches (the median does not)
@@ -381,16 +414,7 @@ def _blur_view(res, conv, row) -> dict:
     if row["sampler"] == BASELINE:
         out.update(blur_ratio_vs_random=1.0, blur_ratio_lo=1.0, blur_ratio_hi=1.0)
         return out
-    c = (
-        conv[
-            (conv["scene"] == row["scene"])
-            & (conv["renderer"] == row["renderer"])
-            & (conv["metric"] == BLUR_METRIC)
-            & (conv["label"] == row["sampler"])
-        ]
-        if len(conv)
-        else conv
-    )
+    c = curves.get((row["scene"], row["renderer"], BLUR_METRIC, row["sampler"]), conv.iloc[:0])
     ratio = _num(c["mse_ratio_vs_random"].iloc[0]) if len(c) else math.nan
     if np.isfinite(ratio):
         lo, hi = _num(c["ratio_lo"].iloc[0]), _num(c["ratio_hi"].iloc[0])
