@@ -66,10 +66,51 @@ def assemble(run_dir, submit=None, rows: list | None = None) -> dict:
     }
 
 
-def assemble_if_changed(run_dir, submit=None) -> bool:
-    """:func:`assemble` unless the rows and the CSVs are exactly those of the last assembly.
+#: What the two tables are a function of besides the rows and the config's ``metrics`` and
+#: ``fit``: the code that parses the rows and writes results.csv (store), the fits and
+#: their verdicts (stats), the samplers' declared facts the verdicts read (samplers), and
+#: the libraries that compute and format the numbers.  Relative to the repository root.
+TABLE_SOURCES = (
+    "harness/__init__.py",
+    "harness/assemble.py",
+    "harness/store.py",
+    "harness/values.py",
+    "harness/stats/*.py",
+    "samplers/*.py",
+)
+TABLE_LIBRARIES = ("numpy", "pandas", "scipy")
+_ROOT = Path(__file__).resolve().parents[1]
 
-    Keeps a fully cached rerun cheap (the convergence bootstrap is the costly part).
+
+def code_fingerprint(root: Path | None = None) -> str:
+    """sha256 over :data:`TABLE_SOURCES` (path and content, sorted), the versions of
+    :data:`TABLE_LIBRARIES` and Python's: the same rows give the same tables under the same
+    fingerprint (the fits are deterministic), so :func:`assemble_if_changed` may keep them."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    root = Path(root) if root is not None else _ROOT
+    h = hashlib.sha256()
+    for f in sorted({f for pattern in TABLE_SOURCES for f in root.glob(pattern)}):
+        h.update(f.relative_to(root).as_posix().encode() + b"\0")
+        h.update(hashlib.sha256(f.read_bytes()).digest())
+    for lib in TABLE_LIBRARIES:
+        try:
+            v = version(lib)
+        except PackageNotFoundError:
+            v = "-"
+        h.update(f"{lib} {v}\0".encode())
+    h.update(f"python {platform.python_version()}".encode())
+    return h.hexdigest()
+
+
+def assemble_if_changed(run_dir, submit=None) -> bool:
+    """:func:`assemble` unless the rows, the code and the CSVs are exactly those of the last
+    assembly (``.assembled.json`` records the inputs and the tables' sha256).
+
+    Keeps a fully cached rerun and a repeated ``samplerbench report`` cheap (the fits are
+    the costly part); any changed row file, config ``metrics``/``fit``, source file of
+    :data:`TABLE_SOURCES`, library version, or an edited or missing table re-assembles.
     Returns whether it assembled.
     """
     folder = RunFolder(run_dir=Path(run_dir))
@@ -84,6 +125,7 @@ def assemble_if_changed(run_dir, submit=None) -> bool:
         "rows": h.hexdigest(),
         "metrics": json.dumps(folder.config_metrics()),
         "fit": json.dumps(config_fit_range(folder.run_dir)),
+        "code": code_fingerprint(),
     }
     outputs = (folder.results_csv, folder.convergence_csv)
     stamp = folder.run_dir / ".assembled.json"

@@ -398,3 +398,54 @@ def test_relmse_noise_floor_is_the_rows_half_reference_floor():
     assert convergence.noise_floor(b, "s", "r", "relmse") == pytest.approx(want, rel=1e-9)
     full = float(np.mean(var / (ref.mean.astype(float) ** 2 + RELMSE_EPS)))
     assert abs(full / want - 1) > 0.3  # the full-mean formula is another number
+
+
+def test_report_refits_only_when_rows_or_code_change(tmp_path, monkeypatch, capsys):
+    # `samplerbench report` keeps results.csv and convergence.csv when the last assembly
+    # recorded the same row files, config fit settings and table code: the fits are
+    # deterministic, so refitting would write the same bytes (checked here too).
+    import json
+
+    from test_report_helpers import make_run
+
+    from harness import assemble
+
+    d = make_run(tmp_path / "run")
+    (d / "rows").mkdir()
+    for i, row in enumerate(pd.read_csv(d / "results.csv").to_dict("records")):
+        (d / "rows" / f"{i:04d}.json").write_text(json.dumps({"row": row}))
+    calls = []
+    fit = assemble.fit
+    monkeypatch.setattr(assemble, "fit", lambda *a, **k: calls.append(1) or fit(*a, **k))
+
+    def report():
+        assert cli.main(["report", str(d), "--workers", "1"]) == 0
+        return (d / "results.csv").read_bytes(), (d / "convergence.csv").read_bytes()
+
+    first = report()
+    assert len(calls) == 1 and (d / ".assembled.json").is_file()
+    assert report() == first and len(calls) == 1  # nothing changed: no fit
+    monkeypatch.setattr(assemble, "code_fingerprint", lambda: "other code")
+    assert report() == first and len(calls) == 2  # other code: refitted, the same tables
+    (d / "convergence.csv").write_bytes(first[1] + b"edited\n")
+    assert report() == first and len(calls) == 3  # an edited table is rebuilt
+    row = json.loads((d / "rows" / "0000.json").read_text())
+    row["row"]["mse"] *= 2
+    (d / "rows" / "0000.json").write_text(json.dumps(row))
+    assert report()[0] != first[0] and len(calls) == 4  # a changed row: re-assembled
+    capsys.readouterr()
+
+
+def test_code_fingerprint_follows_the_table_sources(tmp_path):
+    from harness.assemble import code_fingerprint
+
+    for f in ("harness/store.py", "harness/stats/convergence.py", "samplers/halton.py"):
+        (tmp_path / f).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / f).write_text("x = 1\n")
+    a = code_fingerprint(tmp_path)
+    assert code_fingerprint(tmp_path) == a
+    (tmp_path / "samplers/halton.py").write_text("x = 2\n")  # a sampler's declared facts
+    b = code_fingerprint(tmp_path)
+    (tmp_path / "harness/report").mkdir()
+    (tmp_path / "harness/report/page.py").write_text("x = 3\n")  # the page is not a table's code
+    assert b != a and code_fingerprint(tmp_path) == b

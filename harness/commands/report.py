@@ -26,8 +26,19 @@ def add_arguments(parser) -> None:
     )
 
 
+#: BLAS/OpenMP thread pools of the report's processes: one thread each (unless the
+#: environment says otherwise), set before numpy loads.  The report's parallelism is its
+#: worker processes; idle BLAS threads spinning beside them cost CPU time on a small
+#: machine (measured: the convergence fits of a quick.yaml run folder took ~1/3 more CPU
+#: time on 2 cores with OpenBLAS's default threads than with one).
+THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def run(args) -> int:
     import os
+
+    for k in THREAD_ENV:
+        os.environ.setdefault(k, "1")
 
     from harness import UserError
     from harness.report import build_report

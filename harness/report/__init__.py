@@ -23,7 +23,9 @@ def build_report(run_dir, rebuild_csv: bool = False, submit=None) -> Path:
     run_dir : path
         A run folder written by ``samplerbench run``.
     rebuild_csv : bool
-        Re-assemble results.csv / convergence.csv from ``rows/`` first.
+        Re-assemble results.csv / convergence.csv from ``rows/`` first, unless they are
+        those of the last assembly of the same rows by the same code
+        (:func:`harness.assemble.assemble_if_changed`: the same tables either way).
     submit : callable, optional
         ``Executor.submit`` of a process pool that fits the curves (when re-assembling)
         and runs the sections' slow computations (see
@@ -31,12 +33,12 @@ def build_report(run_dir, rebuild_csv: bool = False, submit=None) -> Path:
     """
     from .builder import ReportBuilder
 
-    if rebuild_csv and submit is not None and (Path(run_dir) / "rows").is_dir():
-        from harness.assemble import assemble
+    if rebuild_csv and (Path(run_dir) / "rows").is_dir():
+        from harness.assemble import assemble_if_changed
 
-        assemble(run_dir, submit=submit)  # the curves of each (scene, renderer) fitted in the pool
-        rebuild_csv = False
-    run = load_run(run_dir, rebuild=rebuild_csv)
+        # the curves of each (scene, renderer) fitted in the pool, when they are fitted
+        assemble_if_changed(run_dir, submit=submit)
+    run = load_run(run_dir)
     return ReportBuilder(run, submit=submit).build()
 
 

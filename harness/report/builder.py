@@ -102,6 +102,7 @@ class ReportBuilder:
         self.missing = None
         self.plots: dict = {}  # plot id -> spec, in page order
         self.missing_plots: list = []  # (section id, what, why)
+        self.page_order: list = []  # the page's section ids (build() sets it)
         self._figs: dict = {}  # plot id -> its <figure> (tasks' plots, placed by {{plot:ID}})
         # the rows of each curve and each render, looked up once: boolean masks over
         # results.csv per lookup were ~10 % of a build (thousands of lookups)
@@ -235,6 +236,7 @@ class ReportBuilder:
 
         self.missing = find_missing(self.run)
         page = page_sections(self)
+        self.page_order = [s.ID for s in page]
         content = {s.ID: self._section(s) for s in build_order(page)}
         sections = self._finish_tasks([(s.ID, s.TITLE, content[s.ID]) for s in page])
         sections = [(sid, title, self._missing_plots_html(sid) + body) for sid, title, body in sections]

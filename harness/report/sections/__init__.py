@@ -1,9 +1,11 @@
 """The report's sections, one module each, registered once here in page order.
 
 A section module has ``ID`` (the anchor), ``TITLE``, ``build(builder) -> html`` and
-optionally ``applies(builder) -> bool`` (absent: always shown) and ``LAST = True`` (built
-after every other section, shown in its place: the headline links its cells to the
-viewer groups that the image grid writes, and lists the plots the others could not draw).
+optionally ``applies(builder) -> bool`` (absent: always shown), ``FIRST = True`` (built
+before the others, shown in its place: a section that hands its slow work to the pool, so
+the workers start while this process builds the rest) and ``LAST = True`` (built after
+every other section, shown in its place: the headline links its cells to the viewer
+groups that the image grid writes, and lists the plots the others could not draw).
 Adding a section is one module and one entry of :data:`SECTIONS`.
 """
 
@@ -21,5 +23,6 @@ def page_sections(builder) -> list:
 
 
 def build_order(sections: list) -> list:
-    """Page order, with the ``LAST`` sections moved to the end (their page place is kept)."""
-    return sorted(sections, key=lambda s: bool(getattr(s, "LAST", False)))
+    """Page order, with the ``FIRST`` sections moved to the front and the ``LAST`` ones to
+    the end (their page place is kept)."""
+    return sorted(sections, key=lambda s: 2 if getattr(s, "LAST", False) else 0 if getattr(s, "FIRST", False) else 1)

@@ -17,6 +17,7 @@ from ..fmt import e, fmt, slug, text
 
 ID = "artifacts"
 TITLE = "Artifacts"
+FIRST = True  # its tasks go to the pool first: the workers compute while the other sections build
 COLUMNS = ("spectral_flatness", "lowfreq_ratio", "autocorr_lag1", "moran_z", "peak_score")
 #: statistics drawn on a log axis when every value is positive (matplotlib's symlog before)
 LOG_STATISTICS = ("peak_score", "lowfreq_ratio")

@@ -84,7 +84,9 @@ def missing_html(b) -> str:
         "plots": "plots not drawn",
     }
     kinds = list(m.items()) if m else []
-    plots = [f"{sid}: {what} — {why}" for sid, what, why in b.missing_plots]
+    order = {sid: i for i, sid in enumerate(b.page_order)}  # page order, whatever the build order
+    missing = sorted(b.missing_plots, key=lambda m: order.get(m[0], len(order)))
+    plots = [f"{sid}: {what} — {why}" for sid, what, why in missing]
     if plots:
         kinds.append(("plots", plots))
     if not any(v for _, v in kinds):

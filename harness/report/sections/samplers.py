@@ -17,6 +17,7 @@ from ..fmt import SUB, e, fmt, slug
 
 ID = "samplers"
 TITLE = "Samplers"
+FIRST = True  # its tasks go to the pool first: the workers compute while the other sections build
 MAX_VIEW_SPP = 1024  # points drawn in one pixel's scatter
 LAG_BLOCK = 16  # pixels per side of the block whose neighbours are paired
 LAG_SAMPLES = 8  # sample indices paired per pixel
