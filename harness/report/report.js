@@ -397,13 +397,16 @@ const SBP = (function () {
     for (const t of out) if (isHidden(sec, t.meta)) t.visible = "legendonly";
     return [out, notes];
   }
+  const MODEBAR = 24;
   function figure(spec) {
     const sec = spec.section, panels = spec.panels, n = panels.length;
     const ncol = n > 1 ? (spec.columns || n) : 1, nrow = Math.ceil(n / ncol);
     const gx = n > 1 ? (spec.kind === "null" ? 0.025 : 0.09) : 0, gy = nrow > 1 ? 0.12 / nrow + 0.04 : 0;
-    const layout = {margin: {l: n > 1 && spec.ylabel ? 84 : 60, r: 12, t: spec.kind === "null" ? 72 : n > 1 ? 58 : 34, b: 46}, font: {size: 12, family: "system-ui, sans-serif"},
+    // the top MODEBAR px are the modebar's row (always shown where the device has no hover):
+    // the title and the panels' titles start below it instead of under its buttons
+    const layout = {margin: {l: n > 1 && spec.ylabel ? 84 : 60, r: 12, t: MODEBAR + (spec.kind === "null" ? 72 : n > 1 ? 58 : 34), b: 46}, font: {size: 12, family: "system-ui, sans-serif"},
                     plot_bgcolor: "#fff", paper_bgcolor: "#fff", hovermode: "closest", annotations: [],
-                    title: {text: spec.title, font: {size: 13}, x: 0.01, xanchor: "left", y: 0.985, yanchor: "top"},
+                    title: {text: spec.title, font: {size: 13}, x: 0.01, xanchor: "left", y: 1, yanchor: "top", pad: {t: MODEBAR + 6}},
                     legend: {title: {text: spec.legend_title || ""}, font: {size: 11}, tracegroupgap: 2}};
     let data = [];
     panels.forEach((p, k) => {
@@ -432,8 +435,8 @@ const SBP = (function () {
     if (n > 1 && spec.ylabel) layout.annotations.push({text: spec.ylabel, xref: "paper", yref: "paper", x: 0, xshift: -72,
       y: 0.5, textangle: -90, showarrow: false, font: {size: 12}});
     const square = panels.every(p => p.square);
-    layout.height = spec.kind === "null" ? 110 + 26 * Math.max(...panels.map(p => (p.yticklabels || []).length)) :
-      n > 1 ? (square ? 60 + 250 * nrow : 70 + 210 * nrow) : 390;
+    layout.height = MODEBAR + (spec.kind === "null" ? 110 + 26 * Math.max(...panels.map(p => (p.yticklabels || []).length)) :
+      n > 1 ? (square ? 60 + 250 * nrow : 70 + 210 * nrow) : 390);
     layout.showlegend = spec.legend !== false && data.some(t => t.showlegend !== false && t.name);
     return [data, layout];
   }

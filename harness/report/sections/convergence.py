@@ -24,6 +24,10 @@ FLOOR_COLUMNS = {
     "rmse_corrected": ("mse", "mse_corrected"),
     "relmse": ("relmse", "relmse_corrected"),
     "relmse_corrected": ("relmse", "relmse_corrected"),
+    # the blurred error's floor, as the fitter takes it (harness.stats.convergence.METRICS)
+    "blur_mse": ("blur_mse", "blur_mse_corrected"),
+    "blur_mse_corrected": ("blur_mse", "blur_mse_corrected"),
+    "blur_rmse_corrected": ("blur_mse", "blur_mse_corrected"),
 }
 CONFIDENCE = 0.95
 
@@ -51,12 +55,16 @@ def noise_floor(b, scene, renderer, metric) -> float | None:
         v = float(np.mean(np.nan_to_num(var))) if var is not None else None
     if v is None or not v > 0:
         return None
-    return float(np.sqrt(v)) if metric.startswith("rmse") else v
+    return float(np.sqrt(v)) if _is_rmse(metric) else v
+
+
+def _is_rmse(metric: str) -> bool:
+    return metric.startswith(("rmse", "blur_rmse"))
 
 
 def metric_exponent_scale(metric: str) -> float:
     """Rate of ``metric`` relative to MSE: RMSE-like metrics fall at half the MSE rate."""
-    return 0.5 if metric.startswith("rmse") else 1.0
+    return 0.5 if _is_rmse(metric) else 1.0
 
 
 def axis_label(metric: str) -> str:
