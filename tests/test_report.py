@@ -449,3 +449,28 @@ def test_code_fingerprint_follows_the_table_sources(tmp_path):
     (tmp_path / "harness/report").mkdir()
     (tmp_path / "harness/report/page.py").write_text("x = 3\n")  # the page is not a table's code
     assert b != a and code_fingerprint(tmp_path) == b
+
+
+def test_blur_noise_floor_is_the_rows_floor():
+    # the blurred error's curves are fitted with the floor blur_mse - blur_mse_corrected
+    # (harness.stats.convergence.METRICS); the plot draws the same line (the median over
+    # the rows, exact here), and its RMSE curve the square root
+    from types import SimpleNamespace
+
+    rows = [
+        dict(scene="s", renderer="r", label="random", sampler="random", spp=4, seed=k, blur_mse=m, blur_mse_corrected=c)
+        for k, (m, c) in enumerate([(5e-3, 4e-3), (6e-3, 4.5e-3), (7e-3, 5.8e-3)])
+    ]
+    run = SimpleNamespace(
+        results=pd.DataFrame(rows),
+        convergence=pd.DataFrame(),
+        run_dir=Path("."),
+        labels=["random"],
+        config={},
+        renderers=["r"],
+        scenes=["s"],
+        spps=[4],
+    )
+    b = ReportBuilder(run)
+    assert convergence.noise_floor(b, "s", "r", "blur_mse_corrected") == pytest.approx(1.2e-3, rel=1e-9)
+    assert convergence.noise_floor(b, "s", "r", "blur_rmse_corrected") == pytest.approx(1.2e-3**0.5, rel=1e-9)

@@ -1,7 +1,9 @@
 """``samplerbench report RUN_DIR``: (re)build results.csv, convergence.csv and index.html.
 
-Reads only the run folder (rows, renders, references); nothing is rendered.  The last
-line printed is the path of ``index.html``.
+Reads only the run folder (rows, renders, references); nothing is rendered.  results.csv
+and convergence.csv are kept when the last assembly recorded the same rows, config and
+table code (:func:`harness.assemble.assemble_if_changed`: a refit would write the same
+bytes).  The last line printed is the path of ``index.html``.
 """
 
 from __future__ import annotations
