@@ -311,6 +311,19 @@ const SBP = (function () {
       a.exponentformat = "power";
       const [lo, hi] = extent(p, key);   // over a decade: label the decades only (minor labels crowd)
       if (hi / lo > 12) a.dtick = 1;
+      else if (lo > 0 && hi > lo) {      // under one: 1-2-5 ticks (plotly's own step there is linear
+        let vals = [];                   // in the value, and its labels pile up at the top);
+        for (const ms of [[1, 2, 5], [1, 2, 3, 5]]) {  // values past the axis' padded range are not drawn
+          vals = [];
+          for (let e = Math.floor(lg10(lo)) - 1; e <= Math.ceil(lg10(hi)); e++)
+            for (const m of ms) { const v = m * Math.pow(10, e); if (v >= lo / 1.25 && v <= hi * 1.25) vals.push([m, e, v]); }
+          if (vals.length >= 3) break;
+        }
+        if (vals.length >= 2) {
+          a.tickvals = vals.map(t => t[2]);
+          a.ticktext = vals.map(([m, e, v]) => e < -3 || e > 4 ? (m === 1 ? "" : m + "×") + "10<sup>" + String(e).replace("-", "\u2212") + "</sup>" : String(+v.toPrecision(3)));
+        }
+      }
     }
     return a;
   }
