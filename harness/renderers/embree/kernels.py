@@ -26,6 +26,7 @@ weight (no change); chunk sizes 4k-128k paths (2^15 best, 4k 20% slower).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numba
@@ -365,7 +366,7 @@ def env_sample(u1, u2, st):
 
 # -- emitter sampling -------------------------------------------------------------------
 @_jit(inline=True)
-def sample_emitter(uc, u1, u2, ox, oy, oz, st):
+def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True):
     """Next-event sample from shading point o: a uniformly chosen emitter (Mitsuba's
     ``Scene::sample_emitter``), then a point / direction on it.
 
@@ -373,6 +374,8 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st):
     the value is the radiance for area and environment emitters (``pdf`` their solid-
     angle density, emitter choice included), intensity / dist^2 for point lights (times
     the falloff for spots) and the irradiance for directional lights (``delta``: no MIS).
+    ``delta_lights`` False (a constant of a :func:`_shade_kernel` variant): the scene
+    has none, and their code is left out.
     """
     n_em = st.num_emitters
     e = min(int(np.float64(uc) * n_em), n_em - 1)
@@ -396,7 +399,7 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st):
         pdf_em = dist2 * lt[li, 12]
         pdf_em = pdf_em / cos_l
         return (valid, wx, wy, wz, dist * ONE_MINUS_SHADOW_EPS, lt[li, 13], lt[li, 14], lt[li, 15], pdf_em, False)
-    if e < st.num_area + st.point_table.shape[0]:
+    if delta_lights and e < st.num_area + st.point_table.shape[0]:
         p = st.point_table[e - st.num_area]
         sel = np.float32(n_em)  # the choice's probability 1 / n_em divides the value
         if p[6] == TWO:
@@ -1117,359 +1120,412 @@ def retire(n, ps, out, op):
             out[lane[i], 2] = acc[i, 2] * op[i]
 
 
-@_jit
-def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
-    """Scatter at the hit points: next-event estimation and BSDF sampling.
+def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, one_sided: bool):
+    """The :func:`shade` kernel compiled for a kind of scene: the code of the materials
+    whose bit ``1 << MAT_*`` is set in ``materials``, of masks (``mask``), of smooth
+    shading (``smooth``), of light samples on point, spot or directional lights
+    (``delta_lights``) and of one-sided materials (``one_sided``) is left out where it
+    is not set.
 
-    For the first ``m`` lanes (as left by :func:`hits`): multiplies ``beta`` by the
-    BSDF weight, writes the valid light samples of non-delta BSDFs as shadow rays
-    (``sr``, compacted; their unoccluded contribution in ``sr.contrib``) and replaces
-    ``O``, ``D``, ``prev_pdf``, ``prev_delta`` (and ``eta`` through glass) with the
-    next ray.  ``u`` holds the bounce's samples, column = block offset
-    (:func:`layout.bounce_offsets`).  ``tex_albedo`` (m, 3) overrides the
-    per-triangle albedo when it has rows (textured scenes), ``tex_opacity`` (m,) a mask's
-    per-triangle opacity (textured masks).  Returns the number of shadow rays.
+    Each branch left out is one the scene's lanes never take, so every variant computes
+    the same bits; the smaller loop is faster (Cornell box: see docs/PERFORMANCE.md).
+    Numba freezes the flags (closure constants) and caches each variant on its own.
     """
-    O, D, beta, prev_pdf, tri, cos_o = ps.O, ps.D, ps.beta, ps.prev_pdf, ps.tri, ps.cos_o
-    normal, tan_s, tan_t, albedo = st.normal, st.tan_s, st.tan_t, st.albedo
-    mat_type, mat_param = st.mat_type, st.mat_param
-    s_org, s_dir, s_tfar, s_lane, s_contrib = sr.org, sr.dir, sr.tfar, sr.lane, sr.contrib
-    textured = tex_albedo.shape[0] > 0
-    s = 0
-    for i in range(m):
-        k = tri[i]
-        mt = mat_type[k]
-        was_valid = ps.valid[i]
-        ps.valid[i] = 1  # a scattering vertex (Mitsuba's valid_ray)
-        px, py, pz = O[i, 0], O[i, 1], O[i, 2]
-        nx, ny, nz = normal[k, 0], normal[k, 1], normal[k, 2]
-        co = cos_o[i]
-        if math.copysign(1.0, co) < 0:  # the normal facing the incoming ray
-            nx, ny, nz = -nx, -ny, -nz
-        mm = fmax(fmax(abs(px), abs(py)), abs(pz))
-        mm = (mm + ONE) * RAY_EPS
-        ox = nx * mm + px
-        oy = ny * mm + py
-        oz = nz * mm + pz
-        dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
-        ci = abs(co)  # cos(wi, n) on the incoming side
-        # two-sided BSDFs of a smooth-shaded mesh: evaluated and sampled in the frame of
-        # the interpolated normal; ray origins leave on the side of their direction
-        smooth = (
-            st.smooth
-            and st.smooth_tri[k] != 0
-            and mt != MAT_THIN_DIELECTRIC
-            and mt != MAT_DIELECTRIC
-            and mt != MAT_ROUGH_DIELECTRIC
-        )
-        fx, fy, fz = nx, ny, nz  # the geometric normal facing the incoming ray
-        ts0, ts1, ts2 = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
-        tt0, tt1, tt2 = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
-        as0, as1, as2 = st.sh_s[k, 0], st.sh_s[k, 1], st.sh_s[k, 2]
-        at0, at1, at2 = st.sh_t[k, 0], st.sh_t[k, 1], st.sh_t[k, 2]
-        if smooth:
-            nx, ny, nz = shading_normal(st.vnormal[k], ps.bu[i], ps.bv[i], dx, dy, dz)
-            ci = np.float32(-(nx * dx + ny * dy + nz * dz))
-            ts0, ts1, ts2, tt0, tt1, tt2 = tangent_frame(nx, ny, nz)
-            # Mitsuba's sh_frame.s: dp/du (along sh_s) made orthogonal to the shading normal
-            c = np.float32(nx * as0 + ny * as1 + nz * as2)
-            as0, as1, as2 = np.float32(as0 - c * nx), np.float32(as1 - c * ny), np.float32(as2 - c * nz)
-            il = np.float32(ONE / math.sqrt(as0 * as0 + as1 * as1 + as2 * as2))
-            as0, as1, as2 = np.float32(as0 * il), np.float32(as1 * il), np.float32(as2 * il)
-            at0 = np.float32(ny * as2 - nz * as1)
-            at1 = np.float32(nz * as0 - nx * as2)
-            at2 = np.float32(nx * as1 - ny * as0)
+    THIN = bool(materials >> MAT_THIN_DIELECTRIC & 1)
+    DIELECTRIC = bool(materials >> MAT_DIELECTRIC & 1)
+    CONDUCTOR = bool(materials >> MAT_CONDUCTOR & 1)
+    ROUGH_DIELECTRIC = bool(materials >> MAT_ROUGH_DIELECTRIC & 1)
+    ROUGH_CONDUCTOR = bool(materials >> MAT_ROUGH_CONDUCTOR & 1)
+    PLASTICS = bool(materials >> MAT_PLASTIC & 1 or materials >> MAT_ROUGH_PLASTIC & 1)
+    MASK = bool(mask)
+    SMOOTH = bool(smooth)
+    DELTA = bool(delta_lights)
+    ONE_SIDED = bool(one_sided)
 
-        if mat_param[k, P_ONE_SIDED] != ZERO:
-            # a one-sided BSDF (Mitsuba's, not in twosided) hit from the back of its
-            # shading normal (unturned: the interpolated one on a smooth mesh) is black:
-            # no light sample, the path ends (finish retires a zero throughput)
-            back = co <= ZERO
+    @_jit
+    def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
+        """Scatter at the hit points: next-event estimation and BSDF sampling.
+
+        For the first ``m`` lanes (as left by :func:`hits`): multiplies ``beta`` by the
+        BSDF weight, writes the valid light samples of non-delta BSDFs as shadow rays
+        (``sr``, compacted; their unoccluded contribution in ``sr.contrib``) and replaces
+        ``O``, ``D``, ``prev_pdf``, ``prev_delta`` (and ``eta`` through glass) with the
+        next ray.  ``u`` holds the bounce's samples, column = block offset
+        (:func:`layout.bounce_offsets`).  ``tex_albedo`` (m, 3) overrides the
+        per-triangle albedo when it has rows (textured scenes), ``tex_opacity`` (m,) a mask's
+        per-triangle opacity (textured masks).  Returns the number of shadow rays.
+        """
+        O, D, beta, prev_pdf, tri, cos_o = ps.O, ps.D, ps.beta, ps.prev_pdf, ps.tri, ps.cos_o
+        normal, tan_s, tan_t, albedo = st.normal, st.tan_s, st.tan_t, st.albedo
+        mat_type, mat_param = st.mat_type, st.mat_param
+        s_org, s_dir, s_tfar, s_lane, s_contrib = sr.org, sr.dir, sr.tfar, sr.lane, sr.contrib
+        textured = tex_albedo.shape[0] > 0
+        s = 0
+        for i in range(m):
+            k = tri[i]
+            mt = mat_type[k]
+            if MASK:
+                was_valid = ps.valid[i]
+                ps.valid[i] = 1  # a scattering vertex (Mitsuba's valid_ray)
+            px, py, pz = O[i, 0], O[i, 1], O[i, 2]
+            nx, ny, nz = normal[k, 0], normal[k, 1], normal[k, 2]
+            co = cos_o[i]
+            if math.copysign(1.0, co) < 0:  # the normal facing the incoming ray
+                nx, ny, nz = -nx, -ny, -nz
+            mm = fmax(fmax(abs(px), abs(py)), abs(pz))
+            mm = (mm + ONE) * RAY_EPS
+            ox = nx * mm + px
+            oy = ny * mm + py
+            oz = nz * mm + pz
+            dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
+            ci = abs(co)  # cos(wi, n) on the incoming side
+            # two-sided BSDFs of a smooth-shaded mesh: evaluated and sampled in the frame of
+            # the interpolated normal; ray origins leave on the side of their direction
+            smooth = (
+                SMOOTH
+                and st.smooth_tri[k] != 0
+                and mt != MAT_THIN_DIELECTRIC
+                and mt != MAT_DIELECTRIC
+                and mt != MAT_ROUGH_DIELECTRIC
+            )
+            fx, fy, fz = nx, ny, nz  # the geometric normal facing the incoming ray
+            ts0, ts1, ts2 = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
+            tt0, tt1, tt2 = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
+            as0, as1, as2 = st.sh_s[k, 0], st.sh_s[k, 1], st.sh_s[k, 2]
+            at0, at1, at2 = st.sh_t[k, 0], st.sh_t[k, 1], st.sh_t[k, 2]
             if smooth:
-                vn, b1, b2 = st.vnormal[k], ps.bu[i], ps.bv[i]
-                back = (
-                    (vn[0] + (vn[3] - vn[0]) * b1 + (vn[6] - vn[0]) * b2) * dx
-                    + (vn[1] + (vn[4] - vn[1]) * b1 + (vn[7] - vn[1]) * b2) * dy
-                    + (vn[2] + (vn[5] - vn[2]) * b1 + (vn[8] - vn[2]) * b2) * dz
-                ) >= ZERO
-            if back:
-                beta[i, 0], beta[i, 1], beta[i, 2] = ZERO, ZERO, ZERO
+                nx, ny, nz = shading_normal(st.vnormal[k], ps.bu[i], ps.bv[i], dx, dy, dz)
+                ci = np.float32(-(nx * dx + ny * dy + nz * dz))
+                ts0, ts1, ts2, tt0, tt1, tt2 = tangent_frame(nx, ny, nz)
+                # Mitsuba's sh_frame.s: dp/du (along sh_s) made orthogonal to the shading normal
+                c = np.float32(nx * as0 + ny * as1 + nz * as2)
+                as0, as1, as2 = np.float32(as0 - c * nx), np.float32(as1 - c * ny), np.float32(as2 - c * nz)
+                il = np.float32(ONE / math.sqrt(as0 * as0 + as1 * as1 + as2 * as2))
+                as0, as1, as2 = np.float32(as0 * il), np.float32(as1 * il), np.float32(as2 * il)
+                at0 = np.float32(ny * as2 - nz * as1)
+                at1 = np.float32(nz * as0 - nx * as2)
+                at2 = np.float32(nx * as1 - ny * as0)
+
+            if ONE_SIDED and mat_param[k, P_ONE_SIDED] != ZERO:
+                # a one-sided BSDF (Mitsuba's, not in twosided) hit from the back of its
+                # shading normal (unturned: the interpolated one on a smooth mesh) is black:
+                # no light sample, the path ends (finish retires a zero throughput)
+                back = co <= ZERO
+                if smooth:
+                    vn, b1, b2 = st.vnormal[k], ps.bu[i], ps.bv[i]
+                    back = (
+                        (vn[0] + (vn[3] - vn[0]) * b1 + (vn[6] - vn[0]) * b2) * dx
+                        + (vn[1] + (vn[4] - vn[1]) * b1 + (vn[7] - vn[1]) * b2) * dy
+                        + (vn[2] + (vn[5] - vn[2]) * b1 + (vn[8] - vn[2]) * b2) * dz
+                    ) >= ZERO
+                if back:
+                    beta[i, 0], beta[i, 1], beta[i, 2] = ZERO, ZERO, ZERO
+                    ps.prev_delta[i] = 1
+                    prev_pdf[i] = ONE
+                    continue
+
+            if THIN and mt == MAT_THIN_DIELECTRIC:
+                # a thin slab: delta reflection (all internal bounces summed) or straight through
                 ps.prev_delta[i] = 1
                 prev_pdf[i] = ONE
+                if u[i, L.BSDF_LOBE] <= thin_dielectric_reflectance(ci, mat_param[k, 0]):
+                    D[i, 0], D[i, 1], D[i, 2] = dx + TWO * ci * nx, dy + TWO * ci * ny, dz + TWO * ci * nz
+                    O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+                    for c in range(3):
+                        beta[i, c] = beta[i, c] * mat_param[k, 5 + c]
+                else:
+                    O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
+                    for c in range(3):
+                        beta[i, c] = beta[i, c] * mat_param[k, 8 + c]
                 continue
 
-        if mt == MAT_THIN_DIELECTRIC:
-            # a thin slab: delta reflection (all internal bounces summed) or straight through
-            ps.prev_delta[i] = 1
-            prev_pdf[i] = ONE
-            if u[i, L.BSDF_LOBE] <= thin_dielectric_reflectance(ci, mat_param[k, 0]):
-                D[i, 0], D[i, 1], D[i, 2] = dx + TWO * ci * nx, dy + TWO * ci * ny, dz + TWO * ci * nz
-                O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
-                for c in range(3):
-                    beta[i, c] = beta[i, c] * mat_param[k, 5 + c]
-            else:
-                O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
-                for c in range(3):
-                    beta[i, c] = beta[i, c] * mat_param[k, 8 + c]
-            continue
+            if (DIELECTRIC and mt == MAT_DIELECTRIC) or (CONDUCTOR and mt == MAT_CONDUCTOR):
+                # delta BSDFs: no light sample (Mitsuba samples emitters only for smooth BSDFs)
+                ps.prev_delta[i] = 1
+                prev_pdf[i] = ONE
+                rx, ry, rz = dx + TWO * ci * nx, dy + TWO * ci * ny, dz + TWO * ci * nz  # mirror
+                if CONDUCTOR and mt == MAT_CONDUCTOR:
+                    for c in range(3):
+                        beta[i, c] = beta[i, c] * fresnel_conductor(ci, mat_param[k, c], mat_param[k, 3 + c])
+                    D[i, 0], D[i, 1], D[i, 2] = rx, ry, rz
+                    O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+                    if smooth:
+                        O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm, rx, ry, rz)
+                    continue
+                # dielectric: cos_i against the unflipped normal (outside = where it points)
+                r, cos_t, eta_it, eta_ti = fresnel_dielectric(co, mat_param[k, 0])
+                if u[i, L.BSDF_LOBE] <= r:
+                    D[i, 0], D[i, 1], D[i, 2] = rx, ry, rz
+                    O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+                else:
+                    # refract: wo = -eta_ti wi_tangent + cos_t n (unflipped n), wi = -d
+                    gx, gy, gz = normal[k, 0], normal[k, 1], normal[k, 2]
+                    tx = eta_ti * (dx + co * gx) + cos_t * gx
+                    ty = eta_ti * (dy + co * gy) + cos_t * gy
+                    tz = eta_ti * (dz + co * gz) + cos_t * gz
+                    D[i, 0], D[i, 1], D[i, 2] = tx, ty, tz
+                    O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
+                    f = eta_ti * eta_ti  # radiance is compressed into the denser medium
+                    beta[i, 0], beta[i, 1], beta[i, 2] = beta[i, 0] * f, beta[i, 1] * f, beta[i, 2] * f
+                    ps.eta[i] = ps.eta[i] * eta_it
+                continue
 
-        if mt == MAT_DIELECTRIC or mt == MAT_CONDUCTOR:
-            # delta BSDFs: no light sample (Mitsuba samples emitters only for smooth BSDFs)
-            ps.prev_delta[i] = 1
-            prev_pdf[i] = ONE
-            rx, ry, rz = dx + TWO * ci * nx, dy + TWO * ci * ny, dz + TWO * ci * nz  # mirror
-            if mt == MAT_CONDUCTOR:
-                for c in range(3):
-                    beta[i, c] = beta[i, c] * fresnel_conductor(ci, mat_param[k, c], mat_param[k, 3 + c])
-                D[i, 0], D[i, 1], D[i, 2] = rx, ry, rz
+            ps.prev_delta[i] = 0
+            if ROUGH_DIELECTRIC and mt == MAT_ROUGH_DIELECTRIC:
+                # an interface whose outside is where the (unflipped) face normal points; the
+                # light sample and the next ray leave on the side of their direction
+                mp = mat_param[k]
+                gx, gy, gz = normal[k, 0], normal[k, 1], normal[k, 2]
+                if mp[1] == mp[2]:
+                    sx_, sy_, sz_ = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
+                    tx_, ty_, tz_ = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
+                else:
+                    sx_, sy_, sz_ = st.sh_s[k, 0], st.sh_s[k, 1], st.sh_s[k, 2]
+                    tx_, ty_, tz_ = st.sh_t[k, 0], st.sh_t[k, 1], st.sh_t[k, 2]
+                wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
+                wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
+                wiz = co
+                b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
+                valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
+                    u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], px, py, pz, st, DELTA
+                )
+                if valid:
+                    wox = sx_ * wx + sy_ * wy + sz_ * wz
+                    woy = tx_ * wx + ty_ * wy + tz_ * wz
+                    woz = gx * wx + gy * wy + gz * wz
+                    f0, f1, f2, pb = rough_dielectric_eval(wix, wiy, wiz, wox, woy, woz, mp)
+                    if pb > ZERO:
+                        g = ONE if delta else mis_power(pdf_em, pb) / pdf_em
+                        side = mm if woz >= ZERO else -mm
+                        s_org[s, 0], s_org[s, 1], s_org[s, 2] = gx * side + px, gy * side + py, gz * side + pz
+                        s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
+                        s_tfar[s] = tfar
+                        s_lane[s] = i
+                        s_contrib[s, 0] = b0 * (f0 * g * e0)
+                        s_contrib[s, 1] = b1 * (f1 * g * e1)
+                        s_contrib[s, 2] = b2 * (f2 * g * e2)
+                        s += 1
+                valid, wox, woy, woz, w0, w1, w2, pdf, eta_sel = rough_dielectric_sample(
+                    wix, wiy, wiz, u[i, L.BSDF_LOBE], u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1], mp
+                )
+                if valid:
+                    beta[i, 0], beta[i, 1], beta[i, 2] = b0 * w0, b1 * w1, b2 * w2
+                    prev_pdf[i] = pdf
+                    ps.eta[i] = ps.eta[i] * eta_sel
+                else:
+                    beta[i, 0] = beta[i, 1] = beta[i, 2] = ZERO
+                    prev_pdf[i] = ONE
+                D[i, 0] = sx_ * wox + tx_ * woy + gx * woz
+                D[i, 1] = sy_ * wox + ty_ * woy + gy * woz
+                D[i, 2] = sz_ * wox + tz_ * woy + gz * woz
+                side = mm if woz >= ZERO else -mm
+                O[i, 0], O[i, 1], O[i, 2] = gx * side + px, gy * side + py, gz * side + pz
+                continue
+
+            if ROUGH_CONDUCTOR and mt == MAT_ROUGH_CONDUCTOR:
+                au, av = mat_param[k, 6], mat_param[k, 7]
+                dist = np.int64(mat_param[k, 8])
+                vis = mat_param[k, 9] == ZERO
+                if au == av:  # isotropic: any tangent frame
+                    sx_, sy_, sz_ = ts0, ts1, ts2
+                    tx_, ty_, tz_ = tt0, tt1, tt2
+                else:  # anisotropic: Mitsuba's shading frame (s along dp/du)
+                    sx_, sy_, sz_ = as0, as1, as2
+                    tx_, ty_, tz_ = at0, at1, at2
+                wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
+                wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
+                wiz = ci
+                b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
+                valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
+                    u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st, DELTA
+                )
+                if valid:
+                    wox = sx_ * wx + sy_ * wy + sz_ * wz
+                    woy = tx_ * wx + ty_ * wy + tz_ * wz
+                    woz = nx * wx + ny * wy + nz * wz
+                    fc, pb, cih = mf_eval(wix, wiy, wiz, wox, woy, woz, dist, au, av, vis)
+                    if fc > ZERO:
+                        wmis = ONE if delta else mis_power(pdf_em, pb)
+                        g = fc * wmis / (ONE if delta else pdf_em)
+                        s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
+                        if smooth:
+                            s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(
+                                ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz
+                            )
+                        s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
+                        s_tfar[s] = tfar
+                        s_lane[s] = i
+                        s_contrib[s, 0] = b0 * (g * fresnel_conductor(cih, mat_param[k, 0], mat_param[k, 3]) * e0)
+                        s_contrib[s, 1] = b1 * (g * fresnel_conductor(cih, mat_param[k, 1], mat_param[k, 4]) * e1)
+                        s_contrib[s, 2] = b2 * (g * fresnel_conductor(cih, mat_param[k, 2], mat_param[k, 5]) * e2)
+                        s += 1
+                valid, wox, woy, woz, wgt, pdf, cih = mf_reflect(
+                    wix, wiy, wiz, dist, au, av, vis, u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1]
+                )
+                if valid:
+                    for c in range(3):
+                        beta[i, c] = beta[i, c] * (wgt * fresnel_conductor(cih, mat_param[k, c], mat_param[k, 3 + c]))
+                    prev_pdf[i] = pdf
+                else:
+                    beta[i, 0] = beta[i, 1] = beta[i, 2] = ZERO
+                    prev_pdf[i] = ONE
+                D[i, 0] = sx_ * wox + tx_ * woy + nx * woz
+                D[i, 1] = sy_ * wox + ty_ * woy + ny * woz
+                D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
                 O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
                 if smooth:
-                    O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm, rx, ry, rz)
+                    O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
+                        ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
+                    )
                 continue
-            # dielectric: cos_i against the unflipped normal (outside = where it points)
-            r, cos_t, eta_it, eta_ti = fresnel_dielectric(co, mat_param[k, 0])
-            if u[i, L.BSDF_LOBE] <= r:
-                D[i, 0], D[i, 1], D[i, 2] = rx, ry, rz
-                O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
-            else:
-                # refract: wo = -eta_ti wi_tangent + cos_t n (unflipped n), wi = -d
-                gx, gy, gz = normal[k, 0], normal[k, 1], normal[k, 2]
-                tx = eta_ti * (dx + co * gx) + cos_t * gx
-                ty = eta_ti * (dy + co * gy) + cos_t * gy
-                tz = eta_ti * (dz + co * gz) + cos_t * gz
-                D[i, 0], D[i, 1], D[i, 2] = tx, ty, tz
-                O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
-                f = eta_ti * eta_ti  # radiance is compressed into the denser medium
-                beta[i, 0], beta[i, 1], beta[i, 2] = beta[i, 0] * f, beta[i, 1] * f, beta[i, 2] * f
-                ps.eta[i] = ps.eta[i] * eta_it
-            continue
 
-        ps.prev_delta[i] = 0
-        if mt == MAT_ROUGH_DIELECTRIC:
-            # an interface whose outside is where the (unflipped) face normal points; the
-            # light sample and the next ray leave on the side of their direction
-            mp = mat_param[k]
-            gx, gy, gz = normal[k, 0], normal[k, 1], normal[k, 2]
-            if mp[1] == mp[2]:
-                sx_, sy_, sz_ = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
-                tx_, ty_, tz_ = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
+            if textured:
+                r0, r1, r2 = tex_albedo[i, 0], tex_albedo[i, 1], tex_albedo[i, 2]
             else:
-                sx_, sy_, sz_ = st.sh_s[k, 0], st.sh_s[k, 1], st.sh_s[k, 2]
-                tx_, ty_, tz_ = st.sh_t[k, 0], st.sh_t[k, 1], st.sh_t[k, 2]
-            wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
-            wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
-            wiz = co
-            b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
-            valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], px, py, pz, st
-            )
-            if valid:
-                wox = sx_ * wx + sy_ * wy + sz_ * wz
-                woy = tx_ * wx + ty_ * wy + tz_ * wz
-                woz = gx * wx + gy * wy + gz * wz
-                f0, f1, f2, pb = rough_dielectric_eval(wix, wiy, wiz, wox, woy, woz, mp)
-                if pb > ZERO:
-                    g = ONE if delta else mis_power(pdf_em, pb) / pdf_em
-                    side = mm if woz >= ZERO else -mm
-                    s_org[s, 0], s_org[s, 1], s_org[s, 2] = gx * side + px, gy * side + py, gz * side + pz
-                    s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
-                    s_tfar[s] = tfar
-                    s_lane[s] = i
-                    s_contrib[s, 0] = b0 * (f0 * g * e0)
-                    s_contrib[s, 1] = b1 * (f1 * g * e1)
-                    s_contrib[s, 2] = b2 * (f2 * g * e2)
-                    s += 1
-            valid, wox, woy, woz, w0, w1, w2, pdf, eta_sel = rough_dielectric_sample(
-                wix, wiy, wiz, u[i, L.BSDF_LOBE], u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1], mp
-            )
-            if valid:
-                beta[i, 0], beta[i, 1], beta[i, 2] = b0 * w0, b1 * w1, b2 * w2
-                prev_pdf[i] = pdf
-                ps.eta[i] = ps.eta[i] * eta_sel
-            else:
-                beta[i, 0] = beta[i, 1] = beta[i, 2] = ZERO
-                prev_pdf[i] = ONE
-            D[i, 0] = sx_ * wox + tx_ * woy + gx * woz
-            D[i, 1] = sy_ * wox + ty_ * woy + gy * woz
-            D[i, 2] = sz_ * wox + tz_ * woy + gz * woz
-            side = mm if woz >= ZERO else -mm
-            O[i, 0], O[i, 1], O[i, 2] = gx * side + px, gy * side + py, gz * side + pz
-            continue
-
-        if mt == MAT_ROUGH_CONDUCTOR:
-            au, av = mat_param[k, 6], mat_param[k, 7]
-            dist = np.int64(mat_param[k, 8])
-            vis = mat_param[k, 9] == ZERO
-            if au == av:  # isotropic: any tangent frame
+                r0, r1, r2 = albedo[k, 0], albedo[k, 1], albedo[k, 2]
+            if PLASTICS and (mt == MAT_PLASTIC or mt == MAT_ROUGH_PLASTIC):
+                # plastics: the diffuse base's light sample, then Mitsuba's lobe choice (BSDF_LOBE)
+                rough = mt == MAT_ROUGH_PLASTIC
+                mp = mat_param[k]
+                table = st.rough_table[np.int64(mp[11])]
                 sx_, sy_, sz_ = ts0, ts1, ts2
                 tx_, ty_, tz_ = tt0, tt1, tt2
-            else:  # anisotropic: Mitsuba's shading frame (s along dp/du)
-                sx_, sy_, sz_ = as0, as1, as2
-                tx_, ty_, tz_ = at0, at1, at2
-            wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
-            wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
-            wiz = ci
-            b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
+                wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
+                wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
+                wiz = ci
+                b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
+                valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
+                    u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st, DELTA
+                )
+                if valid:
+                    wox = sx_ * wx + sy_ * wy + sz_ * wz
+                    woy = tx_ * wx + ty_ * wy + tz_ * wz
+                    woz = nx * wx + ny * wy + nz * wz
+                    f0, f1, f2, pb = plastic_eval(rough, wix, wiy, wiz, wox, woy, woz, mp, table, r0, r1, r2)
+                    if pb > ZERO:
+                        g = ONE if delta else mis_power(pdf_em, pb) / pdf_em
+                        s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
+                        if smooth:
+                            s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(
+                                ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz
+                            )
+                        s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
+                        s_tfar[s] = tfar
+                        s_lane[s] = i
+                        s_contrib[s, 0] = b0 * (f0 * g * e0)
+                        s_contrib[s, 1] = b1 * (f1 * g * e1)
+                        s_contrib[s, 2] = b2 * (f2 * g * e2)
+                        s += 1
+                valid, wox, woy, woz, w0, w1, w2, pdf, delta = plastic_sample(
+                    rough,
+                    wix,
+                    wiy,
+                    wiz,
+                    u[i, L.BSDF_LOBE],
+                    u[i, L.BSDF_DIR],
+                    u[i, L.BSDF_DIR + 1],
+                    mp,
+                    table,
+                    r0,
+                    r1,
+                    r2,
+                )
+                if valid:
+                    beta[i, 0], beta[i, 1], beta[i, 2] = b0 * w0, b1 * w1, b2 * w2
+                    prev_pdf[i] = ONE if delta else pdf
+                    ps.prev_delta[i] = 1 if delta else 0
+                else:
+                    beta[i, 0] = beta[i, 1] = beta[i, 2] = ZERO
+                    prev_pdf[i] = ONE
+                D[i, 0] = sx_ * wox + tx_ * woy + nx * woz
+                D[i, 1] = sy_ * wox + ty_ * woy + ny * woz
+                D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
+                O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+                if smooth:
+                    O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
+                        ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
+                    )
+                continue
+            # a mask (diffuse base): value and density times the opacity, which also picks
+            # the base over passing straight through (BSDF_LOBE, as Mitsuba's mask)
+            opac = ONE
+            ob0 = ob1 = ob2 = ZERO
+            if MASK:
+                opac = tex_opacity[i] if tex_opacity.shape[0] > 0 else st.opacity[k]
+                ob0, ob1, ob2 = beta[i, 0], beta[i, 1], beta[i, 2]
+            # beta * albedo serves both the NEE contribution and the next throughput
+            b0 = beta[i, 0] * r0
+            b1 = beta[i, 1] * r1
+            b2 = beta[i, 2] * r2
+            beta[i, 0], beta[i, 1], beta[i, 2] = b0, b1, b2
+
+            # next-event estimation
             valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st
+                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st, DELTA
             )
-            if valid:
-                wox = sx_ * wx + sy_ * wy + sz_ * wz
-                woy = tx_ * wx + ty_ * wy + tz_ * wz
-                woz = nx * wx + ny * wy + nz * wz
-                fc, pb, cih = mf_eval(wix, wiy, wiz, wox, woy, woz, dist, au, av, vis)
-                if fc > ZERO:
-                    wmis = ONE if delta else mis_power(pdf_em, pb)
-                    g = fc * wmis / (ONE if delta else pdf_em)
-                    s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
-                    if smooth:
-                        s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(
-                            ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz
-                        )
-                    s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
-                    s_tfar[s] = tfar
-                    s_lane[s] = i
-                    s_contrib[s, 0] = b0 * (g * fresnel_conductor(cih, mat_param[k, 0], mat_param[k, 3]) * e0)
-                    s_contrib[s, 1] = b1 * (g * fresnel_conductor(cih, mat_param[k, 1], mat_param[k, 4]) * e1)
-                    s_contrib[s, 2] = b2 * (g * fresnel_conductor(cih, mat_param[k, 2], mat_param[k, 5]) * e2)
-                    s += 1
-            valid, wox, woy, woz, wgt, pdf, cih = mf_reflect(
-                wix, wiy, wiz, dist, au, av, vis, u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1]
-            )
-            if valid:
-                for c in range(3):
-                    beta[i, c] = beta[i, c] * (wgt * fresnel_conductor(cih, mat_param[k, c], mat_param[k, 3 + c]))
-                prev_pdf[i] = pdf
-            else:
-                beta[i, 0] = beta[i, 1] = beta[i, 2] = ZERO
+            cos_x = nx * wx + ny * wy + nz * wz
+            if valid and cos_x > ZERO and opac > ZERO:
+                pb = cos_x * INV_PI
+                if opac < ONE:
+                    pb = pb * opac
+                if delta:
+                    scale = pb
+                else:
+                    # f cos / pdf_em * w_mis, f = albedo / pi, power heuristic:
+                    # (pb / pdf_em) pdf_em^2 / (pdf_em^2 + pb^2) = pb pdf_em / (pdf_em^2 + pb^2)
+                    scale = pb * pdf_em / (pdf_em * pdf_em + pb * pb)
+                s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
+                if smooth:
+                    s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(
+                        ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz
+                    )
+                s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
+                s_tfar[s] = tfar
+                s_lane[s] = i
+                s_contrib[s, 0] = b0 * (scale * e0)
+                s_contrib[s, 1] = b1 * (scale * e1)
+                s_contrib[s, 2] = b2 * (scale * e2)
+                s += 1
+
+            if opac < ONE and u[i, L.BSDF_LOBE] >= opac:
+                # through the mask: straight on from the far side, throughput unchanged (a
+                # delta event: emission reached next counts fully)
+                beta[i, 0], beta[i, 1], beta[i, 2] = ob0, ob1, ob2
+                O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
+                ps.prev_delta[i] = 1
                 prev_pdf[i] = ONE
-            D[i, 0] = sx_ * wox + tx_ * woy + nx * woz
-            D[i, 1] = sy_ * wox + ty_ * woy + ny * woz
-            D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
+                ps.valid[i] = was_valid  # a null event leaves valid_ray as it was
+                continue
+            # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
+            # mirrored to the incoming side as Mitsuba's twosided BSDF does
+            lx, ly, lz = cosine_hemisphere(u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1])
+            D[i, 0] = ts0 * lx + tt0 * ly + nx * lz
+            D[i, 1] = ts1 * lx + tt1 * ly + ny * lz
+            D[i, 2] = ts2 * lx + tt2 * ly + nz * lz
             O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
             if smooth:
                 O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
                     ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
                 )
-            continue
-
-        if textured:
-            r0, r1, r2 = tex_albedo[i, 0], tex_albedo[i, 1], tex_albedo[i, 2]
-        else:
-            r0, r1, r2 = albedo[k, 0], albedo[k, 1], albedo[k, 2]
-        if mt == MAT_PLASTIC or mt == MAT_ROUGH_PLASTIC:
-            # plastics: the diffuse base's light sample, then Mitsuba's lobe choice (BSDF_LOBE)
-            rough = mt == MAT_ROUGH_PLASTIC
-            mp = mat_param[k]
-            table = st.rough_table[np.int64(mp[11])]
-            sx_, sy_, sz_ = ts0, ts1, ts2
-            tx_, ty_, tz_ = tt0, tt1, tt2
-            wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
-            wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
-            wiz = ci
-            b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
-            valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st
-            )
-            if valid:
-                wox = sx_ * wx + sy_ * wy + sz_ * wz
-                woy = tx_ * wx + ty_ * wy + tz_ * wz
-                woz = nx * wx + ny * wy + nz * wz
-                f0, f1, f2, pb = plastic_eval(rough, wix, wiy, wiz, wox, woy, woz, mp, table, r0, r1, r2)
-                if pb > ZERO:
-                    g = ONE if delta else mis_power(pdf_em, pb) / pdf_em
-                    s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
-                    if smooth:
-                        s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(
-                            ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz
-                        )
-                    s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
-                    s_tfar[s] = tfar
-                    s_lane[s] = i
-                    s_contrib[s, 0] = b0 * (f0 * g * e0)
-                    s_contrib[s, 1] = b1 * (f1 * g * e1)
-                    s_contrib[s, 2] = b2 * (f2 * g * e2)
-                    s += 1
-            valid, wox, woy, woz, w0, w1, w2, pdf, delta = plastic_sample(
-                rough, wix, wiy, wiz, u[i, L.BSDF_LOBE], u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1], mp, table, r0, r1, r2
-            )
-            if valid:
-                beta[i, 0], beta[i, 1], beta[i, 2] = b0 * w0, b1 * w1, b2 * w2
-                prev_pdf[i] = ONE if delta else pdf
-                ps.prev_delta[i] = 1 if delta else 0
-            else:
-                beta[i, 0] = beta[i, 1] = beta[i, 2] = ZERO
-                prev_pdf[i] = ONE
-            D[i, 0] = sx_ * wox + tx_ * woy + nx * woz
-            D[i, 1] = sy_ * wox + ty_ * woy + ny * woz
-            D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
-            O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
-            if smooth:
-                O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
-                    ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
-                )
-            continue
-        # a mask (diffuse base): value and density times the opacity, which also picks
-        # the base over passing straight through (BSDF_LOBE, as Mitsuba's mask)
-        opac = ONE
-        ob0 = ob1 = ob2 = ZERO
-        if st.has_mask:
-            opac = tex_opacity[i] if tex_opacity.shape[0] > 0 else st.opacity[k]
-            ob0, ob1, ob2 = beta[i, 0], beta[i, 1], beta[i, 2]
-        # beta * albedo serves both the NEE contribution and the next throughput
-        b0 = beta[i, 0] * r0
-        b1 = beta[i, 1] * r1
-        b2 = beta[i, 2] * r2
-        beta[i, 0], beta[i, 1], beta[i, 2] = b0, b1, b2
-
-        # next-event estimation
-        valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-            u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st
-        )
-        cos_x = nx * wx + ny * wy + nz * wz
-        if valid and cos_x > ZERO and opac > ZERO:
-            pb = cos_x * INV_PI
+            prev_pdf[i] = lz * INV_PI
             if opac < ONE:
-                pb = pb * opac
-            if delta:
-                scale = pb
-            else:
-                # f cos / pdf_em * w_mis, f = albedo / pi, power heuristic:
-                # (pb / pdf_em) pdf_em^2 / (pdf_em^2 + pb^2) = pb pdf_em / (pdf_em^2 + pb^2)
-                scale = pb * pdf_em / (pdf_em * pdf_em + pb * pb)
-            s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
-            if smooth:
-                s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz)
-            s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
-            s_tfar[s] = tfar
-            s_lane[s] = i
-            s_contrib[s, 0] = b0 * (scale * e0)
-            s_contrib[s, 1] = b1 * (scale * e1)
-            s_contrib[s, 2] = b2 * (scale * e2)
-            s += 1
+                prev_pdf[i] = prev_pdf[i] * opac
+        return s
 
-        if opac < ONE and u[i, L.BSDF_LOBE] >= opac:
-            # through the mask: straight on from the far side, throughput unchanged (a
-            # delta event: emission reached next counts fully)
-            beta[i, 0], beta[i, 1], beta[i, 2] = ob0, ob1, ob2
-            O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
-            ps.prev_delta[i] = 1
-            prev_pdf[i] = ONE
-            ps.valid[i] = was_valid  # a null event leaves valid_ray as it was
-            continue
-        # BSDF sampling: cosine-weighted in the frame of the (unflipped) face normal,
-        # mirrored to the incoming side as Mitsuba's twosided BSDF does
-        lx, ly, lz = cosine_hemisphere(u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1])
-        D[i, 0] = ts0 * lx + tt0 * ly + nx * lz
-        D[i, 1] = ts1 * lx + tt1 * ly + ny * lz
-        D[i, 2] = ts2 * lx + tt2 * ly + nz * lz
-        O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
-        if smooth:
-            O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2])
-        prev_pdf[i] = lz * INV_PI
-        if opac < ONE:
-            prev_pdf[i] = prev_pdf[i] * opac
-    return s
+    return shade
+
+
+@functools.cache
+def shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, one_sided: bool):
+    """The compiled :func:`shade` variant for these scene features (built once per process)."""
+    return _shade_kernel(materials, mask, smooth, delta_lights, one_sided)
+
+
+def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
+    """:func:`_shade_kernel`'s ``shade`` for the scene of ``st`` (its materials, masks,
+    smooth meshes, kinds of lights and one-sided materials)."""
+    kernel = shade_kernel(st.materials, st.has_mask, st.smooth, st.point_table.shape[0] > 0, st.one_sided)
+    return kernel(m, ps, u, tex_albedo, st, sr, tex_opacity)
 
 
 @_jit

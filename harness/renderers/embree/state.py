@@ -91,6 +91,8 @@ class SceneTables(NamedTuple):
     smooth: bool  # some mesh has vertex normals (hits computes barycentrics)
     smooth_tri: np.ndarray  # uint8 (F,)    1 where the triangle's mesh has vertex normals
     vnormal: np.ndarray  # float32 (F, 9) its corners' unit normals (zeros elsewhere)
+    materials: int  # bit 1 << MAT_* set for each material code some triangle has (which shade variant)
+    one_sided: bool  # some material is one-sided (mat_param column P_ONE_SIDED)
 
 
 _PATH_DTYPES = (

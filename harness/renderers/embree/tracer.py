@@ -35,6 +35,7 @@ from collections import OrderedDict
 import numpy as np
 
 from . import layout as L
+from .constants import P_ONE_SIDED
 from .state import PathState, SceneTables, ShadowRays, allocate, head
 
 # Embree's default (non-watertight) triangle test, as Mitsuba builds its Embree scenes,
@@ -271,6 +272,8 @@ class SceneData:
             smooth=self.smooth,
             smooth_tri=self.smooth_tri,
             vnormal=self.vnormal,
+            materials=int(np.bitwise_or.reduce(np.left_shift(1, np.unique(self.mat_type)))),
+            one_sided=bool(np.any(self.mat_param[:, P_ONE_SIDED] != 0)),
         )
         # shared by renders (scene cache): read-only from here on
         for a in (
