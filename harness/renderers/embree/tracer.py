@@ -324,11 +324,56 @@ class SceneData:
             cache[key] = bool(len(zmin)) and float(zmin.min()) < camera.near_clip
         return cache[key]
 
-    def clip_camera_rays(self, camera, ps, prim, stats):
+    def near_clip_triangles(self, camera):
+        """The triangles a camera ray of ``camera`` could hit before its near-clip plane:
+        bool (F,), or None where there are none (cached per camera pose and lens).
+
+        A triangle qualifies if it reaches nearer than the plane (:meth:`reaches_near_clip`'s
+        test) and its plane passes within twice ``R = r + near_clip / cos_min`` of the
+        camera origin: a ray starts within the aperture radius ``r`` of the origin (0 for a
+        pinhole) and a hit before the plane lies within ``near_clip / d_z`` of its start,
+        ``d_z >= cos_min`` the smallest forward component of a camera ray's direction (film
+        corner, widened by the aperture).  The rays on every other triangle are far past the
+        plane, so :meth:`clip_camera_rays` skips them and restarts the same rays: the
+        factor 2 dwarfs float rounding of the distances.
+        """
+        if not self.reaches_near_clip(camera):
+            return None
+        fwd = camera.frame()[:, 2]
+        key = (tuple(camera.origin), tuple(fwd), float(camera.near_clip), camera.x_fov(), camera.width, camera.height)
+        lens = camera.has_lens
+        key += (float(camera.aperture_radius), float(camera.focus_distance)) if lens else ()
+        cache = self.__dict__.setdefault("_near_tri_cache", {})
+        if key not in cache:
+            tx = np.tan(np.radians(camera.x_fov()) / 2)
+            lateral = np.hypot(tx, tx / (camera.width / camera.height))  # film corner, z = 1
+            r = float(camera.aperture_radius) if lens else 0.0
+            if lens and camera.focus_distance > 0:
+                lateral += r / float(camera.focus_distance)
+            elif lens:
+                lateral = np.inf
+            reach = r + float(camera.near_clip) * np.sqrt(1.0 + lateral**2)
+            o = np.asarray(camera.origin, np.float64)
+            zmin_ok = self._near_depths(camera) < camera.near_clip
+            plane_dist = np.abs(self.plane[:, :3] @ o - self.plane[:, 3])
+            tris = zmin_ok & ~(plane_dist > 2 * reach)
+            cache[key] = tris if tris.any() else None
+        return cache[key]
+
+    def _near_depths(self, camera) -> np.ndarray:
+        """Each triangle's smallest camera-space depth (its vertices')."""
+        fwd = camera.frame()[:, 2]
+        z0 = (self.v0.astype(np.float64) - np.asarray(camera.origin, np.float64)) @ fwd
+        return np.minimum(z0, np.minimum(z0 + self.e1 @ fwd, z0 + self.e2 @ fwd))
+
+    def clip_camera_rays(self, camera, ps, prim, stats, tris=None):
         """Mitsuba's near clip: camera rays whose closest hit lies before the plane
         ``z = near_clip`` (camera space) start again on that plane (``o + d near_clip / d_z``,
-        as ``perspective.cpp`` / ``thinlens.cpp`` start every ray); ``prim`` updated in place."""
+        as ``perspective.cpp`` / ``thinlens.cpp`` start every ray); ``prim`` updated in place.
+        ``tris`` (:meth:`near_clip_triangles`): only rays on these triangles are tested."""
         hit = np.flatnonzero(prim >= 0)
+        if tris is not None:
+            hit = hit[tris[prim[hit]]]
         if not len(hit):
             return prim
         d = ps.D[hit].astype(np.float64)
@@ -749,12 +794,13 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     rr_depth = integrator.rr_depth
     depth = 0
     live = n
-    clip = camera.kind != "orthographic" and sd.reaches_near_clip(camera)  # ortho rays start on it
+    # rays that may hit before the near-clip plane (ortho rays start on it)
+    near_tris = sd.near_clip_triangles(camera) if camera.kind != "orthographic" else None
     far = sd.reaches_far_clip(camera)
     while live:
         prim = sd.intersect(ps.O[:live], ps.D[:live], stats)
-        if depth == 0 and clip:
-            prim = sd.clip_camera_rays(camera, ps, prim, stats)
+        if depth == 0 and near_tris is not None:
+            prim = sd.clip_camera_rays(camera, ps, prim, stats, near_tris)
         if depth == 0 and far:
             prim = sd.far_clip_camera_rays(camera, ps, prim)
         m = K.hits(live, prim, depth, ps, out, tables)
