@@ -59,6 +59,7 @@ files keep the vertex normals Mitsuba's plugin shades with (unless ``face_normal
 from __future__ import annotations
 
 import copy
+import hashlib
 import math
 import re
 import warnings
@@ -1049,27 +1050,10 @@ def emitter_order(path, scene) -> tuple[int, ...] | None:
     if len(area) + len(points) + (scene.environment is not None) < 2:
         return None
     text = original_scene_text(path)
-    with mp.variant() as mi:
-        import drjit as dr
-
-        # OpenEXR's threaded reader waits forever on a pool of one thread (an envmap)
-        threads = dr.thread_count()
-        if threads < 2:
-            dr.set_thread_count(2)
-        try:
-            loaded = mi.load_string(text)
-        finally:
-            if threads < 2:
-                dr.set_thread_count(threads)
-        found = []
-        for em in loaded.emitters():
-            shape = em.get_shape()
-            if shape is not None:
-                bb = shape.bbox()
-                found.append(("area", np.array(bb.min, np.float64), np.array(bb.max, np.float64)))
-            else:
-                found.append(("environment" if em.is_environment() else "point", None, None))
-        del loaded
+    key = hashlib.sha256(text.encode()).hexdigest()
+    if key not in _EMITTERS_FOUND:
+        _EMITTERS_FOUND[key] = _loaded_emitters(text)
+    found = _EMITTERS_FOUND[key]
     boxes = [(np.asarray(s.vertices, np.float64).min(0), np.asarray(s.vertices, np.float64).max(0)) for s in area]
     used: set[int] = set()
     order, k_point = [], 0
@@ -1097,6 +1081,36 @@ def emitter_order(path, scene) -> tuple[int, ...] | None:
     if sorted(order) != list(range(len(area) + len(points) + (scene.environment is not None))):
         return None
     return tuple(order)
+
+
+#: what :func:`_loaded_emitters` found, by the sha256 of the document (a run loads a scene often)
+_EMITTERS_FOUND: dict[str, list] = {}
+
+
+def _loaded_emitters(text: str) -> list:
+    """(kind, bbox min, bbox max) of each emitter of the document loaded by Mitsuba, in its order."""
+    with mp.variant() as mi:
+        import drjit as dr
+
+        # OpenEXR's threaded reader waits forever on a pool of one thread (an envmap)
+        threads = dr.thread_count()
+        if threads < 2:
+            dr.set_thread_count(2)
+        try:
+            loaded = mi.load_string(text)
+        finally:
+            if threads < 2:
+                dr.set_thread_count(threads)
+        found = []
+        for em in loaded.emitters():
+            shape = em.get_shape()
+            if shape is not None:
+                bb = shape.bbox()
+                found.append(("area", np.array(bb.min, np.float64), np.array(bb.max, np.float64)))
+            else:
+                found.append(("environment" if em.is_environment() else "point", None, None))
+        del loaded
+    return found
 
 
 def _xml_property(name: str, value) -> str:
