@@ -436,3 +436,37 @@ def test_one_sided_wall_seen_from_behind_is_black_in_both_renderers(tmp_path):
     assert float(np.sqrt(((a - b) ** 2).mean()) / a.mean()) < 1e-4
     # where the wall is lit two-sided, embree renders it too (the flag, not a lost wall)
     assert (embree.render(sc2, "random", {}, 4, 0).pixels[wall_px].min(axis=1) > 0).all()
+
+
+@pytest.mark.mitsuba
+def test_the_document_mitsuba_renders_keeps_the_files_exact_transforms():
+    # Mitsuba's scene writer turns a transform into scale/rotate/translate (a sensor's
+    # into a lookat) where that matches within 1e-6, which re-parses to another matrix;
+    # the document the harness hands Mitsuba keeps each matrix exactly (the oracle:
+    # Mitsuba loading the file itself), and the converted scene's sensor is the file's
+    from harness.renderers.mitsuba import MitsubaRenderer
+    from harness.scenes.mitsuba_xml import original_scene_text
+
+    path = DATA / "exact-transforms.xml"
+    with scalar_rgb() as mi:
+        direct = mi.load_file(str(path))
+        via = mi.load_string(original_scene_text(path))
+        for key in ("vertex_positions", "vertex_normals"):
+            a = np.array(mi.traverse(direct.shapes()[0])[key])
+            b = np.array(mi.traverse(via.shapes()[0])[key])
+            assert np.array_equal(a, b), key
+        m_file = np.array(mi.traverse(direct.sensors()[0])["to_world"].matrix)
+        assert np.array_equal(m_file, np.array(mi.traverse(via.sensors()[0])["to_world"].matrix))
+        del direct, via
+    sc = _load(path, resolution=8)
+    conv = MitsubaRenderer().mitsuba_scene(sc)
+    import mitsuba as mi
+
+    # the converted mesh: Mitsuba's own vertices and normals of the file (float32, exact)
+    with scalar_rgb() as mis:
+        ref = mis.load_file(str(path))
+        v_ref = np.array(mis.traverse(ref.shapes()[0])["vertex_positions"])
+        del ref
+    assert np.array_equal(np.array(mi.traverse(conv.shapes()[0])["vertex_positions"]), v_ref)
+    assert sc.camera.to_world is not None
+    assert np.array_equal(np.array(sc.camera.to_world, np.float32).reshape(4, 4), m_file.astype(np.float32))
