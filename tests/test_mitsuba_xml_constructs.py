@@ -401,16 +401,24 @@ def test_two_area_lights_keep_mitsubas_emitter_order():
 
 
 @pytest.mark.mitsuba
-def test_one_sided_wall_seen_from_behind_is_black_in_both_renderers(tmp_path):
+@pytest.mark.parametrize("face_normals", [False, True])
+def test_one_sided_wall_seen_from_behind_is_black_in_both_renderers(tmp_path, face_normals):
     # a bare diffuse BSDF is one-sided in Mitsuba: hit from the back it reflects
     # nothing.  The wall's pixels (lit when it is wrapped in twosided) are exactly 0 in
     # Mitsuba on the file, on the converted scene and in the embree tracer, and the
-    # conversion traces the file's paths (float rounding: bound 1e-4)
+    # conversion traces the file's paths (float rounding: bound 1e-4).  Both sides of
+    # the tracer's test: the vertex normals Mitsuba gives the OBJ, and face normals
     from harness.renderers import get_renderer
     from harness.renderers.mitsuba import MitsubaRenderer
 
     path = DATA / "one-sided-wall.xml"
     text = path.read_text()
+    if face_normals:
+        text = text.replace(
+            '<bsdf type="diffuse"/>', '<boolean name="face_normals" value="true"/><bsdf type="diffuse"/>', 1
+        )
+        path = tmp_path / "one-sided-wall-facets.xml"
+        path.write_text(text.replace("../common", str(DATA.parent / "common")))
     assert text.count('<bsdf type="diffuse"/>') == 2
     two = tmp_path / "two-sided-wall.xml"
     two.write_text(
@@ -423,6 +431,7 @@ def test_one_sided_wall_seen_from_behind_is_black_in_both_renderers(tmp_path):
         sc = load_scene(path, resolution=16)
     wall, floor = sc.shapes
     assert wall.material.one_sided and not floor.material.one_sided
+    assert (wall.normals is None) == face_normals
     sc2 = _load(two, resolution=16)
     assert not sc2.shapes[0].material.one_sided
     xml, conv, embree = MitsubaRenderer(scene_source="xml"), MitsubaRenderer(), get_renderer("embree")
