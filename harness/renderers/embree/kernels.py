@@ -997,106 +997,126 @@ def spawn_origin(ox, oy, oz, px, py, pz, gx, gy, gz, mm, wx, wy, wz):
 
 
 # -- the bounce -------------------------------------------------------------------------
-@_jit
-def hits(n, prim, depth, ps, out, st):
-    """Retire missed paths (adding the environment), compact the hits to the front, add emitted radiance.
+def _hits_kernel(mask: bool):
+    """:func:`hits` compiled with (``mask``) or without the bookkeeping of
+    ``PathState.valid``, which only a scene with a mask needs (elsewhere every path stays
+    valid), as :func:`_shade_kernel`."""
+    MASK = bool(mask)
 
-    On return, for the first ``m`` (returned) lanes: ``O`` holds the hit point
-    ``o + t d``, ``D`` the incoming direction, ``tri`` the triangle, ``cos_o = -n_g . d``
-    (``prev_pdf`` is left stale: :func:`shade` overwrites it unread) and ``bu``, ``bv`` the
-    barycentrics (``textured`` only).  Embree is asked for the triangle only (its
-    cheapest query); the distance comes from that triangle's plane (``plane``: float64
-    unit normal and offset), or with the barycentrics from a float64 Moeller-Trumbore
-    test where textures need them.  Emission reached from a camera ray or through a
-    delta BSDF counts fully; otherwise it is MIS-weighted against NEE.
-    """
-    O, D, beta, acc, prev_pdf, lane = ps.O, ps.D, ps.beta, ps.acc, ps.prev_pdf, ps.lane
-    pixel, index, tri, cos_o, bu, bv = ps.pixel, ps.index, ps.tri, ps.cos_o, ps.bu, ps.bv
-    eta, prev_delta = ps.eta, ps.prev_delta
-    v0, e1, e2, plane, normal = st.v0_f64, st.e1, st.e2, st.plane, st.normal
-    is_emitter, le, pdf_area, textured = st.is_emitter, st.le, st.pdf_area, st.textured
-    env = st.env_kind
-    n_em = np.float32(st.num_emitters)
-    j = 0
-    for i in range(n):
-        t_id = prim[i]
-        if t_id < 0:
-            a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
-            if env != 0:
-                dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
-                r0, r1, r2 = env_radiance(dx, dy, dz, st)
-                w = ONE
-                if not (depth == 0 or prev_delta[i]):
-                    w = mis_power(prev_pdf[i], env_pdf(dx, dy, dz, st) / n_em)
-                a0 += beta[i, 0] * (w * r0)
-                a1 += beta[i, 1] * (w * r1)
-                a2 += beta[i, 2] * (w * r2)
-            if not ps.valid[i]:
+    @_jit
+    def hits(n, prim, depth, ps, out, st):
+        """Retire missed paths (adding the environment), compact the hits to the front, add emitted radiance.
+
+        On return, for the first ``m`` (returned) lanes: ``O`` holds the hit point
+        ``o + t d``, ``D`` the incoming direction, ``tri`` the triangle, ``cos_o = -n_g . d``
+        (``prev_pdf`` is left stale: :func:`shade` overwrites it unread) and ``bu``, ``bv`` the
+        barycentrics (``textured`` only).  Embree is asked for the triangle only (its
+        cheapest query); the distance comes from that triangle's plane (``plane``: float64
+        unit normal and offset), or with the barycentrics from a float64 Moeller-Trumbore
+        test where textures need them.  Emission reached from a camera ray or through a
+        delta BSDF counts fully; otherwise it is MIS-weighted against NEE.
+        """
+        O, D, beta, acc, prev_pdf, lane = ps.O, ps.D, ps.beta, ps.acc, ps.prev_pdf, ps.lane
+        pixel, index, tri, cos_o, bu, bv = ps.pixel, ps.index, ps.tri, ps.cos_o, ps.bu, ps.bv
+        eta, prev_delta = ps.eta, ps.prev_delta
+        v0, e1, e2, plane, normal = st.v0_f64, st.e1, st.e2, st.plane, st.normal
+        is_emitter, le, pdf_area, textured = st.is_emitter, st.le, st.pdf_area, st.textured
+        env = st.env_kind
+        n_em = np.float32(st.num_emitters)
+        j = 0
+        for i in range(n):
+            t_id = prim[i]
+            if t_id < 0:
+                a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
+                if env != 0:
+                    dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
+                    r0, r1, r2 = env_radiance(dx, dy, dz, st)
+                    w = ONE
+                    if not (depth == 0 or prev_delta[i]):
+                        w = mis_power(prev_pdf[i], env_pdf(dx, dy, dz, st) / n_em)
+                    a0 += beta[i, 0] * (w * r0)
+                    a1 += beta[i, 1] * (w * r1)
+                    a2 += beta[i, 2] * (w * r2)
+                if MASK and not ps.valid[i]:
+                    continue
+                out[lane[i], 0] = a0
+                out[lane[i], 1] = a1
+                out[lane[i], 2] = a2
                 continue
-            out[lane[i], 0] = a0
-            out[lane[i], 1] = a1
-            out[lane[i], 2] = a2
-            continue
-        ox, oy, oz = O[i, 0], O[i, 1], O[i, 2]
-        dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
-        if textured or st.smooth:
-            # Moeller-Trumbore in float64 (the ray is known to hit this triangle): the
-            # distance and the barycentrics the texture lookup (or the shading normal) needs
-            ax, ay, az = np.float64(e1[t_id, 0]), np.float64(e1[t_id, 1]), np.float64(e1[t_id, 2])
-            bx, by, bz = np.float64(e2[t_id, 0]), np.float64(e2[t_id, 1]), np.float64(e2[t_id, 2])
-            ddx, ddy, ddz = np.float64(dx), np.float64(dy), np.float64(dz)
-            px = ddy * bz - ddz * by
-            py = ddz * bx - ddx * bz
-            pz = ddx * by - ddy * bx
-            inv = 1.0 / (ax * px + ay * py + az * pz)
-            sx = np.float64(ox) - v0[t_id, 0]
-            sy = np.float64(oy) - v0[t_id, 1]
-            sz = np.float64(oz) - v0[t_id, 2]
-            qx = sy * az - sz * ay
-            qy = sz * ax - sx * az
-            qz = sx * ay - sy * ax
-            t = np.float32((bx * qx + by * qy + bz * qz) * inv)
-            bu[j] = np.float32((sx * px + sy * py + sz * pz) * inv)
-            bv[j] = np.float32((ddx * qx + ddy * qy + ddz * qz) * inv)
-        else:
-            # distance to the triangle's plane n . x = n . v0, in float64
-            t = np.float32(
-                (plane[t_id, 3] - (plane[t_id, 0] * ox + plane[t_id, 1] * oy + plane[t_id, 2] * oz))
-                / (plane[t_id, 0] * dx + plane[t_id, 1] * dy + plane[t_id, 2] * dz)
-            )
-        # hit point from the ray (the offset of the next ray dwarfs its float32 error)
-        O[j, 0] = dx * t + ox
-        O[j, 1] = dy * t + oy
-        O[j, 2] = dz * t + oz
-        D[j, 0], D[j, 1], D[j, 2] = dx, dy, dz
-        nx, ny, nz = normal[t_id, 0], normal[t_id, 1], normal[t_id, 2]
-        co = -(nx * dx + ny * dy + nz * dz)
-        b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
-        a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
-        pp = prev_pdf[i]
-        # emitter hit: one-sided; MIS-weighted against NEE except on the camera ray
-        if is_emitter[t_id] and co > ZERO:
-            if depth == 0 or prev_delta[i]:
-                a0 += b0 * le[t_id, 0]
-                a1 += b1 * le[t_id, 1]
-                a2 += b2 * le[t_id, 2]
+            ox, oy, oz = O[i, 0], O[i, 1], O[i, 2]
+            dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
+            if textured or st.smooth:
+                # Moeller-Trumbore in float64 (the ray is known to hit this triangle): the
+                # distance and the barycentrics the texture lookup (or the shading normal) needs
+                ax, ay, az = np.float64(e1[t_id, 0]), np.float64(e1[t_id, 1]), np.float64(e1[t_id, 2])
+                bx, by, bz = np.float64(e2[t_id, 0]), np.float64(e2[t_id, 1]), np.float64(e2[t_id, 2])
+                ddx, ddy, ddz = np.float64(dx), np.float64(dy), np.float64(dz)
+                px = ddy * bz - ddz * by
+                py = ddz * bx - ddx * bz
+                pz = ddx * by - ddy * bx
+                inv = 1.0 / (ax * px + ay * py + az * pz)
+                sx = np.float64(ox) - v0[t_id, 0]
+                sy = np.float64(oy) - v0[t_id, 1]
+                sz = np.float64(oz) - v0[t_id, 2]
+                qx = sy * az - sz * ay
+                qy = sz * ax - sx * az
+                qz = sx * ay - sy * ax
+                t = np.float32((bx * qx + by * qy + bz * qz) * inv)
+                bu[j] = np.float32((sx * px + sy * py + sz * pz) * inv)
+                bv[j] = np.float32((ddx * qx + ddy * qy + ddz * qz) * inv)
             else:
-                pdf_em = pdf_area[t_id] * t * t / co
-                w = pp * pp / (pp * pp + pdf_em * pdf_em)
-                a0 += b0 * (w * le[t_id, 0])
-                a1 += b1 * (w * le[t_id, 1])
-                a2 += b2 * (w * le[t_id, 2])
-        beta[j, 0], beta[j, 1], beta[j, 2] = b0, b1, b2
-        acc[j, 0], acc[j, 1], acc[j, 2] = a0, a1, a2
-        lane[j] = lane[i]
-        pixel[j] = pixel[i]
-        index[j] = index[i]
-        eta[j] = eta[i]
-        ps.valid[j] = 1 if is_emitter[t_id] else ps.valid[i]
-        tri[j] = t_id
-        cos_o[j] = co
-        j += 1
-    return j
+                # distance to the triangle's plane n . x = n . v0, in float64
+                t = np.float32(
+                    (plane[t_id, 3] - (plane[t_id, 0] * ox + plane[t_id, 1] * oy + plane[t_id, 2] * oz))
+                    / (plane[t_id, 0] * dx + plane[t_id, 1] * dy + plane[t_id, 2] * dz)
+                )
+            # hit point from the ray (the offset of the next ray dwarfs its float32 error)
+            O[j, 0] = dx * t + ox
+            O[j, 1] = dy * t + oy
+            O[j, 2] = dz * t + oz
+            D[j, 0], D[j, 1], D[j, 2] = dx, dy, dz
+            nx, ny, nz = normal[t_id, 0], normal[t_id, 1], normal[t_id, 2]
+            co = -(nx * dx + ny * dy + nz * dz)
+            b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
+            a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
+            pp = prev_pdf[i]
+            # emitter hit: one-sided; MIS-weighted against NEE except on the camera ray
+            if is_emitter[t_id] and co > ZERO:
+                if depth == 0 or prev_delta[i]:
+                    a0 += b0 * le[t_id, 0]
+                    a1 += b1 * le[t_id, 1]
+                    a2 += b2 * le[t_id, 2]
+                else:
+                    pdf_em = pdf_area[t_id] * t * t / co
+                    w = pp * pp / (pp * pp + pdf_em * pdf_em)
+                    a0 += b0 * (w * le[t_id, 0])
+                    a1 += b1 * (w * le[t_id, 1])
+                    a2 += b2 * (w * le[t_id, 2])
+            beta[j, 0], beta[j, 1], beta[j, 2] = b0, b1, b2
+            acc[j, 0], acc[j, 1], acc[j, 2] = a0, a1, a2
+            lane[j] = lane[i]
+            pixel[j] = pixel[i]
+            index[j] = index[i]
+            eta[j] = eta[i]
+            if MASK:
+                ps.valid[j] = 1 if is_emitter[t_id] else ps.valid[i]
+            tri[j] = t_id
+            cos_o[j] = co
+            j += 1
+        return j
+
+    return hits
+
+
+@functools.cache
+def hits_kernel(mask: bool):
+    """The compiled :func:`hits` variant (built once per process)."""
+    return _hits_kernel(mask)
+
+
+def hits(n, prim, depth, ps, out, st):
+    """:func:`_hits_kernel`'s ``hits`` for the scene of ``st`` (with or without masks)."""
+    return hits_kernel(st.has_mask)(n, prim, depth, ps, out, st)
 
 
 @_jit
@@ -1528,50 +1548,69 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
     return kernel(m, ps, u, tex_albedo, st, sr, tex_opacity)
 
 
-@_jit
-def finish(m, ns, occluded, sr, use_rr, u, ps, out):
-    """Add unoccluded light samples, apply Russian roulette, retire ended paths, compact.
+def _finish_kernel(mask: bool):
+    """:func:`finish` compiled with (``mask``) or without the bookkeeping of
+    ``PathState.valid`` (see :func:`_hits_kernel`)."""
+    MASK = bool(mask)
 
-    Russian roulette survives with ``min(max(beta) eta^2, 0.95)`` (Mitsuba's ``path``).
-    Returns the number of live paths (now the first lanes).
-    """
-    O, D, beta, acc, prev_pdf, lane = ps.O, ps.D, ps.beta, ps.acc, ps.prev_pdf, ps.lane
-    pixel, index, eta, prev_delta = ps.pixel, ps.index, ps.eta, ps.prev_delta
-    s_lane, s_contrib = sr.lane, sr.contrib
-    for s in range(ns):
-        if occluded[s] == -1:
-            i = s_lane[s]
-            acc[i, 0] += s_contrib[s, 0]
-            acc[i, 1] += s_contrib[s, 1]
-            acc[i, 2] += s_contrib[s, 2]
-    j = 0
-    for i in range(m):
-        b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
-        bmax = fmax(fmax(b0, b1), b2)
-        alive = bmax > ZERO
-        if use_rr:
-            q = min(bmax * (eta[i] * eta[i]), RR_MAX)
-            alive = alive and u[i, L.RUSSIAN_ROULETTE] < q
-            b0 /= q
-            b1 /= q
-            b2 /= q
-        if not alive:
-            if ps.valid[i]:
-                out[lane[i], 0] = acc[i, 0]
-                out[lane[i], 1] = acc[i, 1]
-                out[lane[i], 2] = acc[i, 2]
-            continue
-        for c in range(3):
-            O[j, c] = O[i, c]
-            D[j, c] = D[i, c]
-            acc[j, c] = acc[i, c]
-        beta[j, 0], beta[j, 1], beta[j, 2] = b0, b1, b2
-        prev_pdf[j] = prev_pdf[i]
-        lane[j] = lane[i]
-        pixel[j] = pixel[i]
-        index[j] = index[i]
-        eta[j] = eta[i]
-        prev_delta[j] = prev_delta[i]
-        ps.valid[j] = ps.valid[i]
-        j += 1
-    return j
+    @_jit
+    def finish(m, ns, occluded, sr, use_rr, u, ps, out):
+        """Add unoccluded light samples, apply Russian roulette, retire ended paths, compact.
+
+        Russian roulette survives with ``min(max(beta) eta^2, 0.95)`` (Mitsuba's ``path``).
+        Returns the number of live paths (now the first lanes).
+        """
+        O, D, beta, acc, prev_pdf, lane = ps.O, ps.D, ps.beta, ps.acc, ps.prev_pdf, ps.lane
+        pixel, index, eta, prev_delta = ps.pixel, ps.index, ps.eta, ps.prev_delta
+        s_lane, s_contrib = sr.lane, sr.contrib
+        for s in range(ns):
+            if occluded[s] == -1:
+                i = s_lane[s]
+                acc[i, 0] += s_contrib[s, 0]
+                acc[i, 1] += s_contrib[s, 1]
+                acc[i, 2] += s_contrib[s, 2]
+        j = 0
+        for i in range(m):
+            b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
+            bmax = fmax(fmax(b0, b1), b2)
+            alive = bmax > ZERO
+            if use_rr:
+                q = min(bmax * (eta[i] * eta[i]), RR_MAX)
+                alive = alive and u[i, L.RUSSIAN_ROULETTE] < q
+                b0 /= q
+                b1 /= q
+                b2 /= q
+            if not alive:
+                if not MASK or ps.valid[i]:
+                    out[lane[i], 0] = acc[i, 0]
+                    out[lane[i], 1] = acc[i, 1]
+                    out[lane[i], 2] = acc[i, 2]
+                continue
+            for c in range(3):
+                O[j, c] = O[i, c]
+                D[j, c] = D[i, c]
+                acc[j, c] = acc[i, c]
+            beta[j, 0], beta[j, 1], beta[j, 2] = b0, b1, b2
+            prev_pdf[j] = prev_pdf[i]
+            lane[j] = lane[i]
+            pixel[j] = pixel[i]
+            index[j] = index[i]
+            eta[j] = eta[i]
+            prev_delta[j] = prev_delta[i]
+            if MASK:
+                ps.valid[j] = ps.valid[i]
+            j += 1
+        return j
+
+    return finish
+
+
+@functools.cache
+def finish_kernel(mask: bool):
+    """The compiled :func:`finish` variant (built once per process)."""
+    return _finish_kernel(mask)
+
+
+def finish(m, ns, occluded, sr, use_rr, u, ps, out, mask=True):
+    """:func:`_finish_kernel`'s ``finish``; ``mask`` False where the scene has no mask."""
+    return finish_kernel(mask)(m, ns, occluded, sr, use_rr, u, ps, out)

@@ -820,5 +820,5 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
         ns = K.shade(m, ps, u, tex, tables, shadow, op)
         occ = sd.occluded(shadow.org[:ns], shadow.dir[:ns], shadow.tfar[:ns], stats) if ns else shadow.lane[:0]
         depth += 1
-        live = K.finish(m, ns, occ, shadow, use_rr, u, ps, out)
+        live = K.finish(m, ns, occ, shadow, use_rr, u, ps, out, sd.has_mask)
     return out
