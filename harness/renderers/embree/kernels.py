@@ -997,11 +997,13 @@ def spawn_origin(ox, oy, oz, px, py, pz, gx, gy, gz, mm, wx, wy, wz):
 
 
 # -- the bounce -------------------------------------------------------------------------
-def _hits_kernel(mask: bool):
+def _hits_kernel(mask: bool, barycentrics: bool):
     """:func:`hits` compiled with (``mask``) or without the bookkeeping of
     ``PathState.valid``, which only a scene with a mask needs (elsewhere every path stays
-    valid), as :func:`_shade_kernel`."""
+    valid), as :func:`_shade_kernel`; ``barycentrics``: the scene has textures or smooth
+    meshes (``st.textured or st.smooth``), whose hits take the float64 ray-triangle test."""
     MASK = bool(mask)
+    BARY = bool(barycentrics)
 
     @_jit
     def hits(n, prim, depth, ps, out, st):
@@ -1020,7 +1022,7 @@ def _hits_kernel(mask: bool):
         pixel, index, tri, cos_o, bu, bv = ps.pixel, ps.index, ps.tri, ps.cos_o, ps.bu, ps.bv
         eta, prev_delta = ps.eta, ps.prev_delta
         v0, e1, e2, plane, normal = st.v0_f64, st.e1, st.e2, st.plane, st.normal
-        is_emitter, le, pdf_area, textured = st.is_emitter, st.le, st.pdf_area, st.textured
+        is_emitter, le, pdf_area = st.is_emitter, st.le, st.pdf_area
         env = st.env_kind
         n_em = np.float32(st.num_emitters)
         j = 0
@@ -1045,7 +1047,7 @@ def _hits_kernel(mask: bool):
                 continue
             ox, oy, oz = O[i, 0], O[i, 1], O[i, 2]
             dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
-            if textured or st.smooth:
+            if BARY:
                 # Moeller-Trumbore in float64 (the ray is known to hit this triangle): the
                 # distance and the barycentrics the texture lookup (or the shading normal) needs
                 ax, ay, az = np.float64(e1[t_id, 0]), np.float64(e1[t_id, 1]), np.float64(e1[t_id, 2])
@@ -1109,14 +1111,14 @@ def _hits_kernel(mask: bool):
 
 
 @functools.cache
-def hits_kernel(mask: bool):
+def hits_kernel(mask: bool, barycentrics: bool):
     """The compiled :func:`hits` variant (built once per process)."""
-    return _hits_kernel(mask)
+    return _hits_kernel(mask, barycentrics)
 
 
 def hits(n, prim, depth, ps, out, st):
     """:func:`_hits_kernel`'s ``hits`` for the scene of ``st`` (with or without masks)."""
-    return hits_kernel(st.has_mask)(n, prim, depth, ps, out, st)
+    return hits_kernel(st.has_mask, st.textured or st.smooth)(n, prim, depth, ps, out, st)
 
 
 @_jit
