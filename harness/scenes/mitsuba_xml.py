@@ -1035,11 +1035,13 @@ def emitter_order(path, scene) -> tuple[int, ...] | None:
     Indices count :attr:`Scene.emitters <harness.scenes.spec.Scene.emitters>` (the area
     lights, in shape order), then the point lights, then the environment: the value of
     :attr:`Scene.emitter_order <harness.scenes.spec.Scene.emitter_order>`.  Light samples
-    pick an emitter by its place in that list.  Mitsuba's parser moves a file's shapes
-    into its ``merge`` shape, which groups the meshes by BSDF and emitter in a hash table
-    and hands them back in the table's order (the reverse of the file's for a few
-    meshes), after the other shapes and emitters; rather than re-derive that, the file
-    is loaded (``scalar_rgb``) and its ``emitters()`` read.  Area lights are matched
+    pick an emitter by its place in that list.  The file is loaded (``scalar_rgb``)
+    with ``optimize=False`` and its ``emitters()`` read: the file's order, the same in
+    every load and variant, as the conversion check renders the file
+    (:func:`harness.survey.checks.original_scene`).  Mitsuba's default load instead
+    moves a file's meshes into its ``merge`` shape, which lists them and their area
+    lights in the order of a hash table keyed by pointers: another order in each load,
+    in one process as in another, so no other load's order can be read off it.  Area lights are matched
     to the converted shapes by bounding box (the nearest of the shapes not yet matched:
     an analytic shape's tessellation lies a little inside its box), delta lights by
     their order, the environment by being one.  None where the scene has fewer than two
@@ -1097,7 +1099,8 @@ def _loaded_emitters(text: str) -> list:
         if threads < 2:
             dr.set_thread_count(2)
         try:
-            loaded = mi.load_string(text)
+            # unmerged: the file's order (see emitter_order)
+            loaded = mi.load_string(text, optimize=False)
         finally:
             if threads < 2:
                 dr.set_thread_count(threads)

@@ -186,6 +186,45 @@ def _mesh_copy(mi, sh, arrays, spec_emitter=None):
     return mesh
 
 
+def original_scene(mxml, scene):
+    """Mitsuba's objects of the XML file of ``scene``, loaded by ``mxml``'s variant with
+    ``optimize=False``: the file's shapes and emitters in the file's order.
+
+    Mitsuba's default load merges the file's meshes (its ``merge`` shape), which lists
+    them, and their area lights, in the order of a hash table keyed by pointers: another
+    order in each load, so another emitter picked by the same light sample.  Without the
+    merge the order is the file's in every load and variant, the order the conversion
+    takes (:func:`harness.scenes.mitsuba_xml.emitter_order`), and the check compares the
+    same paths in every process.  Cached on ``mxml`` by the document's sha256.
+    """
+    import hashlib
+
+    from harness.scenes.mitsuba_xml import original_scene_text
+
+    text = original_scene_text(mxml._xml_path(scene))
+    cache = mxml.__dict__.setdefault("_unmerged_scenes", {})
+    mi = mxml._mitsuba()
+    key = f"{mxml.variant}:{hashlib.sha256(text.encode()).hexdigest()}"
+    if key not in cache:
+        import drjit as dr
+
+        # OpenEXR's threaded reader waits forever on a pool of one thread (an envmap)
+        threads = dr.thread_count()
+        if threads < 2:
+            dr.set_thread_count(2)
+        try:
+            cache[key] = mi.load_string(text, optimize=False)
+        finally:
+            if threads < 2:
+                dr.set_thread_count(threads)
+    return cache[key]
+
+
+def original_renderer(mxml, scene):
+    """A renderer like ``mxml`` (``scene_source='xml'``) that renders :func:`original_scene`."""
+    return _fixed_scene_renderer(mxml, original_scene(mxml, scene))
+
+
 def _fixed_scene_renderer(renderer, mscene):
     """A Mitsuba renderer like ``renderer`` (same class and options) that renders ``mscene``."""
 
@@ -198,7 +237,8 @@ def _fixed_scene_renderer(renderer, mscene):
 
 def compare_conversion(scene, mxml, conv, orig, spp: int, seed: int = 0) -> dict:
     """The conversion check's figures from Mitsuba's renders of the converted scene
-    (``conv``) and of the original file (``orig``, by ``mxml``), same sampler and seed.
+    (``conv``) and of the original file (``orig``: :func:`original_renderer` of
+    ``mxml``, the file's objects in the file's order), same sampler and seed.
 
     Where the original has approximated shapes (:func:`approximated_shapes`) the
     conversion is measured against Mitsuba's own objects with those shapes swapped for
@@ -206,13 +246,14 @@ def compare_conversion(scene, mxml, conv, orig, spp: int, seed: int = 0) -> dict
     render against ``orig``.  Keys: ``conversion_rel_rmse``, ``conversion_ok``,
     ``conversion_spp``, ``approximated``, ``approximation_rel_rmse``, ``note``.
     """
-    out = {"approximated": "; ".join(_approximations(mxml.mitsuba_scene(scene)))}
+    original = original_scene(mxml, scene)
+    out = {"approximated": "; ".join(_approximations(original))}
     exact = orig
     if out["approximated"]:
         try:
             import mitsuba as mi  # the variant the renderer set
 
-            fixed, _ = swapped_scene(mi, mxml.mitsuba_scene(scene), scene)
+            fixed, _ = swapped_scene(mi, original, scene)
             exact = _fixed_scene_renderer(mxml, fixed).render(scene, CHECK_SAMPLER, {}, spp, seed)
             out["approximation_rel_rmse"] = rel_rmse(exact.pixels, orig.pixels)
         except LookupError as exc:
@@ -295,7 +336,9 @@ def survey_scene(path, settings: Settings, image_dir: Path | None = None) -> dic
     # the conversion check: the same paths through both scenes
     conv = orig = None
     try:
-        orig = mxml.render(scene, CHECK_SAMPLER, {}, s.check_spp, 0)
+        # the file's objects in the file's order (Mitsuba's merged load orders them anew
+        # in each load): the same paths in every process
+        orig = original_renderer(mxml, scene).render(scene, CHECK_SAMPLER, {}, s.check_spp, 0)
         row["mitsuba_xml"] = "ok"
     except UserError as exc:
         refuse("mitsuba_xml", exc)

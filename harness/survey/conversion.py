@@ -37,12 +37,12 @@ def measure(path) -> dict:
     from harness.renderers import get_renderer
     from harness.scenes import load_scene
 
-    from .checks import CHECK_SAMPLER, compare_conversion
+    from .checks import CHECK_SAMPLER, compare_conversion, original_renderer
 
     scene = load_scene(path, resolution=SIZE)
     mxml = get_renderer("mitsuba", scene_source="xml")
     mconv = get_renderer("mitsuba", scene_source="converted")
-    orig = mxml.render(scene, CHECK_SAMPLER, {}, SPP, 0)
+    orig = original_renderer(mxml, scene).render(scene, CHECK_SAMPLER, {}, SPP, 0)
     conv = mconv.render(scene, CHECK_SAMPLER, {}, SPP, 0)
     return compare_conversion(scene, mxml, conv, orig, SPP)
 
