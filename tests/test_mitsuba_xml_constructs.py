@@ -346,21 +346,24 @@ def test_cbox_like_conversion_traces_the_same_paths_as_mitsuba_on_the_file():
 
 @pytest.mark.mitsuba
 def test_emitters_keep_the_files_order_for_mitsuba():
-    # an environment between two point lights: the converted scene lists Mitsuba's
-    # emitters as the file does, so light samples pick the same emitters and Mitsuba
-    # on the converted scene traces the file's paths (float rounding: bound 1e-4)
+    # an environment between two point lights and an area light: the converted scene
+    # lists Mitsuba's emitters as the file does, so light samples pick the same emitters
+    # and Mitsuba on the converted scene traces the file's paths as the conversion check
+    # renders the file (unmerged; float rounding: bound 1e-4)
     from harness.renderers.mitsuba import MitsubaRenderer
+    from harness.survey.checks import original_renderer
 
     sc = _load(DATA / "emitter-order.xml", resolution=8)
     assert sc.environment_index == 1 and len(sc.point_lights) == 2
     with scalar_rgb() as mi:
-        # as the renderer loads it (merging shapes puts their area lights last); kept
-        # alive while its emitters print
-        scene = mi.load_file(str(DATA / "emitter-order.xml"))
+        # as the check loads it (unmerged: the file's order; Mitsuba's default merge
+        # would put the area light last); kept alive while its emitters print
+        scene = mi.load_file(str(DATA / "emitter-order.xml"), optimize=False)
         kinds = [str(e).split("[")[0] for e in scene.emitters()]
         del scene
-    assert kinds == ["PointLight", "ConstantBackgroundEmitter", "PointLight", "AreaLight"]
-    a = MitsubaRenderer(scene_source="xml").render(sc, "random", None, 4, 0).pixels
+    assert kinds == ["PointLight", "AreaLight", "ConstantBackgroundEmitter", "PointLight"]
+    xml = MitsubaRenderer(scene_source="xml")
+    a = original_renderer(xml, sc).render(sc, "random", None, 4, 0).pixels
     b = MitsubaRenderer().render(sc, "random", None, 4, 0).pixels
     assert float(np.sqrt(((a - b) ** 2).mean()) / b.mean()) < 1e-4
 
@@ -378,26 +381,27 @@ def _radiances(mscene) -> list:
 
 @pytest.mark.mitsuba
 def test_two_area_lights_keep_mitsubas_emitter_order():
-    # Mitsuba's parser merges a file's meshes and lists their area lights in its hash
-    # table's order; the converted scene takes the order from the loaded file, so the
-    # light samples pick the same emitters and Mitsuba on the converted scene traces the
-    # file's paths (float rounding: bound 1e-4)
+    # Mitsuba's default load merges a file's meshes and lists their area lights in a
+    # pointer-keyed hash table's order (another in each load); the conversion check
+    # renders the file unmerged (the file's order) and the converted scene takes the
+    # order from an unmerged load, so the light samples pick the same emitters and
+    # Mitsuba on the converted scene traces the file's paths (float rounding: bound 1e-4)
     from harness.renderers.mitsuba import MitsubaRenderer
+    from harness.survey.checks import original_renderer, original_scene
 
     path = DATA / "two-area-emitters.xml"
     sc = _load(path, resolution=12)
-    assert sorted(sc.emitter_order) == [0, 1]
+    assert tuple(sc.emitter_order) == (0, 1)
     xml, conv = MitsubaRenderer(scene_source="xml"), MitsubaRenderer()
-    assert _radiances(conv.mitsuba_scene(sc)) == _radiances(xml.mitsuba_scene(sc))
-    a = xml.render(sc, "random", None, 4, 0).pixels
+    assert _radiances(conv.mitsuba_scene(sc)) == _radiances(original_scene(xml, sc))
+    a = original_renderer(xml, sc).render(sc, "random", None, 4, 0).pixels
     b = conv.render(sc, "random", None, 4, 0).pixels
     assert b.mean() > 0
     assert float(np.sqrt(((a - b) ** 2).mean()) / a.mean()) < 1e-4
-    if tuple(sc.emitter_order) != (0, 1):
-        # the file's order instead: other emitters picked, other paths (power of the check)
-        sc.emitter_order = None
-        c = MitsubaRenderer().render(sc, "random", None, 4, 0).pixels
-        assert float(np.sqrt(((a - c) ** 2).mean()) / a.mean()) > 1e-2
+    # the other order: other emitters picked, other paths (power of the check)
+    sc.emitter_order = (1, 0)
+    c = MitsubaRenderer().render(sc, "random", None, 4, 0).pixels
+    assert float(np.sqrt(((a - c) ** 2).mean()) / a.mean()) > 1e-2
 
 
 @pytest.mark.mitsuba
