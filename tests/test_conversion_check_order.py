@@ -40,7 +40,6 @@ def _write_scene(folder):
             em = f'<emitter type="area"><rgb name="radiance" value="{", ".join(map(str, radiance))}"/></emitter>'
         return f'<shape type="obj"><string name="filename" value="{name}.obj"/><ref id="{bsdf}"/>{em}</shape>'
 
-
     text = f"""<scene version="3.0.0">
     <integrator type="path"><integer name="max_depth" value="4"/></integrator>
     <sensor type="perspective">
