@@ -718,10 +718,12 @@ class Scene:
     environment_index: int | None = None
     #: Mitsuba's emitter list of the XML file it was converted from (None: the order
     #: above), as indices into (:attr:`emitters`, then :attr:`point_lights`, then the
-    #: environment); overrides :attr:`environment_index`.  Mitsuba's parser merges a
-    #: file's meshes (its ``merge`` shape) and lists their area lights in the order of
-    #: its hash table, so :func:`harness.scenes.mitsuba_xml.emitter_order` asks the
-    #: loaded file; the Mitsuba conversion lists the emitters in this order
+    #: environment); overrides :attr:`environment_index`.  Mitsuba's default load merges
+    #: a file's meshes (its ``merge`` shape) and lists their area lights in the order of a
+    #: pointer-keyed hash table, another in each load; every Mitsuba load of a file here is
+    #: unmerged (``optimize=False``: the file's order), which
+    #: :func:`harness.scenes.mitsuba_xml.emitter_order` reads; the Mitsuba conversion lists
+    #: the emitters in this order
     emitter_order: tuple[int, ...] | None = None
 
     @property

@@ -347,7 +347,7 @@ class MitsubaRenderer:
         return self._scene_cache[key]
 
     def _load_xml_text(self, mi, text: str):
-        """``mi.load_string(text)``, with Dr.Jit's pool at two threads while it runs if ``threads`` <= 1.
+        """``mi.load_string(text, optimize=False)``, with Dr.Jit's pool at two threads while it runs if ``threads`` <= 1.
 
         Mitsuba reads an EXR file (an ``envmap``'s image) through OpenEXR's threaded
         reader, whose tasks it hands to Dr.Jit's pool; its provider reports one thread
@@ -356,14 +356,20 @@ class MitsubaRenderer:
         the call that queues it, waits on a line buffer the caller holds: the load never
         returns.  A second thread for the load only avoids that; the render itself keeps
         the thread count asked for.
+
+        ``optimize=False``: Mitsuba's default load moves the file's meshes into its
+        ``merge`` shape, which lists them and their area lights in the order of a hash
+        table keyed by pointers, another order in each load; light samples pick an
+        emitter by its place in that list, so the same seed would trace other paths in
+        each process.  Unmerged, the file's order holds in every load.
         """
         if self.threads is None or int(self.threads) >= 2:
-            return mi.load_string(text)
+            return mi.load_string(text, optimize=False)
         import drjit as dr
 
         dr.set_thread_count(2)
         try:
-            return mi.load_string(text)
+            return mi.load_string(text, optimize=False)
         finally:
             dr.set_thread_count(int(self.threads))
 
