@@ -8,39 +8,16 @@ reach the network (every non-file:// request is blocked and recorded).
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
 
 import numpy as np
 import pandas as pd
 import pytest
+from browser_setup import ARGS, CHROMIUM, MARKS, playwright
 
 from harness.report import build_report
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
-
-if os.environ.get("SAMPLERBENCH_REQUIRE_BROWSER") == "1":  # CI: a missing Playwright fails, never skips
-    import playwright.sync_api as playwright
-else:
-    playwright = pytest.importorskip("playwright.sync_api", reason="playwright is in the test extras")
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.slow,
-    pytest.mark.skipif(
-        shutil.which("chromium") is None and not os.path.exists(CHROMIUM),
-        reason="chromium not installed (CI installs it)",
-    ),
-]
+pytestmark = MARKS
 
 
 @pytest.fixture(scope="module")
