@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pytest
 
-from harness.renderers.mitsuba.renderer import level_seconds
+from harness.renderers.level_time import level_seconds
 
 LEVELS = [1, 2, 4, 8, 16, 32, 64]
 

@@ -36,8 +36,12 @@ def test_embree_levels_bit_identical_to_separate_renders(name):
         np.testing.assert_array_equal(im.pixels, sep.pixels)
         assert im.nan_count == sep.nan_count
         assert im.metadata["progressive_spp"] == LEVELS[-1]
-    # render seconds are shared in proportion to the samples
-    assert images[0].render_seconds * LEVELS[-1] == pytest.approx(images[-1].render_seconds * LEVELS[0])
+    # each level is charged what a render of its own costs under the model the passes are
+    # fitted with (harness.renderers.level_time): setup + F + c n, affine in n, c >= 0
+    secs = np.array([im.render_seconds for im in images])
+    c, a = np.polyfit(LEVELS, secs, 1)
+    np.testing.assert_allclose(secs, a + c * np.array(LEVELS), rtol=1e-9, atol=1e-12)
+    assert c >= 0 and a >= 0
 
 
 def test_levels_refuse_a_sampler_that_is_not_nested():

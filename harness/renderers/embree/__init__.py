@@ -23,6 +23,7 @@ import numpy as np
 
 from harness import RendererError
 
+from ..level_time import level_seconds
 from . import layout
 from .tracer import RayStats, scene_data, trace_chunk
 
@@ -117,8 +118,10 @@ class EmbreeRenderer:
         samples: the same float64 additions in the same order as :meth:`render` at
         ``spp = n``, so for a sampler whose first ``n`` samples at spp ``N`` are its
         samples at spp ``n`` (``samplers.facts(name).nested``) each image is bit-identical
-        to a separate render.  A level's ``render_seconds`` is its share ``n / N`` of
-        the render's time; ``metadata['progressive_spp']`` is ``N``.
+        to a separate render.  A level's ``render_seconds`` is what a render of its own
+        would take, from the times of the render's level-major passes
+        (:func:`harness.renderers.level_time.level_seconds`); ``metadata['progressive_spp']``
+        is ``N``.
         """
         import samplers
 
@@ -152,50 +155,66 @@ class EmbreeRenderer:
         rays_before = stats.ray_count  # a caller's RayStats may span several renders
         cam = scene.camera
         npix = cam.width * cam.height
-        total = npix * spp
         acc = np.zeros((npix, 3), np.float64)
         count = np.zeros(npix, np.int64)
-        # lower levels' running sums: the first n samples of every pixel
-        lower = [(int(n), np.zeros((npix, 3), np.float64), np.zeros(npix, np.int64)) for n in levels[:-1]]
-
-        # A pixel's samples are summed by sequential float64 additions in sample order
-        # (kernels.accumulate), chunks consumed in order: the same sequence of
-        # additions for every chunk size and thread count, so the image is bit-identical.
-        # Chunks hold whole pixels when spp <= chunk_size.
-        step = (self.chunk_size // spp) * spp if spp <= self.chunk_size else self.chunk_size
-
-        def work(start):
-            k = np.arange(start, min(start + step, total), dtype=np.int64)
-            pixel = (k // spp).astype(np.uint32)
-            index = (k % spp).astype(np.uint32)
-            return pixel, index, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index, stats)
-
         from .kernels import accumulate
 
-        def consume(pixel, index, rad):
-            # sequential float64 sums in sample order (chunks are consumed in order)
-            accumulate(rad, pixel, acc, count)
-            for n, acc_n, count_n in lower:
-                m = index < n
-                accumulate(rad[m], pixel[m], acc_n, count_n)
+        # Level-major passes: pass [a, b) traces samples a..b-1 of every pixel, and the
+        # passes end at every level, so level n's image is the running sums after the
+        # pass ending at n.  A pixel's samples are summed by sequential float64 additions
+        # in sample order (kernels.accumulate; chunks and passes consumed in order): the
+        # same sequence of additions as a render at spp = n, for every chunk size and
+        # thread count, so each level's image is bit-identical to a render of its own.
+        # Each pass is timed: a level is charged what a render of its own costs
+        # (harness.renderers.level_time), not its share of the job.
+        bounds = [0, *levels[:-1]]
+        snapshots = []
+        passes = []  # (samples per pixel, seconds) of each pass
 
-        starts = range(0, total, step)
-        if self.threads == 1:
-            for s in starts:
-                consume(*work(s))
-        else:
-            # a window of `threads` chunks in flight keeps memory bounded
-            with ThreadPoolExecutor(self.threads) as ex:
-                pending = deque()
+        def run_pass(a, b, pool):
+            m = b - a
+            total = npix * m
+            # chunks hold whole pixels' runs of samples when m <= chunk_size
+            step = (self.chunk_size // m) * m if m <= self.chunk_size else self.chunk_size
+
+            def work(start):
+                k = np.arange(start, min(start + step, total), dtype=np.int64)
+                pixel = (k // m).astype(np.uint32)
+                index = (a + k % m).astype(np.uint32)
+                return pixel, trace_chunk(sd, cam, scene.integrator, sampler, pixel, index, stats)
+
+            starts = range(0, total, step)
+            if pool is None:
                 for s in starts:
-                    pending.append(ex.submit(work, s))
-                    if len(pending) >= self.threads:
-                        consume(*pending.popleft().result())
-                while pending:
-                    consume(*pending.popleft().result())
+                    pixel, rad = work(s)
+                    accumulate(rad, pixel, acc, count)
+                return
+            # a window of `threads` chunks in flight keeps memory bounded
+            pending = deque()
+            for s in starts:
+                pending.append(pool.submit(work, s))
+                if len(pending) >= self.threads:
+                    pixel, rad = pending.popleft().result()
+                    accumulate(rad, pixel, acc, count)
+            while pending:
+                pixel, rad = pending.popleft().result()
+                accumulate(rad, pixel, acc, count)
+
+        pool = ThreadPoolExecutor(self.threads) if self.threads != 1 else None
+        try:
+            setup = time.perf_counter() - t0
+            for a, b in zip(bounds, levels):
+                t_pass = time.perf_counter()
+                run_pass(a, int(b), pool)
+                passes.append((int(b) - a, time.perf_counter() - t_pass))
+                snapshots.append((int(b), acc.copy() if b != spp else acc, count.copy() if b != spp else count))
+        finally:
+            if pool is not None:
+                pool.shutdown()
         seconds = time.perf_counter() - t0
+        charged = [seconds] if len(levels) == 1 else level_seconds(passes, levels, spp, setup, seconds)
         images = []
-        for n, acc_n, count_n in lower + [(spp, acc, count)]:
+        for (n, acc_n, count_n), secs in zip(snapshots, charged):
             nan_count = int(npix * n - count_n.sum())
             with np.errstate(invalid="ignore", divide="ignore"):
                 mean = np.where(count_n[:, None] > 0, acc_n / np.maximum(count_n, 1)[:, None], 0.0)
@@ -226,7 +245,5 @@ class EmbreeRenderer:
                     "bounce_stride": layout.BOUNCE_STRIDE,
                 },
             }
-            images.append(
-                Image(pixels=pixels, metadata=metadata, nan_count=nan_count, render_seconds=seconds * n / spp)
-            )
+            images.append(Image(pixels=pixels, metadata=metadata, nan_count=nan_count, render_seconds=secs))
         return images

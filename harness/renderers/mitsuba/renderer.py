@@ -14,6 +14,7 @@ import numpy as np
 
 from harness import RendererError
 
+from ..level_time import level_seconds
 from .bridge import BRIDGE_PLUGIN, bridge_class
 from .conversion import integrator_dict, scene_dict, sensor_dict
 from .loading import DEFAULT_VARIANT, _quiet_log, load_mitsuba
@@ -59,42 +60,6 @@ def bounce_blocks(sampler_name: str, integrator, lanes: int) -> int:
         return 0
     depth = int(integrator.max_depth)
     return MAX_SPECIALISED_BLOCKS if depth < 0 else min(depth, MAX_SPECIALISED_BLOCKS)
-
-
-def level_seconds(passes, levels, lanes_spp: int, setup: float, seconds: float) -> list[float]:
-    """Render seconds of each level of a progressive job, as a render of its own would take.
-
-    ``passes`` are the job's ``(samples, seconds)`` per ``mi.render`` call (each pass ends
-    where a level or a chunk of ``lanes_spp`` samples does).  A pass costs a fixed part F
-    (tracing and launching the kernels, the sensor and sampler set-up) plus c per sample;
-    ``t = F + c m`` is fitted over the passes by Theil-Sen (a pass that compiled its kernels
-    is one outlier, not a bias of the fit), and level ``n`` is charged
-    ``setup + F ceil(n / lanes_spp) + c n``: the passes a render at ``n`` spp makes.  Where
-    the passes do not have two sizes each level is charged its
-    share ``n / N`` of ``seconds``, the job's wall time.  A negative fitted slope (noise
-    where the fixed part dominates) counts as 0: each pass then costs the passes' median.
-
-    Why not the share everywhere: at 1-64 spp a progressive job makes 7 passes where a
-    render of 64 spp makes 1, so its fixed cost, pro-rated by samples, charged the top level
-    2-4x a standalone render's time at 32^2 (and the equal-time speed-ups against a nested
-    sampler grew by that factor).
-    """
-    top = levels[-1]
-    share = [seconds * n / top for n in levels]
-    sizes = np.array([m for m, _ in passes], dtype=np.float64)
-    times = np.array([t for _, t in passes], dtype=np.float64)
-    if len(passes) < 2 or len(np.unique(sizes)) < 2:
-        return share
-    from scipy.stats import theilslopes
-
-    c = float(theilslopes(times, sizes)[0])
-    if not np.isfinite(c):
-        return share
-    # a negative slope is noise on passes whose fixed part dominates (small films): the
-    # per-sample part is then taken as 0 and a pass costs its median
-    c = max(c, 0.0)
-    f = max(float(np.median(times - c * sizes)), 0.0)
-    return [setup + f * -(-n // lanes_spp) + c * n for n in levels]
 
 
 def _largest_divisor_at_most(n: int, limit: int) -> int:
