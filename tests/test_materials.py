@@ -746,20 +746,6 @@ def test_xml_cylinder_converts(tmp_path):
     assert mi_ is not None
 
 
-def test_xml_direct_integrator_is_refused_in_one_line(tmp_path):
-    # file:line, why, and what to write instead
-    from harness.scenes import load_scene
-
-    xml = XML_LIGHTS.replace(
-        '<integrator type="path"><integer name="max_depth" value="3"/></integrator>', '<integrator type="direct"/>'
-    )
-    (tmp_path / "d.xml").write_text(xml)
-    with pytest.raises(SceneError) as e:
-        load_scene(tmp_path / "d.xml")
-    msg = str(e.value)
-    assert "\\n" not in msg and f"{tmp_path / 'd.xml'}:2" in msg and "direct" in msg and 'value="2"' in msg, msg
-
-
 # -- mask (opacity) --------------------------------------------------------------------------
 def _mask_scene(tmp_path, opacity):
     from PIL import Image as PILImage

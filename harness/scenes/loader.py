@@ -12,7 +12,7 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
       resolution: [256, 256]     # width, height (or one int: square)
       near_clip: 0.01            # rays start at this camera-space depth (Mitsuba's default)
       far_clip: 10000            # camera rays end at this camera-space depth (Mitsuba's default)
-    integrator: {max_depth: 8, rr_depth: 5}   # Mitsuba path semantics
+    integrator: {max_depth: 8, rr_depth: 5}   # Mitsuba path semantics ({type: direct}: Mitsuba's direct)
     materials:                   # named materials, referenced by shapes
       white: {type: diffuse, albedo: [0.8, 0.8, 0.8]}
       check: {type: checkerboard, color0: 0.8, color1: 0.1, uv_scale: 10}   # uv_offset: [0, 0]
@@ -908,11 +908,18 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     if resolution is not None:
         w, h = _parse_resolution(_Ctx("resolution override"), resolution, "resolution")
 
-    integ = ctx.mapping(d.get("integrator", {}) or {}, "integrator", optional=("max_depth", "rr_depth"))
-    md = ctx.integer(integ.get("max_depth", 8), "integrator.max_depth", lo=-1)
+    integ = ctx.mapping(d.get("integrator", {}) or {}, "integrator", optional=("type", "max_depth", "rr_depth"))
+    itype = integ.get("type", "path")
+    if itype not in ("path", "direct"):
+        raise ctx.error("integrator.type", f"expected path or direct, got {itype!r}")
+    md = ctx.integer(integ.get("max_depth", 2 if itype == "direct" else 8), "integrator.max_depth", lo=-1)
     rr = ctx.integer(integ.get("rr_depth", 5), "integrator.rr_depth", lo=1)
+    if itype == "direct" and md != 2:
+        raise ctx.error("integrator.max_depth", f"the direct integrator traces paths of 2 segments, got {md}")
     if max_depth is not None:
         md = _Ctx("max_depth override").integer(max_depth, "max_depth", lo=-1)
+        # an override asks for paths of that depth: Mitsuba's path integrator
+        itype = "path"
     if rr_depth is not None:
         rr = _Ctx("rr_depth override").integer(rr_depth, "rr_depth", lo=1)
     if md == 0:
@@ -975,7 +982,7 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
         source=source,
         camera=camera,
         shapes=shapes,
-        integrator=Integrator(max_depth=md, rr_depth=rr),
+        integrator=Integrator(max_depth=md, rr_depth=rr, type=itype),
         point_lights=points,
         environment=envs[0] if envs else None,
         environment_index=env_index,

@@ -20,7 +20,8 @@ Supported (``docs/SCENES.md`` has the table):
 element                plugins and parameters
 =====================  ==========================================================
 ``integrator``         ``path`` (``max_depth``, ``rr_depth``; ``hide_emitters``
-                       false), ``moment`` around one ``path``
+                       false), ``direct`` (one emitter and one BSDF sample;
+                       ``hide_emitters`` false), ``moment`` around one of them
 ``sensor``             ``perspective``, ``thinlens`` (``fov``, ``fov_axis``,
                        ``focal_length``, ``aperture_radius``, ``focus_distance``,
                        ``near_clip``, ``far_clip``, ``to_world``); ``film``
@@ -78,6 +79,8 @@ DEFAULTS = {
     "path.max_depth": -1,
     "path.rr_depth": 5,
     "path.hide_emitters": False,
+    "direct.hide_emitters": False,
+    "direct.shading_samples": 1,
     "sensor.fov_axis": "x",
     "sensor.focal_length": "50mm",
     "sensor.near_clip": 1e-2,
@@ -782,19 +785,33 @@ class _Reader:
                 raise self.error(node, "moment needs one nested <integrator>")
             return self.integrator(p["#integrator"], out)
         if typ == "direct":
-            # Mitsuba's direct draws emitter_samples light samples and bsdf_samples BSDF
-            # samples per camera sample, a sampler-dimension layout of its own; path with
-            # max_depth 2 estimates the same image (direct light, MIS) in the layout both
-            # renderers share, so the benchmark compares samplers on that one estimator
-            raise self.error(
+            # one emitter and one BSDF sample: path with max_depth 2, its BSDF sample's
+            # dimensions in direct's order (spec.Integrator); other counts would need
+            # several shadow and BSDF rays at the first vertex and MIS weights of their own
+            p = self.params(
                 node,
-                "the direct integrator is not converted (its per-sample "
-                "emitter_samples/bsdf_samples loop has its own dimension layout)",
-                allowed='<integrator type="path"> with <integer name="max_depth" value="2"/>, '
-                "the same direct-lighting image",
+                {
+                    "shading_samples": ("int",),
+                    "emitter_samples": ("int",),
+                    "bsdf_samples": ("int",),
+                    "hide_emitters": ("bool",),
+                },
             )
+            if p.get("hide_emitters", DEFAULTS["direct.hide_emitters"]):
+                raise self.error(node, "hide_emitters is not supported", allowed="false")
+            shading = int(p.get("shading_samples", DEFAULTS["direct.shading_samples"]))
+            for key in ("emitter_samples", "bsdf_samples"):
+                if int(p.get(key, shading)) != 1:
+                    raise self.error(
+                        node,
+                        f"{key} = {int(p.get(key, shading))} is not converted (one emitter and one BSDF sample only)",
+                        allowed="emitter_samples = bsdf_samples = 1 (shading_samples = 1, the default)",
+                    )
+            out["integrator"] = {"type": "direct"}
+            out["_integrator_where"] = self.P.where(node)
+            return None
         if typ != "path":
-            raise self.unsupported(node, "path, moment (around a path)")
+            raise self.unsupported(node, "path, direct, moment (around one of them)")
         p = self.params(node, {"max_depth": ("int",), "rr_depth": ("int",), "hide_emitters": ("bool",)})
         if p.get("hide_emitters", DEFAULTS["path.hide_emitters"]):
             raise self.error(node, "hide_emitters is not supported", allowed="false")

@@ -686,13 +686,28 @@ class Integrator:
     ``max_depth``: longest path in segments; 1 = emitters seen directly only,
     2 = direct lighting, -1 = unbounded.  ``rr_depth``: Russian roulette starts at
     this depth.
+
+    ``type``: ``path``, or ``direct``: Mitsuba 3's ``direct`` integrator with one emitter
+    and one BSDF sample (a Mitsuba XML file's ``<integrator type="direct">``).  That is
+    the estimate of ``path`` with ``max_depth`` 2 (the same MIS weights: its 1/2 sample
+    fractions cancel in the power heuristic; emitted radiance at the camera hit; no
+    Russian roulette) with two differences: the BSDF sample's direction is drawn before
+    its lobe choice (the order the Mitsuba build evaluates the arguments of its
+    ``bsdf->sample(ctx, si, next_1d(), next_2d())``: ``layout.DIRECT_OFFSETS``), and a
+    path through a mask is never zeroed (``direct`` returns its sum unmasked, where
+    ``path``'s ``valid_ray`` drops a path that met only masks).  ``max_depth`` is 2 and
+    ``rr_depth`` unused there.
     """
 
     max_depth: int = 8
     rr_depth: int = 5
+    type: str = "path"
 
     def to_dict(self) -> dict:
-        return {"max_depth": int(self.max_depth), "rr_depth": int(self.rr_depth)}
+        d = {"max_depth": int(self.max_depth), "rr_depth": int(self.rr_depth)}
+        if self.type != "path":  # only when set: path scenes keep their content hash
+            d["type"] = self.type
+        return d
 
 
 @dataclass

@@ -34,6 +34,20 @@ block the same role; Mitsuba spends offsets 0-1 on the emitter sample (choice re
 from the first value) and 2 on the lobe choice, which is where the tracer's dielectric
 reads it.
 
+Mitsuba's ``direct`` integrator (one emitter and one BSDF sample, ``spec.Integrator``
+``type: direct``) has only vertex 0 and draws its BSDF sample's direction before its
+lobe choice (its ``bsdf->sample(ctx, si, next_1d(), next_2d())`` as the Mitsuba build
+evaluates the arguments: last first), so there the columns read the offsets of
+:data:`DIRECT_OFFSETS`::
+
+    column 0, 1, 2 (LIGHT_CHOICE, LIGHT_POINT)  offsets 0, 1, 4
+    column 2       (BSDF_LOBE)                  offset 4
+    column 3, 4    (BSDF_DIR)                   offsets 2, 3
+
+Mitsuba's light sample is offsets 0-1 and its BSDF direction offsets 2-3, as here;
+the light point's second coordinate shares offset 4 with the lobe choice, as offset 2
+does on a ``path`` bounce.  No Russian roulette.
+
 Plastics and rough dielectrics both sample a light and choose a lobe, so their offset 2 serves as the light
 point's second coordinate and as the lobe choice.  The two uses enter different terms
 of the path's estimate (the light sample's contribution at this vertex; the
@@ -69,6 +83,21 @@ def bounce_offsets(russian_roulette: bool) -> range:
     Russian roulette the last offset is left out.
     """
     return range(BOUNCE_STRIDE if russian_roulette else RUSSIAN_ROULETTE)
+
+
+#: offset read by each column of vertex 0's sample array under Mitsuba's ``direct``
+DIRECT_OFFSETS = (0, 1, 4, 2, 3)
+# the same five offsets as a path bounce without Russian roulette, another order
+assert sorted(DIRECT_OFFSETS) == list(range(RUSSIAN_ROULETTE))
+
+
+def vertex_dims(vertex: int, russian_roulette: bool, lens: bool = False, direct: bool = False) -> list[int]:
+    """The dimensions of vertex ``vertex``'s sample array, column by column."""
+    if direct:
+        if vertex != 0 or russian_roulette:
+            raise ValueError("the direct integrator samples vertex 0 only, without Russian roulette")
+        return [bounce_dim(0, o, lens) for o in DIRECT_OFFSETS]
+    return [bounce_dim(vertex, o, lens) for o in bounce_offsets(russian_roulette)]
 
 
 def bounce_base(lens: bool = False) -> int:

@@ -786,12 +786,14 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     tables = sd.tables
     # Mitsuba's path integrator (valid_ray) counts a path whose every vertex passed
     # through a mask (and that met no emitter) as 0, its light samples at those
-    # vertices too, unless the scene has an environment
-    ps.valid[:n] = 0 if sd.has_mask and sd.env.kind == 0 else 1
+    # vertices too, unless the scene has an environment; Mitsuba's direct integrator
+    # returns its sum unmasked
+    direct = getattr(integrator, "type", "path") == "direct"
+    ps.valid[:n] = 0 if sd.has_mask and sd.env.kind == 0 and not direct else 1
     no_tex = np.empty((0, 3), f32)
     no_op = np.empty(0, f32)
-    max_depth = integrator.max_depth
-    rr_depth = integrator.rr_depth
+    max_depth = 2 if direct else integrator.max_depth
+    rr_depth = max_depth + 1 if direct else integrator.rr_depth
     depth = 0
     live = n
     # rays that may hit before the near-clip plane (ortho rays start on it)
@@ -812,9 +814,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
         # one sample_dims call per bounce (samplers share per-lane work between dims);
         # Russian roulette's dimension is read only where it is used
         use_rr = depth + 1 >= rr_depth
-        u = sampler.sample_dims(
-            ps.pixel[:m], ps.index[:m], [L.bounce_dim(depth, o, lens) for o in L.bounce_offsets(use_rr)]
-        )
+        u = sampler.sample_dims(ps.pixel[:m], ps.index[:m], L.vertex_dims(depth, use_rr, lens, direct))
         tex = sd.texture_albedo(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.has_checker else no_tex
         op = sd.texture_opacity(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.opacity_textures else no_op
         ns = K.shade(m, ps, u, tex, tables, shadow, op)

@@ -7,7 +7,8 @@ anisotropic), plastic and roughplastic BSDFs and the smooth, thin and rough
 dielectrics (interfaces, not wrapped); one-sided area, point, spot, directional,
 constant and envmap emitters; a ``perspective``, ``thinlens`` or ``orthographic``
 sensor with an ``hdrfilm`` and a **box** reconstruction filter; the ``path``
-integrator with the scene's ``max_depth``/``rr_depth``.
+integrator with the scene's ``max_depth``/``rr_depth``, or ``direct`` (one emitter and
+one BSDF sample) where the scene's integrator is.
 """
 
 from __future__ import annotations
@@ -261,12 +262,15 @@ def sensor_dict(mi, camera, sampler: dict | None = None) -> dict:
 
 
 def integrator_dict(integrator, samples_per_pass: int | None = None) -> dict:
-    d = {
-        "type": "path",
-        "max_depth": int(integrator.max_depth),
-        "rr_depth": int(integrator.rr_depth),
-        "hide_emitters": False,
-    }
+    if getattr(integrator, "type", "path") == "direct":
+        d = {"type": "direct", "emitter_samples": 1, "bsdf_samples": 1, "hide_emitters": False}
+    else:
+        d = {
+            "type": "path",
+            "max_depth": int(integrator.max_depth),
+            "rr_depth": int(integrator.rr_depth),
+            "hide_emitters": False,
+        }
     if samples_per_pass is not None:
         d["samples_per_pass"] = int(samples_per_pass)
     return d
