@@ -747,7 +747,7 @@ def test_xml_cylinder_converts(tmp_path):
 
 
 # -- mask (opacity) --------------------------------------------------------------------------
-def _mask_scene(tmp_path, opacity):
+def _mask_scene(tmp_path, opacity, one_sided=False):
     from PIL import Image as PILImage
 
     rng = np.random.default_rng(7)
@@ -756,7 +756,11 @@ def _mask_scene(tmp_path, opacity):
     leaf = {
         "type": "rectangle",
         "to_world": [{"scale": 0.6}, {"rotate": {"axis": [1, 0, 0], "angle": -70}}, {"translate": [0, 0.5, 0.3]}],
-        "material": {"type": "mask", "opacity": opacity, "bsdf": {"type": "diffuse", "albedo": [0.2, 0.7, 0.1]}},
+        "material": {
+            "type": "mask",
+            "opacity": opacity,
+            "bsdf": {"type": "diffuse", "albedo": [0.2, 0.7, 0.1], **({"one_sided": True} if one_sided else {})},
+        },
     }
     d = {
         "camera": CAM,
@@ -768,11 +772,18 @@ def _mask_scene(tmp_path, opacity):
 
 @pytest.mark.slow
 @pytest.mark.mitsuba
-@pytest.mark.parametrize("opacity", [0.4, {"file": "mask.png"}], ids=["constant", "bitmap"])
-def test_mask_image_agrees_with_mitsuba(mitsuba_llvm, tmp_path, opacity):
+@pytest.mark.parametrize(
+    "opacity, one_sided",
+    [(0.4, False), ({"file": "mask.png"}, False), (0.4, True)],
+    ids=["constant", "bitmap", "one-sided-base"],
+)
+def test_mask_image_agrees_with_mitsuba(mitsuba_llvm, tmp_path, opacity, one_sided):
     # light passes through where the mask is transparent (a delta event), scatters off the
-    # diffuse base elsewhere; shadow rays are blocked by the whole rectangle in both
-    sc = _mask_scene(tmp_path, opacity)
+    # diffuse base elsewhere; shadow rays are blocked by the whole rectangle in both.  A
+    # one-sided base (Mitsuba's bare diffuse) is black from the back, where the mask's null
+    # choice still passes light: the light is above the leaf, the floor's bounces reach
+    # its back
+    sc = _mask_scene(tmp_path, opacity, one_sided)
     a = batches(mitsuba_llvm, sc, 512, 8, 0)
     b = batches(get_renderer("embree"), sc, 512, 8, 100)
     rel, ok = agreement(a, b)

@@ -197,15 +197,15 @@ executor: {{kind: local, workers: 1}}
 
 @pytest.mark.mitsuba
 def test_a_run_stops_on_a_conversion_mismatch_before_rendering(tmp_path, capsys):
-    """The run-time conversion check: a one-sided BSDF inside a mask seen from behind
-    (Mitsuba: black; the converter: a two-sided base) stops the run with one line;
-    nothing is rendered."""
-    scene = tmp_path / "onesided.xml"
-    shutil.copy(DATA.parent / "onesided.xml", scene)
+    """The run-time conversion check: an instanced sphere (Mitsuba: the analytic sphere in
+    the instance's space; the converter: a flattened, tessellated copy, so other paths)
+    stops the run with one line; nothing is rendered."""
+    scene = tmp_path / "instanced_sphere.xml"
+    shutil.copy(DATA.parent / "instanced_sphere.xml", scene)
     out = tmp_path / "run"
     assert main(["run", str(_run_config(tmp_path, scene)), "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "onesided.xml" in err[0] and "conversion check" in err[0], err
+    assert len(err) == 1 and "instanced_sphere.xml" in err[0] and "conversion check" in err[0], err
     assert not list(out.glob("renders/**/*.exr")) and not list((tmp_path / "cache").glob("references/*/*.exr"))
 
 

@@ -511,8 +511,6 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
         if "bsdf" not in m:
             raise ctx.error(f"{key}.bsdf", "missing required key for type mask")
         base = _parse_material(ctx, m["bsdf"], f"{key}.bsdf", base_dir)
-        if base.one_sided:
-            raise ctx.error(f"{key}.bsdf.one_sided", "a mask's base is two-sided", allowed="false")
         if base.type not in ("diffuse", "checkerboard", "bitmap"):
             raise ctx.error(
                 f"{key}.bsdf.type",

@@ -53,7 +53,7 @@ textured parameter where only a value is converted, a ``to_uv`` that rotates,
 a blackbody spectrum, which Mitsuba's RGB variants do not render) is refused with
 one line naming the plugin, its ``id`` and ``file:line``.  A ``diffuse``, conductor or
 plastic BSDF outside ``twosided`` is one-sided (``one_sided``: black from the back, as
-Mitsuba's plugin); only inside a ``mask`` is it made two-sided, with a warning.  Mesh
+Mitsuba's plugin), inside a ``mask`` too.  Mesh
 files keep the vertex normals Mitsuba's plugin shades with (unless ``face_normals``).
 """
 
@@ -63,7 +63,6 @@ import copy
 import hashlib
 import math
 import re
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -424,13 +423,6 @@ class _Reader:
         if "#bsdf" not in p:
             raise self.error(node, "mask needs one nested <bsdf>")
         base = self.bsdf(p["#bsdf"], wrapped=wrapped)
-        if base.pop("one_sided", False):
-            # the spec's masks hold two-sided bases only
-            warnings.warn(
-                f"{self.P.where(node)}: the one-sided <bsdf> inside a mask converted to two-sided "
-                "(back faces differ from Mitsuba's)",
-                stacklevel=2,
-            )
         if base["type"] not in ("diffuse", "checkerboard", "bitmap"):
             raise self.error(
                 node,

@@ -1241,6 +1241,17 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                         + (vn[2] + (vn[5] - vn[2]) * b1 + (vn[8] - vn[2]) * b2) * dz
                     ) >= ZERO
                 if back:
+                    if MASK:
+                        # a mask around a one-sided base: its null choice still passes
+                        # straight through (probability 1 - opacity); the base, black
+                        # from the back, ends the path (Mitsuba's mask: opacity * base)
+                        opac = tex_opacity[i] if tex_opacity.shape[0] > 0 else st.opacity[k]
+                        if opac < ONE and u[i, L.BSDF_LOBE] >= opac:
+                            O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
+                            ps.prev_delta[i] = 1
+                            prev_pdf[i] = ONE
+                            ps.valid[i] = was_valid
+                            continue
                     beta[i, 0], beta[i, 1], beta[i, 2] = ZERO, ZERO, ZERO
                     ps.prev_delta[i] = 1
                     prev_pdf[i] = ONE

@@ -1,13 +1,13 @@
 <scene version="3.0.0">
-    <!-- a one-sided diffuse plane inside a mask (opacity 1), seen from behind and lit
-         from the camera's side: Mitsuba renders its back black, the converter makes a
-         mask's base two-sided (with a warning), so the conversion check must stop a
-         run that uses this file -->
+    <!-- a sphere inside a shapegroup, instanced: Mitsuba intersects the analytic sphere
+         in the instance's object space, the converter flattens instances into
+         world-space triangle meshes (a sphere tessellated), so the two images differ at
+         the silhouette and the conversion check must stop a run that uses this file -->
     <integrator type="path">
         <integer name="max_depth" value="3"/>
     </integrator>
     <sensor type="perspective">
-        <float name="fov" value="50"/>
+        <float name="fov" value="40"/>
         <transform name="to_world">
             <lookat origin="0, 0, -3" target="0, 0, 0" up="0, 1, 0"/>
         </transform>
@@ -16,17 +16,20 @@
             <integer name="height" value="8"/>
         </film>
     </sensor>
-    <shape type="rectangle">
-        <bsdf type="mask">
-            <float name="opacity" value="1"/>
+    <shape type="shapegroup" id="group">
+        <shape type="sphere">
+            <float name="radius" value="0.8"/>
             <bsdf type="diffuse">
                 <rgb name="reflectance" value="0.8, 0.8, 0.8"/>
             </bsdf>
-        </bsdf>
+        </shape>
+    </shape>
+    <shape type="instance">
+        <ref id="group"/>
     </shape>
     <emitter type="point">
-        <point name="position" x="0" y="0" z="-1"/>
-        <rgb name="intensity" value="2, 2, 2"/>
+        <point name="position" x="0" y="1" z="-2"/>
+        <rgb name="intensity" value="4, 4, 4"/>
     </emitter>
     <emitter type="constant">
         <rgb name="radiance" value="0.1, 0.1, 0.1"/>
