@@ -49,7 +49,10 @@ XML import writes Mitsuba's ``beckmann`` default out).  Rough materials take ``a
 or, where anisotropic (``roughconductor``, ``roughdielectric``), both ``alpha_u`` and
 ``alpha_v``.  The opaque materials (``diffuse``, ``checkerboard``, ``bitmap``, the
 conductors and plastics) are two-sided unless ``one_sided: true`` (Mitsuba's BSDF not
-wrapped in ``twosided``: black when hit from the back).
+wrapped in ``twosided``: black when hit from the back).  ``normalmap`` (``bsdf``,
+``normalmap``: a texture mapping ``{file, raw (default true), uv_scale, uv_offset}`` or a
+constant RGB, default ``[0.5, 0.5, 1]``) and ``bumpmap`` (``bsdf``, ``height``: such a
+texture mapping, ``scale`` default 1) wrap one of ``spec.PERTURBABLE`` (spec.NormalMap).
 
 ``to_world`` entries are ``scale`` (number or 3-vector), ``rotate`` (``axis``,
 ``angle`` in degrees, right-handed), ``translate`` (3-vector) or ``matrix`` (4x4
@@ -87,8 +90,10 @@ from .spec import (
     FAR_CLIP,
     MICROFACET_DISTRIBUTIONS,
     NEAR_CLIP,
+    PERTURBABLE,
     POLYPROPYLENE_IOR,
     Bitmap,
+    BumpMap,
     Camera,
     Checkerboard,
     Conductor,
@@ -99,6 +104,7 @@ from .spec import (
     EnvironmentMap,
     Integrator,
     Mask,
+    NormalMap,
     Plastic,
     PointLight,
     RoughConductor,
@@ -125,6 +131,8 @@ MATERIAL_TYPES = (
     "plastic",
     "roughplastic",
     "mask",
+    "normalmap",
+    "bumpmap",
 )
 EMITTER_TYPES = ("point", "spot", "directional", "constant", "envmap")
 CAMERA_TYPES = ("perspective", "thinlens", "orthographic")
@@ -388,6 +396,8 @@ _MATERIAL_KEYS = {
     "roughconductor": ("alpha", "alpha_u", "alpha_v", "distribution", "sample_visible", "eta", "k", "one_sided"),
     "plastic": ("diffuse_reflectance", "specular_reflectance", "int_ior", "ext_ior", "nonlinear", "one_sided"),
     "mask": ("opacity", "bsdf"),
+    "normalmap": ("bsdf", "normalmap"),
+    "bumpmap": ("bsdf", "height", "scale"),
     "thindielectric": ("int_ior", "ext_ior", "specular_reflectance", "specular_transmittance"),
     "roughdielectric": (
         "int_ior",
@@ -530,6 +540,34 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
             sc = ctx.vec(t.get("uv_scale", 1.0), f"{key}.opacity.uv_scale", 2, allow_scalar=True)
             return Mask(base, 1.0, Bitmap(str(t["file"]), data, sc, raw))
         return Mask(base, ctx.number(op, f"{key}.opacity", lo=0.0, hi=1.0))
+    if typ in ("normalmap", "bumpmap"):
+        if "bsdf" not in m:
+            raise ctx.error(f"{key}.bsdf", f"missing required key for type {typ}")
+        base = _parse_material(ctx, m["bsdf"], f"{key}.bsdf", base_dir)
+        if base.type not in PERTURBABLE:
+            raise ctx.error(
+                f"{key}.bsdf.type",
+                f"a {typ}'s bsdf must be one of {', '.join(PERTURBABLE)}, not {base.type}",
+                allowed=", ".join(PERTURBABLE),
+            )
+        name = "normalmap" if typ == "normalmap" else "height"
+        tex = m.get(name, [0.5, 0.5, 1.0] if typ == "normalmap" else None)
+        if typ == "normalmap" and not isinstance(tex, dict):
+            return NormalMap(base, None, ctx.vec(tex, f"{key}.normalmap", 3, allow_scalar=True))
+        if not isinstance(tex, dict):
+            raise ctx.error(f"{key}.{name}", "expected a texture mapping {file, raw, uv_scale, uv_offset}")
+        t = ctx.mapping(tex, f"{key}.{name}", required=("file",), optional=("uv_scale", "uv_offset", "raw"))
+        if not isinstance(t["file"], str):
+            raise ctx.error(f"{key}.{name}.file", f"expected a file path, got {t['file']!r}")
+        raw = _flag(ctx, t, f"{key}.{name}", "raw", True)
+        path = Path(os.path.abspath((base_dir or Path(".")) / t["file"]))
+        data = load_texture(ctx, path, f"{key}.{name}.file", raw=raw)
+        sc = ctx.vec(t.get("uv_scale", 1.0), f"{key}.{name}.uv_scale", 2, allow_scalar=True)
+        off = ctx.vec(t.get("uv_offset", 0.0), f"{key}.{name}.uv_offset", 2, allow_scalar=True)
+        bm = Bitmap(str(t["file"]), data, sc, raw, off)
+        if typ == "normalmap":
+            return NormalMap(base, bm)
+        return BumpMap(base, bm, ctx.number(m.get("scale", 1.0), f"{key}.scale"))
     if typ in ("plastic", "roughplastic"):
         dr = ctx.vec(m.get("diffuse_reflectance", 0.5), f"{key}.diffuse_reflectance", 3, allow_scalar=True, hi=1.0)
         sr = ctx.vec(m.get("specular_reflectance", 1.0), f"{key}.specular_reflectance", 3, allow_scalar=True, hi=1.0)
@@ -671,7 +709,17 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         and uv is None
     ):
         raise ctx.error(f"{key}.material", "a textured mask needs texture coordinates; mesh has none")
-    if isinstance(material, (Checkerboard, Bitmap)) and uv is None:
+    perturbed = material if isinstance(material, (NormalMap, BumpMap)) else None
+    if perturbed is not None:
+        if getattr(perturbed, "normalmap", None) is not None or isinstance(perturbed, BumpMap):
+            if uv is None:
+                raise ctx.error(
+                    f"{key}.material", f"a {perturbed.type} texture needs texture coordinates; mesh has none"
+                )
+        material_inner = perturbed.bsdf
+    else:
+        material_inner = material
+    if isinstance(material_inner, (Checkerboard, Bitmap)) and uv is None:
         raise ctx.error(f"{key}.material", f"a {material.type} texture needs texture coordinates; mesh has none")
 
     emitter = None

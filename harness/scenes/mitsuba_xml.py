@@ -34,7 +34,9 @@ element                plugins and parameters
                        ``dielectric``, ``thindielectric``, ``roughdielectric``,
                        ``plastic``, ``roughplastic`` (RGB reflectances), ``twosided``
                        around one of them, ``mask`` (``opacity``: a number or a
-                       ``bitmap``) around a diffuse one; textures' ``to_uv``: a scale and a
+                       ``bitmap``) around a diffuse one, ``normalmap`` (a raw
+                       ``bitmap`` or ``rawconstant``) and ``bumpmap`` (a ``bitmap``,
+                       ``scale``) around an opaque one; textures' ``to_uv``: a scale and a
                        translation of (u, v)
 ``shape``              ``obj`` (read by Mitsuba's own ``obj`` reader; ``flip_tex_coords``),
                        ``ply``, ``serialized`` (``shape_index``),
@@ -70,6 +72,7 @@ import numpy as np
 from harness import SceneError
 
 from . import limits, mitsuba_parse as mp
+from .spec import PERTURBABLE
 
 #: Mitsuba 3.9's defaults of the parameters the converter reads from the parsed file
 #: itself (the others are read from the loaded plugin); a test compares each with the
@@ -94,6 +97,7 @@ DEFAULTS = {
     "bitmap.raw": False,
     "bitmap.filter_type": "bilinear",
     "bitmap.wrap_mode": "repeat",
+    "bitmap.format": "variant",
     "sphere.radius": 1.0,
     "sphere.center": [0.0, 0.0, 0.0],
     "envmap.scale": 1.0,
@@ -283,11 +287,12 @@ class _Reader:
                     "to_uv": ("transform",),
                     "filter_type": ("string",),
                     "wrap_mode": ("string",),
+                    "format": ("string",),
                 },
             )
             if "filename" not in p:
                 raise self.error(node, "missing parameter 'filename'")
-            for k in ("filter_type", "wrap_mode"):
+            for k in ("filter_type", "wrap_mode", "format"):
                 ok = DEFAULTS[f"bitmap.{k}"]
                 if k in p and p[k] != ok:
                     raise self.error(node, f"{k} {p[k]!r} is not supported", allowed=ok)
@@ -407,11 +412,13 @@ class _Reader:
             d = self.coated(node, typ)
         elif typ == "mask":
             d = self.mask(node, wrapped)
+        elif typ in ("normalmap", "bumpmap"):
+            return self.perturbed(node, typ, wrapped)
         else:
             raise self.unsupported(
                 node,
                 "diffuse, conductor, roughconductor, dielectric, twosided, "
-                "plastic, roughplastic, thindielectric, roughdielectric, mask",
+                "plastic, roughplastic, thindielectric, roughdielectric, mask, normalmap, bumpmap",
             )
         if not wrapped and typ in ("diffuse", "conductor", "roughconductor", "plastic", "roughplastic"):
             d["one_sided"] = True  # Mitsuba's bare plugin: black from the back
@@ -444,6 +451,62 @@ class _Reader:
             if not 0 <= op <= 1:
                 raise self.error(node, f"opacity must lie in [0, 1], got {op}")
         return {"type": "mask", "opacity": op, "bsdf": base}
+
+    def perturbed(self, node, typ: str, wrapped: bool) -> dict:
+        """Mitsuba's normalmap (``normalmap``: a bitmap or ``rawconstant`` texture) or bumpmap
+        (one texture of any name, ``scale``) around one opaque BSDF; a ``twosided`` around
+        it makes the nested BSDF two-sided (a ``twosided`` inside it is refused: Mitsuba
+        mirrors the frame there after the perturbation, which the spec does not model)."""
+        T = self.mi.Properties.Type
+        allowed = {"#bsdf": ("bsdf",), "flip_invalid_normals": ("bool",), "use_shadowing_function": ("bool",)}
+        if typ == "normalmap":
+            allowed["normalmap"] = ("texture",)
+        else:
+            allowed["scale"] = ("float",)
+            for k in node.props.keys():  # Mitsuba's bumpmap takes its one texture by any name
+                if node.props.type(k) == T.ResolvedReference:
+                    child = self.P.state.nodes[node.props[k].index()]
+                    if _tag(child) == "texture":
+                        allowed[k] = ("texture",)
+        p = self.params(node, allowed)
+        for k in ("flip_invalid_normals", "use_shadowing_function"):
+            if k in p and not bool(p[k]):
+                raise self.error(node, f"{k} false is not supported", allowed="true (Mitsuba's default)")
+        if "#bsdf" not in p:
+            raise self.error(node, f"{typ} needs one nested <bsdf>")
+        child = p["#bsdf"]
+        if child.props.plugin_name() == "twosided":
+            raise self.error(
+                child,
+                f"a twosided BSDF inside a {typ} is not converted",
+                allowed=f"a twosided around the {typ}, or a bare BSDF inside it",
+            )
+        base = self.bsdf(child, wrapped=wrapped)
+        if base["type"] not in PERTURBABLE:
+            raise self.error(
+                node, f"a {typ} around a {base['type']} BSDF is not converted", allowed=", ".join(PERTURBABLE)
+            )
+        texs = [v for k, v in p.items() if type(v).__name__ == "SceneNode" and k != "#bsdf"]
+        if len(texs) != 1:
+            raise self.error(node, f"{typ} needs exactly one texture")
+        tex = texs[0]
+        if typ == "normalmap" and tex.props.plugin_name() == "rawconstant":
+            q = self.params(tex, {"value": ("color", "vector", "float")})
+            v = q.get("value", 1.0)
+            v = [float(x) for x in v] if hasattr(v, "__len__") else [float(v)] * 3
+            return {"type": "normalmap", "bsdf": base, "normalmap": v}
+        t = self.texture(tex)
+        if t["type"] != "bitmap":
+            raise self.error(tex, f"a {typ}'s texture is converted as a bitmap", allowed='<texture type="bitmap">')
+        t = {k: t[k] for k in ("file", "raw", "uv_scale", "uv_offset") if k in t}
+        if typ == "normalmap":
+            return {"type": "normalmap", "bsdf": base, "normalmap": t}
+        return {
+            "type": "bumpmap",
+            "bsdf": base,
+            "height": t,
+            "scale": self.value(node, "scale", p.get("scale", 1.0), "float"),
+        }
 
     def ior(self, node, p: dict, name: str, default: float) -> float:
         """An IOR parameter as written (number) or as Mitsuba looks up a named one."""

@@ -314,6 +314,68 @@ class Mask:
         }
 
 
+#: the BSDFs a normal or bump map may wrap (the tracer perturbs their shading frame)
+PERTURBABLE = ("diffuse", "checkerboard", "bitmap", "roughconductor", "plastic", "roughplastic")
+
+
+@dataclass(frozen=True, eq=False)
+class NormalMap:
+    """Mitsuba 3's ``normalmap`` around an opaque BSDF (``bsdf``: diffuse, checkerboard,
+    bitmap, roughconductor, plastic or roughplastic).
+
+    The tangent-space normal is ``2 c - 1`` of the raw RGB ``normalmap`` texture (a
+    :class:`Bitmap` with ``raw``) at the hit, or of the constant ``value`` where there is
+    none (Mitsuba's ``rawconstant``), relative to Mitsuba's shading frame (s along
+    dp/du, n the shading normal).  Where the incident direction lies below the
+    perturbed normal, its tangential part is mirrored (``flip_invalid_normals``); a
+    direction on different sides of the shading and the perturbed normal gets nothing,
+    and the value is scaled by Estevez et al.'s shadow-terminator term
+    (``use_shadowing_function``), as ``src/bsdfs/normalmap.cpp``.  A two-sided ``bsdf``
+    is Mitsuba's ``twosided`` around the normal-mapped one-sided BSDF.
+    """
+
+    bsdf: Material
+    normalmap: Bitmap | None = None
+    value: tuple[float, float, float] = (0.5, 0.5, 1.0)
+    type: str = field(default="normalmap", init=False)
+
+    @property
+    def one_sided(self) -> bool:
+        return bool(getattr(self.bsdf, "one_sided", False))
+
+    def to_dict(self) -> dict:
+        return {
+            "type": "normalmap",
+            "bsdf": self.bsdf.to_dict(),
+            "normalmap": self.normalmap.to_dict() if self.normalmap is not None else list(self.value),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class BumpMap:
+    """Mitsuba 3's ``bumpmap`` around an opaque BSDF (as :class:`NormalMap`'s).
+
+    ``height``: a :class:`Bitmap` whose luminance, times ``scale``, displaces the
+    surface along the shading normal; the shading frame comes from dp/du and dp/dv
+    perturbed by the gradient of the bilinear interpolant (Mitsuba's ``eval_1_grad``),
+    as ``src/bsdfs/bumpmap.cpp`` builds it (including where that code mixes the world
+    dp/du into the local frame's tangent), with the same invalid-normal flip and
+    shadow-terminator term.
+    """
+
+    bsdf: Material
+    height: Bitmap
+    scale: float = 1.0
+    type: str = field(default="bumpmap", init=False)
+
+    @property
+    def one_sided(self) -> bool:
+        return bool(getattr(self.bsdf, "one_sided", False))
+
+    def to_dict(self) -> dict:
+        return {"type": "bumpmap", "bsdf": self.bsdf.to_dict(), "height": self.height.to_dict(), "scale": self.scale}
+
+
 #: Mitsuba's named IORs of the plastics' defaults ("polypropylene", "air")
 POLYPROPYLENE_IOR = 1.49
 AIR_IOR = 1.000277
@@ -394,6 +456,8 @@ Material = (
     | Plastic
     | RoughPlastic
     | Mask
+    | NormalMap
+    | BumpMap
 )
 
 

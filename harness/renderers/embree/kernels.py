@@ -996,6 +996,130 @@ def spawn_origin(ox, oy, oz, px, py, pz, gx, gy, gz, mm, wx, wy, wz):
     return np.float32(px - gx * mm), np.float32(py - gy * mm), np.float32(pz - gz * mm)
 
 
+# -- normal and bump maps (Mitsuba's normalmap / bumpmap) --------------------------------
+@_jit(inline=True)
+def perturbed_frame(k, b1, b2, dx, dy, dz, kind, tex, mirror_back, st):
+    """The shading frame a normal map (``kind`` 1) or bump map (2) gives at a hit of
+    triangle ``k`` (barycentrics b1, b2) seen along d, as Mitsuba's plugins build it.
+
+    Mitsuba's own frame first: n the interpolated vertex normal (or the face normal),
+    s = dp/du made orthogonal to n, t = n x s.  ``tex``: the map's value at the hit (the
+    raw RGB of a normal map; a bump map's (du, dv) height gradient times its scale).  The
+    perturbed normal p and tangent are computed in that frame's coordinates
+    (``normalmap.cpp`` / ``bumpmap.cpp`` ``frame()``, with their invalid-normal flip) and
+    taken to the world.  ``mirror_back``: a two-sided BSDF seen from the back, which
+    Mitsuba's ``twosided`` evaluates with the local z mirrored (its frame (s, t, -n)).
+
+    Returns (S (3), T (3), N (3), the base normal b (3, facing wi where mirrored), p_z).
+    """
+    if st.smooth_tri[k] != 0:
+        vn = st.vnormal[k]
+        nx = vn[0] + (vn[3] - vn[0]) * b1 + (vn[6] - vn[0]) * b2
+        ny = vn[1] + (vn[4] - vn[1]) * b1 + (vn[7] - vn[1]) * b2
+        nz = vn[2] + (vn[5] - vn[2]) * b1 + (vn[8] - vn[2]) * b2
+        il = np.float32(ONE / math.sqrt(nx * nx + ny * ny + nz * nz))
+        nx, ny, nz = np.float32(nx * il), np.float32(ny * il), np.float32(nz * il)
+    else:
+        nx, ny, nz = st.normal[k, 0], st.normal[k, 1], st.normal[k, 2]
+    ux, uy, uz = st.dpdu[k, 0], st.dpdu[k, 1], st.dpdu[k, 2]
+    c = nx * ux + ny * uy + nz * uz
+    sx, sy, sz = ux - c * nx, uy - c * ny, uz - c * nz
+    il = np.float32(ONE / math.sqrt(sx * sx + sy * sy + sz * sz))
+    sx, sy, sz = sx * il, sy * il, sz * il
+    tx, ty, tz = ny * sz - nz * sy, nz * sx - nx * sz, nx * sy - ny * sx
+    wx = -(sx * dx + sy * dy + sz * dz)
+    wy = -(tx * dx + ty * dy + tz * dz)
+    wz = -(nx * dx + ny * dy + nz * dz)
+    sg = ONE
+    if mirror_back and wz < ZERO:
+        sg = -ONE
+        wz = -wz
+    if kind == 1:
+        qx, qy, qz = tex[0] * TWO - ONE, tex[1] * TWO - ONE, tex[2] * TWO - ONE
+    else:
+        vx, vy, vz = st.dpdv[k, 0], st.dpdv[k, 1], st.dpdv[k, 2]
+        cu = tex[0] - (nx * ux + ny * uy + nz * uz)
+        cv = tex[1] - (nx * vx + ny * vy + nz * vz)
+        ax, ay, az = nx * cu + ux, ny * cu + uy, nz * cu + uz
+        bx, by, bz = nx * cv + vx, ny * cv + vy, nz * cv + vz
+        mx, my, mz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+        il = np.float32(ONE / math.sqrt(mx * mx + my * my + mz * mz))
+        mx, my, mz = mx * il, my * il, mz * il
+        if st.normal[k, 0] * mx + st.normal[k, 1] * my + st.normal[k, 2] * mz < ZERO:
+            mx, my, mz = -mx, -my, -mz
+        qx = sx * mx + sy * my + sz * mz
+        qy = tx * mx + ty * my + tz * mz
+        qz = nx * mx + ny * my + nz * mz
+    if wz * (wx * qx + wy * qy + wz * qz) <= ZERO:
+        qx, qy = -qx, -qy
+    if kind == 1:
+        il = np.float32(ONE / math.sqrt(qx * qx + qy * qy + qz * qz))
+        qx, qy, qz = qx * il, qy * il, qz * il
+        # s = normalize((1, 0, 0) - p p_x)
+        ex, ey, ez = ONE - qx * qx, -qy * qx, -qz * qx
+    else:
+        # bumpmap.cpp: the world dp/du made orthogonal to the local p (as written there)
+        c = qx * ux + qy * uy + qz * uz
+        ex, ey, ez = ux - qx * c, uy - qy * c, uz - qz * c
+    il = np.float32(ONE / math.sqrt(ex * ex + ey * ey + ez * ez))
+    ex, ey, ez = ex * il, ey * il, ez * il
+    fx, fy, fz = qy * ez - qz * ey, qz * ex - qx * ez, qx * ey - qy * ex
+    bnx, bny, bnz = sg * nx, sg * ny, sg * nz
+    return (
+        sx * ex + tx * ey + bnx * ez,
+        sy * ex + ty * ey + bny * ez,
+        sz * ex + tz * ey + bnz * ez,
+        sx * fx + tx * fy + bnx * fz,
+        sy * fx + ty * fy + bny * fz,
+        sz * fx + tz * fy + bnz * fz,
+        sx * qx + tx * qy + bnx * qz,
+        sy * qx + ty * qy + bny * qz,
+        sz * qx + tz * qy + bnz * qz,
+        bnx,
+        bny,
+        bnz,
+        qz,
+    )
+
+
+@_jit(inline=True)
+def perturbed_factor(bx, by, bz, px, py, pz, p_z, wx, wy, wz):
+    """The factor Mitsuba's normal and bump maps apply for world direction w: 0 where w
+    lies on different sides of the base normal b and the perturbed normal p, else
+    Estevez et al.'s shadow-terminator term ``2 / (1 + sqrt(1 + a2 tan^2 theta_w))``,
+    ``a2 = min(tan^2 theta_p / 8, 1)`` (``normalmap_helpers.h``; ``p_z`` is p's cosine
+    to b)."""
+    cb = bx * wx + by * wy + bz * wz
+    if not (cb * (px * wx + py * wy + pz * wz) > ZERO):
+        return ZERO
+    a2 = min(np.float32(0.125) * (max(ONE - p_z * p_z, ZERO) / (p_z * p_z)), ONE)
+    t2 = max(ONE - cb * cb, ZERO) / (cb * cb)
+    return TWO / (ONE + np.float32(math.sqrt(ONE + a2 * t2)))
+
+
+@_jit
+def perturbed_frame_array(tri, b1, b2, d, kind, tex, mirror_back, st):
+    """Kernel entry for tests: (N, 13) rows of :func:`perturbed_frame`."""
+    n = len(tri)
+    out = np.empty((n, 13), np.float32)
+    for i in range(n):
+        r = perturbed_frame(tri[i], b1[i], b2[i], d[i, 0], d[i, 1], d[i, 2], kind[i], tex[i], mirror_back, st)
+        for c in range(13):
+            out[i, c] = r[c]
+    return out
+
+
+@_jit
+def perturbed_factor_array(fr, w):
+    """Kernel entry for tests: :func:`perturbed_factor` of rows of :func:`perturbed_frame_array`."""
+    n = len(w)
+    out = np.empty(n, np.float32)
+    for i in range(n):
+        f = fr[i]
+        out[i] = perturbed_factor(f[9], f[10], f[11], f[6], f[7], f[8], f[12], w[i, 0], w[i, 1], w[i, 2])
+    return out
+
+
 # -- the bounce -------------------------------------------------------------------------
 def _hits_kernel(mask: bool, barycentrics: bool):
     """:func:`hits` compiled with (``mask``) or without the bookkeeping of
@@ -1142,12 +1266,12 @@ def retire(n, ps, out, op):
             out[lane[i], 2] = acc[i, 2] * op[i]
 
 
-def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, one_sided: bool):
+def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, one_sided: bool, perturbed=False):
     """The :func:`shade` kernel compiled for a kind of scene: the code of the materials
     whose bit ``1 << MAT_*`` is set in ``materials``, of masks (``mask``), of smooth
     shading (``smooth``), of light samples on point, spot or directional lights
-    (``delta_lights``) and of one-sided materials (``one_sided``) is left out where it
-    is not set.
+    (``delta_lights``), of one-sided materials (``one_sided``) and of normal and bump
+    maps (``perturbed``) is left out where it is not set.
 
     Each branch left out is one the scene's lanes never take, so every variant computes
     the same bits; the smaller loop is faster (Cornell box: see docs/PERFORMANCE.md).
@@ -1163,9 +1287,10 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
     SMOOTH = bool(smooth)
     DELTA = bool(delta_lights)
     ONE_SIDED = bool(one_sided)
+    PERTURB = bool(perturbed)
 
     @_jit
-    def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
+    def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame):
         """Scatter at the hit points: next-event estimation and BSDF sampling.
 
         For the first ``m`` lanes (as left by :func:`hits`): multiplies ``beta`` by the
@@ -1175,7 +1300,8 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
         next ray.  ``u`` holds the bounce's samples, column = block offset
         (:func:`layout.bounce_offsets`).  ``tex_albedo`` (m, 3) overrides the
         per-triangle albedo when it has rows (textured scenes), ``tex_opacity`` (m,) a mask's
-        per-triangle opacity (textured masks).  Returns the number of shadow rays.
+        per-triangle opacity (textured masks), ``tex_frame`` (m, 3) the normal or bump
+        map's value at the hit (:func:`perturbed_frame`).  Returns the number of shadow rays.
         """
         O, D, beta, prev_pdf, tri, cos_o = ps.O, ps.D, ps.beta, ps.prev_pdf, ps.tri, ps.cos_o
         normal, tan_s, tan_t, albedo = st.normal, st.tan_s, st.tan_t, st.albedo
@@ -1257,6 +1383,33 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                     prev_pdf[i] = ONE
                     continue
 
+            spawn = smooth  # ray origins leave on the side of their direction
+            pert = PERTURB and st.frame_kind[k] != 0
+            pbx = pby = pbz = pqz = ZERO
+            if pert:
+                # a normal or bump map: the BSDF in the perturbed frame (perturbed_frame);
+                # each direction also gets perturbed_factor (0 across the two normals)
+                (ts0, ts1, ts2, tt0, tt1, tt2, nx, ny, nz, pbx, pby, pbz, pqz) = perturbed_frame(
+                    k,
+                    ps.bu[i],
+                    ps.bv[i],
+                    dx,
+                    dy,
+                    dz,
+                    st.frame_kind[k],
+                    tex_frame[i],
+                    not (ONE_SIDED and mat_param[k, P_ONE_SIDED] != ZERO),
+                    st,
+                )
+                as0, as1, as2, at0, at1, at2 = ts0, ts1, ts2, tt0, tt1, tt2
+                ci = np.float32(-(nx * dx + ny * dy + nz * dz))
+                spawn = True
+                if not ci > ZERO:  # wi below the perturbed normal: the BSDF gives nothing
+                    beta[i, 0], beta[i, 1], beta[i, 2] = ZERO, ZERO, ZERO
+                    ps.prev_delta[i] = 1
+                    prev_pdf[i] = ONE
+                    continue
+
             if THIN and mt == MAT_THIN_DIELECTRIC:
                 # a thin slab: delta reflection (all internal bounces summed) or straight through
                 ps.prev_delta[i] = 1
@@ -1282,7 +1435,7 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                         beta[i, c] = beta[i, c] * fresnel_conductor(ci, mat_param[k, c], mat_param[k, 3 + c])
                     D[i, 0], D[i, 1], D[i, 2] = rx, ry, rz
                     O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
-                    if smooth:
+                    if spawn:
                         O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm, rx, ry, rz)
                     continue
                 # dielectric: cos_i against the unflipped normal (outside = where it points)
@@ -1377,11 +1530,13 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                     woy = tx_ * wx + ty_ * wy + tz_ * wz
                     woz = nx * wx + ny * wy + nz * wz
                     fc, pb, cih = mf_eval(wix, wiy, wiz, wox, woy, woz, dist, au, av, vis)
+                    if PERTURB and pert:
+                        fc = fc * perturbed_factor(pbx, pby, pbz, nx, ny, nz, pqz, wx, wy, wz)
                     if fc > ZERO:
                         wmis = ONE if delta else mis_power(pdf_em, pb)
                         g = fc * wmis / (ONE if delta else pdf_em)
                         s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
-                        if smooth:
+                        if spawn:
                             s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(
                                 ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz
                             )
@@ -1395,6 +1550,19 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                 valid, wox, woy, woz, wgt, pdf, cih = mf_reflect(
                     wix, wiy, wiz, dist, au, av, vis, u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1]
                 )
+                if PERTURB and pert and valid:
+                    wgt = wgt * perturbed_factor(
+                        pbx,
+                        pby,
+                        pbz,
+                        nx,
+                        ny,
+                        nz,
+                        pqz,
+                        sx_ * wox + tx_ * woy + nx * woz,
+                        sy_ * wox + ty_ * woy + ny * woz,
+                        sz_ * wox + tz_ * woy + nz * woz,
+                    )
                 if valid:
                     for c in range(3):
                         beta[i, c] = beta[i, c] * (wgt * fresnel_conductor(cih, mat_param[k, c], mat_param[k, 3 + c]))
@@ -1406,7 +1574,7 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                 D[i, 1] = sy_ * wox + ty_ * woy + ny * woz
                 D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
                 O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
-                if smooth:
+                if spawn:
                     O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
                         ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
                     )
@@ -1435,10 +1603,15 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                     woy = tx_ * wx + ty_ * wy + tz_ * wz
                     woz = nx * wx + ny * wy + nz * wz
                     f0, f1, f2, pb = plastic_eval(rough, wix, wiy, wiz, wox, woy, woz, mp, table, r0, r1, r2)
+                    if PERTURB and pert:
+                        fac = perturbed_factor(pbx, pby, pbz, nx, ny, nz, pqz, wx, wy, wz)
+                        f0, f1, f2 = f0 * fac, f1 * fac, f2 * fac
+                        if fac == ZERO:
+                            pb = ZERO
                     if pb > ZERO:
                         g = ONE if delta else mis_power(pdf_em, pb) / pdf_em
                         s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
-                        if smooth:
+                        if spawn:
                             s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(
                                 ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz
                             )
@@ -1463,6 +1636,20 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                     r1,
                     r2,
                 )
+                if PERTURB and pert and valid:
+                    fac = perturbed_factor(
+                        pbx,
+                        pby,
+                        pbz,
+                        nx,
+                        ny,
+                        nz,
+                        pqz,
+                        sx_ * wox + tx_ * woy + nx * woz,
+                        sy_ * wox + ty_ * woy + ny * woz,
+                        sz_ * wox + tz_ * woy + nz * woz,
+                    )
+                    w0, w1, w2 = w0 * fac, w1 * fac, w2 * fac
                 if valid:
                     beta[i, 0], beta[i, 1], beta[i, 2] = b0 * w0, b1 * w1, b2 * w2
                     prev_pdf[i] = ONE if delta else pdf
@@ -1474,7 +1661,7 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                 D[i, 1] = sy_ * wox + ty_ * woy + ny * woz
                 D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
                 O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
-                if smooth:
+                if spawn:
                     O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
                         ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
                     )
@@ -1507,8 +1694,10 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                     # f cos / pdf_em * w_mis, f = albedo / pi, power heuristic:
                     # (pb / pdf_em) pdf_em^2 / (pdf_em^2 + pb^2) = pb pdf_em / (pdf_em^2 + pb^2)
                     scale = pb * pdf_em / (pdf_em * pdf_em + pb * pb)
+                if PERTURB and pert:
+                    scale = scale * perturbed_factor(pbx, pby, pbz, nx, ny, nz, pqz, wx, wy, wz)
                 s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
-                if smooth:
+                if spawn:
                     s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(
                         ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz
                     )
@@ -1536,29 +1725,35 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
             D[i, 1] = ts1 * lx + tt1 * ly + ny * lz
             D[i, 2] = ts2 * lx + tt2 * ly + nz * lz
             O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
-            if smooth:
+            if spawn:
                 O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
                     ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
                 )
             prev_pdf[i] = lz * INV_PI
             if opac < ONE:
                 prev_pdf[i] = prev_pdf[i] * opac
+            if PERTURB and pert:
+                fac = perturbed_factor(pbx, pby, pbz, nx, ny, nz, pqz, D[i, 0], D[i, 1], D[i, 2])
+                beta[i, 0], beta[i, 1], beta[i, 2] = beta[i, 0] * fac, beta[i, 1] * fac, beta[i, 2] * fac
         return s
 
     return shade
 
 
 @functools.cache
-def shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, one_sided: bool):
+def shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, one_sided: bool, perturbed=False):
     """The compiled :func:`shade` variant for these scene features (built once per process)."""
-    return _shade_kernel(materials, mask, smooth, delta_lights, one_sided)
+    return _shade_kernel(materials, mask, smooth, delta_lights, one_sided, perturbed)
 
 
-def shade(m, ps, u, tex_albedo, st, sr, tex_opacity):
+_NO_FRAME = np.zeros((0, 3), np.float32)
+
+
+def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame=None):
     """:func:`_shade_kernel`'s ``shade`` for the scene of ``st`` (its materials, masks,
-    smooth meshes, kinds of lights and one-sided materials)."""
-    kernel = shade_kernel(st.materials, st.has_mask, st.smooth, st.point_table.shape[0] > 0, st.one_sided)
-    return kernel(m, ps, u, tex_albedo, st, sr, tex_opacity)
+    smooth meshes, kinds of lights, one-sided materials and normal or bump maps)."""
+    kernel = shade_kernel(st.materials, st.has_mask, st.smooth, st.point_table.shape[0] > 0, st.one_sided, st.perturbed)
+    return kernel(m, ps, u, tex_albedo, st, sr, tex_opacity, _NO_FRAME if tex_frame is None else tex_frame)
 
 
 def _finish_kernel(mask: bool):

@@ -93,6 +93,10 @@ class SceneTables(NamedTuple):
     vnormal: np.ndarray  # float32 (F, 9) its corners' unit normals (zeros elsewhere)
     materials: int  # bit 1 << MAT_* set for each material code some triangle has (which shade variant)
     one_sided: bool  # some material is one-sided (mat_param column P_ONE_SIDED)
+    perturbed: bool = False  # some material is a normal or bump map (its shade variant)
+    frame_kind: np.ndarray = np.zeros(0, np.uint8)  # uint8 (F,) 0 none, 1 normal map, 2 bump map
+    dpdu: np.ndarray = np.zeros((0, 3), np.float32)  # float32 (F, 3) Mitsuba's dp/du (perturbed scenes)
+    dpdv: np.ndarray = np.zeros((0, 3), np.float32)  # float32 (F, 3) and dp/dv
 
 
 _PATH_DTYPES = (

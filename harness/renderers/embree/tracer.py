@@ -86,6 +86,47 @@ def shading_frames(n64: np.ndarray, e1: np.ndarray, e2: np.ndarray, uv: np.ndarr
     return s.astype(np.float32), t.astype(np.float32)
 
 
+def uv_partials(e1, e2, n, uv, has_uv):
+    """Mitsuba's per-triangle dp/du, dp/dv (``Mesh::compute_surface_interaction``): from
+    the texture coordinates ``uv`` (F, 3, 2) where the mesh has them (``has_uv``), the
+    basis ``coordinate_system(n)`` where they are degenerate, the edges e1, e2 (the
+    barycentric parameterization) where there are none."""
+    e1, e2 = e1.astype(np.float64), e2.astype(np.float64)
+    uv = uv.astype(np.float64)
+    d0, d1 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    det = d0[:, 0] * d1[:, 1] - d0[:, 1] * d1[:, 0]
+    ok = (det != 0)[:, None]
+    inv = (1.0 / np.where(ok[:, 0], det, 1.0))[:, None]
+    cs, ct = coordinate_frames(n)
+    du = np.where(ok, (d1[:, 1, None] * e1 - d0[:, 1, None] * e2) * inv, cs)
+    dv = np.where(ok, (d0[:, 0, None] * e2 - d1[:, 0, None] * e1) * inv, ct)
+    du = np.where(has_uv[:, None], du, e1)
+    dv = np.where(has_uv[:, None], dv, e2)
+    return np.ascontiguousarray(du, np.float32), np.ascontiguousarray(dv, np.float32)
+
+
+def height_gradient(tex, uv) -> np.ndarray:
+    """(N, 2) float32 gradient over (u, v) of a bitmap's bilinear luminance at ``uv``
+    (Mitsuba's bitmap ``eval_1_grad``: the interpolant's slopes in texels times the
+    resolution, through the ``to_uv`` scale)."""
+    h, w = tex.data.shape[:2]
+    f32 = np.float32
+    lum = (
+        tex.data[..., 0] * f32(0.212671) + tex.data[..., 1] * f32(0.715160) + tex.data[..., 2] * f32(0.072169)
+    ).astype(f32)
+    st = np.asarray(uv, np.float32) * np.asarray(tex.uv_scale, np.float32) + np.asarray(tex.uv_offset, np.float32)
+    x = st[:, 0] * f32(w) - f32(0.5)
+    y = st[:, 1] * f32(h) - f32(0.5)
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = x - x0, y - y0
+    xi, yi = x0.astype(np.int64) % w, y0.astype(np.int64) % h
+    xj, yj = (xi + 1) % w, (yi + 1) % h
+    f00, f10, f01, f11 = lum[yi, xi], lum[yi, xj], lum[yj, xi], lum[yj, xj]
+    gx = (f32(1) - fy) * (f10 - f00) + fy * (f11 - f01)
+    gy = (f32(1) - fx) * (f01 - f00) + fx * (f11 - f10)
+    return np.stack([gx * f32(tex.uv_scale[0]) * f32(w), gy * f32(tex.uv_scale[1]) * f32(h)], axis=1).astype(f32)
+
+
 class SceneData:
     """The scene flattened to per-triangle arrays plus one Embree BVH."""
 
@@ -95,12 +136,14 @@ class SceneData:
 
         from harness.scenes.spec import Bitmap, Checkerboard
 
-        tris, shape_of, uvs, vnormals, smooth_tri = [], [], [], [], []
+        tris, shape_of, uvs, vnormals, smooth_tri, has_uv = [], [], [], [], [], []
         rough_rows: dict = {}  # roughplastic transmittance tables, by (distribution, alpha, eta)
         albedo, checker_id, le, mtype, mparam = [], [], [], [], []
         self.checkers: list = []  # the texture of each textured material (eval(uv))
         self.opacity_textures: list = []  # the opacity texture of each textured mask
         opacity, opacity_id = [], []
+        frame_kind, frame_id = [], []
+        self.frame_maps: list = []  # the normal or bump map of each perturbed material
         emitter_shapes = []
         for i, sh in enumerate(scene.shapes):
             f = sh.faces
@@ -108,6 +151,7 @@ class SceneData:
             nf = len(f)
             shape_of.append(np.full(nf, i, np.int32))
             uvs.append(sh.uv[f] if sh.uv is not None else np.zeros((nf, 3, 2), np.float32))
+            has_uv.append(np.full(nf, sh.uv is not None))
             vnormals.append(sh.normals[f].reshape(nf, 9) if sh.normals is not None else np.zeros((nf, 9), np.float32))
             smooth_tri.append(np.full(nf, sh.normals is not None, np.uint8))
             if sh.normals is not None and (
@@ -122,6 +166,14 @@ class SceneData:
                     stacklevel=2,
                 )
             mat = sh.material
+            if mat.type in ("normalmap", "bumpmap"):  # the nested BSDF in a perturbed frame
+                frame_kind.append(np.full(nf, 1 if mat.type == "normalmap" else 2, np.uint8))
+                frame_id.append(np.full(nf, len(self.frame_maps), np.int32))
+                self.frame_maps.append(mat)
+                mat = mat.bsdf
+            else:
+                frame_kind.append(np.zeros(nf, np.uint8))
+                frame_id.append(np.full(nf, -1, np.int32))
             if mat.type == "mask":  # per-triangle opacity around the base material
                 opacity.append(np.full(nf, mat.opacity, np.float32))
                 opacity_id.append(
@@ -169,6 +221,13 @@ class SceneData:
         self.opacity = np.ascontiguousarray(np.concatenate(opacity), np.float32)
         self.opacity_id = np.concatenate(opacity_id)
         self.has_mask = bool(np.any(self.opacity < 1) or self.opacity_textures)
+        self.frame_kind = np.concatenate(frame_kind)
+        self.frame_id = np.concatenate(frame_id)
+        self.perturbed = bool(self.frame_maps)
+        if self.perturbed:
+            self.dpdu, self.dpdv = uv_partials(self.e1, self.e2, self.normal, self.uv, np.concatenate(has_uv))
+        else:
+            self.dpdu = self.dpdv = np.zeros((0, 3), np.float32)
         self.le = np.concatenate(le).astype(np.float32)
         self.mat_type = np.concatenate(mtype)
         self.mat_param = np.ascontiguousarray(np.concatenate(mparam), dtype=np.float32)
@@ -254,7 +313,7 @@ class SceneData:
             light_end=self.light_end,
             light_table=self.light_table,
             num_emitters=int(self.num_emitters),
-            textured=bool(self.has_checker or self.opacity_textures),
+            textured=bool(self.has_checker or self.opacity_textures or self.perturbed),
             has_mask=self.has_mask,
             opacity=self.opacity,
             mat_type=self.mat_type,
@@ -274,6 +333,10 @@ class SceneData:
             vnormal=self.vnormal,
             materials=int(np.bitwise_or.reduce(np.left_shift(1, np.unique(self.mat_type)))),
             one_sided=bool(np.any(self.mat_param[:, P_ONE_SIDED] != 0)),
+            perturbed=self.perturbed,
+            frame_kind=self.frame_kind,
+            dpdu=self.dpdu,
+            dpdv=self.dpdv,
         )
         # shared by renders (scene cache): read-only from here on
         for a in (
@@ -305,6 +368,10 @@ class SceneData:
             self.point_table,
             self.smooth_tri,
             self.vnormal,
+            self.frame_kind,
+            self.frame_id,
+            self.dpdu,
+            self.dpdv,
         ):
             a.flags.writeable = False
 
@@ -450,6 +517,29 @@ class SceneData:
                     + rgb[:, 2] * np.float32(0.072169)
                 )
         return op
+
+    def texture_frame(self, tri, bu, bv):
+        """(N, 3) float32 at hits for :func:`kernels.perturbed_frame`: a normal map's raw RGB
+        (or its constant), a bump map's height gradient ``scale * (d/du, d/dv)`` of the
+        bilinear interpolant's luminance (Mitsuba's ``eval_1_grad``); zeros elsewhere."""
+        out = np.zeros((len(tri), 3), np.float32)
+        fid = np.take(self.frame_id, tri)
+        for k, mat in enumerate(self.frame_maps):
+            m = np.flatnonzero(fid == k)
+            if not len(m):
+                continue
+            tex = mat.normalmap if mat.type == "normalmap" else mat.height
+            if tex is None:
+                out[m] = np.asarray(mat.value, np.float32)
+                continue
+            uvt = self.uv[tri[m]]
+            a, b = bu[m][:, None], bv[m][:, None]
+            uv = uvt[:, 0] * (1 - a - b) + uvt[:, 1] * a + uvt[:, 2] * b
+            if mat.type == "normalmap":
+                out[m] = tex.eval(uv)
+            else:
+                out[m, :2] = np.float32(mat.scale) * height_gradient(tex, uv)
+        return out
 
     def texture_albedo(self, tri, bu, bv):
         """Albedo (N, 3) float32 at hits (triangle, barycentrics), textures evaluated
@@ -817,7 +907,8 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
         u = sampler.sample_dims(ps.pixel[:m], ps.index[:m], L.vertex_dims(depth, use_rr, lens, direct))
         tex = sd.texture_albedo(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.has_checker else no_tex
         op = sd.texture_opacity(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.opacity_textures else no_op
-        ns = K.shade(m, ps, u, tex, tables, shadow, op)
+        fr = sd.texture_frame(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.perturbed else None
+        ns = K.shade(m, ps, u, tex, tables, shadow, op, fr)
         occ = sd.occluded(shadow.org[:ns], shadow.dir[:ns], shadow.tfar[:ns], stats) if ns else shadow.lane[:0]
         depth += 1
         live = K.finish(m, ns, occ, shadow, use_rr, u, ps, out, sd.has_mask)

@@ -3,8 +3,8 @@
 Meshes are built from the scene's exact vertex/face/uv arrays; two-sided (or, where
 the material says so, one-sided) diffuse (RGB,
 checkerboard or bitmap texture), conductor, roughconductor (Beckmann or GGX,
-anisotropic), plastic and roughplastic BSDFs and the smooth, thin and rough
-dielectrics (interfaces, not wrapped); one-sided area, point, spot, directional,
+anisotropic), plastic and roughplastic BSDFs, normal and bump maps around them and the
+smooth, thin and rough dielectrics (interfaces, not wrapped); one-sided area, point, spot, directional,
 constant and envmap emitters; a ``perspective``, ``thinlens`` or ``orthographic``
 sensor with an ``hdrfilm`` and a **box** reconstruction filter; the ``path``
 integrator with the scene's ``max_depth``/``rr_depth``, or ``direct`` (one emitter and
@@ -12,6 +12,8 @@ one BSDF sample) where the scene's integrator is.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
@@ -112,6 +114,25 @@ def _bsdf_dict(material) -> dict:
         else:
             opacity = float(material.opacity)
         return {"type": "mask", "opacity": opacity, "bsdf": bsdf_dict(material.bsdf)}
+    elif kind in ("normalmap", "bumpmap"):
+        # Mitsuba's twosided mirrors the frame before the map perturbs it: around the
+        # map for a two-sided nested BSDF (spec.NormalMap)
+        inner = {"type": kind, "bsdf": bsdf_dict(dataclasses.replace(material.bsdf, one_sided=True))}
+        tex = material.normalmap if kind == "normalmap" else material.height
+        if tex is None:
+            inner["normalmap"] = {"type": "rawconstant", "value": [float(x) for x in material.value]}
+        else:
+            inner["normalmap" if kind == "normalmap" else "height"] = {
+                "type": "bitmap",
+                "bitmap": _texture_bitmap(mi, tex.data),
+                "raw": True,
+                "filter_type": "bilinear",
+                "wrap_mode": "repeat",
+                "to_uv": _to_uv(mi, tex),
+            }
+        if kind == "bumpmap":
+            inner["scale"] = float(material.scale)
+        return inner if material.one_sided else {"type": "twosided", "bsdf": inner}
     elif kind in ("thindielectric", "roughdielectric"):
         d = {
             "type": kind,
@@ -139,7 +160,7 @@ def _bsdf_dict(material) -> dict:
         raise RendererError(
             f"Mitsuba adapter: unsupported material {material!r}",
             allowed="diffuse, checkerboard, bitmap, conductor, roughconductor, dielectric, "
-            "thindielectric, roughdielectric, plastic, roughplastic, mask",
+            "thindielectric, roughdielectric, plastic, roughplastic, mask, normalmap, bumpmap",
         )
     return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
 
