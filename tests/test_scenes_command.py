@@ -196,17 +196,37 @@ executor: {{kind: local, workers: 1}}
 
 
 @pytest.mark.mitsuba
-def test_a_run_stops_on_a_conversion_mismatch_before_rendering(tmp_path, capsys):
-    """The run-time conversion check: an instanced sphere (Mitsuba: the analytic sphere in
-    the instance's space; the converter: a flattened, tessellated copy, so other paths)
-    stops the run with one line; nothing is rendered."""
-    scene = tmp_path / "instanced_sphere.xml"
-    shutil.copy(DATA.parent / "instanced_sphere.xml", scene)
+def test_a_run_stops_on_a_conversion_mismatch_before_rendering(tmp_path, capsys, monkeypatch):
+    """The run-time conversion check: a converter that gets a BSDF wrong (injected here:
+    every BSDF becomes a red diffuse) stops the run with one line; nothing is rendered."""
+    from harness.renderers.mitsuba import conversion
+
+    monkeypatch.setattr(
+        conversion,
+        "bsdf_dict",
+        lambda material: {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.9, 0.1, 0.1]}},
+    )
+    scene = tmp_path / "room_path.xml"
+    shutil.copy(DATA / "room_path.xml", scene)
     out = tmp_path / "run"
     assert main(["run", str(_run_config(tmp_path, scene)), "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "instanced_sphere.xml" in err[0] and "conversion check" in err[0], err
+    assert len(err) == 1 and "room_path.xml" in err[0] and "conversion check" in err[0], err
     assert not list(out.glob("renders/**/*.exr")) and not list((tmp_path / "cache").glob("references/*/*.exr"))
+
+
+@pytest.mark.mitsuba
+def test_an_instance_is_checked_against_its_flattened_copies(tmp_path):
+    """Instances are flattened into world-space copies (a sphere tessellated): the check
+    swaps Mitsuba's instance for those copies and then traces the same paths (relative
+    RMSE 0 up to float rounding, <= 1e-4 as every check), while the approximation alone
+    (the analytic sphere against its triangles, different paths at 4 spp) is far from 0."""
+    from harness.survey import conversion
+
+    found = conversion.check_file(DATA.parent / "instanced_sphere.xml", tmp_path / "cache")
+    assert found["conversion_ok"] and found["conversion_rel_rmse"] <= 1e-4, found
+    assert "instance x1" in found["approximated"]
+    assert found["approximation_rel_rmse"] > 1e-3, found
 
 
 @pytest.mark.mitsuba

@@ -110,10 +110,24 @@ def swapped_scene(mi, original, converted) -> tuple[object, int]:
     original file it measures the approximation alone.  Returns ``(scene, swapped)``;
     raises LookupError when an approximated shape has no converted mesh of its size.
     """
+    from harness.renderers.mitsuba.conversion import mesh_from_shape
 
     shapes = list(converted.shapes)
     boxes = [(np.asarray(s.vertices, np.float64).min(0), np.asarray(s.vertices, np.float64).max(0)) for s in shapes]
     used: set[int] = set()
+    # an instance's flattened copies are named "<instance>/<shape>" by the XML import: an
+    # Instance of the original is swapped for all the copies of one instance, matched in
+    # file order (the converter's meshes and BSDFs: the group's own BSDF objects are not
+    # reachable through Mitsuba's Instance)
+    groups: dict[str, list[int]] = {}
+    for j, sh in enumerate(shapes):
+        if "/" in sh.name:
+            groups.setdefault(sh.name.rsplit("/", 1)[0], []).append(j)
+    grouped = {j for js in groups.values() for j in js}
+    used_groups: set[str] = set()
+    group_boxes = {
+        g: (np.min([boxes[j][0] for j in js], 0), np.max([boxes[j][1] for j in js], 0)) for g, js in groups.items()
+    }
     d: dict = {"type": "scene"}
     swapped = 0
     # the original's emitter list kept (light samples pick by it; load_dict with
@@ -137,10 +151,27 @@ def swapped_scene(mi, original, converted) -> tuple[object, int]:
         bb = sh.bbox()
         lo, hi = np.array(bb.min, np.float64), np.array(bb.max, np.float64)
         scale = max(float((hi - lo).max()), 1e-12)
+        if sh.class_name() == "Instance":
+            # the k-th instance of the file is the k-th group of copies (both in file
+            # order); Mitsuba's box of an instance (its group's box, transformed, boxed
+            # again) holds the copies' box
+            g = next((g for g in groups if g not in used_groups), None)
+            if g is not None:
+                blo, bhi = group_boxes[g]
+                tol = 1e-4 * scale
+                if np.any(blo < lo - tol) or np.any(bhi > hi + tol):
+                    g = None
+            if g is None:
+                raise LookupError(f"no flattened copies match the instance {sh.id()!r}")
+            used_groups.add(g)
+            for n, j in enumerate(groups[g]):
+                d[f"shape_{i:04d}_{n:04d}"] = mesh_from_shape(mi, shapes[j])
+            swapped += 1
+            continue
         best, dist = None, 0.05  # a tessellated sphere's box is at most a few % inside
         for j, (blo, bhi) in enumerate(boxes):
             e = max(float(np.abs(blo - lo).max()), float(np.abs(bhi - hi).max())) / scale
-            if j not in used and e < dist:
+            if j not in used and j not in grouped and e < dist:
                 best, dist = j, e
         if best is None:
             raise LookupError(f"no converted mesh matches the {sh.class_name().lower()} {sh.id()!r}")

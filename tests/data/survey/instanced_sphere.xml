@@ -1,8 +1,8 @@
 <scene version="3.0.0">
     <!-- a sphere inside a shapegroup, instanced: Mitsuba intersects the analytic sphere
          in the instance's object space, the converter flattens instances into
-         world-space triangle meshes (a sphere tessellated), so the two images differ at
-         the silhouette and the conversion check must stop a run that uses this file -->
+         world-space triangle meshes (a sphere tessellated); the conversion check swaps
+         the instance for the flattened copies and must then find the same paths -->
     <integrator type="path">
         <integer name="max_depth" value="3"/>
     </integrator>
