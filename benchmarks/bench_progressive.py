@@ -156,7 +156,10 @@ def equal_time(args: dict, tmp: Path, log) -> dict:
     """Progressive / per-level equal-time speed-ups, per cell, medians over rounds."""
     cache = tmp / "et-cache"
     res = args["equal_time_resolution"]
-    equal_time_speedups(True, tmp, cache, res, -1)  # references and kernels, untimed
+    # references and kernels, untimed: both kinds of run, since Mitsuba's kernels differ
+    # between a progressive job's passes (sample offsets) and renders of their own
+    equal_time_speedups(True, tmp, cache, res, -1)
+    equal_time_speedups(False, tmp, cache, res, -1)
     ratios: dict = {}
     for i in range(args["equal_time_runs"]):
         order = (True, False) if i % 2 == 0 else (False, True)
