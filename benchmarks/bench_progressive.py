@@ -156,8 +156,10 @@ def equal_time(args: dict, tmp: Path, log) -> dict:
     """Progressive / per-level equal-time speed-ups, per cell, medians over rounds."""
     cache = tmp / "et-cache"
     res = args["equal_time_resolution"]
-    # references and kernels, untimed: both kinds of run, since Mitsuba's kernels differ
-    # between a progressive job's passes (sample offsets) and renders of their own
+    # references and kernels, untimed: one run of each kind, so that no timed run is the
+    # first of its kind to compile or load a kernel (the bridge's sample offset is an
+    # opaque value; whether a pass's other settings give Mitsuba another kernel is not
+    # assumed either way)
     equal_time_speedups(True, tmp, cache, res, -1)
     equal_time_speedups(False, tmp, cache, res, -1)
     ratios: dict = {}
