@@ -54,6 +54,14 @@ wrapped in ``twosided``: black when hit from the back).  ``normalmap`` (``bsdf``
 constant RGB, default ``[0.5, 0.5, 1]``) and ``bumpmap`` (``bsdf``, ``height``: such a
 texture mapping, ``scale`` default 1) wrap one of ``spec.PERTURBABLE`` (spec.NormalMap).
 
+Emitters (``emitters:`` list): ``point`` (``position``, ``intensity``), ``spot``
+(``position``, ``direction`` or ``target``, ``intensity``, ``cutoff_angle``,
+``beam_width``; ``texture: {file: ...}`` with ``up``, the frame's y direction, which
+orients it), ``directional`` (``direction``, ``irradiance``), ``projector``
+(``to_world`` rotation and translation, ``fov``, ``irradiance`` RGB or ``{file: ...}``,
+``scale``), ``constant`` (``radiance``), ``envmap`` (``file``, ``scale``, ``to_world``);
+Mitsuba's parameter names, defaults and meaning.
+
 ``to_world`` entries are ``scale`` (number or 3-vector), ``rotate`` (``axis``,
 ``angle`` in degrees, right-handed), ``translate`` (3-vector) or ``matrix`` (4x4
 row-major).  As in Mitsuba's ``rectangle``, a transform with negative determinant
@@ -107,6 +115,7 @@ from .spec import (
     NormalMap,
     Plastic,
     PointLight,
+    Projector,
     RoughConductor,
     RoughDielectric,
     RoughPlastic,
@@ -134,7 +143,7 @@ MATERIAL_TYPES = (
     "normalmap",
     "bumpmap",
 )
-EMITTER_TYPES = ("point", "spot", "directional", "constant", "envmap")
+EMITTER_TYPES = ("point", "spot", "directional", "projector", "constant", "envmap")
 CAMERA_TYPES = ("perspective", "thinlens", "orthographic")
 FOV_AXES = ("x", "y", "smaller", "larger", "diagonal")
 #: largest texture / environment map accepted (texels): 8192 x 4096 RGB float32 is 400 MB
@@ -783,6 +792,24 @@ def _mitsuba_vertex_normals(
     return np.ascontiguousarray(n, dtype=np.float32), np.ascontiguousarray(pos, dtype=np.float32)
 
 
+def _light_texture(ctx: _Ctx, value, key: str, base_dir: Path, emissive: bool = False) -> Bitmap:
+    """A light's bitmap: ``{file, raw, uv_scale, uv_offset}`` (``type: bitmap`` optional)."""
+    m = ctx.mapping(value, key, required=("file",), optional=("type", "raw", "uv_scale", "uv_offset"))
+    if m.get("type", "bitmap") != "bitmap":
+        raise ctx.error(f"{key}.type", f"expected bitmap, got {m['type']!r}")
+    if not isinstance(m["file"], str):
+        raise ctx.error(f"{key}.file", f"expected a file path, got {m['file']!r}")
+    raw = m.get("raw", False)
+    if not isinstance(raw, bool):
+        raise ctx.error(f"{key}.raw", f"expected true or false, got {raw!r}")
+    data = load_texture(ctx, Path(os.path.abspath(base_dir / m["file"])), f"{key}.file", raw=raw)
+    if not emissive and data.max() > 1.0:
+        raise ctx.error(f"{key}.file", "a spot's texture with values above 1 is not converted", allowed="values <= 1")
+    s = ctx.vec(m.get("uv_scale", 1.0), f"{key}.uv_scale", 2, allow_scalar=True)
+    o = ctx.vec(m.get("uv_offset", 0.0), f"{key}.uv_offset", 2, allow_scalar=True)
+    return Bitmap(str(m["file"]), data, s, raw, o)
+
+
 def _parse_emitter(ctx: _Ctx, value, key: str, base_dir: Path):
     if not isinstance(value, dict) or "type" not in value:
         raise ctx.error(f"{key}.type", "missing required key", allowed=", ".join(EMITTER_TYPES))
@@ -798,7 +825,7 @@ def _parse_emitter(ctx: _Ctx, value, key: str, base_dir: Path):
             value,
             key,
             required=("type", "position", "intensity"),
-            optional=("direction", "target", "cutoff_angle", "beam_width"),
+            optional=("direction", "target", "cutoff_angle", "beam_width", "texture", "up"),
         )
         pos = ctx.vec(e["position"], f"{key}.position", 3)
         if ("direction" in e) == ("target" in e):
@@ -816,12 +843,45 @@ def _parse_emitter(ctx: _Ctx, value, key: str, base_dir: Path):
         beam = ctx.number(e.get("beam_width", cutoff * 0.75), f"{key}.beam_width")
         if not 0 <= beam < cutoff:
             raise ctx.error(f"{key}.beam_width", f"must be in [0, cutoff_angle = {cutoff}) degrees, got {beam!r}")
+        d = d / np.linalg.norm(d)
+        tex, x_axis = None, None
+        if "texture" in e:
+            tex = _light_texture(ctx, e["texture"], f"{key}.texture", base_dir)
+            if "up" not in e:
+                raise ctx.error(f"{key}.up", "a textured spot needs up (the direction its texture's v runs against)")
+            x = np.cross(np.asarray(ctx.vec(e["up"], f"{key}.up", 3), np.float64), d)  # Mitsuba's look_at
+            if not np.linalg.norm(x) > 1e-9:
+                raise ctx.error(f"{key}.up", "up is parallel to the spot's axis")
+            x_axis = tuple(float(v) for v in x / np.linalg.norm(x))
         return SpotLight(
             pos,
-            tuple(float(x) for x in d / np.linalg.norm(d)),
+            tuple(float(x) for x in d),
             ctx.vec(e["intensity"], f"{key}.intensity", 3, allow_scalar=True, nonneg=True),
             cutoff,
             beam,
+            texture=tex,
+            x_axis=x_axis,
+        )
+    if typ == "projector":
+        e = ctx.mapping(value, key, required=("type", "to_world", "fov"), optional=("irradiance", "scale"))
+        m = _parse_transform(ctx, e["to_world"], f"{key}.to_world")
+        r = m[:3, :3]
+        if not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or np.linalg.det(r) < 0:
+            raise ctx.error(f"{key}.to_world", "a projector's to_world must be a rotation and a translation")
+        fov = ctx.number(e["fov"], f"{key}.fov")
+        if not 0 < fov < 180:
+            raise ctx.error(f"{key}.fov", f"must be in (0, 180) degrees, got {fov!r}")
+        irr = e.get("irradiance", 1.0)
+        tex = None
+        if isinstance(irr, dict):
+            tex, irr = _light_texture(ctx, irr, f"{key}.irradiance", base_dir, emissive=True), 1.0
+        return Projector(
+            tuple(float(x) for x in m[:3, 3]),
+            r,
+            fov,
+            ctx.vec(irr, f"{key}.irradiance", 3, allow_scalar=True, nonneg=True),
+            tex,
+            ctx.number(e.get("scale", 1.0), f"{key}.scale", nonneg=True),
         )
     if typ == "directional":
         e = ctx.mapping(value, key, required=("type", "direction", "irradiance"))
@@ -981,8 +1041,9 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     if not isinstance(emitters_in, list):
         raise ctx.error("emitters", "expected a list of emitters")
     emitters = [_parse_emitter(ctx, e, f"emitters[{i}]", base_dir) for i, e in enumerate(emitters_in)]
-    points = [e for e in emitters if isinstance(e, (PointLight, SpotLight, DirectionalLight))]
-    envs = [e for e in emitters if not isinstance(e, (PointLight, SpotLight, DirectionalLight))]
+    delta = (PointLight, SpotLight, DirectionalLight, Projector)
+    points = [e for e in emitters if isinstance(e, delta)]
+    envs = [e for e in emitters if not isinstance(e, delta)]
     if len(envs) > 1:
         raise ctx.error("emitters", "at most one environment emitter (constant or envmap)")
     env_index = None

@@ -46,8 +46,10 @@ element                plugins and parameters
                        ``shapegroup`` and ``instance`` (flattened at load: each
                        instance gets the group's shapes moved by its ``to_world``,
                        within ``limits.MAX_FLATTENED_TRIANGLES``)
-``emitter``            ``point``, ``constant``, ``envmap`` (``filename``, ``scale``,
-                       ``to_world``), ``area`` on a shape
+``emitter``            ``point``, ``spot`` (a ``bitmap`` ``texture``),
+                       ``directional``, ``projector`` (``fov``, ``irradiance`` RGB or
+                       ``bitmap``, ``scale``, ``to_world``), ``constant``, ``envmap``
+                       (``filename``, ``scale``, ``to_world``), ``area`` on a shape
 =====================  ==========================================================
 
 Everything else (another plugin, a parameter the converter does not know, a
@@ -592,18 +594,51 @@ class _Reader:
             return d
         if typ in ("spot", "directional"):
             return self.delta_light(node, typ)
-        raise self.unsupported(node, "point, spot, directional, constant, envmap (area on a <shape>)")
+        if typ == "projector":
+            return self.projector(node)
+        raise self.unsupported(node, "point, spot, directional, projector, constant, envmap (area on a <shape>)")
+
+    def projector(self, node) -> dict:
+        """projector: to_world (rotation and translation), fov, irradiance (RGB or bitmap), scale."""
+        p = self.params(
+            node,
+            {"to_world": ("transform",), "fov": ("float",), "irradiance": ("color", "texture"), "scale": ("float",)},
+        )
+        irr = p.get("irradiance")
+        got = self.loaded(node, {k: v for k, v in p.items() if k != "irradiance" or type(irr).__name__ != "SceneNode"})
+        m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
+        r = m[:3, :3]
+        if not (np.allclose(r.T @ r, np.eye(3), atol=1e-6) and np.linalg.det(r) > 0):
+            raise self.error(
+                node, "the projector's to_world scales or shears", allowed="a rotation (look_at) and translation"
+            )
+        if "fov" not in p:  # Mitsuba's default is a 50mm focal length along the diagonal
+            raise self.error(node, "missing parameter 'fov'", allowed="fov (degrees along the frame's x axis)")
+        d = {
+            "type": "projector",
+            "to_world": [{"matrix": m.tolist()}],
+            "fov": self.value(node, "fov", p["fov"], "float"),
+            "scale": float(self.pick(node, "scale", got, "scale")),
+        }
+        if type(irr).__name__ == "SceneNode":
+            t = self.texture(irr)
+            if t["type"] != "bitmap":
+                raise self.error(irr, "a projector's irradiance texture must be a bitmap", allowed="bitmap, rgb")
+            d["irradiance"] = {k: v for k, v in t.items() if k != "type"}
+        else:
+            d["irradiance"] = self.rgb(self.pick(node, "irradiance", got))
+        return d
 
     def delta_light(self, node, typ: str) -> dict:
         """spot (position and axis from to_world, cutoff_angle, beam_width) or directional."""
         keys = {"to_world": ("transform",)}
         keys.update(
-            {"intensity": ("color",), "cutoff_angle": ("float",), "beam_width": ("float",)}
+            {"intensity": ("color",), "cutoff_angle": ("float",), "beam_width": ("float",), "texture": ("texture",)}
             if typ == "spot"
             else {"irradiance": ("color",), "direction": ("vector",)}
         )
         p = self.params(node, keys)
-        got = self.loaded(node, p)
+        got = self.loaded(node, {k: v for k, v in p.items() if k != "texture"})
         m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
         r = m[:3, :3]
         g = r.T @ r
@@ -626,7 +661,7 @@ class _Reader:
             }
         d = r @ np.array([0.0, 0.0, 1.0])
         cutoff = float(self.pick(node, "cutoff_angle", got, "cutoff_angle"))
-        return {
+        out = {
             "type": "spot",
             "position": m[:3, 3].tolist(),
             "direction": (d / np.linalg.norm(d)).tolist(),
@@ -634,6 +669,14 @@ class _Reader:
             "cutoff_angle": cutoff,
             "beam_width": float(self.pick(node, "beam_width", got, "beam_width")),
         }
+        if "texture" in p:
+            t = self.texture(p["texture"])
+            if t["type"] != "bitmap":
+                raise self.error(p["texture"], "a spot's texture must be a bitmap", allowed="bitmap")
+            out["texture"] = t
+            # the frame's y axis: the loader's x = up x direction is the frame's x
+            out["up"] = (r[:, 1] / np.linalg.norm(r[:, 1])).tolist()
+        return out
 
     def area(self, node) -> dict:
         if node.props.plugin_name() != "area":

@@ -484,10 +484,23 @@ class SpotLight:
     intensity: tuple[float, float, float]
     cutoff_angle: float = 20.0
     beam_width: float = 15.0
+    #: Mitsuba's ``texture``: a :class:`Bitmap` multiplying the intensity, looked up at
+    #: ``uv = 1/2 + (x, y) / (2 z tan(cutoff_angle))`` for the direction (x, y, z) in the
+    #: light's frame (``x_axis``, ``direction x x_axis``, ``direction``)
+    texture: Bitmap | None = None
+    #: the frame's unit x axis (Mitsuba's ``to_world`` first column), orthogonal to
+    #: ``direction``; set with ``texture``
+    x_axis: tuple[float, float, float] | None = None
     type: str = field(default="spot", init=False)
 
+    def frame(self) -> np.ndarray:
+        """(3, 3) float64 rotation whose columns are the light frame's x, y, z axes."""
+        z = np.asarray(self.direction, np.float64)
+        x = np.asarray(self.x_axis, np.float64)
+        return np.stack([x, np.cross(z, x), z], axis=1)
+
     def to_dict(self) -> dict:
-        return {
+        d = {
             "type": "spot",
             "position": list(self.position),
             "direction": list(self.direction),
@@ -495,6 +508,49 @@ class SpotLight:
             "cutoff_angle": float(self.cutoff_angle),
             "beam_width": float(self.beam_width),
         }
+        if self.texture is not None:  # only when set: other scenes keep their content hash
+            d["texture"] = self.texture.to_dict()
+            d["x_axis"] = list(self.x_axis)
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class Projector:
+    """Mitsuba 3's ``projector`` emitter: a pinhole at ``position`` projecting the
+    ``texture`` (a :class:`Bitmap`; else the constant RGB ``irradiance``) times
+    ``scale`` along its frame's +z, ``fov`` degrees wide along the frame's x axis.
+
+    ``to_world``: (3, 3) rotation, columns the frame's x, y, z axes.  A point ``p``
+    with ``(x, y, z) = to_world^T (p - position)``, ``z > 0``, is lit at
+    ``uv = (1/2 - x cot / (2 z), 1/2 - a y cot / (2 z))`` (``cot`` of half the fov,
+    ``a`` the texture's width / height, 1 for a constant) inside [0, 1]^2, with the
+    value ``irradiance(uv) pi scale / (z^2 cos)``, ``cos`` between the frame's z and
+    the direction from the light to ``p`` (Mitsuba's ``sample_direction``).
+    """
+
+    position: tuple[float, float, float]
+    to_world: np.ndarray
+    fov: float
+    irradiance: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    texture: Bitmap | None = None
+    scale: float = 1.0
+    type: str = field(default="projector", init=False)
+
+    def aspect(self) -> float:
+        return 1.0 if self.texture is None else self.texture.data.shape[1] / self.texture.data.shape[0]
+
+    def to_dict(self) -> dict:
+        d = {
+            "type": "projector",
+            "position": list(self.position),
+            "to_world": np.asarray(self.to_world, float).round(12).tolist(),
+            "fov": float(self.fov),
+            "irradiance": list(self.irradiance),
+            "scale": float(self.scale),
+        }
+        if self.texture is not None:
+            d["texture"] = self.texture.to_dict()
+        return d
 
 
 @dataclass(frozen=True)
@@ -511,7 +567,7 @@ class DirectionalLight:
 
 
 #: the delta emitters (``Scene.point_lights``)
-DeltaLight = PointLight | SpotLight | DirectionalLight
+DeltaLight = PointLight | SpotLight | DirectionalLight | Projector
 
 
 @dataclass(frozen=True)
@@ -783,7 +839,7 @@ class Scene:
     camera: Camera
     shapes: list[Shape]
     integrator: Integrator
-    #: the delta emitters: point, spot and directional lights
+    #: the delta emitters: point, spot, directional lights and projectors
     point_lights: list[DeltaLight] = field(default_factory=list)
     environment: Environment | None = None
     #: sha256 of the Mitsuba XML file the scene was converted from (None otherwise):

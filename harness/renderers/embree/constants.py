@@ -22,11 +22,24 @@ PI_2 = f32(np.pi / 2)
 ONE = f32(1)
 TWO = f32(2)
 ZERO = f32(0)
+HALF = f32(0.5)
 #: Russian roulette's largest survival probability (Mitsuba's ``path`` integrator)
 RR_MAX = f32(0.95)
 TWO_PI = f32(2 * np.pi)
 INV_FOUR_PI = f32(1 / (4 * np.pi))
 PI = f32(np.pi)
+
+#: delta-light kinds (``SceneTables.point_table`` column 6) and the columns a textured
+#: spot or a projector adds (see tracer.delta_light_row)
+LIGHT_POINT_KIND = 0
+LIGHT_SPOT_KIND = 1
+LIGHT_DIRECTIONAL_KIND = 2
+LIGHT_PROJECTOR_KIND = 3
+DL_FRAME = 14  # frame x (14-16), y (17-19), z (20-22)
+DL_TEXTURE = 23  # row of SceneTables.light_tex_* (-1: none)
+DL_UV = 24  # spot: tan(cutoff); projector: cot(fov / 2)
+DL_ASPECT = 25  # projector: the texture's width / height
+DL_SCALE = 26  # projector: pi * scale
 
 #: material codes of ``SceneTables.mat_type`` (see tracer.material_row)
 MAT_DIFFUSE = 0

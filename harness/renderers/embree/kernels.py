@@ -34,8 +34,15 @@ import numpy as np
 
 from . import layout as L
 from .constants import (
+    DL_ASPECT,
+    DL_FRAME,
+    DL_SCALE,
+    DL_TEXTURE,
+    DL_UV,
+    HALF,
     INV_FOUR_PI,
     INV_PI,
+    LIGHT_PROJECTOR_KIND,
     MAT_CONDUCTOR,
     MAT_DIELECTRIC,
     MAT_PLASTIC,
@@ -366,7 +373,37 @@ def env_sample(u1, u2, st):
 
 # -- emitter sampling -------------------------------------------------------------------
 @_jit(inline=True)
-def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True):
+def light_texel(st, k, u, v):
+    """RGB of light bitmap ``k`` at (u, v): bilinear, repeat, the arithmetic of
+    :func:`.textures.texture_albedo_kernel` (``Bitmap.eval``: float64 weights)."""
+    p64, shape, texels = st.light_tex_p64, st.light_tex_shape, st.light_texels
+    base, h, w = shape[k, 0], shape[k, 1], shape[k, 2]
+    x = (np.float64(u) * p64[k, 0] + p64[k, 2]) * np.float64(w) - 0.5
+    y = (np.float64(v) * p64[k, 1] + p64[k, 3]) * np.float64(h) - 0.5
+    x0 = np.floor(x)
+    y0 = np.floor(y)
+    fx = x - x0
+    fy = y - y0
+    xi = np.int64(x0) % w
+    yi = np.int64(y0) % h
+    xj = xi + 1 if xi + 1 < w else 0
+    yj = yi + 1 if yi + 1 < h else 0
+    r00 = base + (yi * w + xi) * 3
+    r01 = base + (yi * w + xj) * 3
+    r10 = base + (yj * w + xi) * 3
+    r11 = base + (yj * w + xj) * 3
+    gx = 1.0 - fx
+    gy = 1.0 - fy
+    c = np.zeros(3, np.float32)
+    for j in range(3):
+        top = np.float64(texels[r00 + j]) * gx + np.float64(texels[r01 + j]) * fx
+        bot = np.float64(texels[r10 + j]) * gx + np.float64(texels[r11 + j]) * fx
+        c[j] = np.float32(top * gy + bot * fy)
+    return c[0], c[1], c[2]
+
+
+@_jit(inline=True)
+def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True, light_textures=False):
     """Next-event sample from shading point o: a uniformly chosen emitter (Mitsuba's
     ``Scene::sample_emitter``), then a point / direction on it.
 
@@ -375,7 +412,10 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True):
     angle density, emitter choice included), intensity / dist^2 for point lights (times
     the falloff for spots) and the irradiance for directional lights (``delta``: no MIS).
     ``delta_lights`` False (a constant of a :func:`_shade_kernel` variant): the scene
-    has none, and their code is left out.
+    has none, and their code is left out; ``light_textures`` True: the code of
+    projectors and textured spots is in (Mitsuba's ``projector`` and ``spot``
+    ``sample_direction``: a spot's intensity times its texture at the direction's uv in
+    the light's frame; a projector's irradiance(uv) pi scale / (z^2 cos)).
     """
     n_em = st.num_emitters
     e = min(int(np.float64(uc) * n_em), n_em - 1)
@@ -418,6 +458,28 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True):
             else:
                 fall = ZERO
             scale = scale * fall
+            if light_textures and p[DL_TEXTURE] >= ZERO and fall > ZERO:
+                # the direction from the light in its frame (x, y, cos_t), as uv
+                lx = -(p[DL_FRAME] * wx + p[DL_FRAME + 1] * wy + p[DL_FRAME + 2] * wz) * inv
+                ly = -(p[DL_FRAME + 3] * wx + p[DL_FRAME + 4] * wy + p[DL_FRAME + 5] * wz) * inv
+                t0, t1, t2 = light_texel(
+                    st,
+                    int(p[DL_TEXTURE]),
+                    HALF + HALF * lx / (cos_t * p[DL_UV]),
+                    HALF + HALF * ly / (cos_t * p[DL_UV]),
+                )
+                return (
+                    dist > ZERO,
+                    wx * inv,
+                    wy * inv,
+                    wz * inv,
+                    dist * ONE_MINUS_SHADOW_EPS,
+                    p[3] * t0 * scale,
+                    p[4] * t1 * scale,
+                    p[5] * t2 * scale,
+                    ONE,
+                    True,
+                )
             return (
                 dist > ZERO and fall > ZERO,
                 wx * inv,
@@ -427,6 +489,35 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True):
                 p[3] * scale,
                 p[4] * scale,
                 p[5] * scale,
+                ONE,
+                True,
+            )
+        if light_textures and p[6] == LIGHT_PROJECTOR_KIND:
+            # the shading point in the projector's frame, its uv on the image plane
+            lx = -(p[DL_FRAME] * wx + p[DL_FRAME + 1] * wy + p[DL_FRAME + 2] * wz)
+            ly = -(p[DL_FRAME + 3] * wx + p[DL_FRAME + 4] * wy + p[DL_FRAME + 5] * wz)
+            lz = -(p[DL_FRAME + 6] * wx + p[DL_FRAME + 7] * wy + p[DL_FRAME + 8] * wz)
+            ok = lz > ZERO and dist > ZERO
+            tu = HALF - HALF * p[DL_UV] * lx / lz if ok else ZERO
+            tv = HALF - HALF * (p[DL_ASPECT] * p[DL_UV]) * ly / lz if ok else ZERO
+            ok = ok and tu >= ZERO and tu <= ONE and tv >= ZERO and tv <= ONE
+            if not ok:
+                return (False, ZERO, ZERO, ONE, ZERO, ZERO, ZERO, ZERO, ONE, True)
+            t0, t1, t2 = ONE, ONE, ONE
+            if p[DL_TEXTURE] >= ZERO:
+                t0, t1, t2 = light_texel(st, int(p[DL_TEXTURE]), tu, tv)
+            # cos between the projector's axis and the direction from it to the point
+            cos_p = lz * inv
+            g = sel * (p[DL_SCALE] / (lz * lz * cos_p))
+            return (
+                True,
+                wx * inv,
+                wy * inv,
+                wz * inv,
+                dist * ONE_MINUS_SHADOW_EPS,
+                p[3] * t0 * g,
+                p[4] * t1 * g,
+                p[5] * t2 * g,
                 ONE,
                 True,
             )
@@ -1266,12 +1357,21 @@ def retire(n, ps, out, op):
             out[lane[i], 2] = acc[i, 2] * op[i]
 
 
-def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, one_sided: bool, perturbed=False):
+def _shade_kernel(
+    materials: int,
+    mask: bool,
+    smooth: bool,
+    delta_lights: bool,
+    one_sided: bool,
+    perturbed=False,
+    light_textures: bool = False,
+):
     """The :func:`shade` kernel compiled for a kind of scene: the code of the materials
     whose bit ``1 << MAT_*`` is set in ``materials``, of masks (``mask``), of smooth
     shading (``smooth``), of light samples on point, spot or directional lights
-    (``delta_lights``), of one-sided materials (``one_sided``) and of normal and bump
-    maps (``perturbed``) is left out where it is not set.
+    (``delta_lights``), of one-sided materials (``one_sided``), of normal and bump
+    maps (``perturbed``) and of projectors and textured spots (``light_textures``) is
+    left out where it is not set.
 
     Each branch left out is one the scene's lanes never take, so every variant computes
     the same bits; the smaller loop is faster (Cornell box: see docs/PERFORMANCE.md).
@@ -1288,6 +1388,7 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
     DELTA = bool(delta_lights)
     ONE_SIDED = bool(one_sided)
     PERTURB = bool(perturbed)
+    LTEX = bool(light_textures)
 
     @_jit
     def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame):
@@ -1473,7 +1574,7 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                 wiz = co
                 b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
                 valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                    u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], px, py, pz, st, DELTA
+                    u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], px, py, pz, st, DELTA, LTEX
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1523,7 +1624,7 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                 wiz = ci
                 b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
                 valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                    u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st, DELTA
+                    u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st, DELTA, LTEX
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1596,7 +1697,7 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
                 wiz = ci
                 b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
                 valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                    u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st, DELTA
+                    u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st, DELTA, LTEX
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1681,7 +1782,7 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
 
             # next-event estimation
             valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st, DELTA
+                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st, DELTA, LTEX
             )
             cos_x = nx * wx + ny * wy + nz * wz
             if valid and cos_x > ZERO and opac > ZERO:
@@ -1741,9 +1842,17 @@ def _shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, 
 
 
 @functools.cache
-def shade_kernel(materials: int, mask: bool, smooth: bool, delta_lights: bool, one_sided: bool, perturbed=False):
+def shade_kernel(
+    materials: int,
+    mask: bool,
+    smooth: bool,
+    delta_lights: bool,
+    one_sided: bool,
+    perturbed=False,
+    light_textures: bool = False,
+):
     """The compiled :func:`shade` variant for these scene features (built once per process)."""
-    return _shade_kernel(materials, mask, smooth, delta_lights, one_sided, perturbed)
+    return _shade_kernel(materials, mask, smooth, delta_lights, one_sided, perturbed, light_textures)
 
 
 _NO_FRAME = np.zeros((0, 3), np.float32)
@@ -1751,8 +1860,17 @@ _NO_FRAME = np.zeros((0, 3), np.float32)
 
 def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame=None):
     """:func:`_shade_kernel`'s ``shade`` for the scene of ``st`` (its materials, masks,
-    smooth meshes, kinds of lights, one-sided materials and normal or bump maps)."""
-    kernel = shade_kernel(st.materials, st.has_mask, st.smooth, st.point_table.shape[0] > 0, st.one_sided, st.perturbed)
+    smooth meshes, kinds of lights, one-sided materials, normal or bump maps and light
+    textures)."""
+    kernel = shade_kernel(
+        st.materials,
+        st.has_mask,
+        st.smooth,
+        st.point_table.shape[0] > 0,
+        st.one_sided,
+        st.perturbed,
+        st.light_textures,
+    )
     return kernel(m, ps, u, tex_albedo, st, sr, tex_opacity, _NO_FRAME if tex_frame is None else tex_frame)
 
 

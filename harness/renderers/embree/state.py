@@ -80,7 +80,7 @@ class SceneTables(NamedTuple):
     mat_param: np.ndarray  # float32 (F, 16) per-material parameters (tracer.material_row)
     rough_table: np.ndarray  # float32 (R, 64) roughplastic external transmittance over cos theta_i
     num_area: int  # area emitters (light ids 0 .. num_area - 1)
-    point_table: np.ndarray  # float32 (P, 14) delta lights (tracer.delta_light_row; light ids num_area ..)
+    point_table: np.ndarray  # float32 (P, 27) delta lights (tracer.delta_light_row; light ids num_area ..)
     env_kind: int  # 0 none, 1 constant, 2 envmap (the last light id)
     env_rgb: np.ndarray  # float32 (3,)   constant radiance
     env_data: np.ndarray  # float32 (H, W, 3) envmap radiance (scale applied)
@@ -97,6 +97,10 @@ class SceneTables(NamedTuple):
     frame_kind: np.ndarray = np.zeros(0, np.uint8)  # uint8 (F,) 0 none, 1 normal map, 2 bump map
     dpdu: np.ndarray = np.zeros((0, 3), np.float32)  # float32 (F, 3) Mitsuba's dp/du (perturbed scenes)
     dpdv: np.ndarray = np.zeros((0, 3), np.float32)  # float32 (F, 3) and dp/dv
+    light_textures: bool = False  # some delta light is a projector or a textured spot (which shade variant)
+    light_tex_p64: np.ndarray = np.zeros((0, 4), np.float64)  # float64 (T, 4) their bitmaps' uv_scale, uv_offset
+    light_tex_shape: np.ndarray = np.zeros((0, 3), np.int64)  # int64 (T, 3) each bitmap's texel start, H, W
+    light_texels: np.ndarray = np.zeros(0, np.float32)  # float32 every bitmap's (H, W, 3) texels, flattened
 
 
 _PATH_DTYPES = (

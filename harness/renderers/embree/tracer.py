@@ -238,9 +238,18 @@ class SceneData:
         # emitters, in the order the light choice indexes them: area shapes, point
         # lights, the environment
         self.num_area = len(emitter_shapes)
-        self.point_table = np.ascontiguousarray(
-            [delta_light_row(p) for p in scene.point_lights] or np.zeros((0, DELTA_LIGHT_COLS)), np.float32
-        )
+        # projectors' and spots' bitmaps, one row each of the light-texture tables
+        self.light_textures = [p.texture for p in scene.point_lights if getattr(p, "texture", None) is not None]
+        rows, k = [], 0
+        for p in scene.point_lights:
+            textured = getattr(p, "texture", None) is not None
+            rows.append(delta_light_row(p, k if textured else -1))
+            k += textured
+        self.point_table = np.ascontiguousarray(rows or np.zeros((0, DELTA_LIGHT_COLS)), np.float32)
+        from .textures import TextureTables
+
+        self.light_tex = TextureTables.pack(self.light_textures)
+        self.has_light_textures = any(p.type == "projector" for p in scene.point_lights) or bool(self.light_textures)
         self.env = EnvironmentTables(scene.environment)
         self.num_emitters = self.num_area + len(self.point_table) + (scene.environment is not None)
         self.is_emitter = np.isin(self.shape_of, emitter_shapes) & np.any(self.le > 0, axis=1)
@@ -337,6 +346,10 @@ class SceneData:
             frame_kind=self.frame_kind,
             dpdu=self.dpdu,
             dpdv=self.dpdv,
+            light_textures=self.has_light_textures,
+            light_tex_p64=self.light_tex.p64,
+            light_tex_shape=self.light_tex.shape,
+            light_texels=self.light_tex.texels,
         )
         # shared by renders (scene cache): read-only from here on
         for a in (
@@ -581,24 +594,44 @@ def rough_coating_terms(dist: int, alpha: float, eta: float) -> tuple[np.ndarray
 
 
 #: columns of ``SceneTables.point_table``
-DELTA_LIGHT_COLS = 14
+DELTA_LIGHT_COLS = 27
 
 
-def delta_light_row(light) -> list[float]:
+def delta_light_row(light, texture: int = -1) -> list[float]:
     """A delta light as a kernel row: position (0-2), intensity (3-5), kind (6: 0 point,
-    1 spot, 2 directional); a spot's unit axis (7-9), cos(cutoff) and cos(beam width)
-    (10, 11), the cutoff in radians and 1 / (cutoff - beam width) (12, 13), in float32 as
-    Mitsuba's spot precomputes them; a directional light's travel direction in 0-2 and
-    irradiance in 3-5."""
-    zeros = [0.0] * 7
+    1 spot, 2 directional, 3 projector); a spot's unit axis (7-9), cos(cutoff) and
+    cos(beam width) (10, 11), the cutoff in radians and 1 / (cutoff - beam width) (12,
+    13), in float32 as Mitsuba's spot precomputes them; a directional light's travel
+    direction in 0-2 and irradiance in 3-5.  A textured spot or a projector adds its
+    frame's axes (14-22, ``constants.DL_FRAME``), its bitmap's row ``texture`` of the
+    light textures (23), the spot's tan(cutoff) or the projector's cot(fov / 2) (24), the
+    projector's aspect (25) and pi * scale (26); ``texture`` -1: none (a projector's
+    constant irradiance is in 3-5)."""
+    f32 = np.float32
+    zeros = [0.0] * (DELTA_LIGHT_COLS - 7)
     if light.type == "point":
         return [*light.position, *light.intensity, 0.0, *zeros]
     if light.type == "directional":
         return [*light.direction, *light.irradiance, 2.0, *zeros]
-    f32 = np.float32
+    if light.type == "projector":
+        r = np.asarray(light.to_world, np.float64)
+        half = f32(light.fov) * f32(np.pi / 360)
+        return [
+            *light.position,
+            *(light.irradiance if light.texture is None else (1.0, 1.0, 1.0)),
+            3.0,
+            *[0.0] * 7,
+            *r[:, 0],
+            *r[:, 1],
+            *r[:, 2],
+            float(texture),
+            float(f32(1) / np.tan(half, dtype=f32)),
+            float(f32(light.aspect())),
+            float(f32(np.pi) * f32(light.scale)),
+        ]
     cutoff = f32(light.cutoff_angle) * f32(np.pi / 180)
     beam = f32(light.beam_width) * f32(np.pi / 180)
-    return [
+    row = [
         *light.position,
         *light.intensity,
         1.0,
@@ -608,6 +641,10 @@ def delta_light_row(light) -> list[float]:
         float(cutoff),
         float(f32(1) / (cutoff - beam)),
     ]
+    if getattr(light, "texture", None) is None:
+        return row + [0.0] * 9 + [-1.0, 0.0, 0.0, 0.0]
+    fr = light.frame()
+    return row + [*fr[:, 0], *fr[:, 1], *fr[:, 2], float(texture), float(np.tan(cutoff, dtype=f32)), 0.0, 0.0]
 
 
 def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndarray]:

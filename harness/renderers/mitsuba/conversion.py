@@ -5,7 +5,7 @@ the material says so, one-sided) diffuse (RGB,
 checkerboard or bitmap texture), conductor, roughconductor (Beckmann or GGX,
 anisotropic), plastic and roughplastic BSDFs, normal and bump maps around them and the
 smooth, thin and rough dielectrics (interfaces, not wrapped); one-sided area, point, spot, directional,
-constant and envmap emitters; a ``perspective``, ``thinlens`` or ``orthographic``
+constant and envmap emitters, spot textures and projectors; a ``perspective``, ``thinlens`` or ``orthographic``
 sensor with an ``hdrfilm`` and a **box** reconstruction filter; the ``path``
 integrator with the scene's ``max_depth``/``rr_depth``, or ``direct`` (one emitter and
 one BSDF sample) where the scene's integrator is.
@@ -165,6 +165,26 @@ def _bsdf_dict(material) -> dict:
     return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
 
 
+def _bitmap_texture(mi, t) -> dict:
+    """Mitsuba's ``bitmap`` texture of a spec :class:`~harness.scenes.spec.Bitmap`."""
+    return {
+        "type": "bitmap",
+        "bitmap": _texture_bitmap(mi, t.data),
+        "raw": True,
+        "filter_type": "bilinear",
+        "wrap_mode": "repeat",
+        "to_uv": _to_uv(mi, t),
+    }
+
+
+def _frame_transform(mi, r, o):
+    """``to_world`` with rotation ``r`` (columns: the frame's axes) and translation ``o``."""
+    m = np.eye(4)
+    m[:3, :3] = np.asarray(r, np.float64)
+    m[:3, 3] = o
+    return mi.ScalarTransform4f(m.tolist())
+
+
 def emitter_dicts(mi, scene) -> dict:
     """Mitsuba dicts of the scene's point lights and environment emitter (by scene key)."""
     out = {}
@@ -185,6 +205,18 @@ def emitter_dicts(mi, scene) -> dict:
                 "cutoff_angle": float(p.cutoff_angle),
                 "beam_width": float(p.beam_width),
                 "to_world": mi.ScalarTransform4f().look_at(origin=o.tolist(), target=(o + d).tolist(), up=up.tolist()),
+            }
+            if getattr(p, "texture", None) is not None:
+                # the texture's orientation: the light's own frame
+                out[f"point_{i:03d}"]["to_world"] = _frame_transform(mi, p.frame(), o)
+                out[f"point_{i:03d}"]["texture"] = _bitmap_texture(mi, p.texture)
+        elif p.type == "projector":
+            out[f"point_{i:03d}"] = {
+                "type": "projector",
+                "fov": float(p.fov),
+                "scale": float(p.scale),
+                "irradiance": _rgb(p.irradiance) if p.texture is None else _bitmap_texture(mi, p.texture),
+                "to_world": _frame_transform(mi, p.to_world, np.asarray(p.position, np.float64)),
             }
         else:
             out[f"point_{i:03d}"] = {
