@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import warnings
 
-from ._hash import hash2, hash4, mix32, reverse_bits32
+from ._hash import hash2, hash4, hash_init, mix32, reverse_bits32
 from .base import Sampler, SamplerError, SamplerFacts, register
 from .bluenoise import DitherMixin
 from .sobol_core import (  # noqa: F401
@@ -143,6 +143,8 @@ class SobolSampler(DitherMixin, Sampler):
         return xp.to_float(xp.where(d < self.max_dims, x, pad))
 
     def _sample_dims(self, xp, pixel, index, dims):
+        if xp.name == "numpy":
+            return self._sample_dims_compiled(pixel, index, dims)
         # the index shuffle is shared by all dimensions of a pixel sample: compute it once
         seed = xp.opaque(self.seed)
         shuf = hash2(seed ^ _SHUF_SALT, pixel)
@@ -156,4 +158,28 @@ class SobolSampler(DitherMixin, Sampler):
             if self.scramble:
                 xr = laine_karras(xr, mix32(shuf ^ ((dim + 1) * _SCR_SALT & 0xFFFFFFFF)))
             out.append(float_of_reversed(xp, xr))
+        return out
+
+    def _sample_dims_compiled(self, pixel, index, dims):
+        """numpy lanes: the same values as the expression above, one compiled pass per dimension."""
+        import numpy as np
+
+        from . import _sobol_kernel as K
+        from .xp import NUMPY
+
+        n = index.shape[0]
+        h = hash_init(NUMPY.opaque(self.seed) ^ _SHUF_SALT)
+        shuf = np.empty(n, np.uint32)
+        y = np.empty(n, np.uint32)
+        K.shuffled_indices(int(h[0]), pixel, index, shuf, y)
+        out = []
+        for dim in dims:
+            if dim >= self.max_dims:
+                seed = NUMPY.opaque(self.seed)
+                out.append(NUMPY.to_float(hash4(seed ^ _PAD_SALT, NUMPY.asuint(dim), pixel, index)))
+                continue
+            v = np.empty(n, np.float32)
+            T = byte_tables()[dim * 1024 : (dim + 1) * 1024]
+            K.dimension_values(y, shuf, T, (dim + 1) * _SCR_SALT & 0xFFFFFFFF, self.scramble, v)
+            out.append(v)
         return out
