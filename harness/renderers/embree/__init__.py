@@ -6,9 +6,10 @@
 ...                                     "random", {}, spp=4, seed=0)
 
 Samples are processed in chunks of at most ``chunk_size`` paths (memory stays
-bounded for any resolution and spp), in order of ``k = pixel * spp + index``;
-per-pixel sums are sequential float64 additions in order of ``k``, so the image is
-bit-identical for every chunk size and thread count.
+bounded for any resolution and spp), pixel by pixel and, within a pixel, in sample
+order (a progressive job: level by level, each level's further samples of every
+pixel); per-pixel sums are sequential float64 additions in sample order, so the image
+is bit-identical for every chunk size and thread count.
 """
 
 from __future__ import annotations
