@@ -141,16 +141,58 @@ def test_embree_smooth_shading_agrees_with_mitsuba(tmp_path):
     assert ok_f < 0.97 or np.any(np.abs(rel_f) >= 0.01), (rel_f, ok_f)
 
 
-def test_embree_says_where_it_does_not_use_vertex_normals(tmp_path):
-    # glass and area emitters on a smooth mesh are shaded with face normals by the
-    # embree tracer (Mitsuba uses the interpolated normals there): a warning, not silence
-    from harness.renderers.embree.tracer import SceneData
-
-    write_scene(tmp_path)
-    (tmp_path / "g.yaml").write_text(
-        "camera: {origin: [0, 0, 5], target: [0, 0, 0], fov: 40}\n"
-        "emitters: [{type: point, position: [0, 0, 5], intensity: 1}]\n"
-        "shapes:\n  - {type: mesh, file: ball.ply, material: {type: dielectric}, vertex_normals: true}\n"
+def write_glass_scene(tmp_path, w=16, h=12):
+    """The test scene with the two balls smooth glass (dielectric) and rough glass
+    (roughdielectric, Beckmann 0.2) and a third, small smooth ball an area light."""
+    p = write_scene(tmp_path, w, h)
+    text = p.read_text()
+    text = text.replace(
+        '<bsdf type="twosided"><bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.5, 0.3"/></bsdf></bsdf>',
+        '<bsdf type="dielectric"/>',
     )
-    with pytest.warns(UserWarning, match="vertex normals are not used.*dielectric"):
-        SceneData(load_scene(tmp_path / "g.yaml"))
+    text = text.replace(
+        '<bsdf type="twosided"><bsdf type="roughconductor"><float name="alpha" value="0.3"/>\n'
+        '<string name="material" value="Au"/></bsdf></bsdf>',
+        '<bsdf type="roughdielectric"><float name="alpha" value="0.2"/></bsdf>',
+    )
+    text = text.replace(
+        "</scene>",
+        '<shape type="ply"><string name="filename" value="ball.ply"/><transform name="to_world">'
+        '<scale value="0.6"/><translate value="0, 2.2, -1"/></transform>'
+        '<emitter type="area"><rgb name="radiance" value="2, 2, 2"/></emitter></shape>\n</scene>',
+    )
+    q = tmp_path / "glass.xml"
+    q.write_text(text)
+    return q
+
+
+@pytest.mark.mitsuba
+def test_embree_smooth_glass_and_emitters_agree_with_mitsuba(tmp_path):
+    # smooth (vertex-normal) glass, rough glass and an area light on a smooth mesh: the
+    # dielectrics refract and reflect about the interpolated normal (its unturned sign
+    # picking inside and outside) and the light emits on its side, with its cosine in
+    # the light-sample density (Mitsuba's mesh sample_position and area emitter).
+    # Criterion and helpers as above, 8 batches of 1024 spp per renderer: paths through
+    # glass make the image mean's standard error over the batches 0.36 % (Mitsuba) and
+    # 0.38 % (embree), so 1 % is 1.9 s.e. of the difference away (measured: means within
+    # 0.12 %, 100 % of pixels; at 256 spp the means missed 1 % by noise alone).  The
+    # face-normal embree render misses it (measured -3.5 %, 74 % of pixels; asserted at
+    # 256 spp), so the test sees the shading normals there.
+    from test_scene_features import agreement, batches
+
+    from harness.renderers import get_renderer
+
+    sc = load_scene(write_glass_scene(tmp_path))
+    assert [s.material.type for s in sc.shapes[:2]] == ["dielectric", "roughdielectric"]
+    assert sc.shapes[4].emitter is not None and sc.shapes[4].normals is not None
+    a = batches(get_renderer("mitsuba"), sc, 1024, 8, 0)
+    b = batches(get_renderer("embree"), sc, 1024, 8, 100)
+    rel, ok = agreement(a, b)
+    assert np.all(np.abs(rel) < 0.01), f"channel means differ by {rel}"
+    assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"
+    for s in sc.shapes:
+        if s.material.type != "diffuse" or s.emitter is not None:
+            s.normals = None
+    flat = batches(get_renderer("embree"), sc, 256, 8, 100)
+    rel_f, ok_f = agreement(a, flat)
+    assert ok_f < 0.97 or np.any(np.abs(rel_f) >= 0.01), (rel_f, ok_f)

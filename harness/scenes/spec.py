@@ -8,7 +8,8 @@ construction.
 Conventions shared by both renderers
 ------------------------------------
 - Triangle meshes are in world space; the shading normal is the face normal from
-  the winding, ``normalize(cross(v1 - v0, v2 - v0))``; there are no vertex normals.
+  the winding, ``normalize(cross(v1 - v0, v2 - v0))``, or where a mesh has vertex
+  normals (``Shape.normals``) their interpolation.
 - Diffuse and conductor BSDFs are two-sided (the normal is flipped toward the
   incoming ray, Mitsuba's ``twosided`` wrapper); ``dielectric`` is an interface whose
   outside is the side the face normal points to.  A diffuse, checkerboard, bitmap,
@@ -16,7 +17,7 @@ Conventions shared by both renderers
   BSDF without the wrapper: hit from the back (the side opposite the shading normal:
   the interpolated vertex normal where a mesh has them, else the face normal) it
   reflects nothing, and the path ends there.
-- Area emitters are one-sided: they emit constant radiance on the side the face
+- Area emitters are one-sided: they emit constant radiance on the side the shading
   normal points to, and nothing on the back.
 - Pixels use a box filter: pixel ``(x, y)`` integrates film coordinates
   ``[x, x+1) x [y, y+1)``, with ``y`` down from the top row.
@@ -647,9 +648,11 @@ class Shape:
     emitter : float32 (3,) RGB radiance, or None
     normals : float32 (V, 3) unit world-space vertex normals, or None
         Smooth shading as Mitsuba's meshes do it: the shading normal at a hit is the
-        normalized barycentric interpolation of the corners' normals; the face normal
-        (:attr:`face_normals`) still decides sides, ray offsets and emission.  None:
-        face normals shade.
+        normalized barycentric interpolation of the corners' normals, for every
+        material: a dielectric's inside and outside are the sides of the interpolated
+        normal, and an area emitter emits on its side (Mitsuba's area emitter and mesh
+        sampling); the face normal (:attr:`face_normals`) still decides ray offsets.
+        None: face normals shade.
     """
 
     name: str

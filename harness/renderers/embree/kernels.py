@@ -403,7 +403,7 @@ def light_texel(st, k, u, v):
 
 
 @_jit(inline=True)
-def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True, light_textures=False):
+def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True, light_textures=False, smooth_lights=False):
     """Next-event sample from shading point o: a uniformly chosen emitter (Mitsuba's
     ``Scene::sample_emitter``), then a point / direction on it.
 
@@ -416,6 +416,9 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True, light_textures
     projectors and textured spots is in (Mitsuba's ``projector`` and ``spot``
     ``sample_direction``: a spot's intensity times its texture at the direction's uv in
     the light's frame; a projector's irradiance(uv) pi scale / (z^2 cos)).
+    ``smooth_lights``: some area emitter is a smooth mesh, whose interpolated normal at
+    the sampled point (Mitsuba's ``Mesh::sample_position``) decides its side and the
+    density's cosine.
     """
     n_em = st.num_emitters
     e = min(int(np.float64(uc) * n_em), n_em - 1)
@@ -435,6 +438,14 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True, light_textures
         wy *= inv
         wz *= inv
         cos_l = -(lt[li, 9] * wx + lt[li, 10] * wy + lt[li, 11] * wz)
+        if smooth_lights and st.light_vnormal[li, 9] != ZERO:
+            vn = st.light_vnormal[li]
+            w0 = ONE - w1 - w2
+            nx = vn[0] * w0 + (vn[3] * w1 + vn[6] * w2)
+            ny = vn[1] * w0 + (vn[4] * w1 + vn[7] * w2)
+            nz = vn[2] * w0 + (vn[5] * w1 + vn[8] * w2)
+            il = np.float32(ONE / math.sqrt(nx * nx + ny * ny + nz * nz))
+            cos_l = -(nx * il * wx + ny * il * wy + nz * il * wz)
         valid = cos_l > ZERO and dist > ZERO
         pdf_em = dist2 * lt[li, 12]
         pdf_em = pdf_em / cos_l
@@ -1047,6 +1058,17 @@ def mis_power(a, b):
 
 # -- smooth shading (meshes with vertex normals) ---------------------------------------
 @_jit(inline=True)
+def interpolated_normal(vn, b1, b2):
+    """Unit interpolated normal at barycentrics (b1, b2) of corner normals ``vn`` (9,)
+    (:func:`shading_normal`'s arithmetic, not turned)."""
+    x = vn[0] + (vn[3] - vn[0]) * b1 + (vn[6] - vn[0]) * b2
+    y = vn[1] + (vn[4] - vn[1]) * b1 + (vn[7] - vn[1]) * b2
+    z = vn[2] + (vn[5] - vn[2]) * b1 + (vn[8] - vn[2]) * b2
+    il = np.float32(ONE / math.sqrt(x * x + y * y + z * z))
+    return np.float32(x * il), np.float32(y * il), np.float32(z * il)
+
+
+@_jit(inline=True)
 def shading_normal(vn, b1, b2, dx, dy, dz):
     """Unit shading normal at barycentrics (b1, b2) of a triangle's corner normals ``vn``
     (9,), as Mitsuba's mesh interpolates it (n0 + b1 (n1 - n0) + b2 (n2 - n0), normalized),
@@ -1212,13 +1234,17 @@ def perturbed_factor_array(fr, w):
 
 
 # -- the bounce -------------------------------------------------------------------------
-def _hits_kernel(mask: bool, barycentrics: bool):
+def _hits_kernel(mask: bool, barycentrics: bool, smooth_lights=False):
     """:func:`hits` compiled with (``mask``) or without the bookkeeping of
     ``PathState.valid``, which only a scene with a mask needs (elsewhere every path stays
     valid), as :func:`_shade_kernel`; ``barycentrics``: the scene has textures or smooth
-    meshes (``st.textured or st.smooth``), whose hits take the float64 ray-triangle test."""
+    meshes (``st.textured or st.smooth``), whose hits take the float64 ray-triangle test;
+    ``smooth_lights``: some area emitter is a smooth mesh, which emits on the side of its
+    interpolated normal (Mitsuba's area emitter: ``cos_theta(si.wi) > 0`` in the shading
+    frame, and that cosine in the density)."""
     MASK = bool(mask)
     BARY = bool(barycentrics)
+    SMOOTH_LIGHTS = bool(smooth_lights)
 
     @_jit
     def hits(n, prim, depth, ps, out, st):
@@ -1298,13 +1324,17 @@ def _hits_kernel(mask: bool, barycentrics: bool):
             a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
             pp = prev_pdf[i]
             # emitter hit: one-sided; MIS-weighted against NEE except on the camera ray
-            if is_emitter[t_id] and co > ZERO:
+            ce = co
+            if SMOOTH_LIGHTS and is_emitter[t_id] and st.smooth_tri[t_id] != 0:
+                ux, uy, uz = interpolated_normal(st.vnormal[t_id], bu[j], bv[j])
+                ce = -(ux * dx + uy * dy + uz * dz)
+            if is_emitter[t_id] and ce > ZERO:
                 if depth == 0 or prev_delta[i]:
                     a0 += b0 * le[t_id, 0]
                     a1 += b1 * le[t_id, 1]
                     a2 += b2 * le[t_id, 2]
                 else:
-                    pdf_em = pdf_area[t_id] * t * t / co
+                    pdf_em = pdf_area[t_id] * t * t / ce
                     w = pp * pp / (pp * pp + pdf_em * pdf_em)
                     a0 += b0 * (w * le[t_id, 0])
                     a1 += b1 * (w * le[t_id, 1])
@@ -1326,14 +1356,14 @@ def _hits_kernel(mask: bool, barycentrics: bool):
 
 
 @functools.cache
-def hits_kernel(mask: bool, barycentrics: bool):
+def hits_kernel(mask: bool, barycentrics: bool, smooth_lights=False):
     """The compiled :func:`hits` variant (built once per process)."""
-    return _hits_kernel(mask, barycentrics)
+    return _hits_kernel(mask, barycentrics, smooth_lights)
 
 
 def hits(n, prim, depth, ps, out, st):
     """:func:`_hits_kernel`'s ``hits`` for the scene of ``st`` (with or without masks)."""
-    return hits_kernel(st.has_mask, st.textured or st.smooth)(n, prim, depth, ps, out, st)
+    return hits_kernel(st.has_mask, st.textured or st.smooth, st.smooth_lights)(n, prim, depth, ps, out, st)
 
 
 @_jit
@@ -1365,13 +1395,14 @@ def _shade_kernel(
     one_sided: bool,
     perturbed=False,
     light_textures: bool = False,
+    smooth_lights: bool = False,
 ):
     """The :func:`shade` kernel compiled for a kind of scene: the code of the materials
     whose bit ``1 << MAT_*`` is set in ``materials``, of masks (``mask``), of smooth
     shading (``smooth``), of light samples on point, spot or directional lights
     (``delta_lights``), of one-sided materials (``one_sided``), of normal and bump
-    maps (``perturbed``) and of projectors and textured spots (``light_textures``) is
-    left out where it is not set.
+    maps (``perturbed``), of projectors and textured spots (``light_textures``) and of
+    smooth area emitters (``smooth_lights``) is left out where it is not set.
 
     Each branch left out is one the scene's lanes never take, so every variant computes
     the same bits; the smaller loop is faster (Cornell box: see docs/PERFORMANCE.md).
@@ -1388,6 +1419,7 @@ def _shade_kernel(
     DELTA = bool(delta_lights)
     ONE_SIDED = bool(one_sided)
     PERTURB = bool(perturbed)
+    SMOOTH_LIGHTS = bool(smooth_lights)
     LTEX = bool(light_textures)
 
     @_jit
@@ -1428,15 +1460,11 @@ def _shade_kernel(
             oz = nz * mm + pz
             dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
             ci = abs(co)  # cos(wi, n) on the incoming side
-            # two-sided BSDFs of a smooth-shaded mesh: evaluated and sampled in the frame of
-            # the interpolated normal; ray origins leave on the side of their direction
-            smooth = (
-                SMOOTH
-                and st.smooth_tri[k] != 0
-                and mt != MAT_THIN_DIELECTRIC
-                and mt != MAT_DIELECTRIC
-                and mt != MAT_ROUGH_DIELECTRIC
-            )
+            # a smooth-shaded mesh: BSDFs evaluated and sampled in the frame of the
+            # interpolated normal (turned to the incoming side; the dielectrics take its
+            # unturned sign for inside and outside); ray origins leave on the side of their
+            # direction
+            smooth = SMOOTH and st.smooth_tri[k] != 0
             fx, fy, fz = nx, ny, nz  # the geometric normal facing the incoming ray
             ts0, ts1, ts2 = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
             tt0, tt1, tt2 = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
@@ -1521,9 +1549,13 @@ def _shade_kernel(
                     for c in range(3):
                         beta[i, c] = beta[i, c] * mat_param[k, 5 + c]
                 else:
-                    O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
+                    O[i, 0], O[i, 1], O[i, 2] = px - fx * mm, py - fy * mm, pz - fz * mm
                     for c in range(3):
                         beta[i, c] = beta[i, c] * mat_param[k, 8 + c]
+                if spawn:
+                    O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
+                        ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
+                    )
                 continue
 
             if (DIELECTRIC and mt == MAT_DIELECTRIC) or (CONDUCTOR and mt == MAT_CONDUCTOR):
@@ -1539,22 +1571,31 @@ def _shade_kernel(
                     if spawn:
                         O[i, 0], O[i, 1], O[i, 2] = spawn_origin(ox, oy, oz, px, py, pz, fx, fy, fz, mm, rx, ry, rz)
                     continue
-                # dielectric: cos_i against the unflipped normal (outside = where it points)
-                r, cos_t, eta_it, eta_ti = fresnel_dielectric(co, mat_param[k, 0])
+                # dielectric: cos_i against the unflipped normal (outside = where it points;
+                # the interpolated one on a smooth mesh)
+                gx, gy, gz = normal[k, 0], normal[k, 1], normal[k, 2]
+                cs = co
+                if smooth:
+                    gx, gy, gz = interpolated_normal(st.vnormal[k], ps.bu[i], ps.bv[i])
+                    cs = np.float32(-(gx * dx + gy * dy + gz * dz))
+                r, cos_t, eta_it, eta_ti = fresnel_dielectric(cs, mat_param[k, 0])
                 if u[i, L.BSDF_LOBE] <= r:
                     D[i, 0], D[i, 1], D[i, 2] = rx, ry, rz
                     O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
                 else:
                     # refract: wo = -eta_ti wi_tangent + cos_t n (unflipped n), wi = -d
-                    gx, gy, gz = normal[k, 0], normal[k, 1], normal[k, 2]
-                    tx = eta_ti * (dx + co * gx) + cos_t * gx
-                    ty = eta_ti * (dy + co * gy) + cos_t * gy
-                    tz = eta_ti * (dz + co * gz) + cos_t * gz
+                    tx = eta_ti * (dx + cs * gx) + cos_t * gx
+                    ty = eta_ti * (dy + cs * gy) + cos_t * gy
+                    tz = eta_ti * (dz + cs * gz) + cos_t * gz
                     D[i, 0], D[i, 1], D[i, 2] = tx, ty, tz
-                    O[i, 0], O[i, 1], O[i, 2] = px - nx * mm, py - ny * mm, pz - nz * mm
+                    O[i, 0], O[i, 1], O[i, 2] = px - fx * mm, py - fy * mm, pz - fz * mm
                     f = eta_ti * eta_ti  # radiance is compressed into the denser medium
                     beta[i, 0], beta[i, 1], beta[i, 2] = beta[i, 0] * f, beta[i, 1] * f, beta[i, 2] * f
                     ps.eta[i] = ps.eta[i] * eta_it
+                if spawn:
+                    O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
+                        ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
+                    )
                 continue
 
             ps.prev_delta[i] = 0
@@ -1563,18 +1604,38 @@ def _shade_kernel(
                 # light sample and the next ray leave on the side of their direction
                 mp = mat_param[k]
                 gx, gy, gz = normal[k, 0], normal[k, 1], normal[k, 2]
+                wiz = co
                 if mp[1] == mp[2]:
                     sx_, sy_, sz_ = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
                     tx_, ty_, tz_ = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
                 else:
                     sx_, sy_, sz_ = st.sh_s[k, 0], st.sh_s[k, 1], st.sh_s[k, 2]
                     tx_, ty_, tz_ = st.sh_t[k, 0], st.sh_t[k, 1], st.sh_t[k, 2]
+                if smooth:
+                    # the frame of the unturned interpolated normal (s along dp/du where anisotropic)
+                    gx, gy, gz = interpolated_normal(st.vnormal[k], ps.bu[i], ps.bv[i])
+                    wiz = np.float32(-(gx * dx + gy * dy + gz * dz))
+                    if mp[1] == mp[2]:
+                        sx_, sy_, sz_, tx_, ty_, tz_ = tangent_frame(gx, gy, gz)
+                    else:
+                        sx_, sy_, sz_ = as0, as1, as2
+                        tx_ = np.float32(gy * as2 - gz * as1)
+                        ty_ = np.float32(gz * as0 - gx * as2)
+                        tz_ = np.float32(gx * as1 - gy * as0)
                 wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
                 wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
-                wiz = co
                 b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
                 valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                    u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], px, py, pz, st, DELTA, LTEX
+                    u[i, L.LIGHT_CHOICE],
+                    u[i, L.LIGHT_POINT],
+                    u[i, L.LIGHT_POINT + 1],
+                    px,
+                    py,
+                    pz,
+                    st,
+                    DELTA,
+                    LTEX,
+                    SMOOTH_LIGHTS,
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1585,6 +1646,10 @@ def _shade_kernel(
                         g = ONE if delta else mis_power(pdf_em, pb) / pdf_em
                         side = mm if woz >= ZERO else -mm
                         s_org[s, 0], s_org[s, 1], s_org[s, 2] = gx * side + px, gy * side + py, gz * side + pz
+                        if spawn:
+                            s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(
+                                ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz
+                            )
                         s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
                         s_tfar[s] = tfar
                         s_lane[s] = i
@@ -1607,6 +1672,10 @@ def _shade_kernel(
                 D[i, 2] = sz_ * wox + tz_ * woy + gz * woz
                 side = mm if woz >= ZERO else -mm
                 O[i, 0], O[i, 1], O[i, 2] = gx * side + px, gy * side + py, gz * side + pz
+                if spawn:
+                    O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
+                        ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
+                    )
                 continue
 
             if ROUGH_CONDUCTOR and mt == MAT_ROUGH_CONDUCTOR:
@@ -1624,7 +1693,16 @@ def _shade_kernel(
                 wiz = ci
                 b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
                 valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                    u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st, DELTA, LTEX
+                    u[i, L.LIGHT_CHOICE],
+                    u[i, L.LIGHT_POINT],
+                    u[i, L.LIGHT_POINT + 1],
+                    ox,
+                    oy,
+                    oz,
+                    st,
+                    DELTA,
+                    LTEX,
+                    SMOOTH_LIGHTS,
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1697,7 +1775,16 @@ def _shade_kernel(
                 wiz = ci
                 b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
                 valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                    u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st, DELTA, LTEX
+                    u[i, L.LIGHT_CHOICE],
+                    u[i, L.LIGHT_POINT],
+                    u[i, L.LIGHT_POINT + 1],
+                    ox,
+                    oy,
+                    oz,
+                    st,
+                    DELTA,
+                    LTEX,
+                    SMOOTH_LIGHTS,
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1782,7 +1869,16 @@ def _shade_kernel(
 
             # next-event estimation
             valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
-                u[i, L.LIGHT_CHOICE], u[i, L.LIGHT_POINT], u[i, L.LIGHT_POINT + 1], ox, oy, oz, st, DELTA, LTEX
+                u[i, L.LIGHT_CHOICE],
+                u[i, L.LIGHT_POINT],
+                u[i, L.LIGHT_POINT + 1],
+                ox,
+                oy,
+                oz,
+                st,
+                DELTA,
+                LTEX,
+                SMOOTH_LIGHTS,
             )
             cos_x = nx * wx + ny * wy + nz * wz
             if valid and cos_x > ZERO and opac > ZERO:
@@ -1850,9 +1946,10 @@ def shade_kernel(
     one_sided: bool,
     perturbed=False,
     light_textures: bool = False,
+    smooth_lights: bool = False,
 ):
     """The compiled :func:`shade` variant for these scene features (built once per process)."""
-    return _shade_kernel(materials, mask, smooth, delta_lights, one_sided, perturbed, light_textures)
+    return _shade_kernel(materials, mask, smooth, delta_lights, one_sided, perturbed, light_textures, smooth_lights)
 
 
 _NO_FRAME = np.zeros((0, 3), np.float32)
@@ -1870,6 +1967,7 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame=None):
         st.one_sided,
         st.perturbed,
         st.light_textures,
+        st.smooth_lights,
     )
     return kernel(m, ps, u, tex_albedo, st, sr, tex_opacity, _NO_FRAME if tex_frame is None else tex_frame)
 

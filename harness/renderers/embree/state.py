@@ -101,6 +101,8 @@ class SceneTables(NamedTuple):
     light_tex_p64: np.ndarray = np.zeros((0, 4), np.float64)  # float64 (T, 4) their bitmaps' uv_scale, uv_offset
     light_tex_shape: np.ndarray = np.zeros((0, 3), np.int64)  # int64 (T, 3) each bitmap's texel start, H, W
     light_texels: np.ndarray = np.zeros(0, np.float32)  # float32 every bitmap's (H, W, 3) texels, flattened
+    smooth_lights: bool = False  # some area emitter is a smooth mesh
+    light_vnormal: np.ndarray = np.zeros((0, 10), np.float32)  # float32 (L, 10) corner normals, 1 if smooth
 
 
 _PATH_DTYPES = (

@@ -154,17 +154,6 @@ class SceneData:
             has_uv.append(np.full(nf, sh.uv is not None))
             vnormals.append(sh.normals[f].reshape(nf, 9) if sh.normals is not None else np.zeros((nf, 9), np.float32))
             smooth_tri.append(np.full(nf, sh.normals is not None, np.uint8))
-            if sh.normals is not None and (
-                sh.emitter is not None or sh.material.type in ("dielectric", "thindielectric", "roughdielectric")
-            ):
-                import warnings
-
-                warnings.warn(
-                    f"embree: shape {sh.name!r}: its vertex normals are not used "
-                    f"({'an area emitter' if sh.emitter is not None else 'a ' + sh.material.type}; "
-                    "face normals shade), unlike Mitsuba",
-                    stacklevel=2,
-                )
             mat = sh.material
             if mat.type in ("normalmap", "bumpmap"):  # the nested BSDF in a perturbed frame
                 frame_kind.append(np.full(nf, 1 if mat.type == "normalmap" else 2, np.uint8))
@@ -303,6 +292,12 @@ class SceneData:
             dtype=np.float32,
         )
         self.light_cdf = np.ascontiguousarray(self.light_cdf, np.float64)
+        # per light triangle: its corners' normals and 1 where its mesh is smooth (the
+        # interpolated normal decides the side it emits to, as in Mitsuba)
+        self.light_vnormal = np.ascontiguousarray(
+            np.concatenate([self.vnormal[lt], self.smooth_tri[lt, None]], axis=1), np.float32
+        )
+        self.smooth_lights = bool(np.any(self.smooth_tri[lt]))
         self.tables = SceneTables(
             v0_f64=self.v0_f64,
             e1=self.e1,
@@ -343,6 +338,8 @@ class SceneData:
             materials=int(np.bitwise_or.reduce(np.left_shift(1, np.unique(self.mat_type)))),
             one_sided=bool(np.any(self.mat_param[:, P_ONE_SIDED] != 0)),
             perturbed=self.perturbed,
+            smooth_lights=self.smooth_lights,
+            light_vnormal=self.light_vnormal,
             frame_kind=self.frame_kind,
             dpdu=self.dpdu,
             dpdv=self.dpdv,
@@ -385,6 +382,7 @@ class SceneData:
             self.frame_id,
             self.dpdu,
             self.dpdv,
+            self.light_vnormal,
         ):
             a.flags.writeable = False
 
