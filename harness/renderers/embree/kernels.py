@@ -403,7 +403,9 @@ def light_texel(st, k, u, v):
 
 
 @_jit(inline=True)
-def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True, light_textures=False, smooth_lights=False):
+def sample_emitter(
+    uc, u1, u2, ox, oy, oz, st, delta_lights=True, light_textures=False, smooth_lights=False, hx=ZERO, hy=ZERO, hz=ZERO
+):
     """Next-event sample from shading point o: a uniformly chosen emitter (Mitsuba's
     ``Scene::sample_emitter``), then a point / direction on it.
 
@@ -419,6 +421,10 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True, light_textures
     ``smooth_lights``: some area emitter is a smooth mesh, whose interpolated normal at
     the sampled point (Mitsuba's ``Mesh::sample_position``) decides its side and the
     density's cosine.
+    A projector's value is that of the hit point (``hx``, ``hy``, ``hz``), as Mitsuba
+    evaluates it at ``it.p``, and so is its direction (the shadow ray leaves from ``o``):
+    from the offset origin, 1/z^2 and the receiver's cosine would be off by ~(1 + |p|)
+    RAY_EPS / z, 0.1 % for a projector 1 away.
     """
     n_em = st.num_emitters
     e = min(int(np.float64(uc) * n_em), n_em - 1)
@@ -504,10 +510,11 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True, light_textures
                 True,
             )
         if light_textures and p[6] == LIGHT_PROJECTOR_KIND:
-            # the shading point in the projector's frame, its uv on the image plane
-            lx = -(p[DL_FRAME] * wx + p[DL_FRAME + 1] * wy + p[DL_FRAME + 2] * wz)
-            ly = -(p[DL_FRAME + 3] * wx + p[DL_FRAME + 4] * wy + p[DL_FRAME + 5] * wz)
-            lz = -(p[DL_FRAME + 6] * wx + p[DL_FRAME + 7] * wy + p[DL_FRAME + 8] * wz)
+            # the hit point in the projector's frame, its uv on the image plane
+            vx, vy, vz = hx - p[0], hy - p[1], hz - p[2]
+            lx = p[DL_FRAME] * vx + p[DL_FRAME + 1] * vy + p[DL_FRAME + 2] * vz
+            ly = p[DL_FRAME + 3] * vx + p[DL_FRAME + 4] * vy + p[DL_FRAME + 5] * vz
+            lz = p[DL_FRAME + 6] * vx + p[DL_FRAME + 7] * vy + p[DL_FRAME + 8] * vz
             ok = lz > ZERO and dist > ZERO
             tu = HALF - HALF * p[DL_UV] * lx / lz if ok else ZERO
             tv = HALF - HALF * (p[DL_ASPECT] * p[DL_UV]) * ly / lz if ok else ZERO
@@ -517,15 +524,19 @@ def sample_emitter(uc, u1, u2, ox, oy, oz, st, delta_lights=True, light_textures
             t0, t1, t2 = ONE, ONE, ONE
             if p[DL_TEXTURE] >= ZERO:
                 t0, t1, t2 = light_texel(st, int(p[DL_TEXTURE]), tu, tv)
-            # cos between the projector's axis and the direction from it to the point
-            cos_p = lz * inv
+            # the direction and distance from the hit point (Mitsuba's ds.d, ds.dist: the
+            # BSDF is evaluated for it; the shadow ray from o ends within the offset of
+            # the light); cos between the projector's axis and the direction to the point
+            dh = np.float32(math.sqrt(vx * vx + vy * vy + vz * vz))
+            ih = ONE / dh
+            cos_p = lz * ih
             g = sel * (p[DL_SCALE] / (lz * lz * cos_p))
             return (
                 True,
-                wx * inv,
-                wy * inv,
-                wz * inv,
-                dist * ONE_MINUS_SHADOW_EPS,
+                -vx * ih,
+                -vy * ih,
+                -vz * ih,
+                dh * ONE_MINUS_SHADOW_EPS,
                 p[3] * t0 * g,
                 p[4] * t1 * g,
                 p[5] * t2 * g,
@@ -1636,6 +1647,9 @@ def _shade_kernel(
                     DELTA,
                     LTEX,
                     SMOOTH_LIGHTS,
+                    px,
+                    py,
+                    pz,
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1703,6 +1717,9 @@ def _shade_kernel(
                     DELTA,
                     LTEX,
                     SMOOTH_LIGHTS,
+                    px,
+                    py,
+                    pz,
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1785,6 +1802,9 @@ def _shade_kernel(
                     DELTA,
                     LTEX,
                     SMOOTH_LIGHTS,
+                    px,
+                    py,
+                    pz,
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1879,6 +1899,9 @@ def _shade_kernel(
                 DELTA,
                 LTEX,
                 SMOOTH_LIGHTS,
+                px,
+                py,
+                pz,
             )
             cos_x = nx * wx + ny * wy + nz * wz
             if valid and cos_x > ZERO and opac > ZERO:
