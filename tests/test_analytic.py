@@ -564,7 +564,8 @@ scenes:
   - gaussian-2d
   - {integrand: disk-2d, resolution: 4}
 renderers: [embree, analytic]
-samplers: [random, halton_fixed]
+# the lecture's figure applies (stratified, randomized and unrandomized QMC, fixed)
+samplers: [random, halton_fixed, stratified, {name: halton, params: {randomization: owen}}, fixed]
 spp: [4, 16, 64]
 seeds: 2
 reference: {spp: 8, batches: 2}
@@ -625,12 +626,15 @@ def test_mixed_run_writes_the_koksma_hlawka_table_and_section(mixed_run):
         and header[10] == "discrepancy_method"
     )
     kh = koksma_hlawka.read(mixed_run)
-    assert set(kh["integrand"]) == {"gaussian-2d", "disk-2d"} and len(kh) == 2 * 2 * 3 * 2
+    assert set(kh["integrand"]) == {"gaussian-2d", "disk-2d"} and len(kh) == 2 * 5 * 3 * 2
     g, d = kh[kh["integrand"] == "gaussian-2d"], kh[kh["integrand"] == "disk-2d"]
     assert (g["holds"] == True).all() and (g["discrepancy_method"] == "exact").all()  # noqa: E712
     assert d["holds"].isna().all() and np.isinf(d["bound"]).all()
     page = (mixed_run / "index.html").read_text()
     assert 'section id="integrands"' in page and "section-failed" not in page
+    # each scene is drawn on the renderer that renders it; the pairs the run never
+    # renders (an integrand on embree) are not reported missing
+    assert 'section id="lecture"' in page and "This run folder is incomplete" not in page
     import json
 
     assert "kh-gaussian_2d" in json.loads((mixed_run / "report" / "plots.json").read_text())["plots"]

@@ -54,6 +54,8 @@ def build(b) -> str:
     figs = []
     for renderer in b.renderers:
         for scene in b.scenes:
+            if not len(b.rows_of(scene, renderer)):
+                continue  # a pair the run does not render (an integrand on embree, say)
             ref, _ = b.reference(scene, renderer)
             if ref is None:
                 b.plot_missing(f"{scene} · {renderer}", "no reference image: the figure's error maps need it")
