@@ -18,6 +18,9 @@ Format (every key except ``camera`` and ``shapes`` is optional)::
       check: {type: checkerboard, color0: 0.8, color1: 0.1, uv_scale: 10}   # uv_offset: [0, 0]
       metal: {type: roughconductor, distribution: beckmann, alpha_u: 0.05, alpha_v: 0.3}
       coat: {type: roughplastic, diffuse_reflectance: [0.1, 0.3, 0.7], alpha: 0.1}
+      tiles: {type: plastic, diffuse_reflectance: {type: bitmap, file: tiles.png}}    # a texture
+      carbon: {type: roughconductor, alpha: {type: checkerboard, color0: 0.05, color1: 0.3}}
+      paint: {type: mesh_attribute, name: vertex_color}   # a PLY mesh's attribute (scale: 1)
     shapes:
       - type: rectangle          # [-1,1]^2 at z=0, normal +z, uv in [0,1]^2
         to_world:                # applied in the order listed (first acts first)
@@ -47,7 +50,11 @@ and ``specular_transmittance`` 1, ``roughdielectric`` as ``roughplastic``), exce
 ``roughconductor``'s ``distribution`` defaults to ``ggx`` (this format's original; the
 XML import writes Mitsuba's ``beckmann`` default out).  Rough materials take ``alpha``
 or, where anisotropic (``roughconductor``, ``roughdielectric``), both ``alpha_u`` and
-``alpha_v``.  The opaque materials (``diffuse``, ``checkerboard``, ``bitmap``, the
+``alpha_v``; those of ``roughconductor`` and ``roughdielectric`` may be textures
+(``checkerboard``, ``bitmap``, ``mesh_attribute``: Mitsuba's scalar ``eval_1`` per hit),
+as may a plastic's ``diffuse_reflectance`` (``checkerboard``, ``bitmap``).  A
+``mesh_attribute`` texture reads its shape's attribute: the shape's mesh file is then
+read by Mitsuba's own ``ply`` plugin, which names the attributes.  The opaque materials (``diffuse``, ``checkerboard``, ``bitmap``, the
 conductors and plastics) are two-sided unless ``one_sided: true`` (Mitsuba's BSDF not
 wrapped in ``twosided``: black when hit from the back).  ``normalmap`` (``bsdf``,
 ``normalmap``: a texture mapping ``{file, raw (default true), uv_scale, uv_offset}`` or a
@@ -112,6 +119,7 @@ from .spec import (
     EnvironmentMap,
     Integrator,
     Mask,
+    MeshAttribute,
     NormalMap,
     Plastic,
     PointLight,
@@ -132,6 +140,7 @@ MATERIAL_TYPES = (
     "diffuse",
     "checkerboard",
     "bitmap",
+    "mesh_attribute",
     "conductor",
     "roughconductor",
     "dielectric",
@@ -401,6 +410,7 @@ _MATERIAL_KEYS = {
     "diffuse": ("albedo", "one_sided"),
     "checkerboard": ("color0", "color1", "uv_scale", "uv_offset", "one_sided"),
     "bitmap": ("file", "uv_scale", "uv_offset", "raw", "one_sided"),
+    "mesh_attribute": ("name", "scale", "one_sided"),
     "conductor": ("eta", "k", "one_sided"),
     "roughconductor": ("alpha", "alpha_u", "alpha_v", "distribution", "sample_visible", "eta", "k", "one_sided"),
     "plastic": ("diffuse_reflectance", "specular_reflectance", "int_ior", "ext_ior", "nonlinear", "one_sided"),
@@ -452,9 +462,54 @@ def _distribution(ctx: _Ctx, m: dict, key: str, default: str = "ggx") -> str:
     return d
 
 
-def _roughness(ctx: _Ctx, m: dict, key: str, anisotropic: bool = True) -> tuple[float, float | None]:
+#: textures a material parameter can take in place of a value
+TEXTURE_TYPES = ("checkerboard", "bitmap", "mesh_attribute")
+
+
+def _texture(ctx: _Ctx, value, key: str, base_dir: Path | None, scalar: bool = False):
+    """A texture-valued material parameter (a mapping with a texture ``type``).
+
+    ``scalar``: a roughness (Mitsuba's ``eval_1``): colours may exceed 1 but not be
+    negative; else a reflectance in [0, 1].
+    """
+    typ = value.get("type")
+    if typ not in TEXTURE_TYPES:
+        raise ctx.error(f"{key}.type", f"unknown texture type {typ!r}", allowed=", ".join(TEXTURE_TYPES))
+    if value.get("one_sided"):
+        raise ctx.error(f"{key}.one_sided", "a texture inside a material has no sides", allowed="false")
+    return _parse_material_body(ctx, value, key, base_dir, bounded=not scalar)
+
+
+def _reflectance(ctx: _Ctx, m: dict, name: str, key: str, default, base_dir: Path | None):
+    """An RGB reflectance parameter in [0, 1], or a texture."""
+    v = m.get(name, default)
+    if isinstance(v, dict):
+        return _texture(ctx, v, f"{key}.{name}", base_dir)
+    return ctx.vec(v, f"{key}.{name}", 3, allow_scalar=True, hi=1.0)
+
+
+def _alpha(ctx: _Ctx, v, key: str, base_dir: Path | None):
+    """A roughness: a positive number, or a texture (a negative texel cannot be checked
+    here; Mitsuba clamps the value to >= 1e-4 per hit, and so does the tracer)."""
+    if isinstance(v, dict):
+        return _texture(ctx, v, key, base_dir, scalar=True)
+    return ctx.number(v, key, positive=True)
+
+
+def _roughness(
+    ctx: _Ctx, m: dict, key: str, anisotropic: bool = True, base_dir: Path | None = None, textures: bool = False
+) -> tuple:
     """(alpha or alpha_u, alpha_v or None) of a rough material: ``alpha``, or both of
-    ``alpha_u`` and ``alpha_v`` (as Mitsuba's microfacet models take them)."""
+    ``alpha_u`` and ``alpha_v`` (as Mitsuba's microfacet models take them); with
+    ``textures`` each may be a texture."""
+    if not textures:
+        for name in ("alpha", "alpha_u", "alpha_v"):
+            if isinstance(m.get(name), dict):
+                raise ctx.error(
+                    f"{key}.{name}",
+                    "this roughness is a number (Mitsuba precomputes tables from it)",
+                    allowed="a positive number",
+                )
     has_uv = "alpha_u" in m or "alpha_v" in m
     if has_uv and not anisotropic:
         raise ctx.error(
@@ -469,10 +524,10 @@ def _roughness(ctx: _Ctx, m: dict, key: str, anisotropic: bool = True) -> tuple[
             if name not in m:
                 raise ctx.error(f"{key}.{name}", "alpha_u and alpha_v go together: missing required key")
         return (
-            ctx.number(m["alpha_u"], f"{key}.alpha_u", positive=True),
-            ctx.number(m["alpha_v"], f"{key}.alpha_v", positive=True),
+            _alpha(ctx, m["alpha_u"], f"{key}.alpha_u", base_dir),
+            _alpha(ctx, m["alpha_v"], f"{key}.alpha_v", base_dir),
         )
-    return ctx.number(m.get("alpha", 0.1), f"{key}.alpha", positive=True), None
+    return _alpha(ctx, m.get("alpha", 0.1), f"{key}.alpha", base_dir), None
 
 
 def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
@@ -483,7 +538,10 @@ def _parse_material(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
     return material
 
 
-def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = None):
+def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = None, bounded: bool = True):
+    """A material (or, nested in a parameter, a texture: ``bounded`` False for a
+    roughness, whose colours need not be <= 1)."""
+    hi = 1.0 if bounded else None
     if not isinstance(value, dict):
         raise ctx.error(key, f"expected a mapping, got {type(value).__name__}")
     typ = value.get("type")
@@ -496,8 +554,8 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
         return Diffuse(ctx.vec(m.get("albedo", 0.5), f"{key}.albedo", 3, allow_scalar=True, hi=1.0))
     if typ == "checkerboard":
         # Mitsuba's defaults: color0 = 0.4, color1 = 0.2
-        c0 = ctx.vec(m.get("color0", 0.4), f"{key}.color0", 3, allow_scalar=True, hi=1.0)
-        c1 = ctx.vec(m.get("color1", 0.2), f"{key}.color1", 3, allow_scalar=True, hi=1.0)
+        c0 = ctx.vec(m.get("color0", 0.4), f"{key}.color0", 3, allow_scalar=True, hi=hi, nonneg=not bounded)
+        c1 = ctx.vec(m.get("color1", 0.2), f"{key}.color1", 3, allow_scalar=True, hi=hi, nonneg=not bounded)
         s = ctx.vec(m.get("uv_scale", 1.0), f"{key}.uv_scale", 2, allow_scalar=True)
         o = ctx.vec(m.get("uv_offset", 0.0), f"{key}.uv_offset", 2, allow_scalar=True)
         return Checkerboard(c0, c1, s, o)
@@ -511,18 +569,27 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
             raise ctx.error(f"{key}.raw", f"expected true or false, got {raw!r}")
         path = Path(os.path.abspath((base_dir or Path(".")) / m["file"]))  # resolve() raises on a loop
         data = load_texture(ctx, path, f"{key}.file", raw=raw)
-        if data.max() > 1.0:
+        if bounded and data.max() > 1.0:
             raise ctx.error(f"{key}.file", f"texture {path} has values above 1 (a reflectance must be <= 1)")
         s = ctx.vec(m.get("uv_scale", 1.0), f"{key}.uv_scale", 2, allow_scalar=True)
         o = ctx.vec(m.get("uv_offset", 0.0), f"{key}.uv_offset", 2, allow_scalar=True)
         return Bitmap(str(m["file"]), data, s, raw, o)
+    if typ == "mesh_attribute":
+        name = m.get("name")
+        if not isinstance(name, str) or not name.startswith(("vertex_", "face_")):
+            raise ctx.error(
+                f"{key}.name",
+                f"expected a mesh attribute name, got {name!r}",
+                allowed="a name starting with vertex_ or face_ (Mitsuba's)",
+            )
+        return MeshAttribute(name, ctx.number(m.get("scale", 1.0), f"{key}.scale", nonneg=True))
     if typ in ("conductor", "roughconductor"):
         # Mitsuba's material "none": eta = 0, k = 1 (a perfect mirror)
         eta = ctx.vec(m.get("eta", 0.0), f"{key}.eta", 3, allow_scalar=True, nonneg=True)
         k = ctx.vec(m.get("k", 1.0), f"{key}.k", 3, allow_scalar=True, nonneg=True)
         if typ == "conductor":
             return Conductor(eta, k)
-        alpha, alpha_v = _roughness(ctx, m, key)
+        alpha, alpha_v = _roughness(ctx, m, key, base_dir=base_dir, textures=True)
         dist = _distribution(ctx, m, key)
         vis = _flag(ctx, m, key, "sample_visible", True)
         return RoughConductor(alpha, eta, k, dist, alpha_v, vis)
@@ -578,7 +645,14 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
             return NormalMap(base, bm)
         return BumpMap(base, bm, ctx.number(m.get("scale", 1.0), f"{key}.scale"))
     if typ in ("plastic", "roughplastic"):
-        dr = ctx.vec(m.get("diffuse_reflectance", 0.5), f"{key}.diffuse_reflectance", 3, allow_scalar=True, hi=1.0)
+        dr = _reflectance(ctx, m, "diffuse_reflectance", key, 0.5, base_dir)
+        if isinstance(dr, MeshAttribute):
+            raise ctx.error(
+                f"{key}.diffuse_reflectance",
+                "a plastic's diffuse_reflectance cannot be a mesh_attribute "
+                "(Mitsuba's plastics need the texture's mean, which a mesh attribute lacks)",
+                allowed="an RGB value, checkerboard, bitmap",
+            )
         sr = ctx.vec(m.get("specular_reflectance", 1.0), f"{key}.specular_reflectance", 3, allow_scalar=True, hi=1.0)
         i = ctx.number(m.get("int_ior", POLYPROPYLENE_IOR), f"{key}.int_ior", positive=True)
         e = ctx.number(m.get("ext_ior", AIR_IOR), f"{key}.ext_ior", positive=True)
@@ -609,7 +683,7 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
             f"int_ior and ext_ior must differ (both {i})",
             allowed="an int_ior other than ext_ior (Mitsuba's roughdielectric refuses equal ones)",
         )
-    alpha, alpha_v = _roughness(ctx, m, key)
+    alpha, alpha_v = _roughness(ctx, m, key, base_dir=base_dir, textures=True)
     return RoughDielectric(
         alpha, i, e, _distribution(ctx, m, key, "beckmann"), alpha_v, _flag(ctx, m, key, "sample_visible", True), sr, st
     )
@@ -633,6 +707,25 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         ),
     )
     typ = s["type"]
+    mat = s["material"]
+    if isinstance(mat, str):
+        if mat not in materials:
+            raise ctx.error(
+                f"{key}.material", f"unknown material {mat!r}", allowed=", ".join(sorted(materials)) or "none defined"
+            )
+        material = materials[mat]
+    else:
+        material = _parse_material(ctx, mat, f"{key}.material", base_dir)
+    nested = material_textures(material)
+    needs = sorted({t.name for t, _ in nested if isinstance(t, MeshAttribute)})
+    attrs = None
+    if needs and typ != "mesh":
+        raise ctx.error(
+            f"{key}.material",
+            f"a mesh_attribute texture ({needs[0]}) needs a mesh file with that attribute, not a {typ}",
+            allowed="a type: mesh shape (PLY)",
+        )
+    flipped_by_reader = False
     if typ == "rectangle":
         v, f, uv = rectangle_mesh()
     elif typ == "cube":
@@ -655,15 +748,23 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         mitsuba_obj = s.get("mitsuba_obj", False)
         if not isinstance(mitsuba_obj, bool):
             raise ctx.error(f"{key}.mitsuba_obj", f"expected true or false, got {mitsuba_obj!r}")
-        v, f, uv = _load_mesh_file(
-            ctx,
-            Path(os.path.abspath(base_dir / s["file"])),
-            f"{key}.file",
-            s.get("shape_index"),
-            mitsuba_obj=mitsuba_obj,
-            flip_tex_coords=flip_uv,
-        )
-        if flip_uv and uv is not None and not (mitsuba_obj and s["file"].lower().endswith(".obj")):
+        if needs:
+            # the attributes as Mitsuba's own plugin reads them, with its vertices and faces
+            v, f, uv, attrs = _load_mesh_with_attributes(
+                ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file", flip_uv, needs
+            )
+            flipped_by_reader = s["file"].lower().endswith(".obj")
+        else:
+            v, f, uv = _load_mesh_file(
+                ctx,
+                Path(os.path.abspath(base_dir / s["file"])),
+                f"{key}.file",
+                s.get("shape_index"),
+                mitsuba_obj=mitsuba_obj,
+                flip_tex_coords=flip_uv,
+            )
+            flipped_by_reader = mitsuba_obj and s["file"].lower().endswith(".obj")
+        if flip_uv and uv is not None and not flipped_by_reader:
             uv = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])  # v -> 1 - v (Mitsuba's obj default)
     else:
         raise ctx.error(f"{key}.type", f"unknown shape type {typ!r}", allowed=", ".join(SHAPE_TYPES))
@@ -685,6 +786,8 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
     if not keep.any():
         raise ctx.error(key, "shape has no triangle of non-zero area")
     f = f[keep]
+    if attrs:
+        attrs = {k: (a[keep] if k.startswith("face_") else a) for k, a in attrs.items()}
     normals = None
     smooth = s.get("vertex_normals", False)
     if not isinstance(smooth, bool):
@@ -703,15 +806,6 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
             if flip:
                 normals = -normals
 
-    mat = s["material"]
-    if isinstance(mat, str):
-        if mat not in materials:
-            raise ctx.error(
-                f"{key}.material", f"unknown material {mat!r}", allowed=", ".join(sorted(materials)) or "none defined"
-            )
-        material = materials[mat]
-    else:
-        material = _parse_material(ctx, mat, f"{key}.material", base_dir)
     if (
         isinstance(material, Mask)
         and (material.opacity_texture is not None or isinstance(material.bsdf, (Checkerboard, Bitmap)))
@@ -730,6 +824,16 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         material_inner = material
     if isinstance(material_inner, (Checkerboard, Bitmap)) and uv is None:
         raise ctx.error(f"{key}.material", f"a {material.type} texture needs texture coordinates; mesh has none")
+    for t, scalar in nested:
+        if isinstance(t, (Checkerboard, Bitmap)) and uv is None:
+            raise ctx.error(f"{key}.material", f"a {t.type} texture needs texture coordinates; mesh has none")
+        if isinstance(t, MeshAttribute) and scalar and attrs[t.name].shape[1] != 1:
+            raise ctx.error(
+                f"{key}.material",
+                f"a roughness from the mesh attribute {t.name} needs one channel, it has {attrs[t.name].shape[1]} "
+                "(Mitsuba's eval_1 refuses more)",
+                allowed="a one-channel attribute",
+            )
 
     emitter = None
     if s.get("emitter") is not None:
@@ -750,7 +854,85 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
         material=material,
         emitter=emitter,
         normals=normals,
+        attributes=attrs or None,
     )
+
+
+def material_textures(material) -> list:
+    """(texture, scalar) of every texture a material reads: the material itself where it
+    is one (a diffuse texture; ``scalar`` False), a plastic's ``diffuse_reflectance``,
+    a rough material's roughness (``scalar`` True: Mitsuba's ``eval_1``)."""
+    from .spec import is_texture
+
+    if isinstance(material, (NormalMap, BumpMap)):
+        material = material.bsdf
+    if isinstance(material, Mask):
+        material = material.bsdf
+    if is_texture(material):
+        return [(material, False)]
+    out = []
+    if material.type in ("plastic", "roughplastic") and is_texture(material.diffuse_reflectance):
+        out.append((material.diffuse_reflectance, False))
+    if material.type in ("roughconductor", "roughdielectric"):
+        out += [(a, True) for a in (material.alpha, material.alpha_v) if is_texture(a)]
+    return out
+
+
+def _load_mesh_with_attributes(ctx: _Ctx, path: Path, key: str, flip_tex_coords: bool, names):
+    """(vertices, faces, uv, {name: (N, C) float32}) of a mesh file read by Mitsuba's own
+    ``ply`` (or ``obj``) plugin (``scalar_rgb``), with the mesh attributes ``names``
+    (a PLY file's extra vertex and face properties as that plugin names them:
+    ``vertex_color`` for ``r, g, b`` or ``color_0..2``, ``face_NAME`` for a face
+    property).  Refuses an attribute the file does not have, or one of other than 1
+    or 3 channels, in one line."""
+    from .mitsuba_parse import variant
+
+    limits.check_mesh_file(path, key=key, file=ctx.file)
+    typ = path.suffix.lower().lstrip(".")
+    if typ not in ("ply", "obj"):
+        raise ctx.error(key, f"mesh attributes are read from PLY files, not {path.suffix!r}", allowed=".ply")
+    d = {"type": typ, "filename": str(path)}
+    if typ == "obj":
+        d["flip_tex_coords"] = bool(flip_tex_coords)
+    with variant() as mi:
+        try:
+            mesh = mi.load_dict(d)
+        except Exception as exc:
+            msg = " ".join(str(exc).split())
+            raise ctx.error(key, f"cannot read mesh {path}: {msg.split(': ', 2)[-1]}") from None
+        p = mi.traverse(mesh)
+        v = np.array(p["vertex_positions"], dtype=np.float64).reshape(-1, 3)
+        f = np.array(p["faces"], dtype=np.int64).reshape(-1, 3)
+        uv = (
+            np.array(p["vertex_texcoords"], dtype=np.float64).reshape(-1, 2) if "vertex_texcoords" in p.keys() else None
+        )
+        attrs = {}
+        have = sorted(k for k in p.keys() if k.startswith(("vertex_", "face_")))
+        for name in names:
+            if name not in p.keys() or name in ("vertex_positions", "vertex_normals", "vertex_texcoords"):
+                raise ctx.error(
+                    key,
+                    f"mesh {path} has no attribute {name!r}",
+                    allowed=", ".join(
+                        k for k in have if k not in ("vertex_positions", "vertex_normals", "vertex_texcoords")
+                    )
+                    or "none",
+                )
+            a = np.array(p[name], dtype=np.float32)
+            count = len(v) if name.startswith("vertex_") else len(f)
+            if count == 0 or len(a) % count or len(a) // count not in (1, 3):
+                raise ctx.error(
+                    key,
+                    f"mesh attribute {name!r} of {path} has {len(a)} values for {count} elements",
+                    allowed="1 or 3 channels",
+                )
+            if not np.isfinite(a).all():
+                raise ctx.error(key, f"mesh attribute {name!r} of {path} has NaN or infinite values")
+            attrs[name] = np.ascontiguousarray(a.reshape(count, -1))
+    limits.check_mesh_arrays(v, f, path, key=key, file=ctx.file)
+    if len(f) == 0:
+        raise ctx.error(key, f"mesh {path} has no triangles")
+    return v, f.astype(np.int32), (uv if uv is not None and len(uv) == len(v) else None), attrs
 
 
 def _mitsuba_vertex_normals(

@@ -29,10 +29,12 @@ element                plugins and parameters
                        the box filter both renderers use); ``sampler`` ignored
                        (the harness supplies the samplers)
 ``bsdf``               ``diffuse`` (``reflectance``: rgb/spectrum/``checkerboard``/
-                       ``bitmap``), ``conductor``, ``roughconductor`` (``beckmann``,
-                       ``ggx``, anisotropic ``alpha_u``/``alpha_v``),
-                       ``dielectric``, ``thindielectric``, ``roughdielectric``,
-                       ``plastic``, ``roughplastic`` (RGB reflectances), ``twosided``
+                       ``bitmap``/``mesh_attribute``/``rawconstant``), ``conductor``,
+                       ``roughconductor`` (``beckmann``, ``ggx``, anisotropic
+                       ``alpha_u``/``alpha_v``, roughness numbers or textures),
+                       ``dielectric``, ``thindielectric``, ``roughdielectric``
+                       (roughness textured too), ``plastic``, ``roughplastic``
+                       (``diffuse_reflectance`` RGB or a texture), ``twosided``
                        around one of them, ``mask`` (``opacity``: a number or a
                        ``bitmap``) around a diffuse one, ``normalmap`` (a raw
                        ``bitmap`` or ``rawconstant``) and ``bumpmap`` (a ``bitmap``,
@@ -305,8 +307,28 @@ class _Reader:
             }
             # to_uv as Mitsuba's textures read it, asked of a texture that opens no file
             got = self.loaded(node, {k: 1 for k in p if k == "to_uv"}, "checkerboard") if "to_uv" in p else {}
+        elif typ == "mesh_attribute":
+            p = self.params(node, {"name": ("string",), "scale": ("float",)})
+            if "name" not in p:
+                raise self.error(node, "missing parameter 'name'")
+            name = str(p["name"])
+            if not name.startswith(("vertex_", "face_")):
+                raise self.error(node, f"attribute name {name!r}", allowed="a name starting with vertex_ or face_")
+            d = {"type": "mesh_attribute", "name": name}
+            if "scale" in p:
+                d["scale"] = self.value(node, "scale", p["scale"], "float")
+        elif typ == "rawconstant":
+            # Mitsuba's raw constant: the number or vector as it is (no colour conversion)
+            p = self.params(node, {"value": ("float", "vector")})
+            if "value" not in p:
+                raise self.error(node, "missing parameter 'value'")
+            v = p["value"]
+            d = {
+                "type": "rawconstant",
+                "value": self.value(node, "value", v, "vector" if not isinstance(v, (int, float)) else "float"),
+            }
         else:
-            raise self.unsupported(node, "checkerboard, bitmap")
+            raise self.unsupported(node, "checkerboard, bitmap, mesh_attribute, rawconstant")
         if "to_uv" in p:
             m = np.array(got["to_uv"].matrix, dtype=np.float64) if not isinstance(got["to_uv"], list) else None
             if m is None or not np.isfinite(m).all():
@@ -344,6 +366,8 @@ class _Reader:
             r = p.get("reflectance")
             if type(r).__name__ == "SceneNode":
                 d = self.texture(r)
+                if d["type"] == "rawconstant":
+                    d = {"type": "diffuse", "albedo": self.rgb(d["value"])}
             else:
                 got = self.loaded(node, p)
                 d = {"type": "diffuse", "albedo": self.rgb(self.pick(node, "reflectance", got))}
@@ -351,14 +375,17 @@ class _Reader:
             keys = {"eta": ("color",), "k": ("color",), "material": ("string",), "specular_reflectance": ("color",)}
             if typ == "roughconductor":
                 keys.update(
-                    alpha=("float",),
-                    alpha_u=("float",),
-                    alpha_v=("float",),
+                    alpha=("float", "texture"),
+                    alpha_u=("float", "texture"),
+                    alpha_v=("float", "texture"),
                     distribution=("string",),
                     sample_visible=("bool",),
                 )
             p = self.params(node, keys)
-            got = self.loaded(node, p)
+            textured = self.textured_roughness(p)
+            # a textured roughness is read from the file (roughness()), not the loaded plugin
+            skip = {"alpha", "alpha_u", "alpha_v"} if textured else set()
+            got = self.loaded(node, {k: v for k, v in p.items() if k not in skip})
             sr = got.get("specular_reflectance.value", 1.0)
             if self.rgb(sr) != [1.0, 1.0, 1.0]:
                 raise self.error(node, "specular_reflectance other than 1 is not supported", allowed="1")
@@ -373,7 +400,9 @@ class _Reader:
                     )
                 d["distribution"] = dist
                 d["sample_visible"] = bool(p.get("sample_visible", DEFAULTS["roughconductor.sample_visible"]))
-                if "alpha.value" in got:
+                if textured:
+                    d.update(self.roughness(node, p))
+                elif "alpha.value" in got:
                     d["alpha"] = float(self.pick(node, "alpha", got))
                 else:
                     au, av = float(self.pick(node, "alpha_u", got)), float(self.pick(node, "alpha_v", got))
@@ -510,6 +539,36 @@ class _Reader:
             "scale": self.value(node, "scale", p.get("scale", 1.0), "float"),
         }
 
+    @staticmethod
+    def textured_roughness(p: dict) -> set:
+        """The roughness parameters of ``p`` given as nested textures."""
+        return {k for k in ("alpha", "alpha_u", "alpha_v") if type(p.get(k)).__name__ == "SceneNode"}
+
+    def scalar_texture(self, node):
+        """A nested texture read as a number (Mitsuba's ``eval_1``): its spec dict, or a
+        rawconstant's number."""
+        t = self.texture(node)
+        if t["type"] == "rawconstant":
+            if isinstance(t["value"], list):
+                raise self.error(node, "a rawconstant roughness must be a number (Mitsuba's eval_1)")
+            return t["value"]
+        return t
+
+    def roughness(self, node, p: dict) -> dict:
+        """Spec keys of a roughness where some of it is a texture (evaluated per hit, as
+        Mitsuba's microfacet models do): ``alpha`` or ``alpha_u`` and ``alpha_v``, each a
+        texture dict or the number as written (its range is checked by the spec)."""
+        out = {}
+        names = ("alpha_u", "alpha_v") if ("alpha_u" in p or "alpha_v" in p) else ("alpha",)
+        for k in names:
+            if k not in p:
+                raise self.error(node, "both alpha_u and alpha_v must be specified (as Mitsuba requires)")
+            v = p[k]
+            out[k] = self.scalar_texture(v) if type(v).__name__ == "SceneNode" else self.value(node, k, v, "float")
+        if "alpha" in p and len(names) == 2:
+            raise self.error(node, "give either alpha or alpha_u/alpha_v (as Mitsuba requires)")
+        return out
+
     def ior(self, node, p: dict, name: str, default: float) -> float:
         """An IOR parameter as written (number) or as Mitsuba looks up a named one."""
         if name not in p:
@@ -525,15 +584,18 @@ class _Reader:
         plastic = typ in ("plastic", "roughplastic")
         keys = {"int_ior": ("ior",), "ext_ior": ("ior",), "specular_reflectance": ("color",)}
         if plastic:
-            keys.update(diffuse_reflectance=("color",), nonlinear=("bool",))
+            keys.update(diffuse_reflectance=("color", "texture"), nonlinear=("bool",))
         else:
             keys.update(specular_transmittance=("color",))
         if typ.startswith("rough"):
             keys.update(alpha=("float",), distribution=("string",), sample_visible=("bool",))
             if typ == "roughdielectric":
-                keys.update(alpha_u=("float",), alpha_v=("float",))
+                keys.update(alpha=("float", "texture"), alpha_u=("float", "texture"), alpha_v=("float", "texture"))
         p = self.params(node, keys)
-        got = self.loaded(node, p)
+        nested = {k for k, v in p.items() if type(v).__name__ == "SceneNode"}
+        # a textured roughness is read from the file (roughness()), not the loaded plugin
+        skip = nested | ({"alpha", "alpha_u", "alpha_v"} if self.textured_roughness(p) else set())
+        got = self.loaded(node, {k: v for k, v in p.items() if k not in skip})
         d = {
             "type": typ,
             "int_ior": self.ior(node, p, "int_ior", DEFAULTS["plastic.int_ior" if plastic else "dielectric.int_ior"]),
@@ -541,7 +603,10 @@ class _Reader:
         }
         refl = ["specular_reflectance"] + (["diffuse_reflectance"] if plastic else ["specular_transmittance"])
         for k in refl:
-            if f"{k}.value" in got:
+            if k in nested:  # a texture (a plastic's diffuse reflectance)
+                t = self.texture(p[k])
+                d[k] = self.rgb(t["value"]) if t["type"] == "rawconstant" else t
+            elif f"{k}.value" in got:
                 d[k] = self.rgb(self.pick(node, k, got))
         if plastic:
             d["nonlinear"] = bool(p.get("nonlinear", False))
@@ -555,7 +620,9 @@ class _Reader:
                 )
             d["distribution"] = dist
             d["sample_visible"] = bool(p.get("sample_visible", DEFAULTS["roughconductor.sample_visible"]))
-            if "alpha" in got or "alpha.value" in got:
+            if self.textured_roughness(p):
+                d.update(self.roughness(node, p))
+            elif "alpha" in got or "alpha.value" in got:
                 d["alpha"] = float(self.pick(node, "alpha", got, "alpha" if "alpha" in got else None))
             else:
                 au, av = float(self.pick(node, "alpha_u", got)), float(self.pick(node, "alpha_v", got))

@@ -145,6 +145,84 @@ class Bitmap:
 
 
 @dataclass(frozen=True)
+class MeshAttribute:
+    """Mitsuba 3's ``mesh_attribute`` texture: the hit shape's attribute ``name`` times ``scale``.
+
+    ``vertex_*`` attributes (:attr:`Shape.attributes`, (V, C) float32) are interpolated
+    with the hit's barycentrics (``v0 b0 + v1 b1 + v2 b2``), ``face_*`` attributes (F, C)
+    are constant per triangle (Mitsuba ``src/textures/mesh_attribute.cpp``, the mesh's
+    ``interpolate_attribute``).  One channel gives grey, three give RGB; as a scalar
+    (a roughness) only a one-channel attribute is allowed, as in Mitsuba.
+    """
+
+    name: str
+    scale: float = 1.0
+    type: str = field(default="mesh_attribute", init=False)
+    #: Mitsuba's BSDF without ``twosided``: black when hit from the back (see module docstring)
+    one_sided: bool = field(default=False, kw_only=True)
+
+    def to_dict(self) -> dict:
+        d = {"type": "mesh_attribute", "name": self.name}
+        if self.scale != 1.0:
+            d["scale"] = float(self.scale)
+        return _sided(self, d)
+
+
+#: the textures a material parameter can take (a spec record in place of a value)
+TEXTURES = (Checkerboard, Bitmap, MeshAttribute)
+
+
+def is_texture(value) -> bool:
+    """Whether a material parameter is a texture (else a number or an RGB value)."""
+    return isinstance(value, TEXTURES)
+
+
+def texture_dict(tex) -> dict:
+    """The spec dict of a texture nested in a material parameter (its own ``one_sided`` dropped)."""
+    d = tex.to_dict()
+    d.pop("one_sided", None)
+    return d
+
+
+def _color_mean(c) -> np.float32:
+    """Mitsuba's ``mean()`` of a constant colour (RGB variants): the value itself where
+    the three channels are equal (a ``<float>`` is a uniform texture), else their mean."""
+    c = np.asarray(c, np.float32)
+    if c[0] == c[1] == c[2]:
+        return c[0]
+    return np.float32((c[0] + c[1] + c[2]) / np.float32(3))
+
+
+def texture_mean(tex) -> np.float32:
+    """Mitsuba's ``Texture::mean()`` (RGB variants), in float32.
+
+    A checkerboard: the mean of its two colours' means; a bitmap: the mean of its
+    texels' luminance (0.212671 r + 0.715160 g + 0.072169 b), summed texel by texel in
+    float32 as ``bitmap.cpp`` accumulates it.  A mesh attribute has no mean of its
+    own in Mitsuba (the base class's, which throws): refused where one is needed.
+    """
+    if isinstance(tex, Checkerboard):
+        return np.float32(np.float32(0.5) * (_color_mean(tex.color0) + _color_mean(tex.color1)))
+    if isinstance(tex, Bitmap):
+        d = np.asarray(tex.data, np.float32).reshape(-1, 3)
+        lum = d[:, 0] * np.float32(0.212671) + d[:, 1] * np.float32(0.715160) + d[:, 2] * np.float32(0.072169)
+        return np.float32(np.cumsum(lum, dtype=np.float32)[-1] / np.float32(len(lum)))
+    raise TypeError(f"no mean of a {type(tex).__name__} texture")
+
+
+def _scalar_param(value):
+    """A scalar material parameter for ``to_dict``: a number, or a texture's dict."""
+    return texture_dict(value) if is_texture(value) else float(value)
+
+
+def value_mean(value) -> np.float32:
+    """Mitsuba's ``mean()`` of a material parameter: a texture's, or an RGB value's."""
+    if is_texture(value):
+        return texture_mean(value)
+    return np.mean(np.asarray(value, np.float32), dtype=np.float32)
+
+
+@dataclass(frozen=True)
 class Conductor:
     """Mitsuba 3's smooth ``conductor``: mirror reflection weighted by the exact
     conductor Fresnel term with complex IOR ``eta + i k`` (RGB)."""
@@ -172,7 +250,10 @@ class RoughConductor:
     ``distribution``: ``ggx`` (this format's default) or ``beckmann`` (Mitsuba's
     default, which its XML import writes out).  Roughness ``alpha``, or anisotropic
     with ``alpha_v`` set: ``alpha`` is then ``alpha_u`` (along the shading frame's
-    tangent, Mitsuba's dp/du direction) and ``alpha_v`` along the bitangent.
+    tangent, Mitsuba's dp/du direction) and ``alpha_v`` along the bitangent.  Either
+    may be a texture (:data:`TEXTURES`): Mitsuba builds the microfacet distribution per
+    hit from the texture's scalar value there (``eval_1``: a checkerboard's colour
+    value, a bitmap's luminance, a one-channel mesh attribute), clamped to >= 1e-4.
     """
 
     alpha: float = 0.1
@@ -186,20 +267,25 @@ class RoughConductor:
     one_sided: bool = field(default=False, kw_only=True)
 
     @property
-    def alpha_u(self) -> float:
-        return float(self.alpha)
+    def alpha_u(self):
+        return self.alpha if is_texture(self.alpha) else float(self.alpha)
 
     @property
     def anisotropic(self) -> bool:
         return self.alpha_v is not None and self.alpha_v != self.alpha
 
+    @property
+    def textured(self) -> bool:
+        """Whether a roughness is a texture (evaluated per hit, as Mitsuba's ``eval_1``)."""
+        return is_texture(self.alpha) or is_texture(self.alpha_v)
+
     def to_dict(self) -> dict:
-        d = {"type": "roughconductor", "alpha": float(self.alpha), "eta": list(self.eta), "k": list(self.k)}
+        d = {"type": "roughconductor", "alpha": _scalar_param(self.alpha), "eta": list(self.eta), "k": list(self.k)}
         # keys only where they differ from the defaults: other scenes keep their content hash
         if self.distribution != "ggx":
             d["distribution"] = self.distribution
         if self.alpha_v is not None:
-            d["alpha_v"] = float(self.alpha_v)
+            d["alpha_v"] = _scalar_param(self.alpha_v)
         if not self.sample_visible:
             d["sample_visible"] = False
         return _sided(self, d)
@@ -253,7 +339,8 @@ class RoughDielectric:
     ``distribution`` ``beckmann`` (Mitsuba's default) or ``ggx``; ``alpha``, or
     anisotropic with ``alpha_v`` (``alpha`` is then ``alpha_u``), oriented in Mitsuba's
     shading frame; ``sample_visible`` as Mitsuba (where off, sampling widens the lobe by
-    ``1.2 - 0.2 sqrt|cos theta_i|``, Walter et al.'s trick).
+    ``1.2 - 0.2 sqrt|cos theta_i|``, Walter et al.'s trick).  ``alpha`` and ``alpha_v``
+    may be textures, as :class:`RoughConductor`'s.
     """
 
     alpha: float = 0.1
@@ -266,10 +353,15 @@ class RoughDielectric:
     specular_transmittance: tuple[float, float, float] = (1.0, 1.0, 1.0)
     type: str = field(default="roughdielectric", init=False)
 
+    @property
+    def textured(self) -> bool:
+        """Whether a roughness is a texture (see :class:`RoughConductor`)."""
+        return is_texture(self.alpha) or is_texture(self.alpha_v)
+
     def to_dict(self) -> dict:
         d = {
             "type": self.type,
-            "alpha": float(self.alpha),
+            "alpha": _scalar_param(self.alpha),
             "int_ior": float(self.int_ior),
             "ext_ior": float(self.ext_ior),
             "distribution": self.distribution,
@@ -278,7 +370,7 @@ class RoughDielectric:
             "specular_transmittance": list(self.specular_transmittance),
         }
         if self.alpha_v is not None:
-            d["alpha_v"] = float(self.alpha_v)
+            d["alpha_v"] = _scalar_param(self.alpha_v)
         return d
 
 
@@ -387,6 +479,10 @@ class Plastic:
     """Mitsuba 3's ``plastic``: a diffuse base (``diffuse_reflectance``) under a smooth
     dielectric coating of relative IOR ``int_ior / ext_ior``.
 
+    ``diffuse_reflectance`` is an RGB value or a texture (:class:`Checkerboard`,
+    :class:`Bitmap`, :class:`MeshAttribute`) evaluated at the hit; the lobe-sampling
+    weight uses the texture's Mitsuba ``mean()`` (:func:`texture_mean`).
+
     A delta specular lobe weighted by the Fresnel reflectance (times
     ``specular_reflectance``) and a diffuse lobe with the coating's transmission in
     and out and its internal reflections (``fresnel_diffuse_reflectance(1 / eta)``; with
@@ -405,15 +501,18 @@ class Plastic:
 
     @property
     def albedo(self) -> tuple[float, float, float]:
-        """The diffuse base (the tracer's per-triangle albedo table)."""
+        """The diffuse base (the tracer's per-triangle albedo table; 0 where it is a texture)."""
+        if is_texture(self.diffuse_reflectance):
+            return (0.0, 0.0, 0.0)
         return self.diffuse_reflectance
 
     def to_dict(self) -> dict:
+        dr = self.diffuse_reflectance
         return _sided(
             self,
             {
                 "type": self.type,
-                "diffuse_reflectance": list(self.diffuse_reflectance),
+                "diffuse_reflectance": texture_dict(dr) if is_texture(dr) else list(dr),
                 "specular_reflectance": list(self.specular_reflectance),
                 "int_ior": float(self.int_ior),
                 "ext_ior": float(self.ext_ior),
@@ -449,6 +548,7 @@ Material = (
     Diffuse
     | Checkerboard
     | Bitmap
+    | MeshAttribute
     | Conductor
     | RoughConductor
     | Dielectric
@@ -653,6 +753,10 @@ class Shape:
         normal, and an area emitter emits on its side (Mitsuba's area emitter and mesh
         sampling); the face normal (:attr:`face_normals`) still decides ray offsets.
         None: face normals shade.
+    attributes : dict or None
+        Mitsuba's mesh attributes the ``mesh_attribute`` texture reads: ``vertex_NAME``
+        (V, C) or ``face_NAME`` (F, C) float32 arrays, C = 1 or 3 (a PLY file's extra
+        vertex and face properties, as Mitsuba's ``ply`` plugin names them).
     """
 
     name: str
@@ -662,6 +766,7 @@ class Shape:
     material: Material
     emitter: np.ndarray | None = None
     normals: np.ndarray | None = None
+    attributes: dict | None = None
 
     @property
     def face_normals(self) -> np.ndarray:
@@ -693,6 +798,10 @@ class Shape:
             d["vertex_normals"] = True
             if arrays:
                 d["normals"] = self.normals.tolist()
+        if self.attributes:  # only when present, so other scenes keep their content hash
+            d["attributes"] = {k: list(np.shape(a)) for k, a in sorted(self.attributes.items())}
+            if arrays:
+                d["attribute_values"] = {k: np.asarray(a).tolist() for k, a in sorted(self.attributes.items())}
         return d
 
 
@@ -919,4 +1028,6 @@ class Scene:
                 h.update(np.ascontiguousarray(s.uv, dtype="<f4").tobytes())
             if s.normals is not None:
                 h.update(np.ascontiguousarray(s.normals, dtype="<f4").tobytes())
+            for k in sorted(s.attributes or ()):
+                h.update(np.ascontiguousarray(s.attributes[k], dtype="<f4").tobytes())
         return h.hexdigest()

@@ -52,6 +52,10 @@ MAT_ROUGH_DIELECTRIC = 6
 MAT_THIN_DIELECTRIC = 7
 #: ``mat_param`` column set to 1 for a one-sided opaque material (black from the back)
 P_ONE_SIDED = 15
+#: ``mat_param`` columns set to 1 where a rough conductor's / rough dielectric's
+#: roughness is a texture: (alpha_u, alpha_v) come per hit from the texture slot
+P_ROUGHCONDUCTOR_TEXTURED = 10
+P_ROUGHDIELECTRIC_TEXTURED = 11
 
 #: microfacet distribution codes of the kernels' generic microfacet functions
 #: (``mat_param`` column 8 of rough materials; 0 is GGX, the tracer's original)

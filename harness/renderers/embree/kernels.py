@@ -55,6 +55,8 @@ from .constants import (
     ONE,
     ONE_MINUS_SHADOW_EPS,
     P_ONE_SIDED,
+    P_ROUGHCONDUCTOR_TEXTURED,
+    P_ROUGHDIELECTRIC_TEXTURED,
     PI,
     PI_2,
     PI_4,
@@ -615,6 +617,8 @@ def ggx_eval(wix, wiy, wiz, wox, woy, woz, alpha):
 # -- microfacet distributions (Mitsuba's MicrofacetDistribution: Beckmann and GGX,
 # anisotropic alpha_u / alpha_v, all-normal or visible-normal sampling) --------------
 INV_SQRT_PI = np.float32(1 / math.sqrt(math.pi))
+#: Mitsuba's smallest roughness (MicrofacetDistribution::configure clamps alpha to it)
+ALPHA_MIN = np.float32(1e-4)
 
 
 @_jit
@@ -973,9 +977,15 @@ def rough_interface_integrals(dist, alpha, eta, mu, nodes, weights, transmit):
 @_jit
 def rough_dielectric_eval(wix, wiy, wiz, wox, woy, woz, mp):
     """(f cos (3), solid-angle pdf) of Mitsuba's roughdielectric (radiance transport)."""
+    return rough_dielectric_eval_alpha(wix, wiy, wiz, wox, woy, woz, mp, mp[1], mp[2])
+
+
+@_jit
+def rough_dielectric_eval_alpha(wix, wiy, wiz, wox, woy, woz, mp, au, av):
+    """:func:`rough_dielectric_eval` with the roughness (au, av) given (a texture's, per hit)."""
     if wiz == ZERO:
         return ZERO, ZERO, ZERO, ZERO
-    eta_m, au, av, dist, vis = mp[0], mp[1], mp[2], np.int64(mp[3]), mp[4] == ZERO
+    eta_m, dist, vis = mp[0], np.int64(mp[3]), mp[4] == ZERO
     reflect = wiz * woz > ZERO
     eta = eta_m if wiz > ZERO else ONE / eta_m
     inv_eta = ONE / eta_m if wiz > ZERO else eta_m
@@ -1020,7 +1030,13 @@ def rough_dielectric_sample(wix, wiy, wiz, u_lobe, u0, u1, mp):
 
     Returns (valid, wo (3), weight (3), solid-angle pdf, relative IOR crossed).
     """
-    eta_m, au, av, dist, vis = mp[0], mp[1], mp[2], np.int64(mp[3]), mp[4] == ZERO
+    return rough_dielectric_sample_alpha(wix, wiy, wiz, u_lobe, u0, u1, mp, mp[1], mp[2])
+
+
+@_jit
+def rough_dielectric_sample_alpha(wix, wiy, wiz, u_lobe, u0, u1, mp, au, av):
+    """:func:`rough_dielectric_sample` with the roughness (au, av) given (a texture's, per hit)."""
+    eta_m, dist, vis = mp[0], np.int64(mp[3]), mp[4] == ZERO
     if wiz == ZERO:
         return False, ZERO, ZERO, ONE, ZERO, ZERO, ZERO, ZERO, ONE
     ks = ONE if vis else np.float32(1.2) - np.float32(0.2) * np.float32(math.sqrt(abs(wiz)))
@@ -1407,13 +1423,15 @@ def _shade_kernel(
     perturbed=False,
     light_textures: bool = False,
     smooth_lights: bool = False,
+    textured_alpha: bool = False,
 ):
     """The :func:`shade` kernel compiled for a kind of scene: the code of the materials
     whose bit ``1 << MAT_*`` is set in ``materials``, of masks (``mask``), of smooth
     shading (``smooth``), of light samples on point, spot or directional lights
     (``delta_lights``), of one-sided materials (``one_sided``), of normal and bump
     maps (``perturbed``), of projectors and textured spots (``light_textures``) and of
-    smooth area emitters (``smooth_lights``) is left out where it is not set.
+    smooth area emitters (``smooth_lights``) and of textured roughness (``textured_alpha``)
+    is left out where it is not set.
 
     Each branch left out is one the scene's lanes never take, so every variant computes
     the same bits; the smaller loop is faster (Cornell box: see docs/PERFORMANCE.md).
@@ -1432,6 +1450,7 @@ def _shade_kernel(
     PERTURB = bool(perturbed)
     SMOOTH_LIGHTS = bool(smooth_lights)
     LTEX = bool(light_textures)
+    TEX_ALPHA = bool(textured_alpha)
 
     @_jit
     def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame):
@@ -1443,7 +1462,8 @@ def _shade_kernel(
         ``O``, ``D``, ``prev_pdf``, ``prev_delta`` (and ``eta`` through glass) with the
         next ray.  ``u`` holds the bounce's samples, column = block offset
         (:func:`layout.bounce_offsets`).  ``tex_albedo`` (m, 3) overrides the
-        per-triangle albedo when it has rows (textured scenes), ``tex_opacity`` (m,) a mask's
+        per-triangle albedo when it has rows (textured scenes; a textured roughness's
+        (alpha_u, alpha_v) in its columns 0-1), ``tex_opacity`` (m,) a mask's
         per-triangle opacity (textured masks), ``tex_frame`` (m, 3) the normal or bump
         map's value at the hit (:func:`perturbed_frame`).  Returns the number of shadow rays.
         """
@@ -1616,7 +1636,11 @@ def _shade_kernel(
                 mp = mat_param[k]
                 gx, gy, gz = normal[k, 0], normal[k, 1], normal[k, 2]
                 wiz = co
-                if mp[1] == mp[2]:
+                au, av = mp[1], mp[2]
+                if TEX_ALPHA and mp[P_ROUGHDIELECTRIC_TEXTURED] != ZERO:
+                    # Mitsuba's distribution built per hit from the textures' eval_1
+                    au, av = fmax(tex_albedo[i, 0], ALPHA_MIN), fmax(tex_albedo[i, 1], ALPHA_MIN)
+                if au == av:
                     sx_, sy_, sz_ = tan_s[k, 0], tan_s[k, 1], tan_s[k, 2]
                     tx_, ty_, tz_ = tan_t[k, 0], tan_t[k, 1], tan_t[k, 2]
                 else:
@@ -1626,7 +1650,7 @@ def _shade_kernel(
                     # the frame of the unturned interpolated normal (s along dp/du where anisotropic)
                     gx, gy, gz = interpolated_normal(st.vnormal[k], ps.bu[i], ps.bv[i])
                     wiz = np.float32(-(gx * dx + gy * dy + gz * dz))
-                    if mp[1] == mp[2]:
+                    if au == av:
                         sx_, sy_, sz_, tx_, ty_, tz_ = tangent_frame(gx, gy, gz)
                     else:
                         sx_, sy_, sz_ = as0, as1, as2
@@ -1655,7 +1679,7 @@ def _shade_kernel(
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
                     woy = tx_ * wx + ty_ * wy + tz_ * wz
                     woz = gx * wx + gy * wy + gz * wz
-                    f0, f1, f2, pb = rough_dielectric_eval(wix, wiy, wiz, wox, woy, woz, mp)
+                    f0, f1, f2, pb = rough_dielectric_eval_alpha(wix, wiy, wiz, wox, woy, woz, mp, au, av)
                     if pb > ZERO:
                         g = ONE if delta else mis_power(pdf_em, pb) / pdf_em
                         side = mm if woz >= ZERO else -mm
@@ -1671,8 +1695,8 @@ def _shade_kernel(
                         s_contrib[s, 1] = b1 * (f1 * g * e1)
                         s_contrib[s, 2] = b2 * (f2 * g * e2)
                         s += 1
-                valid, wox, woy, woz, w0, w1, w2, pdf, eta_sel = rough_dielectric_sample(
-                    wix, wiy, wiz, u[i, L.BSDF_LOBE], u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1], mp
+                valid, wox, woy, woz, w0, w1, w2, pdf, eta_sel = rough_dielectric_sample_alpha(
+                    wix, wiy, wiz, u[i, L.BSDF_LOBE], u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1], mp, au, av
                 )
                 if valid:
                     beta[i, 0], beta[i, 1], beta[i, 2] = b0 * w0, b1 * w1, b2 * w2
@@ -1694,6 +1718,9 @@ def _shade_kernel(
 
             if ROUGH_CONDUCTOR and mt == MAT_ROUGH_CONDUCTOR:
                 au, av = mat_param[k, 6], mat_param[k, 7]
+                if TEX_ALPHA and mat_param[k, P_ROUGHCONDUCTOR_TEXTURED] != ZERO:
+                    # Mitsuba's distribution built per hit from the textures' eval_1
+                    au, av = fmax(tex_albedo[i, 0], ALPHA_MIN), fmax(tex_albedo[i, 1], ALPHA_MIN)
                 dist = np.int64(mat_param[k, 8])
                 vis = mat_param[k, 9] == ZERO
                 if au == av:  # isotropic: any tangent frame
@@ -1970,9 +1997,12 @@ def shade_kernel(
     perturbed=False,
     light_textures: bool = False,
     smooth_lights: bool = False,
+    textured_alpha: bool = False,
 ):
     """The compiled :func:`shade` variant for these scene features (built once per process)."""
-    return _shade_kernel(materials, mask, smooth, delta_lights, one_sided, perturbed, light_textures, smooth_lights)
+    return _shade_kernel(
+        materials, mask, smooth, delta_lights, one_sided, perturbed, light_textures, smooth_lights, textured_alpha
+    )
 
 
 _NO_FRAME = np.zeros((0, 3), np.float32)
@@ -1980,8 +2010,8 @@ _NO_FRAME = np.zeros((0, 3), np.float32)
 
 def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame=None):
     """:func:`_shade_kernel`'s ``shade`` for the scene of ``st`` (its materials, masks,
-    smooth meshes, kinds of lights, one-sided materials, normal or bump maps and light
-    textures)."""
+    smooth meshes, kinds of lights, one-sided materials, normal or bump maps, light
+    textures and textured roughness)."""
     kernel = shade_kernel(
         st.materials,
         st.has_mask,
@@ -1991,6 +2021,7 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame=None):
         st.perturbed,
         st.light_textures,
         st.smooth_lights,
+        st.textured_alpha,
     )
     return kernel(m, ps, u, tex_albedo, st, sr, tex_opacity, _NO_FRAME if tex_frame is None else tex_frame)
 

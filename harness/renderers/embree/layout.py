@@ -27,6 +27,10 @@ same dimension whatever happened before (counter-based, no per-lane counters)::
                              all normals, isotropic or anisotropic)
       + 5  RUSSIAN_ROULETTE  survival test (used once depth >= rr_depth)
 
+Texture lookups (a textured albedo, a plastic's textured diffuse reflectance, a textured
+roughness, a mesh attribute) are deterministic functions of the hit and read no
+dimension.
+
 The lens dimensions, the block size and the BSDF/RR offsets coincide with the order in which Mitsuba 3's
 ``path`` integrator consumes its sampler per bounce (emitter 2D, BSDF lobe 1D, BSDF
 direction 2D, RR 1D), so both renderers give a sampler's dimensions 3-4 / 5 of each

@@ -103,6 +103,7 @@ class SceneTables(NamedTuple):
     light_texels: np.ndarray = np.zeros(0, np.float32)  # float32 every bitmap's (H, W, 3) texels, flattened
     smooth_lights: bool = False  # some area emitter is a smooth mesh
     light_vnormal: np.ndarray = np.zeros((0, 10), np.float32)  # float32 (L, 10) corner normals, 1 if smooth
+    textured_alpha: bool = False  # some rough material's roughness is a texture (the shade variant)
 
 
 _PATH_DTYPES = (

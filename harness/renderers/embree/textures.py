@@ -1,9 +1,12 @@
 """Texture lookup at ray hits, compiled with numba.
 
-:func:`texture_albedo` evaluates the ``checkerboard`` and ``bitmap`` reflectances of
-:mod:`harness.scenes.spec` at (triangle, barycentrics) hits in one loop over the
-hits, compiled as the kernels of :mod:`.kernels` are (``nogil``, cached, no
-fast-math).  Each lane repeats the arithmetic of the numpy definitions
+:func:`texture_albedo` evaluates the ``checkerboard``, ``bitmap`` and ``mesh_attribute``
+textures of :mod:`harness.scenes.spec` at (triangle, barycentrics) hits in one loop
+over the hits, compiled as the kernels of :mod:`.kernels` are (``nogil``, cached, no
+fast-math).  A triangle's material reads one *slot*: an RGB texture (a diffuse albedo,
+a plastic's ``diffuse_reflectance``: columns 0-2 of the result) or a pair of scalars
+(a rough material's ``alpha_u``, ``alpha_v``: columns 0-1, each a texture's Mitsuba
+``eval_1`` or a constant).  Each lane repeats the arithmetic of the numpy definitions
 (``Checkerboard.eval``, ``Bitmap.eval`` and the barycentric interpolation of the
 texture coordinates) operation for operation and in the same precision (float32 for
 the coordinates and the checkerboard, float64 for the bitmap's filter weights), so
@@ -20,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from harness.scenes.spec import Bitmap, Checkerboard
+from harness.scenes.spec import Bitmap, Checkerboard, MeshAttribute, _color_mean
 
 from .kernels import _jit
 
@@ -29,20 +32,31 @@ f32 = np.float32
 #: ``TextureTables.kind`` values
 TEX_CHECKERBOARD = 0
 TEX_BITMAP = 1
+TEX_VERTEX_ATTRIBUTE = 2
+TEX_FACE_ATTRIBUTE = 3
+#: ``TextureTables.slot_kind`` values
+SLOT_RGB = 0
+SLOT_PAIR = 1
 
 _ONE = f32(1.0)
 _HALF = f32(0.5)
+#: Mitsuba's luminance weights (``core/spectrum.h``)
+_LUM_R, _LUM_G, _LUM_B = f32(0.212671), f32(0.715160), f32(0.072169)
 
 
 @dataclass(frozen=True)
 class TextureTables:
     """A scene's textures, packed for :func:`texture_albedo_kernel`.
 
-    ``kind`` (T,) int32 (``TEX_*``); ``p32`` (T, 11) float32: checkerboard
+    ``kind`` (T,) int32 (``TEX_*``); ``p32`` (T, 13) float32: checkerboard
     color0 (3), color1 (3), uv_scale (2), uv_offset (2), whether the offset is
-    applied (1); ``p64`` (T, 4) float64: bitmap uv_scale (2), uv_offset (2);
+    applied (1), the two colours' scalar values (2: Mitsuba's ``eval_1``); a mesh
+    attribute's scale (0); ``p64`` (T, 4) float64: bitmap uv_scale (2), uv_offset (2);
     ``texels``: every bitmap's (H, W, 3) float32 data, flattened one after the
     other; ``shape`` (T, 3) int64: start of the texture's texels, H, W.
+    ``slot_kind`` (S,) int32 (``SLOT_*``), ``slot_tex`` (S, 2) int32 (texture ids, -1:
+    the constant), ``slot_const`` (S, 2) float32: what a triangle's ``checker_id``
+    selects (:meth:`pack` without slots: slot k is texture k, RGB).
     """
 
     kind: np.ndarray
@@ -50,12 +64,16 @@ class TextureTables:
     p64: np.ndarray
     texels: np.ndarray
     shape: np.ndarray
+    slot_kind: np.ndarray | None = None
+    slot_tex: np.ndarray | None = None
+    slot_const: np.ndarray | None = None
 
     @classmethod
-    def pack(cls, textures) -> TextureTables:
+    def pack(cls, textures, slots=None) -> TextureTables:
+        """``slots``: (kind, (tex a, tex b), (const a, const b)) per slot, or None (one RGB slot per texture)."""
         n = len(textures)
         kind = np.zeros(n, np.int32)
-        p32 = np.zeros((n, 11), f32)
+        p32 = np.zeros((n, 13), f32)
         p64 = np.zeros((n, 4), np.float64)
         shape = np.zeros((n, 3), np.int64)
         chunks, start = [], 0
@@ -67,6 +85,11 @@ class TextureTables:
                 p32[k, 6:8] = np.asarray(t.uv_scale, f32)
                 p32[k, 8:10] = np.asarray(t.uv_offset, f32)
                 p32[k, 10] = 1.0 if any(t.uv_offset) else 0.0
+                p32[k, 11] = _color_mean(t.color0)
+                p32[k, 12] = _color_mean(t.color1)
+            elif isinstance(t, MeshAttribute):
+                kind[k] = TEX_FACE_ATTRIBUTE if t.name.startswith("face_") else TEX_VERTEX_ATTRIBUTE
+                p32[k, 0] = t.scale
             elif isinstance(t, Bitmap):
                 data = np.asarray(t.data)
                 if data.dtype != f32 or data.ndim != 3 or data.shape[2] != 3:
@@ -82,20 +105,105 @@ class TextureTables:
             else:
                 raise TypeError(f"not a texture: {type(t).__name__}")
         texels = np.concatenate(chunks) if chunks else np.zeros(0, f32)
-        return cls(kind, p32, p64, texels, shape)
+        if slots is None:
+            slots = [(SLOT_RGB, (k, -1), (0.0, 0.0)) for k in range(n)]
+        slot_kind = np.asarray([s[0] for s in slots], np.int32).reshape(-1)
+        slot_tex = np.asarray([s[1] for s in slots], np.int32).reshape(-1, 2)
+        slot_const = np.asarray([s[2] for s in slots], f32).reshape(-1, 2)
+        return cls(kind, p32, p64, texels, shape, slot_kind, slot_tex, slot_const)
+
+
+@_jit(inline=True)
+def _texture_rgb(k, t, a, b, u, v, kind, p32, p64, texels, shape, attr):
+    """RGB of texture ``k`` at uv (u, v) / barycentrics (a, b) of triangle ``t``."""
+    if kind[k] == TEX_CHECKERBOARD:
+        s = u * p32[k, 6]
+        r = v * p32[k, 7]
+        if p32[k, 10] != 0:
+            s = s + p32[k, 8]
+            r = r + p32[k, 9]
+        same = ((s - np.floor(s)) > _HALF) == ((r - np.floor(r)) > _HALF)
+        c = 0 if same else 3
+        return p32[k, c], p32[k, c + 1], p32[k, c + 2]
+    if kind[k] == TEX_FACE_ATTRIBUTE:
+        sc = p32[k, 0]
+        return attr[t, 0] * sc, attr[t, 1] * sc, attr[t, 2] * sc
+    if kind[k] == TEX_VERTEX_ATTRIBUTE:
+        # Mitsuba's interpolate_attribute: v0 b0 + (v1 b1 + v2 b2), b0 = 1 - b1 - b2
+        sc = p32[k, 0]
+        w0 = (_ONE - a) - b
+        r0 = (attr[t, 0] * w0 + (attr[t, 3] * a + attr[t, 6] * b)) * sc
+        r1 = (attr[t, 1] * w0 + (attr[t, 4] * a + attr[t, 7] * b)) * sc
+        r2 = (attr[t, 2] * w0 + (attr[t, 5] * a + attr[t, 8] * b)) * sc
+        return r0, r1, r2
+    base = shape[k, 0]
+    h = shape[k, 1]
+    w = shape[k, 2]
+    x = (np.float64(u) * p64[k, 0] + p64[k, 2]) * np.float64(w) - 0.5
+    y = (np.float64(v) * p64[k, 1] + p64[k, 3]) * np.float64(h) - 0.5
+    x0 = np.floor(x)
+    y0 = np.floor(y)
+    fx = x - x0
+    fy = y - y0
+    xi = np.int64(x0) % w  # Python modulo: in [0, w) for negative x0 too
+    yi = np.int64(y0) % h
+    xj = xi + 1 if xi + 1 < w else 0  # (xi + 1) % w, one division fewer
+    yj = yi + 1 if yi + 1 < h else 0
+    r00 = base + (yi * w + xi) * 3
+    r01 = base + (yi * w + xj) * 3
+    r10 = base + (yj * w + xi) * 3
+    r11 = base + (yj * w + xj) * 3
+    gx = 1.0 - fx
+    gy = 1.0 - fy
+    top = np.float64(texels[r00]) * gx + np.float64(texels[r01]) * fx
+    bot = np.float64(texels[r10]) * gx + np.float64(texels[r11]) * fx
+    c0 = np.float32(top * gy + bot * fy)
+    top = np.float64(texels[r00 + 1]) * gx + np.float64(texels[r01 + 1]) * fx
+    bot = np.float64(texels[r10 + 1]) * gx + np.float64(texels[r11 + 1]) * fx
+    c1 = np.float32(top * gy + bot * fy)
+    top = np.float64(texels[r00 + 2]) * gx + np.float64(texels[r01 + 2]) * fx
+    bot = np.float64(texels[r10 + 2]) * gx + np.float64(texels[r11 + 2]) * fx
+    c2 = np.float32(top * gy + bot * fy)
+    return c0, c1, c2
+
+
+@_jit(inline=True)
+def _texture_1(k, t, a, b, u, v, kind, p32, p64, texels, shape, attr):
+    """Mitsuba's ``eval_1`` of texture ``k``: a checkerboard's colour value (its
+    ``mean()``), a bitmap's luminance, a one-channel mesh attribute's value.
+
+    Mitsuba 3.9's checkerboard ``eval_1`` picks ``color0`` where the two half-cell
+    tests *differ*, the opposite of its ``eval`` (``color0`` where they agree); the
+    tracer reads each as Mitsuba does (tests/test_textured.py compares both)."""
+    if kind[k] == TEX_CHECKERBOARD:
+        s = u * p32[k, 6]
+        r = v * p32[k, 7]
+        if p32[k, 10] != 0:
+            s = s + p32[k, 8]
+            r = r + p32[k, 9]
+        same = ((s - np.floor(s)) > _HALF) == ((r - np.floor(r)) > _HALF)
+        return p32[k, 12] if same else p32[k, 11]
+    c0, c1, c2 = _texture_rgb(k, t, a, b, u, v, kind, p32, p64, texels, shape, attr)
+    if kind[k] == TEX_BITMAP:
+        return c0 * _LUM_R + c1 * _LUM_G + c2 * _LUM_B
+    return c0
 
 
 @_jit
-def texture_albedo_kernel(tri, bu, bv, albedo, checker_id, uv, kind, p32, p64, texels, shape):
+def texture_albedo_kernel(
+    tri, bu, bv, albedo, checker_id, uv, kind, p32, p64, texels, shape, slot_kind, slot_tex, slot_const, attr
+):
     """Albedo (N, 3) float32 at hits (triangle ``tri``, barycentrics ``bu``, ``bv``):
-    the per-triangle ``albedo`` row, or where ``checker_id >= 0`` that texture
-    evaluated at the interpolated texture coordinates ``uv[tri]``."""
+    the per-triangle ``albedo`` row, or where ``checker_id >= 0`` that slot evaluated
+    at the interpolated texture coordinates ``uv[tri]`` (an RGB texture, or a pair of
+    scalars in columns 0-1, column 2 zero).  ``attr`` (F, 9): each triangle's corner
+    values of the mesh attribute its material reads."""
     n = tri.shape[0]
     out = np.empty((n, 3), np.float32)
     for i in range(n):
         t = tri[i]
-        k = checker_id[t]
-        if k < 0:
+        s = checker_id[t]
+        if s < 0:
             out[i, 0] = albedo[t, 0]
             out[i, 1] = albedo[t, 1]
             out[i, 2] = albedo[t, 2]
@@ -105,41 +213,19 @@ def texture_albedo_kernel(tri, bu, bv, albedo, checker_id, uv, kind, p32, p64, t
         w0 = (_ONE - a) - b
         u = uv[t, 0, 0] * w0 + uv[t, 1, 0] * a + uv[t, 2, 0] * b
         v = uv[t, 0, 1] * w0 + uv[t, 1, 1] * a + uv[t, 2, 1] * b
-        if kind[k] == TEX_CHECKERBOARD:
-            s = u * p32[k, 6]
-            r = v * p32[k, 7]
-            if p32[k, 10] != 0:
-                s = s + p32[k, 8]
-                r = r + p32[k, 9]
-            same = ((s - np.floor(s)) > _HALF) == ((r - np.floor(r)) > _HALF)
-            c = 0 if same else 3
-            out[i, 0] = p32[k, c]
-            out[i, 1] = p32[k, c + 1]
-            out[i, 2] = p32[k, c + 2]
-        else:
-            base = shape[k, 0]
-            h = shape[k, 1]
-            w = shape[k, 2]
-            x = (np.float64(u) * p64[k, 0] + p64[k, 2]) * np.float64(w) - 0.5
-            y = (np.float64(v) * p64[k, 1] + p64[k, 3]) * np.float64(h) - 0.5
-            x0 = np.floor(x)
-            y0 = np.floor(y)
-            fx = x - x0
-            fy = y - y0
-            xi = np.int64(x0) % w  # Python modulo: in [0, w) for negative x0 too
-            yi = np.int64(y0) % h
-            xj = xi + 1 if xi + 1 < w else 0  # (xi + 1) % w, one division fewer
-            yj = yi + 1 if yi + 1 < h else 0
-            r00 = base + (yi * w + xi) * 3
-            r01 = base + (yi * w + xj) * 3
-            r10 = base + (yj * w + xi) * 3
-            r11 = base + (yj * w + xj) * 3
-            gx = 1.0 - fx
-            gy = 1.0 - fy
-            for c in range(3):
-                top = np.float64(texels[r00 + c]) * gx + np.float64(texels[r01 + c]) * fx
-                bot = np.float64(texels[r10 + c]) * gx + np.float64(texels[r11 + c]) * fx
-                out[i, c] = np.float32(top * gy + bot * fy)
+        if slot_kind[s] == SLOT_RGB:
+            c0, c1, c2 = _texture_rgb(slot_tex[s, 0], t, a, b, u, v, kind, p32, p64, texels, shape, attr)
+            out[i, 0] = c0
+            out[i, 1] = c1
+            out[i, 2] = c2
+            continue
+        for j in range(2):
+            k = slot_tex[s, j]
+            if k < 0:
+                out[i, j] = slot_const[s, j]
+            else:
+                out[i, j] = _texture_1(k, t, a, b, u, v, kind, p32, p64, texels, shape, attr)
+        out[i, 2] = 0
     return out
 
 
@@ -148,7 +234,10 @@ def texture_albedo(sd, tri, bu, bv):
     ``checker_id``, ``uv`` tables and ``checkers`` textures), by the compiled kernel."""
     tables = sd.__dict__.get("_texture_tables")
     if tables is None:
-        tables = sd.__dict__["_texture_tables"] = TextureTables.pack(sd.checkers)
+        tables = sd.__dict__["_texture_tables"] = TextureTables.pack(sd.checkers, getattr(sd, "tex_slots", None))
+    attr = getattr(sd, "attr", None)
+    if attr is None:
+        attr = np.zeros((1, 9), f32)
     return texture_albedo_kernel(
         np.ascontiguousarray(tri),
         np.ascontiguousarray(bu, f32),
@@ -161,6 +250,10 @@ def texture_albedo(sd, tri, bu, bv):
         tables.p64,
         tables.texels,
         tables.shape,
+        tables.slot_kind,
+        tables.slot_tex,
+        tables.slot_const,
+        attr,
     )
 
 
@@ -169,7 +262,10 @@ def texture_albedo_numpy(sd, tri, bu, bv):
     texture's ``eval`` at the barycentric interpolation of the hit triangles' ``uv``."""
     albedo = np.take(sd.albedo, tri, axis=0)
     cid = np.take(sd.checker_id, tri)
-    for k, chk in enumerate(sd.checkers):
+    slots = getattr(sd, "tex_slots", None) or [(SLOT_RGB, (k, -1), (0.0, 0.0)) for k in range(len(sd.checkers))]
+    for k, slot in enumerate(slots):
+        assert slot[0] == SLOT_RGB, "the numpy definition covers RGB textures"
+        chk = sd.checkers[slot[1][0]]
         m = np.flatnonzero(cid == k)
         if len(m):
             uvt = sd.uv[tri[m]]

@@ -134,9 +134,14 @@ class SceneData:
         from embreex import rtcore_scene as rtcs
         from embreex.mesh_construction import TriangleMesh
 
-        from harness.scenes.spec import Bitmap, Checkerboard
+        from harness.scenes.spec import is_texture
+
+        from .textures import SLOT_PAIR, SLOT_RGB
 
         tris, shape_of, uvs, vnormals, smooth_tri, has_uv = [], [], [], [], [], []
+        attrs = []  # per triangle: the corner values of the mesh attribute its material reads
+        tex_index: dict = {}  # id(texture) -> its index in self.checkers
+        self.tex_slots: list = []  # (SLOT_*, (texture a, b), (constant a, b)) per textured material
         rough_rows: dict = {}  # roughplastic transmittance tables, by (distribution, alpha, eta)
         albedo, checker_id, le, mtype, mparam = [], [], [], [], []
         self.checkers: list = []  # the texture of each textured material (eval(uv))
@@ -177,11 +182,33 @@ class SceneData:
             mt, mp = material_row(mat, rough_rows)
             mtype.append(np.full(nf, mt, np.int32))
             mparam.append(np.tile(mp, (nf, 1)))
-            if isinstance(mat, (Checkerboard, Bitmap)):
-                checker_id.append(np.full(nf, len(self.checkers), np.int32))
-                self.checkers.append(mat)
+
+            def tex_id(t):
+                if id(t) not in tex_index:
+                    tex_index[id(t)] = len(self.checkers)
+                    self.checkers.append(t)
+                return tex_index[id(t)]
+
+            slot = None
+            if is_texture(mat):  # a diffuse texture
+                slot = (SLOT_RGB, (tex_id(mat), -1), (0.0, 0.0))
+            elif mat.type in ("plastic", "roughplastic") and is_texture(mat.diffuse_reflectance):
+                slot = (SLOT_RGB, (tex_id(mat.diffuse_reflectance), -1), (0.0, 0.0))
+            elif mat.type in ("roughconductor", "roughdielectric") and mat.textured:
+                pair = (mat.alpha, mat.alpha if mat.alpha_v is None else mat.alpha_v)
+                slot = (
+                    SLOT_PAIR,
+                    tuple(tex_id(a) if is_texture(a) else -1 for a in pair),
+                    tuple(0.0 if is_texture(a) else float(a) for a in pair),
+                )
+            if slot is not None:
+                names = [self.checkers[k].name for k in slot[1] if k >= 0 and self.checkers[k].type == "mesh_attribute"]
+                attrs.append(mesh_attribute_corners(sh, names[0]) if names else np.zeros((nf, 9), np.float32))
+                checker_id.append(np.full(nf, len(self.tex_slots), np.int32))
+                self.tex_slots.append(slot)
                 albedo.append(np.zeros((nf, 3), np.float32))
             else:
+                attrs.append(np.zeros((nf, 9), np.float32))
                 checker_id.append(np.full(nf, -1, np.int32))
                 albedo.append(np.tile(np.asarray(getattr(mat, "albedo", (0.0, 0.0, 0.0)), np.float32), (nf, 1)))
             le.append(np.tile(sh.emitter if sh.emitter is not None else np.zeros(3, np.float32), (nf, 1)))
@@ -207,6 +234,7 @@ class SceneData:
         self.albedo = np.concatenate(albedo)
         self.checker_id = np.concatenate(checker_id)
         self.has_checker = bool(self.checkers)
+        self.attr = np.ascontiguousarray(np.concatenate(attrs), np.float32) if self.has_checker else None
         self.opacity = np.ascontiguousarray(np.concatenate(opacity), np.float32)
         self.opacity_id = np.concatenate(opacity_id)
         self.has_mask = bool(np.any(self.opacity < 1) or self.opacity_textures)
@@ -347,6 +375,7 @@ class SceneData:
             light_tex_p64=self.light_tex.p64,
             light_tex_shape=self.light_tex.shape,
             light_texels=self.light_tex.texels,
+            textured_alpha=any(slot[0] == SLOT_PAIR for slot in self.tex_slots),
         )
         # shared by renders (scene cache): read-only from here on
         for a in (
@@ -564,6 +593,17 @@ class SceneData:
 MAT_PARAMS = 16
 
 
+def mesh_attribute_corners(shape, name: str) -> np.ndarray:
+    """(F, 9) float32: each triangle's three corner values (RGB; one channel repeated)
+    of the shape's mesh attribute ``name`` (a ``face_*`` attribute: the face's value at
+    every corner), for :func:`.textures.texture_albedo_kernel`."""
+    a = np.asarray((shape.attributes or {})[name], np.float32)
+    a = np.repeat(a, 3, axis=1) if a.shape[1] == 1 else a
+    if name.startswith("face_"):
+        return np.ascontiguousarray(np.tile(a, (1, 3)), np.float32)
+    return np.ascontiguousarray(a[shape.faces].reshape(len(shape.faces), 9), np.float32)
+
+
 #: entries of a roughplastic's external-transmittance table (Mitsuba's MI_ROUGH_TRANSMITTANCE_RES)
 ROUGH_TABLE_RES = 64
 
@@ -654,21 +694,29 @@ def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndar
     the dielectric its relative IOR ``int_ior / ext_ior`` (0); diffuse materials none
     (albedo and textures have their own tables); column ``constants.P_ONE_SIDED`` (15)
     is 1 for a one-sided opaque material.  Roughness is clamped to >= 1e-4 as
-    Mitsuba's microfacet distribution clamps it.
+    Mitsuba's microfacet distribution clamps it; a textured roughness leaves its
+    columns 0 and sets ``constants.P_ROUGHCONDUCTOR_TEXTURED`` (10) /
+    ``P_ROUGHDIELECTRIC_TEXTURED`` (11): the kernel reads it per hit from the texture
+    slot (clamped there).
     """
+    from harness.scenes.spec import value_mean
+
     from . import constants as C
 
     p = np.zeros(MAT_PARAMS, np.float32)
     kind = material.type
     if getattr(material, "one_sided", False):  # black from the back (kernels.shade)
         p[C.P_ONE_SIDED] = 1.0
-    if kind in ("diffuse", "checkerboard", "bitmap"):
+    if kind in ("diffuse", "checkerboard", "bitmap", "mesh_attribute"):
         return C.MAT_DIFFUSE, p
     if kind in ("conductor", "roughconductor"):
         p[0:3], p[3:6] = material.eta, material.k
         if kind == "roughconductor":
-            p[6] = max(material.alpha_u, 1e-4)
-            p[7] = max(material.alpha if material.alpha_v is None else material.alpha_v, 1e-4)
+            if material.textured:  # per hit from the texture slot (kernels.shade)
+                p[C.P_ROUGHCONDUCTOR_TEXTURED] = 1.0
+            else:
+                p[6] = max(material.alpha_u, 1e-4)
+                p[7] = max(material.alpha if material.alpha_v is None else material.alpha_v, 1e-4)
             p[8] = C.MF_BECKMANN if material.distribution == "beckmann" else C.MF_GGX
             p[9] = 0.0 if material.sample_visible else 1.0
             return C.MAT_ROUGH_CONDUCTOR, p
@@ -682,8 +730,11 @@ def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndar
         p[8:11] = material.specular_transmittance
         if kind == "thindielectric":
             return C.MAT_THIN_DIELECTRIC, p
-        p[1] = max(material.alpha, 1e-4)
-        p[2] = max(material.alpha if material.alpha_v is None else material.alpha_v, 1e-4)
+        if material.textured:  # per hit from the texture slot (kernels.shade)
+            p[C.P_ROUGHDIELECTRIC_TEXTURED] = 1.0
+        else:
+            p[1] = max(material.alpha, 1e-4)
+            p[2] = max(material.alpha if material.alpha_v is None else material.alpha_v, 1e-4)
         p[3] = C.MF_BECKMANN if material.distribution == "beckmann" else C.MF_GGX
         p[4] = 0.0 if material.sample_visible else 1.0
         return C.MAT_ROUGH_DIELECTRIC, p
@@ -692,7 +743,7 @@ def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndar
         eta = f32(material.int_ior) / f32(material.ext_ior)
         p[0] = eta
         p[1] = f32(1) / (eta * eta)
-        d_mean = np.mean(np.asarray(material.diffuse_reflectance, f32), dtype=f32)
+        d_mean = value_mean(material.diffuse_reflectance)  # a texture's Mitsuba mean()
         s_mean = np.mean(np.asarray(material.specular_reflectance, f32), dtype=f32)
         p[3] = s_mean / (d_mean + s_mean)
         p[4] = 1.0 if material.nonlinear else 0.0

@@ -1,10 +1,11 @@
 """Scene spec -> Mitsuba scene dict.
 
-Meshes are built from the scene's exact vertex/face/uv arrays; two-sided (or, where
-the material says so, one-sided) diffuse (RGB,
-checkerboard or bitmap texture), conductor, roughconductor (Beckmann or GGX,
-anisotropic), plastic and roughplastic BSDFs, normal and bump maps around them and the
-smooth, thin and rough dielectrics (interfaces, not wrapped); one-sided area, point, spot, directional,
+Meshes are built from the scene's exact vertex/face/uv arrays (and their mesh
+attributes); two-sided (or, where the material says so, one-sided) diffuse (RGB,
+checkerboard, bitmap or mesh_attribute texture), conductor, roughconductor (Beckmann or GGX,
+anisotropic, roughness textured), plastic and roughplastic BSDFs (diffuse
+reflectance textured), normal and bump maps around them and the smooth, thin and rough
+dielectrics (interfaces, not wrapped; rough ones' roughness textured); one-sided area, point, spot, directional,
 constant and envmap emitters, spot textures and projectors; a ``perspective``, ``thinlens`` or ``orthographic``
 sensor with an ``hdrfilm`` and a **box** reconstruction filter; the ``path``
 integrator with the scene's ``max_depth``/``rr_depth``, or ``direct`` (one emitter and
@@ -30,12 +31,15 @@ def _texture_bitmap(mi, data):
 
 
 def _microfacet(material) -> dict:
-    """The microfacet keys of a rough material: distribution, roughness, sample_visible."""
+    """The microfacet keys of a rough material: distribution, roughness (numbers or
+    textures), sample_visible."""
+    import mitsuba as mi
+
     d = {"distribution": material.distribution, "sample_visible": bool(material.sample_visible)}
     if getattr(material, "alpha_v", None) is not None:
-        d["alpha_u"], d["alpha_v"] = float(material.alpha), float(material.alpha_v)
+        d["alpha_u"], d["alpha_v"] = _value(mi, material.alpha, True), _value(mi, material.alpha_v, True)
     else:
-        d["alpha"] = float(material.alpha)
+        d["alpha"] = _value(mi, material.alpha, True)
     return d
 
 
@@ -47,6 +51,48 @@ def _to_uv(mi, material):
     if ox or oy:
         m = mi.ScalarTransform4f().translate([ox, oy, 0.0]) @ m
     return m
+
+
+def texture_dict(mi, tex, scalar: bool = False) -> dict:
+    """Mitsuba texture dict of a spec texture (``checkerboard``, ``bitmap``, ``mesh_attribute``).
+
+    ``scalar``: read with ``eval_1`` (a roughness): a checkerboard's grey colours are
+    handed over as numbers (Mitsuba's uniform texture returns the number itself; an
+    ``rgb`` value's ``eval_1`` is its channels' mean, which can round otherwise).
+    """
+    kind = tex.type
+    if kind == "checkerboard":
+
+        def color(c):
+            return float(c[0]) if scalar and c[0] == c[1] == c[2] else _rgb(c)
+
+        return {
+            "type": "checkerboard",
+            "color0": color(tex.color0),
+            "color1": color(tex.color1),
+            "to_uv": _to_uv(mi, tex),
+        }
+    if kind == "bitmap":
+        return {
+            "type": "bitmap",
+            "bitmap": _texture_bitmap(mi, tex.data),
+            "raw": True,
+            "filter_type": "bilinear",
+            "wrap_mode": "repeat",
+            "to_uv": _to_uv(mi, tex),
+        }
+    if kind == "mesh_attribute":
+        return {"type": "mesh_attribute", "name": tex.name, "scale": float(tex.scale)}
+    raise RendererError(f"Mitsuba adapter: unsupported texture {tex!r}", allowed="checkerboard, bitmap, mesh_attribute")
+
+
+def _value(mi, v, scalar: bool = False):
+    """A material parameter: a texture's dict, a number (scalar) or an RGB value."""
+    from harness.scenes.spec import is_texture
+
+    if is_texture(v):
+        return texture_dict(mi, v, scalar)
+    return float(v) if scalar else _rgb(v)
 
 
 def bsdf_dict(material) -> dict:
@@ -69,22 +115,8 @@ def _bsdf_dict(material) -> dict:
     kind = getattr(material, "type", None)
     if kind == "diffuse":
         reflectance = _rgb(material.albedo)
-    elif kind == "checkerboard":
-        reflectance = {
-            "type": "checkerboard",
-            "color0": _rgb(material.color0),
-            "color1": _rgb(material.color1),
-            "to_uv": _to_uv(mi, material),
-        }
-    elif kind == "bitmap":
-        reflectance = {
-            "type": "bitmap",
-            "bitmap": _texture_bitmap(mi, material.data),
-            "raw": True,
-            "filter_type": "bilinear",
-            "wrap_mode": "repeat",
-            "to_uv": _to_uv(mi, material),
-        }
+    elif kind in ("checkerboard", "bitmap", "mesh_attribute"):
+        reflectance = texture_dict(mi, material)
     elif kind == "conductor":
         return {"type": "twosided", "bsdf": {"type": "conductor", "eta": _rgb(material.eta), "k": _rgb(material.k)}}
     elif kind == "roughconductor":
@@ -147,7 +179,7 @@ def _bsdf_dict(material) -> dict:
     elif kind in ("plastic", "roughplastic"):
         d = {
             "type": kind,
-            "diffuse_reflectance": _rgb(material.diffuse_reflectance),
+            "diffuse_reflectance": _value(mi, material.diffuse_reflectance),
             "specular_reflectance": _rgb(material.specular_reflectance),
             "int_ior": float(material.int_ior),
             "ext_ior": float(material.ext_ior),
@@ -273,6 +305,9 @@ def mesh_from_shape(mi, shape):
     if has_uv:
         params["vertex_texcoords"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(shape.uv, np.float32)))
     params.update()
+    for name, a in sorted((getattr(shape, "attributes", None) or {}).items()):
+        a = np.ascontiguousarray(a, np.float32)
+        mesh.add_attribute(name, int(a.shape[1]), a.ravel().tolist())
     return mesh
 
 
