@@ -737,6 +737,8 @@ class _Reader:
             "beam_width": float(self.pick(node, "beam_width", got, "beam_width")),
         }
         if "texture" in p:
+            if np.linalg.det(r) <= 0:
+                raise self.error(node, "a textured spot's to_world mirrors", allowed="a rotation (look_at)")
             t = self.texture(p["texture"])
             if t["type"] != "bitmap":
                 raise self.error(p["texture"], "a spot's texture must be a bitmap", allowed="bitmap")
