@@ -13,8 +13,8 @@ same dimension whatever happened before (counter-based, no per-lane counters)::
       + 0  LIGHT_CHOICE      which emitter (uniform), remainder reused for the
                              triangle (area-proportional) inside that emitter
       + 1, 2  LIGHT_POINT    uniform point on that triangle, or the direction toward
-                             an environment (next-event estimation); point, spot and
-                             directional lights read neither
+                             an environment (next-event estimation); point, spot,
+                             directional lights and projectors read neither
       + 2  BSDF_LOBE         reflect or refract at a dielectric, reflect or pass at a
                              thin dielectric (delta BSDFs take no light sample, so the
                              offset is free there); at a plastic or rough plastic the
