@@ -43,6 +43,9 @@ XML = """<scene version="3.0.0">
 """
 
 
+BSDF_ONLY = '<integer name="emitter_samples" value="0"/><integer name="bsdf_samples" value="1"/>'
+
+
 def _xml(tmp_path, params=""):
     p = tmp_path / "direct.xml"
     p.write_text(XML.format(params=params))
@@ -58,6 +61,8 @@ def test_xml_direct_converts(tmp_path):
     assert (over.type, over.max_depth) == ("path", 3)
     same = load_scene(_xml(tmp_path, '<integer name="shading_samples" value="1"/>')).integrator
     assert same.type == "direct"
+    bsdf = load_scene(_xml(tmp_path, BSDF_ONLY)).integrator
+    assert (bsdf.type, bsdf.emitter_samples, bsdf.to_dict()["emitter_samples"]) == ("direct", 0, 0)
 
 
 @pytest.mark.parametrize(
@@ -91,11 +96,14 @@ def test_yaml_direct_needs_depth_2():
 
 
 def test_layout_direct_columns():
-    # the light sample in offsets 0-1 (and 4), the BSDF direction in 2-3, the lobe in 4
+    # the light sample in offsets 0-1 (and 4), the BSDF direction in 2-3, the lobe in 4;
+    # BSDF sampling only: the direction in 0-1, the lobe in 2
     dims = L.vertex_dims(0, False, direct=True)
     base = L.bounce_base()
     assert dims[L.LIGHT_CHOICE] == base and dims[L.BSDF_DIR : L.BSDF_DIR + 2] == [base + 2, base + 3]
     assert dims[L.BSDF_LOBE] == base + 4
+    dims = L.vertex_dims(0, False, direct=True, emitter_samples=0)
+    assert dims[L.BSDF_DIR : L.BSDF_DIR + 2] == [base, base + 1] and dims[L.BSDF_LOBE] == base + 2
     with pytest.raises(ValueError):
         L.vertex_dims(1, False, direct=True)
 
@@ -188,6 +196,11 @@ def test_mitsuba_direct_is_path_depth_2_with_the_layout_s_dimensions(mitsuba_llv
         imgs[name] = np.array(mi.render(scene, sensor=sensor, integrator=mi.load_dict(integ), spp=4), np.float64)
         orders[name] = list(log)
     assert orders["direct"] == [2, 2, 2, 1]  # film, emitter, BSDF direction, lobe
+    log, cls = _calls_and_permuted(mi, {})
+    mi.register_sampler("sb_test_bsdf", lambda p: cls(p))
+    sensor = mi.load_dict({"type": "perspective", "sampler": {"type": "sb_test_bsdf"}})
+    mi.render(scene, sensor=sensor, integrator=mi.load_dict({"type": "direct", "emitter_samples": 0}), spp=4)
+    assert log == [2, 2, 1]  # film, BSDF direction, lobe: DIRECT_BSDF_OFFSETS
     assert orders["path"][:4] == [2, 2, 1, 2]  # film, emitter, lobe, BSDF direction (then RR)
     a, b = imgs["direct"], imgs["path"]
     assert a.mean() > 0.01
@@ -197,10 +210,12 @@ def test_mitsuba_direct_is_path_depth_2_with_the_layout_s_dimensions(mitsuba_llv
 
 @pytest.mark.slow
 @pytest.mark.mitsuba
-def test_direct_image_agrees_with_mitsuba_rendering_the_file(tmp_path):
-    # an area light, a point light (delta: weight 1), a rough conductor (both strategies
-    # matter) and a diffuse box; 512 spp x 8 batches, the means' s.e. < 0.3 %
-    sc = load_scene(_xml(tmp_path))
+@pytest.mark.parametrize("params", ["", BSDF_ONLY], ids=["both", "bsdf-only"])
+def test_direct_image_agrees_with_mitsuba_rendering_the_file(tmp_path, params):
+    # an area light, a point light (delta: weight 1; unseen by BSDF sampling only), a
+    # rough conductor (both strategies matter) and a diffuse box; 512 spp x 8 batches,
+    # the means' s.e. < 0.3 %
+    sc = load_scene(_xml(tmp_path, params))
     a = batches(get_renderer("mitsuba", scene_source="xml"), sc, 512, 8, 0)
     b = batches(get_renderer("embree"), sc, 512, 8, 100)
     rel, ok = agreement(a, b)

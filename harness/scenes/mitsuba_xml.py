@@ -20,8 +20,8 @@ Supported (``docs/SCENES.md`` has the table):
 element                plugins and parameters
 =====================  ==========================================================
 ``integrator``         ``path`` (``max_depth``, ``rr_depth``; ``hide_emitters``
-                       false), ``direct`` (one emitter and one BSDF sample;
-                       ``hide_emitters`` false), ``moment`` around one of them
+                       false), ``direct`` (one emitter and one BSDF sample, or
+                       one BSDF sample only; ``hide_emitters`` false), ``moment`` around one of them
 ``sensor``             ``perspective``, ``thinlens`` (``fov``, ``fov_axis``,
                        ``focal_length``, ``aperture_radius``, ``focus_distance``,
                        ``near_clip``, ``far_clip``, ``to_world``); ``film``
@@ -967,14 +967,16 @@ class _Reader:
             if p.get("hide_emitters", DEFAULTS["direct.hide_emitters"]):
                 raise self.error(node, "hide_emitters is not supported", allowed="false")
             shading = int(p.get("shading_samples", DEFAULTS["direct.shading_samples"]))
-            for key in ("emitter_samples", "bsdf_samples"):
-                if int(p.get(key, shading)) != 1:
-                    raise self.error(
-                        node,
-                        f"{key} = {int(p.get(key, shading))} is not converted (one emitter and one BSDF sample only)",
-                        allowed="emitter_samples = bsdf_samples = 1 (shading_samples = 1, the default)",
-                    )
-            out["integrator"] = {"type": "direct"}
+            n_em, n_bsdf = (int(p.get(k, shading)) for k in ("emitter_samples", "bsdf_samples"))
+            if (n_em, n_bsdf) not in ((1, 1), (0, 1)):
+                key = "emitter_samples" if n_em not in (0, 1) or n_bsdf == 1 else "bsdf_samples"
+                raise self.error(
+                    node,
+                    f"emitter_samples = {n_em}, bsdf_samples = {n_bsdf} is not converted",
+                    allowed=f"{key}: emitter_samples = bsdf_samples = 1 (shading_samples = 1, the default), "
+                    "or emitter_samples = 0 with bsdf_samples = 1",
+                )
+            out["integrator"] = {"type": "direct", **({"emitter_samples": 0} if n_em == 0 else {})}
             out["_integrator_where"] = self.P.where(node)
             return None
         if typ != "path":

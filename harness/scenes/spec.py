@@ -928,17 +928,24 @@ class Integrator:
     ``bsdf->sample(ctx, si, next_1d(), next_2d())``: ``layout.DIRECT_OFFSETS``), and a
     path through a mask is never zeroed (``direct`` returns its sum unmasked, where
     ``path``'s ``valid_ray`` drops a path that met only masks).  ``max_depth`` is 2 and
-    ``rr_depth`` unused there.
+    ``rr_depth`` unused there.  ``emitter_samples`` 0 (``bsdf_samples`` 1): Mitsuba's
+    ``direct`` with BSDF sampling only: no light samples, emitters met by the BSDF sample
+    count in full (MIS weight 1), the BSDF sample's dimensions first
+    (``layout.DIRECT_BSDF_OFFSETS``).
     """
 
     max_depth: int = 8
     rr_depth: int = 5
     type: str = "path"
+    #: ``direct`` only: light samples at the first vertex (1, or 0: BSDF sampling only)
+    emitter_samples: int = 1
 
     def to_dict(self) -> dict:
         d = {"max_depth": int(self.max_depth), "rr_depth": int(self.rr_depth)}
         if self.type != "path":  # only when set: path scenes keep their content hash
             d["type"] = self.type
+        if self.emitter_samples != 1:
+            d["emitter_samples"] = int(self.emitter_samples)
         return d
 
 

@@ -50,7 +50,10 @@ evaluates the arguments: last first), so there the columns read the offsets of
 
 Mitsuba's light sample is offsets 0-1 and its BSDF direction offsets 2-3, as here;
 the light point's second coordinate shares offset 4 with the lobe choice, as offset 2
-does on a ``path`` bounce.  No Russian roulette.
+does on a ``path`` bounce.  No Russian roulette.  With BSDF sampling only
+(``emitter_samples`` 0) Mitsuba draws the BSDF direction at offsets 0-1 and the lobe at
+2 (:data:`DIRECT_BSDF_OFFSETS`); the light columns then read offsets 3-4 and the light
+sample is not used.
 
 Plastics and rough dielectrics both sample a light and choose a lobe, so their offset 2 serves as the light
 point's second coordinate and as the lobe choice.  The two uses enter different terms
@@ -95,12 +98,19 @@ DIRECT_OFFSETS = (0, 1, 4, 2, 3)
 assert sorted(DIRECT_OFFSETS) == list(range(RUSSIAN_ROULETTE))
 
 
-def vertex_dims(vertex: int, russian_roulette: bool, lens: bool = False, direct: bool = False) -> list[int]:
+#: the same for Mitsuba's ``direct`` with BSDF sampling only (``emitter_samples`` 0)
+DIRECT_BSDF_OFFSETS = (3, 4, 2, 0, 1)
+assert sorted(DIRECT_BSDF_OFFSETS) == list(range(RUSSIAN_ROULETTE))
+
+
+def vertex_dims(
+    vertex: int, russian_roulette: bool, lens: bool = False, direct: bool = False, emitter_samples: int = 1
+) -> list[int]:
     """The dimensions of vertex ``vertex``'s sample array, column by column."""
     if direct:
         if vertex != 0 or russian_roulette:
             raise ValueError("the direct integrator samples vertex 0 only, without Russian roulette")
-        return [bounce_dim(0, o, lens) for o in DIRECT_OFFSETS]
+        return [bounce_dim(0, o, lens) for o in (DIRECT_OFFSETS if emitter_samples else DIRECT_BSDF_OFFSETS)]
     return [bounce_dim(vertex, o, lens) for o in bounce_offsets(russian_roulette)]
 
 

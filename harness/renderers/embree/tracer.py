@@ -970,6 +970,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     no_op = np.empty(0, f32)
     max_depth = 2 if direct else integrator.max_depth
     rr_depth = max_depth + 1 if direct else integrator.rr_depth
+    n_light_samples = getattr(integrator, "emitter_samples", 1) if direct else 1
     depth = 0
     live = n
     # rays that may hit before the near-clip plane (ortho rays start on it)
@@ -990,11 +991,16 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
         # one sample_dims call per bounce (samplers share per-lane work between dims);
         # Russian roulette's dimension is read only where it is used
         use_rr = depth + 1 >= rr_depth
-        u = sampler.sample_dims(ps.pixel[:m], ps.index[:m], L.vertex_dims(depth, use_rr, lens, direct))
+        u = sampler.sample_dims(ps.pixel[:m], ps.index[:m], L.vertex_dims(depth, use_rr, lens, direct, n_light_samples))
         tex = sd.texture_albedo(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.has_checker else no_tex
         op = sd.texture_opacity(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.opacity_textures else no_op
         fr = sd.texture_frame(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.perturbed else None
         ns = K.shade(m, ps, u, tex, tables, shadow, op, fr)
+        if not n_light_samples:
+            # Mitsuba's direct with BSDF sampling only: no light sample, and an emitter
+            # the BSDF sample meets counts in full (as after a delta BSDF)
+            ns = 0
+            ps.prev_delta[:m] = 1
         occ = sd.occluded(shadow.org[:ns], shadow.dir[:ns], shadow.tfar[:ns], stats) if ns else shadow.lane[:0]
         depth += 1
         live = K.finish(m, ns, occ, shadow, use_rr, u, ps, out, sd.has_mask)

@@ -351,7 +351,12 @@ def sensor_dict(mi, camera, sampler: dict | None = None) -> dict:
 
 def integrator_dict(integrator, samples_per_pass: int | None = None) -> dict:
     if getattr(integrator, "type", "path") == "direct":
-        d = {"type": "direct", "emitter_samples": 1, "bsdf_samples": 1, "hide_emitters": False}
+        d = {
+            "type": "direct",
+            "emitter_samples": int(getattr(integrator, "emitter_samples", 1)),
+            "bsdf_samples": 1,
+            "hide_emitters": False,
+        }
     else:
         d = {
             "type": "path",
