@@ -44,6 +44,7 @@ XML = """<scene version="3.0.0">
 
 
 BSDF_ONLY = '<integer name="emitter_samples" value="0"/><integer name="bsdf_samples" value="1"/>'
+LIGHT_ONLY = '<integer name="emitter_samples" value="1"/><integer name="bsdf_samples" value="0"/>'
 
 
 def _xml(tmp_path, params=""):
@@ -63,13 +64,20 @@ def test_xml_direct_converts(tmp_path):
     assert same.type == "direct"
     bsdf = load_scene(_xml(tmp_path, BSDF_ONLY)).integrator
     assert (bsdf.type, bsdf.emitter_samples, bsdf.to_dict()["emitter_samples"]) == ("direct", 0, 0)
+    light = load_scene(_xml(tmp_path, LIGHT_ONLY)).integrator
+    assert (light.type, light.emitter_samples, light.bsdf_samples, light.to_dict()["bsdf_samples"]) == (
+        "direct",
+        1,
+        0,
+        0,
+    )
 
 
 @pytest.mark.parametrize(
     "params, key",
     [
         ('<integer name="emitter_samples" value="4"/><integer name="bsdf_samples" value="0"/>', "emitter_samples"),
-        ('<integer name="emitter_samples" value="1"/><integer name="bsdf_samples" value="0"/>', "bsdf_samples"),
+        ('<integer name="emitter_samples" value="0"/><integer name="bsdf_samples" value="2"/>', "bsdf_samples"),
         ('<integer name="shading_samples" value="2"/>', "emitter_samples"),
         ('<boolean name="hide_emitters" value="true"/>', "hide_emitters"),
     ],
@@ -201,6 +209,9 @@ def test_mitsuba_direct_is_path_depth_2_with_the_layout_s_dimensions(mitsuba_llv
     sensor = mi.load_dict({"type": "perspective", "sampler": {"type": "sb_test_bsdf"}})
     mi.render(scene, sensor=sensor, integrator=mi.load_dict({"type": "direct", "emitter_samples": 0}), spp=4)
     assert log == [2, 2, 1]  # film, BSDF direction, lobe: DIRECT_BSDF_OFFSETS
+    log.clear()
+    mi.render(scene, sensor=sensor, integrator=mi.load_dict({"type": "direct", "bsdf_samples": 0}), spp=4)
+    assert log == [2, 2]  # film, light sample: DIRECT_OFFSETS' light columns
     assert orders["path"][:4] == [2, 2, 1, 2]  # film, emitter, lobe, BSDF direction (then RR)
     a, b = imgs["direct"], imgs["path"]
     assert a.mean() > 0.01
@@ -210,7 +221,7 @@ def test_mitsuba_direct_is_path_depth_2_with_the_layout_s_dimensions(mitsuba_llv
 
 @pytest.mark.slow
 @pytest.mark.mitsuba
-@pytest.mark.parametrize("params", ["", BSDF_ONLY], ids=["both", "bsdf-only"])
+@pytest.mark.parametrize("params", ["", BSDF_ONLY, LIGHT_ONLY], ids=["both", "bsdf-only", "light-only"])
 def test_direct_image_agrees_with_mitsuba_rendering_the_file(tmp_path, params):
     # an area light, a point light (delta: weight 1; unseen by BSDF sampling only), a
     # rough conductor (both strategies matter) and a diffuse box; 512 spp x 8 batches,

@@ -1197,16 +1197,20 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
         w, h = _parse_resolution(_Ctx("resolution override"), resolution, "resolution")
 
     integ = ctx.mapping(
-        d.get("integrator", {}) or {}, "integrator", optional=("type", "max_depth", "rr_depth", "emitter_samples")
+        d.get("integrator", {}) or {},
+        "integrator",
+        optional=("type", "max_depth", "rr_depth", "emitter_samples", "bsdf_samples"),
     )
     itype = integ.get("type", "path")
     if itype not in ("path", "direct"):
         raise ctx.error("integrator.type", f"expected path or direct, got {itype!r}")
     n_em = ctx.integer(integ.get("emitter_samples", 1), "integrator.emitter_samples", lo=0)
-    if n_em > 1 or (n_em != 1 and itype != "direct"):
-        raise ctx.error(
-            "integrator.emitter_samples", f"got {n_em}", allowed="1, or 0 with type direct (BSDF sampling only)"
-        )
+    n_bsdf = ctx.integer(integ.get("bsdf_samples", 1), "integrator.bsdf_samples", lo=0)
+    for k, n in (("emitter_samples", n_em), ("bsdf_samples", n_bsdf)):
+        if n > 1 or (n != 1 and itype != "direct") or n_em + n_bsdf == 0:
+            raise ctx.error(
+                f"integrator.{k}", f"got {n}", allowed="1, or 0 for one of the two with type direct (one strategy)"
+            )
     md = ctx.integer(integ.get("max_depth", 2 if itype == "direct" else 8), "integrator.max_depth", lo=-1)
     rr = ctx.integer(integ.get("rr_depth", 5), "integrator.rr_depth", lo=1)
     if itype == "direct" and md != 2:
@@ -1214,7 +1218,7 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     if max_depth is not None:
         md = _Ctx("max_depth override").integer(max_depth, "max_depth", lo=-1)
         # an override asks for paths of that depth: Mitsuba's path integrator
-        itype, n_em = "path", 1
+        itype, n_em, n_bsdf = "path", 1, 1
     if rr_depth is not None:
         rr = _Ctx("rr_depth override").integer(rr_depth, "rr_depth", lo=1)
     if md == 0:
@@ -1278,7 +1282,7 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
         source=source,
         camera=camera,
         shapes=shapes,
-        integrator=Integrator(max_depth=md, rr_depth=rr, type=itype, emitter_samples=n_em),
+        integrator=Integrator(max_depth=md, rr_depth=rr, type=itype, emitter_samples=n_em, bsdf_samples=n_bsdf),
         point_lights=points,
         environment=envs[0] if envs else None,
         environment_index=env_index,

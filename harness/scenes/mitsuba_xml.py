@@ -21,7 +21,7 @@ element                plugins and parameters
 =====================  ==========================================================
 ``integrator``         ``path`` (``max_depth``, ``rr_depth``; ``hide_emitters``
                        false), ``direct`` (one emitter and one BSDF sample, or
-                       one BSDF sample only; ``hide_emitters`` false), ``moment`` around one of them
+                       one of them only; ``hide_emitters`` false), ``moment`` around one of them
 ``sensor``             ``perspective``, ``thinlens`` (``fov``, ``fov_axis``,
                        ``focal_length``, ``aperture_radius``, ``focus_distance``,
                        ``near_clip``, ``far_clip``, ``to_world``); ``film``
@@ -968,15 +968,19 @@ class _Reader:
                 raise self.error(node, "hide_emitters is not supported", allowed="false")
             shading = int(p.get("shading_samples", DEFAULTS["direct.shading_samples"]))
             n_em, n_bsdf = (int(p.get(k, shading)) for k in ("emitter_samples", "bsdf_samples"))
-            if (n_em, n_bsdf) not in ((1, 1), (0, 1)):
+            if (n_em, n_bsdf) not in ((1, 1), (0, 1), (1, 0)):
                 key = "emitter_samples" if n_em not in (0, 1) or n_bsdf == 1 else "bsdf_samples"
                 raise self.error(
                     node,
                     f"emitter_samples = {n_em}, bsdf_samples = {n_bsdf} is not converted",
                     allowed=f"{key}: emitter_samples = bsdf_samples = 1 (shading_samples = 1, the default), "
-                    "or emitter_samples = 0 with bsdf_samples = 1",
+                    "or one of them 0 and the other 1",
                 )
-            out["integrator"] = {"type": "direct", **({"emitter_samples": 0} if n_em == 0 else {})}
+            out["integrator"] = {
+                "type": "direct",
+                **({"emitter_samples": 0} if n_em == 0 else {}),
+                **({"bsdf_samples": 0} if n_bsdf == 0 else {}),
+            }
             out["_integrator_where"] = self.P.where(node)
             return None
         if typ != "path":

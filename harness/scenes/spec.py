@@ -931,7 +931,9 @@ class Integrator:
     ``rr_depth`` unused there.  ``emitter_samples`` 0 (``bsdf_samples`` 1): Mitsuba's
     ``direct`` with BSDF sampling only: no light samples, emitters met by the BSDF sample
     count in full (MIS weight 1), the BSDF sample's dimensions first
-    (``layout.DIRECT_BSDF_OFFSETS``).
+    (``layout.DIRECT_BSDF_OFFSETS``).  ``bsdf_samples`` 0 (``emitter_samples`` 1):
+    light sampling only, each light sample weighted 1, no BSDF sample (the path ends
+    after its light sample; dimensions as a ``path`` bounce's).
     """
 
     max_depth: int = 8
@@ -939,6 +941,8 @@ class Integrator:
     type: str = "path"
     #: ``direct`` only: light samples at the first vertex (1, or 0: BSDF sampling only)
     emitter_samples: int = 1
+    #: ``direct`` only: BSDF samples at the first vertex (1, or 0: light sampling only)
+    bsdf_samples: int = 1
 
     def to_dict(self) -> dict:
         d = {"max_depth": int(self.max_depth), "rr_depth": int(self.rr_depth)}
@@ -946,6 +950,8 @@ class Integrator:
             d["type"] = self.type
         if self.emitter_samples != 1:
             d["emitter_samples"] = int(self.emitter_samples)
+        if self.bsdf_samples != 1:
+            d["bsdf_samples"] = int(self.bsdf_samples)
         return d
 
 

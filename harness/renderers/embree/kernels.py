@@ -406,7 +406,20 @@ def light_texel(st, k, u, v):
 
 @_jit(inline=True)
 def sample_emitter(
-    uc, u1, u2, ox, oy, oz, st, delta_lights=True, light_textures=False, smooth_lights=False, hx=ZERO, hy=ZERO, hz=ZERO
+    uc,
+    u1,
+    u2,
+    ox,
+    oy,
+    oz,
+    st,
+    delta_lights=True,
+    light_textures=False,
+    smooth_lights=False,
+    hx=ZERO,
+    hy=ZERO,
+    hz=ZERO,
+    light_only=False,
 ):
     """Next-event sample from shading point o: a uniformly chosen emitter (Mitsuba's
     ``Scene::sample_emitter``), then a point / direction on it.
@@ -426,7 +439,10 @@ def sample_emitter(
     A projector's value is that of the hit point (``hx``, ``hy``, ``hz``), as Mitsuba
     evaluates it at ``it.p``, and so is its direction (the shadow ray leaves from ``o``):
     from the offset origin, 1/z^2 and the receiver's cosine would be off by ~(1 + |p|)
-    RAY_EPS / z, 0.1 % for a projector 1 away.
+    RAY_EPS / z, 0.1 % for a projector 1 away.  ``light_only`` (Mitsuba's ``direct``
+    without BSDF samples: MIS weight 1): an area or environment sample comes back as a
+    delta one, its value divided by its density and ``pdf`` 1, so every caller weights
+    it 1.
     """
     n_em = st.num_emitters
     e = min(int(np.float64(uc) * n_em), n_em - 1)
@@ -457,6 +473,20 @@ def sample_emitter(
         valid = cos_l > ZERO and dist > ZERO
         pdf_em = dist2 * lt[li, 12]
         pdf_em = pdf_em / cos_l
+        if light_only:
+            inv_pdf = ONE / pdf_em if valid else ZERO
+            return (
+                valid,
+                wx,
+                wy,
+                wz,
+                dist * ONE_MINUS_SHADOW_EPS,
+                lt[li, 13] * inv_pdf,
+                lt[li, 14] * inv_pdf,
+                lt[li, 15] * inv_pdf,
+                ONE,
+                True,
+            )
         return (valid, wx, wy, wz, dist * ONE_MINUS_SHADOW_EPS, lt[li, 13], lt[li, 14], lt[li, 15], pdf_em, False)
     if delta_lights and e < st.num_area + st.point_table.shape[0]:
         p = st.point_table[e - st.num_area]
@@ -559,6 +589,9 @@ def sample_emitter(
         )
     dx, dy, dz, pdf = env_sample(u1, u2, st)
     e0, e1, e2 = env_radiance(dx, dy, dz, st)
+    if light_only:
+        inv_pdf = np.float32(n_em) / pdf if pdf > ZERO else ZERO
+        return (pdf > ZERO, dx, dy, dz, np.float32(np.inf), e0 * inv_pdf, e1 * inv_pdf, e2 * inv_pdf, ONE, True)
     return (pdf > ZERO, dx, dy, dz, np.float32(np.inf), e0, e1, e2, pdf / np.float32(n_em), False)
 
 
@@ -1424,6 +1457,7 @@ def _shade_kernel(
     light_textures: bool = False,
     smooth_lights: bool = False,
     textured_alpha: bool = False,
+    light_only: bool = False,
 ):
     """The :func:`shade` kernel compiled for a kind of scene: the code of the materials
     whose bit ``1 << MAT_*`` is set in ``materials``, of masks (``mask``), of smooth
@@ -1451,6 +1485,7 @@ def _shade_kernel(
     SMOOTH_LIGHTS = bool(smooth_lights)
     LTEX = bool(light_textures)
     TEX_ALPHA = bool(textured_alpha)
+    LONLY = bool(light_only)  # Mitsuba's direct without BSDF samples: light samples weighted 1
 
     @_jit
     def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame):
@@ -1674,6 +1709,7 @@ def _shade_kernel(
                     px,
                     py,
                     pz,
+                    LONLY,
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1747,6 +1783,7 @@ def _shade_kernel(
                     px,
                     py,
                     pz,
+                    LONLY,
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1832,6 +1869,7 @@ def _shade_kernel(
                     px,
                     py,
                     pz,
+                    LONLY,
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1929,6 +1967,7 @@ def _shade_kernel(
                 px,
                 py,
                 pz,
+                LONLY,
             )
             cos_x = nx * wx + ny * wy + nz * wz
             if valid and cos_x > ZERO and opac > ZERO:
@@ -1998,17 +2037,27 @@ def shade_kernel(
     light_textures: bool = False,
     smooth_lights: bool = False,
     textured_alpha: bool = False,
+    light_only: bool = False,
 ):
     """The compiled :func:`shade` variant for these scene features (built once per process)."""
     return _shade_kernel(
-        materials, mask, smooth, delta_lights, one_sided, perturbed, light_textures, smooth_lights, textured_alpha
+        materials,
+        mask,
+        smooth,
+        delta_lights,
+        one_sided,
+        perturbed,
+        light_textures,
+        smooth_lights,
+        textured_alpha,
+        light_only,
     )
 
 
 _NO_FRAME = np.zeros((0, 3), np.float32)
 
 
-def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame=None):
+def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame=None, light_only=False):
     """:func:`_shade_kernel`'s ``shade`` for the scene of ``st`` (its materials, masks,
     smooth meshes, kinds of lights, one-sided materials, normal or bump maps, light
     textures and textured roughness)."""
@@ -2022,6 +2071,7 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame=None):
         st.light_textures,
         st.smooth_lights,
         st.textured_alpha,
+        light_only,
     )
     return kernel(m, ps, u, tex_albedo, st, sr, tex_opacity, _NO_FRAME if tex_frame is None else tex_frame)
 

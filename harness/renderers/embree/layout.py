@@ -53,7 +53,10 @@ the light point's second coordinate shares offset 4 with the lobe choice, as off
 does on a ``path`` bounce.  No Russian roulette.  With BSDF sampling only
 (``emitter_samples`` 0) Mitsuba draws the BSDF direction at offsets 0-1 and the lobe at
 2 (:data:`DIRECT_BSDF_OFFSETS`); the light columns then read offsets 3-4 and the light
-sample is not used.
+sample is not used.  With light sampling only (``bsdf_samples`` 0) Mitsuba draws the
+light sample at offsets 0-1 only; the columns read :data:`DIRECT_OFFSETS` (the light
+point's second coordinate at offset 4, which Mitsuba does not draw there; the BSDF
+columns are drawn and not used).
 
 Plastics and rough dielectrics both sample a light and choose a lobe, so their offset 2 serves as the light
 point's second coordinate and as the lobe choice.  The two uses enter different terms

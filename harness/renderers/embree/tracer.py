@@ -971,6 +971,8 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     max_depth = 2 if direct else integrator.max_depth
     rr_depth = max_depth + 1 if direct else integrator.rr_depth
     n_light_samples = getattr(integrator, "emitter_samples", 1) if direct else 1
+    # Mitsuba's direct without BSDF samples: light samples weighted 1, no continuation
+    light_only = direct and getattr(integrator, "bsdf_samples", 1) == 0
     depth = 0
     live = n
     # rays that may hit before the near-clip plane (ortho rays start on it)
@@ -995,7 +997,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
         tex = sd.texture_albedo(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.has_checker else no_tex
         op = sd.texture_opacity(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.opacity_textures else no_op
         fr = sd.texture_frame(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.perturbed else None
-        ns = K.shade(m, ps, u, tex, tables, shadow, op, fr)
+        ns = K.shade(m, ps, u, tex, tables, shadow, op, fr, light_only)
         if not n_light_samples:
             # Mitsuba's direct with BSDF sampling only: no light sample, and an emitter
             # the BSDF sample meets counts in full (as after a delta BSDF)
@@ -1004,4 +1006,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
         occ = sd.occluded(shadow.org[:ns], shadow.dir[:ns], shadow.tfar[:ns], stats) if ns else shadow.lane[:0]
         depth += 1
         live = K.finish(m, ns, occ, shadow, use_rr, u, ps, out, sd.has_mask)
+        if light_only:
+            K.retire(live, ps, out, no_op)
+            break
     return out

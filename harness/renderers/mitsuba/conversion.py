@@ -354,7 +354,7 @@ def integrator_dict(integrator, samples_per_pass: int | None = None) -> dict:
         d = {
             "type": "direct",
             "emitter_samples": int(getattr(integrator, "emitter_samples", 1)),
-            "bsdf_samples": 1,
+            "bsdf_samples": int(getattr(integrator, "bsdf_samples", 1)),
             "hide_emitters": False,
         }
     else:
