@@ -402,9 +402,18 @@ class Sampler(abc.ABC):
         out = np.empty((pixel.size, len(dims)), dtype=np.float32)
         for a in range(0, pixel.size, _CHUNK):
             sl = slice(a, a + _CHUNK)
+            if self._fill_dims is not None:
+                # a compiled numpy path writes the block itself (no per-dimension arrays)
+                self._fill_dims(_uniform_or_lanes(pixel[sl]), index[sl], dims, out[sl])
+                continue
             for j, v in enumerate(self._draw_dims(xp, _uniform_or_lanes(pixel[sl]), index[sl], dims)):
                 out[sl, j] = v
         return out.reshape(shape + (len(dims),))
+
+    #: ``_fill_dims(pixel, index, dims, out)``: a sampler's compiled numpy path writing the
+    #: values of ``dims`` into the (lanes, len(dims)) float32 block ``out``, bit-identical
+    #: to :meth:`_sample_dims` (None: the values come from :meth:`_draw_dims`)
+    _fill_dims = None
 
     def _sample_dims(self, xp, pixel, index, dims):
         return [self._sample(xp, pixel, index, d) for d in dims]

@@ -164,14 +164,14 @@ class SobolSampler(DitherMixin, Sampler):
         """numpy lanes: the same values as the expression above, one compiled pass per dimension."""
         import numpy as np
 
-        from . import _sobol_kernel as K
+        from ._compiled import dimension_values, shuffled_indices
         from .xp import NUMPY
 
         n = index.shape[0]
         h = hash_init(NUMPY.opaque(self.seed) ^ _SHUF_SALT)
         shuf = np.empty(n, np.uint32)
         y = np.empty(n, np.uint32)
-        K.shuffled_indices(int(h[0]), pixel, index, shuf, y)
+        shuffled_indices(int(h[0]), pixel, index, shuf, y)
         out = []
         for dim in dims:
             if dim >= self.max_dims:
@@ -180,6 +180,6 @@ class SobolSampler(DitherMixin, Sampler):
                 continue
             v = np.empty(n, np.float32)
             T = byte_tables()[dim * 1024 : (dim + 1) * 1024]
-            K.dimension_values(y, shuf, T, (dim + 1) * _SCR_SALT & 0xFFFFFFFF, self.scramble, v)
+            dimension_values(y, shuf, T, (dim + 1) * _SCR_SALT & 0xFFFFFFFF, self.scramble, v)
             out.append(v)
         return out

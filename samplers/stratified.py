@@ -246,6 +246,7 @@ class StratifiedSampler(Sampler):
             if self.rem == 0 and pow2(self.nx) and pow2(self.ny)
             else None
         )
+        self._compiled = None  # the compiled path's constants, built on first use
 
     @staticmethod
     def _bounds(cells):
@@ -306,6 +307,8 @@ class StratifiedSampler(Sampler):
         return xp.gather(lo, cell) + xp.mulhi(jit, xp.gather(width, cell))
 
     def _sample(self, xp, pixel, index, dim):
+        if isinstance(dim, int) and xp.name == "numpy":
+            return self._sample_dims_compiled(pixel, index, [dim])[0]
         if isinstance(dim, int):
             hk, cx, r = self._cells(xp, pixel, index, dim >> 1)
             return xp.to_float(self._coord(xp, hk, cx, 0) if dim % 2 == 0 else self._coord(xp, hk, r, 1))
@@ -315,6 +318,8 @@ class StratifiedSampler(Sampler):
         return xp.to_float(xp.where((d & 1) == 0, self._coord(xp, hk, cx, 0), self._coord(xp, hk, r, 1)))
 
     def _sample_dims(self, xp, pixel, index, dims):
+        if xp.name == "numpy":
+            return self._sample_dims_compiled(pixel, index, dims)
         cells = {}
         out = []
         for dim in dims:
@@ -324,3 +329,48 @@ class StratifiedSampler(Sampler):
             hk, cx, r = cells[pair]
             out.append(xp.to_float(self._coord(xp, hk, cx, 0) if dim % 2 == 0 else self._coord(xp, hk, r, 1)))
         return out
+
+    def _sample_dims_compiled(self, pixel, index, dims):
+        """numpy lanes: the same values as the expression above, one compiled pass per pair."""
+        out = np.empty((index.shape[0], len(dims)), np.float32)
+        self._fill_dims(pixel, index, dims, out)
+        return [out[:, j] for j in range(len(dims))]
+
+    def _fill_dims(self, pixel, index, dims, out):
+        from ._compiled import pair_values
+        from .xp import NUMPY
+
+        if self._compiled is None:
+            n = self.spp
+            table = _perm_table(n) if n <= TABLE_MAX else np.zeros(0, np.uint32)
+            kx, ky = self._shift if self._shift is not None else (-1, -1)
+            shape = np.array([self.nx, self.ny, self.rem, self.n_short, kx, ky], np.int64)
+            h0 = int(hash_init(NUMPY.opaque(self.seed) ^ _PERM_SALT)[0])
+            self._compiled = (h0, table, shape)
+        h0, table, shape = self._compiled
+        pairs: dict[int, list] = {}
+        again = []  # a dimension listed twice: a copy of its first column
+        for j, dim in enumerate(dims):
+            cols = pairs.setdefault(dim >> 1, [-1, -1])
+            if cols[dim & 1] >= 0:
+                again.append((j, cols[dim & 1]))
+            else:
+                cols[dim & 1] = j
+        for pair, cols in pairs.items():
+            pair_values(
+                h0,
+                pair,
+                pixel,
+                index,
+                self.spp,
+                table,
+                shape,
+                self._x0,
+                self._xw,
+                self._y0,
+                self._yw,
+                np.array(cols, np.int64),
+                out,
+            )
+        for j, k in again:
+            out[:, j] = out[:, k]
