@@ -307,3 +307,29 @@ def test_embree_maps_agree_with_mitsuba(tmp_path, kind, nested):
     flat = batches(get_renderer("embree"), plain, 128, 8, 100)
     rel_f, ok_f = agreement(a, flat)
     assert ok_f < 0.97 or np.any(np.abs(rel_f) >= 0.01), (rel_f, ok_f)
+
+
+def test_yaml_maps_and_their_bad_input(tmp_path):
+    # the YAML keys (spec.NormalMap / BumpMap) and a refusal naming the key and what is allowed
+    from harness import SceneError
+
+    write_scene(tmp_path)
+    head = (
+        "camera: {origin: [0, 0, 5], target: [0, 0, 0], fov: 40}\n"
+        "emitters: [{type: point, position: [0, 0, 5], intensity: 1}]\n"
+        "shapes:\n  - {type: mesh, file: ball.obj, material: "
+    )
+    (tmp_path / "n.yaml").write_text(
+        head + "{type: normalmap, normalmap: {file: nmap.png}, bsdf: {type: diffuse, one_sided: true}}}\n"
+    )
+    m = load_scene(tmp_path / "n.yaml").shapes[0].material
+    assert m.type == "normalmap" and m.normalmap.raw and m.one_sided
+    (tmp_path / "b.yaml").write_text(
+        head + "{type: bumpmap, height: {file: height.png, uv_scale: 2}, scale: 0.5, bsdf: {type: roughplastic}}}\n"
+    )
+    m = load_scene(tmp_path / "b.yaml").shapes[0].material
+    assert m.type == "bumpmap" and m.scale == 0.5 and m.height.uv_scale == (2.0, 2.0) and not m.one_sided
+    (tmp_path / "bad.yaml").write_text(head + "{type: normalmap, bsdf: {type: dielectric}}}\n")
+    with pytest.raises(SceneError, match=r"bsdf\.type.*dielectric") as e:
+        load_scene(tmp_path / "bad.yaml")
+    assert "\n" not in str(e.value) and "roughconductor" in str(e.value)
