@@ -518,3 +518,21 @@ def test_missing_mesh_attribute_and_plastic_attribute_are_one_line(tmp_path):
             Path("."),
         )
     assert "mean" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_xml_rawconstant_is_its_constant(tmp_path):
+    # Mitsuba's rawconstant returns its value as it is (no colour conversion): a
+    # diffuse reflectance (vector or number) and a roughness (a number)
+    text = XML.replace(
+        '<bsdf type="diffuse"><texture name="reflectance" type="mesh_attribute">\n'
+        '            <string name="name" value="vertex_color"/></texture></bsdf>',
+        '<bsdf type="diffuse"><texture name="reflectance" type="rawconstant">'
+        '<vector name="value" value="0.1, 0.2, 0.3"/></texture></bsdf>',
+    ).replace(
+        '<float name="alpha_v" value="0.2"/>',
+        '<texture name="alpha_v" type="rawconstant"><float name="value" value="0.15"/></texture>',
+    )
+    assert text.count("rawconstant") == 2
+    sc = load_scene(_xml(tmp_path, np.random.default_rng(3), text))
+    assert sc.shapes[4].material.type == "diffuse" and sc.shapes[4].material.albedo == (0.1, 0.2, 0.3)
+    assert sc.shapes[1].material.alpha_v == 0.15 and sc.shapes[1].material.alpha.type == "checkerboard"
