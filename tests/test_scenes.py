@@ -232,7 +232,7 @@ def test_checkerboard_semantics():
             "emitters[0].intensity[0]",
             "non-negative",
         ),
-        (lambda d: d.update(emitters=[{"type": "projector"}]), "emitters[0].type", "unknown emitter type"),
+        (lambda d: d.update(emitters=[{"type": "photon_beam"}]), "emitters[0].type", "unknown emitter type"),
         (lambda d: d["camera"].update(type="thinlens"), "camera.aperture_radius", "missing"),
         (
             lambda d: d["camera"].update(type="thinlens", aperture_radius=0.1, focus_distance=float("nan")),
