@@ -771,6 +771,7 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
     if typ != "mesh" and "file" in s:
         raise ctx.error(f"{key}.file", f"only shapes of type mesh take a file, not {typ}")
     m = _parse_transform(ctx, s.get("to_world"), f"{key}.to_world")
+    v_local = v
     v = v @ m[:3, :3].T + m[:3, 3]
     flip = s.get("flip_normals", False)
     if not isinstance(flip, bool):
@@ -792,9 +793,18 @@ def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, in
     smooth = s.get("vertex_normals", False)
     if not isinstance(smooth, bool):
         raise ctx.error(f"{key}.vertex_normals", f"expected true or false, got {smooth!r}")
-    if smooth:
+    if smooth and typ == "sphere":
+        # the sphere's own normal at each vertex (Mitsuba's analytic sphere shades with the
+        # exact normal; interpolated over a facet it stays within ~0.1 degree of it):
+        # the unit sphere's position, through the inverse transpose of to_world
+        n = np.asarray(v_local, np.float64) @ np.linalg.inv(m[:3, :3])
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        normals = (-n if flip else n).astype(np.float32)
+    elif smooth:
         if typ != "mesh":
-            raise ctx.error(f"{key}.vertex_normals", f"only shapes of type mesh take vertex normals, not {typ}")
+            raise ctx.error(
+                f"{key}.vertex_normals", f"only shapes of type mesh or sphere take vertex normals, not {typ}"
+            )
         got = _mitsuba_vertex_normals(
             ctx, Path(os.path.abspath(base_dir / s["file"])), f"{key}.file", s.get("shape_index"), m, v
         )

@@ -797,6 +797,7 @@ class _Reader:
                 d["vertex_normals"] = True  # the ones Mitsuba's plugin loads or computes
         m = self.value(node, "to_world", p["to_world"], "transform") if "to_world" in p else np.eye(4)
         if typ == "sphere":
+            d["vertex_normals"] = True  # Mitsuba's analytic sphere: its exact normal shades
             r = self.value(node, "radius", p.get("radius", DEFAULTS["sphere.radius"]), "float")
             c = self.value(node, "center", p["center"], "vector") if "center" in p else DEFAULTS["sphere.center"]
             if not r > 0:

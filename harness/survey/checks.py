@@ -177,7 +177,7 @@ def swapped_scene(mi, original, converted) -> tuple[object, int]:
             raise LookupError(f"no converted mesh matches the {sh.class_name().lower()} {sh.id()!r}")
         used.add(best)
         spec = shapes[best]
-        d[f"shape_{i:04d}"] = _mesh_copy(mi, sh, (spec.vertices, spec.faces, spec.uv), spec.emitter)
+        d[f"shape_{i:04d}"] = _mesh_copy(mi, sh, (spec.vertices, spec.faces, spec.uv, spec.normals), spec.emitter)
         swapped += 1
     return mi.load_dict(d, optimize=False), swapped
 
@@ -195,10 +195,11 @@ def _radiance(mi, emitter, fallback):
 
 
 def _mesh_copy(mi, sh, arrays, spec_emitter=None):
-    """A face-normal ``mi.Mesh`` of ``arrays`` with ``sh``'s BSDF and (uniform) area emission."""
+    """A ``mi.Mesh`` of ``arrays`` (vertices, faces, uvs, vertex normals or None) with ``sh``'s
+    BSDF and (uniform) area emission."""
     import drjit as dr
 
-    v, f, uv = arrays
+    v, f, uv, normals = arrays
     props = mi.Properties()
     props["bsdf"] = sh.bsdf()
     if sh.emitter() is not None:
@@ -206,13 +207,20 @@ def _mesh_copy(mi, sh, arrays, spec_emitter=None):
             {"type": "area", "radiance": {"type": "rgb", "value": _radiance(mi, sh.emitter(), spec_emitter)}}
         )
     mesh = mi.Mesh(
-        f"swapped_{sh.id()}", len(v), len(f), props=props, has_vertex_normals=False, has_vertex_texcoords=uv is not None
+        f"swapped_{sh.id()}",
+        len(v),
+        len(f),
+        props=props,
+        has_vertex_normals=normals is not None,
+        has_vertex_texcoords=uv is not None,
     )
     params = mi.traverse(mesh)
     params["vertex_positions"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(v, np.float32)))
     params["faces"] = dr.ravel(mi.TensorXu(np.ascontiguousarray(f, np.uint32)))
     if uv is not None:
         params["vertex_texcoords"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(uv, np.float32)))
+    if normals is not None:
+        params["vertex_normals"] = dr.ravel(mi.TensorXf(np.ascontiguousarray(normals, np.float32)))
     params.update()
     return mesh
 
