@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import functools
 import math
 import numbers
 from collections.abc import Callable, Mapping
@@ -188,6 +189,15 @@ def _as_uint_array(x, what: str) -> np.ndarray:
     if a.size and (a.min() < 0 or a.max() >= 2**32):
         raise ValueError(f"{what} must be non-negative integers < 2**32")
     return a.astype(np.uint32)
+
+
+@functools.cache
+def _fill_applies(cls) -> bool:
+    """Whether ``cls`` draws as the class that defines its ``_fill_dims`` (no override of
+    ``_sample``, ``_sample_dims`` or ``_draw_dims`` below it, e.g. a plugin that alters
+    the values of a built-in sampler)."""
+    owner = next(c for c in cls.__mro__ if "_fill_dims" in c.__dict__)
+    return all(getattr(cls, m) is getattr(owner, m) for m in ("_sample", "_sample_dims", "_draw_dims"))
 
 
 def _uniform_or_lanes(pixel: np.ndarray) -> np.ndarray:
@@ -400,9 +410,10 @@ class Sampler(abc.ABC):
         shape = pixel.shape
         pixel, index = pixel.reshape(-1), index.reshape(-1)
         out = np.empty((pixel.size, len(dims)), dtype=np.float32)
+        fill = self._fill_dims is not None and _fill_applies(type(self))
         for a in range(0, pixel.size, _CHUNK):
             sl = slice(a, a + _CHUNK)
-            if self._fill_dims is not None:
+            if fill:
                 # a compiled numpy path writes the block itself (no per-dimension arrays)
                 self._fill_dims(_uniform_or_lanes(pixel[sl]), index[sl], dims, out[sl])
                 continue
@@ -412,7 +423,9 @@ class Sampler(abc.ABC):
 
     #: ``_fill_dims(pixel, index, dims, out)``: a sampler's compiled numpy path writing the
     #: values of ``dims`` into the (lanes, len(dims)) float32 block ``out``, bit-identical
-    #: to :meth:`_sample_dims` (None: the values come from :meth:`_draw_dims`)
+    #: to :meth:`_sample_dims` (None: the values come from :meth:`_draw_dims`).  A subclass
+    #: that overrides ``_sample``, ``_sample_dims`` or ``_draw_dims`` below the class that
+    #: defines it is drawn through its own methods (:func:`_fill_applies`).
     _fill_dims = None
 
     def _sample_dims(self, xp, pixel, index, dims):
