@@ -121,6 +121,11 @@ executor: {{kind: local, workers: 2}}
 N_GATED_OPEN = 2
 
 
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
+
+
 @pytest.fixture
 def gated(tmp_path, monkeypatch):
     """The config of a run whose seeds >= 2 wait at a gate that never opens."""
@@ -157,10 +162,15 @@ def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(gated, tmp_path, worke
         cwd=ROOT,
         env=env,
         start_new_session=True,
+        # the run starts with a terminal's signal state: SIGINT at its default and not
+        # blocked (an ignored or blocked SIGINT in this test process, left by whatever ran
+        # before it, would be inherited and the run would never see the Ctrl-C)
+        preexec_fn=_default_sigint,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
+    here = (signal.getsignal(signal.SIGINT), sorted(signal.pthread_sigmask(signal.SIG_BLOCK, [])))
     try:
         wait_for_rows(proc, out, N_GATED_OPEN, timeout=120)
         # a second run into the same folder while the first is alive: refused by the lock
@@ -176,7 +186,12 @@ def test_ctrl_c_stops_cleanly_and_lock_refuses_second_run(gated, tmp_path, worke
         assert f"pid {proc.pid}" in second.stderr and "Traceback" not in second.stderr
         assert proc.poll() is None  # still running: its gated jobs cannot finish
         os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C sends
-        _, err = proc.communicate(timeout=60)
+        try:
+            _, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            pytest.fail(
+                f"the run did not stop within 60 s of SIGINT (this process's SIGINT handler, blocked signals: {here})"
+            )
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
