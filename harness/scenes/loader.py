@@ -60,6 +60,9 @@ wrapped in ``twosided``: black when hit from the back).  ``normalmap`` (``bsdf``
 ``normalmap``: a texture mapping ``{file, raw (default true), uv_scale, uv_offset}`` or a
 constant RGB, default ``[0.5, 0.5, 1]``) and ``bumpmap`` (``bsdf``, ``height``: such a
 texture mapping, ``scale`` default 1) wrap one of ``spec.PERTURBABLE`` (spec.NormalMap).
+``blendbsdf`` (``weight``: a number in [0, 1], default 0.5, or a texture read as a
+number and clipped to [0, 1]; ``bsdf_0``, ``bsdf_1``: two diffuse materials,
+``spec.BLENDABLE``) mixes them as Mitsuba's plugin (spec.Blend).
 
 Emitters (``emitters:`` list): ``point`` (``position``, ``intensity``), ``spot``
 (``position``, ``direction`` or ``target``, ``intensity``, ``cutoff_angle``,
@@ -102,12 +105,14 @@ from .primitives import (  # noqa: F401  (loader.disk_mesh etc. stay importable)
 )
 from .spec import (
     AIR_IOR,
+    BLEND_ALLOWED,
     FAR_CLIP,
     MICROFACET_DISTRIBUTIONS,
     NEAR_CLIP,
     PERTURBABLE,
     POLYPROPYLENE_IOR,
     Bitmap,
+    Blend,
     BumpMap,
     Camera,
     Checkerboard,
@@ -131,6 +136,7 @@ from .spec import (
     Shape,
     SpotLight,
     ThinDielectric,
+    blend_refusal,
 )
 from .transforms import rotation
 
@@ -151,6 +157,7 @@ MATERIAL_TYPES = (
     "mask",
     "normalmap",
     "bumpmap",
+    "blendbsdf",
 )
 EMITTER_TYPES = ("point", "spot", "directional", "projector", "constant", "envmap")
 CAMERA_TYPES = ("perspective", "thinlens", "orthographic")
@@ -417,6 +424,7 @@ _MATERIAL_KEYS = {
     "mask": ("opacity", "bsdf"),
     "normalmap": ("bsdf", "normalmap"),
     "bumpmap": ("bsdf", "height", "scale"),
+    "blendbsdf": ("weight", "bsdf_0", "bsdf_1"),
     "thindielectric": ("int_ior", "ext_ior", "specular_reflectance", "specular_transmittance"),
     "roughdielectric": (
         "int_ior",
@@ -616,6 +624,8 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
             sc = ctx.vec(t.get("uv_scale", 1.0), f"{key}.opacity.uv_scale", 2, allow_scalar=True)
             return Mask(base, 1.0, Bitmap(str(t["file"]), data, sc, raw))
         return Mask(base, ctx.number(op, f"{key}.opacity", lo=0.0, hi=1.0))
+    if typ == "blendbsdf":
+        return _parse_blend(ctx, m, key, base_dir)
     if typ in ("normalmap", "bumpmap"):
         if "bsdf" not in m:
             raise ctx.error(f"{key}.bsdf", f"missing required key for type {typ}")
@@ -687,6 +697,38 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
     return RoughDielectric(
         alpha, i, e, _distribution(ctx, m, key, "beckmann"), alpha_v, _flag(ctx, m, key, "sample_visible", True), sr, st
     )
+
+
+def _parse_blend(ctx: _Ctx, m: dict, key: str, base_dir: Path | None) -> Blend:
+    """Mitsuba's blendbsdf: ``weight`` (a number in [0, 1], Mitsuba's default 0.5, or a
+    texture read with ``eval_1``) mixing ``bsdf_0`` and ``bsdf_1`` (spec.Blend)."""
+    for name in ("bsdf_0", "bsdf_1"):
+        if name not in m:
+            raise ctx.error(f"{key}.{name}", "missing required key for type blendbsdf")
+    c0 = _parse_material(ctx, m["bsdf_0"], f"{key}.bsdf_0", base_dir)
+    c1 = _parse_material(ctx, m["bsdf_1"], f"{key}.bsdf_1", base_dir)
+    why = blend_refusal((c0.type, c1.type))
+    if why:
+        raise ctx.error(key, why, allowed=BLEND_ALLOWED)
+    if bool(getattr(c0, "one_sided", False)) != bool(getattr(c1, "one_sided", False)):
+        raise ctx.error(
+            f"{key}.bsdf_1.one_sided",
+            "a blendbsdf's children are both one-sided or both two-sided",
+            allowed=f"one_sided: {str(bool(getattr(c0, 'one_sided', False))).lower()} (as bsdf_0)",
+        )
+    w = m.get("weight", 0.5)
+    if isinstance(w, dict):
+        w = _texture(ctx, w, f"{key}.weight", base_dir, scalar=True)
+    else:
+        w = ctx.number(w, f"{key}.weight", lo=0.0, hi=1.0)
+    names = {t.name for t in (w, c0, c1) if isinstance(t, MeshAttribute)}
+    if len(names) > 1:
+        raise ctx.error(
+            key,
+            f"a blendbsdf reading the mesh attributes {', '.join(sorted(names))} is not supported",
+            allowed="one mesh attribute per blendbsdf",
+        )
+    return Blend(w, c0, c1)
 
 
 def _parse_shape(ctx: _Ctx, value, key: str, materials: dict, base_dir: Path, index: int) -> Shape:
@@ -878,6 +920,9 @@ def material_textures(material) -> list:
         material = material.bsdf
     if isinstance(material, Mask):
         material = material.bsdf
+    if isinstance(material, Blend):
+        out = [(material.weight, True)] if is_texture(material.weight) else []
+        return out + [(c, False) for c in (material.bsdf_0, material.bsdf_1) if is_texture(c)]
     if is_texture(material):
         return [(material, False)]
     out = []

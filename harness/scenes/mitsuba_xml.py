@@ -76,7 +76,7 @@ import numpy as np
 from harness import SceneError
 
 from . import limits, mitsuba_parse as mp
-from .spec import PERTURBABLE
+from .spec import BLEND_ALLOWED, PERTURBABLE, blend_refusal
 
 #: Mitsuba 3.9's defaults of the parameters the converter reads from the parsed file
 #: itself (the others are read from the loaded plugin); a test compares each with the
@@ -445,11 +445,13 @@ class _Reader:
             d = self.mask(node, wrapped)
         elif typ in ("normalmap", "bumpmap"):
             return self.perturbed(node, typ, wrapped)
+        elif typ == "blendbsdf":
+            return self.blend(node, wrapped)
         else:
             raise self.unsupported(
                 node,
                 "diffuse, conductor, roughconductor, dielectric, twosided, "
-                "plastic, roughplastic, thindielectric, roughdielectric, mask, normalmap, bumpmap",
+                "plastic, roughplastic, thindielectric, roughdielectric, mask, normalmap, bumpmap, blendbsdf",
             )
         if not wrapped and typ in ("diffuse", "conductor", "roughconductor", "plastic", "roughplastic"):
             d["one_sided"] = True  # Mitsuba's bare plugin: black from the back
@@ -482,6 +484,45 @@ class _Reader:
             if not 0 <= op <= 1:
                 raise self.error(node, f"opacity must lie in [0, 1], got {op}")
         return {"type": "mask", "opacity": op, "bsdf": base}
+
+    def blend(self, node, wrapped: bool) -> dict:
+        """Mitsuba's blendbsdf: ``weight`` (a number, Mitsuba's default 0.5, or a texture
+        read with ``eval_1``) and two nested BSDFs, ``bsdf_0`` and ``bsdf_1`` in the order
+        the plugin takes them (its properties' order); a ``twosided`` around it makes both
+        children two-sided (the same BSDF for the opaque children the spec blends)."""
+        T = self.mi.Properties.Type
+        props = node.props
+        weight, children = 0.5, []
+        for k in props.keys():
+            t = props.type(k)
+            if t == T.ResolvedReference:
+                child = self.P.state.nodes[props[k].index()]
+                if _tag(child) == "bsdf":
+                    children.append(child)
+                    continue
+                if k == "weight" and _tag(child) == "texture":
+                    weight = self.scalar_texture(child)
+                    if isinstance(weight, dict) and weight["type"] not in ("checkerboard", "bitmap", "mesh_attribute"):
+                        raise self.error(child, f"a blendbsdf weight of type {weight['type']!r} is not converted")
+                    continue
+                raise self.error(child, f"parameter {k!r} of <bsdf type='blendbsdf'> is not supported by the converter")
+            if k == "weight" and t in (T.Float, T.Integer):
+                weight = self.value(node, "weight", props[k], "float")
+                if not 0 <= weight <= 1:
+                    raise self.error(node, f"weight must lie in [0, 1], got {weight}")
+                continue
+            raise self.error(
+                node,
+                f"parameter {k!r} of <bsdf type='blendbsdf'> is not supported by the converter",
+                allowed="weight (a number or a texture), two nested <bsdf>",
+            )
+        if len(children) != 2:
+            raise self.error(node, f"blendbsdf takes two nested <bsdf>, got {len(children)} (as Mitsuba requires)")
+        c0, c1 = (self.bsdf(c, wrapped=wrapped) for c in children)
+        why = blend_refusal((c0["type"], c1["type"]))
+        if why:
+            raise self.error(node, why, allowed=BLEND_ALLOWED)
+        return {"type": "blendbsdf", "weight": weight, "bsdf_0": c0, "bsdf_1": c1}
 
     def perturbed(self, node, typ: str, wrapped: bool) -> dict:
         """Mitsuba's normalmap (``normalmap``: a bitmap or ``rawconstant`` texture) or bumpmap

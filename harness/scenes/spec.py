@@ -544,6 +544,69 @@ class RoughPlastic(Plastic):
         }
 
 
+#: the materials a :class:`Blend` may mix: the diffuse ones (its value is then exactly a
+#: diffuse BSDF's with the blended reflectance)
+BLENDABLE = ("diffuse", "checkerboard", "bitmap", "mesh_attribute")
+#: what :func:`blend_refusal` allows
+BLEND_ALLOWED = "two diffuse children (reflectance an RGB value, checkerboard, bitmap or mesh_attribute)"
+
+
+def blend_refusal(types) -> str | None:
+    """Why a ``blendbsdf`` of children of these spec ``types`` is not rendered, or None."""
+    if all(t in BLENDABLE for t in types):
+        return None
+    return f"blendbsdf: children {' + '.join(types)} are not supported"
+
+
+@dataclass(frozen=True, eq=False)
+class Blend:
+    """Mitsuba 3's ``blendbsdf``: ``(1 - w) f_0 + w f_1`` with ``w`` the ``weight`` (a
+    number in [0, 1] or a texture read with Mitsuba's ``eval_1`` and clipped to [0, 1]
+    per hit, ``src/bsdfs/blendbsdf.cpp``).
+
+    Mitsuba's ``sample`` picks ``bsdf_1`` where the lobe sample is ``<= w`` (else
+    ``bsdf_0``) and returns the mixture's density and value; ``eval`` and ``pdf`` are the
+    weighted sums.  Both children are diffuse (:data:`BLENDABLE`), of the same sidedness:
+    the blend is then exactly a diffuse BSDF whose reflectance is ``(1 - w) r_0 + w r_1``
+    (a diffuse child ignores the lobe sample, so even the sample dimensions read are
+    the same), which is how the tracer renders it.
+    """
+
+    weight: float | Checkerboard | Bitmap | MeshAttribute
+    bsdf_0: Diffuse | Checkerboard | Bitmap | MeshAttribute
+    bsdf_1: Diffuse | Checkerboard | Bitmap | MeshAttribute
+    type: str = field(default="blendbsdf", init=False)
+
+    @property
+    def one_sided(self) -> bool:
+        return bool(getattr(self.bsdf_0, "one_sided", False))
+
+    @property
+    def albedo(self) -> tuple[float, float, float]:
+        """The blended reflectance where nothing is textured (float32, Mitsuba's
+        ``r_0 (1 - w) + r_1 w``), else 0 (the tracer's texture slot gives it per hit)."""
+        if self.textured:
+            return (0.0, 0.0, 0.0)
+        w = np.clip(np.float32(self.weight), np.float32(0), np.float32(1))
+        r = (
+            np.asarray(self.bsdf_0.albedo, np.float32) * (np.float32(1) - w)
+            + np.asarray(self.bsdf_1.albedo, np.float32) * w
+        )
+        return tuple(float(x) for x in r.astype(np.float32))
+
+    @property
+    def textured(self) -> bool:
+        return is_texture(self.weight) or is_texture(self.bsdf_0) or is_texture(self.bsdf_1)
+
+    def to_dict(self) -> dict:
+        return {
+            "type": "blendbsdf",
+            "weight": _scalar_param(self.weight),
+            "bsdf_0": self.bsdf_0.to_dict(),
+            "bsdf_1": self.bsdf_1.to_dict(),
+        }
+
+
 Material = (
     Diffuse
     | Checkerboard
@@ -559,6 +622,7 @@ Material = (
     | Mask
     | NormalMap
     | BumpMap
+    | Blend
 )
 
 

@@ -6,7 +6,8 @@ over the hits, compiled as the kernels of :mod:`.kernels` are (``nogil``, cached
 fast-math).  A triangle's material reads one *slot*: an RGB texture (a diffuse albedo,
 a plastic's ``diffuse_reflectance``: columns 0-2 of the result) or a pair of scalars
 (a rough material's ``alpha_u``, ``alpha_v``: columns 0-1, each a texture's Mitsuba
-``eval_1`` or a constant).  Each lane repeats the arithmetic of the numpy definitions
+``eval_1`` or a constant) or a blend of two diffuse reflectances (a ``blendbsdf``'s
+``(1 - w) r_0 + w r_1``, ``w`` its weight's ``eval_1`` clipped to [0, 1]: columns 0-2).  Each lane repeats the arithmetic of the numpy definitions
 (``Checkerboard.eval``, ``Bitmap.eval`` and the barycentric interpolation of the
 texture coordinates) operation for operation and in the same precision (float32 for
 the coordinates and the checkerboard, float64 for the bitmap's filter weights), so
@@ -37,8 +38,13 @@ TEX_FACE_ATTRIBUTE = 3
 #: ``TextureTables.slot_kind`` values
 SLOT_RGB = 0
 SLOT_PAIR = 1
+SLOT_BLEND = 2
+#: columns of ``TextureTables.slot_tex`` and ``slot_const``
+SLOT_TEXTURES = 3
+SLOT_CONSTANTS = 7
 
 _ONE = f32(1.0)
+_ZERO = f32(0.0)
 _HALF = f32(0.5)
 #: Mitsuba's luminance weights (``core/spectrum.h``)
 _LUM_R, _LUM_G, _LUM_B = f32(0.212671), f32(0.715160), f32(0.072169)
@@ -54,9 +60,11 @@ class TextureTables:
     attribute's scale (0); ``p64`` (T, 4) float64: bitmap uv_scale (2), uv_offset (2);
     ``texels``: every bitmap's (H, W, 3) float32 data, flattened one after the
     other; ``shape`` (T, 3) int64: start of the texture's texels, H, W.
-    ``slot_kind`` (S,) int32 (``SLOT_*``), ``slot_tex`` (S, 2) int32 (texture ids, -1:
-    the constant), ``slot_const`` (S, 2) float32: what a triangle's ``checker_id``
-    selects (:meth:`pack` without slots: slot k is texture k, RGB).
+    ``slot_kind`` (S,) int32 (``SLOT_*``), ``slot_tex`` (S, 3) int32 (texture ids, -1:
+    the constant), ``slot_const`` (S, 7) float32: what a triangle's ``checker_id``
+    selects (:meth:`pack` without slots: slot k is texture k, RGB).  A pair reads
+    columns 0-1 of both; a blend ``slot_tex`` (weight, reflectance 0, reflectance 1) and
+    ``slot_const`` (weight, RGB 0, RGB 1).
     """
 
     kind: np.ndarray
@@ -70,7 +78,9 @@ class TextureTables:
 
     @classmethod
     def pack(cls, textures, slots=None) -> TextureTables:
-        """``slots``: (kind, (tex a, tex b), (const a, const b)) per slot, or None (one RGB slot per texture)."""
+        """``slots``: (kind, texture ids, constants) per slot (a pair: (tex a, tex b),
+        (const a, const b); a blend as :attr:`slot_tex` / :attr:`slot_const` describe),
+        or None (one RGB slot per texture)."""
         n = len(textures)
         kind = np.zeros(n, np.int32)
         p32 = np.zeros((n, 13), f32)
@@ -108,8 +118,11 @@ class TextureTables:
         if slots is None:
             slots = [(SLOT_RGB, (k, -1), (0.0, 0.0)) for k in range(n)]
         slot_kind = np.asarray([s[0] for s in slots], np.int32).reshape(-1)
-        slot_tex = np.asarray([s[1] for s in slots], np.int32).reshape(-1, 2)
-        slot_const = np.asarray([s[2] for s in slots], f32).reshape(-1, 2)
+        slot_tex = np.full((len(slots), SLOT_TEXTURES), -1, np.int32)
+        slot_const = np.zeros((len(slots), SLOT_CONSTANTS), f32)
+        for j, s in enumerate(slots):
+            slot_tex[j, : len(s[1])] = s[1]
+            slot_const[j, : len(s[2])] = s[2]
         return cls(kind, p32, p64, texels, shape, slot_kind, slot_tex, slot_const)
 
 
@@ -218,6 +231,26 @@ def texture_albedo_kernel(
             out[i, 0] = c0
             out[i, 1] = c1
             out[i, 2] = c2
+            continue
+        if slot_kind[s] == SLOT_BLEND:
+            # blendbsdf.cpp: w = clip(eval_1, 0, 1); r_0 (1 - w) + r_1 w
+            k = slot_tex[s, 0]
+            w = slot_const[s, 0] if k < 0 else _texture_1(k, t, a, b, u, v, kind, p32, p64, texels, shape, attr)
+            w = min(max(w, _ZERO), _ONE)
+            k = slot_tex[s, 1]
+            if k < 0:
+                c0, c1, c2 = slot_const[s, 1], slot_const[s, 2], slot_const[s, 3]
+            else:
+                c0, c1, c2 = _texture_rgb(k, t, a, b, u, v, kind, p32, p64, texels, shape, attr)
+            k = slot_tex[s, 2]
+            if k < 0:
+                d0, d1, d2 = slot_const[s, 4], slot_const[s, 5], slot_const[s, 6]
+            else:
+                d0, d1, d2 = _texture_rgb(k, t, a, b, u, v, kind, p32, p64, texels, shape, attr)
+            iw = _ONE - w
+            out[i, 0] = c0 * iw + d0 * w
+            out[i, 1] = c1 * iw + d1 * w
+            out[i, 2] = c2 * iw + d2 * w
             continue
         for j in range(2):
             k = slot_tex[s, j]

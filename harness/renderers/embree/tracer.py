@@ -136,12 +136,12 @@ class SceneData:
 
         from harness.scenes.spec import is_texture
 
-        from .textures import SLOT_PAIR, SLOT_RGB
+        from .textures import SLOT_BLEND, SLOT_PAIR, SLOT_RGB
 
         tris, shape_of, uvs, vnormals, smooth_tri, has_uv = [], [], [], [], [], []
         attrs = []  # per triangle: the corner values of the mesh attribute its material reads
         tex_index: dict = {}  # id(texture) -> its index in self.checkers
-        self.tex_slots: list = []  # (SLOT_*, (texture a, b), (constant a, b)) per textured material
+        self.tex_slots: list = []  # (SLOT_*, texture ids, constants) per textured material
         rough_rows: dict = {}  # roughplastic transmittance tables, by (distribution, alpha, eta)
         albedo, checker_id, le, mtype, mparam = [], [], [], [], []
         self.checkers: list = []  # the texture of each textured material (eval(uv))
@@ -190,7 +190,13 @@ class SceneData:
                 return tex_index[id(t)]
 
             slot = None
-            if is_texture(mat):  # a diffuse texture
+            if mat.type == "blendbsdf" and mat.textured:  # two diffuse reflectances mixed per hit
+                parts = (mat.weight, mat.bsdf_0, mat.bsdf_1)
+                const = [0.0 if is_texture(mat.weight) else float(mat.weight)]
+                for c in parts[1:]:
+                    const += [0.0] * 3 if is_texture(c) else [float(x) for x in c.albedo]
+                slot = (SLOT_BLEND, tuple(tex_id(t) if is_texture(t) else -1 for t in parts), tuple(const))
+            elif is_texture(mat):  # a diffuse texture
                 slot = (SLOT_RGB, (tex_id(mat), -1), (0.0, 0.0))
             elif mat.type in ("plastic", "roughplastic") and is_texture(mat.diffuse_reflectance):
                 slot = (SLOT_RGB, (tex_id(mat.diffuse_reflectance), -1), (0.0, 0.0))
@@ -707,7 +713,8 @@ def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndar
     kind = material.type
     if getattr(material, "one_sided", False):  # black from the back (kernels.shade)
         p[C.P_ONE_SIDED] = 1.0
-    if kind in ("diffuse", "checkerboard", "bitmap", "mesh_attribute"):
+    if kind in ("diffuse", "checkerboard", "bitmap", "mesh_attribute", "blendbsdf"):
+        # a blendbsdf of two diffuse children (spec.Blend): a diffuse of the blended albedo
         return C.MAT_DIFFUSE, p
     if kind in ("conductor", "roughconductor"):
         p[0:3], p[3:6] = material.eta, material.k

@@ -4,7 +4,7 @@ Meshes are built from the scene's exact vertex/face/uv arrays (and their mesh
 attributes); two-sided (or, where the material says so, one-sided) diffuse (RGB,
 checkerboard, bitmap or mesh_attribute texture), conductor, roughconductor (Beckmann or GGX,
 anisotropic, roughness textured), plastic and roughplastic BSDFs (diffuse
-reflectance textured), normal and bump maps around them and the smooth, thin and rough
+reflectance textured), normal and bump maps around them, a ``blendbsdf`` of two diffuse BSDFs and the smooth, thin and rough
 dielectrics (interfaces, not wrapped; rough ones' roughness textured); one-sided area, point, spot, directional,
 constant and envmap emitters, spot textures and projectors; a ``perspective``, ``thinlens`` or ``orthographic``
 sensor with an ``hdrfilm`` and a **box** reconstruction filter; the ``path``
@@ -146,6 +146,14 @@ def _bsdf_dict(material) -> dict:
         else:
             opacity = float(material.opacity)
         return {"type": "mask", "opacity": opacity, "bsdf": bsdf_dict(material.bsdf)}
+    elif kind == "blendbsdf":
+        # Mitsuba's blendbsdf takes its children in the order they are given: bsdf_0 first
+        return {
+            "type": "blendbsdf",
+            "weight": _value(mi, material.weight, True),
+            "bsdf_0": bsdf_dict(material.bsdf_0),
+            "bsdf_1": bsdf_dict(material.bsdf_1),
+        }
     elif kind in ("normalmap", "bumpmap"):
         # Mitsuba's twosided mirrors the frame before the map perturbs it: around the
         # map for a two-sided nested BSDF (spec.NormalMap)
@@ -192,7 +200,7 @@ def _bsdf_dict(material) -> dict:
         raise RendererError(
             f"Mitsuba adapter: unsupported material {material!r}",
             allowed="diffuse, checkerboard, bitmap, conductor, roughconductor, dielectric, "
-            "thindielectric, roughdielectric, plastic, roughplastic, mask, normalmap, bumpmap",
+            "thindielectric, roughdielectric, plastic, roughplastic, mask, normalmap, bumpmap, blendbsdf",
         )
     return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
 
