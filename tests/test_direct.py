@@ -1,11 +1,13 @@
-"""Mitsuba 3's ``direct`` integrator (one emitter and one BSDF sample): the XML import,
-its dimension layout, and Mitsuba itself as the oracle of both.
+"""Mitsuba 3's ``direct`` integrator: the XML import, its dimension layout, and Mitsuba
+itself as the oracle of both.
 
-``direct`` is ``path`` with ``max_depth`` 2 (spec.Integrator): the same MIS weights (the
-sample fractions 1/2 cancel in the power heuristic, scaling by 1/2 is exact in float),
-emitted radiance at the camera hit, no Russian roulette; only the order of the BSDF
-sample's dimensions differs (direction before lobe choice), which the tests below read
-off Mitsuba's own calls.
+With one emitter and one BSDF sample ``direct`` is ``path`` with ``max_depth`` 2
+(spec.Integrator): the same MIS weights (the sample fractions 1/2 cancel in the power
+heuristic, scaling by 1/2 is exact in float), emitted radiance at the camera hit, no
+Russian roulette; only the order of the BSDF sample's dimensions differs (direction
+before lobe choice), which the tests below read off Mitsuba's own calls.  Other counts
+(``emitter_samples`` light and ``bsdf_samples`` BSDF samples, MIS weights with the
+sample fractions) are checked against Mitsuba's converged image of the same file.
 """
 
 from __future__ import annotations
@@ -45,6 +47,9 @@ XML = """<scene version="3.0.0">
 
 BSDF_ONLY = '<integer name="emitter_samples" value="0"/><integer name="bsdf_samples" value="1"/>'
 LIGHT_ONLY = '<integer name="emitter_samples" value="1"/><integer name="bsdf_samples" value="0"/>'
+#: the integrator block of the corpus's scenes/hello.xml: four light samples, no BSDF sample
+FOUR_LIGHT = '<integer name="emitter_samples" value="4"/><integer name="bsdf_samples" value="0"/>'
+TWO_THREE = '<integer name="emitter_samples" value="2"/><integer name="bsdf_samples" value="3"/>'
 
 
 def _xml(tmp_path, params=""):
@@ -74,15 +79,40 @@ def test_xml_direct_converts(tmp_path):
 
 
 @pytest.mark.parametrize(
+    "params, counts",
+    [
+        (FOUR_LIGHT, (4, 0)),
+        (TWO_THREE, (2, 3)),
+        ('<integer name="shading_samples" value="3"/>', (3, 3)),  # the default of both
+        ('<integer name="bsdf_samples" value="2"/>', (1, 2)),  # emitter_samples: shading_samples' 1
+    ],
+)
+def test_xml_direct_sample_counts(tmp_path, params, counts):
+    # Mitsuba's own defaults: shading_samples (default 1) for the count not given
+    sc = load_scene(_xml(tmp_path, params))
+    i = sc.integrator
+    assert (i.type, i.max_depth, i.emitter_samples, i.bsdf_samples) == ("direct", 2, *counts)
+    d = i.to_dict()
+    assert (d.get("emitter_samples", 1), d.get("bsdf_samples", 1)) == counts
+    # the Mitsuba conversion passes the counts on to Mitsuba's direct
+    from harness.renderers.mitsuba.conversion import integrator_dict
+
+    m = integrator_dict(i)
+    assert (m["type"], m["emitter_samples"], m["bsdf_samples"], m["hide_emitters"]) == ("direct", *counts, False)
+
+
+@pytest.mark.parametrize(
     "params, key",
     [
-        ('<integer name="emitter_samples" value="4"/><integer name="bsdf_samples" value="0"/>', "emitter_samples"),
-        ('<integer name="emitter_samples" value="0"/><integer name="bsdf_samples" value="2"/>', "bsdf_samples"),
-        ('<integer name="shading_samples" value="2"/>', "emitter_samples"),
+        ('<integer name="emitter_samples" value="0"/><integer name="bsdf_samples" value="0"/>', "emitter_samples"),
+        ('<integer name="shading_samples" value="0"/>', "shading_samples"),
+        ('<integer name="emitter_samples" value="65"/>', "emitter_samples"),
+        ('<integer name="bsdf_samples" value="-1"/>', "bsdf_samples"),
+        ('<integer name="shading_samples" value="2"/><integer name="bsdf_samples" value="1"/>', "shading_samples"),
         ('<boolean name="hide_emitters" value="true"/>', "hide_emitters"),
     ],
 )
-def test_xml_direct_other_counts_are_refused_in_one_line(tmp_path, params, key):
+def test_xml_direct_refusals_are_one_line(tmp_path, params, key):
     p = _xml(tmp_path, params)
     with pytest.raises(SceneError) as e:
         load_scene(p)
@@ -103,6 +133,28 @@ def test_yaml_direct_needs_depth_2():
     assert parse_scene(d, "d.yaml", ".").integrator.max_depth == 2
 
 
+@pytest.mark.parametrize(
+    "integ, key",
+    [
+        ({"type": "direct", "emitter_samples": 4, "bsdf_samples": 0}, None),
+        ({"type": "direct", "emitter_samples": 2, "bsdf_samples": 3}, None),
+        ({"type": "direct", "emitter_samples": 0, "bsdf_samples": 0}, "integrator.emitter_samples"),
+        ({"type": "direct", "bsdf_samples": 65}, "integrator.bsdf_samples"),
+        ({"type": "path", "emitter_samples": 2}, "integrator.emitter_samples"),
+    ],
+)
+def test_yaml_direct_sample_counts(integ, key):
+    d = {"camera": CAM, "integrator": integ, "shapes": [_plane({"type": "diffuse"}), LIGHT]}
+    if key is None:
+        i = parse_scene(d, "d.yaml", ".").integrator
+        assert (i.emitter_samples, i.bsdf_samples) == (integ["emitter_samples"], integ["bsdf_samples"])
+        return
+    with pytest.raises(SceneError) as e:
+        parse_scene(d, "d.yaml", ".")
+    msg = str(e.value)
+    assert "\n" not in msg and key in msg and "allowed" in msg, msg
+
+
 def test_layout_direct_columns():
     # the light sample in offsets 0-1 (and 4), the BSDF direction in 2-3, the lobe in 4;
     # BSDF sampling only: the direction in 0-1, the lobe in 2
@@ -114,6 +166,23 @@ def test_layout_direct_columns():
     assert dims[L.BSDF_DIR : L.BSDF_DIR + 2] == [base, base + 1] and dims[L.BSDF_LOBE] == base + 2
     with pytest.raises(ValueError):
         L.vertex_dims(1, False, direct=True)
+
+
+@pytest.mark.parametrize("n_e, n_b", [(1, 1), (0, 1), (1, 0), (4, 0), (2, 3), (3, 1), (0, 3)])
+def test_layout_direct_rounds_read_mitsuba_s_dimensions(n_e, n_b):
+    # Mitsuba draws the n_e light samples (2D each), then per BSDF sample its direction
+    # (2D) and lobe (1D): 2 n_e + 3 n_b dimensions, each in exactly one role here
+    rounds = [L.direct_offsets(r, n_e, n_b) for r in range(max(n_e, n_b))]
+    light = [o for r, c in enumerate(rounds) if r < n_e for o in c[: L.LIGHT_POINT + 1]]
+    bsdf = [o for r, c in enumerate(rounds) if r < n_b for o in (*c[L.BSDF_DIR : L.BSDF_DIR + 2], c[L.BSDF_LOBE])]
+    assert light == list(range(2 * n_e)) and bsdf == list(range(2 * n_e, 2 * n_e + 3 * n_b))
+    # the light point's second coordinate: BSDF sample r's lobe offset where there is
+    # one, past Mitsuba's dimensions where not; a different one in every round
+    third = [c[L.LIGHT_POINT + 1] for r, c in enumerate(rounds) if r < n_e]
+    assert third == [2 * n_e + 3 * r + 2 for r in range(n_e)]
+    assert all(t >= 2 * n_e + 3 * n_b for r, t in enumerate(third) if r >= n_b)
+    with pytest.raises(ValueError):
+        L.direct_offsets(max(n_e, n_b), n_e, n_b)
 
 
 # -- Mitsuba as the oracle ------------------------------------------------------------------
@@ -219,13 +288,36 @@ def test_mitsuba_direct_is_path_depth_2_with_the_layout_s_dimensions(mitsuba_llv
     assert rel < 1e-5, rel
 
 
+@pytest.mark.mitsuba
+@pytest.mark.parametrize("n_e, n_b", [(4, 0), (2, 3), (0, 2)])
+def test_mitsuba_direct_draws_the_layout_s_dimensions(mitsuba_llvm, tmp_path, n_e, n_b):
+    # Mitsuba's calls after the film position: its n_e light samples (2D each), then
+    # each BSDF sample's direction (2D) before its lobe (1D): layout.direct_offsets
+    mi = mitsuba_llvm._mitsuba()
+    from harness.scenes.mitsuba_xml import original_scene_text
+
+    scene = mi.load_string(original_scene_text(_xml(tmp_path)), optimize=False)
+    log, cls = _calls_and_permuted(mi, {})
+    mi.register_sampler("sb_test_counts", lambda p: cls(p))
+    sensor = mi.load_dict({"type": "perspective", "sampler": {"type": "sb_test_counts"}})
+    integ = mi.load_dict({"type": "direct", "emitter_samples": n_e, "bsdf_samples": n_b})
+    mi.render(scene, sensor=sensor, integrator=integ, spp=4)
+    assert log == [2] + [2] * n_e + [2, 1] * n_b
+
+
 @pytest.mark.slow
 @pytest.mark.mitsuba
-@pytest.mark.parametrize("params", ["", BSDF_ONLY, LIGHT_ONLY], ids=["both", "bsdf-only", "light-only"])
+@pytest.mark.parametrize(
+    "params",
+    ["", BSDF_ONLY, LIGHT_ONLY, FOUR_LIGHT, TWO_THREE],
+    ids=["both", "bsdf-only", "light-only", "4-light-0-bsdf", "2-light-3-bsdf"],
+)
 def test_direct_image_agrees_with_mitsuba_rendering_the_file(tmp_path, params):
-    # an area light, a point light (delta: weight 1; unseen by BSDF sampling only), a
-    # rough conductor (both strategies matter) and a diffuse box; 512 spp x 8 batches,
-    # the means' s.e. < 0.3 %
+    # an area light, a point light (delta: weight 1 per light sample whatever their
+    # count, as Mitsuba 3.9 weighs it, so 4 light samples count it 4 times; unseen by
+    # BSDF sampling only), a rough conductor (both strategies matter, their MIS weights
+    # with the sample fractions 2/5 and 3/5 in 2-light-3-bsdf) and a diffuse box; 512 spp
+    # x 8 batches, the means' s.e. < 0.3 % (more samples per path only lower it)
     sc = load_scene(_xml(tmp_path, params))
     a = batches(get_renderer("mitsuba", scene_source="xml"), sc, 512, 8, 0)
     b = batches(get_renderer("embree"), sc, 512, 8, 100)

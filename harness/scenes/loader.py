@@ -107,6 +107,7 @@ from .spec import (
     AIR_IOR,
     BLEND_ALLOWED,
     FAR_CLIP,
+    MAX_DIRECT_SAMPLES,
     MICROFACET_DISTRIBUTIONS,
     NEAR_CLIP,
     PERTURBABLE,
@@ -1262,9 +1263,13 @@ def parse_scene(data, source: str, base_dir: Path, *, resolution=None, max_depth
     n_em = ctx.integer(integ.get("emitter_samples", 1), "integrator.emitter_samples", lo=0)
     n_bsdf = ctx.integer(integ.get("bsdf_samples", 1), "integrator.bsdf_samples", lo=0)
     for k, n in (("emitter_samples", n_em), ("bsdf_samples", n_bsdf)):
-        if n > 1 or (n != 1 and itype != "direct") or n_em + n_bsdf == 0:
+        if itype != "direct" and n != 1:
+            raise ctx.error(f"integrator.{k}", f"got {n}", allowed="1 (other counts with type direct)")
+        if n > MAX_DIRECT_SAMPLES or n_em + n_bsdf == 0:
             raise ctx.error(
-                f"integrator.{k}", f"got {n}", allowed="1, or 0 for one of the two with type direct (one strategy)"
+                f"integrator.{k}",
+                f"got {n} (emitter_samples {n_em}, bsdf_samples {n_bsdf})",
+                allowed=f"0 to {MAX_DIRECT_SAMPLES}, not both 0",
             )
     md = ctx.integer(integ.get("max_depth", 2 if itype == "direct" else 8), "integrator.max_depth", lo=-1)
     rr = ctx.integer(integ.get("rr_depth", 5), "integrator.rr_depth", lo=1)

@@ -20,8 +20,9 @@ Supported (``docs/SCENES.md`` has the table):
 element                plugins and parameters
 =====================  ==========================================================
 ``integrator``         ``path`` (``max_depth``, ``rr_depth``; ``hide_emitters``
-                       false), ``direct`` (one emitter and one BSDF sample, or
-                       one of them only; ``hide_emitters`` false), ``moment`` around one of them
+                       false), ``direct`` (``emitter_samples``, ``bsdf_samples``,
+                       ``shading_samples``: 0 to 64, not both 0; ``hide_emitters``
+                       false), ``moment`` around one of them
 ``sensor``             ``perspective``, ``thinlens`` (``fov``, ``fov_axis``,
                        ``focal_length``, ``aperture_radius``, ``focus_distance``,
                        ``near_clip``, ``far_clip``, ``to_world``); ``film``
@@ -76,7 +77,7 @@ import numpy as np
 from harness import SceneError
 
 from . import limits, mitsuba_parse as mp
-from .spec import BLEND_ALLOWED, PERTURBABLE, blend_refusal
+from .spec import BLEND_ALLOWED, MAX_DIRECT_SAMPLES, PERTURBABLE, blend_refusal
 
 #: Mitsuba 3.9's defaults of the parameters the converter reads from the parsed file
 #: itself (the others are read from the loaded plugin); a test compares each with the
@@ -994,9 +995,8 @@ class _Reader:
                 raise self.error(node, "moment needs one nested <integrator>")
             return self.integrator(p["#integrator"], out)
         if typ == "direct":
-            # one emitter and one BSDF sample: path with max_depth 2, its BSDF sample's
-            # dimensions in direct's order (spec.Integrator); other counts would need
-            # several shadow and BSDF rays at the first vertex and MIS weights of their own
+            # Mitsuba's direct: emitter_samples light and bsdf_samples BSDF samples at the
+            # camera hit (spec.Integrator), shading_samples the default of both
             p = self.params(
                 node,
                 {
@@ -1008,21 +1008,31 @@ class _Reader:
             )
             if p.get("hide_emitters", DEFAULTS["direct.hide_emitters"]):
                 raise self.error(node, "hide_emitters is not supported", allowed="false")
-            shading = int(p.get("shading_samples", DEFAULTS["direct.shading_samples"]))
-            n_em, n_bsdf = (int(p.get(k, shading)) for k in ("emitter_samples", "bsdf_samples"))
-            if (n_em, n_bsdf) not in ((1, 1), (0, 1), (1, 0)):
-                key = "emitter_samples" if n_em not in (0, 1) or n_bsdf == 1 else "bsdf_samples"
+            if "shading_samples" in p and ("emitter_samples" in p or "bsdf_samples" in p):
+                # Mitsuba's plugin refuses the file as well
                 raise self.error(
                     node,
-                    f"emitter_samples = {n_em}, bsdf_samples = {n_bsdf} is not converted",
-                    allowed=f"{key}: emitter_samples = bsdf_samples = 1 (shading_samples = 1, the default), "
-                    "or one of them 0 and the other 1",
+                    "shading_samples is given with emitter_samples or bsdf_samples",
+                    allowed="shading_samples alone, or emitter_samples and/or bsdf_samples",
                 )
-            out["integrator"] = {
-                "type": "direct",
-                **({"emitter_samples": 0} if n_em == 0 else {}),
-                **({"bsdf_samples": 0} if n_bsdf == 0 else {}),
-            }
+            shading = int(p.get("shading_samples", DEFAULTS["direct.shading_samples"]))
+            counts = {k: int(p.get(k, shading)) for k in ("emitter_samples", "bsdf_samples")}
+            allowed = f"0 to {MAX_DIRECT_SAMPLES}, emitter_samples and bsdf_samples not both 0"
+            for k, n in counts.items():
+                key = k if k in p else "shading_samples"
+                if n < 0:
+                    raise self.error(node, f"{key} = {n} is negative", allowed=f"{key}: {allowed}")
+                if n > MAX_DIRECT_SAMPLES:
+                    raise self.error(
+                        node,
+                        f"{key} = {n} is not converted (each sample is traced into Mitsuba's render kernel"
+                        " and shaded in a tracer pass of its own: spec.MAX_DIRECT_SAMPLES)",
+                        allowed=f"{key}: {allowed}",
+                    )
+            if not sum(counts.values()):
+                key = "emitter_samples" if "emitter_samples" in p else "shading_samples"
+                raise self.error(node, "no emitter and no BSDF samples", allowed=f"{key}: {allowed}")
+            out["integrator"] = {"type": "direct", **{k: n for k, n in counts.items() if n != 1}}
             out["_integrator_where"] = self.P.where(node)
             return None
         if typ != "path":

@@ -975,6 +975,14 @@ class Camera:
         return d
 
 
+#: most light or BSDF samples Mitsuba's ``direct`` may take at a hit here: Mitsuba's
+#: vectorized variants trace each of them into the render kernel (its loops over the
+#: counts run while the kernel is traced), so the kernel and its compile time grow with
+#: the count, and the tracer shades the hit once per sample; no corpus scene takes more
+#: than 4
+MAX_DIRECT_SAMPLES = 64
+
+
 @dataclass(frozen=True)
 class Integrator:
     """Path tracer settings with Mitsuba 3 ``path`` semantics.
@@ -983,29 +991,34 @@ class Integrator:
     2 = direct lighting, -1 = unbounded.  ``rr_depth``: Russian roulette starts at
     this depth.
 
-    ``type``: ``path``, or ``direct``: Mitsuba 3's ``direct`` integrator with one emitter
-    and one BSDF sample (a Mitsuba XML file's ``<integrator type="direct">``).  That is
-    the estimate of ``path`` with ``max_depth`` 2 (the same MIS weights: its 1/2 sample
-    fractions cancel in the power heuristic; emitted radiance at the camera hit; no
-    Russian roulette) with two differences: the BSDF sample's direction is drawn before
-    its lobe choice (the order the Mitsuba build evaluates the arguments of its
-    ``bsdf->sample(ctx, si, next_1d(), next_2d())``: ``layout.DIRECT_OFFSETS``), and a
-    path through a mask is never zeroed (``direct`` returns its sum unmasked, where
-    ``path``'s ``valid_ray`` drops a path that met only masks).  ``max_depth`` is 2 and
-    ``rr_depth`` unused there.  ``emitter_samples`` 0 (``bsdf_samples`` 1): Mitsuba's
-    ``direct`` with BSDF sampling only: no light samples, emitters met by the BSDF sample
-    count in full (MIS weight 1), the BSDF sample's dimensions first
-    (``layout.DIRECT_BSDF_OFFSETS``).  ``bsdf_samples`` 0 (``emitter_samples`` 1):
-    light sampling only, each light sample weighted 1, no BSDF sample (the path ends
-    after its light sample; dimensions as a ``path`` bounce's).
+    ``type``: ``path``, or ``direct``: Mitsuba 3's ``direct`` integrator (a Mitsuba XML
+    file's ``<integrator type="direct">``): emitted radiance at the camera hit, then
+    ``emitter_samples`` light samples and ``bsdf_samples`` BSDF samples there (each
+    0 to :data:`MAX_DIRECT_SAMPLES`, not both 0), no Russian roulette, ``max_depth`` 2,
+    ``rr_depth`` unused.  Mitsuba's weights: with ``n_e`` light and ``n_b`` BSDF
+    samples of densities ``p_l``, ``p_b``, a light sample weighs
+    mis(n_e p_l, n_b p_b) / n_e and a BSDF sample that meets an emitter
+    mis(n_b p_b, n_e p_l) / n_b (the power heuristic of the densities times the sample
+    fractions; 1 / n_b after a delta lobe, 1 / n_e with no BSDF samples, 1 / n_b with
+    no light samples); a sample of a delta light (point, spot, directional, projector)
+    weighs 1 whatever ``n_e``, as Mitsuba 3.9's ``direct`` weights it, so with ``n_e``
+    above 1 such a light counts ``n_e`` times (Mitsuba's own result, kept for the
+    comparison).  One of each (the default) is the estimate of ``path`` with
+    ``max_depth`` 2 (the fractions cancel in the power heuristic) with two differences:
+    the BSDF sample's direction is drawn before its lobe choice (the order the Mitsuba
+    build evaluates the arguments of its ``bsdf->sample(ctx, si, next_1d(), next_2d())``),
+    and a path through a mask is never zeroed (``direct`` returns its sum unmasked,
+    where ``path``'s ``valid_ray`` drops a path that met only masks).  The dimensions:
+    all light samples (2D each), then each BSDF sample's direction (2D) and lobe (1D),
+    as Mitsuba draws them (``layout.direct_offsets``).
     """
 
     max_depth: int = 8
     rr_depth: int = 5
     type: str = "path"
-    #: ``direct`` only: light samples at the first vertex (1, or 0: BSDF sampling only)
+    #: ``direct`` only: light samples at the first vertex (0 to MAX_DIRECT_SAMPLES)
     emitter_samples: int = 1
-    #: ``direct`` only: BSDF samples at the first vertex (1, or 0: light sampling only)
+    #: ``direct`` only: BSDF samples at the first vertex (0 to MAX_DIRECT_SAMPLES)
     bsdf_samples: int = 1
 
     def to_dict(self) -> dict:

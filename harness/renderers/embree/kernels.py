@@ -420,6 +420,9 @@ def sample_emitter(
     hy=ZERO,
     hz=ZERO,
     light_only=False,
+    weighted=False,
+    value_scale=ONE,
+    pdf_scale=ONE,
 ):
     """Next-event sample from shading point o: a uniformly chosen emitter (Mitsuba's
     ``Scene::sample_emitter``), then a point / direction on it.
@@ -442,7 +445,10 @@ def sample_emitter(
     RAY_EPS / z, 0.1 % for a projector 1 away.  ``light_only`` (Mitsuba's ``direct``
     without BSDF samples: MIS weight 1): an area or environment sample comes back as a
     delta one, its value divided by its density and ``pdf`` 1, so every caller weights
-    it 1.
+    it 1.  ``weighted`` (Mitsuba's ``direct`` with other sample counts, its weights as
+    :func:`_shade_kernel` explains): an area or environment sample's value comes back
+    times ``value_scale`` and its density times ``pdf_scale`` (with ``light_only``: its
+    value times ``value_scale`` over its density); delta samples are left as they are.
     """
     n_em = st.num_emitters
     e = min(int(np.float64(uc) * n_em), n_em - 1)
@@ -475,6 +481,8 @@ def sample_emitter(
         pdf_em = pdf_em / cos_l
         if light_only:
             inv_pdf = ONE / pdf_em if valid else ZERO
+            if weighted:
+                inv_pdf = inv_pdf * value_scale
             return (
                 valid,
                 wx,
@@ -486,6 +494,19 @@ def sample_emitter(
                 lt[li, 15] * inv_pdf,
                 ONE,
                 True,
+            )
+        if weighted:
+            return (
+                valid,
+                wx,
+                wy,
+                wz,
+                dist * ONE_MINUS_SHADOW_EPS,
+                lt[li, 13] * value_scale,
+                lt[li, 14] * value_scale,
+                lt[li, 15] * value_scale,
+                pdf_em * pdf_scale,
+                False,
             )
         return (valid, wx, wy, wz, dist * ONE_MINUS_SHADOW_EPS, lt[li, 13], lt[li, 14], lt[li, 15], pdf_em, False)
     if delta_lights and e < st.num_area + st.point_table.shape[0]:
@@ -591,7 +612,12 @@ def sample_emitter(
     e0, e1, e2 = env_radiance(dx, dy, dz, st)
     if light_only:
         inv_pdf = np.float32(n_em) / pdf if pdf > ZERO else ZERO
+        if weighted:
+            inv_pdf = inv_pdf * value_scale
         return (pdf > ZERO, dx, dy, dz, np.float32(np.inf), e0 * inv_pdf, e1 * inv_pdf, e2 * inv_pdf, ONE, True)
+    if weighted:
+        w0, w1, w2 = e0 * value_scale, e1 * value_scale, e2 * value_scale
+        return (pdf > ZERO, dx, dy, dz, np.float32(np.inf), w0, w1, w2, pdf / np.float32(n_em) * pdf_scale, False)
     return (pdf > ZERO, dx, dy, dz, np.float32(np.inf), e0, e1, e2, pdf / np.float32(n_em), False)
 
 
@@ -1458,6 +1484,7 @@ def _shade_kernel(
     smooth_lights: bool = False,
     textured_alpha: bool = False,
     light_only: bool = False,
+    light_weights: tuple = (1.0, 1.0),
 ):
     """The :func:`shade` kernel compiled for a kind of scene: the code of the materials
     whose bit ``1 << MAT_*`` is set in ``materials``, of masks (``mask``), of smooth
@@ -1470,6 +1497,15 @@ def _shade_kernel(
     Each branch left out is one the scene's lanes never take, so every variant computes
     the same bits; the smaller loop is faster (Cornell box: see docs/PERFORMANCE.md).
     Numba freezes the flags (closure constants) and caches each variant on its own.
+
+    ``light_weights`` (value, density) scale the area and environment light samples
+    (Mitsuba's ``direct`` with ``n_e`` emitter and ``n_b`` BSDF samples: (1 / n_b,
+    n_e / n_b), or with ``light_only`` (1 / n_e, unused)).  Its light sample's weight
+    is the power heuristic of the densities times the sample counts over ``n_e``,
+    mis(n_e p_l, n_b p_b) / n_e; the callers' mis(p, p_b) / p of the scaled density
+    p = p_l n_e / n_b times the value scale 1 / n_b is that.  A delta light's sample
+    keeps weight 1 whatever the counts, as Mitsuba 3.9's ``direct`` weights it (each of
+    its ``n_e`` samples in full).  (1, 1), the default, leaves the code out.
     """
     THIN = bool(materials >> MAT_THIN_DIELECTRIC & 1)
     DIELECTRIC = bool(materials >> MAT_DIELECTRIC & 1)
@@ -1486,6 +1522,8 @@ def _shade_kernel(
     LTEX = bool(light_textures)
     TEX_ALPHA = bool(textured_alpha)
     LONLY = bool(light_only)  # Mitsuba's direct without BSDF samples: light samples weighted 1
+    LWEIGHT = tuple(light_weights) != (1.0, 1.0)
+    LW_VALUE, LW_PDF = (np.float32(w) for w in light_weights)
 
     @_jit
     def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame):
@@ -1710,6 +1748,9 @@ def _shade_kernel(
                     py,
                     pz,
                     LONLY,
+                    LWEIGHT,
+                    LW_VALUE,
+                    LW_PDF,
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1784,6 +1825,9 @@ def _shade_kernel(
                     py,
                     pz,
                     LONLY,
+                    LWEIGHT,
+                    LW_VALUE,
+                    LW_PDF,
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1870,6 +1914,9 @@ def _shade_kernel(
                     py,
                     pz,
                     LONLY,
+                    LWEIGHT,
+                    LW_VALUE,
+                    LW_PDF,
                 )
                 if valid:
                     wox = sx_ * wx + sy_ * wy + sz_ * wz
@@ -1968,6 +2015,9 @@ def _shade_kernel(
                 py,
                 pz,
                 LONLY,
+                LWEIGHT,
+                LW_VALUE,
+                LW_PDF,
             )
             cos_x = nx * wx + ny * wy + nz * wz
             if valid and cos_x > ZERO and opac > ZERO:
@@ -2038,6 +2088,7 @@ def shade_kernel(
     smooth_lights: bool = False,
     textured_alpha: bool = False,
     light_only: bool = False,
+    light_weights: tuple = (1.0, 1.0),
 ):
     """The compiled :func:`shade` variant for these scene features (built once per process)."""
     return _shade_kernel(
@@ -2051,16 +2102,18 @@ def shade_kernel(
         smooth_lights,
         textured_alpha,
         light_only,
+        light_weights,
     )
 
 
 _NO_FRAME = np.zeros((0, 3), np.float32)
 
 
-def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame=None, light_only=False):
+def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame=None, light_only=False, light_weights=(1.0, 1.0)):
     """:func:`_shade_kernel`'s ``shade`` for the scene of ``st`` (its materials, masks,
     smooth meshes, kinds of lights, one-sided materials, normal or bump maps, light
-    textures and textured roughness)."""
+    textures and textured roughness) and Mitsuba's ``direct`` (``light_only``,
+    ``light_weights``)."""
     kernel = shade_kernel(
         st.materials,
         st.has_mask,
@@ -2072,6 +2125,7 @@ def shade(m, ps, u, tex_albedo, st, sr, tex_opacity, tex_frame=None, light_only=
         st.smooth_lights,
         st.textured_alpha,
         light_only,
+        tuple(light_weights),
     )
     return kernel(m, ps, u, tex_albedo, st, sr, tex_opacity, _NO_FRAME if tex_frame is None else tex_frame)
 

@@ -38,25 +38,33 @@ block the same role; Mitsuba spends offsets 0-1 on the emitter sample (choice re
 from the first value) and 2 on the lobe choice, which is where the tracer's dielectric
 reads it.
 
-Mitsuba's ``direct`` integrator (one emitter and one BSDF sample, ``spec.Integrator``
-``type: direct``) has only vertex 0 and draws its BSDF sample's direction before its
-lobe choice (its ``bsdf->sample(ctx, si, next_1d(), next_2d())`` as the Mitsuba build
-evaluates the arguments: last first), so there the columns read the offsets of
-:data:`DIRECT_OFFSETS`::
+Mitsuba's ``direct`` integrator (``spec.Integrator`` ``type: direct``) has only vertex 0.
+It draws, after the camera's dimensions, its ``emitter_samples`` light samples (2D each),
+then its ``bsdf_samples`` BSDF samples, each its direction (2D) before its lobe choice
+(1D: its ``bsdf->sample(ctx, si, next_1d(), next_2d())`` as the Mitsuba build evaluates
+the arguments, last first).  With ``n_e`` light and ``n_b`` BSDF samples, at offsets from
+vertex 0's base (:func:`direct_offsets`)::
 
-    column 0, 1, 2 (LIGHT_CHOICE, LIGHT_POINT)  offsets 0, 1, 4
-    column 2       (BSDF_LOBE)                  offset 4
-    column 3, 4    (BSDF_DIR)                   offsets 2, 3
+    light sample i   offsets 2 i, 2 i + 1          (Mitsuba's 2D emitter sample)
+    BSDF sample j    offsets 2 n_e + 3 j, + 1      direction
+                     offset  2 n_e + 3 j + 2       lobe choice
 
-Mitsuba's light sample is offsets 0-1 and its BSDF direction offsets 2-3, as here;
-the light point's second coordinate shares offset 4 with the lobe choice, as offset 2
-does on a ``path`` bounce.  No Russian roulette.  With BSDF sampling only
-(``emitter_samples`` 0) Mitsuba draws the BSDF direction at offsets 0-1 and the lobe at
-2 (:data:`DIRECT_BSDF_OFFSETS`); the light columns then read offsets 3-4 and the light
-sample is not used.  With light sampling only (``bsdf_samples`` 0) Mitsuba draws the
-light sample at offsets 0-1 only; the columns read :data:`DIRECT_OFFSETS` (the light
-point's second coordinate at offset 4, which Mitsuba does not draw there; the BSDF
-columns are drawn and not used).
+The tracer shades vertex 0 in ``max(n_e, n_b)`` rounds, round ``r`` taking light sample
+``r`` (if ``r < n_e``) and BSDF sample ``r`` (if ``r < n_b``) in one sample array of a
+bounce's five columns::
+
+    column 0, 1 (LIGHT_CHOICE, LIGHT_POINT)  offsets 2 r, 2 r + 1
+    column 2    (BSDF_LOBE, LIGHT_POINT + 1) offset 2 n_e + 3 r + 2
+    column 3, 4 (BSDF_DIR)                   offsets 2 n_e + 3 r, + 1
+
+The light point's second coordinate shares the lobe's offset, as offset 2 does on a
+``path`` bounce; for ``r >= n_b`` Mitsuba draws no dimension there (and the BSDF
+columns are drawn and not used).  A round without a light sample (``r >= n_e``) reads
+offsets ``2 n_e + 3 r + 3``, ``+ 4`` in columns 0-1, not used.  One emitter and one BSDF
+sample (the default) is :data:`DIRECT_OFFSETS`: the light sample at 0-1 (and 4), the
+BSDF direction at 2-3, the lobe at 4; BSDF sampling only (``n_e`` 0, ``n_b`` 1)
+:data:`DIRECT_BSDF_OFFSETS`; light sampling only (1, 0) :data:`DIRECT_OFFSETS` again.
+No Russian roulette.
 
 Plastics and rough dielectrics both sample a light and choose a lobe, so their offset 2 serves as the light
 point's second coordinate and as the lobe choice.  The two uses enter different terms
@@ -95,25 +103,46 @@ def bounce_offsets(russian_roulette: bool) -> range:
     return range(BOUNCE_STRIDE if russian_roulette else RUSSIAN_ROULETTE)
 
 
+def direct_offsets(round_: int, emitter_samples: int = 1, bsdf_samples: int = 1) -> tuple[int, ...]:
+    """Offset from vertex 0's base read by each column of round ``round_``'s sample array
+    under Mitsuba's ``direct`` with these counts (the module docstring's table)."""
+    n_e, n_b = int(emitter_samples), int(bsdf_samples)
+    if n_e < 0 or n_b < 0 or not 0 <= round_ < max(n_e, n_b):
+        raise ValueError(f"no round {round_} of direct with {n_e} emitter and {n_b} BSDF samples")
+    bsdf = 2 * n_e + 3 * round_  # the round's BSDF direction (Mitsuba draws it if round_ < n_b)
+    light = (2 * round_, 2 * round_ + 1) if round_ < n_e else (bsdf + 3, bsdf + 4)
+    return (*light, bsdf + 2, bsdf, bsdf + 1)
+
+
 #: offset read by each column of vertex 0's sample array under Mitsuba's ``direct``
+#: with one emitter and one BSDF sample (and with light sampling only)
 DIRECT_OFFSETS = (0, 1, 4, 2, 3)
 # the same five offsets as a path bounce without Russian roulette, another order
 assert sorted(DIRECT_OFFSETS) == list(range(RUSSIAN_ROULETTE))
+assert DIRECT_OFFSETS == direct_offsets(0) == direct_offsets(0, 1, 0)
 
 
 #: the same for Mitsuba's ``direct`` with BSDF sampling only (``emitter_samples`` 0)
 DIRECT_BSDF_OFFSETS = (3, 4, 2, 0, 1)
 assert sorted(DIRECT_BSDF_OFFSETS) == list(range(RUSSIAN_ROULETTE))
+assert DIRECT_BSDF_OFFSETS == direct_offsets(0, 0, 1)
+
+
+def direct_dims(round_: int, emitter_samples: int = 1, bsdf_samples: int = 1, lens: bool = False) -> list[int]:
+    """The dimensions of round ``round_``'s sample array under Mitsuba's ``direct``, column by column."""
+    base = bounce_base(lens)
+    return [base + o for o in direct_offsets(round_, emitter_samples, bsdf_samples)]
 
 
 def vertex_dims(
     vertex: int, russian_roulette: bool, lens: bool = False, direct: bool = False, emitter_samples: int = 1
 ) -> list[int]:
-    """The dimensions of vertex ``vertex``'s sample array, column by column."""
+    """The dimensions of vertex ``vertex``'s sample array, column by column (``direct``:
+    its first round with ``emitter_samples`` light samples and one BSDF sample)."""
     if direct:
         if vertex != 0 or russian_roulette:
             raise ValueError("the direct integrator samples vertex 0 only, without Russian roulette")
-        return [bounce_dim(0, o, lens) for o in (DIRECT_OFFSETS if emitter_samples else DIRECT_BSDF_OFFSETS)]
+        return direct_dims(0, emitter_samples, 1, lens)
     return [bounce_dim(vertex, o, lens) for o in bounce_offsets(russian_roulette)]
 
 

@@ -976,10 +976,7 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
     no_tex = np.empty((0, 3), f32)
     no_op = np.empty(0, f32)
     max_depth = 2 if direct else integrator.max_depth
-    rr_depth = max_depth + 1 if direct else integrator.rr_depth
-    n_light_samples = getattr(integrator, "emitter_samples", 1) if direct else 1
-    # Mitsuba's direct without BSDF samples: light samples weighted 1, no continuation
-    light_only = direct and getattr(integrator, "bsdf_samples", 1) == 0
+    rr_depth = integrator.rr_depth
     depth = 0
     live = n
     # rays that may hit before the near-clip plane (ortho rays start on it)
@@ -997,23 +994,91 @@ def trace_chunk(sd: SceneData, camera, integrator, sampler, pixel, index, stats:
             break
         if not m:
             break
+        if direct:
+            _direct_vertex(sd, integrator, sampler, lens, m, ps, shadow, out, stats)
+            break
         # one sample_dims call per bounce (samplers share per-lane work between dims);
         # Russian roulette's dimension is read only where it is used
         use_rr = depth + 1 >= rr_depth
-        u = sampler.sample_dims(ps.pixel[:m], ps.index[:m], L.vertex_dims(depth, use_rr, lens, direct, n_light_samples))
+        u = sampler.sample_dims(ps.pixel[:m], ps.index[:m], L.vertex_dims(depth, use_rr, lens))
         tex = sd.texture_albedo(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.has_checker else no_tex
         op = sd.texture_opacity(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.opacity_textures else no_op
         fr = sd.texture_frame(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.perturbed else None
-        ns = K.shade(m, ps, u, tex, tables, shadow, op, fr, light_only)
-        if not n_light_samples:
-            # Mitsuba's direct with BSDF sampling only: no light sample, and an emitter
-            # the BSDF sample meets counts in full (as after a delta BSDF)
-            ns = 0
-            ps.prev_delta[:m] = 1
+        ns = K.shade(m, ps, u, tex, tables, shadow, op, fr)
         occ = sd.occluded(shadow.org[:ns], shadow.dir[:ns], shadow.tfar[:ns], stats) if ns else shadow.lane[:0]
         depth += 1
         live = K.finish(m, ns, occ, shadow, use_rr, u, ps, out, sd.has_mask)
-        if light_only:
-            K.retire(live, ps, out, no_op)
-            break
     return out
+
+
+def _direct_vertex(sd: SceneData, integrator, sampler, lens: bool, m: int, ps, shadow, out, stats) -> None:
+    """Mitsuba's ``direct`` at the first ``m`` paths' camera hits (``spec.Integrator``).
+
+    ``out`` holds their emitted radiance seen from the camera (``ps.acc``); this adds
+    ``emitter_samples`` light samples and ``bsdf_samples`` BSDF samples, shaded in
+    ``max(emitter_samples, bsdf_samples)`` rounds of one light and one BSDF sample
+    each (:func:`layout.direct_offsets`), every round from the camera hit.  Mitsuba's
+    weights: a light sample's mis(n_e p_l, n_b p_b) / n_e (the kernel's
+    ``light_weights``; 1 for a delta light, whatever n_e), a BSDF sample's
+    mis(n_b p_b, n_e p_l) / n_b (its density scaled by n_b / n_e, its throughput by
+    1 / n_b; 1 / n_b after a delta lobe); with n_e = 0 a BSDF sample meets emitters
+    with weight 1 / n_b, with n_b = 0 a light sample weighs 1 / n_e.  One emitter and
+    one BSDF sample leave every scale 1 (no code): the estimate of ``path`` with
+    ``max_depth`` 2.
+    """
+    from . import kernels as K
+
+    f32 = np.float32
+    tables = sd.tables
+    no_op = np.empty(0, f32)
+    n_e = int(getattr(integrator, "emitter_samples", 1))
+    n_b = int(getattr(integrator, "bsdf_samples", 1))
+    if n_e < 0 or n_b < 0 or n_e + n_b == 0:
+        raise ValueError(f"direct needs emitter_samples, bsdf_samples >= 0, not both 0 (got {n_e}, {n_b})")
+    light_only = n_b == 0
+    if light_only:
+        weights = (1.0 / n_e, 1.0)
+    elif n_e:
+        weights = (1.0 / n_b, n_e / n_b)
+    else:
+        weights = (1.0, 1.0)  # its light samples are not used
+    pdf_ratio = f32(n_b / n_e) if n_e else f32(1)
+    tex = sd.texture_albedo(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.has_checker else np.empty((0, 3), f32)
+    op = sd.texture_opacity(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.opacity_textures else no_op
+    fr = sd.texture_frame(ps.tri[:m], ps.bu[:m], ps.bv[:m]) if sd.perturbed else None
+    rounds = max(n_e, n_b)
+    # every round starts from the camera hits: the first adds to `out`, the others
+    # gather into `part` (their paths start without the camera hit's emission)
+    start = [a[:m].copy() for a in ps] if rounds > 1 else None
+    part = np.zeros_like(out) if rounds > 1 else out
+    for r in range(rounds):
+        target = out if r == 0 else part
+        if r:
+            for a, saved in zip(ps, start):
+                a[:m] = saved
+            ps.acc[:m] = 0
+            part[:] = 0
+        u = sampler.sample_dims(ps.pixel[:m], ps.index[:m], L.direct_dims(r, n_e, n_b, lens))
+        ns = K.shade(m, ps, u, tex, tables, shadow, op, fr, light_only, weights)
+        if r >= n_e:
+            ns = 0  # no light sample in this round
+        if r < n_b:
+            if not n_e:
+                # BSDF sampling only: an emitter the BSDF sample meets counts in full
+                # (as after a delta BSDF), times 1 / n_b
+                ps.prev_delta[:m] = 1
+            elif n_b != n_e:
+                ps.prev_pdf[:m] *= pdf_ratio  # read only after a non-delta lobe
+            if n_b > 1:
+                ps.beta[:m] *= f32(1 / n_b)
+        occ = sd.occluded(shadow.org[:ns], shadow.dir[:ns], shadow.tfar[:ns], stats) if ns else shadow.lane[:0]
+        live = K.finish(m, ns, occ, shadow, False, u, ps, target, sd.has_mask)
+        if r >= n_b:
+            K.retire(live, ps, target, no_op)  # no BSDF sample in this round
+        elif live:
+            prim = sd.intersect(ps.O[:live], ps.D[:live], stats)
+            hit = K.hits(live, prim, 1, ps, target, tables)
+            op_hit = sd.texture_opacity(ps.tri[:hit], ps.bu[:hit], ps.bv[:hit]) if sd.has_mask else no_op
+            K.retire(hit, ps, target, op_hit)
+        if r:
+            out += part

@@ -8,8 +8,8 @@ reflectance textured), normal and bump maps around them, a ``blendbsdf`` of two 
 dielectrics (interfaces, not wrapped; rough ones' roughness textured); one-sided area, point, spot, directional,
 constant and envmap emitters, spot textures and projectors; a ``perspective``, ``thinlens`` or ``orthographic``
 sensor with an ``hdrfilm`` and a **box** reconstruction filter; the ``path``
-integrator with the scene's ``max_depth``/``rr_depth``, or ``direct`` (one emitter and
-one BSDF sample) where the scene's integrator is.
+integrator with the scene's ``max_depth``/``rr_depth``, or ``direct`` (its ``emitter_samples``
+and ``bsdf_samples``) where the scene's integrator is.
 """
 
 from __future__ import annotations
