@@ -179,6 +179,22 @@ def test_render_test_statistic():
     assert not render_test(ref * 1.05, spp, ref, var)["passed"]  # z = 0.01..0.05 / 0.005
 
 
+def test_means_check_takes_a_channel_black_in_both_images_as_agreeing():
+    """A channel that is exactly 0 in both references (scenes/hello.xml: a yellow teapot
+    under white point lights, blue 0) has no ratio; it agrees, a channel 0 in one only
+    does not, and the other channels still need their ratio within MEAN_RTOL."""
+    from harness.survey.checks import MEAN_RTOL, means_agree
+
+    a = np.zeros((2, 2, 3))
+    a[..., :2] = 0.5
+    assert means_agree([1.0, 1.0, float("nan")], a, a)
+    b = a.copy()
+    b[0, 0, 2] = 0.1  # blue in one image only
+    assert not means_agree([1.0, 1.0, float("nan")], a, b)
+    assert not means_agree([1.0, 1.0, 0.0], b, a)
+    assert not means_agree([1.0, 1 + 2 * MEAN_RTOL, float("nan")], a, a)
+
+
 def _run_config(tmp_path, scene: Path) -> Path:
     cfg = tmp_path / "run.yaml"
     cfg.write_text(f"""experiment: xml-check

@@ -303,6 +303,19 @@ def compare_conversion(scene, mxml, conv, orig, spp: int, seed: int = 0) -> dict
     return out
 
 
+def means_agree(ratios, mean_a, mean_b) -> bool:
+    """Every channel's mean ratio within :data:`MEAN_RTOL` of 1, or the channel 0 in both
+    images (a scene with no blue light: both renderers give exactly 0 there, whose
+    ratio is undefined)."""
+    ma, mb = np.asarray(mean_a, np.float64), np.asarray(mean_b, np.float64)
+    return bool(
+        all(
+            (np.isfinite(r) and abs(r - 1) <= MEAN_RTOL) or (not ma[..., c].any() and not mb[..., c].any())
+            for c, r in enumerate(ratios)
+        )
+    )
+
+
 def _reference(renderer, scene, sampler: str, spp: int, batches: int):
     from harness.metrics.reference import Reference
 
@@ -416,7 +429,7 @@ def survey_scene(path, settings: Settings, image_dir: Path | None = None) -> dic
         row.update({f"mean_ratio_{c}": r for c, r in zip("rgb", ratios)})
         row["z4_share"] = ag["z4_share"]
         row["agreement_spp"] = ra.spp * ra.batches
-        row["means_ok"] = bool(all(np.isfinite(r) and abs(r - 1) <= MEAN_RTOL for r in ratios))
+        row["means_ok"] = means_agree(ratios, ra.mean, rb.mean)
         row["agreement_ok"] = bool(row["means_ok"] and ag["z4_share"] >= Z4_SHARE)
 
     # Mitsuba's render test against the folder's committed references
