@@ -52,9 +52,9 @@ FOUR_LIGHT = '<integer name="emitter_samples" value="4"/><integer name="bsdf_sam
 TWO_THREE = '<integer name="emitter_samples" value="2"/><integer name="bsdf_samples" value="3"/>'
 
 
-def _xml(tmp_path, params=""):
+def _xml(tmp_path, params="", extra=""):
     p = tmp_path / "direct.xml"
-    p.write_text(XML.format(params=params))
+    p.write_text(XML.format(params=params).replace("</scene>", extra + "</scene>"))
     return p
 
 
@@ -305,20 +305,37 @@ def test_mitsuba_direct_draws_the_layout_s_dimensions(mitsuba_llvm, tmp_path, n_
     assert log == [2] + [2] * n_e + [2, 1] * n_b
 
 
+#: a constant environment (light samples and BSDF samples that escape), a glass sphere (a
+#: delta BSDF: no light sample, its BSDF samples weighted 1 / bsdf_samples) and a rough
+#: plastic (a lobe choice), added to XML for one of the counts below
+GLASS_ENV = """    <emitter type="constant"><rgb name="radiance" value="0.3"/></emitter>
+    <shape type="sphere"><point name="center" x="-0.5" y="0.3" z="0.4"/><float name="radius" value="0.25"/>
+        <bsdf type="dielectric"/></shape>
+    <shape type="rectangle">
+        <transform name="to_world"><scale value="0.3"/><rotate x="1" angle="-90"/><translate x="0.6" y="0.02" z="0.5"/>
+        </transform>
+        <bsdf type="roughplastic"><float name="alpha" value="0.2"/><rgb name="diffuse_reflectance" value="0.2, 0.5, 0.3"/>
+        </bsdf>
+    </shape>
+"""
+THREE_ONE = '<integer name="emitter_samples" value="3"/><integer name="bsdf_samples" value="1"/>'
+
+
 @pytest.mark.slow
 @pytest.mark.mitsuba
 @pytest.mark.parametrize(
-    "params",
-    ["", BSDF_ONLY, LIGHT_ONLY, FOUR_LIGHT, TWO_THREE],
-    ids=["both", "bsdf-only", "light-only", "4-light-0-bsdf", "2-light-3-bsdf"],
+    "params, extra",
+    [("", ""), (BSDF_ONLY, ""), (LIGHT_ONLY, ""), (FOUR_LIGHT, ""), (TWO_THREE, ""), (THREE_ONE, GLASS_ENV)],
+    ids=["both", "bsdf-only", "light-only", "4-light-0-bsdf", "2-light-3-bsdf", "3-light-1-bsdf-glass-env"],
 )
-def test_direct_image_agrees_with_mitsuba_rendering_the_file(tmp_path, params):
+def test_direct_image_agrees_with_mitsuba_rendering_the_file(tmp_path, params, extra):
     # an area light, a point light (delta: weight 1 per light sample whatever their
     # count, as Mitsuba 3.9 weighs it, so 4 light samples count it 4 times; unseen by
     # BSDF sampling only), a rough conductor (both strategies matter, their MIS weights
     # with the sample fractions 2/5 and 3/5 in 2-light-3-bsdf) and a diffuse box; 512 spp
-    # x 8 batches, the means' s.e. < 0.3 % (more samples per path only lower it)
-    sc = load_scene(_xml(tmp_path, params))
+    # x 8 batches, the means' s.e. < 0.3 % (more samples per path only lower it; with
+    # GLASS_ENV measured 0.16-0.22 % at 256 spp)
+    sc = load_scene(_xml(tmp_path, params, extra))
     a = batches(get_renderer("mitsuba", scene_source="xml"), sc, 512, 8, 0)
     b = batches(get_renderer("embree"), sc, 512, 8, 100)
     rel, ok = agreement(a, b)
