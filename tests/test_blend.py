@@ -190,6 +190,9 @@ def _png(path: Path, rng) -> None:
 
 
 def image_scene(name, tmp_path, rng):
+    if name in GENERAL:
+        weight = {"type": "checkerboard", "color0": 1.2, "color1": 0.3, "uv_scale": 4}
+        return _scene(_blend(weight, *GENERAL[name]), tmp_path, str(tmp_path / "g.yaml"))
     if name == "face-weight":
         write_ply(tmp_path / "grid.ply")
         mat = _blend({"type": "mesh_attribute", "name": "face_weight", "scale": 2.0})
@@ -207,10 +210,13 @@ def image_scene(name, tmp_path, rng):
 
 @pytest.mark.slow
 @pytest.mark.mitsuba
-@pytest.mark.parametrize("name", ["checkerboard-bitmap", "face-weight"])
+@pytest.mark.parametrize(
+    "name", ["checkerboard-bitmap", "face-weight", "roughplastic-conductor", "diffuse-roughconductor"]
+)
 def test_blend_images_agree_with_mitsuba(mitsuba_llvm, tmp_path, rng, name):
     # 8 independent batches of 512 spp per renderer, as tests/test_textured.py's
-    # diffuse scenes (relative standard error of the difference of the means <= 0.25 %)
+    # scenes (relative standard error of the difference of the means <= 0.25 %); the
+    # blends of other children with a checkerboard weight (one cell clipped to 1)
     sc = image_scene(name, tmp_path, rng)
     a = batches(mitsuba_llvm, sc, 512, 8, 0)
     b = batches(get_renderer("embree"), sc, 512, 8, 100)
@@ -299,16 +305,16 @@ def test_xml_blend_conversion_traces_the_files_paths(tmp_path):
 
 
 # -- bad input ------------------------------------------------------------------------------
-REFUSED = '<bsdf type="roughplastic"><string name="distribution" value="ggx"/></bsdf>\n        <bsdf type="conductor"/>'
+REFUSED = '<bsdf type="dielectric"/>\n        <bsdf type="conductor"/>'
 
 
 def test_unsupported_children_are_one_line(tmp_path):
-    mat = _blend(0.5, {"type": "roughplastic", "distribution": "ggx"}, {"type": "conductor"})
+    mat = _blend(0.5, {"type": "dielectric"}, {"type": "conductor"})
     with pytest.raises(SceneError) as e:
         _scene(mat, name="bad.yaml")
     msg = str(e.value)
     assert "\n" not in msg and "bad.yaml" in msg and "shapes[0].material" in msg, msg
-    assert "blendbsdf: children roughplastic + conductor are not supported" in msg and "two diffuse children" in msg
+    assert "blendbsdf: children dielectric + conductor are not supported" in msg and "two diffuse children" in msg
     text = XML.replace(
         '<bsdf type="diffuse"><rgb name="reflectance" value="0 .5 .5"/></bsdf>\n'
         '        <bsdf type="diffuse"><rgb name="reflectance" value="1 1 0"/></bsdf>',
@@ -320,7 +326,7 @@ def test_unsupported_children_are_one_line(tmp_path):
     msg = str(e.value)
     line = text.splitlines().index('    <bsdf type="blendbsdf" id="blend">') + 1
     assert "\n" not in msg and f"t.xml:{line}" in msg, msg
-    assert "blendbsdf: children roughplastic + conductor are not supported" in msg and "two diffuse children" in msg
+    assert "blendbsdf: children dielectric + conductor are not supported" in msg and "two diffuse children" in msg
 
 
 @pytest.mark.parametrize(
@@ -330,6 +336,11 @@ def test_unsupported_children_are_one_line(tmp_path):
         ({"type": "blendbsdf", "bsdf_0": {"type": "diffuse"}}, "material.bsdf_1", "missing"),
         (_blend(0.5, {"type": "diffuse", "one_sided": True}), "material.bsdf_1.one_sided", "both one-sided"),
         (_blend({"type": "wood"}), "material.weight.type", "checkerboard"),
+        (
+            _blend(0.5, {"type": "checkerboard"}, {"type": "conductor"}),
+            "material",
+            "a textured checkerboard child is supported only beside another diffuse one",
+        ),
     ],
 )
 def test_bad_blend_is_one_line_naming_the_key(mat, key, words):
@@ -337,3 +348,70 @@ def test_bad_blend_is_one_line_naming_the_key(mat, key, words):
         _scene(mat, name="bad.yaml")
     msg = str(e.value)
     assert "\n" not in msg and "bad.yaml" in msg and key in msg and words in msg, msg
+
+
+# -- blends of other children (the tracer's blend_eval / blend_sample) ---------------------
+ETA, KAPPA = (0.2, 0.9, 1.1), (3.9, 2.4, 2.2)
+GENERAL = {
+    # the corpus' pair (docs/scenes/bsdf_blendbsdf.xml): a black rough plastic and gold
+    "roughplastic-conductor": (
+        {"type": "roughplastic", "distribution": "ggx", "alpha": 0.3, "diffuse_reflectance": 0.0},
+        {"type": "conductor", "eta": list(ETA), "k": list(KAPPA)},
+    ),
+    "diffuse-roughconductor": (
+        {"type": "diffuse", "albedo": R0},
+        {
+            "type": "roughconductor",
+            "distribution": "beckmann",
+            "alpha_u": 0.05,
+            "alpha_v": 0.3,
+            "eta": list(ETA),
+            "k": list(KAPPA),
+        },
+    ),
+    "plastic-roughplastic": (
+        {"type": "plastic", "diffuse_reflectance": [0.2, 0.6, 0.3]},
+        {"type": "roughplastic", "alpha": 0.2, "diffuse_reflectance": R1, "nonlinear": True},
+    ),
+}
+
+
+@pytest.mark.mitsuba
+@pytest.mark.parametrize("w", [0.0, 0.35, 1.0])
+@pytest.mark.parametrize("pair", list(GENERAL))
+def test_general_blend_equals_mitsubas(mi, rng, pair, w):
+    # the tracer's mixture against Mitsuba's plugin in the local frame: eval and pdf
+    # (weighted sums) and sample (the chosen child, the mixture's density and value,
+    # the chosen lobe's delta flag); float32 tolerances of tests/test_materials.py
+    sc = _scene(_blend(w, *GENERAL[pair]))
+    blend = sc.shapes[0].material
+    assert not blend.diffuse_only
+    sd = SceneData(sc)
+    row = int(sd.mat_param[0, 0])
+    bsdf = mi.load_dict(bsdf_dict(blend))
+    ctx = mi.BSDFContext()
+    n = 96
+    wi = _dirs(rng, n)
+    wo = _dirs(rng, n)
+    ws = np.full(n, w, f32)
+    got = K.blend_eval_array(sd.tables, row, ws, wi, wo)
+    u = rng.random((n, 3)).astype(f32)
+    smp = K.blend_sample_array(sd.tables, row, ws, wi, u)
+    deltas = 0
+    for j in range(n):
+        si = _si(mi, wi[j])
+        v = mi.Vector3f(*[float(x) for x in wo[j]])
+        np.testing.assert_allclose(got[j, :3], np.array(bsdf.eval(ctx, si, v)), rtol=2e-4, atol=1e-6)
+        np.testing.assert_allclose(got[j, 3], bsdf.pdf(ctx, si, v), rtol=2e-4, atol=1e-6)
+        bs, wt = bsdf.sample(ctx, si, float(u[j, 0]), mi.Point2f(float(u[j, 1]), float(u[j, 2])))
+        ok = bs.pdf > 0 and np.any(np.array(wt) > 0)
+        assert bool(smp[j, 0]) == bool(ok), (j, smp[j], bs, wt)
+        if ok:
+            np.testing.assert_allclose(smp[j, 1:4], np.array(bs.wo), atol=5e-5)
+            np.testing.assert_allclose(smp[j, 4:7], np.array(wt), rtol=2e-4, atol=1e-6)
+            np.testing.assert_allclose(smp[j, 7], bs.pdf, rtol=2e-4)
+            delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+            assert bool(smp[j, 8]) == bool(delta)
+            deltas += bool(delta)
+    if pair == "roughplastic-conductor" and w == 0.35:
+        assert 0 < deltas < n  # both children chosen

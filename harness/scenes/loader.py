@@ -62,7 +62,8 @@ constant RGB, default ``[0.5, 0.5, 1]``) and ``bumpmap`` (``bsdf``, ``height``: 
 texture mapping, ``scale`` default 1) wrap one of ``spec.PERTURBABLE`` (spec.NormalMap).
 ``blendbsdf`` (``weight``: a number in [0, 1], default 0.5, or a texture read as a
 number and clipped to [0, 1]; ``bsdf_0``, ``bsdf_1``: two diffuse materials,
-``spec.BLENDABLE``) mixes them as Mitsuba's plugin (spec.Blend).
+``spec.BLENDABLE``, or two of ``spec.BLEND_CHILDREN`` untextured) mixes them as
+Mitsuba's plugin (spec.Blend).
 
 Emitters (``emitters:`` list): ``point`` (``position``, ``intensity``), ``spot``
 (``position``, ``direction`` or ``target``, ``intensity``, ``cutoff_angle``,
@@ -138,6 +139,7 @@ from .spec import (
     SpotLight,
     ThinDielectric,
     blend_refusal,
+    material_textured,
 )
 from .transforms import rotation
 
@@ -708,7 +710,7 @@ def _parse_blend(ctx: _Ctx, m: dict, key: str, base_dir: Path | None) -> Blend:
             raise ctx.error(f"{key}.{name}", "missing required key for type blendbsdf")
     c0 = _parse_material(ctx, m["bsdf_0"], f"{key}.bsdf_0", base_dir)
     c1 = _parse_material(ctx, m["bsdf_1"], f"{key}.bsdf_1", base_dir)
-    why = blend_refusal((c0.type, c1.type))
+    why = blend_refusal((c0.type, c1.type), (material_textured(c0), material_textured(c1)))
     if why:
         raise ctx.error(key, why, allowed=BLEND_ALLOWED)
     if bool(getattr(c0, "one_sided", False)) != bool(getattr(c1, "one_sided", False)):

@@ -520,7 +520,11 @@ class _Reader:
         if len(children) != 2:
             raise self.error(node, f"blendbsdf takes two nested <bsdf>, got {len(children)} (as Mitsuba requires)")
         c0, c1 = (self.bsdf(c, wrapped=wrapped) for c in children)
-        why = blend_refusal((c0["type"], c1["type"]))
+        textured = tuple(
+            c["type"] in ("checkerboard", "bitmap", "mesh_attribute") or any(isinstance(v, dict) for v in c.values())
+            for c in (c0, c1)
+        )
+        why = blend_refusal((c0["type"], c1["type"]), textured)
         if why:
             raise self.error(node, why, allowed=BLEND_ALLOWED)
         return {"type": "blendbsdf", "weight": weight, "bsdf_0": c0, "bsdf_1": c1}

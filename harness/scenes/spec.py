@@ -544,37 +544,59 @@ class RoughPlastic(Plastic):
         }
 
 
-#: the materials a :class:`Blend` may mix: the diffuse ones (its value is then exactly a
-#: diffuse BSDF's with the blended reflectance)
+#: the diffuse materials: a :class:`Blend` of two of them is exactly a diffuse BSDF with
+#: the blended reflectance (textures allowed)
 BLENDABLE = ("diffuse", "checkerboard", "bitmap", "mesh_attribute")
+#: the opaque reflectors a :class:`Blend` may mix otherwise (parameters untextured)
+BLEND_CHILDREN = ("diffuse", "conductor", "roughconductor", "plastic", "roughplastic")
 #: what :func:`blend_refusal` allows
-BLEND_ALLOWED = "two diffuse children (reflectance an RGB value, checkerboard, bitmap or mesh_attribute)"
+BLEND_ALLOWED = (
+    "two diffuse children (reflectance an RGB value, checkerboard, bitmap or mesh_attribute), "
+    "or two of diffuse, conductor, roughconductor, plastic, roughplastic with untextured parameters"
+)
 
 
-def blend_refusal(types) -> str | None:
-    """Why a ``blendbsdf`` of children of these spec ``types`` is not rendered, or None."""
+def blend_refusal(types, textured=(False, False)) -> str | None:
+    """Why a ``blendbsdf`` of children of these spec ``types`` (``textured``: whether each
+    reads a texture) is not rendered, or None."""
     if all(t in BLENDABLE for t in types):
         return None
-    return f"blendbsdf: children {' + '.join(types)} are not supported"
+    if not all(t in BLEND_CHILDREN or t in BLENDABLE for t in types):
+        return f"blendbsdf: children {' + '.join(types)} are not supported"
+    for t, tx in zip(types, textured):
+        if tx or t not in BLEND_CHILDREN:  # a texture, or a diffuse one
+            return f"blendbsdf: a textured {t} child is supported only beside another diffuse one"
+    return None
+
+
+def material_textured(material) -> bool:
+    """Whether a material reads a texture (is one, or has a textured parameter)."""
+    if is_texture(material):
+        return True
+    if getattr(material, "type", None) in ("plastic", "roughplastic"):
+        return is_texture(material.diffuse_reflectance)
+    return bool(getattr(material, "textured", False))
 
 
 @dataclass(frozen=True, eq=False)
 class Blend:
     """Mitsuba 3's ``blendbsdf``: ``(1 - w) f_0 + w f_1`` with ``w`` the ``weight`` (a
     number in [0, 1] or a texture read with Mitsuba's ``eval_1`` and clipped to [0, 1]
-    per hit, ``src/bsdfs/blendbsdf.cpp``).
+    per hit, ``src/bsdfs/blendbsdf.cpp``).  Both children have the same sidedness.
 
     Mitsuba's ``sample`` picks ``bsdf_1`` where the lobe sample is ``<= w`` (else
     ``bsdf_0``) and returns the mixture's density and value; ``eval`` and ``pdf`` are the
-    weighted sums.  Both children are diffuse (:data:`BLENDABLE`), of the same sidedness:
-    the blend is then exactly a diffuse BSDF whose reflectance is ``(1 - w) r_0 + w r_1``
+    weighted sums.  Where both children are diffuse (:data:`BLENDABLE`, textures allowed)
+    the blend is exactly a diffuse BSDF whose reflectance is ``(1 - w) r_0 + w r_1``
     (a diffuse child ignores the lobe sample, so even the sample dimensions read are
-    the same), which is how the tracer renders it.
+    the same), which is how the tracer renders it.  Otherwise the children are two of
+    :data:`BLEND_CHILDREN` with untextured parameters, which the tracer mixes as the
+    plugin does (``kernels.blend_sample``).
     """
 
     weight: float | Checkerboard | Bitmap | MeshAttribute
-    bsdf_0: Diffuse | Checkerboard | Bitmap | MeshAttribute
-    bsdf_1: Diffuse | Checkerboard | Bitmap | MeshAttribute
+    bsdf_0: Material
+    bsdf_1: Material
     type: str = field(default="blendbsdf", init=False)
 
     @property
@@ -585,7 +607,7 @@ class Blend:
     def albedo(self) -> tuple[float, float, float]:
         """The blended reflectance where nothing is textured (float32, Mitsuba's
         ``r_0 (1 - w) + r_1 w``), else 0 (the tracer's texture slot gives it per hit)."""
-        if self.textured:
+        if self.textured or not self.diffuse_only:
             return (0.0, 0.0, 0.0)
         w = np.clip(np.float32(self.weight), np.float32(0), np.float32(1))
         r = (
@@ -597,6 +619,11 @@ class Blend:
     @property
     def textured(self) -> bool:
         return is_texture(self.weight) or is_texture(self.bsdf_0) or is_texture(self.bsdf_1)
+
+    @property
+    def diffuse_only(self) -> bool:
+        """Both children diffuse: the blend is a diffuse BSDF (:attr:`albedo`)."""
+        return self.bsdf_0.type in BLENDABLE and self.bsdf_1.type in BLENDABLE
 
     def to_dict(self) -> dict:
         return {

@@ -50,6 +50,7 @@ MAT_PLASTIC = 4
 MAT_ROUGH_PLASTIC = 5
 MAT_ROUGH_DIELECTRIC = 6
 MAT_THIN_DIELECTRIC = 7
+MAT_BLEND = 8  # a blendbsdf of other than two diffuse children (kernels.blend_sample)
 #: ``mat_param`` column set to 1 for a one-sided opaque material (black from the back)
 P_ONE_SIDED = 15
 #: ``mat_param`` columns set to 1 where a rough conductor's / rough dielectric's

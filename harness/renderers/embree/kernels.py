@@ -43,8 +43,10 @@ from .constants import (
     INV_FOUR_PI,
     INV_PI,
     LIGHT_PROJECTOR_KIND,
+    MAT_BLEND,
     MAT_CONDUCTOR,
     MAT_DIELECTRIC,
+    MAT_DIFFUSE,
     MAT_PLASTIC,
     MAT_ROUGH_CONDUCTOR,
     MAT_ROUGH_DIELECTRIC,
@@ -983,6 +985,157 @@ def plastic_sample(rough, wix, wiy, wiz, u_lobe, u0, u1, mp, table, r0, r1, r2):
     return True, wox, woy, woz, f0 / pdf, f1 / pdf, f2 / pdf, pdf, False
 
 
+# -- blendbsdf (Mitsuba's blend of two BSDFs; spec.Blend) ----------------------------------
+# A triangle of MAT_BLEND reads row mat_param[k, 0] of SceneTables.blend_*: each child's
+# material code, its material_row parameters and its diffuse albedo.  mat_param columns:
+# 0 the row, 1 the constant weight, 2 1 = the weight is the texture slot's column 0 (its
+# eval_1), 3 1 = some child is anisotropic (Mitsuba's shading frame), 4 1 = some child
+# has a smooth lobe (light samples are taken).
+@_jit(inline=True)
+def blend_child_eval(st, row, c, wix, wiy, wiz, wox, woy, woz):
+    """(f cos (3), solid-angle pdf) of child ``c`` of blend ``row`` (Mitsuba's eval_pdf;
+    a smooth conductor, a delta, gives 0)."""
+    ct = st.blend_type[row, c]
+    mp = st.blend_param[row, c]
+    a = st.blend_albedo[row, c]
+    if ct == MAT_DIFFUSE:
+        if wiz <= ZERO or woz <= ZERO:
+            return ZERO, ZERO, ZERO, ZERO
+        return a[0] * INV_PI * woz, a[1] * INV_PI * woz, a[2] * INV_PI * woz, INV_PI * woz
+    if ct == MAT_ROUGH_CONDUCTOR:
+        fc, pb, cih = mf_eval(wix, wiy, wiz, wox, woy, woz, np.int64(mp[8]), mp[6], mp[7], mp[9] == ZERO)
+        if fc == ZERO:
+            return ZERO, ZERO, ZERO, pb
+        return (
+            fc * fresnel_conductor(cih, mp[0], mp[3]),
+            fc * fresnel_conductor(cih, mp[1], mp[4]),
+            fc * fresnel_conductor(cih, mp[2], mp[5]),
+            pb,
+        )
+    if ct == MAT_PLASTIC or ct == MAT_ROUGH_PLASTIC:
+        table = st.rough_table[np.int64(mp[11])]
+        return plastic_eval(ct == MAT_ROUGH_PLASTIC, wix, wiy, wiz, wox, woy, woz, mp, table, a[0], a[1], a[2])
+    return ZERO, ZERO, ZERO, ZERO
+
+
+@_jit(inline=True)
+def blend_child_sample(st, row, c, wix, wiy, wiz, u_lobe, u0, u1):
+    """A sampled direction of child ``c`` of blend ``row``: (valid, wo (3), weight
+    f cos / pdf (3), pdf, delta), as that child's Mitsuba plugin samples it."""
+    ct = st.blend_type[row, c]
+    mp = st.blend_param[row, c]
+    a = st.blend_albedo[row, c]
+    if ct == MAT_DIFFUSE:
+        wox, woy, woz = cosine_hemisphere(u0, u1)
+        pdf = INV_PI * woz
+        return wiz > ZERO and pdf > ZERO, wox, woy, woz, a[0], a[1], a[2], pdf, False
+    if ct == MAT_CONDUCTOR:
+        return (
+            wiz > ZERO,
+            -wix,
+            -wiy,
+            wiz,
+            fresnel_conductor(wiz, mp[0], mp[3]),
+            fresnel_conductor(wiz, mp[1], mp[4]),
+            fresnel_conductor(wiz, mp[2], mp[5]),
+            ONE,
+            True,
+        )
+    if ct == MAT_ROUGH_CONDUCTOR:
+        valid, wox, woy, woz, wgt, pdf, cih = mf_reflect(
+            wix, wiy, wiz, np.int64(mp[8]), mp[6], mp[7], mp[9] == ZERO, u0, u1
+        )
+        if not valid:
+            return False, wox, woy, woz, ZERO, ZERO, ZERO, ZERO, False
+        return (
+            True,
+            wox,
+            woy,
+            woz,
+            wgt * fresnel_conductor(cih, mp[0], mp[3]),
+            wgt * fresnel_conductor(cih, mp[1], mp[4]),
+            wgt * fresnel_conductor(cih, mp[2], mp[5]),
+            pdf,
+            False,
+        )
+    table = st.rough_table[np.int64(mp[11])]
+    return plastic_sample(ct == MAT_ROUGH_PLASTIC, wix, wiy, wiz, u_lobe, u0, u1, mp, table, a[0], a[1], a[2])
+
+
+@_jit(inline=True)
+def blend_eval(st, row, w, wix, wiy, wiz, wox, woy, woz):
+    """(f cos (3), pdf) of a blend of weight ``w``: ``(1 - w)`` child 0 ``+ w`` child 1 (Mitsuba's eval_pdf)."""
+    a0, a1, a2, pa = blend_child_eval(st, row, 0, wix, wiy, wiz, wox, woy, woz)
+    b0, b1, b2, pb = blend_child_eval(st, row, 1, wix, wiy, wiz, wox, woy, woz)
+    iw = ONE - w
+    return a0 * iw + b0 * w, a1 * iw + b1 * w, a2 * iw + b2 * w, pa * iw + pb * w
+
+
+@_jit(inline=True)
+def blend_sample(st, row, w, wix, wiy, wiz, u_lobe, u0, u1):
+    """Mitsuba 3.9's blendbsdf sample: child 1 where ``u_lobe <= w`` (else child 0), its
+    lobe sample rescaled to [0, 1); the returned density is the mixture's
+    ``w pdf_1 + (1 - w) pdf_0`` and the weight the mixture's value over it (the chosen
+    child's value taken as weight x pdf, a delta lobe's pdf 1 included); ``delta``: the
+    chosen child's lobe was a delta.
+
+    Returns (valid, wo (3), weight (3), pdf, delta).
+    """
+    first = u_lobe > w
+    if first:
+        c, o = 0, 1
+        us = (u_lobe - w) / (ONE - w)
+    else:
+        c, o = 1, 0
+        us = u_lobe / w
+    ok, wox, woy, woz, r0, r1, r2, pdf_c, delta = blend_child_sample(st, row, c, wix, wiy, wiz, us, u0, u1)
+    if not ok:
+        return False, wox, woy, woz, ZERO, ZERO, ZERO, ZERO, delta
+    e0, e1, e2, pdf_o = blend_child_eval(st, row, o, wix, wiy, wiz, wox, woy, woz)
+    iw = ONE - w
+    if first:
+        pw = w * pdf_o + iw * pdf_c
+        inv = ONE / pw if pw > ZERO else ZERO
+        g0 = (w * e0 + iw * r0 * pdf_c) * inv
+        g1 = (w * e1 + iw * r1 * pdf_c) * inv
+        g2 = (w * e2 + iw * r2 * pdf_c) * inv
+    else:
+        pw = w * pdf_c + iw * pdf_o
+        inv = ONE / pw if pw > ZERO else ZERO
+        g0 = (w * r0 * pdf_c + iw * e0) * inv
+        g1 = (w * r1 * pdf_c + iw * e1) * inv
+        g2 = (w * r2 * pdf_c + iw * e2) * inv
+    return pw > ZERO, wox, woy, woz, g0, g1, g2, pw, delta
+
+
+@_jit
+def blend_eval_array(st, row, w, wi, wo):
+    """Kernel entry for tests: (N, 4) rows of :func:`blend_eval` (weights ``w`` (N,))."""
+    n = len(wi)
+    out = np.empty((n, 4), np.float32)
+    for i in range(n):
+        r = blend_eval(st, row, w[i], wi[i, 0], wi[i, 1], wi[i, 2], wo[i, 0], wo[i, 1], wo[i, 2])
+        for c in range(4):
+            out[i, c] = r[c]
+    return out
+
+
+@_jit
+def blend_sample_array(st, row, w, wi, u):
+    """Kernel entry for tests: (N, 9) rows of :func:`blend_sample` (valid, wo, weight,
+    pdf, delta) for weights ``w`` (N,) and samples ``u`` (N, 3): lobe, direction."""
+    n = len(wi)
+    out = np.empty((n, 9), np.float32)
+    for i in range(n):
+        r = blend_sample(st, row, w[i], wi[i, 0], wi[i, 1], wi[i, 2], u[i, 0], u[i, 1], u[i, 2])
+        out[i, 0] = ONE if r[0] else ZERO
+        out[i, 1], out[i, 2], out[i, 3] = r[1], r[2], r[3]
+        out[i, 4], out[i, 5], out[i, 6] = r[4], r[5], r[6]
+        out[i, 7] = r[7]
+        out[i, 8] = ONE if r[8] else ZERO
+    return out
+
+
 @_jit
 def refract(wix, wiy, wiz, mx, my, mz, cos_t, eta_ti):
     """Refraction of wi through the microfacet normal m (Mitsuba's refract(wi, m, cos_t, eta_ti))."""
@@ -1513,6 +1666,7 @@ def _shade_kernel(
     ROUGH_DIELECTRIC = bool(materials >> MAT_ROUGH_DIELECTRIC & 1)
     ROUGH_CONDUCTOR = bool(materials >> MAT_ROUGH_CONDUCTOR & 1)
     PLASTICS = bool(materials >> MAT_PLASTIC & 1 or materials >> MAT_ROUGH_PLASTIC & 1)
+    BLEND = bool(materials >> MAT_BLEND & 1)
     MASK = bool(mask)
     SMOOTH = bool(smooth)
     DELTA = bool(delta_lights)
@@ -1871,6 +2025,77 @@ def _shade_kernel(
                     for c in range(3):
                         beta[i, c] = beta[i, c] * (wgt * fresnel_conductor(cih, mat_param[k, c], mat_param[k, 3 + c]))
                     prev_pdf[i] = pdf
+                else:
+                    beta[i, 0] = beta[i, 1] = beta[i, 2] = ZERO
+                    prev_pdf[i] = ONE
+                D[i, 0] = sx_ * wox + tx_ * woy + nx * woz
+                D[i, 1] = sy_ * wox + ty_ * woy + ny * woz
+                D[i, 2] = sz_ * wox + tz_ * woy + nz * woz
+                O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
+                if spawn:
+                    O[i, 0], O[i, 1], O[i, 2] = spawn_origin(
+                        ox, oy, oz, px, py, pz, fx, fy, fz, mm, D[i, 0], D[i, 1], D[i, 2]
+                    )
+                continue
+
+            if BLEND and mt == MAT_BLEND:
+                # a blendbsdf (blend_eval / blend_sample): the light sample where a child
+                # has a smooth lobe, then Mitsuba's choice of a child (BSDF_LOBE)
+                mp = mat_param[k]
+                row = np.int64(mp[0])
+                wb = tex_albedo[i, 0] if (textured and mp[2] != ZERO) else mp[1]
+                wb = min(max(wb, ZERO), ONE)  # Mitsuba's clip(eval_1, 0, 1)
+                if mp[3] != ZERO:  # an anisotropic child: Mitsuba's shading frame (s along dp/du)
+                    sx_, sy_, sz_, tx_, ty_, tz_ = as0, as1, as2, at0, at1, at2
+                else:
+                    sx_, sy_, sz_, tx_, ty_, tz_ = ts0, ts1, ts2, tt0, tt1, tt2
+                wix = -(sx_ * dx + sy_ * dy + sz_ * dz)
+                wiy = -(tx_ * dx + ty_ * dy + tz_ * dz)
+                wiz = ci
+                b0, b1, b2 = beta[i, 0], beta[i, 1], beta[i, 2]
+                if mp[4] != ZERO:
+                    valid, wx, wy, wz, tfar, e0, e1, e2, pdf_em, delta = sample_emitter(
+                        u[i, L.LIGHT_CHOICE],
+                        u[i, L.LIGHT_POINT],
+                        u[i, L.LIGHT_POINT + 1],
+                        ox,
+                        oy,
+                        oz,
+                        st,
+                        DELTA,
+                        LTEX,
+                        SMOOTH_LIGHTS,
+                        px,
+                        py,
+                        pz,
+                        LONLY,
+                    )
+                    if valid:
+                        wox = sx_ * wx + sy_ * wy + sz_ * wz
+                        woy = tx_ * wx + ty_ * wy + tz_ * wz
+                        woz = nx * wx + ny * wy + nz * wz
+                        f0, f1, f2, pb = blend_eval(st, row, wb, wix, wiy, wiz, wox, woy, woz)
+                        if pb > ZERO:
+                            g = ONE if delta else mis_power(pdf_em, pb) / pdf_em
+                            s_org[s, 0], s_org[s, 1], s_org[s, 2] = ox, oy, oz
+                            if spawn:
+                                s_org[s, 0], s_org[s, 1], s_org[s, 2] = spawn_origin(
+                                    ox, oy, oz, px, py, pz, fx, fy, fz, mm, wx, wy, wz
+                                )
+                            s_dir[s, 0], s_dir[s, 1], s_dir[s, 2] = wx, wy, wz
+                            s_tfar[s] = tfar
+                            s_lane[s] = i
+                            s_contrib[s, 0] = b0 * (f0 * g * e0)
+                            s_contrib[s, 1] = b1 * (f1 * g * e1)
+                            s_contrib[s, 2] = b2 * (f2 * g * e2)
+                            s += 1
+                valid, wox, woy, woz, w0, w1, w2, pdf, delta = blend_sample(
+                    st, row, wb, wix, wiy, wiz, u[i, L.BSDF_LOBE], u[i, L.BSDF_DIR], u[i, L.BSDF_DIR + 1]
+                )
+                if valid:
+                    beta[i, 0], beta[i, 1], beta[i, 2] = b0 * w0, b1 * w1, b2 * w2
+                    prev_pdf[i] = ONE if delta else pdf
+                    ps.prev_delta[i] = 1 if delta else 0
                 else:
                     beta[i, 0] = beta[i, 1] = beta[i, 2] = ZERO
                     prev_pdf[i] = ONE

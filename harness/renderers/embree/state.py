@@ -104,6 +104,9 @@ class SceneTables(NamedTuple):
     smooth_lights: bool = False  # some area emitter is a smooth mesh
     light_vnormal: np.ndarray = np.zeros((0, 10), np.float32)  # float32 (L, 10) corner normals, 1 if smooth
     textured_alpha: bool = False  # some rough material's roughness is a texture (the shade variant)
+    blend_type: np.ndarray = np.zeros((0, 2), np.int32)  # int32 (B, 2) each blend's children's MAT_* codes
+    blend_param: np.ndarray = np.zeros((0, 2, 16), np.float32)  # float32 (B, 2, 16) their material_row parameters
+    blend_albedo: np.ndarray = np.zeros((0, 2, 3), np.float32)  # float32 (B, 2, 3) their diffuse albedos
 
 
 _PATH_DTYPES = (

@@ -143,6 +143,7 @@ class SceneData:
         tex_index: dict = {}  # id(texture) -> its index in self.checkers
         self.tex_slots: list = []  # (SLOT_*, texture ids, constants) per textured material
         rough_rows: dict = {}  # roughplastic transmittance tables, by (distribution, alpha, eta)
+        blend_rows: list = []  # (codes, parameters, albedos) of each blend's two children
         albedo, checker_id, le, mtype, mparam = [], [], [], [], []
         self.checkers: list = []  # the texture of each textured material (eval(uv))
         self.opacity_textures: list = []  # the opacity texture of each textured mask
@@ -179,7 +180,7 @@ class SceneData:
             else:
                 opacity.append(np.ones(nf, np.float32))
                 opacity_id.append(np.full(nf, -1, np.int32))
-            mt, mp = material_row(mat, rough_rows)
+            mt, mp = material_row(mat, rough_rows, blend_rows)
             mtype.append(np.full(nf, mt, np.int32))
             mparam.append(np.tile(mp, (nf, 1)))
 
@@ -190,7 +191,10 @@ class SceneData:
                 return tex_index[id(t)]
 
             slot = None
-            if mat.type == "blendbsdf" and mat.textured:  # two diffuse reflectances mixed per hit
+            if mat.type == "blendbsdf" and not mat.diffuse_only:
+                if is_texture(mat.weight):  # the weight's eval_1 per hit (kernels.shade clips it)
+                    slot = (SLOT_PAIR, (tex_id(mat.weight), -1), (0.0, 0.0))
+            elif mat.type == "blendbsdf" and mat.textured:  # two diffuse reflectances mixed per hit
                 parts = (mat.weight, mat.bsdf_0, mat.bsdf_1)
                 const = [0.0 if is_texture(mat.weight) else float(mat.weight)]
                 for c in parts[1:]:
@@ -254,6 +258,9 @@ class SceneData:
         self.le = np.concatenate(le).astype(np.float32)
         self.mat_type = np.concatenate(mtype)
         self.mat_param = np.ascontiguousarray(np.concatenate(mparam), dtype=np.float32)
+        self.blend_type = np.ascontiguousarray([r[0] for r in blend_rows] or np.zeros((0, 2)), np.int32)
+        self.blend_param = np.ascontiguousarray([r[1] for r in blend_rows] or np.zeros((0, 2, MAT_PARAMS)), np.float32)
+        self.blend_albedo = np.ascontiguousarray([r[2] for r in blend_rows] or np.zeros((0, 2, 3)), np.float32)
         self.rough_table = np.ascontiguousarray(
             [t for _, t in sorted(rough_rows.values(), key=lambda r: r[0])] or np.zeros((1, ROUGH_TABLE_RES)),
             np.float32,
@@ -382,6 +389,9 @@ class SceneData:
             light_tex_shape=self.light_tex.shape,
             light_texels=self.light_tex.texels,
             textured_alpha=any(slot[0] == SLOT_PAIR for slot in self.tex_slots),
+            blend_type=self.blend_type,
+            blend_param=self.blend_param,
+            blend_albedo=self.blend_albedo,
         )
         # shared by renders (scene cache): read-only from here on
         for a in (
@@ -409,6 +419,9 @@ class SceneData:
             self.light_tri,
             self.mat_type,
             self.mat_param,
+            self.blend_type,
+            self.blend_param,
+            self.blend_albedo,
             self.rough_table,
             self.point_table,
             self.smooth_tri,
@@ -691,7 +704,7 @@ def delta_light_row(light, texture: int = -1) -> list[float]:
     return row + [*fr[:, 0], *fr[:, 1], *fr[:, 2], float(texture), float(np.tan(cutoff, dtype=f32)), 0.0, 0.0]
 
 
-def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndarray]:
+def material_row(material, rough_rows: dict | None = None, blend_rows: list | None = None) -> tuple[int, np.ndarray]:
     """(kernel material code, float32 (MAT_PARAMS,) parameters) of a scene material.
 
     Parameters: conductors ``eta`` (0-2), ``k`` (3-5); rough conductors also
@@ -703,7 +716,10 @@ def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndar
     Mitsuba's microfacet distribution clamps it; a textured roughness leaves its
     columns 0 and sets ``constants.P_ROUGHCONDUCTOR_TEXTURED`` (10) /
     ``P_ROUGHDIELECTRIC_TEXTURED`` (11): the kernel reads it per hit from the texture
-    slot (clamped there).
+    slot (clamped there).  A blend of two diffuse children is a diffuse material (its
+    blended albedo in the albedo table or a texture slot); another blend appends its
+    children's codes, parameters and albedos to ``blend_rows`` (``SceneTables.blend_*``)
+    and its columns are those of :func:`.kernels.blend_sample`'s table.
     """
     from harness.scenes.spec import value_mean
 
@@ -713,9 +729,29 @@ def material_row(material, rough_rows: dict | None = None) -> tuple[int, np.ndar
     kind = material.type
     if getattr(material, "one_sided", False):  # black from the back (kernels.shade)
         p[C.P_ONE_SIDED] = 1.0
-    if kind in ("diffuse", "checkerboard", "bitmap", "mesh_attribute", "blendbsdf"):
+    if kind in ("diffuse", "checkerboard", "bitmap", "mesh_attribute") or (
+        kind == "blendbsdf" and material.diffuse_only
+    ):
         # a blendbsdf of two diffuse children (spec.Blend): a diffuse of the blended albedo
         return C.MAT_DIFFUSE, p
+    if kind == "blendbsdf":
+        from harness.scenes.spec import is_texture
+
+        rows = [] if blend_rows is None else blend_rows
+        children = (material.bsdf_0, material.bsdf_1)
+        got = [material_row(c, rough_rows) for c in children]
+        albedo = [np.asarray(getattr(c, "albedo", (0.0, 0.0, 0.0)), np.float32) for c in children]
+        p[0] = len(rows)
+        rows.append(([g[0] for g in got], [g[1] for g in got], albedo))
+        if is_texture(material.weight):
+            p[2] = 1.0
+        else:
+            p[1] = material.weight
+        # Mitsuba's shading frame where a child is anisotropic; light samples where a
+        # child has a smooth lobe (all but the smooth conductor)
+        p[3] = float(any(g[0] == C.MAT_ROUGH_CONDUCTOR and g[1][6] != g[1][7] for g in got))
+        p[4] = float(any(g[0] != C.MAT_CONDUCTOR for g in got))
+        return C.MAT_BLEND, p
     if kind in ("conductor", "roughconductor"):
         p[0:3], p[3:6] = material.eta, material.k
         if kind == "roughconductor":
