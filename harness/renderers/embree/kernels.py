@@ -986,18 +986,19 @@ def plastic_sample(rough, wix, wiy, wiz, u_lobe, u0, u1, mp, table, r0, r1, r2):
 
 
 # -- blendbsdf (Mitsuba's blend of two BSDFs; spec.Blend) ----------------------------------
-# A triangle of MAT_BLEND reads row mat_param[k, 0] of SceneTables.blend_*: each child's
-# material code, its material_row parameters and its diffuse albedo.  mat_param columns:
-# 0 the row, 1 the constant weight, 2 1 = the weight is the texture slot's column 0 (its
+# A triangle of MAT_BLEND reads its children's rows of SceneTables.mat_param (after the
+# triangles' rows: tracer.SceneData): each child's material_row parameters, its diffuse
+# albedo in columns 12-14 and its material code in 15.  The blend's own columns: 0 the
+# first child row, 1 the constant weight, 2 1 = the weight is the texture slot's column 0 (its
 # eval_1), 3 1 = some child is anisotropic (Mitsuba's shading frame), 4 1 = some child
 # has a smooth lobe (light samples are taken).
 @_jit(inline=True)
 def blend_child_eval(st, row, c, wix, wiy, wiz, wox, woy, woz):
     """(f cos (3), solid-angle pdf) of child ``c`` of blend ``row`` (Mitsuba's eval_pdf;
     a smooth conductor, a delta, gives 0)."""
-    ct = st.blend_type[row, c]
-    mp = st.blend_param[row, c]
-    a = st.blend_albedo[row, c]
+    mp = st.mat_param[row + c]
+    ct = np.int64(mp[15])
+    a = mp[12:15]
     if ct == MAT_DIFFUSE:
         if wiz <= ZERO or woz <= ZERO:
             return ZERO, ZERO, ZERO, ZERO
@@ -1022,9 +1023,9 @@ def blend_child_eval(st, row, c, wix, wiy, wiz, wox, woy, woz):
 def blend_child_sample(st, row, c, wix, wiy, wiz, u_lobe, u0, u1):
     """A sampled direction of child ``c`` of blend ``row``: (valid, wo (3), weight
     f cos / pdf (3), pdf, delta), as that child's Mitsuba plugin samples it."""
-    ct = st.blend_type[row, c]
-    mp = st.blend_param[row, c]
-    a = st.blend_albedo[row, c]
+    mp = st.mat_param[row + c]
+    ct = np.int64(mp[15])
+    a = mp[12:15]
     if ct == MAT_DIFFUSE:
         wox, woy, woz = cosine_hemisphere(u0, u1)
         pdf = INV_PI * woz

@@ -77,7 +77,8 @@ class SceneTables(NamedTuple):
     has_mask: bool  # some triangle has an opacity below 1 (a mask)
     opacity: np.ndarray  # float32 (F,)   a mask's constant opacity (1: opaque)
     mat_type: np.ndarray  # int32 (F,)     constants.MAT_* of the triangle's material
-    mat_param: np.ndarray  # float32 (F, 16) per-material parameters (tracer.material_row)
+    mat_param: np.ndarray  # float32 (F + 2B, 16) per-material parameters (tracer.material_row), then
+    #                        the two children of each of B blends (kernels.blend_child_eval)
     rough_table: np.ndarray  # float32 (R, 64) roughplastic external transmittance over cos theta_i
     num_area: int  # area emitters (light ids 0 .. num_area - 1)
     point_table: np.ndarray  # float32 (P, 27) delta lights (tracer.delta_light_row; light ids num_area ..)
@@ -104,9 +105,6 @@ class SceneTables(NamedTuple):
     smooth_lights: bool = False  # some area emitter is a smooth mesh
     light_vnormal: np.ndarray = np.zeros((0, 10), np.float32)  # float32 (L, 10) corner normals, 1 if smooth
     textured_alpha: bool = False  # some rough material's roughness is a texture (the shade variant)
-    blend_type: np.ndarray = np.zeros((0, 2), np.int32)  # int32 (B, 2) each blend's children's MAT_* codes
-    blend_param: np.ndarray = np.zeros((0, 2, 16), np.float32)  # float32 (B, 2, 16) their material_row parameters
-    blend_albedo: np.ndarray = np.zeros((0, 2, 3), np.float32)  # float32 (B, 2, 3) their diffuse albedos
 
 
 _PATH_DTYPES = (

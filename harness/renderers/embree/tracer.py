@@ -35,7 +35,7 @@ from collections import OrderedDict
 import numpy as np
 
 from . import layout as L
-from .constants import P_ONE_SIDED
+from .constants import MAT_BLEND as BLEND_CODE, P_ONE_SIDED
 from .state import PathState, SceneTables, ShadowRays, allocate, head
 
 # Embree's default (non-watertight) triangle test, as Mitsuba builds its Embree scenes,
@@ -257,10 +257,22 @@ class SceneData:
             self.dpdu = self.dpdv = np.zeros((0, 3), np.float32)
         self.le = np.concatenate(le).astype(np.float32)
         self.mat_type = np.concatenate(mtype)
-        self.mat_param = np.ascontiguousarray(np.concatenate(mparam), dtype=np.float32)
-        self.blend_type = np.ascontiguousarray([r[0] for r in blend_rows] or np.zeros((0, 2)), np.int32)
-        self.blend_param = np.ascontiguousarray([r[1] for r in blend_rows] or np.zeros((0, 2, MAT_PARAMS)), np.float32)
-        self.blend_albedo = np.ascontiguousarray([r[2] for r in blend_rows] or np.zeros((0, 2, 3)), np.float32)
+        mparam = np.concatenate(mparam).astype(np.float32)
+        one_sided = bool(np.any(mparam[:, P_ONE_SIDED] != 0))
+        if blend_rows:
+            # each blend's two children as rows after the triangles' (their parameters,
+            # albedo in columns 12-14, material code in 15: kernels.blend_child_eval); a
+            # blend triangle's column 0 becomes the index of its first child row
+            children = []
+            for codes, params, albedos in blend_rows:
+                for code, prm, alb in zip(codes, params, albedos):
+                    row = np.array(prm, np.float32)
+                    row[12:15], row[15] = alb, code
+                    children.append(row)
+            blend = self.mat_type == BLEND_CODE
+            mparam[blend, 0] = len(mparam) + 2 * mparam[blend, 0]
+            mparam = np.concatenate([mparam, np.asarray(children, np.float32)])
+        self.mat_param = np.ascontiguousarray(mparam, dtype=np.float32)
         self.rough_table = np.ascontiguousarray(
             [t for _, t in sorted(rough_rows.values(), key=lambda r: r[0])] or np.zeros((1, ROUGH_TABLE_RES)),
             np.float32,
@@ -377,7 +389,7 @@ class SceneData:
             smooth_tri=self.smooth_tri,
             vnormal=self.vnormal,
             materials=int(np.bitwise_or.reduce(np.left_shift(1, np.unique(self.mat_type)))),
-            one_sided=bool(np.any(self.mat_param[:, P_ONE_SIDED] != 0)),
+            one_sided=one_sided,
             perturbed=self.perturbed,
             smooth_lights=self.smooth_lights,
             light_vnormal=self.light_vnormal,
@@ -389,9 +401,6 @@ class SceneData:
             light_tex_shape=self.light_tex.shape,
             light_texels=self.light_tex.texels,
             textured_alpha=any(slot[0] == SLOT_PAIR for slot in self.tex_slots),
-            blend_type=self.blend_type,
-            blend_param=self.blend_param,
-            blend_albedo=self.blend_albedo,
         )
         # shared by renders (scene cache): read-only from here on
         for a in (
@@ -419,9 +428,6 @@ class SceneData:
             self.light_tri,
             self.mat_type,
             self.mat_param,
-            self.blend_type,
-            self.blend_param,
-            self.blend_albedo,
             self.rough_table,
             self.point_table,
             self.smooth_tri,
@@ -718,8 +724,9 @@ def material_row(material, rough_rows: dict | None = None, blend_rows: list | No
     ``P_ROUGHDIELECTRIC_TEXTURED`` (11): the kernel reads it per hit from the texture
     slot (clamped there).  A blend of two diffuse children is a diffuse material (its
     blended albedo in the albedo table or a texture slot); another blend appends its
-    children's codes, parameters and albedos to ``blend_rows`` (``SceneTables.blend_*``)
-    and its columns are those of :func:`.kernels.blend_sample`'s table.
+    children's codes, parameters and albedos to ``blend_rows`` (rows of
+    ``SceneTables.mat_param`` after the triangles') and its columns are those
+    :mod:`.kernels` describes above ``blend_child_eval``.
     """
     from harness.scenes.spec import value_mean
 
