@@ -64,6 +64,9 @@ texture mapping, ``scale`` default 1) wrap one of ``spec.PERTURBABLE`` (spec.Nor
 number and clipped to [0, 1]; ``bsdf_0``, ``bsdf_1``: two diffuse materials,
 ``spec.BLENDABLE``, or two of ``spec.BLEND_CHILDREN`` untextured) mixes them as
 Mitsuba's plugin (spec.Blend).
+Every bitmap (a material, a texture in a parameter, a mask's opacity, a normal or bump
+map, a light's texture) takes Mitsuba's ``wrap_mode`` (``repeat``, the default,
+``mirror``, ``clamp``) and ``filter_type`` (``bilinear``, the default, ``nearest``).
 
 Emitters (``emitters:`` list): ``point`` (``position``, ``intensity``), ``spot``
 (``position``, ``direction`` or ``target``, ``intensity``, ``cutoff_angle``,
@@ -108,11 +111,13 @@ from .spec import (
     AIR_IOR,
     BLEND_ALLOWED,
     FAR_CLIP,
+    FILTER_TYPES,
     MAX_DIRECT_SAMPLES,
     MICROFACET_DISTRIBUTIONS,
     NEAR_CLIP,
     PERTURBABLE,
     POLYPROPYLENE_IOR,
+    WRAP_MODES,
     Bitmap,
     Blend,
     BumpMap,
@@ -419,7 +424,7 @@ def _load_mesh_file(
 _MATERIAL_KEYS = {
     "diffuse": ("albedo", "one_sided"),
     "checkerboard": ("color0", "color1", "uv_scale", "uv_offset", "one_sided"),
-    "bitmap": ("file", "uv_scale", "uv_offset", "raw", "one_sided"),
+    "bitmap": ("file", "uv_scale", "uv_offset", "raw", "wrap_mode", "filter_type", "one_sided"),
     "mesh_attribute": ("name", "scale", "one_sided"),
     "conductor": ("eta", "k", "one_sided"),
     "roughconductor": ("alpha", "alpha_u", "alpha_v", "distribution", "sample_visible", "eta", "k", "one_sided"),
@@ -471,6 +476,17 @@ def _distribution(ctx: _Ctx, m: dict, key: str, default: str = "ggx") -> str:
             f"{key}.distribution", f"unknown microfacet distribution {d!r}", allowed=", ".join(MICROFACET_DISTRIBUTIONS)
         )
     return d
+
+
+def _sampling(ctx: _Ctx, m: dict, key: str) -> dict:
+    """A bitmap's ``wrap_mode`` and ``filter_type`` (Mitsuba's values and defaults)."""
+    out = {}
+    for name, allowed in (("wrap_mode", WRAP_MODES), ("filter_type", FILTER_TYPES)):
+        v = m.get(name, allowed[0])
+        if v not in allowed:
+            raise ctx.error(f"{key}.{name}", f"unknown {name} {v!r}", allowed=", ".join(allowed))
+        out[name] = v
+    return out
 
 
 #: textures a material parameter can take in place of a value
@@ -584,7 +600,7 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
             raise ctx.error(f"{key}.file", f"texture {path} has values above 1 (a reflectance must be <= 1)")
         s = ctx.vec(m.get("uv_scale", 1.0), f"{key}.uv_scale", 2, allow_scalar=True)
         o = ctx.vec(m.get("uv_offset", 0.0), f"{key}.uv_offset", 2, allow_scalar=True)
-        return Bitmap(str(m["file"]), data, s, raw, o)
+        return Bitmap(str(m["file"]), data, s, raw, o, **_sampling(ctx, m, key))
     if typ == "mesh_attribute":
         name = m.get("name")
         if not isinstance(name, str) or not name.startswith(("vertex_", "face_")):
@@ -616,7 +632,9 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
             )
         op = m.get("opacity", 0.5)
         if isinstance(op, dict):
-            t = ctx.mapping(op, f"{key}.opacity", required=("file",), optional=("uv_scale", "raw"))
+            t = ctx.mapping(
+                op, f"{key}.opacity", required=("file",), optional=("uv_scale", "raw", "wrap_mode", "filter_type")
+            )
             if not isinstance(t["file"], str):
                 raise ctx.error(f"{key}.opacity.file", f"expected a file path, got {t['file']!r}")
             raw = _flag(ctx, t, f"{key}.opacity", "raw", False)
@@ -625,7 +643,7 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
             if data.max() > 1.0:
                 raise ctx.error(f"{key}.opacity.file", f"texture {path} has values above 1 (an opacity is <= 1)")
             sc = ctx.vec(t.get("uv_scale", 1.0), f"{key}.opacity.uv_scale", 2, allow_scalar=True)
-            return Mask(base, 1.0, Bitmap(str(t["file"]), data, sc, raw))
+            return Mask(base, 1.0, Bitmap(str(t["file"]), data, sc, raw, **_sampling(ctx, t, f"{key}.opacity")))
         return Mask(base, ctx.number(op, f"{key}.opacity", lo=0.0, hi=1.0))
     if typ == "blendbsdf":
         return _parse_blend(ctx, m, key, base_dir)
@@ -645,7 +663,12 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
             return NormalMap(base, None, ctx.vec(tex, f"{key}.normalmap", 3, allow_scalar=True))
         if not isinstance(tex, dict):
             raise ctx.error(f"{key}.{name}", "expected a texture mapping {file, raw, uv_scale, uv_offset}")
-        t = ctx.mapping(tex, f"{key}.{name}", required=("file",), optional=("uv_scale", "uv_offset", "raw"))
+        t = ctx.mapping(
+            tex,
+            f"{key}.{name}",
+            required=("file",),
+            optional=("uv_scale", "uv_offset", "raw", "wrap_mode", "filter_type"),
+        )
         if not isinstance(t["file"], str):
             raise ctx.error(f"{key}.{name}.file", f"expected a file path, got {t['file']!r}")
         raw = _flag(ctx, t, f"{key}.{name}", "raw", True)
@@ -653,7 +676,7 @@ def _parse_material_body(ctx: _Ctx, value, key: str, base_dir: Path | None = Non
         data = load_texture(ctx, path, f"{key}.{name}.file", raw=raw)
         sc = ctx.vec(t.get("uv_scale", 1.0), f"{key}.{name}.uv_scale", 2, allow_scalar=True)
         off = ctx.vec(t.get("uv_offset", 0.0), f"{key}.{name}.uv_offset", 2, allow_scalar=True)
-        bm = Bitmap(str(t["file"]), data, sc, raw, off)
+        bm = Bitmap(str(t["file"]), data, sc, raw, off, **_sampling(ctx, t, f"{key}.{name}"))
         if typ == "normalmap":
             return NormalMap(base, bm)
         return BumpMap(base, bm, ctx.number(m.get("scale", 1.0), f"{key}.scale"))
@@ -1034,7 +1057,9 @@ def _mitsuba_vertex_normals(
 
 def _light_texture(ctx: _Ctx, value, key: str, base_dir: Path, emissive: bool = False) -> Bitmap:
     """A light's bitmap: ``{file, raw, uv_scale, uv_offset}`` (``type: bitmap`` optional)."""
-    m = ctx.mapping(value, key, required=("file",), optional=("type", "raw", "uv_scale", "uv_offset"))
+    m = ctx.mapping(
+        value, key, required=("file",), optional=("type", "raw", "uv_scale", "uv_offset", "wrap_mode", "filter_type")
+    )
     if m.get("type", "bitmap") != "bitmap":
         raise ctx.error(f"{key}.type", f"expected bitmap, got {m['type']!r}")
     if not isinstance(m["file"], str):
@@ -1047,7 +1072,7 @@ def _light_texture(ctx: _Ctx, value, key: str, base_dir: Path, emissive: bool = 
         raise ctx.error(f"{key}.file", "a spot's texture with values above 1 is not converted", allowed="values <= 1")
     s = ctx.vec(m.get("uv_scale", 1.0), f"{key}.uv_scale", 2, allow_scalar=True)
     o = ctx.vec(m.get("uv_offset", 0.0), f"{key}.uv_offset", 2, allow_scalar=True)
-    return Bitmap(str(m["file"]), data, s, raw, o)
+    return Bitmap(str(m["file"]), data, s, raw, o, **_sampling(ctx, m, key))
 
 
 def _parse_emitter(ctx: _Ctx, value, key: str, base_dir: Path):

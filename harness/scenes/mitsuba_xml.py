@@ -40,7 +40,9 @@ element                plugins and parameters
                        ``bitmap``) around a diffuse one, ``normalmap`` (a raw
                        ``bitmap`` or ``rawconstant``) and ``bumpmap`` (a ``bitmap``,
                        ``scale``) around an opaque one; textures' ``to_uv``: a scale and a
-                       translation of (u, v)
+                       translation of (u, v); ``bitmap``'s ``wrap_mode`` (``repeat``,
+                       ``mirror``, ``clamp``) and ``filter_type`` (``bilinear``,
+                       ``nearest``)
 ``shape``              ``obj`` (read by Mitsuba's own ``obj`` reader; ``flip_tex_coords``),
                        ``ply``, ``serialized`` (``shape_index``),
                        ``rectangle``, ``cube``, ``disk``,
@@ -77,7 +79,7 @@ import numpy as np
 from harness import SceneError
 
 from . import limits, mitsuba_parse as mp
-from .spec import BLEND_ALLOWED, MAX_DIRECT_SAMPLES, PERTURBABLE, blend_refusal
+from .spec import BLEND_ALLOWED, FILTER_TYPES, MAX_DIRECT_SAMPLES, PERTURBABLE, WRAP_MODES, blend_refusal
 
 #: Mitsuba 3.9's defaults of the parameters the converter reads from the parsed file
 #: itself (the others are read from the loaded plugin); a test compares each with the
@@ -297,15 +299,18 @@ class _Reader:
             )
             if "filename" not in p:
                 raise self.error(node, "missing parameter 'filename'")
-            for k in ("filter_type", "wrap_mode", "format"):
-                ok = DEFAULTS[f"bitmap.{k}"]
-                if k in p and p[k] != ok:
-                    raise self.error(node, f"{k} {p[k]!r} is not supported", allowed=ok)
+            if "format" in p and p["format"] != DEFAULTS["bitmap.format"]:
+                raise self.error(node, f"format {p['format']!r} is not supported", allowed=DEFAULTS["bitmap.format"])
             d = {
                 "type": "bitmap",
                 "file": str(self.P.resolve_file(p["filename"], node)),
                 "raw": bool(p.get("raw", DEFAULTS["bitmap.raw"])),
             }
+            for k, allowed in (("wrap_mode", WRAP_MODES), ("filter_type", FILTER_TYPES)):
+                if k in p and str(p[k]) not in allowed:
+                    raise self.error(node, f"{k} {p[k]!r} is not supported", allowed=", ".join(allowed))
+                if k in p and str(p[k]) != DEFAULTS[f"bitmap.{k}"]:  # only when set: the dict stays as it was
+                    d[k] = str(p[k])
             # to_uv as Mitsuba's textures read it, asked of a texture that opens no file
             got = self.loaded(node, {k: 1 for k in p if k == "to_uv"}, "checkerboard") if "to_uv" in p else {}
         elif typ == "mesh_attribute":
@@ -479,7 +484,7 @@ class _Reader:
                     "a mask's opacity texture is converted as a bitmap with a to_uv scale only",
                     allowed='<texture type="bitmap">, to_uv a scale',
                 )
-            op = {k: t[k] for k in ("file", "raw", "uv_scale") if k in t}
+            op = {k: t[k] for k in ("file", "raw", "uv_scale", "wrap_mode", "filter_type") if k in t}
         else:
             op = self.value(node, "opacity", op, "float")
             if not 0 <= op <= 1:
@@ -575,7 +580,7 @@ class _Reader:
         t = self.texture(tex)
         if t["type"] != "bitmap":
             raise self.error(tex, f"a {typ}'s texture is converted as a bitmap", allowed='<texture type="bitmap">')
-        t = {k: t[k] for k in ("file", "raw", "uv_scale", "uv_offset") if k in t}
+        t = {k: t[k] for k in ("file", "raw", "uv_scale", "uv_offset", "wrap_mode", "filter_type") if k in t}
         if typ == "normalmap":
             return {"type": "normalmap", "bsdf": base, "normalmap": t}
         return {

@@ -93,15 +93,42 @@ class Checkerboard:
         )
 
 
+#: a bitmap's ``wrap_mode`` values (Mitsuba 3's; the first is its default)
+WRAP_MODES = ("repeat", "mirror", "clamp")
+#: a bitmap's ``filter_type`` values (Mitsuba 3's; the first is its default)
+FILTER_TYPES = ("bilinear", "nearest")
+
+
+def wrap_texel(i: np.ndarray, n: int, mode: str) -> np.ndarray:
+    """Integer texel indices ``i`` mapped into ``[0, n)`` by ``mode`` (see :class:`Bitmap`)."""
+    if mode == "clamp":
+        return np.clip(i, 0, n - 1)
+    r = np.mod(i, n)  # floor modulo: in [0, n) for negative i too
+    if mode == "mirror":
+        return np.where(np.floor_divide(i, n) % 2 == 1, n - 1 - r, r)
+    return r
+
+
 @dataclass(frozen=True, eq=False)
 class Bitmap:
-    """Lambertian reflectance from Mitsuba 3's ``bitmap`` texture (bilinear, repeat).
+    """Lambertian reflectance from Mitsuba 3's ``bitmap`` texture.
 
     ``data`` holds linear RGB (H, W, 3) float32, row 0 at ``v = 0`` (Mitsuba's
     orientation): 8-bit sRGB images are decoded with the exact sRGB curve per texel
     (as Mitsuba does unless ``raw``), EXR is taken as linear.  A lookup at
-    ``(s, t) = uv * uv_scale + uv_offset`` interpolates the texels whose centers are at
-    ``((i + 0.5) / W, (j + 0.5) / H)``, wrapping in both directions.
+    ``(s, t) = uv * uv_scale + uv_offset``:
+
+    - ``filter_type`` ``bilinear`` (Mitsuba's default) interpolates the texels whose
+      centers are at ``((i + 0.5) / W, (j + 0.5) / H)``: the four around
+      ``(x, y) = (s W - 1/2, t H - 1/2)``, weights in float64; ``nearest`` takes the
+      texel ``(floor(s W), floor(t H))``, with ``s`` and ``s W`` rounded to float32
+      as Mitsuba computes them (so a lookup on a texel border picks Mitsuba's texel).
+    - ``wrap_mode`` maps each integer texel index ``i`` outside ``[0, W)`` (per axis,
+      each bilinear neighbour on its own), as Dr.Jit's textures do: ``repeat``
+      (Mitsuba's default) ``i mod W``; ``mirror`` ``i mod W`` in even periods
+      ``floor(i / W)`` and ``W - 1 - (i mod W)`` in odd ones (the texture reflected
+      about each border, the border texel repeated once); ``clamp`` the nearest index
+      in ``[0, W - 1]``.
     """
 
     filename: str
@@ -112,6 +139,18 @@ class Bitmap:
     type: str = field(default="bitmap", init=False)
     #: Mitsuba's BSDF without ``twosided``: black when hit from the back (see module docstring)
     one_sided: bool = field(default=False, kw_only=True)
+    #: one of :data:`WRAP_MODES`
+    wrap_mode: str = field(default="repeat", kw_only=True)
+    #: one of :data:`FILTER_TYPES`
+    filter_type: str = field(default="bilinear", kw_only=True)
+
+    def __post_init__(self):
+        if self.wrap_mode not in WRAP_MODES:
+            raise ValueError(f"bitmap {self.filename}: wrap_mode {self.wrap_mode!r} (allowed: {', '.join(WRAP_MODES)})")
+        if self.filter_type not in FILTER_TYPES:
+            raise ValueError(
+                f"bitmap {self.filename}: filter_type {self.filter_type!r} (allowed: {', '.join(FILTER_TYPES)})"
+            )
 
     def to_dict(self) -> dict:
         digest = hashlib.sha256(np.ascontiguousarray(self.data, "<f4").tobytes()).hexdigest()
@@ -125,20 +164,34 @@ class Bitmap:
         }
         if any(self.uv_offset):  # only when set: other scenes keep their content hash
             d["uv_offset"] = list(self.uv_offset)
+        if self.wrap_mode != "repeat":  # likewise
+            d["wrap_mode"] = self.wrap_mode
+        if self.filter_type != "bilinear":
+            d["filter_type"] = self.filter_type
         return _sided(self, d)
 
     def eval(self, uv: np.ndarray) -> np.ndarray:
-        """Albedo (N, 3) float32 at texture coordinates ``uv`` (N, 2) (bilinear, repeat)."""
+        """Albedo (N, 3) float32 at texture coordinates ``uv`` (N, 2)."""
         h, w = self.data.shape[:2]
+        d = self.data
+        uv = np.asarray(uv)
+        if self.filter_type == "nearest":
+            # Mitsuba's float32: s = fma(u, scale, offset), then s W (no half-texel shift)
+            sc = np.asarray(self.uv_scale, np.float32).astype(np.float64)
+            of = np.asarray(self.uv_offset, np.float32).astype(np.float64)
+            st = (uv.astype(np.float32).astype(np.float64) * sc + of).astype(np.float32)
+            xi = wrap_texel(np.floor(st[:, 0] * np.float32(w)).astype(np.int64), w, self.wrap_mode)
+            yi = wrap_texel(np.floor(st[:, 1] * np.float32(h)).astype(np.int64), h, self.wrap_mode)
+            return np.array(d[yi, xi], np.float32)
         st = np.asarray(uv, dtype=np.float64) * np.asarray(self.uv_scale, dtype=np.float64)
         st = st + np.asarray(self.uv_offset, dtype=np.float64)
         x = st[:, 0] * w - 0.5
         y = st[:, 1] * h - 0.5
         x0, y0 = np.floor(x), np.floor(y)
         fx, fy = (x - x0)[:, None], (y - y0)[:, None]
-        xi, yi = x0.astype(np.int64) % w, y0.astype(np.int64) % h
-        xj, yj = (xi + 1) % w, (yi + 1) % h
-        d = self.data
+        x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
+        xi, yi = wrap_texel(x0, w, self.wrap_mode), wrap_texel(y0, h, self.wrap_mode)
+        xj, yj = wrap_texel(x0 + 1, w, self.wrap_mode), wrap_texel(y0 + 1, h, self.wrap_mode)
         top = d[yi, xi] * (1 - fx) + d[yi, xj] * fx
         bot = d[yj, xi] * (1 - fx) + d[yj, xj] * fx
         return (top * (1 - fy) + bot * fy).astype(np.float32)

@@ -62,3 +62,10 @@ P_ROUGHDIELECTRIC_TEXTURED = 11
 #: (``mat_param`` column 8 of rough materials; 0 is GGX, the tracer's original)
 MF_GGX = 0
 MF_BECKMANN = 1
+
+#: a bitmap's wrap mode and filter (``TextureTables.shape`` columns 3 and 4; spec.Bitmap)
+WRAP_REPEAT = 0
+WRAP_MIRROR = 1
+WRAP_CLAMP = 2
+FILTER_BILINEAR = 0
+FILTER_NEAREST = 1

@@ -39,6 +39,7 @@ from .constants import (
     DL_SCALE,
     DL_TEXTURE,
     DL_UV,
+    FILTER_NEAREST,
     HALF,
     INV_FOUR_PI,
     INV_PI,
@@ -66,6 +67,9 @@ from .constants import (
     RR_MAX,
     TWO,
     TWO_PI,
+    WRAP_CLAMP,
+    WRAP_MIRROR,
+    WRAP_REPEAT,
     ZERO,
 )
 
@@ -377,33 +381,72 @@ def env_sample(u1, u2, st):
 
 # -- emitter sampling -------------------------------------------------------------------
 @_jit(inline=True)
-def light_texel(st, k, u, v):
-    """RGB of light bitmap ``k`` at (u, v): bilinear, repeat, the arithmetic of
-    :func:`.textures.texture_albedo_kernel` (``Bitmap.eval``: float64 weights)."""
-    p64, shape, texels = st.light_tex_p64, st.light_tex_shape, st.light_texels
-    base, h, w = shape[k, 0], shape[k, 1], shape[k, 2]
+def wrap_texel(i, n, mode):
+    """Texel index ``i`` (int64) mapped into [0, n) by ``mode`` (``WRAP_*``), as
+    Dr.Jit's textures wrap each integer coordinate (spec.wrap_texel)."""
+    if mode == WRAP_CLAMP:
+        return min(max(i, 0), n - 1)
+    r = i % n  # Python modulo: in [0, n) for negative i too
+    if mode == WRAP_MIRROR and (i // n) % 2 == 1:
+        return n - 1 - r
+    return r
+
+
+@_jit(inline=True)
+def bitmap_texel(k, u, v, p64, shape, texels):
+    """RGB of bitmap ``k`` of packed tables (``TextureTables``: ``p64`` uv_scale and
+    uv_offset, ``shape`` texel start, H, W, wrap mode, filter) at (u, v): the
+    arithmetic of ``Bitmap.eval`` operation for operation (bilinear: float64 weights;
+    nearest: Mitsuba's float32 coordinates).  Material textures and light textures
+    both read their bitmaps through this one function."""
+    base, h, w, wrap = shape[k, 0], shape[k, 1], shape[k, 2], shape[k, 3]
+    if shape[k, 4] == FILTER_NEAREST:
+        s = np.float32(np.float64(u) * np.float64(np.float32(p64[k, 0])) + np.float64(np.float32(p64[k, 2])))
+        t = np.float32(np.float64(v) * np.float64(np.float32(p64[k, 1])) + np.float64(np.float32(p64[k, 3])))
+        xi = wrap_texel(np.int64(np.floor(s * np.float32(w))), w, wrap)
+        yi = wrap_texel(np.int64(np.floor(t * np.float32(h))), h, wrap)
+        r = base + (yi * w + xi) * 3
+        return texels[r], texels[r + 1], texels[r + 2]
     x = (np.float64(u) * p64[k, 0] + p64[k, 2]) * np.float64(w) - 0.5
     y = (np.float64(v) * p64[k, 1] + p64[k, 3]) * np.float64(h) - 0.5
     x0 = np.floor(x)
     y0 = np.floor(y)
     fx = x - x0
     fy = y - y0
-    xi = np.int64(x0) % w
-    yi = np.int64(y0) % h
-    xj = xi + 1 if xi + 1 < w else 0
-    yj = yi + 1 if yi + 1 < h else 0
+    if wrap == WRAP_REPEAT:
+        xi = np.int64(x0) % w  # Python modulo: in [0, w) for negative x0 too
+        yi = np.int64(y0) % h
+        xj = xi + 1 if xi + 1 < w else 0  # (xi + 1) % w, one division fewer
+        yj = yi + 1 if yi + 1 < h else 0
+    else:
+        ix = np.int64(x0)
+        iy = np.int64(y0)
+        xi = wrap_texel(ix, w, wrap)
+        yi = wrap_texel(iy, h, wrap)
+        xj = wrap_texel(ix + 1, w, wrap)  # each neighbour wrapped on its own (Dr.Jit's)
+        yj = wrap_texel(iy + 1, h, wrap)
     r00 = base + (yi * w + xi) * 3
     r01 = base + (yi * w + xj) * 3
     r10 = base + (yj * w + xi) * 3
     r11 = base + (yj * w + xj) * 3
     gx = 1.0 - fx
     gy = 1.0 - fy
-    c = np.zeros(3, np.float32)
-    for j in range(3):
-        top = np.float64(texels[r00 + j]) * gx + np.float64(texels[r01 + j]) * fx
-        bot = np.float64(texels[r10 + j]) * gx + np.float64(texels[r11 + j]) * fx
-        c[j] = np.float32(top * gy + bot * fy)
-    return c[0], c[1], c[2]
+    top = np.float64(texels[r00]) * gx + np.float64(texels[r01]) * fx
+    bot = np.float64(texels[r10]) * gx + np.float64(texels[r11]) * fx
+    c0 = np.float32(top * gy + bot * fy)
+    top = np.float64(texels[r00 + 1]) * gx + np.float64(texels[r01 + 1]) * fx
+    bot = np.float64(texels[r10 + 1]) * gx + np.float64(texels[r11 + 1]) * fx
+    c1 = np.float32(top * gy + bot * fy)
+    top = np.float64(texels[r00 + 2]) * gx + np.float64(texels[r01 + 2]) * fx
+    bot = np.float64(texels[r10 + 2]) * gx + np.float64(texels[r11 + 2]) * fx
+    c2 = np.float32(top * gy + bot * fy)
+    return c0, c1, c2
+
+
+@_jit(inline=True)
+def light_texel(st, k, u, v):
+    """RGB of light bitmap ``k`` at (u, v) (:func:`bitmap_texel`)."""
+    return bitmap_texel(k, u, v, st.light_tex_p64, st.light_tex_shape, st.light_texels)
 
 
 @_jit(inline=True)

@@ -100,7 +100,9 @@ class SceneTables(NamedTuple):
     dpdv: np.ndarray = np.zeros((0, 3), np.float32)  # float32 (F, 3) and dp/dv
     light_textures: bool = False  # some delta light is a projector or a textured spot (which shade variant)
     light_tex_p64: np.ndarray = np.zeros((0, 4), np.float64)  # float64 (T, 4) their bitmaps' uv_scale, uv_offset
-    light_tex_shape: np.ndarray = np.zeros((0, 3), np.int64)  # int64 (T, 3) each bitmap's texel start, H, W
+    light_tex_shape: np.ndarray = np.zeros(
+        (0, 5), np.int64
+    )  # int64 (T, 5) each bitmap's texel start, H, W, wrap, filter
     light_texels: np.ndarray = np.zeros(0, np.float32)  # float32 every bitmap's (H, W, 3) texels, flattened
     smooth_lights: bool = False  # some area emitter is a smooth mesh
     light_vnormal: np.ndarray = np.zeros((0, 10), np.float32)  # float32 (L, 10) corner normals, 1 if smooth

@@ -10,9 +10,11 @@ a plastic's ``diffuse_reflectance``: columns 0-2 of the result) or a pair of sca
 ``(1 - w) r_0 + w r_1``, ``w`` its weight's ``eval_1`` clipped to [0, 1]: columns 0-2).  Each lane repeats the arithmetic of the numpy definitions
 (``Checkerboard.eval``, ``Bitmap.eval`` and the barycentric interpolation of the
 texture coordinates) operation for operation and in the same precision (float32 for
-the coordinates and the checkerboard, float64 for the bitmap's filter weights), so
-the albedo is bit-identical to theirs: :func:`texture_albedo_numpy` keeps that
-definition as the oracle the tests compare against.
+the coordinates and the checkerboard, float64 for the bitmap's bilinear weights,
+float32 for its nearest-texel coordinates), so the albedo is bit-identical to theirs:
+:func:`texture_albedo_numpy` keeps that definition as the oracle the tests compare
+against.  A bitmap is read by :func:`.kernels.bitmap_texel`, which the light textures
+of the shading kernels use too.
 
 :class:`TextureTables` packs a scene's textures into flat arrays the kernel reads:
 one row of parameters per texture, and every bitmap's texels in one float32 array.
@@ -26,7 +28,8 @@ import numpy as np
 
 from harness.scenes.spec import Bitmap, Checkerboard, MeshAttribute, _color_mean
 
-from .kernels import _jit
+from .constants import FILTER_BILINEAR, FILTER_NEAREST, WRAP_CLAMP, WRAP_MIRROR, WRAP_REPEAT
+from .kernels import _jit, bitmap_texel
 
 f32 = np.float32
 
@@ -42,6 +45,10 @@ SLOT_BLEND = 2
 #: columns of ``TextureTables.slot_tex`` and ``slot_const``
 SLOT_TEXTURES = 3
 SLOT_CONSTANTS = 7
+
+#: spec.Bitmap's wrap_mode and filter_type as the kernels' codes
+_WRAP = {"repeat": WRAP_REPEAT, "mirror": WRAP_MIRROR, "clamp": WRAP_CLAMP}
+_FILTER = {"bilinear": FILTER_BILINEAR, "nearest": FILTER_NEAREST}
 
 _ONE = f32(1.0)
 _ZERO = f32(0.0)
@@ -59,7 +66,8 @@ class TextureTables:
     applied (1), the two colours' scalar values (2: Mitsuba's ``eval_1``); a mesh
     attribute's scale (0); ``p64`` (T, 4) float64: bitmap uv_scale (2), uv_offset (2);
     ``texels``: every bitmap's (H, W, 3) float32 data, flattened one after the
-    other; ``shape`` (T, 3) int64: start of the texture's texels, H, W.
+    other; ``shape`` (T, 5) int64: start of the texture's texels, H, W, wrap mode
+    (``WRAP_*``), filter (``FILTER_*``).
     ``slot_kind`` (S,) int32 (``SLOT_*``), ``slot_tex`` (S, 3) int32 (texture ids, -1:
     the constant), ``slot_const`` (S, 7) float32: what a triangle's ``checker_id``
     selects (:meth:`pack` without slots: slot k is texture k, RGB).  A pair reads
@@ -85,7 +93,7 @@ class TextureTables:
         kind = np.zeros(n, np.int32)
         p32 = np.zeros((n, 13), f32)
         p64 = np.zeros((n, 4), np.float64)
-        shape = np.zeros((n, 3), np.int64)
+        shape = np.zeros((n, 5), np.int64)
         chunks, start = [], 0
         for k, t in enumerate(textures):
             if isinstance(t, Checkerboard):
@@ -109,7 +117,7 @@ class TextureTables:
                 kind[k] = TEX_BITMAP
                 p64[k, 0:2] = np.asarray(t.uv_scale, np.float64)
                 p64[k, 2:4] = np.asarray(t.uv_offset, np.float64)
-                shape[k] = (start, data.shape[0], data.shape[1])
+                shape[k] = (start, data.shape[0], data.shape[1], _WRAP[t.wrap_mode], _FILTER[t.filter_type])
                 chunks.append(np.ascontiguousarray(data).ravel())
                 start += data.size
             else:
@@ -149,35 +157,7 @@ def _texture_rgb(k, t, a, b, u, v, kind, p32, p64, texels, shape, attr):
         r1 = (attr[t, 1] * w0 + (attr[t, 4] * a + attr[t, 7] * b)) * sc
         r2 = (attr[t, 2] * w0 + (attr[t, 5] * a + attr[t, 8] * b)) * sc
         return r0, r1, r2
-    base = shape[k, 0]
-    h = shape[k, 1]
-    w = shape[k, 2]
-    x = (np.float64(u) * p64[k, 0] + p64[k, 2]) * np.float64(w) - 0.5
-    y = (np.float64(v) * p64[k, 1] + p64[k, 3]) * np.float64(h) - 0.5
-    x0 = np.floor(x)
-    y0 = np.floor(y)
-    fx = x - x0
-    fy = y - y0
-    xi = np.int64(x0) % w  # Python modulo: in [0, w) for negative x0 too
-    yi = np.int64(y0) % h
-    xj = xi + 1 if xi + 1 < w else 0  # (xi + 1) % w, one division fewer
-    yj = yi + 1 if yi + 1 < h else 0
-    r00 = base + (yi * w + xi) * 3
-    r01 = base + (yi * w + xj) * 3
-    r10 = base + (yj * w + xi) * 3
-    r11 = base + (yj * w + xj) * 3
-    gx = 1.0 - fx
-    gy = 1.0 - fy
-    top = np.float64(texels[r00]) * gx + np.float64(texels[r01]) * fx
-    bot = np.float64(texels[r10]) * gx + np.float64(texels[r11]) * fx
-    c0 = np.float32(top * gy + bot * fy)
-    top = np.float64(texels[r00 + 1]) * gx + np.float64(texels[r01 + 1]) * fx
-    bot = np.float64(texels[r10 + 1]) * gx + np.float64(texels[r11 + 1]) * fx
-    c1 = np.float32(top * gy + bot * fy)
-    top = np.float64(texels[r00 + 2]) * gx + np.float64(texels[r01 + 2]) * fx
-    bot = np.float64(texels[r10 + 2]) * gx + np.float64(texels[r11 + 2]) * fx
-    c2 = np.float32(top * gy + bot * fy)
-    return c0, c1, c2
+    return bitmap_texel(k, u, v, p64, shape, texels)
 
 
 @_jit(inline=True)

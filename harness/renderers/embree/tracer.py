@@ -108,9 +108,14 @@ def uv_partials(e1, e2, n, uv, has_uv):
 def height_gradient(tex, uv) -> np.ndarray:
     """(N, 2) float32 gradient over (u, v) of a bitmap's bilinear luminance at ``uv``
     (Mitsuba's bitmap ``eval_1_grad``: the interpolant's slopes in texels times the
-    resolution, through the ``to_uv`` scale)."""
+    resolution, through the ``to_uv`` scale; the four texels wrapped by the bitmap's
+    ``wrap_mode``; zero for ``nearest``, as Mitsuba returns)."""
+    from harness.scenes.spec import wrap_texel
+
     h, w = tex.data.shape[:2]
     f32 = np.float32
+    if tex.filter_type == "nearest":
+        return np.zeros((len(uv), 2), f32)
     lum = (
         tex.data[..., 0] * f32(0.212671) + tex.data[..., 1] * f32(0.715160) + tex.data[..., 2] * f32(0.072169)
     ).astype(f32)
@@ -119,8 +124,9 @@ def height_gradient(tex, uv) -> np.ndarray:
     y = st[:, 1] * f32(h) - f32(0.5)
     x0, y0 = np.floor(x), np.floor(y)
     fx, fy = x - x0, y - y0
-    xi, yi = x0.astype(np.int64) % w, y0.astype(np.int64) % h
-    xj, yj = (xi + 1) % w, (yi + 1) % h
+    ix, iy = x0.astype(np.int64), y0.astype(np.int64)
+    xi, yi = wrap_texel(ix, w, tex.wrap_mode), wrap_texel(iy, h, tex.wrap_mode)
+    xj, yj = wrap_texel(ix + 1, w, tex.wrap_mode), wrap_texel(iy + 1, h, tex.wrap_mode)
     f00, f10, f01, f11 = lum[yi, xi], lum[yi, xj], lum[yj, xi], lum[yj, xj]
     gx = (f32(1) - fy) * (f10 - f00) + fy * (f11 - f01)
     gy = (f32(1) - fx) * (f01 - f00) + fx * (f11 - f10)

@@ -73,14 +73,7 @@ def texture_dict(mi, tex, scalar: bool = False) -> dict:
             "to_uv": _to_uv(mi, tex),
         }
     if kind == "bitmap":
-        return {
-            "type": "bitmap",
-            "bitmap": _texture_bitmap(mi, tex.data),
-            "raw": True,
-            "filter_type": "bilinear",
-            "wrap_mode": "repeat",
-            "to_uv": _to_uv(mi, tex),
-        }
+        return _bitmap_texture(mi, tex)
     if kind == "mesh_attribute":
         return {"type": "mesh_attribute", "name": tex.name, "scale": float(tex.scale)}
     raise RendererError(f"Mitsuba adapter: unsupported texture {tex!r}", allowed="checkerboard, bitmap, mesh_attribute")
@@ -133,16 +126,7 @@ def _bsdf_dict(material) -> dict:
         return {"type": "dielectric", "int_ior": float(material.int_ior), "ext_ior": float(material.ext_ior)}
     elif kind == "mask":
         if material.opacity_texture is not None:
-            t = material.opacity_texture
-            sx, sy = (float(x) for x in t.uv_scale)
-            opacity = {
-                "type": "bitmap",
-                "bitmap": _texture_bitmap(mi, t.data),
-                "raw": True,
-                "filter_type": "bilinear",
-                "wrap_mode": "repeat",
-                "to_uv": mi.ScalarTransform4f().scale([sx, sy, 1.0]),
-            }
+            opacity = _bitmap_texture(mi, material.opacity_texture)
         else:
             opacity = float(material.opacity)
         return {"type": "mask", "opacity": opacity, "bsdf": bsdf_dict(material.bsdf)}
@@ -162,14 +146,7 @@ def _bsdf_dict(material) -> dict:
         if tex is None:
             inner["normalmap"] = {"type": "rawconstant", "value": [float(x) for x in material.value]}
         else:
-            inner["normalmap" if kind == "normalmap" else "height"] = {
-                "type": "bitmap",
-                "bitmap": _texture_bitmap(mi, tex.data),
-                "raw": True,
-                "filter_type": "bilinear",
-                "wrap_mode": "repeat",
-                "to_uv": _to_uv(mi, tex),
-            }
+            inner["normalmap" if kind == "normalmap" else "height"] = _bitmap_texture(mi, tex)
         if kind == "bumpmap":
             inner["scale"] = float(material.scale)
         return inner if material.one_sided else {"type": "twosided", "bsdf": inner}
@@ -206,13 +183,14 @@ def _bsdf_dict(material) -> dict:
 
 
 def _bitmap_texture(mi, t) -> dict:
-    """Mitsuba's ``bitmap`` texture of a spec :class:`~harness.scenes.spec.Bitmap`."""
+    """Mitsuba's ``bitmap`` texture of a spec :class:`~harness.scenes.spec.Bitmap`
+    (its texels in memory, ``raw``: Mitsuba converts nothing; its filter and wrap mode)."""
     return {
         "type": "bitmap",
         "bitmap": _texture_bitmap(mi, t.data),
         "raw": True,
-        "filter_type": "bilinear",
-        "wrap_mode": "repeat",
+        "filter_type": t.filter_type,
+        "wrap_mode": t.wrap_mode,
         "to_uv": _to_uv(mi, t),
     }
 
