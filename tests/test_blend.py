@@ -1,24 +1,29 @@
-"""Mitsuba's ``blendbsdf`` of two diffuse BSDFs, in both renderers.
+"""Mitsuba's ``blendbsdf``, in both renderers.
 
 A blend of two diffuse children is exactly a diffuse BSDF whose reflectance is
 ``(1 - w) r_0 + w r_1`` (``w`` the weight's ``eval_1`` clipped to [0, 1]): the children's
 densities are equal, so Mitsuba's mixture density is the diffuse one, its sample weight
 the blended reflectance, and a diffuse child ignores the lobe sample Mitsuba's blend
-uses to pick a child (the tracer draws nothing for that choice, and needs not).
+uses to pick a child (the tracer's diffuse BSDF ignores it too).  Other pairs of opaque
+children go through the tracer's ``kernels.blend_eval`` / ``blend_sample``.
 
 * ``eval``, ``pdf`` and ``sample`` of Mitsuba 3's plugin (``scalar_rgb``) against the
   tracer's diffuse BSDF with its blended reflectance, value by value, for constant
   weights, a checkerboard weight (clipped above 1) with a checkerboard child, and a
-  ``mesh_attribute`` face weight on a PLY mesh;
+  ``mesh_attribute`` face weight on a PLY mesh; and against ``blend_eval`` /
+  ``blend_sample`` for three other pairs (the corpus' rough plastic and conductor
+  among them) at three weights;
 * converged images of both renderers (channel means within 1 %, >= 97 % of pixels
-  with |z| < 4, the helpers of tests/test_scene_features.py);
+  with |z| < 4, the functions of tests/test_scene_features.py);
 * the XML import (Mitsuba on the converted scene traces the file's paths) and the
   one-line refusal of children the tracer does not blend.
 
 Tolerances: the two sides form the same products and sums in float32 in another order
 (Mitsuba blends the children's values ``r_i cos / pi``, the tracer their reflectances):
 a few ulps apart, rtol 1e-5.  Sampled directions: the cosine-hemisphere map in
-float32 with float64 (tracer) or float32 (Dr.Jit) sine and cosine, atol 2e-6.
+float32 with float64 (tracer) or float32 (Dr.Jit) sine and cosine, atol 2e-6.  The
+other pairs carry the float32 tolerances of tests/test_materials.py (rtol 2e-4: the
+microfacet and Fresnel terms' transcendental functions round differently).
 """
 
 from __future__ import annotations
