@@ -30,7 +30,10 @@ export SAMPLERBENCH_REQUIRE_MITSUBA=${SAMPLERBENCH_REQUIRE_MITSUBA:-1}
 # lint and format first (pyproject.toml [tool.ruff]): seconds, and a failure names file:line
 ruff check .
 ruff format --check .
-# -rs: every skip's reason goes into the log
-python -m pytest -q -rs -p no:cacheprovider "$@"
+# -rs: every skip's reason goes into the log; -n auto: one pytest-xdist worker per core
+# (most tests are single-threaded: numba compiles, numpy, the tracer at small sizes), each
+# test file on one worker (--dist loadfile), so a file's module fixtures and the numba
+# kernel variants its scenes need are built once
+python -m pytest -q -rs -p no:cacheprovider -n auto --dist loadfile "$@"
 samplerbench run configs/ci.yaml --out reports/ci/latest --overwrite
 samplerbench check reports/ci/latest --baseline configs/baselines/ci.json
