@@ -114,7 +114,7 @@ def test_projector_and_textured_spot_equal_mitsuba(mi, rng, tmp_path):
         it.p = mi.Point3f(float(x), float(y), float(z))
         for j, (uc, em) in enumerate(zip((0.1, 0.5, 0.9), lights)):
             ok, wx, wy, wz, tfar, e0, e1, e2, pdf, delta = K.sample_emitter(
-                f32(uc), f32(0.5), f32(0.5), x, y, z, st, True, True, False, x, y, z
+                f32(uc), f32(0.5), f32(0.5), x, y, z, K.light_tables(st), K.env_tables(st), True, True, False, x, y, z
             )
             ds, val = em.sample_direction(it, mi.Point2f(0.5, 0.5))
             want = np.array(val) * 3

@@ -480,7 +480,7 @@ def test_spot_and_directional_equal_mitsuba(mi, rng):
         it.p = mi.Point3f(float(x), 0.0, float(z))
         for uc, em in ((0.2, spot), (0.7, sun)):
             ok, wx, wy, wz, tfar, e0, e1, e2, pdf, delta = K.sample_emitter(
-                f32(uc), f32(0.5), f32(0.5), x, f32(0), z, st
+                f32(uc), f32(0.5), f32(0.5), x, f32(0), z, K.light_tables(st), K.env_tables(st)
             )
             ds, val = em.sample_direction(it, mi.Point2f(0.5, 0.5))
             want = np.array(val) * 2  # our value includes the 1/2 choice probability

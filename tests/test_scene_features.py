@@ -410,8 +410,8 @@ def test_envmap_lookup_equals_mitsuba_and_kernel(mi, rng, tmp_path):
             "to_world": [{"rotate": {"axis": [0.3, 1, 0.2], "angle": 40}}],
         },
     )
-    st = SceneData(sc).tables
-    got = np.array([K.env_radiance(*x.astype(f32), st) for x in d])
+    env = K.env_tables(SceneData(sc).tables)
+    got = np.array([K.env_radiance(*x.astype(f32), env) for x in d])
     np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-5)
 
 
@@ -436,15 +436,15 @@ def test_envmap_sampling_density_is_normalized_and_consistent(rng, tmp_path):
     sc = _env_scene(
         tmp_path, {"type": "envmap", "file": "sky.exr", "to_world": [{"rotate": {"axis": [1, 0, 0], "angle": 30}}]}
     )
-    st = SceneData(sc).tables
+    env = K.env_tables(SceneData(sc).tables)
     u = rng.random((2000, 2)).astype(f32)
     for u1, u2 in u:
-        dx, dy, dz, pdf = K.env_sample(u1, u2, st)
+        dx, dy, dz, pdf = K.env_sample(u1, u2, env)
         assert abs(np.sqrt(dx * dx + dy * dy + dz * dz) - 1) < 1e-5
-        assert pdf == pytest.approx(K.env_pdf(dx, dy, dz, st), rel=2e-3)
+        assert pdf == pytest.approx(K.env_pdf(dx, dy, dz, env), rel=2e-3)
     d = rng.normal(size=(40000, 3)).astype(f32)
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    p = 4 * np.pi * np.array([K.env_pdf(*x, st) for x in d])
+    p = 4 * np.pi * np.array([K.env_pdf(*x, env) for x in d])
     assert abs(p.mean() - 1) < 4 * p.std() / np.sqrt(len(p)) < 0.05
 
 

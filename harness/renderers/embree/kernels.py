@@ -72,6 +72,7 @@ from .constants import (
     WRAP_REPEAT,
     ZERO,
 )
+from .state import EnvTables, FrameTables, LightTables
 
 f32 = np.float32
 
@@ -80,8 +81,9 @@ def _jit(fn=None, *, inline: bool = False):
     """``numba.njit(nogil, cache)``, without the on-disk cache where none can be written.
 
     ``inline``: inline at numba's IR level (``inline="always"``).  Used for the
-    per-lane helpers that take the ``SceneTables`` record: called out of line, each
-    call would copy that struct of ~30 array views (measured 2-3x slower shading).
+    per-lane functions that take records of arrays: called out of line, each call would
+    copy the struct (with the whole ``SceneTables`` record of ~30 array views: measured
+    2-3x slower shading).
     """
     if fn is None:
         return lambda f: _jit(f, inline=inline)
@@ -278,9 +280,9 @@ def accumulate(rad, pixel, acc, count):
 
 # -- environment ----------------------------------------------------------------------
 @_jit(inline=True)
-def env_uv(dx, dy, dz, st):
-    """(u, t) of a world direction in the envmap's lat-long parameterization (spec.EnvironmentMap)."""
-    r = st.env_rot
+def env_uv(dx, dy, dz, r):
+    """(u, t) of a world direction in the envmap's lat-long parameterization (spec.EnvironmentMap);
+    ``r`` the envmap's to_world rotation."""
     vx = r[0, 0] * dx + r[1, 0] * dy + r[2, 0] * dz  # R^T d
     vy = r[0, 1] * dx + r[1, 1] * dy + r[2, 1] * dz
     vz = r[0, 2] * dx + r[1, 2] * dy + r[2, 2] * dz
@@ -291,12 +293,13 @@ def env_uv(dx, dy, dz, st):
 
 
 @_jit(inline=True)
-def env_radiance(dx, dy, dz, st):
-    """Radiance arriving from world direction d (constant, or the envmap's bilinear lookup)."""
-    if st.env_kind == 1:
-        return st.env_rgb[0], st.env_rgb[1], st.env_rgb[2]
-    u, t = env_uv(dx, dy, dz, st)
-    data = st.env_data
+def env_radiance(dx, dy, dz, env):
+    """Radiance arriving from world direction d (constant, or the envmap's bilinear lookup;
+    ``env``: :func:`env_tables`)."""
+    if env.kind == 1:
+        return env.rgb[0], env.rgb[1], env.rgb[2]
+    u, t = env_uv(dx, dy, dz, env.rot)
+    data = env.data
     h, w = data.shape[0], data.shape[1]
     x = u * np.float32(w) - np.float32(0.5)
     y = t * np.float32(h - 1)
@@ -317,18 +320,18 @@ def env_radiance(dx, dy, dz, st):
 
 
 @_jit(inline=True)
-def env_pdf(dx, dy, dz, st):
+def env_pdf(dx, dy, dz, env):
     """Solid-angle density of the environment's NEE sampling at direction d (emitter choice excluded)."""
-    if st.env_kind == 1:
+    if env.kind == 1:
         return INV_FOUR_PI
-    u, t = env_uv(dx, dy, dz, st)
-    h, w = st.env_pdf.shape[0], st.env_pdf.shape[1]
+    u, t = env_uv(dx, dy, dz, env.rot)
+    h, w = env.pdf.shape[0], env.pdf.shape[1]
     sin_t = np.float32(math.sin(t * PI))
     if sin_t <= ZERO:
         return ZERO
     i = min(int(u * w), w - 1)
     j = min(int(t * h), h - 1)
-    return st.env_pdf[j, i] / (TWO_PI * PI * sin_t)
+    return env.pdf[j, i] / (TWO_PI * PI * sin_t)
 
 
 @_jit
@@ -345,20 +348,20 @@ def _search(cdf, x):
 
 
 @_jit(inline=True)
-def env_sample(u1, u2, st):
+def env_sample(u1, u2, env):
     """A direction toward the environment and its solid-angle density (emitter choice excluded)."""
-    if st.env_kind == 1:
+    if env.kind == 1:
         # Mitsuba's constant emitter: square_to_uniform_sphere
         z = ONE - TWO * u1
         r = np.float32(math.sqrt(max(ONE - z * z, ZERO)))
         phi = TWO_PI * u2
         return r * np.float32(math.cos(phi)), r * np.float32(math.sin(phi)), z, INV_FOUR_PI
-    h, w = st.env_pdf.shape[0], st.env_pdf.shape[1]
-    rows = st.env_cdf_rows
+    h, w = env.pdf.shape[0], env.pdf.shape[1]
+    rows = env.cdf_rows
     j = _search(rows, np.float64(u1))
     lo = rows[j - 1] if j > 0 else 0.0
     ft = (np.float64(u1) - lo) / max(rows[j] - lo, 1e-300)  # sample reuse within the row
-    cols = st.env_cdf_cols[j]
+    cols = env.cdf_cols[j]
     i = _search(cols, np.float64(u2))
     lo = cols[i - 1] if i > 0 else 0.0
     fu = (np.float64(u2) - lo) / max(cols[i] - lo, 1e-300)
@@ -370,13 +373,52 @@ def env_sample(u1, u2, st):
     vx = st_ * np.float32(math.sin(ph))
     vy = np.float32(math.cos(th))
     vz = -st_ * np.float32(math.cos(ph))
-    r = st.env_rot
+    r = env.rot
     dx = r[0, 0] * vx + r[0, 1] * vy + r[0, 2] * vz
     dy = r[1, 0] * vx + r[1, 1] * vy + r[1, 2] * vz
     dz = r[2, 0] * vx + r[2, 1] * vy + r[2, 2] * vz
     if st_ <= ZERO:
         return dx, dy, dz, ZERO
-    return dx, dy, dz, st.env_pdf[j, i] / (TWO_PI * PI * st_)
+    return dx, dy, dz, env.pdf[j, i] / (TWO_PI * PI * st_)
+
+
+# -- the tables of the inlined functions ------------------------------------------------
+# The inlined per-lane functions take these records of SceneTables' arrays
+# (state.EnvTables ...), built once per kernel call, not the SceneTables record itself.
+# numba binds an inlined function's argument with a reference-count increment of each
+# array in it and a decrement after its last use; where the branches that read an array
+# are dead for the scene (no environment, no light textures, no normal maps) LLVM merged
+# those decrements across the branches and numba's refcount pruning no longer paired
+# them, so each array of SceneTables cost two NRT calls per hit in shade's loop, and every
+# field added to the record slowed every scene (docs/PERFORMANCE.md).
+@_jit
+def env_tables(st):
+    """The environment's arrays of ``st`` (state.EnvTables) for :func:`env_radiance` ...."""
+    return EnvTables(st.env_kind, st.env_rgb, st.env_data, st.env_rot, st.env_cdf_rows, st.env_cdf_cols, st.env_pdf)
+
+
+@_jit
+def light_tables(st):
+    """The arrays of ``st`` that :func:`sample_emitter` reads (state.LightTables)."""
+    return LightTables(
+        st.num_emitters,
+        st.num_area,
+        st.light_cdf,
+        st.light_start,
+        st.light_end,
+        st.light_table,
+        st.light_vnormal,
+        st.point_table,
+        st.light_tex_p64,
+        st.light_tex_shape,
+        st.light_texels,
+    )
+
+
+@_jit
+def frame_tables(st):
+    """The arrays of ``st`` that :func:`perturbed_frame` reads (state.FrameTables)."""
+    return FrameTables(st.smooth_tri, st.vnormal, st.normal, st.dpdu, st.dpdv)
 
 
 # -- emitter sampling -------------------------------------------------------------------
@@ -444,9 +486,9 @@ def bitmap_texel(k, u, v, p64, shape, texels):
 
 
 @_jit(inline=True)
-def light_texel(st, k, u, v):
-    """RGB of light bitmap ``k`` at (u, v) (:func:`bitmap_texel`)."""
-    return bitmap_texel(k, u, v, st.light_tex_p64, st.light_tex_shape, st.light_texels)
+def light_texel(lights, k, u, v):
+    """RGB of light bitmap ``k`` at (u, v) (:func:`bitmap_texel`; ``lights``: :func:`light_tables`)."""
+    return bitmap_texel(k, u, v, lights.tex_p64, lights.tex_shape, lights.texels)
 
 
 @_jit(inline=True)
@@ -457,7 +499,8 @@ def sample_emitter(
     ox,
     oy,
     oz,
-    st,
+    lights,
+    env,
     delta_lights=True,
     light_textures=False,
     smooth_lights=False,
@@ -470,7 +513,8 @@ def sample_emitter(
     pdf_scale=ONE,
 ):
     """Next-event sample from shading point o: a uniformly chosen emitter (Mitsuba's
-    ``Scene::sample_emitter``), then a point / direction on it.
+    ``Scene::sample_emitter``), then a point / direction on it (``lights``:
+    :func:`light_tables`, ``env``: :func:`env_tables`).
 
     Returns (valid, w (unit, 3), shadow-ray length, emitted value (3), pdf, delta):
     the value is the radiance for area and environment emitters (``pdf`` their solid-
@@ -495,11 +539,11 @@ def sample_emitter(
     times ``value_scale`` and its density times ``pdf_scale`` (with ``light_only``: its
     value times ``value_scale`` over its density); delta samples are left as they are.
     """
-    n_em = st.num_emitters
+    n_em = lights.num_emitters
     e = min(int(np.float64(uc) * n_em), n_em - 1)
-    if e < st.num_area:
-        lt = st.light_table
-        li = choose_light(uc, n_em, st.light_cdf, st.light_start, st.light_end)
+    if e < lights.num_area:
+        lt = lights.light_table
+        li = choose_light(uc, n_em, lights.light_cdf, lights.light_start, lights.light_end)
         sq = np.float32(math.sqrt(max(ONE - u1, ZERO)))
         w1 = ONE - sq
         w2 = sq * u2
@@ -513,8 +557,8 @@ def sample_emitter(
         wy *= inv
         wz *= inv
         cos_l = -(lt[li, 9] * wx + lt[li, 10] * wy + lt[li, 11] * wz)
-        if smooth_lights and st.light_vnormal[li, 9] != ZERO:
-            vn = st.light_vnormal[li]
+        if smooth_lights and lights.light_vnormal[li, 9] != ZERO:
+            vn = lights.light_vnormal[li]
             w0 = ONE - w1 - w2
             nx = vn[0] * w0 + (vn[3] * w1 + vn[6] * w2)
             ny = vn[1] * w0 + (vn[4] * w1 + vn[7] * w2)
@@ -554,8 +598,8 @@ def sample_emitter(
                 False,
             )
         return (valid, wx, wy, wz, dist * ONE_MINUS_SHADOW_EPS, lt[li, 13], lt[li, 14], lt[li, 15], pdf_em, False)
-    if delta_lights and e < st.num_area + st.point_table.shape[0]:
-        p = st.point_table[e - st.num_area]
+    if delta_lights and e < lights.num_area + lights.point_table.shape[0]:
+        p = lights.point_table[e - lights.num_area]
         sel = np.float32(n_em)  # the choice's probability 1 / n_em divides the value
         if p[6] == TWO:
             # directional: from infinitely far against its travel direction, irradiance
@@ -578,7 +622,7 @@ def sample_emitter(
                 lx = -(p[DL_FRAME] * wx + p[DL_FRAME + 1] * wy + p[DL_FRAME + 2] * wz) * inv
                 ly = -(p[DL_FRAME + 3] * wx + p[DL_FRAME + 4] * wy + p[DL_FRAME + 5] * wz) * inv
                 t0, t1, t2 = light_texel(
-                    st,
+                    lights,
                     int(p[DL_TEXTURE]),
                     HALF + HALF * lx / (cos_t * p[DL_UV]),
                     HALF + HALF * ly / (cos_t * p[DL_UV]),
@@ -621,7 +665,7 @@ def sample_emitter(
                 return (False, ZERO, ZERO, ONE, ZERO, ZERO, ZERO, ZERO, ONE, True)
             t0, t1, t2 = ONE, ONE, ONE
             if p[DL_TEXTURE] >= ZERO:
-                t0, t1, t2 = light_texel(st, int(p[DL_TEXTURE]), tu, tv)
+                t0, t1, t2 = light_texel(lights, int(p[DL_TEXTURE]), tu, tv)
             # the direction and distance from the hit point (Mitsuba's ds.d, ds.dist: the
             # BSDF is evaluated for it; the shadow ray from o ends within the offset of
             # the light); cos between the projector's axis and the direction to the point
@@ -653,8 +697,8 @@ def sample_emitter(
             ONE,
             True,
         )
-    dx, dy, dz, pdf = env_sample(u1, u2, st)
-    e0, e1, e2 = env_radiance(dx, dy, dz, st)
+    dx, dy, dz, pdf = env_sample(u1, u2, env)
+    e0, e1, e2 = env_radiance(dx, dy, dz, env)
     if light_only:
         inv_pdf = np.float32(n_em) / pdf if pdf > ZERO else ZERO
         if weighted:
@@ -1394,7 +1438,7 @@ def spawn_origin(ox, oy, oz, px, py, pz, gx, gy, gz, mm, wx, wy, wz):
 
 # -- normal and bump maps (Mitsuba's normalmap / bumpmap) --------------------------------
 @_jit(inline=True)
-def perturbed_frame(k, b1, b2, dx, dy, dz, kind, tex, mirror_back, st):
+def perturbed_frame(k, b1, b2, dx, dy, dz, kind, tex, mirror_back, fr):
     """The shading frame a normal map (``kind`` 1) or bump map (2) gives at a hit of
     triangle ``k`` (barycentrics b1, b2) seen along d, as Mitsuba's plugins build it.
 
@@ -1406,18 +1450,20 @@ def perturbed_frame(k, b1, b2, dx, dy, dz, kind, tex, mirror_back, st):
     taken to the world.  ``mirror_back``: a two-sided BSDF seen from the back, which
     Mitsuba's ``twosided`` evaluates with the local z mirrored (its frame (s, t, -n)).
 
+    ``fr``: :func:`frame_tables`.
+
     Returns (S (3), T (3), N (3), the base normal b (3, facing wi where mirrored), p_z).
     """
-    if st.smooth_tri[k] != 0:
-        vn = st.vnormal[k]
+    if fr.smooth_tri[k] != 0:
+        vn = fr.vnormal[k]
         nx = vn[0] + (vn[3] - vn[0]) * b1 + (vn[6] - vn[0]) * b2
         ny = vn[1] + (vn[4] - vn[1]) * b1 + (vn[7] - vn[1]) * b2
         nz = vn[2] + (vn[5] - vn[2]) * b1 + (vn[8] - vn[2]) * b2
         il = np.float32(ONE / math.sqrt(nx * nx + ny * ny + nz * nz))
         nx, ny, nz = np.float32(nx * il), np.float32(ny * il), np.float32(nz * il)
     else:
-        nx, ny, nz = st.normal[k, 0], st.normal[k, 1], st.normal[k, 2]
-    ux, uy, uz = st.dpdu[k, 0], st.dpdu[k, 1], st.dpdu[k, 2]
+        nx, ny, nz = fr.normal[k, 0], fr.normal[k, 1], fr.normal[k, 2]
+    ux, uy, uz = fr.dpdu[k, 0], fr.dpdu[k, 1], fr.dpdu[k, 2]
     c = nx * ux + ny * uy + nz * uz
     sx, sy, sz = ux - c * nx, uy - c * ny, uz - c * nz
     il = np.float32(ONE / math.sqrt(sx * sx + sy * sy + sz * sz))
@@ -1433,7 +1479,7 @@ def perturbed_frame(k, b1, b2, dx, dy, dz, kind, tex, mirror_back, st):
     if kind == 1:
         qx, qy, qz = tex[0] * TWO - ONE, tex[1] * TWO - ONE, tex[2] * TWO - ONE
     else:
-        vx, vy, vz = st.dpdv[k, 0], st.dpdv[k, 1], st.dpdv[k, 2]
+        vx, vy, vz = fr.dpdv[k, 0], fr.dpdv[k, 1], fr.dpdv[k, 2]
         cu = tex[0] - (nx * ux + ny * uy + nz * uz)
         cv = tex[1] - (nx * vx + ny * vy + nz * vz)
         ax, ay, az = nx * cu + ux, ny * cu + uy, nz * cu + uz
@@ -1441,7 +1487,7 @@ def perturbed_frame(k, b1, b2, dx, dy, dz, kind, tex, mirror_back, st):
         mx, my, mz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
         il = np.float32(ONE / math.sqrt(mx * mx + my * my + mz * mz))
         mx, my, mz = mx * il, my * il, mz * il
-        if st.normal[k, 0] * mx + st.normal[k, 1] * my + st.normal[k, 2] * mz < ZERO:
+        if fr.normal[k, 0] * mx + fr.normal[k, 1] * my + fr.normal[k, 2] * mz < ZERO:
             mx, my, mz = -mx, -my, -mz
         qx = sx * mx + sy * my + sz * mz
         qy = tx * mx + ty * my + tz * mz
@@ -1498,8 +1544,9 @@ def perturbed_frame_array(tri, b1, b2, d, kind, tex, mirror_back, st):
     """Kernel entry for tests: (N, 13) rows of :func:`perturbed_frame`."""
     n = len(tri)
     out = np.empty((n, 13), np.float32)
+    fr = frame_tables(st)
     for i in range(n):
-        r = perturbed_frame(tri[i], b1[i], b2[i], d[i, 0], d[i, 1], d[i, 2], kind[i], tex[i], mirror_back, st)
+        r = perturbed_frame(tri[i], b1[i], b2[i], d[i, 0], d[i, 1], d[i, 2], kind[i], tex[i], mirror_back, fr)
         for c in range(13):
             out[i, c] = r[c]
     return out
@@ -1548,6 +1595,7 @@ def _hits_kernel(mask: bool, barycentrics: bool, smooth_lights=False):
         v0, e1, e2, plane, normal = st.v0_f64, st.e1, st.e2, st.plane, st.normal
         is_emitter, le, pdf_area = st.is_emitter, st.le, st.pdf_area
         env = st.env_kind
+        envt = env_tables(st)  # not st: see env_tables
         n_em = np.float32(st.num_emitters)
         j = 0
         for i in range(n):
@@ -1556,10 +1604,10 @@ def _hits_kernel(mask: bool, barycentrics: bool, smooth_lights=False):
                 a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
                 if env != 0:
                     dx, dy, dz = D[i, 0], D[i, 1], D[i, 2]
-                    r0, r1, r2 = env_radiance(dx, dy, dz, st)
+                    r0, r1, r2 = env_radiance(dx, dy, dz, envt)
                     w = ONE
                     if not (depth == 0 or prev_delta[i]):
-                        w = mis_power(prev_pdf[i], env_pdf(dx, dy, dz, st) / n_em)
+                        w = mis_power(prev_pdf[i], env_pdf(dx, dy, dz, envt) / n_em)
                     a0 += beta[i, 0] * (w * r0)
                     a1 += beta[i, 1] * (w * r1)
                     a2 += beta[i, 2] * (w * r2)
@@ -1741,6 +1789,8 @@ def _shade_kernel(
         O, D, beta, prev_pdf, tri, cos_o = ps.O, ps.D, ps.beta, ps.prev_pdf, ps.tri, ps.cos_o
         normal, tan_s, tan_t, albedo = st.normal, st.tan_s, st.tan_t, st.albedo
         mat_type, mat_param = st.mat_type, st.mat_param
+        # the inlined functions get these records, not st (see env_tables)
+        lights, env, frames = light_tables(st), env_tables(st), frame_tables(st)
         s_org, s_dir, s_tfar, s_lane, s_contrib = sr.org, sr.dir, sr.tfar, sr.lane, sr.contrib
         textured = tex_albedo.shape[0] > 0
         s = 0
@@ -1830,7 +1880,7 @@ def _shade_kernel(
                     st.frame_kind[k],
                     tex_frame[i],
                     not (ONE_SIDED and mat_param[k, P_ONE_SIDED] != ZERO),
-                    st,
+                    frames,
                 )
                 as0, as1, as2, at0, at1, at2 = ts0, ts1, ts2, tt0, tt1, tt2
                 ci = np.float32(-(nx * dx + ny * dy + nz * dz))
@@ -1938,7 +1988,8 @@ def _shade_kernel(
                     px,
                     py,
                     pz,
-                    st,
+                    lights,
+                    env,
                     DELTA,
                     LTEX,
                     SMOOTH_LIGHTS,
@@ -2015,7 +2066,8 @@ def _shade_kernel(
                     ox,
                     oy,
                     oz,
-                    st,
+                    lights,
+                    env,
                     DELTA,
                     LTEX,
                     SMOOTH_LIGHTS,
@@ -2105,7 +2157,8 @@ def _shade_kernel(
                         ox,
                         oy,
                         oz,
-                        st,
+                        lights,
+                        env,
                         DELTA,
                         LTEX,
                         SMOOTH_LIGHTS,
@@ -2175,7 +2228,8 @@ def _shade_kernel(
                     ox,
                     oy,
                     oz,
-                    st,
+                    lights,
+                    env,
                     DELTA,
                     LTEX,
                     SMOOTH_LIGHTS,
@@ -2276,7 +2330,8 @@ def _shade_kernel(
                 ox,
                 oy,
                 oz,
-                st,
+                lights,
+                env,
                 DELTA,
                 LTEX,
                 SMOOTH_LIGHTS,

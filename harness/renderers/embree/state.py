@@ -109,6 +109,49 @@ class SceneTables(NamedTuple):
     textured_alpha: bool = False  # some rough material's roughness is a texture (the shade variant)
 
 
+# Sub-records of SceneTables for the inlined per-lane functions of :mod:`.kernels`, which take these
+# (built once per kernel call by kernels.env_tables ...) rather than the whole record: see
+# the note above kernels.env_tables on numba's reference counting.
+
+
+class EnvTables(NamedTuple):
+    """The environment's fields of ``SceneTables`` (``env_kind``, ``env_rgb``, ``env_data`` ...)."""
+
+    kind: int
+    rgb: np.ndarray
+    data: np.ndarray
+    rot: np.ndarray
+    cdf_rows: np.ndarray
+    cdf_cols: np.ndarray
+    pdf: np.ndarray
+
+
+class LightTables(NamedTuple):
+    """The fields of ``SceneTables`` that next-event estimation reads (kernels.sample_emitter)."""
+
+    num_emitters: int
+    num_area: int
+    light_cdf: np.ndarray
+    light_start: np.ndarray
+    light_end: np.ndarray
+    light_table: np.ndarray
+    light_vnormal: np.ndarray
+    point_table: np.ndarray
+    tex_p64: np.ndarray
+    tex_shape: np.ndarray
+    texels: np.ndarray
+
+
+class FrameTables(NamedTuple):
+    """The fields of ``SceneTables`` a normal or bump map's frame reads (kernels.perturbed_frame)."""
+
+    smooth_tri: np.ndarray
+    vnormal: np.ndarray
+    normal: np.ndarray
+    dpdu: np.ndarray
+    dpdv: np.ndarray
+
+
 _PATH_DTYPES = (
     (np.uint32, 0),
     (np.uint32, 0),
