@@ -195,6 +195,25 @@ def test_means_check_takes_a_channel_black_in_both_images_as_agreeing():
     assert not means_agree([1.0, 1 + 2 * MEAN_RTOL, float("nan")], a, a)
 
 
+def test_page_writes_an_undefined_mean_ratio_as_a_dash(tmp_path):
+    """The page shows a channel without a ratio (0 in both images) as "-", as the printed
+    rows do, and a ratio of exactly 0 (light in one image only) as 0.0000, not as NaN."""
+    from harness.survey.page import write_page
+
+    row = {
+        "scene": "s.xml",
+        "status": "rendered",
+        "mean_ratio_r": 1.0,
+        "mean_ratio_g": 0.0,
+        "mean_ratio_b": float("nan"),
+        "z4_share": 0.99,
+        "agreement_spp": 64,
+        "agreement_ok": True,
+    }
+    page = write_page(tmp_path, [row], []).read_text()
+    assert "means 1.0000/0.0000/-," in page
+
+
 def _run_config(tmp_path, scene: Path) -> Path:
     cfg = tmp_path / "run.yaml"
     cfg.write_text(f"""experiment: xml-check

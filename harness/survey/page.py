@@ -33,6 +33,10 @@ def _num(v) -> float | None:
     return None if math.isnan(x) else x
 
 
+def _ratio(x: float | None) -> str:
+    return "-" if x is None else f"{x:.4f}"
+
+
 def summary(rows: list[dict], skipped: int = 0) -> list[str]:
     """The printed table: counts by outcome, refusals by plugin, the checks' tallies."""
     n = len(rows)
@@ -165,7 +169,8 @@ def write_page(out: Path, rows: list[dict], lines: list[str]) -> Path:
         if r.get("notes"):
             facts.append(_notes(str(r["notes"])))
         if z4 is not None:
-            ratios = "/".join(f"{_num(r.get(f'mean_ratio_{c}')) or float('nan'):.4f}" for c in "rgb")
+            # "-": a channel whose ratio is undefined (0 in both images), as the printed rows
+            ratios = "/".join(_ratio(_num(r.get(f"mean_ratio_{c}"))) for c in "rgb")
             facts.append(
                 f"embree/Mitsuba means {ratios}, |z| &lt; 4: {z4:.1%} "
                 f"({int(_num(r.get('agreement_spp')) or 0)} spp) {_verdict(r.get('agreement_ok'))}"
