@@ -230,6 +230,32 @@ def test_blend_images_agree_with_mitsuba(mitsuba_llvm, tmp_path, rng, name):
     assert ok >= 0.97, f"{name}: only {ok:.3f} of pixels with |z| < 4"
 
 
+@pytest.mark.slow
+@pytest.mark.mitsuba
+def test_blend_under_direct_with_sample_counts_agrees_with_mitsuba(mitsuba_llvm, tmp_path):
+    # Mitsuba's direct with 2 emitter and 3 BSDF samples weights each light sample
+    # mis(n_e p_l, n_b p_b) / n_e: a blend's light samples take the same weights as every
+    # other BSDF's (without them the image was 2.00x Mitsuba's); 8 x 512 spp per renderer
+    # as the blend images above, so 1 % is >= 4 standard errors
+    mat = _blend(
+        {"type": "checkerboard", "color0": 0.8, "color1": 0.3, "uv_scale": 4}, *GENERAL["diffuse-roughconductor"]
+    )
+    sc = parse_scene(
+        {
+            "camera": CAM,
+            "integrator": {"type": "direct", "emitter_samples": 2, "bsdf_samples": 3},
+            "shapes": [_plane(mat), LIGHT, BOX],
+        },
+        str(tmp_path / "d.yaml"),
+        tmp_path,
+    )
+    a = batches(mitsuba_llvm, sc, 512, 8, 0)
+    b = batches(get_renderer("embree"), sc, 512, 8, 100)
+    rel, ok = agreement(a, b)
+    assert np.all(np.abs(rel) < 0.01), f"channel means differ by {rel}"
+    assert ok >= 0.97, f"only {ok:.3f} of pixels with |z| < 4"
+
+
 # -- Mitsuba XML ------------------------------------------------------------------------------
 XML = """<scene version="3.0.0">
     <sensor type="perspective">

@@ -2166,6 +2166,9 @@ def _shade_kernel(
                         py,
                         pz,
                         LONLY,
+                        LWEIGHT,
+                        LW_VALUE,
+                        LW_PDF,
                     )
                     if valid:
                         wox = sx_ * wx + sy_ * wy + sz_ * wz
